@@ -1,0 +1,72 @@
+"""Helpers shared by the CLI commands: JSON output and clean failures.
+
+A command never shows a traceback for bad input: domain errors are turned
+into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any, NoReturn
+
+import numpy as np
+import typer
+
+from diagnostics.errors import DiagnosticsError
+from simulator.errors import SimulatorError
+
+#: Exceptions that are the user's input being wrong, not a bug.
+USER_ERRORS: tuple[type[BaseException], ...] = (
+    DiagnosticsError,
+    SimulatorError,
+    ValueError,
+    FileNotFoundError,
+    IsADirectoryError,
+    PermissionError,
+)
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def echo_json(obj: Any) -> None:
+    """Print ``obj`` as JSON on stdout (numpy scalars and arrays allowed)."""
+    typer.echo(json.dumps(_plain(obj), indent=2))
+
+
+def fail(message: str) -> NoReturn:
+    """Print one line ``iasmon: error: ...`` on stderr and exit with status 2."""
+    typer.echo(f"iasmon: error: {message}", err=True)
+    raise typer.Exit(code=2)
+
+
+@contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn the user's-input errors raised inside the block into :func:`fail`."""
+    try:
+        yield
+    except USER_ERRORS as exc:
+        fail(str(exc) or exc.__class__.__name__)
+
+
+def show_progress(quiet: bool) -> bool:
+    """A progress bar is drawn only on a terminal and when not ``--quiet``."""
+    return not quiet and sys.stderr.isatty()
+
+
+ProgressCallback = Callable[[float], None]
