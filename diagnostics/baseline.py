@@ -1,0 +1,685 @@
+"""Baselines: the normal range of every feature at each grid speed, as plain data.
+
+A :class:`Baseline` belongs to an asset and a sensor and holds, per grid
+crankshaft speed, a :class:`Band` (min, max, mean, std, count) for every
+feature. :meth:`Baseline.bands_at` interpolates linearly between grid speeds
+and returns ``None`` outside the covered speed range, so a recording at an
+uncovered speed never reads as normal.
+
+Bands are built from feature vectors grouped by grid speed
+(:func:`build_baseline`, e.g. simulated variants) or from normal recordings
+at arbitrary speeds (:func:`baseline_from_features`), which are grouped onto
+grid points by nearest speed within a tolerance, with an optional linear
+speed correction inside each group.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from diagnostics.errors import BaselineError, InsufficientDataError, NoBaselineError
+from diagnostics.features import Features
+from diagnostics.severity import SeverityModel
+
+__all__ = [
+    "DEFAULT_GRID_HZ",
+    "SOURCES",
+    "Band",
+    "Baseline",
+    "GridPoint",
+    "Provenance",
+    "baseline_from_features",
+    "build_baseline",
+]
+
+#: Default grid of crankshaft speeds, Hz.
+DEFAULT_GRID_HZ: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0, 40.0)
+#: Where a baseline's bands come from.
+SOURCES: tuple[str, ...] = ("simulation", "recordings")
+
+FORMAT = "iasmon-baseline"
+VERSION = 1
+
+
+def _number(what: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise BaselineError(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise BaselineError(f"{what} must be finite, got {value!r}")
+    return v
+
+
+def _mapping(data: Any, what: str) -> Mapping[str, Any]:
+    if not isinstance(data, Mapping):
+        raise BaselineError(f"{what} must be a JSON object, got {type(data).__name__}")
+    return data
+
+
+def _require(data: Mapping[str, Any], what: str, *keys: str) -> None:
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise BaselineError(f"{what} lacks {', '.join(missing)}")
+
+
+def _utc_now() -> str:
+    return datetime.now(UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+@dataclass(frozen=True)
+class Band:
+    """The normal range of one feature at one speed.
+
+    Parameters
+    ----------
+    min, max : float
+        Lowest and highest normal value (feature units: °/s for components).
+    mean : float
+        Mean normal value.
+    std : float
+        Spread: sample standard deviation (ddof = 1; 0 for a single value),
+        or of the residuals of a speed fit (see :func:`baseline_from_features`).
+    count : int
+        Number of recordings behind the band (≥ 1).
+    """
+
+    min: float
+    max: float
+    mean: float
+    std: float
+    count: int
+
+    def __post_init__(self) -> None:
+        lo = _number("band min", self.min)
+        hi = _number("band max", self.max)
+        mean = _number("band mean", self.mean)
+        std = _number("band std", self.std)
+        if isinstance(self.count, bool) or not isinstance(self.count, numbers.Integral):
+            raise BaselineError(f"band count must be an integer, got {self.count!r}")
+        if self.count < 1:
+            raise BaselineError(f"band count must be ≥ 1, got {self.count}")
+        if lo > hi:
+            raise BaselineError(f"band min {lo} exceeds its max {hi}")
+        slack = 1e-9 * max(abs(lo), abs(hi), 1e-300)
+        if not lo - slack <= mean <= hi + slack:
+            raise BaselineError(f"band mean {mean} lies outside [{lo}, {hi}]")
+        if std < 0.0:
+            raise BaselineError(f"band std must be ≥ 0, got {std}")
+        object.__setattr__(self, "min", lo)
+        object.__setattr__(self, "max", hi)
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "std", std)
+        object.__setattr__(self, "count", int(self.count))
+
+    @property
+    def width(self) -> float:
+        """``max - min``."""
+        return self.max - self.min
+
+    @classmethod
+    def from_values(cls, values: Sequence[float] | np.ndarray) -> Band:
+        """Band of a set of normal values (std with ddof = 1)."""
+        v = np.asarray(values, dtype=np.float64)
+        if v.size == 0:
+            raise InsufficientDataError("a band needs at least one value")
+        if not np.all(np.isfinite(v)):
+            raise BaselineError("band values must be finite")
+        std = float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+        mean = float(np.clip(np.mean(v), v.min(), v.max()))
+        return cls(min=float(v.min()), max=float(v.max()), mean=mean, std=std, count=int(v.size))
+
+    @staticmethod
+    def interpolate(a: Band, b: Band, weight: float) -> Band:
+        """Linear blend ``(1 - weight) a + weight b`` of min, max, mean and std.
+
+        The count is the smaller of the two: the weaker of the bands behind it.
+        """
+        w = float(weight)
+
+        def lerp(x: float, y: float) -> float:
+            return (1.0 - w) * x + w * y
+
+        lo, hi = lerp(a.min, b.min), lerp(a.max, b.max)
+        return Band(min=lo, max=hi, mean=min(max(lerp(a.mean, b.mean), lo), hi),
+                    std=lerp(a.std, b.std), count=min(a.count, b.count))
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"min", "max", "mean", "std", "count"}``."""
+        return {"min": self.min, "max": self.max, "mean": self.mean, "std": self.std,
+                "count": self.count}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Band:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "band")
+        _require(d, "band", "min", "max", "mean", "std", "count")
+        return cls(min=d["min"], max=d["max"], mean=d["mean"], std=d["std"], count=d["count"])
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a baseline comes from.
+
+    Parameters
+    ----------
+    source : {"simulation", "recordings"}
+    seed : int, optional
+        Seed of the simulated variants (None for recordings).
+    parameters : dict, optional
+        Plain-JSON parameters of the generation (parameter set, variant
+        spreads, file hashes, ...).
+    created_at : str, optional
+        ISO-8601 UTC time stamp, default now (e.g. ``"2026-12-12T05:30:00Z"``).
+    """
+
+    source: str
+    seed: int | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    created_at: str = field(default_factory=_utc_now)
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise BaselineError(f"baseline source must be one of {SOURCES}, got {self.source!r}")
+        if self.seed is not None and (isinstance(self.seed, bool)
+                                      or not isinstance(self.seed, numbers.Integral)):
+            raise BaselineError(f"baseline seed must be an integer or null, got {self.seed!r}")
+        if not isinstance(self.parameters, Mapping):
+            raise BaselineError("baseline parameters must be a JSON object")
+        if not isinstance(self.created_at, str):
+            raise BaselineError(f"created_at must be an ISO-8601 string, got {self.created_at!r}")
+        try:
+            stamp = datetime.fromisoformat(self.created_at)
+        except ValueError:
+            raise BaselineError(f"created_at {self.created_at!r} is not ISO-8601") from None
+        if stamp.tzinfo is None or stamp.utcoffset() != UTC.utcoffset(None):
+            raise BaselineError(f"created_at {self.created_at!r} must be in UTC")
+        object.__setattr__(self, "parameters", dict(self.parameters))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"source": self.source, "seed": self.seed, "parameters": dict(self.parameters),
+                "created_at": self.created_at}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Provenance:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "provenance")
+        _require(d, "provenance", "source", "created_at")
+        return cls(source=d["source"], seed=d.get("seed"), parameters=d.get("parameters", {}),
+                   created_at=d["created_at"])
+
+
+@dataclass(frozen=True)
+class GridPoint:
+    """The bands at one grid speed.
+
+    Parameters
+    ----------
+    crank_hz : float
+        Grid crankshaft speed, Hz.
+    bands : dict of str to Band
+        Band per feature name.
+    speed_range_hz : tuple of float, optional
+        Lowest and highest measured crank speed of the recordings behind the
+        bands, Hz; default ``(crank_hz, crank_hz)``.
+    """
+
+    crank_hz: float
+    bands: dict[str, Band]
+    speed_range_hz: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        speed = _number("grid speed", self.crank_hz)
+        if speed <= 0.0:
+            raise BaselineError(f"grid speed must be positive, got {speed}")
+        if not isinstance(self.bands, Mapping) or not self.bands:
+            raise BaselineError(f"grid point {speed:g} Hz has no bands")
+        for name, band in self.bands.items():
+            if not isinstance(name, str) or not isinstance(band, Band):
+                raise BaselineError(f"grid point {speed:g} Hz: bad band entry {name!r}")
+        rng = self.speed_range_hz or (speed, speed)
+        if isinstance(rng, str) or not isinstance(rng, Sequence) or len(rng) != 2:
+            raise BaselineError(f"grid point {speed:g} Hz: speed_range_hz must be [lo, hi]")
+        lo, hi = _number("speed range", rng[0]), _number("speed range", rng[1])
+        if not 0.0 < lo <= hi:
+            raise BaselineError(f"grid point {speed:g} Hz: bad speed range [{lo}, {hi}]")
+        object.__setattr__(self, "crank_hz", speed)
+        object.__setattr__(self, "bands", dict(self.bands))
+        object.__setattr__(self, "speed_range_hz", (lo, hi))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"crank_hz": self.crank_hz, "speed_range_hz": list(self.speed_range_hz or ()),
+                "bands": {k: b.to_dict() for k, b in self.bands.items()}}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> GridPoint:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "grid point")
+        _require(d, "grid point", "crank_hz", "bands")
+        bands = _mapping(d["bands"], f"bands of grid point {d['crank_hz']!r}")
+        try:
+            parsed = {str(k): Band.from_dict(v) for k, v in bands.items()}
+        except BaselineError as exc:
+            raise BaselineError(f"grid point {d['crank_hz']!r}: {exc}") from None
+        rng = d.get("speed_range_hz")
+        return cls(crank_hz=d["crank_hz"], bands=parsed,
+                   speed_range_hz=None if rng is None else tuple(rng))
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """Normal bands of one asset's sensor over a grid of crankshaft speeds.
+
+    Parameters
+    ----------
+    asset : str
+        The engine + gearbox the baseline belongs to.
+    sensor : str
+        The sensor (e.g. ``"driven-encoder"``, ``"flywheel-pickup"``).
+    grid : sequence of GridPoint
+        Strictly increasing grid speeds.
+    provenance : Provenance
+    metadata : dict, optional
+        Free plain-JSON metadata.
+    severity : SeverityModel, optional
+        Feature–severity relations for the findings.
+    """
+
+    asset: str
+    sensor: str
+    grid: tuple[GridPoint, ...]
+    provenance: Provenance
+    metadata: dict[str, Any] = field(default_factory=dict)
+    severity: SeverityModel | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("asset", "sensor"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value.strip():
+                raise BaselineError(f"baseline {name} must be a non-empty string")
+        grid = tuple(self.grid)
+        if not grid:
+            raise BaselineError("baseline has no grid point")
+        speeds = [g.crank_hz for g in grid]
+        if any(b <= a for a, b in itertools.pairwise(speeds)):
+            raise BaselineError(f"baseline grid speeds must be strictly increasing: {speeds}")
+        if not isinstance(self.provenance, Provenance):
+            raise BaselineError("baseline provenance must be a Provenance")
+        if not isinstance(self.metadata, Mapping):
+            raise BaselineError("baseline metadata must be a JSON object")
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "metadata", dict(self.metadata))
+
+    @property
+    def grid_hz(self) -> tuple[float, ...]:
+        """Grid speeds, Hz."""
+        return tuple(g.crank_hz for g in self.grid)
+
+    @property
+    def speed_range_hz(self) -> tuple[float, float]:
+        """Crank speeds covered: the grid, widened to the speeds measured at its ends, Hz."""
+        first, last = self.grid[0], self.grid[-1]
+        lo = min(first.crank_hz, (first.speed_range_hz or (first.crank_hz,))[0])
+        hi = max(last.crank_hz, (last.speed_range_hz or (0.0, last.crank_hz))[1])
+        return lo, hi
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """Names with a band at every grid speed."""
+        common = set(self.grid[0].bands)
+        for g in self.grid[1:]:
+            common &= set(g.bands)
+        return tuple(sorted(common))
+
+    def bands_at(self, crank_hz: float) -> dict[str, Band] | None:
+        """Bands at a crank speed, or None outside the covered range.
+
+        Parameters
+        ----------
+        crank_hz : float
+            Measured crankshaft speed, Hz.
+
+        Returns
+        -------
+        dict of str to Band or None
+            At a grid speed, its bands; between two grid speeds, their linear
+            interpolation (features present at both only); beyond the first or
+            last grid speed but within the speeds measured for it
+            (:attr:`speed_range_hz`), that end's bands; otherwise None.
+        """
+        f = float(crank_hz)
+        lo, hi = self.speed_range_hz
+        if not math.isfinite(f) or not lo <= f <= hi:
+            return None
+        speeds = self.grid_hz
+        f = min(max(f, speeds[0]), speeds[-1])
+        j = int(np.searchsorted(speeds, f, side="left"))
+        if speeds[j] == f:
+            return dict(self.grid[j].bands)
+        a, b = self.grid[j - 1], self.grid[j]
+        w = (f - a.crank_hz) / (b.crank_hz - a.crank_hz)
+        return {name: Band.interpolate(a.bands[name], b.bands[name], w)
+                for name in a.bands if name in b.bands}
+
+    def require_bands_at(self, crank_hz: float) -> dict[str, Band]:
+        """As :meth:`bands_at`, but raise :class:`NoBaselineError` outside the range."""
+        bands = self.bands_at(crank_hz)
+        if bands is None:
+            lo, hi = self.speed_range_hz
+            raise NoBaselineError(f"crank speed {crank_hz:.3f} Hz is outside the baseline's "
+                                  f"range {lo:.3f}–{hi:.3f} Hz")
+        return bands
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (``format``, ``version``, asset, sensor, provenance, grid, ...)."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "asset": self.asset,
+            "sensor": self.sensor,
+            "provenance": self.provenance.to_dict(),
+            "metadata": dict(self.metadata),
+            "grid": [g.to_dict() for g in self.grid],
+            "severity": None if self.severity is None else self.severity.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Baseline:
+        """Inverse of :meth:`to_dict`; :class:`BaselineError` naming what is wrong."""
+        d = _mapping(data, "baseline")
+        if d.get("format") != FORMAT:
+            raise BaselineError(f"not an iasmon baseline (format {d.get('format')!r}, "
+                                f"expected {FORMAT!r})")
+        if d.get("version") != VERSION:
+            raise BaselineError(f"unsupported baseline version {d.get('version')!r} "
+                                f"(this build reads {VERSION})")
+        _require(d, "baseline", "asset", "sensor", "provenance", "grid")
+        grid = d["grid"]
+        if not isinstance(grid, list):
+            raise BaselineError("baseline grid must be a list of grid points")
+        severity = d.get("severity")
+        return cls(
+            asset=d["asset"],
+            sensor=d["sensor"],
+            grid=tuple(GridPoint.from_dict(g) for g in grid),
+            provenance=Provenance.from_dict(d["provenance"]),
+            metadata=dict(_mapping(d.get("metadata", {}), "baseline metadata")),
+            severity=None if severity is None else SeverityModel.from_dict(severity),
+        )
+
+    def to_json(self) -> str:
+        """JSON text (strict: no NaN)."""
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> Baseline:
+        """Parse :meth:`to_json` output."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise BaselineError(f"baseline is not valid JSON: {exc}") from None
+        return cls.from_dict(data)
+
+    def save(self, path: str | Path) -> None:
+        """Write the baseline as JSON to ``path``."""
+        Path(path).write_text(self.to_json())
+
+    @classmethod
+    def load(cls, path: str | Path) -> Baseline:
+        """Read a baseline written by :meth:`save`; :class:`BaselineError` on any defect."""
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise BaselineError(f"cannot read baseline {path}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise BaselineError(f"baseline {path} is not a text (JSON) file") from None
+        try:
+            return cls.from_json(text)
+        except BaselineError as exc:
+            raise BaselineError(f"baseline {path}: {exc}") from None
+
+
+def _bands_plain(group: Sequence[Features], min_count: int) -> dict[str, Band]:
+    table = [feat.values() for feat in group]
+    names = sorted({n for row in table for n in row})
+    bands = {}
+    for name in names:
+        vals = [row[name] for row in table if name in row]
+        if len(vals) >= min_count:
+            bands[name] = Band.from_values(vals)
+    return bands
+
+
+def _bands_speed_corrected(group: Sequence[Features], grid_hz: float,
+                           min_count: int) -> dict[str, Band]:
+    """Bands at ``grid_hz`` from a straight-line fit of each feature against speed."""
+    table = [(feat.crank_hz - grid_hz, feat.values()) for feat in group]
+    names = sorted({n for _, row in table for n in row})
+    bands = {}
+    for name in names:
+        pairs = [(df, row[name]) for df, row in table if name in row]
+        if len(pairs) < min_count:
+            continue
+        df = np.array([p[0] for p in pairs])
+        v = np.array([p[1] for p in pairs])
+        if v.size < 3 or np.ptp(df) <= 1e-9 * grid_hz:
+            bands[name] = Band.from_values(v)
+            continue
+        slope, intercept = np.polyfit(df, v, 1)
+        resid = v - (intercept + slope * df)
+        std = float(np.sqrt(np.sum(resid**2) / (v.size - 2)))
+        lo, hi = float(intercept + resid.min()), float(intercept + resid.max())
+        bands[name] = Band(min=lo, max=hi, mean=float(min(max(intercept, lo), hi)), std=std,
+                           count=int(v.size))
+    return bands
+
+
+def build_baseline(
+    features_by_speed: Mapping[float, Sequence[Features]],
+    *,
+    asset: str,
+    sensor: str,
+    provenance: Provenance,
+    metadata: Mapping[str, Any] | None = None,
+    severity: SeverityModel | None = None,
+    min_count: int = 1,
+    max_speed_deviation: float = 0.1,
+) -> Baseline:
+    """Baseline from feature vectors already grouped by grid speed.
+
+    Parameters
+    ----------
+    features_by_speed : mapping of float to sequence of Features
+        Grid crank speed (Hz) → the normal feature vectors at that speed
+        (e.g. simulated variants).
+    asset, sensor : str
+        Owner of the baseline.
+    provenance : Provenance
+        Source, seed, parameters, creation time.
+    metadata : mapping, optional
+        Free plain-JSON metadata.
+    severity : SeverityModel, optional
+        Severity relations to carry along.
+    min_count : int, optional
+        Fewest values a band may be built from; a feature with fewer at a
+        grid speed gets no band there.
+    max_speed_deviation : float, optional
+        Largest relative distance between a vector's measured crank speed
+        and its grid speed; a larger one is taken as mislabelled input.
+
+    Returns
+    -------
+    Baseline
+        Bands with plain statistics (min, max, mean, std with ddof = 1) per
+        grid speed; each grid point's ``speed_range_hz`` spans the measured
+        crank speeds of its vectors.
+
+    Raises
+    ------
+    InsufficientDataError
+        A grid speed without vectors, or no band at all at a grid speed.
+    BaselineError
+        A non-positive grid speed or a vector far from its grid speed.
+    """
+    if min_count < 1:
+        raise BaselineError(f"min_count must be ≥ 1, got {min_count}")
+    if not features_by_speed:
+        raise InsufficientDataError("no feature vectors to build a baseline from")
+    grid = []
+    for speed in sorted(features_by_speed):
+        g = _number("grid speed", speed)
+        if g <= 0.0:
+            raise BaselineError(f"grid speed must be positive, got {speed!r}")
+        group = list(features_by_speed[speed])
+        if not group:
+            raise InsufficientDataError(f"no feature vectors at grid speed {g:g} Hz")
+        for feat in group:
+            if not isinstance(feat, Features):
+                raise BaselineError(f"grid speed {g:g} Hz holds a {type(feat).__name__}, "
+                                    "not Features")
+            if abs(feat.crank_hz - g) > max_speed_deviation * g:
+                raise BaselineError(
+                    f"a recording at {feat.crank_hz:.3f} Hz is listed under grid speed {g:g} Hz "
+                    f"(more than {100 * max_speed_deviation:g} % away)")
+        bands = _bands_plain(group, min_count)
+        if not bands:
+            raise InsufficientDataError(f"fewer than {min_count} vectors at grid speed {g:g} Hz")
+        speeds = [feat.crank_hz for feat in group]
+        grid.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(speeds), max(speeds))))
+    return Baseline(asset=asset, sensor=sensor, grid=tuple(grid), provenance=provenance,
+                    metadata=dict(metadata or {}), severity=severity)
+
+
+def _auto_grid(speeds: Sequence[float], tolerance_hz: float) -> list[float]:
+    """Grid points from sorted speeds: greedy groups spanning ≤ 2 tolerances, midpoints."""
+    s = sorted(speeds)
+    grid = []
+    i = 0
+    while i < len(s):
+        j = i
+        while j + 1 < len(s) and s[j + 1] - s[i] <= 2.0 * tolerance_hz:
+            j += 1
+        grid.append(0.5 * (s[i] + s[j]))
+        i = j + 1
+    return grid
+
+
+def baseline_from_features(
+    features: Sequence[Features],
+    *,
+    asset: str,
+    sensor: str,
+    provenance: Provenance | None = None,
+    grid_hz: Sequence[float] | None = None,
+    tolerance_hz: float = 1.0,
+    speed_correction: bool = True,
+    min_count: int = 3,
+    metadata: Mapping[str, Any] | None = None,
+    severity: SeverityModel | None = None,
+) -> Baseline:
+    """Baseline from normal recordings at arbitrary speeds.
+
+    Parameters
+    ----------
+    features : sequence of Features
+        Feature vectors of normal recordings.
+    asset, sensor : str
+        Owner of the baseline.
+    provenance : Provenance, optional
+        Default: source ``"recordings"``, no seed, created now.
+    grid_hz : sequence of float, optional
+        Grid speeds, Hz. Default: derived from the data — the sorted speeds
+        are cut greedily into groups spanning at most ``2 * tolerance_hz``,
+        and each group's grid speed is its midpoint.
+    tolerance_hz : float, optional
+        A recording joins its nearest grid speed if within this distance, Hz;
+        otherwise it is left out (listed in the metadata).
+    speed_correction : bool, optional
+        Fit each feature against speed with a straight line inside each
+        group (≥ 3 recordings spread in speed) and centre the band at the
+        fit's value at the grid speed: ``mean`` = fit, ``min``/``max`` = fit
+        plus the extreme residuals, ``std`` = residual standard deviation
+        (2 fitted parameters). This keeps the speed dependence inside a
+        group out of the band's width. Otherwise plain statistics.
+    min_count : int, optional
+        Fewest recordings a grid point needs; sparser ones are dropped.
+    metadata : mapping, optional
+        Extra plain-JSON metadata; the grouping is recorded under ``"grouping"``.
+    severity : SeverityModel, optional
+
+    Returns
+    -------
+    Baseline
+
+    Raises
+    ------
+    InsufficientDataError
+        No grid point has ``min_count`` recordings.
+    BaselineError
+        Bad arguments.
+    """
+    if not math.isfinite(tolerance_hz) or tolerance_hz <= 0.0:
+        raise BaselineError(f"tolerance_hz must be positive, got {tolerance_hz!r}")
+    if min_count < 1:
+        raise BaselineError(f"min_count must be ≥ 1, got {min_count}")
+    feats = list(features)
+    for feat in feats:
+        if not isinstance(feat, Features):
+            raise BaselineError(f"expected Features, got {type(feat).__name__}")
+    if not feats:
+        raise InsufficientDataError("no normal recordings to build a baseline from")
+    speeds = [feat.crank_hz for feat in feats]
+    grid = (_auto_grid(speeds, tolerance_hz) if grid_hz is None
+            else sorted({_number("grid speed", g) for g in grid_hz}))
+    if not grid or grid[0] <= 0.0:
+        raise BaselineError(f"grid speeds must be positive, got {grid}")
+    groups: dict[float, list[Features]] = {g: [] for g in grid}
+    dropped = []
+    for feat in feats:
+        g = min(grid, key=lambda x: abs(x - feat.crank_hz))
+        if abs(g - feat.crank_hz) <= tolerance_hz:
+            groups[g].append(feat)
+        else:
+            dropped.append(feat.crank_hz)
+    points = []
+    skipped = []
+    for g in grid:
+        group = groups[g]
+        if len(group) < min_count:
+            skipped.append(g)
+            continue
+        bands = (_bands_speed_corrected(group, g, min_count) if speed_correction
+                 else _bands_plain(group, min_count))
+        if not bands:
+            skipped.append(g)
+            continue
+        gs = [feat.crank_hz for feat in group]
+        points.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(gs), max(gs))))
+    if not points:
+        raise InsufficientDataError(
+            f"no grid speed has {min_count} normal recordings within {tolerance_hz:g} Hz "
+            f"(speeds {sorted(round(s, 3) for s in speeds)})")
+    meta = dict(metadata or {})
+    meta["grouping"] = {
+        "method": "nearest-grid",
+        "grid": "given" if grid_hz is not None else "auto",
+        "tolerance_hz": tolerance_hz,
+        "speed_correction": speed_correction,
+        "min_count": min_count,
+        "dropped_crank_hz": dropped,
+        "skipped_grid_hz": skipped,
+    }
+    return Baseline(asset=asset, sensor=sensor, grid=tuple(points),
+                    provenance=provenance or Provenance(source="recordings"),
+                    metadata=meta, severity=severity)

@@ -1,0 +1,208 @@
+"""The feature vector of one recording: crank speed, order components, ripple index.
+
+Feature names used by baselines and rules are the component labels
+(``"0.5x"`` … ``"5x"`` for crankshaft orders, ``"1fd"`` … ``"10fd"`` for
+driven-shaft harmonics; amplitudes in °/s) and :data:`RIPPLE_FEATURE`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from numpy.typing import ArrayLike
+
+from diagnostics.errors import FeatureError
+from diagnostics.ripple import DEFAULT_GEAR_RATIO, ripple_index
+
+__all__ = [
+    "COMPONENT_LABELS",
+    "RIPPLE_FEATURE",
+    "Features",
+    "features_from_extraction",
+    "features_from_ias",
+    "ripple_index",
+]
+
+#: The component labels of the extraction: crank orders 0.5x … 5x, then 1fd … 10fd.
+COMPONENT_LABELS: tuple[str, ...] = tuple(f"{k / 2:g}x" for k in range(1, 11)) + tuple(
+    f"{n}fd" for n in range(1, 11)
+)
+#: Name of the ripple index among the features.
+RIPPLE_FEATURE = "ripple_index"
+
+_LABEL = re.compile(r"^\d+(\.\d+)?(x|fd)$")
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise FeatureError(f"{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise FeatureError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise FeatureError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Features:
+    """Features of one recording.
+
+    Parameters
+    ----------
+    crank_hz : float
+        Mean crankshaft rotating frequency f, Hz (> 0).
+    components : dict of str to float
+        Amplitudes (°/s, ≥ 0) keyed by component label (``"0.5x"``, ``"5fd"``, …).
+        A label absent from the dict was not measured.
+    ripple_index : float
+        Ripple index (dimensionless), see :func:`diagnostics.ripple.ripple_index`.
+
+    Raises
+    ------
+    FeatureError
+        A non-positive speed, a malformed label, a negative or non-finite amplitude.
+    """
+
+    crank_hz: float
+    components: dict[str, float] = field(default_factory=dict)
+    ripple_index: float = 0.0
+
+    def __post_init__(self) -> None:
+        crank = _finite("crank_hz", self.crank_hz)
+        if crank <= 0.0:
+            raise FeatureError(f"crank_hz must be positive, got {self.crank_hz!r}")
+        if not isinstance(self.components, Mapping):
+            raise FeatureError("components must be a mapping of label to amplitude")
+        comps: dict[str, float] = {}
+        for label, amp in self.components.items():
+            if not isinstance(label, str) or not _LABEL.match(label):
+                raise FeatureError(
+                    f"component label {label!r} is not of the form '0.5x', '3x' or '5fd'")
+            a = _finite(f"component {label}", amp)
+            if a < 0.0:
+                raise FeatureError(f"component {label} is an amplitude and must be ≥ 0, got {a}")
+            comps[label] = a
+        object.__setattr__(self, "crank_hz", crank)
+        object.__setattr__(self, "components", comps)
+        object.__setattr__(self, "ripple_index", _finite("ripple_index", self.ripple_index))
+
+    def values(self) -> dict[str, float]:
+        """All features by name: the components and :data:`RIPPLE_FEATURE`."""
+        return {**self.components, RIPPLE_FEATURE: self.ripple_index}
+
+    def value(self, name: str) -> float:
+        """The feature ``name``; :class:`FeatureError` if it was not measured."""
+        if name == RIPPLE_FEATURE:
+            return self.ripple_index
+        try:
+            return self.components[name]
+        except KeyError:
+            raise FeatureError(f"feature {name!r} is not in this recording's features "
+                               f"(has {sorted(self.components)})") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form ``{"crank_hz", "components", "ripple_index"}``."""
+        return {"crank_hz": self.crank_hz, "components": dict(self.components),
+                "ripple_index": self.ripple_index}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Features:
+        """Inverse of :meth:`to_dict`; :class:`FeatureError` naming what is wrong."""
+        if not isinstance(data, Mapping):
+            raise FeatureError(f"features must be a JSON object, got {type(data).__name__}")
+        missing = [k for k in ("crank_hz", "components", "ripple_index") if k not in data]
+        if missing:
+            raise FeatureError(f"features lack {', '.join(missing)}")
+        return cls(crank_hz=data["crank_hz"], components=data["components"],
+                   ripple_index=data["ripple_index"])
+
+    def to_json(self) -> str:
+        """JSON text of :meth:`to_dict`."""
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> Features:
+        """Parse :meth:`to_json` output."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FeatureError(f"features are not valid JSON: {exc}") from None
+        return cls.from_dict(data)
+
+
+def features_from_ias(
+    crank_hz: float,
+    components: Mapping[str, float],
+    ias_deg_s: ArrayLike,
+    sample_rate_hz: float,
+    *,
+    gear_ratio: float = DEFAULT_GEAR_RATIO,
+    harmonic_limit_hz: float | None = None,
+) -> Features:
+    """Features from a crank speed, the extracted components and the uniform IAS.
+
+    Parameters
+    ----------
+    crank_hz : float
+        Crankshaft frequency f, Hz.
+    components : mapping of str to float
+        Component amplitudes, °/s, by label.
+    ias_deg_s : array_like
+        Uniformly sampled IAS, °/s (for the ripple index).
+    sample_rate_hz : float
+        Sample rate of ``ias_deg_s``, Hz.
+    gear_ratio : float, optional
+        f_driven / f, default 22/47.
+    harmonic_limit_hz : float, optional
+        The sensor's harmonic limit, Hz (upper edge of the ripple band).
+
+    Returns
+    -------
+    Features
+    """
+    ripple = ripple_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                          harmonic_limit_hz=harmonic_limit_hz)
+    return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple)
+
+
+class _ExtractionLike(Protocol):
+    crank_hz: float
+    components: Mapping[str, float]
+    ias_deg_s: ArrayLike
+    ias_sample_rate_hz: float
+
+
+def features_from_extraction(
+    extraction: _ExtractionLike,
+    *,
+    gear_ratio: float = DEFAULT_GEAR_RATIO,
+    harmonic_limit_hz: float | None = None,
+) -> Features:
+    """Features from an extraction result.
+
+    Parameters
+    ----------
+    extraction : object
+        Anything with ``crank_hz`` (Hz), ``components`` (°/s by label),
+        ``ias_deg_s`` and ``ias_sample_rate_hz`` (Hz), such as the result of
+        ``diagnostics.extract.extract``.
+    gear_ratio : float, optional
+        f_driven / f, default 22/47.
+    harmonic_limit_hz : float, optional
+        The sensor's harmonic limit, Hz.
+
+    Returns
+    -------
+    Features
+    """
+    return features_from_ias(
+        extraction.crank_hz, extraction.components, extraction.ias_deg_s,
+        extraction.ias_sample_rate_hz, gear_ratio=gear_ratio,
+        harmonic_limit_hz=harmonic_limit_hz)

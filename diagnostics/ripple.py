@@ -1,0 +1,328 @@
+"""Ripple index: the small fluctuations near the peaks and troughs of the IAS.
+
+A breathing crack on the driven shaft opens and closes when the twist across
+the shaft changes sign. The twist is, to first order, proportional to the
+driven node's angular acceleration, so the switching happens where the IAS
+waveform has its extrema; the stiffness jump leaves a small, fast ripple on
+the waveform there (Wu et al. 2022, Sections 3.3.2 and 3.4). The index below
+measures how much more fast content the IAS carries in windows around its
+extrema than away from them, relative to the IAS fluctuation itself.
+
+See ``docs/diagnosis.md`` for the definition and its justification.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import fft as sfft
+from scipy.signal import detrend, find_peaks
+from scipy.signal.windows import tukey
+
+from diagnostics.errors import FeatureError
+
+__all__ = ["DEFAULT_GEAR_RATIO", "RippleMeasures", "ripple_index", "ripple_measures"]
+
+#: Pinion/gear tooth ratio Np/Ng of the reference gearbox: f_driven = f * 22/47.
+DEFAULT_GEAR_RATIO = 22.0 / 47.0
+
+#: Width of the raised-cosine transitions of the order-domain filters, in crank orders.
+TRANSITION_ORDERS = 0.2
+#: Lowest order kept in the "smooth" waveform (below it: slow speed wander), crank orders.
+LOW_ORDER = 0.25
+#: Margin of the smooth cutoff above the highest tracked component (5x or 10 fd), orders.
+CUTOFF_MARGIN_ORDERS = 0.3
+#: Usable record needed after the edges are dropped, in crankshaft revolutions.
+MIN_USABLE_REV = 10.0
+
+
+@dataclass(frozen=True)
+class RippleMeasures:
+    """The ripple index and the quantities it is made of.
+
+    Attributes
+    ----------
+    index : float
+        The ripple index (dimensionless), see :func:`ripple_index`.
+    peak_power : float
+        Mean power of the residual in the windows around the extrema, (°/s)².
+    away_power : float
+        Mean power of the residual outside those windows, (°/s)².
+    fluctuation_rms_deg_s : float
+        RMS of the smooth (order-locked, low-frequency) IAS fluctuation, °/s.
+    extrema_count : int
+        Number of peaks plus troughs the windows are centred on.
+    window_fraction : float
+        Fraction of the analysed samples that lie in a window.
+    band_hz : tuple of float
+        Nominal residual band (lower cutoff, upper cutoff), Hz.
+    """
+
+    index: float
+    peak_power: float
+    away_power: float
+    fluctuation_rms_deg_s: float
+    extrema_count: int
+    window_fraction: float
+    band_hz: tuple[float, float]
+
+    @property
+    def near_index(self) -> float:
+        """RMS of the residual in the windows relative to the fluctuation RMS.
+
+        The alternative normalisation that does not subtract the residual away
+        from the extrema: it also grows with stationary noise.
+        """
+        return math.sqrt(self.peak_power) / self.fluctuation_rms_deg_s
+
+    @property
+    def contrast(self) -> float:
+        """Ratio of the residual power in the windows to that away from them."""
+        return self.peak_power / self.away_power if self.away_power > 0.0 else math.inf
+
+
+def _positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise FeatureError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise FeatureError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def _rise(freqs: NDArray[np.float64], edge_hz: float, width_hz: float) -> NDArray[np.float64]:
+    """Raised-cosine step from 0 (below ``edge - width/2``) to 1 (above ``edge + width/2``)."""
+    u = np.clip((freqs - (edge_hz - width_hz / 2.0)) / width_hz, 0.0, 1.0)
+    return 0.5 * (1.0 - np.cos(np.pi * u))
+
+
+def _windows(n: int, centres: NDArray[np.intp], half: int) -> NDArray[np.bool_]:
+    """Boolean mask of the samples within ``half`` samples of any centre."""
+    marks = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(marks, np.clip(centres - half, 0, n), 1)
+    np.add.at(marks, np.clip(centres + half + 1, 0, n), -1)
+    return np.cumsum(marks[:n]) > 0
+
+
+def ripple_measures(
+    ias_deg_s: ArrayLike,
+    sample_rate_hz: float,
+    crank_hz: float,
+    *,
+    gear_ratio: float = DEFAULT_GEAR_RATIO,
+    smooth_order: float | None = None,
+    harmonic_limit_hz: float | None = None,
+    window_rev: float = 0.05,
+    prominence: float = 0.1,
+    taper_rev: float = 2.0,
+    edge_rev: float = 8.0,
+) -> RippleMeasures:
+    """Compute the ripple index of a uniformly sampled IAS and its parts.
+
+    Parameters
+    ----------
+    ias_deg_s : array_like, shape (n,)
+        Instantaneous angular speed (absolute or fluctuation), °/s, uniformly sampled.
+    sample_rate_hz : float
+        Sample rate of ``ias_deg_s``, Hz.
+    crank_hz : float
+        Mean crankshaft rotating frequency f, Hz.
+    gear_ratio : float, optional
+        f_driven / f (Np/Ng); sets the default smooth cutoff above 10 f_driven.
+    smooth_order : float, optional
+        Cutoff between the smooth waveform and the residual, in crank orders.
+        Default: ``max(5, 10 * gear_ratio) + 0.3``, just above the highest
+        tracked component (5x or 10 fd).
+    harmonic_limit_hz : float, optional
+        Upper edge of the residual band, Hz; pass the sensor's harmonic limit
+        (N/4 times the shaft frequency). Default and cap: 0.9 of the Nyquist
+        frequency, less half a transition.
+    window_rev : float, optional
+        Half-width of the window around each extremum, crankshaft revolutions.
+    prominence : float, optional
+        Minimum prominence of an extremum, as a multiple of the RMS of the
+        smooth waveform; smaller wiggles get no window.
+    taper_rev : float, optional
+        Length of the cosine taper at each end before filtering, revolutions.
+    edge_rev : float, optional
+        Length dropped from each end of the analysis (taper and filter edge
+        effects), revolutions. Must be at least ``taper_rev``.
+
+    Returns
+    -------
+    RippleMeasures
+        The index with the powers, RMS, extremum count and window coverage.
+
+    Raises
+    ------
+    FeatureError
+        Non-finite or too short input, a residual band that is empty at this
+        sample rate or harmonic limit, an IAS without fluctuation, or windows
+        that leave no room to measure the residual away from the extrema.
+
+    Notes
+    -----
+    With ``x`` the linearly detrended IAS, both signals are formed in one FFT
+    with raised-cosine order-domain masks (transitions 0.2 orders wide):
+
+    - smooth waveform ``s``: orders 0.25 … ``smooth_order`` (the order-locked
+      content that carries the tracked components);
+    - residual ``r``: ``smooth_order`` … harmonic limit, taken as its analytic
+      signal so that its power ``p = |r_a|²/2`` is an envelope that does not
+      depend on the phase of a tone inside a short window.
+
+    Peaks and troughs of ``s`` with a prominence of at least ``prominence``
+    times ``rms(s)`` get a window of ± ``window_rev`` revolutions. With
+    ``P_near`` and ``P_away`` the mean of ``p`` inside and outside the windows
+    and ``d = P_near - P_away``::
+
+        index = sign(d) * sqrt(|d|) / rms(s)
+
+    i.e. the RMS of the residual that is *added* at the extrema, as a fraction
+    of the fluctuation's RMS. Stationary content in the residual band (sensor
+    noise, steady high harmonics) adds equally to both powers and cancels in
+    expectation; multiplying the IAS by a constant or adding a constant speed
+    leaves the index unchanged; cutoffs and windows are in crank orders and
+    revolutions, so a waveform that is the same function of crank angle gives
+    the same index at any speed.
+    """
+    try:
+        x = np.asarray(ias_deg_s, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise FeatureError("ias_deg_s must be a numeric 1-D array") from None
+    if x.ndim != 1:
+        raise FeatureError(f"ias_deg_s must be 1-D, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise FeatureError("ias_deg_s contains NaN or infinite values")
+    fs = _positive("sample_rate_hz", sample_rate_hz)
+    f = _positive("crank_hz", crank_hz)
+    ratio = _positive("gear_ratio", gear_ratio)
+    for name, value in (("window_rev", window_rev), ("prominence", prominence),
+                        ("taper_rev", taper_rev), ("edge_rev", edge_rev)):
+        _positive(name, value)
+    if edge_rev < taper_rev:
+        raise FeatureError(f"edge_rev ({edge_rev}) must be at least taper_rev ({taper_rev})")
+
+    order_lo = (max(5.0, 10.0 * ratio) + CUTOFF_MARGIN_ORDERS if smooth_order is None
+                else _positive("smooth_order", smooth_order))
+    width = TRANSITION_ORDERS * f
+    nyquist = fs / 2.0
+    f_lo = order_lo * f
+    f_cap = 0.9 * nyquist - width / 2.0
+    f_hi = f_cap if harmonic_limit_hz is None else min(
+        _positive("harmonic_limit_hz", harmonic_limit_hz), f_cap)
+    if f_hi - f_lo < 2.0 * width:
+        raise FeatureError(
+            f"no residual band: its upper edge {f_hi:.1f} Hz (harmonic limit or 0.9 Nyquist) "
+            f"is not above the smooth cutoff {f_lo:.1f} Hz (order {order_lo:g} at "
+            f"{f:g} Hz) by {2.0 * width:.1f} Hz")
+
+    n = x.size
+    per_rev = fs / f
+    guard = round(edge_rev * per_rev)
+    usable = n - 2 * guard
+    if usable < MIN_USABLE_REV * per_rev:
+        raise FeatureError(
+            f"IAS too short for the ripple index: {n / fs:.3g} s holds {n / per_rev:.1f} "
+            f"revolutions; need {MIN_USABLE_REV + 2 * edge_rev:g} at {f:g} Hz")
+
+    scale = float(np.max(np.abs(x)))
+    y = detrend(x, type="linear")
+    taper_len = round(taper_rev * per_rev)
+    y *= tukey(n, alpha=min(1.0, 2.0 * taper_len / n))
+
+    spectrum = sfft.rfft(y)
+    freqs = sfft.rfftfreq(n, d=1.0 / fs)
+    rise_lo = _rise(freqs, f_lo, width)
+    smooth_mask = _rise(freqs, LOW_ORDER * f, width) * (1.0 - rise_lo)
+    resid_mask = rise_lo * (1.0 - _rise(freqs, f_hi, width))
+    smooth = sfft.irfft(spectrum * smooth_mask, n)
+    analytic_spec = np.zeros(n, dtype=np.complex128)
+    analytic_spec[: freqs.size] = 2.0 * spectrum * resid_mask
+    power = 0.5 * np.abs(sfft.ifft(analytic_spec)) ** 2
+
+    s = smooth[guard : n - guard]
+    p = power[guard : n - guard]
+    rms = float(np.sqrt(np.mean(s * s)))
+    if not rms > 1e-9 * scale:
+        raise FeatureError("the IAS has no fluctuation between 0.25 and "
+                           f"{order_lo:g} crank orders; the ripple index is undefined")
+
+    peaks, _ = find_peaks(s, prominence=prominence * rms)
+    troughs, _ = find_peaks(-s, prominence=prominence * rms)
+    extrema = np.concatenate([peaks, troughs])
+    if extrema.size == 0:
+        raise FeatureError("the IAS waveform has no peak or trough to measure the ripple at")
+    near = _windows(s.size, extrema, round(window_rev * per_rev))
+    fraction = float(np.mean(near))
+    if fraction > 0.9:
+        raise FeatureError(
+            f"windows around {extrema.size} extrema cover {100 * fraction:.0f} % of the IAS; "
+            "lower window_rev or raise prominence")
+    p_near = float(np.mean(p[near]))
+    p_away = float(np.mean(p[~near]))
+    d = p_near - p_away
+    index = math.copysign(math.sqrt(abs(d)), d) / rms
+    return RippleMeasures(
+        index=index,
+        peak_power=p_near,
+        away_power=p_away,
+        fluctuation_rms_deg_s=rms,
+        extrema_count=int(extrema.size),
+        window_fraction=fraction,
+        band_hz=(f_lo, f_hi),
+    )
+
+
+def ripple_index(
+    ias_deg_s: ArrayLike,
+    sample_rate_hz: float,
+    crank_hz: float,
+    *,
+    gear_ratio: float = DEFAULT_GEAR_RATIO,
+    harmonic_limit_hz: float | None = None,
+) -> float:
+    """Ripple index of the IAS: the extra fast residual at its peaks and troughs.
+
+    Parameters
+    ----------
+    ias_deg_s : array_like, shape (n,)
+        Instantaneous angular speed, °/s, uniformly sampled.
+    sample_rate_hz : float
+        Sample rate of ``ias_deg_s``, Hz.
+    crank_hz : float
+        Mean crankshaft rotating frequency f, Hz.
+    gear_ratio : float, optional
+        f_driven / f (Np/Ng), default 22/47.
+    harmonic_limit_hz : float, optional
+        Upper edge of the residual band (the sensor's harmonic limit), Hz.
+
+    Returns
+    -------
+    float
+        ``sign(d) sqrt(|d|) / rms(s)``: the RMS of the residual (above the
+        highest tracked order) that is added in windows of ±0.05 revolution
+        around the extrema of the smooth IAS ``s``, relative to the RMS of
+        ``s``. About 0 for a healthy waveform with stationary noise; positive
+        when ripple concentrates at the extrema. Dimensionless.
+
+    Raises
+    ------
+    FeatureError
+        See :func:`ripple_measures`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fs, f = 4000.0, 20.0
+    >>> t = np.arange(int(10 * fs)) / fs
+    >>> smooth = 3000.0 + 100.0 * np.cos(np.pi * f * t)
+    >>> abs(ripple_index(smooth, fs, f)) < 1e-3
+    True
+    """
+    return ripple_measures(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                           harmonic_limit_hz=harmonic_limit_hz).index

@@ -1,0 +1,305 @@
+"""The rule engine: a recording's features against the baseline bands at its speed.
+
+- **Misfire**: the ``0.5x`` component falls below its band's lower edge by
+  more than the misfire margin.
+- **Crack**: the chosen n·f_driven components (default ``5fd``) rise above
+  their bands' upper edges by more than the crack margin *and* the ripple
+  index rises above its band by more than the ripple margin.
+
+Both can hold at once. A speed the baseline does not cover gives the verdict
+``no-baseline``, never ``normal``. Every check is reported as a
+:class:`Finding` with its evidence, exceeded or not.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from diagnostics.baseline import Band, Baseline
+from diagnostics.errors import RuleConfigError
+from diagnostics.features import RIPPLE_FEATURE, Features
+from diagnostics.severity import SeverityModel
+
+__all__ = ["VERDICTS", "Diagnosis", "Finding", "Margin", "RuleConfig", "diagnose"]
+
+Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
+#: Every verdict :func:`diagnose` can return.
+VERDICTS: tuple[str, ...] = ("normal", "misfire", "crack", "misfire+crack", "no-baseline")
+
+
+def _nonneg(what: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RuleConfigError(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0.0:
+        raise RuleConfigError(f"{what} must be finite and ≥ 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Margin:
+    """How far beyond a band's edge a value must lie to count.
+
+    The margin is the largest of ``width_fraction * (max - min)``,
+    ``edge_fraction * |edge|`` and ``absolute`` (feature units), so it stays
+    positive for a band of zero width and scales with the band otherwise.
+
+    Parameters
+    ----------
+    width_fraction : float
+        Fraction of the band's width.
+    edge_fraction : float
+        Fraction of the edge's magnitude (a relative margin).
+    absolute : float
+        Floor in the feature's units (°/s for components).
+    """
+
+    width_fraction: float = 0.25
+    edge_fraction: float = 0.0
+    absolute: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("width_fraction", "edge_fraction", "absolute"):
+            object.__setattr__(self, name, _nonneg(f"margin {name}", getattr(self, name)))
+
+    def of(self, band: Band, edge: float) -> float:
+        """The margin for ``band`` at its edge ``edge``."""
+        return max(self.width_fraction * band.width, self.edge_fraction * abs(edge),
+                   self.absolute)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain-JSON form."""
+        return {"width_fraction": self.width_fraction, "edge_fraction": self.edge_fraction,
+                "absolute": self.absolute}
+
+
+@dataclass(frozen=True)
+class RuleConfig:
+    """Configuration of the misfire and crack rules.
+
+    Parameters
+    ----------
+    misfire_feature : str
+        Component whose drop signals misfire (``"0.5x"``).
+    misfire_margin : Margin
+        Default: a quarter of the band width, at least 2 % of the lower edge.
+    crack_features : sequence of str
+        n·f_driven components whose rise signals a crack (``("5fd",)``).
+    crack_mode : {"any", "all"}
+        Whether any or all of ``crack_features`` must rise.
+    crack_margin : Margin
+        Default: a quarter of the band width, at least 2 % of the upper edge.
+    ripple_margin : Margin
+        Default: a quarter of the ripple band's width.
+    crack_requires_ripple : bool
+        The crack rule needs the ripple index too (the paper's rule); False
+        uses the components alone.
+    """
+
+    misfire_feature: str = "0.5x"
+    misfire_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
+    crack_features: tuple[str, ...] = ("5fd",)
+    crack_mode: str = "any"
+    crack_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
+    ripple_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.0))
+    crack_requires_ripple: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.misfire_feature, str) or not self.misfire_feature:
+            raise RuleConfigError("misfire_feature must be a feature name")
+        feats = self.crack_features
+        if isinstance(feats, str) or not isinstance(feats, Sequence) or not feats:
+            raise RuleConfigError("crack_features must be a non-empty list of feature names")
+        if not all(isinstance(f, str) and f for f in feats):
+            raise RuleConfigError(f"crack_features must be feature names, got {feats!r}")
+        if RIPPLE_FEATURE in feats:
+            raise RuleConfigError("the ripple index is its own crack condition, not a component")
+        if self.crack_mode not in ("any", "all"):
+            raise RuleConfigError(f"crack_mode must be 'any' or 'all', got {self.crack_mode!r}")
+        for name in ("misfire_margin", "crack_margin", "ripple_margin"):
+            if not isinstance(getattr(self, name), Margin):
+                raise RuleConfigError(f"{name} must be a Margin")
+        object.__setattr__(self, "crack_features", tuple(feats))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (for reports)."""
+        return {"misfire_feature": self.misfire_feature,
+                "misfire_margin": self.misfire_margin.to_dict(),
+                "crack_features": list(self.crack_features), "crack_mode": self.crack_mode,
+                "crack_margin": self.crack_margin.to_dict(),
+                "ripple_margin": self.ripple_margin.to_dict(),
+                "crack_requires_ripple": self.crack_requires_ripple}
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One rule check with its evidence.
+
+    Attributes
+    ----------
+    rule : {"misfire", "crack"}
+    feature : str
+        Feature checked.
+    value : float
+        Measured value (°/s for components).
+    band : Band
+        Normal band at the recording's speed.
+    margin : float
+        Margin beyond the edge, feature units.
+    threshold : float
+        ``band.min - margin`` (direction "below") or ``band.max + margin`` ("above").
+    direction : {"below", "above"}
+        Which side of the band the fault drives the feature to.
+    exceeded : bool
+        The value lies beyond the threshold.
+    severity : dict or None
+        Severity estimate for an exceeded check where a relation exists.
+    """
+
+    rule: str
+    feature: str
+    value: float
+    band: Band
+    margin: float
+    threshold: float
+    direction: str
+    exceeded: bool
+    severity: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"rule": self.rule, "feature": self.feature, "value": self.value,
+                "band": self.band.to_dict(), "margin": self.margin,
+                "threshold": self.threshold, "direction": self.direction,
+                "exceeded": self.exceeded, "severity": self.severity}
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """The verdict on one recording with its evidence.
+
+    Attributes
+    ----------
+    verdict : str
+        One of :data:`VERDICTS`.
+    crank_hz : float
+        Measured crank speed, Hz.
+    findings : tuple of Finding
+        Every check made (empty for ``no-baseline``).
+    components : dict of str to float
+        The recording's component amplitudes, °/s.
+    ripple_index : float
+        The recording's ripple index.
+    reason : str or None
+        Why there is no verdict (``no-baseline``), else None.
+    """
+
+    verdict: str
+    crank_hz: float
+    findings: tuple[Finding, ...] = ()
+    components: dict[str, float] = field(default_factory=dict)
+    ripple_index: float = 0.0
+    reason: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason"}``."""
+        return {"verdict": self.verdict, "crank_hz": self.crank_hz,
+                "findings": [f.to_dict() for f in self.findings],
+                "components": dict(self.components), "ripple_index": self.ripple_index,
+                "reason": self.reason}
+
+
+def _check(rule: str, feature: str, value: float, band: Band, margin: Margin,
+           direction: str) -> Finding:
+    if direction == "below":
+        m = margin.of(band, band.min)
+        threshold = band.min - m
+        exceeded = value < threshold
+    else:
+        m = margin.of(band, band.max)
+        threshold = band.max + m
+        exceeded = value > threshold
+    return Finding(rule=rule, feature=feature, value=value, band=band, margin=m,
+                   threshold=threshold, direction=direction, exceeded=exceeded)
+
+
+def _graded(finding: Finding, model: SeverityModel | None, crank_hz: float) -> Finding:
+    if model is None or not finding.exceeded:
+        return finding
+    est = model.estimate(finding.rule, finding.feature, finding.value, crank_hz,
+                         normal_mean=finding.band.mean)
+    return Finding(**{**finding.__dict__, "severity": est})
+
+
+def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None = None,
+             severity: SeverityModel | None = None) -> Diagnosis:
+    """Diagnose one recording against a baseline.
+
+    Parameters
+    ----------
+    features : Features
+        The recording's features.
+    baseline : Baseline
+        Normal bands of the same asset and sensor.
+    rules : RuleConfig, optional
+        Features and margins of the rules; default :class:`RuleConfig()`.
+    severity : SeverityModel, optional
+        Severity relations; default the baseline's own, if any.
+
+    Returns
+    -------
+    Diagnosis
+        ``misfire`` / ``crack`` / ``misfire+crack`` when the rules fire,
+        ``normal`` when none does, ``no-baseline`` when the baseline does not
+        cover the recording's speed or lacks a band a rule needs there.
+
+    Raises
+    ------
+    FeatureError
+        The recording lacks a feature a rule needs.
+    """
+    cfg = rules if rules is not None else RuleConfig()
+    model = severity if severity is not None else baseline.severity
+    f = features.crank_hz
+
+    def result(verdict: str, findings: Sequence[Finding] = (), reason: str | None = None
+               ) -> Diagnosis:
+        return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings),
+                         components=dict(features.components),
+                         ripple_index=features.ripple_index, reason=reason)
+
+    bands = baseline.bands_at(f)
+    if bands is None:
+        lo, hi = baseline.speed_range_hz
+        return result("no-baseline", reason=(
+            f"crank speed {f:.3f} Hz is outside the baseline's range {lo:.3f}–{hi:.3f} Hz"))
+    needed = [cfg.misfire_feature, *cfg.crack_features]
+    if cfg.crack_requires_ripple:
+        needed.append(RIPPLE_FEATURE)
+    missing = [n for n in needed if n not in bands]
+    if missing:
+        return result("no-baseline", reason=(
+            f"the baseline has no band for {', '.join(missing)} at {f:.3f} Hz"))
+    grid = baseline.grid_hz
+    f_sev = min(max(f, grid[0]), grid[-1])
+
+    misfire = _graded(_check("misfire", cfg.misfire_feature,
+                             features.value(cfg.misfire_feature), bands[cfg.misfire_feature],
+                             cfg.misfire_margin, "below"), model, f_sev)
+    comps = [_check("crack", name, features.value(name), bands[name], cfg.crack_margin, "above")
+             for name in cfg.crack_features]
+    combine = any if cfg.crack_mode == "any" else all
+    crack = combine(c.exceeded for c in comps)
+    ripple: list[Finding] = []
+    if cfg.crack_requires_ripple:
+        ripple.append(_check("crack", RIPPLE_FEATURE, features.ripple_index,
+                             bands[RIPPLE_FEATURE], cfg.ripple_margin, "above"))
+        crack = crack and ripple[0].exceeded
+    if crack:  # grade the components only when the crack rule as a whole holds
+        comps = [_graded(c, model, f_sev) for c in comps]
+    verdict = ("misfire+crack" if misfire.exceeded and crack else "misfire" if misfire.exceeded
+               else "crack" if crack else "normal")
+    return result(verdict, [misfire, *comps, *ripple])

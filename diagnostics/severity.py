@@ -1,0 +1,406 @@
+"""Severity estimates from simulated feature–severity tables.
+
+A :class:`SeverityModel` is plain data: for each fault a
+:class:`SeverityRelation` holds, per grid speed, a monotone table (a
+:class:`SeverityCurve`) from a feature measure to a severity — misfire
+fraction against the ratio of ``0.5x`` to its normal value, open-crack
+stiffness ratio against the ``5fd`` amplitude — and a :class:`DepthMap`
+from stiffness ratio to the crack depth the faithful crack model gives.
+The tables are filled from simulation by the service; here they are only
+stored, checked and interpolated.
+
+Interpolation is piecewise linear in the measure (monotone tables stay
+monotone) and linear in speed between the two neighbouring grid speeds; a
+measure beyond a table is clamped to the table's end and flagged; a speed
+outside the tables' range gives no estimate.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from diagnostics.errors import SeverityModelError
+
+__all__ = ["FAULTS", "MEASURES", "DepthMap", "SeverityCurve", "SeverityModel",
+           "SeverityRelation"]
+
+Fault = Literal["misfire", "crack"]
+Measure = Literal["value", "ratio_to_normal"]
+#: Faults a severity relation can belong to.
+FAULTS: tuple[str, ...] = ("misfire", "crack")
+#: How a relation's table reads the feature: the value itself, or value / normal mean.
+MEASURES: tuple[str, ...] = ("value", "ratio_to_normal")
+
+_FORMAT = "iasmon-severity"
+_VERSION = 1
+
+
+def _floats(name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, str | bytes) or not isinstance(values, Sequence):
+        raise SeverityModelError(f"{name} must be a list of numbers")
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise SeverityModelError(f"{name} holds a non-number {v!r}")
+        if not math.isfinite(v):
+            raise SeverityModelError(f"{name} holds a non-finite value {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _direction(name: str, ys: tuple[float, ...]) -> int:
+    """+1 non-decreasing, -1 non-increasing, 0 constant; error if neither."""
+    d = np.diff(ys)
+    if np.all(d >= 0) and np.any(d > 0):
+        return 1
+    if np.all(d <= 0) and np.any(d < 0):
+        return -1
+    if np.all(d == 0):
+        return 0
+    raise SeverityModelError(f"{name} is not monotone: {list(ys)}")
+
+
+def _require(data: Mapping[str, Any], what: str, *keys: str) -> None:
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise SeverityModelError(f"{what} lacks {', '.join(missing)}")
+
+
+def _mapping(data: Any, what: str) -> Mapping[str, Any]:
+    if not isinstance(data, Mapping):
+        raise SeverityModelError(f"{what} must be a JSON object, got {type(data).__name__}")
+    return data
+
+
+@dataclass(frozen=True)
+class SeverityCurve:
+    """A monotone table measure → severity at one grid speed.
+
+    Parameters
+    ----------
+    crank_hz : float
+        Grid speed of the table, Hz.
+    measures : sequence of float
+        Feature measures (value in °/s, or a ratio), strictly monotone, ≥ 2 points.
+    severities : sequence of float
+        Severity at each measure, monotone in the measure.
+
+    Raises
+    ------
+    SeverityModelError
+        Fewer than 2 points, unequal lengths, non-finite or non-monotone values.
+    """
+
+    crank_hz: float
+    measures: tuple[float, ...]
+    severities: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        (speed,) = _floats("crank_hz", [self.crank_hz])
+        if speed <= 0.0:
+            raise SeverityModelError(f"severity curve speed must be positive, got {speed}")
+        xs = _floats("measures", self.measures)
+        ys = _floats("severities", self.severities)
+        if len(xs) != len(ys) or len(xs) < 2:
+            raise SeverityModelError(
+                f"severity curve at {speed:g} Hz needs ≥ 2 (measure, severity) pairs of equal "
+                f"length, got {len(xs)} and {len(ys)}")
+        order = np.argsort(xs)
+        xs = tuple(xs[i] for i in order)
+        ys = tuple(ys[i] for i in order)
+        if np.any(np.diff(xs) <= 0):
+            raise SeverityModelError(f"severity curve at {speed:g} Hz repeats a measure: {xs}")
+        _direction(f"severities of the curve at {speed:g} Hz", ys)
+        object.__setattr__(self, "crank_hz", speed)
+        object.__setattr__(self, "measures", xs)
+        object.__setattr__(self, "severities", ys)
+
+    def estimate(self, measure: float) -> tuple[float, str | None]:
+        """Severity at ``measure`` and a clamp flag (``"below-table"``/``"above-table"``)."""
+        flag = ("below-table" if measure < self.measures[0]
+                else "above-table" if measure > self.measures[-1] else None)
+        return float(np.interp(measure, self.measures, self.severities)), flag
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"crank_hz": self.crank_hz, "measures": list(self.measures),
+                "severities": list(self.severities)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> SeverityCurve:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "severity curve")
+        _require(d, "severity curve", "crank_hz", "measures", "severities")
+        return cls(crank_hz=d["crank_hz"], measures=d["measures"], severities=d["severities"])
+
+
+@dataclass(frozen=True)
+class SeverityRelation:
+    """The simulated relation between one feature and one fault's severity.
+
+    Parameters
+    ----------
+    fault : {"misfire", "crack"}
+        The rule whose findings this relation grades.
+    feature : str
+        Feature name, e.g. ``"0.5x"`` or ``"5fd"``.
+    severity : str
+        Name of the severity, e.g. ``"misfire_fraction"`` or ``"stiffness_ratio"``.
+    measure : {"value", "ratio_to_normal"}
+        The tables' abscissa: the feature value, or the value divided by the
+        normal mean at that speed (taken from the baseline band).
+    curves : sequence of SeverityCurve
+        One table per grid speed, distinct speeds; all monotone the same way.
+    """
+
+    fault: str
+    feature: str
+    severity: str
+    measure: str
+    curves: tuple[SeverityCurve, ...]
+
+    def __post_init__(self) -> None:
+        if self.fault not in FAULTS:
+            raise SeverityModelError(f"fault must be one of {FAULTS}, got {self.fault!r}")
+        if self.measure not in MEASURES:
+            raise SeverityModelError(f"measure must be one of {MEASURES}, got {self.measure!r}")
+        for name in ("feature", "severity"):
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise SeverityModelError(f"severity relation {name} must be a non-empty string")
+        curves = tuple(sorted(self.curves, key=lambda c: c.crank_hz))
+        if not curves:
+            raise SeverityModelError(f"severity relation {self.severity!r} has no curve")
+        speeds = [c.crank_hz for c in curves]
+        if len(set(speeds)) != len(speeds):
+            raise SeverityModelError(f"severity relation {self.severity!r} repeats a speed: "
+                                     f"{speeds}")
+        dirs = {_direction("severities", c.severities) for c in curves} - {0}
+        if len(dirs) > 1:
+            raise SeverityModelError(
+                f"severity relation {self.severity!r}: curves disagree on the direction")
+        object.__setattr__(self, "curves", curves)
+
+    @property
+    def speeds_hz(self) -> tuple[float, ...]:
+        """Grid speeds of the tables, Hz, ascending."""
+        return tuple(c.crank_hz for c in self.curves)
+
+    def estimate(self, value: float, crank_hz: float, *,
+                 normal_mean: float | None = None) -> dict[str, Any] | None:
+        """Severity for a measured feature value at a crank speed.
+
+        Parameters
+        ----------
+        value : float
+            Measured feature value (°/s for components).
+        crank_hz : float
+            Crank speed, Hz.
+        normal_mean : float, optional
+            Normal mean of the feature at this speed; required when
+            ``measure == "ratio_to_normal"``.
+
+        Returns
+        -------
+        dict or None
+            ``{severity: s, "measure": kind, "x": abscissa, "clamped": flag}``;
+            None when the speed is outside the tables or the normal mean is
+            missing or not positive.
+        """
+        if self.measure == "ratio_to_normal":
+            if normal_mean is None or not normal_mean > 0.0:
+                return None
+            x = value / normal_mean
+        else:
+            x = value
+        speeds = self.speeds_hz
+        if not speeds[0] <= crank_hz <= speeds[-1]:
+            return None
+        j = int(np.searchsorted(speeds, crank_hz, side="left"))
+        if speeds[j] == crank_hz:
+            s, flag = self.curves[j].estimate(x)
+        else:
+            lo, hi = self.curves[j - 1], self.curves[j]
+            w = (crank_hz - lo.crank_hz) / (hi.crank_hz - lo.crank_hz)
+            s_lo, f_lo = lo.estimate(x)
+            s_hi, f_hi = hi.estimate(x)
+            s = (1.0 - w) * s_lo + w * s_hi
+            flag = f_lo or f_hi
+        return {self.severity: s, "measure": self.measure, "x": x, "clamped": flag}
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"fault": self.fault, "feature": self.feature, "severity": self.severity,
+                "measure": self.measure, "curves": [c.to_dict() for c in self.curves]}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> SeverityRelation:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "severity relation")
+        _require(d, "severity relation", "fault", "feature", "severity", "measure", "curves")
+        curves = d["curves"]
+        if not isinstance(curves, list):
+            raise SeverityModelError("severity relation curves must be a list")
+        return cls(fault=d["fault"], feature=d["feature"], severity=d["severity"],
+                   measure=d["measure"], curves=tuple(SeverityCurve.from_dict(c) for c in curves))
+
+
+@dataclass(frozen=True)
+class DepthMap:
+    """Open-crack stiffness ratio → crack depth of the faithful crack model.
+
+    Parameters
+    ----------
+    stiffness_ratios : sequence of float
+        Open-crack stiffness ratios K_open/K_d0 in (0, 1], strictly monotone.
+    depths_mm : sequence of float
+        Crack depth (mm, ≥ 0) giving each ratio; monotone (deeper → lower ratio).
+    """
+
+    stiffness_ratios: tuple[float, ...]
+    depths_mm: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        rs = _floats("stiffness_ratios", self.stiffness_ratios)
+        ds = _floats("depths_mm", self.depths_mm)
+        if len(rs) != len(ds) or len(rs) < 2:
+            raise SeverityModelError("depth map needs ≥ 2 (stiffness ratio, depth) pairs of "
+                                     f"equal length, got {len(rs)} and {len(ds)}")
+        if any(not 0.0 < r <= 1.0 for r in rs) or any(d < 0.0 for d in ds):
+            raise SeverityModelError("depth map: ratios must lie in (0, 1] and depths be ≥ 0")
+        order = np.argsort(rs)
+        rs = tuple(rs[i] for i in order)
+        ds = tuple(ds[i] for i in order)
+        if np.any(np.diff(rs) <= 0):
+            raise SeverityModelError(f"depth map repeats a stiffness ratio: {rs}")
+        if _direction("depth map depths", ds) > 0:
+            raise SeverityModelError("depth map: a deeper crack must give a lower stiffness ratio")
+        object.__setattr__(self, "stiffness_ratios", rs)
+        object.__setattr__(self, "depths_mm", ds)
+
+    def depth_mm(self, stiffness_ratio: float) -> tuple[float | None, str | None]:
+        """Depth for a stiffness ratio, and a note when it is outside the table.
+
+        A ratio below the table (a softer crack than the deepest tabulated)
+        gives ``None``: the faithful model has no depth for it.
+        """
+        rs, ds = self.stiffness_ratios, self.depths_mm
+        if stiffness_ratio < rs[0]:
+            return None, (f"stiffness ratio {stiffness_ratio:.3g} is below what the faithful "
+                          f"crack model reaches (deepest {ds[0]:g} mm gives {rs[0]:.4g})")
+        if stiffness_ratio > rs[-1]:
+            return ds[-1], (f"stiffness ratio {stiffness_ratio:.4g} is above the table; "
+                            f"shallowest tabulated depth {ds[-1]:g} mm")
+        return float(np.interp(stiffness_ratio, rs, ds)), None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"stiffness_ratios": list(self.stiffness_ratios), "depths_mm": list(self.depths_mm)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> DepthMap:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "depth map")
+        _require(d, "depth map", "stiffness_ratios", "depths_mm")
+        return cls(stiffness_ratios=d["stiffness_ratios"], depths_mm=d["depths_mm"])
+
+
+@dataclass(frozen=True)
+class SeverityModel:
+    """Severity relations for the faults, with the crack depth map.
+
+    Parameters
+    ----------
+    relations : sequence of SeverityRelation
+        At most one per (fault, feature).
+    crack_depth : DepthMap, optional
+        Applied to a relation whose severity is ``"stiffness_ratio"``.
+    metadata : dict, optional
+        Free provenance (simulation seed, parameter set, ...), plain JSON.
+    """
+
+    relations: tuple[SeverityRelation, ...] = ()
+    crack_depth: DepthMap | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        keys = [(r.fault, r.feature) for r in self.relations]
+        if len(set(keys)) != len(keys):
+            raise SeverityModelError(f"severity model repeats a (fault, feature): {keys}")
+        if not isinstance(self.metadata, Mapping):
+            raise SeverityModelError("severity model metadata must be a JSON object")
+        object.__setattr__(self, "relations", tuple(self.relations))
+
+    def relation(self, fault: str, feature: str) -> SeverityRelation | None:
+        """The relation grading ``fault`` from ``feature``, if any."""
+        for r in self.relations:
+            if r.fault == fault and r.feature == feature:
+                return r
+        return None
+
+    def estimate(self, fault: str, feature: str, value: float, crank_hz: float, *,
+                 normal_mean: float | None = None) -> dict[str, Any] | None:
+        """Severity for a finding; adds ``depth_mm`` (and a note) for a stiffness ratio.
+
+        Returns None when no relation covers ``(fault, feature)`` at this speed.
+        """
+        rel = self.relation(fault, feature)
+        if rel is None:
+            return None
+        est = rel.estimate(value, crank_hz, normal_mean=normal_mean)
+        if est is None:
+            return None
+        if rel.severity == "stiffness_ratio" and self.crack_depth is not None:
+            depth, note = self.crack_depth.depth_mm(est["stiffness_ratio"])
+            est["depth_mm"] = depth
+            if note is not None:
+                est["depth_note"] = note
+        return est
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"format": _FORMAT, "version": _VERSION,
+                "relations": [r.to_dict() for r in self.relations],
+                "crack_depth": None if self.crack_depth is None else self.crack_depth.to_dict(),
+                "metadata": dict(self.metadata)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> SeverityModel:
+        """Inverse of :meth:`to_dict`; :class:`SeverityModelError` naming what is wrong."""
+        d = _mapping(data, "severity model")
+        if d.get("format", _FORMAT) != _FORMAT:
+            raise SeverityModelError(f"not a severity model (format {d.get('format')!r})")
+        if d.get("version", _VERSION) != _VERSION:
+            raise SeverityModelError(f"unsupported severity model version {d.get('version')!r}")
+        rels = d.get("relations", [])
+        if not isinstance(rels, list):
+            raise SeverityModelError("severity model relations must be a list")
+        depth = d.get("crack_depth")
+        return cls(relations=tuple(SeverityRelation.from_dict(r) for r in rels),
+                   crack_depth=None if depth is None else DepthMap.from_dict(depth),
+                   metadata=dict(_mapping(d.get("metadata", {}), "severity model metadata")))
+
+    def save(self, path: str | Path) -> None:
+        """Write the model as JSON to ``path``."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False))
+
+    @classmethod
+    def load(cls, path: str | Path) -> SeverityModel:
+        """Read a model written by :meth:`save`."""
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise SeverityModelError(f"cannot read severity model {path}: "
+                                     f"{exc.strerror or exc}") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SeverityModelError(f"severity model {path} is not valid JSON: {exc}") from None
+        return cls.from_dict(data)
