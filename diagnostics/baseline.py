@@ -27,7 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics.errors import BaselineError, InsufficientDataError, NoBaselineError
+from diagnostics.errors import (
+    BaselineError,
+    InsufficientDataError,
+    NoBaselineError,
+    SeverityModelError,
+)
 from diagnostics.features import Features
 from diagnostics.severity import SeverityModel
 
@@ -409,13 +414,17 @@ class Baseline:
         if not isinstance(grid, list):
             raise BaselineError("baseline grid must be a list of grid points")
         severity = d.get("severity")
+        try:
+            model = None if severity is None else SeverityModel.from_dict(severity)
+        except SeverityModelError as exc:
+            raise BaselineError(f"severity model: {exc}") from None
         return cls(
             asset=d["asset"],
             sensor=d["sensor"],
             grid=tuple(GridPoint.from_dict(g) for g in grid),
             provenance=Provenance.from_dict(d["provenance"]),
             metadata=dict(_mapping(d.get("metadata", {}), "baseline metadata")),
-            severity=None if severity is None else SeverityModel.from_dict(severity),
+            severity=model,
         )
 
     def to_json(self) -> str:

@@ -1,0 +1,248 @@
+"""Tests of diagnostics.rules on constructed feature vectors and baselines.
+
+Thresholds are computed here from the documented margins (docs/diagnosis.md):
+misfire below ``min - max(0.25 width, 0.02 |min|)``, a crack component above
+``max + max(0.25 width, 0.02 |max|)``, the ripple index above
+``max + 0.25 width``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from numpy.testing import assert_allclose
+
+from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
+from diagnostics.errors import FeatureError, RuleConfigError
+from diagnostics.features import Features
+from diagnostics.rules import VERDICTS, Margin, RuleConfig, diagnose
+from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
+
+
+def band(lo: float, hi: float, count: int = 20) -> Band:
+    return Band(min=lo, max=hi, mean=0.5 * (lo + hi), std=(hi - lo) / 4, count=count)
+
+
+def make_baseline(severity: SeverityModel | None = None) -> Baseline:
+    grid = (
+        GridPoint(20.0, {"0.5x": band(100.0, 110.0), "5fd": band(1.8, 2.0),
+                         "6fd": band(1.0, 1.2), "ripple_index": band(-0.002, 0.004)}),
+        GridPoint(40.0, {"0.5x": band(40.0, 44.0), "5fd": band(3.0, 3.4),
+                         "6fd": band(2.0, 2.2), "ripple_index": band(-0.002, 0.004)}),
+    )
+    return Baseline(asset="beta14-tmc40p#1", sensor="driven-encoder", grid=grid,
+                    provenance=Provenance(source="simulation", seed=1,
+                                          created_at="2026-12-12T05:00:00Z"),
+                    severity=severity)
+
+
+# thresholds at 20 Hz from the documented margins
+MISFIRE_20 = 100.0 - max(0.25 * 10.0, 0.02 * 100.0)  # 97.5
+CRACK_20 = 2.0 + max(0.25 * 0.2, 0.02 * 2.0)  # 2.05
+RIPPLE_20 = 0.004 + 0.25 * 0.006  # 0.0055
+EPS = 1e-6
+
+
+def feats(crank_hz: float = 20.0, half: float = 105.0, fd5: float = 1.9,
+          ripple: float = 0.001, fd6: float = 1.1) -> Features:
+    return Features(crank_hz=crank_hz, components={"0.5x": half, "5fd": fd5, "6fd": fd6},
+                    ripple_index=ripple)
+
+
+class TestMisfire:
+    def test_inside_band_is_normal(self) -> None:
+        d = diagnose(feats(), make_baseline())
+        assert d.verdict == "normal"
+        assert not any(f.exceeded for f in d.findings)
+
+    def test_just_inside_the_margin(self) -> None:
+        d = diagnose(feats(half=MISFIRE_20 + EPS), make_baseline())
+        assert d.verdict == "normal"
+        m = d.findings[0]
+        assert (m.rule, m.feature, m.direction) == ("misfire", "0.5x", "below")
+        assert_allclose([m.margin, m.threshold], [2.5, MISFIRE_20], rtol=1e-12)
+        assert m.value < m.band.min and not m.exceeded
+
+    def test_just_outside_the_margin(self) -> None:
+        d = diagnose(feats(half=MISFIRE_20 - EPS), make_baseline())
+        assert d.verdict == "misfire"
+        assert d.findings[0].exceeded
+
+    def test_edge_fraction_governs_a_narrow_band(self) -> None:
+        bl = Baseline(asset="a", sensor="s", provenance=Provenance(source="recordings"),
+                      grid=(GridPoint(20.0, {"0.5x": band(100.0, 100.0, 1), "5fd": band(2, 2, 1),
+                                             "ripple_index": band(0.0, 0.0, 1)}),))
+        assert diagnose(feats(half=98.0 + EPS, fd5=2.0), bl).verdict == "normal"
+        assert diagnose(feats(half=98.0 - EPS, fd5=2.0), bl).verdict == "misfire"
+
+
+class TestCrack:
+    def test_components_and_ripple_above(self) -> None:
+        d = diagnose(feats(fd5=CRACK_20 + EPS, ripple=RIPPLE_20 + EPS), make_baseline())
+        assert d.verdict == "crack"
+        by = {f.feature: f for f in d.findings}
+        assert_allclose(by["5fd"].threshold, CRACK_20, rtol=1e-12)
+        assert_allclose(by["ripple_index"].threshold, RIPPLE_20, rtol=1e-12)
+        assert by["5fd"].exceeded and by["ripple_index"].exceeded
+
+    @pytest.mark.parametrize(("fd5", "ripple"), [
+        (CRACK_20 - EPS, RIPPLE_20 + EPS),  # ripple alone
+        (CRACK_20 + EPS, RIPPLE_20 - EPS),  # components alone
+        (CRACK_20 - EPS, RIPPLE_20 - EPS),  # both just inside
+    ])
+    def test_needs_both(self, fd5: float, ripple: float) -> None:
+        assert diagnose(feats(fd5=fd5, ripple=ripple), make_baseline()).verdict == "normal"
+
+    def test_ripple_not_required(self) -> None:
+        rules = RuleConfig(crack_requires_ripple=False)
+        d = diagnose(feats(fd5=CRACK_20 + EPS, ripple=0.0), make_baseline(), rules=rules)
+        assert d.verdict == "crack"
+        assert [f.feature for f in d.findings] == ["0.5x", "5fd"]
+
+    def test_several_components_any_or_all(self) -> None:
+        crack6 = 1.2 + max(0.25 * 0.2, 0.02 * 1.2)
+        f = feats(fd5=CRACK_20 + EPS, fd6=crack6 - EPS, ripple=1.0)
+        any_rule = RuleConfig(crack_features=("5fd", "6fd"), crack_mode="any")
+        all_rule = RuleConfig(crack_features=("5fd", "6fd"), crack_mode="all")
+        assert diagnose(f, make_baseline(), rules=any_rule).verdict == "crack"
+        assert diagnose(f, make_baseline(), rules=all_rule).verdict == "normal"
+        f2 = feats(fd5=CRACK_20 + EPS, fd6=crack6 + EPS, ripple=1.0)
+        assert diagnose(f2, make_baseline(), rules=all_rule).verdict == "crack"
+
+    def test_default_component_is_5fd(self) -> None:
+        # 6fd far above its band does not matter to the default rule
+        d = diagnose(feats(fd6=50.0, ripple=1.0), make_baseline())
+        assert d.verdict == "normal"
+
+
+class TestBoth:
+    def test_misfire_and_crack(self) -> None:
+        d = diagnose(feats(half=MISFIRE_20 - EPS, fd5=CRACK_20 + EPS, ripple=RIPPLE_20 + EPS),
+                     make_baseline())
+        assert d.verdict == "misfire+crack"
+        assert [f.exceeded for f in d.findings] == [True, True, True]
+
+
+class TestSpeed:
+    def test_interpolated_thresholds_between_grid_speeds(self) -> None:
+        # 30 Hz: 0.5x band [70, 77], 5fd band [2.4, 2.7], ripple band [-0.002, 0.004]
+        mis = 70.0 - max(0.25 * 7.0, 0.02 * 70.0)
+        cr = 2.7 + max(0.25 * 0.3, 0.02 * 2.7)
+        bl = make_baseline()
+        assert diagnose(feats(30.0, half=mis + EPS, fd5=2.5), bl).verdict == "normal"
+        assert diagnose(feats(30.0, half=mis - EPS, fd5=2.5), bl).verdict == "misfire"
+        assert diagnose(feats(30.0, half=73.0, fd5=cr + EPS, ripple=RIPPLE_20 + EPS),
+                        bl).verdict == "crack"
+        assert diagnose(feats(30.0, half=73.0, fd5=cr - EPS, ripple=RIPPLE_20 + EPS),
+                        bl).verdict == "normal"
+        d = diagnose(feats(30.0, half=mis - EPS, fd5=2.5), bl)
+        assert_allclose([d.findings[0].band.min, d.findings[0].band.max], [70.0, 77.0],
+                        rtol=1e-12)
+
+    @pytest.mark.parametrize("crank_hz", [19.99, 40.01, 10.0, 60.0])
+    def test_out_of_grid_is_no_baseline(self, crank_hz: float) -> None:
+        # a recording with an obvious misfire is still not called: there is no band
+        d = diagnose(feats(crank_hz, half=1.0), make_baseline())
+        assert d.verdict == "no-baseline"
+        assert d.findings == ()
+        assert d.reason is not None and "outside the baseline's range" in d.reason
+
+    def test_missing_band_is_no_baseline(self) -> None:
+        rules = RuleConfig(crack_features=("7fd",))
+        d = diagnose(feats(), make_baseline(), rules=rules)
+        assert d.verdict == "no-baseline"
+        assert d.reason is not None and "7fd" in d.reason
+
+    def test_missing_feature_in_recording(self) -> None:
+        f = Features(crank_hz=20.0, components={"0.5x": 105.0}, ripple_index=0.0)
+        with pytest.raises(FeatureError, match="'5fd'"):
+            diagnose(f, make_baseline())
+
+
+def severity_model() -> SeverityModel:
+    mis = SeverityRelation("misfire", "0.5x", "misfire_fraction", "ratio_to_normal",
+                           (SeverityCurve(20.0, (0.72, 1.0), (1.0, 0.0)),
+                            SeverityCurve(40.0, (0.70, 1.0), (1.0, 0.0))))
+    crk = SeverityRelation("crack", "5fd", "stiffness_ratio", "value",
+                           (SeverityCurve(20.0, (2.0, 13.0), (1.0, 0.3)),))
+    return SeverityModel(relations=(mis, crk),
+                         crack_depth=DepthMap((0.3, 1.0), (8.0, 0.0)))
+
+
+class TestSeverity:
+    def test_misfire_fraction(self) -> None:
+        # 0.5x = 0.86 of the normal mean 105: halfway down the 20 Hz table
+        d = diagnose(feats(half=0.86 * 105.0), make_baseline(severity_model()))
+        assert d.verdict == "misfire"
+        sev = d.findings[0].severity
+        assert sev is not None
+        assert_allclose(sev["misfire_fraction"], 0.5, rtol=1e-9)
+        assert_allclose(sev["x"], 0.86, rtol=1e-12)
+
+    def test_crack_stiffness_ratio_and_depth(self) -> None:
+        d = diagnose(feats(fd5=7.5, ripple=0.01), make_baseline(severity_model()))
+        assert d.verdict == "crack"
+        sev = d.findings[1].severity
+        assert sev is not None
+        assert_allclose(sev["stiffness_ratio"], 0.65, rtol=1e-12)  # 7.5 is halfway 2 → 13
+        assert_allclose(sev["depth_mm"], 4.0, rtol=1e-12)  # 0.65 is halfway 1.0 → 0.3
+        assert d.findings[2].severity is None  # the ripple finding carries no severity
+
+    def test_no_severity_when_not_exceeded_or_no_table(self) -> None:
+        model = severity_model()
+        d = diagnose(feats(), make_baseline(model))
+        assert all(f.severity is None for f in d.findings)
+        # 5fd above its band but no ripple: the crack rule does not hold, no crack grade
+        d = diagnose(feats(fd5=7.5), make_baseline(model))
+        assert d.verdict == "normal" and d.findings[1].exceeded and d.findings[1].severity is None
+        # crack at 30 Hz: the crack table only covers 20 Hz
+        d = diagnose(feats(30.0, half=73.0, fd5=9.0, ripple=0.01), make_baseline(model))
+        assert d.verdict == "crack" and d.findings[1].severity is None
+
+    def test_model_beside_the_baseline(self) -> None:
+        d = diagnose(feats(half=0.86 * 105.0), make_baseline(), severity=severity_model())
+        assert d.findings[0].severity is not None
+
+
+class TestContract:
+    def test_to_dict(self) -> None:
+        d = diagnose(feats(half=MISFIRE_20 - 1.0), make_baseline(severity_model()))
+        out = json.loads(json.dumps(d.to_dict(), allow_nan=False))
+        assert {"verdict", "crank_hz", "findings", "components"} <= set(out)
+        assert out["verdict"] in VERDICTS and out["verdict"] == "misfire"
+        assert out["components"] == {"0.5x": MISFIRE_20 - 1.0, "5fd": 1.9, "6fd": 1.1}
+        f0 = out["findings"][0]
+        assert {"rule", "feature", "value", "band", "margin", "exceeded", "severity"} <= set(f0)
+        assert {"min", "max"} <= set(f0["band"])
+
+    def test_no_baseline_to_dict(self) -> None:
+        out = diagnose(feats(80.0), make_baseline()).to_dict()
+        assert out["verdict"] == "no-baseline" and out["findings"] == []
+
+
+class TestConfig:
+    @pytest.mark.parametrize(
+        ("kwargs", "message"),
+        [
+            ({"crack_features": ()}, "non-empty"),
+            ({"crack_features": "5fd"}, "non-empty list"),
+            ({"crack_features": ("ripple_index",)}, "its own crack condition"),
+            ({"crack_mode": "most"}, "crack_mode"),
+            ({"misfire_feature": ""}, "misfire_feature"),
+            ({"misfire_margin": 0.1}, "must be a Margin"),
+        ],
+    )
+    def test_invalid(self, kwargs: dict, message: str) -> None:
+        with pytest.raises(RuleConfigError, match=message):
+            RuleConfig(**kwargs)
+
+    @pytest.mark.parametrize("kwargs", [{"width_fraction": -0.1}, {"absolute": float("inf")},
+                                        {"edge_fraction": "x"}])
+    def test_bad_margin(self, kwargs: dict) -> None:
+        with pytest.raises(RuleConfigError, match="margin"):
+            Margin(**kwargs)
+
+    def test_absolute_margin_floor(self) -> None:
+        m = Margin(width_fraction=0.25, edge_fraction=0.0, absolute=0.5)
+        assert m.of(band(1.8, 2.0), 2.0) == 0.5
