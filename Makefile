@@ -17,8 +17,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
+# Main job. Until the REST service lands this runs a short demo of the model.
 serve: install
-	$(BIN)/iasmon serve
+	$(BIN)/iasmon modal
+	$(BIN)/iasmon mesh-stiffness
+	$(BIN)/iasmon crack-stiffness --depth-mm 3
 
 test: install
 	$(BIN)/python -m ruff check .
