@@ -3,10 +3,11 @@
 A breathing crack on the driven shaft opens and closes when the twist across
 the shaft changes sign. The twist is, to first order, proportional to the
 driven node's angular acceleration, so the switching happens where the IAS
-waveform has its extrema; the stiffness jump leaves a small, fast ripple on
-the waveform there (Wu et al. 2022, Sections 3.3.2 and 3.4). The index below
-measures how much more fast content the IAS carries in windows around its
-extrema than away from them, relative to the IAS fluctuation itself.
+waveform has its extrema; the stiffness change leaves small, fast
+fluctuations on the waveform (Wu et al. 2022, Sections 3.3.2 and 3.4). The
+index below measures the fast content of the IAS — above the highest tracked
+order, above the broadband noise floor — in windows around the extrema,
+relative to the IAS fluctuation itself.
 
 See ``docs/diagnosis.md`` for the definition and its justification.
 """
@@ -46,11 +47,15 @@ class RippleMeasures:
     Attributes
     ----------
     index : float
-        The ripple index (dimensionless), see :func:`ripple_index`.
+        The ripple index (dimensionless), see :func:`ripple_index`:
+        ``sign(d) sqrt(|d|) / rms(s)`` with ``d = peak_power - floor_power``.
     peak_power : float
         Mean power of the residual in the windows around the extrema, (°/s)².
     away_power : float
         Mean power of the residual outside those windows, (°/s)².
+    floor_power : float
+        Broadband (noise) part of the residual's mean power, (°/s)², from the
+        median of its periodogram.
     fluctuation_rms_deg_s : float
         RMS of the smooth (order-locked, low-frequency) IAS fluctuation, °/s.
     extrema_count : int
@@ -64,18 +69,28 @@ class RippleMeasures:
     index: float
     peak_power: float
     away_power: float
+    floor_power: float
     fluctuation_rms_deg_s: float
     extrema_count: int
     window_fraction: float
     band_hz: tuple[float, float]
 
+    def _signed(self, d: float) -> float:
+        return math.copysign(math.sqrt(abs(d)), d) / self.fluctuation_rms_deg_s
+
+    @property
+    def excess_index(self) -> float:
+        """As :attr:`index` but against the residual *away* from the extrema.
+
+        It reads only how much more fast content sits at the extrema than
+        elsewhere: zero for any stationary content, negative when the fast
+        content sits between the extrema.
+        """
+        return self._signed(self.peak_power - self.away_power)
+
     @property
     def near_index(self) -> float:
-        """RMS of the residual in the windows relative to the fluctuation RMS.
-
-        The alternative normalisation that does not subtract the residual away
-        from the extrema: it also grows with stationary noise.
-        """
+        """RMS of the residual in the windows over rms(s), noise floor included."""
         return math.sqrt(self.peak_power) / self.fluctuation_rms_deg_s
 
     @property
@@ -98,6 +113,28 @@ def _rise(freqs: NDArray[np.float64], edge_hz: float, width_hz: float) -> NDArra
     """Raised-cosine step from 0 (below ``edge - width/2``) to 1 (above ``edge + width/2``)."""
     u = np.clip((freqs - (edge_hz - width_hz / 2.0)) / width_hz, 0.0, 1.0)
     return 0.5 * (1.0 - np.cos(np.pi * u))
+
+
+def _noise_floor(spectrum: NDArray[np.complex128], mask: NDArray[np.float64], n: int,
+                 taper_power: float) -> float:
+    """Mean power of the broadband (non-line) part of the residual, (°/s)².
+
+    The periodogram of stationary Gaussian noise is exponentially distributed
+    bin by bin, so its median is ln 2 times its mean; order-locked lines
+    occupy few bins and leave the median alone. The band is cut into chunks
+    of at least 64 bins so that a sloping (blue) floor is followed.
+    """
+    idx = np.flatnonzero(mask > 0.0)
+    if idx.size == 0:
+        return 0.0
+    per_bin = np.abs(spectrum[idx]) ** 2
+    weight = mask[idx] ** 2
+    chunks = max(1, min(16, idx.size // 64))
+    total = 0.0
+    for part_p, part_w in zip(np.array_split(per_bin, chunks), np.array_split(weight, chunks),
+                              strict=True):
+        total += float(np.median(part_p)) / math.log(2.0) * float(np.sum(part_w))
+    return 2.0 * total / (n * n) / taper_power
 
 
 def _windows(n: int, centres: NDArray[np.intp], half: int) -> NDArray[np.bool_]:
@@ -166,8 +203,9 @@ def ripple_measures(
 
     Notes
     -----
-    With ``x`` the linearly detrended IAS, both signals are formed in one FFT
-    with raised-cosine order-domain masks (transitions 0.2 orders wide):
+    With ``x`` the linearly detrended IAS, tapered at both ends, both signals
+    are formed in one FFT with raised-cosine order-domain masks (transitions
+    0.2 orders wide):
 
     - smooth waveform ``s``: orders 0.25 … ``smooth_order`` (the order-locked
       content that carries the tracked components);
@@ -176,19 +214,24 @@ def ripple_measures(
       depend on the phase of a tone inside a short window.
 
     Peaks and troughs of ``s`` with a prominence of at least ``prominence``
-    times ``rms(s)`` get a window of ± ``window_rev`` revolutions. With
-    ``P_near`` and ``P_away`` the mean of ``p`` inside and outside the windows
-    and ``d = P_near - P_away``::
+    times ``rms(s)`` get a window of ± ``window_rev`` revolutions;
+    ``P_near`` is the mean of ``p`` inside the windows. ``P_floor`` is the
+    broadband part of the residual's power: the periodogram of the residual
+    band, cut into up to 16 chunks, each chunk's median divided by ln 2 (the
+    median of an exponentially distributed periodogram bin is ln 2 times its
+    mean), so that stationary noise — white or sloping — is counted and
+    order-locked lines, which occupy few bins, are not. With
+    ``d = P_near - P_floor``::
 
         index = sign(d) * sqrt(|d|) / rms(s)
 
-    i.e. the RMS of the residual that is *added* at the extrema, as a fraction
-    of the fluctuation's RMS. Stationary content in the residual band (sensor
-    noise, steady high harmonics) adds equally to both powers and cancels in
-    expectation; multiplying the IAS by a constant or adding a constant speed
-    leaves the index unchanged; cutoffs and windows are in crank orders and
-    revolutions, so a waveform that is the same function of crank angle gives
-    the same index at any speed.
+    i.e. the RMS of the fast deterministic content at the extrema, as a
+    fraction of the fluctuation's RMS. Sensor noise cancels in expectation;
+    multiplying the IAS by a constant or adding a constant speed leaves the
+    index unchanged; cutoffs and windows are in crank orders and revolutions,
+    so a waveform that is the same function of crank angle gives the same
+    index at any speed. The first and last ``edge_rev`` revolutions are not
+    analysed.
     """
     try:
         x = np.asarray(ias_deg_s, dtype=np.float64)
@@ -233,7 +276,8 @@ def ripple_measures(
     scale = float(np.max(np.abs(x)))
     y = detrend(x, type="linear")
     taper_len = round(taper_rev * per_rev)
-    y *= tukey(n, alpha=min(1.0, 2.0 * taper_len / n))
+    taper = tukey(n, alpha=min(1.0, 2.0 * taper_len / n))
+    y *= taper
 
     spectrum = sfft.rfft(y)
     freqs = sfft.rfftfreq(n, d=1.0 / fs)
@@ -244,6 +288,7 @@ def ripple_measures(
     analytic_spec = np.zeros(n, dtype=np.complex128)
     analytic_spec[: freqs.size] = 2.0 * spectrum * resid_mask
     power = 0.5 * np.abs(sfft.ifft(analytic_spec)) ** 2
+    floor = _noise_floor(spectrum, resid_mask, n, float(np.mean(taper**2)))
 
     s = smooth[guard : n - guard]
     p = power[guard : n - guard]
@@ -265,12 +310,13 @@ def ripple_measures(
             "lower window_rev or raise prominence")
     p_near = float(np.mean(p[near]))
     p_away = float(np.mean(p[~near]))
-    d = p_near - p_away
+    d = p_near - floor
     index = math.copysign(math.sqrt(abs(d)), d) / rms
     return RippleMeasures(
         index=index,
         peak_power=p_near,
         away_power=p_away,
+        floor_power=floor,
         fluctuation_rms_deg_s=rms,
         extrema_count=int(extrema.size),
         window_fraction=fraction,
@@ -286,7 +332,7 @@ def ripple_index(
     gear_ratio: float = DEFAULT_GEAR_RATIO,
     harmonic_limit_hz: float | None = None,
 ) -> float:
-    """Ripple index of the IAS: the extra fast residual at its peaks and troughs.
+    """Ripple index of the IAS: fast content at its peaks and troughs, above noise.
 
     Parameters
     ----------
@@ -304,11 +350,11 @@ def ripple_index(
     Returns
     -------
     float
-        ``sign(d) sqrt(|d|) / rms(s)``: the RMS of the residual (above the
-        highest tracked order) that is added in windows of ±0.05 revolution
-        around the extrema of the smooth IAS ``s``, relative to the RMS of
-        ``s``. About 0 for a healthy waveform with stationary noise; positive
-        when ripple concentrates at the extrema. Dimensionless.
+        ``sign(d) sqrt(|d|) / rms(s)``, ``d = P_near - P_floor``: the RMS of
+        the residual above the highest tracked order (5x / 10 fd) in windows
+        of ±0.05 revolution around the extrema of the smooth IAS ``s``, less
+        the broadband noise floor, relative to the RMS of ``s``.
+        Dimensionless; about 0 for a smooth waveform with stationary noise.
 
     Raises
     ------

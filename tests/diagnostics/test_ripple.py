@@ -26,9 +26,9 @@ REVS = 120  # record length, crank revolutions
 BURST = 0.04 * S.SMOOTH_RMS  # burst amplitude, °/s
 
 
-def _at(crank_hz: float, **kw: Any) -> tuple[np.ndarray, float]:
+def _at(crank_hz: float, revs: float = REVS, **kw: Any) -> tuple[np.ndarray, float]:
     fs = PER_REV * crank_hz
-    return S.ias(crank_hz, fs, REVS / crank_hz, **kw), fs
+    return S.ias(crank_hz, fs, revs / crank_hz, **kw), fs
 
 
 def _expected_index(burst: float, half_rev: float, per_rev: float = PER_REV,
@@ -50,11 +50,22 @@ class TestClosedForm:
         assert np.diff(e).min() > 2 * (0.05 + 0.04)
 
     def test_burst_ripple_matches_closed_form(self) -> None:
-        x, fs = _at(25.0, burst_deg_s=BURST)
+        x, fs = _at(25.0, revs=400, burst_deg_s=BURST)
         m = ripple_measures(x, fs, 25.0, harmonic_limit_hz=80 * 25.0)
-        assert_allclose(m.index, _expected_index(BURST, 0.04), rtol=0.03)
+        expected = _expected_index(BURST, 0.04)
+        assert_allclose(m.near_index, expected, rtol=0.02)
         assert_allclose(m.fluctuation_rms_deg_s, S.SMOOTH_RMS, rtol=0.01)
         assert m.away_power < 1e-3 * m.peak_power
+        # the burst train is deterministic: little of it reads as broadband floor
+        assert m.floor_power < 0.03 * m.peak_power
+        assert_allclose(m.index, expected, rtol=0.03)
+
+    def test_short_record_floor_bias(self) -> None:
+        # over 120 revolutions the burst train's lines are not resolved and part of
+        # it is taken for floor; the index reads low by a few per cent, not more
+        x, fs = _at(25.0, burst_deg_s=BURST)
+        m = ripple_measures(x, fs, 25.0, harmonic_limit_hz=80 * 25.0)
+        assert 0.9 < m.index / _expected_index(BURST, 0.04) < 1.0
 
     def test_windows_sit_on_every_true_extremum(self) -> None:
         x, fs = _at(25.0)
@@ -68,14 +79,16 @@ class TestClosedForm:
         x, fs = _at(25.0)
         assert abs(ripple_index(x, fs, 25.0)) < 1e-5
 
-    def test_steady_tone_in_residual_band_cancels(self) -> None:
-        # a steady high-order tone has a constant envelope: the same power near and away
+    def test_steady_tone_counts_the_same_everywhere(self) -> None:
+        # a steady high-order tone is deterministic fast content: it is not floor, and
+        # its constant envelope gives the same power near and away from the extrema
         tone_amp = 2.0
         x, fs = _at(25.0, tone=(12.3, tone_amp))
         m = ripple_measures(x, fs, 25.0)
-        assert_allclose(m.peak_power, tone_amp**2 / 2, rtol=0.01)
-        assert_allclose(m.away_power, tone_amp**2 / 2, rtol=0.01)
-        assert abs(m.index) < 0.05 * (tone_amp / np.sqrt(2) / S.SMOOTH_RMS)
+        assert_allclose([m.peak_power, m.away_power], tone_amp**2 / 2, rtol=0.01)
+        assert m.floor_power < 0.01 * m.peak_power
+        assert_allclose(m.index, tone_amp / np.sqrt(2) / S.SMOOTH_RMS, rtol=0.01)
+        assert abs(m.excess_index) < 0.05 * m.index
 
 
 class TestInvariance:
@@ -100,9 +113,11 @@ class TestInvariance:
         # the only change is the window's length rounded to whole samples
         fs = 6000.0
         for f in (20.0, 30.0, 40.0):
-            value = ripple_index(S.ias(f, fs, 6.0, burst_deg_s=BURST), fs, f,
-                                 harmonic_limit_hz=60 * f)
-            assert_allclose(value, _expected_index(BURST, 0.04, per_rev=fs / f), rtol=0.03)
+            m = ripple_measures(S.ias(f, fs, 300 / f, burst_deg_s=BURST), fs, f,
+                                harmonic_limit_hz=60 * f)
+            expected = _expected_index(BURST, 0.04, per_rev=fs / f)
+            assert_allclose(m.near_index, expected, rtol=0.02)
+            assert_allclose(m.index, expected, rtol=0.03)
 
 
 class TestSeparation:
