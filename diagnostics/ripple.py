@@ -20,8 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft as sfft
-from scipy.signal import detrend, find_peaks
-from scipy.signal.windows import tukey
+from scipy.signal import find_peaks
 
 from diagnostics.errors import FeatureError
 
@@ -38,6 +37,8 @@ LOW_ORDER = 0.25
 CUTOFF_MARGIN_ORDERS = 0.3
 #: Usable record needed after the edges are dropped, in crankshaft revolutions.
 MIN_USABLE_REV = 10.0
+#: Fewest samples per crank revolution of the grid the windows are evaluated on.
+MIN_SAMPLES_PER_REV = 200.0
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,9 @@ class RippleMeasures:
         Fraction of the analysed samples that lie in a window.
     band_hz : tuple of float
         Nominal residual band (lower cutoff, upper cutoff), Hz.
+    analysis_rate_hz : float
+        Rate of the grid the windows were evaluated on (the input rate, or
+        a lower one when the residual band allows), Hz.
     """
 
     index: float
@@ -74,6 +78,7 @@ class RippleMeasures:
     extrema_count: int
     window_fraction: float
     band_hz: tuple[float, float]
+    analysis_rate_hz: float
 
     def _signed(self, d: float) -> float:
         return math.copysign(math.sqrt(abs(d)), d) / self.fluctuation_rms_deg_s
@@ -109,14 +114,44 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
+def _detrended(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``x`` less its least-squares straight line (a new array)."""
+    n = x.size
+    t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
+    slope = float(np.dot(t, x) / np.dot(t, t)) if n > 1 else 0.0
+    return x - (float(np.mean(x)) + slope * t)
+
+
 def _rise(freqs: NDArray[np.float64], edge_hz: float, width_hz: float) -> NDArray[np.float64]:
-    """Raised-cosine step from 0 (below ``edge - width/2``) to 1 (above ``edge + width/2``)."""
-    u = np.clip((freqs - (edge_hz - width_hz / 2.0)) / width_hz, 0.0, 1.0)
-    return 0.5 * (1.0 - np.cos(np.pi * u))
+    """Raised-cosine step from 0 (below ``edge - width/2``) to 1 (above ``edge + width/2``).
+
+    ``freqs`` must be ascending.
+    """
+    lo, hi = np.searchsorted(freqs, [edge_hz - width_hz / 2.0, edge_hz + width_hz / 2.0])
+    out = np.zeros(freqs.size)
+    out[hi:] = 1.0
+    u = (freqs[lo:hi] - (edge_hz - width_hz / 2.0)) / width_hz
+    out[lo:hi] = 0.5 * (1.0 - np.cos(np.pi * u))
+    return out
+
+
+def _taper_ends(y: NDArray[np.float64], length: int) -> float:
+    """Cosine taper over ``length`` samples at each end of ``y``, in place.
+
+    Returns the mean of the squared taper over the whole record.
+    """
+    n = y.size
+    length = max(0, min(length, n // 2))
+    if length == 0:
+        return 1.0
+    w = 0.5 * (1.0 - np.cos(np.pi * (np.arange(length) + 0.5) / length))
+    y[:length] *= w
+    y[n - length:] *= w[::-1]
+    return float((n - 2 * length + 2.0 * np.sum(w * w)) / n)
 
 
 def _noise_floor(spectrum: NDArray[np.complex128], mask: NDArray[np.float64], n: int,
-                 taper_power: float) -> float:
+                 nfft: int, taper_power: float) -> float:
     """Mean power of the broadband (non-line) part of the residual, (°/s)².
 
     The periodogram of stationary Gaussian noise is exponentially distributed
@@ -134,7 +169,7 @@ def _noise_floor(spectrum: NDArray[np.complex128], mask: NDArray[np.float64], n:
     for part_p, part_w in zip(np.array_split(per_bin, chunks), np.array_split(weight, chunks),
                               strict=True):
         total += float(np.median(part_p)) / math.log(2.0) * float(np.sum(part_w))
-    return 2.0 * total / (n * n) / taper_power
+    return 2.0 * total / (nfft * n) / taper_power
 
 
 def _windows(n: int, centres: NDArray[np.intp], half: int) -> NDArray[np.bool_]:
@@ -265,30 +300,43 @@ def ripple_measures(
             f"{f:g} Hz) by {2.0 * width:.1f} Hz")
 
     n = x.size
-    per_rev = fs / f
-    guard = round(edge_rev * per_rev)
-    usable = n - 2 * guard
-    if usable < MIN_USABLE_REV * per_rev:
+    if n - 2 * round(edge_rev * fs / f) < MIN_USABLE_REV * fs / f:
         raise FeatureError(
-            f"IAS too short for the ripple index: {n / fs:.3g} s holds {n / per_rev:.1f} "
+            f"IAS too short for the ripple index: {n / fs:.3g} s holds {n * f / fs:.1f} "
             f"revolutions; need {MIN_USABLE_REV + 2 * edge_rev:g} at {f:g} Hz")
 
     scale = float(np.max(np.abs(x)))
-    y = detrend(x, type="linear")
-    taper_len = round(taper_rev * per_rev)
-    taper = tukey(n, alpha=min(1.0, 2.0 * taper_len / n))
-    y *= taper
+    y = _detrended(x)
+    taper_power = _taper_ends(y, round(taper_rev * fs / f))
 
-    spectrum = sfft.rfft(y)
-    freqs = sfft.rfftfreq(n, d=1.0 / fs)
+    # Only the bins up to the residual band's upper edge carry anything.
+    nfft = sfft.next_fast_len(n, real=True)
+    spectrum = sfft.rfft(y, nfft)
+    k_max = min(spectrum.size, int((f_hi + width) * nfft / fs) + 2)
+    freqs = np.arange(k_max) * (fs / nfft)
     rise_lo = _rise(freqs, f_lo, width)
     smooth_mask = _rise(freqs, LOW_ORDER * f, width) * (1.0 - rise_lo)
     resid_mask = rise_lo * (1.0 - _rise(freqs, f_hi, width))
-    smooth = sfft.irfft(spectrum * smooth_mask, n)
-    analytic_spec = np.zeros(n, dtype=np.complex128)
-    analytic_spec[: freqs.size] = 2.0 * spectrum * resid_mask
-    power = 0.5 * np.abs(sfft.ifft(analytic_spec)) ** 2
-    floor = _noise_floor(spectrum, resid_mask, n, float(np.mean(taper**2)))
+    band = spectrum[:k_max]
+    floor = _noise_floor(band, resid_mask, n, nfft, taper_power)
+
+    # Analyse on a coarser grid when the bands allow: the residual's analytic
+    # signal needs a rate above its upper edge, the windows MIN_SAMPLES_PER_REV.
+    rate = max(2.2 * (f_hi + width), MIN_SAMPLES_PER_REV * f)
+    m = nfft if rate >= fs else min(nfft, sfft.next_fast_len(math.ceil(nfft * rate / fs)))
+    fs_a = fs * m / nfft
+    k_s = min(k_max, m // 2 + 1)
+    smooth_spec = np.zeros(m // 2 + 1, dtype=np.complex128)
+    smooth_spec[:k_s] = band[:k_s] * smooth_mask[:k_s]
+    smooth = sfft.irfft(smooth_spec, m) * (m / nfft)
+    k_r = min(k_max, m)
+    analytic_spec = np.zeros(m, dtype=np.complex128)
+    analytic_spec[:k_r] = 2.0 * band[:k_r] * resid_mask[:k_r]
+    power = 0.5 * (m / nfft) ** 2 * np.abs(sfft.ifft(analytic_spec)) ** 2
+
+    n = int(n * m // nfft)
+    per_rev = fs_a / f
+    guard = round(edge_rev * per_rev)
 
     s = smooth[guard : n - guard]
     p = power[guard : n - guard]
@@ -321,6 +369,7 @@ def ripple_measures(
         extrema_count=int(extrema.size),
         window_fraction=fraction,
         band_hz=(f_lo, f_hi),
+        analysis_rate_hz=fs_a,
     )
 
 

@@ -60,6 +60,17 @@ class TestClosedForm:
         assert m.floor_power < 0.03 * m.peak_power
         assert_allclose(m.index, expected, rtol=0.03)
 
+    def test_coarser_analysis_grid_keeps_the_closed_form(self) -> None:
+        # 800 samples per revolution and a residual band to 60 orders: the windows are
+        # evaluated on a 4x coarser grid
+        f, fs = 25.0, 800 * 25.0
+        x = S.ias(f, fs, 300 / f, burst_deg_s=BURST)
+        m = ripple_measures(x, fs, f, harmonic_limit_hz=60 * f)
+        assert m.analysis_rate_hz < 0.3 * fs
+        expected = _expected_index(BURST, 0.04, per_rev=m.analysis_rate_hz / f)
+        assert_allclose(m.near_index, expected, rtol=0.02)
+        assert_allclose(m.index, expected, rtol=0.03)
+
     def test_short_record_floor_bias(self) -> None:
         # over 120 revolutions the burst train's lines are not resolved and part of
         # it is taken for floor; the index reads low by a few per cent, not more
@@ -110,12 +121,14 @@ class TestInvariance:
 
     def test_fixed_sample_rate_speeds_agree(self) -> None:
         # one acquisition rate for all speeds: samples per revolution differ
-        # the only change is the window's length rounded to whole samples
+        # the only change is the window's length rounded to whole samples of the
+        # analysis grid
         fs = 6000.0
         for f in (20.0, 30.0, 40.0):
             m = ripple_measures(S.ias(f, fs, 300 / f, burst_deg_s=BURST), fs, f,
                                 harmonic_limit_hz=60 * f)
-            expected = _expected_index(BURST, 0.04, per_rev=fs / f)
+            assert m.analysis_rate_hz <= fs
+            expected = _expected_index(BURST, 0.04, per_rev=m.analysis_rate_hz / f)
             assert_allclose(m.near_index, expected, rtol=0.02)
             assert_allclose(m.index, expected, rtol=0.03)
 
