@@ -14,7 +14,7 @@ Both can hold at once. A speed the baseline does not cover gives the verdict
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -75,6 +75,16 @@ class Margin:
         return {"width_fraction": self.width_fraction, "edge_fraction": self.edge_fraction,
                 "absolute": self.absolute}
 
+    @classmethod
+    def from_dict(cls, data: Any) -> Margin:
+        """Inverse of :meth:`to_dict`; missing keys take their defaults."""
+        if not isinstance(data, Mapping):
+            raise RuleConfigError(f"a margin must be a JSON object, got {type(data).__name__}")
+        unknown = set(data) - {"width_fraction", "edge_fraction", "absolute"}
+        if unknown:
+            raise RuleConfigError(f"unknown margin field(s) {sorted(unknown)}")
+        return cls(**data)
+
 
 @dataclass(frozen=True)
 class RuleConfig:
@@ -132,6 +142,29 @@ class RuleConfig:
                 "crack_margin": self.crack_margin.to_dict(),
                 "ripple_margin": self.ripple_margin.to_dict(),
                 "crack_requires_ripple": self.crack_requires_ripple}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> RuleConfig:
+        """Inverse of :meth:`to_dict`; missing keys take their defaults."""
+        if not isinstance(data, Mapping):
+            raise RuleConfigError(f"rules must be a JSON object, got {type(data).__name__}")
+        known = {"misfire_feature", "misfire_margin", "crack_features", "crack_mode",
+                 "crack_margin", "ripple_margin", "crack_requires_ripple"}
+        unknown = set(data) - known
+        if unknown:
+            raise RuleConfigError(f"unknown rule field(s) {sorted(unknown)}")
+        kw = dict(data)
+        for name in ("misfire_margin", "crack_margin", "ripple_margin"):
+            if name in kw:
+                kw[name] = Margin.from_dict(kw[name])
+        if "crack_features" in kw:
+            feats = kw["crack_features"]
+            if isinstance(feats, str) or not isinstance(feats, Sequence):
+                raise RuleConfigError("crack_features must be a non-empty list of feature names")
+            kw["crack_features"] = tuple(feats)
+        if not isinstance(kw.get("crack_requires_ripple", True), bool):
+            raise RuleConfigError("crack_requires_ripple must be true or false")
+        return cls(**kw)
 
 
 @dataclass(frozen=True)

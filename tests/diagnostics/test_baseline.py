@@ -141,6 +141,13 @@ class TestBuildBaseline:
         assert bl.bands_at(40.15) == bl.bands_at(40.0)
         assert bl.bands_at(19.95) == bl.bands_at(20.0)
 
+    def test_single_grid_point_covers_its_measured_speeds(self) -> None:
+        bl = build_baseline({20.0: [feat(19.9, 100.0, 1.8), feat(20.1, 110.0, 2.0)]},
+                            asset="a", sensor="s", provenance=PROV)
+        assert bl.bands_at(20.05) == bl.bands_at(20.0)
+        assert bl.bands_at(19.9) is not None
+        assert bl.bands_at(20.11) is None and bl.bands_at(19.89) is None
+
     def test_feature_missing_at_one_speed_is_not_interpolated(self) -> None:
         bl = build_baseline(
             {20.0: [Features(20.0, {"0.5x": 1.0, "6fd": 2.0}, 0.0)],

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from diagnostics.errors import FeatureError
@@ -206,3 +208,16 @@ class TestErrors:
         x, fs = _at(25.0)
         with pytest.raises(FeatureError, match="edge_rev"):
             ripple_measures(x, fs, 25.0, taper_rev=4.0, edge_rev=2.0)
+
+
+class TestProperties:
+    @settings(max_examples=25, deadline=None)
+    @given(scale=st.floats(0.01, 100.0), offset=st.floats(-5000.0, 5000.0))
+    def test_scale_and_offset(self, scale: float, offset: float) -> None:
+        x, fs = _CRACKED
+        ref = ripple_index(x, fs, 30.0)
+        assert_allclose(ripple_index(offset + scale * (x - x.mean()), fs, 30.0), ref,
+                        rtol=1e-7)
+
+
+_CRACKED = _at(30.0, burst_deg_s=BURST, noise_deg_s=0.3)

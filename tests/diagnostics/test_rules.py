@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
@@ -246,3 +248,56 @@ class TestConfig:
     def test_absolute_margin_floor(self) -> None:
         m = Margin(width_fraction=0.25, edge_fraction=0.0, absolute=0.5)
         assert m.of(band(1.8, 2.0), 2.0) == 0.5
+
+
+class TestConfigJson:
+    def test_round_trip(self) -> None:
+        cfg = RuleConfig(crack_features=("5fd", "6fd"), crack_mode="all",
+                         misfire_margin=Margin(0.3, 0.05, 1.0), crack_requires_ripple=False)
+        assert RuleConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+        assert RuleConfig.from_dict({}) == RuleConfig()
+
+    @pytest.mark.parametrize(("data", "message"), [
+        ({"crack_featurs": ["5fd"]}, "unknown rule field"),
+        ({"ripple_margin": {"width": 1}}, "unknown margin field"),
+        ({"ripple_margin": 0.2}, "margin must be a JSON object"),
+        ({"crack_requires_ripple": "yes"}, "true or false"),
+        ([], "JSON object"),
+    ])
+    def test_bad(self, data: object, message: str) -> None:
+        with pytest.raises(RuleConfigError, match=message):
+            RuleConfig.from_dict(data)
+
+
+class TestProperties:
+    @settings(max_examples=60, deadline=None)
+    @given(speed=st.floats(20.0, 40.0), a=st.floats(0.0, 200.0), b=st.floats(0.0, 200.0))
+    def test_lower_half_order_never_clears_a_misfire(self, speed: float, a: float,
+                                                     b: float) -> None:
+        lo, hi = sorted((a, b))
+        bl = make_baseline()
+        if diagnose(feats(speed, half=hi), bl).verdict in ("misfire", "misfire+crack"):
+            assert diagnose(feats(speed, half=lo), bl).verdict in ("misfire", "misfire+crack")
+
+    @settings(max_examples=60, deadline=None)
+    @given(speed=st.floats(20.0, 40.0), fd5=st.floats(0.0, 10.0), up=st.floats(0.0, 5.0),
+           ripple=st.floats(-0.01, 0.02), rup=st.floats(0.0, 0.01))
+    def test_more_5fd_or_ripple_never_clears_a_crack(self, speed: float, fd5: float, up: float,
+                                                     ripple: float, rup: float) -> None:
+        bl = make_baseline()
+        base = diagnose(feats(speed, half=73.0 if speed > 25 else 105.0, fd5=fd5,
+                              ripple=ripple), bl)
+        more = diagnose(feats(speed, half=73.0 if speed > 25 else 105.0, fd5=fd5 + up,
+                              ripple=ripple + rup), bl)
+        if "crack" in base.verdict:
+            assert "crack" in more.verdict
+
+    @settings(max_examples=60, deadline=None)
+    @given(speed=st.floats(20.0, 40.0))
+    def test_interpolated_band_lies_between_its_neighbours(self, speed: float) -> None:
+        b = make_baseline().bands_at(speed)
+        assert b is not None
+        for name, (lo20, hi20, lo40, hi40) in {"0.5x": (100, 110, 40, 44),
+                                               "5fd": (1.8, 2.0, 3.0, 3.4)}.items():
+            assert min(lo20, lo40) - 1e-9 <= b[name].min <= max(lo20, lo40) + 1e-9
+            assert min(hi20, hi40) - 1e-9 <= b[name].max <= max(hi20, hi40) + 1e-9
