@@ -2,7 +2,7 @@
 
 Features
     Features, features_from_ias, features_from_extraction, ripple_index,
-    ripple_measures, RippleMeasures, COMPONENT_LABELS, RIPPLE_FEATURE
+    ripple_measures, RippleMeasures, RIPPLE_FEATURE
 Baselines
     Band, GridPoint, Provenance, Baseline, build_baseline, baseline_from_features,
     DEFAULT_GRID_HZ
@@ -34,7 +34,6 @@ from diagnostics.errors import (
     SeverityModelError,
 )
 from diagnostics.features import (
-    COMPONENT_LABELS,
     RIPPLE_FEATURE,
     Features,
     features_from_extraction,
@@ -45,7 +44,6 @@ from diagnostics.rules import VERDICTS, Diagnosis, Finding, Margin, RuleConfig, 
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 
 __all__ = [
-    "COMPONENT_LABELS",
     "DEFAULT_GRID_HZ",
     "RIPPLE_FEATURE",
     "VERDICTS",

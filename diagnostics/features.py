@@ -196,12 +196,17 @@ def features_from_extraction(
     gear_ratio : float, optional
         f_driven / f, default 22/47.
     harmonic_limit_hz : float, optional
-        The sensor's harmonic limit, Hz.
+        The sensor's harmonic limit, Hz; default
+        ``extraction.quality.harmonic_limit_hz`` when the extraction has it.
 
     Returns
     -------
     Features
     """
+    if harmonic_limit_hz is None:
+        limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
+        if isinstance(limit, int | float) and math.isfinite(limit) and limit > 0:
+            harmonic_limit_hz = float(limit)
     return features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
         extraction.ias_sample_rate_hz, gear_ratio=gear_ratio,

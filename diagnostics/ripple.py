@@ -320,10 +320,12 @@ def ripple_measures(
     band = spectrum[:k_max]
     floor = _noise_floor(band, resid_mask, n, nfft, taper_power)
 
-    # Analyse on a coarser grid when the bands allow: the residual's analytic
-    # signal needs a rate above its upper edge, the windows MIN_SAMPLES_PER_REV.
+    # Analysis grid: the residual's analytic signal needs a rate above its upper
+    # edge, the windows MIN_SAMPLES_PER_REV. A coarser grid when the band allows;
+    # a finer one (band-limited interpolation) for a low-rate IAS such as one
+    # sample per encoder pulse.
     rate = max(2.2 * (f_hi + width), MIN_SAMPLES_PER_REV * f)
-    m = nfft if rate >= fs else min(nfft, sfft.next_fast_len(math.ceil(nfft * rate / fs)))
+    m = sfft.next_fast_len(math.ceil(nfft * rate / fs)) if rate < 0.9 * fs or rate > fs else nfft
     fs_a = fs * m / nfft
     k_s = min(k_max, m // 2 + 1)
     smooth_spec = np.zeros(m // 2 + 1, dtype=np.complex128)

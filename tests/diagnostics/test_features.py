@@ -104,3 +104,12 @@ class TestFromIas:
                               ias_sample_rate_hz=fs)
         feats = features_from_extraction(ext)
         assert feats == features_from_ias(f, {"0.5x": 110.0}, x, fs)
+
+    def test_harmonic_limit_from_the_extraction_quality(self) -> None:
+        f, fs = 25.0, 5000.0
+        x = S.ias(f, fs, 4.0, burst_deg_s=3.0)
+        ext = SimpleNamespace(crank_hz=f, components={}, ias_deg_s=x, ias_sample_rate_hz=fs,
+                              quality=SimpleNamespace(harmonic_limit_hz=12 * f))
+        assert features_from_extraction(ext) == features_from_ias(
+            f, {}, x, fs, harmonic_limit_hz=12 * f)
+        assert features_from_extraction(ext) != features_from_ias(f, {}, x, fs)

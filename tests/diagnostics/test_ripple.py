@@ -73,6 +73,24 @@ class TestClosedForm:
         assert_allclose(m.near_index, expected, rtol=0.02)
         assert_allclose(m.index, expected, rtol=0.03)
 
+    def test_one_sample_per_pulse_is_interpolated(self) -> None:
+        # an IAS at the pulse rate of the driven encoder (60 holes at 22/47 f: about
+        # 28 samples per crank revolution) against the same waveform finely sampled;
+        # slow bursts (carrier 9 orders, ±0.4 rev) stay inside the 5.3-13 order band
+        f = 20.0
+        kw: dict[str, Any] = {"burst_deg_s": BURST, "burst_half_rev": 0.4, "burst_order": 9.0}
+        fine_fs, coarse_fs = 200 * f, 60 * f * S.GEAR
+        fine = ripple_measures(S.ias(f, fine_fs, 15.0, **kw), fine_fs, f,
+                               harmonic_limit_hz=13 * f)
+        coarse = ripple_measures(S.ias(f, coarse_fs, 15.0, **kw), coarse_fs, f,
+                                 harmonic_limit_hz=13 * f)
+        assert coarse.analysis_rate_hz > 5 * coarse_fs
+        assert coarse.extrema_count == fine.extrema_count
+        assert_allclose(coarse.near_index, fine.near_index, rtol=0.002)
+        # the floor estimate sees other bins at the other rate
+        assert_allclose(coarse.index, fine.index, rtol=0.01)
+        assert fine.index > 0.02
+
     def test_short_record_floor_bias(self) -> None:
         # over 120 revolutions the burst train's lines are not resolved and part of
         # it is taken for floor; the index reads low by a few per cent, not more
@@ -129,7 +147,6 @@ class TestInvariance:
         for f in (20.0, 30.0, 40.0):
             m = ripple_measures(S.ias(f, fs, 300 / f, burst_deg_s=BURST), fs, f,
                                 harmonic_limit_hz=60 * f)
-            assert m.analysis_rate_hz <= fs
             expected = _expected_index(BURST, 0.04, per_rev=m.analysis_rate_hz / f)
             assert_allclose(m.near_index, expected, rtol=0.02)
             assert_allclose(m.index, expected, rtol=0.03)
