@@ -2,6 +2,7 @@
 
 Every class carries a short machine-readable :attr:`code` (a class attribute)
 that the service and the CLI may put in a problem response beside the message.
+The input-error classes also derive from :class:`ValueError`.
 """
 
 
@@ -11,37 +12,37 @@ class DiagnosticsError(Exception):
     code: str = "diagnostics-error"
 
 
-class FeatureError(DiagnosticsError):
+class FeatureError(DiagnosticsError, ValueError):
     """A feature vector, or the IAS a feature is computed from, is unusable."""
 
     code = "bad-features"
 
 
-class BaselineError(DiagnosticsError):
+class BaselineError(DiagnosticsError, ValueError):
     """A baseline is malformed (bad JSON, missing field, inconsistent band)."""
 
     code = "bad-baseline"
 
 
-class NoBaselineError(DiagnosticsError):
+class NoBaselineError(DiagnosticsError, ValueError):
     """The baseline has no bands for the requested crankshaft speed."""
 
     code = "no-baseline"
 
 
-class InsufficientDataError(DiagnosticsError):
+class InsufficientDataError(DiagnosticsError, ValueError):
     """Too few normal recordings to build a band where one was asked for."""
 
     code = "insufficient-data"
 
 
-class SeverityModelError(DiagnosticsError):
+class SeverityModelError(DiagnosticsError, ValueError):
     """A severity model (feature-to-severity tables) is malformed."""
 
     code = "bad-severity-model"
 
 
-class RuleConfigError(DiagnosticsError):
+class RuleConfigError(DiagnosticsError, ValueError):
     """A rule configuration is invalid (negative margin, unknown feature, ...)."""
 
     code = "bad-rules"
