@@ -173,10 +173,14 @@ def features_from_ias(
 
 
 class _ExtractionLike(Protocol):
-    crank_hz: float
-    components: Mapping[str, float]
-    ias_deg_s: ArrayLike
-    ias_sample_rate_hz: float
+    @property
+    def crank_hz(self) -> float: ...
+    @property
+    def components(self) -> Mapping[str, float]: ...
+    @property
+    def ias_deg_s(self) -> ArrayLike: ...
+    @property
+    def ias_sample_rate_hz(self) -> float: ...
 
 
 def features_from_extraction(
