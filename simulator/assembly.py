@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from simulator.crack import CrackStiffness
 from simulator.cylinder import CylinderKinematics
+from simulator.errors import ConditionError
 from simulator.load import load_amplitudes
 from simulator.mesh import MeshStiffness, mesh_stiffness_cached
 from simulator.parameters import DrivetrainParameters
@@ -113,11 +114,16 @@ class DrivetrainModel:
         return np.asarray(pinion_angle, float) * self.params.gearbox.teeth_pinion / (2.0 * math.pi)
 
     # -- matrices -------------------------------------------------------------
-    def mass(self, crank_angle: float) -> NDArray[np.float64]:
-        """Diagonal of M at crank angle ``crank_angle`` of cylinder 1 (rad), kg m^2."""
+    def mass(self, crank1: float, crank2: float | None = None) -> NDArray[np.float64]:
+        """Diagonal of M, kg m^2.
+
+        ``crank1``, ``crank2`` are omega t + phi_i of cylinders 1 and 2 (rad; the
+        phase xi_2 = pi is added here); ``crank2`` defaults to ``crank1``.
+        """
+        crank2 = crank1 if crank2 is None else crank2
         c, g = self.params.crankshaft, self.params.gearbox
-        ie1 = float(self.kinematics.inertia(crank_angle + CRANK_PHASE[1]))
-        ie2 = float(self.kinematics.inertia(crank_angle + CRANK_PHASE[2]))
+        ie1 = float(self.kinematics.inertia(crank1 + CRANK_PHASE[1]))
+        ie2 = float(self.kinematics.inertia(crank2 + CRANK_PHASE[2]))
         return np.array([c.I0, ie1, ie2, c.I3, g.Ip, g.Ig, g.Ic, g.Id])
 
     def stiffness(self, km: float, kd: float, *, k3: float | None = None) -> NDArray[np.float64]:
@@ -146,9 +152,9 @@ class DrivetrainModel:
         return k
 
     def shaft_dampings(self) -> tuple[float, float, float, float]:
-        """Internal damping across K0..K3, N m s/rad."""
+        """Damping across K0..K3, N m s/rad: internal shaft damping, plus the absorber's own across K0."""
         c, d = self.params.crankshaft, self.params.damping
-        return (d.internal(c.K0), d.internal(c.K1), d.internal(c.K2), d.internal(c.K3))
+        return (d.internal(c.K0) + d.absorber_damping, d.internal(c.K1), d.internal(c.K2), d.internal(c.K3))
 
     @property
     def mesh_damping(self) -> float:
@@ -157,8 +163,9 @@ class DrivetrainModel:
         m_e = 1.0 / (self.rp**2 / g.Ip + self.rg**2 / g.Ig)
         return 2.0 * self.params.damping.mesh_damping_ratio * math.sqrt(self.mesh.mean * m_e)
 
-    def damping(self, crank_angle: float, omega: float) -> NDArray[np.float64]:
-        """C at crank angle ``crank_angle`` (rad) and speed ``omega`` (rad/s), N m s/rad."""
+    def damping(self, omega: float, crank1: float, crank2: float | None = None) -> NDArray[np.float64]:
+        """C at speed ``omega`` (rad/s) and cylinder angles as in :meth:`mass`, N m s/rad."""
+        crank2 = crank1 if crank2 is None else crank2
         d = self.params.damping
         cm = self.mesh_damping
         rp, rg = self.rp, self.rg
@@ -169,9 +176,9 @@ class DrivetrainModel:
             cmat[i, i + 1] -= ci
             cmat[i + 1, i] -= ci
         cmat[CYLINDER_1, CYLINDER_1] += d.C1 + float(
-            self.kinematics.inertia_derivative(crank_angle + CRANK_PHASE[1])) * omega
+            self.kinematics.inertia_derivative(crank1 + CRANK_PHASE[1])) * omega
         cmat[CYLINDER_2, CYLINDER_2] += d.C2 + float(
-            self.kinematics.inertia_derivative(crank_angle + CRANK_PHASE[2])) * omega
+            self.kinematics.inertia_derivative(crank2 + CRANK_PHASE[2])) * omega
         cmat[PINION, PINION] += cm * rp * rp
         cmat[PINION, GEAR] += cm * rp * rg
         cmat[GEAR, PINION] += cm * rp * rg
@@ -183,9 +190,29 @@ class DrivetrainModel:
             cmat[i + 1, i] -= ci
         return cmat
 
+    @property
+    def reflected_inertia(self) -> float:
+        """Inertia of the rigid-body rotation referred to the crankshaft, kg m^2."""
+        m = self.mass(0.0)
+        m[1] = m[2] = self.kinematics.mean_inertia
+        return float(np.sum(m * self.rigid_mode**2))
+
+    def governor(self) -> tuple[float, float]:
+        """Stiffness (N m/rad) and damping (N m s/rad) of the speed governor at the flywheel.
+
+        ``k = J w_g^2`` and ``c = 2 zeta J w_g`` with J the rigid-body inertia and
+        w_g the governor bandwidth: the rigid-body rotation becomes a slow,
+        well-damped mode instead of a free drift. Not part of the structural K
+        (modal analysis keeps its rigid-body mode).
+        """
+        d = self.params.damping
+        w_g = 2.0 * math.pi * d.governor_bandwidth_hz
+        j = self.reflected_inertia
+        return j * w_g * w_g, 2.0 * d.governor_damping_ratio * j * w_g
+
     # -- excitation -----------------------------------------------------------
     def cylinder_torque_table(
-        self, omega: float, *, firing: float = 1.0, points: int | None = None
+        self, omega: float, *, firing: float = 1.0, gas_model: str = "motored"
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Mnc + Mre + Mp of one cylinder over a 4 pi cycle, mean removed.
 
@@ -194,17 +221,25 @@ class DrivetrainModel:
         omega : float
             Crank speed, rad/s.
         firing : float
-            1 for a firing cylinder, 0 for a motored (fully misfiring) one;
-            values in between blend the two pressure curves.
+            Combustion fraction: 1 for a firing cylinder, 0 for a full misfire.
+        gas_model : {"motored", "no-gas"}
+            What a misfire leaves of the gas pressure: the motored curve (the
+            cylinder still compresses; physical), or nothing — the paper's
+            misfire removes Mp entirely. ``firing`` blends linearly.
 
         Returns
         -------
         theta, torque : ndarray
-            Crank angle grid over [-2 pi, 2 pi) (rad) and torque (N m).
+            Crank angle grid over [-2 pi, 2 pi) (rad, firing TDC at 0) and torque (N m).
         """
         curve = self.pressure
         theta = curve.theta
-        pg = gauge(curve.motored + firing * (curve.fired - curve.motored))
+        if gas_model == "motored":
+            pg = gauge(curve.motored + firing * (curve.fired - curve.motored))
+        elif gas_model == "no-gas":
+            pg = firing * gauge(curve.fired)
+        else:
+            raise ConditionError(f"gas_model must be 'motored' or 'no-gas', got {gas_model!r}")
         torque = (
             self.kinematics.non_constant_inertia_torque(theta, omega)
             + self.kinematics.reciprocating_torque(theta, omega)

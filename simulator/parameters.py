@@ -178,15 +178,25 @@ class DampingParameters:
     taken in **rad/s** (paper Table 1 gives it as 10.2127 Hz). The paper does
     not give the damping of the gear stage, the elastic coupling or the
     driven shaft; their values are assumed here and calibrated later.
+
+    The engine's speed governor holds the mean speed at its set point: it is
+    modelled as a soft spring and damper on the rigid-body rotation (at the
+    flywheel) whose bandwidth lies far below every order of interest, so it
+    removes the slow drift of the mean speed that the response-dependent
+    excitation would otherwise cause, and changes the 0.5x response at 5 Hz
+    and above by < 0.5 %.
     """
 
     C1: float = _p(0.1, "N m s/rad", "paper Table 1 (100 N mm s/rad)")
     C2: float = _p(0.1, "N m s/rad", "paper Table 1 (100 N mm s/rad)")
     omega0_hz: float = _p(10.2127, "Hz", "paper Table 1")
     loss_factor: float = _p(0.02, "1", "paper Section 2.2.2")
+    absorber_damping: float = _p(0.0, "N m s/rad", "assumed: none beyond the internal damping of K0")
     mesh_damping_ratio: float = _p(0.05, "1", "assumed: typical spur-gear mesh damping ratio")
     coupling_damping: float = _p(0.5, "N m s/rad", "assumed: elastic (rubber) coupling")
     driven_damping: float = _p(0.05, "N m s/rad", "assumed: steel shaft internal damping")
+    governor_bandwidth_hz: float = _p(0.3, "Hz", "assumed: slow speed governor holding the mean speed")
+    governor_damping_ratio: float = _p(0.7, "1", "assumed: well-damped governor loop")
 
     def internal(self, stiffness: float) -> float:
         """Internal damping 0.02 K / (pi omega0) of a shaft of ``stiffness`` N m/rad, N m s/rad."""
@@ -199,7 +209,9 @@ class LoadParameters:
     """Fluctuating propeller torque on the driven shaft, T = sum_k A_k sin(k 2 pi f_driven t)."""
 
     harmonics: tuple[float, ...] = _tuple_p((1.0, 2.0, 3.0), "1", "paper Eq. (22)")
-    amplitudes: tuple[float, ...] = _tuple_p((0.5, 0.3, 0.2), "N m", "assumed")
+    amplitudes: tuple[float, ...] = _tuple_p(
+        (1.0, 0.6, 0.4), "N m", "assumed: ~2 % of the mean propeller torque at 20 Hz, falling with order"
+    )
     amplitudes_scale_with_speed_squared: bool = _p(
         True, "-", "assumed: propeller torque ~ n^2, amplitudes given at 20 Hz crank speed"
     )

@@ -27,6 +27,7 @@ the wall heat loss.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -181,6 +182,9 @@ def load_measured_curve(path: str | os.PathLike[str] | None = None) -> tuple[NDA
     return np.radians(deg - 360.0), mpa * 1e6
 
 
+_CURVES: dict[tuple[object, ...], PressureCurve] = {}
+
+
 def pressure_curve(
     gas: GasPressureParameters,
     cylinder: CylinderParameters,
@@ -202,8 +206,20 @@ def pressure_curve(
     Returns
     -------
     PressureCurve
-        Absolute pressures in Pa on a 0.1 deg grid.
+        Absolute pressures in Pa on a 0.1 deg grid (cached per parameter set:
+        treat the arrays as read-only).
     """
+    path_key = None if measured_path is None else str(measured_path)
+    key = (*dataclasses.astuple(gas), *dataclasses.astuple(cylinder), path_key)
+    cached = _CURVES.get(key)
+    if cached is None:
+        cached = _CURVES[key] = _pressure_curve(gas, cylinder, measured_path)
+    return cached
+
+
+def _pressure_curve(
+    gas: GasPressureParameters, cylinder: CylinderParameters, measured_path: str | os.PathLike[str] | None
+) -> PressureCurve:
     kin = CylinderKinematics(cylinder)
     theta = np.linspace(-2.0 * math.pi, 2.0 * math.pi, N_CYCLE, endpoint=False)
     closed_mask = (theta >= -math.pi) & (theta <= EVO_RAD)

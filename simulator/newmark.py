@@ -1,0 +1,420 @@
+"""Newmark-beta (average acceleration) integration of the 8-DOF drivetrain.
+
+Two implementations of the same scheme:
+
+- :func:`integrate_kernel` — a numba kernel exploiting that M is diagonal and
+  K, C are tridiagonal in the chain ordering (absorber ... driven shaft), so
+  each step is an O(n) Thomas solve; :func:`integrate_batch` runs several
+  independent runs in parallel threads.
+- :func:`integrate_reference` — a plain Python loop that re-forms the dense
+  M, C, K of :class:`simulator.assembly.DrivetrainModel` every step and calls
+  ``numpy.linalg.solve``. It is the oracle the kernel is tested against and
+  the baseline of ``benchmarks/bench_simulate.py``.
+
+Notes
+-----
+Average acceleration (beta = 1/4, gamma = 1/2), unconditionally stable for
+linear systems. The time-varying matrices of step n+1 are formed at the
+Taylor predictor ``phi* = phi_n + dt v_n + dt^2/2 a_n`` (crank angles
+``theta_i = omega t + phi*_i + xi_i``, pinion angle for the mesh phase).
+The breathing crack's state within a step is resolved by one correction:
+the state is taken from the sign of the predicted relative twist
+``phi*_d - phi*_c``; if the solved ``phi_d - phi_c`` has the other sign the
+step is solved again with the other stiffness, and that solution is kept.
+The speed governor (:meth:`DrivetrainModel.governor`) adds its spring and
+damper on the flywheel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator.assembly import COUPLING, CRANK_PHASE, CYLINDER_1, CYLINDER_2, DRIVEN, FLYWHEEL, DrivetrainModel
+
+__all__ = [
+    "KernelInputs",
+    "integrate_batch",
+    "integrate_kernel",
+    "integrate_reference",
+    "kernel_inputs",
+]
+
+BETA = 0.25
+GAMMA = 0.5
+#: Uniform table sizes handed to the kernel.
+TORQUE_POINTS = 7200
+MESH_POINTS = 4096
+
+# Indices into the scalar parameter vector of the kernel.
+(P_I0, P_I3, P_IP, P_IG, P_IC, P_ID, P_IE, P_EPS, P_K0, P_K1, P_K2, P_K3, P_KC, P_KD0, P_KDO,
+ P_RP, P_RG, P_C1, P_C2, P_C01, P_C12, P_C23, P_C3P, P_CM, P_CC, P_CD, P_OMEGA, P_WD, P_TEETH,
+ P_KGOV, P_CGOV) = range(31)
+N_SCALARS = 31
+
+
+@dataclass(frozen=True)
+class KernelInputs:
+    """Everything the kernel needs for one run, as plain arrays.
+
+    Attributes
+    ----------
+    scalars : ndarray, shape (31,)
+        Inertias, stiffnesses, dampings, speed (see the ``P_*`` indices).
+    torque1, torque2 : ndarray, shape (TORQUE_POINTS,)
+        Cylinder torques over a 4 pi cycle of each cylinder's own crank angle,
+        uniform on [0, 4 pi), N m.
+    mesh : ndarray, shape (MESH_POINTS,)
+        Km over one mesh period, uniform in phase on [0, 1), N/m.
+    load_orders, load_amplitudes : ndarray
+        Propeller-load harmonics k and amplitudes A_k (N m).
+    """
+
+    scalars: NDArray[np.float64]
+    torque1: NDArray[np.float64]
+    torque2: NDArray[np.float64]
+    mesh: NDArray[np.float64]
+    load_orders: NDArray[np.float64]
+    load_amplitudes: NDArray[np.float64]
+
+
+def _uniform_cycle_table(model: DrivetrainModel, omega: float, firing: float, gas_model: str) -> NDArray[np.float64]:
+    theta, torque = model.cylinder_torque_table(omega, firing=firing, gas_model=gas_model)
+    grid = np.linspace(0.0, 4.0 * math.pi, TORQUE_POINTS, endpoint=False)
+    return np.interp(grid, theta, torque, period=4.0 * math.pi)
+
+
+def kernel_inputs(
+    model: DrivetrainModel,
+    speed_hz: float,
+    *,
+    firing: tuple[float, float] = (1.0, 1.0),
+    gas_model: str = "motored",
+) -> KernelInputs:
+    """Build the kernel's arrays for ``model`` at crank speed ``speed_hz`` (Hz).
+
+    Parameters
+    ----------
+    firing : (float, float)
+        Combustion fraction of cylinders 1 and 2: 1 fires normally, 0 is a
+        full misfire.
+    gas_model : {"motored", "no-gas"}
+        What remains of a misfiring cylinder's pressure: its motored curve
+        (physical), or nothing — the paper removes Mp entirely.
+    """
+    p = model.params
+    g, c, d = p.gearbox, p.crankshaft, p.damping
+    omega = 2.0 * math.pi * speed_hz
+    c01, c12, c23, c3p = model.shaft_dampings()
+    assert model.crack is not None
+    s = np.zeros(N_SCALARS)
+    s[[P_I0, P_I3, P_IP, P_IG, P_IC, P_ID]] = [c.I0, c.I3, g.Ip, g.Ig, g.Ic, g.Id]
+    s[P_IE], s[P_EPS] = model.kinematics.mean_inertia, model.kinematics.epsilon
+    s[[P_K0, P_K1, P_K2, P_K3, P_KC]] = [c.K0, c.K1, c.K2, c.K3, g.Kc]
+    s[P_KD0], s[P_KDO] = model.crack.healthy, model.crack.open
+    s[P_RP], s[P_RG] = model.rp, model.rg
+    s[[P_C1, P_C2, P_C01, P_C12, P_C23, P_C3P]] = [d.C1, d.C2, c01, c12, c23, c3p]
+    s[[P_CM, P_CC, P_CD]] = [model.mesh_damping, d.coupling_damping, d.driven_damping]
+    s[P_OMEGA] = omega
+    s[P_WD] = omega * model.ratio
+    s[P_TEETH] = g.teeth_pinion
+    s[P_KGOV], s[P_CGOV] = model.governor()
+    tables = [_uniform_cycle_table(model, omega, f, gas_model) for f in firing]
+    mesh = model.mesh.at(np.linspace(0.0, 1.0, MESH_POINTS, endpoint=False))
+    return KernelInputs(
+        scalars=s, torque1=tables[0], torque2=tables[1], mesh=mesh,
+        load_orders=np.asarray(p.load.harmonics, float),
+        load_amplitudes=model.load_amplitudes(speed_hz),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _lookup(table: NDArray[np.float64], x: float, period: float) -> float:
+    n = table.shape[0]
+    u = (x / period) % 1.0 * n
+    i = int(u)
+    w = u - i
+    if i >= n:
+        i = n - 1
+        w = 0.0
+    j = i + 1 if i + 1 < n else 0
+    return table[i] * (1.0 - w) + table[j] * w
+
+
+@numba.njit(cache=True)
+def _assemble(s, t, x, torque1, torque2, mesh, load_k, load_a, kd, m, kdiag, koff, cdiag, coff, f):
+    """Fill diagonal M, tridiagonal K and C, and T at time t for predicted state x."""
+    omega = s[P_OMEGA]
+    th1 = omega * t + x[1]
+    th2 = omega * t + x[2] + math.pi
+    ie, eps = s[P_IE], s[P_EPS]
+    m[0] = s[P_I0]
+    m[1] = ie * (1.0 - eps * math.cos(2.0 * th1))
+    m[2] = ie * (1.0 - eps * math.cos(2.0 * th2))
+    m[3] = s[P_I3]
+    m[4] = s[P_IP]
+    m[5] = s[P_IG]
+    m[6] = s[P_IC]
+    m[7] = s[P_ID]
+    km = _lookup(mesh, (omega * t + x[4]) * s[P_TEETH] / (2.0 * math.pi), 1.0)
+    rp, rg = s[P_RP], s[P_RG]
+    for i in range(8):
+        kdiag[i] = 0.0
+        cdiag[i] = 0.0
+        f[i] = 0.0
+    springs = (s[P_K0], s[P_K1], s[P_K2], s[P_K3])
+    dampers = (s[P_C01], s[P_C12], s[P_C23], s[P_C3P])
+    for i in range(4):
+        kdiag[i] += springs[i]
+        kdiag[i + 1] += springs[i]
+        koff[i] = -springs[i]
+        cdiag[i] += dampers[i]
+        cdiag[i + 1] += dampers[i]
+        coff[i] = -dampers[i]
+    kdiag[4] += km * rp * rp
+    kdiag[5] += km * rg * rg
+    koff[4] = km * rp * rg
+    cm = s[P_CM]
+    cdiag[4] += cm * rp * rp
+    cdiag[5] += cm * rg * rg
+    coff[4] = cm * rp * rg
+    kdiag[5] += s[P_KC]
+    kdiag[6] += s[P_KC]
+    koff[5] = -s[P_KC]
+    cdiag[5] += s[P_CC]
+    cdiag[6] += s[P_CC]
+    coff[5] = -s[P_CC]
+    kdiag[6] += kd
+    kdiag[7] += kd
+    koff[6] = -kd
+    cdiag[6] += s[P_CD]
+    cdiag[7] += s[P_CD]
+    coff[6] = -s[P_CD]
+    kdiag[3] += s[P_KGOV]
+    cdiag[3] += s[P_CGOV]
+    two_ie_eps_omega = 2.0 * ie * eps * omega
+    cdiag[1] += s[P_C1] + two_ie_eps_omega * math.sin(2.0 * th1)
+    cdiag[2] += s[P_C2] + two_ie_eps_omega * math.sin(2.0 * th2)
+    f[1] = _lookup(torque1, th1, 4.0 * math.pi)
+    f[2] = _lookup(torque2, th2, 4.0 * math.pi)
+    wd = s[P_WD]
+    tl = 0.0
+    for k in range(load_k.shape[0]):
+        tl += load_a[k] * math.sin(load_k[k] * wd * t)
+    f[7] = tl
+
+
+@numba.njit(cache=True)
+def _tridiag_matvec(diag, off, x, out):
+    n = diag.shape[0]
+    for i in range(n):
+        v = diag[i] * x[i]
+        if i > 0:
+            v += off[i - 1] * x[i - 1]
+        if i < n - 1:
+            v += off[i] * x[i + 1]
+        out[i] = v
+
+
+@numba.njit(cache=True)
+def _thomas(diag, off, rhs, work, out):
+    """Solve a symmetric tridiagonal system (diag, off) x = rhs."""
+    n = diag.shape[0]
+    c = work
+    c[0] = off[0] / diag[0]
+    out[0] = rhs[0] / diag[0]
+    for i in range(1, n):
+        denom = diag[i] - off[i - 1] * c[i - 1]
+        if i < n - 1:
+            c[i] = off[i] / denom
+        out[i] = (rhs[i] - off[i - 1] * out[i - 1]) / denom
+    for i in range(n - 2, -1, -1):
+        out[i] -= c[i] * out[i + 1]
+
+
+@numba.njit(cache=True)
+def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_skip, x0, v0,
+                     out_x, out_v, out_open):
+    """Integrate ``n_steps`` Newmark steps from (x0, v0) at t = 0.
+
+    Steps after the first ``n_skip`` are written to ``out_x``, ``out_v``
+    (rad, rad/s; shape (n_steps - n_skip, 8)) and ``out_open`` (1 where the
+    crack is open).
+    """
+    n = 8
+    a0c = 1.0 / (BETA * dt * dt)
+    a1c = GAMMA / (BETA * dt)
+    a2c = 1.0 / (BETA * dt)
+    a3c = 1.0 / (2.0 * BETA) - 1.0
+    a4c = GAMMA / BETA - 1.0
+    a5c = dt * (GAMMA / (2.0 * BETA) - 1.0)
+    m = np.empty(n)
+    kdiag = np.empty(n)
+    koff = np.empty(n - 1)
+    cdiag = np.empty(n)
+    coff = np.empty(n - 1)
+    f = np.empty(n)
+    tmp = np.empty(n)
+    tmp2 = np.empty(n)
+    work = np.empty(n)
+    rhs = np.empty(n)
+    ediag = np.empty(n)
+    eoff = np.empty(n - 1)
+    xp = np.empty(n)
+    xn = np.empty(n)
+    x = x0.copy()
+    v = v0.copy()
+    acc = np.empty(n)
+    kd_closed, kd_open = s[P_KD0], s[P_KDO]
+    # Initial acceleration from the equation of motion.
+    is_open = (x[DRIVEN] - x[COUPLING]) < 0.0
+    _assemble(s, 0.0, x, torque1, torque2, mesh, load_k, load_a, kd_open if is_open else kd_closed,
+              m, kdiag, koff, cdiag, coff, f)
+    _tridiag_matvec(kdiag, koff, x, tmp)
+    _tridiag_matvec(cdiag, coff, v, tmp2)
+    for i in range(n):
+        acc[i] = (f[i] - tmp[i] - tmp2[i]) / m[i]
+    for step in range(1, n_steps + 1):
+        t = step * dt
+        for i in range(n):
+            xp[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]
+        is_open = (xp[DRIVEN] - xp[COUPLING]) < 0.0
+        for _attempt in range(2):
+            kd = kd_open if is_open else kd_closed
+            _assemble(s, t, xp, torque1, torque2, mesh, load_k, load_a, kd, m, kdiag, koff, cdiag, coff, f)
+            for i in range(n):
+                tmp[i] = a1c * x[i] + a4c * v[i] + a5c * acc[i]
+            _tridiag_matvec(cdiag, coff, tmp, tmp2)
+            for i in range(n):
+                rhs[i] = f[i] + m[i] * (a0c * x[i] + a2c * v[i] + a3c * acc[i]) + tmp2[i]
+                ediag[i] = kdiag[i] + a0c * m[i] + a1c * cdiag[i]
+            for i in range(n - 1):
+                eoff[i] = koff[i] + a1c * coff[i]
+            _thomas(ediag, eoff, rhs, work, xn)
+            now_open = (xn[DRIVEN] - xn[COUPLING]) < 0.0
+            if now_open == is_open or kd_open == kd_closed:
+                break
+            is_open = now_open
+        for i in range(n):
+            a_new = a0c * (xn[i] - x[i]) - a2c * v[i] - a3c * acc[i]
+            v[i] = v[i] + dt * ((1.0 - GAMMA) * acc[i] + GAMMA * a_new)
+            acc[i] = a_new
+            x[i] = xn[i]
+        if step > n_skip:
+            j = step - n_skip - 1
+            for i in range(n):
+                out_x[j, i] = x[i]
+                out_v[j, i] = v[i]
+            out_open[j] = 1 if is_open else 0
+
+
+@numba.njit(cache=True, parallel=True)
+def _batch(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_skip, x0, v0,
+           out_x, out_v, out_open):
+    for r in numba.prange(s.shape[0]):
+        integrate_kernel(s[r], torque1[r], torque2[r], mesh[r], load_k[r], load_a[r], dt, n_steps, n_skip,
+                         x0[r], v0[r], out_x[r], out_v[r], out_open[r])
+
+
+def integrate_batch(
+    inputs: list[KernelInputs],
+    dt: float,
+    n_steps: int,
+    n_skip: int,
+    x0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
+    """Run several independent integrations in parallel threads.
+
+    Parameters
+    ----------
+    inputs : list of KernelInputs
+        One per run (load harmonics must have the same count in every run).
+    dt : float
+        Time step, s.
+    n_steps, n_skip : int
+        Steps to take, and leading steps not stored.
+    x0, v0 : ndarray, shape (runs, 8)
+        Initial state, rad and rad/s.
+
+    Returns
+    -------
+    x, v : ndarray, shape (runs, n_steps - n_skip, 8)
+    crack_open : ndarray, shape (runs, n_steps - n_skip)
+    """
+    runs = len(inputs)
+    kept = n_steps - n_skip
+    out_x = np.empty((runs, kept, 8))
+    out_v = np.empty((runs, kept, 8))
+    out_open = np.empty((runs, kept), dtype=np.int8)
+    stack = lambda name: np.ascontiguousarray(np.stack([getattr(k, name) for k in inputs]))  # noqa: E731
+    _batch(stack("scalars"), stack("torque1"), stack("torque2"), stack("mesh"), stack("load_orders"),
+           stack("load_amplitudes"), dt, n_steps, n_skip, np.ascontiguousarray(x0), np.ascontiguousarray(v0),
+           out_x, out_v, out_open)
+    return out_x, out_v, out_open
+
+
+def integrate_reference(
+    model: DrivetrainModel,
+    inputs: KernelInputs,
+    dt: float,
+    n_steps: int,
+    x0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
+    """The same scheme as a plain per-step Python loop over dense matrices (oracle, baseline).
+
+    Returns x, v of shape (n_steps, 8) and the crack state, for steps 1..n_steps.
+    """
+    s = inputs.scalars
+    omega = s[P_OMEGA]
+    assert model.crack is not None
+    kd_closed, kd_open = model.crack.healthy, model.crack.open
+    teeth = model.params.gearbox.teeth_pinion
+    grid_t = np.linspace(0.0, 4.0 * math.pi, TORQUE_POINTS, endpoint=False)
+    grid_m = np.linspace(0.0, 1.0, MESH_POINTS, endpoint=False)
+    k_gov, c_gov = model.governor()
+
+    def matrices(t: float, x: NDArray[np.float64], kd: float):
+        crank1, crank2 = omega * t + x[CYLINDER_1], omega * t + x[CYLINDER_2]
+        km = float(np.interp(((omega * t + x[4]) * teeth / (2.0 * math.pi)) % 1.0, grid_m, inputs.mesh, period=1.0))
+        f = np.zeros(8)
+        f[CYLINDER_1] = np.interp(crank1 % (4 * math.pi), grid_t, inputs.torque1, period=4 * math.pi)
+        f[CYLINDER_2] = np.interp((crank2 + CRANK_PHASE[2]) % (4 * math.pi), grid_t, inputs.torque2,
+                                  period=4 * math.pi)
+        f[DRIVEN] = float(np.sum(inputs.load_amplitudes * np.sin(inputs.load_orders * s[P_WD] * t)))
+        k, c = model.stiffness(km, kd), model.damping(omega, crank1, crank2)
+        k[FLYWHEEL, FLYWHEEL] += k_gov
+        c[FLYWHEEL, FLYWHEEL] += c_gov
+        return np.diag(model.mass(crank1, crank2)), c, k, f
+
+    a0c, a1c, a2c = 1 / (BETA * dt * dt), GAMMA / (BETA * dt), 1 / (BETA * dt)
+    a3c, a4c, a5c = 1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
+    x, v = x0.astype(float).copy(), v0.astype(float).copy()
+    is_open = (x[DRIVEN] - x[COUPLING]) < 0
+    mm, cc, kk, ff = matrices(0.0, x, kd_open if is_open else kd_closed)
+    acc = np.linalg.solve(mm, ff - kk @ x - cc @ v)
+    out_x = np.empty((n_steps, 8))
+    out_v = np.empty((n_steps, 8))
+    out_open = np.empty(n_steps, dtype=np.int8)
+    for step in range(1, n_steps + 1):
+        t = step * dt
+        xp = x + dt * v + 0.5 * dt * dt * acc
+        is_open = (xp[DRIVEN] - xp[COUPLING]) < 0
+        for _ in range(2):
+            mm, cc, kk, ff = matrices(t, xp, kd_open if is_open else kd_closed)
+            rhs = ff + mm @ (a0c * x + a2c * v + a3c * acc) + cc @ (a1c * x + a4c * v + a5c * acc)
+            xn = np.linalg.solve(kk + a0c * mm + a1c * cc, rhs)
+            now_open = (xn[DRIVEN] - xn[COUPLING]) < 0
+            if now_open == is_open or kd_open == kd_closed:
+                break
+            is_open = now_open
+        a_new = a0c * (xn - x) - a2c * v - a3c * acc
+        v = v + dt * ((1 - GAMMA) * acc + GAMMA * a_new)
+        acc, x = a_new, xn
+        out_x[step - 1], out_v[step - 1], out_open[step - 1] = x, v, is_open
+    return out_x, out_v, out_open

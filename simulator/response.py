@@ -1,0 +1,384 @@
+"""Time-domain torsional response under normal, misfire and crack conditions.
+
+:func:`simulate` integrates the coupled system with the Newmark kernel of
+:mod:`simulator.newmark` and returns a :class:`Response`: the deviation phi
+and its rate of every node after the start-up transient, the crack's state,
+and the absolute angles of the flywheel and the driven shaft for encoder
+synthesis. :func:`simulate_many` runs several conditions in parallel.
+
+The start-up transient is kept short by starting from the periodic
+steady state of the time-averaged linear system (harmonic balance of mean
+M, C, K against the Fourier series of the excitation); what remains of it
+decays during ``warmup_s`` and is dropped. Steady state is then *checked*,
+not assumed: the amplitudes of the 0.5x, 1x and 1.5x orders are compared
+between the two halves of the kept record (:attr:`Response.steady_state`;
+the n f_driven lines sit too close to strong engine orders for a half-record
+comparison to separate transient from leakage).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from simulator.assembly import COUPLING, CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, PINION, DrivetrainModel
+from simulator.crack import CrackStiffness, crack_stiffness
+from simulator.errors import ConditionError
+from simulator.newmark import integrate_batch, kernel_inputs
+from simulator.parameters import DrivetrainParameters
+
+__all__ = ["Condition", "Response", "simulate", "simulate_many", "steady_state_initial"]
+
+#: Speeds the model is meant for, Hz (crankshaft).
+SPEED_RANGE_HZ = (10.0, 60.0)
+#: Engine harmonics (multiples of f/2) kept in the harmonic-balance start.
+_HB_HARMONICS = 48
+#: Relative change of component amplitudes between record halves accepted as steady.
+STEADY_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class Condition:
+    """An operating condition: speed, and any combination of misfire and crack.
+
+    Parameters
+    ----------
+    speed_hz : float
+        Crankshaft rotating frequency f, Hz (10-60).
+    misfire_cylinder : int or None
+        1 or 2; None for no misfire.
+    misfire_fraction : float
+        Fraction of the cylinder's combustion removed, 0-1 (1 = full misfire).
+    crack_depth_mm : float or None
+        Slant-crack depth, mm, through the faithful crack model.
+    crack_stiffness_ratio : float or None
+        Open-crack stiffness ratio K_open/Kd0 in (0, 1], given directly.
+    gas_model : {"motored", "no-gas"}
+        What a misfiring cylinder keeps of its pressure (see
+        :meth:`simulator.assembly.DrivetrainModel.cylinder_torque_table`).
+    """
+
+    speed_hz: float
+    misfire_cylinder: int | None = None
+    misfire_fraction: float = 1.0
+    crack_depth_mm: float | None = None
+    crack_stiffness_ratio: float | None = None
+    gas_model: str = "motored"
+
+    def __post_init__(self) -> None:
+        lo, hi = SPEED_RANGE_HZ
+        if not (lo <= self.speed_hz <= hi):
+            raise ConditionError(f"speed must be within {lo:g}-{hi:g} Hz, got {self.speed_hz:g} Hz")
+        if self.misfire_cylinder not in (None, 1, 2):
+            raise ConditionError(f"misfire cylinder must be 1 or 2, got {self.misfire_cylinder}")
+        if not (0.0 <= self.misfire_fraction <= 1.0):
+            raise ConditionError(f"misfire fraction must be within 0-1, got {self.misfire_fraction}")
+        if self.crack_depth_mm is not None and self.crack_stiffness_ratio is not None:
+            raise ConditionError("give the crack by its depth or by its stiffness ratio, not both")
+        if self.crack_depth_mm is not None and self.crack_depth_mm < 0:
+            raise ConditionError(f"crack depth must be >= 0 mm, got {self.crack_depth_mm}")
+        if self.crack_stiffness_ratio is not None and not (0.0 < self.crack_stiffness_ratio <= 1.0):
+            raise ConditionError(f"crack stiffness ratio must be in (0, 1], got {self.crack_stiffness_ratio}")
+        if self.gas_model not in ("motored", "no-gas"):
+            raise ConditionError(f"gas model must be 'motored' or 'no-gas', got {self.gas_model!r}")
+
+    @property
+    def has_misfire(self) -> bool:
+        """True when a cylinder loses combustion."""
+        return self.misfire_cylinder is not None and self.misfire_fraction > 0.0
+
+    @property
+    def has_crack(self) -> bool:
+        """True when the driven shaft is cracked."""
+        return bool(self.crack_depth_mm) or (self.crack_stiffness_ratio is not None and self.crack_stiffness_ratio < 1)
+
+    @property
+    def label(self) -> str:
+        """``normal``, ``misfire``, ``crack`` or ``misfire+crack``."""
+        parts = [name for name, on in (("misfire", self.has_misfire), ("crack", self.has_crack)) if on]
+        return "+".join(parts) or "normal"
+
+    def firing(self) -> tuple[float, float]:
+        """Combustion fraction of cylinders 1 and 2."""
+        f = [1.0, 1.0]
+        if self.misfire_cylinder is not None:
+            f[self.misfire_cylinder - 1] = 1.0 - self.misfire_fraction
+        return f[0], f[1]
+
+    def crack(self, params: DrivetrainParameters) -> CrackStiffness:
+        """The driven shaft's stiffness law under this condition."""
+        if self.crack_stiffness_ratio is not None:
+            return CrackStiffness.from_ratio(self.crack_stiffness_ratio, params.shaft)
+        if self.crack_depth_mm:
+            return crack_stiffness(self.crack_depth_mm * 1e-3, params.shaft)
+        return CrackStiffness.healthy_shaft(params.shaft)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain form."""
+        return asdict(self)
+
+
+@dataclass
+class Response:
+    """Steady-state response of one simulation.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n,)
+        Time of each sample since the start of the kept record, s.
+    phi : ndarray, shape (n, 8)
+        Torsional deviation of every node (model coordinates), rad.
+    phi_dot : ndarray, shape (n, 8)
+        Its rate, rad/s.
+    crack_open : ndarray, shape (n,)
+        1 where the crack is open.
+    speed_hz : float
+        Crankshaft frequency f, Hz.
+    ratio : float
+        f_driven / f.
+    t0_s : float
+        Time of the first kept sample since the integration started (warm-up), s.
+    condition : dict
+        The :class:`Condition`.
+    metadata : dict
+        Parameter-set name, dt, steady-state check, crack stiffness, ...
+    """
+
+    time_s: NDArray[np.float64]
+    phi: NDArray[np.float64]
+    phi_dot: NDArray[np.float64]
+    crack_open: NDArray[np.int8]
+    speed_hz: float
+    ratio: float
+    t0_s: float
+    condition: dict[str, Any]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """Samples per second of the record."""
+        return 1.0 / float(self.time_s[1] - self.time_s[0])
+
+    @property
+    def driven_hz(self) -> float:
+        """Driven-shaft frequency f_driven, Hz."""
+        return self.speed_hz * self.ratio
+
+    @property
+    def steady_state(self) -> dict[str, float]:
+        """Relative change of the 0.5x, 1x and 1.5x amplitudes between the record's halves, per node."""
+        return dict(self.metadata.get("steady_state", {}))
+
+    def node_index(self, node: str) -> int:
+        """Index of a node by name (``flywheel``, ``driven``, ...)."""
+        try:
+            return NODE_NAMES.index(node)
+        except ValueError:
+            raise ConditionError(f"unknown node {node!r}; one of {', '.join(NODE_NAMES)}") from None
+
+    def ias_deg_s(self, node: str) -> NDArray[np.float64]:
+        """IAS fluctuation of ``node`` in its own sense of rotation, deg/s.
+
+        Gear-side nodes turn the other way in the model's coordinates (mesh
+        deflection Rp phi_p + Rg phi_g), so their sign is flipped.
+        """
+        i = self.node_index(node)
+        sign = -1.0 if i >= GEAR else 1.0
+        return np.degrees(sign * self.phi_dot[:, i])
+
+    def absolute_angle(self, node: str) -> NDArray[np.float64]:
+        """Absolute shaft angle of ``node`` (rad, in its own sense), from the start of integration."""
+        i = self.node_index(node)
+        t = self.time_s + self.t0_s
+        omega = 2.0 * math.pi * self.speed_hz
+        if i >= GEAR:
+            return self.ratio * omega * t - self.phi[:, i]
+        return omega * t + self.phi[:, i]
+
+    def component_amplitude(self, node: str, frequency_hz: float) -> float:
+        """Amplitude (deg/s) of the IAS fluctuation of ``node`` at ``frequency_hz``.
+
+        Hann-windowed projection at exactly that frequency (the simulator's own
+        read-out, used by calibration and checks; measured traces go through
+        :mod:`diagnostics.spectrum`).
+        """
+        return _component(self.ias_deg_s(node), self.sample_rate_hz, frequency_hz)
+
+    # -- persistence --------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write an NPZ with the arrays and a JSON ``metadata`` entry."""
+        meta = {"speed_hz": self.speed_hz, "ratio": self.ratio, "t0_s": self.t0_s,
+                "condition": self.condition, "metadata": self.metadata, "nodes": list(NODE_NAMES)}
+        np.savez_compressed(path, time_s=self.time_s, phi=self.phi, phi_dot=self.phi_dot,
+                            crack_open=self.crack_open, metadata=np.array(json.dumps(meta)))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Response:
+        """Read a file written by :meth:`save`."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["metadata"]))
+                return cls(time_s=data["time_s"], phi=data["phi"], phi_dot=data["phi_dot"],
+                           crack_open=data["crack_open"], speed_hz=float(meta["speed_hz"]),
+                           ratio=float(meta["ratio"]), t0_s=float(meta["t0_s"]), condition=meta["condition"],
+                           metadata=meta["metadata"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise ConditionError(f"{os.fspath(path)}: not a simulation result ({exc})") from exc
+
+
+def _mean_matrices(model: DrivetrainModel, omega: float) -> tuple[NDArray[np.float64], ...]:
+    ie = model.kinematics.mean_inertia
+    m = model.mass(0.0)
+    m[1] = m[2] = ie
+    c = model.damping(omega, math.pi / 4)  # remove the I'E omega terms below
+    ie_prime = float(model.kinematics.inertia_derivative(math.pi / 4 + CRANK_PHASE[1])) * omega
+    c[1, 1] -= ie_prime
+    c[2, 2] -= float(model.kinematics.inertia_derivative(math.pi / 4 + CRANK_PHASE[2])) * omega
+    assert model.crack is not None
+    k = model.stiffness(model.mesh.mean, model.crack.healthy)
+    k_gov, c_gov = model.governor()
+    k[FLYWHEEL, FLYWHEEL] += k_gov
+    c[FLYWHEEL, FLYWHEEL] += c_gov
+    return np.diag(m), c, k
+
+
+def steady_state_initial(
+    model: DrivetrainModel, condition: Condition
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Initial (phi, phi_dot) on the periodic steady state of the time-averaged linear system.
+
+    Harmonic balance of mean M, C, K (cylinder inertia Ie, mean Km, healthy
+    Kd, with the governor) against the Fourier series of the cylinder torques (multiples of f/2)
+    and of the propeller load.
+    """
+    omega = 2.0 * math.pi * condition.speed_hz
+    m, c, k = _mean_matrices(model, omega)
+    phi0 = np.zeros(8)
+    v0 = np.zeros(8)
+    half = 0.5 * omega
+    for cyl, firing in zip((1, 2), condition.firing(), strict=True):
+        theta, torque = model.cylinder_torque_table(omega, firing=firing, gas_model=condition.gas_model)
+        coef = np.fft.rfft(torque) / len(torque)
+        # torque(theta) = sum_h 2 Re(coef_h exp(i h (theta - theta[0]) / 2)); theta = omega t + xi.
+        for h in range(1, _HB_HARMONICS + 1):
+            w = h * half
+            amp = 2.0 * coef[h] * np.exp(1j * h * (CRANK_PHASE[cyl] - theta[0]) / 2.0)
+            f = np.zeros(8, complex)
+            f[cyl] = amp
+            x = np.linalg.solve(k - w * w * m + 1j * w * c, f)
+            phi0 += x.real
+            v0 += (1j * w * x).real
+    wd = omega * model.ratio
+    for order, a in zip(model.params.load.harmonics, model.load_amplitudes(condition.speed_hz), strict=True):
+        w = order * wd
+        f = np.zeros(8, complex)
+        f[DRIVEN] = -1j * a  # a sin(w t) = Re(-i a e^{i w t})
+        x = np.linalg.solve(k - w * w * m + 1j * w * c, f)
+        phi0 += x.real
+        v0 += (1j * w * x).real
+    return phi0, v0
+
+
+def _component(signal: NDArray[np.float64], fs: float, freq: float) -> float:
+    """Amplitude of a known frequency by projection over the record (steady-state check)."""
+    t = np.arange(len(signal)) / fs
+    w = np.hanning(len(signal))
+    z = np.sum(signal * w * np.exp(-2j * math.pi * freq * t))
+    return float(2.0 * abs(z) / np.sum(w))
+
+
+def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, ratio: float) -> dict[str, float]:
+    n = len(phi_dot) // 2
+    out: dict[str, float] = {}
+    for node, idx in (("flywheel", FLYWHEEL), ("driven", DRIVEN)):
+        for label, freq in (("0.5x", 0.5 * speed_hz), ("1x", speed_hz), ("1.5x", 1.5 * speed_hz)):
+            a1 = _component(phi_dot[:n, idx], fs, freq)
+            a2 = _component(phi_dot[n:2 * n, idx], fs, freq)
+            out[f"{node}:{label}"] = abs(a2 - a1) / max(a1, a2, 1e-12)
+    return out
+
+
+def simulate_many(
+    params: DrivetrainParameters,
+    conditions: list[Condition],
+    *,
+    duration_s: float = 10.0,
+    dt: float = 1e-4,
+    warmup_s: float = 2.0,
+) -> list[Response]:
+    """Simulate several conditions in parallel (numba threads).
+
+    Parameters
+    ----------
+    params : DrivetrainParameters
+        The drivetrain.
+    conditions : list of Condition
+        One run each.
+    duration_s : float
+        Length of the kept record, s.
+    dt : float
+        Time step, s (1e-4 as in the paper).
+    warmup_s : float
+        Integrated and dropped before the record, s.
+
+    Returns
+    -------
+    list of Response
+    """
+    if not conditions:
+        return []
+    if not (0 < dt <= 1e-3):
+        raise ConditionError(f"time step must be in (0, 1e-3] s, got {dt}")
+    if not (duration_s > 0 and math.isfinite(duration_s)) or duration_s > 600:
+        raise ConditionError(f"duration must be in (0, 600] s, got {duration_s}")
+    if warmup_s < 0:
+        raise ConditionError(f"warm-up must be >= 0 s, got {warmup_s}")
+    n_skip = round(warmup_s / dt)
+    n_steps = n_skip + max(round(duration_s / dt), 2)
+    models, inputs, x0, v0 = [], [], [], []
+    for cond in conditions:
+        model = DrivetrainModel(params, crack=cond.crack(params))
+        models.append(model)
+        inputs.append(kernel_inputs(model, cond.speed_hz, firing=cond.firing(), gas_model=cond.gas_model))
+        p0, q0 = steady_state_initial(model, cond)
+        x0.append(p0)
+        v0.append(q0)
+    xs, vs, opens = integrate_batch(inputs, dt, n_steps, n_skip, np.array(x0), np.array(v0))
+    time_s = np.arange(n_steps - n_skip, dtype=np.float64) * dt
+    out = []
+    for cond, model, x, v, op in zip(conditions, models, xs, vs, opens, strict=True):
+        assert model.crack is not None
+        meta = {
+            "parameters": params.name,
+            "dt_s": dt,
+            "warmup_s": n_skip * dt,
+            "crack_open_stiffness_ratio": model.crack.open_ratio,
+            "crack_depth_mm": None if model.crack.depth_m is None else model.crack.depth_m * 1e3,
+            "crack_open_fraction": float(op.mean()),
+            "steady_state": _steady_check(v, 1.0 / dt, cond.speed_hz, model.ratio),
+        }
+        out.append(Response(time_s=time_s, phi=x, phi_dot=v, crack_open=op, speed_hz=cond.speed_hz,
+                            ratio=model.ratio, t0_s=n_skip * dt, condition=cond.to_dict(), metadata=meta))
+    return out
+
+
+def simulate(
+    params: DrivetrainParameters,
+    condition: Condition,
+    *,
+    duration_s: float = 10.0,
+    dt: float = 1e-4,
+    warmup_s: float = 2.0,
+) -> Response:
+    """Simulate one condition; see :func:`simulate_many`."""
+    return simulate_many(params, [condition], duration_s=duration_s, dt=dt, warmup_s=warmup_s)[0]
+
+
+# Node indices re-exported for convenience.
+NODES = {"flywheel": FLYWHEEL, "pinion": PINION, "gear": GEAR, "coupling": COUPLING, "driven": DRIVEN}
