@@ -1,5 +1,82 @@
-"""Domain exceptions of the diagnostics package."""
+"""Domain exceptions of the diagnostics package.
+
+Every exception carries a short machine-readable :attr:`~DiagnosticsError.code`
+(the REST service maps it to the ``type`` of a 4xx problem body) and a message
+that names what was wrong. The input-error classes also derive from
+:class:`ValueError` so that plain library users can catch them as such.
+"""
+
+from __future__ import annotations
 
 
 class DiagnosticsError(Exception):
     """Base class of every error the diagnostics raise on bad input."""
+
+    #: Short machine-readable identifier of the error kind.
+    code: str = "diagnostics-error"
+
+
+class TraceFormatError(DiagnosticsError, ValueError):
+    """The trace's format is unknown, or the file is not a valid file of its format."""
+
+    code = "unknown-format"
+
+
+class TraceNotFoundError(DiagnosticsError, FileNotFoundError):
+    """The trace file does not exist or is not a regular file."""
+
+    code = "trace-not-found"
+
+
+class MissingSampleRateError(DiagnosticsError, ValueError):
+    """Neither the file nor the caller gives the sample rate."""
+
+    code = "missing-sample-rate"
+
+
+class SampleRateConflictError(DiagnosticsError, ValueError):
+    """The caller's sample rate disagrees with the one stored in the file."""
+
+    code = "sample-rate-conflict"
+
+
+class ChannelError(DiagnosticsError, ValueError):
+    """The requested channel does not exist, or a multi-channel file needs a choice."""
+
+    code = "unknown-channel"
+
+
+class InvalidTraceError(DiagnosticsError, ValueError):
+    """The trace is empty, too short, not 1-D, or holds NaN/inf samples."""
+
+    code = "invalid-trace"
+
+
+class NoPulsesError(DiagnosticsError, ValueError):
+    """Too few pulses were found in the trace to measure a speed."""
+
+    code = "no-pulses"
+
+
+class SensorConfigError(DiagnosticsError, ValueError):
+    """An unknown sensor preset or an invalid sensor parameter."""
+
+    code = "invalid-sensor"
+
+
+class CalibrationError(DiagnosticsError, ValueError):
+    """A hole calibration is malformed or does not fit the sensor or recording."""
+
+    code = "invalid-calibration"
+
+
+class InvalidArgumentError(DiagnosticsError, ValueError):
+    """A numerical argument (frequency, window, sample rate) is out of range."""
+
+    code = "invalid-argument"
+
+
+class RecordTooShortError(DiagnosticsError, ValueError):
+    """The record is too short to resolve the requested spectral components."""
+
+    code = "record-too-short"

@@ -1,0 +1,312 @@
+"""Per-hole (per-tooth) geometric-error calibration of an encoder.
+
+A 3D-printed encoder's holes are not equally spaced. The spacing error
+repeats every revolution, so in the elapsed-time IAS it appears exactly at
+the integer harmonics of the encoder's shaft - on the driven shaft the very
+n*f_driven components a crack raises. A calibration measures the angle from
+each hole to the next on a reference recording and applies it to later
+recordings of the same encoder.
+
+Estimation: each interval's period is divided by the mean period of the
+revolution centred on it (the sum of N consecutive periods is one
+revolution whatever the geometry), and the ratios are averaged per hole
+over all revolutions. What is synchronous with the encoder shaft survives
+the average - geometry *and* any true vibration at exact multiples of the
+shaft speed; what is not synchronous (crankshaft orders on the driven
+shaft, noise) averages out. See ``docs/extraction.md`` for what this can and
+cannot separate.
+
+Application: the recording's own per-hole pattern is aligned with the
+calibration by circular cross-correlation (no once-per-revolution mark is
+needed), and the calibrated spacing replaces 2 pi / N in the elapsed-time
+speed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from diagnostics.errors import CalibrationError
+from diagnostics.pulses import PulseTrain, detect_pulses
+from diagnostics.readers import Trace
+from diagnostics.sensors import SensorConfig
+
+__all__ = [
+    "HoleCalibration",
+    "align_calibration",
+    "estimate_hole_calibration",
+    "hole_pattern",
+]
+
+_FORMAT = "iasmon-hole-calibration/1"
+
+
+@dataclass(frozen=True)
+class HoleCalibration:
+    """Measured angular spacing of the holes (teeth) of one encoder.
+
+    Parameters
+    ----------
+    pulses_per_rev : int
+        N, holes per revolution.
+    spacing_rad : tuple of float, length N
+        Angle from hole ``j`` to hole ``j + 1`` in passing order, rad; sums to 2 pi.
+        Hole 0 is the first hole of the (first) reference recording.
+    std_error_rad : tuple of float, length N
+        Standard error of each spacing from the scatter over revolutions, rad.
+    revolutions : int
+        Revolutions averaged.
+    sensor : str or None
+        The sensor it was measured with.
+    note : str
+        Free text (source recording, date, conditions).
+    """
+
+    pulses_per_rev: int
+    spacing_rad: tuple[float, ...]
+    std_error_rad: tuple[float, ...]
+    revolutions: int
+    sensor: str | None = None
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        n = self.pulses_per_rev
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise CalibrationError(f"pulses_per_rev must be an integer >= 2, got {n!r}")
+        sp = np.asarray(self.spacing_rad, dtype=np.float64)
+        if sp.shape != (n,):
+            raise CalibrationError(f"spacing_rad must hold {n} values, got {sp.size}")
+        if not np.all(np.isfinite(sp)) or np.any(sp <= 0):
+            raise CalibrationError("spacing_rad must be finite and positive")
+        if abs(sp.sum() - 2 * math.pi) > 1e-6:
+            raise CalibrationError(f"spacing_rad must sum to 2 pi, sums to {sp.sum():.9g}")
+        if len(self.std_error_rad) != n:
+            raise CalibrationError(f"std_error_rad must hold {n} values")
+        object.__setattr__(self, "spacing_rad", tuple(float(v) for v in sp))
+        object.__setattr__(self, "std_error_rad", tuple(float(v) for v in self.std_error_rad))
+
+    @property
+    def spacing_fraction(self) -> np.ndarray:
+        """Spacing relative to the nominal 2 pi / N (1.0 = perfect)."""
+        return np.asarray(self.spacing_rad) * (self.pulses_per_rev / (2 * math.pi))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON)."""
+        return {
+            "format": _FORMAT,
+            "pulses_per_rev": self.pulses_per_rev,
+            "spacing_rad": list(self.spacing_rad),
+            "std_error_rad": list(self.std_error_rad),
+            "revolutions": self.revolutions,
+            "sensor": self.sensor,
+            "note": self.note,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> HoleCalibration:
+        """Inverse of :meth:`to_dict`; raises :class:`CalibrationError` when malformed."""
+        if not isinstance(data, dict):
+            raise CalibrationError("a hole calibration must be a JSON object")
+        if data.get("format") != _FORMAT:
+            raise CalibrationError(f"not a hole calibration (format {data.get('format')!r})")
+        try:
+            spacing = tuple(float(v) for v in data["spacing_rad"])
+            n = int(data["pulses_per_rev"])
+            return cls(
+                pulses_per_rev=n,
+                spacing_rad=spacing,
+                std_error_rad=tuple(float(v) for v in data.get("std_error_rad", [0.0] * n)),
+                revolutions=int(data.get("revolutions", 0)),
+                sensor=data.get("sensor"),
+                note=str(data.get("note", "")),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CalibrationError(f"malformed hole calibration: {exc}") from None
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> HoleCalibration:
+        """Read a JSON file written by :meth:`save`."""
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise CalibrationError(f"no such calibration file: {path}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CalibrationError(f"cannot read calibration {path}: {exc}") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CalibrationError(f"{path}: not JSON ({exc})") from None
+        return cls.from_dict(data)
+
+
+def hole_pattern(pulses: PulseTrain, pulses_per_rev: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per-hole relative spacing measured on one pulse train.
+
+    Parameters
+    ----------
+    pulses : PulseTrain
+        Clean edges; edge 0 is hole 0.
+    pulses_per_rev : int
+        N.
+
+    Returns
+    -------
+    mean : ndarray, shape (N,)
+        Mean spacing of each hole relative to nominal (mean 1).
+    std_error : ndarray, shape (N,)
+        Its standard error (relative units).
+    revolutions : int
+        Revolutions that contributed.
+    """
+    n = pulses_per_rev
+    periods = pulses.periods_s
+    k = periods.size
+    if k < 2 * n:
+        raise CalibrationError(
+            f"{k} pulse intervals are fewer than two revolutions of {n}; a hole pattern needs more"
+        )
+    csum = np.concatenate([[0.0], np.cumsum(periods)])
+    half = n // 2
+    idx = np.arange(half, k - (n - half) + 1)
+    rev_time = csum[idx - half + n] - csum[idx - half]
+    ratio = periods[idx] * n / rev_time
+    ok = ~(pulses.repaired[idx] | pulses.repaired[idx + 1])
+    idx, ratio = idx[ok], ratio[ok]
+    hole = idx % n
+    count = np.bincount(hole, minlength=n)
+    if np.any(count < 1):
+        raise CalibrationError("some holes were never measured (too many repaired pulses)")
+    total = np.bincount(hole, weights=ratio, minlength=n)
+    mean = total / count
+    sq = np.bincount(hole, weights=(ratio - mean[hole]) ** 2, minlength=n)
+    std_err = np.sqrt(sq / np.maximum(count - 1, 1) / count)
+    scale = mean.mean()
+    return mean / scale, std_err / scale, int(count.min())
+
+
+def _circular_match(pattern: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
+    """Shift ``s`` maximising ``sum_j p_j r_{(j+s) mod N}`` and its correlation coefficient."""
+    p = pattern - pattern.mean()
+    r = reference - reference.mean()
+    corr = np.fft.irfft(np.conj(np.fft.rfft(p)) * np.fft.rfft(r), n=p.size)
+    s = int(np.argmax(corr))
+    denom = float(np.linalg.norm(p) * np.linalg.norm(r))
+    rho = float(corr[s] / denom) if denom > 0 else math.nan
+    return s, rho
+
+
+def align_calibration(
+    calibration: HoleCalibration, pulses: PulseTrain
+) -> tuple[np.ndarray, int, float]:
+    """Spacing of every interval of a recording, from an aligned calibration.
+
+    Parameters
+    ----------
+    calibration : HoleCalibration
+    pulses : PulseTrain
+        Clean edges of the recording.
+
+    Returns
+    -------
+    spacing_rad : ndarray, shape (K,)
+        Calibrated angle of each interval, rad.
+    offset : int
+        Calibration hole of the recording's first interval.
+    match : float
+        Correlation coefficient of the recording's hole pattern with the
+        calibration (near 1 when the geometric error dominates the pattern).
+    """
+    n = calibration.pulses_per_rev
+    pattern, _, _ = hole_pattern(pulses, n)
+    offset, match = _circular_match(pattern, calibration.spacing_fraction)
+    k = pulses.periods_s.size
+    spacing = np.asarray(calibration.spacing_rad)[(np.arange(k) + offset) % n]
+    return spacing, offset, match
+
+
+def estimate_hole_calibration(
+    traces: Trace | Sequence[Trace],
+    sensor: SensorConfig,
+    *,
+    min_revolutions: int = 20,
+    note: str = "",
+) -> HoleCalibration:
+    """Estimate the per-hole spacing from reference recordings.
+
+    Parameters
+    ----------
+    traces : Trace or sequence of Trace
+        Reference recordings of the same encoder (ideally at steady speed
+        with little synchronous vibration, e.g. motored or lightly loaded;
+        several speeds help, see ``docs/extraction.md``).
+    sensor : SensorConfig
+        How to find the pulses (``pulses_per_rev`` is N).
+    min_revolutions : int
+        Fewest revolutions per hole accepted over all recordings.
+    note : str
+        Stored with the calibration.
+
+    Returns
+    -------
+    HoleCalibration
+        Hole 0 is the first hole of the first recording; later recordings
+        are aligned to it by correlation before averaging.
+
+    Raises
+    ------
+    CalibrationError
+        Too few revolutions.
+    NoPulsesError, InvalidTraceError
+        From the pulse detection.
+    """
+    items = [traces] if isinstance(traces, Trace) else list(traces)
+    if not items:
+        raise CalibrationError("no reference recording given")
+    n = sensor.pulses_per_rev
+    acc = np.zeros(n)
+    var = np.zeros(n)
+    weight = 0
+    reference: np.ndarray | None = None
+    for trace in items:
+        pulses = detect_pulses(trace, sensor)
+        mean, err, revs = hole_pattern(pulses, n)
+        if reference is not None:
+            shift, _ = _circular_match(reference, mean)
+            mean = np.roll(mean, -shift)
+            err = np.roll(err, -shift)
+        else:
+            reference = mean
+        acc += revs * mean
+        var += (revs * err) ** 2
+        weight += revs
+    if weight < min_revolutions:
+        raise CalibrationError(
+            f"the reference recording(s) cover {weight} revolutions; need at least "
+            f"{min_revolutions}"
+        )
+    frac = acc / weight
+    frac /= frac.mean()
+    nominal = 2 * math.pi / n
+    spacing = frac * nominal
+    spacing *= 2 * math.pi / spacing.sum()
+    std = np.sqrt(var) / weight * nominal
+    return HoleCalibration(
+        pulses_per_rev=n,
+        spacing_rad=tuple(spacing.tolist()),
+        std_error_rad=tuple(std.tolist()),
+        revolutions=int(weight),
+        sensor=sensor.name,
+        note=note,
+    )

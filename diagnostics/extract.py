@@ -1,0 +1,297 @@
+"""The extraction chain: voltage trace -> pulses -> IAS -> components, with quality figures."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from diagnostics.calibration import HoleCalibration, align_calibration
+from diagnostics.components import GEAR_RATIO, component_frequencies, read_components
+from diagnostics.errors import CalibrationError
+from diagnostics.ias import elapsed_time_ias, resample_ias
+from diagnostics.pulses import PulseTrain, _local_median, detect_pulses
+from diagnostics.readers import Trace
+from diagnostics.sensors import SensorConfig
+
+__all__ = ["Extraction", "ExtractionQuality", "extract"]
+
+#: Calibration matches below this correlation are flagged ``weak-calibration-match``.
+WEAK_MATCH = 0.5
+
+
+@dataclass(frozen=True)
+class ExtractionQuality:
+    """Figures that say how far an extraction can be trusted.
+
+    Parameters
+    ----------
+    sensor : str
+        Sensor name.
+    pulses_per_rev : int
+        N.
+    pulses_found : int
+        Rising edges the trigger found.
+    pulses_rejected : int
+        Edges removed: glitches plus extra pulses.
+    glitches_rejected : int
+        Narrow pulses or gaps rejected as glitches.
+    extra_pulses_removed : int
+        Extra pulses removed from the period sequence.
+    pulses_repaired : int
+        Missing pulses re-inserted.
+    max_gap_pulses : int
+        Longest run of consecutive missing pulses.
+    pulses_used : int
+        Edges of the final sequence.
+    revolutions : float
+        Revolutions of the sensor shaft covered.
+    period_jitter : float
+        Relative RMS deviation of the periods from the local median (holds
+        the IAS fluctuation, the geometric error and the timing noise).
+    timing_noise_s : float
+        Robust estimate of the edge timing noise from second differences of
+        the edge times, s (an upper bound: fast speed changes count too).
+    harmonic_limit : float
+        N/4: highest usable harmonic of the sensor shaft.
+    harmonic_limit_hz : float
+        The same in Hz at the measured speed.
+    components_above_limit : tuple of str
+        Requested components above the harmonic limit.
+    threshold_v : float or None
+        Fixed trigger level used, V (``None`` = adaptive).
+    adaptive_threshold : bool
+    signal_min_v, signal_max_v : float
+        Range of the trace.
+    calibration_applied : bool
+    calibration_offset : int or None
+        Calibration hole of the first interval.
+    calibration_match : float or None
+        Correlation of the recording's hole pattern with the calibration.
+    flags : tuple of str
+        ``long-gap``, ``components-above-harmonic-limit``,
+        ``weak-calibration-match``, ``many-repairs``.
+    """
+
+    sensor: str
+    pulses_per_rev: int
+    pulses_found: int
+    pulses_rejected: int
+    glitches_rejected: int
+    extra_pulses_removed: int
+    pulses_repaired: int
+    max_gap_pulses: int
+    pulses_used: int
+    revolutions: float
+    period_jitter: float
+    timing_noise_s: float
+    harmonic_limit: float
+    harmonic_limit_hz: float
+    components_above_limit: tuple[str, ...]
+    threshold_v: float | None
+    adaptive_threshold: bool
+    signal_min_v: float
+    signal_max_v: float
+    calibration_applied: bool
+    calibration_offset: int | None
+    calibration_match: float | None
+    flags: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (lists for tuples)."""
+        out = dataclasses.asdict(self)
+        out["components_above_limit"] = list(self.components_above_limit)
+        out["flags"] = list(self.flags)
+        return out
+
+
+@dataclass(frozen=True)
+class Extraction:
+    """Result of :func:`extract`.
+
+    Parameters
+    ----------
+    shaft_hz : float
+        Mean speed of the sensor shaft over whole revolutions, Hz.
+    crank_hz : float
+        Crankshaft frequency f = ``shaft_hz * crank_ratio``, Hz.
+    quality : ExtractionQuality
+    components : dict of str to float
+        Component label -> amplitude, deg/s (empty when not requested).
+    ias_time_s : ndarray, shape (M,)
+        Uniform grid, s.
+    ias_deg_s : ndarray, shape (M,)
+        Absolute IAS of the sensor shaft, deg/s.
+    ias_sample_rate_hz : float
+        Grid rate, Hz (the mean pulse rate).
+    pulse_times_s : ndarray, shape (K + 1,)
+        Clean edge instants, s.
+    """
+
+    shaft_hz: float
+    crank_hz: float
+    quality: ExtractionQuality
+    components: dict[str, float]
+    ias_time_s: np.ndarray
+    ias_deg_s: np.ndarray
+    ias_sample_rate_hz: float
+    pulse_times_s: np.ndarray
+
+    @property
+    def ias_fluctuation_deg_s(self) -> np.ndarray:
+        """IAS minus its mean, deg/s."""
+        return self.ias_deg_s - float(np.mean(self.ias_deg_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``--json`` form: shaft and crank speed, quality, components."""
+        return {
+            "shaft_hz": self.shaft_hz,
+            "crank_hz": self.crank_hz,
+            "quality": self.quality.to_dict(),
+            "components": dict(self.components),
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"Extraction(shaft_hz={self.shaft_hz:.6g}, crank_hz={self.crank_hz:.6g}, "
+            f"{self.ias_deg_s.size} IAS samples at {self.ias_sample_rate_hz:.6g} Hz, "
+            f"{len(self.components)} components)"
+        )
+
+
+def _mean_speed_hz(times_s: np.ndarray, n: int) -> tuple[float, float]:
+    """Mean shaft speed over whole revolutions (geometry-free), and revolutions covered."""
+    k = times_s.size - 1
+    revs = k // n
+    if revs >= 1:
+        return revs / float(times_s[revs * n] - times_s[0]), k / n
+    return (k / n) / float(times_s[-1] - times_s[0]), k / n
+
+
+def _timing_figures(pulses: PulseTrain) -> tuple[float, float]:
+    periods = pulses.periods_s
+    jitter = float(np.sqrt(np.mean((periods / _local_median(periods) - 1.0) ** 2)))
+    d2 = np.diff(pulses.times_s, 2)
+    if d2.size < 2:
+        return jitter, math.nan
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    return jitter, 1.4826 * mad / math.sqrt(6.0)
+
+
+def extract(
+    trace: Trace,
+    sensor: SensorConfig,
+    *,
+    calibration: HoleCalibration | None = None,
+    components: bool = True,
+    gear_ratio: float = GEAR_RATIO,
+) -> Extraction:
+    """Instantaneous angular speed and its diagnostic components from a voltage trace.
+
+    Parameters
+    ----------
+    trace : Trace
+        Voltage trace.
+    sensor : SensorConfig
+        The sensor that recorded it (see :data:`diagnostics.sensors.SENSOR_PRESETS`).
+    calibration : HoleCalibration, optional
+        Per-hole spacing of this encoder; aligned to the recording
+        automatically.
+    components : bool
+        Read the crankshaft orders and driven-shaft harmonics.
+    gear_ratio : float
+        f_driven / f (22/47).
+
+    Returns
+    -------
+    Extraction
+
+    Raises
+    ------
+    InvalidTraceError
+        NaN/inf samples.
+    NoPulsesError
+        No or too few pulses.
+    CalibrationError
+        The calibration is for another number of holes.
+
+    Examples
+    --------
+    >>> from diagnostics.sensors import sensor_config
+    >>> fs, n, f_shaft = 102400.0, 60, 10.0
+    >>> t = np.arange(int(2 * fs)) / fs
+    >>> v = np.where((t * f_shaft * n) % 1.0 < 0.5, 5.0, 0.0).astype(np.float32)
+    >>> r = extract(Trace(v, fs), sensor_config("driven-encoder"), components=False)
+    >>> round(r.shaft_hz, 4)
+    10.0
+    """
+    n = sensor.pulses_per_rev
+    if calibration is not None and calibration.pulses_per_rev != n:
+        raise CalibrationError(
+            f"the calibration is for {calibration.pulses_per_rev} holes, the sensor has {n}"
+        )
+    pulses = detect_pulses(trace, sensor)
+    times = pulses.times_s
+    flags = list(pulses.flags)
+    offset: int | None = None
+    match: float | None = None
+    if calibration is not None:
+        spacing, offset, match = align_calibration(calibration, pulses)
+        if not (match >= WEAK_MATCH):
+            flags.append("weak-calibration-match")
+    else:
+        spacing = np.full(times.size - 1, 2.0 * math.pi / n)
+    speed = elapsed_time_ias(times, spacing)
+    ias = resample_ias(times, speed)
+    shaft_hz, revolutions = _mean_speed_hz(times, n)
+    crank_hz = shaft_hz * sensor.crank_ratio
+    limit_hz = shaft_hz * sensor.harmonic_limit
+    comps: dict[str, float] = {}
+    above: tuple[str, ...] = ()
+    if components:
+        freqs = component_frequencies(crank_hz, gear_ratio=gear_ratio)
+        above = tuple(lab for lab, fr in freqs.items() if fr > limit_hz)
+        comps = read_components(ias.deg_s, ias.sample_rate_hz, crank_hz, gear_ratio=gear_ratio)
+        if above:
+            flags.append("components-above-harmonic-limit")
+    if pulses.pulses_repaired > 0.01 * times.size:
+        flags.append("many-repairs")
+    jitter, noise = _timing_figures(pulses)
+    quality = ExtractionQuality(
+        sensor=sensor.name,
+        pulses_per_rev=n,
+        pulses_found=pulses.pulses_found,
+        pulses_rejected=pulses.glitches_rejected + pulses.extra_removed,
+        glitches_rejected=pulses.glitches_rejected,
+        extra_pulses_removed=pulses.extra_removed,
+        pulses_repaired=pulses.pulses_repaired,
+        max_gap_pulses=pulses.max_gap_pulses,
+        pulses_used=int(times.size),
+        revolutions=float(revolutions),
+        period_jitter=jitter,
+        timing_noise_s=noise,
+        harmonic_limit=sensor.harmonic_limit,
+        harmonic_limit_hz=limit_hz,
+        components_above_limit=above,
+        threshold_v=pulses.threshold_v,
+        adaptive_threshold=sensor.adaptive,
+        signal_min_v=pulses.signal_range_v[0],
+        signal_max_v=pulses.signal_range_v[1],
+        calibration_applied=calibration is not None,
+        calibration_offset=offset,
+        calibration_match=match,
+        flags=tuple(flags),
+    )
+    return Extraction(
+        shaft_hz=shaft_hz,
+        crank_hz=crank_hz,
+        quality=quality,
+        components=comps,
+        ias_time_s=ias.time_s,
+        ias_deg_s=ias.deg_s,
+        ias_sample_rate_hz=ias.sample_rate_hz,
+        pulse_times_s=times,
+    )

@@ -1,0 +1,151 @@
+"""Instantaneous angular speed from pulse instants, on a uniform time grid.
+
+Method
+------
+1. Elapsed time: ``w_k = dtheta_k / (t_{k+1} - t_k)`` with ``dtheta_k = 2 pi / N``
+   (or the calibrated spacing of that hole). No averaging over whole
+   revolutions: that would remove the integer orders and attenuate 0.5x.
+2. Anti-aliasing in the pulse (angle) domain: a linear-phase FIR low-pass
+   over the pulse index passes up to the harmonic limit N/4 per revolution
+   (0.25 cycles per pulse) and stops above 0.36 cycles per pulse, so the
+   blue timing noise of the edges (largest near 0.5 cycles per pulse) does
+   not fold onto the low orders when resampled. Its pass band is shaped as
+   ``1 / sinc(nu)``: the elapsed-time estimate is the mean speed over one
+   pulse period, which attenuates a tone at ``nu = f T_pulse`` cycles per
+   pulse by ``sinc(nu)`` (5 % at 5x on the driven shaft); the filter
+   undoes that (pass-band error < 2e-4).
+3. Resampling: sample ``k`` belongs to pulse coordinate ``k + 1/2``, which
+   maps back to the midpoint time of its interval by linear interpolation of
+   time against pulse number; each point of a uniform time grid (rate = the
+   mean pulse rate) is mapped to its pulse coordinate the same way and the
+   filtered series is evaluated there by a quintic B-spline (error < 3e-4
+   of a tone's amplitude at 0.18 cycles per pulse).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy import ndimage, signal
+
+from diagnostics.errors import NoPulsesError
+
+__all__ = ["IasSeries", "elapsed_time_ias", "ias_filter", "resample_ias"]
+
+#: Taps of the anti-aliasing filter over the pulse index (odd: linear phase, integer delay).
+FILTER_TAPS = 63
+#: Pass-band edge, cycles per pulse (the harmonic limit N/4 per revolution).
+PASS_EDGE = 0.25
+#: Stop-band edge, cycles per pulse.
+STOP_EDGE = 0.36
+_MARGIN = 3  # filtered samples kept free of spline end effects at each end
+
+
+@dataclass(frozen=True)
+class IasSeries:
+    """IAS on a uniform time grid.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (M,)
+        Grid instants, s (same origin as the trace).
+    deg_s : ndarray, shape (M,)
+        Absolute IAS, deg/s.
+    sample_rate_hz : float
+        Grid rate, Hz.
+    """
+
+    time_s: np.ndarray
+    deg_s: np.ndarray
+    sample_rate_hz: float
+
+
+@lru_cache(maxsize=4)
+def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
+    """The sinc-compensated anti-aliasing FIR over the pulse index.
+
+    Returns
+    -------
+    ndarray, shape (taps,)
+        Symmetric coefficients; gain ``1/sinc(nu)`` for ``nu <= 0.25``
+        cycles per pulse, ~0 above 0.36.
+    """
+    edges = np.linspace(0.0, PASS_EDGE, 26)
+    bands: list[float] = []
+    desired: list[float] = []
+    for a, b in itertools.pairwise(edges):
+        bands += [a, b]
+        desired += [1.0 / np.sinc(a), 1.0 / np.sinc(b)]
+    bands += [STOP_EDGE, 0.5]
+    desired += [0.0, 0.0]
+    weight = [1.0] * (len(edges) - 1) + [1.0]
+    h = signal.firls(taps, bands, desired, weight=weight, fs=1.0)
+    h.setflags(write=False)
+    return h
+
+
+def elapsed_time_ias(times_s: np.ndarray, spacing_rad: np.ndarray | float) -> np.ndarray:
+    """Elapsed-time speed of each pulse interval.
+
+    Parameters
+    ----------
+    times_s : ndarray, shape (K + 1,)
+        Edge instants, s.
+    spacing_rad : float or ndarray, shape (K,)
+        Angle between consecutive edges, rad.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Mean speed over each interval, deg/s.
+    """
+    return np.rad2deg(spacing_rad / np.diff(times_s))
+
+
+def resample_ias(
+    times_s: np.ndarray, speed_deg_s: np.ndarray, *, sample_rate_hz: float | None = None
+) -> IasSeries:
+    """Anti-alias and resample per-interval speeds to a uniform time grid.
+
+    Parameters
+    ----------
+    times_s : ndarray, shape (K + 1,)
+        Edge instants, s.
+    speed_deg_s : ndarray, shape (K,)
+        Elapsed-time speed of each interval, deg/s.
+    sample_rate_hz : float, optional
+        Grid rate, Hz; default the mean pulse rate ``K / (t_K - t_0)``.
+
+    Returns
+    -------
+    IasSeries
+
+    Raises
+    ------
+    NoPulsesError
+        Fewer intervals than the filter needs (``FILTER_TAPS + 2 * 3 + 2``).
+    """
+    h = ias_filter()
+    k = speed_deg_s.size
+    need = h.size + 2 * _MARGIN + 2
+    if k < need:
+        raise NoPulsesError(f"{k} pulse intervals are too few for the IAS filter (need {need})")
+    filtered = np.convolve(speed_deg_s, h, mode="valid")  # filtered[i] <-> interval i + delay
+    delay = h.size // 2
+    fs = float(sample_rate_hz) if sample_rate_hz else k / (times_s[-1] - times_s[0])
+    numbers = np.arange(times_s.size, dtype=np.float64)
+    first = delay + _MARGIN + 0.5
+    last = delay + filtered.size - 1 - _MARGIN + 0.5
+    t0 = float(np.interp(first, numbers, times_s))
+    t1 = float(np.interp(last, numbers, times_s))
+    m = int(np.floor((t1 - t0) * fs)) + 1
+    grid = t0 + np.arange(m) / fs
+    coord = np.interp(grid, times_s, numbers) - 0.5 - delay
+    coeffs = ndimage.spline_filter1d(filtered, order=5, mode="mirror")
+    values = ndimage.map_coordinates(
+        coeffs, coord[None, :], order=5, prefilter=False, mode="mirror"
+    )
+    return IasSeries(time_s=grid, deg_s=values, sample_rate_hz=fs)

@@ -1,0 +1,353 @@
+"""From a voltage trace to a clean sequence of pulse (rising-edge) instants.
+
+Steps
+-----
+1. Trigger level: fixed (photoelectric sensor, 3.5 V) or adaptive (magnetic
+   pickup: mid-level of the min/max envelope over blocks of
+   ``adaptive_window_s``, hysteresis a fraction of the local peak-to-peak),
+   linearly interpolated between block centres so a drifting DC offset or a
+   growing amplitude does not step the edge times.
+2. Crossings with hysteresis, rising edges, instants interpolated below one
+   sample (:mod:`diagnostics._kernels`).
+3. Glitches: a pulse narrower, or a gap between two pulses shorter, than
+   ``glitch_fraction`` of the local median width (gap) is rejected - a spike
+   in the low state, or a dropout splitting one pulse into two.
+4. Period sequence: against the local median period, a period near ``m``
+   times it means ``m - 1`` missing pulses (dirt on a hole, a weak tooth),
+   which are re-inserted by cubic interpolation of edge time against pulse
+   number; a period below ``extra_ratio`` of it means an extra pulse, merged
+   with the neighbour that restores one nominal period.
+
+The result keeps the pulse number of every edge, so a per-hole calibration
+can be applied to the repaired sequence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from diagnostics import _kernels
+from diagnostics.errors import InvalidTraceError, NoPulsesError
+from diagnostics.readers import Trace
+from diagnostics.sensors import SensorConfig
+
+__all__ = ["PulseTrain", "detect_pulses"]
+
+#: Values per chunk of the piecewise local medians (pulse widths, gaps, periods).
+_LOCAL = 64
+#: Blocks over which the adaptive mid-level is averaged.
+_LEVEL_SMOOTH = 7
+
+
+@dataclass(frozen=True)
+class PulseTrain:
+    """Clean rising-edge instants of one sensor.
+
+    Parameters
+    ----------
+    times_s : ndarray, shape (K + 1,)
+        Edge instants, s from the first sample, increasing; repaired edges
+        included. Edge ``k`` is pulse number ``k`` (consecutive holes).
+    repaired : ndarray of bool, shape (K + 1,)
+        True for edges re-inserted where pulses were missing.
+    pulses_found : int
+        Rising edges the trigger found (before cleaning).
+    glitches_rejected : int
+        Pulses and gaps rejected as glitches.
+    extra_removed : int
+        Extra pulses removed from the period sequence.
+    pulses_repaired : int
+        Missing pulses re-inserted.
+    max_gap_pulses : int
+        Longest run of consecutive missing pulses.
+    threshold_v : float or None
+        The fixed trigger level used (``None`` when adaptive).
+    signal_range_v : tuple of float
+        Minimum and maximum sample of the trace, V.
+    """
+
+    times_s: np.ndarray
+    repaired: np.ndarray
+    pulses_found: int
+    glitches_rejected: int
+    extra_removed: int
+    pulses_repaired: int
+    max_gap_pulses: int
+    threshold_v: float | None
+    signal_range_v: tuple[float, float]
+    flags: tuple[str, ...] = field(default=())
+
+    @property
+    def periods_s(self) -> np.ndarray:
+        """Edge-to-edge periods, s."""
+        return np.diff(self.times_s)
+
+
+def _smooth(values: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average over ``width`` values (shorter windows at the ends)."""
+    if values.size <= 2 or width <= 1:
+        return values
+    width = min(width, values.size if values.size % 2 else values.size - 1)
+    kernel = np.ones(width)
+    total = np.convolve(values, kernel, mode="same")
+    count = np.convolve(np.ones(values.size), kernel, mode="same")
+    smoothed: np.ndarray = total / count
+    return smoothed
+
+
+def _block_extrema(x: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum and maximum of each block of ``block`` samples (the last one may be short)."""
+    nfull = x.size // block
+    parts_lo, parts_hi = [], []
+    if nfull:
+        body = x[: nfull * block].reshape(nfull, block)
+        parts_lo.append(body.min(axis=1))
+        parts_hi.append(body.max(axis=1))
+    if x.size > nfull * block:
+        tail = x[nfull * block :]
+        parts_lo.append(tail.min(keepdims=True))
+        parts_hi.append(tail.max(keepdims=True))
+    return (
+        np.concatenate(parts_lo).astype(np.float64),
+        np.concatenate(parts_hi).astype(np.float64),
+    )
+
+
+def _check_finite(vmin: float, vmax: float, x: np.ndarray) -> None:
+    if not (np.isfinite(vmin) and np.isfinite(vmax)):
+        bad = int(np.count_nonzero(~np.isfinite(x)))
+        raise InvalidTraceError(f"the trace holds {bad} NaN or infinite sample(s)")
+
+
+def _edges(
+    x: np.ndarray, fs: float, sensor: SensorConfig
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Rising edges, the fall ending each pulse (``nan`` if none), in samples; the range.
+
+    The trigger level is fixed, or adaptive: the mid-level of the min/max envelope over
+    three neighbouring blocks (so one weak block does not sag it), averaged over seven
+    blocks (the extremes carry the noise's peaks, and a level stepping from block to
+    block would step the edge instants with it); blocks with almost no swing are silent.
+    """
+    cap = max(1024, x.size // 16)
+    if sensor.threshold_v is not None:
+        vmin, vmax = float(x.min()), float(x.max())
+        _check_finite(vmin, vmax, x)
+        thr = float(sensor.threshold_v)
+        if sensor.hysteresis_v is not None:
+            half = 0.5 * float(sensor.hysteresis_v)
+        else:
+            half = 0.5 * sensor.hysteresis_fraction * (vmax - vmin)
+        if not (vmin < thr - half and vmax >= thr + half):
+            raise NoPulsesError(
+                f"the trace ({vmin:.4g} to {vmax:.4g} V) never crosses the {sensor.name} trigger "
+                f"band {thr - half:.4g} to {thr + half:.4g} V; set the threshold inside the "
+                f"signal's range or use an adaptive level"
+            )
+        while True:
+            rises = np.empty(cap)
+            falls = np.empty(cap)
+            nr = _kernels.edges_fixed(x, thr, half, rises, falls)
+            if nr >= 0:
+                return rises[:nr].copy(), falls[:nr].copy(), vmin, vmax
+            cap = x.size // 2 + 2
+    block = max(8, round(sensor.adaptive_window_s * fs))
+    lo, hi = _block_extrema(x, block)
+    vmin, vmax = float(lo.min()), float(hi.max())
+    _check_finite(vmin, vmax, x)
+    if not vmax > vmin:
+        raise NoPulsesError(f"the trace is constant ({vmin:.4g} V): no pulses")
+    lo3, hi3 = lo.copy(), hi.copy()
+    if lo.size > 1:
+        lo3[1:] = np.minimum(lo3[1:], lo[:-1])
+        lo3[:-1] = np.minimum(lo3[:-1], lo[1:])
+        hi3[1:] = np.maximum(hi3[1:], hi[:-1])
+        hi3[:-1] = np.maximum(hi3[:-1], hi[1:])
+    p2p = hi3 - lo3
+    level = _smooth(0.5 * (hi3 + lo3), _LEVEL_SMOOTH)
+    if sensor.hysteresis_v is not None:
+        half_band = np.full(level.size, 0.5 * float(sensor.hysteresis_v))
+    else:
+        half_band = 0.5 * sensor.hysteresis_fraction * p2p
+    ref = float(np.median(p2p))
+    silent = (p2p <= sensor.min_amplitude_fraction * ref) | (p2p <= 0)
+    half_band = np.where(silent, np.nan, half_band)
+    while True:
+        rises = np.empty(cap)
+        falls = np.empty(cap)
+        nr = _kernels.edges_adaptive(x, level, half_band, block, rises, falls)
+        if nr >= 0:
+            return rises[:nr].copy(), falls[:nr].copy(), vmin, vmax
+        cap = x.size // 2 + 2
+
+
+def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:
+    """Piecewise-constant running median: the median of each chunk of ``chunk`` values."""
+    n = values.size
+    if n <= 2 * chunk:
+        return np.full(n, np.median(values)) if n else values.copy()
+    nfull = n // chunk
+    med = np.median(values[: nfull * chunk].reshape(nfull, chunk), axis=1)
+    out = np.repeat(med, chunk)
+    if out.size < n:
+        tail = np.median(values[nfull * chunk - chunk :])
+        out = np.concatenate([out, np.full(n - out.size, tail)])
+    return out
+
+
+def _reject_glitches(
+    rises: np.ndarray, falls: np.ndarray, fraction: float
+) -> tuple[np.ndarray, int]:
+    """Drop narrow pulses and merge pulses split by a narrow gap; return rises, count.
+
+    ``falls[k]`` ends the pulse begun at ``rises[k]`` (``nan`` when unknown).
+    """
+    if fraction <= 0 or rises.size < 8:
+        return rises, 0
+    widths = falls - rises
+    known = np.isfinite(widths)
+    narrow = np.zeros(rises.size, dtype=bool)
+    if np.count_nonzero(known) >= 8:
+        w = widths[known]
+        narrow[known] = w < fraction * _local_median(w)
+    rejected = int(np.count_nonzero(narrow))
+    rises, falls = rises[~narrow], falls[~narrow]
+    gaps = rises[1:] - falls[:-1]
+    known = np.isfinite(gaps)
+    if np.count_nonzero(known) >= 8:
+        short = np.zeros(gaps.size, dtype=bool)
+        g = gaps[known]
+        short[known] = g < fraction * _local_median(g)
+        n_short = int(np.count_nonzero(short))
+        if n_short:
+            keep = np.concatenate([[True], ~short])
+            rises = rises[keep]
+            rejected += n_short
+    return rises, rejected
+
+
+def _remove_extra(rises: np.ndarray, extra_ratio: float) -> tuple[np.ndarray, int]:
+    """Merge periods much shorter than the local median with the right neighbour."""
+    if rises.size < 8:
+        return rises, 0
+    periods = np.diff(rises)
+    ref = _local_median(periods)
+    short = np.flatnonzero(periods < extra_ratio * ref)
+    if short.size == 0:
+        return rises, 0
+    drop = np.zeros(rises.size, dtype=bool)
+    last_dropped = -2
+    for k in short:
+        if k <= last_dropped:
+            continue
+        r = ref[k]
+        # candidate edges to drop: edge k (merge with previous period) or k+1 (with next)
+        left = abs((periods[k - 1] + periods[k]) / r - 1.0) if k >= 1 and not drop[k] else np.inf
+        right = abs((periods[k] + periods[k + 1]) / r - 1.0) if k + 1 < periods.size else np.inf
+        if min(left, right) > 0.5:
+            continue
+        edge = k if left < right else k + 1
+        drop[edge] = True
+        last_dropped = int(edge)
+    n = int(np.count_nonzero(drop))
+    return rises[~drop], n
+
+
+def _repair_missing(
+    rises: np.ndarray, missing_ratio: float
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Insert missing edges; return times, repaired mask, count inserted, longest gap."""
+    periods = np.diff(rises)
+    ref = _local_median(periods)
+    ratio = periods / ref
+    gaps = np.flatnonzero(ratio > missing_ratio)
+    if gaps.size == 0:
+        return rises, np.zeros(rises.size, dtype=bool), 0, 0
+    missing = np.zeros(periods.size, dtype=np.int64)
+    missing[gaps] = np.maximum(np.rint(ratio[gaps]).astype(np.int64) - 1, 1)
+    number = np.concatenate([[0], np.cumsum(1 + missing)])  # pulse number of each found edge
+    total = int(number[-1]) + 1
+    times = np.empty(total)
+    repaired = np.ones(total, dtype=bool)
+    times[number] = rises
+    repaired[number] = False
+    new = np.flatnonzero(repaired)
+    # cubic (Lagrange) interpolation of edge time against pulse number, 2 found edges each side
+    seg = np.searchsorted(number, new) - 1  # found edge just before each new one
+    start = np.clip(seg - 1, 0, number.size - 4)
+    idx = start[:, None] + np.arange(4)[None, :]
+    xs = number[idx].astype(np.float64)
+    ys = rises[idx]
+    q = new.astype(np.float64)
+    est = np.zeros(new.size)
+    for a in range(4):
+        basis = np.ones(new.size)
+        for b in range(4):
+            if b != a:
+                basis *= (q - xs[:, b]) / (xs[:, a] - xs[:, b])
+        est += basis * ys[:, a]
+    # never outside the bracketing found edges
+    lo_t = rises[seg]
+    hi_t = rises[np.minimum(seg + 1, rises.size - 1)]
+    times[new] = np.clip(est, lo_t, hi_t)
+    return times, repaired, int(missing.sum()), int(missing.max())
+
+
+def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
+    """Find, clean and repair the pulse edges of a trace.
+
+    Parameters
+    ----------
+    trace : Trace
+        The voltage trace.
+    sensor : SensorConfig
+        Trigger and cleaning parameters.
+
+    Returns
+    -------
+    PulseTrain
+
+    Raises
+    ------
+    InvalidTraceError
+        NaN or infinite samples.
+    NoPulsesError
+        The trigger level is never crossed, or fewer pulses than one
+        revolution plus a few remain.
+    """
+    x = trace.voltage
+    if x.dtype not in (np.float32, np.float64):
+        x = x.astype(np.float64)
+    fs = trace.sample_rate_hz
+    rises, falls, vmin, vmax = _edges(x, fs, sensor)
+    found = int(rises.size)
+    minimum = sensor.pulses_per_rev + 2
+    if found < minimum:
+        raise NoPulsesError(
+            f"found {found} pulse(s) in {trace.duration_s:.4g} s; need at least {minimum} "
+            f"(one revolution of {sensor.pulses_per_rev} plus two)"
+        )
+    rises, glitches = _reject_glitches(rises, falls, sensor.glitch_fraction)
+    rises, extra = _remove_extra(rises, sensor.extra_ratio)
+    if rises.size < minimum:
+        raise NoPulsesError(
+            f"only {rises.size} of {found} pulses survive glitch rejection; need at least {minimum}"
+        )
+    times, repaired, n_rep, max_gap = _repair_missing(rises, sensor.missing_ratio)
+    flags: list[str] = []
+    if max_gap > sensor.max_repair_pulses:
+        flags.append("long-gap")
+    return PulseTrain(
+        times_s=times / fs,
+        repaired=repaired,
+        pulses_found=found,
+        glitches_rejected=glitches,
+        extra_removed=extra,
+        pulses_repaired=n_rep,
+        max_gap_pulses=max_gap,
+        threshold_v=None if sensor.threshold_v is None else float(sensor.threshold_v),
+        signal_range_v=(vmin, vmax),
+        flags=tuple(flags),
+    )

@@ -1,0 +1,296 @@
+"""Single-sided amplitude spectra and exact tone amplitudes.
+
+Two functions, one for looking and one for measuring:
+
+- :func:`amplitude_spectrum` - the windowed FFT, scaled so that a pure tone
+  on a bin reads its amplitude (in the signal's unit, e.g. deg/s).
+- :func:`tone_amplitudes` - the amplitudes of tones at *given* frequencies,
+  exact whether or not a frequency sits on an FFT bin.
+
+Method of :func:`tone_amplitudes`
+---------------------------------
+A Hann-weighted least-squares fit of the model
+
+    x[n] = c0 + c1 u[n] + sum_j (a_j cos(w_j n) + b_j sin(w_j n)),
+    u[n] = (n - (L - 1)/2) / L,
+
+over all requested frequencies jointly (the amplitude of tone ``j`` is
+``hypot(a_j, b_j)``). For a single tone far from the others this is the Hann
+windowed DFT evaluated exactly at ``w_j`` divided by the window's coherent
+gain; solving the joint normal equations removes the leakage of the
+requested tones into one another (e.g. 0.5x at 1.068 f_driven beside 1f_driven
+on the driven shaft), and the DC and trend columns remove the mean speed and
+a slow drift. The Hann weights keep tones that are *not* in the model from
+leaking in (side lobes fall as 1/k^3 with k the distance in bins).
+
+The windowed DFTs at the requested frequencies are evaluated as a blocked
+matrix product (``L x K`` multiply-adds, no FFT grid), the tone-tone entries
+of the normal matrix in closed form (the Hann window's DTFT is three
+Dirichlet kernels).
+
+Record length
+-------------
+A pure tone is exact for any record of at least a few samples. What a short
+record costs is separating *close* tones: the normal matrix becomes
+ill-conditioned when two requested frequencies are closer than about one
+cycle per record, and noise on the signal is then amplified. With a
+separation of ``df`` the noise gain of the amplitude estimate is below 1.1
+for ``T * df >= 2``, about 1.5 at ``T * df = 1.2`` and about 4 at
+``T * df = 0.7`` (measured, see ``docs/extraction.md``); an error
+(:class:`~diagnostics.errors.RecordTooShortError`) is raised only when the
+system is numerically singular. For the 15 components of the drivetrain the
+closest pair is 0.5x and 1fd, ``df = f * (1/2 - 22/47) = 0.0319 f``, so
+``T >= 2 / (0.0319 f)``: 3.1 s at 20 Hz, 6.3 s at 10 Hz, 1.0 s at 60 Hz.
+Tones not requested must lie at least ~3 cycles per record from requested
+ones for their Hann side-lobe leakage (< 1.2 %) to be small.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.signal import get_window
+
+from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTooShortError
+
+__all__ = ["amplitude_spectrum", "tone_amplitudes"]
+
+#: Condition number of the (scaled) normal matrix above which tones are unresolvable.
+_MAX_CONDITION = 1e10
+
+
+def _as_signal(signal: object, *, min_len: int = 4) -> np.ndarray:
+    x = np.asarray(signal)
+    if x.ndim != 1:
+        raise InvalidTraceError(f"signal must be 1-D, got shape {x.shape}")
+    if x.dtype.kind not in "fiu":
+        raise InvalidTraceError(f"signal must be numeric, got dtype {x.dtype}")
+    if x.size < min_len:
+        raise InvalidTraceError(f"signal has {x.size} samples, need at least {min_len}")
+    if not np.all(np.isfinite(x)):
+        raise InvalidTraceError("signal holds NaN or infinite samples")
+    if x.dtype.kind != "f":
+        x = x.astype(np.float64)
+    return x
+
+
+def _check_rate(sample_rate_hz: float) -> float:
+    try:
+        fs = float(sample_rate_hz)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"sample_rate_hz must be a number, got {sample_rate_hz!r}"
+        ) from None
+    if not math.isfinite(fs) or fs <= 0:
+        raise InvalidArgumentError(f"sample_rate_hz must be finite and > 0, got {sample_rate_hz!r}")
+    return fs
+
+
+def amplitude_spectrum(
+    signal: np.ndarray, sample_rate_hz: float, *, window: str | None = "hann"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Single-sided amplitude spectrum.
+
+    Parameters
+    ----------
+    signal : array_like, shape (L,)
+        Uniformly sampled signal (any unit, e.g. deg/s).
+    sample_rate_hz : float
+        Sample rate, Hz.
+    window : str or None
+        Any window name :func:`scipy.signal.get_window` knows (``"hann"``,
+        ``"flattop"``, ...); ``None`` or ``"boxcar"`` for none.
+
+    Returns
+    -------
+    freqs_hz : ndarray, shape (L//2 + 1,)
+        Bin frequencies, Hz.
+    amplitude : ndarray, shape (L//2 + 1,)
+        Amplitude in the signal's unit: a tone ``A cos(2 pi f t)`` on a bin
+        reads ``A`` (the DC bin reads the mean). Off a bin the reading is
+        lowered by the window's scalloping loss (up to 15 % for Hann, < 0.1 %
+        for ``"flattop"``); use :func:`tone_amplitudes` to measure.
+
+    Examples
+    --------
+    >>> t = np.arange(1000) / 1000.0
+    >>> f, a = amplitude_spectrum(3.0 * np.cos(2 * np.pi * 50 * t), 1000.0)
+    >>> round(float(a[50]), 6)
+    3.0
+    """
+    x = _as_signal(signal, min_len=2)
+    fs = _check_rate(sample_rate_hz)
+    n = x.size
+    if window is None:
+        window = "boxcar"
+    try:
+        w = get_window(window, n, fftbins=True)
+    except (ValueError, TypeError) as exc:
+        raise InvalidArgumentError(f"unknown window {window!r}: {exc}") from None
+    spec = np.fft.rfft(x * w)
+    amp = np.abs(spec) * (2.0 / float(np.sum(w)))
+    amp[0] *= 0.5
+    if n % 2 == 0:
+        amp[-1] *= 0.5
+    return np.fft.rfftfreq(n, 1.0 / fs), amp
+
+
+def _dirichlet_sum(theta: np.ndarray, n: int) -> np.ndarray:
+    """``sum_{k=0}^{n-1} exp(1j * theta * k)`` for an array of angles (rad/sample)."""
+    th = theta - 2.0 * np.pi * np.round(theta / (2.0 * np.pi))
+    small = np.abs(th) < 1e-12
+    safe = np.where(small, 1.0, th)
+    out = np.exp(0.5j * safe * (n - 1)) * (np.sin(0.5 * n * safe) / np.sin(0.5 * safe))
+    return np.where(small, complex(n), out)
+
+
+def _hann_dtft(theta: np.ndarray, n: int) -> np.ndarray:
+    """``sum_k w[k] exp(1j theta k)`` for the periodic Hann window of length ``n``."""
+    step = 2.0 * np.pi / n
+    return (
+        0.5 * _dirichlet_sum(theta, n)
+        - 0.25 * _dirichlet_sum(theta + step, n)
+        - 0.25 * _dirichlet_sum(theta - step, n)
+    )
+
+
+def _dft_at(rows: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``sum_n rows[:, n] exp(-1j omega_k n)`` for each row and angle, as block matrix products."""
+    n_rows, n = rows.shape
+    block = int(min(n, max(64, 2 ** round(math.log2(math.sqrt(n))))))
+    n_blocks = -(-n // block)
+    padded = np.zeros((n_rows, n_blocks * block))
+    padded[:, :n] = rows
+    padded = padded.reshape(n_rows * n_blocks, block)
+    phase = np.outer(np.arange(block, dtype=np.float64), omega)
+    re = padded @ np.cos(phase)
+    im = padded @ np.sin(phase)
+    partial = (re - 1j * im).reshape(n_rows, n_blocks, omega.size)
+    outer = np.exp(-1j * np.outer(np.arange(n_blocks, dtype=np.float64) * block, omega))
+    result: np.ndarray = np.einsum("rbk,bk->rk", partial, outer)
+    return result
+
+
+def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Complex amplitudes ``a - 1j b`` of the jointly fitted tones at ``omega`` (rad/sample)."""
+    n = x.size
+    k = omega.size
+    idx = np.arange(n, dtype=np.float64)
+    w = 0.5 - 0.5 * np.cos((2.0 * np.pi / n) * idx)
+    u = (idx - 0.5 * (n - 1)) / n
+    wx = w * x
+    wu = w * u
+    dft = _dft_at(np.vstack([wx, wu]), omega)  # sum y e^{-i w n}: Re -> cos, -Im -> sin
+    x_hat, u_hat = dft[0], dft[1]
+    c_dc = _hann_dtft(omega, n)  # sum w e^{+i w n}: Re -> cos, Im -> sin
+
+    p = 2 * k + 2
+    g = np.empty((p, p))
+    rhs = np.empty(p)
+    g[0, 0] = float(np.sum(w))
+    g[0, 1] = g[1, 0] = float(np.sum(wu))
+    g[1, 1] = float(np.sum(wu * u))
+    cos_s, sin_s = slice(2, 2 + k), slice(2 + k, p)
+    g[0, cos_s] = g[cos_s, 0] = c_dc.real
+    g[0, sin_s] = g[sin_s, 0] = c_dc.imag
+    g[1, cos_s] = g[cos_s, 1] = u_hat.real
+    g[1, sin_s] = g[sin_s, 1] = -u_hat.imag
+    diff = _hann_dtft(omega[:, None] - omega[None, :], n)
+    summ = _hann_dtft(omega[:, None] + omega[None, :], n)
+    g[cos_s, cos_s] = 0.5 * (diff.real + summ.real)
+    g[sin_s, sin_s] = 0.5 * (diff.real - summ.real)
+    # sum w cos(a n) sin(b n) = 1/2 sum w [sin((a+b) n) - sin((a-b) n)]
+    cs = 0.5 * (summ.imag - diff.imag)
+    g[cos_s, sin_s] = cs
+    g[sin_s, cos_s] = cs.T
+    rhs[0] = float(np.sum(wx))
+    rhs[1] = float(np.sum(wx * u))
+    rhs[cos_s] = x_hat.real
+    rhs[sin_s] = -x_hat.imag
+
+    scale = 1.0 / np.sqrt(np.abs(np.diag(g)))
+    gs = g * scale[:, None] * scale[None, :]
+    cond = np.linalg.cond(gs)
+    if not np.isfinite(cond) or cond > _MAX_CONDITION:
+        raise RecordTooShortError(
+            f"a record of {n} samples cannot separate the requested tones (normal-matrix "
+            f"condition {cond:.3g}); lengthen the record or drop tones closer than "
+            f"about one cycle per record"
+        )
+    coef = np.linalg.solve(gs, rhs * scale) * scale
+    result: np.ndarray = coef[cos_s] - 1j * coef[sin_s]
+    return result
+
+
+def tone_amplitudes(
+    signal: np.ndarray, sample_rate_hz: float, frequencies_hz: np.ndarray | list[float]
+) -> np.ndarray:
+    """Amplitudes of pure tones at given frequencies, exact on or off an FFT bin.
+
+    Parameters
+    ----------
+    signal : array_like, shape (L,)
+        Uniformly sampled signal (any unit, e.g. deg/s). Its mean and a linear
+        drift are fitted and ignored.
+    sample_rate_hz : float
+        Sample rate, Hz.
+    frequencies_hz : array_like, shape (K,)
+        Tone frequencies, Hz, each in ``(0, sample_rate_hz / 2)``. Repeated
+        frequencies are fitted once.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Amplitude of each tone in the signal's unit (``A`` for
+        ``A cos(2 pi f t + p)``).
+
+    Raises
+    ------
+    InvalidTraceError
+        Signal not 1-D, too short (< 4 samples) or not finite.
+    InvalidArgumentError
+        A frequency outside ``(0, fs/2)``, or a bad sample rate.
+    RecordTooShortError
+        The requested tones are too close to be separated in this record.
+
+    Notes
+    -----
+    Hann-weighted joint least squares over all requested frequencies plus
+    a DC and a linear-trend term; see the module docstring for the method
+    and the minimum record length versus component spacing. A pure tone (or
+    any sum of the requested tones) is recovered to rounding error; the
+    reading is bin-independent.
+
+    Examples
+    --------
+    >>> fs = 1000.0
+    >>> t = np.arange(2000) / fs
+    >>> x = 5.0 + 2.0 * np.cos(2 * np.pi * 12.34 * t + 0.3) + 0.5 * np.sin(2 * np.pi * 80.1 * t)
+    >>> np.round(tone_amplitudes(x, fs, [12.34, 80.1]), 9).tolist()
+    [2.0, 0.5]
+    """
+    x = _as_signal(signal)
+    fs = _check_rate(sample_rate_hz)
+    try:
+        freqs = np.asarray(frequencies_hz, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"frequencies_hz must be numbers, got {frequencies_hz!r}"
+        ) from None
+    if freqs.ndim == 0:
+        freqs = freqs[None]
+    if freqs.ndim != 1:
+        raise InvalidArgumentError(f"frequencies_hz must be 1-D, got shape {freqs.shape}")
+    if freqs.size == 0:
+        return np.zeros(0)
+    bad = ~np.isfinite(freqs) | (freqs <= 0) | (freqs >= 0.5 * fs)
+    if np.any(bad):
+        raise InvalidArgumentError(
+            f"tone frequencies must lie in (0, {0.5 * fs:g}) Hz (the Nyquist limit of "
+            f"{fs:g} Hz sampling), got {freqs[bad].tolist()}"
+        )
+    unique, inverse = np.unique(freqs, return_inverse=True)
+    phasors = _fit_tones(x.astype(np.float64, copy=False), 2.0 * np.pi * unique / fs)
+    amplitudes: np.ndarray = np.abs(phasors)[inverse]
+    return amplitudes

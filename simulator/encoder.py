@@ -1,0 +1,299 @@
+"""Sensor signal synthesis: the voltage an encoder or a tooth pickup records.
+
+From a shaft's absolute angle (typically on the simulator's 10 kHz grid) the
+angle is interpolated (cubic spline) to the sensor's sample rate and turned
+into the voltage of one of the rig's sensors:
+
+``driven-encoder``
+    Photoelectric sensor behind a 60-hole encoder on the driven shaft:
+    square pulses, low ~0 V, high ~5 V, linear edges of ``rise_time_s``
+    (20 us by default - the sensor's own edge plus the DAQ's anti-aliasing
+    filter at 102.4 kHz), a hole open for ``duty`` of its pitch. Trigger
+    3.5 V.
+``flywheel-pickup``
+    Magnetic (variable-reluctance) pickup facing the 86-tooth flywheel: the
+    voltage is proportional to the rate of change of flux, so its amplitude
+    grows with speed (``amplitude_v_per_hz`` volts per Hz of shaft speed,
+    clipped at ``max_amplitude_v``); one near-sinusoidal cycle per tooth,
+    crossing its mid-level upwards at the tooth's angle.
+
+Faults: white noise, a DC offset (a float or an array per sample, i.e. a
+drift), per-hole/per-tooth angular position errors (3D-printed holes,
+uneven teeth) and dropped pulses (dirt on a hole, a weak tooth).
+
+Angle convention: hole (tooth) ``j`` of ``N`` passes the sensor - a rising
+edge - when the shaft angle is ``2 pi (j + m N) / N + geometric_error_rad[j]``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from simulator.errors import ParameterError
+
+__all__ = ["ENCODER_PRESETS", "EncoderSpec", "encoder_spec", "synthesize_trace", "write_trace"]
+
+
+@dataclass(frozen=True)
+class EncoderSpec:
+    """What a sensor looks like electrically.
+
+    Parameters
+    ----------
+    name : str
+        Preset name or label.
+    kind : str
+        ``"photoelectric"`` (square pulses) or ``"magnetic"`` (speed-dependent
+        near-sinusoid).
+    pulses_per_rev : int
+        Holes or teeth per revolution, N.
+    high_v, low_v : float
+        Photoelectric: the levels with the hole open / blocked, V.
+    rise_time_s : float
+        Photoelectric: duration of the linear edge, s.
+    duty : float
+        Photoelectric: fraction of the pitch the hole is open, in (0, 1).
+    amplitude_v_per_hz : float
+        Magnetic: peak amplitude per Hz of shaft speed, V/Hz.
+    max_amplitude_v : float
+        Magnetic: amplitude clip (sensor/DAQ range), V.
+    harmonic : float
+        Magnetic: relative second harmonic of the tooth waveform (tooth shape).
+    """
+
+    name: str
+    kind: str
+    pulses_per_rev: int
+    high_v: float = 5.0
+    low_v: float = 0.05
+    rise_time_s: float = 20e-6
+    duty: float = 0.5
+    amplitude_v_per_hz: float = 0.1
+    max_amplitude_v: float = 10.0
+    harmonic: float = 0.15
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("photoelectric", "magnetic"):
+            raise ParameterError(f"kind must be 'photoelectric' or 'magnetic', got {self.kind!r}")
+        n = self.pulses_per_rev
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ParameterError(f"pulses_per_rev must be a positive integer, got {n!r}")
+        if not 0 < self.duty < 1:
+            raise ParameterError(f"duty must lie in (0, 1), got {self.duty!r}")
+        if not self.rise_time_s >= 0:
+            raise ParameterError(f"rise_time_s must be >= 0, got {self.rise_time_s!r}")
+        if not self.high_v > self.low_v:
+            raise ParameterError("high_v must exceed low_v")
+        if not (self.amplitude_v_per_hz > 0 and self.max_amplitude_v > 0):
+            raise ParameterError("amplitude_v_per_hz and max_amplitude_v must be > 0")
+        if not 0 <= self.harmonic < 0.5:
+            raise ParameterError(f"harmonic must lie in [0, 0.5), got {self.harmonic!r}")
+
+
+#: The rig's two sensors.
+ENCODER_PRESETS: dict[str, EncoderSpec] = {
+    "driven-encoder": EncoderSpec(name="driven-encoder", kind="photoelectric", pulses_per_rev=60),
+    "flywheel-pickup": EncoderSpec(
+        name="flywheel-pickup",
+        kind="magnetic",
+        pulses_per_rev=86,
+        amplitude_v_per_hz=0.1,
+        max_amplitude_v=10.0,
+    ),
+}
+
+
+def encoder_spec(spec: EncoderSpec | str) -> EncoderSpec:
+    """A preset by name, or the spec itself."""
+    if isinstance(spec, EncoderSpec):
+        return spec
+    try:
+        return ENCODER_PRESETS[spec]
+    except (KeyError, TypeError):
+        known = ", ".join(sorted(ENCODER_PRESETS))
+        raise ParameterError(f"unknown sensor {spec!r}; known sensors: {known}") from None
+
+
+def _tooth_phase(
+    u: np.ndarray, n: int, error_pulses: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pulse number of the last edge before each sample and the fraction of pitch since it."""
+    k = np.floor(u)
+    if error_pulses is None:
+        return k, u - k
+    hole = np.mod(k, n).astype(np.int64)
+    phase = u - k - error_pulses[hole]
+    before = phase < 0  # the edge of this hole is still ahead: still in the previous one
+    prev = np.mod(hole - 1, n)
+    k = np.where(before, k - 1, k)
+    phase = np.where(before, u - k - error_pulses[prev], phase)
+    return k, phase
+
+
+def synthesize_trace(
+    time_s: np.ndarray,
+    angle_rad: np.ndarray,
+    spec: EncoderSpec | str,
+    *,
+    sample_rate_hz: float = 102400.0,
+    noise_v: float = 0.0,
+    dc_offset_v: float | np.ndarray = 0.0,
+    geometric_error_rad: np.ndarray | None = None,
+    dropped_pulses: Iterable[int] = (),
+    seed: int | None = None,
+) -> np.ndarray:
+    """Voltage trace a sensor records from a shaft's absolute angle.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (T,)
+        Increasing instants of the angle samples, s (e.g. the simulator's
+        10 kHz grid).
+    angle_rad : ndarray, shape (T,)
+        Absolute shaft angle at ``time_s``, rad (increasing).
+    spec : EncoderSpec or str
+        The sensor, or a preset name (``"driven-encoder"``, ``"flywheel-pickup"``).
+    sample_rate_hz : float
+        Sensor sample rate, Hz. The trace covers ``[time_s[0], time_s[-1]]``;
+        its sample ``i`` is at ``time_s[0] + i / sample_rate_hz``.
+    noise_v : float
+        RMS of white Gaussian noise added, V.
+    dc_offset_v : float or ndarray, shape (samples,)
+        Offset added, V (an array gives a drift).
+    geometric_error_rad : ndarray, shape (N,), optional
+        Angular position error of each hole/tooth, rad (``|e| < pi / N``).
+    dropped_pulses : iterable of int
+        Pulses that do not appear, counted from the first rising edge after
+        ``time_s[0]`` (0-based).
+    seed : int, optional
+        Seed of the noise generator.
+
+    Returns
+    -------
+    ndarray of float32, shape (samples,)
+        Voltage, V.
+
+    Raises
+    ------
+    ParameterError
+        Bad shapes, non-increasing time, bad options.
+    """
+    sp = encoder_spec(spec)
+    t = np.asarray(time_s, dtype=np.float64)
+    a = np.asarray(angle_rad, dtype=np.float64)
+    if t.ndim != 1 or a.shape != t.shape or t.size < 4:
+        raise ParameterError("time_s and angle_rad must be 1-D of the same length (>= 4)")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+        raise ParameterError("time_s and angle_rad must be finite")
+    if np.any(np.diff(t) <= 0):
+        raise ParameterError("time_s must increase")
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise ParameterError(f"sample_rate_hz must be > 0, got {sample_rate_hz!r}")
+    if not (math.isfinite(noise_v) and noise_v >= 0):
+        raise ParameterError(f"noise_v must be >= 0, got {noise_v!r}")
+    n = sp.pulses_per_rev
+    err: np.ndarray | None = None
+    if geometric_error_rad is not None:
+        e = np.asarray(geometric_error_rad, dtype=np.float64)
+        if e.shape != (n,):
+            raise ParameterError(f"geometric_error_rad must hold {n} values, got shape {e.shape}")
+        if np.any(np.abs(e) >= math.pi / n):
+            raise ParameterError("geometric errors must stay below half a pitch (pi / N)")
+        err = e * (n / (2 * math.pi))
+
+    count = math.floor((t[-1] - t[0]) * sample_rate_hz) + 1
+    ts = t[0] + np.arange(count) / sample_rate_hz
+    spline = CubicSpline(t, a)
+    u = spline(ts) * (n / (2 * math.pi))  # angle in pulse pitches
+    k, phase = _tooth_phase(u, n, err)
+    rate = spline(ts, 1) * (n / (2 * math.pi))  # pitches per second
+
+    dropped = np.asarray(sorted(set(int(p) for p in dropped_pulses)), dtype=np.float64)
+    is_dropped = None
+    if dropped.size:
+        first_edge = _tooth_phase(u[:1], n, err)[0][0] + 1
+        # a sample belongs to the pulse whose edge is nearest: the rising ramp of the
+        # next pulse starts before its edge
+        nearer_next = (phase >= sp.duty) & (1.0 - phase < phase - sp.duty)
+        is_dropped = np.isin(k + nearer_next - first_edge, dropped)
+
+    if sp.kind == "photoelectric":
+        # signed distance (in time) into the open part of the pitch: > 0 inside
+        dist = np.minimum(phase, sp.duty - phase)
+        outside = phase >= sp.duty
+        dist = np.where(outside, -np.minimum(phase - sp.duty, 1.0 - phase), dist)
+        dist_s = dist / np.maximum(rate, 1e-12)
+        if sp.rise_time_s > 0:
+            level = np.clip(0.5 + dist_s / sp.rise_time_s, 0.0, 1.0)
+        else:
+            level = (dist_s >= 0).astype(np.float64)
+        if is_dropped is not None:
+            level = np.where(is_dropped, 0.0, level)
+        volts = sp.low_v + (sp.high_v - sp.low_v) * level
+    else:
+        shaft_hz = np.abs(rate) / n
+        amp = np.minimum(sp.amplitude_v_per_hz * shaft_hz, sp.max_amplitude_v)
+        wave = np.sin(2 * math.pi * phase) + sp.harmonic * np.sin(4 * math.pi * phase)
+        # keep the upward mid-level crossing at phase 0 whatever the harmonic
+        volts = amp * wave / (1.0 + 2.0 * sp.harmonic)
+        if is_dropped is not None:
+            volts = np.where(is_dropped, 0.05 * volts, volts)
+
+    offset = np.asarray(dc_offset_v, dtype=np.float64)
+    if offset.ndim == 0:
+        volts = volts + float(offset)
+    elif offset.shape == volts.shape:
+        volts = volts + offset
+    else:
+        raise ParameterError(
+            f"dc_offset_v must be a number or an array of {volts.size} samples, got {offset.shape}"
+        )
+    if noise_v > 0:
+        rng = np.random.default_rng(seed)
+        volts = volts + rng.normal(0.0, noise_v, volts.size)
+    return volts.astype(np.float32)
+
+
+def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_hz: float) -> Path:
+    """Write a trace as WAV (float32, rate in the header) or NPZ, by suffix.
+
+    Parameters
+    ----------
+    path : str or path-like
+        ``*.wav`` or ``*.npz``.
+    voltage : ndarray, shape (n,)
+        Samples, V.
+    sample_rate_hz : float
+        Sample rate, Hz (an integer for WAV, whose header holds whole Hz).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    p = Path(path)
+    v = np.asarray(voltage, dtype=np.float32)
+    if v.ndim != 1 or v.size == 0:
+        raise ParameterError("voltage must be a non-empty 1-D array")
+    suffix = p.suffix.lower()
+    if suffix == ".wav":
+        from scipy.io import wavfile
+
+        rate = round(sample_rate_hz)
+        if abs(rate - sample_rate_hz) > 1e-9 * sample_rate_hz or rate <= 0:
+            raise ParameterError(
+                f"a WAV header holds a whole number of Hz; {sample_rate_hz!r} is not (use .npz)"
+            )
+        wavfile.write(p, rate, v)
+    elif suffix == ".npz":
+        np.savez(p, voltage=v, sample_rate_hz=np.float64(sample_rate_hz))
+    else:
+        raise ParameterError(f"unknown trace suffix {p.suffix!r}: use .wav or .npz")
+    return p
