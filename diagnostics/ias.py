@@ -83,6 +83,7 @@ def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
     desired += [0.0, 0.0]
     weight = [1.0] * (len(edges) - 1) + [1.0]
     h = signal.firls(taps, bands, desired, weight=weight, fs=1.0)
+    h /= h.sum()  # unit gain at DC exactly: the mean speed passes unchanged
     h.setflags(write=False)
     return h
 

@@ -24,6 +24,7 @@ can be applied to the repaired sequence.
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -200,32 +201,56 @@ def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:
 def _reject_glitches(
     rises: np.ndarray, falls: np.ndarray, fraction: float
 ) -> tuple[np.ndarray, int]:
-    """Drop narrow pulses and merge pulses split by a narrow gap; return rises, count.
+    """Remove glitches - high or low runs much shorter than the local median of their kind.
 
-    ``falls[k]`` ends the pulse begun at ``rises[k]`` (``nan`` when unknown).
+    ``falls[k]`` ends the pulse begun at ``rises[k]`` (``nan`` when unknown). The edges
+    form alternating high and low runs; the shortest run (relative to the local median
+    pulse width or gap) below ``fraction`` is removed with both its edges, merging it
+    with its neighbours, and so on. The tinier run is the glitch: a spike just before an
+    edge leaves a short gap, but the spike itself is shorter; a dropout early in a pulse
+    leaves a narrow first part, but the dropout is shorter.
+
+    Returns the surviving rises and the number of glitches removed.
     """
     if fraction <= 0 or rises.size < 8:
         return rises, 0
-    widths = falls - rises
-    known = np.isfinite(widths)
-    narrow = np.zeros(rises.size, dtype=bool)
-    if np.count_nonzero(known) >= 8:
-        w = widths[known]
-        narrow[known] = w < fraction * _local_median(w)
-    rejected = int(np.count_nonzero(narrow))
-    rises, falls = rises[~narrow], falls[~narrow]
-    gaps = rises[1:] - falls[:-1]
-    known = np.isfinite(gaps)
-    if np.count_nonzero(known) >= 8:
-        short = np.zeros(gaps.size, dtype=bool)
-        g = gaps[known]
-        short[known] = g < fraction * _local_median(g)
-        n_short = int(np.count_nonzero(short))
-        if n_short:
-            keep = np.concatenate([[True], ~short])
-            rises = rises[keep]
-            rejected += n_short
-    return rises, rejected
+    n_pairs = rises.size if np.isfinite(falls[-1]) else rises.size - 1
+    edges = np.empty(rises.size + n_pairs)
+    edges[0::2] = rises
+    edges[1::2] = falls[:n_pairs]
+    runs = np.diff(edges)  # run i is high for even i, low for odd i
+    if runs.size < 16 or np.any(runs <= 0):
+        return rises, 0
+    ref = np.empty(runs.size)
+    ref[0::2] = _local_median(runs[0::2])
+    ref[1::2] = _local_median(runs[1::2])
+    ratio = runs / ref
+    candidates = np.flatnonzero(ratio < fraction)
+    if candidates.size == 0:
+        return rises, 0
+    alive = np.ones(edges.size, dtype=bool)
+    nxt = np.arange(1, edges.size + 1)
+    prv = np.arange(-1, edges.size - 1)
+    heap = [(float(ratio[i]), int(i), int(i + 1)) for i in candidates]
+    heapq.heapify(heap)
+    removed = 0
+    while heap:
+        r, i, j = heapq.heappop(heap)
+        if not (alive[i] and alive[j]) or nxt[i] != j:
+            continue
+        removed += 1
+        alive[i] = alive[j] = False
+        left, right = int(prv[i]), int(nxt[j])
+        if left >= 0:
+            nxt[left] = right
+        if right < edges.size:
+            prv[right] = left
+        if 0 <= left and right < edges.size:
+            merged = (edges[right] - edges[left]) / ref[min(left, ref.size - 1)]
+            if merged < fraction:
+                heapq.heappush(heap, (float(merged), left, right))
+    keep = alive[0::2]
+    return rises[keep], removed
 
 
 def _remove_extra(rises: np.ndarray, extra_ratio: float) -> tuple[np.ndarray, int]:

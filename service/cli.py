@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import model
+from service.commands import extract, model
 
 app = typer.Typer(
     name="iasmon",
@@ -19,6 +19,7 @@ app = typer.Typer(
 )
 
 model.register(app)
+extract.register(app)
 
 
 def main() -> None:
