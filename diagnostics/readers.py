@@ -75,7 +75,7 @@ _EXTENSIONS = {
 _RATE_KEYS = ("sample_rate_hz", "sample_rate", "sampling_rate", "samplerate", "fs", "fs_hz", "sr",
               "rate", "sampling_frequency", "samplingrate")
 _DT_KEYS = ("dt", "dt_s", "wf_increment", "sample_interval", "sampling_interval", "increment")
-_TIME_KEYS = ("time", "time_s", "t", "t_s", "times", "timestamp", "seconds", "time_sec")
+_TIME_KEYS = ("time", "time_s", "t", "t_s", "times", "timestamp", "seconds", "time_sec", "zeit")
 _VOLTAGE_KEYS = ("voltage", "voltage_v", "volts", "v", "signal", "trace", "data", "x", "y")
 
 
@@ -612,7 +612,8 @@ def _read_csv(src: _Source, channel: str | int | None) -> _Result:
             if _is_time_name(n):
                 time_idx = i
                 break
-    elif ncol >= 2 and table.shape[0] >= 3:
+    if time_idx is None and ncol >= 2 and table.shape[0] >= 3:
+        # an unnamed first column that increases uniformly is a time column
         t = table[:, 0]
         d = np.diff(t)
         if np.all(d > 0) and np.ptp(d) <= 0.5 * np.mean(d):

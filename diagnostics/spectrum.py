@@ -109,7 +109,7 @@ def amplitude_spectrum(
     amplitude : ndarray, shape (L//2 + 1,)
         Amplitude in the signal's unit: a tone ``A cos(2 pi f t)`` on a bin
         reads ``A`` (the DC bin reads the mean). Off a bin the reading is
-        lowered by the window's scalloping loss (up to 15 % for Hann, < 0.1 %
+        lowered by the window's scalloping loss (up to 15 % for Hann, <= 0.12 %
         for ``"flattop"``); use :func:`tone_amplitudes` to measure.
 
     Examples
