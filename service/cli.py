@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import extract, model
+from service.commands import baseline, diagnose, extract, model
 
 app = typer.Typer(
     name="iasmon",
@@ -20,6 +20,8 @@ app = typer.Typer(
 
 model.register(app)
 extract.register(app)
+diagnose.register(app)
+baseline.register(app)
 
 
 def main() -> None:

@@ -1,0 +1,116 @@
+"""Baseline commands: the ``iasmon baseline`` group.
+
+``iasmon baseline from-recordings FILE... --sensor ... --out baseline.json``
+builds the bands from measured normal recordings (nearest grid speed within
+a tolerance, linear speed correction inside each group; see
+``docs/diagnosis.md``). Other builders (``simulate``) attach to
+:data:`baseline_app`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from tqdm import tqdm
+
+from diagnostics.baseline import Baseline, Provenance, baseline_from_features
+from service.commands._common import echo_json, fail, show_progress, user_errors
+from service.commands.diagnose import trace_features
+from service.commands.extract import ChannelOpt, RateOpt, SensorOpt
+
+baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
+
+
+def _speeds(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        speeds = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        fail(f"--grid-hz must be comma-separated numbers, got {text!r}")
+    if not speeds:
+        fail("--grid-hz is empty")
+    return speeds
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _summary(bl: Baseline, out: Path) -> str:
+    lines = [f"wrote {out}: {bl.asset} / {bl.sensor}, {len(bl.grid)} grid speed(s), "
+             f"covering {bl.speed_range_hz[0]:.3f}–{bl.speed_range_hz[1]:.3f} Hz"]
+    for g in bl.grid:
+        half = g.bands.get("0.5x")
+        extra = f", 0.5x [{half.min:.4g}, {half.max:.4g}] deg/s" if half else ""
+        count = max(b.count for b in g.bands.values())
+        lines.append(f"  {g.crank_hz:8.3f} Hz  {count} recordings{extra}")
+    grouping = bl.metadata.get("grouping", {})
+    if grouping.get("dropped_crank_hz"):
+        lines.append(f"  left out (no grid speed within tolerance): "
+                     f"{', '.join(f'{s:.3f}' for s in grouping['dropped_crank_hz'])} Hz")
+    if grouping.get("skipped_grid_hz"):
+        lines.append(f"  grid speeds with too few recordings: "
+                     f"{', '.join(f'{s:.3f}' for s in grouping['skipped_grid_hz'])} Hz")
+    return "\n".join(lines)
+
+
+@baseline_app.command("from-recordings")
+def from_recordings_cmd(
+    files: Annotated[list[Path], typer.Argument(help="Normal-condition voltage traces.")],
+    out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
+    sensor: SensorOpt = "driven-encoder",
+    asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
+    = "beta14-tmc40p",
+    grid_hz: Annotated[
+        str | None,
+        typer.Option("--grid-hz", help="Grid speeds, Hz, comma-separated (default: from the data)."),
+    ] = None,
+    tolerance_hz: Annotated[
+        float, typer.Option("--tolerance-hz", help="Largest distance to a grid speed, Hz.")
+    ] = 1.0,
+    min_count: Annotated[
+        int, typer.Option("--min-count", help="Fewest recordings per grid speed.")
+    ] = 3,
+    no_speed_correction: Annotated[
+        bool, typer.Option("--no-speed-correction", help="Plain statistics inside each group.")
+    ] = False,
+    sample_rate_hz: RateOpt = None,
+    channel: ChannelOpt = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
+) -> None:
+    """Build a baseline from measured normal recordings at several speeds."""
+    with user_errors():
+        grid = _speeds(grid_hz)
+        feats = []
+        bar = tqdm(files, desc="recordings", unit="file", disable=not show_progress(quiet))
+        for f in bar:
+            feats.append(trace_features(f, sensor, sample_rate_hz=sample_rate_hz,
+                                        channel=channel))
+        provenance = Provenance(source="recordings", parameters={
+            "files": [{"name": f.name, "sha256": _sha256(f)} for f in files],
+            "sample_rate_hz": sample_rate_hz, "channel": channel})
+        bl = baseline_from_features(feats, asset=asset, sensor=sensor, provenance=provenance,
+                                    grid_hz=grid, tolerance_hz=tolerance_hz, min_count=min_count,
+                                    speed_correction=not no_speed_correction)
+        try:
+            bl.save(out)
+        except OSError as exc:
+            fail(f"cannot write {out}: {exc.strerror or exc}")
+    if json_out:
+        echo_json(bl.to_dict())
+    else:
+        typer.echo(_summary(bl, out))
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``baseline`` group to ``app``."""
+    app.add_typer(baseline_app, name="baseline")

@@ -1,0 +1,125 @@
+"""``iasmon baseline from-recordings`` and ``iasmon diagnose`` end to end on synthetic traces.
+
+Traces come from a known shaft angle (a driven-shaft-like multi-tone IAS,
+tests/diagnostics/_signals.py) through :func:`simulator.encoder.synthesize_trace`.
+Eight normal variants spread the overall amplitude (±4 %) and the speed
+(25 ± 0.3 Hz); a
+"misfire" takes the 0.5x order to 0.73 of normal (the paper's Table 7 ratio);
+a "crack" raises 5fd sevenfold (Table 6: 1.85 → 13 °/s) and adds bursts at the
+waveform's extrema. Truth: the verdict each was built to show.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from service.cli import app
+from simulator.encoder import synthesize_trace, write_trace
+from tests.diagnostics import _signals as S
+
+runner = CliRunner()
+FS = 51200.0
+RATIO = 47.0 / 22.0
+
+
+def _trace(path: Path, crank_hz: float, *, scale: float = 1.0, half_order: float = 1.0,
+           fd5: float = 1.0, burst: float = 0.0, seed: int = 0) -> Path:
+    fa = 10_000.0
+    n = round(12.0 * fa)
+    u = crank_hz * np.arange(n) / fa
+    fl = np.zeros(n)
+    for k, a, ph in S.SMOOTH:
+        a = a * (half_order if k == 0.5 else fd5 if k == 5 * S.GEAR else 1.0)
+        fl += a * np.cos(2 * np.pi * k * u + ph)
+    if burst:
+        for e in S.extrema(u[-1]):
+            lo, hi = np.searchsorted(u, [e - 0.5, e + 0.5])
+            v = u[lo:hi] - e
+            fl[lo:hi] += burst * np.cos(np.pi * v) ** 2 * np.sin(2 * np.pi * 6.2 * v)
+    shaft = 360.0 * crank_hz / RATIO + scale * fl
+    angle = np.deg2rad(np.concatenate([[0.0], np.cumsum(0.5 * (shaft[1:] + shaft[:-1]) / fa)]))
+    t = np.arange(n) / fa
+    volts = synthesize_trace(t, angle, "driven-encoder", sample_rate_hz=FS, noise_v=0.05,
+                             seed=seed)
+    return write_trace(path, volts, FS)
+
+
+@pytest.fixture(scope="module")
+def baseline_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("normal")
+    files = []
+    rng = np.random.default_rng(3)
+    for i in range(8):
+        files.append(_trace(d / f"n{i}.wav", 25.0 + rng.uniform(-0.3, 0.3),
+                            scale=rng.uniform(0.96, 1.04), seed=i))
+    out = d / "baseline.json"
+    res = runner.invoke(app, ["baseline", "from-recordings", *map(str, files), "--sensor",
+                              "driven-encoder", "--out", str(out), "--tolerance-hz", "0.5",
+                              "--quiet"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_baseline_file(baseline_file: Path) -> None:
+    data = json.loads(baseline_file.read_text())
+    assert data["format"] == "iasmon-baseline" and data["sensor"] == "driven-encoder"
+    assert data["provenance"]["source"] == "recordings"
+    assert len(data["provenance"]["parameters"]["files"]) == 8
+    (grid,) = data["grid"]
+    assert abs(grid["crank_hz"] - 25.0) < 0.3
+    assert {"0.5x", "5fd", "ripple_index"} <= set(grid["bands"])
+    assert grid["bands"]["0.5x"]["count"] == 8
+
+
+@pytest.mark.parametrize(("kwargs", "verdict"), [
+    ({}, "normal"),
+    ({"half_order": 0.73}, "misfire"),
+    ({"fd5": 7.0, "burst": 4.0}, "crack"),
+    ({"half_order": 0.73, "fd5": 7.0, "burst": 4.0}, "misfire+crack"),
+])
+def test_diagnose_verdicts(baseline_file: Path, tmp_path: Path, kwargs: dict,
+                           verdict: str) -> None:
+    trace = _trace(tmp_path / "t.wav", 25.1, seed=11, **kwargs)
+    res = runner.invoke(app, ["diagnose", str(trace), "--sensor", "driven-encoder",
+                              "--baseline", str(baseline_file), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert {"verdict", "crank_hz", "findings", "components"} <= set(out)
+    assert out["verdict"] == verdict, out["findings"]
+    assert abs(out["crank_hz"] - 25.1) < 0.01
+
+
+def test_out_of_range_speed_is_no_baseline(baseline_file: Path, tmp_path: Path) -> None:
+    trace = _trace(tmp_path / "t.wav", 27.0, half_order=0.5)
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file)])
+    assert res.exit_code == 0, res.output
+    assert "no-baseline" in res.stdout and "outside" in res.stdout
+
+
+def test_bad_baseline_exits_2(tmp_path: Path) -> None:
+    bad = tmp_path / "b.json"
+    bad.write_text('{"format": "iasmon-baseline", "version": 1}')
+    trace = _trace(tmp_path / "t.wav", 25.0)
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(bad)])
+    assert res.exit_code == 2
+    assert res.stderr.startswith("iasmon: error:") and "lacks" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_sensor_mismatch_exits_2(baseline_file: Path, tmp_path: Path) -> None:
+    trace = _trace(tmp_path / "t.wav", 25.0)
+    res = runner.invoke(app, ["diagnose", str(trace), "--sensor", "flywheel-pickup",
+                              "--baseline", str(baseline_file)])
+    assert res.exit_code == 2 and "driven-encoder" in res.stderr
+
+
+def test_too_few_recordings_exits_2(tmp_path: Path) -> None:
+    trace = _trace(tmp_path / "t.wav", 25.0)
+    res = runner.invoke(app, ["baseline", "from-recordings", str(trace), "--out",
+                              str(tmp_path / "b.json"), "--quiet"])
+    assert res.exit_code == 2 and "no grid speed has 3" in res.stderr
