@@ -62,7 +62,7 @@ def main() -> None:
                       (51_200.0, None), (51_200.0, 15 * CRANK_HZ * 22 / 47)):
         x = _ias(fs)
         t_feat = _median_time(lambda x=x, fs=fs, limit=limit: diagnose(
-            features_from_ias(CRANK_HZ, comps, x, fs, harmonic_limit_hz=limit), baseline))
+            features_from_ias(CRANK_HZ, comps, x, fs, ripple_max_hz=limit), baseline))
         t_ref = _median_time(lambda x=x: sfft.rfft(x))
         ok = "ok" if t_feat <= BUDGET_S else "OVER"
         lim = "0.9 Nyq" if limit is None else f"{limit:.0f} Hz"

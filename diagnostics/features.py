@@ -144,7 +144,7 @@ def features_from_ias(
     sample_rate_hz: float,
     *,
     gear_ratio: float = DEFAULT_GEAR_RATIO,
-    harmonic_limit_hz: float | None = None,
+    ripple_max_hz: float | None = None,
 ) -> Features:
     """Features from a crank speed, the extracted components and the uniform IAS.
 
@@ -160,15 +160,16 @@ def features_from_ias(
         Sample rate of ``ias_deg_s``, Hz.
     gear_ratio : float, optional
         f_driven / f, default 22/47.
-    harmonic_limit_hz : float, optional
-        The sensor's harmonic limit, Hz (upper edge of the ripple band).
+    ripple_max_hz : float, optional
+        Upper edge of the ripple index's residual band, Hz (default 0.9 of
+        the IAS's Nyquist frequency).
 
     Returns
     -------
     Features
     """
     ripple = ripple_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
-                          harmonic_limit_hz=harmonic_limit_hz)
+                          max_hz=ripple_max_hz)
     return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple)
 
 
@@ -187,7 +188,7 @@ def features_from_extraction(
     extraction: _ExtractionLike,
     *,
     gear_ratio: float = DEFAULT_GEAR_RATIO,
-    harmonic_limit_hz: float | None = None,
+    ripple_max_hz: float | None = None,
 ) -> Features:
     """Features from an extraction result.
 
@@ -199,19 +200,19 @@ def features_from_extraction(
         ``diagnostics.extract.extract``.
     gear_ratio : float, optional
         f_driven / f, default 22/47.
-    harmonic_limit_hz : float, optional
-        The sensor's harmonic limit, Hz; default
-        ``extraction.quality.harmonic_limit_hz`` when the extraction has it.
+    ripple_max_hz : float, optional
+        Upper edge of the ripple band, Hz. Default:
+        ``extraction.quality.harmonic_limit_hz`` (N/4 of the sensor shaft,
+        where the extraction's anti-aliasing filter starts) when present.
 
     Returns
     -------
     Features
     """
-    if harmonic_limit_hz is None:
+    if ripple_max_hz is None:
         limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
         if isinstance(limit, int | float) and math.isfinite(limit) and limit > 0:
-            harmonic_limit_hz = float(limit)
+            ripple_max_hz = float(limit)
     return features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
-        extraction.ias_sample_rate_hz, gear_ratio=gear_ratio,
-        harmonic_limit_hz=harmonic_limit_hz)
+        extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz)

@@ -33,8 +33,15 @@ DEFAULT_GEAR_RATIO = 22.0 / 47.0
 TRANSITION_ORDERS = 0.2
 #: Lowest order kept in the "smooth" waveform (below it: slow speed wander), crank orders.
 LOW_ORDER = 0.25
-#: Margin of the smooth cutoff above the highest tracked component (5x or 10 fd), orders.
+#: Default lower edge of the residual band, crank orders: above the tracked components
+#: (5x, 10 fd) and above the strong low combustion harmonics (5.5x-6.5x) that the
+#: crack leaves unchanged (docs/diagnosis.md, "Evidence on the simulated drivetrain").
+DEFAULT_CUTOFF_ORDER = 7.0
+#: Margin of the cutoff above the highest tracked component (5x or 10 fd), orders.
 CUTOFF_MARGIN_ORDERS = 0.3
+#: Narrowest residual band above DEFAULT_CUTOFF_ORDER, orders; with less room the
+#: default cutoff falls back to just above the tracked components (5.3 orders).
+MIN_BAND_ORDERS = 2.0
 #: Usable record needed after the edges are dropped, in crankshaft revolutions.
 MIN_USABLE_REV = 10.0
 #: Fewest samples per crank revolution of the grid the windows are evaluated on.
@@ -186,8 +193,8 @@ def ripple_measures(
     crank_hz: float,
     *,
     gear_ratio: float = DEFAULT_GEAR_RATIO,
-    smooth_order: float | None = None,
-    harmonic_limit_hz: float | None = None,
+    cutoff_order: float | None = None,
+    max_hz: float | None = None,
     window_rev: float = 0.05,
     prominence: float = 0.1,
     taper_rev: float = 2.0,
@@ -205,14 +212,18 @@ def ripple_measures(
         Mean crankshaft rotating frequency f, Hz.
     gear_ratio : float, optional
         f_driven / f (Np/Ng); sets the default smooth cutoff above 10 f_driven.
-    smooth_order : float, optional
+    cutoff_order : float, optional
         Cutoff between the smooth waveform and the residual, in crank orders.
-        Default: ``max(5, 10 * gear_ratio) + 0.3``, just above the highest
-        tracked component (5x or 10 fd).
-    harmonic_limit_hz : float, optional
-        Upper edge of the residual band, Hz; pass the sensor's harmonic limit
-        (N/4 times the shaft frequency). Default and cap: 0.9 of the Nyquist
-        frequency, less half a transition.
+        Default: ``max(7, c)`` with ``c = max(5, 10 * gear_ratio) + 0.3`` —
+        above the tracked components (5x, 10 fd) and the strong low
+        combustion harmonics; ``c`` (5.3) itself when the band above 7
+        orders would be narrower than 2 orders (the 60-hole driven encoder,
+        whose IAS ends at N/4 = 7.0 crank orders).
+    max_hz : float, optional
+        Upper edge of the residual band, Hz: the highest frequency the IAS
+        really carries (for the extraction's IAS the sensor's harmonic limit
+        N/4, where its anti-aliasing filter starts). Default and cap: 0.9 of
+        the Nyquist frequency, less half a transition.
     window_rev : float, optional
         Half-width of the window around each extremum, crankshaft revolutions.
     prominence : float, optional
@@ -242,9 +253,9 @@ def ripple_measures(
     are formed in one FFT with raised-cosine order-domain masks (transitions
     0.2 orders wide):
 
-    - smooth waveform ``s``: orders 0.25 … ``smooth_order`` (the order-locked
-      content that carries the tracked components);
-    - residual ``r``: ``smooth_order`` … harmonic limit, taken as its analytic
+    - smooth waveform ``s``: orders 0.25 … ``cutoff_order`` (the content
+      that carries the tracked components and the waveform's shape);
+    - residual ``r``: ``cutoff_order`` … ``max_hz``, taken as its analytic
       signal so that its power ``p = |r_a|²/2`` is an envelope that does not
       depend on the phase of a tone inside a short window.
 
@@ -285,17 +296,21 @@ def ripple_measures(
     if edge_rev < taper_rev:
         raise FeatureError(f"edge_rev ({edge_rev}) must be at least taper_rev ({taper_rev})")
 
-    order_lo = (max(5.0, 10.0 * ratio) + CUTOFF_MARGIN_ORDERS if smooth_order is None
-                else _positive("smooth_order", smooth_order))
     width = TRANSITION_ORDERS * f
     nyquist = fs / 2.0
-    f_lo = order_lo * f
     f_cap = 0.9 * nyquist - width / 2.0
-    f_hi = f_cap if harmonic_limit_hz is None else min(
-        _positive("harmonic_limit_hz", harmonic_limit_hz), f_cap)
+    f_hi = f_cap if max_hz is None else min(_positive("max_hz", max_hz), f_cap)
+    if cutoff_order is None:
+        tracked = max(5.0, 10.0 * ratio) + CUTOFF_MARGIN_ORDERS
+        order_lo = max(DEFAULT_CUTOFF_ORDER, tracked)
+        if f_hi - order_lo * f < MIN_BAND_ORDERS * f:
+            order_lo = tracked  # a narrow sensor band (60-hole driven encoder): start lower
+    else:
+        order_lo = _positive("cutoff_order", cutoff_order)
+    f_lo = order_lo * f
     if f_hi - f_lo < 2.0 * width:
         raise FeatureError(
-            f"no residual band: its upper edge {f_hi:.1f} Hz (harmonic limit or 0.9 Nyquist) "
+            f"no residual band: its upper edge {f_hi:.1f} Hz (max_hz or 0.9 Nyquist) "
             f"is not above the smooth cutoff {f_lo:.1f} Hz (order {order_lo:g} at "
             f"{f:g} Hz) by {2.0 * width:.1f} Hz")
 
@@ -381,7 +396,7 @@ def ripple_index(
     crank_hz: float,
     *,
     gear_ratio: float = DEFAULT_GEAR_RATIO,
-    harmonic_limit_hz: float | None = None,
+    max_hz: float | None = None,
 ) -> float:
     """Ripple index of the IAS: fast content at its peaks and troughs, above noise.
 
@@ -395,14 +410,15 @@ def ripple_index(
         Mean crankshaft rotating frequency f, Hz.
     gear_ratio : float, optional
         f_driven / f (Np/Ng), default 22/47.
-    harmonic_limit_hz : float, optional
-        Upper edge of the residual band (the sensor's harmonic limit), Hz.
+    max_hz : float, optional
+        Upper edge of the residual band, Hz (default 0.9 Nyquist).
 
     Returns
     -------
     float
         ``sign(d) sqrt(|d|) / rms(s)``, ``d = P_near - P_floor``: the RMS of
-        the residual above the highest tracked order (5x / 10 fd) in windows
+        the residual above the cutoff (7 crank orders, or 5.3 for a narrow
+        band) in windows
         of ±0.05 revolution around the extrema of the smooth IAS ``s``, less
         the broadband noise floor, relative to the RMS of ``s``.
         Dimensionless; about 0 for a smooth waveform with stationary noise.
@@ -422,4 +438,4 @@ def ripple_index(
     True
     """
     return ripple_measures(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
-                           harmonic_limit_hz=harmonic_limit_hz).index
+                           max_hz=max_hz).index

@@ -90,10 +90,10 @@ class TestFromIas:
         f, fs = 25.0, 5000.0
         x = S.ias(f, fs, 4.0, burst_deg_s=3.0)
         comps = {"0.5x": 110.0, "5fd": 1.85}
-        feats = features_from_ias(f, comps, x, fs, harmonic_limit_hz=60 * f)
+        feats = features_from_ias(f, comps, x, fs, ripple_max_hz=60 * f)
         assert feats.components == comps
         assert feats.crank_hz == f
-        assert_allclose(feats.ripple_index, ripple_index(x, fs, f, harmonic_limit_hz=60 * f),
+        assert_allclose(feats.ripple_index, ripple_index(x, fs, f, max_hz=60 * f),
                         rtol=1e-12)
         assert feats.ripple_index > 0.005
 
@@ -105,11 +105,11 @@ class TestFromIas:
         feats = features_from_extraction(ext)
         assert feats == features_from_ias(f, {"0.5x": 110.0}, x, fs)
 
-    def test_harmonic_limit_from_the_extraction_quality(self) -> None:
+    def test_ripple_band_ends_at_the_extraction_harmonic_limit(self) -> None:
         f, fs = 25.0, 5000.0
         x = S.ias(f, fs, 4.0, burst_deg_s=3.0)
         ext = SimpleNamespace(crank_hz=f, components={}, ias_deg_s=x, ias_sample_rate_hz=fs,
                               quality=SimpleNamespace(harmonic_limit_hz=12 * f))
         assert features_from_extraction(ext) == features_from_ias(
-            f, {}, x, fs, harmonic_limit_hz=12 * f)
+            f, {}, x, fs, ripple_max_hz=12 * f)
         assert features_from_extraction(ext) != features_from_ias(f, {}, x, fs)

@@ -53,7 +53,7 @@ class TestClosedForm:
 
     def test_burst_ripple_matches_closed_form(self) -> None:
         x, fs = _at(25.0, revs=400, burst_deg_s=BURST)
-        m = ripple_measures(x, fs, 25.0, harmonic_limit_hz=80 * 25.0)
+        m = ripple_measures(x, fs, 25.0, max_hz=80 * 25.0)
         expected = _expected_index(BURST, 0.04)
         assert_allclose(m.near_index, expected, rtol=0.02)
         assert_allclose(m.fluctuation_rms_deg_s, S.SMOOTH_RMS, rtol=0.01)
@@ -67,7 +67,7 @@ class TestClosedForm:
         # evaluated on a 4x coarser grid
         f, fs = 25.0, 800 * 25.0
         x = S.ias(f, fs, 300 / f, burst_deg_s=BURST)
-        m = ripple_measures(x, fs, f, harmonic_limit_hz=60 * f)
+        m = ripple_measures(x, fs, f, max_hz=60 * f)
         assert m.analysis_rate_hz < 0.3 * fs
         expected = _expected_index(BURST, 0.04, per_rev=m.analysis_rate_hz / f)
         assert_allclose(m.near_index, expected, rtol=0.02)
@@ -81,9 +81,9 @@ class TestClosedForm:
         kw: dict[str, Any] = {"burst_deg_s": BURST, "burst_half_rev": 0.4, "burst_order": 9.0}
         fine_fs, coarse_fs = 200 * f, 60 * f * S.GEAR
         fine = ripple_measures(S.ias(f, fine_fs, 15.0, **kw), fine_fs, f,
-                               harmonic_limit_hz=13 * f)
+                               max_hz=13 * f)
         coarse = ripple_measures(S.ias(f, coarse_fs, 15.0, **kw), coarse_fs, f,
-                                 harmonic_limit_hz=13 * f)
+                                 max_hz=13 * f)
         assert coarse.analysis_rate_hz > 5 * coarse_fs
         assert coarse.extrema_count == fine.extrema_count
         assert_allclose(coarse.near_index, fine.near_index, rtol=0.002)
@@ -95,7 +95,7 @@ class TestClosedForm:
         # over 120 revolutions the burst train's lines are not resolved and part of
         # it is taken for floor; the index reads low by a few per cent, not more
         x, fs = _at(25.0, burst_deg_s=BURST)
-        m = ripple_measures(x, fs, 25.0, harmonic_limit_hz=80 * 25.0)
+        m = ripple_measures(x, fs, 25.0, max_hz=80 * 25.0)
         assert 0.9 < m.index / _expected_index(BURST, 0.04) < 1.0
 
     def test_windows_sit_on_every_true_extremum(self) -> None:
@@ -136,7 +136,7 @@ class TestInvariance:
         values = []
         for f in (20.0, 28.0, 40.0):
             x, fs = _at(f, burst_deg_s=BURST, noise_deg_s=0.3, seed=4)
-            values.append(ripple_index(x, fs, f, harmonic_limit_hz=60 * f))
+            values.append(ripple_index(x, fs, f, max_hz=60 * f))
         assert_allclose(values, values[0], rtol=1e-6)
 
     def test_fixed_sample_rate_speeds_agree(self) -> None:
@@ -146,7 +146,7 @@ class TestInvariance:
         fs = 6000.0
         for f in (20.0, 30.0, 40.0):
             m = ripple_measures(S.ias(f, fs, 300 / f, burst_deg_s=BURST), fs, f,
-                                harmonic_limit_hz=60 * f)
+                                max_hz=60 * f)
             expected = _expected_index(BURST, 0.04, per_rev=m.analysis_rate_hz / f)
             assert_allclose(m.near_index, expected, rtol=0.02)
             assert_allclose(m.index, expected, rtol=0.03)
@@ -162,8 +162,8 @@ class TestSeparation:
                     fs = 5000.0
                     h = S.ias(f, fs, 6.0, **kw)
                     c = S.ias(f, fs, 6.0, burst_deg_s=BURST, **kw)
-                    healthy.append(ripple_index(h, fs, f, harmonic_limit_hz=80 * f))
-                    cracked.append(ripple_index(c, fs, f, harmonic_limit_hz=80 * f))
+                    healthy.append(ripple_index(h, fs, f, max_hz=80 * f))
+                    cracked.append(ripple_index(c, fs, f, max_hz=80 * f))
         assert max(np.abs(healthy)) < 0.005
         assert min(cracked) > 2.5 * max(healthy)
         # the cracked value does not drift with speed or amplitude
@@ -211,7 +211,7 @@ class TestErrors:
     def test_no_residual_band(self) -> None:
         x, fs = _at(25.0)
         with pytest.raises(FeatureError, match="no residual band"):
-            ripple_index(x, fs, 25.0, harmonic_limit_hz=5.5 * 25.0)
+            ripple_index(x, fs, 25.0, max_hz=5.5 * 25.0)
 
     def test_sample_rate_too_low_for_the_band(self) -> None:
         with pytest.raises(FeatureError, match="no residual band"):

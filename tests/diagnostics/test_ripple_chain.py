@@ -26,8 +26,9 @@ from tests.diagnostics import _signals as S  # noqa: E402
 FS = 102400.0
 RATIO = {"driven-encoder": 47.0 / 22.0, "flywheel-pickup": 1.0}
 BURST = 0.04 * S.SMOOTH_RMS
-# bursts slow enough for each sensor's band (driven encoder: 5.3-7.0 orders)
-SHAPE = {"flywheel-pickup": (9.0, 0.4), "driven-encoder": (6.2, 0.5)}
+# bursts slow enough for each sensor's ripple band (flywheel pickup: 7-21.5 crank
+# orders; driven encoder, whose IAS ends at N/4 = 7.0 orders: 5.3-7.0)
+SHAPE = {"flywheel-pickup": (9.8, 0.5), "driven-encoder": (6.2, 0.5)}
 
 
 def _chain(sensor: str, crank_hz: float, burst: float,
@@ -41,7 +42,7 @@ def _chain(sensor: str, crank_hz: float, burst: float,
     angle = np.deg2rad(np.concatenate([[0.0], np.cumsum(0.5 * (shaft[1:] + shaft[:-1]) / fa)]))
     volts = encoder.synthesize_trace(t, angle, sensor, sample_rate_hz=FS)
     ex = extract_mod.extract(readers.Trace(volts, FS), sensors.sensor_config(sensor))
-    direct = ripple_measures(fl, fa, crank_hz, harmonic_limit_hz=ex.quality.harmonic_limit_hz)
+    direct = ripple_measures(fl, fa, crank_hz, max_hz=ex.quality.harmonic_limit_hz)
     return features_from_extraction(ex), direct
 
 
