@@ -235,7 +235,7 @@ def _reject_glitches(
     heapq.heapify(heap)
     removed = 0
     while heap:
-        r, i, j = heapq.heappop(heap)
+        _r, i, j = heapq.heappop(heap)
         if not (alive[i] and alive[j]) or nxt[i] != j:
             continue
         removed += 1

@@ -15,11 +15,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+from scipy.signal import butter, sosfiltfilt  # noqa: E402
+
+from diagnostics.components import read_components  # noqa: E402
+from diagnostics.spectrum import amplitude_spectrum  # noqa: E402
 from simulator.assembly import DrivetrainModel  # noqa: E402
+from simulator.calibrate import PAPER_TABLE7  # noqa: E402
 from simulator.crack import crack_stiffness  # noqa: E402
 from simulator.identify import PAPER_TABLE5, consistency_checks, identify  # noqa: E402
 from simulator.modal import modal_analysis  # noqa: E402
 from simulator.parameters import DrivetrainParameters  # noqa: E402
+from simulator.presets import load_parameter_set  # noqa: E402
+from simulator.response import Condition, simulate, simulate_many  # noqa: E402
 
 
 def _pct(x: float) -> str:
@@ -28,7 +36,7 @@ def _pct(x: float) -> str:
 
 def section_table5() -> str:
     """Paper Table 5 beside the model, with errors and the consistency checks."""
-    params = DrivetrainParameters()
+    params = load_parameter_set("paper")
     model = DrivetrainModel(params)
     result = modal_analysis(model)
     checks = {(c.system, c.mode): c for c in consistency_checks(model.mesh.max / model.mesh.min)}
@@ -128,7 +136,209 @@ def section_crack() -> str:
     return "\n".join(lines) + "\n"
 
 
-SECTIONS: list[Callable[[], str]] = [section_table5, section_crack]
+def _amp(response, node: str, label: str) -> float:  # type: ignore[no-untyped-def]
+    return read_components(response.ias_deg_s(node), response.sample_rate_hz, response.speed_hz,
+                           gear_ratio=response.ratio)[label]
+
+
+def section_table7() -> str:
+    """Table 7: normal (calibrated), misfire and crack (predicted) beside the paper."""
+    sets = {name: load_parameter_set(name) for name in ("paper", "physical")}
+    rows = []
+    conds: list[tuple[str, str, Condition]] = []
+    for speed in (20.0, 40.0):
+        conds += [
+            ("paper", "normal", Condition(speed)),
+            ("physical", "normal", Condition(speed)),
+            ("paper", "misfire (Mp removed, paper's definition)", Condition(speed, misfire_cylinder=1, gas_model="no-gas")),
+            ("paper", "misfire (cylinder motored)", Condition(speed, misfire_cylinder=1)),
+            ("paper", "crack 3 mm (faithful model)", Condition(speed, crack_depth_mm=3.0)),
+            ("paper", "crack K_open/Kd0 = 0.1", Condition(speed, crack_stiffness_ratio=0.1)),
+        ]
+    results = {}
+    for set_name in sets:
+        chosen = [c for c in conds if c[0] == set_name]
+        for (s_name, label, cond), r in zip(chosen, simulate_many(sets[set_name], [c[2] for c in chosen]), strict=True):
+            results[(s_name, label, cond.speed_hz)] = r
+    lines = [
+        "## IAS amplitudes under normal, misfire and crack conditions (paper Table 7)",
+        "",
+        "Amplitudes of the IAS fluctuation (deg/s) from 10 s of steady-state response (2 s warm-up",
+        "dropped; the halves of each record agree to < 1 % in 0.5x, 1x, 1.5x), read with",
+        "`diagnostics.spectrum.tone_amplitudes`. `paper` is calibrated on the normal 0.5x values",
+        "(pressure scale, absorber and coupling damping: fitted); everything else is a prediction.",
+        "",
+        "| speed | set | condition | flywheel 0.5x (paper) | flywheel 5fd (paper) | driven 0.5x (paper) | driven 5fd (paper) |",
+        "|--:|:--|:--|--:|--:|--:|--:|",
+    ]
+    for (set_name, label, speed), r in results.items():
+        key = "normal" if label == "normal" else ("misfire" if label.startswith("misfire") else "crack")
+        ref = PAPER_TABLE7[key][speed]
+        cells = []
+        for node in ("flywheel", "driven"):
+            for comp in ("0.5x", "5fd"):
+                cells.append(f"{_amp(r, node, comp):.4g} ({ref[node][comp]:g})")
+        rows.append(f"| {speed:g} Hz | {set_name} | {label} | " + " | ".join(cells) + " |")
+    lines += rows
+    p20 = results[("paper", "misfire (Mp removed, paper's definition)", 20.0)]
+    n20 = results[("paper", "normal", 20.0)]
+    m20 = results[("paper", "misfire (cylinder motored)", 20.0)]
+    lines += [
+        "",
+        f"- Normal, `paper`: within {max(abs(_amp(results[('paper', 'normal', s)], n, '0.5x') / PAPER_TABLE7['normal'][s][n]['0.5x'] - 1) for s in (20.0, 40.0) for n in ('flywheel', 'driven')) * 100:.1f} % "
+        f"of the paper at the price of an effective gas-torque scale of {sets['paper'].pressure.scale:.2f} "
+        "(fitted; IMEP ~ 17.6 bar, where a naturally aspirated IDI engine of this size gives ~7.4 bar). "
+        "`physical` (scale 1, same damping) gives about half the paper's values at both speeds: at 40 Hz the",
+        "  0.5x line lies far above the 9-11 Hz modes, damping hardly acts, and no damping choice closes the gap.",
+        f"- Misfire: with the paper's definition (Mp of cylinder 1 removed) the predicted 0.5x ratio at 20 Hz is "
+        f"{_amp(p20, 'flywheel', '0.5x') / _amp(n20, 'flywheel', '0.5x'):.3f} at the flywheel and "
+        f"{_amp(p20, 'driven', '0.5x') / _amp(n20, 'driven', '0.5x'):.3f} at the driven shaft (paper: 0.735, 0.735). "
+        "A real misfiring cylinder still compresses; its motored curve (iasmon's default `--gas-model motored`) gives "
+        f"{_amp(m20, 'flywheel', '0.5x') / _amp(n20, 'flywheel', '0.5x'):.3f}: the compression torque, no longer "
+        "balanced by combustion, adds to the imbalance.",
+        "- 5fd: a linear model with load harmonics 1-3 x f_driven has no 5fd line; what the table shows is the",
+        "  numerical floor. The crack rows are discussed below.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def section_table6() -> str:
+    """Table 6 (5fd at the driven shaft against crack depth, 20 Hz) and the stiffness-ratio sweep."""
+    params = load_parameter_set("paper")
+    depths = [0.0, 0.11, 0.3, 0.5, 1.0, 2.0, 3.0]
+    paper6 = [1.85, 2.12, 3.54, 5.89, 8.33, 11.27, 13.04]
+    ratios = [1.0, 0.9, 0.7, 0.5, 0.3, 0.1, 0.05]
+    by_depth = simulate_many(params, [Condition(20.0, crack_depth_mm=d) for d in depths], duration_s=20.0)
+    by_ratio = simulate_many(params, [Condition(s, crack_stiffness_ratio=r) for s in (20.0, 40.0) for r in ratios],
+                             duration_s=20.0)
+    lines = [
+        "## Crack: 5 f_driven at the driven shaft against depth (paper Table 6, 20 Hz)",
+        "",
+        "| depth (mm) | K_open/Kd0 | iasmon 5fd (deg/s) | iasmon 1fd (deg/s) | paper 5fd (deg/s) |",
+        "|--:|--:|--:|--:|--:|",
+    ]
+    for d, r, ref in zip(depths, by_depth, paper6, strict=True):
+        lines.append(f"| {d:g} | {r.metadata['crack_open_stiffness_ratio']:.6f} | {_amp(r, 'driven', '5fd'):.2e} | "
+                     f"{_amp(r, 'driven', '1fd'):.4f} | {ref:g} |")
+    lines += [
+        "",
+        "The crack given directly by its open-crack stiffness ratio (20 s records):",
+        "",
+        "| speed | K_open/Kd0 | driven 5fd | driven 1fd | driven 0.5x | HF ripple (RMS > 200 Hz) | crack open |",
+        "|--:|--:|--:|--:|--:|--:|--:|",
+    ]
+    sos = butter(4, 200.0, btype="high", fs=10_000.0, output="sos")
+    for i, r in enumerate(by_ratio):
+        ratio = ratios[i % len(ratios)]
+        hf = float(np.std(sosfiltfilt(sos, r.ias_deg_s("driven"))))
+        lines.append(f"| {r.speed_hz:g} Hz | {ratio:g} | {_amp(r, 'driven', '5fd'):.2e} | {_amp(r, 'driven', '1fd'):.3f} | "
+                     f"{_amp(r, 'driven', '0.5x'):.2f} | {hf:.3f} | {100 * r.metadata['crack_open_fraction']:.0f} % |")
+    lines += [
+        "",
+        "Why the faithful crack is nearly invisible in the n f_driven lines:",
+        "",
+        f"- Eqs. (17)-(19) taken as written lower the shaft's stiffness by "
+        f"{100 * (1 - by_depth[-1].metadata['crack_open_stiffness_ratio']):.2f} % at 3 mm (Kd0 = {params.shaft.stiffness:.0f} N m/rad).",
+        f"- The driven shaft sits in series with the elastic coupling (Kc = {params.gearbox.Kc:.0f} N m/rad, identified from",
+        "  Table 5), 70 times softer: even a fully open crack at half stiffness changes the chain's compliance by ~1 %.",
+        "- The crack breathes with the sign of the relative twist, which the strong 0.5x line dominates; the",
+        "  switching therefore produces engine orders and k 0.5x +/- n f_driven sidebands, while the pure n f_driven",
+        "  lines only rise in proportion to the small stiffness change (1fd by ~1.6 % at K_open/Kd0 = 0.5) and 5fd,",
+        "  absent from the excitation, appears only at second order (1e-3 deg/s at K_open/Kd0 = 0.1, 40 Hz).",
+        "- No stiffness ratio in (0, 1] reproduces Table 6 (1.85 -> 13.04 deg/s) or the crack rows of Table 7",
+        "  (221 deg/s at 40 Hz); the paper's figures cannot be followed with its own model equations. What a",
+        "  breathing crack does produce, clearly and at the driven shaft only, is high-frequency ripple from the",
+        "  stiffness switching exciting the coupling/driven-shaft mode (the last column) — the paper's",
+        "  'small fluctuations near the peaks and troughs'.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def section_healthy_five_fd() -> str:
+    """Test the leakage hypothesis for the paper's non-zero healthy 5fd."""
+    params = load_parameter_set("paper")
+    lines = [
+        "## Why the paper's healthy 5 f_driven is not zero: the leakage hypothesis",
+        "",
+        "The linear model has no line at 5 f_driven. The paper reads 1.85 deg/s (20 Hz) and 3.15 deg/s (40 Hz) at",
+        "the driven shaft. Candidate: a rectangular-window FFT of a short record, read at the bin nearest",
+        "5 f_driven, collects the leakage of the strong neighbouring lines (0.5x, 2x, 2.5x, n f_driven).",
+        "",
+        "| speed | record (s) | bin width (Hz) | FFT bin nearest 5fd, rectangular (deg/s) | Hann (deg/s) | exact tone fit (deg/s) | paper |",
+        "|--:|--:|--:|--:|--:|--:|--:|",
+    ]
+    worst = {}
+    for speed, ref in ((20.0, 1.85), (40.0, 3.15)):
+        r = simulate(params, Condition(speed), duration_s=10.0)
+        sig = r.ias_deg_s("driven")
+        exact = _amp(r, "driven", "5fd")
+        for record in (0.5, 1.0, 2.0, 5.0, 10.0):
+            n = int(record * r.sample_rate_hz)
+            x = sig[:n] - sig[:n].mean()
+            freqs = np.fft.rfftfreq(n, 1.0 / r.sample_rate_hz)
+            k = int(np.argmin(np.abs(freqs - 5.0 * r.driven_hz)))
+            rect = 2.0 * np.abs(np.fft.rfft(x))[k] / n
+            w = np.hanning(n)
+            hann = 2.0 * np.abs(np.fft.rfft(x * w))[k] / w.sum()
+            worst[speed] = max(worst.get(speed, 0.0), rect / ref)
+            lines.append(f"| {speed:g} Hz | {record:g} | {1 / record:.2f} | {rect:.3f} | {hann:.3f} | {exact:.1e} | {ref:g} |")
+    supported = min(worst.values()) >= 0.5
+    lines += [
+        "",
+        f"The largest leakage reading is {100 * worst[20.0]:.1f} % of the paper's value at 20 Hz and "
+        f"{100 * worst[40.0]:.1f} % at 40 Hz (shortest records, rectangular window); a windowed, exact tone fit "
+        "reads only the numerical floor.",
+        ("The hypothesis accounts for the paper's healthy 5fd." if supported else
+         "With this model's line strengths, leakage explains at most a small fraction of the paper's healthy 5fd, "
+         "so the hypothesis is **not supported** as the whole story. It would need n f_driven lines about ten "
+         "times stronger than the propeller amplitudes assumed here give, or a load with a 5th harmonic of its own "
+         "(the rig's water tank excites 6, 8, 10 x f_driven, paper Section 4.2). iasmon keeps the physics and says "
+         "so; the healthy baseline bands of the diagnosis come from iasmon's own simulations or measurements, "
+         "not from the paper's table."),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def section_figure() -> str:
+    """Fig. 9-14 style picture: IAS waveforms and spectra at 20 Hz."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    params = load_parameter_set("paper")
+    conds = [Condition(20.0), Condition(20.0, misfire_cylinder=1), Condition(20.0, crack_stiffness_ratio=0.3)]
+    runs = simulate_many(params, conds, duration_s=10.0)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    for cond, r in zip(conds, runs, strict=True):
+        for col, node in enumerate(("flywheel", "driven")):
+            sig = r.ias_deg_s(node)
+            span = r.time_s < 0.4
+            axes[0, col].plot(r.time_s[span], sig[span], lw=0.8, label=cond.label)
+            freqs, amps = amplitude_spectrum(sig, r.sample_rate_hz)
+            axes[1, col].semilogy(freqs, np.maximum(amps, 1e-4), lw=0.7, label=cond.label)
+    for col, node in enumerate(("flywheel", "driven")):
+        axes[0, col].set(title=f"IAS fluctuation at the {node.replace('driven', 'driven shaft')}, f = 20 Hz", xlabel="time (s)", ylabel="deg/s")
+        axes[1, col].set(xlim=(0, 120), ylim=(1e-3, 500), xlabel="frequency (Hz)", ylabel="amplitude (deg/s)")
+        axes[0, col].legend(fontsize=8)
+        axes[1, col].legend(fontsize=8)
+    fig.tight_layout()
+    out = ROOT / "docs" / "figures" / "ias_20hz.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return "\n".join([
+        "## Picture: IAS at 20 Hz (cf. paper Figs. 9, 11, 14)",
+        "",
+        "![IAS waveforms and spectra at 20 Hz](figures/ias_20hz.png)",
+        "",
+        "Normal, misfire of cylinder 1 (motored) and a crack with K_open/Kd0 = 0.3; `paper` parameter set.",
+    ]) + "\n"
+
+
+SECTIONS: list[Callable[[], str]] = [
+    section_table5, section_crack, section_table7, section_table6, section_healthy_five_fd, section_figure,
+]
 
 
 def main(argv: list[str] | None = None) -> int:

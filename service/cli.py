@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import extract, model
+from service.commands import extract, model, simulate
 
 app = typer.Typer(
     name="iasmon",
@@ -20,6 +20,7 @@ app = typer.Typer(
 
 model.register(app)
 extract.register(app)
+simulate.register(app)
 
 
 def main() -> None:

@@ -28,6 +28,8 @@ damper on the flywheel.
 from __future__ import annotations
 
 import math
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -236,14 +238,15 @@ def _thomas(diag, off, rhs, work, out):
         out[i] -= c[i] * out[i + 1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_skip, x0, v0,
-                     out_x, out_v, out_open):
+                     out_x, out_v, out_open, progress):
     """Integrate ``n_steps`` Newmark steps from (x0, v0) at t = 0.
 
     Steps after the first ``n_skip`` are written to ``out_x``, ``out_v``
     (rad, rad/s; shape (n_steps - n_skip, 8)) and ``out_open`` (1 where the
-    crack is open).
+    crack is open). ``progress[0]`` is advanced every 1000 steps, so that a
+    caller in another thread can report progress.
     """
     n = 8
     a0c = 1.0 / (BETA * dt * dt)
@@ -304,6 +307,8 @@ def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_s
             v[i] = v[i] + dt * ((1.0 - GAMMA) * acc[i] + GAMMA * a_new)
             acc[i] = a_new
             x[i] = xn[i]
+        if step % 1000 == 0:
+            progress[0] += 1000
         if step > n_skip:
             j = step - n_skip - 1
             for i in range(n):
@@ -312,12 +317,12 @@ def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_s
             out_open[j] = 1 if is_open else 0
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, nogil=True)
 def _batch(s, torque1, torque2, mesh, load_k, load_a, dt, n_steps, n_skip, x0, v0,
-           out_x, out_v, out_open):
+           out_x, out_v, out_open, progress):
     for r in numba.prange(s.shape[0]):
         integrate_kernel(s[r], torque1[r], torque2[r], mesh[r], load_k[r], load_a[r], dt, n_steps, n_skip,
-                         x0[r], v0[r], out_x[r], out_v[r], out_open[r])
+                         x0[r], v0[r], out_x[r], out_v[r], out_open[r], progress[r])
 
 
 def integrate_batch(
@@ -327,6 +332,8 @@ def integrate_batch(
     n_skip: int,
     x0: NDArray[np.float64],
     v0: NDArray[np.float64],
+    *,
+    progress: Callable[[float], None] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
     """Run several independent integrations in parallel threads.
 
@@ -340,6 +347,9 @@ def integrate_batch(
         Steps to take, and leading steps not stored.
     x0, v0 : ndarray, shape (runs, 8)
         Initial state, rad and rad/s.
+    progress : callable, optional
+        Called from this thread with the fraction of steps done (0-1) while
+        the kernel runs in a worker thread (the kernel releases the GIL).
 
     Returns
     -------
@@ -351,10 +361,24 @@ def integrate_batch(
     out_x = np.empty((runs, kept, 8))
     out_v = np.empty((runs, kept, 8))
     out_open = np.empty((runs, kept), dtype=np.int8)
-    stack = lambda name: np.ascontiguousarray(np.stack([getattr(k, name) for k in inputs]))  # noqa: E731
-    _batch(stack("scalars"), stack("torque1"), stack("torque2"), stack("mesh"), stack("load_orders"),
-           stack("load_amplitudes"), dt, n_steps, n_skip, np.ascontiguousarray(x0), np.ascontiguousarray(v0),
-           out_x, out_v, out_open)
+    counter = np.zeros((runs, 1), dtype=np.int64)
+
+    def stack(name: str) -> NDArray[np.float64]:
+        return np.ascontiguousarray(np.stack([getattr(k, name) for k in inputs]))
+
+    args = (stack("scalars"), stack("torque1"), stack("torque2"), stack("mesh"), stack("load_orders"),
+            stack("load_amplitudes"), dt, n_steps, n_skip, np.ascontiguousarray(x0), np.ascontiguousarray(v0),
+            out_x, out_v, out_open, counter)
+    if progress is None:
+        _batch(*args)
+        return out_x, out_v, out_open
+    worker = threading.Thread(target=_batch, args=args, daemon=True)
+    worker.start()
+    total = float(runs * n_steps)
+    while worker.is_alive():
+        worker.join(0.1)
+        progress(min(float(counter.sum()) / total, 1.0))
+    progress(1.0)
     return out_x, out_v, out_open
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -311,6 +312,7 @@ def simulate_many(
     duration_s: float = 10.0,
     dt: float = 1e-4,
     warmup_s: float = 2.0,
+    progress: Callable[[float], None] | None = None,
 ) -> list[Response]:
     """Simulate several conditions in parallel (numba threads).
 
@@ -326,6 +328,8 @@ def simulate_many(
         Time step, s (1e-4 as in the paper).
     warmup_s : float
         Integrated and dropped before the record, s.
+    progress : callable, optional
+        Called with the fraction of the integration done.
 
     Returns
     -------
@@ -349,7 +353,7 @@ def simulate_many(
         p0, q0 = steady_state_initial(model, cond)
         x0.append(p0)
         v0.append(q0)
-    xs, vs, opens = integrate_batch(inputs, dt, n_steps, n_skip, np.array(x0), np.array(v0))
+    xs, vs, opens = integrate_batch(inputs, dt, n_steps, n_skip, np.array(x0), np.array(v0), progress=progress)
     time_s = np.arange(n_steps - n_skip, dtype=np.float64) * dt
     out = []
     for cond, model, x, v, op in zip(conditions, models, xs, vs, opens, strict=True):
@@ -375,9 +379,10 @@ def simulate(
     duration_s: float = 10.0,
     dt: float = 1e-4,
     warmup_s: float = 2.0,
+    progress: Callable[[float], None] | None = None,
 ) -> Response:
     """Simulate one condition; see :func:`simulate_many`."""
-    return simulate_many(params, [condition], duration_s=duration_s, dt=dt, warmup_s=warmup_s)[0]
+    return simulate_many(params, [condition], duration_s=duration_s, dt=dt, warmup_s=warmup_s, progress=progress)[0]
 
 
 # Node indices re-exported for convenience.
