@@ -290,8 +290,8 @@ def section_healthy_five_fd() -> str:
         "reads only the numerical floor.",
         ("The hypothesis accounts for the paper's healthy 5fd." if supported else
          "With this model's line strengths, leakage explains at most a small fraction of the paper's healthy 5fd, "
-         "so the hypothesis is **not supported** as the whole story. It would need n f_driven lines about ten "
-         "times stronger than the propeller amplitudes assumed here give, or a load with a 5th harmonic of its own "
+         "so the hypothesis is **not supported** as the whole story. It would need neighbouring lines about "
+         f"{1.0 / max(worst.values()):.0f} times stronger than this model gives them, or a load with a 5th harmonic of its own "
          "(the rig's water tank excites 6, 8, 10 x f_driven, paper Section 4.2). iasmon keeps the physics and says "
          "so; the healthy baseline bands of the diagnosis come from iasmon's own simulations or measurements, "
          "not from the paper's table."),
