@@ -5,9 +5,9 @@ the shaft changes sign. The twist is, to first order, proportional to the
 driven node's angular acceleration, so the switching happens where the IAS
 waveform has its extrema; the stiffness change leaves small, fast
 fluctuations on the waveform (Wu et al. 2022, Sections 3.3.2 and 3.4). The
-index below measures the fast content of the IAS — above the highest tracked
-order, above the broadband noise floor — in windows around the extrema,
-relative to the IAS fluctuation itself.
+index below measures the fast content of the IAS — above 7 crank orders
+(5.3 for a sensor whose band ends below 9), above the broadband noise
+floor — in windows around the extrema, relative to the IAS fluctuation.
 
 See ``docs/diagnosis.md`` for the definition and its justification.
 """
