@@ -201,18 +201,17 @@ def features_from_extraction(
     gear_ratio : float, optional
         f_driven / f, default 22/47.
     ripple_max_hz : float, optional
-        Upper edge of the ripple band, Hz. Default:
-        ``extraction.quality.harmonic_limit_hz`` (N/4 of the sensor shaft,
-        where the extraction's anti-aliasing filter starts) when present.
+        Upper edge of the ripple band, Hz. Default: 0.9 of the IAS's Nyquist
+        frequency. The extraction's anti-aliasing filter passes the IAS up
+        to the sensor's harmonic limit N/4 and stops it from 0.36 cycles per
+        pulse, so the band the index really sees ends there (for the 60-hole
+        driven encoder: 7.0 crank orders at full gain, falling to zero at
+        10.1); the falling gain is the same in a baseline and a recording.
 
     Returns
     -------
     Features
     """
-    if ripple_max_hz is None:
-        limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
-        if isinstance(limit, int | float) and math.isfinite(limit) and limit > 0:
-            ripple_max_hz = float(limit)
     return features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
         extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz)

@@ -105,11 +105,13 @@ class TestFromIas:
         feats = features_from_extraction(ext)
         assert feats == features_from_ias(f, {"0.5x": 110.0}, x, fs)
 
-    def test_ripple_band_ends_at_the_extraction_harmonic_limit(self) -> None:
+    def test_ripple_band_is_not_cut_at_the_harmonic_limit(self) -> None:
+        # the extraction's N/4 limit (quality.harmonic_limit_hz) is for amplitudes; the
+        # ripple band runs to 0.9 Nyquist unless asked otherwise
         f, fs = 25.0, 5000.0
         x = S.ias(f, fs, 4.0, burst_deg_s=3.0)
         ext = SimpleNamespace(crank_hz=f, components={}, ias_deg_s=x, ias_sample_rate_hz=fs,
-                              quality=SimpleNamespace(harmonic_limit_hz=12 * f))
-        assert features_from_extraction(ext) == features_from_ias(
+                              quality=SimpleNamespace(harmonic_limit_hz=7.02 * f))
+        assert features_from_extraction(ext) == features_from_ias(f, {}, x, fs)
+        assert features_from_extraction(ext, ripple_max_hz=12 * f) == features_from_ias(
             f, {}, x, fs, ripple_max_hz=12 * f)
-        assert features_from_extraction(ext) != features_from_ias(f, {}, x, fs)

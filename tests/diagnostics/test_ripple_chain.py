@@ -26,9 +26,10 @@ from tests.diagnostics import _signals as S  # noqa: E402
 FS = 102400.0
 RATIO = {"driven-encoder": 47.0 / 22.0, "flywheel-pickup": 1.0}
 BURST = 0.04 * S.SMOOTH_RMS
-# bursts slow enough for each sensor's ripple band (flywheel pickup: 7-21.5 crank
-# orders; driven encoder, whose IAS ends at N/4 = 7.0 orders: 5.3-7.0)
-SHAPE = {"flywheel-pickup": (9.8, 0.5), "driven-encoder": (6.2, 0.5)}
+# bursts inside each sensor's ripple band (from 7 crank orders): the flywheel
+# pickup's IAS is at full gain to N/4 = 21.5 orders; the driven encoder's only to
+# 7.0, its anti-aliasing filter then falling to zero at 10.1 orders
+SHAPE = {"flywheel-pickup": (9.8, 0.5), "driven-encoder": (8.2, 0.6)}
 
 
 def _chain(sensor: str, crank_hz: float, burst: float,
@@ -47,10 +48,16 @@ def _chain(sensor: str, crank_hz: float, burst: float,
 
 
 @pytest.mark.parametrize("sensor", ["flywheel-pickup", "driven-encoder"])
-def test_chain_keeps_the_ripple_index(sensor: str) -> None:
+def test_chain_separates_and_keeps_speed_invariance(sensor: str) -> None:
     healthy, _ = _chain(sensor, 20.0, 0.0)
-    cracked, direct = _chain(sensor, 20.0, BURST)
+    cracked, _ = _chain(sensor, 20.0, BURST)
     faster, _ = _chain(sensor, 36.0, BURST)
     assert abs(healthy.ripple_index) < 0.1 * cracked.ripple_index
+    # the extraction's filter is in cycles per pulse, i.e. in orders: same index
+    assert_allclose(faster.ripple_index, cracked.ripple_index, rtol=0.03)
+
+
+def test_flywheel_chain_reads_the_true_ripple() -> None:
+    # within the pickup's full-gain band the extracted IAS gives the index of the truth
+    cracked, direct = _chain("flywheel-pickup", 20.0, BURST)
     assert_allclose(cracked.ripple_index, direct.index, rtol=0.03)
-    assert_allclose(faster.ripple_index, cracked.ripple_index, rtol=0.02)

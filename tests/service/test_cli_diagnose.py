@@ -23,7 +23,7 @@ from simulator.encoder import synthesize_trace, write_trace
 from tests.diagnostics import _signals as S
 
 runner = CliRunner()
-FS = 51200.0
+FS = 102400.0
 RATIO = 47.0 / 22.0
 
 
@@ -38,9 +38,9 @@ def _trace(path: Path, crank_hz: float, *, scale: float = 1.0, half_order: float
         fl += a * np.cos(2 * np.pi * k * u + ph)
     if burst:
         for e in S.extrema(u[-1]):
-            lo, hi = np.searchsorted(u, [e - 0.5, e + 0.5])
+            lo, hi = np.searchsorted(u, [e - 0.6, e + 0.6])
             v = u[lo:hi] - e
-            fl[lo:hi] += burst * np.cos(np.pi * v) ** 2 * np.sin(2 * np.pi * 6.2 * v)
+            fl[lo:hi] += burst * np.cos(np.pi * v / 1.2) ** 2 * np.sin(2 * np.pi * 8.2 * v)
     shaft = 360.0 * crank_hz / RATIO + scale * fl
     angle = np.deg2rad(np.concatenate([[0.0], np.cumsum(0.5 * (shaft[1:] + shaft[:-1]) / fa)]))
     t = np.arange(n) / fa
