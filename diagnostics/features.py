@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 from numpy.typing import ArrayLike
 
+from diagnostics.components import COMPONENT_LABELS
 from diagnostics.errors import FeatureError
 from diagnostics.ripple import DEFAULT_GEAR_RATIO, ripple_index
 
@@ -28,10 +29,6 @@ __all__ = [
     "ripple_index",
 ]
 
-#: The component labels of the extraction: crank orders 0.5x … 5x, then 1fd … 10fd.
-COMPONENT_LABELS: tuple[str, ...] = tuple(f"{k / 2:g}x" for k in range(1, 11)) + tuple(
-    f"{n}fd" for n in range(1, 11)
-)
 #: Name of the ripple index among the features.
 RIPPLE_FEATURE = "ripple_index"
 
