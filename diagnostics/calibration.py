@@ -185,13 +185,20 @@ def hole_pattern(pulses: PulseTrain, pulses_per_rev: int) -> tuple[np.ndarray, n
     ok = ~(pulses.repaired[idx] | pulses.repaired[idx + 1])
     idx, ratio = idx[ok], ratio[ok]
     hole = idx % n
+    # Hann weights over the record: a speed fluctuation that is not synchronous with the
+    # shaft (e.g. a crankshaft order at 1.068 orders of the driven shaft) leaks into the
+    # per-hole average as the window's side lobes (~1/R^3) instead of ~1/R
+    weight = np.sin(np.pi * (idx + 0.5) / k) ** 2
     count = np.bincount(hole, minlength=n)
     if np.any(count < 1):
         raise CalibrationError("some holes were never measured (too many repaired pulses)")
-    total = np.bincount(hole, weights=ratio, minlength=n)
-    mean = total / count
-    sq = np.bincount(hole, weights=(ratio - mean[hole]) ** 2, minlength=n)
-    std_err = np.sqrt(sq / np.maximum(count - 1, 1) / count)
+    wsum = np.bincount(hole, weights=weight, minlength=n)
+    mean = np.bincount(hole, weights=weight * ratio, minlength=n) / wsum
+    resid = ratio - mean[hole]
+    var = np.bincount(hole, weights=weight * resid**2, minlength=n) / wsum
+    # effective number of revolutions of a weighted mean: (sum w)^2 / sum w^2
+    n_eff = wsum**2 / np.bincount(hole, weights=weight**2, minlength=n)
+    std_err = np.sqrt(var / np.maximum(n_eff - 1, 1))
     scale = mean.mean()
     return mean / scale, std_err / scale, int(count.min())
 

@@ -143,7 +143,8 @@ def _edges(
             half = 0.5 * sensor.hysteresis_fraction * (vmax - vmin)
         if not (vmin < thr - half and vmax >= thr + half):
             raise NoPulsesError(
-                f"the trace ({vmin:.4g} to {vmax:.4g} V) never crosses the {sensor.name} trigger "
+                f"no pulses: the trace ({vmin:.4g} to {vmax:.4g} V) never crosses the "
+                f"{sensor.name} trigger "
                 f"band {thr - half:.4g} to {thr + half:.4g} V; set the threshold inside the "
                 f"signal's range or use an adaptive level"
             )
@@ -159,7 +160,7 @@ def _edges(
     vmin, vmax = float(lo.min()), float(hi.max())
     _check_finite(vmin, vmax, x)
     if not vmax > vmin:
-        raise NoPulsesError(f"the trace is constant ({vmin:.4g} V): no pulses")
+        raise NoPulsesError(f"no pulses: the trace is constant ({vmin:.4g} V)")
     lo3, hi3 = lo.copy(), hi.copy()
     if lo.size > 1:
         lo3[1:] = np.minimum(lo3[1:], lo[:-1])
@@ -235,7 +236,7 @@ def _reject_glitches(
     heapq.heapify(heap)
     removed = 0
     while heap:
-        r, i, j = heapq.heappop(heap)
+        _r, i, j = heapq.heappop(heap)
         if not (alive[i] and alive[j]) or nxt[i] != j:
             continue
         removed += 1

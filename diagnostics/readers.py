@@ -144,7 +144,9 @@ def sniff_format(head: bytes, *, filename: str | None = None) -> str | None:
     head : bytes
         At least the first 1024 bytes (fewer for a short file).
     filename : str, optional
-        Used only as a hint when the content is not recognised.
+        A hint used only when the content is not recognised; as every binary
+        format has a signature, only a text extension (``.csv``, ``.txt``) can
+        make a difference.
 
     Returns
     -------
@@ -169,8 +171,9 @@ def sniff_format(head: bytes, *, filename: str | None = None) -> str | None:
         return "hdf5"
     if head and _looks_like_text(head):
         return "csv"
-    if filename:
-        return _EXTENSIONS.get(Path(filename).suffix.lower())
+    # every binary format has a signature, so a name can only vouch for text
+    if filename and _EXTENSIONS.get(Path(filename).suffix.lower()) == "csv":
+        return "csv"
     return None
 
 
@@ -274,8 +277,12 @@ def read_trace(
         fmt = format or sniff_format(head, filename=path.name)
         src = _Source(data=None, path=path, label=path.name)
     if fmt is None:
+        ext = Path(src.label).suffix.lower()
+        named = _EXTENSIONS.get(ext)
+        hint = f"; despite its {ext} name it is not a {named.upper()} file" if named else ""
         raise TraceFormatError(
             f"{src.label}: unknown trace format (not CSV, NPY, NPZ, WAV, MAT, TDMS or HDF5)"
+            + hint
         )
     reader = _READERS[fmt]
     try:

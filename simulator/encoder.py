@@ -123,18 +123,29 @@ def encoder_spec(spec: EncoderSpec | str) -> EncoderSpec:
 
 def _tooth_phase(
     u: np.ndarray, n: int, error_pulses: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Pulse number of the last edge before each sample and the fraction of pitch since it."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pulse number of the last edge before each sample, pitches since it, and its pitch.
+
+    ``u`` is the angle in nominal pitches; the edge of pulse ``m`` is at
+    ``m + e[m mod N]`` (``|e| < 1/2``), so the pitch of pulse ``m`` (to the next
+    edge) is ``1 + e[m + 1] - e[m]``.
+    """
     k = np.floor(u)
     if error_pulses is None:
-        return k, u - k
-    hole = np.mod(k, n).astype(np.int64)
-    phase = u - k - error_pulses[hole]
-    before = phase < 0  # the edge of this hole is still ahead: still in the previous one
-    prev = np.mod(hole - 1, n)
-    k = np.where(before, k - 1, k)
-    phase = np.where(before, u - k - error_pulses[prev], phase)
-    return k, phase
+        return k, u - k, np.ones_like(u)
+
+    def err(m: np.ndarray) -> np.ndarray:
+        return error_pulses[np.mod(m, n).astype(np.int64)]
+
+    phase = u - k - err(k)
+    nxt = u - (k + 1) - err(k + 1)
+    prv = u - (k - 1) - err(k - 1)
+    after_next = nxt >= 0
+    before = phase < 0
+    k_out = np.where(after_next, k + 1, np.where(before, k - 1, k))
+    phase_out = np.where(after_next, nxt, np.where(before, prv, phase))
+    pitch = 1.0 + err(k_out + 1) - err(k_out)
+    return k_out, phase_out, pitch
 
 
 def synthesize_trace(
@@ -212,23 +223,23 @@ def synthesize_trace(
     ts = t[0] + np.arange(count) / sample_rate_hz
     spline = CubicSpline(t, a)
     u = spline(ts) * (n / (2 * math.pi))  # angle in pulse pitches
-    k, phase = _tooth_phase(u, n, err)
+    k, phase, pitch = _tooth_phase(u, n, err)
     rate = spline(ts, 1) * (n / (2 * math.pi))  # pitches per second
 
     dropped = np.asarray(sorted(set(int(p) for p in dropped_pulses)), dtype=np.float64)
     is_dropped = None
     if dropped.size:
-        first_edge = _tooth_phase(u[:1], n, err)[0][0] + 1
+        first_edge = k[0] + 1
         # a sample belongs to the pulse whose edge is nearest: the rising ramp of the
         # next pulse starts before its edge
-        nearer_next = (phase >= sp.duty) & (1.0 - phase < phase - sp.duty)
+        nearer_next = (phase >= sp.duty) & (pitch - phase < phase - sp.duty)
         is_dropped = np.isin(k + nearer_next - first_edge, dropped)
 
     if sp.kind == "photoelectric":
         # signed distance (in time) into the open part of the pitch: > 0 inside
         dist = np.minimum(phase, sp.duty - phase)
         outside = phase >= sp.duty
-        dist = np.where(outside, -np.minimum(phase - sp.duty, 1.0 - phase), dist)
+        dist = np.where(outside, -np.minimum(phase - sp.duty, pitch - phase), dist)
         dist_s = dist / np.maximum(rate, 1e-12)
         if sp.rise_time_s > 0:
             level = np.clip(0.5 + dist_s / sp.rise_time_s, 0.0, 1.0)
@@ -240,7 +251,9 @@ def synthesize_trace(
     else:
         shaft_hz = np.abs(rate) / n
         amp = np.minimum(sp.amplitude_v_per_hz * shaft_hz, sp.max_amplitude_v)
-        wave = np.sin(2 * math.pi * phase) + sp.harmonic * np.sin(4 * math.pi * phase)
+        # one cycle per tooth pitch (uneven teeth stretch or squeeze their cycle)
+        cyc = phase / pitch
+        wave = np.sin(2 * math.pi * cyc) + sp.harmonic * np.sin(4 * math.pi * cyc)
         # keep the upward mid-level crossing at phase 0 whatever the harmonic
         volts = amp * wave / (1.0 + 2.0 * sp.harmonic)
         if is_dropped is not None:

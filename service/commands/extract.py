@@ -114,7 +114,9 @@ def register(app: typer.Typer) -> None:
 
     @app.command("extract")
     def extract_cmd(
-        file: Annotated[Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")],
+        file: Annotated[
+            Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
+        ],
         sensor: SensorOpt = "driven-encoder",
         pulses_per_rev: PulsesOpt = None,
         threshold_v: ThresholdOpt = None,

@@ -38,13 +38,16 @@ def component_trace(
     tones: Sequence[Tone],
     *,
     duration_s: float = 40.0,
+    start_angle_rad: float = 0.0,
     **synth,
 ) -> tuple[Trace, dict[str, float]]:
     """A trace whose sensor-shaft IAS carries the given components; returns it and the truth."""
     freqs = component_frequencies(crank_hz)
     shaft_hz = crank_hz / CRANK_RATIO[sensor]
     t = np.arange(0.0, duration_s + 1e-9, 1e-4)
-    angle = closed_form_angle(t, shaft_hz, [(a, freqs[lab], p) for lab, a, p in tones])
+    angle = start_angle_rad + closed_form_angle(
+        t, shaft_hz, [(a, freqs[lab], p) for lab, a, p in tones]
+    )
     volts = synthesize_trace(t, angle, sensor, sample_rate_hz=FS, **synth)
     truth = dict.fromkeys(freqs, 0.0)
     truth.update({lab: a for lab, a, _ in tones})

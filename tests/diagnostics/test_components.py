@@ -38,7 +38,7 @@ def test_read_components_recovers_known_amplitudes():
     t = np.arange(int(30 * fs)) / fs
     fr = component_frequencies(crank)
     rng = np.random.default_rng(3)
-    amps = dict(zip(COMPONENT_LABELS, rng.uniform(0.1, 150, len(COMPONENT_LABELS))))
+    amps = dict(zip(COMPONENT_LABELS, rng.uniform(0.1, 150, len(COMPONENT_LABELS)), strict=False))
     x = 8000.0 + sum(a * np.cos(2 * np.pi * fr[k] * t + rng.uniform(0, 6)) for k, a in amps.items())
     got = read_components(x, fs, crank)
     assert list(got) == list(COMPONENT_LABELS)

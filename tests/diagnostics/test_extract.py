@@ -77,7 +77,7 @@ class TestAccuracy:
         assert q.components_above_limit == ()
 
     def test_ias_follows_true_speed_in_time(self, clean):
-        sensor, crank, trace, truth = clean
+        sensor, crank, trace, _truth = clean
         result = extract(trace, sensor_config(sensor))
         shaft = crank / CRANK_RATIO[sensor]
         from diagnostics import component_frequencies

@@ -14,7 +14,7 @@ def square(edges_s, widths_s, duration_s, high=5.0, low=0.0):
     """A square wave with pulses starting at ``edges_s`` (linear 4-sample edges)."""
     t = np.arange(int(duration_s * FS)) / FS
     v = np.full(t.size, low)
-    for e, w in zip(edges_s, widths_s):
+    for e, w in zip(edges_s, widths_s, strict=False):
         up = np.clip((t - e) * FS / 4 + 0.5, 0, 1)
         down = np.clip((e + w - t) * FS / 4 + 0.5, 0, 1)
         mask = (t > e - 3 / FS) & (t < e + w + 3 / FS)

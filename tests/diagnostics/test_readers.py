@@ -54,7 +54,7 @@ class TestCsv:
         p = tmp_path / "c.csv"
         t = np.arange(SIGNAL.size) / FS
         lines = ["Zeit;Spannung"] + [
-            f"{a:.9f};{b:.6f}".replace(".", ",") for a, b in zip(t, SIGNAL)
+            f"{a:.9f};{b:.6f}".replace(".", ",") for a, b in zip(t, SIGNAL, strict=False)
         ]
         p.write_text("\n".join(lines) + "\n")
         tr = read_trace(p)

@@ -49,7 +49,10 @@ class TestToneAmplitudes:
         rng = np.random.default_rng(0)
         freqs = rng.uniform(1.0, 300.0, 25)
         amps = rng.uniform(0.5, 100.0, 25)
-        x = 7200.0 + 3.0 * t + sum(tone(t, a, f, rng.uniform(0, 6.3)) for a, f in zip(amps, freqs))
+        phases = rng.uniform(0, 6.3, 25)
+        x = 7200.0 + 3.0 * t + sum(
+            tone(t, a, f, p) for a, f, p in zip(amps, freqs, phases, strict=True)
+        )
         assert_allclose(tone_amplitudes(x, fs, freqs), amps, rtol=1e-7)
 
     def test_close_tones_in_a_short_record(self):
