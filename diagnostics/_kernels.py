@@ -144,27 +144,45 @@ def edges_adaptive(
         if h != h or (s > 0 and s < nk and half_band[s] != half_band[s]):
             last = stop  # silent: the state is frozen, crossings restart after it
             continue
-        for i in range(start, stop):
-            v = x[i]
+        i = start
+        while i < stop:
             if not state:
-                if v < thr:
-                    last = i
-                elif v >= thr + h:
-                    if nr >= cap:
-                        return -1
-                    rises[nr] = _rise(x, last, i, thr)
-                    falls[nr] = np.nan
-                    nr += 1
-                    state = True
-                    last = i
+                # low: run until a sample reaches the upper level
+                while i < stop:
+                    v = x[i]
+                    if v >= thr + h:
+                        break
+                    if v < thr:
+                        last = i
+                    thr += dthr
+                    h += dh
+                    i += 1
+                if i >= stop:
+                    break
+                if nr >= cap:
+                    return -1
+                rises[nr] = _rise(x, last, i, thr)
+                falls[nr] = np.nan
+                nr += 1
+                state = True
+                last = i
             else:
-                if v >= thr:
-                    last = i
-                elif v <= thr - h:
-                    if nr > 0:
-                        falls[nr - 1] = _fall(x, last, i, thr)
-                    state = False
-                    last = i
+                while i < stop:
+                    v = x[i]
+                    if v <= thr - h:
+                        break
+                    if v >= thr:
+                        last = i
+                    thr += dthr
+                    h += dh
+                    i += 1
+                if i >= stop:
+                    break
+                if nr > 0:
+                    falls[nr - 1] = _fall(x, last, i, thr)
+                state = False
+                last = i
             thr += dthr
             h += dh
+            i += 1
     return nr

@@ -13,7 +13,7 @@ from diagnostics.calibration import HoleCalibration, align_calibration
 from diagnostics.components import GEAR_RATIO, component_frequencies, read_components
 from diagnostics.errors import CalibrationError
 from diagnostics.ias import elapsed_time_ias, resample_ias
-from diagnostics.pulses import PulseTrain, _local_median, detect_pulses
+from diagnostics.pulses import PulseTrain, detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.sensors import SensorConfig
 
@@ -171,14 +171,13 @@ def _mean_speed_hz(times_s: np.ndarray, n: int) -> tuple[float, float]:
     return (k / n) / float(times_s[-1] - times_s[0]), k / n
 
 
-def _timing_figures(pulses: PulseTrain) -> tuple[float, float]:
-    periods = pulses.periods_s
-    jitter = float(np.sqrt(np.mean((periods / _local_median(periods) - 1.0) ** 2)))
-    d2 = np.diff(pulses.times_s, 2)
+def _timing_noise_s(pulses: PulseTrain) -> float:
+    """Robust RMS timing noise from second differences (white noise: var(d2) = 6 s^2)."""
+    d2 = np.diff(pulses.times_s, 2)[::2]  # every other one: plenty for a robust scale
     if d2.size < 2:
-        return jitter, math.nan
+        return math.nan
     mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return jitter, 1.4826 * mad / math.sqrt(6.0)
+    return 1.4826 * mad / math.sqrt(6.0)
 
 
 def extract(
@@ -259,7 +258,7 @@ def extract(
             flags.append("components-above-harmonic-limit")
     if pulses.pulses_repaired > 0.01 * times.size:
         flags.append("many-repairs")
-    jitter, noise = _timing_figures(pulses)
+    jitter, noise = pulses.period_jitter, _timing_noise_s(pulses)
     quality = ExtractionQuality(
         sensor=sensor.name,
         pulses_per_rev=n,

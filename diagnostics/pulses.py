@@ -67,6 +67,10 @@ class PulseTrain:
         The fixed trigger level used (``None`` when adaptive).
     signal_range_v : tuple of float
         Minimum and maximum sample of the trace, V.
+    period_jitter : float
+        RMS relative deviation of the periods from the local median period.
+    flags : tuple of str
+        ``long-gap`` when more than ``max_repair_pulses`` pulses were missing in a row.
     """
 
     times_s: np.ndarray
@@ -78,6 +82,7 @@ class PulseTrain:
     max_gap_pulses: int
     threshold_v: float | None
     signal_range_v: tuple[float, float]
+    period_jitter: float = float("nan")
     flags: tuple[str, ...] = field(default=())
 
     @property
@@ -254,15 +259,20 @@ def _reject_glitches(
     return rises[keep], removed
 
 
-def _remove_extra(rises: np.ndarray, extra_ratio: float) -> tuple[np.ndarray, int]:
-    """Merge periods much shorter than the local median with the right neighbour."""
+def _remove_extra(
+    rises: np.ndarray, extra_ratio: float
+) -> tuple[np.ndarray, int, np.ndarray | None]:
+    """Merge periods much shorter than the local median with a neighbour.
+
+    Returns the rises, the number removed and (when none was) the local median period.
+    """
     if rises.size < 8:
-        return rises, 0
+        return rises, 0, None
     periods = np.diff(rises)
     ref = _local_median(periods)
     short = np.flatnonzero(periods < extra_ratio * ref)
     if short.size == 0:
-        return rises, 0
+        return rises, 0, ref
     drop = np.zeros(rises.size, dtype=bool)
     last_dropped = -2
     for k in short:
@@ -278,19 +288,28 @@ def _remove_extra(rises: np.ndarray, extra_ratio: float) -> tuple[np.ndarray, in
         drop[edge] = True
         last_dropped = int(edge)
     n = int(np.count_nonzero(drop))
-    return rises[~drop], n
+    return rises[~drop], n, None
 
 
 def _repair_missing(
-    rises: np.ndarray, missing_ratio: float
-) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """Insert missing edges; return times, repaired mask, count inserted, longest gap."""
+    rises: np.ndarray, missing_ratio: float, ref: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, int, int, float]:
+    """Insert missing edges; return times, repaired mask, count inserted, longest gap, jitter.
+
+    The jitter is the RMS relative deviation of the (unbroken) periods from the local
+    median period.
+    """
     periods = np.diff(rises)
-    ref = _local_median(periods)
+    if ref is None:
+        ref = _local_median(periods)
     ratio = periods / ref
     gaps = np.flatnonzero(ratio > missing_ratio)
+    dev = ratio - 1.0
     if gaps.size == 0:
-        return rises, np.zeros(rises.size, dtype=bool), 0, 0
+        jitter = float(np.sqrt(np.mean(dev**2)))
+        return rises, np.zeros(rises.size, dtype=bool), 0, 0, jitter
+    dev[gaps] = 0.0
+    jitter = float(np.sqrt(np.sum(dev**2) / max(1, dev.size - gaps.size)))
     missing = np.zeros(periods.size, dtype=np.int64)
     missing[gaps] = np.maximum(np.rint(ratio[gaps]).astype(np.int64) - 1, 1)
     number = np.concatenate([[0], np.cumsum(1 + missing)])  # pulse number of each found edge
@@ -318,7 +337,7 @@ def _repair_missing(
     lo_t = rises[seg]
     hi_t = rises[np.minimum(seg + 1, rises.size - 1)]
     times[new] = np.clip(est, lo_t, hi_t)
-    return times, repaired, int(missing.sum()), int(missing.max())
+    return times, repaired, int(missing.sum()), int(missing.max()), jitter
 
 
 def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
@@ -356,12 +375,12 @@ def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
             f"(one revolution of {sensor.pulses_per_rev} plus two)"
         )
     rises, glitches = _reject_glitches(rises, falls, sensor.glitch_fraction)
-    rises, extra = _remove_extra(rises, sensor.extra_ratio)
+    rises, extra, ref = _remove_extra(rises, sensor.extra_ratio)
     if rises.size < minimum:
         raise NoPulsesError(
             f"only {rises.size} of {found} pulses survive glitch rejection; need at least {minimum}"
         )
-    times, repaired, n_rep, max_gap = _repair_missing(rises, sensor.missing_ratio)
+    times, repaired, n_rep, max_gap, jitter = _repair_missing(rises, sensor.missing_ratio, ref)
     flags: list[str] = []
     if max_gap > sensor.max_repair_pulses:
         flags.append("long-gap")
@@ -375,5 +394,6 @@ def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
         max_gap_pulses=max_gap,
         threshold_v=None if sensor.threshold_v is None else float(sensor.threshold_v),
         signal_range_v=(vmin, vmax),
+        period_jitter=jitter,
         flags=tuple(flags),
     )

@@ -164,8 +164,10 @@ def _dft_at(rows: np.ndarray, omega: np.ndarray) -> np.ndarray:
     padded[:, :n] = rows
     padded = padded.reshape(n_rows * n_blocks, block)
     phase = np.outer(np.arange(block, dtype=np.float64), omega)
-    re = padded @ np.cos(phase)
-    im = padded @ np.sin(phase)
+    # einsum's own loops, not BLAS: a threaded BLAS waking up on a loaded machine costs
+    # more than this whole product
+    re = np.einsum("bm,mk->bk", padded, np.cos(phase), optimize=False)
+    im = np.einsum("bm,mk->bk", padded, np.sin(phase), optimize=False)
     partial = (re - 1j * im).reshape(n_rows, n_blocks, omega.size)
     outer = np.exp(-1j * np.outer(np.arange(n_blocks, dtype=np.float64) * block, omega))
     result: np.ndarray = np.einsum("rbk,bk->rk", partial, outer)
