@@ -53,8 +53,8 @@ class ExtractionQuality:
         Relative RMS deviation of the periods from the local median (holds
         the IAS fluctuation, the geometric error and the timing noise).
     timing_noise_s : float
-        Robust estimate of the edge timing noise from second differences of
-        the edge times, s (an upper bound: fast speed changes count too).
+        Robust estimate of the edge timing noise from 4th differences of the
+        edge times, s (an upper bound: hole-spacing errors count too).
     harmonic_limit : float
         N/4: highest usable harmonic of the sensor shaft.
     harmonic_limit_hz : float
@@ -172,12 +172,16 @@ def _mean_speed_hz(times_s: np.ndarray, n: int) -> tuple[float, float]:
 
 
 def _timing_noise_s(pulses: PulseTrain) -> float:
-    """Robust RMS timing noise from second differences (white noise: var(d2) = 6 s^2)."""
-    d2 = np.diff(pulses.times_s, 2)[::2]  # every other one: plenty for a robust scale
-    if d2.size < 2:
+    """Robust RMS timing noise from 4th differences of the edge times.
+
+    For white timing noise of RMS s, var(d4) = 70 s^2; a smooth speed change hardly
+    contributes to a 4th difference (a geometric hole error does: it is an upper bound).
+    """
+    d4 = np.diff(pulses.times_s, 4)[::2]  # every other one: plenty for a robust scale
+    if d4.size < 2:
         return math.nan
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return 1.4826 * mad / math.sqrt(6.0)
+    mad = float(np.median(np.abs(d4 - np.median(d4))))
+    return 1.4826 * mad / math.sqrt(70.0)
 
 
 def extract(

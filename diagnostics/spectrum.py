@@ -30,19 +30,21 @@ Dirichlet kernels).
 
 Record length
 -------------
-A pure tone is exact for any record of at least a few samples. What a short
-record costs is separating *close* tones: the normal matrix becomes
-ill-conditioned when two requested frequencies are closer than about one
-cycle per record, and noise on the signal is then amplified. With a
-separation of ``df`` the noise gain of the amplitude estimate is below 1.1
-for ``T * df >= 2``, about 1.5 at ``T * df = 1.2`` and about 4 at
-``T * df = 0.7`` (measured, see ``docs/extraction.md``); an error
+A pure tone (or any sum of the requested tones) is exact for any record of a
+few samples or more. What a short record costs is separating *close* tones:
+the normal matrix becomes ill-conditioned as two requested frequencies come
+closer than about one cycle per record, and noise on the signal is then
+amplified. With a separation ``df`` in a record of ``T`` seconds the noise
+gain of the amplitude estimate (against a lone tone) is 1.02 at
+``T * df = 1``, 1.2 at 0.7, 1.5 at 0.5, 1.8 at 0.4, 2.4 at 0.3 and 3.5 at 0.2
+(white noise, computed from the normal equations); an error
 (:class:`~diagnostics.errors.RecordTooShortError`) is raised only when the
-system is numerically singular. For the 15 components of the drivetrain the
-closest pair is 0.5x and 1fd, ``df = f * (1/2 - 22/47) = 0.0319 f``, so
-``T >= 2 / (0.0319 f)``: 3.1 s at 20 Hz, 6.3 s at 10 Hz, 1.0 s at 60 Hz.
-Tones not requested must lie at least ~3 cycles per record from requested
-ones for their Hann side-lobe leakage (< 1.2 %) to be small.
+system is numerically singular. For the 20 components of the drivetrain the
+closest pair is 0.5x and 1fd, ``df = f * (1/2 - 22/47) = 0.0319 f``, so a
+record of ``T >= 1 / (0.0319 f)`` keeps the noise gain near 1: 3.1 s at
+10 Hz, 1.6 s at 20 Hz, 0.8 s at 40 Hz, 0.5 s at 60 Hz. Tones that are *not*
+requested must lie at least ~3 cycles per record away from requested ones
+for their Hann side-lobe leakage (< 1.2 %) to be negligible.
 """
 
 from __future__ import annotations
