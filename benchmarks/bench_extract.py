@@ -111,9 +111,10 @@ def main() -> None:
             mem = peak_memory(lambda p=path, s=sensor: chain(p, s))
             mem_ref = peak_memory(lambda p=path, k=n: bare_numpy(p, k))
 
-            print(f"\n{sensor} at f = {crank:g} Hz: {samples:,} samples "
-                  f"({DURATION_S:g} s at {FS / 1e3:g} kHz, float32 WAV, {trace_bytes / 1e6:.1f} MB)")
-            print(f"  first call (JIT compile / cache load) {first * 1e3:8.1f} ms  (not in the median)")
+            print(f"\n{sensor} at f = {crank:g} Hz: {samples:,} samples ({DURATION_S:g} s at "
+                  f"{FS / 1e3:g} kHz, float32 WAV, {trace_bytes / 1e6:.1f} MB)")
+            print(f"  first call (JIT compile / cache load) {first * 1e3:8.1f} ms"
+                  "  (not in the median)")
             print(f"  iasmon read_trace + extract  median {med * 1e3:8.1f} ms  "
                   f"(min {min(ours) * 1e3:.1f}, max {max(ours) * 1e3:.1f}, {args.runs} runs)"
                   f"   target <= {TARGET_S * 1e3:.0f} ms   {'OK' if med <= TARGET_S else 'MISSED'}")
@@ -122,8 +123,9 @@ def main() -> None:
             rate = samples / med
             print(f"  throughput {rate / 1e6:8.1f} M samples/s   target >= {TARGET_RATE / 1e6:.0f}"
                   f"   {'OK' if rate >= TARGET_RATE else 'MISSED'}")
+            mem_ok = "OK" if mem <= TARGET_MEMORY * trace_bytes else "MISSED"
             print(f"  peak extra memory {mem / 1e6:6.1f} MB = {mem / trace_bytes:.2f} x trace   "
-                  f"target <= {TARGET_MEMORY:g} x   {'OK' if mem <= TARGET_MEMORY * trace_bytes else 'MISSED'}"
+                  f"target <= {TARGET_MEMORY:g} x   {mem_ok}"
                   f"   (reference {mem_ref / trace_bytes:.2f} x)")
     print("\n(memory: tracemalloc peak of Python/numpy allocations; the memory-mapped WAV "
           "pages are the trace itself)")
