@@ -16,6 +16,7 @@ Run: ``python benchmarks/bench_extract.py [--runs 11]``.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import tempfile
 import time
@@ -104,12 +105,14 @@ def main() -> None:
 
             ours: list[float] = []
             ref: list[float] = []
+            ours_fn = functools.partial(chain, path, sensor)
+            ref_fn = functools.partial(bare_numpy, path, n)
             for _ in range(args.runs):  # interleaved so both see the same machine load
-                ours += timed(lambda p=path, s=sensor: chain(p, s), 1)
-                ref += timed(lambda p=path, k=n: bare_numpy(p, k), 1)
+                ours += timed(ours_fn, 1)
+                ref += timed(ref_fn, 1)
             med, med_ref = statistics.median(ours), statistics.median(ref)
-            mem = peak_memory(lambda p=path, s=sensor: chain(p, s))
-            mem_ref = peak_memory(lambda p=path, k=n: bare_numpy(p, k))
+            mem = peak_memory(ours_fn)
+            mem_ref = peak_memory(ref_fn)
 
             print(f"\n{sensor} at f = {crank:g} Hz: {samples:,} samples ({DURATION_S:g} s at "
                   f"{FS / 1e3:g} kHz, float32 WAV, {trace_bytes / 1e6:.1f} MB)")
