@@ -12,8 +12,8 @@ import numpy as np
 from diagnostics.calibration import HoleCalibration, align_calibration
 from diagnostics.components import GEAR_RATIO, component_frequencies, read_components
 from diagnostics.errors import CalibrationError
-from diagnostics.ias import elapsed_time_ias, resample_ias
-from diagnostics.pulses import PulseTrain, detect_pulses
+from diagnostics.ias import elapsed_time_ias, resample_ias, timing_noise_s
+from diagnostics.pulses import detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.sensors import SensorConfig
 
@@ -53,8 +53,9 @@ class ExtractionQuality:
         Relative RMS deviation of the periods from the local median (holds
         the IAS fluctuation, the geometric error and the timing noise).
     timing_noise_s : float
-        Robust estimate of the edge timing noise from 4th differences of the
-        edge times, s (an upper bound: hole-spacing errors count too).
+        RMS edge-timing noise, s, estimated from the elapsed-time speed above
+        0.4 cycles per pulse (above any real fluctuation); an upper bound, as
+        uncalibrated hole-spacing errors land there too.
     harmonic_limit : float
         N/4: highest usable harmonic of the sensor shaft.
     harmonic_limit_hz : float
@@ -171,19 +172,6 @@ def _mean_speed_hz(times_s: np.ndarray, n: int) -> tuple[float, float]:
     return (k / n) / float(times_s[-1] - times_s[0]), k / n
 
 
-def _timing_noise_s(pulses: PulseTrain) -> float:
-    """Robust RMS timing noise from 4th differences of the edge times.
-
-    For white timing noise of RMS s, var(d4) = 70 s^2; a smooth speed change hardly
-    contributes to a 4th difference (a geometric hole error does: it is an upper bound).
-    """
-    d4 = np.diff(pulses.times_s, 4)[::2]  # every other one: plenty for a robust scale
-    if d4.size < 2:
-        return math.nan
-    mad = float(np.median(np.abs(d4 - np.median(d4))))
-    return 1.4826 * mad / math.sqrt(70.0)
-
-
 def extract(
     trace: Trace,
     sensor: SensorConfig,
@@ -262,7 +250,7 @@ def extract(
             flags.append("components-above-harmonic-limit")
     if pulses.pulses_repaired > 0.01 * times.size:
         flags.append("many-repairs")
-    jitter, noise = pulses.period_jitter, _timing_noise_s(pulses)
+    jitter, noise = pulses.period_jitter, timing_noise_s(times, speed)
     quality = ExtractionQuality(
         sensor=sensor.name,
         pulses_per_rev=n,

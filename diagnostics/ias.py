@@ -33,7 +33,7 @@ from scipy import ndimage, signal
 
 from diagnostics.errors import NoPulsesError
 
-__all__ = ["IasSeries", "elapsed_time_ias", "ias_filter", "resample_ias"]
+__all__ = ["IasSeries", "elapsed_time_ias", "ias_filter", "resample_ias", "timing_noise_s"]
 
 #: Taps of the anti-aliasing filter over the pulse index (odd: linear phase, integer delay).
 FILTER_TAPS = 63
@@ -86,6 +86,50 @@ def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
     h /= h.sum()  # unit gain at DC exactly: the mean speed passes unchanged
     h.setflags(write=False)
     return h
+
+
+@lru_cache(maxsize=1)
+def _noise_filter() -> tuple[np.ndarray, float]:
+    """High-pass FIR over the pulse index (stop <= 0.3, pass >= 0.4 cycles/pulse) and the
+    fraction of white timing noise's elapsed-time variance it passes."""
+    h = signal.firls(31, [0.0, 0.3, 0.4, 0.5], [0.0, 0.0, 1.0, 1.0], fs=1.0)
+    h -= h.mean()  # exactly blind to the mean speed
+    nu, resp = signal.freqz(h, worN=4096, fs=1.0)
+    # relative speed error of white edge-time noise s: (n_{k+1} - n_k) / T, whose
+    # one-sided density over nu in [0, 1/2] is 2 * 4 sin^2(pi nu) (s/T)^2
+    density = 8.0 * np.sin(np.pi * nu) ** 2 * np.abs(resp) ** 2
+    gain = float(np.sum(density) * (nu[1] - nu[0]))
+    h.setflags(write=False)
+    return h, gain
+
+
+def timing_noise_s(times_s: np.ndarray, speed_deg_s: np.ndarray) -> float:
+    """RMS edge-timing noise estimated from the top of the elapsed-time spectrum.
+
+    Speed content above 0.4 cycles per pulse (beyond the harmonic limit N/4 of any
+    real fluctuation) is taken for white noise on the edge instants. Hole-spacing
+    errors of an uncalibrated encoder land there too, so this is an upper bound.
+
+    Parameters
+    ----------
+    times_s : ndarray, shape (K + 1,)
+        Edge instants, s.
+    speed_deg_s : ndarray, shape (K,)
+        Elapsed-time speed of each interval, deg/s.
+
+    Returns
+    -------
+    float
+        Estimated RMS timing noise, s (``nan`` for fewer than 64 intervals).
+    """
+    h, gain = _noise_filter()
+    if speed_deg_s.size < 64:
+        return float("nan")
+    mean = float(np.mean(speed_deg_s))
+    high = np.convolve(speed_deg_s - mean, h, mode="valid")
+    rel = float(np.sqrt(np.mean(high**2))) / mean
+    period = (times_s[-1] - times_s[0]) / speed_deg_s.size
+    return rel * period / float(np.sqrt(gain))
 
 
 def elapsed_time_ias(times_s: np.ndarray, spacing_rad: np.ndarray | float) -> np.ndarray:
