@@ -58,9 +58,8 @@ def _sensor(
     if threshold_v is not None and adaptive:
         fail("give either --threshold-v or --adaptive-threshold, not both")
     if threshold_v is not None:
+        # a preset without a hysteresis in volts keeps its fraction of the signal's range
         overrides["threshold_v"] = threshold_v
-        if SENSOR_PRESETS.get(name) is not None and SENSOR_PRESETS[name].hysteresis_v is None:
-            overrides.setdefault("hysteresis_v", 0.1 * abs(threshold_v) or 0.1)
     if adaptive:
         overrides["threshold_v"] = None
         overrides["hysteresis_v"] = None
