@@ -75,3 +75,27 @@ def test_fixed_threshold_scales_with_the_signal():
     )
     assert_allclose(scaled.shaft_hz, base.shaft_hz, rtol=1e-9)
     assert_allclose(scaled.ias_deg_s, base.ias_deg_s, rtol=1e-5)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    data=st.one_of(
+        st.binary(min_size=0, max_size=600),
+        st.text(max_size=300).map(lambda s: s.encode("utf-8")),
+        st.sampled_from([b"RIFF\x00\x00\x00\x00WAVEfmt ", b"\x93NUMPY\x01\x00", b"PK\x03\x04junk",
+                         b"TDSm\x00\x00", b"\x89HDF\r\n\x1a\n\x00", b"MATLAB 5.0 MAT-file"]).flatmap(
+            lambda head: st.binary(max_size=200).map(lambda tail: head + tail)),
+    ),
+    rate=st.one_of(st.none(), st.floats(min_value=1.0, max_value=1e6)),
+)
+def test_arbitrary_bytes_never_crash_the_reader(data, rate):
+    """An upload is a Trace or a DiagnosticsError with a message - never anything else."""
+    from diagnostics import read_trace
+    from diagnostics.errors import DiagnosticsError
+
+    try:
+        trace = read_trace(data, sample_rate_hz=rate)
+    except DiagnosticsError as exc:
+        assert str(exc)
+    else:
+        assert trace.voltage.ndim == 1 and trace.sample_rate_hz > 0
