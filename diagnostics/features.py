@@ -19,10 +19,12 @@ from numpy.typing import ArrayLike
 from diagnostics.components import COMPONENT_LABELS
 from diagnostics.errors import FeatureError
 from diagnostics.ripple import DEFAULT_GEAR_RATIO, ripple_index
+from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
 
 __all__ = [
     "COMPONENT_LABELS",
     "RIPPLE_FEATURE",
+    "SIDEBAND_FEATURE",
     "Features",
     "features_from_extraction",
     "features_from_ias",
@@ -60,6 +62,10 @@ class Features:
         A label absent from the dict was not measured.
     ripple_index : float
         Ripple index (dimensionless), see :func:`diagnostics.ripple.ripple_index`.
+    indices : dict of str to float
+        Further dimensionless features by name, such as
+        :data:`~diagnostics.sidebands.SIDEBAND_FEATURE` (see
+        :func:`diagnostics.sidebands.sideband_index`).
 
     Raises
     ------
@@ -70,6 +76,7 @@ class Features:
     crank_hz: float
     components: dict[str, float] = field(default_factory=dict)
     ripple_index: float = 0.0
+    indices: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         crank = _finite("crank_hz", self.crank_hz)
@@ -89,25 +96,32 @@ class Features:
         object.__setattr__(self, "crank_hz", crank)
         object.__setattr__(self, "components", comps)
         object.__setattr__(self, "ripple_index", _finite("ripple_index", self.ripple_index))
+        if not isinstance(self.indices, Mapping):
+            raise FeatureError("indices must be a mapping of name to value")
+        indices = {}
+        for name, value in self.indices.items():
+            if not isinstance(name, str) or not name or _LABEL.match(name) or name == RIPPLE_FEATURE:
+                raise FeatureError(f"index name {name!r} is empty or clashes with a component or the ripple index")
+            indices[name] = _finite(f"index {name}", value)
+        object.__setattr__(self, "indices", indices)
 
     def values(self) -> dict[str, float]:
-        """All features by name: the components and :data:`RIPPLE_FEATURE`."""
-        return {**self.components, RIPPLE_FEATURE: self.ripple_index}
+        """All features by name: the components, :data:`RIPPLE_FEATURE` and the indices."""
+        return {**self.components, RIPPLE_FEATURE: self.ripple_index, **self.indices}
 
     def value(self, name: str) -> float:
         """The feature ``name``; :class:`FeatureError` if it was not measured."""
-        if name == RIPPLE_FEATURE:
-            return self.ripple_index
+        values = self.values()
         try:
-            return self.components[name]
+            return values[name]
         except KeyError:
             raise FeatureError(f"feature {name!r} is not in this recording's features "
-                               f"(has {sorted(self.components)})") from None
+                               f"(has {sorted(values)})") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form ``{"crank_hz", "components", "ripple_index"}``."""
+        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices"}``."""
         return {"crank_hz": self.crank_hz, "components": dict(self.components),
-                "ripple_index": self.ripple_index}
+                "ripple_index": self.ripple_index, "indices": dict(self.indices)}
 
     @classmethod
     def from_dict(cls, data: Any) -> Features:
@@ -118,7 +132,7 @@ class Features:
         if missing:
             raise FeatureError(f"features lack {', '.join(missing)}")
         return cls(crank_hz=data["crank_hz"], components=data["components"],
-                   ripple_index=data["ripple_index"])
+                   ripple_index=data["ripple_index"], indices=data.get("indices", {}))
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""
@@ -142,6 +156,7 @@ def features_from_ias(
     *,
     gear_ratio: float = DEFAULT_GEAR_RATIO,
     ripple_max_hz: float | None = None,
+    sideband_max_hz: float | None = None,
 ) -> Features:
     """Features from a crank speed, the extracted components and the uniform IAS.
 
@@ -160,6 +175,9 @@ def features_from_ias(
     ripple_max_hz : float, optional
         Upper edge of the ripple index's residual band, Hz (default 0.9 of
         the IAS's Nyquist frequency).
+    sideband_max_hz : float, optional
+        Highest crack sideband used by the sideband index, Hz (e.g. the
+        sensor's harmonic limit; default 0.45 of the sample rate).
 
     Returns
     -------
@@ -167,7 +185,10 @@ def features_from_ias(
     """
     ripple = ripple_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
                           max_hz=ripple_max_hz)
-    return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple)
+    sidebands = sideband_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                               max_hz=sideband_max_hz)
+    return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple,
+                    indices={SIDEBAND_FEATURE: sidebands})
 
 
 class _ExtractionLike(Protocol):
@@ -209,6 +230,8 @@ def features_from_extraction(
     -------
     Features
     """
+    limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
     return features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
-        extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz)
+        extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz,
+        sideband_max_hz=limit)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import baseline, diagnose, extract, model, simulate
+from service.commands import baseline, diagnose, evaluate, extract, model, simulate
 
 app = typer.Typer(
     name="iasmon",
@@ -23,6 +23,7 @@ extract.register(app)
 simulate.register(app)
 diagnose.register(app)
 baseline.register(app)
+evaluate.register(app)
 
 
 def main() -> None:

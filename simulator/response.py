@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -306,7 +306,7 @@ def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, rati
 
 
 def simulate_many(
-    params: DrivetrainParameters,
+    params: DrivetrainParameters | Sequence[DrivetrainParameters],
     conditions: list[Condition],
     *,
     duration_s: float = 10.0,
@@ -318,8 +318,8 @@ def simulate_many(
 
     Parameters
     ----------
-    params : DrivetrainParameters
-        The drivetrain.
+    params : DrivetrainParameters or sequence of them
+        The drivetrain, shared by all runs or one per condition.
     conditions : list of Condition
         One run each.
     duration_s : float
@@ -345,9 +345,12 @@ def simulate_many(
         raise ConditionError(f"warm-up must be >= 0 s, got {warmup_s}")
     n_skip = round(warmup_s / dt)
     n_steps = n_skip + max(round(duration_s / dt), 2)
+    per_run = [params] * len(conditions) if isinstance(params, DrivetrainParameters) else list(params)
+    if len(per_run) != len(conditions):
+        raise ConditionError(f"{len(per_run)} parameter sets for {len(conditions)} conditions")
     models, inputs, x0, v0 = [], [], [], []
-    for cond in conditions:
-        model = DrivetrainModel(params, crack=cond.crack(params))
+    for cond, run_params in zip(conditions, per_run, strict=True):
+        model = DrivetrainModel(run_params, crack=cond.crack(run_params))
         models.append(model)
         inputs.append(kernel_inputs(model, cond.speed_hz, firing=cond.firing(), gas_model=cond.gas_model))
         p0, q0 = steady_state_initial(model, cond)
@@ -359,7 +362,7 @@ def simulate_many(
     for cond, model, x, v, op in zip(conditions, models, xs, vs, opens, strict=True):
         assert model.crack is not None
         meta = {
-            "parameters": params.name,
+            "parameters": model.params.name,
             "dt_s": dt,
             "warmup_s": n_skip * dt,
             "crack_open_stiffness_ratio": model.crack.open_ratio,

@@ -111,6 +111,45 @@ def from_recordings_cmd(
         typer.echo(_summary(bl, out))
 
 
+@baseline_app.command("simulate")
+def simulate_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
+    speeds_hz: Annotated[
+        str, typer.Option("--speeds-hz", help="Grid crank speeds, Hz, comma-separated.")
+    ] = "20,24,28,32,36,40",
+    variants: Annotated[int, typer.Option("--variants", help="Healthy variants per grid speed.")] = 20,
+    sensor: SensorOpt = "driven-encoder",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of every draw.")] = 0,
+    parameters: Annotated[
+        str | None, typer.Option("--parameters", help="paper (default), physical, identified or a file.")
+    ] = None,
+    asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
+    = "beta14-tmc40p",
+    duration_s: Annotated[float, typer.Option("--duration-s", help="Record length of each variant, s.")] = 10.0,
+    no_severity: Annotated[bool, typer.Option("--no-severity", help="Skip the severity tables.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
+) -> None:
+    """Build a baseline from simulated normal-condition variants through the sensor chain."""
+    from service.baselines import simulate_baseline
+
+    with user_errors():
+        speeds = _speeds(speeds_hz) or []
+        with tqdm(total=100, desc="baseline", unit="%", disable=not show_progress(quiet),
+                  bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+            bl = simulate_baseline({"asset": asset, "parameters": parameters}, sensor, speeds, variants, seed,
+                                   lambda f: bar.update(round(100 * f) - bar.n), duration_s=duration_s,
+                                   with_severity=not no_severity)
+        try:
+            bl.save(out)
+        except OSError as exc:
+            fail(f"cannot write {out}: {exc.strerror or exc}")
+    if json_out:
+        echo_json(bl.to_dict())
+    else:
+        typer.echo(_summary(bl, out).replace("recordings", "variants"))
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``baseline`` group to ``app``."""
     app.add_typer(baseline_app, name="baseline")

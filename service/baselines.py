@@ -1,0 +1,305 @@
+"""Baselines from simulation: normal-condition variants through the sensor chain.
+
+For each grid speed, ``variants`` healthy drivetrains are simulated, each
+with its own draw of what really varies on a healthy engine (see
+:data:`HEALTHY_SPREAD`): combustion strength, propeller-load amplitudes,
+absorber and coupling damping, a small offset of the running speed, and the
+sensor's noise. Each response passes through the sensor chain as a real
+recording would — encoder or pickup voltage synthesised at 102.4 kHz
+(:func:`simulator.encoder.synthesize_trace`), then pulses, IAS, components,
+ripple and sideband indices (:mod:`diagnostics`) — so the bands hold the
+sensor's own quantisation, band limit and noise, which the direct simulated
+IAS would not.
+
+A severity model rides along: at every grid speed the nominal drivetrain is
+simulated with misfire fractions and open-crack stiffness ratios, and the
+tables feature -> severity are stored with the baseline, together with the
+faithful crack model's map from stiffness ratio to depth.
+
+Everything is seeded: the same seed gives the same baseline.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline, Provenance, build_baseline
+from diagnostics.errors import SeverityModelError
+from diagnostics.extract import extract
+from diagnostics.features import Features, features_from_extraction
+from diagnostics.readers import Trace
+from diagnostics.sensors import sensor_config
+from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
+from diagnostics.sidebands import SIDEBAND_FEATURE
+from simulator.crack import crack_stiffness
+from simulator.encoder import synthesize_trace
+from simulator.parameters import DrivetrainParameters
+from simulator.presets import load_parameter_set
+from simulator.response import Condition, Response, simulate_many
+
+__all__ = [
+    "HEALTHY_SPREAD",
+    "SENSOR_NODE",
+    "VariantSpec",
+    "features_of",
+    "severity_model",
+    "simulate_baseline",
+    "simulate_features",
+]
+
+#: Which shaft each sensor watches.
+SENSOR_NODE = {"driven-encoder": "driven", "flywheel-pickup": "flywheel"}
+#: Sample rate of the synthesised sensor traces, Hz (the rig's DAQ).
+TRACE_RATE_HZ = 102_400.0
+#: Healthy spread of a variant (assumed): relative half-widths of uniform draws.
+HEALTHY_SPREAD: dict[str, float] = {
+    "pressure.scale": 0.05,          # combustion strength, record-averaged
+    "load.amplitudes": 0.15,         # propeller load in the circulating water
+    "damping.absorber_damping": 0.10,
+    "damping.coupling_damping": 0.10,
+    "speed": 0.005,                  # running speed about its set point
+}
+#: Sensor noise of a variant, V RMS, drawn uniformly from (0, max) (assumed).
+NOISE_MAX_V = {"driven-encoder": 0.05, "flywheel-pickup": 0.02}
+#: Severity tables: misfire fractions and open-crack stiffness ratios simulated at each grid speed.
+MISFIRE_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+CRACK_RATIOS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
+#: Crack depths (mm) of the faithful model's depth map.
+DEPTH_MAP_MM = (0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 14.0)
+#: Simulated runs handed to the integrator at once (threads).
+BATCH = 12
+
+ProgressFn = Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class VariantSpec:
+    """One simulated recording: its condition, drivetrain and sensor draw."""
+
+    condition: Condition
+    params: DrivetrainParameters
+    noise_v: float
+    seed: int
+    label: str = "normal"
+    severity: float | None = None
+
+
+def healthy_variant(base: DrivetrainParameters, rng: np.random.Generator) -> tuple[DrivetrainParameters, float]:
+    """A healthy drivetrain drawn around ``base``, and its relative speed offset."""
+
+    def factor(key: str) -> float:
+        return 1.0 + rng.uniform(-HEALTHY_SPREAD[key], HEALTHY_SPREAD[key])
+
+    p = base
+    scale = p.pressure.scale * factor("pressure.scale")
+    p = dataclasses.replace(p, pressure=dataclasses.replace(p.pressure, scale=scale))
+    amps = tuple(a * factor("load.amplitudes") for a in p.load.amplitudes)
+    p = dataclasses.replace(p, load=dataclasses.replace(p.load, amplitudes=amps))
+    p = dataclasses.replace(p, damping=dataclasses.replace(
+        p.damping,
+        absorber_damping=p.damping.absorber_damping * factor("damping.absorber_damping"),
+        coupling_damping=p.damping.coupling_damping * factor("damping.coupling_damping"),
+    ))
+    return p, factor("speed") - 1.0
+
+
+def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
+                duration_s: float | None = None) -> Features:
+    """Features of a simulated response as the sensor chain would deliver them."""
+    node = SENSOR_NODE[sensor]
+    voltage = synthesize_trace(response.time_s, response.absolute_angle(node), sensor,
+                               sample_rate_hz=TRACE_RATE_HZ, noise_v=noise_v, seed=seed)
+    trace = Trace(voltage=voltage, sample_rate_hz=TRACE_RATE_HZ, channel=None, format="simulated")
+    extraction = extract(trace, sensor_config(sensor), gear_ratio=response.ratio)
+    return features_from_extraction(extraction, gear_ratio=response.ratio)
+
+
+def simulate_features(
+    specs: Sequence[VariantSpec],
+    sensor: str,
+    *,
+    duration_s: float = 10.0,
+    warmup_s: float = 2.0,
+    progress: ProgressFn | None = None,
+) -> Iterator[tuple[VariantSpec, Features]]:
+    """Simulate every spec and yield it with the features of its sensor trace."""
+    for start in range(0, len(specs), BATCH):
+        chunk = list(specs[start:start + BATCH])
+        responses = simulate_many([s.params for s in chunk], [s.condition for s in chunk],
+                                  duration_s=duration_s, warmup_s=warmup_s)
+        for i, (spec, response) in enumerate(zip(chunk, responses, strict=True)):
+            yield spec, features_of(response, sensor, noise_v=spec.noise_v, seed=spec.seed)
+            if progress is not None:
+                progress((start + i + 1) / len(specs))
+
+
+def _resolve_parameters(asset_params: Mapping[str, Any] | None) -> DrivetrainParameters:
+    spec = (asset_params or {}).get("parameters")
+    if isinstance(spec, DrivetrainParameters):
+        return spec
+    if isinstance(spec, Mapping):
+        return DrivetrainParameters.from_dict(dict(spec))
+    return load_parameter_set(spec if isinstance(spec, str) else None)
+
+
+def _monotone_curve(speed: float, measures: Sequence[float], severities: Sequence[float]) -> SeverityCurve | None:
+    """A severity table from simulated pairs, or None where the measure is not monotone in severity."""
+    xs = np.asarray(measures, float)
+    ys = np.asarray(severities, float)
+    order = np.argsort(ys)
+    dx = np.diff(xs[order])
+    if not (np.all(dx > 0) or np.all(dx < 0)):
+        return None
+    try:
+        return SeverityCurve(crank_hz=speed, measures=tuple(xs), severities=tuple(ys))
+    except SeverityModelError:
+        return None
+
+
+def severity_model(
+    params: DrivetrainParameters,
+    sensor: str,
+    speeds_hz: Sequence[float],
+    *,
+    duration_s: float = 10.0,
+    progress: ProgressFn | None = None,
+) -> SeverityModel:
+    """Simulated feature -> severity tables at each speed, and the crack depth map.
+
+    Misfire: ``0.5x`` relative to its normal value against the misfire
+    fraction of cylinder 1. Crack: ``5fd`` and the sideband index against the
+    open-crack stiffness ratio. A relation keeps only the speeds where the
+    simulated measure is strictly monotone in the severity (a feature that
+    does not respond to the fault at a speed cannot grade it there).
+    """
+    specs = []
+    for speed in speeds_hz:
+        specs += [VariantSpec(Condition(speed, misfire_cylinder=1, misfire_fraction=m) if m else Condition(speed),
+                              params, 0.0, 0, "misfire", m) for m in MISFIRE_FRACTIONS]
+        specs += [VariantSpec(Condition(speed, crack_stiffness_ratio=r), params, 0.0, 0, "crack", r)
+                  for r in CRACK_RATIOS]
+    table: dict[tuple[float, str], list[tuple[float, Features]]] = {}
+    for spec, feats in simulate_features(specs, sensor, duration_s=duration_s, progress=progress):
+        table.setdefault((spec.condition.speed_hz, spec.label), []).append((float(spec.severity or 0.0), feats))
+    relations = []
+    skipped: dict[str, list[float]] = {}
+    for fault, feature, severity_name, measure in (
+        ("misfire", "0.5x", "misfire_fraction", "ratio_to_normal"),
+        ("crack", "5fd", "stiffness_ratio", "value"),
+        ("crack", SIDEBAND_FEATURE, "stiffness_ratio", "value"),
+    ):
+        curves = []
+        for speed in speeds_hz:
+            rows = table[(speed, fault)]
+            sev = [r[0] for r in rows]
+            values = [r[1].value(feature) for r in rows]
+            if measure == "ratio_to_normal":
+                normal = values[sev.index(0.0)]
+                values = [v / normal for v in values]
+            curve = _monotone_curve(speed, values, sev)
+            if curve is None:
+                skipped.setdefault(f"{fault}:{feature}", []).append(speed)
+            else:
+                curves.append(curve)
+        if curves:
+            relations.append(SeverityRelation(fault=fault, feature=feature, severity=severity_name,
+                                              measure=measure, curves=tuple(curves)))
+    ratios = [crack_stiffness(d * 1e-3, params.shaft).open_ratio for d in DEPTH_MAP_MM]
+    depth_map = DepthMap(stiffness_ratios=tuple(ratios), depths_mm=DEPTH_MAP_MM)
+    return SeverityModel(relations=tuple(relations), crack_depth=depth_map,
+                         metadata={"parameters": params.name, "sensor": sensor,
+                                   "not_monotone_at_hz": skipped,
+                                   "misfire_fractions": list(MISFIRE_FRACTIONS),
+                                   "crack_stiffness_ratios": list(CRACK_RATIOS)})
+
+
+def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence[float], variants: int,
+                    seed: int) -> list[VariantSpec]:
+    """The seeded healthy variants of a baseline (one generator per speed and variant)."""
+    specs = []
+    for i, speed in enumerate(speeds_hz):
+        for k in range(variants):
+            rng = np.random.default_rng([seed, i, k])
+            params, offset = healthy_variant(base, rng)
+            noise = float(rng.uniform(0.0, NOISE_MAX_V[sensor]))
+            specs.append(VariantSpec(Condition(speed * (1.0 + offset)), params, noise,
+                                     int(rng.integers(2**31)), "normal", None))
+    return specs
+
+
+def simulate_baseline(
+    asset_params: Mapping[str, Any] | None,
+    sensor: str,
+    speeds_hz: Sequence[float] = DEFAULT_GRID_HZ,
+    variants: int = 20,
+    seed: int = 0,
+    progress: ProgressFn | None = None,
+    *,
+    duration_s: float = 10.0,
+    with_severity: bool = True,
+) -> Baseline:
+    """A baseline for ``sensor`` from simulated normal variants.
+
+    Parameters
+    ----------
+    asset_params : mapping, optional
+        ``{"asset": name, "parameters": set name | parameter dict}``;
+        default the reference asset with the ``paper`` parameter set.
+    sensor : {"driven-encoder", "flywheel-pickup"}
+        Sensor preset the traces are synthesised and read with.
+    speeds_hz : sequence of float
+        Grid crank speeds, Hz.
+    variants : int
+        Healthy variants per grid speed.
+    seed : int
+        Seed of every draw.
+    progress : callable, optional
+        Called with the fraction done (0-1).
+    duration_s : float
+        Record length of each variant, s.
+    with_severity : bool
+        Also simulate the severity tables (adds 11 runs per grid speed).
+
+    Returns
+    -------
+    Baseline
+    """
+    if sensor not in SENSOR_NODE:
+        raise ValueError(f"unknown sensor {sensor!r}; one of {', '.join(SENSOR_NODE)}")
+    if variants < 2:
+        raise ValueError(f"a baseline needs at least 2 variants per speed, got {variants}")
+    speeds = sorted(float(s) for s in speeds_hz)
+    if not speeds or any(not (10.0 <= s <= 60.0) for s in speeds):
+        raise ValueError(f"grid speeds must lie in 10-60 Hz, got {speeds}")
+    base = _resolve_parameters(asset_params)
+    asset = str((asset_params or {}).get("asset", "beta14-tmc40p"))
+    specs = normal_variants(base, sensor, speeds, variants, seed)
+    n_severity = len(speeds) * (len(MISFIRE_FRACTIONS) + len(CRACK_RATIOS)) if with_severity else 0
+    total = len(specs) + n_severity
+
+    def report(done: int) -> None:
+        if progress is not None:
+            progress(min(done / total, 1.0))
+
+    grouped: dict[float, list[Features]] = {s: [] for s in speeds}
+    for n, (spec, feats) in enumerate(simulate_features(specs, sensor, duration_s=duration_s)):
+        grid = min(speeds, key=lambda s: abs(s - spec.condition.speed_hz))
+        grouped[grid].append(feats)
+        report(n + 1)
+    severity = None
+    if with_severity:
+        severity = severity_model(base, sensor, speeds, duration_s=duration_s,
+                                  progress=lambda f: report(len(specs) + math.ceil(f * n_severity)))
+    provenance = Provenance(source="simulation", seed=seed, parameters={
+        "parameter_set": base.name, "variants": variants, "speeds_hz": speeds, "duration_s": duration_s,
+        "healthy_spread": HEALTHY_SPREAD, "noise_max_v": NOISE_MAX_V[sensor], "trace_rate_hz": TRACE_RATE_HZ,
+        "chain": "simulator.encoder.synthesize_trace -> diagnostics.extract -> diagnostics.features",
+    })
+    return build_baseline(grouped, asset=asset, sensor=sensor, provenance=provenance, severity=severity,
+                          metadata={"parameters": base.to_dict()})

@@ -1,0 +1,93 @@
+"""Simulated baselines, severity tables and the evaluation of the rules.
+
+End to end: simulate -> sensor trace file -> ``iasmon diagnose`` gives the
+right verdict for normal, misfire and crack, against a baseline simulated
+through the same sensor chain.
+"""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from diagnostics.baseline import Baseline
+from service.baselines import simulate_baseline
+from service.cli import app
+from service.evaluation import RULE_SETS, heldout_cases
+
+runner = CliRunner()
+SPEEDS = (20.0, 24.0)
+
+
+@pytest.fixture(scope="module")
+def small_baseline(tmp_path_factory):
+    bl = simulate_baseline(None, "driven-encoder", SPEEDS, variants=6, seed=11, duration_s=6.0)
+    path = tmp_path_factory.mktemp("bl") / "baseline.json"
+    bl.save(path)
+    return bl, path
+
+
+def test_baseline_bands_provenance_and_severity(small_baseline):
+    bl, path = small_baseline
+    assert bl.grid_hz == SPEEDS
+    assert bl.provenance.source == "simulation" and bl.provenance.seed == 11
+    for g in bl.grid:
+        for name in ("0.5x", "5fd", "ripple_index", "sideband_index"):
+            band = g.bands[name]
+            assert band.count == 6 and band.min <= band.mean <= band.max
+    assert bl.bands_at(22.0) is not None and bl.bands_at(30.0) is None
+    misfire = bl.severity.relation("misfire", "0.5x")
+    assert misfire is not None and misfire.speeds_hz == SPEEDS
+    est = bl.severity.estimate("misfire", "0.5x", 0.74 * bl.bands_at(20.0)["0.5x"].mean, 20.0,
+                               normal_mean=bl.bands_at(20.0)["0.5x"].mean)
+    assert est is not None and 0.5 < est["misfire_fraction"] < 1.0 + 1e-9
+    assert bl.severity.crack_depth.depth_mm(1.0)[0] == 0.0
+    assert Baseline.load(path).to_dict() == bl.to_dict()
+
+
+def test_same_seed_same_baseline():
+    a = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=5, duration_s=3.0, with_severity=False)
+    b = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=5, duration_s=3.0, with_severity=False)
+    c = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=6, duration_s=3.0, with_severity=False)
+    strip = lambda bl: {**bl.to_dict(), "provenance": {**bl.to_dict()["provenance"], "created_at": None}}  # noqa: E731
+    assert strip(a) == strip(b)
+    assert strip(a)["grid"] != strip(c)["grid"]
+
+
+@pytest.mark.parametrize(("args", "verdict"), [
+    (["--condition", "normal"], "normal"),
+    (["--condition", "misfire"], "misfire"),
+    (["--condition", "crack", "--crack-stiffness-ratio", "0.3"], "crack"),
+    (["--condition", "misfire+crack", "--crack-stiffness-ratio", "0.3"], "misfire+crack"),
+])
+def test_simulate_trace_diagnose_end_to_end(small_baseline, tmp_path, args, verdict):
+    _, path = small_baseline
+    trace = tmp_path / "t.wav"
+    res = runner.invoke(app, ["simulate", "--speed-hz", "22", "--duration-s", "6", *args, "--seed", "99",
+                              "--trace-out", str(trace), "--noise-v", "0.02", "--quiet"])
+    assert res.exit_code == 0, res.stderr
+    rules = tmp_path / "rules.json"
+    rules.write_text(json.dumps(RULE_SETS["sideband"].to_dict()))
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(path), "--rules", str(rules), "--json"])
+    assert res.exit_code == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["verdict"] == verdict, out
+    assert {f["rule"] for f in out["findings"]} == {"misfire", "crack"}
+
+
+def test_heldout_set_is_labelled_and_disjoint_from_the_grid():
+    cases = heldout_cases("driven-encoder", seed=3, normals=2, repeats=1, inside_hz=(22.0,), outside_hz=(17.0,))
+    truths = {c.truth for c in cases}
+    assert truths == {"normal", "misfire", "crack"}
+    assert all(abs(c.spec.condition.speed_hz - 22.0) < 0.2 for c in cases if c.in_grid)
+    assert any(not c.in_grid for c in cases)
+    assert len({c.spec.seed for c in cases}) == len(cases)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="sensor"):
+        simulate_baseline(None, "laser", (20.0,), 3, 0)
+    with pytest.raises(ValueError, match="variants"):
+        simulate_baseline(None, "driven-encoder", (20.0,), 1, 0)
+    res = runner.invoke(app, ["baseline", "simulate", "--out", "/tmp/x.json", "--speeds-hz", "5,8"])
+    assert res.exit_code == 2 and "10-60" in res.stderr
