@@ -1,0 +1,407 @@
+"""The one seam between the service and the analysis libraries.
+
+Routes and jobs call only the functions here; this module alone knows the
+library APIs (``diagnostics.readers/sensors/extract/spectrum/features/baseline/
+rules`` and the simulation orchestration ``service.baselines``). The libraries
+are imported lazily: while a module is not installed, the function that needs it
+raises :class:`~service.errors.AnalysisUnavailable` (503) instead of the service
+failing to start. Library domain errors pass through unchanged (→ 4xx problems).
+
+Everything returned is plain JSON-ready data (finite floats, lists, dicts).
+"""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from service.errors import AnalysisUnavailable
+
+__all__ = [
+    "REQUIRED_MODULES",
+    "AnalysisResult",
+    "SensorSpec",
+    "analyse_trace",
+    "baseline_from_recordings",
+    "ias_series",
+    "ias_spectrum",
+    "missing_modules",
+    "plain",
+    "simulate_baseline",
+]
+
+#: Library modules the upload path needs.
+REQUIRED_MODULES = (
+    "diagnostics.readers",
+    "diagnostics.sensors",
+    "diagnostics.extract",
+    "diagnostics.spectrum",
+    "diagnostics.features",
+    "diagnostics.baseline",
+    "diagnostics.rules",
+)
+SIMULATION_MODULE = "service.baselines"
+
+ProgressFn = Callable[[float], None]
+
+
+def _module(name: str) -> ModuleType:
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and (name == exc.name or name.startswith(exc.name + ".")):
+            raise AnalysisUnavailable(
+                f"the analysis module {name} is not installed in this build"
+            ) from exc
+        raise
+
+
+def missing_modules(names: Sequence[str] = REQUIRED_MODULES) -> list[str]:
+    """The library modules of ``names`` that cannot be imported."""
+    out = []
+    for name in names:
+        try:
+            _module(name)
+        except AnalysisUnavailable:
+            out.append(name)
+    return out
+
+
+def plain(obj: Any) -> Any:
+    """``obj`` as JSON-ready data: numpy → Python, non-finite floats → None."""
+    if hasattr(obj, "to_dict") and callable(obj.to_dict):
+        obj = obj.to_dict()
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The sensor settings the extraction needs, from the service's sensor row.
+
+    Attributes
+    ----------
+    preset : str
+        Library preset name (``"driven-encoder"``, ``"flywheel-pickup"``).
+    pulses_per_rev : int
+        Pulses per revolution of the shaft the sensor sits on.
+    threshold_v : float or None
+        Fixed threshold in V; None keeps the preset's (adaptive for the pickup).
+    hysteresis_v : float or None
+        Hysteresis in V; None keeps the preset's.
+    crank_ratio : float
+        Crankshaft frequency over the sensor shaft's frequency (47/22 for the
+        driven-shaft encoder of the reference rig, 1 on the flywheel).
+    """
+
+    preset: str
+    pulses_per_rev: int
+    threshold_v: float | None
+    hysteresis_v: float | None
+    crank_ratio: float
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Extraction and diagnosis of one trace, as plain data."""
+
+    format: str
+    sample_rate_hz: float
+    channel: str | None
+    extraction: dict[str, Any]
+    verdict: str
+    crank_hz: float | None
+    findings: list[Any]
+    diagnosis: dict[str, Any]
+
+
+def _sensor_config(spec: SensorSpec) -> Any:
+    sensors = _module("diagnostics.sensors")
+    preset = sensors.sensor_config(spec.preset)
+    overrides: dict[str, Any] = {"pulses_per_rev": spec.pulses_per_rev}
+    if spec.threshold_v is not None:
+        overrides["threshold_v"] = spec.threshold_v
+    if spec.hysteresis_v is not None:
+        overrides["hysteresis_v"] = spec.hysteresis_v
+    # The library's crank_ratio may be defined either way round; follow the preset's.
+    lib_ratio = float(getattr(preset, "crank_ratio", spec.crank_ratio))
+    ratio = (
+        spec.crank_ratio if (lib_ratio >= 1) == (spec.crank_ratio >= 1) else 1 / spec.crank_ratio
+    )
+    if not math.isclose(ratio, lib_ratio, rel_tol=1e-9):
+        overrides["crank_ratio"] = ratio
+    return sensors.sensor_config(spec.preset, **overrides)
+
+
+def _read(
+    path: Path,
+    *,
+    filename: str | None,
+    sample_rate_hz: float | None,
+    channel: str | None,
+    format: str | None,
+) -> Any:
+    readers = _module("diagnostics.readers")
+    return readers.read_trace(
+        path, format=format, sample_rate_hz=sample_rate_hz, channel=channel, filename=filename
+    )
+
+
+def _features(extraction: Any) -> Any:
+    features = _module("diagnostics.features")
+    for name in ("from_extraction", "compute_features", "features_from_extraction"):
+        fn = getattr(features, name, None)
+        if callable(fn):
+            return fn(extraction)
+    cls = getattr(features, "Features", None)
+    fn = getattr(cls, "from_extraction", None)
+    if callable(fn):
+        return fn(extraction)
+    raise AnalysisUnavailable(
+        "diagnostics.features has no way to build Features from an extraction"
+    )
+
+
+def analyse_trace(
+    path: Path,
+    *,
+    spec: SensorSpec,
+    baseline: dict[str, Any] | None,
+    filename: str | None = None,
+    sample_rate_hz: float | None = None,
+    channel: str | None = None,
+    format: str | None = None,
+) -> AnalysisResult:
+    """Read, extract and diagnose one trace file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The trace file.
+    spec : SensorSpec
+        The sensor it was recorded with.
+    baseline : dict or None
+        The active baseline (``Baseline.to_dict()``); None gives ``no-baseline``.
+    filename : str, optional
+        The client's file name, only as a format hint.
+    sample_rate_hz : float, optional
+        Sample rate in Hz when the file does not carry one.
+    channel : str, optional
+        Channel name or index for multi-channel files.
+    format : str, optional
+        Explicit format name.
+    """
+    extract_mod = _module("diagnostics.extract")
+    trace = _read(
+        path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format
+    )
+    extraction = extract_mod.extract(trace, _sensor_config(spec))
+    ext = plain(extraction)
+    ext.pop("ias_time_s", None)
+    ext.pop("ias_deg_s", None)
+    if baseline is None:
+        verdict, crank_hz, findings = "no-baseline", ext.get("crank_hz"), []
+        diag: dict[str, Any] = {
+            "verdict": verdict,
+            "crank_hz": crank_hz,
+            "findings": [],
+            "reason": "the sensor has no active baseline",
+        }
+    else:
+        baseline_mod = _module("diagnostics.baseline")
+        rules = _module("diagnostics.rules")
+        diagnosis = rules.diagnose(_features(extraction), baseline_mod.Baseline.from_dict(baseline))
+        diag = plain(diagnosis)
+        verdict = str(diagnosis.verdict)
+        crank_hz = plain(float(diagnosis.crank_hz)) if diagnosis.crank_hz is not None else None
+        findings = plain(list(diagnosis.findings))
+    return AnalysisResult(
+        format=str(getattr(trace, "format", format or "unknown")),
+        sample_rate_hz=float(trace.sample_rate_hz),
+        channel=None if getattr(trace, "channel", None) is None else str(trace.channel),
+        extraction=ext,
+        verdict=verdict,
+        crank_hz=crank_hz,
+        findings=findings,
+        diagnosis=diag,
+    )
+
+
+def _extract_ias(
+    path: Path,
+    *,
+    spec: SensorSpec,
+    filename: str | None,
+    sample_rate_hz: float | None,
+    channel: str | None,
+    format: str | None,
+) -> Any:
+    extract_mod = _module("diagnostics.extract")
+    trace = _read(
+        path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format
+    )
+    return extract_mod.extract(trace, _sensor_config(spec))
+
+
+def _decimate_minmax(
+    x: np.ndarray, y: np.ndarray, max_points: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Keep at most ``max_points`` points, keeping each block's extremes of ``y``."""
+    n = y.size
+    if n <= max_points:
+        return x, y
+    blocks = max(1, max_points // 2)
+    edges = np.linspace(0, n, blocks + 1).astype(np.int64)
+    idx: list[int] = []
+    for a, b in itertools.pairwise(edges.tolist()):
+        if b <= a:
+            continue
+        seg = y[a:b]
+        i, j = a + int(np.argmin(seg)), a + int(np.argmax(seg))
+        idx.extend(sorted({i, j}))
+    sel = np.asarray(idx, dtype=np.int64)
+    return x[sel], y[sel]
+
+
+def ias_series(
+    path: Path,
+    *,
+    spec: SensorSpec,
+    max_points: int,
+    filename: str | None = None,
+    sample_rate_hz: float | None = None,
+    channel: str | None = None,
+    format: str | None = None,
+) -> dict[str, Any]:
+    """The uniform IAS of a trace (°/s), decimated to at most ``max_points`` points."""
+    ex = _extract_ias(
+        path,
+        spec=spec,
+        filename=filename,
+        sample_rate_hz=sample_rate_hz,
+        channel=channel,
+        format=format,
+    )
+    t = np.asarray(ex.ias_time_s, dtype=float)
+    w = np.asarray(ex.ias_deg_s, dtype=float)
+    t_d, w_d = _decimate_minmax(t, w, max_points)
+    return {
+        "ias_sample_rate_hz": float(ex.ias_sample_rate_hz),
+        "points": int(w.size),
+        "time_s": plain(t_d),
+        "ias_deg_s": plain(w_d),
+    }
+
+
+def ias_spectrum(
+    path: Path,
+    *,
+    spec: SensorSpec,
+    max_hz: float,
+    max_points: int,
+    filename: str | None = None,
+    sample_rate_hz: float | None = None,
+    channel: str | None = None,
+    format: str | None = None,
+) -> dict[str, Any]:
+    """Single-sided amplitude spectrum (°/s) of a trace's IAS up to ``max_hz``."""
+    ex = _extract_ias(
+        path,
+        spec=spec,
+        filename=filename,
+        sample_rate_hz=sample_rate_hz,
+        channel=channel,
+        format=format,
+    )
+    spectrum = _module("diagnostics.spectrum")
+    freqs, amps = spectrum.amplitude_spectrum(
+        np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz)
+    )
+    freqs = np.asarray(freqs, dtype=float)
+    amps = np.asarray(amps, dtype=float)
+    keep = freqs <= max_hz
+    f_d, a_d = _decimate_minmax(freqs[keep], amps[keep], max_points)
+    return {
+        "crank_hz": plain(float(ex.crank_hz)),
+        "resolution_hz": plain(float(freqs[1] - freqs[0])) if freqs.size > 1 else None,
+        "freqs_hz": plain(f_d),
+        "amps_deg_s": plain(a_d),
+    }
+
+
+def simulate_baseline(
+    *,
+    asset_params: dict[str, Any],
+    spec: SensorSpec,
+    asset: str,
+    sensor: str,
+    speeds_hz: Sequence[float],
+    variants: int,
+    seed: int,
+    progress: ProgressFn,
+) -> dict[str, Any]:
+    """A baseline from simulation (long: minutes), as ``Baseline.to_dict()`` data."""
+    orchestration = _module(SIMULATION_MODULE)
+    baseline = orchestration.simulate_baseline(
+        {**asset_params, "asset": asset},
+        sensor,
+        list(speeds_hz),
+        variants,
+        seed,
+        progress,
+    )
+    return dict(plain(baseline))
+
+
+def baseline_from_recordings(
+    traces: Sequence[dict[str, Any]],
+    *,
+    spec: SensorSpec,
+    asset: str,
+    sensor: str,
+    progress: ProgressFn,
+) -> dict[str, Any]:
+    """A baseline from measured normal recordings, as ``Baseline.to_dict()`` data.
+
+    ``traces`` items: ``{"path", "filename", "sample_rate_hz", "channel", "format",
+    "recording_id"}``.
+    """
+    baseline_mod = _module("diagnostics.baseline")
+    builder = None
+    for name in ("from_features", "baseline_from_features", "build_baseline"):
+        builder = getattr(baseline_mod, name, None) or getattr(baseline_mod.Baseline, name, None)
+        if callable(builder):
+            break
+    if not callable(builder):
+        raise AnalysisUnavailable("diagnostics.baseline has no builder from features")
+    feats = []
+    for i, t in enumerate(traces):
+        ex = _extract_ias(
+            Path(t["path"]),
+            spec=spec,
+            filename=t.get("filename"),
+            sample_rate_hz=t.get("sample_rate_hz"),
+            channel=t.get("channel"),
+            format=t.get("format"),
+        )
+        feats.append(_features(ex))
+        progress((i + 1) / (len(traces) + 1))
+    baseline = builder(feats, asset=asset, sensor=sensor)
+    return dict(plain(baseline))

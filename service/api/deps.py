@@ -1,0 +1,95 @@
+"""Dependencies of the routes, as ``Annotated`` aliases.
+
+``SessionDep`` (a session per request), ``SessionsDep`` (the factory, for work
+done in a thread), ``SettingsDep``, ``StoreDep``, ``JobsDep``, and the API-key
+guards ``ApiKeyDep``/``ReaderKeyDep`` (any role), ``WriterKeyDep`` and
+``AdminKeyDep``. The key is checked with a short session of its own before the
+route runs (and before an upload body is read).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Annotated
+
+from fastapi import Depends, Request, Security
+from fastapi.security import APIKeyHeader
+from sqlalchemy.orm import Session, sessionmaker
+
+from service.config import Settings
+from service.jobs import JobRunner
+from service.models import ApiKey
+from service.security import Role, authenticate, require_role
+from service.storage import TraceStore
+
+__all__ = [
+    "AdminKeyDep",
+    "ApiKeyDep",
+    "JobsDep",
+    "ReaderKeyDep",
+    "SessionDep",
+    "SessionsDep",
+    "SettingsDep",
+    "StoreDep",
+    "WriterKeyDep",
+]
+
+api_key_header = APIKeyHeader(
+    name="X-API-Key",
+    auto_error=False,
+    description="API key; roles reader (GET), writer (uploads, baselines), admin (keys)",
+)
+
+
+def get_settings(request: Request) -> Settings:
+    """The app's settings."""
+    return request.app.state.settings
+
+
+def get_sessions(request: Request) -> sessionmaker[Session]:
+    """The app's session factory."""
+    return request.app.state.sessions
+
+
+def get_session(request: Request) -> Iterator[Session]:
+    """A session for the request, closed afterwards (writes use ``session.begin()``)."""
+    with request.app.state.sessions() as session:
+        yield session
+
+
+def get_store(request: Request) -> TraceStore:
+    """The trace store."""
+    return request.app.state.store
+
+
+def get_jobs(request: Request) -> JobRunner:
+    """The job runner."""
+    return request.app.state.jobs
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
+SessionDep = Annotated[Session, Depends(get_session)]
+StoreDep = Annotated[TraceStore, Depends(get_store)]
+JobsDep = Annotated[JobRunner, Depends(get_jobs)]
+
+
+def _key_guard(role: Role) -> Callable[..., ApiKey]:
+    def guard(
+        sessions: SessionsDep,
+        secret: Annotated[str | None, Security(api_key_header)] = None,
+    ) -> ApiKey:
+        with sessions() as session:
+            key = authenticate(session=session, secret=secret)
+            session.expunge(key)
+        require_role(key, role)
+        return key
+
+    guard.__name__ = f"require_{role}_key"
+    return guard
+
+
+ReaderKeyDep = Annotated[ApiKey, Depends(_key_guard("reader"))]
+ApiKeyDep = ReaderKeyDep
+WriterKeyDep = Annotated[ApiKey, Depends(_key_guard("writer"))]
+AdminKeyDep = Annotated[ApiKey, Depends(_key_guard("admin"))]

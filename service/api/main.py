@@ -1,0 +1,9 @@
+"""The ``/api/v1`` router gathering every resource's router."""
+
+from fastapi import APIRouter
+
+from service.api.routes import assets, baselines, diagnoses, jobs, keys, recordings
+
+api_router = APIRouter(prefix="/api/v1")
+for _module in (assets, recordings, diagnoses, baselines, jobs, keys):
+    api_router.include_router(_module.router)

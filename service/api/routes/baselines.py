@@ -1,0 +1,135 @@
+"""Baselines: build from simulation or recordings (jobs), list, fetch, activate."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Response
+from sqlalchemy import select
+
+from service import analysis
+from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, WriterKeyDep
+from service.api.routes._ids import RowId
+from service.api.routes.jobs import job_public
+from service.assets import find_asset, find_sensor
+from service.baseline_records import (
+    activate_baseline,
+    baseline_public,
+    baseline_summary,
+    get_baseline,
+    list_baselines,
+)
+from service.errors import AnalysisUnavailable, InvalidInput
+from service.jobs import submit_job
+from service.models import Recording
+from service.problems import problem_responses
+from service.schemas import (
+    BaselineFromRecordings,
+    BaselineList,
+    BaselinePublic,
+    BaselineSimulate,
+    BaselineSummary,
+    JobPublic,
+    Name,
+)
+
+router = APIRouter(
+    prefix="/baselines", tags=["baselines"], responses=problem_responses(401, 403, 422)
+)
+
+
+@router.post(
+    "/simulate",
+    status_code=202,
+    operation_id="simulate_baseline",
+    responses=problem_responses(503),
+)
+def simulate_baseline_route(
+    body: BaselineSimulate,
+    session: SessionDep,
+    jobs: JobsDep,
+    response: Response,
+    _key: WriterKeyDep,
+) -> JobPublic:
+    """Start a job simulating normal variants; the new baseline becomes active when done."""
+    if analysis.missing_modules([analysis.SIMULATION_MODULE]):
+        raise AnalysisUnavailable("baseline simulation is not installed in this build")
+    with session.begin():
+        asset = find_asset(session=session, name=body.asset)
+        find_sensor(session=session, asset=asset, name=body.sensor)
+        job = submit_job(session=session, kind="baseline-simulate", params=body.model_dump())
+    jobs.enqueue(job.id)
+    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
+    return job_public(job)
+
+
+@router.post(
+    "/from-recordings",
+    status_code=202,
+    operation_id="baseline_from_recordings",
+    responses=problem_responses(503),
+)
+def baseline_from_recordings_route(
+    body: BaselineFromRecordings,
+    session: SessionDep,
+    jobs: JobsDep,
+    response: Response,
+    _key: WriterKeyDep,
+) -> JobPublic:
+    """Start a job building bands from uploaded normal recordings of one sensor."""
+    missing = analysis.missing_modules()
+    if missing:
+        raise AnalysisUnavailable(f"not installed in this build: {', '.join(missing)}")
+    ids = sorted(set(body.recording_ids))
+    with session.begin():
+        sensors = session.execute(
+            select(Recording.id, Recording.sensor_id).where(Recording.id.in_(ids))
+        ).all()
+        found = {r.id for r in sensors}
+        if len(found) != len(ids):
+            unknown = [i for i in ids if i not in found][:10]
+            raise InvalidInput(f"unknown recording ids: {unknown}", field="recording_ids")
+        if len({r.sensor_id for r in sensors}) != 1:
+            raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
+        job = submit_job(
+            session=session, kind="baseline-from-recordings", params={"recording_ids": ids}
+        )
+    jobs.enqueue(job.id)
+    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
+    return job_public(job)
+
+
+@router.get("", operation_id="list_baselines")
+def list_baselines_route(
+    session: SessionDep,
+    _key: ReaderKeyDep,
+    asset: Annotated[Name | None, Query()] = None,
+    sensor: Annotated[Name | None, Query()] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+) -> BaselineList:
+    """Baselines, newest first."""
+    rows = list_baselines(session=session, asset=asset, sensor=sensor, limit=limit)
+    data = [baseline_summary(session=session, row=r) for r in rows]
+    return BaselineList(data=data, count=len(data))
+
+
+@router.get("/{baseline_id}", operation_id="get_baseline", responses=problem_responses(404))
+def get_baseline_route(
+    baseline_id: RowId, session: SessionDep, _key: ReaderKeyDep
+) -> BaselinePublic:
+    """One baseline with its bands and provenance."""
+    return baseline_public(
+        session=session, row=get_baseline(session=session, baseline_id=baseline_id)
+    )
+
+
+@router.post(
+    "/{baseline_id}/activate", operation_id="activate_baseline", responses=problem_responses(404)
+)
+def activate_baseline_route(
+    baseline_id: RowId, session: SessionDep, _key: WriterKeyDep
+) -> BaselineSummary:
+    """Make this baseline the one its sensor's new recordings are judged against."""
+    with session.begin():
+        row = activate_baseline(session=session, baseline_id=baseline_id)
+    return baseline_summary(session=session, row=row)

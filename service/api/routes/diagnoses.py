@@ -1,0 +1,46 @@
+"""Diagnoses: the history, filtered and paged, and each diagnosis with its evidence."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+
+from service.api.deps import ReaderKeyDep, SessionDep
+from service.api.routes._ids import RowId
+from service.history import MAX_LIMIT, DiagnosisFilter, get_diagnosis, list_diagnoses
+from service.problems import problem_responses
+from service.schemas import DiagnosisList, DiagnosisPublic, Name, UtcDatetime, Verdict
+
+router = APIRouter(
+    prefix="/diagnoses", tags=["diagnoses"], responses=problem_responses(401, 403, 422)
+)
+
+
+@router.get("", operation_id="list_diagnoses")
+def list_diagnoses_route(
+    session: SessionDep,
+    _key: ReaderKeyDep,
+    asset: Annotated[Name | None, Query(description="Asset name")] = None,
+    sensor: Annotated[Name | None, Query(description="Sensor name")] = None,
+    verdict: Annotated[Verdict | None, Query()] = None,
+    since: Annotated[
+        UtcDatetime | None, Query(description="Recorded at or after (with zone)")
+    ] = None,
+    until: Annotated[UtcDatetime | None, Query(description="Recorded before (with zone)")] = None,
+    limit: Annotated[int, Query(ge=1, le=MAX_LIMIT)] = 50,
+    cursor: Annotated[
+        str | None, Query(max_length=500, description="next_cursor of the previous page")
+    ] = None,
+) -> DiagnosisList:
+    """Diagnoses, newest recording first, filtered and paged with a cursor."""
+    filters = DiagnosisFilter(asset=asset, sensor=sensor, verdict=verdict, since=since, until=until)
+    return list_diagnoses(session=session, filters=filters, limit=limit, cursor=cursor)
+
+
+@router.get("/{diagnosis_id}", operation_id="get_diagnosis", responses=problem_responses(404))
+def get_diagnosis_route(
+    diagnosis_id: RowId, session: SessionDep, _key: ReaderKeyDep
+) -> DiagnosisPublic:
+    """One diagnosis with every finding and its evidence."""
+    return get_diagnosis(session=session, diagnosis_id=diagnosis_id)

@@ -1,0 +1,68 @@
+"""Jobs: status and progress of long work; the trace-store audit."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Response
+from sqlalchemy import select
+
+from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep
+from service.api.routes._ids import RowId
+from service.errors import NotFound
+from service.jobs import submit_job
+from service.models import Job
+from service.problems import problem_responses
+from service.schemas import JobList, JobPublic
+
+router = APIRouter(prefix="/jobs", tags=["jobs"], responses=problem_responses(401, 403, 422))
+
+
+def job_public(job: Job) -> JobPublic:
+    """The public view of a job row."""
+    baseline_id = (job.result or {}).get("baseline_id")
+    return JobPublic(
+        id=job.id,
+        kind=job.kind,
+        status=job.status,  # type: ignore[arg-type]
+        progress=job.progress,
+        params=job.params,
+        result=job.result,
+        error=job.error,
+        created_at=job.created_at,
+        started_at=job.started_at,
+        finished_at=job.finished_at,
+        baseline_id=baseline_id if isinstance(baseline_id, int) else None,
+    )
+
+
+@router.get("", operation_id="list_jobs")
+def list_jobs_route(
+    session: SessionDep,
+    _key: ReaderKeyDep,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+) -> JobList:
+    """Recent jobs, newest first."""
+    rows = session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)).all()
+    return JobList(data=[job_public(j) for j in rows], count=len(rows))
+
+
+@router.get("/{job_id}", operation_id="get_job", responses=problem_responses(404))
+def get_job_route(job_id: RowId, session: SessionDep, _key: ReaderKeyDep) -> JobPublic:
+    """Status (queued, running, succeeded, failed), progress 0–1, result or error."""
+    job = session.get(Job, job_id)
+    if job is None:
+        raise NotFound(f"no job with id {job_id}")
+    return job_public(job)
+
+
+@router.post("/store-audit", status_code=202, operation_id="audit_store")
+def audit_store_route(
+    session: SessionDep, jobs: JobsDep, response: Response, _key: AdminKeyDep
+) -> JobPublic:
+    """Start a job re-hashing every stored trace (missing, corrupt, orphan files)."""
+    with session.begin():
+        job = submit_job(session=session, kind="store-audit", params={})
+    jobs.enqueue(job.id)
+    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
+    return job_public(job)

@@ -1,0 +1,165 @@
+"""Recordings: upload a trace (stored, extracted, diagnosed), read it back, its IAS and spectrum."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, Request, Response
+from starlette.concurrency import run_in_threadpool
+
+from service import analysis
+from service.api.deps import (
+    ReaderKeyDep,
+    SessionDep,
+    SessionsDep,
+    SettingsDep,
+    StoreDep,
+    WriterKeyDep,
+)
+from service.api.routes._ids import RowId
+from service.assets import sensor_spec
+from service.errors import InvalidInput
+from service.models import Sensor
+from service.problems import problem_responses
+from service.recordings import (
+    get_recording,
+    ingest,
+    parse_form,
+    read_options,
+    recording_public,
+    trace_path,
+)
+from service.schemas import (
+    MAX_SAMPLE_RATE_HZ,
+    MIN_SAMPLE_RATE_HZ,
+    IasSeries,
+    RecordingPublic,
+    Spectrum,
+)
+from service.upload import parse_upload
+
+router = APIRouter(
+    prefix="/recordings", tags=["recordings"], responses=problem_responses(401, 403, 422)
+)
+
+_UPLOAD_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "required": ["file", "asset", "sensor"],
+    "properties": {
+        "file": {"type": "string", "format": "binary", "description": "The trace file"},
+        "asset": {"type": "string", "pattern": r"^[A-Za-z0-9][A-Za-z0-9._-]*$", "maxLength": 100},
+        "sensor": {"type": "string", "pattern": r"^[A-Za-z0-9][A-Za-z0-9._-]*$", "maxLength": 100},
+        "sample_rate_hz": {
+            "type": "number",
+            "minimum": MIN_SAMPLE_RATE_HZ,
+            "maximum": MAX_SAMPLE_RATE_HZ,
+            "description": "Sample rate in Hz, when the file does not carry one",
+        },
+        "channel": {"type": "string", "maxLength": 100, "description": "Channel name or index"},
+        "format": {"type": "string", "enum": ["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]},
+        "recorded_at": {"type": "string", "format": "date-time", "description": "With time zone"},
+        "note": {"type": "string", "maxLength": 2000},
+    },
+}
+
+
+@router.post(
+    "",
+    status_code=201,
+    operation_id="create_recording",
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {"multipart/form-data": {"schema": _UPLOAD_SCHEMA}},
+        }
+    },
+    responses={
+        200: {"model": RecordingPublic, "description": "These bytes were uploaded before"},
+        **problem_responses(400, 413, 415, 503),
+    },
+)
+async def create_recording(
+    request: Request,
+    response: Response,
+    settings: SettingsDep,
+    store: StoreDep,
+    sessions: SessionsDep,
+    _key: WriterKeyDep,
+) -> RecordingPublic:
+    """Upload a trace; answers 201 with the recording and its diagnosis.
+
+    The raw bytes are stored under their SHA-256; the same bytes uploaded again for
+    the same sensor return the existing recording and diagnosis with 200.
+    """
+    upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
+    try:
+        form = parse_form(upload.fields)
+        if upload.file is None:
+            raise InvalidInput("a trace file is required in the 'file' part", field="file")
+    except BaseException:
+        if upload.file is not None:
+            upload.file.discard()
+        raise
+    done = await run_in_threadpool(
+        ingest,
+        sessions=sessions,
+        store=store,
+        pending=upload.file,
+        form=form,
+        filename=upload.filename,
+    )
+    if not done.created:
+        response.status_code = 200
+    return done.recording
+
+
+@router.get("/{recording_id}", operation_id="get_recording", responses=problem_responses(404))
+def get_recording_route(
+    recording_id: RowId, session: SessionDep, _key: ReaderKeyDep
+) -> RecordingPublic:
+    """One recording with its extraction and latest diagnosis."""
+    rec = get_recording(session=session, recording_id=recording_id)
+    return recording_public(session=session, recording=rec)
+
+
+def _trace_args(session: Any, store: Any, recording_id: int) -> tuple[Any, Any, dict[str, Any]]:
+    rec = get_recording(session=session, recording_id=recording_id)
+    sensor = session.get(Sensor, rec.sensor_id)
+    return trace_path(store=store, recording=rec), sensor_spec(sensor), read_options(rec)
+
+
+@router.get(
+    "/{recording_id}/ias",
+    operation_id="get_recording_ias",
+    responses=problem_responses(404, 410, 503),
+)
+def get_recording_ias(
+    recording_id: RowId,
+    session: SessionDep,
+    store: StoreDep,
+    _key: ReaderKeyDep,
+    max_points: Annotated[int, Query(ge=10, le=100_000)] = 4000,
+) -> IasSeries:
+    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``."""
+    path, spec, opts = _trace_args(session, store, recording_id)
+    series = analysis.ias_series(path, spec=spec, max_points=max_points, **opts)
+    return IasSeries(recording_id=recording_id, **series)
+
+
+@router.get(
+    "/{recording_id}/spectrum",
+    operation_id="get_recording_spectrum",
+    responses=problem_responses(404, 410, 503),
+)
+def get_recording_spectrum(
+    recording_id: RowId,
+    session: SessionDep,
+    store: StoreDep,
+    _key: ReaderKeyDep,
+    max_hz: Annotated[float, Query(gt=0, le=1e6)] = 500.0,
+    max_points: Annotated[int, Query(ge=10, le=100_000)] = 8000,
+) -> Spectrum:
+    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``."""
+    path, spec, opts = _trace_args(session, store, recording_id)
+    spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, **opts)
+    return Spectrum(recording_id=recording_id, **spec_data)

@@ -1,0 +1,90 @@
+"""Settings of the service: one object, read from ``IASMON_*`` environment variables.
+
+Nothing else in the service reads ``os.environ``; every component receives the
+:class:`Settings` it needs (the app factory, the CLI commands, the job workers).
+
+Variables
+---------
+IASMON_DATABASE_URL
+    SQLAlchemy URL. Default ``sqlite:///data/iasmon.db`` (a file, WAL mode).
+    PostgreSQL: ``postgresql+psycopg://user@host:5432/dbname``.
+IASMON_TRACE_DIR
+    Directory of the raw trace store (files named by their SHA-256).
+IASMON_MAX_UPLOAD_BYTES
+    Largest accepted upload body in bytes (default 256 MiB).
+IASMON_WORKERS
+    Number of job worker processes (default 1).
+IASMON_ENVIRONMENT
+    ``development`` (default), ``test`` or ``production``.
+IASMON_BOOTSTRAP_BASELINES
+    Queue a simulated baseline job on start for sensors without an active baseline.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings", "get_settings"]
+
+MIB = 1024 * 1024
+
+
+class Settings(BaseSettings):
+    """Configuration of the iasmon service.
+
+    Attributes
+    ----------
+    database_url : str
+        SQLAlchemy database URL (SQLite file by default, PostgreSQL via psycopg 3).
+    trace_dir : pathlib.Path
+        Root of the content-addressed trace store.
+    max_upload_bytes : int
+        Upload limit in bytes, enforced while the body streams in.
+    workers : int
+        Job worker processes running at once.
+    environment : {"development", "test", "production"}
+        Deployment environment; ``production`` refuses the unsafe defaults.
+    bootstrap_baselines : bool
+        On start, queue a simulated-baseline job for every sensor without an active
+        baseline (needs the simulation orchestration to be installed).
+    print_bootstrap_key : bool
+        Print the admin key created on first start (once) on stdout.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="IASMON_", extra="ignore")
+
+    database_url: str = "sqlite:///data/iasmon.db"
+    trace_dir: Path = Path("data/traces")
+    max_upload_bytes: int = Field(default=256 * MIB, gt=0)
+    workers: int = Field(default=1, ge=1, le=64)
+    environment: Literal["development", "test", "production"] = "development"
+    bootstrap_baselines: bool = True
+    print_bootstrap_key: bool = True
+
+    @model_validator(mode="after")
+    def _refuse_unsafe_defaults(self) -> Settings:
+        if self.environment == "production":
+            if "database_url" not in self.model_fields_set:
+                raise ValueError(
+                    "IASMON_DATABASE_URL must be set explicitly in production "
+                    "(the default is a local SQLite file)"
+                )
+            if not self.trace_dir.is_absolute():
+                raise ValueError("IASMON_TRACE_DIR must be an absolute path in production")
+        return self
+
+    @property
+    def is_sqlite(self) -> bool:
+        """True when the database is SQLite."""
+        return self.database_url.startswith("sqlite")
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The process-wide settings, read once from the environment."""
+    return Settings()

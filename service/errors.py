@@ -1,0 +1,123 @@
+"""Domain exceptions of the service layer.
+
+Each carries the HTTP status and a machine-readable ``code``; the one problem
+handler in :mod:`service.problems` turns them (and the libraries' domain errors)
+into ``application/problem+json`` bodies. Nothing here knows about FastAPI.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "AnalysisUnavailable",
+    "BadRequest",
+    "Conflict",
+    "Forbidden",
+    "InvalidInput",
+    "NotFound",
+    "PayloadTooLarge",
+    "ServiceError",
+    "TraceMissing",
+    "Unauthorized",
+    "UnsupportedMediaType",
+]
+
+
+class ServiceError(Exception):
+    """Base class: a request the service refuses, with a status and a problem code.
+
+    Parameters
+    ----------
+    detail : str
+        Human-readable explanation naming what was wrong.
+    field : str, optional
+        The request field at fault (``"file"``, ``"sample_rate_hz"``, ...).
+    code : str, optional
+        Machine-readable problem code; the class default when omitted.
+    """
+
+    status: int = 400
+    code: str = "bad-request"
+    title: str = "Bad request"
+
+    def __init__(self, detail: str, *, field: str | None = None, code: str | None = None):
+        super().__init__(detail)
+        self.detail = detail
+        self.field = field
+        if code is not None:
+            self.code = code
+
+
+class BadRequest(ServiceError):
+    """The request itself is malformed (e.g. a broken multipart body)."""
+
+
+class InvalidInput(ServiceError):
+    """A field is present but its value cannot be used."""
+
+    status = 422
+    code = "invalid-input"
+    title = "Invalid input"
+
+
+class Unauthorized(ServiceError):
+    """No API key, or an unknown or revoked one."""
+
+    status = 401
+    code = "unauthorized"
+    title = "Unauthorized"
+
+
+class Forbidden(ServiceError):
+    """The API key's role does not allow the operation."""
+
+    status = 403
+    code = "forbidden"
+    title = "Forbidden"
+
+
+class NotFound(ServiceError):
+    """The addressed resource does not exist."""
+
+    status = 404
+    code = "not-found"
+    title = "Not found"
+
+
+class Conflict(ServiceError):
+    """The request conflicts with the current state (duplicate name, last admin key)."""
+
+    status = 409
+    code = "conflict"
+    title = "Conflict"
+
+
+class TraceMissing(ServiceError):
+    """A recording's raw trace is no longer in the trace store."""
+
+    status = 410
+    code = "trace-missing"
+    title = "Trace missing"
+
+
+class PayloadTooLarge(ServiceError):
+    """The upload exceeds the configured limit."""
+
+    status = 413
+    code = "payload-too-large"
+    title = "Payload too large"
+
+
+class UnsupportedMediaType(ServiceError):
+    """The request body is not of the media type the operation takes."""
+
+    status = 415
+    code = "unsupported-media-type"
+    title = "Unsupported media type"
+
+
+class AnalysisUnavailable(ServiceError):
+    """An analysis library function the operation needs is not installed."""
+
+    status = 503
+    code = "analysis-unavailable"
+    title = "Analysis unavailable"

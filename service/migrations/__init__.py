@@ -1,0 +1,1 @@
+"""Alembic migration history of the service (one history for SQLite and PostgreSQL)."""

@@ -1,0 +1,361 @@
+"""Request and response schemas of the API (separate from the ORM models).
+
+Naming: ``…Create`` for request bodies, ``…Public`` for one resource in a
+response, ``…List`` for a page of them (``data``, ``count``, ``next_cursor``).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator
+
+__all__ = [
+    "ApiKeyCreate",
+    "ApiKeyCreated",
+    "ApiKeyList",
+    "ApiKeyPublic",
+    "AssetCreate",
+    "AssetList",
+    "AssetPublic",
+    "BaselineFromRecordings",
+    "BaselineList",
+    "BaselinePublic",
+    "BaselineSimulate",
+    "BaselineSummary",
+    "DiagnosisList",
+    "DiagnosisPublic",
+    "DiagnosisSummary",
+    "Health",
+    "IasSeries",
+    "JobList",
+    "JobPublic",
+    "Name",
+    "RecordingForm",
+    "RecordingPublic",
+    "Spectrum",
+    "UtcDatetime",
+    "Verdict",
+]
+
+Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
+
+
+def _no_nul(v: str) -> str:
+    if "\x00" in v:
+        raise ValueError("text must not contain NUL characters")
+    return v
+
+
+def _to_utc(v: dt.datetime) -> dt.datetime:
+    try:
+        return v.astimezone(dt.UTC)
+    except (OverflowError, ValueError) as exc:
+        raise ValueError("timestamp out of range") from exc
+
+
+def _finite_json(v: dict[str, Any]) -> dict[str, Any]:
+    try:
+        json.dumps(v, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise ValueError("must be plain JSON with finite numbers") from exc
+    return v
+
+
+#: Free text: any characters but NUL (PostgreSQL cannot store it).
+Text = Annotated[str, AfterValidator(_no_nul)]
+#: A timezone-aware timestamp, normalised to UTC.
+UtcDatetime = Annotated[AwareDatetime, AfterValidator(_to_utc)]
+JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
+Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
+JobStatus = Literal["queued", "running", "succeeded", "failed"]
+RoleName = Literal["reader", "writer", "admin"]
+
+#: Accepted sample rates of uploaded traces, Hz.
+MIN_SAMPLE_RATE_HZ = 100.0
+MAX_SAMPLE_RATE_HZ = 10.0e6
+
+
+class _Public(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+
+# -- assets ----------------------------------------------------------------------------
+
+
+class SensorCreate(BaseModel):
+    """A sensor of a new asset."""
+
+    name: Name
+    preset: Literal["driven-encoder", "flywheel-pickup"]
+    location: Literal["driven-shaft", "crankshaft"] = Field(
+        description="Shaft the sensor reads: the driven shaft (after the gear) or the crankshaft"
+    )
+    description: Text = Field(default="", max_length=2000)
+    pulses_per_rev: int = Field(ge=1, le=10_000, description="Pulses per shaft revolution")
+    threshold_v: float | None = Field(
+        default=None, ge=-1000, le=1000, description="Fixed threshold in V; null = preset's level"
+    )
+    hysteresis_v: float | None = Field(default=None, ge=0, le=1000, description="Hysteresis in V")
+
+
+class AssetCreate(BaseModel):
+    """A new engine + gearbox installation with its sensors."""
+
+    name: Name
+    description: Text = Field(default="", max_length=2000)
+    pinion_teeth: int = Field(ge=1, le=1000)
+    gear_teeth: int = Field(ge=1, le=1000)
+    params: JsonDict = Field(
+        default_factory=lambda: {"parameter_set": "paper"},
+        description="Simulation parameters of the installation (e.g. parameter_set)",
+    )
+    sensors: list[SensorCreate] = Field(min_length=1, max_length=16)
+
+
+class SensorPublic(_Public):
+    """A sensor and the baseline it is judged against."""
+
+    name: str
+    preset: str
+    location: str
+    description: str
+    pulses_per_rev: int
+    threshold_v: float | None = Field(description="Fixed threshold in V; null = adaptive/preset")
+    hysteresis_v: float | None
+    crank_ratio: float = Field(description="Crankshaft frequency / sensor shaft frequency")
+    active_baseline_id: int | None
+
+
+class AssetPublic(_Public):
+    """An installation with its sensors."""
+
+    id: int
+    name: str
+    description: str
+    pinion_teeth: int
+    gear_teeth: int
+    params: dict[str, Any]
+    created_at: dt.datetime
+    sensors: list[SensorPublic]
+
+
+class AssetList(BaseModel):
+    """All assets."""
+
+    data: list[AssetPublic]
+    count: int
+
+
+# -- recordings and diagnoses ----------------------------------------------------------
+
+
+class RecordingForm(BaseModel):
+    """The text fields of a trace upload (the file goes in the ``file`` part)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    asset: Name
+    sensor: Name
+    sample_rate_hz: float | None = Field(
+        default=None,
+        ge=MIN_SAMPLE_RATE_HZ,
+        le=MAX_SAMPLE_RATE_HZ,
+        description="Sample rate in Hz, when the file does not carry one",
+    )
+    channel: Text | None = Field(default=None, min_length=1, max_length=100)
+    format: Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"] | None = None
+    recorded_at: UtcDatetime | None = None
+    note: Text = Field(default="", max_length=2000)
+
+    @field_validator("sample_rate_hz")
+    @classmethod
+    def _finite(cls, v: float | None) -> float | None:
+        if v is not None and not math.isfinite(v):
+            raise ValueError("sample_rate_hz must be finite")
+        return v
+
+
+class DiagnosisSummary(_Public):
+    """One diagnosis in a history listing."""
+
+    id: int
+    recording_id: int
+    asset: str
+    sensor: str
+    baseline_id: int | None = Field(description="Baseline it was judged against (null: none)")
+    verdict: Verdict
+    crank_hz: float | None
+    recorded_at: dt.datetime
+    created_at: dt.datetime
+
+
+class DiagnosisPublic(DiagnosisSummary):
+    """A diagnosis with every finding and its evidence."""
+
+    findings: list[Any]
+    detail: dict[str, Any]
+
+
+class DiagnosisList(BaseModel):
+    """A page of diagnoses, newest first; pass ``next_cursor`` back for the next page."""
+
+    data: list[DiagnosisSummary]
+    count: int = Field(description="Items in this page")
+    next_cursor: str | None
+
+
+class RecordingPublic(_Public):
+    """An uploaded trace, its extraction and its latest diagnosis."""
+
+    id: int
+    asset: str
+    sensor: str
+    sha256: str
+    size_bytes: int
+    filename: str
+    format: str
+    sample_rate_hz: float
+    channel: str | None
+    recorded_at: dt.datetime
+    uploaded_at: dt.datetime
+    note: str
+    extraction: dict[str, Any]
+    diagnosis: DiagnosisPublic | None
+
+
+class IasSeries(BaseModel):
+    """Uniformly resampled IAS of a recording, decimated (min/max per block)."""
+
+    recording_id: int
+    ias_sample_rate_hz: float
+    points: int = Field(description="Points before decimation")
+    time_s: list[float | None]
+    ias_deg_s: list[float | None]
+
+
+class Spectrum(BaseModel):
+    """Single-sided amplitude spectrum of a recording's IAS (°/s)."""
+
+    recording_id: int
+    crank_hz: float | None
+    resolution_hz: float | None
+    freqs_hz: list[float | None]
+    amps_deg_s: list[float | None]
+
+
+# -- baselines and jobs ---------------------------------------------------------------
+
+
+class BaselineSimulate(BaseModel):
+    """Build a baseline of an asset's sensor from simulated normal variants."""
+
+    asset: Name
+    sensor: Name
+    speeds_hz: list[Annotated[float, Field(ge=1, le=200)]] = Field(
+        default_factory=lambda: [20.0, 24.0, 28.0, 32.0, 36.0, 40.0], min_length=1, max_length=50
+    )
+    variants: int = Field(default=20, ge=1, le=500)
+    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+
+
+class BaselineFromRecordings(BaseModel):
+    """Build a baseline from uploaded normal recordings of one sensor."""
+
+    recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
+        min_length=1, max_length=1000
+    )
+
+
+class BaselineSummary(_Public):
+    """A baseline without its bands."""
+
+    id: int
+    asset: str
+    sensor: str
+    source: Literal["simulation", "recordings"]
+    active: bool
+    job_id: int | None
+    provenance: dict[str, Any]
+    created_at: dt.datetime
+
+
+class BaselinePublic(BaselineSummary):
+    """A baseline with its bands (``Baseline.to_dict()``)."""
+
+    data: dict[str, Any]
+
+
+class BaselineList(BaseModel):
+    """Baselines, newest first."""
+
+    data: list[BaselineSummary]
+    count: int
+
+
+class JobPublic(_Public):
+    """A long-running job: status, progress 0–1, and what it produced."""
+
+    id: int
+    kind: str
+    status: JobStatus
+    progress: float = Field(ge=0, le=1)
+    params: dict[str, Any]
+    result: dict[str, Any] | None
+    error: str | None
+    created_at: dt.datetime
+    started_at: dt.datetime | None
+    finished_at: dt.datetime | None
+    baseline_id: int | None = Field(default=None, description="Baseline produced, if any")
+
+
+class JobList(BaseModel):
+    """Recent jobs, newest first."""
+
+    data: list[JobPublic]
+    count: int
+
+
+# -- keys and health ------------------------------------------------------------------
+
+
+class ApiKeyCreate(BaseModel):
+    """A new API key."""
+
+    role: RoleName
+    name: Text = Field(default="", max_length=100)
+
+
+class ApiKeyPublic(_Public):
+    """An API key as listed (never the secret)."""
+
+    id: int
+    name: str
+    role: RoleName
+    prefix: str
+    created_at: dt.datetime
+    revoked_at: dt.datetime | None
+
+
+class ApiKeyCreated(ApiKeyPublic):
+    """A key just created: ``key`` is shown this once and never again."""
+
+    key: str
+
+
+class ApiKeyList(BaseModel):
+    """All API keys."""
+
+    data: list[ApiKeyPublic]
+    count: int
+
+
+class Health(BaseModel):
+    """Liveness and database check."""
+
+    status: Literal["ok", "degraded"]
+    database: Literal["ok", "unavailable"]
+    version: str

@@ -1,0 +1,140 @@
+"""The raw trace store: files named by their SHA-256, written atomically.
+
+An upload streams into a temporary file inside the store (same filesystem) while
+its hash is computed (:class:`PendingTrace`). :meth:`TraceStore.placed` moves it
+into place and undoes that if the enclosed database transaction fails, so a
+failure leaves neither a recording row without its file nor a new file that a
+row reports. A crash between the rename and the commit can leave an unreported
+file; a re-upload reuses it and the ``store-audit`` job lists it.
+
+Layout: ``<root>/ab/cd/abcd…`` (the full hex digest), ``<root>/tmp/`` for uploads
+in flight. Client file names never reach a path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import threading
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["PendingTrace", "TraceStore"]
+
+_HEX = frozenset("0123456789abcdef")
+
+
+class PendingTrace:
+    """An upload being written to a temporary file, hashed as it goes.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The temporary file.
+    size_bytes : int
+        Bytes written so far.
+    """
+
+    def __init__(self, directory: Path):
+        fd, name = tempfile.mkstemp(dir=directory, prefix="upload-", suffix=".part")
+        self.path = Path(name)
+        self._file = os.fdopen(fd, "wb")
+        self._hash = hashlib.sha256()
+        self.size_bytes = 0
+        self._digest: str | None = None
+
+    def write(self, chunks: Iterable[bytes]) -> None:
+        """Append ``chunks`` to the file and the hash."""
+        for chunk in chunks:
+            self._file.write(chunk)
+            self._hash.update(chunk)
+            self.size_bytes += len(chunk)
+
+    def finish(self) -> str:
+        """Flush to disk, close, and return the SHA-256 hex digest."""
+        if self._digest is None:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+            self._digest = self._hash.hexdigest()
+        return self._digest
+
+    @property
+    def sha256(self) -> str:
+        """The digest (after :meth:`finish`)."""
+        if self._digest is None:
+            raise RuntimeError("PendingTrace.finish() has not been called")
+        return self._digest
+
+    def discard(self) -> None:
+        """Close and delete the temporary file if it is still there."""
+        if not self._file.closed:
+            self._file.close()
+        self.path.unlink(missing_ok=True)
+
+
+class TraceStore:
+    """Content-addressed store of raw trace files under ``root``.
+
+    Parameters
+    ----------
+    root : pathlib.Path
+        Directory of the store; created if missing.
+    """
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+        self.tmp_dir = self.root / "tmp"
+        self.tmp_dir.mkdir(parents=True, exist_ok=True)
+        # Serialises "rename + commit" so that one request's undo can never remove a
+        # file another request has just committed a row for (single service process).
+        self._lock = threading.Lock()
+
+    def path_for(self, sha256: str) -> Path:
+        """Where the file of digest ``sha256`` lives."""
+        if len(sha256) != 64 or not set(sha256) <= _HEX:
+            raise ValueError(f"not a SHA-256 hex digest: {sha256!r}")
+        return self.root / sha256[:2] / sha256[2:4] / sha256
+
+    def exists(self, sha256: str) -> bool:
+        """True if the file of ``sha256`` is in the store."""
+        return self.path_for(sha256).is_file()
+
+    def new_upload(self) -> PendingTrace:
+        """Start a temporary file for an incoming upload."""
+        return PendingTrace(self.tmp_dir)
+
+    @contextmanager
+    def placed(self, pending: PendingTrace) -> Iterator[Path]:
+        """Move ``pending`` into place for the duration of a transaction.
+
+        Use as ``with store.placed(p) as path: with session.begin(): ...``: if the
+        block raises, a file this call created is removed again; an identical file
+        already in the store is left alone. The temporary file is always gone after.
+        """
+        digest = pending.finish()
+        final = self.path_for(digest)
+        with self._lock:
+            created = False
+            try:
+                if final.is_file():
+                    pending.discard()
+                else:
+                    final.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(pending.path, final)
+                    created = True
+                yield final
+            except BaseException:
+                if created:
+                    final.unlink(missing_ok=True)
+                raise
+            finally:
+                pending.discard()
+
+    def iter_digests(self) -> Iterator[str]:
+        """Every digest stored (temporary files excluded)."""
+        for path in self.root.glob("??/??/*"):
+            if path.is_file() and len(path.name) == 64 and set(path.name) <= _HEX:
+                yield path.name
