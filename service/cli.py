@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import typer
 
+import service.commands.keys
+import service.commands.serve
 from service.commands import model
 
 app = typer.Typer(
@@ -19,6 +21,8 @@ app = typer.Typer(
 )
 
 model.register(app)
+service.commands.serve.register(app)
+service.commands.keys.register(app)
 
 
 def main() -> None:

@@ -130,7 +130,7 @@ def ingest(
     pending: PendingTrace,
     form: RecordingForm,
     filename: str,
-    analyser: Analyser = analysis.analyse_trace,
+    analyser: Analyser | None = None,
 ) -> Ingested:
     """Store, extract and diagnose one uploaded trace; see the module docstring.
 
@@ -147,7 +147,7 @@ def ingest(
     filename : str
         The client's file name (a format hint and a label, never a path).
     analyser : callable
-        The analysis function (:func:`service.analysis.analyse_trace`).
+        The analysis function; default :func:`service.analysis.analyse_trace`.
     """
     try:
         digest = pending.finish()
@@ -173,7 +173,8 @@ def ingest(
             "channel": form.channel,
             "format": form.format,
         }
-        result = analyser(pending.path, spec=spec, baseline=baseline_data, **opts)
+        analyse = analyser or analysis.analyse_trace
+        result = analyse(pending.path, spec=spec, baseline=baseline_data, **opts)
     except BaseException:
         pending.discard()
         raise

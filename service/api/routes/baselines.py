@@ -52,11 +52,11 @@ def simulate_baseline_route(
     _key: WriterKeyDep,
 ) -> JobPublic:
     """Start a job simulating normal variants; the new baseline becomes active when done."""
-    if analysis.missing_modules([analysis.SIMULATION_MODULE]):
-        raise AnalysisUnavailable("baseline simulation is not installed in this build")
     with session.begin():
         asset = find_asset(session=session, name=body.asset)
         find_sensor(session=session, asset=asset, name=body.sensor)
+        if analysis.missing_modules([analysis.SIMULATION_MODULE]):
+            raise AnalysisUnavailable("baseline simulation is not installed in this build")
         job = submit_job(session=session, kind="baseline-simulate", params=body.model_dump())
     jobs.enqueue(job.id)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
@@ -77,9 +77,6 @@ def baseline_from_recordings_route(
     _key: WriterKeyDep,
 ) -> JobPublic:
     """Start a job building bands from uploaded normal recordings of one sensor."""
-    missing = analysis.missing_modules()
-    if missing:
-        raise AnalysisUnavailable(f"not installed in this build: {', '.join(missing)}")
     ids = sorted(set(body.recording_ids))
     with session.begin():
         sensors = session.execute(
@@ -91,6 +88,9 @@ def baseline_from_recordings_route(
             raise InvalidInput(f"unknown recording ids: {unknown}", field="recording_ids")
         if len({r.sensor_id for r in sensors}) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
+        missing = analysis.missing_modules()
+        if missing:
+            raise AnalysisUnavailable(f"not installed in this build: {', '.join(missing)}")
         job = submit_job(
             session=session, kind="baseline-from-recordings", params={"recording_ids": ids}
         )
