@@ -127,7 +127,9 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
         )
         return problem_response(422, "invalid-input", msgs or "invalid request", field=field)
     if isinstance(exc, StarletteHTTPException):
-        code = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
+        code = {400: "bad-request", 404: "not-found", 405: "method-not-allowed"}.get(
+            exc.status_code, "http-error"
+        )
         return problem_response(
             exc.status_code, code, str(exc.detail), headers=getattr(exc, "headers", None)
         )

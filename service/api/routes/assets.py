@@ -11,7 +11,9 @@ from service.assets import asset_public, create_asset, find_asset, list_assets
 from service.problems import problem_responses
 from service.schemas import AssetCreate, AssetList, AssetPublic
 
-router = APIRouter(prefix="/assets", tags=["assets"], responses=problem_responses(401, 403, 422))
+router = APIRouter(
+    prefix="/assets", tags=["assets"], responses=problem_responses(400, 401, 403, 422)
+)
 
 AssetName = Annotated[
     str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")

@@ -34,7 +34,7 @@ from service.schemas import (
 )
 
 router = APIRouter(
-    prefix="/baselines", tags=["baselines"], responses=problem_responses(401, 403, 422)
+    prefix="/baselines", tags=["baselines"], responses=problem_responses(400, 401, 403, 422)
 )
 
 

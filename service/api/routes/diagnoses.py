@@ -13,7 +13,7 @@ from service.problems import problem_responses
 from service.schemas import DiagnosisList, DiagnosisPublic, Name, UtcDatetime, Verdict
 
 router = APIRouter(
-    prefix="/diagnoses", tags=["diagnoses"], responses=problem_responses(401, 403, 422)
+    prefix="/diagnoses", tags=["diagnoses"], responses=problem_responses(400, 401, 403, 422)
 )
 
 

@@ -15,7 +15,7 @@ from service.models import Job
 from service.problems import problem_responses
 from service.schemas import JobList, JobPublic
 
-router = APIRouter(prefix="/jobs", tags=["jobs"], responses=problem_responses(401, 403, 422))
+router = APIRouter(prefix="/jobs", tags=["jobs"], responses=problem_responses(400, 401, 403, 422))
 
 
 def job_public(job: Job) -> JobPublic:

@@ -12,7 +12,7 @@ from service.problems import problem_responses
 from service.schemas import ApiKeyCreate, ApiKeyCreated, ApiKeyList, ApiKeyPublic
 from service.security import create_key, revoke_key
 
-router = APIRouter(prefix="/keys", tags=["keys"], responses=problem_responses(401, 403, 422))
+router = APIRouter(prefix="/keys", tags=["keys"], responses=problem_responses(400, 401, 403, 422))
 
 
 @router.post("", status_code=201, operation_id="create_key")

@@ -39,7 +39,7 @@ from service.schemas import (
 from service.upload import parse_upload
 
 router = APIRouter(
-    prefix="/recordings", tags=["recordings"], responses=problem_responses(401, 403, 422)
+    prefix="/recordings", tags=["recordings"], responses=problem_responses(400, 401, 403, 422)
 )
 
 _UPLOAD_SCHEMA: dict[str, Any] = {

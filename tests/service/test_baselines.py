@@ -1,0 +1,126 @@
+"""Baselines API: listing, detail, atomic activation, job submission and its refusals."""
+
+from __future__ import annotations
+
+import uuid
+from typing import Any
+
+import pytest
+from sqlalchemy import select
+
+from service import analysis
+from service.baseline_records import store_baseline
+from service.models import Asset, Sensor
+from tests.service.conftest import Service
+
+
+def _asset_with_baselines(service: Service) -> tuple[str, list[int]]:
+    name = f"bl-{uuid.uuid4().hex[:8]}"
+    body = {
+        "name": name,
+        "pinion_teeth": 22,
+        "gear_teeth": 47,
+        "sensors": [
+            {
+                "name": "enc",
+                "preset": "driven-encoder",
+                "location": "driven-shaft",
+                "pulses_per_rev": 60,
+            }
+        ],
+    }
+    assert (
+        service.client.post(
+            "/api/v1/assets", json=body, headers=service.headers["writer"]
+        ).status_code
+        == 201
+    )
+    ids = []
+    for seed in (1, 2):
+        with service.sessions.begin() as s:
+            asset = s.scalars(select(Asset).where(Asset.name == name)).one()
+            sensor = s.scalars(select(Sensor).where(Sensor.asset_id == asset.id)).one()
+            row = store_baseline(
+                session=s,
+                sensor=sensor,
+                source="simulation",
+                data={"speeds_hz": [20.0], "seed": seed},
+                provenance={"seed": seed},
+            )
+            ids.append(row.id)
+    return name, ids
+
+
+class TestBaselines:
+    def test_new_baseline_is_active_and_activation_switches(self, service: Service) -> None:
+        name, (b1, b2) = _asset_with_baselines(service)
+        h = service.headers["reader"]
+        listing = service.client.get("/api/v1/baselines", params={"asset": name}, headers=h).json()
+        assert [b["id"] for b in listing["data"]] == [b2, b1]  # newest first
+        assert [b["active"] for b in listing["data"]] == [True, False]
+        detail = service.client.get(f"/api/v1/baselines/{b1}", headers=h).json()
+        assert detail["data"] == {"speeds_hz": [20.0], "seed": 1} and detail["sensor"] == "enc"
+        r = service.client.post(
+            f"/api/v1/baselines/{b1}/activate", headers=service.headers["writer"]
+        )
+        assert r.status_code == 200 and r.json()["active"] is True
+        asset = service.client.get(f"/api/v1/assets/{name}", headers=h).json()
+        assert asset["sensors"][0]["active_baseline_id"] == b1
+
+    def test_reader_cannot_activate(self, service: Service) -> None:
+        _, (b1, _) = _asset_with_baselines(service)
+        r = service.client.post(
+            f"/api/v1/baselines/{b1}/activate", headers=service.headers["reader"]
+        )
+        assert r.status_code == 403
+
+    def test_unknown_404(self, service: Service) -> None:
+        h = service.headers["writer"]
+        assert service.client.get("/api/v1/baselines/2147483647", headers=h).status_code == 404
+        assert (
+            service.client.post("/api/v1/baselines/2147483647/activate", headers=h).status_code
+            == 404
+        )
+
+    @pytest.mark.parametrize(
+        ("body", "field"),
+        [
+            ({"asset": "no-such", "sensor": "driven-encoder"}, "asset"),
+            ({"asset": "beta14-tmc40p", "sensor": "nope"}, "sensor"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": []}, "speeds_hz"),
+            (
+                {"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": [0.5]},
+                "speeds_hz.0",
+            ),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "variants": 0}, "variants"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "seed": -1}, "seed"),
+        ],
+    )
+    def test_simulate_bad_input(self, service: Service, body: dict[str, Any], field: str) -> None:
+        r = service.client.post(
+            "/api/v1/baselines/simulate", json=body, headers=service.headers["writer"]
+        )
+        assert r.status_code == 422 and r.json()["field"] == field
+
+    def test_simulate_accepted_or_unavailable(self, service: Service) -> None:
+        body = {
+            "asset": "beta14-tmc40p",
+            "sensor": "driven-encoder",
+            "speeds_hz": [20.0],
+            "variants": 1,
+        }
+        r = service.client.post(
+            "/api/v1/baselines/simulate", json=body, headers=service.headers["writer"]
+        )
+        if analysis.missing_modules([analysis.SIMULATION_MODULE]):
+            assert r.status_code == 503 and r.json()["code"] == "analysis-unavailable"
+        else:
+            assert r.status_code == 202 and r.json()["kind"] == "baseline-simulate"
+
+    def test_from_recordings_unknown_ids(self, service: Service) -> None:
+        r = service.client.post(
+            "/api/v1/baselines/from-recordings",
+            json={"recording_ids": [2147483600]},
+            headers=service.headers["writer"],
+        )
+        assert r.status_code == 422 and r.json()["field"] == "recording_ids"

@@ -1,0 +1,130 @@
+"""Property-based run over the whole OpenAPI schema (bounded): no 5xx, responses conform.
+
+Runs on its own app and fresh database per backend (random DELETEs must not revoke the
+keys other tests use), seeded with a recording, a diagnosis and a baseline so that GETs
+by id also hit real rows. While the analysis libraries are not installed, a 503
+``analysis-unavailable`` answer is accepted as the declared refusal it is (it is still
+checked against the schema); every other 5xx fails.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import schemathesis
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import GenerationMode
+from schemathesis.checks import not_a_server_error
+from schemathesis.specs.openapi.checks import (
+    content_type_conformance,
+    response_schema_conformance,
+    status_code_conformance,
+)
+from sqlalchemy import select
+
+from service.app import create_app
+from service.baseline_records import store_baseline
+from service.models import Diagnosis, Recording, Sensor, utcnow
+from service.security import create_key
+from tests.service.conftest import fresh_database, make_settings
+
+MAX_EXAMPLES = 8
+MODES = (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)
+
+
+@pytest.fixture(scope="module")
+def fuzz_service(
+    backend: str, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[dict[str, Any]]:
+    tmp: Path = tmp_path_factory.mktemp(f"fuzz-{backend}")
+    db = fresh_database(backend, tmp)
+    app = create_app(make_settings(db.url, tmp / "traces", workers=1))
+    try:
+        with TestClient(app):
+            with app.state.sessions.begin() as s:
+                key = create_key(session=s, role="admin").secret
+                sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
+                b = store_baseline(
+                    session=s, sensor=sensor, source="simulation", data={"bands": []}, provenance={}
+                )
+                for i in range(3):
+                    rec = Recording(
+                        asset_id=sensor.asset_id,
+                        sensor_id=sensor.id,
+                        sha256=f"{i:064x}",
+                        size_bytes=3,
+                        format="npy",
+                        sample_rate_hz=1e5,
+                        recorded_at=utcnow(),
+                        extraction={"shaft_hz": 10.0},
+                    )
+                    s.add(rec)
+                    s.flush()
+                    s.add(
+                        Diagnosis(
+                            recording_id=rec.id,
+                            asset_id=sensor.asset_id,
+                            sensor_id=sensor.id,
+                            baseline_id=b.id,
+                            verdict="normal",
+                            crank_hz=21.4,
+                            findings=[],
+                            detail={},
+                            recorded_at=rec.recorded_at,
+                        )
+                    )
+            yield {"app": app, "headers": {"X-API-Key": key}}
+    finally:
+        db.drop()
+
+
+CONFORMANCE = [status_code_conformance, content_type_conformance, response_schema_conformance]
+
+
+def _declared_unavailable(response: Any) -> bool:
+    if response.status_code != 503:
+        return False
+    try:
+        return bool(response.json().get("code") == "analysis-unavailable")
+    except ValueError:
+        return False
+
+
+def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
+    """Every operation, ``MAX_EXAMPLES`` generated cases each (deterministic)."""
+    schema = schemathesis.openapi.from_asgi("/openapi.json", fuzz_service["app"])
+    failures: dict[str, str] = {}
+    n_ops = 0
+    for result, mode in itertools.product(list(schema.get_all_operations()), MODES):
+        operation = result.ok()
+        n_ops += mode is GenerationMode.POSITIVE
+
+        @given(case=operation.as_strategy(generation_mode=mode))
+        @settings(
+            max_examples=MAX_EXAMPLES,
+            deadline=None,
+            derandomize=True,
+            database=None,
+            suppress_health_check=list(HealthCheck),
+        )
+        def run(case: Any) -> None:
+            response = case.call(headers=dict(fuzz_service["headers"]))
+            checks = list(CONFORMANCE)
+            if not _declared_unavailable(response):
+                checks.append(not_a_server_error)
+            case.validate_response(response, checks=checks)
+
+        try:
+            run()
+        except Unsatisfiable:
+            assert mode is GenerationMode.NEGATIVE  # nothing to negate (e.g. /health)
+        except Exception as exc:  # collect every operation's failure, then report all
+            failures[f"{operation.label} ({mode})"] = str(exc)[:2000]
+    assert n_ops >= 19
+    assert not failures, "\n\n".join(f"{k}:\n{v}" for k, v in failures.items())
