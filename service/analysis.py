@@ -13,6 +13,7 @@ Everything returned is plain JSON-ready data (finite floats, lists, dicts).
 from __future__ import annotations
 
 import importlib
+import inspect
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -58,9 +59,7 @@ def _module(name: str) -> ModuleType:
         return importlib.import_module(name)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (name == exc.name or name.startswith(exc.name + ".")):
-            raise AnalysisUnavailable(
-                f"the analysis module {name} is not installed in this build"
-            ) from exc
+            raise AnalysisUnavailable(f"the analysis module {name} is not installed in this build") from exc
         raise
 
 
@@ -109,6 +108,9 @@ class SensorSpec:
     crank_ratio : float
         Crankshaft frequency over the sensor shaft's frequency (47/22 for the
         driven-shaft encoder of the reference rig, 1 on the flywheel).
+    driven_ratio : float
+        Driven-shaft frequency over crankshaft frequency, pinion/gear teeth
+        (22/47 on the reference rig); places the n·f_driven components.
     """
 
     preset: str
@@ -116,6 +118,7 @@ class SensorSpec:
     threshold_v: float | None
     hysteresis_v: float | None
     crank_ratio: float
+    driven_ratio: float = 22.0 / 47.0
 
 
 @dataclass(frozen=True)
@@ -142,9 +145,7 @@ def _sensor_config(spec: SensorSpec) -> Any:
         overrides["hysteresis_v"] = spec.hysteresis_v
     # The library's crank_ratio may be defined either way round; follow the preset's.
     lib_ratio = float(getattr(preset, "crank_ratio", spec.crank_ratio))
-    ratio = (
-        spec.crank_ratio if (lib_ratio >= 1) == (spec.crank_ratio >= 1) else 1 / spec.crank_ratio
-    )
+    ratio = spec.crank_ratio if (lib_ratio >= 1) == (spec.crank_ratio >= 1) else 1 / spec.crank_ratio
     if not math.isclose(ratio, lib_ratio, rel_tol=1e-9):
         overrides["crank_ratio"] = ratio
     return sensors.sensor_config(spec.preset, **overrides)
@@ -159,24 +160,36 @@ def _read(
     format: str | None,
 ) -> Any:
     readers = _module("diagnostics.readers")
-    return readers.read_trace(
-        path, format=format, sample_rate_hz=sample_rate_hz, channel=channel, filename=filename
-    )
+    return readers.read_trace(path, format=format, sample_rate_hz=sample_rate_hz, channel=channel, filename=filename)
 
 
-def _features(extraction: Any) -> Any:
+def _accepts(fn: Callable[..., Any], name: str) -> bool:
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _extract(trace: Any, spec: SensorSpec) -> Any:
+    extract_mod = _module("diagnostics.extract")
+    kwargs: dict[str, Any] = {}
+    if _accepts(extract_mod.extract, "gear_ratio"):
+        kwargs["gear_ratio"] = spec.driven_ratio
+    return extract_mod.extract(trace, _sensor_config(spec), **kwargs)
+
+
+def _features(extraction: Any, spec: SensorSpec) -> Any:
     features = _module("diagnostics.features")
-    for name in ("from_extraction", "compute_features", "features_from_extraction"):
-        fn = getattr(features, name, None)
-        if callable(fn):
-            return fn(extraction)
-    cls = getattr(features, "Features", None)
-    fn = getattr(cls, "from_extraction", None)
-    if callable(fn):
-        return fn(extraction)
-    raise AnalysisUnavailable(
-        "diagnostics.features has no way to build Features from an extraction"
-    )
+    fn = getattr(features, "features_from_extraction", None)
+    if not callable(fn):
+        raise AnalysisUnavailable("diagnostics.features has no features_from_extraction()")
+    kwargs: dict[str, Any] = {}
+    if _accepts(fn, "gear_ratio"):
+        kwargs["gear_ratio"] = spec.driven_ratio
+    limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
+    if limit is not None and _accepts(fn, "harmonic_limit_hz"):
+        kwargs["harmonic_limit_hz"] = float(limit)
+    return fn(extraction, **kwargs)
 
 
 def analyse_trace(
@@ -208,11 +221,8 @@ def analyse_trace(
     format : str, optional
         Explicit format name.
     """
-    extract_mod = _module("diagnostics.extract")
-    trace = _read(
-        path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format
-    )
-    extraction = extract_mod.extract(trace, _sensor_config(spec))
+    trace = _read(path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format)
+    extraction = _extract(trace, spec)
     ext = plain(extraction)
     ext.pop("ias_time_s", None)
     ext.pop("ias_deg_s", None)
@@ -227,7 +237,7 @@ def analyse_trace(
     else:
         baseline_mod = _module("diagnostics.baseline")
         rules = _module("diagnostics.rules")
-        diagnosis = rules.diagnose(_features(extraction), baseline_mod.Baseline.from_dict(baseline))
+        diagnosis = rules.diagnose(_features(extraction, spec), baseline_mod.Baseline.from_dict(baseline))
         diag = plain(diagnosis)
         verdict = str(diagnosis.verdict)
         crank_hz = plain(float(diagnosis.crank_hz)) if diagnosis.crank_hz is not None else None
@@ -253,16 +263,11 @@ def _extract_ias(
     channel: str | None,
     format: str | None,
 ) -> Any:
-    extract_mod = _module("diagnostics.extract")
-    trace = _read(
-        path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format
-    )
-    return extract_mod.extract(trace, _sensor_config(spec))
+    trace = _read(path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format)
+    return _extract(trace, spec)
 
 
-def _decimate_minmax(
-    x: np.ndarray, y: np.ndarray, max_points: int
-) -> tuple[np.ndarray, np.ndarray]:
+def _decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep at most ``max_points`` points, keeping each block's extremes of ``y``."""
     n = y.size
     if n <= max_points:
@@ -331,9 +336,7 @@ def ias_spectrum(
         format=format,
     )
     spectrum = _module("diagnostics.spectrum")
-    freqs, amps = spectrum.amplitude_spectrum(
-        np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz)
-    )
+    freqs, amps = spectrum.amplitude_spectrum(np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz))
     freqs = np.asarray(freqs, dtype=float)
     amps = np.asarray(amps, dtype=float)
     keep = freqs <= max_hz
@@ -401,7 +404,7 @@ def baseline_from_recordings(
             channel=t.get("channel"),
             format=t.get("format"),
         )
-        feats.append(_features(ex))
+        feats.append(_features(ex, spec))
         progress((i + 1) / (len(traces) + 1))
     baseline = builder(feats, asset=asset, sensor=sensor)
     return dict(plain(baseline))

@@ -35,37 +35,28 @@ def find_asset(*, session: Session, name: str, field: str | None = "asset") -> A
 
 def find_sensor(*, session: Session, asset: Asset, name: str, field: str = "sensor") -> Sensor:
     """The sensor ``name`` of ``asset``; 422 naming ``field`` (and the known ones) if unknown."""
-    sensor = session.scalars(
-        select(Sensor).where(Sensor.asset_id == asset.id, Sensor.name == name)
-    ).one_or_none()
+    sensor = session.scalars(select(Sensor).where(Sensor.asset_id == asset.id, Sensor.name == name)).one_or_none()
     if sensor is None:
-        known = ", ".join(
-            session.scalars(
-                select(Sensor.name).where(Sensor.asset_id == asset.id).order_by(Sensor.name)
-            )
-        )
-        raise InvalidInput(
-            f"asset {asset.name!r} has no sensor {name!r} (it has: {known or 'none'})", field=field
-        )
+        known = ", ".join(session.scalars(select(Sensor.name).where(Sensor.asset_id == asset.id).order_by(Sensor.name)))
+        raise InvalidInput(f"asset {asset.name!r} has no sensor {name!r} (it has: {known or 'none'})", field=field)
     return sensor
 
 
-def sensor_spec(sensor: Sensor) -> SensorSpec:
-    """The analysis settings of a sensor row."""
+def sensor_spec(sensor: Sensor, asset: Asset) -> SensorSpec:
+    """The analysis settings of a sensor row of ``asset``."""
     return SensorSpec(
         preset=sensor.preset,
         pulses_per_rev=sensor.pulses_per_rev,
         threshold_v=sensor.threshold_v,
         hysteresis_v=sensor.hysteresis_v,
         crank_ratio=sensor.crank_ratio,
+        driven_ratio=asset.pinion_teeth / asset.gear_teeth,
     )
 
 
 def asset_public(*, session: Session, asset: Asset) -> AssetPublic:
     """The public view of an asset with its sensors."""
-    sensors = session.scalars(
-        select(Sensor).where(Sensor.asset_id == asset.id).order_by(Sensor.id)
-    ).all()
+    sensors = session.scalars(select(Sensor).where(Sensor.asset_id == asset.id).order_by(Sensor.id)).all()
     return AssetPublic(
         id=asset.id,
         name=asset.name,

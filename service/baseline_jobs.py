@@ -26,7 +26,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
     with ctx.sessions() as session:
         asset = find_asset(session=session, name=p["asset"])
         sensor = find_sensor(session=session, asset=asset, name=p["sensor"])
-        asset_params, spec, sensor_id = dict(asset.params), sensor_spec(sensor), sensor.id
+        asset_params, spec, sensor_id = dict(asset.params), sensor_spec(sensor, asset), sensor.id
         asset_params.update(pinion_teeth=asset.pinion_teeth, gear_teeth=asset.gear_teeth)
     data = analysis.simulate_baseline(
         asset_params=asset_params,
@@ -82,15 +82,12 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         asset = session.get(Asset, sensor.asset_id)
         assert asset is not None
         spec, sensor_id, asset_name, sensor_name = (
-            sensor_spec(sensor),
+            sensor_spec(sensor, asset),
             sensor.id,
             asset.name,
             sensor.name,
         )
-        traces = [
-            {**read_options(r), "path": str(ctx.store.path_for(r.sha256)), "recording_id": r.id}
-            for r in recs
-        ]
+        traces = [{**read_options(r), "path": str(ctx.store.path_for(r.sha256)), "recording_id": r.id} for r in recs]
     data = analysis.baseline_from_recordings(
         traces, spec=spec, asset=asset_name, sensor=sensor_name, progress=ctx.progress
     )

@@ -70,9 +70,7 @@ def read_options(recording: Recording) -> dict[str, Any]:
 
 def _latest_diagnosis(session: Session, recording_id: int) -> Diagnosis | None:
     return session.scalars(
-        select(Diagnosis)
-        .where(Diagnosis.recording_id == recording_id)
-        .order_by(Diagnosis.id.desc())
+        select(Diagnosis).where(Diagnosis.recording_id == recording_id).order_by(Diagnosis.id.desc())
     ).first()
 
 
@@ -157,7 +155,7 @@ def ingest(
             asset = find_asset(session=session, name=form.asset)
             sensor = find_sensor(session=session, asset=asset, name=form.sensor)
             asset_id, sensor_id = asset.id, sensor.id
-            spec = sensor_spec(sensor)
+            spec = sensor_spec(sensor, asset)
             baseline_id = sensor.active_baseline_id
             baseline_data = None
             if baseline_id is not None:
@@ -225,8 +223,6 @@ def ingest(
             return Ingested(recording_public(session=session, recording=other), False)
     with sessions() as session:
         return Ingested(
-            recording_public(
-                session=session, recording=get_recording(session=session, recording_id=rec_id)
-            ),
+            recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
             True,
         )

@@ -35,9 +35,7 @@ BOUNDARY = "iasmonTestBoundary7d1f"
 def multipart_body(fields: dict[str, str], file: bytes | None, filename: str = "t.npy") -> bytes:
     out = io.BytesIO()
     for k, v in fields.items():
-        out.write(
-            f'--{BOUNDARY}\r\nContent-Disposition: form-data; name="{k}"\r\n\r\n{v}\r\n'.encode()
-        )
+        out.write(f'--{BOUNDARY}\r\nContent-Disposition: form-data; name="{k}"\r\n\r\n{v}\r\n'.encode())
     if file is not None:
         out.write(
             f"--{BOUNDARY}\r\nContent-Disposition: form-data; "
@@ -49,9 +47,7 @@ def multipart_body(fields: dict[str, str], file: bytes | None, filename: str = "
     return out.getvalue()
 
 
-def asgi_post(
-    app: Any, chunks: list[bytes], headers: list[tuple[bytes, bytes]]
-) -> tuple[int, int, bytes]:
+def asgi_post(app: Any, chunks: list[bytes], headers: list[tuple[bytes, bytes]]) -> tuple[int, int, bytes]:
     """POST /api/v1/recordings through raw ASGI; returns (status, chunks consumed, body)."""
     consumed = 0
     sent: list[dict[str, Any]] = []
@@ -103,9 +99,7 @@ def small_limit(service: Service) -> Iterator[int]:
         app.state.settings = original  # type: ignore[attr-defined]
 
 
-def _post(
-    service: Service, fields: dict[str, str], file: tuple[str, bytes] | None, role: str = "writer"
-) -> Any:
+def _post(service: Service, fields: dict[str, str], file: tuple[str, bytes] | None, role: str = "writer") -> Any:
     if file is None:  # httpx would not send multipart without a file
         return service.client.post(
             "/api/v1/recordings",
@@ -115,18 +109,14 @@ def _post(
                 "content-type": f"multipart/form-data; boundary={BOUNDARY}",
             },
         )
-    return service.client.post(
-        "/api/v1/recordings", data=fields, files={"file": file}, headers=service.headers[role]
-    )
+    return service.client.post("/api/v1/recordings", data=fields, files={"file": file}, headers=service.headers[role])
 
 
 REF = {"asset": "beta14-tmc40p", "sensor": "driven-encoder"}
 
 
 class TestSizeLimit:
-    def test_declared_length_refused_before_reading(
-        self, service: Service, small_limit: int
-    ) -> None:
+    def test_declared_length_refused_before_reading(self, service: Service, small_limit: int) -> None:
         before = service.snapshot()
         body = multipart_body(REF, b"\0" * (2 * small_limit))
         chunks = [body[i : i + 65536] for i in range(0, len(body), 65536)]
@@ -282,9 +272,7 @@ class TestPersistence:
         )
         assert first.created and first.recording.sha256 == digest
         assert store.path_for(digest).read_bytes() == data
-        assert (
-            first.recording.diagnosis is not None and first.recording.diagnosis.verdict == "normal"
-        )
+        assert first.recording.diagnosis is not None and first.recording.diagnosis.verdict == "normal"
         after_first = service.snapshot()
         assert after_first[:2] == (recs0 + 1, diags0 + 1)
         assert not any(f.startswith("tmp/") for f in after_first[2])
@@ -345,9 +333,7 @@ class TestPersistence:
             )
         assert service.snapshot() == before
 
-    def test_http_route_201_then_200(
-        self, service: Service, monkeypatch: pytest.MonkeyPatch
-    ) -> None:
+    def test_http_route_201_then_200(self, service: Service, monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.setattr(analysis, "analyse_trace", _stand_in())
         data = np.random.default_rng(3).bytes(30_000)
         fields = {**REF, "recorded_at": "2026-05-01T08:00:00+02:00", "note": "stand-in"}
@@ -359,9 +345,7 @@ class TestPersistence:
         assert body["diagnosis"]["recording_id"] == body["id"]
         r2 = _post(service, fields, ("y.npy", data))
         assert r2.status_code == 200 and r2.json()["id"] == body["id"]
-        got = service.client.get(
-            f"/api/v1/recordings/{body['id']}", headers=service.headers["reader"]
-        )
+        got = service.client.get(f"/api/v1/recordings/{body['id']}", headers=service.headers["reader"])
         assert got.status_code == 200 and got.json()["note"] == "stand-in"
 
 
@@ -395,9 +379,7 @@ class TestRealAnalysis:
         assert_allclose(ext["shaft_hz"], 10.0, rtol=1e-4)
         assert_allclose(ext["crank_hz"], 10.0 * 47 / 22, rtol=1e-4)
         assert r.json()["diagnosis"]["verdict"] in {"no-baseline", "normal"}
-        ias = service.client.get(
-            f"/api/v1/recordings/{r.json()['id']}/ias", headers=service.headers["reader"]
-        )
+        ias = service.client.get(f"/api/v1/recordings/{r.json()['id']}/ias", headers=service.headers["reader"])
         assert ias.status_code == 200 and len(ias.json()["ias_deg_s"]) > 0
 
     @pytest.mark.parametrize(
@@ -422,3 +404,70 @@ class TestRealAnalysis:
         assert r.status_code == 422, r.text
         assert r.json()["code"] and r.json()["detail"]
         assert service.snapshot() == before
+
+
+def tone_pulses(crank_hz: float, half_order_deg_s: float, fs: float, duration_s: float, seed: int) -> np.ndarray:
+    """0/5 V pulses of the 60-hole driven-shaft encoder; the shaft speed carries a tone of
+    ``half_order_deg_s`` (°/s amplitude) at 0.5 × the crank frequency, plus a little noise."""
+    rng = np.random.default_rng(seed)
+    shaft_hz = crank_hz * 22 / 47
+    fm = 0.5 * crank_hz
+    t = np.arange(int(fs * duration_s)) / fs
+    amp_rad = np.deg2rad(half_order_deg_s) / (2 * np.pi * fm)  # angle amplitude, rad
+    theta = 2 * np.pi * shaft_hz * t + amp_rad * np.sin(2 * np.pi * fm * t)
+    v = np.where((theta * 60 / (2 * np.pi)) % 1.0 < 0.5, 5.0, 0.0)
+    return (v + 0.05 * rng.standard_normal(t.size)).astype(np.float32)
+
+
+class TestRealBaseline:
+    """Normal recordings → baseline job → verdicts (skipped until the libraries land)."""
+
+    def test_from_recordings_then_normal_and_misfire(self, service: Service) -> None:
+        _require_analysis()
+        from tests.service.test_jobs import wait_job
+
+        name = f"e2e-{hashlib.sha256(str(id(service)).encode()).hexdigest()[:8]}"
+        body = {
+            "name": name,
+            "pinion_teeth": 22,
+            "gear_teeth": 47,
+            "sensors": [
+                {
+                    "name": "enc",
+                    "preset": "driven-encoder",
+                    "location": "driven-shaft",
+                    "pulses_per_rev": 60,
+                    "threshold_v": 2.5,
+                }
+            ],
+        }
+        w = service.headers["writer"]
+        assert service.client.post("/api/v1/assets", json=body, headers=w).status_code == 201
+        fields = {"asset": name, "sensor": "enc", "sample_rate_hz": "102400"}
+        ids = []
+        for i, (f, a) in enumerate([(20.0, 100.0), (20.2, 104.0), (20.4, 98.0), (20.6, 102.0)]):
+            x = tone_pulses(f, a, 102400.0, 4.0, seed=i)
+            r = _post(service, fields, (f"n{i}.npy", _npy(x)))
+            assert r.status_code == 201, r.text
+            assert r.json()["diagnosis"]["verdict"] == "no-baseline"
+            assert_allclose(r.json()["extraction"]["components"]["0.5x"], a, rtol=0.02)
+            ids.append(r.json()["id"])
+        r = service.client.post("/api/v1/baselines/from-recordings", json={"recording_ids": ids}, headers=w)
+        assert r.status_code == 202, r.text
+        job = wait_job(service.client, w, r.json()["id"], {"succeeded", "failed"}, timeout_s=60)
+        assert job["status"] == "succeeded", job
+        asset = service.client.get(f"/api/v1/assets/{name}", headers=w).json()
+        assert asset["sensors"][0]["active_baseline_id"] == job["baseline_id"]
+        normal = _post(service, fields, ("ok.npy", _npy(tone_pulses(20.3, 101.0, 102400.0, 4.0, 9))))
+        misfire = _post(service, fields, ("mf.npy", _npy(tone_pulses(20.3, 50.0, 102400.0, 4.0, 10))))
+        assert normal.status_code == misfire.status_code == 201
+        assert normal.json()["diagnosis"]["verdict"] == "normal", normal.json()["diagnosis"]
+        assert misfire.json()["diagnosis"]["verdict"] == "misfire", misfire.json()["diagnosis"]
+        assert misfire.json()["diagnosis"]["baseline_id"] == job["baseline_id"]
+        spec = service.client.get(
+            f"/api/v1/recordings/{misfire.json()['id']}/spectrum",
+            params={"max_hz": 50},
+            headers=w,
+        ).json()
+        freqs, amps = np.array(spec["freqs_hz"]), np.array(spec["amps_deg_s"])
+        assert_allclose(freqs[np.argmax(amps * (freqs > 1))], 0.5 * 20.3, atol=0.3)

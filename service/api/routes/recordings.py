@@ -19,7 +19,7 @@ from service.api.deps import (
 from service.api.routes._ids import RowId
 from service.assets import sensor_spec
 from service.errors import InvalidInput
-from service.models import Sensor
+from service.models import Asset, Sensor
 from service.problems import problem_responses
 from service.recordings import (
     get_recording,
@@ -38,9 +38,7 @@ from service.schemas import (
 )
 from service.upload import parse_upload
 
-router = APIRouter(
-    prefix="/recordings", tags=["recordings"], responses=problem_responses(400, 401, 403, 422)
-)
+router = APIRouter(prefix="/recordings", tags=["recordings"], responses=problem_responses(400, 401, 403, 422))
 
 _UPLOAD_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -114,9 +112,7 @@ async def create_recording(
 
 
 @router.get("/{recording_id}", operation_id="get_recording", responses=problem_responses(404))
-def get_recording_route(
-    recording_id: RowId, session: SessionDep, _key: ReaderKeyDep
-) -> RecordingPublic:
+def get_recording_route(recording_id: RowId, session: SessionDep, _key: ReaderKeyDep) -> RecordingPublic:
     """One recording with its extraction and latest diagnosis."""
     rec = get_recording(session=session, recording_id=recording_id)
     return recording_public(session=session, recording=rec)
@@ -125,7 +121,8 @@ def get_recording_route(
 def _trace_args(session: Any, store: Any, recording_id: int) -> tuple[Any, Any, dict[str, Any]]:
     rec = get_recording(session=session, recording_id=recording_id)
     sensor = session.get(Sensor, rec.sensor_id)
-    return trace_path(store=store, recording=rec), sensor_spec(sensor), read_options(rec)
+    asset = session.get(Asset, rec.asset_id)
+    return trace_path(store=store, recording=rec), sensor_spec(sensor, asset), read_options(rec)
 
 
 @router.get(
