@@ -362,9 +362,20 @@ def simulate_baseline(
 ) -> dict[str, Any]:
     """A baseline from simulation (long: minutes), as ``Baseline.to_dict()`` data."""
     orchestration = _module(SIMULATION_MODULE)
+    # Contract: simulate_baseline(asset params, sensor, speeds_hz, variants, seed, progress).
+    # The sensor is passed as its preset name (the synthesis follows the preset), with the
+    # service's names and the sensor's settings in the parameters.
+    params = {
+        **asset_params,
+        "asset": asset,
+        "sensor_name": sensor,
+        "pulses_per_rev": spec.pulses_per_rev,
+        "threshold_v": spec.threshold_v,
+        "driven_ratio": spec.driven_ratio,
+    }
     baseline = orchestration.simulate_baseline(
-        {**asset_params, "asset": asset},
-        sensor,
+        params,
+        spec.preset,
         list(speeds_hz),
         variants,
         seed,

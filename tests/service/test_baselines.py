@@ -29,12 +29,7 @@ def _asset_with_baselines(service: Service) -> tuple[str, list[int]]:
             }
         ],
     }
-    assert (
-        service.client.post(
-            "/api/v1/assets", json=body, headers=service.headers["writer"]
-        ).status_code
-        == 201
-    )
+    assert service.client.post("/api/v1/assets", json=body, headers=service.headers["writer"]).status_code == 201
     ids = []
     for seed in (1, 2):
         with service.sessions.begin() as s:
@@ -60,27 +55,20 @@ class TestBaselines:
         assert [b["active"] for b in listing["data"]] == [True, False]
         detail = service.client.get(f"/api/v1/baselines/{b1}", headers=h).json()
         assert detail["data"] == {"speeds_hz": [20.0], "seed": 1} and detail["sensor"] == "enc"
-        r = service.client.post(
-            f"/api/v1/baselines/{b1}/activate", headers=service.headers["writer"]
-        )
+        r = service.client.post(f"/api/v1/baselines/{b1}/activate", headers=service.headers["writer"])
         assert r.status_code == 200 and r.json()["active"] is True
         asset = service.client.get(f"/api/v1/assets/{name}", headers=h).json()
         assert asset["sensors"][0]["active_baseline_id"] == b1
 
     def test_reader_cannot_activate(self, service: Service) -> None:
         _, (b1, _) = _asset_with_baselines(service)
-        r = service.client.post(
-            f"/api/v1/baselines/{b1}/activate", headers=service.headers["reader"]
-        )
+        r = service.client.post(f"/api/v1/baselines/{b1}/activate", headers=service.headers["reader"])
         assert r.status_code == 403
 
     def test_unknown_404(self, service: Service) -> None:
         h = service.headers["writer"]
         assert service.client.get("/api/v1/baselines/2147483647", headers=h).status_code == 404
-        assert (
-            service.client.post("/api/v1/baselines/2147483647/activate", headers=h).status_code
-            == 404
-        )
+        assert service.client.post("/api/v1/baselines/2147483647/activate", headers=h).status_code == 404
 
     @pytest.mark.parametrize(
         ("body", "field"),
@@ -97,9 +85,7 @@ class TestBaselines:
         ],
     )
     def test_simulate_bad_input(self, service: Service, body: dict[str, Any], field: str) -> None:
-        r = service.client.post(
-            "/api/v1/baselines/simulate", json=body, headers=service.headers["writer"]
-        )
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
         assert r.status_code == 422 and r.json()["field"] == field
 
     def test_simulate_accepted_or_unavailable(self, service: Service) -> None:
@@ -109,9 +95,7 @@ class TestBaselines:
             "speeds_hz": [20.0],
             "variants": 1,
         }
-        r = service.client.post(
-            "/api/v1/baselines/simulate", json=body, headers=service.headers["writer"]
-        )
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
         if analysis.missing_modules([analysis.SIMULATION_MODULE]):
             assert r.status_code == 503 and r.json()["code"] == "analysis-unavailable"
         else:
@@ -124,3 +108,24 @@ class TestBaselines:
             headers=service.headers["writer"],
         )
         assert r.status_code == 422 and r.json()["field"] == "recording_ids"
+
+
+class TestSimulatedBaselineJob:
+    """The simulation orchestration (the lead's service/baselines.py) run as a job.
+
+    Skipped until that module is on main.
+    """
+
+    def test_small_simulation_job_activates_baseline(self, service: Service) -> None:
+        pytest.importorskip("service.baselines", reason="service/baselines.py is not on main yet")
+        from tests.service.test_jobs import wait_job
+
+        w = service.headers["writer"]
+        body = {"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": [20.0], "variants": 2, "seed": 3}
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=w)
+        assert r.status_code == 202, r.text
+        job = wait_job(service.client, w, r.json()["id"], {"succeeded", "failed"}, timeout_s=80)
+        assert job["status"] == "succeeded", job
+        assert job["progress"] == 1.0 and job["baseline_id"] is not None
+        b = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()
+        assert b["active"] and b["source"] == "simulation" and b["provenance"]["seed"] == 3
