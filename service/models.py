@@ -190,6 +190,7 @@ class Diagnosis(Base):
         Index("ix_diagnoses_recorded_at_id", "recorded_at", "id"),
         Index("ix_diagnoses_asset_sensor_recorded", "asset_id", "sensor_id", "recorded_at", "id"),
         Index("ix_diagnoses_verdict_recorded", "verdict", "recorded_at", "id"),
+        Index("ix_diagnoses_asset_recorded", "asset_id", "recorded_at", "id"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
