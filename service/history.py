@@ -73,20 +73,31 @@ def decode_cursor(cursor: str) -> tuple[dt.datetime, int]:
 
 def _summary_columns() -> Any:
     return (
-        select(Diagnosis, Asset.name, Sensor.name)
+        select(
+            Diagnosis.id,
+            Diagnosis.recording_id,
+            Diagnosis.baseline_id,
+            Diagnosis.verdict,
+            Diagnosis.crank_hz,
+            Diagnosis.recorded_at,
+            Diagnosis.created_at,
+            Asset.name.label("asset"),
+            Sensor.name.label("sensor"),
+        )
         .join(Asset, Asset.id == Diagnosis.asset_id)
         .join(Sensor, Sensor.id == Diagnosis.sensor_id)
     )
 
 
-def _summary(row: Diagnosis, asset: str, sensor: str) -> DiagnosisSummary:
+def _summary(row: Any, asset: str, sensor: str) -> DiagnosisSummary:
+    """Summary from a Diagnosis row or a selected row with the same attribute names."""
     return DiagnosisSummary(
         id=row.id,
         recording_id=row.recording_id,
         asset=asset,
         sensor=sensor,
         baseline_id=row.baseline_id,
-        verdict=row.verdict,  # type: ignore[arg-type]
+        verdict=row.verdict,
         crank_hz=row.crank_hz,
         recorded_at=row.recorded_at,
         created_at=row.created_at,
@@ -136,7 +147,7 @@ def list_diagnoses(
         )
     stmt = stmt.order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(limit + 1)
     rows = session.execute(stmt).all()
-    page = [_summary(d, a, s) for d, a, s in rows[:limit]]
+    page = [_summary(r, r.asset, r.sensor) for r in rows[:limit]]
     next_cursor = (
         encode_cursor(page[-1].recorded_at, page[-1].id) if len(rows) > limit and page else None
     )
