@@ -207,7 +207,7 @@ def ingest(
                     verdict=result.verdict,
                     crank_hz=result.crank_hz,
                     findings=result.findings,
-                    detail=result.diagnosis,
+                    detail={k: v for k, v in result.diagnosis.items() if k != "findings"},
                     recorded_at=recorded_at,
                     created_at=now,
                 )
