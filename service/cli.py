@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import typer
 
-import service.commands.keys
-import service.commands.serve
-from service.commands import model
+from service.commands import extract, keys, model, serve
 
 app = typer.Typer(
     name="iasmon",
@@ -21,8 +19,9 @@ app = typer.Typer(
 )
 
 model.register(app)
-service.commands.serve.register(app)
-service.commands.keys.register(app)
+extract.register(app)
+serve.register(app)
+keys.register(app)
 
 
 def main() -> None:
