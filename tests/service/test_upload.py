@@ -349,8 +349,12 @@ class TestPersistence:
         assert got.status_code == 200 and got.json()["note"] == "stand-in"
 
 
-def _require_analysis() -> None:
-    for name in analysis.REQUIRED_MODULES:
+EXTRACTION_MODULES = ("diagnostics.readers", "diagnostics.sensors", "diagnostics.extract", "diagnostics.spectrum")
+RULE_MODULES = ("diagnostics.features", "diagnostics.baseline", "diagnostics.rules")
+
+
+def _require(*modules: str) -> None:
+    for name in modules:
         pytest.importorskip(name, reason=f"{name} is not on main yet (issues 4/5)")
 
 
@@ -371,7 +375,7 @@ class TestRealAnalysis:
     """End to end through the diagnostics libraries (skipped until they land on main)."""
 
     def test_upload_extracts_known_speed(self, service: Service) -> None:
-        _require_analysis()
+        _require(*EXTRACTION_MODULES)
         x = square_pulses(10.0, 60, 102400.0, 4.0)
         r = _post(service, {**REF, "sample_rate_hz": "102400"}, ("steady.npy", _npy(x)))
         assert r.status_code == 201, r.text
@@ -398,7 +402,7 @@ class TestRealAnalysis:
     def test_bad_traces_422_nothing_kept(
         self, service: Service, name: str, data: bytes, fields: dict[str, str]
     ) -> None:
-        _require_analysis()
+        _require(*EXTRACTION_MODULES)
         before = service.snapshot()
         r = _post(service, {**REF, **fields}, (name, data))
         assert r.status_code == 422, r.text
@@ -423,7 +427,7 @@ class TestRealBaseline:
     """Normal recordings → baseline job → verdicts (skipped until the libraries land)."""
 
     def test_from_recordings_then_normal_and_misfire(self, service: Service) -> None:
-        _require_analysis()
+        _require(*EXTRACTION_MODULES, *RULE_MODULES)
         from tests.service.test_jobs import wait_job
 
         name = f"e2e-{hashlib.sha256(str(id(service)).encode()).hexdigest()[:8]}"
