@@ -13,6 +13,7 @@ Everything returned is plain JSON-ready data (finite floats, lists, dicts).
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
 import itertools
 import math
@@ -64,12 +65,14 @@ def _module(name: str) -> ModuleType:
 
 
 def missing_modules(names: Sequence[str] = REQUIRED_MODULES) -> list[str]:
-    """The library modules of ``names`` that cannot be imported."""
+    """The modules of ``names`` that are not installed (found without importing them)."""
     out = []
     for name in names:
         try:
-            _module(name)
-        except AnalysisUnavailable:
+            found = importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:
+            found = False
+        if not found:
             out.append(name)
     return out
 

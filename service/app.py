@@ -62,9 +62,7 @@ def queue_missing_baselines(*, session: Session) -> list[int]:
     pending = {
         (j.params.get("asset"), j.params.get("sensor"))
         for j in session.scalars(
-            select(Job).where(
-                Job.kind == "baseline-simulate", Job.status.in_(("queued", "running"))
-            )
+            select(Job).where(Job.kind == "baseline-simulate", Job.status.in_(("queued", "running")))
         )
     }
     created = []
@@ -98,6 +96,8 @@ def start_runtime(settings: Settings) -> Runtime:
     migrate(engine)
     sessions = make_session_factory(engine)
     store = TraceStore(settings.trace_dir)
+    if stale := store.clean_tmp():
+        log.warning("removed %d unfinished upload(s) left by a previous run", stale)
     with sessions.begin() as session:
         issued = ensure_admin_key(session=session)
         secret = issued.secret if issued else None

@@ -92,6 +92,17 @@ class TraceStore:
         # file another request has just committed a row for (single service process).
         self._lock = threading.Lock()
 
+    def clean_tmp(self) -> int:
+        """Delete uploads left in flight by a previous process; returns how many.
+
+        Call only when no upload is in progress (on start).
+        """
+        n = 0
+        for path in self.tmp_dir.glob("upload-*.part"):
+            path.unlink(missing_ok=True)
+            n += 1
+        return n
+
     def path_for(self, sha256: str) -> Path:
         """Where the file of digest ``sha256`` lives."""
         if len(sha256) != 64 or not set(sha256) <= _HEX:

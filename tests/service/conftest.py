@@ -96,9 +96,7 @@ class Service:
             recs = s.scalar(select(func.count()).select_from(Recording)) or 0
             diags = s.scalar(select(func.count()).select_from(Diagnosis)) or 0
         files = sorted(
-            str(p.relative_to(self.settings.trace_dir))
-            for p in Path(self.settings.trace_dir).rglob("*")
-            if p.is_file()
+            str(p.relative_to(self.settings.trace_dir)) for p in Path(self.settings.trace_dir).rglob("*") if p.is_file()
         )
         return recs, diags, files
 

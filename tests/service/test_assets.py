@@ -47,28 +47,20 @@ class TestAssets:
 
     def test_create_and_list(self, service: Service) -> None:
         name = f"rig-{uuid.uuid4().hex[:8]}"
-        r = service.client.post(
-            "/api/v1/assets", json=_new_asset(name), headers=service.headers["writer"]
-        )
+        r = service.client.post("/api/v1/assets", json=_new_asset(name), headers=service.headers["writer"])
         assert r.status_code == 201, r.text
         sensors = {x["name"]: x for x in r.json()["sensors"]}
         assert_allclose(sensors["enc"]["crank_ratio"], 50 / 20, rtol=1e-12)  # gear / pinion
         assert_allclose(sensors["fly"]["crank_ratio"], 1.0, rtol=0)
         names = [
-            a["name"]
-            for a in service.client.get("/api/v1/assets", headers=service.headers["reader"]).json()[
-                "data"
-            ]
+            a["name"] for a in service.client.get("/api/v1/assets", headers=service.headers["reader"]).json()["data"]
         ]
         assert name in names and "beta14-tmc40p" in names
 
     def test_duplicate_name_409(self, service: Service) -> None:
         name = f"rig-{uuid.uuid4().hex[:8]}"
         h = service.headers["writer"]
-        assert (
-            service.client.post("/api/v1/assets", json=_new_asset(name), headers=h).status_code
-            == 201
-        )
+        assert service.client.post("/api/v1/assets", json=_new_asset(name), headers=h).status_code == 201
         r = service.client.post("/api/v1/assets", json=_new_asset(name), headers=h)
         assert r.status_code == 409 and r.json()["field"] == "name"
 

@@ -129,3 +129,35 @@ class TestSimulatedBaselineJob:
         assert job["progress"] == 1.0 and job["baseline_id"] is not None
         b = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()
         assert b["active"] and b["source"] == "simulation" and b["provenance"]["seed"] == 3
+
+
+class TestBootstrapQueue:
+    def test_one_job_per_sensor_without_baseline(self, fresh_db, tmp_path) -> None:  # type: ignore[no-untyped-def]
+        from service.app import queue_missing_baselines
+        from service.db import make_engine, make_session_factory, migrate
+        from service.models import Job
+
+        engine = make_engine(fresh_db.url)
+        migrate(engine)
+        sessions = make_session_factory(engine)
+        with sessions.begin() as s:
+            first = queue_missing_baselines(session=s)
+        with sessions() as s:
+            jobs = {j.id: j for j in s.scalars(select(Job))}
+        assert sorted(jobs) == sorted(first) and len(first) == 2
+        assert {(j.params["asset"], j.params["sensor"]) for j in jobs.values()} == {
+            ("beta14-tmc40p", "driven-encoder"),
+            ("beta14-tmc40p", "flywheel-pickup"),
+        }
+        assert all(j.params["speeds_hz"] == [20.0, 24.0, 28.0, 32.0, 36.0, 40.0] for j in jobs.values())
+        with sessions.begin() as s:  # queued already: nothing new
+            assert queue_missing_baselines(session=s) == []
+        with sessions.begin() as s:  # an active baseline for one sensor, the other job failed
+            sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
+            store_baseline(session=s, sensor=sensor, source="simulation", data={}, provenance={})
+            for j in s.scalars(select(Job)):
+                j.status = "failed"
+        with sessions.begin() as s:
+            again = queue_missing_baselines(session=s)
+            assert [s.get(Job, i).params["sensor"] for i in again] == ["flywheel-pickup"]  # type: ignore[union-attr]
+        engine.dispose()

@@ -37,9 +37,7 @@ class TestSettings:
         ("var", "value"),
         [("IASMON_WORKERS", "0"), ("IASMON_MAX_UPLOAD_BYTES", "-1"), ("IASMON_ENVIRONMENT", "x")],
     )
-    def test_bad_values_refused(
-        self, monkeypatch: pytest.MonkeyPatch, var: str, value: str
-    ) -> None:
+    def test_bad_values_refused(self, monkeypatch: pytest.MonkeyPatch, var: str, value: str) -> None:
         monkeypatch.setenv(var, value)
         with pytest.raises(ValidationError):
             Settings()

@@ -45,9 +45,7 @@ class TestMigrations:
         with make_session_factory(engine)() as s:
             asset = s.scalars(select(Asset).where(Asset.name == "beta14-tmc40p")).one()
             assert (asset.pinion_teeth, asset.gear_teeth) == (22, 47)
-            sensors = {
-                x.name: x for x in s.scalars(select(Sensor).where(Sensor.asset_id == asset.id))
-            }
+            sensors = {x.name: x for x in s.scalars(select(Sensor).where(Sensor.asset_id == asset.id))}
         enc, pick = sensors["driven-encoder"], sensors["flywheel-pickup"]
         assert (enc.preset, enc.location, enc.pulses_per_rev) == (
             "driven-encoder",

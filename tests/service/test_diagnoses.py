@@ -158,24 +158,17 @@ class TestListing:
             },
         ],
     )
-    def test_filters(
-        self, service: Service, history: dict[str, Any], filters: dict[str, Any]
-    ) -> None:
+    def test_filters(self, service: Service, history: dict[str, Any], filters: dict[str, Any]) -> None:
         for a in history["assets"]:
             f = {"asset": a, **filters}
             # send the times in another zone: the same instants
             zone = dt.timezone(dt.timedelta(hours=-3, minutes=-30))
-            params = {
-                k: (v.astimezone(zone).isoformat() if isinstance(v, dt.datetime) else v)
-                for k, v in f.items()
-            }
+            params = {k: (v.astimezone(zone).isoformat() if isinstance(v, dt.datetime) else v) for k, v in f.items()}
             assert _all_pages(service, params, 5) == _expected(history["rows"], **f)
 
     def test_item_fields(self, service: Service, history: dict[str, Any]) -> None:
         a = history["assets"][0]
-        r = service.client.get(
-            "/api/v1/diagnoses", params={"asset": a, "limit": 1}, headers=service.headers["reader"]
-        )
+        r = service.client.get("/api/v1/diagnoses", params={"asset": a, "limit": 1}, headers=service.headers["reader"])
         item = r.json()["data"][0]
         first = next(x for x in history["rows"] if x["id"] == item["id"])
         assert (item["asset"], item["sensor"], item["verdict"]) == (
@@ -209,8 +202,6 @@ class TestListing:
         ],
     )
     def test_bad_queries_422(self, service: Service, params: dict[str, Any], field: str) -> None:
-        r = service.client.get(
-            "/api/v1/diagnoses", params=params, headers=service.headers["reader"]
-        )
+        r = service.client.get("/api/v1/diagnoses", params=params, headers=service.headers["reader"])
         assert r.status_code == 422, r.text
         assert r.json()["field"] == field

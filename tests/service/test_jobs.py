@@ -46,9 +46,7 @@ class TestProgressWriter:
             job.status = "running"
             job_id = job.id
         clock = [0.0]
-        w = ProgressWriter(
-            service.sessions, job_id, min_step=0.1, min_interval_s=1.0, clock=lambda: clock[0]
-        )
+        w = ProgressWriter(service.sessions, job_id, min_step=0.1, min_interval_s=1.0, clock=lambda: clock[0])
 
         def stored() -> float:
             with service.sessions() as s:
@@ -103,9 +101,7 @@ class TestStoreAudit:
         r = service.client.post("/api/v1/jobs/store-audit", headers=service.headers["admin"])
         assert r.status_code == 202 and r.headers["location"] == f"/api/v1/jobs/{r.json()['id']}"
         assert r.json()["status"] == "queued"
-        job = wait_job(
-            service.client, service.headers["reader"], r.json()["id"], {"succeeded", "failed"}
-        )
+        job = wait_job(service.client, service.headers["reader"], r.json()["id"], {"succeeded", "failed"})
         assert job["status"] == "succeeded", job
         assert job["progress"] == 1.0 and job["started_at"] and job["finished_at"]
         res = job["result"]
@@ -144,9 +140,7 @@ class TestFailures:
 
 
 class TestLifecycle:
-    def test_progress_then_shutdown_then_restart(
-        self, fresh_db: FreshDatabase, tmp_path: Path
-    ) -> None:
+    def test_progress_then_shutdown_then_restart(self, fresh_db: FreshDatabase, tmp_path: Path) -> None:
         settings = make_settings(fresh_db.url, tmp_path / "t", workers=1)
         release = tmp_path / "release"
         # a job left 'running' by a previous crash, and one still queued

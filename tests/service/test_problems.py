@@ -101,9 +101,7 @@ class TestHealth:
 
     def test_openapi_operation_ids_under_api_v1(self, service: Service) -> None:
         spec = service.client.get("/openapi.json").json()
-        ops = {
-            op["operationId"]: path for path, item in spec["paths"].items() for op in item.values()
-        }
+        ops = {op["operationId"]: path for path, item in spec["paths"].items() for op in item.values()}
         assert all(p.startswith("/api/v1/") for o, p in ops.items() if o != "health")
         for op in (
             "create_recording",

@@ -39,9 +39,7 @@ MODES = (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)
 
 
 @pytest.fixture(scope="module")
-def fuzz_service(
-    backend: str, tmp_path_factory: pytest.TempPathFactory
-) -> Iterator[dict[str, Any]]:
+def fuzz_service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     tmp: Path = tmp_path_factory.mktemp(f"fuzz-{backend}")
     db = fresh_database(backend, tmp)
     app = create_app(make_settings(db.url, tmp / "traces", workers=1))
@@ -50,9 +48,7 @@ def fuzz_service(
             with app.state.sessions.begin() as s:
                 key = create_key(session=s, role="admin").secret
                 sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
-                b = store_baseline(
-                    session=s, sensor=sensor, source="simulation", data={"bands": []}, provenance={}
-                )
+                b = store_baseline(session=s, sensor=sensor, source="simulation", data={"bands": []}, provenance={})
                 for i in range(3):
                     rec = Recording(
                         asset_id=sensor.asset_id,

@@ -50,9 +50,7 @@ class TestAuthentication:
             ("admin", "get", "/api/v1/keys", True),
         ],
     )
-    def test_roles(
-        self, service: Service, role: str, method: str, path: str, allowed: bool
-    ) -> None:
+    def test_roles(self, service: Service, role: str, method: str, path: str, allowed: bool) -> None:
         r = service.client.request(method, path, headers=service.headers[role])
         if allowed:
             assert r.status_code == 200, r.text
@@ -81,9 +79,7 @@ class TestKeysApi:
         _is_problem(c.get("/api/v1/assets", headers={"X-API-Key": secret}), 401, "unauthorized")
 
     def test_bad_role_422(self, service: Service) -> None:
-        r = service.client.post(
-            "/api/v1/keys", json={"role": "root"}, headers=service.headers["admin"]
-        )
+        r = service.client.post("/api/v1/keys", json={"role": "root"}, headers=service.headers["admin"])
         _is_problem(r, 422, "invalid-input")
         assert r.json()["field"] == "role"
 

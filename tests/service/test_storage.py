@@ -63,3 +63,10 @@ class TestTraceStore:
     def test_only_hex_digests_make_paths(self, tmp_path: Path, bad: str) -> None:
         with pytest.raises(ValueError, match="SHA-256"):
             TraceStore(tmp_path).path_for(bad)
+
+    def test_clean_tmp(self, tmp_path: Path) -> None:
+        store = TraceStore(tmp_path)
+        left = store.new_upload()
+        left.write([b"half an upload"])
+        assert store.clean_tmp() == 1
+        assert _files(tmp_path) == []
