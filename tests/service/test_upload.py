@@ -13,8 +13,10 @@ Three tiers:
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures as cf
 import hashlib
 import io
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -255,6 +257,36 @@ def _pending(service: Service, data: bytes) -> Any:
 class TestPersistence:
     """Storage and transactions of ingest() (analysis replaced by a fixed stand-in)."""
 
+    def test_concurrent_identical_uploads_give_one_recording(self, service: Service) -> None:
+        store = service.client.app.state.store  # type: ignore[attr-defined]
+        data = np.random.default_rng(11).bytes(20_000)
+        both_checked = threading.Barrier(2, timeout=10)
+        fixed = _stand_in()
+
+        def analyse(path: Any, **kw: Any) -> AnalysisResult:
+            both_checked.wait()  # both requests have seen "not uploaded yet"
+            return fixed(path, **kw)
+
+        def one(name: str) -> Any:
+            return ingest(
+                sessions=service.sessions,
+                store=store,
+                pending=_pending(service, data),
+                form=RecordingForm(**REF),
+                filename=name,
+                analyser=analyse,
+            )
+
+        recs0, diags0, _ = service.snapshot()
+        with cf.ThreadPoolExecutor(2) as ex:
+            a, b = ex.map(one, ["a.npy", "b.npy"])
+        assert sorted([a.created, b.created]) == [False, True]
+        assert a.recording.id == b.recording.id
+        recs, diags, files = service.snapshot()
+        assert (recs, diags) == (recs0 + 1, diags0 + 1)
+        assert store.path_for(a.recording.sha256).read_bytes() == data
+        assert not any(f.startswith("tmp/") for f in files)
+
     def test_store_dedup_and_atomic_failure(self, service: Service) -> None:
         store = service.client.app.state.store  # type: ignore[attr-defined]
         data = np.random.default_rng(1).bytes(50_000)
@@ -384,7 +416,33 @@ class TestRealAnalysis:
         assert_allclose(ext["crank_hz"], 10.0 * 47 / 22, rtol=1e-4)
         assert r.json()["diagnosis"]["verdict"] in {"no-baseline", "normal"}
         ias = service.client.get(f"/api/v1/recordings/{r.json()['id']}/ias", headers=service.headers["reader"])
-        assert ias.status_code == 200 and len(ias.json()["ias_deg_s"]) > 0
+        assert ias.status_code == 200
+        series = np.array(ias.json()["ias_deg_s"], dtype=float)
+        assert series.size > 100
+        # steady 10 Hz shaft: 3600 deg/s. The ideal square edges put each crossing on the
+        # sample grid: at most one sample of timing error per pulse period (170.7 samples),
+        # so every point is within 1/170.7 (the min/max decimation keeps the extremes).
+        assert_allclose(series, 3600.0, rtol=600 / 102400.0)
+        assert_allclose(series.mean(), 3600.0, rtol=1e-4)
+
+    def test_spectrum_reads_the_half_order_tone(self, service: Service) -> None:
+        _require(*EXTRACTION_MODULES)
+        x = tone_pulses(20.0, 80.0, 102400.0, 4.0, seed=5)
+        r = _post(service, {**REF, "sample_rate_hz": "102400"}, ("tone.npy", _npy(x)))
+        assert r.status_code == 201, r.text
+        assert_allclose(r.json()["extraction"]["components"]["0.5x"], 80.0, rtol=0.02)
+        spec = service.client.get(
+            f"/api/v1/recordings/{r.json()['id']}/spectrum",
+            params={"max_hz": 60},
+            headers=service.headers["reader"],
+        )
+        assert spec.status_code == 200
+        f = np.array(spec.json()["freqs_hz"], dtype=float)
+        a = np.array(spec.json()["amps_deg_s"], dtype=float)
+        assert f.max() <= 60
+        peak = np.argmax(np.where(f > 1, a, 0))
+        assert_allclose(f[peak], 10.0, atol=spec.json()["resolution_hz"])
+        assert_allclose(a[peak], 80.0, rtol=0.05)
 
     @pytest.mark.parametrize(
         ("name", "data", "fields"),
