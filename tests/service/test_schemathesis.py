@@ -2,7 +2,7 @@
 
 Runs on its own app and fresh database per backend (random DELETEs must not revoke the
 keys other tests use), seeded with a recording, a diagnosis and a baseline so that GETs
-by id also hit real rows. While the analysis libraries are not installed, a 503
+by id also hit real rows; the job runner is stopped, so accepted jobs stay queued. While the analysis libraries are not installed, a 503
 ``analysis-unavailable`` answer is accepted as the declared refusal it is (it is still
 checked against the schema); every other 5xx fails.
 """
@@ -45,6 +45,9 @@ def fuzz_service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iter
     app = create_app(make_settings(db.url, tmp / "traces", workers=1))
     try:
         with TestClient(app):
+            # Jobs are accepted (202, rows) but not run: a generated simulation request could
+            # otherwise keep a worker busy for minutes on a shared machine.
+            app.state.jobs.shutdown()
             with app.state.sessions.begin() as s:
                 key = create_key(session=s, role="admin").secret
                 sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
