@@ -16,6 +16,7 @@ import importlib
 import importlib.util
 import inspect
 import itertools
+import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from service.errors import AnalysisUnavailable
+from service.errors import AnalysisUnavailable, InvalidInput
 
 __all__ = [
     "REQUIRED_MODULES",
@@ -39,6 +40,8 @@ __all__ = [
     "plain",
     "simulate_baseline",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Library modules the upload path needs.
 REQUIRED_MODULES = (
@@ -181,6 +184,24 @@ def _extract(trace: Any, spec: SensorSpec) -> Any:
     return extract_mod.extract(trace, _sensor_config(spec), **kwargs)
 
 
+def _read_and_extract(path: Path, spec: SensorSpec, read_kw: dict[str, Any]) -> tuple[Any, Any]:
+    """Read and extract; a stray ValueError of numpy/scipy on odd input becomes a 422.
+
+    The libraries turn bad input into their domain errors (which pass through); a plain
+    ValueError escaping them is still the input's fault, so it is refused as such (and
+    logged, as a gap to close in the library) rather than answered with a 500.
+    """
+    errors = _module("diagnostics.errors")
+    try:
+        trace = _read(path, **read_kw)
+        return trace, _extract(trace, spec)
+    except errors.DiagnosticsError:
+        raise
+    except ValueError as exc:
+        log.warning("library raised a plain ValueError on an upload: %s", exc)
+        raise InvalidInput(f"the trace cannot be analysed: {exc}", field="file", code="unreadable-trace") from exc
+
+
 def _features(extraction: Any, spec: SensorSpec) -> Any:
     features = _module("diagnostics.features")
     fn = getattr(features, "features_from_extraction", None)
@@ -224,8 +245,8 @@ def analyse_trace(
     format : str, optional
         Explicit format name.
     """
-    trace = _read(path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format)
-    extraction = _extract(trace, spec)
+    read_kw = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel, "format": format}
+    trace, extraction = _read_and_extract(path, spec, read_kw)
     ext = plain(extraction)
     ext.pop("ias_time_s", None)
     ext.pop("ias_deg_s", None)
@@ -266,8 +287,8 @@ def _extract_ias(
     channel: str | None,
     format: str | None,
 ) -> Any:
-    trace = _read(path, filename=filename, sample_rate_hz=sample_rate_hz, channel=channel, format=format)
-    return _extract(trace, spec)
+    read_kw = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel, "format": format}
+    return _read_and_extract(path, spec, read_kw)[1]
 
 
 def _decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:

@@ -533,3 +533,19 @@ class TestRealBaseline:
         ).json()
         freqs, amps = np.array(spec["freqs_hz"]), np.array(spec["amps_deg_s"])
         assert_allclose(freqs[np.argmax(amps * (freqs > 1))], 0.5 * 20.3, atol=0.3)
+
+
+class TestLibraryGap:
+    def test_plain_value_error_from_a_reader_is_422(self, service: Service, monkeypatch: pytest.MonkeyPatch) -> None:
+        """A ValueError escaping the readers (a gap in the library) is refused, not a 500."""
+        readers = pytest.importorskip("diagnostics.readers")
+
+        def broken(*args: Any, **kwargs: Any) -> Any:
+            raise ValueError("cannot reshape array of size 7 into shape (2,)")
+
+        monkeypatch.setattr(readers, "read_trace", broken)
+        before = service.snapshot()
+        r = _post(service, {**REF, "sample_rate_hz": "102400"}, ("odd.npy", b"\x93NUMPY odd"))
+        assert r.status_code == 422, r.text
+        assert (r.json()["code"], r.json()["field"]) == ("unreadable-trace", "file")
+        assert service.snapshot() == before
