@@ -2,9 +2,10 @@
 
 Runs on its own app and fresh database per backend (random DELETEs must not revoke the
 keys other tests use), seeded with a recording, a diagnosis and a baseline so that GETs
-by id also hit real rows; the job runner is stopped, so accepted jobs stay queued. While the analysis libraries are not installed, a 503
-``analysis-unavailable`` answer is accepted as the declared refusal it is (it is still
-checked against the schema); every other 5xx fails.
+by id also hit real rows; the job runner is stopped, so accepted jobs stay queued.
+While the analysis libraries are not installed, a 503 ``analysis-unavailable`` answer is
+accepted as the declared refusal it is (still checked against the schema); any other 5xx
+fails.
 """
 
 from __future__ import annotations
