@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import extract, keys, model, serve
+from service.commands import extract, keys, model, serve, simulate
 
 app = typer.Typer(
     name="iasmon",
@@ -20,6 +20,7 @@ app = typer.Typer(
 
 model.register(app)
 extract.register(app)
+simulate.register(app)
 serve.register(app)
 keys.register(app)
 
