@@ -207,12 +207,11 @@ def _features(extraction: Any, spec: SensorSpec) -> Any:
     fn = getattr(features, "features_from_extraction", None)
     if not callable(fn):
         raise AnalysisUnavailable("diagnostics.features has no features_from_extraction()")
+    # As ``iasmon diagnose`` does (the ripple band follows the extraction's harmonic limit
+    # by default), plus the asset's own gear ratio.
     kwargs: dict[str, Any] = {}
     if _accepts(fn, "gear_ratio"):
         kwargs["gear_ratio"] = spec.driven_ratio
-    limit = getattr(getattr(extraction, "quality", None), "harmonic_limit_hz", None)
-    if limit is not None and _accepts(fn, "harmonic_limit_hz"):
-        kwargs["harmonic_limit_hz"] = float(limit)
     return fn(extraction, **kwargs)
 
 
