@@ -526,6 +526,28 @@ class TestRealBaseline:
         assert normal.json()["diagnosis"]["verdict"] == "normal", normal.json()["diagnosis"]
         assert misfire.json()["diagnosis"]["verdict"] == "misfire", misfire.json()["diagnosis"]
         assert misfire.json()["diagnosis"]["baseline_id"] == job["baseline_id"]
+        # the same verdict and evidence as the library computes on its own (CLI path)
+        lib = {
+            m: pytest.importorskip(f"diagnostics.{m}")
+            for m in ("baseline", "extract", "features", "readers", "rules", "sensors")
+        }
+        bl = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()["data"]
+        x = tone_pulses(20.3, 50.0, 102400.0, 4.0, 10)
+        direct = diagnose(
+            features_from_extraction(
+                extract(
+                    read_trace(_npy(x), sample_rate_hz=102400.0, filename="mf.npy"),
+                    sensor_config("driven-encoder", threshold_v=2.5),
+                )
+            ),
+            Baseline.from_dict(bl),
+        )
+        got = misfire.json()["diagnosis"]
+        assert got["verdict"] == direct.verdict
+        assert [(f["feature"], f["exceeded"]) for f in got["findings"]] == [
+            (f.feature, f.exceeded) for f in direct.findings
+        ]
+        assert_allclose([f["value"] for f in got["findings"]], [f.value for f in direct.findings], rtol=1e-12)
         spec = service.client.get(
             f"/api/v1/recordings/{misfire.json()['id']}/spectrum",
             params={"max_hz": 50},
