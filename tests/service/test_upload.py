@@ -533,14 +533,11 @@ class TestRealBaseline:
         }
         bl = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()["data"]
         x = tone_pulses(20.3, 50.0, 102400.0, 4.0, 10)
-        direct = diagnose(
-            features_from_extraction(
-                extract(
-                    read_trace(_npy(x), sample_rate_hz=102400.0, filename="mf.npy"),
-                    sensor_config("driven-encoder", threshold_v=2.5),
-                )
-            ),
-            Baseline.from_dict(bl),
+        trace = lib["readers"].read_trace(_npy(x), sample_rate_hz=102400.0, filename="mf.npy")
+        extraction = lib["extract"].extract(trace, lib["sensors"].sensor_config("driven-encoder", threshold_v=2.5))
+        direct = lib["rules"].diagnose(
+            lib["features"].features_from_extraction(extraction),
+            lib["baseline"].Baseline.from_dict(bl),
         )
         got = misfire.json()["diagnosis"]
         assert got["verdict"] == direct.verdict
