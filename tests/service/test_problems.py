@@ -114,3 +114,21 @@ class TestHealth:
             "list_assets",
         ):
             assert op in ops
+
+
+class TestHealthDegraded:
+    def test_database_down_is_503(self, service: Service) -> None:
+        from service.db import make_engine, make_session_factory
+
+        app = service.client.app
+        good = app.state.sessions  # type: ignore[attr-defined]
+        dead = make_engine("postgresql+psycopg://nobody@127.0.0.1:1/none?connect_timeout=1")
+        app.state.sessions = make_session_factory(dead)  # type: ignore[attr-defined]
+        try:
+            r = service.client.get("/health")
+        finally:
+            app.state.sessions = good  # type: ignore[attr-defined]
+            dead.dispose()
+        assert r.status_code == 503
+        assert r.json() == {"status": "degraded", "database": "unavailable", "version": "0.1.0"}
+        assert service.client.get("/health").status_code == 200
