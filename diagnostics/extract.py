@@ -12,8 +12,8 @@ import numpy as np
 from diagnostics.calibration import HoleCalibration, align_calibration
 from diagnostics.components import GEAR_RATIO, component_frequencies, read_components
 from diagnostics.errors import CalibrationError
-from diagnostics.ias import elapsed_time_ias, resample_ias
-from diagnostics.pulses import PulseTrain, _local_median, detect_pulses
+from diagnostics.ias import elapsed_time_ias, resample_ias, timing_noise_s
+from diagnostics.pulses import detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.sensors import SensorConfig
 
@@ -53,8 +53,9 @@ class ExtractionQuality:
         Relative RMS deviation of the periods from the local median (holds
         the IAS fluctuation, the geometric error and the timing noise).
     timing_noise_s : float
-        Robust estimate of the edge timing noise from second differences of
-        the edge times, s (an upper bound: fast speed changes count too).
+        RMS edge-timing noise, s, estimated from the elapsed-time speed above
+        0.4 cycles per pulse (above any real fluctuation); an upper bound, as
+        uncalibrated hole-spacing errors land there too.
     harmonic_limit : float
         N/4: highest usable harmonic of the sensor shaft.
     harmonic_limit_hz : float
@@ -171,16 +172,6 @@ def _mean_speed_hz(times_s: np.ndarray, n: int) -> tuple[float, float]:
     return (k / n) / float(times_s[-1] - times_s[0]), k / n
 
 
-def _timing_figures(pulses: PulseTrain) -> tuple[float, float]:
-    periods = pulses.periods_s
-    jitter = float(np.sqrt(np.mean((periods / _local_median(periods) - 1.0) ** 2)))
-    d2 = np.diff(pulses.times_s, 2)
-    if d2.size < 2:
-        return jitter, math.nan
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return jitter, 1.4826 * mad / math.sqrt(6.0)
-
-
 def extract(
     trace: Trace,
     sensor: SensorConfig,
@@ -259,7 +250,7 @@ def extract(
             flags.append("components-above-harmonic-limit")
     if pulses.pulses_repaired > 0.01 * times.size:
         flags.append("many-repairs")
-    jitter, noise = _timing_figures(pulses)
+    jitter, noise = pulses.period_jitter, timing_noise_s(times, speed)
     quality = ExtractionQuality(
         sensor=sensor.name,
         pulses_per_rev=n,
