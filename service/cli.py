@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import extract, keys, model, serve, simulate
+from service.commands import baseline, diagnose, extract, keys, model, serve, simulate
 
 app = typer.Typer(
     name="iasmon",
@@ -21,6 +21,8 @@ app = typer.Typer(
 model.register(app)
 extract.register(app)
 simulate.register(app)
+diagnose.register(app)
+baseline.register(app)
 serve.register(app)
 keys.register(app)
 
