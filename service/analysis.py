@@ -390,6 +390,8 @@ def simulate_baseline(
     # service's names and the sensor's settings in the parameters.
     params = {
         **asset_params,
+        # the orchestration reads the drivetrain parameters (set name or dict) here
+        "parameters": asset_params.get("parameters", asset_params.get("parameter_set", "paper")),
         "asset": asset,
         "sensor_name": sensor,
         "pulses_per_rev": spec.pulses_per_rev,
