@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from service.commands import baseline, diagnose, evaluate, extract, model, simulate
+from service.commands import baseline, diagnose, evaluate, extract, keys, model, serve, simulate
 
 app = typer.Typer(
     name="iasmon",
@@ -24,6 +24,8 @@ simulate.register(app)
 diagnose.register(app)
 baseline.register(app)
 evaluate.register(app)
+serve.register(app)
+keys.register(app)
 
 
 def main() -> None:

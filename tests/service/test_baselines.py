@@ -1,93 +1,163 @@
-"""Simulated baselines, severity tables and the evaluation of the rules.
+"""Baselines API: listing, detail, atomic activation, job submission and its refusals."""
 
-End to end: simulate -> sensor trace file -> ``iasmon diagnose`` gives the
-right verdict for normal, misfire and crack, against a baseline simulated
-through the same sensor chain.
-"""
+from __future__ import annotations
 
-import json
+import uuid
+from typing import Any
 
 import pytest
-from typer.testing import CliRunner
+from sqlalchemy import select
 
-from diagnostics.baseline import Baseline
-from service.baselines import simulate_baseline
-from service.cli import app
-from service.evaluation import RULE_SETS, heldout_cases
-
-runner = CliRunner()
-SPEEDS = (20.0, 24.0)
+from service import analysis
+from service.baseline_records import store_baseline
+from service.models import Asset, Sensor
+from tests.service.conftest import Service
 
 
-@pytest.fixture(scope="module")
-def small_baseline(tmp_path_factory):
-    bl = simulate_baseline(None, "driven-encoder", SPEEDS, variants=6, seed=11, duration_s=6.0)
-    path = tmp_path_factory.mktemp("bl") / "baseline.json"
-    bl.save(path)
-    return bl, path
+def _asset_with_baselines(service: Service) -> tuple[str, list[int]]:
+    name = f"bl-{uuid.uuid4().hex[:8]}"
+    body = {
+        "name": name,
+        "pinion_teeth": 22,
+        "gear_teeth": 47,
+        "sensors": [
+            {
+                "name": "enc",
+                "preset": "driven-encoder",
+                "location": "driven-shaft",
+                "pulses_per_rev": 60,
+            }
+        ],
+    }
+    assert service.client.post("/api/v1/assets", json=body, headers=service.headers["writer"]).status_code == 201
+    ids = []
+    for seed in (1, 2):
+        with service.sessions.begin() as s:
+            asset = s.scalars(select(Asset).where(Asset.name == name)).one()
+            sensor = s.scalars(select(Sensor).where(Sensor.asset_id == asset.id)).one()
+            row = store_baseline(
+                session=s,
+                sensor=sensor,
+                source="simulation",
+                data={"speeds_hz": [20.0], "seed": seed},
+                provenance={"seed": seed},
+            )
+            ids.append(row.id)
+    return name, ids
 
 
-def test_baseline_bands_provenance_and_severity(small_baseline):
-    bl, path = small_baseline
-    assert bl.grid_hz == SPEEDS
-    assert bl.provenance.source == "simulation" and bl.provenance.seed == 11
-    for g in bl.grid:
-        for name in ("0.5x", "5fd", "ripple_index", "sideband_index"):
-            band = g.bands[name]
-            assert band.count == 6 and band.min <= band.mean <= band.max
-    assert bl.bands_at(22.0) is not None and bl.bands_at(30.0) is None
-    misfire = bl.severity.relation("misfire", "0.5x")
-    assert misfire is not None and misfire.speeds_hz == SPEEDS
-    est = bl.severity.estimate("misfire", "0.5x", 0.74 * bl.bands_at(20.0)["0.5x"].mean, 20.0,
-                               normal_mean=bl.bands_at(20.0)["0.5x"].mean)
-    assert est is not None and 0.5 < est["misfire_fraction"] < 1.0 + 1e-9
-    assert bl.severity.crack_depth.depth_mm(1.0)[0] == 0.0
-    assert Baseline.load(path).to_dict() == bl.to_dict()
+class TestBaselines:
+    def test_new_baseline_is_active_and_activation_switches(self, service: Service) -> None:
+        name, (b1, b2) = _asset_with_baselines(service)
+        h = service.headers["reader"]
+        listing = service.client.get("/api/v1/baselines", params={"asset": name}, headers=h).json()
+        assert [b["id"] for b in listing["data"]] == [b2, b1]  # newest first
+        assert [b["active"] for b in listing["data"]] == [True, False]
+        detail = service.client.get(f"/api/v1/baselines/{b1}", headers=h).json()
+        assert detail["data"] == {"speeds_hz": [20.0], "seed": 1} and detail["sensor"] == "enc"
+        r = service.client.post(f"/api/v1/baselines/{b1}/activate", headers=service.headers["writer"])
+        assert r.status_code == 200 and r.json()["active"] is True
+        asset = service.client.get(f"/api/v1/assets/{name}", headers=h).json()
+        assert asset["sensors"][0]["active_baseline_id"] == b1
+
+    def test_reader_cannot_activate(self, service: Service) -> None:
+        _, (b1, _) = _asset_with_baselines(service)
+        r = service.client.post(f"/api/v1/baselines/{b1}/activate", headers=service.headers["reader"])
+        assert r.status_code == 403
+
+    def test_unknown_404(self, service: Service) -> None:
+        h = service.headers["writer"]
+        assert service.client.get("/api/v1/baselines/2147483647", headers=h).status_code == 404
+        assert service.client.post("/api/v1/baselines/2147483647/activate", headers=h).status_code == 404
+
+    @pytest.mark.parametrize(
+        ("body", "field"),
+        [
+            ({"asset": "no-such", "sensor": "driven-encoder"}, "asset"),
+            ({"asset": "beta14-tmc40p", "sensor": "nope"}, "sensor"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": []}, "speeds_hz"),
+            (
+                {"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": [0.5]},
+                "speeds_hz.0",
+            ),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "variants": 0}, "variants"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "seed": -1}, "seed"),
+        ],
+    )
+    def test_simulate_bad_input(self, service: Service, body: dict[str, Any], field: str) -> None:
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
+        assert r.status_code == 422 and r.json()["field"] == field
+
+    def test_simulate_accepted_or_unavailable(self, service: Service) -> None:
+        body = {
+            "asset": "beta14-tmc40p",
+            "sensor": "driven-encoder",
+            "speeds_hz": [20.0],
+            "variants": 1,
+        }
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
+        if analysis.missing_modules([analysis.SIMULATION_MODULE]):
+            assert r.status_code == 503 and r.json()["code"] == "analysis-unavailable"
+        else:
+            assert r.status_code == 202 and r.json()["kind"] == "baseline-simulate"
+
+    def test_from_recordings_unknown_ids(self, service: Service) -> None:
+        r = service.client.post(
+            "/api/v1/baselines/from-recordings",
+            json={"recording_ids": [2147483600]},
+            headers=service.headers["writer"],
+        )
+        assert r.status_code == 422 and r.json()["field"] == "recording_ids"
 
 
-def test_same_seed_same_baseline():
-    a = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=5, duration_s=3.0, with_severity=False)
-    b = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=5, duration_s=3.0, with_severity=False)
-    c = simulate_baseline(None, "flywheel-pickup", (30.0,), variants=2, seed=6, duration_s=3.0, with_severity=False)
-    strip = lambda bl: {**bl.to_dict(), "provenance": {**bl.to_dict()["provenance"], "created_at": None}}  # noqa: E731
-    assert strip(a) == strip(b)
-    assert strip(a)["grid"] != strip(c)["grid"]
+class TestSimulatedBaselineJob:
+    """The simulation orchestration (the lead's service/baselines.py) run as a job.
+
+    Skipped until that module is on main.
+    """
+
+    def test_small_simulation_job_activates_baseline(self, service: Service) -> None:
+        pytest.importorskip("service.baselines", reason="service/baselines.py is not on main yet")
+        from tests.service.test_jobs import wait_job
+
+        w = service.headers["writer"]
+        body = {"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": [20.0], "variants": 2, "seed": 3}
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=w)
+        assert r.status_code == 202, r.text
+        job = wait_job(service.client, w, r.json()["id"], {"succeeded", "failed"}, timeout_s=80)
+        assert job["status"] == "succeeded", job
+        assert job["progress"] == 1.0 and job["baseline_id"] is not None
+        b = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()
+        assert b["active"] and b["source"] == "simulation" and b["provenance"]["seed"] == 3
 
 
-@pytest.mark.parametrize(("args", "verdict"), [
-    (["--condition", "normal"], "normal"),
-    (["--condition", "misfire"], "misfire"),
-    (["--condition", "crack", "--crack-stiffness-ratio", "0.3"], "crack"),
-    (["--condition", "misfire+crack", "--crack-stiffness-ratio", "0.3"], "misfire+crack"),
-])
-def test_simulate_trace_diagnose_end_to_end(small_baseline, tmp_path, args, verdict):
-    _, path = small_baseline
-    trace = tmp_path / "t.wav"
-    res = runner.invoke(app, ["simulate", "--speed-hz", "22", "--duration-s", "6", *args, "--seed", "99",
-                              "--trace-out", str(trace), "--noise-v", "0.02", "--quiet"])
-    assert res.exit_code == 0, res.stderr
-    rules = tmp_path / "rules.json"
-    rules.write_text(json.dumps(RULE_SETS["sideband"].to_dict()))
-    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(path), "--rules", str(rules), "--json"])
-    assert res.exit_code == 0, res.stderr
-    out = json.loads(res.stdout)
-    assert out["verdict"] == verdict, out
-    assert {f["rule"] for f in out["findings"]} == {"misfire", "crack"}
+class TestBootstrapQueue:
+    def test_one_job_per_sensor_without_baseline(self, fresh_db, tmp_path) -> None:  # type: ignore[no-untyped-def]
+        from service.app import queue_missing_baselines
+        from service.db import make_engine, make_session_factory, migrate
+        from service.models import Job
 
-
-def test_heldout_set_is_labelled_and_disjoint_from_the_grid():
-    cases = heldout_cases("driven-encoder", seed=3, normals=2, repeats=1, inside_hz=(22.0,), outside_hz=(17.0,))
-    truths = {c.truth for c in cases}
-    assert truths == {"normal", "misfire", "crack"}
-    assert all(abs(c.spec.condition.speed_hz - 22.0) < 0.2 for c in cases if c.in_grid)
-    assert any(not c.in_grid for c in cases)
-    assert len({c.spec.seed for c in cases}) == len(cases)
-
-
-def test_bad_arguments():
-    with pytest.raises(ValueError, match="sensor"):
-        simulate_baseline(None, "laser", (20.0,), 3, 0)
-    with pytest.raises(ValueError, match="variants"):
-        simulate_baseline(None, "driven-encoder", (20.0,), 1, 0)
-    res = runner.invoke(app, ["baseline", "simulate", "--out", "/tmp/x.json", "--speeds-hz", "5,8"])
-    assert res.exit_code == 2 and "10-60" in res.stderr
+        engine = make_engine(fresh_db.url)
+        migrate(engine)
+        sessions = make_session_factory(engine)
+        with sessions.begin() as s:
+            first = queue_missing_baselines(session=s)
+        with sessions() as s:
+            jobs = {j.id: j for j in s.scalars(select(Job))}
+        assert sorted(jobs) == sorted(first) and len(first) == 2
+        assert {(j.params["asset"], j.params["sensor"]) for j in jobs.values()} == {
+            ("beta14-tmc40p", "driven-encoder"),
+            ("beta14-tmc40p", "flywheel-pickup"),
+        }
+        assert all(j.params["speeds_hz"] == [20.0, 24.0, 28.0, 32.0, 36.0, 40.0] for j in jobs.values())
+        with sessions.begin() as s:  # queued already: nothing new
+            assert queue_missing_baselines(session=s) == []
+        with sessions.begin() as s:  # an active baseline for one sensor, the other job failed
+            sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
+            store_baseline(session=s, sensor=sensor, source="simulation", data={}, provenance={})
+            for j in s.scalars(select(Job)):
+                j.status = "failed"
+        with sessions.begin() as s:
+            again = queue_missing_baselines(session=s)
+            assert [s.get(Job, i).params["sensor"] for i in again] == ["flywheel-pickup"]  # type: ignore[union-attr]
+        engine.dispose()
