@@ -17,11 +17,9 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
-# Main job. Until the REST service lands this runs a short demo of the model.
+# Main job: the REST service on 127.0.0.1:8000 with the embedded SQLite store (data/iasmon.db).
 serve: install
-	$(BIN)/iasmon modal
-	$(BIN)/iasmon mesh-stiffness
-	$(BIN)/iasmon crack-stiffness --depth-mm 3
+	$(BIN)/iasmon serve
 
 test: install
 	$(BIN)/python -m ruff check .

@@ -23,7 +23,17 @@ from diagnostics.errors import RuleConfigError
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.severity import SeverityModel
 
-__all__ = ["VERDICTS", "Diagnosis", "Finding", "Margin", "RuleConfig", "diagnose"]
+__all__ = [
+    "DEFAULT_RULE_PRESET",
+    "RULE_PRESETS",
+    "VERDICTS",
+    "Diagnosis",
+    "Finding",
+    "Margin",
+    "RuleConfig",
+    "diagnose",
+    "rule_preset",
+]
 
 Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 #: Every verdict :func:`diagnose` can return.
@@ -165,6 +175,29 @@ class RuleConfig:
         if not isinstance(kw.get("crack_requires_ripple", True), bool):
             raise RuleConfigError("crack_requires_ripple must be true or false")
         return cls(**kw)
+
+
+#: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
+#: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
+#: index (:mod:`diagnostics.sidebands`) above its band by half the band's width (at least
+#: 0.001, the index's resolution on a 10 s record of the driven encoder); the rule
+#: that detects a breathing crack in the faithful model, where 5 f_driven does not move (see
+#: ``iasmon evaluate`` and docs/diagnosis.md). Misfire is the same in both.
+RULE_PRESETS: dict[str, RuleConfig] = {
+    "paper": RuleConfig(),
+    "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
+                           crack_margin=Margin(0.5, 0.0, 0.001)),
+}
+#: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
+DEFAULT_RULE_PRESET = "sideband"
+
+
+def rule_preset(name: str) -> RuleConfig:
+    """The named rule set of :data:`RULE_PRESETS`; :class:`RuleConfigError` for another name."""
+    try:
+        return RULE_PRESETS[name]
+    except KeyError:
+        raise RuleConfigError(f"unknown rule set {name!r}; one of {', '.join(RULE_PRESETS)}") from None
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,16 @@ of f/2, and the propeller-load response at n f_driven acquires sidebands at
 
 A healthy drivetrain has almost none at odd m: its parametric excitations
 (the cylinders' inertia at 2x, the mesh at 22x) sit at even multiples of f/2.
-The index is the RMS of those sidebands relative to the RMS of the parent
-lines 1fd and 2fd::
+The index is the RMS of those sidebands, less what measurement noise alone
+puts there, relative to the parent line 1fd::
 
-    S = sqrt(sum_{m,n,+/-} A(|m f/2 +/- n fd|)^2) / sqrt(A(1fd)^2 + A(2fd)^2)
+    S = sqrt(max(sum_s A_s^2 - (N_s / N_c) sum_c A_c^2, 0)) / A(1fd)
+
+where ``s`` runs over the N_s sidebands and ``c`` over N_c control
+frequencies ``|m f/2 +/- (n + 1/2) fd|`` at which no mechanism of the
+drivetrain puts a line: their mean square estimates the noise each sideband
+reading carries. Without the subtraction a recording without propeller lines
+(noise over noise) would read a large index.
 
 Being a ratio of amplitudes of the same signal it does not change with the
 overall vibration amplitude nor with the propeller load's strength, and
@@ -43,10 +49,13 @@ SIDEBAND_FEATURE = "sideband_index"
 #: Odd multiples m of f/2 and harmonics n of f_driven whose sidebands are summed.
 HALF_ORDERS = (1, 3, 5)
 DRIVEN_ORDERS = (1,)
+#: Offsets (in f_driven) of the noise-control frequencies about the same half orders.
+CONTROL_OFFSETS = (0.5, 1.5)
 
 
 def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
-                         max_hz: float | None = None) -> dict[str, float]:
+                         max_hz: float | None = None,
+                         offsets: tuple[float, ...] = DRIVEN_ORDERS) -> dict[str, float]:
     """Frequencies (Hz) of the crack sidebands, by label such as ``"1.5x-1fd"``.
 
     Parameters
@@ -57,6 +66,9 @@ def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
         f_driven / f.
     max_hz : float, optional
         Highest frequency kept, Hz (e.g. the sensor's harmonic limit).
+    offsets : tuple of float
+        Multiples n of f_driven about each half order (default the sidebands;
+        :data:`CONTROL_OFFSETS` gives the noise-control frequencies).
 
     Examples
     --------
@@ -70,7 +82,7 @@ def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
     components = list(component_frequencies(crank_hz, gear_ratio=gear_ratio).values())
     out: dict[str, float] = {}
     for m in HALF_ORDERS:
-        for n in DRIVEN_ORDERS:
+        for n in offsets:
             for sign, name in ((1.0, "+"), (-1.0, "-")):
                 fr = abs(0.5 * m * crank_hz + sign * n * fd)
                 if fr < 0.25 * crank_hz or (max_hz is not None and fr >= max_hz):
@@ -79,7 +91,7 @@ def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
                     continue
                 if any(abs(fr - v) < 1e-9 * crank_hz for v in out.values()):
                     continue
-                out[f"{0.5 * m:g}x{name}{n}fd"] = fr
+                out[f"{0.5 * m:g}x{name}{n:g}fd"] = fr
     return out
 
 
@@ -109,13 +121,15 @@ def sideband_index(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float,
     limit = 0.45 * fs if max_hz is None else min(float(max_hz), 0.45 * fs)
     comps = {k: v for k, v in component_frequencies(crank_hz, gear_ratio=gear_ratio).items() if v < limit}
     sides = sideband_frequencies(crank_hz, gear_ratio=gear_ratio, max_hz=limit)
-    if not sides or "1fd" not in comps:
+    controls = sideband_frequencies(crank_hz, gear_ratio=gear_ratio, max_hz=limit, offsets=CONTROL_OFFSETS)
+    if not sides or not controls or "1fd" not in comps:
         return 0.0
-    freqs = list(comps.values()) + list(sides.values())
+    freqs = list(comps.values()) + list(sides.values()) + list(controls.values())
     amps = tone_amplitudes(np.asarray(ias_deg_s, dtype=float), fs, freqs)
-    by_label = dict(zip(list(comps) + list(sides), amps, strict=True))
-    parent = math.sqrt(sum(by_label[k] ** 2 for k in ("1fd", "2fd") if k in by_label))
+    parent = float(amps[list(comps).index("1fd")])
+    side = amps[len(comps):len(comps) + len(sides)]
+    ctrl = amps[len(comps) + len(sides):]
     if parent == 0.0:
         return 0.0
-    side = float(np.sqrt(np.sum(np.square([by_label[k] for k in sides]))))
-    return side / parent
+    excess = float(np.sum(side**2) - len(side) * np.mean(ctrl**2))
+    return math.sqrt(max(excess, 0.0)) / parent

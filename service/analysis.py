@@ -224,6 +224,7 @@ def analyse_trace(
     sample_rate_hz: float | None = None,
     channel: str | None = None,
     format: str | None = None,
+    rules: str = "sideband",
 ) -> AnalysisResult:
     """Read, extract and diagnose one trace file.
 
@@ -243,6 +244,8 @@ def analyse_trace(
         Channel name or index for multi-channel files.
     format : str, optional
         Explicit format name.
+    rules : str
+        Rule set of :data:`diagnostics.rules.RULE_PRESETS` to diagnose with.
     """
     read_kw = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel, "format": format}
     trace, extraction = _read_and_extract(path, spec, read_kw)
@@ -259,8 +262,9 @@ def analyse_trace(
         }
     else:
         baseline_mod = _module("diagnostics.baseline")
-        rules = _module("diagnostics.rules")
-        diagnosis = rules.diagnose(_features(extraction, spec), baseline_mod.Baseline.from_dict(baseline))
+        rules_mod = _module("diagnostics.rules")
+        diagnosis = rules_mod.diagnose(_features(extraction, spec), baseline_mod.Baseline.from_dict(baseline),
+                                       rules=rules_mod.rule_preset(rules))
         diag = plain(diagnosis)
         verdict = str(diagnosis.verdict)
         crank_hz = plain(float(diagnosis.crank_hz)) if diagnosis.crank_hz is not None else None

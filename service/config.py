@@ -52,6 +52,11 @@ class Settings(BaseSettings):
     bootstrap_baselines : bool
         On start, queue a simulated-baseline job for every sensor without an active
         baseline (needs the simulation orchestration to be installed).
+    rules : {"paper", "sideband"}
+        Rule set of the diagnoses (``IASMON_RULES``; see
+        :data:`diagnostics.rules.RULE_PRESETS`): ``sideband`` detects the
+        breathing crack by its sidebands, ``paper`` by 5 f_driven and the ripple
+        index as the paper proposes.
     print_bootstrap_key : bool
         Print the admin key created on first start (once) on stdout.
     """
@@ -65,6 +70,7 @@ class Settings(BaseSettings):
     environment: Literal["development", "test", "production"] = "development"
     bootstrap_baselines: bool = True
     print_bootstrap_key: bool = True
+    rules: Literal["paper", "sideband"] = "sideband"
 
     @model_validator(mode="after")
     def _refuse_unsafe_defaults(self) -> Settings:

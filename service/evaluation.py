@@ -25,8 +25,7 @@ import numpy as np
 
 from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline
 from diagnostics.features import Features
-from diagnostics.rules import VERDICTS, Margin, RuleConfig, diagnose
-from diagnostics.sidebands import SIDEBAND_FEATURE
+from diagnostics.rules import RULE_PRESETS, VERDICTS, RuleConfig, diagnose
 from service.baselines import (
     NOISE_MAX_V,
     VariantSpec,
@@ -40,14 +39,11 @@ from simulator.response import Condition
 
 __all__ = ["RULE_SETS", "Case", "EvaluationReport", "evaluate", "heldout_cases"]
 
-#: Rule sets evaluated: the issue's rule (5fd and the ripple index) and the sideband rule. The
-#: sideband rule's margin (half the band width) was chosen on a development set (seed 2024 vs
-#: baseline seed 0): a quarter of the width gave 3.3 % crack false alarms.
-RULE_SETS: dict[str, RuleConfig] = {
-    "5fd+ripple": RuleConfig(),
-    "sideband": RuleConfig(crack_features=(SIDEBAND_FEATURE,), crack_requires_ripple=False,
-                           crack_margin=Margin(0.5, 0.02)),
-}
+#: Rule sets evaluated: every preset of :data:`diagnostics.rules.RULE_PRESETS`. The sideband
+#: rule's margin (half the band width) was chosen on a development set (seed 2024 against
+#: baseline seed 0): a quarter of the width gave 3.3 % crack false alarms there.
+RULE_SETS: dict[str, RuleConfig] = dict(RULE_PRESETS)
+
 #: Held-out speeds inside the default grid (between and on neither grid point) and outside it.
 INSIDE_HZ = (21.0, 23.0, 25.0, 27.0, 29.0, 31.0, 33.0, 35.0, 37.0, 39.0)
 OUTSIDE_HZ = (17.0, 43.0)

@@ -18,7 +18,7 @@ from diagnostics.baseline import Baseline
 from diagnostics.extract import extract
 from diagnostics.features import Features, features_from_extraction
 from diagnostics.readers import read_trace
-from diagnostics.rules import Diagnosis, RuleConfig, diagnose
+from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
 from diagnostics.sensors import sensor_config
 from service.commands._common import echo_json, fail, user_errors
 from service.commands.extract import ChannelOpt, RateOpt, SensorOpt, _channel
@@ -34,9 +34,12 @@ def trace_features(file: Path, sensor: str, *, sample_rate_hz: float | None = No
     return features_from_extraction(extract(trace, config))
 
 
-def _load_rules(path: Path | None) -> RuleConfig:
-    if path is None:
-        return RuleConfig()
+def _load_rules(spec: str) -> RuleConfig:
+    if spec in RULE_PRESETS:
+        return rule_preset(spec)
+    path = Path(spec)
+    if not path.is_file():
+        fail(f"--rules {spec!r} is neither a rule set ({', '.join(RULE_PRESETS)}) nor a file")
     try:
         data: Any = json.loads(path.read_text())
     except OSError as exc:
@@ -80,8 +83,8 @@ def register(app: typer.Typer) -> None:
         sample_rate_hz: RateOpt = None,
         channel: ChannelOpt = None,
         rules: Annotated[
-            Path | None, typer.Option("--rules", help="Rule configuration JSON (margins, features).")
-        ] = None,
+            str, typer.Option("--rules", help="Rule set (paper, sideband) or a rule configuration JSON file.")
+        ] = DEFAULT_RULE_PRESET,
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Diagnose a recording against the normal bands of its speed: misfire, crack or normal."""

@@ -85,8 +85,9 @@ def test_baseline_file(baseline_file: Path) -> None:
 def test_diagnose_verdicts(baseline_file: Path, tmp_path: Path, kwargs: dict,
                            verdict: str) -> None:
     trace = _trace(tmp_path / "t.wav", 25.1, seed=11, **kwargs)
+    # The paper's rule (5fd and the ripple index) on the paper's crack signature.
     res = runner.invoke(app, ["diagnose", str(trace), "--sensor", "driven-encoder",
-                              "--baseline", str(baseline_file), "--json"])
+                              "--baseline", str(baseline_file), "--rules", "paper", "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert {"verdict", "crank_hz", "findings", "components"} <= set(out)
@@ -99,6 +100,12 @@ def test_out_of_range_speed_is_no_baseline(baseline_file: Path, tmp_path: Path) 
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file)])
     assert res.exit_code == 0, res.output
     assert "no-baseline" in res.stdout and "outside" in res.stdout
+
+
+def test_unknown_rule_set_exits_2(baseline_file: Path, tmp_path: Path) -> None:
+    trace = _trace(tmp_path / "t.wav", 25.0)
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--rules", "strict"])
+    assert res.exit_code == 2 and "neither a rule set" in res.stderr
 
 
 def test_bad_baseline_exits_2(tmp_path: Path) -> None:

@@ -67,7 +67,7 @@ def test_simulate_trace_diagnose_end_to_end(small_baseline, tmp_path, args, verd
                               "--trace-out", str(trace), "--noise-v", "0.02", "--quiet"])
     assert res.exit_code == 0, res.stderr
     rules = tmp_path / "rules.json"
-    rules.write_text(json.dumps(RULE_SETS["sideband"].to_dict()))
+    rules.write_text(json.dumps(RULE_SETS["sideband"].to_dict()))  # the same as --rules sideband
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(path), "--rules", str(rules), "--json"])
     assert res.exit_code == 0, res.stderr
     out = json.loads(res.stdout)

@@ -27,6 +27,7 @@ from numpy.testing import assert_allclose
 from diagnostics.errors import DiagnosticsError
 from service import analysis
 from service.analysis import AnalysisResult
+from service.config import Settings
 from service.recordings import ingest
 from service.schemas import RecordingForm
 from tests.service.conftest import Service
@@ -538,6 +539,7 @@ class TestRealBaseline:
         direct = lib["rules"].diagnose(
             lib["features"].features_from_extraction(extraction),
             lib["baseline"].Baseline.from_dict(bl),
+            rules=lib["rules"].rule_preset(Settings().rules),  # the service's rule set
         )
         got = misfire.json()["diagnosis"]
         assert got["verdict"] == direct.verdict

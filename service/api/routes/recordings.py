@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
@@ -105,6 +106,7 @@ async def create_recording(
         pending=upload.file,
         form=form,
         filename=upload.filename,
+        analyser=functools.partial(analysis.analyse_trace, rules=settings.rules),
     )
     if not done.created:
         response.status_code = 200
