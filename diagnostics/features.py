@@ -182,9 +182,16 @@ def features_from_ias(
     Returns
     -------
     Features
+        The ripple index is 0 when the IAS has no waveform to measure it at
+        (:func:`diagnostics.ripple.ripple_index` raises there).
     """
-    ripple = ripple_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
-                          max_hz=ripple_max_hz)
+    try:
+        ripple = ripple_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                              max_hz=ripple_max_hz)
+    except FeatureError:
+        # No fluctuation waveform to measure at (a steadily turning shaft, or extrema
+        # everywhere): nothing rises above the floor near peaks and troughs.
+        ripple = 0.0
     sidebands = sideband_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
                                max_hz=sideband_max_hz)
     return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple,

@@ -179,14 +179,14 @@ class RuleConfig:
 
 #: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
 #: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
-#: index (:mod:`diagnostics.sidebands`) above its band by half the band's width (at least
+#: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
 #: 0.001, the index's resolution on a 10 s record of the driven encoder); the rule
 #: that detects a breathing crack in the faithful model, where 5 f_driven does not move (see
 #: ``iasmon evaluate`` and docs/diagnosis.md). Misfire is the same in both.
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
-                           crack_margin=Margin(0.5, 0.0, 0.001)),
+                           crack_margin=Margin(0.35, 0.0, 0.001)),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"

@@ -51,6 +51,8 @@ HALF_ORDERS = (1, 3, 5)
 DRIVEN_ORDERS = (1,)
 #: Offsets (in f_driven) of the noise-control frequencies about the same half orders.
 CONTROL_OFFSETS = (0.5, 1.5)
+#: The parent line must stand this many times above the control RMS for the index to be read.
+PARENT_SNR = 3.0
 
 
 def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
@@ -115,8 +117,10 @@ def sideband_index(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float,
     Returns
     -------
     float
-        S >= 0 (0 when the parent lines are absent).
+        S >= 0; 0 when the parent line 1fd does not stand :data:`PARENT_SNR`
+        times above the noise (nothing to be modulated).
     """
+    x = np.asarray(ias_deg_s, dtype=float)
     fs = float(sample_rate_hz)
     limit = 0.45 * fs if max_hz is None else min(float(max_hz), 0.45 * fs)
     comps = {k: v for k, v in component_frequencies(crank_hz, gear_ratio=gear_ratio).items() if v < limit}
@@ -125,11 +129,12 @@ def sideband_index(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float,
     if not sides or not controls or "1fd" not in comps:
         return 0.0
     freqs = list(comps.values()) + list(sides.values()) + list(controls.values())
-    amps = tone_amplitudes(np.asarray(ias_deg_s, dtype=float), fs, freqs)
+    amps = tone_amplitudes(x, fs, freqs)
     parent = float(amps[list(comps).index("1fd")])
     side = amps[len(comps):len(comps) + len(sides)]
     ctrl = amps[len(comps) + len(sides):]
-    if parent == 0.0:
-        return 0.0
+    level = float(np.abs(x).mean()) if x.size else 0.0
+    if parent <= 1e-9 * level or parent**2 <= PARENT_SNR**2 * float(np.mean(ctrl**2)):
+        return 0.0  # no propeller line above the noise: the modulation cannot be measured
     excess = float(np.sum(side**2) - len(side) * np.mean(ctrl**2))
     return math.sqrt(max(excess, 0.0)) / parent

@@ -40,8 +40,10 @@ from simulator.response import Condition
 __all__ = ["RULE_SETS", "Case", "EvaluationReport", "evaluate", "heldout_cases"]
 
 #: Rule sets evaluated: every preset of :data:`diagnostics.rules.RULE_PRESETS`. The sideband
-#: rule's margin (half the band width) was chosen on a development set (seed 2024 against
-#: baseline seed 0): a quarter of the width gave 3.3 % crack false alarms there.
+#: rule's margin (0.35 of the band width) was chosen on a development set (held-out seed 2024
+#: against baseline seed 0, driven encoder, 10 s records): 0.25 gave 2.5 % crack false alarms,
+#: 0.35 gave 0.8 % with 97 % of the K_open/Kd0 = 0.5 cracks found, 0.5 gave 0 % and 73 %.
+#: The reported figures come from another held-out seed (``iasmon evaluate --seed``).
 RULE_SETS: dict[str, RuleConfig] = dict(RULE_PRESETS)
 
 #: Held-out speeds inside the default grid (between and on neither grid point) and outside it.

@@ -115,3 +115,15 @@ class TestFromIas:
         assert features_from_extraction(ext) == features_from_ias(f, {}, x, fs)
         assert features_from_extraction(ext, ripple_max_hz=12 * f) == features_from_ias(
             f, {}, x, fs, ripple_max_hz=12 * f)
+
+
+def test_steady_shaft_has_zero_ripple_and_no_sidebands():
+    """A shaft turning at constant speed: no waveform to measure ripple at, no sidebands."""
+    import numpy as np
+
+    from diagnostics.features import features_from_ias
+
+    ias = np.full(20_000, 1800.0)
+    f = features_from_ias(20.0, {"0.5x": 0.0}, ias, 1000.0)
+    assert f.ripple_index == 0.0
+    assert f.indices["sideband_index"] == 0.0
