@@ -62,6 +62,18 @@ def _summary(bl: Baseline, out: Path) -> str:
     return "\n".join(lines)
 
 
+def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "recordings") -> None:
+    """Write the baseline (a clean failure if the file cannot be written) and report it."""
+    try:
+        bl.save(out)
+    except OSError as exc:
+        fail(f"cannot write {out}: {exc.strerror or exc}")
+    if json_out:
+        echo_json(bl.to_dict())
+    else:
+        typer.echo(_summary(bl, out).replace("recordings", unit))
+
+
 @baseline_app.command("from-recordings")
 def from_recordings_cmd(
     files: Annotated[list[Path], typer.Argument(help="Normal-condition voltage traces.")],
@@ -101,14 +113,7 @@ def from_recordings_cmd(
         bl = baseline_from_features(feats, asset=asset, sensor=sensor, provenance=provenance,
                                     grid_hz=grid, tolerance_hz=tolerance_hz, min_count=min_count,
                                     speed_correction=not no_speed_correction)
-        try:
-            bl.save(out)
-        except OSError as exc:
-            fail(f"cannot write {out}: {exc.strerror or exc}")
-    if json_out:
-        echo_json(bl.to_dict())
-    else:
-        typer.echo(_summary(bl, out))
+    _save_and_report(bl, out, json_out)
 
 
 @baseline_app.command("simulate")
@@ -140,14 +145,7 @@ def simulate_cmd(
             bl = simulate_baseline({"asset": asset, "parameters": parameters}, sensor, speeds, variants, seed,
                                    lambda f: bar.update(round(100 * f) - bar.n), duration_s=duration_s,
                                    with_severity=not no_severity)
-        try:
-            bl.save(out)
-        except OSError as exc:
-            fail(f"cannot write {out}: {exc.strerror or exc}")
-    if json_out:
-        echo_json(bl.to_dict())
-    else:
-        typer.echo(_summary(bl, out).replace("recordings", "variants"))
+    _save_and_report(bl, out, json_out, unit="variants")
 
 
 def register(app: typer.Typer) -> None:
