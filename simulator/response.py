@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.assembly import COUPLING, CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, PINION, DrivetrainModel
+from simulator.assembly import CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, DrivetrainModel
 from simulator.crack import CrackStiffness, crack_stiffness
 from simulator.errors import ConditionError
 from simulator.newmark import integrate_batch, kernel_inputs
@@ -386,7 +386,3 @@ def simulate(
 ) -> Response:
     """Simulate one condition; see :func:`simulate_many`."""
     return simulate_many(params, [condition], duration_s=duration_s, dt=dt, warmup_s=warmup_s, progress=progress)[0]
-
-
-# Node indices re-exported for convenience.
-NODES = {"flywheel": FLYWHEEL, "pinion": PINION, "gear": GEAR, "coupling": COUPLING, "driven": DRIVEN}

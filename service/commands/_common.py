@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, NoReturn
 
@@ -68,5 +68,3 @@ def show_progress(quiet: bool) -> bool:
     """A progress bar is drawn only on a terminal and when not ``--quiet``."""
     return not quiet and sys.stderr.isatty()
 
-
-ProgressCallback = Callable[[float], None]
