@@ -11,7 +11,9 @@ Run: ``python benchmarks/bench_diagnose.py``
 
 from __future__ import annotations
 
+import functools
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -87,6 +89,16 @@ def main() -> None:
             ok = "ok" if t_full <= TARGET_S else "OVER"
             print(f"{sensor:>16} {n:>9d} {1e3 * t_full:>8.1f}ms {1e3 * t_ref:>11.1f}ms "
                   f"{t_full / t_ref:>6.2f} {ok:>8}")
+            if sensor == "driven-encoder":
+                bl_path = Path(tmp) / "baseline.json"
+                baseline.save(bl_path)
+                argv = [sys.executable, "-m", "service.cli", "diagnose", str(path), "--baseline", str(bl_path),
+                        "--rules", "paper"]
+                cmd = _median(functools.partial(subprocess.run, argv, check=True, capture_output=True))
+                imports = _median(functools.partial(subprocess.run, [sys.executable, "-c", "import service.cli"],
+                                                    check=True))
+                print(f"{'':>16} whole command `iasmon diagnose` in a new process: {1e3 * cmd:.0f} ms, of which "
+                      f"{1e3 * imports:.0f} ms is starting Python and importing (numpy, scipy.signal, numba, typer)")
     print(f"target: iasmon diagnose on a 40 s trace ≤ {1e3 * TARGET_S:.0f} ms")
 
 

@@ -106,6 +106,13 @@ class RuleConfig:
         Component whose drop signals misfire (``"0.5x"``).
     misfire_margin : Margin
         Default: a quarter of the band width, at least 2 % of the lower edge.
+    misfire_rise_features : sequence of str
+        Components whose *rise* also signals misfire (default none). A misfiring
+        cylinder of a two-cylinder engine unbalances the two firings and raises
+        the 1x order many times over; which way 0.5x moves depends on the
+        cylinder.
+    misfire_rise_margin : Margin
+        Default: a quarter of the band width, at least 2 % of the upper edge.
     crack_features : sequence of str
         n·f_driven components whose rise signals a crack (``("5fd",)``).
     crack_mode : {"any", "all"}
@@ -121,6 +128,8 @@ class RuleConfig:
 
     misfire_feature: str = "0.5x"
     misfire_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
+    misfire_rise_features: tuple[str, ...] = ()
+    misfire_rise_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
     crack_features: tuple[str, ...] = ("5fd",)
     crack_mode: str = "any"
     crack_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
@@ -139,15 +148,21 @@ class RuleConfig:
             raise RuleConfigError("the ripple index is its own crack condition, not a component")
         if self.crack_mode not in ("any", "all"):
             raise RuleConfigError(f"crack_mode must be 'any' or 'all', got {self.crack_mode!r}")
-        for name in ("misfire_margin", "crack_margin", "ripple_margin"):
+        for name in ("misfire_margin", "misfire_rise_margin", "crack_margin", "ripple_margin"):
             if not isinstance(getattr(self, name), Margin):
                 raise RuleConfigError(f"{name} must be a Margin")
+        rise = self.misfire_rise_features
+        if isinstance(rise, str) or not isinstance(rise, Sequence) or not all(isinstance(f, str) and f for f in rise):
+            raise RuleConfigError(f"misfire_rise_features must be a list of feature names, got {rise!r}")
         object.__setattr__(self, "crack_features", tuple(feats))
+        object.__setattr__(self, "misfire_rise_features", tuple(rise))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (for reports)."""
         return {"misfire_feature": self.misfire_feature,
                 "misfire_margin": self.misfire_margin.to_dict(),
+                "misfire_rise_features": list(self.misfire_rise_features),
+                "misfire_rise_margin": self.misfire_rise_margin.to_dict(),
                 "crack_features": list(self.crack_features), "crack_mode": self.crack_mode,
                 "crack_margin": self.crack_margin.to_dict(),
                 "ripple_margin": self.ripple_margin.to_dict(),
@@ -158,15 +173,20 @@ class RuleConfig:
         """Inverse of :meth:`to_dict`; missing keys take their defaults."""
         if not isinstance(data, Mapping):
             raise RuleConfigError(f"rules must be a JSON object, got {type(data).__name__}")
-        known = {"misfire_feature", "misfire_margin", "crack_features", "crack_mode",
-                 "crack_margin", "ripple_margin", "crack_requires_ripple"}
+        known = {"misfire_feature", "misfire_margin", "misfire_rise_features", "misfire_rise_margin",
+                 "crack_features", "crack_mode", "crack_margin", "ripple_margin", "crack_requires_ripple"}
         unknown = set(data) - known
         if unknown:
             raise RuleConfigError(f"unknown rule field(s) {sorted(unknown)}")
         kw = dict(data)
-        for name in ("misfire_margin", "crack_margin", "ripple_margin"):
+        for name in ("misfire_margin", "misfire_rise_margin", "crack_margin", "ripple_margin"):
             if name in kw:
                 kw[name] = Margin.from_dict(kw[name])
+        if "misfire_rise_features" in kw:
+            rise = kw["misfire_rise_features"]
+            if isinstance(rise, str) or not isinstance(rise, Sequence):
+                raise RuleConfigError("misfire_rise_features must be a list of feature names")
+            kw["misfire_rise_features"] = tuple(rise)
         if "crack_features" in kw:
             feats = kw["crack_features"]
             if isinstance(feats, str) or not isinstance(feats, Sequence):
@@ -182,11 +202,12 @@ class RuleConfig:
 #: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
 #: 0.001, the index's resolution on a 10 s record of the driven encoder); the rule
 #: that detects a breathing crack in the faithful model, where 5 f_driven does not move (see
-#: ``iasmon evaluate`` and docs/diagnosis.md). Misfire is the same in both.
+#: ``iasmon evaluate`` and docs/diagnosis.md); it also calls a misfire when 1x rises above its
+#: band (a misfire of cylinder 2 lowers 0.5x less than one of cylinder 1).
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
-                           crack_margin=Margin(0.35, 0.0, 0.001)),
+                           crack_margin=Margin(0.35, 0.0, 0.001), misfire_rise_features=("1x",)),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"
@@ -342,7 +363,7 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         lo, hi = baseline.speed_range_hz
         return result("no-baseline", reason=(
             f"crank speed {f:.3f} Hz is outside the baseline's range {lo:.3f}–{hi:.3f} Hz"))
-    needed = [cfg.misfire_feature, *cfg.crack_features]
+    needed = [cfg.misfire_feature, *cfg.misfire_rise_features, *cfg.crack_features]
     if cfg.crack_requires_ripple:
         needed.append(RIPPLE_FEATURE)
     missing = [n for n in needed if n not in bands]
@@ -355,6 +376,9 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     misfire = _graded(_check("misfire", cfg.misfire_feature,
                              features.value(cfg.misfire_feature), bands[cfg.misfire_feature],
                              cfg.misfire_margin, "below"), model, f_sev)
+    rises = [_check("misfire", name, features.value(name), bands[name], cfg.misfire_rise_margin, "above")
+             for name in cfg.misfire_rise_features]
+    misfired = misfire.exceeded or any(r.exceeded for r in rises)
     comps = [_check("crack", name, features.value(name), bands[name], cfg.crack_margin, "above")
              for name in cfg.crack_features]
     combine = any if cfg.crack_mode == "any" else all
@@ -366,6 +390,6 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         crack = crack and ripple[0].exceeded
     if crack:  # grade the components only when the crack rule as a whole holds
         comps = [_graded(c, model, f_sev) for c in comps]
-    verdict = ("misfire+crack" if misfire.exceeded and crack else "misfire" if misfire.exceeded
+    verdict = ("misfire+crack" if misfired and crack else "misfire" if misfired
                else "crack" if crack else "normal")
-    return result(verdict, [misfire, *comps, *ripple])
+    return result(verdict, [misfire, *rises, *comps, *ripple])

@@ -4,7 +4,8 @@ For each grid speed, ``variants`` healthy drivetrains are simulated, each
 with its own draw of what really varies on a healthy engine (see
 :data:`HEALTHY_SPREAD`): combustion strength, propeller-load amplitudes,
 absorber and coupling damping, a small offset of the running speed, and the
-sensor's noise. Each response passes through the sensor chain as a real
+sensor's noise, and a small cylinder-to-cylinder difference of combustion.
+Each response passes through the sensor chain as a real
 recording would — encoder or pickup voltage synthesised at 102.4 kHz
 (:func:`simulator.encoder.synthesize_trace`), then pulses, IAS, components,
 ripple and sideband indices (:mod:`diagnostics`) — so the bands hold the
@@ -64,6 +65,7 @@ HEALTHY_SPREAD: dict[str, float] = {
     "damping.absorber_damping": 0.10,
     "damping.coupling_damping": 0.10,
     "speed": 0.005,                  # running speed about its set point
+    "combustion_imbalance": 0.04,    # cylinder-to-cylinder difference (absolute, of the relative strength)
 }
 #: Sensor noise of a variant, V RMS, drawn uniformly from (0, max) (assumed).
 NOISE_MAX_V = {"driven-encoder": 0.05, "flywheel-pickup": 0.02}
@@ -90,8 +92,8 @@ class VariantSpec:
     severity: float | None = None
 
 
-def healthy_variant(base: DrivetrainParameters, rng: np.random.Generator) -> tuple[DrivetrainParameters, float]:
-    """A healthy drivetrain drawn around ``base``, and its relative speed offset."""
+def healthy_variant(base: DrivetrainParameters, rng: np.random.Generator) -> tuple[DrivetrainParameters, float, float]:
+    """A healthy drivetrain drawn around ``base``, its relative speed offset and combustion imbalance."""
 
     def factor(key: str) -> float:
         return 1.0 + rng.uniform(-HEALTHY_SPREAD[key], HEALTHY_SPREAD[key])
@@ -106,7 +108,9 @@ def healthy_variant(base: DrivetrainParameters, rng: np.random.Generator) -> tup
         absorber_damping=p.damping.absorber_damping * factor("damping.absorber_damping"),
         coupling_damping=p.damping.coupling_damping * factor("damping.coupling_damping"),
     ))
-    return p, factor("speed") - 1.0
+    offset = factor("speed") - 1.0
+    spread = HEALTHY_SPREAD["combustion_imbalance"]
+    return p, offset, float(rng.uniform(-spread, spread))
 
 
 def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
@@ -226,9 +230,9 @@ def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence
     for i, speed in enumerate(speeds_hz):
         for k in range(variants):
             rng = np.random.default_rng([seed, i, k])
-            params, offset = healthy_variant(base, rng)
+            params, offset, imbalance = healthy_variant(base, rng)
             noise = float(rng.uniform(0.0, NOISE_MAX_V[sensor]))
-            specs.append(VariantSpec(Condition(speed * (1.0 + offset)), params, noise,
+            specs.append(VariantSpec(Condition(speed * (1.0 + offset), combustion_imbalance=imbalance), params, noise,
                                      int(rng.integers(2**31)), "normal", None))
     return specs
 

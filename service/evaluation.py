@@ -77,8 +77,9 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
         nonlocal counter
         rng = np.random.default_rng([seed, 7919, counter])
         counter += 1
-        params, offset = healthy_variant(base, rng)
-        cond = Condition(**{**cond.to_dict(), "speed_hz": cond.speed_hz * (1.0 + offset)})
+        params, offset, imbalance = healthy_variant(base, rng)
+        cond = Condition(**{**cond.to_dict(), "speed_hz": cond.speed_hz * (1.0 + offset),
+                            "combustion_imbalance": imbalance})
         noise = float(rng.uniform(0.0, NOISE_MAX_V[sensor]))
         spec = VariantSpec(cond, params, noise, int(rng.integers(2**31)), truth, severity)
         cases.append(Case(spec=spec, truth=truth, group=group, in_grid=in_grid))

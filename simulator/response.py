@@ -63,6 +63,9 @@ class Condition:
     gas_model : {"motored", "no-gas"}
         What a misfiring cylinder keeps of its pressure (see
         :meth:`simulator.assembly.DrivetrainModel.cylinder_torque_table`).
+    combustion_imbalance : float
+        Healthy cylinder-to-cylinder difference of combustion strength,
+        relative: cylinder 1 burns 1 + d/2, cylinder 2 1 - d/2 (|d| < 0.5).
     """
 
     speed_hz: float
@@ -71,6 +74,7 @@ class Condition:
     crack_depth_mm: float | None = None
     crack_stiffness_ratio: float | None = None
     gas_model: str = "motored"
+    combustion_imbalance: float = 0.0
 
     def __post_init__(self) -> None:
         lo, hi = SPEED_RANGE_HZ
@@ -86,6 +90,8 @@ class Condition:
             raise ConditionError(f"crack depth must be >= 0 mm, got {self.crack_depth_mm}")
         if self.crack_stiffness_ratio is not None and not (0.0 < self.crack_stiffness_ratio <= 1.0):
             raise ConditionError(f"crack stiffness ratio must be in (0, 1], got {self.crack_stiffness_ratio}")
+        if not (abs(self.combustion_imbalance) < 0.5):
+            raise ConditionError(f"combustion imbalance must be within +/-0.5, got {self.combustion_imbalance}")
         if self.gas_model not in ("motored", "no-gas"):
             raise ConditionError(f"gas model must be 'motored' or 'no-gas', got {self.gas_model!r}")
 
@@ -106,10 +112,11 @@ class Condition:
         return "+".join(parts) or "normal"
 
     def firing(self) -> tuple[float, float]:
-        """Combustion fraction of cylinders 1 and 2."""
-        f = [1.0, 1.0]
+        """Combustion fraction of cylinders 1 and 2 (imbalance, then misfire)."""
+        d = self.combustion_imbalance
+        f = [1.0 + 0.5 * d, 1.0 - 0.5 * d]
         if self.misfire_cylinder is not None:
-            f[self.misfire_cylinder - 1] = 1.0 - self.misfire_fraction
+            f[self.misfire_cylinder - 1] *= 1.0 - self.misfire_fraction
         return f[0], f[1]
 
     def crack(self, params: DrivetrainParameters) -> CrackStiffness:

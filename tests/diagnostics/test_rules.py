@@ -301,3 +301,55 @@ class TestProperties:
                                                "5fd": (1.8, 2.0, 3.0, 3.4)}.items():
             assert min(lo20, lo40) - 1e-9 <= b[name].min <= max(lo20, lo40) + 1e-9
             assert min(hi20, hi40) - 1e-9 <= b[name].max <= max(hi20, hi40) + 1e-9
+
+
+class TestPresets:
+    """The named rule sets: the paper's rule and the sideband rule (with the 1x rise for misfire)."""
+
+    @staticmethod
+    def baseline() -> Baseline:
+        bands = {"0.5x": band(100.0, 110.0), "1x": band(0.5, 1.5), "5fd": band(1.8, 2.0),
+                 "ripple_index": band(-0.002, 0.004), "sideband_index": band(0.001, 0.005)}
+        return Baseline(asset="a", sensor="driven-encoder", grid=(GridPoint(20.0, bands), GridPoint(40.0, bands)),
+                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+
+    @staticmethod
+    def features(one_x: float = 1.0, side: float = 0.003) -> Features:
+        return Features(crank_hz=30.0, components={"0.5x": 105.0, "1x": one_x, "5fd": 1.9},
+                        ripple_index=0.001, indices={"sideband_index": side})
+
+    def test_paper_preset_is_the_default_config(self) -> None:
+        from diagnostics.rules import RULE_PRESETS
+
+        assert RULE_PRESETS["paper"] == RuleConfig()
+
+    def test_one_x_rise_is_a_misfire_only_in_the_sideband_rule(self) -> None:
+        from diagnostics.rules import rule_preset
+
+        # threshold: 1.5 + max(0.25 * 1.0, 0.02 * 1.5) = 1.75
+        high = self.features(one_x=1.75 + EPS)
+        just = self.features(one_x=1.75 - EPS)
+        assert diagnose(high, self.baseline(), rules=rule_preset("sideband")).verdict == "misfire"
+        assert diagnose(just, self.baseline(), rules=rule_preset("sideband")).verdict == "normal"
+        assert diagnose(high, self.baseline(), rules=rule_preset("paper")).verdict == "normal"
+
+    def test_sideband_crack_threshold(self) -> None:
+        from diagnostics.rules import rule_preset
+
+        # threshold: 0.005 + max(0.35 * 0.004, 0.001) = 0.0064
+        cfg = rule_preset("sideband")
+        assert diagnose(self.features(side=0.0064 + EPS), self.baseline(), rules=cfg).verdict == "crack"
+        assert diagnose(self.features(side=0.0064 - EPS), self.baseline(), rules=cfg).verdict == "normal"
+        assert diagnose(self.features(one_x=5.0, side=0.01), self.baseline(), rules=cfg).verdict == "misfire+crack"
+
+    def test_unknown_preset(self) -> None:
+        from diagnostics.rules import rule_preset
+
+        with pytest.raises(RuleConfigError, match="unknown rule set"):
+            rule_preset("strict")
+
+    def test_round_trip_with_rise_features(self) -> None:
+        from diagnostics.rules import rule_preset
+
+        cfg = rule_preset("sideband")
+        assert RuleConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
