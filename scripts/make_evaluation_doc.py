@@ -31,6 +31,7 @@ def render(data: dict) -> str:
             lines += [f"### Rule set `{name}`", "",
                       "| condition | detected |", "|:--|--:|"]
             lines += [f"| {g} | {_pct(v)} |" for g, v in r["detection_rate"].items()]
+            lines += [f"| **{g}** | **{_pct(v)}** |" for g, v in r.get("detection_rate_pooled", {}).items()]
             depth = crack["depth_mm_faithful_model"]
             lines += ["",
                       f"- False alarms on {fa['normal_cases']} normal recordings: misfire {_pct(fa['misfire'])}, "

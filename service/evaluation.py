@@ -135,6 +135,13 @@ def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str,
         else:
             groups[case.group].append(case.truth in verdict)
     detection = {g: float(np.mean(v)) for g, v in sorted(groups.items())}
+    pooled_groups = {
+        "misfire (all fractions)": [g for g in groups if g.startswith("misfire ")],
+        "crack K_open/Kd0 <= 0.5": [g for g in groups if g.startswith("crack ratio ")
+                                    and float(g.split()[-1]) <= 0.5],
+        "crack (faithful depths)": [g for g in groups if g.startswith("crack ") and g.endswith(" mm")],
+    }
+    pooled = {name: float(np.mean([x for g in gs for x in groups[g]])) for name, gs in pooled_groups.items() if gs}
 
     def mildest(prefix: str, values: Sequence[float], better: Callable[[float, float], bool]) -> float | None:
         best = None
@@ -152,6 +159,7 @@ def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str,
     return {
         "confusion": {t: {v: c[v] for v in VERDICTS if c[v]} for t, c in confusion.items()},
         "detection_rate": detection,
+        "detection_rate_pooled": pooled,
         "false_alarm_rate": {"misfire": false_misfire / max(normals, 1), "crack": false_crack / max(normals, 1),
                              "normal_cases": normals},
         "outside_grid_no_baseline_rate": outside_no_baseline / max(outside, 1),
