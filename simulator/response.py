@@ -301,14 +301,32 @@ def _component(signal: NDArray[np.float64], fs: float, freq: float) -> float:
     return float(2.0 * abs(z) / np.sum(w))
 
 
+def _tone_fit(signal: NDArray[np.float64], fs: float, freqs: Sequence[float]) -> NDArray[np.float64]:
+    """Amplitudes of tones at known frequencies by a joint least-squares fit (with a mean)."""
+    t = np.arange(len(signal)) / fs
+    cols = [np.ones_like(t)]
+    for f in freqs:
+        cols += [np.cos(2.0 * math.pi * f * t), np.sin(2.0 * math.pi * f * t)]
+    coef, *_ = np.linalg.lstsq(np.stack(cols, axis=1), signal, rcond=None)
+    return np.hypot(coef[1::2], coef[2::2])
+
+
 def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, ratio: float) -> dict[str, float]:
+    """Relative change of the 0.5x, 1x, 1.5x amplitudes between the record's halves, per node.
+
+    The orders are fitted jointly with the other engine orders and the first
+    propeller harmonics, so that a line close by (1 f_driven beside 0.5x)
+    does not leak into the comparison of short halves.
+    """
     n = len(phi_dot) // 2
+    labels = ("0.5x", "1x", "1.5x")
+    freqs = [0.5 * k * speed_hz for k in range(1, 11)] + [k * speed_hz * ratio for k in (1, 2, 3)]
     out: dict[str, float] = {}
     for node, idx in (("flywheel", FLYWHEEL), ("driven", DRIVEN)):
-        for label, freq in (("0.5x", 0.5 * speed_hz), ("1x", speed_hz), ("1.5x", 1.5 * speed_hz)):
-            a1 = _component(phi_dot[:n, idx], fs, freq)
-            a2 = _component(phi_dot[n:2 * n, idx], fs, freq)
-            out[f"{node}:{label}"] = abs(a2 - a1) / max(a1, a2, 1e-12)
+        a1 = _tone_fit(phi_dot[:n, idx], fs, freqs)
+        a2 = _tone_fit(phi_dot[n:2 * n, idx], fs, freqs)
+        for j, label in enumerate(labels):
+            out[f"{node}:{label}"] = float(abs(a2[j] - a1[j]) / max(a1[j], a2[j], 1e-12))
     return out
 
 

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from diagnostics.components import read_components
-from service.commands._common import echo_json, fail, show_progress, user_errors
+from service.commands._common import echo_json, show_progress, user_errors
 from simulator.encoder import synthesize_trace, write_trace
 from simulator.presets import load_parameter_set
 from simulator.response import Condition, Response, simulate
@@ -124,6 +124,10 @@ def simulate_cmd(
     result["parameters"] = params.name
     result["crack_open_stiffness_ratio"] = response.metadata["crack_open_stiffness_ratio"]
     result["steady_state"] = response.steady_state
+    worst = max(response.steady_state.values(), default=0.0)
+    if worst > 0.01:
+        typer.echo(f"iasmon: warning: response not steady: main orders change by {100 * worst:.1f} % between "
+                   "record halves; increase --warmup-s", err=True)
     if trace_path is not None:
         result["trace"] = {"path": str(trace_path), "sensor": sensor.value, "sample_rate_hz": 102400.0}
     if as_json:
@@ -134,10 +138,7 @@ def simulate_cmd(
     typer.echo(f"{'component':>9}  {'flywheel':>10}  {'driven':>10}")
     for label in labels:
         typer.echo(f"{label:>9}  {components['flywheel'][label]:10.3f}  {components['driven'][label]:10.3f}")
-    worst = max(response.steady_state.values(), default=0.0)
-    if worst > 0.01:
-        fail(f"response not steady: main orders change by {100 * worst:.1f} % between record halves; "
-             "increase --warmup-s")
+
 
 
 def register(app: typer.Typer) -> None:
