@@ -206,15 +206,20 @@ def pressure_curve(
     Returns
     -------
     PressureCurve
-        Absolute pressures in Pa on a 0.1 deg grid (cached per parameter set:
-        treat the arrays as read-only).
+        Absolute pressures in Pa on a 0.1 deg grid (the unscaled curve is
+        cached per parameter set: treat the arrays as read-only).
     """
+    # The unscaled curve is cached per shape; the scale of the combustion part is applied here.
+    unit = dataclasses.replace(gas, scale=1.0)
     path_key = None if measured_path is None else str(measured_path)
-    key = (*dataclasses.astuple(gas), *dataclasses.astuple(cylinder), path_key)
+    key = (*dataclasses.astuple(unit), *dataclasses.astuple(cylinder), path_key)
     cached = _CURVES.get(key)
     if cached is None:
-        cached = _CURVES[key] = _pressure_curve(gas, cylinder, measured_path)
-    return cached
+        cached = _CURVES[key] = _pressure_curve(unit, cylinder, measured_path)
+    if gas.scale == 1.0:
+        return cached
+    fired = cached.motored + gas.scale * (cached.fired - cached.motored)
+    return PressureCurve(theta=cached.theta, fired=fired, motored=cached.motored)
 
 
 def _pressure_curve(

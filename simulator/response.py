@@ -301,13 +301,16 @@ def _component(signal: NDArray[np.float64], fs: float, freq: float) -> float:
     return float(2.0 * abs(z) / np.sum(w))
 
 
-def _tone_fit(signal: NDArray[np.float64], fs: float, freqs: Sequence[float]) -> NDArray[np.float64]:
-    """Amplitudes of tones at known frequencies by a joint least-squares fit (with a mean)."""
-    t = np.arange(len(signal)) / fs
+def _tone_fit(signals: NDArray[np.float64], fs: float, freqs: Sequence[float]) -> NDArray[np.float64]:
+    """Amplitudes of tones at known frequencies by a joint least-squares fit (with a mean).
+
+    ``signals`` has shape (n, k): k records fitted at once; returns shape (len(freqs), k).
+    """
+    t = np.arange(signals.shape[0]) / fs
     cols = [np.ones_like(t)]
     for f in freqs:
         cols += [np.cos(2.0 * math.pi * f * t), np.sin(2.0 * math.pi * f * t)]
-    coef, *_ = np.linalg.lstsq(np.stack(cols, axis=1), signal, rcond=None)
+    coef, *_ = np.linalg.lstsq(np.stack(cols, axis=1), signals, rcond=None)
     return np.hypot(coef[1::2], coef[2::2])
 
 
@@ -316,17 +319,21 @@ def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, rati
 
     The orders are fitted jointly with the other engine orders and the first
     propeller harmonics, so that a line close by (1 f_driven beside 0.5x)
-    does not leak into the comparison of short halves.
+    does not leak into the comparison of short halves. The record is thinned
+    to about 20 samples per period of the highest fitted line (both halves
+    alike), which keeps the check cheap.
     """
-    n = len(phi_dot) // 2
     labels = ("0.5x", "1x", "1.5x")
     freqs = [0.5 * k * speed_hz for k in range(1, 11)] + [k * speed_hz * ratio for k in (1, 2, 3)]
+    step = max(1, int(fs / (20.0 * max(freqs))))
+    thin = phi_dot[::step, [FLYWHEEL, DRIVEN]]
+    n = len(thin) // 2
+    a1 = _tone_fit(thin[:n], fs / step, freqs)
+    a2 = _tone_fit(thin[n:2 * n], fs / step, freqs)
     out: dict[str, float] = {}
-    for node, idx in (("flywheel", FLYWHEEL), ("driven", DRIVEN)):
-        a1 = _tone_fit(phi_dot[:n, idx], fs, freqs)
-        a2 = _tone_fit(phi_dot[n:2 * n, idx], fs, freqs)
+    for col, node in enumerate(("flywheel", "driven")):
         for j, label in enumerate(labels):
-            out[f"{node}:{label}"] = float(abs(a2[j] - a1[j]) / max(a1[j], a2[j], 1e-12))
+            out[f"{node}:{label}"] = float(abs(a2[j, col] - a1[j, col]) / max(a1[j, col], a2[j, col], 1e-12))
     return out
 
 
