@@ -50,18 +50,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
         "created_at": utcnow().isoformat(),
         "library": data.get("provenance"),
     }
-    with ctx.sessions.begin() as session:
-        sensor_row = session.get(Sensor, sensor_id)
-        assert sensor_row is not None
-        row = store_baseline(
-            session=session,
-            sensor=sensor_row,
-            source="simulation",
-            data=data,
-            provenance=provenance,
-            job_id=ctx.job_id,
-        )
-        return {"baseline_id": row.id}
+    return _store_active(ctx, sensor_id, "simulation", data, provenance)
 
 
 def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
@@ -99,15 +88,15 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         "job_id": ctx.job_id,
         "created_at": utcnow().isoformat(),
     }
+    return _store_active(ctx, sensor_id, "recordings", data, provenance)
+
+
+def _store_active(ctx: JobContext, sensor_id: int, source: str, data: dict[str, Any],
+                  provenance: dict[str, Any]) -> dict[str, Any]:
+    """Store a job's baseline for its sensor (active at once, in one transaction)."""
     with ctx.sessions.begin() as session:
         sensor_row = session.get(Sensor, sensor_id)
         assert sensor_row is not None
-        row = store_baseline(
-            session=session,
-            sensor=sensor_row,
-            source="recordings",
-            data=data,
-            provenance=provenance,
-            job_id=ctx.job_id,
-        )
+        row = store_baseline(session=session, sensor=sensor_row, source=source, data=data,
+                             provenance=provenance, job_id=ctx.job_id)
         return {"baseline_id": row.id}
