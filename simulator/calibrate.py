@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 
 from simulator.assembly import DRIVEN, FLYWHEEL, DrivetrainModel
 from simulator.parameters import DrivetrainParameters
-from simulator.response import Condition, _mean_matrices, simulate_many
+from simulator.response import Condition, engine_force_phasors, mean_matrices, simulate_many
 
 __all__ = ["PAPER_TABLE7", "CalibrationResult", "calibrate", "half_order_response"]
 
@@ -66,13 +66,9 @@ def half_order_response(params: DrivetrainParameters, speed_hz: float) -> tuple[
     """
     model = DrivetrainModel(params)
     omega = 2.0 * math.pi * speed_hz
-    m, c, k = _mean_matrices(model, omega)
+    m, c, k = mean_matrices(model)
     w = 0.5 * omega
-    force = np.zeros(8, complex)
-    for cyl, phase in ((1, 0.0), (2, math.pi)):
-        theta, torque = model.cylinder_torque_table(omega)
-        coef = np.fft.rfft(torque)[1] / len(torque)
-        force[cyl] += 2.0 * coef * np.exp(1j * (phase - theta[0]) / 2.0)
+    (force,) = engine_force_phasors(model, Condition(speed_hz), [1])
     x = np.linalg.solve(k - w * w * m + 1j * w * c, force)
     v = np.degrees(np.abs(1j * w * x))
     return float(v[FLYWHEEL]), float(v[DRIVEN])

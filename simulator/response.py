@@ -34,7 +34,15 @@ from simulator.errors import ConditionError
 from simulator.newmark import integrate_batch, kernel_inputs
 from simulator.parameters import DrivetrainParameters
 
-__all__ = ["Condition", "Response", "simulate", "simulate_many", "steady_state_initial"]
+__all__ = [
+    "Condition",
+    "Response",
+    "engine_force_phasors",
+    "mean_matrices",
+    "simulate",
+    "simulate_many",
+    "steady_state_initial",
+]
 
 #: Speeds the model is meant for, Hz (crankshaft).
 SPEED_RANGE_HZ = (10.0, 60.0)
@@ -240,20 +248,38 @@ class Response:
             raise ConditionError(f"{os.fspath(path)}: not a simulation result ({exc})") from exc
 
 
-def _mean_matrices(model: DrivetrainModel, omega: float) -> tuple[NDArray[np.float64], ...]:
+def mean_matrices(model: DrivetrainModel) -> tuple[NDArray[np.float64], ...]:
+    """Time-averaged M, C, K (cylinder inertia Ie, mean Km, healthy Kd, governor included)."""
     ie = model.kinematics.mean_inertia
     m = model.mass(0.0)
     m[1] = m[2] = ie
-    c = model.damping(omega, math.pi / 4)  # remove the I'E omega terms below
-    ie_prime = float(model.kinematics.inertia_derivative(math.pi / 4 + CRANK_PHASE[1])) * omega
-    c[1, 1] -= ie_prime
-    c[2, 2] -= float(model.kinematics.inertia_derivative(math.pi / 4 + CRANK_PHASE[2])) * omega
+    c = model.damping(0.0, 0.0)  # without the velocity part IE'(theta) omega, whose mean is zero
     assert model.crack is not None
     k = model.stiffness(model.mesh.mean, model.crack.healthy)
     k_gov, c_gov = model.governor()
     k[FLYWHEEL, FLYWHEEL] += k_gov
     c[FLYWHEEL, FLYWHEEL] += c_gov
     return np.diag(m), c, k
+
+
+def engine_force_phasors(
+    model: DrivetrainModel, condition: Condition, harmonics: Sequence[int]
+) -> NDArray[np.complex128]:
+    """Complex amplitudes (N m) of the cylinder torques at multiples h of f/2.
+
+    Row ``j`` is the force vector of harmonic ``harmonics[j]``: the torque of
+    both cylinders is ``sum_h Re(F_h exp(i h omega t / 2))`` (Fourier series
+    of the tabulated torques over the 4 pi cycle, cylinder phases included).
+    """
+    omega = 2.0 * math.pi * condition.speed_hz
+    out = np.zeros((len(harmonics), 8), complex)
+    for cyl, firing in zip((1, 2), condition.firing(), strict=True):
+        theta, torque = model.cylinder_torque_table(omega, firing=firing, gas_model=condition.gas_model)
+        coef = np.fft.rfft(torque) / len(torque)
+        # torque(theta) = sum_h 2 Re(coef_h exp(i h (theta - theta[0]) / 2)); theta = omega t + xi.
+        for j, h in enumerate(harmonics):
+            out[j, cyl] = 2.0 * coef[h] * np.exp(1j * h * (CRANK_PHASE[cyl] - theta[0]) / 2.0)
+    return out
 
 
 def steady_state_initial(
@@ -266,22 +292,15 @@ def steady_state_initial(
     and of the propeller load.
     """
     omega = 2.0 * math.pi * condition.speed_hz
-    m, c, k = _mean_matrices(model, omega)
+    m, c, k = mean_matrices(model)
     phi0 = np.zeros(8)
     v0 = np.zeros(8)
-    half = 0.5 * omega
-    for cyl, firing in zip((1, 2), condition.firing(), strict=True):
-        theta, torque = model.cylinder_torque_table(omega, firing=firing, gas_model=condition.gas_model)
-        coef = np.fft.rfft(torque) / len(torque)
-        # torque(theta) = sum_h 2 Re(coef_h exp(i h (theta - theta[0]) / 2)); theta = omega t + xi.
-        for h in range(1, _HB_HARMONICS + 1):
-            w = h * half
-            amp = 2.0 * coef[h] * np.exp(1j * h * (CRANK_PHASE[cyl] - theta[0]) / 2.0)
-            f = np.zeros(8, complex)
-            f[cyl] = amp
-            x = np.linalg.solve(k - w * w * m + 1j * w * c, f)
-            phi0 += x.real
-            v0 += (1j * w * x).real
+    harmonics = range(1, _HB_HARMONICS + 1)
+    for h, f in zip(harmonics, engine_force_phasors(model, condition, harmonics), strict=True):
+        w = 0.5 * omega * h
+        x = np.linalg.solve(k - w * w * m + 1j * w * c, f)
+        phi0 += x.real
+        v0 += (1j * w * x).real
     wd = omega * model.ratio
     for order, a in zip(model.params.load.harmonics, model.load_amplitudes(condition.speed_hz), strict=True):
         w = order * wd

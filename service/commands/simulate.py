@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from diagnostics.components import read_components
+from service.baselines import SENSOR_NODE
 from service.commands._common import echo_json, show_progress, user_errors
 from simulator.encoder import synthesize_trace, write_trace
 from simulator.presets import load_parameter_set
@@ -16,8 +17,6 @@ from simulator.response import Condition, Response, simulate
 
 #: Nodes reported by ``simulate --json``.
 REPORTED_NODES = ("flywheel", "driven")
-#: Which shaft each sensor watches.
-SENSOR_NODE = {"driven-encoder": "driven", "flywheel-pickup": "flywheel"}
 
 
 class ConditionName(enum.StrEnum):
