@@ -113,8 +113,7 @@ def healthy_variant(base: DrivetrainParameters, rng: np.random.Generator) -> tup
     return p, offset, float(rng.uniform(-spread, spread))
 
 
-def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
-                duration_s: float | None = None) -> Features:
+def features_of(response: Response, sensor: str, *, noise_v: float, seed: int) -> Features:
     """Features of a simulated response as the sensor chain would deliver them."""
     node = SENSOR_NODE[sensor]
     voltage = synthesize_trace(response.time_s, response.absolute_angle(node), sensor,
