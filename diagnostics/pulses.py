@@ -8,7 +8,7 @@ Steps
    linearly interpolated between block centres so a drifting DC offset or a
    growing amplitude does not step the edge times.
 2. Crossings with hysteresis, rising edges, instants interpolated below one
-   sample (:mod:`diagnostics._kernels`).
+   sample (:mod:`diagnostics.hysteresis`).
 3. Glitches: a pulse narrower, or a gap between two pulses shorter, than
    ``glitch_fraction`` of the local median width (gap) is rejected - a spike
    in the low state, or a dropout splitting one pulse into two.
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from diagnostics import _kernels
+from diagnostics import hysteresis
 from diagnostics.errors import InvalidTraceError, NoPulsesError
 from diagnostics.readers import Trace
 from diagnostics.sensors import SensorConfig
@@ -137,7 +137,6 @@ def _edges(
     blocks (the extremes carry the noise's peaks, and a level stepping from block to
     block would step the edge instants with it); blocks with almost no swing are silent.
     """
-    cap = max(1024, x.size // 16)
     if sensor.threshold_v is not None:
         vmin, vmax = float(x.min()), float(x.max())
         _check_finite(vmin, vmax, x)
@@ -153,13 +152,8 @@ def _edges(
                 f"band {thr - half:.4g} to {thr + half:.4g} V; set the threshold inside the "
                 f"signal's range or use an adaptive level"
             )
-        while True:
-            rises = np.empty(cap)
-            falls = np.empty(cap)
-            nr = _kernels.edges_fixed(x, thr, half, rises, falls)
-            if nr >= 0:
-                return rises[:nr].copy(), falls[:nr].copy(), vmin, vmax
-            cap = x.size // 2 + 2
+        rises, falls = hysteresis.edges_fixed(x, thr, half)
+        return rises, falls, vmin, vmax
     block = max(8, round(sensor.adaptive_window_s * fs))
     lo, hi = _block_extrema(x, block)
     vmin, vmax = float(lo.min()), float(hi.max())
@@ -181,13 +175,8 @@ def _edges(
     ref = float(np.median(p2p))
     silent = (p2p <= sensor.min_amplitude_fraction * ref) | (p2p <= 0)
     half_band = np.where(silent, np.nan, half_band)
-    while True:
-        rises = np.empty(cap)
-        falls = np.empty(cap)
-        nr = _kernels.edges_adaptive(x, level, half_band, block, rises, falls)
-        if nr >= 0:
-            return rises[:nr].copy(), falls[:nr].copy(), vmin, vmax
-        cap = x.size // 2 + 2
+    rises, falls = hysteresis.edges_adaptive(x, level, half_band, block)
+    return rises, falls, vmin, vmax
 
 
 def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""The vectorised Schmitt trigger against a sample-by-sample state machine on random signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from diagnostics.hysteresis import edges_adaptive, edges_fixed
+
+
+def state_machine(x, level, band, silent):
+    """The trigger stepped one sample at a time (per-sample level, band and silence)."""
+    high = bool(x[0] >= level[0])
+    run_start, after_silent, side = 0, False, high
+    rises, falls = [], []
+    for i, v in enumerate(x):
+        if silent[i]:
+            after_silent, side = True, None
+            continue
+        now = bool(v >= level[i])
+        if now != side:
+            if side is not None:
+                after_silent = False
+            run_start, side = i, now
+        if now != high and abs(v - level[i]) >= band[i]:
+            j = run_start - 1
+            if after_silent or j < 0:
+                t = float(run_start)
+            else:
+                x0, x1 = float(x[j]), float(x[j + 1])
+                lev = np.interp(j, np.arange(len(level)), level)
+                t = j + (np.clip((lev - x0) / (x1 - x0), 0.0, 1.0) if x1 != x0 else 0.5)
+            if now:
+                rises.append(t)
+                falls.append(np.nan)
+            elif rises:
+                falls[-1] = t
+            high = now
+    return np.array(rises), np.array(falls)
+
+
+def noisy_pulses(rng, n, noise):
+    """Square pulses of random widths with linear edges, plus white noise, V."""
+    edges = np.cumsum(rng.integers(5, 60, size=n // 5))
+    v = np.zeros(n)
+    for a, b in zip(edges[0::2], edges[1::2], strict=False):
+        v[a:b] = 5.0
+    v = np.convolve(v, np.ones(4) / 4, mode="same")
+    return v + noise * rng.standard_normal(n)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_fixed_level_matches_the_state_machine(seed):
+    rng = np.random.default_rng(seed)
+    x = noisy_pulses(rng, 20_000, noise=rng.uniform(0.0, 1.5))
+    level, half = 2.5, rng.uniform(0.05, 1.0)
+    n = x.size
+    ref = state_machine(x, np.full(n, level), np.full(n, half), np.zeros(n, dtype=bool))
+    rises, falls = edges_fixed(x, level, half)
+    assert rises.size == ref[0].size > 100
+    assert_allclose(rises, ref[0], rtol=0, atol=1e-9)
+    assert_array_equal(np.isnan(falls), np.isnan(ref[1]))
+    assert_allclose(falls, ref[1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_adaptive_level_with_silent_blocks_matches_the_state_machine(seed):
+    rng = np.random.default_rng(100 + seed)
+    n, block = 30_000, int(rng.integers(200, 900))
+    x = noisy_pulses(rng, n, noise=0.3) * np.linspace(0.5, 2.0, n) + np.linspace(-1.0, 2.0, n)
+    nk = -(-n // block)
+    level = np.array([0.5 * (x[k * block:(k + 1) * block].max() + x[k * block:(k + 1) * block].min())
+                      for k in range(nk)])
+    band = rng.uniform(0.1, 0.6, nk)
+    band[rng.random(nk) < 0.15] = np.nan
+    centres = block // 2 + block * np.arange(nk)
+    i = np.arange(n)
+    k = np.clip((i - centres[0]) // block, 0, nk - 2)
+    silent = np.where(i < centres[0], np.isnan(band[0]),
+                      np.where(i >= centres[-1], np.isnan(band[-1]), np.isnan(band[k]) | np.isnan(band[k + 1])))
+    per_level = np.interp(i, centres, level)
+    per_band = np.interp(i, centres, np.nan_to_num(band))
+    ref = state_machine(x, per_level, per_band, silent)
+    rises, falls = edges_adaptive(x, level, band, block)
+    assert rises.size == ref[0].size > 50
+    assert_allclose(rises, ref[0], rtol=0, atol=1e-4)
+    assert_array_equal(np.isnan(falls), np.isnan(ref[1]))
+    assert_allclose(falls, ref[1], rtol=0, atol=1e-4)
+
+
+def test_pulse_open_at_the_end_has_no_fall_and_an_initial_high_state_no_rise():
+    x = np.array([5.0, 5.0, 0.0, 0.0, 5.0, 5.0, 0.0, 5.0, 5.0])
+    rises, falls = edges_fixed(x, 2.5, 0.5)
+    assert_allclose(rises, [3.5, 6.5])
+    assert_allclose(falls, [5.5, np.nan])
+
+
+def test_wiggles_inside_the_band_give_no_edge():
+    x = 2.5 + 0.4 * np.sin(np.arange(1000) * 0.3)
+    assert edges_fixed(x, 2.5, 0.5)[0].size == 0
+    assert edges_fixed(x[:1], 2.5, 0.5)[0].size == 0
