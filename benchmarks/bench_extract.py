@@ -5,8 +5,8 @@ handling) + IAS (sinc-compensated anti-aliasing, resampling) + the 20
 components, i.e. ``read_trace(path)`` then ``extract(trace, sensor)``.
 Reference in the same process: a bare vectorised numpy pipeline (threshold
 crossings with linear interpolation, 360/N/dt, one FFT) including the same
-WAV load. Median of several runs; the numba kernels' first call (compile or
-cache load) is reported separately and kept out of the median.
+WAV load (both read it with soundfile). Median of several runs; the first
+call (first-use costs) is reported separately and kept out of the median.
 
 Targets: <= 50 ms per trace, >= 80 M samples/s, extra memory <= 3x the trace.
 
@@ -25,7 +25,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from scipy.io import wavfile
+import soundfile
 
 from diagnostics import component_frequencies, extract, read_trace, sensor_config
 from simulator.encoder import synthesize_trace, write_trace
@@ -53,7 +53,7 @@ def make_trace(path: Path, sensor: str, crank_hz: float) -> int:
 
 def bare_numpy(path: Path, n: int) -> np.ndarray:
     """The reference: fixed-level crossings, linear interpolation, 360/N/dt, one spectrum."""
-    rate, v = wavfile.read(path, mmap=True)
+    v, rate = soundfile.read(path, dtype="float32")
     level = 0.5 * (float(v.min()) + float(v.max())) if n == 86 else 3.5
     above = v >= level
     i = np.flatnonzero(~above[:-1] & above[1:])
@@ -100,7 +100,7 @@ def main() -> None:
             samples = make_trace(path, sensor, crank)
             trace_bytes = samples * 4
             t0 = time.perf_counter()
-            chain(path, sensor)  # first call: numba kernels compiled or loaded from cache
+            chain(path, sensor)  # first call: first-use costs, kept out of the median
             first = time.perf_counter() - t0
 
             ours: list[float] = []
@@ -116,7 +116,7 @@ def main() -> None:
 
             print(f"\n{sensor} at f = {crank:g} Hz: {samples:,} samples ({DURATION_S:g} s at "
                   f"{FS / 1e3:g} kHz, float32 WAV, {trace_bytes / 1e6:.1f} MB)")
-            print(f"  first call (JIT compile / cache load) {first * 1e3:8.1f} ms"
+            print(f"  first call                        {first * 1e3:8.1f} ms"
                   "  (not in the median)")
             print(f"  iasmon read_trace + extract  median {med * 1e3:8.1f} ms  "
                   f"(min {min(ours) * 1e3:.1f}, max {max(ours) * 1e3:.1f}, {args.runs} runs)"
@@ -130,8 +130,8 @@ def main() -> None:
             print(f"  peak extra memory {mem / 1e6:6.1f} MB = {mem / trace_bytes:.2f} x trace   "
                   f"target <= {TARGET_MEMORY:g} x   {mem_ok}"
                   f"   (reference {mem_ref / trace_bytes:.2f} x)")
-    print("\n(memory: tracemalloc peak of Python/numpy allocations; the memory-mapped WAV "
-          "pages are the trace itself)")
+    print("\n(memory: tracemalloc peak of Python/numpy allocations, the trace as read into memory "
+          "included)")
 
 
 if __name__ == "__main__":

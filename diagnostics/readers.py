@@ -523,35 +523,23 @@ def _read_npz(src: _Source, channel: str | int | None) -> _Result:
 
 
 def _read_wav(src: _Source, channel: str | int | None) -> _Result:
-    from scipy.io import wavfile
+    # libsndfile (soundfile): every PCM width, float, WAVE_FORMAT_EXTENSIBLE and RF64;
+    # integer PCM comes back as a fraction of full scale. Light to import, unlike scipy.io.
+    import soundfile
 
-    handle = src.handle()
-    try:
-        rate, data = wavfile.read(handle, mmap=src.path is not None)
-    except ValueError as exc:
-        if src.path is not None and "mmap" in str(exc).lower():
-            rate, data = wavfile.read(src.path)  # e.g. 24-bit PCM cannot be memory-mapped
-        else:
-            raise
-    full_scale = None
-    if data.dtype.kind in "iu":
-        bits = data.dtype.itemsize * 8
-        if data.dtype == np.uint8:
-            data = (data.astype(np.float32) - 128.0) / 128.0
-        else:
-            full_scale = float(2 ** (bits - 1))
+    with soundfile.SoundFile(src.handle()) as wav:
+        rate = float(wav.samplerate)
+        dtype = "float64" if wav.subtype == "DOUBLE" else "float32"
+        data = wav.read(dtype=dtype, always_2d=False)
     if data.ndim == 1:
         if channel not in (None, 0, "0"):
             raise ChannelError(f"{src.label}: a mono WAV file has no channel {channel!r}")
-        voltage, chan = data, None
-    else:
-        cols = {str(i): data[:, i] for i in range(data.shape[1])}
-        if isinstance(channel, str) and channel.isdigit():
-            channel = int(channel)
-        chan, voltage = _select(cols, channel, src.label)
-    if full_scale is not None:
-        voltage = voltage.astype(np.float32) * np.float32(1.0 / full_scale)
-    return voltage, float(rate), chan
+        return data, rate, None
+    cols = {str(i): data[:, i] for i in range(data.shape[1])}
+    if isinstance(channel, str) and channel.isdigit():
+        channel = int(channel)
+    chan, voltage = _select(cols, channel, src.label)
+    return np.ascontiguousarray(voltage), rate, chan
 
 
 def _read_csv(src: _Source, channel: str | int | None) -> _Result:

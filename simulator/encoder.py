@@ -297,14 +297,14 @@ def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_h
         raise ParameterError("voltage must be a non-empty 1-D array")
     suffix = p.suffix.lower()
     if suffix == ".wav":
-        from scipy.io import wavfile
+        import soundfile
 
         rate = round(sample_rate_hz)
         if abs(rate - sample_rate_hz) > 1e-9 * sample_rate_hz or rate <= 0:
             raise ParameterError(
                 f"a WAV header holds a whole number of Hz; {sample_rate_hz!r} is not (use .npz)"
             )
-        wavfile.write(p, rate, v)
+        soundfile.write(p, v, rate, subtype="FLOAT", format="WAV")
     elif suffix == ".npz":
         np.savez(p, voltage=v, sample_rate_hz=np.float64(sample_rate_hz))
     else:

@@ -140,7 +140,7 @@ def _wav_24bit(path, data_int, rate):
 
 
 class TestWav:
-    def test_float32_rate_from_header_no_copy(self, tmp_path):
+    def test_float32_rate_from_header(self, tmp_path):
         from scipy.io import wavfile
 
         p = tmp_path / "a.wav"
