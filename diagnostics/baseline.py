@@ -299,6 +299,8 @@ class Baseline:
         Free plain-JSON metadata.
     severity : SeverityModel, optional
         Feature–severity relations for the findings.
+    record_s : float, optional
+        Shortest IAS record behind the bands, s (None when unknown).
     """
 
     asset: str
@@ -307,6 +309,7 @@ class Baseline:
     provenance: Provenance
     metadata: dict[str, Any] = field(default_factory=dict)
     severity: SeverityModel | None = None
+    record_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("asset", "sensor"):
@@ -325,6 +328,11 @@ class Baseline:
             raise BaselineError("baseline metadata must be a JSON object")
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "metadata", dict(self.metadata))
+        if self.record_s is not None:
+            record = _number("baseline record_s", self.record_s)
+            if record <= 0.0:
+                raise BaselineError(f"baseline record_s must be positive, got {self.record_s!r}")
+            object.__setattr__(self, "record_s", record)
 
     @property
     def grid_hz(self) -> tuple[float, ...]:
@@ -397,6 +405,7 @@ class Baseline:
             "metadata": dict(self.metadata),
             "grid": [g.to_dict() for g in self.grid],
             "severity": None if self.severity is None else self.severity.to_dict(),
+            "record_s": self.record_s,
         }
 
     @classmethod
@@ -425,6 +434,7 @@ class Baseline:
             provenance=Provenance.from_dict(d["provenance"]),
             metadata=dict(_mapping(d.get("metadata", {}), "baseline metadata")),
             severity=model,
+            record_s=d.get("record_s"),
         )
 
     def to_json(self) -> str:
@@ -457,6 +467,14 @@ class Baseline:
             return cls.from_json(text)
         except BaselineError as exc:
             raise BaselineError(f"baseline {path}: {exc}") from None
+
+
+def _shortest_record(features: Sequence[Features]) -> float | None:
+    """The shortest ``duration_s`` of ``features``, s; None when any is unknown."""
+    durations = [f.duration_s for f in features]
+    if not durations or any(d is None for d in durations):
+        return None
+    return min(d for d in durations if d is not None)
 
 
 def _bands_plain(group: Sequence[Features], min_count: int) -> dict[str, Band]:
@@ -567,7 +585,8 @@ def build_baseline(
         speeds = [feat.crank_hz for feat in group]
         grid.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(speeds), max(speeds))))
     return Baseline(asset=asset, sensor=sensor, grid=tuple(grid), provenance=provenance,
-                    metadata=dict(metadata or {}), severity=severity)
+                    metadata=dict(metadata or {}), severity=severity,
+                    record_s=_shortest_record([f for g in features_by_speed.values() for f in g]))
 
 
 def _auto_grid(speeds: Sequence[float], tolerance_hz: float) -> list[float]:
@@ -663,6 +682,7 @@ def baseline_from_features(
             dropped.append(feat.crank_hz)
     points = []
     skipped = []
+    used: list[Features] = []
     for g in grid:
         group = groups[g]
         if len(group) < min_count:
@@ -673,6 +693,7 @@ def baseline_from_features(
         if not bands:
             skipped.append(g)
             continue
+        used += group
         gs = [feat.crank_hz for feat in group]
         points.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(gs), max(gs))))
     if not points:
@@ -691,4 +712,4 @@ def baseline_from_features(
     }
     return Baseline(asset=asset, sensor=sensor, grid=tuple(points),
                     provenance=provenance or Provenance(source="recordings"),
-                    metadata=meta, severity=severity)
+                    metadata=meta, severity=severity, record_s=_shortest_record(used))

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from diagnostics.components import COMPONENT_LABELS
@@ -66,6 +67,10 @@ class Features:
         Further dimensionless features by name, such as
         :data:`~diagnostics.sidebands.SIDEBAND_FEATURE` (see
         :func:`diagnostics.sidebands.sideband_index`).
+    duration_s : float, optional
+        Length of the IAS record the features were read from, s (None when
+        unknown). Amplitudes read from a shorter record carry more noise, so
+        the diagnosis compares it with the records behind the baseline.
 
     Raises
     ------
@@ -77,6 +82,7 @@ class Features:
     components: dict[str, float] = field(default_factory=dict)
     ripple_index: float = 0.0
     indices: dict[str, float] = field(default_factory=dict)
+    duration_s: float | None = None
 
     def __post_init__(self) -> None:
         crank = _finite("crank_hz", self.crank_hz)
@@ -104,6 +110,11 @@ class Features:
                 raise FeatureError(f"index name {name!r} is empty or clashes with a component or the ripple index")
             indices[name] = _finite(f"index {name}", value)
         object.__setattr__(self, "indices", indices)
+        if self.duration_s is not None:
+            duration = _finite("duration_s", self.duration_s)
+            if duration <= 0.0:
+                raise FeatureError(f"duration_s must be positive, got {self.duration_s!r}")
+            object.__setattr__(self, "duration_s", duration)
 
     def values(self) -> dict[str, float]:
         """All features by name: the components, :data:`RIPPLE_FEATURE` and the indices."""
@@ -119,9 +130,10 @@ class Features:
                                f"(has {sorted(values)})") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices"}``."""
+        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices", "duration_s"}``."""
         return {"crank_hz": self.crank_hz, "components": dict(self.components),
-                "ripple_index": self.ripple_index, "indices": dict(self.indices)}
+                "ripple_index": self.ripple_index, "indices": dict(self.indices),
+                "duration_s": self.duration_s}
 
     @classmethod
     def from_dict(cls, data: Any) -> Features:
@@ -132,7 +144,8 @@ class Features:
         if missing:
             raise FeatureError(f"features lack {', '.join(missing)}")
         return cls(crank_hz=data["crank_hz"], components=data["components"],
-                   ripple_index=data["ripple_index"], indices=data.get("indices", {}))
+                   ripple_index=data["ripple_index"], indices=data.get("indices", {}),
+                   duration_s=data.get("duration_s"))
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""
@@ -182,7 +195,8 @@ def features_from_ias(
     Returns
     -------
     Features
-        The ripple index is 0 when the IAS has no waveform to measure it at
+        With ``duration_s`` the span of ``ias_deg_s``. The ripple index is 0
+        when the IAS has no waveform to measure it at
         (:func:`diagnostics.ripple.ripple_index` raises there).
     """
     try:
@@ -194,8 +208,9 @@ def features_from_ias(
         ripple = 0.0
     sidebands = sideband_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
                                max_hz=sideband_max_hz)
+    n = np.asarray(ias_deg_s).size
     return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple,
-                    indices={SIDEBAND_FEATURE: sidebands})
+                    indices={SIDEBAND_FEATURE: sidebands}, duration_s=n / float(sample_rate_hz) if n else None)
 
 
 class _ExtractionLike(Protocol):

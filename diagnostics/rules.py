@@ -32,6 +32,7 @@ __all__ = [
     "Margin",
     "RuleConfig",
     "diagnose",
+    "record_warnings",
     "rule_preset",
 ]
 
@@ -282,6 +283,9 @@ class Diagnosis:
         The recording's ripple index.
     reason : str or None
         Why there is no verdict (``no-baseline``), else None.
+    warnings : tuple of str
+        What makes the verdict less reliable than the baseline's bands imply
+        (a record shorter than the baseline's).
     """
 
     verdict: str
@@ -290,13 +294,36 @@ class Diagnosis:
     components: dict[str, float] = field(default_factory=dict)
     ripple_index: float = 0.0
     reason: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason"}``."""
+        """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings"}``."""
         return {"verdict": self.verdict, "crank_hz": self.crank_hz,
                 "findings": [f.to_dict() for f in self.findings],
                 "components": dict(self.components), "ripple_index": self.ripple_index,
-                "reason": self.reason}
+                "reason": self.reason, "warnings": list(self.warnings)}
+
+
+#: A recording shorter than this fraction of the baseline's records is flagged: its
+#: amplitudes carry more noise than the bands were made with (docs/diagnosis.md,
+#: "Record length").
+SHORT_RECORD_FRACTION = 0.9
+
+
+def record_warnings(features: Features, baseline: Baseline) -> tuple[str, ...]:
+    """Warnings on the recording's length against the records behind ``baseline``."""
+    record = baseline.record_s
+    if record is None and baseline.provenance.source == "simulation":
+        legacy = baseline.provenance.parameters.get("duration_s")  # baselines written before record_s
+        record = float(legacy) if isinstance(legacy, int | float) else None
+    if record is None or features.duration_s is None or features.duration_s >= SHORT_RECORD_FRACTION * record:
+        return ()
+    return (f"the recording's IAS spans {features.duration_s:.3g} s, the baseline's records "
+            f"{record:.3g} s: its components and indices carry about "
+            f"{math.sqrt(record / features.duration_s):.2g} times the noise the bands allow for, "
+            "so a crack or misfire finding near its threshold may be noise; record at least "
+            f"{record:.3g} s or use a baseline of records this long "
+            f"(iasmon baseline simulate --duration-s {features.duration_s:.3g})",)
 
 
 def _check(rule: str, feature: str, value: float, band: Band, margin: Margin,
@@ -356,7 +383,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
                ) -> Diagnosis:
         return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings),
                          components=dict(features.components),
-                         ripple_index=features.ripple_index, reason=reason)
+                         ripple_index=features.ripple_index, reason=reason,
+                         warnings=record_warnings(features, baseline))
 
     bands = baseline.bands_at(f)
     if bands is None:

@@ -65,6 +65,8 @@ class TestFeatures:
             ({"components": {"5fd": True}}, "must be a number"),
             ({"components": [1.0, 2.0]}, "must be a mapping"),
             ({"ripple_index": None}, "ripple_index must be a number"),
+            ({"duration_s": 0.0}, "duration_s must be positive"),
+            ({"duration_s": float("nan")}, "duration_s must be finite"),
         ],
     )
     def test_bad_values(self, kwargs: dict, message: str) -> None:
@@ -96,6 +98,8 @@ class TestFromIas:
         assert_allclose(feats.ripple_index, ripple_index(x, fs, f, max_hz=60 * f),
                         rtol=1e-12)
         assert feats.ripple_index > 0.005
+        assert feats.duration_s == pytest.approx(x.size / fs) and 3.9 < feats.duration_s <= 4.0
+        assert Features.from_dict(feats.to_dict()) == feats
 
     def test_from_extraction_like_object(self) -> None:
         f, fs = 25.0, 5000.0

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
-from diagnostics.errors import FeatureError, RuleConfigError
+from diagnostics.errors import BaselineError, FeatureError, RuleConfigError
 from diagnostics.features import Features
 from diagnostics.rules import VERDICTS, Margin, RuleConfig, diagnose
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
@@ -353,3 +353,43 @@ class TestPresets:
 
         cfg = rule_preset("sideband")
         assert RuleConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+class TestRecordLength:
+    """A recording shorter than the baseline's records is flagged, the verdict left as the rules say."""
+
+    def test_short_record_is_flagged_with_the_noise_factor(self) -> None:
+        bl = Baseline(**{**make_baseline().__dict__, "record_s": 9.9})
+        f = Features(**{**feats().__dict__, "duration_s": 3.96})
+        d = diagnose(f, bl)
+        assert d.verdict == "normal" and len(d.warnings) == 1
+        assert "3.96 s" in d.warnings[0] and "9.9 s" in d.warnings[0]
+        assert "1.6 times the noise" in d.warnings[0]  # sqrt(9.9 / 3.96) = 1.58
+        assert d.to_dict()["warnings"] == list(d.warnings)
+
+    def test_just_inside_the_fraction_is_not_flagged(self) -> None:
+        bl = Baseline(**{**make_baseline().__dict__, "record_s": 10.0})
+        assert diagnose(Features(**{**feats().__dict__, "duration_s": 9.0 + EPS}), bl).warnings == ()
+        assert len(diagnose(Features(**{**feats().__dict__, "duration_s": 9.0 - EPS}), bl).warnings) == 1
+
+    def test_unknown_lengths_are_not_flagged(self) -> None:
+        assert diagnose(feats(), Baseline(**{**make_baseline().__dict__, "record_s": 10.0})).warnings == ()
+        assert diagnose(Features(**{**feats().__dict__, "duration_s": 1.0}), make_baseline()).warnings == ()
+
+    def test_simulated_baseline_without_record_s_uses_its_duration(self) -> None:
+        bl = make_baseline()
+        legacy = Baseline(**{**bl.__dict__, "provenance": Provenance(
+            source="simulation", seed=1, parameters={"duration_s": 10.0}, created_at="2026-12-12T05:00:00Z")})
+        assert len(diagnose(Features(**{**feats().__dict__, "duration_s": 4.0}), legacy).warnings) == 1
+
+    def test_record_s_round_trips_and_comes_from_the_shortest_record(self) -> None:
+        from diagnostics.baseline import build_baseline
+
+        group = [Features(**{**feats(crank_hz=20.0 + 0.01 * k).__dict__, "duration_s": 10.0 - 0.1 * k})
+                 for k in range(4)]
+        bl = build_baseline({20.0: group}, asset="a", sensor="driven-encoder",
+                            provenance=Provenance(source="simulation", seed=0))
+        assert bl.record_s == pytest.approx(9.7)
+        assert Baseline.from_json(bl.to_json()).record_s == pytest.approx(9.7)
+        with pytest.raises(BaselineError, match="record_s"):
+            Baseline(**{**bl.__dict__, "record_s": -1.0})
