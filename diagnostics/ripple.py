@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import fft as sfft
-from scipy.signal import find_peaks
 
 from diagnostics.errors import FeatureError
+from diagnostics.fftlen import next_fast_len
+from diagnostics.peaks import prominent_peaks
 
 __all__ = ["DEFAULT_GEAR_RATIO", "RippleMeasures", "ripple_index", "ripple_measures"]
 
@@ -325,10 +325,10 @@ def ripple_measures(
     taper_power = _taper_ends(y, round(taper_rev * fs / f))
 
     # Only the bins up to the residual band's upper edge carry anything.
-    nfft = sfft.next_fast_len(n, real=True)
-    spectrum = sfft.rfft(y, nfft)
+    nfft = next_fast_len(n, real=True)
+    spectrum = np.fft.rfft(y, nfft)
     k_max = min(spectrum.size, int((f_hi + width) * nfft / fs) + 2)
-    freqs = np.arange(k_max) * (fs / nfft)
+    freqs = np.arange(k_max, dtype=np.float64) * (fs / nfft)
     rise_lo = _rise(freqs, f_lo, width)
     smooth_mask = _rise(freqs, LOW_ORDER * f, width) * (1.0 - rise_lo)
     resid_mask = rise_lo * (1.0 - _rise(freqs, f_hi, width))
@@ -340,16 +340,16 @@ def ripple_measures(
     # a finer one (band-limited interpolation) for a low-rate IAS such as one
     # sample per encoder pulse.
     rate = max(2.2 * (f_hi + width), MIN_SAMPLES_PER_REV * f)
-    m = sfft.next_fast_len(math.ceil(nfft * rate / fs)) if rate < 0.9 * fs or rate > fs else nfft
+    m = next_fast_len(math.ceil(nfft * rate / fs)) if rate < 0.9 * fs or rate > fs else nfft
     fs_a = fs * m / nfft
     k_s = min(k_max, m // 2 + 1)
     smooth_spec = np.zeros(m // 2 + 1, dtype=np.complex128)
     smooth_spec[:k_s] = band[:k_s] * smooth_mask[:k_s]
-    smooth = sfft.irfft(smooth_spec, m) * (m / nfft)
+    smooth = np.fft.irfft(smooth_spec, m) * (m / nfft)
     k_r = min(k_max, m)
     analytic_spec = np.zeros(m, dtype=np.complex128)
     analytic_spec[:k_r] = 2.0 * band[:k_r] * resid_mask[:k_r]
-    power = 0.5 * (m / nfft) ** 2 * np.abs(sfft.ifft(analytic_spec)) ** 2
+    power = 0.5 * (m / nfft) ** 2 * np.abs(np.fft.ifft(analytic_spec)) ** 2
 
     n = int(n * m // nfft)
     per_rev = fs_a / f
@@ -362,8 +362,8 @@ def ripple_measures(
         raise FeatureError("the IAS has no fluctuation between 0.25 and "
                            f"{order_lo:g} crank orders; the ripple index is undefined")
 
-    peaks, _ = find_peaks(s, prominence=prominence * rms)
-    troughs, _ = find_peaks(-s, prominence=prominence * rms)
+    peaks, _ = prominent_peaks(s, prominence * rms)
+    troughs, _ = prominent_peaks(-s, prominence * rms)
     extrema = np.concatenate([peaks, troughs])
     if extrema.size == 0:
         raise FeatureError("the IAS waveform has no peak or trough to measure the ripple at")
