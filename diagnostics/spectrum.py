@@ -52,7 +52,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import get_window
 
 from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTooShortError
 
@@ -121,6 +120,9 @@ def amplitude_spectrum(
     >>> round(float(a[50]), 6)
     3.0
     """
+    # scipy.signal costs most of a second to import: only here, off the diagnose path
+    from scipy.signal import get_window
+
     x = _as_signal(signal, min_len=2)
     fs = _check_rate(sample_rate_hz)
     n = x.size
