@@ -1,10 +1,19 @@
-"""Benchmark: ``iasmon diagnose`` path on a 40 s, 102.4 kHz trace (target ≤ 0.5 s).
+"""Benchmark: ``iasmon diagnose`` on a 40 s, 102.4 kHz trace (target ≤ 0.5 s).
 
-Times, in one process, median of several runs: read the WAV → extract →
-features (ripple index) → rules, for both sensors. The reference timed in
-the same run is read + extract alone (issue 4's part), so the ratio shows
-what the diagnosis adds. The trace comes from a known shaft angle through
-``simulator.encoder.synthesize_trace``.
+Times, median of several runs, for both sensors:
+
+- the whole command, ``iasmon diagnose FILE --baseline B --json`` in a new
+  process (Python start-up and imports included): the figure the target is
+  about;
+- in one process: read the WAV → extract → features (ripple and sideband
+  indices) → rules, with read + extract alone (issue 4's part) as the
+  reference timed in the same run, so the ratio shows what the diagnosis adds;
+- a new process that only starts Python and imports numpy (the floor any
+  command pays).
+
+The trace comes from a known shaft angle through
+``simulator.encoder.synthesize_trace``; the baseline has a band for every
+feature the default rule set reads.
 
 Run: ``python benchmarks/bench_diagnose.py``
 """
@@ -28,7 +37,7 @@ from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.extract import extract
 from diagnostics.features import features_from_extraction
 from diagnostics.readers import read_trace
-from diagnostics.rules import diagnose
+from diagnostics.rules import DEFAULT_RULE_PRESET, diagnose, rule_preset
 from diagnostics.sensors import SensorConfig, sensor_config
 from simulator.encoder import synthesize_trace, write_trace
 
@@ -62,8 +71,9 @@ def _trace(path: Path, sensor: str) -> Path:
 
 
 def main() -> None:
-    bands = {name: Band(0.0, 1e3, 1.0, 1.0, 20) for name in ("0.5x", "5fd")}
+    bands = {name: Band(0.0, 1e3, 1.0, 1.0, 20) for name in ("0.5x", "1x", "5fd")}
     bands["ripple_index"] = Band(-0.1, 0.1, 0.0, 0.05, 20)
+    bands["sideband_index"] = Band(0.0, 1.0, 0.1, 0.05, 20)
     print(f"diagnose path, {DURATION_S:g} s trace at {FS / 1e3:g} kHz, f = {CRANK_HZ:g} Hz, "
           f"median of {RUNS} runs")
     print(f"{'sensor':>16} {'samples':>9} {'diagnose':>10} {'read+extract':>13} {'ratio':>6} "
@@ -78,7 +88,7 @@ def main() -> None:
             def full(path: Path = path, cfg: SensorConfig = cfg,
                      baseline: Baseline = baseline) -> object:
                 ex = extract(read_trace(path), cfg)
-                return diagnose(features_from_extraction(ex), baseline)
+                return diagnose(features_from_extraction(ex), baseline, rules=rule_preset(DEFAULT_RULE_PRESET))
 
             def ref(path: Path = path, cfg: SensorConfig = cfg) -> object:
                 return extract(read_trace(path), cfg)
@@ -89,16 +99,15 @@ def main() -> None:
             ok = "ok" if t_full <= TARGET_S else "OVER"
             print(f"{sensor:>16} {n:>9d} {1e3 * t_full:>8.1f}ms {1e3 * t_ref:>11.1f}ms "
                   f"{t_full / t_ref:>6.2f} {ok:>8}")
-            if sensor == "driven-encoder":
-                bl_path = Path(tmp) / "baseline.json"
-                baseline.save(bl_path)
-                argv = [sys.executable, "-m", "service.cli", "diagnose", str(path), "--baseline", str(bl_path),
-                        "--rules", "paper"]
-                cmd = _median(functools.partial(subprocess.run, argv, check=True, capture_output=True))
-                imports = _median(functools.partial(subprocess.run, [sys.executable, "-c", "import service.cli"],
-                                                    check=True))
-                print(f"{'':>16} whole command `iasmon diagnose` in a new process: {1e3 * cmd:.0f} ms, of which "
-                      f"{1e3 * imports:.0f} ms is starting Python and importing (numpy, scipy.signal, numba, typer)")
+            bl_path = Path(tmp) / f"baseline-{sensor}.json"
+            baseline.save(bl_path)
+            argv = [sys.executable, "-m", "service.cli", "diagnose", str(path), "--sensor", sensor,
+                    "--baseline", str(bl_path), "--json"]
+            cmd = _median(functools.partial(subprocess.run, argv, check=True, capture_output=True))
+            floor = _median(functools.partial(subprocess.run, [sys.executable, "-c", "import numpy"], check=True))
+            ok = "ok" if cmd <= TARGET_S else "OVER"
+            print(f"{'':>16} whole command `iasmon diagnose --json` in a new process: {1e3 * cmd:.0f} ms "
+                  f"{ok} (a process that only imports numpy: {1e3 * floor:.0f} ms)")
     print(f"target: iasmon diagnose on a 40 s trace ≤ {1e3 * TARGET_S:.0f} ms")
 
 
