@@ -20,6 +20,11 @@ Method
    mean pulse rate) is mapped to its pulse coordinate the same way and the
    filtered series is evaluated there by a quintic B-spline (error < 3e-4
    of a tone's amplitude at 0.18 cycles per pulse).
+
+The two FIR filters are designed with :func:`scipy.signal.firls`
+(:func:`design_ias_filter`, :func:`design_noise_filter`); the default ones are
+stored in :mod:`diagnostics._pulse_filters` (``scripts/design_pulse_filters.py``),
+so using them imports no scipy.
 """
 
 from __future__ import annotations
@@ -29,11 +34,20 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import ndimage
 
 from diagnostics.errors import NoPulsesError
 
-__all__ = ["IasSeries", "elapsed_time_ias", "ias_filter", "resample_ias", "timing_noise_s"]
+__all__ = [
+    "IasSeries",
+    "design_ias_filter",
+    "design_noise_filter",
+    "elapsed_time_ias",
+    "ias_filter",
+    "resample_ias",
+    "timing_noise_gain",
+    "timing_noise_s",
+]
 
 #: Taps of the anti-aliasing filter over the pulse index (odd: linear phase, integer delay).
 FILTER_TAPS = 63
@@ -41,7 +55,13 @@ FILTER_TAPS = 63
 PASS_EDGE = 0.25
 #: Stop-band edge, cycles per pulse.
 STOP_EDGE = 0.36
+#: Taps of the timing-noise high-pass over the pulse index.
+NOISE_TAPS = 31
+#: Its stop-band edge (below) and pass-band edge (above), cycles per pulse.
+NOISE_STOP_EDGE = 0.3
+NOISE_PASS_EDGE = 0.4
 _MARGIN = 3  # filtered samples kept free of spline end effects at each end
+_GAIN_GRID = 4096  # frequencies of the noise-gain integral on [0, 1/2) (scipy.signal.freqz's default grid)
 
 
 @dataclass(frozen=True)
@@ -63,16 +83,26 @@ class IasSeries:
     sample_rate_hz: float
 
 
-@lru_cache(maxsize=4)
-def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
-    """The sinc-compensated anti-aliasing FIR over the pulse index.
+def design_ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
+    """Design the sinc-compensated anti-aliasing FIR with :func:`scipy.signal.firls` (imports scipy).
+
+    Least squares over the pass band ``[0, PASS_EDGE]`` (25 pieces, the desired gain
+    linear between ``1/sinc(nu)`` at the ends of each) and the stop band ``[STOP_EDGE, 0.5]`` cycles per
+    pulse, equal weights; normalised to unit gain at DC. The default design is stored
+    in :mod:`diagnostics._pulse_filters` by ``scripts/design_pulse_filters.py``.
+
+    Parameters
+    ----------
+    taps : int
+        Filter length (odd: linear phase, integer delay).
 
     Returns
     -------
     ndarray, shape (taps,)
-        Symmetric coefficients; gain ``1/sinc(nu)`` for ``nu <= 0.25``
-        cycles per pulse, ~0 above 0.36.
+        Coefficients (dimensionless), summing to 1.
     """
+    from scipy import signal  # design time only: scipy costs ~0.7 s at process start
+
     edges = np.linspace(0.0, PASS_EDGE, 26)
     bands: list[float] = []
     desired: list[float] = []
@@ -82,25 +112,98 @@ def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
     bands += [STOP_EDGE, 0.5]
     desired += [0.0, 0.0]
     weight = [1.0] * (len(edges) - 1) + [1.0]
-    h = signal.firls(taps, bands, desired, weight=weight, fs=1.0)
+    h: np.ndarray = signal.firls(taps, bands, desired, weight=weight, fs=1.0)
     h /= h.sum()  # unit gain at DC exactly: the mean speed passes unchanged
+    return h
+
+
+def design_noise_filter() -> np.ndarray:
+    """Design the timing-noise high-pass with :func:`scipy.signal.firls` (imports scipy).
+
+    ``NOISE_TAPS`` taps, least squares with stop band ``[0, NOISE_STOP_EDGE]`` and pass band
+    ``[NOISE_PASS_EDGE, 0.5]`` cycles per pulse, then made exactly blind to the mean (zero
+    sum). Stored in :mod:`diagnostics._pulse_filters` by ``scripts/design_pulse_filters.py``.
+
+    Returns
+    -------
+    ndarray, shape (NOISE_TAPS,)
+        Coefficients (dimensionless), summing to 0.
+    """
+    from scipy import signal  # design time only
+
+    h: np.ndarray = signal.firls(
+        NOISE_TAPS, [0.0, NOISE_STOP_EDGE, NOISE_PASS_EDGE, 0.5], [0.0, 0.0, 1.0, 1.0], fs=1.0
+    )
+    h -= h.mean()  # exactly blind to the mean speed
+    return h
+
+
+def _read_only(values: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """A read-only float64 copy (the filters are cached and shared)."""
+    h = np.array(values, dtype=np.float64)
     h.setflags(write=False)
     return h
 
 
+@lru_cache(maxsize=4)
+def ias_filter(taps: int = FILTER_TAPS) -> np.ndarray:
+    """The sinc-compensated anti-aliasing FIR over the pulse index.
+
+    The default length is read from :mod:`diagnostics._pulse_filters` (no scipy at run
+    time); other lengths are designed on first use by :func:`design_ias_filter`.
+
+    Parameters
+    ----------
+    taps : int
+        Filter length (odd).
+
+    Returns
+    -------
+    ndarray, shape (taps,)
+        Symmetric coefficients (read-only); gain ``1/sinc(nu)`` for ``nu <= 0.25``
+        cycles per pulse, ~0 above 0.36.
+    """
+    if taps == FILTER_TAPS:
+        from diagnostics import _pulse_filters  # on use: the design script runs without it
+
+        return _read_only(_pulse_filters.IAS_FILTER)
+    return _read_only(design_ias_filter(taps))
+
+
+def timing_noise_gain(h: np.ndarray) -> float:
+    """Fraction of white edge-timing noise's elapsed-time variance a filter over the pulse index passes.
+
+    White noise of RMS ``s`` on the edge instants gives the relative speed error
+    ``(n_{k+1} - n_k) / T`` (``T`` the pulse period), whose one-sided density over
+    ``nu`` in [0, 1/2] cycles per pulse is ``8 sin^2(pi nu) (s/T)^2``; the gain is its
+    integral times ``|H(nu)|^2``, a rectangle sum on ``nu = k / (2 * 4096)``, k = 0..4095
+    (the grid of ``scipy.signal.freqz(h, worN=4096)``, here by one zero-padded real FFT).
+
+    Parameters
+    ----------
+    h : ndarray, shape (L,)
+        Filter coefficients (dimensionless), ``L <= 8192``.
+
+    Returns
+    -------
+    float
+        Variance gain (dimensionless): ``high-passed relative speed variance / (s/T)^2``.
+    """
+    nu = np.arange(_GAIN_GRID) * (0.5 / _GAIN_GRID)
+    resp = np.fft.rfft(h, n=2 * _GAIN_GRID)[:_GAIN_GRID]
+    density = 8.0 * np.sin(np.pi * nu) ** 2 * np.abs(resp) ** 2
+    return float(np.sum(density) * (nu[1] - nu[0]))
+
+
 @lru_cache(maxsize=1)
 def _noise_filter() -> tuple[np.ndarray, float]:
-    """High-pass FIR over the pulse index (stop <= 0.3, pass >= 0.4 cycles/pulse) and the
-    fraction of white timing noise's elapsed-time variance it passes."""
-    h = signal.firls(31, [0.0, 0.3, 0.4, 0.5], [0.0, 0.0, 1.0, 1.0], fs=1.0)
-    h -= h.mean()  # exactly blind to the mean speed
-    nu, resp = signal.freqz(h, worN=4096, fs=1.0)
-    # relative speed error of white edge-time noise s: (n_{k+1} - n_k) / T, whose
-    # one-sided density over nu in [0, 1/2] is 2 * 4 sin^2(pi nu) (s/T)^2
-    density = 8.0 * np.sin(np.pi * nu) ** 2 * np.abs(resp) ** 2
-    gain = float(np.sum(density) * (nu[1] - nu[0]))
-    h.setflags(write=False)
-    return h, gain
+    """High-pass FIR over the pulse index (stop <= 0.3, pass >= 0.4 cycles/pulse, from
+    :mod:`diagnostics._pulse_filters`) and the fraction of white timing noise's
+    elapsed-time variance it passes."""
+    from diagnostics import _pulse_filters
+
+    h = _read_only(_pulse_filters.NOISE_FILTER)
+    return h, timing_noise_gain(h)
 
 
 def timing_noise_s(times_s: np.ndarray, speed_deg_s: np.ndarray) -> float:
