@@ -18,13 +18,14 @@ Method
    maps back to the midpoint time of its interval by linear interpolation of
    time against pulse number; each point of a uniform time grid (rate = the
    mean pulse rate) is mapped to its pulse coordinate the same way and the
-   filtered series is evaluated there by a quintic B-spline (error < 3e-4
-   of a tone's amplitude at 0.18 cycles per pulse).
+   filtered series is evaluated there by a quintic B-spline
+   (:mod:`diagnostics.bspline`; error < 3e-4 of a tone's amplitude at 0.18
+   cycles per pulse).
 
 The two FIR filters are designed with :func:`scipy.signal.firls`
 (:func:`design_ias_filter`, :func:`design_noise_filter`); the default ones are
 stored in :mod:`diagnostics._pulse_filters` (``scripts/design_pulse_filters.py``),
-so using them imports no scipy.
+so extracting IAS imports no scipy.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage
 
+from diagnostics.bspline import quintic_coefficients, quintic_evaluate
 from diagnostics.errors import NoPulsesError
 
 __all__ = [
@@ -292,8 +293,5 @@ def resample_ias(
     m = int(np.floor((t1 - t0) * fs)) + 1
     grid = t0 + np.arange(m) / fs
     coord = np.interp(grid, times_s, numbers) - 0.5 - delay
-    coeffs = ndimage.spline_filter1d(filtered, order=5, mode="mirror")
-    values = ndimage.map_coordinates(
-        coeffs, coord[None, :], order=5, prefilter=False, mode="mirror"
-    )
+    values = quintic_evaluate(quintic_coefficients(filtered), coord)
     return IasSeries(time_s=grid, deg_s=values, sample_rate_hz=fs)
