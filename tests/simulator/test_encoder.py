@@ -6,6 +6,8 @@ the diagnostics package) and compared with the angles where the holes are.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
@@ -117,10 +119,12 @@ def test_interpolates_a_varying_speed_smoothly():
 def test_write_trace(tmp_path, suffix):
     v = np.linspace(-1, 5, 1000).astype(np.float32)
     p = write_trace(tmp_path / f"trace{suffix}", v, 102400.0)
-    if suffix == ".wav":
+    if suffix == ".wav":  # read back with another library than the writer's (libsndfile)
         from scipy.io import wavfile
 
-        rate, data = wavfile.read(p)
+        with warnings.catch_warnings():  # libsndfile adds a PEAK chunk to float WAV files; scipy skips it
+            warnings.simplefilter("ignore", wavfile.WavFileWarning)
+            rate, data = wavfile.read(p)
         assert rate == 102400 and data.dtype == np.float32
     else:
         with np.load(p) as z:
