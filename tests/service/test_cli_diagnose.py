@@ -130,3 +130,27 @@ def test_too_few_recordings_exits_2(tmp_path: Path) -> None:
     res = runner.invoke(app, ["baseline", "from-recordings", str(trace), "--out",
                               str(tmp_path / "b.json"), "--quiet"])
     assert res.exit_code == 2 and "no grid speed has 3" in res.stderr
+
+
+#: Libraries whose import alone would cost more than the diagnose command's 0.5 s budget
+#: (scipy.signal ~0.7 s, numba with a cached kernel ~0.45 s) or that it does not need.
+HEAVY = ("scipy", "numba", "llvmlite", "simulator.response", "fastapi", "sqlalchemy", "matplotlib")
+
+
+def test_console_diagnose_imports_no_heavy_library(baseline_file: Path, tmp_path: Path) -> None:
+    """The console script runs ``iasmon diagnose`` on numpy alone (issue 5's start-up budget)."""
+    import subprocess
+    import sys
+
+    trace = _trace(tmp_path / "t.wav", 25.0)
+    probe = ("import atexit, json, sys\n"
+             f"heavy = {HEAVY!r}\n"
+             "atexit.register(lambda: print(json.dumps(sorted({m for m in sys.modules for h in heavy "
+             "if m == h or m.startswith(h + '.')})), file=sys.stderr))\n"
+             f"sys.argv = ['iasmon', 'diagnose', {str(trace)!r}, '--baseline', {str(baseline_file)!r}, '--json']\n"
+             "from service.cli import main\n"
+             "main()\n")
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["verdict"] == "normal"
+    assert json.loads(res.stderr.strip().splitlines()[-1]) == []
