@@ -318,12 +318,11 @@ def record_warnings(features: Features, baseline: Baseline) -> tuple[str, ...]:
         record = float(legacy) if isinstance(legacy, int | float) else None
     if record is None or features.duration_s is None or features.duration_s >= SHORT_RECORD_FRACTION * record:
         return ()
-    return (f"the recording's IAS spans {features.duration_s:.3g} s, the baseline's records "
+    return (f"the recording's IAS spans {features.duration_s:.3g} s, the records behind the baseline "
             f"{record:.3g} s: its components and indices carry about "
             f"{math.sqrt(record / features.duration_s):.2g} times the noise the bands allow for, "
-            "so a crack or misfire finding near its threshold may be noise; record at least "
-            f"{record:.3g} s or use a baseline of records this long "
-            f"(iasmon baseline simulate --duration-s {features.duration_s:.3g})",)
+            "so a finding near its threshold may be noise; record longer, or use a baseline built "
+            f"from records this short (iasmon baseline simulate --duration-s {features.duration_s:.3g})",)
 
 
 def _check(rule: str, feature: str, value: float, band: Band, margin: Margin,
