@@ -48,6 +48,15 @@ def render(data: dict) -> str:
                 lines.append(f"| {truth} | " + " | ".join(str(row.get(v, 0)) for v in
                                                           ("normal", "misfire", "crack", "misfire+crack", "no-baseline")) + " |")
             lines.append("")
+            for feature, groups in r.get("crack_evidence", {}).items():
+                floor = groups.get("normal", {}).get("median")
+                lines += [f"Crack evidence, `{feature}` (median over the group; the normal recordings' median is "
+                          "the floor a crack must rise out of):", "",
+                          "| group | cases | median value | median threshold | value / floor |", "|:--|--:|--:|--:|--:|"]
+                for g, e in groups.items():
+                    ratio = "–" if not floor else f"{e['median'] / floor:.2f}"
+                    lines.append(f"| {g} | {e['cases']} | {e['median']:.4g} | {e['threshold_median']:.4g} | {ratio} |")
+                lines.append("")
         lines += ["Faithful crack model, K_open/Kd0 by depth: "
                   + ", ".join(f"{k}: {v:.6f}" for k, v in b["crack_depth_for_ratio"].items()), ""]
     return "\n".join(lines)

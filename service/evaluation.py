@@ -10,8 +10,10 @@ runs every recording through the sensor chain and the rules, and counts.
 Reported: the confusion matrix (true condition x verdict), detection rate per
 condition and severity, false-alarm rates on normal recordings (misfire and
 crack alarms apart), the mildest crack (highest stiffness ratio) and the
-smallest misfire fraction detected in >= 90 % of their cases, each for every
-rule set evaluated.
+smallest misfire fraction detected in >= 90 % of their cases, and the crack
+evidence (median crack-feature value per group against its median threshold,
+the normal recordings' median being the floor), each for every rule set
+evaluated.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 
 from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline
 from diagnostics.features import Features
-from diagnostics.rules import RULE_PRESETS, VERDICTS, RuleConfig, diagnose
+from diagnostics.rules import RULE_PRESETS, VERDICTS, Diagnosis, RuleConfig, diagnose
 from service.baselines import (
     NOISE_MAX_V,
     VariantSpec,
@@ -37,7 +39,7 @@ from simulator.crack import crack_stiffness
 from simulator.presets import load_parameter_set
 from simulator.response import Condition
 
-__all__ = ["RULE_SETS", "Case", "EvaluationReport", "evaluate", "heldout_cases"]
+__all__ = ["RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate", "heldout_cases"]
 
 #: Rule sets evaluated: every preset of :data:`diagnostics.rules.RULE_PRESETS`. The sideband
 #: rule's margin (0.35 of the band width) was chosen on a development set (held-out seed 2024
@@ -115,6 +117,26 @@ class EvaluationReport:
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
         return {"sensor": self.sensor, "cases": self.cases, "baseline": self.baseline, "rules": self.rules}
+
+
+def crack_evidence(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str, dict[str, dict[str, float]]]:
+    """Per crack feature and group: median value and median threshold of the crack findings.
+
+    The normal recordings' median is the floor a crack's signature must rise out of; a
+    group whose median sits at that floor is invisible to the rule, one above the
+    threshold is found in more than half of its cases.
+    """
+    values: dict[str, dict[str, list[tuple[float, float]]]] = defaultdict(lambda: defaultdict(list))
+    for case, d in diagnoses:
+        if not case.in_grid or case.truth == "misfire":
+            continue
+        for f in d.findings:
+            if f.rule == "crack":
+                values[f.feature][case.group].append((f.value, f.threshold))
+    return {feature: {group: {"median": float(np.median([v for v, _ in pairs])),
+                              "threshold_median": float(np.median([t for _, t in pairs])), "cases": len(pairs)}
+                      for group, pairs in sorted(groups.items())}
+            for feature, groups in values.items()}
 
 
 def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str, Any]:
@@ -228,8 +250,10 @@ def evaluate(
         "crack_depth_for_ratio": _depth_note(parameters),
     })
     for name, cfg in rule_sets.items():
-        records = [(case, diagnose(f, baseline, rules=cfg).verdict) for case, f in features]
-        out.rules[name] = {"config": cfg.to_dict(), **_rates(records, baseline)}
+        diagnoses = [(case, diagnose(f, baseline, rules=cfg)) for case, f in features]
+        records = [(case, d.verdict) for case, d in diagnoses]
+        out.rules[name] = {"config": cfg.to_dict(), **_rates(records, baseline),
+                           "crack_evidence": crack_evidence(diagnoses)}
     report(1.0)
     return out
 
