@@ -12,6 +12,7 @@ import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -80,6 +81,11 @@ def make_settings(db_url: str, trace_dir: Path, **kw: object) -> Settings:
     return Settings(**defaults)  # type: ignore[arg-type]
 
 
+#: Sensors of the reference gearbox (22/47 teeth) as the asset API takes them.
+DRIVEN_ENCODER = {"name": "enc", "preset": "driven-encoder", "location": "driven-shaft", "pulses_per_rev": 60}
+FLYWHEEL_PICKUP = {"name": "fly", "preset": "flywheel-pickup", "location": "crankshaft", "pulses_per_rev": 86}
+
+
 @dataclass
 class Service:
     """A running app on one backend with keys of every role."""
@@ -89,6 +95,13 @@ class Service:
     sessions: sessionmaker[Session]
     headers: dict[str, dict[str, str]]
     backend: str
+
+    def create_asset(self, name: str, *sensors: dict[str, Any]) -> str:
+        """Create an asset with the reference gearbox and ``sensors`` (201 asserted); its name."""
+        body = {"name": name, "pinion_teeth": 22, "gear_teeth": 47, "sensors": list(sensors)}
+        r = self.client.post("/api/v1/assets", json=body, headers=self.headers["writer"])
+        assert r.status_code == 201, r.text
+        return name
 
     def snapshot(self) -> tuple[int, int, list[str]]:
         """Rows of recordings and diagnoses, and every file in the trace store."""

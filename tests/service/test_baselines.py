@@ -11,25 +11,11 @@ from sqlalchemy import select
 from service import analysis
 from service.baseline_records import store_baseline
 from service.models import Asset, Sensor
-from tests.service.conftest import Service
+from tests.service.conftest import DRIVEN_ENCODER, Service
 
 
 def _asset_with_baselines(service: Service) -> tuple[str, list[int]]:
-    name = f"bl-{uuid.uuid4().hex[:8]}"
-    body = {
-        "name": name,
-        "pinion_teeth": 22,
-        "gear_teeth": 47,
-        "sensors": [
-            {
-                "name": "enc",
-                "preset": "driven-encoder",
-                "location": "driven-shaft",
-                "pulses_per_rev": 60,
-            }
-        ],
-    }
-    assert service.client.post("/api/v1/assets", json=body, headers=service.headers["writer"]).status_code == 201
+    name = service.create_asset(f"bl-{uuid.uuid4().hex[:8]}", DRIVEN_ENCODER)
     ids = []
     for seed in (1, 2):
         with service.sessions.begin() as s:

@@ -14,36 +14,14 @@ from sqlalchemy import select
 
 from service.baseline_records import store_baseline
 from service.models import Asset, Diagnosis, Recording, Sensor
-from tests.service.conftest import Service
+from tests.service.conftest import DRIVEN_ENCODER, FLYWHEEL_PICKUP, Service
 
 VERDICTS = ["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 T0 = dt.datetime(2026, 6, 1, tzinfo=dt.UTC)
 
 
 def _make_asset(service: Service) -> str:
-    name = f"hist-{uuid.uuid4().hex[:8]}"
-    body = {
-        "name": name,
-        "pinion_teeth": 22,
-        "gear_teeth": 47,
-        "sensors": [
-            {
-                "name": "enc",
-                "preset": "driven-encoder",
-                "location": "driven-shaft",
-                "pulses_per_rev": 60,
-            },
-            {
-                "name": "fly",
-                "preset": "flywheel-pickup",
-                "location": "crankshaft",
-                "pulses_per_rev": 86,
-            },
-        ],
-    }
-    r = service.client.post("/api/v1/assets", json=body, headers=service.headers["writer"])
-    assert r.status_code == 201, r.text
-    return name
+    return service.create_asset(f"hist-{uuid.uuid4().hex[:8]}", DRIVEN_ENCODER, FLYWHEEL_PICKUP)
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ from service.analysis import AnalysisResult
 from service.config import Settings
 from service.recordings import ingest
 from service.schemas import RecordingForm
-from tests.service.conftest import Service
+from tests.service.conftest import DRIVEN_ENCODER, Service
 
 BOUNDARY = "iasmonTestBoundary7d1f"
 
@@ -489,23 +489,9 @@ class TestRealBaseline:
         _require(*EXTRACTION_MODULES, *RULE_MODULES)
         from tests.service.test_jobs import wait_job
 
-        name = f"e2e-{hashlib.sha256(str(id(service)).encode()).hexdigest()[:8]}"
-        body = {
-            "name": name,
-            "pinion_teeth": 22,
-            "gear_teeth": 47,
-            "sensors": [
-                {
-                    "name": "enc",
-                    "preset": "driven-encoder",
-                    "location": "driven-shaft",
-                    "pulses_per_rev": 60,
-                    "threshold_v": 2.5,
-                }
-            ],
-        }
+        name = service.create_asset(f"e2e-{hashlib.sha256(str(id(service)).encode()).hexdigest()[:8]}",
+                                    {**DRIVEN_ENCODER, "threshold_v": 2.5})
         w = service.headers["writer"]
-        assert service.client.post("/api/v1/assets", json=body, headers=w).status_code == 201
         fields = {"asset": name, "sensor": "enc", "sample_rate_hz": "102400"}
         ids = []
         for i, (f, a) in enumerate([(20.0, 100.0), (20.2, 104.0), (20.4, 98.0), (20.6, 102.0)]):
