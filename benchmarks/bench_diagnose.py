@@ -25,7 +25,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
+import timeit
 from collections.abc import Callable
 from pathlib import Path
 
@@ -50,12 +50,7 @@ RATIO = {"driven-encoder": 47.0 / 22.0, "flywheel-pickup": 1.0}
 
 
 def _median(fn: Callable[[], object]) -> float:
-    times = []
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(timeit.repeat(fn, setup="gc.enable()", number=1, repeat=RUNS))
 
 
 def _trace(path: Path, sensor: str) -> Path:

@@ -20,6 +20,7 @@ import functools
 import statistics
 import tempfile
 import time
+import timeit
 import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
@@ -71,12 +72,8 @@ def chain(path: Path, sensor_name: str) -> dict[str, float]:
 
 
 def timed(fn: Callable[[], object], runs: int) -> list[float]:
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return times
+    """Seconds of each of ``runs`` calls (garbage collection left on, as in real use)."""
+    return timeit.repeat(fn, setup="gc.enable()", number=1, repeat=runs)
 
 
 def peak_memory(fn: Callable[[], object]) -> int:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import statistics
 import sys
-import time
+import timeit
 from collections.abc import Callable
 from pathlib import Path
 
@@ -32,12 +32,7 @@ RUNS = 5
 
 
 def _median_time(fn: Callable[[], object]) -> float:
-    times = []
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(timeit.repeat(fn, setup="gc.enable()", number=1, repeat=RUNS))
 
 
 def _ias(fs: float) -> np.ndarray:
