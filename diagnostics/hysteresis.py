@@ -109,18 +109,17 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
     return _edges_from_runs(x, above.view(np.int8), reach, bool(above[0]), lambda j: float(level))
 
 
-def _silent_samples(n: int, silent_knot: np.ndarray, block: int) -> np.ndarray:
+def _silent_samples(n: int, silent_knot: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """Samples governed by a silent block: between two centres, silent if either block is."""
-    nk = silent_knot.size
-    # span s covers [c_{s-1}, c_s) between block centres c_k = block // 2 + k * block
-    span = np.empty(nk + 1, dtype=bool)
+    # span s covers [c_{s-1}, c_s) between the block centres c_k
+    span = np.empty(silent_knot.size + 1, dtype=bool)
     span[0], span[-1] = silent_knot[0], silent_knot[-1]
     span[1:-1] = silent_knot[:-1] | silent_knot[1:]
-    bounds = np.concatenate(([0], np.clip(block // 2 + block * np.arange(nk), 0, n), [n]))
+    bounds = np.concatenate(([0], np.clip(centres, 0, n), [n]))
     return np.repeat(span, np.diff(bounds))
 
 
-def _mark(x: np.ndarray, level: np.ndarray, band: np.ndarray, block: int,
+def _mark(x: np.ndarray, level: np.ndarray, band: np.ndarray, block: int, centres: np.ndarray,
           above: np.ndarray, reach: np.ndarray) -> None:
     """Fill ``above`` (``x >= level``) and ``reach`` (``|x - level| >= band``) sample by sample.
 
@@ -129,8 +128,7 @@ def _mark(x: np.ndarray, level: np.ndarray, band: np.ndarray, block: int,
     the last.
     """
     n = x.size
-    c0 = min(n, block // 2)
-    c_last = min(n, block // 2 + (level.size - 1) * block)
+    c0, c_last = min(n, int(centres[0])), min(n, int(centres[-1]))
     lev32, band32 = level.astype(np.float32), band.astype(np.float32)
     for i0, i1, k in ((0, c0, 0), (c_last, n, level.size - 1)):
         if i1 > i0:
@@ -189,13 +187,13 @@ def edges_adaptive(
     n = x.size
     if n < 2:
         return np.empty(0), np.empty(0)
+    centres = block // 2 + block * np.arange(level.size)
     silent_knot = np.isnan(half_band)
     above = np.empty(n, dtype=bool)
     reach = np.empty(n, dtype=bool)
-    _mark(x, level, np.where(silent_knot, 0.0, half_band), block, above, reach)
+    _mark(x, level, np.where(silent_knot, 0.0, half_band), block, centres, above, reach)
     code = above.view(np.int8)
     if silent_knot.any():
         code = code.copy()
-        np.putmask(code, _silent_samples(n, silent_knot, block), 2)
-    centres = block // 2 + block * np.arange(level.size)
+        np.putmask(code, _silent_samples(n, silent_knot, centres), 2)
     return _edges_from_runs(x, code, reach, bool(above[0]), lambda j: np.interp(j.astype(np.float64), centres, level))
