@@ -300,7 +300,9 @@ class Baseline:
     severity : SeverityModel, optional
         Feature–severity relations for the findings.
     record_s : float, optional
-        Shortest IAS record behind the bands, s (None when unknown).
+        Shortest IAS record behind the bands, s (None when unknown). A simulated
+        baseline written before this field existed takes its
+        ``provenance.parameters["duration_s"]``.
     """
 
     asset: str
@@ -328,6 +330,10 @@ class Baseline:
             raise BaselineError("baseline metadata must be a JSON object")
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "metadata", dict(self.metadata))
+        legacy = self.provenance.parameters.get("duration_s")
+        if (self.record_s is None and self.provenance.source == "simulation" and not isinstance(legacy, bool)
+                and isinstance(legacy, int | float) and math.isfinite(legacy) and legacy > 0):
+            object.__setattr__(self, "record_s", float(legacy))
         if self.record_s is not None:
             record = _number("baseline record_s", self.record_s)
             if record <= 0.0:

@@ -313,9 +313,6 @@ SHORT_RECORD_FRACTION = 0.9
 def record_warnings(features: Features, baseline: Baseline) -> tuple[str, ...]:
     """Warnings on the recording's length against the records behind ``baseline``."""
     record = baseline.record_s
-    if record is None and baseline.provenance.source == "simulation":
-        legacy = baseline.provenance.parameters.get("duration_s")  # baselines written before record_s
-        record = float(legacy) if isinstance(legacy, int | float) else None
     if record is None or features.duration_s is None or features.duration_s >= SHORT_RECORD_FRACTION * record:
         return ()
     return (f"the recording's IAS spans {features.duration_s:.3g} s, the records behind the baseline "
