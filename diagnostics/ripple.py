@@ -25,7 +25,7 @@ from diagnostics._peaks import prominent_extrema
 from diagnostics.components import GEAR_RATIO
 from diagnostics.errors import FeatureError
 
-__all__ = ["RippleMeasures", "ripple_index", "ripple_measures"]
+__all__ = ["RippleMeasures", "default_cutoff_order", "ripple_index", "ripple_measures"]
 
 #: Pinion/gear tooth ratio Np/Ng of the reference gearbox: f_driven = f * 22/47.
 
@@ -44,6 +44,10 @@ CUTOFF_MARGIN_ORDERS = 0.3
 MIN_BAND_ORDERS = 2.0
 #: Usable record needed after the edges are dropped, in crankshaft revolutions.
 MIN_USABLE_REV = 10.0
+#: Default minimum prominence of an extremum, × the RMS of the smooth waveform.
+PROMINENCE = 0.1
+#: Default length dropped from each end of the analysis, crankshaft revolutions.
+EDGE_REV = 8.0
 #: Fewest samples per crank revolution of the grid the windows are evaluated on.
 MIN_SAMPLES_PER_REV = 200.0
 
@@ -216,6 +220,32 @@ def _windows(n: int, centres: NDArray[np.intp], half: int) -> NDArray[np.bool_]:
     return np.cumsum(marks[:n]) > 0
 
 
+def default_cutoff_order(band_top_orders: float, *, gear_ratio: float = GEAR_RATIO) -> float:
+    """Default cutoff between the smooth waveform and the residual, crank orders.
+
+    ``max(7, c)`` with ``c = max(5, 10 * gear_ratio) + 0.3`` — above the tracked
+    components (5x, 10 fd) and the strong low combustion harmonics; ``c`` itself
+    when the residual band above 7 orders would be narrower than 2 orders.
+
+    Parameters
+    ----------
+    band_top_orders : float
+        Upper edge of the residual band (the IAS's highest real frequency), crank orders.
+    gear_ratio : float, optional
+        f_driven / f (Np/Ng).
+
+    Examples
+    --------
+    >>> default_cutoff_order(40.0), round(default_cutoff_order(7.0), 4)
+    (7.0, 5.3)
+    """
+    tracked = max(5.0, 10.0 * gear_ratio) + CUTOFF_MARGIN_ORDERS
+    order_lo = max(DEFAULT_CUTOFF_ORDER, tracked)
+    if band_top_orders - order_lo < MIN_BAND_ORDERS:
+        return tracked  # a narrow sensor band (60-hole driven encoder): start lower
+    return order_lo
+
+
 def ripple_measures(
     ias_deg_s: ArrayLike,
     sample_rate_hz: float,
@@ -225,9 +255,9 @@ def ripple_measures(
     cutoff_order: float | None = None,
     max_hz: float | None = None,
     window_rev: float = 0.05,
-    prominence: float = 0.1,
+    prominence: float = PROMINENCE,
     taper_rev: float = 2.0,
-    edge_rev: float = 8.0,
+    edge_rev: float = EDGE_REV,
 ) -> RippleMeasures:
     """Compute the ripple index of a uniformly sampled IAS and its parts.
 
@@ -330,10 +360,7 @@ def ripple_measures(
     f_cap = 0.9 * nyquist - width / 2.0
     f_hi = f_cap if max_hz is None else min(_positive("max_hz", max_hz), f_cap)
     if cutoff_order is None:
-        tracked = max(5.0, 10.0 * ratio) + CUTOFF_MARGIN_ORDERS
-        order_lo = max(DEFAULT_CUTOFF_ORDER, tracked)
-        if f_hi - order_lo * f < MIN_BAND_ORDERS * f:
-            order_lo = tracked  # a narrow sensor band (60-hole driven encoder): start lower
+        order_lo = default_cutoff_order(f_hi / f, gear_ratio=ratio)
     else:
         order_lo = _positive("cutoff_order", cutoff_order)
     f_lo = order_lo * f

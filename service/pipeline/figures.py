@@ -27,6 +27,7 @@ import numpy as np
 
 from diagnostics._peaks import prominent_extrema
 from diagnostics.components import COMPONENT_LABELS
+from diagnostics.ripple import EDGE_REV, LOW_ORDER, PROMINENCE, default_cutoff_order
 from diagnostics.spectrum import amplitude_spectrum
 from service.pipeline.analysis import ReadOptions, SensorSpec, _read_and_extract, _unsteady_order_map
 from service.pipeline.analysis import _decimate_minmax as decimate_minmax
@@ -34,14 +35,6 @@ from service.pipeline.plain import plain
 
 __all__ = ["component_order", "report_figures", "smooth_extrema"]
 
-#: Ripple-index constants restated (diagnostics.ripple): lowest order of the smooth waveform,
-#: default cutoff, margin above the tracked components, narrowest band above 7 orders, edge.
-_LOW_ORDER = 0.25
-_CUTOFF_ORDER = 7.0
-_CUTOFF_MARGIN = 0.3
-_MIN_BAND_ORDERS = 2.0
-_EDGE_REV = 8.0
-_PROMINENCE = 0.1
 #: Lowest order of the plotted spectrum (below it: the speed wander and the window's DC leakage).
 _MIN_ORDER = 0.1
 
@@ -59,11 +52,6 @@ def component_order(label: str, driven_ratio: float) -> float:
     if label.endswith("x"):
         return float(label[:-1])
     raise ValueError(f"not a component label: {label!r}")
-
-
-def _cutoff_order(driven_ratio: float, max_hz: float, crank_hz: float) -> float:
-    c = max(5.0, 10.0 * driven_ratio) + _CUTOFF_MARGIN
-    return c if max_hz / crank_hz - _CUTOFF_ORDER < _MIN_BAND_ORDERS else max(_CUTOFF_ORDER, c)
 
 
 def smooth_extrema(ias_deg_s: np.ndarray, sample_rate_hz: float, crank_hz: float, *, cutoff_order: float
@@ -96,14 +84,14 @@ def smooth_extrema(ias_deg_s: np.ndarray, sample_rate_hz: float, crank_hz: float
     trend = np.polyval(np.polyfit(t, x, 1), t) if n > 1 else np.full(n, mean)
     spec = np.fft.rfft(x - trend)
     orders = np.fft.rfftfreq(n, 1.0 / sample_rate_hz) / crank_hz
-    spec[(orders < _LOW_ORDER) | (orders > cutoff_order)] = 0.0
+    spec[(orders < LOW_ORDER) | (orders > cutoff_order)] = 0.0
     s = np.fft.irfft(spec, n)
     rms = float(np.sqrt(np.mean(s**2))) if n else 0.0
-    edge = round(_EDGE_REV * sample_rate_hz / crank_hz)
+    edge = round(EDGE_REV * sample_rate_hz / crank_hz)
     if rms == 0.0 or n <= 2 * edge + 3:
         return s + trend, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     core = slice(edge, n - edge)
-    p, q = prominent_extrema(s[core], _PROMINENCE * rms)
+    p, q = prominent_extrema(s[core], PROMINENCE * rms)
     return s + trend, p + edge, q + edge
 
 
@@ -165,9 +153,9 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         })
 
     limit_hz = float(getattr(ex.quality, "harmonic_limit_hz", None) or 0.45 * rate)
-    cutoff = _cutoff_order(spec.driven_ratio, limit_hz, crank)
+    cutoff = default_cutoff_order(limit_hz / crank, gear_ratio=spec.driven_ratio)
     smooth, peaks, troughs = smooth_extrema(w, rate, crank, cutoff_order=cutoff)
-    edge = round(_EDGE_REV * rate / crank)
+    edge = round(EDGE_REV * rate / crank)
     span = round(cycles * 2.0 * rate / crank)
     start = edge if w.size > edge + span else 0
     stop = min(w.size, start + span)
