@@ -359,7 +359,7 @@ def test_compose_rejects_what_the_schema_forbids(tmp_path: Path) -> None:
     assert broken != COMPOSE.read_text()
     run = compose_config(compose_project(tmp_path, ENV_EXAMPLE.read_text(), broken))
     assert run.returncode != 0
-    assert "additional properties 'replicas' not allowed" in run.stderr or "replicas" in run.stderr
+    assert "services.worker.replicas" in run.stderr and "schema" in run.stderr, run.stderr
 
 
 def test_compose_refuses_to_start_without_the_database_password(tmp_path: Path) -> None:
