@@ -20,7 +20,21 @@ IASMON_HOST, IASMON_PORT
 IASMON_MAX_UPLOAD_BYTES
     Largest accepted upload body in bytes (default 256 MiB).
 IASMON_WORKERS
-    Number of job worker processes (default 1).
+    Jobs one worker runs at once: the embedded worker of ``iasmon serve`` and the
+    default ``--concurrency`` of ``iasmon worker`` (default 1; each job is a process).
+IASMON_QUEUE_URL
+    The job queue (Huey): empty (default) for the embedded one, a SQLite file beside
+    a SQLite database (``<database>.queue``) or ``<data dir>/queue.db``;
+    ``redis://host:6379/0`` for workers on several machines.
+IASMON_EMBEDDED_WORKER
+    ``iasmon serve`` also runs a job worker in its own process (default: on with the
+    embedded queue, off with Redis, where ``iasmon worker`` processes run the jobs).
+IASMON_MIGRATE_ON_START
+    ``iasmon serve`` and ``iasmon worker`` migrate the database on start (default
+    true; set false when a one-shot ``iasmon db upgrade`` does it).
+IASMON_JOB_REQUEUE_S
+    A job still ``queued`` this long, s, whose message is no longer in the queue is
+    enqueued again by the workers' sweep (a message lost between commit and enqueue).
 IASMON_ENVIRONMENT
     ``development`` (default), ``test`` or ``production``.
 IASMON_BOOTSTRAP_BASELINES
@@ -50,15 +64,15 @@ IASMON_WEBHOOK_URLS
 IASMON_WEBHOOK_SECRET
     Key of the webhooks' HMAC-SHA256 signature (header ``X-Iasmon-Signature``).
 IASMON_SESSION_SECRET
-    Key signing the web UI's session cookies; default a random key per process
-    (sessions then end when the service restarts).
+    Key signing the web UI's session cookies; default a random key generated once and
+    kept in the database (table ``instance_secrets``), so every API process and host
+    on the database signs and checks with the same key.
 IASMON_SESSION_MAX_AGE_S
     Lifetime of a web UI session, s (default 8 h).
 """
 
 from __future__ import annotations
 
-import secrets
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -96,7 +110,17 @@ class Settings(BaseSettings):
     max_upload_bytes : int
         Upload limit in bytes, enforced while the body streams in.
     workers : int
-        Job worker processes running at once.
+        Jobs one worker (embedded or ``iasmon worker``) runs at once, each in its own process.
+    queue_url : str
+        Job queue: empty for the embedded SQLite queue (:attr:`queue_file`), or a
+        ``redis://`` URL.
+    embedded_worker : bool or None
+        Run a job worker inside ``iasmon serve``; None (unset) means on exactly when the
+        queue is the embedded one (:attr:`runs_embedded_worker`).
+    migrate_on_start : bool
+        Migrate the database when the service or a worker starts.
+    job_requeue_s : float
+        Age, s, of a ``queued`` job without a queue message before the sweep enqueues it again.
     environment : {"development", "test", "production"}
         Deployment environment; ``production`` refuses the unsafe defaults.
     bootstrap_baselines : bool
@@ -135,7 +159,8 @@ class Settings(BaseSettings):
     webhook_secret : str
         HMAC-SHA256 key of the webhook signature.
     session_secret : str
-        Key signing the web UI's session cookies (random per process when unset).
+        Key signing the web UI's session cookies (empty: the generated key kept in the
+        database, set on start).
     session_max_age_s : int
         Lifetime of a web UI session, s.
     """
@@ -149,6 +174,10 @@ class Settings(BaseSettings):
     port: int = Field(default=8000, ge=1, le=65535)
     max_upload_bytes: int = Field(default=256 * MIB, gt=0)
     workers: int = Field(default=1, ge=1, le=64)
+    queue_url: str = ""
+    embedded_worker: bool | None = None
+    migrate_on_start: bool = True
+    job_requeue_s: float = Field(default=10.0, ge=0.0, le=86_400.0)
     environment: Literal["development", "test", "production"] = "development"
     bootstrap_baselines: bool = True
     print_bootstrap_key: bool = True
@@ -164,7 +193,7 @@ class Settings(BaseSettings):
     alarm_clear_after: int = Field(default=3, ge=1, le=1000)
     webhook_urls: str = ""
     webhook_secret: str = Field(default="", repr=False)
-    session_secret: str = Field(default_factory=lambda: secrets.token_urlsafe(32), repr=False)
+    session_secret: str = Field(default="", repr=False)
     session_max_age_s: int = Field(default=8 * 3600, ge=60, le=30 * 24 * 3600)
 
     @model_validator(mode="after")
@@ -182,7 +211,25 @@ class Settings(BaseSettings):
             self.trace_dir = self.data_dir / "traces"
         if self.environment == "production" and not self.trace_dir.is_absolute():
             raise ValueError("IASMON_TRACE_DIR must be an absolute path in production")
+        if self.queue_url and not self.queue_url.startswith(("redis://", "rediss://", "unix://")):
+            raise ValueError("IASMON_QUEUE_URL must be empty (the embedded queue) or a redis:// URL")
         return self
+
+    @property
+    def runs_embedded_worker(self) -> bool:
+        """Whether ``iasmon serve`` runs a job worker in its process (see :attr:`embedded_worker`)."""
+        return self.embedded_worker if self.embedded_worker is not None else not self.queue_url
+
+    @property
+    def queue_file(self) -> Path:
+        """The embedded queue's SQLite file: ``<database file>.queue`` beside a SQLite
+        database, else ``<data dir>/queue.db``."""
+        from sqlalchemy import make_url
+
+        url = make_url(self.database_url)
+        if url.get_backend_name() == "sqlite" and url.database and url.database != ":memory:":
+            return Path(url.database).with_name(Path(url.database).name + ".queue")
+        return self.data_dir / "queue.db"
 
     @property
     def decoded_limit_bytes(self) -> int:

@@ -1,11 +1,19 @@
 """The FastAPI application: ``create_app(settings)``.
 
-On start (lifespan): connect, migrate to the head of the alembic history, open
-the trace store, create and print an admin key if the database has none, start
-the job runner (interrupted jobs are marked failed, queued ones resume) and, if
-enabled, install the shipped baselines of the reference asset
-(:mod:`service.jobs.reference`) and queue a simulated baseline for every other
-sensor without an active one.
+On start (lifespan): connect, migrate to the head of the alembic history (unless
+``IASMON_MIGRATE_ON_START=false``), open the trace store, create and print an admin
+key if the database has none, read the shared UI session key, open the job queue,
+sweep it once (jobs whose lease expired are marked failed, queued ones without a
+message enqueued again), start the embedded job worker if enabled
+(:mod:`service.jobs.worker`) and, if enabled, install the shipped baselines of the
+reference asset (:mod:`service.jobs.reference`) and queue a simulated baseline for
+every other sensor without an active one.
+
+Nothing another process needs is kept in this process's memory: jobs, their state
+and the queue are in the database and the queue's storage, the session key in the
+database, the trace store's placement lock is a file lock; so several API
+processes (``iasmon serve --workers N``, hosts behind a load balancer) can serve
+one database.
 
 ``/docs`` (Swagger UI) and ``/redoc`` load their scripts from the service itself
 (:mod:`service.api.docs`), so they render on an air-gapped network.
@@ -33,12 +41,15 @@ from service.api.problems import install_problem_handlers
 from service.api.routes import health
 from service.api.summaries import apply_summaries
 from service.config import Settings, get_settings
+from service.jobs.queue import JobQueue
 from service.jobs.reference import install_reference_baselines
-from service.jobs.runner import JobRunner, submit_job
+from service.jobs.runner import submit_job
 from service.jobs.webhooks import Notifier
-from service.store.db import make_engine, make_session_factory, migrate
+from service.jobs.worker import Sweeper, Worker
+from service.store.db import advisory_lock, make_engine, make_session_factory, migrate
 from service.store.keys import ensure_admin_key
 from service.store.models import Asset, Job, Recording, Sensor
+from service.store.secrets import shared_secret
 from service.store.traces import TraceStore
 from service.ui import install_ui
 
@@ -51,17 +62,20 @@ DEFAULT_SPEEDS_HZ = [20.0, 24.0, 28.0, 32.0, 36.0, 40.0]
 
 @dataclass
 class Runtime:
-    """What the running service holds: engine, sessions, store and job runner."""
+    """What the running service holds: engine, sessions, store, job queue and worker."""
 
     settings: Settings
     engine: Engine
     sessions: sessionmaker[Session]
     store: TraceStore
-    jobs: JobRunner
+    jobs: JobQueue
+    worker: Worker | None = None
 
     def close(self) -> None:
-        """Stop the jobs and release the database."""
-        self.jobs.shutdown()
+        """Stop the embedded worker (its running jobs are cancelled) and release the database."""
+        if self.worker is not None:
+            self.worker.close()
+        self.jobs.close()
         self.engine.dispose()
 
 
@@ -122,14 +136,17 @@ def start_runtime(settings: Settings) -> Runtime:
     """Connect, migrate, bootstrap the admin key, start the jobs (blocking)."""
     log.info("database %s, trace store %s", settings.database_display, settings.trace_dir)
     engine = make_engine(settings.database_url)
-    migrate(engine)
+    if settings.migrate_on_start:
+        migrate(engine)
     sessions = make_session_factory(engine)
     store = TraceStore(settings.trace_dir)
-    if stale := store.clean_tmp():
+    # Another process on the same store may be writing a younger upload right now.
+    if stale := store.clean_tmp(min_age_s=settings.orphan_grace_s):
         log.warning("removed %d unfinished upload(s) left by a previous run", stale)
     if swept := sweep_orphans(store=store, sessions=sessions, grace_s=settings.orphan_grace_s):
         log.warning("removed %d store file(s) no recording refers to (left by a crash)", len(swept))
     with sessions.begin() as session:
+        advisory_lock(session, "bootstrap-key")  # processes starting together: one key
         issued = ensure_admin_key(session=session)
         secret = issued.secret if issued else None
     if secret is not None and settings.print_bootstrap_key:
@@ -138,15 +155,24 @@ def start_runtime(settings: Settings) -> Runtime:
             file=sys.stdout,
             flush=True,
         )
-    jobs = JobRunner(settings, sessions)
-    jobs.start()
+    if not settings.session_secret:  # one key for every process on this database
+        with sessions.begin() as session:
+            settings.session_secret = shared_secret(session=session, name="ui-session")
+    jobs = JobQueue(settings, sessions)
+    worker = None
+    if settings.runs_embedded_worker:
+        worker = Worker(settings, sessions, jobs)
+        worker.start()
+    else:
+        Sweeper(sessions, jobs, settings.job_requeue_s).sweep()
     if settings.bootstrap_baselines:
         with sessions.begin() as session:
+            advisory_lock(session, "bootstrap-baselines")  # one job per sensor, whoever starts
             install_reference_baselines(session=session)
             new = queue_missing_baselines(session=session)
         for job_id in new:
             jobs.enqueue(job_id)
-    return Runtime(settings=settings, engine=engine, sessions=sessions, store=store, jobs=jobs)
+    return Runtime(settings=settings, engine=engine, sessions=sessions, store=store, jobs=jobs, worker=worker)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -17,7 +17,7 @@ from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
-from service.jobs.runner import JobRunner
+from service.jobs.queue import JobQueue
 from service.jobs.webhooks import Notifier
 from service.store.keys import Role, authenticate, require_role
 from service.store.models import ApiKey
@@ -68,9 +68,9 @@ def get_store(request: Request) -> TraceStore:
     return store
 
 
-def get_jobs(request: Request) -> JobRunner:
-    """The job runner."""
-    jobs: JobRunner = request.app.state.jobs
+def get_jobs(request: Request) -> JobQueue:
+    """The job queue (``enqueue(job_id)`` after the job row's commit)."""
+    jobs: JobQueue = request.app.state.jobs
     return jobs
 
 
@@ -84,7 +84,7 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
 SessionDep = Annotated[Session, Depends(get_session)]
 StoreDep = Annotated[TraceStore, Depends(get_store)]
-JobsDep = Annotated[JobRunner, Depends(get_jobs)]
+JobsDep = Annotated[JobQueue, Depends(get_jobs)]
 
 
 def _key_guard(role: Role) -> Callable[..., ApiKey]:

@@ -81,6 +81,18 @@ def _keys() -> Register:
     return keys.register
 
 
+def _worker() -> Register:
+    from service.cli import worker
+
+    return worker.register
+
+
+def _db() -> Register:
+    from service.cli import db
+
+    return db.register
+
+
 #: Command (or command group) name -> the loader of the module that registers it.
 COMMANDS: dict[str, Callable[[], Register]] = {
     "modal": _model,
@@ -96,6 +108,8 @@ COMMANDS: dict[str, Callable[[], Register]] = {
     "report": _report,
     "serve": _serve,
     "keys": _keys,
+    "worker": _worker,
+    "db": _db,
 }
 
 _HELP = "IAS condition monitoring of engine crankshaft-gearbox drivetrains."

@@ -36,8 +36,16 @@ def register(app: typer.Typer) -> None:
         port: Annotated[
             int | None, typer.Option(min=1, max=65535, help="TCP port (default IASMON_PORT or 8000)")
         ] = None,
+        workers: Annotated[
+            int, typer.Option("--workers", min=1, max=64,
+                              help="API processes (uvicorn workers) sharing the port; jobs run in job workers")
+        ] = 1,
     ) -> None:
-        """Start the service: migrate the database, then serve /api/v1 and /docs."""
+        """Start the service: migrate the database, then serve /api/v1 and /docs.
+
+        With ``--workers N`` the database is migrated once here, then N uvicorn worker
+        processes serve the port, each started from the same IASMON_* settings.
+        """
         import uvicorn
 
         from service.api.app import create_app
@@ -56,4 +64,18 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"iasmon: database {settings.database_display}", err=True)
         typer.echo(f"iasmon: trace store {settings.trace_dir}", err=True)
         typer.echo(f"iasmon: serving on http://{host}:{port} (API docs at /docs)", err=True)
-        uvicorn.run(create_app(settings), host=host, port=port, log_level="info", log_config=log_config())
+        if workers == 1:
+            uvicorn.run(create_app(settings), host=host, port=port, log_level="info", log_config=log_config())
+            return
+        import os
+
+        from service.store.db import make_engine, migrate
+
+        if settings.migrate_on_start:  # once, before the processes start
+            engine = make_engine(settings.database_url)
+            migrate(engine)
+            engine.dispose()
+            os.environ["IASMON_MIGRATE_ON_START"] = "false"
+        typer.echo(f"iasmon: {workers} API processes", err=True)
+        uvicorn.run("service.api.app:create_app", factory=True, host=host, port=port, workers=workers,
+                    log_level="info", log_config=log_config())

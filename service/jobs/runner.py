@@ -1,27 +1,26 @@
-"""Long-running jobs in worker processes, kept as rows so they survive restarts.
+"""The job table's life cycle: kinds, submission, claims, leases, the job process.
 
 A job *kind* names a top-level function ``fn(ctx: JobContext) -> dict``
 (:data:`~service.jobs.context.JobFn`; a spawned process imports it by its
-qualified name). :class:`JobRunner`
-runs at most ``settings.workers`` jobs at once, each in its own spawned process
-(the API's event loop never waits on them); the worker marks its row
+qualified name), registered in :data:`JOB_KINDS` (:func:`register_kind`).
+:func:`submit_job` adds a ``queued`` row inside the caller's transaction; after the
+commit the caller enqueues its id (:class:`service.jobs.queue.JobQueue`), and a worker
+(:mod:`service.jobs.worker`, embedded in ``iasmon serve`` or ``iasmon worker``) claims
+it and runs it in its own spawned process (:func:`worker_main`), which marks the row
 ``running``, reports progress 0–1 through :attr:`JobContext.progress` (written,
-throttled, to the row), and stores the result or the error. If the process dies
-without finishing, the runner marks the row ``failed`` with the exit code; if
-the service stops, running jobs are marked ``failed`` with that reason — on
-shutdown, or once their lease has expired after a crash — and queued jobs are
-run after the restart.
+throttled, to the row), and stores the result or the error.
 
-Leases (fenced execution). A runner *claims* a queued job in one UPDATE that
+Leases (fenced execution). A worker *claims* a queued job in one UPDATE that
 sets it ``running`` with a fresh ``lease_token``, its ``lease_owner`` and
-``lease_expires_at`` (now + ``settings.job_lease_s``); the worker, and the runner
+``lease_expires_at`` (now + ``settings.job_lease_s``); the job process, and the worker
 that started it, renew the lease every third of that time. Every write of the job's state — progress,
 result, failure, and the baseline a job stores (:meth:`JobContext.fenced`) —
 carries the token in its WHERE clause, in the same transaction, so a worker that
-lost its lease can write nothing. A worker dies with its parent (Linux
-``PR_SET_PDEATHSIG``, and on every platform a watchdog on the parent's pid). A
-starting runner fails only ``running`` jobs whose lease expired, never another
-live process's jobs, so several service processes can share one database.
+lost its lease can write nothing. A job process dies with its worker (Linux
+``PR_SET_PDEATHSIG``, and on every platform a watchdog on the parent's pid), and
+:func:`recover_interrupted` fails only ``running`` jobs whose lease expired, never
+another live process's jobs, so any number of workers can share one database. A
+stalled job (its worker killed) is failed with :data:`INTERRUPTED`, never retried.
 """
 
 from __future__ import annotations
@@ -29,9 +28,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
-import multiprocessing
 import os
-import queue
 import secrets
 import signal
 import socket
@@ -39,7 +36,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from multiprocessing.process import BaseProcess
 from typing import Any
 
 from sqlalchemy import func, or_, select, update
@@ -57,10 +53,14 @@ from service.store.traces import TraceStore
 from simulator.errors import SimulatorError
 
 __all__ = [
+    "EXIT_ORPHANED",
+    "INTERRUPTED",
     "JOB_KINDS",
-    "JobRunner",
+    "SHUTDOWN",
     "ProgressWriter",
     "claim_job",
+    "fail_job",
+    "owner_id",
     "recover_interrupted",
     "register_kind",
     "renew_lease",
@@ -78,7 +78,7 @@ JOB_KINDS: dict[str, JobFn] = {
 }
 
 INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"
-SHUTDOWN = "cancelled: the service shut down while the job was running"
+SHUTDOWN = "cancelled: the worker shut down while the job was running"
 #: Exit status of a worker that stopped because it lost its lease or its parent.
 EXIT_ORPHANED = 75
 #: Errors of the job's input (logged at WARNING, without a traceback).
@@ -232,7 +232,8 @@ def recover_interrupted(*, session: Session) -> int:
     return int(getattr(result, "rowcount", 0) or 0)
 
 
-def _fail(sessions: sessionmaker[Session], job_id: int, reason: str, token: str | None = None) -> bool:
+def fail_job(sessions: sessionmaker[Session], job_id: int, reason: str, token: str | None = None) -> bool:
+    """Mark a queued job, or a running one held by ``token``, failed with ``reason``; True if it was."""
     where = [Job.id == job_id, Job.status.in_(("queued", "running"))]
     if token is not None:
         where.append(or_(Job.status == "queued", Job.lease_token == token))
@@ -260,6 +261,16 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(EXIT_ORPHANED)
 
 
+def _completed_by(sessions: sessionmaker[Session], lease: Lease) -> bool:
+    """True if the job succeeded under this lease (no renewal is needed any more)."""
+    try:
+        with sessions() as session:
+            row = session.execute(select(Job.status, Job.lease_token).where(Job.id == lease.job_id)).one_or_none()
+    except Exception:  # pragma: no cover - database away: treat as lost
+        return False
+    return row is not None and row.status == "succeeded" and row.lease_token == lease.token
+
+
 def _watchdog(lease: Lease, sessions: sessionmaker[Session], parent_pid: int,
               stop: threading.Event) -> None:
     """Renew the lease every third of its time; exit the process once it is lost.
@@ -284,6 +295,8 @@ def _watchdog(lease: Lease, sessions: sessionmaker[Session], parent_pid: int,
             continue
         last_renew = time.monotonic()
         if not held and not stop.is_set():
+            if _completed_by(sessions, lease):  # the job stored its own end (a fenced completion)
+                return
             log.warning("job %s: lease lost; stopping the worker", lease.job_id)
             os._exit(EXIT_ORPHANED)
 
@@ -305,7 +318,7 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
     try:
         with sessions.begin() as session:
             if token is None:
-                token = claim_job(session=session, job_id=job_id, owner=_owner_id(),
+                token = claim_job(session=session, job_id=job_id, owner=owner_id(),
                                   ttl_s=settings.job_lease_s)
                 if token is None:
                     return
@@ -339,11 +352,11 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
             return
         except USER_ERRORS as exc:
             log.warning("job %s (%s) failed: %s: %s", job_id, kind, exc.__class__.__name__, exc)
-            _fail(sessions, job_id, f"{exc.__class__.__name__}: {exc}", token)
+            fail_job(sessions, job_id, f"{exc.__class__.__name__}: {exc}", token)
             return
         except Exception as exc:
             log.exception("job %s (%s) failed", job_id, kind)
-            _fail(sessions, job_id, f"{exc.__class__.__name__}: {exc}", token)
+            fail_job(sessions, job_id, f"{exc.__class__.__name__}: {exc}", token)
             return
         with sessions.begin() as session:
             done = session.execute(
@@ -360,174 +373,6 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
         engine.dispose()
 
 
-def _owner_id() -> str:
+def owner_id() -> str:
+    """A lease owner id: ``host:pid:nonce``."""
     return f"{socket.gethostname()}:{os.getpid()}:{secrets.token_hex(4)}"
-
-
-class JobRunner:
-    """Dispatches queued jobs to worker processes, at most ``settings.workers`` at once.
-
-    Parameters
-    ----------
-    settings : Settings
-        Passed to the workers (database URL, trace directory, lease time).
-    sessions : sessionmaker
-        Sessions of the service process.
-
-    Attributes
-    ----------
-    owner : str
-        This runner's lease owner id (``host:pid:nonce``).
-    """
-
-    def __init__(self, settings: Settings, sessions: sessionmaker[Session]):
-        self.settings = settings
-        self.sessions = sessions
-        self.owner = _owner_id()
-        self._ctx = multiprocessing.get_context("spawn")
-        self._queue: queue.Queue[int | None] = queue.Queue()
-        self._slots = threading.BoundedSemaphore(settings.workers)
-        self._stopping = threading.Event()
-        self._procs: dict[int, tuple[BaseProcess, str]] = {}
-        self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
-        self._last_reap = time.monotonic()
-
-    def start(self) -> int:
-        """Fail jobs whose lease expired, start dispatching, and queue the waiting ones.
-
-        Returns the number of jobs marked failed because they were interrupted.
-        Jobs another live process runs (lease still valid) are not touched.
-        """
-        with self.sessions.begin() as session:
-            interrupted = recover_interrupted(session=session)
-            waiting = list(
-                session.scalars(select(Job.id).where(Job.status == "queued").order_by(Job.id))
-            )
-        if interrupted:
-            log.warning("%d interrupted job(s) marked failed (their lease expired)", interrupted)
-        self._thread = threading.Thread(target=self._dispatch, name="iasmon-jobs", daemon=True)
-        self._thread.start()
-        for job_id in waiting:
-            self._queue.put(job_id)
-        return interrupted
-
-    def enqueue(self, job_id: int) -> None:
-        """Run job ``job_id`` (already committed as ``queued``) when a slot is free."""
-        self._queue.put(job_id)
-
-    def _reap(self) -> None:
-        """Now and then, fail jobs whose lease expired (a crashed cooperating process)."""
-        if time.monotonic() - self._last_reap < self.settings.job_lease_s:
-            return
-        self._last_reap = time.monotonic()
-        try:
-            with self.sessions.begin() as session:
-                n = recover_interrupted(session=session)
-        except Exception:  # pragma: no cover - database away; try again later
-            log.warning("could not check the job leases", exc_info=True)
-            return
-        if n:
-            log.warning("%d job(s) whose lease expired marked failed", n)
-
-    def _dispatch(self) -> None:
-        while not self._stopping.is_set():
-            try:
-                job_id = self._queue.get(timeout=1.0)
-            except queue.Empty:
-                self._reap()
-                continue
-            if job_id is None:
-                return
-            while not self._slots.acquire(timeout=0.2):
-                if self._stopping.is_set():
-                    return
-            if self._stopping.is_set():
-                self._slots.release()
-                return
-            try:
-                self._launch(job_id)
-            except Exception as exc:  # pragma: no cover - defensive
-                log.exception("could not start job %s", job_id)
-                _fail(self.sessions, job_id, f"could not start a worker: {exc}")
-                self._slots.release()
-
-    def _launch(self, job_id: int) -> None:
-        with self.sessions() as session:
-            kind = session.scalar(select(Job.kind).where(Job.id == job_id))
-        if kind is None:
-            self._slots.release()
-            return
-        fn = JOB_KINDS.get(kind)
-        if fn is None:
-            _fail(self.sessions, job_id, f"unknown job kind {kind!r}")
-            self._slots.release()
-            return
-        with self.sessions.begin() as session:
-            token = claim_job(session=session, job_id=job_id, owner=self.owner,
-                              ttl_s=self.settings.job_lease_s)
-        if token is None:  # taken by another process, or no longer queued
-            self._slots.release()
-            return
-        proc = self._ctx.Process(
-            target=worker_main,
-            args=(self.settings, job_id, fn, token, os.getpid()),
-            name=f"iasmon-job-{job_id}",
-            daemon=True,
-        )
-        proc.start()
-        with self._lock:
-            self._procs[job_id] = (proc, token)
-        threading.Thread(
-            target=self._watch, args=(job_id, proc, token), name=f"iasmon-watch-{job_id}",
-            daemon=True,
-        ).start()
-
-    def _watch(self, job_id: int, proc: BaseProcess, token: str) -> None:
-        try:
-            # The service renews its workers' leases too (a spawned worker takes a while
-            # to start its own renewals); both stop when this process dies.
-            period = self.settings.job_lease_s / 3.0
-            while proc.is_alive():
-                proc.join(period)
-                if not proc.is_alive() or self._stopping.is_set():
-                    break
-                try:
-                    with self.sessions.begin() as session:
-                        renew_lease(session=session, job_id=job_id, token=token,
-                                    ttl_s=self.settings.job_lease_s)
-                except Exception:  # pragma: no cover - database away; the fence holds
-                    log.warning("job %s: could not renew the lease", job_id, exc_info=True)
-            proc.join()
-            if proc.exitcode == EXIT_ORPHANED:
-                reason = "the worker lost its lease and stopped"
-            elif self._stopping.is_set():
-                reason = SHUTDOWN
-            else:
-                reason = f"the worker process exited with code {proc.exitcode} before finishing"
-            if _fail(self.sessions, job_id, reason, token):
-                log.error("job %s: %s", job_id, reason)
-        finally:
-            with self._lock:
-                self._procs.pop(job_id, None)
-            self._slots.release()
-
-    def running(self) -> list[int]:
-        """Ids of the jobs whose worker process is alive."""
-        with self._lock:
-            return [j for j, (p, _) in self._procs.items() if p.is_alive()]
-
-    def shutdown(self, timeout_s: float = 5.0) -> None:
-        """Stop dispatching; terminate running workers and mark their jobs failed."""
-        self._stopping.set()
-        self._queue.put(None)
-        with self._lock:
-            procs = dict(self._procs)
-        for proc, _ in procs.values():
-            if proc.is_alive():
-                proc.terminate()
-        for job_id, (proc, token) in procs.items():
-            proc.join(timeout_s)
-            _fail(self.sessions, job_id, SHUTDOWN, token)
-        if self._thread is not None:
-            self._thread.join(timeout_s)

@@ -1,7 +1,10 @@
 """Database engine, sessions and migrations (SQLite by default, PostgreSQL for real).
 
 The schema is owned by the alembic history shipped in :mod:`service.store.migrations`;
-:func:`migrate` brings any database to its head and is run on every start.
+:func:`migrate` brings any database to its head: once by ``iasmon db upgrade``, and on
+every start unless ``IASMON_MIGRATE_ON_START=false``. Processes starting together on one
+PostgreSQL database migrate one after the other (an advisory lock of the schema, held
+for the migration's transaction), so the second finds the head and does nothing.
 """
 
 from __future__ import annotations
@@ -11,10 +14,10 @@ from typing import Any
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import Engine, create_engine, event, make_url
+from sqlalchemy import Engine, create_engine, event, make_url, text
 from sqlalchemy.orm import Session, sessionmaker
 
-__all__ = ["MIGRATIONS_DIR", "make_engine", "make_session_factory", "migrate", "sqlite_file"]
+__all__ = ["MIGRATIONS_DIR", "advisory_lock", "make_engine", "make_session_factory", "migrate", "sqlite_file"]
 
 #: Directory of the alembic environment shipped inside the package.
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
@@ -70,6 +73,21 @@ def make_engine(database_url: str, **kwargs: Any) -> Engine:
     return create_engine(url, **kwargs)
 
 
+def advisory_lock(session: Session, name: str) -> None:
+    """Serialise a transaction with every other process's transaction of the same ``name``.
+
+    PostgreSQL: a transaction-scoped advisory lock keyed by ``name`` and the current
+    schema (released at commit or rollback). SQLite: the transaction takes the
+    database's write lock now (``BEGIN IMMEDIATE`` semantics via a no-op write),
+    which serialises every writer of the file.
+    """
+    if session.get_bind().dialect.name == "postgresql":
+        session.execute(text("SELECT pg_advisory_xact_lock(hashtext(:k || current_schema()))"),
+                        {"k": f"iasmon-{name}:"})
+    else:
+        session.execute(text("UPDATE alembic_version SET version_num = version_num WHERE 0"))
+
+
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     """Session factory bound to ``engine``; objects stay usable after commit."""
     return sessionmaker(bind=engine, expire_on_commit=False)
@@ -83,9 +101,17 @@ def alembic_config() -> Config:
 
 
 def migrate(engine: Engine, revision: str = "head") -> None:
-    """Upgrade the database behind ``engine`` to ``revision`` (default: head)."""
+    """Upgrade the database behind ``engine`` to ``revision`` (default: head).
+
+    Safe to run from several processes at once: on PostgreSQL the migration runs under
+    a transaction-scoped advisory lock keyed by the current schema (concurrent callers
+    wait, then find the schema at head); SQLite's write lock serialises the DDL of one
+    machine's processes.
+    """
     cfg = alembic_config()
     with engine.begin() as connection:
+        if connection.dialect.name == "postgresql":
+            connection.execute(text("SELECT pg_advisory_xact_lock(hashtext('iasmon-migrate:' || current_schema()))"))
         cfg.attributes["connection"] = connection
         command.upgrade(cfg, revision)
 

@@ -40,6 +40,7 @@ __all__ = [
     "Baseline",
     "Diagnosis",
     "DiagnosisFeature",
+    "InstanceSecret",
     "Job",
     "Recording",
     "Sensor",
@@ -347,3 +348,14 @@ class DiagnosisFeature(Base):
     band_min: Mapped[float | None] = mapped_column(Float, nullable=True)
     band_max: Mapped[float | None] = mapped_column(Float, nullable=True)
     threshold: Mapped[float | None] = mapped_column(Float, nullable=True)
+
+
+class InstanceSecret(Base):
+    """A secret generated once per database and shared by every process on it (the UI's
+    session-signing key when ``IASMON_SESSION_SECRET`` is unset)."""
+
+    __tablename__ = "instance_secrets"
+
+    name: Mapped[str] = mapped_column(String(50), primary_key=True)
+    value: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

@@ -12,10 +12,18 @@ grace period. Write failures of the store (a full or read-only filesystem) raise
 
 Layout: ``<root>/ab/cd/abcd…`` (the full hex digest), ``<root>/tmp/`` for uploads
 in flight. Client file names never reach a path.
+
+Several processes (``iasmon serve --workers N``, hosts on one shared directory) may use
+one store: the placement lock is a ``flock`` of the store's directory as well as a
+thread lock, and the start-up clean-up removes only in-flight files older than
+the orphan grace period (another process may be writing a younger one).
+:class:`TraceStorage` is the interface the service uses, so that another store (an
+S3-compatible bucket, see ``docs/deployment.md``) could replace this one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import os
@@ -26,11 +34,16 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Protocol, runtime_checkable
 
 from service.errors import InsufficientStorage
 
-__all__ = ["PendingTrace", "TraceStore", "storage_error"]
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["PendingTrace", "TraceStorage", "TraceStore", "storage_error"]
 
 _HEX = frozenset("0123456789abcdef")
 _FULL = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
@@ -112,6 +125,54 @@ class PendingTrace:
         self.path.unlink(missing_ok=True)
 
 
+@runtime_checkable
+class TraceStorage(Protocol):
+    """What the service needs of a trace store (:class:`TraceStore` is the filesystem one).
+
+    An object store would keep :meth:`new_upload` local (the upload is hashed as it
+    streams), upload the finished file under its digest in :meth:`placed` (delete it
+    again if the block raises and the object is new), and give readers a local copy
+    in :meth:`path_for` (a cache directory); :meth:`exclusive` would become a lock
+    the processes share (the database's advisory lock).
+    """
+
+    def clean_tmp(self, min_age_s: float = 0.0) -> int: ...
+    def path_for(self, sha256: str) -> Path: ...
+    def exists(self, sha256: str) -> bool: ...
+    def new_upload(self) -> PendingTrace: ...
+    def placed(self, pending: PendingTrace) -> contextlib.AbstractContextManager[Path]: ...
+    def health(self, min_free_bytes: int = 0) -> Literal["ok", "full", "unavailable"]: ...
+    def sweep_orphans(
+        self, referenced: Callable[[list[str]], set[str]], *, grace_s: float, now: float | None = None
+    ) -> list[str]: ...
+    def exclusive(self) -> contextlib.AbstractContextManager[None]: ...
+    def remove(self, sha256: str) -> bool: ...
+    def iter_digests(self) -> Iterator[str]: ...
+
+
+class _PlacementLock:
+    """A thread lock plus an exclusive ``flock`` of the directory ``path``: one holder
+    across the threads of this process and every process using the same store."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._thread_lock = threading.Lock()
+
+    @contextmanager
+    def held(self) -> Iterator[None]:
+        with self._thread_lock:
+            if fcntl is None:  # pragma: no cover - not POSIX: one process only
+                yield
+                return
+            with _store_writes():
+                fd = os.open(self.path, os.O_RDONLY)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+                yield
+            finally:
+                os.close(fd)  # closing releases the flock
+
+
 class TraceStore:
     """Content-addressed store of raw trace files under ``root``.
 
@@ -126,16 +187,27 @@ class TraceStore:
         self.tmp_dir = self.root / "tmp"
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
         # Serialises "rename + commit" so that one request's undo can never remove a
-        # file another request has just committed a row for (single service process).
-        self._lock = threading.Lock()
+        # file another request has just committed a row for, in this or another process.
+        self._lock = _PlacementLock(self.root)
 
-    def clean_tmp(self) -> int:
-        """Delete uploads left in flight by a previous process; returns how many.
+    def clean_tmp(self, min_age_s: float = 0.0) -> int:
+        """Delete uploads left in flight by a dead process; returns how many.
 
-        Call only when no upload is in progress (on start).
+        Parameters
+        ----------
+        min_age_s : float
+            Only files not modified for this long, s, are removed: another process on
+            the same store may be writing a younger one (0: every file, when no
+            upload can be in progress).
         """
         n = 0
+        now = time.time()
         for path in self.tmp_dir.glob("upload-*.part"):
+            try:
+                if now - path.stat().st_mtime < min_age_s:
+                    continue
+            except FileNotFoundError:
+                continue
             path.unlink(missing_ok=True)
             n += 1
         return n
@@ -164,7 +236,7 @@ class TraceStore:
         """
         digest = pending.finish()
         final = self.path_for(digest)
-        with self._lock:
+        with self._lock.held():
             created = False
             try:
                 if final.is_file():
@@ -238,7 +310,7 @@ class TraceStore:
         if not candidates:
             return []
         removed = []
-        with self._lock:
+        with self._lock.held():
             keep = referenced(candidates)
             for digest in candidates:
                 path = self.path_for(digest)
@@ -254,7 +326,7 @@ class TraceStore:
         A deletion commits and removes a file inside it, so an upload of the same bytes
         either committed before (and the file stays) or places the file anew after.
         """
-        with self._lock:
+        with self._lock.held():
             yield
 
     def remove(self, sha256: str) -> bool:

@@ -77,6 +77,8 @@ def make_settings(db_url: str, trace_dir: Path, **kw: object) -> Settings:
         "bootstrap_baselines": False,
         "print_bootstrap_key": False,
         "workers": 2,
+        # the embedded job queue's file (and anything else of the data directory) per test
+        "data_dir": Path(trace_dir).parent,
     }
     defaults.update(kw)
     return Settings(**defaults)  # type: ignore[arg-type]

@@ -286,12 +286,12 @@ class TestJobRequests:
 
 @pytest.fixture
 def idle_service(fresh_db: FreshDatabase, tmp_path: Path) -> Iterator[tuple[TestClient, dict[str, str]]]:
-    """An app whose runner is stopped (jobs stay queued), with at most 2 queued jobs."""
+    """An app without a job worker (jobs stay queued), with at most 2 queued jobs."""
     from service.store.keys import create_key
 
-    app = create_app(make_settings(fresh_db.url, tmp_path / "t", workers=1, max_queued_jobs=2))
+    app = create_app(make_settings(fresh_db.url, tmp_path / "t", workers=1, max_queued_jobs=2,
+                                   embedded_worker=False))
     with TestClient(app) as client:
-        app.state.jobs.shutdown()
         with app.state.sessions.begin() as s:
             key = {"X-API-Key": create_key(session=s, role="admin").secret}
         yield client, key

@@ -41,12 +41,11 @@ MODES = (GenerationMode.POSITIVE, GenerationMode.NEGATIVE)
 def fuzz_service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     tmp: Path = tmp_path_factory.mktemp(f"fuzz-{backend}")
     db = fresh_database(backend, tmp)
-    app = create_app(make_settings(db.url, tmp / "traces", workers=1))
+    # Jobs are accepted (202, rows) but not run (no worker): a generated simulation request
+    # could otherwise keep a worker busy for minutes on a shared machine.
+    app = create_app(make_settings(db.url, tmp / "traces", workers=1, embedded_worker=False))
     try:
         with TestClient(app):
-            # Jobs are accepted (202, rows) but not run: a generated simulation request could
-            # otherwise keep a worker busy for minutes on a shared machine.
-            app.state.jobs.shutdown()
             with app.state.sessions.begin() as s:
                 key = create_key(session=s, role="admin").secret
                 sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()

@@ -25,15 +25,16 @@ from service.api.app import start_runtime
 from service.api.routes.jobs import job_public
 from service.jobs.baselines import store_job_baseline
 from service.jobs.context import JobContext, Lease, LeaseLost
+from service.jobs.queue import JobQueue
 from service.jobs.runner import (
     INTERRUPTED,
-    JobRunner,
     claim_job,
     recover_interrupted,
     register_kind,
     submit_job,
     worker_main,
 )
+from service.jobs.worker import Sweeper, Worker
 from service.store.baselines import activate_baseline
 from service.store.db import make_engine, make_session_factory, migrate
 from service.store.models import Baseline, Job, Sensor, utcnow
@@ -162,9 +163,12 @@ class TestCooperation:
             assert claim_job(session=s, job_id=live, owner="other:1:a", ttl_s=600.0)
             assert claim_job(session=s, job_id=dead, owner="other:2:b", ttl_s=600.0)
             s.get(Job, dead).lease_expires_at = utcnow() - dt.timedelta(seconds=5)  # type: ignore[union-attr]
-        runner = JobRunner(make_settings(fresh_db.url, tmp_path / "t", workers=1), sessions)
-        assert runner.start() == 1
-        runner.shutdown()
+        settings = make_settings(fresh_db.url, tmp_path / "t", workers=1)
+        queue = JobQueue(settings, sessions)
+        worker = Worker(settings, sessions, queue)
+        assert worker.start().failed == 1
+        worker.close()
+        queue.close()
         with sessions() as s:
             assert s.get(Job, live).status == "running"  # type: ignore[union-attr]
             view = job_public(s.get(Job, live)).model_dump()  # type: ignore[arg-type]
@@ -176,14 +180,16 @@ class TestCooperation:
 
     def test_running_service_fails_a_lease_that_expires_later(self, fresh_db: FreshDatabase, tmp_path: Path) -> None:
         """A cooperating process that crashed after this one started: its job is failed once
-        its lease runs out (the runner checks the leases while idle)."""
+        its lease runs out (every worker sweeps the leases while it runs)."""
         engine, sessions = _db(fresh_db.url)
         with sessions.begin() as s:
             other = submit_job(session=s, kind="store-audit", params={}).id
             assert claim_job(session=s, job_id=other, owner="other:1:a", ttl_s=1.0)
-        runner = JobRunner(make_settings(fresh_db.url, tmp_path / "t", workers=1, job_lease_s=0.5), sessions)
+        settings = make_settings(fresh_db.url, tmp_path / "t", workers=1, job_lease_s=0.5)
+        queue = JobQueue(settings, sessions)
+        worker = Worker(settings, sessions, queue)
         try:
-            assert runner.start() == 0  # still leased at start: left alone
+            assert worker.start().failed == 0  # still leased at start: left alone
             with sessions() as s:
                 assert s.get(Job, other).status == "running"  # type: ignore[union-attr]
             deadline = time.monotonic() + 10
@@ -196,7 +202,47 @@ class TestCooperation:
                 job = s.get(Job, other)
                 assert job is not None and (job.status, job.error) == ("failed", INTERRUPTED)
         finally:
-            runner.shutdown()
+            worker.close()
+            queue.close()
+        engine.dispose()
+
+
+    def test_lost_message_enqueued_again_and_a_duplicate_runs_once(
+        self, fresh_db: FreshDatabase, tmp_path: Path
+    ) -> None:
+        """A queued row whose message never reached the queue is enqueued by the sweep,
+        once while its message waits; a duplicate message is claimed by nobody."""
+        engine, sessions = _db(fresh_db.url)
+        settings = make_settings(fresh_db.url, tmp_path / "t", workers=1)
+        queue = JobQueue(settings, sessions)
+        with sessions.begin() as s:  # committed, but its submitter died before the enqueue
+            lost = submit_job(session=s, kind="store-audit", params={}).id
+            young = submit_job(session=s, kind="store-audit", params={}).id
+            s.get(Job, lost).created_at = utcnow() - dt.timedelta(seconds=60)  # type: ignore[union-attr]
+        sweeper = Sweeper(sessions, queue, requeue_after_s=30.0)
+        assert sweeper.sweep().requeued == [lost]  # the young one's submitter may still enqueue it
+        assert sweeper.sweep().requeued == []  # its message waits: not enqueued twice
+        assert queue.pending_ids() == {lost} and queue.pending_count() == 1
+        queue.enqueue(lost)  # a duplicate
+        queue.enqueue(young)
+        worker = Worker(settings, sessions, queue)
+        try:
+            worker.start()
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                with sessions() as s:
+                    states = {s.get(Job, j).status for j in (lost, young)}  # type: ignore[union-attr]
+                if states == {"succeeded"} and queue.pending_count() == 0:
+                    break
+                time.sleep(0.1)
+            with sessions() as s:
+                for j in (lost, young):
+                    job = s.get(Job, j)
+                    assert job is not None and (job.status, job.error) == ("succeeded", None)
+            assert queue.pending_count() == 0
+        finally:
+            worker.close()
+            queue.close()
         engine.dispose()
 
 
