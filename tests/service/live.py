@@ -42,7 +42,8 @@ class LiveServer:
         The admin key the first start printed.
     """
 
-    def __init__(self, data_dir: Path, *, timeout_s: float = 120.0, extra_env: dict[str, str] | None = None):
+    def __init__(self, data_dir: Path, *, timeout_s: float = 120.0, extra_env: dict[str, str] | None = None,
+                 args: tuple[str, ...] = ()):
         self.data_dir = data_dir
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
@@ -53,7 +54,7 @@ class LiveServer:
         self.stderr_path = data_dir.parent / f"{data_dir.name}-stderr.log"
         self._out = self.stdout_path.open("w")
         self._err = self.stderr_path.open("w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(self.port)],
+        self.proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(self.port), *args],
                                      cwd=data_dir.parent, env=env, stdout=self._out, stderr=self._err)
         deadline = time.monotonic() + timeout_s
         while True:
