@@ -1,7 +1,7 @@
 """The HTTP face of the service: the FastAPI application and its routes.
 
 ``app`` builds the application and starts what it holds (database, trace store,
-job runner), ``deps`` the ``Annotated`` dependencies (sessions, settings, API-key
+job queue and embedded worker), ``deps`` the ``Annotated`` dependencies (sessions, settings, API-key
 guards), ``main`` and ``routes/`` one router per resource under ``/api/v1``,
 ``problems`` the one handler turning every error into an RFC 9457 body,
 ``upload`` the streamed multipart parser and ``ingest`` the upload path (store,
