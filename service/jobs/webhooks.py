@@ -19,6 +19,7 @@ connection, time-out) is retried after 0.5, 1, 2, … s (doubling) up to
 
 from __future__ import annotations
 
+import datetime as dt
 import hashlib
 import hmac
 import json
@@ -30,18 +31,23 @@ import urllib.request
 from collections.abc import Sequence
 from typing import Any
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.store.alarms import AlarmEvent, alarm_public
 from service.store.models import Alarm, WebhookDelivery, utcnow
 
-__all__ = ["MAX_ATTEMPTS", "Notifier", "record_deliveries", "sign"]
+__all__ = ["MAX_ATTEMPTS", "RESEND_AFTER_S", "Notifier", "record_deliveries", "sign", "stale_deliveries"]
 
 log = logging.getLogger(__name__)
 
 MAX_ATTEMPTS = 5
 FIRST_BACKOFF_S = 0.5
 TIMEOUT_S = 5.0
+#: A delivery still ``pending`` this long after it was recorded, s, was left by a process that
+#: died before sending it (a live one ends its attempts within ~35 s): the job workers' sweep
+#: sends it (at least once: receivers drop duplicates by ``X-Iasmon-Delivery``).
+RESEND_AFTER_S = 120.0
 
 
 def sign(secret: str, body: bytes) -> str:
@@ -72,6 +78,17 @@ def record_deliveries(*, session: Session, events: Sequence[AlarmEvent], urls: S
             session.flush()
             ids.append(row.id)
     return ids
+
+
+def stale_deliveries(*, session: Session, older_than_s: float = RESEND_AFTER_S, limit: int = 500) -> list[int]:
+    """Ids of the deliveries still ``pending`` ``older_than_s`` after they were recorded (oldest first)."""
+    cutoff = utcnow() - dt.timedelta(seconds=older_than_s)
+    return list(session.scalars(
+        select(WebhookDelivery.id)
+        .where(WebhookDelivery.status == "pending", WebhookDelivery.created_at < cutoff)
+        .order_by(WebhookDelivery.id)
+        .limit(limit)
+    ))
 
 
 class Notifier:

@@ -12,7 +12,9 @@ The same class runs embedded in ``iasmon serve`` (``IASMON_EMBEDDED_WORKER``) an
 ``iasmon worker`` (:func:`run_worker`). Every worker also sweeps
 (:class:`Sweeper`) every few seconds: it fails ``running`` jobs whose lease expired
 (their worker was killed: stalled jobs are **failed**, never retried, see
-``docs/deployment.md``) and enqueues again ``queued`` jobs that have no message.
+``docs/deployment.md``), enqueues again ``queued`` jobs that have no message, and sends
+the webhook deliveries a dead process left ``pending``
+(:data:`~service.jobs.webhooks.RESEND_AFTER_S`).
 
 A worker that stops (SIGTERM, SIGINT, the service shutting down) terminates its job
 processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
@@ -48,6 +50,7 @@ from service.jobs.runner import (
     renew_lease,
     worker_main,
 )
+from service.jobs.webhooks import RESEND_AFTER_S, Notifier, stale_deliveries
 from service.store.models import Job, utcnow
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
@@ -242,6 +245,10 @@ class Worker:
         self.executor = JobExecutor(settings, sessions)
         self.sweeper = Sweeper(sessions, queue, settings.job_requeue_s)
         self.sweep_period_s = max(0.2, min(settings.job_lease_s / 2.0, 5.0))
+        self.notifier = Notifier(sessions, settings.webhook_secret)
+        self.resend_after_s = RESEND_AFTER_S
+        self._sessions = sessions
+        self._resent: set[int] = set()
         self._stop = threading.Event()
         self._consumer: Any = None
         self._sweep_thread: threading.Thread | None = None
@@ -250,6 +257,7 @@ class Worker:
         """Sweep once (every queued job enqueued again if it has no message), then
         consume and sweep in background threads; the first sweep's result."""
         first = self.sweeper.sweep(requeue_after_s=0.0)
+        self.resend_webhooks()
         self.queue.handler = self.executor.run
         self._consumer = _Consumer(
             self.queue.huey, workers=self.concurrency, periodic=False, initial_delay=0.05,
@@ -260,10 +268,22 @@ class Worker:
         self._sweep_thread.start()
         return first
 
+    def resend_webhooks(self) -> list[int]:
+        """Send the webhook deliveries left ``pending`` by a process that died; their ids."""
+        with self._sessions() as session:
+            ids = [i for i in stale_deliveries(session=session, older_than_s=self.resend_after_s)
+                   if i not in self._resent]
+        if ids:
+            log.warning("sending %d webhook delivery(ies) left pending by a stopped process", len(ids))
+            self._resent.update(ids)
+            self.notifier.dispatch(ids)
+        return ids
+
     def _sweep_loop(self) -> None:
         while not self._stop.wait(self.sweep_period_s):
             try:
                 self.sweeper.sweep()
+                self.resend_webhooks()
             except Exception:  # the database or the queue is away: try again later
                 log.warning("the job sweep failed", exc_info=True)
 
@@ -281,6 +301,7 @@ class Worker:
             self._consumer.stop(graceful=True)
         if self._sweep_thread is not None:
             self._sweep_thread.join(timeout_s)
+        self.notifier.close()
         self.queue.handler = None
 
 

@@ -5,7 +5,8 @@
 - the trace store's placement lock holds across processes (a ``flock``);
 - the start-up clean-up leaves another process's in-flight upload alone;
 - ``iasmon serve --workers 2``: two uvicorn processes start together on one fresh
-  database, one admin key is created, and the embedded workers run a job.
+  database, one admin key is created, and the embedded workers run a job;
+- a webhook delivery a dead process left pending is sent by a worker's sweep.
 """
 
 from __future__ import annotations
@@ -100,3 +101,65 @@ def test_serve_with_two_worker_processes(tmp_path: Path) -> None:
     finally:
         server.stop()
     assert server.proc.returncode in (0, -15)
+
+
+def test_worker_sends_webhook_deliveries_a_dead_process_left_pending(
+    fresh_db: FreshDatabase, tmp_path: Path
+) -> None:
+    """A delivery recorded by a process that died before sending it (pending, old) is sent by
+    a worker's sweep, signed, once by that worker; a young pending one is left to its process."""
+    import datetime as dt
+
+    from sqlalchemy import select
+
+    from service.jobs.queue import JobQueue
+    from service.jobs.webhooks import sign
+    from service.jobs.worker import Worker
+    from service.store.db import make_engine, make_session_factory, migrate
+    from service.store.models import Alarm, Recording, Sensor, WebhookDelivery, utcnow
+    from tests.service.api.test_alarms import Receiver
+
+    engine = make_engine(fresh_db.url)
+    migrate(engine)
+    sessions = make_session_factory(engine)
+    receiver = Receiver(fail_first=0)
+    with sessions.begin() as s:
+        sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
+        rec = Recording(asset_id=sensor.asset_id, sensor_id=sensor.id, sha256="a" * 64, size_bytes=1, format="npy",
+                        sample_rate_hz=1e5, recorded_at=utcnow(), extraction={})
+        s.add(rec)
+        s.flush()
+        alarm = Alarm(asset_id=sensor.asset_id, sensor_id=sensor.id, fault="misfire", opened_recording_id=rec.id,
+                      last_fault_recording_id=rec.id)
+        s.add(alarm)
+        s.flush()
+        rows = [WebhookDelivery(alarm_id=alarm.id, event="opened", url=receiver.url, payload={"n": i},
+                                status="pending", attempts=0, created_at=utcnow() - dt.timedelta(seconds=age))
+                for i, age in enumerate((600.0, 5.0))]
+        s.add_all(rows)
+        s.flush()
+        old, young = rows[0].id, rows[1].id
+    settings = make_settings(fresh_db.url, tmp_path / "traces", webhook_secret="k" * 16)
+    queue = JobQueue(settings, sessions)
+    worker = Worker(settings, sessions, queue)
+    try:
+        worker.start()
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            with sessions() as s:
+                if s.get(WebhookDelivery, old).status != "pending":  # type: ignore[union-attr]
+                    break
+            time.sleep(0.05)
+        assert worker.resend_webhooks() == []  # already sent by this worker: not again
+        with sessions() as s:
+            assert s.get(WebhookDelivery, old).status == "delivered"  # type: ignore[union-attr]
+            assert s.get(WebhookDelivery, young).status == "pending"  # type: ignore[union-attr]
+    finally:
+        worker.close()
+        queue.close()
+        receiver.close()
+        engine.dispose()
+    assert len(receiver.requests) == 1
+    req = receiver.requests[0]
+    assert req["headers"]["X-Iasmon-Delivery"] == str(old)
+    assert req["headers"]["X-Iasmon-Signature"] == sign("k" * 16, req["body"])
