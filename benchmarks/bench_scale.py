@@ -152,6 +152,12 @@ def main() -> None:
             fleet.stop_all()
             drop()
     med = {k: statistics.median(v) for k, v in res.items() if k != "lat2"}
+    # ratios of the measurements taken side by side in one repeat (the load of a shared machine drifts)
+    paired_up = [b / a for a, b in zip(res["up1"], res["up2"], strict=True)]
+    paired_job = [b / a for a, b in zip(res["job1"], res["job2"], strict=True)]
+    print("paired ratios per repeat (2 / 1): uploads " + ", ".join(f"{r:.2f}" for r in paired_up)
+          + f" (median {statistics.median(paired_up):.2f}); baseline jobs "
+          + ", ".join(f"{r:.2f}" for r in paired_job) + f" (median {statistics.median(paired_job):.2f})")
     lat = res["lat2"]
     print(f"uploads (8 clients):   1 API process {med['up1']:.2f}/s, 2 API processes {med['up2']:.2f}/s, "
           f"ratio {med['up2'] / med['up1']:.2f} (bound: {cores} cores; the analysis is CPU-bound)")

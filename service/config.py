@@ -221,6 +221,23 @@ class Settings(BaseSettings):
         return self.embedded_worker if self.embedded_worker is not None else not self.queue_url
 
     @property
+    def queue_display(self) -> str:
+        """The queue as shown to people: the Redis URL without its password, or the queue file.
+
+        >>> Settings(queue_url="redis://:hunter2@cache:6379/0", data_dir="/tmp/x").queue_display
+        'redis://:***@cache:6379/0'
+        """
+        if not self.queue_url:
+            return str(self.queue_file)
+        from urllib.parse import urlsplit, urlunsplit
+
+        parts = urlsplit(self.queue_url)
+        if parts.password is None:
+            return self.queue_url
+        netloc = f"{parts.username or ''}:***@{parts.hostname}" + (f":{parts.port}" if parts.port else "")
+        return urlunsplit(parts._replace(netloc=netloc))
+
+    @property
     def queue_file(self) -> Path:
         """The embedded queue's SQLite file: ``<database file>.queue`` beside a SQLite
         database, else ``<data dir>/queue.db``."""

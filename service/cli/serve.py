@@ -63,6 +63,8 @@ def register(app: typer.Typer) -> None:
             fail(f"{taken}; is another iasmon serve running? Nothing was changed")
         typer.echo(f"iasmon: database {settings.database_display}", err=True)
         typer.echo(f"iasmon: trace store {settings.trace_dir}", err=True)
+        runner = "the embedded worker" if settings.runs_embedded_worker else "`iasmon worker` processes"
+        typer.echo(f"iasmon: job queue {settings.queue_display}, jobs run by {runner}", err=True)
         typer.echo(f"iasmon: serving on http://{host}:{port} (API docs at /docs)", err=True)
         if workers == 1:
             uvicorn.run(create_app(settings), host=host, port=port, log_level="info", log_config=log_config())

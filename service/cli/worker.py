@@ -40,7 +40,7 @@ def register(app: typer.Typer) -> None:
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
         logging.getLogger("huey").setLevel(logging.WARNING)
         typer.echo(f"iasmon: database {settings.database_display}", err=True)
-        typer.echo(f"iasmon: queue {settings.queue_url or settings.queue_file}", err=True)
+        typer.echo(f"iasmon: queue {settings.queue_display}", err=True)
         try:
             code = run_worker(settings, concurrency)
         except SQLAlchemyError as exc:

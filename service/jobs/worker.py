@@ -330,7 +330,7 @@ def run_worker(settings: Settings, concurrency: int | None = None) -> int:
     log.info(
         "worker %s: %d job(s) at once on queue %s (%s); %d stalled job(s) failed, %d enqueued again",
         worker.executor.owner, worker.concurrency, queue.name,
-        settings.queue_url or f"sqlite {settings.queue_file}", first.failed, len(first.requeued),
+        settings.queue_display, first.failed, len(first.requeued),
     )
     try:
         while not stop.wait(1.0):

@@ -13,7 +13,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from service.api.app import create_app
-from service.jobs.runner import INTERRUPTED, SHUTDOWN, ProgressWriter, register_kind, submit_job
+from service.jobs.runner import INTERRUPTED, SHUTDOWN, ProgressWriter, claim_job, register_kind, submit_job
 from service.store.db import make_engine, make_session_factory, migrate
 from service.store.keys import create_key
 from service.store.models import Job, Recording, Sensor
@@ -42,12 +42,12 @@ def wait_job(
 
 class TestProgressWriter:
     def test_clip_monotonic_throttle(self, service: Service) -> None:
-        with service.sessions.begin() as s:
-            job = submit_job(session=s, kind="store-audit", params={})
-            job.status = "running"
-            job_id = job.id
+        with service.sessions.begin() as s:  # held under a long lease: no worker's sweep touches it
+            job_id = submit_job(session=s, kind="store-audit", params={}).id
+            token = claim_job(session=s, job_id=job_id, owner="test:1:a", ttl_s=600.0)
         clock = [0.0]
-        w = ProgressWriter(service.sessions, job_id, min_step=0.1, min_interval_s=1.0, clock=lambda: clock[0])
+        w = ProgressWriter(service.sessions, job_id, token=token, min_step=0.1, min_interval_s=1.0,
+                           clock=lambda: clock[0])
 
         def stored() -> float:
             with service.sessions() as s:
