@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, cycle_phasor
 from diagnostics.errors import FeatureError
 from diagnostics.ripple import ripple_index
 from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
@@ -229,6 +230,7 @@ def features_from_extraction(
     *,
     gear_ratio: float = GEAR_RATIO,
     ripple_max_hz: float | None = None,
+    cycle_reference_s: float | None = None,
 ) -> Features:
     """Features from an extraction result.
 
@@ -247,6 +249,12 @@ def features_from_extraction(
         pulse, so the band the index really sees ends there (for the 60-hole
         driven encoder: 7.0 crank orders at full gain, falling to zero at
         10.1); the falling gain is the same in a baseline and a recording.
+    cycle_reference_s : float, optional
+        An instant (s, on the trace's time axis) at which cylinder 1 is at top dead
+        centre, e.g. from a TDC or cam sensor. Adds the 0.5x phasor referenced to it,
+        :data:`~diagnostics.cylinders.CYCLE_PHASOR_FEATURES` (°/s), from which the
+        diagnosis names a misfiring cylinder (:mod:`diagnostics.cylinders`). Needs the
+        angle-domain IAS and an instant within the record (:class:`FeatureError`).
 
     Returns
     -------
@@ -270,9 +278,29 @@ def features_from_extraction(
             ripple_max_hz=None if ripple_max_hz is None else ripple_max_hz / shaft_hz,
             sideband_max_hz=None if limit is None else getattr(quality, "harmonic_limit", None))
         span = float(track.time_s[-1] - track.time_s[0]) + 1.0 / (track.samples_per_rev * shaft_hz)
+        indices = dict(angle.indices)
+        if cycle_reference_s is not None:
+            indices.update(_cycle_phasor_features(track, ratio, gear_ratio, cycle_reference_s))
         return Features(crank_hz=extraction.crank_hz, components=angle.components,
-                        ripple_index=angle.ripple_index, indices=angle.indices, duration_s=span)
+                        ripple_index=angle.ripple_index, indices=indices, duration_s=span)
+    if cycle_reference_s is not None:
+        raise FeatureError("a cycle reference needs the extraction's angle-domain IAS")
     return features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
         extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz,
         sideband_max_hz=limit)
+
+
+def _cycle_phasor_features(track: Any, crank_ratio: float, gear_ratio: float,
+                           reference_s: float) -> dict[str, float]:
+    """The 0.5x phasor referenced to a cylinder-1 TDC at ``reference_s``, as two indices."""
+    t_ref = _finite("cycle_reference_s", reference_s)
+    edges_t = np.asarray(track.pulse_time_s, dtype=np.float64)
+    if not edges_t[0] <= t_ref <= edges_t[-1]:
+        raise FeatureError(f"the cycle reference {t_ref:.6g} s lies outside the record's pulses "
+                           f"({edges_t[0]:.6g}–{edges_t[-1]:.6g} s)")
+    n = int(track.samples_per_rev)
+    ref_rev = float(np.interp(t_ref, edges_t, np.arange(edges_t.size, dtype=np.float64) / n))
+    z = cycle_phasor(track.fluctuation_deg_s, n, crank_ratio, track.angle_rev, ref_rev, gear_ratio=gear_ratio)
+    re_name, im_name = CYCLE_PHASOR_FEATURES
+    return {re_name: z.real, im_name: z.imag}

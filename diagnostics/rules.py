@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 
 from diagnostics.baseline import Band, Baseline
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, cycle_phasor_resolved, name_cylinder
 from diagnostics.errors import RuleConfigError, ShortRecordWarning
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.severity import SeverityModel
@@ -155,6 +156,12 @@ class RuleConfig:
         must be able to see for a crack verdict: with a severity model, a
         speed where that crack's simulated crack features stay below their
         thresholds is ``crack: not assessable``. None (default) does not gate.
+    misfire_phasor_change : float or None
+        With a cycle reference (the recording's 0.5x phasor referenced to cylinder 1's
+        TDC, :data:`~diagnostics.cylinders.CYCLE_PHASOR_FEATURES`, and the baseline's
+        healthy one): a misfire also when the phasor's change ``|z − H|`` exceeds this
+        fraction of ``|H|`` (and 1.25 times the radius of the baseline's own spread)
+        while lowering the 0.5x along ``H``. None (default): no phasor rule.
     """
 
     misfire_feature: str = "0.5x"
@@ -169,6 +176,7 @@ class RuleConfig:
     imbalance_features: tuple[str, ...] = ()
     imbalance_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
     crack_assess_ratio: float | None = None
+    misfire_phasor_change: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.misfire_feature, str) or not self.misfire_feature:
@@ -201,6 +209,11 @@ class RuleConfig:
             if isinstance(r, bool) or not isinstance(r, int | float) or not 0.0 < float(r) < 1.0:
                 raise RuleConfigError(f"crack_assess_ratio must be a stiffness ratio in (0, 1) or null, got {r!r}")
             object.__setattr__(self, "crack_assess_ratio", float(r))
+        c = self.misfire_phasor_change
+        if c is not None:
+            if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < 1.0:
+                raise RuleConfigError(f"misfire_phasor_change must be a fraction in (0, 1) or null, got {c!r}")
+            object.__setattr__(self, "misfire_phasor_change", float(c))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (for reports)."""
@@ -214,7 +227,8 @@ class RuleConfig:
                 "crack_requires_ripple": self.crack_requires_ripple,
                 "imbalance_features": list(self.imbalance_features),
                 "imbalance_margin": self.imbalance_margin.to_dict(),
-                "crack_assess_ratio": self.crack_assess_ratio}
+                "crack_assess_ratio": self.crack_assess_ratio,
+                "misfire_phasor_change": self.misfire_phasor_change}
 
     @classmethod
     def from_dict(cls, data: Any) -> RuleConfig:
@@ -223,7 +237,7 @@ class RuleConfig:
             raise RuleConfigError(f"rules must be a JSON object, got {type(data).__name__}")
         known = {"misfire_feature", "misfire_margin", "misfire_rise_features", "misfire_rise_margin",
                  "crack_features", "crack_mode", "crack_margin", "ripple_margin", "crack_requires_ripple",
-                 "imbalance_features", "imbalance_margin", "crack_assess_ratio"}
+                 "imbalance_features", "imbalance_margin", "crack_assess_ratio", "misfire_phasor_change"}
         unknown = set(data) - known
         if unknown:
             raise RuleConfigError(f"unknown rule field(s) {sorted(unknown)}")
@@ -251,6 +265,12 @@ class RuleConfig:
         return cls(**kw)
 
 
+#: The ideal change of the cycle-referenced 0.5x phasor, relative to the healthy one, of a
+#: misfire of fraction 0.25: one cylinder's phasor is 1/sqrt(2) of the healthy sum, so a
+#: fraction m moves it by m/sqrt(2) of |H| (:mod:`diagnostics.cylinders`). The phasor rule of
+#: the ``sideband`` preset fires above it: from physics, not fitted.
+QUARTER_MISFIRE_CHANGE = 0.25 / math.sqrt(2.0)
+
 #: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
 #: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
 #: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
@@ -261,13 +281,15 @@ class RuleConfig:
 #: a half misfire raises 1x 2.6-7x above a baseline holding +/-8 % imbalance, issue 12), and reports a
 #: smaller 1x rise as cylinder imbalance, not misfire. A crack verdict only where a crack of
 #: K_open/Kd0 = 0.3 would cross the threshold at that speed (the severity tables), else
-#: ``crack: not assessable``.
+#: ``crack: not assessable``. With a cycle reference it also calls a misfire when the 0.5x phasor
+#: moves by more than a quarter misfire's ideal change (:data:`QUARTER_MISFIRE_CHANGE`), and names
+#: the misfiring cylinder (:mod:`diagnostics.cylinders`).
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
                            crack_margin=Margin(0.35, 0.0, 0.001), misfire_rise_features=("1x",),
                            misfire_rise_margin=Margin(0.25, 1.0), imbalance_features=("1x",),
-                           crack_assess_ratio=0.3),
+                           crack_assess_ratio=0.3, misfire_phasor_change=QUARTER_MISFIRE_CHANGE),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"
@@ -357,6 +379,11 @@ class Diagnosis:
     crack_assessable : bool or None
         Whether the crack rule can see a crack here; None when not gated
         (no ``crack_assess_ratio`` or no severity model).
+    cylinder : int or None
+        The misfiring cylinder (1 or 2) where the cycle-referenced 0.5x phase tells it;
+        None without a misfire or when not identifiable.
+    cylinder_reason : str or None
+        With a misfire and no ``cylinder``: why the cylinder is not identifiable.
     """
 
     verdict: str
@@ -370,17 +397,20 @@ class Diagnosis:
     conditions: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     crack_assessable: bool | None = None
+    cylinder: int | None = None
+    cylinder_reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-        "warning_codes", "conditions", "notes", "crack_assessable"}``."""
+        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``."""
         return {"verdict": self.verdict, "crank_hz": self.crank_hz,
                 "findings": [f.to_dict() for f in self.findings],
                 "components": dict(self.components), "ripple_index": self.ripple_index,
                 "reason": self.reason, "warnings": list(self.warnings),
                 "warning_codes": list(self.warning_codes),
                 "conditions": list(self.conditions), "notes": list(self.notes),
-                "crack_assessable": self.crack_assessable}
+                "crack_assessable": self.crack_assessable,
+                "cylinder": self.cylinder, "cylinder_reason": self.cylinder_reason}
 
 
 #: A recording shorter than this fraction of the baseline's records is flagged: its
@@ -542,12 +572,14 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
 
     def result(verdict: str, findings: Sequence[Finding] = (), reason: str | None = None,
                conditions: Sequence[str] = (), notes: Sequence[str] = (),
-               crack_assessable: bool | None = None) -> Diagnosis:
+               crack_assessable: bool | None = None, cylinder: int | None = None,
+               cylinder_reason: str | None = None) -> Diagnosis:
         return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings),
                          components=dict(features.components),
                          ripple_index=features.ripple_index, reason=reason,
                          warnings=short_notes, warning_codes=(ShortRecordWarning.code,) * len(short_notes),
-                         conditions=tuple(conditions), notes=tuple(notes), crack_assessable=crack_assessable)
+                         conditions=tuple(conditions), notes=tuple(notes), crack_assessable=crack_assessable,
+                         cylinder=cylinder, cylinder_reason=cylinder_reason)
 
     bands = baseline.bands_at(f)
     if bands is None:
@@ -569,6 +601,9 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
                              cfg.misfire_margin, "below"), model, f_sev)
     rises = [_check("misfire", name, features.value(name), bands[name], cfg.misfire_rise_margin, "above")
              for name in cfg.misfire_rise_features]
+    phasor = _cycle_phasor(features, bands)
+    if cfg.misfire_phasor_change is not None and phasor is not None:
+        rises.append(_phasor_check(phasor, cfg.misfire_phasor_change))
     misfired = misfire.exceeded or any(r.exceeded for r in rises)
     comps = [_check("crack", name, features.value(name), bands[name], cfg.crack_margin, "above")
              for name in cfg.crack_features]
@@ -598,5 +633,60 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             for i in hit) + " without a misfire: the cylinders' combustion differs more than the baseline's")
     verdict = ("misfire+crack" if misfired and crack else "misfire" if misfired
                else "crack" if crack else "normal")
+    cylinder, cylinder_reason = None, None
+    if misfired:
+        cylinder, cylinder_reason = _misfiring_cylinder(features, phasor)
+        notes.append(f"misfire: cylinder {cylinder}" if cylinder is not None
+                     else f"misfire: cylinder not identifiable: {cylinder_reason}")
     return result(verdict, [misfire, *rises, *comps, *ripple, *imbalance], conditions=conditions, notes=notes,
-                  crack_assessable=assessable)
+                  crack_assessable=assessable, cylinder=cylinder, cylinder_reason=cylinder_reason)
+
+
+#: Feature name of the phasor rule's finding: |z − H| / |H| of the cycle-referenced 0.5x.
+PHASOR_CHANGE_FEATURE = "0.5x_cycle_change"
+
+
+@dataclass(frozen=True)
+class _Phasor:
+    z: complex
+    healthy: complex
+    spread: float  # radius of the baseline's phasor box (half its diagonal), relative to |H|
+    count: int
+
+
+def _cycle_phasor(features: Features, bands: Mapping[str, Band]) -> _Phasor | None:
+    """The recording's referenced 0.5x phasor (sign resolved) with the baseline's healthy one."""
+    re_name, im_name = CYCLE_PHASOR_FEATURES
+    values = features.values()
+    if re_name not in values or im_name not in values or re_name not in bands or im_name not in bands:
+        return None
+    b_re, b_im = bands[re_name], bands[im_name]
+    healthy = complex(b_re.mean, b_im.mean)
+    if abs(healthy) == 0.0:
+        return None
+    z = cycle_phasor_resolved(complex(values[re_name], values[im_name]), healthy)
+    spread = 0.5 * math.hypot(b_re.width, b_im.width) / abs(healthy)
+    return _Phasor(z=z, healthy=healthy, spread=spread, count=min(b_re.count, b_im.count))
+
+
+def _phasor_check(p: _Phasor, change: float) -> Finding:
+    """Misfire when the 0.5x phasor moves by more than ``change`` of |H| (and 1.25 times the
+    baseline's own spread), lowering the 0.5x along ``H`` (a misfire removes combustion)."""
+    ratio = (p.z - p.healthy) / p.healthy
+    threshold = max(change, 1.25 * p.spread)
+    band = Band(min=0.0, max=p.spread, mean=0.0, std=0.0, count=p.count)
+    return Finding(rule="misfire", feature=PHASOR_CHANGE_FEATURE, value=abs(ratio), band=band,
+                   margin=threshold - p.spread, threshold=threshold, direction="above",
+                   exceeded=bool(abs(ratio) > threshold and ratio.real < 0.0))
+
+
+def _misfiring_cylinder(features: Features, phasor: _Phasor | None) -> tuple[int | None, str | None]:
+    if phasor is None:
+        if CYCLE_PHASOR_FEATURES[0] not in features.values():
+            return None, ("no cycle reference was given (an instant of cylinder 1's TDC, e.g. from a TDC or cam "
+                          "sensor): amplitudes alone cannot tell the cylinders apart, since an engine with only "
+                          "one cylinder firing differs from one with only the other by a shift in time")
+        return None, ("the baseline holds no healthy 0.5x phasor referenced to cylinder 1's TDC (a simulated "
+                      "baseline does; one from recordings without a reference does not)")
+    call = name_cylinder(phasor.z, phasor.healthy)
+    return call.cylinder, call.reason

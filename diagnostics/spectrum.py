@@ -55,7 +55,7 @@ import numpy as np
 
 from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTooShortError
 
-__all__ = ["amplitude_spectrum", "tone_amplitudes"]
+__all__ = ["amplitude_spectrum", "tone_amplitudes", "tone_phasors"]
 
 #: Multiply-adds of the windowed DFT from which BLAS pays (a 40 s IAS at 51.2 kHz, 34 tones:
 #: 1.4e8, BLAS 85 ms against einsum 144 ms; the extraction's 2e6 stay on einsum: BLAS is
@@ -326,3 +326,46 @@ def tone_amplitudes(
     phasors = _fit_tones(x.astype(np.float64, copy=False), 2.0 * np.pi * unique / fs)
     amplitudes: np.ndarray = np.abs(phasors)[inverse]
     return amplitudes
+
+
+def tone_phasors(
+    signal: np.ndarray, sample_rate_hz: float, frequencies_hz: np.ndarray | list[float]
+) -> np.ndarray:
+    """Complex amplitudes of pure tones at given frequencies, read as :func:`tone_amplitudes` reads them.
+
+    Parameters
+    ----------
+    signal : array_like, shape (L,)
+        Uniformly sampled signal (any unit); its mean and a linear drift are fitted and ignored.
+    sample_rate_hz : float
+        Sample rate, Hz.
+    frequencies_hz : array_like, shape (K,)
+        Distinct tone frequencies, Hz, each in ``(0, sample_rate_hz / 2)``.
+
+    Returns
+    -------
+    ndarray of complex, shape (K,)
+        ``z_k`` with the signal's tone ``k`` equal to ``Re(z_k exp(2j pi f_k t))``, ``t`` in s from
+        the first sample: ``|z_k|`` is the amplitude, ``arg z_k`` the cosine phase at ``t = 0``.
+
+    Examples
+    --------
+    >>> fs = 1000.0
+    >>> t = np.arange(2000) / fs
+    >>> z = tone_phasors(2.0 * np.cos(2 * np.pi * 12.34 * t + 0.3), fs, [12.34])
+    >>> round(abs(z[0]), 9), round(float(np.angle(z[0])), 9)
+    (2.0, 0.3)
+    """
+    x = _as_signal(signal)
+    fs = _check_rate(sample_rate_hz)
+    freqs = np.atleast_1d(np.asarray(frequencies_hz, dtype=np.float64))
+    if freqs.ndim != 1 or freqs.size == 0 or np.unique(freqs).size != freqs.size:
+        raise InvalidArgumentError(f"frequencies_hz must be distinct numbers, got {frequencies_hz!r}")
+    bad = ~np.isfinite(freqs) | (freqs <= 0) | (freqs >= 0.5 * fs)
+    if np.any(bad):
+        raise InvalidArgumentError(
+            f"tone frequencies must lie in (0, {0.5 * fs:g}) Hz (the Nyquist limit of "
+            f"{fs:g} Hz sampling), got {freqs[bad].tolist()}"
+        )
+    result: np.ndarray = _fit_tones(x.astype(np.float64, copy=False), 2.0 * np.pi * freqs / fs)
+    return result

@@ -1,8 +1,9 @@
 """Write docs/evaluation.md from ``iasmon evaluate --json`` output.
 
-Run: ``iasmon evaluate --json --parameters paper > paper.json; iasmon evaluate --json --parameters physical
-> physical.json; python scripts/make_evaluation_doc.py paper.json physical.json`` (one file or several: each
-report becomes a section, headed by its parameter set).
+Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 77 --normals 6 --repeats 2
+--single-imperfections 4 --misfire-repeats 4 --json --parameters paper > paper.json`` and the same with
+``--parameters physical > physical.json``; then ``python scripts/make_evaluation_doc.py paper.json
+physical.json`` (one file or several: each report becomes a section, headed by its parameter set).
 """
 
 from __future__ import annotations
@@ -18,22 +19,62 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f} %"
 
 
+def _bound(v: dict, key: str) -> str:
+    """``≤ x %`` from the 95 % upper bound of a false-alarm rate, where the report has it."""
+    b = v.get(f"{key}_upper_95")
+    return "–" if b is None else f"≤ {100 * b:.1f} %"
+
+
+def _frac(k: int, n: int) -> str:
+    return "–" if not n else f"{k}/{n}"
+
+
 def _real_machine(r: dict) -> list[str]:
     """Tables of the real-machine evaluation (issue 12), where the report has them."""
     lines: list[str] = []
     groups = r.get("false_alarm_by_group")
     if groups:
         lines += ["False alarms on healthy machines, per group (`normal`: every imperfection drawn from its range; "
-                  "`imperfection <name> <m>`: that one alone at m times its range's bound):", "",
-                  "| normal group | cases | misfire alarms | crack alarms | cylinder imbalance reported |",
+                  "`imperfection <name> <m>`: that one alone at m times its range's bound). The bound is the "
+                  "one-sided 95 % upper confidence limit of the true rate (Clopper-Pearson; 0 of n: about 3/n):", "",
+                  "| normal group | cases | misfire alarms (95 % bound) | crack alarms (95 % bound) | "
+                  "cylinder imbalance reported |",
                   "|:--|--:|--:|--:|--:|"]
-        lines += [f"| {g} | {v['cases']} | {_pct(v['misfire'])} | {_pct(v['crack'])} | "
+        lines += [f"| {g} | {v['cases']} | {_pct(v['misfire'])} ({_bound(v, 'misfire')}) | "
+                  f"{_pct(v['crack'])} ({_bound(v, 'crack')}) | "
                   f"{_pct(v.get('cylinder_imbalance_reported'))} |" for g, v in groups.items()]
+        lines.append("")
+    pooled = r.get("false_alarm_by_imperfection")
+    if pooled:
+        lines += ["False alarms per imperfection, both magnitudes pooled:", "",
+                  "| imperfection | cases | misfire alarms (95 % bound) | crack alarms (95 % bound) |",
+                  "|:--|--:|--:|--:|"]
+        lines += [f"| {g} | {v['cases']} | {_pct(v['misfire'])} ({_bound(v, 'misfire')}) | "
+                  f"{_pct(v['crack'])} ({_bound(v, 'crack')}) |" for g, v in pooled.items()]
         lines.append("")
     cyl = r.get("misfire_detection_by_cylinder")
     if cyl:
-        lines += ["Misfire detection per cylinder:", "", "| misfire | detected |", "|:--|--:|"]
-        lines += [f"| {g} | {_pct(v)} |" for g, v in cyl.items()]
+        named = r.get("misfire_cylinder_named", {})
+        exchange = r.get("misfire_cylinder_named_exchange_tdc")
+        if r.get("cycle_reference"):
+            lines += ["Misfire detection per cylinder, and the cylinder the diagnosis names (of the detected ones; "
+                      "reference at cylinder 1's firing TDC, and at its gas-exchange TDC — what a once-per-revolution "
+                      "mark gives):", "",
+                      "| misfire | detected | named right | named wrong | not identifiable | "
+                      "named right, exchange-TDC reference |", "|:--|--:|--:|--:|--:|--:|"]
+            for g, v in cyl.items():
+                n = named.get(g, {"detected": 0, "right": 0, "wrong": 0, "not_identifiable": 0})
+                e = (exchange or {}).get(g, {"detected": 0, "right": 0})
+                lines.append(f"| {g} | {_pct(v)} | {_frac(n['right'], n['detected'])} | "
+                             f"{_frac(n['wrong'], n['detected'])} | {_frac(n['not_identifiable'], n['detected'])} | "
+                             f"{_frac(e['right'], e['detected'])} |")
+            if "verdicts_equal_exchange_tdc" in r:
+                lines += ["", "Every verdict the same with the exchange-TDC reference: "
+                          f"{'yes' if r['verdicts_equal_exchange_tdc'] else 'no'}."]
+        else:
+            lines += ["Misfire detection per cylinder (no cycle reference: the cylinder is not named):", "",
+                      "| misfire | detected |", "|:--|--:|"]
+            lines += [f"| {g} | {_pct(v)} |" for g, v in cyl.items()]
         lines.append("")
     window = r.get("crack_assessable_by_speed")
     if window:
@@ -56,11 +97,15 @@ def _summary(datas: list[dict]) -> list[str]:
     lines = ["## Summary against the targets (issue 12)", "",
              "Targets on real machines: crack and misfire false alarms <= 1 % per imperfection; full misfire of "
              "either cylinder >= 99 %, half misfire >= 90 %. Crack detection: no target, reported as it is. "
-             "A false-alarm rate of 0 of n cases bounds the true rate below 3/n (95 %), so groups of 10 show "
-             "only that no imperfection at these magnitudes reliably fires a rule.", "",
-             "| sensor, set | rules | normal cases | worst group's misfire / crack alarms | full misfire cyl 1 / 2 | "
-             "half misfire cyl 1 / 2 | speeds with a crack verdict possible |",
-             "|:--|:--|--:|--:|--:|--:|:--|"]
+             "A false-alarm rate of 0 of n cases bounds the true rate below about 3/n (one-sided 95 %, "
+             "Clopper-Pearson): showing <= 1 % takes 0 alarms in about 300 cases of a group. The worst "
+             "imperfection's bound is over its two magnitudes pooled. Rule sets named `… + cycle reference` are "
+             "diagnosed with the simulator's cylinder-1 TDC instant given (`iasmon diagnose --cycle-reference-s`); "
+             "the others without any reference.", "",
+             "| sensor, set | rules | normal cases | worst group's misfire / crack alarms | worst imperfection's "
+             "95 % bound, misfire / crack | full misfire cyl 1 / 2 | half misfire cyl 1 / 2 | cylinder named right "
+             "| speeds with a crack verdict possible |",
+             "|:--|:--|--:|--:|--:|--:|--:|--:|:--|"]
     for rep in [rep for data in datas for rep in data["sensors"]]:
         b = rep["baseline"]
         for name, r in rep["rules"].items():
@@ -72,11 +117,19 @@ def _summary(datas: list[dict]) -> list[str]:
             open_speeds = [s for s, v in window.items() if v]
             gate = ("not gated" if window and all(v is None for v in window.values())
                     else ", ".join(f"{s} Hz" for s in open_speeds) or "none")
+            pooled = r.get("false_alarm_by_imperfection", {})
+            bound_m = max((g["misfire_upper_95"] for g in pooled.values()), default=None)
+            bound_c = max((g["crack_upper_95"] for g in pooled.values()), default=None)
+            named = r.get("misfire_cylinder_named", {})
+            right = sum(v["right"] for v in named.values())
+            detected = sum(v["detected"] for v in named.values())
+            naming = _frac(right, detected) if r.get("cycle_reference") else "not named (no reference)"
             lines.append(f"| {rep['sensor']}, {b.get('parameters', '')} | {name} | "
                          f"{r['false_alarm_rate']['normal_cases']} | {_pct(worst_m)} / {_pct(worst_c)} | "
+                         f"{_pct(bound_m)} / {_pct(bound_c)} | "
                          f"{_pct(cyl.get('misfire 1 cylinder 1'))} / {_pct(cyl.get('misfire 1 cylinder 2'))} | "
                          f"{_pct(cyl.get('misfire 0.5 cylinder 1'))} / {_pct(cyl.get('misfire 0.5 cylinder 2'))} | "
-                         f"{gate} |")
+                         f"{naming} | {gate} |")
     lines.append("")
     return lines
 

@@ -4,7 +4,7 @@ Reads a voltage trace, extracts the IAS and its components, computes the
 feature vector (with the ripple index) and diagnoses it against a baseline.
 ``--json`` prints ``Diagnosis.to_dict()``:
 ``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-"warning_codes", "conditions", "notes", "crack_assessable"}``.
+"warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``.
 
 Exit status: 0 with a verdict; with ``--fail-on fault``, :data:`FAULT_EXIT` (1) when the
 verdict is a fault (``misfire``, ``crack``, ``misfire+crack``); 2 for bad input.
@@ -44,11 +44,12 @@ class FailOn(StrEnum):
 
 
 def trace_features(file: Path, sensor: str, *, sample_rate_hz: float | None = None,
-                   channel: str | None = None, scale_v: float | None = None) -> Features:
+                   channel: str | None = None, scale_v: float | None = None,
+                   cycle_reference_s: float | None = None) -> Features:
     """Read ``file``, extract with the ``sensor`` preset and return its features (as the service does)."""
     return analysis.trace_features(file, spec=analysis.SensorSpec.of_preset(sensor),
                                    options={"sample_rate_hz": sample_rate_hz, "channel": _channel(channel),
-                                            "scale_v": scale_v})
+                                            "scale_v": scale_v}, cycle_reference_s=cycle_reference_s)
 
 
 def _load_rules(spec: str) -> RuleConfig:
@@ -111,6 +112,12 @@ def register(app: typer.Typer) -> None:
             typer.Option("--fail-on", help=f"'fault': exit {FAULT_EXIT} on a misfire or crack verdict "
                                            "(after printing it); 'never': exit 0 whatever the verdict."),
         ] = FailOn.never,
+        cycle_reference_s: Annotated[
+            float | None,
+            typer.Option("--cycle-reference-s",
+                         help="An instant (s from the trace's start) at which cylinder 1 is at TDC (a TDC or cam "
+                              "mark; either of its two TDCs): the misfiring cylinder is then named."),
+        ] = None,
     ) -> None:
         """Diagnose a recording against the normal bands of its speed: misfire, crack or normal."""
         with user_errors():
@@ -118,7 +125,8 @@ def register(app: typer.Typer) -> None:
             if bl.sensor != sensor:
                 fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
             config = _load_rules(rules)
-            feats = trace_features(file, sensor, sample_rate_hz=sample_rate_hz, channel=channel, scale_v=scale_v)
+            feats = trace_features(file, sensor, sample_rate_hz=sample_rate_hz, channel=channel, scale_v=scale_v,
+                                   cycle_reference_s=cycle_reference_s)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
                 result = diagnose(feats, bl, rules=config)

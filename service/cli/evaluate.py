@@ -52,8 +52,11 @@ def _print(report: dict[str, Any]) -> None:
             typer.echo("false alarms per normal group (misfire, crack; cases)")
             for group, g in groups.items():
                 typer.echo(f"  {group:>36}  {_pct(g['misfire'])}  {_pct(g['crack'])}  {g['cases']}")
+        named = r.get("misfire_cylinder_named", {})
         for group, rate in r.get("misfire_detection_by_cylinder", {}).items():
-            typer.echo(f"  {group:>36}  {_pct(rate)}")
+            n = named.get(group)
+            typer.echo(f"  {group:>36}  {_pct(rate)}"
+                       + ("" if not n or not n["detected"] else f"  cylinder named right {n['right']}/{n['detected']}"))
         window = r.get("crack_assessable_by_speed", {})
         if window:
             typer.echo("crack assessable (fraction of crack recordings) by speed: "
@@ -73,6 +76,13 @@ def evaluate_cmd(
         "--imperfections/--no-imperfections",
         help="Real machines: healthy imperfections drawn into baseline and held-out set (default), "
              "plus one imperfection at a time; or the idealised machine.")] = True,
+    single_imperfections: Annotated[int, typer.Option(
+        min=0, help="Normal recordings per held-out speed, imperfection and magnitude (one at a time).")] = 1,
+    misfire_repeats: Annotated[int | None, typer.Option(
+        min=1, help="Misfire recordings per fraction and speed (default --repeats).")] = None,
+    cycle_reference: Annotated[bool, typer.Option(
+        "--cycle-reference/--no-cycle-reference",
+        help="Also evaluate the phasor rule with the simulator's cylinder-1 TDC reference.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -93,7 +103,8 @@ def evaluate_cmd(
 
                 rep = evaluate(name, seed=seed, baseline_seed=baseline_seed, variants=variants, normals=normals,
                                repeats=repeats, duration_s=duration_s, parameters=parameters, progress=advance,
-                               imperfections=imperfections)
+                               imperfections=imperfections, single_imperfections=single_imperfections,
+                               misfire_repeats=misfire_repeats, cycle_reference=cycle_reference)
             reports.append(rep.to_dict())
     if as_json:
         echo_json({"sensors": reports})

@@ -225,13 +225,14 @@ def _with_units(findings: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{**f, "unit": feature_unit(str(f.get("feature")))} for f in findings]
 
 
-def _features(extraction: Extraction, spec: SensorSpec) -> Features:
+def _features(extraction: Extraction, spec: SensorSpec, cycle_reference_s: float | None = None) -> Features:
     # As ``iasmon diagnose`` does (the ripple band follows the extraction's harmonic limit
     # by default), plus the asset's own gear ratio.
-    return features_from_extraction(extraction, gear_ratio=spec.driven_ratio)
+    return features_from_extraction(extraction, gear_ratio=spec.driven_ratio, cycle_reference_s=cycle_reference_s)
 
 
-def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None) -> Features:
+def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
+                   cycle_reference_s: float | None = None) -> Features:
     """Read and extract one trace file and return its features.
 
     Parameters
@@ -242,12 +243,15 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         The sensor it was recorded with.
     options : ReadOptions, optional
         Reader options (format, sample rate in Hz, channel, file name hint).
+    cycle_reference_s : float, optional
+        An instant (s from the trace's start) of cylinder 1's TDC: adds the referenced 0.5x
+        phasor from which a misfiring cylinder is named (:mod:`diagnostics.cylinders`).
 
     Returns
     -------
     diagnostics.features.Features
     """
-    return _features(_read_and_extract(path, spec, options or {})[1], spec)
+    return _features(_read_and_extract(path, spec, options or {})[1], spec, cycle_reference_s)
 
 
 def analyse_trace(

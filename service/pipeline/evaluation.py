@@ -28,6 +28,7 @@ verdict at all, :attr:`diagnostics.rules.Diagnosis.crack_assessable`).
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES
 from diagnostics.features import Features
 from diagnostics.rules import RULE_PRESETS, VERDICTS, Diagnosis, RuleConfig, diagnose
 from service.pipeline.simulated import (
@@ -52,7 +54,8 @@ from simulator.imperfections import Imperfections
 from simulator.presets import load_parameter_set
 from simulator.response import Condition
 
-__all__ = ["RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate", "heldout_cases"]
+__all__ = ["CYCLE_REFERENCE_SUFFIX", "RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate",
+           "heldout_cases", "upper_bound_95", "without_cycle_reference"]
 
 #: Rule sets evaluated: every preset of :data:`diagnostics.rules.RULE_PRESETS`. The sideband
 #: rule's margin (0.35 of the band width) was chosen on a development set (held-out seed 2024
@@ -103,7 +106,7 @@ SINGLE_IMPERFECTIONS = tuple(n for n in HEALTHY_IMPERFECTIONS if n != "hunting_h
 def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3,
                   inside_hz: Sequence[float] = INSIDE_HZ, outside_hz: Sequence[float] = OUTSIDE_HZ,
                   parameters: str | None = None, imperfections: bool = True,
-                  single_imperfections: int = 1) -> list[Case]:
+                  single_imperfections: int = 1, misfire_repeats: int | None = None) -> list[Case]:
     """The labelled set: per inside speed ``normals`` normal recordings, ``repeats`` per misfire
     fraction and per crack ratio, one per crack depth; a few recordings outside the grid.
 
@@ -111,7 +114,8 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
     imperfections (generator ``[seed, 7919, n, 12]``; its cylinder imbalance replaces the
     idealised one), and ``single_imperfections`` normal recordings per inside speed, imperfection
     and magnitude put one imperfection alone on the idealised machine (group
-    ``imperfection <name> <magnitude>``).
+    ``imperfection <name> <magnitude>``). ``misfire_repeats`` (default ``repeats``) sets the
+    misfire recordings per fraction and speed apart, alternating the cylinder.
     """
     base = load_parameter_set(parameters)
     cases: list[Case] = []
@@ -139,7 +143,7 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
         for _ in range(normals):
             add(Condition(speed), "normal", "normal", True, None)
         for frac in MISFIRE_FRACTIONS:
-            for k in range(repeats):
+            for k in range(repeats if misfire_repeats is None else misfire_repeats):
                 cyl = 1 + (k % 2)
                 add(Condition(speed, misfire_cylinder=cyl, misfire_fraction=frac), "misfire",
                     f"misfire {frac:g}", True, frac)
@@ -202,6 +206,7 @@ def _real_machine_rates(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str
     window: dict[float, list[bool | None]] = defaultdict(list)
     found_when_assessable: dict[str, list[bool]] = defaultdict(list)
     imbalance: dict[str, list[bool]] = defaultdict(list)
+    named: dict[str, list[int | None]] = defaultdict(list)
     for case, d in diagnoses:
         if not case.in_grid:
             continue
@@ -211,23 +216,53 @@ def _real_machine_rates(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str
             false[case.group].append(("misfire" in d.verdict, "crack" in d.verdict))
             imbalance[case.group].append("cylinder-imbalance" in d.conditions)
         elif case.truth == "misfire":
-            cylinders[f"{case.group} cylinder {cond.misfire_cylinder}"].append("misfire" in d.verdict)
+            key = f"{case.group} cylinder {cond.misfire_cylinder}"
+            cylinders[key].append("misfire" in d.verdict)
+            if "misfire" in d.verdict:
+                named[key].append(d.cylinder)
         else:
             window[nominal].append(d.crack_assessable)
             if d.crack_assessable is not False:
                 found_when_assessable[case.group].append("crack" in d.verdict)
+    pooled: dict[str, list[tuple[bool, bool]]] = defaultdict(list)
+    for g, v in false.items():
+        if g.startswith("imperfection "):
+            pooled[g.split()[1]].extend(v)
+            pooled["any one alone (all pooled)"].extend(v)
+
+    def rates(v: list[tuple[bool, bool]]) -> dict[str, Any]:
+        mis, cr = sum(m for m, _ in v), sum(c for _, c in v)
+        return {"misfire": mis / len(v), "crack": cr / len(v), "cases": len(v),
+                "misfire_upper_95": upper_bound_95(mis, len(v)), "crack_upper_95": upper_bound_95(cr, len(v))}
+
     return {
-        "false_alarm_by_group": {g: {"misfire": float(np.mean([m for m, _ in v])),
-                                     "crack": float(np.mean([c for _, c in v])), "cases": len(v),
-                                     "cylinder_imbalance_reported": float(np.mean(imbalance[g]))}
+        "false_alarm_by_group": {g: {**rates(v), "cylinder_imbalance_reported": float(np.mean(imbalance[g]))}
                                  for g, v in sorted(false.items())},
+        "false_alarm_by_imperfection": {name: rates(v) for name, v in sorted(pooled.items())},
         "misfire_detection_by_cylinder": {g: float(np.mean(v)) for g, v in sorted(cylinders.items())},
+        "misfire_cylinder_named": {g: {"detected": len(v),
+                                       "right": sum(c == int(g.rsplit(" ", 1)[1]) for c in v),
+                                       "wrong": sum(c is not None and c != int(g.rsplit(" ", 1)[1]) for c in v),
+                                       "not_identifiable": sum(c is None for c in v)}
+                                   for g, v in sorted(named.items())},
         "crack_assessable_by_speed": {f"{s:g}": (None if all(x is None for x in v)
                                                  else float(np.mean([x is not False for x in v])))
                                       for s, v in sorted(window.items())},
         "crack_detection_where_assessable": {g: {"rate": float(np.mean(v)), "cases": len(v)}
                                              for g, v in sorted(found_when_assessable.items())},
     }
+
+
+def upper_bound_95(alarms: int, cases: int) -> float | None:
+    """One-sided 95 % upper confidence bound of a rate seen as ``alarms`` of ``cases``
+    (Clopper-Pearson; 0 of n gives 1 − 0.05^(1/n) ≈ 3/n)."""
+    if cases <= 0:
+        return None
+    if alarms >= cases:
+        return 1.0
+    from scipy.stats import beta
+
+    return float(beta.ppf(0.95, alarms + 1, cases - alarms))
 
 
 def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str, Any]:
@@ -295,6 +330,9 @@ def evaluate(
     parameters: str | None = None,
     progress: Callable[[float], None] | None = None,
     imperfections: bool = True,
+    single_imperfections: int = 1,
+    misfire_repeats: int | None = None,
+    cycle_reference: bool = True,
 ) -> EvaluationReport:
     """Evaluate the diagnosis for ``sensor`` on a held-out simulated set.
 
@@ -320,12 +358,21 @@ def evaluate(
         Real machines (default): the baseline's variants and the held-out recordings draw the
         healthy imperfections independently, plus the one-at-a-time imperfection set. False:
         the idealised machine throughout.
+    single_imperfections : int
+        Normal recordings per held-out speed, imperfection and magnitude of the one-at-a-time set.
+    misfire_repeats : int, optional
+        Misfire recordings per fraction and speed (default ``repeats``).
+    cycle_reference : bool
+        Also evaluate the rule sets with a phasor rule (:attr:`RuleConfig.misfire_phasor_change`)
+        given the simulator's cycle reference (cylinder 1's firing TDC), under the name
+        ``<rule set> + cycle reference``; the plain names are diagnosed without any reference.
     """
     if seed == baseline_seed:
         raise ValueError("the held-out seed must differ from the baseline's")
     rule_sets = dict(RULE_SETS if rule_sets is None else rule_sets)
     cases = heldout_cases(sensor, seed=seed, normals=normals, repeats=repeats, parameters=parameters,
-                          imperfections=imperfections)
+                          imperfections=imperfections, single_imperfections=single_imperfections,
+                          misfire_repeats=misfire_repeats)
     share = 0.3 if baseline is None else 0.0
 
     def report(fraction: float) -> None:
@@ -348,13 +395,43 @@ def evaluate(
         "imperfection_ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()} if imperfections else None,
         "crack_depth_for_ratio": _depth_note(parameters),
     })
-    for name, cfg in rule_sets.items():
-        diagnoses = [(case, diagnose(f, baseline, rules=cfg)) for case, f in features]
+    plain = [(case, without_cycle_reference(f)) for case, f in features]
+    runs: list[tuple[str, RuleConfig, list[tuple[Case, Features]], str | None]] = [
+        (name, cfg, plain, None) for name, cfg in rule_sets.items()]
+    if cycle_reference:
+        runs += [(f"{name}{CYCLE_REFERENCE_SUFFIX}", cfg, features, "firing")
+                 for name, cfg in rule_sets.items() if cfg.misfire_phasor_change is not None]
+    for name, cfg, run_features, ref in runs:
+        diagnoses = [(case, diagnose(f, baseline, rules=cfg)) for case, f in run_features]
         records = [(case, d.verdict) for case, d in diagnoses]
-        out.rules[name] = {"config": cfg.to_dict(), **_rates(records, baseline),
+        out.rules[name] = {"config": cfg.to_dict(), "cycle_reference": ref, **_rates(records, baseline),
                            "crack_evidence": crack_evidence(diagnoses), **_real_machine_rates(diagnoses)}
+        if ref is not None:
+            # the same recordings referenced to cylinder 1's gas-exchange TDC (360° later): what a
+            # once-per-revolution mark gives; the 0.5x phasor's sign flips, the rule must resolve it
+            flipped = [(case, diagnose(_flip_cycle_phasor(f), baseline, rules=cfg)) for case, f in run_features]
+            out.rules[name]["misfire_cylinder_named_exchange_tdc"] = _real_machine_rates(flipped)[
+                "misfire_cylinder_named"]
+            out.rules[name]["verdicts_equal_exchange_tdc"] = all(
+                a.verdict == b.verdict for (_, a), (_, b) in zip(diagnoses, flipped, strict=True))
     report(1.0)
     return out
+
+
+#: Suffix of the rule sets evaluated with the simulator's cycle reference (cylinder 1's firing TDC).
+CYCLE_REFERENCE_SUFFIX = " + cycle reference"
+
+
+def without_cycle_reference(features: Features) -> Features:
+    """``features`` without the cycle-referenced 0.5x phasor (a recording with no TDC reference)."""
+    indices = {k: v for k, v in features.indices.items() if k not in CYCLE_PHASOR_FEATURES}
+    return dataclasses.replace(features, indices=indices)
+
+
+def _flip_cycle_phasor(features: Features) -> Features:
+    """The phasor referenced 360° of crank later (cylinder 1's other TDC): z -> -z."""
+    indices = {k: (-v if k in CYCLE_PHASOR_FEATURES else v) for k, v in features.indices.items()}
+    return dataclasses.replace(features, indices=indices)
 
 
 def _depth_note(parameters: str | None) -> dict[str, float]:

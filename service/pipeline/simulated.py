@@ -194,7 +194,22 @@ def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
                                geometric_error_rad=holes)
     trace = Trace(voltage=voltage, sample_rate_hz=TRACE_RATE_HZ, channel=None, format="simulated")
     extraction = extract(trace, sensor_config(sensor), gear_ratio=response.ratio)
-    return features_from_extraction(extraction, gear_ratio=response.ratio)
+    return features_from_extraction(extraction, gear_ratio=response.ratio,
+                                    cycle_reference_s=cylinder1_tdc_s(response))
+
+
+def cylinder1_tdc_s(response: Response, *, stroke: str = "firing") -> float:
+    """The simulator's own cycle reference: the instant (s, on the record's time axis) of
+    cylinder 1's firing TDC nearest the record's middle (``stroke="exchange"``: its
+    gas-exchange TDC, 360° later or earlier, what a once-per-revolution mark cannot tell apart).
+
+    Cylinder 1 fires at crank angle 0 mod 4π (:mod:`simulator.cylinder`).
+    """
+    theta = response.absolute_angle("cylinder1")
+    offset = 0.0 if stroke == "firing" else 2.0 * math.pi
+    k = round((float(theta[theta.size // 2]) - offset) / (4.0 * math.pi))
+    target = 4.0 * math.pi * k + offset
+    return float(np.interp(target, theta, response.time_s))
 
 
 def _worker_count(n_specs: int) -> int:

@@ -9,6 +9,7 @@ misfire below ``min - max(0.25 width, 0.02 |min|)``, a crack component above
 from __future__ import annotations
 
 import json
+import math
 import warnings
 
 import pytest
@@ -490,3 +491,65 @@ class TestRecordLength:
         assert Baseline.from_json(bl.to_json()).record_s == pytest.approx(9.7)
         with pytest.raises(BaselineError, match="record_s"):
             Baseline(**{**bl.__dict__, "record_s": -1.0})
+
+
+class TestCyclePhasor:
+    """The phasor rule and the naming of the misfiring cylinder (diagnostics.cylinders).
+
+    Healthy 0.5x phasor H = 70 + 70j °/s (|H| = 99.0): one cylinder's phasor z1 = 70 (the
+    healthy sum z1 (1 + i)); a misfire of fraction m removes m z1 (cylinder 1) or m i z1
+    (cylinder 2). The band box of ±2 °/s per part has a radius 2.83 (2.9 % of |H|), so the
+    threshold is the quarter misfire's ideal change, 0.25 / sqrt(2) of |H|.
+    """
+
+    H = 70.0 + 70.0j
+    Z1 = 70.0
+
+    def baseline(self) -> Baseline:
+        extra = {"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0)}
+        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **extra}) for g in make_baseline().grid)
+        return Baseline(asset="a", sensor="driven-encoder", grid=grid,
+                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+
+    def features(self, z: complex, half: float = 105.0) -> Features:
+        return Features(crank_hz=20.0, components={"0.5x": half, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
+                        indices={"0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag})
+
+    @pytest.mark.parametrize(("cyl", "m"), [(1, 0.5), (2, 0.5), (1, 1.0), (2, 1.0)])
+    def test_a_misfire_moves_the_phasor_and_names_its_cylinder(self, cyl: int, m: float) -> None:
+        z = self.H - m * self.Z1 * (1.0 if cyl == 1 else 1j)
+        # the amplitude stays inside its band: only the phase tells (a cylinder-2 misfire turns 0.5x)
+        d = diagnose(self.features(z, half=105.0), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert d.verdict == "misfire" and d.cylinder == cyl and d.cylinder_reason is None
+        phasor = next(f for f in d.findings if f.feature == "0.5x_cycle_change")
+        assert_allclose(phasor.value, m / math.sqrt(2.0), rtol=1e-9)
+        assert phasor.exceeded and f"misfire: cylinder {cyl}" in d.notes
+        # a once-per-revolution reference (the sign of the phasor open) gives the same diagnosis
+        d2 = diagnose(self.features(-z), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert (d2.verdict, d2.cylinder) == ("misfire", cyl)
+        assert d.to_dict()["cylinder"] == cyl
+
+    def test_the_healthy_spread_does_not_fire(self) -> None:
+        # 5 % more combustion (radial) and an 8 % imbalance (0.04 of one cylinder) stay below
+        z = self.H * 1.05 - 0.04 * self.Z1
+        d = diagnose(self.features(z), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert d.verdict == "normal" and d.cylinder is None and d.cylinder_reason is None
+        # a rise of the 0.5x along H is not a misfire however large (combustion is not removed)
+        d = diagnose(self.features(self.H * 1.5), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert d.verdict == "normal"
+
+    def test_without_a_reference_the_cylinder_is_not_identifiable(self) -> None:
+        d = diagnose(feats(half=90.0), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert d.verdict == "misfire" and d.cylinder is None
+        assert "no cycle reference" in str(d.cylinder_reason)
+        d = diagnose(self.features(self.H - 35.0, half=90.0), make_baseline(),
+                     rules=RuleConfig(misfire_phasor_change=0.1768))
+        assert d.verdict == "misfire" and d.cylinder is None
+        assert "baseline holds no healthy 0.5x phasor" in str(d.cylinder_reason)
+
+    def test_bad_phasor_change_is_refused(self) -> None:
+        for bad in (0.0, 1.0, -0.1, True, "0.2"):
+            with pytest.raises(RuleConfigError):
+                RuleConfig(misfire_phasor_change=bad)  # type: ignore[arg-type]
+        cfg = RuleConfig.from_dict({"misfire_phasor_change": 0.2})
+        assert RuleConfig.from_dict(cfg.to_dict()) == cfg

@@ -182,3 +182,18 @@ def test_fail_on_unknown_choice_exits_2(baseline_file: Path, tmp_path: Path) -> 
     trace = _trace(tmp_path / "t.wav", 25.0)
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--fail-on", "warning"])
     assert res.exit_code == 2
+
+
+def test_cycle_reference_option(baseline_file: Path, tmp_path: Path) -> None:
+    trace = _trace(tmp_path / "t.wav", 25.1, seed=12, half_order=0.73)
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--rules", "paper",
+                              "--cycle-reference-s", "2.0", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["verdict"] == "misfire" and out["cylinder"] is None
+    # a baseline from recordings holds no referenced phasor, so the cylinder is not named, and why
+    assert "baseline holds no healthy 0.5x phasor" in out["cylinder_reason"]
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--json"])
+    assert "no cycle reference" in json.loads(res.stdout)["cylinder_reason"]
+    res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--cycle-reference-s", "99"])
+    assert res.exit_code == 2 and "outside" in res.output
