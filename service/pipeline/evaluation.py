@@ -24,6 +24,13 @@ of its range, so that false alarms are reported per imperfection and magnitude.
 Misfire detection is also reported per cylinder, and the crack's assessable
 window (the fraction of recordings per speed where the rule may give a crack
 verdict at all, :attr:`diagnostics.rules.Diagnosis.crack_assessable`).
+
+Every rule set is diagnosed without a cycle reference (the simulated features' cylinder-1
+TDC phasor removed); a rule set with a phasor rule is diagnosed again with it
+(``<name> + cycle reference``), reporting which cylinder the diagnosis names, also with the
+reference at cylinder 1's gas-exchange TDC (what a once-per-revolution mark gives). False
+alarms carry their one-sided 95 % upper confidence bound (:func:`upper_bound_95`), per group
+and per imperfection pooled over its magnitudes.
 """
 
 from __future__ import annotations
