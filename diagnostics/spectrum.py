@@ -353,7 +353,7 @@ def tone_phasors(
     >>> fs = 1000.0
     >>> t = np.arange(2000) / fs
     >>> z = tone_phasors(2.0 * np.cos(2 * np.pi * 12.34 * t + 0.3), fs, [12.34])
-    >>> round(abs(z[0]), 9), round(float(np.angle(z[0])), 9)
+    >>> round(float(abs(z[0])), 9), round(float(np.angle(z[0])), 9)
     (2.0, 0.3)
     """
     x = _as_signal(signal)
