@@ -12,6 +12,8 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	# the simulator's kernel compiled ahead of time (simulator/_aot.py; ~5 s, else on first use)
+	$(BIN)/python -c "from simulator import _aot; _aot.kernel()"
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

@@ -12,8 +12,16 @@ Prints, all measured in this run on this machine:
 - start-up that matches the work (issue 11): the whole ``iasmon simulate
   --duration-s D --quiet`` command in a new process, median of several runs
   at D = 2 s and 22 s, its marginal cost per simulated second, and the same
-  22 s command with the on-disk table cache off; beside them, as the noise
-  reference of this run, the process time of ``python -c "import numpy"``.
+  22 s command with the on-disk table cache off and with the ahead-of-time
+  compiled kernel off (``IASMON_AOT=off``: numba's JIT, as before); beside
+  them, as the noise reference of this run, the process time of
+  ``python -c "import numpy"``, and the floor of each kernel technology (the
+  cached tables through 10 steps of the kernel, nothing else).
+
+The kernel figures are given for both copies of the kernel: the one compiled
+ahead of time (``simulator._aot``, what a single run in the caller's thread
+uses) and numba's JIT of the same source (``simulator._kernel.single``, what a
+run with a progress callback uses; batches use its parallel form).
 
 Targets: <= 0.2 s per 10 simulated seconds (>= 80x the plain loop); sweep <= 4 s;
 agreement with the plain loop to 1e-6 relative; the whole 22 s simulate <= 0.6 s
@@ -45,6 +53,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from simulator import _aot, _kernel
 from simulator.assembly import DrivetrainModel
 from simulator.crack import CrackStiffness
 from simulator.errors import UnsteadyResponseWarning
@@ -104,6 +113,8 @@ def startup(before: Path | None = None) -> bool:
         "2 s": (cmd(2.0), None, None),
         "22 s": (cmd(22.0), None, None),
         "22 s, no table cache": (cmd(22.0), {"IASMON_TABLE_CACHE": "off"}, None),
+        "jit floor": ([sys.executable, "-c", _KERNEL_ONLY], {"IASMON_AOT": "off"}, None),
+        "22 s, jit": (cmd(22.0), {"IASMON_AOT": "off"}, None),
     }
     if before is not None:
         runs["before"] = (before_cmd, {"PYTHONPATH": str(before)}, before)
@@ -122,11 +133,16 @@ def startup(before: Path | None = None) -> bool:
     marginal = (wall["22 s"] - wall["2 s"]) / 20.0
     marginal_cpu = (cpu["22 s"] - cpu["2 s"]) / 20.0
     print(f"noise reference: python -c 'import numpy'         {fig('numpy')}")
-    print(f"floor: cached numba kernel, 10 steps, nothing else {fig('floor')}")
+    print(f"floor: compiled kernel, 10 steps, nothing else    {fig('floor')}")
+    print(f"floor: numba JIT (cached), 10 steps, nothing else {fig('jit floor')}")
     print(f"iasmon simulate --duration-s 2 (new process):     {fig('2 s')}")
     print(f"iasmon simulate --duration-s 22 (new process):    {fig('22 s')}"
           f"  (target <= {STARTUP_TARGET_S * 1e3:.0f} ms)")
     print(f"  the same with the table cache off:               {fig('22 s, no table cache')}")
+    print(f"  the same on numba's JIT (IASMON_AOT=off):        {fig('22 s, jit')}")
+    print(f"  ratios to python -c 'import numpy': 22 s {wall['22 s'] / wall['numpy']:.2f} wall, "
+          f"{cpu['22 s'] / cpu['numpy']:.2f} CPU; on the JIT {wall['22 s, jit'] / wall['numpy']:.2f} wall, "
+          f"{cpu['22 s, jit'] / cpu['numpy']:.2f} CPU")
     print(f"marginal cost per simulated second: {marginal * 1e3:5.1f} ms ({marginal_cpu * 1e3:5.1f} ms CPU)"
           f"  (target <= {MARGINAL_TARGET_S * 1e3:.0f} ms)")
     if before is not None:
@@ -136,6 +152,24 @@ def startup(before: Path | None = None) -> bool:
     ok = wall["22 s"] <= STARTUP_TARGET_S and marginal <= MARGINAL_TARGET_S
     print("start-up targets met" if ok else "START-UP TARGETS MISSED")
     return ok
+
+
+def _jit_times(inputs, x0, v0) -> float:
+    """Median wall time of STEPS steps of numba's JIT copy of the kernel (the serial one, no threads), s."""
+    def row(a):
+        return np.ascontiguousarray(np.asarray(a)[None])
+
+    args = (row(inputs.scalars), row(inputs.torque1), row(inputs.torque2), row(inputs.mesh), row(inputs.load_orders),
+            row(inputs.load_amplitudes), row(inputs.breathing), DT, STEPS, 0, row(x0), row(v0),
+            np.empty((1, STEPS, 8)), np.empty((1, STEPS, 8)), np.empty((1, STEPS), np.int8),
+            np.empty((1, STEPS), np.int8), np.zeros((1, 1), np.int64))
+    _kernel.single(*args[:8], 10, 0, *args[10:])  # compiles or loads the JIT's cache
+    times = []
+    for _ in range(REPEATS):
+        t = time.perf_counter()
+        _kernel.single(*args)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
 
 
 def main() -> int:
@@ -155,6 +189,7 @@ def main() -> int:
     t = time.perf_counter()
     integrate_batch([inputs], DT, 10, 0, x0[None], v0[None])
     warmup = time.perf_counter() - t
+    compiled = _aot.kernel() is not None  # one run takes the ahead-of-time compiled kernel when there is one
 
     kernel_times = []
     for _ in range(REPEATS):
@@ -189,16 +224,19 @@ def main() -> int:
         sweep_times.append(time.perf_counter() - t)
 
     k_med, e_med, s_med = (statistics.median(v) for v in (kernel_times, e2e_times, sweep_times))
-    print(f"JIT warm-up (first call, cache {'hit' if warmup < 2 else 'miss'}): {warmup:.2f} s")
+    j_med = _jit_times(inputs, x0, v0)
+    print(f"first call (build or cache load): {warmup:.2f} s; one run takes "
+          f"{'the ahead-of-time compiled kernel' if compiled else 'numba JIT (no compiled kernel here)'}")
     print(f"kernel, 10 simulated s, cracked system:   median {k_med * 1e3:7.1f} ms of {REPEATS}  (target <= 200 ms)")
+    print(f"  numba's JIT of the same kernel:         median {j_med * 1e3:7.1f} ms of {REPEATS}  (target <= 200 ms)")
     print(f"simulate() end to end, 10 simulated s:    median {e_med * 1e3:7.1f} ms of {REPEATS}")
     print(f"plain Python loop: {ref_per_step * 1e6:6.1f} us/step -> {ref_10s:6.2f} s per 10 simulated s "
           f"(median of 3 x {REFERENCE_STEPS} steps)")
-    print(f"speed-up kernel / plain loop: {ref_10s / k_med:6.0f}x  (target >= 80x); "
+    print(f"speed-up kernel / plain loop: {ref_10s / k_med:6.0f}x, JIT {ref_10s / j_med:6.0f}x  (target >= 80x); "
           f"end to end: {ref_10s / e_med:6.0f}x")
     print(f"largest relative difference kernel vs plain loop over {REFERENCE_STEPS} steps: {rel:.2e} (target <= 1e-6)")
     print(f"sweep 6 speeds x 3 conditions x 10 s: median {s_med:5.2f} s of 3 (target <= 4 s)")
-    ok = k_med <= 0.2 and ref_10s / k_med >= 80 and rel <= 1e-6 and s_med <= 4.0
+    ok = max(k_med, j_med) <= 0.2 and ref_10s / max(k_med, j_med) >= 80 and rel <= 1e-6 and s_med <= 4.0
     ok = machine_section(params, ref_10s) and ok
     print("targets met" if ok else "TARGETS MISSED")
     startup()
@@ -222,11 +260,13 @@ def machine_section(params, ref_10s: float) -> bool:
         r = integrate_batch_states([mi.inputs], DT, STEPS, 0, x0[None], v0[None])
         times.append(time.perf_counter() - t)
     med = statistics.median(times)
+    jit = _jit_times(mi.inputs, x0, v0)
     loss = float(np.mean(r.mesh_state[0] == 0))
     print(f"machine: kernel with backlash + twist crack, 10 simulated s: median {med * 1e3:7.1f} ms "
-          f"of {REPEATS} (contact loss {100 * loss:.1f} %, crack open {100 * r.crack_open[0].mean():.1f} %)")
-    print(f"machine: speed-up over the plain loop: {ref_10s / med:6.0f}x  (target >= 80x)")
-    return ref_10s / med >= 80
+          f"of {REPEATS} (contact loss {100 * loss:.1f} %, crack open {100 * r.crack_open[0].mean():.1f} %); "
+          f"numba's JIT {jit * 1e3:7.1f} ms")
+    print(f"machine: speed-up over the plain loop: {ref_10s / med:6.0f}x, JIT {ref_10s / jit:6.0f}x  (target >= 80x)")
+    return ref_10s / max(med, jit) >= 80
 
 
 if __name__ == "__main__":

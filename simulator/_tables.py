@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["cache_dir", "cached_tables", "package_sources", "table_key"]
+__all__ = ["cache_dir", "cache_folder", "cached_tables", "package_sources", "table_key"]
 
 _ENV = "IASMON_TABLE_CACHE"
 _OFF = frozenset({"", "0", "off", "false", "no"})
@@ -71,13 +71,32 @@ def cache_dir() -> Path | None:
             return None
         folder = Path(env).expanduser()
         return folder if _writable(folder) else None
+    return cache_folder("iasmon-tables", "tables")
+
+
+def cache_folder(name: str, xdg_name: str) -> Path | None:
+    """The first writable of ``$NUMBA_CACHE_DIR/<name>``, this package's ``__pycache__/<name>``
+    and ``$XDG_CACHE_HOME/iasmon/<xdg_name>`` (``~/.cache``); None when none is.
+
+    Parameters
+    ----------
+    name : str
+        Folder beside numba's cache (``"iasmon-tables"``, ``"iasmon-kernel"``).
+    xdg_name : str
+        Folder in the user's cache (``"tables"``, ``"kernel"``).
+
+    Returns
+    -------
+    pathlib.Path or None
+        Created if missing.
+    """
     candidates = []
     numba_dir = os.environ.get("NUMBA_CACHE_DIR")
     if numba_dir:
-        candidates.append(Path(numba_dir) / "iasmon-tables")
-    candidates.append(_PACKAGE_DIR / "__pycache__" / "iasmon-tables")
+        candidates.append(Path(numba_dir) / name)
+    candidates.append(_PACKAGE_DIR / "__pycache__" / name)
     xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    candidates.append(Path(xdg) / "iasmon" / "tables")
+    candidates.append(Path(xdg) / "iasmon" / xdg_name)
     for folder in candidates:
         if _writable(folder):
             return folder

@@ -168,8 +168,10 @@ def simulate_cmd(
                   bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", SimulatorWarning)  # reported below from the response
+                # No callback without a bar: the run then stays in this thread, on the kernel
+                # compiled ahead of time (simulator._aot), without numba's start-up.
                 response = simulate(params, cond, duration_s=duration_s, dt=dt, warmup_s=warmup_s,
-                                    progress=lambda f: bar.update(round(100 * f) - bar.n))
+                                    progress=None if bar.disable else lambda f: bar.update(round(100 * f) - bar.n))
         components = response_components(response)
         if out is not None:
             response.save(out)
