@@ -118,6 +118,7 @@ def startup(before: Path | None = None) -> bool:
     }
     if before is not None:
         runs["before"] = (before_cmd, {"PYTHONPATH": str(before)}, before)
+    load_before = os.getloadavg()[0]
     for argv, env, cwd in runs.values():
         _process_time(argv, env, cwd)  # fills numba's and the tables' caches
     times: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
@@ -132,6 +133,8 @@ def startup(before: Path | None = None) -> bool:
 
     marginal = (wall["22 s"] - wall["2 s"]) / 20.0
     marginal_cpu = (cpu["22 s"] - cpu["2 s"]) / 20.0
+    print(f"machine load (1-minute average) before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} cores (wall times grow with it; CPU times much less)")
     print(f"noise reference: python -c 'import numpy'         {fig('numpy')}")
     print(f"floor: compiled kernel, 10 steps, nothing else    {fig('floor')}")
     print(f"floor: numba JIT (cached), 10 steps, nothing else {fig('jit floor')}")

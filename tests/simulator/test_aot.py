@@ -192,3 +192,22 @@ def test_old_modules_are_pruned(tmp_path: Path) -> None:
     _aot._prune(tmp_path)
     left = sorted(f.name for f in tmp_path.iterdir())
     assert left == [f"newmark_{i:024d}.so" for i in range(3, _aot.KEEP + 3)] + ["newmark_x-build"]
+
+
+@pytest.mark.slow
+def test_builder_from_scratch_gives_a_module_with_the_jit_numbers(tmp_path: Path) -> None:
+    """The builder itself (what the child process runs), into an empty folder, then loaded."""
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler: numba.pycc cannot link a module here")
+    path = tmp_path / f"newmark_{'0' * 24}{_aot.importlib.machinery.EXTENSION_SUFFIXES[0]}"
+    _aot.build(path)
+    assert [f.name for f in tmp_path.iterdir()] == [path.name]  # no build folder left behind
+    compiled = _aot._load(path)
+    assert compiled is not None
+    inputs, x0, v0 = _case("twist-rattling")
+    aot = _arguments(inputs, x0, v0, 2000, 0)
+    jit = _arguments(inputs, x0, v0, 2000, 0)
+    compiled(*(a[0] if isinstance(a, np.ndarray) else a for a in aot))
+    _kernel.single(*jit)
+    for a, b in zip(aot[OUTPUTS], jit[OUTPUTS], strict=True):
+        assert np.array_equal(a, b)
