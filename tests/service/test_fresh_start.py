@@ -95,11 +95,20 @@ def test_first_upload_diagnosed_against_the_reference_baseline(server: LiveServe
     print(f"first upload diagnosed {elapsed:.1f} s after /health answered")
 
 
-def test_recordings_listed_with_total(server: LiveServer) -> None:
-    r = httpx.get(f"{server.url}/api/v1/recordings", headers={"X-API-Key": server.admin_key},
-                  params={"asset": "beta14-tmc40p"}, timeout=10)
+def test_recordings_listed_with_total(server: LiveServer, misfire_wav: Path) -> None:
+    """The listing's ``count`` is the total: the one stored trace, whichever test stored it first."""
+    h = {"X-API-Key": server.admin_key}
+    with misfire_wav.open("rb") as f:  # 201 if this worker's server has not seen it, 200 (dedup) if it has
+        up = httpx.post(f"{server.url}/api/v1/recordings", headers=h, timeout=120,
+                        data={"asset": "beta14-tmc40p", "sensor": "driven-encoder",
+                              "recorded_at": "2026-12-12T09:30:00+01:00"},
+                        files={"file": ("run-0412.wav", f, "audio/wav")})
+    assert up.status_code in (200, 201), up.text
+    r = httpx.get(f"{server.url}/api/v1/recordings", headers=h, params={"asset": "beta14-tmc40p"}, timeout=10)
     assert r.status_code == 200
-    assert r.json()["count"] >= 1
+    body = r.json()
+    assert body["count"] == 1
+    assert [rec["id"] for rec in body["data"]] == [up.json()["id"]]
 
 
 def test_docs_html_names_no_other_host(server: LiveServer) -> None:
