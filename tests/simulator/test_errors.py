@@ -70,4 +70,5 @@ class TestUnsteadyResponseWarning:
     def test_one_warning_per_unsteady_run(self, paper: DrivetrainParameters) -> None:
         with pytest.warns(UnsteadyResponseWarning, match="not steady at 30 Hz") as rec:
             rs = simulate_many(paper, [Condition(30.0), Condition(30.0)], duration_s=1.0, warmup_s=0.0)
-        assert len(rec) == 2 and all(r.metadata["warning_codes"] == ["unsteady-response"] for r in rs)
+        unsteady = [w for w in rec if issubclass(w.category, UnsteadyResponseWarning)]  # not unrelated ones
+        assert len(unsteady) == 2 and all(r.metadata["warning_codes"] == ["unsteady-response"] for r in rs)
