@@ -112,6 +112,7 @@ JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
 Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
+DiagnosisOrigin = Literal["upload", "reanalysis"]
 RoleName = Literal["reader", "writer", "admin"]
 
 #: Grid speeds a simulated baseline can be built at, Hz: the range the simulation
@@ -243,6 +244,12 @@ class DiagnosisSummary(_Public):
     crank_hz: float | None
     recorded_at: dt.datetime
     created_at: dt.datetime
+    origin: DiagnosisOrigin = Field(
+        default="upload",
+        description="upload: judged when the recording was uploaded, against the active baseline; "
+        "reanalysis: judged later by a re-analysis job (POST /recordings/reanalyse)",
+    )
+    job_id: int | None = Field(default=None, description="The re-analysis job that made it (null: upload)")
 
 
 class DiagnosisPublic(DiagnosisSummary):
@@ -389,6 +396,22 @@ class BaselineFromRecordings(_Activation):
     )
 
 
+class ReanalyseRequest(BaseModel):
+    """Re-diagnose stored recordings against a baseline: which baseline, which recordings.
+
+    The recordings are those of the baseline's sensor, narrowed by the optional
+    filters (``since`` inclusive, ``until`` exclusive, on ``recorded_at``).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    baseline_id: int = Field(ge=1, le=2**31 - 1, description="Baseline to judge the recordings against")
+    asset: Name | None = Field(default=None, description="Only this asset's recordings (must own the baseline)")
+    sensor: Name | None = Field(default=None, description="Only this sensor's recordings (the baseline's)")
+    since: UtcDatetime | None = Field(default=None, description="Recorded at or after (with zone)")
+    until: UtcDatetime | None = Field(default=None, description="Recorded before (with zone)")
+
+
 class BaselineSummary(_Public):
     """A baseline without its bands."""
 
@@ -428,7 +451,9 @@ class JobPublic(_Public):
     created_at: dt.datetime
     started_at: dt.datetime | None
     finished_at: dt.datetime | None
-    baseline_id: int | None = Field(default=None, description="Baseline produced, if any")
+    baseline_id: int | None = Field(
+        default=None, description="Baseline produced (baseline jobs) or judged against (re-analysis), if any"
+    )
     lease_owner: str | None = Field(
         default=None, description="Process holding the job while it runs (host:pid:nonce)"
     )

@@ -7,7 +7,8 @@ persists: further fault verdicts of the same sensor update the open alarm
 sensor, a fault verdict sets it back to 0 (the run of normal verdicts is broken);
 ``no-baseline`` changes nothing (no judgement was made). An alarm whose streak
 reaches ``clear_after`` (setting ``IASMON_ALARM_CLEAR_AFTER``) is cleared.
-Verdicts are taken in the order they are stored (upload order).
+Verdicts are taken in the order they are stored (upload order); the judgements of a
+re-analysis (:mod:`service.jobs.reanalyse`) are not applied.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from service.store.history import MAX_LIMIT, count_matching, decode_cursor, enco
 from service.store.models import ApiKey, Asset, AuditEntry, Diagnosis, Recording, Sensor
 from service.store.recordings import get_recording
 
-__all__ = ["RecordingFilter", "delete_recording", "list_recordings"]
+__all__ = ["RecordingFilter", "delete_recording", "list_recordings", "matching_recording_ids"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,19 @@ def _conditions(session: Session, filters: RecordingFilter) -> list[Any]:
     return conds
 
 
+def matching_recording_ids(*, session: Session, filters: RecordingFilter, sensor_id: int) -> list[int]:
+    """Ids of ``sensor_id``'s recordings matching ``filters``, oldest ``recorded_at`` first.
+
+    Validated like the listing: 404 for an unknown asset, 422 for an unknown sensor or
+    ``since`` not before ``until``.
+    """
+    conds = _conditions(session, filters)
+    return list(session.scalars(
+        select(Recording.id).where(Recording.sensor_id == sensor_id, *conds)
+        .order_by(Recording.recorded_at, Recording.id)
+    ))
+
+
 def list_recordings(
     *, session: Session, filters: RecordingFilter, limit: int = 50, cursor: str | None = None
 ) -> RecordingList:
@@ -90,7 +103,7 @@ def list_recordings(
         ids = [r.Recording.id for r in page_rows]
         for diag_id, rec_id, verdict in session.execute(
             select(Diagnosis.id, Diagnosis.recording_id, Diagnosis.verdict)
-            .where(Diagnosis.recording_id.in_(ids))
+            .where(Diagnosis.recording_id.in_(ids), Diagnosis.job_id.is_(None))  # the upload's judgement
             .order_by(Diagnosis.id)
         ):
             latest[rec_id] = (diag_id, verdict)  # ascending ids: the last one wins

@@ -36,13 +36,20 @@ MAX_ROW_ID = 2**31 - 1
 
 @dataclass(frozen=True)
 class DiagnosisFilter:
-    """Filters of the history listing; ``since`` inclusive, ``until`` exclusive."""
+    """Filters of the history listing; ``since`` inclusive, ``until`` exclusive.
+
+    ``origin`` ``upload`` keeps the judgements made at upload, ``reanalysis`` those of
+    re-analysis jobs (``job_id``: of one job); ``baseline_id`` those against one baseline.
+    """
 
     asset: str | None = None
     sensor: str | None = None
     verdict: str | None = None
     since: dt.datetime | None = None
     until: dt.datetime | None = None
+    baseline_id: int | None = None
+    origin: str | None = None
+    job_id: int | None = None
 
 
 def encode_cursor(recorded_at: dt.datetime, diagnosis_id: int, total: int | None = None) -> str:
@@ -113,6 +120,7 @@ def _summary_columns() -> Any:
             Diagnosis.crank_hz,
             Diagnosis.recorded_at,
             Diagnosis.created_at,
+            Diagnosis.job_id,
             Asset.name.label("asset"),
             Sensor.name.label("sensor"),
         )
@@ -133,6 +141,8 @@ def _summary(row: Any, asset: str, sensor: str) -> DiagnosisSummary:
         crank_hz=row.crank_hz,
         recorded_at=row.recorded_at,
         created_at=row.created_at,
+        origin="upload" if row.job_id is None else "reanalysis",
+        job_id=row.job_id,
     )
 
 
@@ -173,6 +183,16 @@ def list_diagnoses(
         conds.append(Diagnosis.sensor_id.in_(sensor_ids))
     if filters.verdict is not None:
         conds.append(Diagnosis.verdict == filters.verdict)
+    if filters.baseline_id is not None:
+        conds.append(Diagnosis.baseline_id == filters.baseline_id)
+    if filters.origin == "upload":
+        conds.append(Diagnosis.job_id.is_(None))
+    elif filters.origin == "reanalysis":
+        conds.append(Diagnosis.job_id.is_not(None))
+    elif filters.origin is not None:
+        raise InvalidInput("origin must be upload or reanalysis", field="origin")
+    if filters.job_id is not None:
+        conds.append(Diagnosis.job_id == filters.job_id)
     if filters.since is not None:
         conds.append(Diagnosis.recorded_at >= filters.since)
     if filters.until is not None:

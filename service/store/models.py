@@ -189,7 +189,13 @@ class Recording(Base):
 
 
 class Diagnosis(Base):
-    """The verdict on one recording against the baseline active at that time."""
+    """The verdict on one recording against one baseline.
+
+    ``job_id`` is null for the judgement made at upload (against the sensor's active
+    baseline then) and the re-analysis job's id for a judgement made later against
+    another baseline (:mod:`service.jobs.reanalyse`). A recording is judged at most
+    once against each baseline (unique index; ``no-baseline`` rows have no baseline).
+    """
 
     __tablename__ = "diagnoses"
     __table_args__ = (
@@ -201,6 +207,8 @@ class Diagnosis(Base):
         Index("ix_diagnoses_asset_sensor_recorded", "asset_id", "sensor_id", "recorded_at", "id"),
         Index("ix_diagnoses_verdict_recorded", "verdict", "recorded_at", "id"),
         Index("ix_diagnoses_asset_recorded", "asset_id", "recorded_at", "id"),
+        Index("ix_diagnoses_recording_baseline", "recording_id", "baseline_id", unique=True),
+        Index("ix_diagnoses_baseline_recorded", "baseline_id", "recorded_at", "id"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -214,6 +222,8 @@ class Diagnosis(Base):
     detail: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     recorded_at: Mapped[dt.datetime] = mapped_column()
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    #: The re-analysis job that made this judgement; null for the judgement made at upload.
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id"), nullable=True)
 
 
 class Job(Base):
@@ -323,7 +333,7 @@ class WebhookDelivery(Base):
 
 
 class DiagnosisFeature(Base):
-    """One feature of one diagnosis, narrow and indexed for trends (written with the diagnosis).
+    """One feature of one diagnosis, narrow and indexed for trends (written with an upload's diagnosis).
 
     ``value`` is the rule finding's value when a rule judged the feature, else the recording's
     component amplitude (°/s) or index; ``band_min``/``band_max``/``threshold`` are the finding's

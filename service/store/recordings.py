@@ -54,13 +54,20 @@ def read_options(recording: Recording) -> dict[str, Any]:
 
 
 def _latest_diagnosis(session: Session, recording_id: int) -> Diagnosis | None:
+    """The recording's judgement made at upload (re-analyses are in the history only)."""
     return session.scalars(
-        select(Diagnosis).where(Diagnosis.recording_id == recording_id).order_by(Diagnosis.id.desc())
+        select(Diagnosis)
+        .where(Diagnosis.recording_id == recording_id, Diagnosis.job_id.is_(None))
+        .order_by(Diagnosis.id.desc())
     ).first()
 
 
 def recording_public(*, session: Session, recording: Recording) -> RecordingPublic:
-    """The public view of a recording with its latest diagnosis."""
+    """The public view of a recording with the diagnosis made at its upload.
+
+    A re-analysis against another baseline (:mod:`service.jobs.reanalyse`) adds a
+    judgement to the history but does not replace this one.
+    """
     asset = session.get(Asset, recording.asset_id)
     sensor = session.get(Sensor, recording.sensor_id)
     assert asset is not None and sensor is not None

@@ -1,7 +1,8 @@
 """Trends: one feature of one sensor over time, with the band each value was judged against.
 
-A point is one row of ``diagnosis_features``, written with each diagnosis
-(:func:`feature_rows`): the value is the rule finding's (when a rule checked the
+A point is one row of ``diagnosis_features``, written with each diagnosis made at
+upload (:func:`feature_rows`; a re-analysis against another baseline adds none, so a
+trend has one point per recording): the value is the rule finding's (when a rule checked the
 feature) or the recording's component amplitude / index; the band and threshold
 are the finding's (null when no rule judged the feature). Reading these narrow,
 indexed rows instead of the diagnoses' JSON documents keeps a 1000-point page

@@ -163,7 +163,7 @@ def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = 
 
 
 def _latest(db: Session, sensor_id: int) -> Diagnosis | None:
-    return db.scalars(select(Diagnosis).where(Diagnosis.sensor_id == sensor_id)
+    return db.scalars(select(Diagnosis).where(Diagnosis.sensor_id == sensor_id, Diagnosis.job_id.is_(None))
                       .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(1)).first()
 
 
@@ -227,7 +227,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
     asset = db.get(Asset, rec.asset_id)
     sensor = db.get(Sensor, rec.sensor_id)
     assert asset is not None and sensor is not None
-    diag = db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id)
+    diag = db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id, Diagnosis.job_id.is_(None))
                       .order_by(Diagnosis.id.desc()).limit(1)).first()
     findings = list(diag.findings) if diag is not None else []
     detail = dict(diag.detail) if diag is not None else {}
@@ -346,7 +346,8 @@ def asset_page(
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
             recent = list(db.execute(
                 select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name)
-                .join(Sensor, Sensor.id == Diagnosis.sensor_id).where(Diagnosis.asset_id == a.id)
+                .join(Sensor, Sensor.id == Diagnosis.sensor_id)
+                .where(Diagnosis.asset_id == a.id, Diagnosis.job_id.is_(None))
                 .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all())
     except ServiceError as exc:
         return _error(user, exc)
@@ -358,7 +359,7 @@ def asset_page(
 def _recent_findings(db: Session, asset_id: int, sensor: str) -> list[list[Any]]:
     return [r for (r,) in db.execute(
         select(Diagnosis.findings).join(Sensor, Sensor.id == Diagnosis.sensor_id)
-        .where(Diagnosis.asset_id == asset_id, Sensor.name == sensor)
+        .where(Diagnosis.asset_id == asset_id, Sensor.name == sensor, Diagnosis.job_id.is_(None))
         .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all()]
 
 

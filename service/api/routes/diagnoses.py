@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query
 from service.api.deps import ReaderKeyDep, SessionDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.schemas import DiagnosisList, DiagnosisPublic, Name, UtcDatetime, Verdict
+from service.schemas import DiagnosisList, DiagnosisOrigin, DiagnosisPublic, Name, UtcDatetime, Verdict
 from service.store.history import MAX_LIMIT, DiagnosisFilter, get_diagnosis, list_diagnoses
 
 router = APIRouter(
@@ -28,13 +28,29 @@ def list_diagnoses_route(
         UtcDatetime | None, Query(description="Recorded at or after (with zone)")
     ] = None,
     until: Annotated[UtcDatetime | None, Query(description="Recorded before (with zone)")] = None,
+    baseline_id: Annotated[
+        int | None, Query(ge=1, le=2**31 - 1, description="Only judgements against this baseline")
+    ] = None,
+    origin: Annotated[
+        DiagnosisOrigin | None,
+        Query(description="upload: the judgements made at upload; reanalysis: those of re-analysis jobs"),
+    ] = None,
+    job_id: Annotated[
+        int | None, Query(ge=1, le=2**31 - 1, description="Only the judgements of this re-analysis job")
+    ] = None,
     limit: Annotated[int, Query(ge=1, le=MAX_LIMIT)] = 50,
     cursor: Annotated[
         str | None, Query(max_length=500, description="next_cursor of the previous page")
     ] = None,
 ) -> DiagnosisList:
-    """Diagnoses, newest recording first, filtered and paged with a cursor."""
-    filters = DiagnosisFilter(asset=asset, sensor=sensor, verdict=verdict, since=since, until=until)
+    """Diagnoses, newest recording first, filtered and paged with a cursor.
+
+    Every judgement is listed: the one made at upload (``origin`` upload) and those of
+    re-analyses against other baselines (``origin`` reanalysis, with their ``job_id``);
+    each names its ``baseline_id``.
+    """
+    filters = DiagnosisFilter(asset=asset, sensor=sensor, verdict=verdict, since=since, until=until,
+                              baseline_id=baseline_id, origin=origin, job_id=job_id)
     return list_diagnoses(session=session, filters=filters, limit=limit, cursor=cursor)
 
 
