@@ -117,7 +117,11 @@ class Settings(BaseSettings):
     job_lease_s : float
         Lease time of a running job, s.
     max_queued_jobs : int
-        Most jobs waiting at once; more are refused (503, ``Retry-After``).
+        Most jobs waiting at once; more are refused (503, ``Retry-After``). A re-analysis
+        counts as one job however many chunk jobs it fans out into.
+    reanalyse_chunk : int
+        Recordings per chunk job of a re-analysis (``IASMON_REANALYSE_CHUNK``): each chunk
+        is one job, so the chunks spread over the workers.
     recorded_at_skew_s : float
         Largest lead of an upload's ``recorded_at`` over the server's clock, s.
     orphan_grace_s : float
@@ -157,6 +161,7 @@ class Settings(BaseSettings):
     max_anonymous_bytes: int = Field(default=8 * 1024, gt=0)
     job_lease_s: float = Field(default=30.0, ge=0.5, le=3600.0)
     max_queued_jobs: int = Field(default=20, ge=1, le=100_000)
+    reanalyse_chunk: int = Field(default=50, ge=1, le=10_000)
     recorded_at_skew_s: float = Field(default=300.0, ge=0.0, le=86_400.0)
     orphan_grace_s: float = Field(default=3600.0, ge=0.0)
     store_min_free_bytes: int = Field(default=16 * MIB, ge=0)

@@ -26,6 +26,7 @@ SUMMARIES: dict[str, str] = {
     "list_recordings": "List uploaded recordings (filtered, paged)",
     "get_recording": "Show a recording with its extraction and diagnosis",
     "delete_recording": "Delete a recording, its trace file and its diagnoses",
+    "reanalyse_recordings": "Judge stored recordings again against a baseline (job)",
     "get_recording_ias": "Instantaneous angular speed of a recording",
     "get_recording_spectrum": "IAS amplitude spectrum of a recording",
     "list_diagnoses": "Diagnosis history (filtered, paged)",

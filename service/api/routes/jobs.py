@@ -7,10 +7,11 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 from sqlalchemy import select
 
-from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SettingsDep
+from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SessionsDep, SettingsDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import NotFound
+from service.jobs.reanalyse import PARENT_KIND, refresh_parent
 from service.jobs.runner import submit_job
 from service.schemas import JobList, JobPublic
 from service.store.models import Job
@@ -41,20 +42,44 @@ def job_public(job: Job) -> JobPublic:
 @router.get("", operation_id="list_jobs")
 def list_jobs_route(
     session: SessionDep,
+    sessions: SessionsDep,
     _key: ReaderKeyDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> JobList:
     """Recent jobs, newest first."""
     rows = session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)).all()
+    parents = [j.id for j in rows if j.kind == PARENT_KIND and j.status == "running"]
+    if parents:
+        _refresh(sessions, parents)
+        session.rollback()  # a fresh snapshot (SQLite keeps one per read transaction)
+        rows = session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)).all()
     return JobList(data=[job_public(j) for j in rows], count=len(rows))
 
 
+def _refresh(sessions: SessionsDep, job_ids: list[int]) -> None:
+    """Bring running re-analysis parents up to date with their chunks (see ``refresh_parent``)."""
+    with sessions.begin() as s:
+        for job in s.scalars(select(Job).where(Job.id.in_(job_ids))):
+            refresh_parent(session=s, job=job)
+
+
 @router.get("/{job_id}", operation_id="get_job", responses=problem_responses(404))
-def get_job_route(job_id: RowId, session: SessionDep, _key: ReaderKeyDep) -> JobPublic:
-    """Status (queued, running, succeeded, failed), progress 0–1, result or error."""
+def get_job_route(job_id: RowId, session: SessionDep, sessions: SessionsDep, _key: ReaderKeyDep) -> JobPublic:
+    """Status (queued, running, succeeded, failed), progress 0–1, result or error.
+
+    A re-analysis (kind ``recordings-reanalyse``) is the aggregate of its chunk jobs
+    (``params.children``): progress is the fraction of its recordings whose chunk has
+    finished; it succeeds when every chunk has, and fails (the other chunks' diagnoses
+    kept) when one failed.
+    """
     job = session.get(Job, job_id)
     if job is None:
         raise NotFound(f"no job with id {job_id}")
+    if job.kind == PARENT_KIND and job.status == "running":
+        _refresh(sessions, [job_id])
+        session.rollback()  # a fresh snapshot (SQLite keeps one per read transaction)
+        job = session.get(Job, job_id)
+        assert job is not None
     return job_public(job)
 
 

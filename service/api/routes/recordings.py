@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import (
     AdminKeyDep,
+    JobsDep,
     ReaderKeyDep,
     SessionDep,
     SessionsDep,
@@ -23,14 +24,18 @@ from service.api.deps import (
 from service.api.ingest import ingest, parse_form, upload_analyser
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
+from service.api.routes.jobs import job_public
 from service.api.upload import parse_upload
 from service.errors import InvalidInput
+from service.jobs.reanalyse import submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (
     MAX_SAMPLE_RATE_HZ,
     MIN_SAMPLE_RATE_HZ,
     IasSeries,
+    JobPublic,
     Name,
+    ReanalyseRequest,
     RecordingDeleted,
     RecordingList,
     RecordingPublic,
@@ -148,6 +153,48 @@ def list_recordings_route(
     """
     filters = RecordingFilter(asset=asset, sensor=sensor, since=since, until=until)
     return list_recordings(session=session, filters=filters, limit=limit, cursor=cursor)
+
+
+@router.post(
+    "/reanalyse",
+    status_code=202,
+    operation_id="reanalyse_recordings",
+    responses=problem_responses(404, 503),
+)
+def reanalyse_recordings_route(
+    body: ReanalyseRequest,
+    sessions: SessionsDep,
+    settings: SettingsDep,
+    jobs: JobsDep,
+    response: Response,
+    _key: WriterKeyDep,
+) -> JobPublic:
+    """Judge stored recordings again against a baseline, as a job fanned out over the workers.
+
+    The recordings are the baseline's sensor's, narrowed by ``asset``, ``sensor``,
+    ``since`` (inclusive) and ``until`` (exclusive) on ``recorded_at``; they are split
+    into chunk jobs of ``IASMON_REANALYSE_CHUNK`` recordings. Answers 202 with the
+    parent job (poll ``GET /jobs/{id}``: progress 0–1, the counts in ``result``). Each
+    judgement is a new diagnosis naming the baseline and the job (``origin``
+    ``reanalysis``); earlier ones are kept, a recording already judged against the
+    baseline is skipped. Alarms, trends and the verdict a recording shows are left as
+    they are. 404 for an unknown baseline, 422 when no recording matches (code
+    ``empty-selection``) or the filters name another sensor than the baseline's.
+    """
+    with sessions.begin() as session:
+        parent, children = submit_reanalysis(
+            session=session,
+            baseline_id=body.baseline_id,
+            filters=RecordingFilter(asset=body.asset, sensor=body.sensor, since=body.since, until=body.until),
+            chunk_size=settings.reanalyse_chunk,
+            max_queued=settings.max_queued_jobs,
+        )
+        view = job_public(parent)
+        child_ids = [c.id for c in children]
+    for job_id in child_ids:
+        jobs.enqueue(job_id)
+    response.headers["Location"] = f"/api/v1/jobs/{view.id}"
+    return view
 
 
 @router.delete("/{recording_id}", operation_id="delete_recording", responses=problem_responses(404))
