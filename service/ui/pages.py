@@ -244,7 +244,12 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
         error = exc.detail
     except Exception as exc:  # a library domain error on a stored trace: show the report without plots
         error = f"the figures cannot be drawn: {exc}"
-    return report_context(
+    # the judgements of re-analyses against other baselines, newest first (shown beside, never instead)
+    rejudged = [{"baseline_id": d.baseline_id, "verdict": d.verdict, "job_id": d.job_id, "created_at": d.created_at}
+                for d in db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id,
+                                                            Diagnosis.job_id.is_not(None))
+                                    .order_by(Diagnosis.id.desc()).limit(20))]
+    return {**report_context(
         title=f"Recording {rec.id} — {asset.name} / {sensor.name}",
         verdict=diag.verdict if diag is not None else "no-baseline",
         crank_hz=diag.crank_hz if diag is not None else None, findings=findings, detail=detail,
@@ -253,7 +258,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
                    "filename": rec.filename, "sha256": rec.sha256, "size_bytes": rec.size_bytes,
                    "format": rec.format, "sample_rate_hz": rec.sample_rate_hz},
         download_url=f"/ui/recordings/{rec.id}/trace",
-    )
+    ), "rejudged": rejudged}
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)

@@ -11,6 +11,7 @@ amplitudes its baseline was built from.
 from __future__ import annotations
 
 import datetime as dt
+import re
 import time
 import uuid
 from collections.abc import Iterator
@@ -216,6 +217,25 @@ class TestReanalysis:
         shown = {r["id"]: r["diagnosis_id"] for r in listing["data"]}
         assert all(shown[rec["id"]] == rec["diagnosis"]["id"] for rec in scene["tests"])
 
+    def test_report_page_shows_the_rejudgement_beside_the_upload_verdict(
+        self, service: Service, scene: dict[str, Any], done: dict[str, Any]
+    ) -> None:
+        from tests.service.ui.test_auth import sign_in
+
+        picked = next(r for r, a in zip(scene["tests"], TEST_AMPS, strict=True) if a == 99.0)  # in the window
+        outside = scene["tests"][0]
+        sign_in(service, "reader")
+        try:
+            page = service.client.get(f"/ui/recordings/{picked['id']}").text
+            other = service.client.get(f"/ui/recordings/{outside['id']}").text
+        finally:
+            service.client.cookies.clear()
+        assert 'id="verdict">normal<' in page  # the upload's verdict against A stays the report's
+        m = re.search(r'<dd class="rejudged">against <a href="/ui/baselines/(\d+)">#\d+</a>: '
+                      r'<span class="verdict v-(\w+)">', page)
+        assert m and (int(m.group(1)), m.group(2)) == (scene["b"], "misfire")
+        assert "Judged again" not in other
+
     def test_history_tells_the_judgements_apart(
         self, service: Service, scene: dict[str, Any], done: dict[str, Any]
     ) -> None:
@@ -362,3 +382,44 @@ class TestParentAggregate:
         assert mine["status"] == "failed" and mine["progress"] == 1.0
         assert f"job {cids[1]}: exit code -9" in mine["error"] and "1 of 2 chunks failed" in mine["error"]
         assert (mine["result"]["diagnosed"], mine["result"]["failed"]) == (2, 1)
+
+
+class TestUnreadableRecordings:
+    def test_listed_in_the_result_and_the_chunk_goes_on(self, service: Service) -> None:
+        """A trace missing from the store or unreadable is an error of that recording, not of the job."""
+        from service.store.assets import find_asset, find_sensor
+        from service.store.baselines import store_baseline
+        from service.store.models import Recording
+        from service.store.traces import TraceStore
+
+        name = service.create_asset(f"ru-{uuid.uuid4().hex[:8]}", DRIVEN_ENCODER)
+        store = TraceStore(service.settings.trace_dir)
+        garbage = uuid.uuid4().hex * 2  # a sha256-shaped name
+        path = store.path_for(garbage)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"\x93NUMPY not an array")
+        with service.sessions.begin() as s:
+            sensor = find_sensor(session=s, asset=find_asset(session=s, name=name), name="enc")
+            b = store_baseline(session=s, sensor=sensor, source="simulation", data={"grid": []}, provenance={})
+            recs = [Recording(asset_id=sensor.asset_id, sensor_id=sensor.id, sha256=sha, size_bytes=1, format="npy",
+                              sample_rate_hz=1e5, recorded_at=DAY0,
+                              extraction={"read_options": {"format": "npy", "sample_rate_hz": 1e5}})
+                    for sha in (uuid.uuid4().hex * 2, garbage)]  # the first has no file at all
+            s.add_all(recs)
+            s.flush()
+            ids = [r.id for r in recs]
+            parent, children = submit_reanalysis(session=s, baseline_id=b.id, filters=RecordingFilter(asset=name),
+                                                 chunk_size=50)
+            pid, cids = parent.id, [c.id for c in children]
+        before = _diagnoses(service)
+        for cid in cids:
+            service.client.app.state.jobs.enqueue(cid)  # type: ignore[attr-defined]
+        job = wait_job(service.client, service.headers["reader"], pid, {"succeeded", "failed"}, timeout_s=60)
+        assert job["status"] == "succeeded" and job["progress"] == 1.0, job
+        res = job["result"]
+        assert (res["recordings"], res["diagnosed"], res["failed"]) == (2, 0, 2)
+        errors = {e["recording_id"]: e["error"] for e in res["errors"]}
+        assert set(errors) == set(ids)
+        assert "missing from the store" in errors[ids[0]]
+        assert errors[ids[1]] and "missing" not in errors[ids[1]]  # the reader complains about the bytes
+        assert _diagnoses(service) == before

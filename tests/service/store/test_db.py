@@ -91,3 +91,42 @@ class TestUtcTimestamps:
             s.add(Job(kind="store-audit", params={}, created_at=dt.datetime(2026, 1, 1)))
             s.flush()
         engine.dispose()
+
+
+class TestReanalysisMigration:
+    def test_existing_diagnoses_become_upload_judgements_and_downgrade_drops_reanalyses(
+        self, fresh_db: FreshDatabase
+    ) -> None:
+        engine = make_engine(fresh_db.url)
+        migrate(engine, "0004_ui")
+        t = "2026-11-01 08:00:00"
+        with engine.begin() as conn:
+            sensor_id, asset_id = conn.execute(text("SELECT id, asset_id FROM sensors ORDER BY id")).first()  # type: ignore[misc]
+            conn.execute(text(
+                "INSERT INTO recordings (asset_id, sensor_id, sha256, read_key, size_bytes, filename, format, "
+                "sample_rate_hz, recorded_at, uploaded_at, note, extraction) VALUES (:a, :s, :h, '', 1, '', 'npy', "
+                "1e5, :t, :t, '', '{}')"), {"a": asset_id, "s": sensor_id, "h": "0" * 64, "t": t})
+            rec_id = conn.execute(text("SELECT id FROM recordings")).scalar()
+            conn.execute(text(
+                "INSERT INTO diagnoses (recording_id, asset_id, sensor_id, verdict, findings, detail, recorded_at, "
+                "created_at) VALUES (:r, :a, :s, 'no-baseline', '[]', '{}', :t, :t)"),
+                {"r": rec_id, "a": asset_id, "s": sensor_id, "t": t})
+            conn.execute(text(
+                "INSERT INTO diagnoses (recording_id, asset_id, sensor_id, verdict, findings, detail, recorded_at, "
+                "created_at) VALUES (:r, :a, :s, 'no-baseline', '[]', '{}', :t, :t)"),
+                {"r": rec_id, "a": asset_id, "s": sensor_id, "t": t})  # two without a baseline never collide
+        migrate(engine)
+        with engine.begin() as conn:
+            assert conn.execute(text("SELECT job_id FROM diagnoses")).scalars().all() == [None, None]
+            job_id = conn.execute(text(
+                "INSERT INTO jobs (kind, status, progress, params, created_at) "
+                "VALUES ('recordings-reanalyse', 'succeeded', 1, '{}', :t) RETURNING id"), {"t": t}).scalar()
+            conn.execute(text(
+                "INSERT INTO diagnoses (recording_id, asset_id, sensor_id, verdict, findings, detail, recorded_at, "
+                "created_at, job_id) VALUES (:r, :a, :s, 'normal', '[]', '{}', :t, :t, :j)"),
+                {"r": rec_id, "a": asset_id, "s": sensor_id, "t": t, "j": job_id})
+        downgrade(engine, "0004_ui")
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT verdict FROM diagnoses")).scalars().all() == ["no-baseline"] * 2
+            assert "job_id" not in {c["name"] for c in inspect(conn).get_columns("diagnoses")}
+        engine.dispose()
