@@ -25,7 +25,7 @@ from sqlalchemy.exc import IntegrityError
 from service.jobs.reanalyse import CHUNK_KIND, PARENT_KIND, submit_reanalysis
 from service.jobs.runner import submit_job
 from service.store.catalog import RecordingFilter
-from service.store.models import Alarm, Diagnosis, DiagnosisFeature, Job
+from service.store.models import Alarm, Asset, Diagnosis, DiagnosisFeature, Job
 from tests.service.api.test_upload import _npy, _post, tone_pulses
 from tests.service.conftest import DRIVEN_ENCODER, Service
 from tests.service.jobs.test_jobs import wait_job
@@ -69,11 +69,15 @@ def _baseline(service: Service, ids: list[int], activate: bool) -> int:
     return int(job["baseline_id"])
 
 
-def _diagnoses(service: Service) -> list[tuple[int, int, int | None, str, int | None]]:
+def _diagnoses(service: Service, asset: str, recording_ids: list[int] | None = None
+               ) -> list[tuple[int, int, int | None, str, int | None]]:
+    """(id, recording, baseline, verdict, job) of the asset's diagnoses (of ``recording_ids`` if given)."""
+    stmt = (select(Diagnosis.id, Diagnosis.recording_id, Diagnosis.baseline_id, Diagnosis.verdict, Diagnosis.job_id)
+            .join(Asset, Asset.id == Diagnosis.asset_id).where(Asset.name == asset))
+    if recording_ids is not None:
+        stmt = stmt.where(Diagnosis.recording_id.in_(recording_ids))
     with service.sessions() as s:
-        return [tuple(r) for r in s.execute(  # type: ignore[misc]
-            select(Diagnosis.id, Diagnosis.recording_id, Diagnosis.baseline_id, Diagnosis.verdict, Diagnosis.job_id)
-            .order_by(Diagnosis.id)).all()]
+        return [tuple(r) for r in s.execute(stmt.order_by(Diagnosis.id)).all()]  # type: ignore[misc]
 
 
 def _counts(service: Service) -> tuple[int, int, int]:
@@ -128,7 +132,7 @@ def scene(service: Service, chunked: None) -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def done(service: Service, scene: dict[str, Any]) -> dict[str, Any]:
     """The re-analysis of the window against B, and the state before it."""
-    before = _diagnoses(service)
+    before = _diagnoses(service, scene["asset"])
     jobs_before, alarms_before, trends_before = _counts(service)
     with service.sessions() as s:
         alarms = [tuple(r) for r in s.execute(
@@ -136,8 +140,8 @@ def done(service: Service, scene: dict[str, Any]) -> dict[str, Any]:
     body = {"baseline_id": scene["b"], "asset": scene["asset"], "sensor": "enc",
             "since": SINCE.isoformat(), "until": UNTIL.isoformat()}
     parent, seen = _reanalyse(service, body)
-    return {"parent": parent, "seen": seen, "before": before, "after": _diagnoses(service), "alarms": alarms,
-            "counts_before": (jobs_before, alarms_before, trends_before), "body": body}
+    return {"parent": parent, "seen": seen, "before": before, "after": _diagnoses(service, scene["asset"]),
+            "alarms": alarms, "counts_before": (jobs_before, alarms_before, trends_before), "body": body}
 
 
 class TestReanalysis:
@@ -253,10 +257,13 @@ class TestReanalysis:
     def test_repeating_the_request_or_a_chunk_adds_nothing(
         self, service: Service, scene: dict[str, Any], done: dict[str, Any]
     ) -> None:
+        window = [r["id"] for r in scene["tests"][1:5]]
+        judged = _diagnoses(service, scene["asset"], window)
+        assert len(judged) == 8  # 4 at upload, 4 by the re-analysis
         again, _ = _reanalyse(service, done["body"])
         assert again["status"] == "succeeded", again
         assert (again["result"]["diagnosed"], again["result"]["skipped"]) == (0, 4)
-        assert _diagnoses(service) == done["after"]
+        assert _diagnoses(service, scene["asset"], window) == judged
         # one chunk run again as it is (a retried job): every recording is skipped
         first = done["parent"]["params"]["children"][0]
         with service.sessions() as s:
@@ -270,10 +277,10 @@ class TestReanalysis:
         # against A, the upload's baseline: judged already at upload, nothing to add
         on_a, _ = _reanalyse(service, {**done["body"], "baseline_id": scene["a"]})
         assert (on_a["result"]["diagnosed"], on_a["result"]["skipped"]) == (0, 4)
-        assert _diagnoses(service) == done["after"]
+        assert _diagnoses(service, scene["asset"], window) == judged
 
     def test_the_store_refuses_a_second_judgement_against_one_baseline(
-        self, service: Service, done: dict[str, Any]
+        self, service: Service, scene: dict[str, Any], done: dict[str, Any]
     ) -> None:
         d = next(x for x in done["after"] if x[4] is not None)
         with pytest.raises(IntegrityError), service.sessions.begin() as s:
@@ -282,7 +289,7 @@ class TestReanalysis:
             s.add(Diagnosis(recording_id=row.recording_id, asset_id=row.asset_id, sensor_id=row.sensor_id,
                             baseline_id=row.baseline_id, verdict="normal", findings=[], detail={},
                             recorded_at=row.recorded_at))
-        assert _diagnoses(service)[: len(done["after"])] == done["after"]
+        assert _diagnoses(service, scene["asset"], [d[1]]) == [x for x in done["after"] if x[1] == d[1]]
 
 
 @pytest.fixture(scope="module")
@@ -411,7 +418,7 @@ class TestUnreadableRecordings:
             parent, children = submit_reanalysis(session=s, baseline_id=b.id, filters=RecordingFilter(asset=name),
                                                  chunk_size=50)
             pid, cids = parent.id, [c.id for c in children]
-        before = _diagnoses(service)
+        before = _diagnoses(service, name)
         for cid in cids:
             service.client.app.state.jobs.enqueue(cid)  # type: ignore[attr-defined]
         job = wait_job(service.client, service.headers["reader"], pid, {"succeeded", "failed"}, timeout_s=60)
@@ -422,4 +429,70 @@ class TestUnreadableRecordings:
         assert set(errors) == set(ids)
         assert "missing from the store" in errors[ids[0]]
         assert errors[ids[1]] and "missing" not in errors[ids[1]]  # the reader complains about the bytes
-        assert _diagnoses(service) == before
+        assert _diagnoses(service, name) == before
+
+
+class TestChunkInProcess:
+    """The chunk function run in this process under a lease (as a worker runs it): fenced writes."""
+
+    def test_lost_lease_stores_nothing_then_a_retry_stores_once(
+        self, service: Service, scene: dict[str, Any], done: dict[str, Any]
+    ) -> None:
+        from service.jobs.context import JobContext, Lease, LeaseLost
+        from service.jobs.reanalyse import reanalyse_chunk_job
+        from service.store.baselines import store_baseline
+        from service.store.models import Baseline, Sensor
+        from service.store.traces import TraceStore
+
+        with service.sessions.begin() as s:
+            b = s.get(Baseline, scene["b"])
+            assert b is not None
+            sensor = s.get(Sensor, b.sensor_id)
+            assert sensor is not None
+            c = store_baseline(session=s, sensor=sensor, source="recordings", data=b.data,
+                               provenance={"copy_of": b.id}, activate=False)  # B's bands under a new id
+            # two of A's source recordings, at 20.2 and 20.4 Hz: inside B's speed range (20.0-20.6 Hz, whose
+            # ends a trace may measure just outside: no-baseline), one chunk each
+            early = dt.datetime(2026, 10, 1, tzinfo=dt.UTC)
+            parent, children = submit_reanalysis(
+                session=s, baseline_id=c.id, chunk_size=1,
+                filters=RecordingFilter(since=early + dt.timedelta(hours=1), until=early + dt.timedelta(hours=3)))
+            for ch in children:  # claimed, as a worker would hold them
+                ch.status, ch.lease_token = "running", f"token-{ch.id}"
+                ch.lease_expires_at = dt.datetime.now(dt.UTC) + dt.timedelta(minutes=10)
+            pid, cids, cid_ = parent.id, [ch.id for ch in children], c.id
+            chunked_ids = [i for ch in children for i in ch.params["recording_ids"]]
+        picked = scene["a_ids"][1:3]
+        assert sorted(chunked_ids) == sorted(picked)
+
+        def ctx(job_id: int) -> JobContext:
+            with service.sessions() as s:
+                params = dict(s.get(Job, job_id).params)  # type: ignore[union-attr]
+            return JobContext(job_id=job_id, params=params, settings=service.settings, sessions=service.sessions,
+                              store=TraceStore(service.settings.trace_dir), progress=lambda f: None,
+                              lease=Lease(job_id, f"token-{job_id}", 30.0))
+
+        before = _diagnoses(service, scene["asset"], picked)
+        with service.sessions.begin() as s:  # the lease was taken over (a recovery, another worker)
+            s.execute(update(Job).where(Job.id == cids[0]).values(lease_token="someone-else"))
+        with pytest.raises(LeaseLost):
+            reanalyse_chunk_job(ctx(cids[0]))
+        assert _diagnoses(service, scene["asset"], picked) == before
+        with service.sessions.begin() as s:  # retried: claimed again
+            s.execute(update(Job).where(Job.id == cids[0]).values(lease_token=f"token-{cids[0]}"))
+        first = reanalyse_chunk_job(ctx(cids[0]))
+        assert (first["diagnosed"], first["skipped"]) == (1, 0)
+        h = service.headers["reader"]
+        view = service.client.get(f"/api/v1/jobs/{pid}", headers=h).json()
+        assert (view["status"], view["progress"]) == ("running", 0.5)
+        second = reanalyse_chunk_job(ctx(cids[1]))
+        assert second["diagnosed"] == 1
+        view = service.client.get(f"/api/v1/jobs/{pid}", headers=h).json()
+        assert (view["status"], view["progress"], view["result"]["diagnosed"]) == ("succeeded", 1.0, 2)
+        new = [d for d in _diagnoses(service, scene["asset"], picked) if d not in before]
+        assert sorted(d[1] for d in new) == sorted(picked) and {d[2] for d in new} == {cid_}
+        amp_of = {rid: a for rid, (_, a) in zip(scene["a_ids"], A_SOURCES, strict=True)}
+        got = [(amp_of[d[1]], d[3]) for d in new]
+        assert all(v == truth(a, B_SOURCES) == "misfire" for a, v in got), got
+        with pytest.raises(LeaseLost):  # a finished chunk can store nothing more
+            reanalyse_chunk_job(ctx(cids[1]))
