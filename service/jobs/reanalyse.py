@@ -14,7 +14,9 @@ expired leases takes it) and its status, progress and result are the aggregate o
 its children (:func:`aggregate`). Each chunk writes that aggregate when it
 finishes, inside its own fenced transaction (:meth:`JobContext.fenced`), which
 also stores its diagnoses and marks it succeeded — so a chunk that lost its lease
-stores nothing and changes no aggregate. A chunk that fails, or is failed by the
+stores nothing and changes no aggregate. That transaction locks the chunk's row,
+then the parent's, before it writes anything: the chunks' writes are serialised on
+the parent row (short: the analysis runs before, outside any transaction). A chunk that fails, or is failed by the
 runner without running any code of its own (its process was killed), is counted
 by :func:`refresh_parent`, which the job routes call when they read a parent that
 is still running: the aggregate is always recomputed from the children's rows.
@@ -352,6 +354,9 @@ def _store(ctx: JobContext, parent_id: int, baseline_id: int, asset_id: int, sen
     """Write the chunk's diagnoses, its result and the parent's aggregate in one fenced commit."""
     now = utcnow()
     with ctx.fenced() as session:
+        # The parent row first: the diagnoses inserted below reference it (PostgreSQL takes a key-share
+        # lock on it per insert), so two chunks that inserted before asking for it would deadlock.
+        session.execute(select(Job.id).where(Job.id == parent_id).with_for_update())
         judged = _judged(session, baseline_id, ids)
         alive = set(session.scalars(select(Recording.id).where(Recording.id.in_(ids))))
         rows = []

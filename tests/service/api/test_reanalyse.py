@@ -496,3 +496,72 @@ class TestChunkInProcess:
         assert all(v == truth(a, B_SOURCES) == "misfire" for a, v in got), got
         with pytest.raises(LeaseLost):  # a finished chunk can store nothing more
             reanalyse_chunk_job(ctx(cids[1]))
+
+
+class TestConcurrentChunks:
+    def test_chunks_storing_at_once_neither_deadlock_nor_lose_a_count(
+        self, service: Service, monkeypatch: pytest.MonkeyPatch
+    ) -> None:
+        """Four chunks of one parent reach their fenced write at the same instant (a barrier).
+
+        On PostgreSQL each diagnosis insert key-share-locks the parent job row it references; chunks
+        that inserted before locking the parent for the aggregate deadlocked (found by
+        benchmarks/bench_reanalyse.py). The analysis is a stand-in here: this is about the transactions.
+        """
+        import threading
+
+        from service.jobs import reanalyse
+        from service.jobs.context import JobContext, Lease
+        from service.pipeline.analysis import AnalysisResult
+        from service.store.assets import find_asset, find_sensor
+        from service.store.baselines import store_baseline
+        from service.store.models import Recording
+        from service.store.traces import TraceStore
+
+        def stand_in(ctx: Any, rec: dict[str, Any], spec: Any, baseline: Any) -> AnalysisResult:
+            return AnalysisResult(format="npy", sample_rate_hz=1e5, channel=None, extraction={}, verdict="normal",
+                                  crank_hz=20.0, findings=[], diagnosis={"verdict": "normal"})
+
+        monkeypatch.setattr(reanalyse, "_analyse", stand_in)
+        name = service.create_asset(f"rc-{uuid.uuid4().hex[:8]}", DRIVEN_ENCODER)
+        with service.sessions.begin() as s:
+            sensor = find_sensor(session=s, asset=find_asset(session=s, name=name), name="enc")
+            b = store_baseline(session=s, sensor=sensor, source="simulation", data={"grid": []}, provenance={})
+            s.add_all([Recording(asset_id=sensor.asset_id, sensor_id=sensor.id, sha256=f"{i:064x}", size_bytes=1,
+                                 format="npy", sample_rate_hz=1e5, recorded_at=DAY0, extraction={})
+                       for i in range(8)])
+            s.flush()
+            parent, children = submit_reanalysis(session=s, baseline_id=b.id, filters=RecordingFilter(asset=name),
+                                                 chunk_size=2)
+            for ch in children:
+                ch.status, ch.lease_token = "running", f"token-{ch.id}"
+                ch.lease_expires_at = dt.datetime.now(dt.UTC) + dt.timedelta(minutes=10)
+            pid, jobs = parent.id, [(ch.id, dict(ch.params)) for ch in children]
+        assert len(jobs) == 4
+        barrier = threading.Barrier(len(jobs), timeout=30)
+
+        class AtOnce(JobContext):
+            def fenced(self) -> Any:  # type: ignore[override]
+                barrier.wait()
+                return super().fenced()
+
+        results: dict[int, Any] = {}
+
+        def run(job_id: int, params: dict[str, Any]) -> None:
+            ctx = AtOnce(job_id=job_id, params=params, settings=service.settings, sessions=service.sessions,
+                         store=TraceStore(service.settings.trace_dir), progress=lambda f: None,
+                         lease=Lease(job_id, f"token-{job_id}", 30.0))
+            try:
+                results[job_id] = reanalyse.reanalyse_chunk_job(ctx)
+            except Exception as exc:  # reported below
+                results[job_id] = exc
+
+        threads = [threading.Thread(target=run, args=j) for j in jobs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+        assert all(isinstance(r, dict) and r["diagnosed"] == 2 for r in results.values()), results
+        view = service.client.get(f"/api/v1/jobs/{pid}", headers=service.headers["reader"]).json()
+        assert (view["status"], view["progress"], view["result"]["diagnosed"]) == ("succeeded", 1.0, 8), view
+        assert len(_diagnoses(service, name)) == 8
