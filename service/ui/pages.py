@@ -163,7 +163,7 @@ def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = 
 
 
 def _latest(db: Session, sensor_id: int) -> Diagnosis | None:
-    return db.scalars(select(Diagnosis).where(Diagnosis.sensor_id == sensor_id)
+    return db.scalars(select(Diagnosis).where(Diagnosis.sensor_id == sensor_id, Diagnosis.job_id.is_(None))
                       .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(1)).first()
 
 
@@ -227,7 +227,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
     asset = db.get(Asset, rec.asset_id)
     sensor = db.get(Sensor, rec.sensor_id)
     assert asset is not None and sensor is not None
-    diag = db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id)
+    diag = db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id, Diagnosis.job_id.is_(None))
                       .order_by(Diagnosis.id.desc()).limit(1)).first()
     findings = list(diag.findings) if diag is not None else []
     detail = dict(diag.detail) if diag is not None else {}
@@ -244,7 +244,12 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
         error = exc.detail
     except Exception as exc:  # a library domain error on a stored trace: show the report without plots
         error = f"the figures cannot be drawn: {exc}"
-    return report_context(
+    # the judgements of re-analyses against other baselines, newest first (shown beside, never instead)
+    rejudged = [{"baseline_id": d.baseline_id, "verdict": d.verdict, "job_id": d.job_id, "created_at": d.created_at}
+                for d in db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id,
+                                                            Diagnosis.job_id.is_not(None))
+                                    .order_by(Diagnosis.id.desc()).limit(20))]
+    return {**report_context(
         title=f"Recording {rec.id} — {asset.name} / {sensor.name}",
         verdict=diag.verdict if diag is not None else "no-baseline",
         crank_hz=diag.crank_hz if diag is not None else None, findings=findings, detail=detail,
@@ -253,7 +258,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
                    "filename": rec.filename, "sha256": rec.sha256, "size_bytes": rec.size_bytes,
                    "format": rec.format, "sample_rate_hz": rec.sample_rate_hz},
         download_url=f"/ui/recordings/{rec.id}/trace",
-    )
+    ), "rejudged": rejudged}
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)
@@ -346,7 +351,8 @@ def asset_page(
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
             recent = list(db.execute(
                 select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name)
-                .join(Sensor, Sensor.id == Diagnosis.sensor_id).where(Diagnosis.asset_id == a.id)
+                .join(Sensor, Sensor.id == Diagnosis.sensor_id)
+                .where(Diagnosis.asset_id == a.id, Diagnosis.job_id.is_(None))
                 .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all())
     except ServiceError as exc:
         return _error(user, exc)
@@ -358,7 +364,7 @@ def asset_page(
 def _recent_findings(db: Session, asset_id: int, sensor: str) -> list[list[Any]]:
     return [r for (r,) in db.execute(
         select(Diagnosis.findings).join(Sensor, Sensor.id == Diagnosis.sensor_id)
-        .where(Diagnosis.asset_id == asset_id, Sensor.name == sensor)
+        .where(Diagnosis.asset_id == asset_id, Sensor.name == sensor, Diagnosis.job_id.is_(None))
         .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all()]
 
 
