@@ -18,8 +18,19 @@ repeats collapsed, starting from the side of the first sample; each change
 happens at the start ``s`` of a decisive run, and its level crossing lies
 between samples ``s - 1`` and ``s``. This is the same result as stepping a
 state machine sample by sample, with numpy doing the work in a few passes
-(about 5 ns per sample) and no compiled kernel to load at start-up: the
-diagnosis command runs in a new process each time.
+and no compiled kernel to load at start-up: the diagnosis command runs in a
+new process each time.
+
+Every sample is compared with the level, but the band only at every
+:data:`_STRIDE`-th sample at first: a pulse's run crosses its band edge over
+many samples, so one of them settles it. The runs left undecided (noise
+chatter near the level, runs shorter than the stride) are checked at each of
+their samples, with the level and band formed exactly as in the block-wide
+pass (float32, same order of operations), so the result is that of checking
+every sample; when such runs hold more than a sixteenth of the samples
+(mostly noise) every sample is checked in one more pass. This halves the
+arithmetic per sample of a clean pulse train (about 2 ns per sample for the
+adaptive level, 1 ns for the fixed one).
 
 Adaptive levels (:func:`edges_adaptive`) are given per block of samples and
 interpolated linearly between block centres; samples governed by a silent
@@ -34,6 +45,7 @@ O. H. Schmitt, "A thermionic trigger", Journal of Scientific Instruments
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -42,35 +54,112 @@ __all__ = ["edges_adaptive", "edges_fixed"]
 
 #: Blocks whose interpolated level is formed at once (bounds the temporary memory).
 _BLOCKS_PER_CHUNK = 64
+#: Samples per chunk of the fixed-level pass (a multiple of the stride).
+_CHUNK = 1 << 16
+#: Samples between the band checks of the first pass (every sample is checked against the level).
+_STRIDE = 4
+#: Above this share of the samples in runs left to check one by one, they are checked in one pass.
+_CHECK_ALL_FRACTION = 1.0 / 16.0
+
+#: Reach test at given sample indices (True where the sample lies beyond its band edge).
+_ReachAt = Callable[[np.ndarray], np.ndarray]
+
+
+class _Sides:
+    """The run starts (changes of side of the level), gathered chunk by chunk in sample order.
+
+    With ``keep`` the side of every sample is kept too (``above``), for the silent
+    samples to be marked on it afterwards.
+    """
+
+    def __init__(self, n: int, *, keep: bool) -> None:
+        self.pieces: list[np.ndarray] = [np.zeros(1, dtype=np.int64)]
+        self.above = np.empty(n, dtype=bool) if keep else None
+        self.first: bool | None = None
+        self._last: bool | None = None
+
+    def add(self, i0: int, side: np.ndarray) -> None:
+        """Sides of samples ``i0 .. i0 + side.size - 1`` (``x >= level``), the next in order."""
+        if self.above is not None:
+            self.above[i0 : i0 + side.size] = side
+            if self.first is None:
+                self.first = bool(side[0])
+            return
+        if self._last is None:
+            self.first = bool(side[0])
+        elif bool(side[0]) != self._last:
+            self.pieces.append(np.array([i0], dtype=np.int64))
+        change = np.flatnonzero(side[1:] != side[:-1])
+        if change.size:
+            self.pieces.append(change + (i0 + 1))
+        self._last = bool(side[-1])
+
+    def runs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start of each run and its side (int8: 0 below, 1 at or above the level)."""
+        starts = np.concatenate(self.pieces)
+        code = ((int(bool(self.first)) + np.arange(starts.size)) & 1).astype(np.int8)
+        return starts, code
 
 
 def _crossings(x: np.ndarray, j: np.ndarray, level: np.ndarray | float) -> np.ndarray:
     """Interpolated crossing of ``level`` between samples ``j`` and ``j + 1`` (clipped to them), samples."""
-    x0 = x[j].astype(np.float64)
-    x1 = x[j + 1].astype(np.float64)
+    x0 = x.take(j).astype(np.float64)
+    x1 = x.take(j + 1).astype(np.float64)
     step = x1 - x0
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = np.where(step != 0.0, (level - x0) / step, 0.5)
     return j + np.clip(frac, 0.0, 1.0)
 
 
-def _runs(code: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Runs of equal ``code`` (0 below, 1 above, 2 silent): start, code, reaches its band edge."""
-    starts = np.concatenate(([0], np.flatnonzero(code[1:] != code[:-1]) + 1))
-    return starts, code[starts], np.logical_or.reduceat(reach, starts)
+def _decisive(
+    starts: np.ndarray, run_code: np.ndarray, sure: np.ndarray, stride: int, n: int,
+    reach_at: _ReachAt,
+) -> np.ndarray | None:
+    """Runs that reach their band edge (``None``: too many to check one by one, check all samples).
+
+    ``sure[m]`` is the reach of sample ``m * stride``; a run holding a reaching checked
+    sample is decisive, a run without one is checked at each of its samples (``reach_at``).
+    """
+    first = -(-starts // stride)  # first checked sample of each run, in strides
+    holds = np.empty(starts.size, dtype=bool)
+    holds[:-1] = first[1:] > first[:-1]
+    holds[-1] = first[-1] < sure.size
+    decisive = np.zeros(starts.size, dtype=bool)
+    if holds.any():
+        # the runs without a checked sample add nothing: each segment ends at the next holder
+        decisive[holds] = np.logical_or.reduceat(sure, first[holds])
+    if stride == 1:
+        return decisive
+    check = np.flatnonzero(~decisive & (run_code != 2))
+    if check.size == 0:
+        return decisive
+    ends = np.append(starts[1:], n)
+    lengths = ends[check] - starts[check]
+    total = int(lengths.sum())
+    if total > _CHECK_ALL_FRACTION * n:
+        return None
+    offsets = np.cumsum(lengths) - lengths
+    idx = np.arange(total) - np.repeat(offsets - starts[check], lengths)
+    decisive[check] = np.logical_or.reduceat(reach_at(idx), offsets)
+    return decisive
 
 
 def _edges_from_runs(
-    x: np.ndarray, code: np.ndarray, reach: np.ndarray, first_high: bool,
+    x: np.ndarray, starts: np.ndarray, run_code: np.ndarray, first_high: bool,
     level_at: Callable[[np.ndarray], np.ndarray | float],
+    sure: np.ndarray, stride: int, reach_at: _ReachAt, reach_all: Callable[[], np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rises and the falls ending them (``nan`` if none) from the run decomposition.
 
-    ``code`` is 0 below the level, 1 at or above it, 2 silent; ``reach`` marks the
-    samples beyond their band edge; ``first_high`` is the initial state (the side of
-    the first sample, silent or not); ``level_at(j)`` gives the level at samples ``j``.
+    ``starts`` and ``run_code`` are the first sample and the side of each run (0 below
+    the level, 1 at or above it, 2 silent); ``first_high`` is the initial state (the
+    side of the first sample, silent or not); ``level_at(j)`` gives the level at samples
+    ``j``. The band: ``sure[m]`` marks whether sample ``m * stride`` lies beyond its band
+    edge, ``reach_at(idx)`` the same at any samples, ``reach_all()`` at every sample.
     """
-    starts, run_code, decisive = _runs(code, reach)
+    decisive = _decisive(starts, run_code, sure, stride, x.size, reach_at)
+    if decisive is None:  # mostly noise inside the band: every sample at once
+        decisive = np.logical_or.reduceat(reach_all(), starts)
     after_silent = np.zeros(starts.size, dtype=bool)
     after_silent[1:] = run_code[:-1] == 2
     keep = decisive & (run_code != 2)
@@ -107,11 +196,35 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
         ``falls[k]`` is the falling edge ending the pulse begun at ``rises[k]``,
         samples; ``nan`` when the trace ends high.
     """
-    if x.size < 2:
+    n = x.size
+    if n < 2:
         return np.empty(0), np.empty(0)
-    above = x >= level
-    reach = (x >= level + half_band) | (x <= level - half_band)
-    return _edges_from_runs(x, above.view(np.int8), reach, bool(above[0]), lambda j: float(level))
+    hi, lo = level + half_band, level - half_band
+    sides = _Sides(n, keep=False)
+    sure = np.empty(-(-n // _STRIDE), dtype=bool)
+    side = np.empty(min(n, _CHUNK), dtype=bool)
+    for i0 in range(0, n, _CHUNK):  # a chunk at a time: its samples stay in cache
+        xc = x[i0 : i0 + _CHUNK]
+        a = side[: xc.size]
+        np.greater_equal(xc, level, out=a)
+        sides.add(i0, a)
+        sub = xc[::_STRIDE]
+        out = sure[i0 // _STRIDE : i0 // _STRIDE + sub.size]
+        np.greater_equal(sub, hi, out=out)
+        out |= sub <= lo
+
+    def reach_at(idx: np.ndarray) -> np.ndarray:
+        v = x[idx]
+        out: np.ndarray = (v >= hi) | (v <= lo)
+        return out
+
+    def reach_all() -> np.ndarray:
+        out: np.ndarray = (x >= hi) | (x <= lo)
+        return out
+
+    starts, run_code = sides.runs()
+    return _edges_from_runs(x, starts, run_code, bool(sides.first), lambda j: float(level),
+                            sure, _STRIDE, reach_at, reach_all)
 
 
 def _silent_samples(n: int, silent_knot: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -124,44 +237,80 @@ def _silent_samples(n: int, silent_knot: np.ndarray, centres: np.ndarray) -> np.
     return np.repeat(span, np.diff(bounds))
 
 
-def _mark(x: np.ndarray, level: np.ndarray, band: np.ndarray, block: int, centres: np.ndarray,
-          above: np.ndarray, reach: np.ndarray) -> None:
-    """Fill ``above`` (``x >= level``) and ``reach`` (``|x - level| >= band``) sample by sample.
+class _Ramps:
+    """The adaptive level and band at any sample, in float32 like the trace.
 
-    Level and band are linear between block centres (ramps formed a few blocks at
-    a time, in float32 like the trace), constant before the first centre and after
-    the last.
+    Linear between block centres (``level[k] + (level[k+1] - level[k]) * j / block`` at
+    ``j`` samples past centre ``k``, each term rounded to float32 in that order, so that a
+    sample checked on its own and the same sample in a block-wide pass agree exactly),
+    constant before the first centre and after the last.
     """
-    n = x.size
-    c0, c_last = min(n, int(centres[0])), min(n, int(centres[-1]))
-    lev32, band32 = level.astype(np.float32), band.astype(np.float32)
-    for i0, i1, k in ((0, c0, 0), (c_last, n, level.size - 1)):
-        if i1 > i0:
-            d = x[i0:i1] - lev32[k]
-            above[i0:i1] = d >= 0.0
-            reach[i0:i1] = np.abs(d) >= band32[k]
-    ramp = (np.arange(block) / block).astype(np.float32)
-    d_lev, d_band = np.diff(lev32), np.diff(band32)
-    rows = _BLOCKS_PER_CHUNK
-    buf = np.empty((rows, block), dtype=np.float32)
-    lim = np.empty((rows, block), dtype=np.float32)
-    for k0 in range(0, level.size - 1, rows):
-        k1 = min(level.size - 1, k0 + rows)
-        i0 = c0 + k0 * block
-        m = min(n, c0 + k1 * block) - i0
-        if m <= 0:
-            break
-        r = k1 - k0
-        d, b = buf[:r], lim[:r]
-        np.multiply(d_lev[k0:k1, None], ramp, out=d)
-        d += lev32[k0:k1, None]
-        np.multiply(d_band[k0:k1, None], ramp, out=b)
-        b += band32[k0:k1, None]
-        flat, flat_b = d.reshape(-1)[:m], b.reshape(-1)[:m]
-        np.subtract(x[i0 : i0 + m], flat, out=flat)
-        np.greater_equal(flat, 0.0, out=above[i0 : i0 + m])
-        np.abs(flat, out=flat)
-        np.greater_equal(flat, flat_b, out=reach[i0 : i0 + m])
+
+    def __init__(self, n: int, level: np.ndarray, band: np.ndarray, block: int, centres: np.ndarray):
+        self.n, self.block = n, block
+        self.c0, self.c_last = min(n, int(centres[0])), min(n, int(centres[-1]))
+        self.lev, self.band = level.astype(np.float32), band.astype(np.float32)
+        self.d_lev, self.d_band = np.diff(self.lev), np.diff(self.band)
+        self.ramp = (np.arange(block) / block).astype(np.float32)
+
+    def reach_at(self, x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """``|x - level| >= band`` at the samples ``idx``."""
+        lev = np.where(idx < self.c0, self.lev[0], self.lev[-1])
+        band = np.where(idx < self.c0, self.band[0], self.band[-1])
+        inner = np.flatnonzero((idx >= self.c0) & (idx < self.c_last))
+        if inner.size:
+            off = idx[inner] - self.c0
+            k, j = np.divmod(off, self.block)
+            r = self.ramp[j]
+            lev[inner] = self.d_lev[k] * r + self.lev[k]
+            band[inner] = self.d_band[k] * r + self.band[k]
+        d = (x[idx] - lev).astype(np.float32, copy=False)  # as the block-wide pass rounds it
+        out: np.ndarray = np.abs(d) >= band
+        return out
+
+    def mark(self, x: np.ndarray, sides: _Sides | None, sure: np.ndarray, stride: int) -> None:
+        """Give ``sides`` the side of every sample (``x >= level``; skipped if ``None``) and
+        fill ``sure`` (``|x - level| >= band`` at samples ``0, stride, 2 stride, ...``).
+
+        ``stride`` divides ``block`` and the first centre, so the checked samples sit at the
+        same places in every block and the band is formed only there.
+        """
+        n, block, c0, c_last = self.n, self.block, self.c0, self.c_last
+        rows, per_row = _BLOCKS_PER_CHUNK, block // stride
+        ramp_s = self.ramp[::stride]
+        buf = np.empty((rows, block), dtype=np.float32)
+        lim = np.empty((rows, per_row), dtype=np.float32)
+        mag = np.empty((rows, per_row), dtype=np.float32)
+        side = np.empty(rows * block, dtype=bool)
+
+        def constant(i0: int, i1: int, k: int) -> None:  # i0 is 0 or c_last, a multiple of stride
+            if i1 > i0:
+                d = (x[i0:i1] - self.lev[k]).astype(np.float32, copy=False)
+                if sides is not None:
+                    sides.add(i0, d >= 0.0)
+                sure[i0 // stride : -(-i1 // stride)] = np.abs(d[::stride]) >= self.band[k]
+
+        constant(0, c0, 0)
+        for k0 in range(0, self.lev.size - 1, rows):
+            k1 = min(self.lev.size - 1, k0 + rows)
+            i0 = c0 + k0 * block
+            m = min(n, c0 + k1 * block) - i0
+            if m <= 0:
+                break
+            r, ms = k1 - k0, -(-m // stride)
+            d, b, a = buf[:r], lim[:r], mag[:r]
+            np.multiply(self.d_lev[k0:k1, None], self.ramp, out=d)
+            d += self.lev[k0:k1, None]
+            flat = d.reshape(-1)[:m]
+            np.subtract(x[i0 : i0 + m], flat, out=flat)
+            if sides is not None:
+                sides.add(i0, np.greater_equal(flat, 0.0, out=side[:m]))
+            np.multiply(self.d_band[k0:k1, None], ramp_s, out=b)
+            b += self.band[k0:k1, None]
+            np.abs(d[:, ::stride], out=a)
+            s0 = i0 // stride
+            np.greater_equal(a.reshape(-1)[:ms], b.reshape(-1)[:ms], out=sure[s0 : s0 + ms])
+        constant(c_last, n, self.lev.size - 1)
 
 
 def edges_adaptive(
@@ -194,11 +343,27 @@ def edges_adaptive(
         return np.empty(0), np.empty(0)
     centres = block // 2 + block * np.arange(level.size)
     silent_knot = np.isnan(half_band)
-    above = np.empty(n, dtype=bool)
-    reach = np.empty(n, dtype=bool)
-    _mark(x, level, np.where(silent_knot, 0.0, half_band), block, centres, above, reach)
-    code = above.view(np.int8)
-    if silent_knot.any():
-        code = code.copy()
+    ramps = _Ramps(n, level, np.where(silent_knot, 0.0, half_band), block, centres)
+    stride = math.gcd(_STRIDE, block, block // 2)
+    silent = bool(silent_knot.any())
+    sides = _Sides(n, keep=silent)
+    sure = np.empty(-(-n // stride), dtype=bool)
+    ramps.mark(x, sides, sure, stride)
+    if sides.above is not None:  # silent samples: a third code, runs from the codes
+        code = sides.above.view(np.int8).copy()
         np.putmask(code, _silent_samples(n, silent_knot, centres), 2)
-    return _edges_from_runs(x, code, reach, bool(above[0]), lambda j: np.interp(j.astype(np.float64), centres, level))
+        starts = np.concatenate(([0], np.flatnonzero(code[1:] != code[:-1]) + 1))
+        run_code = code[starts]
+    else:
+        starts, run_code = sides.runs()
+
+    def reach_all() -> np.ndarray:
+        every = np.empty(n, dtype=bool)
+        ramps.mark(x, None, every, 1)
+        return every
+
+    return _edges_from_runs(
+        x, starts, run_code, bool(sides.first),
+        lambda j: np.interp(j.astype(np.float64), centres, level),
+        sure, stride, lambda idx: ramps.reach_at(x, idx), reach_all,
+    )

@@ -94,12 +94,21 @@ class Interference:
     error_deg_s: float
 
 
-#: Samples per chunk of the prefix sums (float64 temporaries of 2 MiB, not a copy of the trace).
+#: Samples per chunk of the prefix sums (the chunk stays in cache; no copy of the trace).
 _CHUNK = 1 << 18
 
 
 def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
-    """``sum(x[:i_k])`` in float64 for sorted sample indices ``i``, chunk by chunk."""
+    """``sum(x[:i_k])`` for sorted sample indices ``i``, chunk by chunk, accumulated in float64.
+
+    The sum over each stretch between two indices (a pitch) is formed in the trace's
+    own precision - numpy's pairwise sum, relative error about ``log2(L) 2^-24`` of
+    the stretch's absolute sum for float32 - and the stretches are accumulated in
+    float64, so the error of a pitch mean does not grow along the record: at most
+    1.2e-7 V on a 60-sample pitch of a 2.5 V pickup (measured 1e-7 V; 4e-7 samples,
+    4 ps, of edge time at its slope), against edge-timing noise of 1e-2 samples from
+    2 mV of noise. Summing float32 without widening each sample is 1.7x faster.
+    """
     out = np.empty(i.size)
     base = 0.0
     n = x.size
@@ -109,9 +118,9 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
         blk = x[a : a + _CHUNK]
         if hi > lo:
             pts = np.concatenate(([0], i[lo:hi] - a))
-            sums = np.add.reduceat(blk, pts, dtype=np.float64)
+            sums = np.add.reduceat(blk, pts)
             sums[:-1][pts[1:] <= pts[:-1]] = 0.0  # reduceat gives blk[p] for an empty slice
-            cs = np.cumsum(sums)
+            cs = np.cumsum(sums, dtype=np.float64)
             out[lo:hi] = base + cs[:-1]
             base += float(cs[-1])
         else:
@@ -119,18 +128,24 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
     return out
 
 
-def _integral_at(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """``int_0^e x_lin(s) ds`` at fractional sample positions ``e`` (linear interpolant), V*samples."""
+def _integral_at(
+    x: np.ndarray, edges: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``int_0^e x_lin(s) ds`` at fractional sample positions ``e`` (linear interpolant), V*samples.
+
+    Also returns the sample ``i`` below each position and ``x[i]``, ``x[i + 1]``
+    (float64), which the re-timing's first step uses again.
+    """
     n = x.size
     e = np.clip(edges, 0.0, n - 1.0)
-    i = np.minimum(np.floor(e).astype(np.int64), n - 2)
+    i = np.minimum(e.astype(np.int64), n - 2)  # e >= 0: truncation is the floor
     f = e - i
     prefix = _prefix_at(x, i)
-    x0 = x[i].astype(np.float64)
-    x1 = x[i + 1].astype(np.float64)
+    x0 = x.take(i).astype(np.float64)
+    x1 = x.take(i + 1).astype(np.float64)
     trap = prefix - 0.5 * float(x[0]) + 0.5 * x0  # trapezoid integral up to sample i
     out: np.ndarray = trap + f * x0 + 0.5 * f * f * (x1 - x0)
-    return out
+    return out, i, x0, x1
 
 
 def pitch_means(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -148,7 +163,7 @@ def pitch_means(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
     ndarray, shape (K,)
         Mean of the linear interpolant of ``x`` over ``[edges[k], edges[k + 1]]``.
     """
-    integ = _integral_at(x, edges)
+    integ = _integral_at(x, edges)[0]
     width = np.diff(edges)
     with np.errstate(divide="ignore", invalid="ignore"):
         means = np.diff(integ) / width
@@ -235,9 +250,9 @@ def retime_edges(
     slope : float
         Median slope of the high-passed signal at the crossings, V per sample.
     """
-    integ = _integral_at(x, edges)
+    integ, i, x0, x1 = _integral_at(x, edges)
     bad = _spikes(np.diff(integ) / np.maximum(np.diff(edges), 1e-12))
-    out, means, slope = _retime_once(x, edges, integ, bad, repaired)
+    out, means, slope = _retime_once(x, edges, integ, bad, repaired, (i, x0, x1))
     # second pass: the windows of the first started at the trigger's edges, which the hum
     # itself had moved; that shift (hum times its derivative) would leave a tone at twice
     # the mains frequency. The integrals move by the short stretches between old and new
@@ -280,30 +295,38 @@ def _integral_between(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 def _retime_once(
-    x: np.ndarray, edges: np.ndarray, integ: np.ndarray, bad: np.ndarray, repaired: np.ndarray
+    x: np.ndarray, edges: np.ndarray, integ: np.ndarray, bad: np.ndarray, repaired: np.ndarray,
+    bracket: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float]:
+    """One re-timing pass; ``bracket`` is the sample below each edge and the two samples
+    around it (from :func:`_integral_at`), when the edges are those the integrals were taken at."""
     width = np.diff(edges)
     means = _despike(np.diff(integ) / np.maximum(width, 1e-12), bad)
     sharp = means.copy()
     if means.size >= 3:  # undo the pitch average's curvature term: s = L - P^2 s'' / 24
         sharp[1:-1] -= (means[:-2] - 2 * means[1:-1] + means[2:]) / 24.0
     level, dlevel = _level_at_edges(sharp, edges)
-    use = np.flatnonzero(~repaired)
+    use: np.ndarray | slice = np.flatnonzero(~repaired) if repaired.any() else slice(None)
     e = edges[use]
     lev0, dlev = level[use], dlevel[use]
     pos = e.copy()
-    inside = np.zeros(use.size, dtype=bool)
-    step = np.ones(use.size)
+    inside = np.zeros(e.size, dtype=bool)
+    step = np.ones(e.size)
     top = x.size - 2
     reach = min(float(SEARCH_SAMPLES), 0.25 * float(np.median(width[::8])))
     todo: np.ndarray | slice = slice(None)  # the first step takes every edge: no gathers
     for _ in range(_SECANT_STEPS):
         # the sample bracket of the current estimate; linear root of x - level in it
         p = pos[todo]
-        j = np.clip(np.floor(p).astype(np.int64), 0, top)
+        if bracket is not None:  # the first step: the brackets of the edges themselves
+            j, xj, xj1 = (b[use] for b in bracket)
+            bracket = None
+        else:
+            j = np.clip(np.floor(p).astype(np.int64), 0, top)
+            xj, xj1 = x.take(j), x.take(j + 1)
         lj = lev0[todo] + dlev[todo] * (j - e[todo])
-        y0 = x[j] - lj
-        st = x[j + 1] - (lj + dlev[todo]) - y0
+        y0 = xj - lj
+        st = xj1 - (lj + dlev[todo]) - y0
         rise = st > 0
         frac = np.where(rise, -y0 / np.where(rise, st, 1.0), 0.5)
         hit = rise & (frac >= 0.0) & (frac <= 1.0)
@@ -315,7 +338,10 @@ def _retime_once(
             break
     ok = inside & (np.abs(pos - e) <= reach)
     out = edges.copy()
-    out[use[ok]] = pos[ok]
+    if isinstance(use, slice):
+        out[ok] = pos[ok]
+    else:
+        out[use[ok]] = pos[ok]
     slope = float(np.median(step[ok][::8])) if ok.any() else math.nan
     # keep the order (a re-timed edge never passes a neighbour)
     if out.size > 1 and np.any(np.diff(out) <= 0):
@@ -363,10 +389,6 @@ def mains_interference(
     mid_s = 0.5 * (edges[:-1] + edges[1:]) / fs
     span_s = float(edges[-1] - edges[0]) / fs
     pulse_rate = k / span_s
-    u = (mid_s - mid_s[0]) / (mid_s[-1] - mid_s[0])
-    weight = np.sin(np.pi * u) ** 2
-    dev = (means - np.average(means, weights=weight)) * weight
-    norm = 2.0 / float(weight.sum())
     deg_s = 360.0 / pulses_per_rev * pulse_rate
     slope = slope_v_per_sample * fs
     # no line can exceed sqrt(2) x the RMS of the means (Parseval): when even that bound,
@@ -377,6 +399,10 @@ def mains_interference(
     bound = deg_s * 2 * math.pi * top * math.sqrt(2) * rms * _gain(top / pulse_rate, filtered) / slope
     if bound < MAINS_FLAG_DEG_S:
         return Interference(mains_hz=math.nan, hum_v=math.sqrt(2) * rms, error_deg_s=bound)
+    u = (mid_s - mid_s[0]) / (mid_s[-1] - mid_s[0])
+    weight = np.sin(np.pi * u) ** 2
+    dev = (means - np.average(means, weights=weight)) * weight
+    norm = 2.0 / float(weight.sum())
     best: Interference | None = None
     for base in _MAINS_HZ:
         phase = (2 * np.pi * base) * mid_s

@@ -100,3 +100,35 @@ def test_wiggles_inside_the_band_give_no_edge():
     x = 2.5 + 0.4 * np.sin(np.arange(1000) * 0.3)
     assert edges_fixed(x, 2.5, 0.5)[0].size == 0
     assert edges_fixed(x[:1], 2.5, 0.5)[0].size == 0
+
+
+@pytest.mark.parametrize(("block", "noise", "seed"), [(512, 0.3, 0), (1000, 0.9, 1), (1024, 2.0, 2),
+                                                      (64, 4.0, 3)])
+def test_band_checked_at_every_fourth_sample_first_matches_the_state_machine(block, noise, seed):
+    """Blocks that are multiples of 4 take the strided band check; chatter near the level is
+    checked sample by sample (a little noise) or in one more pass (mostly noise)."""
+    rng = np.random.default_rng(200 + seed)
+    n = 40_000
+    x = (noisy_pulses(rng, n, noise=noise) + np.linspace(0.0, 1.5, n)).astype(np.float32)
+    nk = -(-n // block)
+    level = 2.5 + 0.75 + 0.2 * rng.standard_normal(nk)
+    band = rng.uniform(0.3, 1.2, nk)
+    centres = block // 2 + block * np.arange(nk)
+    i = np.arange(n)
+    ref = state_machine(x, np.interp(i, centres, level), np.interp(i, centres, band), np.zeros(n, bool))
+    rises, falls = edges_adaptive(x, level, band, block)
+    assert rises.size == ref[0].size > 50
+    assert_allclose(rises, ref[0], rtol=0, atol=1e-4)
+    assert_allclose(falls, ref[1], rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("noise", [0.4, 3.0])
+def test_fixed_level_with_chatter_matches_the_state_machine(noise):
+    rng = np.random.default_rng(7)
+    x = noisy_pulses(rng, 50_000, noise=noise).astype(np.float32)
+    n = x.size
+    ref = state_machine(x, np.full(n, 2.5), np.full(n, 0.6), np.zeros(n, dtype=bool))
+    rises, falls = edges_fixed(x, 2.5, 0.6)
+    assert rises.size == ref[0].size > 100
+    assert_allclose(rises, ref[0], rtol=0, atol=1e-6)
+    assert_allclose(falls, ref[1], rtol=0, atol=1e-6)
