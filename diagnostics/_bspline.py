@@ -183,7 +183,14 @@ def quintic_pieces(coeffs: np.ndarray) -> np.ndarray:
         padded = np.concatenate((c[3:0:-1], c, c[-2:-5:-1]))
     else:
         padded = c[_mirror_index(np.arange(-3, n + 3), n)]
-    return np.stack([np.correlate(padded, _WEIGHTS[:, p], "valid") for p in range(5, -1, -1)])
+    # six-tap correlations as sums of shifted copies (np.correlate calls a dot product per point)
+    out = np.empty((6, n + 1))
+    for row, p in zip(out, range(5, -1, -1), strict=True):
+        np.multiply(padded[: n + 1], _WEIGHTS[0, p], out=row)
+        for m in range(1, 6):
+            if _WEIGHTS[m, p] != 0.0:
+                row += _WEIGHTS[m, p] * padded[m : m + n + 1]
+    return out
 
 
 def quintic_evaluate(coeffs: np.ndarray, x: np.ndarray, pieces: np.ndarray | None = None) -> np.ndarray:

@@ -68,13 +68,18 @@ _ReachAt = Callable[[np.ndarray], np.ndarray]
 class _Sides:
     """The run starts (changes of side of the level), gathered chunk by chunk in sample order.
 
-    With ``keep`` the side of every sample is kept too (``above``), for the silent
-    samples to be marked on it afterwards.
+    With each start ``s`` the samples ``x[s - 1]`` and ``x[s]`` around it are kept, taken
+    while the chunk is in cache (the crossing of the level lies between them). With
+    ``keep`` the side of every sample is kept instead (``above``), for the silent samples
+    to be marked on it afterwards.
     """
 
-    def __init__(self, n: int, *, keep: bool) -> None:
+    def __init__(self, x: np.ndarray, *, keep: bool) -> None:
+        self.x = x
         self.pieces: list[np.ndarray] = [np.zeros(1, dtype=np.int64)]
-        self.above = np.empty(n, dtype=bool) if keep else None
+        self.before: list[np.ndarray] = [x[:1]]
+        self.after: list[np.ndarray] = [x[:1]]
+        self.above = np.empty(x.size, dtype=bool) if keep else None
         self.first: bool | None = None
         self._last: bool | None = None
 
@@ -89,22 +94,32 @@ class _Sides:
             self.first = bool(side[0])
         elif bool(side[0]) != self._last:
             self.pieces.append(np.array([i0], dtype=np.int64))
+            self.before.append(self.x[i0 - 1 : i0])
+            self.after.append(self.x[i0 : i0 + 1])
         change = np.flatnonzero(side[1:] != side[:-1])
         if change.size:
+            xc = self.x[i0 : i0 + side.size]
             self.pieces.append(change + (i0 + 1))
+            self.before.append(xc.take(change))
+            self.after.append(xc.take(change + 1))
         self._last = bool(side[-1])
 
-    def runs(self) -> tuple[np.ndarray, np.ndarray]:
-        """Start of each run and its side (int8: 0 below, 1 at or above the level)."""
+    def runs(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """Start of each run, its side (int8: 0 below, 1 at or above the level), the samples
+        before and at each start (``None`` with ``keep``: runs from the codes then)."""
         starts = np.concatenate(self.pieces)
-        code = ((int(bool(self.first)) + np.arange(starts.size)) & 1).astype(np.int8)
-        return starts, code
+        code = np.empty(starts.size, dtype=np.int8)  # runs alternate sides
+        code[0::2] = int(bool(self.first))
+        code[1::2] = 1 - int(bool(self.first))
+        return starts, code, (np.concatenate(self.before), np.concatenate(self.after))
 
 
-def _crossings(x: np.ndarray, j: np.ndarray, level: np.ndarray | float) -> np.ndarray:
-    """Interpolated crossing of ``level`` between samples ``j`` and ``j + 1`` (clipped to them), samples."""
-    x0 = x.take(j).astype(np.float64)
-    x1 = x.take(j + 1).astype(np.float64)
+def _crossings(
+    x0: np.ndarray, x1: np.ndarray, j: np.ndarray, level: np.ndarray | float
+) -> np.ndarray:
+    """Interpolated crossing of ``level`` between samples ``j`` and ``j + 1`` (values ``x0``,
+    ``x1``; clipped to them), samples."""
+    x0 = x0.astype(np.float64)
     step = x1 - x0
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = np.where(step != 0.0, (level - x0) / step, 0.5)
@@ -145,14 +160,16 @@ def _decisive(
 
 
 def _edges_from_runs(
-    x: np.ndarray, starts: np.ndarray, run_code: np.ndarray, first_high: bool,
+    x: np.ndarray, starts: np.ndarray, run_code: np.ndarray,
+    around: tuple[np.ndarray, np.ndarray] | None, first_high: bool,
     level_at: Callable[[np.ndarray], np.ndarray | float],
     sure: np.ndarray, stride: int, reach_at: _ReachAt, reach_all: Callable[[], np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rises and the falls ending them (``nan`` if none) from the run decomposition.
 
     ``starts`` and ``run_code`` are the first sample and the side of each run (0 below
-    the level, 1 at or above it, 2 silent); ``first_high`` is the initial state (the
+    the level, 1 at or above it, 2 silent), ``around`` the samples before and at each
+    start (``None``: taken from ``x``); ``first_high`` is the initial state (the
     side of the first sample, silent or not); ``level_at(j)`` gives the level at samples
     ``j``. The band: ``sure[m]`` marks whether sample ``m * stride`` lies beyond its band
     edge, ``reach_at(idx)`` the same at any samples, ``reach_all()`` at every sample.
@@ -163,12 +180,17 @@ def _edges_from_runs(
     after_silent = np.zeros(starts.size, dtype=bool)
     after_silent[1:] = run_code[:-1] == 2
     keep = decisive & (run_code != 2)
-    s, high, cut = starts[keep], run_code[keep] == 1, after_silent[keep]
+    at = np.flatnonzero(keep)
+    high = run_code[at] == 1
     # repeats collapse; the initial state is the side of the first sample
-    change = high != np.concatenate(([first_high], high[:-1]))
-    s, high, cut = s[change], high[change], cut[change]
+    at = at[high != np.concatenate(([first_high], high[:-1]))]
+    s, high, cut = starts[at], run_code[at] == 1, after_silent[at]
     j = np.maximum(s - 1, 0)
-    instants = np.where(cut, s.astype(np.float64), _crossings(x, j, level_at(j)))
+    if around is None:
+        x0, x1 = x.take(j), x.take(j + 1)
+    else:
+        x0, x1 = around[0].take(at), around[1].take(at)
+    instants = np.where(cut, s.astype(np.float64), _crossings(x0, x1, j, level_at(j)))
     rise_at = np.flatnonzero(high)
     falls = np.full(rise_at.size, np.nan)
     follows = rise_at + 1 < instants.size
@@ -200,7 +222,7 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
     if n < 2:
         return np.empty(0), np.empty(0)
     hi, lo = level + half_band, level - half_band
-    sides = _Sides(n, keep=False)
+    sides = _Sides(x, keep=False)
     sure = np.empty(-(-n // _STRIDE), dtype=bool)
     side = np.empty(min(n, _CHUNK), dtype=bool)
     for i0 in range(0, n, _CHUNK):  # a chunk at a time: its samples stay in cache
@@ -222,8 +244,8 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
         out: np.ndarray = (x >= hi) | (x <= lo)
         return out
 
-    starts, run_code = sides.runs()
-    return _edges_from_runs(x, starts, run_code, bool(sides.first), lambda j: float(level),
+    starts, run_code, around = sides.runs()
+    return _edges_from_runs(x, starts, run_code, around, bool(sides.first), lambda j: float(level),
                             sure, _STRIDE, reach_at, reach_all)
 
 
@@ -346,16 +368,17 @@ def edges_adaptive(
     ramps = _Ramps(n, level, np.where(silent_knot, 0.0, half_band), block, centres)
     stride = math.gcd(_STRIDE, block, block // 2)
     silent = bool(silent_knot.any())
-    sides = _Sides(n, keep=silent)
+    sides = _Sides(x, keep=silent)
     sure = np.empty(-(-n // stride), dtype=bool)
     ramps.mark(x, sides, sure, stride)
+    around: tuple[np.ndarray, np.ndarray] | None = None
     if sides.above is not None:  # silent samples: a third code, runs from the codes
         code = sides.above.view(np.int8).copy()
         np.putmask(code, _silent_samples(n, silent_knot, centres), 2)
         starts = np.concatenate(([0], np.flatnonzero(code[1:] != code[:-1]) + 1))
         run_code = code[starts]
     else:
-        starts, run_code = sides.runs()
+        starts, run_code, around = sides.runs()
 
     def reach_all() -> np.ndarray:
         every = np.empty(n, dtype=bool)
@@ -363,7 +386,7 @@ def edges_adaptive(
         return every
 
     return _edges_from_runs(
-        x, starts, run_code, bool(sides.first),
+        x, starts, run_code, around, bool(sides.first),
         lambda j: np.interp(j.astype(np.float64), centres, level),
         sure, stride, lambda idx: ramps.reach_at(x, idx), reach_all,
     )

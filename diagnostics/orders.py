@@ -244,7 +244,10 @@ def mean_angle_map(
     d = DECIMATION if t.size >= 64 * DECIMATION else 1
     nb = t.size // d
     centres = (d - 1) / 2.0 + d * np.arange(nb, dtype=np.float64)
-    tb = t[: nb * d].reshape(nb, d).mean(axis=1)  # means of D edges: a boxcar, nulls at m / D
+    tb = t[0 : nb * d : d].copy()  # means of D edges: a boxcar, nulls at m / D
+    for i in range(1, d):  # summed in order, as np.mean would
+        tb += t[i : nb * d : d]
+    tb /= d
     k = nb - 1
     line = tb[0] + (tb[-1] - tb[0]) * (np.arange(nb) / k)
     y = tb - line

@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from diagnostics._order_stats import median
 from diagnostics.errors import NotTurningError
 
 __all__ = [
@@ -80,7 +81,7 @@ def period_scatter(times_s: np.ndarray, repaired: np.ndarray) -> float:
     if np.count_nonzero(pair) < 2:
         return math.nan
     a, b = periods[:-1][pair], periods[1:][pair]
-    return float(np.median(np.abs(b / a - 1.0)))
+    return median(np.abs(b / a - 1.0))
 
 
 def check_turning(

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from diagnostics._order_stats import median
+
 __all__ = [
     "MAINS_FLAG_DEG_S",
     "SEARCH_SAMPLES",
@@ -186,7 +188,7 @@ def _spikes(means: np.ndarray) -> np.ndarray:
         return np.empty(0, dtype=np.int64)
     resid = means - _prediction(means)
     inner = resid[2:-2:4] if resid.size > 400 else resid[2:-2]  # a robust scale: a subsample does
-    sigma = 1.4826 * float(np.median(np.abs(inner - np.median(inner))))
+    sigma = 1.4826 * median(np.abs(inner - median(inner)))
     limit = _OUTLIER_SIGMA * sigma + 1e-9 * (float(np.max(np.abs(means))) + 1e-30)
     # a jump also spoils the predictions of its neighbours (weight 4/6, 1/6): keep only
     # the local maxima of |resid| over +-2 pitches, whose neighbours are clean
@@ -260,7 +262,7 @@ def retime_edges(
     # Its error is about shift x (change of the level per pitch / slope) / pitch, in
     # samples; below 1e-4 samples (1 ns at 102.4 kHz) the second pass is skipped.
     shift = float(np.max(np.abs(out - edges)))
-    pitch = float(np.median(np.diff(edges)[::8]))
+    pitch = median(np.diff(edges)[::8])
     dlevel = float(np.sqrt(np.mean(np.diff(means) ** 2))) if means.size > 1 else 0.0
     if not (slope > 0) or shift * dlevel / slope < 1e-4 * pitch:
         return out, means, slope
@@ -313,7 +315,7 @@ def _retime_once(
     inside = np.zeros(e.size, dtype=bool)
     step = np.ones(e.size)
     top = x.size - 2
-    reach = min(float(SEARCH_SAMPLES), 0.25 * float(np.median(width[::8])))
+    reach = min(float(SEARCH_SAMPLES), 0.25 * median(width[::8]))
     todo: np.ndarray | slice = slice(None)  # the first step takes every edge: no gathers
     for _ in range(_SECANT_STEPS):
         # the sample bracket of the current estimate; linear root of x - level in it
@@ -342,7 +344,7 @@ def _retime_once(
         out[ok] = pos[ok]
     else:
         out[use[ok]] = pos[ok]
-    slope = float(np.median(step[ok][::8])) if ok.any() else math.nan
+    slope = median(step[ok][::8]) if ok.any() else math.nan
     # keep the order (a re-timed edge never passes a neighbour)
     if out.size > 1 and np.any(np.diff(out) <= 0):
         return edges, means, slope
@@ -486,9 +488,9 @@ def clean_edges(
         hi = x[np.clip(np.rint(edges[:-1] + 0.25 * period).astype(np.int64), 0, top)]
         lo = x[np.clip(np.rint(edges[:-1] + 0.75 * period).astype(np.int64), 0, top)]
         hi64, lo64 = hi.astype(np.float64), lo.astype(np.float64)
-        means = _despike(0.5 * ((hi64 - np.median(hi64[::4])) + (lo64 - np.median(lo64[::4]))))
+        means = _despike(0.5 * ((hi64 - median(hi64[::4])) + (lo64 - median(lo64[::4]))))
         i = np.clip(np.floor(edges[~repaired]).astype(np.int64), 0, x.size - 2)
-        slope = float(np.median(x[i[::8] + 1].astype(np.float64) - x[i[::8]]))
+        slope = median(x[i[::8] + 1].astype(np.float64) - x[i[::8]])
     return edges, mains_interference(
         means, edges, sample_rate_hz, slope, pulses_per_rev, filtered=filtered
     )

@@ -31,6 +31,7 @@ import numpy as np
 
 from diagnostics import hysteresis, prefilter
 from diagnostics._local_fits import lagrange_cubic, running_mean
+from diagnostics._order_stats import median, row_medians
 from diagnostics.errors import InvalidTraceError, NoPulsesError
 from diagnostics.plausibility import check_turning
 from diagnostics.readers import Trace
@@ -170,7 +171,7 @@ def _edges(
         half_band = np.full(level.size, 0.5 * float(sensor.hysteresis_v))
     else:
         half_band = 0.5 * sensor.hysteresis_fraction * p2p
-    ref = float(np.median(p2p))
+    ref = median(p2p)
     silent = (p2p <= sensor.min_amplitude_fraction * ref) | (p2p <= 0)
     half_band = np.where(silent, np.nan, half_band)
     rises, falls = hysteresis.edges_adaptive(x, level, half_band, block)
@@ -181,12 +182,12 @@ def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:
     """Piecewise-constant running median: the median of each chunk of ``chunk`` values."""
     n = values.size
     if n <= 2 * chunk:
-        return np.full(n, np.median(values)) if n else values.copy()
+        return np.full(n, median(values)) if n else values.copy()
     nfull = n // chunk
-    med = np.median(values[: nfull * chunk].reshape(nfull, chunk), axis=1)
+    med = row_medians(values[: nfull * chunk].reshape(nfull, chunk))
     out = np.repeat(med, chunk)
     if out.size < n:
-        tail = np.median(values[nfull * chunk - chunk :])
+        tail = median(values[nfull * chunk - chunk :])
         out = np.concatenate([out, np.full(n - out.size, tail)])
     return out
 

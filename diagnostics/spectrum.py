@@ -192,9 +192,11 @@ def _dft_at(rows: np.ndarray, omega: np.ndarray, n: int | None = None) -> np.nda
         re, im = both[:, : omega.size], both[:, omega.size :]
     else:
         # einsum's own loops, not BLAS: a threaded BLAS waking up on a loaded machine costs
-        # more than this whole product
-        re = np.einsum("bm,mk->bk", padded, np.cos(phase), optimize=False)
-        im = np.einsum("bm,mk->bk", padded, np.sin(phase), optimize=False)
+        # more than this whole product; one product against the cos and sin rows (contiguous
+        # along the block, so each entry is one dot product)
+        both = np.einsum("bm,km->bk", padded, np.concatenate((np.cos(phase.T), np.sin(phase.T))),
+                         optimize=False)
+        re, im = both[:, : omega.size], both[:, omega.size :]
     partial = (re - 1j * im).reshape(n_rows, n_blocks, omega.size)
     outer = np.exp(-1j * np.outer(np.arange(n_blocks, dtype=np.float64) * block, omega))
     result: np.ndarray = np.einsum("rbk,bk->rk", partial, outer)

@@ -55,6 +55,7 @@ import math
 import numpy as np
 
 from diagnostics._local_fits import running_mean
+from diagnostics._order_stats import median
 
 __all__ = ["edge_duration", "refine_rises"]
 
@@ -158,7 +159,7 @@ def refine_rises(
     ok = np.isfinite(diff)
     if not ok.any():
         return out
-    shift = float(np.median(diff[ok]))
+    shift = median(diff[ok])
     keep = ok & (np.abs(diff - shift) < 0.5)
     out[idx[keep]] = centre[keep] - shift
     return out
