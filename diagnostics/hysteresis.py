@@ -47,10 +47,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
-__all__ = ["edges_adaptive", "edges_fixed"]
+__all__ = ["RiseSamples", "edges_adaptive", "edges_fixed"]
 
 #: Blocks whose interpolated level is formed at once (bounds the temporary memory).
 _BLOCKS_PER_CHUNK = 64
@@ -65,21 +67,46 @@ _CHECK_ALL_FRACTION = 1.0 / 16.0
 _ReachAt = Callable[[np.ndarray], np.ndarray]
 
 
+@dataclass(frozen=True)
+class RiseSamples:
+    """What the trigger's pass saw around each rising edge, for the comb's pitch integrals.
+
+    For rise ``r`` at instant ``e_r`` (samples) let ``i_r = min(floor(e_r), n - 2)``
+    (``e_r`` clipped to ``[0, n - 1]``): ``prefix[r] = sum(x[:i_r])`` (``nan`` where not
+    known), ``below[r] = x[i_r]``, ``above[r] = x[i_r + 1]``.
+
+    Parameters
+    ----------
+    prefix : ndarray of float64, shape (R,)
+        V*samples; the sum over each stretch between two rising run starts is formed
+        in the trace's precision, the stretches accumulated in float64.
+    below, above : ndarray of float64, shape (R,)
+        V.
+    """
+
+    prefix: np.ndarray
+    below: np.ndarray
+    above: np.ndarray
+
+
 class _Sides:
     """The run starts (changes of side of the level), gathered chunk by chunk in sample order.
 
     With each start ``s`` the samples ``x[s - 1]`` and ``x[s]`` around it are kept, taken
-    while the chunk is in cache (the crossing of the level lies between them). With
+    while the chunk is in cache (the crossing of the level lies between them); with
+    ``sums`` also ``sum(x[:s])`` at each start of a run at or above the level. With
     ``keep`` the side of every sample is kept instead (``above``), for the silent samples
     to be marked on it afterwards.
     """
 
-    def __init__(self, x: np.ndarray, *, keep: bool) -> None:
+    def __init__(self, x: np.ndarray, *, keep: bool, sums: bool = False) -> None:
         self.x = x
         self.pieces: list[np.ndarray] = [np.zeros(1, dtype=np.int64)]
         self.before: list[np.ndarray] = [x[:1]]
         self.after: list[np.ndarray] = [x[:1]]
         self.above = np.empty(x.size, dtype=bool) if keep else None
+        self.prefix: list[np.ndarray] | None = [] if sums and not keep else None
+        self._base = 0.0
         self.first: bool | None = None
         self._last: bool | None = None
 
@@ -90,18 +117,29 @@ class _Sides:
             if self.first is None:
                 self.first = bool(side[0])
             return
+        xc = self.x[i0 : i0 + side.size]
+        turned = self._last is not None and bool(side[0]) != self._last
         if self._last is None:
             self.first = bool(side[0])
-        elif bool(side[0]) != self._last:
+        elif turned:
             self.pieces.append(np.array([i0], dtype=np.int64))
             self.before.append(self.x[i0 - 1 : i0])
-            self.after.append(self.x[i0 : i0 + 1])
+            self.after.append(xc[:1])
         change = np.flatnonzero(side[1:] != side[:-1])
         if change.size:
-            xc = self.x[i0 : i0 + side.size]
             self.pieces.append(change + (i0 + 1))
             self.before.append(xc.take(change))
             self.after.append(xc.take(change + 1))
+        if self.prefix is not None:
+            # sums between the rising starts of this chunk (the first stretch continues
+            # the previous chunk's last one); numpy's pairwise sum in the trace's precision
+            up = change[~side.take(change)] + 1
+            cuts = np.concatenate(([0], up)) if not (turned and side[0]) else np.concatenate(([0], [0], up))
+            seg = np.add.reduceat(xc, cuts)
+            seg[:-1][cuts[1:] <= cuts[:-1]] = 0.0  # reduceat gives xc[p] for an empty stretch
+            total = np.cumsum(seg, dtype=np.float64)
+            self.prefix.append(self._base + total[:-1])
+            self._base += float(total[-1])
         self._last = bool(side[-1])
 
     def runs(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
@@ -112,6 +150,28 @@ class _Sides:
         code[0::2] = int(bool(self.first))
         code[1::2] = 1 - int(bool(self.first))
         return starts, code, (np.concatenate(self.before), np.concatenate(self.after))
+
+    def rise_samples(
+        self, rises: np.ndarray, rise_runs: np.ndarray, starts: np.ndarray,
+        around: tuple[np.ndarray, np.ndarray],
+    ) -> RiseSamples | None:
+        """:class:`RiseSamples` of the rises (instants ``rises``, runs ``rise_runs``)."""
+        if self.prefix is None:
+            return None
+        n = self.x.size
+        # rising starts are every other run start from the first true change on
+        ordinal = (rise_runs - (2 if self.first else 1)) // 2
+        at_start = np.concatenate(self.prefix)[ordinal]  # sum(x[:s])
+        s = starts[rise_runs]
+        i = np.minimum(np.clip(rises, 0.0, n - 1.0).astype(np.int64), n - 2)
+        x0 = around[0].take(rise_runs).astype(np.float64)  # x[s - 1]
+        x1 = around[1].take(rise_runs).astype(np.float64)  # x[s]
+        prefix = np.where(i == s - 1, at_start - x0, np.where(i == s, at_start, np.nan))
+        below = np.where(i == s - 1, x0, x1)
+        above = x1.copy()
+        at = np.flatnonzero(i == s)  # the crossing fell on sample s itself
+        above[at] = self.x.take(i[at] + 1)
+        return RiseSamples(prefix=prefix, below=below, above=above)
 
 
 def _crossings(
@@ -164,8 +224,8 @@ def _edges_from_runs(
     around: tuple[np.ndarray, np.ndarray] | None, first_high: bool,
     level_at: Callable[[np.ndarray], np.ndarray | float],
     sure: np.ndarray, stride: int, reach_at: _ReachAt, reach_all: Callable[[], np.ndarray],
-) -> tuple[np.ndarray, np.ndarray]:
-    """Rises and the falls ending them (``nan`` if none) from the run decomposition.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rises, the falls ending them (``nan`` if none) and the run of each rise, from the runs.
 
     ``starts`` and ``run_code`` are the first sample and the side of each run (0 below
     the level, 1 at or above it, 2 silent), ``around`` the samples before and at each
@@ -195,7 +255,7 @@ def _edges_from_runs(
     falls = np.full(rise_at.size, np.nan)
     follows = rise_at + 1 < instants.size
     falls[follows] = instants[rise_at[follows] + 1]
-    return instants[rise_at], falls
+    return instants[rise_at], falls, at[rise_at]
 
 
 def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarray, np.ndarray]:
@@ -245,8 +305,9 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
         return out
 
     starts, run_code, around = sides.runs()
-    return _edges_from_runs(x, starts, run_code, around, bool(sides.first), lambda j: float(level),
-                            sure, _STRIDE, reach_at, reach_all)
+    rises, falls, _ = _edges_from_runs(x, starts, run_code, around, bool(sides.first),
+                                       lambda j: float(level), sure, _STRIDE, reach_at, reach_all)
+    return rises, falls
 
 
 def _silent_samples(n: int, silent_knot: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -299,7 +360,7 @@ class _Ramps:
         """
         n, block, c0, c_last = self.n, self.block, self.c0, self.c_last
         rows, per_row = _BLOCKS_PER_CHUNK, block // stride
-        ramp_s = self.ramp[::stride]
+        ramp_s = np.ascontiguousarray(self.ramp[::stride])
         buf = np.empty((rows, block), dtype=np.float32)
         lim = np.empty((rows, per_row), dtype=np.float32)
         mag = np.empty((rows, per_row), dtype=np.float32)
@@ -321,13 +382,13 @@ class _Ramps:
                 break
             r, ms = k1 - k0, -(-m // stride)
             d, b, a = buf[:r], lim[:r], mag[:r]
-            np.multiply(self.d_lev[k0:k1, None], self.ramp, out=d)
+            np.einsum("i,j->ij", self.d_lev[k0:k1], self.ramp, out=d)  # as np.multiply, faster
             d += self.lev[k0:k1, None]
             flat = d.reshape(-1)[:m]
             np.subtract(x[i0 : i0 + m], flat, out=flat)
             if sides is not None:
                 sides.add(i0, np.greater_equal(flat, 0.0, out=side[:m]))
-            np.multiply(self.d_band[k0:k1, None], ramp_s, out=b)
+            np.einsum("i,j->ij", self.d_band[k0:k1], ramp_s, out=b)
             b += self.band[k0:k1, None]
             np.abs(d[:, ::stride], out=a)
             s0 = i0 // stride
@@ -335,9 +396,22 @@ class _Ramps:
         constant(c_last, n, self.lev.size - 1)
 
 
+@overload
 def edges_adaptive(
-    x: np.ndarray, level: np.ndarray, half_band: np.ndarray, block: int
-) -> tuple[np.ndarray, np.ndarray]:
+    x: np.ndarray, level: np.ndarray, half_band: np.ndarray, block: int,
+    *, samples: Literal[False] = ...,
+) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@overload
+def edges_adaptive(
+    x: np.ndarray, level: np.ndarray, half_band: np.ndarray, block: int, *, samples: Literal[True]
+) -> tuple[np.ndarray, np.ndarray, RiseSamples | None]: ...
+
+
+def edges_adaptive(
+    x: np.ndarray, level: np.ndarray, half_band: np.ndarray, block: int, *, samples: bool = False
+) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, RiseSamples | None]:
     """As :func:`edges_fixed` with a level and band given per block of ``block`` samples.
 
     Parameters
@@ -354,21 +428,26 @@ def edges_adaptive(
         samples it governs (those between its centre and its neighbours').
     block : int
         Block length, samples.
+    samples : bool
+        Also return the :class:`RiseSamples` of the rises, taken in the same pass
+        (``None`` when the trace has silent blocks).
 
     Returns
     -------
     rises, falls : ndarray of float
         As for :func:`edges_fixed`, samples.
+    rise_samples : RiseSamples or None
+        With ``samples`` only.
     """
     n = x.size
     if n < 2:
-        return np.empty(0), np.empty(0)
+        return (np.empty(0), np.empty(0), None) if samples else (np.empty(0), np.empty(0))
     centres = block // 2 + block * np.arange(level.size)
     silent_knot = np.isnan(half_band)
     ramps = _Ramps(n, level, np.where(silent_knot, 0.0, half_band), block, centres)
     stride = math.gcd(_STRIDE, block, block // 2)
     silent = bool(silent_knot.any())
-    sides = _Sides(x, keep=silent)
+    sides = _Sides(x, keep=silent, sums=samples)
     sure = np.empty(-(-n // stride), dtype=bool)
     ramps.mark(x, sides, sure, stride)
     around: tuple[np.ndarray, np.ndarray] | None = None
@@ -385,8 +464,12 @@ def edges_adaptive(
         ramps.mark(x, None, every, 1)
         return every
 
-    return _edges_from_runs(
+    rises, falls, rise_runs = _edges_from_runs(
         x, starts, run_code, around, bool(sides.first),
         lambda j: np.interp(j.astype(np.float64), centres, level),
         sure, stride, lambda idx: ramps.reach_at(x, idx), reach_all,
     )
+    if not samples:
+        return rises, falls
+    seen = None if around is None else sides.rise_samples(rises, rise_runs, starts, around)
+    return rises, falls, seen

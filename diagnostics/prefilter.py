@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from diagnostics._order_stats import median
+from diagnostics.hysteresis import RiseSamples
 
 __all__ = [
     "MAINS_FLAG_DEG_S",
@@ -130,21 +131,40 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Edges whose pitch sums the trigger did not see (re-inserted ones) summed one by one, at most.
+_LOCAL_SUMS = 512
+
+
 def _integral_at(
-    x: np.ndarray, edges: np.ndarray
+    x: np.ndarray, edges: np.ndarray, seen: RiseSamples | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``int_0^e x_lin(s) ds`` at fractional sample positions ``e`` (linear interpolant), V*samples.
 
     Also returns the sample ``i`` below each position and ``x[i]``, ``x[i + 1]``
-    (float64), which the re-timing's first step uses again.
+    (float64), which the re-timing's first step uses again. ``seen`` gives the sums and
+    samples the trigger took at these edges in its own pass over the trace
+    (:class:`~diagnostics.hysteresis.RiseSamples`, ``nan`` where it did not: those are
+    summed from the edge before); without it, or with many edges unseen, one chunked
+    pass of prefix sums over the trace.
     """
     n = x.size
     e = np.clip(edges, 0.0, n - 1.0)
     i = np.minimum(e.astype(np.int64), n - 2)  # e >= 0: truncation is the floor
     f = e - i
-    prefix = _prefix_at(x, i)
-    x0 = x.take(i).astype(np.float64)
-    x1 = x.take(i + 1).astype(np.float64)
+    missing = np.flatnonzero(np.isnan(seen.prefix)) if seen is not None else None
+    if seen is None or missing is None or seen.prefix.size != e.size or missing.size > _LOCAL_SUMS:
+        prefix = _prefix_at(x, i)
+        x0 = x.take(i).astype(np.float64)
+        x1 = x.take(i + 1).astype(np.float64)
+    else:
+        prefix, x0, x1 = seen.prefix, seen.below, seen.above
+        if missing.size:
+            prefix, x0, x1 = prefix.copy(), x0.copy(), x1.copy()
+            for k in missing.tolist():  # in order: the edge before is known by then
+                start, before = (0, 0.0) if k == 0 else (int(i[k - 1]), float(prefix[k - 1]))
+                prefix[k] = before + float(np.add.reduce(x[start : i[k]]))
+            x0[missing] = x.take(i[missing])
+            x1[missing] = x.take(i[missing] + 1)
     trap = prefix - 0.5 * float(x[0]) + 0.5 * x0  # trapezoid integral up to sample i
     out: np.ndarray = trap + f * x0 + 0.5 * f * f * (x1 - x0)
     return out, i, x0, x1
@@ -230,7 +250,7 @@ def _level_at_edges(means: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, n
 
 
 def retime_edges(
-    x: np.ndarray, edges: np.ndarray, repaired: np.ndarray
+    x: np.ndarray, edges: np.ndarray, repaired: np.ndarray, *, seen: RiseSamples | None = None
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Re-time rising edges at the crossings of the signal high-passed by the pitch comb.
 
@@ -242,6 +262,8 @@ def retime_edges(
         Clean rising-edge instants from the trigger, samples (fractional).
     repaired : ndarray of bool, shape (K + 1,)
         Re-inserted edges; they are left as they are.
+    seen : RiseSamples, optional
+        The trigger's sums and samples at these edges (saves a pass over the trace).
 
     Returns
     -------
@@ -252,7 +274,7 @@ def retime_edges(
     slope : float
         Median slope of the high-passed signal at the crossings, V per sample.
     """
-    integ, i, x0, x1 = _integral_at(x, edges)
+    integ, i, x0, x1 = _integral_at(x, edges, seen)
     bad = _spikes(np.diff(integ) / np.maximum(np.diff(edges), 1e-12))
     out, means, slope = _retime_once(x, edges, integ, bad, repaired, (i, x0, x1))
     # second pass: the windows of the first started at the trigger's edges, which the hum
@@ -443,6 +465,7 @@ def clean_edges(
     pulses_per_rev: int,
     *,
     retime: bool,
+    seen: RiseSamples | None = None,
 ) -> tuple[np.ndarray, Interference | None]:
     """Re-time a pickup's edges (``retime``) and measure the mains content left.
 
@@ -464,6 +487,8 @@ def clean_edges(
         are only measured: the hum is read from the middle of the high and the
         low part of each pulse (a quarter and three quarters of a period after
         its rise), where a square wave is flat.
+    seen : RiseSamples, optional
+        The trigger's sums and samples at ``edges`` (:func:`retime_edges`).
 
     Returns
     -------
@@ -476,7 +501,7 @@ def clean_edges(
     filtered = False
     if retime:
         found = ~repaired
-        new_edges, means, slope = retime_edges(x, edges, repaired)
+        new_edges, means, slope = retime_edges(x, edges, repaired, seen=seen)
         # the estimate may count on the comb only where it re-timed (nearly) every edge
         filtered = bool(np.mean(new_edges[found] != edges[found]) >= 0.99)
         edges = new_edges

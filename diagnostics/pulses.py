@@ -103,19 +103,10 @@ class PulseTrain:
 
 def _block_extrema(x: np.ndarray, block: int) -> tuple[np.ndarray, np.ndarray]:
     """Minimum and maximum of each block of ``block`` samples (the last one may be short)."""
-    nfull = x.size // block
-    parts_lo, parts_hi = [], []
-    if nfull:
-        body = x[: nfull * block].reshape(nfull, block)
-        parts_lo.append(body.min(axis=1))
-        parts_hi.append(body.max(axis=1))
-    if x.size > nfull * block:
-        tail = x[nfull * block :]
-        parts_lo.append(tail.min(keepdims=True))
-        parts_hi.append(tail.max(keepdims=True))
+    starts = np.arange(0, x.size, block)  # reduceat: a third faster than reducing rows of a 2-D view
     return (
-        np.concatenate(parts_lo).astype(np.float64),
-        np.concatenate(parts_hi).astype(np.float64),
+        np.minimum.reduceat(x, starts).astype(np.float64),
+        np.maximum.reduceat(x, starts).astype(np.float64),
     )
 
 
@@ -127,8 +118,9 @@ def _check_finite(vmin: float, vmax: float, x: np.ndarray) -> None:
 
 def _edges(
     x: np.ndarray, fs: float, sensor: SensorConfig
-) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Rising edges, the fall ending each pulse (``nan`` if none), in samples; the range.
+) -> tuple[np.ndarray, np.ndarray, float, float, hysteresis.RiseSamples | None]:
+    """Rising edges, the fall ending each pulse (``nan`` if none), in samples; the range;
+    for the adaptive level what the trigger saw at each rise (for the comb's integrals).
 
     The trigger level is fixed, or adaptive: the mid-level of the min/max envelope over
     three neighbouring blocks (so one weak block does not sag it), averaged over seven
@@ -152,7 +144,7 @@ def _edges(
             )
         rises, falls = hysteresis.edges_fixed(x, thr, half)
         # two-level pulses: the edge instant from the area under the step (diagnostics.step_instants)
-        return refine_rises(x, rises, falls), falls, vmin, vmax
+        return refine_rises(x, rises, falls), falls, vmin, vmax, None
     block = max(8, round(sensor.adaptive_window_s * fs))
     lo, hi = _block_extrema(x, block)
     vmin, vmax = float(lo.min()), float(hi.max())
@@ -174,8 +166,8 @@ def _edges(
     ref = median(p2p)
     silent = (p2p <= sensor.min_amplitude_fraction * ref) | (p2p <= 0)
     half_band = np.where(silent, np.nan, half_band)
-    rises, falls = hysteresis.edges_adaptive(x, level, half_band, block)
-    return rises, falls, vmin, vmax
+    rises, falls, seen = hysteresis.edges_adaptive(x, level, half_band, block, samples=True)
+    return rises, falls, vmin, vmax, seen
 
 
 def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:
@@ -194,7 +186,7 @@ def _local_median(values: np.ndarray, chunk: int = _LOCAL) -> np.ndarray:
 
 def _reject_glitches(
     rises: np.ndarray, falls: np.ndarray, fraction: float
-) -> tuple[np.ndarray, int]:
+) -> tuple[np.ndarray, int, np.ndarray | None]:
     """Remove glitches - high or low runs much shorter than the local median of their kind.
 
     ``falls[k]`` ends the pulse begun at ``rises[k]`` (``nan`` when unknown). The edges
@@ -204,24 +196,25 @@ def _reject_glitches(
     edge leaves a short gap, but the spike itself is shorter; a dropout early in a pulse
     leaves a narrow first part, but the dropout is shorter.
 
-    Returns the surviving rises and the number of glitches removed.
+    Returns the surviving rises, the number of glitches removed and which rises survive
+    (``None``: all).
     """
     if fraction <= 0 or rises.size < 8:
-        return rises, 0
+        return rises, 0, None
     n_pairs = rises.size if np.isfinite(falls[-1]) else rises.size - 1
     edges = np.empty(rises.size + n_pairs)
     edges[0::2] = rises
     edges[1::2] = falls[:n_pairs]
     runs = np.diff(edges)  # run i is high for even i, low for odd i
     if runs.size < 16 or np.any(runs <= 0):
-        return rises, 0
+        return rises, 0, None
     ref = np.empty(runs.size)
     ref[0::2] = _local_median(runs[0::2])
     ref[1::2] = _local_median(runs[1::2])
     ratio = runs / ref
     candidates = np.flatnonzero(ratio < fraction)
     if candidates.size == 0:
-        return rises, 0
+        return rises, 0, None
     alive = np.ones(edges.size, dtype=bool)
     nxt = np.arange(1, edges.size + 1)
     prv = np.arange(-1, edges.size - 1)
@@ -244,23 +237,24 @@ def _reject_glitches(
             if merged < fraction:
                 heapq.heappush(heap, (float(merged), left, right))
     keep = alive[0::2]
-    return rises[keep], removed
+    return rises[keep], removed, keep
 
 
 def _remove_extra(
     rises: np.ndarray, extra_ratio: float
-) -> tuple[np.ndarray, int, np.ndarray | None]:
+) -> tuple[np.ndarray, int, np.ndarray | None, np.ndarray | None]:
     """Merge periods much shorter than the local median with a neighbour.
 
-    Returns the rises, the number removed and (when none was) the local median period.
+    Returns the rises, the number removed, (when none was) the local median period and
+    which rises survive (``None``: all).
     """
     if rises.size < 8:
-        return rises, 0, None
+        return rises, 0, None, None
     periods = np.diff(rises)
     ref = _local_median(periods)
     short = np.flatnonzero(periods < extra_ratio * ref)
     if short.size == 0:
-        return rises, 0, ref
+        return rises, 0, ref, None
     drop = np.zeros(rises.size, dtype=bool)
     last_dropped = -2
     for k in short:
@@ -276,7 +270,7 @@ def _remove_extra(
         drop[edge] = True
         last_dropped = int(edge)
     n = int(np.count_nonzero(drop))
-    return rises[~drop], n, None
+    return rises[~drop], n, None, ~drop
 
 
 def _repair_missing(
@@ -332,6 +326,21 @@ def _repair_missing(
     return times, repaired, int(missing.sum()), int(missing.max()), jitter
 
 
+def _seen_at_edges(
+    seen: hysteresis.RiseSamples | None, number: np.ndarray, repaired: np.ndarray
+) -> hysteresis.RiseSamples | None:
+    """The trigger's samples at the clean edges (rises ``number``), ``nan`` at re-inserted ones."""
+    if seen is None:
+        return None
+    found = ~repaired
+    out = []
+    for values in (seen.prefix, seen.below, seen.above):
+        v = np.full(repaired.size, np.nan)
+        v[found] = values[number]
+        out.append(v)
+    return hysteresis.RiseSamples(*out)
+
+
 def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
     """Find, clean and repair the pulse edges of a trace.
 
@@ -359,7 +368,7 @@ def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
         x = x.astype(np.float64)
     fs = trace.sample_rate_hz
     try:
-        rises, falls, vmin, vmax = _edges(x, fs, sensor)
+        rises, falls, vmin, vmax, seen = _edges(x, fs, sensor)
     except NoPulsesError as exc:
         if "full-scale-units" not in trace.flags:
             raise
@@ -372,8 +381,11 @@ def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
             f"found {found} pulse(s) in {trace.duration_s:.4g} s; need at least {minimum} "
             f"(one revolution of {sensor.pulses_per_rev} plus two)"
         )
-    rises, glitches = _reject_glitches(rises, falls, sensor.glitch_fraction)
-    rises, extra, ref = _remove_extra(rises, sensor.extra_ratio)
+    number = np.arange(rises.size)  # of each surviving rise among the trigger's
+    rises, glitches, kept = _reject_glitches(rises, falls, sensor.glitch_fraction)
+    number = number if kept is None else number[kept]
+    rises, extra, ref, kept = _remove_extra(rises, sensor.extra_ratio)
+    number = number if kept is None else number[kept]
     if rises.size < minimum:
         raise NoPulsesError(
             f"only {rises.size} of {found} pulses survive glitch rejection; need at least {minimum}"
@@ -382,7 +394,8 @@ def detect_pulses(trace: Trace, sensor: SensorConfig) -> PulseTrain:
     check_turning(times / fs, repaired, pulses_found=found, pulses_rejected=glitches + extra,
                   pulses_per_rev=sensor.pulses_per_rev)
     times, hum = prefilter.clean_edges(x, times, repaired, fs, sensor.pulses_per_rev,
-                                       retime=sensor.adaptive)
+                                       retime=sensor.adaptive,
+                                       seen=_seen_at_edges(seen, number, repaired))
     flags: list[str] = list(trace.flags)
     if max_gap > sensor.max_repair_pulses:
         flags.append("long-gap")

@@ -84,15 +84,16 @@ def _steps(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return None
-    cols = first[idx, None] + np.arange(2 * reach)[None, :]
-    win = x[cols].astype(np.float64)
+    # each window's samples gathered as one row of a strided view (no index matrix)
+    win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]].astype(np.float64)
     # plateau levels averaged over neighbouring edges too: their noise would otherwise
     # dominate the area's (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
     lo = running_mean(win[:, :plateau].mean(axis=1), EDGES_SMOOTHED)
     hi = running_mean(win[:, -plateau:].mean(axis=1), EDGES_SMOOTHED)
     swing = hi - lo
     good = swing > 0
-    idx, win, lo, swing = idx[good], win[good], lo[good], swing[good]
+    if not good.all():
+        idx, win, lo, swing = idx[good], win[good], lo[good], swing[good]
     frac = (win[:, plateau:-plateau] - lo[:, None]) / swing[:, None]
     return idx, frac, first[idx] + plateau
 

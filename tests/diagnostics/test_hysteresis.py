@@ -132,3 +132,34 @@ def test_fixed_level_with_chatter_matches_the_state_machine(noise):
     assert rises.size == ref[0].size > 100
     assert_allclose(rises, ref[0], rtol=0, atol=1e-6)
     assert_allclose(falls, ref[1], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize(("block", "noise"), [(1024, 0.2), (1000, 1.0)])
+def test_rise_samples_are_the_sums_and_samples_at_each_rise(block, noise):
+    """What the trigger hands the comb: sum(x[:i]), x[i], x[i + 1] at i = floor(rise)."""
+    rng = np.random.default_rng(11)
+    n = 120_000
+    x = (noisy_pulses(rng, n, noise=noise) - 1.0).astype(np.float32)
+    nk = -(-n // block)
+    level, band = np.full(nk, 1.5), np.full(nk, 0.6)
+    rises, falls, seen = edges_adaptive(x, level, band, block, samples=True)
+    plain = edges_adaptive(x, level, band, block)
+    assert_array_equal(rises, plain[0])
+    assert_array_equal(falls, plain[1])
+    i = np.minimum(rises.astype(np.int64), n - 2)
+    exact = np.concatenate(([0.0], np.cumsum(x, dtype=np.float64)))[i]
+    assert seen is not None and rises.size > 500 and not np.isnan(seen.prefix).any()
+    assert_array_equal(seen.below, x[i])
+    assert_array_equal(seen.above, x[i + 1])
+    # float32 sums between rises, accumulated in float64: each pitch sum to float32 rounding
+    # of its absolute sum (numpy's pairwise sum: a few ulps times log2 of the length)
+    magnitude = np.diff(np.concatenate(([0.0], np.cumsum(np.abs(x), dtype=np.float64)))[i])
+    assert np.all(np.abs(np.diff(seen.prefix) - np.diff(exact)) <= 16 * 2.0**-24 * magnitude)
+
+
+def test_rise_samples_are_not_given_with_silent_blocks():
+    x = np.tile(np.r_[np.zeros(20), 5.0 * np.ones(20)], 200).astype(np.float32)
+    band = np.full(8, 0.5)
+    band[3] = np.nan
+    rises, _, seen = edges_adaptive(x, np.full(8, 2.5), band, 1000, samples=True)
+    assert rises.size > 100 and seen is None

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from diagnostics import Trace, extract, sensor_config
+from diagnostics import Trace, extract, prefilter, pulses, sensor_config
 from diagnostics.prefilter import Interference, mains_interference, pitch_means
 from diagnostics.pulses import detect_pulses
 from tests.diagnostics.real_signals import MIX, pickup_trace
@@ -104,6 +104,29 @@ class TestMainsFlag:
 
 
 class TestPitchMeans:
+    def test_trigger_sums_give_the_integrals_of_a_full_pass(self):
+        """Edges re-inserted where teeth are missing are summed from the edge before."""
+        trace, _ = pickup_trace(20.0, MIX, duration_s=4.0, noise_v=0.01)
+        v = trace.voltage.copy()
+        per = FS / (86 * 20.0)
+        for k in range(5, int(v.size / per) - 5, 40):  # every 40th tooth too weak to trigger
+            v[int((k + 0.1) * per): int((k + 0.9) * per)] *= 0.1
+        seen_at: dict[str, object] = {}
+        clean = prefilter.clean_edges
+
+        def spy(x, edges, repaired, *args, **kwargs):
+            seen_at.update(edges=edges, seen=kwargs["seen"])
+            return clean(x, edges, repaired, *args, **kwargs)
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(pulses.prefilter, "clean_edges", spy)
+            pt = detect_pulses(Trace(v, FS), PICKUP)
+        edges, seen = seen_at["edges"], seen_at["seen"]
+        assert pt.pulses_repaired > 50 and np.isnan(seen.prefix).sum() == pt.pulses_repaired
+        with_seen = prefilter._integral_at(v, edges, seen)[0]
+        full = prefilter._integral_at(v, edges)[0]
+        assert_allclose(np.diff(with_seen), np.diff(full), rtol=0, atol=3e-5)  # V*samples
+
     def test_linear_signal_exact(self):
         """The mean of a ramp over [a, b] is its value at (a + b) / 2, for fractional a, b."""
         x = (0.25 + 0.01 * np.arange(1000)).astype(np.float64)
