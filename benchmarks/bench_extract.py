@@ -11,8 +11,11 @@ WAV load (both read it with soundfile). Median of several runs; the first
 call (first-use costs) is reported separately and kept out of the median.
 
 Targets: <= 50 ms per trace, >= 80 M samples/s, extra memory <= 3x the trace;
-the ratio to the bare numpy reference is printed (2.2-2.8x before order tracking;
-3.5-4.6x with issue 10's prefilter, plausibility and order tracking, 2026-12-15, load 5-6).
+the ratio to the bare numpy reference is printed, of the wall and of the CPU time
+(2.2-2.8x before order tracking; 3.5-4.6x with issue 10's prefilter, plausibility and
+order tracking, 2026-12-15, load 5-6; pickup 3.3-3.5x, encoder 3.8-4.7x after the
+pulse-chain speed pass at load 18-20, where wall times are ~5x a quiet machine's - see
+docs/extraction.md, "Speed and memory").
 
 Run: ``python benchmarks/bench_extract.py [--runs 11]``.
 """
@@ -21,10 +24,10 @@ from __future__ import annotations
 
 import argparse
 import functools
+import gc
 import statistics
 import tempfile
 import time
-import timeit
 import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
@@ -75,9 +78,16 @@ def chain(path: Path, sensor_name: str) -> dict[str, float]:
     return result.components
 
 
-def timed(fn: Callable[[], object], runs: int) -> list[float]:
-    """Seconds of each of ``runs`` calls (garbage collection left on, as in real use)."""
-    return timeit.repeat(fn, setup="gc.enable()", number=1, repeat=runs)
+def timed(fn: Callable[[], object]) -> tuple[float, float]:
+    """Wall and CPU seconds of one call (garbage collection left on, as in real use).
+
+    The CPU time (this process, all threads) leaves out the time spent waiting for a
+    core, which dominates the wall time on a loaded shared machine.
+    """
+    gc.enable()
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def peak_memory(fn: Callable[[], object]) -> int:
@@ -106,12 +116,19 @@ def main() -> None:
 
             ours: list[float] = []
             ref: list[float] = []
+            ours_cpu: list[float] = []
+            ref_cpu: list[float] = []
             ours_fn = functools.partial(chain, path, sensor)
             ref_fn = functools.partial(bare_numpy, path, n)
             for _ in range(args.runs):  # interleaved so both see the same machine load
-                ours += timed(ours_fn, 1)
-                ref += timed(ref_fn, 1)
+                wall, cpu = timed(ours_fn)
+                ours.append(wall)
+                ours_cpu.append(cpu)
+                wall, cpu = timed(ref_fn)
+                ref.append(wall)
+                ref_cpu.append(cpu)
             med, med_ref = statistics.median(ours), statistics.median(ref)
+            cpu_med, cpu_ref = statistics.median(ours_cpu), statistics.median(ref_cpu)
             mem = peak_memory(ours_fn)
             mem_ref = peak_memory(ref_fn)
 
@@ -124,6 +141,8 @@ def main() -> None:
                   f"   target <= {TARGET_S * 1e3:.0f} ms   {'OK' if med <= TARGET_S else 'MISSED'}")
             print(f"  bare numpy reference          median {med_ref * 1e3:8.1f} ms  "
                   f"(min {min(ref) * 1e3:.1f})   ratio iasmon / reference {med / med_ref:.2f}")
+            print(f"  CPU time: iasmon median {cpu_med * 1e3:8.1f} ms, reference {cpu_ref * 1e3:.1f} ms,"
+                  f"   ratio {cpu_med / cpu_ref:.2f}")
             rate = samples / med
             print(f"  throughput {rate / 1e6:8.1f} M samples/s   target >= {TARGET_RATE / 1e6:.0f}"
                   f"   {'OK' if rate >= TARGET_RATE else 'MISSED'}")

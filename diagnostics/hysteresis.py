@@ -250,7 +250,9 @@ def _edges_from_runs(
         x0, x1 = x.take(j), x.take(j + 1)
     else:
         x0, x1 = around[0].take(at), around[1].take(at)
-    instants = np.where(cut, s.astype(np.float64), _crossings(x0, x1, j, level_at(j)))
+    instants = _crossings(x0, x1, j, level_at(j))
+    if cut.any():  # after a silent stretch: at the run's first sample
+        instants = np.where(cut, s.astype(np.float64), instants)
     rise_at = np.flatnonzero(high)
     falls = np.full(rise_at.size, np.nan)
     follows = rise_at + 1 < instants.size

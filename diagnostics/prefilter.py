@@ -33,8 +33,16 @@ Two passes: the first pass's windows start at the trigger's edges, which the
 hum itself has moved, and that shift (proportional to hum times its
 derivative) would leave a tone at twice the mains frequency.
 
-Cost: one ``reduceat`` over the samples and a few operations per edge
-(about 3 ms for a 40 s, 102.4 kHz trace): no second trigger pass, no scipy.
+Cost: a few operations per edge and no pass over the samples of its own: the
+trigger sums the trace between its rising edges while each chunk is in cache
+(:class:`~diagnostics.hysteresis.RiseSamples`) and the pitch integrals are
+differences of those sums (edges re-inserted by the repair are summed from the
+edge before; without the trigger's sums, one chunked ``reduceat`` over the
+samples). The sums over each pitch are formed in the trace's precision (float32:
+numpy's pairwise sum) and accumulated in float64: on the 40 s benchmark traces
+and the hum, spike and noise cases of the tests the edge instants move by 2-7 ps
+(at most 0.1 ns on a pickup with 0.2 V of noise) and the components by < 1e-6
+deg/s against float64 sums. No second trigger pass, no scipy.
 
 The same pitch means (for a photoelectric square wave: the samples in the
 middle of its flat high and low parts) measure the mains-locked content
@@ -105,12 +113,14 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
     """``sum(x[:i_k])`` for sorted sample indices ``i``, chunk by chunk, accumulated in float64.
 
     The sum over each stretch between two indices (a pitch) is formed in the trace's
-    own precision - numpy's pairwise sum, relative error about ``log2(L) 2^-24`` of
-    the stretch's absolute sum for float32 - and the stretches are accumulated in
-    float64, so the error of a pitch mean does not grow along the record: at most
-    1.2e-7 V on a 60-sample pitch of a 2.5 V pickup (measured 1e-7 V; 4e-7 samples,
-    4 ps, of edge time at its slope), against edge-timing noise of 1e-2 samples from
-    2 mV of noise. Summing float32 without widening each sample is 1.7x faster.
+    own precision - numpy's pairwise sum, for float32 a relative error of a few
+    ``2^-24`` times ``log2`` of the length, of the stretch's absolute sum - and the
+    stretches are accumulated in float64, so the error of a pitch mean does not grow
+    along the record: 7.5e-8 V at most on the 60-sample pitches of the benchmark's
+    pickup (3e-7 V with 1 V of noise), i.e. 3e-7 samples of edge time at a slope of
+    0.25 V per sample,
+    against 1e-2 samples of timing noise from 2 mV of noise. Summing float32 without
+    widening each sample to float64 is 1.6x faster.
     """
     out = np.empty(i.size)
     base = 0.0
