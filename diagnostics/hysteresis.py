@@ -28,9 +28,18 @@ chatter near the level, runs shorter than the stride) are checked at each of
 their samples, with the level and band formed exactly as in the block-wide
 pass (float32, same order of operations), so the result is that of checking
 every sample; when such runs hold more than a sixteenth of the samples
-(mostly noise) every sample is checked in one more pass. This halves the
-arithmetic per sample of a clean pulse train (about 2 ns per sample for the
-adaptive level, 1 ns for the fixed one).
+(mostly noise) every sample is checked in one more pass. (The adaptive band
+is checked so only when the stride divides the block and its half, so that
+the checked samples sit at the same places in every block; otherwise at every
+sample.) The sides are found a chunk at a time (64 blocks, or 65536 samples
+at a fixed level) while the chunk is in cache, and what later steps need is
+taken from it there: the run starts, the two samples around each (the
+crossing lies between them) and, for the adaptive level, the sums of the
+trace between rising starts (:class:`RiseSamples`, the pitch integrals of the
+comb in :mod:`diagnostics.prefilter`); no per-sample array outlives its
+chunk. On the 40 s, 4.1 M-sample benchmark traces this cut the fixed-level
+trigger from 10 to 6 ms and the adaptive one (which now also forms the
+sums) from 24 to 21 ms of CPU, on a loaded machine.
 
 Adaptive levels (:func:`edges_adaptive`) are given per block of samples and
 interpolated linearly between block centres; samples governed by a silent
