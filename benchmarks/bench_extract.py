@@ -13,9 +13,9 @@ call (first-use costs) is reported separately and kept out of the median.
 Targets: <= 50 ms per trace, >= 80 M samples/s, extra memory <= 3x the trace;
 the ratio to the bare numpy reference is printed, of the wall and of the CPU time
 (2.2-2.8x before order tracking; 3.5-4.6x with issue 10's prefilter, plausibility and
-order tracking, 2026-12-15, load 5-6; pickup 3.3-3.5x, encoder 3.8-4.7x after the
-pulse-chain speed pass at load 18-20, where wall times are ~5x a quiet machine's - see
-docs/extraction.md, "Speed and memory").
+order tracking, 2026-12-15, load 5-6; after the pulse-chain speed pass, at load 10-17
+where wall times are 2-5x a quiet machine's: CPU ratio pickup 3.0-3.1x (3.7-3.95x
+before), encoder 3.7-4.0x (3.7-4.2x before) - see docs/extraction.md, "Speed and memory").
 
 Run: ``python benchmarks/bench_extract.py [--runs 11]``.
 """
