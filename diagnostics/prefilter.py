@@ -33,8 +33,16 @@ Two passes: the first pass's windows start at the trigger's edges, which the
 hum itself has moved, and that shift (proportional to hum times its
 derivative) would leave a tone at twice the mains frequency.
 
-Cost: one ``reduceat`` over the samples and a few operations per edge
-(about 3 ms for a 40 s, 102.4 kHz trace): no second trigger pass, no scipy.
+Cost: a few operations per edge and no pass over the samples of its own: the
+trigger sums the trace between its rising edges while each chunk is in cache
+(:class:`~diagnostics.hysteresis.RiseSamples`) and the pitch integrals are
+differences of those sums (edges re-inserted by the repair are summed from the
+edge before; without the trigger's sums, one chunked ``reduceat`` over the
+samples). The sums over each pitch are formed in the trace's precision (float32:
+numpy's pairwise sum) and accumulated in float64: on the 40 s benchmark traces
+and the hum, spike and noise cases of the tests the edge instants move by 2-7 ps
+(at most 0.1 ns on a pickup with 0.2 V of noise) and the components by < 1e-6
+deg/s against float64 sums. No second trigger pass, no scipy.
 
 The same pitch means (for a photoelectric square wave: the samples in the
 middle of its flat high and low parts) measure the mains-locked content
@@ -50,6 +58,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from diagnostics._order_stats import median
+from diagnostics.hysteresis import RiseSamples
 
 __all__ = [
     "MAINS_FLAG_DEG_S",
@@ -94,12 +105,23 @@ class Interference:
     error_deg_s: float
 
 
-#: Samples per chunk of the prefix sums (float64 temporaries of 2 MiB, not a copy of the trace).
+#: Samples per chunk of the prefix sums (the chunk stays in cache; no copy of the trace).
 _CHUNK = 1 << 18
 
 
 def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
-    """``sum(x[:i_k])`` in float64 for sorted sample indices ``i``, chunk by chunk."""
+    """``sum(x[:i_k])`` for sorted sample indices ``i``, chunk by chunk, accumulated in float64.
+
+    The sum over each stretch between two indices (a pitch) is formed in the trace's
+    own precision - numpy's pairwise sum, for float32 a relative error of a few
+    ``2^-24`` times ``log2`` of the length, of the stretch's absolute sum - and the
+    stretches are accumulated in float64, so the error of a pitch mean does not grow
+    along the record: 7.5e-8 V at most on the 60-sample pitches of the benchmark's
+    pickup (3e-7 V with 1 V of noise), i.e. 3e-7 samples of edge time at a slope of
+    0.25 V per sample,
+    against 1e-2 samples of timing noise from 2 mV of noise. Summing float32 without
+    widening each sample to float64 is 1.6x faster.
+    """
     out = np.empty(i.size)
     base = 0.0
     n = x.size
@@ -109,9 +131,9 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
         blk = x[a : a + _CHUNK]
         if hi > lo:
             pts = np.concatenate(([0], i[lo:hi] - a))
-            sums = np.add.reduceat(blk, pts, dtype=np.float64)
+            sums = np.add.reduceat(blk, pts)
             sums[:-1][pts[1:] <= pts[:-1]] = 0.0  # reduceat gives blk[p] for an empty slice
-            cs = np.cumsum(sums)
+            cs = np.cumsum(sums, dtype=np.float64)
             out[lo:hi] = base + cs[:-1]
             base += float(cs[-1])
         else:
@@ -119,18 +141,43 @@ def _prefix_at(x: np.ndarray, i: np.ndarray) -> np.ndarray:
     return out
 
 
-def _integral_at(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """``int_0^e x_lin(s) ds`` at fractional sample positions ``e`` (linear interpolant), V*samples."""
+#: Edges whose pitch sums the trigger did not see (re-inserted ones) summed one by one, at most.
+_LOCAL_SUMS = 512
+
+
+def _integral_at(
+    x: np.ndarray, edges: np.ndarray, seen: RiseSamples | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``int_0^e x_lin(s) ds`` at fractional sample positions ``e`` (linear interpolant), V*samples.
+
+    Also returns the sample ``i`` below each position and ``x[i]``, ``x[i + 1]``
+    (float64), which the re-timing's first step uses again. ``seen`` gives the sums and
+    samples the trigger took at these edges in its own pass over the trace
+    (:class:`~diagnostics.hysteresis.RiseSamples`, ``nan`` where it did not: those are
+    summed from the edge before); without it, or with many edges unseen, one chunked
+    pass of prefix sums over the trace.
+    """
     n = x.size
     e = np.clip(edges, 0.0, n - 1.0)
-    i = np.minimum(np.floor(e).astype(np.int64), n - 2)
+    i = np.minimum(e.astype(np.int64), n - 2)  # e >= 0: truncation is the floor
     f = e - i
-    prefix = _prefix_at(x, i)
-    x0 = x[i].astype(np.float64)
-    x1 = x[i + 1].astype(np.float64)
+    missing = np.flatnonzero(np.isnan(seen.prefix)) if seen is not None else None
+    if seen is None or missing is None or seen.prefix.size != e.size or missing.size > _LOCAL_SUMS:
+        prefix = _prefix_at(x, i)
+        x0 = x.take(i).astype(np.float64)
+        x1 = x.take(i + 1).astype(np.float64)
+    else:
+        prefix, x0, x1 = seen.prefix, seen.below, seen.above
+        if missing.size:
+            prefix, x0, x1 = prefix.copy(), x0.copy(), x1.copy()
+            for k in missing.tolist():  # in order: the edge before is known by then
+                start, before = (0, 0.0) if k == 0 else (int(i[k - 1]), float(prefix[k - 1]))
+                prefix[k] = before + float(np.add.reduce(x[start : i[k]]))
+            x0[missing] = x.take(i[missing])
+            x1[missing] = x.take(i[missing] + 1)
     trap = prefix - 0.5 * float(x[0]) + 0.5 * x0  # trapezoid integral up to sample i
     out: np.ndarray = trap + f * x0 + 0.5 * f * f * (x1 - x0)
-    return out
+    return out, i, x0, x1
 
 
 def pitch_means(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -148,7 +195,7 @@ def pitch_means(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
     ndarray, shape (K,)
         Mean of the linear interpolant of ``x`` over ``[edges[k], edges[k + 1]]``.
     """
-    integ = _integral_at(x, edges)
+    integ = _integral_at(x, edges)[0]
     width = np.diff(edges)
     with np.errstate(divide="ignore", invalid="ignore"):
         means = np.diff(integ) / width
@@ -171,7 +218,7 @@ def _spikes(means: np.ndarray) -> np.ndarray:
         return np.empty(0, dtype=np.int64)
     resid = means - _prediction(means)
     inner = resid[2:-2:4] if resid.size > 400 else resid[2:-2]  # a robust scale: a subsample does
-    sigma = 1.4826 * float(np.median(np.abs(inner - np.median(inner))))
+    sigma = 1.4826 * median(np.abs(inner - median(inner)))
     limit = _OUTLIER_SIGMA * sigma + 1e-9 * (float(np.max(np.abs(means))) + 1e-30)
     # a jump also spoils the predictions of its neighbours (weight 4/6, 1/6): keep only
     # the local maxima of |resid| over +-2 pitches, whose neighbours are clean
@@ -213,7 +260,7 @@ def _level_at_edges(means: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, n
 
 
 def retime_edges(
-    x: np.ndarray, edges: np.ndarray, repaired: np.ndarray
+    x: np.ndarray, edges: np.ndarray, repaired: np.ndarray, *, seen: RiseSamples | None = None
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Re-time rising edges at the crossings of the signal high-passed by the pitch comb.
 
@@ -225,6 +272,8 @@ def retime_edges(
         Clean rising-edge instants from the trigger, samples (fractional).
     repaired : ndarray of bool, shape (K + 1,)
         Re-inserted edges; they are left as they are.
+    seen : RiseSamples, optional
+        The trigger's sums and samples at these edges (saves a pass over the trace).
 
     Returns
     -------
@@ -235,9 +284,9 @@ def retime_edges(
     slope : float
         Median slope of the high-passed signal at the crossings, V per sample.
     """
-    integ = _integral_at(x, edges)
+    integ, i, x0, x1 = _integral_at(x, edges, seen)
     bad = _spikes(np.diff(integ) / np.maximum(np.diff(edges), 1e-12))
-    out, means, slope = _retime_once(x, edges, integ, bad, repaired)
+    out, means, slope = _retime_once(x, edges, integ, bad, repaired, (i, x0, x1))
     # second pass: the windows of the first started at the trigger's edges, which the hum
     # itself had moved; that shift (hum times its derivative) would leave a tone at twice
     # the mains frequency. The integrals move by the short stretches between old and new
@@ -245,7 +294,7 @@ def retime_edges(
     # Its error is about shift x (change of the level per pitch / slope) / pitch, in
     # samples; below 1e-4 samples (1 ns at 102.4 kHz) the second pass is skipped.
     shift = float(np.max(np.abs(out - edges)))
-    pitch = float(np.median(np.diff(edges)[::8]))
+    pitch = median(np.diff(edges)[::8])
     dlevel = float(np.sqrt(np.mean(np.diff(means) ** 2))) if means.size > 1 else 0.0
     if not (slope > 0) or shift * dlevel / slope < 1e-4 * pitch:
         return out, means, slope
@@ -280,30 +329,38 @@ def _integral_between(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 def _retime_once(
-    x: np.ndarray, edges: np.ndarray, integ: np.ndarray, bad: np.ndarray, repaired: np.ndarray
+    x: np.ndarray, edges: np.ndarray, integ: np.ndarray, bad: np.ndarray, repaired: np.ndarray,
+    bracket: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float]:
+    """One re-timing pass; ``bracket`` is the sample below each edge and the two samples
+    around it (from :func:`_integral_at`), when the edges are those the integrals were taken at."""
     width = np.diff(edges)
     means = _despike(np.diff(integ) / np.maximum(width, 1e-12), bad)
     sharp = means.copy()
     if means.size >= 3:  # undo the pitch average's curvature term: s = L - P^2 s'' / 24
         sharp[1:-1] -= (means[:-2] - 2 * means[1:-1] + means[2:]) / 24.0
     level, dlevel = _level_at_edges(sharp, edges)
-    use = np.flatnonzero(~repaired)
+    use: np.ndarray | slice = np.flatnonzero(~repaired) if repaired.any() else slice(None)
     e = edges[use]
     lev0, dlev = level[use], dlevel[use]
     pos = e.copy()
-    inside = np.zeros(use.size, dtype=bool)
-    step = np.ones(use.size)
+    inside = np.zeros(e.size, dtype=bool)
+    step = np.ones(e.size)
     top = x.size - 2
-    reach = min(float(SEARCH_SAMPLES), 0.25 * float(np.median(width[::8])))
+    reach = min(float(SEARCH_SAMPLES), 0.25 * median(width[::8]))
     todo: np.ndarray | slice = slice(None)  # the first step takes every edge: no gathers
     for _ in range(_SECANT_STEPS):
         # the sample bracket of the current estimate; linear root of x - level in it
         p = pos[todo]
-        j = np.clip(np.floor(p).astype(np.int64), 0, top)
+        if bracket is not None:  # the first step: the brackets of the edges themselves
+            j, xj, xj1 = (b[use] for b in bracket)
+            bracket = None
+        else:
+            j = np.clip(np.floor(p).astype(np.int64), 0, top)
+            xj, xj1 = x.take(j), x.take(j + 1)
         lj = lev0[todo] + dlev[todo] * (j - e[todo])
-        y0 = x[j] - lj
-        st = x[j + 1] - (lj + dlev[todo]) - y0
+        y0 = xj - lj
+        st = xj1 - (lj + dlev[todo]) - y0
         rise = st > 0
         frac = np.where(rise, -y0 / np.where(rise, st, 1.0), 0.5)
         hit = rise & (frac >= 0.0) & (frac <= 1.0)
@@ -315,8 +372,11 @@ def _retime_once(
             break
     ok = inside & (np.abs(pos - e) <= reach)
     out = edges.copy()
-    out[use[ok]] = pos[ok]
-    slope = float(np.median(step[ok][::8])) if ok.any() else math.nan
+    if isinstance(use, slice):
+        out[ok] = pos[ok]
+    else:
+        out[use[ok]] = pos[ok]
+    slope = median(step[ok][::8]) if ok.any() else math.nan
     # keep the order (a re-timed edge never passes a neighbour)
     if out.size > 1 and np.any(np.diff(out) <= 0):
         return edges, means, slope
@@ -363,10 +423,6 @@ def mains_interference(
     mid_s = 0.5 * (edges[:-1] + edges[1:]) / fs
     span_s = float(edges[-1] - edges[0]) / fs
     pulse_rate = k / span_s
-    u = (mid_s - mid_s[0]) / (mid_s[-1] - mid_s[0])
-    weight = np.sin(np.pi * u) ** 2
-    dev = (means - np.average(means, weights=weight)) * weight
-    norm = 2.0 / float(weight.sum())
     deg_s = 360.0 / pulses_per_rev * pulse_rate
     slope = slope_v_per_sample * fs
     # no line can exceed sqrt(2) x the RMS of the means (Parseval): when even that bound,
@@ -377,6 +433,10 @@ def mains_interference(
     bound = deg_s * 2 * math.pi * top * math.sqrt(2) * rms * _gain(top / pulse_rate, filtered) / slope
     if bound < MAINS_FLAG_DEG_S:
         return Interference(mains_hz=math.nan, hum_v=math.sqrt(2) * rms, error_deg_s=bound)
+    u = (mid_s - mid_s[0]) / (mid_s[-1] - mid_s[0])
+    weight = np.sin(np.pi * u) ** 2
+    dev = (means - np.average(means, weights=weight)) * weight
+    norm = 2.0 / float(weight.sum())
     best: Interference | None = None
     for base in _MAINS_HZ:
         phase = (2 * np.pi * base) * mid_s
@@ -415,6 +475,7 @@ def clean_edges(
     pulses_per_rev: int,
     *,
     retime: bool,
+    seen: RiseSamples | None = None,
 ) -> tuple[np.ndarray, Interference | None]:
     """Re-time a pickup's edges (``retime``) and measure the mains content left.
 
@@ -436,6 +497,8 @@ def clean_edges(
         are only measured: the hum is read from the middle of the high and the
         low part of each pulse (a quarter and three quarters of a period after
         its rise), where a square wave is flat.
+    seen : RiseSamples, optional
+        The trigger's sums and samples at ``edges`` (:func:`retime_edges`).
 
     Returns
     -------
@@ -448,7 +511,7 @@ def clean_edges(
     filtered = False
     if retime:
         found = ~repaired
-        new_edges, means, slope = retime_edges(x, edges, repaired)
+        new_edges, means, slope = retime_edges(x, edges, repaired, seen=seen)
         # the estimate may count on the comb only where it re-timed (nearly) every edge
         filtered = bool(np.mean(new_edges[found] != edges[found]) >= 0.99)
         edges = new_edges
@@ -460,9 +523,9 @@ def clean_edges(
         hi = x[np.clip(np.rint(edges[:-1] + 0.25 * period).astype(np.int64), 0, top)]
         lo = x[np.clip(np.rint(edges[:-1] + 0.75 * period).astype(np.int64), 0, top)]
         hi64, lo64 = hi.astype(np.float64), lo.astype(np.float64)
-        means = _despike(0.5 * ((hi64 - np.median(hi64[::4])) + (lo64 - np.median(lo64[::4]))))
+        means = _despike(0.5 * ((hi64 - median(hi64[::4])) + (lo64 - median(lo64[::4]))))
         i = np.clip(np.floor(edges[~repaired]).astype(np.int64), 0, x.size - 2)
-        slope = float(np.median(x[i[::8] + 1].astype(np.float64) - x[i[::8]]))
+        slope = median(x[i[::8] + 1].astype(np.float64) - x[i[::8]])
     return edges, mains_interference(
         means, edges, sample_rate_hz, slope, pulses_per_rev, filtered=filtered
     )
