@@ -116,6 +116,12 @@ class FeatureError(DiagnosticsError, ValueError):
     code = "bad-features"
 
 
+class CycleReferenceError(FeatureError):
+    """The cycle reference (a cylinder-1 TDC instant) lies outside the record's pulses."""
+
+    code = "cycle-reference-outside-record"
+
+
 class BaselineError(DiagnosticsError, ValueError):
     """A baseline is malformed (bad JSON, missing field, inconsistent band)."""
 

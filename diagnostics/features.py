@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, cycle_phasor
-from diagnostics.errors import FeatureError
+from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
 from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
 
@@ -297,7 +297,7 @@ def _cycle_phasor_features(track: Any, crank_ratio: float, gear_ratio: float,
     t_ref = _finite("cycle_reference_s", reference_s)
     edges_t = np.asarray(track.pulse_time_s, dtype=np.float64)
     if not edges_t[0] <= t_ref <= edges_t[-1]:
-        raise FeatureError(f"the cycle reference {t_ref:.6g} s lies outside the record's pulses "
+        raise CycleReferenceError(f"the cycle reference {t_ref:.6g} s lies outside the record's pulses "
                            f"({edges_t[0]:.6g}–{edges_t[-1]:.6g} s)")
     n = int(track.samples_per_rev)
     ref_rev = float(np.interp(t_ref, edges_t, np.arange(edges_t.size, dtype=np.float64) / n))

@@ -223,12 +223,19 @@ class RecordingForm(BaseModel):
     format: Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"] | None = None
     recorded_at: UtcDatetime | None = None
     note: Text = Field(default="", max_length=2000)
+    cycle_reference_s: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1e6,
+        description="Time of a TDC of cylinder 1 from the record's start, s (firing or gas-exchange: "
+        "either works); with it the diagnosis names a misfiring cylinder",
+    )
 
-    @field_validator("sample_rate_hz")
+    @field_validator("sample_rate_hz", "cycle_reference_s")
     @classmethod
     def _finite(cls, v: float | None) -> float | None:
         if v is not None and not math.isfinite(v):
-            raise ValueError("sample_rate_hz must be finite")
+            raise ValueError("must be finite")
         return v
 
 

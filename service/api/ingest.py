@@ -71,6 +71,7 @@ _ERROR_FIELDS = {
     "missing-sample-rate": "sample_rate_hz",
     "sample-rate-conflict": "sample_rate_hz",
     "unknown-channel": "channel",
+    "cycle-reference-outside-record": "cycle_reference_s",
 }
 _UPLOAD_TMP = re.compile(r"\S*upload-[A-Za-z0-9_]+\.part")
 
@@ -178,6 +179,7 @@ def ingest(
                 "sample_rate_hz": form.sample_rate_hz,
                 "channel": form.channel,
                 "format": form.format,
+                "cycle_reference_s": form.cycle_reference_s,
             }
             key = read_key(opts)
             existing = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)

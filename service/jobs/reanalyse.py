@@ -280,7 +280,8 @@ def _analyse(ctx: JobContext, rec: dict[str, Any], spec: analysis.SensorSpec,
     return analysis.analyse_trace(
         path, spec=spec, baseline=baseline, filename=opts.get("filename"),
         sample_rate_hz=opts.get("sample_rate_hz"), channel=opts.get("channel"), format=opts.get("format"),
-        rules=ctx.settings.rules, max_decoded_bytes=ctx.settings.decoded_limit_bytes,
+        cycle_reference_s=opts.get("cycle_reference_s"), rules=ctx.settings.rules,
+        max_decoded_bytes=ctx.settings.decoded_limit_bytes,
     )
 
 

@@ -68,6 +68,8 @@ class ReadOptions(TypedDict, total=False):
     channel: str | int | None
     format: str | None
     scale_v: float | None
+    #: Not a reader option but kept with them, as uploaded: the time of a cylinder-1 TDC, s.
+    cycle_reference_s: float | None
 
 
 class TraceFile(ReadOptions, total=False):
@@ -264,6 +266,7 @@ def analyse_trace(
     channel: str | int | None = None,
     format: str | None = None,
     scale_v: float | None = None,
+    cycle_reference_s: float | None = None,
     rules: str = "sideband",
     max_decoded_bytes: int | None = None,
 ) -> AnalysisResult:
@@ -287,6 +290,9 @@ def analyse_trace(
         Explicit format name.
     scale_v : float, optional
         Volts at full scale, for files of integer samples.
+    cycle_reference_s : float, optional
+        Time of a TDC of cylinder 1 from the record's start, s: the diagnosis then
+        names a misfiring cylinder (:mod:`diagnostics.cylinders`).
     rules : str
         Rule set of :data:`diagnostics.rules.RULE_PRESETS` to diagnose with.
     max_decoded_bytes : int, optional
@@ -313,7 +319,8 @@ def analyse_trace(
             "reason": "the sensor has no active baseline",
         }
     else:
-        diagnosis = diagnose(_features(extraction, spec), Baseline.from_dict(baseline), rules=rule_preset(rules))
+        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), Baseline.from_dict(baseline),
+                             rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
         diag["findings"] = _with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT

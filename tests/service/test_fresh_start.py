@@ -143,3 +143,68 @@ class TestDocsOffline:
         assert "iasmon" in page.inner_text("redoc h1")
         assert offline_page.blocked == []
         assert any(u.endswith("/docs-assets/redoc.standalone.js") for u in offline_page.requested)
+
+
+def _cylinder1_tdc_s(speed_hz: float, duration_s: float, cylinder: int, fraction: float) -> float:
+    """Truth: a firing TDC of cylinder 1 in the simulated record, from the simulator's crank angle.
+
+    The simulator's convention (``simulator/cylinder.py``): cylinder 1 fires at crank angle 0 mod
+    4 pi; read off the same run the CLI writes (same parameters, duration and warm-up; the seed
+    only draws the sensor noise), the first such instant after 1 s.
+    """
+    import math
+
+    import numpy as np
+
+    from simulator.presets import load_parameter_set
+    from simulator.response import Condition, simulate
+
+    run = simulate(load_parameter_set(None), Condition(speed_hz, misfire_cylinder=cylinder,
+                                                       misfire_fraction=fraction), duration_s=duration_s)
+    theta, t = run.absolute_angle("cylinder1"), run.time_s
+    k = math.ceil(np.interp(1.0, t, theta) / (4 * math.pi))
+    return float(np.interp(4 * math.pi * k, theta, t))
+
+
+def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveServer,
+                                                                   tmp_path: Path) -> None:
+    """A half misfire of cylinder 2 at 20 Hz: named with the form's cylinder-1 TDC, not without."""
+    trace = tmp_path / "cyl2.wav"
+    res = CliRunner().invoke(app, ["simulate", "--speed-hz", "20", "--condition", "misfire", "--duration-s", "8",
+                                   "--misfire-cylinder", "2", "--misfire-fraction", "0.5", "--seed", "5",
+                                   "--trace-out", str(trace), "--sensor", "driven-encoder", "--quiet"])
+    assert res.exit_code == 0, res.output
+    tdc = _cylinder1_tdc_s(20.0, 8.0, 2, 0.5)
+    h = {"X-API-Key": server.admin_key}
+    url = f"{server.url}/api/v1/recordings"
+    form = {"asset": "beta14-tmc40p", "sensor": "driven-encoder"}
+
+    def upload(**extra: str) -> httpx.Response:
+        with trace.open("rb") as f:
+            return httpx.post(url, headers=h, timeout=120, data={**form, **extra},
+                              files={"file": ("cyl2.wav", f, "audio/wav")})
+
+    before = httpx.get(url, headers=h, params={"asset": "beta14-tmc40p"}, timeout=10).json()["count"]
+    bad = upload(cycle_reference_s="500")  # outside the 8 s record: refused, nothing stored
+    assert bad.status_code == 422, bad.text
+    assert bad.json()["code"] == "cycle-reference-outside-record" and bad.json()["field"] == "cycle_reference_s"
+    assert httpx.get(url, headers=h, params={"asset": "beta14-tmc40p"}, timeout=10).json()["count"] == before
+
+    named = upload(cycle_reference_s=repr(tdc))
+    assert named.status_code == 201, named.text
+    diag = named.json()["diagnosis"]
+    assert diag["verdict"] == "misfire", diag["findings"]
+    assert diag["detail"]["cylinder"] == 2, diag["detail"]
+    again = upload()  # the same bytes without the reference: the stored recording and its judgement
+    assert again.status_code == 200 and again.json()["diagnosis"]["detail"]["cylinder"] == 2
+
+    other = tmp_path / "cyl2-seed6.wav"  # the same run, other sensor noise: other bytes
+    res = CliRunner().invoke(app, ["simulate", "--speed-hz", "20", "--condition", "misfire", "--duration-s", "8",
+                                   "--misfire-cylinder", "2", "--misfire-fraction", "0.5", "--seed", "6",
+                                   "--trace-out", str(other), "--sensor", "driven-encoder", "--quiet"])
+    assert res.exit_code == 0, res.output
+    with other.open("rb") as f:
+        unnamed = httpx.post(url, headers=h, timeout=120, data=form, files={"file": ("cyl2-seed6.wav", f, "audio/wav")})
+    assert unnamed.status_code == 201, unnamed.text
+    detail = unnamed.json()["diagnosis"]["detail"]
+    assert detail["cylinder"] is None and detail["cylinder_reason"], detail

@@ -67,6 +67,12 @@ _UPLOAD_SCHEMA: dict[str, Any] = {
         "format": {"type": "string", "enum": ["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]},
         "recorded_at": {"type": "string", "format": "date-time", "description": "With time zone"},
         "note": {"type": "string", "maxLength": 2000},
+        "cycle_reference_s": {
+            "type": "number",
+            "minimum": 0,
+            "maximum": 1e6,
+            "description": "Time of a TDC of cylinder 1 from the record's start, s; names a misfiring cylinder",
+        },
     },
 }
 
