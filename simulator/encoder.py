@@ -23,6 +23,12 @@ uneven teeth) and dropped pulses (dirt on a hole, a weak tooth).
 
 Angle convention: hole (tooth) ``j`` of ``N`` passes the sensor - a rising
 edge - when the shaft angle is ``2 pi (j + m N) / N + geometric_error_rad[j]``.
+
+The samples are computed in one compiled pass with the GIL released
+(:mod:`simulator._encoder_kernel`): a baseline variant's 10 s trace at 102.4 kHz
+in about 40 ms of CPU instead of 200 ms for the numpy array expressions it
+replaced (``benchmarks/bench_baseline.py``), with the same samples to the bit
+(``tests/simulator/test_encoder_kernel.py`` holds those expressions).
 """
 
 from __future__ import annotations
@@ -124,34 +130,6 @@ def encoder_spec(spec: EncoderSpec | str) -> EncoderSpec:
         raise ParameterError(f"unknown sensor {spec!r}; known sensors: {known}") from None
 
 
-def _tooth_phase(
-    u: np.ndarray, n: int, error_pulses: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pulse number of the last edge before each sample, pitches since it, and its pitch.
-
-    ``u`` is the angle in nominal pitches; the edge of pulse ``m`` is at
-    ``m + e[m mod N]`` (``|e| < 1/2``), so the pitch of pulse ``m`` (to the next
-    edge) is ``1 + e[m + 1] - e[m]``.
-    """
-    k = np.floor(u)
-    if error_pulses is None:
-        return k, u - k, np.ones_like(u)
-
-    def err(m: np.ndarray) -> np.ndarray:
-        out: np.ndarray = error_pulses[np.mod(m, n).astype(np.int64)]
-        return out
-
-    phase = u - k - err(k)
-    nxt = u - (k + 1) - err(k + 1)
-    prv = u - (k - 1) - err(k - 1)
-    after_next = nxt >= 0
-    before = phase < 0
-    k_out = np.where(after_next, k + 1, np.where(before, k - 1, k))
-    phase_out = np.where(after_next, nxt, np.where(before, prv, phase))
-    pitch = 1.0 + err(k_out + 1) - err(k_out)
-    return k_out, phase_out, pitch
-
-
 def synthesize_trace(
     time_s: np.ndarray,
     angle_rad: np.ndarray,
@@ -224,46 +202,17 @@ def synthesize_trace(
         err = e * (n / (2 * math.pi))
 
     count = math.floor((t[-1] - t[0]) * sample_rate_hz) + 1
-    ts = t[0] + np.arange(count) / sample_rate_hz
     from scipy.interpolate import CubicSpline  # lazy: scipy only when a trace is synthesized
 
+    from simulator._encoder_kernel import MAGNETIC, PHOTOELECTRIC, sensor_volts
+
     spline = CubicSpline(t, a)
-    u = spline(ts) * (n / (2 * math.pi))  # angle in pulse pitches
-    k, phase, pitch = _tooth_phase(u, n, err)
-    rate = spline(ts, 1) * (n / (2 * math.pi))  # pitches per second
-
     dropped = np.asarray(sorted(set(int(p) for p in dropped_pulses)), dtype=np.float64)
-    is_dropped = None
-    if dropped.size:
-        first_edge = k[0] + 1
-        # a sample belongs to the pulse whose edge is nearest: the rising ramp of the
-        # next pulse starts before its edge
-        nearer_next = (phase >= sp.duty) & (pitch - phase < phase - sp.duty)
-        is_dropped = np.isin(k + nearer_next - first_edge, dropped)
-
-    if sp.kind == "photoelectric":
-        # signed distance (in time) into the open part of the pitch: > 0 inside
-        dist = np.minimum(phase, sp.duty - phase)
-        outside = phase >= sp.duty
-        dist = np.where(outside, -np.minimum(phase - sp.duty, pitch - phase), dist)
-        dist_s = dist / np.maximum(rate, 1e-12)
-        if sp.rise_time_s > 0:
-            level = np.clip(0.5 + dist_s / sp.rise_time_s, 0.0, 1.0)
-        else:
-            level = (dist_s >= 0).astype(np.float64)
-        if is_dropped is not None:
-            level = np.where(is_dropped, 0.0, level)
-        volts = sp.low_v + (sp.high_v - sp.low_v) * level
-    else:
-        shaft_hz = np.abs(rate) / n
-        amp = np.minimum(sp.amplitude_v_per_hz * shaft_hz, sp.max_amplitude_v)
-        # one cycle per tooth pitch (uneven teeth stretch or squeeze their cycle)
-        cyc = phase / pitch
-        wave = np.sin(2 * math.pi * cyc) + sp.harmonic * np.sin(4 * math.pi * cyc)
-        # keep the upward mid-level crossing at phase 0 whatever the harmonic
-        volts = amp * wave / (1.0 + 2.0 * sp.harmonic)
-        if is_dropped is not None:
-            volts = np.where(is_dropped, 0.05 * volts, volts)
+    volts = sensor_volts(float(t[0]), float(sample_rate_hz), int(count), spline.x, np.ascontiguousarray(spline.c),
+                         n / (2 * math.pi), n, np.zeros(n) if err is None else err, err is not None,
+                         PHOTOELECTRIC if sp.kind == "photoelectric" else MAGNETIC, float(sp.duty),
+                         float(sp.rise_time_s), float(sp.low_v), float(sp.high_v), float(sp.amplitude_v_per_hz),
+                         float(sp.max_amplitude_v), float(sp.harmonic), dropped)
 
     offset = np.asarray(dc_offset_v, dtype=np.float64)
     if offset.ndim == 0:

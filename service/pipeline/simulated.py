@@ -20,7 +20,13 @@ recording would — encoder or pickup voltage synthesised at 102.4 kHz
 (:func:`simulator.encoder.synthesize_trace`), then pulses, IAS, components,
 ripple and sideband indices (:mod:`diagnostics`) — so the bands hold the
 sensor's own quantisation, band limit and noise, which the direct simulated
-IAS would not.
+IAS would not. No cheaper path replaces the voltage: its synthesis is a
+compiled pass (GIL released) that gives the former samples to the bit, and
+after it the synthesis and the pulse trigger together are about 40 % of a
+variant's CPU time (``benchmarks/bench_baseline.py``) — all that timing the
+edges straight from the angle could save, against bands that would then be
+only a statistical copy of the chain's (its noise and sampling act on the edge
+instants through the trigger's interpolation).
 
 A severity model rides along: at every grid speed the nominal drivetrain is
 simulated with misfire fractions and open-crack stiffness ratios, and the

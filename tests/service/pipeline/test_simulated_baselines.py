@@ -144,3 +144,28 @@ def test_heldout_real_machines_draw_their_own_imperfections_and_one_at_a_time():
     ideal = heldout_cases("driven-encoder", seed=3, normals=2, repeats=1, inside_hz=(22.0,), outside_hz=(),
                           imperfections=False)
     assert all(not c.spec.condition.imperfections.active for c in ideal)
+
+
+def test_baseline_chain_gives_the_array_synthesis_features_on_an_imperfect_encoder(monkeypatch):
+    """The compiled synthesis leaves a baseline's features as they were, imperfections included.
+
+    Truth: the former numpy synthesis (``tests/simulator/numpy_synthesis.py``) through the same
+    extraction; a variant at the top of the healthy ranges (50 um eccentricity, 0.1 deg hole
+    errors) and with noise, so every branch the encoder's imperfections take is read.
+    """
+    from service.pipeline import simulated
+    from simulator.imperfections import Imperfections
+    from simulator.response import Condition, simulate
+    from tests.simulator.numpy_synthesis import reference_trace
+
+    imp = Imperfections(encoder_eccentricity_um=50.0, encoder_eccentricity_phase_deg=70.0, hole_error_deg=0.1,
+                        hole_error_seed=3)
+    response = simulate(simulated.load_parameter_set("paper"), Condition(20.0, imperfections=imp), duration_s=3.0)
+    compiled = simulated.features_of(response, "driven-encoder", noise_v=0.05, seed=9)
+    monkeypatch.setattr(simulated, "synthesize_trace", reference_trace)
+    former = simulated.features_of(response, "driven-encoder", noise_v=0.05, seed=9)
+    assert compiled.to_dict() == former.to_dict()
+    # and the imperfections are in it: the same run read through a perfect disc is far from it
+    # (the eccentricity's carrier moves 1fd, its sidebands raise the index ~25-fold)
+    perfect = simulated.features_of(response, "driven-encoder", noise_v=0.05, seed=9, imperfections=Imperfections())
+    assert compiled.value("sideband_index") > 5 * perfect.value("sideband_index")
