@@ -1,8 +1,8 @@
 """Regenerate the reference asset's shipped baselines (service/data/reference-baselines/).
 
 Runs :data:`service.pipeline.reference.RECIPE` for each reference sensor (seeded:
-the same code gives the same bands) and writes ``<sensor>.json``. Takes minutes
-(about 2 min per sensor on one free core).
+the same code gives the same bands) and writes ``<sensor>.json``. About 30 s of
+CPU per sensor (both sensors: 57 s user + system on this 2-core machine).
 
     .venv/bin/python scripts/make_reference_baselines.py [--sensor driven-encoder]
 """
