@@ -71,3 +71,26 @@ def test_threads_give_the_serial_traces():
                                  seeds))
     for x, y in zip(serial, threaded, strict=True):
         assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("sensor, errors, dropped, rise_s", [
+    ("driven-encoder", False, (), 20e-6),
+    ("driven-encoder", True, (2.0, 5.0, 6.0), 20e-6),
+    ("driven-encoder", True, (), 0.0),
+    ("flywheel-pickup", True, (4.0,), 20e-6),
+])
+def test_compiled_pass_runs_as_its_python_source(sensor, errors, dropped, rise_s):
+    """numba's arithmetic (integer modulo of negative pulses, floor, branches) is Python's on the same source."""
+    from scipy.interpolate import CubicSpline
+
+    from simulator._encoder_kernel import MAGNETIC, PHOTOELECTRIC, sensor_volts
+
+    sp = ENCODER_PRESETS[sensor]
+    n = sp.pulses_per_rev
+    t, a = _shaft(duration_s=0.06, start_rad=-0.2)
+    spline = CubicSpline(t, a)
+    err = np.random.default_rng(2).uniform(-0.45, 0.45, n)
+    args = (float(t[0]), 102400.0, 5000, spline.x, np.ascontiguousarray(spline.c), n / (2 * math.pi), n, err, errors,
+            PHOTOELECTRIC if sp.kind == "photoelectric" else MAGNETIC, sp.duty, rise_s, sp.low_v, sp.high_v,
+            sp.amplitude_v_per_hz, sp.max_amplitude_v, sp.harmonic, np.asarray(dropped, dtype=np.float64))
+    assert_array_equal(sensor_volts(*args), sensor_volts.py_func(*args))
