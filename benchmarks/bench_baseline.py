@@ -132,10 +132,14 @@ def where_the_time_goes() -> None:
     print(f"   {'chain per run now (simulation + synthesis + extraction + features)':48s} {1e3 * total:7.1f} ms")
 
 
-def _timed(workers: int, with_severity: bool) -> tuple[float, float]:
+def _timed(workers: int, with_severity: bool, label: str = "") -> tuple[float, float]:
     c, t = time.process_time(), time.perf_counter()
     simulate_baseline(None, SENSOR, DEFAULT_GRID_HZ, 20, 0, with_severity=with_severity, workers=workers)
-    return time.perf_counter() - t, time.process_time() - c
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    tables = "with" if with_severity else "without"
+    print(f"   ({tables} severity tables, {workers} worker(s){label}: wall {wall:.1f} s, CPU {cpu:.1f} s, "
+          f"load {os.getloadavg()[0]:.1f})", flush=True)
+    return wall, cpu
 
 
 def main() -> int:
@@ -144,6 +148,7 @@ def main() -> int:
     simulate_baseline(None, SENSOR, (20.0,), 2, 0, duration_s=1.0, with_severity=False)  # JIT warm-up
     where_the_time_goes()
     load_before = os.getloadavg()[0]
+    print("2. whole builds (each as it ends, then the medians):", flush=True)
     rows: dict[str, list[tuple[float, float]]] = {}
     ratios: dict[str, list[float]] = {"former synthesis / now": [], "1 worker / all cores": []}
     now_name = f"with severity tables, {cores} worker(s)"
@@ -152,13 +157,13 @@ def main() -> int:
         rows.setdefault(now_name, []).append(now)
         rows.setdefault(f"without severity tables, {cores} worker(s)", []).append(_timed(cores, False))
         with _former_synthesis():
-            former = _timed(cores, True)
+            former = _timed(cores, True, ", former synthesis")
         rows.setdefault(f"with severity tables, {cores} worker(s), former synthesis", []).append(former)
         one = _timed(1, True)
         rows.setdefault("with severity tables, 1 worker", []).append(one)
         ratios["former synthesis / now"].append(former[0] / now[0])
         ratios["1 worker / all cores"].append(one[0] / now[0])
-    print(f"2. whole builds, 6 speeds x 20 variants (imperfections), driven encoder, {REPEATS} runs each; "
+    print(f"   medians, 6 speeds x 20 variants (imperfections), driven encoder, {REPEATS} runs each; "
           f"load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after, on {cores} cores:")
     for name, runs in rows.items():
         wall = statistics.median(r[0] for r in runs)
