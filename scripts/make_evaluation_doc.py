@@ -1,7 +1,7 @@
 """Write docs/evaluation.md from ``iasmon evaluate --json`` output.
 
-Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 77 --normals 6 --repeats 2
---single-imperfections 2 --misfire-repeats 4 --json --parameters paper > paper.json`` and the same with
+Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 77 --normals 30 --repeats 2
+--single-imperfections 15 --misfire-repeats 4 --json --parameters paper > paper.json`` and the same with
 ``--parameters physical > physical.json``; then ``python scripts/make_evaluation_doc.py paper.json
 physical.json`` (one file or several: each report becomes a section, headed by its parameter set).
 """
