@@ -277,8 +277,8 @@ class DiagnosisList(BaseModel):
     next_cursor: str | None
 
 
-class RecordingPublic(_Public):
-    """An uploaded trace, its extraction and its latest diagnosis."""
+class _RecordingFields(_Public):
+    """What every view of a recording shows: its file, how it was read, when it was recorded."""
 
     id: int
     asset: str
@@ -292,6 +292,11 @@ class RecordingPublic(_Public):
     recorded_at: dt.datetime
     uploaded_at: dt.datetime
     note: str
+
+
+class RecordingPublic(_RecordingFields):
+    """An uploaded trace, its extraction and its latest diagnosis."""
+
     extraction: dict[str, Any]
     diagnosis: DiagnosisPublic | None
     notice: str | None = Field(
@@ -301,21 +306,9 @@ class RecordingPublic(_Public):
     )
 
 
-class RecordingSummary(_Public):
+class RecordingSummary(_RecordingFields):
     """One recording in a listing: its file, when it was recorded, its latest verdict."""
 
-    id: int
-    asset: str
-    sensor: str
-    sha256: str
-    size_bytes: int
-    filename: str
-    format: str
-    sample_rate_hz: float
-    channel: str | None
-    recorded_at: dt.datetime
-    uploaded_at: dt.datetime
-    note: str
     crank_hz: float | None = Field(description="Crankshaft speed of the extraction, Hz")
     verdict: Verdict | None = Field(description="Verdict of the latest diagnosis (null: none)")
     diagnosis_id: int | None = Field(description="Latest diagnosis (null: none)")
