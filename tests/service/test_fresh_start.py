@@ -19,8 +19,11 @@ from typer.testing import CliRunner
 
 from service.cli import app
 from service.pipeline import reference
+from simulator.presets import load_parameter_set
+from simulator.response import Condition, simulate
 from tests.browser import OfflinePage
 from tests.service.live import LiveServer
+from tests.simulator.tdc_truth import cylinder1_tdcs
 
 pytestmark = pytest.mark.skipif(
     any(reference.shipped_file_text(s) is None for s in reference.REFERENCE_SENSORS),
@@ -145,27 +148,6 @@ class TestDocsOffline:
         assert any(u.endswith("/docs-assets/redoc.standalone.js") for u in offline_page.requested)
 
 
-def _cylinder1_tdc_s(speed_hz: float, duration_s: float, cylinder: int, fraction: float) -> float:
-    """Truth: a firing TDC of cylinder 1 in the simulated record, from the simulator's crank angle.
-
-    The simulator's convention (``simulator/cylinder.py``): cylinder 1 fires at crank angle 0 mod
-    4 pi; read off the same run the CLI writes (same parameters, duration and warm-up; the seed
-    only draws the sensor noise), the first such instant after 1 s.
-    """
-    import math
-
-    import numpy as np
-
-    from simulator.presets import load_parameter_set
-    from simulator.response import Condition, simulate
-
-    run = simulate(load_parameter_set(None), Condition(speed_hz, misfire_cylinder=cylinder,
-                                                       misfire_fraction=fraction), duration_s=duration_s)
-    theta, t = run.absolute_angle("cylinder1"), run.time_s
-    k = math.ceil(np.interp(1.0, t, theta) / (4 * math.pi))
-    return float(np.interp(4 * math.pi * k, theta, t))
-
-
 def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveServer,
                                                                    tmp_path: Path) -> None:
     """A half misfire of cylinder 2 at 20 Hz: named with the form's cylinder-1 TDC, not without."""
@@ -174,7 +156,11 @@ def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveSe
                                    "--misfire-cylinder", "2", "--misfire-fraction", "0.5", "--seed", "5",
                                    "--trace-out", str(trace), "--sensor", "driven-encoder", "--quiet"])
     assert res.exit_code == 0, res.output
-    tdc = _cylinder1_tdc_s(20.0, 8.0, 2, 0.5)
+    # Truth: cylinder 1's firing TDC read off the same run's crank angle (same parameters,
+    # duration and warm-up as the CLI's; the seed only draws the sensor noise).
+    run = simulate(load_parameter_set(None), Condition(20.0, misfire_cylinder=2, misfire_fraction=0.5),
+                   duration_s=8.0)
+    tdc, _ = cylinder1_tdcs(run)
     h = {"X-API-Key": server.admin_key}
     url = f"{server.url}/api/v1/recordings"
     form = {"asset": "beta14-tmc40p", "sensor": "driven-encoder"}

@@ -148,23 +148,16 @@ def test_heldout_real_machines_draw_their_own_imperfections_and_one_at_a_time():
 
 @pytest.mark.parametrize("cylinder", [1, 2])
 def test_simulated_misfire_names_its_cylinder(small_baseline, tmp_path, cylinder):
-    # Truth: the simulator's crank convention (cylinder 1's firing TDC at crank angle 0 mod 4 pi,
-    # simulator/cylinder.py), read off the same run's crank angle (the static twist shifts it from
-    # the nominal rotation); its gas-exchange TDC is 2 pi later. The baseline's healthy phasor comes
-    # from the simulator's own reference.
-    import math
-
-    import numpy as np
-
+    # Truth: cylinder 1's firing and gas-exchange TDCs read off the same run's crank angle
+    # (tests/simulator/tdc_truth.py). The baseline's healthy phasor comes from the simulator's
+    # own reference.
     from simulator.presets import load_parameter_set
     from simulator.response import Condition, simulate
+    from tests.simulator.tdc_truth import cylinder1_tdcs
 
     _, path = small_baseline
     cond = Condition(22.0, misfire_cylinder=cylinder, misfire_fraction=0.5)
-    run = simulate(load_parameter_set(None), cond, duration_s=6.0)
-    theta, t = run.absolute_angle("cylinder1"), run.time_s
-    k = math.ceil(np.interp(1.0, t, theta) / (4 * math.pi))
-    refs = [float(np.interp(4 * math.pi * k + off, theta, t)) for off in (0.0, 2 * math.pi)]
+    refs = cylinder1_tdcs(simulate(load_parameter_set(None), cond, duration_s=6.0))
     trace = tmp_path / "t.wav"
     res = runner.invoke(app, ["simulate", "--speed-hz", "22", "--duration-s", "6", "--condition", "misfire",
                               "--misfire-cylinder", str(cylinder), "--misfire-fraction", "0.5", "--seed", "99",
