@@ -233,6 +233,9 @@ def synthesize_trace(
 def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_hz: float) -> Path:
     """Write a trace as WAV (float32, rate in the header) or NPZ, by suffix.
 
+    The same samples give the same bytes (no time stamp in the file), so a
+    simulated trace uploaded twice is recognised as the same recording.
+
     Parameters
     ----------
     path : str or path-like
@@ -253,14 +256,14 @@ def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_h
         raise ParameterError("voltage must be a non-empty 1-D array")
     suffix = p.suffix.lower()
     if suffix == ".wav":
-        import soundfile
+        from scipy.io import wavfile  # no PEAK chunk with a timestamp: the same trace gives the same bytes
 
         rate = round(sample_rate_hz)
         if abs(rate - sample_rate_hz) > 1e-9 * sample_rate_hz or rate <= 0:
             raise ParameterError(
                 f"a WAV header holds a whole number of Hz; {sample_rate_hz!r} is not (use .npz)"
             )
-        soundfile.write(p, v, rate, subtype="FLOAT", format="WAV")
+        wavfile.write(p, rate, v)
     elif suffix == ".npz":
         np.savez(p, voltage=v, sample_rate_hz=np.float64(sample_rate_hz))
     else:

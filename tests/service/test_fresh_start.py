@@ -187,7 +187,8 @@ def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveSe
     other = tmp_path / "cyl2-seed6.wav"  # the same run, other sensor noise: other bytes
     res = CliRunner().invoke(app, ["simulate", "--speed-hz", "20", "--condition", "misfire", "--duration-s", "8",
                                    "--misfire-cylinder", "2", "--misfire-fraction", "0.5", "--seed", "6",
-                                   "--trace-out", str(other), "--sensor", "driven-encoder", "--quiet"])
+                                   "--noise-v", "0.02", "--trace-out", str(other), "--sensor", "driven-encoder",
+                                   "--quiet"])
     assert res.exit_code == 0, res.output
     with other.open("rb") as f:
         unnamed = httpx.post(url, headers=h, timeout=120, data=form, files={"file": ("cyl2-seed6.wav", f, "audio/wav")})

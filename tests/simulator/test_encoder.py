@@ -6,8 +6,6 @@ the diagnostics package) and compared with the angles where the holes are.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
@@ -119,13 +117,19 @@ def test_interpolates_a_varying_speed_smoothly():
 def test_write_trace(tmp_path, suffix):
     v = np.linspace(-1, 5, 1000).astype(np.float32)
     p = write_trace(tmp_path / f"trace{suffix}", v, 102400.0)
-    if suffix == ".wav":  # read back with another library than the writer's (libsndfile)
-        from scipy.io import wavfile
+    if suffix == ".wav":  # read back with another library than the writer's (scipy): libsndfile
+        import soundfile
 
-        with warnings.catch_warnings():  # libsndfile adds a PEAK chunk to float WAV files; scipy skips it
-            warnings.simplefilter("ignore", wavfile.WavFileWarning)
-            rate, data = wavfile.read(p)
-        assert rate == 102400 and data.dtype == np.float32
+        data, rate = soundfile.read(p, dtype="float32")
+        assert rate == 102400 and soundfile.info(str(p)).subtype == "FLOAT"
+        # Reproducible bytes: no chunk beyond the format and the samples (libsndfile's PEAK
+        # chunk holds a time stamp, so the same trace written twice had other bytes).
+        raw = p.read_bytes()
+        chunks, at = [], 12
+        while at < len(raw):
+            chunks.append(raw[at:at + 4])
+            at += 8 + int.from_bytes(raw[at + 4:at + 8], "little")
+        assert set(chunks) <= {b"fmt ", b"fact", b"data"} and b"data" in chunks
     else:
         with np.load(p) as z:
             data, rate = z["voltage"], float(z["sample_rate_hz"])
