@@ -14,9 +14,20 @@ from diagnostics import _pulse_filters, ias
 
 
 def test_stored_lowpass_is_the_firls_design():
+    """The stored taps against scipy's design on this machine.
+
+    The 63-tap least-squares design is ill-conditioned: the same scipy 1.17.1 ``firls`` on another
+    machine (its BLAS/LAPACK kernels) gave taps up to 5.6e-7 of their size (6.9e-10 absolute) from
+    the stored ones. Taps to 1e-8 absolute, and the frequency response, what the filter is for, to
+    1e-7 of the unit pass band (8.4e-9 seen there).
+    """
     stored = ias.ias_filter()
     assert stored.size == ias.FILTER_TAPS
-    assert_allclose(stored, ias.design_ias_filter(), rtol=1e-12, atol=1e-15)
+    design = ias.design_ias_filter()
+    assert_allclose(stored, design, rtol=0, atol=1e-8)
+    _, h_stored = signal.freqz(stored, worN=8192, fs=1.0)
+    _, h_design = signal.freqz(design, worN=8192, fs=1.0)
+    assert np.max(np.abs(h_stored - h_design)) < 1e-7
     assert not stored.flags.writeable
 
 

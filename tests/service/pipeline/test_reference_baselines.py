@@ -70,11 +70,14 @@ def test_fresh_build_of_first_speed_matches(sensor: str) -> None:
     assert got["crank_hz"] == want["crank_hz"] == first
     assert got["speed_range_hz"] == pytest.approx(want["speed_range_hz"], rel=1e-9)
     assert set(got["bands"]) == set(want["bands"])
+    # Bit-equal on the machine that wrote the files; another CPU's floating-point kernels move every
+    # value by up to ~3e-8 in its unit (deg/s; the indices are ratios), 1e-10 of the 0.5x line. A change
+    # of the recipe (another seed, variant count or range) moves them by percents.
     for name, band in want["bands"].items():
         for stat, value in band.items():
             other = got["bands"][name][stat]
             if isinstance(value, float) and math.isfinite(value):
-                assert other == pytest.approx(value, rel=1e-7, abs=1e-12), (name, stat)
+                assert other == pytest.approx(value, rel=1e-7, abs=1e-7), (name, stat)
             else:
                 assert other == value, (name, stat)
 
