@@ -157,11 +157,12 @@ def _dirichlet_sum(theta: np.ndarray, n: int) -> np.ndarray:
 def _hann_dtft(theta: np.ndarray, n: int) -> np.ndarray:
     """``sum_k w[k] exp(1j theta k)`` for the periodic Hann window of length ``n``."""
     step = 2.0 * np.pi / n
-    return (
+    out: np.ndarray = (
         0.5 * _dirichlet_sum(theta, n)
         - 0.25 * _dirichlet_sum(theta + step, n)
         - 0.25 * _dirichlet_sum(theta - step, n)
     )
+    return out
 
 
 def _dft_block(n: int) -> tuple[int, int]:

@@ -111,7 +111,7 @@ class DrivetrainModel:
 
     def mesh_phase(self, pinion_angle: float | NDArray[np.float64]) -> NDArray[np.float64]:
         """Mesh phase in base pitches for an absolute pinion angle (rad)."""
-        return np.asarray(pinion_angle, float) * self.params.gearbox.teeth_pinion / (2.0 * math.pi)
+        return np.asarray(pinion_angle, dtype=np.float64) * self.params.gearbox.teeth_pinion / (2.0 * math.pi)
 
     # -- matrices -------------------------------------------------------------
     def mass(self, crank1: float, crank2: float | None = None) -> NDArray[np.float64]:

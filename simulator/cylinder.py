@@ -84,28 +84,30 @@ class CylinderKinematics:
 
     def inertia(self, theta: ArrayLike) -> NDArray[np.float64]:
         """IE(theta), kg m^2."""
-        return self.mean_inertia * (1.0 - self.epsilon * np.cos(2.0 * np.asarray(theta, float)))
+        return self.mean_inertia * (1.0 - self.epsilon * np.cos(2.0 * np.asarray(theta, dtype=np.float64)))
 
     def inertia_derivative(self, theta: ArrayLike) -> NDArray[np.float64]:
         """dIE/dtheta = 2 Ie eps sin 2 theta, kg m^2/rad."""
-        return 2.0 * self.mean_inertia * self.epsilon * np.sin(2.0 * np.asarray(theta, float))
+        return 2.0 * self.mean_inertia * self.epsilon * np.sin(2.0 * np.asarray(theta, dtype=np.float64))
 
     def obliquity(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Connecting-rod angle beta, rad, from sin(beta) = (r/L) sin(theta)."""
         p = self.params
-        beta: NDArray[np.float64] = np.arcsin(p.crank_radius / p.rod_length * np.sin(np.asarray(theta, float)))
+        beta: NDArray[np.float64] = np.arcsin(p.crank_radius / p.rod_length
+                                              * np.sin(np.asarray(theta, dtype=np.float64)))
         return beta
 
     def torque_arm(self, theta: ArrayLike) -> NDArray[np.float64]:
         """r sin(theta + beta) / cos(beta) = -dx_p/dtheta, m (torque per unit piston force)."""
-        theta = np.asarray(theta, float)
-        beta = self.obliquity(theta)
-        return self.params.crank_radius * np.sin(theta + beta) / np.cos(beta)
+        th = np.asarray(theta, dtype=np.float64)
+        beta = self.obliquity(th)
+        arm: NDArray[np.float64] = self.params.crank_radius * np.sin(th + beta) / np.cos(beta)
+        return arm
 
     def piston_displacement(self, theta: ArrayLike) -> NDArray[np.float64]:
         """Piston travel from TDC, r + L - x_p, m."""
         p = self.params
-        theta = np.asarray(theta, float)
+        theta = np.asarray(theta, dtype=np.float64)
         beta = self.obliquity(theta)
         x: NDArray[np.float64] = p.crank_radius + p.rod_length - (p.crank_radius * np.cos(theta)
                                                                   + p.rod_length * np.cos(beta))
@@ -118,7 +120,7 @@ class CylinderKinematics:
     def reciprocating_torque(self, theta: ArrayLike, omega: float) -> NDArray[np.float64]:
         """Mre, N m (omega in rad/s)."""
         p = self.params
-        theta = np.asarray(theta, float)
+        theta = np.asarray(theta, dtype=np.float64)
         accel = np.cos(theta) + p.crank_radius / p.rod_length * np.cos(2.0 * theta)
         torque: NDArray[np.float64] = (
             -self.reciprocating_mass * p.crank_radius * omega**2 * accel * self.torque_arm(theta)
@@ -127,4 +129,4 @@ class CylinderKinematics:
 
     def gas_torque(self, theta: ArrayLike, gauge_pressure_pa: ArrayLike) -> NDArray[np.float64]:
         """Mp = (pi Dc^2/4) Pg r sin(theta+beta)/cos(beta), N m, for a gauge pressure in Pa."""
-        return self.piston_area * np.asarray(gauge_pressure_pa, float) * self.torque_arm(theta)
+        return self.piston_area * np.asarray(gauge_pressure_pa, dtype=np.float64) * self.torque_arm(theta)

@@ -78,7 +78,7 @@ class PressureCurve:
     def at(self, theta: ArrayLike, *, fired: bool = True) -> NDArray[np.float64]:
         """Pressure at crank angle(s) ``theta`` (any real value, periodic 4 pi), Pa."""
         table = self.fired if fired else self.motored
-        th = np.mod(np.asarray(theta, float) + 2.0 * math.pi, 4.0 * math.pi) - 2.0 * math.pi
+        th = np.mod(np.asarray(theta, dtype=np.float64) + 2.0 * math.pi, 4.0 * math.pi) - 2.0 * math.pi
         return np.interp(th, self.theta, table, period=4.0 * math.pi)
 
     @property
@@ -137,7 +137,7 @@ def _closed_cycle(
     )
     if not sol.success:  # pragma: no cover - the model is smooth
         raise ParameterError(f"pressure model failed to integrate: {sol.message}")
-    return np.asarray(sol.y[0], float)
+    return np.asarray(sol.y[0], dtype=np.float64)
 
 
 def _assemble_cycle(
@@ -276,4 +276,4 @@ def _pressure_curve(
 
 def gauge(pressure_pa: ArrayLike) -> NDArray[np.float64]:
     """Pressure above the crankcase (atmospheric), Pa."""
-    return np.asarray(pressure_pa, float) - _ATMOSPHERE_PA
+    return np.asarray(pressure_pa, dtype=np.float64) - _ATMOSPHERE_PA
