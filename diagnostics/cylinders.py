@@ -28,8 +28,23 @@ and ``−z`` cannot be told apart by the reference. The healthy phasor resolves 
 a misfire turns 0.5x by less than 90° (the two ideal directions above leave ``H + Δ``
 within 45° of ``H`` at m = 1) — so :func:`cycle_phasor_resolved` takes the sign nearest
 the baseline's healthy phasor, and either of cylinder 1's two TDCs serves as the
-reference. Without any reference, or with a baseline holding no referenced phasor,
-the cylinder is not identifiable, and the diagnosis says why.
+reference.
+
+Without a reference: the half order against the 1.5 order. Time shifts every order's
+phasor ``z_k`` by ``exp(i k θ0)``, so ``w = |z_0.5| exp(i (3 arg z_0.5 − arg z_1.5))`` does
+not depend on where the record starts: the record is its own reference. At 1.5x cylinder
+2's contribution is ``−i`` times cylinder 1's (a shift of 1.5 · 540° = 810°), at 0.5x ``+i``
+times, so a misfire turns the two orders opposite ways and ``3 arg z_0.5 − arg z_1.5`` by
+four times the half order's own turn: ideally +74° for a half misfire of cylinder 1 and
+−74° for one of cylinder 2 (±180° at a full misfire, where compression's share, which
+stays, keeps the two apart). ``w`` has no sign ambiguity (θ0 = 360° moves it by 3 · 180° −
+540° = 0), and its change against the baseline's healthy ``W`` points the same ways as the
+referenced phasor's: ``Im((w − W) / W) > 0`` for cylinder 1 (imperfect simulated machines
+at 21–37 Hz, fractions 0.25–1, arg((w − W) / W): ``physical`` set +112…+161° for cylinder 1,
+−102…−160° for cylinder 2; ``paper`` set +112…+172° and −108…−174°; docs/diagnosis.md).
+:func:`order_phasor` reads it, :func:`name_cylinder` with ``resolve=False`` names from it.
+A baseline from recordings holds it too, since it needs no reference; one without its
+bands (built before it existed) leaves the cylinder unnamed, and the diagnosis says why.
 """
 
 from __future__ import annotations
@@ -45,15 +60,36 @@ from diagnostics.spectrum import tone_phasors
 
 __all__ = [
     "CYCLE_PHASOR_FEATURES",
+    "ORDER_PHASOR_FEATURES",
     "CylinderCall",
     "cycle_phasor",
     "cycle_phasor_resolved",
+    "ideal_order_change",
     "name_cylinder",
+    "order_phasor",
+    "order_referenced",
 ]
 
 #: Feature (index) names of the 0.5x phasor referenced to cylinder 1's TDC: real and
 #: imaginary part, °/s (see the module docstring for the convention).
 CYCLE_PHASOR_FEATURES: tuple[str, str] = ("0.5x_cycle_re", "0.5x_cycle_im")
+
+#: Feature (index) names of the 0.5x phasor referenced to the record's own 1.5 order,
+#: ``w = |z_0.5| exp(i (3 arg z_0.5 − arg z_1.5))``: real and imaginary part, °/s.
+ORDER_PHASOR_FEATURES: tuple[str, str] = ("0.5x_1.5x_re", "0.5x_1.5x_im")
+
+
+def _order_phasors(fluctuation_deg_s: np.ndarray, samples_per_rev: int, crank_ratio: float,
+                   gear_ratio: float, needed: tuple[str, ...]) -> dict[str, complex]:
+    """Phasors of the components below the sensor's Nyquist limit, at the first sample (°/s)."""
+    freqs = component_frequencies(crank_ratio, gear_ratio=gear_ratio)
+    nyq = 0.5 * samples_per_rev
+    labels = [lab for lab in COMPONENT_LABELS if freqs[lab] < nyq]
+    missing = [lab for lab in needed if lab not in labels]
+    if missing:
+        raise InvalidArgumentError(f"{', '.join(missing)} lie(s) above the sensor's Nyquist limit")
+    z = tone_phasors(fluctuation_deg_s, float(samples_per_rev), [freqs[lab] for lab in labels])
+    return {lab: complex(v) for lab, v in zip(labels, z, strict=True)}
 
 
 def cycle_phasor(fluctuation_deg_s: np.ndarray, samples_per_rev: int, crank_ratio: float,
@@ -81,15 +117,52 @@ def cycle_phasor(fluctuation_deg_s: np.ndarray, samples_per_rev: int, crank_rati
         ``z`` with the half order equal to ``Re(z exp(i θ / 2))``, θ the crank angle from
         the reference (°/s).
     """
-    freqs = component_frequencies(crank_ratio, gear_ratio=gear_ratio)
-    nyq = 0.5 * samples_per_rev
-    labels = [lab for lab in COMPONENT_LABELS if freqs[lab] < nyq]
-    if "0.5x" not in labels:
-        raise InvalidArgumentError("the half order lies above the sensor's Nyquist limit")
-    z = tone_phasors(fluctuation_deg_s, float(samples_per_rev), [freqs[lab] for lab in labels])
-    q = freqs["0.5x"]  # cycles per sensor revolution
+    z = _order_phasors(fluctuation_deg_s, samples_per_rev, crank_ratio, gear_ratio, ("0.5x",))
+    q = component_frequencies(crank_ratio, gear_ratio=gear_ratio)["0.5x"]  # cycles per sensor revolution
     shift = 2.0 * math.pi * q * (float(reference_rev) - float(angle_rev[0]))
-    return complex(z[labels.index("0.5x")] * np.exp(1j * shift))
+    return complex(z["0.5x"] * np.exp(1j * shift))
+
+
+def order_referenced(z_half: complex, z_three_halves: complex) -> complex:
+    """``|z_0.5| exp(i (3 arg z_0.5 − arg z_1.5))``: the half order referenced to the 1.5 order
+    (°/s), the same whatever instant the phasors are read at; 0 when either is 0.
+
+    >>> w = order_referenced(2.0 * np.exp(0.3j), 5.0 * np.exp(0.5j))
+    >>> round(abs(w), 12), round(float(np.angle(w)), 12)
+    (2.0, 0.4)
+    >>> shift = 0.7  # the same tones read 0.7 rad of crank later
+    >>> v = order_referenced(2.0 * np.exp(0.3j + 0.5j * shift), 5.0 * np.exp(0.5j + 1.5j * shift))
+    >>> bool(abs(v - w) < 1e-12)
+    True
+    """
+    cube = z_half**3 * z_three_halves.conjugate()
+    if cube == 0:
+        return 0j
+    return complex(abs(z_half) * cube / abs(cube))
+
+
+def ideal_order_change(fraction: float) -> float:
+    """``|w − W| / |W|`` of a misfire of ``fraction`` (either cylinder) when only combustion
+    differs between the cylinders' torques (no compression share): the half order falls from
+    ``z1 (1 + i)`` to ``z1 (1 + (1 − m) i)``, and ``w`` turns by four times its turn.
+
+    >>> round(ideal_order_change(0.25), 4), round(ideal_order_change(0.5), 4), round(ideal_order_change(1.0), 4)
+    (0.5391, 1.0873, 1.7071)
+    """
+    m = float(fraction)
+    z = (1.0 + (1.0 - m) * 1j) / (1.0 + 1j)
+    w = abs(z) * np.exp(4j * np.angle(z))
+    return float(abs(w - 1.0))
+
+
+def order_phasor(fluctuation_deg_s: np.ndarray, samples_per_rev: int, crank_ratio: float, *,
+                 gear_ratio: float) -> complex:
+    """The 0.5x phasor of an angle-domain IAS referenced to its own 1.5 order (:func:`order_referenced`).
+
+    Parameters as :func:`cycle_phasor` (no reference needed); °/s.
+    """
+    z = _order_phasors(fluctuation_deg_s, samples_per_rev, crank_ratio, gear_ratio, ("0.5x", "1.5x"))
+    return order_referenced(z["0.5x"], z["1.5x"])
 
 
 def cycle_phasor_resolved(z: complex, healthy: complex) -> complex:
@@ -121,20 +194,32 @@ class CylinderCall:
 #: direction is read (below it the direction is the healthy spread's, not the misfire's).
 MIN_CHANGE = 0.05
 
+#: Largest |arg((w − W) / W)|, degrees, at which an order-referenced change names a cylinder:
+#: a full misfire with no compression share turns ``w`` by exactly 180° for either cylinder
+#: (simulated full misfires: 147–174°, :mod:`diagnostics.cylinders`).
+MAX_ORDER_ANGLE_DEG = 177.0
 
-def name_cylinder(z: complex, healthy: complex) -> CylinderCall:
-    """Name the misfiring cylinder from the referenced 0.5x phasor ``z`` and the healthy ``H``.
+
+def name_cylinder(z: complex, healthy: complex, *, resolve: bool = True) -> CylinderCall:
+    """Name the misfiring cylinder from a referenced 0.5x phasor ``z`` and the healthy ``H``.
 
     Cylinder 1 when ``Im((z − H) / H) > 0`` (the change turns ahead of ``H``), cylinder 2
     when it is negative; not identifiable when ``|z − H| < MIN_CHANGE · |H|`` or ``H`` is 0.
-    ``z`` is first resolved against ``H`` (:func:`cycle_phasor_resolved`).
+    With ``resolve`` (a cycle-referenced ``z``) ``z`` is first resolved against ``H``
+    (:func:`cycle_phasor_resolved`); an order-referenced one (:func:`order_referenced`) has no
+    sign to resolve and turns by up to 180°: within 180° − :data:`MAX_ORDER_ANGLE_DEG` of
+    straight back it names none.
     """
     if abs(healthy) == 0.0 or not math.isfinite(abs(healthy)):
         return CylinderCall(None, None, "the baseline's healthy 0.5x phasor is zero")
-    z = cycle_phasor_resolved(z, healthy)
+    if resolve:
+        z = cycle_phasor_resolved(z, healthy)
     ratio = (z - healthy) / healthy
     if abs(ratio) < MIN_CHANGE:
         return CylinderCall(None, None, f"the 0.5x phasor moved only {100 * abs(ratio):.1f} % of the healthy one "
                             f"(< {100 * MIN_CHANGE:g} %): too little to read a direction")
     angle = math.degrees(math.atan2(ratio.imag, ratio.real))
+    if not resolve and abs(angle) > MAX_ORDER_ANGLE_DEG:
+        return CylinderCall(None, angle, f"the 0.5x phase against 1.5x turned by {abs(angle):.1f}° (> "
+                            f"{MAX_ORDER_ANGLE_DEG:g}°): straight back, as a full misfire of either cylinder turns it")
     return CylinderCall(1 if ratio.imag > 0 else 2, angle)

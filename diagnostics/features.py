@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
-from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, cycle_phasor
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, cycle_phasor, order_phasor
 from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
 from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
@@ -28,6 +28,7 @@ __all__ = [
     "RIPPLE_FEATURE",
     "SIDEBAND_FEATURE",
     "Features",
+    "feature_unit",
     "features_from_extraction",
     "features_from_ias",
     "ripple_index",
@@ -35,6 +36,16 @@ __all__ = [
 
 #: Name of the ripple index among the features.
 RIPPLE_FEATURE = "ripple_index"
+
+
+def feature_unit(name: str) -> str:
+    """Unit of a feature's value: ``deg/s`` for an IAS component and the parts of a 0.5x
+    phasor, ``1`` for an index (and for a rule's relative phasor change).
+
+    >>> feature_unit("0.5x"), feature_unit("0.5x_1.5x_re"), feature_unit("sideband_index")
+    ('deg/s', 'deg/s', '1')
+    """
+    return "deg/s" if name in COMPONENT_LABELS or name in CYCLE_PHASOR_FEATURES + ORDER_PHASOR_FEATURES else "1"
 
 _LABEL = re.compile(r"^\d+(\.\d+)?(x|fd)$")
 
@@ -262,7 +273,10 @@ def features_from_extraction(
         When the extraction carries its angle-domain IAS (``angle_domain``, see
         :mod:`diagnostics.orders`), the ripple and sideband indices are read
         from it, so that a drifting speed does not smear them (at steady speed
-        the two grids coincide); otherwise from the uniform-time IAS.
+        the two grids coincide); otherwise from the uniform-time IAS. The
+        angle-domain path also adds the 0.5x phasor referenced to the record's own
+        1.5 order, :data:`~diagnostics.cylinders.ORDER_PHASOR_FEATURES` (°/s), from
+        which a misfire is found and its cylinder named without any reference.
     """
     quality = getattr(extraction, "quality", None)
     limit = getattr(quality, "harmonic_limit_hz", None)
@@ -279,6 +293,7 @@ def features_from_extraction(
             sideband_max_hz=None if limit is None else getattr(quality, "harmonic_limit", None))
         span = float(track.time_s[-1] - track.time_s[0]) + 1.0 / (track.samples_per_rev * shaft_hz)
         indices = dict(angle.indices)
+        indices.update(_order_phasor_features(track, ratio, gear_ratio))
         if cycle_reference_s is not None:
             indices.update(_cycle_phasor_features(track, ratio, gear_ratio, cycle_reference_s))
         return Features(crank_hz=extraction.crank_hz, components=angle.components,
@@ -289,6 +304,19 @@ def features_from_extraction(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
         extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz,
         sideband_max_hz=limit)
+
+
+def _order_phasor_features(track: Any, crank_ratio: float, gear_ratio: float) -> dict[str, float]:
+    """The 0.5x phasor referenced to the record's own 1.5 order, as two indices (none when the
+    1.5 order lies above the sensor's Nyquist limit or either order is absent)."""
+    n = int(track.samples_per_rev)
+    if 3.0 * crank_ratio / 2.0 >= 0.5 * n:
+        return {}
+    w = order_phasor(track.fluctuation_deg_s, n, crank_ratio, gear_ratio=gear_ratio)
+    if w == 0:
+        return {}
+    re_name, im_name = ORDER_PHASOR_FEATURES
+    return {re_name: w.real, im_name: w.imag}
 
 
 def _cycle_phasor_features(track: Any, crank_ratio: float, gear_ratio: float,

@@ -35,7 +35,13 @@ from typing import Any, Literal
 import numpy as np
 
 from diagnostics.baseline import Band, Baseline
-from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, cycle_phasor_resolved, name_cylinder
+from diagnostics.cylinders import (
+    CYCLE_PHASOR_FEATURES,
+    ORDER_PHASOR_FEATURES,
+    cycle_phasor_resolved,
+    ideal_order_change,
+    name_cylinder,
+)
 from diagnostics.errors import RuleConfigError, ShortRecordWarning
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.severity import SeverityModel
@@ -162,6 +168,12 @@ class RuleConfig:
         healthy one): a misfire also when the phasor's change ``|z − H|`` exceeds this
         fraction of ``|H|`` (and 1.25 times the radius of the baseline's own spread)
         while lowering the 0.5x along ``H``. None (default): no phasor rule.
+    misfire_order_phasor_change : float or None
+        Without any reference: a misfire also when the 0.5x phasor referenced to the
+        record's own 1.5 order (:data:`~diagnostics.cylinders.ORDER_PHASOR_FEATURES`)
+        moves from the baseline's healthy one ``W`` by more than this fraction of ``|W|``
+        (and 1.25 times the radius of the baseline's spread) while lowering it along
+        ``W``; the direction of the move names the cylinder. None (default): no such rule.
     """
 
     misfire_feature: str = "0.5x"
@@ -177,6 +189,7 @@ class RuleConfig:
     imbalance_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
     crack_assess_ratio: float | None = None
     misfire_phasor_change: float | None = None
+    misfire_order_phasor_change: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.misfire_feature, str) or not self.misfire_feature:
@@ -214,6 +227,11 @@ class RuleConfig:
             if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < 1.0:
                 raise RuleConfigError(f"misfire_phasor_change must be a fraction in (0, 1) or null, got {c!r}")
             object.__setattr__(self, "misfire_phasor_change", float(c))
+        c = self.misfire_order_phasor_change
+        if c is not None:  # a full misfire turns the order-referenced phasor by up to 180°: a change up to 2
+            if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < 2.0:
+                raise RuleConfigError(f"misfire_order_phasor_change must be a fraction in (0, 2) or null, got {c!r}")
+            object.__setattr__(self, "misfire_order_phasor_change", float(c))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (for reports)."""
@@ -228,7 +246,8 @@ class RuleConfig:
                 "imbalance_features": list(self.imbalance_features),
                 "imbalance_margin": self.imbalance_margin.to_dict(),
                 "crack_assess_ratio": self.crack_assess_ratio,
-                "misfire_phasor_change": self.misfire_phasor_change}
+                "misfire_phasor_change": self.misfire_phasor_change,
+                "misfire_order_phasor_change": self.misfire_order_phasor_change}
 
     @classmethod
     def from_dict(cls, data: Any) -> RuleConfig:
@@ -237,7 +256,8 @@ class RuleConfig:
             raise RuleConfigError(f"rules must be a JSON object, got {type(data).__name__}")
         known = {"misfire_feature", "misfire_margin", "misfire_rise_features", "misfire_rise_margin",
                  "crack_features", "crack_mode", "crack_margin", "ripple_margin", "crack_requires_ripple",
-                 "imbalance_features", "imbalance_margin", "crack_assess_ratio", "misfire_phasor_change"}
+                 "imbalance_features", "imbalance_margin", "crack_assess_ratio", "misfire_phasor_change",
+                 "misfire_order_phasor_change"}
         unknown = set(data) - known
         if unknown:
             raise RuleConfigError(f"unknown rule field(s) {sorted(unknown)}")
@@ -271,6 +291,14 @@ class RuleConfig:
 #: the ``sideband`` preset fires above it: from physics, not fitted.
 QUARTER_MISFIRE_CHANGE = 0.25 / math.sqrt(2.0)
 
+#: The ideal change of the 0.5x phasor referenced to the 1.5 order of a misfire of fraction
+#: 0.25 (:func:`diagnostics.cylinders.ideal_order_change`, 0.539): the order-phasor rule of the
+#: ``sideband`` preset fires above it, from physics, not fitted. On a development set (held-out
+#: seed 91, both parameter sets, 900 healthy imperfect machines each) thresholds 0.25-0.3 gave
+#: 0.9-1.2 % misfire false alarms (8 % cylinder imbalance), 0.4 0.2-0.3 %, 0.5-0.6 the preset's
+#: own 0-0.2 %; half misfires of cylinder 2 were found in 100 % from 0.25 to 0.6.
+ORDER_QUARTER_MISFIRE_CHANGE = ideal_order_change(0.25)
+
 #: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
 #: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
 #: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
@@ -281,15 +309,18 @@ QUARTER_MISFIRE_CHANGE = 0.25 / math.sqrt(2.0)
 #: a half misfire raises 1x 2.6-7x above a baseline holding +/-8 % imbalance, issue 12), and reports a
 #: smaller 1x rise as cylinder imbalance, not misfire. A crack verdict only where a crack of
 #: K_open/Kd0 = 0.3 would cross the threshold at that speed (the severity tables), else
-#: ``crack: not assessable``. With a cycle reference it also calls a misfire when the 0.5x phasor
-#: moves by more than a quarter misfire's ideal change (:data:`QUARTER_MISFIRE_CHANGE`), and names
-#: the misfiring cylinder (:mod:`diagnostics.cylinders`).
+#: ``crack: not assessable``. It calls a misfire when the 0.5x phasor referenced to the record's
+#: own 1.5 order moves by more than a quarter misfire's ideal change
+#: (:data:`ORDER_QUARTER_MISFIRE_CHANGE`; a misfire of cylinder 2 turns 0.5x more than it lowers
+#: it) and, with a cycle reference, when the referenced 0.5x phasor does
+#: (:data:`QUARTER_MISFIRE_CHANGE`); either names the misfiring cylinder (:mod:`diagnostics.cylinders`).
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
                            crack_margin=Margin(0.35, 0.0, 0.001), misfire_rise_features=("1x",),
                            misfire_rise_margin=Margin(0.25, 1.0), imbalance_features=("1x",),
-                           crack_assess_ratio=0.3, misfire_phasor_change=QUARTER_MISFIRE_CHANGE),
+                           crack_assess_ratio=0.3, misfire_phasor_change=QUARTER_MISFIRE_CHANGE,
+                           misfire_order_phasor_change=ORDER_QUARTER_MISFIRE_CHANGE),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"
@@ -601,9 +632,12 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
                              cfg.misfire_margin, "below"), model, f_sev)
     rises = [_check("misfire", name, features.value(name), bands[name], cfg.misfire_rise_margin, "above")
              for name in cfg.misfire_rise_features]
-    phasor = _cycle_phasor(features, bands)
+    phasor = _baseline_phasor(features, bands, CYCLE_PHASOR_FEATURES, resolve=True)
     if cfg.misfire_phasor_change is not None and phasor is not None:
-        rises.append(_phasor_check(phasor, cfg.misfire_phasor_change))
+        rises.append(_phasor_check(phasor, cfg.misfire_phasor_change, PHASOR_CHANGE_FEATURE))
+    order = _baseline_phasor(features, bands, ORDER_PHASOR_FEATURES, resolve=False)
+    if cfg.misfire_order_phasor_change is not None and order is not None:
+        rises.append(_phasor_check(order, cfg.misfire_order_phasor_change, ORDER_CHANGE_FEATURE))
     misfired = misfire.exceeded or any(r.exceeded for r in rises)
     comps = [_check("crack", name, features.value(name), bands[name], cfg.crack_margin, "above")
              for name in cfg.crack_features]
@@ -635,7 +669,7 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
                else "crack" if crack else "normal")
     cylinder, cylinder_reason = None, None
     if misfired:
-        cylinder, cylinder_reason = _misfiring_cylinder(features, phasor)
+        cylinder, cylinder_reason = _misfiring_cylinder(features, phasor, order)
         notes.append(f"misfire: cylinder {cylinder}" if cylinder is not None
                      else f"misfire: cylinder not identifiable: {cylinder_reason}")
     return result(verdict, [misfire, *rises, *comps, *ripple, *imbalance], conditions=conditions, notes=notes,
@@ -644,6 +678,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
 
 #: Feature name of the phasor rule's finding: |z − H| / |H| of the cycle-referenced 0.5x.
 PHASOR_CHANGE_FEATURE = "0.5x_cycle_change"
+#: Feature name of the order-phasor rule's finding: |w − W| / |W| of the 0.5x referenced to 1.5x.
+ORDER_CHANGE_FEATURE = "0.5x_1.5x_change"
 
 
 @dataclass(frozen=True)
@@ -652,11 +688,14 @@ class _Phasor:
     healthy: complex
     spread: float  # radius of the baseline's phasor box (half its diagonal), relative to |H|
     count: int
+    resolve: bool  # a cycle-referenced phasor, whose sign a once-per-revolution mark leaves open
 
 
-def _cycle_phasor(features: Features, bands: Mapping[str, Band]) -> _Phasor | None:
-    """The recording's referenced 0.5x phasor (sign resolved) with the baseline's healthy one."""
-    re_name, im_name = CYCLE_PHASOR_FEATURES
+def _baseline_phasor(features: Features, bands: Mapping[str, Band], names: tuple[str, str], *,
+                     resolve: bool) -> _Phasor | None:
+    """The recording's phasor ``names`` (re, im) with the baseline's healthy one; None when
+    either lacks it. ``resolve``: take the sign nearest the healthy one (cycle reference)."""
+    re_name, im_name = names
     values = features.values()
     if re_name not in values or im_name not in values or re_name not in bands or im_name not in bands:
         return None
@@ -664,29 +703,45 @@ def _cycle_phasor(features: Features, bands: Mapping[str, Band]) -> _Phasor | No
     healthy = complex(b_re.mean, b_im.mean)
     if abs(healthy) == 0.0:
         return None
-    z = cycle_phasor_resolved(complex(values[re_name], values[im_name]), healthy)
+    z = complex(values[re_name], values[im_name])
+    if resolve:
+        z = cycle_phasor_resolved(z, healthy)
     spread = 0.5 * math.hypot(b_re.width, b_im.width) / abs(healthy)
-    return _Phasor(z=z, healthy=healthy, spread=spread, count=min(b_re.count, b_im.count))
+    return _Phasor(z=z, healthy=healthy, spread=spread, count=min(b_re.count, b_im.count), resolve=resolve)
 
 
-def _phasor_check(p: _Phasor, change: float) -> Finding:
-    """Misfire when the 0.5x phasor moves by more than ``change`` of |H| (and 1.25 times the
-    baseline's own spread), lowering the 0.5x along ``H`` (a misfire removes combustion)."""
+def _phasor_check(p: _Phasor, change: float, feature: str) -> Finding:
+    """Misfire when the phasor moves by more than ``change`` of |H| (and 1.25 times the
+    baseline's own spread), lowering it along ``H`` (a misfire removes combustion)."""
     ratio = (p.z - p.healthy) / p.healthy
     threshold = max(change, 1.25 * p.spread)
     band = Band(min=0.0, max=p.spread, mean=0.0, std=0.0, count=p.count)
-    return Finding(rule="misfire", feature=PHASOR_CHANGE_FEATURE, value=abs(ratio), band=band,
+    return Finding(rule="misfire", feature=feature, value=abs(ratio), band=band,
                    margin=threshold - p.spread, threshold=threshold, direction="above",
                    exceeded=bool(abs(ratio) > threshold and ratio.real < 0.0))
 
 
-def _misfiring_cylinder(features: Features, phasor: _Phasor | None) -> tuple[int | None, str | None]:
-    if phasor is None:
-        if CYCLE_PHASOR_FEATURES[0] not in features.values():
-            return None, ("no cycle reference was given (an instant of cylinder 1's TDC, e.g. from a TDC or cam "
-                          "sensor): amplitudes alone cannot tell the cylinders apart, since an engine with only "
-                          "one cylinder firing differs from one with only the other by a shift in time")
-        return None, ("the baseline holds no healthy 0.5x phasor referenced to cylinder 1's TDC (a simulated "
-                      "baseline does; one from recordings without a reference does not)")
-    call = name_cylinder(phasor.z, phasor.healthy)
-    return call.cylinder, call.reason
+def _misfiring_cylinder(features: Features, phasor: _Phasor | None,
+                        order: _Phasor | None) -> tuple[int | None, str | None]:
+    """The cylinder named by the cycle-referenced phasor, else by the order-referenced one;
+    else None and every reason why not."""
+    values = features.values()
+    reasons: list[str] = []
+    for p, names, what in ((phasor, CYCLE_PHASOR_FEATURES, "referenced to cylinder 1's TDC (a simulated baseline "
+                            "holds it; one from recordings without a cycle reference does not)"),
+                           (order, ORDER_PHASOR_FEATURES, "referenced to 1.5x (one built before that phasor "
+                            "existed: rebuild it)")):
+        if p is not None:
+            call = name_cylinder(p.z, p.healthy, resolve=p.resolve)
+            if call.cylinder is not None:
+                return call.cylinder, None
+            reasons.append(str(call.reason))
+        elif names[0] in values:
+            reasons.append(f"the baseline holds no healthy 0.5x phasor {what}")
+    if not reasons:
+        return None, ("the recording holds neither a cycle reference (an instant of cylinder 1's TDC, e.g. from "
+                      "a TDC or cam sensor) nor the 0.5x phase against 1.5x (it needs the angle-domain IAS and "
+                      "a 1.5 order below the sensor's Nyquist limit): amplitudes alone cannot tell the cylinders "
+                      "apart, since an engine with only one cylinder firing differs from one with only the other "
+                      "by a shift in time")
+    return None, "; ".join(reasons)

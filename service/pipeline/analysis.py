@@ -32,7 +32,7 @@ from diagnostics.baseline import Baseline, baseline_from_features
 from diagnostics.components import GEAR_RATIO
 from diagnostics.errors import DiagnosticsError, RecordTooShortError
 from diagnostics.extract import Extraction, extract
-from diagnostics.features import COMPONENT_LABELS, Features, features_from_extraction
+from diagnostics.features import Features, feature_unit, features_from_extraction
 from diagnostics.readers import Trace, read_trace
 from diagnostics.rules import diagnose, rule_preset
 from diagnostics.sensors import SensorConfig, sensor_config
@@ -211,15 +211,6 @@ def _unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
         return None
 #: Unit of the extraction's component amplitudes (and of a finding on a component).
 COMPONENT_UNIT = "deg/s"
-
-
-def feature_unit(feature: str) -> str:
-    """Unit of a feature's value: ``deg/s`` for an IAS component, ``1`` for an index.
-
-    >>> feature_unit("0.5x"), feature_unit("sideband_index")
-    ('deg/s', '1')
-    """
-    return COMPONENT_UNIT if feature in COMPONENT_LABELS else "1"
 
 
 def _with_units(findings: list[dict[str, Any]]) -> list[dict[str, Any]]:

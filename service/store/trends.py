@@ -20,6 +20,7 @@ from typing import Any
 from sqlalchemy import and_, or_, select
 from sqlalchemy.orm import Session
 
+from diagnostics.features import feature_unit as library_feature_unit
 from service.errors import InvalidInput
 from service.schemas import TrendBand, TrendList, TrendPoint
 from service.store.assets import find_asset, find_sensor
@@ -35,14 +36,15 @@ _INDEX = re.compile(r"^[a-z][a-z0-9_]{0,49}_index$")
 
 
 def feature_unit(feature: str) -> str:
-    """Unit of a feature: °/s for a spectral component, 1 for an index.
+    """Unit of a feature as shown: °/s for a spectral component or a phasor's part, 1 for an index
+    (:func:`diagnostics.features.feature_unit`).
 
     Examples
     --------
     >>> feature_unit("0.5x"), feature_unit("ripple_index")
     ('°/s', '1')
     """
-    return "°/s" if _COMPONENT.match(feature) else "1"
+    return "°/s" if library_feature_unit(feature) == "deg/s" else "1"
 
 
 def _num(v: Any) -> float | None:

@@ -17,6 +17,8 @@ from typing import Any
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 from markupsafe import Markup
 
+from service.store.trends import feature_unit
+
 __all__ = ["STATIC_DIR", "TEMPLATE_DIR", "env", "json_script", "report_context", "standalone_report"]
 
 UI_DIR = Path(__file__).resolve().parent
@@ -59,8 +61,6 @@ def env() -> Environment:
     return e
 
 
-def _unit(feature: str) -> str:
-    return "°/s" if feature.endswith(("x", "fd")) and feature[:1].isdigit() else "1"
 
 
 def report_context(*, title: str, verdict: str, crank_hz: float | None, findings: list[dict[str, Any]],
@@ -97,7 +97,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
         band = f.get("band") or {}
         feature = str(f.get("feature", ""))
         rows.append({
-            "rule": f.get("rule"), "feature": feature, "unit": _unit(feature), "value": f.get("value"),
+            "rule": f.get("rule"), "feature": feature, "unit": feature_unit(feature), "value": f.get("value"),
             "band_min": band.get("min"), "band_max": band.get("max"), "threshold": f.get("threshold"),
             "margin": f.get("margin"), "direction": f.get("direction"), "exceeded": bool(f.get("exceeded")),
             "severity": ", ".join(f"{k} = {_fmt(v)}" for k, v in (f.get("severity") or {}).items()

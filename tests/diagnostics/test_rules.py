@@ -8,6 +8,7 @@ misfire below ``min - max(0.25 width, 0.02 |min|)``, a crack component above
 
 from __future__ import annotations
 
+import cmath
 import json
 import math
 import warnings
@@ -18,6 +19,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
+from diagnostics.cylinders import order_referenced
 from diagnostics.errors import BaselineError, FeatureError, RuleConfigError, ShortRecordWarning
 from diagnostics.features import Features
 from diagnostics.rules import VERDICTS, Margin, RuleConfig, diagnose
@@ -541,7 +543,7 @@ class TestCyclePhasor:
     def test_without_a_reference_the_cylinder_is_not_identifiable(self) -> None:
         d = diagnose(feats(half=90.0), self.baseline(), rules=RuleConfig(misfire_phasor_change=0.1768))
         assert d.verdict == "misfire" and d.cylinder is None
-        assert "no cycle reference" in str(d.cylinder_reason)
+        assert "neither a cycle reference" in str(d.cylinder_reason)
         d = diagnose(self.features(self.H - 35.0, half=90.0), make_baseline(),
                      rules=RuleConfig(misfire_phasor_change=0.1768))
         assert d.verdict == "misfire" and d.cylinder is None
@@ -552,4 +554,69 @@ class TestCyclePhasor:
             with pytest.raises(RuleConfigError):
                 RuleConfig(misfire_phasor_change=bad)  # type: ignore[arg-type]
         cfg = RuleConfig.from_dict({"misfire_phasor_change": 0.2})
+        assert RuleConfig.from_dict(cfg.to_dict()) == cfg
+
+
+class TestOrderPhasor:
+    """The misfire rule and the naming without any reference: the 0.5x phasor referenced to 1.5x.
+
+    One cylinder's phasors z1 = 70 °/s at 0.5x and y1 = 20 °/s at 1.5x; cylinder 2's are i z1
+    and −i y1 (fired 540° later), so healthy z_0.5 = z1 (1 + i), z_1.5 = y1 (1 − i), and a misfire
+    of fraction m leaves ``1 − m`` of one cylinder's share in both orders. The change of
+    ``w`` is then the closed form :func:`~diagnostics.cylinders.ideal_order_change` (checked
+    here by the recomputed ``w``, not by that function). Band box ±2 °/s per part.
+    """
+
+    @staticmethod
+    def w(cyl: int | None, m: float) -> complex:
+        a = (1.0 - m) if cyl == 1 else 1.0
+        b = (1.0 - m) if cyl == 2 else 1.0
+        return order_referenced(70.0 * (a + 1j * b), 20.0 * (a - 1j * b))
+
+    def baseline(self) -> Baseline:
+        healthy = self.w(None, 0.0)
+        extra = {"0.5x_1.5x_re": band(healthy.real - 2.0, healthy.real + 2.0),
+                 "0.5x_1.5x_im": band(healthy.imag - 2.0, healthy.imag + 2.0)}
+        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **extra}) for g in make_baseline().grid)
+        return Baseline(asset="a", sensor="driven-encoder", grid=grid,
+                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+
+    def features(self, w: complex, half: float = 105.0) -> Features:
+        return Features(crank_hz=20.0, components={"0.5x": half, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
+                        indices={"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag})
+
+    @pytest.mark.parametrize(("cyl", "m"), [(1, 0.5), (2, 0.5), (1, 0.75), (2, 0.75)])
+    def test_a_misfire_turns_the_phasor_and_names_its_cylinder(self, cyl: int, m: float) -> None:
+        healthy = self.w(None, 0.0)
+        z = self.w(cyl, m)
+        rules = RuleConfig(misfire_order_phasor_change=0.539)
+        d = diagnose(self.features(z), self.baseline(), rules=rules)  # 0.5x inside its band
+        assert d.verdict == "misfire" and d.cylinder == cyl and d.cylinder_reason is None
+        finding = next(f for f in d.findings if f.feature == "0.5x_1.5x_change")
+        assert_allclose(finding.value, abs(z - healthy) / abs(healthy), rtol=1e-12)
+        # the closed form: |z_0.5| falls to sqrt(1 + (1 - m)^2) / sqrt(2), w turns by four times the half order
+        turn = 4.0 * (math.atan2(1.0 - m, 1.0) - math.pi / 4.0)
+        rho = math.hypot(1.0, 1.0 - m) / math.sqrt(2.0)
+        assert_allclose(finding.value, abs(rho * cmath.exp(1j * turn) - 1.0), rtol=1e-12)
+        assert finding.exceeded and f"misfire: cylinder {cyl}" in d.notes
+
+    def test_the_healthy_spread_and_a_rise_do_not_fire(self) -> None:
+        healthy = self.w(None, 0.0)
+        rules = RuleConfig(misfire_order_phasor_change=0.539)
+        for w in (healthy * 1.05 * cmath.exp(0.1j), healthy * 0.95 * cmath.exp(-0.1j), healthy * 1.8):
+            d = diagnose(self.features(w), self.baseline(), rules=rules)
+            assert d.verdict == "normal", w
+
+    def test_the_baseline_without_the_phasor_names_none_and_says_so(self) -> None:
+        d = diagnose(self.features(self.w(2, 0.5), half=90.0), make_baseline(),
+                     rules=RuleConfig(misfire_order_phasor_change=0.539))
+        assert d.verdict == "misfire" and d.cylinder is None  # found by the 0.5x drop alone
+        assert "referenced to 1.5x" in str(d.cylinder_reason) and "rebuild" in str(d.cylinder_reason)
+        assert not any(f.feature == "0.5x_1.5x_change" for f in d.findings)
+
+    def test_bad_order_phasor_change_is_refused(self) -> None:
+        for bad in (0.0, 2.0, -0.1, True, "0.5"):
+            with pytest.raises(RuleConfigError):
+                RuleConfig(misfire_order_phasor_change=bad)  # type: ignore[arg-type]
+        cfg = RuleConfig.from_dict({"misfire_order_phasor_change": 0.5})
         assert RuleConfig.from_dict(cfg.to_dict()) == cfg

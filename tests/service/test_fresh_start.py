@@ -150,7 +150,8 @@ class TestDocsOffline:
 
 def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveServer,
                                                                    tmp_path: Path) -> None:
-    """A half misfire of cylinder 2 at 20 Hz: named with the form's cylinder-1 TDC, not without."""
+    """A half misfire of cylinder 2 at 20 Hz: named with the form's cylinder-1 TDC, and without it
+    from the 0.5x phase against 1.5x."""
     trace = tmp_path / "cyl2.wav"
     res = CliRunner().invoke(app, ["simulate", "--speed-hz", "20", "--condition", "misfire", "--duration-s", "8",
                                    "--misfire-cylinder", "2", "--misfire-fraction", "0.5", "--seed", "5",
@@ -191,7 +192,11 @@ def test_upload_with_cycle_reference_names_the_misfiring_cylinder(server: LiveSe
                                    "--quiet"])
     assert res.exit_code == 0, res.output
     with other.open("rb") as f:
-        unnamed = httpx.post(url, headers=h, timeout=120, data=form, files={"file": ("cyl2-seed6.wav", f, "audio/wav")})
-    assert unnamed.status_code == 201, unnamed.text
-    detail = unnamed.json()["diagnosis"]["detail"]
-    assert detail["cylinder"] is None and detail["cylinder_reason"], detail
+        unreferenced = httpx.post(url, headers=h, timeout=120, data=form,
+                                  files={"file": ("cyl2-seed6.wav", f, "audio/wav")})
+    # without a reference the shipped baseline's 0.5x phasor against 1.5x names it too
+    assert unreferenced.status_code == 201, unreferenced.text
+    diag = unreferenced.json()["diagnosis"]
+    assert diag["verdict"] == "misfire" and diag["detail"]["cylinder"] == 2, diag["detail"]
+    change = next(f for f in diag["findings"] if f["feature"] == "0.5x_1.5x_change")
+    assert change["exceeded"] and change["value"] > change["threshold"]

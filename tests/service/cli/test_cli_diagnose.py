@@ -191,9 +191,13 @@ def test_cycle_reference_option(baseline_file: Path, tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["verdict"] == "misfire" and out["cylinder"] is None
-    # a baseline from recordings holds no referenced phasor, so the cylinder is not named, and why
-    assert "baseline holds no healthy 0.5x phasor" in out["cylinder_reason"]
+    # a baseline from recordings holds no TDC-referenced phasor; it holds the one referenced to
+    # 1.5x, but this trace's 0.5x only shrank (no turn, as no engine's misfire does): not named, and why
+    reason = out["cylinder_reason"]
+    assert "baseline holds no healthy 0.5x phasor referenced to cylinder 1's TDC" in reason
+    assert "straight back" in reason
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--json"])
-    assert "no cycle reference" in json.loads(res.stdout)["cylinder_reason"]
+    reason = json.loads(res.stdout)["cylinder_reason"]
+    assert "straight back" in reason and "TDC" not in reason
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--cycle-reference-s", "99"])
     assert res.exit_code == 2 and "outside" in res.output
