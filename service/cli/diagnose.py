@@ -49,7 +49,7 @@ def trace_features(file: Path, sensor: str, *, sample_rate_hz: float | None = No
     """Read ``file``, extract with the ``sensor`` preset and return its features (as the service does)."""
     return analysis.trace_features(file, spec=analysis.SensorSpec.of_preset(sensor),
                                    options={"sample_rate_hz": sample_rate_hz, "channel": _channel(channel),
-                                            "scale_v": scale_v}, cycle_reference_s=cycle_reference_s)
+                                            "scale_v": scale_v, "cycle_reference_s": cycle_reference_s})
 
 
 def _load_rules(spec: str) -> RuleConfig:

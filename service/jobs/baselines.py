@@ -106,7 +106,8 @@ def _trace_file(recording: Recording, ctx: JobContext) -> analysis.TraceFile:
     opts = read_options(recording)
     return analysis.TraceFile(path=str(ctx.store.path_for(recording.sha256)), recording_id=recording.id,
                               filename=opts.get("filename"), sample_rate_hz=opts.get("sample_rate_hz"),
-                              channel=opts.get("channel"), format=opts.get("format"))
+                              channel=opts.get("channel"), format=opts.get("format"), scale_v=opts.get("scale_v"),
+                              cycle_reference_s=opts.get("cycle_reference_s"))
 
 
 def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[str, Any],

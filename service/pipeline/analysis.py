@@ -224,8 +224,7 @@ def _features(extraction: Extraction, spec: SensorSpec, cycle_reference_s: float
     return features_from_extraction(extraction, gear_ratio=spec.driven_ratio, cycle_reference_s=cycle_reference_s)
 
 
-def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
-                   cycle_reference_s: float | None = None) -> Features:
+def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None) -> Features:
     """Read and extract one trace file and return its features.
 
     Parameters
@@ -235,16 +234,16 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     spec : SensorSpec
         The sensor it was recorded with.
     options : ReadOptions, optional
-        Reader options (format, sample rate in Hz, channel, file name hint).
-    cycle_reference_s : float, optional
-        An instant (s from the trace's start) of cylinder 1's TDC: adds the referenced 0.5x
-        phasor from which a misfiring cylinder is named (:mod:`diagnostics.cylinders`).
+        Reader options (format, sample rate in Hz, channel, file name hint, scale), and the
+        instant (s from the trace's start) of a cylinder-1 TDC, ``cycle_reference_s``, which adds
+        the referenced 0.5x phasor from which a misfiring cylinder is named (:mod:`diagnostics.cylinders`).
 
     Returns
     -------
     diagnostics.features.Features
     """
-    return _features(_read_and_extract(path, spec, options or {})[1], spec, cycle_reference_s)
+    opts = options or {}
+    return _features(_read_and_extract(path, spec, opts)[1], spec, opts.get("cycle_reference_s"))
 
 
 def analyse_trace(
@@ -414,8 +413,10 @@ def baseline_from_recordings(
     """
     feats = []
     for i, t in enumerate(traces):
+        # as each was read at upload, with its cycle reference: the baseline then holds the TDC-referenced phasor
         options: ReadOptions = {"filename": t.get("filename"), "sample_rate_hz": t.get("sample_rate_hz"),
-                                "channel": t.get("channel"), "format": t.get("format")}
+                                "channel": t.get("channel"), "format": t.get("format"), "scale_v": t.get("scale_v"),
+                                "cycle_reference_s": t.get("cycle_reference_s")}
         feats.append(trace_features(Path(t["path"]), spec=spec, options=options))
         progress((i + 1) / (len(traces) + 1))
     baseline = baseline_from_features(feats, asset=asset, sensor=sensor)

@@ -66,3 +66,34 @@ class TestCommandRegistry:
         assert isinstance(app, typer.Typer)
         names = {c.name for c in app.registered_commands} | {g.name for g in app.registered_groups}
         assert names == set(COMMANDS)
+
+
+def test_baseline_from_recordings_keeps_each_recordings_cycle_reference(tmp_path: Path) -> None:
+    """Recordings uploaded with a cylinder-1 TDC instant give a baseline holding the TDC-referenced
+    0.5x phasor, read with each one's reference; every baseline holds the one referenced to 1.5x.
+
+    Truth: tones of known phase at 0.5x and 1.5x (cosine phase at t = 0, a cylinder-1 TDC), so the
+    referenced phasor is 100 exp(0.3i) °/s whatever other instant of TDC (every 2/f s) is given.
+    """
+    import cmath
+
+    from diagnostics.cylinders import order_referenced
+    from service.pipeline.analysis import TraceFile, baseline_from_recordings
+    from tests.diagnostics.signals import component_trace
+
+    crank_hz = 25.0
+    spec = SensorSpec.of_preset("driven-encoder")
+    traces: list[TraceFile] = []
+    for k, tdc in enumerate((2.0, 3.2, 4.4)):  # cylinder-1 TDCs: multiples of 2 / f = 0.08 s
+        trace, _ = component_trace("driven-encoder", crank_hz, (("0.5x", 100.0, 0.3), ("1.5x", 20.0, -1.0)),
+                                   duration_s=6.0, noise_v=0.02, seed=k)
+        path = tmp_path / f"r{k}.npy"
+        np.save(path, trace.voltage)
+        traces.append(TraceFile(path=str(path), recording_id=k, sample_rate_hz=FS, cycle_reference_s=tdc))
+    data = baseline_from_recordings(traces, spec=spec, asset="a", sensor="driven-encoder", progress=lambda f: None)
+    (point,) = data["grid"]
+    bands = point["bands"]
+    z = complex(bands["0.5x_cycle_re"]["mean"], bands["0.5x_cycle_im"]["mean"])
+    assert abs(z - 100.0 * cmath.exp(0.3j)) < 1.5
+    w = complex(bands["0.5x_1.5x_re"]["mean"], bands["0.5x_1.5x_im"]["mean"])
+    assert abs(w - order_referenced(100.0 * cmath.exp(0.3j), 20.0 * cmath.exp(-1.0j))) < 1.5
