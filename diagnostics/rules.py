@@ -222,16 +222,13 @@ class RuleConfig:
             if isinstance(r, bool) or not isinstance(r, int | float) or not 0.0 < float(r) < 1.0:
                 raise RuleConfigError(f"crack_assess_ratio must be a stiffness ratio in (0, 1) or null, got {r!r}")
             object.__setattr__(self, "crack_assess_ratio", float(r))
-        c = self.misfire_phasor_change
-        if c is not None:
-            if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < 1.0:
-                raise RuleConfigError(f"misfire_phasor_change must be a fraction in (0, 1) or null, got {c!r}")
-            object.__setattr__(self, "misfire_phasor_change", float(c))
-        c = self.misfire_order_phasor_change
-        if c is not None:  # a full misfire turns the order-referenced phasor by up to 180°: a change up to 2
-            if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < 2.0:
-                raise RuleConfigError(f"misfire_order_phasor_change must be a fraction in (0, 2) or null, got {c!r}")
-            object.__setattr__(self, "misfire_order_phasor_change", float(c))
+        # a full misfire turns the order-referenced phasor by up to 180°: its change reaches 2
+        for name, upper in (("misfire_phasor_change", 1.0), ("misfire_order_phasor_change", 2.0)):
+            c = getattr(self, name)
+            if c is not None:
+                if isinstance(c, bool) or not isinstance(c, int | float) or not 0.0 < float(c) < upper:
+                    raise RuleConfigError(f"{name} must be a fraction in (0, {upper:g}) or null, got {c!r}")
+                object.__setattr__(self, name, float(c))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (for reports)."""
@@ -676,6 +673,12 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
                   crack_assessable=assessable, cylinder=cylinder, cylinder_reason=cylinder_reason)
 
 
+def _side_margin_deg(angle_deg: float | None) -> float:
+    """How far a change's direction lies from the line between the cylinders (0° or 180°), degrees."""
+    a = abs(angle_deg) if angle_deg is not None else 0.0
+    return min(a, 180.0 - a)
+
+
 #: Feature name of the phasor rule's finding: |z − H| / |H| of the cycle-referenced 0.5x.
 PHASOR_CHANGE_FEATURE = "0.5x_cycle_change"
 #: Feature name of the order-phasor rule's finding: |w − W| / |W| of the 0.5x referenced to 1.5x.
@@ -723,21 +726,33 @@ def _phasor_check(p: _Phasor, change: float, feature: str) -> Finding:
 
 def _misfiring_cylinder(features: Features, phasor: _Phasor | None,
                         order: _Phasor | None) -> tuple[int | None, str | None]:
-    """The cylinder named by the cycle-referenced phasor, else by the order-referenced one;
-    else None and every reason why not."""
+    """The cylinder named by the phasor referenced to 1.5x or by the cycle-referenced one; else
+    None and every reason why not.
+
+    When both name one, the change that points further from the line between the cylinders
+    (``Im(Δ / H) = 0``) names it. On the development set (held-out seed 91, both parameter
+    sets, 240 misfires) the cycle-referenced change of a quarter misfire of cylinder 1 came
+    within 5° of that line and the order-referenced one of a full misfire within 6°, while the
+    other kept 24° or more at every fraction (docs/diagnosis.md).
+    """
     values = features.values()
     reasons: list[str] = []
-    for p, names, what in ((phasor, CYCLE_PHASOR_FEATURES, "referenced to cylinder 1's TDC (a simulated baseline "
-                            "holds it; one from recordings without a cycle reference does not)"),
-                           (order, ORDER_PHASOR_FEATURES, "referenced to 1.5x (one built before that phasor "
-                            "existed: rebuild it)")):
+    calls = []
+    for p, names, what in ((order, ORDER_PHASOR_FEATURES, "referenced to 1.5x (one built before that phasor "
+                            "existed: rebuild it)"),
+                           (phasor, CYCLE_PHASOR_FEATURES, "referenced to cylinder 1's TDC (a simulated baseline "
+                            "holds it; one from recordings without a cycle reference does not)")):
         if p is not None:
             call = name_cylinder(p.z, p.healthy, resolve=p.resolve)
             if call.cylinder is not None:
-                return call.cylinder, None
-            reasons.append(str(call.reason))
+                calls.append(call)
+            else:
+                reasons.append(str(call.reason))
         elif names[0] in values:
             reasons.append(f"the baseline holds no healthy 0.5x phasor {what}")
+    if calls:
+        best = max(calls, key=lambda c: _side_margin_deg(c.angle_deg))
+        return best.cylinder, None
     if not reasons:
         return None, ("the recording holds neither a cycle reference (an instant of cylinder 1's TDC, e.g. from "
                       "a TDC or cam sensor) nor the 0.5x phase against 1.5x (it needs the angle-domain IAS and "

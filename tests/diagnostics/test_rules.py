@@ -607,6 +607,26 @@ class TestOrderPhasor:
             d = diagnose(self.features(w), self.baseline(), rules=rules)
             assert d.verdict == "normal", w
 
+    @pytest.mark.parametrize(("cycle_deg", "order_deg", "named"), [(178.0, -120.0, 2), (-130.0, 176.0, 2),
+                                                                   (125.0, -170.0, 1), (5.0, -100.0, 2)])
+    def test_of_two_phasors_the_clearer_side_names(self, cycle_deg: float, order_deg: float, named: int) -> None:
+        """Both phasors at hand: the change pointing further from the line between the cylinders names."""
+        healthy_w = self.w(None, 0.0)
+        healthy_z = 70.0 + 70.0j
+        w = healthy_w * (1.0 + 0.8 * cmath.exp(1j * math.radians(order_deg)))
+        z = healthy_z * (1.0 + 0.4 * cmath.exp(1j * math.radians(cycle_deg)))
+        bands = {"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0),
+                 "0.5x_1.5x_re": band(healthy_w.real - 2.0, healthy_w.real + 2.0),
+                 "0.5x_1.5x_im": band(healthy_w.imag - 2.0, healthy_w.imag + 2.0)}
+        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **bands}) for g in make_baseline().grid)
+        bl = Baseline(asset="a", sensor="driven-encoder", grid=grid,
+                      provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+        feats = Features(crank_hz=20.0, components={"0.5x": 90.0, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
+                         indices={"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag,
+                                  "0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag})
+        d = diagnose(feats, bl, rules=RuleConfig())  # the 0.5x drop finds the misfire; only naming is tested
+        assert d.verdict == "misfire" and d.cylinder == named and d.cylinder_reason is None
+
     def test_the_baseline_without_the_phasor_names_none_and_says_so(self) -> None:
         d = diagnose(self.features(self.w(2, 0.5), half=90.0), make_baseline(),
                      rules=RuleConfig(misfire_order_phasor_change=0.539))
