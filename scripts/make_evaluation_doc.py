@@ -1,9 +1,11 @@
 """Write docs/evaluation.md from ``iasmon evaluate --json`` output.
 
-Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 77 --normals 30 --repeats 2
---single-imperfections 15 --misfire-repeats 4 --json --parameters paper > paper.json`` and the same with
-``--parameters physical > physical.json``; then ``python scripts/make_evaluation_doc.py paper.json
-physical.json`` (one file or several: each report becomes a section, headed by its parameter set).
+Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 1207 --normals 30 --repeats 2
+--single-imperfections 15 --misfire-repeats 60 --json --parameters paper > paper.json``, the same with
+``--parameters physical > physical.json``, and both again with ``--mean-load propeller --backlash-um 103``
+(``loaded-paper.json``, ``loaded-physical.json``); then ``python scripts/make_evaluation_doc.py paper.json
+physical.json loaded-paper.json loaded-physical.json`` (one file or several: each report becomes a section,
+headed by its parameter set and operating point). About 6 minutes per file on this 2-core machine.
 """
 
 from __future__ import annotations
@@ -23,6 +25,16 @@ def _bound(v: dict, key: str) -> str:
     """``≤ x %`` from the 95 % upper bound of a false-alarm rate, where the report has it."""
     b = v.get(f"{key}_upper_95")
     return "–" if b is None else f"≤ {100 * b:.1f} %"
+
+
+def _detected(r: dict, group: str) -> str:
+    """``x %`` of a misfire group, with its cases and one-sided 95 % lower bound where the report has them."""
+    rate = r.get("misfire_detection_by_cylinder", {}).get(group)
+    low = r.get("misfire_detection_by_cylinder_lower_95", {}).get(group)
+    n = r.get("misfire_detection_by_cylinder_cases", {}).get(group)
+    if rate is None or low is None or n is None:
+        return _pct(rate)
+    return f"{_pct(rate)} of {n} (≥ {100 * low:.1f} %)"
 
 
 def _frac(k: int, n: int) -> str:
@@ -62,19 +74,24 @@ def _real_machine(r: dict) -> list[str]:
                       "mark gives):", "",
                       "| misfire | detected | named right | named wrong | not identifiable | "
                       "named right, exchange-TDC reference |", "|:--|--:|--:|--:|--:|--:|"]
-            for g, v in cyl.items():
+            for g in cyl:
                 n = named.get(g, {"detected": 0, "right": 0, "wrong": 0, "not_identifiable": 0})
                 e = (exchange or {}).get(g, {"detected": 0, "right": 0})
-                lines.append(f"| {g} | {_pct(v)} | {_frac(n['right'], n['detected'])} | "
+                lines.append(f"| {g} | {_detected(r, g)} | {_frac(n['right'], n['detected'])} | "
                              f"{_frac(n['wrong'], n['detected'])} | {_frac(n['not_identifiable'], n['detected'])} | "
                              f"{_frac(e['right'], e['detected'])} |")
             if "verdicts_equal_exchange_tdc" in r:
                 lines += ["", "Every verdict the same with the exchange-TDC reference: "
                           f"{'yes' if r['verdicts_equal_exchange_tdc'] else 'no'}."]
         else:
-            lines += ["Misfire detection per cylinder (no cycle reference: the cylinder is not named):", "",
-                      "| misfire | detected |", "|:--|--:|"]
-            lines += [f"| {g} | {_pct(v)} |" for g, v in cyl.items()]
+            lines += ["Misfire detection per cylinder, and the cylinder the diagnosis names without any reference "
+                      "(of the detected ones; from the 0.5x phasor referenced to the record's own 1.5 order):", "",
+                      "| misfire | detected | named right | named wrong | not identifiable |",
+                      "|:--|--:|--:|--:|--:|"]
+            for g in cyl:
+                n = named.get(g, {"detected": 0, "right": 0, "wrong": 0, "not_identifiable": 0})
+                lines.append(f"| {g} | {_detected(r, g)} | {_frac(n['right'], n['detected'])} | "
+                             f"{_frac(n['wrong'], n['detected'])} | {_frac(n['not_identifiable'], n['detected'])} |")
         lines.append("")
     window = r.get("crack_assessable_by_speed")
     if window:
@@ -98,10 +115,12 @@ def _summary(datas: list[dict]) -> list[str]:
              "Targets on real machines: crack and misfire false alarms <= 1 % per imperfection; full misfire of "
              "either cylinder >= 99 %, half misfire >= 90 %. Crack detection: no target, reported as it is. "
              "A false-alarm rate of 0 of n cases bounds the true rate below about 3/n (one-sided 95 %, "
-             "Clopper-Pearson): showing <= 1 % takes 0 alarms in about 300 cases of a group. The worst "
+             "Clopper-Pearson): showing <= 1 % takes 0 alarms in about 300 cases of a group; likewise a detection "
+             "rate shows >= 99 % (its one-sided 95 % lower bound, in brackets) only from 300 of 300. The worst "
              "imperfection's bound is over its two magnitudes pooled. Rule sets named `… + cycle reference` are "
              "diagnosed with the simulator's cylinder-1 TDC instant given (`iasmon diagnose --cycle-reference-s`); "
-             "the others without any reference.", "",
+             "the others without any reference, where the cylinder is named from the 0.5x phasor referenced to "
+             "the record's own 1.5 order (`diagnostics.cylinders`).", "",
              "| sensor, set | rules | normal cases | worst group's misfire / crack alarms | worst imperfection's "
              "95 % bound, misfire / crack | full misfire cyl 1 / 2 | half misfire cyl 1 / 2 | cylinder named right "
              "| speeds with a crack verdict possible |",
@@ -112,7 +131,6 @@ def _summary(datas: list[dict]) -> list[str]:
             groups = r.get("false_alarm_by_group", {})
             worst_m = max((g["misfire"] for g in groups.values()), default=None)
             worst_c = max((g["crack"] for g in groups.values()), default=None)
-            cyl = r.get("misfire_detection_by_cylinder", {})
             window = r.get("crack_assessable_by_speed", {})
             open_speeds = [s for s, v in window.items() if v]
             gate = ("not gated" if window and all(v is None for v in window.values())
@@ -123,12 +141,15 @@ def _summary(datas: list[dict]) -> list[str]:
             named = r.get("misfire_cylinder_named", {})
             right = sum(v["right"] for v in named.values())
             detected = sum(v["detected"] for v in named.values())
-            naming = _frac(right, detected) if r.get("cycle_reference") else "not named (no reference)"
-            lines.append(f"| {rep['sensor']}, {b.get('parameters', '')} | {name} | "
+            naming = _frac(right, detected)
+            op = b.get("operating_point") or {}
+            loaded = (f", {op.get('mean_load')} load, {op.get('backlash_um', 0.0):g} µm backlash"
+                      if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0) else "")
+            lines.append(f"| {rep['sensor']}, {b.get('parameters', '')}{loaded} | {name} | "
                          f"{r['false_alarm_rate']['normal_cases']} | {_pct(worst_m)} / {_pct(worst_c)} | "
                          f"{_pct(bound_m)} / {_pct(bound_c)} | "
-                         f"{_pct(cyl.get('misfire 1 cylinder 1'))} / {_pct(cyl.get('misfire 1 cylinder 2'))} | "
-                         f"{_pct(cyl.get('misfire 0.5 cylinder 1'))} / {_pct(cyl.get('misfire 0.5 cylinder 2'))} | "
+                         f"{_detected(r, 'misfire 1 cylinder 1')} / {_detected(r, 'misfire 1 cylinder 2')} | "
+                         f"{_detected(r, 'misfire 0.5 cylinder 1')} / {_detected(r, 'misfire 0.5 cylinder 2')} | "
                          f"{naming} | {gate} |")
     lines.append("")
     return lines
@@ -142,6 +163,10 @@ def render(datas: list[dict]) -> str:
         b = rep["baseline"]
         machine = ("real machines: healthy imperfections drawn independently into baseline and held-out set"
                    if b.get("imperfections") else "idealised machine")
+        op = b.get("operating_point") or {}
+        if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0):
+            machine += (f"; every run, baseline and held-out, with mean load `{op.get('mean_load')}` and "
+                        f"{op.get('backlash_um', 0.0):g} µm backlash")
         lines += [f"## {rep['sensor']}, parameter set `{b.get('parameters', 'paper')}` ({machine})", "",
                   f"{rep['cases']} held-out recordings (seed {b['held_out_seed']}) against a simulated baseline "
                   f"(seed {b['seed']}, {b['variants']} variants at {', '.join(f'{g:g}' for g in b['grid_hz'])} Hz), "

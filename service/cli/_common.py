@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any, NoReturn
+from typing import Annotated, Any, NoReturn
 
 import typer
 
@@ -28,6 +28,14 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
     IsADirectoryError,
     PermissionError,
 )
+
+
+#: ``--mean-load`` of the commands that simulate (simulate, baseline simulate, evaluate).
+MeanLoadOpt = Annotated[str, typer.Option(
+    "--mean-load", help="'none' (paper) or 'propeller' (T = c w^2 balancing the engine).")]
+#: ``--backlash-um`` of the commands that simulate many runs (baseline simulate, evaluate).
+BacklashOpt = Annotated[float, typer.Option(
+    "--backlash-um", min=0.0, help="Gear backlash of every run, um (0: the paper's mesh; ISO/TR 10064-2: 103).")]
 
 
 def echo_json(obj: Any) -> None:

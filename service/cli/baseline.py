@@ -17,7 +17,7 @@ import typer
 from tqdm import tqdm
 
 from diagnostics.baseline import Baseline, Provenance, baseline_from_features
-from service.cli._common import echo_json, fail, progress_disable, user_errors
+from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
 from service.cli.diagnose import trace_features
 from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt
 
@@ -133,19 +133,26 @@ def simulate_cmd(
     = "beta14-tmc40p",
     duration_s: Annotated[float, typer.Option("--duration-s", help="Record length of each variant, s.")] = 10.0,
     no_severity: Annotated[bool, typer.Option("--no-severity", help="Skip the severity tables.")] = False,
+    mean_load: MeanLoadOpt = "none",
+    backlash_um: BacklashOpt = 0.0,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
 ) -> None:
-    """Build a baseline from simulated normal-condition variants through the sensor chain."""
-    from service.pipeline.simulated import simulate_baseline
+    """Build a baseline from simulated normal-condition variants through the sensor chain.
+
+    With ``--mean-load propeller --backlash-um 103`` every variant runs loaded, with the teeth
+    free to separate: the machine as it runs, not the paper's unloaded linear mesh.
+    """
+    from service.pipeline.simulated import OperatingPoint, simulate_baseline
 
     with user_errors():
+        operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
         speeds = _speeds(speeds_hz) or []
         with tqdm(total=100, desc="baseline", unit="%", disable=progress_disable(quiet),
                   bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
             bl = simulate_baseline({"asset": asset, "parameters": parameters}, sensor, speeds, variants, seed,
                                    lambda f: bar.update(round(100 * f) - bar.n), duration_s=duration_s,
-                                   with_severity=not no_severity)
+                                   with_severity=not no_severity, operating=operating)
     _save_and_report(bl, out, json_out, unit="variants")
 
 

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from service.cli._common import echo_json, progress_disable, user_errors
+from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, progress_disable, user_errors
 
 
 class SensorChoice(enum.StrEnum):
@@ -83,6 +83,8 @@ def evaluate_cmd(
     cycle_reference: Annotated[bool, typer.Option(
         "--cycle-reference/--no-cycle-reference",
         help="Also evaluate the phasor rule with the simulator's cylinder-1 TDC reference.")] = True,
+    mean_load: MeanLoadOpt = "none",
+    backlash_um: BacklashOpt = 0.0,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -90,10 +92,12 @@ def evaluate_cmd(
     from tqdm import tqdm
 
     from service.pipeline.evaluation import evaluate
+    from service.pipeline.simulated import OperatingPoint
 
     sensors = ["driven-encoder", "flywheel-pickup"] if sensor == SensorChoice.both else [sensor.value]
     reports = []
     with user_errors():
+        operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
         for name in sensors:
             with tqdm(total=100, desc=f"evaluate {name}", unit="%", disable=progress_disable(quiet),
                       bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
@@ -104,7 +108,8 @@ def evaluate_cmd(
                 rep = evaluate(name, seed=seed, baseline_seed=baseline_seed, variants=variants, normals=normals,
                                repeats=repeats, duration_s=duration_s, parameters=parameters, progress=advance,
                                imperfections=imperfections, single_imperfections=single_imperfections,
-                               misfire_repeats=misfire_repeats, cycle_reference=cycle_reference)
+                               misfire_repeats=misfire_repeats, cycle_reference=cycle_reference,
+                               operating=operating)
             reports.append(rep.to_dict())
     if as_json:
         echo_json({"sensors": reports})

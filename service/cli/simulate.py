@@ -11,7 +11,7 @@ from typing import Annotated, Any
 import typer
 
 from diagnostics.components import read_components
-from service.cli._common import echo_json, progress_disable, user_errors
+from service.cli._common import MeanLoadOpt, echo_json, progress_disable, user_errors
 from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace, write_trace
 from simulator.errors import ConditionError, SimulatorWarning
 from simulator.imperfections import Imperfections, encoder_geometric_errors
@@ -114,9 +114,7 @@ def simulate_cmd(
                                                   "(the shaft's bending).")] = "twist",
     crack_breathing: Annotated[str, typer.Option(help="Rotation crack: 'switching' (Gasch) or 'cosine' "
                                                       "(Mayes & Davies).")] = "switching",
-    mean_load: Annotated[str, typer.Option(help="'none' (paper) or 'propeller' (T = c w^2 balancing the engine).")] = (
-        "none"
-    ),
+    mean_load: MeanLoadOpt = "none",
     mean_load_nm: Annotated[float | None, typer.Option(help="Mean load torque at the driven shaft, N m "
                                                             "(implies --mean-load propeller).")] = None,
     imperfections: Annotated[Path | None, typer.Option(help="Imperfections JSON file (every field; the flags "

@@ -50,6 +50,7 @@ from diagnostics.rules import RULE_PRESETS, VERDICTS, Diagnosis, RuleConfig, dia
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
+    OperatingPoint,
     VariantSpec,
     healthy_imperfections,
     healthy_variant,
@@ -62,7 +63,7 @@ from simulator.presets import load_parameter_set
 from simulator.response import Condition
 
 __all__ = ["CYCLE_REFERENCE_SUFFIX", "RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate",
-           "heldout_cases", "upper_bound_95", "without_cycle_reference"]
+           "heldout_cases", "lower_bound_95", "upper_bound_95", "without_cycle_reference"]
 
 #: Rule sets evaluated: every preset of :data:`diagnostics.rules.RULE_PRESETS`. The sideband
 #: rule's margin (0.35 of the band width) was chosen on a development set (held-out seed 2024
@@ -113,7 +114,8 @@ SINGLE_IMPERFECTIONS = tuple(n for n in HEALTHY_IMPERFECTIONS if n != "hunting_h
 def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3,
                   inside_hz: Sequence[float] = INSIDE_HZ, outside_hz: Sequence[float] = OUTSIDE_HZ,
                   parameters: str | None = None, imperfections: bool = True,
-                  single_imperfections: int = 1, misfire_repeats: int | None = None) -> list[Case]:
+                  single_imperfections: int = 1, misfire_repeats: int | None = None,
+                  operating: OperatingPoint = OperatingPoint()) -> list[Case]:
     """The labelled set: per inside speed ``normals`` normal recordings, ``repeats`` per misfire
     fraction and per crack ratio, one per crack depth; a few recordings outside the grid.
 
@@ -122,7 +124,8 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
     idealised one), and ``single_imperfections`` normal recordings per inside speed, imperfection
     and magnitude put one imperfection alone on the idealised machine (group
     ``imperfection <name> <magnitude>``). ``misfire_repeats`` (default ``repeats``) sets the
-    misfire recordings per fraction and speed apart, alternating the cylinder.
+    misfire recordings per fraction and speed apart, alternating the cylinder. Every recording
+    runs at ``operating`` (mean load, backlash).
     """
     base = load_parameter_set(parameters)
     cases: list[Case] = []
@@ -140,8 +143,8 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
             imp, imbalance = single, 0.0
         elif imperfections:
             imp, imbalance = healthy_imperfections(imp_rng), 0.0
-        cond = Condition(**{**cond.to_dict(), "speed_hz": cond.speed_hz * (1.0 + offset),
-                            "combustion_imbalance": imbalance, "imperfections": imp})
+        cond = operating.apply(Condition(**{**cond.to_dict(), "speed_hz": cond.speed_hz * (1.0 + offset),
+                                            "combustion_imbalance": imbalance, "imperfections": imp}))
         noise = float(rng.uniform(0.0, NOISE_MAX_V[sensor]))
         spec = VariantSpec(cond, params, noise, int(rng.integers(2**31)), truth, severity)
         cases.append(Case(spec=spec, truth=truth, group=group, in_grid=in_grid))
@@ -247,6 +250,9 @@ def _real_machine_rates(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str
                                  for g, v in sorted(false.items())},
         "false_alarm_by_imperfection": {name: rates(v) for name, v in sorted(pooled.items())},
         "misfire_detection_by_cylinder": {g: float(np.mean(v)) for g, v in sorted(cylinders.items())},
+        "misfire_detection_by_cylinder_cases": {g: len(v) for g, v in sorted(cylinders.items())},
+        "misfire_detection_by_cylinder_lower_95": {g: lower_bound_95(sum(v), len(v))
+                                                   for g, v in sorted(cylinders.items())},
         "misfire_cylinder_named": {g: {"detected": len(v),
                                        "right": sum(c == int(g.rsplit(" ", 1)[1]) for c in v),
                                        "wrong": sum(c is not None and c != int(g.rsplit(" ", 1)[1]) for c in v),
@@ -270,6 +276,13 @@ def upper_bound_95(alarms: int, cases: int) -> float | None:
     from scipy.stats import beta
 
     return float(beta.ppf(0.95, alarms + 1, cases - alarms))
+
+
+def lower_bound_95(found: int, cases: int) -> float | None:
+    """One-sided 95 % lower confidence bound of a rate seen as ``found`` of ``cases``
+    (Clopper-Pearson; n of n gives 0.05^(1/n): 300 of 300 shows >= 99.0 %)."""
+    upper_missed = upper_bound_95(cases - found, cases)
+    return None if upper_missed is None else 1.0 - upper_missed
 
 
 def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str, Any]:
@@ -340,6 +353,7 @@ def evaluate(
     single_imperfections: int = 1,
     misfire_repeats: int | None = None,
     cycle_reference: bool = True,
+    operating: OperatingPoint = OperatingPoint(),
 ) -> EvaluationReport:
     """Evaluate the diagnosis for ``sensor`` on a held-out simulated set.
 
@@ -373,13 +387,15 @@ def evaluate(
         Also evaluate the rule sets with a phasor rule (:attr:`RuleConfig.misfire_phasor_change`)
         given the simulator's cycle reference (cylinder 1's firing TDC), under the name
         ``<rule set> + cycle reference``; the plain names are diagnosed without any reference.
+    operating : OperatingPoint
+        Mean load and backlash of the baseline's runs and of every held-out recording.
     """
     if seed == baseline_seed:
         raise ValueError("the held-out seed must differ from the baseline's")
     rule_sets = dict(RULE_SETS if rule_sets is None else rule_sets)
     cases = heldout_cases(sensor, seed=seed, normals=normals, repeats=repeats, parameters=parameters,
                           imperfections=imperfections, single_imperfections=single_imperfections,
-                          misfire_repeats=misfire_repeats)
+                          misfire_repeats=misfire_repeats, operating=operating)
     share = 0.3 if baseline is None else 0.0
 
     def report(fraction: float) -> None:
@@ -388,7 +404,8 @@ def evaluate(
 
     if baseline is None:
         baseline = simulate_baseline({"parameters": parameters}, sensor, DEFAULT_GRID_HZ, variants, baseline_seed,
-                                     lambda f: report(share * f), duration_s=duration_s, imperfections=imperfections)
+                                     lambda f: report(share * f), duration_s=duration_s, imperfections=imperfections,
+                                     operating=operating)
     features: list[tuple[Case, Features]] = []
     by_spec = {id(c.spec): c for c in cases}
     for spec, feats in simulate_features([c.spec for c in cases], sensor, duration_s=duration_s,
@@ -399,6 +416,7 @@ def evaluate(
         "variants": baseline.provenance.parameters.get("variants"), "held_out_seed": seed,
         "duration_s": duration_s, "parameters": load_parameter_set(parameters).name,
         "imperfections": imperfections,
+        "operating_point": operating.to_dict(),
         "imperfection_ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()} if imperfections else None,
         "crack_depth_for_ratio": _depth_note(parameters),
     })

@@ -70,6 +70,7 @@ from simulator.response import Condition, Response, simulate_many
 __all__ = [
     "HEALTHY_IMPERFECTIONS",
     "HEALTHY_SPREAD",
+    "OperatingPoint",
     "VariantSpec",
     "features_of",
     "healthy_imperfections",
@@ -122,6 +123,40 @@ BATCH = 12
 WORKER_BATCH = 6
 
 ProgressFn = Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """How the drivetrain of a baseline (or an evaluation) runs, beyond its speed.
+
+    Attributes
+    ----------
+    mean_load : {"none", "propeller"}
+        No mean load (the paper's model; default), or the propeller law balancing the
+        engine's mean indicated torque (:mod:`simulator.machine`).
+    backlash_um : float
+        Gear backlash, µm (0: the paper's linear, backlash-free mesh; the TMC40P stage's
+        ISO/TR 10064-2 minimum is 103 µm, :func:`simulator.imperfections.recommended_backlash_um`).
+        With backlash the teeth separate where the mesh force would reverse.
+    """
+
+    mean_load: str = "none"
+    backlash_um: float = 0.0
+
+    def __post_init__(self) -> None:
+        Condition(20.0, mean_load=self.mean_load,
+                  imperfections=Imperfections(backlash_um=self.backlash_um))  # validates both
+
+    def apply(self, condition: Condition) -> Condition:
+        """``condition`` run at this operating point (its own imperfections kept)."""
+        if self == OperatingPoint():
+            return condition
+        imp = dataclasses.replace(condition.imperfections, backlash_um=self.backlash_um)
+        return Condition(**{**condition.to_dict(), "mean_load": self.mean_load, "imperfections": imp})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (for provenance)."""
+        return {"mean_load": self.mean_load, "backlash_um": self.backlash_um}
 
 
 @dataclass(frozen=True)
@@ -335,6 +370,7 @@ def severity_model(
     duration_s: float = 10.0,
     progress: ProgressFn | None = None,
     workers: int | None = None,
+    operating: OperatingPoint = OperatingPoint(),
 ) -> SeverityModel:
     """Simulated feature -> severity tables at each speed, and the crack depth map.
 
@@ -345,13 +381,14 @@ def severity_model(
     does not respond to the fault at a speed cannot grade it there). The raw
     crack features at every speed and ratio are kept in the metadata
     (``crack_signatures``): the rules read from them whether a crack can be
-    assessed at a speed (:func:`diagnostics.rules.crack_signature`).
+    assessed at a speed (:func:`diagnostics.rules.crack_signature`). Every run is at ``operating``.
     """
     specs = []
+    run = operating.apply
     for speed in speeds_hz:
-        specs += [VariantSpec(Condition(speed, misfire_cylinder=1, misfire_fraction=m) if m else Condition(speed),
+        specs += [VariantSpec(run(Condition(speed, misfire_cylinder=1, misfire_fraction=m) if m else Condition(speed)),
                               params, 0.0, 0, "misfire", m) for m in MISFIRE_FRACTIONS]
-        specs += [VariantSpec(Condition(speed, crack_stiffness_ratio=r), params, 0.0, 0, "crack", r)
+        specs += [VariantSpec(run(Condition(speed, crack_stiffness_ratio=r)), params, 0.0, 0, "crack", r)
                   for r in CRACK_RATIOS]
     table: dict[tuple[float, str], list[tuple[float, Features]]] = {}
     for spec, feats in simulate_features(specs, sensor, duration_s=duration_s, progress=progress, workers=workers):
@@ -395,12 +432,14 @@ def severity_model(
 
 
 def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence[float], variants: int,
-                    seed: int, *, imperfections: bool = True) -> list[VariantSpec]:
+                    seed: int, *, imperfections: bool = True,
+                    operating: OperatingPoint = OperatingPoint()) -> list[VariantSpec]:
     """The seeded healthy variants of a baseline (one generator per speed and variant).
 
     With ``imperfections`` each variant also draws :func:`healthy_imperfections` from its own
     generator (``[seed, i, k, 12]``), and its cylinder imbalance comes from that draw (±8 %)
     instead of the idealised ±4 %; without, the variants are those of the idealised machine.
+    Every variant runs at ``operating``.
     """
     specs = []
     for i, speed in enumerate(speeds_hz):
@@ -412,9 +451,8 @@ def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence
             if imperfections:
                 imp = healthy_imperfections(np.random.default_rng([seed, i, k, 12]))
                 imbalance = 0.0
-            specs.append(VariantSpec(Condition(speed * (1.0 + offset), combustion_imbalance=imbalance,
-                                               imperfections=imp), params, noise,
-                                     int(rng.integers(2**31)), "normal", None))
+            cond = Condition(speed * (1.0 + offset), combustion_imbalance=imbalance, imperfections=imp)
+            specs.append(VariantSpec(operating.apply(cond), params, noise, int(rng.integers(2**31)), "normal", None))
     return specs
 
 
@@ -430,6 +468,7 @@ def simulate_baseline(
     with_severity: bool = True,
     imperfections: bool = True,
     workers: int | None = None,
+    operating: OperatingPoint = OperatingPoint(),
 ) -> Baseline:
     """A baseline for ``sensor`` from simulated normal variants.
 
@@ -458,6 +497,9 @@ def simulate_baseline(
         machine's bands.
     workers : int, optional
         Worker threads of the simulations (:func:`simulate_features`; default the usable cores).
+    operating : OperatingPoint
+        Mean load and backlash of every run, variants and severity tables (default: the
+        paper's unloaded, backlash-free machine); written in the provenance.
 
     Returns
     -------
@@ -472,7 +514,7 @@ def simulate_baseline(
         raise ValueError(f"grid speeds must lie in 10-60 Hz, got {speeds}")
     base = _resolve_parameters(asset_params)
     asset = str((asset_params or {}).get("asset", "beta14-tmc40p"))
-    specs = normal_variants(base, sensor, speeds, variants, seed, imperfections=imperfections)
+    specs = normal_variants(base, sensor, speeds, variants, seed, imperfections=imperfections, operating=operating)
     n_severity = len(speeds) * (len(MISFIRE_FRACTIONS) + len(CRACK_RATIOS)) if with_severity else 0
     total = len(specs) + n_severity
 
@@ -487,11 +529,12 @@ def simulate_baseline(
         report(n + 1)
     severity = None
     if with_severity:
-        severity = severity_model(base, sensor, speeds, duration_s=duration_s, workers=workers,
+        severity = severity_model(base, sensor, speeds, duration_s=duration_s, workers=workers, operating=operating,
                                   progress=lambda f: report(len(specs) + math.ceil(f * n_severity)))
     provenance = Provenance(source="simulation", seed=seed, parameters={
         "parameter_set": base.name, "variants": variants, "speeds_hz": speeds, "duration_s": duration_s,
         "healthy_spread": HEALTHY_SPREAD, "noise_max_v": NOISE_MAX_V[sensor], "trace_rate_hz": TRACE_RATE_HZ,
+        "operating_point": operating.to_dict(),
         "imperfections": ({"ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()},
                            "phases": "uniform 0-360 deg", "seed": "[seed, speed index, variant, 12]",
                            "cylinder_imbalance_replaces": "healthy_spread.combustion_imbalance",

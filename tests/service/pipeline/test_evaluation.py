@@ -49,6 +49,22 @@ def test_upper_bound_of_no_alarms_is_the_closed_form(n: int) -> None:
     assert upper_bound_95(0, 300) < 0.01 < upper_bound_95(0, 250)
 
 
+@pytest.mark.parametrize(("found", "n"), [(20, 20), (300, 300), (38, 40)])
+def test_lower_bound_of_detection_leaves_five_percent_above(found: int, n: int) -> None:
+    from math import comb
+
+    from service.pipeline.evaluation import lower_bound_95
+
+    p = lower_bound_95(found, n)
+    assert p is not None
+    # at the bound, finding `found` or more has probability 0.05 (binomial sum, written out)
+    tail = sum(comb(n, k) * p**k * (1 - p) ** (n - k) for k in range(found, n + 1))
+    assert tail == pytest.approx(0.05, rel=1e-6)
+    if found == n:  # n of n: p^n = 0.05
+        assert p == pytest.approx(0.05 ** (1.0 / n), rel=1e-9)
+    assert lower_bound_95(300, 300) > 0.99 > lower_bound_95(250, 250)
+
+
 def test_upper_bound_with_alarms_leaves_five_percent_below() -> None:
     from math import comb
 

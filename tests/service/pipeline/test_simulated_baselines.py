@@ -194,3 +194,41 @@ def test_baseline_chain_gives_the_array_synthesis_features_on_an_imperfect_encod
     # (the eccentricity's carrier moves 1fd, its sidebands raise the index ~25-fold)
     perfect = simulated.features_of(response, "driven-encoder", noise_v=0.05, seed=9, imperfections=Imperfections())
     assert compiled.value("sideband_index") > 5 * perfect.value("sideband_index")
+
+
+def test_the_operating_point_runs_every_variant_and_heldout_recording():
+    """Mean load and backlash reach every run; each run's own imperfections stay as drawn."""
+    from service.pipeline.simulated import OperatingPoint, normal_variants
+    from simulator.errors import ConditionError
+    from simulator.presets import load_parameter_set
+
+    loaded = OperatingPoint(mean_load="propeller", backlash_um=103.0)
+    base = load_parameter_set("paper")
+    plain_specs = normal_variants(base, "driven-encoder", (20.0, 30.0), 3, seed=5)
+    loaded_specs = normal_variants(base, "driven-encoder", (20.0, 30.0), 3, seed=5, operating=loaded)
+    for a, b in zip(plain_specs, loaded_specs, strict=True):
+        assert (b.condition.mean_load, b.condition.imperfections.backlash_um) == ("propeller", 103.0)
+        assert a.condition.mean_load == "none" and a.condition.imperfections.backlash_um == 0.0
+        assert b.condition.imperfections.to_dict() == {**a.condition.imperfections.to_dict(), "backlash_um": 103.0}
+        assert b.condition.speed_hz == a.condition.speed_hz and b.seed == a.seed
+    cases = heldout_cases("driven-encoder", seed=3, normals=2, repeats=1, inside_hz=(22.0,), outside_hz=(17.0,),
+                          operating=loaded)
+    assert all(c.spec.condition.mean_load == "propeller" and c.spec.condition.imperfections.backlash_um == 103.0
+               for c in cases)
+    assert OperatingPoint().apply(cases[0].spec.condition) is cases[0].spec.condition
+    with pytest.raises(ConditionError, match="mean load"):
+        OperatingPoint(mean_load="heavy")
+    with pytest.raises(ConditionError):
+        OperatingPoint(backlash_um=-1.0)
+
+
+def test_a_loaded_baseline_from_the_cli_says_so(tmp_path):
+    out = tmp_path / "loaded.json"
+    res = runner.invoke(app, ["baseline", "simulate", "--out", str(out), "--speeds-hz", "30", "--variants", "2",
+                              "--duration-s", "2", "--no-severity", "--mean-load", "propeller", "--backlash-um", "103",
+                              "--quiet"])
+    assert res.exit_code == 0, res.output
+    bl = Baseline.load(out)
+    assert bl.provenance.parameters["operating_point"] == {"mean_load": "propeller", "backlash_um": 103.0}
+    res = runner.invoke(app, ["baseline", "simulate", "--out", str(out), "--mean-load", "heavy", "--quiet"])
+    assert res.exit_code == 2 and "mean load" in res.stderr
