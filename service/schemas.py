@@ -385,6 +385,14 @@ class BaselineSimulate(_Activation):
     )
     variants: int = Field(default=20, ge=MIN_VARIANTS, le=500, description="Variants per speed")
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    mean_load: Literal["none", "propeller"] = Field(
+        default="none",
+        description="Mean load of every run: none (the paper's model) or the propeller law balancing the engine",
+    )
+    backlash_um: float = Field(
+        default=0.0, ge=0.0, le=1000.0,
+        description="Gear backlash of every run, µm (0: the paper's linear mesh; ISO/TR 10064-2 minimum 103)",
+    )
 
 
 class BaselineFromRecordings(_Activation):

@@ -38,6 +38,8 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
     # synthesises the sensor's preset; the asset's own teeth and sensor settings are kept in
     # the provenance below.
     parameters = asset_params.get("parameters", asset_params.get("parameter_set", "paper"))
+    # jobs queued before the operating point existed carry neither key: the paper's machine
+    operating = simulated.OperatingPoint(mean_load=p.get("mean_load", "none"), backlash_um=p.get("backlash_um", 0.0))
     baseline = simulated.simulate_baseline(
         {"asset": p["asset"], "parameters": parameters},
         preset,
@@ -45,6 +47,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
         p["variants"],
         p["seed"],
         ctx.progress,
+        operating=operating,
     )
     data: dict[str, Any] = plain(baseline.to_dict())
     provenance = {
@@ -54,6 +57,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
         "speeds_hz": p["speeds_hz"],
         "variants": p["variants"],
         "seed": p["seed"],
+        "operating_point": operating.to_dict(),
         "asset_params": asset_params,
         "job_id": ctx.job_id,
         "created_at": utcnow().isoformat(),

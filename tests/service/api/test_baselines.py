@@ -67,6 +67,8 @@ class TestBaselines:
             ),
             ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "variants": 0}, "variants"),
             ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "seed": -1}, "seed"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "mean_load": "heavy"}, "mean_load"),
+            ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "backlash_um": -1.0}, "backlash_um"),
         ],
     )
     def test_simulate_bad_input(self, service: Service, body: dict[str, Any], field: str) -> None:
@@ -105,7 +107,8 @@ class TestSimulatedBaselineJob:
         w = service.headers["writer"]
         # a fresh asset: no active baseline that the new one would have to cover
         name = service.create_asset(f"sim-{uuid.uuid4().hex[:8]}", DRIVEN_ENCODER)
-        body = {"asset": name, "sensor": "enc", "speeds_hz": [20.0], "variants": 2, "seed": 3, "activate": True}
+        body = {"asset": name, "sensor": "enc", "speeds_hz": [20.0], "variants": 2, "seed": 3, "activate": True,
+                "mean_load": "propeller", "backlash_um": 103.0}
         r = service.client.post("/api/v1/baselines/simulate", json=body, headers=w)
         assert r.status_code == 202, r.text
         job = wait_job(service.client, w, r.json()["id"], {"succeeded", "failed"}, timeout_s=80)
@@ -113,6 +116,9 @@ class TestSimulatedBaselineJob:
         assert job["progress"] == 1.0 and job["baseline_id"] is not None
         b = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()
         assert b["active"] and b["source"] == "simulation" and b["provenance"]["seed"] == 3
+        loaded = {"mean_load": "propeller", "backlash_um": 103.0}
+        assert b["provenance"]["operating_point"] == loaded  # the job's, and the library's own below
+        assert b["provenance"]["library"]["parameters"]["operating_point"] == loaded
 
 
 class TestBootstrapQueue:
