@@ -1,9 +1,11 @@
-"""Which cylinder misfires: the 0.5x phasor against a cylinder-1 TDC reference.
+"""Which cylinder misfires: the 0.5x phasor against a cylinder-1 TDC reference, or against
+the record's own 1.5 order.
 
 Amplitudes alone cannot name the misfiring cylinder: an engine with only cylinder 1
 firing and one with only cylinder 2 firing differ by a shift in time, which no
 amplitude sees. With a reference that places cylinder 1's top dead centre on the
-record, the phase of the half order does.
+record, the phase of the half order does; without one, its phase against the 1.5
+order does (below).
 
 Physics (four-stroke twin, 180° crank, firing intervals 540°/180°; crank angle
 θ from cylinder 1's firing TDC). Read the half order as ``Re(z exp(i θ / 2))``

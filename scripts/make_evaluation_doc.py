@@ -121,10 +121,10 @@ def _summary(datas: list[dict]) -> list[str]:
              "diagnosed with the simulator's cylinder-1 TDC instant given (`iasmon diagnose --cycle-reference-s`); "
              "the others without any reference, where the cylinder is named from the 0.5x phasor referenced to "
              "the record's own 1.5 order (`diagnostics.cylinders`).", "",
-             "| sensor, set | rules | normal cases | worst group's misfire / crack alarms | worst imperfection's "
-             "95 % bound, misfire / crack | full misfire cyl 1 / 2 | half misfire cyl 1 / 2 | cylinder named right "
-             "| speeds with a crack verdict possible |",
-             "|:--|:--|--:|--:|--:|--:|--:|--:|:--|"]
+             "| sensor, set | rules | normal cases | worst imperfection's misfire / crack alarms (both magnitudes) "
+             "| its 95 % bound, misfire / crack | worst group's misfire / crack alarms | full misfire cyl 1 / 2 | "
+             "half misfire cyl 1 / 2 | cylinder named right | speeds with a crack verdict possible |",
+             "|:--|:--|--:|--:|--:|--:|--:|--:|--:|:--|"]
     for rep in [rep for data in datas for rep in data["sensors"]]:
         b = rep["baseline"]
         for name, r in rep["rules"].items():
@@ -138,6 +138,8 @@ def _summary(datas: list[dict]) -> list[str]:
             pooled = r.get("false_alarm_by_imperfection", {})
             bound_m = max((g["misfire_upper_95"] for g in pooled.values()), default=None)
             bound_c = max((g["crack_upper_95"] for g in pooled.values()), default=None)
+            worst_pm = max((g["misfire"] for n, g in pooled.items() if not n.startswith("any ")), default=None)
+            worst_pc = max((g["crack"] for n, g in pooled.items() if not n.startswith("any ")), default=None)
             named = r.get("misfire_cylinder_named", {})
             right = sum(v["right"] for v in named.values())
             detected = sum(v["detected"] for v in named.values())
@@ -146,8 +148,8 @@ def _summary(datas: list[dict]) -> list[str]:
             loaded = (f", {op.get('mean_load')} load, {op.get('backlash_um', 0.0):g} µm backlash"
                       if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0) else "")
             lines.append(f"| {rep['sensor']}, {b.get('parameters', '')}{loaded} | {name} | "
-                         f"{r['false_alarm_rate']['normal_cases']} | {_pct(worst_m)} / {_pct(worst_c)} | "
-                         f"{_pct(bound_m)} / {_pct(bound_c)} | "
+                         f"{r['false_alarm_rate']['normal_cases']} | {_pct(worst_pm)} / {_pct(worst_pc)} | "
+                         f"{_pct(bound_m)} / {_pct(bound_c)} | {_pct(worst_m)} / {_pct(worst_c)} | "
                          f"{_detected(r, 'misfire 1 cylinder 1')} / {_detected(r, 'misfire 1 cylinder 2')} | "
                          f"{_detected(r, 'misfire 0.5 cylinder 1')} / {_detected(r, 'misfire 0.5 cylinder 2')} | "
                          f"{naming} | {gate} |")
