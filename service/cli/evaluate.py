@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
@@ -85,6 +86,9 @@ def evaluate_cmd(
         help="Also evaluate the phasor rule with the simulator's cylinder-1 TDC reference.")] = True,
     mean_load: MeanLoadOpt = "none",
     backlash_um: BacklashOpt = 0.0,
+    baseline: Annotated[Path | None, typer.Option(
+        "--baseline", help="Judge the held-out set against this baseline JSON (one --sensor) instead of "
+                           "simulating one, e.g. one built at another operating point.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -98,6 +102,16 @@ def evaluate_cmd(
     reports = []
     with user_errors():
         operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
+        given = None
+        if baseline is not None:
+            from diagnostics.baseline import Baseline
+
+            if len(sensors) != 1:
+                raise ValueError("--baseline judges one sensor's recordings: give --sensor driven-encoder "
+                                 "or --sensor flywheel-pickup")
+            given = Baseline.load(baseline)
+            if given.sensor in ("driven-encoder", "flywheel-pickup") and given.sensor != sensors[0]:
+                raise ValueError(f"{baseline} is a baseline of the {given.sensor}, not of the {sensors[0]}")
         for name in sensors:
             with tqdm(total=100, desc=f"evaluate {name}", unit="%", disable=progress_disable(quiet),
                       bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
@@ -105,8 +119,9 @@ def evaluate_cmd(
                 def advance(fraction: float, bar: tqdm = bar) -> None:
                     bar.update(round(100 * fraction) - bar.n)
 
-                rep = evaluate(name, seed=seed, baseline_seed=baseline_seed, variants=variants, normals=normals,
-                               repeats=repeats, duration_s=duration_s, parameters=parameters, progress=advance,
+                rep = evaluate(name, baseline=given, seed=seed, baseline_seed=baseline_seed, variants=variants,
+                               normals=normals, repeats=repeats, duration_s=duration_s, parameters=parameters,
+                               progress=advance,
                                imperfections=imperfections, single_imperfections=single_imperfections,
                                misfire_repeats=misfire_repeats, cycle_reference=cycle_reference,
                                operating=operating)

@@ -1,0 +1,50 @@
+"""``iasmon evaluate`` on a small held-out set: against a given baseline, at an operating point."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from service.cli import app
+from service.pipeline.simulated import OperatingPoint, simulate_baseline
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def unloaded_baseline(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    bl = simulate_baseline(None, "driven-encoder", (20.0, 40.0), variants=2, seed=7, duration_s=2.0,
+                           with_severity=False)
+    path = tmp_path_factory.mktemp("eval") / "unloaded.json"
+    bl.save(path)
+    return path
+
+
+SMALL = ["--sensor", "driven-encoder", "--seed", "5", "--normals", "1", "--repeats", "0", "--single-imperfections",
+         "0", "--misfire-repeats", "1", "--duration-s", "2", "--no-cycle-reference", "--quiet", "--json"]
+
+
+def test_a_given_baseline_judges_a_loaded_held_out_set(unloaded_baseline: Path) -> None:
+    res = runner.invoke(app, ["evaluate", *SMALL, "--baseline", str(unloaded_baseline),
+                              "--mean-load", "propeller", "--backlash-um", "103"])
+    assert res.exit_code == 0, res.output
+    (report,) = json.loads(res.stdout)["sensors"]
+    assert report["baseline"]["seed"] == 7  # the file's, not a fresh simulation's
+    assert report["baseline"]["operating_point"] == OperatingPoint("propeller", 103.0).to_dict()
+    # per inside speed: 1 normal, 4 misfire fractions x 1, 3 crack depths; 2 outside the grid each
+    assert report["cases"] == 10 * (1 + 4 + 3) + 2 * 2
+    confusion = report["rules"]["sideband"]["confusion"]
+    assert sum(confusion["normal"].values()) == 10 and sum(confusion["misfire"].values()) == 40
+
+
+def test_a_given_baseline_needs_one_matching_sensor(unloaded_baseline: Path) -> None:
+    res = runner.invoke(app, ["evaluate", "--sensor", "both", "--baseline", str(unloaded_baseline), "--quiet"])
+    assert res.exit_code == 2 and "one sensor" in res.stderr
+    res = runner.invoke(app, ["evaluate", "--sensor", "flywheel-pickup", "--baseline", str(unloaded_baseline),
+                              "--quiet"])
+    assert res.exit_code == 2 and "not of the flywheel-pickup" in res.stderr
+    res = runner.invoke(app, ["evaluate", *SMALL, "--baseline", str(unloaded_baseline.with_name("missing.json"))])
+    assert res.exit_code == 2
