@@ -3,9 +3,15 @@
 Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 1207 --normals 30 --repeats 2
 --single-imperfections 15 --misfire-repeats 60 --json --parameters paper > paper.json``, the same with
 ``--parameters physical > physical.json``, and both again with ``--mean-load propeller --backlash-um 103``
-(``loaded-paper.json``, ``loaded-physical.json``); then ``python scripts/make_evaluation_doc.py paper.json
-physical.json loaded-paper.json loaded-physical.json`` (one file or several: each report becomes a section,
-headed by its parameter set and operating point). About 6 minutes per file on this 2-core machine.
+(``loaded-paper.json``, ``loaded-physical.json``); a baseline built unloaded judging loaded machines:
+``iasmon baseline simulate --parameters P --out unloaded-P.json`` and ``iasmon evaluate --sensor driven-encoder
+--parameters P --baseline unloaded-P.json --mean-load propeller --backlash-um 103 --seed 1207 --normals 30
+--repeats 2 --single-imperfections 15 --misfire-repeats 4 --no-cycle-reference --json > mismatch-P.json``;
+the flywheel pickup: the first command with ``--sensor flywheel-pickup`` (``flywheel-P.json``). Then
+``python scripts/make_evaluation_doc.py paper.json physical.json loaded-paper.json loaded-physical.json
+mismatch-paper.json mismatch-physical.json flywheel-paper.json flywheel-physical.json`` (one file or several:
+each report becomes a section, headed by its sensor, parameter set and operating point). About 6 minutes per
+file on this 2-core machine (the mismatch files 3).
 """
 
 from __future__ import annotations
@@ -35,6 +41,13 @@ def _detected(r: dict, group: str) -> str:
     if rate is None or low is None or n is None:
         return _pct(rate)
     return f"{_pct(rate)} of {n} (≥ {100 * low:.1f} %)"
+
+
+def _op(op: dict) -> str:
+    """An operating point in words: ``propeller mean load, 103 µm backlash``."""
+    load = "no mean load" if op.get("mean_load", "none") == "none" else f"{op['mean_load']} mean load"
+    backlash = op.get("backlash_um", 0.0)
+    return f"{load}, {f'{backlash:g} µm backlash' if backlash else 'no backlash'}"
 
 
 def _frac(k: int, n: int) -> str:
@@ -145,8 +158,10 @@ def _summary(datas: list[dict]) -> list[str]:
             detected = sum(v["detected"] for v in named.values())
             naming = _frac(right, detected)
             op = b.get("operating_point") or {}
-            loaded = (f", {op.get('mean_load')} load, {op.get('backlash_um', 0.0):g} µm backlash"
-                      if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0) else "")
+            loaded = f", {_op(op)}" if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0) else ""
+            base_op = b.get("baseline_operating_point", op)
+            if base_op is not None and base_op != op:
+                loaded += f" (baseline: {_op(base_op)})"
             lines.append(f"| {rep['sensor']}, {b.get('parameters', '')}{loaded} | {name} | "
                          f"{r['false_alarm_rate']['normal_cases']} | {_pct(worst_pm)} / {_pct(worst_pc)} | "
                          f"{_pct(bound_m)} / {_pct(bound_c)} | {_pct(worst_m)} / {_pct(worst_c)} | "
@@ -166,9 +181,11 @@ def render(datas: list[dict]) -> str:
         machine = ("real machines: healthy imperfections drawn independently into baseline and held-out set"
                    if b.get("imperfections") else "idealised machine")
         op = b.get("operating_point") or {}
-        if op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0):
-            machine += (f"; every run, baseline and held-out, with mean load `{op.get('mean_load')}` and "
-                        f"{op.get('backlash_um', 0.0):g} µm backlash")
+        base_op = b.get("baseline_operating_point", op)
+        if base_op is not None and base_op != op:
+            machine += f"; held-out recordings with {_op(op)}, **the baseline with {_op(base_op)}**"
+        elif op.get("mean_load", "none") != "none" or op.get("backlash_um", 0.0):
+            machine += f"; every run, baseline and held-out, with {_op(op)}"
         lines += [f"## {rep['sensor']}, parameter set `{b.get('parameters', 'paper')}` ({machine})", "",
                   f"{rep['cases']} held-out recordings (seed {b['held_out_seed']}) against a simulated baseline "
                   f"(seed {b['seed']}, {b['variants']} variants at {', '.join(f'{g:g}' for g in b['grid_hz'])} Hz), "

@@ -417,6 +417,8 @@ def evaluate(
         "duration_s": duration_s, "parameters": load_parameter_set(parameters).name,
         "imperfections": imperfections,
         "operating_point": operating.to_dict(),
+        # the baseline's own (a simulated one records it; None for one from recordings or older)
+        "baseline_operating_point": (baseline.provenance.parameters or {}).get("operating_point"),
         "imperfection_ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()} if imperfections else None,
         "crack_depth_for_ratio": _depth_note(parameters),
     })

@@ -34,6 +34,7 @@ def test_a_given_baseline_judges_a_loaded_held_out_set(unloaded_baseline: Path) 
     (report,) = json.loads(res.stdout)["sensors"]
     assert report["baseline"]["seed"] == 7  # the file's, not a fresh simulation's
     assert report["baseline"]["operating_point"] == OperatingPoint("propeller", 103.0).to_dict()
+    assert report["baseline"]["baseline_operating_point"] == OperatingPoint().to_dict()  # the file's own
     # per inside speed: 1 normal, 4 misfire fractions x 1, 3 crack depths; 2 outside the grid each
     assert report["cases"] == 10 * (1 + 4 + 3) + 2 * 2
     confusion = report["rules"]["sideband"]["confusion"]
