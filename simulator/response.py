@@ -385,8 +385,12 @@ def _tone_fit(signals: NDArray[np.float64], fs: float, freqs: Sequence[float]) -
     for f in freqs:
         cols += [np.cos(2.0 * math.pi * f * t), np.sin(2.0 * math.pi * f * t)]
     a = np.stack(cols, axis=1)
-    coef = np.linalg.solve(np.einsum("ni,nj->ij", a, a), np.einsum("ni,nk->ik", a, signals))
-    return np.hypot(coef[1::2], coef[2::2])
+    try:
+        coef = np.linalg.solve(np.einsum("ni,nj->ij", a, a), np.einsum("ni,nk->ik", a, signals))
+    except np.linalg.LinAlgError:  # lines closer than the record resolves: the least-norm fit (SVD)
+        coef = np.linalg.lstsq(a, signals, rcond=None)[0]
+    amps: NDArray[np.float64] = np.hypot(coef[1::2], coef[2::2])
+    return amps
 
 
 def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, ratio: float) -> dict[str, float]:
@@ -396,13 +400,16 @@ def _steady_check(phi_dot: NDArray[np.float64], fs: float, speed_hz: float, rati
     propeller harmonics, so that a line close by (1 f_driven beside 0.5x)
     does not leak into the comparison of short halves. The record is thinned
     to about 20 samples per period of the highest fitted line (both halves
-    alike), which keeps the check cheap.
+    alike), which keeps the check cheap. Empty (not checked) when a half is
+    shorter than one period of the slowest line.
     """
     labels = ("0.5x", "1x", "1.5x")
     freqs = [0.5 * k * speed_hz for k in range(1, 11)] + [k * speed_hz * ratio for k in (1, 2, 3)]
     step = max(1, int(fs / (20.0 * max(freqs))))
     thin = phi_dot[::step, [FLYWHEEL, DRIVEN]]
     n = len(thin) // 2
+    if n * step / fs < 1.0 / min(freqs):  # a half shorter than one period of the slowest line: nothing to compare
+        return {}
     # Both halves start their own clock, so they share one design matrix: fitted in one call.
     amps = _tone_fit(np.concatenate([thin[:n], thin[n:2 * n]], axis=1), fs / step, freqs)
     a1, a2 = amps[:, :2], amps[:, 2:]
@@ -549,7 +556,7 @@ def simulate_many(
                 "crack_model": cond.crack_model,
                 "crack_breathing": cond.crack_breathing if cond.crack_model == "rotation" else None,
                 "imperfections": list(imp.active),
-                "steady_state_checked": not imp.varies_speed,
+                "steady_state_checked": bool(steady),
             }
             if imp.backlash_um > 0:
                 mesh_state = ms.copy()

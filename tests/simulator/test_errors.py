@@ -67,6 +67,14 @@ class TestUnsteadyResponseWarning:
         assert max(r.steady_state.values()) <= STEADY_TOLERANCE
         assert r.metadata["warnings"] == [] and r.metadata["warning_codes"] == []
 
+    def test_a_record_too_short_to_compare_is_not_checked(self, paper: DrivetrainParameters) -> None:
+        # 10 ms: each half is far shorter than a period of the slowest fitted line (1 f_driven, 107 ms
+        # at 20 Hz); the check's lines are not separable there (its normal equations are singular)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", UnsteadyResponseWarning)
+            r = simulate(paper, Condition(20.0), duration_s=0.01, warmup_s=0.0)
+        assert r.steady_state == {} and r.metadata["warning_codes"] == []
+
     def test_one_warning_per_unsteady_run(self, paper: DrivetrainParameters) -> None:
         with pytest.warns(UnsteadyResponseWarning, match="not steady at 30 Hz") as rec:
             rs = simulate_many(paper, [Condition(30.0), Condition(30.0)], duration_s=1.0, warmup_s=0.0)
