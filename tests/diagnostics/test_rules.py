@@ -495,6 +495,19 @@ class TestRecordLength:
             Baseline(**{**bl.__dict__, "record_s": -1.0})
 
 
+def phasor_baseline(extra: dict[str, Band]) -> Baseline:
+    """``make_baseline()`` with the phasor bands ``extra`` at every grid speed."""
+    grid = tuple(GridPoint(g.crank_hz, {**g.bands, **extra}) for g in make_baseline().grid)
+    return Baseline(asset="a", sensor="driven-encoder", grid=grid,
+                    provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+
+
+def phasor_features(indices: dict[str, float], half: float = 105.0) -> Features:
+    """A 20 Hz recording with 0.5x at ``half`` and the phasor parts ``indices``."""
+    return Features(crank_hz=20.0, components={"0.5x": half, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
+                    indices=indices)
+
+
 class TestCyclePhasor:
     """The phasor rule and the naming of the misfiring cylinder (diagnostics.cylinders).
 
@@ -508,14 +521,10 @@ class TestCyclePhasor:
     Z1 = 70.0
 
     def baseline(self) -> Baseline:
-        extra = {"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0)}
-        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **extra}) for g in make_baseline().grid)
-        return Baseline(asset="a", sensor="driven-encoder", grid=grid,
-                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+        return phasor_baseline({"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0)})
 
     def features(self, z: complex, half: float = 105.0) -> Features:
-        return Features(crank_hz=20.0, components={"0.5x": half, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
-                        indices={"0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag})
+        return phasor_features({"0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag}, half)
 
     @pytest.mark.parametrize(("cyl", "m"), [(1, 0.5), (2, 0.5), (1, 1.0), (2, 1.0)])
     def test_a_misfire_moves_the_phasor_and_names_its_cylinder(self, cyl: int, m: float) -> None:
@@ -573,17 +582,16 @@ class TestOrderPhasor:
         b = (1.0 - m) if cyl == 2 else 1.0
         return order_referenced(70.0 * (a + 1j * b), 20.0 * (a - 1j * b))
 
-    def baseline(self) -> Baseline:
+    def bands(self) -> dict[str, Band]:
         healthy = self.w(None, 0.0)
-        extra = {"0.5x_1.5x_re": band(healthy.real - 2.0, healthy.real + 2.0),
-                 "0.5x_1.5x_im": band(healthy.imag - 2.0, healthy.imag + 2.0)}
-        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **extra}) for g in make_baseline().grid)
-        return Baseline(asset="a", sensor="driven-encoder", grid=grid,
-                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+        return {"0.5x_1.5x_re": band(healthy.real - 2.0, healthy.real + 2.0),
+                "0.5x_1.5x_im": band(healthy.imag - 2.0, healthy.imag + 2.0)}
+
+    def baseline(self) -> Baseline:
+        return phasor_baseline(self.bands())
 
     def features(self, w: complex, half: float = 105.0) -> Features:
-        return Features(crank_hz=20.0, components={"0.5x": half, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
-                        indices={"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag})
+        return phasor_features({"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag}, half)
 
     @pytest.mark.parametrize(("cyl", "m"), [(1, 0.5), (2, 0.5), (1, 0.75), (2, 0.75)])
     def test_a_misfire_turns_the_phasor_and_names_its_cylinder(self, cyl: int, m: float) -> None:
@@ -615,15 +623,10 @@ class TestOrderPhasor:
         healthy_z = 70.0 + 70.0j
         w = healthy_w * (1.0 + 0.8 * cmath.exp(1j * math.radians(order_deg)))
         z = healthy_z * (1.0 + 0.4 * cmath.exp(1j * math.radians(cycle_deg)))
-        bands = {"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0),
-                 "0.5x_1.5x_re": band(healthy_w.real - 2.0, healthy_w.real + 2.0),
-                 "0.5x_1.5x_im": band(healthy_w.imag - 2.0, healthy_w.imag + 2.0)}
-        grid = tuple(GridPoint(g.crank_hz, {**g.bands, **bands}) for g in make_baseline().grid)
-        bl = Baseline(asset="a", sensor="driven-encoder", grid=grid,
-                      provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
-        feats = Features(crank_hz=20.0, components={"0.5x": 90.0, "5fd": 1.9, "6fd": 1.1}, ripple_index=0.001,
-                         indices={"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag,
-                                  "0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag})
+        bl = phasor_baseline({"0.5x_cycle_re": band(68.0, 72.0), "0.5x_cycle_im": band(68.0, 72.0),
+                              **self.bands()})
+        feats = phasor_features({"0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag,
+                                 "0.5x_cycle_re": z.real, "0.5x_cycle_im": z.imag}, half=90.0)
         d = diagnose(feats, bl, rules=RuleConfig())  # the 0.5x drop finds the misfire; only naming is tested
         assert d.verdict == "misfire" and d.cylinder == named and d.cylinder_reason is None
 
