@@ -25,7 +25,8 @@ from diagnostics._peaks import prominent_extrema
 from diagnostics.components import GEAR_RATIO
 from diagnostics.errors import FeatureError
 
-__all__ = ["RippleMeasures", "default_cutoff_order", "ripple_index", "ripple_measures"]
+__all__ = ["RippleMeasures", "SmoothWaveform", "default_cutoff_order", "ripple_index", "ripple_measures",
+           "smooth_waveform"]
 
 #: Pinion/gear tooth ratio Np/Ng of the reference gearbox: f_driven = f * 22/47.
 
@@ -125,12 +126,13 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
-def _detrended(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``x`` less its least-squares straight line (a new array)."""
+def _trend(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The least-squares straight line through ``x`` (a new array)."""
     n = x.size
     t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
     slope = float(np.dot(t, x) / np.dot(t, t)) if n > 1 else 0.0
-    return x - (float(np.mean(x)) + slope * t)
+    line: NDArray[np.float64] = float(np.mean(x)) + slope * t
+    return line
 
 
 def _rise(freqs: NDArray[np.float64], edge_hz: float, width_hz: float) -> NDArray[np.float64]:
@@ -338,14 +340,7 @@ def ripple_measures(
     index at any speed. The first and last ``edge_rev`` revolutions are not
     analysed.
     """
-    try:
-        x = np.asarray(ias_deg_s, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise FeatureError("ias_deg_s must be a numeric 1-D array") from None
-    if x.ndim != 1:
-        raise FeatureError(f"ias_deg_s must be 1-D, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise FeatureError("ias_deg_s contains NaN or infinite values")
+    x = _checked_ias(ias_deg_s)
     fs = _positive("sample_rate_hz", sample_rate_hz)
     f = _positive("crank_hz", crank_hz)
     ratio = _positive("gear_ratio", gear_ratio)
@@ -354,8 +349,62 @@ def ripple_measures(
         _positive(name, value)
     if edge_rev < taper_rev:
         raise FeatureError(f"edge_rev ({edge_rev}) must be at least taper_rev ({taper_rev})")
-
     width = TRANSITION_ORDERS * f
+    f_lo, f_hi, order_lo = _residual_band(fs, f, width, ratio, cutoff_order, max_hz)
+    n = x.size
+    if n - 2 * round(edge_rev * fs / f) < MIN_USABLE_REV * fs / f:
+        raise FeatureError(
+            f"IAS too short for the ripple index: {n / fs:.3g} s holds {n * f / fs:.1f} "
+            f"revolutions; need {MIN_USABLE_REV + 2 * edge_rev:g} at {f:g} Hz")
+
+    scale = float(np.max(np.abs(x)))
+    spec = _order_spectrum(x, fs, f, taper_rev, f_hi + width)
+    rise_lo = _rise(spec.freqs, f_lo, width)
+    resid_mask = rise_lo * (1.0 - _rise(spec.freqs, f_hi, width))
+    floor = _noise_floor(spec.band, resid_mask, n, spec.nfft, spec.taper_power)
+
+    # Analysis grid: the residual's analytic signal needs a rate above its upper
+    # edge, the windows MIN_SAMPLES_PER_REV. A coarser grid when the band allows;
+    # a finer one (band-limited interpolation) for a low-rate IAS such as one
+    # sample per encoder pulse.
+    rate = max(2.2 * (f_hi + width), MIN_SAMPLES_PER_REV * f)
+    nfft, k_max = spec.nfft, spec.band.size
+    m = next_fast_len(math.ceil(nfft * rate / fs)) if rate < 0.9 * fs or rate > fs else nfft
+    fs_a = fs * m / nfft
+    smooth = _smooth_signal(spec, f, width, rise_lo, m)
+    k_r = min(k_max, m)
+    power = 0.5 * (m / nfft) ** 2 * _analytic_power(2.0 * spec.band[:k_r] * resid_mask[:k_r], m)
+
+    n = int(n * m // nfft)
+    per_rev = fs_a / f
+    guard = round(edge_rev * per_rev)
+    s = smooth[guard : n - guard]
+    p = power[guard : n - guard]
+    rms = float(np.sqrt(np.mean(s * s)))
+    if not rms > 1e-9 * scale:
+        raise FeatureError("the IAS has no fluctuation between 0.25 and "
+                           f"{order_lo:g} crank orders; the ripple index is undefined")
+    peaks, troughs = prominent_extrema(s, prominence * rms)
+    return _windowed_index(p, floor, peaks, troughs, round(window_rev * per_rev), rms,
+                           (f_lo, f_hi), fs_a)
+
+
+def _checked_ias(ias_deg_s: ArrayLike) -> NDArray[np.float64]:
+    """The IAS as a finite 1-D float64 array, or a :class:`FeatureError`."""
+    try:
+        x = np.asarray(ias_deg_s, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise FeatureError("ias_deg_s must be a numeric 1-D array") from None
+    if x.ndim != 1:
+        raise FeatureError(f"ias_deg_s must be 1-D, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise FeatureError("ias_deg_s contains NaN or infinite values")
+    return x
+
+
+def _residual_band(fs: float, f: float, width: float, ratio: float, cutoff_order: float | None,
+                   max_hz: float | None) -> tuple[float, float, float]:
+    """Lower and upper edge of the residual band, Hz, and the cutoff, crank orders."""
     nyquist = fs / 2.0
     f_cap = 0.9 * nyquist - width / 2.0
     f_hi = f_cap if max_hz is None else min(_positive("max_hz", max_hz), f_cap)
@@ -369,58 +418,58 @@ def ripple_measures(
             f"no residual band: its upper edge {f_hi:.1f} Hz (max_hz or 0.9 Nyquist) "
             f"is not above the smooth cutoff {f_lo:.1f} Hz (order {order_lo:g} at "
             f"{f:g} Hz) by {2.0 * width:.1f} Hz")
+    return f_lo, f_hi, order_lo
 
+
+@dataclass(frozen=True)
+class _OrderSpectrum:
+    """The spectrum of the detrended, end-tapered IAS, up to the highest frequency needed."""
+
+    band: NDArray[np.complex128]  # rfft bins 0 .. k_max - 1 of the padded record
+    freqs: NDArray[np.float64]  # their frequencies, Hz
+    nfft: int  # the padded length
+    taper_power: float  # mean squared taper over the record
+    trend: NDArray[np.float64]  # the least-squares line removed, °/s, on the input grid
+
+
+def _order_spectrum(x: NDArray[np.float64], fs: float, f: float, taper_rev: float,
+                    top_hz: float) -> _OrderSpectrum:
+    """Detrend, taper ``taper_rev`` revolutions at each end, and transform (bins up to ``top_hz``)."""
     n = x.size
-    if n - 2 * round(edge_rev * fs / f) < MIN_USABLE_REV * fs / f:
-        raise FeatureError(
-            f"IAS too short for the ripple index: {n / fs:.3g} s holds {n * f / fs:.1f} "
-            f"revolutions; need {MIN_USABLE_REV + 2 * edge_rev:g} at {f:g} Hz")
-
-    scale = float(np.max(np.abs(x)))
-    y = _detrended(x)
+    trend = _trend(x)
+    y = x - trend
     taper_power = _taper_ends(y, round(taper_rev * fs / f))
-
     # Only the bins up to the residual band's upper edge carry anything.
     nfft = next_fast_len(n, real=True)
     spectrum = np.fft.rfft(y, nfft)
-    k_max = min(spectrum.size, int((f_hi + width) * nfft / fs) + 2)
+    k_max = min(spectrum.size, int(top_hz * nfft / fs) + 2)
     freqs = np.arange(k_max, dtype=np.float64) * (fs / nfft)
-    rise_lo = _rise(freqs, f_lo, width)
-    smooth_mask = _rise(freqs, LOW_ORDER * f, width) * (1.0 - rise_lo)
-    resid_mask = rise_lo * (1.0 - _rise(freqs, f_hi, width))
-    band = spectrum[:k_max]
-    floor = _noise_floor(band, resid_mask, n, nfft, taper_power)
+    return _OrderSpectrum(spectrum[:k_max], freqs, nfft, taper_power, trend)
 
-    # Analysis grid: the residual's analytic signal needs a rate above its upper
-    # edge, the windows MIN_SAMPLES_PER_REV. A coarser grid when the band allows;
-    # a finer one (band-limited interpolation) for a low-rate IAS such as one
-    # sample per encoder pulse.
-    rate = max(2.2 * (f_hi + width), MIN_SAMPLES_PER_REV * f)
-    m = next_fast_len(math.ceil(nfft * rate / fs)) if rate < 0.9 * fs or rate > fs else nfft
-    fs_a = fs * m / nfft
-    k_s = min(k_max, m // 2 + 1)
+
+def _smooth_signal(spec: _OrderSpectrum, f: float, width: float, rise_lo: NDArray[np.float64],
+                   m: int) -> NDArray[np.float64]:
+    """The smooth waveform (orders 0.25 to the cutoff whose rise is ``rise_lo``) on ``m`` samples.
+
+    ``m`` samples span the padded record: ``m == nfft`` is the input grid, another
+    ``m`` a band-limited resampling of it.
+    """
+    smooth_mask = _rise(spec.freqs, LOW_ORDER * f, width) * (1.0 - rise_lo)
+    k_s = min(spec.band.size, m // 2 + 1)
     smooth_spec = np.zeros(m // 2 + 1, dtype=np.complex128)
-    smooth_spec[:k_s] = band[:k_s] * smooth_mask[:k_s]
-    smooth = np.fft.irfft(smooth_spec, m) * (m / nfft)
-    k_r = min(k_max, m)
-    power = 0.5 * (m / nfft) ** 2 * _analytic_power(2.0 * band[:k_r] * resid_mask[:k_r], m)
+    smooth_spec[:k_s] = spec.band[:k_s] * smooth_mask[:k_s]
+    out: NDArray[np.float64] = np.fft.irfft(smooth_spec, m) * (m / spec.nfft)
+    return out
 
-    n = int(n * m // nfft)
-    per_rev = fs_a / f
-    guard = round(edge_rev * per_rev)
 
-    s = smooth[guard : n - guard]
-    p = power[guard : n - guard]
-    rms = float(np.sqrt(np.mean(s * s)))
-    if not rms > 1e-9 * scale:
-        raise FeatureError("the IAS has no fluctuation between 0.25 and "
-                           f"{order_lo:g} crank orders; the ripple index is undefined")
-
-    peaks, troughs = prominent_extrema(s, prominence * rms)
+def _windowed_index(p: NDArray[np.float64], floor: float, peaks: NDArray[np.intp],
+                    troughs: NDArray[np.intp], half: int, rms: float, band_hz: tuple[float, float],
+                    fs_a: float) -> RippleMeasures:
+    """The residual power in windows of ``half`` samples around the extrema, and the index."""
     extrema = np.concatenate([peaks, troughs])
     if extrema.size == 0:
         raise FeatureError("the IAS waveform has no peak or trough to measure the ripple at")
-    near = _windows(s.size, extrema, round(window_rev * per_rev))
+    near = _windows(p.size, extrema, half)
     fraction = float(np.mean(near))
     if fraction > 0.9:
         raise FeatureError(
@@ -438,9 +487,114 @@ def ripple_measures(
         fluctuation_rms_deg_s=rms,
         extrema_count=int(extrema.size),
         window_fraction=fraction,
-        band_hz=(f_lo, f_hi),
+        band_hz=band_hz,
         analysis_rate_hz=fs_a,
     )
+
+
+@dataclass(frozen=True)
+class SmoothWaveform:
+    """The smooth IAS waveform the ripple index is measured around, and its prominent extrema.
+
+    Attributes
+    ----------
+    smooth_deg_s : ndarray, shape (n,)
+        The waveform at orders 0.25 to :attr:`cutoff_order` (raised-cosine edges
+        0.2 orders wide) with the record's least-squares line added back (its
+        mean on a steady record, the ramp of a run-up), °/s, on the input grid.
+        Within ``taper_rev`` revolutions of either end it falls to that line
+        (the end taper).
+    peaks, troughs : ndarray of int
+        Input-sample indices of its maxima and minima with a prominence of at
+        least ``prominence`` times :attr:`rms_deg_s`, the first and last
+        ``edge_rev`` revolutions left out.
+    rms_deg_s : float
+        RMS of the waveform less its line over the analysed span, °/s.
+    cutoff_order : float
+        Upper edge of the smooth band, crank orders.
+    edge_samples : int
+        Samples left out of the extremum search at each end (``edge_rev`` revolutions).
+    """
+
+    smooth_deg_s: NDArray[np.float64]
+    peaks: NDArray[np.intp]
+    troughs: NDArray[np.intp]
+    rms_deg_s: float
+    cutoff_order: float
+    edge_samples: int
+
+
+def smooth_waveform(
+    ias_deg_s: ArrayLike,
+    sample_rate_hz: float,
+    crank_hz: float,
+    *,
+    cutoff_order: float,
+    prominence: float = PROMINENCE,
+    taper_rev: float = 2.0,
+    edge_rev: float = EDGE_REV,
+) -> SmoothWaveform:
+    """The smooth waveform of a uniformly sampled IAS and its prominent peaks and troughs.
+
+    The same filter, taper and extremum search as :func:`ripple_measures`
+    (which evaluates them on its analysis grid), here on the input grid: the
+    waveform a report draws under the IAS, with the extrema the ripple windows
+    are centred on.
+
+    Parameters
+    ----------
+    ias_deg_s : array_like, shape (n,)
+        Instantaneous angular speed, °/s, uniformly sampled.
+    sample_rate_hz : float
+        Its sample rate, Hz.
+    crank_hz : float
+        Mean crankshaft rotating frequency f, Hz.
+    cutoff_order : float
+        Upper edge of the smooth band, crank orders (see :func:`default_cutoff_order`).
+    prominence : float, optional
+        Minimum prominence of an extremum, × the RMS of the smooth waveform.
+    taper_rev, edge_rev : float, optional
+        End taper and the length left out of the extremum search at each end,
+        crankshaft revolutions.
+
+    Returns
+    -------
+    SmoothWaveform
+        A record too short to leave anything between its edges, or without
+        fluctuation, has no extrema.
+
+    Raises
+    ------
+    FeatureError
+        Non-finite or non-1-D input, a non-positive rate, speed or option.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fs, f = 2000.0, 20.0
+    >>> t = np.arange(int(3 * fs)) / fs
+    >>> w = smooth_waveform(3000.0 + 50.0 * np.cos(2 * np.pi * f * t), fs, f, cutoff_order=7.0)
+    >>> len(w.peaks), round(float(w.smooth_deg_s[1500]), 1)  # one peak per revolution, 2.2 s analysed
+    (43, 3050.0)
+    """
+    x = _checked_ias(ias_deg_s)
+    fs = _positive("sample_rate_hz", sample_rate_hz)
+    f = _positive("crank_hz", crank_hz)
+    order = _positive("cutoff_order", cutoff_order)
+    for name, value in (("prominence", prominence), ("taper_rev", taper_rev), ("edge_rev", edge_rev)):
+        _positive(name, value)
+    n = x.size
+    width = TRANSITION_ORDERS * f
+    spec = _order_spectrum(x, fs, f, taper_rev, order * f + width)
+    s = _smooth_signal(spec, f, width, _rise(spec.freqs, order * f, width), spec.nfft)[:n]
+    edge = round(edge_rev * fs / f)
+    core = s[edge : n - edge]
+    rms = float(np.sqrt(np.mean(core * core))) if core.size else 0.0
+    none = np.zeros(0, dtype=np.intp)
+    if core.size < 3 or rms == 0.0:
+        return SmoothWaveform(s + spec.trend, none, none, rms, order, edge)
+    peaks, troughs = prominent_extrema(core, prominence * rms)
+    return SmoothWaveform(s + spec.trend, peaks + edge, troughs + edge, rms, order, edge)
 
 
 def ripple_index(
