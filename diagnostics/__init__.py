@@ -19,7 +19,8 @@ Spectra and components
 Features
     :class:`Features`, :func:`features_from_extraction`, :func:`features_from_ias`,
     :func:`ripple_index`, :func:`ripple_measures`, :class:`RippleMeasures`,
-    :data:`RIPPLE_FEATURE`
+    :data:`RIPPLE_FEATURE`, :func:`smooth_waveform`, :class:`SmoothWaveform`,
+    :func:`default_cutoff_order`
 Baselines
     :class:`Band`, :class:`GridPoint`, :class:`Provenance`, :class:`Baseline`,
     :func:`build_baseline`, :func:`baseline_from_features`, :data:`DEFAULT_GRID_HZ`
@@ -28,200 +29,26 @@ Severity
     :class:`SeverityModel`
 Rules
     :class:`Margin`, :class:`RuleConfig`, :class:`Finding`, :class:`Diagnosis`,
-    :func:`diagnose`, :data:`VERDICTS`
+    :func:`diagnose`, :data:`VERDICTS`, :data:`RULE_PRESETS`,
+    :data:`DEFAULT_RULE_PRESET`, :func:`rule_preset`
+Feature names
+    :data:`CYCLE_PHASOR_FEATURES`, :data:`SIDEBAND_FEATURE`, :func:`feature_unit`
 Errors and warnings
-    :class:`DiagnosticsError` and its subclasses (each with a ``code``),
-    :class:`DiagnosticsWarning` and :class:`ShortRecordWarning`, in
+    :class:`DiagnosticsError` (each subclass with a ``code``; the service meets
+    :class:`RecordTooShortError` and :class:`SeverityModelError` by name),
+    :class:`DiagnosticsWarning` and :class:`ShortRecordWarning`; every class in
     :mod:`diagnostics.errors`
 
-The names are loaded on first use (PEP 562 module ``__getattr__``):
-``import diagnostics`` costs nothing beyond the package itself, and
-``from diagnostics import read_components`` imports only the modules that
-name needs (the simulate command reads components without the readers).
+The names are loaded on first use (``lazy_loader``, SPEC 1 of the Scientific
+Python project): the stub ``__init__.pyi`` beside this file lists each public
+name with its module once, and is both the loader's index and the type checkers'
+interface. ``import diagnostics`` costs nothing beyond the package itself, and
+``from diagnostics import read_components`` imports only the modules that name
+needs (the simulate command reads components without the readers). The function
+:func:`extract` stays the package attribute after ``import diagnostics.extract``
+(the loader guards a name its own module would shadow).
 """
 
-import sys
-import types
-from typing import TYPE_CHECKING, Any
+import lazy_loader as _lazy
 
-if TYPE_CHECKING:
-    from diagnostics.baseline import (
-        DEFAULT_GRID_HZ,
-        Band,
-        Baseline,
-        GridPoint,
-        Provenance,
-        baseline_from_features,
-        build_baseline,
-    )
-    from diagnostics.calibration import HoleCalibration, estimate_hole_calibration
-    from diagnostics.components import (
-        COMPONENT_LABELS,
-        CRANK_ORDERS,
-        DRIVEN_HARMONICS,
-        GEAR_RATIO,
-        component_frequencies,
-        read_components,
-    )
-    from diagnostics.errors import DiagnosticsError, DiagnosticsWarning, ShortRecordWarning
-    from diagnostics.extract import Extraction, ExtractionQuality, extract
-    from diagnostics.features import (
-        RIPPLE_FEATURE,
-        Features,
-        features_from_extraction,
-        features_from_ias,
-    )
-    from diagnostics.orders import AngleDomainIas, OrderMap, SpeedStatistics, order_map, order_track
-    from diagnostics.pulses import PulseTrain, detect_pulses
-    from diagnostics.readers import TRACE_FORMATS, Trace, read_trace
-    from diagnostics.ripple import RippleMeasures, ripple_index, ripple_measures
-    from diagnostics.rules import VERDICTS, Diagnosis, Finding, Margin, RuleConfig, diagnose
-    from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
-    from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
-    from diagnostics.spectrum import amplitude_spectrum, tone_amplitudes
-
-__all__ = [
-    "COMPONENT_LABELS",
-    "CRANK_ORDERS",
-    "DEFAULT_GRID_HZ",
-    "DRIVEN_HARMONICS",
-    "GEAR_RATIO",
-    "RIPPLE_FEATURE",
-    "SENSOR_PRESETS",
-    "TRACE_FORMATS",
-    "VERDICTS",
-    "AngleDomainIas",
-    "Band",
-    "Baseline",
-    "DepthMap",
-    "Diagnosis",
-    "DiagnosticsError",
-    "DiagnosticsWarning",
-    "Extraction",
-    "ExtractionQuality",
-    "Features",
-    "Finding",
-    "GridPoint",
-    "HoleCalibration",
-    "Margin",
-    "OrderMap",
-    "Provenance",
-    "PulseTrain",
-    "RippleMeasures",
-    "RuleConfig",
-    "SensorConfig",
-    "SeverityCurve",
-    "SeverityModel",
-    "SeverityRelation",
-    "ShortRecordWarning",
-    "SpeedStatistics",
-    "Trace",
-    "amplitude_spectrum",
-    "baseline_from_features",
-    "build_baseline",
-    "component_frequencies",
-    "detect_pulses",
-    "diagnose",
-    "estimate_hole_calibration",
-    "extract",
-    "features_from_extraction",
-    "features_from_ias",
-    "order_map",
-    "order_track",
-    "read_components",
-    "read_trace",
-    "ripple_index",
-    "ripple_measures",
-    "sensor_config",
-    "tone_amplitudes",
-]
-
-#: Public name -> the module that defines it.
-_LAZY: dict[str, str] = {
-    "Band": "diagnostics.baseline",
-    "Baseline": "diagnostics.baseline",
-    "DEFAULT_GRID_HZ": "diagnostics.baseline",
-    "GridPoint": "diagnostics.baseline",
-    "Provenance": "diagnostics.baseline",
-    "baseline_from_features": "diagnostics.baseline",
-    "build_baseline": "diagnostics.baseline",
-    "HoleCalibration": "diagnostics.calibration",
-    "estimate_hole_calibration": "diagnostics.calibration",
-    "COMPONENT_LABELS": "diagnostics.components",
-    "CRANK_ORDERS": "diagnostics.components",
-    "DRIVEN_HARMONICS": "diagnostics.components",
-    "GEAR_RATIO": "diagnostics.components",
-    "component_frequencies": "diagnostics.components",
-    "read_components": "diagnostics.components",
-    "DiagnosticsError": "diagnostics.errors",
-    "DiagnosticsWarning": "diagnostics.errors",
-    "ShortRecordWarning": "diagnostics.errors",
-    "AngleDomainIas": "diagnostics.orders",
-    "OrderMap": "diagnostics.orders",
-    "SpeedStatistics": "diagnostics.orders",
-    "order_map": "diagnostics.orders",
-    "order_track": "diagnostics.orders",
-    "Extraction": "diagnostics.extract",
-    "ExtractionQuality": "diagnostics.extract",
-    "extract": "diagnostics.extract",
-    "Features": "diagnostics.features",
-    "RIPPLE_FEATURE": "diagnostics.features",
-    "features_from_extraction": "diagnostics.features",
-    "features_from_ias": "diagnostics.features",
-    "PulseTrain": "diagnostics.pulses",
-    "detect_pulses": "diagnostics.pulses",
-    "TRACE_FORMATS": "diagnostics.readers",
-    "Trace": "diagnostics.readers",
-    "read_trace": "diagnostics.readers",
-    "RippleMeasures": "diagnostics.ripple",
-    "ripple_index": "diagnostics.ripple",
-    "ripple_measures": "diagnostics.ripple",
-    "Diagnosis": "diagnostics.rules",
-    "Finding": "diagnostics.rules",
-    "Margin": "diagnostics.rules",
-    "RuleConfig": "diagnostics.rules",
-    "VERDICTS": "diagnostics.rules",
-    "diagnose": "diagnostics.rules",
-    "SENSOR_PRESETS": "diagnostics.sensors",
-    "SensorConfig": "diagnostics.sensors",
-    "sensor_config": "diagnostics.sensors",
-    "DepthMap": "diagnostics.severity",
-    "SeverityCurve": "diagnostics.severity",
-    "SeverityModel": "diagnostics.severity",
-    "SeverityRelation": "diagnostics.severity",
-    "amplitude_spectrum": "diagnostics.spectrum",
-    "tone_amplitudes": "diagnostics.spectrum",
-}
-
-
-class _Package(types.ModuleType):
-    """The package's module type: a submodule never hides the public name it shares.
-
-    ``diagnostics.extract`` is the function :func:`extract`, as it was when this
-    package imported every name eagerly, even after ``import diagnostics.extract``
-    (the import system sets a package attribute for each submodule it loads).
-    """
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if isinstance(value, types.ModuleType) and _LAZY.get(name) == value.__name__:
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
-
-
-def __getattr__(name: str) -> Any:
-    """Import the module of a public name on first access (PEP 562)."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+__getattr__, __dir__, __all__ = _lazy.attach_stub(__name__, __file__)

@@ -13,6 +13,7 @@ import subprocess
 import sys
 
 import diagnostics
+from tests.faces import stub_names
 
 
 def test_import_is_cheap() -> None:
@@ -23,8 +24,10 @@ def test_import_is_cheap() -> None:
 
 
 def test_every_public_name_is_its_modules_object() -> None:
+    names = stub_names('diagnostics')
+    assert sorted(diagnostics.__all__) == sorted(names)
     for name in diagnostics.__all__:
-        module = importlib.import_module(diagnostics._LAZY[name])
+        module = importlib.import_module(names[name])
         assert getattr(diagnostics, name) is getattr(module, name), name
     assert set(diagnostics.__all__) <= set(dir(diagnostics))
 
@@ -34,3 +37,12 @@ def test_function_wins_over_its_submodule() -> None:
     from diagnostics import extract
 
     assert callable(extract) and extract is sys.modules["diagnostics.extract"].extract
+
+
+def test_unknown_name_is_an_attribute_error() -> None:
+    try:
+        diagnostics.no_such_name  # type: ignore[attr-defined]  # noqa: B018
+    except AttributeError as exc:
+        assert "no_such_name" in str(exc)
+    else:
+        raise AssertionError("expected AttributeError")

@@ -13,6 +13,7 @@ import subprocess
 import sys
 
 import simulator
+from tests.faces import stub_names
 
 
 def test_import_is_cheap() -> None:
@@ -23,9 +24,11 @@ def test_import_is_cheap() -> None:
 
 
 def test_every_public_name_is_its_modules_object() -> None:
+    names = stub_names('simulator')
+    assert sorted(simulator.__all__) == sorted(names)
     assert sorted(simulator.__all__) == sorted(set(simulator.__all__))
     for name in simulator.__all__:
-        module = importlib.import_module(simulator._LAZY[name])
+        module = importlib.import_module(names[name])
         assert getattr(simulator, name) is getattr(module, name), name
         assert name in getattr(module, "__all__", [name]), name
     assert set(simulator.__all__) <= set(dir(simulator))
@@ -38,3 +41,10 @@ def test_unknown_name_is_an_attribute_error() -> None:
         assert "no_such_name" in str(exc)
     else:
         raise AssertionError("expected AttributeError")
+
+
+def test_function_wins_over_its_submodule() -> None:
+    import simulator.identify  # noqa: F401  # the submodule of the same name
+    from simulator import identify
+
+    assert callable(identify) and identify is sys.modules["simulator.identify"].identify

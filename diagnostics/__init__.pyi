@@ -1,0 +1,70 @@
+"""The public face of :mod:`diagnostics` (type stub): each public name and the module that defines it.
+
+The package loads these names on first use from this list (``lazy_loader.attach_stub``);
+type checkers read it as the package's interface. A name added here is public.
+"""
+
+from .baseline import DEFAULT_GRID_HZ as DEFAULT_GRID_HZ
+from .baseline import Band as Band
+from .baseline import Baseline as Baseline
+from .baseline import GridPoint as GridPoint
+from .baseline import Provenance as Provenance
+from .baseline import baseline_from_features as baseline_from_features
+from .baseline import build_baseline as build_baseline
+from .calibration import HoleCalibration as HoleCalibration
+from .calibration import estimate_hole_calibration as estimate_hole_calibration
+from .components import COMPONENT_LABELS as COMPONENT_LABELS
+from .components import CRANK_ORDERS as CRANK_ORDERS
+from .components import DRIVEN_HARMONICS as DRIVEN_HARMONICS
+from .components import GEAR_RATIO as GEAR_RATIO
+from .components import component_frequencies as component_frequencies
+from .components import read_components as read_components
+from .cylinders import CYCLE_PHASOR_FEATURES as CYCLE_PHASOR_FEATURES
+from .errors import DiagnosticsError as DiagnosticsError
+from .errors import DiagnosticsWarning as DiagnosticsWarning
+from .errors import RecordTooShortError as RecordTooShortError
+from .errors import SeverityModelError as SeverityModelError
+from .errors import ShortRecordWarning as ShortRecordWarning
+from .extract import Extraction as Extraction
+from .extract import ExtractionQuality as ExtractionQuality
+from .extract import extract as extract
+from .features import RIPPLE_FEATURE as RIPPLE_FEATURE
+from .features import Features as Features
+from .features import feature_unit as feature_unit
+from .features import features_from_extraction as features_from_extraction
+from .features import features_from_ias as features_from_ias
+from .orders import AngleDomainIas as AngleDomainIas
+from .orders import OrderMap as OrderMap
+from .orders import SpeedStatistics as SpeedStatistics
+from .orders import order_map as order_map
+from .orders import order_track as order_track
+from .pulses import PulseTrain as PulseTrain
+from .pulses import detect_pulses as detect_pulses
+from .readers import TRACE_FORMATS as TRACE_FORMATS
+from .readers import Trace as Trace
+from .readers import read_trace as read_trace
+from .ripple import RippleMeasures as RippleMeasures
+from .ripple import SmoothWaveform as SmoothWaveform
+from .ripple import default_cutoff_order as default_cutoff_order
+from .ripple import ripple_index as ripple_index
+from .ripple import ripple_measures as ripple_measures
+from .ripple import smooth_waveform as smooth_waveform
+from .rules import DEFAULT_RULE_PRESET as DEFAULT_RULE_PRESET
+from .rules import RULE_PRESETS as RULE_PRESETS
+from .rules import VERDICTS as VERDICTS
+from .rules import Diagnosis as Diagnosis
+from .rules import Finding as Finding
+from .rules import Margin as Margin
+from .rules import RuleConfig as RuleConfig
+from .rules import diagnose as diagnose
+from .rules import rule_preset as rule_preset
+from .sensors import SENSOR_PRESETS as SENSOR_PRESETS
+from .sensors import SensorConfig as SensorConfig
+from .sensors import sensor_config as sensor_config
+from .severity import DepthMap as DepthMap
+from .severity import SeverityCurve as SeverityCurve
+from .severity import SeverityModel as SeverityModel
+from .severity import SeverityRelation as SeverityRelation
+from .sidebands import SIDEBAND_FEATURE as SIDEBAND_FEATURE
+from .spectrum import amplitude_spectrum as amplitude_spectrum
+from .spectrum import tone_amplitudes as tone_amplitudes
