@@ -33,7 +33,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
-from diagnostics.errors import DiagnosticsWarning
+from diagnostics import DiagnosticsWarning
 from service.api import api_router
 from service.api.docs import install_docs
 from service.api.limits import BodyLimit, document_body_limit

@@ -32,7 +32,7 @@ from sqlalchemy import insert
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from diagnostics.errors import DiagnosticsError
+from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
 from service.jobs.webhooks import record_deliveries

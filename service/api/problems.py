@@ -21,9 +21,9 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from diagnostics.errors import DiagnosticsError
+from diagnostics import DiagnosticsError
 from service.errors import ServiceError
-from simulator.errors import SimulatorError
+from simulator import SimulatorError
 
 __all__ = ["PROBLEM_MEDIA_TYPE", "Problem", "install_problem_handlers", "problem_responses"]
 

@@ -13,10 +13,10 @@ from typing import Annotated, Any, NoReturn
 
 import typer
 
-from diagnostics.errors import DiagnosticsError
+from diagnostics import DiagnosticsError
 from service.errors import ServiceError
 from service.pipeline.plain import plain
-from simulator.errors import SimulatorError
+from simulator import SimulatorError
 
 #: Exceptions that are the user's input being wrong, not a bug.
 USER_ERRORS: tuple[type[BaseException], ...] = (

@@ -16,7 +16,7 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
-from diagnostics.baseline import Baseline, Provenance, baseline_from_features
+from diagnostics import Baseline, Provenance, baseline_from_features
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
 from service.cli.diagnose import trace_features
 from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt

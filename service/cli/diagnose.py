@@ -20,10 +20,17 @@ from typing import Annotated, Any
 
 import typer
 
-from diagnostics.baseline import Baseline
-from diagnostics.errors import DiagnosticsWarning
-from diagnostics.features import Features
-from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
+from diagnostics import (
+    DEFAULT_RULE_PRESET,
+    RULE_PRESETS,
+    Baseline,
+    Diagnosis,
+    DiagnosticsWarning,
+    Features,
+    RuleConfig,
+    diagnose,
+    rule_preset,
+)
 from service.cli._common import echo_json, fail, user_errors
 from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis

@@ -104,7 +104,7 @@ def evaluate_cmd(
         operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
         given = None
         if baseline is not None:
-            from diagnostics.baseline import Baseline
+            from diagnostics import Baseline
 
             if len(sensors) != 1:
                 raise ValueError("--baseline judges one sensor's recordings: give --sensor driven-encoder "

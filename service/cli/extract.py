@@ -8,10 +8,16 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from diagnostics.calibration import HoleCalibration, estimate_hole_calibration
-from diagnostics.extract import Extraction, extract
-from diagnostics.readers import read_trace
-from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
+from diagnostics import (
+    SENSOR_PRESETS,
+    Extraction,
+    HoleCalibration,
+    SensorConfig,
+    estimate_hole_calibration,
+    extract,
+    read_trace,
+    sensor_config,
+)
 from service.cli._common import echo_json, fail, user_errors
 
 SensorOpt = Annotated[

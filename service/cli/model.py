@@ -9,11 +9,7 @@ from typing import Annotated
 import typer
 
 from service.cli._common import echo_json, progress_disable, user_errors
-from simulator.assembly import DrivetrainModel
-from simulator.crack import crack_stiffness
-from simulator.identify import PAPER_TABLE5, identify
-from simulator.modal import modal_analysis
-from simulator.presets import load_parameter_set
+from simulator import PAPER_TABLE5, DrivetrainModel, crack_stiffness, identify, load_parameter_set, modal_analysis
 
 ParametersOpt = Annotated[
     str | None,

@@ -15,8 +15,7 @@ from typing import Annotated
 
 import typer
 
-from diagnostics.baseline import Baseline
-from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS
+from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
 from service.cli._common import echo_json, fail, user_errors
 from service.cli.extract import ChannelOpt, RateOpt, SensorOpt, _channel
 from service.pipeline import analysis

@@ -10,13 +10,22 @@ from typing import Annotated, Any
 
 import typer
 
-from diagnostics.components import read_components
+from diagnostics import read_components
 from service.cli._common import MeanLoadOpt, echo_json, progress_disable, user_errors
-from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace, write_trace
-from simulator.errors import ConditionError, SimulatorWarning
-from simulator.imperfections import Imperfections, encoder_geometric_errors
-from simulator.presets import load_parameter_set
-from simulator.response import Condition, Response, simulate
+from simulator import (
+    ENCODER_PRESETS,
+    SENSOR_NODE,
+    Condition,
+    ConditionError,
+    Imperfections,
+    Response,
+    SimulatorWarning,
+    encoder_geometric_errors,
+    load_parameter_set,
+    simulate,
+    synthesize_trace,
+    write_trace,
+)
 
 #: Nodes reported by ``simulate --json``.
 REPORTED_NODES = ("flywheel", "driven")

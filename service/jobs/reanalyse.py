@@ -49,7 +49,7 @@ from sqlalchemy import insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from diagnostics.errors import DiagnosticsError
+from diagnostics import DiagnosticsError
 from service.errors import InvalidInput, NotFound, ServiceError
 from service.jobs.context import JobContext
 from service.jobs.runner import register_kind, submit_job

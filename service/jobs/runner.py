@@ -42,7 +42,7 @@ from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.pool import NullPool
 
-from diagnostics.errors import DiagnosticsError
+from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError, ServiceUnavailable
 from service.jobs.baselines import from_recordings_job, simulate_job
@@ -50,7 +50,7 @@ from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
 from service.store.models import Job, utcnow
 from service.store.traces import TraceStore
-from simulator.errors import SimulatorError
+from simulator import SimulatorError
 
 __all__ = [
     "EXIT_ORPHANED",

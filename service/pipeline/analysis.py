@@ -2,7 +2,7 @@
 
 Routes and jobs call the functions here with a :class:`SensorSpec` (the
 settings of a sensor as the service stores them) and a trace file; this module
-calls the library with its own types — :func:`diagnostics.readers.read_trace`,
+calls the library with its own types — :func:`diagnostics.read_trace`,
 :func:`diagnostics.extract.extract`,
 :func:`diagnostics.features.features_from_extraction`,
 :func:`diagnostics.rules.diagnose`,
@@ -28,15 +28,25 @@ from typing import Any, Protocol, TypedDict
 
 import numpy as np
 
-from diagnostics.baseline import Baseline, baseline_from_features
-from diagnostics.components import GEAR_RATIO
-from diagnostics.errors import DiagnosticsError, RecordTooShortError
-from diagnostics.extract import Extraction, extract
-from diagnostics.features import Features, feature_unit, features_from_extraction
-from diagnostics.readers import Trace, read_trace
-from diagnostics.rules import diagnose, rule_preset
-from diagnostics.sensors import SensorConfig, sensor_config
-from diagnostics.spectrum import amplitude_spectrum
+from diagnostics import (
+    GEAR_RATIO,
+    Baseline,
+    DiagnosticsError,
+    Extraction,
+    Features,
+    RecordTooShortError,
+    SensorConfig,
+    Trace,
+    amplitude_spectrum,
+    baseline_from_features,
+    diagnose,
+    extract,
+    feature_unit,
+    features_from_extraction,
+    read_trace,
+    rule_preset,
+    sensor_config,
+)
 from service.errors import InvalidInput
 from service.pipeline.plain import plain
 
@@ -49,10 +59,13 @@ __all__ = [
     "TraceFile",
     "analyse_trace",
     "baseline_from_recordings",
+    "decimate_minmax",
     "ias_series",
     "ias_spectrum",
+    "read_and_extract",
     "sensor_spec",
     "trace_features",
+    "unsteady_order_map",
 ]
 
 log = logging.getLogger(__name__)
@@ -61,7 +74,7 @@ ProgressFn = Callable[[float], None]
 
 
 class ReadOptions(TypedDict, total=False):
-    """How to read a trace file: the keyword arguments of :func:`diagnostics.readers.read_trace`."""
+    """How to read a trace file: the keyword arguments of :func:`diagnostics.read_trace`."""
 
     filename: str | None
     sample_rate_hz: float | None
@@ -177,7 +190,7 @@ class AnalysisResult:
     diagnosis: dict[str, Any]
 
 
-def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
+def read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
                       max_decoded_bytes: int | None = None) -> tuple[Trace, Extraction]:
     """Read and extract; a stray ValueError of numpy/scipy on odd input becomes a 422.
 
@@ -197,7 +210,7 @@ def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
         raise InvalidInput(f"the trace cannot be analysed: {exc}", field="file", code="unreadable-trace") from exc
 
 
-def _unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
+def unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
     """The order map of a record whose speed is not steady (run-up, run-down, varying), else None.
 
     A steady record's components are its order map's one honest row; an unsteady one's are
@@ -243,7 +256,7 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     diagnostics.features.Features
     """
     opts = options or {}
-    return _features(_read_and_extract(path, spec, opts)[1], spec, opts.get("cycle_reference_s"))
+    return _features(read_and_extract(path, spec, opts)[1], spec, opts.get("cycle_reference_s"))
 
 
 def analyse_trace(
@@ -290,9 +303,9 @@ def analyse_trace(
     """
     options: ReadOptions = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel,
                             "format": format, "scale_v": scale_v}
-    trace, extraction = _read_and_extract(path, spec, options, max_decoded_bytes)
+    trace, extraction = read_and_extract(path, spec, options, max_decoded_bytes)
     ext: dict[str, Any] = plain(extraction.to_dict())
-    order_map = _unsteady_order_map(extraction)
+    order_map = unsteady_order_map(extraction)
     if order_map is not None:
         ext["order_map"] = order_map
     ext["components_unit"] = COMPONENT_UNIT
@@ -329,7 +342,7 @@ def analyse_trace(
     )
 
 
-def _decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+def decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep at most ``max_points`` points, keeping each block's extremes of ``y``."""
     n = y.size
     if n <= max_points:
@@ -355,10 +368,10 @@ def ias_series(
     options: ReadOptions | None = None,
 ) -> dict[str, Any]:
     """The uniform IAS of a trace (°/s), decimated to at most ``max_points`` points (read with ``options``)."""
-    ex = _read_and_extract(path, spec, options or {})[1]
+    ex = read_and_extract(path, spec, options or {})[1]
     t = np.asarray(ex.ias_time_s, dtype=float)
     w = np.asarray(ex.ias_deg_s, dtype=float)
-    t_d, w_d = _decimate_minmax(t, w, max_points)
+    t_d, w_d = decimate_minmax(t, w, max_points)
     return {
         "ias_sample_rate_hz": float(ex.ias_sample_rate_hz),
         "points": int(w.size),
@@ -376,12 +389,12 @@ def ias_spectrum(
     options: ReadOptions | None = None,
 ) -> dict[str, Any]:
     """Single-sided amplitude spectrum (°/s) of a trace's IAS up to ``max_hz`` (read with ``options``)."""
-    ex = _read_and_extract(path, spec, options or {})[1]
+    ex = read_and_extract(path, spec, options or {})[1]
     freqs, amps = amplitude_spectrum(np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz))
     freqs = np.asarray(freqs, dtype=float)
     amps = np.asarray(amps, dtype=float)
     keep = freqs <= max_hz
-    f_d, a_d = _decimate_minmax(freqs[keep], amps[keep], max_points)
+    f_d, a_d = decimate_minmax(freqs[keep], amps[keep], max_points)
     return {
         "crank_hz": plain(float(ex.crank_hz)),
         "resolution_hz": plain(float(freqs[1] - freqs[0])) if freqs.size > 1 else None,

@@ -43,10 +43,17 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline
-from diagnostics.cylinders import CYCLE_PHASOR_FEATURES
-from diagnostics.features import Features
-from diagnostics.rules import RULE_PRESETS, VERDICTS, Diagnosis, RuleConfig, diagnose
+from diagnostics import (
+    CYCLE_PHASOR_FEATURES,
+    DEFAULT_GRID_HZ,
+    RULE_PRESETS,
+    VERDICTS,
+    Baseline,
+    Diagnosis,
+    Features,
+    RuleConfig,
+    diagnose,
+)
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
@@ -57,10 +64,7 @@ from service.pipeline.simulated import (
     simulate_baseline,
     simulate_features,
 )
-from simulator.crack import crack_stiffness
-from simulator.imperfections import Imperfections
-from simulator.presets import load_parameter_set
-from simulator.response import Condition
+from simulator import Condition, Imperfections, crack_stiffness, load_parameter_set
 
 __all__ = ["CYCLE_REFERENCE_SUFFIX", "RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate",
            "heldout_cases", "lower_bound_95", "upper_bound_95", "without_cycle_reference"]

@@ -10,11 +10,10 @@ returns what the report pages plot:
   ``1fd`` … ``10fd``) at its order, its measured amplitude and — where a rule
   judged it — the band and threshold of the finding;
 - the IAS waveform over a few engine cycles (one cycle = two crank revolutions)
-  with the smooth waveform and its prominent peaks and troughs, found as the
-  ripple index finds them (:mod:`diagnostics.ripple`: orders 0.25 to the
-  cutoff, prominence 0.1 of the smooth waveform's RMS, the record's first and
-  last 8 revolutions left out);
-- speed statistics of the record.
+  with the smooth waveform and its prominent peaks and troughs, the ones the
+  ripple index is measured around (:func:`diagnostics.smooth_waveform`);
+- speed statistics of the record, its wander from the extraction's
+  :class:`diagnostics.SpeedStatistics`.
 """
 
 from __future__ import annotations
@@ -25,15 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics._peaks import prominent_extrema
-from diagnostics.components import COMPONENT_LABELS
-from diagnostics.ripple import EDGE_REV, LOW_ORDER, PROMINENCE, default_cutoff_order
-from diagnostics.spectrum import amplitude_spectrum
-from service.pipeline.analysis import ReadOptions, SensorSpec, _read_and_extract, _unsteady_order_map
-from service.pipeline.analysis import _decimate_minmax as decimate_minmax
+from diagnostics import COMPONENT_LABELS, Extraction, amplitude_spectrum, default_cutoff_order, smooth_waveform
+from service.pipeline.analysis import ReadOptions, SensorSpec, decimate_minmax, read_and_extract, unsteady_order_map
 from service.pipeline.plain import plain
 
-__all__ = ["component_order", "report_figures", "smooth_extrema"]
+__all__ = ["component_order", "report_figures"]
 
 #: Lowest order of the plotted spectrum (below it: the speed wander and the window's DC leakage).
 _MIN_ORDER = 0.1
@@ -52,47 +47,6 @@ def component_order(label: str, driven_ratio: float) -> float:
     if label.endswith("x"):
         return float(label[:-1])
     raise ValueError(f"not a component label: {label!r}")
-
-
-def smooth_extrema(ias_deg_s: np.ndarray, sample_rate_hz: float, crank_hz: float, *, cutoff_order: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Smooth waveform (orders 0.25…cutoff, brick-wall in the FFT) and its prominent peaks and troughs.
-
-    Parameters
-    ----------
-    ias_deg_s : ndarray
-        Uniformly sampled IAS, °/s.
-    sample_rate_hz : float
-        Its sample rate, Hz.
-    crank_hz : float
-        Mean crank frequency, Hz.
-    cutoff_order : float
-        Upper edge of the smooth waveform, crank orders.
-
-    Returns
-    -------
-    smooth : ndarray
-        The smooth waveform with the record's linear trend added back (its mean on a
-        steady record; the speed ramp of a run-up), °/s.
-    peaks, troughs : ndarray of int
-        Sample indices of its prominent maxima and minima.
-    """
-    x = np.asarray(ias_deg_s, dtype=float)
-    n = x.size
-    t = np.arange(n)
-    mean = float(np.mean(x))
-    trend = np.polyval(np.polyfit(t, x, 1), t) if n > 1 else np.full(n, mean)
-    spec = np.fft.rfft(x - trend)
-    orders = np.fft.rfftfreq(n, 1.0 / sample_rate_hz) / crank_hz
-    spec[(orders < LOW_ORDER) | (orders > cutoff_order)] = 0.0
-    s = np.fft.irfft(spec, n)
-    rms = float(np.sqrt(np.mean(s**2))) if n else 0.0
-    edge = round(EDGE_REV * sample_rate_hz / crank_hz)
-    if rms == 0.0 or n <= 2 * edge + 3:
-        return s + trend, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-    core = slice(edge, n - edge)
-    p, q = prominent_extrema(s[core], PROMINENCE * rms)
-    return s + trend, p + edge, q + edge
 
 
 def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
@@ -125,7 +79,7 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         ``waveform`` (``time_s``, ``ias_deg_s``, ``smooth_deg_s``, ``peaks``,
         ``troughs`` as [time_s, deg_s] pairs, ``cycles``, ``cutoff_order``).
     """
-    _, ex = _read_and_extract(path, spec, options or {})
+    _, ex = read_and_extract(path, spec, options or {})
     crank = float(ex.crank_hz)
     rate = float(ex.ias_sample_rate_hz)
     w = np.asarray(ex.ias_deg_s, dtype=float)
@@ -154,31 +108,16 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
 
     limit_hz = float(getattr(ex.quality, "harmonic_limit_hz", None) or 0.45 * rate)
     cutoff = default_cutoff_order(limit_hz / crank, gear_ratio=spec.driven_ratio)
-    smooth, peaks, troughs = smooth_extrema(w, rate, crank, cutoff_order=cutoff)
-    edge = round(EDGE_REV * rate / crank)
+    wave = smooth_waveform(w, rate, crank, cutoff_order=cutoff)
+    smooth = wave.smooth_deg_s
     span = round(cycles * 2.0 * rate / crank)
+    edge = wave.edge_samples  # shown from where the extrema are searched
     start = edge if w.size > edge + span else 0
     stop = min(w.size, start + span)
     sel = slice(start, stop)
     in_win = lambda idx: idx[(idx >= start) & (idx < stop)]  # noqa: E731
-    p, q = in_win(peaks), in_win(troughs)
-
-    mean = float(np.mean(w))
-    per_rev = max(1, round(rate / (crank / spec.crank_ratio))) if spec.crank_ratio else 1
-    rev_means = np.convolve(w, np.ones(per_rev) / per_rev, mode="valid") if w.size >= per_rev else w
-    speed = {
-        "crank_hz": crank,
-        "shaft_hz": float(ex.shaft_hz),
-        "crank_rpm": crank * 60.0,
-        "ias_mean_deg_s": mean,
-        "ias_std_deg_s": float(np.std(w)),
-        "ias_min_deg_s": float(np.min(w)),
-        "ias_max_deg_s": float(np.max(w)),
-        "fluctuation_pp_deg_s": float(np.max(w) - np.min(w)),
-        "wander_percent": float(100.0 * (np.max(rev_means) - np.min(rev_means)) / mean) if mean else math.nan,
-        "duration_s": float(t[-1] - t[0]) if t.size > 1 else 0.0,
-        "crank_revolutions": float((t[-1] - t[0]) * crank) if t.size > 1 else 0.0,
-    }
+    p, q = in_win(wave.peaks), in_win(wave.troughs)
+    speed = _speed_figures(ex, w, t)
     out = {
         "crank_hz": crank,
         "shaft_hz": float(ex.shaft_hz),
@@ -187,7 +126,7 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         # the order-tracked speed statistics (min, max, drift, wander, trend) and, for a
         # record whose speed is not steady, its order map (components against crank speed)
         "speed_statistics": None if ex.speed is None else ex.speed.to_dict(),
-        "order_map": _unsteady_order_map(ex),
+        "order_map": unsteady_order_map(ex),
         "quality": ex.quality.to_dict(),
         "spectrum": {"orders": o_d, "amps_deg_s": a_d,
                      "resolution_orders": float(freqs[1] - freqs[0]) / crank if len(freqs) > 1 else None},
@@ -200,3 +139,26 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         },
     }
     return dict(plain(out))
+
+
+def _speed_figures(ex: Extraction, w: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+    """Speed, IAS range and the record's length; the wander is the extraction's own.
+
+    ``wander_percent`` is the slow speed's range, max - min over the mean, of
+    :class:`diagnostics.SpeedStatistics` (NaN for a record too short for it).
+    """
+    crank = float(ex.crank_hz)
+    mean = float(np.mean(w))
+    return {
+        "crank_hz": crank,
+        "shaft_hz": float(ex.shaft_hz),
+        "crank_rpm": crank * 60.0,
+        "ias_mean_deg_s": mean,
+        "ias_std_deg_s": float(np.std(w)),
+        "ias_min_deg_s": float(np.min(w)),
+        "ias_max_deg_s": float(np.max(w)),
+        "fluctuation_pp_deg_s": float(np.max(w) - np.min(w)),
+        "wander_percent": math.nan if ex.speed is None else 100.0 * float(ex.speed.range),
+        "duration_s": float(t[-1] - t[0]) if t.size > 1 else 0.0,
+        "crank_revolutions": float((t[-1] - t[0]) * crank) if t.size > 1 else 0.0,
+    }

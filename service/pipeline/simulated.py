@@ -51,21 +51,38 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline, Provenance, build_baseline
-from diagnostics.errors import SeverityModelError
-from diagnostics.extract import extract
-from diagnostics.features import Features, features_from_extraction
-from diagnostics.readers import Trace
-from diagnostics.sensors import sensor_config
-from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
-from diagnostics.sidebands import SIDEBAND_FEATURE
-from simulator.crack import crack_stiffness
-from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace
-from simulator.errors import UnsteadyResponseWarning
-from simulator.imperfections import Imperfections, encoder_geometric_errors
-from simulator.parameters import DrivetrainParameters
-from simulator.presets import PARAMETER_SETS, load_parameter_set
-from simulator.response import Condition, Response, simulate_many
+from diagnostics import (
+    DEFAULT_GRID_HZ,
+    SIDEBAND_FEATURE,
+    Baseline,
+    DepthMap,
+    Features,
+    Provenance,
+    SeverityCurve,
+    SeverityModel,
+    SeverityModelError,
+    SeverityRelation,
+    Trace,
+    build_baseline,
+    extract,
+    features_from_extraction,
+    sensor_config,
+)
+from simulator import (
+    ENCODER_PRESETS,
+    PARAMETER_SETS,
+    SENSOR_NODE,
+    Condition,
+    DrivetrainParameters,
+    Imperfections,
+    Response,
+    UnsteadyResponseWarning,
+    crack_stiffness,
+    encoder_geometric_errors,
+    load_parameter_set,
+    simulate_many,
+    synthesize_trace,
+)
 
 __all__ = [
     "HEALTHY_IMPERFECTIONS",

@@ -20,7 +20,7 @@ from typing import Any
 from sqlalchemy import and_, or_, select
 from sqlalchemy.orm import Session
 
-from diagnostics.features import feature_unit as library_feature_unit
+from diagnostics import feature_unit as library_feature_unit
 from service.errors import InvalidInput
 from service.schemas import TrendBand, TrendList, TrendPoint
 from service.store.assets import find_asset, find_sensor
