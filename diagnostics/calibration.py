@@ -117,7 +117,8 @@ class HoleCalibration:
     @property
     def spacing_fraction(self) -> np.ndarray:
         """Spacing relative to the nominal 2 pi / N (1.0 = perfect)."""
-        return np.asarray(self.spacing_rad) * (self.pulses_per_rev / (2 * math.pi))
+        spacing: np.ndarray = np.asarray(self.spacing_rad) * (self.pulses_per_rev / (2 * math.pi))
+        return spacing
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (JSON)."""

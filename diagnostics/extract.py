@@ -192,7 +192,8 @@ class Extraction:
     @property
     def ias_fluctuation_deg_s(self) -> np.ndarray:
         """IAS minus its mean, deg/s."""
-        return self.ias_deg_s - float(np.mean(self.ias_deg_s))
+        fluctuation: np.ndarray = self.ias_deg_s - float(np.mean(self.ias_deg_s))
+        return fluctuation
 
     def to_dict(self) -> dict[str, Any]:
         """The ``--json`` form: shaft and crank speed, quality, components, speed statistics."""

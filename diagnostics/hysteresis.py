@@ -192,7 +192,8 @@ def _crossings(
     step = x1 - x0
     with np.errstate(divide="ignore", invalid="ignore"):
         frac = np.where(step != 0.0, (level - x0) / step, 0.5)
-    return j + np.clip(frac, 0.0, 1.0)
+    out: np.ndarray = j + np.clip(frac, 0.0, 1.0)
+    return out
 
 
 def _decisive(

@@ -235,7 +235,7 @@ def timing_noise_s(times_s: np.ndarray, speed_deg_s: np.ndarray) -> float:
     high = np.convolve(speed_deg_s - mean, h, mode="valid")
     rel = float(np.sqrt(np.mean(high**2))) / mean
     period = (times_s[-1] - times_s[0]) / speed_deg_s.size
-    return rel * period / float(np.sqrt(gain))
+    return rel * float(period) / float(np.sqrt(gain))
 
 
 def elapsed_time_ias(times_s: np.ndarray, spacing_rad: np.ndarray | float) -> np.ndarray:

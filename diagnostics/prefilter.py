@@ -311,12 +311,13 @@ def _integral_between(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
         f = e - i
         x0 = x[i].astype(np.float64)
         x1 = x[i + 1].astype(np.float64)
-        return f * x0 + 0.5 * f * f * (x1 - x0)
+        area: np.ndarray = f * x0 + 0.5 * f * f * (x1 - x0)
+        return area
 
     ea, eb = np.clip(a, 0.0, n - 1.0), np.clip(b, 0.0, n - 1.0)
     ia = np.minimum(np.floor(ea).astype(np.int64), n - 2)
     ib = np.minimum(np.floor(eb).astype(np.int64), n - 2)
-    out = local(eb, ib) - local(ea, ia)
+    out: np.ndarray = local(eb, ib) - local(ea, ia)
     d = ib - ia
     for m in range(1, int(np.max(np.abs(d), initial=0)) + 1):
         up = d >= m

@@ -107,6 +107,6 @@ def rate_from_time(t: np.ndarray, label: str, name: str = "t") -> float:
         )
     if unit is None:
         return UnitlessTimeRate(1.0 / dt)
-    return 1.0 / (dt * unit)
+    return 1.0 / (float(dt) * unit)
 
 

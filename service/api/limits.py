@@ -156,8 +156,9 @@ def document_body_limit(app: Any) -> None:
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
-        if app.openapi_schema is not None:
-            return app.openapi_schema
+        cached: dict[str, Any] | None = app.openapi_schema
+        if cached is not None:
+            return cached
         schema: dict[str, Any] = build()
         for item in schema.get("paths", {}).values():
             for op in item.values():

@@ -115,8 +115,7 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     start = edge if w.size > edge + span else 0
     stop = min(w.size, start + span)
     sel = slice(start, stop)
-    in_win = lambda idx: idx[(idx >= start) & (idx < stop)]  # noqa: E731
-    p, q = in_win(wave.peaks), in_win(wave.troughs)
+    p, q = (idx[(idx >= start) & (idx < stop)] for idx in (wave.peaks, wave.troughs))
     speed = _speed_figures(ex, w, t)
     out = {
         "crank_hz": crank,
