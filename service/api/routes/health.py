@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from importlib.metadata import version
 from typing import Literal
 
 from fastapi import APIRouter, Request
@@ -13,7 +14,8 @@ from service.schemas import Health
 
 router = APIRouter(tags=["health"])
 
-VERSION = "0.1.0"
+#: The installed distribution's version (pyproject.toml is its one source).
+VERSION = version("iasmon")
 
 
 @router.get(
