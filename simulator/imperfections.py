@@ -114,10 +114,12 @@ class Imperfections:
         Combustion strength of cylinder 1 less cylinder 2, relative (0.08 = 8 %).
     """
 
-    encoder_eccentricity_um: float = _opt(0.0, "um", "option; issue 12 review: <= 50 um at a 40 mm read radius")
+    encoder_eccentricity_um: float = _opt(
+        0.0, "um", "option; healthy range (imperfection review): <= 50 um at a 40 mm read radius")
     encoder_eccentricity_phase_deg: float = _opt(0.0, "deg", "option")
     encoder_read_radius_mm: float = _opt(40.0, "mm", "assumed: read radius of the rig's 3D-printed encoder")
-    hole_error_deg: float = _opt(0.0, "deg", "option; issue 12 review: sigma <= 0.1 deg (3D-printed holes)")
+    hole_error_deg: float = _opt(
+        0.0, "deg", "option; healthy range (imperfection review): sigma <= 0.1 deg (3D-printed holes)")
     hole_error_seed: int = _opt(0, "-", "option")
     pinion_te_um: float = _opt(0.0, "um", "option; eccentricity_te_um(): ISO 1328 runout F_r / 2")
     pinion_te_phase_deg: float = _opt(0.0, "deg", "option")
@@ -126,13 +128,13 @@ class Imperfections:
     backlash_um: float = _opt(0.0, "um", "option; recommended_backlash_um(): ISO/TR 10064-2 minimum, 103 um")
     coupling_modulation: float = _opt(
         0.0, "1", "assumed: misaligned elastic coupling loads its elements unevenly once per revolution")
-    coupling_order: int = _opt(1, "1", "assumed: once per driven revolution (issue 12)")
+    coupling_order: int = _opt(1, "1", "assumed: once per driven revolution (a misaligned coupling)")
     coupling_phase_deg: float = _opt(0.0, "deg", "option")
-    hunting: float = _opt(0.0, "1", "option; issue 12 review: +/-0.3 % at 0.4 Hz")
+    hunting: float = _opt(0.0, "1", "option; healthy range (imperfection review): +/-0.3 % at 0.4 Hz")
     hunting_hz: float = _opt(0.4, "Hz", "assumed: governor hunting below the governor bandwidth's double")
     hunting_phase_deg: float = _opt(0.0, "deg", "option")
-    speed_ramp: float = _opt(0.0, "1", "option; issue 12 review: 0.5 % over the record")
-    cylinder_imbalance: float = _opt(0.0, "1", "option; issue 12 review: <= +/-8 %")
+    speed_ramp: float = _opt(0.0, "1", "option; healthy range (imperfection review): 0.5 % over the record")
+    cylinder_imbalance: float = _opt(0.0, "1", "option; healthy range (imperfection review): <= +/-8 %")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

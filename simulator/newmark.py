@@ -109,7 +109,7 @@ class KernelInputs:
 
     Attributes
     ----------
-    scalars : ndarray, shape (31,)
+    scalars : ndarray, shape (N_SCALARS,)
         Inertias, stiffnesses, dampings, speed (see the ``P_*`` indices).
     torque1, torque2 : ndarray, shape (TORQUE_POINTS,)
         Cylinder torques over a 4 pi cycle of each cylinder's own crank angle,
