@@ -12,6 +12,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 import diagnostics
 from tests.faces import stub_names
 
@@ -40,9 +42,5 @@ def test_function_wins_over_its_submodule() -> None:
 
 
 def test_unknown_name_is_an_attribute_error() -> None:
-    try:
+    with pytest.raises(AttributeError, match="no_such_name"):
         diagnostics.no_such_name  # type: ignore[attr-defined]  # noqa: B018
-    except AttributeError as exc:
-        assert "no_such_name" in str(exc)
-    else:
-        raise AssertionError("expected AttributeError")

@@ -12,6 +12,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 import simulator
 from tests.faces import stub_names
 
@@ -35,12 +37,8 @@ def test_every_public_name_is_its_modules_object() -> None:
 
 
 def test_unknown_name_is_an_attribute_error() -> None:
-    try:
+    with pytest.raises(AttributeError, match="no_such_name"):
         simulator.no_such_name  # type: ignore[attr-defined]  # noqa: B018
-    except AttributeError as exc:
-        assert "no_such_name" in str(exc)
-    else:
-        raise AssertionError("expected AttributeError")
 
 
 def test_function_wins_over_its_submodule() -> None:
