@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from diagnostics._plain import to_plain
 from diagnostics.calibration import HoleCalibration, align_calibration, place_repaired_edges
 from diagnostics.components import GEAR_RATIO, component_frequencies
 from diagnostics.errors import CalibrationError, InvalidArgumentError
@@ -122,11 +122,7 @@ class ExtractionQuality:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (lists for tuples)."""
-        out = dataclasses.asdict(self)
-        out["components_above_limit"] = list(self.components_above_limit)
-        out["flags"] = list(self.flags)
-        out["notes"] = list(self.notes)
-        return out
+        return to_plain(self)
 
 
 @dataclass(frozen=True)

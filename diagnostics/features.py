@@ -17,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
+from diagnostics._plain import from_plain, to_plain
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, cycle_phasor, order_phasor
 from diagnostics.errors import CycleReferenceError, FeatureError
@@ -143,21 +144,13 @@ class Features:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices", "duration_s"}``."""
-        return {"crank_hz": self.crank_hz, "components": dict(self.components),
-                "ripple_index": self.ripple_index, "indices": dict(self.indices),
-                "duration_s": self.duration_s}
+        return to_plain(self)
 
     @classmethod
     def from_dict(cls, data: Any) -> Features:
         """Inverse of :meth:`to_dict`; :class:`FeatureError` naming what is wrong."""
-        if not isinstance(data, Mapping):
-            raise FeatureError(f"features must be a JSON object, got {type(data).__name__}")
-        missing = [k for k in ("crank_hz", "components", "ripple_index") if k not in data]
-        if missing:
-            raise FeatureError(f"features lack {', '.join(missing)}")
-        return cls(crank_hz=data["crank_hz"], components=data["components"],
-                   ripple_index=data["ripple_index"], indices=data.get("indices", {}),
-                   duration_s=data.get("duration_s"))
+        return from_plain(cls, data, FeatureError, what="features",
+                          required=("crank_hz", "components", "ripple_index"))
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""

@@ -79,6 +79,7 @@ from typing import Any
 import numpy as np
 
 from diagnostics._fftlen import next_fast_len
+from diagnostics._plain import to_plain
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO, read_components
 from diagnostics.errors import InvalidArgumentError, RecordTooShortError
 from diagnostics.ias import IasInterpolant
@@ -190,18 +191,7 @@ class SpeedStatistics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (the ``speed`` object of ``iasmon extract --json``)."""
-        return {
-            "mean_hz": self.mean_hz,
-            "min_hz": self.min_hz,
-            "max_hz": self.max_hz,
-            "drift": self.drift,
-            "wander_rms": self.wander_rms,
-            "range": self.range,
-            "steady": self.steady,
-            "trend": self.trend,
-            "start_s": self.start_s,
-            "end_s": self.end_s,
-        }
+        return to_plain(self)
 
     @property
     def flags(self) -> tuple[str, ...]:

@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from diagnostics._plain import to_plain
 from diagnostics.errors import SensorConfigError
 
 __all__ = ["SENSOR_PRESETS", "SensorConfig", "sensor_config"]
@@ -138,7 +139,7 @@ class SensorConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (JSON-ready)."""
-        return dataclasses.asdict(self)
+        return to_plain(self)
 
 
 def _finite(value: object) -> bool:

@@ -1,0 +1,109 @@
+"""The field-driven codec (diagnostics._plain) and the classes whose plain forms it writes and reads.
+
+Truths: the standard library's :func:`dataclasses.asdict` (with tuples as
+lists) for what :func:`to_plain` writes; round trips through JSON text for
+what :func:`from_plain` reads; refusals that name the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from diagnostics import SENSOR_PRESETS, Features
+from diagnostics._plain import from_plain, to_plain
+from diagnostics.errors import FeatureError
+from diagnostics.orders import SpeedStatistics
+
+
+def _lists(value: Any) -> Any:
+    if isinstance(value, tuple | list):
+        return [_lists(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _lists(v) for k, v in value.items()}
+    return value
+
+
+@dataclasses.dataclass(frozen=True)
+class _Inner:
+    gain: float
+    taps: tuple[int, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outer:
+    name: str
+    inner: _Inner
+    weights: dict[str, float]
+    limit: float | None = None
+    on: bool = True
+
+
+class TestCodec:
+    def test_to_plain_is_asdict_with_lists(self) -> None:
+        obj = _Outer("a", _Inner(2.0, (1, 2)), {"x": 1.5}, None, False)
+        assert to_plain(obj) == _lists(dataclasses.asdict(obj))
+
+    def test_round_trip_through_json(self) -> None:
+        obj = _Outer("a", _Inner(2.0, (1, 2)), {"x": 1.5}, 3.0)
+        plain = json.loads(json.dumps(to_plain(obj)))
+        plain["inner"] = from_plain(_Inner, plain["inner"], ValueError, what="inner")
+        assert from_plain(_Outer, plain, ValueError, what="outer") == obj
+
+    def test_ints_read_as_floats_and_defaults_kept(self) -> None:
+        got = from_plain(_Inner, {"gain": 2}, ValueError, what="inner")
+        assert got == _Inner(2.0) and isinstance(got.gain, float)
+
+    @pytest.mark.parametrize(("data", "match"), [
+        ([1, 2], "inner must be a JSON object, got list"),
+        ({}, "inner lack gain"),
+        ({"gain": "2"}, "inner: gain must be a number"),
+        ({"gain": True}, "inner: gain must be a number"),
+        ({"gain": 1.0, "taps": [1.5]}, "inner: taps must be an integer"),
+        ({"gain": 1.0, "taps": 3}, "inner: taps must be a list"),
+    ])
+    def test_refusals_name_the_field(self, data: Any, match: str) -> None:
+        with pytest.raises(ValueError, match=match):
+            from_plain(_Inner, data, ValueError, what="inner")
+
+    def test_not_a_dataclass(self) -> None:
+        with pytest.raises(TypeError):
+            to_plain({"a": 1})
+
+
+finite = st.floats(min_value=0.0, max_value=1e4, allow_nan=False)
+
+
+class TestLibraryForms:
+    @settings(max_examples=50, deadline=None)
+    @given(crank=st.floats(min_value=1.0, max_value=100.0), amp=finite, ripple=st.floats(-1.0, 1.0),
+           index=st.floats(-10.0, 10.0), duration=st.none() | st.floats(min_value=0.1, max_value=100.0))
+    def test_features_round_trip(self, crank: float, amp: float, ripple: float, index: float,
+                                 duration: float | None) -> None:
+        f = Features(crank, {"0.5x": amp, "5fd": amp / 2}, ripple, {"sideband_index": index}, duration)
+        plain = f.to_dict()
+        assert plain == _lists(dataclasses.asdict(f))
+        assert Features.from_dict(json.loads(json.dumps(plain))) == f
+
+    def test_features_need_their_three_keys(self) -> None:
+        with pytest.raises(FeatureError, match="features lack ripple_index"):
+            Features.from_dict({"crank_hz": 20.0, "components": {}})
+
+    def test_features_checks_still_apply(self) -> None:
+        with pytest.raises(FeatureError, match="component"):
+            Features.from_dict({"crank_hz": 20.0, "components": {"1x": -1.0}, "ripple_index": 0.0})
+
+    @pytest.mark.parametrize("preset", sorted(SENSOR_PRESETS))
+    def test_sensor_presets_write_every_field(self, preset: str) -> None:
+        sensor = SENSOR_PRESETS[preset]
+        assert sensor.to_dict() == dataclasses.asdict(sensor)
+
+    def test_speed_statistics_write_every_field(self) -> None:
+        stats = SpeedStatistics(20.0, 19.9, 20.1, 0.001, 0.002, 0.01, True, "steady", 0.5, 9.5)
+        assert stats.to_dict() == dataclasses.asdict(stats)
+        assert list(stats.to_dict()) == [f.name for f in dataclasses.fields(stats)]
