@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
-from sqlalchemy import insert
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -40,10 +39,12 @@ from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
 from service.store.assets import find_asset, find_sensor
-from service.store.models import Baseline, Diagnosis, DiagnosisFeature, Recording, utcnow
-from service.store.recordings import find_by_hash, get_recording, read_key, recording_public
+from service.store.baselines import baseline_data
+from service.store.diagnoses import add_diagnosis
+from service.store.models import Recording, utcnow
+from service.store.recordings import add_recording, find_by_hash, get_recording, read_key, recording_public
 from service.store.traces import PendingTrace, TraceStore
-from service.store.trends import feature_rows
+from service.store.trends import add_feature_rows
 
 __all__ = ["Analyser", "Ingested", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
 
@@ -170,10 +171,7 @@ def ingest(
             asset_id, sensor_id = asset.id, sensor.id
             spec = analysis.sensor_spec(sensor, asset)
             baseline_id = sensor.active_baseline_id
-            baseline_data = None
-            if baseline_id is not None:
-                b = session.get(Baseline, baseline_id)
-                baseline_data = None if b is None else b.data
+            baseline = baseline_data(session=session, baseline_id=baseline_id)
             opts: analysis.ReadOptions = {
                 "filename": filename or None,
                 "sample_rate_hz": form.sample_rate_hz,
@@ -188,7 +186,7 @@ def ingest(
                 return _existing(session, existing, form)
         analyse = analyser or analysis.analyse_trace
         with _client_facing(pending.path, filename):
-            result = analyse(pending.path, spec=spec, baseline=baseline_data, **opts)
+            result = analyse(pending.path, spec=spec, baseline=baseline, **opts)
     except BaseException:
         pending.discard()
         raise
@@ -198,7 +196,8 @@ def ingest(
     extraction = {**result.extraction, "read_options": opts}
     try:
         with store.placed(pending), sessions.begin() as session:
-            rec = Recording(
+            rec = add_recording(
+                session=session,
                 asset_id=asset_id,
                 sensor_id=sensor_id,
                 sha256=digest,
@@ -213,29 +212,12 @@ def ingest(
                 note=form.note,
                 extraction=extraction,
             )
-            session.add(rec)
-            session.flush()
-            diagnosis = Diagnosis(
-                recording_id=rec.id,
-                asset_id=asset_id,
-                sensor_id=sensor_id,
-                baseline_id=baseline_id if baseline_data is not None else None,
-                verdict=result.verdict,
-                crank_hz=result.crank_hz,
-                findings=result.findings,
-                detail={k: v for k, v in result.diagnosis.items() if k != "findings"},
-                recorded_at=recorded_at,
-                created_at=now,
-            )
-            session.add(diagnosis)
-            session.flush()
             rec_id = rec.id
-            trend_rows = feature_rows(diagnosis_id=diagnosis.id, sensor_id=sensor_id, recording_id=rec_id,
-                                      verdict=result.verdict, recorded_at=recorded_at, findings=result.findings,
-                                      detail={"components": result.extraction.get("components") or {},
-                                              **diagnosis.detail})
-            if trend_rows:
-                session.execute(insert(DiagnosisFeature), trend_rows)
+            diagnosis = add_diagnosis(session, result, recording_id=rec_id, asset_id=asset_id, sensor_id=sensor_id,
+                                      baseline_id=baseline_id if baseline is not None else None,
+                                      recorded_at=recorded_at, created_at=now)
+            add_feature_rows(session=session, diagnosis=diagnosis,
+                             components=result.extraction.get("components") or {})
             events = update_alarms(session=session, asset_id=asset_id, sensor_id=sensor_id, recording_id=rec_id,
                                    verdict=result.verdict, clear_after=alarm_clear_after)
             deliveries = record_deliveries(session=session, events=events, urls=webhook_urls)

@@ -45,7 +45,7 @@ import logging
 from collections import Counter
 from typing import Any
 
-from sqlalchemy import insert, select, update
+from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -56,7 +56,8 @@ from service.jobs.runner import register_kind, submit_job
 from service.pipeline import analysis
 from service.store.assets import find_asset
 from service.store.catalog import RecordingFilter, matching_recording_ids
-from service.store.models import Asset, Baseline, Diagnosis, Job, Recording, Sensor, utcnow
+from service.store.diagnoses import add_diagnoses, diagnosis_values, judged_recordings
+from service.store.models import Asset, Baseline, Job, Recording, Sensor, utcnow
 from service.store.recordings import read_options
 
 __all__ = [
@@ -285,13 +286,6 @@ def _analyse(ctx: JobContext, rec: dict[str, Any], spec: analysis.SensorSpec,
     )
 
 
-def _judged(session: Session, baseline_id: int, ids: list[int]) -> set[int]:
-    """Which of ``ids`` already have a judgement against ``baseline_id``."""
-    return set(session.scalars(
-        select(Diagnosis.recording_id).where(Diagnosis.baseline_id == baseline_id, Diagnosis.recording_id.in_(ids))
-    ))
-
-
 def reanalyse_chunk_job(ctx: JobContext) -> dict[str, Any]:
     """Judge one chunk of recordings against the baseline and store the diagnoses (fenced).
 
@@ -316,7 +310,7 @@ def reanalyse_chunk_job(ctx: JobContext) -> dict[str, Any]:
         asset = session.get(Asset, baseline.asset_id)
         assert sensor is not None and asset is not None
         spec, data, sensor_id, asset_id = analysis.sensor_spec(sensor, asset), baseline.data, sensor.id, asset.id
-        judged = _judged(session, baseline_id, ids)
+        judged = judged_recordings(session, baseline_id=baseline_id, recording_ids=ids)
         recs = [
             {"id": r.id, "sha256": r.sha256, "recorded_at": r.recorded_at, "options": read_options(r),
              "sensor_id": r.sensor_id}
@@ -358,7 +352,7 @@ def _store(ctx: JobContext, parent_id: int, baseline_id: int, asset_id: int, sen
         # The parent row first: the diagnoses inserted below reference it (PostgreSQL takes a key-share
         # lock on it per insert), so two chunks that inserted before asking for it would deadlock.
         session.execute(select(Job.id).where(Job.id == parent_id).with_for_update())
-        judged = _judged(session, baseline_id, ids)
+        judged = judged_recordings(session, baseline_id=baseline_id, recording_ids=ids)
         alive = set(session.scalars(select(Recording.id).where(Recording.id.in_(ids))))
         rows = []
         gone = []
@@ -368,16 +362,10 @@ def _store(ctx: JobContext, parent_id: int, baseline_id: int, asset_id: int, sen
             if rec["id"] not in alive:
                 gone.append({"recording_id": rec["id"], "error": "the recording was deleted"})
                 continue
-            rows.append({
-                "recording_id": rec["id"], "asset_id": asset_id, "sensor_id": sensor_id,
-                "baseline_id": baseline_id, "verdict": res.verdict, "crank_hz": res.crank_hz,
-                "findings": res.findings,
-                "detail": {k: v for k, v in res.diagnosis.items() if k != "findings"},
-                "recorded_at": rec["recorded_at"], "created_at": now, "job_id": parent_id,
-            })
-        diagnosis_ids: list[int] = []
-        if rows:
-            diagnosis_ids = list(session.scalars(insert(Diagnosis).returning(Diagnosis.id), rows))
+            rows.append(diagnosis_values(res, recording_id=rec["id"], asset_id=asset_id, sensor_id=sensor_id,
+                                         baseline_id=baseline_id, recorded_at=rec["recorded_at"], created_at=now,
+                                         job_id=parent_id))
+        diagnosis_ids = add_diagnoses(session, rows)
         result: dict[str, Any] = {
             "baseline_id": baseline_id,
             "diagnosed": len(rows),

@@ -23,6 +23,7 @@ from service.store.models import Asset, Baseline, Sensor
 __all__ = [
     "activate_baseline",
     "activation_refusal",
+    "baseline_data",
     "baseline_public",
     "baseline_summary",
     "get_baseline",
@@ -85,6 +86,14 @@ def baseline_summary(*, session: Session, row: Baseline) -> BaselineSummary:
 def baseline_public(*, session: Session, row: Baseline) -> BaselinePublic:
     """The full view of a baseline with its bands."""
     return BaselinePublic(**baseline_summary(session=session, row=row).model_dump(), data=row.data)
+
+
+def baseline_data(*, session: Session, baseline_id: int | None) -> dict[str, Any] | None:
+    """The bands document of a baseline, None without one (or if it is gone)."""
+    if baseline_id is None:
+        return None
+    row = session.get(Baseline, baseline_id)
+    return None if row is None else row.data
 
 
 def get_baseline(*, session: Session, baseline_id: int) -> Baseline:

@@ -20,6 +20,7 @@ from sqlalchemy.orm import Session
 from service.errors import InvalidInput
 from service.schemas import RecordingDeleted, RecordingList, RecordingSummary
 from service.store.assets import find_asset
+from service.store.diagnoses import upload_verdicts
 from service.store.history import MAX_LIMIT, count_matching, decode_cursor, encode_cursor
 from service.store.models import ApiKey, Asset, AuditEntry, Diagnosis, Recording, Sensor
 from service.store.recordings import get_recording
@@ -98,15 +99,7 @@ def list_recordings(
         stmt = stmt.where(or_(Recording.recorded_at < t, and_(Recording.recorded_at == t, Recording.id < i)))
     rows = session.execute(stmt.order_by(Recording.recorded_at.desc(), Recording.id.desc()).limit(limit + 1)).all()
     page_rows = rows[:limit]
-    latest: dict[int, tuple[int, str]] = {}
-    if page_rows:
-        ids = [r.Recording.id for r in page_rows]
-        for diag_id, rec_id, verdict in session.execute(
-            select(Diagnosis.id, Diagnosis.recording_id, Diagnosis.verdict)
-            .where(Diagnosis.recording_id.in_(ids), Diagnosis.job_id.is_(None))  # the upload's judgement
-            .order_by(Diagnosis.id)
-        ):
-            latest[rec_id] = (diag_id, verdict)  # ascending ids: the last one wins
+    latest = upload_verdicts(session, recording_ids=[r.Recording.id for r in page_rows]) if page_rows else {}
     page = []
     for r in page_rows:
         rec: Recording = r.Recording

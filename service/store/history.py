@@ -15,6 +15,7 @@ from sqlalchemy.orm import Session
 from service.errors import InvalidInput, NotFound
 from service.schemas import DiagnosisList, DiagnosisPublic, DiagnosisSummary
 from service.store.assets import find_asset
+from service.store.diagnoses import made_at_upload
 from service.store.models import Asset, Diagnosis, Sensor
 
 __all__ = [
@@ -186,7 +187,7 @@ def list_diagnoses(
     if filters.baseline_id is not None:
         conds.append(Diagnosis.baseline_id == filters.baseline_id)
     if filters.origin == "upload":
-        conds.append(Diagnosis.job_id.is_(None))
+        conds.append(made_at_upload())
     elif filters.origin == "reanalysis":
         conds.append(Diagnosis.job_id.is_not(None))
     elif filters.origin is not None:

@@ -1,7 +1,7 @@
 """Recordings: the stored trace files' rows, looked up and shown.
 
 The upload path that creates them (store, extract, diagnose in one transaction)
-is :func:`service.api.ingest.ingest`; here are the queries it and the routes use.
+is :func:`service.intake.ingest.ingest`; here are the queries it and the routes use.
 """
 
 from __future__ import annotations
@@ -17,11 +17,13 @@ from sqlalchemy.orm import Session
 
 from service.errors import NotFound, TraceMissing
 from service.schemas import RecordingPublic
+from service.store.diagnoses import latest_upload_diagnosis
 from service.store.history import diagnosis_public
-from service.store.models import Asset, Diagnosis, Recording, Sensor
+from service.store.models import Asset, Recording, Sensor
 from service.store.traces import TraceStore
 
 __all__ = [
+    "add_recording",
     "find_by_hash",
     "get_recording",
     "read_key",
@@ -53,13 +55,12 @@ def read_options(recording: Recording) -> dict[str, Any]:
     return opts
 
 
-def _latest_diagnosis(session: Session, recording_id: int) -> Diagnosis | None:
-    """The recording's judgement made at upload (re-analyses are in the history only)."""
-    return session.scalars(
-        select(Diagnosis)
-        .where(Diagnosis.recording_id == recording_id, Diagnosis.job_id.is_(None))
-        .order_by(Diagnosis.id.desc())
-    ).first()
+def add_recording(*, session: Session, **values: Any) -> Recording:
+    """Add (and flush) a recording row with these column values; the row, with its id."""
+    rec = Recording(**values)
+    session.add(rec)
+    session.flush()
+    return rec
 
 
 def recording_public(*, session: Session, recording: Recording) -> RecordingPublic:
@@ -71,7 +72,7 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
     asset = session.get(Asset, recording.asset_id)
     sensor = session.get(Sensor, recording.sensor_id)
     assert asset is not None and sensor is not None
-    diag = _latest_diagnosis(session, recording.id)
+    diag = latest_upload_diagnosis(session, recording_id=recording.id)
     extraction = {k: v for k, v in recording.extraction.items() if k != "read_options"}
     return RecordingPublic(
         id=recording.id,

@@ -17,7 +17,7 @@ import math
 import re
 from typing import Any
 
-from sqlalchemy import and_, or_, select
+from sqlalchemy import and_, insert, or_, select
 from sqlalchemy.orm import Session
 
 from diagnostics.features import feature_unit as library_feature_unit
@@ -25,9 +25,9 @@ from service.errors import InvalidInput
 from service.schemas import TrendBand, TrendList, TrendPoint
 from service.store.assets import find_asset, find_sensor
 from service.store.history import decode_cursor, encode_cursor
-from service.store.models import DiagnosisFeature
+from service.store.models import Diagnosis, DiagnosisFeature
 
-__all__ = ["MAX_TREND_LIMIT", "feature_rows", "feature_unit", "list_trend"]
+__all__ = ["MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend"]
 
 MAX_TREND_LIMIT = 5000
 #: A component label (``0.5x``, ``5fd``) or a named index (``ripple_index``, ``sideband_index``).
@@ -95,6 +95,19 @@ def feature_rows(*, diagnosis_id: int, sensor_id: int, recording_id: int, verdic
             out[name] = {**base, "feature": name, "value": _num(v), "band_min": None, "band_max": None,
                          "threshold": None}
     return list(out.values())
+
+
+def add_feature_rows(*, session: Session, diagnosis: Diagnosis, components: dict[str, Any]) -> int:
+    """Write the trend rows of an upload's diagnosis (:func:`feature_rows`); how many.
+
+    ``components`` are the extraction's amplitudes, used where the diagnosis has none of its own.
+    """
+    rows = feature_rows(diagnosis_id=diagnosis.id, sensor_id=diagnosis.sensor_id, recording_id=diagnosis.recording_id,
+                        verdict=diagnosis.verdict, recorded_at=diagnosis.recorded_at, findings=diagnosis.findings,
+                        detail={"components": components, **diagnosis.detail})
+    if rows:
+        session.execute(insert(DiagnosisFeature), rows)
+    return len(rows)
 
 
 def list_trend(

@@ -29,8 +29,15 @@ from service.pipeline.figures import report_figures
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets
 from service.store.baselines import baseline_summary, get_baseline
+from service.store.diagnoses import (
+    latest_sensor_diagnosis,
+    latest_upload_diagnosis,
+    recent_upload_diagnoses,
+    recent_upload_findings,
+    rejudgements,
+)
 from service.store.keys import authenticate
-from service.store.models import ApiKey, Asset, Diagnosis, Sensor
+from service.store.models import ApiKey, Asset, Sensor
 from service.store.recordings import get_recording, read_options, trace_path
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
@@ -162,11 +169,6 @@ def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = 
 # --- fleet ---------------------------------------------------------------------------------------------
 
 
-def _latest(db: Session, sensor_id: int) -> Diagnosis | None:
-    return db.scalars(select(Diagnosis).where(Diagnosis.sensor_id == sensor_id, Diagnosis.job_id.is_(None))
-                      .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(1)).first()
-
-
 @router.get("/", response_class=HTMLResponse)
 def fleet(request: Request) -> Response:
     """Every asset, its sensors, active baseline, latest verdict per sensor, active alarms."""
@@ -178,7 +180,7 @@ def fleet(request: Request) -> Response:
         for a in list_assets(session=db):
             sensors = []
             for s in db.scalars(select(Sensor).where(Sensor.asset_id == a.id).order_by(Sensor.id)):
-                d = _latest(db, s.id)
+                d = latest_sensor_diagnosis(db, sensor_id=s.id)
                 sensors.append({"name": s.name, "preset": s.preset, "location": s.location,
                                 "baseline_id": s.active_baseline_id,
                                 "verdict": None if d is None else d.verdict,
@@ -227,8 +229,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
     asset = db.get(Asset, rec.asset_id)
     sensor = db.get(Sensor, rec.sensor_id)
     assert asset is not None and sensor is not None
-    diag = db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id, Diagnosis.job_id.is_(None))
-                      .order_by(Diagnosis.id.desc()).limit(1)).first()
+    diag = latest_upload_diagnosis(db, recording_id=rec.id)
     findings = list(diag.findings) if diag is not None else []
     detail = dict(diag.detail) if diag is not None else {}
     baseline = None
@@ -246,9 +247,7 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
         error = f"the figures cannot be drawn: {exc}"
     # the judgements of re-analyses against other baselines, newest first (shown beside, never instead)
     rejudged = [{"baseline_id": d.baseline_id, "verdict": d.verdict, "job_id": d.job_id, "created_at": d.created_at}
-                for d in db.scalars(select(Diagnosis).where(Diagnosis.recording_id == rec.id,
-                                                            Diagnosis.job_id.is_not(None))
-                                    .order_by(Diagnosis.id.desc()).limit(20))]
+                for d in rejudgements(db, recording_id=rec.id, limit=20)]
     return {**report_context(
         title=f"Recording {rec.id} — {asset.name} / {sensor.name}",
         verdict=diag.verdict if diag is not None else "no-baseline",
@@ -331,7 +330,7 @@ def asset_page(
             if chosen is not None:
                 first = list_trend(session=db, asset=asset, sensor=chosen, feature="0.5x", since=t0, until=t1,
                                    limit=MAX_TREND_LIMIT)
-                crack = sorted({str(f["feature"]) for d in _recent_findings(db, a.id, chosen)
+                crack = sorted({str(f["feature"]) for d in recent_upload_findings(db, asset_id=a.id, sensor=chosen)
                                 for f in d if isinstance(f, dict) and f.get("rule") == "crack" and f.get("feature")})
                 features += [f for f in crack if f not in features]
                 for feat in features:
@@ -349,23 +348,12 @@ def asset_page(
                         "recording_id": [p.recording_id for p in page.points],
                     }
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
-            recent = list(db.execute(
-                select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name)
-                .join(Sensor, Sensor.id == Diagnosis.sensor_id)
-                .where(Diagnosis.asset_id == a.id, Diagnosis.job_id.is_(None))
-                .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all())
+            recent = recent_upload_diagnoses(db, asset_id=a.id, limit=20)
     except ServiceError as exc:
         return _error(user, exc)
     return _html("asset.html", user=user, asset=pub, sensors=names, sensor=chosen, since=since or "",
                  until=until or "", features=features, trends=trends, alarms=alarms, recent=recent,
                  can_write=_RANK[user.role] >= 1)
-
-
-def _recent_findings(db: Session, asset_id: int, sensor: str) -> list[list[Any]]:
-    return [r for (r,) in db.execute(
-        select(Diagnosis.findings).join(Sensor, Sensor.id == Diagnosis.sensor_id)
-        .where(Diagnosis.asset_id == asset_id, Sensor.name == sensor, Diagnosis.job_id.is_(None))
-        .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(20)).all()]
 
 
 @router.post("/assets/{asset}/recordings")
