@@ -10,17 +10,15 @@ succeeded job.
 
 from __future__ import annotations
 
-import datetime as dt
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
-from service.store.models import Job, utcnow
+from service.store.jobs import complete_job, hold_lease
 from service.store.traces import TraceStore
 
 __all__ = ["JobContext", "JobFn", "Lease", "LeaseLost"]
@@ -78,25 +76,13 @@ class JobContext:
         """
         with self.sessions.begin() as session:
             if self.lease is not None:
-                held = session.execute(
-                    update(Job)
-                    .where(
-                        Job.id == self.job_id,
-                        Job.status == "running",
-                        Job.lease_token == self.lease.token,
-                    )
-                    .values(lease_expires_at=utcnow() + dt.timedelta(seconds=self.lease.ttl_s))
-                )
-                if not getattr(held, "rowcount", 0):
+                held = hold_lease(session=session, job_id=self.job_id, token=self.lease.token,
+                                  ttl_s=self.lease.ttl_s)
+                if not held:
                     raise LeaseLost(f"job {self.job_id} is no longer held by this worker")
             yield session
             if self._pending is not None:
-                session.execute(
-                    update(Job)
-                    .where(Job.id == self.job_id)
-                    .values(status="succeeded", progress=1.0, result=self._pending,
-                            finished_at=utcnow())
-                )
+                complete_job(session=session, job_id=self.job_id, result=self._pending)
         if self._pending is not None:
             self.completed = True
 

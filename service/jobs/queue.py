@@ -3,7 +3,7 @@
 A message carries one job id; the ``jobs`` row is what the user sees and the only
 truth about the job (status, progress, result, error, lease). The message only says
 "there is work": a worker that takes it *claims* the row
-(:func:`~service.jobs.runner.claim_job`, an UPDATE ... WHERE status='queued'), so a
+(:func:`~service.store.jobs.claim_job`, an UPDATE ... WHERE status='queued'), so a
 duplicate message is harmless, and a lost one (the API died between its commit and
 the enqueue, or a worker died holding it: Huey has no acknowledgements) is put back
 by the workers' sweep (:class:`~service.jobs.worker.Sweeper`) for every row still

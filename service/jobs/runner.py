@@ -1,4 +1,4 @@
-"""The job table's life cycle: kinds, submission, claims, leases, the job process.
+"""The job life cycle: kinds, submission, claims, leases, the job process (the row queries: :mod:`service.store.jobs`).
 
 A job *kind* names a top-level function ``fn(ctx: JobContext) -> dict``
 (:data:`~service.jobs.context.JobFn`; a spawned process imports it by its
@@ -18,14 +18,13 @@ result, failure, and the baseline a job stores (:meth:`JobContext.fenced`) —
 carries the token in its WHERE clause, in the same transaction, so a worker that
 lost its lease can write nothing. A job process dies with its worker (Linux
 ``PR_SET_PDEATHSIG``, and on every platform a watchdog on the parent's pid), and
-:func:`recover_interrupted` fails only ``running`` jobs whose lease expired, never
+:func:`~service.store.jobs.recover_interrupted` fails only ``running`` jobs whose lease expired, never
 another live process's jobs, so any number of workers can share one database. A
-stalled job (its worker killed) is failed with :data:`INTERRUPTED`, never retried.
+stalled job (its worker killed) is failed with :data:`~service.store.jobs.INTERRUPTED`, never retried.
 """
 
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import math
 import os
@@ -38,32 +37,36 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.pool import NullPool
 
 from diagnostics.errors import DiagnosticsError
 from service.config import Settings
-from service.errors import InvalidInput, ServiceError, ServiceUnavailable
+from service.errors import InvalidInput, ServiceError
 from service.jobs.baselines import from_recordings_job, simulate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
-from service.store.models import Job, utcnow
+from service.store.jobs import (
+    add_job,
+    claim_job,
+    complete_job,
+    completed_by,
+    fail_job,
+    job_kind_and_params,
+    renew_lease,
+    write_progress,
+)
+from service.store.models import Job
 from service.store.traces import TraceStore
 from simulator.errors import SimulatorError
 
 __all__ = [
     "EXIT_ORPHANED",
-    "INTERRUPTED",
     "JOB_KINDS",
     "SHUTDOWN",
     "ProgressWriter",
-    "claim_job",
-    "fail_job",
     "owner_id",
-    "recover_interrupted",
     "register_kind",
-    "renew_lease",
     "submit_job",
     "worker_main",
 ]
@@ -77,7 +80,6 @@ JOB_KINDS: dict[str, JobFn] = {
     "baseline-from-recordings": from_recordings_job,
 }
 
-INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"
 SHUTDOWN = "cancelled: the worker shut down while the job was running"
 #: Exit status of a worker that stopped because it lost its lease or its parent.
 EXIT_ORPHANED = 75
@@ -147,11 +149,8 @@ class ProgressWriter:
         if f - self.written < self.min_step and now - self._last_t < self.min_interval_s:
             return
         crossed = int(f * 4) > int(self.written * 4)
-        where = [Job.id == self.job_id, Job.status == "running"]
-        if self.token is not None:
-            where.append(Job.lease_token == self.token)
         with self.sessions.begin() as session:
-            session.execute(update(Job).where(*where).values(progress=f))
+            write_progress(session=session, job_id=self.job_id, fraction=f, token=self.token)
         if crossed:
             log.info("job %s: %d %% done", self.job_id, int(f * 100))
         self.written = f
@@ -172,78 +171,7 @@ def submit_job(
     """
     if kind not in JOB_KINDS:
         raise InvalidInput(f"unknown job kind {kind!r}", field="kind")
-    if max_queued is not None:
-        queued = session.scalar(select(func.count()).select_from(Job).where(Job.status == "queued"))
-        if (queued or 0) >= max_queued:
-            raise ServiceUnavailable(
-                f"{queued} jobs are waiting already (the limit is {max_queued}); try again later",
-                retry_after_s=60,
-                code="job-queue-full",
-            )
-    job = Job(kind=kind, status="queued", progress=0.0, params=params)
-    session.add(job)
-    session.flush()
-    return job
-
-
-def claim_job(*, session: Session, job_id: int, owner: str, ttl_s: float) -> str | None:
-    """Take a queued job: ``running`` with a new lease; its token, or None if not queued."""
-    token = secrets.token_hex(16)
-    now = utcnow()
-    result = session.execute(
-        update(Job)
-        .where(Job.id == job_id, Job.status == "queued")
-        .values(
-            status="running",
-            started_at=now,
-            progress=0.0,
-            lease_owner=owner[:100],
-            lease_token=token,
-            lease_expires_at=now + dt.timedelta(seconds=ttl_s),
-        )
-    )
-    return token if getattr(result, "rowcount", 0) else None
-
-
-def renew_lease(*, session: Session, job_id: int, token: str, ttl_s: float) -> bool:
-    """Extend the lease of ``token`` on a running job; False if it is no longer held."""
-    result = session.execute(
-        update(Job)
-        .where(Job.id == job_id, Job.status == "running", Job.lease_token == token)
-        .values(lease_expires_at=utcnow() + dt.timedelta(seconds=ttl_s))
-    )
-    return bool(getattr(result, "rowcount", 0))
-
-
-def recover_interrupted(*, session: Session) -> int:
-    """Fail every ``running`` job whose lease expired (or that has none); how many.
-
-    A job another live process runs keeps renewing its lease and is left alone.
-    """
-    now = utcnow()
-    result = session.execute(
-        update(Job)
-        .where(
-            Job.status == "running",
-            or_(Job.lease_expires_at.is_(None), Job.lease_expires_at < now),
-        )
-        .values(status="failed", error=INTERRUPTED, finished_at=now, lease_token=None)
-    )
-    return int(getattr(result, "rowcount", 0) or 0)
-
-
-def fail_job(sessions: sessionmaker[Session], job_id: int, reason: str, token: str | None = None) -> bool:
-    """Mark a queued job, or a running one held by ``token``, failed with ``reason``; True if it was."""
-    where = [Job.id == job_id, Job.status.in_(("queued", "running"))]
-    if token is not None:
-        where.append(or_(Job.status == "queued", Job.lease_token == token))
-    with sessions.begin() as session:
-        result = session.execute(
-            update(Job)
-            .where(*where)
-            .values(status="failed", error=reason[:4000], finished_at=utcnow())
-        )
-        return bool(getattr(result, "rowcount", 0))
+    return add_job(session=session, kind=kind, params=params, max_queued=max_queued)
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -265,10 +193,9 @@ def _completed_by(sessions: sessionmaker[Session], lease: Lease) -> bool:
     """True if the job succeeded under this lease (no renewal is needed any more)."""
     try:
         with sessions() as session:
-            row = session.execute(select(Job.status, Job.lease_token).where(Job.id == lease.job_id)).one_or_none()
+            return completed_by(session=session, job_id=lease.job_id, token=lease.token)
     except Exception:  # pragma: no cover - database away: treat as lost
         return False
-    return row is not None and row.status == "succeeded" and row.lease_token == lease.token
 
 
 def _watchdog(lease: Lease, sessions: sessionmaker[Session], parent_pid: int,
@@ -325,8 +252,7 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
             elif not renew_lease(session=session, job_id=job_id, token=token,
                                  ttl_s=settings.job_lease_s):
                 return
-            row = session.execute(select(Job.kind, Job.params).where(Job.id == job_id)).one()
-            kind, params = row.kind, dict(row.params)
+            kind, params = job_kind_and_params(session=session, job_id=job_id)
         lease = Lease(job_id=job_id, token=token, ttl_s=settings.job_lease_s)
         threading.Thread(
             target=_watchdog,
@@ -359,12 +285,8 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
             fail_job(sessions, job_id, f"{exc.__class__.__name__}: {exc}", token)
             return
         with sessions.begin() as session:
-            done = session.execute(
-                update(Job)
-                .where(Job.id == job_id, Job.status == "running", Job.lease_token == token)
-                .values(status="succeeded", progress=1.0, result=result, finished_at=utcnow())
-            )
-        if getattr(done, "rowcount", 0) or ctx.completed:
+            done = complete_job(session=session, job_id=job_id, result=result, token=token)
+        if done or ctx.completed:
             log.info("job %s (%s) succeeded in %.1f s", job_id, kind, time.monotonic() - t0)
         else:
             log.warning("job %s: lease lost before its result was stored", job_id)

@@ -22,7 +22,6 @@ processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
 
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import multiprocessing
 import os
@@ -34,24 +33,13 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from huey.consumer import Consumer
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
 from service.jobs.queue import JobQueue
-from service.jobs.runner import (
-    EXIT_ORPHANED,
-    JOB_KINDS,
-    SHUTDOWN,
-    claim_job,
-    fail_job,
-    owner_id,
-    recover_interrupted,
-    renew_lease,
-    worker_main,
-)
+from service.jobs.runner import EXIT_ORPHANED, JOB_KINDS, SHUTDOWN, owner_id, worker_main
 from service.jobs.webhooks import RESEND_AFTER_S, Notifier, stale_deliveries
-from service.store.models import Job, utcnow
+from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_ids
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
 
@@ -88,7 +76,7 @@ class JobExecutor:
         if self._stopping.is_set():
             return  # the row stays queued; the next worker's sweep enqueues it again
         with self.sessions() as session:
-            kind = session.scalar(select(Job.kind).where(Job.id == job_id))
+            kind = job_kind(session=session, job_id=job_id)
         if kind is None:
             return
         fn = JOB_KINDS.get(kind)
@@ -198,11 +186,8 @@ class Sweeper:
             failed = recover_interrupted(session=session)
         if failed:
             log.warning("%d job(s) whose lease expired marked failed (their worker stopped)", failed)
-        cutoff = utcnow() - dt.timedelta(seconds=age)
         with self.sessions() as session:
-            queued = list(session.scalars(
-                select(Job.id).where(Job.status == "queued", Job.created_at <= cutoff).order_by(Job.id)
-            ))
+            queued = stale_queued_ids(session=session, older_than_s=age)
         requeued: list[int] = []
         if queued:
             pending = self.queue.pending_ids()

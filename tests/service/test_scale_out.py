@@ -30,7 +30,7 @@ import httpx
 import pytest
 from sqlalchemy import create_engine, func, select
 
-from service.jobs.runner import INTERRUPTED
+from service.store.jobs import INTERRUPTED
 from service.store.models import Baseline, Job, Recording
 from tests.service.conftest import PG_ENV
 from tests.service.fleet import Fleet, pg_schema, redis_url_or_skip_reason

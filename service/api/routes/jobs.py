@@ -5,38 +5,16 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
-from sqlalchemy import select
 
 from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SessionsDep, SettingsDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.errors import NotFound
 from service.jobs.reanalyse import PARENT_KIND, refresh_parent
 from service.jobs.runner import submit_job
 from service.schemas import JobList, JobPublic
-from service.store.models import Job
+from service.store.jobs import get_job, job_public, jobs_by_id, list_jobs
 
 router = APIRouter(prefix="/jobs", tags=["jobs"], responses=problem_responses(400, 401, 403, 422))
-
-
-def job_public(job: Job) -> JobPublic:
-    """The public view of a job row."""
-    baseline_id = (job.result or {}).get("baseline_id")
-    return JobPublic(
-        id=job.id,
-        kind=job.kind,
-        status=job.status,  # type: ignore[arg-type]
-        progress=job.progress,
-        params=job.params,
-        result=job.result,
-        error=job.error,
-        created_at=job.created_at,
-        started_at=job.started_at,
-        finished_at=job.finished_at,
-        baseline_id=baseline_id if isinstance(baseline_id, int) else None,
-        lease_owner=job.lease_owner if job.status == "running" else None,
-        lease_expires_at=job.lease_expires_at if job.status == "running" else None,
-    )
 
 
 @router.get("", operation_id="list_jobs")
@@ -47,19 +25,19 @@ def list_jobs_route(
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
 ) -> JobList:
     """Recent jobs, newest first."""
-    rows = session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)).all()
+    rows = list_jobs(session=session, limit=limit)
     parents = [j.id for j in rows if j.kind == PARENT_KIND and j.status == "running"]
     if parents:
         _refresh(sessions, parents)
         session.rollback()  # a fresh snapshot (SQLite keeps one per read transaction)
-        rows = session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)).all()
+        rows = list_jobs(session=session, limit=limit)
     return JobList(data=[job_public(j) for j in rows], count=len(rows))
 
 
 def _refresh(sessions: SessionsDep, job_ids: list[int]) -> None:
     """Bring running re-analysis parents up to date with their chunks (see ``refresh_parent``)."""
     with sessions.begin() as s:
-        for job in s.scalars(select(Job).where(Job.id.in_(job_ids))):
+        for job in jobs_by_id(session=s, job_ids=job_ids):
             refresh_parent(session=s, job=job)
 
 
@@ -72,14 +50,11 @@ def get_job_route(job_id: RowId, session: SessionDep, sessions: SessionsDep, _ke
     finished; it succeeds when every chunk has, and fails (the other chunks' diagnoses
     kept) when one failed.
     """
-    job = session.get(Job, job_id)
-    if job is None:
-        raise NotFound(f"no job with id {job_id}")
+    job = get_job(session=session, job_id=job_id)
     if job.kind == PARENT_KIND and job.status == "running":
         _refresh(sessions, [job_id])
         session.rollback()  # a fresh snapshot (SQLite keeps one per read transaction)
-        job = session.get(Job, job_id)
-        assert job is not None
+        job = get_job(session=session, job_id=job_id)
     return job_public(job)
 
 

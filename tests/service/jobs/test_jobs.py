@@ -13,8 +13,9 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from service.api.app import create_app
-from service.jobs.runner import INTERRUPTED, SHUTDOWN, ProgressWriter, claim_job, register_kind, submit_job
+from service.jobs.runner import SHUTDOWN, ProgressWriter, register_kind, submit_job
 from service.store.db import make_engine, make_session_factory, migrate
+from service.store.jobs import INTERRUPTED, claim_job
 from service.store.keys import create_key
 from service.store.models import Job, Recording, Sensor
 from tests.service.conftest import FreshDatabase, Service, make_settings

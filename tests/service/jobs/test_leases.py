@@ -26,17 +26,11 @@ from service.api.routes.jobs import job_public
 from service.jobs.baselines import store_job_baseline
 from service.jobs.context import JobContext, Lease, LeaseLost
 from service.jobs.queue import JobQueue
-from service.jobs.runner import (
-    INTERRUPTED,
-    claim_job,
-    recover_interrupted,
-    register_kind,
-    submit_job,
-    worker_main,
-)
+from service.jobs.runner import register_kind, submit_job, worker_main
 from service.jobs.worker import Sweeper, Worker
 from service.store.baselines import activate_baseline
 from service.store.db import make_engine, make_session_factory, migrate
+from service.store.jobs import INTERRUPTED, claim_job, recover_interrupted
 from service.store.models import Baseline, Job, Sensor, utcnow
 from service.store.traces import TraceStore
 from tests.service.conftest import FreshDatabase, make_settings

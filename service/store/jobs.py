@@ -1,0 +1,220 @@
+"""Job rows: submission, claims, leases, progress, completion and failure, as plain queries.
+
+The life cycle and the process that runs a job are :mod:`service.jobs.runner`'s; here
+is every read and write of the ``jobs`` table it, the workers and the routes make.
+Every write of a running job's state carries its ``lease_token`` in the WHERE clause,
+so a worker that lost its lease writes nothing.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import secrets
+from collections.abc import Sequence
+from typing import Any
+
+from sqlalchemy import func, or_, select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from service.errors import NotFound, ServiceUnavailable
+from service.schemas import JobPublic
+from service.store.models import Job, utcnow
+
+__all__ = [
+    "INTERRUPTED",
+    "add_job",
+    "claim_job",
+    "complete_job",
+    "completed_by",
+    "fail_job",
+    "get_job",
+    "hold_lease",
+    "job_kind",
+    "job_kind_and_params",
+    "job_public",
+    "jobs_by_id",
+    "list_jobs",
+    "pending_params",
+    "recover_interrupted",
+    "renew_lease",
+    "stale_queued_ids",
+    "write_progress",
+]
+
+INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"
+
+
+def add_job(*, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None) -> Job:
+    """Add (and flush) a ``queued`` job row inside the caller's transaction.
+
+    Parameters
+    ----------
+    max_queued : int, optional
+        Refuse (:class:`~service.errors.ServiceUnavailable`, 503 with ``Retry-After``)
+        when this many jobs are queued already.
+    """
+    if max_queued is not None:
+        queued = session.scalar(select(func.count()).select_from(Job).where(Job.status == "queued"))
+        if (queued or 0) >= max_queued:
+            raise ServiceUnavailable(
+                f"{queued} jobs are waiting already (the limit is {max_queued}); try again later",
+                retry_after_s=60,
+                code="job-queue-full",
+            )
+    job = Job(kind=kind, status="queued", progress=0.0, params=params)
+    session.add(job)
+    session.flush()
+    return job
+
+
+def claim_job(*, session: Session, job_id: int, owner: str, ttl_s: float) -> str | None:
+    """Take a queued job: ``running`` with a new lease; its token, or None if not queued."""
+    token = secrets.token_hex(16)
+    now = utcnow()
+    result = session.execute(
+        update(Job)
+        .where(Job.id == job_id, Job.status == "queued")
+        .values(
+            status="running",
+            started_at=now,
+            progress=0.0,
+            lease_owner=owner[:100],
+            lease_token=token,
+            lease_expires_at=now + dt.timedelta(seconds=ttl_s),
+        )
+    )
+    return token if getattr(result, "rowcount", 0) else None
+
+
+def renew_lease(*, session: Session, job_id: int, token: str, ttl_s: float) -> bool:
+    """Extend the lease of ``token`` on a running job; False if it is no longer held."""
+    result = session.execute(
+        update(Job)
+        .where(Job.id == job_id, Job.status == "running", Job.lease_token == token)
+        .values(lease_expires_at=utcnow() + dt.timedelta(seconds=ttl_s))
+    )
+    return bool(getattr(result, "rowcount", 0))
+
+
+#: The fenced check of :meth:`service.jobs.context.JobContext.fenced` is a renewal.
+hold_lease = renew_lease
+
+
+def recover_interrupted(*, session: Session) -> int:
+    """Fail every ``running`` job whose lease expired (or that has none); how many.
+
+    A job another live process runs keeps renewing its lease and is left alone.
+    """
+    now = utcnow()
+    result = session.execute(
+        update(Job)
+        .where(
+            Job.status == "running",
+            or_(Job.lease_expires_at.is_(None), Job.lease_expires_at < now),
+        )
+        .values(status="failed", error=INTERRUPTED, finished_at=now, lease_token=None)
+    )
+    return int(getattr(result, "rowcount", 0) or 0)
+
+
+def fail_job(sessions: sessionmaker[Session], job_id: int, reason: str, token: str | None = None) -> bool:
+    """Mark a queued job, or a running one held by ``token``, failed with ``reason``; True if it was."""
+    where = [Job.id == job_id, Job.status.in_(("queued", "running"))]
+    if token is not None:
+        where.append(or_(Job.status == "queued", Job.lease_token == token))
+    with sessions.begin() as session:
+        result = session.execute(
+            update(Job)
+            .where(*where)
+            .values(status="failed", error=reason[:4000], finished_at=utcnow())
+        )
+        return bool(getattr(result, "rowcount", 0))
+
+
+def write_progress(*, session: Session, job_id: int, fraction: float, token: str | None = None) -> None:
+    """Write a running job's fraction done (only while ``token``, if given, holds it)."""
+    where = [Job.id == job_id, Job.status == "running"]
+    if token is not None:
+        where.append(Job.lease_token == token)
+    session.execute(update(Job).where(*where).values(progress=fraction))
+
+
+def complete_job(*, session: Session, job_id: int, result: dict[str, Any], token: str | None = None) -> bool:
+    """Mark a running job succeeded with ``result`` (while ``token``, if given, holds it); True if it was."""
+    where = [Job.id == job_id]
+    if token is not None:
+        where += [Job.status == "running", Job.lease_token == token]
+    done = session.execute(
+        update(Job).where(*where).values(status="succeeded", progress=1.0, result=result, finished_at=utcnow())
+    )
+    return bool(getattr(done, "rowcount", 0))
+
+
+def completed_by(*, session: Session, job_id: int, token: str) -> bool:
+    """True if the job succeeded under the lease ``token``."""
+    row = session.execute(select(Job.status, Job.lease_token).where(Job.id == job_id)).one_or_none()
+    return row is not None and row.status == "succeeded" and row.lease_token == token
+
+
+def job_kind(*, session: Session, job_id: int) -> str | None:
+    """The kind of a job, None if there is no such row."""
+    return session.scalar(select(Job.kind).where(Job.id == job_id))
+
+
+def job_kind_and_params(*, session: Session, job_id: int) -> tuple[str, dict[str, Any]]:
+    """The kind and (a copy of) the parameters of an existing job."""
+    row = session.execute(select(Job.kind, Job.params).where(Job.id == job_id)).one()
+    return row.kind, dict(row.params)
+
+
+def stale_queued_ids(*, session: Session, older_than_s: float) -> list[int]:
+    """Ids of ``queued`` jobs created at least ``older_than_s`` ago, oldest first."""
+    cutoff = utcnow() - dt.timedelta(seconds=older_than_s)
+    return list(session.scalars(
+        select(Job.id).where(Job.status == "queued", Job.created_at <= cutoff).order_by(Job.id)
+    ))
+
+
+def pending_params(*, session: Session, kind: str) -> list[dict[str, Any]]:
+    """The parameters of every queued or running job of ``kind``."""
+    return [dict(j.params) for j in session.scalars(
+        select(Job).where(Job.kind == kind, Job.status.in_(("queued", "running")))
+    )]
+
+
+def get_job(*, session: Session, job_id: int) -> Job:
+    """The job row; 404 if unknown."""
+    job = session.get(Job, job_id)
+    if job is None:
+        raise NotFound(f"no job with id {job_id}")
+    return job
+
+
+def list_jobs(*, session: Session, limit: int = 50) -> list[Job]:
+    """The latest job rows, newest first."""
+    return list(session.scalars(select(Job).order_by(Job.id.desc()).limit(limit)))
+
+
+def jobs_by_id(*, session: Session, job_ids: Sequence[int]) -> list[Job]:
+    """The job rows of ``job_ids`` (those that exist), by id."""
+    return list(session.scalars(select(Job).where(Job.id.in_(list(job_ids))).order_by(Job.id)))
+
+
+def job_public(job: Job) -> JobPublic:
+    """The public view of a job row."""
+    baseline_id = (job.result or {}).get("baseline_id")
+    return JobPublic(
+        id=job.id,
+        kind=job.kind,
+        status=job.status,  # type: ignore[arg-type]
+        progress=job.progress,
+        params=job.params,
+        result=job.result,
+        error=job.error,
+        created_at=job.created_at,
+        started_at=job.started_at,
+        finished_at=job.finished_at,
+        baseline_id=baseline_id if isinstance(baseline_id, int) else None,
+        lease_owner=job.lease_owner if job.status == "running" else None,
+        lease_expires_at=job.lease_expires_at if job.status == "running" else None,
+    )
