@@ -10,7 +10,7 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-from service.store.models import UTCDateTime
+from service.store.migrations.frozen_types import UTCDateTime
 
 revision = "0001"
 down_revision = None

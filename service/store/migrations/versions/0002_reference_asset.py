@@ -17,7 +17,7 @@ import datetime as dt
 import sqlalchemy as sa
 from alembic import op
 
-from service.store.models import UTCDateTime
+from service.store.migrations.frozen_types import UTCDateTime
 
 revision = "0002"
 down_revision = "0001"

@@ -10,10 +10,15 @@ Create Date: 2026-12-15
 
 from __future__ import annotations
 
+import datetime as dt
+import math
+import re
+from typing import Any
+
 import sqlalchemy as sa
 from alembic import op
 
-from service.store.models import UTCDateTime
+from service.store.migrations.frozen_types import UTCDateTime
 
 revision = "0004_ui"
 down_revision = "0004_newuser"
@@ -99,10 +104,56 @@ def upgrade() -> None:
     _backfill(features)
 
 
+# A frozen copy of the trend rows' definition as this revision wrote them (the live one,
+# service.store.trends.feature_rows, may change; this revision's backfill must not).
+#: A component label (``0.5x``, ``5fd``) or a named index (``ripple_index``, ``sideband_index``).
+_COMPONENT = re.compile(r"^\d+(\.\d+)?(x|fd)$")
+_INDEX = re.compile(r"^[a-z][a-z0-9_]{0,49}_index$")
+
+
+def _num(v: Any) -> float | None:
+    if v is None or isinstance(v, bool):
+        return None
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _feature_rows(*, diagnosis_id: int, sensor_id: int, recording_id: int, verdict: str, recorded_at: dt.datetime,
+                  findings: list[Any] | None, detail: dict[str, Any] | None) -> list[dict[str, Any]]:
+    """The ``diagnosis_features`` rows of one diagnosis: every judged feature and every component/index.
+
+    ``detail`` holds ``components`` (°/s by label; the upload path falls back on the extraction's,
+    so a recording without a verdict still has its amplitudes in the trends) and the indices.
+    """
+    base = {"diagnosis_id": diagnosis_id, "sensor_id": sensor_id, "recording_id": recording_id,
+            "verdict": verdict, "recorded_at": recorded_at}
+    out: dict[str, dict[str, Any]] = {}
+    for f in findings or []:
+        name = f.get("feature") if isinstance(f, dict) else None
+        if not isinstance(name, str) or not (_COMPONENT.match(name) or _INDEX.match(name)) or name in out:
+            continue
+        band = f.get("band") if isinstance(f.get("band"), dict) else {}
+        lo, hi = _num(band.get("min")), _num(band.get("max"))
+        both = lo is not None and hi is not None
+        out[name] = {**base, "feature": name, "value": _num(f.get("value")), "band_min": lo if both else None,
+                     "band_max": hi if both else None, "threshold": _num(f.get("threshold"))}
+    detail = detail or {}
+    raw = detail.get("components")
+    comps: dict[str, Any] = raw if isinstance(raw, dict) else {}
+    values = {**{k: v for k, v in comps.items() if isinstance(k, str) and _COMPONENT.match(k)},
+              **{k: v for k, v in detail.items() if isinstance(k, str) and _INDEX.match(k)}}
+    for name, v in values.items():
+        if name not in out:
+            out[name] = {**base, "feature": name, "value": _num(v), "band_min": None, "band_max": None,
+                         "threshold": None}
+    return list(out.values())
+
+
 def _backfill(features: sa.Table) -> None:
     """Trend rows of the diagnoses stored before this revision, in batches."""
-    from service.store.trends import feature_rows
-
     conn = op.get_bind()
     diag = sa.table("diagnoses", sa.column("id", sa.Integer()), sa.column("sensor_id", sa.Integer()),
                     sa.column("recording_id", sa.Integer()), sa.column("verdict", sa.String()),
@@ -113,7 +164,7 @@ def _backfill(features: sa.Table) -> None:
         rows = conn.execute(sa.select(diag).where(diag.c.id > last).order_by(diag.c.id).limit(2000)).all()
         if not rows:
             return
-        batch = [r for d in rows for r in feature_rows(
+        batch = [r for d in rows for r in _feature_rows(
             diagnosis_id=d.id, sensor_id=d.sensor_id, recording_id=d.recording_id, verdict=d.verdict,
             recorded_at=d.recorded_at, findings=d.findings, detail=d.detail)]
         if batch:
