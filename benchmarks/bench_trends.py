@@ -75,7 +75,7 @@ def seed(database_url: str, n: int) -> float:
                  "recorded_at": times[i], "created_at": times[i]}
                 for i in range(m)]
             ids = s.scalars(insert(Diagnosis).returning(Diagnosis.id), diags).all()
-            # the trend rows the upload path writes with each diagnosis (service.api.ingest)
+            # the trend rows the upload path writes with each diagnosis (service.intake.ingest)
             s.execute(insert(DiagnosisFeature), [
                 r for did, d in zip(ids, diags, strict=True) for r in feature_rows(
                     diagnosis_id=did, sensor_id=d["sensor_id"], recording_id=d["recording_id"],

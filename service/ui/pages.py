@@ -19,10 +19,10 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
-from service.api.ingest import ingest, parse_form, upload_analyser
-from service.api.upload import parse_upload
 from service.config import Settings
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
+from service.intake.ingest import ingest, parse_form, upload_analyser
+from service.intake.upload import parse_upload
 from service.jobs.webhooks import Notifier, record_deliveries
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures

@@ -21,12 +21,12 @@ from service.api.deps import (
     WriterKeyDep,
     notifier,
 )
-from service.api.ingest import ingest, parse_form, upload_analyser
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.api.routes.jobs import job_public
-from service.api.upload import parse_upload
 from service.errors import InvalidInput
+from service.intake.ingest import ingest, parse_form, upload_analyser
+from service.intake.upload import parse_upload
 from service.jobs.reanalyse import submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (

@@ -25,8 +25,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from diagnostics.errors import DiagnosticsError
-from service.api.ingest import ingest
 from service.config import Settings
+from service.intake.ingest import ingest
 from service.pipeline import analysis
 from service.pipeline.analysis import AnalysisResult
 from service.schemas import RecordingForm
