@@ -1,7 +1,7 @@
 """iasmon service: the ``iasmon`` CLI and the REST service over the analysis libraries.
 
 Application
-    create_app      -- the FastAPI application (``service.api.app``)
+    create_app      -- the FastAPI application (``service.app``)
     Settings        -- configuration from ``IASMON_*`` variables (``service.config``)
     get_settings    -- the process-wide settings
 
@@ -21,7 +21,7 @@ __all__ = ["Settings", "create_app", "get_settings"]
 def __getattr__(name: str) -> Any:
     # Lazy: the CLI imports this package and should not pay for FastAPI and SQLAlchemy.
     if name == "create_app":
-        from service.api.app import create_app
+        from service.app import create_app
 
         return create_app
     if name in ("Settings", "get_settings"):

@@ -48,7 +48,7 @@ def register(app: typer.Typer) -> None:
         """
         import uvicorn
 
-        from service.api.app import create_app
+        from service.app import create_app
         from service.config import Settings
 
         try:
@@ -79,5 +79,5 @@ def register(app: typer.Typer) -> None:
             engine.dispose()
             os.environ["IASMON_MIGRATE_ON_START"] = "false"
         typer.echo(f"iasmon: {workers} API processes", err=True)
-        uvicorn.run("service.api.app:create_app", factory=True, host=host, port=port, workers=workers,
+        uvicorn.run("service.app:create_app", factory=True, host=host, port=port, workers=workers,
                     log_level="info", log_config=log_config())

@@ -16,6 +16,7 @@ __all__ = [
     "find_asset",
     "find_sensor",
     "list_assets",
+    "sensors_without_baseline",
 ]
 
 REFERENCE_ASSET = "beta14-tmc40p"
@@ -53,6 +54,17 @@ def asset_public(*, session: Session, asset: Asset) -> AssetPublic:
         created_at=asset.created_at,
         sensors=[SensorPublic.model_validate(s) for s in sensors],
     )
+
+
+def sensors_without_baseline(*, session: Session) -> list[tuple[str, str]]:
+    """(asset name, sensor name) of every sensor without an active baseline, in the order they were added."""
+    rows = session.execute(
+        select(Asset.name, Sensor.name)
+        .join(Sensor, Sensor.asset_id == Asset.id)
+        .where(Sensor.active_baseline_id.is_(None))
+        .order_by(Sensor.id)
+    ).all()
+    return [(a, s) for a, s in rows]
 
 
 def list_assets(*, session: Session) -> list[Asset]:

@@ -29,6 +29,7 @@ __all__ = [
     "read_key",
     "read_options",
     "recording_public",
+    "referenced_digests",
     "trace_path",
 ]
 
@@ -90,6 +91,15 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
         extraction=extraction,
         diagnosis=None if diag is None else diagnosis_public(session=session, diagnosis=diag),
     )
+
+
+def referenced_digests(*, session: Session, digests: list[str]) -> set[str]:
+    """Which of these SHA-256 digests a recording refers to (asked 500 at a time)."""
+    found: set[str] = set()
+    for i in range(0, len(digests), 500):
+        chunk = digests[i : i + 500]
+        found.update(session.scalars(select(Recording.sha256).where(Recording.sha256.in_(chunk))))
+    return found
 
 
 def get_recording(*, session: Session, recording_id: int) -> Recording:

@@ -19,7 +19,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, func, make_url, select, text
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.api.app import create_app
+from service.app import create_app
 from service.config import Settings
 from service.store.keys import create_key
 from service.store.models import Diagnosis, Recording

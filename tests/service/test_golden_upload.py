@@ -20,7 +20,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service.api.app import create_app
+from service.app import create_app
 from service.pipeline import reference
 from service.store.keys import create_key
 from tests.service.conftest import FreshDatabase, make_settings

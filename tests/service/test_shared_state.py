@@ -20,7 +20,7 @@ from pathlib import Path
 import httpx
 from fastapi.testclient import TestClient
 
-from service.api.app import create_app
+from service.app import create_app
 from service.store.traces import TraceStorage, TraceStore
 from tests.service.conftest import FreshDatabase, make_settings
 from tests.service.live import ROOT, LiveServer

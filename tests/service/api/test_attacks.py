@@ -24,7 +24,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
-from service.api.app import create_app
+from service.app import create_app
 from service.pipeline import analysis
 from service.store import traces
 from service.store.history import encode_cursor
@@ -218,7 +218,7 @@ class TestStorage:
         assert r.status_code == 503 and (r.json()["status"], r.json()["store"]) == ("degraded", "full")
 
     def test_orphan_sweep(self, service: Service) -> None:
-        from service.api.app import sweep_orphans
+        from service.app import sweep_orphans
 
         store = service.client.app.state.store  # type: ignore[attr-defined]
         blobs = {name: os.urandom(100) for name in ("old", "fresh")}

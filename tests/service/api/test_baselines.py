@@ -123,7 +123,7 @@ class TestSimulatedBaselineJob:
 
 class TestBootstrapQueue:
     def test_one_job_per_sensor_without_baseline(self, fresh_db, tmp_path) -> None:  # type: ignore[no-untyped-def]
-        from service.api.app import queue_missing_baselines
+        from service.app import queue_missing_baselines
         from service.store.db import make_engine, make_session_factory, migrate
         from service.store.models import Job
 

@@ -27,7 +27,7 @@ from schemathesis.specs.openapi.checks import (
 )
 from sqlalchemy import select
 
-from service.api.app import create_app
+from service.app import create_app
 from service.store.baselines import store_baseline
 from service.store.keys import create_key
 from service.store.models import Diagnosis, Recording, Sensor, utcnow

@@ -12,7 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
-from service.api.app import create_app
+from service.app import create_app
 from service.jobs.runner import SHUTDOWN, ProgressWriter, register_kind, submit_job
 from service.store.db import make_engine, make_session_factory, migrate
 from service.store.jobs import INTERRUPTED, claim_job

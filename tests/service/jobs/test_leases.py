@@ -21,8 +21,8 @@ from typing import Any
 import pytest
 from sqlalchemy import func, select
 
-from service.api.app import start_runtime
 from service.api.routes.jobs import job_public
+from service.app import start_runtime
 from service.jobs.baselines import store_job_baseline
 from service.jobs.context import JobContext, Lease, LeaseLost
 from service.jobs.queue import JobQueue
@@ -125,7 +125,7 @@ class TestActivationRoute:
     def test_narrower_refused_409_unless_forced(self, fresh_db: FreshDatabase, tmp_path: Path) -> None:
         from fastapi.testclient import TestClient
 
-        from service.api.app import create_app
+        from service.app import create_app
         from service.store.baselines import store_baseline
         from service.store.keys import create_key
 
@@ -268,7 +268,7 @@ class TestLogging:
 
 SERVER = """
 import sys, time
-from service.api.app import start_runtime
+from service.app import start_runtime
 from service.api.routes.jobs import job_public
 from service.jobs.runner import register_kind
 from tests.service.conftest import make_settings

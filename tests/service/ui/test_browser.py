@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 import uvicorn
 
-from service.api.app import create_app
+from service.app import create_app
 from service.pipeline import analysis
 from service.store.baselines import store_baseline
 from service.store.keys import create_key

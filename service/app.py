@@ -1,4 +1,4 @@
-"""The FastAPI application: ``create_app(settings)``.
+"""The FastAPI application: ``create_app(settings)`` mounts the API and the web pages and starts the runtime.
 
 On start (lifespan): connect, migrate to the head of the alembic history (unless
 ``IASMON_MIGRATE_ON_START=false``), open the trace store, create and print an admin
@@ -17,6 +17,9 @@ one database.
 
 ``/docs`` (Swagger UI) and ``/redoc`` load their scripts from the service itself
 (:mod:`service.api.docs`), so they render on an air-gapped network.
+
+It sits above its two HTTP faces, :mod:`service.api` and :mod:`service.ui`, which
+never import each other (both take uploads through :mod:`service.intake`).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 
 from fastapi import FastAPI
-from sqlalchemy import Engine, select
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
@@ -46,9 +49,11 @@ from service.jobs.reference import install_reference_baselines
 from service.jobs.runner import submit_job
 from service.jobs.webhooks import Notifier
 from service.jobs.worker import Sweeper, Worker
+from service.store.assets import sensors_without_baseline
 from service.store.db import advisory_lock, make_engine, make_session_factory, migrate
+from service.store.jobs import pending_params
 from service.store.keys import ensure_admin_key
-from service.store.models import Asset, Job, Recording, Sensor
+from service.store.recordings import referenced_digests
 from service.store.secrets import shared_secret
 from service.store.traces import TraceStore
 from service.ui import install_ui
@@ -85,20 +90,9 @@ def queue_missing_baselines(*, session: Session) -> list[int]:
     Sensors that already have a queued or running baseline job are skipped.
     Returns the new job ids.
     """
-    pending = {
-        (j.params.get("asset"), j.params.get("sensor"))
-        for j in session.scalars(
-            select(Job).where(Job.kind == "baseline-simulate", Job.status.in_(("queued", "running")))
-        )
-    }
+    pending = {(p.get("asset"), p.get("sensor")) for p in pending_params(session=session, kind="baseline-simulate")}
     created = []
-    rows = session.execute(
-        select(Asset.name, Sensor.name)
-        .join(Sensor, Sensor.asset_id == Asset.id)
-        .where(Sensor.active_baseline_id.is_(None))
-        .order_by(Sensor.id)
-    ).all()
-    for asset_name, sensor_name in rows:
+    for asset_name, sensor_name in sensors_without_baseline(session=session):
         if (asset_name, sensor_name) in pending:
             continue
         job = submit_job(
@@ -122,12 +116,8 @@ def sweep_orphans(*, store: TraceStore, sessions: sessionmaker[Session], grace_s
     """Remove the store's files that no recording refers to and are older than ``grace_s``."""
 
     def referenced(digests: list[str]) -> set[str]:
-        found: set[str] = set()
         with sessions() as session:
-            for i in range(0, len(digests), 500):
-                chunk = digests[i : i + 500]
-                found.update(session.scalars(select(Recording.sha256).where(Recording.sha256.in_(chunk))))
-        return found
+            return referenced_digests(session=session, digests=digests)
 
     return store.sweep_orphans(referenced, grace_s=grace_s)
 
