@@ -81,9 +81,14 @@ from platformdirs import user_data_path
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "default_data_dir", "get_settings"]
+__all__ = ["LOGIN_CSRF_COOKIE", "SESSION_COOKIE", "Settings", "default_data_dir", "get_settings"]
 
 MIB = 1024 * 1024
+#: The web pages' signed session cookie: set by the sign-in page, read by the pages and by the
+#: body limit (a request carrying it may send an upload's size, as one with an API key may).
+SESSION_COOKIE = "iasmon_session"
+#: The sign-in form's double-submit CSRF cookie (the form has no session yet).
+LOGIN_CSRF_COOKIE = "iasmon_login_csrf"
 
 
 def default_data_dir() -> Path:

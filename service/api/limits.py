@@ -19,8 +19,7 @@ from typing import Any
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.config import Settings
-from service.ui.session import SESSION_COOKIE
+from service.config import SESSION_COOKIE, Settings
 
 __all__ = ["UPLOAD_PATH", "BodyLimit", "BodyTooLarge", "document_body_limit"]
 

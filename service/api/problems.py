@@ -1,7 +1,7 @@
 """One handler that turns every error into an RFC 9457 problem response.
 
-Body: ``{"type", "title", "status", "detail", "code", "field"}`` with media type
-``application/problem+json``. Sources: :class:`service.errors.ServiceError`, the
+Body: :class:`service.intake.problems.Problem` (``{"type", "title", "status", "detail", "code",
+"field"}``, ``application/problem+json``). Sources: :class:`service.errors.ServiceError`, the
 libraries' :class:`~diagnostics.errors.DiagnosticsError` and
 :class:`~simulator.errors.SimulatorError` (their ``code`` attribute is kept; bad
 input → 422, a size limit → 413), request validation, unknown routes and
@@ -18,88 +18,27 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from diagnostics.errors import DiagnosticsError
 from service.errors import ServiceError
+from service.intake.problems import PROBLEM_MEDIA_TYPE, PROBLEM_TITLES, Problem, library_status, problem_response
 from simulator.errors import SimulatorError
 
-__all__ = ["PROBLEM_MEDIA_TYPE", "Problem", "install_problem_handlers", "problem_responses"]
+__all__ = ["install_problem_handlers", "problem_responses"]
 
 log = logging.getLogger(__name__)
-
-PROBLEM_MEDIA_TYPE = "application/problem+json"
-
-_TITLES = {
-    400: "Bad request",
-    401: "Unauthorized",
-    403: "Forbidden",
-    404: "Not found",
-    405: "Method not allowed",
-    409: "Conflict",
-    410: "Gone",
-    413: "Payload too large",
-    415: "Unsupported media type",
-    422: "Invalid input",
-    429: "Too many requests",
-    500: "Internal server error",
-    503: "Service unavailable",
-    507: "Insufficient storage",
-}
-
-#: Library error codes that mean "too big" rather than "unprocessable".
-_SIZE_CODES = frozenset({"too-large", "file-too-large", "trace-too-large", "payload-too-large"})
-
-
-class Problem(BaseModel):
-    """An error response (RFC 9457 problem details)."""
-
-    type: str = Field(description="URI reference naming the problem kind")
-    title: str = Field(description="Short summary of the problem kind")
-    status: int = Field(description="HTTP status code")
-    detail: str = Field(description="What was wrong with this request")
-    code: str = Field(description="Machine-readable problem code")
-    field: str | None = Field(default=None, description="The request field at fault")
-
-
-def problem_response(
-    status: int,
-    code: str,
-    detail: str,
-    *,
-    field: str | None = None,
-    title: str | None = None,
-    headers: dict[str, str] | None = None,
-) -> JSONResponse:
-    """Build a problem response."""
-    body = Problem(
-        type=f"/problems/{code}",
-        title=title or _TITLES.get(status, "Error"),
-        status=status,
-        detail=detail,
-        code=code,
-        field=field,
-    )
-    return JSONResponse(
-        body.model_dump(), status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=headers
-    )
-
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` entries declaring a problem body for each status."""
     return {
         s: {
             "model": Problem,
-            "description": _TITLES.get(s, "Error"),
+            "description": PROBLEM_TITLES.get(s, "Error"),
             "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
         }
         for s in statuses
     }
-
-
-def _library_status(code: str) -> int:
-    return 413 if code in _SIZE_CODES else 422
 
 
 def _loc_field(loc: tuple[Any, ...] | list[Any]) -> str | None:
@@ -134,7 +73,7 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
     if isinstance(exc, DiagnosticsError | SimulatorError):
         code = str(getattr(exc, "code", "") or "invalid-input")
         return problem_response(
-            _library_status(code),
+            library_status(code),
             code,
             _scrub(request, str(exc) or exc.__class__.__name__),
             field=getattr(exc, "field", None),

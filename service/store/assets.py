@@ -16,6 +16,7 @@ __all__ = [
     "find_asset",
     "find_sensor",
     "list_assets",
+    "sensors_of",
     "sensors_without_baseline",
 ]
 
@@ -54,6 +55,11 @@ def asset_public(*, session: Session, asset: Asset) -> AssetPublic:
         created_at=asset.created_at,
         sensors=[SensorPublic.model_validate(s) for s in sensors],
     )
+
+
+def sensors_of(*, session: Session, asset_id: int) -> list[Sensor]:
+    """The asset's sensors, in the order they were added."""
+    return list(session.scalars(select(Sensor).where(Sensor.asset_id == asset_id).order_by(Sensor.id)))
 
 
 def sensors_without_baseline(*, session: Session) -> list[tuple[str, str]]:

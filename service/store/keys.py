@@ -28,6 +28,7 @@ __all__ = [
     "create_key",
     "ensure_admin_key",
     "hash_key",
+    "key_holds_role",
     "require_role",
     "revoke_key",
 ]
@@ -81,6 +82,12 @@ def authenticate(*, session: Session, secret: str | None) -> ApiKey:
     if key is None or key.revoked_at is not None:
         raise Unauthorized("unknown or revoked API key", field="X-API-Key")
     return key
+
+
+def key_holds_role(*, session: Session, key_id: int, role: str) -> bool:
+    """True if the key ``key_id`` exists, is not revoked and still has ``role`` (a signed-in session's check)."""
+    key = session.get(ApiKey, key_id)
+    return key is not None and key.revoked_at is None and key.role == role
 
 
 def require_role(key: ApiKey, role: Role) -> None:

@@ -28,6 +28,7 @@ __all__ = [
     "get_recording",
     "read_key",
     "read_options",
+    "recording_place",
     "recording_public",
     "referenced_digests",
     "trace_path",
@@ -64,15 +65,21 @@ def add_recording(*, session: Session, **values: Any) -> Recording:
     return rec
 
 
+def recording_place(*, session: Session, recording: Recording) -> tuple[Asset, Sensor]:
+    """The asset and the sensor a recording is of."""
+    asset = session.get(Asset, recording.asset_id)
+    sensor = session.get(Sensor, recording.sensor_id)
+    assert asset is not None and sensor is not None  # foreign keys
+    return asset, sensor
+
+
 def recording_public(*, session: Session, recording: Recording) -> RecordingPublic:
     """The public view of a recording with the diagnosis made at its upload.
 
     A re-analysis against another baseline (:mod:`service.jobs.reanalyse`) adds a
     judgement to the history but does not replace this one.
     """
-    asset = session.get(Asset, recording.asset_id)
-    sensor = session.get(Sensor, recording.sensor_id)
-    assert asset is not None and sensor is not None
+    asset, sensor = recording_place(session=session, recording=recording)
     diag = latest_upload_diagnosis(session, recording_id=recording.id)
     extraction = {k: v for k, v in recording.extraction.items() if k != "read_options"}
     return RecordingPublic(

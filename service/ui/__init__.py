@@ -1,11 +1,14 @@
 """The engineer's web view: sign-in, fleet, recording report, asset history, baselines.
 
-``pages`` holds the ``/ui`` routes, ``session`` the signed session cookie and the
+``pages`` holds the ``/ui`` routes, ``deps`` their dependencies (the app's state and
+``CurrentUser``, the signed-in person), ``session`` the signed session cookie and the
 CSRF tokens, ``render`` the Jinja2 templates and the self-contained report file;
 ``templates/`` and ``static/`` (the page script, styles and the vendored uPlot
 build, refreshed by ``scripts/vendor_uplot.sh``) are package data served by the
-service itself — no CDN, no Node at run time. It sits beside :mod:`service.api`
-(it reuses the upload path) above jobs, pipeline and store.
+service itself — no CDN, no Node at run time. It is a sibling of :mod:`service.api`
+and never imports it: uploads go through :mod:`service.intake`, errors of the page
+script's requests are the same RFC 9457 bodies (:mod:`service.intake.problems`).
+:mod:`service.app` mounts both.
 """
 
 from __future__ import annotations
@@ -19,8 +22,10 @@ __all__ = ["install_ui"]
 
 
 def install_ui(app: FastAPI) -> None:
-    """Add the ``/ui`` pages and their static files to ``app``."""
+    """Add the ``/ui`` pages, their static files and the sign-in redirect to ``app``."""
+    from service.ui.deps import install_sign_in
     from service.ui.pages import router
 
+    install_sign_in(app)
     app.include_router(router)
     app.mount("/ui/static", StaticFiles(directory=str(STATIC_DIR)), name="ui-static")

@@ -15,19 +15,19 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
-from sqlalchemy import select
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
-from service.config import Settings
+from service.config import LOGIN_CSRF_COOKIE, SESSION_COOKIE
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
 from service.intake.ingest import ingest, parse_form, upload_analyser
+from service.intake.problems import library_status, problem_for, problem_response
 from service.intake.upload import parse_upload
-from service.jobs.webhooks import Notifier, record_deliveries
+from service.jobs.webhooks import record_deliveries
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
-from service.store.assets import asset_public, find_asset, list_assets
+from service.store.assets import asset_public, find_asset, list_assets, sensors_of
 from service.store.baselines import baseline_summary, get_baseline
 from service.store.diagnoses import (
     latest_sensor_diagnosis,
@@ -37,20 +37,12 @@ from service.store.diagnoses import (
     rejudgements,
 )
 from service.store.keys import authenticate
-from service.store.models import ApiKey, Asset, Sensor
-from service.store.recordings import get_recording, read_options, trace_path
+from service.store.recordings import get_recording, read_options, recording_place, trace_path
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
+from service.ui.deps import CurrentUser, NotifierDep, ScriptUser, SessionsDep, SettingsDep, StoreDep, signed_in
 from service.ui.render import env, report_context
-from service.ui.session import (
-    LOGIN_CSRF_COOKIE,
-    SESSION_COOKIE,
-    UiSession,
-    csrf_ok,
-    new_csrf,
-    read_token,
-    sign_token,
-)
+from service.ui.session import UiSession, csrf_ok, new_csrf, sign_token
 
 __all__ = ["CSP", "router"]
 
@@ -64,38 +56,11 @@ _RANK = {"reader": 0, "writer": 1, "admin": 2}
 BASE_TREND_FEATURES = ("0.5x", "1x")
 
 
-def _settings(request: Request) -> Settings:
-    s: Settings = request.app.state.settings
-    return s
-
-
-def _sessions(request: Request) -> sessionmaker[Session]:
-    s: sessionmaker[Session] = request.app.state.sessions
-    return s
-
-
-def _store(request: Request) -> TraceStore:
-    s: TraceStore = request.app.state.store
-    return s
-
-
 def _html(template: str, status: int = 200, **context: Any) -> HTMLResponse:
     body = env().get_template(template).render(**context)
     return HTMLResponse(body, status_code=status, headers={"Content-Security-Policy": CSP,
                                                            "X-Content-Type-Options": "nosniff",
                                                            "Cache-Control": "no-store"})
-
-
-def _current(request: Request) -> UiSession | None:
-    """The signed-in session, if the cookie is valid and its key is still active."""
-    s = read_token(_settings(request).session_secret, request.cookies.get(SESSION_COOKIE))
-    if s is None:
-        return None
-    with _sessions(request)() as db:
-        key = db.get(ApiKey, s.key_id)
-        if key is None or key.revoked_at is not None or key.role != s.role:
-            return None
-    return s
 
 
 def _error(user: UiSession | None, exc: ServiceError) -> HTMLResponse:
@@ -107,36 +72,33 @@ def _need(user: UiSession, role: str) -> None:
         raise Forbidden(f"this needs the {role} role; you are signed in as {user.role}")
 
 
-def _login_redirect() -> RedirectResponse:
-    return RedirectResponse("/ui/login", status_code=303)
-
-
 # --- sign-in -------------------------------------------------------------------------------------------
 
 
 @router.get("/login", response_class=HTMLResponse)
-def login_form(request: Request) -> HTMLResponse:
+def login_form(request: Request, settings: SettingsDep) -> HTMLResponse:
     """The sign-in form (sets the double-submit CSRF cookie of the form)."""
     token = new_csrf()
     resp = _html("login.html", user=None, csrf=token, error=None)
     resp.set_cookie(LOGIN_CSRF_COOKIE, token, max_age=3600, httponly=True, samesite="strict", path="/ui",
-                    secure=_settings(request).environment == "production")
+                    secure=settings.environment == "production")
     return resp
 
 
 @router.post("/login")
 def login(
     request: Request,
+    settings: SettingsDep,
+    sessions: SessionsDep,
     api_key: Annotated[str, Form(max_length=200)] = "",
     csrf_token: Annotated[str, Form(max_length=200)] = "",
 ) -> Response:
     """Check the key and the form's CSRF token; 303 to ``/ui/`` with the session cookie."""
-    settings = _settings(request)
     if not csrf_ok(request.cookies.get(LOGIN_CSRF_COOKIE), csrf_token):
         return _html("error.html", status=403, user=None, title="Forbidden",
                      detail="the sign-in form's CSRF token is missing or wrong; reload the sign-in page")
     try:
-        with _sessions(request)() as db:
+        with sessions() as db:
             key = authenticate(session=db, secret=api_key.strip())
             key_id, role = key.id, key.role
     except Unauthorized:
@@ -158,7 +120,7 @@ def login(
 @router.post("/logout")
 def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = "") -> Response:
     """End the session (CSRF-checked); 303 to the sign-in page."""
-    user = _current(request)
+    user = signed_in(request)
     if user is not None and not csrf_ok(user.csrf, csrf_token):
         return _error(user, Forbidden("the form's CSRF token is missing or wrong"))
     resp = RedirectResponse("/ui/login", status_code=303)
@@ -170,16 +132,13 @@ def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = 
 
 
 @router.get("/", response_class=HTMLResponse)
-def fleet(request: Request) -> Response:
+def fleet(user: CurrentUser, sessions: SessionsDep) -> Response:
     """Every asset, its sensors, active baseline, latest verdict per sensor, active alarms."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
-    with _sessions(request)() as db:
+    with sessions() as db:
         assets = []
         for a in list_assets(session=db):
             sensors = []
-            for s in db.scalars(select(Sensor).where(Sensor.asset_id == a.id).order_by(Sensor.id)):
+            for s in sensors_of(session=db, asset_id=a.id):
                 d = latest_sensor_diagnosis(db, sensor_id=s.id)
                 sensors.append({"name": s.name, "preset": s.preset, "location": s.location,
                                 "baseline_id": s.active_baseline_id,
@@ -193,28 +152,26 @@ def fleet(request: Request) -> Response:
 
 @router.post("/alarms/{alarm_id}/acknowledge")
 def acknowledge(
-    request: Request,
+    user: CurrentUser,
+    settings: SettingsDep,
+    sessions: SessionsDep,
+    notifier: NotifierDep,
     alarm_id: Annotated[int, Path(ge=1, le=2**31 - 1)],
     csrf_token: Annotated[str, Form(max_length=200)] = "",
     note: Annotated[str, Form(max_length=2000)] = "",
     back: Annotated[str, Form(max_length=200)] = "/ui/",
 ) -> Response:
     """Acknowledge an alarm from the fleet or asset page (writer, CSRF-checked)."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
     try:
         if not csrf_ok(user.csrf, csrf_token):
             raise Forbidden("the form's CSRF token is missing or wrong")
         _need(user, "writer")
-        settings = _settings(request)
-        with _sessions(request).begin() as db:
+        with sessions.begin() as db:
             _, event = acknowledge_alarm(session=db, alarm_id=alarm_id, key_id=user.key_id,
                                          note=note.replace("\x00", ""))
             deliveries = record_deliveries(session=db, events=[event], urls=settings.webhook_url_list)
     except ServiceError as exc:
         return _error(user, exc)
-    notifier: Notifier = request.app.state.notifier
     notifier.dispatch(deliveries)
     target = back if back.startswith("/ui/") and "//" not in back else "/ui/"
     return RedirectResponse(target, status_code=303)
@@ -226,9 +183,7 @@ def acknowledge(
 def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[str, Any]:
     """The report context of a stored recording (figures recomputed from its raw trace)."""
     rec = get_recording(session=db, recording_id=recording_id)
-    asset = db.get(Asset, rec.asset_id)
-    sensor = db.get(Sensor, rec.sensor_id)
-    assert asset is not None and sensor is not None
+    asset, sensor = recording_place(session=db, recording=rec)
     diag = latest_upload_diagnosis(db, recording_id=rec.id)
     findings = list(diag.findings) if diag is not None else []
     detail = dict(diag.detail) if diag is not None else {}
@@ -261,29 +216,25 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)
-def recording_page(request: Request, recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
+def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep,
+                   recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
     """The diagnosis report of one recording."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
     try:
-        with _sessions(request)() as db:
-            report = recording_report(db, _store(request), recording_id)
+        with sessions() as db:
+            report = recording_report(db, store, recording_id)
     except ServiceError as exc:
         return _error(user, exc)
     return _html("recording.html", user=user, report=report)
 
 
 @router.get("/recordings/{recording_id}/trace")
-def recording_trace(request: Request, recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
+def recording_trace(user: CurrentUser, sessions: SessionsDep, store: StoreDep,
+                    recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
     """Download the raw trace as uploaded."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
     try:
-        with _sessions(request)() as db:
+        with sessions() as db:
             rec = get_recording(session=db, recording_id=recording_id)
-            path = trace_path(store=_store(request), recording=rec)
+            path = trace_path(store=store, recording=rec)
             ext = f".{rec.format}" if rec.format else ""
     except ServiceError as exc:
         return _error(user, exc)
@@ -306,21 +257,19 @@ def _day(value: str | None, name: str) -> dt.datetime | None:
 
 @router.get("/assets/{asset}", response_class=HTMLResponse)
 def asset_page(
-    request: Request,
+    user: CurrentUser,
+    sessions: SessionsDep,
     asset: Annotated[str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
     sensor: Annotated[str | None, Query(max_length=100)] = None,
     since: Annotated[str | None, Query(max_length=40)] = None,
     until: Annotated[str | None, Query(max_length=40)] = None,
 ) -> Response:
     """Verdict timeline, trends of 0.5x, 1x and the crack features against their bands, upload form."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
     try:
         t0, t1 = _day(since, "since"), _day(until, "until")
         if t1 is not None and until and len(until) == 10:
             t1 = t1 + dt.timedelta(days=1)  # the whole last day
-        with _sessions(request)() as db:
+        with sessions() as db:
             a = find_asset(session=db, name=asset, field=None)
             pub = asset_public(session=db, asset=a)
             names = [s.name for s in pub.sensors]
@@ -359,13 +308,17 @@ def asset_page(
 @router.post("/assets/{asset}/recordings")
 async def upload(
     request: Request,
+    user: ScriptUser,
+    settings: SettingsDep,
+    sessions: SessionsDep,
+    store: StoreDep,
+    notifier: NotifierDep,
     asset: Annotated[str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
 ) -> Response:
-    """Upload from the browser (writer; CSRF token in ``X-CSRF-Token``): JSON ``{id, url}`` of the report."""
-    user = _current(request)
-    if user is None:
-        return JSONResponse({"detail": "sign in first"}, status_code=401)
-    settings, store = _settings(request), _store(request)
+    """Upload from the browser (writer; CSRF token in ``X-CSRF-Token``): JSON ``{id, url}`` of the report.
+
+    Errors answer with the API's RFC 9457 problem bodies.
+    """
     try:
         if not csrf_ok(user.csrf, request.headers.get("x-csrf-token")):
             raise Forbidden("the upload's CSRF token is missing or wrong")
@@ -384,18 +337,17 @@ async def upload(
                 form_data.file.discard()
             raise
         done = await run_in_threadpool(
-            ingest, sessions=_sessions(request), store=store, pending=form_data.file, form=form,
+            ingest, sessions=sessions, store=store, pending=form_data.file, form=form,
             filename=form_data.filename,
             analyser=upload_analyser(settings),
             alarm_clear_after=settings.alarm_clear_after, webhook_urls=tuple(settings.webhook_url_list))
     except ServiceError as exc:
-        return JSONResponse({"detail": exc.detail, "code": exc.code, "field": exc.field}, status_code=exc.status)
-    except Exception as exc:  # library domain errors (unreadable trace…) answer 422 as in the API
+        return problem_for(exc)
+    except Exception as exc:  # library domain errors (unreadable trace…) answer as in the API
         code = getattr(exc, "code", None)
         if code is None:
             raise
-        return JSONResponse({"detail": str(exc), "code": code, "field": "file"}, status_code=422)
-    notifier: Notifier = request.app.state.notifier
+        return problem_response(library_status(str(code)), str(code), str(exc), field="file")
     notifier.dispatch(done.deliveries)
     rid = done.recording.id
     return JSONResponse({"id": rid, "url": f"/ui/recordings/{rid}", "created": done.created},
@@ -415,13 +367,11 @@ def _feature_order(name: str) -> tuple[int, float, str]:
 
 
 @router.get("/baselines/{baseline_id}", response_class=HTMLResponse)
-def baseline_page(request: Request, baseline_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
+def baseline_page(user: CurrentUser, sessions: SessionsDep,
+                  baseline_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
     """Each feature's band against crank speed, with the grid points."""
-    user = _current(request)
-    if user is None:
-        return _login_redirect()
     try:
-        with _sessions(request)() as db:
+        with sessions() as db:
             row = get_baseline(session=db, baseline_id=baseline_id)
             summary = baseline_summary(session=db, row=row)
             data = dict(row.data)

@@ -19,10 +19,7 @@ import secrets
 import time
 from dataclasses import dataclass
 
-__all__ = ["LOGIN_CSRF_COOKIE", "SESSION_COOKIE", "UiSession", "csrf_ok", "new_csrf", "read_token", "sign_token"]
-
-SESSION_COOKIE = "iasmon_session"
-LOGIN_CSRF_COOKIE = "iasmon_login_csrf"
+__all__ = ["UiSession", "csrf_ok", "new_csrf", "read_token", "sign_token"]
 
 
 @dataclass(frozen=True)

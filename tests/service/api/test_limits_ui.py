@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from service.api.limits import BodyLimit
-from service.config import Settings
-from service.ui.session import SESSION_COOKIE
+from service.config import SESSION_COOKIE, Settings
 
 SETTINGS = Settings(max_upload_bytes=64 << 20, max_json_bytes=1 << 20, max_anonymous_bytes=8 << 10)
 LIMIT = BodyLimit(app=None, settings=SETTINGS)  # type: ignore[arg-type]

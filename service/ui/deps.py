@@ -1,0 +1,109 @@
+"""Dependencies of the web pages: the app's state and the signed-in person.
+
+``CurrentUser`` is the person signed in with a valid session cookie whose key is
+still active; a page reached without one answers with a redirect to the sign-in
+page (:func:`install_sign_in`), a script's request (the upload) with a 401
+problem body. ``SettingsDep``, ``SessionsDep``, ``StoreDep`` and ``NotifierDep``
+are the app's settings, session factory, trace store and webhook notifier.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.responses import RedirectResponse, Response
+from sqlalchemy.orm import Session, sessionmaker
+
+from service.config import SESSION_COOKIE, Settings
+from service.errors import Unauthorized
+from service.jobs.webhooks import Notifier
+from service.store.keys import key_holds_role
+from service.store.traces import TraceStore
+from service.ui.session import UiSession, read_token
+
+__all__ = [
+    "CurrentUser",
+    "NotifierDep",
+    "ScriptUser",
+    "SessionsDep",
+    "SettingsDep",
+    "SignInRequired",
+    "StoreDep",
+    "install_sign_in",
+    "signed_in",
+]
+
+
+class SignInRequired(Exception):
+    """A page was asked for without a valid session: the answer is the sign-in page."""
+
+
+def get_settings(request: Request) -> Settings:
+    """The app's settings."""
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_sessions(request: Request) -> sessionmaker[Session]:
+    """The app's session factory."""
+    sessions: sessionmaker[Session] = request.app.state.sessions
+    return sessions
+
+
+def get_store(request: Request) -> TraceStore:
+    """The trace store."""
+    store: TraceStore = request.app.state.store
+    return store
+
+
+def get_notifier(request: Request) -> Notifier:
+    """The webhook notifier of the app."""
+    notifier: Notifier = request.app.state.notifier
+    return notifier
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
+StoreDep = Annotated[TraceStore, Depends(get_store)]
+NotifierDep = Annotated[Notifier, Depends(get_notifier)]
+
+
+def signed_in(request: Request) -> UiSession | None:
+    """The signed-in session, if the cookie is valid and its key is still active with the same role."""
+    s = read_token(get_settings(request).session_secret, request.cookies.get(SESSION_COOKIE))
+    if s is None:
+        return None
+    with get_sessions(request)() as db:
+        if not key_holds_role(session=db, key_id=s.key_id, role=s.role):
+            return None
+    return s
+
+
+def current_user(request: Request) -> UiSession:
+    """The signed-in person of a page; :class:`SignInRequired` without one."""
+    user = signed_in(request)
+    if user is None:
+        raise SignInRequired
+    return user
+
+
+def script_user(request: Request) -> UiSession:
+    """The signed-in person of a page script's request; 401 (a problem body) without one."""
+    user = signed_in(request)
+    if user is None:
+        raise Unauthorized("sign in first")
+    return user
+
+
+CurrentUser = Annotated[UiSession, Depends(current_user)]
+ScriptUser = Annotated[UiSession, Depends(script_user)]
+
+
+async def _to_sign_in(request: Request, exc: Exception) -> Response:
+    return RedirectResponse("/ui/login", status_code=303)
+
+
+def install_sign_in(app: FastAPI) -> None:
+    """Answer a page asked for without a session with a redirect to the sign-in page."""
+    app.add_exception_handler(SignInRequired, _to_sign_in)
