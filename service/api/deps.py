@@ -19,8 +19,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from service.config import Settings
 from service.jobs.queue import JobQueue
 from service.jobs.webhooks import Notifier
-from service.store.keys import Role, authenticate, require_role
-from service.store.models import ApiKey
+from service.store.keys import Caller, Role, authenticate, caller_of, require_role
 from service.store.traces import TraceStore
 
 __all__ = [
@@ -87,22 +86,22 @@ StoreDep = Annotated[TraceStore, Depends(get_store)]
 JobsDep = Annotated[JobQueue, Depends(get_jobs)]
 
 
-def _key_guard(role: Role) -> Callable[..., ApiKey]:
+def _key_guard(role: Role) -> Callable[..., Caller]:
     def guard(
         sessions: SessionsDep,
         secret: Annotated[str | None, Security(api_key_header)] = None,
-    ) -> ApiKey:
+    ) -> Caller:
         with sessions() as session:
             key = authenticate(session=session, secret=secret)
-            session.expunge(key)
-        require_role(key, role)
-        return key
+            caller = caller_of(key)
+        require_role(caller, role)
+        return caller
 
     guard.__name__ = f"require_{role}_key"
     return guard
 
 
-ReaderKeyDep = Annotated[ApiKey, Depends(_key_guard("reader"))]
+ReaderKeyDep = Annotated[Caller, Depends(_key_guard("reader"))]
 ApiKeyDep = ReaderKeyDep
-WriterKeyDep = Annotated[ApiKey, Depends(_key_guard("writer"))]
-AdminKeyDep = Annotated[ApiKey, Depends(_key_guard("admin"))]
+WriterKeyDep = Annotated[Caller, Depends(_key_guard("writer"))]
+AdminKeyDep = Annotated[Caller, Depends(_key_guard("admin"))]

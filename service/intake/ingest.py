@@ -34,7 +34,6 @@ from sqlalchemy.orm import Session, sessionmaker
 from diagnostics.errors import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
-from service.jobs.webhooks import record_deliveries
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
@@ -45,6 +44,7 @@ from service.store.models import Recording, utcnow
 from service.store.recordings import add_recording, find_by_hash, get_recording, read_key, recording_public
 from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
+from service.store.webhooks import record_deliveries
 
 __all__ = ["Analyser", "Ingested", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
 

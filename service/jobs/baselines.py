@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
+import datetime as dt
 from typing import Any
-
-from sqlalchemy import select, update
 
 from service.errors import InvalidInput
 from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
-from service.store.assets import find_asset, find_sensor
-from service.store.baselines import activation_refusal, store_baseline
-from service.store.models import Asset, Recording, Sensor, utcnow
-from service.store.recordings import read_options
+from service.store.assets import find_asset, find_sensor, sensor_with_asset
+from service.store.baselines import activation_refusal, set_active_baseline, store_baseline
+from service.store.recordings import read_options, recordings_by_id
 
 __all__ = ["from_recordings_job", "simulate_job", "store_job_baseline"]
 
@@ -60,7 +58,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
         "operating_point": operating.to_dict(),
         "asset_params": asset_params,
         "job_id": ctx.job_id,
-        "created_at": utcnow().isoformat(),
+        "created_at": dt.datetime.now(dt.UTC).isoformat(),
         "library": data.get("provenance"),
     }
     return store_job_baseline(ctx, sensor_id, "simulation", data, provenance)
@@ -74,23 +72,20 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
     """
     ids = [int(i) for i in ctx.params["recording_ids"]]
     with ctx.sessions() as session:
-        recs = list(session.scalars(select(Recording).where(Recording.id.in_(ids))))
+        recs = recordings_by_id(session=session, recording_ids=ids)
         if len(recs) != len(set(ids)):
             raise InvalidInput("some recordings do not exist", field="recording_ids")
         sensor_ids = {r.sensor_id for r in recs}
         if len(sensor_ids) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
-        sensor = session.get(Sensor, sensor_ids.pop())
-        assert sensor is not None
-        asset = session.get(Asset, sensor.asset_id)
-        assert asset is not None
+        sensor, asset = sensor_with_asset(session=session, sensor_id=sensor_ids.pop())
         spec, sensor_id, asset_name, sensor_name = (
             analysis.sensor_spec(sensor, asset),
             sensor.id,
             asset.name,
             sensor.name,
         )
-        traces = [_trace_file(r, ctx) for r in recs]
+        traces = [_trace_file(r.id, r.sha256, read_options(r), ctx) for r in recs]
     data = analysis.baseline_from_recordings(
         traces, spec=spec, asset=asset_name, sensor=sensor_name, progress=ctx.progress
     )
@@ -100,15 +95,14 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         "sensor": sensor_name,
         "recording_ids": sorted(ids),
         "job_id": ctx.job_id,
-        "created_at": utcnow().isoformat(),
+        "created_at": dt.datetime.now(dt.UTC).isoformat(),
     }
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance)
 
 
-def _trace_file(recording: Recording, ctx: JobContext) -> analysis.TraceFile:
-    """Where a recording's trace is and how it was read at upload."""
-    opts = read_options(recording)
-    return analysis.TraceFile(path=str(ctx.store.path_for(recording.sha256)), recording_id=recording.id,
+def _trace_file(recording_id: int, sha256: str, opts: dict[str, Any], ctx: JobContext) -> analysis.TraceFile:
+    """Where a recording's trace is and how it was read at upload (``opts``: its read options)."""
+    return analysis.TraceFile(path=str(ctx.store.path_for(sha256)), recording_id=recording_id,
                               filename=opts.get("filename"), sample_rate_hz=opts.get("sample_rate_hz"),
                               channel=opts.get("channel"), format=opts.get("format"), scale_v=opts.get("scale_v"),
                               cycle_reference_s=opts.get("cycle_reference_s"))
@@ -134,17 +128,14 @@ def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[
         The worker no longer holds the job: nothing is stored.
     """
     with ctx.fenced() as session:
-        sensor_row = session.get(Sensor, sensor_id)
-        assert sensor_row is not None
+        sensor_row, _ = sensor_with_asset(session=session, sensor_id=sensor_id)
         row = store_baseline(session=session, sensor=sensor_row, source=source, data=data,
                              provenance=provenance, job_id=ctx.job_id, activate=False)
         result: dict[str, Any] = {"baseline_id": row.id, "activated": False}
         if ctx.params.get("activate"):
             reason = None if ctx.params.get("force") else activation_refusal(session=session, row=row)
             if reason is None:
-                session.execute(
-                    update(Sensor).where(Sensor.id == sensor_id).values(active_baseline_id=row.id)
-                )
+                set_active_baseline(session=session, sensor_id=sensor_id, baseline_id=row.id)
                 result["activated"] = True
             else:
                 result["activation_refused"] = reason

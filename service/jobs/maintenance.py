@@ -6,10 +6,8 @@ import hashlib
 import os
 from typing import Any
 
-from sqlalchemy import select
-
 from service.jobs.context import JobContext
-from service.store.models import Recording
+from service.store.recordings import stored_digests
 
 __all__ = ["audit_store", "file_sha256"]
 
@@ -38,7 +36,7 @@ def audit_store(ctx: JobContext) -> dict[str, Any]:
         its name), ``orphans`` (files in the store no recording refers to).
     """
     with ctx.sessions() as session:
-        digests = sorted(set(session.scalars(select(Recording.sha256))))
+        digests = stored_digests(session=session)
     missing: list[str] = []
     corrupt: list[str] = []
     for i, digest in enumerate(digests):

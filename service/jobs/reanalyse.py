@@ -45,7 +45,6 @@ import logging
 from collections import Counter
 from typing import Any
 
-from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -55,10 +54,12 @@ from service.jobs.context import JobContext
 from service.jobs.runner import register_kind, submit_job
 from service.pipeline import analysis
 from service.store.assets import find_asset
+from service.store.baselines import baseline_place
 from service.store.catalog import RecordingFilter, matching_recording_ids
 from service.store.diagnoses import add_diagnoses, diagnosis_values, judged_recordings
-from service.store.models import Asset, Baseline, Job, Recording, Sensor, utcnow
-from service.store.recordings import read_options
+from service.store.jobs import add_held_job, jobs_by_id, lock_job, lock_running_job, update_running_job
+from service.store.models import Job  # the rows' type only: every query is in service.store
+from service.store.recordings import existing_recording_ids, read_options, recordings_by_id
 
 __all__ = [
     "CHUNK_KIND",
@@ -124,12 +125,10 @@ def submit_reanalysis(
         raise ValueError("chunk_size must be at least 1")
     if filters.since and filters.until and filters.since >= filters.until:
         raise InvalidInput("since must be earlier than until", field="since")
-    baseline = session.get(Baseline, baseline_id)
-    if baseline is None:
+    found = baseline_place(session=session, baseline_id=baseline_id)
+    if found is None:
         raise NotFound(f"no baseline with id {baseline_id}", field="baseline_id")
-    sensor = session.get(Sensor, baseline.sensor_id)
-    asset = session.get(Asset, baseline.asset_id)
-    assert sensor is not None and asset is not None  # foreign keys
+    _, sensor, asset = found
     if filters.asset is not None and find_asset(session=session, name=filters.asset).id != asset.id:
         raise InvalidInput(
             f"baseline {baseline_id} is of asset {asset.name!r}, not {filters.asset!r}: "
@@ -155,7 +154,6 @@ def submit_reanalysis(
             + ": nothing to re-analyse",
             code="empty-selection",
         )
-    now = utcnow()
     params: dict[str, Any] = {
         "baseline_id": baseline_id,
         "asset": asset.name,
@@ -167,10 +165,7 @@ def submit_reanalysis(
     }
     chunks = [ids[i:i + chunk_size] for i in range(0, len(ids), chunk_size)]
     # Not submitted: the parent is no work for a worker, only the view of its chunks.
-    parent = Job(kind=PARENT_KIND, status="running", progress=0.0, params=params, created_at=now,
-                 started_at=now, lease_owner=PARENT_OWNER, lease_expires_at=now + PARENT_LEASE)
-    session.add(parent)
-    session.flush()
+    parent = add_held_job(session=session, kind=PARENT_KIND, params=params, owner=PARENT_OWNER, lease=PARENT_LEASE)
     children = [
         # The queue limit is checked once, for the whole re-analysis (a refusal rolls all back).
         submit_job(session=session, kind=CHUNK_KIND,
@@ -237,7 +232,7 @@ def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, d
         "verdicts": dict(sorted(verdicts.items())),
         "errors": errors[:MAX_ERRORS],
     }
-    values.update(status="failed" if failed else "succeeded", result=result, finished_at=utcnow(),
+    values.update(status="failed" if failed else "succeeded", result=result, finished_at=dt.datetime.now(dt.UTC),
                   progress=1.0, lease_expires_at=None)
     if failed:
         values["error"] = (f"{len(failed)} of {len(children)} chunks failed (the other chunks' "
@@ -248,16 +243,13 @@ def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, d
 def _write_aggregate(session: Session, parent_id: int,
                      override: dict[int, tuple[str, dict[str, Any] | None]]) -> bool:
     """Lock the parent row (if it still runs) and write its aggregate; False if it has finished."""
-    parent = session.scalars(
-        select(Job).where(Job.id == parent_id, Job.kind == PARENT_KIND, Job.status == "running")
-        .with_for_update()
-    ).one_or_none()
+    parent = lock_running_job(session=session, job_id=parent_id, kind=PARENT_KIND)
     if parent is None:
         return False
     child_ids = [int(i) for i in parent.params.get("children") or ()]
-    children = list(session.scalars(select(Job).where(Job.id.in_(child_ids)).order_by(Job.id)))
+    children = jobs_by_id(session=session, job_ids=child_ids)
     values = aggregate(parent, children, override)
-    session.execute(update(Job).where(Job.id == parent_id, Job.status == "running").values(**values))
+    update_running_job(session=session, job_id=parent_id, values=values)
     return True
 
 
@@ -303,18 +295,16 @@ def reanalyse_chunk_job(ctx: JobContext) -> dict[str, Any]:
     parent_id, baseline_id = int(p["parent_id"]), int(p["baseline_id"])
     ids = [int(i) for i in p["recording_ids"]]
     with ctx.sessions() as session:
-        baseline = session.get(Baseline, baseline_id)
-        if baseline is None:
+        place = baseline_place(session=session, baseline_id=baseline_id)
+        if place is None:
             raise InvalidInput(f"baseline {baseline_id} no longer exists", field="baseline_id")
-        sensor = session.get(Sensor, baseline.sensor_id)
-        asset = session.get(Asset, baseline.asset_id)
-        assert sensor is not None and asset is not None
+        baseline, sensor, asset = place
         spec, data, sensor_id, asset_id = analysis.sensor_spec(sensor, asset), baseline.data, sensor.id, asset.id
         judged = judged_recordings(session, baseline_id=baseline_id, recording_ids=ids)
         recs = [
             {"id": r.id, "sha256": r.sha256, "recorded_at": r.recorded_at, "options": read_options(r),
              "sensor_id": r.sensor_id}
-            for r in session.scalars(select(Recording).where(Recording.id.in_(ids)).order_by(Recording.id))
+            for r in recordings_by_id(session=session, recording_ids=ids)
         ]
     errors: list[dict[str, Any]] = []
     found = {r["id"] for r in recs}
@@ -347,13 +337,13 @@ def _store(ctx: JobContext, parent_id: int, baseline_id: int, asset_id: int, sen
            analysed: list[tuple[dict[str, Any], analysis.AnalysisResult]],
            errors: list[dict[str, Any]]) -> dict[str, Any]:
     """Write the chunk's diagnoses, its result and the parent's aggregate in one fenced commit."""
-    now = utcnow()
+    now = dt.datetime.now(dt.UTC)
     with ctx.fenced() as session:
         # The parent row first: the diagnoses inserted below reference it (PostgreSQL takes a key-share
         # lock on it per insert), so two chunks that inserted before asking for it would deadlock.
-        session.execute(select(Job.id).where(Job.id == parent_id).with_for_update())
+        lock_job(session=session, job_id=parent_id)
         judged = judged_recordings(session, baseline_id=baseline_id, recording_ids=ids)
-        alive = set(session.scalars(select(Recording.id).where(Recording.id.in_(ids))))
+        alive = existing_recording_ids(session=session, recording_ids=ids)
         rows = []
         gone = []
         for rec, res in analysed:

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import logging
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from service.pipeline import reference
+from service.store.assets import sensors_without_active_baseline
 from service.store.baselines import store_baseline
-from service.store.models import Asset, Sensor
 
 __all__ = ["install_reference_baselines"]
 
@@ -35,13 +34,7 @@ def install_reference_baselines(*, session: Session) -> list[int]:
         Ids of the baselines installed.
     """
     installed: list[int] = []
-    rows = session.execute(
-        select(Sensor)
-        .join(Asset, Asset.id == Sensor.asset_id)
-        .where(Asset.name == reference.REFERENCE_ASSET, Sensor.active_baseline_id.is_(None))
-        .order_by(Sensor.id)
-    ).scalars()
-    for sensor in list(rows):
+    for sensor in sensors_without_active_baseline(session=session, asset=reference.REFERENCE_ASSET):
         if sensor.name != sensor.preset or sensor.preset not in reference.REFERENCE_SENSORS:
             continue
         shipped = reference.load_shipped(sensor.preset)

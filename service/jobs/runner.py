@@ -56,7 +56,7 @@ from service.store.jobs import (
     renew_lease,
     write_progress,
 )
-from service.store.models import Job
+from service.store.models import Job  # the rows' type only: every query is in service.store
 from service.store.traces import TraceStore
 from simulator.errors import SimulatorError
 

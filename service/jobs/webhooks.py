@@ -1,6 +1,6 @@
 """Webhook notifications of alarm events: signed JSON POSTs, retried with backoff, recorded.
 
-:func:`record_deliveries` adds one ``webhook_deliveries`` row (``pending``) per
+:func:`service.store.webhooks.record_deliveries` adds one ``webhook_deliveries`` row (``pending``) per
 event and URL inside the transaction that caused the event, so a notification is
 never lost by a crash between the commit and the send. :class:`Notifier` sends
 them from one background thread: ``POST`` of the row's JSON payload with
@@ -19,7 +19,6 @@ connection, time-out) is retried after 0.5, 1, 2, … s (doubling) up to
 
 from __future__ import annotations
 
-import datetime as dt
 import hashlib
 import hmac
 import json
@@ -29,25 +28,18 @@ import threading
 import urllib.error
 import urllib.request
 from collections.abc import Sequence
-from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.store.alarms import AlarmEvent, alarm_public
-from service.store.models import Alarm, WebhookDelivery, utcnow
+from service.store.webhooks import pending_delivery, record_attempt
 
-__all__ = ["MAX_ATTEMPTS", "RESEND_AFTER_S", "Notifier", "record_deliveries", "sign", "stale_deliveries"]
+__all__ = ["MAX_ATTEMPTS", "Notifier", "sign"]
 
 log = logging.getLogger(__name__)
 
 MAX_ATTEMPTS = 5
 FIRST_BACKOFF_S = 0.5
 TIMEOUT_S = 5.0
-#: A delivery still ``pending`` this long after it was recorded, s, was left by a process that
-#: died before sending it (a live one ends its attempts within ~35 s): the job workers' sweep
-#: sends it (at least once: receivers drop duplicates by ``X-Iasmon-Delivery``).
-RESEND_AFTER_S = 120.0
 
 
 def sign(secret: str, body: bytes) -> str:
@@ -59,36 +51,6 @@ def sign(secret: str, body: bytes) -> str:
     'sha256='
     """
     return "sha256=" + hmac.new(secret.encode(), body, hashlib.sha256).hexdigest()
-
-
-def record_deliveries(*, session: Session, events: Sequence[AlarmEvent], urls: Sequence[str]) -> list[int]:
-    """Add a pending delivery per event and URL (inside the caller's transaction); their ids."""
-    ids: list[int] = []
-    if not urls:
-        return ids
-    for ev in events:
-        alarm = session.get(Alarm, ev.alarm_id)
-        assert alarm is not None
-        session.flush()
-        payload = {"event": ev.event, "alarm": alarm_public(session=session, alarm=alarm).model_dump(mode="json")}
-        for url in urls:
-            row = WebhookDelivery(alarm_id=alarm.id, event=ev.event, url=url, payload=payload, status="pending",
-                                  attempts=0, created_at=utcnow())
-            session.add(row)
-            session.flush()
-            ids.append(row.id)
-    return ids
-
-
-def stale_deliveries(*, session: Session, older_than_s: float = RESEND_AFTER_S, limit: int = 500) -> list[int]:
-    """Ids of the deliveries still ``pending`` ``older_than_s`` after they were recorded (oldest first)."""
-    cutoff = utcnow() - dt.timedelta(seconds=older_than_s)
-    return list(session.scalars(
-        select(WebhookDelivery.id)
-        .where(WebhookDelivery.status == "pending", WebhookDelivery.created_at < cutoff)
-        .order_by(WebhookDelivery.id)
-        .limit(limit)
-    ))
 
 
 class Notifier:
@@ -154,10 +116,10 @@ class Notifier:
 
     def _deliver(self, delivery_id: int) -> None:
         with self._sessions() as session:
-            row = session.get(WebhookDelivery, delivery_id)
-            if row is None or row.status != "pending":
-                return
-            url, payload, event = row.url, row.payload, row.event
+            pending = pending_delivery(session=session, delivery_id=delivery_id)
+        if pending is None:
+            return
+        url, payload, event = pending
         body = json.dumps(payload, separators=(",", ":"), sort_keys=True).encode()
         headers = {"Content-Type": "application/json", "User-Agent": "iasmon-webhook",
                    "X-Iasmon-Event": event, "X-Iasmon-Delivery": str(delivery_id),
@@ -175,15 +137,8 @@ class Notifier:
 
     def _record(self, delivery_id: int, attempt: int, code: int | None, error: str | None, ok: bool,
                 *, final: bool) -> None:
-        values: dict[str, Any] = {"attempts": attempt, "last_status_code": code, "last_error": error}
-        if ok:
-            values.update(status="delivered", delivered_at=utcnow())
-        elif final:
-            values["status"] = "failed"
         with self._sessions.begin() as session:
-            row = session.get(WebhookDelivery, delivery_id)
-            if row is not None:
-                for k, v in values.items():
-                    setattr(row, k, v)
+            record_attempt(session=session, delivery_id=delivery_id, attempt=attempt, code=code, error=error,
+                           ok=ok, final=final)
         if final and not ok:
             log.warning("webhook delivery %d failed after %d attempts: %s", delivery_id, attempt, error)

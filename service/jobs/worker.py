@@ -14,7 +14,7 @@ The same class runs embedded in ``iasmon serve`` (``IASMON_EMBEDDED_WORKER``) an
 (their worker was killed: stalled jobs are **failed**, never retried, see
 ``docs/deployment.md``), enqueues again ``queued`` jobs that have no message, and sends
 the webhook deliveries a dead process left ``pending``
-(:data:`~service.jobs.webhooks.RESEND_AFTER_S`).
+(:data:`~service.store.webhooks.RESEND_AFTER_S`).
 
 A worker that stops (SIGTERM, SIGINT, the service shutting down) terminates its job
 processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
@@ -38,8 +38,9 @@ from sqlalchemy.orm import Session, sessionmaker
 from service.config import Settings
 from service.jobs.queue import JobQueue
 from service.jobs.runner import EXIT_ORPHANED, JOB_KINDS, SHUTDOWN, owner_id, worker_main
-from service.jobs.webhooks import RESEND_AFTER_S, Notifier, stale_deliveries
+from service.jobs.webhooks import Notifier
 from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_ids
+from service.store.webhooks import RESEND_AFTER_S, stale_deliveries
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
 

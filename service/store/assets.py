@@ -16,7 +16,9 @@ __all__ = [
     "find_asset",
     "find_sensor",
     "list_assets",
+    "sensor_with_asset",
     "sensors_of",
+    "sensors_without_active_baseline",
     "sensors_without_baseline",
 ]
 
@@ -57,9 +59,29 @@ def asset_public(*, session: Session, asset: Asset) -> AssetPublic:
     )
 
 
+def sensor_with_asset(*, session: Session, sensor_id: int) -> tuple[Sensor, Asset]:
+    """A sensor row and its asset's; 404 if the sensor is gone."""
+    sensor = session.get(Sensor, sensor_id)
+    if sensor is None:
+        raise NotFound(f"no sensor with id {sensor_id}")
+    asset = session.get(Asset, sensor.asset_id)
+    assert asset is not None  # foreign key
+    return sensor, asset
+
+
 def sensors_of(*, session: Session, asset_id: int) -> list[Sensor]:
     """The asset's sensors, in the order they were added."""
     return list(session.scalars(select(Sensor).where(Sensor.asset_id == asset_id).order_by(Sensor.id)))
+
+
+def sensors_without_active_baseline(*, session: Session, asset: str) -> list[Sensor]:
+    """The sensors of the asset named ``asset`` that have no active baseline, in the order they were added."""
+    return list(session.scalars(
+        select(Sensor)
+        .join(Asset, Asset.id == Sensor.asset_id)
+        .where(Asset.name == asset, Sensor.active_baseline_id.is_(None))
+        .order_by(Sensor.id)
+    ))
 
 
 def sensors_without_baseline(*, session: Session) -> list[tuple[str, str]]:

@@ -24,10 +24,12 @@ __all__ = [
     "activate_baseline",
     "activation_refusal",
     "baseline_data",
+    "baseline_place",
     "baseline_public",
     "baseline_summary",
     "get_baseline",
     "list_baselines",
+    "set_active_baseline",
     "speed_range_hz",
     "store_baseline",
 ]
@@ -55,10 +57,13 @@ def store_baseline(
     session.add(row)
     session.flush()
     if activate:
-        session.execute(
-            update(Sensor).where(Sensor.id == sensor.id).values(active_baseline_id=row.id)
-        )
+        set_active_baseline(session=session, sensor_id=sensor.id, baseline_id=row.id)
     return row
+
+
+def set_active_baseline(*, session: Session, sensor_id: int, baseline_id: int) -> None:
+    """Make ``baseline_id`` the sensor's active baseline (one UPDATE: atomic)."""
+    session.execute(update(Sensor).where(Sensor.id == sensor_id).values(active_baseline_id=baseline_id))
 
 
 def _names(session: Session, row: Baseline) -> tuple[str, str, bool]:
@@ -94,6 +99,17 @@ def baseline_data(*, session: Session, baseline_id: int | None) -> dict[str, Any
         return None
     row = session.get(Baseline, baseline_id)
     return None if row is None else row.data
+
+
+def baseline_place(*, session: Session, baseline_id: int) -> tuple[Baseline, Sensor, Asset] | None:
+    """A baseline row with its sensor and asset; None if there is no such baseline."""
+    row = session.get(Baseline, baseline_id)
+    if row is None:
+        return None
+    sensor = session.get(Sensor, row.sensor_id)
+    asset = session.get(Asset, row.asset_id)
+    assert sensor is not None and asset is not None  # foreign keys
+    return row, sensor, asset
 
 
 def get_baseline(*, session: Session, baseline_id: int) -> Baseline:

@@ -22,7 +22,8 @@ from service.schemas import RecordingDeleted, RecordingList, RecordingSummary
 from service.store.assets import find_asset
 from service.store.diagnoses import upload_verdicts
 from service.store.history import MAX_LIMIT, count_matching, decode_cursor, encode_cursor
-from service.store.models import ApiKey, Asset, AuditEntry, Diagnosis, Recording, Sensor
+from service.store.keys import Caller
+from service.store.models import Asset, AuditEntry, Diagnosis, Recording, Sensor
 from service.store.recordings import get_recording
 
 __all__ = ["RecordingFilter", "delete_recording", "list_recordings", "matching_recording_ids"]
@@ -117,7 +118,7 @@ def list_recordings(
     return RecordingList(data=page, count=total, next_cursor=next_cursor)
 
 
-def delete_recording(*, session: Session, recording_id: int, key: ApiKey) -> tuple[RecordingDeleted, bool]:
+def delete_recording(*, session: Session, recording_id: int, key: Caller) -> tuple[RecordingDeleted, bool]:
     """Delete a recording and its diagnoses and write the audit entry (one transaction).
 
     ``session`` must be inside ``begin()``; the trace file is the caller's to remove

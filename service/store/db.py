@@ -17,7 +17,15 @@ from alembic.config import Config
 from sqlalchemy import Engine, create_engine, event, make_url, text
 from sqlalchemy.orm import Session, sessionmaker
 
-__all__ = ["MIGRATIONS_DIR", "advisory_lock", "make_engine", "make_session_factory", "migrate", "sqlite_file"]
+__all__ = [
+    "MIGRATIONS_DIR",
+    "advisory_lock",
+    "database_answers",
+    "make_engine",
+    "make_session_factory",
+    "migrate",
+    "sqlite_file",
+]
 
 #: Directory of the alembic environment shipped inside the package.
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
@@ -86,6 +94,11 @@ def advisory_lock(session: Session, name: str) -> None:
                         {"k": f"iasmon-{name}:"})
     else:
         session.execute(text("UPDATE alembic_version SET version_num = version_num WHERE 0"))
+
+
+def database_answers(*, session: Session) -> None:
+    """Ask the database the cheapest question (``SELECT 1``); its driver's error if it cannot answer."""
+    session.execute(text("SELECT 1"))
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:

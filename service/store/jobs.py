@@ -22,6 +22,7 @@ from service.store.models import Job, utcnow
 
 __all__ = [
     "INTERRUPTED",
+    "add_held_job",
     "add_job",
     "claim_job",
     "complete_job",
@@ -34,10 +35,13 @@ __all__ = [
     "job_public",
     "jobs_by_id",
     "list_jobs",
+    "lock_job",
+    "lock_running_job",
     "pending_params",
     "recover_interrupted",
     "renew_lease",
     "stale_queued_ids",
+    "update_running_job",
     "write_progress",
 ]
 
@@ -65,6 +69,33 @@ def add_job(*, session: Session, kind: str, params: dict[str, Any], max_queued: 
     session.add(job)
     session.flush()
     return job
+
+
+def add_held_job(*, session: Session, kind: str, params: dict[str, Any], owner: str, lease: dt.timedelta) -> Job:
+    """Add (and flush) a ``running`` job held by ``owner`` for ``lease``, never queued (a parent of other jobs)."""
+    now = utcnow()
+    job = Job(kind=kind, status="running", progress=0.0, params=params, created_at=now, started_at=now,
+              lease_owner=owner, lease_expires_at=now + lease)
+    session.add(job)
+    session.flush()
+    return job
+
+
+def lock_job(*, session: Session, job_id: int) -> None:
+    """Lock a job's row until the end of the transaction (``SELECT … FOR UPDATE``)."""
+    session.execute(select(Job.id).where(Job.id == job_id).with_for_update())
+
+
+def lock_running_job(*, session: Session, job_id: int, kind: str) -> Job | None:
+    """The running job ``job_id`` of ``kind``, its row locked until the end of the transaction; None otherwise."""
+    return session.scalars(
+        select(Job).where(Job.id == job_id, Job.kind == kind, Job.status == "running").with_for_update()
+    ).one_or_none()
+
+
+def update_running_job(*, session: Session, job_id: int, values: dict[str, Any]) -> None:
+    """Write column ``values`` to a job while it is running."""
+    session.execute(update(Job).where(Job.id == job_id, Job.status == "running").values(**values))
 
 
 def claim_job(*, session: Session, job_id: int, owner: str, ttl_s: float) -> str | None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import secrets
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -22,13 +22,16 @@ from service.store.models import ROLES, ApiKey, utcnow
 
 __all__ = [
     "KEY_PREFIX",
+    "Caller",
     "IssuedKey",
     "Role",
     "authenticate",
+    "caller_of",
     "create_key",
     "ensure_admin_key",
     "hash_key",
     "key_holds_role",
+    "list_keys",
     "require_role",
     "revoke_key",
 ]
@@ -36,6 +39,15 @@ __all__ = [
 Role = Literal["reader", "writer", "admin"]
 KEY_PREFIX = "iasmon_"
 _RANK = {role: i for i, role in enumerate(ROLES)}
+
+
+@dataclass(frozen=True)
+class Caller:
+    """Who made a request: the id, role and shown prefix of the API key it carried (no row, no secret)."""
+
+    id: int
+    role: Role
+    prefix: str
 
 
 @dataclass(frozen=True)
@@ -84,13 +96,23 @@ def authenticate(*, session: Session, secret: str | None) -> ApiKey:
     return key
 
 
+def list_keys(*, session: Session) -> list[ApiKey]:
+    """Every key, in the order they were issued."""
+    return list(session.scalars(select(ApiKey).order_by(ApiKey.id)))
+
+
 def key_holds_role(*, session: Session, key_id: int, role: str) -> bool:
     """True if the key ``key_id`` exists, is not revoked and still has ``role`` (a signed-in session's check)."""
     key = session.get(ApiKey, key_id)
     return key is not None and key.revoked_at is None and key.role == role
 
 
-def require_role(key: ApiKey, role: Role) -> None:
+def caller_of(key: ApiKey) -> Caller:
+    """The caller a key row stands for."""
+    return Caller(id=key.id, role=cast(Role, key.role), prefix=key.prefix)
+
+
+def require_role(key: ApiKey | Caller, role: Role) -> None:
     """Raise :class:`Forbidden` unless ``key`` has ``role`` or a higher one."""
     if _RANK[key.role] < _RANK[role]:
         raise Forbidden(f"this operation needs the {role} role; the key has {key.role}")

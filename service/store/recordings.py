@@ -24,13 +24,17 @@ from service.store.traces import TraceStore
 
 __all__ = [
     "add_recording",
+    "existing_recording_ids",
     "find_by_hash",
     "get_recording",
     "read_key",
     "read_options",
     "recording_place",
     "recording_public",
+    "recording_sensors",
+    "recordings_by_id",
     "referenced_digests",
+    "stored_digests",
     "trace_path",
 ]
 
@@ -98,6 +102,27 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
         extraction=extraction,
         diagnosis=None if diag is None else diagnosis_public(session=session, diagnosis=diag),
     )
+
+
+def recording_sensors(*, session: Session, recording_ids: list[int]) -> dict[int, int]:
+    """Recording id → sensor id of those of ``recording_ids`` that exist."""
+    rows = session.execute(select(Recording.id, Recording.sensor_id).where(Recording.id.in_(recording_ids))).all()
+    return {r.id: r.sensor_id for r in rows}
+
+
+def stored_digests(*, session: Session) -> list[str]:
+    """Every SHA-256 digest a recording refers to, sorted, once each."""
+    return sorted(set(session.scalars(select(Recording.sha256))))
+
+
+def recordings_by_id(*, session: Session, recording_ids: list[int]) -> list[Recording]:
+    """The recordings of ``recording_ids`` that exist, by id."""
+    return list(session.scalars(select(Recording).where(Recording.id.in_(recording_ids)).order_by(Recording.id)))
+
+
+def existing_recording_ids(*, session: Session, recording_ids: list[int]) -> set[int]:
+    """Which of ``recording_ids`` still exist."""
+    return set(session.scalars(select(Recording.id).where(Recording.id.in_(recording_ids))))
 
 
 def referenced_digests(*, session: Session, digests: list[str]) -> set[str]:

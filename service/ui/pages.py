@@ -23,7 +23,6 @@ from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.problems import library_status, problem_for, problem_response
 from service.intake.upload import parse_upload
-from service.jobs.webhooks import record_deliveries
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
@@ -40,6 +39,7 @@ from service.store.keys import authenticate
 from service.store.recordings import get_recording, read_options, recording_place, trace_path
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
+from service.store.webhooks import record_deliveries
 from service.ui.deps import CurrentUser, NotifierDep, ScriptUser, SessionsDep, SettingsDep, StoreDep, signed_in
 from service.ui.render import env, report_context
 from service.ui.session import UiSession, csrf_ok, new_csrf, sign_token

@@ -9,9 +9,9 @@ from fastapi import APIRouter, Query, Request
 from service.api.deps import ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep, notifier
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.jobs.webhooks import record_deliveries
 from service.schemas import AlarmAcknowledge, AlarmList, AlarmPublic
 from service.store.alarms import acknowledge_alarm, alarm_public, list_alarms
+from service.store.webhooks import record_deliveries
 
 router = APIRouter(prefix="/alarms", tags=["alarms"], responses=problem_responses(400, 401, 403, 422))
 

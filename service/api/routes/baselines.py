@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
-from sqlalchemy import select
 
 from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
@@ -31,7 +30,7 @@ from service.store.baselines import (
     get_baseline,
     list_baselines,
 )
-from service.store.models import Recording
+from service.store.recordings import recording_sensors
 
 router = APIRouter(
     prefix="/baselines", tags=["baselines"], responses=problem_responses(400, 401, 403, 422)
@@ -98,14 +97,11 @@ def baseline_from_recordings_route(
             field="recording_ids",
         )
     with session.begin():
-        sensors = session.execute(
-            select(Recording.id, Recording.sensor_id).where(Recording.id.in_(ids))
-        ).all()
-        found = {r.id for r in sensors}
-        if len(found) != len(ids):
-            unknown = [i for i in ids if i not in found][:10]
+        sensors = recording_sensors(session=session, recording_ids=ids)
+        if len(sensors) != len(ids):
+            unknown = [i for i in ids if i not in sensors][:10]
             raise InvalidInput(f"unknown recording ids: {unknown}", field="recording_ids")
-        if len({r.sensor_id for r in sensors}) != 1:
+        if len(set(sensors.values())) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
         job = submit_job(
             session=session,

@@ -6,10 +6,10 @@ from typing import Literal
 
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
-from sqlalchemy import text
 from sqlalchemy.exc import SQLAlchemyError
 
 from service.schemas import Health
+from service.store.db import database_answers
 
 router = APIRouter(tags=["health"])
 
@@ -33,7 +33,7 @@ def health(request: Request) -> Health | JSONResponse:
     database: Literal["ok", "unavailable"] = "ok"
     try:
         with request.app.state.sessions() as session:
-            session.execute(text("SELECT 1"))
+            database_answers(session=session)
     except SQLAlchemyError:
         database = "unavailable"
     store = request.app.state.store.health(request.app.state.settings.store_min_free_bytes)

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from sqlalchemy import select
 
 from service.api.deps import AdminKeyDep, SessionDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.schemas import ApiKeyCreate, ApiKeyCreated, ApiKeyList, ApiKeyPublic
-from service.store.keys import create_key, revoke_key
-from service.store.models import ApiKey
+from service.store.keys import create_key, list_keys, revoke_key
 
 router = APIRouter(prefix="/keys", tags=["keys"], responses=problem_responses(400, 401, 403, 422))
 
@@ -28,7 +26,7 @@ def create_key_route(body: ApiKeyCreate, session: SessionDep, _key: AdminKeyDep)
 @router.get("", operation_id="list_keys")
 def list_keys_route(session: SessionDep, _key: AdminKeyDep) -> ApiKeyList:
     """Every key (never the secrets)."""
-    rows = session.scalars(select(ApiKey).order_by(ApiKey.id)).all()
+    rows = list_keys(session=session)
     return ApiKeyList(data=[ApiKeyPublic.model_validate(r) for r in rows], count=len(rows))
 
 

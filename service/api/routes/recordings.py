@@ -44,8 +44,7 @@ from service.schemas import (
 )
 from service.store.catalog import RecordingFilter, delete_recording, list_recordings
 from service.store.history import MAX_LIMIT
-from service.store.models import Asset, Sensor, utcnow
-from service.store.recordings import get_recording, read_options, recording_public, trace_path
+from service.store.recordings import get_recording, read_options, recording_place, recording_public, trace_path
 from service.store.traces import TraceStore
 
 router = APIRouter(prefix="/recordings", tags=["recordings"], responses=problem_responses(400, 401, 403, 422))
@@ -114,7 +113,7 @@ async def create_recording(
         form = parse_form(upload.fields)
         if upload.file is None:
             raise InvalidInput("a trace file is required in the 'file' part", field="file")
-        latest = utcnow() + dt.timedelta(seconds=settings.recorded_at_skew_s)
+        latest = dt.datetime.now(dt.UTC) + dt.timedelta(seconds=settings.recorded_at_skew_s)
         if form.recorded_at is not None and form.recorded_at > latest:
             raise InvalidInput(
                 f"recorded_at {form.recorded_at.isoformat()} is in the future (the server's "
@@ -231,9 +230,7 @@ def _trace_args(
     session: Session, store: TraceStore, recording_id: int
 ) -> tuple[Path, analysis.SensorSpec, analysis.ReadOptions]:
     rec = get_recording(session=session, recording_id=recording_id)
-    sensor = session.get(Sensor, rec.sensor_id)
-    asset = session.get(Asset, rec.asset_id)
-    assert sensor is not None and asset is not None  # foreign keys
+    asset, sensor = recording_place(session=session, recording=rec)
     # the options were stored from the ReadOptions the upload was read with (ingest)
     opts = cast(analysis.ReadOptions, read_options(rec))
     return trace_path(store=store, recording=rec), analysis.sensor_spec(sensor, asset), opts
