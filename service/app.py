@@ -49,6 +49,7 @@ from service.jobs.reference import install_reference_baselines
 from service.jobs.runner import submit_job
 from service.jobs.webhooks import Notifier
 from service.jobs.worker import Sweeper, Worker
+from service.schemas import BaselineSimulate
 from service.store.assets import sensors_without_baseline
 from service.store.db import advisory_lock, make_engine, make_session_factory, migrate
 from service.store.jobs import pending_params
@@ -61,9 +62,6 @@ from service.ui import install_ui
 __all__ = ["Runtime", "create_app", "queue_missing_baselines", "start_runtime", "sweep_orphans"]
 
 log = logging.getLogger(__name__)
-
-DEFAULT_SPEEDS_HZ = [20.0, 24.0, 28.0, 32.0, 36.0, 40.0]
-
 
 @dataclass
 class Runtime:
@@ -95,15 +93,16 @@ def queue_missing_baselines(*, session: Session) -> list[int]:
     for asset_name, sensor_name in sensors_without_baseline(session=session):
         if (asset_name, sensor_name) in pending:
             continue
+        recipe = BaselineSimulate(asset=asset_name, sensor=sensor_name)  # the request's defaults
         job = submit_job(
             session=session,
             kind="baseline-simulate",
             params={
                 "asset": asset_name,
                 "sensor": sensor_name,
-                "speeds_hz": DEFAULT_SPEEDS_HZ,
-                "variants": 20,
-                "seed": 0,
+                "speeds_hz": recipe.speeds_hz,
+                "variants": recipe.variants,
+                "seed": recipe.seed,
                 # The sensor has no baseline: nothing to replace, so it becomes active.
                 "activate": True,
             },

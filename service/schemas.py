@@ -13,6 +13,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator
 
+from diagnostics.baseline import DEFAULT_GRID_HZ
+
 __all__ = [
     "AlarmAcknowledge",
     "AlarmList",
@@ -42,7 +44,9 @@ __all__ = [
     "RecordingList",
     "RecordingPublic",
     "RecordingSummary",
+    "SensorPreset",
     "Spectrum",
+    "TraceFormat",
     "TrendBand",
     "TrendList",
     "TrendPoint",
@@ -138,11 +142,16 @@ class _Public(BaseModel):
 # -- assets ----------------------------------------------------------------------------
 
 
+#: The sensor presets an asset's sensor may have (the extraction library's ``diagnostics.SENSOR_PRESETS``,
+#: checked by a test).
+SensorPreset = Literal["driven-encoder", "flywheel-pickup"]
+
+
 class SensorCreate(BaseModel):
     """A sensor of a new asset."""
 
     name: Name
-    preset: Literal["driven-encoder", "flywheel-pickup"]
+    preset: SensorPreset
     location: Literal["driven-shaft", "crankshaft"] = Field(
         description="Shaft the sensor reads: the driven shaft (after the gear) or the crankshaft"
     )
@@ -206,6 +215,10 @@ class AssetList(BaseModel):
 # -- recordings and diagnoses ----------------------------------------------------------
 
 
+#: The trace formats an upload may name (the reader library's ``diagnostics.TRACE_FORMATS``, checked by a test).
+TraceFormat = Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]
+
+
 class RecordingForm(BaseModel):
     """The text fields of a trace upload (the file goes in the ``file`` part)."""
 
@@ -219,9 +232,9 @@ class RecordingForm(BaseModel):
         le=MAX_SAMPLE_RATE_HZ,
         description="Sample rate in Hz, when the file does not carry one",
     )
-    channel: Text | None = Field(default=None, min_length=1, max_length=100)
-    format: Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"] | None = None
-    recorded_at: UtcDatetime | None = None
+    channel: Text | None = Field(default=None, min_length=1, max_length=100, description="Channel name or index")
+    format: TraceFormat | None = None
+    recorded_at: UtcDatetime | None = Field(default=None, description="With time zone")
     note: Text = Field(default="", max_length=2000)
     cycle_reference_s: float | None = Field(
         default=None,
@@ -378,7 +391,7 @@ class BaselineSimulate(_Activation):
     asset: Name
     sensor: Name
     speeds_hz: list[Annotated[float, Field(ge=MIN_GRID_HZ, le=MAX_GRID_HZ)]] = Field(
-        default_factory=lambda: [20.0, 24.0, 28.0, 32.0, 36.0, 40.0],
+        default_factory=lambda: list(DEFAULT_GRID_HZ),
         min_length=1,
         max_length=50,
         description=f"Crank speeds of the grid, Hz ({MIN_GRID_HZ:g}-{MAX_GRID_HZ:g})",

@@ -16,10 +16,10 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
-from diagnostics.baseline import Baseline, Provenance, baseline_from_features
+from diagnostics.baseline import DEFAULT_GRID_HZ, Baseline, Provenance, baseline_from_features
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
 from service.cli.diagnose import trace_features
-from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt
 
 baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
 
@@ -78,7 +78,7 @@ def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "re
 def from_recordings_cmd(
     files: Annotated[list[Path], typer.Argument(help="Normal-condition voltage traces.")],
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
     = "beta14-tmc40p",
     grid_hz: Annotated[
@@ -122,9 +122,9 @@ def simulate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
     speeds_hz: Annotated[
         str, typer.Option("--speeds-hz", help="Grid crank speeds, Hz, comma-separated.")
-    ] = "20,24,28,32,36,40",
+    ] = ",".join(f"{v:g}" for v in DEFAULT_GRID_HZ),
     variants: Annotated[int, typer.Option("--variants", help="Healthy variants per grid speed.")] = 20,
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     seed: Annotated[int, typer.Option("--seed", help="Seed of every draw.")] = 0,
     parameters: Annotated[
         str | None, typer.Option("--parameters", help="paper (default), physical, identified or a file.")

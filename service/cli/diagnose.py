@@ -25,7 +25,7 @@ from diagnostics.errors import DiagnosticsWarning
 from diagnostics.features import Features
 from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
 from service.cli._common import echo_json, fail, user_errors
-from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
 
 __all__ = ["FAULT_EXIT", "FAULT_VERDICTS", "FailOn", "register", "trace_features"]
@@ -99,7 +99,7 @@ def register(app: typer.Typer) -> None:
     def diagnose_cmd(
         file: Annotated[Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")],
         baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON.")],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         sample_rate_hz: RateOpt = None,
         channel: ChannelOpt = None,
         scale_v: ScaleOpt = None,

@@ -14,6 +14,8 @@ from diagnostics.readers import read_trace
 from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
 from service.cli._common import echo_json, fail, user_errors
 
+#: The sensor of the commands that read one trace, unless ``--sensor`` names another.
+DEFAULT_SENSOR = "driven-encoder"
 SensorOpt = Annotated[
     str,
     typer.Option("--sensor", help=f"Sensor preset: {' | '.join(SENSOR_PRESETS)}."),
@@ -128,7 +130,7 @@ def register(app: typer.Typer) -> None:
         file: Annotated[
             Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
         ],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         pulses_per_rev: PulsesOpt = None,
         threshold_v: ThresholdOpt = None,
         adaptive_threshold: AdaptiveOpt = False,
@@ -176,7 +178,7 @@ def register(app: typer.Typer) -> None:
             list[Path], typer.Argument(help="Reference recording(s) of the same encoder.")
         ],
         out: Annotated[Path, typer.Option("--out", help="Calibration JSON to write.")],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         pulses_per_rev: PulsesOpt = None,
         threshold_v: ThresholdOpt = None,
         adaptive_threshold: AdaptiveOpt = False,

@@ -18,7 +18,7 @@ import typer
 from diagnostics.baseline import Baseline
 from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS
 from service.cli._common import echo_json, fail, user_errors
-from service.cli.extract import ChannelOpt, RateOpt, SensorOpt, _channel
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, SensorOpt, _channel
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
 from service.ui.render import report_context, standalone_report
@@ -61,7 +61,7 @@ def register(app: typer.Typer) -> None:
         trace: Annotated[Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")],
         baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON.")],
         out: Annotated[Path, typer.Option("--out", help="HTML file to write.")],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         sample_rate_hz: RateOpt = None,
         channel: ChannelOpt = None,
         rules: Annotated[str, typer.Option("--rules", help="Rule set (paper, sideband).")] = DEFAULT_RULE_PRESET,

@@ -9,6 +9,7 @@ from service.errors import InvalidInput
 from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
+from service.schemas import BaselineFromRecordings, BaselineSimulate
 from service.store.assets import find_asset, find_sensor, sensor_with_asset
 from service.store.baselines import activation_refusal, set_active_baseline, store_baseline
 from service.store.recordings import read_options, recordings_by_id
@@ -26,35 +27,36 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
     # this job, not in the API process that only registers it.
     from service.pipeline import simulated
 
-    p = ctx.params
+    # Validated by the request's schema: its defaults fill what a job queued before a field existed lacks
+    # (jobs queued before the operating point existed carry neither key: the paper's machine).
+    p = BaselineSimulate.model_validate(ctx.params)
     with ctx.sessions() as session:
-        asset = find_asset(session=session, name=p["asset"])
-        sensor = find_sensor(session=session, asset=asset, name=p["sensor"])
+        asset = find_asset(session=session, name=p.asset)
+        sensor = find_sensor(session=session, asset=asset, name=p.sensor)
         asset_params, preset, sensor_id = dict(asset.params), sensor.preset, sensor.id
         asset_params.update(pinion_teeth=asset.pinion_teeth, gear_teeth=asset.gear_teeth)
     # The simulation reads the drivetrain parameters (a set name or a parameter dict) and
     # synthesises the sensor's preset; the asset's own teeth and sensor settings are kept in
     # the provenance below.
     parameters = asset_params.get("parameters", asset_params.get("parameter_set", "paper"))
-    # jobs queued before the operating point existed carry neither key: the paper's machine
-    operating = simulated.OperatingPoint(mean_load=p.get("mean_load", "none"), backlash_um=p.get("backlash_um", 0.0))
+    operating = simulated.OperatingPoint(mean_load=p.mean_load, backlash_um=p.backlash_um)
     baseline = simulated.simulate_baseline(
-        {"asset": p["asset"], "parameters": parameters},
+        {"asset": p.asset, "parameters": parameters},
         preset,
-        list(p["speeds_hz"]),
-        p["variants"],
-        p["seed"],
+        list(p.speeds_hz),
+        p.variants,
+        p.seed,
         ctx.progress,
         operating=operating,
     )
     data: dict[str, Any] = plain(baseline.to_dict())
     provenance = {
         "source": "simulation",
-        "asset": p["asset"],
-        "sensor": p["sensor"],
-        "speeds_hz": p["speeds_hz"],
-        "variants": p["variants"],
-        "seed": p["seed"],
+        "asset": p.asset,
+        "sensor": p.sensor,
+        "speeds_hz": p.speeds_hz,
+        "variants": p.variants,
+        "seed": p.seed,
         "operating_point": operating.to_dict(),
         "asset_params": asset_params,
         "job_id": ctx.job_id,
@@ -70,7 +72,7 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
     ``ctx.params``: ``recording_ids`` (all of one sensor), optionally ``activate`` /
     ``force`` (see :func:`store_job_baseline`).
     """
-    ids = [int(i) for i in ctx.params["recording_ids"]]
+    ids = [int(i) for i in BaselineFromRecordings.model_validate(ctx.params).recording_ids]
     with ctx.sessions() as session:
         recs = recordings_by_id(session=session, recording_ids=ids)
         if len(recs) != len(set(ids)):

@@ -23,7 +23,9 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
-from typing import Any
+from typing import Any, get_args
+
+from service.schemas import SensorPreset
 
 __all__ = [
     "FORMAT",
@@ -40,7 +42,7 @@ FORMAT = "iasmon-reference-baseline"
 VERSION = 1
 #: The reference asset (migration 0002) and its sensors, by preset name.
 REFERENCE_ASSET = "beta14-tmc40p"
-REFERENCE_SENSORS: tuple[str, ...] = ("driven-encoder", "flywheel-pickup")
+REFERENCE_SENSORS: tuple[str, ...] = get_args(SensorPreset)
 #: How the shipped baselines are built (the service's former start-up job).
 RECIPE: dict[str, Any] = {
     "parameters": "paper",                       # simulator parameter set of the reference asset

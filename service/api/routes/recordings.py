@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Any, cast
 
 from fastapi import APIRouter, Query, Request, Response
+from pydantic import BaseModel
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
@@ -30,13 +31,12 @@ from service.intake.upload import parse_upload
 from service.jobs.reanalyse import submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (
-    MAX_SAMPLE_RATE_HZ,
-    MIN_SAMPLE_RATE_HZ,
     IasSeries,
     JobPublic,
     Name,
     ReanalyseRequest,
     RecordingDeleted,
+    RecordingForm,
     RecordingList,
     RecordingPublic,
     Spectrum,
@@ -49,31 +49,25 @@ from service.store.traces import TraceStore
 
 router = APIRouter(prefix="/recordings", tags=["recordings"], responses=problem_responses(400, 401, 403, 422))
 
-_UPLOAD_SCHEMA: dict[str, Any] = {
-    "type": "object",
-    "required": ["file", "asset", "sensor"],
-    "properties": {
-        "file": {"type": "string", "format": "binary", "description": "The trace file"},
-        "asset": {"type": "string", "pattern": r"^[A-Za-z0-9][A-Za-z0-9._-]*$", "maxLength": 100},
-        "sensor": {"type": "string", "pattern": r"^[A-Za-z0-9][A-Za-z0-9._-]*$", "maxLength": 100},
-        "sample_rate_hz": {
-            "type": "number",
-            "minimum": MIN_SAMPLE_RATE_HZ,
-            "maximum": MAX_SAMPLE_RATE_HZ,
-            "description": "Sample rate in Hz, when the file does not carry one",
-        },
-        "channel": {"type": "string", "maxLength": 100, "description": "Channel name or index"},
-        "format": {"type": "string", "enum": ["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]},
-        "recorded_at": {"type": "string", "format": "date-time", "description": "With time zone"},
-        "note": {"type": "string", "maxLength": 2000},
-        "cycle_reference_s": {
-            "type": "number",
-            "minimum": 0,
-            "maximum": 1e6,
-            "description": "Time of a TDC of cylinder 1 from the record's start, s; names a misfiring cylinder",
-        },
-    },
-}
+def form_schema(form: type[BaseModel], file_field: str = "file") -> dict[str, Any]:
+    """The ``multipart/form-data`` schema of an upload: the text fields of ``form`` and the file part.
+
+    A field that may be absent is documented by its present type (a form field is absent, never null).
+    """
+    schema = form.model_json_schema()
+    properties: dict[str, Any] = {file_field: {"type": "string", "format": "binary", "description": "The trace file"}}
+    for name, prop in schema["properties"].items():
+        prop = dict(prop)
+        present = [b for b in prop.pop("anyOf", []) if b.get("type") != "null"]
+        if present:
+            prop.update(present[0])
+        prop.pop("title", None)
+        prop.pop("default", None)
+        properties[name] = prop
+    return {"type": "object", "required": [file_field, *schema.get("required", [])], "properties": properties}
+
+
+_UPLOAD_SCHEMA = form_schema(RecordingForm)
 
 
 @router.post(
