@@ -14,13 +14,12 @@ from typing import Annotated
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session
 
-from service.config import Settings
+from service.intake.state import SessionsDep, SettingsDep, StoreDep, get_sessions
+from service.intake.state import get_notifier as notifier
 from service.jobs.queue import JobQueue
-from service.jobs.webhooks import Notifier
 from service.store.keys import Caller, Role, authenticate, caller_of, require_role
-from service.store.traces import TraceStore
 
 __all__ = [
     "AdminKeyDep",
@@ -42,29 +41,10 @@ api_key_header = APIKeyHeader(
 )
 
 
-def get_settings(request: Request) -> Settings:
-    """The app's settings."""
-    settings: Settings = request.app.state.settings
-    return settings
-
-
-def get_sessions(request: Request) -> sessionmaker[Session]:
-    """The app's session factory."""
-    sessions: sessionmaker[Session] = request.app.state.sessions
-    return sessions
-
-
 def get_session(request: Request) -> Iterator[Session]:
     """A session for the request, closed afterwards (writes use ``session.begin()``)."""
-    sessions: sessionmaker[Session] = request.app.state.sessions
-    with sessions() as session:
+    with get_sessions(request)() as session:
         yield session
-
-
-def get_store(request: Request) -> TraceStore:
-    """The trace store."""
-    store: TraceStore = request.app.state.store
-    return store
 
 
 def get_jobs(request: Request) -> JobQueue:
@@ -73,16 +53,7 @@ def get_jobs(request: Request) -> JobQueue:
     return jobs
 
 
-def notifier(request: Request) -> Notifier:
-    """The webhook notifier of the app."""
-    n: Notifier = request.app.state.notifier
-    return n
-
-
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
 SessionDep = Annotated[Session, Depends(get_session)]
-StoreDep = Annotated[TraceStore, Depends(get_store)]
 JobsDep = Annotated[JobQueue, Depends(get_jobs)]
 
 

@@ -161,14 +161,7 @@ class ProgressWriter:
 def submit_job(
     *, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None
 ) -> Job:
-    """Create a queued job row (inside the caller's transaction).
-
-    Parameters
-    ----------
-    max_queued : int, optional
-        Refuse (:class:`~service.errors.ServiceUnavailable`, 503 with ``Retry-After``)
-        when this many jobs are queued already.
-    """
+    """Create a queued job row of a registered kind (:func:`service.store.jobs.add_job`, with its ``max_queued``)."""
     if kind not in JOB_KINDS:
         raise InvalidInput(f"unknown job kind {kind!r}", field="kind")
     return add_job(session=session, kind=kind, params=params, max_queued=max_queued)

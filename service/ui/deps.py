@@ -4,7 +4,8 @@
 still active; a page reached without one answers with a redirect to the sign-in
 page (:func:`install_sign_in`), a script's request (the upload) with a 401
 problem body. ``SettingsDep``, ``SessionsDep``, ``StoreDep`` and ``NotifierDep``
-are the app's settings, session factory, trace store and webhook notifier.
+(:mod:`service.intake.state`, shared with the API) are the app's settings, session
+factory, trace store and webhook notifier.
 """
 
 from __future__ import annotations
@@ -13,13 +14,11 @@ from typing import Annotated
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.responses import RedirectResponse, Response
-from sqlalchemy.orm import Session, sessionmaker
 
-from service.config import SESSION_COOKIE, Settings
+from service.config import SESSION_COOKIE
 from service.errors import Unauthorized
-from service.jobs.webhooks import Notifier
+from service.intake.state import NotifierDep, SessionsDep, SettingsDep, StoreDep, get_sessions, get_settings
 from service.store.keys import key_holds_role
-from service.store.traces import TraceStore
 from service.ui.session import UiSession, read_token
 
 __all__ = [
@@ -37,36 +36,6 @@ __all__ = [
 
 class SignInRequired(Exception):
     """A page was asked for without a valid session: the answer is the sign-in page."""
-
-
-def get_settings(request: Request) -> Settings:
-    """The app's settings."""
-    settings: Settings = request.app.state.settings
-    return settings
-
-
-def get_sessions(request: Request) -> sessionmaker[Session]:
-    """The app's session factory."""
-    sessions: sessionmaker[Session] = request.app.state.sessions
-    return sessions
-
-
-def get_store(request: Request) -> TraceStore:
-    """The trace store."""
-    store: TraceStore = request.app.state.store
-    return store
-
-
-def get_notifier(request: Request) -> Notifier:
-    """The webhook notifier of the app."""
-    notifier: Notifier = request.app.state.notifier
-    return notifier
-
-
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
-StoreDep = Annotated[TraceStore, Depends(get_store)]
-NotifierDep = Annotated[Notifier, Depends(get_notifier)]
 
 
 def signed_in(request: Request) -> UiSession | None:

@@ -1,8 +1,10 @@
-"""Column types of the migrations, frozen: a copy of what the models used when each revision was written.
+"""Column types of the revisions, frozen; the models use them too.
 
 A migration is a frozen file: it imports nothing from the live code (the models may
-change; a revision that ran must keep meaning what it meant). Never edit a type here
-once a revision uses it; a changed type is a new class beside the old one.
+change; a revision that ran must keep meaning what it meant). So the column types the
+revisions name live here, beside them, and :mod:`service.store.models` takes them from
+here. Never edit a type once a revision uses it; a changed type is a new class beside
+the old one.
 """
 
 from __future__ import annotations

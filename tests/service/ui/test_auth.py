@@ -180,25 +180,15 @@ class TestFormsAndRoles:
         r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "nope"}, files=files,
                    headers={"X-CSRF-Token": csrf})
         assert r.status_code == 422 and r.json()["field"] == "sensor"
-
-    def test_browser_upload_errors_are_problem_bodies(self, fresh_client: Service, alarm: tuple[str, int],
-                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-        """The page script's upload answers errors as the API does: RFC 9457 bodies (status, code, field)."""
-        monkeypatch.setattr(analysis, "analyse_trace", fake_analyse)
-        name, _ = alarm
-        c = fresh_client.client
-        files = {"file": ("u.npy", trace_bytes("normal", 100.0, 1.0, n=78))}
-        r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "enc"}, files=files)
-        assert r.status_code == 401 and r.headers["content-type"] == "application/problem+json"
-        assert r.json()["status"] == 401 and r.json()["detail"] == "sign in first"
-        csrf = sign_in(fresh_client, "writer")
-        r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "nope"}, files=files,
-                   headers={"X-CSRF-Token": csrf})
+        # the page script's errors are the API's RFC 9457 bodies
         api = c.post("/api/v1/recordings", data={"asset": name, "sensor": "nope"}, files=files,
                      headers=fresh_client.headers["writer"])
         assert r.headers["content-type"] == api.headers["content-type"] == "application/problem+json"
-        assert r.status_code == api.status_code == 422
-        assert r.json() == api.json()
+        assert (r.status_code, r.json()) == (api.status_code, api.json())
+        c.cookies.clear()
+        r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "enc"}, files=files)
+        assert r.status_code == 401 and r.headers["content-type"] == "application/problem+json"
+        assert r.json()["status"] == 401 and r.json()["detail"] == "sign in first"
 
     def test_pages_answer_404_as_html(self, fresh_client: Service) -> None:
         sign_in(fresh_client, "reader")
