@@ -21,7 +21,6 @@ from typing import Any
 import pytest
 from sqlalchemy import func, select
 
-from service.api.routes.jobs import job_public
 from service.app import start_runtime
 from service.jobs.baselines import store_job_baseline
 from service.jobs.context import JobContext, Lease, LeaseLost
@@ -30,7 +29,7 @@ from service.jobs.runner import register_kind, submit_job, worker_main
 from service.jobs.worker import Sweeper, Worker
 from service.store.baselines import activate_baseline
 from service.store.db import make_engine, make_session_factory, migrate
-from service.store.jobs import INTERRUPTED, claim_job, recover_interrupted
+from service.store.jobs import INTERRUPTED, claim_job, job_public, recover_interrupted
 from service.store.models import Baseline, Job, Sensor, utcnow
 from service.store.traces import TraceStore
 from tests.service.conftest import FreshDatabase, make_settings
@@ -269,7 +268,7 @@ class TestLogging:
 SERVER = """
 import sys, time
 from service.app import start_runtime
-from service.api.routes.jobs import job_public
+from service.store.jobs import job_public
 from service.jobs.runner import register_kind
 from tests.service.conftest import make_settings
 from tests.service.jobs import jobfns
