@@ -548,8 +548,8 @@ def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[
                            f"{ratio:g} at {crank_hz:.3g} Hz")
         elif sig <= c.threshold:
             reasons.append(f"a crack of K_open/Kd0 = {ratio:g} raises {c.feature} to {sig:.3g} at {crank_hz:.3g} Hz "
-                           f"(simulated), not above this baseline's threshold {c.threshold:.3g}: the healthy "
-                           "machine's own spread hides it")
+                           f"(simulated), not above this baseline's threshold {c.threshold:.3g}: "
+                           + model.hidden_crack_reason(ratio, crank_hz))
         else:
             return True, None
     return False, "crack: not assessable: " + "; ".join(reasons)

@@ -29,8 +29,8 @@ import numpy as np
 
 from diagnostics.errors import SeverityModelError
 
-__all__ = ["FAULTS", "MEASURES", "DepthMap", "SeverityCurve", "SeverityModel",
-           "SeverityRelation"]
+__all__ = ["CLOSED_OPEN_FRACTION", "FAULTS", "MEASURES", "CrackBreathing", "DepthMap", "SeverityCurve",
+           "SeverityModel", "SeverityRelation"]
 
 Fault = Literal["misfire", "crack"]
 Measure = Literal["value", "ratio_to_normal"]
@@ -38,6 +38,9 @@ Measure = Literal["value", "ratio_to_normal"]
 FAULTS: tuple[str, ...] = ("misfire", "crack")
 #: How a relation's table reads the feature: the value itself, or value / normal mean.
 MEASURES: tuple[str, ...] = ("value", "ratio_to_normal")
+
+#: Open fraction (of the record) below which a simulated crack counts as staying closed.
+CLOSED_OPEN_FRACTION = 0.005
 
 _FORMAT = "iasmon-severity"
 _VERSION = 1
@@ -313,6 +316,87 @@ class DepthMap:
 
 
 @dataclass(frozen=True)
+class CrackBreathing:
+    """How the severity tables' simulated cracks breathed at one grid speed.
+
+    Parameters
+    ----------
+    crank_hz : float
+        Grid speed, Hz.
+    crack_model : str
+        Breathing model of the simulation (``"stress"``, ``"twist"``, ``"rotation"``).
+    stiffness_ratios : sequence of float
+        Open-crack stiffness ratios K_open/Kd0 simulated.
+    open_fractions : sequence of float
+        Fraction of the record each crack was open, 0-1.
+    mean_torque_nm : float
+        Mean torque the driven shaft carried, N m (0 unloaded).
+    """
+
+    crank_hz: float
+    crack_model: str
+    stiffness_ratios: tuple[float, ...]
+    open_fractions: tuple[float, ...]
+    mean_torque_nm: float
+
+    def __post_init__(self) -> None:
+        (speed, torque) = _floats("crank_hz, mean_torque_nm", [self.crank_hz, self.mean_torque_nm])
+        rs = _floats("stiffness_ratios", self.stiffness_ratios)
+        fs = _floats("open_fractions", self.open_fractions)
+        if len(rs) != len(fs) or not rs:
+            raise SeverityModelError("crack breathing needs equal, non-empty lists of stiffness ratios and "
+                                     f"open fractions, got {len(rs)} and {len(fs)}")
+        if any(not 0.0 <= f <= 1.0 for f in fs):
+            raise SeverityModelError(f"crack open fractions must lie in [0, 1], got {list(fs)}")
+        if not isinstance(self.crack_model, str) or not self.crack_model:
+            raise SeverityModelError("crack breathing needs the name of its crack model")
+        object.__setattr__(self, "crank_hz", speed)
+        object.__setattr__(self, "mean_torque_nm", torque)
+        object.__setattr__(self, "stiffness_ratios", rs)
+        object.__setattr__(self, "open_fractions", fs)
+
+    def open_fraction(self, stiffness_ratio: float) -> float:
+        """Open fraction of the simulated crack nearest in stiffness ratio to ``stiffness_ratio``."""
+        cracked = [(abs(r - stiffness_ratio), f) for r, f in zip(self.stiffness_ratios, self.open_fractions,
+                                                                  strict=True) if r < 1.0]
+        return min(cracked)[1] if cracked else 0.0
+
+    def hidden_reason(self, stiffness_ratio: float) -> str:
+        """Why a crack of ``stiffness_ratio`` leaves the crack features inside the bands, as a clause.
+
+        ``"under 145 N m mean torque this crack stays closed"`` where the simulated crack
+        did not open; else ``"the healthy machine's own spread hides it"``.
+
+        >>> b = CrackBreathing(20.0, "stress", (1.0, 0.3), (0.0, 0.0), 144.9)
+        >>> b.hidden_reason(0.3)
+        'under 145 N m mean torque this crack stays closed (open 0 % of the time, stress model)'
+        """
+        opened = self.open_fraction(stiffness_ratio)
+        if opened < CLOSED_OPEN_FRACTION:
+            load = (f"under {self.mean_torque_nm:.3g} N m mean torque" if abs(self.mean_torque_nm) > 0.0
+                    else "without a mean torque")
+            return (f"{load} this crack stays closed (open {100.0 * opened:.2g} % of the time, "
+                    f"{self.crack_model} model)")
+        return (f"the healthy machine's own spread hides it (the crack is open {100.0 * opened:.3g} % of the "
+                f"time, {self.crack_model} model)")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"crank_hz": self.crank_hz, "crack_model": self.crack_model,
+                "stiffness_ratios": list(self.stiffness_ratios), "open_fractions": list(self.open_fractions),
+                "mean_torque_nm": self.mean_torque_nm}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> CrackBreathing:
+        """Inverse of :meth:`to_dict`."""
+        d = _mapping(data, "crack breathing")
+        _require(d, "crack breathing", "crank_hz", "crack_model", "stiffness_ratios", "open_fractions",
+                 "mean_torque_nm")
+        return cls(crank_hz=d["crank_hz"], crack_model=d["crack_model"], stiffness_ratios=d["stiffness_ratios"],
+                   open_fractions=d["open_fractions"], mean_torque_nm=d["mean_torque_nm"])
+
+
+@dataclass(frozen=True)
 class SeverityModel:
     """Severity relations for the faults, with the crack depth map.
 
@@ -363,6 +447,32 @@ class SeverityModel:
             if note is not None:
                 est["depth_note"] = note
         return est
+
+    def crack_breathing(self, crank_hz: float) -> CrackBreathing | None:
+        """How the simulated cracks breathed at the grid speed nearest ``crank_hz``, if recorded.
+
+        Read from the metadata's ``crack_breathing`` list; None for a model without it
+        (one built before the record was kept) or a malformed entry.
+        """
+        raw = self.metadata.get("crack_breathing") if isinstance(self.metadata, Mapping) else None
+        if not isinstance(raw, Sequence) or isinstance(raw, str) or not raw:
+            return None
+        try:
+            rows = [CrackBreathing.from_dict(r) for r in raw]
+        except SeverityModelError:
+            return None
+        return min(rows, key=lambda r: abs(r.crank_hz - crank_hz))
+
+    def hidden_crack_reason(self, stiffness_ratio: float, crank_hz: float) -> str:
+        """Why a crack of ``stiffness_ratio`` at ``crank_hz`` stays inside the bands, as a clause.
+
+        The simulated breathing's reason (:meth:`CrackBreathing.hidden_reason`) where the model
+        recorded it; else the healthy machine's spread.
+        """
+        breathing = self.crack_breathing(crank_hz)
+        if breathing is None:
+            return "the healthy machine's own spread hides it"
+        return breathing.hidden_reason(stiffness_ratio)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""

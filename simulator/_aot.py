@@ -60,8 +60,8 @@ __all__ = ["SIGNATURE", "SOURCES", "build", "kernel", "module_path", "run_single
 _ENV = "IASMON_AOT"
 _OFF = frozenset({"0", "off", "false", "no"})
 _PACKAGE_DIR = Path(__file__).resolve().parent
-#: The kernel's source and the modules whose constants numba freezes into it.
-SOURCES = ("_kernel.py", "newmark.py", "assembly.py", "_aot.py")
+#: The kernel's source, the modules whose constants numba freezes into it, and this builder.
+SOURCES = ("_kernel.py", "_kernel_layout.py", "assembly.py", "_aot.py")
 #: numba signature of :func:`simulator._kernel.integrate_kernel` for one run: ``s``, the
 #: two torque tables, mesh, load orders and amplitudes, breathing (float64, C order); dt;
 #: n_steps, n_skip; x0, v0; out_x, out_v (2-D); out_open, out_mesh (int8); progress (int64).

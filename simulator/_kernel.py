@@ -7,6 +7,10 @@ the machine's options); :func:`batch` runs several in numba's parallel
 threads, :func:`single` one without them. The arrays are those of
 :class:`simulator.newmark.KernelInputs`, stacked with a leading run axis.
 
+Its layout (scalar indices, table sizes, Newmark's constants) comes from
+:mod:`simulator._kernel_layout`, so that this module imports nothing of the
+package that imports it.
+
 This module is the only one of the package that imports numba, and only
 :mod:`simulator.newmark` imports it, when a run needs the JIT: a single run
 without a progress callback takes the ahead-of-time compiled copy of
@@ -22,8 +26,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.assembly import COUPLING, DRIVEN
-from simulator.newmark import (
+from simulator._kernel_layout import (
     BETA,
     GAMMA,
     P_ATTEMPTS,
@@ -40,6 +43,7 @@ from simulator.newmark import (
     P_CM,
     P_CRACK_PH,
     P_CRACK_ROT,
+    P_CRACK_STRESS,
     P_EPS,
     P_HUNT_A,
     P_HUNT_PH,
@@ -69,6 +73,9 @@ from simulator.newmark import (
     P_RAMP_TC,
     P_RG,
     P_RP,
+    P_SIG_AX,
+    P_SIG_B,
+    P_TAU_PER_NM,
     P_TEETH,
     P_TEG,
     P_TEG_PH,
@@ -79,6 +86,7 @@ from simulator.newmark import (
     P_TRIM,
     P_WD,
 )
+from simulator.assembly import COUPLING, DRIVEN
 
 __all__ = ["batch", "integrate_kernel", "single"]
 
@@ -139,6 +147,21 @@ def _speed_reference(s: NDArray[np.float64], t: float) -> tuple[float, float, fl
         ang += a * (math.cos(ph) - math.cos(w * t + ph)) / w
         acc += a * w * math.cos(w * t + ph)
     return omega * ang, omega * rel, omega * acc, rel
+
+
+@numba.njit(cache=True, inline="always")
+def _crack_normal_stress(s: NDArray[np.float64], t: float, x: NDArray[np.float64], crack_open: bool) -> float:
+    """Normal stress on the 45-degree crack plane at the crack mouth, Pa (the crack opens where it is > 0).
+
+    ``sigma_n = sigma_ax / 2 - sigma_b cos(psi) / 2 + tau``: the axial and bending stresses
+    resolved on the slant plane, psi the crack's angle from the bending's compression side, and the
+    torsional shear ``tau`` of the torque the shaft carries, ``Kd (phi_c - phi_d)``, with the
+    stiffness of the state ``crack_open`` (the twist that opens the paper's crack is positive here).
+    """
+    psi = s[P_WD] * t - x[DRIVEN] + s[P_CRACK_PH]
+    kd = s[P_KDO] if crack_open else s[P_KD0]
+    tau = s[P_TAU_PER_NM] * kd * (x[COUPLING] - x[DRIVEN])
+    return 0.5 * s[P_SIG_AX] - 0.5 * s[P_SIG_B] * math.cos(psi) + tau
 
 
 @numba.njit(cache=True)
@@ -246,7 +269,7 @@ def _assemble(s, t, x, torque1, torque2, mesh, load_k, load_a, breathing, crack_
 def _is_plain(s: NDArray[np.float64]) -> bool:
     """True when every option of the machine is off (the kernel as it was)."""
     for i in (P_TLOAD, P_TRIM, P_BACKLASH, P_TEP, P_TEG, P_KCMOD, P_CRACK_ROT, P_HUNT_A, P_RAMP, P_LOAD_ANGLE,
-              P_TLOAD_SPEED):
+              P_TLOAD_SPEED, P_CRACK_STRESS):
         if s[i] != 0.0:
             return False
     return True
@@ -317,11 +340,14 @@ def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, breathing, dt, n
     acc = np.empty(n)
     kd_closed, kd_open = s[P_KD0], s[P_KDO]
     rotating = s[P_CRACK_ROT] > 0.5
+    stressed = s[P_CRACK_STRESS] > 0.5
     plain = _is_plain(s)
     attempts = int(s[P_ATTEMPTS])
     wd = s[P_WD]
     # Initial acceleration from the equation of motion.
     is_open = (x[DRIVEN] - x[COUPLING]) < 0.0
+    if stressed:
+        is_open = _crack_normal_stress(s, 0.0, x, False) > 0.0
     state = _mesh_state(s, 0.0, x)
     _assemble(s, 0.0, x, torque1, torque2, mesh, load_k, load_a, breathing, is_open, state, plain,
               m, kdiag, koff, cdiag, coff, f)
@@ -335,6 +361,8 @@ def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, breathing, dt, n
             xp[i] = x[i] + dt * v[i] + 0.5 * dt * dt * acc[i]
         if rotating:
             is_open = _lookup(breathing, wd * t - xp[DRIVEN] + s[P_CRACK_PH], 2.0 * math.pi) > 0.5
+        elif stressed:
+            is_open = _crack_normal_stress(s, t, xp, is_open) > 0.0
         else:
             is_open = (xp[DRIVEN] - xp[COUPLING]) < 0.0
         state = 1 if plain else _mesh_state(s, t, xp)
@@ -350,7 +378,12 @@ def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, breathing, dt, n
             for i in range(n - 1):
                 eoff[i] = koff[i] + a1c * coff[i]
             _thomas(ediag, eoff, rhs, work, xn)
-            now_open = is_open if rotating else (xn[DRIVEN] - xn[COUPLING]) < 0.0
+            if rotating:
+                now_open = is_open
+            elif stressed:
+                now_open = _crack_normal_stress(s, t, xn, is_open) > 0.0
+            else:
+                now_open = (xn[DRIVEN] - xn[COUPLING]) < 0.0
             now_state = 1 if plain else _mesh_state(s, t, xn)
             if (now_open == is_open or kd_open == kd_closed) and now_state == state:
                 break

@@ -48,6 +48,7 @@ __all__ = [
     "NODE_NAMES",
     "PINION",
     "DrivetrainModel",
+    "mean_matrices",
 ]
 
 ABSORBER, CYLINDER_1, CYLINDER_2, FLYWHEEL, PINION, GEAR, COUPLING, DRIVEN = range(8)
@@ -132,7 +133,7 @@ class DrivetrainModel:
         ``k3`` overrides the flywheel-pinion stiffness (0 splits the system).
         """
         c, g = self.params.crankshaft, self.params.gearbox
-        k3 = c.K3 if k3 is None else k3
+        k3 = self.flywheel_pinion_stiffness if k3 is None else k3
         rp, rg = self.rp, self.rg
         k = np.zeros((8, 8))
         for i, ki in enumerate((c.K0, c.K1, c.K2, k3)):
@@ -151,10 +152,30 @@ class DrivetrainModel:
             k[i + 1, i] -= ki
         return k
 
+    @property
+    def flywheel_pinion_stiffness(self) -> float:
+        """Stiffness between flywheel and pinion, N m/rad: K3, in series with the clutch damper plate if any.
+
+        ``K3 Kp / (K3 + Kp)`` for a damper plate of stiffness ``Kp``
+        (``gearbox.clutch_damper_stiffness``; 0 is a rigid clutch disc, K3 alone).
+        """
+        k3 = self.params.crankshaft.K3
+        kp = self.params.gearbox.clutch_damper_stiffness
+        return k3 if kp <= 0.0 else k3 * kp / (k3 + kp)
+
     def shaft_dampings(self) -> tuple[float, float, float, float]:
-        """Damping across K0..K3, N m s/rad: internal shaft damping, plus the absorber's own across K0."""
-        c, d = self.params.crankshaft, self.params.damping
-        return (d.internal(c.K0) + d.absorber_damping, d.internal(c.K1), d.internal(c.K2), d.internal(c.K3))
+        """Damping across K0..K3, N m s/rad: internal shaft damping, plus the absorber's own across K0.
+
+        With a clutch damper plate (stiffness Kp, friction damping Cp across it, in series with K3)
+        the flywheel-pinion element is the series pair; below its corner frequency
+        ``(K3 + Kp) / Cp`` its damping is ``Cp (K3 / (K3 + Kp))^2`` (the first term of the
+        series element's impedance in ``omega``), added to K3's internal damping.
+        """
+        c, d, g = self.params.crankshaft, self.params.damping, self.params.gearbox
+        c3p = d.internal(c.K3)
+        if g.clutch_damper_stiffness > 0.0:
+            c3p += g.clutch_damper_damping * (c.K3 / (c.K3 + g.clutch_damper_stiffness)) ** 2
+        return (d.internal(c.K0) + d.absorber_damping, d.internal(c.K1), d.internal(c.K2), c3p)
 
     @property
     def mesh_damping(self) -> float:
@@ -257,3 +278,17 @@ class DrivetrainModel:
     def load_amplitudes(self, crank_hz: float) -> NDArray[np.float64]:
         """Propeller-load amplitudes at ``crank_hz``, N m."""
         return load_amplitudes(self.params.load, crank_hz)
+
+
+def mean_matrices(model: DrivetrainModel) -> tuple[NDArray[np.float64], ...]:
+    """Time-averaged M, C, K (cylinder inertia Ie, mean Km, healthy Kd, governor included)."""
+    ie = model.kinematics.mean_inertia
+    m = model.mass(0.0)
+    m[1] = m[2] = ie
+    c = model.damping(0.0, 0.0)  # without the velocity part IE'(theta) omega, whose mean is zero
+    assert model.crack is not None
+    k = model.stiffness(model.mesh.mean, model.crack.healthy)
+    k_gov, c_gov = model.governor()
+    k[FLYWHEEL, FLYWHEEL] += k_gov
+    c[FLYWHEEL, FLYWHEEL] += c_gov
+    return np.diag(m), c, k

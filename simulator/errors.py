@@ -14,6 +14,7 @@ Warnings a user acts on are :class:`SimulatorWarning` subclasses with a
 from __future__ import annotations
 
 __all__ = [
+    "BeyondModelledRangeWarning",
     "ConditionError",
     "ParameterError",
     "SimulatorError",
@@ -57,3 +58,16 @@ class UnsteadyResponseWarning(SimulatorWarning):
     """
 
     code = "unsteady-response"
+
+
+class BeyondModelledRangeWarning(SimulatorWarning):
+    """An input lies beyond the ranges the model and the simulated baselines were built for.
+
+    An imperfection larger than :data:`simulator.imperfections.MODELLED_RANGES`
+    (the healthy ranges the simulated baselines draw), or a mean load the engine
+    cannot meet at full fuel (the governor's trim then supplies the rest): the
+    result is still returned, but it is an extrapolation, and a verdict on it
+    against a simulated baseline is not covered by the baseline's spread.
+    """
+
+    code = "beyond-modelled-range"

@@ -59,12 +59,54 @@ from simulator.errors import ConditionError
 
 __all__ = [
     "IMPERFECTION_SOURCES",
+    "MODELLED_RANGES",
     "Imperfections",
+    "beyond_modelled_ranges",
     "eccentricity_te_um",
     "encoder_geometric_errors",
     "iso1328_runout_um",
     "recommended_backlash_um",
 ]
+
+
+#: The imperfections of a healthy drivetrain the model is built for: field -> (low, high). The simulated
+#: baselines draw every variant uniformly from these ranges (``service.pipeline.simulated``). Ranges from
+#: the design review's "at least": encoder eccentricity <= 50 um at the 40 mm read radius, random hole
+#: errors sigma <= 0.1 deg (3D-printed disc), pinion/gear TE <= 25 um (ISO 1328 grade 7 runout / 2 of the
+#: 47-tooth gear is 29 um, 14.7 um at grade 5), coupling stiffness modulation <= 2 % once per driven
+#: revolution, governor hunting <= 0.3 % at 0.2-0.6 Hz, a speed ramp within +/-0.3 % over the record,
+#: cylinder imbalance within +/-8 %.
+MODELLED_RANGES: dict[str, tuple[float, float]] = {
+    "encoder_eccentricity_um": (0.0, 50.0),
+    "hole_error_deg": (0.0, 0.1),
+    "pinion_te_um": (0.0, 25.0),
+    "gear_te_um": (0.0, 25.0),
+    "coupling_modulation": (0.0, 0.02),
+    "hunting": (0.0, 0.003),
+    "hunting_hz": (0.2, 0.6),
+    "speed_ramp": (-0.003, 0.003),
+    "cylinder_imbalance": (-0.08, 0.08),
+}
+
+
+def beyond_modelled_ranges(imperfections: Imperfections) -> list[str]:
+    """Sentences naming each imperfection beyond :data:`MODELLED_RANGES` (empty when all are within).
+
+    Only imperfections that are on count (hunting_hz without hunting is not read).
+
+    >>> beyond_modelled_ranges(Imperfections(pinion_te_um=60.0))
+    ['pinion_te_um = 60 is beyond the modelled range 0-25']
+    >>> beyond_modelled_ranges(Imperfections(pinion_te_um=20.0))
+    []
+    """
+    out = []
+    for name, (lo, hi) in MODELLED_RANGES.items():
+        if name == "hunting_hz" and imperfections.hunting == 0.0:
+            continue
+        value = float(getattr(imperfections, name))
+        if not lo - 1e-12 <= value <= hi + 1e-12:
+            out.append(f"{name} = {value:g} is beyond the modelled range {lo:g}-{hi:g}")
+    return out
 
 
 def _opt(default: Any, unit: str, source: str) -> Any:

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from simulator.parameters import LoadParameters
 
-__all__ = ["load_amplitudes", "load_torque"]
+__all__ = ["load_amplitudes", "load_torque", "propeller_torque_nm"]
 
 
 def load_amplitudes(load: LoadParameters, crank_hz: float) -> NDArray[np.float64]:
@@ -51,3 +51,19 @@ def load_torque(time_s: ArrayLike, crank_hz: float, load: LoadParameters, ratio:
     for k, a in zip(load.harmonics, load_amplitudes(load, crank_hz), strict=True):
         out += a * np.sin(k * w_d * t)
     return out
+
+
+def propeller_torque_nm(load: LoadParameters, crank_hz: float, rated_torque_nm: float) -> float:
+    """Mean propeller torque at the driven shaft at crank speed ``crank_hz`` (Hz), N m: ``T = c n^2``.
+
+    ``c = T_rated / n_rated^2`` from the rated point (``load.rated_crank_hz`` and
+    ``rated_torque_nm``, the driven shaft's torque there), so the torque falls
+    with the square of speed below the rated point.
+
+    Examples
+    --------
+    >>> from simulator.parameters import LoadParameters
+    >>> propeller_torque_nm(LoadParameters(rated_crank_hz=60.0), 30.0, 400.0)
+    100.0
+    """
+    return float(rated_torque_nm * (crank_hz / load.rated_crank_hz) ** 2)

@@ -63,15 +63,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.assembly import COUPLING, DRIVEN, GEAR, PINION, DrivetrainModel
-from simulator.errors import ConditionError
-from simulator.imperfections import Imperfections
-from simulator.newmark import (
+from simulator._kernel_layout import (
     BREATHING_POINTS,
     P_ATTEMPTS,
     P_BACKLASH,
     P_CRACK_PH,
     P_CRACK_ROT,
+    P_CRACK_STRESS,
     P_HUNT_A,
     P_HUNT_PH,
     P_HUNT_W,
@@ -81,6 +79,9 @@ from simulator.newmark import (
     P_LOAD_ANGLE,
     P_RAMP,
     P_RAMP_TC,
+    P_SIG_AX,
+    P_SIG_B,
+    P_TAU_PER_NM,
     P_TEG,
     P_TEG_PH,
     P_TEP,
@@ -88,8 +89,14 @@ from simulator.newmark import (
     P_TLOAD,
     P_TLOAD_SPEED,
     P_TRIM,
-    KernelInputs,
 )
+from simulator.assembly import COUPLING, DRIVEN, GEAR, PINION, DrivetrainModel, mean_matrices
+from simulator.crack_stress import SectionStresses, section_stresses
+from simulator.errors import ConditionError
+from simulator.governor import Fuelling, part_load_fuel
+from simulator.imperfections import Imperfections
+from simulator.load import propeller_torque_nm
+from simulator.newmark import KernelInputs, kernel_inputs
 
 if TYPE_CHECKING:
     from simulator.response import Response
@@ -97,6 +104,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CRACK_BREATHING",
     "CRACK_MODELS",
+    "GOVERNORS",
     "MEAN_LOADS",
     "MachineSettings",
     "breathing_table",
@@ -104,12 +112,15 @@ __all__ = [
     "machine_inputs",
     "mesh_force_n",
     "propeller_coefficient",
+    "rated_torque_nm",
     "static_deflection",
 ]
 
-CRACK_MODELS = ("twist", "rotation")
+CRACK_MODELS = ("twist", "rotation", "stress")
 CRACK_BREATHING = ("switching", "cosine")
 MEAN_LOADS = ("none", "propeller")
+#: What the governor does when a cylinder loses combustion under a mean load (:mod:`simulator.governor`).
+GOVERNORS = ("refuel", "trim")
 #: Solves allowed per step when the mesh can lose contact (mesh and crack states resolved together).
 CONTACT_ATTEMPTS = 4
 
@@ -125,14 +136,18 @@ class MachineSettings:
     mean_load_nm : float or None
         Mean load torque at the driven shaft, N m; None balances the healthy
         engine's mean indicated torque.
-    crack_model : {"twist", "rotation"}
-        The paper's twist-sign breathing, or the rotation-governed one.
+    crack_model : {"twist", "rotation", "stress"}
+        The paper's twist-sign breathing, the rotation-governed one, or the stress-based one
+        (:mod:`simulator.crack_stress`) that holds both as its limits.
     crack_breathing : {"switching", "cosine"}
         Breathing function of the rotation-governed crack.
     crack_phase_deg : float
         Angle of the crack from the bending's compression side at the driven shaft's angle 0, deg.
     imperfections : Imperfections
         The healthy drivetrain's imperfections.
+    governor : {"refuel", "trim"}
+        Under a mean load: the part-load governor refuels a misfire (a compensated misfire), or
+        keeps the healthy fuel and makes up the loss by a trim torque at the flywheel.
     """
 
     mean_load: str = "none"
@@ -141,8 +156,11 @@ class MachineSettings:
     crack_breathing: str = "switching"
     crack_phase_deg: float = 0.0
     imperfections: Imperfections = dataclasses.field(default_factory=Imperfections)
+    governor: str = "refuel"
 
     def __post_init__(self) -> None:
+        if self.governor not in GOVERNORS:
+            raise ConditionError(f"governor must be one of {', '.join(GOVERNORS)}, got {self.governor!r}")
         if self.mean_load not in MEAN_LOADS:
             raise ConditionError(f"mean load must be one of {', '.join(MEAN_LOADS)}, got {self.mean_load!r}")
         if self.mean_load_nm is not None:
@@ -172,6 +190,20 @@ def engine_mean_torque(model: DrivetrainModel, omega: float, firing: float, gas_
     the indicated torque (Mnc and Mre average to zero over a cycle).
     """
     return float(model.cylinder_torque(omega, firing=firing, gas_model=gas_model)[1].mean())
+
+
+def rated_torque_nm(model: DrivetrainModel, gas_model: str = "motored") -> float:
+    """The propeller's torque at the rated speed, N m at the driven shaft.
+
+    ``load.rated_torque_nm`` when set (> 0); else the propeller matched to the
+    engine: the healthy engine's full-fuel mean torque at ``load.rated_crank_hz``
+    through the gear, ``2 m1 / (Np / Ng)``.
+    """
+    load = model.params.load
+    if load.rated_torque_nm > 0.0:
+        return float(load.rated_torque_nm)
+    omega = 2.0 * math.pi * load.rated_crank_hz
+    return 2.0 * engine_mean_torque(model, omega, 1.0, gas_model) / model.ratio
 
 
 def propeller_coefficient(mean_load_nm: float, driven_hz: float) -> float:
@@ -215,6 +247,12 @@ class MachineInputs:
         Constant torque the governor adds at the flywheel, N m.
     propeller_c : float
         c of T = c omega_d^2, N m s^2/rad^2 (0 without mean load).
+    firing : (float, float)
+        Combustion fractions of the cylinders as integrated (the governor's fuel included).
+    fuel : float
+        The governor's fuel relative to full fuel (1 without mean load).
+    crack_stresses : SectionStresses or None
+        Static stresses at the crack section (stress-based crack only).
     """
 
     inputs: KernelInputs
@@ -222,6 +260,9 @@ class MachineInputs:
     engine_mean_torque_nm: float
     trim_nm: float
     propeller_c: float
+    firing: tuple[float, float] = (1.0, 1.0)
+    fuel: float = 1.0
+    crack_stresses: SectionStresses | None = None
 
 
 def machine_inputs(
@@ -265,19 +306,23 @@ def machine_inputs(
     wd = omega * ratio
     mean_load = trim = c = 0.0
     engine = 0.0
+    run_firing = tuple(firing)
+    fuel = 1.0
     if settings.mean_load == "propeller":
-        means = [engine_mean_torque(model, omega, f, gas_model) for f in firing]
-        torque1, torque2 = torque1 + means[0], torque2 + means[1]
-        engine = float(torque1.mean() + torque2.mean())
         if settings.mean_load_nm is not None:
             mean_load = float(settings.mean_load_nm)
-        elif tuple(healthy_firing) == tuple(firing):
-            mean_load = engine / ratio
-        else:  # c balances the healthy engine at this speed; the governor makes up a misfire's loss
-            healthy = sum(engine_mean_torque(model, omega, f, gas_model) for f in healthy_firing)
-            mean_load = (engine + healthy - sum(means)) / ratio
-        trim = 0.0 if settings.mean_load_nm is None and tuple(healthy_firing) == tuple(firing) else (
-            mean_load * ratio - engine)
+        else:  # the propeller law from the rated point
+            mean_load = propeller_torque_nm(model.params.load, speed_hz, rated_torque_nm(model, gas_model))
+        fuelling = engine_fuelling(model, omega, (firing[0], firing[1]), (healthy_firing[0], healthy_firing[1]),
+                                   mean_load * ratio, gas_model=gas_model, refuel=settings.governor == "refuel")
+        fuel, run_firing = fuelling.fuel, fuelling.firing
+        refuelled = kernel_inputs(model, speed_hz, firing=fuelling.firing, gas_model=gas_model)
+        means = [engine_mean_torque(model, omega, f, gas_model) for f in fuelling.firing]
+        torque1, torque2 = refuelled.torque1 + means[0], refuelled.torque2 + means[1]
+        engine = float(torque1.mean() + torque2.mean())
+        trim = mean_load * ratio - engine
+        if abs(trim) < 1e-9 * max(abs(engine), 1.0):
+            trim = 0.0  # the fuel meets the demand: no trim (rounding of the tables' means)
         c = propeller_coefficient(mean_load, wd / (2.0 * math.pi))
         s[P_TLOAD] = mean_load
         s[P_TRIM] = trim
@@ -293,6 +338,12 @@ def machine_inputs(
         s[P_CRACK_ROT] = 1.0
         s[P_CRACK_PH] = math.radians(settings.crack_phase_deg)
         breathing = breathing_table(settings.crack_breathing)
+    stresses = None
+    if settings.crack_model == "stress":
+        stresses = crack_section_stresses(model, mean_load)
+        s[P_CRACK_STRESS] = 1.0
+        s[P_CRACK_PH] = math.radians(settings.crack_phase_deg)
+        s[P_SIG_B], s[P_SIG_AX], s[P_TAU_PER_NM] = stresses.bending_pa, stresses.axial_pa, stresses.shear_per_nm
     if imp.varies_speed:
         s[P_HUNT_A], s[P_HUNT_W] = imp.hunting, 2.0 * math.pi * imp.hunting_hz
         s[P_HUNT_PH] = math.radians(imp.hunting_phase_deg)
@@ -302,7 +353,39 @@ def machine_inputs(
         s[P_TLOAD_SPEED] = 1.0 if settings.mean_load == "propeller" else 0.0
     out = dataclasses.replace(inputs, scalars=s, torque1=torque1, torque2=torque2, breathing=breathing)
     return MachineInputs(inputs=out, mean_load_nm=mean_load, engine_mean_torque_nm=engine, trim_nm=trim,
-                         propeller_c=c)
+                         propeller_c=c, firing=(run_firing[0], run_firing[1]), fuel=fuel, crack_stresses=stresses)
+
+
+def engine_fuelling(model: DrivetrainModel, omega: float, firing: tuple[float, float],
+                    healthy_firing: tuple[float, float], demand_nm: float, *, gas_model: str,
+                    refuel: bool = True) -> Fuelling:
+    """The governor's fuel for a demand ``demand_nm`` (N m at the crankshaft) at ``omega`` (rad/s).
+
+    See :func:`simulator.governor.part_load_fuel`; the cylinder's motored and full-fuel
+    means come from the pressure model at this speed.
+    """
+    motored = engine_mean_torque(model, omega, 0.0, gas_model)
+    full = engine_mean_torque(model, omega, 1.0, gas_model)
+    return part_load_fuel(motored, full, firing, healthy_firing, demand_nm, refuel=refuel)
+
+
+def crack_section_stresses(model: DrivetrainModel, mean_load_nm: float) -> SectionStresses:
+    """Static stresses at the crack section under a mean load ``mean_load_nm`` (N m at the driven shaft).
+
+    The load's torque is signed in the crack's opening sense by the static twist it
+    causes (:func:`static_deflection`): the propeller law's load twists the shaft to
+    ``phi_d - phi_c > 0``, the sense that closes the paper's crack.
+    """
+    torque = 0.0
+    if mean_load_nm != 0.0:
+        _m, _c, k = mean_matrices(model)
+        f = np.zeros(8)
+        f[1] = f[2] = 0.5 * mean_load_nm * model.ratio
+        f[DRIVEN] = mean_load_nm
+        x = np.linalg.solve(k, f)
+        assert model.crack is not None
+        torque = float(model.crack.healthy * (x[COUPLING] - x[DRIVEN]))
+    return section_stresses(model.params.shaft, model.params.gearbox, torque)
 
 
 def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -313,8 +396,6 @@ def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> N
     trim on the flywheel and the load on the driven node; then moves the
     gear side by ``b / Rg`` so that the teeth rest on the drive flank.
     """
-    from simulator.response import mean_matrices  # response imports this module: import here
-
     _m, _c, k = mean_matrices(model)
     f = np.zeros(8)
     load, trim = float(scalars[P_TLOAD]), float(scalars[P_TRIM])

@@ -62,6 +62,70 @@ import numpy as np
 from numpy.typing import NDArray
 
 from simulator import _aot
+from simulator._kernel_layout import (
+    BETA,
+    BREATHING_POINTS,
+    GAMMA,
+    MESH_POINTS,
+    N_SCALARS,
+    P_ATTEMPTS,
+    P_BACKLASH,
+    P_C01,
+    P_C1,
+    P_C2,
+    P_C3P,
+    P_C12,
+    P_C23,
+    P_CC,
+    P_CD,
+    P_CGOV,
+    P_CM,
+    P_CRACK_PH,
+    P_CRACK_ROT,
+    P_CRACK_STRESS,
+    P_EPS,
+    P_HUNT_A,
+    P_HUNT_PH,
+    P_HUNT_W,
+    P_I0,
+    P_I3,
+    P_IC,
+    P_ID,
+    P_IE,
+    P_IG,
+    P_IP,
+    P_JRIG,
+    P_K0,
+    P_K1,
+    P_K2,
+    P_K3,
+    P_KC,
+    P_KCMOD,
+    P_KCORD,
+    P_KCPH,
+    P_KD0,
+    P_KDO,
+    P_KGOV,
+    P_LOAD_ANGLE,
+    P_OMEGA,
+    P_RAMP,
+    P_RAMP_TC,
+    P_RG,
+    P_RP,
+    P_SIG_AX,
+    P_SIG_B,
+    P_TAU_PER_NM,
+    P_TEETH,
+    P_TEG,
+    P_TEG_PH,
+    P_TEP,
+    P_TEP_PH,
+    P_TLOAD,
+    P_TLOAD_SPEED,
+    P_TRIM,
+    P_WD,
+    TORQUE_POINTS,
+)
 from simulator.assembly import (
     COUPLING,
     CRANK_PHASE,
@@ -84,33 +148,15 @@ __all__ = [
     "kernel_inputs",
 ]
 
-BETA = 0.25
-GAMMA = 0.5
-#: Uniform table sizes handed to the kernel.
-TORQUE_POINTS = 7200
-MESH_POINTS = 4096
-
-# Indices into the scalar parameter vector of the kernel.
-(P_I0, P_I3, P_IP, P_IG, P_IC, P_ID, P_IE, P_EPS, P_K0, P_K1, P_K2, P_K3, P_KC, P_KD0, P_KDO,
- P_RP, P_RG, P_C1, P_C2, P_C01, P_C12, P_C23, P_C3P, P_CM, P_CC, P_CD, P_OMEGA, P_WD, P_TEETH,
- P_KGOV, P_CGOV) = range(31)
-# The machine as it runs (simulator.machine); zero leaves the kernel as it was.
-(P_TLOAD, P_TRIM, P_BACKLASH, P_TEP, P_TEP_PH, P_TEG, P_TEG_PH, P_KCMOD, P_KCORD, P_KCPH,
- P_CRACK_ROT, P_CRACK_PH, P_HUNT_A, P_HUNT_W, P_HUNT_PH, P_RAMP, P_RAMP_TC, P_JRIG, P_ATTEMPTS,
- P_LOAD_ANGLE, P_TLOAD_SPEED) = range(31, 52)
-N_SCALARS = 52
-#: Points of the breathing table over one driven-shaft revolution.
-BREATHING_POINTS = 4096
-
-
 @dataclass(frozen=True)
 class KernelInputs:
     """Everything the kernel needs for one run, as plain arrays.
 
     Attributes
     ----------
-    scalars : ndarray, shape (31,)
-        Inertias, stiffnesses, dampings, speed (see the ``P_*`` indices).
+    scalars : ndarray, shape (N_SCALARS,) = (56,)
+        Inertias, stiffnesses, dampings, speed, and what the machine adds
+        (the ``P_*`` indices of :mod:`simulator._kernel_layout`).
     torque1, torque2 : ndarray, shape (TORQUE_POINTS,)
         Cylinder torques over a 4 pi cycle of each cylinder's own crank angle,
         uniform on [0, 4 pi), N m.
@@ -165,7 +211,7 @@ def kernel_inputs(
     s = np.zeros(N_SCALARS)
     s[[P_I0, P_I3, P_IP, P_IG, P_IC, P_ID]] = [c.I0, c.I3, g.Ip, g.Ig, g.Ic, g.Id]
     s[P_IE], s[P_EPS] = model.kinematics.mean_inertia, model.kinematics.epsilon
-    s[[P_K0, P_K1, P_K2, P_K3, P_KC]] = [c.K0, c.K1, c.K2, c.K3, g.Kc]
+    s[[P_K0, P_K1, P_K2, P_K3, P_KC]] = [c.K0, c.K1, c.K2, model.flywheel_pinion_stiffness, g.Kc]
     s[P_KD0], s[P_KDO] = model.crack.healthy, model.crack.open
     s[P_RP], s[P_RG] = model.rp, model.rg
     s[[P_C1, P_C2, P_C01, P_C12, P_C23, P_C3P]] = [d.C1, d.C2, c01, c12, c23, c3p]
@@ -364,7 +410,7 @@ def integrate_reference_states(
     The same scheme as the kernel, written independently of it on the dense
     M, C, K of :class:`DrivetrainModel`: mean load and governor trim, speed
     set point, backlash with the mesh's contact state, transmission error,
-    coupling modulation, twist-sign or rotation-governed crack. Slow; for tests.
+    coupling modulation, twist-sign, rotation-governed or stress-based crack. Slow; for tests.
     :func:`integrate_reference` (without the machine) stays the benchmark's baseline.
 
     Returns
@@ -385,6 +431,7 @@ def integrate_reference_states(
     rp, rg = model.rp, model.rg
     b = float(s[P_BACKLASH])
     rotating = s[P_CRACK_ROT] > 0.5
+    stressed = s[P_CRACK_STRESS] > 0.5
     cm = model.mesh_damping
     d = model.params.damping
 
@@ -410,6 +457,12 @@ def integrate_reference_states(
     def breathing(x: NDArray[np.float64], t: float) -> float:
         psi = (wd * t - x[DRIVEN] + s[P_CRACK_PH]) % (2.0 * math.pi)
         return float(np.interp(psi, grid_b, inputs.breathing, period=2.0 * math.pi))
+
+    def crack_stress(t: float, x: NDArray[np.float64], crack_open: bool) -> float:
+        """Normal stress on the slant crack plane at the crack mouth, Pa (sigma_ax/2 - sigma_b cos psi/2 + tau)."""
+        psi = wd * t - x[DRIVEN] + s[P_CRACK_PH]
+        torque = (kd_open if crack_open else kd_closed) * (x[COUPLING] - x[DRIVEN])
+        return float(0.5 * s[P_SIG_AX] - 0.5 * s[P_SIG_B] * math.cos(psi) + s[P_TAU_PER_NM] * torque)
 
     def matrices(t: float, x: NDArray[np.float64], crack_open: bool, state: int) -> tuple[
             NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -453,13 +506,17 @@ def integrate_reference_states(
         c[FLYWHEEL, FLYWHEEL] += c_gov
         return np.diag(model.mass(crank1, crank2)), c, k, f
 
-    def opened(t: float, x: NDArray[np.float64]) -> bool:
-        return breathing(x, t) > 0.5 if rotating else bool((x[DRIVEN] - x[COUPLING]) < 0)
+    def opened(t: float, x: NDArray[np.float64], crack_open: bool) -> bool:
+        if rotating:
+            return breathing(x, t) > 0.5
+        if stressed:
+            return crack_stress(t, x, crack_open) > 0.0
+        return bool((x[DRIVEN] - x[COUPLING]) < 0)
 
     a0c, a1c, a2c = 1 / (BETA * dt * dt), GAMMA / (BETA * dt), 1 / (BETA * dt)
     a3c, a4c, a5c = 1 / (2 * BETA) - 1, GAMMA / BETA - 1, dt * (GAMMA / (2 * BETA) - 1)
     x, v = x0.astype(float).copy(), v0.astype(float).copy()
-    is_open = bool((x[DRIVEN] - x[COUPLING]) < 0)
+    is_open = opened(0.0, x, False) if stressed else bool((x[DRIVEN] - x[COUPLING]) < 0)
     mm, cc, kk, ff = matrices(0.0, x, is_open, contact(0.0, x))
     acc = np.linalg.solve(mm, ff - kk @ x - cc @ v)
     out_x = np.empty((n_steps, 8))
@@ -469,13 +526,13 @@ def integrate_reference_states(
     for step in range(1, n_steps + 1):
         t = step * dt
         xp = x + dt * v + 0.5 * dt * dt * acc
-        is_open = opened(t, xp)
+        is_open = opened(t, xp, is_open)
         state = contact(t, xp)
         for _ in range(int(s[P_ATTEMPTS])):
             mm, cc, kk, ff = matrices(t, xp, is_open, state)
             rhs = ff + mm @ (a0c * x + a2c * v + a3c * acc) + cc @ (a1c * x + a4c * v + a5c * acc)
             xn = np.asarray(np.linalg.solve(kk + a0c * mm + a1c * cc, rhs), dtype=np.float64)
-            now_open = is_open if rotating else bool((xn[DRIVEN] - xn[COUPLING]) < 0)
+            now_open = is_open if rotating else opened(t, xn, is_open)
             now_state = contact(t, xn)
             if (now_open == is_open or kd_open == kd_closed) and now_state == state:
                 break

@@ -126,6 +126,10 @@ class GearboxParameters:
     Ic: float = _p(0.0049013, "kg m^2", "identified: Table 5 (iasmon identify)")
     Id: float = _p(0.15273, "kg m^2", "identified: Table 5 (iasmon identify); shaft + propeller")
     Kc: float = _p(598.45, "N m/rad", "identified: Table 5 (iasmon identify)")
+    clutch_damper_stiffness: float = _p(
+        0.0, "N m/rad", "assumed: none, the rig's rigid clutch disc (0); a damper plate's springs in series with K3")
+    clutch_damper_damping: float = _p(
+        0.0, "N m s/rad", "assumed: friction damping across the clutch damper plate (with its stiffness only)")
 
     @property
     def pitch_radius_pinion(self) -> float:
@@ -152,6 +156,22 @@ class DrivenShaftParameters:
     length: float = _p(0.150, "m", "paper Table 4")
     radius: float = _p(0.015, "m", "paper Table 4")
     plane_strain: bool = _p(True, "-", "assumed: plane strain E' = E/(1-nu^2)")
+    # Static bending and axial load at the crack section (stress-based breathing, simulator.crack_stress).
+    overhung_mass: float = _p(5.0, "kg", "assumed: propeller and hub overhung beyond the last bearing")
+    gravity_arm: float = _p(0.10, "m", "assumed: overhung mass's centre from the crack section")
+    mesh_force_arm: float = _p(
+        0.03, "m", "assumed: crack section's distance from the bearing that takes the mesh force's reaction")
+    mesh_force_angle_deg: float = _p(
+        20.0, "deg", "assumed: gear centres level, the line of action at the pressure angle from the vertical")
+    thrust_per_torque: float = _p(
+        40.0, "1/m", "assumed: fixed-pitch propeller, thrust/torque = (K_T/K_Q)/D with K_T/K_Q = 8 "
+        "(Wageningen B-series at low advance) and D = 0.2 m")
+    thrust_offset: float = _p(0.005, "m", "assumed: eccentricity of the thrust's centre from the shaft axis")
+
+    @property
+    def bending_modulus(self) -> float:
+        """Section modulus in bending pi R^3 / 4, m^3 (surface stress = moment / it)."""
+        return 0.25 * math.pi * self.radius**3
 
     @property
     def shear_modulus(self) -> float:
@@ -216,6 +236,10 @@ class LoadParameters:
         True, "-", "assumed: propeller torque ~ n^2, amplitudes given at 20 Hz crank speed"
     )
     reference_crank_hz: float = _p(20.0, "Hz", "assumed: speed at which amplitudes are given")
+    rated_crank_hz: float = _p(60.0, "Hz", "assumed: Kubota Z482 rated speed 3600 rpm (data sheet)")
+    rated_torque_nm: float = _p(
+        0.0, "N m", "assumed: propeller matched to the engine, whose full-fuel mean torque at the rated "
+        "speed (through the gear) it absorbs there (0); a value > 0 is the driven shaft's rated torque")
 
 
 _GROUPS: dict[str, type] = {
@@ -370,6 +394,14 @@ class DrivetrainParameters:
             raise ParameterError("cylinder.crank_radius must be shorter than cylinder.rod_length")
         if len(self.load.harmonics) != len(self.load.amplitudes):
             raise ParameterError("load.harmonics and load.amplitudes must have the same length")
+        nonnegative = ["gearbox.clutch_damper_stiffness", "gearbox.clutch_damper_damping", "shaft.overhung_mass",
+                       "shaft.gravity_arm", "shaft.mesh_force_arm", "shaft.thrust_per_torque",
+                       "shaft.thrust_offset", "load.rated_torque_nm"]
+        for key in nonnegative:
+            if not self.get(key) >= 0:
+                raise ParameterError(f"{key} must be >= 0, got {self.get(key)}")
+        if not self.load.rated_crank_hz > 0:
+            raise ParameterError(f"load.rated_crank_hz must be positive, got {self.load.rated_crank_hz}")
         if self.pressure.shape not in ("wiebe", "measured"):
             raise ParameterError(f"pressure.shape must be 'wiebe' or 'measured', got {self.pressure.shape!r}")
 

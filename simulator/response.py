@@ -30,10 +30,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.assembly import CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, DrivetrainModel
+from simulator.assembly import CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, DrivetrainModel, mean_matrices
 from simulator.crack import CrackStiffness, crack_stiffness
-from simulator.errors import ConditionError, UnsteadyResponseWarning
-from simulator.imperfections import Imperfections
+from simulator.errors import BeyondModelledRangeWarning, ConditionError, UnsteadyResponseWarning
+from simulator.governor import cylinder_difference
+from simulator.imperfections import Imperfections, beyond_modelled_ranges
 from simulator.machine import MachineInputs, MachineSettings, machine_inputs, static_deflection
 from simulator.newmark import integrate_batch_states, kernel_inputs
 from simulator.parameters import DrivetrainParameters
@@ -78,20 +79,25 @@ class Condition:
     combustion_imbalance : float
         Healthy cylinder-to-cylinder difference of combustion strength,
         relative: cylinder 1 burns 1 + d/2, cylinder 2 1 - d/2 (|d| < 0.5).
-    crack_model : {"twist", "rotation"}
-        The paper's twist-sign breathing crack, or a rotation-governed one
-        (see :mod:`simulator.machine`).
+    crack_model : {"twist", "rotation", "stress"}
+        The paper's twist-sign breathing crack, a rotation-governed one, or the
+        stress-based one that opens with the normal stress on its plane
+        (see :mod:`simulator.machine`, :mod:`simulator.crack_stress`).
     crack_breathing : {"switching", "cosine"}
         Breathing function of the rotation-governed crack (Gasch 1993; Mayes & Davies 1984).
     crack_phase_deg : float
         Phase of the rotation-governed crack's breathing, deg.
     mean_load : {"none", "propeller"}
-        No mean load (the paper; default), or the propeller law T = c omega_d^2.
+        No mean load (the paper; default), or the propeller law T = c n^2 from the rated
+        point (``load.rated_crank_hz``, :func:`simulator.machine.rated_torque_nm`).
     mean_load_nm : float or None
         Mean load torque at the driven shaft, N m (with ``mean_load="propeller"``);
-        None balances the healthy engine's mean indicated torque.
+        None follows the propeller law.
     imperfections : Imperfections
         The healthy drivetrain's imperfections (a dict is accepted).
+    governor : {"refuel", "trim"}
+        Under a mean load, whether the part-load governor refuels a misfire
+        (:mod:`simulator.governor`) or leaves the loss to a flywheel trim torque.
     """
 
     speed_hz: float
@@ -107,6 +113,7 @@ class Condition:
     mean_load: str = "none"
     mean_load_nm: float | None = None
     imperfections: Imperfections = field(default_factory=Imperfections)
+    governor: str = "refuel"
 
     def __post_init__(self) -> None:
         if not isinstance(self.imperfections, Imperfections):
@@ -165,7 +172,8 @@ class Condition:
         """Mean load, crack model and imperfections of this condition."""
         return MachineSettings(mean_load=self.mean_load, mean_load_nm=self.mean_load_nm,
                                crack_model=self.crack_model, crack_breathing=self.crack_breathing,
-                               crack_phase_deg=self.crack_phase_deg, imperfections=self.imperfections)
+                               crack_phase_deg=self.crack_phase_deg, imperfections=self.imperfections,
+                               governor=self.governor)
 
     def crack(self, params: DrivetrainParameters) -> CrackStiffness:
         """The driven shaft's stiffness law under this condition."""
@@ -297,33 +305,22 @@ class Response:
             raise ConditionError(f"{os.fspath(path)}: not a simulation result ({exc})") from exc
 
 
-def mean_matrices(model: DrivetrainModel) -> tuple[NDArray[np.float64], ...]:
-    """Time-averaged M, C, K (cylinder inertia Ie, mean Km, healthy Kd, governor included)."""
-    ie = model.kinematics.mean_inertia
-    m = model.mass(0.0)
-    m[1] = m[2] = ie
-    c = model.damping(0.0, 0.0)  # without the velocity part IE'(theta) omega, whose mean is zero
-    assert model.crack is not None
-    k = model.stiffness(model.mesh.mean, model.crack.healthy)
-    k_gov, c_gov = model.governor()
-    k[FLYWHEEL, FLYWHEEL] += k_gov
-    c[FLYWHEEL, FLYWHEEL] += c_gov
-    return np.diag(m), c, k
-
-
 def engine_force_phasors(
-    model: DrivetrainModel, condition: Condition, harmonics: Sequence[int]
+    model: DrivetrainModel, condition: Condition, harmonics: Sequence[int],
+    firing: tuple[float, float] | None = None,
 ) -> NDArray[np.complex128]:
     """Complex amplitudes (N m) of the cylinder torques at multiples h of f/2.
 
     Row ``j`` is the force vector of harmonic ``harmonics[j]``: the torque of
     both cylinders is ``sum_h Re(F_h exp(i h omega t / 2))`` (Fourier series
     of the tabulated torques over the 4 pi cycle, cylinder phases included).
+    ``firing`` replaces the condition's combustion fractions (the governor's fuel).
     """
     omega = 2.0 * math.pi * condition.speed_hz
     out = np.zeros((len(harmonics), 8), complex)
-    for cyl, firing in zip((1, 2), condition.firing(), strict=True):
-        theta, torque = model.cylinder_torque_table(omega, firing=firing, gas_model=condition.gas_model)
+    fractions = condition.firing() if firing is None else firing
+    for cyl, fraction in zip((1, 2), fractions, strict=True):
+        theta, torque = model.cylinder_torque_table(omega, firing=fraction, gas_model=condition.gas_model)
         coef = np.fft.rfft(torque) / len(torque)
         # torque(theta) = sum_h 2 Re(coef_h exp(i h (theta - theta[0]) / 2)); theta = omega t + xi.
         for j, h in enumerate(harmonics):
@@ -332,7 +329,7 @@ def engine_force_phasors(
 
 
 def steady_state_initial(
-    model: DrivetrainModel, condition: Condition
+    model: DrivetrainModel, condition: Condition, firing: tuple[float, float] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Initial (phi, phi_dot) on the periodic steady state of the time-averaged linear system.
 
@@ -345,7 +342,7 @@ def steady_state_initial(
     phi0 = np.zeros(8)
     v0 = np.zeros(8)
     harmonics = range(1, _HB_HARMONICS + 1)
-    for h, f in zip(harmonics, engine_force_phasors(model, condition, harmonics), strict=True):
+    for h, f in zip(harmonics, engine_force_phasors(model, condition, harmonics, firing), strict=True):
         w = 0.5 * omega * h
         x = np.linalg.solve(k - w * w * m + 1j * w * c, f)
         phi0 += x.real
@@ -492,6 +489,10 @@ def simulate_many(
         :data:`STEADY_TOLERANCE` between the two halves of a kept record
         (:attr:`Response.steady_state`): the start-up transient has not died
         out. Increase ``warmup_s``.
+    BeyondModelledRangeWarning
+        (code ``beyond-modelled-range``) When an imperfection lies beyond
+        :data:`simulator.imperfections.MODELLED_RANGES`, or the engine cannot
+        meet the mean load at full fuel.
     """
     if not conditions:
         return []
@@ -512,14 +513,16 @@ def simulate_many(
         model = DrivetrainModel(run_params, crack=cond.crack(run_params))
         models.append(model)
         base = kernel_inputs(model, cond.speed_hz, firing=cond.firing(), gas_model=cond.gas_model)
-        p0, q0 = steady_state_initial(model, cond)
         settings = cond.machine()
         mi = None
-        if not settings.is_default:
+        if settings.is_default:
+            p0, q0 = steady_state_initial(model, cond)
+        else:
             mi = machine_inputs(model, base, settings, speed_hz=cond.speed_hz, firing=cond.firing(),
                                 healthy_firing=cond.healthy_firing(), gas_model=cond.gas_model,
                                 record_start_s=n_skip * dt, record_s=(n_steps - n_skip) * dt)
             base = mi.inputs
+            p0, q0 = steady_state_initial(model, cond, mi.firing)
             p0 = p0 + static_deflection(model, base.scalars)
             q0 = q0 + model.rigid_mode * (2.0 * math.pi * cond.speed_hz) * _set_point(cond.imperfections, n_skip * dt,
                                                                                        (n_steps - n_skip) * dt)
@@ -545,6 +548,9 @@ def simulate_many(
             "steady_state": steady,
         }
         meta["warnings"], meta["warning_codes"] = _steady_warnings(steady, cond)
+        beyond = _range_warnings(cond, mi)
+        meta["warnings"] += beyond
+        meta["warning_codes"] += [BeyondModelledRangeWarning.code] * len(beyond)
         mesh_state = None
         if mi is not None or imp.active:
             machine: dict[str, Any] = {
@@ -555,9 +561,20 @@ def simulate_many(
                 "governor_trim_nm": 0.0 if mi is None else mi.trim_nm,
                 "crack_model": cond.crack_model,
                 "crack_breathing": cond.crack_breathing if cond.crack_model == "rotation" else None,
+                "governor": cond.governor,
+                "fuel": 1.0 if mi is None else mi.fuel,
+                "firing": list(cond.firing() if mi is None else mi.firing),
+                "cylinder_difference": cylinder_difference(cond.firing() if mi is None else mi.firing),
                 "imperfections": list(imp.active),
                 "steady_state_checked": bool(steady),
             }
+            if mi is not None and mi.crack_stresses is not None:
+                cs = mi.crack_stresses
+                machine["crack_stresses"] = {"bending_mpa": cs.bending_pa * 1e-6, "axial_mpa": cs.axial_pa * 1e-6,
+                                             "mean_shear_mpa": cs.mean_shear_pa * 1e-6,
+                                             "mean_torque_nm": cs.mean_torque_nm,
+                                             "bending_moment_nm": cs.bending_moment_nm,
+                                             "stays_closed_statically": cs.stays_closed(cs.mean_torque_nm)}
             if imp.backlash_um > 0:
                 mesh_state = ms.copy()
                 machine["contact_loss_fraction"] = float(np.mean(ms == 0))
@@ -567,6 +584,20 @@ def simulate_many(
                             ratio=model.ratio, t0_s=n_skip * dt, condition=cond.to_dict(), metadata=meta,
                             mesh_state=mesh_state))
     return out
+
+
+def _range_warnings(condition: Condition, machine: MachineInputs | None) -> list[str]:
+    """Issue :class:`BeyondModelledRangeWarning` for inputs beyond the modelled ranges; the messages issued."""
+    reasons = beyond_modelled_ranges(condition.imperfections)
+    if machine is not None and machine.fuel >= 1.0 and machine.trim_nm > 1e-6 * max(abs(machine.mean_load_nm), 1.0):
+        reasons.append(f"the engine at full fuel falls {machine.trim_nm:.3g} N m short of the "
+                       f"{machine.mean_load_nm:.4g} N m load (the governor's trim torque supplies it)")
+    if not reasons:
+        return []
+    message = (f"input beyond the modelled range at {condition.speed_hz:g} Hz ({condition.label}): "
+               + "; ".join(reasons) + "; the result is an extrapolation")
+    warnings.warn(message, BeyondModelledRangeWarning, stacklevel=_outside_this_module())
+    return [message]
 
 
 def _set_point(imp: Imperfections, record_start_s: float, record_s: float) -> float:

@@ -57,12 +57,12 @@ from diagnostics.extract import extract
 from diagnostics.features import Features, features_from_extraction
 from diagnostics.readers import Trace
 from diagnostics.sensors import sensor_config
-from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
+from diagnostics.severity import CrackBreathing, DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 from diagnostics.sidebands import SIDEBAND_FEATURE
 from simulator.crack import crack_stiffness
 from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace
 from simulator.errors import UnsteadyResponseWarning
-from simulator.imperfections import Imperfections, encoder_geometric_errors
+from simulator.imperfections import MODELLED_RANGES, Imperfections, encoder_geometric_errors
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import PARAMETER_SETS, load_parameter_set
 from simulator.response import Condition, Response, simulate_many
@@ -91,23 +91,9 @@ HEALTHY_SPREAD: dict[str, float] = {
     "combustion_imbalance": 0.04,    # cylinder-to-cylinder difference (absolute, of the relative strength)
 }
 #: Imperfections of a healthy drivetrain drawn into every variant: uniform on (low, high), field of
-#: :class:`simulator.imperfections.Imperfections` -> range. Ranges from issue 12 (the review's "at least"):
-#: encoder eccentricity <= 50 um at the 40 mm read radius, random hole errors sigma <= 0.1 deg (3D-printed
-#: disc), pinion/gear TE <= 25 um (ISO 1328 grade 7 runout / 2 of the 47-tooth gear is 14.7 um at grade 5,
-#: 29 um at grade 7), coupling stiffness modulation <= 2 % once per driven revolution, governor hunting
-#: <= 0.3 % at 0.2-0.6 Hz and a speed ramp within +/-0.3 % over the record, cylinder imbalance within
-#: +/-8 % (this replaces the idealised +/-4 % of ``HEALTHY_SPREAD``). Phases uniform over a turn.
-HEALTHY_IMPERFECTIONS: dict[str, tuple[float, float]] = {
-    "encoder_eccentricity_um": (0.0, 50.0),
-    "hole_error_deg": (0.0, 0.1),
-    "pinion_te_um": (0.0, 25.0),
-    "gear_te_um": (0.0, 25.0),
-    "coupling_modulation": (0.0, 0.02),
-    "hunting": (0.0, 0.003),
-    "hunting_hz": (0.2, 0.6),
-    "speed_ramp": (-0.003, 0.003),
-    "cylinder_imbalance": (-0.08, 0.08),
-}
+#: :class:`simulator.imperfections.Imperfections` -> range; the simulator's modelled ranges (their
+#: provenance is there), beyond which a simulation warns. Phases uniform over a turn.
+HEALTHY_IMPERFECTIONS: dict[str, tuple[float, float]] = MODELLED_RANGES
 _PHASES = ("encoder_eccentricity_phase_deg", "pinion_te_phase_deg", "gear_te_phase_deg", "coupling_phase_deg",
            "hunting_phase_deg")
 #: Sensor noise of a variant, V RMS, drawn uniformly from (0, max) (assumed).
@@ -115,6 +101,10 @@ NOISE_MAX_V = {"driven-encoder": 0.05, "flywheel-pickup": 0.02}
 #: Severity tables: misfire fractions and open-crack stiffness ratios simulated at each grid speed.
 MISFIRE_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
 CRACK_RATIOS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
+#: Breathing model of the severity tables' cracks: the stress-based one, which opens the crack where the
+#: normal stress on its plane is tensile at the operating point's own torque, bending and thrust (unloaded
+#: the torsion of the vibration governs it, under a propeller load the mean torque may keep it closed).
+CRACK_MODEL = "stress"
 #: Crack depths (mm) of the faithful model's depth map.
 DEPTH_MAP_MM = (0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 14.0)
 #: Simulated runs handed to the integrator at once (threads).
@@ -268,10 +258,19 @@ def _worker_init() -> None:
     warnings.simplefilter("ignore", UnsteadyResponseWarning)  # kept in each run's metadata
 
 
-def _chunk_features(chunk: Sequence[VariantSpec], sensor: str, duration_s: float, warmup_s: float) -> list[Features]:
+def _chunk_features(chunk: Sequence[VariantSpec], sensor: str, duration_s: float,
+                    warmup_s: float) -> list[tuple[Features, dict[str, float]]]:
     responses = simulate_many([s.params for s in chunk], [s.condition for s in chunk],
                               duration_s=duration_s, warmup_s=warmup_s)
-    return [features_of(r, sensor, noise_v=s.noise_v, seed=s.seed) for s, r in zip(chunk, responses, strict=True)]
+    return [(features_of(r, sensor, noise_v=s.noise_v, seed=s.seed), _breathing_summary(r))
+            for s, r in zip(chunk, responses, strict=True)]
+
+
+def _breathing_summary(response: Response) -> dict[str, float]:
+    """The crack's open fraction over the record and the driven shaft's mean torque (N m, load positive)."""
+    machine = response.metadata.get("machine") or {}
+    return {"open_fraction": float(response.metadata["crack_open_fraction"]),
+            "mean_torque_nm": float(machine.get("mean_load_nm", 0.0))}
 
 
 def simulate_features(
@@ -304,20 +303,29 @@ def simulate_features(
     """
     # each run's steadiness stays in its metadata (the warning would print once per variant);
     # the filter is process-wide, so it holds in the worker threads too
+    for spec, feats, _summary in _simulate_chain(specs, sensor, duration_s, warmup_s, progress, workers):
+        yield spec, feats
+
+
+def _simulate_chain(specs: Sequence[VariantSpec], sensor: str, duration_s: float, warmup_s: float,
+                    progress: ProgressFn | None, workers: int | None,
+                    ) -> Iterator[tuple[VariantSpec, Features, dict[str, float]]]:
+    """:func:`simulate_features` with each run's crack breathing (:func:`_breathing_summary`)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsteadyResponseWarning)
         yield from _features_in_workers(specs, sensor, duration_s, warmup_s, progress, workers)
 
 
 def _features_in_workers(specs: Sequence[VariantSpec], sensor: str, duration_s: float, warmup_s: float,
-                         progress: ProgressFn | None, workers: int | None) -> Iterator[tuple[VariantSpec, Features]]:
+                         progress: ProgressFn | None, workers: int | None,
+                         ) -> Iterator[tuple[VariantSpec, Features, dict[str, float]]]:
     n_workers = _worker_count(len(specs)) if workers is None else max(1, int(workers))
     if n_workers <= 1:
         for start in range(0, len(specs), BATCH):
             chunk = list(specs[start:start + BATCH])
-            for i, (spec, feats) in enumerate(zip(chunk, _chunk_features(chunk, sensor, duration_s, warmup_s),
-                                                  strict=True)):
-                yield spec, feats
+            for i, (spec, (feats, summary)) in enumerate(zip(chunk, _chunk_features(chunk, sensor, duration_s,
+                                                                                   warmup_s), strict=True)):
+                yield spec, feats, summary
                 if progress is not None:
                     progress((start + i + 1) / len(specs))
         return
@@ -328,9 +336,9 @@ def _features_in_workers(specs: Sequence[VariantSpec], sensor: str, duration_s: 
     with ThreadPoolExecutor(max_workers=n_workers, initializer=_worker_init) as pool:
         futures = [pool.submit(_chunk_features, c, sensor, duration_s, warmup_s) for c in chunks]
         for chunk, future in zip(chunks, futures, strict=True):
-            for spec, feats in zip(chunk, future.result(), strict=True):
+            for spec, (feats, summary) in zip(chunk, future.result(), strict=True):
                 done += 1
-                yield spec, feats
+                yield spec, feats, summary
                 if progress is not None:
                     progress(done / len(specs))
 
@@ -388,11 +396,14 @@ def severity_model(
     for speed in speeds_hz:
         specs += [VariantSpec(run(Condition(speed, misfire_cylinder=1, misfire_fraction=m) if m else Condition(speed)),
                               params, 0.0, 0, "misfire", m) for m in MISFIRE_FRACTIONS]
-        specs += [VariantSpec(run(Condition(speed, crack_stiffness_ratio=r)), params, 0.0, 0, "crack", r)
-                  for r in CRACK_RATIOS]
+        specs += [VariantSpec(run(Condition(speed, crack_stiffness_ratio=r, crack_model=CRACK_MODEL)), params, 0.0,
+                              0, "crack", r) for r in CRACK_RATIOS]
     table: dict[tuple[float, str], list[tuple[float, Features]]] = {}
-    for spec, feats in simulate_features(specs, sensor, duration_s=duration_s, progress=progress, workers=workers):
+    breathing: dict[float, list[dict[str, Any]]] = {}
+    for spec, feats, response in _simulate_chain(specs, sensor, duration_s, 2.0, progress, workers):
         table.setdefault((spec.condition.speed_hz, spec.label), []).append((float(spec.severity or 0.0), feats))
+        if spec.label == "crack" and response is not None:
+            breathing.setdefault(spec.condition.speed_hz, []).append({"stiffness_ratio": spec.severity, **response})
     relations = []
     skipped: dict[str, list[float]] = {}
     for fault, feature, severity_name, measure in (
@@ -423,12 +434,20 @@ def severity_model(
                   for feature in ("5fd", SIDEBAND_FEATURE)}
     ratios = [crack_stiffness(d * 1e-3, params.shaft).open_ratio for d in DEPTH_MAP_MM]
     depth_map = DepthMap(stiffness_ratios=tuple(ratios), depths_mm=DEPTH_MAP_MM)
+    crack_breathing = [CrackBreathing(crank_hz=speed, crack_model=CRACK_MODEL,
+                                      stiffness_ratios=tuple(float(b["stiffness_ratio"]) for b in rows),
+                                      open_fractions=tuple(float(b["open_fraction"]) for b in rows),
+                                      mean_torque_nm=float(rows[0]["mean_torque_nm"])).to_dict()
+                       for speed, rows in sorted(breathing.items())]
     return SeverityModel(relations=tuple(relations), crack_depth=depth_map,
                          metadata={"parameters": params.name, "sensor": sensor,
                                    "not_monotone_at_hz": skipped,
                                    "misfire_fractions": list(MISFIRE_FRACTIONS),
                                    "crack_stiffness_ratios": list(CRACK_RATIOS),
-                                   "crack_signatures": signatures})
+                                   "crack_signatures": signatures,
+                                   "crack_model": CRACK_MODEL,
+                                   "operating_point": operating.to_dict(),
+                                   "crack_breathing": crack_breathing})
 
 
 def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence[float], variants: int,

@@ -32,17 +32,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from simulator.assembly import COUPLING, DRIVEN, FLYWHEEL, GEAR, PINION, DrivetrainModel
-from simulator.errors import ConditionError
-from simulator.imperfections import (
-    Imperfections,
-    eccentricity_te_um,
-    encoder_geometric_errors,
-    iso1328_runout_um,
-    recommended_backlash_um,
-)
-from simulator.machine import breathing_table, mesh_force_n
-from simulator.newmark import (
+from simulator._kernel_layout import (
     P_ATTEMPTS,
     P_BACKLASH,
     P_C01,
@@ -58,9 +48,18 @@ from simulator.newmark import (
     P_K3,
     P_KC,
     P_KGOV,
-    integrate_batch_states,
-    kernel_inputs,
 )
+from simulator.assembly import COUPLING, DRIVEN, FLYWHEEL, GEAR, PINION, DrivetrainModel
+from simulator.errors import ConditionError
+from simulator.imperfections import (
+    Imperfections,
+    eccentricity_te_um,
+    encoder_geometric_errors,
+    iso1328_runout_um,
+    recommended_backlash_um,
+)
+from simulator.machine import breathing_table, mesh_force_n
+from simulator.newmark import integrate_batch_states, kernel_inputs
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import load_parameter_set
 from simulator.response import Condition, mean_matrices, simulate, simulate_many
@@ -132,36 +131,51 @@ class TestStandards:
 
 class TestPropellerLaw:
     @pytest.mark.parametrize("name", ["paper", "physical"])
-    def test_mean_load_balances_engine_and_keeps_speed(self, name):
+    def test_mean_load_follows_the_square_law_from_the_rated_point(self, name):
         params = load_parameter_set(name)
-        plain, loaded = simulate_many(params, [Condition(20.0), Condition(20.0, mean_load="propeller")],
-                                      duration_s=2.0, warmup_s=1.0)
+        loaded = simulate(params, Condition(20.0, mean_load="propeller"), duration_s=2.0, warmup_s=1.0)
         m = loaded.metadata["machine"]
+        # the same engine unloaded with its combustion scaled by the governor's fuel (pressure.scale scales
+        # the combustion part of the pressure as the fuel does)
+        scaled = params.with_values({"pressure.scale": params.pressure.scale * m["fuel"]}, "test: part load")
+        plain = simulate(scaled, Condition(20.0), duration_s=2.0, warmup_s=1.0)
         ratio = params.gearbox.ratio
+        model = DrivetrainModel(params)
+        # independent truth: the rated torque is the full-fuel mean indicated torque of both cylinders at
+        # the rated speed through the gear (the propeller matched to the engine), T = T_r (n / n_r)^2
+        _theta, full = model.cylinder_torque(2 * math.pi * params.load.rated_crank_hz, firing=1.0)
+        rated = 2.0 * full.mean() / ratio
+        assert_allclose(m["mean_load_nm"], rated * (20.0 / params.load.rated_crank_hz) ** 2, rtol=1e-12)
         wd = 2 * math.pi * 20.0 * ratio
         assert_allclose(m["propeller_c"] * wd**2, m["mean_load_nm"], rtol=1e-12)
-        assert_allclose(m["mean_load_nm"] * ratio, m["engine_mean_torque_nm"], rtol=1e-12)
+        # the part-load governor's fuel meets the demand: no trim, fuel = demand over full fuel (no motored torque
+        # beyond its small mean, accounted for below)
+        assert_allclose(m["mean_load_nm"] * ratio, m["engine_mean_torque_nm"], rtol=1e-9)
         assert m["governor_trim_nm"] == 0.0
-        # the engine's mean indicated torque: IMEP-like, tens of N m on this engine
-        assert 10.0 < m["engine_mean_torque_nm"] < 200.0
+        motored = model.cylinder_torque(2 * math.pi * 20.0, firing=0.0)[1].mean()
+        fired = model.cylinder_torque(2 * math.pi * 20.0, firing=1.0)[1].mean()
+        assert_allclose(m["fuel"], (m["mean_load_nm"] * ratio - 2 * motored) / (2 * (fired - motored)), rtol=1e-9)
+        assert 0.0 < m["fuel"] < 1.0
         # mean speed of every node unchanged (the governor carries no mean torque)
         assert_allclose(loaded.phi_dot.mean(axis=0), plain.phi_dot.mean(axis=0), atol=2e-3)
         # the driven shaft's mean twist and the mean mesh force carry the load
         kd0 = params.shaft.stiffness
         twist = (loaded.phi[:, DRIVEN] - loaded.phi[:, COUPLING]).mean()
         assert_allclose(kd0 * twist, m["mean_load_nm"], rtol=0.01)
-        model = DrivetrainModel(params)
         assert_allclose(mesh_force_n(model, loaded).mean(), m["mean_load_nm"] / model.rg, rtol=0.01)
-        # linear parts unaffected: the 0.5x at the driven shaft within 0.1 %
-        a, b = (r.component_amplitude("driven", 10.0) for r in (plain, loaded))
-        assert_allclose(b, a, rtol=1e-3)
 
-    def test_prescribed_load_and_misfire_are_made_up_by_the_governor(self, paper):
-        r = simulate(paper, Condition(20.0, misfire_cylinder=1, mean_load="propeller"), duration_s=1.0,
-                     warmup_s=1.0)
+    def test_rated_torque_is_settable(self, paper):
+        params = paper.with_values({"load.rated_torque_nm": 120.0, "load.rated_crank_hz": 40.0}, "test")
+        r = simulate(params, Condition(20.0, mean_load="propeller"), duration_s=0.1, warmup_s=0.0)
+        assert_allclose(r.metadata["machine"]["mean_load_nm"], 120.0 * 0.25, rtol=1e-12)
+
+    def test_trim_governor_makes_up_a_misfire_by_the_flywheel_trim(self, paper):
+        r = simulate(paper, Condition(20.0, misfire_cylinder=1, mean_load="propeller", governor="trim"),
+                     duration_s=1.0, warmup_s=1.0)
         healthy = simulate(paper, Condition(20.0, mean_load="propeller"), duration_s=0.1, warmup_s=0.0)
         m, h = r.metadata["machine"], healthy.metadata["machine"]
-        assert_allclose(m["mean_load_nm"], h["mean_load_nm"], rtol=1e-9)  # c from the healthy engine
+        assert_allclose(m["mean_load_nm"], h["mean_load_nm"], rtol=1e-12)
+        assert_allclose(m["fuel"], h["fuel"], rtol=1e-12)  # the healthy engine's fuel is kept
         ratio = paper.gearbox.ratio
         assert_allclose(m["governor_trim_nm"], m["mean_load_nm"] * ratio - m["engine_mean_torque_nm"], rtol=1e-12)
         assert m["governor_trim_nm"] > 0.1 * m["engine_mean_torque_nm"]  # the misfire's lost torque
@@ -409,7 +423,7 @@ class TestKernelAgainstPlainLoop:
             imp = Imperfections(backlash_um=103.0, pinion_te_um=8.0, gear_te_um=12.0, gear_te_phase_deg=40.0,
                                 coupling_modulation=0.02, coupling_order=2, hunting=0.003, speed_ramp=0.004)
             cond = Condition(24.0, crack_stiffness_ratio=0.5, crack_model="rotation", crack_breathing="cosine",
-                             crack_phase_deg=30.0, mean_load="propeller", mean_load_nm=30.0, misfire_cylinder=2,
+                             crack_phase_deg=30.0, mean_load="propeller", mean_load_nm=100.0, misfire_cylinder=2,
                              misfire_fraction=0.5, imperfections=imp)
         else:
             cond = Condition(20.0, crack_stiffness_ratio=0.5, imperfections=Imperfections(backlash_um=103.0))

@@ -16,9 +16,10 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.linalg import eigh
 
+from simulator._kernel_layout import P_WD
 from simulator.assembly import DRIVEN, DrivetrainModel
 from simulator.crack import CrackStiffness
-from simulator.newmark import P_WD, integrate_batch, integrate_reference, kernel_inputs
+from simulator.newmark import integrate_batch, integrate_reference, kernel_inputs
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import load_parameter_set
 
