@@ -13,7 +13,7 @@ import typer
 from diagnostics.components import read_components
 from service.cli._common import MeanLoadOpt, echo_json, progress_disable, user_errors
 from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace, write_trace
-from simulator.errors import ConditionError, SimulatorWarning
+from simulator.errors import ConditionError, SimulatorWarning, UnsteadyResponseWarning
 from simulator.imperfections import Imperfections, encoder_geometric_errors
 from simulator.presets import load_parameter_set
 from simulator.response import Condition, Response, simulate
@@ -52,6 +52,7 @@ def build_condition(
     mean_load: str = "none",
     mean_load_nm: float | None = None,
     imperfections: Imperfections | None = None,
+    governor: str = "refuel",
 ) -> Condition:
     """The :class:`Condition` for the CLI's options (raises ConditionError on a contradiction)."""
     misfire = condition in ("misfire", "misfire+crack")
@@ -72,6 +73,7 @@ def build_condition(
         mean_load="propeller" if mean_load_nm is not None else mean_load,
         mean_load_nm=mean_load_nm,
         imperfections=imperfections or Imperfections(),
+        governor=governor,
     )
 
 
@@ -110,8 +112,12 @@ def simulate_cmd(
     gas_model: Annotated[str, typer.Option(help="Misfire leaves the 'motored' pressure or 'no-gas' (paper).")] = (
         "motored"
     ),
-    crack_model: Annotated[str, typer.Option(help="Crack breathing: 'twist' (paper, twist sign) or 'rotation' "
-                                                  "(the shaft's bending).")] = "twist",
+    crack_model: Annotated[str, typer.Option(help="Crack breathing: 'twist' (paper, twist sign), 'rotation' "
+                                                  "(the shaft's bending) or 'stress' (normal stress on the crack "
+                                                  "plane from bending, thrust and torsion).")] = "twist",
+    governor: Annotated[str, typer.Option(help="Under a mean load: 'refuel' (part-load governor, a misfire is "
+                                               "compensated) or 'trim' (fuel kept, a flywheel trim torque).")] = (
+        "refuel"),
     crack_breathing: Annotated[str, typer.Option(help="Rotation crack: 'switching' (Gasch) or 'cosine' "
                                                       "(Mayes & Davies).")] = "switching",
     mean_load: MeanLoadOpt = "none",
@@ -158,7 +164,7 @@ def simulate_cmd(
             speed_hz, condition.value, misfire_cylinder=misfire_cylinder, misfire_fraction=misfire_fraction,
             crack_depth_mm=crack_depth_mm, crack_stiffness_ratio=crack_stiffness_ratio, gas_model=gas_model,
             crack_model=crack_model, crack_breathing=crack_breathing, mean_load=mean_load,
-            mean_load_nm=mean_load_nm, imperfections=imp,
+            mean_load_nm=mean_load_nm, imperfections=imp, governor=governor,
         )
         # About 1.5e6 steps per second of wall time: a bar only for runs longer than a second.
         steps = (duration_s + warmup_s) / dt
@@ -192,8 +198,9 @@ def simulate_cmd(
     # The library's warnings (simulator.errors.SimulatorWarning), each once on stderr and with its code in the JSON.
     result["warnings"] = list(response.metadata["warnings"])
     result["warning_codes"] = list(response.metadata["warning_codes"])
-    for message in result["warnings"]:
-        typer.echo(f"iasmon: warning: {message} (--warmup-s)", err=True)
+    for message, code in zip(result["warnings"], result["warning_codes"], strict=True):
+        hint = " (--warmup-s)" if code == UnsteadyResponseWarning.code else ""
+        typer.echo(f"iasmon: warning: {message}{hint}", err=True)
     if trace_path is not None:
         result["trace"] = {"path": str(trace_path), "sensor": sensor.value, "sample_rate_hz": 102400.0}
     if as_json:
@@ -204,6 +211,31 @@ def simulate_cmd(
     typer.echo(f"{'component':>9}  {'flywheel':>10}  {'driven':>10}")
     for label in labels:
         typer.echo(f"{label:>9}  {components['flywheel'][label]:10.3f}  {components['driven'][label]:10.3f}")
+    if machine is not None:
+        for line in machine_lines(machine, response.metadata["crack_open_fraction"]):
+            typer.echo(line)
+
+
+def machine_lines(machine: dict[str, Any], crack_open_fraction: float) -> list[str]:
+    """Sentences on what the machine added to a run (mean load and fuel, cylinders, crack, contact)."""
+    lines = []
+    if machine["mean_load"] != "none":
+        lines.append(f"mean load {machine['mean_load_nm']:.4g} N m at the driven shaft; fuel "
+                     f"{100 * machine['fuel']:.1f} % of full ({machine['governor']} governor), trim torque "
+                     f"{machine['governor_trim_nm']:.3g} N m")
+    lines.append(f"cylinder 1 minus 2 combustion: {100 * machine['cylinder_difference']:+.1f} % of their mean")
+    stresses = machine.get("crack_stresses")
+    if stresses is not None:
+        lines.append(f"stress-based crack open {100 * crack_open_fraction:.1f} % of the time: bending "
+                     f"{stresses['bending_mpa']:.3g} MPa, thrust {stresses['axial_mpa']:.3g} MPa, mean shear "
+                     f"{stresses['mean_shear_mpa']:.3g} MPa"
+                     + ((" (the mean torque alone would keep it closed: the vibration opens it)"
+                         if crack_open_fraction > 0 else " (the mean torque keeps it closed)")
+                        if stresses["stays_closed_statically"] else ""))
+    if "contact_loss_fraction" in machine:
+        lines.append(f"teeth out of contact {100 * machine['contact_loss_fraction']:.1f} % of the time, on the "
+                     f"coast flank {100 * machine['coast_flank_fraction']:.1f} %")
+    return lines
 
 
 

@@ -61,7 +61,7 @@ from diagnostics.severity import CrackBreathing, DepthMap, SeverityCurve, Severi
 from diagnostics.sidebands import SIDEBAND_FEATURE
 from simulator.crack import crack_stiffness
 from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace
-from simulator.errors import UnsteadyResponseWarning
+from simulator.errors import BeyondModelledRangeWarning, UnsteadyResponseWarning
 from simulator.imperfections import MODELLED_RANGES, Imperfections, encoder_geometric_errors
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import PARAMETER_SETS, load_parameter_set
@@ -256,6 +256,7 @@ def _worker_init() -> None:
 
     numba.set_num_threads(1)  # the workers share the cores; one integrator thread each
     warnings.simplefilter("ignore", UnsteadyResponseWarning)  # kept in each run's metadata
+    warnings.simplefilter("ignore", BeyondModelledRangeWarning)
 
 
 def _chunk_features(chunk: Sequence[VariantSpec], sensor: str, duration_s: float,
@@ -313,6 +314,7 @@ def _simulate_chain(specs: Sequence[VariantSpec], sensor: str, duration_s: float
     """:func:`simulate_features` with each run's crack breathing (:func:`_breathing_summary`)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsteadyResponseWarning)
+        warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # e.g. a misfire full fuel cannot refuel
         yield from _features_in_workers(specs, sensor, duration_s, warmup_s, progress, workers)
 
 
