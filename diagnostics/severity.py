@@ -441,12 +441,42 @@ class SeverityModel:
         est = rel.estimate(value, crank_hz, normal_mean=normal_mean)
         if est is None:
             return None
+        if rel.severity == "misfire_fraction":
+            est.update(self.cylinder_difference(est["misfire_fraction"], crank_hz))
         if rel.severity == "stiffness_ratio" and self.crack_depth is not None:
             depth, note = self.crack_depth.depth_mm(est["stiffness_ratio"])
             est["depth_mm"] = depth
             if note is not None:
                 est["depth_note"] = note
         return est
+
+    def cylinder_difference(self, misfire_fraction: float, crank_hz: float) -> dict[str, Any]:
+        """The cylinder difference a misfire of ``misfire_fraction`` makes, and whether it was compensated.
+
+        ``cylinder_difference = m / (1 - m/2)``: the misfiring cylinder's combustion below the other's,
+        relative to their mean (a compensated misfire and a cylinder imbalance of that size run the same
+        cycle). ``compensated`` (where the model recorded ``misfire_compensation``, at the grid speed
+        nearest ``crank_hz`` and the tabulated fraction nearest ``misfire_fraction``): True where the
+        governor refuelled the simulated misfire, so the mean torque is restored and the fault reads as a
+        cylinder imbalance; False where it could not (full fuel, or no mean load); None when unknown.
+
+        >>> SeverityModel().cylinder_difference(0.25, 20.0)
+        {'cylinder_difference': 0.2857142857142857, 'compensated': None}
+        """
+        m = min(max(float(misfire_fraction), 0.0), 1.0)
+        out: dict[str, Any] = {"cylinder_difference": m / (1.0 - 0.5 * m), "compensated": None}
+        raw = self.metadata.get("misfire_compensation") if isinstance(self.metadata, Mapping) else None
+        try:
+            rows = [(float(r["crank_hz"]), [float(x) for x in r["misfire_fractions"]], [bool(x) for x in
+                                                                                       r["compensated"]])
+                    for r in raw or ()]
+        except (KeyError, TypeError, ValueError):
+            rows = []
+        rows = [r for r in rows if r[1] and len(r[1]) == len(r[2])]
+        if rows and m > 0.0:
+            _hz, fractions, flags = min(rows, key=lambda r: abs(r[0] - crank_hz))
+            out["compensated"] = min(zip(fractions, flags, strict=True), key=lambda p: abs(p[0] - m))[1]
+        return out
 
     def crack_breathing(self, crank_hz: float) -> CrackBreathing | None:
         """How the simulated cracks breathed at the grid speed nearest ``crank_hz``, if recorded.

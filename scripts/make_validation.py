@@ -337,28 +337,32 @@ def section_figure() -> str:
 
 
 def section_mean_load() -> str:
-    """Issue 12: the propeller law that balances the engine's mean indicated torque."""
+    """The propeller law from the rated point and the part-load governor's fuel."""
     from simulator.imperfections import Imperfections
-    from simulator.machine import mesh_force_n
+    from simulator.machine import mesh_force_n, rated_torque_nm
 
     lines = [
-        "## Mean load: the propeller law (issue 12)",
+        "## Mean load: the propeller law from the rated point",
         "",
         "The paper's model (and iasmon's by default) removes the mean of each cylinder torque and carries no mean",
-        "load. With `mean_load=\"propeller\"` the cylinder torques keep their mean (the indicated torque of the",
-        "pressure model) and the driven shaft carries T = c omega_d^2, c set so that the engine's mean indicated",
-        "torque balances it through the gear ratio at each speed (assumed: fuel set to the propeller's demand; the",
-        "propeller law's slope is left out, so the linear response and the Table 7 calibration are unchanged).",
-        "Measured with the model (10 s records); the contact-loss column adds the ISO/TR 10064-2 minimum backlash",
-        "of 103 um to the mesh.",
+        "load. With `mean_load=\"propeller\"` the driven shaft carries the propeller's torque T = c n^2 with",
+        "c = T_r / n_r^2 from the rated point (`load.rated_crank_hz`, assumed 60 Hz, the Kubota Z482's 3600 rpm;",
+        "`load.rated_torque_nm`, by default the propeller matched to the engine: its full-fuel mean indicated",
+        "torque at the rated speed through the gear). The part-load governor sets the fuel of both cylinders to",
+        "the propeller's demand (`simulator.governor`); the cylinder torques keep their mean. Before this, c was",
+        "set at every speed to balance the full-fuel engine (c proportional to 1/n^2, full fuel at every speed).",
+        "The propeller law's slope is left out of the stiffness (the linear response and the Table 7 calibration",
+        "are unchanged at equal fuel). Measured with the model (10 s records); the contact-loss column adds the",
+        "ISO/TR 10064-2 minimum backlash of 103 um to the mesh.",
         "",
-        "| set | speed | engine mean torque (N m) | load at the driven shaft (N m) | c (N m s^2/rad^2) | mesh force min..max, linear (kN) | contact loss with backlash |",
-        "|---|--:|--:|--:|--:|--:|--:|",
+        "| set | speed | load at the driven shaft (N m) | fuel | engine mean torque (N m) | c (N m s^2/rad^2) "
+        "| mesh force min..max, linear (kN) | contact loss with backlash |",
+        "|---|--:|--:|--:|--:|--:|--:|--:|",
     ]
     for set_name in ("paper", "physical"):
         params = load_parameter_set(set_name)
         model = DrivetrainModel(params)
-        speeds = (20.0, 28.0, 36.0, 40.0)
+        speeds = (20.0, 28.0, 36.0, 40.0, 60.0)
         conds = [Condition(s, mean_load="propeller") for s in speeds]
         conds += [Condition(s, mean_load="propeller", imperfections=Imperfections(backlash_um=103.0)) for s in speeds]
         runs = simulate_many(params, conds, duration_s=10.0)
@@ -366,10 +370,108 @@ def section_mean_load() -> str:
             lin, bl = runs[i], runs[i + len(speeds)]
             m = lin.metadata["machine"]
             force = mesh_force_n(model, lin) / 1e3
-            lines.append(f"| {set_name} | {speed:g} Hz | {m['engine_mean_torque_nm']:.1f} | {m['mean_load_nm']:.1f} | "
-                         f"{m['propeller_c']:.4g} | {force.min():.2f}..{force.max():.2f} | "
+            lines.append(f"| {set_name} | {speed:g} Hz | {m['mean_load_nm']:.1f} | {100 * m['fuel']:.1f} % | "
+                         f"{m['engine_mean_torque_nm']:.1f} | {m['propeller_c']:.4g} | "
+                         f"{force.min():.2f}..{force.max():.2f} | "
                          f"{100 * bl.metadata['machine']['contact_loss_fraction']:.1f} % |")
+        lines.append(f"| {set_name} | rated | {rated_torque_nm(model):.1f} at {params.load.rated_crank_hz:g} Hz "
+                     "| 100 % | | | | |")
     lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def section_clutch_damper() -> str:
+    """Tooth-contact loss at the rated torque at 28 Hz, with and without a clutch damper plate."""
+    from simulator.imperfections import Imperfections
+    from simulator.machine import rated_torque_nm
+    from simulator.modal import modal_analysis
+
+    plates = ((0.0, 0.0), (2000.0, 2.0), (1000.0, 2.0), (500.0, 2.0), (500.0, 10.0))
+    lines = [
+        "## Tooth contact at the rated torque, with and without a clutch damper plate",
+        "",
+        "28 Hz puts the mesh frequency (22 x 28 = 616 Hz) inside the mesh mode (543-723 Hz over the mesh cycle).",
+        "At the rated torque (the propeller's at 60 Hz, run at 28 Hz: a full-fuel engine held there) with the",
+        "103 um backlash, the fraction of time the teeth are out of contact, with the rig's rigid clutch disc and",
+        "with a damper plate (springs of stiffness Kp in series with K3 and friction damping Cp across them;",
+        "`gearbox.clutch_damper_stiffness`, `gearbox.clutch_damper_damping`, assumed values, 10 s records), and the",
+        "coupled modes the plate adds or moves:",
+        "",
+        "| set | plate Kp (N m/rad) | Cp (N m s/rad) | contact loss | on the coast flank | lowest elastic mode | mesh mode |",
+        "|---|--:|--:|--:|--:|--:|--:|",
+    ]
+    for set_name in ("paper", "physical"):
+        base = load_parameter_set(set_name)
+        torque = rated_torque_nm(DrivetrainModel(base))
+        params = [base.with_values({"gearbox.clutch_damper_stiffness": k, "gearbox.clutch_damper_damping": c},
+                                   "assumed: clutch damper plate") for k, c in plates]
+        conds = [Condition(28.0, mean_load="propeller", mean_load_nm=torque,
+                           imperfections=Imperfections(backlash_um=103.0)) for _ in plates]
+        for (k, c), p, run in zip(plates, params, simulate_many(params, conds, duration_s=10.0), strict=True):
+            m = run.metadata["machine"]
+            modes = modal_analysis(DrivetrainModel(p)).coupled
+            elastic = [mode for mode in modes if mode.max_hz > 0.5]
+            low, mesh = elastic[0], modes[-1]
+            lines.append(f"| {set_name} | {'none' if k == 0 else f'{k:g}'} | {'-' if k == 0 else f'{c:g}'} | "
+                         f"{100 * m['contact_loss_fraction']:.1f} % | {100 * m['coast_flank_fraction']:.1f} % | "
+                         f"{low.min_hz:.1f} Hz | {mesh.min_hz:.0f}-{mesh.max_hz:.0f} Hz |")
+    lines += [
+        "",
+        "The plate softens the flywheel-pinion connection, which lowers a crank-side mode to 20-35 Hz (inside the",
+        "0.5x-1.5x band of the operating range, where it amplifies the engine orders), but it barely moves the",
+        "mesh mode, which is the gear pair on its mesh stiffness: the teeth keep separating for about a third of",
+        "the time at 28 Hz. Tooth separation at 28 Hz is a mesh resonance, not a crank-side one; a damper plate",
+        "is not its remedy. The coast-flank impacts (back-flank rattle) do stop with the plate.",
+        "",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def section_stress_crack() -> str:
+    """The stress-based crack beside the twist-sign and the rotation-governed ones, against the mean torque."""
+    from simulator.machine import crack_section_stresses
+
+    params = load_parameter_set("paper")
+    model = DrivetrainModel(params)
+    loads: tuple[float | None, ...] = (0.0, None, 50.0, 144.9)
+    lines = [
+        "## The stress-based crack against the mean torque",
+        "",
+        "`--crack-model stress` opens the 45-degree slant crack where the normal stress on its plane at the",
+        "crack mouth is tensile, sigma_n = sigma_ax/2 - sigma_b cos(psi)/2 + tau (docs/crack.md): bending from the",
+        "overhung propeller's weight, the mesh force and the thrust's offset, the thrust's compression, and the",
+        "torsion of the twist the shaft carries, its mean included. K_open/Kd0 = 0.3, `paper`, 20 Hz, driven-shaft",
+        "IAS (deg/s, 10 s); the mean torque of the propeller law at 20 Hz is the second row of each model:",
+        "",
+        "| model | mean torque (N m) | sigma_b (MPa) | sigma_ax (MPa) | mean tau (MPa) | open | 1fd | 3fd | 5fd |",
+        "|---|--:|--:|--:|--:|--:|--:|--:|--:|",
+    ]
+    conds = []
+    labels = []
+    for crack_model in ("twist", "rotation", "stress"):
+        for t in loads:
+            kind = {} if t == 0.0 else {"mean_load": "propeller", "mean_load_nm": t}
+            conds.append(Condition(20.0, crack_stiffness_ratio=0.3, crack_model=crack_model, **kind))
+            labels.append(crack_model)
+    runs = simulate_many(params, conds, duration_s=10.0)
+    for name, run in zip(labels, runs, strict=True):
+        machine = run.metadata.get("machine") or {}
+        torque = float(machine.get("mean_load_nm", 0.0))
+        st = crack_section_stresses(model, torque)
+        comp = read_components(run.ias_deg_s("driven"), run.sample_rate_hz, 20.0, gear_ratio=run.ratio)
+        stresses = (f"{st.bending_pa / 1e6:.3g} | {st.axial_pa / 1e6:.3g} | {st.mean_shear_pa / 1e6:.3g}"
+                    if name == "stress" else "- | - | -")
+        lines.append(f"| {name} | {torque:.1f} | {stresses} | {100 * run.metadata['crack_open_fraction']:.1f} % | "
+                     + " | ".join(f"{comp[k]:.4g}" for k in ("1fd", "3fd", "5fd")) + " |")
+    lines += [
+        "",
+        "Unloaded, the vibration's own torsion outweighs the overhung weight's bending (1.8 MPa) and the stress",
+        "crack breathes almost as the twist-sign crack does; the propeller law's light load at 20 Hz leaves it",
+        "breathing part of the time; under a mean torque whose shear exceeds (sigma_b + sigma_ax)/2 it stays",
+        "closed, as the twist-sign crack does, while the rotation model (an upper bound: open half of every turn",
+        "whatever the torsion) keeps opening.",
+        "",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -504,9 +606,15 @@ def section_real_machine_summary() -> str:
     return "\n".join([
         "## What this means for the diagnosis (issue 12)",
         "",
-        "- **Mean-load assumption.** Every simulated baseline, severity table and evaluation runs at zero mean",
-        "  load (`Condition.mean_load=\"none\"`, the paper's model). The propeller law above is an option of the",
-        "  simulator, not of the baselines: with it the twist-sign crack stops breathing.",
+        "- **Mean load and backlash.** Simulated baselines and evaluations run by default at zero mean load with",
+        "  the paper's linear mesh (`Condition.mean_load=\"none\"`); the propeller law from the rated point and",
+        "  the backlash are an operating point of both (`--mean-load propeller --backlash-um 103`). The severity",
+        "  tables' cracks are the stress-based crack at the baseline's operating point: the crack gate then says",
+        "  whether the crack stays closed under the mean torque or the healthy spread hides it.",
+        "- **Compensated misfire.** At part load the governor refuels a misfire: a misfire of fraction m becomes",
+        "  a cylinder difference m / (1 - m/2) of a healthy-running engine (28.6 % for m = 1/4), the same cycle as",
+        "  a healthy engine with that imbalance (docs/diagnosis.md). Only at full fuel (the rated point) is a",
+        "  misfire's lost torque not made up.",
         "- **Mesh contact.** The linear mesh reverses its force every cycle unless the mean torque at the gear",
         "  exceeds the figure of the tooth-contact table (336 N m for `paper` at 20 Hz), while the twist-sign",
         "  crack is visible only below about +30 N m (20 Hz) to +50 N m (40 Hz): the model is valid where the crack rule is not, and the",
@@ -532,8 +640,8 @@ def section_real_machine_summary() -> str:
 
 SECTIONS: list[Callable[[], str]] = [
     section_table5, section_crack, section_table7, section_table6, section_healthy_five_fd, section_figure,
-    section_mean_load, section_mesh_contact, section_crack_window, section_rotation_crack,
-    section_real_machine_summary,
+    section_mean_load, section_clutch_damper, section_mesh_contact, section_crack_window, section_rotation_crack,
+    section_stress_crack, section_real_machine_summary,
 ]
 
 

@@ -263,15 +263,17 @@ def _chunk_features(chunk: Sequence[VariantSpec], sensor: str, duration_s: float
                     warmup_s: float) -> list[tuple[Features, dict[str, float]]]:
     responses = simulate_many([s.params for s in chunk], [s.condition for s in chunk],
                               duration_s=duration_s, warmup_s=warmup_s)
-    return [(features_of(r, sensor, noise_v=s.noise_v, seed=s.seed), _breathing_summary(r))
+    return [(features_of(r, sensor, noise_v=s.noise_v, seed=s.seed), _run_summary(r))
             for s, r in zip(chunk, responses, strict=True)]
 
 
-def _breathing_summary(response: Response) -> dict[str, float]:
-    """The crack's open fraction over the record and the driven shaft's mean torque (N m, load positive)."""
+def _run_summary(response: Response) -> dict[str, float]:
+    """The crack's open fraction over the record, the driven shaft's mean torque (N m, load positive), the
+    governor's fuel (relative) and its trim torque (N m; 0 where the fuel met the load)."""
     machine = response.metadata.get("machine") or {}
     return {"open_fraction": float(response.metadata["crack_open_fraction"]),
-            "mean_torque_nm": float(machine.get("mean_load_nm", 0.0))}
+            "mean_torque_nm": float(machine.get("mean_load_nm", 0.0)),
+            "fuel": float(machine.get("fuel", 1.0)), "trim_nm": float(machine.get("governor_trim_nm", 0.0))}
 
 
 def simulate_features(
@@ -311,7 +313,7 @@ def simulate_features(
 def _simulate_chain(specs: Sequence[VariantSpec], sensor: str, duration_s: float, warmup_s: float,
                     progress: ProgressFn | None, workers: int | None,
                     ) -> Iterator[tuple[VariantSpec, Features, dict[str, float]]]:
-    """:func:`simulate_features` with each run's crack breathing (:func:`_breathing_summary`)."""
+    """:func:`simulate_features` with each run's crack breathing and fuel (:func:`_run_summary`)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsteadyResponseWarning)
         warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # e.g. a misfire full fuel cannot refuel
@@ -402,10 +404,13 @@ def severity_model(
                               0, "crack", r) for r in CRACK_RATIOS]
     table: dict[tuple[float, str], list[tuple[float, Features]]] = {}
     breathing: dict[float, list[dict[str, Any]]] = {}
+    refuel: dict[float, list[tuple[float, dict[str, float]]]] = {}
     for spec, feats, response in _simulate_chain(specs, sensor, duration_s, 2.0, progress, workers):
         table.setdefault((spec.condition.speed_hz, spec.label), []).append((float(spec.severity or 0.0), feats))
-        if spec.label == "crack" and response is not None:
+        if spec.label == "crack":
             breathing.setdefault(spec.condition.speed_hz, []).append({"stiffness_ratio": spec.severity, **response})
+        elif spec.condition.has_misfire:
+            refuel.setdefault(spec.condition.speed_hz, []).append((float(spec.severity or 0.0), response))
     relations = []
     skipped: dict[str, list[float]] = {}
     for fault, feature, severity_name, measure in (
@@ -449,7 +454,16 @@ def severity_model(
                                    "crack_signatures": signatures,
                                    "crack_model": CRACK_MODEL,
                                    "operating_point": operating.to_dict(),
-                                   "crack_breathing": crack_breathing})
+                                   "crack_breathing": crack_breathing,
+                                   "misfire_compensation": [
+                                       {"crank_hz": speed, "misfire_fractions": [m for m, _ in sorted(rows)],
+                                        "compensated": [_refuelled(r) for _, r in sorted(rows)]}
+                                       for speed, rows in sorted(refuel.items())]})
+
+
+def _refuelled(summary: Mapping[str, float]) -> bool:
+    """True where a mean load's governor made up a misfire's loss by fuel (no trim torque needed)."""
+    return summary["mean_torque_nm"] > 0.0 and abs(summary["trim_nm"]) <= 1e-6 * summary["mean_torque_nm"]
 
 
 def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence[float], variants: int,

@@ -79,3 +79,27 @@ class TestGateReason:
     def test_a_model_without_the_record_keeps_the_old_sentence(self) -> None:
         d = diagnose(SLOW, _baseline(None), rules=rule_preset("sideband"))
         assert d.notes[0].endswith("the healthy machine's own spread hides it")
+
+
+class TestCylinderDifference:
+    def test_graded_from_the_misfire_fraction(self) -> None:
+        # a misfire of fraction m leaves the cylinder g (1 - m) against the other's g: 2 m / (2 - m) of their mean
+        model = SeverityModel()
+        for m in (0.25, 0.5, 1.0):
+            assert model.cylinder_difference(m, 20.0)["cylinder_difference"] == pytest.approx(2 * m / (2 - m))
+        assert model.cylinder_difference(0.25, 20.0)["compensated"] is None
+
+    def test_compensation_is_read_at_the_nearest_speed_and_fraction(self) -> None:
+        meta = {"misfire_compensation": [
+            {"crank_hz": 20.0, "misfire_fractions": [0.25, 0.5, 1.0], "compensated": [True, True, True]},
+            {"crank_hz": 50.0, "misfire_fractions": [0.25, 0.5, 1.0], "compensated": [True, True, False]}]}
+        curves = (SeverityCurve(20.0, (0.2, 0.6, 1.0), (1.0, 0.5, 0.0)),
+                  SeverityCurve(50.0, (0.2, 0.6, 1.0), (1.0, 0.5, 0.0)))
+        model = SeverityModel(relations=(SeverityRelation("misfire", "0.5x", "misfire_fraction", "ratio_to_normal",
+                                                          curves),), metadata=meta)
+        est = model.estimate("misfire", "0.5x", 20.0, 48.0, normal_mean=100.0)  # ratio 0.2: a full misfire
+        assert est is not None and est["misfire_fraction"] == pytest.approx(1.0)
+        assert est["cylinder_difference"] == pytest.approx(2.0) and est["compensated"] is False
+        est = model.estimate("misfire", "0.5x", 60.0, 21.0, normal_mean=100.0)  # ratio 0.6: half
+        assert est is not None and est["compensated"] is True
+        assert est["cylinder_difference"] == pytest.approx(2 / 3)
