@@ -376,7 +376,9 @@ def section_mean_load() -> str:
                          f"{100 * bl.metadata['machine']['contact_loss_fraction']:.1f} % |")
         lines.append(f"| {set_name} | rated | {rated_torque_nm(model):.1f} at {params.load.rated_crank_hz:g} Hz "
                      "| 100 % | | | | |")
-    lines.append("")
+    lines += ["", "At 60 Hz the mesh frequency (22 x 60 = 1320 Hz) is twice the mesh mode's (543-723 Hz): the linear",
+              "model's mesh force grows to about +/-0.9 MN, unloaded as well, a principal parametric resonance of the",
+              "time-varying mesh stiffness. The 60 Hz row's force is the linear model's, not a rig's.", ""]
     return "\n".join(lines) + "\n"
 
 
@@ -479,11 +481,16 @@ def _contact_torque(model: DrivetrainModel, params: DrivetrainParameters, speed:
     """Least mean torque (N m at the gear) for which the linear mesh force never reverses, and the force range at 0.
 
     The linear model's mesh force is close to affine in the mean torque (the static twist shifts the mesh
-    phase a little): interpolated between runs at 100 and 400 N m, bisected, then checked with backlash.
+    phase a little) while the engine runs at full fuel: interpolated between runs at the rated torque (full
+    fuel) and 400 N m (full fuel, the governor's trim supplying the rest), bisected, then checked with backlash.
     """
-    from simulator.machine import mesh_force_n
+    import warnings
 
-    t1, t2 = 100.0, 400.0
+    from simulator.errors import BeyondModelledRangeWarning
+    from simulator.machine import mesh_force_n, rated_torque_nm
+
+    warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # loads beyond full fuel, on purpose
+    t1, t2 = rated_torque_nm(model), 400.0
     r0, r1, r2 = simulate_many(params, [Condition(speed)] + [
         Condition(speed, mean_load="propeller", mean_load_nm=t) for t in (t1, t2)], duration_s=10.0)
     f0, f1, f2 = (mesh_force_n(model, r) for r in (r0, r1, r2))
@@ -511,8 +518,9 @@ def section_mesh_contact() -> str:
         "## Tooth contact: the mean torque that keeps the gears in mesh (issue 12)",
         "",
         "The linear, backlash-free mesh of the paper lets the mesh force change sign. The least mean torque at the",
-        "gear (= at the driven shaft) for which the linear mesh force never reverses, interpolated between linear",
-        "runs at 100 and 400 N m, and the check with a 103 um backlash at 0.9x and 1.1x that torque (10 s records):",
+        "gear (= at the driven shaft) for which the linear mesh force never reverses with the engine at full fuel,",
+        "interpolated between linear runs at the rated torque and 400 N m (beyond the rated torque the governor's",
+        "trim supplies the rest), and the check with a 103 um backlash at 0.9x and 1.1x that torque (10 s records):",
         "",
         "| set | speed | mesh force at zero mean torque, min..max (kN) | mean torque for contact (N m) | contact loss at 0.9x | at 1.1x |",
         "|---|--:|--:|--:|--:|--:|",
@@ -532,8 +540,8 @@ def section_mesh_contact() -> str:
             loss = [100 * c.metadata["machine"]["contact_loss_fraction"] for c in checks]
             lines.append(f"| {set_name} | {speed:g} Hz | {fmin / 1e3:.2f}..{fmax / 1e3:.2f} | {need:.0f} | "
                          f"{loss[0]:.2f} % | {loss[1]:.2f} % |")
-    lines += ["", "Compare the engine's own mean torque in the previous section: where it is below the torque needed",
-              "here, the teeth separate every cycle at the propeller load that balances the engine.", ""]
+    lines += ["", "Compare the propeller's torque in the previous section: where it is below the torque needed",
+              "here, the teeth separate every cycle under the propeller law.", ""]
     return "\n".join(lines) + "\n"
 
 

@@ -88,7 +88,12 @@ def part_load_fuel(motored_nm: float, full_nm: float, firing: tuple[float, float
 def cylinder_difference(firing: tuple[float, float]) -> float:
     """Combustion difference of cylinder 1 minus 2 relative to their mean, ``2 (f1 - f2) / (f1 + f2)``.
 
+    0 when neither cylinder burns (no fuel: the load drives the engine).
+
     >>> round(cylinder_difference((0.75 * 8 / 7, 8 / 7)), 4)
     -0.2857
+    >>> cylinder_difference((0.0, 0.0))
+    0.0
     """
-    return 2.0 * (firing[0] - firing[1]) / (firing[0] + firing[1])
+    total = firing[0] + firing[1]
+    return 0.0 if total <= 0.0 else 2.0 * (firing[0] - firing[1]) / total
