@@ -339,7 +339,8 @@ def section_figure() -> str:
 def section_mean_load() -> str:
     """The propeller law from the rated point and the part-load governor's fuel."""
     from simulator.imperfections import Imperfections
-    from simulator.machine import mesh_force_n, rated_torque_nm
+    from simulator.machine import rated_torque_nm
+    from simulator.mesh_force import mesh_force_n
 
     lines = [
         "## Mean load: the propeller law from the rated point",
@@ -481,16 +482,17 @@ def _contact_torque(model: DrivetrainModel, params: DrivetrainParameters, speed:
     """Least mean torque (N m at the gear) for which the linear mesh force never reverses, and the force range at 0.
 
     The linear model's mesh force is close to affine in the mean torque (the static twist shifts the mesh
-    phase a little) while the engine runs at full fuel: interpolated between runs at the rated torque (full
-    fuel) and 400 N m (full fuel, the governor's trim supplying the rest), bisected, then checked with backlash.
+    phase a little) while the engine runs at full fuel: interpolated between runs at 400 and 700 N m (beyond
+    the rated torque, so full fuel in both, the governor's trim supplying the rest), bisected, then checked
+    with backlash.
     """
     import warnings
 
     from simulator.errors import BeyondModelledRangeWarning
-    from simulator.machine import mesh_force_n, rated_torque_nm
+    from simulator.mesh_force import mesh_force_n
 
     warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # loads beyond full fuel, on purpose
-    t1, t2 = rated_torque_nm(model), 400.0
+    t1, t2 = 400.0, 700.0
     r0, r1, r2 = simulate_many(params, [Condition(speed)] + [
         Condition(speed, mean_load="propeller", mean_load_nm=t) for t in (t1, t2)], duration_s=10.0)
     f0, f1, f2 = (mesh_force_n(model, r) for r in (r0, r1, r2))
@@ -519,7 +521,7 @@ def section_mesh_contact() -> str:
         "",
         "The linear, backlash-free mesh of the paper lets the mesh force change sign. The least mean torque at the",
         "gear (= at the driven shaft) for which the linear mesh force never reverses with the engine at full fuel,",
-        "interpolated between linear runs at the rated torque and 400 N m (beyond the rated torque the governor's",
+        "interpolated between linear runs at 400 and 700 N m (beyond the rated torque: full fuel, the governor's",
         "trim supplies the rest), and the check with a 103 um backlash at 0.9x and 1.1x that torque (10 s records):",
         "",
         "| set | speed | mesh force at zero mean torque, min..max (kN) | mean torque for contact (N m) | contact loss at 0.9x | at 1.1x |",

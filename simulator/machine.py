@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,16 +89,13 @@ from simulator._kernel_layout import (
     P_TLOAD_SPEED,
     P_TRIM,
 )
-from simulator.assembly import COUPLING, DRIVEN, GEAR, PINION, DrivetrainModel, mean_matrices
+from simulator.assembly import COUPLING, DRIVEN, GEAR, DrivetrainModel, mean_matrices
 from simulator.crack_stress import SectionStresses, section_stresses
 from simulator.errors import ConditionError
 from simulator.governor import Fuelling, part_load_fuel
 from simulator.imperfections import Imperfections
 from simulator.load import propeller_torque_nm
 from simulator.newmark import KernelInputs, kernel_inputs
-
-if TYPE_CHECKING:
-    from simulator.response import Response
 
 __all__ = [
     "CRACK_BREATHING",
@@ -110,7 +106,6 @@ __all__ = [
     "breathing_table",
     "engine_mean_torque",
     "machine_inputs",
-    "mesh_force_n",
     "propeller_coefficient",
     "rated_torque_nm",
     "static_deflection",
@@ -408,27 +403,3 @@ def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> N
     x: NDArray[np.float64] = np.linalg.solve(k, f).astype(np.float64)
     x[GEAR:COUPLING + 2] += float(scalars[P_BACKLASH]) / model.rg
     return x
-
-
-def mesh_force_n(model: DrivetrainModel, response: Response) -> NDArray[np.float64]:
-    """Elastic mesh force along the line of action over a response, N (positive on the drive flank).
-
-    ``Km(t) (delta - b)`` on the drive flank, 0 inside the backlash, ``Km(t) (delta + b)``
-    on the coast flank, with ``delta = Rp phi_p + Rg phi_g - TE``; the linear mesh
-    (no backlash) gives ``Km(t) delta`` throughout.
-    """
-    cond = response.condition
-    imp = Imperfections.from_dict(cond.get("imperfections"))
-    t = response.time_s + response.t0_s
-    omega = 2.0 * math.pi * response.speed_hz
-    phi = response.phi
-    km = model.mesh.at(model.mesh_phase(omega * t + phi[:, PINION]) % 1.0)
-    te = (imp.pinion_te_um * 1e-6 * np.sin(omega * t + phi[:, PINION] + math.radians(imp.pinion_te_phase_deg))
-          + imp.gear_te_um * 1e-6 * np.sin(omega * model.ratio * t - phi[:, GEAR]
-                                           + math.radians(imp.gear_te_phase_deg)))
-    delta = model.rp * phi[:, PINION] + model.rg * phi[:, GEAR] - te
-    b = 0.5 * imp.backlash_um * 1e-6
-    if b == 0.0:
-        return np.asarray(km * delta, dtype=np.float64)
-    state = np.where(delta > b, 1, np.where(delta < -b, -1, 0))
-    return np.asarray(km * (delta - state * b) * (state != 0), dtype=np.float64)

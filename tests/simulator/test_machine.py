@@ -58,7 +58,8 @@ from simulator.imperfections import (
     iso1328_runout_um,
     recommended_backlash_um,
 )
-from simulator.machine import breathing_table, mesh_force_n
+from simulator.machine import breathing_table
+from simulator.mesh_force import mesh_force_n
 from simulator.newmark import integrate_batch_states, kernel_inputs
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import load_parameter_set
