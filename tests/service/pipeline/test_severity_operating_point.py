@@ -52,3 +52,22 @@ def test_unloaded_the_crack_breathes_with_the_vibration(paper):
     assert all(0.3 < f < 0.9 for f in cracked)
     assert model.hidden_crack_reason(0.3, 20.0).startswith("the healthy machine's own spread hides it")
     assert model.metadata["misfire_compensation"][0]["compensated"] == [False] * 4  # nothing refuels unloaded
+
+
+def test_a_loaded_breathing_crack_beyond_the_spread_is_a_crack(paper):
+    """Under the propeller law a stress crack that breathes moves the sidebands beyond the (idealised) spread."""
+    from diagnostics.rules import diagnose, rule_preset
+    from service.pipeline.simulated import features_of, simulate_baseline
+    from simulator.response import Condition, simulate_many
+
+    loaded = OperatingPoint(mean_load="propeller")
+    bl = simulate_baseline(None, "driven-encoder", (20.0, 24.0), variants=6, seed=3, duration_s=6.0,
+                           imperfections=False, operating=loaded)
+    conds = [Condition(22.0, crack_stiffness_ratio=0.3, crack_model="stress", mean_load="propeller"),
+             Condition(22.0, mean_load="propeller")]
+    cracked, healthy = (features_of(r, "driven-encoder", noise_v=0.01, seed=5)
+                        for r in simulate_many(paper, conds, duration_s=6.0))
+    d = diagnose(cracked, bl, rules=rule_preset("sideband"))
+    assert d.verdict == "crack" and d.crack_assessable is True
+    h = diagnose(healthy, bl, rules=rule_preset("sideband"))
+    assert h.verdict == "normal"
