@@ -481,48 +481,39 @@ def section_stress_crack() -> str:
 def _contact_torque(model: DrivetrainModel, params: DrivetrainParameters, speed: float) -> tuple[float, float, float]:
     """Least mean torque (N m at the gear) for which the linear mesh force never reverses, and the force range at 0.
 
-    The linear model's mesh force is close to affine in the mean torque (the static twist shifts the mesh
-    phase a little) while the engine runs at full fuel: interpolated between runs at 400 and 700 N m (beyond
-    the rated torque, so full fuel in both, the governor's trim supplying the rest), bisected, then checked
-    with backlash.
+    The full-fuel engine at its rated torque: the mesh force's dynamic part (the force less its mean)
+    reverses the force once the mean torque / Rg is below its deepest trough, so the torque needed is
+    ``-min(F - mean F) Rg`` (the linear mesh's dynamic force does not depend on the mean, but for the
+    small shift of the mesh phase by the static twist); checked with backlash at 0.9x and 1.1x.
     """
-    import warnings
-
-    from simulator.errors import BeyondModelledRangeWarning
+    from simulator.machine import rated_torque_nm
     from simulator.mesh_force import mesh_force_n
 
-    warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # loads beyond full fuel, on purpose
-    t1, t2 = 400.0, 700.0
-    r0, r1, r2 = simulate_many(params, [Condition(speed)] + [
-        Condition(speed, mean_load="propeller", mean_load_nm=t) for t in (t1, t2)], duration_s=10.0)
-    f0, f1, f2 = (mesh_force_n(model, r) for r in (r0, r1, r2))
-
-    def force(t: float) -> np.ndarray:
-        return f1 + (t - t1) / (t2 - t1) * (f2 - f1)
-
-    lo, hi = 0.0, 4000.0
-    if np.min(force(hi)) <= 0:
-        return float("inf"), float(f0.min()), float(f0.max())
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if np.min(force(mid)) > 0:
-            hi = mid
-        else:
-            lo = mid
-    return hi, float(f0.min()), float(f0.max())
+    r0, r1 = simulate_many(params, [Condition(speed), Condition(speed, mean_load="propeller",
+                                                                 mean_load_nm=rated_torque_nm(model))],
+                           duration_s=10.0)
+    f0, f1 = mesh_force_n(model, r0), mesh_force_n(model, r1)
+    need = -float(np.min(f1 - f1.mean())) * model.rg
+    return need, float(f0.min()), float(f0.max())
 
 
 def section_mesh_contact() -> str:
-    """Issue 12: at what mean torque the gears stay in mesh, per speed and set."""
+    """At what mean torque the gears stay in mesh, per speed and set."""
+    import warnings
+
+    from simulator.errors import BeyondModelledRangeWarning
     from simulator.imperfections import Imperfections
+
+    warnings.simplefilter("ignore", BeyondModelledRangeWarning)  # loads beyond full fuel, on purpose
 
     lines = [
         "## Tooth contact: the mean torque that keeps the gears in mesh (issue 12)",
         "",
         "The linear, backlash-free mesh of the paper lets the mesh force change sign. The least mean torque at the",
-        "gear (= at the driven shaft) for which the linear mesh force never reverses with the engine at full fuel,",
-        "interpolated between linear runs at 400 and 700 N m (beyond the rated torque: full fuel, the governor's",
-        "trim supplies the rest), and the check with a 103 um backlash at 0.9x and 1.1x that torque (10 s records):",
+        "gear (= at the driven shaft) for which the linear mesh force never reverses with the engine at full fuel",
+        "(the deepest trough of the dynamic mesh force at the rated torque, times Rg), and the check with a 103 um",
+        "backlash at 0.9x and 1.1x that torque (10 s records; beyond the rated torque the governor's trim supplies",
+        "the rest); where the check at 1.1x still loses contact the dynamic mesh force grows with the mean:",
         "",
         "| set | speed | mesh force at zero mean torque, min..max (kN) | mean torque for contact (N m) | contact loss at 0.9x | at 1.1x |",
         "|---|--:|--:|--:|--:|--:|",
@@ -532,10 +523,6 @@ def section_mesh_contact() -> str:
         model = DrivetrainModel(params)
         for speed in (20.0, 28.0, 36.0, 40.0):
             need, fmin, fmax = _contact_torque(model, params, speed)
-            if not np.isfinite(need):
-                lines.append(f"| {set_name} | {speed:g} Hz | {fmin / 1e3:.2f}..{fmax / 1e3:.2f} | none up to 4000 "
-                             "(the dynamic mesh force grows faster than the mean) | - | - |")
-                continue
             imp = Imperfections(backlash_um=103.0)
             checks = simulate_many(params, [Condition(speed, mean_load="propeller", mean_load_nm=k * need,
                                                       imperfections=imp) for k in (0.9, 1.1)], duration_s=10.0)
@@ -558,7 +545,8 @@ def section_crack_window() -> str:
         "",
         "The paper's crack breathes with the sign of the shaft's twist; a mean torque holds it closed (or open).",
         "Sideband index (`diagnostics.sidebands`, read on the simulated driven-shaft IAS, 10 s) at K_open/Kd0 = 0.5",
-        "against the mean torque at the driven shaft, beside the healthy shaft at zero mean torque:",
+        "against the mean torque at the driven shaft (the governor's fuel set to it: 7 % of full at +10 N m),",
+        "beside the healthy shaft at zero mean torque:",
         "",
         "| speed | healthy | " + " | ".join(f"{t:+g} N m" for t in loads) + " |",
         "|--:|--:|" + "--:|" * len(loads),
@@ -626,8 +614,8 @@ def section_real_machine_summary() -> str:
         "  a healthy engine with that imbalance (docs/diagnosis.md). Only at full fuel (the rated point) is a",
         "  misfire's lost torque not made up.",
         "- **Mesh contact.** The linear mesh reverses its force every cycle unless the mean torque at the gear",
-        "  exceeds the figure of the tooth-contact table (336 N m for `paper` at 20 Hz), while the twist-sign",
-        "  crack is visible only below about +30 N m (20 Hz) to +50 N m (40 Hz): the model is valid where the crack rule is not, and the",
+        "  exceeds the figure of the tooth-contact table (235 N m for `paper` at 20 Hz), while the twist-sign",
+        "  crack is visible only below about +10 N m (20 Hz) to +30 N m (40 Hz): the model is valid where the crack rule is not, and the",
         "  reverse.",
         "- **The crack's operating window.** The sideband index sees the twist-sign crack only near zero mean",
         "  torque, and, with the healthy imperfections drawn into the baseline (encoder eccentricity <= 50 um at",

@@ -10,22 +10,27 @@ the kernel's inputs are returned unchanged.
 Notes
 -----
 Mean load (propeller law, assumed: a fixed-pitch propeller in water,
-``T = c omega_d^2``). The paper's model, and this one by default, removes the
+``T = c n^2``). The paper's model, and this one by default, removes the
 mean of each cylinder torque and has no mean load. With ``mean_load =
 "propeller"`` the cylinder torques keep their mean (the indicated torque of
 the pressure model) and the driven node carries the mean load torque
 ``T_L = c omega_d^2``, a generalised force ``+T_L`` on ``phi_d`` (gear-side
-coordinates turn the other way). ``c`` is set so that the *healthy* engine's
-mean indicated torque balances the load at this speed through the gear ratio,
-``T_e = (Np / Ng) T_L``, so ``c = T_e Ng / (Np omega_d^2)`` (a propeller law at
-each speed, i.e. the engine's fuel set to the propeller's demand). A given
-``mean_load_nm`` replaces ``T_L``. Any difference between ``(Np/Ng) T_L`` and
-the engine's actual mean torque (a misfire, a prescribed load) is supplied by
-the governor as a constant torque at the flywheel. The propeller law is
-evaluated at the set speed: its slope ``2 c omega_d`` (propeller damping) is
-left out, so the linear response, and with it the calibration against the
-paper's Table 7, is unchanged by the mean load; when the speed set point
-varies the mean load follows ``T_L (1 + s(t))^2``.
+coordinates turn the other way). ``c`` comes from the rated point,
+``c = T_r / omega_d,r^2`` (:func:`rated_torque_nm`: ``load.rated_torque_nm``,
+or by default the propeller matched to the engine, whose full-fuel mean
+torque at ``load.rated_crank_hz`` it absorbs), so below the rated speed the
+engine runs at part load. A given ``mean_load_nm`` replaces ``T_L``. The
+part-load governor (:mod:`simulator.governor`) sets both cylinders' fuel so
+that the engine's mean torque meets ``(Np / Ng) T_L``, refuelling a misfire
+(``governor="refuel"``) or keeping the healthy fuel (``"trim"``); what full
+fuel cannot meet (and, with ``"trim"``, a misfire's loss) the governor
+supplies as a constant torque at the flywheel. (Before the rated point,
+``c`` was set at every speed so that the full-fuel engine balanced it, ``c``
+proportional to ``1 / n^2``.) The propeller law is evaluated at the set speed:
+its slope ``2 c omega_d`` (propeller damping) is left out, so the linear
+response, and with it the calibration against the paper's Table 7, is
+unchanged by the mean load at equal fuel; when the speed set point varies the
+mean load follows ``T_L (1 + s(t))^2``.
 
 Backlash: total normal backlash ``2 b`` on the line of action, the mesh force
 ``Km (delta - b)`` beyond ``b``, zero inside, ``Km (delta + b)`` beyond ``-b``
@@ -42,6 +47,13 @@ the torsion. Its stiffness is ``Kd0 - beta(psi) (Kd0 - K_open)`` with
 half revolution in tension, ``cos psi < 0``) or ``"cosine"`` (Mayes & Davies,
 J. Vib. Acoust. Stress Reliab. Des. 106 (1984) 139-145: ``(1 - cos psi) / 2``).
 Mean open fraction 1/2 for both.
+
+Stress-based crack (``crack_model="stress"``, :mod:`simulator.crack_stress`):
+open where the normal stress on the 45-degree crack plane at the crack mouth,
+``sigma_ax / 2 - sigma_b cos(psi) / 2 + tau``, is tensile, with the static
+bending and thrust of the operating point's mean torque and the shear of the
+torque the shaft carries at each step (its mean included); the twist-sign crack
+without bending and the switching rotation crack without torsion are its limits.
 
 Speed set point: ``s(t) = h sin(2 pi f_h t + phase) + r (t - t_c) / T`` (hunting
 and a ramp of ``r`` over the record of length ``T`` centred at ``t_c``). The
@@ -129,8 +141,8 @@ class MachineSettings:
     mean_load : {"none", "propeller"}
         No mean load (the paper), or the propeller law.
     mean_load_nm : float or None
-        Mean load torque at the driven shaft, N m; None balances the healthy
-        engine's mean indicated torque.
+        Mean load torque at the driven shaft, N m; None follows the propeller law
+        from the rated point.
     crack_model : {"twist", "rotation", "stress"}
         The paper's twist-sign breathing, the rotation-governed one, or the stress-based one
         (:mod:`simulator.crack_stress`) that holds both as its limits.
@@ -287,7 +299,7 @@ def machine_inputs(
     firing : (float, float)
         Combustion fractions of the run.
     healthy_firing : (float, float)
-        The same engine without its misfire (the propeller law's c balances it).
+        The same engine without its misfire (the fuel of the ``"trim"`` governor is its).
     gas_model : str
         As in :func:`simulator.newmark.kernel_inputs`.
     record_start_s, record_s : float

@@ -32,7 +32,7 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 
 #: ``--mean-load`` of the commands that simulate (simulate, baseline simulate, evaluate).
 MeanLoadOpt = Annotated[str, typer.Option(
-    "--mean-load", help="'none' (paper) or 'propeller' (T = c w^2 balancing the engine).")]
+    "--mean-load", help="'none' (paper) or 'propeller' (T = c n^2 from the rated point, the fuel set to it).")]
 #: ``--backlash-um`` of the commands that simulate many runs (baseline simulate, evaluate).
 BacklashOpt = Annotated[float, typer.Option(
     "--backlash-um", min=0.0, help="Gear backlash of every run, um (0: the paper's mesh; ISO/TR 10064-2: 103).")]

@@ -122,8 +122,8 @@ class OperatingPoint:
     Attributes
     ----------
     mean_load : {"none", "propeller"}
-        No mean load (the paper's model; default), or the propeller law balancing the
-        engine's mean indicated torque (:mod:`simulator.machine`).
+        No mean load (the paper's model; default), or the propeller law from the rated
+        point with the part-load governor's fuel (:mod:`simulator.machine`).
     backlash_um : float
         Gear backlash, µm (0: the paper's linear, backlash-free mesh; the TMC40P stage's
         ISO/TR 10064-2 minimum is 103 µm, :func:`simulator.imperfections.recommended_backlash_um`).
