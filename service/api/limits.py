@@ -19,8 +19,7 @@ from typing import Any
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.config import Settings
-from service.ui.session import SESSION_COOKIE
+from service.config import SESSION_COOKIE, Settings
 
 __all__ = ["UPLOAD_PATH", "BodyLimit", "BodyTooLarge", "document_body_limit"]
 
@@ -156,8 +155,9 @@ def document_body_limit(app: Any) -> None:
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
-        if app.openapi_schema is not None:
-            return app.openapi_schema
+        cached: dict[str, Any] | None = app.openapi_schema
+        if cached is not None:
+            return cached
         schema: dict[str, Any] = build()
         for item in schema.get("paths", {}).values():
             for op in item.values():

@@ -8,12 +8,20 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from diagnostics.calibration import HoleCalibration, estimate_hole_calibration
-from diagnostics.extract import Extraction, extract
-from diagnostics.readers import read_trace
-from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
+from diagnostics import (
+    SENSOR_PRESETS,
+    Extraction,
+    HoleCalibration,
+    SensorConfig,
+    estimate_hole_calibration,
+    extract,
+    read_trace,
+    sensor_config,
+)
 from service.cli._common import echo_json, fail, user_errors
 
+#: The sensor of the commands that read one trace, unless ``--sensor`` names another.
+DEFAULT_SENSOR = "driven-encoder"
 SensorOpt = Annotated[
     str,
     typer.Option("--sensor", help=f"Sensor preset: {' | '.join(SENSOR_PRESETS)}."),
@@ -128,7 +136,7 @@ def register(app: typer.Typer) -> None:
         file: Annotated[
             Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
         ],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         pulses_per_rev: PulsesOpt = None,
         threshold_v: ThresholdOpt = None,
         adaptive_threshold: AdaptiveOpt = False,
@@ -176,7 +184,7 @@ def register(app: typer.Typer) -> None:
             list[Path], typer.Argument(help="Reference recording(s) of the same encoder.")
         ],
         out: Annotated[Path, typer.Option("--out", help="Calibration JSON to write.")],
-        sensor: SensorOpt = "driven-encoder",
+        sensor: SensorOpt = DEFAULT_SENSOR,
         pulses_per_rev: PulsesOpt = None,
         threshold_v: ThresholdOpt = None,
         adaptive_threshold: AdaptiveOpt = False,
