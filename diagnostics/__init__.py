@@ -26,7 +26,7 @@ Baselines
     :func:`build_baseline`, :func:`baseline_from_features`, :data:`DEFAULT_GRID_HZ`
 Severity
     :class:`SeverityCurve`, :class:`SeverityRelation`, :class:`DepthMap`,
-    :class:`SeverityModel`
+    :class:`SeverityModel`, :class:`CrackBreathing`
 Rules
     :class:`Margin`, :class:`RuleConfig`, :class:`Finding`, :class:`Diagnosis`,
     :func:`diagnose`, :data:`VERDICTS`, :data:`RULE_PRESETS`,

@@ -20,11 +20,11 @@ Identification and calibration against the paper
     :func:`identify` with :data:`PAPER_TABLE5` (inertias and stiffnesses against
     Table 5) and :mod:`simulator.calibrate` (pressure and load against Table 7)
 Imperfections of a real machine
-    :class:`Imperfections`, :func:`encoder_geometric_errors`
+    :class:`Imperfections`, :func:`encoder_geometric_errors`, :data:`MODELLED_RANGES`
 Errors and warnings
     :class:`SimulatorError` (``code`` on every error), :class:`ParameterError`,
     :class:`ConditionError`, :class:`SimulatorWarning`,
-    :class:`UnsteadyResponseWarning` in :mod:`simulator.errors`
+    :class:`UnsteadyResponseWarning`, :class:`BeyondModelledRangeWarning` in :mod:`simulator.errors`
 
 ``import simulator`` is cheap: the names are loaded on first use (``lazy_loader``
 from the stub ``__init__.pyi`` beside this file, which lists each public name
