@@ -9,7 +9,6 @@ from fastapi import APIRouter, Query, Response
 from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.api.routes.jobs import job_public
 from service.errors import InvalidInput
 from service.jobs.runner import submit_job
 from service.schemas import (
@@ -30,6 +29,7 @@ from service.store.baselines import (
     get_baseline,
     list_baselines,
 )
+from service.store.jobs import job_public
 from service.store.recordings import recording_sensors
 
 router = APIRouter(

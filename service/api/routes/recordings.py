@@ -24,7 +24,6 @@ from service.api.deps import (
 )
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.api.routes.jobs import job_public
 from service.errors import InvalidInput
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.upload import parse_upload
@@ -44,6 +43,7 @@ from service.schemas import (
 )
 from service.store.catalog import RecordingFilter, delete_recording, list_recordings
 from service.store.history import MAX_LIMIT
+from service.store.jobs import job_public
 from service.store.recordings import get_recording, read_options, recording_place, recording_public, trace_path
 from service.store.traces import TraceStore
 
