@@ -23,6 +23,9 @@ Features
 Baselines
     :class:`Band`, :class:`GridPoint`, :class:`Provenance`, :class:`Baseline`,
     :func:`build_baseline`, :func:`baseline_from_features`, :data:`DEFAULT_GRID_HZ`
+Commissioning
+    :class:`CommissioningRecord`, :func:`commission_baseline`,
+    :class:`ToleranceSpec`, :func:`tolerance_factor`
 Severity
     :class:`SeverityCurve`, :class:`SeverityRelation`, :class:`DepthMap`,
     :class:`SeverityModel`
@@ -55,6 +58,7 @@ if TYPE_CHECKING:
         build_baseline,
     )
     from diagnostics.calibration import HoleCalibration, estimate_hole_calibration
+    from diagnostics.commission import CommissioningRecord, commission_baseline
     from diagnostics.components import (
         COMPONENT_LABELS,
         CRANK_ORDERS,
@@ -79,6 +83,7 @@ if TYPE_CHECKING:
     from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
     from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
     from diagnostics.spectrum import amplitude_spectrum, tone_amplitudes
+    from diagnostics.tolerance import ToleranceSpec, tolerance_factor
 
 __all__ = [
     "COMPONENT_LABELS",
@@ -93,6 +98,7 @@ __all__ = [
     "AngleDomainIas",
     "Band",
     "Baseline",
+    "CommissioningRecord",
     "DepthMap",
     "Diagnosis",
     "DiagnosticsError",
@@ -115,10 +121,12 @@ __all__ = [
     "SeverityRelation",
     "ShortRecordWarning",
     "SpeedStatistics",
+    "ToleranceSpec",
     "Trace",
     "amplitude_spectrum",
     "baseline_from_features",
     "build_baseline",
+    "commission_baseline",
     "component_frequencies",
     "detect_pulses",
     "diagnose",
@@ -133,6 +141,7 @@ __all__ = [
     "ripple_index",
     "ripple_measures",
     "sensor_config",
+    "tolerance_factor",
     "tone_amplitudes",
 ]
 
@@ -147,6 +156,8 @@ _LAZY: dict[str, str] = {
     "build_baseline": "diagnostics.baseline",
     "HoleCalibration": "diagnostics.calibration",
     "estimate_hole_calibration": "diagnostics.calibration",
+    "CommissioningRecord": "diagnostics.commission",
+    "commission_baseline": "diagnostics.commission",
     "COMPONENT_LABELS": "diagnostics.components",
     "CRANK_ORDERS": "diagnostics.components",
     "DRIVEN_HARMONICS": "diagnostics.components",
@@ -191,6 +202,8 @@ _LAZY: dict[str, str] = {
     "SeverityRelation": "diagnostics.severity",
     "amplitude_spectrum": "diagnostics.spectrum",
     "tone_amplitudes": "diagnostics.spectrum",
+    "ToleranceSpec": "diagnostics.tolerance",
+    "tolerance_factor": "diagnostics.tolerance",
 }
 
 

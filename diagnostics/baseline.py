@@ -10,7 +10,10 @@ Bands are built from feature vectors grouped by grid speed
 (:func:`build_baseline`, e.g. simulated variants) or from normal recordings
 at arbitrary speeds (:func:`baseline_from_features`), which are grouped onto
 grid points by nearest speed within a tolerance, with an optional linear
-speed correction inside each group.
+speed correction inside each group. Given a :class:`~diagnostics.tolerance.ToleranceSpec`,
+the bands of :func:`baseline_from_features` are two-sided normal tolerance
+intervals ``mean ± k(n, ν, p, γ)·s`` that account for the number of records
+behind them (commissioning a machine from a few of its own healthy records).
 """
 
 from __future__ import annotations
@@ -23,12 +26,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from diagnostics.calibration import HoleCalibration
 from diagnostics.errors import (
     BaselineError,
+    CalibrationError,
     InsufficientDataError,
     NoBaselineError,
     SeverityModelError,
@@ -36,9 +41,13 @@ from diagnostics.errors import (
 from diagnostics.features import Features
 from diagnostics.severity import SeverityModel
 
+if TYPE_CHECKING:
+    from diagnostics.tolerance import ToleranceSpec
+
 __all__ = [
     "DEFAULT_GRID_HZ",
     "SOURCES",
+    "SPEED_FIT_MIN_RECORDS",
     "Band",
     "Baseline",
     "GridPoint",
@@ -51,6 +60,12 @@ __all__ = [
 DEFAULT_GRID_HZ: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0, 40.0)
 #: Where a baseline's bands come from.
 SOURCES: tuple[str, ...] = ("simulation", "recordings")
+
+#: Fewest records of a grid speed whose tolerance band is read off a straight-line fit against
+#: speed: the fit costs a degree of freedom, and with ν = n − 2 < 4 the tolerance factor grows
+#: faster than the speed trend it removes (k(4, ν=2) = 12.4 against k(4, ν=3) = 8.2 at p = 0.99,
+#: γ = 0.95), so smaller groups get plain statistics.
+SPEED_FIT_MIN_RECORDS = 6
 
 FORMAT = "iasmon-baseline"
 VERSION = 1
@@ -303,6 +318,10 @@ class Baseline:
         Shortest IAS record behind the bands, s (None when unknown). A simulated
         baseline written before this field existed takes its
         ``provenance.parameters["duration_s"]``.
+    encoder_calibration : HoleCalibration, optional
+        The sensor's hole spacing estimated from the records behind the bands
+        (self-calibration at commissioning); records judged against this
+        baseline are extracted with it, as its bands were.
     """
 
     asset: str
@@ -312,6 +331,7 @@ class Baseline:
     metadata: dict[str, Any] = field(default_factory=dict)
     severity: SeverityModel | None = None
     record_s: float | None = None
+    encoder_calibration: HoleCalibration | None = None
 
     def __post_init__(self) -> None:
         for name in ("asset", "sensor"):
@@ -328,6 +348,8 @@ class Baseline:
             raise BaselineError("baseline provenance must be a Provenance")
         if not isinstance(self.metadata, Mapping):
             raise BaselineError("baseline metadata must be a JSON object")
+        if self.encoder_calibration is not None and not isinstance(self.encoder_calibration, HoleCalibration):
+            raise BaselineError("baseline encoder_calibration must be a HoleCalibration or None")
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "metadata", dict(self.metadata))
         legacy = self.provenance.parameters.get("duration_s")
@@ -412,6 +434,8 @@ class Baseline:
             "grid": [g.to_dict() for g in self.grid],
             "severity": None if self.severity is None else self.severity.to_dict(),
             "record_s": self.record_s,
+            "encoder_calibration": (None if self.encoder_calibration is None
+                                    else self.encoder_calibration.to_dict()),
         }
 
     @classmethod
@@ -433,6 +457,11 @@ class Baseline:
             model = None if severity is None else SeverityModel.from_dict(severity)
         except SeverityModelError as exc:
             raise BaselineError(f"severity model: {exc}") from None
+        cal = d.get("encoder_calibration")
+        try:
+            calibration = None if cal is None else HoleCalibration.from_dict(cal)
+        except CalibrationError as exc:
+            raise BaselineError(f"encoder calibration: {exc}") from None
         return cls(
             asset=d["asset"],
             sensor=d["sensor"],
@@ -441,6 +470,7 @@ class Baseline:
             metadata=dict(_mapping(d.get("metadata", {}), "baseline metadata")),
             severity=model,
             record_s=d.get("record_s"),
+            encoder_calibration=calibration,
         )
 
     def to_json(self) -> str:
@@ -516,6 +546,59 @@ def _bands_speed_corrected(group: Sequence[Features], grid_hz: float,
         bands[name] = Band(min=lo, max=hi, mean=float(min(max(intercept, lo), hi)), std=std,
                            count=int(v.size))
     return bands
+
+
+def _tolerance_band(values: np.ndarray, offsets_hz: np.ndarray | None, grid_hz: float,
+                    spec: ToleranceSpec) -> tuple[Band, float]:
+    """Tolerance band ``centre ± k·s`` at ``grid_hz`` of one feature, and its factor k.
+
+    With ``offsets_hz`` (record speed − grid speed, Hz) the centre is a straight-line fit's
+    value at the grid speed, s the residual standard deviation (ν = n − 2) and n the effective
+    number of records behind that value, ``1 / (1/n + x̄²/Sxx)``; otherwise the plain mean and
+    sample standard deviation (ν = n − 1). The band also spans every record it is built from.
+    """
+    n = values.size
+    if offsets_hz is not None:
+        slope, centre = np.polyfit(offsets_hz, values, 1)
+        resid = values - (centre + slope * offsets_hz)
+        dof = float(n - 2)
+        std = float(np.sqrt(np.sum(resid**2) / dof))
+        sxx = float(np.sum((offsets_hz - offsets_hz.mean()) ** 2))
+        n_eff = 1.0 / (1.0 / n + float(offsets_hz.mean()) ** 2 / sxx)
+        lo_seen, hi_seen = float(centre + resid.min()), float(centre + resid.max())
+    else:
+        centre = float(np.mean(values))
+        dof = float(n - 1)
+        std = float(np.std(values, ddof=1))
+        n_eff = float(n)
+        lo_seen, hi_seen = float(values.min()), float(values.max())
+    k = spec.factor(n_eff, dof)
+    lo = min(float(centre) - k * std, lo_seen)
+    hi = max(float(centre) + k * std, hi_seen)
+    return Band(min=lo, max=hi, mean=float(min(max(centre, lo), hi)), std=std, count=int(n)), k
+
+
+def _bands_tolerance(group: Sequence[Features], grid_hz: float, min_count: int, spec: ToleranceSpec,
+                     speed_correction: bool) -> tuple[dict[str, Band], dict[str, Any]]:
+    """Tolerance-interval bands at ``grid_hz`` and how they were built (records, k, speed fit)."""
+    table = [(feat.crank_hz - grid_hz, feat.values()) for feat in group]
+    names = sorted({n for _, row in table for n in row})
+    bands = {}
+    factors = []
+    fitted = False
+    for name in names:
+        pairs = [(df, row[name]) for df, row in table if name in row]
+        if len(pairs) < max(min_count, 2):
+            continue
+        df = np.array([p[0] for p in pairs])
+        v = np.array([p[1] for p in pairs])
+        fit = (speed_correction and v.size >= SPEED_FIT_MIN_RECORDS and np.ptp(df) > 1e-9 * grid_hz)
+        bands[name], k = _tolerance_band(v, df if fit else None, grid_hz, spec)
+        factors.append(k)
+        fitted |= bool(fit)
+    info = {"crank_hz": grid_hz, "records": len(group),
+            "k_factor": max(factors) if factors else None, "speed_fit": fitted}
+    return bands, info
 
 
 def build_baseline(
@@ -621,6 +704,9 @@ def baseline_from_features(
     min_count: int = 3,
     metadata: Mapping[str, Any] | None = None,
     severity: SeverityModel | None = None,
+    tolerance: ToleranceSpec | None = None,
+    refuse_sparse: bool = False,
+    encoder_calibration: HoleCalibration | None = None,
 ) -> Baseline:
     """Baseline from normal recordings at arbitrary speeds.
 
@@ -651,6 +737,20 @@ def baseline_from_features(
     metadata : mapping, optional
         Extra plain-JSON metadata; the grouping is recorded under ``"grouping"``.
     severity : SeverityModel, optional
+    tolerance : ToleranceSpec, optional
+        Build each band as a two-sided normal tolerance interval
+        ``centre ± k(n, ν, p, γ)·s`` covering a proportion p of the healthy
+        population with confidence γ (:mod:`diagnostics.tolerance`), widened
+        to span every record behind it. The speed fit is then used only for
+        groups of at least :data:`SPEED_FIT_MIN_RECORDS` (ν = n − 2, n the
+        effective number of records at the grid speed). The coverage (p, γ,
+        per grid speed its records and largest k) is recorded under
+        ``metadata["tolerance"]``. Default: min/max bands as described above.
+    refuse_sparse : bool, optional
+        Raise :class:`InsufficientDataError` naming every grid speed with
+        fewer than ``min_count`` recordings instead of leaving it out.
+    encoder_calibration : HoleCalibration, optional
+        Carried by the baseline: the hole spacing the features were extracted with.
 
     Returns
     -------
@@ -659,7 +759,8 @@ def baseline_from_features(
     Raises
     ------
     InsufficientDataError
-        No grid point has ``min_count`` recordings.
+        No grid point has ``min_count`` recordings (or, with
+        ``refuse_sparse``, any has fewer).
     BaselineError
         Bad arguments.
     """
@@ -667,6 +768,8 @@ def baseline_from_features(
         raise BaselineError(f"tolerance_hz must be positive, got {tolerance_hz!r}")
     if min_count < 1:
         raise BaselineError(f"min_count must be ≥ 1, got {min_count}")
+    if tolerance is not None and min_count < 2:
+        raise BaselineError(f"a tolerance band needs at least 2 records: min_count must be ≥ 2, got {min_count}")
     feats = list(features)
     for feat in feats:
         if not isinstance(feat, Features):
@@ -686,16 +789,27 @@ def baseline_from_features(
             groups[g].append(feat)
         else:
             dropped.append(feat.crank_hz)
+    sparse = {g: len(groups[g]) for g in grid if len(groups[g]) < min_count}
+    if refuse_sparse and sparse:
+        counts = ", ".join(f"{g:g} Hz: {c}" for g, c in sparse.items())
+        raise InsufficientDataError(
+            f"too few healthy recordings at {len(sparse)} grid speed(s) (need {min_count} within "
+            f"{tolerance_hz:g} Hz of each): {counts}; record more there or leave those speeds out of the grid")
     points = []
     skipped = []
     used: list[Features] = []
+    coverage: list[dict[str, Any]] = []
     for g in grid:
         group = groups[g]
         if len(group) < min_count:
             skipped.append(g)
             continue
-        bands = (_bands_speed_corrected(group, g, min_count) if speed_correction
-                 else _bands_plain(group, min_count))
+        if tolerance is not None:
+            bands, info = _bands_tolerance(group, g, min_count, tolerance, speed_correction)
+            coverage.append(info)
+        else:
+            bands = (_bands_speed_corrected(group, g, min_count) if speed_correction
+                     else _bands_plain(group, min_count))
         if not bands:
             skipped.append(g)
             continue
@@ -716,6 +830,10 @@ def baseline_from_features(
         "dropped_crank_hz": dropped,
         "skipped_grid_hz": skipped,
     }
+    if tolerance is not None:
+        meta["tolerance"] = {**tolerance.to_dict(), "speeds": coverage,
+                             "skipped": [{"crank_hz": g, "records": len(groups[g])} for g in skipped]}
     return Baseline(asset=asset, sensor=sensor, grid=tuple(points),
                     provenance=provenance or Provenance(source="recordings"),
-                    metadata=meta, severity=severity, record_s=_shortest_record(used))
+                    metadata=meta, severity=severity, record_s=_shortest_record(used),
+                    encoder_calibration=encoder_calibration)

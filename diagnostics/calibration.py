@@ -52,6 +52,7 @@ __all__ = [
     "HoleCalibration",
     "align_calibration",
     "blocked_hole_pattern",
+    "calibration_from_pulses",
     "estimate_hole_calibration",
     "hole_pattern",
     "place_repaired_edges",
@@ -412,14 +413,28 @@ def estimate_hole_calibration(
     items = [traces] if isinstance(traces, Trace) else list(traces)
     if not items:
         raise CalibrationError("no reference recording given")
+    return calibration_from_pulses([detect_pulses(t, sensor) for t in items], sensor,
+                                   min_revolutions=min_revolutions, note=note, blocked_holes=blocked_holes)
+
+
+def calibration_from_pulses(
+    trains: Sequence[PulseTrain],
+    sensor: SensorConfig,
+    *,
+    min_revolutions: int = 20,
+    note: str = "",
+    blocked_holes: Sequence[int] = (),
+) -> HoleCalibration:
+    """As :func:`estimate_hole_calibration`, from the pulses already detected in each recording."""
+    if not trains:
+        raise CalibrationError("no reference recording given")
     n = sensor.pulses_per_rev
     acc = np.zeros(n)
     var = np.zeros(n)
     weight = 0
     reference: np.ndarray | None = None
     blocked: set[int] = set()
-    for trace in items:
-        pulses = detect_pulses(trace, sensor)
+    for pulses in trains:
         declared = blocked_holes if reference is None else ()
         mean, err, revs, found = blocked_hole_pattern(pulses, n, declared)
         shift = 0

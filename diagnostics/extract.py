@@ -22,12 +22,12 @@ from diagnostics.orders import (
     order_track,
     speed_statistics,
 )
-from diagnostics.pulses import detect_pulses
+from diagnostics.pulses import PulseTrain, detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.record_checks import hole_spacing_note, short_record_note
 from diagnostics.sensors import SensorConfig
 
-__all__ = ["Extraction", "ExtractionQuality", "extract"]
+__all__ = ["Extraction", "ExtractionQuality", "extract", "extract_from_pulses"]
 
 #: Calibration matches below this correlation are flagged ``weak-calibration-match``.
 WEAK_MATCH = 0.5
@@ -275,7 +275,28 @@ def extract(
         raise CalibrationError(
             f"the calibration is for {calibration.pulses_per_rev} holes, the sensor has {n}"
         )
-    pulses = detect_pulses(trace, sensor)
+    return extract_from_pulses(detect_pulses(trace, sensor), sensor, calibration=calibration,
+                               components=components, gear_ratio=gear_ratio)
+
+
+def extract_from_pulses(
+    pulses: PulseTrain,
+    sensor: SensorConfig,
+    *,
+    calibration: HoleCalibration | None = None,
+    components: bool = True,
+    gear_ratio: float = GEAR_RATIO,
+) -> Extraction:
+    """As :func:`extract`, from the pulses :func:`diagnostics.pulses.detect_pulses` found in a trace.
+
+    Lets a caller that needs the pulses first (a self-calibration over several records) detect
+    them once.
+    """
+    n = sensor.pulses_per_rev
+    if calibration is not None and calibration.pulses_per_rev != n:
+        raise CalibrationError(
+            f"the calibration is for {calibration.pulses_per_rev} holes, the sensor has {n}"
+        )
     times = pulses.times_s
     flags = list(pulses.flags)
     offset: int | None = None

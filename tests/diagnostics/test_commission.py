@@ -1,0 +1,229 @@
+"""Commissioning a baseline from a machine's own healthy records.
+
+Truth from outside the code under test:
+
+- the encoder's hole errors and its eccentricity are drawn here, and the traces are
+  synthesised from the closed-form shaft angle by the simulator's encoder model
+  (``tests/diagnostics/signals.py``), with engine orders whose amplitudes are known;
+- band widths against the ISO 16269-6:2014 Annex F factor (n = 4, p = 0.99, γ = 0.90:
+  6.3722) applied to a hand-computed mean and standard deviation;
+- the re-based crack signatures against their formula evaluated by hand.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from diagnostics import Features, sensor_config
+from diagnostics.baseline import Baseline, baseline_from_features
+from diagnostics.commission import (
+    CommissioningRecord,
+    commission_baseline,
+    commissioned_severity,
+    locked_engine_order,
+)
+from diagnostics.errors import BaselineError, InsufficientDataError
+from diagnostics.extract import extract
+from diagnostics.rules import diagnose, rule_preset
+from diagnostics.severity import SeverityModel
+from diagnostics.tolerance import ToleranceSpec
+
+from .signals import component_trace
+
+N = 60
+SENSOR = sensor_config("driven-encoder")
+_rng = np.random.default_rng(20261224)
+#: 0.15 deg RMS random hole error plus a 0.25 deg once-per-revolution eccentricity term.
+ECCENTRICITY_RAD = np.deg2rad(0.25)
+ECCENTRICITY_PHASE = 0.7
+HOLE_ERRORS = (_rng.normal(0.0, np.deg2rad(0.15), N)
+               + ECCENTRICITY_RAD * np.sin(2 * np.pi * np.arange(N) / N + ECCENTRICITY_PHASE))
+SPEEDS_HZ = (20.0, 28.0, 36.0)
+#: Engine orders of the healthy machine, deg/s (each record varies them by ±3 %).
+ENGINE = (("0.5x", 60.0, 0.3), ("1x", 30.0, 1.0), ("1.5x", 20.0, 0.2))
+
+
+def _record(speed_hz: float, rng: np.random.Generator, extra: tuple[tuple[str, float, float], ...] = ()):
+    tones = [(lab, a * (1.0 + 0.03 * rng.normal()), p) for lab, a, p in ENGINE] + list(extra)
+    trace, truth = component_trace("driven-encoder", speed_hz + rng.uniform(-0.3, 0.3), tones, duration_s=10.0,
+                                   geometric_error_rad=HOLE_ERRORS, noise_v=0.02, seed=int(rng.integers(2**31)),
+                                   start_angle_rad=float(rng.uniform(0.0, 2 * np.pi)))
+    return trace, truth
+
+
+@pytest.fixture(scope="module")
+def commissioned() -> Baseline:
+    rng = np.random.default_rng(4)
+    records = [CommissioningRecord(_record(s, rng)[0], label=f"{s:g} Hz #{i}")
+               for s in SPEEDS_HZ for i in range(3)]
+    return commission_baseline(records, SENSOR, asset="machine-7")
+
+
+def _true_spacing() -> np.ndarray:
+    return 2 * np.pi / N + np.roll(HOLE_ERRORS, -1) - HOLE_ERRORS
+
+
+class TestSelfCalibration:
+    def test_recovers_the_drawn_hole_errors_and_eccentricity(self, commissioned: Baseline) -> None:
+        cal = commissioned.encoder_calibration
+        assert cal is not None and cal.pulses_per_rev == N
+        got = np.asarray(cal.spacing_rad)
+        true = _true_spacing()
+        # hole 0 of the calibration is wherever the first record started: align by the best shift
+        shift = min(range(N), key=lambda s: float(np.sum((got - np.roll(true, -s)) ** 2)))
+        err = got - np.roll(true, -shift)
+        spread = float(np.std(true - 2 * np.pi / N))
+        assert float(np.max(np.abs(err))) < 0.02 * spread + 2e-5  # rad; the spacing errors are ~4e-3
+        # the eccentricity's once-per-revolution term in particular
+        harmonic = abs(np.fft.rfft(got - 2 * np.pi / N)[1]) / abs(np.fft.rfft(true - 2 * np.pi / N)[1])
+        assert harmonic == pytest.approx(1.0, abs=0.02)
+
+    def test_later_records_keep_their_true_orders(self, commissioned: Baseline) -> None:
+        rng = np.random.default_rng(99)
+        # a later record with a driven-shaft line of its own (as a crack would add)
+        trace, truth = _record(24.0, rng, extra=(("3fd", 2.0, 0.4),))
+        raw = extract(trace, SENSOR).components
+        fixed = extract(trace, SENSOR, calibration=commissioned.encoder_calibration).components
+        assert raw["1fd"] > 1.0  # the eccentricity, uncalibrated, reads as several deg/s of 1fd
+        for label in ("0.5x", "1x", "1.5x"):
+            assert fixed[label] == pytest.approx(truth[label], rel=0.01)
+        assert fixed["3fd"] == pytest.approx(2.0, rel=0.1)
+        assert fixed["1fd"] < 0.2
+
+    def test_coverage_and_note_are_stated(self, commissioned: Baseline) -> None:
+        tol = commissioned.metadata["tolerance"]
+        assert (tol["coverage"], tol["confidence"]) == (0.99, 0.95)
+        assert [s["records"] for s in tol["speeds"]] == [3, 3, 3]
+        assert [round(s["crank_hz"]) for s in tol["speeds"]] == [20, 28, 36]
+        com = commissioned.metadata["commissioning"]
+        assert com["records"] == 9 and com["self_calibrated"]
+        assert com["self_calibration"].startswith("self-calibrated from 9 records")
+
+    def test_round_trips_with_its_calibration(self, commissioned: Baseline) -> None:
+        back = Baseline.from_json(commissioned.to_json())
+        assert back.encoder_calibration == commissioned.encoder_calibration
+        assert back.metadata == commissioned.metadata
+
+    def test_new_healthy_records_are_normal(self, commissioned: Baseline) -> None:
+        from diagnostics.features import features_from_extraction
+
+        rng = np.random.default_rng(31)
+        for speed in (20.0, 24.0, 36.0):
+            trace, _ = _record(speed, rng)
+            ex = extract(trace, SENSOR, calibration=commissioned.encoder_calibration)
+            verdict = diagnose(features_from_extraction(ex), commissioned, rules=rule_preset("sideband")).verdict
+            assert verdict == "normal", (speed, verdict)
+
+
+def test_a_crankshaft_pickup_is_not_self_calibrated() -> None:
+    # every integer engine order is a harmonic of the flywheel: 1x is the first locked one
+    assert locked_engine_order(sensor_config("flywheel-pickup"), 300.0) == 1.0
+    # on the driven shaft 0.5x sits at 47/44 = 1.068 orders: locked only in a record of < 15 revolutions
+    assert locked_engine_order(SENSOR, 10.0) == 0.5
+    assert locked_engine_order(SENSOR, 200.0) is None
+
+
+def _feats(crank_hz: float, half: float, ripple: float = 0.1) -> Features:
+    return Features(crank_hz=crank_hz, components={"0.5x": half, "5fd": 0.2 * half}, ripple_index=ripple,
+                    duration_s=10.0)
+
+
+class TestToleranceBands:
+    VALUES = (10.0, 11.0, 12.0, 13.5)
+
+    def test_band_is_mean_plus_minus_k_s(self) -> None:
+        feats = [_feats(20.0 + 0.05 * i, v) for i, v in enumerate(self.VALUES)]
+        bl = baseline_from_features(feats, asset="m", sensor="driven-encoder",
+                                    tolerance=ToleranceSpec(coverage=0.99, confidence=0.90))
+        band = bl.grid[0].bands["0.5x"]
+        v = np.array(self.VALUES)
+        mean, s = v.mean(), v.std(ddof=1)
+        iso = 6.3722  # ISO 16269-6:2014 Table F.3, n = 4, p = 0.99, γ = 0.90
+        assert band.mean == pytest.approx(mean, rel=1e-12)
+        assert band.max - mean == pytest.approx(iso * s, rel=2e-5)
+        assert mean - band.min == pytest.approx(iso * s, rel=2e-5)
+        assert band.count == 4
+        assert bl.metadata["tolerance"]["speeds"][0]["k_factor"] == pytest.approx(iso, abs=1e-4)
+
+    def test_plain_bands_unchanged_without_a_tolerance(self) -> None:
+        feats = [_feats(20.0, v) for v in self.VALUES]
+        band = baseline_from_features(feats, asset="m", sensor="s").grid[0].bands["0.5x"]
+        assert (band.min, band.max) == (10.0, 13.5)
+
+    def test_speed_fit_for_six_or_more(self) -> None:
+        # 0.5x = 2 + 0.5 f exactly plus small known residuals: the fit removes the slope
+        speeds = np.array([19.5, 19.7, 19.9, 20.1, 20.3, 20.5])
+        resid = np.array([0.01, -0.02, 0.015, -0.01, 0.0, 0.005])
+        feats = [_feats(float(f), float(2 + 0.5 * f + r)) for f, r in zip(speeds, resid, strict=True)]
+        bl = baseline_from_features(feats, asset="m", sensor="s", grid_hz=[20.0], tolerance=ToleranceSpec())
+        band = bl.grid[0].bands["0.5x"]
+        assert band.mean == pytest.approx(12.0, abs=0.01)
+        assert band.width < 0.5  # plain statistics would span the 0.5 deg/s of the trend
+        assert bl.metadata["tolerance"]["speeds"][0]["speed_fit"] is True
+
+    def test_sparse_speed_refused_with_its_count(self) -> None:
+        feats = [_feats(20.0, v) for v in self.VALUES] + [_feats(30.0, 5.0), _feats(30.1, 5.5)]
+        with pytest.raises(InsufficientDataError, match=r"30 Hz: 2"):
+            baseline_from_features(feats, asset="m", sensor="s", grid_hz=[20.0, 30.0], tolerance=ToleranceSpec(),
+                                   refuse_sparse=True)
+        bl = baseline_from_features(feats, asset="m", sensor="s", tolerance=ToleranceSpec())
+        assert bl.grid_hz == (20.0,)
+        assert bl.metadata["tolerance"]["skipped"] == [{"crank_hz": pytest.approx(30.05), "records": 2}]
+
+    def test_one_record_per_speed_cannot_make_a_tolerance_band(self) -> None:
+        with pytest.raises(BaselineError, match="at least 2"):
+            baseline_from_features([_feats(20.0, 1.0)], asset="m", sensor="s", min_count=1,
+                                   tolerance=ToleranceSpec())
+
+    def test_false_alarm_rate_of_new_healthy_values(self) -> None:
+        # 4 records per speed at 3 speeds, then 2000 new healthy draws judged against the bands
+        rng = np.random.default_rng(5)
+        truth = {20.0: (50.0, 3.0), 30.0: (40.0, 2.0), 40.0: (30.0, 2.5)}
+        outside = total = 0
+        for trial in range(40):
+            feats = [_feats(f + rng.uniform(-0.2, 0.2), float(rng.normal(m, s)))
+                     for f, (m, s) in truth.items() for _ in range(4)]
+            bl = baseline_from_features(feats, asset="m", sensor="s", tolerance=ToleranceSpec())
+            for f, (m, s) in truth.items():
+                band = bl.require_bands_at(bl.grid_hz[list(truth).index(f)])["0.5x"]
+                new = rng.normal(m, s, 50)
+                outside += int(np.sum((new < band.min) | (new > band.max)))
+                total += new.size
+            assert trial >= 0
+        assert outside / total < 0.01
+
+
+class TestCommissionedSeverity:
+    def test_signatures_rebased_on_the_machine(self, commissioned: Baseline) -> None:
+        ratios = [1.0, 0.5, 0.3]
+        model = SeverityModel(metadata={"crack_signatures": {"5fd": [
+            {"crank_hz": 28.0, "stiffness_ratios": ratios, "values": [0.1, 0.6, 2.1]},
+            {"crank_hz": 80.0, "stiffness_ratios": ratios, "values": [0.1, 0.6, 2.1]}]}})
+        rebased = commissioned_severity(model, commissioned)
+        tables = rebased.metadata["crack_signatures"]["5fd"]
+        assert [t["crank_hz"] for t in tables] == [28.0]  # 80 Hz is outside the baseline
+        bands = commissioned.bands_at(28.0)
+        assert bands is not None
+        m = bands["5fd"].mean
+        assert tables[0]["values"] == pytest.approx([m, math.hypot(m, 0.5), math.hypot(m, 2.0)])
+
+    def test_the_crack_gate_reads_the_machine(self, commissioned: Baseline) -> None:
+        from diagnostics.features import features_from_extraction
+
+        trace, _ = _record(28.0, np.random.default_rng(8))
+        ex = extract(trace, SENSOR, calibration=commissioned.encoder_calibration)
+        feats = features_from_extraction(ex)
+        bands = commissioned.bands_at(feats.crank_hz)
+        assert bands is not None
+        threshold = bands["sideband_index"].max + max(0.35 * bands["sideband_index"].width, 0.001)
+        for rise, seen in ((10.0 * threshold, True), (0.0, False)):
+            model = SeverityModel(metadata={"crack_signatures": {"sideband_index": [
+                {"crank_hz": s, "stiffness_ratios": [1.0, 0.3], "values": [0.0, rise]} for s in commissioned.grid_hz]}})
+            bl = Baseline(asset=commissioned.asset, sensor=commissioned.sensor, grid=commissioned.grid,
+                          provenance=commissioned.provenance, severity=commissioned_severity(model, commissioned))
+            d = diagnose(feats, bl, rules=rule_preset("sideband"))
+            assert d.verdict == "normal"
+            assert d.crack_assessable is seen, d.notes
