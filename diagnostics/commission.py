@@ -229,6 +229,7 @@ def commission_baseline(
     grid_hz: Sequence[float] | None = None,
     tolerance_hz: float = 1.0,
     min_count: int = 3,
+    speed_correction: bool = True,
     self_calibration: bool = True,
     severity: SeverityModel | None = None,
     provenance: Provenance | None = None,
@@ -260,6 +261,9 @@ def commission_baseline(
         Largest distance of a record from its grid speed, Hz.
     min_count : int
         Fewest records per grid speed (≥ 2).
+    speed_correction : bool
+        Read a group's band off a straight-line fit against speed when it has at least
+        :data:`~diagnostics.baseline.SPEED_FIT_MIN_RECORDS` records.
     self_calibration : bool
         Estimate the encoder's hole spacing from the records and extract with it.
     severity : SeverityModel, optional
@@ -311,6 +315,7 @@ def commission_baseline(
     baseline = baseline_from_features(
         feats, asset=asset, sensor=sensor_name or sensor.name, provenance=provenance, grid_hz=grid_hz,
         tolerance_hz=tolerance_hz, min_count=min_count, metadata=meta, tolerance=spec,
+        speed_correction=speed_correction,
         refuse_sparse=grid_hz is not None, encoder_calibration=calibration)
     model = None if severity is None else commissioned_severity(severity, baseline)
     gate = bool(model is not None and any(model.metadata.get("crack_signatures", {}).values()))

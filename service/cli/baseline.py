@@ -1,25 +1,29 @@
 """Baseline commands: the ``iasmon baseline`` group.
 
 ``iasmon baseline from-recordings FILE... --sensor ... --out baseline.json``
-builds the bands from measured normal recordings (nearest grid speed within
-a tolerance, linear speed correction inside each group; see
-``docs/diagnosis.md``). Other builders (``simulate``) attach to
+commissions a baseline from the machine's own healthy recordings (nearest grid
+speed within a tolerance, tolerance-interval bands, the encoder's hole spacing
+estimated from the same records; see "Commissioning" in ``docs/diagnosis.md``). Other builders (``simulate``) attach to
 :data:`baseline_app`.
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from tqdm import tqdm
 
-from diagnostics.baseline import Baseline, Provenance, baseline_from_features
+from diagnostics.baseline import Baseline, Provenance
+from diagnostics.readers import Trace
+from diagnostics.sensors import sensor_config
+from diagnostics.severity import SeverityModel
+from diagnostics.tolerance import DEFAULT_CONFIDENCE, DEFAULT_COVERAGE, ToleranceSpec
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
-from service.cli.diagnose import trace_features
-from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt
+from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 
 baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
 
@@ -52,6 +56,8 @@ def _summary(bl: Baseline, out: Path) -> str:
         extra = f", 0.5x [{half.min:.4g}, {half.max:.4g}] deg/s" if half else ""
         count = max(b.count for b in g.bands.values())
         lines.append(f"  {g.crank_hz:8.3f} Hz  {count} recordings{extra}")
+    if "tolerance" in bl.metadata:
+        return "\n".join(lines[:1] + _coverage(bl))
     grouping = bl.metadata.get("grouping", {})
     if grouping.get("dropped_crank_hz"):
         lines.append(f"  left out (no grid speed within tolerance): "
@@ -74,46 +80,116 @@ def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "re
         typer.echo(_summary(bl, out).replace("recordings", unit))
 
 
+def _coverage(bl: Baseline) -> list[str]:
+    """The commissioning's coverage and notes, one sentence a line."""
+    lines = []
+    tol = bl.metadata.get("tolerance")
+    if isinstance(tol, dict):
+        lines.append(f"  bands: two-sided normal tolerance intervals covering {100 * tol['coverage']:g} % of all "
+                     f"healthy records with {100 * tol['confidence']:g} % confidence")
+        for s in tol.get("speeds", []):
+            line = f"  {s['crank_hz']:8.3f} Hz  {s['records']} records"
+            if s.get("k_factor") is not None:
+                line += f", k = {s['k_factor']:.3g}"
+            if s.get("speed_fit"):
+                line += " (linear speed fit)"
+            lines.append(line)
+        for s in tol.get("skipped", []):
+            lines.append(f"  {s['crank_hz']:8.3f} Hz  refused: only {s['records']} record(s)")
+    com = bl.metadata.get("commissioning")
+    if isinstance(com, dict):
+        lines.append(f"  encoder: {com['self_calibration']}")
+        lines.append(f"  crack gate: {com['crack_gate']}")
+    return lines
+
+
+def _severity_from(spec: str, sensor: str) -> SeverityModel | None:
+    """``reference``: the shipped reference baseline's; ``none``; or a baseline file's severity model."""
+    if spec == "none":
+        return None
+    if spec == "reference":
+        from service.pipeline.commissioning import reference_severity
+
+        return reference_severity(sensor)
+    source = Baseline.load(Path(spec))
+    if source.sensor != sensor:
+        fail(f"--severity-from {spec}: its baseline is for sensor {source.sensor!r}, not {sensor!r}")
+    if source.severity is None:
+        fail(f"--severity-from {spec}: that baseline has no severity tables (build it without --no-severity)")
+    return source.severity
+
+
 @baseline_app.command("from-recordings")
 def from_recordings_cmd(
-    files: Annotated[list[Path], typer.Argument(help="Normal-condition voltage traces.")],
+    files: Annotated[list[Path], typer.Argument(help="Healthy voltage traces of the machine.")],
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
     sensor: SensorOpt = "driven-encoder",
     asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
     = "beta14-tmc40p",
     grid_hz: Annotated[
         str | None,
-        typer.Option("--grid-hz", help="Grid speeds, Hz, comma-separated (default: from the data)."),
+        typer.Option("--grid-hz", help="Grid speeds, Hz, comma-separated (default: from the data); "
+                                       "each must have --min-count recordings."),
     ] = None,
     tolerance_hz: Annotated[
         float, typer.Option("--tolerance-hz", help="Largest distance to a grid speed, Hz.")
     ] = 1.0,
     min_count: Annotated[
-        int, typer.Option("--min-count", help="Fewest recordings per grid speed.")
+        int, typer.Option("--min-count", help="Fewest recordings per grid speed (at least 2).")
     ] = 3,
     no_speed_correction: Annotated[
         bool, typer.Option("--no-speed-correction", help="Plain statistics inside each group.")
     ] = False,
+    coverage: Annotated[
+        float, typer.Option("--coverage", help="Proportion p of healthy records each band covers.")
+    ] = DEFAULT_COVERAGE,
+    confidence: Annotated[
+        float, typer.Option("--confidence", help="Confidence γ with which the bands cover p.")
+    ] = DEFAULT_CONFIDENCE,
+    no_self_calibration: Annotated[
+        bool, typer.Option("--no-self-calibration", help="Do not estimate the encoder's hole spacing.")
+    ] = False,
+    severity_from: Annotated[
+        str, typer.Option("--severity-from",
+                          help="Crack signatures for the crack gate: 'reference' (the shipped reference "
+                               "baseline's), 'none', or a simulated baseline JSON of this sensor.")
+    ] = "reference",
     sample_rate_hz: RateOpt = None,
     channel: ChannelOpt = None,
     scale_v: ScaleOpt = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
 ) -> None:
-    """Build a baseline from measured normal recordings at several speeds."""
+    """Commission a baseline of one machine from its own healthy recordings at several speeds.
+
+    Bands are tolerance intervals for the number of records (--coverage, --confidence); the
+    encoder's hole spacing is estimated from the same records and applied to every record
+    diagnosed against the baseline.
+    """
+    from diagnostics.commission import CommissioningRecord, commission_baseline
+    from diagnostics.readers import read_trace
+
     with user_errors():
         grid = _speeds(grid_hz)
-        feats = []
-        bar = tqdm(files, desc="recordings", unit="file", disable=progress_disable(quiet))
-        for f in bar:
-            feats.append(trace_features(f, sensor, sample_rate_hz=sample_rate_hz,
-                                        channel=channel, scale_v=scale_v))
+        spec = ToleranceSpec(coverage=coverage, confidence=confidence)
+        severity = _severity_from(severity_from, sensor)
+        config = sensor_config(sensor)
+        chan = _channel(channel)
+
+        def loader(f: Path) -> Callable[[], Trace]:
+            return lambda: read_trace(f, sample_rate_hz=sample_rate_hz, channel=chan, scale_v=scale_v)
+
+        records = [CommissioningRecord(trace=loader(f), label=f.name) for f in files]
         provenance = Provenance(source="recordings", parameters={
             "files": [{"name": f.name, "sha256": _sha256(f)} for f in files],
             "sample_rate_hz": sample_rate_hz, "channel": channel, "scale_v": scale_v})
-        bl = baseline_from_features(feats, asset=asset, sensor=sensor, provenance=provenance,
-                                    grid_hz=grid, tolerance_hz=tolerance_hz, min_count=min_count,
-                                    speed_correction=not no_speed_correction)
+        with tqdm(total=100, desc="commissioning", unit="%", disable=progress_disable(quiet),
+                  bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+            bl = commission_baseline(records, config, asset=asset, sensor_name=sensor, tolerance=spec,
+                                     grid_hz=grid, tolerance_hz=tolerance_hz, min_count=min_count,
+                                     self_calibration=not no_self_calibration, severity=severity,
+                                     provenance=provenance, speed_correction=not no_speed_correction,
+                                     progress=lambda f: bar.update(round(100 * f) - bar.n))
     _save_and_report(bl, out, json_out)
 
 

@@ -21,6 +21,7 @@ from typing import Annotated, Any
 import typer
 
 from diagnostics.baseline import Baseline
+from diagnostics.calibration import HoleCalibration
 from diagnostics.errors import DiagnosticsWarning
 from diagnostics.features import Features
 from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
@@ -45,11 +46,16 @@ class FailOn(StrEnum):
 
 def trace_features(file: Path, sensor: str, *, sample_rate_hz: float | None = None,
                    channel: str | None = None, scale_v: float | None = None,
-                   cycle_reference_s: float | None = None) -> Features:
-    """Read ``file``, extract with the ``sensor`` preset and return its features (as the service does)."""
+                   cycle_reference_s: float | None = None,
+                   calibration: HoleCalibration | None = None) -> Features:
+    """Read ``file``, extract with the ``sensor`` preset (and ``calibration``) and return its features.
+
+    As the service does; a commissioned baseline's ``encoder_calibration`` is the calibration.
+    """
     return analysis.trace_features(file, spec=analysis.SensorSpec.of_preset(sensor),
                                    options={"sample_rate_hz": sample_rate_hz, "channel": _channel(channel),
-                                            "scale_v": scale_v, "cycle_reference_s": cycle_reference_s})
+                                            "scale_v": scale_v, "cycle_reference_s": cycle_reference_s},
+                                   calibration=calibration)
 
 
 def _load_rules(spec: str) -> RuleConfig:
@@ -73,6 +79,9 @@ def _summary(d: Diagnosis, baseline: Baseline) -> str:
              f"baseline     {baseline.asset} / {baseline.sensor} "
              f"({baseline.provenance.source}, {baseline.speed_range_hz[0]:g}–"
              f"{baseline.speed_range_hz[1]:g} Hz)"]
+    if baseline.encoder_calibration is not None:
+        lines.append("encoder      extracted with the baseline's self-calibration "
+                     f"({baseline.encoder_calibration.revolutions} revolutions)")
     if d.reason:
         lines.append(f"reason       {d.reason}")
     lines += [f"warning      {w}" for w in d.warnings]
@@ -126,7 +135,7 @@ def register(app: typer.Typer) -> None:
                 fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
             config = _load_rules(rules)
             feats = trace_features(file, sensor, sample_rate_hz=sample_rate_hz, channel=channel, scale_v=scale_v,
-                                   cycle_reference_s=cycle_reference_s)
+                                   cycle_reference_s=cycle_reference_s, calibration=bl.encoder_calibration)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
                 result = diagnose(feats, bl, rules=config)

@@ -29,6 +29,7 @@ from typing import Any, Protocol, TypedDict
 import numpy as np
 
 from diagnostics.baseline import Baseline, baseline_from_features
+from diagnostics.calibration import HoleCalibration
 from diagnostics.components import GEAR_RATIO
 from diagnostics.errors import DiagnosticsError, RecordTooShortError
 from diagnostics.extract import Extraction, extract
@@ -177,8 +178,16 @@ class AnalysisResult:
     diagnosis: dict[str, Any]
 
 
+def _read_trace(path: Path, options: ReadOptions, max_decoded_bytes: int | None = None) -> Trace:
+    """Read a trace file with its read options."""
+    return read_trace(path, format=options.get("format"), sample_rate_hz=options.get("sample_rate_hz"),
+                      channel=options.get("channel"), filename=options.get("filename"),
+                      scale_v=options.get("scale_v"), max_bytes=max_decoded_bytes)
+
+
 def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
-                      max_decoded_bytes: int | None = None) -> tuple[Trace, Extraction]:
+                      max_decoded_bytes: int | None = None,
+                      calibration: HoleCalibration | None = None) -> tuple[Trace, Extraction]:
     """Read and extract; a stray ValueError of numpy/scipy on odd input becomes a 422.
 
     The libraries turn bad input into their domain errors (which pass through); a plain
@@ -186,10 +195,8 @@ def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
     logged, as a gap to close in the library) rather than answered with a 500.
     """
     try:
-        trace = read_trace(path, format=options.get("format"), sample_rate_hz=options.get("sample_rate_hz"),
-                           channel=options.get("channel"), filename=options.get("filename"),
-                           scale_v=options.get("scale_v"), max_bytes=max_decoded_bytes)
-        return trace, extract(trace, spec.config(), gear_ratio=spec.driven_ratio)
+        trace = _read_trace(path, options, max_decoded_bytes)
+        return trace, extract(trace, spec.config(), gear_ratio=spec.driven_ratio, calibration=calibration)
     except DiagnosticsError:
         raise
     except ValueError as exc:
@@ -224,7 +231,8 @@ def _features(extraction: Extraction, spec: SensorSpec, cycle_reference_s: float
     return features_from_extraction(extraction, gear_ratio=spec.driven_ratio, cycle_reference_s=cycle_reference_s)
 
 
-def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None) -> Features:
+def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
+                   calibration: HoleCalibration | None = None) -> Features:
     """Read and extract one trace file and return its features.
 
     Parameters
@@ -237,13 +245,16 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         Reader options (format, sample rate in Hz, channel, file name hint, scale), and the
         instant (s from the trace's start) of a cylinder-1 TDC, ``cycle_reference_s``, which adds
         the referenced 0.5x phasor from which a misfiring cylinder is named (:mod:`diagnostics.cylinders`).
+    calibration : HoleCalibration, optional
+        The encoder's hole spacing (a commissioned baseline's ``encoder_calibration``).
 
     Returns
     -------
     diagnostics.features.Features
     """
     opts = options or {}
-    return _features(_read_and_extract(path, spec, opts)[1], spec, opts.get("cycle_reference_s"))
+    ex = _read_and_extract(path, spec, opts, calibration=calibration)[1]
+    return _features(ex, spec, opts.get("cycle_reference_s"))
 
 
 def analyse_trace(
@@ -290,7 +301,10 @@ def analyse_trace(
     """
     options: ReadOptions = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel,
                             "format": format, "scale_v": scale_v}
-    trace, extraction = _read_and_extract(path, spec, options, max_decoded_bytes)
+    judged = None if baseline is None else Baseline.from_dict(baseline)
+    # a commissioned baseline's bands were read through its self-calibration: so is this record
+    calibration = None if judged is None else judged.encoder_calibration
+    trace, extraction = _read_and_extract(path, spec, options, max_decoded_bytes, calibration)
     ext: dict[str, Any] = plain(extraction.to_dict())
     order_map = _unsteady_order_map(extraction)
     if order_map is not None:
@@ -300,7 +314,7 @@ def analyse_trace(
     crank_hz: float | None
     findings: list[dict[str, Any]]
     diag: dict[str, Any]
-    if baseline is None:
+    if judged is None:
         verdict, crank_hz, findings = "no-baseline", ext.get("crank_hz"), []
         diag = {
             "verdict": verdict,
@@ -309,8 +323,7 @@ def analyse_trace(
             "reason": "the sensor has no active baseline",
         }
     else:
-        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), Baseline.from_dict(baseline),
-                             rules=rule_preset(rules))
+        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged, rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
         diag["findings"] = _with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT
@@ -421,3 +434,9 @@ def baseline_from_recordings(
         progress((i + 1) / (len(traces) + 1))
     baseline = baseline_from_features(feats, asset=asset, sensor=sensor)
     return dict(plain(baseline.to_dict()))
+
+
+def _options(t: TraceFile) -> ReadOptions:
+    return {"filename": t.get("filename"), "sample_rate_hz": t.get("sample_rate_hz"), "channel": t.get("channel"),
+            "format": t.get("format"), "scale_v": t.get("scale_v"), "cycle_reference_s": t.get("cycle_reference_s")}
+
