@@ -54,6 +54,7 @@ __all__ = [
     "Provenance",
     "baseline_from_features",
     "build_baseline",
+    "count_by_grid_speed",
 ]
 
 #: Default grid of crankshaft speeds, Hz.
@@ -690,6 +691,41 @@ def _auto_grid(speeds: Sequence[float], tolerance_hz: float) -> list[float]:
         grid.append(0.5 * (s[i] + s[j]))
         i = j + 1
     return grid
+
+
+def count_by_grid_speed(speeds_hz: Sequence[float], *, grid_hz: Sequence[float] | None = None,
+                        tolerance_hz: float = 1.0) -> dict[float, int]:
+    """How many records :func:`baseline_from_features` would group onto each grid speed.
+
+    Parameters
+    ----------
+    speeds_hz : sequence of float
+        The records' crank speeds, Hz.
+    grid_hz : sequence of float, optional
+        Grid speeds, Hz; default derived from the speeds as :func:`baseline_from_features` does.
+    tolerance_hz : float
+        Largest distance of a record from its grid speed, Hz (farther records count nowhere).
+
+    Returns
+    -------
+    dict of float to int
+        Grid speed (Hz) → records within ``tolerance_hz`` whose nearest grid speed it is.
+
+    Examples
+    --------
+    >>> count_by_grid_speed([20.1, 19.8, 20.3, 30.0], grid_hz=[20.0, 30.0, 40.0])
+    {20.0: 3, 30.0: 1, 40.0: 0}
+    """
+    speeds = [_number("crank speed", f) for f in speeds_hz]
+    grid = _auto_grid(speeds, tolerance_hz) if grid_hz is None else sorted({_number("grid speed", g) for g in grid_hz})
+    counts = dict.fromkeys(grid, 0)
+    for f in speeds:
+        if not grid:
+            break
+        g = min(grid, key=lambda x: abs(x - f))
+        if abs(g - f) <= tolerance_hz:
+            counts[g] += 1
+    return counts
 
 
 def baseline_from_features(

@@ -11,7 +11,7 @@ import json
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 __all__ = [
     "AlarmAcknowledge",
@@ -402,6 +402,47 @@ class BaselineFromRecordings(_Activation):
         min_length=MIN_RECORDINGS, max_length=1000,
         description=f"At least {MIN_RECORDINGS} distinct recordings of one sensor",
     )
+
+
+class AssetCommission(_Activation):
+    """Commission a baseline of one sensor of an asset from its stored healthy recordings.
+
+    The recordings are chosen by ``recording_ids`` or by a window on ``recorded_at``
+    (``recorded_from`` inclusive, ``recorded_until`` exclusive), not both. The baseline is
+    stored as a candidate unless ``activate`` is true.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    sensor: Name
+    recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] | None = Field(
+        default=None, min_length=2, max_length=1000, description="Healthy recordings of the sensor"
+    )
+    recorded_from: UtcDatetime | None = Field(default=None, description="Recorded at or after (with zone)")
+    recorded_until: UtcDatetime | None = Field(default=None, description="Recorded before (with zone)")
+    grid_hz: list[Annotated[float, Field(ge=MIN_GRID_HZ, le=MAX_GRID_HZ)]] | None = Field(
+        default=None, min_length=1, max_length=50,
+        description="Grid crank speeds, Hz (default: from the recordings' speeds); each must have "
+                    "min_per_speed recordings",
+    )
+    tolerance_hz: float = Field(default=1.0, gt=0.0, le=10.0, description="Largest distance to a grid speed, Hz")
+    min_per_speed: int = Field(default=3, ge=2, le=100, description="Fewest recordings per grid speed")
+    coverage: float = Field(default=0.99, gt=0.0, lt=1.0,
+                            description="Proportion p of healthy records each tolerance band covers")
+    confidence: float = Field(default=0.95, gt=0.0, lt=1.0, description="Confidence γ that it does")
+    self_calibration: bool = Field(default=True, description="Estimate the encoder's hole spacing from the recordings")
+
+    @model_validator(mode="after")
+    def _one_selection(self) -> AssetCommission:
+        window = self.recorded_from is not None or self.recorded_until is not None
+        if self.recording_ids is not None and window:
+            raise ValueError("choose the recordings by recording_ids or by recorded_from/recorded_until, not both")
+        if self.recording_ids is None and not window:
+            raise ValueError("choose the recordings: recording_ids, or recorded_from and/or recorded_until")
+        if (self.recorded_from is not None and self.recorded_until is not None
+                and self.recorded_until <= self.recorded_from):
+            raise ValueError("recorded_until must be after recorded_from")
+        return self
 
 
 class ReanalyseRequest(BaseModel):

@@ -33,6 +33,7 @@ SUMMARIES: dict[str, str] = {
     "get_diagnosis": "Show one diagnosis with its evidence",
     "simulate_baseline": "Build a baseline from simulation (job)",
     "baseline_from_recordings": "Build a baseline from normal recordings (job)",
+    "commission_baseline": "Commission a baseline of an asset's sensor from its own healthy recordings (job)",
     "list_baselines": "List the baselines, newest first",
     "get_baseline": "Show a baseline with its bands",
     "activate_baseline": "Make a baseline the one its sensor is judged against",

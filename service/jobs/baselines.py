@@ -15,7 +15,7 @@ from service.store.baselines import activation_refusal, store_baseline
 from service.store.models import Asset, Recording, Sensor, utcnow
 from service.store.recordings import read_options
 
-__all__ = ["from_recordings_job", "simulate_job", "store_job_baseline"]
+__all__ = ["commission_job", "from_recordings_job", "simulate_job", "store_job_baseline"]
 
 
 def simulate_job(ctx: JobContext) -> dict[str, Any]:
@@ -105,6 +105,44 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance)
 
 
+def commission_job(ctx: JobContext) -> dict[str, Any]:
+    """Commission a baseline of one sensor from the asset's own healthy recordings; store it.
+
+    ``ctx.params`` (validated by :class:`service.schemas.AssetCommission` and resolved by the
+    route): ``asset``, ``sensor``, ``recording_ids``, ``coverage``, ``confidence``, ``grid_hz``,
+    ``tolerance_hz``, ``min_per_speed``, ``self_calibration``, and ``activate`` / ``force`` (see
+    :func:`store_job_baseline`). The crack gate uses the shipped reference baseline's severity
+    tables of the sensor's preset, re-based on the machine. The result adds the coverage
+    (``tolerance``: p, γ, per speed the records and k; ``commissioning``: the self-calibration's note).
+    """
+    from diagnostics.tolerance import ToleranceSpec
+    from service.pipeline import commissioning
+
+    p = ctx.params
+    ids = [int(i) for i in p["recording_ids"]]
+    with ctx.sessions() as session:
+        asset = find_asset(session=session, name=p["asset"])
+        sensor = find_sensor(session=session, asset=asset, name=p["sensor"])
+        recs = list(session.scalars(select(Recording).where(Recording.id.in_(ids), Recording.sensor_id == sensor.id)))
+        if len(recs) != len(set(ids)):
+            raise InvalidInput("some of the recordings were deleted or are not of this sensor", field="recording_ids")
+        recs.sort(key=lambda r: (r.recorded_at, r.id))
+        spec, sensor_id, preset = analysis.sensor_spec(sensor, asset), sensor.id, sensor.preset
+        traces = [_trace_file(r, ctx) for r in recs]
+    provenance = {"source": "recordings", "commissioning": True, "asset": p["asset"], "sensor": p["sensor"],
+                  "recording_ids": sorted(ids), "recorded_from": p.get("recorded_from"),
+                  "recorded_until": p.get("recorded_until"), "job_id": ctx.job_id,
+                  "created_at": utcnow().isoformat()}
+    data = commissioning.commission_from_recordings(
+        traces, spec=spec, asset=p["asset"], sensor=p["sensor"], progress=ctx.progress,
+        tolerance=ToleranceSpec(coverage=p["coverage"], confidence=p["confidence"]), grid_hz=p.get("grid_hz"),
+        tolerance_hz=p["tolerance_hz"], min_count=p["min_per_speed"], self_calibration=p["self_calibration"],
+        severity=commissioning.reference_severity(preset), provenance=provenance)
+    meta = data.get("metadata", {})
+    coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning")}
+    return store_job_baseline(ctx, sensor_id, "recordings", data, provenance, extra=coverage)
+
+
 def _trace_file(recording: Recording, ctx: JobContext) -> analysis.TraceFile:
     """Where a recording's trace is and how it was read at upload."""
     opts = read_options(recording)
@@ -115,7 +153,7 @@ def _trace_file(recording: Recording, ctx: JobContext) -> analysis.TraceFile:
 
 
 def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[str, Any],
-                       provenance: dict[str, Any]) -> dict[str, Any]:
+                       provenance: dict[str, Any], extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Store a job's baseline and complete the job, fenced by its lease, in one transaction.
 
     The baseline is a candidate unless ``ctx.params["activate"]`` is true; then it
@@ -126,7 +164,7 @@ def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[
     Returns
     -------
     dict
-        ``baseline_id``, ``activated`` and, when refused, ``activation_refused``.
+        ``baseline_id``, ``activated`` and, when refused, ``activation_refused``; and ``extra``.
 
     Raises
     ------
@@ -138,7 +176,7 @@ def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[
         assert sensor_row is not None
         row = store_baseline(session=session, sensor=sensor_row, source=source, data=data,
                              provenance=provenance, job_id=ctx.job_id, activate=False)
-        result: dict[str, Any] = {"baseline_id": row.id, "activated": False}
+        result: dict[str, Any] = {**(extra or {}), "baseline_id": row.id, "activated": False}
         if ctx.params.get("activate"):
             reason = None if ctx.params.get("force") else activation_refusal(session=session, row=row)
             if reason is None:
