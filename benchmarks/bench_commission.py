@@ -1,4 +1,4 @@
-"""Speed of commissioning a baseline from 20 healthy recordings (issue 19).
+"""Speed of commissioning a baseline from 20 healthy recordings.
 
 Timed: :func:`diagnostics.commission.commission_baseline` over 20 WAV files of the driven-shaft
 encoder (10 s at 102.4 kHz each, 4 records at each of 5 speeds, with hole errors and an
@@ -6,8 +6,9 @@ eccentricity): read every file, find its pulses, estimate the hole spacing from 
 extract every record through it, build the tolerance-interval bands and re-base the reference
 severity tables. Reference in the same run: reading the 20 files and computing their features
 plainly (``read_trace`` + ``extract`` + ``features_from_extraction``, what the min/max baseline
-from recordings cost), the floor any baseline from these recordings costs; the ratio is printed. Median of several runs after one warm-up run (first-use costs: imports, the tolerance
-factors' cache).
+from recordings cost), the floor any baseline from these recordings costs; the ratio is
+printed. Median of several runs after one warm-up run (first-use costs: imports, the
+tolerance factors' cache).
 
 Target: <= 5 s for the 20 recordings.
 
@@ -94,7 +95,8 @@ def main() -> None:
     print(f"commissioning from {len(paths)} recordings ({DURATION_S:g} s, {FS / 1e3:g} kHz): "
           f"median {median:.2f} s over {args.runs} runs (first run {first:.2f} s); target <= {TARGET_S:g} s: "
           f"{'met' if median <= TARGET_S else 'MISSED'}")
-    print(f"reading the same files and computing their features plainly: median {floor:.2f} s; ratio {median / floor:.2f}")
+    print(f"reading the same files and computing their features plainly: median {floor:.2f} s; "
+          f"ratio {median / floor:.2f}")
 
 
 if __name__ == "__main__":

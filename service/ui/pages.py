@@ -15,22 +15,26 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from pydantic import ValidationError
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 from starlette.concurrency import run_in_threadpool
 
 from service.api.ingest import ingest, parse_form, upload_analyser
+from service.api.routes.commission import submit_commission
 from service.api.upload import parse_upload
 from service.config import Settings
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
+from service.jobs.queue import JobQueue
 from service.jobs.webhooks import Notifier, record_deliveries
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
+from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets
 from service.store.baselines import baseline_summary, get_baseline
 from service.store.keys import authenticate
-from service.store.models import ApiKey, Asset, Diagnosis, Sensor
+from service.store.models import ApiKey, Asset, Diagnosis, Job, Sensor
 from service.store.recordings import get_recording, read_options, trace_path
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
@@ -312,8 +316,9 @@ def asset_page(
     sensor: Annotated[str | None, Query(max_length=100)] = None,
     since: Annotated[str | None, Query(max_length=40)] = None,
     until: Annotated[str | None, Query(max_length=40)] = None,
+    job: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
 ) -> Response:
-    """Verdict timeline, trends of 0.5x, 1x and the crack features against their bands, upload form."""
+    """Verdict timeline, trends against the bands, upload and commissioning forms (and a job's state)."""
     user = _current(request)
     if user is None:
         return _login_redirect()
@@ -349,6 +354,7 @@ def asset_page(
                         "recording_id": [p.recording_id for p in page.points],
                     }
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
+            started = _commission_state(db, job, asset)
             recent = list(db.execute(
                 select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name)
                 .join(Sensor, Sensor.id == Diagnosis.sensor_id)
@@ -358,7 +364,53 @@ def asset_page(
         return _error(user, exc)
     return _html("asset.html", user=user, asset=pub, sensors=names, sensor=chosen, since=since or "",
                  until=until or "", features=features, trends=trends, alarms=alarms, recent=recent,
-                 can_write=_RANK[user.role] >= 1)
+                 can_write=_RANK[user.role] >= 1, commission_job=started)
+
+
+def _commission_state(db: Session, job_id: int | None, asset: str) -> dict[str, Any] | None:
+    """A commissioning job of this asset as the page shows it: id, status, baseline, error."""
+    row = None if job_id is None else db.get(Job, job_id)
+    if row is None or row.kind != "baseline-commission" or (row.params or {}).get("asset") != asset:
+        return None
+    result = row.result or {}
+    return {"id": row.id, "status": row.status, "baseline_id": result.get("baseline_id"),
+            "activated": result.get("activated"), "refused": result.get("activation_refused"), "error": row.error}
+
+
+@router.post("/assets/{asset}/commission")
+def commission(
+    request: Request,
+    asset: Annotated[str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
+    csrf_token: Annotated[str, Form(max_length=200)] = "",
+    sensor: Annotated[str, Form(max_length=100)] = "",
+    since: Annotated[str, Form(max_length=40)] = "",
+    until: Annotated[str, Form(max_length=40)] = "",
+    activate: Annotated[str, Form(max_length=10)] = "",
+) -> Response:
+    """Start commissioning a baseline from the recordings of a date range (writer, CSRF-checked)."""
+    user = _current(request)
+    if user is None:
+        return _login_redirect()
+    try:
+        if not csrf_ok(user.csrf, csrf_token):
+            raise Forbidden("the form's CSRF token is missing or wrong")
+        _need(user, "writer")
+        t0, t1 = _day(since or None, "since"), _day(until or None, "until")
+        if t1 is not None and len(until) == 10:
+            t1 = t1 + dt.timedelta(days=1)  # the whole last day
+        try:
+            body = AssetCommission(sensor=sensor, recorded_from=t0, recorded_until=t1, activate=bool(activate))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise InvalidInput(str(first.get("msg", "invalid commissioning request")).removeprefix("Value error, "),
+                               field="since") from None
+        with _sessions(request).begin() as db:
+            row = submit_commission(session=db, settings=_settings(request), asset=asset, body=body)
+    except ServiceError as exc:
+        return _error(user, exc)
+    jobs: JobQueue = request.app.state.jobs
+    jobs.enqueue(row.id)
+    return RedirectResponse(f"/ui/assets/{asset}?sensor={sensor}&job={row.id}", status_code=303)
 
 
 def _recent_findings(db: Session, asset_id: int, sensor: str) -> list[list[Any]]:
@@ -452,7 +504,10 @@ def baseline_page(request: Request, baseline_id: Annotated[int, Path(ge=1, le=2*
                     "mean": [None if b is None else b.get("mean") for _, b in pts],
                     "max": [None if b is None else b.get("max") for _, b in pts],
                     "count": [None if b is None else b.get("count") for _, b in pts]}
-    return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names)
+    raw_meta = data.get("metadata")
+    meta: dict[str, Any] = raw_meta if isinstance(raw_meta, dict) else {}
+    return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names,
+                 tolerance=meta.get("tolerance"), commissioning=meta.get("commissioning"))
 
 
 @router.get("", include_in_schema=False)

@@ -5,16 +5,19 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Path, Response
+from sqlalchemy.orm import Session
 
 from diagnostics.baseline import count_by_grid_speed
 from service.api.deps import JobsDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes.jobs import job_public
+from service.config import Settings
 from service.errors import InvalidInput
 from service.jobs.runner import submit_job
 from service.schemas import AssetCommission, JobPublic
 from service.store.assets import find_asset, find_sensor
 from service.store.commissioning import commissioning_recordings, recording_crank_hz
+from service.store.models import Job
 
 router = APIRouter(prefix="/assets", tags=["assets"], responses=problem_responses(400, 401, 403, 422))
 
@@ -33,6 +36,24 @@ def _check_speeds(speeds: list[float], body: AssetCommission) -> None:
         raise InvalidInput(f"too few recordings per speed (need {body.min_per_speed} within {body.tolerance_hz:g} Hz "
                            f"of each grid speed): {listed}", field="grid_hz" if body.grid_hz else "recording_ids",
                            code="too-few-recordings")
+
+
+def submit_commission(*, session: Session, settings: Settings, asset: str, body: AssetCommission) -> Job:
+    """Check a commissioning request against the store and queue its job (inside the caller's transaction).
+
+    The recordings are resolved to ids now, so the job reads exactly those. Raises the
+    route's 404 / 422 problems; the caller enqueues the job after the commit.
+    """
+    row = find_asset(session=session, name=asset, field=None)
+    sensor = find_sensor(session=session, asset=row, name=body.sensor)
+    recordings = commissioning_recordings(session=session, sensor=sensor, recording_ids=body.recording_ids,
+                                          since=body.recorded_from, until=body.recorded_until)
+    _check_speeds([s for s in map(recording_crank_hz, recordings) if s is not None], body)
+    params = {**body.model_dump(mode="json", exclude={"recording_ids", "recorded_from", "recorded_until"}),
+              "asset": asset, "recording_ids": [r.id for r in recordings],
+              "recorded_from": None if body.recorded_from is None else body.recorded_from.isoformat(),
+              "recorded_until": None if body.recorded_until is None else body.recorded_until.isoformat()}
+    return submit_job(session=session, kind=COMMISSION_KIND, params=params, max_queued=settings.max_queued_jobs)
 
 
 @router.post("/{name}/commission", status_code=202, operation_id="commission_baseline",
@@ -57,17 +78,7 @@ def commission_route(
     many jobs wait.
     """
     with session.begin():
-        asset = find_asset(session=session, name=name, field=None)
-        sensor = find_sensor(session=session, asset=asset, name=body.sensor)
-        recordings = commissioning_recordings(session=session, sensor=sensor, recording_ids=body.recording_ids,
-                                              since=body.recorded_from, until=body.recorded_until)
-        speeds = [s for s in map(recording_crank_hz, recordings) if s is not None]
-        _check_speeds(speeds, body)
-        params = {**body.model_dump(mode="json", exclude={"recording_ids", "recorded_from", "recorded_until"}),
-                  "asset": name, "recording_ids": [r.id for r in recordings],
-                  "recorded_from": None if body.recorded_from is None else body.recorded_from.isoformat(),
-                  "recorded_until": None if body.recorded_until is None else body.recorded_until.isoformat()}
-        job = submit_job(session=session, kind=COMMISSION_KIND, params=params, max_queued=settings.max_queued_jobs)
+        job = submit_commission(session=session, settings=settings, asset=name, body=body)
     jobs.enqueue(job.id)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job_public(job)

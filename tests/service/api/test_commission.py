@@ -143,3 +143,41 @@ class TestCommissionRefusals:
         r = service.client.post(f"/api/v1/assets/{asset}/commission", json={"sensor": "enc", "recording_ids": ids},
                                 headers=service.headers["reader"])
         assert r.status_code == 403
+
+
+class TestCommissionFromThePage:
+    """The asset page's commissioning form starts the same job; the baseline page states its coverage."""
+
+    def test_form_job_and_baseline_page(self, service: Service, machine: tuple[str, list[int]]) -> None:
+        from tests.service.ui.test_auth import sign_in
+
+        asset, ids = machine
+        c = service.client
+        try:
+            csrf = sign_in(service, "reader")
+            assert f"/ui/assets/{asset}/commission" not in c.get(f"/ui/assets/{asset}").text  # no form for a reader
+            form = {"csrf_token": csrf, "sensor": "enc", "since": DAY0.date().isoformat(),
+                    "until": (DAY0 + dt.timedelta(days=len(SPEEDS) - 1)).date().isoformat()}
+            assert c.post(f"/ui/assets/{asset}/commission", data=form, follow_redirects=False).status_code == 403
+            csrf = sign_in(service, "writer")
+            form["csrf_token"] = csrf
+            assert f"/ui/assets/{asset}/commission" in c.get(f"/ui/assets/{asset}").text
+            bad = {**form, "csrf_token": "forged"}
+            assert c.post(f"/ui/assets/{asset}/commission", data=bad, follow_redirects=False).status_code == 403
+            empty = {**form, "since": "2020-01-01", "until": "2020-01-31"}
+            r = c.post(f"/ui/assets/{asset}/commission", data=empty, follow_redirects=False)
+            assert r.status_code == 422 and "no recordings in the window" in r.text
+            r = c.post(f"/ui/assets/{asset}/commission", data=form, follow_redirects=False)
+            assert r.status_code == 303, r.text
+            job_id = int(r.headers["location"].rsplit("job=", 1)[1])
+            job = wait_job(c, service.headers["writer"], job_id, {"succeeded", "failed"}, timeout_s=120)
+            assert job["status"] == "succeeded", job
+            assert job["params"]["recording_ids"] == sorted(ids)
+            page = c.get(r.headers["location"]).text
+            assert f"Commissioning job #{job_id}" in page and f"baseline #{job['baseline_id']}" in page
+            assert "stored as a candidate" in page
+            page = c.get(f"/ui/baselines/{job['baseline_id']}").text
+            assert "tolerance intervals covering 99 % of all healthy records with 95 % confidence" in page
+            assert "self-calibrated from 6 records" in page
+        finally:
+            c.cookies.clear()
