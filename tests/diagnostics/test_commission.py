@@ -126,6 +126,28 @@ def test_a_crankshaft_pickup_is_not_self_calibrated() -> None:
     assert locked_engine_order(SENSOR, 200.0) is None
 
 
+def test_short_records_are_not_self_calibrated() -> None:
+    from diagnostics.commission import self_calibrate
+    from diagnostics.pulses import detect_pulses
+
+    rng = np.random.default_rng(3)
+    trains = []
+    for _ in range(3):  # 1.4 s at 20 Hz: 13 revolutions, 0.068 x 13 < 1 beat cycle of 0.5x
+        trace, _ = component_trace("driven-encoder", 20.0, ENGINE, duration_s=1.4, geometric_error_rad=HOLE_ERRORS,
+                                   noise_v=0.02, seed=int(rng.integers(1000)))
+        trains.append(detect_pulses(trace, SENSOR))
+    cal, note = self_calibrate(trains, SENSOR)
+    assert cal is None
+    assert note.startswith("not self-calibrated: engine order 0.5x lies on a harmonic")
+
+
+def test_malformed_signature_tables_are_dropped(commissioned: Baseline) -> None:
+    model = SeverityModel(metadata={"crack_signatures": {"5fd": [{"crank_hz": "x"}, {"crank_hz": 28.0}],
+                                                         "sideband_index": "not a list"}})
+    rebased = commissioned_severity(model, commissioned).metadata["crack_signatures"]
+    assert rebased == {"5fd": [], "sideband_index": []}
+
+
 def _feats(crank_hz: float, half: float, ripple: float = 0.1) -> Features:
     return Features(crank_hz=crank_hz, components={"0.5x": half, "5fd": 0.2 * half}, ripple_index=ripple,
                     duration_s=10.0)
