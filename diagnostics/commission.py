@@ -324,8 +324,9 @@ def commission_baseline(
         "records": len(items),
         "self_calibration": cal_note,
         "self_calibrated": calibration is not None,
-        "crack_gate": ("the severity tables of the given simulated model, re-based on this machine" if gate
-                       else "no severity tables: the crack rule runs ungated (crack assessability unknown)"),
+        "crack_gate": ("the crack signatures of the given simulated model, re-based on this machine" if gate
+                       else "no crack signatures of this machine: the crack rule runs ungated (whether a crack "
+                            "would show at a speed is not known)"),
     }
     return Baseline(asset=baseline.asset, sensor=baseline.sensor, grid=baseline.grid,
                     provenance=baseline.provenance, metadata=meta, severity=model,

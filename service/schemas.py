@@ -431,6 +431,11 @@ class AssetCommission(_Activation):
                             description="Proportion p of healthy records each tolerance band covers")
     confidence: float = Field(default=0.95, gt=0.0, lt=1.0, description="Confidence γ that it does")
     self_calibration: bool = Field(default=True, description="Estimate the encoder's hole spacing from the recordings")
+    crack_gate: Literal["none", "reference"] = Field(
+        default="none",
+        description="Crack signatures gating the crack rule: none (ungated), or the shipped reference "
+                    "baseline's re-based on this machine (the reference model's crack; see docs/diagnosis.md)",
+    )
 
     @model_validator(mode="after")
     def _one_selection(self) -> AssetCommission:

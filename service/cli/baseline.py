@@ -151,9 +151,10 @@ def from_recordings_cmd(
     ] = False,
     severity_from: Annotated[
         str, typer.Option("--severity-from",
-                          help="Crack signatures for the crack gate: 'reference' (the shipped reference "
-                               "baseline's), 'none', or a simulated baseline JSON of this sensor.")
-    ] = "reference",
+                          help="Crack signatures gating the crack rule, re-based on this machine: 'none' "
+                               "(ungated), 'reference' (the shipped reference baseline's), or a simulated "
+                               "baseline JSON of this machine's sensor.")
+    ] = "none",
     sample_rate_hz: RateOpt = None,
     channel: ChannelOpt = None,
     scale_v: ScaleOpt = None,

@@ -110,10 +110,12 @@ def commission_job(ctx: JobContext) -> dict[str, Any]:
 
     ``ctx.params`` (validated by :class:`service.schemas.AssetCommission` and resolved by the
     route): ``asset``, ``sensor``, ``recording_ids``, ``coverage``, ``confidence``, ``grid_hz``,
-    ``tolerance_hz``, ``min_per_speed``, ``self_calibration``, and ``activate`` / ``force`` (see
-    :func:`store_job_baseline`). The crack gate uses the shipped reference baseline's severity
-    tables of the sensor's preset, re-based on the machine. The result adds the coverage
-    (``tolerance``: p, γ, per speed the records and k; ``commissioning``: the self-calibration's note).
+    ``tolerance_hz``, ``min_per_speed``, ``self_calibration``, ``crack_gate`` and ``activate`` /
+    ``force`` (see :func:`store_job_baseline`). With ``crack_gate`` ``"reference"`` the crack rule is
+    gated by the shipped reference baseline's severity tables of the sensor's preset, re-based on
+    the machine; with ``"none"`` (the default, also for jobs queued without it) it runs ungated.
+    The result adds the coverage (``tolerance``: p, γ, per speed the records and k;
+    ``commissioning``: the self-calibration's note and the crack gate).
     """
     from diagnostics.tolerance import ToleranceSpec
     from service.pipeline import commissioning
@@ -137,7 +139,8 @@ def commission_job(ctx: JobContext) -> dict[str, Any]:
         traces, spec=spec, asset=p["asset"], sensor=p["sensor"], progress=ctx.progress,
         tolerance=ToleranceSpec(coverage=p["coverage"], confidence=p["confidence"]), grid_hz=p.get("grid_hz"),
         tolerance_hz=p["tolerance_hz"], min_count=p["min_per_speed"], self_calibration=p["self_calibration"],
-        severity=commissioning.reference_severity(preset), provenance=provenance)
+        severity=commissioning.reference_severity(preset) if p.get("crack_gate") == "reference" else None,
+        provenance=provenance)
     meta = data.get("metadata", {})
     coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning")}
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance, extra=coverage)

@@ -66,7 +66,8 @@ class TestCommissionJob:
     def test_by_ids_stores_a_candidate_with_its_coverage(self, service: Service,
                                                          machine: tuple[str, list[int]]) -> None:
         asset, ids = machine
-        job = _done(service, _commission(service, asset, {"sensor": "enc", "recording_ids": ids}))
+        job = _done(service, _commission(service, asset, {"sensor": "enc", "recording_ids": ids,
+                                                          "crack_gate": "reference"}))
         assert job["kind"] == "baseline-commission" and job["result"]["activated"] is False
         tol = job["result"]["tolerance"]
         assert (tol["coverage"], tol["confidence"]) == (0.99, 0.95)
@@ -88,6 +89,8 @@ class TestCommissionJob:
         assert job["result"]["activated"] is True
         b = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=service.headers["reader"]).json()
         assert b["active"] and b["provenance"]["recording_ids"] == sorted(ids)
+        assert b["data"]["severity"] is None  # ungated by default
+        assert b["data"]["metadata"]["commissioning"]["crack_gate"].startswith("no crack signatures")
         new = _upload(service, asset, 26.0, 999, DAY0 + dt.timedelta(days=30))
         quality = new["extraction"]["quality"]
         assert quality["calibration_applied"] is True and quality["calibration_match"] > 0.9

@@ -55,7 +55,16 @@ def test_prints_the_coverage(commissioned: tuple[Path, str]) -> None:
     assert "tolerance intervals covering 99 % of all healthy records with 95 % confidence" in text
     assert text.count("3 records, k = 12.6") == 2  # k(3, p = 0.99, γ = 0.95) = 12.65 (ISO 16269-6)
     assert "encoder: self-calibrated from 6 records" in text
-    assert "crack gate:" in text
+    assert "crack gate: no crack signatures of this machine: the crack rule runs ungated" in text
+
+
+def test_reference_crack_gate(records: list[Path], tmp_path: Path) -> None:
+    out = tmp_path / "gated.json"
+    res = runner.invoke(app, ["baseline", "from-recordings", *map(str, records), "--out", str(out), "--quiet",
+                              "--severity-from", "reference"])
+    assert res.exit_code == 0, res.output
+    assert "crack gate: the crack signatures of the given simulated model, re-based on this machine" in res.stdout
+    assert json.loads(out.read_text())["severity"]["metadata"]["crack_signatures_basis"].startswith("commissioned")
 
 
 def test_stores_the_calibration(commissioned: tuple[Path, str]) -> None:
