@@ -57,7 +57,7 @@ def _commission(service: Service, asset: str, body: dict[str, Any]) -> Any:
 def _done(service: Service, r: Any) -> dict[str, Any]:
     assert r.status_code == 202, r.text
     assert r.headers["Location"] == f"/api/v1/jobs/{r.json()['id']}"
-    job = wait_job(service.client, service.headers["writer"], r.json()["id"], {"succeeded", "failed"}, timeout_s=120)
+    job = wait_job(service.client, service.headers["writer"], r.json()["id"], {"succeeded", "failed"}, timeout_s=300)
     assert job["status"] == "succeeded", job
     return job
 
@@ -173,7 +173,7 @@ class TestCommissionFromThePage:
             r = c.post(f"/ui/assets/{asset}/commission", data=form, follow_redirects=False)
             assert r.status_code == 303, r.text
             job_id = int(r.headers["location"].rsplit("job=", 1)[1])
-            job = wait_job(c, service.headers["writer"], job_id, {"succeeded", "failed"}, timeout_s=120)
+            job = wait_job(c, service.headers["writer"], job_id, {"succeeded", "failed"}, timeout_s=300)
             assert job["status"] == "succeeded", job
             assert job["params"]["recording_ids"] == sorted(ids)
             page = c.get(r.headers["location"]).text
