@@ -14,14 +14,12 @@ from typing import Annotated
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session
 
-from service.config import Settings
+from service.intake.state import SessionsDep, SettingsDep, StoreDep, get_sessions
+from service.intake.state import get_notifier as notifier
 from service.jobs.queue import JobQueue
-from service.jobs.webhooks import Notifier
-from service.store.keys import Role, authenticate, require_role
-from service.store.models import ApiKey
-from service.store.traces import TraceStore
+from service.store.keys import Caller, Role, authenticate, caller_of, require_role
 
 __all__ = [
     "AdminKeyDep",
@@ -43,29 +41,10 @@ api_key_header = APIKeyHeader(
 )
 
 
-def get_settings(request: Request) -> Settings:
-    """The app's settings."""
-    settings: Settings = request.app.state.settings
-    return settings
-
-
-def get_sessions(request: Request) -> sessionmaker[Session]:
-    """The app's session factory."""
-    sessions: sessionmaker[Session] = request.app.state.sessions
-    return sessions
-
-
 def get_session(request: Request) -> Iterator[Session]:
     """A session for the request, closed afterwards (writes use ``session.begin()``)."""
-    sessions: sessionmaker[Session] = request.app.state.sessions
-    with sessions() as session:
+    with get_sessions(request)() as session:
         yield session
-
-
-def get_store(request: Request) -> TraceStore:
-    """The trace store."""
-    store: TraceStore = request.app.state.store
-    return store
 
 
 def get_jobs(request: Request) -> JobQueue:
@@ -74,35 +53,26 @@ def get_jobs(request: Request) -> JobQueue:
     return jobs
 
 
-def notifier(request: Request) -> Notifier:
-    """The webhook notifier of the app."""
-    n: Notifier = request.app.state.notifier
-    return n
-
-
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
 SessionDep = Annotated[Session, Depends(get_session)]
-StoreDep = Annotated[TraceStore, Depends(get_store)]
 JobsDep = Annotated[JobQueue, Depends(get_jobs)]
 
 
-def _key_guard(role: Role) -> Callable[..., ApiKey]:
+def _key_guard(role: Role) -> Callable[..., Caller]:
     def guard(
         sessions: SessionsDep,
         secret: Annotated[str | None, Security(api_key_header)] = None,
-    ) -> ApiKey:
+    ) -> Caller:
         with sessions() as session:
             key = authenticate(session=session, secret=secret)
-            session.expunge(key)
-        require_role(key, role)
-        return key
+            caller = caller_of(key)
+        require_role(caller, role)
+        return caller
 
     guard.__name__ = f"require_{role}_key"
     return guard
 
 
-ReaderKeyDep = Annotated[ApiKey, Depends(_key_guard("reader"))]
+ReaderKeyDep = Annotated[Caller, Depends(_key_guard("reader"))]
 ApiKeyDep = ReaderKeyDep
-WriterKeyDep = Annotated[ApiKey, Depends(_key_guard("writer"))]
-AdminKeyDep = Annotated[ApiKey, Depends(_key_guard("admin"))]
+WriterKeyDep = Annotated[Caller, Depends(_key_guard("writer"))]
+AdminKeyDep = Annotated[Caller, Depends(_key_guard("admin"))]

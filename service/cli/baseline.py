@@ -17,13 +17,22 @@ from typing import Annotated
 import typer
 from tqdm import tqdm
 
-from diagnostics.baseline import Baseline, Provenance
-from diagnostics.readers import Trace
-from diagnostics.sensors import sensor_config
-from diagnostics.severity import SeverityModel
-from diagnostics.tolerance import DEFAULT_CONFIDENCE, DEFAULT_COVERAGE, ToleranceSpec
+from diagnostics import (
+    DEFAULT_CONFIDENCE,
+    DEFAULT_COVERAGE,
+    DEFAULT_GRID_HZ,
+    Baseline,
+    CommissioningRecord,
+    Provenance,
+    SeverityModel,
+    ToleranceSpec,
+    Trace,
+    commission_baseline,
+    read_trace,
+    sensor_config,
+)
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
-from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 
 baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
 
@@ -123,7 +132,7 @@ def _severity_from(spec: str, sensor: str) -> SeverityModel | None:
 def from_recordings_cmd(
     files: Annotated[list[Path], typer.Argument(help="Healthy voltage traces of the machine.")],
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
     = "beta14-tmc40p",
     grid_hz: Annotated[
@@ -167,9 +176,6 @@ def from_recordings_cmd(
     encoder's hole spacing is estimated from the same records and applied to every record
     diagnosed against the baseline.
     """
-    from diagnostics.commission import CommissioningRecord, commission_baseline
-    from diagnostics.readers import read_trace
-
     with user_errors():
         grid = _speeds(grid_hz)
         spec = ToleranceSpec(coverage=coverage, confidence=confidence)
@@ -199,9 +205,9 @@ def simulate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
     speeds_hz: Annotated[
         str, typer.Option("--speeds-hz", help="Grid crank speeds, Hz, comma-separated.")
-    ] = "20,24,28,32,36,40",
+    ] = ",".join(f"{v:g}" for v in DEFAULT_GRID_HZ),
     variants: Annotated[int, typer.Option("--variants", help="Healthy variants per grid speed.")] = 20,
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     seed: Annotated[int, typer.Option("--seed", help="Seed of every draw.")] = 0,
     parameters: Annotated[
         str | None, typer.Option("--parameters", help="paper (default), physical, identified or a file.")

@@ -2,7 +2,7 @@
 
 Routes and jobs call the functions here with a :class:`SensorSpec` (the
 settings of a sensor as the service stores them) and a trace file; this module
-calls the library with its own types — :func:`diagnostics.readers.read_trace`,
+calls the library with its own types — :func:`diagnostics.read_trace`,
 :func:`diagnostics.extract.extract`,
 :func:`diagnostics.features.features_from_extraction`,
 :func:`diagnostics.rules.diagnose`,
@@ -28,16 +28,26 @@ from typing import Any, Protocol, TypedDict
 
 import numpy as np
 
-from diagnostics.baseline import Baseline, baseline_from_features
-from diagnostics.calibration import HoleCalibration
-from diagnostics.components import GEAR_RATIO
-from diagnostics.errors import DiagnosticsError, RecordTooShortError
-from diagnostics.extract import Extraction, extract
-from diagnostics.features import Features, feature_unit, features_from_extraction
-from diagnostics.readers import Trace, read_trace
-from diagnostics.rules import diagnose, rule_preset
-from diagnostics.sensors import SensorConfig, sensor_config
-from diagnostics.spectrum import amplitude_spectrum
+from diagnostics import (
+    GEAR_RATIO,
+    Baseline,
+    DiagnosticsError,
+    Extraction,
+    Features,
+    HoleCalibration,
+    RecordTooShortError,
+    SensorConfig,
+    Trace,
+    amplitude_spectrum,
+    baseline_from_features,
+    diagnose,
+    extract,
+    feature_unit,
+    features_from_extraction,
+    read_trace,
+    rule_preset,
+    sensor_config,
+)
 from service.errors import InvalidInput
 from service.pipeline.plain import plain
 
@@ -50,10 +60,13 @@ __all__ = [
     "TraceFile",
     "analyse_trace",
     "baseline_from_recordings",
+    "decimate_minmax",
     "ias_series",
     "ias_spectrum",
+    "read_and_extract",
     "sensor_spec",
     "trace_features",
+    "unsteady_order_map",
 ]
 
 log = logging.getLogger(__name__)
@@ -62,7 +75,7 @@ ProgressFn = Callable[[float], None]
 
 
 class ReadOptions(TypedDict, total=False):
-    """How to read a trace file: the keyword arguments of :func:`diagnostics.readers.read_trace`."""
+    """How to read a trace file: the keyword arguments of :func:`diagnostics.read_trace`."""
 
     filename: str | None
     sample_rate_hz: float | None
@@ -178,16 +191,16 @@ class AnalysisResult:
     diagnosis: dict[str, Any]
 
 
-def _read_trace(path: Path, options: ReadOptions, max_decoded_bytes: int | None = None) -> Trace:
+def read_options_trace(path: Path, options: ReadOptions, max_decoded_bytes: int | None = None) -> Trace:
     """Read a trace file with its read options."""
     return read_trace(path, format=options.get("format"), sample_rate_hz=options.get("sample_rate_hz"),
                       channel=options.get("channel"), filename=options.get("filename"),
                       scale_v=options.get("scale_v"), max_bytes=max_decoded_bytes)
 
 
-def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
-                      max_decoded_bytes: int | None = None,
-                      calibration: HoleCalibration | None = None) -> tuple[Trace, Extraction]:
+def read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
+                     max_decoded_bytes: int | None = None,
+                     calibration: HoleCalibration | None = None) -> tuple[Trace, Extraction]:
     """Read and extract; a stray ValueError of numpy/scipy on odd input becomes a 422.
 
     The libraries turn bad input into their domain errors (which pass through); a plain
@@ -195,7 +208,7 @@ def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
     logged, as a gap to close in the library) rather than answered with a 500.
     """
     try:
-        trace = _read_trace(path, options, max_decoded_bytes)
+        trace = read_options_trace(path, options, max_decoded_bytes)
         return trace, extract(trace, spec.config(), gear_ratio=spec.driven_ratio, calibration=calibration)
     except DiagnosticsError:
         raise
@@ -204,7 +217,7 @@ def _read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
         raise InvalidInput(f"the trace cannot be analysed: {exc}", field="file", code="unreadable-trace") from exc
 
 
-def _unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
+def unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
     """The order map of a record whose speed is not steady (run-up, run-down, varying), else None.
 
     A steady record's components are its order map's one honest row; an unsteady one's are
@@ -253,7 +266,7 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     diagnostics.features.Features
     """
     opts = options or {}
-    ex = _read_and_extract(path, spec, opts, calibration=calibration)[1]
+    ex = read_and_extract(path, spec, opts, calibration=calibration)[1]
     return _features(ex, spec, opts.get("cycle_reference_s"))
 
 
@@ -304,9 +317,9 @@ def analyse_trace(
     judged = None if baseline is None else Baseline.from_dict(baseline)
     # a commissioned baseline's bands were read through its self-calibration: so is this record
     calibration = None if judged is None else judged.encoder_calibration
-    trace, extraction = _read_and_extract(path, spec, options, max_decoded_bytes, calibration)
+    trace, extraction = read_and_extract(path, spec, options, max_decoded_bytes, calibration)
     ext: dict[str, Any] = plain(extraction.to_dict())
-    order_map = _unsteady_order_map(extraction)
+    order_map = unsteady_order_map(extraction)
     if order_map is not None:
         ext["order_map"] = order_map
     ext["components_unit"] = COMPONENT_UNIT
@@ -323,7 +336,8 @@ def analyse_trace(
             "reason": "the sensor has no active baseline",
         }
     else:
-        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged, rules=rule_preset(rules))
+        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged,
+                             rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
         diag["findings"] = _with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT
@@ -342,7 +356,7 @@ def analyse_trace(
     )
 
 
-def _decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+def decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep at most ``max_points`` points, keeping each block's extremes of ``y``."""
     n = y.size
     if n <= max_points:
@@ -368,10 +382,10 @@ def ias_series(
     options: ReadOptions | None = None,
 ) -> dict[str, Any]:
     """The uniform IAS of a trace (°/s), decimated to at most ``max_points`` points (read with ``options``)."""
-    ex = _read_and_extract(path, spec, options or {})[1]
+    ex = read_and_extract(path, spec, options or {})[1]
     t = np.asarray(ex.ias_time_s, dtype=float)
     w = np.asarray(ex.ias_deg_s, dtype=float)
-    t_d, w_d = _decimate_minmax(t, w, max_points)
+    t_d, w_d = decimate_minmax(t, w, max_points)
     return {
         "ias_sample_rate_hz": float(ex.ias_sample_rate_hz),
         "points": int(w.size),
@@ -389,12 +403,12 @@ def ias_spectrum(
     options: ReadOptions | None = None,
 ) -> dict[str, Any]:
     """Single-sided amplitude spectrum (°/s) of a trace's IAS up to ``max_hz`` (read with ``options``)."""
-    ex = _read_and_extract(path, spec, options or {})[1]
+    ex = read_and_extract(path, spec, options or {})[1]
     freqs, amps = amplitude_spectrum(np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz))
     freqs = np.asarray(freqs, dtype=float)
     amps = np.asarray(amps, dtype=float)
     keep = freqs <= max_hz
-    f_d, a_d = _decimate_minmax(freqs[keep], amps[keep], max_points)
+    f_d, a_d = decimate_minmax(freqs[keep], amps[keep], max_points)
     return {
         "crank_hz": plain(float(ex.crank_hz)),
         "resolution_hz": plain(float(freqs[1] - freqs[0])) if freqs.size > 1 else None,
@@ -436,7 +450,7 @@ def baseline_from_recordings(
     return dict(plain(baseline.to_dict()))
 
 
-def _options(t: TraceFile) -> ReadOptions:
+def trace_read_options(t: TraceFile) -> ReadOptions:
+    """The read options of a stored trace (and its cycle reference)."""
     return {"filename": t.get("filename"), "sample_rate_hz": t.get("sample_rate_hz"), "channel": t.get("channel"),
             "format": t.get("format"), "scale_v": t.get("scale_v"), "cycle_reference_s": t.get("cycle_reference_s")}
-

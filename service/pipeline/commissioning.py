@@ -12,12 +12,16 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from diagnostics.baseline import Baseline, Provenance
-from diagnostics.commission import CommissioningRecord, commission_baseline
-from diagnostics.readers import Trace
-from diagnostics.severity import SeverityModel
-from diagnostics.tolerance import ToleranceSpec
-from service.pipeline.analysis import ProgressFn, SensorSpec, TraceFile, _options, _read_trace
+from diagnostics import (
+    Baseline,
+    CommissioningRecord,
+    Provenance,
+    SeverityModel,
+    ToleranceSpec,
+    Trace,
+    commission_baseline,
+)
+from service.pipeline.analysis import ProgressFn, SensorSpec, TraceFile, read_options_trace, trace_read_options
 from service.pipeline.plain import plain
 from service.pipeline.reference import REFERENCE_SENSORS, load_shipped
 
@@ -65,7 +69,7 @@ def commission_from_recordings(
         Plain-JSON parameters for the baseline's provenance.
     """
     def loader(t: TraceFile) -> Callable[[], Trace]:
-        return lambda: _read_trace(Path(t["path"]), _options(t))
+        return lambda: read_options_trace(Path(t["path"]), trace_read_options(t))
 
     records = [CommissioningRecord(trace=loader(t), cycle_reference_s=t.get("cycle_reference_s"),
                                    label=str(t.get("recording_id", t.get("filename", ""))))

@@ -23,10 +23,13 @@ from service.store.models import Asset, Baseline, Sensor
 __all__ = [
     "activate_baseline",
     "activation_refusal",
+    "baseline_data",
+    "baseline_place",
     "baseline_public",
     "baseline_summary",
     "get_baseline",
     "list_baselines",
+    "set_active_baseline",
     "speed_range_hz",
     "store_baseline",
 ]
@@ -54,10 +57,13 @@ def store_baseline(
     session.add(row)
     session.flush()
     if activate:
-        session.execute(
-            update(Sensor).where(Sensor.id == sensor.id).values(active_baseline_id=row.id)
-        )
+        set_active_baseline(session=session, sensor_id=sensor.id, baseline_id=row.id)
     return row
+
+
+def set_active_baseline(*, session: Session, sensor_id: int, baseline_id: int) -> None:
+    """Make ``baseline_id`` the sensor's active baseline (one UPDATE: atomic)."""
+    session.execute(update(Sensor).where(Sensor.id == sensor_id).values(active_baseline_id=baseline_id))
 
 
 def _names(session: Session, row: Baseline) -> tuple[str, str, bool]:
@@ -85,6 +91,25 @@ def baseline_summary(*, session: Session, row: Baseline) -> BaselineSummary:
 def baseline_public(*, session: Session, row: Baseline) -> BaselinePublic:
     """The full view of a baseline with its bands."""
     return BaselinePublic(**baseline_summary(session=session, row=row).model_dump(), data=row.data)
+
+
+def baseline_data(*, session: Session, baseline_id: int | None) -> dict[str, Any] | None:
+    """The bands document of a baseline, None without one (or if it is gone)."""
+    if baseline_id is None:
+        return None
+    row = session.get(Baseline, baseline_id)
+    return None if row is None else row.data
+
+
+def baseline_place(*, session: Session, baseline_id: int) -> tuple[Baseline, Sensor, Asset] | None:
+    """A baseline row with its sensor and asset; None if there is no such baseline."""
+    row = session.get(Baseline, baseline_id)
+    if row is None:
+        return None
+    sensor = session.get(Sensor, row.sensor_id)
+    asset = session.get(Asset, row.asset_id)
+    assert sensor is not None and asset is not None  # foreign keys
+    return row, sensor, asset
 
 
 def get_baseline(*, session: Session, baseline_id: int) -> Baseline:

@@ -1,7 +1,7 @@
 """Recordings: the stored trace files' rows, looked up and shown.
 
 The upload path that creates them (store, extract, diagnose in one transaction)
-is :func:`service.api.ingest.ingest`; here are the queries it and the routes use.
+is :func:`service.intake.ingest.ingest`; here are the queries it and the routes use.
 """
 
 from __future__ import annotations
@@ -17,16 +17,24 @@ from sqlalchemy.orm import Session
 
 from service.errors import NotFound, TraceMissing
 from service.schemas import RecordingPublic
+from service.store.diagnoses import latest_upload_diagnosis
 from service.store.history import diagnosis_public
-from service.store.models import Asset, Diagnosis, Recording, Sensor
+from service.store.models import Asset, Recording, Sensor
 from service.store.traces import TraceStore
 
 __all__ = [
+    "add_recording",
+    "existing_recording_ids",
     "find_by_hash",
     "get_recording",
     "read_key",
     "read_options",
+    "recording_place",
     "recording_public",
+    "recording_sensors",
+    "recordings_by_id",
+    "referenced_digests",
+    "stored_digests",
     "trace_path",
 ]
 
@@ -53,13 +61,20 @@ def read_options(recording: Recording) -> dict[str, Any]:
     return opts
 
 
-def _latest_diagnosis(session: Session, recording_id: int) -> Diagnosis | None:
-    """The recording's judgement made at upload (re-analyses are in the history only)."""
-    return session.scalars(
-        select(Diagnosis)
-        .where(Diagnosis.recording_id == recording_id, Diagnosis.job_id.is_(None))
-        .order_by(Diagnosis.id.desc())
-    ).first()
+def add_recording(*, session: Session, **values: Any) -> Recording:
+    """Add (and flush) a recording row with these column values; the row, with its id."""
+    rec = Recording(**values)
+    session.add(rec)
+    session.flush()
+    return rec
+
+
+def recording_place(*, session: Session, recording: Recording) -> tuple[Asset, Sensor]:
+    """The asset and the sensor a recording is of."""
+    asset = session.get(Asset, recording.asset_id)
+    sensor = session.get(Sensor, recording.sensor_id)
+    assert asset is not None and sensor is not None  # foreign keys
+    return asset, sensor
 
 
 def recording_public(*, session: Session, recording: Recording) -> RecordingPublic:
@@ -68,10 +83,8 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
     A re-analysis against another baseline (:mod:`service.jobs.reanalyse`) adds a
     judgement to the history but does not replace this one.
     """
-    asset = session.get(Asset, recording.asset_id)
-    sensor = session.get(Sensor, recording.sensor_id)
-    assert asset is not None and sensor is not None
-    diag = _latest_diagnosis(session, recording.id)
+    asset, sensor = recording_place(session=session, recording=recording)
+    diag = latest_upload_diagnosis(session, recording_id=recording.id)
     extraction = {k: v for k, v in recording.extraction.items() if k != "read_options"}
     return RecordingPublic(
         id=recording.id,
@@ -89,6 +102,36 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
         extraction=extraction,
         diagnosis=None if diag is None else diagnosis_public(session=session, diagnosis=diag),
     )
+
+
+def recording_sensors(*, session: Session, recording_ids: list[int]) -> dict[int, int]:
+    """Recording id → sensor id of those of ``recording_ids`` that exist."""
+    rows = session.execute(select(Recording.id, Recording.sensor_id).where(Recording.id.in_(recording_ids))).all()
+    return {r.id: r.sensor_id for r in rows}
+
+
+def stored_digests(*, session: Session) -> list[str]:
+    """Every SHA-256 digest a recording refers to, sorted, once each."""
+    return sorted(set(session.scalars(select(Recording.sha256))))
+
+
+def recordings_by_id(*, session: Session, recording_ids: list[int]) -> list[Recording]:
+    """The recordings of ``recording_ids`` that exist, by id."""
+    return list(session.scalars(select(Recording).where(Recording.id.in_(recording_ids)).order_by(Recording.id)))
+
+
+def existing_recording_ids(*, session: Session, recording_ids: list[int]) -> set[int]:
+    """Which of ``recording_ids`` still exist."""
+    return set(session.scalars(select(Recording.id).where(Recording.id.in_(recording_ids))))
+
+
+def referenced_digests(*, session: Session, digests: list[str]) -> set[str]:
+    """Which of these SHA-256 digests a recording refers to (asked 500 at a time)."""
+    found: set[str] = set()
+    for i in range(0, len(digests), 500):
+        chunk = digests[i : i + 500]
+        found.update(session.scalars(select(Recording.sha256).where(Recording.sha256.in_(chunk))))
+    return found
 
 
 def get_recording(*, session: Session, recording_id: int) -> Recording:

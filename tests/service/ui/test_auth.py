@@ -10,10 +10,11 @@ from typing import Any
 import pytest
 from sqlalchemy import select
 
+from service.config import LOGIN_CSRF_COOKIE, SESSION_COOKIE
 from service.pipeline import analysis
 from service.store.keys import create_key, revoke_key
 from service.store.models import ApiKey
-from service.ui.session import LOGIN_CSRF_COOKIE, SESSION_COOKIE, UiSession, read_token, sign_token
+from service.ui.session import UiSession, read_token, sign_token
 from tests.service.api._fake_analysis import fake_analyse, trace_bytes
 from tests.service.conftest import DRIVEN_ENCODER, Service
 
@@ -179,6 +180,15 @@ class TestFormsAndRoles:
         r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "nope"}, files=files,
                    headers={"X-CSRF-Token": csrf})
         assert r.status_code == 422 and r.json()["field"] == "sensor"
+        # the page script's errors are the API's RFC 9457 bodies
+        api = c.post("/api/v1/recordings", data={"asset": name, "sensor": "nope"}, files=files,
+                     headers=fresh_client.headers["writer"])
+        assert r.headers["content-type"] == api.headers["content-type"] == "application/problem+json"
+        assert (r.status_code, r.json()) == (api.status_code, api.json())
+        c.cookies.clear()
+        r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "enc"}, files=files)
+        assert r.status_code == 401 and r.headers["content-type"] == "application/problem+json"
+        assert r.json()["status"] == 401 and r.json()["detail"] == "sign in first"
 
     def test_pages_answer_404_as_html(self, fresh_client: Service) -> None:
         sign_in(fresh_client, "reader")
