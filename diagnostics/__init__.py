@@ -24,6 +24,10 @@ Features
 Baselines
     :class:`Band`, :class:`GridPoint`, :class:`Provenance`, :class:`Baseline`,
     :func:`build_baseline`, :func:`baseline_from_features`, :data:`DEFAULT_GRID_HZ`
+Commissioning
+    :class:`CommissioningRecord`, :func:`commission_baseline`,
+    :func:`count_by_grid_speed`, :class:`ToleranceSpec`, :func:`tolerance_factor`,
+    :data:`DEFAULT_COVERAGE`, :data:`DEFAULT_CONFIDENCE`
 Severity
     :class:`SeverityCurve`, :class:`SeverityRelation`, :class:`DepthMap`,
     :class:`SeverityModel`, :class:`CrackBreathing`

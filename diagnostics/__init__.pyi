@@ -11,8 +11,11 @@ from .baseline import GridPoint as GridPoint
 from .baseline import Provenance as Provenance
 from .baseline import baseline_from_features as baseline_from_features
 from .baseline import build_baseline as build_baseline
+from .baseline import count_by_grid_speed as count_by_grid_speed
 from .calibration import HoleCalibration as HoleCalibration
 from .calibration import estimate_hole_calibration as estimate_hole_calibration
+from .commission import CommissioningRecord as CommissioningRecord
+from .commission import commission_baseline as commission_baseline
 from .components import COMPONENT_LABELS as COMPONENT_LABELS
 from .components import CRANK_ORDERS as CRANK_ORDERS
 from .components import DRIVEN_HARMONICS as DRIVEN_HARMONICS
@@ -69,3 +72,7 @@ from .severity import SeverityRelation as SeverityRelation
 from .sidebands import SIDEBAND_FEATURE as SIDEBAND_FEATURE
 from .spectrum import amplitude_spectrum as amplitude_spectrum
 from .spectrum import tone_amplitudes as tone_amplitudes
+from .tolerance import DEFAULT_CONFIDENCE as DEFAULT_CONFIDENCE
+from .tolerance import DEFAULT_COVERAGE as DEFAULT_COVERAGE
+from .tolerance import ToleranceSpec as ToleranceSpec
+from .tolerance import tolerance_factor as tolerance_factor

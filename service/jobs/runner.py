@@ -43,7 +43,7 @@ from sqlalchemy.pool import NullPool
 from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
-from service.jobs.baselines import from_recordings_job, simulate_job
+from service.jobs.baselines import commission_job, from_recordings_job, simulate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
 from service.store.jobs import (
@@ -78,6 +78,7 @@ JOB_KINDS: dict[str, JobFn] = {
     "store-audit": audit_store,
     "baseline-simulate": simulate_job,
     "baseline-from-recordings": from_recordings_job,
+    "baseline-commission": commission_job,
 }
 
 SHUTDOWN = "cancelled: the worker shut down while the job was running"

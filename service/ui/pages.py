@@ -15,16 +15,20 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from pydantic import ValidationError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from service.config import LOGIN_CSRF_COOKIE, SESSION_COOKIE
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
+from service.intake.commission import submit_commission
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.problems import library_status, problem_for, problem_response
 from service.intake.upload import parse_upload
+from service.jobs.queue import JobQueue
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
+from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
 from service.store.baselines import baseline_summary, get_baseline
@@ -35,6 +39,7 @@ from service.store.diagnoses import (
     recent_upload_findings,
     rejudgements,
 )
+from service.store.jobs import get_job
 from service.store.keys import authenticate
 from service.store.recordings import get_recording, read_options, recording_place, trace_path
 from service.store.traces import TraceStore
@@ -263,8 +268,9 @@ def asset_page(
     sensor: Annotated[str | None, Query(max_length=100)] = None,
     since: Annotated[str | None, Query(max_length=40)] = None,
     until: Annotated[str | None, Query(max_length=40)] = None,
+    job: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
 ) -> Response:
-    """Verdict timeline, trends of 0.5x, 1x and the crack features against their bands, upload form."""
+    """Verdict timeline, trends against the bands, upload and commissioning forms (and a job's state)."""
     try:
         t0, t1 = _day(since, "since"), _day(until, "until")
         if t1 is not None and until and len(until) == 10:
@@ -298,11 +304,64 @@ def asset_page(
                     }
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
             recent = recent_upload_diagnoses(db, asset_id=a.id, limit=20)
+            started = _commission_state(db, job, asset)
     except ServiceError as exc:
         return _error(user, exc)
     return _html("asset.html", user=user, asset=pub, sensors=names, sensor=chosen, since=since or "",
                  until=until or "", features=features, trends=trends, alarms=alarms, recent=recent,
+                 commission_job=started,
                  can_write=_RANK[user.role] >= 1)
+
+
+def _commission_state(db: Session, job_id: int | None, asset: str) -> dict[str, Any] | None:
+    """A commissioning job of this asset as the page shows it: id, status, baseline, error."""
+    if job_id is None:
+        return None
+    try:
+        row = get_job(session=db, job_id=job_id)
+    except ServiceError:
+        return None
+    if row.kind != "baseline-commission" or (row.params or {}).get("asset") != asset:
+        return None
+    result = row.result or {}
+    return {"id": row.id, "status": row.status, "baseline_id": result.get("baseline_id"),
+            "activated": result.get("activated"), "refused": result.get("activation_refused"), "error": row.error}
+
+
+@router.post("/assets/{asset}/commission")
+def commission(
+    request: Request,
+    user: CurrentUser,
+    settings: SettingsDep,
+    sessions: SessionsDep,
+    asset: Annotated[str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
+    csrf_token: Annotated[str, Form(max_length=200)] = "",
+    sensor: Annotated[str, Form(max_length=100)] = "",
+    since: Annotated[str, Form(max_length=40)] = "",
+    until: Annotated[str, Form(max_length=40)] = "",
+    activate: Annotated[str, Form(max_length=10)] = "",
+) -> Response:
+    """Start commissioning a baseline from the recordings of a date range (writer, CSRF-checked)."""
+    try:
+        if not csrf_ok(user.csrf, csrf_token):
+            raise Forbidden("the form's CSRF token is missing or wrong")
+        _need(user, "writer")
+        t0, t1 = _day(since or None, "since"), _day(until or None, "until")
+        if t1 is not None and len(until) == 10:
+            t1 = t1 + dt.timedelta(days=1)  # the whole last day
+        try:
+            body = AssetCommission(sensor=sensor, recorded_from=t0, recorded_until=t1, activate=bool(activate))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            raise InvalidInput(str(first.get("msg", "invalid commissioning request")).removeprefix("Value error, "),
+                               field="since") from None
+        with sessions.begin() as db:
+            row = submit_commission(session=db, settings=settings, asset=asset, body=body)
+    except ServiceError as exc:
+        return _error(user, exc)
+    jobs: JobQueue = request.app.state.jobs
+    jobs.enqueue(row.id)
+    return RedirectResponse(f"/ui/assets/{asset}?sensor={sensor}&job={row.id}", status_code=303)
 
 
 @router.post("/assets/{asset}/recordings")
@@ -390,7 +449,10 @@ def baseline_page(user: CurrentUser, sessions: SessionsDep,
                     "mean": [None if b is None else b.get("mean") for _, b in pts],
                     "max": [None if b is None else b.get("max") for _, b in pts],
                     "count": [None if b is None else b.get("count") for _, b in pts]}
-    return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names)
+    raw_meta = data.get("metadata")
+    meta: dict[str, Any] = raw_meta if isinstance(raw_meta, dict) else {}
+    return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names,
+                 tolerance=meta.get("tolerance"), commissioning=meta.get("commissioning"))
 
 
 @router.get("", include_in_schema=False)
