@@ -12,6 +12,12 @@ the flywheel pickup: the first command with ``--sensor flywheel-pickup`` (``flyw
 mismatch-paper.json mismatch-physical.json flywheel-paper.json flywheel-physical.json`` (one file or several:
 each report becomes a section, headed by its sensor, parameter set and operating point). About 6 minutes per
 file on this 2-core machine (the mismatch files 3).
+
+Reports of ``iasmon evaluate --machines N --json`` (machines that are not the reference, judged by
+the reference baseline and by a baseline commissioned from each machine's own recordings) become
+the section "Machines that are not the reference", kept between the markers
+:data:`OFF_REFERENCE_BEGIN` and :data:`OFF_REFERENCE_END`. Either kind of report may be given
+alone: the part of the doc that no given file renders is kept as it stands.
 """
 
 from __future__ import annotations
@@ -21,6 +27,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+TITLE = "# Detection performance (`iasmon evaluate`)"
+OFF_REFERENCE_BEGIN = "<!-- off-reference evaluation: generated section begins -->"
+OFF_REFERENCE_END = "<!-- off-reference evaluation: generated section ends -->"
 
 
 def _pct(x: float | None) -> str:
@@ -172,10 +181,128 @@ def _summary(datas: list[dict]) -> list[str]:
     return lines
 
 
-def render(datas: list[dict]) -> str:
-    lines = ["# Detection performance (`iasmon evaluate`)", "",
+def _count(r: dict) -> str:
+    """``k/n (x %, ≥ b %)``: a detection count, its rate and one-sided 95 % lower bound."""
+    if not r["cases"]:
+        return "–"
+    return f"{r['detected']}/{r['cases']} ({_pct(r['rate'])}, ≥ {_pct(r['lower_95'])})"
+
+
+def _met(ok: bool | None) -> str:
+    return "–" if ok is None else ("yes" if ok else "**no**")
+
+
+SET_TITLES = {"reference": "(a) the reference simulated baseline",
+              "commissioned": "(b) a baseline commissioned from the machine's own recordings",
+              "calibrated": "(c) a baseline simulated on a model calibrated to the machine"}
+
+
+def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
+    lines = [f"#### {SET_TITLES.get(name, name)}", ""]
+    if not r["run"]:
+        return [*lines, f"Not run: {r['reason']}.", ""]
+    for machine, why in r.get("not_built", {}).items():
+        lines.append(f"- {machine}: no baseline could be built ({why}); its recordings are not judged by this set.")
+    h = r["healthy"]
+    verdicts = ", ".join(f"`{v}` {k}" for v, k in h["verdicts"].items())
+    lines += [f"Healthy recordings: {h['cases']}; verdicts {verdicts}. Silent fault verdicts (a fault verdict on a "
+              f"healthy machine; a verdict saying the baseline does not fit is counted apart, by name): "
+              f"**{h['fault']} ({_pct(h['fault_rate'])}, 95 % bound ≤ {_pct(h['fault_upper_95'])})**, target ≤ "
+              f"{_pct(t['silent_fault_max'])}. Worst group: {_pct(r['worst_group_fault_rate'])}, target ≤ "
+              f"{_pct(t['false_alarm_per_group_max'])} per group.", "",
+              "| group | cases | fault verdicts (misfire / crack) | 95 % bound | other verdicts |", "|:--|--:|--:|--:|:--|"]
+    for groups in r["false_alarm_by"].values():
+        for g, v in groups.items():
+            other = ", ".join(f"`{k}` {n}" for k, n in v["verdicts"].items() if k != "normal" and not
+                              ("misfire" in k or "crack" in k)) or "–"
+            lines.append(f"| {g} | {v['cases']} | {v['fault']} ({v['misfire']} / {v['crack']}) | "
+                         f"≤ {_pct(v['fault_upper_95'])} | {other} |")
+    lines += ["", "| misfire | detected (rate, 95 % lower bound) | target | met | cylinder 1 | cylinder 2 | verdicts |",
+              "|:--|--:|--:|:--|--:|--:|:--|"]
+    for frac, m in r["misfire"].items():
+        target = t[f"misfire_{frac}_min"]
+        lines.append(f"| {frac} | {_count(m)} | ≥ {_pct(target)} | "
+                     f"{_met(None if m['rate'] is None else m['rate'] >= target)} | "
+                     f"{_count(m['by_cylinder']['cylinder 1'])} | {_count(m['by_cylinder']['cylinder 2'])} | "
+                     + ", ".join(f"`{k}` {n}" for k, n in m["verdicts"].items()) + " |")
+    lines += ["", "Rotation-governed crack per speed: detected over all its recordings, and over those where it "
+              "changes the response by more than the machine's own spread (its crack feature's departure from "
+              "the median of the machine's own healthy recordings at that speed exceeds their range), target ≥ "
+              f"{_pct(t['crack_beyond_spread_min'])} there:", "",
+              "| speed, Hz | K_open/Kd0 | detected | `crack: not assessable` | beyond own spread | detected there | "
+              "met |", "|--:|--:|--:|--:|--:|--:|:--|"]
+    for speed, ratios in r["crack_by_speed"].items():
+        for ratio, c in ratios.items():
+            b = c["beyond_spread_detected"]
+            met = None if not b["cases"] else b["rate"] >= t["crack_beyond_spread_min"]
+            lines.append(f"| {speed} | {ratio} | {_count(c)} | {c['not_assessable']} | "
+                         f"{c['beyond_spread']}/{c['cases']} | {_count(b)} | {_met(met)} |")
+    p = r["crack_beyond_spread_pooled"]
+    lines += ["", f"Crack beyond the machine's own spread, every speed and ratio pooled: {_count(p)}.", ""]
+    return lines
+
+
+def render_off_reference(reports: list[dict]) -> str:
+    """The section on machines that are not the reference, from ``evaluate --machines N`` reports."""
+    lines = ["## Machines that are not the reference (`iasmon evaluate --machines N`)", "",
+             "Each held-out machine is another engine of the type, drawn around the reference parameter set: "
+             "gas-torque scale, every damping, every inertia and every stiffness each times its own uniform "
+             "factor (`service.pipeline.machines.MACHINE_SPREAD`), and its own healthy imperfections. It gives a "
+             "commissioning set (records per speed, each another day: speed within the stated distance of the "
+             "set speed, its own sensor noise, cylinder imbalance within ±2 % of the machine's own, its own "
+             "hunting phase and speed ramp, the day-to-day spread of combustion, load and damping), then new "
+             "healthy records, misfires of each cylinder and a rotation-governed crack, all judged against (a) "
+             "the reference baseline and (b) a baseline built from the machine's own commissioning set "
+             "(`service.pipeline.offreference.commissioned_baseline`); (c), a model calibrated to the machine, "
+             "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
+             "reference. Bounds are one-sided 95 % Clopper-Pearson.", ""]
+    for rep in reports:
+        s, t = rep["setup"], rep["targets"]
+        ref = s["reference_baseline"]
+        lines += [f"### {rep['sensor']}: {s['machines']} machines around `{s['parameters']}`, seed {s['seed']}", "",
+                  f"{s['recordings']} recordings of {s['duration_s']:g} s at {', '.join(f'{v:g}' for v in s['speeds_hz'])}"
+                  f" Hz (± {s['speed_within_hz']:g} Hz): per machine and speed {s['commission_records']} commissioning, "
+                  f"{s['healthy_records']} healthy, {s['misfire_repeats']} per misfire fraction and cylinder, "
+                  f"{s['crack_repeats']} per crack ratio ({', '.join(str(x) for x in s['crack_ratios'])}, "
+                  f"{s['crack_model']} breathing); {_op(s['operating_point'])}; rule set "
+                  f"`{s.get('rules_name') or 'given'}`. Reference baseline: {ref['source']} "
+                  f"(parameter set {ref.get('parameter_set')}, seed {ref['seed']}, grid "
+                  f"{', '.join(f'{g:g}' for g in ref['grid_hz'])} Hz).", "",
+                  "| machine | gas-torque scale | pressure scale |", "|--:|--:|--:|"]
+        lines += [f"| {m['index']} | {m['gas_scale']:.3f} | {m['pressure_scale']:.3f} |" for m in rep["machines"]]
+        lines.append("")
+        for name, r in rep["sets"].items():
+            lines += _off_reference_set(name, r, t)
+    return "\n".join(lines)
+
+
+def _split(text: str) -> tuple[str | None, str]:
+    """An existing doc's off-reference section (None without one) and its held-out body."""
+    body = text.split("\n", 4)[4] if text.startswith(TITLE) else text
+    if OFF_REFERENCE_BEGIN in body and OFF_REFERENCE_END in body:
+        head, rest = body.split(OFF_REFERENCE_BEGIN, 1)
+        section, tail = rest.split(OFF_REFERENCE_END, 1)
+        return section.strip("\n"), (head + tail.lstrip("\n")).strip("\n")
+    return None, body.strip("\n")
+
+
+def render(datas: list[dict], existing: str = "") -> str:
+    """The doc from evaluate reports; the part no report renders is taken from ``existing``."""
+    held = [d for d in datas if any(rep.get("kind") != "off-reference" for rep in d["sensors"])]
+    off = [rep for d in datas for rep in d["sensors"] if rep.get("kind") == "off-reference"]
+    kept_off, kept_body = _split(existing)
+    section = render_off_reference(off) if off else kept_off
+    lines = [TITLE, "",
              "Generated by `scripts/make_evaluation_doc.py` from `iasmon evaluate --json`; do not edit by hand.", ""]
-    lines += _summary(datas)
+    if section:
+        lines += [OFF_REFERENCE_BEGIN, section, OFF_REFERENCE_END, ""]
+    head = "\n".join(lines) + "\n"
+    return head + (render_held_out(held) if held else kept_body + "\n")
+
+
+def render_held_out(datas: list[dict]) -> str:
+    """The held-out evaluation of the reference machine, from ``evaluate`` reports."""
+    lines = _summary(datas)
     for rep in [rep for data in datas for rep in data["sensors"]]:
         b = rep["baseline"]
         machine = ("real machines: healthy imperfections drawn independently into baseline and held-out set"
@@ -231,7 +358,8 @@ def render(datas: list[dict]) -> str:
 def main(argv: list[str]) -> int:
     datas = [json.loads(Path(a).read_text()) for a in argv[1:]]
     out = ROOT / "docs" / "evaluation.md"
-    out.write_text(render(datas), encoding="utf-8")
+    existing = out.read_text(encoding="utf-8") if out.is_file() else ""
+    out.write_text(render(datas, existing), encoding="utf-8")
     print(f"wrote {out}")
     return 0
 

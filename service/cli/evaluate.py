@@ -1,4 +1,6 @@
-"""``iasmon evaluate``: detection performance on a held-out simulated set."""
+"""``iasmon evaluate``: detection performance on a held-out simulated set, or on machines that
+are not the reference (``--machines N``), each judged by the reference baseline and by a
+baseline commissioned from its own recordings."""
 
 from __future__ import annotations
 
@@ -89,6 +91,22 @@ def evaluate_cmd(
     baseline: Annotated[Path | None, typer.Option(
         "--baseline", help="Judge the held-out set against this baseline JSON (one --sensor) instead of "
                            "simulating one, e.g. one built at another operating point.")] = None,
+    machines: Annotated[int, typer.Option(
+        "--machines", min=0,
+        help="Evaluate on N machines drawn around the reference (other gas torque, damping, inertias, "
+             "stiffnesses, imperfections), each judged by the reference baseline (--baseline or the "
+             "shipped one) and by a baseline commissioned from its own recordings; 0: the held-out "
+             "set of the reference machine.")] = 0,
+    commission_records: Annotated[int, typer.Option(
+        "--commission-records", min=3, help="With --machines: commissioning records per speed and machine.")] = 4,
+    healthy_records: Annotated[int, typer.Option(
+        "--healthy-records", min=0, help="With --machines: new healthy records per speed and machine.")] = 2,
+    crack_repeats: Annotated[int, typer.Option(
+        "--crack-repeats", min=0,
+        help="With --machines: records per crack ratio, speed and machine (--misfire-repeats, default 1: "
+             "per misfire fraction, cylinder, speed and machine).")] = 1,
+    rules: Annotated[str, typer.Option(
+        "--rules", help="With --machines: the rule set (paper, sideband; default the service's).")] = "",
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -99,6 +117,13 @@ def evaluate_cmd(
     from service.pipeline.simulated import OperatingPoint
 
     sensors = ["driven-encoder", "flywheel-pickup"] if sensor == SensorChoice.both else [sensor.value]
+    if machines:
+        _off_reference(sensors, machines=machines, seed=seed, commission_records=commission_records,
+                       healthy_records=healthy_records, misfire_repeats=misfire_repeats or 1,
+                       crack_repeats=crack_repeats, duration_s=duration_s, parameters=parameters,
+                       rules=rules, operating=(mean_load, backlash_um), baseline=baseline, quiet=quiet,
+                       as_json=as_json)
+        return
     reports = []
     with user_errors():
         operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
@@ -131,6 +156,94 @@ def evaluate_cmd(
         return
     for rep_dict in reports:
         _print(rep_dict)
+
+
+def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_records: int, healthy_records: int,
+                   misfire_repeats: int, crack_repeats: int, duration_s: float, parameters: str | None, rules: str,
+                   operating: tuple[str, float], baseline: Path | None, quiet: bool, as_json: bool) -> None:
+    """``evaluate --machines N``: the off-reference evaluation of each sensor."""
+    from tqdm import tqdm
+
+    from diagnostics.baseline import Baseline
+    from diagnostics.rules import DEFAULT_RULE_PRESET, rule_preset
+    from service.pipeline.offreference import evaluate_off_reference
+    from service.pipeline.reference import load_shipped
+    from service.pipeline.simulated import OperatingPoint
+
+    reports = []
+    with user_errors():
+        point = OperatingPoint(mean_load=operating[0], backlash_um=operating[1])
+        rule_set = rules or DEFAULT_RULE_PRESET
+        rule_preset(rule_set)  # refuses an unknown name before any simulation
+        if baseline is not None and len(sensors) != 1:
+            raise ValueError("--baseline judges one sensor's recordings: give --sensor driven-encoder "
+                             "or --sensor flywheel-pickup")
+        for name in sensors:
+            if baseline is not None:
+                reference = Baseline.load(baseline)
+                if reference.sensor in ("driven-encoder", "flywheel-pickup") and reference.sensor != name:
+                    raise ValueError(f"{baseline} is a baseline of the {reference.sensor}, not of the {name}")
+            else:
+                shipped = load_shipped(name)
+                if shipped is None:
+                    raise ValueError(f"this build ships no reference baseline of the {name}; give --baseline FILE")
+                reference = Baseline.from_dict(shipped.data)
+            with tqdm(total=100, desc=f"evaluate {name} on {machines} machines", unit="%",
+                      disable=progress_disable(quiet), bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+
+                def advance(fraction: float, bar: tqdm = bar) -> None:
+                    bar.update(round(100 * fraction) - bar.n)
+
+                rep = evaluate_off_reference(name, reference=reference, machines=machines, seed=seed,
+                                             commission_records=commission_records, healthy_records=healthy_records,
+                                             misfire_repeats=misfire_repeats, crack_repeats=crack_repeats,
+                                             duration_s=duration_s, parameters=parameters, rules=rule_set,
+                                             operating=point, progress=advance)
+            reports.append(rep.to_dict())
+    if as_json:
+        echo_json({"sensors": reports})
+        return
+    for rep_dict in reports:
+        _print_off_reference(rep_dict)
+
+
+def _count(r: dict[str, Any]) -> str:
+    """``k/n (x %, >= b %)`` of a detection count with its one-sided 95 % lower bound."""
+    if not r["cases"]:
+        return "-"
+    return f"{r['detected']}/{r['cases']} ({_pct(r['rate'])}, >= {_pct(r['lower_95'])})"
+
+
+def _print_off_reference(report: dict[str, Any]) -> None:
+    s, t = report["setup"], report["targets"]
+    typer.echo(f"\n== {report['sensor']}: {s['machines']} machines drawn around {s['parameters']} (seed {s['seed']}), "
+               f"{s['recordings']} recordings of {s['duration_s']:g} s at {', '.join(f'{v:g}' for v in s['speeds_hz'])}"
+               f" Hz (+/- {s['speed_within_hz']:g} Hz); {s['commission_records']} commissioning records per speed")
+    for name, r in report["sets"].items():
+        typer.echo(f"\n-- baseline: {name}")
+        if not r["run"]:
+            typer.echo(f"not run: {r['reason']}")
+            continue
+        for machine, why in r.get("not_built", {}).items():
+            typer.echo(f"{machine}: no baseline ({why})")
+        h = r["healthy"]
+        others = {v: k for v, k in h["verdicts"].items() if v != "normal" and "misfire" not in v and "crack" not in v}
+        typer.echo(f"healthy: {h['cases']} recordings, silent fault verdicts {h['fault']} ({_pct(h['fault_rate'])}, "
+                   f"95 % bound {_pct(h['fault_upper_95'])}; target <= {_pct(t['silent_fault_max'])})"
+                   + "".join(f", {v} {k}" for v, k in others.items()))
+        typer.echo(f"worst group's false alarms: {_pct(r['worst_group_fault_rate'])} "
+                   f"(target <= {_pct(t['false_alarm_per_group_max'])} per group)")
+        for kind, groups in r["false_alarm_by"].items():
+            typer.echo(f"  per {kind}: " + ", ".join(f"{g} {v['fault']}/{v['cases']}" for g, v in groups.items()))
+        for frac, m in r["misfire"].items():
+            typer.echo(f"misfire {frac:>7}: {_count(m)} (target >= {_pct(t[f'misfire_{frac}_min'])}); "
+                       + ", ".join(f"{c} {_count(v)}" for c, v in m["by_cylinder"].items()))
+        typer.echo(f"crack ({s['crack_model']}) per speed and K_open/Kd0: detected; beyond the machine's own "
+                   f"spread: detected there (target >= {_pct(t['crack_beyond_spread_min'])})")
+        for speed, ratios in r["crack_by_speed"].items():
+            for ratio, c in ratios.items():
+                typer.echo(f"  {speed:>4} Hz, {ratio}: {_count(c)}; beyond spread {c['beyond_spread']}/{c['cases']}: "
+                           f"{_count(c['beyond_spread_detected'])}; not assessable {c['not_assessable']}")
 
 
 def register(app: typer.Typer) -> None:

@@ -49,3 +49,41 @@ def test_a_given_baseline_needs_one_matching_sensor(unloaded_baseline: Path) -> 
     assert res.exit_code == 2 and "not of the flywheel-pickup" in res.stderr
     res = runner.invoke(app, ["evaluate", *SMALL, "--baseline", str(unloaded_baseline.with_name("missing.json"))])
     assert res.exit_code == 2
+
+
+MACHINES = ["--sensor", "driven-encoder", "--machines", "1", "--seed", "6", "--commission-records", "3",
+            "--healthy-records", "1", "--misfire-repeats", "1", "--crack-repeats", "0", "--duration-s", "2",
+            "--quiet"]
+
+
+def test_machines_judged_by_the_shipped_reference_and_their_own_baseline() -> None:
+    res = runner.invoke(app, ["evaluate", *MACHINES, "--json"])
+    assert res.exit_code == 0, res.output
+    (report,) = json.loads(res.stdout)["sensors"]
+    assert report["kind"] == "off-reference" and len(report["machines"]) == 1
+    speeds = report["setup"]["speeds_hz"]
+    # per speed: 3 commissioning, 1 healthy, 3 misfire fractions x 2 cylinders
+    assert report["setup"]["recordings"] == len(speeds) * (3 + 1 + 6)
+    assert report["setup"]["reference_baseline"]["parameter_set"] == "beta14-tmc40p-paper"  # the shipped one
+    assert report["sets"]["reference"]["healthy"]["cases"] == len(speeds)
+    assert report["sets"]["commissioned"]["misfire"]["full"]["cases"] == 2 * len(speeds)
+    assert report["sets"]["calibrated"]["run"] is False
+    assert res.stderr == ""  # --quiet: no progress bar
+
+
+def test_machines_table_names_every_set(unloaded_baseline: Path) -> None:
+    res = runner.invoke(app, ["evaluate", *MACHINES, "--baseline", str(unloaded_baseline)])
+    assert res.exit_code == 0, res.output
+    for words in ("baseline: reference", "baseline: commissioned", "not run: no model calibrated",
+                  "silent fault verdicts", "misfire    full", "(target >=  99.0 %)"):
+        assert words in res.stdout, words
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--rules", "strict"], "unknown rule set"),
+    (["--sensor", "both", "--baseline", "x.json"], "one sensor"),
+    (["--commission-records", "2"], "commission-records"),
+])
+def test_machines_bad_input_is_refused(extra: list[str], message: str) -> None:
+    res = runner.invoke(app, ["evaluate", *MACHINES, *extra])
+    assert res.exit_code == 2 and message in res.stderr, res.output

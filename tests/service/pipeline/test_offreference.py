@@ -1,0 +1,153 @@
+"""The off-reference evaluation: a small run whose counts add up, a model-calibrated plug, and a
+machine with the physical gas torque (scale 1.0) judged by the reference and by its own baseline.
+
+Independent truth: the counts the test's own plan gives (machines x speeds x records); the 0.5x
+order of a four-stroke engine comes from the gas torque alone (the inertia torques of the crank
+mechanism are at whole orders), and the pressure is the motored curve plus the scale times the
+combustion part, so in the linear model the 0.5x phasor is affine in the gas-torque scale: the
+line through two engines predicts a third (the ``physical`` set's scale is the ``paper`` set's
+divided by 2.3785, read from the parameter files).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import pytest
+
+from diagnostics.baseline import Baseline, baseline_from_features
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES
+from diagnostics.features import Features
+from service.pipeline.offreference import evaluate_off_reference, is_fault
+from service.pipeline.reference import load_shipped
+from service.pipeline.simulated import VariantSpec, simulate_features
+from simulator.presets import load_parameter_set
+from simulator.response import Condition
+
+SPEEDS = (26.0, 34.0)
+SENSOR = "driven-encoder"
+
+
+@pytest.fixture(scope="module")
+def reference() -> Baseline:
+    shipped = load_shipped(SENSOR)
+    assert shipped is not None
+    return Baseline.from_dict(shipped.data)
+
+
+class _Plug:
+    """A stand-in for a calibrated model's baseline: plain bands of the records it is given."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[int, str, str]] = []
+
+    def __call__(self, records: Sequence[Features], sensor: str, asset: str) -> Baseline:
+        self.calls.append((len(records), sensor, asset))
+        return baseline_from_features(records, asset=asset, sensor=sensor, grid_hz=SPEEDS, speed_correction=False)
+
+
+@pytest.fixture(scope="module")
+def small(reference: Baseline) -> tuple[dict, _Plug]:
+    plug = _Plug()
+    rep = evaluate_off_reference(SENSOR, reference=reference, machines=2, seed=3, commission_records=3,
+                                 healthy_records=1, misfire_repeats=1, crack_repeats=1, duration_s=2.0,
+                                 speeds_hz=SPEEDS, calibrated=plug)
+    return rep.to_dict(), plug
+
+
+def test_counts_add_up(small: tuple[dict, _Plug]) -> None:
+    rep, _ = small
+    machines, speeds = 2, len(SPEEDS)
+    # per machine and speed: 3 commissioning, 1 healthy, 3 fractions x 2 cylinders, 2 crack ratios
+    assert rep["setup"]["recordings"] == machines * speeds * (3 + 1 + 6 + 2)
+    assert len(rep["machines"]) == machines
+    for name in ("reference", "commissioned", "calibrated"):
+        s = rep["sets"][name]
+        assert s["run"] is True, name
+        h = s["healthy"]
+        assert h["cases"] == machines * speeds * 1
+        assert sum(h["verdicts"].values()) == h["cases"]
+        assert h["fault"] == sum(n for v, n in h["verdicts"].items() if is_fault(v))
+        assert h["fault"] <= h["misfire"] + h["crack"]
+        for kind in ("machine", "speed", "gas"):
+            groups = s["false_alarm_by"][kind]
+            assert sum(g["cases"] for g in groups.values()) == h["cases"], kind
+            assert sum(g["fault"] for g in groups.values()) == h["fault"], kind
+        assert set(s["false_alarm_by"]["machine"]) == {"machine 0", "machine 1"}
+        assert set(s["false_alarm_by"]["speed"]) == {"26 Hz", "34 Hz"}
+        for frac in ("full", "half", "quarter"):
+            m = s["misfire"][frac]
+            assert m["cases"] == machines * speeds * 2
+            assert sum(m["verdicts"].values()) == m["cases"]
+            assert m["detected"] == sum(n for v, n in m["verdicts"].items() if "misfire" in v)
+            assert [c["cases"] for c in m["by_cylinder"].values()] == [machines * speeds] * 2
+            assert sum(c["detected"] for c in m["by_cylinder"].values()) == m["detected"]
+        beyond = found_beyond = 0
+        assert set(s["crack_by_speed"]) == {"26", "34"}
+        for ratios in s["crack_by_speed"].values():
+            assert set(ratios) == {"0.5", "0.3"}
+            for c in ratios.values():
+                assert c["cases"] == machines
+                assert 0 <= c["not_assessable"] <= c["cases"] and 0 <= c["beyond_spread"] <= c["cases"]
+                assert c["beyond_spread_detected"]["cases"] == c["beyond_spread"]
+                assert c["beyond_spread_detected"]["detected"] <= min(c["detected"], c["beyond_spread"])
+                beyond += c["beyond_spread"]
+                found_beyond += c["beyond_spread_detected"]["detected"]
+        pooled = s["crack_beyond_spread_pooled"]
+        assert (pooled["cases"], pooled["detected"]) == (beyond, found_beyond)
+
+
+def test_the_calibrated_plug_gets_each_machines_commissioning_set(small: tuple[dict, _Plug]) -> None:
+    _, plug = small
+    assert [(n, sensor) for n, sensor, _ in plug.calls] == [(3 * len(SPEEDS), SENSOR)] * 2
+    assert len({asset for *_, asset in plug.calls}) == 2  # one baseline per machine
+
+
+def test_without_a_calibrated_model_its_set_is_not_run(reference: Baseline) -> None:
+    rep = evaluate_off_reference(SENSOR, reference=reference, machines=1, seed=4, commission_records=3,
+                                 healthy_records=0, misfire_repeats=0, crack_repeats=0, duration_s=2.0,
+                                 speeds_hz=(30.0,)).to_dict()
+    assert rep["sets"]["calibrated"]["run"] is False
+    assert "calibrated" in rep["sets"]["calibrated"]["reason"]
+    assert rep["sets"]["commissioned"]["run"] is False  # nothing but commissioning records to judge
+    assert rep["sets"]["commissioned"]["reason"] == "no recordings to judge beyond the commissioning set"
+
+
+@pytest.mark.parametrize("kwargs", [{"machines": 0}, {"commission_records": 2}, {"speeds_hz": ()},
+                                    {"healthy_records": -1}])
+def test_bad_arguments_are_refused(reference: Baseline, kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        evaluate_off_reference(SENSOR, reference=reference, **kwargs)
+
+
+def test_the_half_order_is_affine_in_the_gas_torque_scale() -> None:
+    paper, physical = load_parameter_set("paper"), load_parameter_set("physical")
+    assert physical.pressure.scale / paper.pressure.scale == pytest.approx(1 / 2.3785, rel=1e-3)
+    low = paper.with_values({"pressure.scale": 0.5}, "test: a weaker engine")
+    specs = [VariantSpec(Condition(30.0), p, 0.0, 1) for p in (low, paper, physical)]
+    z = [complex(f.value(CYCLE_PHASOR_FEATURES[0]), f.value(CYCLE_PHASOR_FEATURES[1]))
+         for _, f in simulate_features(specs, SENSOR, duration_s=2.0, workers=1)]
+    # z(s) = z_motored + s z_combustion: the line through the two others predicts the physical engine's
+    s_low, s_paper, s_phys = 0.5, paper.pressure.scale, physical.pressure.scale
+    predicted = z[0] + (s_phys - s_low) / (s_paper - s_low) * (z[1] - z[0])
+    assert abs(z[2] - predicted) < 0.03 * abs(z[2])
+    assert abs(z[2]) < 0.5 * abs(z[1])  # about half the reference's 0.5x
+
+
+def test_a_machine_with_the_physical_gas_torque_is_judged_by_both(reference: Baseline) -> None:
+    physical = load_parameter_set("physical")
+    rep = evaluate_off_reference(SENSOR, reference=reference, machines=1, seed=8, commission_records=3,
+                                 healthy_records=2, misfire_repeats=1, crack_repeats=0, duration_s=2.0,
+                                 speeds_hz=SPEEDS, parameters=physical, spread={}).to_dict()
+    assert rep["machines"][0]["gas_scale"] == 1.0 and rep["machines"][0]["pressure_scale"] == physical.pressure.scale
+    # the reference bands hold 0.5x of an engine 2.38 times stronger: its healthy 0.5x (under half
+    # the reference's, test above) lies far below them, so the reference never calls this machine normal
+    for speed in SPEEDS:
+        band = reference.require_bands_at(speed)["0.5x"]
+        assert band.min > 0.6 * band.mean  # room for the day-to-day spread, not for 0.42
+    ref = rep["sets"]["reference"]
+    assert ref["healthy"]["cases"] == 4 and ref["healthy"]["verdicts"].get("normal", 0) == 0
+    # its own baseline holds its own 0.5x: a full misfire of either cylinder is found against it
+    own = rep["sets"]["commissioned"]
+    assert own["run"] is True and own["healthy"]["cases"] == 4
+    assert own["misfire"]["full"]["cases"] == 4 and own["misfire"]["full"]["detected"] == 4
