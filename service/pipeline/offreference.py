@@ -54,6 +54,7 @@ from simulator.presets import load_parameter_set
 __all__ = [
     "BASELINE_SETS",
     "CRACK_RATIOS",
+    "DEVELOPMENT_SEED",
     "MISFIRE_FRACTIONS",
     "TARGETS",
     "CalibratedBaselineFn",
@@ -72,6 +73,9 @@ BASELINE_SETS: tuple[str, ...] = ("reference", "commissioned", "calibrated")
 MISFIRE_FRACTIONS: dict[str, float] = {"full": 1.0, "half": 0.5, "quarter": 0.25}
 #: Open-crack stiffness ratios K_open/Kd0 of the rotation-governed breathing crack.
 CRACK_RATIOS: tuple[float, ...] = (0.5, 0.3)
+#: The seed the evaluation and the rules were developed on; reported figures come from another,
+#: drawn after the rules were fixed.
+DEVELOPMENT_SEED = 2024
 #: Crack breathing model of the crack recordings (:class:`simulator.response.Condition`).
 CRACK_MODEL = "rotation"
 #: Targets (issue "learn the user's machine", part 3): silent fault verdicts on healthy machines
@@ -255,7 +259,7 @@ def evaluate_off_reference(
     *,
     reference: Baseline,
     machines: int = 6,
-    seed: int = 2025,
+    seed: int = DEVELOPMENT_SEED,
     commission_records: int = 4,
     healthy_records: int = 2,
     misfire_repeats: int = 1,
@@ -390,7 +394,8 @@ def evaluate_off_reference(
         sets[name] = {**_set_report(judged[name], drawn, beyond), "not_built": not_built.get(name, {}),
                       "warning_codes": dict(warned[name])}
     setup = {
-        "seed": seed, "machines": machines, "duration_s": duration_s, "parameters": base.name,
+        "seed": seed, "development_seed": DEVELOPMENT_SEED, "machines": machines, "duration_s": duration_s,
+        "parameters": base.name,
         "rules": cfg.to_dict(), "rules_name": rules if isinstance(rules, str) else None,
         "cycle_reference": None, "operating_point": operating.to_dict(),
         "speeds_hz": sorted(speeds_hz), "speed_within_hz": SPEED_WITHIN_HZ,
