@@ -203,6 +203,9 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
         return [*lines, f"Not run: {r['reason']}.", ""]
     for machine, why in r.get("not_built", {}).items():
         lines.append(f"- {machine}: no baseline could be built ({why}); its recordings are not judged by this set.")
+    if r.get("warning_codes"):
+        lines += ["Diagnoses with a warning (code: count): "
+                  + ", ".join(f"`{k}` {n}" for k, n in r["warning_codes"].items()) + ".", ""]
     h = r["healthy"]
     verdicts = ", ".join(f"`{v}` {k}" for v, k in h["verdicts"].items())
     lines += [f"Healthy recordings: {h['cases']}; verdicts {verdicts}. Silent fault verdicts (a fault verdict on a "

@@ -226,6 +226,8 @@ def _print_off_reference(report: dict[str, Any]) -> None:
             continue
         for machine, why in r.get("not_built", {}).items():
             typer.echo(f"{machine}: no baseline ({why})")
+        if r.get("warning_codes"):
+            typer.echo("diagnosis warnings: " + ", ".join(f"{k} {n}" for k, n in r["warning_codes"].items()))
         h = r["healthy"]
         others = {v: k for v, k in h["verdicts"].items() if v != "normal" and "misfire" not in v and "crack" not in v}
         typer.echo(f"healthy: {h['cases']} recordings, silent fault verdicts {h['fault']} ({_pct(h['fault_rate'])}, "
