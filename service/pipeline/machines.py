@@ -116,9 +116,21 @@ class Machine:
         """The machine's gas-torque scale relative to the reference's (1: the reference's)."""
         return self.factors.get("pressure.scale", 1.0)
 
+    @property
+    def largest_imperfection(self) -> str:
+        """The imperfection nearest its range's largest bound (as a fraction of it), of the ranges of
+        :data:`~service.pipeline.simulated.HEALTHY_IMPERFECTIONS` (not the hunting frequency)."""
+
+        def fraction(name: str) -> float:
+            lo, hi = HEALTHY_IMPERFECTIONS[name]
+            return abs(float(getattr(self.imperfections, name))) / max(abs(lo), abs(hi))
+
+        return max((n for n in HEALTHY_IMPERFECTIONS if n != "hunting_hz"), key=fraction)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON summary (factors, gas-torque scale, imperfections)."""
         return {"index": self.index, "seed": self.seed, "gas_scale": self.gas_scale,
+                "largest_imperfection": self.largest_imperfection,
                 "pressure_scale": float(self.params.pressure.scale),
                 "factors": dict(self.factors), "imperfections": self.imperfections.to_dict()}
 

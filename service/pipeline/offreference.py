@@ -16,7 +16,8 @@ against
 
 Reported per set: the verdicts on the healthy recordings (a fault verdict is a *silent*
 false alarm; any other verdict than ``normal``, e.g. one saying the baseline does not fit,
-is counted apart by name), false alarms per machine, per speed and per gas-torque band,
+is counted apart by name), false alarms per machine, per speed, per gas-torque band and per the
+machine's largest imperfection (the one nearest its range's bound),
 misfire detection per fraction and cylinder, and the crack per speed and stiffness ratio,
 also counted only where it changes the response by more than the machine's own spread
 (:func:`beyond_own_spread`). Counts carry one-sided 95 % Clopper-Pearson bounds; the
@@ -25,6 +26,7 @@ targets (:data:`TARGETS`) are printed beside the figures.
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
@@ -204,6 +206,11 @@ def _rate(found: int, n: int) -> dict[str, Any]:
     return {"cases": n, "detected": found, "rate": found / n if n else None, "lower_95": lower_bound_95(found, n)}
 
 
+def _natural(name: str) -> tuple[tuple[int, str], ...]:
+    """Sort key of a group name with its numbers in numeric order (``machine 2`` before ``machine 10``)."""
+    return tuple((int(p), "") if p.isdigit() else (-1, p) for p in re.split(r"(\d+)", name) if p)
+
+
 def _gas_band(scale: float) -> str:
     """The gas-torque band of a machine's scale relative to the reference."""
     if scale < 0.8:
@@ -220,12 +227,14 @@ def _set_report(judged: Sequence[tuple[MachineCase, str, bool | None]], machines
     healthy = [(c, v) for c, v, _ in judged if c.role == "healthy"]
     groups: dict[str, dict[str, list[tuple[MachineCase, str]]]] = {"machine": defaultdict(list),
                                                                     "speed": defaultdict(list),
-                                                                    "gas": defaultdict(list)}
+                                                                    "gas": defaultdict(list),
+                                                                    "imperfection": defaultdict(list)}
     for c, v in healthy:
         groups["machine"][f"machine {c.machine}"].append((c, v))
         groups["speed"][f"{c.set_hz:g} Hz"].append((c, v))
         groups["gas"][_gas_band(machines[c.machine].gas_scale)].append((c, v))
-    by_group = {kind: {g: _alarm_rates(v) for g, v in sorted(gs.items())} for kind, gs in groups.items()}
+        groups["imperfection"][f"largest: {machines[c.machine].largest_imperfection}"].append((c, v))
+    by_group = {kind: {g: _alarm_rates(gs[g]) for g in sorted(gs, key=_natural)} for kind, gs in groups.items()}
     worst = max((r["fault_rate"] for gs in by_group.values() for r in gs.values() if r["fault_rate"] is not None),
                 default=None)
     misfire: dict[str, Any] = {}

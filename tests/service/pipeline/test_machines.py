@@ -86,6 +86,16 @@ class TestDrawMachine:
             for name, (lo, hi) in HEALTHY_IMPERFECTIONS.items():
                 assert lo <= getattr(imp, name) <= hi, name
 
+    def test_largest_imperfection_is_nearest_its_bound(self) -> None:
+        machine = draw_machine(REFERENCE, 9, 0)
+        imp = dataclasses.replace(machine.imperfections, encoder_eccentricity_um=1.0, hole_error_deg=0.001,
+                                  pinion_te_um=24.0, gear_te_um=1.0, coupling_modulation=0.001, hunting=0.0001,
+                                  speed_ramp=-0.0029, cylinder_imbalance=0.01)
+        # the speed ramp at 0.967 of its bound is nearer it than the pinion TE at 0.96 (24 of 25 um)
+        assert dataclasses.replace(machine, imperfections=imp).largest_imperfection == "speed_ramp"
+        imp = dataclasses.replace(imp, speed_ramp=0.0)
+        assert dataclasses.replace(machine, imperfections=imp).largest_imperfection == "pinion_te_um"
+
     def test_no_spread_is_the_reference(self) -> None:
         machine = draw_machine(REFERENCE, 9, 0, spread={})
         assert machine.gas_scale == 1.0

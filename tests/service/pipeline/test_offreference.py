@@ -69,7 +69,7 @@ def test_counts_add_up(small: tuple[dict, _Plug]) -> None:
         assert sum(h["verdicts"].values()) == h["cases"]
         assert h["fault"] == sum(n for v, n in h["verdicts"].items() if is_fault(v))
         assert h["fault"] <= h["misfire"] + h["crack"]
-        for kind in ("machine", "speed", "gas"):
+        for kind in ("machine", "speed", "gas", "imperfection"):
             groups = s["false_alarm_by"][kind]
             assert sum(g["cases"] for g in groups.values()) == h["cases"], kind
             assert sum(g["fault"] for g in groups.values()) == h["fault"], kind
