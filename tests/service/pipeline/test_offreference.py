@@ -18,7 +18,8 @@ import pytest
 from diagnostics.baseline import Baseline, baseline_from_features
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES
 from diagnostics.features import Features
-from service.pipeline.offreference import evaluate_off_reference, is_fault
+from diagnostics.rules import VERDICTS
+from service.pipeline.offreference import beyond_own_spread, evaluate_off_reference, is_fault
 from service.pipeline.reference import load_shipped
 from service.pipeline.simulated import VariantSpec, simulate_features
 from simulator.presets import load_parameter_set
@@ -151,3 +152,18 @@ def test_a_machine_with_the_physical_gas_torque_is_judged_by_both(reference: Bas
     own = rep["sets"]["commissioned"]
     assert own["run"] is True and own["healthy"]["cases"] == 4
     assert own["misfire"]["full"]["cases"] == 4 and own["misfire"]["full"]["detected"] == 4
+
+
+class TestBeyondOwnSpread:
+    def test_departure_against_the_range(self) -> None:
+        healthy = [1.0, 1.2, 1.1, 1.4]  # median 1.15, range 0.4
+        assert beyond_own_spread(1.56, healthy) and beyond_own_spread(0.74, healthy)
+        assert not beyond_own_spread(1.54, healthy) and not beyond_own_spread(0.76, healthy)
+
+    def test_identical_healthy_records_make_any_change_beyond(self) -> None:
+        assert beyond_own_spread(1.0 + 1e-9, [1.0, 1.0, 1.0]) and not beyond_own_spread(1.0, [1.0, 1.0])
+
+
+def test_fault_verdicts_are_those_naming_a_fault() -> None:
+    assert [v for v in VERDICTS if is_fault(v)] == ["misfire", "crack", "misfire+crack"]
+    assert not is_fault("baseline-mismatch") and not is_fault("no-baseline") and not is_fault("normal")
