@@ -245,6 +245,25 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
     return lines
 
 
+def _off_reference_summary(reports: list[dict]) -> list[str]:
+    """One row per sensor and baseline set: each target beside its figure."""
+    lines = ["| sensor, baseline | silent fault verdicts on healthy machines | worst group | full misfire | "
+             "half misfire | quarter misfire | crack beyond own spread |", "|:--|--:|--:|--:|--:|--:|--:|"]
+    for rep in reports:
+        t = rep["targets"]
+        for name, r in rep["sets"].items():
+            if not r["run"]:
+                lines.append(f"| {rep['sensor']}, {name} | not run | | | | | |")
+                continue
+            h, m = r["healthy"], r["misfire"]
+            cells = [f"{h['fault']}/{h['cases']} ({_pct(h['fault_rate'])}; ≤ {_pct(t['silent_fault_max'])})",
+                     f"{_pct(r['worst_group_fault_rate'])} (≤ {_pct(t['false_alarm_per_group_max'])})"]
+            cells += [f"{_count(m[f])} (≥ {_pct(t[f'misfire_{f}_min'])})" for f in ("full", "half", "quarter")]
+            cells.append(f"{_count(r['crack_beyond_spread_pooled'])} (≥ {_pct(t['crack_beyond_spread_min'])})")
+            lines.append(f"| {rep['sensor']}, {name} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def render_off_reference(reports: list[dict]) -> str:
     """The section on machines that are not the reference, from ``evaluate --machines N`` reports."""
     lines = ["## Machines that are not the reference (`iasmon evaluate --machines N`)", "",
@@ -258,7 +277,11 @@ def render_off_reference(reports: list[dict]) -> str:
              "the reference baseline and (b) a baseline built from the machine's own commissioning set "
              "(`service.pipeline.offreference.commissioned_baseline`); (c), a model calibrated to the machine, "
              "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
-             "reference. Bounds are one-sided 95 % Clopper-Pearson.", ""]
+             "reference. Bounds are one-sided 95 % Clopper-Pearson.", "",
+             "Targets (in brackets) beside the figures: count, rate, and for detections the one-sided 95 % lower "
+             "bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
+             "machine itself; every set is held to all of them here.", ""]
+    lines += _off_reference_summary(reports)
     for rep in reports:
         s, t = rep["setup"], rep["targets"]
         ref = s["reference_baseline"]
@@ -274,8 +297,10 @@ def render_off_reference(reports: list[dict]) -> str:
                   f"`{s.get('rules_name') or 'given'}`. Reference baseline: {ref['source']} "
                   f"(parameter set {ref.get('parameter_set')}, seed {ref['seed']}, grid "
                   f"{', '.join(f'{g:g}' for g in ref['grid_hz'])} Hz).", "",
-                  "| machine | gas-torque scale | pressure scale |", "|--:|--:|--:|"]
-        lines += [f"| {m['index']} | {m['gas_scale']:.3f} | {m['pressure_scale']:.3f} |" for m in rep["machines"]]
+                  "| machine | gas-torque scale (of the reference's) | pressure scale | largest imperfection |",
+                  "|--:|--:|--:|:--|"]
+        lines += [f"| {m['index']} | {m['gas_scale']:.3f} | {m['pressure_scale']:.3f} | "
+                  f"{m.get('largest_imperfection', '–')} |" for m in rep["machines"]]
         lines.append("")
         for name, r in rep["sets"].items():
             lines += _off_reference_set(name, r, t)
