@@ -17,7 +17,11 @@ Reports of ``iasmon evaluate --machines N --json`` (machines that are not the re
 the reference baseline and by a baseline commissioned from each machine's own recordings) become
 the section "Machines that are not the reference", kept between the markers
 :data:`OFF_REFERENCE_BEGIN` and :data:`OFF_REFERENCE_END`. Either kind of report may be given
-alone: the part of the doc that no given file renders is kept as it stands.
+alone: the part of the doc that no given file renders is kept as it stands. The figures in the
+docs: ``iasmon evaluate --machines 48 --sensor driven-encoder --seed S --json > off-reference.json``
+(S the held-out seed, drawn once the rules are fixed; 2024 is the development seed), then
+``python scripts/make_evaluation_doc.py off-reference.json``; about 5 minutes on 2 free cores
+(``benchmarks/bench_evaluate_machines.py``).
 """
 
 from __future__ import annotations
