@@ -301,6 +301,9 @@ def render_off_reference(reports: list[dict]) -> str:
                   f"`{s.get('rules_name') or 'given'}`. Reference baseline: {ref['source']} "
                   f"(parameter set {ref.get('parameter_set')}, seed {ref['seed']}, grid "
                   f"{', '.join(f'{g:g}' for g in ref['grid_hz'])} Hz).", "",
+                  "Drawn, each uniformly within ± its half-width of the reference's value: " + "; ".join(
+                      f"±{100 * h:g} %: " + ", ".join(f"`{k}`" for k, v in s["machine_spread"].items() if v == h)
+                      for h in sorted(set(s["machine_spread"].values()), reverse=True)) + ".", "",
                   "| machine | gas-torque scale (of the reference's) | pressure scale | largest imperfection |",
                   "|--:|--:|--:|:--|"]
         lines += [f"| {m['index']} | {m['gas_scale']:.3f} | {m['pressure_scale']:.3f} | "
