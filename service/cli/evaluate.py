@@ -166,7 +166,7 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
 
     from diagnostics.baseline import Baseline
     from diagnostics.rules import DEFAULT_RULE_PRESET, rule_preset
-    from service.pipeline.offreference import evaluate_off_reference
+    from service.pipeline.offreference import CALIBRATED_BASELINE, evaluate_off_reference
     from service.pipeline.reference import load_shipped
     from service.pipeline.simulated import OperatingPoint
 
@@ -198,7 +198,7 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
                                              commission_records=commission_records, healthy_records=healthy_records,
                                              misfire_repeats=misfire_repeats, crack_repeats=crack_repeats,
                                              duration_s=duration_s, parameters=parameters, rules=rule_set,
-                                             operating=point, progress=advance)
+                                             calibrated=CALIBRATED_BASELINE, operating=point, progress=advance)
             reports.append(rep.to_dict())
     if as_json:
         echo_json({"sensors": reports})

@@ -55,6 +55,7 @@ from simulator.presets import load_parameter_set
 
 __all__ = [
     "BASELINE_SETS",
+    "CALIBRATED_BASELINE",
     "CRACK_RATIOS",
     "DEVELOPMENT_SEED",
     "MISFIRE_FRACTIONS",
@@ -93,8 +94,15 @@ TARGETS: dict[str, float] = {
     "crack_beyond_spread_min": 0.90,
 }
 
-#: A baseline from a machine's commissioning recordings: ``(features, sensor, asset) -> Baseline``.
+#: A baseline from a machine's commissioning recordings: ``(features, sensor, asset) -> Baseline``,
+#: the features read through the sensor chain, without a cycle reference.
 CalibratedBaselineFn = Callable[[Sequence[Features], str, str], Baseline]
+#: The baseline of a model calibrated to the machine that ``iasmon evaluate --machines`` judges set
+#: ``calibrated`` with: none in this build (the set is reported as not run). A model calibration
+#: that fits the simulator to a machine's healthy features plugs in here, e.g. fit the model to
+#: the commissioning features, simulate its fault signatures and lay them onto
+#: :func:`commissioned_baseline`'s bands.
+CALIBRATED_BASELINE: CalibratedBaselineFn | None = None
 
 
 def is_fault(verdict: str) -> bool:
