@@ -31,6 +31,10 @@ TDC phasor removed); a rule set with a phasor rule is diagnosed again with it
 reference at cylinder 1's gas-exchange TDC (what a once-per-revolution mark gives). False
 alarms carry their one-sided 95 % upper confidence bound (:func:`upper_bound_95`), per group
 and per imperfection pooled over its magnitudes.
+
+Machines that are not the reference (other gas torque, damping, inertias, stiffnesses), each
+judged by the reference baseline and by one commissioned from its own recordings:
+:mod:`service.pipeline.offreference`.
 """
 
 from __future__ import annotations
