@@ -260,10 +260,10 @@ def _off_reference_summary(reports: list[dict]) -> list[str]:
                 lines.append(f"| {rep['sensor']}, {name} | not run | | | | | |")
                 continue
             h, m = r["healthy"], r["misfire"]
-            cells = [f"{h['fault']}/{h['cases']} ({_pct(h['fault_rate'])}; ≤ {_pct(t['silent_fault_max'])})",
-                     f"{_pct(r['worst_group_fault_rate'])} (≤ {_pct(t['false_alarm_per_group_max'])})"]
-            cells += [f"{_count(m[f])} (≥ {_pct(t[f'misfire_{f}_min'])})" for f in ("full", "half", "quarter")]
-            cells.append(f"{_count(r['crack_beyond_spread_pooled'])} (≥ {_pct(t['crack_beyond_spread_min'])})")
+            cells = [f"{h['fault']}/{h['cases']} ({_pct(h['fault_rate'])}); target ≤ {_pct(t['silent_fault_max'])}",
+                     f"{_pct(r['worst_group_fault_rate'])}; target ≤ {_pct(t['false_alarm_per_group_max'])}"]
+            cells += [f"{_count(m[f])}; target ≥ {_pct(t[f'misfire_{f}_min'])}" for f in ("full", "half", "quarter")]
+            cells.append(f"{_count(r['crack_beyond_spread_pooled'])}; target ≥ {_pct(t['crack_beyond_spread_min'])}")
             lines.append(f"| {rep['sensor']}, {name} | " + " | ".join(cells) + " |")
     return [*lines, ""]
 
@@ -282,8 +282,7 @@ def render_off_reference(reports: list[dict]) -> str:
              "(`service.pipeline.offreference.commissioned_baseline`); (c), a model calibrated to the machine, "
              "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
              "reference. Bounds are one-sided 95 % Clopper-Pearson.", "",
-             "Targets (in brackets) beside the figures: count, rate, and for detections the one-sided 95 % lower "
-             "bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
+             "Targets beside the figures: count, rate, and for detections the one-sided 95 % lower bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
              "machine itself; every set is held to all of them here.", ""]
     lines += _off_reference_summary(reports)
     for rep in reports:
