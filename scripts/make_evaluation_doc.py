@@ -218,6 +218,10 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
               f"{_pct(t['silent_fault_max'])}. Worst group: {_pct(r['worst_group_fault_rate'])}, target ≤ "
               f"{_pct(t['false_alarm_per_group_max'])} per group.", "",
               "| group | cases | fault verdicts (misfire / crack) | 95 % bound | other verdicts |", "|:--|--:|--:|--:|:--|"]
+    if h["verdicts"].get("no-baseline"):
+        lines[-2:-2] = [f"`no-baseline` ({h['verdicts']['no-baseline']} healthy recordings): the recording's speed lies "
+                        "outside the speeds the baseline covers — for a baseline from recordings, beyond the speeds "
+                        "its own records ran at, at the ends of its grid.", ""]
     for groups in r["false_alarm_by"].values():
         for g, v in groups.items():
             other = ", ".join(f"`{k}` {n}" for k, n in v["verdicts"].items() if k != "normal" and not
