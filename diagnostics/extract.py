@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from diagnostics._plain import to_plain
 from diagnostics.calibration import HoleCalibration, align_calibration, place_repaired_edges
 from diagnostics.components import GEAR_RATIO, component_frequencies
 from diagnostics.errors import CalibrationError, InvalidArgumentError
@@ -122,11 +122,7 @@ class ExtractionQuality:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (lists for tuples)."""
-        out = dataclasses.asdict(self)
-        out["components_above_limit"] = list(self.components_above_limit)
-        out["flags"] = list(self.flags)
-        out["notes"] = list(self.notes)
-        return out
+        return to_plain(self)
 
 
 @dataclass(frozen=True)
@@ -192,7 +188,8 @@ class Extraction:
     @property
     def ias_fluctuation_deg_s(self) -> np.ndarray:
         """IAS minus its mean, deg/s."""
-        return self.ias_deg_s - float(np.mean(self.ias_deg_s))
+        fluctuation: np.ndarray = self.ias_deg_s - float(np.mean(self.ias_deg_s))
+        return fluctuation
 
     def to_dict(self) -> dict[str, Any]:
         """The ``--json`` form: shaft and crank speed, quality, components, speed statistics."""

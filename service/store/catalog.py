@@ -20,8 +20,10 @@ from sqlalchemy.orm import Session
 from service.errors import InvalidInput
 from service.schemas import RecordingDeleted, RecordingList, RecordingSummary
 from service.store.assets import find_asset
+from service.store.diagnoses import upload_verdicts
 from service.store.history import MAX_LIMIT, count_matching, decode_cursor, encode_cursor
-from service.store.models import ApiKey, Asset, AuditEntry, Diagnosis, Recording, Sensor
+from service.store.keys import Caller
+from service.store.models import Asset, AuditEntry, Diagnosis, Recording, Sensor
 from service.store.recordings import get_recording
 
 __all__ = ["RecordingFilter", "delete_recording", "list_recordings", "matching_recording_ids"]
@@ -98,15 +100,7 @@ def list_recordings(
         stmt = stmt.where(or_(Recording.recorded_at < t, and_(Recording.recorded_at == t, Recording.id < i)))
     rows = session.execute(stmt.order_by(Recording.recorded_at.desc(), Recording.id.desc()).limit(limit + 1)).all()
     page_rows = rows[:limit]
-    latest: dict[int, tuple[int, str]] = {}
-    if page_rows:
-        ids = [r.Recording.id for r in page_rows]
-        for diag_id, rec_id, verdict in session.execute(
-            select(Diagnosis.id, Diagnosis.recording_id, Diagnosis.verdict)
-            .where(Diagnosis.recording_id.in_(ids), Diagnosis.job_id.is_(None))  # the upload's judgement
-            .order_by(Diagnosis.id)
-        ):
-            latest[rec_id] = (diag_id, verdict)  # ascending ids: the last one wins
+    latest = upload_verdicts(session, recording_ids=[r.Recording.id for r in page_rows]) if page_rows else {}
     page = []
     for r in page_rows:
         rec: Recording = r.Recording
@@ -124,7 +118,7 @@ def list_recordings(
     return RecordingList(data=page, count=total, next_cursor=next_cursor)
 
 
-def delete_recording(*, session: Session, recording_id: int, key: ApiKey) -> tuple[RecordingDeleted, bool]:
+def delete_recording(*, session: Session, recording_id: int, key: Caller) -> tuple[RecordingDeleted, bool]:
     """Delete a recording and its diagnoses and write the audit entry (one transaction).
 
     ``session`` must be inside ``begin()``; the trace file is the caller's to remove
