@@ -164,8 +164,7 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
     """``evaluate --machines N``: the off-reference evaluation of each sensor."""
     from tqdm import tqdm
 
-    from diagnostics.baseline import Baseline
-    from diagnostics.rules import DEFAULT_RULE_PRESET, rule_preset
+    from diagnostics import DEFAULT_RULE_PRESET, Baseline, rule_preset
     from service.pipeline.offreference import CALIBRATED_BASELINE, evaluate_off_reference
     from service.pipeline.reference import load_shipped
     from service.pipeline.simulated import OperatingPoint

@@ -32,9 +32,7 @@ from service.pipeline.simulated import (
     healthy_imperfections,
     healthy_variant,
 )
-from simulator.imperfections import Imperfections
-from simulator.parameters import DrivetrainParameters
-from simulator.response import Condition
+from simulator import Condition, DrivetrainParameters, Imperfections
 
 __all__ = [
     "COMMISSION_SPEEDS_HZ",

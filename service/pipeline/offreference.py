@@ -35,10 +35,19 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics.baseline import Baseline, Provenance, baseline_from_features
-from diagnostics.errors import DiagnosticsError, DiagnosticsWarning
-from diagnostics.features import Features
-from diagnostics.rules import DEFAULT_RULE_PRESET, VERDICTS, RuleConfig, diagnose, rule_preset
+from diagnostics import (
+    DEFAULT_RULE_PRESET,
+    VERDICTS,
+    Baseline,
+    DiagnosticsError,
+    DiagnosticsWarning,
+    Features,
+    Provenance,
+    RuleConfig,
+    baseline_from_features,
+    diagnose,
+    rule_preset,
+)
 from service.pipeline.evaluation import lower_bound_95, upper_bound_95, without_cycle_reference
 from service.pipeline.machines import (
     COMMISSION_SPEEDS_HZ,
@@ -50,8 +59,7 @@ from service.pipeline.machines import (
     machine_record,
 )
 from service.pipeline.simulated import OperatingPoint, VariantSpec, simulate_features
-from simulator.parameters import DrivetrainParameters
-from simulator.presets import load_parameter_set
+from simulator import DrivetrainParameters, load_parameter_set
 
 __all__ = [
     "BASELINE_SETS",
