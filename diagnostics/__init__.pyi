@@ -61,6 +61,7 @@ from .rules import rule_preset as rule_preset
 from .sensors import SENSOR_PRESETS as SENSOR_PRESETS
 from .sensors import SensorConfig as SensorConfig
 from .sensors import sensor_config as sensor_config
+from .severity import CrackBreathing as CrackBreathing
 from .severity import DepthMap as DepthMap
 from .severity import SeverityCurve as SeverityCurve
 from .severity import SeverityModel as SeverityModel

@@ -15,6 +15,7 @@ from .encoder import EncoderSpec as EncoderSpec
 from .encoder import encoder_spec as encoder_spec
 from .encoder import synthesize_trace as synthesize_trace
 from .encoder import write_trace as write_trace
+from .errors import BeyondModelledRangeWarning as BeyondModelledRangeWarning
 from .errors import ConditionError as ConditionError
 from .errors import ParameterError as ParameterError
 from .errors import SimulatorError as SimulatorError
@@ -22,6 +23,7 @@ from .errors import SimulatorWarning as SimulatorWarning
 from .errors import UnsteadyResponseWarning as UnsteadyResponseWarning
 from .identify import PAPER_TABLE5 as PAPER_TABLE5
 from .identify import identify as identify
+from .imperfections import MODELLED_RANGES as MODELLED_RANGES
 from .imperfections import Imperfections as Imperfections
 from .imperfections import encoder_geometric_errors as encoder_geometric_errors
 from .load import load_torque as load_torque
