@@ -28,7 +28,10 @@ Severity
     :class:`SeverityModel`
 Rules
     :class:`Margin`, :class:`RuleConfig`, :class:`Finding`, :class:`Diagnosis`,
-    :func:`diagnose`, :data:`VERDICTS`
+    :func:`diagnose`
+Verdicts
+    :data:`Verdict`, :data:`VERDICTS`, :data:`FAULT_VERDICTS`, :data:`UNJUDGED_VERDICTS`,
+    :func:`is_fault`, :func:`faults_of`
 Errors and warnings
     :class:`DiagnosticsError` and its subclasses (each with a ``code``),
     :class:`DiagnosticsWarning` and :class:`ShortRecordWarning`, in
@@ -75,20 +78,23 @@ if TYPE_CHECKING:
     from diagnostics.pulses import PulseTrain, detect_pulses
     from diagnostics.readers import TRACE_FORMATS, Trace, read_trace
     from diagnostics.ripple import RippleMeasures, ripple_index, ripple_measures
-    from diagnostics.rules import VERDICTS, Diagnosis, Finding, Margin, RuleConfig, diagnose
+    from diagnostics.rules import Diagnosis, Finding, Margin, RuleConfig, diagnose
     from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
     from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
     from diagnostics.spectrum import amplitude_spectrum, tone_amplitudes
+    from diagnostics.verdicts import FAULT_VERDICTS, UNJUDGED_VERDICTS, VERDICTS, Verdict, faults_of, is_fault
 
 __all__ = [
     "COMPONENT_LABELS",
     "CRANK_ORDERS",
     "DEFAULT_GRID_HZ",
     "DRIVEN_HARMONICS",
+    "FAULT_VERDICTS",
     "GEAR_RATIO",
     "RIPPLE_FEATURE",
     "SENSOR_PRESETS",
     "TRACE_FORMATS",
+    "UNJUDGED_VERDICTS",
     "VERDICTS",
     "AngleDomainIas",
     "Band",
@@ -116,6 +122,7 @@ __all__ = [
     "ShortRecordWarning",
     "SpeedStatistics",
     "Trace",
+    "Verdict",
     "amplitude_spectrum",
     "baseline_from_features",
     "build_baseline",
@@ -124,8 +131,10 @@ __all__ = [
     "diagnose",
     "estimate_hole_calibration",
     "extract",
+    "faults_of",
     "features_from_extraction",
     "features_from_ias",
+    "is_fault",
     "order_map",
     "order_track",
     "read_components",
@@ -180,8 +189,13 @@ _LAZY: dict[str, str] = {
     "Finding": "diagnostics.rules",
     "Margin": "diagnostics.rules",
     "RuleConfig": "diagnostics.rules",
-    "VERDICTS": "diagnostics.rules",
     "diagnose": "diagnostics.rules",
+    "FAULT_VERDICTS": "diagnostics.verdicts",
+    "UNJUDGED_VERDICTS": "diagnostics.verdicts",
+    "VERDICTS": "diagnostics.verdicts",
+    "Verdict": "diagnostics.verdicts",
+    "is_fault": "diagnostics.verdicts",
+    "faults_of": "diagnostics.verdicts",
     "SENSOR_PRESETS": "diagnostics.sensors",
     "SensorConfig": "diagnostics.sensors",
     "sensor_config": "diagnostics.sensors",

@@ -30,7 +30,7 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -45,6 +45,7 @@ from diagnostics.cylinders import (
 from diagnostics.errors import RuleConfigError, ShortRecordWarning
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.severity import SeverityModel
+from diagnostics.verdicts import VERDICTS, Verdict
 
 __all__ = [
     "CONDITIONS",
@@ -61,9 +62,6 @@ __all__ = [
     "rule_preset",
 ]
 
-Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
-#: Every verdict :func:`diagnose` can return.
-VERDICTS: tuple[str, ...] = ("normal", "misfire", "crack", "misfire+crack", "no-baseline")
 #: Conditions a diagnosis can report beside its verdict (not faults): see :attr:`Diagnosis.conditions`.
 CONDITIONS: tuple[str, ...] = ("cylinder-imbalance", "crack-not-assessable")
 
@@ -380,8 +378,8 @@ class Diagnosis:
 
     Attributes
     ----------
-    verdict : str
-        One of :data:`VERDICTS`.
+    verdict : Verdict
+        One of :data:`~diagnostics.verdicts.VERDICTS`.
     crank_hz : float
         Measured crank speed, Hz.
     findings : tuple of Finding
@@ -414,7 +412,7 @@ class Diagnosis:
         With a misfire and no ``cylinder``: why the cylinder is not identifiable.
     """
 
-    verdict: str
+    verdict: Verdict
     crank_hz: float
     findings: tuple[Finding, ...] = ()
     components: dict[str, float] = field(default_factory=dict)
@@ -598,7 +596,7 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     for message in short_notes:
         warnings.warn(message, ShortRecordWarning, stacklevel=2)
 
-    def result(verdict: str, findings: Sequence[Finding] = (), reason: str | None = None,
+    def result(verdict: Verdict, findings: Sequence[Finding] = (), reason: str | None = None,
                conditions: Sequence[str] = (), notes: Sequence[str] = (),
                crack_assessable: bool | None = None, cylinder: int | None = None,
                cylinder_reason: str | None = None) -> Diagnosis:
@@ -662,8 +660,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         notes.append("cylinder imbalance: " + ", ".join(
             f"{i.feature} {i.value:.3g} above its band's {i.band.max:.3g} (threshold {i.threshold:.3g})"
             for i in hit) + " without a misfire: the cylinders' combustion differs more than the baseline's")
-    verdict = ("misfire+crack" if misfired and crack else "misfire" if misfired
-               else "crack" if crack else "normal")
+    verdict: Verdict = ("misfire+crack" if misfired and crack else "misfire" if misfired
+                        else "crack" if crack else "normal")
     cylinder, cylinder_reason = None, None
     if misfired:
         cylinder, cylinder_reason = _misfiring_cylinder(features, phasor, order)

@@ -13,6 +13,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator
 
+from diagnostics import Verdict
+
 __all__ = [
     "AlarmAcknowledge",
     "AlarmList",
@@ -110,7 +112,6 @@ Text = Annotated[str, AfterValidator(_no_nul)]
 UtcDatetime = Annotated[AwareDatetime, AfterValidator(_to_utc)]
 JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
-Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
 DiagnosisOrigin = Literal["upload", "reanalysis"]
 RoleName = Literal["reader", "writer", "admin"]

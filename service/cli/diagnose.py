@@ -7,7 +7,8 @@ feature vector (with the ripple index) and diagnoses it against a baseline.
 "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``.
 
 Exit status: 0 with a verdict; with ``--fail-on fault``, :data:`FAULT_EXIT` (1) when the
-verdict is a fault (``misfire``, ``crack``, ``misfire+crack``); 2 for bad input.
+verdict is a fault (``misfire``, ``crack``, ``misfire+crack``; not ``baseline-mismatch``, which
+makes no judgement); 2 for bad input.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from diagnostics.baseline import Baseline
 from diagnostics.errors import DiagnosticsWarning
 from diagnostics.features import Features
 from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
+from diagnostics.verdicts import FAULT_VERDICTS
 from service.cli._common import echo_json, fail, user_errors
 from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
@@ -32,8 +34,6 @@ __all__ = ["FAULT_EXIT", "FAULT_VERDICTS", "FailOn", "register", "trace_features
 
 #: Exit status of ``--fail-on fault`` on a fault verdict (2 stays "bad input").
 FAULT_EXIT = 1
-#: Verdicts that are faults.
-FAULT_VERDICTS = frozenset({"misfire", "crack", "misfire+crack"})
 
 
 class FailOn(StrEnum):

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from diagnostics import VERDICTS
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, progress_disable, user_errors
 
 
@@ -30,7 +31,7 @@ def _print(report: dict[str, Any]) -> None:
     for name, r in report["rules"].items():
         typer.echo(f"\n-- rule set {name}: crack features {', '.join(r['config']['crack_features'])}"
                    f"{' + ripple index' if r['config']['crack_requires_ripple'] else ''}")
-        verdicts = ["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
+        verdicts = VERDICTS
         typer.echo("confusion (rows: truth, columns: verdict)")
         typer.echo(f"{'':>14}" + "".join(f"{v:>15}" for v in verdicts))
         for truth, row in r["confusion"].items():

@@ -5,7 +5,8 @@ persists: further fault verdicts of the same sensor update the open alarm
 (``fault_count``, ``last_fault_recording_id``) instead of opening another. A
 ``normal`` verdict adds one to the ``normal_streak`` of every open alarm of the
 sensor, a fault verdict sets it back to 0 (the run of normal verdicts is broken);
-``no-baseline`` changes nothing (no judgement was made). An alarm whose streak
+``no-baseline`` and ``baseline-mismatch`` change nothing (no judgement was made: the
+baseline does not cover the speed or does not describe the machine). An alarm whose streak
 reaches ``clear_after`` (setting ``IASMON_ALARM_CLEAR_AFTER``) is cleared.
 Verdicts are taken in the order they are stored (upload order); the judgements of a
 re-analysis (:mod:`service.jobs.reanalyse`) are not applied.
@@ -18,6 +19,8 @@ from dataclasses import dataclass
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from diagnostics import UNJUDGED_VERDICTS
+from diagnostics import faults_of as verdict_faults
 from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas import AlarmPublic
 from service.store.models import ALARM_STATES, Alarm, Asset, Sensor, utcnow
@@ -37,14 +40,14 @@ class AlarmEvent:
 
 
 def faults_of(verdict: str) -> set[str]:
-    """The faults a verdict reports (``misfire+crack`` reports both).
+    """The faults a verdict reports (``misfire+crack`` reports both; a non-fault verdict none).
 
     Examples
     --------
-    >>> sorted(faults_of("misfire+crack")), faults_of("normal")
-    (['crack', 'misfire'], set())
+    >>> sorted(faults_of("misfire+crack")), faults_of("normal"), faults_of("baseline-mismatch")
+    (['crack', 'misfire'], set(), set())
     """
-    return {f for f in ("misfire", "crack") if f in verdict.split("+")}
+    return set(verdict_faults(verdict))
 
 
 def update_alarms(
@@ -70,7 +73,7 @@ def update_alarms(
     list of AlarmEvent
         The alarms opened and cleared by this verdict.
     """
-    if verdict == "no-baseline":
+    if verdict in UNJUDGED_VERDICTS:
         return []
     faults = faults_of(verdict)
     now = utcnow()

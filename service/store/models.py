@@ -27,6 +27,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+from diagnostics import VERDICTS
+
 __all__ = [
     "ALARM_STATES",
     "JOB_STATUSES",
@@ -57,7 +59,6 @@ NAMING_CONVENTION = {
     "pk": "pk_%(table_name)s",
 }
 
-VERDICTS = ("normal", "misfire", "crack", "misfire+crack", "no-baseline")
 JOB_STATUSES = ("queued", "running", "succeeded", "failed")
 ROLES = ("reader", "writer", "admin")
 ALARM_STATES = ("active", "acknowledged", "cleared")
@@ -200,10 +201,7 @@ class Diagnosis(Base):
 
     __tablename__ = "diagnoses"
     __table_args__ = (
-        CheckConstraint(
-            "verdict IN ('normal', 'misfire', 'crack', 'misfire+crack', 'no-baseline')",
-            name="verdict",
-        ),
+        CheckConstraint(f"verdict IN ({', '.join(repr(v) for v in VERDICTS)})", name="verdict"),
         Index("ix_diagnoses_recorded_at_id", "recorded_at", "id"),
         Index("ix_diagnoses_asset_sensor_recorded", "asset_id", "sensor_id", "recorded_at", "id"),
         Index("ix_diagnoses_verdict_recorded", "verdict", "recorded_at", "id"),

@@ -17,6 +17,7 @@ from typing import Any
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 from markupsafe import Markup
 
+from diagnostics import VERDICTS
 from service.store.trends import feature_unit
 
 __all__ = ["STATIC_DIR", "TEMPLATE_DIR", "env", "json_script", "report_context", "standalone_report"]
@@ -58,6 +59,8 @@ def env() -> Environment:
                     trim_blocks=True, lstrip_blocks=True)
     e.filters["fmt"] = _fmt
     e.filters["json_script"] = json_script
+    # the page script's verdict list, served from the one definition (diagnostics.verdicts)
+    e.globals["verdicts"] = list(VERDICTS)
     return e
 
 

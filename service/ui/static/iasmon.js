@@ -2,9 +2,11 @@
  * and sends the browser upload with a progress bar. No network beyond the service itself. */
 (function () {
   "use strict";
-  var VERDICTS = ["normal", "misfire", "crack", "misfire+crack", "no-baseline"];
+  // the verdict list comes from the page (rendered from diagnostics.verdicts), never copied here
+  var verdictNode = document.getElementById("iasmon-verdicts");
+  var VERDICTS = verdictNode ? JSON.parse(verdictNode.textContent) : [];
   var COLOURS = {normal: "#2e7d32", misfire: "#c62828", crack: "#6a1b9a", "misfire+crack": "#e65100",
-                 "no-baseline": "#757575"};
+                 "baseline-mismatch": "#a1887f", "no-baseline": "#757575"};
   window.iasmonPlots = [];
 
   function data(el) {
@@ -94,13 +96,13 @@
     var cols = [tr.t];
     VERDICTS.forEach(function (v, i) {
       cols.push(tr.verdict.map(function (x) { return x === v ? i : null; }));
-      series.push(pointsOnly(v, COLOURS[v], 8));
+      series.push(pointsOnly(v, COLOURS[v] || "#455a64", 8));
     });
     return new uPlot({
       width: width(el), height: 200, title: "Verdicts (UTC)", tzDate: utc,
       scales: {y: {range: [-0.5, VERDICTS.length - 0.5]}},
       axes: [{}, {values: function (u, ticks) { return ticks.map(function (t) { return VERDICTS[t] || ""; }); },
-                  splits: function () { return [0, 1, 2, 3, 4]; }, size: 100}],
+                  splits: function () { return VERDICTS.map(function (v, i) { return i; }); }, size: 120}],
       series: series
     }, cols, el);
   }

@@ -12,11 +12,11 @@ from typing import Any
 import pytest
 from sqlalchemy import select
 
+from diagnostics import VERDICTS
 from service.store.baselines import store_baseline
 from service.store.models import Asset, Diagnosis, Recording, Sensor
 from tests.service.conftest import DRIVEN_ENCODER, FLYWHEEL_PICKUP, Service
 
-VERDICTS = ["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 T0 = dt.datetime(2026, 6, 1, tzinfo=dt.UTC)
 
 
@@ -65,7 +65,7 @@ def history(service: Service) -> dict[str, Any]:
                 asset_id=sen.asset_id,
                 sensor_id=sen.id,
                 baseline_id=base.id if sen.id == base.sensor_id else None,
-                verdict=VERDICTS[i % 5],
+                verdict=VERDICTS[i % len(VERDICTS)],
                 crank_hz=20.0 + i,
                 findings=[{"feature": "0.5x", "value": 1.0 + i, "band": [2.0, 3.0]}],
                 detail={"i": i},

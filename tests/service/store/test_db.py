@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import uuid
 
 import pytest
 from alembic.autogenerate import compare_metadata
@@ -129,4 +130,47 @@ class TestReanalysisMigration:
         with engine.connect() as conn:
             assert conn.execute(text("SELECT verdict FROM diagnoses")).scalars().all() == ["no-baseline"] * 2
             assert "job_id" not in {c["name"] for c in inspect(conn).get_columns("diagnoses")}
+        engine.dispose()
+
+
+class TestBaselineMismatchMigration:
+    """The verdict check admits ``baseline-mismatch`` after 0009 and refuses it (and any unknown
+    word) before; rows stored before are kept; a downgrade turns the new verdict into
+    ``no-baseline`` (no judgement) so the older check holds."""
+
+    def _insert(self, conn, verdict: str) -> None:  # type: ignore[no-untyped-def]
+        t = "2026-12-01 08:00:00"
+        sensor_id, asset_id = conn.execute(text("SELECT id, asset_id FROM sensors ORDER BY id")).first()
+        conn.execute(text(
+            "INSERT INTO recordings (asset_id, sensor_id, sha256, read_key, size_bytes, filename, format, "
+            "sample_rate_hz, recorded_at, uploaded_at, note, extraction) VALUES (:a, :s, :h, '', 1, '', 'npy', "
+            "1e5, :t, :t, '', '{}')"), {"a": asset_id, "s": sensor_id, "h": uuid.uuid4().hex * 2, "t": t})
+        rec_id = conn.execute(text("SELECT max(id) FROM recordings")).scalar()
+        conn.execute(text(
+            "INSERT INTO diagnoses (recording_id, asset_id, sensor_id, verdict, findings, detail, recorded_at, "
+            "created_at) VALUES (:r, :a, :s, :v, '[]', '{}', :t, :t)"),
+            {"r": rec_id, "a": asset_id, "s": sensor_id, "v": verdict, "t": t})
+
+    def test_check_admits_the_new_verdict_and_downgrade_maps_it(self, fresh_db: FreshDatabase) -> None:
+        engine = make_engine(fresh_db.url)
+        migrate(engine, "0008_reanalysis")
+        with engine.begin() as conn:
+            self._insert(conn, "misfire")
+        with pytest.raises(Exception, match=r"(?i)check"), engine.begin() as conn:
+            self._insert(conn, "baseline-mismatch")
+        migrate(engine)
+        with engine.begin() as conn:
+            self._insert(conn, "baseline-mismatch")
+        with pytest.raises(Exception, match=r"(?i)check"), engine.begin() as conn:
+            self._insert(conn, "bogus")
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT verdict FROM diagnoses ORDER BY id")).scalars().all() == [
+                "misfire", "baseline-mismatch"]
+        downgrade(engine, "0008_reanalysis")
+        with engine.connect() as conn:
+            assert conn.execute(text("SELECT verdict FROM diagnoses ORDER BY id")).scalars().all() == [
+                "misfire", "no-baseline"]
+        with pytest.raises(Exception, match=r"(?i)check"), engine.begin() as conn:
+            self._insert(conn, "baseline-mismatch")
+        migrate(engine)
         engine.dispose()

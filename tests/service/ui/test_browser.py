@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import uvicorn
 
+from diagnostics import VERDICTS
 from service.api.app import create_app
 from service.pipeline import analysis
 from service.store.baselines import store_baseline
@@ -234,11 +235,11 @@ class TestPages:
             assert np.load(saved).shape == (int(FS * 4.0),)
             page.screenshot(path=str(live.shots / "recording.png"), full_page=True)
 
-            # asset history: timeline (5 verdict series), trends of 0.5x, 1x and the crack feature
+            # asset history: timeline (one series per verdict), trends of 0.5x, 1x and the crack feature
             page.goto(f"{live.url}/ui/assets/{ASSET}")
             stats_list = _plots(page)
             kinds = [s["kind"] for s in stats_list]
-            assert kinds[0] == "timeline" and stats_list[0]["series"] == 5 and stats_list[0]["points"] == 6
+            assert kinds[0] == "timeline" and stats_list[0]["series"] == len(VERDICTS) and stats_list[0]["points"] == 6
             trends = [s for s in stats_list if s["kind"] == "trend"]
             titles = page.locator("section h3").all_inner_texts()
             assert [t.split(" [")[0] for t in titles][:2] == ["0.5x", "1x"] and len(titles) >= 3
