@@ -74,11 +74,13 @@ if TYPE_CHECKING:
         features_from_extraction,
         features_from_ias,
     )
+    from diagnostics.findings import Finding, Margin
     from diagnostics.orders import AngleDomainIas, OrderMap, SpeedStatistics, order_map, order_track
     from diagnostics.pulses import PulseTrain, detect_pulses
     from diagnostics.readers import TRACE_FORMATS, Trace, read_trace
     from diagnostics.ripple import RippleMeasures, ripple_index, ripple_measures
-    from diagnostics.rules import Diagnosis, Finding, Margin, RuleConfig, diagnose
+    from diagnostics.rule_config import RuleConfig
+    from diagnostics.rules import Diagnosis, diagnose
     from diagnostics.sensors import SENSOR_PRESETS, SensorConfig, sensor_config
     from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
     from diagnostics.spectrum import amplitude_spectrum, tone_amplitudes
@@ -186,9 +188,9 @@ _LAZY: dict[str, str] = {
     "ripple_index": "diagnostics.ripple",
     "ripple_measures": "diagnostics.ripple",
     "Diagnosis": "diagnostics.rules",
-    "Finding": "diagnostics.rules",
-    "Margin": "diagnostics.rules",
-    "RuleConfig": "diagnostics.rules",
+    "Finding": "diagnostics.findings",
+    "Margin": "diagnostics.findings",
+    "RuleConfig": "diagnostics.rule_config",
     "diagnose": "diagnostics.rules",
     "FAULT_VERDICTS": "diagnostics.verdicts",
     "UNJUDGED_VERDICTS": "diagnostics.verdicts",

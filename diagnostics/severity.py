@@ -13,6 +13,9 @@ Interpolation is piecewise linear in the measure (monotone tables stay
 monotone) and linear in speed between the two neighbouring grid speeds; a
 measure beyond a table is clamped to the table's end and flagged; a speed
 outside the tables' range gives no estimate.
+
+:func:`crack_signature` reads the simulated crack feature of a crack of a given
+open-crack stiffness ratio at a speed (the crack rule's assessability gate).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 from diagnostics.errors import SeverityModelError
 
 __all__ = ["FAULTS", "MEASURES", "DepthMap", "SeverityCurve", "SeverityModel",
-           "SeverityRelation"]
+           "SeverityRelation", "crack_signature"]
 
 Fault = Literal["misfire", "crack"]
 Measure = Literal["value", "ratio_to_normal"]
@@ -404,3 +407,47 @@ class SeverityModel:
         except json.JSONDecodeError as exc:
             raise SeverityModelError(f"severity model {path} is not valid JSON: {exc}") from None
         return cls.from_dict(data)
+
+
+def crack_signature(model: SeverityModel, feature: str, ratio: float, crank_hz: float) -> float | None:
+    """The severity model's simulated ``feature`` of a crack with K_open/Kd0 = ``ratio`` at ``crank_hz``.
+
+    Read from the raw tables in the model's metadata (``crack_signatures``: per speed the
+    simulated ratios and values) where present, else from the crack relation's monotone
+    curves; interpolated in the ratio within each speed's table and linearly between the two
+    table speeds around ``crank_hz``. None where the tables do not cover the speed or the ratio.
+    """
+    tables: list[tuple[float, list[float], list[float]]] = []
+    raw = model.metadata.get("crack_signatures", {}).get(feature) if isinstance(model.metadata, Mapping) else None
+    if isinstance(raw, Sequence) and raw:
+        try:
+            tables = [(float(t["crank_hz"]), [float(x) for x in t["stiffness_ratios"]],
+                       [float(x) for x in t["values"]]) for t in raw]
+        except (KeyError, TypeError, ValueError):
+            tables = []
+    if not tables:
+        rel = model.relation("crack", feature)
+        if rel is None or rel.measure != "value":
+            return None
+        tables = [(c.crank_hz, list(c.severities), list(c.measures)) for c in rel.curves]
+    tables.sort(key=lambda t: t[0])
+    speeds = [t[0] for t in tables]
+    if not speeds[0] <= crank_hz <= speeds[-1]:
+        return None
+
+    def at(sev: list[float], meas: list[float]) -> float | None:
+        order = np.argsort(sev)
+        xs = np.asarray(sev, float)[order]
+        ys = np.asarray(meas, float)[order]
+        if xs.size < 2 or not xs[0] <= ratio <= xs[-1]:
+            return None
+        return float(np.interp(ratio, xs, ys))
+
+    j = int(np.searchsorted(speeds, crank_hz, side="left"))
+    if speeds[j] == crank_hz:
+        return at(tables[j][1], tables[j][2])
+    lo, hi = at(tables[j - 1][1], tables[j - 1][2]), at(tables[j][1], tables[j][2])
+    if lo is None or hi is None:
+        return None
+    w = (crank_hz - speeds[j - 1]) / (speeds[j] - speeds[j - 1])
+    return (1.0 - w) * lo + w * hi

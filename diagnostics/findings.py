@@ -1,0 +1,145 @@
+"""One rule check and its evidence: the margin beyond a band's edge, and the finding.
+
+:class:`Margin` says how far beyond a band's edge a value must lie to count;
+:func:`check_band` compares one feature with its band and returns a :class:`Finding`,
+exceeded or not. Every rule of :mod:`diagnostics.rules` (and the baseline fit check of
+:mod:`diagnostics.fit_check`) reports its checks this way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from diagnostics.baseline import Band
+from diagnostics.errors import RuleConfigError
+
+__all__ = ["Finding", "Margin", "check_band"]
+
+
+def _nonneg(what: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RuleConfigError(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0.0:
+        raise RuleConfigError(f"{what} must be finite and ≥ 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Margin:
+    """How far beyond a band's edge a value must lie to count.
+
+    The margin is the largest of ``width_fraction * (max - min)``,
+    ``edge_fraction * |edge|`` and ``absolute`` (feature units), so it stays
+    positive for a band of zero width and scales with the band otherwise.
+
+    Parameters
+    ----------
+    width_fraction : float
+        Fraction of the band's width.
+    edge_fraction : float
+        Fraction of the edge's magnitude (a relative margin).
+    absolute : float
+        Floor in the feature's units (°/s for components).
+
+    Examples
+    --------
+    >>> Margin(0.25, 0.02).of(Band(min=100.0, max=110.0, mean=105.0, std=2.5, count=20), 100.0)
+    2.5
+    """
+
+    width_fraction: float = 0.25
+    edge_fraction: float = 0.0
+    absolute: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _nonneg(f"margin {f.name}", getattr(self, f.name)))
+
+    def of(self, band: Band, edge: float) -> float:
+        """The margin for ``band`` at its edge ``edge``."""
+        return max(self.width_fraction * band.width, self.edge_fraction * abs(edge),
+                   self.absolute)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain-JSON form."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Margin:
+        """Inverse of :meth:`to_dict`; missing keys take their defaults."""
+        if not isinstance(data, Mapping):
+            raise RuleConfigError(f"a margin must be a JSON object, got {type(data).__name__}")
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            raise RuleConfigError(f"unknown margin field(s) {sorted(unknown)}")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One rule check with its evidence.
+
+    Attributes
+    ----------
+    rule : {"misfire", "crack", "imbalance", "fit"}
+        The rule that made the check (``fit``: the baseline fit check,
+        :mod:`diagnostics.fit_check`).
+    feature : str
+        Feature checked.
+    value : float
+        Measured value (°/s for components).
+    band : Band
+        Normal band at the recording's speed.
+    margin : float
+        Margin beyond the edge, feature units.
+    threshold : float
+        ``band.min - margin`` (direction "below") or ``band.max + margin`` ("above").
+    direction : {"below", "above"}
+        Which side of the band the fault drives the feature to.
+    exceeded : bool
+        The value lies beyond the threshold.
+    severity : dict or None
+        Severity estimate for an exceeded check where a relation exists.
+    """
+
+    rule: str
+    feature: str
+    value: float
+    band: Band
+    margin: float
+    threshold: float
+    direction: str
+    exceeded: bool
+    severity: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"rule": self.rule, "feature": self.feature, "value": self.value,
+                "band": self.band.to_dict(), "margin": self.margin,
+                "threshold": self.threshold, "direction": self.direction,
+                "exceeded": self.exceeded, "severity": self.severity}
+
+
+def check_band(rule: str, feature: str, value: float, band: Band, margin: Margin,
+               direction: str) -> Finding:
+    """Whether ``value`` lies beyond ``band``'s edge on ``direction``'s side by more than ``margin``.
+
+    >>> b = Band(min=100.0, max=110.0, mean=105.0, std=2.5, count=20)
+    >>> f = check_band("misfire", "0.5x", 97.0, b, Margin(0.25, 0.02), "below")
+    >>> f.threshold, f.exceeded
+    (97.5, True)
+    """
+    if direction == "below":
+        m = margin.of(band, band.min)
+        threshold = band.min - m
+        exceeded = value < threshold
+    else:
+        m = margin.of(band, band.max)
+        threshold = band.max + m
+        exceeded = value > threshold
+    return Finding(rule=rule, feature=feature, value=value, band=band, margin=m,
+                   threshold=threshold, direction=direction, exceeded=exceeded)
