@@ -29,9 +29,9 @@ Severity
 Rules
     :class:`Margin`, :class:`RuleConfig`, :class:`Finding`, :class:`Diagnosis`,
     :func:`diagnose`
-Verdicts
+Verdicts and the baseline fit check
     :data:`Verdict`, :data:`VERDICTS`, :data:`FAULT_VERDICTS`, :data:`UNJUDGED_VERDICTS`,
-    :func:`is_fault`, :func:`faults_of`
+    :func:`is_fault`, :func:`faults_of`, :func:`check_fit`, :class:`FitCheck`
 Errors and warnings
     :class:`DiagnosticsError` and its subclasses (each with a ``code``),
     :class:`DiagnosticsWarning` and :class:`ShortRecordWarning`, in
@@ -75,6 +75,7 @@ if TYPE_CHECKING:
         features_from_ias,
     )
     from diagnostics.findings import Finding, Margin
+    from diagnostics.fit_check import FitCheck, check_fit
     from diagnostics.orders import AngleDomainIas, OrderMap, SpeedStatistics, order_map, order_track
     from diagnostics.pulses import PulseTrain, detect_pulses
     from diagnostics.readers import TRACE_FORMATS, Trace, read_trace
@@ -109,6 +110,7 @@ __all__ = [
     "ExtractionQuality",
     "Features",
     "Finding",
+    "FitCheck",
     "GridPoint",
     "HoleCalibration",
     "Margin",
@@ -128,6 +130,7 @@ __all__ = [
     "amplitude_spectrum",
     "baseline_from_features",
     "build_baseline",
+    "check_fit",
     "component_frequencies",
     "detect_pulses",
     "diagnose",
@@ -197,6 +200,8 @@ _LAZY: dict[str, str] = {
     "VERDICTS": "diagnostics.verdicts",
     "Verdict": "diagnostics.verdicts",
     "is_fault": "diagnostics.verdicts",
+    "FitCheck": "diagnostics.fit_check",
+    "check_fit": "diagnostics.fit_check",
     "faults_of": "diagnostics.verdicts",
     "SENSOR_PRESETS": "diagnostics.sensors",
     "SensorConfig": "diagnostics.sensors",

@@ -103,6 +103,10 @@ class RuleConfig:
         moves from the baseline's healthy one ``W`` by more than this fraction of ``|W|``
         (and 1.25 times the radius of the baseline's spread) while lowering it along
         ``W``; the direction of the move names the cylinder. None (default): no such rule.
+    fit_check : bool
+        Check, before any fault verdict, that the baseline describes the machine
+        (:func:`diagnostics.fit_check.check_fit`); where it does not, the verdict is
+        ``baseline-mismatch``. Default True.
     """
 
     misfire_feature: str = "0.5x"
@@ -119,6 +123,7 @@ class RuleConfig:
     crack_assess_ratio: float | None = None
     misfire_phasor_change: float | None = None
     misfire_order_phasor_change: float | None = None
+    fit_check: bool = True
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -20,7 +20,11 @@
   ``crack: not assessable`` and why, and no crack verdict is given.
 
 Both can hold at once. A speed the baseline does not cover gives the verdict
-``no-baseline``, never ``normal``. Every check is reported as a
+``no-baseline``, never ``normal``. Before any rule, the **baseline fit check**
+(:mod:`diagnostics.fit_check`) asks whether the baseline describes this machine at all;
+where every engine order departs from the bands by one common factor that no fault
+produces, the verdict is ``baseline-mismatch`` (not a fault), with the evidence and the way
+out in a note, and no fault rule is applied. Every check is reported as a
 :class:`Finding` with its evidence, exceeded or not.
 
 The rule set is a :class:`~diagnostics.rule_config.RuleConfig`; the phasor rules live in
@@ -41,6 +45,7 @@ from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES
 from diagnostics.errors import ShortRecordWarning
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.findings import Finding, Margin, check_band
+from diagnostics.fit_check import FitCheck, check_fit
 from diagnostics.phasor_rules import (
     ORDER_CHANGE_FEATURE,
     PHASOR_CHANGE_FEATURE,
@@ -122,6 +127,9 @@ class Diagnosis:
         None without a misfire or when not identifiable.
     cylinder_reason : str or None
         With a misfire and no ``cylinder``: why the cylinder is not identifiable.
+    fit : FitCheck or None
+        The baseline fit check (None: not made, the rule set turns it off or there is no
+        baseline at this speed); the verdict is ``baseline-mismatch`` where it does not fit.
     """
 
     verdict: Verdict
@@ -137,10 +145,11 @@ class Diagnosis:
     crack_assessable: bool | None = None
     cylinder: int | None = None
     cylinder_reason: str | None = None
+    fit: FitCheck | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``."""
+        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason", "fit"}``."""
         return {"verdict": self.verdict, "crank_hz": self.crank_hz,
                 "findings": [f.to_dict() for f in self.findings],
                 "components": dict(self.components), "ripple_index": self.ripple_index,
@@ -148,7 +157,8 @@ class Diagnosis:
                 "warning_codes": list(self.warning_codes),
                 "conditions": list(self.conditions), "notes": list(self.notes),
                 "crack_assessable": self.crack_assessable,
-                "cylinder": self.cylinder, "cylinder_reason": self.cylinder_reason}
+                "cylinder": self.cylinder, "cylinder_reason": self.cylinder_reason,
+                "fit": None if self.fit is None else self.fit.to_dict()}
 
 
 #: A recording shorter than this fraction of the baseline's records is flagged: its
@@ -288,8 +298,9 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     -------
     Diagnosis
         ``misfire`` / ``crack`` / ``misfire+crack`` when the rules fire,
-        ``normal`` when none does, ``no-baseline`` when the baseline does not
-        cover the recording's speed or lacks a band a rule needs there.
+        ``normal`` when none does, ``baseline-mismatch`` when the fit check finds that the
+        baseline does not describe the machine (no rule is applied), ``no-baseline`` when
+        the baseline does not cover the recording's speed or lacks a band a rule needs there.
 
     Raises
     ------
@@ -312,16 +323,10 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     for message in short_notes:
         warnings.warn(message, ShortRecordWarning, stacklevel=2)
 
-    def result(verdict: Verdict, findings: Sequence[Finding] = (), reason: str | None = None,
-               conditions: Sequence[str] = (), notes: Sequence[str] = (),
-               crack_assessable: bool | None = None, cylinder: int | None = None,
-               cylinder_reason: str | None = None) -> Diagnosis:
-        return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings),
-                         components=dict(features.components),
-                         ripple_index=features.ripple_index, reason=reason,
-                         warnings=short_notes, warning_codes=(ShortRecordWarning.code,) * len(short_notes),
-                         conditions=tuple(conditions), notes=tuple(notes), crack_assessable=crack_assessable,
-                         cylinder=cylinder, cylinder_reason=cylinder_reason)
+    def result(verdict: Verdict, findings: Sequence[Finding] = (), **kw: Any) -> Diagnosis:
+        return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings), components=dict(features.components),
+                         ripple_index=features.ripple_index, warnings=short_notes,
+                         warning_codes=(ShortRecordWarning.code,) * len(short_notes), **kw)
 
     bands = baseline.bands_at(f)
     if bands is None:
@@ -332,6 +337,11 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     if missing:
         return result("no-baseline", reason=(
             f"the baseline has no band for {', '.join(missing)} at {f:.3f} Hz"))
+    fit = check_fit(features, bands) if cfg.fit_check else None
+    if fit is not None and not fit.fits:
+        return result("baseline-mismatch", fit.findings, fit=fit, notes=(fit.note(baseline.asset),), reason=(
+            f"the baseline does not describe this machine: its engine orders are all {fit.side} their bands by "
+            f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
     f_sev = min(max(f, grid[0]), grid[-1])
 
@@ -357,5 +367,6 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         cylinder, cylinder_reason = misfiring_cylinder(features, mis.cycle, mis.order)
         notes.append(f"misfire: cylinder {cylinder}" if cylinder is not None
                      else f"misfire: cylinder not identifiable: {cylinder_reason}")
-    return result(verdict, [mis.drop, *mis.rises, *comps, *ripple, *imbalance], conditions=conditions,
-                  notes=notes, crack_assessable=assessable, cylinder=cylinder, cylinder_reason=cylinder_reason)
+    return result(verdict, [mis.drop, *mis.rises, *comps, *ripple, *imbalance], conditions=tuple(conditions),
+                  notes=tuple(notes), crack_assessable=assessable, cylinder=cylinder, cylinder_reason=cylinder_reason,
+                  fit=fit)

@@ -1,0 +1,257 @@
+"""The baseline fit check: does this baseline describe this machine at all?
+
+A baseline is one drivetrain's healthy response. Another engine of the same type — other
+combustion pressure, damping, inertia, load — moves **every** engine order together; read
+against the reference's bands that looks like a misfire in every record. A fault has a
+pattern of its own, and the check asks whether the record's departure from the bands is one
+that no fault makes (docs/diagnosis.md, "Baseline fit check").
+
+Physics (four-stroke twin, 180° crank, firing intervals 540°/180°; :mod:`diagnostics.cylinders`):
+
+- The **half orders** 0.5x, 1.5x, 2.5x (:data:`FIT_ORDERS`) carry gas torque only. Cylinder 2's
+  contribution is ``±i`` times cylinder 1's, so they add up (``|H| = sqrt(2) |z1|``), and the
+  reciprocating inertia torque, at integer orders only, does not reach them. Their common
+  factor against the bands' means (the geometric mean of their ratios) measures how much
+  more or less combustion this machine makes than the baseline's.
+- **1x** is a cancellation residual (:data:`RESIDUAL_ORDER`): cylinder 2's gas torque is
+  ``−1`` times cylinder 1's there, and the inertia torques of the two cylinders cancel as
+  well. A machine with s times the combustion has s times that residual; a misfire of
+  fraction m breaks the cancellation and raises 1x to about ``m |z1|``, far above the healthy
+  residual of a few per cent of ``|z1|``.
+- The 0.5x phasor **referenced to the 1.5 order** (:data:`~diagnostics.cylinders.ORDER_PHASOR_FEATURES`)
+  does not turn when every cylinder's torque is scaled alike; a misfire turns it by four
+  times the half order's own turn, ``4 (45° − atan(1 − m))``: 32.5° for a quarter misfire,
+  73.7° for a half, 180° for a full one (:func:`ideal_order_turn_deg`).
+
+So the baseline **does not fit** (:attr:`FitCheck.fits` False, the verdict
+``baseline-mismatch``) when every half order lies beyond its band on the same side by more
+than the misfire rule's margin (:data:`FIT_MARGIN`), *and* no misfire witness holds: 1x stays
+within :data:`RESIDUAL_RISE` times its band's upper edge scaled by the common factor, and the
+order-referenced 0.5x has turned by less than :data:`TURN_DEG`. A misfire on a baseline that
+fits keeps its witnesses and its verdict; the check does not look at the driven-shaft
+components, so a crack on a fitting baseline is judged by the crack rule as before.
+
+Parameters and their provenance:
+
+- :data:`FIT_MARGIN`: the misfire rule's own default margin (a quarter of the band's width,
+  at least 2 % of its edge) — assumed, so that "beyond the band" means what it means for a
+  misfire.
+- :data:`RESIDUAL_RISE` = 2: the ``sideband`` preset's misfire rise threshold (twice the 1x
+  band's upper edge), here applied to the band scaled by the common factor — assumed from
+  the rule.
+- :data:`TURN_DEG` = 50°: **chosen** on a development set (held-out seed 5151, driven encoder,
+  250 healthy imperfect machines of each of the ``paper`` and ``physical`` parameter sets and
+  20 misfires per fraction and set), between a quarter misfire's ideal turn (32.5°, which a
+  machine with another combustion curve reaches by itself: the ``physical`` machines turned
+  25° at the median and 43° at the 99th percentile) and a half misfire's (73.7°).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from diagnostics.baseline import Band
+from diagnostics.cylinders import ORDER_PHASOR_FEATURES
+from diagnostics.features import Features
+from diagnostics.findings import Finding, Margin, check_band
+
+__all__ = [
+    "FIT_MARGIN",
+    "FIT_ORDERS",
+    "RESIDUAL_ORDER",
+    "RESIDUAL_RISE",
+    "TURN_DEG",
+    "TURN_FEATURE",
+    "FitCheck",
+    "check_fit",
+    "ideal_order_turn_deg",
+]
+
+#: The engine orders whose common factor is measured: the half orders, gas torque only.
+FIT_ORDERS: tuple[str, ...] = ("0.5x", "1.5x", "2.5x")
+#: How far beyond its band each half order must lie (the misfire rule's default margin; assumed).
+FIT_MARGIN = Margin(0.25, 0.02)
+#: The cancellation residual a misfire raises.
+RESIDUAL_ORDER = "1x"
+#: A misfire witness: 1x above this many times its band's upper edge scaled by the common factor
+#: (the ``sideband`` preset's misfire rise threshold; assumed from the rule).
+RESIDUAL_RISE = 2.0
+#: A misfire witness: the order-referenced 0.5x phasor turned by more than this, degrees
+#: (chosen on a development set, see the module docstring).
+TURN_DEG = 50.0
+#: Feature name of the turn's finding: |arg(w / W)| of the 0.5x referenced to 1.5x, degrees.
+TURN_FEATURE = "0.5x_1.5x_turn_deg"
+#: Fewest half orders the check needs.
+MIN_ORDERS = 2
+
+
+def ideal_order_turn_deg(fraction: float) -> float:
+    """The turn of the 0.5x phasor referenced to 1.5x of a misfire of ``fraction`` (either
+    cylinder), degrees, when only combustion differs between the cylinders: the half order
+    turns from ``z1 (1 + i)`` to ``z1 (1 + (1 − m) i)``, and the referenced phasor by four times that.
+
+    >>> [round(ideal_order_turn_deg(m), 1) for m in (0.25, 0.5, 1.0)]
+    [32.5, 73.7, 180.0]
+    """
+    m = float(fraction)
+    return 4.0 * (45.0 - math.degrees(math.atan2(1.0 - m, 1.0)))
+
+
+@dataclass(frozen=True)
+class FitCheck:
+    """Whether the baseline describes the machine, with the evidence.
+
+    Attributes
+    ----------
+    checked : bool
+        The check ran (the recording and the baseline hold at least two half orders).
+    fits : bool
+        The baseline describes the machine (also True when not checked).
+    factor : float or None
+        Common factor of the half orders against the bands' means (geometric mean), or None.
+    factors : dict of str to float
+        Each half order's value over its band's mean.
+    side : {"below", "above"} or None
+        All half orders lie beyond their bands on this side (None: not all on one side).
+    residual_ratio : float or None
+        1x over its band's upper edge scaled by ``factor`` (a misfire witness above
+        :data:`RESIDUAL_RISE`); None where not measured.
+    turn_deg : float or None
+        Turn of the order-referenced 0.5x phasor from the baseline's healthy one, degrees
+        (a misfire witness above :data:`TURN_DEG`); None where not measured.
+    findings : tuple of Finding
+        The checks (rule ``fit``): each half order beyond its band, 1x against its band
+        scaled by the common factor, the turn.
+    reason : str or None
+        Why the check did not run.
+    """
+
+    checked: bool
+    fits: bool = True
+    factor: float | None = None
+    factors: dict[str, float] = field(default_factory=dict)
+    side: Literal["below", "above"] | None = None
+    residual_ratio: float | None = None
+    turn_deg: float | None = None
+    findings: tuple[Finding, ...] = ()
+    reason: str | None = None
+
+    def evidence(self) -> str:
+        """One sentence: which orders moved, by what factor, and the witnesses' values."""
+        if not self.checked or self.factor is None:
+            return f"baseline fit not checked: {self.reason}"
+        each = ", ".join(f"{k} {v:.2f}" for k, v in self.factors.items())
+        where = {"below": "below", "above": "above"}.get(self.side or "", "not all on one side of")
+        residual = ("not measured" if self.residual_ratio is None
+                    else f"{self.residual_ratio:.2f} times its band's edge scaled by that factor")
+        turn = "not measured" if self.turn_deg is None else f"{self.turn_deg:.0f}°"
+        return (f"the engine orders {', '.join(self.factors)} are {where} their bands, by a common factor "
+                f"{self.factor:.2f} of the bands' means ({each}); 1x is {residual} (a misfire raises it above "
+                f"{RESIDUAL_RISE:g}), and 0.5x has turned {turn} against 1.5x (a misfire more than {TURN_DEG:g}°; "
+                f"a half misfire ideally {ideal_order_turn_deg(0.5):.0f}°)")
+
+    def note(self, asset: str) -> str:
+        """The sentence a user reads on a mismatch: the evidence and the way out."""
+        return ("baseline-mismatch: this baseline does not describe this machine: " + self.evidence()
+                + ". No fault moves every engine order together without these witnesses; another engine "
+                "of the type (its combustion, damping, inertia or load) does, so no fault verdict is given. "
+                "Commission a baseline from this machine's own healthy recordings (iasmon baseline "
+                f"from-recordings, or POST /api/v1/assets/{asset}/commission), or calibrate the model to it "
+                "(iasmon model calibrate) and simulate its baseline")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form."""
+        return {"checked": self.checked, "fits": self.fits, "factor": self.factor, "factors": dict(self.factors),
+                "side": self.side, "residual_ratio": self.residual_ratio, "turn_deg": self.turn_deg,
+                "findings": [f.to_dict() for f in self.findings], "reason": self.reason}
+
+
+def _scaled(band: Band, factor: float) -> Band:
+    return Band(min=band.min * factor, max=band.max * factor, mean=band.mean * factor,
+                std=band.std * factor, count=band.count)
+
+
+def _ratios(values: Mapping[str, float], bands: Mapping[str, Band]) -> dict[str, float]:
+    """Each half order's value over its band's mean, where both are positive."""
+    out: dict[str, float] = {}
+    for k in FIT_ORDERS:
+        v, b = values.get(k), bands.get(k)
+        if v is not None and b is not None and v > 0.0 and b.mean > 0.0 and math.isfinite(v):
+            out[k] = v / b.mean
+    return out
+
+
+def _residual_finding(values: Mapping[str, float], bands: Mapping[str, Band], factor: float) -> Finding | None:
+    """1x against its band scaled by the common factor, above ``RESIDUAL_RISE`` times the edge."""
+    v, b = values.get(RESIDUAL_ORDER), bands.get(RESIDUAL_ORDER)
+    if v is None or b is None or not math.isfinite(v) or b.max <= 0.0:
+        return None
+    return check_band("fit", RESIDUAL_ORDER, v, _scaled(b, factor), Margin(0.0, RESIDUAL_RISE - 1.0), "above")
+
+
+def _turn_finding(values: Mapping[str, float], bands: Mapping[str, Band]) -> Finding | None:
+    """The turn of the order-referenced 0.5x phasor from the baseline's healthy one, degrees."""
+    re_name, im_name = ORDER_PHASOR_FEATURES
+    if re_name not in values or im_name not in values or re_name not in bands or im_name not in bands:
+        return None
+    healthy = complex(bands[re_name].mean, bands[im_name].mean)
+    w = complex(values[re_name], values[im_name])
+    if healthy == 0 or w == 0:
+        return None
+    turn = abs(math.degrees(cmath.phase(w / healthy)))
+    band = Band(min=0.0, max=0.0, mean=0.0, std=0.0, count=min(bands[re_name].count, bands[im_name].count))
+    return Finding(rule="fit", feature=TURN_FEATURE, value=turn, band=band, margin=TURN_DEG, threshold=TURN_DEG,
+                   direction="above", exceeded=turn > TURN_DEG)
+
+
+def check_fit(features: Features, bands: Mapping[str, Band]) -> FitCheck:
+    """Whether the baseline's ``bands`` at the recording's speed describe this machine.
+
+    Parameters
+    ----------
+    features : Features
+        The recording's features.
+    bands : mapping of str to Band
+        The baseline's bands at the recording's speed.
+
+    Returns
+    -------
+    FitCheck
+        ``fits`` False when every half order lies beyond its band on one side (by
+        :data:`FIT_MARGIN`) and neither misfire witness (1x, the order-referenced turn) holds.
+
+    Examples
+    --------
+    Every half order at 0.6 times a band of ±5 %, 1x and the phase as healthy:
+
+    >>> b = lambda m: Band(min=0.95 * m, max=1.05 * m, mean=m, std=0.025 * m, count=20)
+    >>> bands = {"0.5x": b(80.0), "1.5x": b(11.0), "2.5x": b(7.0), "1x": b(1.5)}
+    >>> f = Features(crank_hz=30.0, components={"0.5x": 48.0, "1.5x": 6.6, "2.5x": 4.2, "1x": 0.9})
+    >>> fit = check_fit(f, bands)
+    >>> fit.fits, round(fit.factor, 6), fit.side
+    (False, 0.6, 'below')
+    """
+    values = features.values()
+    ratios = _ratios(values, bands)
+    if len(ratios) < MIN_ORDERS:
+        return FitCheck(checked=False, reason=(
+            f"the recording and the baseline share fewer than {MIN_ORDERS} of the half orders "
+            f"{', '.join(FIT_ORDERS)}"))
+    factor = math.exp(sum(math.log(r) for r in ratios.values()) / len(ratios))
+    side: Literal["below", "above"] | None = None
+    orders: list[Finding] = []
+    for direction in ("below", "above"):
+        checks = [check_band("fit", k, values[k], bands[k], FIT_MARGIN, direction) for k in ratios]
+        if all(c.exceeded for c in checks):
+            side, orders = direction, checks
+    witnesses = [w for w in (_residual_finding(values, bands, factor), _turn_finding(values, bands)) if w is not None]
+    residual = next((w for w in witnesses if w.feature == RESIDUAL_ORDER), None)
+    turn = next((w for w in witnesses if w.feature == TURN_FEATURE), None)
+    fits = side is None or any(w.exceeded for w in witnesses)
+    return FitCheck(checked=True, fits=fits, factor=factor, factors=ratios, side=side,
+                    residual_ratio=None if residual is None else residual.value / residual.band.max,
+                    turn_deg=None if turn is None else turn.value, findings=(*orders, *witnesses))

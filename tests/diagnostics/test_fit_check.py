@@ -1,0 +1,177 @@
+"""The baseline fit check against closed-form order scalings of a two-cylinder engine.
+
+Truth from outside the code under test: a four-stroke twin with a 180° crank written out
+here as phasor sums. Cylinder 1 puts ``a_n exp(i phi_n)`` at crank order n; cylinder 2 fires
+540° later, ``exp(-i n 3 pi)`` times its own torque, so the half orders add at 90°, 1x (and 3x)
+cancel to the cylinders' imbalance and 2x adds. A misfire of fraction m scales one cylinder's
+torque by ``1 - m``; a machine with s times the combustion scales both by s. The baseline's
+bands are built here from healthy draws of that engine (a few per cent of combustion and of
+imbalance), and the features from the phasors, the order-referenced 0.5x as
+``|z_0.5| exp(i (3 arg z_0.5 - arg z_1.5))``.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
+from diagnostics.features import Features
+from diagnostics.fit_check import RESIDUAL_RISE, TURN_DEG, check_fit, ideal_order_turn_deg
+from diagnostics.rules import RULE_PRESETS, RuleConfig, diagnose
+from diagnostics.verdicts import FAULT_VERDICTS, VERDICTS
+
+ORDERS = (0.5, 1.0, 1.5, 2.0, 2.5)
+#: One cylinder's torque response per order at the sensor: amplitude (°/s) and phase (rad).
+AMPLITUDE = {0.5: 57.0, 1.0: 20.0, 1.5: 8.0, 2.0: 1.0, 2.5: 5.0}
+PHASE = {0.5: 0.4, 1.0: -1.1, 1.5: 2.0, 2.0: 0.3, 2.5: -2.5}
+#: Crank angle of cylinder 2's firing after cylinder 1's, rad.
+FIRING_2 = 3.0 * math.pi
+
+
+def label(n: float) -> str:
+    return f"{n:g}x"
+
+
+def engine_phasors(*, combustion: float = 1.0, cyl1: float = 1.0, cyl2: float = 1.0) -> dict[float, complex]:
+    """Each order's phasor of the twin: cylinder k's torque scaled by ``combustion * cylk``."""
+    out = {}
+    for n in ORDERS:
+        z1 = AMPLITUDE[n] * cmath.exp(1j * PHASE[n])
+        out[n] = combustion * (cyl1 * z1 + cyl2 * z1 * cmath.exp(-1j * n * FIRING_2))
+    return out
+
+
+def features_of(z: dict[float, complex], crank_hz: float = 30.0, *, sideband: float = 0.01) -> Features:
+    w = abs(z[0.5]) * cmath.exp(1j * (3.0 * cmath.phase(z[0.5]) - cmath.phase(z[1.5])))
+    comps = {label(n): abs(v) for n, v in z.items()}
+    comps.update({"5fd": 1.0})
+    return Features(crank_hz=crank_hz, components=comps, ripple_index=0.01,
+                    indices={"sideband_index": sideband, "0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag})
+
+
+def healthy_draws(n: int = 20, seed: int = 3) -> list[Features]:
+    """Healthy records of the reference twin: combustion within ±3 %, imbalance within ±4 %."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        c = float(rng.uniform(0.97, 1.03))
+        e = float(rng.uniform(-0.04, 0.04))
+        out.append(features_of(engine_phasors(combustion=c, cyl1=1.0 + e / 2, cyl2=1.0 - e / 2)))
+    return out
+
+
+def baseline_of(records: list[Features]) -> Baseline:
+    names = sorted(records[0].values())
+    bands = {k: Band.from_values([r.values()[k] for r in records]) for k in names}
+    grid = (GridPoint(20.0, bands), GridPoint(40.0, bands))
+    return Baseline(asset="twin#1", sensor="driven-encoder", grid=grid,
+                    provenance=Provenance(source="simulation", seed=1, created_at="2026-12-24T00:00:00Z"))
+
+
+@pytest.fixture(scope="module")
+def baseline() -> Baseline:
+    return baseline_of(healthy_draws())
+
+
+class TestCommonFactor:
+    """Every cylinder's torque scaled alike: a common factor, no witness, a mismatch."""
+
+    @pytest.mark.parametrize(("s", "side"), [(0.42, "below"), (0.6, "below"), (1.5, "above"), (2.4, "above")])
+    def test_every_engine_order_scaled_is_a_mismatch(self, baseline: Baseline, s: float, side: str) -> None:
+        z = engine_phasors(combustion=s)
+        bands = baseline.bands_at(30.0)
+        assert bands is not None
+        fit = check_fit(features_of(z), bands)
+        # closed form: each half order is s times the healthy (imbalance-free) sum; the bands' means
+        # are the draws' means, so the factor is s times the mean's own ratio to the healthy sum
+        means = [bands[label(n)].mean / abs(engine_phasors()[n]) for n in (0.5, 1.5, 2.5)]
+        assert_allclose(fit.factor, s / math.exp(np.mean(np.log(means))), rtol=1e-9)
+        assert fit.checked and not fit.fits and fit.side == side
+        # scaling does not turn 0.5x against 1.5x: w(s z) = s w(z), the turn is the unscaled record's
+        unscaled = check_fit(features_of(engine_phasors()), bands)
+        assert fit.turn_deg is not None and unscaled.turn_deg is not None
+        assert_allclose(fit.turn_deg, unscaled.turn_deg, atol=1e-9)
+        assert fit.residual_ratio is not None and fit.residual_ratio < RESIDUAL_RISE
+
+    @pytest.mark.parametrize("rules", sorted(RULE_PRESETS))
+    def test_mismatch_verdict_is_no_fault_and_says_why(self, baseline: Baseline, rules: str) -> None:
+        d = diagnose(features_of(engine_phasors(combustion=0.5)), baseline, rules=RULE_PRESETS[rules])
+        assert d.verdict == "baseline-mismatch" and d.verdict in VERDICTS and d.verdict not in FAULT_VERDICTS
+        assert d.cylinder is None and d.fit is not None and not d.fit.fits
+        assert {f.rule for f in d.findings} == {"fit"}
+        assert [f.feature for f in d.findings if f.exceeded] == ["0.5x", "1.5x", "2.5x"]
+        note = d.notes[0]
+        assert note.startswith("baseline-mismatch:") and "0.50" in note
+        assert "Commission a baseline" in note and "/api/v1/assets/twin#1/commission" in note and "calibrate" in note
+        out = d.to_dict()
+        assert out["verdict"] == "baseline-mismatch" and out["fit"]["fits"] is False
+        assert {"verdict", "conditions", "warning_codes"} <= set(out)
+
+    def test_the_old_verdict_without_the_check(self, baseline: Baseline) -> None:
+        cfg = RuleConfig(fit_check=False)
+        assert diagnose(features_of(engine_phasors(combustion=0.5)), baseline, rules=cfg).verdict == "misfire"
+        assert RuleConfig.from_dict(cfg.to_dict()) == cfg
+
+    def test_a_factor_the_bands_hold_fits(self, baseline: Baseline) -> None:
+        d = diagnose(features_of(engine_phasors(combustion=1.0)), baseline)
+        assert d.verdict == "normal" and d.fit is not None and d.fit.checked and d.fit.fits
+        assert d.fit.side is None
+
+    def test_one_order_alone_outside_is_no_common_factor(self, baseline: Baseline) -> None:
+        z = engine_phasors()
+        z[0.5] *= 0.6  # the 0.5x alone: not every engine order
+        fit = check_fit(features_of(z), baseline.bands_at(30.0) or {})
+        assert fit.fits and fit.side is None
+
+
+class TestMisfireOnAFittingBaseline:
+    """A misfire scales the half orders' magnitudes alike too (``|1 - m (1 -/+ i)/2|``), but
+    breaks the 1x cancellation and turns 0.5x against 1.5x: its witnesses keep the fault verdict."""
+
+    @pytest.mark.parametrize(("cyl", "m"), [(1, 1.0), (2, 1.0), (1, 0.5), (2, 0.5), (1, 0.75)])
+    def test_misfire_stays_misfire(self, baseline: Baseline, cyl: int, m: float) -> None:
+        z = engine_phasors(cyl1=1.0 - m if cyl == 1 else 1.0, cyl2=1.0 - m if cyl == 2 else 1.0)
+        f = features_of(z)
+        bands = baseline.bands_at(30.0)
+        assert bands is not None
+        # closed form: every half order scaled by |1 - m (1 -/+ i) / 2|, the same for all three
+        scale = abs(1.0 - m * (1.0 - 1j) / 2.0)
+        for n in (0.5, 1.5, 2.5):
+            assert_allclose(abs(z[n]) / abs(engine_phasors()[n]), scale, rtol=1e-12)
+        fit = check_fit(f, bands)
+        assert fit.side == "below" and fit.fits
+        # the order-referenced turn of the phasor sums is the closed form 4 (45° - atan(1 - m)), up to
+        # the baseline's healthy phasor's own offset (the draws' imbalance: the healthy record's turn)
+        offset = check_fit(features_of(engine_phasors()), bands).turn_deg
+        assert fit.turn_deg is not None and offset is not None and offset < 1.0
+        assert abs(fit.turn_deg - ideal_order_turn_deg(m)) <= offset + 1e-9
+        assert fit.turn_deg is not None and fit.turn_deg > TURN_DEG
+        for preset in ("paper", "sideband"):
+            assert diagnose(f, baseline, rules=RULE_PRESETS[preset]).verdict == "misfire"
+
+    def test_full_misfire_without_the_phase_still_has_its_1x_witness(self, baseline: Baseline) -> None:
+        f = features_of(engine_phasors(cyl1=0.0))
+        plain = Features(crank_hz=f.crank_hz, components=f.components, ripple_index=f.ripple_index,
+                         indices={"sideband_index": 0.01})
+        fit = check_fit(plain, baseline.bands_at(30.0) or {})
+        # closed form: 1x = |z1_1x| (one cylinder), the healthy residual at most 4 % of it
+        assert fit.turn_deg is None and fit.residual_ratio is not None and fit.residual_ratio > RESIDUAL_RISE
+        assert fit.fits and diagnose(plain, baseline).verdict == "misfire"
+
+
+class TestNotChecked:
+    def test_fewer_than_two_half_orders(self, baseline: Baseline) -> None:
+        f = Features(crank_hz=30.0, components={"0.5x": 10.0, "5fd": 1.0}, ripple_index=0.01)
+        fit = check_fit(f, baseline.bands_at(30.0) or {})
+        assert not fit.checked and fit.fits and "fewer than 2" in str(fit.reason)
+        assert "not checked" in fit.evidence()
+
+    def test_ideal_turn_closed_form(self) -> None:
+        # m = 1: the half order turns by 45° (1 + i -> 1), the referenced phasor by 180°
+        assert_allclose([ideal_order_turn_deg(0.0), ideal_order_turn_deg(1.0)], [0.0, 180.0], atol=1e-12)
+        assert_allclose(ideal_order_turn_deg(0.5), 4.0 * (45.0 - math.degrees(math.atan(0.5))), rtol=1e-12)
