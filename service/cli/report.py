@@ -50,7 +50,15 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
         out.write_text(html, encoding="utf-8")
     except OSError as exc:
         fail(f"cannot write {out}: {exc.strerror or exc}")
-    return {"verdict": result.verdict, "crank_hz": result.crank_hz, "out": str(out), "bytes": len(html.encode())}
+    return {"verdict": result.verdict, "crank_hz": result.crank_hz, "out": str(out), "bytes": len(html.encode()),
+            "reason": result.diagnosis.get("reason"), "notes": list(result.diagnosis.get("notes") or [])}
+
+
+def _sentences(summary: dict[str, object]) -> list[str]:
+    """The diagnosis' reason and notes as the plain sentences printed under the verdict."""
+    notes = summary.get("notes")
+    return ([str(summary["reason"])] if summary.get("reason") else []) + (
+        [str(n) for n in notes] if isinstance(notes, list) else [])
 
 
 def register(app: typer.Typer) -> None:
@@ -75,3 +83,5 @@ def register(app: typer.Typer) -> None:
             echo_json(summary)
         else:
             typer.echo(f"verdict {summary['verdict']} · report written to {out} ({summary['bytes']} bytes)")
+            for line in _sentences(summary):
+                typer.echo(f"  {line}")

@@ -83,7 +83,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     findings : list of dict
         ``Finding.to_dict()`` of every check.
     detail : dict
-        The rest of the diagnosis (``warnings``, ``reason``, ``components``, ``ripple_index``).
+        The rest of the diagnosis (``warnings``, ``reason``, ``notes``, ``components``, ``ripple_index``).
     figures : dict or None
         :func:`service.pipeline.figures.report_figures` of the trace (None: not available).
     figures_error : str, optional
@@ -109,6 +109,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     return {
         "title": title, "verdict": verdict, "crank_hz": crank_hz, "rows": rows,
         "warnings": list(detail.get("warnings") or []), "reason": detail.get("reason"),
+        "notes": [str(n) for n in detail.get("notes") or []],
         "ripple_index": detail.get("ripple_index"), "figures": figures, "figures_error": figures_error,
         "baseline": baseline, "recording": recording, "download_url": download_url,
     }

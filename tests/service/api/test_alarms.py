@@ -111,6 +111,22 @@ class TestLifecycle:
         (a,) = alarms(service, name, "active")
         assert a["normal_streak"] == 0 and a["fault_count"] == 1
 
+    def test_baseline_mismatch_opens_no_alarm_and_clears_none(self, service: Service, asset) -> None:
+        """``baseline-mismatch`` is no judgement: it opens no fault alarm, and a run of them neither
+        clears an open alarm nor breaks its count of faults."""
+        name, up = asset
+        up("baseline-mismatch")
+        assert alarms(service, name) == []
+        up("misfire")
+        for _ in range(4):
+            up("baseline-mismatch")
+        (a,) = alarms(service, name, "active")
+        assert a["normal_streak"] == 0 and a["fault_count"] == 1
+        r = service.client.get("/api/v1/diagnoses", params={"asset": name, "verdict": "baseline-mismatch"},
+                               headers=service.headers["reader"])
+        assert r.status_code == 200, r.text
+        assert [d["verdict"] for d in r.json()["data"]] == ["baseline-mismatch"] * 5
+
     def test_refusals(self, service: Service) -> None:
         assert ack(service, 2**31 - 1, "x").status_code == 404
         assert service.client.get("/api/v1/alarms", params={"state": "bogus"},

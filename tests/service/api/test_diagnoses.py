@@ -129,6 +129,7 @@ class TestListing:
             {"sensor": "fly"},
             {"verdict": "misfire"},
             {"sensor": "enc", "verdict": "crack"},
+            {"verdict": "baseline-mismatch"},
             {"since": T0 + dt.timedelta(hours=5)},
             {"until": T0 + dt.timedelta(hours=9)},
             {

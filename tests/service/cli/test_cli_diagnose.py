@@ -28,12 +28,13 @@ RATIO = 47.0 / 22.0
 
 
 def _trace(path: Path, crank_hz: float, *, scale: float = 1.0, half_order: float = 1.0,
-           fd5: float = 1.0, burst: float = 0.0, seed: int = 0) -> Path:
+           fd5: float = 1.0, burst: float = 0.0, seed: int = 0,
+           tones: tuple[tuple[float, float, float], ...] = ()) -> Path:
     fa = 10_000.0
     n = round(12.0 * fa)
     u = crank_hz * np.arange(n) / fa
     fl = np.zeros(n)
-    for k, a, ph in S.SMOOTH:
+    for k, a, ph in (*S.SMOOTH, *tones):
         a = a * (half_order if k == 0.5 else fd5 if k == 5 * S.GEAR else 1.0)
         fl += a * np.cos(2 * np.pi * k * u + ph)
     if burst:
@@ -201,3 +202,63 @@ def test_cycle_reference_option(baseline_file: Path, tmp_path: Path) -> None:
     assert "straight back" in reason and "TDC" not in reason
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(baseline_file), "--cycle-reference-s", "99"])
     assert res.exit_code == 2 and "outside" in res.output
+
+
+#: A 2.5 order for the fit check's third half order (the smooth waveform has none).
+TONE_25 = ((2.5, 9.0, -0.7),)
+
+
+@pytest.fixture(scope="module")
+def baseline_25_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("normal25")
+    rng = np.random.default_rng(5)
+    files = [_trace(d / f"n{i}.wav", 25.0 + rng.uniform(-0.3, 0.3), scale=rng.uniform(0.96, 1.04), seed=20 + i,
+                    tones=TONE_25) for i in range(6)]
+    out = d / "baseline.json"
+    res = runner.invoke(app, ["baseline", "from-recordings", *map(str, files), "--sensor", "driven-encoder",
+                              "--out", str(out), "--tolerance-hz", "0.5", "--quiet"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_every_engine_order_halved_is_a_baseline_mismatch_not_a_fault(baseline_25_file: Path,
+                                                                      tmp_path: Path) -> None:
+    """A machine whose every order is half the baseline's (the trace's whole fluctuation scaled by 0.5):
+    the verdict ``baseline-mismatch``, no fault, exit 0 with ``--fail-on fault``; the table and the JSON
+    say which orders moved by what factor and how to get a baseline that fits."""
+    baseline_file = baseline_25_file
+    trace = _trace(tmp_path / "t.wav", 25.1, seed=11, scale=0.5, tones=TONE_25)
+    args = ["diagnose", str(trace), "--baseline", str(baseline_file), "--rules", "paper"]
+    res = runner.invoke(app, [*args, "--json", "--fail-on", "fault"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["verdict"] == "baseline-mismatch" and {"conditions", "warning_codes"} <= set(out)
+    assert abs(out["fit"]["factor"] - 0.5) < 0.03 and out["fit"]["side"] == "below"
+    assert out["notes"][0].startswith("baseline-mismatch: this baseline does not describe this machine")
+    table = runner.invoke(app, args)
+    assert table.exit_code == 0
+    assert "verdict      baseline-mismatch" in table.stdout and "Commission a baseline" in table.stdout
+    # a misfire (the 0.5x alone down) on the same baseline keeps its fault verdict
+    assert json.loads(runner.invoke(app, ["diagnose", str(_trace(tmp_path / "m.wav", 25.1, seed=11,
+                                                                 half_order=0.73, tones=TONE_25)),
+                                          "--baseline", str(baseline_file), "--rules", "paper", "--json"]
+                                    ).stdout)["verdict"] == "misfire"
+
+
+def test_report_shows_the_mismatch_and_its_note(baseline_25_file: Path, tmp_path: Path) -> None:
+    """``iasmon report`` prints the mismatch's reason and note, and its HTML shows them with the verdict's
+    colour class; the page script's verdict list is the library's (served in the page, not copied)."""
+    from diagnostics import VERDICTS
+
+    trace = _trace(tmp_path / "t.wav", 25.1, seed=11, scale=0.5, tones=TONE_25)
+    out = tmp_path / "r.html"
+    res = runner.invoke(app, ["report", str(trace), "--baseline", str(baseline_25_file), "--out", str(out),
+                              "--rules", "paper"])
+    assert res.exit_code == 0, res.output
+    assert "verdict baseline-mismatch" in res.stdout and "Commission a baseline" in res.stdout
+    html = out.read_text()
+    assert 'class="verdict big v-baseline-mismatch"' in html
+    assert '<p class="note" role="note">baseline-mismatch: this baseline does not describe this machine' in html
+    start = html.index('<script type="application/json" id="iasmon-verdicts">') + len(
+        '<script type="application/json" id="iasmon-verdicts">')
+    assert json.loads(html[start:html.index("</script>", start)]) == list(VERDICTS)
