@@ -40,12 +40,17 @@ RIPPLE_FEATURE = "ripple_index"
 
 def feature_unit(name: str) -> str:
     """Unit of a feature's value: ``deg/s`` for an IAS component and the parts of a 0.5x
-    phasor, ``1`` for an index (and for a rule's relative phasor change).
+    phasor, ``deg`` for an angle (a name ending ``_deg``, such as the fit check's turn), ``1`` for
+    an index (and for a rule's relative phasor change).
 
     >>> feature_unit("0.5x"), feature_unit("0.5x_1.5x_re"), feature_unit("sideband_index")
     ('deg/s', 'deg/s', '1')
+    >>> feature_unit("0.5x_1.5x_turn_deg")
+    'deg'
     """
-    return "deg/s" if name in COMPONENT_LABELS or name in CYCLE_PHASOR_FEATURES + ORDER_PHASOR_FEATURES else "1"
+    if name in COMPONENT_LABELS or name in CYCLE_PHASOR_FEATURES + ORDER_PHASOR_FEATURES:
+        return "deg/s"
+    return "deg" if name.endswith("_deg") else "1"
 
 _LABEL = re.compile(r"^\d+(\.\d+)?(x|fd)$")
 

@@ -16,6 +16,7 @@ them, so that the rules can be re-run without simulating again.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections import Counter, defaultdict
@@ -53,6 +54,7 @@ def main() -> None:
     ap.add_argument("--features-in", type=Path)
     ap.add_argument("--features-out", type=Path)
     ap.add_argument("--rules", default=DEFAULT_RULE_PRESET)
+    ap.add_argument("--no-fit-check", action="store_true", help="the rules without the fit check, to compare")
     args = ap.parse_args()
     if args.features_in is not None:
         rows = json.loads(args.features_in.read_text())
@@ -64,7 +66,7 @@ def main() -> None:
     if shipped is None:
         raise SystemExit(f"this build ships no reference baseline of {args.sensor}")
     baseline = Baseline.from_dict(shipped.data)
-    cfg = rule_preset(args.rules)
+    cfg = dataclasses.replace(rule_preset(args.rules), fit_check=not args.no_fit_check)
     counts: dict[tuple[str, str], Counter[str]] = defaultdict(Counter)
     for row in rows:
         feats = without_cycle_reference(Features.from_dict(row["features"]))

@@ -41,10 +41,10 @@ def feature_unit(feature: str) -> str:
 
     Examples
     --------
-    >>> feature_unit("0.5x"), feature_unit("ripple_index")
-    ('°/s', '1')
+    >>> feature_unit("0.5x"), feature_unit("ripple_index"), feature_unit("0.5x_1.5x_turn_deg")
+    ('°/s', '1', '°')
     """
-    return "°/s" if library_feature_unit(feature) == "deg/s" else "1"
+    return {"deg/s": "°/s", "deg": "°"}.get(library_feature_unit(feature), "1")
 
 
 def _num(v: Any) -> float | None:
