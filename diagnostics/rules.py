@@ -343,13 +343,19 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             f"the baseline does not describe this machine: its engine orders are all {fit.side} their bands by "
             f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
-    f_sev = min(max(f, grid[0]), grid[-1])
+    verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]))
+    return result(verdict, findings, fit=fit, **details)
 
+
+def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band], model: SeverityModel | None,
+                 f_sev: float) -> tuple[Verdict, list[Finding], dict[str, Any]]:
+    """The fault rules on a baseline that covers the speed and fits: the verdict, every finding, and
+    the diagnosis' conditions, notes, crack assessability and misfiring cylinder."""
     mis = _misfire_rule(cfg, features, bands, model, f_sev)
     comps, ripple, crack = _crack_rule(cfg, features, bands)
     conditions: list[str] = []
     notes: list[str] = []
-    assessable, why = _assess_crack(cfg, model, comps, f)
+    assessable, why = _assess_crack(cfg, model, comps, features.crank_hz)
     if assessable is False:
         crack = False
         conditions.append("crack-not-assessable")
@@ -367,6 +373,6 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         cylinder, cylinder_reason = misfiring_cylinder(features, mis.cycle, mis.order)
         notes.append(f"misfire: cylinder {cylinder}" if cylinder is not None
                      else f"misfire: cylinder not identifiable: {cylinder_reason}")
-    return result(verdict, [mis.drop, *mis.rises, *comps, *ripple, *imbalance], conditions=tuple(conditions),
-                  notes=tuple(notes), crack_assessable=assessable, cylinder=cylinder, cylinder_reason=cylinder_reason,
-                  fit=fit)
+    return verdict, [mis.drop, *mis.rises, *comps, *ripple, *imbalance], {
+        "conditions": tuple(conditions), "notes": tuple(notes), "crack_assessable": assessable,
+        "cylinder": cylinder, "cylinder_reason": cylinder_reason}

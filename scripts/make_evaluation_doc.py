@@ -20,6 +20,8 @@ import json
 import sys
 from pathlib import Path
 
+from diagnostics import VERDICTS
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -207,11 +209,10 @@ def render(datas: list[dict]) -> str:
                          f" — faithful crack model: {'no depth < 14 mm reaches it' if depth is None else f'{depth:.2f} mm'}"),
                       f"- Smallest misfire fraction detected in ≥ 90 %: {r['smallest_misfire_detected_90']}.",
                       "", "Confusion (rows: truth; columns: verdict):", "",
-                      "| truth | normal | misfire | crack | misfire+crack | no-baseline |",
-                      "|:--|--:|--:|--:|--:|--:|"]
+                      "| truth | " + " | ".join(VERDICTS) + " |",
+                      "|:--|" + "--:|" * len(VERDICTS)]
             for truth, row in r["confusion"].items():
-                lines.append(f"| {truth} | " + " | ".join(str(row.get(v, 0)) for v in
-                                                          ("normal", "misfire", "crack", "misfire+crack", "no-baseline")) + " |")
+                lines.append(f"| {truth} | " + " | ".join(str(row.get(v, 0)) for v in VERDICTS) + " |")
             lines.append("")
             for feature, groups in r.get("crack_evidence", {}).items():
                 floor = groups.get("normal", {}).get("median")
