@@ -23,13 +23,22 @@ Physics (four-stroke twin, 180° crank, firing intervals 540°/180°; :mod:`diag
   times the half order's own turn, ``4 (45° − atan(1 − m))``: 32.5° for a quarter misfire,
   73.7° for a half, 180° for a full one (:func:`ideal_order_turn_deg`).
 
+- A misfire scales the three half orders' magnitudes alike too, by ``|1 − m (1 ∓ i) / 2|``
+  (at most down to ``1/sqrt(2)``, a full misfire): a common drop s is the drop of a misfire of
+  fraction ``m(s) = 1 − sqrt(2 s² − 1)`` (:func:`misfire_fraction_of_drop`), which would turn
+  the referenced phasor by ``ideal_order_turn_deg(m(s))``. A weaker engine drops the half
+  orders without that turn; a drop below ``1/sqrt(2)`` is more than any misfire makes.
+
 So the baseline **does not fit** (:attr:`FitCheck.fits` False, the verdict
 ``baseline-mismatch``) when every half order lies beyond its band on the same side by more
 than the misfire rule's margin (:data:`FIT_MARGIN`), *and* no misfire witness holds: 1x stays
-within :data:`RESIDUAL_RISE` times its band's upper edge scaled by the common factor, and the
-order-referenced 0.5x has turned by less than :data:`TURN_DEG`. A misfire on a baseline that
-fits keeps its witnesses and its verdict; the check does not look at the driven-shaft
-components, so a crack on a fitting baseline is judged by the crack rule as before.
+within :data:`RESIDUAL_RISE` times its band's upper edge scaled by the common factor, and — for
+a drop — the order-referenced 0.5x has turned by less than :func:`turn_threshold_deg` of the
+common factor: :data:`TURN_FRACTION` of the ideal turn of the misfire that drop would mean
+(at least a quarter misfire's). No misfire raises every half order, so a rise has only the 1x
+witness. A misfire on a baseline that fits keeps its witnesses and its verdict; the check does
+not look at the driven-shaft components, so a crack on a fitting baseline is judged by the
+crack rule as before.
 
 Parameters and their provenance:
 
@@ -39,11 +48,13 @@ Parameters and their provenance:
 - :data:`RESIDUAL_RISE` = 2: the ``sideband`` preset's misfire rise threshold (twice the 1x
   band's upper edge), here applied to the band scaled by the common factor — assumed from
   the rule.
-- :data:`TURN_DEG` = 50°: **chosen** on a development set (held-out seed 5151, driven encoder,
-  250 healthy imperfect machines of each of the ``paper`` and ``physical`` parameter sets and
-  20 misfires per fraction and set), between a quarter misfire's ideal turn (32.5°, which a
-  machine with another combustion curve reaches by itself: the ``physical`` machines turned
-  25° at the median and 43° at the 99th percentile) and a half misfire's (73.7°).
+- :data:`TURN_FRACTION` = 0.5: **chosen** on a development set (held-out seed 5151, driven
+  encoder and flywheel pickup, 250 and 150 healthy imperfect machines of each of the ``paper``
+  and ``physical`` parameter sets, 20 misfires per fraction and set): compression, which a
+  misfire leaves, holds the real turn back (half misfires of cylinder 1 turned 0.6–0.8 of the
+  ideal 73.7°), while the ``physical`` machines, whose drop (0.52–0.65) no misfire makes,
+  turned by themselves up to 44.7°; 0.4 and 0.5 kept every half and full misfire, 0.6 lost
+  quarter misfires.
 """
 
 from __future__ import annotations
@@ -64,11 +75,13 @@ __all__ = [
     "FIT_ORDERS",
     "RESIDUAL_ORDER",
     "RESIDUAL_RISE",
-    "TURN_DEG",
     "TURN_FEATURE",
+    "TURN_FRACTION",
     "FitCheck",
     "check_fit",
     "ideal_order_turn_deg",
+    "misfire_fraction_of_drop",
+    "turn_threshold_deg",
 ]
 
 #: The engine orders whose common factor is measured: the half orders, gas torque only.
@@ -80,9 +93,12 @@ RESIDUAL_ORDER = "1x"
 #: A misfire witness: 1x above this many times its band's upper edge scaled by the common factor
 #: (the ``sideband`` preset's misfire rise threshold; assumed from the rule).
 RESIDUAL_RISE = 2.0
-#: A misfire witness: the order-referenced 0.5x phasor turned by more than this, degrees
-#: (chosen on a development set, see the module docstring).
-TURN_DEG = 50.0
+#: A misfire witness: the order-referenced 0.5x phasor turned by more than this fraction of the
+#: ideal turn of the misfire the common drop would mean (chosen on a development set, see the
+#: module docstring).
+TURN_FRACTION = 0.5
+#: The mildest misfire the witness threshold is set for (the rules' quarter misfire).
+MILDEST_MISFIRE = 0.25
 #: Feature name of the turn's finding: |arg(w / W)| of the 0.5x referenced to 1.5x, degrees.
 TURN_FEATURE = "0.5x_1.5x_turn_deg"
 #: Fewest half orders the check needs.
@@ -99,6 +115,34 @@ def ideal_order_turn_deg(fraction: float) -> float:
     """
     m = float(fraction)
     return 4.0 * (45.0 - math.degrees(math.atan2(1.0 - m, 1.0)))
+
+
+def misfire_fraction_of_drop(factor: float) -> float:
+    """The misfire fraction m whose ideal drop of the half orders, ``|1 − m (1 ∓ i) / 2|``, is
+    ``factor``: ``1 − sqrt(2 factor² − 1)``; 0 for no drop, 1 for a drop to ``1/sqrt(2)`` or more.
+
+    >>> [round(misfire_fraction_of_drop(abs(1 - m * (1 - 1j) / 2)), 12) for m in (0.25, 0.5, 1.0)]
+    [0.25, 0.5, 1.0]
+    """
+    f = float(factor)
+    if f >= 1.0:
+        return 0.0
+    root = 2.0 * f * f - 1.0
+    if root <= 1e-12:  # a full misfire's drop, 1/sqrt(2), up to rounding
+        return 1.0
+    return 1.0 - math.sqrt(root)
+
+
+def turn_threshold_deg(factor: float) -> float:
+    """The turn (degrees) of the order-referenced 0.5x above which a common drop ``factor`` of the
+    half orders counts as a misfire's: :data:`TURN_FRACTION` of the ideal turn of the misfire of
+    that drop, at least of a quarter misfire's.
+
+    >>> round(turn_threshold_deg(abs(1 - 0.5 * (1 - 1j) / 2)), 2), turn_threshold_deg(0.5)
+    (36.87, 90.0)
+    """
+    m = max(misfire_fraction_of_drop(factor), MILDEST_MISFIRE)
+    return TURN_FRACTION * ideal_order_turn_deg(m)
 
 
 @dataclass(frozen=True)
@@ -122,7 +166,8 @@ class FitCheck:
         :data:`RESIDUAL_RISE`); None where not measured.
     turn_deg : float or None
         Turn of the order-referenced 0.5x phasor from the baseline's healthy one, degrees
-        (a misfire witness above :data:`TURN_DEG`); None where not measured.
+        (a misfire witness above :func:`turn_threshold_deg` of ``factor``, for a drop); None
+        where not measured.
     findings : tuple of Finding
         The checks (rule ``fit``): each half order beyond its band, 1x against its band
         scaled by the common factor, the turn.
@@ -149,10 +194,11 @@ class FitCheck:
         residual = ("not measured" if self.residual_ratio is None
                     else f"{self.residual_ratio:.2f} times its band's edge scaled by that factor")
         turn = "not measured" if self.turn_deg is None else f"{self.turn_deg:.0f}°"
+        drop = (f"a misfire that drops them so far turns it more than {turn_threshold_deg(self.factor):.0f}°"
+                if self.factor < 1.0 else "no misfire raises them")
         return (f"the engine orders {', '.join(self.factors)} are {where} their bands, by a common factor "
                 f"{self.factor:.2f} of the bands' means ({each}); 1x is {residual} (a misfire raises it above "
-                f"{RESIDUAL_RISE:g}), and 0.5x has turned {turn} against 1.5x (a misfire more than {TURN_DEG:g}°; "
-                f"a half misfire ideally {ideal_order_turn_deg(0.5):.0f}°)")
+                f"{RESIDUAL_RISE:g}), and 0.5x has turned {turn} against 1.5x ({drop})")
 
     def note(self, asset: str) -> str:
         """The sentence a user reads on a mismatch: the evidence and the way out."""
@@ -193,8 +239,9 @@ def _residual_finding(values: Mapping[str, float], bands: Mapping[str, Band], fa
     return check_band("fit", RESIDUAL_ORDER, v, _scaled(b, factor), Margin(0.0, RESIDUAL_RISE - 1.0), "above")
 
 
-def _turn_finding(values: Mapping[str, float], bands: Mapping[str, Band]) -> Finding | None:
-    """The turn of the order-referenced 0.5x phasor from the baseline's healthy one, degrees."""
+def _turn_finding(values: Mapping[str, float], bands: Mapping[str, Band], factor: float) -> Finding | None:
+    """The turn of the order-referenced 0.5x phasor from the baseline's healthy one, degrees, against
+    the turn a misfire of the common drop ``factor`` would make."""
     re_name, im_name = ORDER_PHASOR_FEATURES
     if re_name not in values or im_name not in values or re_name not in bands or im_name not in bands:
         return None
@@ -204,8 +251,9 @@ def _turn_finding(values: Mapping[str, float], bands: Mapping[str, Band]) -> Fin
         return None
     turn = abs(math.degrees(cmath.phase(w / healthy)))
     band = Band(min=0.0, max=0.0, mean=0.0, std=0.0, count=min(bands[re_name].count, bands[im_name].count))
-    return Finding(rule="fit", feature=TURN_FEATURE, value=turn, band=band, margin=TURN_DEG, threshold=TURN_DEG,
-                   direction="above", exceeded=turn > TURN_DEG)
+    threshold = turn_threshold_deg(factor)
+    return Finding(rule="fit", feature=TURN_FEATURE, value=turn, band=band, margin=threshold, threshold=threshold,
+                   direction="above", exceeded=factor < 1.0 and turn > threshold)
 
 
 def check_fit(features: Features, bands: Mapping[str, Band]) -> FitCheck:
@@ -248,7 +296,8 @@ def check_fit(features: Features, bands: Mapping[str, Band]) -> FitCheck:
         checks = [check_band("fit", k, values[k], bands[k], FIT_MARGIN, direction) for k in ratios]
         if all(c.exceeded for c in checks):
             side, orders = direction, checks
-    witnesses = [w for w in (_residual_finding(values, bands, factor), _turn_finding(values, bands)) if w is not None]
+    witnesses = [w for w in (_residual_finding(values, bands, factor), _turn_finding(values, bands, factor))
+                 if w is not None]
     residual = next((w for w in witnesses if w.feature == RESIDUAL_ORDER), None)
     turn = next((w for w in witnesses if w.feature == TURN_FEATURE), None)
     fits = side is None or any(w.exceeded for w in witnesses)

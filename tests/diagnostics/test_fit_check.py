@@ -21,7 +21,14 @@ from numpy.testing import assert_allclose
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.features import Features
-from diagnostics.fit_check import RESIDUAL_RISE, TURN_DEG, check_fit, ideal_order_turn_deg
+from diagnostics.fit_check import (
+    RESIDUAL_RISE,
+    TURN_FRACTION,
+    check_fit,
+    ideal_order_turn_deg,
+    misfire_fraction_of_drop,
+    turn_threshold_deg,
+)
 from diagnostics.rules import RULE_PRESETS, RuleConfig, diagnose
 from diagnostics.verdicts import FAULT_VERDICTS, VERDICTS
 
@@ -150,7 +157,7 @@ class TestMisfireOnAFittingBaseline:
         offset = check_fit(features_of(engine_phasors()), bands).turn_deg
         assert fit.turn_deg is not None and offset is not None and offset < 1.0
         assert abs(fit.turn_deg - ideal_order_turn_deg(m)) <= offset + 1e-9
-        assert fit.turn_deg is not None and fit.turn_deg > TURN_DEG
+        assert fit.factor is not None and fit.turn_deg > turn_threshold_deg(fit.factor)
         for preset in ("paper", "sideband"):
             assert diagnose(f, baseline, rules=RULE_PRESETS[preset]).verdict == "misfire"
 
@@ -170,6 +177,18 @@ class TestNotChecked:
         fit = check_fit(f, baseline.bands_at(30.0) or {})
         assert not fit.checked and fit.fits and "fewer than 2" in str(fit.reason)
         assert "not checked" in fit.evidence()
+
+    @pytest.mark.parametrize("m", [0.1, 0.25, 0.5, 0.8, 1.0])
+    def test_drop_of_a_misfire_inverts(self, m: float) -> None:
+        # the half orders' ideal drop of a misfire m, |1 - m (1 - i) / 2|, read back as m
+        assert_allclose(misfire_fraction_of_drop(abs(1.0 - m * (1.0 - 1j) / 2.0)), m, atol=1e-12)
+        assert turn_threshold_deg(abs(1.0 - m * (1.0 - 1j) / 2.0)) == pytest.approx(
+            TURN_FRACTION * ideal_order_turn_deg(max(m, 0.25)), abs=1e-9)
+
+    def test_a_drop_no_misfire_makes_needs_a_full_turn(self) -> None:
+        # below 1/sqrt(2) no misfire explains the drop: the threshold is that of a full misfire
+        assert misfire_fraction_of_drop(0.5) == 1.0 and turn_threshold_deg(0.5) == TURN_FRACTION * 180.0
+        assert misfire_fraction_of_drop(1.2) == 0.0
 
     def test_ideal_turn_closed_form(self) -> None:
         # m = 1: the half order turns by 45° (1 + i -> 1), the referenced phasor by 180°
