@@ -103,6 +103,10 @@ MILDEST_MISFIRE = 0.25
 TURN_FEATURE = "0.5x_1.5x_turn_deg"
 #: Fewest half orders the check needs.
 MIN_ORDERS = 2
+#: A half order whose healthy band is wider than this fraction of its mean is no steady engine
+#: order here (noise, or a record without that order) and is left out of the check (assumed:
+#: the reference bands span 0.10-0.16 of their means).
+MAX_RELATIVE_WIDTH = 0.5
 
 
 def ideal_order_turn_deg(fraction: float) -> float:
@@ -222,11 +226,13 @@ def _scaled(band: Band, factor: float) -> Band:
 
 
 def _ratios(values: Mapping[str, float], bands: Mapping[str, Band]) -> dict[str, float]:
-    """Each half order's value over its band's mean, where both are positive."""
+    """Each half order's value over its band's mean, where both are positive and the band is a steady
+    order's (no wider than :data:`MAX_RELATIVE_WIDTH` of its mean)."""
     out: dict[str, float] = {}
     for k in FIT_ORDERS:
         v, b = values.get(k), bands.get(k)
-        if v is not None and b is not None and v > 0.0 and b.mean > 0.0 and math.isfinite(v):
+        if (v is not None and b is not None and v > 0.0 and b.mean > 0.0 and math.isfinite(v)
+                and b.width <= MAX_RELATIVE_WIDTH * b.mean):
             out[k] = v / b.mean
     return out
 

@@ -59,12 +59,54 @@ from simulator.errors import ConditionError
 
 __all__ = [
     "IMPERFECTION_SOURCES",
+    "MODELLED_RANGES",
     "Imperfections",
+    "beyond_modelled_ranges",
     "eccentricity_te_um",
     "encoder_geometric_errors",
     "iso1328_runout_um",
     "recommended_backlash_um",
 ]
+
+
+#: The imperfections of a healthy drivetrain the model is built for: field -> (low, high). The simulated
+#: baselines draw every variant uniformly from these ranges (``service.pipeline.simulated``). Ranges from
+#: the design review's "at least": encoder eccentricity <= 50 um at the 40 mm read radius, random hole
+#: errors sigma <= 0.1 deg (3D-printed disc), pinion/gear TE <= 25 um (ISO 1328 grade 7 runout / 2 of the
+#: 47-tooth gear is 29 um, 14.7 um at grade 5), coupling stiffness modulation <= 2 % once per driven
+#: revolution, governor hunting <= 0.3 % at 0.2-0.6 Hz, a speed ramp within +/-0.3 % over the record,
+#: cylinder imbalance within +/-8 %.
+MODELLED_RANGES: dict[str, tuple[float, float]] = {
+    "encoder_eccentricity_um": (0.0, 50.0),
+    "hole_error_deg": (0.0, 0.1),
+    "pinion_te_um": (0.0, 25.0),
+    "gear_te_um": (0.0, 25.0),
+    "coupling_modulation": (0.0, 0.02),
+    "hunting": (0.0, 0.003),
+    "hunting_hz": (0.2, 0.6),
+    "speed_ramp": (-0.003, 0.003),
+    "cylinder_imbalance": (-0.08, 0.08),
+}
+
+
+def beyond_modelled_ranges(imperfections: Imperfections) -> list[str]:
+    """Sentences naming each imperfection beyond :data:`MODELLED_RANGES` (empty when all are within).
+
+    Only imperfections that are on count (hunting_hz without hunting is not read).
+
+    >>> beyond_modelled_ranges(Imperfections(pinion_te_um=60.0))
+    ['pinion_te_um = 60 is beyond the modelled range 0-25']
+    >>> beyond_modelled_ranges(Imperfections(pinion_te_um=20.0))
+    []
+    """
+    out = []
+    for name, (lo, hi) in MODELLED_RANGES.items():
+        if name == "hunting_hz" and imperfections.hunting == 0.0:
+            continue
+        value = float(getattr(imperfections, name))
+        if not lo - 1e-12 <= value <= hi + 1e-12:
+            out.append(f"{name} = {value:g} is beyond the modelled range {lo:g}-{hi:g}")
+    return out
 
 
 def _opt(default: Any, unit: str, source: str) -> Any:
@@ -114,10 +156,12 @@ class Imperfections:
         Combustion strength of cylinder 1 less cylinder 2, relative (0.08 = 8 %).
     """
 
-    encoder_eccentricity_um: float = _opt(0.0, "um", "option; issue 12 review: <= 50 um at a 40 mm read radius")
+    encoder_eccentricity_um: float = _opt(
+        0.0, "um", "option; healthy range (imperfection review): <= 50 um at a 40 mm read radius")
     encoder_eccentricity_phase_deg: float = _opt(0.0, "deg", "option")
     encoder_read_radius_mm: float = _opt(40.0, "mm", "assumed: read radius of the rig's 3D-printed encoder")
-    hole_error_deg: float = _opt(0.0, "deg", "option; issue 12 review: sigma <= 0.1 deg (3D-printed holes)")
+    hole_error_deg: float = _opt(
+        0.0, "deg", "option; healthy range (imperfection review): sigma <= 0.1 deg (3D-printed holes)")
     hole_error_seed: int = _opt(0, "-", "option")
     pinion_te_um: float = _opt(0.0, "um", "option; eccentricity_te_um(): ISO 1328 runout F_r / 2")
     pinion_te_phase_deg: float = _opt(0.0, "deg", "option")
@@ -126,13 +170,13 @@ class Imperfections:
     backlash_um: float = _opt(0.0, "um", "option; recommended_backlash_um(): ISO/TR 10064-2 minimum, 103 um")
     coupling_modulation: float = _opt(
         0.0, "1", "assumed: misaligned elastic coupling loads its elements unevenly once per revolution")
-    coupling_order: int = _opt(1, "1", "assumed: once per driven revolution (issue 12)")
+    coupling_order: int = _opt(1, "1", "assumed: once per driven revolution (a misaligned coupling)")
     coupling_phase_deg: float = _opt(0.0, "deg", "option")
-    hunting: float = _opt(0.0, "1", "option; issue 12 review: +/-0.3 % at 0.4 Hz")
+    hunting: float = _opt(0.0, "1", "option; healthy range (imperfection review): +/-0.3 % at 0.4 Hz")
     hunting_hz: float = _opt(0.4, "Hz", "assumed: governor hunting below the governor bandwidth's double")
     hunting_phase_deg: float = _opt(0.0, "deg", "option")
-    speed_ramp: float = _opt(0.0, "1", "option; issue 12 review: 0.5 % over the record")
-    cylinder_imbalance: float = _opt(0.0, "1", "option; issue 12 review: <= +/-8 %")
+    speed_ramp: float = _opt(0.0, "1", "option; healthy range (imperfection review): 0.5 % over the record")
+    cylinder_imbalance: float = _opt(0.0, "1", "option; healthy range (imperfection review): <= +/-8 %")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

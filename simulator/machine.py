@@ -10,22 +10,27 @@ the kernel's inputs are returned unchanged.
 Notes
 -----
 Mean load (propeller law, assumed: a fixed-pitch propeller in water,
-``T = c omega_d^2``). The paper's model, and this one by default, removes the
+``T = c n^2``). The paper's model, and this one by default, removes the
 mean of each cylinder torque and has no mean load. With ``mean_load =
 "propeller"`` the cylinder torques keep their mean (the indicated torque of
 the pressure model) and the driven node carries the mean load torque
 ``T_L = c omega_d^2``, a generalised force ``+T_L`` on ``phi_d`` (gear-side
-coordinates turn the other way). ``c`` is set so that the *healthy* engine's
-mean indicated torque balances the load at this speed through the gear ratio,
-``T_e = (Np / Ng) T_L``, so ``c = T_e Ng / (Np omega_d^2)`` (a propeller law at
-each speed, i.e. the engine's fuel set to the propeller's demand). A given
-``mean_load_nm`` replaces ``T_L``. Any difference between ``(Np/Ng) T_L`` and
-the engine's actual mean torque (a misfire, a prescribed load) is supplied by
-the governor as a constant torque at the flywheel. The propeller law is
-evaluated at the set speed: its slope ``2 c omega_d`` (propeller damping) is
-left out, so the linear response, and with it the calibration against the
-paper's Table 7, is unchanged by the mean load; when the speed set point
-varies the mean load follows ``T_L (1 + s(t))^2``.
+coordinates turn the other way). ``c`` comes from the rated point,
+``c = T_r / omega_d,r^2`` (:func:`rated_torque_nm`: ``load.rated_torque_nm``,
+or by default the propeller matched to the engine, whose full-fuel mean
+torque at ``load.rated_crank_hz`` it absorbs), so below the rated speed the
+engine runs at part load. A given ``mean_load_nm`` replaces ``T_L``. The
+part-load governor (:mod:`simulator.governor`) sets both cylinders' fuel so
+that the engine's mean torque meets ``(Np / Ng) T_L``, refuelling a misfire
+(``governor="refuel"``) or keeping the healthy fuel (``"trim"``); what full
+fuel cannot meet (and, with ``"trim"``, a misfire's loss) the governor
+supplies as a constant torque at the flywheel. (Before the rated point,
+``c`` was set at every speed so that the full-fuel engine balanced it, ``c``
+proportional to ``1 / n^2``.) The propeller law is evaluated at the set speed:
+its slope ``2 c omega_d`` (propeller damping) is left out, so the linear
+response, and with it the calibration against the paper's Table 7, is
+unchanged by the mean load at equal fuel; when the speed set point varies the
+mean load follows ``T_L (1 + s(t))^2``.
 
 Backlash: total normal backlash ``2 b`` on the line of action, the mesh force
 ``Km (delta - b)`` beyond ``b``, zero inside, ``Km (delta + b)`` beyond ``-b``
@@ -43,6 +48,13 @@ half revolution in tension, ``cos psi < 0``) or ``"cosine"`` (Mayes & Davies,
 J. Vib. Acoust. Stress Reliab. Des. 106 (1984) 139-145: ``(1 - cos psi) / 2``).
 Mean open fraction 1/2 for both.
 
+Stress-based crack (``crack_model="stress"``, :mod:`simulator.crack_stress`):
+open where the normal stress on the 45-degree crack plane at the crack mouth,
+``sigma_ax / 2 - sigma_b cos(psi) / 2 + tau``, is tensile, with the static
+bending and thrust of the operating point's mean torque and the shear of the
+torque the shaft carries at each step (its mean included); the twist-sign crack
+without bending and the switching rotation crack without torsion are its limits.
+
 Speed set point: ``s(t) = h sin(2 pi f_h t + phase) + r (t - t_c) / T`` (hunting
 and a ramp of ``r`` over the record of length ``T`` centred at ``t_c``). The
 governor's spring and damper pull the flywheel toward the rigid-body
@@ -58,20 +70,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from simulator.assembly import COUPLING, DRIVEN, GEAR, PINION, DrivetrainModel
-from simulator.errors import ConditionError
-from simulator.imperfections import Imperfections
-from simulator.newmark import (
+from simulator._kernel_layout import (
     BREATHING_POINTS,
     P_ATTEMPTS,
     P_BACKLASH,
     P_CRACK_PH,
     P_CRACK_ROT,
+    P_CRACK_STRESS,
     P_HUNT_A,
     P_HUNT_PH,
     P_HUNT_W,
@@ -81,6 +90,9 @@ from simulator.newmark import (
     P_LOAD_ANGLE,
     P_RAMP,
     P_RAMP_TC,
+    P_SIG_AX,
+    P_SIG_B,
+    P_TAU_PER_NM,
     P_TEG,
     P_TEG_PH,
     P_TEP,
@@ -88,28 +100,34 @@ from simulator.newmark import (
     P_TLOAD,
     P_TLOAD_SPEED,
     P_TRIM,
-    KernelInputs,
 )
-
-if TYPE_CHECKING:
-    from simulator.response import Response
+from simulator.assembly import COUPLING, DRIVEN, GEAR, DrivetrainModel, mean_matrices
+from simulator.crack_stress import SectionStresses, section_stresses
+from simulator.errors import ConditionError
+from simulator.governor import Fuelling, part_load_fuel
+from simulator.imperfections import Imperfections
+from simulator.load import propeller_torque_nm
+from simulator.newmark import KernelInputs, kernel_inputs
 
 __all__ = [
     "CRACK_BREATHING",
     "CRACK_MODELS",
+    "GOVERNORS",
     "MEAN_LOADS",
     "MachineSettings",
     "breathing_table",
     "engine_mean_torque",
     "machine_inputs",
-    "mesh_force_n",
     "propeller_coefficient",
+    "rated_torque_nm",
     "static_deflection",
 ]
 
-CRACK_MODELS = ("twist", "rotation")
+CRACK_MODELS = ("twist", "rotation", "stress")
 CRACK_BREATHING = ("switching", "cosine")
 MEAN_LOADS = ("none", "propeller")
+#: What the governor does when a cylinder loses combustion under a mean load (:mod:`simulator.governor`).
+GOVERNORS = ("refuel", "trim")
 #: Solves allowed per step when the mesh can lose contact (mesh and crack states resolved together).
 CONTACT_ATTEMPTS = 4
 
@@ -123,16 +141,20 @@ class MachineSettings:
     mean_load : {"none", "propeller"}
         No mean load (the paper), or the propeller law.
     mean_load_nm : float or None
-        Mean load torque at the driven shaft, N m; None balances the healthy
-        engine's mean indicated torque.
-    crack_model : {"twist", "rotation"}
-        The paper's twist-sign breathing, or the rotation-governed one.
+        Mean load torque at the driven shaft, N m; None follows the propeller law
+        from the rated point.
+    crack_model : {"twist", "rotation", "stress"}
+        The paper's twist-sign breathing, the rotation-governed one, or the stress-based one
+        (:mod:`simulator.crack_stress`) that holds both as its limits.
     crack_breathing : {"switching", "cosine"}
         Breathing function of the rotation-governed crack.
     crack_phase_deg : float
         Angle of the crack from the bending's compression side at the driven shaft's angle 0, deg.
     imperfections : Imperfections
         The healthy drivetrain's imperfections.
+    governor : {"refuel", "trim"}
+        Under a mean load: the part-load governor refuels a misfire (a compensated misfire), or
+        keeps the healthy fuel and makes up the loss by a trim torque at the flywheel.
     """
 
     mean_load: str = "none"
@@ -141,8 +163,11 @@ class MachineSettings:
     crack_breathing: str = "switching"
     crack_phase_deg: float = 0.0
     imperfections: Imperfections = dataclasses.field(default_factory=Imperfections)
+    governor: str = "refuel"
 
     def __post_init__(self) -> None:
+        if self.governor not in GOVERNORS:
+            raise ConditionError(f"governor must be one of {', '.join(GOVERNORS)}, got {self.governor!r}")
         if self.mean_load not in MEAN_LOADS:
             raise ConditionError(f"mean load must be one of {', '.join(MEAN_LOADS)}, got {self.mean_load!r}")
         if self.mean_load_nm is not None:
@@ -172,6 +197,20 @@ def engine_mean_torque(model: DrivetrainModel, omega: float, firing: float, gas_
     the indicated torque (Mnc and Mre average to zero over a cycle).
     """
     return float(model.cylinder_torque(omega, firing=firing, gas_model=gas_model)[1].mean())
+
+
+def rated_torque_nm(model: DrivetrainModel, gas_model: str = "motored") -> float:
+    """The propeller's torque at the rated speed, N m at the driven shaft.
+
+    ``load.rated_torque_nm`` when set (> 0); else the propeller matched to the
+    engine: the healthy engine's full-fuel mean torque at ``load.rated_crank_hz``
+    through the gear, ``2 m1 / (Np / Ng)``.
+    """
+    load = model.params.load
+    if load.rated_torque_nm > 0.0:
+        return float(load.rated_torque_nm)
+    omega = 2.0 * math.pi * load.rated_crank_hz
+    return 2.0 * engine_mean_torque(model, omega, 1.0, gas_model) / model.ratio
 
 
 def propeller_coefficient(mean_load_nm: float, driven_hz: float) -> float:
@@ -215,6 +254,12 @@ class MachineInputs:
         Constant torque the governor adds at the flywheel, N m.
     propeller_c : float
         c of T = c omega_d^2, N m s^2/rad^2 (0 without mean load).
+    firing : (float, float)
+        Combustion fractions of the cylinders as integrated (the governor's fuel included).
+    fuel : float
+        The governor's fuel relative to full fuel (1 without mean load).
+    crack_stresses : SectionStresses or None
+        Static stresses at the crack section (stress-based crack only).
     """
 
     inputs: KernelInputs
@@ -222,6 +267,9 @@ class MachineInputs:
     engine_mean_torque_nm: float
     trim_nm: float
     propeller_c: float
+    firing: tuple[float, float] = (1.0, 1.0)
+    fuel: float = 1.0
+    crack_stresses: SectionStresses | None = None
 
 
 def machine_inputs(
@@ -251,7 +299,7 @@ def machine_inputs(
     firing : (float, float)
         Combustion fractions of the run.
     healthy_firing : (float, float)
-        The same engine without its misfire (the propeller law's c balances it).
+        The same engine without its misfire (the fuel of the ``"trim"`` governor is its).
     gas_model : str
         As in :func:`simulator.newmark.kernel_inputs`.
     record_start_s, record_s : float
@@ -265,19 +313,23 @@ def machine_inputs(
     wd = omega * ratio
     mean_load = trim = c = 0.0
     engine = 0.0
+    run_firing = tuple(firing)
+    fuel = 1.0
     if settings.mean_load == "propeller":
-        means = [engine_mean_torque(model, omega, f, gas_model) for f in firing]
-        torque1, torque2 = torque1 + means[0], torque2 + means[1]
-        engine = float(torque1.mean() + torque2.mean())
         if settings.mean_load_nm is not None:
             mean_load = float(settings.mean_load_nm)
-        elif tuple(healthy_firing) == tuple(firing):
-            mean_load = engine / ratio
-        else:  # c balances the healthy engine at this speed; the governor makes up a misfire's loss
-            healthy = sum(engine_mean_torque(model, omega, f, gas_model) for f in healthy_firing)
-            mean_load = (engine + healthy - sum(means)) / ratio
-        trim = 0.0 if settings.mean_load_nm is None and tuple(healthy_firing) == tuple(firing) else (
-            mean_load * ratio - engine)
+        else:  # the propeller law from the rated point
+            mean_load = propeller_torque_nm(model.params.load, speed_hz, rated_torque_nm(model, gas_model))
+        fuelling = engine_fuelling(model, omega, (firing[0], firing[1]), (healthy_firing[0], healthy_firing[1]),
+                                   mean_load * ratio, gas_model=gas_model, refuel=settings.governor == "refuel")
+        fuel, run_firing = fuelling.fuel, fuelling.firing
+        refuelled = kernel_inputs(model, speed_hz, firing=fuelling.firing, gas_model=gas_model)
+        means = [engine_mean_torque(model, omega, f, gas_model) for f in fuelling.firing]
+        torque1, torque2 = refuelled.torque1 + means[0], refuelled.torque2 + means[1]
+        engine = float(torque1.mean() + torque2.mean())
+        trim = mean_load * ratio - engine
+        if abs(trim) < 1e-9 * max(abs(engine), 1.0):
+            trim = 0.0  # the fuel meets the demand: no trim (rounding of the tables' means)
         c = propeller_coefficient(mean_load, wd / (2.0 * math.pi))
         s[P_TLOAD] = mean_load
         s[P_TRIM] = trim
@@ -293,6 +345,12 @@ def machine_inputs(
         s[P_CRACK_ROT] = 1.0
         s[P_CRACK_PH] = math.radians(settings.crack_phase_deg)
         breathing = breathing_table(settings.crack_breathing)
+    stresses = None
+    if settings.crack_model == "stress":
+        stresses = crack_section_stresses(model, mean_load)
+        s[P_CRACK_STRESS] = 1.0
+        s[P_CRACK_PH] = math.radians(settings.crack_phase_deg)
+        s[P_SIG_B], s[P_SIG_AX], s[P_TAU_PER_NM] = stresses.bending_pa, stresses.axial_pa, stresses.shear_per_nm
     if imp.varies_speed:
         s[P_HUNT_A], s[P_HUNT_W] = imp.hunting, 2.0 * math.pi * imp.hunting_hz
         s[P_HUNT_PH] = math.radians(imp.hunting_phase_deg)
@@ -302,7 +360,39 @@ def machine_inputs(
         s[P_TLOAD_SPEED] = 1.0 if settings.mean_load == "propeller" else 0.0
     out = dataclasses.replace(inputs, scalars=s, torque1=torque1, torque2=torque2, breathing=breathing)
     return MachineInputs(inputs=out, mean_load_nm=mean_load, engine_mean_torque_nm=engine, trim_nm=trim,
-                         propeller_c=c)
+                         propeller_c=c, firing=(run_firing[0], run_firing[1]), fuel=fuel, crack_stresses=stresses)
+
+
+def engine_fuelling(model: DrivetrainModel, omega: float, firing: tuple[float, float],
+                    healthy_firing: tuple[float, float], demand_nm: float, *, gas_model: str,
+                    refuel: bool = True) -> Fuelling:
+    """The governor's fuel for a demand ``demand_nm`` (N m at the crankshaft) at ``omega`` (rad/s).
+
+    See :func:`simulator.governor.part_load_fuel`; the cylinder's motored and full-fuel
+    means come from the pressure model at this speed.
+    """
+    motored = engine_mean_torque(model, omega, 0.0, gas_model)
+    full = engine_mean_torque(model, omega, 1.0, gas_model)
+    return part_load_fuel(motored, full, firing, healthy_firing, demand_nm, refuel=refuel)
+
+
+def crack_section_stresses(model: DrivetrainModel, mean_load_nm: float) -> SectionStresses:
+    """Static stresses at the crack section under a mean load ``mean_load_nm`` (N m at the driven shaft).
+
+    The load's torque is signed in the crack's opening sense by the static twist it
+    causes (:func:`static_deflection`): the propeller law's load twists the shaft to
+    ``phi_d - phi_c > 0``, the sense that closes the paper's crack.
+    """
+    torque = 0.0
+    if mean_load_nm != 0.0:
+        _m, _c, k = mean_matrices(model)
+        f = np.zeros(8)
+        f[1] = f[2] = 0.5 * mean_load_nm * model.ratio
+        f[DRIVEN] = mean_load_nm
+        x = np.linalg.solve(k, f)
+        assert model.crack is not None
+        torque = float(model.crack.healthy * (x[COUPLING] - x[DRIVEN]))
+    return section_stresses(model.params.shaft, model.params.gearbox, torque)
 
 
 def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -313,8 +403,6 @@ def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> N
     trim on the flywheel and the load on the driven node; then moves the
     gear side by ``b / Rg`` so that the teeth rest on the drive flank.
     """
-    from simulator.response import mean_matrices  # response imports this module: import here
-
     _m, _c, k = mean_matrices(model)
     f = np.zeros(8)
     load, trim = float(scalars[P_TLOAD]), float(scalars[P_TRIM])
@@ -327,27 +415,3 @@ def static_deflection(model: DrivetrainModel, scalars: NDArray[np.float64]) -> N
     x: NDArray[np.float64] = np.linalg.solve(k, f).astype(np.float64)
     x[GEAR:COUPLING + 2] += float(scalars[P_BACKLASH]) / model.rg
     return x
-
-
-def mesh_force_n(model: DrivetrainModel, response: Response) -> NDArray[np.float64]:
-    """Elastic mesh force along the line of action over a response, N (positive on the drive flank).
-
-    ``Km(t) (delta - b)`` on the drive flank, 0 inside the backlash, ``Km(t) (delta + b)``
-    on the coast flank, with ``delta = Rp phi_p + Rg phi_g - TE``; the linear mesh
-    (no backlash) gives ``Km(t) delta`` throughout.
-    """
-    cond = response.condition
-    imp = Imperfections.from_dict(cond.get("imperfections"))
-    t = response.time_s + response.t0_s
-    omega = 2.0 * math.pi * response.speed_hz
-    phi = response.phi
-    km = model.mesh.at(model.mesh_phase(omega * t + phi[:, PINION]) % 1.0)
-    te = (imp.pinion_te_um * 1e-6 * np.sin(omega * t + phi[:, PINION] + math.radians(imp.pinion_te_phase_deg))
-          + imp.gear_te_um * 1e-6 * np.sin(omega * model.ratio * t - phi[:, GEAR]
-                                           + math.radians(imp.gear_te_phase_deg)))
-    delta = model.rp * phi[:, PINION] + model.rg * phi[:, GEAR] - te
-    b = 0.5 * imp.backlash_um * 1e-6
-    if b == 0.0:
-        return np.asarray(km * delta, dtype=np.float64)
-    state = np.where(delta > b, 1, np.where(delta < -b, -1, 0))
-    return np.asarray(km * (delta - state * b) * (state != 0), dtype=np.float64)

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
+import datetime as dt
 from typing import Any
-
-from sqlalchemy import select, update
 
 from service.errors import InvalidInput
 from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
-from service.store.assets import find_asset, find_sensor
-from service.store.baselines import activation_refusal, store_baseline
-from service.store.models import Asset, Recording, Sensor, utcnow
-from service.store.recordings import read_options
+from service.schemas import BaselineFromRecordings, BaselineSimulate
+from service.store.assets import find_asset, find_sensor, sensor_with_asset
+from service.store.baselines import activation_refusal, set_active_baseline, store_baseline
+from service.store.recordings import read_options, recordings_by_id
 
 __all__ = ["from_recordings_job", "simulate_job", "store_job_baseline"]
 
@@ -28,39 +27,40 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
     # this job, not in the API process that only registers it.
     from service.pipeline import simulated
 
-    p = ctx.params
+    # Validated by the request's schema: its defaults fill what a job queued before a field existed lacks
+    # (jobs queued before the operating point existed carry neither key: the paper's machine).
+    p = BaselineSimulate.model_validate(ctx.params)
     with ctx.sessions() as session:
-        asset = find_asset(session=session, name=p["asset"])
-        sensor = find_sensor(session=session, asset=asset, name=p["sensor"])
+        asset = find_asset(session=session, name=p.asset)
+        sensor = find_sensor(session=session, asset=asset, name=p.sensor)
         asset_params, preset, sensor_id = dict(asset.params), sensor.preset, sensor.id
         asset_params.update(pinion_teeth=asset.pinion_teeth, gear_teeth=asset.gear_teeth)
     # The simulation reads the drivetrain parameters (a set name or a parameter dict) and
     # synthesises the sensor's preset; the asset's own teeth and sensor settings are kept in
     # the provenance below.
     parameters = asset_params.get("parameters", asset_params.get("parameter_set", "paper"))
-    # jobs queued before the operating point existed carry neither key: the paper's machine
-    operating = simulated.OperatingPoint(mean_load=p.get("mean_load", "none"), backlash_um=p.get("backlash_um", 0.0))
+    operating = simulated.OperatingPoint(mean_load=p.mean_load, backlash_um=p.backlash_um)
     baseline = simulated.simulate_baseline(
-        {"asset": p["asset"], "parameters": parameters},
+        {"asset": p.asset, "parameters": parameters},
         preset,
-        list(p["speeds_hz"]),
-        p["variants"],
-        p["seed"],
+        list(p.speeds_hz),
+        p.variants,
+        p.seed,
         ctx.progress,
         operating=operating,
     )
     data: dict[str, Any] = plain(baseline.to_dict())
     provenance = {
         "source": "simulation",
-        "asset": p["asset"],
-        "sensor": p["sensor"],
-        "speeds_hz": p["speeds_hz"],
-        "variants": p["variants"],
-        "seed": p["seed"],
+        "asset": p.asset,
+        "sensor": p.sensor,
+        "speeds_hz": p.speeds_hz,
+        "variants": p.variants,
+        "seed": p.seed,
         "operating_point": operating.to_dict(),
         "asset_params": asset_params,
         "job_id": ctx.job_id,
-        "created_at": utcnow().isoformat(),
+        "created_at": dt.datetime.now(dt.UTC).isoformat(),
         "library": data.get("provenance"),
     }
     return store_job_baseline(ctx, sensor_id, "simulation", data, provenance)
@@ -72,25 +72,22 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
     ``ctx.params``: ``recording_ids`` (all of one sensor), optionally ``activate`` /
     ``force`` (see :func:`store_job_baseline`).
     """
-    ids = [int(i) for i in ctx.params["recording_ids"]]
+    ids = [int(i) for i in BaselineFromRecordings.model_validate(ctx.params).recording_ids]
     with ctx.sessions() as session:
-        recs = list(session.scalars(select(Recording).where(Recording.id.in_(ids))))
+        recs = recordings_by_id(session=session, recording_ids=ids)
         if len(recs) != len(set(ids)):
             raise InvalidInput("some recordings do not exist", field="recording_ids")
         sensor_ids = {r.sensor_id for r in recs}
         if len(sensor_ids) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
-        sensor = session.get(Sensor, sensor_ids.pop())
-        assert sensor is not None
-        asset = session.get(Asset, sensor.asset_id)
-        assert asset is not None
+        sensor, asset = sensor_with_asset(session=session, sensor_id=sensor_ids.pop())
         spec, sensor_id, asset_name, sensor_name = (
             analysis.sensor_spec(sensor, asset),
             sensor.id,
             asset.name,
             sensor.name,
         )
-        traces = [_trace_file(r, ctx) for r in recs]
+        traces = [_trace_file(r.id, r.sha256, read_options(r), ctx) for r in recs]
     data = analysis.baseline_from_recordings(
         traces, spec=spec, asset=asset_name, sensor=sensor_name, progress=ctx.progress
     )
@@ -100,15 +97,14 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         "sensor": sensor_name,
         "recording_ids": sorted(ids),
         "job_id": ctx.job_id,
-        "created_at": utcnow().isoformat(),
+        "created_at": dt.datetime.now(dt.UTC).isoformat(),
     }
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance)
 
 
-def _trace_file(recording: Recording, ctx: JobContext) -> analysis.TraceFile:
-    """Where a recording's trace is and how it was read at upload."""
-    opts = read_options(recording)
-    return analysis.TraceFile(path=str(ctx.store.path_for(recording.sha256)), recording_id=recording.id,
+def _trace_file(recording_id: int, sha256: str, opts: dict[str, Any], ctx: JobContext) -> analysis.TraceFile:
+    """Where a recording's trace is and how it was read at upload (``opts``: its read options)."""
+    return analysis.TraceFile(path=str(ctx.store.path_for(sha256)), recording_id=recording_id,
                               filename=opts.get("filename"), sample_rate_hz=opts.get("sample_rate_hz"),
                               channel=opts.get("channel"), format=opts.get("format"), scale_v=opts.get("scale_v"),
                               cycle_reference_s=opts.get("cycle_reference_s"))
@@ -134,17 +130,14 @@ def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[
         The worker no longer holds the job: nothing is stored.
     """
     with ctx.fenced() as session:
-        sensor_row = session.get(Sensor, sensor_id)
-        assert sensor_row is not None
+        sensor_row, _ = sensor_with_asset(session=session, sensor_id=sensor_id)
         row = store_baseline(session=session, sensor=sensor_row, source=source, data=data,
                              provenance=provenance, job_id=ctx.job_id, activate=False)
         result: dict[str, Any] = {"baseline_id": row.id, "activated": False}
         if ctx.params.get("activate"):
             reason = None if ctx.params.get("force") else activation_refusal(session=session, row=row)
             if reason is None:
-                session.execute(
-                    update(Sensor).where(Sensor.id == sensor_id).values(active_baseline_id=row.id)
-                )
+                set_active_baseline(session=session, sensor_id=sensor_id, baseline_id=row.id)
                 result["activated"] = True
             else:
                 result["activation_refused"] = reason

@@ -14,7 +14,7 @@ The same class runs embedded in ``iasmon serve`` (``IASMON_EMBEDDED_WORKER``) an
 (their worker was killed: stalled jobs are **failed**, never retried, see
 ``docs/deployment.md``), enqueues again ``queued`` jobs that have no message, and sends
 the webhook deliveries a dead process left ``pending``
-(:data:`~service.jobs.webhooks.RESEND_AFTER_S`).
+(:data:`~service.store.webhooks.RESEND_AFTER_S`).
 
 A worker that stops (SIGTERM, SIGINT, the service shutting down) terminates its job
 processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
@@ -22,7 +22,6 @@ processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
 
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import multiprocessing
 import os
@@ -34,24 +33,14 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from huey.consumer import Consumer
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
 from service.jobs.queue import JobQueue
-from service.jobs.runner import (
-    EXIT_ORPHANED,
-    JOB_KINDS,
-    SHUTDOWN,
-    claim_job,
-    fail_job,
-    owner_id,
-    recover_interrupted,
-    renew_lease,
-    worker_main,
-)
-from service.jobs.webhooks import RESEND_AFTER_S, Notifier, stale_deliveries
-from service.store.models import Job, utcnow
+from service.jobs.runner import EXIT_ORPHANED, JOB_KINDS, SHUTDOWN, owner_id, worker_main
+from service.jobs.webhooks import Notifier
+from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_ids
+from service.store.webhooks import RESEND_AFTER_S, stale_deliveries
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
 
@@ -88,7 +77,7 @@ class JobExecutor:
         if self._stopping.is_set():
             return  # the row stays queued; the next worker's sweep enqueues it again
         with self.sessions() as session:
-            kind = session.scalar(select(Job.kind).where(Job.id == job_id))
+            kind = job_kind(session=session, job_id=job_id)
         if kind is None:
             return
         fn = JOB_KINDS.get(kind)
@@ -198,11 +187,8 @@ class Sweeper:
             failed = recover_interrupted(session=session)
         if failed:
             log.warning("%d job(s) whose lease expired marked failed (their worker stopped)", failed)
-        cutoff = utcnow() - dt.timedelta(seconds=age)
         with self.sessions() as session:
-            queued = list(session.scalars(
-                select(Job.id).where(Job.status == "queued", Job.created_at <= cutoff).order_by(Job.id)
-            ))
+            queued = stale_queued_ids(session=session, older_than_s=age)
         requeued: list[int] = []
         if queued:
             pending = self.queue.pending_ids()

@@ -29,7 +29,7 @@ import pytest
 import uvicorn
 
 from diagnostics import VERDICTS
-from service.api.app import create_app
+from service.app import create_app
 from service.pipeline import analysis
 from service.store.baselines import store_baseline
 from service.store.keys import create_key
