@@ -35,6 +35,9 @@ Rules
     :class:`Margin`, :class:`RuleConfig`, :class:`Finding`, :class:`Diagnosis`,
     :func:`diagnose`, :data:`VERDICTS`, :data:`RULE_PRESETS`,
     :data:`DEFAULT_RULE_PRESET`, :func:`rule_preset`
+Verdicts and the baseline fit check
+    :data:`Verdict`, :data:`VERDICTS`, :data:`FAULT_VERDICTS`, :data:`UNJUDGED_VERDICTS`,
+    :func:`is_fault`, :func:`faults_of`, :func:`check_fit`, :class:`FitCheck`
 Feature names
     :data:`CYCLE_PHASOR_FEATURES`, :data:`SIDEBAND_FEATURE`, :func:`feature_unit`
 Errors and warnings

@@ -36,6 +36,8 @@ from .features import Features as Features
 from .features import feature_unit as feature_unit
 from .features import features_from_extraction as features_from_extraction
 from .features import features_from_ias as features_from_ias
+from .fit_check import FitCheck as FitCheck
+from .fit_check import check_fit as check_fit
 from .orders import AngleDomainIas as AngleDomainIas
 from .orders import OrderMap as OrderMap
 from .orders import SpeedStatistics as SpeedStatistics
@@ -54,7 +56,6 @@ from .ripple import ripple_measures as ripple_measures
 from .ripple import smooth_waveform as smooth_waveform
 from .rules import DEFAULT_RULE_PRESET as DEFAULT_RULE_PRESET
 from .rules import RULE_PRESETS as RULE_PRESETS
-from .rules import VERDICTS as VERDICTS
 from .rules import Diagnosis as Diagnosis
 from .rules import Finding as Finding
 from .rules import Margin as Margin
@@ -76,3 +77,9 @@ from .tolerance import DEFAULT_CONFIDENCE as DEFAULT_CONFIDENCE
 from .tolerance import DEFAULT_COVERAGE as DEFAULT_COVERAGE
 from .tolerance import ToleranceSpec as ToleranceSpec
 from .tolerance import tolerance_factor as tolerance_factor
+from .verdicts import FAULT_VERDICTS as FAULT_VERDICTS
+from .verdicts import UNJUDGED_VERDICTS as UNJUDGED_VERDICTS
+from .verdicts import VERDICTS as VERDICTS
+from .verdicts import Verdict as Verdict
+from .verdicts import faults_of as faults_of
+from .verdicts import is_fault as is_fault

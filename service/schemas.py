@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from diagnostics import DEFAULT_GRID_HZ
+from diagnostics import DEFAULT_GRID_HZ, Verdict
 
 __all__ = [
     "AlarmAcknowledge",
@@ -114,7 +114,6 @@ Text = Annotated[str, AfterValidator(_no_nul)]
 UtcDatetime = Annotated[AwareDatetime, AfterValidator(_to_utc)]
 JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
-Verdict = Literal["normal", "misfire", "crack", "misfire+crack", "no-baseline"]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
 DiagnosisOrigin = Literal["upload", "reanalysis"]
 RoleName = Literal["reader", "writer", "admin"]

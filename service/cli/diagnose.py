@@ -7,7 +7,8 @@ feature vector (with the ripple index) and diagnoses it against a baseline.
 "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``.
 
 Exit status: 0 with a verdict; with ``--fail-on fault``, :data:`FAULT_EXIT` (1) when the
-verdict is a fault (``misfire``, ``crack``, ``misfire+crack``); 2 for bad input.
+verdict is a fault (``misfire``, ``crack``, ``misfire+crack``; not ``baseline-mismatch``, which
+makes no judgement); 2 for bad input.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import typer
 
 from diagnostics import (
     DEFAULT_RULE_PRESET,
+    FAULT_VERDICTS,
     RULE_PRESETS,
     Baseline,
     Diagnosis,
@@ -40,8 +42,6 @@ __all__ = ["FAULT_EXIT", "FAULT_VERDICTS", "FailOn", "register", "trace_features
 
 #: Exit status of ``--fail-on fault`` on a fault verdict (2 stays "bad input").
 FAULT_EXIT = 1
-#: Verdicts that are faults.
-FAULT_VERDICTS = frozenset({"misfire", "crack", "misfire+crack"})
 
 
 class FailOn(StrEnum):

@@ -17,6 +17,7 @@ from typing import Any
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 from markupsafe import Markup
 
+from diagnostics import VERDICTS
 from service.store.trends import feature_unit
 
 __all__ = ["STATIC_DIR", "TEMPLATE_DIR", "env", "json_script", "report_context", "standalone_report"]
@@ -58,6 +59,8 @@ def env() -> Environment:
                     trim_blocks=True, lstrip_blocks=True)
     e.filters["fmt"] = _fmt
     e.filters["json_script"] = json_script
+    # the page script's verdict list, served from the one definition (diagnostics.verdicts)
+    e.globals["verdicts"] = list(VERDICTS)
     return e
 
 
@@ -80,7 +83,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     findings : list of dict
         ``Finding.to_dict()`` of every check.
     detail : dict
-        The rest of the diagnosis (``warnings``, ``reason``, ``components``, ``ripple_index``).
+        The rest of the diagnosis (``warnings``, ``reason``, ``notes``, ``components``, ``ripple_index``).
     figures : dict or None
         :func:`service.pipeline.figures.report_figures` of the trace (None: not available).
     figures_error : str, optional
@@ -106,6 +109,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     return {
         "title": title, "verdict": verdict, "crank_hz": crank_hz, "rows": rows,
         "warnings": list(detail.get("warnings") or []), "reason": detail.get("reason"),
+        "notes": [str(n) for n in detail.get("notes") or []],
         "ripple_index": detail.get("ripple_index"), "figures": figures, "figures_error": figures_error,
         "baseline": baseline, "recording": recording, "download_url": download_url,
     }
