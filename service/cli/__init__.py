@@ -99,6 +99,7 @@ COMMANDS: dict[str, Callable[[], Register]] = {
     "mesh-stiffness": _model,
     "crack-stiffness": _model,
     "identify": _model,
+    "model": _model,
     "extract": _extract,
     "calibrate-encoder": _extract,
     "simulate": _simulate,

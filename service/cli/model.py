@@ -1,4 +1,5 @@
-"""Model commands: natural frequencies, mesh stiffness, crack stiffness, identification."""
+"""Model commands: natural frequencies, mesh stiffness, crack stiffness, identification, and the
+``iasmon model`` group (``model calibrate``: a model fitted to the machine's healthy recordings)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from typing import Annotated
 
 import typer
 
-from service.cli._common import echo_json, progress_disable, user_errors
+from service.cli._common import echo_json, fail, progress_disable, user_errors
+from service.pipeline.calibration import CalibrationRecord, MachineCalibration, calibrate_machine
 from simulator.assembly import DrivetrainModel
 from simulator.crack import crack_stiffness
 from simulator.identify import PAPER_TABLE5, identify
@@ -131,9 +133,87 @@ def identify_cmd(
 
 
 
+model_app = typer.Typer(help="The drivetrain model of a machine.", no_args_is_help=True)
+
+
+def _sensors_of(files: list[Path], sensors: list[str]) -> list[str]:
+    """One sensor per file: a single ``--sensor`` for all, or one per file in order."""
+    if len(sensors) == 1:
+        return sensors * len(files)
+    if len(sensors) != len(files):
+        fail(f"give --sensor once (all recordings) or once per recording: {len(sensors)} for {len(files)} files")
+    return sensors
+
+
+def _calibration_table(result: MachineCalibration, out: Path) -> str:
+    lines = [f"wrote {out}: {result.parameters.name} fitted to {len(result.records)} recording(s) "
+             f"at {len({round(r['crank_hz'], 1) for r in result.records})} speed(s)",
+             f"{'parameter':<26} {'start':>11} {'fitted':>11} {'1 sigma':>8}  set by"]
+    for key, value in result.values.items():
+        unit = "x start" if key == "load.amplitudes" else result.parameters.unit(key)
+        lines.append(f"{key:<26} {result.start[key]:>11.4g} {value:>11.4g} "
+                     f"{100 * result.sigma_log[key]:>7.1f}%  {result.determined_by[key]} ({unit})")
+    lines.append(f"residuals    rms {100 * result.rms_log_residual:.2f} % of the order amplitudes, "
+                 f"reduced chi-square {result.chi2_reduced:.3g}")
+    lines += [f"note         {n}" for n in result.notes]
+    return "\n".join(lines)
+
+
+def calibrate_cmd(
+    files: Annotated[list[Path], typer.Argument(help="Healthy recordings (voltage traces) of the machine.")],
+    out: Annotated[Path, typer.Option("--out", help="Parameter file to write (usable by every --parameters).")],
+    sensor: Annotated[list[str], typer.Option(
+        "--sensor", help="Sensor preset of the recordings: once for all, or once per file in order.")]
+    = ["driven-encoder"],  # noqa: B006 - typer reads the default, nothing mutates it
+    parameters: ParametersOpt = None,
+    rounds: Annotated[int, typer.Option(min=1, max=5, help="Rounds of the sensor-chain correction.")] = 2,
+    sample_rate_hz: Annotated[float | None, typer.Option("--sample-rate-hz", help="Sample rate of raw files, Hz.")]
+    = None,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fit the model's uncertain parameters (gas torque, damping, load, inertias, stiffnesses) to
+    the machine's healthy recordings and write the calibrated parameter file."""
+    from tqdm import tqdm
+
+    from service.cli.baseline import _sha256
+    from service.cli.diagnose import trace_features
+
+    with user_errors():
+        base = load_parameter_set(parameters)
+        names = _sensors_of(files, sensor)
+        bar = tqdm(total=len(files) + 100, desc="calibrate", unit="step", disable=progress_disable(quiet))
+        records = []
+        for f, s in zip(files, names, strict=True):
+            records.append(CalibrationRecord(sensor=s, features=trace_features(f, s, sample_rate_hz=sample_rate_hz),
+                                             name=f.name, sha256=_sha256(f)))
+            bar.update(1)
+        done = [0]
+
+        def progress(fraction: float) -> None:
+            n = round(100 * fraction)
+            bar.update(max(0, n - done[0]))
+            done[0] = max(done[0], n)
+
+        result = calibrate_machine(records, base, rounds=rounds, progress=progress)
+        bar.close()
+        try:
+            result.parameters.save(out)
+        except OSError as exc:
+            fail(f"cannot write {out}: {exc.strerror or exc}")
+    if as_json:
+        echo_json(result.to_dict())
+        return
+    typer.echo(_calibration_table(result, out))
+
+
+model_app.command("calibrate")(calibrate_cmd)
+
+
 def register(app: typer.Typer) -> None:
     """Add the model commands to ``app``."""
     app.command("modal")(modal)
     app.command("mesh-stiffness")(mesh_stiffness)
     app.command("crack-stiffness")(crack_stiffness_cmd)
     app.command("identify")(identify_cmd)
+    app.add_typer(model_app, name="model")
