@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from diagnostics.features import Features
-from service.pipeline.simulated import features_of
+from service.pipeline.simulated import features_of, healthy_imperfections
 from simulator.errors import UnsteadyResponseWarning
+from simulator.imperfections import Imperfections
 from simulator.parameters import DrivetrainParameters
 from simulator.response import Condition, simulate_many
 
@@ -51,11 +52,16 @@ def draw_machine(base: DrivetrainParameters, seed: int) -> tuple[DrivetrainParam
 
 
 def healthy_records(machine: DrivetrainParameters, speeds_hz: Sequence[float], sensors: Sequence[str], *,
-                    per_speed: int = 1, duration_s: float = 4.0, seed: int = 0) -> list[tuple[str, Features, str]]:
+                    per_speed: int = 1, duration_s: float = 4.0, seed: int = 0,
+                    imperfections: bool = False) -> list[tuple[str, Features, str]]:
     """(sensor, features, name) of the machine's healthy recordings: each speed slightly off its set point,
-    sensor noise drawn per record."""
+    sensor noise drawn per record; with ``imperfections`` the machine also has one draw of the healthy
+    imperfections (encoder geometry, transmission error, coupling, hunting, cylinder imbalance) that
+    all its recordings share."""
     rng = np.random.default_rng([seed, 7])
-    conditions = [Condition(float(s) * (1.0 + rng.uniform(-0.005, 0.005))) for s in speeds_hz for _ in range(per_speed)]
+    imp = healthy_imperfections(np.random.default_rng([seed, 12])) if imperfections else Imperfections()
+    conditions = [Condition(float(s) * (1.0 + rng.uniform(-0.005, 0.005)), imperfections=imp)
+                  for s in speeds_hz for _ in range(per_speed)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsteadyResponseWarning)
         responses = simulate_many(machine, conditions, duration_s=duration_s, warmup_s=2.0)
