@@ -34,7 +34,7 @@ from diagnostics.baseline import Baseline
 from diagnostics.rules import RuleConfig, crack_signature
 from diagnostics.severity import SeverityModel
 
-__all__ = ["CRACK_RATIO_STEP", "Detectability", "minimum_detectable"]
+__all__ = ["CRACK_RATIO_STEP", "Detectability", "baseline_detectability", "detectability_fields", "minimum_detectable"]
 
 #: Resolution of the stiffness-ratio scan, K_open/Kd0.
 CRACK_RATIO_STEP = 0.01
@@ -176,3 +176,25 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -
                           + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values()))
     return Detectability(crank_hz=float(crank_hz), misfire_fraction=misfire, misfire_note=misfire_note,
                          crack_stiffness_ratio=crack_ratio, crack_depth_mm=depth, crack_note=crack_note)
+
+
+def detectability_fields(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> dict[str, Any]:
+    """The keys a diagnosis carries: ``minimum_detectable`` (:meth:`Detectability.to_dict`, or None
+    when the baseline cannot say: no severity model, or no bands at the speed) and
+    ``detectability`` (its sentence, or why there is none)."""
+    d = minimum_detectable(baseline, rules, crank_hz)
+    if d is None:
+        why = ("the baseline carries no simulated fault signatures (severity model)" if baseline.severity is None
+               else f"the baseline has no bands at {crank_hz:.1f} Hz")
+        return {"minimum_detectable": None, "detectability": f"Minimum detectable faults not stated: {why}."}
+    return {"minimum_detectable": d.to_dict(), "detectability": d.sentence()}
+
+
+def baseline_detectability(baseline: Baseline, rules: RuleConfig) -> list[dict[str, Any]]:
+    """:func:`minimum_detectable` at every grid speed of ``baseline`` (empty without a severity model)."""
+    out = []
+    for g in baseline.grid:
+        d = minimum_detectable(baseline, rules, g.crank_hz)
+        if d is not None:
+            out.append(d.to_dict())
+    return out

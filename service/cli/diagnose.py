@@ -21,6 +21,7 @@ from typing import Annotated, Any
 import typer
 
 from diagnostics.baseline import Baseline
+from diagnostics.detectability import detectability_fields
 from diagnostics.errors import DiagnosticsWarning
 from diagnostics.features import Features
 from diagnostics.rules import DEFAULT_RULE_PRESET, RULE_PRESETS, Diagnosis, RuleConfig, diagnose, rule_preset
@@ -130,9 +131,11 @@ def register(app: typer.Typer) -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
                 result = diagnose(feats, bl, rules=config)
+            detectability = detectability_fields(bl, config, result.crank_hz)
         if json_out:
-            echo_json(result.to_dict())
+            echo_json({**result.to_dict(), **detectability})
         else:
             typer.echo(_summary(result, bl))
+            typer.echo(f"detectable   {detectability['detectability']}")
         if fail_on is FailOn.fault and result.verdict in FAULT_VERDICTS:
             raise typer.Exit(code=FAULT_EXIT)

@@ -30,6 +30,7 @@ import numpy as np
 
 from diagnostics.baseline import Baseline, baseline_from_features
 from diagnostics.components import GEAR_RATIO
+from diagnostics.detectability import detectability_fields
 from diagnostics.errors import DiagnosticsError, RecordTooShortError
 from diagnostics.extract import Extraction, extract
 from diagnostics.features import Features, feature_unit, features_from_extraction
@@ -309,9 +310,10 @@ def analyse_trace(
             "reason": "the sensor has no active baseline",
         }
     else:
-        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), Baseline.from_dict(baseline),
-                             rules=rule_preset(rules))
+        judged = Baseline.from_dict(baseline)
+        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged, rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
+        diag.update(detectability_fields(judged, rule_preset(rules), diagnosis.crank_hz))
         diag["findings"] = _with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT
         verdict = diagnosis.verdict

@@ -106,6 +106,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     return {
         "title": title, "verdict": verdict, "crank_hz": crank_hz, "rows": rows,
         "warnings": list(detail.get("warnings") or []), "reason": detail.get("reason"),
+        "detectability": detail.get("detectability"),
         "ripple_index": detail.get("ripple_index"), "figures": figures, "figures_error": figures_error,
         "baseline": baseline, "recording": recording, "download_url": download_url,
     }
