@@ -404,6 +404,23 @@ class BaselineFromRecordings(_Activation):
     )
 
 
+class AssetCalibrate(BaseModel):
+    """Calibrate an asset's drivetrain model to its stored healthy recordings."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
+        min_length=1, max_length=200,
+        description="Healthy recordings of the asset (any of its sensors; both sensors at the same speeds fit best)",
+    )
+    parameters: Literal["paper", "physical", "identified"] | None = Field(
+        default=None,
+        description="Starting parameter set and centre of the priors (default: the asset's own parameters, "
+        "else paper)",
+    )
+    rounds: int = Field(default=2, ge=1, le=5, description="Rounds of the sensor-chain correction")
+
+
 class ReanalyseRequest(BaseModel):
     """Re-diagnose stored recordings against a baseline: which baseline, which recordings.
 

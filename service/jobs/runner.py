@@ -46,6 +46,7 @@ from diagnostics.errors import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError, ServiceUnavailable
 from service.jobs.baselines import from_recordings_job, simulate_job
+from service.jobs.calibration import calibrate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
 from service.store.models import Job, utcnow
@@ -75,6 +76,7 @@ JOB_KINDS: dict[str, JobFn] = {
     "store-audit": audit_store,
     "baseline-simulate": simulate_job,
     "baseline-from-recordings": from_recordings_job,
+    "asset-calibrate": calibrate_job,
 }
 
 INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"

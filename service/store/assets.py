@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -16,6 +18,7 @@ __all__ = [
     "find_asset",
     "find_sensor",
     "list_assets",
+    "store_asset_calibration",
 ]
 
 REFERENCE_ASSET = "beta14-tmc40p"
@@ -93,3 +96,13 @@ def create_asset(*, session: Session, data: AssetCreate) -> Asset:
         )
     session.flush()
     return asset
+
+
+def store_asset_calibration(*, session: Session, asset_id: int, parameters: dict[str, Any],
+                            calibration: dict[str, Any]) -> None:
+    """Make ``parameters`` (a parameter file's JSON) the asset's drivetrain model, with the calibration
+    that produced it (inside the caller's transaction): simulated baselines of the asset then use it."""
+    asset = session.get(Asset, asset_id)
+    if asset is None:
+        raise NotFound(f"no asset with id {asset_id}")
+    asset.params = {**(asset.params or {}), "parameters": parameters, "calibration": calibration}

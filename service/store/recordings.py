@@ -15,13 +15,14 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service.errors import NotFound, TraceMissing
+from service.errors import InvalidInput, NotFound, TraceMissing
 from service.schemas import RecordingPublic
 from service.store.history import diagnosis_public
 from service.store.models import Asset, Diagnosis, Recording, Sensor
 from service.store.traces import TraceStore
 
 __all__ = [
+    "asset_recordings",
     "find_by_hash",
     "get_recording",
     "read_key",
@@ -119,3 +120,27 @@ def find_by_hash(
     if read_key is not None:
         stmt = stmt.where(Recording.read_key == read_key)
     return session.scalars(stmt.order_by(Recording.id)).first()
+
+
+def asset_recordings(*, session: Session, asset: Asset, recording_ids: list[int],
+                     field: str = "recording_ids") -> list[tuple[Recording, Sensor]]:
+    """The recordings ``recording_ids`` of ``asset`` with their sensors, in id order.
+
+    Raises
+    ------
+    InvalidInput
+        (422 naming ``field``) An id that does not exist or belongs to another asset.
+    """
+    ids = sorted(set(recording_ids))
+    rows = session.execute(
+        select(Recording, Sensor).join(Sensor, Recording.sensor_id == Sensor.id).where(Recording.id.in_(ids))
+        .order_by(Recording.id)
+    ).all()
+    found = {r.Recording.id for r in rows}
+    unknown = [i for i in ids if i not in found]
+    if unknown:
+        raise InvalidInput(f"unknown recording ids: {unknown[:10]}", field=field)
+    foreign = [r.Recording.id for r in rows if r.Sensor.asset_id != asset.id]
+    if foreign:
+        raise InvalidInput(f"recordings {foreign[:10]} are not of asset {asset.name!r}", field=field)
+    return [(r.Recording, r.Sensor) for r in rows]

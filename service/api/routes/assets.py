@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Query
+from fastapi import APIRouter, Path, Query, Response
 
-from service.api.deps import ReaderKeyDep, SessionDep, WriterKeyDep
+from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
-from service.schemas import AssetCreate, AssetList, AssetPublic, TrendList, UtcDatetime
+from service.api.routes.jobs import job_public
+from service.jobs.runner import submit_job
+from service.schemas import AssetCalibrate, AssetCreate, AssetList, AssetPublic, JobPublic, TrendList, UtcDatetime
 from service.store.assets import asset_public, create_asset, find_asset, list_assets
+from service.store.recordings import asset_recordings
 from service.store.trends import MAX_TREND_LIMIT, list_trend
 
 router = APIRouter(
@@ -57,3 +60,38 @@ def get_asset_trends(
     """One feature of one sensor over time with its bands and thresholds, oldest first (keyset-paged)."""
     return list_trend(session=session, asset=name, sensor=sensor, feature=feature, since=since, until=until,
                       limit=limit, cursor=cursor)
+
+
+@router.post("/{name}/calibrate", status_code=202, operation_id="calibrate_asset",
+             responses=problem_responses(404, 503))
+def calibrate_asset_route(
+    name: AssetName,
+    body: AssetCalibrate,
+    session: SessionDep,
+    settings: SettingsDep,
+    jobs: JobsDep,
+    response: Response,
+    _key: WriterKeyDep,
+) -> JobPublic:
+    """Start a job fitting the asset's drivetrain model to its stored healthy recordings.
+
+    On success the fitted parameter file becomes the asset's ``params.parameters`` (its
+    simulated baselines and fault signatures then come from the calibrated model) and
+    ``params.calibration`` holds the fitted values, their uncertainty and the residuals'
+    RMS; the job's result holds the same. 404 for an unknown asset, 422 naming
+    ``recording_ids`` for ids that do not exist or are another asset's, 503 with
+    ``Retry-After`` when too many jobs wait.
+    """
+    with session.begin():
+        asset = find_asset(session=session, name=name, field=None)
+        pairs = asset_recordings(session=session, asset=asset, recording_ids=body.recording_ids)
+        job = submit_job(
+            session=session,
+            kind="asset-calibrate",
+            params={"asset": name, "recording_ids": [r.id for r, _ in pairs], "parameters": body.parameters,
+                    "rounds": body.rounds},
+            max_queued=settings.max_queued_jobs,
+        )
+    jobs.enqueue(job.id)
+    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
+    return job_public(job)
