@@ -121,6 +121,17 @@ def _first_crossing(xs: Sequence[float], ys: Sequence[float], level: float) -> f
     return None
 
 
+def _table_speeds(model: SeverityModel) -> list[float]:
+    """Speeds (Hz, ascending) at which ``model`` holds simulated signatures."""
+    speeds = {c.crank_hz for r in model.relations for c in r.curves}
+    raw = model.metadata.get("crack_signatures", {}) if isinstance(model.metadata, dict) else {}
+    for tables in raw.values() if isinstance(raw, dict) else []:
+        for t in tables if isinstance(tables, list) else []:
+            if isinstance(t, dict) and isinstance(t.get("crank_hz"), int | float):
+                speeds.add(float(t["crank_hz"]))
+    return sorted(speeds)
+
+
 def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
 
@@ -130,9 +141,13 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -
     model = baseline.severity
     if bands is None or model is None:
         return None
+    # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
+    # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
+    table_hz = _table_speeds(model)
+    signature_hz = min(max(crank_hz, table_hz[0]), table_hz[-1]) if table_hz else crank_hz
     misfire: float | None = None
     band = bands.get(rules.misfire_feature)
-    curve = _misfire_ratio_curve(model, crank_hz) if rules.misfire_feature == "0.5x" else None
+    curve = _misfire_ratio_curve(model, signature_hz) if rules.misfire_feature == "0.5x" else None
     if band is None or curve is None or band.mean <= 0.0:
         misfire_note = (f"the severity tables hold no simulated {rules.misfire_feature} of a misfire "
                         f"at {crank_hz:.3g} Hz")
@@ -157,7 +172,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -
         ratios_scan = np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6)
         seen = False
         for r in ratios_scan:
-            sig = {f: crack_signature(model, f, float(r), crank_hz) for f in feats}
+            sig = {f: crack_signature(model, f, float(r), signature_hz) for f in feats}
             known = {f: s for f, s in sig.items() if s is not None}
             if not known:
                 continue

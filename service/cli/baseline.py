@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from tqdm import tqdm
@@ -52,6 +52,8 @@ def _summary(bl: Baseline, out: Path) -> str:
         extra = f", 0.5x [{half.min:.4g}, {half.max:.4g}] deg/s" if half else ""
         count = max(b.count for b in g.bands.values())
         lines.append(f"  {g.crank_hz:8.3f} Hz  {count} recordings{extra}")
+    for d in bl.metadata.get("minimum_detectable", []):
+        lines.append(f"  detectable at {d['crank_hz']:.3f} Hz: " + _detectable_words(d))
     grouping = bl.metadata.get("grouping", {})
     if grouping.get("dropped_crank_hz"):
         lines.append(f"  left out (no grid speed within tolerance): "
@@ -60,6 +62,12 @@ def _summary(bl: Baseline, out: Path) -> str:
         lines.append(f"  grid speeds with too few recordings: "
                      f"{', '.join(f'{s:.3f}' for s in grouping['skipped_grid_hz'])} Hz")
     return "\n".join(lines)
+
+
+def _detectable_words(d: dict[str, Any]) -> str:
+    from diagnostics.detectability import Detectability
+
+    return Detectability(**d).sentence().split(" the smallest detectable faults are ", 1)[-1]
 
 
 def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "recordings") -> None:
@@ -94,6 +102,12 @@ def from_recordings_cmd(
     no_speed_correction: Annotated[
         bool, typer.Option("--no-speed-correction", help="Plain statistics inside each group.")
     ] = False,
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="Parameter file of the machine's calibrated model (iasmon model calibrate): "
+                                     "its misfire and crack signatures are simulated at the grid speeds and laid "
+                                     "onto the bands, and the minimum detectable faults stated."),
+    ] = None,
     sample_rate_hz: RateOpt = None,
     channel: ChannelOpt = None,
     scale_v: ScaleOpt = None,
@@ -114,6 +128,13 @@ def from_recordings_cmd(
         bl = baseline_from_features(feats, asset=asset, sensor=sensor, provenance=provenance,
                                     grid_hz=grid, tolerance_hz=tolerance_hz, min_count=min_count,
                                     speed_correction=not no_speed_correction)
+        if model is not None:
+            from service.pipeline.machine_signatures import with_machine_signatures
+            from simulator.presets import load_parameter_set
+
+            params = load_parameter_set(model)
+            with tqdm(total=100, desc="signatures", unit="%", disable=progress_disable(quiet)) as sig_bar:
+                bl = with_machine_signatures(bl, params, progress=lambda f: sig_bar.update(round(100 * f) - sig_bar.n))
     _save_and_report(bl, out, json_out)
 
 

@@ -7,10 +7,10 @@ inertias and stiffnesses the orders respond to, each within a stated prior
 data are the features the diagnostics already extract from each recording
 (:mod:`diagnostics.features`): per speed and sensor, the amplitudes of the
 engine orders that do not cancel between the two cylinders (``0.5x``, ``1.5x``,
-``2x``, ``2.5x``, ``3.5x``, ``4x``, ``4.5x`` where the sensor reads them), the
-propeller lines ``1fd``-``3fd``, and the phase of the 0.5x phasor referenced to
-the record's own 1.5 order (time-shift free,
-:data:`diagnostics.cylinders.ORDER_PHASOR_FEATURES`). Recordings of both sensors
+``2x``, ``2.5x``, ``3.5x``, ``4x``, ``4.5x`` where the sensor reads them), the phase
+of the 0.5x phasor referenced to the record's own 1.5 order (time-shift free,
+:data:`diagnostics.cylinders.ORDER_PHASOR_FEATURES`), and the propeller lines ``2fd``,
+``3fd`` of the flywheel pickup only (:data:`LOAD_LINE_SENSORS`). Recordings of both sensors
 at the same speeds are fitted together.
 
 Method (output space mapping). The model of every feature is the harmonic
@@ -111,8 +111,12 @@ MACHINE_PARAMETERS: tuple[FittedParameter, ...] = (
 #: Engine harmonics h (order h/2) fitted: those the two cylinders do not cancel (a 180° twin
 #: firing 540°/180° cancels h = 2, 6, 10 — 1x, 3x, 5x — which only imbalance and imperfections make).
 FITTED_HARMONICS: tuple[int, ...] = (1, 3, 4, 5, 7, 8, 9)
-#: Propeller-load harmonics fitted (lines k f_driven).
-FITTED_LOAD_LINES: tuple[int, ...] = (1, 2, 3)
+#: Propeller-load harmonics fitted (lines k f_driven): not 1fd, where the gear's transmission error
+#: (runout once per turn) and the coupling's stiffness modulation put lines of their own.
+FITTED_LOAD_LINES: tuple[int, ...] = (2, 3)
+#: Sensors whose propeller lines are fitted: the flywheel pickup only. The driven encoder's hole
+#: errors and eccentricity repeat every turn of its shaft and so fall exactly on every n f_driven.
+LOAD_LINE_SENSORS: tuple[str, ...] = ("flywheel-pickup",)
 #: Smallest order amplitude fitted, relative to the group's 0.5x (below it noise and leakage rule).
 MIN_RELATIVE_AMPLITUDE = 0.01
 #: Floor of the log-amplitude weight: what the linear model with its correction can claim (assumed).
@@ -242,7 +246,9 @@ def _targets(cluster: Sequence[CalibrationRecord], crank_hz: float) -> list[_Gro
     groups = []
     for sensor in sorted({r.sensor for r in cluster}):
         recs = [r.features for r in cluster if r.sensor == sensor]
-        labels = [_label(h) for h in FITTED_HARMONICS] + [f"{k}fd" for k in FITTED_LOAD_LINES]
+        labels = [_label(h) for h in FITTED_HARMONICS]
+        if sensor in LOAD_LINE_SENSORS:
+            labels += [f"{k}fd" for k in FITTED_LOAD_LINES]
         keep, logs, sigmas = [], [], []
         half = [f.components.get("0.5x", 0.0) for f in recs]
         if min(half) <= 0.0:

@@ -59,6 +59,7 @@ from diagnostics.readers import Trace
 from diagnostics.sensors import sensor_config
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 from diagnostics.sidebands import SIDEBAND_FEATURE
+from service.pipeline.machine_signatures import state_detectability
 from simulator.crack import crack_stiffness
 from simulator.encoder import ENCODER_PRESETS, SENSOR_NODE, synthesize_trace
 from simulator.errors import UnsteadyResponseWarning
@@ -542,5 +543,6 @@ def simulate_baseline(
         "recommended": "a baseline from the machine's own healthy recordings (baseline from-recordings)",
         "chain": "simulator.encoder.synthesize_trace -> diagnostics.extract -> diagnostics.features",
     })
-    return build_baseline(grouped, asset=asset, sensor=sensor, provenance=provenance, severity=severity,
-                          metadata={"parameters": base.to_dict()})
+    baseline = build_baseline(grouped, asset=asset, sensor=sensor, provenance=provenance, severity=severity,
+                              metadata={"parameters": base.to_dict()})
+    return state_detectability(baseline) if severity is not None else baseline

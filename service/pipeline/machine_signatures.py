@@ -1,0 +1,53 @@
+"""Fault signatures of a machine's calibrated model laid onto its baseline, and what they make detectable.
+
+A baseline from the machine's own recordings holds its bands but no idea of what a fault
+would look like on it. :func:`with_machine_signatures` simulates the misfire and crack
+signatures (:func:`service.pipeline.simulated.severity_model`: the severity tables and
+the raw crack signatures the crack gate reads) on a parameter set — the model calibrated
+to the machine (:mod:`service.pipeline.calibration`) — at the baseline's grid speeds and
+attaches them, with the minimum detectable misfire and crack at every grid speed
+(:func:`diagnostics.detectability.baseline_detectability`, judged by the service's rule
+set) in ``metadata["minimum_detectable"]``. :func:`state_detectability` adds the latter to
+any baseline that already carries its signatures (a simulated one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from diagnostics.baseline import Baseline
+from diagnostics.detectability import baseline_detectability
+from diagnostics.rules import DEFAULT_RULE_PRESET, rule_preset
+from simulator.parameters import DrivetrainParameters
+
+__all__ = ["state_detectability", "with_machine_signatures"]
+
+
+def state_detectability(baseline: Baseline, *, rules: str = DEFAULT_RULE_PRESET) -> Baseline:
+    """``baseline`` with ``metadata["minimum_detectable"]`` (per grid speed; empty without signatures)."""
+    rows = baseline_detectability(baseline, rule_preset(rules))
+    return dataclasses.replace(baseline, metadata={**baseline.metadata, "minimum_detectable": rows,
+                                                    "minimum_detectable_rules": rules})
+
+
+def with_machine_signatures(
+    baseline: Baseline,
+    params: DrivetrainParameters,
+    *,
+    duration_s: float = 10.0,
+    progress: Callable[[float], None] | None = None,
+    rules: str = DEFAULT_RULE_PRESET,
+) -> Baseline:
+    """``baseline`` with the fault signatures of ``params`` at its grid speeds and what they make detectable.
+
+    The provenance of the signatures (the parameter set's name and the provenance of its
+    gas-torque scale, e.g. "fitted to recordings ...") is kept in ``metadata["signatures_from"]``.
+    """
+    from service.pipeline.simulated import severity_model
+
+    model = severity_model(params, baseline.sensor, list(baseline.grid_hz), duration_s=duration_s,
+                           progress=progress)
+    meta = {**baseline.metadata, "signatures_from": {"parameters": params.name,
+                                                     "pressure.scale": params.source("pressure.scale")}}
+    return state_detectability(dataclasses.replace(baseline, severity=model, metadata=meta), rules=rules)
