@@ -1,7 +1,8 @@
 """Accuracy of the machine calibration: true against fitted parameters over drawn machines.
 
 Each machine is drawn around the ``paper`` set (gas-torque scale +/-40 %, absorber and
-coupling damping +/-50 %, inertias +/-5 %, stiffnesses +/-10 %; uniform,
+coupling damping +/-50 %, inertias +/-5 %, stiffnesses +/-10 %, the load amplitudes' common
+factor +/-50 %; uniform,
 ``tests/service/pipeline/machines.py``); its healthy recordings (one per speed and sensor,
 4 s, sensor noise) are simulated and read through the sensor chain, and
 :func:`service.pipeline.calibration.calibrate_machine` fits the ``paper`` set to them. The
@@ -55,7 +56,7 @@ def main() -> None:
         result = calibrate_machine(recs, base)
         elapsed = time.perf_counter() - t0
         err = {k: result.values[k] / v - 1.0 for k, v in truth.items()}
-        prior_err = {k: float(base.get(k)) / v - 1.0 for k, v in truth.items()}
+        prior_err = {k: (1.0 if k == "load.amplitudes" else float(base.get(k))) / v - 1.0 for k, v in truth.items()}
         rows.append({"seed": seed, "error": err, "prior_error": prior_err, "determined_by": result.determined_by,
                      "sigma_log": result.sigma_log, "rms_log_residual": result.rms_log_residual,
                      "calibrate_s": elapsed})
@@ -65,13 +66,16 @@ def main() -> None:
     print(f"{len(rows)} machines, speeds {speeds} Hz, sensors {args.sensors}, "
           f"imperfections {'on' if args.imperfections else 'off'}")
     print(f"{'parameter':<26} {'median|err|':>11} {'p90|err|':>9} {'<=10%':>6} {'by data':>8} "
-          f"{'prior p90':>9}")
+          f"{'prior p90':>9} {'median|z|':>9}")
     for key in DRAW_SPREAD:
         e = np.abs([r["error"][key] for r in rows])
         pe = np.abs([r["prior_error"][key] for r in rows])
         by_data = np.mean([r["determined_by"].get(key) == "recordings" for r in rows])
+        # |log(fitted/true)| over the stated sigma: 0.67 for honest Gaussian uncertainties
+        z = [abs(np.log1p(r["error"][key])) / max(r["sigma_log"][key], 1e-12) for r in rows]
         print(f"{key:<26} {100 * np.median(e):>10.1f}% {100 * np.percentile(e, 90):>8.1f}% "
-              f"{100 * np.mean(e <= 0.10):>5.0f}% {100 * by_data:>7.0f}% {100 * np.percentile(pe, 90):>8.1f}%")
+              f"{100 * np.mean(e <= 0.10):>5.0f}% {100 * by_data:>7.0f}% {100 * np.percentile(pe, 90):>8.1f}% "
+              f"{np.median(z):>9.2f}")
     within = np.mean([abs(r["error"]["pressure.scale"]) <= 0.10 for r in rows])
     print(f"gas-torque scale within +/-10 %: {100 * within:.0f} % of machines (target >= 90 %)")
     print(f"calibration time median {np.median([r['calibrate_s'] for r in rows]):.1f} s (features given)")

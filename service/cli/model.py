@@ -151,6 +151,7 @@ def _calibration_table(result: MachineCalibration, out: Path) -> str:
              f"{'parameter':<26} {'start':>11} {'fitted':>11} {'1 sigma':>8}  set by"]
     for key, value in result.values.items():
         unit = "x start" if key == "load.amplitudes" else result.parameters.unit(key)
+        unit = "dimensionless" if unit == "1" else unit
         lines.append(f"{key:<26} {result.start[key]:>11.4g} {value:>11.4g} "
                      f"{100 * result.sigma_log[key]:>7.1f}%  {result.determined_by[key]} ({unit})")
     lines.append(f"residuals    rms {100 * result.rms_log_residual:.2f} % of the order amplitudes, "

@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -309,8 +310,7 @@ def _hb_features(params: DrivetrainParameters, excitations: Mapping[float, Order
 def _chain_features(params: DrivetrainParameters, speeds: Sequence[float], sensors: Sequence[set[str]],
                     duration_s: float, warmup_s: float) -> list[dict[str, Features]]:
     """Features through the sensor chain of the healthy model at each speed, for each of its sensors."""
-    import warnings
-
+    # imported here: the sensor chain (and its numba kernels) only when a fit runs
     from service.pipeline.simulated import features_of
     from simulator.errors import UnsteadyResponseWarning
     from simulator.response import Condition, simulate_many

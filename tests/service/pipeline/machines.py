@@ -35,6 +35,7 @@ DRAW_SPREAD: dict[str, float] = {
     "crankshaft.K0": 0.10,
     "crankshaft.K3": 0.10,
     "gearbox.Kc": 0.10,
+    "load.amplitudes": 0.50,  # a common factor on the propeller-load amplitudes (truth: the factor)
 }
 
 
@@ -45,8 +46,12 @@ def draw_machine(base: DrivetrainParameters, seed: int) -> tuple[DrivetrainParam
     out = base
     for key, spread in DRAW_SPREAD.items():
         group, name = key.split(".", 1)
-        value = float(base.get(key)) * (1.0 + rng.uniform(-spread, spread))
-        truth[key] = value
+        factor = 1.0 + rng.uniform(-spread, spread)
+        if key == "load.amplitudes":
+            truth[key] = factor
+            value: Any = tuple(a * factor for a in base.load.amplitudes)
+        else:
+            value = truth[key] = float(base.get(key)) * factor
         out = dataclasses.replace(out, **{group: dataclasses.replace(getattr(out, group), **{name: value})})
     return out, truth
 
