@@ -418,7 +418,7 @@ class AssetCalibrate(BaseModel):
         description="Starting parameter set and centre of the priors (default: the asset's own parameters, "
         "else paper)",
     )
-    rounds: int = Field(default=2, ge=1, le=5, description="Rounds of the sensor-chain correction")
+    rounds: int = Field(default=3, ge=1, le=5, description="Rounds of the sensor-chain correction")
 
 
 class ReanalyseRequest(BaseModel):

@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from service.cli._common import echo_json, fail, progress_disable, user_errors
-from service.pipeline.calibration import CalibrationRecord, MachineCalibration, calibrate_machine
+from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, MachineCalibration, calibrate_machine
 from simulator.assembly import DrivetrainModel
 from simulator.crack import crack_stiffness
 from simulator.identify import PAPER_TABLE5, identify
@@ -167,7 +167,7 @@ def calibrate_cmd(
         "--sensor", help="Sensor preset of the recordings: once for all, or once per file in order.")]
     = ["driven-encoder"],  # noqa: B006 - typer reads the default, nothing mutates it
     parameters: ParametersOpt = None,
-    rounds: Annotated[int, typer.Option(min=1, max=5, help="Rounds of the sensor-chain correction.")] = 2,
+    rounds: Annotated[int, typer.Option(min=1, max=5, help="Rounds of the sensor-chain correction.")] = DEFAULT_ROUNDS,
     sample_rate_hz: Annotated[float | None, typer.Option("--sample-rate-hz", help="Sample rate of raw files, Hz.")]
     = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,

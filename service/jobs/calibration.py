@@ -31,7 +31,7 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     same summary.
     """
     # Imported here: the simulator (and scipy) load in the worker that runs this job.
-    from service.pipeline.calibration import CalibrationRecord, calibrate_machine
+    from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, calibrate_machine
     from simulator.encoder import SENSOR_NODE
     from simulator.parameters import DrivetrainParameters
     from simulator.presets import PARAMETER_SETS, load_parameter_set
@@ -61,7 +61,7 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
         feats = analysis.trace_features(Path(tf["path"]), spec=spec, options=options)
         records.append(CalibrationRecord(sensor=preset, features=feats, name=f"recording {rid}", sha256=sha))
         ctx.progress(READ_SHARE * (i + 1) / len(items))
-    result = calibrate_machine(records, base, rounds=int(p.get("rounds", 2)),
+    result = calibrate_machine(records, base, rounds=int(p.get("rounds", DEFAULT_ROUNDS)),
                                progress=lambda f: ctx.progress(READ_SHARE + (0.99 - READ_SHARE) * f))
     summary: dict[str, Any] = plain({
         "values": result.values, "start": result.start, "sigma_log": result.sigma_log,

@@ -55,6 +55,7 @@ from simulator.order_response import OrderExcitation, mean_matrices, order_excit
 from simulator.parameters import DrivetrainParameters
 
 __all__ = [
+    "DEFAULT_ROUNDS",
     "MACHINE_PARAMETERS",
     "CalibrationRecord",
     "FittedParameter",
@@ -129,6 +130,9 @@ LOAD_LINE_FLOOR_LOG = 0.3
 MODEL_FLOOR_PHASE_RAD = math.radians(3.0)
 #: Records within this distance of a speed group's first record belong to it, Hz.
 SPEED_GROUP_HZ = 1.0
+#: Rounds of the sensor-chain correction: each moves the fit closer to the fixed point (measured on a
+#: drawn machine: gas-torque scale error -1.0 % after two rounds, -0.3 % after three).
+DEFAULT_ROUNDS = 3
 #: Posterior over prior spread above which a parameter counts as set by its prior.
 PRIOR_DOMINATED = 0.7
 
@@ -352,7 +356,7 @@ def calibrate_machine(
     records: Sequence[CalibrationRecord],
     base_parameters: DrivetrainParameters,
     *,
-    rounds: int = 2,
+    rounds: int = DEFAULT_ROUNDS,
     chain_duration_s: float = 3.0,
     chain_warmup_s: float = 1.0,
     fitted: Sequence[FittedParameter] = MACHINE_PARAMETERS,
