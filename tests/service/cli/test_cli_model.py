@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from html import unescape
 from pathlib import Path
 
 import pytest
@@ -125,4 +126,11 @@ def test_diagnose_states_the_minimum_detectable_faults(tmp_path: Path) -> None:
     assert out["minimum_detectable"]["misfire_fraction"] == pytest.approx(expected, rel=1e-6)
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(rich)])
     assert res.exit_code == 0, res.output
-    assert f"a misfire of {100 * expected:.0f} % of one cylinder's combustion" in res.stdout
+    sentence = f"a misfire of {100 * expected:.0f} % of one cylinder's combustion"
+    assert sentence in res.stdout
+    # the same sentence on the report page
+    html = tmp_path / "report.html"
+    res = runner.invoke(app, ["report", str(trace), "--baseline", str(rich), "--sensor", "driven-encoder",
+                              "--out", str(html)])
+    assert res.exit_code == 0, res.output
+    assert sentence in unescape(html.read_text())
