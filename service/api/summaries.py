@@ -20,6 +20,7 @@ SUMMARIES: dict[str, str] = {
     "get_asset": "Show one installation and its sensors",
     "create_asset": "Register an installation and its sensors",
     "get_asset_trends": "Trend of one feature of an installation against its bands (paged)",
+    "calibrate_asset": "Fit an installation's drivetrain model to its healthy recordings (job)",
     "list_alarms": "List alarms by state: active, acknowledged or cleared",
     "acknowledge_alarm": "Acknowledge an active alarm with a note",
     "create_recording": "Upload a trace and diagnose it",
