@@ -16,10 +16,10 @@ from typing import Annotated, Any
 import typer
 from tqdm import tqdm
 
-from diagnostics.baseline import Baseline, Provenance, baseline_from_features
+from diagnostics import DEFAULT_GRID_HZ, Baseline, Provenance, baseline_from_features
 from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
 from service.cli.diagnose import trace_features
-from service.cli.extract import ChannelOpt, RateOpt, ScaleOpt, SensorOpt
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt
 
 baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
 
@@ -65,7 +65,7 @@ def _summary(bl: Baseline, out: Path) -> str:
 
 
 def _detectable_words(d: dict[str, Any]) -> str:
-    from diagnostics.detectability import Detectability
+    from diagnostics import Detectability
 
     return Detectability(**d).sentence().split(" the smallest detectable faults are ", 1)[-1]
 
@@ -86,7 +86,7 @@ def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "re
 def from_recordings_cmd(
     files: Annotated[list[Path], typer.Argument(help="Normal-condition voltage traces.")],
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
     = "beta14-tmc40p",
     grid_hz: Annotated[
@@ -130,7 +130,7 @@ def from_recordings_cmd(
                                     speed_correction=not no_speed_correction)
         if model is not None:
             from service.pipeline.machine_signatures import with_machine_signatures
-            from simulator.presets import load_parameter_set
+            from simulator import load_parameter_set
 
             params = load_parameter_set(model)
             with tqdm(total=100, desc="signatures", unit="%", disable=progress_disable(quiet)) as sig_bar:
@@ -143,9 +143,9 @@ def simulate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
     speeds_hz: Annotated[
         str, typer.Option("--speeds-hz", help="Grid crank speeds, Hz, comma-separated.")
-    ] = "20,24,28,32,36,40",
+    ] = ",".join(f"{v:g}" for v in DEFAULT_GRID_HZ),
     variants: Annotated[int, typer.Option("--variants", help="Healthy variants per grid speed.")] = 20,
-    sensor: SensorOpt = "driven-encoder",
+    sensor: SensorOpt = DEFAULT_SENSOR,
     seed: Annotated[int, typer.Option("--seed", help="Seed of every draw.")] = 0,
     parameters: Annotated[
         str | None, typer.Option("--parameters", help="paper (default), physical, identified or a file.")

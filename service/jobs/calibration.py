@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 from typing import Any
 
@@ -11,8 +12,7 @@ from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
 from service.store.assets import find_asset, store_asset_calibration
-from service.store.models import utcnow
-from service.store.recordings import asset_recordings
+from service.store.recordings import asset_recordings, read_options
 
 __all__ = ["calibrate_job"]
 
@@ -32,16 +32,14 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     """
     # Imported here: the simulator (and scipy) load in the worker that runs this job.
     from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, calibrate_machine
-    from simulator.encoder import SENSOR_NODE
-    from simulator.parameters import DrivetrainParameters
-    from simulator.presets import PARAMETER_SETS, load_parameter_set
+    from simulator import PARAMETER_SETS, SENSOR_NODE, DrivetrainParameters, load_parameter_set
 
     p = ctx.params
     with ctx.sessions() as session:
         asset = find_asset(session=session, name=p["asset"])
         pairs = asset_recordings(session=session, asset=asset, recording_ids=[int(i) for i in p["recording_ids"]])
-        items = [(rec.id, rec.sha256, sensor.preset, analysis.sensor_spec(sensor, asset), _trace_file(rec, ctx))
-                 for rec, sensor in pairs]
+        items = [(rec.id, rec.sha256, sensor.preset, analysis.sensor_spec(sensor, asset),
+                  _trace_file(rec.id, rec.sha256, read_options(rec), ctx)) for rec, sensor in pairs]
         asset_id, own = asset.id, (asset.params or {}).get("parameters")
     for rid, _, preset, _, _ in items:
         if preset not in SENSOR_NODE:
@@ -68,7 +66,7 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
         "determined_by": result.determined_by, "rms_log_residual": result.rms_log_residual,
         "chi2_reduced": result.chi2_reduced, "notes": result.notes, "started_from": base.name,
         "recording_ids": sorted(rid for rid, *_ in items), "job_id": ctx.job_id,
-        "created_at": utcnow().isoformat(),
+        "created_at": dt.datetime.now(dt.UTC).isoformat(),
     })
     with ctx.fenced() as session:
         store_asset_calibration(session=session, asset_id=asset_id, parameters=plain(result.parameters.to_dict()),

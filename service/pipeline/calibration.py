@@ -47,12 +47,16 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from diagnostics.cylinders import ORDER_PHASOR_FEATURES
-from diagnostics.features import Features
-from simulator.assembly import DrivetrainModel
-from simulator.encoder import SENSOR_NODE
-from simulator.order_response import OrderExcitation, mean_matrices, order_excitation, order_phasors
-from simulator.parameters import DrivetrainParameters
+from diagnostics import ORDER_PHASOR_FEATURES, Features
+from simulator import (
+    SENSOR_NODE,
+    DrivetrainModel,
+    DrivetrainParameters,
+    OrderExcitation,
+    mean_matrices,
+    order_excitation,
+    order_phasors,
+)
 
 __all__ = [
     "DEFAULT_ROUNDS",
@@ -316,8 +320,7 @@ def _chain_features(params: DrivetrainParameters, speeds: Sequence[float], senso
     """Features through the sensor chain of the healthy model at each speed, for each of its sensors."""
     # imported here: the sensor chain (and its numba kernels) only when a fit runs
     from service.pipeline.simulated import features_of
-    from simulator.errors import UnsteadyResponseWarning
-    from simulator.response import Condition, simulate_many
+    from simulator import Condition, UnsteadyResponseWarning, simulate_many
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UnsteadyResponseWarning)

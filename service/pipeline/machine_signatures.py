@@ -16,10 +16,8 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from diagnostics.baseline import Baseline
-from diagnostics.detectability import baseline_detectability
-from diagnostics.rules import DEFAULT_RULE_PRESET, rule_preset
-from simulator.parameters import DrivetrainParameters
+from diagnostics import DEFAULT_RULE_PRESET, Baseline, baseline_detectability, rule_preset
+from simulator import DrivetrainParameters
 
 __all__ = ["state_detectability", "with_machine_signatures"]
 

@@ -8,10 +8,10 @@ from fastapi import APIRouter, Path, Query, Response
 
 from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
-from service.api.routes.jobs import job_public
 from service.jobs.runner import submit_job
 from service.schemas import AssetCalibrate, AssetCreate, AssetList, AssetPublic, JobPublic, TrendList, UtcDatetime
 from service.store.assets import asset_public, create_asset, find_asset, list_assets
+from service.store.jobs import job_public
 from service.store.recordings import asset_recordings
 from service.store.trends import MAX_TREND_LIMIT, list_trend
 
