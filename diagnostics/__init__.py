@@ -38,8 +38,12 @@ Rules
 Verdicts and the baseline fit check
     :data:`Verdict`, :data:`VERDICTS`, :data:`FAULT_VERDICTS`, :data:`UNJUDGED_VERDICTS`,
     :func:`is_fault`, :func:`faults_of`, :func:`check_fit`, :class:`FitCheck`
+Minimum detectable faults
+    :class:`Detectability`, :func:`minimum_detectable`, :func:`baseline_detectability`,
+    :func:`detectability_fields`
 Feature names
-    :data:`CYCLE_PHASOR_FEATURES`, :data:`SIDEBAND_FEATURE`, :func:`feature_unit`
+    :data:`CYCLE_PHASOR_FEATURES`, :data:`ORDER_PHASOR_FEATURES`, :data:`SIDEBAND_FEATURE`,
+    :func:`feature_unit`
 Errors and warnings
     :class:`DiagnosticsError` (each subclass with a ``code``; the service meets
     :class:`RecordTooShortError` and :class:`SeverityModelError` by name),

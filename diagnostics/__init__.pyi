@@ -23,6 +23,11 @@ from .components import GEAR_RATIO as GEAR_RATIO
 from .components import component_frequencies as component_frequencies
 from .components import read_components as read_components
 from .cylinders import CYCLE_PHASOR_FEATURES as CYCLE_PHASOR_FEATURES
+from .cylinders import ORDER_PHASOR_FEATURES as ORDER_PHASOR_FEATURES
+from .detectability import Detectability as Detectability
+from .detectability import baseline_detectability as baseline_detectability
+from .detectability import detectability_fields as detectability_fields
+from .detectability import minimum_detectable as minimum_detectable
 from .errors import DiagnosticsError as DiagnosticsError
 from .errors import DiagnosticsWarning as DiagnosticsWarning
 from .errors import RecordTooShortError as RecordTooShortError

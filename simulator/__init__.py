@@ -13,6 +13,9 @@ Assembly and modal analysis
 Time response
     :class:`Condition`, :class:`Response`, :func:`simulate`, :func:`simulate_many`
     (Newmark kernel in :mod:`simulator.newmark`)
+Steady order response (harmonic balance, for fitting a machine)
+    :func:`mean_matrices`, :class:`OrderExcitation`, :func:`order_excitation`,
+    :func:`order_phasors`
 Sensor signals
     :class:`EncoderSpec`, :data:`ENCODER_PRESETS`, :data:`SENSOR_NODE`,
     :func:`encoder_spec`, :func:`synthesize_trace`, :func:`write_trace`

@@ -32,6 +32,9 @@ from .mesh import mesh_stiffness as mesh_stiffness
 from .modal import ModalResult as ModalResult
 from .modal import modal_analysis as modal_analysis
 from .modal import natural_frequencies as natural_frequencies
+from .order_response import OrderExcitation as OrderExcitation
+from .order_response import order_excitation as order_excitation
+from .order_response import order_phasors as order_phasors
 from .parameters import CrankshaftParameters as CrankshaftParameters
 from .parameters import CylinderParameters as CylinderParameters
 from .parameters import DampingParameters as DampingParameters
@@ -47,5 +50,6 @@ from .pressure import PressureCurve as PressureCurve
 from .pressure import pressure_curve as pressure_curve
 from .response import Condition as Condition
 from .response import Response as Response
+from .response import mean_matrices as mean_matrices
 from .response import simulate as simulate
 from .response import simulate_many as simulate_many

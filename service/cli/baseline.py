@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from tqdm import tqdm
@@ -65,8 +65,11 @@ def _summary(bl: Baseline, out: Path) -> str:
         extra = f", 0.5x [{half.min:.4g}, {half.max:.4g}] deg/s" if half else ""
         count = max(b.count for b in g.bands.values())
         lines.append(f"  {g.crank_hz:8.3f} Hz  {count} recordings{extra}")
+    detectable = [f"  detectable at {d['crank_hz']:.3f} Hz: " + _detectable_words(d)
+                  for d in bl.metadata.get("minimum_detectable", [])]
     if "tolerance" in bl.metadata:
-        return "\n".join(lines[:1] + _coverage(bl))
+        return "\n".join(lines[:1] + _coverage(bl) + detectable)
+    lines += detectable
     grouping = bl.metadata.get("grouping", {})
     if grouping.get("dropped_crank_hz"):
         lines.append(f"  left out (no grid speed within tolerance): "
@@ -75,6 +78,12 @@ def _summary(bl: Baseline, out: Path) -> str:
         lines.append(f"  grid speeds with too few recordings: "
                      f"{', '.join(f'{s:.3f}' for s in grouping['skipped_grid_hz'])} Hz")
     return "\n".join(lines)
+
+
+def _detectable_words(d: dict[str, Any]) -> str:
+    from diagnostics import Detectability
+
+    return Detectability(**d).sentence().split(" the smallest detectable faults are ", 1)[-1]
 
 
 def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "recordings") -> None:
@@ -164,6 +173,12 @@ def from_recordings_cmd(
                                "(ungated), 'reference' (the shipped reference baseline's), or a simulated "
                                "baseline JSON of this machine's sensor.")
     ] = "none",
+    model: Annotated[
+        str | None,
+        typer.Option("--model", help="Parameter file of the machine's calibrated model (iasmon model calibrate): "
+                                     "its misfire and crack signatures are simulated at the grid speeds and laid "
+                                     "onto the bands, and the minimum detectable faults stated."),
+    ] = None,
     sample_rate_hz: RateOpt = None,
     channel: ChannelOpt = None,
     scale_v: ScaleOpt = None,
@@ -190,6 +205,8 @@ def from_recordings_cmd(
         provenance = Provenance(source="recordings", parameters={
             "files": [{"name": f.name, "sha256": _sha256(f)} for f in files],
             "sample_rate_hz": sample_rate_hz, "channel": channel, "scale_v": scale_v})
+        if model is not None and severity_from != "none":
+            fail("give --model (signatures of the machine's calibrated model) or --severity-from, not both")
         with tqdm(total=100, desc="commissioning", unit="%", disable=progress_disable(quiet),
                   bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
             bl = commission_baseline(records, config, asset=asset, sensor_name=sensor, tolerance=spec,
@@ -197,6 +214,13 @@ def from_recordings_cmd(
                                      self_calibration=not no_self_calibration, severity=severity,
                                      provenance=provenance, speed_correction=not no_speed_correction,
                                      progress=lambda f: bar.update(round(100 * f) - bar.n))
+        if model is not None:
+            from service.pipeline.machine_signatures import with_machine_signatures
+            from simulator import load_parameter_set
+
+            params = load_parameter_set(model)
+            with tqdm(total=100, desc="signatures", unit="%", disable=progress_disable(quiet)) as sig_bar:
+                bl = with_machine_signatures(bl, params, progress=lambda f: sig_bar.update(round(100 * f) - sig_bar.n))
     _save_and_report(bl, out, json_out)
 
 

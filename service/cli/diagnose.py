@@ -31,6 +31,7 @@ from diagnostics import (
     Features,
     HoleCalibration,
     RuleConfig,
+    detectability_fields,
     diagnose,
     rule_preset,
 )
@@ -146,9 +147,11 @@ def register(app: typer.Typer) -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
                 result = diagnose(feats, bl, rules=config)
+            detectability = detectability_fields(bl, config, result.crank_hz)
         if json_out:
-            echo_json(result.to_dict())
+            echo_json({**result.to_dict(), **detectability})
         else:
             typer.echo(_summary(result, bl))
+            typer.echo(f"detectable   {detectability['detectability']}")
         if fail_on is FailOn.fault and result.verdict in FAULT_VERDICTS:
             raise typer.Exit(code=FAULT_EXIT)

@@ -44,6 +44,7 @@ from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
 from service.jobs.baselines import commission_job, from_recordings_job, simulate_job
+from service.jobs.calibration import calibrate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
 from service.store.jobs import (
@@ -79,6 +80,7 @@ JOB_KINDS: dict[str, JobFn] = {
     "baseline-simulate": simulate_job,
     "baseline-from-recordings": from_recordings_job,
     "baseline-commission": commission_job,
+    "asset-calibrate": calibrate_job,
 }
 
 SHUTDOWN = "cancelled: the worker shut down while the job was running"

@@ -40,6 +40,7 @@ from diagnostics import (
     Trace,
     amplitude_spectrum,
     baseline_from_features,
+    detectability_fields,
     diagnose,
     extract,
     feature_unit,
@@ -339,6 +340,7 @@ def analyse_trace(
         diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged,
                              rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
+        diag.update(detectability_fields(judged, rule_preset(rules), diagnosis.crank_hz))
         diag["findings"] = _with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT
         verdict = diagnosis.verdict

@@ -69,6 +69,7 @@ from diagnostics import (
     features_from_extraction,
     sensor_config,
 )
+from service.pipeline.machine_signatures import state_detectability
 from simulator import (
     ENCODER_PRESETS,
     MODELLED_RANGES,
@@ -597,5 +598,6 @@ def simulate_baseline(
         "recommended": "a baseline from the machine's own healthy recordings (baseline from-recordings)",
         "chain": "simulator.encoder.synthesize_trace -> diagnostics.extract -> diagnostics.features",
     })
-    return build_baseline(grouped, asset=asset, sensor=sensor, provenance=provenance, severity=severity,
-                          metadata={"parameters": base.to_dict()})
+    baseline = build_baseline(grouped, asset=asset, sensor=sensor, provenance=provenance, severity=severity,
+                              metadata={"parameters": base.to_dict()})
+    return state_detectability(baseline) if severity is not None else baseline
