@@ -22,7 +22,7 @@ whatever the drivetrain's transfer function (the same factor multiplies both): t
 sign of ``Im(Δ / H)`` names the cylinder, with 45° to spare on either side of each
 ideal direction for what the simple picture leaves out (compression, the imbalance,
 the imperfections). A cylinder 2 misfire moves 0.5x mostly *across* the healthy
-phasor, which is why its amplitude drops less than cylinder 1's (issue 12).
+phasor, which is why its amplitude drops less than cylinder 1's.
 
 Reference ambiguity. A reference once per *crank revolution* (a TDC mark on the
 flywheel) places θ only modulo 360°, i.e. the half order's phase modulo 180°: ``z``

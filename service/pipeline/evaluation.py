@@ -15,7 +15,7 @@ evidence (median crack-feature value per group against its median threshold,
 the normal recordings' median being the floor), each for every rule set
 evaluated.
 
-The machines are real ones (issue 12): by default every held-out recording —
+The machines are real ones, imperfect as a healthy drivetrain is: by default every held-out recording —
 normal, misfire or crack — is of a drivetrain with its own draw of the healthy
 imperfections (:func:`service.pipeline.simulated.healthy_imperfections`, from a
 generator the baseline's never meets), and a further normal set puts one
@@ -218,7 +218,7 @@ def crack_evidence(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str, dic
 
 def _real_machine_rates(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str, Any]:
     """False alarms per normal group (imperfection and magnitude), misfire detection per cylinder,
-    and the crack's assessable window per held-out speed (issue 12)."""
+    and the crack's assessable window per held-out speed."""
     false: dict[str, list[tuple[bool, bool]]] = defaultdict(list)
     cylinders: dict[str, list[bool]] = defaultdict(list)
     window: dict[float, list[bool | None]] = defaultdict(list)

@@ -44,6 +44,7 @@ from diagnostics import (
     Features,
     Provenance,
     RuleConfig,
+    ToleranceSpec,
     baseline_from_features,
     diagnose,
     rule_preset,
@@ -122,12 +123,14 @@ def commissioned_baseline(records: Sequence[Features], sensor: str, asset: str, 
                           speeds_hz: Sequence[float] = COMMISSION_SPEEDS_HZ) -> Baseline:
     """The baseline of one machine from its own healthy commissioning recordings at ``speeds_hz``.
 
-    The one call from the evaluation into commissioning: today
-    :func:`diagnostics.baseline.baseline_from_features` (bands from the records' statistics,
-    speed-corrected, at the commissioning speeds, at least 3 records a speed).
+    The one call from the evaluation into commissioning: the tolerance-interval bands of
+    ``iasmon baseline from-recordings`` (:class:`~diagnostics.ToleranceSpec`, p = 0.99 and
+    γ = 0.95, at the commissioning speeds, at least 3 records a speed). The evaluation keeps the
+    records' features only, so the encoder is not self-calibrated here: the bands hold the
+    machine's encoder geometry as the healthy records read it.
     """
     return baseline_from_features(records, asset=asset, sensor=sensor, grid_hz=sorted(speeds_hz),
-                                  tolerance_hz=1.0, min_count=3,
+                                  tolerance_hz=1.0, min_count=3, tolerance=ToleranceSpec(),
                                   provenance=Provenance(source="recordings",
                                                         parameters={"records": len(records),
                                                                     "commissioning": "evaluation"}))

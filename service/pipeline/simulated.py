@@ -6,7 +6,7 @@ with its own draw of what really varies on a healthy engine (see
 absorber and coupling damping, a small offset of the running speed, and the
 sensor's noise, and a small cylinder-to-cylinder difference of combustion.
 Each variant also carries its own draw of the imperfections every real
-drivetrain has (:data:`HEALTHY_IMPERFECTIONS`, issue 12): encoder disc
+drivetrain has (:data:`HEALTHY_IMPERFECTIONS`): encoder disc
 eccentricity and hole errors, pinion and gear transmission error, coupling
 misalignment, governor hunting and slow speed wander, and a cylinder
 imbalance — so the bands hold a real machine, not the idealised one. The

@@ -238,9 +238,11 @@ def test_every_engine_order_halved_is_a_baseline_mismatch_not_a_fault(baseline_2
     table = runner.invoke(app, args)
     assert table.exit_code == 0
     assert "verdict      baseline-mismatch" in table.stdout and "Commission a baseline" in table.stdout
-    # a misfire (the 0.5x alone down) on the same baseline keeps its fault verdict
+    # a misfire (the 0.5x alone down) on the same baseline keeps its fault verdict; the drop is
+    # 0.5 of the healthy 0.5x: the tolerance bands of six records (k = 6.5) with the paper rules'
+    # margin call a misfire below 0.68 of the mean, so the paper's 0.73 would be normal here
     assert json.loads(runner.invoke(app, ["diagnose", str(_trace(tmp_path / "m.wav", 25.1, seed=11,
-                                                                 half_order=0.73, tones=TONE_25)),
+                                                                 half_order=0.5, tones=TONE_25)),
                                           "--baseline", str(baseline_file), "--rules", "paper", "--json"]
                                     ).stdout)["verdict"] == "misfire"
 
