@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | sha1sum | cut -c1-12)
 
-.PHONY: serve test lint install venv clean bench validation browser
+.PHONY: serve test lint install venv clean bench validation browser screenshots
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,10 @@ test: install
 	$(BIN)/python -m mypy
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -n 2 -q $(COV)
+
+# The README's screenshots refreshed from the browser tests (make test writes them to build/screenshots/).
+screenshots: install browser
+	IASMON_SCREENSHOTS_DIR=$(CURDIR)/docs/screenshots $(BIN)/python -m pytest -q -p no:cacheprovider tests/service/ui/test_browser.py
 
 lint: install
 	$(BIN)/python -m ruff check .

@@ -6,14 +6,16 @@ browser signs in, opens every page, checks that each plot is drawn (a canvas wit
 the expected number of series) and what it shows against the generator's truth (the spectrum peaks at
 order 0.5, four engine cycles show four peaks and four troughs), uploads a recording with the form,
 and signs out; every request must stay on 127.0.0.1 and no console error may appear. The CSRF and role
-refusals are exercised from the page's own cookies. Screenshots go to docs/screenshots/ (SQLite run)
-and to the test's temporary directory (PostgreSQL run). ``iasmon report`` output is checked for
+refusals are exercised from the page's own cookies. Screenshots go to build/screenshots/ (SQLite
+run; ``make screenshots`` writes docs/screenshots/) and to the test's temporary directory
+(PostgreSQL run). ``iasmon report`` output is checked for
 external references and rendered from disk in the same browser.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import os
 import re
 import socket
 import threading
@@ -38,7 +40,9 @@ from tests.service.conftest import DRIVEN_ENCODER, fresh_database, make_settings
 from tests.service.ui._traces import FS, npy, tone_pulses
 
 REPO = Path(__file__).resolve().parents[3]
-SHOTS = REPO / "docs" / "screenshots"
+#: Where the SQLite run's screenshots go: build/screenshots/, so a test run leaves the tracked
+#: docs/screenshots/ as it was; ``make screenshots`` points IASMON_SCREENSHOTS_DIR there to refresh them.
+SHOTS = Path(os.environ.get("IASMON_SCREENSHOTS_DIR") or REPO / "build" / "screenshots")
 ASSET = "rig-7"
 T0 = dt.datetime(2026, 11, 2, 9, 0, tzinfo=dt.UTC)
 
