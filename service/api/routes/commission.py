@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Path, Response
+from fastapi import APIRouter, Response
 
 from service.api.deps import JobsDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
+from service.api.routes.assets import AssetName
 from service.intake.commission import submit_commission
 from service.schemas import AssetCommission, JobPublic
 
 router = APIRouter(prefix="/assets", tags=["assets"], responses=problem_responses(400, 401, 403, 422))
-
-AssetName = Annotated[str, Path(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
 
 
 @router.post("/{name}/commission", status_code=202, operation_id="commission_baseline",
