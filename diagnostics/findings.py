@@ -16,7 +16,7 @@ from typing import Any
 from diagnostics.baseline import Band
 from diagnostics.errors import RuleConfigError
 
-__all__ = ["Finding", "Margin", "check_band"]
+__all__ = ["Finding", "Margin", "check_band", "known_fields"]
 
 
 def _nonneg(what: str, value: float) -> float:
@@ -26,6 +26,20 @@ def _nonneg(what: str, value: float) -> float:
     if not math.isfinite(v) or v < 0.0:
         raise RuleConfigError(f"{what} must be finite and ≥ 0, got {value!r}")
     return v
+
+
+def known_fields(cls: type, data: Any, *, whole: str, field_word: str) -> Mapping[str, Any]:
+    """``data`` as the JSON object of dataclass ``cls``: a mapping naming only ``cls``'s fields.
+
+    Raises :class:`~diagnostics.errors.RuleConfigError` naming ``whole`` (e.g. ``"a margin"``)
+    when ``data`` is no object, and the unknown ``field_word`` field(s) otherwise.
+    """
+    if not isinstance(data, Mapping):
+        raise RuleConfigError(f"{whole} must be a JSON object, got {type(data).__name__}")
+    unknown = set(data) - {f.name for f in fields(cls)}
+    if unknown:
+        raise RuleConfigError(f"unknown {field_word} field(s) {sorted(unknown)}")
+    return data
 
 
 @dataclass(frozen=True)
@@ -71,12 +85,7 @@ class Margin:
     @classmethod
     def from_dict(cls, data: Any) -> Margin:
         """Inverse of :meth:`to_dict`; missing keys take their defaults."""
-        if not isinstance(data, Mapping):
-            raise RuleConfigError(f"a margin must be a JSON object, got {type(data).__name__}")
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise RuleConfigError(f"unknown margin field(s) {sorted(unknown)}")
-        return cls(**data)
+        return cls(**known_fields(cls, data, whole="a margin", field_word="margin"))
 
 
 @dataclass(frozen=True)

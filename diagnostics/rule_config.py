@@ -10,7 +10,7 @@ rule sets, :func:`rule_preset` looks one up.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from functools import cache
 from typing import Any
@@ -18,7 +18,7 @@ from typing import Any
 from diagnostics.cylinders import ideal_order_change
 from diagnostics.errors import RuleConfigError
 from diagnostics.features import RIPPLE_FEATURE
-from diagnostics.findings import Margin
+from diagnostics.findings import Margin, known_fields
 
 __all__ = [
     "DEFAULT_RULE_PRESET",
@@ -164,11 +164,7 @@ class RuleConfig:
     @classmethod
     def from_dict(cls, data: Any) -> RuleConfig:
         """Inverse of :meth:`to_dict`; missing keys take their defaults."""
-        if not isinstance(data, Mapping):
-            raise RuleConfigError(f"rules must be a JSON object, got {type(data).__name__}")
-        unknown = set(data) - {f.name for f in fields(cls)}
-        if unknown:
-            raise RuleConfigError(f"unknown rule field(s) {sorted(unknown)}")
+        data = known_fields(cls, data, whole="rules", field_word="rule")
         margins = _margin_fields()
         kw: dict[str, Any] = {k: Margin.from_dict(v) if k in margins else v for k, v in data.items()}
         return cls(**kw)
