@@ -3,7 +3,8 @@
 Reading traces
     :func:`read_trace`, :class:`Trace`, :data:`TRACE_FORMATS`
 Sensors
-    :class:`SensorConfig`, :data:`SENSOR_PRESETS`, :func:`sensor_config`
+    :class:`SensorConfig`, :data:`SENSOR_PRESETS`, :func:`sensor_config`, :data:`SensorName`,
+    :data:`SENSOR_NAMES`
 Pulses and speed
     :func:`detect_pulses`, :class:`PulseTrain`, :func:`extract`,
     :class:`Extraction`, :class:`ExtractionQuality`

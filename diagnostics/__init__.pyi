@@ -67,8 +67,10 @@ from .rules import Margin as Margin
 from .rules import RuleConfig as RuleConfig
 from .rules import diagnose as diagnose
 from .rules import rule_preset as rule_preset
+from .sensors import SENSOR_NAMES as SENSOR_NAMES
 from .sensors import SENSOR_PRESETS as SENSOR_PRESETS
 from .sensors import SensorConfig as SensorConfig
+from .sensors import SensorName as SensorName
 from .sensors import sensor_config as sensor_config
 from .severity import CrackBreathing as CrackBreathing
 from .severity import DepthMap as DepthMap

@@ -17,12 +17,17 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, get_args
 
 from diagnostics._plain import to_plain
 from diagnostics.errors import SensorConfigError
 
-__all__ = ["SENSOR_PRESETS", "SensorConfig", "sensor_config"]
+__all__ = ["SENSOR_NAMES", "SENSOR_PRESETS", "SensorConfig", "SensorName", "sensor_config"]
+
+#: The sensor presets of the reference rig, by name: the one vocabulary of sensors that the
+#: service's requests, the command line and the simulated baselines name.
+SensorName = Literal["driven-encoder", "flywheel-pickup"]
+SENSOR_NAMES: tuple[SensorName, ...] = get_args(SensorName)
 
 
 @dataclass(frozen=True)

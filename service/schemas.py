@@ -13,7 +13,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from diagnostics import DEFAULT_GRID_HZ, Verdict
+from diagnostics import DEFAULT_GRID_HZ, SensorName, Verdict
+from simulator import MeanLoad, OperatingPoint
 
 __all__ = [
     "AlarmAcknowledge",
@@ -141,9 +142,8 @@ class _Public(BaseModel):
 # -- assets ----------------------------------------------------------------------------
 
 
-#: The sensor presets an asset's sensor may have (the extraction library's ``diagnostics.SENSOR_PRESETS``,
-#: checked by a test).
-SensorPreset = Literal["driven-encoder", "flywheel-pickup"]
+#: The sensor presets an asset's sensor may have: the extraction library's names (``diagnostics.SensorName``).
+SensorPreset = SensorName
 
 
 class SensorCreate(BaseModel):
@@ -384,6 +384,10 @@ class _Activation(BaseModel):
     )
 
 
+#: The operating point of a simulated baseline unless a request names another (the paper's machine).
+_OPERATING_POINT = OperatingPoint()
+
+
 class BaselineSimulate(_Activation):
     """Build a baseline of an asset's sensor from simulated normal variants."""
 
@@ -397,14 +401,19 @@ class BaselineSimulate(_Activation):
     )
     variants: int = Field(default=20, ge=MIN_VARIANTS, le=500, description="Variants per speed")
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
-    mean_load: Literal["none", "propeller"] = Field(
-        default="none",
+    mean_load: MeanLoad = Field(
+        default=_OPERATING_POINT.mean_load,
         description="Mean load of every run: none (the paper's model) or the propeller law balancing the engine",
     )
     backlash_um: float = Field(
-        default=0.0, ge=0.0, le=1000.0,
+        default=_OPERATING_POINT.backlash_um, ge=0.0, le=1000.0,
         description="Gear backlash of every run, µm (0: the paper's linear mesh; ISO/TR 10064-2 minimum 103)",
     )
+
+    @property
+    def operating_point(self) -> OperatingPoint:
+        """The simulator's operating point of every run of the baseline."""
+        return OperatingPoint(mean_load=self.mean_load, backlash_um=self.backlash_um)
 
 
 class BaselineFromRecordings(_Activation):

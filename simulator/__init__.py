@@ -11,7 +11,8 @@ Assembly and modal analysis
     :class:`DrivetrainModel`, :data:`NODE_NAMES`, :func:`modal_analysis`,
     :func:`natural_frequencies`, :class:`ModalResult`
 Time response
-    :class:`Condition`, :class:`Response`, :func:`simulate`, :func:`simulate_many`
+    :class:`Condition`, :class:`Response`, :func:`simulate`, :func:`simulate_many`,
+    :class:`OperatingPoint` (mean load and backlash of many runs; :data:`MeanLoad`, :data:`MEAN_LOADS`)
     (Newmark kernel in :mod:`simulator.newmark`)
 Steady order response (harmonic balance, for fitting a machine)
     :func:`mean_matrices`, :class:`OrderExcitation`, :func:`order_excitation`,

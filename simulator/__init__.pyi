@@ -32,6 +32,10 @@ from .mesh import mesh_stiffness as mesh_stiffness
 from .modal import ModalResult as ModalResult
 from .modal import modal_analysis as modal_analysis
 from .modal import natural_frequencies as natural_frequencies
+from .operating_point import MEAN_LOADS as MEAN_LOADS
+from .operating_point import MeanLoad as MeanLoad
+from .operating_point import OperatingPoint as OperatingPoint
+from .operating_point import check_mean_load as check_mean_load
 from .order_response import OrderExcitation as OrderExcitation
 from .order_response import order_excitation as order_excitation
 from .order_response import order_phasors as order_phasors

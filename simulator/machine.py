@@ -108,6 +108,7 @@ from simulator.governor import Fuelling, part_load_fuel
 from simulator.imperfections import Imperfections
 from simulator.load import propeller_torque_nm
 from simulator.newmark import KernelInputs, kernel_inputs
+from simulator.operating_point import MEAN_LOADS, check_mean_load
 
 __all__ = [
     "CRACK_BREATHING",
@@ -125,7 +126,6 @@ __all__ = [
 
 CRACK_MODELS = ("twist", "rotation", "stress")
 CRACK_BREATHING = ("switching", "cosine")
-MEAN_LOADS = ("none", "propeller")
 #: What the governor does when a cylinder loses combustion under a mean load (:mod:`simulator.governor`).
 GOVERNORS = ("refuel", "trim")
 #: Solves allowed per step when the mesh can lose contact (mesh and crack states resolved together).
@@ -168,8 +168,7 @@ class MachineSettings:
     def __post_init__(self) -> None:
         if self.governor not in GOVERNORS:
             raise ConditionError(f"governor must be one of {', '.join(GOVERNORS)}, got {self.governor!r}")
-        if self.mean_load not in MEAN_LOADS:
-            raise ConditionError(f"mean load must be one of {', '.join(MEAN_LOADS)}, got {self.mean_load!r}")
+        check_mean_load(self.mean_load)
         if self.mean_load_nm is not None:
             if self.mean_load != "propeller":
                 raise ConditionError("a mean load torque needs mean_load='propeller'")

@@ -16,7 +16,7 @@ import typer
 from diagnostics import DiagnosticsError
 from service.errors import ServiceError
 from service.pipeline.plain import plain
-from simulator import SimulatorError
+from simulator import OperatingPoint, SimulatorError
 
 #: Exceptions that are the user's input being wrong, not a bug.
 USER_ERRORS: tuple[type[BaseException], ...] = (
@@ -30,6 +30,9 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
+#: The operating point of the commands that simulate, unless ``--mean-load`` / ``--backlash-um`` say
+#: otherwise: the paper's machine.
+DEFAULT_OPERATING_POINT = OperatingPoint()
 #: ``--mean-load`` of the commands that simulate (simulate, baseline simulate, evaluate).
 MeanLoadOpt = Annotated[str, typer.Option(
     "--mean-load", help="'none' (paper) or 'propeller' (T = c n^2 from the rated point, the fuel set to it).")]

@@ -31,7 +31,15 @@ from diagnostics import (
     read_trace,
     sensor_config,
 )
-from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, fail, progress_disable, user_errors
+from service.cli._common import (
+    DEFAULT_OPERATING_POINT,
+    BacklashOpt,
+    MeanLoadOpt,
+    echo_json,
+    fail,
+    progress_disable,
+    user_errors,
+)
 from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 
 baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
@@ -240,8 +248,8 @@ def simulate_cmd(
     = "beta14-tmc40p",
     duration_s: Annotated[float, typer.Option("--duration-s", help="Record length of each variant, s.")] = 10.0,
     no_severity: Annotated[bool, typer.Option("--no-severity", help="Skip the severity tables.")] = False,
-    mean_load: MeanLoadOpt = "none",
-    backlash_um: BacklashOpt = 0.0,
+    mean_load: MeanLoadOpt = DEFAULT_OPERATING_POINT.mean_load,
+    backlash_um: BacklashOpt = DEFAULT_OPERATING_POINT.backlash_um,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
 ) -> None:
@@ -250,10 +258,11 @@ def simulate_cmd(
     With ``--mean-load propeller --backlash-um 103`` every variant runs loaded, with the teeth
     free to separate: the machine as it runs, not the paper's unloaded linear mesh.
     """
-    from service.pipeline.simulated import OperatingPoint, simulate_baseline
+    from service.pipeline.simulated import simulate_baseline
+    from simulator import OperatingPoint, check_mean_load
 
     with user_errors():
-        operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
+        operating = OperatingPoint(mean_load=check_mean_load(mean_load), backlash_um=backlash_um)
         speeds = _speeds(speeds_hz) or []
         with tqdm(total=100, desc="baseline", unit="%", disable=progress_disable(quiet),
                   bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:

@@ -4,22 +4,34 @@ baseline commissioned from its own recordings."""
 
 from __future__ import annotations
 
-import enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import typer
 
-from diagnostics import VERDICTS
-from service.cli._common import BacklashOpt, MeanLoadOpt, echo_json, progress_disable, user_errors
+from diagnostics import SENSOR_NAMES, VERDICTS, SensorName
+from service.cli._common import (
+    DEFAULT_OPERATING_POINT,
+    BacklashOpt,
+    MeanLoadOpt,
+    echo_json,
+    progress_disable,
+    user_errors,
+)
+
+if TYPE_CHECKING:
+    from diagnostics import Baseline
+
+#: Sensors to evaluate: both, or one of them.
+SensorChoice = Literal["both", SensorName]
+#: Why ``--baseline`` wants one ``--sensor``.
+_ONE_SENSOR = "--baseline judges one sensor's recordings: give " + " or ".join(f"--sensor {s}" for s in SENSOR_NAMES)
 
 
-class SensorChoice(enum.StrEnum):
-    """Sensors to evaluate."""
-
-    both = "both"
-    driven_encoder = "driven-encoder"
-    flywheel_pickup = "flywheel-pickup"
+def _check_sensor(path: Path, baseline: Baseline, sensor: str) -> None:
+    """Refuse a baseline file of one of the presets other than ``sensor``."""
+    if baseline.sensor in SENSOR_NAMES and baseline.sensor != sensor:
+        raise ValueError(f"{path} is a baseline of the {baseline.sensor}, not of the {sensor}")
 
 
 def _pct(x: float | None) -> str:
@@ -68,7 +80,7 @@ def _print(report: dict[str, Any]) -> None:
 
 
 def evaluate_cmd(
-    sensor: Annotated[SensorChoice, typer.Option(help="Sensor(s) to evaluate.")] = SensorChoice.both,
+    sensor: Annotated[SensorChoice, typer.Option(help="Sensor(s) to evaluate.")] = "both",
     seed: Annotated[int, typer.Option(help="Seed of the held-out set.")] = 2024,
     baseline_seed: Annotated[int, typer.Option(help="Seed of the simulated baseline.")] = 0,
     variants: Annotated[int, typer.Option(help="Baseline variants per grid speed.")] = 20,
@@ -87,8 +99,8 @@ def evaluate_cmd(
     cycle_reference: Annotated[bool, typer.Option(
         "--cycle-reference/--no-cycle-reference",
         help="Also evaluate the phasor rule with the simulator's cylinder-1 TDC reference.")] = True,
-    mean_load: MeanLoadOpt = "none",
-    backlash_um: BacklashOpt = 0.0,
+    mean_load: MeanLoadOpt = DEFAULT_OPERATING_POINT.mean_load,
+    backlash_um: BacklashOpt = DEFAULT_OPERATING_POINT.backlash_um,
     baseline: Annotated[Path | None, typer.Option(
         "--baseline", help="Judge the held-out set against this baseline JSON (one --sensor) instead of "
                            "simulating one, e.g. one built at another operating point.")] = None,
@@ -115,9 +127,9 @@ def evaluate_cmd(
     from tqdm import tqdm
 
     from service.pipeline.evaluation import evaluate
-    from service.pipeline.simulated import OperatingPoint
+    from simulator import OperatingPoint, check_mean_load
 
-    sensors = ["driven-encoder", "flywheel-pickup"] if sensor == SensorChoice.both else [sensor.value]
+    sensors: list[str] = list(SENSOR_NAMES) if sensor == "both" else [sensor]
     if machines:
         _off_reference(sensors, machines=machines, seed=seed, commission_records=commission_records,
                        healthy_records=healthy_records, misfire_repeats=misfire_repeats or 1,
@@ -127,17 +139,15 @@ def evaluate_cmd(
         return
     reports = []
     with user_errors():
-        operating = OperatingPoint(mean_load=mean_load, backlash_um=backlash_um)
+        operating = OperatingPoint(mean_load=check_mean_load(mean_load), backlash_um=backlash_um)
         given = None
         if baseline is not None:
             from diagnostics import Baseline
 
             if len(sensors) != 1:
-                raise ValueError("--baseline judges one sensor's recordings: give --sensor driven-encoder "
-                                 "or --sensor flywheel-pickup")
+                raise ValueError(_ONE_SENSOR)
             given = Baseline.load(baseline)
-            if given.sensor in ("driven-encoder", "flywheel-pickup") and given.sensor != sensors[0]:
-                raise ValueError(f"{baseline} is a baseline of the {given.sensor}, not of the {sensors[0]}")
+            _check_sensor(baseline, given, sensors[0])
         for name in sensors:
             with tqdm(total=100, desc=f"evaluate {name}", unit="%", disable=progress_disable(quiet),
                       bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
@@ -168,21 +178,19 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
     from diagnostics import DEFAULT_RULE_PRESET, Baseline, rule_preset
     from service.pipeline.offreference import CALIBRATED_BASELINE, evaluate_off_reference
     from service.pipeline.reference import load_shipped
-    from service.pipeline.simulated import OperatingPoint
+    from simulator import OperatingPoint, check_mean_load
 
     reports = []
     with user_errors():
-        point = OperatingPoint(mean_load=operating[0], backlash_um=operating[1])
+        point = OperatingPoint(mean_load=check_mean_load(operating[0]), backlash_um=operating[1])
         rule_set = rules or DEFAULT_RULE_PRESET
         rule_preset(rule_set)  # refuses an unknown name before any simulation
         if baseline is not None and len(sensors) != 1:
-            raise ValueError("--baseline judges one sensor's recordings: give --sensor driven-encoder "
-                             "or --sensor flywheel-pickup")
+            raise ValueError(_ONE_SENSOR)
         for name in sensors:
             if baseline is not None:
                 reference = Baseline.load(baseline)
-                if reference.sensor in ("driven-encoder", "flywheel-pickup") and reference.sensor != name:
-                    raise ValueError(f"{baseline} is a baseline of the {reference.sensor}, not of the {name}")
+                _check_sensor(baseline, reference, name)
             else:
                 shipped = load_shipped(name)
                 if shipped is None:

@@ -10,10 +10,9 @@ from typing import Annotated, Any
 
 import typer
 
-from diagnostics import read_components
-from service.cli._common import MeanLoadOpt, echo_json, progress_disable, user_errors
+from diagnostics import SensorName, read_components
+from service.cli._common import DEFAULT_OPERATING_POINT, MeanLoadOpt, echo_json, progress_disable, user_errors
 from simulator import (
-    ENCODER_PRESETS,
     SENSOR_NODE,
     Condition,
     ConditionError,
@@ -21,7 +20,6 @@ from simulator import (
     Response,
     SimulatorWarning,
     UnsteadyResponseWarning,
-    encoder_geometric_errors,
     load_parameter_set,
     simulate,
     synthesize_trace,
@@ -39,13 +37,6 @@ class ConditionName(enum.StrEnum):
     misfire = "misfire"
     crack = "crack"
     misfire_crack = "misfire+crack"
-
-
-class SensorName(enum.StrEnum):
-    """Sensors a trace can be synthesized for."""
-
-    driven_encoder = "driven-encoder"
-    flywheel_pickup = "flywheel-pickup"
 
 
 def build_condition(
@@ -130,7 +121,7 @@ def simulate_cmd(
         "refuel"),
     crack_breathing: Annotated[str, typer.Option(help="Rotation crack: 'switching' (Gasch) or 'cosine' "
                                                       "(Mayes & Davies).")] = "switching",
-    mean_load: MeanLoadOpt = "none",
+    mean_load: MeanLoadOpt = DEFAULT_OPERATING_POINT.mean_load,
     mean_load_nm: Annotated[float | None, typer.Option(help="Mean load torque at the driven shaft, N m "
                                                             "(implies --mean-load propeller).")] = None,
     imperfections: Annotated[Path | None, typer.Option(help="Imperfections JSON file (every field; the flags "
@@ -154,7 +145,7 @@ def simulate_cmd(
     seed: Annotated[int | None, typer.Option(help="Seed of the sensor noise.")] = None,
     out: Annotated[Path | None, typer.Option(help="Write the response (NPZ).")] = None,
     trace_out: Annotated[Path | None, typer.Option(help="Write a sensor voltage trace (.wav or .npz).")] = None,
-    sensor: Annotated[SensorName, typer.Option(help="Sensor of --trace-out.")] = SensorName.driven_encoder,
+    sensor: Annotated[SensorName, typer.Option(help="Sensor of --trace-out.")] = "driven-encoder",
     noise_v: Annotated[float, typer.Option(help="RMS sensor noise of --trace-out, V.")] = 0.0,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
@@ -191,10 +182,11 @@ def simulate_cmd(
             response.save(out)
         trace_path = None
         if trace_out is not None:
-            node = SENSOR_NODE[sensor.value]
-            holes = (encoder_geometric_errors(imp, ENCODER_PRESETS[sensor.value].pulses_per_rev)
-                     if sensor.value == "driven-encoder" else None)
-            voltage = synthesize_trace(response.time_s, response.absolute_angle(node), sensor.value,
+            from service.pipeline.simulated import trace_hole_errors
+
+            node = SENSOR_NODE[sensor]
+            holes = trace_hole_errors(sensor, imp)
+            voltage = synthesize_trace(response.time_s, response.absolute_angle(node), sensor,
                                        noise_v=noise_v, seed=seed, geometric_error_rad=holes)
             trace_path = write_trace(trace_out, voltage, 102400.0)
     result: dict[str, Any] = {"speed_hz": speed_hz, "condition": cond.label, **components}
@@ -212,7 +204,7 @@ def simulate_cmd(
         hint = " (--warmup-s)" if code == UnsteadyResponseWarning.code else ""
         typer.echo(f"iasmon: warning: {message}{hint}", err=True)
     if trace_path is not None:
-        result["trace"] = {"path": str(trace_path), "sensor": sensor.value, "sample_rate_hz": 102400.0}
+        result["trace"] = {"path": str(trace_path), "sensor": sensor, "sample_rate_hz": 102400.0}
     if as_json:
         echo_json(result)
         return

@@ -39,7 +39,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
     # synthesises the sensor's preset; the asset's own teeth and sensor settings are kept in
     # the provenance below.
     parameters = asset_params.get("parameters", asset_params.get("parameter_set", "paper"))
-    operating = simulated.OperatingPoint(mean_load=p.mean_load, backlash_um=p.backlash_um)
+    operating = p.operating_point
     baseline = simulated.simulate_baseline(
         {"asset": p.asset, "parameters": parameters},
         preset,

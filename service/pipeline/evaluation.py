@@ -61,14 +61,13 @@ from diagnostics import (
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
-    OperatingPoint,
     VariantSpec,
     healthy_imperfections,
     healthy_variant,
     simulate_baseline,
     simulate_features,
 )
-from simulator import Condition, Imperfections, crack_stiffness, load_parameter_set
+from simulator import Condition, Imperfections, OperatingPoint, crack_stiffness, load_parameter_set
 
 __all__ = ["CYCLE_REFERENCE_SUFFIX", "RULE_SETS", "Case", "EvaluationReport", "crack_evidence", "evaluate",
            "heldout_cases", "lower_bound_95", "upper_bound_95", "without_cycle_reference"]

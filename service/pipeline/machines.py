@@ -27,12 +27,11 @@ import numpy as np
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
-    OperatingPoint,
     VariantSpec,
     healthy_imperfections,
     healthy_variant,
 )
-from simulator import Condition, DrivetrainParameters, Imperfections
+from simulator import Condition, DrivetrainParameters, Imperfections, OperatingPoint
 
 __all__ = [
     "COMMISSION_SPEEDS_HZ",

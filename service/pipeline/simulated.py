@@ -50,6 +50,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from diagnostics import (
     DEFAULT_GRID_HZ,
@@ -79,6 +80,7 @@ from simulator import (
     Condition,
     DrivetrainParameters,
     Imperfections,
+    OperatingPoint,
     Response,
     UnsteadyResponseWarning,
     crack_stiffness,
@@ -94,10 +96,12 @@ __all__ = [
     "OperatingPoint",
     "VariantSpec",
     "features_of",
+    "has_encoder_errors",
     "healthy_imperfections",
     "severity_model",
     "simulate_baseline",
     "simulate_features",
+    "trace_hole_errors",
 ]
 
 #: Sample rate of the synthesised sensor traces, Hz (the rig's DAQ).
@@ -134,40 +138,6 @@ BATCH = 12
 WORKER_BATCH = 6
 
 ProgressFn = Callable[[float], None]
-
-
-@dataclass(frozen=True)
-class OperatingPoint:
-    """How the drivetrain of a baseline (or an evaluation) runs, beyond its speed.
-
-    Attributes
-    ----------
-    mean_load : {"none", "propeller"}
-        No mean load (the paper's model; default), or the propeller law from the rated
-        point with the part-load governor's fuel (:mod:`simulator.machine`).
-    backlash_um : float
-        Gear backlash, µm (0: the paper's linear, backlash-free mesh; the TMC40P stage's
-        ISO/TR 10064-2 minimum is 103 µm, :func:`simulator.imperfections.recommended_backlash_um`).
-        With backlash the teeth separate where the mesh force would reverse.
-    """
-
-    mean_load: str = "none"
-    backlash_um: float = 0.0
-
-    def __post_init__(self) -> None:
-        Condition(20.0, mean_load=self.mean_load,
-                  imperfections=Imperfections(backlash_um=self.backlash_um))  # validates both
-
-    def apply(self, condition: Condition) -> Condition:
-        """``condition`` run at this operating point (its own imperfections kept)."""
-        if self == OperatingPoint():
-            return condition
-        imp = dataclasses.replace(condition.imperfections, backlash_um=self.backlash_um)
-        return Condition(**{**condition.to_dict(), "mean_load": self.mean_load, "imperfections": imp})
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (for provenance)."""
-        return {"mean_load": self.mean_load, "backlash_um": self.backlash_um}
 
 
 @dataclass(frozen=True)
@@ -228,6 +198,20 @@ def healthy_imperfections(
     return Imperfections(**values)
 
 
+def has_encoder_errors(sensor: str) -> bool:
+    """True for the sensor whose geometry the imperfections' encoder eccentricity and hole
+    errors describe: the encoder on the driven shaft (the flywheel pickup has none)."""
+    return SENSOR_NODE[sensor] == "driven"
+
+
+def trace_hole_errors(sensor: str, imperfections: Imperfections) -> NDArray[np.float64] | None:
+    """Per-hole geometric errors (rad) of a trace of ``sensor`` synthesised under ``imperfections``,
+    or None for a sensor without them (:func:`has_encoder_errors`)."""
+    if not has_encoder_errors(sensor):
+        return None
+    return encoder_geometric_errors(imperfections, ENCODER_PRESETS[sensor].pulses_per_rev)
+
+
 def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
                 imperfections: Imperfections | None = None) -> Features:
     """Features of a simulated response as the sensor chain would deliver them.
@@ -238,9 +222,7 @@ def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
     node = SENSOR_NODE[sensor]
     if imperfections is None:
         imperfections = Imperfections.from_dict(response.condition.get("imperfections"))
-    holes = None
-    if sensor == "driven-encoder":
-        holes = encoder_geometric_errors(imperfections, ENCODER_PRESETS[sensor].pulses_per_rev)
+    holes = trace_hole_errors(sensor, imperfections)
     voltage = synthesize_trace(response.time_s, response.absolute_angle(node), sensor,
                                sample_rate_hz=TRACE_RATE_HZ, noise_v=noise_v, seed=seed,
                                geometric_error_rad=holes)
@@ -594,7 +576,7 @@ def simulate_baseline(
         "imperfections": ({"ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()},
                            "phases": "uniform 0-360 deg", "seed": "[seed, speed index, variant, 12]",
                            "cylinder_imbalance_replaces": "healthy_spread.combustion_imbalance",
-                           "encoder_errors_in_synthesis": sensor == "driven-encoder"} if imperfections else None),
+                           "encoder_errors_in_synthesis": has_encoder_errors(sensor)} if imperfections else None),
         "recommended": "a baseline from the machine's own healthy recordings (baseline from-recordings)",
         "chain": "simulator.encoder.synthesize_trace -> diagnostics.extract -> diagnostics.features",
     })
