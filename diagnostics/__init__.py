@@ -1,7 +1,7 @@
 """Diagnostics: voltage traces -> pulses -> IAS -> spectrum -> features -> verdicts.
 
 Reading traces
-    :func:`read_trace`, :class:`Trace`, :data:`TRACE_FORMATS`
+    :func:`read_trace`, :class:`Trace`, :data:`TRACE_FORMATS`, :data:`TraceFormat`
 Sensors
     :class:`SensorConfig`, :data:`SENSOR_PRESETS`, :func:`sensor_config`, :data:`SensorName`,
     :data:`SENSOR_NAMES`

@@ -52,6 +52,7 @@ from .pulses import PulseTrain as PulseTrain
 from .pulses import detect_pulses as detect_pulses
 from .readers import TRACE_FORMATS as TRACE_FORMATS
 from .readers import Trace as Trace
+from .readers import TraceFormat as TraceFormat
 from .readers import read_trace as read_trace
 from .ripple import RippleMeasures as RippleMeasures
 from .ripple import SmoothWaveform as SmoothWaveform

@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from diagnostics import DEFAULT_GRID_HZ, SensorName, Verdict
+from diagnostics import DEFAULT_GRID_HZ, SensorName, TraceFormat, Verdict
 from simulator import MeanLoad, OperatingPoint
 
 __all__ = [
@@ -214,8 +214,6 @@ class AssetList(BaseModel):
 # -- recordings and diagnoses ----------------------------------------------------------
 
 
-#: The trace formats an upload may name (the reader library's ``diagnostics.TRACE_FORMATS``, checked by a test).
-TraceFormat = Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]
 
 
 class RecordingForm(BaseModel):

@@ -47,6 +47,6 @@ One private module per format (``_csv``, ``_npy`` for NPY and NPZ, ``_wav``,
 
 from diagnostics.readers._read import read_trace
 from diagnostics.readers._sniff import sniff_format
-from diagnostics.readers._trace import TRACE_FORMATS, Trace
+from diagnostics.readers._trace import TRACE_FORMATS, Trace, TraceFormat
 
-__all__ = ["TRACE_FORMATS", "Trace", "read_trace", "sniff_format"]
+__all__ = ["TRACE_FORMATS", "Trace", "TraceFormat", "read_trace", "sniff_format"]

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
 from diagnostics.errors import InvalidTraceError, MissingSampleRateError
 
-#: Formats :func:`read_trace` understands.
-TRACE_FORMATS: tuple[str, ...] = ("csv", "npy", "npz", "wav", "mat", "tdms", "hdf5")
+#: Formats :func:`read_trace` understands (the names an upload or a command line may give).
+TraceFormat = Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]
+TRACE_FORMATS: tuple[TraceFormat, ...] = get_args(TraceFormat)
 
 
 @dataclass(frozen=True)

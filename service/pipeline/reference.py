@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, get_args
 
+from diagnostics import DEFAULT_GRID_HZ
 from service.schemas import SensorPreset
 
 __all__ = [
@@ -46,7 +47,7 @@ REFERENCE_SENSORS: tuple[str, ...] = get_args(SensorPreset)
 #: How the shipped baselines are built (the service's former start-up job).
 RECIPE: dict[str, Any] = {
     "parameters": "paper",                       # simulator parameter set of the reference asset
-    "speeds_hz": [20.0, 24.0, 28.0, 32.0, 36.0, 40.0],  # diagnostics.baseline.DEFAULT_GRID_HZ
+    "speeds_hz": list(DEFAULT_GRID_HZ),
     "variants": 20,                              # healthy variants per grid speed
     "seed": 0,
     "duration_s": 10.0,                          # record length of each variant, s
