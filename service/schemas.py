@@ -32,14 +32,19 @@ __all__ = [
     "BaselinePublic",
     "BaselineSimulate",
     "BaselineSummary",
+    "CalibrationJobParams",
+    "CommissionJobParams",
     "DiagnosisList",
     "DiagnosisPublic",
     "DiagnosisSummary",
     "Health",
     "IasSeries",
+    "JobActivation",
     "JobList",
     "JobPublic",
     "Name",
+    "ReanalysisChunkParams",
+    "ReanalysisParams",
     "RecordingDeleted",
     "RecordingForm",
     "RecordingList",
@@ -666,3 +671,64 @@ class AlarmAcknowledge(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     note: Annotated[str, Field(max_length=2000), AfterValidator(_no_nul)] = ""
+
+
+# -- job parameters: what a job row stores, validated by the job that reads it ----------
+
+
+class _JobParams(BaseModel):
+    """A job's stored parameters: keys a later version dropped are ignored, those it added default."""
+
+    model_config = ConfigDict(extra="ignore")
+
+
+class JobActivation(_Activation):
+    """What every baseline job stores about its baseline's activation (``activate``, ``force``)."""
+
+    model_config = ConfigDict(extra="ignore")
+
+
+class CommissionJobParams(AssetCommission):
+    """A commissioning job's parameters: the request with its recordings resolved to ids.
+
+    ``recorded_from`` / ``recorded_until`` are kept as the window that chose them (for the
+    provenance), beside the ids they resolved to.
+    """
+
+    model_config = ConfigDict(extra="ignore")
+
+    asset: Name
+    recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _one_selection(self) -> CommissionJobParams:
+        return self  # the ids were resolved from the window: both are stored
+
+
+class CalibrationJobParams(AssetCalibrate):
+    """A calibration job's parameters: the request and its asset."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    asset: Name
+
+
+class ReanalysisParams(_JobParams):
+    """The parent row of a re-analysis: what it judges and the chunk jobs that do it."""
+
+    baseline_id: int = Field(ge=1)
+    asset: str
+    sensor: str
+    since: str | None = None
+    until: str | None = None
+    recordings: int = Field(ge=0, description="Recordings to judge, all chunks together")
+    chunk_size: int = Field(ge=1)
+    children: list[int] = Field(default_factory=list, description="The chunk jobs' ids")
+
+
+class ReanalysisChunkParams(_JobParams):
+    """One chunk job of a re-analysis: its parent row, the baseline and its recordings."""
+
+    parent_id: int = Field(ge=1)
+    baseline_id: int = Field(ge=1)
+    recording_ids: list[int]

@@ -9,7 +9,7 @@ from service.errors import InvalidInput
 from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
-from service.schemas import BaselineFromRecordings, BaselineSimulate
+from service.schemas import BaselineFromRecordings, BaselineSimulate, CommissionJobParams, JobActivation
 from service.store.assets import find_asset, find_sensor, sensor_with_asset
 from service.store.baselines import activation_refusal, set_active_baseline, store_baseline
 from service.store.recordings import read_options, recordings_by_id
@@ -29,7 +29,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
 
     # Validated by the request's schema: its defaults fill what a job queued before a field existed lacks
     # (jobs queued before the operating point existed carry neither key: the paper's machine).
-    p = BaselineSimulate.model_validate(ctx.params)
+    p = ctx.parsed(BaselineSimulate)
     with ctx.sessions() as session:
         asset = find_asset(session=session, name=p.asset)
         sensor = find_sensor(session=session, asset=asset, name=p.sensor)
@@ -72,7 +72,8 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
     ``ctx.params``: ``recording_ids`` (all of one sensor), optionally ``activate`` /
     ``force`` (see :func:`store_job_baseline`).
     """
-    ids = [int(i) for i in BaselineFromRecordings.model_validate(ctx.params).recording_ids]
+    p = ctx.parsed(BaselineFromRecordings)
+    ids = list(p.recording_ids)
     with ctx.sessions() as session:
         recs = recordings_by_id(session=session, recording_ids=ids)
         if len(recs) != len(set(ids)):
@@ -117,30 +118,35 @@ def commission_job(ctx: JobContext) -> dict[str, Any]:
     from diagnostics import ToleranceSpec
     from service.pipeline import commissioning
 
-    p = ctx.params
-    ids = [int(i) for i in p["recording_ids"]]
+    p = ctx.parsed(CommissionJobParams)
+    ids = list(p.recording_ids)
     with ctx.sessions() as session:
-        asset = find_asset(session=session, name=p["asset"])
-        sensor = find_sensor(session=session, asset=asset, name=p["sensor"])
+        asset = find_asset(session=session, name=p.asset)
+        sensor = find_sensor(session=session, asset=asset, name=p.sensor)
         recs = [r for r in recordings_by_id(session=session, recording_ids=ids) if r.sensor_id == sensor.id]
         if len(recs) != len(set(ids)):
             raise InvalidInput("some of the recordings were deleted or are not of this sensor", field="recording_ids")
         recs.sort(key=lambda r: (r.recorded_at, r.id))
         spec, sensor_id, preset = analysis.sensor_spec(sensor, asset), sensor.id, sensor.preset
         traces = [_trace_file(r.id, r.sha256, read_options(r), ctx) for r in recs]
-    provenance = {"source": "recordings", "commissioning": True, "asset": p["asset"], "sensor": p["sensor"],
-                  "recording_ids": sorted(ids), "recorded_from": p.get("recorded_from"),
-                  "recorded_until": p.get("recorded_until"), "job_id": ctx.job_id,
+    provenance = {"source": "recordings", "commissioning": True, "asset": p.asset, "sensor": p.sensor,
+                  "recording_ids": sorted(ids), "recorded_from": _iso(p.recorded_from),
+                  "recorded_until": _iso(p.recorded_until), "job_id": ctx.job_id,
                   "created_at": dt.datetime.now(dt.UTC).isoformat()}
     data = commissioning.commission_from_recordings(
-        traces, spec=spec, asset=p["asset"], sensor=p["sensor"], progress=ctx.progress,
-        tolerance=ToleranceSpec(coverage=p["coverage"], confidence=p["confidence"]), grid_hz=p.get("grid_hz"),
-        tolerance_hz=p["tolerance_hz"], min_count=p["min_per_speed"], self_calibration=p["self_calibration"],
-        severity=commissioning.reference_severity(preset) if p.get("crack_gate") == "reference" else None,
+        traces, spec=spec, asset=p.asset, sensor=p.sensor, progress=ctx.progress,
+        tolerance=ToleranceSpec(coverage=p.coverage, confidence=p.confidence), grid_hz=p.grid_hz,
+        tolerance_hz=p.tolerance_hz, min_count=p.min_per_speed, self_calibration=p.self_calibration,
+        severity=commissioning.reference_severity(preset) if p.crack_gate == "reference" else None,
         provenance=provenance)
     meta = data.get("metadata", {})
     coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning")}
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance, extra=coverage)
+
+
+def _iso(when: dt.datetime | None) -> str | None:
+    """``when`` as the ISO 8601 text the request stored (None stays None)."""
+    return None if when is None else when.isoformat()
 
 
 def _trace_file(recording_id: int, sha256: str, opts: dict[str, Any], ctx: JobContext) -> analysis.TraceFile:
@@ -175,8 +181,9 @@ def store_job_baseline(ctx: JobContext, sensor_id: int, source: str, data: dict[
         row = store_baseline(session=session, sensor=sensor_row, source=source, data=data,
                              provenance=provenance, job_id=ctx.job_id, activate=False)
         result: dict[str, Any] = {**(extra or {}), "baseline_id": row.id, "activated": False}
-        if ctx.params.get("activate"):
-            reason = None if ctx.params.get("force") else activation_refusal(session=session, row=row)
+        activation = ctx.parsed(JobActivation)
+        if activation.activate:
+            reason = None if activation.force else activation_refusal(session=session, row=row)
             if reason is None:
                 set_active_baseline(session=session, sensor_id=sensor_id, baseline_id=row.id)
                 result["activated"] = True

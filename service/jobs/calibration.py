@@ -11,6 +11,7 @@ from service.jobs.baselines import _trace_file
 from service.jobs.context import JobContext
 from service.pipeline import analysis
 from service.pipeline.plain import plain
+from service.schemas import CalibrationJobParams
 from service.store.assets import find_asset, store_asset_calibration
 from service.store.recordings import asset_recordings, read_options
 
@@ -31,13 +32,13 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     same summary.
     """
     # Imported here: the simulator (and scipy) load in the worker that runs this job.
-    from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, calibrate_machine
+    from service.pipeline.calibration import CalibrationRecord, calibrate_machine
     from simulator import PARAMETER_SETS, SENSOR_NODE, DrivetrainParameters, load_parameter_set
 
-    p = ctx.params
+    p = ctx.parsed(CalibrationJobParams)
     with ctx.sessions() as session:
-        asset = find_asset(session=session, name=p["asset"])
-        pairs = asset_recordings(session=session, asset=asset, recording_ids=[int(i) for i in p["recording_ids"]])
+        asset = find_asset(session=session, name=p.asset)
+        pairs = asset_recordings(session=session, asset=asset, recording_ids=list(p.recording_ids))
         items = [(rec.id, rec.sha256, sensor.preset, analysis.sensor_spec(sensor, asset),
                   _trace_file(rec.id, rec.sha256, read_options(rec), ctx)) for rec, sensor in pairs]
         asset_id, own = asset.id, (asset.params or {}).get("parameters")
@@ -45,8 +46,8 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
         if preset not in SENSOR_NODE:
             raise InvalidInput(f"recording {rid} is of a {preset!r} sensor, which the model has no node for "
                                f"(one of {', '.join(SENSOR_NODE)})", field="recording_ids")
-    if p.get("parameters"):
-        base = load_parameter_set(str(p["parameters"]))
+    if p.parameters:
+        base = load_parameter_set(p.parameters)
     elif isinstance(own, dict):
         base = DrivetrainParameters.from_dict(own)
     else:
@@ -59,7 +60,7 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
         feats = analysis.trace_features(Path(tf["path"]), spec=spec, options=options)
         records.append(CalibrationRecord(sensor=preset, features=feats, name=f"recording {rid}", sha256=sha))
         ctx.progress(READ_SHARE * (i + 1) / len(items))
-    result = calibrate_machine(records, base, rounds=int(p.get("rounds", DEFAULT_ROUNDS)),
+    result = calibrate_machine(records, base, rounds=p.rounds,
                                progress=lambda f: ctx.progress(READ_SHARE + (0.99 - READ_SHARE) * f))
     summary: dict[str, Any] = plain({
         "values": result.values, "start": result.start, "sigma_log": result.sigma_log,
@@ -71,6 +72,6 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     with ctx.fenced() as session:
         store_asset_calibration(session=session, asset_id=asset_id, parameters=plain(result.parameters.to_dict()),
                                 calibration=summary)
-        out = {"asset": p["asset"], "calibration": summary}
+        out = {"asset": p.asset, "calibration": summary}
         ctx.complete(out)
     return out

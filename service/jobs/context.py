@@ -13,15 +13,36 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
+from pydantic import BaseModel, ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
+from service.errors import InvalidInput
 from service.store.jobs import complete_job, hold_lease
 from service.store.traces import TraceStore
 
-__all__ = ["JobContext", "JobFn", "Lease", "LeaseLost"]
+__all__ = ["JobContext", "JobFn", "Lease", "LeaseLost", "job_params"]
+
+P = TypeVar("P", bound=BaseModel)
+
+
+def job_params(schema: type[P], params: dict[str, Any]) -> P:
+    """A job row's stored ``params`` validated by ``schema``.
+
+    Raises
+    ------
+    service.errors.InvalidInput
+        Naming the first bad parameter: the job then fails with that message.
+    """
+    try:
+        return schema.model_validate(params)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(part) for part in first["loc"]) or "params"
+        raise InvalidInput(f"the job's stored parameters are not valid: {where}: {first['msg']} "
+                           f"({exc.error_count()} error(s) in all)", field=where) from None
 
 
 class LeaseLost(RuntimeError):
@@ -85,6 +106,10 @@ class JobContext:
                 complete_job(session=session, job_id=self.job_id, result=self._pending)
         if self._pending is not None:
             self.completed = True
+
+    def parsed(self, schema: type[P]) -> P:
+        """This job's parameters validated by its kind's schema (:func:`job_params`)."""
+        return job_params(schema, self.params)
 
     def complete(self, result: dict[str, Any]) -> None:
         """Inside :meth:`fenced`: mark the job succeeded with ``result`` in the same commit."""

@@ -50,9 +50,10 @@ from sqlalchemy.orm import Session
 
 from diagnostics import DiagnosticsError
 from service.errors import InvalidInput, NotFound, ServiceError
-from service.jobs.context import JobContext
+from service.jobs.context import JobContext, job_params
 from service.jobs.runner import register_kind, submit_job
 from service.pipeline import analysis
+from service.schemas import ReanalysisChunkParams, ReanalysisParams
 from service.store.assets import find_asset
 from service.store.baselines import baseline_place
 from service.store.catalog import RecordingFilter, matching_recording_ids
@@ -154,26 +155,28 @@ def submit_reanalysis(
             + ": nothing to re-analyse",
             code="empty-selection",
         )
-    params: dict[str, Any] = {
-        "baseline_id": baseline_id,
-        "asset": asset.name,
-        "sensor": sensor.name,
-        "since": None if filters.since is None else filters.since.isoformat(),
-        "until": None if filters.until is None else filters.until.isoformat(),
-        "recordings": len(ids),
-        "chunk_size": chunk_size,
-    }
+    params = ReanalysisParams(
+        baseline_id=baseline_id,
+        asset=asset.name,
+        sensor=sensor.name,
+        since=None if filters.since is None else filters.since.isoformat(),
+        until=None if filters.until is None else filters.until.isoformat(),
+        recordings=len(ids),
+        chunk_size=chunk_size,
+    )
     chunks = [ids[i:i + chunk_size] for i in range(0, len(ids), chunk_size)]
     # Not submitted: the parent is no work for a worker, only the view of its chunks.
-    parent = add_held_job(session=session, kind=PARENT_KIND, params=params, owner=PARENT_OWNER, lease=PARENT_LEASE)
+    parent = add_held_job(session=session, kind=PARENT_KIND, params=params.model_dump(exclude={"children"}),
+                          owner=PARENT_OWNER, lease=PARENT_LEASE)
     children = [
         # The queue limit is checked once, for the whole re-analysis (a refusal rolls all back).
         submit_job(session=session, kind=CHUNK_KIND,
-                   params={"parent_id": parent.id, "baseline_id": baseline_id, "recording_ids": chunk},
+                   params=ReanalysisChunkParams(parent_id=parent.id, baseline_id=baseline_id,
+                                                recording_ids=chunk).model_dump(),
                    max_queued=max_queued if i == 0 else None)
         for i, chunk in enumerate(chunks)
     ]
-    parent.params = {**params, "children": [c.id for c in children]}
+    parent.params = params.model_copy(update={"children": [c.id for c in children]}).model_dump()
     session.flush()
     return parent, children
 
@@ -197,7 +200,8 @@ def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, d
         Column values for the parent row: ``progress`` always; ``status``, ``result``,
         ``error`` and ``finished_at`` once every chunk has finished.
     """
-    total = int(parent.params.get("recordings") or 0)
+    own = job_params(ReanalysisParams, parent.params)
+    total = own.recordings
     done_recs = 0
     finished = 0
     failed: list[str] = []
@@ -209,10 +213,11 @@ def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, d
         if status not in ("succeeded", "failed"):
             continue
         finished += 1
-        done_recs += len(child.params.get("recording_ids") or ())
+        chunk_recordings = len(job_params(ReanalysisChunkParams, child.params).recording_ids)
+        done_recs += chunk_recordings
         if status == "failed":
             failed.append(f"job {child.id}: {child.error or 'failed'}")
-            counts["failed_chunk_recordings"] += len(child.params.get("recording_ids") or ())
+            counts["failed_chunk_recordings"] += chunk_recordings
             continue
         r = result or {}
         for key in ("diagnosed", "skipped"):
@@ -223,7 +228,7 @@ def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, d
     if finished < len(children):
         return values
     result = {
-        "baseline_id": parent.params.get("baseline_id"),
+        "baseline_id": own.baseline_id,
         "recordings": total,
         "chunks": len(children),
         "diagnosed": counts["diagnosed"],
@@ -246,7 +251,7 @@ def _write_aggregate(session: Session, parent_id: int,
     parent = lock_running_job(session=session, job_id=parent_id, kind=PARENT_KIND)
     if parent is None:
         return False
-    child_ids = [int(i) for i in parent.params.get("children") or ()]
+    child_ids = job_params(ReanalysisParams, parent.params).children
     children = jobs_by_id(session=session, job_ids=child_ids)
     values = aggregate(parent, children, override)
     update_running_job(session=session, job_id=parent_id, values=values)
@@ -261,7 +266,10 @@ def refresh_parent(*, session: Session, job: Job) -> None:
     """
     if job.kind != PARENT_KIND or job.status != "running":
         return
-    _write_aggregate(session, job.id, {})
+    try:
+        _write_aggregate(session, job.id, {})
+    except InvalidInput as exc:  # a row whose params are not a re-analysis's: shown as it is stored
+        log.warning("re-analysis %s: %s", job.id, exc)
 
 
 def _analyse(ctx: JobContext, rec: dict[str, Any], spec: analysis.SensorSpec,
@@ -291,9 +299,9 @@ def reanalyse_chunk_job(ctx: JobContext) -> dict[str, Any]:
         ``diagnosed``, ``skipped`` (already judged against the baseline), ``verdicts``
         (count by verdict), ``errors`` (``recording_id``, ``error``), ``diagnosis_ids``.
     """
-    p = ctx.params
-    parent_id, baseline_id = int(p["parent_id"]), int(p["baseline_id"])
-    ids = [int(i) for i in p["recording_ids"]]
+    p = ctx.parsed(ReanalysisChunkParams)
+    parent_id, baseline_id = p.parent_id, p.baseline_id
+    ids = list(p.recording_ids)
     with ctx.sessions() as session:
         place = baseline_place(session=session, baseline_id=baseline_id)
         if place is None:
