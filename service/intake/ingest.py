@@ -40,8 +40,14 @@ from service.store.alarms import update_alarms
 from service.store.assets import find_asset, find_sensor
 from service.store.baselines import baseline_data
 from service.store.diagnoses import add_diagnosis
-from service.store.models import Recording, utcnow
-from service.store.recordings import add_recording, find_by_hash, get_recording, read_key, recording_public
+from service.store.recordings import (
+    RecordingRow,
+    add_recording,
+    find_by_hash,
+    get_recording,
+    read_key,
+    recording_public,
+)
 from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
 from service.store.webhooks import record_deliveries
@@ -100,7 +106,7 @@ def _client_facing(path: Path, filename: str) -> Iterator[None]:
         raise
 
 
-def _notice(existing: Recording, form: RecordingForm) -> str | None:
+def _notice(existing: RecordingRow, form: RecordingForm) -> str | None:
     """What of this upload was not kept because the same recording exists."""
     parts = []
     if form.recorded_at is not None and form.recorded_at != existing.recorded_at:
@@ -191,7 +197,7 @@ def ingest(
         pending.discard()
         raise
 
-    now = utcnow()
+    now = dt.datetime.now(dt.UTC)
     recorded_at = form.recorded_at.astimezone(dt.UTC) if form.recorded_at else now
     extraction = {**result.extraction, "read_options": opts}
     try:
@@ -236,6 +242,6 @@ def ingest(
         )
 
 
-def _existing(session: Session, existing: Recording, form: RecordingForm) -> Ingested:
+def _existing(session: Session, existing: RecordingRow, form: RecordingForm) -> Ingested:
     view = recording_public(session=session, recording=existing)
     return Ingested(view.model_copy(update={"notice": _notice(existing, form)}), False)

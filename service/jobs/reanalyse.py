@@ -58,8 +58,7 @@ from service.store.assets import find_asset
 from service.store.baselines import baseline_place
 from service.store.catalog import RecordingFilter, matching_recording_ids
 from service.store.diagnoses import add_diagnoses, diagnosis_values, judged_recordings
-from service.store.jobs import add_held_job, jobs_by_id, lock_job, lock_running_job, update_running_job
-from service.store.models import Job  # the rows' type only: every query is in service.store
+from service.store.jobs import JobRow, add_held_job, jobs_by_id, lock_job, lock_running_job, update_running_job
 from service.store.recordings import existing_recording_ids, read_options, recordings_by_id
 
 __all__ = [
@@ -94,7 +93,7 @@ def submit_reanalysis(
     filters: RecordingFilter,
     chunk_size: int,
     max_queued: int | None = None,
-) -> tuple[Job, list[Job]]:
+) -> tuple[JobRow, list[JobRow]]:
     """Validate a re-analysis request and write its parent and chunk jobs (caller's transaction).
 
     Parameters
@@ -181,7 +180,7 @@ def submit_reanalysis(
     return parent, children
 
 
-def aggregate(parent: Job, children: list[Job], override: dict[int, tuple[str, dict[str, Any] | None]]
+def aggregate(parent: JobRow, children: list[JobRow], override: dict[int, tuple[str, dict[str, Any] | None]]
               ) -> dict[str, Any]:
     """The parent's status, progress, result and error from its children's rows.
 
@@ -258,7 +257,7 @@ def _write_aggregate(session: Session, parent_id: int,
     return True
 
 
-def refresh_parent(*, session: Session, job: Job) -> None:
+def refresh_parent(*, session: Session, job: JobRow) -> None:
     """Recompute a running parent's aggregate from its children's rows (inside ``begin()``).
 
     Catches the chunks that ended without writing it: failed by the runner (killed,

@@ -48,6 +48,7 @@ from service.jobs.calibration import calibrate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
 from service.jobs.maintenance import audit_store
 from service.store.jobs import (
+    JobRow,
     add_job,
     claim_job,
     complete_job,
@@ -57,7 +58,6 @@ from service.store.jobs import (
     renew_lease,
     write_progress,
 )
-from service.store.models import Job  # the rows' type only: every query is in service.store
 from service.store.traces import TraceStore
 from simulator import SimulatorError
 
@@ -163,7 +163,7 @@ class ProgressWriter:
 
 def submit_job(
     *, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None
-) -> Job:
+) -> JobRow:
     """Create a queued job row of a registered kind (:func:`service.store.jobs.add_job`, with its ``max_queued``)."""
     if kind not in JOB_KINDS:
         raise InvalidInput(f"unknown job kind {kind!r}", field="kind")

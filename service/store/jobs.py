@@ -11,7 +11,7 @@ from __future__ import annotations
 import datetime as dt
 import secrets
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TypeAlias
 
 from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
@@ -22,6 +22,7 @@ from service.store.models import Job, utcnow
 
 __all__ = [
     "INTERRUPTED",
+    "JobRow",
     "add_held_job",
     "add_job",
     "claim_job",
@@ -44,6 +45,10 @@ __all__ = [
     "update_running_job",
     "write_progress",
 ]
+
+#: A job row as these queries return it (the callers outside ``store`` name its type by this, never by
+#: the ORM module).
+JobRow: TypeAlias = Job
 
 INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"
 

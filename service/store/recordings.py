@@ -10,7 +10,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -23,6 +23,7 @@ from service.store.models import Asset, Recording, Sensor
 from service.store.traces import TraceStore
 
 __all__ = [
+    "RecordingRow",
     "add_recording",
     "asset_recordings",
     "existing_recording_ids",
@@ -38,6 +39,11 @@ __all__ = [
     "stored_digests",
     "trace_path",
 ]
+
+#: A stored recording as these queries return it (the callers outside ``store`` name its type by this,
+#: never by the ORM module).
+RecordingRow: TypeAlias = Recording
+
 
 def read_key(options: Mapping[str, Any]) -> str:
     """SHA-256 of how a trace's bytes are read: channel, sample rate and format.
