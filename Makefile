@@ -36,7 +36,7 @@ browser:
 # (measured 90.8 % on 2026-12-15 with every issue-10..14 branch merged; job functions run in
 # spawned workers, which are not traced).
 COV_MIN ?= 90
-COV    := --cov=simulator --cov=diagnostics --cov=service --cov-report=term:skip-covered --cov-fail-under=$(COV_MIN)
+COV    := --cov=plaindata --cov=simulator --cov=diagnostics --cov=service --cov-report=term:skip-covered --cov-fail-under=$(COV_MIN)
 
 test: install
 	$(BIN)/python -m ruff check .

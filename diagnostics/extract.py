@@ -8,7 +8,6 @@ from typing import Any
 
 import numpy as np
 
-from diagnostics._plain import to_plain
 from diagnostics.calibration import HoleCalibration, align_calibration, place_repaired_edges
 from diagnostics.components import GEAR_RATIO, component_frequencies
 from diagnostics.errors import CalibrationError, InvalidArgumentError
@@ -26,6 +25,7 @@ from diagnostics.pulses import PulseTrain, detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.record_checks import hole_spacing_note, short_record_note
 from diagnostics.sensors import SensorConfig
+from plaindata import to_plain
 
 __all__ = ["Extraction", "ExtractionQuality", "extract", "extract_from_pulses"]
 

@@ -17,12 +17,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from diagnostics._plain import from_plain, to_plain
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, cycle_phasor, order_phasor
 from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
 from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
+from plaindata import from_plain, to_plain
 
 __all__ = [
     "COMPONENT_LABELS",

@@ -79,10 +79,10 @@ from typing import Any
 import numpy as np
 
 from diagnostics._fftlen import next_fast_len
-from diagnostics._plain import to_plain
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO, read_components
 from diagnostics.errors import InvalidArgumentError, RecordTooShortError
 from diagnostics.ias import IasInterpolant
+from plaindata import to_plain
 
 __all__ = [
     "RUN_FRACTION",

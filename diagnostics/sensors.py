@@ -19,8 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
-from diagnostics._plain import to_plain
 from diagnostics.errors import SensorConfigError
+from plaindata import to_plain
 
 __all__ = ["SENSOR_NAMES", "SENSOR_PRESETS", "SensorConfig", "SensorName", "sensor_config"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("simulator", "diagnostics", "service")
+PACKAGES = ("plaindata", "simulator", "diagnostics", "service")
 
 
 def layout_sections() -> dict[str, str]:

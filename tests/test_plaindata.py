@@ -1,4 +1,4 @@
-"""The field-driven codec (diagnostics._plain) and the classes whose plain forms it writes and reads.
+"""The field-driven codec (plaindata) and the classes whose plain forms it writes and reads.
 
 Truths: the standard library's :func:`dataclasses.asdict` (with tuples as
 lists) for what :func:`to_plain` writes; round trips through JSON text for
@@ -16,9 +16,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from diagnostics import SENSOR_PRESETS, Features
-from diagnostics._plain import from_plain, to_plain
 from diagnostics.errors import FeatureError
 from diagnostics.orders import SpeedStatistics
+from plaindata import from_plain, to_plain
 
 
 def _lists(value: Any) -> Any:
@@ -61,7 +61,7 @@ class TestCodec:
 
     @pytest.mark.parametrize(("data", "match"), [
         ([1, 2], "inner must be a JSON object, got list"),
-        ({}, "inner lack gain"),
+        ({}, "inner lacks gain"),
         ({"gain": "2"}, "inner: gain must be a number"),
         ({"gain": True}, "inner: gain must be a number"),
         ({"gain": 1.0, "taps": [1.5]}, "inner: taps must be an integer"),

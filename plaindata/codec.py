@@ -1,4 +1,4 @@
-"""Plain data (JSON-ready) from the library's frozen dataclasses and back, driven by their fields.
+"""Plain data (JSON-ready) from the libraries' frozen dataclasses and back, driven by their fields.
 
 :func:`to_plain` writes every field of a dataclass in field order: tuples and
 lists as lists, mappings as dicts, a nested dataclass by its own ``to_dict``
@@ -8,7 +8,13 @@ form back: each field converted to the type its annotation names (``float``,
 a missing field with a default keeps it, a missing one without a default, a
 value of the wrong type or a refusal of the class's own checks is raised as
 the caller's domain error with the field's name. Keys the class does not have
-are left alone (files written by a newer version still read).
+are left alone (files written by a newer version still read) unless the caller
+refuses them (``unknown="refuse"``).
+
+:class:`PlainData` gives a dataclass ``to_dict`` and ``from_dict`` from these two,
+configured by class attributes: what the object is called in messages, its
+domain error, the keys it requires, constant keys written ahead of the fields
+(a file's ``format``), and whether unknown keys are refused.
 
 Examples
 --------
@@ -22,6 +28,20 @@ Examples
 {'name': '1x', 'edges_hz': [19.5, 20.5], 'note': None}
 >>> from_plain(Band, {"name": "1x", "edges_hz": [19.5, 20]}, ValueError, what="a band")
 Band(name='1x', edges_hz=(19.5, 20.0), note=None)
+
+>>> @dataclass(frozen=True)
+... class Gain(PlainData):
+...     PLAIN_WHAT = "gain"
+...     PLAIN_HEADER = {"format": "gain-v1"}
+...     db: float
+>>> Gain(3.0).to_dict()
+{'format': 'gain-v1', 'db': 3.0}
+>>> Gain.from_dict({"db": 2})
+Gain(db=2.0)
+>>> Gain.from_dict({})
+Traceback (most recent call last):
+...
+ValueError: gain lacks db
 """
 
 from __future__ import annotations
@@ -29,9 +49,9 @@ from __future__ import annotations
 import dataclasses
 import types
 from collections.abc import Mapping
-from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
+from typing import Any, ClassVar, Literal, Self, TypeVar, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["from_plain", "to_plain"]
+__all__ = ["PlainData", "from_plain", "to_plain"]
 
 T = TypeVar("T")
 
@@ -55,7 +75,7 @@ def _plain(value: Any) -> Any:
 
 
 def from_plain(cls: type[T], data: Any, error: type[Exception], *, what: str,
-               required: tuple[str, ...] | None = None) -> T:
+               required: tuple[str, ...] | None = None, unknown: Literal["ignore", "refuse"] = "ignore") -> T:
     """Build ``cls`` from the :func:`to_plain` form; ``error`` (with the field named) when malformed.
 
     Parameters
@@ -71,6 +91,13 @@ def from_plain(cls: type[T], data: Any, error: type[Exception], *, what: str,
     required : tuple of str, optional
         Fields the plain form must hold even where the class has a default
         (default: those without one).
+    unknown : {"ignore", "refuse"}
+        Keys that are no field: left alone (default), or refused, named.
+
+    Notes
+    -----
+    A missing key reads "``what`` lacks ``key``" ("lack" after a plural ``what``
+    ending in s: "features lack ...").
     """
     if not isinstance(data, Mapping):
         raise error(f"{what} must be a JSON object, got {type(data).__name__}")
@@ -78,9 +105,13 @@ def from_plain(cls: type[T], data: Any, error: type[Exception], *, what: str,
     if required is None:
         required = tuple(f.name for f in fields
                          if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING)
+    if unknown == "refuse":
+        extra = sorted(set(data) - {f.name for f in fields})
+        if extra:
+            raise error(f"unknown {what} field(s) {extra}")
     missing = [name for name in required if name not in data]
     if missing:
-        raise error(f"{what} lack {', '.join(missing)}")
+        raise error(f"{what} {'lack' if what.endswith('s') else 'lacks'} {', '.join(missing)}")
     hints = get_type_hints(cls)
     values: dict[str, Any] = {}
     for f in fields:
@@ -138,3 +169,39 @@ def _convert(hint: Any, value: Any) -> Any:
         from_dict = getattr(hint, "from_dict", None)
         return from_dict(value) if callable(from_dict) else value
     return value
+
+
+class PlainData:
+    """Mixin: a dataclass's ``to_dict`` and ``from_dict`` from its fields (:func:`to_plain`, :func:`from_plain`).
+
+    Class attributes configure it (none is a dataclass field):
+
+    ``PLAIN_WHAT``
+        What an object is called in messages (``"band"``).
+    ``PLAIN_ERROR``
+        The domain error a malformed plain form raises (default :class:`ValueError`).
+    ``PLAIN_REQUIRED``
+        Keys the plain form must hold (default: the fields without a default).
+    ``PLAIN_HEADER``
+        Constant keys written ahead of the fields (``{"format": ...}``); read back, they are left alone.
+    ``PLAIN_UNKNOWN``
+        ``"ignore"`` (default) or ``"refuse"`` keys that are no field.
+    """
+
+    PLAIN_WHAT: ClassVar[str] = "object"
+    PLAIN_ERROR: ClassVar[type[Exception]] = ValueError
+    PLAIN_REQUIRED: ClassVar[tuple[str, ...] | None] = None
+    PLAIN_HEADER: ClassVar[Mapping[str, Any]] = {}
+    PLAIN_UNKNOWN: ClassVar[Literal["ignore", "refuse"]] = "ignore"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form: the header's keys, then every field in field order."""
+        return {**self.PLAIN_HEADER, **to_plain(self)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Self:
+        """Inverse of :meth:`to_dict`: ``PLAIN_ERROR`` naming what is wrong."""
+        if cls.PLAIN_HEADER and isinstance(data, Mapping):
+            data = {k: v for k, v in data.items() if k not in cls.PLAIN_HEADER}
+        return from_plain(cls, data, cls.PLAIN_ERROR, what=cls.PLAIN_WHAT, required=cls.PLAIN_REQUIRED,
+                          unknown=cls.PLAIN_UNKNOWN)
