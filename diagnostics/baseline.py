@@ -40,6 +40,7 @@ from diagnostics.errors import (
 )
 from diagnostics.features import Features
 from diagnostics.severity import SeverityModel
+from plaindata import PlainData
 
 if TYPE_CHECKING:
     from diagnostics.tolerance import ToleranceSpec
@@ -98,7 +99,7 @@ def _utc_now() -> str:
 
 
 @dataclass(frozen=True)
-class Band:
+class Band(PlainData):
     """The normal range of one feature at one speed.
 
     Parameters
@@ -113,6 +114,9 @@ class Band:
     count : int
         Number of recordings behind the band (≥ 1).
     """
+
+    PLAIN_WHAT = "band"
+    PLAIN_ERROR = BaselineError
 
     min: float
     max: float
@@ -174,21 +178,9 @@ class Band:
         return Band(min=lo, max=hi, mean=min(max(lerp(a.mean, b.mean), lo), hi),
                     std=lerp(a.std, b.std), count=min(a.count, b.count))
 
-    def to_dict(self) -> dict[str, Any]:
-        """``{"min", "max", "mean", "std", "count"}``."""
-        return {"min": self.min, "max": self.max, "mean": self.mean, "std": self.std,
-                "count": self.count}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> Band:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "band")
-        _require(d, "band", "min", "max", "mean", "std", "count")
-        return cls(min=d["min"], max=d["max"], mean=d["mean"], std=d["std"], count=d["count"])
-
 
 @dataclass(frozen=True)
-class Provenance:
+class Provenance(PlainData):
     """Where a baseline comes from.
 
     Parameters
@@ -202,6 +194,10 @@ class Provenance:
     created_at : str, optional
         ISO-8601 UTC time stamp, default now (e.g. ``"2026-12-12T05:30:00Z"``).
     """
+
+    PLAIN_WHAT = "provenance"
+    PLAIN_ERROR = BaselineError
+    PLAIN_REQUIRED = ("source", "created_at")
 
     source: str
     seed: int | None = None
@@ -225,19 +221,6 @@ class Provenance:
         if stamp.tzinfo is None or stamp.utcoffset() != UTC.utcoffset(None):
             raise BaselineError(f"created_at {self.created_at!r} must be in UTC")
         object.__setattr__(self, "parameters", dict(self.parameters))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"source": self.source, "seed": self.seed, "parameters": dict(self.parameters),
-                "created_at": self.created_at}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> Provenance:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "provenance")
-        _require(d, "provenance", "source", "created_at")
-        return cls(source=d["source"], seed=d.get("seed"), parameters=d.get("parameters", {}),
-                   created_at=d["created_at"])
 
 
 @dataclass(frozen=True)
@@ -278,6 +261,7 @@ class GridPoint:
         object.__setattr__(self, "bands", dict(self.bands))
         object.__setattr__(self, "speed_range_hz", (lo, hi))
 
+    # Written by hand, not by plaindata: the file puts speed_range_hz ([] when unset) ahead of bands.
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form."""
         return {"crank_hz": self.crank_hz, "speed_range_hz": list(self.speed_range_hz or ()),
@@ -423,6 +407,7 @@ class Baseline:
                                   f"range {lo:.3f}–{hi:.3f} Hz")
         return bands
 
+    # Written by hand, not by plaindata: the file's key order (provenance and metadata before grid) is not the fields'.
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (``format``, ``version``, asset, sensor, provenance, grid, ...)."""
         return {
@@ -439,6 +424,7 @@ class Baseline:
                                     else self.encoder_calibration.to_dict()),
         }
 
+    # Read by hand: format and version are checked, and each part's error is prefixed with the part.
     @classmethod
     def from_dict(cls, data: Any) -> Baseline:
         """Inverse of :meth:`to_dict`; :class:`BaselineError` naming what is wrong."""

@@ -38,6 +38,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -47,6 +48,7 @@ from diagnostics.errors import CalibrationError
 from diagnostics.pulses import PulseTrain, detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.sensors import SensorConfig
+from plaindata import PlainData
 
 __all__ = [
     "HoleCalibration",
@@ -64,7 +66,7 @@ BLOCKED_FRACTION = 0.9
 
 
 @dataclass(frozen=True)
-class HoleCalibration:
+class HoleCalibration(PlainData):
     """Measured angular spacing of the holes (teeth) of one encoder.
 
     Parameters
@@ -86,6 +88,10 @@ class HoleCalibration:
         Holes that gave no pulse (found or declared); the spacings either side
         of each hold half of their measured sum.
     """
+
+    PLAIN_WHAT = "hole calibration"
+    PLAIN_ERROR = CalibrationError
+    PLAIN_HEADER = MappingProxyType({"format": _FORMAT})
 
     pulses_per_rev: int
     spacing_rad: tuple[float, ...]
@@ -121,19 +127,7 @@ class HoleCalibration:
         spacing: np.ndarray = np.asarray(self.spacing_rad) * (self.pulses_per_rev / (2 * math.pi))
         return spacing
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON)."""
-        return {
-            "format": _FORMAT,
-            "pulses_per_rev": self.pulses_per_rev,
-            "spacing_rad": list(self.spacing_rad),
-            "std_error_rad": list(self.std_error_rad),
-            "revolutions": self.revolutions,
-            "sensor": self.sensor,
-            "note": self.note,
-            "blocked_holes": list(self.blocked_holes),
-        }
-
+    # Read by hand, not by plaindata: older files lack std_error_rad, whose default depends on pulses_per_rev.
     @classmethod
     def from_dict(cls, data: Any) -> HoleCalibration:
         """Inverse of :meth:`to_dict`; raises :class:`CalibrationError` when malformed."""

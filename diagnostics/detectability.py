@@ -25,7 +25,7 @@ shows above the threshold: about half of such faults are found, more for larger 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ import numpy as np
 from diagnostics.baseline import Baseline
 from diagnostics.rules import RuleConfig, crack_signature
 from diagnostics.severity import SeverityModel
+from plaindata import PlainData
 
 __all__ = ["CRACK_RATIO_STEP", "Detectability", "baseline_detectability", "detectability_fields", "minimum_detectable"]
 
@@ -41,7 +42,7 @@ CRACK_RATIO_STEP = 0.01
 
 
 @dataclass(frozen=True)
-class Detectability:
+class Detectability(PlainData):
     """The minimum detectable misfire and crack of a baseline at one speed.
 
     Attributes
@@ -63,16 +64,14 @@ class Detectability:
         How it was found, or why there is none.
     """
 
+    PLAIN_WHAT = "detectability"
+
     crank_hz: float
     misfire_fraction: float | None
     misfire_note: str
     crack_stiffness_ratio: float | None
     crack_depth_mm: float | None
     crack_note: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return asdict(self)
 
     def sentence(self) -> str:
         """One sentence for a page, a report or a CLI line."""

@@ -25,7 +25,7 @@ from diagnostics.pulses import PulseTrain, detect_pulses
 from diagnostics.readers import Trace
 from diagnostics.record_checks import hole_spacing_note, short_record_note
 from diagnostics.sensors import SensorConfig
-from plaindata import to_plain
+from plaindata import PlainData
 
 __all__ = ["Extraction", "ExtractionQuality", "extract", "extract_from_pulses"]
 
@@ -34,7 +34,7 @@ WEAK_MATCH = 0.5
 
 
 @dataclass(frozen=True)
-class ExtractionQuality:
+class ExtractionQuality(PlainData):
     """Figures that say how far an extraction can be trusted.
 
     Parameters
@@ -95,6 +95,8 @@ class ExtractionQuality:
         timing noise with and without the record's own hole pattern).
     """
 
+    PLAIN_WHAT = "extraction quality"
+
     sensor: str
     pulses_per_rev: int
     pulses_found: int
@@ -119,10 +121,6 @@ class ExtractionQuality:
     calibration_match: float | None
     flags: tuple[str, ...]
     notes: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (lists for tuples)."""
-        return to_plain(self)
 
 
 @dataclass(frozen=True)
@@ -191,6 +189,7 @@ class Extraction:
         fluctuation: np.ndarray = self.ias_deg_s - float(np.mean(self.ias_deg_s))
         return fluctuation
 
+    # Written by hand: the --json form leaves out the IAS arrays and the speed when there is none.
     def to_dict(self) -> dict[str, Any]:
         """The ``--json`` form: shaft and crank speed, quality, components, speed statistics."""
         out: dict[str, Any] = {

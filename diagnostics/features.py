@@ -22,7 +22,7 @@ from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, 
 from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
 from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
-from plaindata import from_plain, to_plain
+from plaindata import PlainData
 
 __all__ = [
     "COMPONENT_LABELS",
@@ -69,7 +69,7 @@ def _finite(name: str, value: Any) -> float:
 
 
 @dataclass(frozen=True)
-class Features:
+class Features(PlainData):
     """Features of one recording.
 
     Parameters
@@ -95,6 +95,10 @@ class Features:
     FeatureError
         A non-positive speed, a malformed label, a negative or non-finite amplitude.
     """
+
+    PLAIN_WHAT = "features"
+    PLAIN_ERROR = FeatureError
+    PLAIN_REQUIRED = ("crank_hz", "components", "ripple_index")
 
     crank_hz: float
     components: dict[str, float] = field(default_factory=dict)
@@ -146,16 +150,6 @@ class Features:
         except KeyError:
             raise FeatureError(f"feature {name!r} is not in this recording's features "
                                f"(has {sorted(values)})") from None
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices", "duration_s"}``."""
-        return to_plain(self)
-
-    @classmethod
-    def from_dict(cls, data: Any) -> Features:
-        """Inverse of :meth:`to_dict`; :class:`FeatureError` naming what is wrong."""
-        return from_plain(cls, data, FeatureError, what="features",
-                          required=("crank_hz", "components", "ripple_index"))
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""

@@ -15,6 +15,7 @@ from typing import Any
 
 from diagnostics.baseline import Band
 from diagnostics.errors import RuleConfigError
+from plaindata import PlainData
 
 __all__ = ["Finding", "Margin", "check_band", "known_fields"]
 
@@ -43,7 +44,7 @@ def known_fields(cls: type, data: Any, *, whole: str, field_word: str) -> Mappin
 
 
 @dataclass(frozen=True)
-class Margin:
+class Margin(PlainData):
     """How far beyond a band's edge a value must lie to count.
 
     The margin is the largest of ``width_fraction * (max - min)``,
@@ -65,6 +66,9 @@ class Margin:
     2.5
     """
 
+    PLAIN_WHAT = "margin"
+    PLAIN_ERROR = RuleConfigError
+
     width_fraction: float = 0.25
     edge_fraction: float = 0.0
     absolute: float = 0.0
@@ -78,10 +82,7 @@ class Margin:
         return max(self.width_fraction * band.width, self.edge_fraction * abs(edge),
                    self.absolute)
 
-    def to_dict(self) -> dict[str, float]:
-        """Plain-JSON form."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
-
+    # Read through known_fields: a rule file's unknown keys are refused in the rule files' words.
     @classmethod
     def from_dict(cls, data: Any) -> Margin:
         """Inverse of :meth:`to_dict`; missing keys take their defaults."""
@@ -89,7 +90,7 @@ class Margin:
 
 
 @dataclass(frozen=True)
-class Finding:
+class Finding(PlainData):
     """One rule check with its evidence.
 
     Attributes
@@ -115,6 +116,9 @@ class Finding:
         Severity estimate for an exceeded check where a relation exists.
     """
 
+    PLAIN_WHAT = "finding"
+    PLAIN_ERROR = RuleConfigError
+
     rule: str
     feature: str
     value: float
@@ -124,13 +128,6 @@ class Finding:
     direction: str
     exceeded: bool
     severity: dict[str, Any] | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"rule": self.rule, "feature": self.feature, "value": self.value,
-                "band": self.band.to_dict(), "margin": self.margin,
-                "threshold": self.threshold, "direction": self.direction,
-                "exceeded": self.exceeded, "severity": self.severity}
 
 
 def check_band(rule: str, feature: str, value: float, band: Band, margin: Margin,

@@ -63,12 +63,13 @@ import cmath
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 from diagnostics.baseline import Band
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES
 from diagnostics.features import Features
 from diagnostics.findings import Finding, Margin, check_band
+from plaindata import PlainData
 
 __all__ = [
     "FIT_MARGIN",
@@ -150,7 +151,7 @@ def turn_threshold_deg(factor: float) -> float:
 
 
 @dataclass(frozen=True)
-class FitCheck:
+class FitCheck(PlainData):
     """Whether the baseline describes the machine, with the evidence.
 
     Attributes
@@ -178,6 +179,8 @@ class FitCheck:
     reason : str or None
         Why the check did not run.
     """
+
+    PLAIN_WHAT = "fit check"
 
     checked: bool
     fits: bool = True
@@ -212,12 +215,6 @@ class FitCheck:
                 "Commission a baseline from this machine's own healthy recordings (iasmon baseline "
                 f"from-recordings, or POST /api/v1/assets/{asset}/commission), or calibrate the model to it "
                 "(iasmon model calibrate) and simulate its baseline")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"checked": self.checked, "fits": self.fits, "factor": self.factor, "factors": dict(self.factors),
-                "side": self.side, "residual_ratio": self.residual_ratio, "turn_deg": self.turn_deg,
-                "findings": [f.to_dict() for f in self.findings], "reason": self.reason}
 
 
 def _scaled(band: Band, factor: float) -> Band:

@@ -82,7 +82,7 @@ from diagnostics._fftlen import next_fast_len
 from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO, read_components
 from diagnostics.errors import InvalidArgumentError, RecordTooShortError
 from diagnostics.ias import IasInterpolant
-from plaindata import to_plain
+from plaindata import PlainData
 
 __all__ = [
     "RUN_FRACTION",
@@ -153,7 +153,7 @@ class AngleDomainIas:
 
 
 @dataclass(frozen=True)
-class SpeedStatistics:
+class SpeedStatistics(PlainData):
     """The speed's own statistics over a record (crankshaft, order-locked fluctuation removed).
 
     Parameters
@@ -178,6 +178,8 @@ class SpeedStatistics:
         less the end effects of the mean-angle low-pass.
     """
 
+    PLAIN_WHAT = "speed statistics"
+
     mean_hz: float
     min_hz: float
     max_hz: float
@@ -188,10 +190,6 @@ class SpeedStatistics:
     trend: str
     start_s: float
     end_s: float
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (the ``speed`` object of ``iasmon extract --json``)."""
-        return to_plain(self)
 
     @property
     def flags(self) -> tuple[str, ...]:
@@ -431,6 +429,7 @@ class OrderMap:
         except ValueError:
             raise InvalidArgumentError(f"unknown component {label!r}; known: {', '.join(self.labels)}") from None
 
+    # Written by hand: arrays become lists, one per component label, and the full spectrum stays out.
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: per window its time (s), crank speed (Hz) and the diagnostic components (deg/s).
 

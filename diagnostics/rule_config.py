@@ -19,6 +19,7 @@ from diagnostics.cylinders import ideal_order_change
 from diagnostics.errors import RuleConfigError
 from diagnostics.features import RIPPLE_FEATURE
 from diagnostics.findings import Margin, known_fields
+from plaindata import PlainData
 
 __all__ = [
     "DEFAULT_RULE_PRESET",
@@ -54,7 +55,7 @@ def _names(**meta: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class RuleConfig:
+class RuleConfig(PlainData):
     """Configuration of the misfire and crack rules.
 
     Parameters
@@ -109,6 +110,9 @@ class RuleConfig:
         ``baseline-mismatch``. Default True.
     """
 
+    PLAIN_WHAT = "rules"
+    PLAIN_ERROR = RuleConfigError
+
     misfire_feature: str = "0.5x"
     misfire_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
     misfire_rise_features: tuple[str, ...] = field(default=(), metadata=_names())
@@ -152,15 +156,7 @@ class RuleConfig:
         object.__setattr__(self, "misfire_order_phasor_change",
                            _fraction("misfire_order_phasor_change", self.misfire_order_phasor_change, 2.0))
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (for reports): every field, margins as objects, names as lists."""
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            out[f.name] = value.to_dict() if isinstance(value, Margin) else (
-                list(value) if isinstance(value, tuple) else value)
-        return out
-
+    # Read through known_fields: a rule file's unknown keys are refused in the rule files' words.
     @classmethod
     def from_dict(cls, data: Any) -> RuleConfig:
         """Inverse of :meth:`to_dict`; missing keys take their defaults."""

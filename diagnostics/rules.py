@@ -64,6 +64,7 @@ from diagnostics.rule_config import (
 )
 from diagnostics.severity import SeverityModel, crack_signature
 from diagnostics.verdicts import VERDICTS, Verdict
+from plaindata import PlainData
 
 __all__ = [
     "CONDITIONS",
@@ -90,7 +91,7 @@ CONDITIONS: tuple[str, ...] = ("cylinder-imbalance", "crack-not-assessable")
 
 
 @dataclass(frozen=True)
-class Diagnosis:
+class Diagnosis(PlainData):
     """The verdict on one recording with its evidence.
 
     Attributes
@@ -132,6 +133,8 @@ class Diagnosis:
         baseline at this speed); the verdict is ``baseline-mismatch`` where it does not fit.
     """
 
+    PLAIN_WHAT = "diagnosis"
+
     verdict: Verdict
     crank_hz: float
     findings: tuple[Finding, ...] = ()
@@ -146,19 +149,6 @@ class Diagnosis:
     cylinder: int | None = None
     cylinder_reason: str | None = None
     fit: FitCheck | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason", "fit"}``."""
-        return {"verdict": self.verdict, "crank_hz": self.crank_hz,
-                "findings": [f.to_dict() for f in self.findings],
-                "components": dict(self.components), "ripple_index": self.ripple_index,
-                "reason": self.reason, "warnings": list(self.warnings),
-                "warning_codes": list(self.warning_codes),
-                "conditions": list(self.conditions), "notes": list(self.notes),
-                "crack_assessable": self.crack_assessable,
-                "cylinder": self.cylinder, "cylinder_reason": self.cylinder_reason,
-                "fit": None if self.fit is None else self.fit.to_dict()}
 
 
 #: A recording shorter than this fraction of the baseline's records is flagged: its

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
 from diagnostics.errors import SensorConfigError
-from plaindata import to_plain
+from plaindata import PlainData
 
 __all__ = ["SENSOR_NAMES", "SENSOR_PRESETS", "SensorConfig", "SensorName", "sensor_config"]
 
@@ -31,7 +31,7 @@ SENSOR_NAMES: tuple[SensorName, ...] = get_args(SensorName)
 
 
 @dataclass(frozen=True)
-class SensorConfig:
+class SensorConfig(PlainData):
     """How to find the pulses of one sensor and what they mean.
 
     Parameters
@@ -79,6 +79,9 @@ class SensorConfig:
     shaft : str
         Which shaft carries the sensor (``"driven"`` or ``"crank"``); informative.
     """
+
+    PLAIN_WHAT = "sensor"
+    PLAIN_ERROR = SensorConfigError
 
     name: str
     pulses_per_rev: int
@@ -141,10 +144,6 @@ class SensorConfig:
     def harmonic_limit(self) -> float:
         """Highest usable harmonic of the sensor shaft, N/4 (DESIGN.md)."""
         return self.pulses_per_rev / 4.0
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON-ready)."""
-        return to_plain(self)
 
 
 def _finite(value: object) -> bool:

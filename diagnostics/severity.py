@@ -26,11 +26,13 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
 
 from diagnostics.errors import SeverityModelError
+from plaindata import PlainData
 
 __all__ = ["CLOSED_OPEN_FRACTION", "FAULTS", "MEASURES", "CrackBreathing", "DepthMap", "SeverityCurve",
            "SeverityModel", "SeverityRelation", "crack_signature"]
@@ -74,12 +76,6 @@ def _direction(name: str, ys: tuple[float, ...]) -> int:
     raise SeverityModelError(f"{name} is not monotone: {list(ys)}")
 
 
-def _require(data: Mapping[str, Any], what: str, *keys: str) -> None:
-    missing = [k for k in keys if k not in data]
-    if missing:
-        raise SeverityModelError(f"{what} lacks {', '.join(missing)}")
-
-
 def _mapping(data: Any, what: str) -> Mapping[str, Any]:
     if not isinstance(data, Mapping):
         raise SeverityModelError(f"{what} must be a JSON object, got {type(data).__name__}")
@@ -87,7 +83,7 @@ def _mapping(data: Any, what: str) -> Mapping[str, Any]:
 
 
 @dataclass(frozen=True)
-class SeverityCurve:
+class SeverityCurve(PlainData):
     """A monotone table measure → severity at one grid speed.
 
     Parameters
@@ -104,6 +100,9 @@ class SeverityCurve:
     SeverityModelError
         Fewer than 2 points, unequal lengths, non-finite or non-monotone values.
     """
+
+    PLAIN_WHAT = "severity curve"
+    PLAIN_ERROR = SeverityModelError
 
     crank_hz: float
     measures: tuple[float, ...]
@@ -135,21 +134,9 @@ class SeverityCurve:
                 else "above-table" if measure > self.measures[-1] else None)
         return float(np.interp(measure, self.measures, self.severities)), flag
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"crank_hz": self.crank_hz, "measures": list(self.measures),
-                "severities": list(self.severities)}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> SeverityCurve:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "severity curve")
-        _require(d, "severity curve", "crank_hz", "measures", "severities")
-        return cls(crank_hz=d["crank_hz"], measures=d["measures"], severities=d["severities"])
-
 
 @dataclass(frozen=True)
-class SeverityRelation:
+class SeverityRelation(PlainData):
     """The simulated relation between one feature and one fault's severity.
 
     Parameters
@@ -166,6 +153,10 @@ class SeverityRelation:
     curves : sequence of SeverityCurve
         One table per grid speed, distinct speeds; all monotone the same way.
     """
+
+    PLAIN_WHAT = "severity relation"
+    PLAIN_ERROR = SeverityModelError
+    PLAIN_REQUIRED = ("fault", "feature", "severity", "measure", "curves")
 
     fault: str
     feature: str
@@ -241,25 +232,9 @@ class SeverityRelation:
             flag = f_lo or f_hi
         return {self.severity: s, "measure": self.measure, "x": x, "clamped": flag}
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"fault": self.fault, "feature": self.feature, "severity": self.severity,
-                "measure": self.measure, "curves": [c.to_dict() for c in self.curves]}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> SeverityRelation:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "severity relation")
-        _require(d, "severity relation", "fault", "feature", "severity", "measure", "curves")
-        curves = d["curves"]
-        if not isinstance(curves, list):
-            raise SeverityModelError("severity relation curves must be a list")
-        return cls(fault=d["fault"], feature=d["feature"], severity=d["severity"],
-                   measure=d["measure"], curves=tuple(SeverityCurve.from_dict(c) for c in curves))
-
 
 @dataclass(frozen=True)
-class DepthMap:
+class DepthMap(PlainData):
     """Open-crack stiffness ratio → crack depth of the faithful crack model.
 
     Parameters
@@ -269,6 +244,9 @@ class DepthMap:
     depths_mm : sequence of float
         Crack depth (mm, ≥ 0) giving each ratio; monotone (deeper → lower ratio).
     """
+
+    PLAIN_WHAT = "depth map"
+    PLAIN_ERROR = SeverityModelError
 
     stiffness_ratios: tuple[float, ...]
     depths_mm: tuple[float, ...]
@@ -306,20 +284,9 @@ class DepthMap:
                             f"shallowest tabulated depth {ds[-1]:g} mm")
         return float(np.interp(stiffness_ratio, rs, ds)), None
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"stiffness_ratios": list(self.stiffness_ratios), "depths_mm": list(self.depths_mm)}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> DepthMap:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "depth map")
-        _require(d, "depth map", "stiffness_ratios", "depths_mm")
-        return cls(stiffness_ratios=d["stiffness_ratios"], depths_mm=d["depths_mm"])
-
 
 @dataclass(frozen=True)
-class CrackBreathing:
+class CrackBreathing(PlainData):
     """How the severity tables' simulated cracks breathed at one grid speed.
 
     Parameters
@@ -335,6 +302,10 @@ class CrackBreathing:
     mean_torque_nm : float
         Mean torque the driven shaft carried, N m (0 unloaded).
     """
+
+    PLAIN_WHAT = "crack breathing"
+    PLAIN_ERROR = SeverityModelError
+    PLAIN_REQUIRED = ("crank_hz", "crack_model", "stiffness_ratios", "open_fractions", "mean_torque_nm")
 
     crank_hz: float
     crack_model: str
@@ -383,24 +354,9 @@ class CrackBreathing:
         return (f"the healthy machine's own spread hides it (the crack is open {100.0 * opened:.3g} % of the "
                 f"time, {self.crack_model} model)")
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"crank_hz": self.crank_hz, "crack_model": self.crack_model,
-                "stiffness_ratios": list(self.stiffness_ratios), "open_fractions": list(self.open_fractions),
-                "mean_torque_nm": self.mean_torque_nm}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> CrackBreathing:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "crack breathing")
-        _require(d, "crack breathing", "crank_hz", "crack_model", "stiffness_ratios", "open_fractions",
-                 "mean_torque_nm")
-        return cls(crank_hz=d["crank_hz"], crack_model=d["crack_model"], stiffness_ratios=d["stiffness_ratios"],
-                   open_fractions=d["open_fractions"], mean_torque_nm=d["mean_torque_nm"])
-
 
 @dataclass(frozen=True)
-class SeverityModel:
+class SeverityModel(PlainData):
     """Severity relations for the faults, with the crack depth map.
 
     Parameters
@@ -412,6 +368,10 @@ class SeverityModel:
     metadata : dict, optional
         Free provenance (simulation seed, parameter set, ...), plain JSON.
     """
+
+    PLAIN_WHAT = "severity model"
+    PLAIN_ERROR = SeverityModelError
+    PLAIN_HEADER = MappingProxyType({"format": _FORMAT, "version": _VERSION})
 
     relations: tuple[SeverityRelation, ...] = ()
     crack_depth: DepthMap | None = None
@@ -507,13 +467,7 @@ class SeverityModel:
             return "the healthy machine's own spread hides it"
         return breathing.hidden_reason(stiffness_ratio)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"format": _FORMAT, "version": _VERSION,
-                "relations": [r.to_dict() for r in self.relations],
-                "crack_depth": None if self.crack_depth is None else self.crack_depth.to_dict(),
-                "metadata": dict(self.metadata)}
-
+    # Read by hand, not by plaindata: a model nested in a baseline may omit format, version and relations.
     @classmethod
     def from_dict(cls, data: Any) -> SeverityModel:
         """Inverse of :meth:`to_dict`; :class:`SeverityModelError` naming what is wrong."""

@@ -51,12 +51,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from types import MappingProxyType
 
 import numpy as np
 from scipy import optimize, special, stats
 
 from diagnostics.errors import BaselineError
+from plaindata import PlainData
 
 __all__ = [
     "DEFAULT_CONFIDENCE",
@@ -179,7 +180,7 @@ def tolerance_factor(n: float, *, coverage: float = DEFAULT_COVERAGE, confidence
 
 
 @dataclass(frozen=True)
-class ToleranceSpec:
+class ToleranceSpec(PlainData):
     """Coverage p and confidence γ of a baseline's tolerance-interval bands.
 
     Parameters
@@ -189,6 +190,9 @@ class ToleranceSpec:
     confidence : float
         γ, confidence with which it does.
     """
+
+    PLAIN_WHAT = "tolerance"
+    PLAIN_HEADER = MappingProxyType({"method": "normal-tolerance-interval"})
 
     coverage: float = DEFAULT_COVERAGE
     confidence: float = DEFAULT_CONFIDENCE
@@ -201,7 +205,3 @@ class ToleranceSpec:
     def factor(self, n: float, dof: float | None = None) -> float:
         """:func:`tolerance_factor` at this p and γ."""
         return tolerance_factor(n, coverage=self.coverage, confidence=self.confidence, dof=dof)
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"method", "coverage", "confidence"}``."""
-        return {"method": "normal-tolerance-interval", "coverage": self.coverage, "confidence": self.confidence}

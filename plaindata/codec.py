@@ -4,7 +4,8 @@
 lists as lists, mappings as dicts, a nested dataclass by its own ``to_dict``
 (else field by field), anything else as it is. :func:`from_plain` reads that
 form back: each field converted to the type its annotation names (``float``,
-``int``, ``str``, ``bool``, ``X | None``, ``tuple[X, ...]``, ``dict[str, X]``),
+``int``, ``str``, ``bool``, ``X | None``, ``tuple[X, ...]``, ``list[X]``, ``dict[str, X]``, a dataclass
+by its ``from_dict``),
 a missing field with a default keeps it, a missing one without a default, a
 value of the wrong type or a refusal of the class's own checks is raised as
 the caller's domain error with the field's name. Keys the class does not have
@@ -144,6 +145,10 @@ def _convert(hint: Any, value: Any) -> Any:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], v) for v in value)
         return tuple(value)
+    if origin is list:
+        if not isinstance(value, list | tuple):
+            raise TypeError(f"must be a list, got {type(value).__name__}")
+        return [_convert(args[0], v) for v in value] if args else list(value)
     if origin is dict or hint is dict:
         if not isinstance(value, Mapping):
             raise TypeError(f"must be an object, got {type(value).__name__}")

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from plaindata import PlainData
 from simulator.assembly import DRIVEN, FLYWHEEL, DrivetrainModel
 from simulator.parameters import DrivetrainParameters
 from simulator.response import Condition, engine_force_phasors, mean_matrices, simulate_many
@@ -98,16 +99,14 @@ def time_domain_half_order(params: DrivetrainParameters, speeds_hz: list[float],
 
 
 @dataclass
-class CalibrationResult:
+class CalibrationResult(PlainData):
     """Calibrated values and the fit of each Table 7 target."""
+
+    PLAIN_WHAT = "calibration"
 
     values: dict[str, float]
     fit: list[dict[str, Any]]
     physical_fit: list[dict[str, Any]]
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return dataclasses.asdict(self)
 
 
 def _fit_rows(params: DrivetrainParameters) -> list[dict[str, Any]]:

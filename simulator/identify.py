@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from plaindata import PlainData
 from simulator.assembly import DrivetrainModel
 from simulator.modal import ModalResult, modal_analysis
 from simulator.parameters import DrivetrainParameters
@@ -70,18 +71,16 @@ IDENTIFIED_SOURCE = "identified: iasmon identify, paper Table 5 gearbox and coup
 
 
 @dataclass(frozen=True)
-class RowCheck:
+class RowCheck(PlainData):
     """Whether a row of Table 5 can be met at all, and why not."""
+
+    PLAIN_WHAT = "row check"
 
     system: str
     mode: int
     consistent: bool
     reason: str
     note: str = ""
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain form."""
-        return dataclasses.asdict(self)
 
 
 def consistency_checks(km_ratio: float) -> list[RowCheck]:
@@ -145,8 +144,10 @@ def table5_errors(result: ModalResult) -> dict[str, list[dict[str, float | int]]
 
 
 @dataclass
-class IdentificationResult:
+class IdentificationResult(PlainData):
     """Identified values, their fit, and what the data can and cannot determine."""
+
+    PLAIN_WHAT = "identification"
 
     values: dict[str, float]
     cost: float
@@ -159,18 +160,6 @@ class IdentificationResult:
     def apply(self, params: DrivetrainParameters) -> DrivetrainParameters:
         """``params`` with the identified values (provenance ``identified``)."""
         return params.with_values(self.values, IDENTIFIED_SOURCE)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {
-            "values": self.values,
-            "cost": self.cost,
-            "errors": self.errors,
-            "checks": [c.to_dict() for c in self.checks],
-            "singular_values": self.singular_values,
-            "weakest_direction": self.weakest_direction,
-            "alternatives": self.alternatives,
-        }
 
 
 def _with(base: DrivetrainParameters, x: NDArray[np.float64]) -> DrivetrainParameters:

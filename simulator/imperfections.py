@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from plaindata import PlainData
 from simulator.errors import ConditionError
 
 __all__ = [
@@ -114,7 +115,7 @@ def _opt(default: Any, unit: str, source: str) -> Any:
 
 
 @dataclass(frozen=True)
-class Imperfections:
+class Imperfections(PlainData):
     """The imperfections of a healthy drivetrain (every one off by default).
 
     Attributes
@@ -155,6 +156,9 @@ class Imperfections:
     cylinder_imbalance : float
         Combustion strength of cylinder 1 less cylinder 2, relative (0.08 = 8 %).
     """
+
+    PLAIN_WHAT = "imperfections"
+    PLAIN_ERROR = ConditionError
 
     encoder_eccentricity_um: float = _opt(
         0.0, "um", "option; healthy range (imperfection review): <= 50 um at a 40 mm read radius")
@@ -238,10 +242,8 @@ class Imperfections:
         return bool(set(self.active) - {"encoder-eccentricity", "hole-errors"})
 
     # -- JSON -------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
-        """Plain form (every field)."""
-        return dataclasses.asdict(self)
 
+    # Read by hand, not by plaindata: None means none, and the messages name the imperfection the command line takes.
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> Imperfections:
         """Build from :meth:`to_dict` output (missing keys keep their defaults)."""

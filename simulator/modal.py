@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from plaindata import PlainData
 from simulator.assembly import DrivetrainModel
 
 __all__ = ["ModalResult", "ModeRange", "modal_analysis", "natural_frequencies"]
@@ -31,33 +32,25 @@ _ROUNDOFF = 1e-12
 
 
 @dataclass(frozen=True)
-class ModeRange:
+class ModeRange(PlainData):
     """Range of one natural frequency over a period of the matrices."""
+
+    PLAIN_WHAT = "mode range"
 
     mode: int
     min_hz: float
     max_hz: float
 
-    def to_dict(self) -> dict[str, float | int]:
-        """``{"mode", "min_hz", "max_hz"}``."""
-        return {"mode": self.mode, "min_hz": self.min_hz, "max_hz": self.max_hz}
-
 
 @dataclass(frozen=True)
-class ModalResult:
+class ModalResult(PlainData):
     """Natural-frequency ranges of the three systems of paper Table 5."""
+
+    PLAIN_WHAT = "modal result"
 
     crankshaft: list[ModeRange]
     gearbox: list[ModeRange]
     coupled: list[ModeRange]
-
-    def to_dict(self) -> dict[str, list[dict[str, float | int]]]:
-        """The ``iasmon modal --json`` form."""
-        return {
-            "crankshaft": [m.to_dict() for m in self.crankshaft],
-            "gearbox": [m.to_dict() for m in self.gearbox],
-            "coupled": [m.to_dict() for m in self.coupled],
-        }
 
 
 def natural_frequencies(mass_diag: NDArray[np.float64], stiffness: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Literal, get_args
 
+from plaindata import PlainData
 from simulator.errors import ConditionError
 from simulator.imperfections import Imperfections
 
@@ -42,7 +43,7 @@ def check_mean_load(mean_load: object) -> MeanLoad:
 
 
 @dataclass(frozen=True)
-class OperatingPoint:
+class OperatingPoint(PlainData):
     """How the drivetrain of a baseline (or an evaluation) runs, beyond its speed.
 
     Attributes
@@ -61,6 +62,9 @@ class OperatingPoint:
         An unknown mean load, or a backlash that :class:`Imperfections` refuses.
     """
 
+    PLAIN_WHAT = "operating point"
+    PLAIN_ERROR = ConditionError
+
     mean_load: MeanLoad = "none"
     backlash_um: float = 0.0
 
@@ -78,7 +82,3 @@ class OperatingPoint:
             return condition
         imp = dataclasses.replace(condition.imperfections, backlash_um=self.backlash_um)
         return Condition(**{**condition.to_dict(), "mean_load": self.mean_load, "imperfections": imp})
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (for provenance)."""
-        return {"mean_load": self.mean_load, "backlash_um": self.backlash_um}

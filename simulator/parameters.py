@@ -306,6 +306,7 @@ class DrivetrainParameters:
         return DrivetrainParameters.from_dict(self.to_dict())
 
     # -- JSON ---------------------------------------------------------------
+    # Written by hand: each parameter is written with its unit and source, not as a bare field.
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form with value, unit and source of every parameter."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}

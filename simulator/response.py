@@ -24,12 +24,13 @@ import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from plaindata import PlainData
 from simulator.assembly import CRANK_PHASE, DRIVEN, FLYWHEEL, GEAR, NODE_NAMES, DrivetrainModel, mean_matrices
 from simulator.crack import CrackStiffness, crack_stiffness
 from simulator.errors import BeyondModelledRangeWarning, ConditionError, UnsteadyResponseWarning
@@ -58,7 +59,7 @@ STEADY_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
-class Condition:
+class Condition(PlainData):
     """An operating condition: speed, and any combination of misfire and crack.
 
     Parameters
@@ -99,6 +100,9 @@ class Condition:
         Under a mean load, whether the part-load governor refuels a misfire
         (:mod:`simulator.governor`) or leaves the loss to a flywheel trim torque.
     """
+
+    PLAIN_WHAT = "condition"
+    PLAIN_ERROR = ConditionError
 
     speed_hz: float
     misfire_cylinder: int | None = None
@@ -182,10 +186,6 @@ class Condition:
         if self.crack_depth_mm:
             return crack_stiffness(self.crack_depth_mm * 1e-3, params.shaft)
         return CrackStiffness.healthy_shaft(params.shaft)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain form."""
-        return asdict(self)
 
 
 @dataclass
