@@ -714,6 +714,69 @@ def count_by_grid_speed(speeds_hz: Sequence[float], *, grid_hz: Sequence[float] 
     return counts
 
 
+def _checked_features(features: Sequence[Features], *, tolerance_hz: float, min_count: int,
+                      tolerance: ToleranceSpec | None) -> list[Features]:
+    """The arguments of :func:`baseline_from_features` checked; the features as a non-empty list."""
+    if not math.isfinite(tolerance_hz) or tolerance_hz <= 0.0:
+        raise BaselineError(f"tolerance_hz must be positive, got {tolerance_hz!r}")
+    if min_count < 1:
+        raise BaselineError(f"min_count must be ≥ 1, got {min_count}")
+    if tolerance is not None and min_count < 2:
+        raise BaselineError(f"a tolerance band needs at least 2 records: min_count must be ≥ 2, got {min_count}")
+    feats = list(features)
+    for feat in feats:
+        if not isinstance(feat, Features):
+            raise BaselineError(f"expected Features, got {type(feat).__name__}")
+    if not feats:
+        raise InsufficientDataError("no normal recordings to build a baseline from")
+    return feats
+
+
+def _group_by_grid(feats: list[Features], grid: list[float],
+                   tolerance_hz: float) -> tuple[dict[float, list[Features]], list[float]]:
+    """Each record at its nearest grid speed (Hz) within ``tolerance_hz``; the crank speeds of the others."""
+    groups: dict[float, list[Features]] = {g: [] for g in grid}
+    dropped = []
+    for feat in feats:
+        g = min(grid, key=lambda x: abs(x - feat.crank_hz))
+        if abs(g - feat.crank_hz) <= tolerance_hz:
+            groups[g].append(feat)
+        else:
+            dropped.append(feat.crank_hz)
+    return groups, dropped
+
+
+def _grid_points(groups: dict[float, list[Features]], *, min_count: int, tolerance: ToleranceSpec | None,
+                 speed_correction: bool
+                 ) -> tuple[list[GridPoint], list[float], list[Features], list[dict[str, Any]]]:
+    """The bands at every grid speed with enough records.
+
+    Returns the grid points, the grid speeds left out (Hz), the records behind the
+    points, and the tolerance intervals' coverage per speed (with ``tolerance``).
+    """
+    points = []
+    skipped = []
+    used: list[Features] = []
+    coverage: list[dict[str, Any]] = []
+    for g, group in groups.items():
+        if len(group) < min_count:
+            skipped.append(g)
+            continue
+        if tolerance is not None:
+            bands, info = _bands_tolerance(group, g, min_count, tolerance, speed_correction)
+            coverage.append(info)
+        else:
+            bands = (_bands_speed_corrected(group, g, min_count) if speed_correction
+                     else _bands_plain(group, min_count))
+        if not bands:
+            skipped.append(g)
+            continue
+        used += group
+        gs = [feat.crank_hz for feat in group]
+        points.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(gs), max(gs))))
+    return points, skipped, used, coverage
+
+
 def baseline_from_features(
     features: Sequence[Features],
     *,
@@ -786,58 +849,21 @@ def baseline_from_features(
     BaselineError
         Bad arguments.
     """
-    if not math.isfinite(tolerance_hz) or tolerance_hz <= 0.0:
-        raise BaselineError(f"tolerance_hz must be positive, got {tolerance_hz!r}")
-    if min_count < 1:
-        raise BaselineError(f"min_count must be ≥ 1, got {min_count}")
-    if tolerance is not None and min_count < 2:
-        raise BaselineError(f"a tolerance band needs at least 2 records: min_count must be ≥ 2, got {min_count}")
-    feats = list(features)
-    for feat in feats:
-        if not isinstance(feat, Features):
-            raise BaselineError(f"expected Features, got {type(feat).__name__}")
-    if not feats:
-        raise InsufficientDataError("no normal recordings to build a baseline from")
+    feats = _checked_features(features, tolerance_hz=tolerance_hz, min_count=min_count, tolerance=tolerance)
     speeds = [feat.crank_hz for feat in feats]
     grid = (_auto_grid(speeds, tolerance_hz) if grid_hz is None
             else sorted({_number("grid speed", g) for g in grid_hz}))
     if not grid or grid[0] <= 0.0:
         raise BaselineError(f"grid speeds must be positive, got {grid}")
-    groups: dict[float, list[Features]] = {g: [] for g in grid}
-    dropped = []
-    for feat in feats:
-        g = min(grid, key=lambda x: abs(x - feat.crank_hz))
-        if abs(g - feat.crank_hz) <= tolerance_hz:
-            groups[g].append(feat)
-        else:
-            dropped.append(feat.crank_hz)
+    groups, dropped = _group_by_grid(feats, grid, tolerance_hz)
     sparse = {g: len(groups[g]) for g in grid if len(groups[g]) < min_count}
     if refuse_sparse and sparse:
         counts = ", ".join(f"{g:g} Hz: {c}" for g, c in sparse.items())
         raise InsufficientDataError(
             f"too few healthy recordings at {len(sparse)} grid speed(s) (need {min_count} within "
             f"{tolerance_hz:g} Hz of each): {counts}; record more there or leave those speeds out of the grid")
-    points = []
-    skipped = []
-    used: list[Features] = []
-    coverage: list[dict[str, Any]] = []
-    for g in grid:
-        group = groups[g]
-        if len(group) < min_count:
-            skipped.append(g)
-            continue
-        if tolerance is not None:
-            bands, info = _bands_tolerance(group, g, min_count, tolerance, speed_correction)
-            coverage.append(info)
-        else:
-            bands = (_bands_speed_corrected(group, g, min_count) if speed_correction
-                     else _bands_plain(group, min_count))
-        if not bands:
-            skipped.append(g)
-            continue
-        used += group
-        gs = [feat.crank_hz for feat in group]
-        points.append(GridPoint(crank_hz=g, bands=bands, speed_range_hz=(min(gs), max(gs))))
+    points, skipped, used, coverage = _grid_points(groups, min_count=min_count, tolerance=tolerance,
+                                                   speed_correction=speed_correction)
     if not points:
         raise InsufficientDataError(
             f"no grid speed has {min_count} normal recordings within {tolerance_hz:g} Hz "

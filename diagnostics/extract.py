@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from diagnostics.calibration import HoleCalibration, align_calibration, place_repaired_edges
 from diagnostics.components import GEAR_RATIO, component_frequencies
@@ -289,21 +290,8 @@ def extract_from_pulses(
     them once.
     """
     n = sensor.pulses_per_rev
-    if calibration is not None and calibration.pulses_per_rev != n:
-        raise CalibrationError(
-            f"the calibration is for {calibration.pulses_per_rev} holes, the sensor has {n}"
-        )
-    times = pulses.times_s
     flags = list(pulses.flags)
-    offset: int | None = None
-    match: float | None = None
-    if calibration is not None:
-        spacing, offset, match = align_calibration(calibration, pulses)
-        times = place_repaired_edges(times, pulses.repaired, spacing)
-        if not (match >= WEAK_MATCH):
-            flags.append("weak-calibration-match")
-    else:
-        spacing = np.full(times.size - 1, 2.0 * math.pi / n)
+    times, spacing, offset, match = _edges_and_spacing(pulses, n, calibration, flags)
     speed = elapsed_time_ias(times, spacing)
     spline = ias_interpolant(times, speed)
     ias = resample_ias(times, speed, interpolant=spline)
@@ -325,38 +313,15 @@ def extract_from_pulses(
             flags.append("components-above-harmonic-limit")
     if pulses.pulses_repaired > 0.01 * times.size:
         flags.append("many-repairs")
-    jitter, noise = pulses.period_jitter, timing_noise_s(times, speed)
+    noise = timing_noise_s(times, speed)
     notes = [short_record_note(float(times[-1] - times[0]), crank_hz, gear_ratio)
              if components else None,
              None if calibration is not None else hole_spacing_note(pulses, times, noise, n)]
     notes_kept = tuple(note for note in notes if note)
     flags.extend(note.split(":", 1)[0] for note in notes_kept)
-    quality = ExtractionQuality(
-        sensor=sensor.name,
-        pulses_per_rev=n,
-        pulses_found=pulses.pulses_found,
-        pulses_rejected=pulses.glitches_rejected + pulses.extra_removed,
-        glitches_rejected=pulses.glitches_rejected,
-        extra_pulses_removed=pulses.extra_removed,
-        pulses_repaired=pulses.pulses_repaired,
-        max_gap_pulses=pulses.max_gap_pulses,
-        pulses_used=int(times.size),
-        revolutions=float(revolutions),
-        period_jitter=jitter,
-        timing_noise_s=noise,
-        harmonic_limit=sensor.harmonic_limit,
-        harmonic_limit_hz=limit_hz,
-        components_above_limit=above,
-        threshold_v=pulses.threshold_v,
-        adaptive_threshold=sensor.adaptive,
-        signal_min_v=pulses.signal_range_v[0],
-        signal_max_v=pulses.signal_range_v[1],
-        calibration_applied=calibration is not None,
-        calibration_offset=offset,
-        calibration_match=match,
-        flags=tuple(flags),
-        notes=notes_kept,
-    )
+    quality = _quality(pulses, sensor, times=times, revolutions=revolutions, noise=noise, limit_hz=limit_hz,
+                       above=above, calibrated=calibration is not None, offset=offset, match=match,
+                       flags=tuple(flags), notes=notes_kept)
     return Extraction(
         shaft_hz=shaft_hz,
         crank_hz=crank_hz,
@@ -370,4 +335,57 @@ def extract_from_pulses(
         angle_domain=track,
         crank_ratio=sensor.crank_ratio,
         gear_ratio=gear_ratio,
+    )
+
+
+def _edges_and_spacing(pulses: PulseTrain, n: int, calibration: HoleCalibration | None,
+                       flags: list[str]) -> tuple[NDArray[np.float64], NDArray[np.float64], int | None, float | None]:
+    """Edge instants (s) and the angle between them (rad), from the calibration when given.
+
+    Returns the times, the spacing, and the calibration's hole offset and match (None
+    without one); a weak match is added to ``flags``.
+    """
+    if calibration is not None and calibration.pulses_per_rev != n:
+        raise CalibrationError(
+            f"the calibration is for {calibration.pulses_per_rev} holes, the sensor has {n}"
+        )
+    times = pulses.times_s
+    if calibration is None:
+        return times, np.full(times.size - 1, 2.0 * math.pi / n), None, None
+    spacing, offset, match = align_calibration(calibration, pulses)
+    times = place_repaired_edges(times, pulses.repaired, spacing)
+    if not (match >= WEAK_MATCH):
+        flags.append("weak-calibration-match")
+    return times, spacing, offset, match
+
+
+def _quality(pulses: PulseTrain, sensor: SensorConfig, *, times: NDArray[np.float64], revolutions: float,
+             noise: float, limit_hz: float, above: tuple[str, ...], calibrated: bool, offset: int | None,
+             match: float | None, flags: tuple[str, ...], notes: tuple[str, ...]) -> ExtractionQuality:
+    """The quality figures of one extraction (``noise``: timing noise, s; ``limit_hz``: harmonic limit, Hz)."""
+    return ExtractionQuality(
+        sensor=sensor.name,
+        pulses_per_rev=sensor.pulses_per_rev,
+        pulses_found=pulses.pulses_found,
+        pulses_rejected=pulses.glitches_rejected + pulses.extra_removed,
+        glitches_rejected=pulses.glitches_rejected,
+        extra_pulses_removed=pulses.extra_removed,
+        pulses_repaired=pulses.pulses_repaired,
+        max_gap_pulses=pulses.max_gap_pulses,
+        pulses_used=int(times.size),
+        revolutions=float(revolutions),
+        period_jitter=pulses.period_jitter,
+        timing_noise_s=noise,
+        harmonic_limit=sensor.harmonic_limit,
+        harmonic_limit_hz=limit_hz,
+        components_above_limit=above,
+        threshold_v=pulses.threshold_v,
+        adaptive_threshold=sensor.adaptive,
+        signal_min_v=pulses.signal_range_v[0],
+        signal_max_v=pulses.signal_range_v[1],
+        calibration_applied=calibrated,
+        calibration_offset=offset,
+        calibration_match=match,
+        flags=flags,
+        notes=notes,
     )

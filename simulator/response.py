@@ -37,7 +37,7 @@ from simulator.errors import BeyondModelledRangeWarning, ConditionError, Unstead
 from simulator.governor import cylinder_difference
 from simulator.imperfections import Imperfections, beyond_modelled_ranges
 from simulator.machine import MachineInputs, MachineSettings, machine_inputs, static_deflection
-from simulator.newmark import integrate_batch_states, kernel_inputs
+from simulator.newmark import KernelInputs, integrate_batch_states, kernel_inputs
 from simulator.parameters import DrivetrainParameters
 
 __all__ = [
@@ -507,34 +507,15 @@ def simulate_many(
     per_run = [params] * len(conditions) if isinstance(params, DrivetrainParameters) else list(params)
     if len(per_run) != len(conditions):
         raise ConditionError(f"{len(per_run)} parameter sets for {len(conditions)} conditions")
-    models, inputs, x0, v0 = [], [], [], []
-    machines: list[MachineInputs | None] = []
-    for cond, run_params in zip(conditions, per_run, strict=True):
-        model = DrivetrainModel(run_params, crack=cond.crack(run_params))
-        models.append(model)
-        base = kernel_inputs(model, cond.speed_hz, firing=cond.firing(), gas_model=cond.gas_model)
-        settings = cond.machine()
-        mi = None
-        if settings.is_default:
-            p0, q0 = steady_state_initial(model, cond)
-        else:
-            mi = machine_inputs(model, base, settings, speed_hz=cond.speed_hz, firing=cond.firing(),
-                                healthy_firing=cond.healthy_firing(), gas_model=cond.gas_model,
-                                record_start_s=n_skip * dt, record_s=(n_steps - n_skip) * dt)
-            base = mi.inputs
-            p0, q0 = steady_state_initial(model, cond, mi.firing)
-            p0 = p0 + static_deflection(model, base.scalars)
-            q0 = q0 + model.rigid_mode * (2.0 * math.pi * cond.speed_hz) * _set_point(cond.imperfections, n_skip * dt,
-                                                                                       (n_steps - n_skip) * dt)
-        machines.append(mi)
-        inputs.append(base)
-        x0.append(p0)
-        v0.append(q0)
-    batch = integrate_batch_states(inputs, dt, n_steps, n_skip, np.array(x0), np.array(v0), progress=progress)
+    runs = [_prepared_run(cond, run_params, dt=dt, n_skip=n_skip, n_steps=n_steps)
+             for cond, run_params in zip(conditions, per_run, strict=True)]
+    batch = integrate_batch_states([r.inputs for r in runs], dt, n_steps, n_skip, np.array([r.x0 for r in runs]),
+                                   np.array([r.v0 for r in runs]), progress=progress)
     time_s = np.arange(n_steps - n_skip, dtype=np.float64) * dt
     out = []
-    for cond, model, mi, x, v, op, ms in zip(conditions, models, machines, batch.x, batch.v, batch.crack_open,
-                                             batch.mesh_state, strict=True):
+    for cond, run, x, v, op, ms in zip(conditions, runs, batch.x, batch.v, batch.crack_open, batch.mesh_state,
+                                       strict=True):
+        model, mi = run.model, run.machine
         assert model.crack is not None
         imp = cond.imperfections
         steady = {} if imp.varies_speed else _steady_check(v, 1.0 / dt, cond.speed_hz, model.ratio)
@@ -553,37 +534,72 @@ def simulate_many(
         meta["warning_codes"] += [BeyondModelledRangeWarning.code] * len(beyond)
         mesh_state = None
         if mi is not None or imp.active:
-            machine: dict[str, Any] = {
-                "mean_load": cond.mean_load,
-                "mean_load_nm": 0.0 if mi is None else mi.mean_load_nm,
-                "propeller_c": 0.0 if mi is None else mi.propeller_c,
-                "engine_mean_torque_nm": 0.0 if mi is None else mi.engine_mean_torque_nm,
-                "governor_trim_nm": 0.0 if mi is None else mi.trim_nm,
-                "crack_model": cond.crack_model,
-                "crack_breathing": cond.crack_breathing if cond.crack_model == "rotation" else None,
-                "governor": cond.governor,
-                "fuel": 1.0 if mi is None else mi.fuel,
-                "firing": list(cond.firing() if mi is None else mi.firing),
-                "cylinder_difference": cylinder_difference(cond.firing() if mi is None else mi.firing),
-                "imperfections": list(imp.active),
-                "steady_state_checked": bool(steady),
-            }
-            if mi is not None and mi.crack_stresses is not None:
-                cs = mi.crack_stresses
-                machine["crack_stresses"] = {"bending_mpa": cs.bending_pa * 1e-6, "axial_mpa": cs.axial_pa * 1e-6,
-                                             "mean_shear_mpa": cs.mean_shear_pa * 1e-6,
-                                             "mean_torque_nm": cs.mean_torque_nm,
-                                             "bending_moment_nm": cs.bending_moment_nm,
-                                             "stays_closed_statically": cs.stays_closed(cs.mean_torque_nm)}
+            meta["machine"] = _machine_metadata(cond, mi, steady_checked=bool(steady))
             if imp.backlash_um > 0:
                 mesh_state = ms.copy()
-                machine["contact_loss_fraction"] = float(np.mean(ms == 0))
-                machine["coast_flank_fraction"] = float(np.mean(ms == -1))
-            meta["machine"] = machine
+                meta["machine"]["contact_loss_fraction"] = float(np.mean(ms == 0))
+                meta["machine"]["coast_flank_fraction"] = float(np.mean(ms == -1))
         out.append(Response(time_s=time_s, phi=x, phi_dot=v, crack_open=op, speed_hz=cond.speed_hz,
                             ratio=model.ratio, t0_s=n_skip * dt, condition=cond.to_dict(), metadata=meta,
                             mesh_state=mesh_state))
     return out
+
+
+@dataclass(frozen=True)
+class _PreparedRun:
+    """One run of :func:`simulate_many` ready for the integrator: its model, inputs and start state."""
+
+    model: DrivetrainModel
+    machine: MachineInputs | None
+    inputs: KernelInputs
+    x0: NDArray[np.float64]
+    v0: NDArray[np.float64]
+
+
+def _prepared_run(cond: Condition, params: DrivetrainParameters, *, dt: float, n_skip: int,
+                  n_steps: int) -> _PreparedRun:
+    """The model, kernel inputs and periodic start (rad, rad/s) of one condition (``dt`` in s)."""
+    model = DrivetrainModel(params, crack=cond.crack(params))
+    base = kernel_inputs(model, cond.speed_hz, firing=cond.firing(), gas_model=cond.gas_model)
+    settings = cond.machine()
+    if settings.is_default:
+        p0, q0 = steady_state_initial(model, cond)
+        return _PreparedRun(model, None, base, p0, q0)
+    mi = machine_inputs(model, base, settings, speed_hz=cond.speed_hz, firing=cond.firing(),
+                        healthy_firing=cond.healthy_firing(), gas_model=cond.gas_model,
+                        record_start_s=n_skip * dt, record_s=(n_steps - n_skip) * dt)
+    p0, q0 = steady_state_initial(model, cond, mi.firing)
+    p0 = p0 + static_deflection(model, mi.inputs.scalars)
+    q0 = q0 + model.rigid_mode * (2.0 * math.pi * cond.speed_hz) * _set_point(cond.imperfections, n_skip * dt,
+                                                                               (n_steps - n_skip) * dt)
+    return _PreparedRun(model, mi, mi.inputs, p0, q0)
+
+
+def _machine_metadata(cond: Condition, mi: MachineInputs | None, *, steady_checked: bool) -> dict[str, Any]:
+    """What the machine added to a run: load (N m), governor, firing, imperfections, crack stresses (MPa)."""
+    machine: dict[str, Any] = {
+        "mean_load": cond.mean_load,
+        "mean_load_nm": 0.0 if mi is None else mi.mean_load_nm,
+        "propeller_c": 0.0 if mi is None else mi.propeller_c,
+        "engine_mean_torque_nm": 0.0 if mi is None else mi.engine_mean_torque_nm,
+        "governor_trim_nm": 0.0 if mi is None else mi.trim_nm,
+        "crack_model": cond.crack_model,
+        "crack_breathing": cond.crack_breathing if cond.crack_model == "rotation" else None,
+        "governor": cond.governor,
+        "fuel": 1.0 if mi is None else mi.fuel,
+        "firing": list(cond.firing() if mi is None else mi.firing),
+        "cylinder_difference": cylinder_difference(cond.firing() if mi is None else mi.firing),
+        "imperfections": list(cond.imperfections.active),
+        "steady_state_checked": steady_checked,
+    }
+    if mi is not None and mi.crack_stresses is not None:
+        cs = mi.crack_stresses
+        machine["crack_stresses"] = {"bending_mpa": cs.bending_pa * 1e-6, "axial_mpa": cs.axial_pa * 1e-6,
+                                     "mean_shear_mpa": cs.mean_shear_pa * 1e-6,
+                                     "mean_torque_nm": cs.mean_torque_nm,
+                                     "bending_moment_nm": cs.bending_moment_nm,
+                                     "stays_closed_statically": cs.stays_closed(cs.mean_torque_nm)}
+    return machine
 
 
 def _range_warnings(condition: Condition, machine: MachineInputs | None) -> list[str]:
