@@ -777,6 +777,7 @@ def _grid_points(groups: dict[float, list[Features]], *, min_count: int, toleran
     return points, skipped, used, coverage
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 50 lines of named steps.
 def baseline_from_features(
     features: Sequence[Features],
     *,

@@ -198,6 +198,8 @@ def hole_pattern(pulses: PulseTrain, pulses_per_rev: int) -> tuple[np.ndarray, n
     return mean, err, revs
 
 
+# Over 80 lines with its docstring: one vectorised estimate (period ratios per revolution, their Hann-weighted
+# per-hole means and errors, the blocked pairs) over shared index arrays, about 75 lines.
 def blocked_hole_pattern(
     pulses: PulseTrain, pulses_per_rev: int, blocked_holes: Sequence[int] = ()
 ) -> tuple[np.ndarray, np.ndarray, int, tuple[int, ...]]:

@@ -248,6 +248,7 @@ def default_cutoff_order(band_top_orders: float, *, gear_ratio: float = GEAR_RAT
     return order_lo
 
 
+# Over 80 lines by its numpydoc docstring (the method's Notes); the body is about 55 lines of named steps.
 def ripple_measures(
     ias_deg_s: ArrayLike,
     sample_rate_hz: float,

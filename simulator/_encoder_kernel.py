@@ -56,6 +56,7 @@ def _spline_slope(c, j, s):
     return res
 
 
+# Over 80 lines on purpose: a numba-compiled sample loop (GIL released); split, it would pay a call per sample.
 @numba.njit(cache=True, nogil=True)
 def sensor_volts(t0, fs, count, breaks, coefs, per_rad, n, errors, has_errors, kind, duty, rise_s, low_v, high_v,
                  amp_v_per_hz, max_amp_v, harmonic, dropped):

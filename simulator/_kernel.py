@@ -164,6 +164,8 @@ def _crack_normal_stress(s: NDArray[np.float64], t: float, x: NDArray[np.float64
     return 0.5 * s[P_SIG_AX] - 0.5 * s[P_SIG_B] * math.cos(psi) + tau
 
 
+# Over 80 lines on purpose: numba-compiled; one pass fills the diagonal M, tridiagonal K and C and T of a step
+# from the scalars of _kernel_layout, read in the order the oracle (newmark) reads them.
 @numba.njit(cache=True)
 def _assemble(s, t, x, torque1, torque2, mesh, load_k, load_a, breathing, crack_open, mesh_state, plain,
               m, kdiag, koff, cdiag, coff, f):
@@ -303,6 +305,8 @@ def _thomas(diag, off, rhs, work, out):
         out[i] -= c[i] * out[i + 1]
 
 
+# Over 80 lines on purpose: the numba-compiled step loop (also compiled ahead of time, _aot); kept as one
+# function, step by step beside the oracle it is tested against bit for bit.
 @numba.njit(cache=True, nogil=True)
 def integrate_kernel(s, torque1, torque2, mesh, load_k, load_a, breathing, dt, n_steps, n_skip, x0, v0,
                      out_x, out_v, out_open, out_mesh, progress):

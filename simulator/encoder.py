@@ -130,6 +130,7 @@ def encoder_spec(spec: EncoderSpec | str) -> EncoderSpec:
         raise ParameterError(f"unknown sensor {spec!r}; known sensors: {known}") from None
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 60 lines.
 def synthesize_trace(
     time_s: np.ndarray,
     angle_rad: np.ndarray,

@@ -167,6 +167,7 @@ def _with(base: DrivetrainParameters, x: NDArray[np.float64]) -> DrivetrainParam
     return dataclasses.replace(base, gearbox=dataclasses.replace(base.gearbox, **values))
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 60 lines.
 def identify(
     base: DrivetrainParameters | None = None,
     *,

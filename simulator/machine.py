@@ -271,6 +271,8 @@ class MachineInputs:
     crack_stresses: SectionStresses | None = None
 
 
+# Over 80 lines by its docstring: the body fills the kernel's machine slots (_kernel_layout) in one place, about
+# 70 lines.
 def machine_inputs(
     model: DrivetrainModel,
     inputs: KernelInputs,

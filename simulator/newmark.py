@@ -397,6 +397,8 @@ def integrate_reference(
     return out_x, out_v, out_open
 
 
+# Over 80 lines on purpose: the test oracle, one closure over the run's scalars written apart from the kernel,
+# to be read beside it step by step.
 def integrate_reference_states(
     model: DrivetrainModel,
     inputs: KernelInputs,

@@ -443,6 +443,7 @@ def _steady_warnings(steady: dict[str, float], condition: Condition) -> tuple[li
     return [message], [UnsteadyResponseWarning.code]
 
 
+# Over 80 lines by its numpydoc docstring (parameters and warnings); the body is about 55 lines.
 def simulate_many(
     params: DrivetrainParameters | Sequence[DrivetrainParameters],
     conditions: list[Condition],

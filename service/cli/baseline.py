@@ -145,6 +145,8 @@ def _severity_from(spec: str, sensor: str) -> SeverityModel | None:
     return source.severity
 
 
+# Over 80 lines on purpose: its signature is the command's option list (typer reads it); the body is about 35
+# lines.
 @baseline_app.command("from-recordings")
 def from_recordings_cmd(
     files: Annotated[list[Path], typer.Argument(help="Healthy voltage traces of the machine.")],

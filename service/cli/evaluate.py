@@ -79,6 +79,8 @@ def _print(report: dict[str, Any]) -> None:
                        + ", ".join(f"{s} Hz {_pct(v)}" for s, v in window.items()))
 
 
+# Over 80 lines on purpose: its signature is the command's option list (typer reads it); the body is about 45
+# lines.
 def evaluate_cmd(
     sensor: Annotated[SensorChoice, typer.Option(help="Sensor(s) to evaluate.")] = "both",
     seed: Annotated[int, typer.Option(help="Seed of the held-out set.")] = 2024,

@@ -128,6 +128,8 @@ def _summary(result: Extraction) -> str:
     return "\n".join(lines)
 
 
+# Over 80 lines on purpose: it registers the commands, each a nested function whose signature is its option
+# list.
 def register(app: typer.Typer) -> None:
     """Add ``extract`` and ``calibrate-encoder`` to ``app``."""
 

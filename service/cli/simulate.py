@@ -101,6 +101,8 @@ def response_components(response: Response) -> dict[str, dict[str, float]]:
     }
 
 
+# Over 80 lines on purpose: its signature is the command's option list (typer reads it); the body is about 65
+# lines.
 def simulate_cmd(
     speed_hz: Annotated[float, typer.Option("--speed-hz", help="Crankshaft frequency f, Hz (10-60).")],
     condition: Annotated[ConditionName, typer.Option(help="Operating condition.")] = ConditionName.normal,

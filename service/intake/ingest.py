@@ -135,6 +135,8 @@ def parse_form(fields: dict[str, str]) -> RecordingForm:
         raise InvalidInput(f"{field or 'form'}: {err.get('msg', 'invalid')}", field=field) from exc
 
 
+# Over 80 lines on purpose: one upload's steps share the pending trace, discarded on any failure until the one
+# commit.
 def ingest(
     *,
     sessions: sessionmaker[Session],

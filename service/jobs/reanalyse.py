@@ -86,6 +86,7 @@ MAX_ERRORS = 100
 RECORDING_ERRORS = (DiagnosticsError, ServiceError, ValueError, OSError)
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 65 lines of checks and one write.
 def submit_reanalysis(
     *,
     session: Session,

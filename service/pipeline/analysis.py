@@ -271,6 +271,7 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     return _features(ex, spec, opts.get("cycle_reference_s"))
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 60 lines.
 def analyse_trace(
     path: Path,
     *,

@@ -355,6 +355,8 @@ def fitted_provenance(records: Sequence[CalibrationRecord]) -> str:
             + (f" {shown}" if shown else "") + f"; set digest sha256 {digest} (iasmon model calibrate)")
 
 
+# Over 80 lines on purpose: one fit; its residual functions close over the groups, excitations and start, and
+# the steps around it are helpers.
 def calibrate_machine(
     records: Sequence[CalibrationRecord],
     base_parameters: DrivetrainParameters,

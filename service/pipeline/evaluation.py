@@ -343,6 +343,7 @@ def _rates(records: Sequence[tuple[Case, str]], baseline: Baseline) -> dict[str,
     }
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 70 lines.
 def evaluate(
     sensor: str,
     *,

@@ -49,6 +49,7 @@ def component_order(label: str, driven_ratio: float) -> float:
     raise ValueError(f"not a component label: {label!r}")
 
 
+# Over 80 lines with its docstring; the body is about 60 lines.
 def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
                    findings: list[dict[str, Any]] | None = None, cycles: int = 4, max_order: float = 12.0,
                    max_points: int = 20000) -> dict[str, Any]:

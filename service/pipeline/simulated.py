@@ -377,6 +377,7 @@ def _monotone_curve(speed: float, measures: Sequence[float], severities: Sequenc
         return None
 
 
+# Over 80 lines with its docstring; the body is about 75 lines.
 def severity_model(
     params: DrivetrainParameters,
     sensor: str,
@@ -494,6 +495,7 @@ def normal_variants(base: DrivetrainParameters, sensor: str, speeds_hz: Sequence
     return specs
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 55 lines.
 def simulate_baseline(
     asset_params: Mapping[str, Any] | None,
     sensor: str,
