@@ -18,20 +18,34 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, get_args
+from typing import Any, ClassVar, Literal, Protocol, TypeVar, get_args
 
 from plaindata import PlainData
 from simulator.errors import ConditionError
 from simulator.imperfections import Imperfections
-
-if TYPE_CHECKING:
-    from simulator.response import Condition
 
 __all__ = ["MEAN_LOADS", "MeanLoad", "OperatingPoint", "check_mean_load"]
 
 #: What the driven shaft absorbs on average: nothing (the paper's model) or the propeller law.
 MeanLoad = Literal["none", "propeller"]
 MEAN_LOADS: tuple[MeanLoad, ...] = get_args(MeanLoad)
+
+
+class _RunCondition(Protocol):
+    """What :meth:`OperatingPoint.apply` changes: a frozen dataclass with a mean load and imperfections
+    (:class:`simulator.response.Condition`, which this module does not import: the request schemas
+    read it without loading the time response)."""
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    @property
+    def mean_load(self) -> str: ...
+
+    @property
+    def imperfections(self) -> Imperfections: ...
+
+
+C = TypeVar("C", bound=_RunCondition)
 
 
 def check_mean_load(mean_load: object) -> MeanLoad:
@@ -72,13 +86,9 @@ class OperatingPoint(PlainData):
         check_mean_load(self.mean_load)  # a plain string from JSON or a command line is checked too
         Imperfections(backlash_um=self.backlash_um)  # the imperfections' own checks of a backlash
 
-    def apply(self, condition: Condition) -> Condition:
+    def apply(self, condition: C) -> C:
         """``condition`` run at this operating point (its own imperfections kept)."""
-        # Imported here, not above: the service's request schemas take their defaults from this
-        # module in processes (the API, the console's diagnose) that never load the time response.
-        from simulator.response import Condition
-
         if self == OperatingPoint():
             return condition
         imp = dataclasses.replace(condition.imperfections, backlash_um=self.backlash_um)
-        return Condition(**{**condition.to_dict(), "mean_load": self.mean_load, "imperfections": imp})
+        return dataclasses.replace(condition, mean_load=self.mean_load, imperfections=imp)

@@ -7,8 +7,9 @@ the raw crack signatures the crack gate reads) on a parameter set — the model 
 to the machine (:mod:`service.pipeline.calibration`) — at the baseline's grid speeds and
 attaches them, with the minimum detectable misfire and crack at every grid speed
 (:func:`diagnostics.detectability.baseline_detectability`, judged by the service's rule
-set) in ``metadata["minimum_detectable"]``. :func:`state_detectability` adds the latter to
-any baseline that already carries its signatures (a simulated one).
+set) in ``metadata["minimum_detectable"]``, by
+:func:`service.pipeline.simulated.state_detectability`, which a simulated baseline (one that
+carries its own signatures) passes through too.
 """
 
 from __future__ import annotations
@@ -16,17 +17,11 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from diagnostics import DEFAULT_RULE_PRESET, Baseline, baseline_detectability, rule_preset
+from diagnostics import DEFAULT_RULE_PRESET, Baseline
+from service.pipeline.simulated import severity_model, state_detectability
 from simulator import DrivetrainParameters
 
-__all__ = ["state_detectability", "with_machine_signatures"]
-
-
-def state_detectability(baseline: Baseline, *, rules: str = DEFAULT_RULE_PRESET) -> Baseline:
-    """``baseline`` with ``metadata["minimum_detectable"]`` (per grid speed; empty without signatures)."""
-    rows = baseline_detectability(baseline, rule_preset(rules))
-    return dataclasses.replace(baseline, metadata={**baseline.metadata, "minimum_detectable": rows,
-                                                    "minimum_detectable_rules": rules})
+__all__ = ["with_machine_signatures"]
 
 
 def with_machine_signatures(
@@ -42,8 +37,6 @@ def with_machine_signatures(
     The provenance of the signatures (the parameter set's name and the provenance of its
     gas-torque scale, e.g. "fitted to recordings ...") is kept in ``metadata["signatures_from"]``.
     """
-    from service.pipeline.simulated import severity_model
-
     model = severity_model(params, baseline.sensor, list(baseline.grid_hz), duration_s=duration_s,
                            progress=progress)
     meta = {**baseline.metadata, "signatures_from": {"parameters": params.name,

@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 
 from diagnostics import (
     DEFAULT_GRID_HZ,
+    DEFAULT_RULE_PRESET,
     SIDEBAND_FEATURE,
     Baseline,
     CrackBreathing,
@@ -65,12 +66,13 @@ from diagnostics import (
     SeverityModelError,
     SeverityRelation,
     Trace,
+    baseline_detectability,
     build_baseline,
     extract,
     features_from_extraction,
+    rule_preset,
     sensor_config,
 )
-from service.pipeline.machine_signatures import state_detectability
 from simulator import (
     ENCODER_PRESETS,
     MODELLED_RANGES,
@@ -101,6 +103,7 @@ __all__ = [
     "severity_model",
     "simulate_baseline",
     "simulate_features",
+    "state_detectability",
     "trace_hole_errors",
 ]
 
@@ -196,6 +199,13 @@ def healthy_imperfections(
         values[name] = float(rng.uniform(0.0, 360.0))
     values["hole_error_seed"] = int(rng.integers(2**31))
     return Imperfections(**values)
+
+
+def state_detectability(baseline: Baseline, *, rules: str = DEFAULT_RULE_PRESET) -> Baseline:
+    """``baseline`` with ``metadata["minimum_detectable"]`` (per grid speed; empty without signatures)."""
+    rows = baseline_detectability(baseline, rule_preset(rules))
+    return dataclasses.replace(baseline, metadata={**baseline.metadata, "minimum_detectable": rows,
+                                                    "minimum_detectable_rules": rules})
 
 
 def has_encoder_errors(sensor: str) -> bool:
