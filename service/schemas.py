@@ -24,8 +24,10 @@ __all__ = [
     "ApiKeyList",
     "ApiKeyPublic",
     "AssetCreate",
+    "AssetDeleted",
     "AssetList",
     "AssetPublic",
+    "BaselineDeleted",
     "BaselineFromRecordings",
     "BaselineList",
     "BaselinePublic",
@@ -342,10 +344,31 @@ class RecordingDeleted(BaseModel):
 
     id: int
     sha256: str
-    diagnoses_deleted: int
+    diagnoses_deleted: int = Field(description="Its diagnoses deleted with it: the upload's and every re-analysis's")
+    alarms_deleted: int = Field(0, description="Cleared alarms it was the evidence of, deleted with it")
     trace_deleted: bool = Field(
         description="The trace file was removed (false: another sensor's recording still uses these bytes)"
     )
+    audit_id: int = Field(description="Entry of the audit log recording the deletion")
+
+
+class AssetDeleted(BaseModel):
+    """What deleting an asset removed: all of its data."""
+
+    name: str
+    recordings_deleted: int
+    diagnoses_deleted: int
+    alarms_deleted: int
+    baselines_deleted: int
+    traces_deleted: int = Field(description="Trace files removed (those no other asset's recording uses)")
+    audit_id: int = Field(description="Entry of the audit log recording the deletion")
+
+
+class BaselineDeleted(BaseModel):
+    """What deleting a baseline removed."""
+
+    id: int
+    reanalysis_diagnoses_deleted: int = Field(description="Re-analysis judgements made against it, deleted with it")
     audit_id: int = Field(description="Entry of the audit log recording the deletion")
 
 

@@ -6,11 +6,30 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, Query, Response
 
-from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
+from service.api.deps import (
+    AdminKeyDep,
+    JobsDep,
+    ReaderKeyDep,
+    SessionDep,
+    SessionsDep,
+    SettingsDep,
+    StoreDep,
+    WriterKeyDep,
+)
 from service.api.problems import problem_responses
 from service.jobs.runner import submit_job
-from service.schemas import AssetCalibrate, AssetCreate, AssetList, AssetPublic, JobPublic, TrendList, UtcDatetime
+from service.schemas import (
+    AssetCalibrate,
+    AssetCreate,
+    AssetDeleted,
+    AssetList,
+    AssetPublic,
+    JobPublic,
+    TrendList,
+    UtcDatetime,
+)
 from service.store.assets import asset_public, create_asset, find_asset, list_assets
+from service.store.catalog import delete_asset
 from service.store.jobs import job_public
 from service.store.recordings import asset_recordings
 from service.store.trends import MAX_TREND_LIMIT, list_trend
@@ -43,6 +62,22 @@ def create_asset_route(body: AssetCreate, session: SessionDep, _key: WriterKeyDe
     with session.begin():
         asset = create_asset(session=session, data=body)
     return asset_public(session=session, asset=asset)
+
+
+@router.delete("/{name}", operation_id="delete_asset", responses=problem_responses(404))
+def delete_asset_route(name: AssetName, sessions: SessionsDep, store: StoreDep, key: AdminKeyDep) -> AssetDeleted:
+    """Delete an asset with all of its data (admin), audited.
+
+    Its recordings with their diagnoses (upload and re-analysis), trend features, alarms
+    (whatever their state) and webhook deliveries, its baselines and sensors go in one
+    transaction; then the trace files no other asset's recording uses. The audit log keeps
+    the counts (action ``asset.delete``).
+    """
+    with store.exclusive():
+        with sessions.begin() as session:
+            result, unused = delete_asset(session=session, name=name, key=key)
+        result.traces_deleted = sum(store.remove(sha) for sha in sorted(unused))
+    return result
 
 
 @router.get("/{name}/trends", operation_id="get_asset_trends", responses=problem_responses(404))

@@ -6,13 +6,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
-from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
+from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
 from service.jobs.runner import submit_job
 from service.schemas import (
     MIN_RECORDINGS,
+    BaselineDeleted,
     BaselineFromRecordings,
     BaselineList,
     BaselinePublic,
@@ -29,6 +30,7 @@ from service.store.baselines import (
     get_baseline,
     list_baselines,
 )
+from service.store.catalog import delete_baseline
 from service.store.jobs import job_public
 from service.store.recordings import recording_sensors
 
@@ -159,3 +161,15 @@ def activate_baseline_route(
     with session.begin():
         row = activate_baseline(session=session, baseline_id=baseline_id, force=force)
     return baseline_summary(session=session, row=row)
+
+
+@router.delete("/{baseline_id}", operation_id="delete_baseline", responses=problem_responses(404, 409))
+def delete_baseline_route(baseline_id: RowId, session: SessionDep, key: AdminKeyDep) -> BaselineDeleted:
+    """Delete a baseline (admin) with the re-analysis judgements made against it, audited.
+
+    409 ``baseline-active`` while a sensor is judged against it (activate another first);
+    409 ``baseline-in-use`` while upload verdicts rest on it (they are the recordings' own
+    verdicts and the baseline is their evidence: delete those recordings first).
+    """
+    with session.begin():
+        return delete_baseline(session=session, baseline_id=baseline_id, key=key)

@@ -196,14 +196,18 @@ def reanalyse_recordings_route(
     return view
 
 
-@router.delete("/{recording_id}", operation_id="delete_recording", responses=problem_responses(404))
+@router.delete("/{recording_id}", operation_id="delete_recording", responses=problem_responses(404, 409))
 def delete_recording_route(
     recording_id: RowId, sessions: SessionsDep, store: StoreDep, key: AdminKeyDep
 ) -> RecordingDeleted:
-    """Delete a recording (admin): its diagnoses, its row and its trace file, audited.
+    """Delete a recording (admin) with everything that hangs on it, audited.
 
-    The trace file stays when another sensor's recording holds the same bytes
-    (``trace_deleted`` false). Baselines built from the recording keep their bands.
+    Its diagnoses (the upload's and every re-analysis's), their trend features and the
+    cleared alarms it is the evidence of (with their webhook deliveries) go with the row in
+    one transaction; then its trace file, unless another sensor's recording holds the same
+    bytes (``trace_deleted`` false). 409 ``recording-in-open-alarm`` while an open (active or
+    acknowledged) alarm rests on it: the evidence of a fault still open is kept. Baselines
+    built from the recording keep their bands.
     """
     with store.exclusive():
         with sessions.begin() as session:
