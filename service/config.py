@@ -68,7 +68,14 @@ IASMON_SESSION_SECRET
     kept in the database (table ``instance_secrets``), so every API process and host
     on the database signs and checks with the same key.
 IASMON_SESSION_MAX_AGE_S
-    Lifetime of a web UI session, s (default 8 h).
+    Lifetime of a web UI session, s (default 8 h); sign-out and revoking the key end it at once.
+IASMON_LOGIN_MAX_FAILURES, IASMON_LOGIN_WINDOW_S
+    The sign-in rate limit: this many refused sign-ins from one client address, or with one
+    key prefix, within the window (s) refuse further sign-ins with 429 and ``Retry-After``
+    (default 10 in 300 s).
+IASMON_WEBHOOK_TIMEOUT_S
+    Time a webhook receiver has to answer one delivery, s (default 5); each URL has its own
+    sender, so a slow receiver delays only its own deliveries.
 """
 
 from __future__ import annotations
@@ -81,9 +88,18 @@ from platformdirs import user_data_path
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["LOGIN_CSRF_COOKIE", "SESSION_COOKIE", "Settings", "default_data_dir", "get_settings"]
+__all__ = [
+    "LOGIN_CSRF_COOKIE",
+    "MIN_WEBHOOK_SECRET_BYTES",
+    "SESSION_COOKIE",
+    "Settings",
+    "default_data_dir",
+    "get_settings",
+]
 
 MIB = 1024 * 1024
+#: Shortest webhook secret production takes, bytes (an HMAC-SHA256 key as long as its output).
+MIN_WEBHOOK_SECRET_BYTES = 32
 #: The web pages' signed session cookie: set by the sign-in page, read by the pages and by the
 #: body limit (a request carrying it may send an upload's size, as one with an API key may).
 SESSION_COOKIE = "iasmon_session"
@@ -172,6 +188,13 @@ class Settings(BaseSettings):
         database, set on start).
     session_max_age_s : int
         Lifetime of a web UI session, s.
+    login_max_failures : int
+        Refused sign-ins per client address, and per key prefix, within ``login_window_s``
+        after which sign-in answers 429.
+    login_window_s : float
+        The sign-in rate limit's sliding window, s.
+    webhook_timeout_s : float
+        Time one webhook delivery attempt may take, s.
     """
 
     model_config = SettingsConfigDict(env_prefix="IASMON_", extra="ignore")
@@ -205,6 +228,9 @@ class Settings(BaseSettings):
     webhook_secret: str = Field(default="", repr=False)
     session_secret: str = Field(default="", repr=False)
     session_max_age_s: int = Field(default=8 * 3600, ge=60, le=30 * 24 * 3600)
+    login_max_failures: int = Field(default=10, ge=1, le=100_000)
+    login_window_s: float = Field(default=300.0, gt=0.0, le=86_400.0)
+    webhook_timeout_s: float = Field(default=5.0, gt=0.0, le=300.0)
 
     @model_validator(mode="after")
     def _defaults_and_safety(self) -> Settings:
@@ -221,6 +247,13 @@ class Settings(BaseSettings):
             self.trace_dir = self.data_dir / "traces"
         if self.environment == "production" and not self.trace_dir.is_absolute():
             raise ValueError("IASMON_TRACE_DIR must be an absolute path in production")
+        if (self.environment == "production" and self.webhook_url_list
+                and len(self.webhook_secret.encode()) < MIN_WEBHOOK_SECRET_BYTES):
+            raise ValueError(
+                f"IASMON_WEBHOOK_SECRET must be at least {MIN_WEBHOOK_SECRET_BYTES} bytes in production when "
+                f"IASMON_WEBHOOK_URLS is set (it has {len(self.webhook_secret.encode())}): receivers could not "
+                "trust the signature; e.g. `python -c 'import secrets; print(secrets.token_urlsafe(32))'`"
+            )
         if self.queue_url and not self.queue_url.startswith(("redis://", "rediss://", "unix://")):
             raise ValueError("IASMON_QUEUE_URL must be empty (the embedded queue) or a redis:// URL")
         return self

@@ -118,15 +118,28 @@ def _notice(existing: Recording, form: RecordingForm) -> str | None:
     )
 
 
-def parse_form(fields: dict[str, str]) -> RecordingForm:
-    """Validate the upload's text fields (empty strings count as absent)."""
+def parse_form(fields: dict[str, str], *, recorded_at_skew_s: float) -> RecordingForm:
+    """Validate the upload's text fields (empty strings count as absent): the one check of every way in.
+
+    The API and the web page both call it, so a value one refuses the other refuses too:
+    the schema's types and bounds, and ``recorded_at`` no later than the server's clock plus
+    ``recorded_at_skew_s`` (s, setting ``IASMON_RECORDED_AT_SKEW_S``).
+    """
     data: dict[str, Any] = {k: v for k, v in fields.items() if v != ""}
     try:
-        return RecordingForm.model_validate(data)
+        form = RecordingForm.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err.get("loc", ())) or None
         raise InvalidInput(f"{field or 'form'}: {err.get('msg', 'invalid')}", field=field) from exc
+    latest = dt.datetime.now(dt.UTC) + dt.timedelta(seconds=recorded_at_skew_s)
+    if form.recorded_at is not None and form.recorded_at > latest:
+        raise InvalidInput(
+            f"recorded_at {form.recorded_at.isoformat()} is in the future (the server's "
+            f"clock allows up to {recorded_at_skew_s:g} s ahead)",
+            field="recorded_at",
+        )
+    return form
 
 
 def ingest(

@@ -19,9 +19,11 @@ from sqlalchemy.orm import Session
 
 from service.errors import Conflict, Forbidden, NotFound, Unauthorized
 from service.store.models import ROLES, ApiKey, utcnow
+from service.store.sessions import end_key_sessions
 
 __all__ = [
     "KEY_PREFIX",
+    "KEY_PREFIX_LENGTH",
     "Caller",
     "IssuedKey",
     "Role",
@@ -38,6 +40,8 @@ __all__ = [
 
 Role = Literal["reader", "writer", "admin"]
 KEY_PREFIX = "iasmon_"
+#: Characters of a key shown and stored in the clear (its prefix: listings, audit, the sign-in limit).
+KEY_PREFIX_LENGTH = 12
 _RANK = {role: i for i, role in enumerate(ROLES)}
 
 
@@ -78,7 +82,7 @@ def create_key(*, session: Session, role: Role, name: str = "") -> IssuedKey:
     if role not in _RANK:
         raise ValueError(f"unknown role {role!r}; expected one of {', '.join(ROLES)}")
     secret = KEY_PREFIX + secrets.token_urlsafe(32)
-    record = ApiKey(name=name, role=role, prefix=secret[:12], key_hash=hash_key(secret))
+    record = ApiKey(name=name, role=role, prefix=secret[:KEY_PREFIX_LENGTH], key_hash=hash_key(secret))
     session.add(record)
     session.flush()
     return IssuedKey(record=record, secret=secret)
@@ -143,4 +147,5 @@ def revoke_key(*, session: Session, key_id: int) -> ApiKey:
     if key.role == "admin" and active_key_count(session=session, role="admin") <= 1:
         raise Conflict("refusing to revoke the last active admin key")
     key.revoked_at = utcnow()
+    end_key_sessions(session=session, key_id=key.id)  # its web sessions end with it
     return key

@@ -44,9 +44,11 @@ __all__ = [
     "DiagnosisFeature",
     "InstanceSecret",
     "Job",
+    "LoginFailure",
     "Recording",
     "Sensor",
     "UTCDateTime",
+    "WebSession",
     "WebhookDelivery",
     "utcnow",
 ]
@@ -338,3 +340,33 @@ class InstanceSecret(Base):
     name: Mapped[str] = mapped_column(String(50), primary_key=True)
     value: Mapped[str] = mapped_column(Text)
     created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+
+
+class WebSession(Base):
+    """A signed-in web session: the signed cookie names this row (revision 0010).
+
+    It opens pages until ``expires_at``, unless ended (sign-out or the key revoked: ``ended_at``).
+    """
+
+    __tablename__ = "ui_sessions"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    key_id: Mapped[int] = mapped_column(ForeignKey("api_keys.id"), index=True)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    expires_at: Mapped[dt.datetime] = mapped_column()
+    ended_at: Mapped[dt.datetime | None] = mapped_column(nullable=True)
+
+
+class LoginFailure(Base):
+    """One refused sign-in, counted by the sign-in rate limit per client address and per key prefix."""
+
+    __tablename__ = "login_failures"
+    __table_args__ = (
+        Index("ix_login_failures_client_at", "client", "at"),
+        Index("ix_login_failures_key_prefix_at", "key_prefix", "at"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    at: Mapped[dt.datetime] = mapped_column(default=utcnow)
+    client: Mapped[str] = mapped_column(String(100))
+    key_prefix: Mapped[str] = mapped_column(String(20))

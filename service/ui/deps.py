@@ -1,8 +1,8 @@
 """Dependencies of the web pages: the app's state and the signed-in person.
 
-``CurrentUser`` is the person signed in with a valid session cookie whose key is
-still active; a page reached without one answers with a redirect to the sign-in
-page (:func:`install_sign_in`), a script's request (the upload) with a 401
+``CurrentUser`` is the person signed in with a valid session cookie whose session is
+still open on the server and whose key is still active; a page reached without one
+answers with a redirect to the sign-in page (:func:`install_sign_in`), a script's request (the upload) with a 401
 problem body. ``SettingsDep``, ``SessionsDep``, ``StoreDep`` and ``NotifierDep``
 (:mod:`service.intake.state`, shared with the API) are the app's settings, session
 factory, trace store and webhook notifier.
@@ -18,7 +18,7 @@ from fastapi.responses import RedirectResponse, Response
 from service.config import SESSION_COOKIE
 from service.errors import Unauthorized
 from service.intake.state import NotifierDep, SessionsDep, SettingsDep, StoreDep, get_sessions, get_settings
-from service.store.keys import key_holds_role
+from service.store.sessions import session_is_open
 from service.ui.session import UiSession, read_token
 
 __all__ = [
@@ -39,12 +39,13 @@ class SignInRequired(Exception):
 
 
 def signed_in(request: Request) -> UiSession | None:
-    """The signed-in session, if the cookie is valid and its key is still active with the same role."""
+    """The signed-in session, if the cookie is valid, its server-side session open (not signed out,
+    not expired) and its key still active with the same role."""
     s = read_token(get_settings(request).session_secret, request.cookies.get(SESSION_COOKIE))
     if s is None:
         return None
     with get_sessions(request)() as db:
-        if not key_holds_role(session=db, key_id=s.key_id, role=s.role):
+        if not session_is_open(session=db, sid=s.sid, key_id=s.key_id, role=s.role):
             return None
     return s
 

@@ -40,8 +40,9 @@ from service.store.diagnoses import (
     rejudgements,
 )
 from service.store.jobs import get_job
-from service.store.keys import authenticate
+from service.store.keys import KEY_PREFIX_LENGTH, authenticate
 from service.store.recordings import get_recording, read_options, recording_place, trace_path
+from service.store.sessions import end_session, login_retry_after_s, open_session, record_login_failure
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
 from service.store.webhooks import record_deliveries
@@ -98,23 +99,42 @@ def login(
     api_key: Annotated[str, Form(max_length=200)] = "",
     csrf_token: Annotated[str, Form(max_length=200)] = "",
 ) -> Response:
-    """Check the key and the form's CSRF token; 303 to ``/ui/`` with the session cookie."""
+    """Check the key and the form's CSRF token; 303 to ``/ui/`` with the session cookie.
+
+    Rate-limited: after ``IASMON_LOGIN_MAX_FAILURES`` refused sign-ins within
+    ``IASMON_LOGIN_WINDOW_S`` from this client address, or with this key prefix, further
+    attempts (right keys too) answer 429 with ``Retry-After`` until the window has moved on.
+    """
     if not csrf_ok(request.cookies.get(LOGIN_CSRF_COOKIE), csrf_token):
         return _html("error.html", status=403, user=None, title="Forbidden",
                      detail="the sign-in form's CSRF token is missing or wrong; reload the sign-in page")
+    client = request.client.host if request.client is not None else "unknown"
+    prefix = api_key.strip()[:KEY_PREFIX_LENGTH]
+    with sessions() as db:
+        wait_s = login_retry_after_s(session=db, client=client, key_prefix=prefix,
+                                     max_failures=settings.login_max_failures, window_s=settings.login_window_s)
+    if wait_s is not None:
+        resp = _html("login.html", status=429, user=None, csrf=request.cookies.get(LOGIN_CSRF_COOKIE),
+                     error=f"too many failed sign-ins: try again in {wait_s} s")
+        resp.headers["Retry-After"] = str(wait_s)
+        return resp
     try:
         with sessions() as db:
             key = authenticate(session=db, secret=api_key.strip())
             key_id, role = key.id, key.role
     except Unauthorized:
+        with sessions.begin() as db:
+            record_login_failure(session=db, client=client, key_prefix=prefix, window_s=settings.login_window_s)
         token = new_csrf()
         resp = _html("login.html", status=401, user=None, csrf=token, error="unknown or revoked API key")
         resp.set_cookie(LOGIN_CSRF_COOKIE, token, max_age=3600, httponly=True, samesite="strict", path="/ui",
                         secure=settings.environment == "production")
         return resp
+    with sessions.begin() as db:
+        sid = open_session(session=db, key_id=key_id, max_age_s=settings.session_max_age_s)
     expires = int(dt.datetime.now(dt.UTC).timestamp()) + settings.session_max_age_s
     cookie = sign_token(settings.session_secret, UiSession(key_id=key_id, role=role, expires_at=expires,
-                                                           csrf=new_csrf()))
+                                                           csrf=new_csrf(), sid=sid))
     ok = RedirectResponse("/ui/", status_code=303)
     ok.set_cookie(SESSION_COOKIE, cookie, max_age=settings.session_max_age_s, httponly=True,
                   samesite="strict", secure=settings.environment == "production", path="/")
@@ -123,11 +143,16 @@ def login(
 
 
 @router.post("/logout")
-def logout(request: Request, csrf_token: Annotated[str, Form(max_length=200)] = "") -> Response:
-    """End the session (CSRF-checked); 303 to the sign-in page."""
+def logout(
+    request: Request, sessions: SessionsDep, csrf_token: Annotated[str, Form(max_length=200)] = ""
+) -> Response:
+    """End the session on the server (CSRF-checked): its cookie opens nothing any more; 303 to sign-in."""
     user = signed_in(request)
     if user is not None and not csrf_ok(user.csrf, csrf_token):
         return _error(user, Forbidden("the form's CSRF token is missing or wrong"))
+    if user is not None:
+        with sessions.begin() as db:
+            end_session(session=db, sid=user.sid)
     resp = RedirectResponse("/ui/login", status_code=303)
     resp.delete_cookie(SESSION_COOKIE, path="/")
     return resp
@@ -388,7 +413,7 @@ async def upload(
             fields["asset"] = asset
             if fields.get("recorded_at") and len(fields["recorded_at"]) == 16:  # <input type=datetime-local>, UTC
                 fields["recorded_at"] += ":00+00:00"
-            form = parse_form(fields)
+            form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)
             if form_data.file is None:
                 raise InvalidInput("choose a trace file", field="file")
         except BaseException:

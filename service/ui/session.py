@@ -2,7 +2,8 @@
 
 A session token is ``base64url(JSON payload) "." base64url(HMAC-SHA256(payload))``
 under ``IASMON_SESSION_SECRET``; the payload holds the API key's id and role, the
-expiry (Unix seconds) and the session's CSRF token. The cookie is HttpOnly,
+expiry (Unix seconds), the session's CSRF token and the id of its row on the server
+(:mod:`service.store.sessions`: sign-out and key revocation end it there, at once). The cookie is HttpOnly,
 SameSite=Strict, and Secure in production. Every form carries the CSRF token
 (``csrf_token`` field or ``X-CSRF-Token`` header), compared in constant time;
 the sign-in form, which has no session yet, uses a double-submit cookie.
@@ -30,6 +31,8 @@ class UiSession:
     role: str
     expires_at: int
     csrf: str
+    #: Id of the session's row on the server (``ui_sessions``); empty opens nothing.
+    sid: str = ""
 
 
 def _b64(data: bytes) -> str:
@@ -58,8 +61,8 @@ def sign_token(secret: str, session: UiSession) -> str:
     >>> read_token("k", sign_token("k", s)) == s, read_token("other", sign_token("k", s))
     (True, None)
     """
-    payload = json.dumps({"k": session.key_id, "r": session.role, "e": session.expires_at, "c": session.csrf},
-                         separators=(",", ":")).encode()
+    payload = json.dumps({"k": session.key_id, "r": session.role, "e": session.expires_at, "c": session.csrf,
+                          "s": session.sid}, separators=(",", ":")).encode()
     return f"{_b64(payload)}.{_b64(_mac(secret, payload))}"
 
 
@@ -77,7 +80,8 @@ def read_token(secret: str, token: str | None, *, now: float | None = None) -> U
         return None
     try:
         obj = json.loads(payload)
-        s = UiSession(key_id=int(obj["k"]), role=str(obj["r"]), expires_at=int(obj["e"]), csrf=str(obj["c"]))
+        s = UiSession(key_id=int(obj["k"]), role=str(obj["r"]), expires_at=int(obj["e"]), csrf=str(obj["c"]),
+                      sid=str(obj.get("s", "")))
     except (ValueError, KeyError, TypeError):
         return None
     if s.expires_at <= (time.time() if now is None else now):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime as dt
 from pathlib import Path
 from typing import Annotated, Any, cast
 
@@ -104,16 +103,9 @@ async def create_recording(
     """
     upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
     try:
-        form = parse_form(upload.fields)
+        form = parse_form(upload.fields, recorded_at_skew_s=settings.recorded_at_skew_s)
         if upload.file is None:
             raise InvalidInput("a trace file is required in the 'file' part", field="file")
-        latest = dt.datetime.now(dt.UTC) + dt.timedelta(seconds=settings.recorded_at_skew_s)
-        if form.recorded_at is not None and form.recorded_at > latest:
-            raise InvalidInput(
-                f"recorded_at {form.recorded_at.isoformat()} is in the future (the server's "
-                f"clock allows up to {settings.recorded_at_skew_s:g} s ahead)",
-                field="recorded_at",
-            )
     except BaseException:
         if upload.file is not None:
             upload.file.discard()

@@ -102,8 +102,12 @@ class TestSignIn:
         for value in (forged, expired, "garbage", forged.split(".")[0] + "." + expired.split(".")[1]):
             c.cookies.set(SESSION_COOKIE, value)
             assert c.get("/ui/", follow_redirects=False).status_code == 303
-        valid = sign_token(secret, UiSession(key_id, "reader", int(time.time()) + 600, "x"))
-        c.cookies.set(SESSION_COOKIE, valid)
+        # rightly signed but never opened by a sign-in: no session on the server
+        c.cookies.set(SESSION_COOKIE, sign_token(secret, UiSession(key_id, "reader", int(time.time()) + 600, "x")))
+        assert c.get("/ui/", follow_redirects=False).status_code == 303
+        token = login_csrf(fresh_client)
+        r = c.post("/ui/login", data={"api_key": issued.secret, "csrf_token": token}, follow_redirects=False)
+        assert r.status_code == 303
         assert c.get("/ui/", follow_redirects=False).status_code == 200
         with fresh_client.sessions.begin() as s:
             revoke_key(session=s, key_id=key_id)
