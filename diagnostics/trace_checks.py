@@ -5,7 +5,8 @@ every format's header says how many values it holds (NPY/NPZ header, WAV
 ``data`` chunk, HDF5 dataspace, MAT variable dimensions, TDMS metadata) and
 that claim is checked against :data:`DEFAULT_MAX_BYTES` (or the caller's
 ``max_bytes``) before a byte is decoded; a claim beyond the data present is a
-truncated file. A CSV file's first line may not hold more than
+truncated file (RF64 through its ``ds64`` chunk, TDMS through its segments' lead-ins;
+a CSV file whose last line lacks its line break is cut too). A CSV file's first line may not hold more than
 :data:`MAX_CSV_COLUMNS` columns. Time columns carry their unit in their name
 (``Time [ms]``, ``t_ms``, ``time_us``), and a sample rate must lie within
 :data:`SAMPLE_RATE_RANGE_HZ`.
@@ -16,6 +17,7 @@ from __future__ import annotations
 import math
 import re
 import struct
+from typing import BinaryIO
 
 from diagnostics.errors import SampleRateRangeError, TraceTooLargeError, TruncatedTraceError
 
@@ -25,6 +27,8 @@ __all__ = [
     "SAMPLE_RATE_RANGE_HZ",
     "check_claim",
     "check_sample_rate",
+    "check_text_ends",
+    "tdms_segments_claim",
     "time_unit_s",
     "wav_data_claim",
 ]
@@ -140,7 +144,7 @@ def _size(n: float) -> str:
 
 
 def wav_data_claim(head: bytes, total_bytes: int) -> tuple[int, int, int] | None:
-    """The ``data`` chunk of a RIFF/WAVE header: (declared bytes, bytes present, frame size).
+    """The ``data`` chunk of a RIFF/WAVE or RF64/BW64 header: (declared bytes, bytes present, frame size).
 
     Parameters
     ----------
@@ -152,26 +156,110 @@ def wav_data_claim(head: bytes, total_bytes: int) -> tuple[int, int, int] | None
     Returns
     -------
     tuple of int, or None
-        ``None`` for RF64, a ``data`` size of 0xFFFFFFFF (streamed), or when no
-        ``fmt ``/``data`` chunk header is within ``head`` (left to the decoder).
+        ``None`` for a ``data`` size of 0xFFFFFFFF in a RIFF file (streamed) or in an
+        RF64 file without a ``ds64`` chunk, or when no ``fmt ``/``data`` chunk header is
+        within ``head`` (left to the decoder). RF64 (EBU Tech 3306) and BW64 (ITU-R
+        BS.2088) files give the data size in the 64-bit ``ds64`` chunk before ``data``.
+
+    Examples
+    --------
+    >>> import struct
+    >>> fmt = b"fmt " + struct.pack("<IHHIIHH", 16, 3, 1, 1000, 4000, 4, 32)
+    >>> ds64 = b"ds64" + struct.pack("<IQQQI", 28, 0, 400, 100, 0)
+    >>> unknown = struct.pack("<I", 0xFFFFFFFF)
+    >>> rf64 = b"RF64" + unknown + b"WAVE" + ds64 + fmt + b"data" + unknown
+    >>> wav_data_claim(rf64, len(rf64) + 240)
+    (400, 240, 4)
     """
-    if head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+    if head[:4] not in (b"RIFF", b"RF64", b"BW64") or head[8:12] != b"WAVE":
         return None
     pos, frame = 12, 0
+    ds64_data: int | None = None
     while pos + 8 <= len(head):
         cid = head[pos : pos + 4]
         (size,) = struct.unpack("<I", head[pos + 4 : pos + 8])
+        if cid == b"ds64" and pos + 24 <= len(head):
+            (ds64_data,) = struct.unpack("<Q", head[pos + 16 : pos + 24])
         if cid == b"fmt " and pos + 22 <= len(head):
             channels, = struct.unpack("<H", head[pos + 10 : pos + 12])
             block_align, = struct.unpack("<H", head[pos + 20 : pos + 22])
             frame = block_align or channels
         if cid == b"data":
+            if size == 0xFFFFFFFF and head[:4] != b"RIFF" and ds64_data is not None:
+                size = ds64_data
             if size == 0xFFFFFFFF or frame == 0:
                 return None
             present = total_bytes - (pos + 8)
             return size, present, frame
+        if size == 0xFFFFFFFF:  # another chunk sized in ds64's table: leave it to the decoder
+            return None
         pos += 8 + size + (size & 1)
     return None
+
+
+def tdms_segments_claim(fh: BinaryIO, total_bytes: int) -> tuple[float, int] | None:
+    """Where the last segment of a TDMS file says the file ends, and the file's size, bytes.
+
+    Every segment starts with a 28-byte lead-in (``TDSm``, ToC mask, version, the offset
+    of the next segment, the raw data offset; NI's "TDMS File Format Internal Structure");
+    walking them gives the length the file should have. A next-segment offset of
+    0xFFFFFFFFFFFFFFFF marks a segment whose writer stopped before finishing it: the file
+    is cut there (infinite claim). ``None`` when the file does not start with a lead-in.
+
+    Parameters
+    ----------
+    fh : binary file
+        The file, positioned anywhere (it is read from its start).
+    total_bytes : int
+        The file's size.
+    """
+    pos = 0
+    end = 0.0
+    while pos + 28 <= total_bytes:
+        fh.seek(pos)
+        lead = fh.read(28)
+        if len(lead) < 28 or lead[:4] != b"TDSm":
+            return None if pos == 0 else (end, total_bytes)
+        (next_offset,) = struct.unpack("<Q", lead[12:20])
+        if next_offset == 0xFFFFFFFFFFFFFFFF:
+            return math.inf, total_bytes
+        end = float(pos + 28 + next_offset)
+        if end > total_bytes:
+            return end, total_bytes
+        pos = int(end)
+    if pos == 0:
+        return None
+    if pos < total_bytes:  # bytes after the last whole segment: the start of a lead-in that was cut
+        return float(pos + 28), total_bytes
+    return end, total_bytes
+
+
+def check_text_ends(tail: bytes, label: str) -> None:
+    r"""Refuse a text table whose last line has no line break: the file was cut inside it.
+
+    A table written whole ends every line, the last too, with ``\n`` or ``\r\n``
+    (CSV writers of pandas, numpy, MATLAB, LabVIEW and Python's ``csv`` all do); a file
+    cut at an arbitrary byte almost never ends on one. Trailing blanks and NULs are
+    ignored.
+
+    Raises
+    ------
+    TruncatedTraceError
+
+    Examples
+    --------
+    >>> check_text_ends(b"1.0,2.0\n3.0,4.0\r\n", "a.csv")
+    >>> check_text_ends(b"1.0,2.0\n3.0,4", "a.csv")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    diagnostics.errors.TruncatedTraceError: a.csv: the CSV file's last line has no line break: ...
+    """
+    body = tail.rstrip(b" \t\x00")
+    if body and body[-1:] not in (b"\n", b"\r"):
+        raise TruncatedTraceError(
+            f"{label}: the CSV file's last line has no line break: the file is truncated "
+            "(a complete table ends its last line with one)"
+        )
 
 
 def frames_bytes(frames: float, channels: int, itemsize: int) -> float:

@@ -37,6 +37,7 @@ def read_csv(src: Source, channel: str | int | None) -> Result:
     # the dialect (delimiter, decimal comma, header) from the first 64 KiB; the table by
     # pandas' C reader (imported here: only CSV files pay for it)
     dialect = _dialect(src)
+    checks.check_text_ends(_tail(src), src.label)
     table = csv_table(src, dialect.delim, dialect.decimal_comma, dialect.skip, dialect.encoding,
                       dialect.comments)
     if table.size == 0:
@@ -56,6 +57,17 @@ def read_csv(src: Source, channel: str | int | None) -> Result:
         rate = rate_from_time(table[:, time_idx], src.label, names[time_idx] if header else "t")
     chan = name if len(cols) > 1 or header else None
     return np.ascontiguousarray(voltage), rate, chan
+
+
+def _tail(src: Source, n: int = 256) -> bytes:
+    """The last ``n`` bytes of the file."""
+    if src.data is not None:
+        return src.data[-n:]
+    if src.path is None:
+        return b""
+    with src.path.open("rb") as fh:
+        fh.seek(max(0, src.size - n))
+        return fh.read(n)
 
 
 def _head_lines(src: Source) -> tuple[list[str], str]:

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from diagnostics import trace_checks as checks
-from diagnostics.errors import ChannelError
+from diagnostics.errors import ChannelError, TruncatedTraceError
 from diagnostics.readers._channels import from_named, select_channel, split_columns
 from diagnostics.readers._source import Result, Source
 
@@ -52,7 +52,15 @@ def read_npz(src: Source, channel: str | int | None) -> Result:
 
     handle = src.handle()
     total = 0.0
-    with zipfile.ZipFile(handle) as zf:
+    try:
+        zf = zipfile.ZipFile(handle)
+    except zipfile.BadZipFile as exc:
+        if src.head(4) == b"PK\x03\x04":  # a local file header, but no end of the archive: it was cut
+            raise TruncatedTraceError(
+                f"{src.label}: the NPZ archive has no central directory at its end: the file is truncated"
+            ) from exc
+        raise
+    with zf:
         for info in zf.infolist():
             if not info.filename.endswith(".npy"):
                 continue

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import io
 from typing import Any
 
 import numpy as np
 
 from diagnostics import trace_checks as checks
-from diagnostics.errors import InvalidTraceError
+from diagnostics.errors import InvalidTraceError, TruncatedTraceError
 from diagnostics.readers._channels import select_channel
 from diagnostics.readers._names import is_time_name
 from diagnostics.readers._rates import rate_from_scalars
@@ -17,6 +18,16 @@ from diagnostics.readers._source import Result, Source
 def read_tdms(src: Source, channel: str | int | None) -> Result:
     from nptdms import TdmsFile
 
+    # the segments' lead-ins say how long the file is: a shorter one was cut (npTDMS would
+    # read what is left of the last segment and warn)
+    with (io.BytesIO(src.data) if src.data is not None else open(src.path or "", "rb")) as fh:
+        claim = checks.tdms_segments_claim(fh, src.size)
+    if claim is not None and claim[0] > claim[1]:
+        raise TruncatedTraceError(
+            f"{src.label}: the TDMS file's segments end at "
+            + ("an unfinished segment" if claim[0] == float("inf") else f"byte {int(claim[0])}")
+            + f" but the file has {claim[1]} bytes: the file is truncated"
+        )
     meta = TdmsFile.read_metadata(src.handle())
     claimed = 0.0
     for group in meta.groups():
