@@ -179,7 +179,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.sessions = runtime.sessions
         app.state.store = runtime.store
         app.state.jobs = runtime.jobs
-        app.state.notifier = Notifier(runtime.sessions, settings.webhook_secret)
+        app.state.notifier = Notifier(runtime.sessions, settings.webhook_secret, timeout_s=settings.webhook_timeout_s)
         try:
             yield
         finally:

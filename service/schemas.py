@@ -54,6 +54,8 @@ __all__ = [
     "TrendPoint",
     "UtcDatetime",
     "Verdict",
+    "WebhookDeliveryList",
+    "WebhookDeliveryPublic",
 ]
 
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
@@ -682,3 +684,28 @@ class AlarmAcknowledge(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     note: Annotated[str, Field(max_length=2000), AfterValidator(_no_nul)] = ""
+
+
+class WebhookDeliveryPublic(BaseModel):
+    """One webhook notification to one URL as the delivery log shows it."""
+
+    id: int
+    alarm_id: int
+    event: Literal["opened", "acknowledged", "cleared"]
+    url: str
+    status: Literal["pending", "delivered", "failed"] = Field(
+        description="pending (being sent), delivered (a 2xx answer) or failed (a 3xx, or no 2xx after every attempt)"
+    )
+    attempts: int
+    last_status_code: int | None = Field(description="HTTP status of the last attempt; null when none came back")
+    last_error: str | None = Field(description="Why the last attempt failed (a redirect not followed, a time-out…)")
+    created_at: dt.datetime
+    delivered_at: dt.datetime | None
+
+
+class WebhookDeliveryList(BaseModel):
+    """A page of the webhook delivery log, newest first."""
+
+    data: list[WebhookDeliveryPublic]
+    count: int = Field(description="Deliveries matching the filters over all pages")
+    next_before_id: int | None = Field(description="Pass as before_id for the next page; null on the last")

@@ -2,8 +2,8 @@
 
 from fastapi import APIRouter
 
-from service.api.routes import alarms, assets, baselines, commission, diagnoses, jobs, keys, recordings
+from service.api.routes import alarms, assets, baselines, commission, diagnoses, jobs, keys, recordings, webhooks
 
 api_router = APIRouter(prefix="/api/v1")
-for _module in (assets, commission, recordings, diagnoses, baselines, jobs, keys, alarms):
+for _module in (assets, commission, recordings, diagnoses, baselines, jobs, keys, alarms, webhooks):
     api_router.include_router(_module.router)

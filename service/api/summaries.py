@@ -22,6 +22,7 @@ SUMMARIES: dict[str, str] = {
     "get_asset_trends": "Trend of one feature of an installation against its bands (paged)",
     "calibrate_asset": "Fit an installation's drivetrain model to its healthy recordings (job)",
     "list_alarms": "List alarms by state: active, acknowledged or cleared",
+    "list_webhook_deliveries": "The webhook delivery log: each notification's outcome (admin)",
     "acknowledge_alarm": "Acknowledge an active alarm with a note",
     "create_recording": "Upload a trace and diagnose it",
     "list_recordings": "List uploaded recordings (filtered, paged)",

@@ -231,7 +231,7 @@ class Worker:
         self.executor = JobExecutor(settings, sessions)
         self.sweeper = Sweeper(sessions, queue, settings.job_requeue_s)
         self.sweep_period_s = max(0.2, min(settings.job_lease_s / 2.0, 5.0))
-        self.notifier = Notifier(sessions, settings.webhook_secret)
+        self.notifier = Notifier(sessions, settings.webhook_secret, timeout_s=settings.webhook_timeout_s)
         self.resend_after_s = RESEND_AFTER_S
         self._sessions = sessions
         self._resent: set[int] = set()

@@ -11,13 +11,22 @@ import datetime as dt
 from collections.abc import Sequence
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from service.schemas import WebhookDeliveryList, WebhookDeliveryPublic
 from service.store.alarms import AlarmEvent, alarm_public
 from service.store.models import Alarm, WebhookDelivery, utcnow
 
-__all__ = ["RESEND_AFTER_S", "pending_delivery", "record_attempt", "record_deliveries", "stale_deliveries"]
+__all__ = [
+    "RESEND_AFTER_S",
+    "delivery_urls",
+    "list_deliveries",
+    "pending_delivery",
+    "record_attempt",
+    "record_deliveries",
+    "stale_deliveries",
+]
 
 #: A delivery still ``pending`` this long after it was recorded, s, was left by a process that
 #: died before sending it (a live one ends its attempts within ~35 s): the job workers' sweep
@@ -53,6 +62,39 @@ def stale_deliveries(*, session: Session, older_than_s: float = RESEND_AFTER_S, 
         .order_by(WebhookDelivery.id)
         .limit(limit)
     ))
+
+
+def delivery_urls(*, session: Session, delivery_ids: list[int]) -> dict[int, str]:
+    """The URL of each delivery (by id); unknown ids are left out."""
+    if not delivery_ids:
+        return {}
+    rows = session.execute(select(WebhookDelivery.id, WebhookDelivery.url).where(WebhookDelivery.id.in_(delivery_ids)))
+    return {int(r.id): str(r.url) for r in rows}
+
+
+def list_deliveries(
+    *, session: Session, status: str | None = None, alarm_id: int | None = None, limit: int = 100,
+    before_id: int | None = None,
+) -> WebhookDeliveryList:
+    """The delivery log, newest first: ``limit`` rows with an id below ``before_id`` (the next page)."""
+    conds: list[Any] = []
+    if status is not None:
+        conds.append(WebhookDelivery.status == status)
+    if alarm_id is not None:
+        conds.append(WebhookDelivery.alarm_id == alarm_id)
+    count = int(session.scalar(select(func.count()).select_from(WebhookDelivery).where(*conds)) or 0)
+    if before_id is not None:
+        conds.append(WebhookDelivery.id < before_id)
+    rows = list(session.scalars(select(WebhookDelivery).where(*conds).order_by(WebhookDelivery.id.desc())
+                                .limit(limit + 1)))
+    page = rows[:limit]
+    data = [WebhookDeliveryPublic(
+        id=r.id, alarm_id=r.alarm_id, event=r.event, url=r.url, status=r.status,  # type: ignore[arg-type]
+        attempts=r.attempts, last_status_code=r.last_status_code, last_error=r.last_error,
+        created_at=r.created_at, delivered_at=r.delivered_at,
+    ) for r in page]
+    next_before = page[-1].id if len(rows) > limit and page else None
+    return WebhookDeliveryList(data=data, count=count, next_before_id=next_before)
 
 
 def pending_delivery(*, session: Session, delivery_id: int) -> tuple[str, dict[str, Any], str] | None:
