@@ -615,7 +615,9 @@ class Health(BaseModel):
     """Liveness, database and trace-store check."""
 
     status: Literal["ok", "degraded"]
-    database: Literal["ok", "unavailable"]
+    database: Literal["ok", "full", "unavailable"] = Field(
+        description="The database: answering, full (its disk, or a SQLite file's page limit), or not answering"
+    )
     store: Literal["ok", "full", "unavailable"] = Field(
         default="ok", description="The trace store: writable with free space, full, or unusable"
     )

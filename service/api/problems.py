@@ -5,24 +5,28 @@ Body: :class:`service.intake.problems.Problem` (``{"type", "title", "status", "d
 libraries' :class:`~diagnostics.errors.DiagnosticsError` and
 :class:`~simulator.errors.SimulatorError` (their ``code`` attribute is kept; bad
 input → 422, a size limit → 413), request validation, unknown routes and
-methods, and — as a last resort, logged — anything else (500).
+methods, a database whose disk is full (507, ``storage-full``), and — as a last resort,
+logged — anything else (500).
 """
 
 from __future__ import annotations
 
 import logging
 import re
+import time
 from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from diagnostics import DiagnosticsError
 from service.errors import ServiceError
 from service.intake.problems import PROBLEM_MEDIA_TYPE, PROBLEM_TITLES, Problem, library_status, problem_response
+from service.store.db import is_disk_full
 from simulator import SimulatorError
 
 __all__ = ["install_problem_handlers", "problem_responses"]
@@ -101,6 +105,17 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(500, "internal-error", "an unexpected error occurred")
 
 
+async def _database_error(request: Request, exc: Exception) -> JSONResponse:
+    """A full database disk answers 507 like a full trace store; any other database error goes on (500)."""
+    if not is_disk_full(exc):
+        raise exc
+    # nothing was written (the transaction rolled back); /health reports it for a while
+    request.app.state.database_full_at = time.monotonic()
+    log.error("database full on %s %s: %s", request.method, request.url.path, exc)
+    return problem_response(507, "storage-full",
+                            "the database cannot take the data: its disk is full; nothing was stored")
+
+
 def install_problem_handlers(app: FastAPI) -> None:
     """Route every error class through the one problem handler."""
     for cls in (
@@ -112,3 +127,4 @@ def install_problem_handlers(app: FastAPI) -> None:
         Exception,
     ):
         app.add_exception_handler(cls, _handle)
+    app.add_exception_handler(OperationalError, _database_error)

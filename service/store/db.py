@@ -9,8 +9,9 @@ for the migration's transaction), so the second finds the head and does nothing.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from alembic import command
 from alembic.config import Config
@@ -21,6 +22,8 @@ __all__ = [
     "MIGRATIONS_DIR",
     "advisory_lock",
     "database_answers",
+    "database_space",
+    "is_disk_full",
     "make_engine",
     "make_session_factory",
     "migrate",
@@ -99,6 +102,51 @@ def advisory_lock(session: Session, name: str) -> None:
 def database_answers(*, session: Session) -> None:
     """Ask the database the cheapest question (``SELECT 1``); its driver's error if it cannot answer."""
     session.execute(text("SELECT 1"))
+
+
+#: SQLite's result code of a write the file cannot take (``SQLITE_FULL``).
+_SQLITE_FULL = 13
+#: PostgreSQL's SQLSTATE ``disk_full`` (class 53, insufficient resources).
+_PG_DISK_FULL = "53100"
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """True if ``exc`` (a driver error, or SQLAlchemy's wrapper of one) says the database's disk is full.
+
+    SQLite: ``SQLITE_FULL`` ("database or disk is full", also when ``PRAGMA max_page_count``
+    is reached); PostgreSQL: SQLSTATE 53100 ``disk_full``.
+
+    >>> import sqlite3
+    >>> is_disk_full(sqlite3.OperationalError("database or disk is full")), is_disk_full(ValueError("x"))
+    (True, False)
+    """
+    orig = getattr(exc, "orig", None) or exc
+    if getattr(orig, "sqlite_errorcode", None) == _SQLITE_FULL:
+        return True
+    if getattr(orig, "sqlstate", None) == _PG_DISK_FULL or getattr(orig, "pgcode", None) == _PG_DISK_FULL:
+        return True
+    return type(orig).__name__ in ("OperationalError", "DiskFull") and "database or disk is full" in str(orig)
+
+
+def database_space(*, session: Session, database_url: str, min_free_bytes: int) -> Literal["ok", "full"]:
+    """Whether the database can still grow: ``full`` for a SQLite file at its page limit
+    (``PRAGMA max_page_count``) or on a filesystem with less than ``min_free_bytes`` free.
+
+    A PostgreSQL server's disk is not visible from here: ``ok`` (its disk-full errors are
+    reported by the requests they fail, 507).
+    """
+    path = sqlite_file(database_url)
+    if path is None:
+        return "ok"
+    pages = int(session.execute(text("PRAGMA page_count")).scalar_one())
+    limit = int(session.execute(text("PRAGMA max_page_count")).scalar_one())
+    if pages >= limit:
+        return "full"
+    try:
+        free = shutil.disk_usage(path.parent).free
+    except OSError:
+        return "ok"
+    return "full" if free < min_free_bytes else "ok"
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
