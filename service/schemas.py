@@ -9,9 +9,19 @@ from __future__ import annotations
 import datetime as dt
 import json
 import math
+import re
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    AwareDatetime,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
 from diagnostics import DEFAULT_GRID_HZ, Verdict
 
@@ -114,8 +124,34 @@ def _asset_params(v: dict[str, Any]) -> dict[str, Any]:
 
 #: Free text: any characters but NUL (PostgreSQL cannot store it).
 Text = Annotated[str, AfterValidator(_no_nul)]
-#: A timezone-aware timestamp, normalised to UTC.
-UtcDatetime = Annotated[AwareDatetime, AfterValidator(_to_utc)]
+
+
+_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*")
+
+
+def _iso_datetime(v: Any) -> Any:
+    """A date-time is an ISO 8601 / RFC 3339 string (as the schema says), never a number
+    (lax parsing would read ``until=0`` as 1970-01-01)."""
+    if isinstance(v, bool | int | float) or (isinstance(v, str) and _NUMBER.fullmatch(v)):
+        raise ValueError("expected a date-time with a time zone (ISO 8601, e.g. 2026-12-12T09:30:00+01:00), "
+                         "not a number")
+    if isinstance(v, str):
+        try:
+            return dt.datetime.fromisoformat(v.strip())
+        except ValueError:
+            raise ValueError(f"not an ISO 8601 date-time: {v[:60]!r}") from None
+    return v
+
+
+#: A timezone-aware timestamp given as an ISO 8601 string (or a datetime), normalised to UTC.
+UtcDatetime = Annotated[AwareDatetime, BeforeValidator(_iso_datetime), AfterValidator(_to_utc)]
+
+
+class _Request(BaseModel):
+    """A JSON request body: values of the types the schema says, never coerced (``"0.5"`` is no number,
+    ``1`` no boolean); ints are numbers."""
+
+    model_config = ConfigDict(strict=True)
 JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
@@ -150,7 +186,7 @@ class _Public(BaseModel):
 SensorPreset = Literal["driven-encoder", "flywheel-pickup"]
 
 
-class SensorCreate(BaseModel):
+class SensorCreate(_Request):
     """A sensor of a new asset."""
 
     name: Name
@@ -166,7 +202,7 @@ class SensorCreate(BaseModel):
     hysteresis_v: float | None = Field(default=None, ge=0, le=1000, description="Hysteresis in V")
 
 
-class AssetCreate(BaseModel):
+class AssetCreate(_Request):
     """A new engine + gearbox installation with its sensors."""
 
     name: Name
@@ -225,7 +261,7 @@ TraceFormat = Literal["csv", "npy", "npz", "wav", "mat", "tdms", "hdf5"]
 class RecordingForm(BaseModel):
     """The text fields of a trace upload (the file goes in the ``file`` part)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid")  # form fields are text: read as the schema's types
 
     asset: Name
     sensor: Name
@@ -397,7 +433,7 @@ class Spectrum(BaseModel):
 # -- baselines and jobs ---------------------------------------------------------------
 
 
-class _Activation(BaseModel):
+class _Activation(_Request):
     activate: bool = Field(
         default=False,
         description="Make the new baseline active when the job succeeds (otherwise it is a "
@@ -449,7 +485,7 @@ class AssetCommission(_Activation):
     stored as a candidate unless ``activate`` is true.
     """
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     sensor: Name
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] | None = Field(
@@ -487,10 +523,10 @@ class AssetCommission(_Activation):
         return self
 
 
-class AssetCalibrate(BaseModel):
+class AssetCalibrate(_Request):
     """Calibrate an asset's drivetrain model to its stored healthy recordings."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
         min_length=1, max_length=200,
@@ -504,14 +540,14 @@ class AssetCalibrate(BaseModel):
     rounds: int = Field(default=3, ge=1, le=5, description="Rounds of the sensor-chain correction")
 
 
-class ReanalyseRequest(BaseModel):
+class ReanalyseRequest(_Request):
     """Re-diagnose stored recordings against a baseline: which baseline, which recordings.
 
     The recordings are those of the baseline's sensor, narrowed by the optional
     filters (``since`` inclusive, ``until`` exclusive, on ``recorded_at``).
     """
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     baseline_id: int = Field(ge=1, le=2**31 - 1, description="Baseline to judge the recordings against")
     asset: Name | None = Field(default=None, description="Only this asset's recordings (must own the baseline)")
@@ -580,7 +616,7 @@ class JobList(BaseModel):
 # -- keys and health ------------------------------------------------------------------
 
 
-class ApiKeyCreate(BaseModel):
+class ApiKeyCreate(_Request):
     """A new API key."""
 
     role: RoleName
@@ -680,10 +716,10 @@ class AlarmList(BaseModel):
     count: int
 
 
-class AlarmAcknowledge(BaseModel):
+class AlarmAcknowledge(_Request):
     """Body of an acknowledgement."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     note: Annotated[str, Field(max_length=2000), AfterValidator(_no_nul)] = ""
 

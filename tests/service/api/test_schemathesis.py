@@ -19,12 +19,7 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode
-from schemathesis.checks import not_a_server_error
-from schemathesis.specs.openapi.checks import (
-    content_type_conformance,
-    response_schema_conformance,
-    status_code_conformance,
-)
+from schemathesis.checks import CHECKS, load_all_checks
 from sqlalchemy import select
 
 from service.app import create_app
@@ -81,7 +76,10 @@ def fuzz_service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iter
         db.drop()
 
 
-CONFORMANCE = [status_code_conformance, content_type_conformance, response_schema_conformance]
+load_all_checks()
+#: Every check schemathesis has (conformance of status, headers, content type, body and the
+#: ``Allow`` header; valid data accepted and invalid refused; auth; no 5xx; the stateful ones).
+ALL_CHECKS = list(CHECKS.get_all())
 
 
 def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
@@ -103,13 +101,13 @@ def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
         )
         def run(case: Any) -> None:
             response = case.call(headers=dict(fuzz_service["headers"]))
-            case.validate_response(response, checks=[*CONFORMANCE, not_a_server_error])
+            case.validate_response(response, checks=ALL_CHECKS, headers=dict(fuzz_service["headers"]))
 
         try:
             run()
         except Unsatisfiable:
             assert mode is GenerationMode.NEGATIVE  # nothing to negate (e.g. /health)
-        except Exception as exc:  # collect every operation's failure, then report all
+        except (Exception, BaseExceptionGroup) as exc:  # collect every operation's failure, then report all
             failures[f"{operation.label} ({mode})"] = str(exc)[:2000]
     # every operation of the schema, none skipped (issue 13: "over every operation")
     spec = fuzz_service["app"].openapi()
