@@ -147,11 +147,33 @@ def _iso_datetime(v: Any) -> Any:
 UtcDatetime = Annotated[AwareDatetime, BeforeValidator(_iso_datetime), AfterValidator(_to_utc)]
 
 
+def _integral_numbers(data: Any) -> Any:
+    """JSON Schema's ``integer`` takes ``68.0``: a field's (or list item's) integral float is that int.
+
+    Dict values are left alone (an inline parameter object keeps its numbers as sent)."""
+    if not isinstance(data, dict):
+        return data
+
+    def fix(v: Any) -> Any:
+        if isinstance(v, float) and v.is_integer() and abs(v) < 2**63:
+            return int(v)
+        if isinstance(v, list):
+            return [fix(x) for x in v]
+        return v
+
+    return {k: fix(v) for k, v in data.items()}
+
+
 class _Request(BaseModel):
     """A JSON request body: values of the types the schema says, never coerced (``"0.5"`` is no number,
-    ``1`` no boolean); ints are numbers."""
+    ``1`` no boolean); ints are numbers, and an integral number (``3.0``) is an integer."""
 
     model_config = ConfigDict(strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _integers(cls, data: Any) -> Any:
+        return _integral_numbers(data)
 JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
@@ -472,9 +494,16 @@ class BaselineFromRecordings(_Activation):
     """Build a baseline from uploaded normal recordings of one sensor."""
 
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
-        min_length=MIN_RECORDINGS, max_length=1000,
+        min_length=MIN_RECORDINGS, max_length=1000, json_schema_extra={"uniqueItems": True},
         description=f"At least {MIN_RECORDINGS} distinct recordings of one sensor",
     )
+
+    @field_validator("recording_ids")
+    @classmethod
+    def _distinct(cls, v: list[int]) -> list[int]:
+        if len(set(v)) != len(v):
+            raise ValueError("each recording may be named once")
+        return v
 
 
 class AssetCommission(_Activation):
@@ -485,7 +514,12 @@ class AssetCommission(_Activation):
     stored as a candidate unless ``activate`` is true.
     """
 
-    model_config = ConfigDict(extra="forbid", strict=True)
+    # the choice the validator makes, said in the schema too: recording_ids, or a window, not both
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"oneOf": [
+        {"required": ["recording_ids"], "properties": {"recording_ids": {"type": "array"}}},
+        {"anyOf": [{"required": ["recorded_from"], "properties": {"recorded_from": {"type": "string"}}},
+                   {"required": ["recorded_until"], "properties": {"recorded_until": {"type": "string"}}}]},
+    ]})
 
     sensor: Name
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] | None = Field(
@@ -517,10 +551,7 @@ class AssetCommission(_Activation):
             raise ValueError("choose the recordings by recording_ids or by recorded_from/recorded_until, not both")
         if self.recording_ids is None and not window:
             raise ValueError("choose the recordings: recording_ids, or recorded_from and/or recorded_until")
-        if (self.recorded_from is not None and self.recorded_until is not None
-                and self.recorded_until <= self.recorded_from):
-            raise ValueError("recorded_until must be after recorded_from")
-        return self
+        return self  # an empty window (recorded_until not after recorded_from) selects nothing: 404
 
 
 class AssetCalibrate(_Request):

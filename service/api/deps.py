@@ -10,12 +10,13 @@ route runs (and before an upload body is read).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
 
+from service.errors import InvalidInput
 from service.intake.state import SessionsDep, SettingsDep, StoreDep, get_sessions
 from service.intake.state import get_notifier as notifier
 from service.jobs.queue import JobQueue
@@ -32,6 +33,7 @@ __all__ = [
     "StoreDep",
     "WriterKeyDep",
     "notifier",
+    "refuse_unknown_query",
 ]
 
 api_key_header = APIKeyHeader(
@@ -51,6 +53,41 @@ def get_jobs(request: Request) -> JobQueue:
     """The job queue (``enqueue(job_id)`` after the job row's commit)."""
     jobs: JobQueue = request.app.state.jobs
     return jobs
+
+
+def refuse_unknown_query(request: Request) -> None:
+    """Refuse a query parameter the operation does not take (422 naming it), as its schema says.
+
+    Without this a misspelt filter (``?assett=x``) would be ignored and answer everything.
+    """
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None:
+        return
+    known = _query_names(route)
+    for name in request.query_params:
+        if name not in known:
+            takes = ", ".join(sorted(known)) or "none"
+            raise InvalidInput(f"unknown query parameter {name[:60]!r} (this operation takes: {takes})",
+                               field=name[:60])
+
+
+#: The query parameter names of each route (by its dependant's id: routes live as long as the app).
+_QUERY_NAMES: dict[int, frozenset[str]] = {}
+
+
+def _query_names(route: Any) -> frozenset[str]:
+    cached = _QUERY_NAMES.get(id(route.dependant))
+    if cached is not None:
+        return cached
+    names: set[str] = set()
+    stack = [route.dependant]
+    while stack:  # the route's own parameters and those of its dependencies
+        dependant = stack.pop()
+        names.update(p.alias for p in dependant.query_params)
+        stack.extend(dependant.dependencies)
+    _QUERY_NAMES[id(route.dependant)] = frozen = frozenset(names)
+    return frozen
 
 
 SessionDep = Annotated[Session, Depends(get_session)]

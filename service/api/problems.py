@@ -22,6 +22,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from diagnostics import DiagnosticsError
 from service.errors import ServiceError
@@ -91,6 +92,11 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
             for e in errors[:5]
         )
         return problem_response(422, "invalid-input", msgs or "invalid request", field=field)
+    if isinstance(exc, StarletteHTTPException) and exc.status_code == 405:
+        allow = ", ".join(allowed_methods(request))
+        return problem_response(405, "method-not-allowed",
+                                f"{request.method} is not allowed on {request.url.path}; it takes {allow}",
+                                headers={"Allow": allow})
     if isinstance(exc, StarletteHTTPException):
         code = {
             400: "bad-request",
@@ -114,6 +120,21 @@ async def _database_error(request: Request, exc: Exception) -> JSONResponse:
     log.error("database full on %s %s: %s", request.method, request.url.path, exc)
     return problem_response(507, "storage-full",
                             "the database cannot take the data: its disk is full; nothing was stored")
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route of the app takes on this request's path, sorted (the ``Allow`` header).
+
+    Starlette answers 405 from the first route whose path matched and names only its methods;
+    a path served by several routes (GET and DELETE of ``/recordings/{id}``) takes them all.
+    """
+    methods: set[str] = set()
+    scope = {**request.scope, "method": "GET"}
+    for route in request.app.router.routes:
+        match, _ = route.matches(scope) if hasattr(route, "matches") else (Match.NONE, {})
+        if match is not Match.NONE:
+            methods |= set(getattr(route, "methods", None) or ())
+    return sorted(methods)
 
 
 def install_problem_handlers(app: FastAPI) -> None:

@@ -119,12 +119,11 @@ def submit_reanalysis(
     Raises
     ------
     service.errors.InvalidInput
-        422: bad filters, or no recording matches (code ``empty-selection``).
+        422: bad filters; :class:`~service.errors.NotFound` (404) when no recording matches
+        (code ``empty-selection``; ``since`` not before ``until`` matches none).
     """
     if chunk_size < 1:
         raise ValueError("chunk_size must be at least 1")
-    if filters.since and filters.until and filters.since >= filters.until:
-        raise InvalidInput("since must be earlier than until", field="since")
     found = baseline_place(session=session, baseline_id=baseline_id)
     if found is None:
         raise NotFound(f"no baseline with id {baseline_id}", field="baseline_id")
@@ -146,8 +145,8 @@ def submit_reanalysis(
         filters=RecordingFilter(asset=asset.name, sensor=sensor.name, since=filters.since, until=filters.until),
         sensor_id=sensor.id,
     )
-    if not ids:
-        raise InvalidInput(
+    if not ids:  # a selection that names no recording (an empty window too): 404
+        raise NotFound(
             f"no recording of {asset.name}/{sensor.name} matches"
             + (f" since {filters.since.isoformat()}" if filters.since else "")
             + (f" until {filters.until.isoformat()}" if filters.until else "")

@@ -29,21 +29,21 @@ REFERENCE_ASSET = "beta14-tmc40p"
 
 
 def find_asset(*, session: Session, name: str, field: str | None = "asset") -> Asset:
-    """The asset called ``name``; 404 (``field=None``) or 422 naming ``field`` if unknown."""
+    """The asset called ``name``; 404 if unknown (naming ``field``, the request field that named it)."""
     asset = session.scalars(select(Asset).where(Asset.name == name)).one_or_none()
     if asset is None:
         if field is None:
             raise NotFound(f"no asset named {name!r}")
-        raise InvalidInput(f"unknown asset {name!r}", field=field)
+        raise NotFound(f"unknown asset {name!r}", field=field)
     return asset
 
 
 def find_sensor(*, session: Session, asset: Asset, name: str, field: str = "sensor") -> Sensor:
-    """The sensor ``name`` of ``asset``; 422 naming ``field`` (and the known ones) if unknown."""
+    """The sensor ``name`` of ``asset``; 404 naming ``field`` (and the known ones) if unknown."""
     sensor = session.scalars(select(Sensor).where(Sensor.asset_id == asset.id, Sensor.name == name)).one_or_none()
     if sensor is None:
         known = ", ".join(session.scalars(select(Sensor.name).where(Sensor.asset_id == asset.id).order_by(Sensor.name)))
-        raise InvalidInput(f"asset {asset.name!r} has no sensor {name!r} (it has: {known or 'none'})", field=field)
+        raise NotFound(f"asset {asset.name!r} has no sensor {name!r} (it has: {known or 'none'})", field=field)
     return sensor
 
 

@@ -21,7 +21,7 @@ from typing import Any
 from sqlalchemy import and_, delete, func, or_, select, update
 from sqlalchemy.orm import Session
 
-from service.errors import Conflict, InvalidInput
+from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas import AssetDeleted, BaselineDeleted, RecordingDeleted, RecordingList, RecordingSummary
 from service.store.alarms import OPEN_STATES
 from service.store.assets import find_asset
@@ -64,8 +64,7 @@ class RecordingFilter:
 
 
 def _conditions(session: Session, filters: RecordingFilter) -> list[Any]:
-    if filters.since and filters.until and filters.since >= filters.until:
-        raise InvalidInput("since must be earlier than until", field="since")
+    # since not before until: an empty window that the conditions below match nothing in
     conds: list[Any] = []
     if filters.asset is not None:
         asset = find_asset(session=session, name=filters.asset)
@@ -75,12 +74,12 @@ def _conditions(session: Session, filters: RecordingFilter) -> list[Any]:
                 select(Sensor.id).where(Sensor.asset_id == asset.id, Sensor.name == filters.sensor)
             )
             if sensor_id is None:
-                raise InvalidInput(f"asset {filters.asset!r} has no sensor {filters.sensor!r}", field="sensor")
+                raise NotFound(f"asset {filters.asset!r} has no sensor {filters.sensor!r}", field="sensor")
             conds.append(Recording.sensor_id == sensor_id)
     elif filters.sensor is not None:
         sensor_ids = list(session.scalars(select(Sensor.id).where(Sensor.name == filters.sensor)))
         if not sensor_ids:
-            raise InvalidInput(f"no sensor named {filters.sensor!r}", field="sensor")
+            raise NotFound(f"no sensor named {filters.sensor!r}", field="sensor")
         conds.append(Recording.sensor_id.in_(sensor_ids))
     if filters.since is not None:
         conds.append(Recording.recorded_at >= filters.since)

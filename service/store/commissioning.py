@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from service.errors import InvalidInput
+from service.errors import InvalidInput, NotFound
 from service.store.models import Recording, Sensor
 
 __all__ = ["MAX_COMMISSIONING_RECORDINGS", "commissioning_recordings", "recording_crank_hz"]
@@ -33,13 +33,16 @@ def commissioning_recordings(*, session: Session, sensor: Sensor, recording_ids:
         found = {r.id for r in rows}
         unknown = [i for i in ids if i not in found]
         if unknown:
-            raise InvalidInput(f"unknown recording ids: {unknown[:10]}", field="recording_ids",
-                               code="unknown-recording")
+            raise NotFound(f"unknown recording ids: {unknown[:10]}", field="recording_ids",
+                           code="unknown-recording")
         foreign = sorted(r.id for r in rows if r.sensor_id != sensor.id)
         if foreign:
             raise InvalidInput(f"recordings {foreign[:10]} are not of sensor {sensor.name!r} of this asset",
                                field="recording_ids", code="foreign-recording")
         return sorted(rows, key=lambda r: (r.recorded_at, r.id))
+    if since is not None and until is not None and until <= since:
+        raise NotFound(f"the window from {since.isoformat()} until {until.isoformat()} holds no recording: "
+                       "recorded_until must be after recorded_from", field="recorded_until", code="no-recordings")
     stmt = select(Recording).where(Recording.sensor_id == sensor.id)
     if since is not None:
         stmt = stmt.where(Recording.recorded_at >= since)
@@ -51,8 +54,8 @@ def commissioning_recordings(*, session: Session, sensor: Sensor, recording_ids:
         raise InvalidInput(f"more than {MAX_COMMISSIONING_RECORDINGS} recordings in the window; narrow it",
                            field="recorded_from", code="too-many-recordings")
     if not rows:
-        raise InvalidInput(f"sensor {sensor.name!r} has no recordings in the window", field="recorded_from",
-                           code="no-recordings")
+        raise NotFound(f"sensor {sensor.name!r} has no recordings in the window", field="recorded_from",
+                       code="no-recordings")
     return rows
 
 

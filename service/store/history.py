@@ -108,7 +108,8 @@ def decode_cursor(cursor: str) -> tuple[dt.datetime, int]:
         json.JSONDecodeError,
         OverflowError,
     ) as exc:
-        raise InvalidInput("not a valid cursor (pass back next_cursor)", field="cursor") from exc
+        # a cursor this service did not hand out names no page
+        raise NotFound("not a valid cursor (pass back next_cursor)", field="cursor", code="invalid-cursor") from exc
 
 
 def _summary_columns() -> Any:
@@ -158,8 +159,7 @@ def list_diagnoses(
     """
     if not 1 <= limit <= MAX_LIMIT:
         raise InvalidInput(f"limit must be between 1 and {MAX_LIMIT}", field="limit")
-    if filters.since and filters.until and filters.since >= filters.until:
-        raise InvalidInput("since must be earlier than until", field="since")
+    # since not before until: an empty window, an empty page (the conditions below match nothing)
     conds: list[Any] = []
     if filters.asset is not None:
         asset = find_asset(session=session, name=filters.asset)
@@ -173,14 +173,14 @@ def list_diagnoses(
                 )
             )
             if not sensor_ids:
-                raise InvalidInput(
+                raise NotFound(
                     f"asset {filters.asset!r} has no sensor {filters.sensor!r}", field="sensor"
                 )
             conds.append(Diagnosis.sensor_id == sensor_ids[0])
     elif filters.sensor is not None:
         sensor_ids = list(session.scalars(select(Sensor.id).where(Sensor.name == filters.sensor)))
         if not sensor_ids:
-            raise InvalidInput(f"no sensor named {filters.sensor!r}", field="sensor")
+            raise NotFound(f"no sensor named {filters.sensor!r}", field="sensor")
         conds.append(Diagnosis.sensor_id.in_(sensor_ids))
     if filters.verdict is not None:
         conds.append(Diagnosis.verdict == filters.verdict)

@@ -172,7 +172,7 @@ def asset_recordings(*, session: Session, asset: Asset, recording_ids: list[int]
     Raises
     ------
     InvalidInput
-        (422 naming ``field``) An id that does not exist or belongs to another asset.
+        (404 naming ``field``) An id that does not exist; (422) one that belongs to another asset.
     """
     ids = sorted(set(recording_ids))
     rows = session.execute(
@@ -182,7 +182,7 @@ def asset_recordings(*, session: Session, asset: Asset, recording_ids: list[int]
     found = {r.Recording.id for r in rows}
     unknown = [i for i in ids if i not in found]
     if unknown:
-        raise InvalidInput(f"unknown recording ids: {unknown[:10]}", field=field)
+        raise NotFound(f"unknown recording ids: {unknown[:10]}", field=field)
     foreign = [r.Recording.id for r in rows if r.Sensor.asset_id != asset.id]
     if foreign:
         raise InvalidInput(f"recordings {foreign[:10]} are not of asset {asset.name!r}", field=field)

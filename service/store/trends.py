@@ -27,12 +27,14 @@ from service.store.assets import find_asset, find_sensor
 from service.store.history import decode_cursor, encode_cursor
 from service.store.models import Diagnosis, DiagnosisFeature
 
-__all__ = ["MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend"]
+__all__ = ["FEATURE_PATTERN", "MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend"]
 
 MAX_TREND_LIMIT = 5000
 #: A component label (``0.5x``, ``5fd``) or a named index (``ripple_index``, ``sideband_index``).
 _COMPONENT = re.compile(r"^\d+(\.\d+)?(x|fd)$")
 _INDEX = re.compile(r"^[a-z][a-z0-9_]{0,49}_index$")
+#: What a feature name looks like (a component label or an index), for the request schema.
+FEATURE_PATTERN = r"^(\d+(\.\d+)?(x|fd)|[a-z][a-z0-9_]{0,49}_index)$"
 
 
 def feature_unit(feature: str) -> str:
@@ -144,8 +146,7 @@ def list_trend(
             f"unknown feature {feature!r}: a component label (0.5x, 1x, 5fd…) or an index (ripple_index…)",
             field="feature",
         )
-    if since and until and since >= until:
-        raise InvalidInput("since must be earlier than until", field="since")
+    # since not before until: an empty window, an empty page
     a = find_asset(session=session, name=asset, field=None)
     s = find_sensor(session=session, asset=a, name=sensor)
     stmt = select(DiagnosisFeature).where(DiagnosisFeature.sensor_id == s.id, DiagnosisFeature.feature == feature)

@@ -32,7 +32,7 @@ from service.store.assets import asset_public, create_asset, find_asset, list_as
 from service.store.catalog import delete_asset
 from service.store.jobs import job_public
 from service.store.recordings import asset_recordings
-from service.store.trends import MAX_TREND_LIMIT, list_trend
+from service.store.trends import FEATURE_PATTERN, MAX_TREND_LIMIT, list_trend
 
 router = APIRouter(
     prefix="/assets", tags=["assets"], responses=problem_responses(400, 401, 403, 422)
@@ -86,7 +86,9 @@ def get_asset_trends(
     session: SessionDep,
     _key: ReaderKeyDep,
     sensor: Annotated[str, Query(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
-    feature: Annotated[str, Query(min_length=1, max_length=60, description="0.5x, 1x, 5fd, ripple_index…")],
+    feature: Annotated[
+        str, Query(min_length=1, max_length=60, pattern=FEATURE_PATTERN, description="0.5x, 1x, 5fd, ripple_index…")
+    ],
     since: Annotated[UtcDatetime | None, Query(description="Inclusive, with time zone")] = None,
     until: Annotated[UtcDatetime | None, Query(description="Exclusive, with time zone")] = None,
     limit: Annotated[int, Query(ge=1, le=MAX_TREND_LIMIT)] = 1000,

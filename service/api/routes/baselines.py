@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, Response
 from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
-from service.errors import InvalidInput
+from service.errors import InvalidInput, NotFound
 from service.jobs.runner import submit_job
 from service.schemas import (
     MIN_RECORDINGS,
@@ -102,7 +102,7 @@ def baseline_from_recordings_route(
         sensors = recording_sensors(session=session, recording_ids=ids)
         if len(sensors) != len(ids):
             unknown = [i for i in ids if i not in sensors][:10]
-            raise InvalidInput(f"unknown recording ids: {unknown}", field="recording_ids")
+            raise NotFound(f"unknown recording ids: {unknown}", field="recording_ids")
         if len(set(sensors.values())) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
         job = submit_job(

@@ -63,7 +63,8 @@ def form_schema(form: type[BaseModel], file_field: str = "file") -> dict[str, An
         prop.pop("title", None)
         prop.pop("default", None)
         properties[name] = prop
-    return {"type": "object", "required": [file_field, *schema.get("required", [])], "properties": properties}
+    return {"type": "object", "required": [file_field, *schema.get("required", [])], "properties": properties,
+            "additionalProperties": False}
 
 
 _UPLOAD_SCHEMA = form_schema(RecordingForm)
