@@ -9,9 +9,19 @@ from __future__ import annotations
 import datetime as dt
 import json
 import math
+import re
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    AwareDatetime,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
 from diagnostics import DEFAULT_GRID_HZ, SensorName, TraceFormat, Verdict
 from simulator import MeanLoad, OperatingPoint
@@ -25,8 +35,10 @@ __all__ = [
     "ApiKeyList",
     "ApiKeyPublic",
     "AssetCreate",
+    "AssetDeleted",
     "AssetList",
     "AssetPublic",
+    "BaselineDeleted",
     "BaselineFromRecordings",
     "BaselineList",
     "BaselinePublic",
@@ -58,6 +70,8 @@ __all__ = [
     "TrendPoint",
     "UtcDatetime",
     "Verdict",
+    "WebhookDeliveryList",
+    "WebhookDeliveryPublic",
 ]
 
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")]
@@ -116,8 +130,56 @@ def _asset_params(v: dict[str, Any]) -> dict[str, Any]:
 
 #: Free text: any characters but NUL (PostgreSQL cannot store it).
 Text = Annotated[str, AfterValidator(_no_nul)]
-#: A timezone-aware timestamp, normalised to UTC.
-UtcDatetime = Annotated[AwareDatetime, AfterValidator(_to_utc)]
+
+
+_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*")
+
+
+def _iso_datetime(v: Any) -> Any:
+    """A date-time is an ISO 8601 / RFC 3339 string (as the schema says), never a number
+    (lax parsing would read ``until=0`` as 1970-01-01)."""
+    if isinstance(v, bool | int | float) or (isinstance(v, str) and _NUMBER.fullmatch(v)):
+        raise ValueError("expected a date-time with a time zone (ISO 8601, e.g. 2026-12-12T09:30:00+01:00), "
+                         "not a number")
+    if isinstance(v, str):
+        try:
+            return dt.datetime.fromisoformat(v.strip())
+        except ValueError:
+            raise ValueError(f"not an ISO 8601 date-time: {v[:60]!r}") from None
+    return v
+
+
+#: A timezone-aware timestamp given as an ISO 8601 string (or a datetime), normalised to UTC.
+UtcDatetime = Annotated[AwareDatetime, BeforeValidator(_iso_datetime), AfterValidator(_to_utc)]
+
+
+def _integral_numbers(data: Any) -> Any:
+    """JSON Schema's ``integer`` takes ``68.0``: a field's (or list item's) integral float is that int.
+
+    Dict values are left alone (an inline parameter object keeps its numbers as sent)."""
+    if not isinstance(data, dict):
+        return data
+
+    def fix(v: Any) -> Any:
+        if isinstance(v, float) and v.is_integer() and abs(v) < 2**63:
+            return int(v)
+        if isinstance(v, list):
+            return [fix(x) for x in v]
+        return v
+
+    return {k: fix(v) for k, v in data.items()}
+
+
+class _Request(BaseModel):
+    """A JSON request body: values of the types the schema says, never coerced (``"0.5"`` is no number,
+    ``1`` no boolean); ints are numbers, and an integral number (``3.0``) is an integer."""
+
+    model_config = ConfigDict(strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _integers(cls, data: Any) -> Any:
+        return _integral_numbers(data)
 JsonDict = Annotated[dict[str, Any], AfterValidator(_finite_json)]
 AssetParams = Annotated[dict[str, Any], AfterValidator(_finite_json), AfterValidator(_asset_params)]
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
@@ -151,7 +213,7 @@ class _Public(BaseModel):
 SensorPreset = SensorName
 
 
-class SensorCreate(BaseModel):
+class SensorCreate(_Request):
     """A sensor of a new asset."""
 
     name: Name
@@ -167,7 +229,7 @@ class SensorCreate(BaseModel):
     hysteresis_v: float | None = Field(default=None, ge=0, le=1000, description="Hysteresis in V")
 
 
-class AssetCreate(BaseModel):
+class AssetCreate(_Request):
     """A new engine + gearbox installation with its sensors."""
 
     name: Name
@@ -224,7 +286,7 @@ class AssetList(BaseModel):
 class RecordingForm(BaseModel):
     """The text fields of a trace upload (the file goes in the ``file`` part)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid")  # form fields are text: read as the schema's types
 
     asset: Name
     sensor: Name
@@ -345,10 +407,31 @@ class RecordingDeleted(BaseModel):
 
     id: int
     sha256: str
-    diagnoses_deleted: int
+    diagnoses_deleted: int = Field(description="Its diagnoses deleted with it: the upload's and every re-analysis's")
+    alarms_deleted: int = Field(0, description="Cleared alarms it was the evidence of, deleted with it")
     trace_deleted: bool = Field(
         description="The trace file was removed (false: another sensor's recording still uses these bytes)"
     )
+    audit_id: int = Field(description="Entry of the audit log recording the deletion")
+
+
+class AssetDeleted(BaseModel):
+    """What deleting an asset removed: all of its data."""
+
+    name: str
+    recordings_deleted: int
+    diagnoses_deleted: int
+    alarms_deleted: int
+    baselines_deleted: int
+    traces_deleted: int = Field(description="Trace files removed (those no other asset's recording uses)")
+    audit_id: int = Field(description="Entry of the audit log recording the deletion")
+
+
+class BaselineDeleted(BaseModel):
+    """What deleting a baseline removed."""
+
+    id: int
+    reanalysis_diagnoses_deleted: int = Field(description="Re-analysis judgements made against it, deleted with it")
     audit_id: int = Field(description="Entry of the audit log recording the deletion")
 
 
@@ -375,7 +458,7 @@ class Spectrum(BaseModel):
 # -- baselines and jobs ---------------------------------------------------------------
 
 
-class _Activation(BaseModel):
+class _Activation(_Request):
     activate: bool = Field(
         default=False,
         description="Make the new baseline active when the job succeeds (otherwise it is a "
@@ -423,9 +506,16 @@ class BaselineFromRecordings(_Activation):
     """Build a baseline from uploaded normal recordings of one sensor."""
 
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
-        min_length=MIN_RECORDINGS, max_length=1000,
+        min_length=MIN_RECORDINGS, max_length=1000, json_schema_extra={"uniqueItems": True},
         description=f"At least {MIN_RECORDINGS} distinct recordings of one sensor",
     )
+
+    @field_validator("recording_ids")
+    @classmethod
+    def _distinct(cls, v: list[int]) -> list[int]:
+        if len(set(v)) != len(v):
+            raise ValueError("each recording may be named once")
+        return v
 
 
 class AssetCommission(_Activation):
@@ -436,7 +526,12 @@ class AssetCommission(_Activation):
     stored as a candidate unless ``activate`` is true.
     """
 
-    model_config = ConfigDict(extra="forbid")
+    # the choice the validator makes, said in the schema too: recording_ids, or a window, not both
+    model_config = ConfigDict(extra="forbid", strict=True, json_schema_extra={"oneOf": [
+        {"required": ["recording_ids"], "properties": {"recording_ids": {"type": "array"}}},
+        {"anyOf": [{"required": ["recorded_from"], "properties": {"recorded_from": {"type": "string"}}},
+                   {"required": ["recorded_until"], "properties": {"recorded_until": {"type": "string"}}}]},
+    ]})
 
     sensor: Name
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] | None = Field(
@@ -468,16 +563,13 @@ class AssetCommission(_Activation):
             raise ValueError("choose the recordings by recording_ids or by recorded_from/recorded_until, not both")
         if self.recording_ids is None and not window:
             raise ValueError("choose the recordings: recording_ids, or recorded_from and/or recorded_until")
-        if (self.recorded_from is not None and self.recorded_until is not None
-                and self.recorded_until <= self.recorded_from):
-            raise ValueError("recorded_until must be after recorded_from")
-        return self
+        return self  # an empty window (recorded_until not after recorded_from) selects nothing: 404
 
 
-class AssetCalibrate(BaseModel):
+class AssetCalibrate(_Request):
     """Calibrate an asset's drivetrain model to its stored healthy recordings."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
         min_length=1, max_length=200,
@@ -491,14 +583,14 @@ class AssetCalibrate(BaseModel):
     rounds: int = Field(default=3, ge=1, le=5, description="Rounds of the sensor-chain correction")
 
 
-class ReanalyseRequest(BaseModel):
+class ReanalyseRequest(_Request):
     """Re-diagnose stored recordings against a baseline: which baseline, which recordings.
 
     The recordings are those of the baseline's sensor, narrowed by the optional
     filters (``since`` inclusive, ``until`` exclusive, on ``recorded_at``).
     """
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     baseline_id: int = Field(ge=1, le=2**31 - 1, description="Baseline to judge the recordings against")
     asset: Name | None = Field(default=None, description="Only this asset's recordings (must own the baseline)")
@@ -567,7 +659,7 @@ class JobList(BaseModel):
 # -- keys and health ------------------------------------------------------------------
 
 
-class ApiKeyCreate(BaseModel):
+class ApiKeyCreate(_Request):
     """A new API key."""
 
     role: RoleName
@@ -602,7 +694,9 @@ class Health(BaseModel):
     """Liveness, database and trace-store check."""
 
     status: Literal["ok", "degraded"]
-    database: Literal["ok", "unavailable"]
+    database: Literal["ok", "full", "unavailable"] = Field(
+        description="The database: answering, full (its disk, or a SQLite file's page limit), or not answering"
+    )
     store: Literal["ok", "full", "unavailable"] = Field(
         default="ok", description="The trace store: writable with free space, full, or unusable"
     )
@@ -665,10 +759,10 @@ class AlarmList(BaseModel):
     count: int
 
 
-class AlarmAcknowledge(BaseModel):
+class AlarmAcknowledge(_Request):
     """Body of an acknowledgement."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     note: Annotated[str, Field(max_length=2000), AfterValidator(_no_nul)] = ""
 
@@ -732,3 +826,28 @@ class ReanalysisChunkParams(_JobParams):
     parent_id: int = Field(ge=1)
     baseline_id: int = Field(ge=1)
     recording_ids: list[int]
+
+
+class WebhookDeliveryPublic(BaseModel):
+    """One webhook notification to one URL as the delivery log shows it."""
+
+    id: int
+    alarm_id: int
+    event: Literal["opened", "acknowledged", "cleared"]
+    url: str
+    status: Literal["pending", "delivered", "failed"] = Field(
+        description="pending (being sent), delivered (a 2xx answer) or failed (a 3xx, or no 2xx after every attempt)"
+    )
+    attempts: int
+    last_status_code: int | None = Field(description="HTTP status of the last attempt; null when none came back")
+    last_error: str | None = Field(description="Why the last attempt failed (a redirect not followed, a time-out…)")
+    created_at: dt.datetime
+    delivered_at: dt.datetime | None
+
+
+class WebhookDeliveryList(BaseModel):
+    """A page of the webhook delivery log, newest first."""
+
+    data: list[WebhookDeliveryPublic]
+    count: int = Field(description="Deliveries matching the filters over all pages")
+    next_before_id: int | None = Field(description="Pass as before_id for the next page; null on the last")

@@ -5,24 +5,29 @@ Body: :class:`service.intake.problems.Problem` (``{"type", "title", "status", "d
 libraries' :class:`~diagnostics.errors.DiagnosticsError` and
 :class:`~simulator.errors.SimulatorError` (their ``code`` attribute is kept; bad
 input → 422, a size limit → 413), request validation, unknown routes and
-methods, and — as a last resort, logged — anything else (500).
+methods, a database whose disk is full (507, ``storage-full``), and — as a last resort,
+logged — anything else (500).
 """
 
 from __future__ import annotations
 
 import logging
 import re
+import time
 from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from diagnostics import DiagnosticsError
 from service.errors import ServiceError
 from service.intake.problems import PROBLEM_MEDIA_TYPE, PROBLEM_TITLES, Problem, library_status, problem_response
+from service.store.db import is_disk_full
 from simulator import SimulatorError
 
 __all__ = ["install_problem_handlers", "problem_responses"]
@@ -87,6 +92,11 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
             for e in errors[:5]
         )
         return problem_response(422, "invalid-input", msgs or "invalid request", field=field)
+    if isinstance(exc, StarletteHTTPException) and exc.status_code == 405:
+        allow = ", ".join(allowed_methods(request))
+        return problem_response(405, "method-not-allowed",
+                                f"{request.method} is not allowed on {request.url.path}; it takes {allow}",
+                                headers={"Allow": allow})
     if isinstance(exc, StarletteHTTPException):
         code = {
             400: "bad-request",
@@ -101,6 +111,32 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
     return problem_response(500, "internal-error", "an unexpected error occurred")
 
 
+async def _database_error(request: Request, exc: Exception) -> JSONResponse:
+    """A full database disk answers 507 like a full trace store; any other database error goes on (500)."""
+    if not is_disk_full(exc):
+        raise exc
+    # nothing was written (the transaction rolled back); /health reports it for a while
+    request.app.state.database_full_at = time.monotonic()
+    log.error("database full on %s %s: %s", request.method, request.url.path, exc)
+    return problem_response(507, "storage-full",
+                            "the database cannot take the data: its disk is full; nothing was stored")
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method some route of the app takes on this request's path, sorted (the ``Allow`` header).
+
+    Starlette answers 405 from the first route whose path matched and names only its methods;
+    a path served by several routes (GET and DELETE of ``/recordings/{id}``) takes them all.
+    """
+    methods: set[str] = set()
+    scope = {**request.scope, "method": "GET"}
+    for route in request.app.router.routes:
+        match, _ = route.matches(scope) if hasattr(route, "matches") else (Match.NONE, {})
+        if match is not Match.NONE:
+            methods |= set(getattr(route, "methods", None) or ())
+    return sorted(methods)
+
+
 def install_problem_handlers(app: FastAPI) -> None:
     """Route every error class through the one problem handler."""
     for cls in (
@@ -112,3 +148,4 @@ def install_problem_handlers(app: FastAPI) -> None:
         Exception,
     ):
         app.add_exception_handler(cls, _handle)
+    app.add_exception_handler(OperationalError, _database_error)

@@ -37,7 +37,8 @@ def job_params(schema: type[P], params: dict[str, Any]) -> P:
         Naming the first bad parameter: the job then fails with that message.
     """
     try:
-        return schema.model_validate(params)
+        # Stored as JSON (datetimes as strings): read back laxly, the request was checked strictly.
+        return schema.model_validate(params, strict=False)
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(part) for part in first["loc"]) or "params"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime as dt
 from pathlib import Path
 from typing import Annotated, Any, cast
 
@@ -64,7 +63,8 @@ def form_schema(form: type[BaseModel], file_field: str = "file") -> dict[str, An
         prop.pop("title", None)
         prop.pop("default", None)
         properties[name] = prop
-    return {"type": "object", "required": [file_field, *schema.get("required", [])], "properties": properties}
+    return {"type": "object", "required": [file_field, *schema.get("required", [])], "properties": properties,
+            "additionalProperties": False}
 
 
 _UPLOAD_SCHEMA = form_schema(RecordingForm)
@@ -104,16 +104,9 @@ async def create_recording(
     """
     upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
     try:
-        form = parse_form(upload.fields)
+        form = parse_form(upload.fields, recorded_at_skew_s=settings.recorded_at_skew_s)
         if upload.file is None:
             raise InvalidInput("a trace file is required in the 'file' part", field="file")
-        latest = dt.datetime.now(dt.UTC) + dt.timedelta(seconds=settings.recorded_at_skew_s)
-        if form.recorded_at is not None and form.recorded_at > latest:
-            raise InvalidInput(
-                f"recorded_at {form.recorded_at.isoformat()} is in the future (the server's "
-                f"clock allows up to {settings.recorded_at_skew_s:g} s ahead)",
-                field="recorded_at",
-            )
     except BaseException:
         if upload.file is not None:
             upload.file.discard()
@@ -196,14 +189,18 @@ def reanalyse_recordings_route(
     return view
 
 
-@router.delete("/{recording_id}", operation_id="delete_recording", responses=problem_responses(404))
+@router.delete("/{recording_id}", operation_id="delete_recording", responses=problem_responses(404, 409))
 def delete_recording_route(
     recording_id: RowId, sessions: SessionsDep, store: StoreDep, key: AdminKeyDep
 ) -> RecordingDeleted:
-    """Delete a recording (admin): its diagnoses, its row and its trace file, audited.
+    """Delete a recording (admin) with everything that hangs on it, audited.
 
-    The trace file stays when another sensor's recording holds the same bytes
-    (``trace_deleted`` false). Baselines built from the recording keep their bands.
+    Its diagnoses (the upload's and every re-analysis's), their trend features and the
+    cleared alarms it is the evidence of (with their webhook deliveries) go with the row in
+    one transaction; then its trace file, unless another sensor's recording holds the same
+    bytes (``trace_deleted`` false). 409 ``recording-in-open-alarm`` while an open (active or
+    acknowledged) alarm rests on it: the evidence of a fault still open is kept. Baselines
+    built from the recording keep their bands.
     """
     with store.exclusive():
         with sessions.begin() as session:
