@@ -160,7 +160,7 @@ def start_runtime(settings: Settings) -> Runtime:
             install_reference_baselines(session=session)
             new = queue_missing_baselines(session=session)
         for job_id in new:
-            jobs.enqueue(job_id)
+            jobs.enqueue(job_id, "baseline-simulate")
     return Runtime(settings=settings, engine=engine, sessions=sessions, store=store, jobs=jobs, worker=worker)
 
 

@@ -47,7 +47,11 @@ IASMON_MAX_JSON_BYTES, IASMON_MAX_ANONYMOUS_BYTES
 IASMON_JOB_LEASE_S
     Lease time of a running job, s (default 30; renewed every third of it).
 IASMON_MAX_QUEUED_JOBS
-    Queued jobs beyond which new ones are refused with 503 and ``Retry-After``.
+    Queued jobs beyond which new ones are refused with 503 and ``Retry-After`` (a
+    re-analysis counts as one while its chunks wait; the store audit is exempt).
+IASMON_MAX_QUEUED_PER_KIND
+    Queued jobs of one kind beyond which more of that kind are refused (503), so one
+    kind never takes the whole queue (default 10).
 IASMON_RECORDED_AT_SKEW_S
     How far in the future an upload's ``recorded_at`` may lie, s (clock skew).
 IASMON_ORPHAN_GRACE_S
@@ -147,7 +151,11 @@ class Settings(BaseSettings):
         Lease time of a running job, s.
     max_queued_jobs : int
         Most jobs waiting at once; more are refused (503, ``Retry-After``). A re-analysis
-        counts as one job however many chunk jobs it fans out into.
+        counts as one job however many chunk jobs it fans out into, while they wait; the
+        admin's store audit (a maintenance job) is not refused for other kinds' jobs.
+    max_queued_per_kind : int
+        Most jobs of one kind waiting at once (a re-analysis counts as one); more of that
+        kind are refused (503), so one kind never takes the whole queue bound.
     reanalyse_chunk : int
         Recordings per chunk job of a re-analysis (``IASMON_REANALYSE_CHUNK``): each chunk
         is one job, so the chunks spread over the workers.
@@ -195,6 +203,7 @@ class Settings(BaseSettings):
     max_anonymous_bytes: int = Field(default=8 * 1024, gt=0)
     job_lease_s: float = Field(default=30.0, ge=0.5, le=3600.0)
     max_queued_jobs: int = Field(default=20, ge=1, le=100_000)
+    max_queued_per_kind: int = Field(default=10, ge=1, le=100_000)
     reanalyse_chunk: int = Field(default=50, ge=1, le=10_000)
     recorded_at_skew_s: float = Field(default=300.0, ge=0.0, le=86_400.0)
     orphan_grace_s: float = Field(default=3600.0, ge=0.0)

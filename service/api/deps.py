@@ -48,8 +48,13 @@ def get_session(request: Request) -> Iterator[Session]:
 
 
 def get_jobs(request: Request) -> JobQueue:
-    """The job queue (``enqueue(job_id)`` after the job row's commit)."""
+    """The job queue of a route that submits jobs (``enqueue(job_id, kind)`` after the row's commit).
+
+    Checked first (:meth:`~service.jobs.queue.JobQueue.check`): with the queue down the
+    request is refused (503) before the route writes anything.
+    """
     jobs: JobQueue = request.app.state.jobs
+    jobs.check()
     return jobs
 
 

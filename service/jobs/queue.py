@@ -12,7 +12,16 @@ by the workers' sweep (:class:`~service.jobs.worker.Sweeper`) for every row stil
 Queue storage (``IASMON_QUEUE_URL``): empty — ``SqliteHuey`` in
 :attr:`Settings.queue_file <service.config.Settings.queue_file>` (no server; the
 embedded worker of ``iasmon serve`` and any ``iasmon worker`` on the same machine
-share it); ``redis://host:6379/0`` — ``RedisHuey``, reachable from every machine.
+share it); ``redis://host:6379/0`` — ``PriorityRedisHuey`` (a sorted set, Redis ≥ 5),
+reachable from every machine. Messages carry their kind's priority
+(:func:`~service.jobs.runner.priority_of`): a worker takes maintenance jobs first and
+re-analysis chunks last, so a long re-analysis never holds up an audit or a baseline.
+
+The queue down (Redis unreachable): :meth:`JobQueue.check` refuses a submission before
+anything is written (503 ``queue-unavailable`` with ``Retry-After``); a message that
+cannot be sent after the row's commit is logged and left to the sweep, which enqueues
+the row (still ``queued``) once the queue answers again — a submission answers 503 and
+saves nothing, or 202 with a job that will run, never 500 with a saved job.
 The queue's name is generated once per database (table ``instance_secrets``), so
 databases sharing a Redis or a queue file (the test suite's schemas) never see each
 other's messages, and every host names its database's queue alike whatever URL
@@ -21,18 +30,28 @@ spelling it uses.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
-from huey import Huey, RedisHuey, SqliteHuey
+from huey import Huey, PriorityRedisHuey, SqliteHuey
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
+from service.errors import ServiceUnavailable
+from service.jobs.runner import priority_of
 from service.store.secrets import shared_secret
 
 __all__ = ["JobQueue", "make_huey", "queue_name"]
 
+log = logging.getLogger(__name__)
+
 #: Name of the one Huey task: "run the job of this id".
 TASK_NAME = "run_job"
+#: Suffix of the Redis queue's name: the priority queue is a sorted set, a key of its own beside
+#: a list an earlier version may have left (whose jobs the sweep enqueues again here).
+PRIORITY_SUFFIX = "-p"
+#: ``Retry-After`` of a submission refused because the queue is down, s.
+QUEUE_RETRY_AFTER_S = 30
 
 
 def queue_name(sessions: sessionmaker[Session]) -> str:
@@ -42,11 +61,11 @@ def queue_name(sessions: sessionmaker[Session]) -> str:
 
 
 def make_huey(settings: Settings, name: str) -> Huey:
-    """The Huey instance of ``settings``: ``RedisHuey`` for a ``redis://`` queue URL,
+    """The Huey instance of ``settings``: ``PriorityRedisHuey`` for a ``redis://`` queue URL,
     else ``SqliteHuey`` on :attr:`~service.config.Settings.queue_file`. No results are
     stored (a job's result is its row's)."""
     if settings.queue_url:
-        return RedisHuey(name, url=settings.queue_url, results=False, utc=True)
+        return PriorityRedisHuey(name + PRIORITY_SUFFIX, url=settings.queue_url, results=False, utc=True)
     path = settings.queue_file
     path.parent.mkdir(parents=True, exist_ok=True)
     return SqliteHuey(name, filename=str(path), results=False, utc=True, timeout=30)
@@ -82,9 +101,32 @@ class JobQueue:
             raise RuntimeError("no worker in this process runs jobs")
         self.handler(int(job_id))
 
-    def enqueue(self, job_id: int) -> None:
-        """Ask a worker to run job ``job_id`` (call after the row's commit)."""
-        self._task(int(job_id))
+    def check(self) -> None:
+        """Raise :class:`~service.errors.ServiceUnavailable` (503, ``queue-unavailable``) if the
+        queue cannot take a message now (Redis unreachable); call before writing a job row."""
+        if not self.settings.queue_url:
+            return  # the embedded queue is a local file: no server to lose
+        try:
+            self.huey.storage.conn.ping()
+        except Exception as exc:  # redis.ConnectionError, TimeoutError, an auth error
+            log.warning("the job queue %s is unreachable: %s", self.settings.queue_display, exc)
+            raise ServiceUnavailable(
+                "the job queue is unreachable; nothing was saved, try again later",
+                retry_after_s=QUEUE_RETRY_AFTER_S, code="queue-unavailable",
+            ) from None
+
+    def enqueue(self, job_id: int, kind: str | None = None) -> bool:
+        """Ask a worker to run job ``job_id`` of ``kind`` (call after the row's commit).
+
+        Returns False when the queue could not take the message: the row stays ``queued``
+        and the workers' sweep enqueues it once the queue is back (so the job runs).
+        """
+        try:
+            self._task(int(job_id), priority=priority_of(kind))
+        except Exception as exc:  # the queue's server went away between the check and now
+            log.warning("job %s: not enqueued (%s); the sweep enqueues it when the queue is back", job_id, exc)
+            return False
+        return True
 
     def pending_ids(self) -> set[int]:
         """Job ids of the messages waiting in the queue (not yet taken by a worker)."""

@@ -51,7 +51,7 @@ from sqlalchemy.orm import Session
 from diagnostics import DiagnosticsError
 from service.errors import InvalidInput, NotFound, ServiceError
 from service.jobs.context import JobContext
-from service.jobs.runner import register_kind, submit_job
+from service.jobs.runner import KindPolicy, admit, register_kind, submit_job
 from service.pipeline import analysis
 from service.store.assets import find_asset
 from service.store.baselines import baseline_place
@@ -93,6 +93,7 @@ def submit_reanalysis(
     filters: RecordingFilter,
     chunk_size: int,
     max_queued: int | None = None,
+    max_per_kind: int | None = None,
 ) -> tuple[Job, list[Job]]:
     """Validate a re-analysis request and write its parent and chunk jobs (caller's transaction).
 
@@ -108,8 +109,10 @@ def submit_reanalysis(
         hold for its own sensor only.
     chunk_size : int
         Recordings per chunk job.
-    max_queued : int, optional
-        Refuse (503) when this many jobs wait already; the re-analysis counts as one.
+    max_queued, max_per_kind : int, optional
+        Refuse (503) when this many jobs (of any kind, or re-analyses) wait already
+        (:func:`~service.jobs.runner.admit`); the re-analysis counts as one, now and while
+        its chunks wait, so it never takes the whole queue bound.
 
     Returns
     -------
@@ -164,14 +167,14 @@ def submit_reanalysis(
         "chunk_size": chunk_size,
     }
     chunks = [ids[i:i + chunk_size] for i in range(0, len(ids), chunk_size)]
+    # The queue bounds are checked once, for the whole re-analysis (a refusal rolls all back).
+    admit(session=session, kind=CHUNK_KIND, max_queued=max_queued, max_per_kind=max_per_kind)
     # Not submitted: the parent is no work for a worker, only the view of its chunks.
     parent = add_held_job(session=session, kind=PARENT_KIND, params=params, owner=PARENT_OWNER, lease=PARENT_LEASE)
     children = [
-        # The queue limit is checked once, for the whole re-analysis (a refusal rolls all back).
         submit_job(session=session, kind=CHUNK_KIND,
-                   params={"parent_id": parent.id, "baseline_id": baseline_id, "recording_ids": chunk},
-                   max_queued=max_queued if i == 0 else None)
-        for i, chunk in enumerate(chunks)
+                   params={"parent_id": parent.id, "baseline_id": baseline_id, "recording_ids": chunk})
+        for chunk in chunks
     ]
     parent.params = {**params, "children": [c.id for c in children]}
     session.flush()
@@ -369,4 +372,5 @@ def _store(ctx: JobContext, parent_id: int, baseline_id: int, asset_id: int, sen
     return result
 
 
-register_kind(CHUNK_KIND, reanalyse_chunk_job)
+# Chunks run after every other kind of job, and one re-analysis's queued chunks count as one request.
+register_kind(CHUNK_KIND, reanalyse_chunk_job, KindPolicy(priority=0, parent_key="parent_id"))

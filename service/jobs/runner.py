@@ -35,6 +35,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
@@ -42,7 +43,7 @@ from sqlalchemy.pool import NullPool
 
 from diagnostics import DiagnosticsError
 from service.config import Settings
-from service.errors import InvalidInput, ServiceError
+from service.errors import InvalidInput, ServiceError, ServiceUnavailable
 from service.jobs.baselines import commission_job, from_recordings_job, simulate_job
 from service.jobs.calibration import calibrate_job
 from service.jobs.context import JobContext, JobFn, Lease, LeaseLost
@@ -54,6 +55,7 @@ from service.store.jobs import (
     completed_by,
     fail_job,
     job_kind_and_params,
+    queued_requests,
     renew_lease,
     write_progress,
 )
@@ -64,9 +66,13 @@ from simulator import SimulatorError
 __all__ = [
     "EXIT_ORPHANED",
     "JOB_KINDS",
+    "JOB_POLICIES",
     "SHUTDOWN",
+    "KindPolicy",
     "ProgressWriter",
+    "admit",
     "owner_id",
+    "priority_of",
     "register_kind",
     "submit_job",
     "worker_main",
@@ -83,6 +89,35 @@ JOB_KINDS: dict[str, JobFn] = {
     "asset-calibrate": calibrate_job,
 }
 
+
+
+@dataclass(frozen=True)
+class KindPolicy:
+    """How a job kind is admitted and scheduled.
+
+    Attributes
+    ----------
+    priority : int
+        Queue priority (higher is taken first by a worker): maintenance before baselines
+        before re-analysis chunks, so a long fan-out never delays other work.
+    maintenance : bool
+        An admin's maintenance job (the store audit): never refused because other kinds
+        fill the shared bound, only by its own per-kind bound.
+    parent_key : str or None
+        For a fan-out child (a re-analysis chunk), the ``params`` key naming its parent:
+        the queued children of one parent count as one request.
+    """
+
+    priority: int = 5
+    maintenance: bool = False
+    parent_key: str | None = None
+
+
+#: Job kinds → how they are admitted and scheduled (default :class:`KindPolicy`()).
+JOB_POLICIES: dict[str, KindPolicy] = {
+    "store-audit": KindPolicy(priority=10, maintenance=True),
+}
+
 SHUTDOWN = "cancelled: the worker shut down while the job was running"
 #: Exit status of a worker that stopped because it lost its lease or its parent.
 EXIT_ORPHANED = 75
@@ -90,9 +125,41 @@ EXIT_ORPHANED = 75
 USER_ERRORS = (ServiceError, DiagnosticsError, SimulatorError, ValueError)
 
 
-def register_kind(kind: str, fn: JobFn) -> None:
-    """Register (or replace) job ``kind`` → ``fn`` (a top-level function)."""
+def register_kind(kind: str, fn: JobFn, policy: KindPolicy | None = None) -> None:
+    """Register (or replace) job ``kind`` → ``fn`` (a top-level function), with its ``policy``."""
     JOB_KINDS[kind] = fn
+    if policy is not None:
+        JOB_POLICIES[kind] = policy
+
+
+def priority_of(kind: str | None) -> int:
+    """The queue priority of a job ``kind`` (:attr:`KindPolicy.priority`; the default for None)."""
+    return JOB_POLICIES.get(kind or "", KindPolicy()).priority
+
+
+def admit(*, session: Session, kind: str, max_queued: int | None, max_per_kind: int | None = None) -> None:
+    """Refuse (503, ``Retry-After``, code ``job-queue-full``) a job the queue cannot take fairly.
+
+    Requests are counted by :func:`~service.store.jobs.queued_requests` (a fan-out's
+    children count once). A job is refused when ``max_per_kind`` requests of its kind wait
+    already (one kind never takes the whole queue), or — unless it is a maintenance job
+    (:attr:`KindPolicy.maintenance`) — when ``max_queued`` requests of any kind wait.
+    """
+    if max_queued is None and max_per_kind is None:
+        return
+    children = {k: p.parent_key for k, p in JOB_POLICIES.items() if p.parent_key}
+    counts = queued_requests(session=session, child_kinds=children)
+    total, own = sum(counts.values()), counts.get(kind, 0)
+    if max_per_kind is not None and own >= max_per_kind:
+        raise ServiceUnavailable(
+            f"{own} {kind} jobs are waiting already (the limit per kind is {max_per_kind}); try again later",
+            retry_after_s=60, code="job-queue-full",
+        )
+    if max_queued is not None and total >= max_queued and not JOB_POLICIES.get(kind, KindPolicy()).maintenance:
+        raise ServiceUnavailable(
+            f"{total} jobs are waiting already (the limit is {max_queued}); try again later",
+            retry_after_s=60, code="job-queue-full",
+        )
 
 
 class ProgressWriter:
@@ -162,12 +229,14 @@ class ProgressWriter:
 
 
 def submit_job(
-    *, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None
+    *, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None,
+    max_per_kind: int | None = None,
 ) -> Job:
-    """Create a queued job row of a registered kind (:func:`service.store.jobs.add_job`, with its ``max_queued``)."""
+    """Create a queued job row of a registered kind, admitted fairly (:func:`admit`)."""
     if kind not in JOB_KINDS:
         raise InvalidInput(f"unknown job kind {kind!r}", field="kind")
-    return add_job(session=session, kind=kind, params=params, max_queued=max_queued)
+    admit(session=session, kind=kind, max_queued=max_queued, max_per_kind=max_per_kind)
+    return add_job(session=session, kind=kind, params=params)
 
 
 def _die_with_parent(parent_pid: int) -> None:

@@ -39,7 +39,7 @@ from service.config import Settings
 from service.jobs.queue import JobQueue
 from service.jobs.runner import EXIT_ORPHANED, JOB_KINDS, SHUTDOWN, owner_id, worker_main
 from service.jobs.webhooks import Notifier
-from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_ids
+from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_jobs
 from service.store.webhooks import RESEND_AFTER_S, stale_deliveries
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
@@ -188,13 +188,12 @@ class Sweeper:
         if failed:
             log.warning("%d job(s) whose lease expired marked failed (their worker stopped)", failed)
         with self.sessions() as session:
-            queued = stale_queued_ids(session=session, older_than_s=age)
+            queued = stale_queued_jobs(session=session, older_than_s=age)
         requeued: list[int] = []
         if queued:
             pending = self.queue.pending_ids()
-            for job_id in queued:
-                if job_id not in pending:
-                    self.queue.enqueue(job_id)
+            for job_id, kind in queued:
+                if job_id not in pending and self.queue.enqueue(job_id, kind):
                     requeued.append(job_id)
         if requeued:
             log.info("enqueued again %d queued job(s) without a message: %s", len(requeued), requeued)

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import datetime as dt
 import secrets
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.errors import NotFound, ServiceUnavailable
+from service.errors import NotFound
 from service.schemas import JobPublic
 from service.store.models import Job, utcnow
 
@@ -38,9 +39,11 @@ __all__ = [
     "lock_job",
     "lock_running_job",
     "pending_params",
+    "queued_requests",
     "recover_interrupted",
     "renew_lease",
     "stale_queued_ids",
+    "stale_queued_jobs",
     "update_running_job",
     "write_progress",
 ]
@@ -48,23 +51,36 @@ __all__ = [
 INTERRUPTED = "interrupted: the process running the job stopped (its lease expired)"
 
 
-def add_job(*, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None) -> Job:
-    """Add (and flush) a ``queued`` job row inside the caller's transaction.
+def queued_requests(*, session: Session, child_kinds: Mapping[str, str] | None = None) -> Counter[str]:
+    """Requests waiting, by kind: each ``queued`` job counts one, children one per parent.
 
     Parameters
     ----------
-    max_queued : int, optional
-        Refuse (:class:`~service.errors.ServiceUnavailable`, 503 with ``Retry-After``)
-        when this many jobs are queued already.
+    child_kinds : mapping, optional
+        Kind of a fan-out child → the ``params`` key naming its parent. The queued children
+        of one parent count as one request of the child's kind (a re-analysis of 220 chunk
+        jobs is one request), so a fan-out never fills the queue bound by itself.
     """
-    if max_queued is not None:
-        queued = session.scalar(select(func.count()).select_from(Job).where(Job.status == "queued"))
-        if (queued or 0) >= max_queued:
-            raise ServiceUnavailable(
-                f"{queued} jobs are waiting already (the limit is {max_queued}); try again later",
-                retry_after_s=60,
-                code="job-queue-full",
-            )
+    children = dict(child_kinds or {})
+    counts: Counter[str] = Counter()
+    rows = session.execute(
+        select(Job.kind, func.count()).where(Job.status == "queued", Job.kind.not_in(list(children)))
+        .group_by(Job.kind)
+    ).all()
+    counts.update({str(kind): int(n) for kind, n in rows})
+    for kind, key in children.items():
+        parents = {(p or {}).get(key) for p in session.scalars(
+            select(Job.params).where(Job.status == "queued", Job.kind == kind))}
+        if parents:
+            counts[kind] = len(parents)
+    return counts
+
+
+def add_job(*, session: Session, kind: str, params: dict[str, Any]) -> Job:
+    """Add (and flush) a ``queued`` job row inside the caller's transaction.
+
+    The admission (the queue bounds) is the caller's: :func:`service.jobs.runner.admit`.
+    """
     job = Job(kind=kind, status="queued", progress=0.0, params=params)
     session.add(job)
     session.flush()
@@ -200,10 +216,15 @@ def job_kind_and_params(*, session: Session, job_id: int) -> tuple[str, dict[str
 
 def stale_queued_ids(*, session: Session, older_than_s: float) -> list[int]:
     """Ids of ``queued`` jobs created at least ``older_than_s`` ago, oldest first."""
+    return [job_id for job_id, _ in stale_queued_jobs(session=session, older_than_s=older_than_s)]
+
+
+def stale_queued_jobs(*, session: Session, older_than_s: float) -> list[tuple[int, str]]:
+    """(id, kind) of ``queued`` jobs created at least ``older_than_s`` ago, oldest first."""
     cutoff = utcnow() - dt.timedelta(seconds=older_than_s)
-    return list(session.scalars(
-        select(Job.id).where(Job.status == "queued", Job.created_at <= cutoff).order_by(Job.id)
-    ))
+    return [(int(i), str(k)) for i, k in session.execute(
+        select(Job.id, Job.kind).where(Job.status == "queued", Job.created_at <= cutoff).order_by(Job.id)
+    ).all()]
 
 
 def pending_params(*, session: Session, kind: str) -> list[dict[str, Any]]:

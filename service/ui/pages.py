@@ -355,12 +355,13 @@ def commission(
             first = exc.errors()[0]
             raise InvalidInput(str(first.get("msg", "invalid commissioning request")).removeprefix("Value error, "),
                                field="since") from None
+        jobs: JobQueue = request.app.state.jobs
+        jobs.check()  # the queue down: refused before anything is written
         with sessions.begin() as db:
             row = submit_commission(session=db, settings=settings, asset=asset, body=body)
     except ServiceError as exc:
         return _error(user, exc)
-    jobs: JobQueue = request.app.state.jobs
-    jobs.enqueue(row.id)
+    jobs.enqueue(row.id, row.kind)
     return RedirectResponse(f"/ui/assets/{asset}?sensor={sensor}&job={row.id}", status_code=303)
 
 

@@ -90,8 +90,8 @@ def calibrate_asset_route(
             kind="asset-calibrate",
             params={"asset": name, "recording_ids": [r.id for r, _ in pairs], "parameters": body.parameters,
                     "rounds": body.rounds},
-            max_queued=settings.max_queued_jobs,
+            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id)
+    jobs.enqueue(job.id, job.kind)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job_public(job)

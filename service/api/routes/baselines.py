@@ -64,9 +64,9 @@ def simulate_baseline_route(
             session=session,
             kind="baseline-simulate",
             params=body.model_dump(),
-            max_queued=settings.max_queued_jobs,
+            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id)
+    jobs.enqueue(job.id, job.kind)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job_public(job)
 
@@ -107,9 +107,9 @@ def baseline_from_recordings_route(
             session=session,
             kind="baseline-from-recordings",
             params={"recording_ids": ids, "activate": body.activate, "force": body.force},
-            max_queued=settings.max_queued_jobs,
+            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id)
+    jobs.enqueue(job.id, job.kind)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job_public(job)
 

@@ -36,6 +36,6 @@ def commission_route(
     """
     with session.begin():
         job = submit_commission(session=session, settings=settings, asset=name, body=body)
-    jobs.enqueue(job.id)
+    jobs.enqueue(job.id, job.kind)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job

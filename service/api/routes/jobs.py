@@ -71,8 +71,9 @@ def audit_store_route(
     """Start a job re-hashing every stored trace (missing, corrupt, orphan files)."""
     with session.begin():
         job = submit_job(
-            session=session, kind="store-audit", params={}, max_queued=settings.max_queued_jobs
+            session=session, kind="store-audit", params={}, max_queued=settings.max_queued_jobs,
+            max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id)
+    jobs.enqueue(job.id, job.kind)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
     return job_public(job)

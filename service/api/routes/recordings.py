@@ -27,7 +27,7 @@ from service.api.routes._ids import RowId
 from service.errors import InvalidInput
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.upload import parse_upload
-from service.jobs.reanalyse import submit_reanalysis
+from service.jobs.reanalyse import CHUNK_KIND, submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (
     IasSeries,
@@ -186,12 +186,12 @@ def reanalyse_recordings_route(
             baseline_id=body.baseline_id,
             filters=RecordingFilter(asset=body.asset, sensor=body.sensor, since=body.since, until=body.until),
             chunk_size=settings.reanalyse_chunk,
-            max_queued=settings.max_queued_jobs,
+            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
         view = job_public(parent)
         child_ids = [c.id for c in children]
     for job_id in child_ids:
-        jobs.enqueue(job_id)
+        jobs.enqueue(job_id, CHUNK_KIND)
     response.headers["Location"] = f"/api/v1/jobs/{view.id}"
     return view
 

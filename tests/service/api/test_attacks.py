@@ -289,7 +289,7 @@ def idle_service(fresh_db: FreshDatabase, tmp_path: Path) -> Iterator[tuple[Test
     """An app without a job worker (jobs stay queued), with at most 2 queued jobs."""
     from service.store.keys import create_key
 
-    app = create_app(make_settings(fresh_db.url, tmp_path / "t", workers=1, max_queued_jobs=2,
+    app = create_app(make_settings(fresh_db.url, tmp_path / "t", workers=1, max_queued_jobs=2, max_queued_per_kind=2,
                                    embedded_worker=False))
     with TestClient(app) as client:
         with app.state.sessions.begin() as s:
