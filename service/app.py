@@ -44,6 +44,7 @@ from service.api.problems import install_problem_handlers
 from service.api.routes import health
 from service.api.summaries import apply_summaries
 from service.config import Settings, get_settings
+from service.jobs.maintenance import sweep_orphans
 from service.jobs.queue import JobQueue
 from service.jobs.reference import install_reference_baselines
 from service.jobs.runner import submit_job
@@ -54,7 +55,6 @@ from service.store.assets import sensors_without_baseline
 from service.store.db import advisory_lock, make_engine, make_session_factory, migrate
 from service.store.jobs import pending_params
 from service.store.keys import ensure_admin_key
-from service.store.recordings import referenced_digests
 from service.store.secrets import shared_secret
 from service.store.traces import TraceStore
 from service.ui import install_ui
@@ -109,16 +109,6 @@ def queue_missing_baselines(*, session: Session) -> list[int]:
         )
         created.append(job.id)
     return created
-
-
-def sweep_orphans(*, store: TraceStore, sessions: sessionmaker[Session], grace_s: float) -> list[str]:
-    """Remove the store's files that no recording refers to and are older than ``grace_s``."""
-
-    def referenced(digests: list[str]) -> set[str]:
-        with sessions() as session:
-            return referenced_digests(session=session, digests=digests)
-
-    return store.sweep_orphans(referenced, grace_s=grace_s)
 
 
 def start_runtime(settings: Settings) -> Runtime:

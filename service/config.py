@@ -55,7 +55,10 @@ IASMON_MAX_QUEUED_PER_KIND
 IASMON_RECORDED_AT_SKEW_S
     How far in the future an upload's ``recorded_at`` may lie, s (clock skew).
 IASMON_ORPHAN_GRACE_S
-    Age, s, beyond which a store file no recording refers to is removed at start.
+    Age, s, beyond which a store file no recording refers to is removed, at start and by
+    the workers' periodic sweep.
+IASMON_ORPHAN_SWEEP_S
+    Period, s, of every worker's sweep of store files no recording refers to (default 600).
 IASMON_STORE_MIN_FREE_BYTES
     Free space of the trace store below which ``/health`` reports it full.
 IASMON_MAX_DECODED_BYTES
@@ -162,7 +165,10 @@ class Settings(BaseSettings):
     recorded_at_skew_s : float
         Largest lead of an upload's ``recorded_at`` over the server's clock, s.
     orphan_grace_s : float
-        Store files without a recording older than this are swept at start, s.
+        Store files without a recording older than this are swept at start and by the
+        workers' periodic sweep, s.
+    orphan_sweep_s : float
+        Period of every worker's sweep of store files without a recording, s.
     store_min_free_bytes : int
         ``/health`` reports the store ``full`` below this free space, bytes.
     max_decoded_bytes : int or None
@@ -207,6 +213,7 @@ class Settings(BaseSettings):
     reanalyse_chunk: int = Field(default=50, ge=1, le=10_000)
     recorded_at_skew_s: float = Field(default=300.0, ge=0.0, le=86_400.0)
     orphan_grace_s: float = Field(default=3600.0, ge=0.0)
+    orphan_sweep_s: float = Field(default=600.0, ge=1.0, le=86_400.0)
     store_min_free_bytes: int = Field(default=16 * MIB, ge=0)
     max_decoded_bytes: int | None = Field(default=None, gt=0)
     alarm_clear_after: int = Field(default=3, ge=1, le=1000)

@@ -14,6 +14,7 @@ __all__ = [
     "InsufficientStorage",
     "InvalidInput",
     "NotFound",
+    "OutcomeUnknown",
     "PayloadTooLarge",
     "ServiceError",
     "ServiceUnavailable",
@@ -141,3 +142,14 @@ class ServiceUnavailable(ServiceError):
                  code: str | None = None):
         super().__init__(detail, field=field, code=code)
         self.retry_after_s = int(retry_after_s)
+
+
+class OutcomeUnknown(ServiceUnavailable):
+    """The database connection was lost around a commit and the outcome could not be read back.
+
+    A file placed for that commit is kept (a row may refer to it; the orphan sweep removes it
+    after its grace period if none does). The same request again is safe: an upload's bytes
+    identify it, so a retry answers the stored recording if the commit did happen.
+    """
+
+    code = "database-unavailable"

@@ -5,7 +5,8 @@ Body: :class:`service.intake.problems.Problem` (``{"type", "title", "status", "d
 libraries' :class:`~diagnostics.errors.DiagnosticsError` and
 :class:`~simulator.errors.SimulatorError` (their ``code`` attribute is kept; bad
 input → 422, a size limit → 413), request validation, unknown routes and
-methods, and — as a last resort, logged — anything else (500).
+methods, transient database faults (503 ``database-unavailable`` with ``Retry-After``:
+:func:`service.store.db.transient_error`), and — as a last resort, logged — anything else (500).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from diagnostics import DiagnosticsError
 from service.errors import ServiceError
 from service.intake.problems import PROBLEM_MEDIA_TYPE, PROBLEM_TITLES, Problem, library_status, problem_response
+from service.store.db import DatabaseError, transient_error, unavailable
 from simulator import SimulatorError
 
 __all__ = ["install_problem_handlers", "problem_responses"]
@@ -97,6 +99,11 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
         return problem_response(
             exc.status_code, code, str(exc.detail), headers=getattr(exc, "headers", None)
         )
+    if transient_error(exc):  # a lost connection, a lock held too long: the client may retry
+        log.warning("database fault on %s %s: %s", request.method, request.url.path, exc)
+        busy = unavailable()
+        return problem_response(busy.status, busy.code, busy.detail, title=busy.title,
+                                headers={"Retry-After": str(busy.retry_after_s)})
     log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
     return problem_response(500, "internal-error", "an unexpected error occurred")
 
@@ -109,6 +116,7 @@ def install_problem_handlers(app: FastAPI) -> None:
         SimulatorError,
         RequestValidationError,
         StarletteHTTPException,
+        DatabaseError,  # its own class: a 503 is an answer, not an error the server re-raises
         Exception,
     ):
         app.add_exception_handler(cls, _handle)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import datetime as dt
 import functools
+import logging
 import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -28,17 +29,18 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import DBAPIError, IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from diagnostics import DiagnosticsError
 from service.config import Settings
-from service.errors import InvalidInput, ServiceError
+from service.errors import InvalidInput, OutcomeUnknown, ServiceError, ServiceUnavailable
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
 from service.store.assets import find_asset, find_sensor
 from service.store.baselines import baseline_data
+from service.store.db import retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
 from service.store.models import Recording, utcnow
 from service.store.recordings import add_recording, find_by_hash, get_recording, read_key, recording_public
@@ -47,6 +49,11 @@ from service.store.trends import add_feature_rows
 from service.store.webhooks import record_deliveries
 
 __all__ = ["Analyser", "Ingested", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
+
+log = logging.getLogger(__name__)
+
+#: Attempts to learn whether an upload's commit went through after its connection was lost.
+COMMIT_CHECKS = 4
 
 #: The analysis an upload runs: :func:`service.pipeline.analysis.analyse_trace` or a stand-in.
 Analyser = Callable[..., analysis.AnalysisResult]
@@ -165,25 +172,31 @@ def ingest(
         digest = pending.finish()
         if pending.size_bytes == 0:
             raise InvalidInput("the uploaded file is empty", field="file")
-        with sessions() as session:
-            asset = find_asset(session=session, name=form.asset)
-            sensor = find_sensor(session=session, asset=asset, name=form.sensor)
-            asset_id, sensor_id = asset.id, sensor.id
-            spec = analysis.sensor_spec(sensor, asset)
-            baseline_id = sensor.active_baseline_id
-            baseline = baseline_data(session=session, baseline_id=baseline_id)
-            opts: analysis.ReadOptions = {
-                "filename": filename or None,
-                "sample_rate_hz": form.sample_rate_hz,
-                "channel": form.channel,
-                "format": form.format,
-                "cycle_reference_s": form.cycle_reference_s,
-            }
-            key = read_key(opts)
-            existing = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
-            if existing is not None:
-                pending.discard()
-                return _existing(session, existing, form)
+
+        def look_up() -> tuple[int, int, analysis.SensorSpec, int | None, Any, analysis.ReadOptions, str,
+                               Ingested | None]:
+            with sessions() as session:
+                asset = find_asset(session=session, name=form.asset)
+                sensor = find_sensor(session=session, asset=asset, name=form.sensor)
+                spec = analysis.sensor_spec(sensor, asset)
+                baseline_id = sensor.active_baseline_id
+                baseline = baseline_data(session=session, baseline_id=baseline_id)
+                opts: analysis.ReadOptions = {
+                    "filename": filename or None,
+                    "sample_rate_hz": form.sample_rate_hz,
+                    "channel": form.channel,
+                    "format": form.format,
+                    "cycle_reference_s": form.cycle_reference_s,
+                }
+                key = read_key(opts)
+                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
+                done = None if existing is None else _existing(session, existing, form)
+                return asset.id, sensor.id, spec, baseline_id, baseline, opts, key, done
+
+        asset_id, sensor_id, spec, baseline_id, baseline, opts, key, done = retry_transient(look_up)
+        if done is not None:
+            pending.discard()
+            return done
         analyse = analyser or analysis.analyse_trace
         with _client_facing(pending.path, filename):
             result = analyse(pending.path, spec=spec, baseline=baseline, **opts)
@@ -194,8 +207,13 @@ def ingest(
     now = utcnow()
     recorded_at = form.recorded_at.astimezone(dt.UTC) if form.recorded_at else now
     extraction = {**result.extraction, "read_options": opts}
-    try:
-        with store.placed(pending), sessions.begin() as session:
+
+    #: The view of the recording as the last attempt wrote it, read inside its transaction: the
+    #: answer when the commit went through but the database cannot be read back afterwards.
+    written: dict[int, RecordingPublic] = {}
+
+    def commit() -> tuple[int, list[int]]:
+        with sessions.begin() as session:
             rec = add_recording(
                 session=session,
                 asset_id=asset_id,
@@ -221,19 +239,75 @@ def ingest(
             events = update_alarms(session=session, asset_id=asset_id, sensor_id=sensor_id, recording_id=rec_id,
                                    verdict=result.verdict, clear_after=alarm_clear_after)
             deliveries = record_deliveries(session=session, events=events, urls=webhook_urls)
+            session.flush()
+            written.clear()
+            written[rec_id] = recording_public(session=session, recording=rec)
+            return rec_id, deliveries
+
+    def stored() -> Recording | None:
+        with sessions() as session:
+            return find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
+
+    created = True
+    try:
+        with store.placed(pending):
+            for attempt in (1, 2):
+                try:
+                    rec_id, deliveries = commit()
+                    break
+                except DBAPIError as exc:
+                    if not transient_error(exc):
+                        raise
+                    # The connection was lost: before or after the COMMIT reached the server? Ask again.
+                    try:
+                        other = retry_transient(stored, attempts=COMMIT_CHECKS, delay_s=0.25)
+                    except ServiceUnavailable as away:
+                        # Cannot tell: the file stays (see OutcomeUnknown); a retry of the same
+                        # bytes answers the stored recording if the commit did happen.
+                        raise OutcomeUnknown(
+                            "the database connection was lost while storing the upload and its outcome "
+                            "cannot be read; send the same upload again (it is not stored twice)",
+                            retry_after_s=away.retry_after_s,
+                        ) from exc
+                    if other is not None and other.id in written:  # our commit went through
+                        log.warning("upload of %s: the commit went through before the connection was lost",
+                                    digest[:12])
+                        rec_id, deliveries = other.id, []  # the webhook sweep sends its deliveries
+                        break
+                    if other is not None:  # the same bytes committed concurrently
+                        raise IntegrityError("a concurrent upload of the same bytes", None, exc) from exc
+                    if attempt == 2:
+                        raise unavailable("the database connection was lost twice while storing the upload") \
+                            from exc
+                    log.warning("upload of %s: the connection was lost before the commit; storing again",
+                                digest[:12])
     except IntegrityError:
         # The same bytes for the same sensor committed concurrently: answer with that one.
+        created = False
+    if not created:
+        def concurrent() -> Ingested:
+            with sessions() as session:
+                other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
+                if other is None:
+                    raise unavailable("the upload conflicted with a concurrent one that is gone")
+                return _existing(session, other, form)
+
+        return retry_transient(concurrent)
+
+    def view() -> Ingested:
         with sessions() as session:
-            other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
-            if other is None:
-                raise
-            return _existing(session, other, form)
-    with sessions() as session:
-        return Ingested(
-            recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
-            True,
-            tuple(deliveries),
-        )
+            return Ingested(
+                recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
+                True,
+                tuple(deliveries),
+            )
+
+    # Committed: the client gets its 201 even if the database cannot be read back now.
+    try:
+        return retry_transient(view, attempts=COMMIT_CHECKS, delay_s=0.1)
+    except ServiceUnavailable:
+        log.warning("upload of %s: committed; answered with the view written in its transaction", digest[:12])
+        return Ingested(written[rec_id], True, tuple(deliveries))
 
 
 def _existing(session: Session, existing: Recording, form: RecordingForm) -> Ingested:

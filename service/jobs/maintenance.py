@@ -1,4 +1,4 @@
-"""Maintenance jobs: the trace-store audit."""
+"""Maintenance: the trace-store audit job, and the sweep of store files no recording refers to."""
 
 from __future__ import annotations
 
@@ -6,10 +6,28 @@ import hashlib
 import os
 from typing import Any
 
-from service.jobs.context import JobContext
-from service.store.recordings import stored_digests
+from sqlalchemy.orm import Session, sessionmaker
 
-__all__ = ["audit_store", "file_sha256"]
+from service.jobs.context import JobContext
+from service.store.recordings import referenced_digests, stored_digests
+from service.store.traces import TraceStorage
+
+__all__ = ["audit_store", "file_sha256", "sweep_orphans"]
+
+
+def sweep_orphans(*, store: TraceStorage, sessions: sessionmaker[Session], grace_s: float) -> list[str]:
+    """Remove the store's files that no recording refers to and are older than ``grace_s``, s.
+
+    Such a file is left when a process died between placing an upload and its commit, or
+    when an upload's outcome was unknown (:class:`~service.errors.OutcomeUnknown`). Run at
+    start and by every worker's periodic sweep (:class:`~service.jobs.worker.Sweeper`).
+    """
+
+    def referenced(digests: list[str]) -> set[str]:
+        with sessions() as session:
+            return referenced_digests(session=session, digests=digests)
+
+    return store.sweep_orphans(referenced, grace_s=grace_s)
 
 _CHUNK = 1 << 20
 

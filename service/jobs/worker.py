@@ -14,7 +14,10 @@ The same class runs embedded in ``iasmon serve`` (``IASMON_EMBEDDED_WORKER``) an
 (their worker was killed: stalled jobs are **failed**, never retried, see
 ``docs/deployment.md``), enqueues again ``queued`` jobs that have no message, and sends
 the webhook deliveries a dead process left ``pending``
-(:data:`~service.store.webhooks.RESEND_AFTER_S`).
+(:data:`~service.store.webhooks.RESEND_AFTER_S`); every ``IASMON_ORPHAN_SWEEP_S`` it also
+removes the trace-store files no recording refers to once they are ``IASMON_ORPHAN_GRACE_S``
+old (:meth:`Worker.sweep_store`: a process killed between placing an upload and its commit,
+or an upload whose commit's outcome was lost with its database connection).
 
 A worker that stops (SIGTERM, SIGINT, the service shutting down) terminates its job
 processes and fails their rows with :data:`~service.jobs.runner.SHUTDOWN`.
@@ -36,10 +39,12 @@ from huey.consumer import Consumer
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.config import Settings
+from service.jobs.maintenance import sweep_orphans
 from service.jobs.queue import JobQueue
 from service.jobs.runner import EXIT_ORPHANED, JOB_KINDS, SHUTDOWN, owner_id, worker_main
 from service.jobs.webhooks import Notifier
 from service.store.jobs import claim_job, fail_job, job_kind, recover_interrupted, renew_lease, stale_queued_jobs
+from service.store.traces import TraceStore
 from service.store.webhooks import RESEND_AFTER_S, stale_deliveries
 
 __all__ = ["JobExecutor", "SweepResult", "Sweeper", "Worker", "run_worker"]
@@ -232,6 +237,8 @@ class Worker:
         self.sweep_period_s = max(0.2, min(settings.job_lease_s / 2.0, 5.0))
         self.notifier = Notifier(sessions, settings.webhook_secret)
         self.resend_after_s = RESEND_AFTER_S
+        self.store = TraceStore(settings.trace_dir)
+        self._next_store_sweep = time.monotonic() + settings.orphan_sweep_s
         self._sessions = sessions
         self._resent: set[int] = set()
         self._stop = threading.Event()
@@ -264,11 +271,21 @@ class Worker:
             self.notifier.dispatch(ids)
         return ids
 
+    def sweep_store(self) -> list[str]:
+        """Remove the store files no recording refers to, older than ``IASMON_ORPHAN_GRACE_S``; their digests."""
+        removed = sweep_orphans(store=self.store, sessions=self._sessions, grace_s=self.settings.orphan_grace_s)
+        if removed:
+            log.warning("removed %d store file(s) no recording refers to", len(removed))
+        return removed
+
     def _sweep_loop(self) -> None:
         while not self._stop.wait(self.sweep_period_s):
             try:
                 self.sweeper.sweep()
                 self.resend_webhooks()
+                if time.monotonic() >= self._next_store_sweep:
+                    self._next_store_sweep = time.monotonic() + self.settings.orphan_sweep_s
+                    self.sweep_store()
             except Exception:  # the database or the queue is away: try again later
                 log.warning("the job sweep failed", exc_info=True)
 

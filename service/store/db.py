@@ -9,23 +9,96 @@ for the migration's transaction), so the second finds the head and does nothing.
 
 from __future__ import annotations
 
+import logging
+import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from alembic import command
 from alembic.config import Config
 from sqlalchemy import Engine, create_engine, event, make_url, text
+from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
+
+from service.errors import ServiceUnavailable
 
 __all__ = [
     "MIGRATIONS_DIR",
+    "DatabaseError",
     "advisory_lock",
     "database_answers",
     "make_engine",
     "make_session_factory",
     "migrate",
+    "retry_transient",
     "sqlite_file",
+    "transient_error",
+    "unavailable",
 ]
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+#: The base class of every error the database driver raises (for the API's problem handler).
+DatabaseError = DBAPIError
+
+#: SQLSTATEs of a database fault a retry may clear: connection exceptions (class 08), the
+#: server shutting down or the backend terminated (57P01–57P03, ``pg_terminate_backend``),
+#: serialization failures and deadlocks (40001, 40P01), too many connections (53300).
+TRANSIENT_SQLSTATES = frozenset({"57P01", "57P02", "57P03", "40001", "40P01", "53300"})
+#: SQLite's words for a lock another connection holds past the busy timeout.
+_SQLITE_BUSY = ("database is locked", "database table is locked", "database is busy")
+#: ``Retry-After`` of a request refused because the database is away, s.
+DATABASE_RETRY_AFTER_S = 5
+
+
+def transient_error(exc: BaseException) -> bool:
+    """True if ``exc`` is a database fault that a retry may clear (lost connection, lock, deadlock).
+
+    A lost or terminated PostgreSQL connection (SQLAlchemy marks it ``connection_invalidated``,
+    or psycopg reports it with a class 08 / 57P0x SQLSTATE or none), a serialization failure or
+    deadlock, and SQLite's "database is locked" are transient; a constraint violation, bad SQL
+    or a full disk are not.
+    """
+    if not isinstance(exc, DBAPIError):
+        return False
+    if exc.connection_invalidated:
+        return True
+    orig = exc.orig
+    sqlstate = getattr(orig, "sqlstate", None)
+    if isinstance(sqlstate, str) and (sqlstate.startswith("08") or sqlstate in TRANSIENT_SQLSTATES):
+        return True
+    if not isinstance(exc, OperationalError):
+        return False
+    if type(orig).__module__.startswith("psycopg"):
+        return sqlstate is None  # psycopg's connection-level failures carry no SQLSTATE
+    return any(words in str(orig).lower() for words in _SQLITE_BUSY)
+
+
+def unavailable(what: str = "the database did not answer") -> ServiceUnavailable:
+    """The 503 problem (code ``database-unavailable``, ``Retry-After``) of a transient database fault."""
+    return ServiceUnavailable(f"{what}; nothing was changed, try again shortly",
+                              retry_after_s=DATABASE_RETRY_AFTER_S, code="database-unavailable")
+
+
+def retry_transient(fn: Callable[[], T], *, attempts: int = 2, delay_s: float = 0.2) -> T:
+    """``fn()``, called again (up to ``attempts`` times, ``delay_s`` apart) after a transient fault.
+
+    Only for work that is safe to repeat (reads, or a transaction that rolled back whole).
+    The last transient fault raises :func:`unavailable` (503); any other error propagates.
+    """
+    for attempt in range(1, attempts + 1):
+        try:
+            return fn()
+        except DBAPIError as exc:
+            if not transient_error(exc):
+                raise
+            log.warning("transient database fault (attempt %d of %d): %s", attempt, attempts, exc.orig)
+            if attempt == attempts:
+                raise unavailable() from exc
+            time.sleep(delay_s)
+    raise AssertionError("unreachable")  # pragma: no cover
 
 #: Directory of the alembic environment shipped inside the package.
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")

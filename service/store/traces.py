@@ -36,7 +36,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Literal, Protocol, runtime_checkable
 
-from service.errors import InsufficientStorage
+from service.errors import InsufficientStorage, OutcomeUnknown
 
 try:
     import fcntl
@@ -232,7 +232,9 @@ class TraceStore:
 
         Use as ``with store.placed(p) as path: with session.begin(): ...``: if the
         block raises, a file this call created is removed again; an identical file
-        already in the store is left alone. The temporary file is always gone after.
+        already in the store is left alone — and so is a new file when the block raises
+        :class:`~service.errors.OutcomeUnknown` (the commit may have happened). The temporary
+        file is always gone after.
         """
         digest = pending.finish()
         final = self.path_for(digest)
@@ -250,8 +252,8 @@ class TraceStore:
                         os.replace(pending.path, final)
                     created = True
                 yield final
-            except BaseException:
-                if created:
+            except BaseException as exc:
+                if created and not isinstance(exc, OutcomeUnknown):
                     final.unlink(missing_ok=True)
                 raise
             finally:

@@ -8,24 +8,34 @@ kills itself, and PostgreSQL backends killed with ``pg_terminate_backend`` from 
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
+import os
+import random
 import shutil
 import socket
+import sqlite3
 import subprocess
+import threading
 import time
+import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import func, select
+from sqlalchemy import create_engine, func, make_url, select, text
+from sqlalchemy.exc import IntegrityError, OperationalError
 
 from service.app import create_app
 from service.jobs.worker import Sweeper
+from service.store.db import transient_error
 from service.store.keys import create_key
-from service.store.models import Job
+from service.store.models import Job, Recording
 from tests.service.api.test_reanalyse import A_SOURCES, DAY0, _baseline, _upload
-from tests.service.conftest import DRIVEN_ENCODER, FreshDatabase, Service, make_settings
+from tests.service.api.test_upload import REF, _stand_in
+from tests.service.conftest import DRIVEN_ENCODER, PG_ENV, FreshDatabase, Service, fresh_database, make_settings
 from tests.service.jobs.test_jobs import wait_job
 
 
@@ -193,3 +203,196 @@ class TestQueueDown:
             swept = Sweeper(service.sessions, jobs, requeue_after_s=0.0).sweep()
             assert sorted(swept.requeued) == [first.json()["id"], lost]
             assert jobs.pending_ids() == {first.json()["id"], lost}
+
+
+def _stand_in_upload(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Uploads analysed by a fixed stand-in (only the service's storage is under test)."""
+    from service.api.routes import recordings
+
+    monkeypatch.setattr(recordings, "upload_analyser", lambda settings: _stand_in())
+
+
+def _upload_bytes(service: Service, data: bytes, name: str = "t.npy") -> Any:
+    return service.client.post("/api/v1/recordings", data=REF, files={"file": (name, data)},
+                               headers=service.headers["writer"])
+
+
+def _stored(service: Service, data: bytes) -> list[int]:
+    digest = hashlib.sha256(data).hexdigest()
+    with service.sessions() as s:
+        return list(s.scalars(select(Recording.id).where(Recording.sha256 == digest)))
+
+
+def _locked(backend: str) -> OperationalError:
+    """The driver error a lost connection (PostgreSQL) or a held lock (SQLite) raises."""
+    if backend == "sqlite":
+        return OperationalError("INSERT INTO recordings …", {}, sqlite3.OperationalError("database is locked"))
+    import psycopg
+
+    return OperationalError("INSERT INTO recordings …", {},
+                            psycopg.OperationalError("server closed the connection unexpectedly"))
+
+
+class TestTransientClassification:
+    def test_what_is_transient(self) -> None:
+        import psycopg
+
+        assert transient_error(OperationalError("s", {}, sqlite3.OperationalError("database is locked")))
+        assert not transient_error(OperationalError("s", {}, sqlite3.OperationalError("database or disk is full")))
+        assert not transient_error(OperationalError("s", {}, sqlite3.OperationalError("no such table: x")))
+        assert transient_error(OperationalError("s", {}, psycopg.errors.AdminShutdown("terminating connection")))
+        assert transient_error(OperationalError("s", {}, psycopg.OperationalError("consuming input failed")))
+        assert not transient_error(IntegrityError("s", {}, psycopg.errors.UniqueViolation("duplicate key")))
+        assert not transient_error(ValueError("database is locked"))
+
+
+class TestDatabaseFaults:
+    def test_one_fault_is_retried_and_stored_once(self, service: Service, monkeypatch: pytest.MonkeyPatch) -> None:
+        from service.intake import ingest
+
+        _stand_in_upload(monkeypatch)
+        real, faults = ingest.add_recording, [_locked(service.backend)]
+
+        def flaky(**kw: Any) -> Any:
+            if faults:
+                raise faults.pop()
+            return real(**kw)
+
+        monkeypatch.setattr(ingest, "add_recording", flaky)
+        data = os.urandom(256)
+        r = _upload_bytes(service, data)
+        assert r.status_code == 201, r.text
+        assert _stored(service, data) == [r.json()["id"]] and not faults
+
+    def test_a_lasting_fault_is_503_and_leaves_nothing(self, service: Service,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+        from service.intake import ingest
+
+        _stand_in_upload(monkeypatch)
+
+        def down(**kw: Any) -> Any:
+            raise _locked(service.backend)
+
+        monkeypatch.setattr(ingest, "add_recording", down)
+        before = service.snapshot()
+        data = os.urandom(256)
+        r = _upload_bytes(service, data)
+        assert r.status_code == 503, r.text
+        assert r.json()["code"] == "database-unavailable" and int(r.headers["retry-after"]) > 0
+        assert r.headers["content-type"].startswith("application/problem+json")
+        assert service.snapshot() == before  # no row, no file
+        # The same upload again, the database back: stored once, 201 — and then 200 with the same id.
+        monkeypatch.setattr(ingest, "add_recording", _real_add_recording())
+        again = _upload_bytes(service, data)
+        assert again.status_code == 201, again.text
+        third = _upload_bytes(service, data)
+        assert third.status_code == 200 and third.json()["id"] == again.json()["id"]
+        assert _stored(service, data) == [again.json()["id"]]
+
+    def test_a_read_fault_answers_503_not_500(self, service: Service, monkeypatch: pytest.MonkeyPatch) -> None:
+        from service.api.routes import assets
+
+        def down(**kw: Any) -> Any:
+            raise _locked(service.backend)
+
+        monkeypatch.setattr(assets, "list_assets", down)
+        r = service.client.get("/api/v1/assets", headers=service.headers["reader"])
+        assert r.status_code == 503 and r.json()["code"] == "database-unavailable", r.text
+        assert int(r.headers["retry-after"]) > 0
+
+
+def _real_add_recording() -> Any:
+    from service.store.recordings import add_recording
+
+    return add_recording
+
+
+class TestOrphanSweep:
+    def test_the_workers_sweep_removes_old_files_without_rows(self, fresh_db: FreshDatabase, tmp_path: Path,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+        _stand_in_upload(monkeypatch)
+        with _service(fresh_db, tmp_path, workers=1, orphan_grace_s=600.0) as service:
+            worker = service.client.app.state.runtime.worker  # type: ignore[attr-defined]
+            store = service.client.app.state.store  # type: ignore[attr-defined]
+            kept = os.urandom(200)
+            r = _upload_bytes(service, kept)
+            assert r.status_code == 201, r.text
+            paths = {}
+            for name in ("old", "young"):
+                blob = os.urandom(100)
+                p = store.path_for(hashlib.sha256(blob).hexdigest())
+                p.parent.mkdir(parents=True, exist_ok=True)
+                p.write_bytes(blob)
+                paths[name] = p
+            hour_ago = time.time() - 3600
+            os.utime(paths["old"], (hour_ago, hour_ago))
+            row_file = store.path_for(hashlib.sha256(kept).hexdigest())
+            os.utime(row_file, (hour_ago, hour_ago))  # old too, but a recording refers to it
+            removed = worker.sweep_store()
+            assert removed == [paths["old"].name]
+            assert not paths["old"].exists() and paths["young"].exists() and row_file.exists()
+
+
+def _terminator(admin_url: str, app_name: str, stop: threading.Event, kills: list[int]) -> None:
+    """Terminate the PostgreSQL backends of ``app_name`` (this test's app only) every 10–120 ms."""
+    rng = random.Random(7)
+    engine = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as conn:
+            while not stop.wait(rng.uniform(0.01, 0.12)):
+                n = conn.execute(text(
+                    "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity "
+                    "WHERE datname = current_database() AND application_name = :app AND pid <> pg_backend_pid()"
+                ), {"app": app_name}).scalar()
+                kills.append(int(n or 0))
+    finally:
+        engine.dispose()
+
+
+class TestPostgresKilled:
+    def test_201_is_stored_and_5xx_is_not(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        base = os.environ.get(PG_ENV)
+        if not base:
+            pytest.skip(f"{PG_ENV} is not set: the PostgreSQL fault test needs a server")
+        db = fresh_database("postgres", tmp_path)
+        app_name = f"iasmon-fault-{uuid.uuid4().hex[:8]}"
+        url = make_url(db.url).update_query_dict({"application_name": app_name}).render_as_string(
+            hide_password=False)
+        _stand_in_upload(monkeypatch)
+        try:
+            with _service(FreshDatabase(url, "postgres"), tmp_path, embedded_worker=False) as service:
+                stop, kills = threading.Event(), []
+                killer = threading.Thread(target=_terminator, args=(base, app_name, stop, kills), daemon=True)
+                killer.start()
+                answers: list[tuple[int, bytes, Any]] = []
+                try:
+                    for i in range(150):
+                        data = i.to_bytes(4, "big") + os.urandom(252)
+                        r = _upload_bytes(service, data, name=f"t{i}.npy")
+                        answers.append((r.status_code, data, r.json()))
+                finally:
+                    stop.set()
+                    killer.join(10)
+                assert sum(kills) > 20, f"too few connections killed to test anything: {sum(kills)}"
+                codes = [c for c, _, _ in answers]
+                assert 500 not in codes and set(codes) <= {201, 503}, sorted(set(codes))
+                assert codes.count(201) >= 10 and codes.count(503) >= 5, (codes.count(201), codes.count(503))
+                files = {p.name for p in Path(service.settings.trace_dir).rglob("*") if p.is_file()
+                         and p.parent.name != "tmp"}
+                unknown = 0
+                for code, data, body in answers:
+                    ids = _stored(service, data)
+                    if code == 201:
+                        assert ids == [body["id"]], (code, body)
+                        assert hashlib.sha256(data).hexdigest() in files
+                    else:
+                        assert body["code"] == "database-unavailable" and ids == [], body
+                        unknown += hashlib.sha256(data).hexdigest() in files
+                # Files without a row are only those of an unknown outcome (the sweep's, later).
+                with service.sessions() as s:
+                    rows = set(s.scalars(select(Recording.sha256)))
+                assert len(files - rows) == unknown
+                print(f"\n{len(codes)} uploads, {sum(kills)} backends killed: {codes.count(201)} x 201, "
+                      f"{codes.count(503)} x 503, {unknown} of unknown outcome")
+        finally:
+            db.drop()
