@@ -63,6 +63,11 @@ IASMON_STORE_MIN_FREE_BYTES
     Free space of the trace store below which ``/health`` reports it full.
 IASMON_MAX_DECODED_BYTES
     Most bytes a trace file may decode to (default 4 x the upload limit).
+IASMON_ANALYSIS_MEMORY_BYTES
+    Memory the upload analyses of one API process may take together, bytes (default a
+    quarter of the machine's physical memory); an upload beyond it waits its turn (503).
+IASMON_MAX_CONCURRENT_ANALYSES
+    Upload analyses one API process runs at once (default 4); more answer 503.
 IASMON_ALARM_CLEAR_AFTER
     Consecutive normal verdicts that clear an open alarm (default 3).
 IASMON_WEBHOOK_URLS
@@ -175,6 +180,11 @@ class Settings(BaseSettings):
         Most bytes a trace file may decode to (its header's claim is checked before
         decoding: a compressed or fill-value dataset cannot inflate past it); default
         ``4 * max_upload_bytes`` (:attr:`decoded_limit_bytes`).
+    analysis_memory_bytes : int or None
+        Memory budget of one API process's upload analyses, bytes; None (default) means a
+        quarter of the physical memory (:func:`service.intake.admission.analysis_gate`).
+    max_concurrent_analyses : int
+        Upload analyses one API process runs at once; more are refused (503, ``Retry-After``).
     alarm_clear_after : int
         Consecutive normal verdicts of a sensor that clear its open alarms.
     webhook_urls : str
@@ -216,6 +226,8 @@ class Settings(BaseSettings):
     orphan_sweep_s: float = Field(default=600.0, ge=1.0, le=86_400.0)
     store_min_free_bytes: int = Field(default=16 * MIB, ge=0)
     max_decoded_bytes: int | None = Field(default=None, gt=0)
+    analysis_memory_bytes: int | None = Field(default=None, gt=0)
+    max_concurrent_analyses: int = Field(default=4, ge=1, le=256)
     alarm_clear_after: int = Field(default=3, ge=1, le=1000)
     webhook_urls: str = ""
     webhook_secret: str = Field(default="", repr=False)

@@ -35,6 +35,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, OutcomeUnknown, ServiceError, ServiceUnavailable
+from service.intake.admission import analysis_gate, gated
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
@@ -60,9 +61,10 @@ Analyser = Callable[..., analysis.AnalysisResult]
 
 
 def upload_analyser(settings: Settings) -> Analyser:
-    """The analysis of an upload under ``settings``: their rule set and decoded-size bound."""
-    return functools.partial(analysis.analyse_trace, rules=settings.rules,
-                             max_decoded_bytes=settings.decoded_limit_bytes)
+    """The analysis of an upload under ``settings``: their rule set and decoded-size bound, admitted
+    against this process's memory budget (:mod:`service.intake.admission`)."""
+    return gated(functools.partial(analysis.analyse_trace, rules=settings.rules,
+                                   max_decoded_bytes=settings.decoded_limit_bytes), analysis_gate(settings))
 
 
 @dataclass(frozen=True)

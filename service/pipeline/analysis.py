@@ -53,6 +53,7 @@ from service.errors import InvalidInput
 from service.pipeline.plain import plain
 
 __all__ = [
+    "PEAK_BYTES_PER_SAMPLE",
     "AnalysisResult",
     "GearboxTeeth",
     "ReadOptions",
@@ -60,7 +61,9 @@ __all__ = [
     "SensorSpec",
     "TraceFile",
     "analyse_trace",
+    "analysis_bytes",
     "baseline_from_recordings",
+    "claimed_samples",
     "decimate_minmax",
     "ias_series",
     "ias_spectrum",
@@ -192,6 +195,48 @@ class AnalysisResult:
     diagnosis: dict[str, Any]
 
 
+#: Peak memory of reading, extracting and diagnosing a trace, bytes per sample of the decoded trace.
+#: Measured on 2026-12-24 with ``benchmarks/bench_upload_memory.py`` (tracemalloc peak and growth of
+#: the process's peak RSS around :func:`analyse_trace` of float64 NPY files of 1–8 M samples at
+#: 102.4 kHz): a driven-encoder square wave 1.9 B, a flywheel-pickup sine 5.1 B, and the adversarial
+#: case, Gaussian noise around the encoder's 3.5 V trigger (σ 0.05–3 V: an edge every few samples),
+#: 44–62 B traced and 46–68 B of RSS (the worst, σ = 3 V, 2 M samples); flywheel-pickup noise 47.5 B
+#: traced, 52 B RSS. The constant is the worst figure plus ~15 %, for the allocator's slack.
+PEAK_BYTES_PER_SAMPLE = 80
+
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def claimed_samples(path: Path) -> int | None:
+    """The number of values a trace file's header declares, without decoding it; None if unknown.
+
+    Read for NPY files (their header is a few hundred bytes); other formats answer None
+    (the caller bounds them by their size, and checks the decoded count before extraction).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The trace file.
+    """
+    try:
+        with open(path, "rb") as f:
+            if f.read(len(_NPY_MAGIC)) != _NPY_MAGIC:
+                return None
+            f.seek(0)
+            version = np.lib.format.read_magic(f)
+            read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                           else np.lib.format.read_array_header_2_0)
+            shape, _, _ = read_header(f, max_header_size=1 << 16)
+    except (OSError, ValueError):
+        return None  # unreadable header: the reader says what is wrong with it
+    return int(np.prod(shape, dtype=np.int64)) if shape else 1
+
+
+def analysis_bytes(samples: int) -> int:
+    """Peak memory of analysing a trace of ``samples`` values, bytes (:data:`PEAK_BYTES_PER_SAMPLE`)."""
+    return int(samples) * PEAK_BYTES_PER_SAMPLE
+
+
 def read_options_trace(path: Path, options: ReadOptions, max_decoded_bytes: int | None = None) -> Trace:
     """Read a trace file with its read options."""
     return read_trace(path, format=options.get("format"), sample_rate_hz=options.get("sample_rate_hz"),
@@ -201,15 +246,20 @@ def read_options_trace(path: Path, options: ReadOptions, max_decoded_bytes: int 
 
 def read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
                      max_decoded_bytes: int | None = None,
-                     calibration: HoleCalibration | None = None) -> tuple[Trace, Extraction]:
+                     calibration: HoleCalibration | None = None,
+                     admit: Callable[[int], None] | None = None) -> tuple[Trace, Extraction]:
     """Read and extract; a stray ValueError of numpy/scipy on odd input becomes a 422.
 
     The libraries turn bad input into their domain errors (which pass through); a plain
     ValueError escaping them is still the input's fault, so it is refused as such (and
     logged, as a gap to close in the library) rather than answered with a 500.
+    ``admit`` is called with the decoded trace's sample count before the extraction (a
+    memory admission may raise there).
     """
     try:
         trace = read_options_trace(path, options, max_decoded_bytes)
+        if admit is not None:
+            admit(int(trace.voltage.size))
         return trace, extract(trace, spec.config(), gear_ratio=spec.driven_ratio, calibration=calibration)
     except DiagnosticsError:
         raise
@@ -284,6 +334,7 @@ def analyse_trace(
     cycle_reference_s: float | None = None,
     rules: str = "sideband",
     max_decoded_bytes: int | None = None,
+    admit: Callable[[int], None] | None = None,
 ) -> AnalysisResult:
     """Read, extract and diagnose one trace file.
 
@@ -312,13 +363,16 @@ def analyse_trace(
         Rule set of :data:`diagnostics.rules.RULE_PRESETS` to diagnose with.
     max_decoded_bytes : int, optional
         Most bytes the file may decode to (the reader's ``max_bytes``; default its own).
+    admit : callable, optional
+        Called with the decoded sample count before the extraction (see :func:`analysis_bytes`);
+        it may raise to refuse the analysis.
     """
     options: ReadOptions = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel,
                             "format": format, "scale_v": scale_v}
     judged = None if baseline is None else Baseline.from_dict(baseline)
     # a commissioned baseline's bands were read through its self-calibration: so is this record
     calibration = None if judged is None else judged.encoder_calibration
-    trace, extraction = read_and_extract(path, spec, options, max_decoded_bytes, calibration)
+    trace, extraction = read_and_extract(path, spec, options, max_decoded_bytes, calibration, admit)
     ext: dict[str, Any] = plain(extraction.to_dict())
     order_map = unsteady_order_map(extraction)
     if order_map is not None:

@@ -7,8 +7,11 @@ kills itself, and PostgreSQL backends killed with ``pg_terminate_backend`` from 
 
 from __future__ import annotations
 
+import asyncio
 import datetime as dt
 import hashlib
+import io
+import json
 import os
 import random
 import shutil
@@ -17,12 +20,14 @@ import sqlite3
 import subprocess
 import threading
 import time
+import tracemalloc
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, func, make_url, select, text
@@ -34,7 +39,7 @@ from service.store.db import transient_error
 from service.store.keys import create_key
 from service.store.models import Job, Recording
 from tests.service.api.test_reanalyse import A_SOURCES, DAY0, _baseline, _upload
-from tests.service.api.test_upload import REF, _stand_in
+from tests.service.api.test_upload import BOUNDARY, REF, _stand_in, multipart_body
 from tests.service.conftest import DRIVEN_ENCODER, PG_ENV, FreshDatabase, Service, fresh_database, make_settings
 from tests.service.jobs.test_jobs import wait_job
 
@@ -396,3 +401,103 @@ class TestPostgresKilled:
                       f"{codes.count(503)} x 503, {unknown} of unknown outcome")
         finally:
             db.drop()
+
+
+#: Samples of the adversarial trace: float64 noise around the encoder's 3.5 V trigger level.
+NOISE_SAMPLES = 300_000
+
+
+def _noise_npy(seed: int) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, 3.5 + 3.0 * np.random.default_rng(seed).standard_normal(NOISE_SAMPLES))
+    return buf.getvalue()
+
+
+async def _asgi_upload(app: Any, chunks: list[bytes], headers: list[tuple[bytes, bytes]]) -> tuple[int, Any]:
+    sent: list[dict[str, Any]] = []
+    pulled = 0
+
+    async def receive() -> dict[str, Any]:
+        nonlocal pulled
+        if pulled < len(chunks):
+            pulled += 1
+            return {"type": "http.request", "body": chunks[pulled - 1], "more_body": pulled < len(chunks)}
+        return {"type": "http.disconnect"}
+
+    async def send(message: dict[str, Any]) -> None:
+        sent.append(message)
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
+             "scheme": "http", "path": "/api/v1/recordings", "raw_path": b"/api/v1/recordings", "query_string": b"",
+             "root_path": "", "headers": headers, "server": ("testserver", 80), "client": ("testclient", 5000)}
+    await app(scope, receive, send)
+    status = next(m["status"] for m in sent if m["type"] == "http.response.start")
+    return status, json.loads(b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body"))
+
+
+class TestMemoryBudget:
+    def test_eight_adversarial_uploads_at_the_limit_stay_within_the_budget(
+        self, fresh_db: FreshDatabase, tmp_path: Path
+    ) -> None:
+        from service.intake.admission import analysis_gate
+        from service.pipeline.analysis import analysis_bytes, claimed_samples
+
+        files = [_noise_npy(seed) for seed in range(8)]
+        probe = tmp_path / "probe.npy"
+        probe.write_bytes(files[0])
+        assert claimed_samples(probe) == NOISE_SAMPLES
+        # Room for three analyses at once: the eight must take turns (or be told to come back).
+        budget = 3 * analysis_bytes(NOISE_SAMPLES)
+        with _service(fresh_db, tmp_path, max_upload_bytes=len(files[0]) + 4096, analysis_memory_bytes=budget,
+                      max_concurrent_analyses=8) as service:
+            app = service.client.app
+            gate = analysis_gate(service.settings)
+            bodies = [multipart_body({**REF, "sample_rate_hz": "102400"}, f, filename=f"n{i}.npy")
+                      for i, f in enumerate(files)]
+            requests = [([b[i:i + 65536] for i in range(0, len(b), 65536)],
+                         [(b"content-type", f"multipart/form-data; boundary={BOUNDARY}".encode()),
+                          (b"content-length", str(len(b)).encode()),
+                          (b"x-api-key", service.headers["writer"]["X-API-Key"].encode())]) for b in bodies]
+            before = service.snapshot()
+
+            async def all_at_once() -> list[tuple[int, Any]]:
+                return list(await asyncio.gather(*(_asgi_upload(app, c, h) for c, h in requests)))
+
+            tracemalloc.start()
+            try:
+                answers = asyncio.run(all_at_once())
+                _, peak = tracemalloc.get_traced_memory()
+            finally:
+                tracemalloc.stop()
+            codes = sorted(code for code, _ in answers)
+            # Noise never turns a shaft: analysed → 422 (not-turning); refused for memory → 503.
+            assert set(codes) <= {422, 503}, answers
+            analysed = [b for c, b in answers if c == 422]
+            busy = [b for c, b in answers if c == 503]
+            assert analysed and all(b["code"] in ("not-turning", "no-pulses") for b in analysed), answers
+            assert all(b["code"] == "analysis-busy" for b in busy), busy
+            assert gate.peak_reserved_bytes <= budget and gate.reserved_bytes == 0 and gate.running == 0
+            # What the process allocated while the eight ran, the service's own buffers included.
+            assert peak <= budget, f"peak {peak / 2**20:.1f} MiB > budget {budget / 2**20:.1f} MiB"
+            assert service.snapshot() == before  # nothing stored, no file left
+            print(f"\n8 uploads of {NOISE_SAMPLES} noise samples: {len(analysed)} analysed, {len(busy)} x 503; "
+                  f"traced peak {peak / 2**20:.1f} MiB of a {budget / 2**20:.1f} MiB budget")
+
+    def test_a_trace_beyond_the_whole_budget_is_413_before_it_is_read(
+        self, fresh_db: FreshDatabase, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    ) -> None:
+        from service.pipeline import analysis
+
+        reads: list[Path] = []
+        real = analysis.read_options_trace
+        monkeypatch.setattr(analysis, "read_options_trace",
+                            lambda path, *a, **k: reads.append(path) or real(path, *a, **k))
+        data = _noise_npy(0)
+        budget = analysis.analysis_bytes(NOISE_SAMPLES) - 1
+        with _service(fresh_db, tmp_path, analysis_memory_bytes=budget) as service:
+            before = service.snapshot()
+            r = service.client.post("/api/v1/recordings", data={**REF, "sample_rate_hz": "102400"},
+                                    files={"file": ("n.npy", data)}, headers=service.headers["writer"])
+            assert r.status_code == 413 and r.json()["code"] == "trace-exceeds-memory-budget", r.text
+            assert "'n.npy'" in r.json()["detail"] and reads == []
+            assert service.snapshot() == before
