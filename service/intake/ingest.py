@@ -14,6 +14,15 @@ with the stored recording and, when the upload carried another ``recorded_at``
 or note, a ``notice`` saying that the stored one was kept. Errors of the analysis
 never name the server's files: the temporary upload is called by the client's
 file name.
+
+Database faults (:func:`service.store.db.transient_error`): the reads before the
+analysis are retried once; a connection lost around the commit is resolved by asking
+again whether the recording is stored — yes: 201 (with the view written inside the
+transaction if it cannot be read back), no: the transaction runs once more, then 503
+with the placed file removed; cannot tell: 503 :class:`~service.errors.OutcomeUnknown`
+with the file kept for the orphan sweep. The same bytes sent again answer the stored
+recording, so a client's retry never makes a duplicate. The analysis itself is admitted
+against the process's memory budget (:mod:`service.intake.admission`).
 """
 
 from __future__ import annotations
@@ -250,7 +259,6 @@ def ingest(
         with sessions() as session:
             return find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
 
-    created = True
     try:
         with store.placed(pending):
             for attempt in (1, 2):
@@ -283,18 +291,16 @@ def ingest(
                             from exc
                     log.warning("upload of %s: the connection was lost before the commit; storing again",
                                 digest[:12])
-    except IntegrityError:
+    except IntegrityError as refused:
         # The same bytes for the same sensor committed concurrently: answer with that one.
-        created = False
-    if not created:
-        def concurrent() -> Ingested:
+        def concurrent() -> Ingested | None:
             with sessions() as session:
                 other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
-                if other is None:
-                    raise unavailable("the upload conflicted with a concurrent one that is gone")
-                return _existing(session, other, form)
+                return None if other is None else _existing(session, other, form)
 
-        return retry_transient(concurrent)
+        if (existing := retry_transient(concurrent)) is None:
+            raise refused  # not a duplicate: another constraint refused the row
+        return existing
 
     def view() -> Ingested:
         with sessions() as session:
