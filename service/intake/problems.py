@@ -79,5 +79,7 @@ def problem_response(
 
 
 def problem_for(exc: ServiceError) -> JSONResponse:
-    """The problem response of a service error (its status, code, field and title)."""
-    return problem_response(exc.status, exc.code, exc.detail, field=exc.field, title=exc.title)
+    """The problem response of a service error (its status, code, field and title; ``Retry-After`` of a 503)."""
+    retry = getattr(exc, "retry_after_s", None)
+    headers = {"Retry-After": str(retry)} if retry is not None else None
+    return problem_response(exc.status, exc.code, exc.detail, field=exc.field, title=exc.title, headers=headers)

@@ -32,6 +32,7 @@ from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
 from service.store.baselines import baseline_summary, get_baseline
+from service.store.db import DatabaseError, transient_error, unavailable
 from service.store.diagnoses import (
     latest_sensor_diagnosis,
     latest_upload_diagnosis,
@@ -404,8 +405,10 @@ async def upload(
     except ServiceError as exc:
         return problem_for(exc)
     except Exception as exc:  # library domain errors (unreadable trace…) answer as in the API
+        if transient_error(exc):  # the database away: 503 with Retry-After, as in the API
+            return problem_for(unavailable())
         code = getattr(exc, "code", None)
-        if code is None:
+        if code is None or isinstance(exc, DatabaseError):  # SQLAlchemy's own error codes are no problem codes
             raise
         return problem_response(library_status(str(code)), str(code), str(exc), field="file")
     notifier.dispatch(done.deliveries)

@@ -82,7 +82,7 @@ _UPLOAD_SCHEMA = form_schema(RecordingForm)
     },
     responses={
         200: {"model": RecordingPublic, "description": "These bytes were uploaded before"},
-        **problem_responses(400, 413, 415, 507),
+        **problem_responses(400, 413, 415, 503, 507),
     },
 )
 async def create_recording(
@@ -100,7 +100,11 @@ async def create_recording(
     existing recording and diagnosis with 200, with a ``notice`` if the upload's
     ``recorded_at`` or note was not kept. ``recorded_at`` may not lie in the future
     (beyond ``IASMON_RECORDED_AT_SKEW_S``). The body must end with its closing
-    boundary. 507 when the trace store cannot take the file.
+    boundary. 507 when the trace store cannot take the file; 503 with ``Retry-After`` when
+    the analyses running take this process's memory budget (``analysis-busy``) or the
+    database is away (``database-unavailable``; nothing is stored, and the same upload again
+    is safe: its bytes identify it); 413 ``trace-exceeds-memory-budget`` for a trace whose
+    analysis alone needs more than the whole budget.
     """
     upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
     try:

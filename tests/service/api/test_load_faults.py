@@ -501,3 +501,32 @@ class TestMemoryBudget:
             assert r.status_code == 413 and r.json()["code"] == "trace-exceeds-memory-budget", r.text
             assert "'n.npy'" in r.json()["detail"] and reads == []
             assert service.snapshot() == before
+
+
+class TestPageUpload:
+    def test_the_page_answers_the_same_problems(self, fresh_db: FreshDatabase, tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+        from service.intake import ingest
+        from service.pipeline import analysis
+        from tests.service.ui.test_auth import sign_in
+
+        data = _noise_npy(0)
+        with _service(fresh_db, tmp_path, analysis_memory_bytes=analysis.analysis_bytes(NOISE_SAMPLES) - 1) as service:
+            csrf = sign_in(service, "writer")
+            before = service.snapshot()
+            url, fields = f"/ui/assets/{REF['asset']}/recordings", {"sensor": REF["sensor"], "sample_rate_hz": "102400"}
+            r = service.client.post(url, data=fields, files={"file": ("n.npy", data)}, headers={"X-CSRF-Token": csrf})
+            assert r.status_code == 413 and r.json()["code"] == "trace-exceeds-memory-budget", r.text
+
+            def down(**kw: Any) -> Any:
+                raise _locked(service.backend)
+
+            from service.ui import pages
+
+            monkeypatch.setattr(pages, "upload_analyser", lambda settings: _stand_in())
+            monkeypatch.setattr(ingest, "add_recording", down)
+            r = service.client.post(url, data=fields, files={"file": ("s.npy", os.urandom(300))},
+                                    headers={"X-CSRF-Token": csrf})
+            assert r.status_code == 503 and r.json()["code"] == "database-unavailable", r.text
+            assert int(r.headers["retry-after"]) > 0
+            assert service.snapshot() == before
