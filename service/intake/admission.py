@@ -10,7 +10,9 @@ again, exactly, once the trace is decoded and before the extraction. When the bu
 of analyses at once (``IASMON_MAX_CONCURRENT_ANALYSES``) is taken, the upload is refused
 with 503 and ``Retry-After`` (code ``analysis-busy``) and nothing is stored; a trace whose
 analysis alone needs more than the whole budget is refused with 413
-(``trace-exceeds-memory-budget``). The scope is one API process: N processes on a machine
+(``trace-exceeds-memory-budget``). The figures recomputed from a stored trace (the report
+page, ``/recordings/{id}/ias`` and ``/spectrum``) are admitted by the same gate
+(:func:`admitted_trace`). The scope is one API process: N processes on a machine
 may use N budgets (size them so, ``docs/deployment.md``).
 
 After an analysis that reserved more than :data:`TRIM_ABOVE_BYTES`, the C heap's free
@@ -40,6 +42,7 @@ __all__ = [
     "TRIM_ABOVE_BYTES",
     "AnalysisGate",
     "Reservation",
+    "admitted_trace",
     "analysis_gate",
     "gated",
     "physical_memory_bytes",
@@ -180,16 +183,27 @@ def analysis_gate(settings: Settings) -> AnalysisGate:
 Analyse = Callable[..., analysis.AnalysisResult]
 
 
+@contextmanager
+def admitted_trace(gate: AnalysisGate, path: Path, label: str = "the trace") -> Iterator[Callable[[int], None]]:
+    """Hold ``gate``'s memory for analysing the trace file ``path``; yields the ``admit`` callback.
+
+    Reserved before the file is read (the header's sample count, else one sample per 8 bytes);
+    the callback, given the decoded count before the extraction, makes the reservation exact.
+    """
+    claimed = analysis.claimed_samples(path)
+    if claimed is None:
+        claimed = Path(path).stat().st_size // BYTES_PER_SAMPLE_UNKNOWN
+    with gate.admitted(analysis.analysis_bytes(claimed), label) as res:
+        yield res.need_samples
+
+
 def gated(analyse: Analyse, gate: AnalysisGate) -> Analyse:
-    """``analyse`` admitted by ``gate``: reserved before reading, checked again on the decoded count."""
+    """``analyse`` admitted by ``gate`` (:func:`admitted_trace`)."""
 
     def run(path: Path, **kw: Any) -> analysis.AnalysisResult:
-        claimed = analysis.claimed_samples(path)
-        if claimed is None:
-            claimed = Path(path).stat().st_size // BYTES_PER_SAMPLE_UNKNOWN
         label = repr(kw["filename"]) if kw.get("filename") else "the uploaded trace"
-        with gate.admitted(analysis.analysis_bytes(claimed), label) as res:
-            return analyse(path, admit=res.need_samples, **kw)
+        with admitted_trace(gate, path, label) as admit:
+            return analyse(path, admit=admit, **kw)
 
     return run
 

@@ -436,9 +436,11 @@ def ias_series(
     spec: SensorSpec,
     max_points: int,
     options: ReadOptions | None = None,
+    admit: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
-    """The uniform IAS of a trace (°/s), decimated to at most ``max_points`` points (read with ``options``)."""
-    ex = read_and_extract(path, spec, options or {})[1]
+    """The uniform IAS of a trace (°/s), decimated to at most ``max_points`` points (read with ``options``;
+    ``admit`` as in :func:`read_and_extract`)."""
+    ex = read_and_extract(path, spec, options or {}, admit=admit)[1]
     t = np.asarray(ex.ias_time_s, dtype=float)
     w = np.asarray(ex.ias_deg_s, dtype=float)
     t_d, w_d = decimate_minmax(t, w, max_points)
@@ -457,9 +459,11 @@ def ias_spectrum(
     max_hz: float,
     max_points: int,
     options: ReadOptions | None = None,
+    admit: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
-    """Single-sided amplitude spectrum (°/s) of a trace's IAS up to ``max_hz`` (read with ``options``)."""
-    ex = read_and_extract(path, spec, options or {})[1]
+    """Single-sided amplitude spectrum (°/s) of a trace's IAS up to ``max_hz`` (read with ``options``;
+    ``admit`` as in :func:`read_and_extract`)."""
+    ex = read_and_extract(path, spec, options or {}, admit=admit)[1]
     freqs, amps = amplitude_spectrum(np.asarray(ex.ias_deg_s, dtype=float), float(ex.ias_sample_rate_hz))
     freqs = np.asarray(freqs, dtype=float)
     amps = np.asarray(amps, dtype=float)

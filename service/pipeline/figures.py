@@ -19,6 +19,7 @@ returns what the report pages plot:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +52,7 @@ def component_order(label: str, driven_ratio: float) -> float:
 
 def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None = None,
                    findings: list[dict[str, Any]] | None = None, cycles: int = 4, max_order: float = 12.0,
-                   max_points: int = 20000) -> dict[str, Any]:
+                   max_points: int = 20000, admit: Callable[[int], None] | None = None) -> dict[str, Any]:
     """Order spectrum, IAS waveform and speed statistics of one trace (see the module docstring).
 
     Parameters
@@ -70,6 +71,9 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         Highest crank order of the spectrum.
     max_points : int
         Most points of the decimated spectrum.
+    admit : callable, optional
+        Called with the decoded sample count before the extraction (a memory admission,
+        :func:`~service.pipeline.analysis.read_and_extract`).
 
     Returns
     -------
@@ -79,7 +83,7 @@ def report_figures(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
         ``waveform`` (``time_s``, ``ias_deg_s``, ``smooth_deg_s``, ``peaks``,
         ``troughs`` as [time_s, deg_s] pairs, ``cycles``, ``cutoff_order``).
     """
-    _, ex = read_and_extract(path, spec, options or {})
+    _, ex = read_and_extract(path, spec, options or {}, admit=admit)
     crank = float(ex.crank_hz)
     rate = float(ex.ias_sample_rate_hz)
     w = np.asarray(ex.ias_deg_s, dtype=float)

@@ -11,6 +11,7 @@ Pages: ``/ui/`` (fleet), ``/ui/recordings/{id}`` (report), ``/ui/assets/{asset}`
 from __future__ import annotations
 
 import datetime as dt
+from contextlib import nullcontext
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request
@@ -21,6 +22,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.config import LOGIN_CSRF_COOKIE, SESSION_COOKIE
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
+from service.intake.admission import AnalysisGate, admitted_trace, analysis_gate
 from service.intake.commission import submit_commission
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.problems import library_status, problem_for, problem_response
@@ -186,8 +188,9 @@ def acknowledge(
 # --- recording report ----------------------------------------------------------------------------------
 
 
-def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[str, Any]:
-    """The report context of a stored recording (figures recomputed from its raw trace)."""
+def recording_report(db: Session, store: TraceStore, recording_id: int,
+                     gate: AnalysisGate | None = None) -> dict[str, Any]:
+    """The report context of a stored recording (figures recomputed from its raw trace, admitted by ``gate``)."""
     rec = get_recording(session=db, recording_id=recording_id)
     asset, sensor = recording_place(session=db, recording=rec)
     diag = latest_upload_diagnosis(db, recording_id=rec.id)
@@ -200,8 +203,11 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
                     "sensor": b.sensor, "created_at": b.created_at, "active": b.active}
     figures, error = None, None
     try:
-        figures = report_figures(trace_path(store=store, recording=rec), spec=analysis.sensor_spec(sensor, asset),
-                                 options=read_options(rec), findings=findings)  # type: ignore[arg-type]
+        path = trace_path(store=store, recording=rec)
+        with (admitted_trace(gate, path, f"recording {rec.id}") if gate is not None else nullcontext(None)) as admit:
+            figures = report_figures(path, spec=analysis.sensor_spec(sensor, asset),
+                                     options=read_options(rec),  # type: ignore[arg-type]
+                                     findings=findings, admit=admit)
     except ServiceError as exc:
         error = exc.detail
     except Exception as exc:  # a library domain error on a stored trace: show the report without plots
@@ -222,12 +228,12 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)
-def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep,
+def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep, settings: SettingsDep,
                    recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
-    """The diagnosis report of one recording."""
+    """The diagnosis report of one recording (without its figures, saying why, while the analyses are full)."""
     try:
         with sessions() as db:
-            report = recording_report(db, store, recording_id)
+            report = recording_report(db, store, recording_id, analysis_gate(settings))
     except ServiceError as exc:
         return _error(user, exc)
     return _html("recording.html", user=user, report=report)

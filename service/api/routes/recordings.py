@@ -25,6 +25,7 @@ from service.api.deps import (
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
+from service.intake.admission import admitted_trace, analysis_gate
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.upload import parse_upload
 from service.jobs.reanalyse import CHUNK_KIND, submit_reanalysis
@@ -237,35 +238,46 @@ def _trace_args(
 @router.get(
     "/{recording_id}/ias",
     operation_id="get_recording_ias",
-    responses=problem_responses(404, 410),
+    responses=problem_responses(404, 410, 503),
 )
 def get_recording_ias(
     recording_id: RowId,
     session: SessionDep,
+    settings: SettingsDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 4000,
 ) -> IasSeries:
-    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``."""
+    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``.
+
+    503 with ``Retry-After`` (``analysis-busy``) while the analyses running take the memory budget.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
-    series = analysis.ias_series(path, spec=spec, max_points=max_points, options=opts)
+    with admitted_trace(analysis_gate(settings), path, f"recording {recording_id}") as admit:
+        series = analysis.ias_series(path, spec=spec, max_points=max_points, options=opts, admit=admit)
     return IasSeries(recording_id=recording_id, **series)
 
 
 @router.get(
     "/{recording_id}/spectrum",
     operation_id="get_recording_spectrum",
-    responses=problem_responses(404, 410),
+    responses=problem_responses(404, 410, 503),
 )
 def get_recording_spectrum(
     recording_id: RowId,
     session: SessionDep,
+    settings: SettingsDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_hz: Annotated[float, Query(gt=0, le=1e6)] = 500.0,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 8000,
 ) -> Spectrum:
-    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``."""
+    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``.
+
+    503 with ``Retry-After`` (``analysis-busy``) while the analyses running take the memory budget.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
-    spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, options=opts)
+    with admitted_trace(analysis_gate(settings), path, f"recording {recording_id}") as admit:
+        spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, options=opts,
+                                          admit=admit)
     return Spectrum(recording_id=recording_id, **spec_data)

@@ -530,3 +530,29 @@ class TestPageUpload:
             assert r.status_code == 503 and r.json()["code"] == "database-unavailable", r.text
             assert int(r.headers["retry-after"]) > 0
             assert service.snapshot() == before
+
+
+class TestFiguresAdmitted:
+    def test_figures_of_a_stored_trace_wait_for_the_budget(self, fresh_db: FreshDatabase, tmp_path: Path) -> None:
+        from service.intake.admission import analysis_gate
+        from tests.service.api.test_upload import _npy, tone_pulses
+        from tests.service.ui.test_auth import sign_in
+
+        with _service(fresh_db, tmp_path, analysis_memory_bytes=900 * 2**20, max_concurrent_analyses=3) as service:
+            x = tone_pulses(20.0, 100.0, 102400.0, 2.0, seed=1)
+            r = service.client.post("/api/v1/recordings", data={**REF, "sample_rate_hz": "102400"},
+                                    files={"file": ("t.npy", _npy(x))}, headers=service.headers["writer"])
+            assert r.status_code == 201, r.text
+            rid, reader = r.json()["id"], service.headers["reader"]
+            assert service.client.get(f"/api/v1/recordings/{rid}/ias", headers=reader).status_code == 200
+            gate = analysis_gate(service.settings)
+            with gate.admitted(gate.budget_bytes - 1000):  # another analysis holds the budget
+                for what in ("ias", "spectrum"):
+                    busy = service.client.get(f"/api/v1/recordings/{rid}/{what}", headers=reader)
+                    assert busy.status_code == 503 and busy.json()["code"] == "analysis-busy", busy.text
+                    assert int(busy.headers["retry-after"]) > 0
+                sign_in(service, "reader")
+                page = service.client.get(f"/ui/recordings/{rid}")
+                assert page.status_code == 200 and "memory budget" in page.text
+            assert gate.reserved_bytes == 0
+            assert service.client.get(f"/api/v1/recordings/{rid}/spectrum", headers=reader).status_code == 200
