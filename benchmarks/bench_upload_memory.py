@@ -11,7 +11,8 @@
    through one :class:`~service.intake.admission.AnalysisGate` whose budget holds three, in
    one process (threads, as the API runs them): the peak RSS growth against the budget, and
    the RSS after the last one against the RSS before (memory returned: ``malloc_trim``).
-   Target: peak growth ≤ budget; RSS after ≤ RSS before + 10 % of the budget.
+   Target: peak growth ≤ budget; RSS after ≤ RSS before + 10 % of the budget (printed beside
+   the same run without ``malloc_trim``).
 
 Run: ``python benchmarks/bench_upload_memory.py [--sizes 1e6 4e6] [--samples 4e6]``.
 """
@@ -70,10 +71,13 @@ _CONCURRENT = textwrap.dedent(
     from pathlib import Path
     import numpy as np
     from service.errors import ServiceUnavailable
+    from service.intake import admission
     from service.intake.admission import AnalysisGate, gated
     from service.pipeline import analysis
 
     n = int(float(sys.argv[1]))
+    if sys.argv[2] == "0":  # the same without giving the heap back, for comparison
+        admission.release_memory = lambda: False
     def rss_now():
         for line in open("/proc/self/status"):
             if line.startswith("VmRSS:"):
@@ -137,7 +141,8 @@ def main() -> int:
             print(f"   {label:26s} {float(n):>10.0f} samples: traced {traced:5.1f} B, RSS {rss:5.1f} B "
                   f"per sample, {float(r['s']):5.1f} s ({r['outcome']})")  # type: ignore[arg-type]
     print(f"   worst {worst:.1f} B/sample: {'OK' if worst <= PEAK_BYTES_PER_SAMPLE else 'OVER THE CONSTANT'}")
-    r = _run(_CONCURRENT, args.samples)
+    untrimmed = _run(_CONCURRENT, args.samples, "0")
+    r = _run(_CONCURRENT, args.samples, "1")
     budget, growth = int(r["budget"]), int(r["peak_growth"])  # type: ignore[call-overload]
     before, after = int(r["before"]), int(r["after"])  # type: ignore[call-overload]
     print(f"2. eight concurrent adversarial analyses of {float(args.samples):.0f} samples, budget for three "
@@ -145,7 +150,9 @@ def main() -> int:
     print(f"   peak RSS growth {growth / 2**20:.0f} MiB (target <= {budget / 2**20:.0f} MiB): "
           f"{'OK' if growth <= budget else 'OVER'}; reserved at most {int(r['reserved_peak']) / 2**20:.0f} MiB")  # type: ignore[call-overload]
     print(f"   RSS before {before / 2**20:.0f} MiB, after {after / 2**20:.0f} MiB (target <= "
-          f"{(before + budget / 10) / 2**20:.0f} MiB): {'OK' if after <= before + budget / 10 else 'NOT RETURNED'}")
+          f"{(before + budget / 10) / 2**20:.0f} MiB): {'OK' if after <= before + budget / 10 else 'NOT RETURNED'}; "
+          f"without malloc_trim {int(untrimmed['after']) / 2**20:.0f} MiB after "  # type: ignore[call-overload]
+          f"{int(untrimmed['before']) / 2**20:.0f} MiB")  # type: ignore[call-overload]
     return 0
 
 
