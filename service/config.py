@@ -47,15 +47,27 @@ IASMON_MAX_JSON_BYTES, IASMON_MAX_ANONYMOUS_BYTES
 IASMON_JOB_LEASE_S
     Lease time of a running job, s (default 30; renewed every third of it).
 IASMON_MAX_QUEUED_JOBS
-    Queued jobs beyond which new ones are refused with 503 and ``Retry-After``.
+    Queued jobs beyond which new ones are refused with 503 and ``Retry-After`` (a
+    re-analysis counts as one while its chunks wait; the store audit is exempt).
+IASMON_MAX_QUEUED_PER_KIND
+    Queued jobs of one kind beyond which more of that kind are refused (503), so one
+    kind never takes the whole queue (default 10).
 IASMON_RECORDED_AT_SKEW_S
     How far in the future an upload's ``recorded_at`` may lie, s (clock skew).
 IASMON_ORPHAN_GRACE_S
-    Age, s, beyond which a store file no recording refers to is removed at start.
+    Age, s, beyond which a store file no recording refers to is removed, at start and by
+    the workers' periodic sweep.
+IASMON_ORPHAN_SWEEP_S
+    Period, s, of every worker's sweep of store files no recording refers to (default 600).
 IASMON_STORE_MIN_FREE_BYTES
     Free space of the trace store below which ``/health`` reports it full.
 IASMON_MAX_DECODED_BYTES
     Most bytes a trace file may decode to (default 4 x the upload limit).
+IASMON_ANALYSIS_MEMORY_BYTES
+    Memory the upload analyses of one API process may take together, bytes (default a
+    quarter of the machine's physical memory); an upload beyond it waits its turn (503).
+IASMON_MAX_CONCURRENT_ANALYSES
+    Upload analyses one API process runs at once (default 4); more answer 503.
 IASMON_ALARM_CLEAR_AFTER
     Consecutive normal verdicts that clear an open alarm (default 3).
 IASMON_WEBHOOK_URLS
@@ -163,20 +175,32 @@ class Settings(BaseSettings):
         Lease time of a running job, s.
     max_queued_jobs : int
         Most jobs waiting at once; more are refused (503, ``Retry-After``). A re-analysis
-        counts as one job however many chunk jobs it fans out into.
+        counts as one job however many chunk jobs it fans out into, while they wait; the
+        admin's store audit (a maintenance job) is not refused for other kinds' jobs.
+    max_queued_per_kind : int
+        Most jobs of one kind waiting at once (a re-analysis counts as one); more of that
+        kind are refused (503), so one kind never takes the whole queue bound.
     reanalyse_chunk : int
         Recordings per chunk job of a re-analysis (``IASMON_REANALYSE_CHUNK``): each chunk
         is one job, so the chunks spread over the workers.
     recorded_at_skew_s : float
         Largest lead of an upload's ``recorded_at`` over the server's clock, s.
     orphan_grace_s : float
-        Store files without a recording older than this are swept at start, s.
+        Store files without a recording older than this are swept at start and by the
+        workers' periodic sweep, s.
+    orphan_sweep_s : float
+        Period of every worker's sweep of store files without a recording, s.
     store_min_free_bytes : int
         ``/health`` reports the store ``full`` below this free space, bytes.
     max_decoded_bytes : int or None
         Most bytes a trace file may decode to (its header's claim is checked before
         decoding: a compressed or fill-value dataset cannot inflate past it); default
         ``4 * max_upload_bytes`` (:attr:`decoded_limit_bytes`).
+    analysis_memory_bytes : int or None
+        Memory budget of one API process's upload analyses, bytes; None (default) means a
+        quarter of the physical memory (:func:`service.intake.admission.analysis_gate`).
+    max_concurrent_analyses : int
+        Upload analyses one API process runs at once; more are refused (503, ``Retry-After``).
     alarm_clear_after : int
         Consecutive normal verdicts of a sensor that clear its open alarms.
     webhook_urls : str
@@ -218,11 +242,15 @@ class Settings(BaseSettings):
     max_anonymous_bytes: int = Field(default=8 * 1024, gt=0)
     job_lease_s: float = Field(default=30.0, ge=0.5, le=3600.0)
     max_queued_jobs: int = Field(default=20, ge=1, le=100_000)
+    max_queued_per_kind: int = Field(default=10, ge=1, le=100_000)
     reanalyse_chunk: int = Field(default=50, ge=1, le=10_000)
     recorded_at_skew_s: float = Field(default=300.0, ge=0.0, le=86_400.0)
     orphan_grace_s: float = Field(default=3600.0, ge=0.0)
+    orphan_sweep_s: float = Field(default=600.0, ge=1.0, le=86_400.0)
     store_min_free_bytes: int = Field(default=16 * MIB, ge=0)
     max_decoded_bytes: int | None = Field(default=None, gt=0)
+    analysis_memory_bytes: int | None = Field(default=None, gt=0)
+    max_concurrent_analyses: int = Field(default=4, ge=1, le=256)
     alarm_clear_after: int = Field(default=3, ge=1, le=1000)
     webhook_urls: str = ""
     webhook_secret: str = Field(default="", repr=False)

@@ -11,6 +11,7 @@ Pages: ``/ui/`` (fleet), ``/ui/recordings/{id}`` (report), ``/ui/assets/{asset}`
 from __future__ import annotations
 
 import datetime as dt
+from contextlib import nullcontext
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request
@@ -21,6 +22,7 @@ from starlette.concurrency import run_in_threadpool
 
 from service.config import LOGIN_CSRF_COOKIE, SESSION_COOKIE
 from service.errors import Forbidden, InvalidInput, ServiceError, Unauthorized
+from service.intake.admission import AnalysisGate, admitted_trace, analysis_gate
 from service.intake.commission import submit_commission
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.problems import library_status, problem_for, problem_response
@@ -32,6 +34,7 @@ from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
 from service.store.baselines import baseline_summary, get_baseline
+from service.store.db import DatabaseError, transient_error, unavailable
 from service.store.diagnoses import (
     latest_sensor_diagnosis,
     latest_upload_diagnosis,
@@ -210,8 +213,9 @@ def acknowledge(
 # --- recording report ----------------------------------------------------------------------------------
 
 
-def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[str, Any]:
-    """The report context of a stored recording (figures recomputed from its raw trace)."""
+def recording_report(db: Session, store: TraceStore, recording_id: int,
+                     gate: AnalysisGate | None = None) -> dict[str, Any]:
+    """The report context of a stored recording (figures recomputed from its raw trace, admitted by ``gate``)."""
     rec = get_recording(session=db, recording_id=recording_id)
     asset, sensor = recording_place(session=db, recording=rec)
     diag = latest_upload_diagnosis(db, recording_id=rec.id)
@@ -224,8 +228,11 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
                     "sensor": b.sensor, "created_at": b.created_at, "active": b.active}
     figures, error = None, None
     try:
-        figures = report_figures(trace_path(store=store, recording=rec), spec=analysis.sensor_spec(sensor, asset),
-                                 options=read_options(rec), findings=findings)  # type: ignore[arg-type]
+        path = trace_path(store=store, recording=rec)
+        with (admitted_trace(gate, path, f"recording {rec.id}") if gate is not None else nullcontext(None)) as admit:
+            figures = report_figures(path, spec=analysis.sensor_spec(sensor, asset),
+                                     options=read_options(rec),  # type: ignore[arg-type]
+                                     findings=findings, admit=admit)
     except ServiceError as exc:
         error = exc.detail
     except Exception as exc:  # a library domain error on a stored trace: show the report without plots
@@ -246,12 +253,12 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)
-def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep,
+def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep, settings: SettingsDep,
                    recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
-    """The diagnosis report of one recording."""
+    """The diagnosis report of one recording (without its figures, saying why, while the analyses are full)."""
     try:
         with sessions() as db:
-            report = recording_report(db, store, recording_id)
+            report = recording_report(db, store, recording_id, analysis_gate(settings))
     except ServiceError as exc:
         return _error(user, exc)
     return _html("recording.html", user=user, report=report)
@@ -380,12 +387,13 @@ def commission(
             first = exc.errors()[0]
             raise InvalidInput(str(first.get("msg", "invalid commissioning request")).removeprefix("Value error, "),
                                field="since") from None
+        jobs: JobQueue = request.app.state.jobs
+        jobs.check()  # the queue down: refused before anything is written
         with sessions.begin() as db:
             row = submit_commission(session=db, settings=settings, asset=asset, body=body)
     except ServiceError as exc:
         return _error(user, exc)
-    jobs: JobQueue = request.app.state.jobs
-    jobs.enqueue(row.id)
+    jobs.enqueue(row.id, row.kind)
     return RedirectResponse(f"/ui/assets/{asset}?sensor={sensor}&job={row.id}", status_code=303)
 
 
@@ -428,8 +436,10 @@ async def upload(
     except ServiceError as exc:
         return problem_for(exc)
     except Exception as exc:  # library domain errors (unreadable trace…) answer as in the API
+        if transient_error(exc):  # the database away: 503 with Retry-After, as in the API
+            return problem_for(unavailable())
         code = getattr(exc, "code", None)
-        if code is None:
+        if code is None or isinstance(exc, DatabaseError):  # SQLAlchemy's own error codes are no problem codes
             raise
         return problem_response(library_status(str(code)), str(code), str(exc), field="file")
     notifier.dispatch(done.deliveries)

@@ -24,9 +24,10 @@ from service.api.deps import (
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
+from service.intake.admission import admitted_trace, analysis_gate
 from service.intake.ingest import ingest, parse_form, upload_analyser
 from service.intake.upload import parse_upload
-from service.jobs.reanalyse import submit_reanalysis
+from service.jobs.reanalyse import CHUNK_KIND, submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (
     IasSeries,
@@ -82,7 +83,7 @@ _UPLOAD_SCHEMA = form_schema(RecordingForm)
     },
     responses={
         200: {"model": RecordingPublic, "description": "These bytes were uploaded before"},
-        **problem_responses(400, 413, 415, 507),
+        **problem_responses(400, 413, 415, 503, 507),
     },
 )
 async def create_recording(
@@ -100,7 +101,11 @@ async def create_recording(
     existing recording and diagnosis with 200, with a ``notice`` if the upload's
     ``recorded_at`` or note was not kept. ``recorded_at`` may not lie in the future
     (beyond ``IASMON_RECORDED_AT_SKEW_S``). The body must end with its closing
-    boundary. 507 when the trace store cannot take the file.
+    boundary. 507 when the trace store cannot take the file; 503 with ``Retry-After`` when
+    the analyses running take this process's memory budget (``analysis-busy``) or the
+    database is away (``database-unavailable``; nothing is stored, and the same upload again
+    is safe: its bytes identify it); 413 ``trace-exceeds-memory-budget`` for a trace whose
+    analysis alone needs more than the whole budget.
     """
     upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
     try:
@@ -179,12 +184,12 @@ def reanalyse_recordings_route(
             baseline_id=body.baseline_id,
             filters=RecordingFilter(asset=body.asset, sensor=body.sensor, since=body.since, until=body.until),
             chunk_size=settings.reanalyse_chunk,
-            max_queued=settings.max_queued_jobs,
+            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
         view = job_public(parent)
         child_ids = [c.id for c in children]
     for job_id in child_ids:
-        jobs.enqueue(job_id)
+        jobs.enqueue(job_id, CHUNK_KIND)
     response.headers["Location"] = f"/api/v1/jobs/{view.id}"
     return view
 
@@ -230,35 +235,46 @@ def _trace_args(
 @router.get(
     "/{recording_id}/ias",
     operation_id="get_recording_ias",
-    responses=problem_responses(404, 410),
+    responses=problem_responses(404, 410, 503),
 )
 def get_recording_ias(
     recording_id: RowId,
     session: SessionDep,
+    settings: SettingsDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 4000,
 ) -> IasSeries:
-    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``."""
+    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``.
+
+    503 with ``Retry-After`` (``analysis-busy``) while the analyses running take the memory budget.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
-    series = analysis.ias_series(path, spec=spec, max_points=max_points, options=opts)
+    with admitted_trace(analysis_gate(settings), path, f"recording {recording_id}") as admit:
+        series = analysis.ias_series(path, spec=spec, max_points=max_points, options=opts, admit=admit)
     return IasSeries(recording_id=recording_id, **series)
 
 
 @router.get(
     "/{recording_id}/spectrum",
     operation_id="get_recording_spectrum",
-    responses=problem_responses(404, 410),
+    responses=problem_responses(404, 410, 503),
 )
 def get_recording_spectrum(
     recording_id: RowId,
     session: SessionDep,
+    settings: SettingsDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_hz: Annotated[float, Query(gt=0, le=1e6)] = 500.0,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 8000,
 ) -> Spectrum:
-    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``."""
+    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``.
+
+    503 with ``Retry-After`` (``analysis-busy``) while the analyses running take the memory budget.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
-    spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, options=opts)
+    with admitted_trace(analysis_gate(settings), path, f"recording {recording_id}") as admit:
+        spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, options=opts,
+                                          admit=admit)
     return Spectrum(recording_id=recording_id, **spec_data)
