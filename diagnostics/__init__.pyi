@@ -18,6 +18,8 @@ from .commission import CommissioningRecord as CommissioningRecord
 from .commission import commission_baseline as commission_baseline
 from .components import COMPONENT_LABELS as COMPONENT_LABELS
 from .components import CRANK_ORDERS as CRANK_ORDERS
+from .components import DEG as DEG
+from .components import DEG_PER_S as DEG_PER_S
 from .components import DRIVEN_HARMONICS as DRIVEN_HARMONICS
 from .components import GEAR_RATIO as GEAR_RATIO
 from .components import component_frequencies as component_frequencies
@@ -33,6 +35,9 @@ from .errors import DiagnosticsWarning as DiagnosticsWarning
 from .errors import RecordTooShortError as RecordTooShortError
 from .errors import SeverityModelError as SeverityModelError
 from .errors import ShortRecordWarning as ShortRecordWarning
+from .explain import explain as explain
+from .explain import explain_plain as explain_plain
+from .explain import severity_words as severity_words
 from .extract import Extraction as Extraction
 from .extract import ExtractionQuality as ExtractionQuality
 from .extract import extract as extract
@@ -43,6 +48,9 @@ from .features import features_from_extraction as features_from_extraction
 from .features import features_from_ias as features_from_ias
 from .fit_check import FitCheck as FitCheck
 from .fit_check import check_fit as check_fit
+from .hints import REFERENCE_RATE_HZ as REFERENCE_RATE_HZ
+from .hints import SensorReading as SensorReading
+from .hints import input_hints as input_hints
 from .orders import AngleDomainIas as AngleDomainIas
 from .orders import OrderMap as OrderMap
 from .orders import SpeedStatistics as SpeedStatistics

@@ -20,6 +20,8 @@ from diagnostics.spectrum import tone_amplitudes
 __all__ = [
     "COMPONENT_LABELS",
     "CRANK_ORDERS",
+    "DEG",
+    "DEG_PER_S",
     "DRIVEN_HARMONICS",
     "GEAR_RATIO",
     "component_frequencies",
@@ -28,6 +30,12 @@ __all__ = [
 
 #: Driven-shaft over crankshaft frequency of the reference gearbox, Np / Ng.
 GEAR_RATIO: float = 22.0 / 47.0
+
+#: The one spelling of an IAS amplitude's unit (degrees per second) in every JSON the project writes:
+#: components, findings, trends, order maps, the command line's ``units`` maps.
+DEG_PER_S = "deg/s"
+#: The spelling of an angle's unit, degrees.
+DEG = "deg"
 
 #: Crankshaft orders 0.5x, 1x, ..., 5x (multiples of f).
 CRANK_ORDERS: tuple[str, ...] = tuple(f"{k / 2:g}x" for k in range(1, 11))

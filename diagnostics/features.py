@@ -11,14 +11,14 @@ import json
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from diagnostics._plain import from_plain, to_plain
-from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO
+from diagnostics.components import COMPONENT_LABELS, DEG, DEG_PER_S, GEAR_RATIO
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, cycle_phasor, order_phasor
 from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
@@ -50,8 +50,8 @@ def feature_unit(name: str) -> str:
     'deg'
     """
     if name in COMPONENT_LABELS or name in CYCLE_PHASOR_FEATURES + ORDER_PHASOR_FEATURES:
-        return "deg/s"
-    return "deg" if name.endswith("_deg") else "1"
+        return DEG_PER_S
+    return DEG if name.endswith("_deg") else "1"
 
 _LABEL = re.compile(r"^\d+(\.\d+)?(x|fd)$")
 
@@ -89,6 +89,10 @@ class Features:
         Length of the IAS record the features were read from, s (None when
         unknown). Amplitudes read from a shorter record carry more noise, so
         the diagnosis compares it with the records behind the baseline.
+    caveats : tuple of str, optional
+        Plain sentences on what limits a verdict on this record (a run-up, run-down or
+        unsteady speed: :attr:`diagnostics.orders.SpeedStatistics.caveats`); the diagnosis
+        carries them on its verdict line.
 
     Raises
     ------
@@ -101,6 +105,7 @@ class Features:
     ripple_index: float = 0.0
     indices: dict[str, float] = field(default_factory=dict)
     duration_s: float | None = None
+    caveats: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         crank = _finite("crank_hz", self.crank_hz)
@@ -133,6 +138,9 @@ class Features:
             if duration <= 0.0:
                 raise FeatureError(f"duration_s must be positive, got {self.duration_s!r}")
             object.__setattr__(self, "duration_s", duration)
+        if isinstance(self.caveats, str) or not all(isinstance(c, str) for c in self.caveats):
+            raise FeatureError("caveats must be a sequence of sentences (str)")
+        object.__setattr__(self, "caveats", tuple(self.caveats))
 
     def values(self) -> dict[str, float]:
         """All features by name: the components, :data:`RIPPLE_FEATURE` and the indices."""
@@ -148,7 +156,7 @@ class Features:
                                f"(has {sorted(values)})") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices", "duration_s"}``."""
+        """Plain-JSON form ``{"crank_hz", "components", "ripple_index", "indices", "duration_s", "caveats"}``."""
         return to_plain(self)
 
     @classmethod
@@ -276,6 +284,8 @@ def features_from_extraction(
         1.5 order, :data:`~diagnostics.cylinders.ORDER_PHASOR_FEATURES` (°/s), from
         which a misfire is found and its cylinder named without any reference.
     """
+    speed = getattr(extraction, "speed", None)
+    caveats: tuple[str, ...] = tuple(getattr(speed, "caveats", ()))
     quality = getattr(extraction, "quality", None)
     limit = getattr(quality, "harmonic_limit_hz", None)
     track = getattr(extraction, "angle_domain", None)
@@ -295,13 +305,14 @@ def features_from_extraction(
         if cycle_reference_s is not None:
             indices.update(_cycle_phasor_features(track, ratio, gear_ratio, cycle_reference_s))
         return Features(crank_hz=extraction.crank_hz, components=angle.components,
-                        ripple_index=angle.ripple_index, indices=indices, duration_s=span)
+                        ripple_index=angle.ripple_index, indices=indices, duration_s=span, caveats=caveats)
     if cycle_reference_s is not None:
         raise FeatureError("a cycle reference needs the extraction's angle-domain IAS")
-    return features_from_ias(
+    plain_features = features_from_ias(
         extraction.crank_hz, extraction.components, extraction.ias_deg_s,
         extraction.ias_sample_rate_hz, gear_ratio=gear_ratio, ripple_max_hz=ripple_max_hz,
         sideband_max_hz=limit)
+    return replace(plain_features, caveats=caveats) if caveats else plain_features
 
 
 def _order_phasor_features(track: Any, crank_ratio: float, gear_ratio: float) -> dict[str, float]:

@@ -80,7 +80,7 @@ import numpy as np
 
 from diagnostics._fftlen import next_fast_len
 from diagnostics._plain import to_plain
-from diagnostics.components import COMPONENT_LABELS, GEAR_RATIO, read_components
+from diagnostics.components import COMPONENT_LABELS, DEG_PER_S, GEAR_RATIO, read_components
 from diagnostics.errors import InvalidArgumentError, RecordTooShortError
 from diagnostics.ias import IasInterpolant
 
@@ -201,6 +201,30 @@ class SpeedStatistics:
         if self.trend in ("run-up", "run-down"):
             return ("speed-not-steady", self.trend)
         return ("speed-not-steady",)
+
+    @property
+    def caveats(self) -> tuple[str, ...]:
+        """Plain sentences on what an unsteady speed does to a verdict (empty when steady).
+
+        The components are read in the angle domain (orders), so they are the record's
+        order amplitudes averaged over its speed range; the baseline's bands are those of the
+        mean speed. A verdict on such a record is an order-domain verdict, not a steady-state
+        one: the caveat says so, with the range, and names the way to a steady-state verdict.
+
+        >>> SpeedStatistics(mean_hz=28.0, min_hz=18.9, max_hz=37.6, drift=0.65, wander_rms=0.01,
+        ...                 range=0.668, steady=False, trend="run-up", start_s=0.1, end_s=9.9).caveats[0][:60]
+        'run-up: the crank speed rose from 18.9 to 37.6 Hz (67 % of i'
+        """
+        if self.steady:
+            return ()
+        what = {"run-up": f"run-up: the crank speed rose from {self.min_hz:.3g} to {self.max_hz:.3g} Hz",
+                "run-down": f"run-down: the crank speed fell from {self.max_hz:.3g} to {self.min_hz:.3g} Hz"}.get(
+            self.trend, f"speed not steady: the crank speed varied between {self.min_hz:.3g} and "
+                        f"{self.max_hz:.3g} Hz")
+        return (f"{what} ({100.0 * self.range:.0f} % of its mean {self.mean_hz:.3g} Hz; steady is within "
+                f"{100.0 * STEADY_RANGE:.0f} %), so this is an order-domain verdict, not a steady-state one: "
+                f"the components are order amplitudes averaged over that range, judged against the bands at "
+                f"{self.mean_hz:.3g} Hz; record at a steady speed for a steady-state verdict",)
 
 
 def _lowest_order(crank_ratio: float, gear_ratio: float) -> float:
@@ -441,7 +465,7 @@ class OrderMap:
             "time_s": self.time_s.tolist(),
             "crank_hz": self.crank_hz.tolist(),
             "components": {label: self.components_deg_s[:, i].tolist() for i, label in enumerate(self.labels)},
-            "unit": "deg/s",
+            "unit": DEG_PER_S,
         }
 
     def save(self, path: str | Path) -> None:

@@ -43,6 +43,7 @@ from typing import Any
 from diagnostics.baseline import Band, Baseline
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES
 from diagnostics.errors import ShortRecordWarning
+from diagnostics.explain import explain
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.findings import Finding, Margin, check_band
 from diagnostics.fit_check import FitCheck, check_fit
@@ -130,6 +131,11 @@ class Diagnosis:
     fit : FitCheck or None
         The baseline fit check (None: not made, the rule set turns it off or there is no
         baseline at this speed); the verdict is ``baseline-mismatch`` where it does not fit.
+    caveats : tuple of str
+        Plain sentences on what limits the verdict itself (a run-up, run-down or unsteady
+        speed gives an order-domain verdict, not a steady-state one: the record's
+        :attr:`~diagnostics.features.Features.caveats`); empty when none. A caveated verdict
+        is shown with them and opens no alarm by default.
     """
 
     verdict: Verdict
@@ -146,10 +152,17 @@ class Diagnosis:
     cylinder: int | None = None
     cylinder_reason: str | None = None
     fit: FitCheck | None = None
+    caveats: tuple[str, ...] = ()
+
+    @property
+    def explanation(self) -> tuple[str, ...]:
+        """The verdict and every finding in plain sentences (:func:`diagnostics.explain.explain`)."""
+        return explain(self)
 
     def to_dict(self) -> dict[str, Any]:
         """``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason", "fit"}``."""
+        "warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason", "fit",
+        "caveats", "explanation"}``."""
         return {"verdict": self.verdict, "crank_hz": self.crank_hz,
                 "findings": [f.to_dict() for f in self.findings],
                 "components": dict(self.components), "ripple_index": self.ripple_index,
@@ -158,7 +171,8 @@ class Diagnosis:
                 "conditions": list(self.conditions), "notes": list(self.notes),
                 "crack_assessable": self.crack_assessable,
                 "cylinder": self.cylinder, "cylinder_reason": self.cylinder_reason,
-                "fit": None if self.fit is None else self.fit.to_dict()}
+                "fit": None if self.fit is None else self.fit.to_dict(),
+                "caveats": list(self.caveats), "explanation": list(self.explanation)}
 
 
 #: A recording shorter than this fraction of the baseline's records is flagged: its
@@ -326,7 +340,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
     def result(verdict: Verdict, findings: Sequence[Finding] = (), **kw: Any) -> Diagnosis:
         return Diagnosis(verdict=verdict, crank_hz=f, findings=tuple(findings), components=dict(features.components),
                          ripple_index=features.ripple_index, warnings=short_notes,
-                         warning_codes=(ShortRecordWarning.code,) * len(short_notes), **kw)
+                         warning_codes=(ShortRecordWarning.code,) * len(short_notes),
+                         caveats=features.caveats, **kw)
 
     bands = baseline.bands_at(f)
     if bands is None:

@@ -163,6 +163,10 @@ class Settings(BaseSettings):
         ``4 * max_upload_bytes`` (:attr:`decoded_limit_bytes`).
     alarm_clear_after : int
         Consecutive normal verdicts of a sensor that clear its open alarms.
+    alarm_on_caveated : bool
+        Whether a caveated verdict (a run-up, run-down or unsteady record, judged in the order
+        domain: the diagnosis' ``caveats``) opens and clears alarms like any other; default
+        false, it changes none.
     webhook_urls : str
         Comma-separated webhook URLs (empty: no webhooks); see :attr:`webhook_url_list`.
     webhook_secret : str
@@ -201,6 +205,7 @@ class Settings(BaseSettings):
     store_min_free_bytes: int = Field(default=16 * MIB, ge=0)
     max_decoded_bytes: int | None = Field(default=None, gt=0)
     alarm_clear_after: int = Field(default=3, ge=1, le=1000)
+    alarm_on_caveated: bool = False
     webhook_urls: str = ""
     webhook_secret: str = Field(default="", repr=False)
     session_secret: str = Field(default="", repr=False)

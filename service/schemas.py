@@ -232,6 +232,13 @@ class RecordingForm(BaseModel):
         description="Sample rate in Hz, when the file does not carry one",
     )
     channel: Text | None = Field(default=None, min_length=1, max_length=100, description="Channel name or index")
+    scale_v: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=1e6,
+        description="Volts at full scale, for files of integer samples (ADC counts, PCM WAV), as "
+        "`iasmon diagnose --scale-v`",
+    )
     format: TraceFormat | None = None
     recorded_at: UtcDatetime | None = Field(default=None, description="With time zone")
     note: Text = Field(default="", max_length=2000)
@@ -243,7 +250,7 @@ class RecordingForm(BaseModel):
         "either works); with it the diagnosis names a misfiring cylinder",
     )
 
-    @field_validator("sample_rate_hz", "cycle_reference_s")
+    @field_validator("sample_rate_hz", "cycle_reference_s", "scale_v")
     @classmethod
     def _finite(cls, v: float | None) -> float | None:
         if v is not None and not math.isfinite(v):

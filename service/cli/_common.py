@@ -7,13 +7,14 @@ into one line on stderr and exit status 2.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+import re
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Annotated, Any, NoReturn
 
 import typer
 
-from diagnostics import DiagnosticsError
+from diagnostics import DEG, DEG_PER_S, DiagnosticsError
 from service.errors import ServiceError
 from service.pipeline.plain import plain
 from simulator import SimulatorError
@@ -38,9 +39,97 @@ BacklashOpt = Annotated[float, typer.Option(
     "--backlash-um", min=0.0, help="Gear backlash of every run, um (0: the paper's mesh; ISO/TR 10064-2: 103).")]
 
 
-def echo_json(obj: Any) -> None:
-    """Print ``obj`` as JSON on stdout (numpy scalars and arrays allowed)."""
-    typer.echo(json.dumps(plain(obj), indent=2))
+def aligned(headers: Sequence[str], rows: Sequence[Sequence[str]], *, right: Sequence[int] = ()) -> list[str]:
+    """A table as lines whose every column starts at the same character, sized to its widest cell.
+
+    ``right``: the indices of the columns aligned right (numbers); the others are aligned left.
+
+    >>> print("\\n".join(aligned(["rule", "value"], [["imbalance", "3.1"], ["crack", "10.25"]], right=[1])))
+    rule       value
+    imbalance    3.1
+    crack      10.25
+    """
+    widths = [max(len(str(c)) for c in col) for col in zip(headers, *rows, strict=True)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(str(c).rjust(w) if i in right else str(c).ljust(w)
+                         for i, (c, w) in enumerate(zip(cells, widths, strict=True))).rstrip()
+
+    return [line(headers), *(line(r) for r in rows)]
+
+
+#: Units of the ``--json`` keys whose name carries none (the others end in it: ``_hz``, ``_s``, …).
+_NAMED_UNITS: dict[str, str] = {
+    "components": DEG_PER_S, "amplitude": DEG_PER_S, "ripple_index": "1", "sideband_index": "1",
+    "drift": "1 (relative to the mean speed)", "range": "1 (relative to the mean speed)",
+    "wander_rms": "1 (relative to the mean speed)", "period_jitter": "1 (relative)",
+    "revolutions": "revolutions of the sensor shaft", "harmonic_limit": "orders of the sensor shaft",
+    "pulses_per_rev": "pulses per revolution",
+    "value": "the finding's unit", "threshold": "the finding's unit", "margin": "the finding's unit",
+    "band": "the finding's unit",
+}
+#: Units told by a key's ending, longest first.
+_SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
+    ("_deg_s", DEG_PER_S), ("_hz", "Hz"), ("_rpm", "rpm"), ("_mm", "mm"), ("_um", "um"), ("_v", "V"),
+    ("_s", "s"), ("_deg", DEG), ("_n_m", "N m"), ("_bytes", "bytes"), ("_ratio", "1"), ("_fraction", "1"),
+)
+_COMPONENT_KEY = re.compile(r"^(\w+:)?\d+(\.\d+)?(x|fd)$")
+
+
+def _unit_of(key: str) -> str | None:
+    if key in _NAMED_UNITS:
+        return _NAMED_UNITS[key]
+    if _COMPONENT_KEY.match(key):
+        return DEG_PER_S
+    return next((unit for suffix, unit in _SUFFIX_UNITS if key.endswith(suffix)), None)
+
+
+def units_of(obj: Any) -> dict[str, str]:
+    """The unit of every key of ``obj`` (walked through nested objects and lists) that holds a number.
+
+    Component labels (``0.5x``, ``5fd``) map to :data:`diagnostics.DEG_PER_S`, the one spelling of
+    degrees per second; keys whose unit is unknown or that hold no number are left out.
+
+    >>> units_of({"crank_hz": 20.0, "components": {"0.5x": 1.0}, "speed": {"drift": 0.01, "trend": "steady"}})
+    {'crank_hz': 'Hz', 'components': 'deg/s', '0.5x': 'deg/s', 'drift': '1 (relative to the mean speed)'}
+    """
+    out: dict[str, str] = {}
+
+    def numeric(v: Any) -> bool:
+        if isinstance(v, bool):
+            return False
+        if isinstance(v, int | float):
+            return True
+        if isinstance(v, dict):
+            return any(numeric(x) for x in v.values())
+        if isinstance(v, list):
+            return any(numeric(x) for x in v[:8])
+        return False
+
+    def walk(o: Any) -> None:
+        if isinstance(o, dict):
+            for k, v in o.items():
+                unit = _unit_of(str(k))
+                if unit is not None and str(k) not in out and numeric(v):
+                    out[str(k)] = unit
+                walk(v)
+        elif isinstance(o, list):
+            for v in o:
+                walk(v)
+
+    walk(obj)
+    return out
+
+
+def echo_json(obj: Any, *, units: bool = True) -> None:
+    """Print ``obj`` as JSON on stdout (numpy scalars and arrays allowed).
+
+    An object gets a ``units`` map (:func:`units_of`) unless ``units`` is false or it has one.
+    """
+    data = plain(obj)
+    if units and isinstance(data, dict) and "units" not in data:
+        data = {**data, "units": units_of(data)}
+    typer.echo(json.dumps(data, indent=2))
 
 
 def fail(message: str) -> NoReturn:

@@ -4,7 +4,9 @@ Reads a voltage trace, extracts the IAS and its components, computes the
 feature vector (with the ripple index) and diagnoses it against a baseline.
 ``--json`` prints ``Diagnosis.to_dict()``:
 ``{"verdict", "crank_hz", "findings", "components", "ripple_index", "reason", "warnings",
-"warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason"}``.
+"warning_codes", "conditions", "notes", "crack_assessable", "cylinder", "cylinder_reason", "fit",
+"caveats", "explanation"}`` with the detectability, each finding's ``unit``, the plausibility hints
+among the warnings (:func:`diagnostics.input_hints`) and a ``units`` map.
 
 Exit status: 0 with a verdict; with ``--fail-on fault``, :data:`FAULT_EXIT` (1) when the
 verdict is a fault (``misfire``, ``crack``, ``misfire+crack``; not ``baseline-mismatch``, which
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
@@ -33,9 +36,10 @@ from diagnostics import (
     RuleConfig,
     detectability_fields,
     diagnose,
+    feature_unit,
     rule_preset,
 )
-from service.cli._common import echo_json, fail, user_errors
+from service.cli._common import aligned, echo_json, fail, user_errors
 from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
 
@@ -81,8 +85,12 @@ def _load_rules(spec: str) -> RuleConfig:
     return RuleConfig.from_dict(data)
 
 
-def _summary(d: Diagnosis, baseline: Baseline) -> str:
-    lines = [f"verdict      {d.verdict}",
+def _summary(d: Diagnosis, baseline: Baseline, hints: Sequence[tuple[str, str]] = ()) -> str:
+    """The verdict line (with the cylinder and the caveats), every sentence, then the aligned findings table."""
+    verdict = d.verdict + (f" (cylinder {d.cylinder})" if d.cylinder is not None else "")
+    if d.caveats:
+        verdict += f", order-domain verdict with {len(d.caveats)} caveat{'s' if len(d.caveats) > 1 else ''}"
+    lines = [f"verdict      {verdict}",
              f"crankshaft   {d.crank_hz:.4f} Hz",
              f"baseline     {baseline.asset} / {baseline.sensor} "
              f"({baseline.provenance.source}, {baseline.speed_range_hz[0]:g}–"
@@ -90,22 +98,19 @@ def _summary(d: Diagnosis, baseline: Baseline) -> str:
     if baseline.encoder_calibration is not None:
         lines.append("encoder      extracted with the baseline's self-calibration "
                      f"({baseline.encoder_calibration.revolutions} revolutions)")
+    lines += [f"caveat       {c}" for c in d.caveats]
     if d.reason:
         lines.append(f"reason       {d.reason}")
-    lines += [f"warning      {w}" for w in d.warnings]
+    lines += [f"warning      {w} [{c}]" for w, c in zip(d.warnings, d.warning_codes, strict=True)]
+    lines += [f"warning      {w} [{c}]" for c, w in hints]
+    lines += [f"condition    {c}" for c in d.conditions]
     lines += [f"note         {n}" for n in d.notes]
+    lines += [f"{'why' if i == 0 else '':<12} {s}" for i, s in enumerate(d.explanation)]
     if d.findings:
-        lines.append(f"{'rule':<8} {'feature':<13} {'value':>10} {'band':>21} {'threshold':>10}  "
-                     "exceeded")
-        for f in d.findings:
-            band = f"[{f.band.min:.4g}, {f.band.max:.4g}]"
-            mark = "yes" if f.exceeded else "no"
-            lines.append(f"{f.rule:<8} {f.feature:<13} {f.value:>10.4g} {band:>21} "
-                         f"{f.threshold:>10.4g}  {mark}")
-            if f.severity:
-                sev = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-                                for k, v in f.severity.items() if v is not None)
-                lines.append(f"{'':<8} severity: {sev}")
+        rows = [[f.rule, f.feature, f"{f.value:.4g}", f"{f.band.min:.4g}", f"{f.band.max:.4g}", f"{f.threshold:.4g}",
+                 f.direction, "yes" if f.exceeded else "no", feature_unit(f.feature)] for f in d.findings]
+        lines += aligned(["rule", "feature", "value", "band min", "band max", "threshold", "direction", "exceeded",
+                          "unit"], rows, right=(2, 3, 4, 5))
     return "\n".join(lines)
 
 
@@ -142,16 +147,22 @@ def register(app: typer.Typer) -> None:
             if bl.sensor != sensor:
                 fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
             config = _load_rules(rules)
-            feats = trace_features(file, sensor, sample_rate_hz=sample_rate_hz, channel=channel, scale_v=scale_v,
-                                   cycle_reference_s=cycle_reference_s, calibration=bl.encoder_calibration)
+            spec = analysis.SensorSpec.of_preset(sensor)
+            trace, extraction = analysis.read_and_extract(
+                file, spec, {"sample_rate_hz": sample_rate_hz, "channel": _channel(channel), "scale_v": scale_v},
+                calibration=bl.encoder_calibration)
+            feats = analysis.extraction_features(extraction, spec, cycle_reference_s)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
                 result = diagnose(feats, bl, rules=config)
             detectability = detectability_fields(bl, config, result.crank_hz)
+            hints = analysis.record_hints(trace, extraction, spec, bl, rate_given=sample_rate_hz is not None)
         if json_out:
-            echo_json({**result.to_dict(), **detectability})
+            out = analysis.add_hints({**result.to_dict(), **detectability}, hints)
+            out["findings"] = analysis.with_units(out["findings"])
+            echo_json(out)
         else:
-            typer.echo(_summary(result, bl))
+            typer.echo(_summary(result, bl, hints))
             typer.echo(f"detectable   {detectability['detectability']}")
         if fail_on is FailOn.fault and result.verdict in FAULT_VERDICTS:
             raise typer.Exit(code=FAULT_EXIT)

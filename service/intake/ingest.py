@@ -31,13 +31,13 @@ from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from diagnostics import DiagnosticsError
+from diagnostics import DiagnosticsError, SensorReading
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
-from service.store.assets import find_asset, find_sensor
+from service.store.assets import find_asset, find_sensor, sensors_of
 from service.store.baselines import baseline_data
 from service.store.diagnoses import add_diagnosis
 from service.store.models import Recording, utcnow
@@ -139,6 +139,7 @@ def ingest(
     analyser: Analyser | None = None,
     alarm_clear_after: int = 3,
     webhook_urls: tuple[str, ...] = (),
+    alarm_on_caveated: bool = False,
 ) -> Ingested:
     """Store, extract and diagnose one uploaded trace; see the module docstring.
 
@@ -160,6 +161,9 @@ def ingest(
         Consecutive normal verdicts that clear an alarm (:func:`service.store.alarms.update_alarms`).
     webhook_urls : tuple of str
         Webhook URLs; a delivery row per alarm event and URL is committed with the diagnosis.
+    alarm_on_caveated : bool
+        Whether a caveated verdict (an unsteady record's) opens and clears alarms
+        (``IASMON_ALARM_ON_CAVEATED``; default it changes none).
     """
     try:
         digest = pending.finish()
@@ -170,6 +174,9 @@ def ingest(
             sensor = find_sensor(session=session, asset=asset, name=form.sensor)
             asset_id, sensor_id = asset.id, sensor.id
             spec = analysis.sensor_spec(sensor, asset)
+            # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
+            others = [SensorReading(s.name, s.pulses_per_rev, s.crank_ratio)
+                      for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
             baseline_id = sensor.active_baseline_id
             baseline = baseline_data(session=session, baseline_id=baseline_id)
             opts: analysis.ReadOptions = {
@@ -177,6 +184,7 @@ def ingest(
                 "sample_rate_hz": form.sample_rate_hz,
                 "channel": form.channel,
                 "format": form.format,
+                "scale_v": form.scale_v,
                 "cycle_reference_s": form.cycle_reference_s,
             }
             key = read_key(opts)
@@ -186,7 +194,7 @@ def ingest(
                 return _existing(session, existing, form)
         analyse = analyser or analysis.analyse_trace
         with _client_facing(pending.path, filename):
-            result = analyse(pending.path, spec=spec, baseline=baseline, **opts)
+            result = analyse(pending.path, spec=spec, baseline=baseline, others=others, **opts)
     except BaseException:
         pending.discard()
         raise
@@ -219,7 +227,9 @@ def ingest(
             add_feature_rows(session=session, diagnosis=diagnosis,
                              components=result.extraction.get("components") or {})
             events = update_alarms(session=session, asset_id=asset_id, sensor_id=sensor_id, recording_id=rec_id,
-                                   verdict=result.verdict, clear_after=alarm_clear_after)
+                                   verdict=result.verdict, clear_after=alarm_clear_after,
+                                   caveated=bool(result.diagnosis.get("caveats")),
+                                   alarm_on_caveated=alarm_on_caveated)
             deliveries = record_deliveries(session=session, events=events, urls=webhook_urls)
     except IntegrityError:
         # The same bytes for the same sensor committed concurrently: answer with that one.

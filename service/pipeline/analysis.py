@@ -29,14 +29,18 @@ from typing import Any, Protocol, TypedDict
 import numpy as np
 
 from diagnostics import (
+    DEG_PER_S,
     GEAR_RATIO,
+    SENSOR_PRESETS,
     Baseline,
+    Diagnosis,
     DiagnosticsError,
     Extraction,
     Features,
     HoleCalibration,
     RecordTooShortError,
     SensorConfig,
+    SensorReading,
     Trace,
     amplitude_spectrum,
     baseline_from_features,
@@ -45,6 +49,7 @@ from diagnostics import (
     extract,
     feature_unit,
     features_from_extraction,
+    input_hints,
     read_trace,
     rule_preset,
     sensor_config,
@@ -59,15 +64,19 @@ __all__ = [
     "SensorSettings",
     "SensorSpec",
     "TraceFile",
+    "add_hints",
     "analyse_trace",
     "baseline_from_recordings",
     "decimate_minmax",
+    "extraction_features",
     "ias_series",
     "ias_spectrum",
     "read_and_extract",
+    "record_hints",
     "sensor_spec",
     "trace_features",
     "unsteady_order_map",
+    "with_units",
 ]
 
 log = logging.getLogger(__name__)
@@ -231,15 +240,15 @@ def unsteady_order_map(extraction: Extraction) -> dict[str, Any] | None:
     except RecordTooShortError:
         return None
 #: Unit of the extraction's component amplitudes (and of a finding on a component).
-COMPONENT_UNIT = "deg/s"
+COMPONENT_UNIT = DEG_PER_S
 
 
-def _with_units(findings: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def with_units(findings: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each finding with the ``unit`` of its value, band and threshold."""
     return [{**f, "unit": feature_unit(str(f.get("feature")))} for f in findings]
 
 
-def _features(extraction: Extraction, spec: SensorSpec, cycle_reference_s: float | None = None) -> Features:
+def extraction_features(extraction: Extraction, spec: SensorSpec, cycle_reference_s: float | None = None) -> Features:
     # As ``iasmon diagnose`` does (the ripple band follows the extraction's harmonic limit
     # by default), plus the asset's own gear ratio.
     return features_from_extraction(extraction, gear_ratio=spec.driven_ratio, cycle_reference_s=cycle_reference_s)
@@ -268,7 +277,7 @@ def trace_features(path: Path, *, spec: SensorSpec, options: ReadOptions | None 
     """
     opts = options or {}
     ex = read_and_extract(path, spec, opts, calibration=calibration)[1]
-    return _features(ex, spec, opts.get("cycle_reference_s"))
+    return extraction_features(ex, spec, opts.get("cycle_reference_s"))
 
 
 def analyse_trace(
@@ -284,6 +293,7 @@ def analyse_trace(
     cycle_reference_s: float | None = None,
     rules: str = "sideband",
     max_decoded_bytes: int | None = None,
+    others: Sequence[SensorReading] = (),
 ) -> AnalysisResult:
     """Read, extract and diagnose one trace file.
 
@@ -312,6 +322,9 @@ def analyse_trace(
         Rule set of :data:`diagnostics.rules.RULE_PRESETS` to diagnose with.
     max_decoded_bytes : int, optional
         Most bytes the file may decode to (the reader's ``max_bytes``; default its own).
+    others : sequence of SensorReading
+        The asset's other sensors, to tell a trace sent as the wrong one (the plausibility
+        hints, :func:`diagnostics.input_hints`).
     """
     options: ReadOptions = {"filename": filename, "sample_rate_hz": sample_rate_hz, "channel": channel,
                             "format": format, "scale_v": scale_v}
@@ -328,24 +341,31 @@ def analyse_trace(
     crank_hz: float | None
     findings: list[dict[str, Any]]
     diag: dict[str, Any]
+    features = extraction_features(extraction, spec, cycle_reference_s)
     if judged is None:
         verdict, crank_hz, findings = "no-baseline", ext.get("crank_hz"), []
+        unjudged = Diagnosis(verdict="no-baseline", crank_hz=extraction.crank_hz,
+                             reason="the sensor has no active baseline", caveats=features.caveats)
         diag = {
             "verdict": verdict,
             "crank_hz": crank_hz,
             "findings": [],
-            "reason": "the sensor has no active baseline",
+            "reason": unjudged.reason,
+            "caveats": list(unjudged.caveats),
+            "explanation": list(unjudged.explanation),
+            "warnings": [],
+            "warning_codes": [],
         }
     else:
-        diagnosis = diagnose(_features(extraction, spec, cycle_reference_s), judged,
-                             rules=rule_preset(rules))
+        diagnosis = diagnose(features, judged, rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
         diag.update(detectability_fields(judged, rule_preset(rules), diagnosis.crank_hz))
-        diag["findings"] = _with_units(diag["findings"])
+        diag["findings"] = with_units(diag["findings"])
         diag["components_unit"] = COMPONENT_UNIT
         verdict = diagnosis.verdict
         crank_hz = plain(float(diagnosis.crank_hz))
-        findings = _with_units(plain([f.to_dict() for f in diagnosis.findings]))
+        findings = with_units(plain([f.to_dict() for f in diagnosis.findings]))
+    add_hints(diag, record_hints(trace, extraction, spec, judged, others, rate_given=sample_rate_hz is not None))
     return AnalysisResult(
         format=trace.format,
         sample_rate_hz=float(trace.sample_rate_hz),
@@ -356,6 +376,29 @@ def analyse_trace(
         findings=findings,
         diagnosis=diag,
     )
+
+
+def record_hints(trace: Trace, extraction: Extraction, spec: SensorSpec, baseline: Baseline | None,
+                 others: Sequence[SensorReading] = (), *, rate_given: bool) -> tuple[tuple[str, str], ...]:
+    """The plausibility hints of a record read as ``spec`` (:func:`diagnostics.input_hints`).
+
+    ``others``: the asset's other sensors (default: the library's sensor presets on this gearbox),
+    to tell a trace sent as the wrong sensor; ``rate_given``: the sample rate came with the upload
+    (or ``--sample-rate-hz``), not from the file.
+    """
+    readings = list(others) or [SensorReading(name, preset.pulses_per_rev, preset.crank_ratio)
+                                for name, preset in SENSOR_PRESETS.items()]
+    return input_hints(crank_hz=float(extraction.crank_hz), pulses_per_rev=spec.pulses_per_rev,
+                       crank_ratio=spec.crank_ratio, sample_rate_hz=float(trace.sample_rate_hz),
+                       speed_range_hz=None if baseline is None else baseline.speed_range_hz,
+                       others=readings, rate_from_file=not rate_given)
+
+
+def add_hints(diagnosis: dict[str, Any], hints: Sequence[tuple[str, str]]) -> dict[str, Any]:
+    """``diagnosis`` (plain JSON) with the hints added to its ``warnings`` and ``warning_codes``."""
+    diagnosis["warnings"] = [*(diagnosis.get("warnings") or []), *(h[1] for h in hints)]
+    diagnosis["warning_codes"] = [*(diagnosis.get("warning_codes") or []), *(h[0] for h in hints)]
+    return diagnosis
 
 
 def decimate_minmax(x: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from diagnostics import ORDER_PHASOR_FEATURES, Features
+from diagnostics import DEG_PER_S, ORDER_PHASOR_FEATURES, Features
 from simulator import (
     SENSOR_NODE,
     DrivetrainModel,
@@ -538,7 +538,7 @@ def _residual_rows(groups: Sequence[_Group], corr: Sequence[tuple[NDArray[np.flo
         model = logs + c_log
         for label, meas, mod, s in zip(g.labels, g.log_amp, model, g.sigma_log, strict=True):
             rows.append({"sensor": g.sensor, "crank_hz": g.crank_hz, "records": g.count, "feature": label,
-                         "unit": "deg/s", "measured": math.exp(float(meas)), "model": math.exp(float(mod)),
+                         "unit": DEG_PER_S, "measured": math.exp(float(meas)), "model": math.exp(float(mod)),
                          "relative_error": math.exp(mod - meas) - 1.0, "weight_log": float(s),
                          "weighted_residual": float((mod - meas) / s)})
             misfits.append(float(mod - meas))

@@ -8,6 +8,10 @@ sensor, a fault verdict sets it back to 0 (the run of normal verdicts is broken)
 ``no-baseline`` and ``baseline-mismatch`` change nothing (no judgement was made: the
 baseline does not cover the speed or does not describe the machine). An alarm whose streak
 reaches ``clear_after`` (setting ``IASMON_ALARM_CLEAR_AFTER``) is cleared.
+A caveated verdict (a run-up, run-down or unsteady record: an order-domain verdict, the
+diagnosis' ``caveats``) changes nothing either unless ``IASMON_ALARM_ON_CAVEATED`` is set: its
+amplitudes are averages over a speed range, judged against the bands of the mean speed, which is
+not the steady-state evidence an alarm should stand on.
 Verdicts are taken in the order they are stored (upload order); the judgements of a
 re-analysis (:mod:`service.jobs.reanalyse`) are not applied.
 """
@@ -25,8 +29,8 @@ from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas import AlarmPublic
 from service.store.models import ALARM_STATES, Alarm, Asset, Sensor, utcnow
 
-__all__ = ["OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_public", "faults_of", "list_alarms",
-           "open_alarms", "update_alarms"]
+__all__ = ["OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_public", "caveat_alarm_sentence", "faults_of",
+           "list_alarms", "open_alarms", "update_alarms"]
 
 OPEN_STATES = ("active", "acknowledged")
 
@@ -50,8 +54,22 @@ def faults_of(verdict: str) -> set[str]:
     return set(verdict_faults(verdict))
 
 
+def caveat_alarm_sentence(alarm_on_caveated: bool) -> str:
+    """What a caveated verdict does to the alarms under the setting, as the pages say it.
+
+    >>> caveat_alarm_sentence(False)[:38]
+    'A caveated verdict opens no alarm and '
+    """
+    if alarm_on_caveated:
+        return ("Alarms open and clear on caveated verdicts as on any other here (IASMON_ALARM_ON_CAVEATED is "
+                "true).")
+    return ("A caveated verdict opens no alarm and clears none (IASMON_ALARM_ON_CAVEATED is false): judge the "
+            "machine on a steady record.")
+
+
 def update_alarms(
-    *, session: Session, asset_id: int, sensor_id: int, recording_id: int, verdict: str, clear_after: int
+    *, session: Session, asset_id: int, sensor_id: int, recording_id: int, verdict: str, clear_after: int,
+    caveated: bool = False, alarm_on_caveated: bool = False,
 ) -> list[AlarmEvent]:
     """Apply one new verdict of a sensor to its alarms (inside the caller's transaction).
 
@@ -67,13 +85,18 @@ def update_alarms(
         The diagnosis verdict.
     clear_after : int
         Consecutive normal verdicts that clear an open alarm.
+    caveated : bool
+        The diagnosis carries caveats (an order-domain verdict on an unsteady record).
+    alarm_on_caveated : bool
+        Apply a caveated verdict as any other (``IASMON_ALARM_ON_CAVEATED``); by default it
+        changes nothing.
 
     Returns
     -------
     list of AlarmEvent
         The alarms opened and cleared by this verdict.
     """
-    if verdict in UNJUDGED_VERDICTS:
+    if verdict in UNJUDGED_VERDICTS or (caveated and not alarm_on_caveated):
         return []
     faults = faults_of(verdict)
     now = utcnow()

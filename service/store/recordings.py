@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 def read_key(options: Mapping[str, Any]) -> str:
-    """SHA-256 of how a trace's bytes are read: channel, sample rate and format.
+    """SHA-256 of how a trace's bytes are read: channel, sample rate, format and scale (volts at full scale).
 
     Part of a recording's identity: the same bytes read as another channel or at
     another rate are other data. The file name (a label) is not part of it.
@@ -52,6 +52,9 @@ def read_key(options: Mapping[str, Any]) -> str:
         "sample_rate_hz": None if rate is None else float(rate),
         "format": options.get("format"),
     }
+    scale = options.get("scale_v")
+    if scale is not None:  # only when given, so the keys of recordings read without one stay as they were
+        key["scale_v"] = float(scale)
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 

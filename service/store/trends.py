@@ -36,15 +36,16 @@ _INDEX = re.compile(r"^[a-z][a-z0-9_]{0,49}_index$")
 
 
 def feature_unit(feature: str) -> str:
-    """Unit of a feature as shown: °/s for a spectral component or a phasor's part, 1 for an index
-    (:func:`diagnostics.features.feature_unit`).
+    """Unit of a feature as every JSON spells it: ``deg/s`` for a spectral component or a phasor's
+    part, ``deg`` for an angle, ``1`` for an index (:func:`diagnostics.features.feature_unit`, the one
+    spelling, :data:`diagnostics.DEG_PER_S`).
 
     Examples
     --------
     >>> feature_unit("0.5x"), feature_unit("ripple_index"), feature_unit("0.5x_1.5x_turn_deg")
-    ('°/s', '1', '°')
+    ('deg/s', '1', 'deg')
     """
-    return {"deg/s": "°/s", "deg": "°"}.get(library_feature_unit(feature), "1")
+    return library_feature_unit(feature)
 
 
 def _num(v: Any) -> float | None:

@@ -29,7 +29,7 @@ from service.jobs.queue import JobQueue
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
 from service.schemas import AssetCommission
-from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
+from service.store.alarms import acknowledge_alarm, alarm_public, caveat_alarm_sentence, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
 from service.store.baselines import baseline_summary, get_baseline
 from service.store.diagnoses import (
@@ -185,8 +185,10 @@ def acknowledge(
 # --- recording report ----------------------------------------------------------------------------------
 
 
-def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[str, Any]:
-    """The report context of a stored recording (figures recomputed from its raw trace)."""
+def recording_report(db: Session, store: TraceStore, recording_id: int,
+                     alarm_on_caveated: bool | None = None) -> dict[str, Any]:
+    """The report context of a stored recording (figures recomputed from its raw trace); with
+    ``alarm_on_caveated`` (the setting), a caveated verdict also says what it did to the alarms."""
     rec = get_recording(session=db, recording_id=recording_id)
     asset, sensor = recording_place(session=db, recording=rec)
     diag = latest_upload_diagnosis(db, recording_id=rec.id)
@@ -217,16 +219,17 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
                    "filename": rec.filename, "sha256": rec.sha256, "size_bytes": rec.size_bytes,
                    "format": rec.format, "sample_rate_hz": rec.sample_rate_hz},
         download_url=f"/ui/recordings/{rec.id}/trace",
+        alarm_note=None if alarm_on_caveated is None else caveat_alarm_sentence(alarm_on_caveated),
     ), "rejudged": rejudged}
 
 
 @router.get("/recordings/{recording_id}", response_class=HTMLResponse)
-def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep,
+def recording_page(user: CurrentUser, sessions: SessionsDep, store: StoreDep, settings: SettingsDep,
                    recording_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
     """The diagnosis report of one recording."""
     try:
         with sessions() as db:
-            report = recording_report(db, store, recording_id)
+            report = recording_report(db, store, recording_id, alarm_on_caveated=settings.alarm_on_caveated)
     except ServiceError as exc:
         return _error(user, exc)
     return _html("recording.html", user=user, report=report)
@@ -399,7 +402,8 @@ async def upload(
             ingest, sessions=sessions, store=store, pending=form_data.file, form=form,
             filename=form_data.filename,
             analyser=upload_analyser(settings),
-            alarm_clear_after=settings.alarm_clear_after, webhook_urls=tuple(settings.webhook_url_list))
+            alarm_clear_after=settings.alarm_clear_after, webhook_urls=tuple(settings.webhook_url_list),
+            alarm_on_caveated=settings.alarm_on_caveated)
     except ServiceError as exc:
         return problem_for(exc)
     except Exception as exc:  # library domain errors (unreadable trace…) answer as in the API

@@ -17,7 +17,7 @@ from typing import Any
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 from markupsafe import Markup
 
-from diagnostics import VERDICTS
+from diagnostics import FAULT_VERDICTS, VERDICTS, explain_plain, severity_words
 from service.store.trends import feature_unit
 
 __all__ = ["STATIC_DIR", "TEMPLATE_DIR", "env", "json_script", "report_context", "standalone_report"]
@@ -61,6 +61,7 @@ def env() -> Environment:
     e.filters["json_script"] = json_script
     # the page script's verdict list, served from the one definition (diagnostics.verdicts)
     e.globals["verdicts"] = list(VERDICTS)
+    e.globals["fault_verdicts"] = sorted(FAULT_VERDICTS)
     return e
 
 
@@ -69,7 +70,7 @@ def env() -> Environment:
 def report_context(*, title: str, verdict: str, crank_hz: float | None, findings: list[dict[str, Any]],
                    detail: dict[str, Any], figures: dict[str, Any] | None, figures_error: str | None = None,
                    baseline: dict[str, Any] | None = None, recording: dict[str, Any] | None = None,
-                   download_url: str | None = None) -> dict[str, Any]:
+                   download_url: str | None = None, alarm_note: str | None = None) -> dict[str, Any]:
     """What the report template shows.
 
     Parameters
@@ -83,7 +84,9 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
     findings : list of dict
         ``Finding.to_dict()`` of every check.
     detail : dict
-        The rest of the diagnosis (``warnings``, ``reason``, ``notes``, ``components``, ``ripple_index``).
+        The rest of the diagnosis (``warnings``, ``reason``, ``notes``, ``conditions``, ``caveats``,
+        ``cylinder``, ``explanation``, ``components``, ``ripple_index``); a diagnosis stored without its
+        ``explanation`` gets one built from its findings (:func:`diagnostics.explain_plain`).
     figures : dict or None
         :func:`service.pipeline.figures.report_figures` of the trace (None: not available).
     figures_error : str, optional
@@ -94,6 +97,8 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
         ``{"id", "asset", "sensor", "recorded_at", "filename", "sha256", "size_bytes"}``.
     download_url : str, optional
         Where the raw trace is downloaded.
+    alarm_note : str, optional
+        What a caveated fault verdict did to the alarms (the service's setting), shown with the caveats.
     """
     rows = []
     for f in findings:
@@ -103,16 +108,20 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
             "rule": f.get("rule"), "feature": feature, "unit": feature_unit(feature), "value": f.get("value"),
             "band_min": band.get("min"), "band_max": band.get("max"), "threshold": f.get("threshold"),
             "margin": f.get("margin"), "direction": f.get("direction"), "exceeded": bool(f.get("exceeded")),
-            "severity": ", ".join(f"{k} = {_fmt(v)}" for k, v in (f.get("severity") or {}).items()
-                                  if v is not None) or "–",
+            "severity": (severity_words(f.get("severity"), feature) or "–").removeprefix("severity: "),
         })
     return {
         "title": title, "verdict": verdict, "crank_hz": crank_hz, "rows": rows,
         "warnings": list(detail.get("warnings") or []), "reason": detail.get("reason"),
+        "warning_codes": list(detail.get("warning_codes") or []),
         "notes": [str(n) for n in detail.get("notes") or []],
+        "conditions": [str(c) for c in detail.get("conditions") or []],
+        "caveats": [str(c) for c in detail.get("caveats") or []],
+        "cylinder": detail.get("cylinder"), "cylinder_reason": detail.get("cylinder_reason"),
+        "explanation": list(explain_plain({**detail, "verdict": verdict, "crank_hz": crank_hz}, findings)),
         "detectability": detail.get("detectability"),
         "ripple_index": detail.get("ripple_index"), "figures": figures, "figures_error": figures_error,
-        "baseline": baseline, "recording": recording, "download_url": download_url,
+        "baseline": baseline, "recording": recording, "download_url": download_url, "alarm_note": alarm_note,
     }
 
 

@@ -128,6 +128,7 @@ async def create_recording(
         analyser=upload_analyser(settings),
         alarm_clear_after=settings.alarm_clear_after,
         webhook_urls=tuple(settings.webhook_url_list),
+        alarm_on_caveated=settings.alarm_on_caveated,
     )
     notifier(request).dispatch(done.deliveries)
     if not done.created:

@@ -51,7 +51,7 @@ class TestTrends:
         r = get(service, name, sensor="enc", feature="0.5x")
         assert r.status_code == 200, r.text
         body = r.json()
-        assert (body["unit"], body["count"], body["next_cursor"]) == ("°/s", 7, None)
+        assert (body["unit"], body["count"], body["next_cursor"]) == ("deg/s", 7, None)
         pts = body["points"]
         assert [p["recording_id"] for p in pts] == [t["id"] for t in truth]
         assert [dt.datetime.fromisoformat(p["recorded_at"]) for p in pts] == [

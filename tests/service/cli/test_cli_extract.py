@@ -36,7 +36,7 @@ def test_extract_json(wav):
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     # the existing keys first and unchanged; "speed" (issue 10) added after them
-    assert list(data) == ["shaft_hz", "crank_hz", "quality", "components", "speed"]
+    assert list(data) == ["shaft_hz", "crank_hz", "quality", "components", "speed", "units"]
     assert abs(data["speed"]["mean_hz"] / CRANK - 1) < 1e-4
     assert data["speed"]["trend"] == "steady" and data["speed"]["wander_rms"] < 1e-4
     assert abs(data["shaft_hz"] / SHAFT - 1) < 1e-4

@@ -13,7 +13,7 @@ def test_modal_json_contract():
     res = runner.invoke(app, ["modal", "--json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
-    assert set(data) == {"crankshaft", "gearbox", "coupled"}
+    assert set(data) == {"crankshaft", "gearbox", "coupled", "units"}
     assert [len(data[k]) for k in ("crankshaft", "gearbox", "coupled")] == [4, 4, 8]
     for rows in data.values():
         assert rows[0] == {"mode": 1, "min_hz": 0.0, "max_hz": 0.0}

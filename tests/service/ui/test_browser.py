@@ -223,7 +223,7 @@ class TestPages:
             assert (stats["spectrum"]["series"], stats["waveform"]["series"]) == (5, 4)
             assert page.inner_text("#verdict") == "misfire"
             cells = page.locator("#findings tbody tr:has-text('0.5x') td").all_inner_texts()
-            assert cells[0] == "misfire" and cells[8] == "yes" and cells[10] == "°/s"
+            assert cells[0] == "misfire" and cells[8] == "yes" and cells[10] == "deg/s"
             peak_order = page.evaluate("""() => { const u = window.iasmonPlots[0].plot; let k = 0;
                 for (let i = 0; i < u.data[0].length; i++) if ((u.data[1][i] || 0) > (u.data[1][k] || 0)) k = i;
                 return u.data[0][k]; }""")
