@@ -283,6 +283,17 @@ class DiagnosisPublic(DiagnosisSummary):
 
     findings: list[Any]
     detail: dict[str, Any]
+    caveats: list[str] = Field(
+        default_factory=list,
+        description="What limits the verdict itself, as plain sentences (a run-up, run-down or unsteady record "
+        "gets an order-domain verdict, not a steady-state one; such a verdict opens no alarm unless "
+        "IASMON_ALARM_ON_CAVEATED); empty when none. Also in detail.caveats",
+    )
+    explanation: list[str] = Field(
+        default_factory=list,
+        description="The verdict and how every finding entered it, one plain sentence each (the verdict's, then "
+        "one per finding in the order of findings). Also in detail.explanation",
+    )
 
 
 class DiagnosisList(BaseModel):

@@ -12,6 +12,7 @@ from typing import Any
 from sqlalchemy import and_, func, or_, select
 from sqlalchemy.orm import Session
 
+from diagnostics import explain_plain
 from service.errors import InvalidInput, NotFound
 from service.schemas import DiagnosisList, DiagnosisPublic, DiagnosisSummary
 from service.store.assets import find_asset
@@ -220,7 +221,11 @@ def diagnosis_public(*, session: Session, diagnosis: Diagnosis) -> DiagnosisPubl
     sensor = session.get(Sensor, diagnosis.sensor_id)
     assert asset is not None and sensor is not None
     s = _summary(diagnosis, asset.name, sensor.name)
-    return DiagnosisPublic(**s.model_dump(), findings=diagnosis.findings, detail=diagnosis.detail)
+    detail = dict(diagnosis.detail or {})
+    explanation = explain_plain({**detail, "verdict": diagnosis.verdict, "crank_hz": diagnosis.crank_hz},
+                                diagnosis.findings)
+    return DiagnosisPublic(**s.model_dump(), findings=diagnosis.findings, detail=diagnosis.detail,
+                           caveats=[str(c) for c in detail.get("caveats") or []], explanation=list(explanation))
 
 
 def get_diagnosis(*, session: Session, diagnosis_id: int) -> DiagnosisPublic:
