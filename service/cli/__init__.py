@@ -118,8 +118,11 @@ _HELP = "IAS condition monitoring of engine crankshaft-gearbox drivetrains."
 
 def build_app(command: str | None = None) -> typer.Typer:
     """The CLI with every command, or only the module that defines ``command``."""
+    # Plain (click) help, not rich's boxes: rich squeezes the option column at 80 columns and cuts
+    # long names ("--crack-stiffness-ra…"); click's wraps the help text and never the names.
     app = typer.Typer(name="iasmon", help=_HELP, no_args_is_help=True, add_completion=False,
-                      pretty_exceptions_enable=False)
+                      pretty_exceptions_enable=False, rich_markup_mode=None,
+                      context_settings={"max_content_width": 100})
 
     @app.callback()
     def _root() -> None:

@@ -15,7 +15,8 @@ def test_modal_json_contract():
     data = json.loads(res.stdout)
     assert set(data) == {"crankshaft", "gearbox", "coupled", "units"}
     assert [len(data[k]) for k in ("crankshaft", "gearbox", "coupled")] == [4, 4, 8]
-    for rows in data.values():
+    assert data["units"] == {"min_hz": "Hz", "max_hz": "Hz"}
+    for rows in (data[k] for k in ("crankshaft", "gearbox", "coupled")):
         assert rows[0] == {"mode": 1, "min_hz": 0.0, "max_hz": 0.0}
         assert [r["mode"] for r in rows] == list(range(1, len(rows) + 1))
     assert abs(data["crankshaft"][1]["max_hz"] - 10.2199) < 0.01
