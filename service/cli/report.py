@@ -17,7 +17,7 @@ import typer
 
 from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
 from service.cli._common import echo_json, fail, user_errors
-from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, SensorOpt, _channel
+from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
 from service.ui.render import report_context, standalone_report
@@ -26,7 +26,8 @@ __all__ = ["register", "write_report"]
 
 
 def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_rate_hz: float | None = None,
-                 channel: str | None = None, rules: str = DEFAULT_RULE_PRESET) -> dict[str, object]:
+                 channel: str | None = None, rules: str = DEFAULT_RULE_PRESET,
+                 scale_v: float | None = None) -> dict[str, object]:
     """Diagnose ``trace`` against ``baseline`` and write the report to ``out``; the verdict summary."""
     bl = Baseline.load(baseline)
     if bl.sensor != sensor:
@@ -35,7 +36,7 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
         fail(f"--rules must be one of {', '.join(RULE_PRESETS)}")
     spec = analysis.SensorSpec.of_preset(sensor)
     opts: analysis.ReadOptions = {"filename": trace.name, "sample_rate_hz": sample_rate_hz,
-                                  "channel": _channel(channel)}
+                                  "channel": _channel(channel), "scale_v": scale_v}
     result = analysis.analyse_trace(trace, spec=spec, baseline=bl.to_dict(), rules=rules, **opts)
     figures = report_figures(trace, spec=spec, options=opts, findings=result.findings)
     context = report_context(
@@ -49,15 +50,26 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
         out.write_text(html, encoding="utf-8")
     except OSError as exc:
         fail(f"cannot write {out}: {exc.strerror or exc}")
+    d = result.diagnosis
     return {"verdict": result.verdict, "crank_hz": result.crank_hz, "out": str(out), "bytes": len(html.encode()),
-            "reason": result.diagnosis.get("reason"), "notes": list(result.diagnosis.get("notes") or [])}
+            "reason": d.get("reason"), "notes": list(d.get("notes") or []), "cylinder": d.get("cylinder"),
+            "caveats": list(d.get("caveats") or []), "conditions": list(d.get("conditions") or []),
+            "warnings": list(d.get("warnings") or []), "warning_codes": list(d.get("warning_codes") or []),
+            "explanation": list(d.get("explanation") or [])}
 
 
 def _sentences(summary: dict[str, object]) -> list[str]:
-    """The diagnosis' reason and notes as the plain sentences printed under the verdict."""
-    notes = summary.get("notes")
-    return ([str(summary["reason"])] if summary.get("reason") else []) + (
-        [str(n) for n in notes] if isinstance(notes, list) else [])
+    """The caveats, reason, warnings, conditions, notes and explanation printed under the verdict."""
+    def listed(key: str) -> list[str]:
+        value = summary.get(key)
+        return [str(v) for v in value] if isinstance(value, list) else []
+
+    codes = listed("warning_codes")
+    warned = [f"warning: {w} [{codes[i]}]" if i < len(codes) else f"warning: {w}"
+              for i, w in enumerate(listed("warnings"))]
+    return ([f"caveat: {c}" for c in listed("caveats")]
+            + ([str(summary["reason"])] if summary.get("reason") else []) + warned
+            + [f"condition: {c}" for c in listed("conditions")] + listed("notes") + listed("explanation"))
 
 
 def register(app: typer.Typer) -> None:
@@ -71,16 +83,20 @@ def register(app: typer.Typer) -> None:
         sensor: SensorOpt = DEFAULT_SENSOR,
         sample_rate_hz: RateOpt = None,
         channel: ChannelOpt = None,
+        scale_v: ScaleOpt = None,
         rules: Annotated[str, typer.Option("--rules", help="Rule set (paper, sideband).")] = DEFAULT_RULE_PRESET,
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Write the diagnosis report of a trace as one self-contained HTML file."""
         with user_errors():
             summary = write_report(trace, baseline, sensor, out, sample_rate_hz=sample_rate_hz, channel=channel,
-                                   rules=rules)
+                                   rules=rules, scale_v=scale_v)
         if json_out:
             echo_json(summary)
         else:
-            typer.echo(f"verdict {summary['verdict']} · report written to {out} ({summary['bytes']} bytes)")
+            cylinder = f" (cylinder {summary['cylinder']})" if summary.get("cylinder") else ""
+            caveated = ", order-domain verdict with caveats" if summary.get("caveats") else ""
+            typer.echo(f"verdict {summary['verdict']}{cylinder}{caveated} · report written to {out} "
+                       f"({summary['bytes']} bytes)")
             for line in _sentences(summary):
                 typer.echo(f"  {line}")
