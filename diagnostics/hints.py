@@ -18,15 +18,15 @@ Each hint is a ``(code, sentence)`` pair, the codes being
     The crank speed is outside the range, and the pulse rate read as another sensor of the asset
     (its pulses per revolution and the shaft it sits on) would put it inside.
 ``low-sample-rate``
-    The trace was sampled below :data:`REFERENCE_RATE_HZ`: one sample is a larger share of a
+    The trace was sampled below :data:`REFERENCE_RATE_HZ` (and the rate is not suspected wrong): one sample is a larger share of a
     pulse period, so the edge-timing error, and with it the IAS noise, is larger by up to the
     ratio of the rates (sub-sample interpolation narrows the error within a sample, but not the
     sample's own length).
 
 >>> hints = input_hints(crank_hz=10.0, pulses_per_rev=60, crank_ratio=47 / 22, sample_rate_hz=51200.0,
 ...                     speed_range_hz=(15.0, 40.0))
->>> [code for code, _ in hints]
-['suspect-sample-rate', 'low-sample-rate']
+>>> [code for code, _ in hints]  # no low-rate cost for a rate that is likely wrong
+['suspect-sample-rate']
 >>> hints[0][1].split(", but")[1][:41]
 ' read at 102.4 kHz instead of 51.2 kHz it'
 """
@@ -141,7 +141,8 @@ def input_hints(*, crank_hz: float, pulses_per_rev: int, crank_ratio: float, sam
                               f"{other.crank_ratio:.4g}) give {_hz(speed)} Hz, inside: the trace is likely from "
                               f"that sensor, not from this one ({pulses_per_rev} pulses per revolution, ratio "
                               f"{crank_ratio:.4g}); upload it as {other.name!r}"))
-    if sample_rate_hz < reference_rate_hz * (1.0 - 1e-6):
+    # a rate suspected wrong has no cost to state: it is the speed and the period that are off
+    if sample_rate_hz < reference_rate_hz * (1.0 - 1e-6) and not any(c == "suspect-sample-rate" for c, _ in hints):
         period_s = 1.0 / pulse_rate if pulse_rate > 0 else math.inf
         share = (1.0 / sample_rate_hz) / period_s
         ratio = reference_rate_hz / sample_rate_hz

@@ -39,6 +39,7 @@ class TestSampleRate:
         assert f"read at {true_rate / 1000:.4g} kHz instead of {declared / 1000:.4g} kHz" in sentence
         assert _speed(sentence, r"it would be ([\d.]+) Hz") == pytest.approx(true_crank, rel=1e-3)
         assert "the file's header is likely wrong" in sentence
+        assert "low-sample-rate" not in _codes(hints)  # a rate suspected wrong has no cost to state
 
     def test_inside_the_range_no_rate_or_sensor_hint(self) -> None:
         hints = input_hints(crank_hz=25.0, pulses_per_rev=60, crank_ratio=47 / 22, sample_rate_hz=102400.0,
