@@ -16,11 +16,14 @@ Each hint is a ``(code, sentence)`` pair, the codes being
     would put it inside: the sentence names the rate and the speed it would give.
 ``suspect-sensor``
     The crank speed is outside the range, and the pulse rate read as another sensor of the asset
-    (its pulses per revolution and the shaft it sits on) would put it inside.
+    (its pulses per revolution and the shaft it sits on) would put it inside. The pulse shape is
+    quoted as evidence where it tells: a magnetic pickup's voltage swings both ways about zero
+    (its amplitude grows with speed), a photoelectric encoder's is a unipolar 0–5 V square wave;
+    a trace whose lowest sample is below :data:`BIPOLAR_BELOW_V` is bipolar.
 ``low-sample-rate``
-    The trace was sampled below :data:`REFERENCE_RATE_HZ` (and the rate is not suspected wrong): one sample is a larger share of a
-    pulse period, so the edge-timing error, and with it the IAS noise, is larger by up to the
-    ratio of the rates (sub-sample interpolation narrows the error within a sample, but not the
+    The trace was sampled below :data:`REFERENCE_RATE_HZ` (and the rate is not suspected
+    wrong): one sample is a larger share of a pulse period, so the edge-timing error, and with
+    it the IAS noise, is larger by up to the ratio of the rates (sub-sample interpolation narrows the error within a sample, but not the
     sample's own length).
 
 >>> hints = input_hints(crank_hz=10.0, pulses_per_rev=60, crank_ratio=47 / 22, sample_rate_hz=51200.0,
@@ -37,8 +40,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-__all__ = ["COMMON_RATES_HZ", "REFERENCE_RATE_HZ", "SensorReading", "input_hints"]
+__all__ = ["BIPOLAR_BELOW_V", "COMMON_RATES_HZ", "REFERENCE_RATE_HZ", "SensorReading", "input_hints"]
 
+#: A trace whose lowest sample lies below this, V, swings both ways (a magnetic pickup's, not a
+#: photoelectric sensor's 0–5 V square wave, whose low level sits at its noise above 0 V).
+BIPOLAR_BELOW_V = -0.2
 #: Sample rate of the reference rig's recordings and of the simulated baselines, Hz (DESIGN.md, "The drivetrain").
 REFERENCE_RATE_HZ = 102_400.0
 #: Sample rates data-acquisition front ends commonly run at (audio and vibration DAQ families), Hz; a
@@ -61,11 +67,15 @@ class SensorReading:
         Its holes or teeth per revolution of its shaft.
     crank_ratio : float
         Crankshaft over its shaft's frequency (47/22 on the reference rig's driven shaft, 1 on the crankshaft).
+    bipolar : bool or None
+        Whether its voltage swings both ways (a magnetic pickup, adaptive threshold: True; a
+        photoelectric sensor with a fixed threshold: False; None: unknown).
     """
 
     name: str
     pulses_per_rev: int
     crank_ratio: float
+    bipolar: bool | None = None
 
 
 def _hz(x: float) -> str:
@@ -80,9 +90,20 @@ def _inside(hz: float, lo: float, hi: float) -> bool:
     return lo <= hz <= hi
 
 
+def _shape(signal_min_v: float | None, other: SensorReading) -> str:
+    """The pulse shape as evidence for ``other``, where it tells (else nothing)."""
+    if signal_min_v is None or other.bipolar is None:
+        return ""
+    bipolar = signal_min_v < BIPOLAR_BELOW_V
+    if bipolar == other.bipolar:
+        kind = "both ways, as a magnetic pickup's does" if bipolar else "one way only, as a photoelectric sensor's does"
+        return f"; its voltage swings {kind} (lowest sample {signal_min_v:.3g} V), which fits {other.name!r}"
+    return ""
+
+
 def input_hints(*, crank_hz: float, pulses_per_rev: int, crank_ratio: float, sample_rate_hz: float,
                 speed_range_hz: tuple[float, float] | None, others: Sequence[SensorReading] = (),
-                rate_from_file: bool | None = None,
+                rate_from_file: bool | None = None, signal_min_v: float | None = None,
                 reference_rate_hz: float = REFERENCE_RATE_HZ) -> tuple[tuple[str, str], ...]:
     """The plausibility hints of one record: ``(code, sentence)`` pairs, most likely first.
 
@@ -103,6 +124,8 @@ def input_hints(*, crank_hz: float, pulses_per_rev: int, crank_ratio: float, sam
     rate_from_file : bool, optional
         Whether the rate came from the file's header (True) or was given with the upload (False);
         only names where to correct it.
+    signal_min_v : float, optional
+        The trace's lowest sample, V: a pulse-shape clue for a sensor swap (see :data:`BIPOLAR_BELOW_V`).
     reference_rate_hz : float
         The rate the baselines' records were made at, Hz.
 
@@ -140,7 +163,7 @@ def input_hints(*, crank_hz: float, pulses_per_rev: int, crank_ratio: float, sam
                               f"({other.pulses_per_rev} pulses per revolution, crank/shaft ratio "
                               f"{other.crank_ratio:.4g}) give {_hz(speed)} Hz, inside: the trace is likely from "
                               f"that sensor, not from this one ({pulses_per_rev} pulses per revolution, ratio "
-                              f"{crank_ratio:.4g}); upload it as {other.name!r}"))
+                              f"{crank_ratio:.4g}){_shape(signal_min_v, other)}; upload it as {other.name!r}"))
     # a rate suspected wrong has no cost to state: it is the speed and the period that are off
     if sample_rate_hz < reference_rate_hz * (1.0 - 1e-6) and not any(c == "suspect-sample-rate" for c, _ in hints):
         period_s = 1.0 / pulse_rate if pulse_rate > 0 else math.inf

@@ -31,7 +31,7 @@ from pydantic import ValidationError
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from diagnostics import DiagnosticsError, SensorReading
+from diagnostics import DiagnosticsError
 from service.config import Settings
 from service.errors import InvalidInput, ServiceError
 from service.pipeline import analysis
@@ -175,7 +175,7 @@ def ingest(
             asset_id, sensor_id = asset.id, sensor.id
             spec = analysis.sensor_spec(sensor, asset)
             # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
-            others = [SensorReading(s.name, s.pulses_per_rev, s.crank_ratio)
+            others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
                       for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
             baseline_id = sensor.active_baseline_id
             baseline = baseline_data(session=session, baseline_id=baseline_id)

@@ -73,6 +73,7 @@ __all__ = [
     "ias_spectrum",
     "read_and_extract",
     "record_hints",
+    "sensor_reading",
     "sensor_spec",
     "trace_features",
     "unsteady_order_map",
@@ -386,12 +387,20 @@ def record_hints(trace: Trace, extraction: Extraction, spec: SensorSpec, baselin
     to tell a trace sent as the wrong sensor; ``rate_given``: the sample rate came with the upload
     (or ``--sample-rate-hz``), not from the file.
     """
-    readings = list(others) or [SensorReading(name, preset.pulses_per_rev, preset.crank_ratio)
+    readings = list(others) or [sensor_reading(name, preset.pulses_per_rev, preset.crank_ratio, name)
                                 for name, preset in SENSOR_PRESETS.items()]
     return input_hints(crank_hz=float(extraction.crank_hz), pulses_per_rev=spec.pulses_per_rev,
                        crank_ratio=spec.crank_ratio, sample_rate_hz=float(trace.sample_rate_hz),
                        speed_range_hz=None if baseline is None else baseline.speed_range_hz,
-                       others=readings, rate_from_file=not rate_given)
+                       others=readings, rate_from_file=not rate_given,
+                       signal_min_v=float(extraction.quality.signal_min_v))
+
+
+def sensor_reading(name: str, pulses_per_rev: int, crank_ratio: float, preset: str) -> SensorReading:
+    """A sensor as the plausibility hints read it: bipolar where its preset's level is adaptive (a pickup)."""
+    config = SENSOR_PRESETS.get(preset)
+    return SensorReading(name, pulses_per_rev, crank_ratio,
+                         bipolar=None if config is None else config.threshold_v is None)
 
 
 def add_hints(diagnosis: dict[str, Any], hints: Sequence[tuple[str, str]]) -> dict[str, Any]:

@@ -64,6 +64,16 @@ class TestSensorSwap:
         assert "upload it as 'driven-encoder'" in sentence
         assert f"{pulse_rate:.4g} pulses/s" in sentence
 
+    def test_the_pulse_shape_is_quoted_where_it_fits(self) -> None:
+        enc = SensorReading("enc", 60, 47 / 22, bipolar=False)
+        read = 24.0 / enc.crank_ratio * enc.pulses_per_rev / 86
+        unipolar = input_hints(crank_hz=read, pulses_per_rev=86, crank_ratio=1.0, sample_rate_hz=102400.0,
+                               speed_range_hz=RANGE, others=(enc,), signal_min_v=0.03)
+        assert "swings one way only, as a photoelectric sensor's does (lowest sample 0.03 V)" in unipolar[0][1]
+        bipolar = input_hints(crank_hz=read, pulses_per_rev=86, crank_ratio=1.0, sample_rate_hz=102400.0,
+                              speed_range_hz=RANGE, others=(enc,), signal_min_v=-1.5)
+        assert "swings" not in bipolar[0][1]  # a bipolar trace is no evidence for the encoder
+
     def test_the_flywheel_pickup_read_as_the_encoder(self) -> None:
         true_crank = 30.0
         read = true_crank * FLY.pulses_per_rev / FLY.crank_ratio * ENC.crank_ratio / ENC.pulses_per_rev

@@ -196,6 +196,7 @@ class TestHints:
         i = diag["warning_codes"].index("suspect-sensor")
         hint = diag["warnings"][i]
         assert "'driven-encoder'" in hint and "upload it as 'driven-encoder'" in hint
+        assert "as a photoelectric sensor's does" in hint  # the generator's 0.05-5 V square wave
         speed = float(re.search(r"give ([\d.]+) Hz, inside", hint).group(1))  # type: ignore[union-attr]
         assert abs(speed - 24.0) < 0.05
 
