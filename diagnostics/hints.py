@@ -23,8 +23,8 @@ Each hint is a ``(code, sentence)`` pair, the codes being
 ``low-sample-rate``
     The trace was sampled below :data:`REFERENCE_RATE_HZ` (and the rate is not suspected
     wrong): one sample is a larger share of a pulse period, so the edge-timing error, and with
-    it the IAS noise, is larger by up to the ratio of the rates (sub-sample interpolation narrows the error within a sample, but not the
-    sample's own length).
+    it the IAS noise, is larger by up to the ratio of the rates (sub-sample interpolation
+    narrows the error within a sample, but not the sample's own length).
 
 >>> hints = input_hints(crank_hz=10.0, pulses_per_rev=60, crank_ratio=47 / 22, sample_rate_hz=51200.0,
 ...                     speed_range_hz=(15.0, 40.0))
