@@ -342,11 +342,11 @@ def analyse_trace(
     crank_hz: float | None
     findings: list[dict[str, Any]]
     diag: dict[str, Any]
-    features = extraction_features(extraction, spec, cycle_reference_s)
     if judged is None:
         verdict, crank_hz, findings = "no-baseline", ext.get("crank_hz"), []
+        caveats = () if extraction.speed is None else extraction.speed.caveats
         unjudged = Diagnosis(verdict="no-baseline", crank_hz=extraction.crank_hz,
-                             reason="the sensor has no active baseline", caveats=features.caveats)
+                             reason="the sensor has no active baseline", caveats=caveats)
         diag = {
             "verdict": verdict,
             "crank_hz": crank_hz,
@@ -358,7 +358,8 @@ def analyse_trace(
             "warning_codes": [],
         }
     else:
-        diagnosis = diagnose(features, judged, rules=rule_preset(rules))
+        diagnosis = diagnose(extraction_features(extraction, spec, cycle_reference_s), judged,
+                             rules=rule_preset(rules))
         diag = plain(diagnosis.to_dict())
         diag.update(detectability_fields(judged, rule_preset(rules), diagnosis.crank_hz))
         diag["findings"] = with_units(diag["findings"])
