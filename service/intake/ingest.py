@@ -48,7 +48,7 @@ from service.intake.admission import analysis_gate, gated
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
-from service.store.assets import find_asset, find_sensor
+from service.store.assets import find_asset, find_sensor, sensors_of
 from service.store.baselines import baseline_data
 from service.store.db import retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
@@ -178,6 +178,7 @@ def ingest(
     analyser: Analyser | None = None,
     alarm_clear_after: int = 3,
     webhook_urls: tuple[str, ...] = (),
+    alarm_on_caveated: bool = False,
 ) -> Ingested:
     """Store, extract and diagnose one uploaded trace; see the module docstring.
 
@@ -199,18 +200,24 @@ def ingest(
         Consecutive normal verdicts that clear an alarm (:func:`service.store.alarms.update_alarms`).
     webhook_urls : tuple of str
         Webhook URLs; a delivery row per alarm event and URL is committed with the diagnosis.
+    alarm_on_caveated : bool
+        Whether a caveated verdict (an unsteady record's) opens and clears alarms
+        (``IASMON_ALARM_ON_CAVEATED``; default it changes none).
     """
     try:
         digest = pending.finish()
         if pending.size_bytes == 0:
             raise InvalidInput("the uploaded file is empty", field="file")
 
-        def look_up() -> tuple[int, int, analysis.SensorSpec, int | None, Any, analysis.ReadOptions, str,
-                               Ingested | None]:
+        def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any, analysis.ReadOptions,
+                               str, Ingested | None]:
             with sessions() as session:
                 asset = find_asset(session=session, name=form.asset)
                 sensor = find_sensor(session=session, asset=asset, name=form.sensor)
                 spec = analysis.sensor_spec(sensor, asset)
+                # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
+                others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
+                          for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
                 baseline_id = sensor.active_baseline_id
                 baseline = baseline_data(session=session, baseline_id=baseline_id)
                 opts: analysis.ReadOptions = {
@@ -218,20 +225,21 @@ def ingest(
                     "sample_rate_hz": form.sample_rate_hz,
                     "channel": form.channel,
                     "format": form.format,
+                    "scale_v": form.scale_v,
                     "cycle_reference_s": form.cycle_reference_s,
                 }
                 key = read_key(opts)
                 existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
                 done = None if existing is None else _existing(session, existing, form)
-                return asset.id, sensor.id, spec, baseline_id, baseline, opts, key, done
+                return asset.id, sensor.id, spec, others, baseline_id, baseline, opts, key, done
 
-        asset_id, sensor_id, spec, baseline_id, baseline, opts, key, done = retry_transient(look_up)
+        asset_id, sensor_id, spec, others, baseline_id, baseline, opts, key, done = retry_transient(look_up)
         if done is not None:
             pending.discard()
             return done
         analyse = analyser or analysis.analyse_trace
         with _client_facing(pending.path, filename):
-            result = analyse(pending.path, spec=spec, baseline=baseline, **opts)
+            result = analyse(pending.path, spec=spec, baseline=baseline, others=others, **opts)
     except BaseException:
         pending.discard()
         raise
@@ -269,7 +277,9 @@ def ingest(
             add_feature_rows(session=session, diagnosis=diagnosis,
                              components=result.extraction.get("components") or {})
             events = update_alarms(session=session, asset_id=asset_id, sensor_id=sensor_id, recording_id=rec_id,
-                                   verdict=result.verdict, clear_after=alarm_clear_after)
+                                   verdict=result.verdict, clear_after=alarm_clear_after,
+                                   caveated=bool(result.diagnosis.get("caveats")),
+                                   alarm_on_caveated=alarm_on_caveated)
             deliveries = record_deliveries(session=session, events=events, urls=webhook_urls)
             session.flush()
             written.clear()
