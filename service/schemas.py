@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, AwareDatetime, BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from diagnostics import DEFAULT_GRID_HZ, Verdict
+from diagnostics import DEFAULT_GRID_HZ, SENSOR_PRESETS, Verdict
 
 __all__ = [
     "AlarmAcknowledge",
@@ -26,6 +26,7 @@ __all__ = [
     "AssetCreate",
     "AssetList",
     "AssetPublic",
+    "AssetUpdate",
     "BaselineFromRecordings",
     "BaselineList",
     "BaselinePublic",
@@ -45,6 +46,7 @@ __all__ = [
     "RecordingPublic",
     "RecordingSummary",
     "SensorPreset",
+    "SensorUpdate",
     "Spectrum",
     "TraceFormat",
     "TrendBand",
@@ -146,20 +148,76 @@ class _Public(BaseModel):
 SensorPreset = Literal["driven-encoder", "flywheel-pickup"]
 
 
+SensorLocation = Literal["driven-shaft", "crankshaft"]
+#: The shaft a preset's sensor reads (``SensorConfig.shaft`` of ``diagnostics.SENSOR_PRESETS``) as a location.
+PRESET_LOCATIONS: dict[str, SensorLocation] = {"driven": "driven-shaft", "crank": "crankshaft"}
+
+
+def preset_defaults(preset: str) -> dict[str, Any]:
+    """What a sensor preset fills in when a new sensor does not say: pulses per revolution and location.
+
+    From ``diagnostics.SENSOR_PRESETS`` (the extraction's own presets).
+
+    Examples
+    --------
+    >>> preset_defaults("driven-encoder"), preset_defaults("flywheel-pickup")
+    ({'pulses_per_rev': 60, 'location': 'driven-shaft'}, {'pulses_per_rev': 86, 'location': 'crankshaft'})
+    """
+    config = SENSOR_PRESETS[preset]
+    return {"pulses_per_rev": config.pulses_per_rev, "location": PRESET_LOCATIONS[config.shaft]}
+
+
 class SensorCreate(BaseModel):
-    """A sensor of a new asset."""
+    """A sensor of a new asset; the preset alone is enough (it fills ``pulses_per_rev`` and ``location``)."""
 
     name: Name
     preset: SensorPreset
-    location: Literal["driven-shaft", "crankshaft"] = Field(
-        description="Shaft the sensor reads: the driven shaft (after the gear) or the crankshaft"
+    location: SensorLocation | None = Field(
+        default=None,
+        description="Shaft the sensor reads: the driven shaft (after the gear) or the crankshaft; "
+        "default the preset's (driven-encoder: driven-shaft, flywheel-pickup: crankshaft)",
     )
     description: Text = Field(default="", max_length=2000)
-    pulses_per_rev: int = Field(ge=1, le=10_000, description="Pulses per shaft revolution")
+    pulses_per_rev: int | None = Field(
+        default=None, ge=1, le=10_000,
+        description="Pulses per shaft revolution; default the preset's (driven-encoder 60, flywheel-pickup 86)",
+    )
     threshold_v: float | None = Field(
         default=None, ge=-1000, le=1000, description="Fixed threshold in V; null = preset's level"
     )
     hysteresis_v: float | None = Field(default=None, ge=0, le=1000, description="Hysteresis in V")
+
+    @model_validator(mode="after")
+    def _fill_from_preset(self) -> SensorCreate:
+        filled = preset_defaults(self.preset)
+        if self.pulses_per_rev is None:
+            self.pulses_per_rev = int(filled["pulses_per_rev"])
+        if self.location is None:
+            self.location = filled["location"]
+        return self
+
+
+class SensorUpdate(BaseModel):
+    """Changes to one sensor of an asset (fields left out stay as they are)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: Name = Field(description="The sensor to change")
+    description: Text | None = Field(default=None, max_length=2000)
+    pulses_per_rev: int | None = Field(default=None, ge=1, le=10_000, description="Pulses per shaft revolution")
+    threshold_v: float | None = Field(
+        default=None, ge=-1000, le=1000, description="Fixed threshold in V; null = the preset's level"
+    )
+    hysteresis_v: float | None = Field(default=None, ge=0, le=1000, description="Hysteresis in V; null = the preset's")
+
+
+class AssetUpdate(BaseModel):
+    """Changes to an asset (fields left out stay as they are); a sensor is named by ``name``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    description: Text | None = Field(default=None, max_length=2000)
+    sensors: list[SensorUpdate] = Field(default_factory=list, max_length=16)
 
 
 class AssetCreate(BaseModel):
@@ -608,9 +666,14 @@ class TrendPoint(BaseModel):
     """One diagnosis's value of a feature with the band and threshold it was judged against."""
 
     recorded_at: dt.datetime
+    uploaded_at: dt.datetime | None = Field(default=None, description="When the diagnosis was made (the upload)")
+    crank_hz: float | None = Field(default=None, description="Crankshaft speed of the recording, Hz")
     value: float | None = Field(description="Feature value (°/s for components; null if not measured)")
     band: TrendBand | None = Field(description="Normal band at the recording's speed (null: not judged)")
     threshold: float | None = Field(description="Alarm threshold (null: the feature is not a rule's)")
+    to_threshold: float | None = Field(
+        default=None, description="value ÷ threshold (1: at the threshold; null: not judged)"
+    )
     verdict: Verdict
     recording_id: int
 
@@ -635,14 +698,21 @@ class AlarmPublic(_Public):
     sensor: str
     fault: Literal["misfire", "crack"]
     state: Literal["active", "acknowledged", "cleared"]
-    opened_at: dt.datetime
+    opened_at: dt.datetime = Field(description="When the alarm was opened (the upload of its first fault)")
+    opened_recorded_at: dt.datetime | None = Field(
+        default=None, description="When the recording that opened it was recorded"
+    )
     opened_recording_id: int
     last_fault_recording_id: int
     fault_count: int = Field(description="Fault verdicts while the alarm was open")
     normal_streak: int = Field(description="Consecutive normal verdicts since the last fault")
     acknowledged_at: dt.datetime | None
+    acknowledged_by: str | None = Field(default=None, description="Name of the API key that acknowledged it")
     note: str
     cleared_at: dt.datetime | None
+    cleared_recorded_at: dt.datetime | None = Field(
+        default=None, description="When the recording that cleared it was recorded"
+    )
     cleared_recording_id: int | None
 
 

@@ -14,6 +14,7 @@ re-analysis (:mod:`service.jobs.reanalyse`) are not applied.
 
 from __future__ import annotations
 
+import datetime as dt
 from dataclasses import dataclass
 
 from sqlalchemy import select
@@ -23,10 +24,11 @@ from diagnostics import UNJUDGED_VERDICTS
 from diagnostics import faults_of as verdict_faults
 from service.errors import Conflict, InvalidInput, NotFound
 from service.schemas import AlarmPublic
-from service.store.models import ALARM_STATES, Alarm, Asset, Sensor, utcnow
+from service.store.assets import find_asset, find_sensor
+from service.store.models import ALARM_FAULTS, ALARM_STATES, Alarm, ApiKey, Asset, Recording, Sensor, utcnow
 
-__all__ = ["OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_public", "faults_of", "list_alarms",
-           "open_alarms", "update_alarms"]
+__all__ = ["OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_history", "alarm_public", "faults_of",
+           "list_alarms", "open_alarms", "update_alarms"]
 
 OPEN_STATES = ("active", "acknowledged")
 
@@ -115,25 +117,70 @@ def alarm_public(*, session: Session, alarm: Alarm) -> AlarmPublic:
     return AlarmPublic(
         id=alarm.id, asset=asset.name, sensor=sensor.name, fault=alarm.fault,  # type: ignore[arg-type]
         state=alarm.state,  # type: ignore[arg-type]
-        opened_at=alarm.opened_at, opened_recording_id=alarm.opened_recording_id,
+        opened_at=alarm.opened_at, opened_recorded_at=_recorded_at(session, alarm.opened_recording_id),
+        opened_recording_id=alarm.opened_recording_id,
         last_fault_recording_id=alarm.last_fault_recording_id, fault_count=alarm.fault_count,
-        normal_streak=alarm.normal_streak, acknowledged_at=alarm.acknowledged_at, note=alarm.note,
-        cleared_at=alarm.cleared_at, cleared_recording_id=alarm.cleared_recording_id,
+        normal_streak=alarm.normal_streak, acknowledged_at=alarm.acknowledged_at,
+        acknowledged_by=_key_name(session, alarm.acknowledged_by), note=alarm.note,
+        cleared_at=alarm.cleared_at, cleared_recorded_at=_recorded_at(session, alarm.cleared_recording_id),
+        cleared_recording_id=alarm.cleared_recording_id,
     )
 
 
+def _recorded_at(session: Session, recording_id: int | None) -> dt.datetime | None:
+    """When a recording was recorded (None if there is none)."""
+    if recording_id is None:
+        return None
+    rec = session.get(Recording, recording_id)
+    return None if rec is None else rec.recorded_at
+
+
+def _key_name(session: Session, key_id: int | None) -> str | None:
+    """How an API key is shown: its name, or ``key N`` for a key created without one."""
+    if key_id is None:
+        return None
+    key = session.get(ApiKey, key_id)
+    return None if key is None else (key.name or f"key {key.id}")
+
+
 def list_alarms(
-    *, session: Session, state: str | None = None, asset_id: int | None = None, limit: int = 200
+    *, session: Session, state: str | None = None, asset_id: int | None = None, fault: str | None = None,
+    sensor_id: int | None = None, limit: int = 200
 ) -> list[Alarm]:
-    """Alarms in ``state`` (all states if None), newest first, at most ``limit``."""
+    """Alarms in ``state`` (all states if None) of one asset, sensor and fault if given, newest first,
+    at most ``limit``."""
     if state is not None and state not in ALARM_STATES:
         raise InvalidInput(f"state must be one of {', '.join(ALARM_STATES)}", field="state")
+    if fault is not None and fault not in ALARM_FAULTS:
+        raise InvalidInput(f"fault must be one of {', '.join(ALARM_FAULTS)}", field="fault")
     stmt = select(Alarm)
     if state is not None:
         stmt = stmt.where(Alarm.state == state)
     if asset_id is not None:
         stmt = stmt.where(Alarm.asset_id == asset_id)
+    if sensor_id is not None:
+        stmt = stmt.where(Alarm.sensor_id == sensor_id)
+    if fault is not None:
+        stmt = stmt.where(Alarm.fault == fault)
     return list(session.scalars(stmt.order_by(Alarm.opened_at.desc(), Alarm.id.desc()).limit(limit)))
+
+
+def alarm_history(
+    *, session: Session, state: str | None = None, asset: str | None = None, sensor: str | None = None,
+    fault: str | None = None, limit: int = 200
+) -> list[Alarm]:
+    """:func:`list_alarms` by names: 404 for an unknown asset, 422 for an unknown sensor or a sensor
+    without an asset."""
+    asset_id = sensor_id = None
+    if sensor is not None and asset is None:
+        raise InvalidInput("a sensor filter needs its asset", field="sensor")
+    if asset is not None:
+        a = find_asset(session=session, name=asset, field=None)
+        asset_id = a.id
+        if sensor is not None:
+            sensor_id = find_sensor(session=session, asset=a, name=sensor).id
+    return list_alarms(session=session, state=state, asset_id=asset_id, sensor_id=sensor_id, fault=fault,
+                       limit=limit)
 
 
 def open_alarms(*, session: Session, asset_id: int | None = None) -> list[Alarm]:

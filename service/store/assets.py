@@ -8,7 +8,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from service.errors import Conflict, InvalidInput, NotFound
-from service.schemas import AssetCreate, AssetPublic, SensorPublic
+from service.schemas import AssetCreate, AssetPublic, AssetUpdate, SensorPublic
 from service.store.models import Asset, Sensor
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "sensors_without_active_baseline",
     "sensors_without_baseline",
     "store_asset_calibration",
+    "update_asset",
 ]
 
 REFERENCE_ASSET = "beta14-tmc40p"
@@ -120,6 +121,7 @@ def create_asset(*, session: Session, data: AssetCreate) -> Asset:
     session.add(asset)
     session.flush()
     for s in data.sensors:
+        assert s.pulses_per_rev is not None and s.location is not None  # filled from the preset (SensorCreate)
         ratio = data.gear_teeth / data.pinion_teeth if s.location == "driven-shaft" else 1.0
         session.add(
             Sensor(
@@ -146,3 +148,34 @@ def store_asset_calibration(*, session: Session, asset_id: int, parameters: dict
     if asset is None:
         raise NotFound(f"no asset with id {asset_id}")
     asset.params = {**(asset.params or {}), "parameters": parameters, "calibration": calibration}
+
+
+def update_asset(*, session: Session, name: str, data: AssetUpdate) -> Asset:
+    """Change an asset's description and its sensors' settings (inside the caller's transaction).
+
+    Only the fields the request names change (``model_fields_set``): ``threshold_v``
+    given as null makes a sensor's level the preset's again. 404 for an unknown asset,
+    422 naming the sensor for one the asset does not have; nothing is written then.
+    """
+    asset = find_asset(session=session, name=name, field=None)
+    names = [s.name for s in data.sensors]
+    if len(set(names)) != len(names):
+        raise InvalidInput("each sensor may be named once", field="sensors")
+    rows = [(find_sensor(session=session, asset=asset, name=s.name, field=f"sensors.{i}.name"), s)
+            for i, s in enumerate(data.sensors)]
+    if "description" in data.model_fields_set and data.description is not None:
+        asset.description = data.description
+    for row, change in rows:
+        given = change.model_fields_set
+        if "description" in given and change.description is not None:
+            row.description = change.description
+        if "pulses_per_rev" in given:
+            if change.pulses_per_rev is None:
+                raise InvalidInput("pulses_per_rev must be a number", field="sensors.pulses_per_rev")
+            row.pulses_per_rev = change.pulses_per_rev
+        if "threshold_v" in given:
+            row.threshold_v = change.threshold_v
+        if "hysteresis_v" in given:
+            row.hysteresis_v = change.hysteresis_v
+    session.flush()
+    return asset

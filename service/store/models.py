@@ -30,6 +30,7 @@ from diagnostics import VERDICTS
 from service.store.migrations.frozen_types import UTCDateTime
 
 __all__ = [
+    "ALARM_FAULTS",
     "ALARM_STATES",
     "JOB_STATUSES",
     "ROLES",
@@ -62,6 +63,8 @@ NAMING_CONVENTION = {
 JOB_STATUSES = ("queued", "running", "succeeded", "failed")
 ROLES = ("reader", "writer", "admin")
 ALARM_STATES = ("active", "acknowledged", "cleared")
+#: The faults an alarm is about (one alarm per asset, sensor and fault).
+ALARM_FAULTS = ("misfire", "crack")
 
 
 def utcnow() -> dt.datetime:

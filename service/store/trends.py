@@ -27,7 +27,7 @@ from service.store.assets import find_asset, find_sensor
 from service.store.history import decode_cursor, encode_cursor
 from service.store.models import Diagnosis, DiagnosisFeature
 
-__all__ = ["MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend"]
+__all__ = ["MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend", "to_threshold"]
 
 MAX_TREND_LIMIT = 5000
 #: A component label (``0.5x``, ``5fd``) or a named index (``ripple_index``, ``sideband_index``).
@@ -55,6 +55,23 @@ def _num(v: Any) -> float | None:
     except (TypeError, ValueError):
         return None
     return x if math.isfinite(x) else None
+
+
+def to_threshold(value: float | None, threshold: float | None) -> float | None:
+    """A value as a fraction of its alarm threshold (dimensionless): the margin a trend shows.
+
+    Comparable across speeds, where the band and threshold themselves change: a feature that
+    alarms above its threshold (1x, the crack features) alarms when this exceeds 1, the 0.5x
+    component (misfire: below) when it falls under 1. None without a positive threshold.
+
+    Examples
+    --------
+    >>> to_threshold(50.0, 100.0), to_threshold(3.0, None), to_threshold(1.0, 0.0)
+    (0.5, None, None)
+    """
+    if value is None or threshold is None or not threshold > 0:
+        return None
+    return value / threshold
 
 
 def feature_rows(*, diagnosis_id: int, sensor_id: int, recording_id: int, verdict: str, recorded_at: dt.datetime,
@@ -158,15 +175,17 @@ def list_trend(
         stmt = stmt.where(or_(DiagnosisFeature.recorded_at > t,
                               and_(DiagnosisFeature.recorded_at == t, DiagnosisFeature.diagnosis_id > i)))
     stmt = stmt.order_by(DiagnosisFeature.recorded_at.asc(), DiagnosisFeature.diagnosis_id.asc()).limit(limit + 1)
-    rows = session.execute(stmt.with_only_columns(
+    rows = session.execute(stmt.join(Diagnosis, Diagnosis.id == DiagnosisFeature.diagnosis_id).with_only_columns(
         DiagnosisFeature.diagnosis_id, DiagnosisFeature.recording_id, DiagnosisFeature.verdict,
         DiagnosisFeature.recorded_at, DiagnosisFeature.value, DiagnosisFeature.band_min,
-        DiagnosisFeature.band_max, DiagnosisFeature.threshold)).all()
+        DiagnosisFeature.band_max, DiagnosisFeature.threshold, Diagnosis.crank_hz,
+        Diagnosis.created_at)).all()
     page = rows[:limit]
-    points = [TrendPoint(recorded_at=r.recorded_at, value=r.value,
+    points = [TrendPoint(recorded_at=r.recorded_at, uploaded_at=r.created_at, crank_hz=r.crank_hz, value=r.value,
                          band=None if r.band_min is None or r.band_max is None else
                          TrendBand(min=r.band_min, max=r.band_max),
-                         threshold=r.threshold, verdict=r.verdict, recording_id=r.recording_id) for r in page]
+                         threshold=r.threshold, to_threshold=to_threshold(r.value, r.threshold),
+                         verdict=r.verdict, recording_id=r.recording_id) for r in page]
     next_cursor = (encode_cursor(page[-1].recorded_at, page[-1].diagnosis_id)
                    if len(rows) > limit and page else None)
     return TrendList(asset=asset, sensor=sensor, feature=feature, unit=feature_unit(feature), points=points,

@@ -4,13 +4,23 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Query, Response
+from fastapi import APIRouter, Path, Query, Request, Response
 
 from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
+from service.api.export import CSV_RESPONSES, CsvFormat, csv_response, wants_csv
 from service.api.problems import problem_responses
 from service.jobs.runner import submit_job
-from service.schemas import AssetCalibrate, AssetCreate, AssetList, AssetPublic, JobPublic, TrendList, UtcDatetime
-from service.store.assets import asset_public, create_asset, find_asset, list_assets
+from service.schemas import (
+    AssetCalibrate,
+    AssetCreate,
+    AssetList,
+    AssetPublic,
+    AssetUpdate,
+    JobPublic,
+    TrendList,
+    UtcDatetime,
+)
+from service.store.assets import asset_public, create_asset, find_asset, list_assets, update_asset
 from service.store.jobs import job_public
 from service.store.recordings import asset_recordings
 from service.store.trends import MAX_TREND_LIMIT, list_trend
@@ -45,9 +55,23 @@ def create_asset_route(body: AssetCreate, session: SessionDep, _key: WriterKeyDe
     return asset_public(session=session, asset=asset)
 
 
-@router.get("/{name}/trends", operation_id="get_asset_trends", responses=problem_responses(404))
+@router.patch("/{name}", operation_id="update_asset", responses=problem_responses(404))
+def update_asset_route(name: AssetName, body: AssetUpdate, session: SessionDep, _key: WriterKeyDep) -> AssetPublic:
+    """Change an asset's description and its sensors' pulses per revolution, threshold and hysteresis.
+
+    Only the fields given change; a sensor is named by ``name`` (422 naming it if the asset has
+    none such, and then nothing changes). Recordings already judged keep their verdicts.
+    """
+    with session.begin():
+        asset = update_asset(session=session, name=name, data=body)
+    return asset_public(session=session, asset=asset)
+
+
+@router.get("/{name}/trends", operation_id="get_asset_trends", response_model=TrendList,
+            responses={**CSV_RESPONSES, **problem_responses(404)})
 def get_asset_trends(
     name: AssetName,
+    request: Request,
     session: SessionDep,
     _key: ReaderKeyDep,
     sensor: Annotated[str, Query(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")],
@@ -56,10 +80,24 @@ def get_asset_trends(
     until: Annotated[UtcDatetime | None, Query(description="Exclusive, with time zone")] = None,
     limit: Annotated[int, Query(ge=1, le=MAX_TREND_LIMIT)] = 1000,
     cursor: Annotated[str | None, Query(max_length=500)] = None,
-) -> TrendList:
-    """One feature of one sensor over time with its bands and thresholds, oldest first (keyset-paged)."""
-    return list_trend(session=session, asset=name, sensor=sensor, feature=feature, since=since, until=until,
+    format: CsvFormat = None,
+) -> TrendList | Response:
+    """One feature of one sensor over time with its bands and thresholds, oldest first (keyset-paged).
+
+    With ``?format=csv`` (or ``Accept: text/csv``) the same points as CSV, one row each, with the
+    crank speed and value ÷ threshold (the margin the pages plot).
+    """
+    page = list_trend(session=session, asset=name, sensor=sensor, feature=feature, since=since, until=until,
                       limit=limit, cursor=cursor)
+    if not wants_csv(request, format):
+        return page
+    u = page.unit
+    header = ["recorded_at [UTC]", "uploaded_at [UTC]", "recording_id", "verdict", "crank_hz [Hz]",
+              f"value [{u}]", f"band_min [{u}]", f"band_max [{u}]", f"threshold [{u}]", "to_threshold [1]"]
+    rows = [(p.recorded_at, p.uploaded_at, p.recording_id, p.verdict, p.crank_hz, p.value,
+             None if p.band is None else p.band.min, None if p.band is None else p.band.max, p.threshold,
+             p.to_threshold) for p in page.points]
+    return csv_response(header, rows, filename=f"{name}-{sensor}-{feature}-trend.csv", next_cursor=page.next_cursor)
 
 
 @router.post("/{name}/calibrate", status_code=202, operation_id="calibrate_asset",

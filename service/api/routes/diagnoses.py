@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import Response
 
 from service.api.deps import ReaderKeyDep, SessionDep
+from service.api.export import CSV_RESPONSES, CsvFormat, csv_response, wants_csv
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.schemas import DiagnosisList, DiagnosisOrigin, DiagnosisPublic, Name, UtcDatetime, Verdict
@@ -17,8 +19,9 @@ router = APIRouter(
 )
 
 
-@router.get("", operation_id="list_diagnoses")
+@router.get("", operation_id="list_diagnoses", response_model=DiagnosisList, responses=CSV_RESPONSES)
 def list_diagnoses_route(
+    request: Request,
     session: SessionDep,
     _key: ReaderKeyDep,
     asset: Annotated[Name | None, Query(description="Asset name")] = None,
@@ -42,16 +45,25 @@ def list_diagnoses_route(
     cursor: Annotated[
         str | None, Query(max_length=500, description="next_cursor of the previous page")
     ] = None,
-) -> DiagnosisList:
+    format: CsvFormat = None,
+) -> DiagnosisList | Response:
     """Diagnoses, newest recording first, filtered and paged with a cursor.
 
     Every judgement is listed: the one made at upload (``origin`` upload) and those of
     re-analyses against other baselines (``origin`` reanalysis, with their ``job_id``);
-    each names its ``baseline_id``.
+    each names its ``baseline_id``. With ``?format=csv`` (or ``Accept: text/csv``) the same page
+    as CSV (the next page's cursor in ``X-Next-Cursor``).
     """
     filters = DiagnosisFilter(asset=asset, sensor=sensor, verdict=verdict, since=since, until=until,
                               baseline_id=baseline_id, origin=origin, job_id=job_id)
-    return list_diagnoses(session=session, filters=filters, limit=limit, cursor=cursor)
+    page = list_diagnoses(session=session, filters=filters, limit=limit, cursor=cursor)
+    if not wants_csv(request, format):
+        return page
+    header = ["id", "recording_id", "asset", "sensor", "recorded_at [UTC]", "created_at [UTC]", "verdict",
+              "crank_hz [Hz]", "baseline_id", "origin", "job_id"]
+    rows = [(d.id, d.recording_id, d.asset, d.sensor, d.recorded_at, d.created_at, d.verdict, d.crank_hz,
+             d.baseline_id, d.origin, d.job_id) for d in page.data]
+    return csv_response(header, rows, filename="diagnoses.csv", next_cursor=page.next_cursor)
 
 
 @router.get("/{diagnosis_id}", operation_id="get_diagnosis", responses=problem_responses(404))

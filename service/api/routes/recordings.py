@@ -22,6 +22,7 @@ from service.api.deps import (
     WriterKeyDep,
     notifier,
 )
+from service.api.export import CSV_RESPONSES, CsvFormat, csv_response, wants_csv
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
@@ -233,35 +234,62 @@ def _trace_args(
 @router.get(
     "/{recording_id}/ias",
     operation_id="get_recording_ias",
-    responses=problem_responses(404, 410),
+    response_model=IasSeries,
+    responses={**CSV_RESPONSES, **problem_responses(404, 410)},
 )
 def get_recording_ias(
     recording_id: RowId,
+    request: Request,
     session: SessionDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 4000,
-) -> IasSeries:
-    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``."""
+    format: CsvFormat = None,
+) -> IasSeries | Response:
+    """The recording's uniformly resampled IAS in °/s, decimated to ``max_points``.
+
+    With ``?format=csv`` (or ``Accept: text/csv``) the same points as CSV: ``time [s]``, ``ias [°/s]``.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
     series = analysis.ias_series(path, spec=spec, max_points=max_points, options=opts)
-    return IasSeries(recording_id=recording_id, **series)
+    out = IasSeries(recording_id=recording_id, **series)
+    if not wants_csv(request, format):
+        return out
+    return csv_response(["time [s]", "ias [°/s]"], zip(out.time_s, out.ias_deg_s, strict=True),
+                        filename=f"recording-{recording_id}-ias.csv")
 
 
 @router.get(
     "/{recording_id}/spectrum",
     operation_id="get_recording_spectrum",
-    responses=problem_responses(404, 410),
+    response_model=Spectrum,
+    responses={**CSV_RESPONSES, **problem_responses(404, 410)},
 )
 def get_recording_spectrum(
     recording_id: RowId,
+    request: Request,
     session: SessionDep,
     store: StoreDep,
     _key: ReaderKeyDep,
     max_hz: Annotated[float, Query(gt=0, le=1e6)] = 500.0,
     max_points: Annotated[int, Query(ge=10, le=100_000)] = 8000,
-) -> Spectrum:
-    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``."""
+    format: CsvFormat = None,
+) -> Spectrum | Response:
+    """Amplitude spectrum (°/s) of the recording's IAS up to ``max_hz``.
+
+    With ``?format=csv`` (or ``Accept: text/csv``) the same bins as CSV: ``frequency [Hz]``,
+    ``order [1]`` (frequency ÷ crank speed; empty without one) and ``amplitude [°/s]``.
+    """
     path, spec, opts = _trace_args(session, store, recording_id)
     spec_data = analysis.ias_spectrum(path, spec=spec, max_hz=max_hz, max_points=max_points, options=opts)
-    return Spectrum(recording_id=recording_id, **spec_data)
+    out = Spectrum(recording_id=recording_id, **spec_data)
+    if not wants_csv(request, format):
+        return out
+    crank = out.crank_hz
+
+    def order(f: float | None) -> float | None:
+        return None if f is None or not crank else f / crank
+
+    rows = [(f, order(f), a) for f, a in zip(out.freqs_hz, out.amps_deg_s, strict=True)]
+    return csv_response(["frequency [Hz]", "order [1]", "amplitude [°/s]"], rows,
+                        filename=f"recording-{recording_id}-spectrum.csv")

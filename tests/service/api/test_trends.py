@@ -62,7 +62,11 @@ class TestTrends:
         assert_allclose([p["threshold"] for p in pts],
                         [t["lo"] - MARGIN_FRACTION * (t["hi"] - t["lo"]) for t in truth], rtol=1e-12)
         assert [p["verdict"] for p in pts] == [t["verdict"] for t in truth]
-        assert set(pts[0]) == {"recorded_at", "value", "band", "threshold", "verdict", "recording_id"}
+        assert set(pts[0]) == {"recorded_at", "uploaded_at", "crank_hz", "value", "band", "threshold",
+                               "to_threshold", "verdict", "recording_id"}
+        assert [p["crank_hz"] for p in pts] == [20.0] * 7  # the stand-in's speed
+        assert_allclose([p["to_threshold"] for p in pts],
+                        [t["half"] / (t["lo"] - MARGIN_FRACTION * (t["hi"] - t["lo"])) for t in truth], rtol=1e-12)
 
     def test_a_component_no_rule_judged_has_no_band(self, service: Service, history) -> None:
         name, truth = history
