@@ -25,9 +25,32 @@ __all__ = [
     "ORDER_QUARTER_MISFIRE_CHANGE",
     "QUARTER_MISFIRE_CHANGE",
     "RULE_PRESETS",
+    "BandCheck",
     "RuleConfig",
     "rule_preset",
 ]
+
+
+@dataclass(frozen=True)
+class BandCheck:
+    """One comparison of a feature with its band that a rule makes (:meth:`RuleConfig.band_checks`).
+
+    Attributes
+    ----------
+    rule : str
+        ``misfire``, ``imbalance`` or ``crack``.
+    feature : str
+        The feature (``0.5x``, ``5fd``, ``ripple_index``…); its unit is the feature's.
+    margin : Margin
+        How far beyond the band's edge the value must lie.
+    direction : {"below", "above"}
+        Which edge: a drop below ``min`` or a rise above ``max``.
+    """
+
+    rule: str
+    feature: str
+    margin: Margin
+    direction: str
 
 
 def _feature_names(name: str, value: Any, *, non_empty: bool) -> tuple[str, ...]:
@@ -151,6 +174,26 @@ class RuleConfig:
                            _fraction("misfire_phasor_change", self.misfire_phasor_change, 1.0))
         object.__setattr__(self, "misfire_order_phasor_change",
                            _fraction("misfire_order_phasor_change", self.misfire_order_phasor_change, 2.0))
+
+    def band_checks(self) -> tuple[BandCheck, ...]:
+        """Every comparison of a feature with its band these rules make, in the order they need the bands.
+
+        The threshold a value is judged against is ``band.min - margin.of(band, band.min)`` for
+        ``below``, ``band.max + margin.of(band, band.max)`` for ``above``
+        (:func:`diagnostics.findings.check_band`).
+
+        Examples
+        --------
+        >>> [(c.rule, c.feature, c.direction) for c in RuleConfig().band_checks()]
+        [('misfire', '0.5x', 'below'), ('crack', '5fd', 'above'), ('crack', 'ripple_index', 'above')]
+        """
+        checks = [BandCheck("misfire", self.misfire_feature, self.misfire_margin, "below")]
+        checks += [BandCheck("misfire", n, self.misfire_rise_margin, "above") for n in self.misfire_rise_features]
+        checks += [BandCheck("imbalance", n, self.imbalance_margin, "above") for n in self.imbalance_features]
+        checks += [BandCheck("crack", n, self.crack_margin, "above") for n in self.crack_features]
+        if self.crack_requires_ripple:
+            checks.append(BandCheck("crack", RIPPLE_FEATURE, self.ripple_margin, "above"))
+        return tuple(checks)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (for reports): every field, margins as objects, names as lists."""

@@ -219,10 +219,7 @@ def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[
 
 def _needed_features(cfg: RuleConfig) -> list[str]:
     """Every feature whose band the rules of ``cfg`` need."""
-    needed = [cfg.misfire_feature, *cfg.misfire_rise_features, *cfg.imbalance_features, *cfg.crack_features]
-    if cfg.crack_requires_ripple:
-        needed.append(RIPPLE_FEATURE)
-    return needed
+    return [c.feature for c in cfg.band_checks()]
 
 
 @dataclass(frozen=True)

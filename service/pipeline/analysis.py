@@ -30,6 +30,7 @@ import numpy as np
 
 from diagnostics import (
     GEAR_RATIO,
+    Band,
     Baseline,
     DiagnosticsError,
     Extraction,
@@ -60,6 +61,7 @@ __all__ = [
     "SensorSpec",
     "TraceFile",
     "analyse_trace",
+    "band_thresholds",
     "baseline_from_recordings",
     "decimate_minmax",
     "ias_series",
@@ -456,3 +458,36 @@ def trace_read_options(t: TraceFile) -> ReadOptions:
     """The read options of a stored trace (and its cycle reference)."""
     return {"filename": t.get("filename"), "sample_rate_hz": t.get("sample_rate_hz"), "channel": t.get("channel"),
             "format": t.get("format"), "scale_v": t.get("scale_v"), "cycle_reference_s": t.get("cycle_reference_s")}
+
+
+def band_thresholds(grid: Sequence[dict[str, Any]], *, rules: str) -> dict[str, dict[str, Any]]:
+    """The alarm threshold of every feature the rules judge, at each grid point of a baseline's plain data.
+
+    Parameters
+    ----------
+    grid : sequence of dict
+        The baseline's ``grid`` (``crank_hz`` and ``bands`` by feature, as :meth:`Baseline.to_dict` writes).
+    rules : str
+        Rule set of :data:`diagnostics.rules.RULE_PRESETS` (the service's ``IASMON_RULES``).
+
+    Returns
+    -------
+    dict
+        By feature: ``rule``, ``direction`` (``below`` / ``above``) and ``threshold``, one value per
+        grid point in the feature's unit (None where the point has no band of it) — the same
+        threshold a finding at that speed carries (:func:`diagnostics.findings.check_band`).
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for check in rule_preset(rules).band_checks():
+        values: list[float | None] = []
+        for g in grid:
+            raw = (g.get("bands") or {}).get(check.feature)
+            if raw is None:
+                values.append(None)
+                continue
+            band = Band.from_dict(raw)
+            edge = band.min if check.direction == "below" else band.max
+            m = check.margin.of(band, edge)
+            values.append(float(edge - m if check.direction == "below" else edge + m))
+        out.setdefault(check.feature, {"rule": check.rule, "direction": check.direction, "threshold": values})
+    return out

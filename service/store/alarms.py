@@ -27,8 +27,8 @@ from service.schemas import AlarmPublic
 from service.store.assets import find_asset, find_sensor
 from service.store.models import ALARM_FAULTS, ALARM_STATES, Alarm, ApiKey, Asset, Recording, Sensor, utcnow
 
-__all__ = ["OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_history", "alarm_public", "faults_of",
-           "list_alarms", "open_alarms", "update_alarms"]
+__all__ = ["ALARM_FAULTS", "ALARM_STATES", "OPEN_STATES", "AlarmEvent", "acknowledge_alarm", "alarm_history",
+           "alarm_public", "faults_of", "list_alarms", "open_alarms", "update_alarms"]
 
 OPEN_STATES = ("active", "acknowledged")
 

@@ -23,6 +23,7 @@ from service.store.models import Asset, Baseline, Sensor
 __all__ = [
     "activate_baseline",
     "activation_refusal",
+    "baseline_coverage",
     "baseline_data",
     "baseline_place",
     "baseline_public",
@@ -200,3 +201,12 @@ def activate_baseline(*, session: Session, baseline_id: int, force: bool = False
         update(Sensor).where(Sensor.id == row.sensor_id).values(active_baseline_id=row.id)
     )
     return row
+
+
+def baseline_coverage(*, session: Session, row: Baseline) -> dict[str, Any]:
+    """The crank speeds a baseline covers: ``grid_hz`` (its grid speeds, Hz, ascending), ``range_hz``
+    (:func:`speed_range_hz`) and ``refusal`` (:func:`activation_refusal`: why activating it would lose
+    coverage of its sensor's active baseline, or None)."""
+    data = row.data if isinstance(row.data, dict) else {}
+    grid = sorted(float(g["crank_hz"]) for g in data.get("grid") or [] if isinstance(g, dict) and "crank_hz" in g)
+    return {"grid_hz": grid, "range_hz": speed_range_hz(data), "refusal": activation_refusal(session=session, row=row)}

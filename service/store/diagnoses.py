@@ -131,9 +131,10 @@ def rejudgements(session: Session, *, recording_id: int, limit: int = 20) -> lis
 
 
 def recent_upload_diagnoses(session: Session, *, asset_id: int, limit: int = 20) -> list[Any]:
-    """The asset's latest upload judgements: rows of (recording_id, verdict, recorded_at, sensor name)."""
+    """The asset's latest upload judgements: rows of (recording_id, verdict, recorded_at, sensor name,
+    created_at: when it was judged, at the upload)."""
     return list(session.execute(
-        select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name)
+        select(Diagnosis.recording_id, Diagnosis.verdict, Diagnosis.recorded_at, Sensor.name, Diagnosis.created_at)
         .join(Sensor, Sensor.id == Diagnosis.sensor_id)
         .where(Diagnosis.asset_id == asset_id, made_at_upload())
         .order_by(Diagnosis.recorded_at.desc(), Diagnosis.id.desc()).limit(limit)).all())

@@ -49,7 +49,7 @@ from service.ui.deps import CurrentUser, NotifierDep, ScriptUser, SessionsDep, S
 from service.ui.render import env, report_context
 from service.ui.session import UiSession, csrf_ok, new_csrf, sign_token
 
-__all__ = ["CSP", "router"]
+__all__ = ["CSP", "RANK", "error_page", "html_page", "need_role", "router"]
 
 router = APIRouter(prefix="/ui", include_in_schema=False)
 
@@ -75,6 +75,10 @@ def _error(user: UiSession | None, exc: ServiceError) -> HTMLResponse:
 def _need(user: UiSession, role: str) -> None:
     if _RANK.get(user.role, -1) < _RANK[role]:
         raise Forbidden(f"this needs the {role} role; you are signed in as {user.role}")
+
+
+#: The page helpers the setup pages share (:mod:`service.ui.setup`).
+RANK, html_page, error_page, need_role = _RANK, _html, _error, _need
 
 
 # --- sign-in -------------------------------------------------------------------------------------------
@@ -149,6 +153,7 @@ def fleet(user: CurrentUser, sessions: SessionsDep) -> Response:
                                 "baseline_id": s.active_baseline_id,
                                 "verdict": None if d is None else d.verdict,
                                 "recorded_at": None if d is None else d.recorded_at,
+                                "uploaded_at": None if d is None else d.created_at,
                                 "recording_id": None if d is None else d.recording_id})
             assets.append({"name": a.name, "description": a.description, "sensors": sensors})
         alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db)]
@@ -214,8 +219,8 @@ def recording_report(db: Session, store: TraceStore, recording_id: int) -> dict[
         crank_hz=diag.crank_hz if diag is not None else None, findings=findings, detail=detail,
         figures=figures, figures_error=error, baseline=baseline,
         recording={"id": rec.id, "asset": asset.name, "sensor": sensor.name, "recorded_at": rec.recorded_at,
-                   "filename": rec.filename, "sha256": rec.sha256, "size_bytes": rec.size_bytes,
-                   "format": rec.format, "sample_rate_hz": rec.sample_rate_hz},
+                   "uploaded_at": rec.uploaded_at, "filename": rec.filename, "sha256": rec.sha256,
+                   "size_bytes": rec.size_bytes, "format": rec.format, "sample_rate_hz": rec.sample_rate_hz},
         download_url=f"/ui/recordings/{rec.id}/trace",
     ), "rejudged": rejudged}
 
@@ -299,6 +304,8 @@ def asset_page(
                         "band_min": [p.band.min if p.band else None for p in page.points],
                         "band_max": [p.band.max if p.band else None for p in page.points],
                         "threshold": [p.threshold for p in page.points],
+                        "to_threshold": [p.to_threshold for p in page.points],
+                        "crank_hz": [p.crank_hz for p in page.points],
                         "verdict": [p.verdict for p in page.points],
                         "recording_id": [p.recording_id for p in page.points],
                     }
@@ -324,7 +331,8 @@ def _commission_state(db: Session, job_id: int | None, asset: str) -> dict[str, 
     if row.kind != "baseline-commission" or (row.params or {}).get("asset") != asset:
         return None
     result = row.result or {}
-    return {"id": row.id, "status": row.status, "baseline_id": result.get("baseline_id"),
+    return {"id": row.id, "status": row.status, "progress": float(row.progress or 0.0),
+            "baseline_id": result.get("baseline_id"),
             "activated": result.get("activated"), "refused": result.get("activation_refused"), "error": row.error}
 
 
@@ -426,9 +434,9 @@ def _feature_order(name: str) -> tuple[int, float, str]:
 
 
 @router.get("/baselines/{baseline_id}", response_class=HTMLResponse)
-def baseline_page(user: CurrentUser, sessions: SessionsDep,
+def baseline_page(user: CurrentUser, sessions: SessionsDep, settings: SettingsDep,
                   baseline_id: Annotated[int, Path(ge=1, le=2**31 - 1)]) -> Response:
-    """Each feature's band against crank speed, with the grid points."""
+    """A few plots of a feature's band and alarm threshold against crank speed, each with a feature selector."""
     try:
         with sessions() as db:
             row = get_baseline(session=db, baseline_id=baseline_id)
@@ -441,6 +449,7 @@ def baseline_page(user: CurrentUser, sessions: SessionsDep,
     for g in grid:
         names += [n for n in (g.get("bands") or {}) if n not in names]
     names.sort(key=_feature_order)
+    judged = analysis.band_thresholds(grid, rules=settings.rules)
     bands = {}
     for n in names:
         pts = [(g["crank_hz"], (g.get("bands") or {}).get(n)) for g in grid]
@@ -448,10 +457,17 @@ def baseline_page(user: CurrentUser, sessions: SessionsDep,
                     "min": [None if b is None else b.get("min") for _, b in pts],
                     "mean": [None if b is None else b.get("mean") for _, b in pts],
                     "max": [None if b is None else b.get("max") for _, b in pts],
-                    "count": [None if b is None else b.get("count") for _, b in pts]}
+                    "count": [None if b is None else b.get("count") for _, b in pts],
+                    "threshold": judged[n]["threshold"] if n in judged else None,
+                    "direction": judged[n]["direction"] if n in judged else None,
+                    "rule": judged[n]["rule"] if n in judged else None}
     raw_meta = data.get("metadata")
     meta: dict[str, Any] = raw_meta if isinstance(raw_meta, dict) else {}
+    # the first plots show the judged features (the rules' order), the selector every feature
+    shown = [n for n in judged if n in bands][:3]
+    shown += [n for n in names if n not in shown][: max(0, 3 - len(shown))]
     return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names,
+                 shown=shown, judged=[n for n in judged if n in bands], rules=settings.rules,
                  tolerance=meta.get("tolerance"), commissioning=meta.get("commissioning"))
 
 

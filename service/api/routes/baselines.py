@@ -10,6 +10,7 @@ from service.api.deps import JobsDep, ReaderKeyDep, SessionDep, SettingsDep, Wri
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
+from service.intake.baselines import submit_simulation
 from service.jobs.runner import submit_job
 from service.schemas import (
     MIN_RECORDINGS,
@@ -21,7 +22,6 @@ from service.schemas import (
     JobPublic,
     Name,
 )
-from service.store.assets import find_asset, find_sensor
 from service.store.baselines import (
     activate_baseline,
     baseline_public,
@@ -58,17 +58,10 @@ def simulate_baseline_route(
     /baselines/{id}/activate``. 503 with ``Retry-After`` when too many jobs wait.
     """
     with session.begin():
-        asset = find_asset(session=session, name=body.asset)
-        find_sensor(session=session, asset=asset, name=body.sensor)
-        job = submit_job(
-            session=session,
-            kind="baseline-simulate",
-            params=body.model_dump(),
-            max_queued=settings.max_queued_jobs,
-        )
+        job = submit_simulation(session=session, settings=settings, body=body)
     jobs.enqueue(job.id)
     response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job_public(job)
+    return job
 
 
 @router.post(

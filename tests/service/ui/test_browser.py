@@ -260,15 +260,20 @@ class TestPages:
             assert [s["points"] for s in _plots(page)][:2] == [2, 2]
             page.goto(f"{live.url}/ui/assets/{ASSET}?since=2026-11-09")
             page.wait_for_selector("body[data-plots-ready='1']")
-            assert page.evaluate("window.iasmonPlots[0].plot.data[0].length") == 0
+            # nothing in these dates: every plot says so instead of a bare frame
+            assert page.evaluate("window.iasmonPlots.length") == 0
+            empty = page.locator("div.plot").count()
+            assert empty >= 5 and page.locator("div.plot.empty p.no-data").count() == empty
+            assert "No data yet" in page.locator("#plot-timeline").inner_text()
 
-            # baseline: one plot per feature, min/mean/max against speed at the grid points
+            # baseline: three plots (the judged features first) of band min/mean/max and threshold against
+            # speed, each with a selector of every feature
             page.goto(f"{live.url}/ui/baselines/{live.baseline_id}")
             page.wait_for_selector("body[data-plots-ready='1']", timeout=20000)
-            page.screenshot(path=str(live.shots / "baseline.png"), full_page=True)
             bstats = _plots(page)
-            assert len(bstats) == page.locator("figure").count() >= 20
-            assert all(s["series"] == 3 and s["points"] >= 1 for s in bstats)
+            assert len(bstats) == page.locator("figure").count() == 3
+            assert all(s["series"] == 4 and s["points"] >= 1 for s in bstats)
+            assert page.locator("select.band-feature").first.locator("option").count() >= 20
             page.screenshot(path=str(live.shots / "baseline.png"), full_page=True)
 
             # upload from the browser with progress, landing on the new report
