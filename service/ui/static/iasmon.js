@@ -91,9 +91,14 @@
       });
       var rows = labelRows(ctx, shown, 4 * dpr);
       ctx.fillStyle = "#333";
+      var boxes = [];
       shown.forEach(function (it, k) {
-        if (rows[k] >= 0) { ctx.fillText(it.text, it.x, u.bbox.top + (10 + 11 * rows[k]) * dpr); }
+        if (rows[k] < 0) { return; }
+        var w = ctx.measureText(it.text).width;
+        ctx.fillText(it.text, it.x, u.bbox.top + (10 + 11 * rows[k]) * dpr);
+        boxes.push({text: it.text, row: rows[k], x0: it.x - w / 2, x1: it.x + w / 2});
       });
+      el.dataset.labelBoxes = JSON.stringify(boxes);  // where each label went (canvas pixels), for the tests
       el.dataset.labelRows = String(Math.max.apply(null, rows.concat([0])) + 1);
       el.dataset.labelsHidden = String(rows.filter(function (r) { return r < 0; }).length);
       ctx.restore();
