@@ -46,7 +46,8 @@ test: install
 
 # The README's screenshots refreshed from the browser tests (make test writes them to build/screenshots/).
 screenshots: install browser
-	IASMON_SCREENSHOTS_DIR=$(CURDIR)/docs/screenshots $(BIN)/python -m pytest -q -p no:cacheprovider tests/service/ui/test_browser.py
+	IASMON_SCREENSHOTS_DIR=$(CURDIR)/docs/screenshots $(BIN)/python -m pytest -q -p no:cacheprovider \
+		tests/service/ui/test_browser.py tests/service/ui/test_browser_setup.py
 
 lint: install
 	$(BIN)/python -m ruff check .
