@@ -127,6 +127,7 @@
 
   function waveform(el, d) {
     var w = d.waveform;
+    if (!w || !w.time_s.length) { return noData(el, "No waveform: the record is shorter than one engine cycle."); }
     var table = uPlot.join([
       [w.time_s, w.ias_deg_s, w.smooth_deg_s],
       [w.peaks.map(function (p) { return p[0]; }), w.peaks.map(function (p) { return p[1]; })],
@@ -304,6 +305,7 @@
 
   function ordermap(el, d) {
     var m = d.order_map;
+    if (!m || !m.crank_hz.length) { return noData(el, "No order map: too few windows of the record."); }
     var labels = MAP_LABELS.filter(function (l) { return l in m.components; });
     // uPlot wants ascending x: a run-down's rows are drawn in order of speed
     var idx = m.crank_hz.map(function (_, i) { return i; }).sort(function (a, b) { return m.crank_hz[a] - m.crank_hz[b]; });
@@ -393,7 +395,11 @@
     }
     return out;
   }
-  function say(node, text, cls) { if (node) { node.textContent = text; node.className = "status " + (cls || ""); } }
+  function say(node, text, cls) {  // a sentence in a status node, marked as an error or not (its own classes kept)
+    if (!node) { return; }
+    node.textContent = text;
+    node.classList.toggle("error", cls === "error");
+  }
   function follow(url, statusNode, bar) {
     if (bar) { bar.hidden = false; }
     var tick = function () {

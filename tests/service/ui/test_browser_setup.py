@@ -229,6 +229,30 @@ class TestBaselines:
             ctx.close()
 
 
+    def test_commission_from_the_asset_page_with_progress(self, browser: Any, live: Live) -> None:
+        ctx, page, watch = _page(browser, live.url + "/")
+        try:
+            _sign_in(page, live, "writer")
+            page.goto(f"{live.url}/ui/assets/{ASSET}")
+            form = page.locator("form.commission")
+            form.locator("input[name=since]").fill("2026-11-02")  # the five normal recordings (20.0-20.6 Hz)
+            form.locator("input[name=until]").fill("2026-11-07")
+            form.locator("button").click()
+            page.wait_for_url(re.compile(r".*[?&]job=\d+"))
+            status = page.locator("p.job")
+            status.filter(has_text=re.compile("Done|Failed")).wait_for(timeout=240000)
+            text = status.inner_text()
+            assert "Done: baseline #" in text and "candidate" in text, text
+            assert page.evaluate("document.querySelector('progress.job-progress').value") == 100
+            bid = int(re.search(r"baseline #(\d+)", text).group(1))
+            b = api(live, "GET", f"/api/v1/baselines/{bid}")
+            assert (b["source"], b["active"], sorted(b["provenance"]["recording_ids"])) == (
+                "recordings", False, sorted(live.recordings[k] for k in ("n0", "n1", "n2", "n3", "normal")))
+            watch.assert_clean()
+        finally:
+            ctx.close()
+
+
 class TestAlarmHistory:
     def test_cleared_alarm_with_who_acknowledged(self, browser: Any, live: Live) -> None:
         ctx, page, watch = _page(browser, live.url + "/")
