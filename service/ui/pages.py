@@ -5,7 +5,9 @@ session cookie (:mod:`service.ui.session`); roles are the key's, as for the API:
 a reader sees everything, a writer also uploads and acknowledges alarms. Every
 form carries the session's CSRF token and a POST without it is refused (403).
 Pages: ``/ui/`` (fleet), ``/ui/recordings/{id}`` (report), ``/ui/assets/{asset}``
-(history, trends, upload), ``/ui/baselines/{id}`` (bands against speed).
+(history, speed and margin trends, upload, commissioning), ``/ui/baselines/{id}`` (bands and
+thresholds against speed); the setup pages (new and edited assets, the baseline list, jobs, the
+alarm history) are :mod:`service.ui.setup`'s.
 """
 
 from __future__ import annotations
