@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from diagnostics.calibration import HoleCalibration
+from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES
 from diagnostics.errors import (
     BaselineError,
     CalibrationError,
@@ -370,11 +371,23 @@ class Baseline:
 
     @property
     def speed_range_hz(self) -> tuple[float, float]:
-        """Crank speeds covered: the grid, widened to the speeds measured at its ends, Hz."""
+        """Crank speeds covered, Hz: the grid, widened to the speeds measured at its ends, and, for
+        tolerance-interval bands, to the range the baseline states (``metadata["tolerance"]["covered_hz"]``:
+        the outermost grid speeds ± the grouping tolerance)."""
         first, last = self.grid[0], self.grid[-1]
         lo = min(first.crank_hz, (first.speed_range_hz or (first.crank_hz,))[0])
         hi = max(last.crank_hz, (last.speed_range_hz or (0.0, last.crank_hz))[1])
+        stated = _covered_hz(self.metadata)
+        if stated is not None:
+            lo, hi = min(lo, stated[0]), max(hi, stated[1])
         return lo, hi
+
+    @property
+    def tolerance_intervals(self) -> bool:
+        """Whether the bands are statistical tolerance intervals with stated coverage and confidence
+        (``metadata["tolerance"]``, a baseline commissioned from recordings): their edges are then the
+        rules' decision thresholds (:meth:`diagnostics.rule_config.RuleConfig.for_tolerance_bands`)."""
+        return isinstance(self.metadata.get("tolerance"), Mapping)
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -397,8 +410,9 @@ class Baseline:
         dict of str to Band or None
             At a grid speed, its bands; between two grid speeds, their linear
             interpolation (features present at both only); beyond the first or
-            last grid speed but within the speeds measured for it
-            (:attr:`speed_range_hz`), that end's bands; otherwise None.
+            last grid speed but within :attr:`speed_range_hz` (the speeds measured
+            for it, or the range a commissioned baseline states), that end's bands
+            held flat; otherwise None.
         """
         f = float(crank_hz)
         lo, hi = self.speed_range_hz
@@ -506,6 +520,19 @@ class Baseline:
             raise BaselineError(f"baseline {path}: {exc}") from None
 
 
+def _covered_hz(metadata: Mapping[str, Any]) -> tuple[float, float] | None:
+    """The covered speed range a tolerance-interval baseline states, Hz, or None."""
+    tol = metadata.get("tolerance")
+    rng = tol.get("covered_hz") if isinstance(tol, Mapping) else None
+    if not isinstance(rng, Sequence) or isinstance(rng, str) or len(rng) != 2:
+        return None
+    try:
+        lo, hi = _number("covered speed", rng[0]), _number("covered speed", rng[1])
+    except BaselineError:
+        return None
+    return (lo, hi) if 0.0 <= lo <= hi else None
+
+
 def _shortest_record(features: Sequence[Features]) -> float | None:
     """The shortest ``duration_s`` of ``features``, s; None when any is unknown."""
     durations = [f.duration_s for f in features]
@@ -577,6 +604,129 @@ def _tolerance_band(values: np.ndarray, offsets_hz: np.ndarray | None, grid_hz: 
     lo = min(float(centre) - k * std, lo_seen)
     hi = max(float(centre) + k * std, hi_seen)
     return Band(min=lo, max=hi, mean=float(min(max(centre, lo), hi)), std=std, count=int(n)), k
+
+
+#: Phasor features read as (real, imaginary) pairs: their spread is pooled relative to the phasor's
+#: magnitude at each speed (a signed part has no logarithm).
+_PHASOR_PAIRS: tuple[tuple[str, str], ...] = (ORDER_PHASOR_FEATURES, CYCLE_PHASOR_FEATURES)
+
+
+@dataclass(frozen=True)
+class _GroupFit:
+    """One feature at one grid speed: its centre, residuals and what they cost (pooling's input)."""
+
+    centre: float
+    resid: np.ndarray
+    dof: int
+    n_eff: float
+    fitted: bool
+
+
+def _group_fit(values: np.ndarray, offsets_hz: np.ndarray, fit: bool) -> _GroupFit:
+    """Centre (mean, or a straight-line fit's value at the grid speed) and residuals of one group."""
+    n = values.size
+    if fit:
+        slope, centre = np.polyfit(offsets_hz, values, 1)
+        sxx = float(np.sum((offsets_hz - offsets_hz.mean()) ** 2))
+        return _GroupFit(float(centre), values - (centre + slope * offsets_hz), n - 2,
+                         1.0 / (1.0 / n + float(offsets_hz.mean()) ** 2 / sxx), True)
+    centre = float(np.mean(values))
+    return _GroupFit(centre, values - centre, n - 1, float(n), False)
+
+
+def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count: int, spec: ToleranceSpec,
+                  speed_correction: bool,
+                  ) -> tuple[dict[float, dict[str, Band]], dict[float, list[float]], dict[str, Any]]:
+    """Tolerance bands at every grid speed with one spread per feature pooled over the speeds.
+
+    The healthy spread of a component relative to its level is a property of the machine that
+    varies slowly with speed, so the residuals of every speed estimate it together:
+
+    - a positive feature (an amplitude, an index) is pooled in the log domain: at grid speed i the
+      band is ``exp(c_i ± k_i s)`` with c_i the mean (or speed fit) of log values there and
+      ``s² = Σ_i Σ_j r_ij² / ν``, ``ν = Σ_i (n_i − p_i)`` (p_i = 1 for a mean, 2 for a fit: 20 records
+      at 5 speeds give ν = 15);
+    - a phasor part (:data:`_PHASOR_PAIRS`) is pooled relative to the phasor's magnitude |c_i|:
+      ``c_i ± k_i s |c_i|``;
+    - any other feature keeps its band of its own speed (:func:`_tolerance_band`).
+
+    ``k_i = k(n_i, ν, p, γ)`` is the exact two-sided factor (:func:`diagnostics.tolerance.tolerance_factor`):
+    the centre rests on the n_i records of speed i, the spread on all ν degrees of freedom. Every
+    band also spans the records it is built from. Returns the bands and the factors per speed and
+    what was pooled.
+    """
+    tables = [(g, [(feat.crank_hz - g, feat.values()) for feat in group]) for g, group in groups]
+    names = sorted({n for _, table in tables for _, row in table for n in row})
+    bands: dict[float, dict[str, Band]] = {g: {} for g, _ in groups}
+    factors: dict[float, list[float]] = {g: [] for g, _ in groups}
+    fitted: set[float] = set()
+    phasor_of = {n: pair for pair in _PHASOR_PAIRS for n in pair}
+    pooled: dict[str, int] = {}
+
+    def columns(name: str) -> list[tuple[float, np.ndarray, np.ndarray]] | None:
+        out = []
+        for g, table in tables:
+            pairs = [(df, row[name]) for df, row in table if name in row]
+            if len(pairs) < max(min_count, 2):
+                return None
+            out.append((g, np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])))
+        return out
+
+    def fit_of(g: float, df: np.ndarray, y: np.ndarray) -> _GroupFit:
+        fit = speed_correction and y.size >= SPEED_FIT_MIN_RECORDS and float(np.ptp(df)) > 1e-9 * g
+        return _group_fit(y, df, fit)
+
+    for name in names:
+        cols = columns(name)
+        if cols is None:
+            continue
+        pair = phasor_of.get(name)
+        partner = None if pair is None else columns(pair[1] if pair[0] == name else pair[0])
+        if all(float(v.min()) > 0.0 for _, _, v in cols):
+            fits = [fit_of(g, df, np.log(v)) for g, df, v in cols]
+            levels = None
+        elif pair is not None and partner is not None and len(partner) == len(cols):
+            fits = [fit_of(g, df, v) for g, df, v in cols]
+            other = [fit_of(g, df, v) for g, df, v in partner]
+            levels = [math.hypot(a.centre, b.centre) for a, b in zip(fits, other, strict=True)]
+            if min(levels) <= 0.0:
+                levels = None
+                fits = []
+        else:
+            fits = []
+            levels = None
+        dof = sum(f.dof for f in fits)
+        if not fits or dof < 1:
+            for g, df, v in cols:  # this feature's band of its own speed
+                fit = speed_correction and v.size >= SPEED_FIT_MIN_RECORDS and float(np.ptp(df)) > 1e-9 * g
+                bands[g][name], k = _tolerance_band(v, df if fit else None, g, spec)
+                factors[g].append(k)
+                if fit:
+                    fitted.add(g)
+            continue
+        rel = [f.resid if levels is None else f.resid / lv for f, lv in zip(fits, levels or [1.0] * len(fits),
+                                                                         strict=True)]
+        s = math.sqrt(float(sum(np.sum(r * r) for r in rel)) / dof)
+        pooled[name] = dof
+        for i, ((g, _, v), f) in enumerate(zip(cols, fits, strict=True)):
+            k = spec.factor(f.n_eff, float(dof))
+            factors[g].append(k)
+            if f.fitted:
+                fitted.add(g)
+            if levels is None:  # log domain: a relative band about the geometric centre
+                centre, lo, hi, std = (math.exp(f.centre), math.exp(f.centre - k * s), math.exp(f.centre + k * s),
+                                       math.exp(f.centre) * s)
+            else:
+                centre, std = f.centre, s * levels[i]
+                lo, hi = centre - k * std, centre + k * std
+            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+            bands[g][name] = Band(min=lo, max=hi, mean=min(max(centre, lo), hi), std=std, count=int(v.size))
+    dofs = sorted(set(pooled.values()))
+    info = {"method": "spread pooled over the grid speeds (log domain; phasor parts relative to the phasor's "
+                      "magnitude), centre per speed",
+            "features": sorted(pooled), "dof": dofs[0] if len(dofs) == 1 else dofs,
+            "speed_fit": sorted(fitted)}
+    return bands, factors, info
 
 
 def _bands_tolerance(group: Sequence[Features], grid_hz: float, min_count: int, spec: ToleranceSpec,
@@ -743,6 +893,7 @@ def baseline_from_features(
     tolerance: ToleranceSpec | None = None,
     refuse_sparse: bool = False,
     encoder_calibration: HoleCalibration | None = None,
+    pool_speeds: bool = True,
 ) -> Baseline:
     """Baseline from normal recordings at arbitrary speeds.
 
@@ -787,10 +938,20 @@ def baseline_from_features(
         fewer than ``min_count`` recordings instead of leaving it out.
     encoder_calibration : HoleCalibration, optional
         Carried by the baseline: the hole spacing the features were extracted with.
+    pool_speeds : bool, optional
+        With ``tolerance`` and at least two grid speeds: estimate each feature's spread from
+        the records of every speed together (:func:`_pooled_bands`: relative to its level, with
+        ν = N − number of speeds degrees of freedom), each band centred on its own speed's
+        records; ``k(n_i, ν, p, γ)`` then shrinks from k(4, 3) = 8.22 to k(4, 15) = 4.13 for
+        4 records at each of 5 speeds (p = 0.99, γ = 0.95). False: each speed's own spread.
+        Recorded under ``metadata["tolerance"]["pooled"]``.
 
     Returns
     -------
     Baseline
+        With ``tolerance``, ``metadata["tolerance"]["covered_hz"]`` states the speeds judged:
+        the outermost grid speeds ± ``tolerance_hz`` (the bands held flat beyond them,
+        :meth:`Baseline.bands_at`).
 
     Raises
     ------
@@ -835,12 +996,23 @@ def baseline_from_features(
     skipped = []
     used: list[Features] = []
     coverage: list[dict[str, Any]] = []
+    dense = [(g, groups[g]) for g in grid if len(groups[g]) >= min_count]
+    pooling: dict[str, Any] | None = None
+    pooled_bands: dict[float, dict[str, Band]] = {}
+    pooled_k: dict[float, list[float]] = {}
+    if tolerance is not None and pool_speeds and len(dense) >= 2:
+        pooled_bands, pooled_k, pooling = _pooled_bands(dense, min_count, tolerance, speed_correction)
     for g in grid:
         group = groups[g]
         if len(group) < min_count:
             skipped.append(g)
             continue
-        if tolerance is not None:
+        if pooling is not None:
+            bands = pooled_bands[g]
+            coverage.append({"crank_hz": g, "records": len(group),
+                             "k_factor": max(pooled_k[g]) if pooled_k[g] else None,
+                             "speed_fit": g in pooling["speed_fit"]})
+        elif tolerance is not None:
             bands, info = _bands_tolerance(group, g, min_count, tolerance, speed_correction)
             coverage.append(info)
         else:
@@ -867,8 +1039,12 @@ def baseline_from_features(
         "skipped_grid_hz": skipped,
     }
     if tolerance is not None:
+        first, last = points[0].crank_hz, points[-1].crank_hz
         meta["tolerance"] = {**tolerance.to_dict(), "speeds": coverage,
-                             "skipped": [{"crank_hz": g, "records": len(groups[g])} for g in skipped]}
+                             "skipped": [{"crank_hz": g, "records": len(groups[g])} for g in skipped],
+                             "covered_hz": [max(first - tolerance_hz, 0.0), last + tolerance_hz],
+                             "pooled": None if pooling is None else {
+                                 k: v for k, v in pooling.items() if k != "speed_fit"}}
     return Baseline(asset=asset, sensor=sensor, grid=tuple(points),
                     provenance=provenance or Provenance(source="recordings"),
                     metadata=meta, severity=severity, record_s=_shortest_record(used),

@@ -78,6 +78,19 @@ class Margin:
         return max(self.width_fraction * band.width, self.edge_fraction * abs(edge),
                    self.absolute)
 
+    def beyond_interval(self) -> Margin:
+        """This margin for a band that is a statistical tolerance interval: its width part dropped.
+
+        A tolerance interval already holds the healthy spread at its stated coverage and
+        confidence, so the interval's edge is the decision threshold; a share of its width added on
+        top would only hide faults. The relative part (a physical ratio, such as a misfire's 1x rise
+        to twice the healthy edge) and the absolute floor (a feature's resolution) stay.
+
+        >>> Margin(0.25, 1.0, 0.001).beyond_interval()
+        Margin(width_fraction=0.0, edge_fraction=1.0, absolute=0.001)
+        """
+        return Margin(0.0, self.edge_fraction, self.absolute)
+
     def to_dict(self) -> dict[str, float]:
         """Plain-JSON form."""
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -9,6 +9,7 @@ rule sets, :func:`rule_preset` looks one up.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
@@ -160,6 +161,13 @@ class RuleConfig:
             out[f.name] = value.to_dict() if isinstance(value, Margin) else (
                 list(value) if isinstance(value, tuple) else value)
         return out
+
+    def for_tolerance_bands(self) -> RuleConfig:
+        """This configuration for a baseline whose bands are tolerance intervals (commissioned):
+        every margin's width part dropped (:meth:`~diagnostics.findings.Margin.beyond_interval`),
+        so the decision threshold is the interval's edge, at the coverage and confidence the
+        baseline states."""
+        return dataclasses.replace(self, **{name: getattr(self, name).beyond_interval() for name in _margin_fields()})
 
     @classmethod
     def from_dict(cls, data: Any) -> RuleConfig:

@@ -317,6 +317,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         :attr:`Diagnosis.warnings` and :attr:`Diagnosis.warning_codes`.
     """
     cfg = rules if rules is not None else RuleConfig()
+    if baseline.tolerance_intervals:
+        cfg = cfg.for_tolerance_bands()
     model = severity if severity is not None else baseline.severity
     f = features.crank_hz
     short_notes = record_warnings(features, baseline)

@@ -141,7 +141,8 @@ def speed_range_hz(data: dict[str, Any]) -> tuple[float, float] | None:
     """Crank speeds a baseline's plain data covers, Hz; None if it does not say.
 
     As :attr:`diagnostics.baseline.Baseline.speed_range_hz`: the grid widened to
-    the speeds measured at its ends (``speed_range_hz`` of the first/last point).
+    the speeds measured at its ends (``speed_range_hz`` of the first/last point) and to the
+    range a commissioned baseline states (``metadata.tolerance.covered_hz``).
     """
     grid = data.get("grid") if isinstance(data, dict) else None
     if not isinstance(grid, list) or not grid:
@@ -151,6 +152,10 @@ def speed_range_hz(data: dict[str, Any]) -> tuple[float, float] | None:
         first = grid[speeds.index(min(speeds))].get("speed_range_hz") or [min(speeds)] * 2
         last = grid[speeds.index(max(speeds))].get("speed_range_hz") or [max(speeds)] * 2
         lo, hi = min(min(speeds), float(first[0])), max(max(speeds), float(last[1]))
+        tol = (data.get("metadata") or {}).get("tolerance")
+        stated = tol.get("covered_hz") if isinstance(tol, dict) else None
+        if isinstance(stated, list) and len(stated) == 2:  # a commissioned baseline's stated range
+            lo, hi = min(lo, float(stated[0])), max(hi, float(stated[1]))
     except (KeyError, TypeError, ValueError, IndexError, AttributeError):
         return None
     if not (math.isfinite(lo) and math.isfinite(hi)):
