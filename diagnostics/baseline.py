@@ -682,19 +682,17 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
             continue
         pair = phasor_of.get(name)
         partner = None if pair is None else columns(pair[1] if pair[0] == name else pair[0])
-        if all(float(v.min()) > 0.0 for _, _, v in cols):
-            fits = [fit_of(g, df, np.log(v)) for g, df, v in cols]
-            levels = None
-        elif pair is not None and partner is not None and len(partner) == len(cols):
+        levels: list[float] | None = None
+        if pair is not None and partner is not None:
             fits = [fit_of(g, df, v) for g, df, v in cols]
             other = [fit_of(g, df, v) for g, df, v in partner]
             levels = [math.hypot(a.centre, b.centre) for a, b in zip(fits, other, strict=True)]
             if min(levels) <= 0.0:
-                levels = None
-                fits = []
+                levels, fits = None, []
+        elif pair is None and all(float(v.min()) > 0.0 for _, _, v in cols):
+            fits = [fit_of(g, df, np.log(v)) for g, df, v in cols]
         else:
             fits = []
-            levels = None
         dof = sum(f.dof for f in fits)
         if not fits or dof < 1:
             for g, df, v in cols:  # this feature's band of its own speed

@@ -79,17 +79,20 @@ class Margin:
                    self.absolute)
 
     def beyond_interval(self) -> Margin:
-        """This margin for a band that is a statistical tolerance interval: its width part dropped.
+        """This margin for a band that is a statistical tolerance interval: only its absolute floor.
 
         A tolerance interval already holds the healthy spread at its stated coverage and
-        confidence, so the interval's edge is the decision threshold; a share of its width added on
-        top would only hide faults. The relative part (a physical ratio, such as a misfire's 1x rise
-        to twice the healthy edge) and the absolute floor (a feature's resolution) stay.
+        confidence, so the interval's edge is the decision threshold; a share of its width or of its
+        edge added on top would only hide faults (a quarter misfire lowers 0.5x by about 12 %, inside
+        a quarter of a commissioned band's width). The ratios that tell a misfire's 1x rise from a
+        fleet's cylinder imbalance (twice the edge) are ratios to bands that hold other machines'
+        imbalance; a machine's own tolerance interval already holds its own, so a 1x beyond it is a
+        change of this machine's combustion balance. The absolute floor (a feature's resolution) stays.
 
         >>> Margin(0.25, 1.0, 0.001).beyond_interval()
-        Margin(width_fraction=0.0, edge_fraction=1.0, absolute=0.001)
+        Margin(width_fraction=0.0, edge_fraction=0.0, absolute=0.001)
         """
-        return Margin(0.0, self.edge_fraction, self.absolute)
+        return Margin(0.0, 0.0, self.absolute)
 
     def to_dict(self) -> dict[str, float]:
         """Plain-JSON form."""

@@ -60,12 +60,13 @@ Parameters and their provenance:
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from diagnostics.baseline import Band
+from diagnostics.baseline import Band, Baseline
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES
 from diagnostics.features import Features
 from diagnostics.findings import Finding, Margin, check_band
@@ -81,6 +82,7 @@ __all__ = [
     "check_fit",
     "ideal_order_turn_deg",
     "misfire_fraction_of_drop",
+    "of_this_machine",
     "turn_threshold_deg",
 ]
 
@@ -188,11 +190,34 @@ class FitCheck:
     turn_deg: float | None = None
     findings: tuple[Finding, ...] = ()
     reason: str | None = None
+    signature: str | None = None
+
+    def unmatched_misfire(self) -> FitCheck | None:
+        """For a misfire verdict against a baseline not of this machine: this check, not fitting, when
+        the evidence lacks the misfire's modelled signature; None when it has it (or the check did not run).
+
+        The signature (module docstring): a misfire breaks the 1x cancellation, raising 1x above
+        :data:`RESIDUAL_RISE` times its band's edge scaled by the common factor. A drop of 0.5x or a turn of
+        its order-referenced phasor alone is what a reshaped response does too: another machine's damping
+        and inertia give each order its own resonance factor, lowering one order and turning its phase
+        without any cylinder losing combustion, while the cancellation residual stays a residual.
+        """
+        if not self.checked or self.factor is None or self.residual_ratio is None:
+            return None
+        if self.residual_ratio > RESIDUAL_RISE:
+            return None
+        why = (f"1x, the cancellation residual a misfire raises, is {self.residual_ratio:.2f} times its band's edge "
+               f"scaled by the common factor, not above {RESIDUAL_RISE:g}: the drop or turn of the half orders "
+               "alone is what another machine's damping and inertia make too")
+        return dataclasses.replace(self, fits=False, signature=why)
 
     def evidence(self) -> str:
         """One sentence: which orders moved, by what factor, and the witnesses' values."""
         if not self.checked or self.factor is None:
             return f"baseline fit not checked: {self.reason}"
+        if self.signature is not None:
+            each = ", ".join(f"{k} {v:.2f}" for k, v in self.factors.items())
+            return f"the engine orders read {each} of the bands' means; {self.signature}"
         each = ", ".join(f"{k} {v:.2f}" for k, v in self.factors.items())
         where = {"below": "below", "above": "above"}.get(self.side or "", "not all on one side of")
         residual = ("not measured" if self.residual_ratio is None
@@ -217,7 +242,17 @@ class FitCheck:
         """Plain-JSON form."""
         return {"checked": self.checked, "fits": self.fits, "factor": self.factor, "factors": dict(self.factors),
                 "side": self.side, "residual_ratio": self.residual_ratio, "turn_deg": self.turn_deg,
-                "findings": [f.to_dict() for f in self.findings], "reason": self.reason}
+                "findings": [f.to_dict() for f in self.findings], "reason": self.reason,
+                "signature": self.signature}
+
+
+def of_this_machine(baseline: Baseline) -> bool:
+    """Whether ``baseline`` was made of the machine it judges: commissioned from its own recordings
+    (source ``recordings``, or tolerance-interval bands) or simulated on a model calibrated to it
+    (``metadata["calibration"]`` set). Against any other baseline (the shipped reference) a fault verdict
+    needs the fault's modelled signature (:meth:`FitCheck.unmatched_misfire`)."""
+    return (baseline.provenance.source == "recordings" or baseline.tolerance_intervals
+            or bool(baseline.metadata.get("calibration")))
 
 
 def _scaled(band: Band, factor: float) -> Band:

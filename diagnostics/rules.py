@@ -45,7 +45,7 @@ from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES
 from diagnostics.errors import ShortRecordWarning
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.findings import Finding, Margin, check_band
-from diagnostics.fit_check import FitCheck, check_fit
+from diagnostics.fit_check import FitCheck, check_fit, of_this_machine
 from diagnostics.phasor_rules import (
     ORDER_CHANGE_FEATURE,
     PHASOR_CHANGE_FEATURE,
@@ -346,6 +346,13 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
     verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]))
+    if fit is not None and "misfire" in verdict and not of_this_machine(baseline):
+        unmatched = fit.unmatched_misfire()
+        if unmatched is not None:
+            return result("baseline-mismatch", [*findings, *unmatched.findings], fit=unmatched,
+                          notes=(unmatched.note(baseline.asset),), reason=(
+                              "the baseline does not describe this machine: the misfire rule fired, but without "
+                              "a misfire's signature (" + str(unmatched.signature) + "); no fault judgement is made"))
     return result(verdict, findings, fit=fit, **details)
 
 

@@ -218,6 +218,88 @@ class TestToleranceBands:
         assert outside / total < 0.01
 
 
+class TestPooledSpread:
+    """Four records at each of five speeds: one relative spread per feature from all twenty (ν = 15).
+
+    Truth computed here by hand: log values, each speed's mean, the pooled residual variance, and the
+    factor at (n = 4, ν = 15), itself checked against a Monte Carlo and its limits in test_tolerance.
+    """
+
+    SPEEDS = (22.0, 26.0, 30.0, 34.0, 38.0)
+
+    def _records(self, seed: int = 11) -> tuple[list[Features], dict[float, np.ndarray]]:
+        rng = np.random.default_rng(seed)
+        feats, logs = [], {}
+        for f in self.SPEEDS:
+            level = 120.0 * (22.0 / f) ** 1.5  # a level that changes with speed, a spread that does not
+            v = level * np.exp(rng.normal(0.0, 0.03, 4))
+            logs[f] = np.log(v)
+            w = [complex(0.6, 0.8) * level * (1.0 + 0.05 * complex(rng.normal(), rng.normal())) for _ in range(4)]
+            feats += [Features(crank_hz=f + rng.uniform(-0.3, 0.3), components={"0.5x": float(x), "5fd": 1.0},
+                               ripple_index=0.1, duration_s=10.0,
+                               indices={"0.5x_1.5x_re": z.real, "0.5x_1.5x_im": z.imag})
+                      for x, z in zip(v, w, strict=True)]
+        return feats, logs
+
+    def test_log_bands_from_the_pooled_spread(self) -> None:
+        from diagnostics.tolerance import tolerance_factor
+
+        feats, logs = self._records()
+        bl = baseline_from_features(feats, asset="m", sensor="s", grid_hz=self.SPEEDS, tolerance=ToleranceSpec())
+        s = math.sqrt(sum(float(np.sum((y - y.mean()) ** 2)) for y in logs.values()) / 15.0)
+        k = tolerance_factor(4, dof=15)
+        assert k == pytest.approx(4.132, abs=1e-3)
+        for g, point in zip(self.SPEEDS, bl.grid, strict=True):
+            band, y = point.bands["0.5x"], logs[g]
+            assert band.mean == pytest.approx(math.exp(y.mean()), rel=1e-12)
+            assert band.max == pytest.approx(max(math.exp(y.mean() + k * s), math.exp(y.max())), rel=1e-12)
+            assert band.min == pytest.approx(min(math.exp(y.mean() - k * s), math.exp(y.min())), rel=1e-12)
+        tol = bl.metadata["tolerance"]
+        assert tol["pooled"]["dof"] == 15 and "0.5x" in tol["pooled"]["features"]
+        assert [sp["k_factor"] for sp in tol["speeds"]] == pytest.approx([k] * 5, rel=1e-9)
+        # each speed alone: k(4, 3) = 8.22 on its own spread, about twice as wide
+        alone = baseline_from_features(feats, asset="m", sensor="s", grid_hz=self.SPEEDS, tolerance=ToleranceSpec(),
+                                       pool_speeds=False)
+        assert alone.metadata["tolerance"]["pooled"] is None
+        assert alone.metadata["tolerance"]["speeds"][0]["k_factor"] == pytest.approx(8.2207, abs=1e-4)
+
+    def test_phasor_parts_pooled_relative_to_the_phasor(self) -> None:
+        from diagnostics.tolerance import tolerance_factor
+
+        feats, _ = self._records()
+        bl = baseline_from_features(feats, asset="m", sensor="s", grid_hz=self.SPEEDS, tolerance=ToleranceSpec())
+        rel, centres = [], []
+        for g in self.SPEEDS:
+            z = np.array([complex(f.value("0.5x_1.5x_re"), f.value("0.5x_1.5x_im")) for f in feats
+                          if abs(f.crank_hz - g) < 1.0])
+            c = z.mean()
+            centres.append(c)
+            rel.append((z.real - c.real) / abs(c))
+        s = math.sqrt(sum(float(np.sum(r * r)) for r in rel) / 15.0)
+        k = tolerance_factor(4, dof=15)
+        for point, c in zip(bl.grid, centres, strict=True):
+            band = point.bands["0.5x_1.5x_re"]
+            assert band.mean == pytest.approx(c.real, rel=1e-12)
+            assert band.std == pytest.approx(s * abs(c), rel=1e-12)
+            assert band.max >= c.real + k * s * abs(c) - 1e-9
+        assert "0.5x_1.5x_re" in bl.metadata["tolerance"]["pooled"]["features"]
+
+    def test_covered_range_is_the_grid_plus_the_tolerance(self) -> None:
+        feats, _ = self._records()
+        bl = baseline_from_features(feats, asset="m", sensor="s", grid_hz=self.SPEEDS, tolerance_hz=1.0,
+                                    tolerance=ToleranceSpec())
+        assert bl.metadata["tolerance"]["covered_hz"] == [21.0, 39.0]
+        assert bl.speed_range_hz == (21.0, 39.0)
+        # within the tolerance of the outermost speed the end's bands, held flat; beyond it none
+        assert bl.bands_at(38.95) == bl.grid[-1].bands and bl.bands_at(21.05) == bl.grid[0].bands
+        assert bl.bands_at(39.05) is None and bl.bands_at(20.9) is None
+        d = diagnose(feats[-1].__class__(crank_hz=38.9, components=feats[-1].components, ripple_index=0.1,
+                                         duration_s=10.0, indices=feats[-1].indices), bl,
+                     rules=rule_preset("paper"))
+        assert d.verdict == "normal", d.reason
+        back = Baseline.from_json(bl.to_json())
+        assert back.speed_range_hz == (21.0, 39.0)
+
 class TestCommissionedSeverity:
     def test_signatures_rebased_on_the_machine(self, commissioned: Baseline) -> None:
         ratios = [1.0, 0.5, 0.3]

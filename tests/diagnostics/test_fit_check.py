@@ -194,3 +194,50 @@ class TestNotChecked:
         # m = 1: the half order turns by 45° (1 + i -> 1), the referenced phasor by 180°
         assert_allclose([ideal_order_turn_deg(0.0), ideal_order_turn_deg(1.0)], [0.0, 180.0], atol=1e-12)
         assert_allclose(ideal_order_turn_deg(0.5), 4.0 * (45.0 - math.degrees(math.atan(0.5))), rtol=1e-12)
+
+
+#: Another machine's damping and inertia: a resonance factor per order (magnitude, phase in rad) on
+#: the same cylinder torques. The half orders no longer move by one factor, 0.5x drops 30 % and its
+#: phase against 1.5x turns, and no cylinder has lost combustion.
+RESHAPE = {0.5: (0.70, 0.35), 1.0: (1.15, -0.3), 1.5: (1.08, -0.1), 2.0: (1.0, 0.0), 2.5: (0.9, 0.2)}
+
+
+def reshaped(z: dict[float, complex]) -> dict[float, complex]:
+    return {n: v * RESHAPE[n][0] * cmath.exp(1j * RESHAPE[n][1]) for n, v in z.items()}
+
+
+class TestReshapedResponse:
+    """A healthy machine whose response is reshaped, not scaled, judged by a baseline not of it."""
+
+    def test_a_reshaped_healthy_machine_gets_no_fault_verdict(self, baseline: Baseline) -> None:
+        f = features_of(reshaped(engine_phasors()))
+        # closed form: 0.5x at 0.70 of the healthy sum, 1.5x at 1.08, so not every order below its band
+        assert_allclose(f.value("0.5x") / abs(engine_phasors()[0.5]), 0.70, rtol=1e-12)
+        bands = baseline.bands_at(30.0)
+        assert bands is not None and check_fit(f, bands).side is None
+        for preset in ("paper", "sideband"):
+            d = diagnose(f, baseline, rules=RULE_PRESETS[preset])
+            assert d.verdict == "baseline-mismatch", (preset, d.verdict)
+            assert d.fit is not None and d.fit.signature is not None and "1x" in d.fit.signature
+            assert "from-recordings" in d.notes[0] and d.cylinder is None
+            # the misfire rule's own findings stay as evidence beside the fit check's
+            assert any(x.rule == "misfire" and x.exceeded for x in d.findings)
+
+    @pytest.mark.parametrize(("cyl", "m"), [(1, 1.0), (2, 1.0), (1, 0.5)])
+    def test_a_misfire_on_the_reshaped_machine_keeps_its_verdict(self, baseline: Baseline, cyl: int,
+                                                                  m: float) -> None:
+        z = reshaped(engine_phasors(cyl1=1.0 - m if cyl == 1 else 1.0, cyl2=1.0 - m if cyl == 2 else 1.0))
+        f = features_of(z)
+        # closed form: 1x = m |R_1| a_1 (one cylinder's share uncancelled), far above the healthy residual
+        assert_allclose(f.value("1x"), m * RESHAPE[1.0][0] * AMPLITUDE[1.0], rtol=1e-12)
+        d = diagnose(f, baseline, rules=RULE_PRESETS["sideband"])
+        assert d.verdict == "misfire" and d.fit is not None and d.fit.signature is None
+
+    def test_a_baseline_of_the_machine_itself_is_not_asked_for_the_signature(self, baseline: Baseline) -> None:
+        from diagnostics.fit_check import of_this_machine
+
+        own = Baseline(asset=baseline.asset, sensor=baseline.sensor, grid=baseline.grid,
+                       provenance=Provenance(source="recordings", created_at="2026-12-24T00:00:00Z"))
+        assert of_this_machine(own) and not of_this_machine(baseline)
+        d = diagnose(features_of(reshaped(engine_phasors())), own, rules=RULE_PRESETS["paper"])
+        assert d.verdict == "misfire"  # its own bands: a 30 % drop of 0.5x is a change of this machine

@@ -83,6 +83,34 @@ class TestMisfire:
         assert diagnose(feats(half=98.0 - EPS, fd5=2.0), bl).verdict == "misfire"
 
 
+class TestToleranceIntervalThreshold:
+    """Bands that are tolerance intervals (a commissioned baseline) are their own decision thresholds:
+    the margins' width and edge shares are dropped, their absolute floors kept."""
+
+    @staticmethod
+    def commissioned(tolerance: bool) -> Baseline:
+        grid = make_baseline().grid
+        meta = {"tolerance": {"method": "normal-tolerance-interval", "coverage": 0.99, "confidence": 0.95}}
+        return Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=Provenance(source="recordings"),
+                        metadata=meta if tolerance else {})
+
+    def test_the_interval_edge_is_the_threshold(self) -> None:
+        assert self.commissioned(True).tolerance_intervals and not self.commissioned(False).tolerance_intervals
+        # 0.5x just below the band's lower edge 100: beyond a tolerance interval, inside a plain band's margin
+        d = diagnose(feats(half=100.0 - EPS), self.commissioned(True))
+        assert d.verdict == "misfire"
+        m = d.findings[0]
+        assert_allclose([m.margin, m.threshold], [0.0, 100.0], rtol=1e-12)
+        assert diagnose(feats(half=100.0 - EPS), self.commissioned(False)).verdict == "normal"
+        assert diagnose(feats(half=100.0 + EPS), self.commissioned(True)).verdict == "normal"
+
+    def test_the_absolute_floor_stays(self) -> None:
+        cfg = RuleConfig(crack_margin=Margin(0.35, 0.0, 0.01), crack_requires_ripple=False)
+        assert cfg.for_tolerance_bands().crack_margin == Margin(0.0, 0.0, 0.01)
+        # 5fd band at 20 Hz tops at 2.0: the crack threshold is 2.0 + 0.01 on the interval
+        assert diagnose(feats(fd5=2.01 - EPS), self.commissioned(True), rules=cfg).verdict == "normal"
+        assert diagnose(feats(fd5=2.01 + EPS), self.commissioned(True), rules=cfg).verdict == "crack"
+
 class TestCrack:
     def test_components_and_ripple_above(self) -> None:
         d = diagnose(feats(fd5=CRACK_20 + EPS, ripple=RIPPLE_20 + EPS), make_baseline())

@@ -98,3 +98,53 @@ class TestMonteCarloCoverage:
         covered = stats.norm.cdf(x.max(axis=1)) - stats.norm.cdf(x.min(axis=1))
         assert float(np.mean(covered)) == pytest.approx(0.6, abs=0.01)  # E = (n-1)/(n+1)
         assert float(np.mean(covered >= 0.99)) < 0.01
+
+
+class TestPooledDegreesOfFreedom:
+    """A spread pooled over S groups: the mean of each group rests on its own n records, the standard
+    deviation on ν = N − S degrees of freedom; the factor is Odeh's k(n, ν, p, γ) with that ν.
+
+    Truth: a Monte Carlo of S groups of n normal records with a common σ and their own means (the
+    coverage of each group's interval read in closed form), and the two closed-form limits — σ known
+    (ν → ∞): k = r(z_{(1+γ)/2} / sqrt(n)) with Φ(d + r) − Φ(d − r) = p; the mean known (n → ∞):
+    k = z_{(1+p)/2} sqrt(ν / χ²_{1−γ, ν}).
+    """
+
+    def test_monte_carlo_coverage_of_a_pooled_spread(self) -> None:
+        rng = np.random.default_rng(2026)
+        groups, n, p, g, trials = 5, 4, 0.99, 0.95, 4000
+        nu = groups * (n - 1)
+        k = tolerance_factor(n, coverage=p, confidence=g, dof=nu)
+        means = rng.uniform(-5.0, 5.0, size=groups)  # each speed its own level
+        x = rng.normal(means[None, :, None], 1.5, size=(trials, groups, n))
+        centre = x.mean(axis=2)
+        s = np.sqrt(np.sum((x - centre[..., None]) ** 2, axis=(1, 2)) / nu)[:, None]
+        covered = (stats.norm.cdf(centre + k * s, means, 1.5) - stats.norm.cdf(centre - k * s, means, 1.5))
+        hit = float(np.mean(covered[:, 0] >= p))  # one group's interval, as the band at one speed
+        assert abs(hit - g) < 4.0 * math.sqrt(g * (1.0 - g) / trials)
+        # the plain per-group factor k(4, 3) = 8.22 would cover far more often than stated
+        assert tolerance_factor(n, coverage=p, confidence=g) > 1.9 * k
+
+    def test_known_sigma_limit(self) -> None:
+        n, p, g = 4, 0.99, 0.95
+        d = stats.norm.ppf(0.5 * (1.0 + g)) / math.sqrt(n)
+        from scipy.optimize import brentq
+
+        r = brentq(lambda r: stats.norm.cdf(d + r) - stats.norm.cdf(d - r) - p, 0.1, 10.0)
+        # ν = 1e4: s is then within 1.4 % of σ (the quadrature of the coverage integral resolves the
+        # χ² tail up to about there)
+        assert tolerance_factor(n, coverage=p, confidence=g, dof=1e4) == pytest.approx(r, rel=1e-3)
+        assert tolerance_factor(n, coverage=p, confidence=g, dof=100) > tolerance_factor(n, dof=1e3) > r
+
+    @pytest.mark.parametrize("nu", [5, 15, 40])
+    def test_known_mean_limit(self, nu: int) -> None:
+        p, g = 0.99, 0.95
+        want = stats.norm.ppf(0.5 * (1.0 + p)) * math.sqrt(nu / stats.chi2.ppf(1.0 - g, nu))
+        assert tolerance_factor(1e7, coverage=p, confidence=g, dof=nu) == pytest.approx(want, rel=1e-3)
+
+    def test_twenty_records_at_five_speeds(self) -> None:
+        # 4 records at each of 5 speeds: ν = 15 instead of 3, k from 8.22 to 4.13 (p = 0.99, γ = 0.95)
+        assert tolerance_factor(4, dof=3) == pytest.approx(8.2207, abs=1e-4)
+        assert tolerance_factor(4, dof=15) == pytest.approx(4.1323, abs=1e-3)
+        # Howe's approximation, the NIST formula with the pooled ν, agrees to 0.2 % here
+        assert howe_factor(4, dof=15) == pytest.approx(tolerance_factor(4, dof=15), rel=2e-3)
