@@ -222,8 +222,8 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
               "| group | cases | fault verdicts (misfire / crack) | 95 % bound | other verdicts |", "|:--|--:|--:|--:|:--|"]
     if h["verdicts"].get("no-baseline"):
         lines[-2:-2] = [f"`no-baseline` ({h['verdicts']['no-baseline']} healthy recordings): the recording's speed lies "
-                        "outside the speeds the baseline covers — for a baseline from recordings, beyond the speeds "
-                        "its own records ran at, at the ends of its grid.", ""]
+                        "outside the speeds the baseline covers — for a commissioned baseline, farther than its "
+                        "grouping tolerance from the outermost commissioned speeds (the covered range it states).", ""]
     for groups in r["false_alarm_by"].values():
         for g, v in groups.items():
             other = ", ".join(f"`{k}` {n}" for k, n in v["verdicts"].items() if k != "normal" and not
@@ -261,16 +261,58 @@ def _off_reference_summary(reports: list[dict]) -> list[str]:
              "half misfire | quarter misfire | crack beyond own spread |", "|:--|--:|--:|--:|--:|--:|--:|"]
     for rep in reports:
         t = rep["targets"]
+        label = f"{rep['sensor']} ({_seed_role(rep['setup'])})"
         for name, r in rep["sets"].items():
             if not r["run"]:
-                lines.append(f"| {rep['sensor']}, {name} | not run | | | | | |")
+                lines.append(f"| {label}, {name} | not run | | | | | |")
                 continue
             h, m = r["healthy"], r["misfire"]
             cells = [f"{h['fault']}/{h['cases']} ({_pct(h['fault_rate'])}); target ≤ {_pct(t['silent_fault_max'])}",
                      f"{_pct(r['worst_group_fault_rate'])}; target ≤ {_pct(t['false_alarm_per_group_max'])}"]
             cells += [f"{_count(m[f])}; target ≥ {_pct(t[f'misfire_{f}_min'])}" for f in ("full", "half", "quarter")]
             cells.append(f"{_count(r['crack_beyond_spread_pooled'])}; target ≥ {_pct(t['crack_beyond_spread_min'])}")
-            lines.append(f"| {rep['sensor']}, {name} | " + " | ".join(cells) + " |")
+            lines.append(f"| {label}, {name} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _within(low: float | None, high: float | None) -> bool | None:
+    """``low <= high``, or None when either is unknown (no cases)."""
+    return None if low is None or high is None else low <= high
+
+
+def _seed_role(setup: dict) -> str:
+    """``seed S, development`` or ``seed S, held out``."""
+    dev = setup["seed"] == setup.get("development_seed")
+    return f"seed {setup['seed']}, {'development' if dev else 'held out'}"
+
+
+def _closing_note(reports: list[dict]) -> list[str]:
+    """The figures against the targets, one sentence per report, held-out reports first."""
+    lines = ["### Closing note", ""]
+    ordered = sorted(reports, key=lambda rep: rep["setup"]["seed"] == rep["setup"].get("development_seed"))
+    for rep in ordered:
+        t, sets = rep["targets"], rep["sets"]
+        parts = []
+        ref, own = sets.get("reference", {}), sets.get("commissioned", {})
+        if ref.get("run"):
+            h = ref["healthy"]
+            parts.append(f"against the reference baseline {h['fault']} of {h['cases']} healthy recordings got a silent "
+                         f"fault verdict ({_pct(h['fault_rate'])}; target ≤ {_pct(t['silent_fault_max'])}, "
+                         f"{_met(_within(h['fault_rate'], t['silent_fault_max']))}), "
+                         f"{h['verdicts'].get('baseline-mismatch', 0)} were `baseline-mismatch`")
+        if own.get("run"):
+            h, m = own["healthy"], own["misfire"]
+            words = [f"false alarms {h['fault']}/{h['cases']} ({_pct(h['fault_rate'])}, "
+                     f"{_met(_within(h['fault_rate'], t['false_alarm_per_group_max']))} overall; worst group "
+                     f"{_pct(own['worst_group_fault_rate'])})"]
+            words += [f"{f} misfire {_pct(m[f]['rate'])} ({_met(_within(t[f'misfire_{f}_min'], m[f]['rate']))})"
+                      for f in ("full", "half", "quarter")]
+            c = own["crack_beyond_spread_pooled"]
+            words.append(f"crack beyond its own spread {_pct(c['rate'])} "
+                         f"({_met(_within(t['crack_beyond_spread_min'], c['rate']))})")
+            parts.append("against its own commissioned baseline " + ", ".join(words))
+        lines.append(f"- {rep['sensor']}, {rep['setup']['machines']} machines, {_seed_role(rep['setup'])}: "
+                     + "; ".join(parts) + ".")
     return [*lines, ""]
 
 
@@ -289,7 +331,15 @@ def render_off_reference(reports: list[dict]) -> str:
              "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
              "reference. Bounds are one-sided 95 % Clopper-Pearson.", "",
              "Targets beside the figures: count, rate, and for detections the one-sided 95 % lower bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
-             "machine itself; every set is held to all of them here.", ""]
+             "machine itself; every set is held to all of them here.", "",
+             "How each set judges (docs/diagnosis.md): against (a), a baseline not of this machine, a misfire "
+             "verdict needs the misfire's own signature, the 1x cancellation residual risen; a drop or turn of "
+             "the half orders alone, which another machine's damping and inertia make as well, is "
+             "`baseline-mismatch` with that evidence. (b) is built with tolerance intervals whose spread is pooled "
+             "over the commissioned speeds (log domain, ν = records − speeds: k(4, 15) = 4.13 instead of "
+             "k(4, 3) = 8.22 at p = 0.99, γ = 0.95); the intervals' edges are the rules' thresholds, and records "
+             "within the grouping tolerance (1 Hz) of the outermost commissioned speeds are judged on that "
+             "end's bands.", ""]
     lines += _off_reference_summary(reports)
     for rep in reports:
         s, t = rep["setup"], rep["targets"]
@@ -316,6 +366,7 @@ def render_off_reference(reports: list[dict]) -> str:
         lines.append("")
         for name, r in rep["sets"].items():
             lines += _off_reference_set(name, r, t)
+    lines += _closing_note(reports)
     return "\n".join(lines)
 
 

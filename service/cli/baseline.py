@@ -114,6 +114,14 @@ def _coverage(bl: Baseline) -> list[str]:
             lines.append(line)
         for s in tol.get("skipped", []):
             lines.append(f"  {s['crank_hz']:8.3f} Hz  refused: only {s['records']} record(s)")
+        pooled = tol.get("pooled")
+        if isinstance(pooled, dict):
+            lines.append(f"  spread pooled over the speeds (nu = {pooled.get('dof')}), each speed's own centre; "
+                         "the bands' edges are the rules' thresholds")
+        covered = tol.get("covered_hz")
+        if isinstance(covered, list) and len(covered) == 2:
+            lines.append(f"  judges records at {covered[0]:.3f}–{covered[1]:.3f} Hz (the outermost speeds ± the "
+                         "grouping tolerance, their bands held flat); beyond: no-baseline")
     com = bl.metadata.get("commissioning")
     if isinstance(com, dict):
         lines.append(f"  encoder: {com['self_calibration']}")

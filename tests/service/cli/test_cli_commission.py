@@ -58,6 +58,20 @@ def test_prints_the_coverage(commissioned: tuple[Path, str]) -> None:
     assert "crack gate: no crack signatures of this machine: the crack rule runs ungated" in text
 
 
+def test_prints_the_pooled_spread_and_the_covered_range(commissioned: tuple[Path, str]) -> None:
+    import re
+
+    out, text = commissioned
+    meta = json.loads(out.read_text())["metadata"]["tolerance"]
+    # 3 records at each of 2 speeds: ν = 6 − 2 = 4 for every pooled feature
+    assert meta["pooled"]["dof"] == 4 and "0.5x" in meta["pooled"]["features"]
+    assert "spread pooled over the speeds (nu = 4)" in text
+    grid = [g["crank_hz"] for g in json.loads(out.read_text())["grid"]]
+    assert meta["covered_hz"] == pytest.approx([grid[0] - 1.0, grid[-1] + 1.0])
+    m = re.search(r"judges records at ([0-9.]+)–([0-9.]+) Hz", text)
+    assert m is not None and float(m.group(1)) == pytest.approx(grid[0] - 1.0, abs=1e-3)
+
+
 def test_reference_crack_gate(records: list[Path], tmp_path: Path) -> None:
     out = tmp_path / "gated.json"
     res = runner.invoke(app, ["baseline", "from-recordings", *map(str, records), "--out", str(out), "--quiet",
