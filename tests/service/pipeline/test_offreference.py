@@ -167,3 +167,48 @@ class TestBeyondOwnSpread:
 def test_fault_verdicts_are_those_naming_a_fault() -> None:
     assert [v for v in VERDICTS if is_fault(v)] == ["misfire", "crack", "misfire+crack"]
     assert not is_fault("baseline-mismatch") and not is_fault("no-baseline") and not is_fault("normal")
+
+
+def test_a_machine_drawn_here_commissioned_then_diagnosed(reference: Baseline) -> None:
+    """A machine whose parameters this test sets (half the damping again, 0.7 of the gas torque, 5 %
+    more flywheel inertia: a reshaped response, not a scaled one), commissioned from four records
+    per speed, then new records of it judged against the reference and against its own baseline."""
+    import dataclasses
+
+    from diagnostics import diagnose, rule_preset
+    from service.pipeline.evaluation import without_cycle_reference
+    from service.pipeline.machines import Machine, machine_record
+    from service.pipeline.offreference import commissioned_baseline
+    from simulator import Imperfections
+
+    paper = load_parameter_set("paper")
+    factors = {"damping.C1": 1.5, "damping.C2": 1.5, "damping.absorber_damping": 0.5, "pressure.scale": 0.7,
+               "crankshaft.I3": 1.05}
+    params = paper.with_values({k: float(paper.get(k)) * f for k, f in factors.items()}, "drawn by the test")
+    machine = Machine(index=0, seed=77, params=params, factors=factors, imperfections=Imperfections())
+    plan: list[tuple[str, VariantSpec]] = []
+    for speed in SPEEDS:
+        plan += [("commission", machine_record(machine, SENSOR, speed, len(plan) + i)) for i in range(4)]
+        plan += [("healthy", machine_record(machine, SENSOR, speed, 100 + len(plan) + i)) for i in range(2)]
+        plan.append(("misfire", machine_record(machine, SENSOR, speed, 200 + len(plan), misfire_cylinder=1,
+                                               misfire_fraction=1.0)))
+    # a healthy record 0.9 Hz above the top commissioned speed: beyond the speeds its records ran at
+    # (±0.4 Hz), within the grouping tolerance (1 Hz) the covered range states
+    edge = machine_record(machine, SENSOR, SPEEDS[-1], 300)
+    plan.append(("edge", dataclasses.replace(edge, condition=dataclasses.replace(edge.condition,
+                                                                                 speed_hz=SPEEDS[-1] + 0.9))))
+    feats = [without_cycle_reference(f) for _, f in simulate_features([s for _, s in plan], SENSOR, duration_s=4.0)]
+    own = commissioned_baseline([f for (role, _), f in zip(plan, feats, strict=True) if role == "commission"],
+                                SENSOR, machine.params.name, speeds_hz=SPEEDS)
+    assert own.metadata["tolerance"]["pooled"]["dof"] == 6  # 8 records at 2 speeds
+    rules = rule_preset("sideband")
+    for (role, _), f in zip(plan, feats, strict=True):
+        if role == "commission":
+            continue
+        against_own = diagnose(f, own, rules=rules).verdict
+        against_reference = diagnose(f, reference, rules=rules).verdict
+        if role == "misfire":
+            assert against_own == "misfire" and against_reference == "misfire", (against_own, against_reference)
+        else:
+            assert against_own == "normal", (role, f.crank_hz, against_own)
+            assert not is_fault(against_reference), (role, against_reference)
