@@ -310,9 +310,17 @@ def _closing_note(reports: list[dict]) -> list[str]:
             c = own["crack_beyond_spread_pooled"]
             words.append(f"crack beyond its own spread {_pct(c['rate'])} "
                          f"({_met(_within(t['crack_beyond_spread_min'], c['rate']))})")
+            short = [f"{speed} Hz K_open/Kd0 {ratio} {_pct(c2['beyond_spread_detected']['rate'])}"
+                     for speed, ratios in own["crack_by_speed"].items() for ratio, c2 in ratios.items()
+                     if _within(t["crack_beyond_spread_min"], c2["beyond_spread_detected"]["rate"]) is False]
+            if short:
+                words.append("per speed below the crack target at " + ", ".join(short))
             parts.append("against its own commissioned baseline " + ", ".join(words))
         lines.append(f"- {rep['sensor']}, {rep['setup']['machines']} machines, {_seed_role(rep['setup'])}: "
                      + "; ".join(parts) + ".")
+    lines += ["", "A group of the false-alarm tables holds 10 (a machine) to 48 (a speed) healthy recordings, so one "
+              "alarm in a machine's group is 10 %: the per-group target of 1 % can be shown only as no alarm there, "
+              "and its 95 % bound for 0 of 10 is still 25.9 %."]
     return [*lines, ""]
 
 
