@@ -9,6 +9,7 @@ rule sets, :func:`rule_preset` looks one up.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
@@ -198,6 +199,13 @@ class RuleConfig(PlainData):
         if self.crack_requires_ripple:
             checks.append(BandCheck("crack", RIPPLE_FEATURE, self.ripple_margin, "above"))
         return tuple(checks)
+
+    def for_tolerance_bands(self) -> RuleConfig:
+        """This configuration for a baseline whose bands are tolerance intervals (commissioned):
+        every margin's width part dropped (:meth:`~diagnostics.findings.Margin.beyond_interval`),
+        so the decision threshold is the interval's edge, at the coverage and confidence the
+        baseline states."""
+        return dataclasses.replace(self, **{name: getattr(self, name).beyond_interval() for name in _margin_fields()})
 
     # Read through known_fields: a rule file's unknown keys are refused in the rule files' words.
     @classmethod

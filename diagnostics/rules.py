@@ -46,7 +46,7 @@ from diagnostics.errors import ShortRecordWarning
 from diagnostics.explain import explain
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.findings import Finding, Margin, check_band
-from diagnostics.fit_check import FitCheck, check_fit
+from diagnostics.fit_check import FitCheck, check_fit, of_this_machine
 from diagnostics.phasor_rules import (
     ORDER_CHANGE_FEATURE,
     PHASOR_CHANGE_FEATURE,
@@ -321,6 +321,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
         :attr:`Diagnosis.warnings` and :attr:`Diagnosis.warning_codes`.
     """
     cfg = rules if rules is not None else RuleConfig()
+    if baseline.tolerance_intervals:
+        cfg = cfg.for_tolerance_bands()
     model = severity if severity is not None else baseline.severity
     f = features.crank_hz
     short_notes = record_warnings(features, baseline)
@@ -349,6 +351,13 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
     verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]))
+    if fit is not None and "misfire" in verdict and not of_this_machine(baseline):
+        unmatched = fit.unmatched_misfire()
+        if unmatched is not None:
+            return result("baseline-mismatch", [*findings, *unmatched.findings], fit=unmatched,
+                          notes=(unmatched.note(baseline.asset),), reason=(
+                              "the baseline does not describe this machine: the misfire rule fired, but without "
+                              "a misfire's signature (" + str(unmatched.signature) + "); no fault judgement is made"))
     return result(verdict, findings, fit=fit, **details)
 
 

@@ -572,7 +572,8 @@ def trace_read_options(t: TraceFile) -> ReadOptions:
             "format": t.get("format"), "scale_v": t.get("scale_v"), "cycle_reference_s": t.get("cycle_reference_s")}
 
 
-def band_thresholds(grid: Sequence[dict[str, Any]], *, rules: str) -> dict[str, dict[str, Any]]:
+def band_thresholds(grid: Sequence[dict[str, Any]], *, rules: str,
+                    tolerance_intervals: bool = False) -> dict[str, dict[str, Any]]:
     """The alarm threshold of every feature the rules judge, at each grid point of a baseline's plain data.
 
     Parameters
@@ -581,6 +582,10 @@ def band_thresholds(grid: Sequence[dict[str, Any]], *, rules: str) -> dict[str, 
         The baseline's ``grid`` (``crank_hz`` and ``bands`` by feature, as :meth:`Baseline.to_dict` writes).
     rules : str
         Rule set of :data:`diagnostics.rules.RULE_PRESETS` (the service's ``IASMON_RULES``).
+    tolerance_intervals : bool
+        Whether the bands are tolerance intervals (a commissioned baseline,
+        :attr:`diagnostics.Baseline.tolerance_intervals`): their edges are then the thresholds,
+        as the rules judge them (:meth:`diagnostics.RuleConfig.for_tolerance_bands`).
 
     Returns
     -------
@@ -590,7 +595,10 @@ def band_thresholds(grid: Sequence[dict[str, Any]], *, rules: str) -> dict[str, 
         threshold a finding at that speed carries (:func:`diagnostics.findings.check_band`).
     """
     out: dict[str, dict[str, Any]] = {}
-    for check in rule_preset(rules).band_checks():
+    config = rule_preset(rules)
+    if tolerance_intervals:
+        config = config.for_tolerance_bands()
+    for check in config.band_checks():
         values: list[float | None] = []
         for g in grid:
             raw = (g.get("bands") or {}).get(check.feature)
