@@ -491,8 +491,8 @@ def baseline_page(user: CurrentUser, sessions: SessionsDep, settings: SettingsDe
     for g in grid:
         names += [n for n in (g.get("bands") or {}) if n not in names]
     names.sort(key=_feature_order)
-    judged = analysis.band_thresholds(grid, rules=settings.rules,
-                                      tolerance_intervals=isinstance((data.get("metadata") or {}).get("tolerance"), dict))
+    commissioned = isinstance((data.get("metadata") or {}).get("tolerance"), dict)
+    judged = analysis.band_thresholds(grid, rules=settings.rules, tolerance_intervals=commissioned)
     bands = {}
     for n in names:
         pts = [(g["crank_hz"], (g.get("bands") or {}).get(n)) for g in grid]
