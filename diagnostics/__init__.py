@@ -25,7 +25,7 @@ Baselines
     :class:`Band`, :class:`GridPoint`, :class:`Provenance`, :class:`Baseline`,
     :func:`build_baseline`, :func:`baseline_from_features`, :data:`DEFAULT_GRID_HZ`
 Commissioning
-    :class:`CommissioningRecord`, :func:`commission_baseline`,
+    :class:`CommissioningRecord`, :func:`commission_baseline`, :func:`commissioned_severity`,
     :func:`count_by_grid_speed`, :class:`ToleranceSpec`, :func:`tolerance_factor`,
     :data:`DEFAULT_COVERAGE`, :data:`DEFAULT_CONFIDENCE`
 Severity

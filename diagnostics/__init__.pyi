@@ -16,6 +16,7 @@ from .calibration import HoleCalibration as HoleCalibration
 from .calibration import estimate_hole_calibration as estimate_hole_calibration
 from .commission import CommissioningRecord as CommissioningRecord
 from .commission import commission_baseline as commission_baseline
+from .commission import commissioned_severity as commissioned_severity
 from .components import COMPONENT_LABELS as COMPONENT_LABELS
 from .components import CRANK_ORDERS as CRANK_ORDERS
 from .components import DRIVEN_HARMONICS as DRIVEN_HARMONICS

@@ -15,9 +15,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from diagnostics import DEFAULT_RULE_PRESET, Baseline, baseline_detectability, rule_preset
+from diagnostics import DEFAULT_RULE_PRESET, Baseline, baseline_detectability, commissioned_severity, rule_preset
 from simulator import DrivetrainParameters
+
+if TYPE_CHECKING:
+    from service.pipeline.simulated import OperatingPoint
 
 __all__ = ["state_detectability", "with_machine_signatures"]
 
@@ -36,16 +40,28 @@ def with_machine_signatures(
     duration_s: float = 10.0,
     progress: Callable[[float], None] | None = None,
     rules: str = DEFAULT_RULE_PRESET,
+    operating: OperatingPoint | None = None,
+    crack_model: str | None = None,
 ) -> Baseline:
     """``baseline`` with the fault signatures of ``params`` at its grid speeds and what they make detectable.
+
+    ``duration_s``: kept length of each simulated run, s; ``operating``: the mean load and backlash
+    of the runs (default none: the paper's machine); ``crack_model``: how the simulated crack
+    breathes (default :data:`service.pipeline.simulated.CRACK_MODEL`). On a baseline from
+    recordings the crack signatures are re-based on its own healthy level
+    (:func:`diagnostics.commissioned_severity`: the simulated crack's rise added to the machine's
+    own line), so the crack gate and the minimum detectable crack compare like with like.
 
     The provenance of the signatures (the parameter set's name and the provenance of its
     gas-torque scale, e.g. "fitted to recordings ...") is kept in ``metadata["signatures_from"]``.
     """
-    from service.pipeline.simulated import severity_model
+    from service.pipeline.simulated import CRACK_MODEL, OperatingPoint, severity_model
 
     model = severity_model(params, baseline.sensor, list(baseline.grid_hz), duration_s=duration_s,
-                           progress=progress)
+                           progress=progress, operating=operating or OperatingPoint(),
+                           crack_model=crack_model or CRACK_MODEL)
+    if baseline.provenance.source == "recordings":
+        model = commissioned_severity(model, baseline)
     meta = {**baseline.metadata, "signatures_from": {"parameters": params.name,
                                                      "pressure.scale": params.source("pressure.scale")}}
     return state_detectability(dataclasses.replace(baseline, severity=model, metadata=meta), rules=rules)

@@ -40,6 +40,7 @@ from diagnostics import (
     VERDICTS,
     Baseline,
     DiagnosticsError,
+    Diagnosis,
     DiagnosticsWarning,
     Features,
     Provenance,
@@ -70,6 +71,7 @@ __all__ = [
     "MISFIRE_FRACTIONS",
     "TARGETS",
     "CalibratedBaselineFn",
+    "JudgedFn",
     "MachineCase",
     "OffReferenceReport",
     "beyond_own_spread",
@@ -106,6 +108,8 @@ TARGETS: dict[str, float] = {
 #: A baseline from a machine's commissioning recordings: ``(features, sensor, asset) -> Baseline``,
 #: the features read through the sensor chain, without a cycle reference.
 CalibratedBaselineFn = Callable[[Sequence[Features], str, str], Baseline]
+#: Told of every judged recording: ``(set name, case, its features, its diagnosis)``.
+JudgedFn = Callable[[str, "MachineCase", Features, Diagnosis], None]
 #: The baseline of a model calibrated to the machine that ``iasmon evaluate --machines`` judges set
 #: ``calibrated`` with: none in this build (the set is reported as not run). A model calibration
 #: that fits the simulator to a machine's healthy features plugs in here, e.g. fit the model to
@@ -301,6 +305,7 @@ def evaluate_off_reference(
     operating: OperatingPoint = OperatingPoint(),
     progress: Callable[[float], None] | None = None,
     workers: int | None = None,
+    on_judged: JudgedFn | None = None,
 ) -> OffReferenceReport:
     """Evaluate the diagnosis of ``sensor`` on ``machines`` machines drawn around the reference.
 
@@ -340,6 +345,9 @@ def evaluate_off_reference(
         Called with the fraction done.
     workers : int, optional
         Worker threads of the simulations (:func:`service.pipeline.simulated.simulate_features`).
+    on_judged : callable, optional
+        ``(set name, case, features, diagnosis)`` of every judged recording, e.g. for figures of
+        the calibrated set beyond this report's (:mod:`service.pipeline.calibrated_evaluation`).
     """
     if machines < 1:
         raise ValueError(f"at least one machine is needed, got {machines}")
@@ -406,6 +414,8 @@ def evaluate_off_reference(
                         warnings.simplefilter("ignore", DiagnosticsWarning)
                         d = diagnose(features[id(c)], baseline, rules=cfg)
                     judged[name].append((c, d.verdict, d.crack_assessable))
+                    if on_judged is not None:
+                        on_judged(name, c, features[id(c)], d)
                     warned[name].update(d.warning_codes)
     sets: dict[str, dict[str, Any]] = {}
     for name in BASELINE_SETS:

@@ -404,6 +404,7 @@ def severity_model(
     progress: ProgressFn | None = None,
     workers: int | None = None,
     operating: OperatingPoint = OperatingPoint(),
+    crack_model: str = CRACK_MODEL,
 ) -> SeverityModel:
     """Simulated feature -> severity tables at each speed, and the crack depth map.
 
@@ -414,14 +415,16 @@ def severity_model(
     does not respond to the fault at a speed cannot grade it there). The raw
     crack features at every speed and ratio are kept in the metadata
     (``crack_signatures``): the rules read from them whether a crack can be
-    assessed at a speed (:func:`diagnostics.rules.crack_signature`). Every run is at ``operating``.
+    assessed at a speed (:func:`diagnostics.rules.crack_signature`). Every run is at ``operating``;
+    the crack breathes by ``crack_model`` (:class:`simulator.response.Condition`; default
+    :data:`CRACK_MODEL`).
     """
     specs = []
     run = operating.apply
     for speed in speeds_hz:
         specs += [VariantSpec(run(Condition(speed, misfire_cylinder=1, misfire_fraction=m) if m else Condition(speed)),
                               params, 0.0, 0, "misfire", m) for m in MISFIRE_FRACTIONS]
-        specs += [VariantSpec(run(Condition(speed, crack_stiffness_ratio=r, crack_model=CRACK_MODEL)), params, 0.0,
+        specs += [VariantSpec(run(Condition(speed, crack_stiffness_ratio=r, crack_model=crack_model)), params, 0.0,
                               0, "crack", r) for r in CRACK_RATIOS]
     table: dict[tuple[float, str], list[tuple[float, Features]]] = {}
     breathing: dict[float, list[dict[str, Any]]] = {}
@@ -462,7 +465,7 @@ def severity_model(
                   for feature in ("5fd", SIDEBAND_FEATURE)}
     ratios = [crack_stiffness(d * 1e-3, params.shaft).open_ratio for d in DEPTH_MAP_MM]
     depth_map = DepthMap(stiffness_ratios=tuple(ratios), depths_mm=DEPTH_MAP_MM)
-    crack_breathing = [CrackBreathing(crank_hz=speed, crack_model=CRACK_MODEL,
+    crack_breathing = [CrackBreathing(crank_hz=speed, crack_model=crack_model,
                                       stiffness_ratios=tuple(float(b["stiffness_ratio"]) for b in rows),
                                       open_fractions=tuple(float(b["open_fraction"]) for b in rows),
                                       mean_torque_nm=float(rows[0]["mean_torque_nm"])).to_dict()
@@ -473,7 +476,7 @@ def severity_model(
                                    "misfire_fractions": list(MISFIRE_FRACTIONS),
                                    "crack_stiffness_ratios": list(CRACK_RATIOS),
                                    "crack_signatures": signatures,
-                                   "crack_model": CRACK_MODEL,
+                                   "crack_model": crack_model,
                                    "operating_point": operating.to_dict(),
                                    "crack_breathing": crack_breathing,
                                    "misfire_compensation": [
