@@ -67,6 +67,7 @@ __all__ = [
     "cycle_phasor",
     "cycle_phasor_resolved",
     "ideal_order_change",
+    "ideal_order_ratio",
     "name_cylinder",
     "order_phasor",
     "order_referenced",
@@ -143,18 +144,28 @@ def order_referenced(z_half: complex, z_three_halves: complex) -> complex:
     return complex(abs(z_half) * cube / abs(cube))
 
 
+def ideal_order_ratio(fraction: float) -> complex:
+    """``w / W`` of a misfire of ``fraction`` of cylinder 1 when only combustion differs between the
+    cylinders' torques (no compression share): the half order falls from ``z1 (1 + i)`` to
+    ``z1 (1 + (1 − m) i)``, and ``w`` turns by four times its turn (cylinder 2: the conjugate).
+
+    >>> r = ideal_order_ratio(1.0)
+    >>> round(abs(r), 4), round(float(np.angle(r, deg=True)), 1)
+    (0.7071, -180.0)
+    """
+    m = float(fraction)
+    z = (1.0 + (1.0 - m) * 1j) / (1.0 + 1j)
+    return complex(abs(z) * np.exp(4j * np.angle(z)))
+
+
 def ideal_order_change(fraction: float) -> float:
     """``|w − W| / |W|`` of a misfire of ``fraction`` (either cylinder) when only combustion
-    differs between the cylinders' torques (no compression share): the half order falls from
-    ``z1 (1 + i)`` to ``z1 (1 + (1 − m) i)``, and ``w`` turns by four times its turn.
+    differs between the cylinders' torques (:func:`ideal_order_ratio`).
 
     >>> round(ideal_order_change(0.25), 4), round(ideal_order_change(0.5), 4), round(ideal_order_change(1.0), 4)
     (0.5391, 1.0873, 1.7071)
     """
-    m = float(fraction)
-    z = (1.0 + (1.0 - m) * 1j) / (1.0 + 1j)
-    w = abs(z) * np.exp(4j * np.angle(z))
-    return float(abs(w - 1.0))
+    return float(abs(ideal_order_ratio(fraction) - 1.0))
 
 
 def order_phasor(fluctuation_deg_s: np.ndarray, samples_per_rev: int, crank_ratio: float, *,

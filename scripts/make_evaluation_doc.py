@@ -252,6 +252,70 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
                          f"{c['beyond_spread']}/{c['cases']} | {_count(b)} | {_met(met)} |")
     p = r["crack_beyond_spread_pooled"]
     lines += ["", f"Crack beyond the machine's own spread, every speed and ratio pooled: {_count(p)}.", ""]
+    return lines + _calibrated_extras(r, t)
+
+
+def _calibrated_extras(r: dict, t: dict) -> list[str]:
+    """What only set (c) has (service.pipeline.calibrated_evaluation): crack where assessable, the stated
+    minimum detectable crack checked, and the calibration's accuracy, true against fitted."""
+    lines: list[str] = []
+    where = r.get("crack_where_assessable")
+    if where:
+        lines += ["Crack counted where the calibrated baseline can see it: where the diagnosis' crack gate (the "
+                  "fitted model's crack of K_open/Kd0 = 0.3 crosses the threshold) says assessable, and where "
+                  "the stated minimum detectable crack at the record's speed is at least as mild as the crack "
+                  f"(target ≥ {_pct(t['crack_beyond_spread_min'])}):", "",
+                  "| K_open/Kd0 | cases | gate says assessable: detected | stated detectable: detected | met |",
+                  "|--:|--:|--:|--:|:--|"]
+        for ratio, w in where.items():
+            s = w["stated_detectable"]
+            met = None if not s["cases"] else s["rate"] >= t["crack_beyond_spread_min"]
+            lines.append(f"| {ratio} | {w['cases']} | {_count(w['gate_assessable'])} | {_count(s)} | {_met(met)} |")
+        lines.append("")
+    md = r.get("minimum_detectable_crack")
+    if md:
+        tg = md["targets"]
+        lev, half = md["levels"]["at level"], md["levels"]["at half"]
+        stated = [x["stiffness_ratio"] for x in md["stated"] if x["stiffness_ratio"] is not None]
+        lines += [f"The stated minimum detectable crack checked: per machine and speed {md['repeats']} "
+                  f"{md['crack_model']}-governed crack recording(s) at the K_open/Kd0 the calibrated baseline states "
+                  "(its `minimum_detectable`) and as many at half of it (half the stiffness loss, K = (1 + K_min)/2); "
+                  f"stated at {len(stated)} of {len(md['stated'])} machine speeds"
+                  + (f" (K_open/Kd0 {min(stated):.2f}–{max(stated):.2f}, median {sorted(stated)[len(stated) // 2]:.2f})"
+                     if stated else "") + ".", "",
+                  "| level | detected | target | met |", "|:--|--:|--:|:--|",
+                  f"| at the stated level | {_count(lev)} | ≥ {_pct(tg['at_level_min'])} | "
+                  f"{_met(None if lev['rate'] is None else lev['rate'] >= tg['at_level_min'])} |",
+                  f"| at half of it | {_count(half)} (95 % upper bound ≤ {_pct(half.get('upper_95'))}) | "
+                  f"≤ {_pct(tg['at_half_max'])} | "
+                  f"{_met(None if half['rate'] is None else half['rate'] <= tg['at_half_max'])} |", "",
+                  "| speed, Hz | at the stated level | at half of it |", "|--:|--:|--:|"]
+        for speed in lev["by_speed"]:
+            lines.append(f"| {speed} | {_count(lev['by_speed'][speed])} | "
+                         f"{_count(half['by_speed'].get(speed, {'cases': 0}))} |")
+        lines.append("")
+    acc = r.get("calibration_accuracy")
+    if acc:
+        fit = acc["fit"]
+        lines += ["Calibration accuracy, true against fitted over the machines (each fitted from `"
+                  f"{fit['started_from']}` to its commissioning records at "
+                  f"{', '.join(f'{v:g}' for v in fit['speeds_hz'] or [])} Hz, {fit['rounds']} rounds; the truth is "
+                  "the machine's drawn value, the load factor's 1 — the machines do not draw it; |err| = "
+                  "|fitted/true − 1|; \"set by the recordings\": the share of machines where the fit says the "
+                  "recordings, not the prior, set it):", "",
+                  "| parameter | machines | median \\|err\\| | p90 \\|err\\| | within ±10 % | set by the recordings |",
+                  "|:--|--:|--:|--:|--:|--:|"]
+        for key, p in acc["parameters"].items():
+            lines.append(f"| `{key}` | {p['machines']} | {_pct(p['median_abs_error'])} | {_pct(p['p90_abs_error'])} "
+                         f"| {_pct(p['within_10pct'])} | {_pct(p['by_recordings'])} |")
+        scale = acc["parameters"].get("pressure.scale")
+        if scale:
+            lines += ["", f"Gas-torque scale within ±10 % in {_pct(scale['within_10pct'])} of the machines "
+                      "(target ≥ 90 %)."]
+        if acc.get("calibrate_s_median") is not None:
+            lines += ["", f"Cost per machine (median): the fit {acc['calibrate_s_median']:.1f} s, the fault signatures "
+                      f"({fit['signature_duration_s']:g} s runs) {acc['signatures_s_median']:.1f} s."]
+        lines.append("")
     return lines
 
 
@@ -271,6 +335,21 @@ def _off_reference_summary(reports: list[dict]) -> list[str]:
             cells += [f"{_count(m[f])}; target ≥ {_pct(t[f'misfire_{f}_min'])}" for f in ("full", "half", "quarter")]
             cells.append(f"{_count(r['crack_beyond_spread_pooled'])}; target ≥ {_pct(t['crack_beyond_spread_min'])}")
             lines.append(f"| {rep['sensor']}, {name} | " + " | ".join(cells) + " |")
+    extra = [(rep, rep["sets"]["calibrated"]) for rep in reports
+             if rep["sets"].get("calibrated", {}).get("minimum_detectable_crack")]
+    if extra:
+        lines += ["", "| sensor, calibrated | crack ≤ 0.5 where stated detectable | stated minimum detectable crack "
+                  "found | at half of it | gas-torque scale within ±10 % |", "|:--|--:|--:|--:|--:|"]
+        for rep, r in extra:
+            where = r.get("crack_where_assessable", {})
+            pooled = [w["stated_detectable"] for k, w in where.items() if float(k) <= 0.5]
+            found, n = sum(p["detected"] for p in pooled), sum(p["cases"] for p in pooled)
+            md = r["minimum_detectable_crack"]
+            scale = r.get("calibration_accuracy", {}).get("parameters", {}).get("pressure.scale", {})
+            lines.append(f"| {rep['sensor']} | {found}/{n} ({_pct(found / n if n else None)}); target ≥ 90.0 % | "
+                         f"{_count(md['levels']['at level'])}; target ≥ 90.0 % | "
+                         f"{_count(md['levels']['at half'])}; target ≤ 10.0 % | "
+                         f"{_pct(scale.get('within_10pct'))}; target ≥ 90 % |")
     return [*lines, ""]
 
 
@@ -285,8 +364,10 @@ def render_off_reference(reports: list[dict]) -> str:
              "hunting phase and speed ramp, the day-to-day spread of combustion, load and damping), then new "
              "healthy records, misfires of each cylinder and a rotation-governed crack, all judged against (a) "
              "the reference baseline and (b) a baseline built from the machine's own commissioning set "
-             "(`service.pipeline.offreference.commissioned_baseline`); (c), a model calibrated to the machine, "
-             "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
+             "(`service.pipeline.offreference.commissioned_baseline`) and (c) the same bands with the misfire and "
+             "crack signatures simulated on a model calibrated to the machine from those records "
+             "(`iasmon evaluate --machines N --calibrated`, `service.pipeline.calibrated_evaluation`), which "
+             "state its minimum detectable faults. Every diagnosis without a cycle "
              "reference. Bounds are one-sided 95 % Clopper-Pearson.", "",
              "Targets beside the figures: count, rate, and for detections the one-sided 95 % lower bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
              "machine itself; every set is held to all of them here.", ""]

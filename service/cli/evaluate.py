@@ -108,6 +108,11 @@ def evaluate_cmd(
              "per misfire fraction, cylinder, speed and machine).")] = 1,
     rules: Annotated[str, typer.Option(
         "--rules", help="With --machines: the rule set (paper, sideband; default the service's).")] = "",
+    calibrated: Annotated[bool, typer.Option(
+        "--calibrated",
+        help="With --machines: also judge each machine by a model calibrated to its commissioning records "
+             "(set c: the fitted model's misfire and crack signatures on its commissioned bands), with the "
+             "calibration's accuracy and cases at the stated minimum detectable crack.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
@@ -123,7 +128,7 @@ def evaluate_cmd(
                        healthy_records=healthy_records, misfire_repeats=misfire_repeats or 1,
                        crack_repeats=crack_repeats, duration_s=duration_s, parameters=parameters,
                        rules=rules, operating=(mean_load, backlash_um), baseline=baseline, quiet=quiet,
-                       as_json=as_json)
+                       as_json=as_json, calibrated=calibrated)
         return
     reports = []
     with user_errors():
@@ -161,7 +166,8 @@ def evaluate_cmd(
 
 def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_records: int, healthy_records: int,
                    misfire_repeats: int, crack_repeats: int, duration_s: float, parameters: str | None, rules: str,
-                   operating: tuple[str, float], baseline: Path | None, quiet: bool, as_json: bool) -> None:
+                   operating: tuple[str, float], baseline: Path | None, quiet: bool, as_json: bool,
+                   calibrated: bool = False) -> None:
     """``evaluate --machines N``: the off-reference evaluation of each sensor."""
     from tqdm import tqdm
 
@@ -194,11 +200,19 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
                 def advance(fraction: float, bar: tqdm = bar) -> None:
                     bar.update(round(100 * fraction) - bar.n)
 
-                rep = evaluate_off_reference(name, reference=reference, machines=machines, seed=seed,
-                                             commission_records=commission_records, healthy_records=healthy_records,
-                                             misfire_repeats=misfire_repeats, crack_repeats=crack_repeats,
-                                             duration_s=duration_s, parameters=parameters, rules=rule_set,
-                                             calibrated=CALIBRATED_BASELINE, operating=point, progress=advance)
+                counts = {"commission_records": commission_records, "healthy_records": healthy_records,
+                          "misfire_repeats": misfire_repeats, "crack_repeats": crack_repeats}
+                if calibrated:
+                    from service.pipeline.calibrated_evaluation import evaluate_calibrated
+
+                    rep = evaluate_calibrated(name, reference=reference, machines=machines, seed=seed,
+                                              duration_s=duration_s, parameters=parameters, rules=rule_set,
+                                              operating=point, progress=advance, **counts)
+                else:
+                    rep = evaluate_off_reference(name, reference=reference, machines=machines, seed=seed,
+                                                 duration_s=duration_s, parameters=parameters, rules=rule_set,
+                                                 calibrated=CALIBRATED_BASELINE, operating=point, progress=advance,
+                                                 **counts)
             reports.append(rep.to_dict())
     if as_json:
         echo_json({"sensors": reports})
@@ -246,6 +260,29 @@ def _print_off_reference(report: dict[str, Any]) -> None:
             for ratio, c in ratios.items():
                 typer.echo(f"  {speed:>4} Hz, {ratio}: {_count(c)}; beyond spread {c['beyond_spread']}/{c['cases']}: "
                            f"{_count(c['beyond_spread_detected'])}; not assessable {c['not_assessable']}")
+        _print_calibrated(r)
+
+
+def _print_calibrated(r: dict[str, Any]) -> None:
+    """What only set (c) has: where the crack is assessable, the stated minimum detectable crack, the fit."""
+    for ratio, w in r.get("crack_where_assessable", {}).items():
+        typer.echo(f"crack {ratio}: where the gate says assessable {_count(w['gate_assessable'])}; where the stated "
+                   f"minimum detectable crack is at least as mild {_count(w['stated_detectable'])}")
+    md = r.get("minimum_detectable_crack")
+    if md:
+        t = md["targets"]
+        typer.echo(f"stated minimum detectable crack ({md['crack_model']}): at that level "
+                   f"{_count(md['levels']['at level'])} (target >= {_pct(t['at_level_min'])}); at half of it "
+                   f"{_count(md['levels']['at half'])} "
+                   f"(target <= {_pct(t['at_half_max'])}); not stated at {md['not_stated']} machine speeds")
+    acc = r.get("calibration_accuracy")
+    if acc:
+        typer.echo("calibration, true against fitted (median |err|, p90 |err|, within 10 %, set by the recordings):")
+        for key, p in acc["parameters"].items():
+            typer.echo(f"  {key:<26} {_pct(p['median_abs_error'])} {_pct(p['p90_abs_error'])} "
+                       f"{_pct(p['within_10pct'])} {_pct(p['by_recordings'])}")
+        typer.echo(f"  fit median {acc['calibrate_s_median']:.1f} s, signatures median "
+                   f"{acc['signatures_s_median']:.1f} s per machine")
 
 
 def register(app: typer.Typer) -> None:

@@ -276,7 +276,7 @@ def evaluate_calibrated(
              for m in range(machines)]
     calibrated["calibration_accuracy"] = calibration_accuracy(plug, drawn)
     calibrated["crack_where_assessable"] = _where_assessable(seen, plug, drawn, cfg)
-    cases, stated, rows = _minimum_detectable_cases(plug, drawn, sensor, cfg, detectable_repeats, speeds_hz,
+    cases, _stated, rows = _minimum_detectable_cases(plug, drawn, sensor, cfg, detectable_repeats, speeds_hz,
                                                     operating)
     judged: dict[str, list[tuple[MachineCase, str]]] = defaultdict(list)
     by_spec = {id(c.spec): c for c in cases}

@@ -126,6 +126,9 @@ CRACK_RATIOS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
 #: normal stress on its plane is tensile at the operating point's own torque, bending and thrust (unloaded
 #: the torsion of the vibration governs it, under a propeller load the mean torque may keep it closed).
 CRACK_MODEL = "stress"
+#: Components whose simulated misfire values the severity tables keep (``metadata["misfire_signatures"]``):
+#: the misfire rule's rise features (the ``sideband`` preset's ``1x``), for the minimum detectable misfire.
+MISFIRE_SIGNATURE_FEATURES = ("1x",)
 #: Crack depths (mm) of the faithful model's depth map.
 DEPTH_MAP_MM = (0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 14.0)
 #: Simulated runs handed to the integrator at once (threads).
@@ -476,6 +479,12 @@ def severity_model(
                                    "misfire_fractions": list(MISFIRE_FRACTIONS),
                                    "crack_stiffness_ratios": list(CRACK_RATIOS),
                                    "crack_signatures": signatures,
+                                   "misfire_signatures": {
+                                       feature: [{"crank_hz": speed,
+                                                  "misfire_fractions": [r[0] for r in table[(speed, "misfire")]],
+                                                  "values": [r[1].value(feature) for r in table[(speed, "misfire")]]}
+                                                 for speed in speeds_hz]
+                                       for feature in MISFIRE_SIGNATURE_FEATURES},
                                    "crack_model": crack_model,
                                    "operating_point": operating.to_dict(),
                                    "crack_breathing": crack_breathing,

@@ -8,9 +8,16 @@ severity, so the threshold crossing has a closed form (misfire: the fraction whe
 
 from __future__ import annotations
 
+import cmath
+import itertools
+import math
+from collections.abc import Callable
+
 import pytest
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
+from diagnostics.commission import commissioned_severity
+from diagnostics.cylinders import ORDER_PHASOR_FEATURES
 from diagnostics.detectability import CRACK_RATIO_STEP, minimum_detectable
 from diagnostics.rules import RuleConfig, rule_preset
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
@@ -83,3 +90,113 @@ class TestMinimumDetectable:
         d = minimum_detectable(bl, rule_preset("paper"), 20.0)
         assert d is not None
         assert d.crack_stiffness_ratio is None and "no simulated crack" in d.crack_note
+
+
+def _ideal_change(m: float) -> complex:
+    """The order-referenced phasor's change of a misfire of fraction m, relative to the healthy one,
+    written out here: half order z1 (1 + i) -> z1 (1 + (1 - m) i), the 1.5-order reference turns
+    the phasor by four times the half order's turn."""
+    z = complex(1.0, 1.0 - m) / complex(1.0, 1.0)
+    return abs(z) * cmath.exp(4j * cmath.phase(z)) - 1.0
+
+
+def _bisect(f: Callable[[float], float], lo: float, hi: float) -> float:
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0.0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _with_misfire_components(bl: Baseline, *, phasor_width: float, one_x: tuple[float, float, float] | None,
+                             one_x_slope: float) -> Baseline:
+    """``bl`` with order-phasor bands (healthy phasor 10 + 0i, box ``phasor_width`` wide each way), a 1x
+    band (min, mean, max) and simulated 1x values ``one_x_slope x m`` of a misfire."""
+    re_name, im_name = ORDER_PHASOR_FEATURES
+    extra = {re_name: Band(min=10.0 - phasor_width / 2, max=10.0 + phasor_width / 2, mean=10.0, std=0.1, count=20),
+             im_name: Band(min=-phasor_width / 2, max=phasor_width / 2, mean=0.0, std=0.1, count=20)}
+    if one_x is not None:
+        lo, mean, hi = one_x
+        extra["1x"] = Band(min=lo, max=hi, mean=mean, std=0.1, count=20)
+    grid = tuple(GridPoint(crank_hz=g.crank_hz, bands={**g.bands, **extra}) for g in bl.grid)
+    assert bl.severity is not None
+    meta = {**bl.severity.metadata, "misfire_signatures": {"1x": [
+        {"crank_hz": g.crank_hz, "misfire_fractions": list(FRACTIONS), "values": [one_x_slope * m for m in FRACTIONS]}
+        for g in bl.grid]}}
+    model = SeverityModel(relations=bl.severity.relations, crack_depth=bl.severity.crack_depth, metadata=meta)
+    return Baseline(asset=bl.asset, sensor=bl.sensor, grid=grid, provenance=bl.provenance, severity=model)
+
+
+class TestMinimumDetectableMisfireComponents:
+    """Every component the misfire rule reads: the 0.5x drop, the 1x rise, the order-referenced phasor."""
+
+    def test_order_phasor_gives_the_quarter_misfire_its_threshold_was_set_from(self) -> None:
+        # the 0.5x drop alone needs m = 0.1875 x 4 = 0.75 (a = 0.1); a narrow phasor box leaves the rule's
+        # own threshold, the ideal change of a quarter misfire: the stated fraction is 0.25
+        bl = _with_misfire_components(_baseline({20.0: 0.1, 40.0: 0.1}, 0.1), phasor_width=0.1, one_x=None,
+                                      one_x_slope=0.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None and d.misfire_fraction is not None
+        assert d.misfire_fraction == pytest.approx(0.25, abs=2e-3)
+        assert "phasor" in d.misfire_note
+
+    def test_a_wide_phasor_box_moves_the_threshold_to_its_spread(self) -> None:
+        width = 8.0  # spread = 0.5 hypot(8, 8) / 10 = 0.566; threshold 1.25 x that = 0.707
+        threshold = 1.25 * 0.5 * math.hypot(width, width) / 10.0
+        truth = _bisect(lambda m: abs(_ideal_change(m)) - threshold, 0.0, 1.0)
+        bl = _with_misfire_components(_baseline({20.0: 0.1, 40.0: 0.1}, 0.1), phasor_width=width, one_x=None,
+                                      one_x_slope=0.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None and d.misfire_fraction is not None
+        assert d.misfire_fraction == pytest.approx(truth, abs=2e-3)
+
+    def test_the_1x_rise_in_quadrature_with_the_machine_line(self) -> None:
+        # 1x band (1, 2, 3) deg/s, margin max(0.25 x 2, 1.0 x 3) = 3: threshold 6; simulated rise 20 m deg/s
+        # on the machine's own 2 deg/s: hypot(2, 20 m) = 6 at m = sqrt(32) / 20
+        bl = _with_misfire_components(_baseline({20.0: 0.1, 40.0: 0.1}, 0.1), phasor_width=16.0,
+                                      one_x=(1.0, 2.0, 3.0), one_x_slope=20.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None and d.misfire_fraction is not None
+        assert d.misfire_fraction == pytest.approx(math.sqrt(32.0) / 20.0, rel=1e-9)
+        assert "1x rise" in d.misfire_note
+
+    def test_the_smallest_of_the_components_wins(self) -> None:
+        # the 0.5x drop (a = 0.4: m = 0.1875) beats the phasor (0.25) and a weak 1x (slope 1: never)
+        bl = _with_misfire_components(_baseline({20.0: 0.4, 40.0: 0.4}, 0.1), phasor_width=0.1,
+                                      one_x=(1.0, 2.0, 3.0), one_x_slope=1.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None
+        assert d.misfire_fraction == pytest.approx(0.075 / 0.4, rel=1e-9)
+        assert "0.5x drop" in d.misfire_note
+
+    def test_paper_rules_read_only_the_drop(self) -> None:
+        bl = _with_misfire_components(_baseline({20.0: 0.1, 40.0: 0.1}, 0.1), phasor_width=0.1,
+                                      one_x=(1.0, 2.0, 3.0), one_x_slope=20.0)
+        d = minimum_detectable(bl, rule_preset("paper"), 20.0)
+        assert d is not None
+        assert d.misfire_fraction == pytest.approx(0.75, rel=1e-9)
+
+
+class TestMinimumDetectableCrackOnACommissionedMachine:
+    def test_the_rise_lifts_the_band_lower_edge(self) -> None:
+        """Signatures re-based on the machine (quadrature): the stated crack lifts even the band's lower edge
+        over the threshold. Band (0.004, 0.005, 0.01): threshold 0.01 + max(0.35 x 0.006, 0.001) = 0.0121.
+        The re-based table holds hypot(0.005, 0.1 (1 - r)) at the simulated ratios (linear between them), so
+        the rise reaches sqrt(0.0121² - 0.004²) where that table reaches sqrt(0.0121² - 0.004² + 0.005²)."""
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        assert bl.severity is not None
+        band = Band(min=0.004, max=0.01, mean=0.005, std=0.002, count=20)
+        grid = tuple(GridPoint(crank_hz=g.crank_hz, bands={**g.bands, SIDEBAND_FEATURE: band}) for g in bl.grid)
+        bands_bl = Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=Provenance(source="recordings"))
+        model = commissioned_severity(bl.severity, bands_bl)
+        d = minimum_detectable(Baseline(asset="a", sensor="driven-encoder", grid=grid,
+                                        provenance=Provenance(source="recordings"), severity=model),
+                               rule_preset("sideband"), 20.0)
+        assert d is not None and d.crack_stiffness_ratio is not None
+        target = math.sqrt(0.0121**2 - 0.004**2 + 0.005**2)
+        table = [math.hypot(0.005, 0.1 * (1.0 - r)) for r in RATIOS]  # RATIOS descend from 1.0
+        # between 1.0 and 0.9 the table runs from 0.005 to hypot(0.005, 0.01); the target lies beyond 0.9
+        lo, hi = next((a, b) for a, b in itertools.pairwise(RATIOS)
+                      if table[RATIOS.index(a)] <= target < table[RATIOS.index(b)])
+        ta, tb = table[RATIOS.index(lo)], table[RATIOS.index(hi)]
+        crossing = lo + (hi - lo) * (target - ta) / (tb - ta)
+        assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio < crossing
