@@ -448,6 +448,12 @@ class AssetCommission(_Activation):
         description="Crack signatures gating the crack rule: none (ungated), or the shipped reference "
                     "baseline's re-based on this machine (the reference model's crack; see docs/diagnosis.md)",
     )
+    signatures: Literal["calibrated", "none"] = Field(
+        default="calibrated",
+        description="calibrated: when the asset has a calibrated model (POST .../calibrate), its misfire and "
+                    "crack signatures are simulated at the grid speeds and laid onto the bands, so diagnoses "
+                    "state the machine's minimum detectable faults (this replaces crack_gate); none: never",
+    )
 
     @model_validator(mode="after")
     def _one_selection(self) -> AssetCommission:

@@ -200,19 +200,22 @@ def _off_reference(sensors: list[str], *, machines: int, seed: int, commission_r
                 def advance(fraction: float, bar: tqdm = bar) -> None:
                     bar.update(round(100 * fraction) - bar.n)
 
-                counts = {"commission_records": commission_records, "healthy_records": healthy_records,
-                          "misfire_repeats": misfire_repeats, "crack_repeats": crack_repeats}
                 if calibrated:
                     from service.pipeline.calibrated_evaluation import evaluate_calibrated
 
                     rep = evaluate_calibrated(name, reference=reference, machines=machines, seed=seed,
                                               duration_s=duration_s, parameters=parameters, rules=rule_set,
-                                              operating=point, progress=advance, **counts)
+                                              operating=point, progress=advance,
+                                              commission_records=commission_records,
+                                              healthy_records=healthy_records, misfire_repeats=misfire_repeats,
+                                              crack_repeats=crack_repeats)
                 else:
                     rep = evaluate_off_reference(name, reference=reference, machines=machines, seed=seed,
-                                                 duration_s=duration_s, parameters=parameters, rules=rule_set,
-                                                 calibrated=CALIBRATED_BASELINE, operating=point, progress=advance,
-                                                 **counts)
+                                                 commission_records=commission_records,
+                                                 healthy_records=healthy_records, misfire_repeats=misfire_repeats,
+                                                 crack_repeats=crack_repeats, duration_s=duration_s,
+                                                 parameters=parameters, rules=rule_set,
+                                                 calibrated=CALIBRATED_BASELINE, operating=point, progress=advance)
             reports.append(rep.to_dict())
     if as_json:
         echo_json({"sensors": reports})

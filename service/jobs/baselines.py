@@ -14,7 +14,10 @@ from service.store.assets import find_asset, find_sensor, sensor_with_asset
 from service.store.baselines import activation_refusal, set_active_baseline, store_baseline
 from service.store.recordings import read_options, recordings_by_id
 
-__all__ = ["commission_job", "from_recordings_job", "simulate_job", "store_job_baseline"]
+__all__ = ["SIGNATURE_SHARE", "commission_job", "from_recordings_job", "simulate_job", "store_job_baseline"]
+
+#: Share of a commissioning job's progress spent simulating a calibrated model's fault signatures.
+SIGNATURE_SHARE = 0.6
 
 
 def simulate_job(ctx: JobContext) -> dict[str, Any]:
@@ -107,12 +110,18 @@ def commission_job(ctx: JobContext) -> dict[str, Any]:
 
     ``ctx.params`` (validated by :class:`service.schemas.AssetCommission` and resolved by the
     route): ``asset``, ``sensor``, ``recording_ids``, ``coverage``, ``confidence``, ``grid_hz``,
-    ``tolerance_hz``, ``min_per_speed``, ``self_calibration``, ``crack_gate`` and ``activate`` /
-    ``force`` (see :func:`store_job_baseline`). With ``crack_gate`` ``"reference"`` the crack rule is
-    gated by the shipped reference baseline's severity tables of the sensor's preset, re-based on
-    the machine; with ``"none"`` (the default, also for jobs queued without it) it runs ungated.
-    The result adds the coverage (``tolerance``: p, γ, per speed the records and k;
-    ``commissioning``: the self-calibration's note and the crack gate).
+    ``tolerance_hz``, ``min_per_speed``, ``self_calibration``, ``crack_gate``, ``signatures`` and
+    ``activate`` / ``force`` (see :func:`store_job_baseline`). With ``crack_gate`` ``"reference"`` the
+    crack rule is gated by the shipped reference baseline's severity tables of the sensor's preset,
+    re-based on the machine; with ``"none"`` (the default, also for jobs queued without it) it runs
+    ungated. When the asset has a calibrated model (the ``asset-calibrate`` job's
+    ``params.calibration`` beside its fitted ``params.parameters``) and ``signatures`` is
+    ``"calibrated"`` (the default, also for jobs queued without it), the misfire and crack
+    signatures simulated on that model at the grid speeds replace the crack gate's
+    (:func:`service.pipeline.machine_signatures.with_machine_signatures`): the baseline then states
+    the machine's minimum detectable misfire and crack at every grid speed. The result adds the
+    coverage (``tolerance``: p, γ, per speed the records and k; ``commissioning``: the
+    self-calibration's note and the crack gate; ``signatures``: the calibrated model's or None).
     """
     from diagnostics import ToleranceSpec
     from service.pipeline import commissioning
@@ -128,18 +137,32 @@ def commission_job(ctx: JobContext) -> dict[str, Any]:
         recs.sort(key=lambda r: (r.recorded_at, r.id))
         spec, sensor_id, preset = analysis.sensor_spec(sensor, asset), sensor.id, sensor.preset
         traces = [_trace_file(r.id, r.sha256, read_options(r), ctx) for r in recs]
+        own = dict(asset.params or {})
+    from simulator import SENSOR_NODE
+
+    # a calibrated model's signatures need a sensor the model has a node for
+    calibrated = (p.get("signatures", "calibrated") == "calibrated" and isinstance(own.get("parameters"), dict)
+                  and isinstance(own.get("calibration"), dict) and preset in SENSOR_NODE)
+    share = SIGNATURE_SHARE if calibrated else 0.0
     provenance = {"source": "recordings", "commissioning": True, "asset": p["asset"], "sensor": p["sensor"],
                   "recording_ids": sorted(ids), "recorded_from": p.get("recorded_from"),
                   "recorded_until": p.get("recorded_until"), "job_id": ctx.job_id,
                   "created_at": dt.datetime.now(dt.UTC).isoformat()}
     data = commissioning.commission_from_recordings(
-        traces, spec=spec, asset=p["asset"], sensor=p["sensor"], progress=ctx.progress,
+        traces, spec=spec, asset=p["asset"], sensor=p["sensor"], progress=lambda f: ctx.progress((1 - share) * f),
         tolerance=ToleranceSpec(coverage=p["coverage"], confidence=p["confidence"]), grid_hz=p.get("grid_hz"),
         tolerance_hz=p["tolerance_hz"], min_count=p["min_per_speed"], self_calibration=p["self_calibration"],
-        severity=commissioning.reference_severity(preset) if p.get("crack_gate") == "reference" else None,
+        severity=(commissioning.reference_severity(preset) if p.get("crack_gate") == "reference" and not calibrated
+                  else None),
         provenance=provenance)
+    signatures = None
+    if calibrated:
+        data, signatures = commissioning.with_calibrated_signatures(
+            data, own["parameters"], preset=preset, calibration=own["calibration"],
+            progress=lambda f: ctx.progress(1 - share + share * f))
     meta = data.get("metadata", {})
-    coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning")}
+    coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning"),
+                "signatures": signatures}
     return store_job_baseline(ctx, sensor_id, "recordings", data, provenance, extra=coverage)
 
 

@@ -157,7 +157,7 @@ def _truth(machine: Machine, key: str) -> float:
 def calibration_accuracy(plug: CalibratedPlug, machines: Sequence[Machine]) -> dict[str, Any]:
     """True against fitted parameters over ``machines``: per parameter the median and 90th-percentile
     |fitted/true - 1|, the share within +/-10 %, the share set by the recordings; per machine the errors."""
-    rows = []
+    rows: list[dict[str, Any]] = []
     for m in machines:
         cal = plug.calibrations.get(m.params.name)
         if cal is None:

@@ -3,7 +3,8 @@
 
 The crack gate of a commissioned baseline needs simulated crack signatures; unless the caller
 gives a severity model, the shipped reference baseline's of the same sensor preset is re-based
-on the machine (:func:`reference_severity`).
+on the machine (:func:`reference_severity`). With a model calibrated to the machine,
+:func:`with_calibrated_signatures` simulates the misfire and crack signatures on it instead.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from service.pipeline.analysis import ProgressFn, SensorSpec, TraceFile, read_op
 from service.pipeline.plain import plain
 from service.pipeline.reference import REFERENCE_SENSORS, load_shipped
 
-__all__ = ["commission_from_recordings", "reference_severity"]
+__all__ = ["commission_from_recordings", "reference_severity", "with_calibrated_signatures"]
 
 
 def reference_severity(preset: str) -> SeverityModel | None:
@@ -80,3 +81,29 @@ def commission_from_recordings(
         severity=severity, provenance=Provenance(source="recordings", parameters=dict(provenance or {})),
         progress=progress)
     return dict(plain(baseline.to_dict()))
+
+
+def with_calibrated_signatures(data: dict[str, Any], parameters: dict[str, Any], *, preset: str,
+                               calibration: dict[str, Any], progress: ProgressFn
+                               ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A commissioned baseline's plain data with the fault signatures of the machine's calibrated model.
+
+    ``parameters`` is the calibrated parameter file's JSON (an asset's ``params.parameters``),
+    ``calibration`` the summary the calibration stored beside it, ``preset`` the sensor's preset
+    (``driven-encoder`` or ``flywheel-pickup``). The signatures are simulated at
+    the baseline's grid speeds and re-based on its bands
+    (:func:`service.pipeline.machine_signatures.with_machine_signatures`); the baseline's metadata
+    then holds ``minimum_detectable`` per grid speed. Returns the data and what the signatures came
+    from (``parameters``, the calibration's ``job_id`` and ``created_at``, the gas-torque scale's provenance).
+    """
+    from service.pipeline.machine_signatures import with_machine_signatures
+    from simulator import DrivetrainParameters
+
+    params = DrivetrainParameters.from_dict(parameters)
+    baseline = with_machine_signatures(Baseline.from_dict(data), params, progress=progress, sensor=preset)
+    source = {"parameters": params.name, "calibration_job_id": calibration.get("job_id"),
+              "calibrated_at": calibration.get("created_at"), "pressure.scale": params.source("pressure.scale")}
+    baseline.metadata["commissioning"] = {**baseline.metadata.get("commissioning", {}),
+                                          "crack_gate": "the crack signatures of the machine's calibrated model, "
+                                                        "re-based on this machine"}
+    return dict(plain(baseline.to_dict())), source

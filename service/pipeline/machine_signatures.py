@@ -42,6 +42,7 @@ def with_machine_signatures(
     rules: str = DEFAULT_RULE_PRESET,
     operating: OperatingPoint | None = None,
     crack_model: str | None = None,
+    sensor: str | None = None,
 ) -> Baseline:
     """``baseline`` with the fault signatures of ``params`` at its grid speeds and what they make detectable.
 
@@ -51,13 +52,14 @@ def with_machine_signatures(
     recordings the crack signatures are re-based on its own healthy level
     (:func:`diagnostics.commissioned_severity`: the simulated crack's rise added to the machine's
     own line), so the crack gate and the minimum detectable crack compare like with like.
+    ``sensor``: the sensor preset simulated (default the baseline's sensor, when that names a preset).
 
     The provenance of the signatures (the parameter set's name and the provenance of its
     gas-torque scale, e.g. "fitted to recordings ...") is kept in ``metadata["signatures_from"]``.
     """
     from service.pipeline.simulated import CRACK_MODEL, OperatingPoint, severity_model
 
-    model = severity_model(params, baseline.sensor, list(baseline.grid_hz), duration_s=duration_s,
+    model = severity_model(params, sensor or baseline.sensor, list(baseline.grid_hz), duration_s=duration_s,
                            progress=progress, operating=operating or OperatingPoint(),
                            crack_model=crack_model or CRACK_MODEL)
     if baseline.provenance.source == "recordings":
