@@ -16,6 +16,8 @@ Time response
 Steady order response (harmonic balance, for fitting a machine)
     :func:`mean_matrices`, :class:`OrderExcitation`, :func:`order_excitation`,
     :func:`order_phasors`
+Load
+    :func:`rated_torque_nm` (the propeller's torque at the rated point, T = c n²)
 Sensor signals
     :class:`EncoderSpec`, :data:`ENCODER_PRESETS`, :data:`SENSOR_NODE`,
     :func:`encoder_spec`, :func:`synthesize_trace`, :func:`write_trace`

@@ -27,6 +27,7 @@ from .imperfections import MODELLED_RANGES as MODELLED_RANGES
 from .imperfections import Imperfections as Imperfections
 from .imperfections import encoder_geometric_errors as encoder_geometric_errors
 from .load import load_torque as load_torque
+from .machine import rated_torque_nm as rated_torque_nm
 from .mesh import MeshStiffness as MeshStiffness
 from .mesh import mesh_stiffness as mesh_stiffness
 from .modal import ModalResult as ModalResult

@@ -153,6 +153,7 @@ def _calibration_table(result: MachineCalibration, out: Path) -> str:
     lines.append(f"residuals    rms {100 * result.rms_log_residual:.2f} % of the order amplitudes, "
                  f"reduced chi-square {result.chi2_reduced:.3g}")
     lines += [f"note         {n}" for n in result.notes]
+    lines += [f"not fitted   {key}: {v['reason']}" for key, v in result.identifiability().items()]
     return "\n".join(lines)
 
 

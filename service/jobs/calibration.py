@@ -64,7 +64,8 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     summary: dict[str, Any] = plain({
         "values": result.values, "start": result.start, "sigma_log": result.sigma_log,
         "determined_by": result.determined_by, "rms_log_residual": result.rms_log_residual,
-        "chi2_reduced": result.chi2_reduced, "notes": result.notes, "started_from": base.name,
+        "chi2_reduced": result.chi2_reduced, "notes": result.notes, "identifiability": result.identifiability(),
+        "started_from": base.name,
         "recording_ids": sorted(rid for rid, *_ in items), "job_id": ctx.job_id,
         "created_at": dt.datetime.now(dt.UTC).isoformat(),
     })

@@ -61,11 +61,13 @@ from simulator import (
 __all__ = [
     "DEFAULT_ROUNDS",
     "MACHINE_PARAMETERS",
+    "NOT_IDENTIFIABLE",
     "CalibrationRecord",
     "FittedParameter",
     "MachineCalibration",
     "calibrate_machine",
     "fitted_provenance",
+    "propeller_identifiability",
 ]
 
 ProgressFn = Callable[[float], None]
@@ -139,6 +141,16 @@ SPEED_GROUP_HZ = 1.0
 DEFAULT_ROUNDS = 3
 #: Posterior over prior spread above which a parameter counts as set by its prior.
 PRIOR_DOMINATED = 0.7
+#: What the calibration does not fit because IAS order amplitudes cannot tell it, and why
+#: (measured by :func:`propeller_identifiability`, docs/calibration.md).
+NOT_IDENTIFIABLE: dict[str, str] = {
+    "load.rated_torque_nm": (
+        "the propeller law's coefficient c (T = c n², from the rated torque) is not identifiable from IAS order "
+        "amplitudes: the orders respond to the fluctuating torques, not to the mean c n², which the linear "
+        "drivetrain carries as a static twist (its harmonic-balance sensitivity is zero); under the part-load "
+        "governor c changes only the fuel, and so the gas torque, in the same proportion at every order as the "
+        "gas-torque scale does (their sensitivities are collinear): set it from the rated point, do not fit it"),
+}
 
 
 @dataclass(frozen=True)
@@ -215,8 +227,14 @@ class MachineCalibration:
             "priors": {p.key: p.prior for p in MACHINE_PARAMETERS},
             "residuals": self.residuals, "rms_log_residual": self.rms_log_residual,
             "chi2_reduced": self.chi2_reduced, "records": self.records, "rounds": self.rounds,
-            "notes": self.notes, "parameters": self.parameters.to_dict(),
+            "notes": self.notes, "identifiability": self.identifiability(), "parameters": self.parameters.to_dict(),
         }
+
+    @staticmethod
+    def identifiability() -> dict[str, dict[str, Any]]:
+        """``{key: {"identifiable": False, "reason": ...}}`` of what is not fitted because the recordings
+        cannot tell it (:data:`NOT_IDENTIFIABLE`); no value is reported for those."""
+        return {k: {"identifiable": False, "reason": why} for k, why in NOT_IDENTIFIABLE.items()}
 
 
 def _label(h: int) -> str:
@@ -549,3 +567,82 @@ def _residual_rows(groups: Sequence[_Group], corr: Sequence[tuple[NDArray[np.flo
                          "model": math.degrees(_wrap(phase + c_phase)), "error_deg": math.degrees(err),
                          "weight_deg": math.degrees(g.sigma_phase), "weighted_residual": err / g.sigma_phase})
     return rows, misfits
+
+
+def propeller_identifiability(params: DrivetrainParameters, speeds_hz: Sequence[float], sensor: str, *,
+                              step: float = 0.2, duration_s: float = 3.0, warmup_s: float = 2.0) -> dict[str, Any]:
+    """Whether IAS order amplitudes can tell the propeller law's coefficient c from the gas-torque scale.
+
+    The Jacobian columns, per unit log-parameter, of the log amplitudes of the fitted engine
+    orders (:data:`FITTED_HARMONICS`) at ``speeds_hz``: from the harmonic balance (the
+    calibration's model) and through the sensor chain of time-domain runs under the propeller
+    law with the part-load governor (central differences of ``step`` on the log scale of
+    ``load.rated_torque_nm`` and of ``pressure.scale``). Weighted by the model floor
+    :data:`MODEL_FLOOR_LOG`, they make the Fisher information of the pair.
+
+    Returns
+    -------
+    dict
+        ``harmonic_balance_column``: the largest |d log amplitude / d log c| of the harmonic
+        balance (0: the mean load does not enter it); ``correlation``: the cosine between the
+        chain's c and gas-scale columns; ``orthogonal_over_floor``: the norm of the part of the
+        c column the gas-scale column cannot make, over the model floor (below 1: no fit can
+        tell c from the scale); ``fisher_condition``: the 2x2 Fisher information's condition
+        number; ``identifiable`` and ``reason``; per-feature columns.
+    """
+    from service.pipeline.simulated import features_of
+    from simulator import Condition, UnsteadyResponseWarning, rated_torque_nm, simulate_many
+
+    if sensor not in SENSOR_NODE:
+        raise ValueError(f"unknown sensor {sensor!r}; one of {', '.join(SENSOR_NODE)}")
+    rated = rated_torque_nm(DrivetrainModel(params))
+    h = math.log1p(step)
+
+    def variant(key: str, sign: int) -> DrivetrainParameters:
+        base = rated if key == "load.rated_torque_nm" else float(params.get(key))
+        return params.with_values({key: base * math.exp(sign * h)}, "identifiability probe")
+
+    keys = ("load.rated_torque_nm", "pressure.scale")
+    runs = [(k, sgn) for k in keys for sgn in (1, -1)]
+    labels = [_label(k) for k in FITTED_HARMONICS]
+    columns: dict[str, list[float]] = {k: [] for k in keys}
+    rows: list[str] = []
+    hb_column = 0.0
+    for speed in speeds_hz:
+        feats = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UnsteadyResponseWarning)
+            for k, sgn in runs:
+                (r,) = simulate_many(variant(k, sgn), [Condition(speed, mean_load="propeller")],
+                                     duration_s=duration_s, warmup_s=warmup_s)
+                feats.append(features_of(r, sensor, noise_v=0.0, seed=0))
+        by_run = dict(zip(runs, feats, strict=True))
+        half = feats[0].components.get("0.5x", 0.0)
+        for label in labels:
+            vals = [by_run[run].components.get(label, 0.0) for run in runs]
+            if min(vals) <= MIN_RELATIVE_AMPLITUDE * half:
+                continue
+            rows.append(f"{label} at {speed:g} Hz")
+            for k in keys:
+                up, down = by_run[(k, 1)].components[label], by_run[(k, -1)].components[label]
+                columns[k].append((math.log(up) - math.log(down)) / (2.0 * h) / MODEL_FLOOR_LOG)
+        # the calibration's own model: the harmonic balance of the mean linear drivetrain
+        exc = {speed: order_excitation(DrivetrainModel(params), speed, FITTED_HARMONICS)}
+        g = _Group(sensor=sensor, crank_hz=speed, count=1, labels=labels, log_amp=np.zeros(len(labels)),
+                   sigma_log=np.ones(len(labels)), phase_rad=None, sigma_phase=1.0)
+        hb_up, _ = _hb_features(variant("load.rated_torque_nm", 1), exc, float(params.pressure.scale), 1.0, g)
+        hb_down, _ = _hb_features(variant("load.rated_torque_nm", -1), exc, float(params.pressure.scale), 1.0, g)
+        hb_column = max(hb_column, float(np.max(np.abs(hb_up - hb_down))) / (2.0 * h))
+    jc, js = np.asarray(columns["load.rated_torque_nm"]), np.asarray(columns["pressure.scale"])
+    correlation = float(jc @ js / (np.linalg.norm(jc) * np.linalg.norm(js))) if jc.size else float("nan")
+    orthogonal = float(np.linalg.norm(jc - (jc @ js) / (js @ js) * js)) if jc.size else float("nan")
+    fisher = np.array([[js @ js, js @ jc], [js @ jc, jc @ jc]])
+    eig = np.linalg.eigvalsh(fisher)
+    condition = float(eig[-1] / eig[0]) if eig[0] > 0 else float("inf")
+    identifiable = bool(hb_column > 0.0 and orthogonal >= 1.0)
+    return {"parameter": "load.rated_torque_nm", "rated_torque_nm": rated, "speeds_hz": list(speeds_hz),
+            "sensor": sensor, "step": step, "features": rows,
+            "columns_over_floor": {k: list(v) for k, v in columns.items()},
+            "harmonic_balance_column": hb_column, "correlation": correlation,
+            "orthogonal_over_floor": orthogonal, "fisher_condition": condition, "identifiable": identifiable,
+            "reason": None if identifiable else NOT_IDENTIFIABLE["load.rated_torque_nm"]}

@@ -13,7 +13,12 @@ import math
 
 import pytest
 
-from service.pipeline.calibration import MACHINE_PARAMETERS, CalibrationRecord, calibrate_machine
+from service.pipeline.calibration import (
+    MACHINE_PARAMETERS,
+    CalibrationRecord,
+    calibrate_machine,
+    propeller_identifiability,
+)
 from simulator.parameters import DrivetrainParameters
 from simulator.presets import load_parameter_set
 from tests.service.pipeline.machines import draw_machine, healthy_records, relative_errors
@@ -65,3 +70,23 @@ def test_bad_input_is_refused(base: DrivetrainParameters) -> None:
         calibrate_machine([CalibrationRecord(sensor="tacho", features=records[0][1])], base)
     with pytest.raises(ValueError, match="rounds"):
         calibrate_machine([CalibrationRecord(sensor="flywheel-pickup", features=records[0][1])], base, rounds=0)
+
+
+def test_the_propeller_coefficient_is_not_identifiable(base: DrivetrainParameters) -> None:
+    """Where the physics says no: the propeller law's c (T = c n²) leaves the calibration's model untouched
+    (a mean torque is a static twist of the linear drivetrain: zero harmonic-balance sensitivity, exactly),
+    and through the sensor chain, under the part-load governor, it moves the orders as the gas-torque scale
+    does (c changes the fuel, the fuel the gas torque): their Jacobian columns are nearly collinear."""
+    result = propeller_identifiability(base, (22.0, 34.0), "driven-encoder")
+    assert result["harmonic_balance_column"] == 0.0
+    assert result["correlation"] > 0.95, result["correlation"]
+    assert result["fisher_condition"] > 50.0
+    assert result["identifiable"] is False
+    assert "not identifiable" in result["reason"]
+    # the calibration report says so instead of giving a number
+    records = [CalibrationRecord(sensor=s, features=f, name=n)
+               for s, f, n in healthy_records(base, (25.0,), ("flywheel-pickup",), duration_s=2.0, seed=6)]
+    report = calibrate_machine(records, base, rounds=1).to_dict()
+    assert report["identifiability"]["load.rated_torque_nm"]["identifiable"] is False
+    assert "c n²" in report["identifiability"]["load.rated_torque_nm"]["reason"]
+    assert "load.rated_torque_nm" not in report["values"]
