@@ -21,7 +21,10 @@ alone: the part of the doc that no given file renders is kept as it stands. The 
 docs: ``iasmon evaluate --machines 48 --sensor driven-encoder --seed S --json > off-reference.json``
 (S the held-out seed, drawn once the rules are fixed; 2024 is the development seed), then
 ``python scripts/make_evaluation_doc.py off-reference.json``; about 5 minutes on 2 free cores
-(``benchmarks/bench_evaluate_machines.py``).
+(``benchmarks/bench_evaluate_machines.py``). With ``--calibrated`` the report also fills set (c),
+a model calibrated to each machine (:mod:`service.pipeline.calibrated_evaluation`), and its own
+tables (calibration accuracy, crack where assessable, the stated minimum detectable crack); each
+sensor's section names the one-line command that made it.
 """
 
 from __future__ import annotations
@@ -377,8 +380,14 @@ def render_off_reference(reports: list[dict]) -> str:
         ref = s["reference_baseline"]
         role = ("the development seed: figures of the rules as they were being built, not held-out ones"
                 if s["seed"] == s.get("development_seed") else "held out: drawn after the rules were fixed")
+        command = (f"iasmon evaluate --machines {s['machines']} --sensor {rep['sensor']} --seed {s['seed']}"
+                   + (" --calibrated" if "calibrated" in s else "")
+                   + (f" --rules {s['rules_name']}" if s.get("rules_name") not in (None, "sideband") else "")
+                   + " --json > off-reference.json && python scripts/make_evaluation_doc.py off-reference.json")
         lines += [f"### {rep['sensor']}: {s['machines']} machines around `{s['parameters']}`, seed {s['seed']}", "",
-                  f"Seed {s['seed']} is {role}.", "",
+                  f"Seed {s['seed']} is {role}. Made by `{command}`"
+                  + (f" ({s['calibrated']['recordings']} recordings with the minimum-detectable crack cases)"
+                     if "calibrated" in s else "") + ".", "",
                   f"{s['recordings']} recordings of {s['duration_s']:g} s at {', '.join(f'{v:g}' for v in s['speeds_hz'])}"
                   f" Hz (± {s['speed_within_hz']:g} Hz): per machine and speed {s['commission_records']} commissioning, "
                   f"{s['healthy_records']} healthy, {s['misfire_repeats']} per misfire fraction and cylinder, "

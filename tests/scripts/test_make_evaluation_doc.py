@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from diagnostics.baseline import Baseline
+from service.pipeline.calibrated_evaluation import evaluate_calibrated
 from service.pipeline.offreference import evaluate_off_reference
 from service.pipeline.reference import load_shipped
 
@@ -57,3 +58,18 @@ def test_the_section_goes_between_markers_and_is_replaced_not_repeated(report: d
     twice = gen.render([report], once)
     assert twice == once
     assert gen.render([], once) == once
+
+
+def test_part_c_fills_the_calibrated_rows_and_its_own_tables() -> None:
+    shipped = load_shipped("driven-encoder")
+    assert shipped is not None
+    rep = evaluate_calibrated("driven-encoder", reference=Baseline.from_dict(shipped.data), machines=1, seed=12,
+                              commission_records=3, healthy_records=1, misfire_repeats=0, crack_repeats=1,
+                              duration_s=2.0, speeds_hz=(30.0,), fit_speeds_hz=None, signature_duration_s=2.0)
+    data = json.loads(json.dumps({"sensors": [rep.to_dict()]}))
+    section = _generator().render_off_reference(data["sensors"])
+    assert "| driven-encoder, calibrated | not run" not in section
+    assert "#### (c) a baseline simulated on a model calibrated to the machine" in section
+    assert "Calibration accuracy, true against fitted" in section and "| `pressure.scale` | 1 |" in section
+    assert "The stated minimum detectable crack checked" in section
+    assert "--calibrated --json > off-reference.json" in section  # the one-line command that made it
