@@ -148,8 +148,9 @@ NOT_IDENTIFIABLE: dict[str, str] = {
         "the propeller law's coefficient c (T = c n², from the rated torque) is not identifiable from IAS order "
         "amplitudes: the orders respond to the fluctuating torques, not to the mean c n², which the linear "
         "drivetrain carries as a static twist (its harmonic-balance sensitivity is zero); under the part-load "
-        "governor c changes only the fuel, and so the gas torque, in the same proportion at every order as the "
-        "gas-torque scale does (their sensitivities are collinear): set it from the rated point, do not fit it"),
+        "governor c changes only the fuel, and so the gas torque, nearly as the gas-torque scale does at every "
+        "order (cosine 0.98 between their sensitivities, docs/calibration.md): set it from the rated point, "
+        "do not fit it"),
 }
 
 
