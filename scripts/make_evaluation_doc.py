@@ -296,6 +296,9 @@ def _calibrated_extras(r: dict, t: dict) -> list[str]:
         for speed in lev["by_speed"]:
             lines.append(f"| {speed} | {_count(lev['by_speed'][speed])} | "
                          f"{_count(half['by_speed'].get(speed, {'cases': 0}))} |")
+        if "verdicts" in lev:
+            lines += ["", "Verdicts at the stated level: " + ", ".join(f"`{k}` {n}" for k, n in lev["verdicts"].items())
+                      + "; at half of it: " + ", ".join(f"`{k}` {n}" for k, n in half["verdicts"].items()) + "."]
         lines.append("")
     acc = r.get("calibration_accuracy")
     if acc:

@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -295,6 +295,7 @@ def evaluate_calibrated(
         for c, v in rows_here:
             by_speed[f"{c.set_hz:g}"].append("crack" in v)
         levels[level] = {**_rate(sum("crack" in v for _, v in rows_here), len(rows_here)),
+                         "verdicts": dict(Counter(v for _, v in rows_here)),
                          "by_speed": {s: _rate(sum(x), len(x)) for s, x in sorted(by_speed.items(),
                                                                                   key=lambda kv: float(kv[0]))}}
     calibrated["minimum_detectable_crack"] = {
