@@ -10,7 +10,10 @@ Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 
 the flywheel pickup: the first command with ``--sensor flywheel-pickup`` (``flywheel-P.json``). Then
 ``python scripts/make_evaluation_doc.py paper.json physical.json loaded-paper.json loaded-physical.json
 mismatch-paper.json mismatch-physical.json flywheel-paper.json flywheel-physical.json`` (one file or several:
-each report becomes a section, headed by its sensor, parameter set and operating point). About 6 minutes per
+each report becomes a section, headed by its sensor, parameter set and operating point). With ``--merge``
+the given held-out reports replace only their own sections (by heading) and summary rows, every other
+section staying as it stands: e.g. ``python scripts/make_evaluation_doc.py --merge loaded-paper.json
+loaded-physical.json`` re-renders the loaded figures alone. About 6 minutes per
 file on this 2-core machine (the mismatch files 3).
 
 Reports of ``iasmon evaluate --machines N --json`` (machines that are not the reference, judged by
@@ -422,8 +425,9 @@ def _split(text: str) -> tuple[str | None, str]:
     return None, body.strip("\n")
 
 
-def render(datas: list[dict], existing: str = "") -> str:
-    """The doc from evaluate reports; the part no report renders is taken from ``existing``."""
+def render(datas: list[dict], existing: str = "", *, merge: bool = False) -> str:
+    """The doc from evaluate reports; the part no report renders is taken from ``existing`` (with
+    ``merge``, each held-out section and summary row no report renders too: :func:`merge_held_out`)."""
     held = [d for d in datas if any(rep.get("kind") != "off-reference" for rep in d["sensors"])]
     off = [rep for d in datas for rep in d["sensors"] if rep.get("kind") == "off-reference"]
     kept_off, kept_body = _split(existing)
@@ -433,6 +437,8 @@ def render(datas: list[dict], existing: str = "") -> str:
     if section:
         lines += [OFF_REFERENCE_BEGIN, section, OFF_REFERENCE_END, ""]
     head = "\n".join(lines) + "\n"
+    if held and merge and kept_body:
+        return head + merge_held_out(held, kept_body)
     return head + (render_held_out(held) if held else kept_body + "\n")
 
 
@@ -490,11 +496,54 @@ def render_held_out(datas: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _sections(body: str) -> list[tuple[str, str]]:
+    """``(heading, text)`` of each ``## `` section of a held-out body, in order (text includes the heading)."""
+    out: list[tuple[str, str]] = []
+    for block in ("\n" + body.strip("\n")).split("\n## ")[1:]:
+        text = "## " + block
+        out.append((text.split("\n", 1)[0], text.rstrip("\n") + "\n"))
+    return out
+
+
+def _summary_rows(lines: list[str]) -> list[str]:
+    """The table rows (after the header's rule) of a summary section's lines."""
+    rule = next(i for i, line in enumerate(lines) if line.startswith("|:--"))
+    return [line for line in lines[rule + 1:] if line.startswith("| ")]
+
+
+def _row_key(row: str) -> tuple[str, str]:
+    cells = row.split("|")
+    return cells[1].strip(), cells[2].strip()
+
+
+def merge_held_out(datas: list[dict], kept_body: str) -> str:
+    """The held-out body with the sections of ``datas`` replacing those of the same heading in ``kept_body``
+    (new ones appended) and their summary rows replacing those of the same sensor, set and rule set."""
+    new = _sections(render_held_out(datas))
+    new_summary = dict(new[0:1])
+    fresh = {h: t for h, t in new[1:]}
+    kept = _sections(kept_body)
+    out: list[str] = []
+    for heading, text in kept:
+        if heading.startswith("## Summary against the targets") and new_summary:
+            lines = text.rstrip("\n").split("\n")
+            rows = _summary_rows(lines)
+            given = {_row_key(r): r for r in _summary_rows(next(iter(new_summary.values())).rstrip("\n").split("\n"))}
+            merged = [given.pop(_row_key(r), r) for r in rows] + list(given.values())
+            head = lines[:lines.index(rows[0])] if rows else lines
+            out.append("\n".join(head + merged) + "\n")
+        else:
+            out.append(fresh.pop(heading, text))
+    out += list(fresh.values())
+    return "\n".join(t.rstrip("\n") + "\n" for t in out)
+
+
 def main(argv: list[str]) -> int:
-    datas = [json.loads(Path(a).read_text()) for a in argv[1:]]
+    merge = "--merge" in argv[1:]
+    datas = [json.loads(Path(a).read_text()) for a in argv[1:] if a != "--merge"]
     out = ROOT / "docs" / "evaluation.md"
     existing = out.read_text(encoding="utf-8") if out.is_file() else ""
-    out.write_text(render(datas, existing), encoding="utf-8")
+    out.write_text(render(datas, existing, merge=merge), encoding="utf-8")
     print(f"wrote {out}")
     return 0
 

@@ -73,3 +73,18 @@ def test_part_c_fills_the_calibrated_rows_and_its_own_tables() -> None:
     assert "Calibration accuracy, true against fitted" in section and "| `pressure.scale` | 1 |" in section
     assert "The stated minimum detectable crack checked" in section
     assert "--calibrated --json > off-reference.json" in section  # the one-line command that made it
+
+
+def test_merge_replaces_only_the_given_held_out_sections_and_rows() -> None:
+    gen = _generator()
+    body = ("## Summary against the targets (issue 12)\n\nintro\n\n| sensor, set | rules | n |\n|:--|:--|--:|\n"
+            "| enc, A | paper | 1 |\n| enc, B | paper | 2 |\n\n## enc, parameter set `A`\n\nold A\n\n"
+            "## enc, parameter set `B`\n\nold B\n")
+    new_b = ("## Summary against the targets (issue 12)\n\nintro\n\n| sensor, set | rules | n |\n|:--|:--|--:|\n"
+             "| enc, B | paper | 9 |\n| enc, C | paper | 3 |\n\n## enc, parameter set `B`\n\nnew B\n\n"
+             "## enc, parameter set `C`\n\nnew C\n")
+    gen.render_held_out = lambda datas: new_b  # the rendering of the given reports, stubbed: the merge is tested
+    merged = gen.merge_held_out([{}], body)
+    assert "| enc, A | paper | 1 |\n| enc, B | paper | 9 |\n| enc, C | paper | 3 |" in merged
+    assert "old A" in merged and "new B" in merged and "old B" not in merged and "new C" in merged
+    assert merged.index("parameter set `A`") < merged.index("parameter set `B`") < merged.index("parameter set `C`")
