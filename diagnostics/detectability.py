@@ -28,8 +28,11 @@ moved by the rule's margin (:class:`diagnostics.rules.Margin`):
   rule's crack features (any or all, as the rule set says): ``hypot(band.min, rise(r))``, the
   rise being the signature's own above its healthy value (:func:`_crack_rise`). A healthy
   recording lies above the band's lower edge in nearly every case (the edge bounds a tolerance
-  interval), so a crack at the stated level is found in nearly every recording, not in half;
-  its depth through the faithful crack model's map, None where the map has no depth that soft.
+  interval), which is meant to make the stated crack one found in most recordings; measured on
+  drawn machines it is found in about 40-70 % of them and half of it in about 2-11 % (the
+  crack's sidebands meet the machine's own imperfection lines in a phase no model holds;
+  docs/calibration.md); its depth through the faithful crack model's map, None where the map
+  has no depth that soft.
 
 The simulated signature is a noise-free run of the nominal drivetrain; a recording's own
 spread sits in the band.
