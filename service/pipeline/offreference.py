@@ -111,10 +111,10 @@ CalibratedBaselineFn = Callable[[Sequence[Features], str, str], Baseline]
 #: Told of every judged recording: ``(set name, case, its features, its diagnosis)``.
 JudgedFn = Callable[[str, "MachineCase", Features, Diagnosis], None]
 #: The baseline of a model calibrated to the machine that ``iasmon evaluate --machines`` judges set
-#: ``calibrated`` with: none in this build (the set is reported as not run). A model calibration
-#: that fits the simulator to a machine's healthy features plugs in here, e.g. fit the model to
-#: the commissioning features, simulate its fault signatures and lay them onto
-#: :func:`commissioned_baseline`'s bands.
+#: ``calibrated`` with by default: none (the set is reported as not run). ``--calibrated`` plugs in
+#: :class:`service.pipeline.calibrated_evaluation.CalibratedPlug` (fit the model to the
+#: commissioning features, simulate its fault signatures and lay them onto
+#: :func:`commissioned_baseline`'s bands) through :func:`~service.pipeline.calibrated_evaluation.evaluate_calibrated`.
 CALIBRATED_BASELINE: CalibratedBaselineFn | None = None
 
 
@@ -421,8 +421,8 @@ def evaluate_off_reference(
     for name in BASELINE_SETS:
         if not judged[name]:
             if name == "calibrated" and calibrated is None:
-                reason = ("no model calibrated to the machine in this build (the calibrated set plugs in through "
-                          "evaluate_off_reference(calibrated=...))")
+                reason = ("not asked for: iasmon evaluate --machines N --calibrated runs it (a model calibrated to "
+                          "each machine, plugged in through evaluate_off_reference(calibrated=...))")
             elif not_built.get(name):
                 reason = "no baseline could be built for any machine"
             else:

@@ -51,7 +51,7 @@ def test_the_section_goes_between_markers_and_is_replaced_not_repeated(report: d
     section = once.split(gen.OFF_REFERENCE_BEGIN)[1].split(gen.OFF_REFERENCE_END)[0]
     assert "## Machines that are not the reference" in section
     assert "1 machines around `beta14-tmc40p-paper`, seed 12" in section
-    assert "Not run: no model calibrated to the machine" in section
+    assert "Not run: not asked for: iasmon evaluate --machines N --calibrated" in section
     healthy = report["sensors"][0]["sets"]["reference"]["healthy"]
     assert f"Healthy recordings: {healthy['cases']};" in section
     assert once.endswith("## Summary against the targets\n\nrows\n")  # the held-out part as it was
