@@ -267,6 +267,10 @@ def _calibrated_extras(r: dict, t: dict) -> list[str]:
     lines: list[str] = []
     where = r.get("crack_where_assessable")
     if where:
+        lines += ["Set (c) shares the bands of (b), so its false alarms and misfire figures are those of (b); what "
+                  "it adds is the fitted model's signatures: the crack gate withholds a crack verdict where the "
+                  "model's crack of K_open/Kd0 = 0.3 stays under the threshold (`crack: not assessable` above), "
+                  "and every diagnosis states the machine's minimum detectable faults, checked here.", ""]
         lines += ["Crack counted where the calibrated baseline can see it: where the diagnosis' crack gate (the "
                   "fitted model's crack of K_open/Kd0 = 0.3 crosses the threshold) says assessable, and where "
                   "the stated minimum detectable crack at the record's speed is at least as mild as the crack "
