@@ -15,15 +15,35 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from diagnostics import DEFAULT_RULE_PRESET, Baseline, baseline_detectability, commissioned_severity, rule_preset
+from diagnostics import (
+    DEFAULT_RULE_PRESET,
+    Baseline,
+    Detectability,
+    baseline_detectability,
+    commissioned_severity,
+    rule_preset,
+)
 from simulator import DrivetrainParameters
 
 if TYPE_CHECKING:
     from service.pipeline.simulated import OperatingPoint
 
-__all__ = ["state_detectability", "with_machine_signatures"]
+__all__ = ["state_detectability", "stated_sentences", "with_machine_signatures"]
+
+
+def stated_sentences(metadata: Any) -> list[str]:
+    """The sentence of each grid speed's minimum detectable faults in a baseline's plain metadata
+    (``metadata["minimum_detectable"]``, as :func:`state_detectability` writes it); rows it cannot read are left out."""
+    rows = metadata.get("minimum_detectable") if isinstance(metadata, dict) else None
+    out = []
+    for row in rows if isinstance(rows, list) else []:
+        try:
+            out.append(Detectability(**row).sentence())
+        except (TypeError, ValueError):
+            continue
+    return out
 
 
 def state_detectability(baseline: Baseline, *, rules: str = DEFAULT_RULE_PRESET) -> Baseline:

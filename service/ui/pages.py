@@ -28,6 +28,7 @@ from service.intake.upload import parse_upload
 from service.jobs.queue import JobQueue
 from service.pipeline import analysis
 from service.pipeline.figures import report_figures
+from service.pipeline.machine_signatures import stated_sentences
 from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
@@ -452,7 +453,8 @@ def baseline_page(user: CurrentUser, sessions: SessionsDep,
     raw_meta = data.get("metadata")
     meta: dict[str, Any] = raw_meta if isinstance(raw_meta, dict) else {}
     return _html("baseline.html", user=user, baseline=summary, grid=grid, bands=bands, features=names,
-                 tolerance=meta.get("tolerance"), commissioning=meta.get("commissioning"))
+                 tolerance=meta.get("tolerance"), commissioning=meta.get("commissioning"),
+                 detectable=stated_sentences(meta), signatures_from=meta.get("signatures_from"))
 
 
 @router.get("", include_in_schema=False)

@@ -23,6 +23,7 @@ from simulator.response import Condition, simulate_many
 from tests.service.conftest import DRIVEN_ENCODER, FLYWHEEL_PICKUP, Service
 from tests.service.jobs.test_jobs import wait_job
 from tests.service.pipeline.machines import draw_machine
+from tests.service.ui.test_auth import sign_in
 
 FS = 102_400.0
 SENSORS = {"enc": "driven-encoder", "fly": "flywheel-pickup"}
@@ -150,6 +151,13 @@ def test_commissioning_a_calibrated_asset_states_its_minimum_detectable_faults(
     healthy_diag, misfire_diag = diagnoses
     assert "misfire" in misfire_diag["verdict"], misfire_diag
     assert healthy_diag["verdict"] == "normal", healthy_diag
+    # the baseline's page says it too
+    sign_in(service, "reader")
+    page = service.client.get(f"/ui/baselines/{done['result']['baseline_id']}")
+    assert page.status_code == 200
+    assert "Minimum detectable" in page.text and "smallest detectable faults" in page.text
+    assert "fitted to recordings" in page.text
+    service.client.cookies.clear()
 
 
 def test_bad_calibration_requests_are_problems(
