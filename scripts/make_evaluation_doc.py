@@ -10,7 +10,10 @@ Run (the figures in the docs): ``iasmon evaluate --sensor driven-encoder --seed 
 the flywheel pickup: the first command with ``--sensor flywheel-pickup`` (``flywheel-P.json``). Then
 ``python scripts/make_evaluation_doc.py paper.json physical.json loaded-paper.json loaded-physical.json
 mismatch-paper.json mismatch-physical.json flywheel-paper.json flywheel-physical.json`` (one file or several:
-each report becomes a section, headed by its sensor, parameter set and operating point). About 6 minutes per
+each report becomes a section, headed by its sensor, parameter set and operating point). With ``--merge``
+the given held-out reports replace only their own sections (by heading) and summary rows, every other
+section staying as it stands: e.g. ``python scripts/make_evaluation_doc.py --merge loaded-paper.json
+loaded-physical.json`` re-renders the loaded figures alone. About 6 minutes per
 file on this 2-core machine (the mismatch files 3).
 
 Reports of ``iasmon evaluate --machines N --json`` (machines that are not the reference, judged by
@@ -21,7 +24,10 @@ alone: the part of the doc that no given file renders is kept as it stands. The 
 docs: ``iasmon evaluate --machines 48 --sensor driven-encoder --seed S --json > off-reference.json``
 (S the held-out seed, drawn once the rules are fixed; 2024 is the development seed), then
 ``python scripts/make_evaluation_doc.py off-reference.json``; about 5 minutes on 2 free cores
-(``benchmarks/bench_evaluate_machines.py``).
+(``benchmarks/bench_evaluate_machines.py``). With ``--calibrated`` the report also fills set (c),
+a model calibrated to each machine (:mod:`service.pipeline.calibrated_evaluation`), and its own
+tables (calibration accuracy, crack where assessable, the stated minimum detectable crack); each
+sensor's section names the one-line command that made it.
 """
 
 from __future__ import annotations
@@ -252,6 +258,77 @@ def _off_reference_set(name: str, r: dict, t: dict) -> list[str]:
                          f"{c['beyond_spread']}/{c['cases']} | {_count(b)} | {_met(met)} |")
     p = r["crack_beyond_spread_pooled"]
     lines += ["", f"Crack beyond the machine's own spread, every speed and ratio pooled: {_count(p)}.", ""]
+    return lines + _calibrated_extras(r, t)
+
+
+def _calibrated_extras(r: dict, t: dict) -> list[str]:
+    """What only set (c) has (service.pipeline.calibrated_evaluation): crack where assessable, the stated
+    minimum detectable crack checked, and the calibration's accuracy, true against fitted."""
+    lines: list[str] = []
+    where = r.get("crack_where_assessable")
+    if where:
+        lines += ["Set (c) shares the bands of (b), so its false alarms and misfire figures are those of (b); what "
+                  "it adds is the fitted model's signatures: the crack gate withholds a crack verdict where the "
+                  "model's crack of K_open/Kd0 = 0.3 stays under the threshold (`crack: not assessable` above), "
+                  "and every diagnosis states the machine's minimum detectable faults, checked here.", ""]
+        lines += ["Crack counted where the calibrated baseline can see it: where the diagnosis' crack gate (the "
+                  "fitted model's crack of K_open/Kd0 = 0.3 crosses the threshold) says assessable, and where "
+                  "the stated minimum detectable crack at the record's speed is at least as mild as the crack "
+                  f"(target ≥ {_pct(t['crack_beyond_spread_min'])}):", "",
+                  "| K_open/Kd0 | cases | gate says assessable: detected | stated detectable: detected | met |",
+                  "|--:|--:|--:|--:|:--|"]
+        for ratio, w in where.items():
+            s = w["stated_detectable"]
+            met = None if not s["cases"] else s["rate"] >= t["crack_beyond_spread_min"]
+            lines.append(f"| {ratio} | {w['cases']} | {_count(w['gate_assessable'])} | {_count(s)} | {_met(met)} |")
+        lines.append("")
+    md = r.get("minimum_detectable_crack")
+    if md:
+        tg = md["targets"]
+        lev, half = md["levels"]["at level"], md["levels"]["at half"]
+        stated = [x["stiffness_ratio"] for x in md["stated"] if x["stiffness_ratio"] is not None]
+        lines += [f"The stated minimum detectable crack checked: per machine and speed {md['repeats']} "
+                  f"{md['crack_model']}-governed crack recording(s) at the K_open/Kd0 the calibrated baseline states "
+                  "(its `minimum_detectable`) and as many at half of it (half the stiffness loss, K = (1 + K_min)/2); "
+                  f"stated at {len(stated)} of {len(md['stated'])} machine speeds"
+                  + (f" (K_open/Kd0 {min(stated):.2f}–{max(stated):.2f}, median {sorted(stated)[len(stated) // 2]:.2f})"
+                     if stated else "") + ".", "",
+                  "| level | detected | target | met |", "|:--|--:|--:|:--|",
+                  f"| at the stated level | {_count(lev)} | ≥ {_pct(tg['at_level_min'])} | "
+                  f"{_met(None if lev['rate'] is None else lev['rate'] >= tg['at_level_min'])} |",
+                  f"| at half of it | {_count(half)} (95 % upper bound ≤ {_pct(half.get('upper_95'))}) | "
+                  f"≤ {_pct(tg['at_half_max'])} | "
+                  f"{_met(None if half['rate'] is None else half['rate'] <= tg['at_half_max'])} |", "",
+                  "| speed, Hz | at the stated level | at half of it |", "|--:|--:|--:|"]
+        for speed in lev["by_speed"]:
+            lines.append(f"| {speed} | {_count(lev['by_speed'][speed])} | "
+                         f"{_count(half['by_speed'].get(speed, {'cases': 0}))} |")
+        if "verdicts" in lev:
+            lines += ["", "Verdicts at the stated level: " + ", ".join(f"`{k}` {n}" for k, n in lev["verdicts"].items())
+                      + "; at half of it: " + ", ".join(f"`{k}` {n}" for k, n in half["verdicts"].items()) + "."]
+        lines.append("")
+    acc = r.get("calibration_accuracy")
+    if acc:
+        fit = acc["fit"]
+        lines += ["Calibration accuracy, true against fitted over the machines (each fitted from `"
+                  f"{fit['started_from']}` to its commissioning records at "
+                  f"{', '.join(f'{v:g}' for v in fit['speeds_hz'] or [])} Hz, {fit['rounds']} rounds; the truth is "
+                  "the machine's drawn value, the load factor's 1 — the machines do not draw it; |err| = "
+                  "|fitted/true − 1|; \"set by the recordings\": the share of machines where the fit says the "
+                  "recordings, not the prior, set it):", "",
+                  "| parameter | machines | median \\|err\\| | p90 \\|err\\| | within ±10 % | set by the recordings |",
+                  "|:--|--:|--:|--:|--:|--:|"]
+        for key, p in acc["parameters"].items():
+            lines.append(f"| `{key}` | {p['machines']} | {_pct(p['median_abs_error'])} | {_pct(p['p90_abs_error'])} "
+                         f"| {_pct(p['within_10pct'])} | {_pct(p['by_recordings'])} |")
+        scale = acc["parameters"].get("pressure.scale")
+        if scale:
+            lines += ["", f"Gas-torque scale within ±10 % in {_pct(scale['within_10pct'])} of the machines "
+                      "(target ≥ 90 %)."]
+        if acc.get("calibrate_s_median") is not None:
+            lines += ["", f"Cost per machine (median): the fit {acc['calibrate_s_median']:.1f} s, the fault signatures "
+                      f"({fit['signature_duration_s']:g} s runs) {acc['signatures_s_median']:.1f} s."]
+        lines.append("")
     return lines
 
 
@@ -272,6 +349,21 @@ def _off_reference_summary(reports: list[dict]) -> list[str]:
             cells += [f"{_count(m[f])}; target ≥ {_pct(t[f'misfire_{f}_min'])}" for f in ("full", "half", "quarter")]
             cells.append(f"{_count(r['crack_beyond_spread_pooled'])}; target ≥ {_pct(t['crack_beyond_spread_min'])}")
             lines.append(f"| {label}, {name} | " + " | ".join(cells) + " |")
+    extra = [(rep, rep["sets"]["calibrated"]) for rep in reports
+             if rep["sets"].get("calibrated", {}).get("minimum_detectable_crack")]
+    if extra:
+        lines += ["", "| sensor, calibrated | crack ≤ 0.5 where stated detectable | stated minimum detectable crack "
+                  "found | at half of it | gas-torque scale within ±10 % |", "|:--|--:|--:|--:|--:|"]
+        for rep, r in extra:
+            where = r.get("crack_where_assessable", {})
+            pooled = [w["stated_detectable"] for k, w in where.items() if float(k) <= 0.5]
+            found, n = sum(p["detected"] for p in pooled), sum(p["cases"] for p in pooled)
+            md = r["minimum_detectable_crack"]
+            scale = r.get("calibration_accuracy", {}).get("parameters", {}).get("pressure.scale", {})
+            lines.append(f"| {rep['sensor']} ({_seed_role(rep['setup'])}) | {found}/{n} ({_pct(found / n if n else None)}); target ≥ 90.0 % | "
+                         f"{_count(md['levels']['at level'])}; target ≥ 90.0 % | "
+                         f"{_count(md['levels']['at half'])}; target ≤ 10.0 % | "
+                         f"{_pct(scale.get('within_10pct'))}; target ≥ 90 % |")
     return [*lines, ""]
 
 
@@ -335,8 +427,10 @@ def render_off_reference(reports: list[dict]) -> str:
              "hunting phase and speed ramp, the day-to-day spread of combustion, load and damping), then new "
              "healthy records, misfires of each cylinder and a rotation-governed crack, all judged against (a) "
              "the reference baseline and (b) a baseline built from the machine's own commissioning set "
-             "(`service.pipeline.offreference.commissioned_baseline`); (c), a model calibrated to the machine, "
-             "plugs in through `evaluate_off_reference(calibrated=...)`. Every diagnosis without a cycle "
+             "(`service.pipeline.offreference.commissioned_baseline`) and (c) the same bands with the misfire and "
+             "crack signatures simulated on a model calibrated to the machine from those records "
+             "(`iasmon evaluate --machines N --calibrated`, `service.pipeline.calibrated_evaluation`), which "
+             "state its minimum detectable faults. Every diagnosis without a cycle "
              "reference. Bounds are one-sided 95 % Clopper-Pearson.", "",
              "Targets beside the figures: count, rate, and for detections the one-sided 95 % lower bound. The silent-fault target is set for the reference baseline, the others for a baseline of the "
              "machine itself; every set is held to all of them here.", "",
@@ -354,8 +448,14 @@ def render_off_reference(reports: list[dict]) -> str:
         ref = s["reference_baseline"]
         role = ("the development seed: figures of the rules as they were being built, not held-out ones"
                 if s["seed"] == s.get("development_seed") else "held out: drawn after the rules were fixed")
+        command = (f"iasmon evaluate --machines {s['machines']} --sensor {rep['sensor']} --seed {s['seed']}"
+                   + (" --calibrated" if "calibrated" in s else "")
+                   + (f" --rules {s['rules_name']}" if s.get("rules_name") not in (None, "sideband") else "")
+                   + " --json > off-reference.json && python scripts/make_evaluation_doc.py off-reference.json")
         lines += [f"### {rep['sensor']}: {s['machines']} machines around `{s['parameters']}`, seed {s['seed']}", "",
-                  f"Seed {s['seed']} is {role}.", "",
+                  f"Seed {s['seed']} is {role}. Made by `{command}`"
+                  + (f" ({s['calibrated']['recordings']} recordings with the minimum-detectable crack cases)"
+                     if "calibrated" in s else "") + ".", "",
                   f"{s['recordings']} recordings of {s['duration_s']:g} s at {', '.join(f'{v:g}' for v in s['speeds_hz'])}"
                   f" Hz (± {s['speed_within_hz']:g} Hz): per machine and speed {s['commission_records']} commissioning, "
                   f"{s['healthy_records']} healthy, {s['misfire_repeats']} per misfire fraction and cylinder, "
@@ -388,8 +488,9 @@ def _split(text: str) -> tuple[str | None, str]:
     return None, body.strip("\n")
 
 
-def render(datas: list[dict], existing: str = "") -> str:
-    """The doc from evaluate reports; the part no report renders is taken from ``existing``."""
+def render(datas: list[dict], existing: str = "", *, merge: bool = False) -> str:
+    """The doc from evaluate reports; the part no report renders is taken from ``existing`` (with
+    ``merge``, each held-out section and summary row no report renders too: :func:`merge_held_out`)."""
     held = [d for d in datas if any(rep.get("kind") != "off-reference" for rep in d["sensors"])]
     off = [rep for d in datas for rep in d["sensors"] if rep.get("kind") == "off-reference"]
     kept_off, kept_body = _split(existing)
@@ -399,6 +500,8 @@ def render(datas: list[dict], existing: str = "") -> str:
     if section:
         lines += [OFF_REFERENCE_BEGIN, section, OFF_REFERENCE_END, ""]
     head = "\n".join(lines) + "\n"
+    if held and merge and kept_body:
+        return head + merge_held_out(held, kept_body)
     return head + (render_held_out(held) if held else kept_body + "\n")
 
 
@@ -456,11 +559,54 @@ def render_held_out(datas: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _sections(body: str) -> list[tuple[str, str]]:
+    """``(heading, text)`` of each ``## `` section of a held-out body, in order (text includes the heading)."""
+    out: list[tuple[str, str]] = []
+    for block in ("\n" + body.strip("\n")).split("\n## ")[1:]:
+        text = "## " + block
+        out.append((text.split("\n", 1)[0], text.rstrip("\n") + "\n"))
+    return out
+
+
+def _summary_rows(lines: list[str]) -> list[str]:
+    """The table rows (after the header's rule) of a summary section's lines."""
+    rule = next(i for i, line in enumerate(lines) if line.startswith("|:--"))
+    return [line for line in lines[rule + 1:] if line.startswith("| ")]
+
+
+def _row_key(row: str) -> tuple[str, str]:
+    cells = row.split("|")
+    return cells[1].strip(), cells[2].strip()
+
+
+def merge_held_out(datas: list[dict], kept_body: str) -> str:
+    """The held-out body with the sections of ``datas`` replacing those of the same heading in ``kept_body``
+    (new ones appended) and their summary rows replacing those of the same sensor, set and rule set."""
+    new = _sections(render_held_out(datas))
+    new_summary = dict(new[0:1])
+    fresh = {h: t for h, t in new[1:]}
+    kept = _sections(kept_body)
+    out: list[str] = []
+    for heading, text in kept:
+        if heading.startswith("## Summary against the targets") and new_summary:
+            lines = text.rstrip("\n").split("\n")
+            rows = _summary_rows(lines)
+            given = {_row_key(r): r for r in _summary_rows(next(iter(new_summary.values())).rstrip("\n").split("\n"))}
+            merged = [given.pop(_row_key(r), r) for r in rows] + list(given.values())
+            head = lines[:lines.index(rows[0])] if rows else lines
+            out.append("\n".join(head + merged) + "\n")
+        else:
+            out.append(fresh.pop(heading, text))
+    out += list(fresh.values())
+    return "\n".join(t.rstrip("\n") + "\n" for t in out)
+
+
 def main(argv: list[str]) -> int:
-    datas = [json.loads(Path(a).read_text()) for a in argv[1:]]
+    merge = "--merge" in argv[1:]
+    datas = [json.loads(Path(a).read_text()) for a in argv[1:] if a != "--merge"]
     out = ROOT / "docs" / "evaluation.md"
     existing = out.read_text(encoding="utf-8") if out.is_file() else ""
-    out.write_text(render(datas, existing), encoding="utf-8")
+    out.write_text(render(datas, existing, merge=merge), encoding="utf-8")
     print(f"wrote {out}")
     return 0
 

@@ -39,6 +39,7 @@ from diagnostics import (
     DEFAULT_RULE_PRESET,
     VERDICTS,
     Baseline,
+    Diagnosis,
     DiagnosticsError,
     DiagnosticsWarning,
     Features,
@@ -70,6 +71,7 @@ __all__ = [
     "MISFIRE_FRACTIONS",
     "TARGETS",
     "CalibratedBaselineFn",
+    "JudgedFn",
     "MachineCase",
     "OffReferenceReport",
     "beyond_own_spread",
@@ -106,11 +108,13 @@ TARGETS: dict[str, float] = {
 #: A baseline from a machine's commissioning recordings: ``(features, sensor, asset) -> Baseline``,
 #: the features read through the sensor chain, without a cycle reference.
 CalibratedBaselineFn = Callable[[Sequence[Features], str, str], Baseline]
+#: Told of every judged recording: ``(set name, case, its features, its diagnosis)``.
+JudgedFn = Callable[[str, "MachineCase", Features, Diagnosis], None]
 #: The baseline of a model calibrated to the machine that ``iasmon evaluate --machines`` judges set
-#: ``calibrated`` with: none in this build (the set is reported as not run). A model calibration
-#: that fits the simulator to a machine's healthy features plugs in here, e.g. fit the model to
-#: the commissioning features, simulate its fault signatures and lay them onto
-#: :func:`commissioned_baseline`'s bands.
+#: ``calibrated`` with by default: none (the set is reported as not run). ``--calibrated`` plugs in
+#: :class:`service.pipeline.calibrated_evaluation.CalibratedPlug` (fit the model to the
+#: commissioning features, simulate its fault signatures and lay them onto
+#: :func:`commissioned_baseline`'s bands) through :func:`~service.pipeline.calibrated_evaluation.evaluate_calibrated`.
 CALIBRATED_BASELINE: CalibratedBaselineFn | None = None
 
 
@@ -301,6 +305,7 @@ def evaluate_off_reference(
     operating: OperatingPoint = OperatingPoint(),
     progress: Callable[[float], None] | None = None,
     workers: int | None = None,
+    on_judged: JudgedFn | None = None,
 ) -> OffReferenceReport:
     """Evaluate the diagnosis of ``sensor`` on ``machines`` machines drawn around the reference.
 
@@ -340,6 +345,9 @@ def evaluate_off_reference(
         Called with the fraction done.
     workers : int, optional
         Worker threads of the simulations (:func:`service.pipeline.simulated.simulate_features`).
+    on_judged : callable, optional
+        ``(set name, case, features, diagnosis)`` of every judged recording, e.g. for figures of
+        the calibrated set beyond this report's (:mod:`service.pipeline.calibrated_evaluation`).
     """
     if machines < 1:
         raise ValueError(f"at least one machine is needed, got {machines}")
@@ -406,13 +414,15 @@ def evaluate_off_reference(
                         warnings.simplefilter("ignore", DiagnosticsWarning)
                         d = diagnose(features[id(c)], baseline, rules=cfg)
                     judged[name].append((c, d.verdict, d.crack_assessable))
+                    if on_judged is not None:
+                        on_judged(name, c, features[id(c)], d)
                     warned[name].update(d.warning_codes)
     sets: dict[str, dict[str, Any]] = {}
     for name in BASELINE_SETS:
         if not judged[name]:
             if name == "calibrated" and calibrated is None:
-                reason = ("no model calibrated to the machine in this build (the calibrated set plugs in through "
-                          "evaluate_off_reference(calibrated=...))")
+                reason = ("not asked for: iasmon evaluate --machines N --calibrated runs it (a model calibrated to "
+                          "each machine, plugged in through evaluate_off_reference(calibrated=...))")
             elif not_built.get(name):
                 reason = "no baseline could be built for any machine"
             else:

@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from diagnostics.baseline import Baseline
+from service.pipeline.calibrated_evaluation import evaluate_calibrated
 from service.pipeline.offreference import evaluate_off_reference
 from service.pipeline.reference import load_shipped
 
@@ -50,10 +51,40 @@ def test_the_section_goes_between_markers_and_is_replaced_not_repeated(report: d
     section = once.split(gen.OFF_REFERENCE_BEGIN)[1].split(gen.OFF_REFERENCE_END)[0]
     assert "## Machines that are not the reference" in section
     assert "1 machines around `beta14-tmc40p-paper`, seed 12" in section
-    assert "Not run: no model calibrated to the machine" in section
+    assert "Not run: not asked for: iasmon evaluate --machines N --calibrated" in section
     healthy = report["sensors"][0]["sets"]["reference"]["healthy"]
     assert f"Healthy recordings: {healthy['cases']};" in section
     assert once.endswith("## Summary against the targets\n\nrows\n")  # the held-out part as it was
     twice = gen.render([report], once)
     assert twice == once
     assert gen.render([], once) == once
+
+
+def test_part_c_fills_the_calibrated_rows_and_its_own_tables() -> None:
+    shipped = load_shipped("driven-encoder")
+    assert shipped is not None
+    rep = evaluate_calibrated("driven-encoder", reference=Baseline.from_dict(shipped.data), machines=1, seed=12,
+                              commission_records=3, healthy_records=1, misfire_repeats=0, crack_repeats=1,
+                              duration_s=2.0, speeds_hz=(30.0,), fit_speeds_hz=None, signature_duration_s=2.0)
+    data = json.loads(json.dumps({"sensors": [rep.to_dict()]}))
+    section = _generator().render_off_reference(data["sensors"])
+    assert "| driven-encoder, calibrated | not run" not in section
+    assert "#### (c) a baseline simulated on a model calibrated to the machine" in section
+    assert "Calibration accuracy, true against fitted" in section and "| `pressure.scale` | 1 |" in section
+    assert "The stated minimum detectable crack checked" in section
+    assert "--calibrated --json > off-reference.json" in section  # the one-line command that made it
+
+
+def test_merge_replaces_only_the_given_held_out_sections_and_rows() -> None:
+    gen = _generator()
+    body = ("## Summary against the targets (issue 12)\n\nintro\n\n| sensor, set | rules | n |\n|:--|:--|--:|\n"
+            "| enc, A | paper | 1 |\n| enc, B | paper | 2 |\n\n## enc, parameter set `A`\n\nold A\n\n"
+            "## enc, parameter set `B`\n\nold B\n")
+    new_b = ("## Summary against the targets (issue 12)\n\nintro\n\n| sensor, set | rules | n |\n|:--|:--|--:|\n"
+             "| enc, B | paper | 9 |\n| enc, C | paper | 3 |\n\n## enc, parameter set `B`\n\nnew B\n\n"
+             "## enc, parameter set `C`\n\nnew C\n")
+    gen.render_held_out = lambda datas: new_b  # the rendering of the given reports, stubbed: the merge is tested
+    merged = gen.merge_held_out([{}], body)
+    assert "| enc, A | paper | 1 |\n| enc, B | paper | 9 |\n| enc, C | paper | 3 |" in merged
+    assert "old A" in merged and "new B" in merged and "old B" not in merged and "new C" in merged
+    assert merged.index("parameter set `A`") < merged.index("parameter set `B`") < merged.index("parameter set `C`")
