@@ -403,11 +403,7 @@ def calibrate_machine(
         raise ValueError(f"rounds must be >= 1, got {rounds}")
     report = progress or (lambda _f: None)
     load0 = tuple(base_parameters.load.amplitudes)
-    start: dict[str, float] = {}
-    for p in fitted:
-        v = 1.0 if p.key == "load.amplitudes" else float(base_parameters.get(p.key))
-        # a parameter that is zero in the starting set (no absorber damping) starts from a small value
-        start[p.key] = v if v > 0.0 else 1e-2
+    start = _start_values(fitted, base_parameters)
     keys = [p.key for p in fitted]
     x0 = np.log([start[k] for k in keys])
     lower = x0 - np.log([p.bound_factor for p in fitted])
@@ -475,33 +471,14 @@ def calibrate_machine(
         report((2 * rnd + 2) / (steps + 1))
 
     assert best is not None
-    jac = best.jac
-    data = data_residuals(x, corr)
-    n_data = data.size
-    chi2 = float(np.sum(data**2) / max(1, n_data - len(keys)))
-    cov = max(1.0, chi2) * np.linalg.pinv(jac.T @ jac)
-    sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    chi2, sig = _spread(best.jac, data_residuals(x, corr), len(keys))
     values = {k: float(math.exp(v)) for k, v in zip(keys, x, strict=True)}
     sigma_log = {k: float(s) for k, s in zip(keys, sig, strict=True)}
     prior_sigma = {p.key: p.prior_sigma_log for p in fitted}
-    determined = {}
-    for p in fitted:
-        if p.prior_sigma_log is None:
-            determined[p.key] = "recordings" if sigma_log[p.key] < math.log(1.5) else "prior"
-        else:
-            determined[p.key] = "recordings" if sigma_log[p.key] < PRIOR_DOMINATED * p.prior_sigma_log else "prior"
+    determined = _determined_by(fitted, sigma_log)
     rows, misfits = _residual_rows(groups, corr, x, params_of, scale_of, load_of, excitations)
     misfits = [m for m in misfits if math.isfinite(m)]
-    source = fitted_provenance(records)
-    file_values: dict[str, Any] = {k: v for k, v in values.items() if k != "load.amplitudes"}
-    if "load.amplitudes" in values:
-        file_values["load.amplitudes"] = tuple(a * values["load.amplitudes"] for a in load0)
-    fitted_params = base_parameters.with_values(file_values, source)
-    fitted_params.description = (
-        (base_parameters.description + "\n" if base_parameters.description else "")
-        + f"Calibrated from {base_parameters.name} to {len(records)} healthy recording(s): "
-        + "; ".join(f"{r.name or 'unnamed'} sha256 {r.sha256 or '?'}" for r in records)
-    )
+    fitted_params = _fitted_parameter_set(base_parameters, values, load0, records)
     notes = [f"{k} is set by its prior, not by these recordings (posterior spread "
              f"{100 * sigma_log[k]:.0f} % against the prior's "
              + ("none" if prior_sigma[k] is None else f"{100 * float(prior_sigma[k] or 0):.0f} %") + ")"
@@ -515,6 +492,57 @@ def calibrate_machine(
         records=[{"name": r.name, "sha256": r.sha256, "sensor": r.sensor, "crank_hz": r.features.crank_hz}
                  for r in records],
         rounds=rounds, notes=notes)
+
+
+def _start_values(fitted: Sequence[FittedParameter], base: DrivetrainParameters) -> dict[str, float]:
+    """Each fitted parameter's start: its value in ``base`` (the load amplitudes as a factor 1)."""
+    start: dict[str, float] = {}
+    for p in fitted:
+        v = 1.0 if p.key == "load.amplitudes" else float(base.get(p.key))
+        # a parameter that is zero in the starting set (no absorber damping) starts from a small value
+        start[p.key] = v if v > 0.0 else 1e-2
+    return start
+
+
+def _spread(jac: NDArray[np.float64], data: NDArray[np.float64], n_fitted: int) -> tuple[float, NDArray[np.float64]]:
+    """Reduced chi-square of the data residuals and the fitted log-parameters' standard errors.
+
+    The covariance is the Gauss-Newton ``pinv(J^T J)``, inflated by the reduced chi-square
+    when that exceeds 1 (a fit worse than its stated sigmas).
+    """
+    chi2 = float(np.sum(data**2) / max(1, data.size - n_fitted))
+    cov = max(1.0, chi2) * np.linalg.pinv(jac.T @ jac)
+    return chi2, np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+
+def _determined_by(fitted: Sequence[FittedParameter], sigma_log: Mapping[str, float]) -> dict[str, str]:
+    """Per fitted parameter, ``"recordings"`` when the fit narrowed it, else ``"prior"``.
+
+    Without a prior, narrowed means a posterior spread below a factor 1.5; with one, below
+    :data:`PRIOR_DOMINATED` of the prior's (both as natural-log spreads).
+    """
+    determined = {}
+    for p in fitted:
+        if p.prior_sigma_log is None:
+            determined[p.key] = "recordings" if sigma_log[p.key] < math.log(1.5) else "prior"
+        else:
+            determined[p.key] = "recordings" if sigma_log[p.key] < PRIOR_DOMINATED * p.prior_sigma_log else "prior"
+    return determined
+
+
+def _fitted_parameter_set(base: DrivetrainParameters, values: Mapping[str, float], load0: tuple[float, ...],
+                          records: Sequence[CalibrationRecord]) -> DrivetrainParameters:
+    """``base`` with the fitted ``values`` (the load amplitudes scaled from ``load0``, N m), and its provenance."""
+    file_values: dict[str, Any] = {k: v for k, v in values.items() if k != "load.amplitudes"}
+    if "load.amplitudes" in values:
+        file_values["load.amplitudes"] = tuple(a * values["load.amplitudes"] for a in load0)
+    fitted_params = base.with_values(file_values, fitted_provenance(records))
+    fitted_params.description = (
+        (base.description + "\n" if base.description else "")
+        + f"Calibrated from {base.name} to {len(records)} healthy recording(s): "
+        + "; ".join(f"{r.name or 'unnamed'} sha256 {r.sha256 or '?'}" for r in records)
+    )
+    return fitted_params
 
 
 def _starts(keys: Sequence[str]) -> list[NDArray[np.float64]]:
