@@ -122,19 +122,23 @@ async def _database_error(request: Request, exc: Exception) -> JSONResponse:
                             "the database cannot take the data: its disk is full; nothing was stored")
 
 
+#: Methods probed for the ``Allow`` header of a 405.
+_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
+
+
 def allowed_methods(request: Request) -> list[str]:
-    """Every method some route of the app takes on this request's path, sorted (the ``Allow`` header).
+    """Every method some route of the app takes on this request's path (the ``Allow`` header).
 
     Starlette answers 405 from the first route whose path matched and names only its methods;
     a path served by several routes (GET and DELETE of ``/recordings/{id}``) takes them all.
+    Each method is tried against the app's routes as the router would (a full match).
     """
-    methods: set[str] = set()
-    scope = {**request.scope, "method": "GET"}
-    for route in request.app.router.routes:
-        match, _ = route.matches(scope) if hasattr(route, "matches") else (Match.NONE, {})
-        if match is not Match.NONE:
-            methods |= set(getattr(route, "methods", None) or ())
-    return sorted(methods)
+    allowed = []
+    for method in _METHODS:
+        scope = {**request.scope, "method": method}
+        if any(route.matches(scope)[0] is Match.FULL for route in request.app.router.routes):
+            allowed.append(method)
+    return allowed
 
 
 def install_problem_handlers(app: FastAPI) -> None:

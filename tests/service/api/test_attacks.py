@@ -172,10 +172,10 @@ class TestDedup:
 
 class TestCursor:
     @pytest.mark.parametrize("row_id", [2**63, 2**31, -1])
-    def test_out_of_range_id_422(self, service: Service, row_id: int) -> None:
-        cursor = encode_cursor(utcnow(), row_id)
+    def test_out_of_range_id_404(self, service: Service, row_id: int) -> None:
+        cursor = encode_cursor(utcnow(), row_id)  # a cursor this service never hands out names no page
         r = service.client.get("/api/v1/diagnoses", params={"cursor": cursor}, headers=service.headers["reader"])
-        assert r.status_code == 422 and r.json()["field"] == "cursor", r.text
+        assert r.status_code == 404 and r.json()["field"] == "cursor", r.text
 
 
 class TestNoServerPaths:

@@ -58,8 +58,6 @@ class TestBaselines:
     @pytest.mark.parametrize(
         ("body", "field"),
         [
-            ({"asset": "no-such", "sensor": "driven-encoder"}, "asset"),
-            ({"asset": "beta14-tmc40p", "sensor": "nope"}, "sensor"),
             ({"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": []}, "speeds_hz"),
             (
                 {"asset": "beta14-tmc40p", "sensor": "driven-encoder", "speeds_hz": [0.5]},
@@ -74,6 +72,24 @@ class TestBaselines:
     def test_simulate_bad_input(self, service: Service, body: dict[str, Any], field: str) -> None:
         r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
         assert r.status_code == 422 and r.json()["field"] == field
+
+    @pytest.mark.parametrize(
+        ("body", "field"),
+        [
+            ({"asset": "no-such", "sensor": "driven-encoder"}, "asset"),
+            ({"asset": "beta14-tmc40p", "sensor": "nope"}, "sensor"),
+        ],
+    )
+    def test_simulate_names_nothing_404(self, service: Service, body: dict[str, Any], field: str) -> None:
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
+        assert r.status_code == 404 and r.json()["field"] == field
+
+    @pytest.mark.parametrize(("field", "value"), [("variants", "20"), ("seed", 1.5), ("activate", 1),
+                                                  ("backlash_um", "103")])
+    def test_simulate_types_not_coerced(self, service: Service, field: str, value: Any) -> None:
+        body = {"asset": "beta14-tmc40p", "sensor": "driven-encoder", field: value}
+        r = service.client.post("/api/v1/baselines/simulate", json=body, headers=service.headers["writer"])
+        assert r.status_code == 422 and r.json()["field"] == field, r.text
 
     def test_simulate_accepted(self, service: Service) -> None:
         body = {
@@ -91,7 +107,7 @@ class TestBaselines:
             json={"recording_ids": [2147483600, 2147483601, 2147483602]},
             headers=service.headers["writer"],
         )
-        assert r.status_code == 422 and r.json()["field"] == "recording_ids"
+        assert r.status_code == 404 and r.json()["field"] == "recording_ids"
 
 
 class TestSimulatedBaselineJob:

@@ -85,7 +85,7 @@ def test_bad_calibration_requests_are_problems(
     (foreign,) = _upload(service, other, traces[:1])
     before = service.client.get(f"/api/v1/assets/{mine}", headers=w).json()
     cases = [
-        (f"/api/v1/assets/{mine}/calibrate", {"recording_ids": [2147483600]}, 422, "recording_ids"),
+        (f"/api/v1/assets/{mine}/calibrate", {"recording_ids": [2147483600]}, 404, "recording_ids"),
         (f"/api/v1/assets/{mine}/calibrate", {"recording_ids": [foreign]}, 422, "recording_ids"),
         (f"/api/v1/assets/{mine}/calibrate", {"recording_ids": []}, 422, "recording_ids"),
         (f"/api/v1/assets/{mine}/calibrate", {"recording_ids": [foreign], "parameters": "/etc/passwd"}, 422,

@@ -105,10 +105,13 @@ class TestCommissionRefusals:
                     s.scalar(select(func.count()).select_from(Baseline)) or 0)
 
     @pytest.mark.parametrize(("body", "status", "code"), [
-        ({"sensor": "nope", "recording_ids": [1, 2]}, 422, "invalid-input"),
-        ({"sensor": "enc", "recording_ids": [2147483600, 2147483601]}, 422, "unknown-recording"),
+        ({"sensor": "nope", "recording_ids": [1, 2]}, 404, "not-found"),
+        ({"sensor": "enc", "recording_ids": [2147483600, 2147483601]}, 404, "unknown-recording"),
         ({"sensor": "enc", "recorded_from": "2020-01-01T00:00:00Z", "recorded_until": "2020-02-01T00:00:00Z"},
-         422, "no-recordings"),
+         404, "no-recordings"),
+        ({"sensor": "enc", "recorded_from": "2020-02-01T00:00:00Z", "recorded_until": "2020-01-01T00:00:00Z"},
+         404, "no-recordings"),  # an empty window
+        ({"sensor": "enc", "recording_ids": [1, 2], "tolerance_hz": "1"}, 422, None),  # no coercion
         ({"sensor": "enc"}, 422, None),
         ({"sensor": "enc", "recording_ids": [1, 2], "recorded_from": "2020-01-01T00:00:00Z"}, 422, None),
         ({"sensor": "enc", "recording_ids": [1, 2], "coverage": 1.0}, 422, None),
@@ -169,7 +172,7 @@ class TestCommissionFromThePage:
             assert c.post(f"/ui/assets/{asset}/commission", data=bad, follow_redirects=False).status_code == 403
             empty = {**form, "since": "2020-01-01", "until": "2020-01-31"}
             r = c.post(f"/ui/assets/{asset}/commission", data=empty, follow_redirects=False)
-            assert r.status_code == 422 and "no recordings in the window" in r.text
+            assert r.status_code == 404 and "no recordings in the window" in r.text
             r = c.post(f"/ui/assets/{asset}/commission", data=form, follow_redirects=False)
             assert r.status_code == 303, r.text
             job_id = int(r.headers["location"].rsplit("job=", 1)[1])

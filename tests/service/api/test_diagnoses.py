@@ -177,13 +177,25 @@ class TestListing:
             ({"until": "yesterday"}, "until"),
             ({"limit": 501}, "limit"),
             ({"limit": 0}, "limit"),
-            ({"cursor": "not-a-cursor"}, "cursor"),
+            ({"until": "0"}, "until"),  # a number is no date-time (it read as 1970 before)
             ({"verdict": "ok"}, "verdict"),
-            ({"asset": "no-such-asset"}, "asset"),
-            ({"since": "2026-06-02T00:00:00Z", "until": "2026-06-01T00:00:00Z"}, "since"),
+            ({"bogus": "1"}, "bogus"),  # a query parameter the operation does not take
         ],
     )
     def test_bad_queries_422(self, service: Service, params: dict[str, Any], field: str) -> None:
         r = service.client.get("/api/v1/diagnoses", params=params, headers=service.headers["reader"])
         assert r.status_code == 422, r.text
         assert r.json()["field"] == field
+
+    @pytest.mark.parametrize(
+        ("params", "field"), [({"cursor": "not-a-cursor"}, "cursor"), ({"asset": "no-such-asset"}, "asset")]
+    )
+    def test_names_of_nothing_404(self, service: Service, params: dict[str, Any], field: str) -> None:
+        r = service.client.get("/api/v1/diagnoses", params=params, headers=service.headers["reader"])
+        assert r.status_code == 404 and r.json()["field"] == field, r.text
+
+    def test_empty_window_is_an_empty_page(self, service: Service) -> None:
+        r = service.client.get("/api/v1/diagnoses", params={"since": "2026-06-02T00:00:00Z",
+                                                             "until": "2026-06-01T00:00:00Z"},
+                               headers=service.headers["reader"])
+        assert r.status_code == 200 and (r.json()["data"], r.json()["count"]) == ([], 0), r.text

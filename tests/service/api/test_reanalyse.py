@@ -321,17 +321,19 @@ class TestRefused:
         p = self._refused(service, {"baseline_id": 2147483000}, 404)
         assert p["field"] == "baseline_id" and p["status"] == 404 and "2147483000" in p["detail"]
 
-    def test_empty_selection_422(self, service: Service, setup: dict[str, Any]) -> None:
-        p = self._refused(service, {"baseline_id": setup["baseline"]}, 422)  # the asset has no recording
+    def test_empty_selection_404(self, service: Service, setup: dict[str, Any]) -> None:
+        p = self._refused(service, {"baseline_id": setup["baseline"]}, 404)  # the asset has no recording
         assert p["code"] == "empty-selection" and "nothing to re-analyse" in p["detail"]
+        empty = {"since": "2026-11-02T00:00:00Z", "until": "2026-11-01T00:00:00Z"}  # an empty window
+        assert self._refused(service, {"baseline_id": setup["baseline"], **empty}, 404)["code"] == "empty-selection"
+        p = self._refused(service, {"baseline_id": setup["baseline"], "asset": "no-such-asset"}, 404)
+        assert p["field"] == "asset"
 
     @pytest.mark.parametrize(
         ("extra", "field"),
         [
             ({"asset": "other"}, "asset"),
-            ({"asset": "no-such-asset"}, "asset"),
             ({"sensor": "nope"}, "sensor"),
-            ({"since": "2026-11-02T00:00:00Z", "until": "2026-11-01T00:00:00Z"}, "since"),
             ({"since": "2026-11-02T00:00:00"}, "since"),  # no zone
             ({"colour": "red"}, "colour"),
         ],

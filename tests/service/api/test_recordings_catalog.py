@@ -115,7 +115,7 @@ class TestListRecordings:
 
     @pytest.mark.parametrize(("params", "field"), [
         ({"asset": "no-such-asset"}, "asset"),
-        ({"since": "2026-07-02T00:00:00Z", "until": "2026-07-01T00:00:00Z"}, "since"),
+        ({"until": "0"}, "until"),
         ({"cursor": "not-a-cursor"}, "cursor"),
         ({"limit": 0}, "limit"),
     ])
@@ -126,6 +126,12 @@ class TestListRecordings:
 
     def test_needs_a_key(self, service: Service) -> None:
         assert service.client.get("/api/v1/recordings").status_code == 401
+
+    def test_empty_window_is_an_empty_page(self, service: Service) -> None:
+        r = service.client.get("/api/v1/recordings", params={"since": "2026-07-02T00:00:00Z",
+                                                              "until": "2026-07-01T00:00:00Z"},
+                               headers=service.headers["reader"])
+        assert r.status_code == 200 and (r.json()["data"], r.json()["count"]) == ([], 0), r.text
 
 
 class TestDeleteRecording:

@@ -161,8 +161,8 @@ class TestBadInput:
         [
             (REF, ("empty.npy", b""), 422, "file"),
             (REF, None, 422, "file"),
-            ({"asset": "no-such-rig", "sensor": "driven-encoder"}, ("t.npy", b"abc"), 422, "asset"),
-            ({"asset": "beta14-tmc40p", "sensor": "nope"}, ("t.npy", b"abc"), 422, "sensor"),
+            ({"asset": "no-such-rig", "sensor": "driven-encoder"}, ("t.npy", b"abc"), 404, "asset"),
+            ({"asset": "beta14-tmc40p", "sensor": "nope"}, ("t.npy", b"abc"), 404, "sensor"),
             ({"sensor": "driven-encoder"}, ("t.npy", b"abc"), 422, "asset"),
             ({**REF, "sample_rate_hz": "-5"}, ("t.npy", b"abc"), 422, "sample_rate_hz"),
             ({**REF, "sample_rate_hz": "nan"}, ("t.npy", b"abc"), 422, "sample_rate_hz"),

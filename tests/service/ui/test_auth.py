@@ -183,7 +183,7 @@ class TestFormsAndRoles:
         assert rec["recorded_at"].startswith("2026-11-02T10:30:00")
         r = c.post(f"/ui/assets/{name}/recordings", data={"sensor": "nope"}, files=files,
                    headers={"X-CSRF-Token": csrf})
-        assert r.status_code == 422 and r.json()["field"] == "sensor"
+        assert r.status_code == 404 and r.json()["field"] == "sensor"
         # the page script's errors are the API's RFC 9457 bodies
         api = c.post("/api/v1/recordings", data={"asset": name, "sensor": "nope"}, files=files,
                      headers=fresh_client.headers["writer"])
