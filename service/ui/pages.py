@@ -45,7 +45,7 @@ from service.store.recordings import get_recording, read_options, recording_plac
 from service.store.sessions import end_session, login_retry_after_s, open_session, record_login_failure
 from service.store.traces import TraceStore
 from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
-from service.store.webhooks import record_deliveries
+from service.store.webhooks import list_deliveries, record_deliveries
 from service.ui.deps import CurrentUser, NotifierDep, ScriptUser, SessionsDep, SettingsDep, StoreDep, signed_in
 from service.ui.render import env, report_context
 from service.ui.session import UiSession, csrf_ok, new_csrf, sign_token
@@ -177,7 +177,10 @@ def fleet(user: CurrentUser, sessions: SessionsDep) -> Response:
                                 "recording_id": None if d is None else d.recording_id})
             assets.append({"name": a.name, "description": a.description, "sensors": sensors})
         alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db)]
-    return _html("fleet.html", user=user, assets=assets, alarms=alarms, can_write=_RANK[user.role] >= 1)
+        # the webhook delivery log, for admins (as GET /api/v1/webhooks/deliveries)
+        deliveries = list_deliveries(session=db, limit=20) if user.role == "admin" else None
+    return _html("fleet.html", user=user, assets=assets, alarms=alarms, can_write=_RANK[user.role] >= 1,
+                 deliveries=deliveries)
 
 
 @router.post("/alarms/{alarm_id}/acknowledge")

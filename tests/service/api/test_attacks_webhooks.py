@@ -8,6 +8,7 @@ local HTTP receivers started here record what reaches them and when.
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 import uuid
@@ -16,6 +17,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import pytest
+from fastapi.testclient import TestClient
 from pydantic import ValidationError
 from sqlalchemy import select
 from typer.testing import CliRunner
@@ -151,6 +153,19 @@ class TestRedirects:
                                  params={"limit": 1, "before_id": page["next_before_id"]},
                                  headers=service.headers["admin"]).json()
         assert nxt["data"][0]["id"] < page["data"][0]["id"]
+        # the fleet page shows admins the same log (a sentence for each outcome), others nothing of it
+        for role, shown in (("admin", True), ("writer", False)):
+            c = TestClient(service.client.app)
+            form = c.get("/ui/login").text
+            token = re.search(r'name="csrf_token" value="([^"]+)"', form)
+            assert token
+            r = c.post("/ui/login", data={"api_key": service.headers[role]["X-API-Key"], "csrf_token": token.group(1)},
+                       follow_redirects=False)
+            assert r.status_code == 303
+            page_html = c.get("/ui/").text
+            assert ("Webhook deliveries" in page_html) is shown
+            if shown:
+                assert redirector.url in page_html and "HTTP 307" in page_html and "not followed" in page_html
 
 
 class TestSlowReceiver:
