@@ -295,7 +295,10 @@ class RecordingForm(BaseModel):
     )
     channel: Text | None = Field(default=None, min_length=1, max_length=100, description="Channel name or index")
     format: TraceFormat | None = None
-    recorded_at: UtcDatetime | None = Field(default=None, description="With time zone")
+    recorded_at: UtcDatetime | None = Field(
+        default=None,
+        description="With time zone; no later than the server's clock plus IASMON_RECORDED_AT_SKEW_S (default 300 s)",
+    )
     note: Text = Field(default="", max_length=2000)
     cycle_reference_s: float | None = Field(
         default=None,

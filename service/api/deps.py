@@ -72,12 +72,9 @@ def refuse_unknown_query(request: Request) -> None:
                                field=name[:60])
 
 
-#: The query parameter names of each route (by its dependant's id: routes live as long as the app).
-_QUERY_NAMES: dict[int, frozenset[str]] = {}
-
-
 def _query_names(route: Any) -> frozenset[str]:
-    cached = _QUERY_NAMES.get(id(route.dependant))
+    """The query parameters a route takes (its own and its dependencies'), kept on the route."""
+    cached: frozenset[str] | None = getattr(route, "_iasmon_query_names", None)
     if cached is not None:
         return cached
     names: set[str] = set()
@@ -86,7 +83,8 @@ def _query_names(route: Any) -> frozenset[str]:
         dependant = stack.pop()
         names.update(p.alias for p in dependant.query_params)
         stack.extend(dependant.dependencies)
-    _QUERY_NAMES[id(route.dependant)] = frozen = frozenset(names)
+    frozen = frozenset(names)
+    route._iasmon_query_names = frozen
     return frozen
 
 

@@ -8,11 +8,15 @@ Any 5xx fails.
 
 from __future__ import annotations
 
+import datetime as dt
+import hashlib
+import io
 import itertools
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
@@ -26,6 +30,7 @@ from service.app import create_app
 from service.store.baselines import store_baseline
 from service.store.keys import create_key
 from service.store.models import Diagnosis, Recording, Sensor, utcnow
+from tests.service.api.test_upload import tone_pulses
 from tests.service.conftest import fresh_database, make_settings
 
 MAX_EXAMPLES = 8
@@ -46,13 +51,21 @@ def fuzz_service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iter
                 sensor = s.scalars(select(Sensor).where(Sensor.name == "driven-encoder")).one()
                 b = store_baseline(session=s, sensor=sensor, source="simulation", data={"bands": []}, provenance={})
                 for i in range(3):
+                    # a real trace in the store, so that the IAS and spectrum of each row can be read
+                    buf = io.BytesIO()
+                    np.savez(buf, voltage=tone_pulses(20.0 + i, 100.0, 102400.0, 1.0, seed=i), fs=102400.0)
+                    data = buf.getvalue()
+                    sha = hashlib.sha256(data).hexdigest()
+                    path = app.state.store.path_for(sha)
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    path.write_bytes(data)
                     rec = Recording(
                         asset_id=sensor.asset_id,
                         sensor_id=sensor.id,
-                        sha256=f"{i:064x}",
-                        size_bytes=3,
-                        format="npy",
-                        sample_rate_hz=1e5,
+                        sha256=sha,
+                        size_bytes=len(data),
+                        format="npz",
+                        sample_rate_hz=102400.0,
                         recorded_at=utcnow(),
                         extraction={"shaft_hz": 10.0},
                     )
@@ -82,6 +95,21 @@ load_all_checks()
 ALL_CHECKS = list(CHECKS.get_all())
 
 
+def _in_the_future(case: Any) -> bool:
+    """Whether a case's ``recorded_at`` lies beyond the server's clock: the one rule of the upload
+    that a schema cannot state (it moves with the clock; its own test is
+    ``test_attacks.TestUploadIntegrity.test_far_future_recorded_at_422``)."""
+    body = case.body if isinstance(case.body, dict) else {}
+    value = body.get("recorded_at")
+    if not isinstance(value, str):
+        return False
+    try:
+        at = dt.datetime.fromisoformat(value)
+    except ValueError:
+        return False
+    return at.tzinfo is not None and at > dt.datetime.now(dt.UTC)
+
+
 def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
     """Every operation, ``MAX_EXAMPLES`` generated cases each (deterministic)."""
     schema = schemathesis.openapi.from_asgi("/openapi.json", fuzz_service["app"])
@@ -91,7 +119,11 @@ def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
         operation = result.ok()
         n_ops += mode is GenerationMode.POSITIVE
 
-        @given(case=operation.as_strategy(generation_mode=mode))
+        strategy = operation.as_strategy(generation_mode=mode)
+        if mode is GenerationMode.POSITIVE:
+            strategy = strategy.filter(lambda case: not _in_the_future(case))
+
+        @given(case=strategy)
         @settings(
             max_examples=MAX_EXAMPLES,
             deadline=None,
