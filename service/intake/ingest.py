@@ -63,7 +63,7 @@ __all__ = ["Analyser", "Ingested", "ingest", "parse_form", "scrub_paths", "uploa
 log = logging.getLogger(__name__)
 
 #: Attempts to learn whether an upload's commit went through after its connection was lost.
-COMMIT_CHECKS = 4
+COMMIT_CHECKS = 10
 
 #: The analysis an upload runs: :func:`service.pipeline.analysis.analyse_trace` or a stand-in.
 Analyser = Callable[..., analysis.AnalysisResult]
@@ -270,7 +270,7 @@ def ingest(
                         raise
                     # The connection was lost: before or after the COMMIT reached the server? Ask again.
                     try:
-                        other = retry_transient(stored, attempts=COMMIT_CHECKS, delay_s=0.25)
+                        other = retry_transient(stored, attempts=COMMIT_CHECKS, delay_s=0.2)
                     except ServiceUnavailable as away:
                         # Cannot tell: the file stays (see OutcomeUnknown); a retry of the same
                         # bytes answers the stored recording if the commit did happen.
