@@ -74,7 +74,7 @@ def test_machines_judged_by_the_shipped_reference_and_their_own_baseline() -> No
 def test_machines_table_names_every_set(unloaded_baseline: Path) -> None:
     res = runner.invoke(app, ["evaluate", *MACHINES, "--baseline", str(unloaded_baseline)])
     assert res.exit_code == 0, res.output
-    for words in ("baseline: reference", "baseline: commissioned", "not run: no model calibrated",
+    for words in ("baseline: reference", "baseline: commissioned", "not run: not asked for",
                   "silent fault verdicts", "misfire    full", "(target >=  99.0 %)"):
         assert words in res.stdout, words
 
