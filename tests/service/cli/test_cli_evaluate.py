@@ -87,3 +87,12 @@ def test_machines_table_names_every_set(unloaded_baseline: Path) -> None:
 def test_machines_bad_input_is_refused(extra: list[str], message: str) -> None:
     res = runner.invoke(app, ["evaluate", *MACHINES, *extra])
     assert res.exit_code == 2 and message in res.stderr, res.output
+
+
+def test_calibrated_runs_set_c(unloaded_baseline: Path) -> None:
+    res = runner.invoke(app, ["evaluate", *MACHINES, "--baseline", str(unloaded_baseline), "--calibrated"])
+    assert res.exit_code == 0, res.output
+    assert "not run: not asked for" not in res.stdout
+    for words in ("baseline: calibrated", "calibration, true against fitted", "pressure.scale",
+                  "stated minimum detectable crack"):
+        assert words in res.stdout, words
