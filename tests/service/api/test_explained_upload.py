@@ -7,7 +7,9 @@ under test:
 - a **run-up** is a linear ramp of crank speed (19 → 37 Hz over 10 s), so the record is not steady and
   its trend is a run-up whose order-tracked range must lie inside [19, 37] Hz;
 - the tones are the reference baseline's own band means at 28 Hz (a healthy machine), with 0.5x cut to
-  0.3 of it for a misfire (far below the band's lower edge);
+  0.3 of it for a misfire (far below the band's lower edge) and 1x raised to 4 times its band's upper
+  edge: a cylinder that loses its combustion breaks the cancellation of the two cylinders' 1x, the
+  signature a misfire verdict against a baseline not of this machine needs (``diagnostics.fit_check``);
 - a **wrong sample rate** declares half the true rate: every period doubles, so the crank speed reads
   half the true one (20 Hz → 10 Hz, outside the baseline's 19.9–40.2 Hz) and the true rate is one of the
   common rates the hint tries;
@@ -47,7 +49,8 @@ CR = CRANK_RATIO["driven-encoder"]
 
 
 def _healthy_tones(crank_hz: float, half_scale: float = 1.0) -> list[OrderTone]:
-    """The reference baseline's band means at ``crank_hz`` as order tones (0.5x scaled by ``half_scale``).
+    """The reference baseline's band means at ``crank_hz`` as order tones (0.5x scaled by ``half_scale``;
+    below 1, a misfire, 1x at 4 times its band's upper edge).
 
     Phases: 1.5x at 0 and 0.5x at a third of the baseline's mean order-referenced phasor's angle
     (``arg w = 3 arg z_0.5 - arg z_1.5``, :func:`diagnostics.cylinders.order_referenced`), so the healthy
@@ -57,6 +60,8 @@ def _healthy_tones(crank_hz: float, half_scale: float = 1.0) -> list[OrderTone]:
     bands = bl.bands_at(crank_hz)
     assert bands is not None
     means = {k: b.mean for k, b in bands.items() if _LABEL.match(k)}
+    if half_scale < 1.0:
+        means["1x"] = 4.0 * bands["1x"].max
     w = complex(bands["0.5x_1.5x_re"].mean, bands["0.5x_1.5x_im"].mean)
     phases = {"0.5x": math.atan2(w.imag, w.real) / 3.0, "1.5x": 0.0}
     return [OrderTone(k, v * (half_scale if k == "0.5x" else 1.0), phases.get(k, 0.37 * i))

@@ -74,7 +74,7 @@ class TestAgainstJson:
         js = service.client.get(url, params=params, headers=service.headers["reader"]).json()
         header, rows = parse(get_csv(service, url, params, how).text)
         assert header == ["recorded_at [UTC]", "uploaded_at [UTC]", "recording_id", "verdict", "crank_hz [Hz]",
-                          "value [°/s]", "band_min [°/s]", "band_max [°/s]", "threshold [°/s]", "to_threshold [1]"]
+                          "value [deg/s]", "band_min [deg/s]", "band_max [deg/s]", "threshold [deg/s]", "to_threshold [1]"]
         assert len(rows) == len(js["points"]) == 4
         for row, p in zip(rows, js["points"], strict=True):
             assert when(row[0]) == dt.datetime.fromisoformat(p["recorded_at"])
@@ -122,7 +122,7 @@ class TestKnownTraces:
         url = f"/api/v1/recordings/{r.json()['id']}/ias"
         js = service.client.get(url, headers=service.headers["reader"]).json()
         header, rows = parse(get_csv(service, url, {}, "query").text)
-        assert header == ["time [s]", "ias [°/s]"]
+        assert header == ["time [s]", "ias [deg/s]"]
         t = np.array([num(x[0]) for x in rows], dtype=float)
         w = np.array([num(x[1]) for x in rows], dtype=float)
         assert t.tolist() == js["time_s"] and w.tolist() == js["ias_deg_s"]  # bit for bit
@@ -136,7 +136,7 @@ class TestKnownTraces:
         url = f"/api/v1/recordings/{r.json()['id']}/spectrum"
         js = service.client.get(url, params={"max_hz": 60}, headers=service.headers["reader"]).json()
         header, rows = parse(get_csv(service, url, {"max_hz": 60}, "accept").text)
-        assert header == ["frequency [Hz]", "order [1]", "amplitude [°/s]"]
+        assert header == ["frequency [Hz]", "order [1]", "amplitude [deg/s]"]
         f = np.array([num(x[0]) for x in rows], dtype=float)
         order = np.array([num(x[1]) for x in rows], dtype=float)
         a = np.array([num(x[2]) for x in rows], dtype=float)
