@@ -23,6 +23,7 @@ COPY pyproject.toml README.md ./
 COPY simulator ./simulator
 COPY diagnostics ./diagnostics
 COPY service ./service
+COPY plaindata ./plaindata
 RUN python -m venv /opt/venv \
     && /opt/venv/bin/python -m pip install . \
     && /opt/venv/bin/iasmon --help > /dev/null

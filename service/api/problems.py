@@ -118,9 +118,10 @@ async def _handle(request: Request, exc: Exception) -> JSONResponse:
 
 
 async def _database_error(request: Request, exc: Exception) -> JSONResponse:
-    """A full database disk answers 507 like a full trace store; any other database error goes on (500)."""
+    """A full database disk answers 507 like a full trace store; any other database error is answered as
+    every other error is (a transient fault 503, anything else 500)."""
     if not is_disk_full(exc):
-        raise exc
+        return await _handle(request, exc)
     # nothing was written (the transaction rolled back); /health reports it for a while
     request.app.state.database_full_at = time.monotonic()
     log.error("database full on %s %s: %s", request.method, request.url.path, exc)

@@ -76,7 +76,7 @@ class TestAssetEdit:
         w = service.headers["writer"]
         r = service.client.patch(f"/api/v1/assets/{name}", headers=w,
                                  json={"description": "changed", "sensors": [{"name": "nope", "threshold_v": 1.0}]})
-        assert r.status_code == 422 and r.json()["field"] == "sensors.0.name" and "enc" in r.json()["detail"]
+        assert r.status_code == 404 and r.json()["field"] == "sensors.0.name" and "enc" in r.json()["detail"]
         assert service.client.get(f"/api/v1/assets/{name}", headers=w).json()["description"] == ""
         r = service.client.patch(f"/api/v1/assets/{name}", headers=w, json={"sensors": [{"name": "enc",
                                                                                          "pulses_per_rev": 0}]})
@@ -154,7 +154,7 @@ class TestAlarmHistory:
         assert r.status_code == 404 and r.headers["content-type"].startswith("application/problem+json")
         r = service.client.get("/api/v1/alarms", params={"asset": name, "sensor": "x"},
                                headers=service.headers["reader"])
-        assert r.status_code == 422 and r.json()["field"] == "sensor"
+        assert r.status_code == 404 and r.json()["field"] == "sensor"
         r = service.client.get("/api/v1/alarms", params={"sensor": "enc"}, headers=service.headers["reader"])
         assert r.status_code == 422 and r.json()["field"] == "sensor"
         r = service.client.get("/api/v1/alarms", params={"fault": "rust"}, headers=service.headers["reader"])

@@ -63,7 +63,7 @@ class TestNewAsset:
         assert c.post("/ui/new-asset", json=_asset(name), headers={"X-CSRF-Token": csrf}).status_code == 201
         r = c.post(f"/ui/assets/{name}/edit", json={"description": "x", "sensors": [{"name": "nope"}]},
                    headers={"X-CSRF-Token": csrf})
-        assert r.status_code == 422 and r.json()["field"] == "sensors.0.name"
+        assert r.status_code == 404 and r.json()["field"] == "sensors.0.name"
         assert c.get(f"/api/v1/assets/{name}", headers=fresh_client.headers["reader"]).json()["description"] == ""
         r = c.post(f"/ui/assets/{name}/edit", json={"description": "bench"}, headers={"X-CSRF-Token": csrf})
         assert (r.status_code, r.json()["url"]) == (200, f"/ui/assets/{name}")
@@ -77,7 +77,7 @@ class TestBaselineRequests:
         csrf = sign_in(fresh_client, "writer")
         h = {"X-CSRF-Token": csrf}
         r = c.post("/ui/baselines/simulate", json={"asset": "none-such", "sensor": "enc"}, headers=h)
-        assert r.status_code == 422 and r.json()["field"] == "asset"
+        assert r.status_code == 404 and r.json()["field"] == "asset"
         r = c.post("/ui/baselines/simulate", json={"asset": "beta14-tmc40p", "sensor": "driven-encoder",
                                                     "speeds_hz": [5.0]}, headers=h)
         assert r.status_code == 422 and r.json()["field"].startswith("speeds_hz")
@@ -88,6 +88,6 @@ class TestBaselineRequests:
         assert c.get("/ui/jobs/999999").status_code == 404
         assert "Baselines" in c.get("/ui/baselines").text
         r = c.get("/ui/baselines", params={"asset": "none-such"})  # a page: the sentence in HTML
-        assert r.status_code == 422 and "unknown asset" in r.text and r.headers["content-type"].startswith("text/html")
+        assert r.status_code == 404 and "unknown asset" in r.text and r.headers["content-type"].startswith("text/html")
         assert c.get("/ui/alarms", params={"state": "bogus"}).status_code == 422
         assert c.get("/ui/alarms", params={"asset": "none-such"}).status_code == 404
