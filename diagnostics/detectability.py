@@ -275,12 +275,16 @@ def _minimum_misfire(model: SeverityModel, bands: dict[str, Band], rules: RuleCo
 def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
 
-    None when the baseline has no bands at that speed or no severity model.
+    None when the baseline has no bands at that speed or no severity model. Bands that are tolerance
+    intervals are judged at their edges, as :func:`diagnostics.rules.diagnose` judges them
+    (:meth:`~diagnostics.rule_config.RuleConfig.for_tolerance_bands`).
     """
     bands = baseline.bands_at(crank_hz)
     model = baseline.severity
     if bands is None or model is None:
         return None
+    if baseline.tolerance_intervals:
+        rules = rules.for_tolerance_bands()
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     table_hz = _table_speeds(model)

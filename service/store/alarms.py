@@ -168,10 +168,10 @@ def _key_name(session: Session, key_id: int | None) -> str | None:
 
 def list_alarms(
     *, session: Session, state: str | None = None, asset_id: int | None = None, fault: str | None = None,
-    sensor_id: int | None = None, limit: int = 200
+    sensor_id: int | None = None, sensor_name: str | None = None, limit: int = 200
 ) -> list[Alarm]:
-    """Alarms in ``state`` (all states if None) of one asset, sensor and fault if given, newest first,
-    at most ``limit``."""
+    """Alarms in ``state`` (all states if None) of one asset, sensor (by id, or by name on every asset)
+    and fault if given, newest first, at most ``limit``."""
     if state is not None and state not in ALARM_STATES:
         raise InvalidInput(f"state must be one of {', '.join(ALARM_STATES)}", field="state")
     if fault is not None and fault not in ALARM_FAULTS:
@@ -183,6 +183,8 @@ def list_alarms(
         stmt = stmt.where(Alarm.asset_id == asset_id)
     if sensor_id is not None:
         stmt = stmt.where(Alarm.sensor_id == sensor_id)
+    if sensor_name is not None:
+        stmt = stmt.where(Alarm.sensor_id.in_(select(Sensor.id).where(Sensor.name == sensor_name)))
     if fault is not None:
         stmt = stmt.where(Alarm.fault == fault)
     return list(session.scalars(stmt.order_by(Alarm.opened_at.desc(), Alarm.id.desc()).limit(limit)))
@@ -192,18 +194,17 @@ def alarm_history(
     *, session: Session, state: str | None = None, asset: str | None = None, sensor: str | None = None,
     fault: str | None = None, limit: int = 200
 ) -> list[Alarm]:
-    """:func:`list_alarms` by names: 404 for an unknown asset, 422 for an unknown sensor or a sensor
-    without an asset."""
+    """:func:`list_alarms` by names: 404 for an unknown asset or an unknown sensor of it; a sensor
+    without an asset filters the sensors of that name on every asset."""
     asset_id = sensor_id = None
-    if sensor is not None and asset is None:
-        raise InvalidInput("a sensor filter needs its asset", field="sensor")
     if asset is not None:
         a = find_asset(session=session, name=asset, field=None)
         asset_id = a.id
         if sensor is not None:
             sensor_id = find_sensor(session=session, asset=a, name=sensor).id
-    return list_alarms(session=session, state=state, asset_id=asset_id, sensor_id=sensor_id, fault=fault,
-                       limit=limit)
+    by_name = sensor if asset is None else None
+    return list_alarms(session=session, state=state, asset_id=asset_id, sensor_id=sensor_id, sensor_name=by_name,
+                       fault=fault, limit=limit)
 
 
 def open_alarms(*, session: Session, asset_id: int | None = None) -> list[Alarm]:

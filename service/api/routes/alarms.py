@@ -40,15 +40,15 @@ def list_alarms_route(
     _key: ReaderKeyDep,
     state: Annotated[Literal["active", "acknowledged", "cleared"] | None, Query()] = None,
     asset: Annotated[Name | None, Query(description="Only this asset's alarms")] = None,
-    sensor: Annotated[Name | None, Query(description="Only this sensor's (with asset)")] = None,
+    sensor: Annotated[Name | None, Query(description="Only this sensor's (of the asset; without one, every asset's sensor of that name)")] = None,
     fault: Annotated[Literal["misfire", "crack"] | None, Query()] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
     format: CsvFormat = None,
 ) -> AlarmList | Response:
     """Alarms in ``state`` (every state when omitted: the history, cleared ones included), newest first.
 
-    ``asset``, ``sensor`` and ``fault`` narrow them (404 for an unknown asset, 422 for a sensor
-    the asset does not have or a sensor without its asset). With ``?format=csv`` (or ``Accept:
+    ``asset``, ``sensor`` and ``fault`` narrow them (404 for an unknown asset or a sensor the asset
+    does not have; a sensor without an asset means that sensor name on every asset). With ``?format=csv`` (or ``Accept:
     text/csv``) the same alarms as CSV.
     """
     rows = alarm_history(session=session, state=state, asset=asset, sensor=sensor, fault=fault, limit=limit)

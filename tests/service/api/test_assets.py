@@ -57,6 +57,14 @@ class TestAssets:
         ]
         assert name in names and "beta14-tmc40p" in names
 
+    def test_nul_in_free_form_params_422_nothing_stored(self, service: Service) -> None:
+        """PostgreSQL's jsonb cannot hold a NUL: one nested anywhere in ``params`` is named and refused."""
+        name = f"rig-{uuid.uuid4().hex[:8]}"
+        body = {**_new_asset(name), "params": {"notes": [{"k\x00ey": "v"}]}}
+        r = service.client.post("/api/v1/assets", json=body, headers=service.headers["writer"])
+        assert r.status_code == 422 and r.json()["field"] == "params", r.text
+        assert service.client.get(f"/api/v1/assets/{name}", headers=service.headers["reader"]).status_code == 404
+
     def test_duplicate_name_409(self, service: Service) -> None:
         name = f"rig-{uuid.uuid4().hex[:8]}"
         h = service.headers["writer"]

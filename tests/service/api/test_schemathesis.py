@@ -110,6 +110,25 @@ def _in_the_future(case: Any) -> bool:
     return at.tzinfo is not None and at > dt.datetime.now(dt.UTC)
 
 
+def _nul_in(value: Any) -> bool:
+    """Whether a NUL character lies anywhere in free-form JSON (keys or strings, at any depth)."""
+    if isinstance(value, str):
+        return "\x00" in value
+    if isinstance(value, dict):
+        return any(_nul_in(k) or _nul_in(v) for k, v in value.items())
+    if isinstance(value, list):
+        return any(_nul_in(v) for v in value)
+    return False
+
+
+def _nul_in_free_json(case: Any) -> bool:
+    """Whether a case's free-form JSON (an asset's ``params``) holds a NUL: refused (422) because
+    PostgreSQL's jsonb cannot store one, a rule a JSON schema of an open object cannot state (its own
+    test is ``test_attacks``' NUL cases)."""
+    body = case.body if isinstance(case.body, dict) else {}
+    return _nul_in(body.get("params"))
+
+
 def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
     """Every operation, ``MAX_EXAMPLES`` generated cases each (deterministic)."""
     schema = schemathesis.openapi.from_asgi("/openapi.json", fuzz_service["app"])
@@ -121,7 +140,7 @@ def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
 
         strategy = operation.as_strategy(generation_mode=mode)
         if mode is GenerationMode.POSITIVE:
-            strategy = strategy.filter(lambda case: not _in_the_future(case))
+            strategy = strategy.filter(lambda case: not _in_the_future(case) and not _nul_in_free_json(case))
 
         @given(case=strategy)
         @settings(

@@ -156,6 +156,7 @@ class TestAlarmHistory:
                                headers=service.headers["reader"])
         assert r.status_code == 404 and r.json()["field"] == "sensor"
         r = service.client.get("/api/v1/alarms", params={"sensor": "enc"}, headers=service.headers["reader"])
-        assert r.status_code == 422 and r.json()["field"] == "sensor"
+        assert r.status_code == 200 and {a["sensor"] for a in r.json()["data"]} <= {"enc"}
+        assert any(a["asset"] == name for a in r.json()["data"])  # every asset's sensor of that name
         r = service.client.get("/api/v1/alarms", params={"fault": "rust"}, headers=service.headers["reader"])
         assert r.status_code == 422 and r.json()["field"] == "fault"
