@@ -620,6 +620,8 @@ def _group_fit(values: np.ndarray, offsets_hz: np.ndarray, fit: bool) -> _GroupF
     return _GroupFit(centre, values - centre, n - 1, float(n), False)
 
 
+# Over 80 lines with its docstring; the body is about 70 lines: one pass that pools each feature's spread
+# over the speeds and writes every speed's band from it.
 def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count: int, spec: ToleranceSpec,
                   speed_correction: bool,
                   ) -> tuple[dict[float, dict[str, Band]], dict[float, list[float]], dict[str, Any]]:

@@ -218,6 +218,7 @@ def _features(pulses: PulseTrain, record: CommissioningRecord, sensor: SensorCon
     return features_from_extraction(ex, gear_ratio=gear_ratio, cycle_reference_s=record.cycle_reference_s)
 
 
+# Over 80 lines by its numpydoc docstring; the body is about 40 lines of named steps.
 def commission_baseline(
     records: Sequence[CommissioningRecord],
     sensor: SensorConfig,

@@ -219,6 +219,7 @@ def _minimum_detectable_cases(plug: CalibratedPlug, machines: Sequence[Machine],
     return cases, stated, rows
 
 
+# Over 80 lines with its docstring and keyword parameters; the body is about 65 lines.
 def evaluate_calibrated(
     sensor: str,
     *,

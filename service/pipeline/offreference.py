@@ -286,6 +286,8 @@ def _set_report(judged: Sequence[tuple[MachineCase, str, bool | None]], machines
             "crack_beyond_spread_pooled": _rate(sum("crack" in v for _, v in pooled_beyond), len(pooled_beyond))}
 
 
+# Over 80 lines: a 41-line numpydoc docstring and one pass over the machines that judges each case against
+# every baseline set (the report itself is _set_report's).
 def evaluate_off_reference(
     sensor: str,
     *,

@@ -40,7 +40,8 @@ def list_alarms_route(
     _key: ReaderKeyDep,
     state: Annotated[Literal["active", "acknowledged", "cleared"] | None, Query()] = None,
     asset: Annotated[Name | None, Query(description="Only this asset's alarms")] = None,
-    sensor: Annotated[Name | None, Query(description="Only this sensor's (of the asset; without one, every asset's sensor of that name)")] = None,
+    sensor: Annotated[Name | None, Query(
+        description="Only this sensor's (of the asset; without one, every asset's sensor of that name)")] = None,
     fault: Annotated[Literal["misfire", "crack"] | None, Query()] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
     format: CsvFormat = None,

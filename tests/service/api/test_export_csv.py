@@ -74,7 +74,8 @@ class TestAgainstJson:
         js = service.client.get(url, params=params, headers=service.headers["reader"]).json()
         header, rows = parse(get_csv(service, url, params, how).text)
         assert header == ["recorded_at [UTC]", "uploaded_at [UTC]", "recording_id", "verdict", "crank_hz [Hz]",
-                          "value [deg/s]", "band_min [deg/s]", "band_max [deg/s]", "threshold [deg/s]", "to_threshold [1]"]
+                          "value [deg/s]", "band_min [deg/s]", "band_max [deg/s]", "threshold [deg/s]",
+                          "to_threshold [1]"]
         assert len(rows) == len(js["points"]) == 4
         for row, p in zip(rows, js["points"], strict=True):
             assert when(row[0]) == dt.datetime.fromisoformat(p["recorded_at"])
