@@ -19,11 +19,11 @@ class TestAllowHeader:
         checked = 0
         for path, item in spec["paths"].items():
             methods = {m for m in item if m in HTTP_METHODS}
-            assert "patch" not in methods  # no operation takes PATCH: it is refused on every path
+            assert "put" not in methods  # no operation takes PUT: it is refused on every path
             url = path.replace("{recording_id}", "1").replace("{baseline_id}", "1").replace("{name}", "x") \
                 .replace("{key_id}", "1").replace("{job_id}", "1").replace("{alarm_id}", "1") \
                 .replace("{diagnosis_id}", "1")
-            r = service.client.request("PATCH", url, headers=service.headers["admin"])
+            r = service.client.request("PUT", url, headers=service.headers["admin"])
             assert r.status_code == 405, (path, r.status_code)
             allow = {m.strip().lower() for m in r.headers["allow"].split(",")}
             assert methods <= allow, (path, methods, allow)

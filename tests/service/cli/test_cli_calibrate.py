@@ -121,7 +121,10 @@ def test_diagnose_states_the_minimum_detectable_faults(tmp_path: Path) -> None:
     band = Baseline.load(rich).bands_at(out["crank_hz"])
     assert band is not None
     b = band["0.5x"]
-    threshold = b.min - max(0.25 * (b.max - b.min), 0.02 * b.min)
+    # a commissioned baseline's bands are tolerance intervals: the rules judge them at their edges, with no
+    # margin on top (docs/diagnosis.md), so the threshold is the band's lower edge itself
+    assert Baseline.load(rich).tolerance_intervals
+    threshold = b.min
     expected = (1.0 - threshold / b.mean) / 0.4  # closed form of 1 - 0.4 m = threshold / mean
     assert out["minimum_detectable"]["misfire_fraction"] == pytest.approx(expected, rel=1e-6)
     res = runner.invoke(app, ["diagnose", str(trace), "--baseline", str(rich)])
