@@ -20,7 +20,7 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,6 +65,26 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def serve_in_thread(app: Any) -> tuple[str, Callable[[], None]]:
+    """Serve ``app`` with uvicorn on a free local port in a daemon thread: its base URL, and the stop."""
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=_free_port(), log_level="warning",
+                                           lifespan="on"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+
+    def stop() -> None:
+        server.should_exit = True
+        thread.join(30)
+
+    deadline = time.monotonic() + 30
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            stop()
+            raise AssertionError("the service did not start")
+        time.sleep(0.05)
+    return f"http://127.0.0.1:{server.config.port}", stop
 
 
 def _seed(client: httpx.Client, keys: dict[str, str], app: Any, tmp: Path) -> tuple[dict[str, int], int, int]:
@@ -116,28 +136,19 @@ def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     db = fresh_database(backend, tmp)
     settings = make_settings(db.url, tmp / "traces", workers=1)
     app = create_app(settings)
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="on"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
+    url, stop = serve_in_thread(app)
     try:
-        deadline = time.monotonic() + 30
-        while not server.started:
-            assert time.monotonic() < deadline and thread.is_alive(), "the service did not start"
-            time.sleep(0.05)
         keys = {}
         with app.state.sessions.begin() as s:
             for role in ("reader", "writer"):
                 keys[role] = create_key(session=s, role=role).secret
-        url = f"http://127.0.0.1:{port}"
         with httpx.Client(base_url=url, timeout=60) as http:
             recs, baseline_id, alarm_id = _seed(http, keys, app, tmp)
         shots = SHOTS if backend == "sqlite" else tmp / "screenshots"
         shots.mkdir(parents=True, exist_ok=True)
         yield Live(url, backend, keys, shots, recs, baseline_id, alarm_id, tmp / "traces")
     finally:
-        server.should_exit = True
-        thread.join(30)
+        stop()
         db.drop()
 
 

@@ -18,21 +18,18 @@ Screenshots (``report-explained.png``, ``report-caveated-run-up.png``, ``report-
 from __future__ import annotations
 
 import re
-import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 
 from service.app import create_app
 from service.store.keys import create_key
 from tests.service.api.test_explained_upload import FS, _npy, _pcm_wav, _run_up, _steady
 from tests.service.conftest import fresh_database, make_settings
-from tests.service.ui.test_browser import SHOTS, _free_port, _page, _sign_in
+from tests.service.ui.test_browser import SHOTS, _page, _sign_in, serve_in_thread
 
 ASSET = "beta14-tmc40p"
 
@@ -51,22 +48,14 @@ def ref_live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RefLive]:
     tmp = tmp_path_factory.mktemp("ui-ref")
     db = fresh_database("sqlite", tmp)
     app = create_app(make_settings(db.url, tmp / "traces", workers=1, bootstrap_baselines=True))
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="on"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
+    url, stop = serve_in_thread(app)
     try:
-        deadline = time.monotonic() + 30
-        while not server.started:
-            assert time.monotonic() < deadline and thread.is_alive(), "the service did not start"
-            time.sleep(0.05)
         with app.state.sessions.begin() as s:
             keys = {"writer": create_key(session=s, role="writer").secret}
         SHOTS.mkdir(parents=True, exist_ok=True)
-        yield RefLive(f"http://127.0.0.1:{port}", keys, tmp)
+        yield RefLive(url, keys, tmp)
     finally:
-        server.should_exit = True
-        thread.join(30)
+        stop()
         db.drop()
 
 

@@ -16,15 +16,12 @@ from __future__ import annotations
 import datetime as dt
 import json
 import re
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 from service.app import create_app
 from service.store.baselines import store_baseline
@@ -32,7 +29,7 @@ from service.store.keys import create_key
 from service.store.models import Sensor
 from tests.service.conftest import fresh_database, make_settings
 from tests.service.ui._traces import FS, npy, tone_pulses
-from tests.service.ui.test_browser import ASSET, SHOTS, T0, Live, _free_port, _page, _plots, _seed, _sign_in
+from tests.service.ui.test_browser import ASSET, SHOTS, T0, Live, _page, _plots, _seed, _sign_in, serve_in_thread
 
 REFERENCE = Path(__file__).resolve().parents[3] / "service" / "data" / "reference-baselines" / "driven-encoder.json"
 
@@ -44,20 +41,12 @@ def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     db = fresh_database(backend, tmp)
     settings = make_settings(db.url, tmp / "traces", workers=1)
     app = create_app(settings)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=_free_port(), log_level="warning",
-                                           lifespan="on"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
+    url, stop = serve_in_thread(app)
     try:
-        deadline = time.monotonic() + 30
-        while not server.started:
-            assert time.monotonic() < deadline and thread.is_alive(), "the service did not start"
-            time.sleep(0.05)
         keys = {}
         with app.state.sessions.begin() as s:
             keys["reader"] = create_key(session=s, role="reader", name="rita").secret
             keys["writer"] = create_key(session=s, role="writer", name="alice").secret
-        url = f"http://127.0.0.1:{server.config.port}"
         with httpx.Client(base_url=url, timeout=60) as http:
             recs, baseline_id, alarm_id = _seed(http, keys, app, tmp)
         # a candidate covering 20-40 Hz (the shipped reference bands) beside the seeded one (about 20.3 Hz)
@@ -74,8 +63,7 @@ def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
         out.recordings["wide_baseline"] = wide_id
         yield out
     finally:
-        server.should_exit = True
-        thread.join(30)
+        stop()
         db.drop()
 
 
