@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import uuid
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -117,6 +118,18 @@ class Service:
         return recs, diags, files
 
 
+@contextmanager
+def serving(app: Any, backend: str) -> Iterator[Service]:
+    """``app`` under a test client (lifespan run), with a reader, a writer and an admin key."""
+    with TestClient(app) as client:
+        sessions = app.state.sessions
+        headers = {}
+        with sessions.begin() as s:
+            for role in ("reader", "writer", "admin"):
+                headers[role] = {"X-API-Key": create_key(session=s, role=role).secret}
+        yield Service(client, app.state.settings, sessions, headers, backend)
+
+
 @pytest.fixture(scope="session")
 def service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
     """The app on ``backend``, started once for the session (lifespan run)."""
@@ -125,13 +138,8 @@ def service(backend: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
     settings = make_settings(db.url, tmp / "traces")
     app = create_app(settings)
     try:
-        with TestClient(app) as client:
-            sessions = app.state.sessions
-            headers = {}
-            with sessions.begin() as s:
-                for role in ("reader", "writer", "admin"):
-                    headers[role] = {"X-API-Key": create_key(session=s, role=role).secret}
-            yield Service(client, settings, sessions, headers, backend)
+        with serving(app, backend) as svc:
+            yield svc
     finally:
         db.drop()
 

@@ -29,31 +29,31 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, func, make_url, select, text
 from sqlalchemy.exc import IntegrityError, OperationalError
 
 from service.app import create_app
 from service.jobs.worker import Sweeper
 from service.store.db import transient_error
-from service.store.keys import create_key
 from service.store.models import Job, Recording
 from tests.service.api.test_reanalyse import A_SOURCES, DAY0, _baseline, _upload
 from tests.service.api.test_upload import BOUNDARY, REF, _stand_in, multipart_body
-from tests.service.conftest import DRIVEN_ENCODER, PG_ENV, FreshDatabase, Service, fresh_database, make_settings
+from tests.service.conftest import (
+    DRIVEN_ENCODER,
+    PG_ENV,
+    FreshDatabase,
+    Service,
+    fresh_database,
+    make_settings,
+    serving,
+)
 from tests.service.jobs.test_jobs import wait_job
 
 
 @contextmanager
 def _service(db: FreshDatabase, tmp: Path, **kw: object) -> Iterator[Service]:
-    app = create_app(make_settings(db.url, tmp / "traces", **kw))
-    with TestClient(app) as client:
-        sessions = app.state.sessions
-        headers = {}
-        with sessions.begin() as s:
-            for role in ("reader", "writer", "admin"):
-                headers[role] = {"X-API-Key": create_key(session=s, role=role).secret}
-        yield Service(client, app.state.settings, sessions, headers, db.backend)
+    with serving(create_app(make_settings(db.url, tmp / "traces", **kw)), db.backend) as svc:
+        yield svc
 
 
 @pytest.fixture
