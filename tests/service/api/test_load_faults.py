@@ -371,10 +371,15 @@ class TestPostgresKilled:
                 killer.start()
                 answers: list[tuple[int, bytes, Any]] = []
                 try:
-                    for i in range(150):
+                    # until both outcomes were met often enough to test them (how often a kill meets an
+                    # upload depends on the machine's speed), at most 600 uploads
+                    for i in range(600):
                         data = i.to_bytes(4, "big") + os.urandom(252)
                         r = _upload_bytes(service, data, name=f"t{i}.npy")
                         answers.append((r.status_code, data, r.json()))
+                        seen = [c for c, _, _ in answers]
+                        if i >= 149 and seen.count(201) >= 5 and seen.count(503) >= 5:
+                            break
                 finally:
                     stop.set()
                     killer.join(10)
