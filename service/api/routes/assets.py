@@ -18,6 +18,7 @@ from service.api.deps import (
 )
 from service.api.export import CSV_RESPONSES, CsvFormat, csv_response, wants_csv
 from service.api.problems import problem_responses
+from service.api.routes.jobs import accepted
 from service.jobs.runner import submit_job
 from service.schemas import (
     AssetCalibrate,
@@ -159,6 +160,4 @@ def calibrate_asset_route(
                     "rounds": body.rounds},
             max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id, job.kind)
-    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job_public(job)
+    return accepted(job_public(job), jobs, response)

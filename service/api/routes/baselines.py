@@ -9,6 +9,7 @@ from fastapi import APIRouter, Query, Response
 from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
+from service.api.routes.jobs import accepted
 from service.errors import InvalidInput, NotFound
 from service.intake.baselines import submit_simulation
 from service.jobs.runner import submit_job
@@ -61,9 +62,7 @@ def simulate_baseline_route(
     """
     with session.begin():
         job = submit_simulation(session=session, settings=settings, body=body)
-    jobs.enqueue(job.id, job.kind)
-    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job
+    return accepted(job, jobs, response)
 
 
 @router.post(
@@ -104,9 +103,7 @@ def baseline_from_recordings_route(
             params={"recording_ids": ids, "activate": body.activate, "force": body.force},
             max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id, job.kind)
-    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job_public(job)
+    return accepted(job_public(job), jobs, response)
 
 
 @router.get("", operation_id="list_baselines")

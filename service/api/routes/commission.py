@@ -7,6 +7,7 @@ from fastapi import APIRouter, Response
 from service.api.deps import JobsDep, SessionDep, SettingsDep, WriterKeyDep
 from service.api.problems import problem_responses
 from service.api.routes.assets import AssetName
+from service.api.routes.jobs import accepted
 from service.intake.commission import submit_commission
 from service.schemas import AssetCommission, JobPublic
 
@@ -36,6 +37,4 @@ def commission_route(
     """
     with session.begin():
         job = submit_commission(session=session, settings=settings, asset=name, body=body)
-    jobs.enqueue(job.id, job.kind)
-    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job
+    return accepted(job, jobs, response)

@@ -17,6 +17,13 @@ from service.store.jobs import get_job, job_public, jobs_by_id, list_jobs
 router = APIRouter(prefix="/jobs", tags=["jobs"], responses=problem_responses(400, 401, 403, 422))
 
 
+def accepted(job: JobPublic, jobs: JobsDep, response: Response) -> JobPublic:
+    """A job committed by a route: queued for a worker, its URL in ``Location``, its view the 202 body."""
+    jobs.enqueue(job.id, job.kind)
+    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
+    return job
+
+
 @router.get("", operation_id="list_jobs")
 def list_jobs_route(
     session: SessionDep,
@@ -74,6 +81,4 @@ def audit_store_route(
             session=session, kind="store-audit", params={}, max_queued=settings.max_queued_jobs,
             max_per_kind=settings.max_queued_per_kind,
         )
-    jobs.enqueue(job.id, job.kind)
-    response.headers["Location"] = f"/api/v1/jobs/{job.id}"
-    return job_public(job)
+    return accepted(job_public(job), jobs, response)
