@@ -371,6 +371,11 @@ def _retime_once(
         todo = np.flatnonzero(~hit) if isinstance(todo, slice) else todo[~hit]
         if todo.size == 0:
             break
+    if not isinstance(todo, slice) and todo.size:
+        # noise can make the secant steps hop between brackets on either side of the root
+        found, where = _scan_brackets(x, e[todo], pos[todo], lev0[todo], dlev[todo], reach)
+        pos[todo] = np.where(found, where, pos[todo])
+        inside[todo] = found
     ok = inside & (np.abs(pos - e) <= reach)
     out = edges.copy()
     if isinstance(use, slice):
@@ -382,6 +387,35 @@ def _retime_once(
     if out.size > 1 and np.any(np.diff(out) <= 0):
         return edges, means, slope
     return out, means, slope
+
+
+def _scan_brackets(
+    x: np.ndarray, e: np.ndarray, guess: np.ndarray, lev0: np.ndarray, dlev: np.ndarray, reach: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rising root of ``x - level`` within ``reach`` of each edge ``e``, bracket by bracket.
+
+    Where the secant steps of :func:`_retime_once` did not settle (noise on the flank can
+    send them back and forth across the root), every sample bracket within ``reach`` of
+    the trigger's instant is checked; of the brackets where ``x - level`` rises through
+    zero, the one nearest the last estimate ``guess`` gives the root (linear in it).
+
+    Returns whether a root was found and where, samples.
+    """
+    span = math.ceil(reach) + 1
+    offsets = np.arange(-span, span + 1)
+    j = np.clip(np.floor(e).astype(np.int64)[:, None] + offsets[None, :], 0, x.size - 2)
+    lev = lev0[:, None] + dlev[:, None] * (j - e[:, None])
+    y0 = x[j] - lev
+    y1 = x[j + 1] - (lev + dlev[:, None])
+    up = (y0 < 0.0) & (y1 >= 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = j + np.where(up, -y0 / (y1 - y0), 0.0)
+    near = np.abs(root - e[:, None]) <= reach
+    cand = up & near
+    dist = np.where(cand, np.abs(root - guess[:, None]), np.inf)
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(e.size)
+    return cand[rows, best], root[rows, best]
 
 
 def mains_interference(

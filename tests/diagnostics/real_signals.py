@@ -48,15 +48,17 @@ def pickup_trace(
     spike_offset_rad: float = 0.0,
     noise_v: float = 0.0,
     seed: int = 0,
+    v_per_rad_s: float = PICKUP_V_PER_RAD_S,
 ) -> tuple[Trace, dict[str, float]]:
     """An 86-tooth flywheel pickup on the crankshaft; returns the trace and the true components.
 
-    ``hum_harmonics`` adds (harmonic number, amplitude V) lines of the mains.
+    ``hum_harmonics`` adds (harmonic number, amplitude V) lines of the mains;
+    ``v_per_rad_s`` is the pickup's sensitivity, V per rad/s of shaft speed.
     """
     freqs = component_frequencies(crank_hz)
     t = np.arange(round(duration_s * sample_rate_hz)) / sample_rate_hz
     theta, rate = _angle_and_rate(t, crank_hz, [(a, freqs[lab], p) for lab, a, p in tones])
-    v = PICKUP_V_PER_RAD_S * rate * np.sin(N_TEETH * theta)
+    v = v_per_rad_s * rate * np.sin(N_TEETH * theta)
     if hum_v:
         v += hum_v * np.sin(2 * np.pi * hum_hz * t + 0.4)
     for h, amp in hum_harmonics:
