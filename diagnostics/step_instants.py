@@ -1,4 +1,4 @@
-"""Sub-sample instants of the edges of a two-level pulse train, from the area under the step.
+"""Sub-sample instants of the edges of a two-level pulse train: equalised phases or the step's area.
 
 Why
 ---
@@ -39,13 +39,39 @@ level; the difference is a constant for a given edge shape, so the median
 difference over the record is subtracted: the instants keep the trigger's
 convention, and edges left as the trigger timed them stay consistent.
 
-The area is used only when the edges are shorter than 1.4 samples (mean
+Equalised phases, both edges (the default on long records)
+------------------------------------------------------------
+The area sums a window of samples and with them their noise: at 0.1-0.2 V of
+noise it read the 51.2 kHz encoder's absent components 1.2-2.4 x higher than bare
+linear crossings with a least-squares fit (``tests/diagnostics/floor_signals.py``).
+With at least :data:`EQUALISE_MIN_EDGES` edges whose sub-sample phases spread over
+the sample period, short edges are instead timed by linear interpolation with its
+bias undone by :func:`equalise_phases` (the crossings' phases mapped through their
+own distribution function: a turning shaft's edges fall at uniformly distributed
+phases), for the rising and the falling edge of each pulse alike, and each pulse's
+instant is the mean of the two less a constant (the instant of the middle of the
+hole, with half the noise power; a bent-path term ``d^2 t'' / 8`` removed). RMS
+error in samples, 1.024-sample linear edges at random phases, noise in units of
+the swing (one edge; the pair halves the power):
+
+=========================  ======  ======  ======
+noise / swing              0.004   0.02    0.04
+=========================  ======  ======  ======
+linear interpolation       0.058   0.062   0.074
+area under the step        0.012   0.049   0.098
+equalised linear           0.006   0.023   0.046
+=========================  ======  ======  ======
+
+Either refinement is used only when the edges are shorter than 1.4 samples (mean
 duration estimated from the samples between 20 and 80 % of the step): on
 longer linear edges the trigger's two-sample interpolation is already exact
 and sums less noise (at 102.4 kHz, 0.2 V noise: 0.75 against 0.98 us RMS).
 An edge is refined only when its window and plateaus lie inside its own low
 gap and pulse (no other edge among them) and the result stays within one
-half sample of that convention; others keep the trigger's instant.
+half sample of that convention; others keep the trigger's instant. (The
+equalised instants mark the middle of each hole: they differ from the rise by
+half the hole's time, which a speed fluctuation changes, so no per-edge bound
+applies to them.)
 """
 
 from __future__ import annotations
@@ -57,7 +83,7 @@ import numpy as np
 from diagnostics._local_fits import running_mean
 from diagnostics._order_stats import median
 
-__all__ = ["edge_duration", "refine_rises"]
+__all__ = ["edge_duration", "equalise_phases", "refine_rises"]
 
 #: Largest window half-length, samples (the transition must lie inside: edges up to ~5 samples).
 HALF_WINDOW = 4
@@ -69,6 +95,15 @@ PLATEAU = 3
 AREA_BELOW_SAMPLES = 1.4
 #: Edges over which the plateau levels are averaged.
 EDGES_SMOOTHED = 33
+#: Fewest edges whose sub-sample phases are equalised (the map's own error is about
+#: ``0.4 / sqrt(K)`` samples RMS: 0.009 at this count); fewer are timed by their area.
+EQUALISE_MIN_EDGES = 2048
+#: Bins of the phase histogram that must each hold between 1/4 and 4 times their share
+#: for the phases to count as spread over the sample period (not locked to the clock).
+_SPREAD_BINS = 16
+#: Largest departure of a pulse's duty (high time over period) from the median duty for
+#: its fall to be averaged with its rise.
+_DUTY_TOLERANCE = 0.1
 
 
 def _steps(
@@ -113,6 +148,95 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray) -> float:
     return float(np.mean(inside)) / 0.6
 
 
+def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
+    """Instants whose sub-sample phases are mapped through their own distribution function.
+
+    Parameters
+    ----------
+    instants : ndarray, shape (K,)
+        Linearly interpolated crossings of one kind of edge (all rising or all
+        falling), samples.
+
+    Returns
+    -------
+    ndarray, shape (K,) or None
+        ``floor(e) + F(e - floor(e))`` with ``F`` the empirical distribution
+        function of the phases ``e - floor(e)`` (tied phases share their mean
+        rank); ``None`` when fewer than :data:`EQUALISE_MIN_EDGES` edges, or the
+        phases are not spread over the sample period (a pulse rate locked to the
+        sampling clock), where the map would spread one phase over many.
+
+    Notes
+    -----
+    The linear interpolant of a short edge reads its crossing at a phase
+    ``g(u)`` of the true one ``u``, ``g`` monotone and set by the edge's shape
+    (the bias of linear interpolation). The edges of a turning shaft fall at
+    phases uniformly distributed over the sample period, so ``u = F(g(u))``:
+    equalising the histogram of the phases undoes ``g`` whatever the edge's
+    shape, from the two samples around each crossing - the noise of linear
+    interpolation without its bias (the area under the step sums a window and
+    so more noise). ``F(0) = 0`` and ``F(1) = 1``: the instants stay
+    continuous across sample boundaries. This is the histogram (code-density)
+    correction of sub-sample interpolation, e.g. of peak locking in particle
+    image velocimetry (Roth & Katz, Exp. Fluids 31, 2001).
+    """
+    k = instants.size
+    if k < EQUALISE_MIN_EDGES:
+        return None
+    base = np.floor(instants)
+    phase = instants - base
+    counts = np.bincount(np.minimum((phase * _SPREAD_BINS).astype(np.int64), _SPREAD_BINS - 1),
+                         minlength=_SPREAD_BINS)
+    share = k / _SPREAD_BINS
+    if counts.min() < 0.25 * share or counts.max() > 4.0 * share:
+        return None
+    _values, inverse, ties = np.unique(phase, return_inverse=True, return_counts=True)
+    first_rank = np.cumsum(ties) - ties
+    mapped = (first_rank + 0.5 * ties) / k  # mean rank of each tie group, + 1/2, over K
+    out: np.ndarray = base + mapped[inverse]
+    return out
+
+
+def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
+    """Each pulse's instant from its equalised rise and fall (:func:`equalise_phases`),
+    in the trigger's convention; ``None`` when the rises' phases cannot be equalised.
+
+    A hole's two edges are two marks of one angle, its middle: the mean of the rise and
+    the fall, less a constant, is the instant of a fixed angle with half the timing noise
+    power of the rise alone. A pulse whose duty (high time over period) departs from the
+    median by more than :data:`_DUTY_TOLERANCE` (a glitch, a dropout, the last pulse)
+    takes the median duty times its own period as its high time instead, so that every
+    instant marks the same angle. The constant: the median difference from the trigger's
+    instants, so the instants keep the trigger's convention on average.
+    """
+    rise_eq = equalise_phases(rises)
+    if rise_eq is None or rises.size < 3:
+        return None
+    has_fall = np.isfinite(falls)
+    fall_eq = equalise_phases(falls[has_fall])
+    out = rise_eq
+    if fall_eq is not None:
+        high = np.full(rises.size, np.nan)
+        high[has_fall] = fall_eq - rise_eq[has_fall]
+        period = np.empty(rises.size)
+        period[:-1] = np.diff(rise_eq)
+        period[-1] = period[-2]
+        duty = high / period
+        ok = np.isfinite(duty)
+        if ok.any():
+            typical = median(duty[ok])
+            good = ok & (np.abs(duty - typical) < _DUTY_TOLERANCE)
+            out = rise_eq + 0.5 * np.where(good, high, typical * period)
+            # the mean of two instants is the instant of the mean angle to first order; the
+            # second: t(k + d/2) = (t(k) + t(k + d)) / 2 - d^2 t''(k) / 8 (d the duty, in
+            # pulses; t'' the second difference of the instants, which a speed fluctuation bends)
+            bend = np.zeros(out.size)
+            bend[1:-1] = out[2:] - 2.0 * out[1:-1] + out[:-2]
+            out = out - (typical * typical / 8.0) * bend
+    result: np.ndarray = out - median(out - rises)
+    return result
+
+
 def refine_rises(
     x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *, half: int | None = None, plateau: int = PLATEAU
 ) -> np.ndarray:
@@ -127,9 +251,11 @@ def refine_rises(
     falls : ndarray, shape (P,)
         ``falls[k]`` ends the pulse begun at ``rises[k]`` (``nan`` when unknown), samples.
     half : int, optional
-        Window half-length, samples. Default: the trigger's instants are kept
-        unless the mean edge is shorter than :data:`AREA_BELOW_SAMPLES`;
-        then the window is as short as the edges allow,
+        Window half-length, samples (the area under the step, always). Default:
+        the trigger's instants are kept unless the mean edge is shorter than
+        :data:`AREA_BELOW_SAMPLES`; then the edges' phases are equalised and
+        rise and fall averaged (:func:`equalise_phases`) where they can be,
+        else the area is used with a window as short as the edges allow,
         ``ceil(tau / 2 + 1.5)`` for the mean edge duration ``tau``
         (:func:`edge_duration`), between 2 and :data:`HALF_WINDOW` (fewer
         samples, less noise summed).
@@ -150,6 +276,9 @@ def refine_rises(
         tau = edge_duration(x, rises, falls)
         if not tau < AREA_BELOW_SAMPLES:  # nan too: no edge with room
             return out
+        phased = _rise_and_fall(rises, falls)
+        if phased is not None:
+            return phased
         half = int(min(HALF_WINDOW, max(2, math.ceil(tau / 2.0 + 1.5))))
     steps = _steps(x, rises, falls, half, plateau)
     if steps is None:

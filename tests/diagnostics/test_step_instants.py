@@ -13,7 +13,7 @@ import pytest
 
 from diagnostics import Trace, extract, sensor_config
 from diagnostics.hysteresis import edges_fixed
-from diagnostics.step_instants import edge_duration, refine_rises
+from diagnostics.step_instants import EQUALISE_MIN_EDGES, edge_duration, equalise_phases, refine_rises
 from tests.diagnostics.drift_signals import CRANK_RATIO, MIX, SpeedLaw, check_targets, order_trace, truth_amplitudes
 
 
@@ -26,6 +26,46 @@ def _ramps(centres: np.ndarray, tau: float, n: int) -> np.ndarray:
         down = np.clip(0.5 + (c + 20.0 - k) / tau, 0.0, 1.0)
         v = np.maximum(v, np.minimum(up, down))
     return 0.05 + 4.95 * v
+
+
+def _many_ramps(centres: np.ndarray, tau: float, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+    """As :func:`_ramps` for many pulses at once (each pulse's window written on its own)."""
+    n = int(centres[-1]) + 60
+    v = np.zeros(n)
+    idx = np.floor(centres).astype(np.int64)[:, None] + np.arange(-6, 28)[None, :]
+    k = idx.astype(np.float64)
+    up = np.clip(0.5 + (k - centres[:, None]) / tau, 0.0, 1.0)
+    down = np.clip(0.5 + (centres[:, None] + 20.0 - k) / tau, 0.0, 1.0)
+    v[idx] = np.minimum(up, down)
+    return 0.05 + 4.95 * v + noise * np.random.default_rng(seed).standard_normal(n)
+
+
+class TestEqualisedPhases:
+    """Linear crossings with their bias undone by their own phase distribution, rise and fall averaged."""
+
+    @pytest.mark.parametrize(("noise", "rms_max"), [(0.0, 0.003), (0.1, 0.025)])
+    def test_short_edges_at_spread_phases(self, noise, rms_max):
+        """1.024-sample edges (20 us at 51.2 kHz) at phases spread by an irrational pitch:
+        linear interpolation is off by 0.06 samples RMS; with 0.1 V of noise (0.022 samples
+        RMS on each linear crossing) the pair of equalised edges reads 0.022 (measured)."""
+        centres = 30.0 + (45.0 + (math.sqrt(5.0) - 1.0) / 2.0) * np.arange(4000)
+        x = _many_ramps(centres, 1.024, noise, seed=4)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        err = refine_rises(x, rises, falls) - centres
+        err -= np.mean(err)
+        assert np.std(err) < rms_max
+        assert np.std(rises - centres) > 2.5 * np.std(err)
+
+    def test_phases_locked_to_the_clock_are_left_alone(self):
+        """Three phases only (a pulse rate locked to the sampling clock): no map is formed."""
+        centres = 30.0 + (45.0 + 1.0 / 3.0) * np.arange(3000) + 0.2
+        x = _many_ramps(centres, 1.024, 0.02, seed=5)
+        rises, _ = edges_fixed(x, 3.5, 0.2)
+        assert rises.size >= EQUALISE_MIN_EDGES
+        assert equalise_phases(rises) is None
+
+    def test_too_few_edges_are_left_alone(self):
+        assert equalise_phases(np.arange(100) * 45.3 + 0.1) is None
 
 
 class TestRefineRises:
