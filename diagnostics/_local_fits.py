@@ -18,9 +18,11 @@ def running_mean(values: np.ndarray, width: int) -> np.ndarray:
     if values.size <= 2 or width <= 1:
         return values
     width = min(width, values.size if values.size % 2 else values.size - 1)
-    kernel = np.ones(width)
-    total = np.convolve(values, kernel, mode="same")
-    count = np.convolve(np.ones(values.size), kernel, mode="same")
+    total = np.convolve(values, np.ones(width), mode="same")
+    # how many values each window holds: what convolving ones with the kernel gives, in
+    # closed form (exact small integers either way); output i is full-convolution index k
+    k = np.arange(values.size) + (width - 1) // 2
+    count = np.minimum(k, values.size - 1) - np.maximum(k - width + 1, 0) + 1
     out: np.ndarray = total / count
     return out
 

@@ -31,8 +31,14 @@ every sample; when such runs hold more than a sixteenth of the samples
 (mostly noise) every sample is checked in one more pass. (The adaptive band
 is checked so only when the stride divides the block and its half, so that
 the checked samples sit at the same places in every block; otherwise at every
-sample.) The sides are found a chunk at a time (64 blocks, or 65536 samples
-at a fixed level) while the chunk is in cache, and what later steps need is
+sample.) At a fixed level the band is not checked in the samples' pass at all:
+each run is first checked at one sample, its middle one (a pulse's plateau,
+beyond the band in all but noise runs), then as above; :func:`edges_fixed_with_range`
+also takes the trace's extremes in that pass. (At the fixed level this removed a
+third of the trigger's time, 14.5 to 9.4 ms of CPU on the 40 s encoder trace at load
+~19; at the adaptive level the per-sample level and band make one check per run
+dearer than the strided band, so it keeps the stride.) The sides are found a
+chunk at a time (64 blocks, or 65536 samples at a fixed level) while the chunk is in cache, and what later steps need is
 taken from it there: the run starts, the two samples around each (the
 crossing lies between them) and, for the adaptive level, the sums of the
 trace between rising starts (:class:`RiseSamples`, the pitch integrals of the
@@ -61,7 +67,7 @@ from typing import Literal, overload
 
 import numpy as np
 
-__all__ = ["RiseSamples", "edges_adaptive", "edges_fixed"]
+__all__ = ["RiseSamples", "edges_adaptive", "edges_fixed", "edges_fixed_with_range"]
 
 #: Blocks whose interpolated level is formed at once (bounds the temporary memory).
 _BLOCKS_PER_CHUNK = 64
@@ -197,28 +203,33 @@ def _crossings(
 
 
 def _decisive(
-    starts: np.ndarray, run_code: np.ndarray, sure: np.ndarray, stride: int, n: int,
+    starts: np.ndarray, run_code: np.ndarray, sure: np.ndarray | None, stride: int, n: int,
     reach_at: _ReachAt,
 ) -> np.ndarray | None:
     """Runs that reach their band edge (``None``: too many to check one by one, check all samples).
 
     ``sure[m]`` is the reach of sample ``m * stride``; a run holding a reaching checked
     sample is decisive, a run without one is checked at each of its samples (``reach_at``).
+    With ``sure`` ``None`` the first check is of one sample per run, its middle one
+    (``reach_at``): a pulse's plateau or crest, beyond the band in all but noise runs.
     """
-    first = -(-starts // stride)  # first checked sample of each run, in strides
-    holds = np.empty(starts.size, dtype=bool)
-    holds[:-1] = first[1:] > first[:-1]
-    holds[-1] = first[-1] < sure.size
-    decisive = np.zeros(starts.size, dtype=bool)
-    if holds.any():
-        # the runs without a checked sample add nothing: each segment ends at the next holder
-        decisive[holds] = np.logical_or.reduceat(sure, first[holds])
-    if stride == 1:
-        return decisive
+    ends = np.append(starts[1:], n)
+    if sure is None:
+        decisive = reach_at((starts + ends) // 2)
+    else:
+        first = -(-starts // stride)  # first checked sample of each run, in strides
+        holds = np.empty(starts.size, dtype=bool)
+        holds[:-1] = first[1:] > first[:-1]
+        holds[-1] = first[-1] < sure.size
+        decisive = np.zeros(starts.size, dtype=bool)
+        if holds.any():
+            # the runs without a checked sample add nothing: each segment ends at the next holder
+            decisive[holds] = np.logical_or.reduceat(sure, first[holds])
+        if stride == 1:
+            return decisive
     check = np.flatnonzero(~decisive & (run_code != 2))
     if check.size == 0:
         return decisive
-    ends = np.append(starts[1:], n)
     lengths = ends[check] - starts[check]
     total = int(lengths.sum())
     if total > _CHECK_ALL_FRACTION * n:
@@ -233,7 +244,7 @@ def _edges_from_runs(
     x: np.ndarray, starts: np.ndarray, run_code: np.ndarray,
     around: tuple[np.ndarray, np.ndarray] | None, first_high: bool,
     level_at: Callable[[np.ndarray], np.ndarray | float],
-    sure: np.ndarray, stride: int, reach_at: _ReachAt, reach_all: Callable[[], np.ndarray],
+    sure: np.ndarray | None, stride: int, reach_at: _ReachAt, reach_all: Callable[[], np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rises, the falls ending them (``nan`` if none) and the run of each rise, from the runs.
 
@@ -242,7 +253,8 @@ def _edges_from_runs(
     start (``None``: taken from ``x``); ``first_high`` is the initial state (the
     side of the first sample, silent or not); ``level_at(j)`` gives the level at samples
     ``j``. The band: ``sure[m]`` marks whether sample ``m * stride`` lies beyond its band
-    edge, ``reach_at(idx)`` the same at any samples, ``reach_all()`` at every sample.
+    edge (``None``: not formed, each run's middle sample is checked first), ``reach_at(idx)``
+    the same at any samples, ``reach_all()`` at every sample.
     """
     decisive = _decisive(starts, run_code, sure, stride, x.size, reach_at)
     if decisive is None:  # mostly noise inside the band: every sample at once
@@ -290,22 +302,48 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
         ``falls[k]`` is the falling edge ending the pulse begun at ``rises[k]``,
         samples; ``nan`` when the trace ends high.
     """
+    rises, falls, _, _ = _fixed(x, level, half_band, settle=False)
+    return rises, falls
+
+
+def edges_fixed_with_range(
+    x: np.ndarray, level: float, half_band: float
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """As :func:`edges_fixed`, and the smallest and largest sample, V, from the same pass.
+
+    The extremes are taken chunk by chunk while the trigger has the chunk in cache (two
+    fewer passes over the trace than ``x.min()`` and ``x.max()``; the same values). When
+    they are not finite, or the trace never leaves the band on both sides
+    (``min >= level - half_band`` or ``max < level + half_band``), no edges are sought:
+    the rises and falls are empty and the caller tells why from the range.
+    """
+    return _fixed(x, level, half_band, settle=True)
+
+
+def _fixed(
+    x: np.ndarray, level: float, half_band: float, *, settle: bool
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """:func:`edges_fixed`; with ``settle`` also the range, and no edges outside it."""
     n = x.size
     if n < 2:
-        return np.empty(0), np.empty(0)
+        lo_v, hi_v = (float(x.min()), float(x.max())) if settle else (math.nan, math.nan)
+        return np.empty(0), np.empty(0), lo_v, hi_v
     hi, lo = level + half_band, level - half_band
     sides = _Sides(x, keep=False)
-    sure = np.empty(-(-n // _STRIDE), dtype=bool)
     side = np.empty(min(n, _CHUNK), dtype=bool)
-    for i0 in range(0, n, _CHUNK):  # a chunk at a time: its samples stay in cache
+    n_chunks = -(-n // _CHUNK)
+    low = np.empty(n_chunks if settle else 0, dtype=x.dtype)
+    high = np.empty(n_chunks if settle else 0, dtype=x.dtype)
+    for c, i0 in enumerate(range(0, n, _CHUNK)):  # a chunk at a time: its samples stay in cache
         xc = x[i0 : i0 + _CHUNK]
+        if settle:
+            low[c], high[c] = xc.min(), xc.max()
         a = side[: xc.size]
         np.greater_equal(xc, level, out=a)
         sides.add(i0, a)
-        sub = xc[::_STRIDE]
-        out = sure[i0 // _STRIDE : i0 // _STRIDE + sub.size]
-        np.greater_equal(sub, hi, out=out)
-        out |= sub <= lo
+    vmin, vmax = (float(low.min()), float(high.max())) if settle else (math.nan, math.nan)
+    if settle and not (math.isfinite(vmin) and math.isfinite(vmax) and vmin < lo and vmax >= hi):
+        return np.empty(0), np.empty(0), vmin, vmax
 
     def reach_at(idx: np.ndarray) -> np.ndarray:
         v = x[idx]
@@ -318,8 +356,8 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
 
     starts, run_code, around = sides.runs()
     rises, falls, _ = _edges_from_runs(x, starts, run_code, around, bool(sides.first),
-                                       lambda j: float(level), sure, _STRIDE, reach_at, reach_all)
-    return rises, falls
+                                       lambda j: float(level), None, _STRIDE, reach_at, reach_all)
+    return rises, falls, vmin, vmax
 
 
 def _silent_samples(n: int, silent_knot: np.ndarray, centres: np.ndarray) -> np.ndarray:

@@ -128,13 +128,18 @@ def _edges(
     block would step the edge instants with it); blocks with almost no swing are silent.
     """
     if sensor.threshold_v is not None:
-        vmin, vmax = float(x.min()), float(x.max())
-        _check_finite(vmin, vmax, x)
         thr = float(sensor.threshold_v)
         if sensor.hysteresis_v is not None:
+            # the band does not depend on the range: the trigger's pass finds it too (no
+            # edges are sought when it is not finite or does not cross the band)
             half = 0.5 * float(sensor.hysteresis_v)
+            rises, falls, vmin, vmax = hysteresis.edges_fixed_with_range(x, thr, half)
+            _check_finite(vmin, vmax, x)
         else:
+            vmin, vmax = float(x.min()), float(x.max())
+            _check_finite(vmin, vmax, x)
             half = 0.5 * sensor.hysteresis_fraction * (vmax - vmin)
+            rises, falls = np.empty(0), np.empty(0)
         if not (vmin < thr - half and vmax >= thr + half):
             raise NoPulsesError(
                 f"no pulses: the trace ({vmin:.4g} to {vmax:.4g} V) never crosses the "
@@ -142,7 +147,8 @@ def _edges(
                 f"band {thr - half:.4g} to {thr + half:.4g} V; set the threshold inside the "
                 f"signal's range or use an adaptive level"
             )
-        rises, falls = hysteresis.edges_fixed(x, thr, half)
+        if sensor.hysteresis_v is None:
+            rises, falls = hysteresis.edges_fixed(x, thr, half)
         # two-level pulses: the edge instant from the area under the step (diagnostics.step_instants)
         return refine_rises(x, rises, falls), falls, vmin, vmax, None
     block = max(8, round(sensor.adaptive_window_s * fs))

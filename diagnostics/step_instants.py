@@ -84,18 +84,33 @@ def _steps(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return None
-    # each window's samples gathered as one row of a strided view (no index matrix)
-    win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]].astype(np.float64)
+    # the windows gathered column by column (sample c of every window at once): numpy's
+    # per-row gathers and reductions over a short last axis cost ~10x more; each mean below
+    # sums its columns in order and divides, as ``mean(axis=1)`` does over a row
+    win = x.take(first[idx][None, :] + np.arange(2 * reach)[:, None])  # row c: sample c of each
+    cols = [row.astype(np.float64) for row in win]
     # plateau levels averaged over neighbouring edges too: their noise would otherwise
     # dominate the area's (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
-    lo = running_mean(win[:, :plateau].mean(axis=1), EDGES_SMOOTHED)
-    hi = running_mean(win[:, -plateau:].mean(axis=1), EDGES_SMOOTHED)
+    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
+    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
     swing = hi - lo
     good = swing > 0
     if not good.all():
-        idx, win, lo, swing = idx[good], win[good], lo[good], swing[good]
-    frac = (win[:, plateau:-plateau] - lo[:, None]) / swing[:, None]
-    return idx, frac, first[idx] + plateau
+        idx, lo, swing = idx[good], lo[good], swing[good]
+        cols = [c[good] for c in cols]
+    frac = np.empty((2 * half, idx.size))  # row c: sample c of each window, normalised
+    for c, col in enumerate(cols[plateau:-plateau]):
+        np.subtract(col, lo, out=frac[c])
+        frac[c] /= swing
+    return idx, frac.T, first[idx] + plateau
+
+
+def _column_sum(cols: list[np.ndarray]) -> np.ndarray:
+    """``cols[0] + cols[1] + ...`` in that order (a row sum over the columns, as numpy's)."""
+    total = cols[0].copy()
+    for col in cols[1:]:
+        total += col
+    return total
 
 
 def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray) -> float:
@@ -108,7 +123,7 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray) -> float:
     if steps is None:
         return float("nan")
     frac = steps[1]
-    inside = np.count_nonzero((frac > 0.2) & (frac < 0.8), axis=1)
+    inside = _column_sum([((c > 0.2) & (c < 0.8)).astype(np.int64) for c in frac.T])
     # the mean, not the median: the count is 0.6 tau on average but an integer per edge
     return float(np.mean(inside)) / 0.6
 
@@ -155,7 +170,8 @@ def refine_rises(
     if steps is None:
         return out
     idx, frac, start = steps
-    centre = start + 2 * half - 0.5 - frac.sum(axis=1)  # window = start .. start + 2 half - 1
+    area = _column_sum(list(frac.T))  # the row sums, in numpy's order
+    centre = start + 2 * half - 0.5 - area  # window = start .. start + 2 half - 1
     diff = centre - rises[idx]
     ok = np.isfinite(diff)
     if not ok.any():

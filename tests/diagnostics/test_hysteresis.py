@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from diagnostics.hysteresis import edges_adaptive, edges_fixed
+from diagnostics.hysteresis import edges_adaptive, edges_fixed, edges_fixed_with_range
 
 
 def state_machine(x, level, band, silent):
@@ -132,6 +132,36 @@ def test_fixed_level_with_chatter_matches_the_state_machine(noise):
     assert rises.size == ref[0].size > 100
     assert_allclose(rises, ref[0], rtol=0, atol=1e-6)
     assert_allclose(falls, ref[1], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize(("noise", "seed"), [(0.05, 0), (0.6, 1)])
+def test_fixed_level_with_range_matches_the_state_machine_and_the_extremes(noise, seed):
+    """Each run checked first at its middle sample: plateaus settle it, chatter runs are
+    checked sample by sample (mostly-noise traces, checked at every sample, are the chatter
+    test's 3 V case above)."""
+    rng = np.random.default_rng(300 + seed)
+    x = (noisy_pulses(rng, 70_000, noise=noise) + 1.0).astype(np.float32)  # chunks of 65536 and a tail
+    n = x.size
+    ref = state_machine(x, np.full(n, 3.5), np.full(n, 0.4), np.zeros(n, dtype=bool))
+    rises, falls, vmin, vmax = edges_fixed_with_range(x, 3.5, 0.4)
+    assert rises.size == ref[0].size > 100
+    assert_allclose(rises, ref[0], rtol=0, atol=1e-6)
+    assert_allclose(falls, ref[1], rtol=0, atol=1e-6)
+    assert (vmin, vmax) == (float(np.min(x)), float(np.max(x)))
+    plain = edges_fixed(x, 3.5, 0.4)
+    assert_array_equal(rises, plain[0])
+    assert_array_equal(falls, plain[1])
+
+
+def test_fixed_level_with_range_seeks_no_edges_outside_the_band_or_on_nan():
+    x = 3.5 + 0.3 * np.sin(np.arange(5000) * 0.3)  # never leaves the band
+    rises, falls, vmin, vmax = edges_fixed_with_range(x, 3.5, 0.4)
+    assert rises.size == falls.size == 0
+    assert (vmin, vmax) == (float(x.min()), float(x.max()))
+    y = np.tile(np.r_[np.zeros(20), 5.0 * np.ones(20)], 200)
+    y[1234] = np.nan
+    rises, _, vmin, _ = edges_fixed_with_range(y, 3.5, 0.4)
+    assert rises.size == 0 and np.isnan(vmin)
 
 
 @pytest.mark.parametrize(("block", "noise"), [(1024, 0.2), (1000, 1.0)])
