@@ -20,7 +20,7 @@ What the extra time buys is checked too (``order tracking kept``): a 40 s encode
 whose crank speed drifts by +-1 % (one slow sinusoidal period over the record), a 110 deg/s
 0.5x. The extraction's order-tracked 0.5x must be within 1 % of the truth; the floor's
 fixed-frequency DFT of the same trace is printed beside it (it smears the tone over the
-speed range and reads it about 30 % low).
+speed range: 14 % low on this drift law).
 
 Targets: extraction / floor <= 2.0 (encoder), <= 2.5 (pickup); order tracking kept.
 
