@@ -54,7 +54,6 @@ from functools import lru_cache
 from types import MappingProxyType
 
 import numpy as np
-from scipy import optimize, special, stats
 
 from diagnostics.errors import BaselineError
 from plaindata import PlainData
@@ -108,6 +107,9 @@ def howe_factor(n: float, *, coverage: float = DEFAULT_COVERAGE, confidence: flo
     """
     nu = float(n) - 1.0 if dof is None else float(dof)
     _check(float(n), nu, coverage, confidence)
+    # scipy here, not at the top: the CLI's help pages import this module's defaults, never a factor
+    from scipy import stats
+
     z = float(stats.norm.ppf(0.5 * (1.0 + coverage)))
     chi2 = float(stats.chi2.ppf(1.0 - confidence, nu))
     return math.sqrt(nu * (1.0 + 1.0 / float(n)) * z * z / chi2)
@@ -115,6 +117,8 @@ def howe_factor(n: float, *, coverage: float = DEFAULT_COVERAGE, confidence: flo
 
 def _half_width(x: np.ndarray, coverage: float) -> np.ndarray:
     """r(x) with Φ(x + r) − Φ(x − r) = coverage, by Newton's method (vectorised)."""
+    from scipy import special, stats
+
     r: np.ndarray = np.full_like(x, float(stats.norm.ppf(0.5 * (1.0 + coverage)))) + x
     inv_sqrt_2pi = 1.0 / math.sqrt(2.0 * math.pi)
     for _ in range(60):
@@ -129,6 +133,8 @@ def _half_width(x: np.ndarray, coverage: float) -> np.ndarray:
 
 @lru_cache(maxsize=512)
 def _exact(n: float, nu: float, coverage: float, confidence: float) -> float:
+    from scipy import optimize, special
+
     upper = 10.0 / math.sqrt(n)
     t, w = np.polynomial.legendre.leggauss(_NODES)
     x = 0.5 * upper * (t + 1.0)

@@ -115,9 +115,49 @@ COMMANDS: dict[str, Callable[[], Register]] = {
 
 _HELP = "IAS condition monitoring of engine crankshaft-gearbox drivetrains."
 
+#: What ``iasmon --help`` lists, in its order: each command's name and the first paragraph of its help
+#: (a group's help), so that the root help is written without importing any command module (each
+#: imports its libraries: ``report`` FastAPI, ``model`` scipy.optimize). tests/service/cli/test_help.py
+#: checks that it says what the commands themselves say.
+SUMMARIES: dict[str, str] = {
+    "modal": "Natural frequencies (min/max over a period) of the crankshaft, gearbox and coupled systems.",
+    "mesh-stiffness": "Contact ratio and time-varying mesh stiffness of the gear pair (potential-energy method).",
+    "crack-stiffness": "Additional flexibility of a breathing slant crack and the open-crack stiffness ratio.",
+    "identify": "Identify Ip, Ig, Ic, Id, Kc and the face width against the paper's Table 5.",
+    "extract": "Instantaneous angular speed and its components from a recorded voltage trace.",
+    "calibrate-encoder": "Estimate an encoder's per-hole spacing from reference recordings.",
+    "simulate": "Simulate the drivetrain and report the IAS components at flywheel and driven shaft.",
+    "diagnose": "Diagnose a recording against the normal bands of its speed: misfire, crack or normal.",
+    "evaluate": "Diagnose a held-out simulated set and report detection and false-alarm rates.",
+    "report": "Write the diagnosis report of a trace as one self-contained HTML file.",
+    "serve": "Start the service: migrate the database, then serve /api/v1 and /docs.",
+    "worker": "Run job workers against the configured database and queue until stopped.",
+    "model": "The drivetrain model of a machine.",
+    "baseline": "Build normal-condition baselines.",
+    "keys": "API keys of the service.",
+    "db": "The service database.",
+}
 
-def build_app(command: str | None = None) -> typer.Typer:
-    """The CLI with every command, or only the module that defines ``command``."""
+
+def _index(app: typer.Typer) -> None:
+    """Add a stand-in of every command to ``app``: its name and :data:`SUMMARIES` help, nothing to run.
+
+    Enough for the root help and for click's "No such command" (with its "Did you mean"); a stand-in
+    never runs, since :func:`main` builds the real command whenever the first argument names one.
+    """
+    def stand_in() -> None:  # pragma: no cover - only ever listed
+        raise RuntimeError("a listed command was run without its module")
+
+    for name, summary in SUMMARIES.items():
+        app.command(name, help=summary)(stand_in)
+
+
+def build_app(command: str | None = None, *, index: bool = False) -> typer.Typer:
+    """The CLI with every command, or only the module that defines ``command``.
+
+    ``index``: when ``command`` names none, list every command (:func:`_index`) instead of importing
+    them all: what ``iasmon``, ``iasmon --help`` and a mistyped command need.
+    """
     # Plain (click) help, not rich's boxes: rich squeezes the option column at 80 columns and cuts
     # long names ("--crack-stiffness-ra…"); click's wraps the help text and never the names.
     app = typer.Typer(name="iasmon", help=_HELP, no_args_is_help=True, add_completion=False,
@@ -128,6 +168,9 @@ def build_app(command: str | None = None) -> typer.Typer:
     def _root() -> None:
         """IAS condition monitoring of engine crankshaft-gearbox drivetrains."""
 
+    if index and command not in COMMANDS:
+        _index(app)
+        return app
     loaders = [COMMANDS[command]] if command in COMMANDS else list(dict.fromkeys(COMMANDS.values()))
     for load in loaders:
         load()(app)
@@ -149,7 +192,7 @@ def __getattr__(name: str) -> Any:
 def main() -> None:
     """Console-script entry point."""
     try:
-        build_app(sys.argv[1] if len(sys.argv) > 1 else None)()
+        build_app(sys.argv[1] if len(sys.argv) > 1 else None, index=True)()
     finally:
         # The process ends here: exclude everything alive from the collections of interpreter
         # shutdown, which otherwise walk numba's and scipy's objects for 0.1-0.2 s.

@@ -5,13 +5,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from service.cli._common import echo_json, fail, progress_disable, user_errors
-from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, MachineCalibration, calibrate_machine
-from simulator import PAPER_TABLE5, DrivetrainModel, crack_stiffness, identify, load_parameter_set, modal_analysis
+from service.pipeline.calibration import DEFAULT_ROUNDS
+
+if TYPE_CHECKING:
+    from service.pipeline.calibration import MachineCalibration
+
+# The simulator's names are imported by the command that uses them: ``modal`` and ``identify`` load scipy,
+# which ``iasmon model --help`` (this module) does not need.
 
 ParametersOpt = Annotated[
     str | None,
@@ -29,6 +34,8 @@ def _table(rows: list[list[str]]) -> str:
 
 def modal(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
     """Natural frequencies (min/max over a period) of the crankshaft, gearbox and coupled systems."""
+    from simulator import PAPER_TABLE5, DrivetrainModel, load_parameter_set, modal_analysis
+
     with user_errors():
         result = modal_analysis(DrivetrainModel(load_parameter_set(parameters)))
     if as_json:
@@ -46,6 +53,8 @@ def modal(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
 
 def mesh_stiffness(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
     """Contact ratio and time-varying mesh stiffness of the gear pair (potential-energy method)."""
+    from simulator import DrivetrainModel, load_parameter_set
+
     with user_errors():
         mesh = DrivetrainModel(load_parameter_set(parameters)).mesh
     out = {"contact_ratio": mesh.contact_ratio, "km_min_n_per_m": mesh.min,
@@ -65,6 +74,8 @@ def crack_stiffness_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Additional flexibility of a breathing slant crack and the open-crack stiffness ratio."""
+    from simulator import crack_stiffness, load_parameter_set
+
     with user_errors():
         params = load_parameter_set(parameters)
         crack = crack_stiffness(depth_mm * 1e-3, params.shaft)
@@ -89,6 +100,8 @@ def identify_cmd(
 ) -> None:
     """Identify Ip, Ig, Ic, Id, Kc and the face width against the paper's Table 5."""
     from tqdm import tqdm
+
+    from simulator import identify, load_parameter_set
 
     with user_errors():
         base = load_parameter_set(parameters)
@@ -176,6 +189,8 @@ def calibrate_cmd(
 
     from service.cli.baseline import _sha256
     from service.cli.diagnose import trace_features
+    from service.pipeline.calibration import CalibrationRecord, calibrate_machine
+    from simulator import load_parameter_set
 
     with user_errors():
         base = load_parameter_set(parameters)

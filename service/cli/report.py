@@ -19,8 +19,6 @@ from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
 from service.cli._common import echo_json, fail, user_errors
 from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
-from service.pipeline.figures import report_figures
-from service.ui.render import report_context, standalone_report
 
 __all__ = ["register", "write_report"]
 
@@ -29,6 +27,10 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
                  channel: str | None = None, rules: str = DEFAULT_RULE_PRESET,
                  scale_v: float | None = None) -> dict[str, object]:
     """Diagnose ``trace`` against ``baseline`` and write the report to ``out``; the verdict summary."""
+    # the page's renderer (FastAPI's templates) and the figures only when a report is written, not for --help
+    from service.pipeline.figures import report_figures
+    from service.ui.render import report_context, standalone_report
+
     bl = Baseline.load(baseline)
     if bl.sensor != sensor:
         fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")

@@ -45,7 +45,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 from diagnostics import DEG_PER_S, ORDER_PHASOR_FEATURES, Features
 from simulator import (
@@ -472,6 +471,9 @@ def calibrate_machine(
 
     x = x0.copy()
     steps = 2 * rounds
+    # scipy.optimize (0.3-0.7 s to import) only when a fit runs: `iasmon model --help` imports this module
+    from scipy.optimize import least_squares
+
     for rnd in range(rounds):
         chain = _chain_features(_apply(params_of(x), {"pressure.scale": scale_of(x), "load.amplitudes": load_of(x)},
                                        load0),
