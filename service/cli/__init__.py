@@ -13,6 +13,7 @@ the libraries; nothing in the service imports it.
 from __future__ import annotations
 
 import gc
+import os
 import sys
 from collections.abc import Callable
 from functools import cache
@@ -189,10 +190,35 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: The commands that analyse or synthesise one trace in this process: numpy's BLAS thread pool only costs
+#: them its start (about 40 ms of CPU a process on 2 cores: benchmarks/bench_cli_startup.py), since their
+#: arrays are one record's. The service's processes (serve, worker) and the batch commands keep the default.
+SINGLE_TRACE = frozenset({"extract", "calibrate-encoder", "diagnose", "report", "simulate"})
+#: The thread-count variables of the BLAS builds numpy and scipy ship (OpenBLAS; OpenMP and MKL builds).
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_threaded_blas(command: str | None) -> bool:
+    """One BLAS thread for a :data:`SINGLE_TRACE` command, before numpy is imported; True if set.
+
+    A variable the user set is kept (whatever its value), and nothing is changed once numpy is loaded
+    (its BLAS has read them then): the variables only take effect when the library starts.
+    """
+    if command not in SINGLE_TRACE or "numpy" in sys.modules:
+        return False
+    if any(var in os.environ for var in BLAS_THREAD_VARS):
+        return False
+    for var in BLAS_THREAD_VARS:
+        os.environ[var] = "1"
+    return True
+
+
 def main() -> None:
     """Console-script entry point."""
+    command = sys.argv[1] if len(sys.argv) > 1 else None
+    single_threaded_blas(command)
     try:
-        build_app(sys.argv[1] if len(sys.argv) > 1 else None, index=True)()
+        build_app(command, index=True)()
     finally:
         # The process ends here: exclude everything alive from the collections of interpreter
         # shutdown, which otherwise walk numba's and scipy's objects for 0.1-0.2 s.
