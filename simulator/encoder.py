@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -203,13 +204,11 @@ def synthesize_trace(
         err = e * (n / (2 * math.pi))
 
     count = math.floor((t[-1] - t[0]) * sample_rate_hz) + 1
-    from scipy.interpolate import CubicSpline  # lazy: scipy only when a trace is synthesized
-
     from simulator._encoder_kernel import MAGNETIC, PHOTOELECTRIC, sensor_volts
 
-    spline = CubicSpline(t, a)
+    coefficients = not_a_knot_spline(t, a)
     dropped = np.asarray(sorted(set(int(p) for p in dropped_pulses)), dtype=np.float64)
-    volts = sensor_volts(float(t[0]), float(sample_rate_hz), int(count), spline.x, np.ascontiguousarray(spline.c),
+    volts = sensor_volts(float(t[0]), float(sample_rate_hz), int(count), t, coefficients,
                          n / (2 * math.pi), n, np.zeros(n) if err is None else err, err is not None,
                          PHOTOELECTRIC if sp.kind == "photoelectric" else MAGNETIC, float(sp.duty),
                          float(sp.rise_time_s), float(sp.low_v), float(sp.high_v), float(sp.amplitude_v_per_hz),
@@ -229,6 +228,45 @@ def synthesize_trace(
         volts = volts + rng.normal(0.0, noise_v, volts.size)
     out: np.ndarray = volts.astype(np.float32)
     return out
+
+
+def not_a_knot_spline(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The coefficients of the not-a-knot cubic spline through ``(x, y)``: ``scipy.interpolate.CubicSpline``'s.
+
+    The same arithmetic in the same order as scipy's ``CubicSpline(x, y)`` (1-D ``y``, at least 4
+    points; scipy 1.17, ``_cubic.py``): the slopes from the tridiagonal system solved by
+    ``scipy.linalg.solve_banded``, then the Hermite coefficients, so the coefficients are equal to
+    the bit (``tests/simulator/test_encoder.py`` compares them). ``scipy.interpolate`` is not imported:
+    its import is most of a short ``iasmon simulate --trace-out``, ``scipy.linalg`` a part of it.
+
+    Returns
+    -------
+    ndarray, shape (4, n - 1), C-contiguous
+        ``c[k, i]``: the coefficient of ``(t - x[i]) ** (3 - k)`` on ``[x[i], x[i + 1]]``.
+    """
+    from scipy.linalg import solve_banded
+
+    n = x.size
+    dx = np.diff(x)
+    slope = np.diff(y) / dx
+    band = np.zeros((3, n))  # the tridiagonal system, banded: upper, diagonal, lower
+    rhs = np.empty(n)
+    band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    band[0, 2:] = dx[:-1]
+    band[-1, :-2] = dx[1:]
+    rhs[1:-1] = 3 * (dx[1:] * slope[:-1] + dx[:-1] * slope[1:])
+    band[1, 0] = dx[1]
+    band[0, 1] = x[2] - x[0]
+    d = x[2] - x[0]
+    rhs[0] = ((dx[0] + 2 * d) * dx[1] * slope[0] + dx[0] ** 2 * slope[1]) / d
+    band[1, -1] = dx[-2]
+    band[-1, -2] = x[-1] - x[-3]
+    d = x[-1] - x[-3]
+    rhs[-1] = (dx[-1] ** 2 * slope[-2] + (2 * d + dx[-1]) * dx[-2] * slope[-1]) / d
+    s = solve_banded((1, 1), band, rhs.reshape(n, -1), overwrite_ab=True, overwrite_b=True,
+                     check_finite=False).reshape(n)
+    t = (s[:-1] + s[1:] - 2 * slope) / dx
+    return np.ascontiguousarray(np.stack((t / dx, (slope - s[:-1]) / dx - t, s[:-1], y[:-1])))
 
 
 def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_hz: float) -> Path:
@@ -257,16 +295,40 @@ def write_trace(path: str | os.PathLike[str], voltage: np.ndarray, sample_rate_h
         raise ParameterError("voltage must be a non-empty 1-D array")
     suffix = p.suffix.lower()
     if suffix == ".wav":
-        from scipy.io import wavfile  # no PEAK chunk with a timestamp: the same trace gives the same bytes
-
         rate = round(sample_rate_hz)
         if abs(rate - sample_rate_hz) > 1e-9 * sample_rate_hz or rate <= 0:
             raise ParameterError(
                 f"a WAV header holds a whole number of Hz; {sample_rate_hz!r} is not (use .npz)"
             )
-        wavfile.write(p, rate, v)
+        _write_float_wav(p, rate, v)
     elif suffix == ".npz":
         np.savez(p, voltage=v, sample_rate_hz=np.float64(sample_rate_hz))
     else:
         raise ParameterError(f"unknown trace suffix {p.suffix!r}: use .wav or .npz")
     return p
+
+
+#: The largest data chunk of a plain RIFF file, bytes (its sizes are 32-bit; scipy writes RF64 beyond).
+_RIFF_MAX_DATA = 0xFFFFFFFF - 38
+
+
+def _write_float_wav(path: Path, rate: int, v: np.ndarray) -> None:
+    """Write mono float32 samples as WAV: the bytes ``scipy.io.wavfile.write(path, rate, v)`` writes.
+
+    A RIFF header, a ``fmt `` chunk of IEEE float (format 3, with its empty extension), a ``fact``
+    chunk with the sample count, the little-endian samples; no PEAK chunk with a timestamp, so the
+    same trace gives the same bytes. Written here rather than through scipy.io, whose import is a
+    part of a short ``iasmon simulate --trace-out``; a trace beyond 4 GiB (RF64) goes to scipy.
+    """
+    samples = np.ascontiguousarray(v, dtype="<f4")
+    if samples.nbytes > _RIFF_MAX_DATA:
+        from scipy.io import wavfile
+
+        wavfile.write(path, rate, v)
+        return
+    fmt = struct.pack("<HHIIHH", 3, 1, rate, rate * 4, 4, 32) + b"\x00\x00"
+    header = b"WAVE" + b"fmt " + struct.pack("<I", len(fmt)) + fmt + b"fact" + struct.pack("<II", 4, samples.size)
+    header += b"data" + struct.pack("<I", samples.nbytes)
+    with open(path, "wb") as f:
+        f.write(b"RIFF" + struct.pack("<I", len(header) + samples.nbytes) + header)
+        f.write(samples.data)

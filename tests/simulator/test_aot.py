@@ -211,3 +211,23 @@ def test_builder_from_scratch_gives_a_module_with_the_jit_numbers(tmp_path: Path
     _kernel.single(*jit)
     for a, b in zip(aot[OUTPUTS], jit[OUTPUTS], strict=True):
         assert np.array_equal(a, b)
+
+
+def test_simulate_trace_out_loads_neither_scipy_interpolate_nor_scipy_io(tmp_path: Path) -> None:
+    """``iasmon simulate --trace-out x.wav`` synthesises with its own spline and WAV writer."""
+    _compiled()
+    heavy = ("scipy.interpolate", "scipy.io")
+    probe = ("import atexit, json, sys\n"
+             f"heavy = {heavy!r}\n"
+             "atexit.register(lambda: print(json.dumps(sorted({h for m in sys.modules for h in heavy "
+             "if m == h or m.startswith(h + '.')})), file=sys.stderr))\n"
+             "sys.argv = ['iasmon', 'simulate', '--speed-hz', '20', '--duration-s', '2', '--quiet', '--json', "
+             f"'--trace-out', {str(tmp_path / 'x.wav')!r}]\n"
+             "from service.cli import main\n"
+             "main()\n")
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+                         env={k: v for k, v in os.environ.items() if k != "IASMON_AOT"})
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["trace"]["sensor"] == "driven-encoder"
+    assert json.loads(res.stderr.strip().splitlines()[-1]) == []
+

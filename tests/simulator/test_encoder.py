@@ -153,3 +153,32 @@ def test_bad_options(tmp_path):
         write_trace(tmp_path / "x.wav", np.ones(10), 1000.5)
     with pytest.raises(ParameterError, match="duty"):
         EncoderSpec(name="x", kind="photoelectric", pulses_per_rev=10, duty=1.2)
+
+
+@pytest.mark.parametrize("n", [4, 5, 17, 3001])
+def test_the_spline_is_scipys_cubic_spline_to_the_bit(n: int) -> None:
+    """``not_a_knot_spline`` gives scipy.interpolate.CubicSpline's coefficients exactly (uneven knots)."""
+    from scipy.interpolate import CubicSpline
+
+    from simulator.encoder import not_a_knot_spline
+
+    rng = np.random.default_rng(n)
+    x = np.cumsum(rng.uniform(0.1, 2.0, n))
+    y = np.cumsum(rng.normal(size=n))
+    c = not_a_knot_spline(x, y)
+    assert c.flags.c_contiguous
+    assert_array_equal(c, CubicSpline(x, y).c)
+
+
+@pytest.mark.parametrize("n", [1, 7, 10_240])
+def test_a_wav_trace_has_scipys_bytes(tmp_path, n: int) -> None:
+    """``write_trace`` writes the bytes ``scipy.io.wavfile.write`` writes for the same float32 samples."""
+    from scipy.io import wavfile
+
+    v = np.random.default_rng(n).normal(size=n).astype(np.float32)
+    ours = write_trace(tmp_path / "ours.wav", v, 102_400)
+    wavfile.write(tmp_path / "scipy.wav", 102_400, v)
+    assert ours.read_bytes() == (tmp_path / "scipy.wav").read_bytes()
+    rate, back = wavfile.read(ours)
+    assert rate == 102_400 and back.dtype == np.float32
+    assert_array_equal(back, v)
