@@ -5,7 +5,10 @@ start to exit: the median wall time of REPEATS runs and, in brackets, the median
 system) of the process, which moves less when the machine is shared. The runs are interleaved (one
 of each figure per round, after one unmeasured round that fills the caches), so that a burst of load
 hits every figure alike; the ratio of each to ``python -c "import numpy"`` (the floor of any command
-that computes) is what the targets are about:
+that computes) is what the targets are about. A ratio passes when both its wall and its CPU ratio
+meet it: on a loaded machine (2 cores, load 20) the wall time of a short process is mostly its wait
+for a core, and the wall ratios then fall towards 1 whatever the command does. The simulate figure
+passes on its CPU time, which is the wall time of an idle machine for a process of one thread:
 
 | figure | target |
 |---|--:|
@@ -188,16 +191,20 @@ def main() -> int:
         line = (f"{name:<30} {wall[name] * 1e3:8.1f} ({cpu[name] * 1e3:7.1f}) {wall[name] / ref_w:6.2f} "
                 f"{cpu[name] / ref_c:9.2f}")
         if name in RATIO_TARGETS:
-            met = wall[name] / ref_w <= RATIO_TARGETS[name]
+            met = max(wall[name] / ref_w, cpu[name] / ref_c) <= RATIO_TARGETS[name]
             ok &= met
             line += f"  <= {RATIO_TARGETS[name]:g}x numpy  {'PASS' if met else 'MISS'}"
         elif name == "simulate --trace-out":
-            met = wall[name] <= SIMULATE_TARGET_S
+            met = cpu[name] <= SIMULATE_TARGET_S
             ok &= met
             line += f"  <= {SIMULATE_TARGET_S * 1e3:.0f} ms whole  {'PASS' if met else 'MISS'}"
         elif name == "numpy":
             line += "  (the reference)"
         print(line)
+    print("\nverdicts: a ratio passes when both its wall and its CPU ratio meet the target (a loaded machine "
+          "stretches the wall times\nof short processes unevenly); the simulate figure passes on its CPU time, "
+          "the wall time of an idle machine for a\nprocess of one thread (its wall time here includes the wait "
+          "for a core)")
     print("\nall start-up targets met" if ok else "\nSTART-UP TARGETS MISSED")
     return 0
 
