@@ -13,6 +13,7 @@ the libraries; nothing in the service imports it.
 from __future__ import annotations
 
 import gc
+import os
 import sys
 from collections.abc import Callable
 from functools import cache
@@ -115,9 +116,49 @@ COMMANDS: dict[str, Callable[[], Register]] = {
 
 _HELP = "IAS condition monitoring of engine crankshaft-gearbox drivetrains."
 
+#: What ``iasmon --help`` lists, in its order: each command's name and the first paragraph of its help
+#: (a group's help), so that the root help is written without importing any command module (each
+#: imports its libraries: ``report`` FastAPI, ``model`` scipy.optimize). tests/service/cli/test_help.py
+#: checks that it says what the commands themselves say.
+SUMMARIES: dict[str, str] = {
+    "modal": "Natural frequencies (min/max over a period) of the crankshaft, gearbox and coupled systems.",
+    "mesh-stiffness": "Contact ratio and time-varying mesh stiffness of the gear pair (potential-energy method).",
+    "crack-stiffness": "Additional flexibility of a breathing slant crack and the open-crack stiffness ratio.",
+    "identify": "Identify Ip, Ig, Ic, Id, Kc and the face width against the paper's Table 5.",
+    "extract": "Instantaneous angular speed and its components from a recorded voltage trace.",
+    "calibrate-encoder": "Estimate an encoder's per-hole spacing from reference recordings.",
+    "simulate": "Simulate the drivetrain and report the IAS components at flywheel and driven shaft.",
+    "diagnose": "Diagnose a recording against the normal bands of its speed: misfire, crack or normal.",
+    "evaluate": "Diagnose a held-out simulated set and report detection and false-alarm rates.",
+    "report": "Write the diagnosis report of a trace as one self-contained HTML file.",
+    "serve": "Start the service: migrate the database, then serve /api/v1 and /docs.",
+    "worker": "Run job workers against the configured database and queue until stopped.",
+    "model": "The drivetrain model of a machine.",
+    "baseline": "Build normal-condition baselines.",
+    "keys": "API keys of the service.",
+    "db": "The service database.",
+}
 
-def build_app(command: str | None = None) -> typer.Typer:
-    """The CLI with every command, or only the module that defines ``command``."""
+
+def _index(app: typer.Typer) -> None:
+    """Add a stand-in of every command to ``app``: its name and :data:`SUMMARIES` help, nothing to run.
+
+    Enough for the root help and for click's "No such command" (with its "Did you mean"); a stand-in
+    never runs, since :func:`main` builds the real command whenever the first argument names one.
+    """
+    def stand_in() -> None:  # pragma: no cover - only ever listed
+        raise RuntimeError("a listed command was run without its module")
+
+    for name, summary in SUMMARIES.items():
+        app.command(name, help=summary)(stand_in)
+
+
+def build_app(command: str | None = None, *, index: bool = False) -> typer.Typer:
+    """The CLI with every command, or only the module that defines ``command``.
+
+    ``index``: when ``command`` names none, list every command (:func:`_index`) instead of importing
+    them all: what ``iasmon``, ``iasmon --help`` and a mistyped command need.
+    """
     # Plain (click) help, not rich's boxes: rich squeezes the option column at 80 columns and cuts
     # long names ("--crack-stiffness-ra…"); click's wraps the help text and never the names.
     app = typer.Typer(name="iasmon", help=_HELP, no_args_is_help=True, add_completion=False,
@@ -128,6 +169,9 @@ def build_app(command: str | None = None) -> typer.Typer:
     def _root() -> None:
         """IAS condition monitoring of engine crankshaft-gearbox drivetrains."""
 
+    if index and command not in COMMANDS:
+        _index(app)
+        return app
     loaders = [COMMANDS[command]] if command in COMMANDS else list(dict.fromkeys(COMMANDS.values()))
     for load in loaders:
         load()(app)
@@ -146,10 +190,35 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: The commands that analyse or synthesise one trace in this process: numpy's BLAS thread pool only costs
+#: them its start (about 40 ms of CPU a process on 2 cores: benchmarks/bench_cli_startup.py), since their
+#: arrays are one record's. The service's processes (serve, worker) and the batch commands keep the default.
+SINGLE_TRACE = frozenset({"extract", "calibrate-encoder", "diagnose", "report", "simulate"})
+#: The thread-count variables of the BLAS builds numpy and scipy ship (OpenBLAS; OpenMP and MKL builds).
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_threaded_blas(command: str | None) -> bool:
+    """One BLAS thread for a :data:`SINGLE_TRACE` command, before numpy is imported; True if set.
+
+    A variable the user set is kept (whatever its value), and nothing is changed once numpy is loaded
+    (its BLAS has read them then): the variables only take effect when the library starts.
+    """
+    if command not in SINGLE_TRACE or "numpy" in sys.modules:
+        return False
+    if any(var in os.environ for var in BLAS_THREAD_VARS):
+        return False
+    for var in BLAS_THREAD_VARS:
+        os.environ[var] = "1"
+    return True
+
+
 def main() -> None:
     """Console-script entry point."""
+    command = sys.argv[1] if len(sys.argv) > 1 else None
+    single_threaded_blas(command)
     try:
-        build_app(sys.argv[1] if len(sys.argv) > 1 else None)()
+        build_app(command, index=True)()
     finally:
         # The process ends here: exclude everything alive from the collections of interpreter
         # shutdown, which otherwise walk numba's and scipy's objects for 0.1-0.2 s.
