@@ -61,7 +61,10 @@ def abridge(answer: dict[str, Any]) -> dict[str, Any]:
                                        "severity") if f.get(k) is not None}
                 | {"band": {k: f["band"][k] for k in ("min", "max", "count")}} for f in diag["findings"]]
     return _round({
-        "id": answer["id"], "sha256": answer["sha256"][:4] + "…", "format": answer["format"],
+        # the trace's bytes, so its hash, follow the last bit of the simulation's floating point,
+        # which differs between machines (the kernels are compiled for the host CPU): the README shows that a
+        # hash is answered, not which one
+        "id": answer["id"], "sha256": "…", "format": answer["format"],
         "recorded_at": answer["recorded_at"],
         "extraction": {"crank_hz": ext["crank_hz"], "components": {k: comps[k] for k in ("0.5x", "1x", "1fd")},
                        "components_unit": ext["components_unit"]},
