@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from types import MappingProxyType
 from typing import Any
 
 import pytest
@@ -18,7 +19,7 @@ from hypothesis import strategies as st
 from diagnostics import SENSOR_PRESETS, Features
 from diagnostics.errors import FeatureError
 from diagnostics.orders import SpeedStatistics
-from plaindata import from_plain, to_plain
+from plaindata import PlainData, from_plain, to_plain
 
 
 def _lists(value: Any) -> Any:
@@ -74,6 +75,130 @@ class TestCodec:
     def test_not_a_dataclass(self) -> None:
         with pytest.raises(TypeError):
             to_plain({"a": 1})
+
+
+@dataclasses.dataclass(frozen=True)
+class _Report(PlainData):
+    """A form that is not the fields one for one: a header, another order, a skipped field,
+    one left out when None, derived values (a property and a method)."""
+
+    PLAIN_WHAT = "report"
+    PLAIN_HEADER = MappingProxyType({"format": "report", "version": 2})
+    PLAIN_HEADER_READ = "require"
+    PLAIN_ORDER = ("total", "name", "counts", "note", "names")
+    PLAIN_SKIP = ("cache",)
+    PLAIN_OMIT_NONE = ("note",)
+    PLAIN_DERIVED = ("total", "names")
+    PLAIN_JSON = MappingProxyType({"indent": 1})
+
+    name: str
+    counts: dict[str, int]
+    note: str | None = None
+    cache: tuple[float, ...] = ()
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def names(self) -> list[str]:
+        return sorted(self.counts)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Versioned(PlainData):
+    """An older form lacked ``limits``, whose default depends on ``n``; None reads as the defaults."""
+
+    PLAIN_WHAT = "versioned"
+    PLAIN_HEADER = MappingProxyType({"format": "versioned"})
+    PLAIN_HEADER_READ = "check"
+    PLAIN_UNKNOWN = "refuse"
+    PLAIN_NONE_IS_DEFAULT = True
+
+    n: int = 1
+    limits: tuple[float, ...] = (0.0,)
+
+    @classmethod
+    def upgrade_plain(cls, data: Any) -> Any:
+        return data if "limits" in data else {**data, "limits": [0.0] * int(data.get("n", 1))}
+
+
+class TestFormHooks:
+    REPORT = _Report("r", {"b": 2, "a": 1}, None, (1.0, 2.0))
+
+    def test_order_skip_omit_none_and_derived(self) -> None:
+        assert list(self.REPORT.to_dict().items()) == [
+            ("format", "report"), ("version", 2), ("total", 3), ("name", "r"), ("counts", {"b": 2, "a": 1}),
+            ("names", ["a", "b"])]
+        assert self.REPORT.to_dict() == {**_Report("r", {"b": 2, "a": 1}).to_dict()}
+        assert _Report("r", {}, "n").to_dict()["note"] == "n"
+
+    def test_read_back_ignores_derived_and_skipped_take_defaults(self) -> None:
+        back = _Report.from_json(self.REPORT.to_json())
+        assert back == _Report("r", {"b": 2, "a": 1})
+        assert self.REPORT.to_json() == json.dumps(self.REPORT.to_dict(), indent=1)
+
+    @pytest.mark.parametrize(("change", "match"), [
+        ({"format": "other"}, r"not a report \(format 'other', expected 'report'\)"),
+        ({"version": 3}, r"unsupported report version 3 \(this build reads 2\)"),
+        ({"version": "2"}, "unsupported report version '2'"),
+    ])
+    def test_header_checked(self, change: dict[str, Any], match: str) -> None:
+        with pytest.raises(ValueError, match=match):
+            _Report.from_dict({**self.REPORT.to_dict(), **change})
+
+    def test_required_header_must_be_present(self) -> None:
+        plain = self.REPORT.to_dict()
+        del plain["format"]
+        with pytest.raises(ValueError, match="not a report"):
+            _Report.from_dict(plain)
+
+    def test_checked_header_may_be_absent(self) -> None:
+        assert _Versioned.from_dict({"n": 2, "limits": [1.0, 2.0]}) == _Versioned(2, (1.0, 2.0))
+        with pytest.raises(ValueError, match="not a versioned"):
+            _Versioned.from_dict({"format": "x"})
+
+    def test_upgrade_and_none(self) -> None:
+        assert _Versioned.from_dict({"format": "versioned", "n": 3}) == _Versioned(3, (0.0, 0.0, 0.0))
+        assert _Versioned.from_dict(None) == _Versioned()
+        with pytest.raises(ValueError, match="report must be a JSON object, got NoneType"):
+            _Report.from_dict(None)
+
+    def test_refused_unknown_keys_are_named(self) -> None:
+        with pytest.raises(ValueError, match=r"unknown versioned field\(s\) \['m'\]"):
+            _Versioned.from_dict({"m": 1})
+
+    def test_not_json(self) -> None:
+        with pytest.raises(ValueError, match="report is not valid JSON"):
+            _Report.from_json("{")
+
+    def test_order_must_name_every_key(self) -> None:
+        @dataclasses.dataclass(frozen=True)
+        class Bad(PlainData):
+            PLAIN_ORDER = ("a",)
+            a: int
+            b: int
+
+        with pytest.raises(TypeError, match="PLAIN_ORDER"):
+            Bad(1, 2).to_dict()
+
+    def test_arrays_are_written_as_lists(self) -> None:
+        import numpy as np
+
+        @dataclasses.dataclass(frozen=True)
+        class Series:
+            values: Any
+            peak: Any
+
+        assert to_plain(Series(np.array([[1.0, 2.0]]), np.float64(2.0))) == {"values": [[1.0, 2.0]], "peak": 2.0}
+        assert type(to_plain(Series(np.arange(2), np.int64(3)))["peak"]) is int
+
+    def test_nested_dataclass_that_is_no_object_is_refused_by_its_reader(self) -> None:
+        @dataclasses.dataclass(frozen=True)
+        class Holder:
+            v: _Versioned
+
+        with pytest.raises(ValueError, match="holder: v versioned must be a JSON object, got float"):
+            from_plain(Holder, {"v": 0.5}, ValueError, what="holder")
 
 
 finite = st.floats(min_value=0.0, max_value=1e4, allow_nan=False)
