@@ -140,6 +140,8 @@ class Diagnosis(PlainData):
     """
 
     PLAIN_WHAT = "diagnosis"
+    #: ``explanation``: the sentences of :attr:`explanation`, written for the reader; reading ignores it.
+    PLAIN_DERIVED = ("explanation",)
 
     verdict: Verdict
     crank_hz: float
@@ -161,11 +163,6 @@ class Diagnosis(PlainData):
     def explanation(self) -> tuple[str, ...]:
         """The verdict and every finding in plain sentences (:func:`diagnostics.explain.explain`)."""
         return explain(self)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Every field (:class:`~plaindata.PlainData`) and ``explanation``, the sentences of
-        :attr:`explanation` (written for the reader; :meth:`from_dict` ignores it)."""
-        return {**super().to_dict(), "explanation": list(self.explanation)}
 
 
 #: A recording shorter than this fraction of the baseline's records is flagged: its
