@@ -7,7 +7,6 @@ driven-shaft harmonics; amplitudes in °/s) and :data:`RIPPLE_FEATURE`.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from collections.abc import Mapping
@@ -158,19 +157,6 @@ class Features(PlainData):
         except KeyError:
             raise FeatureError(f"feature {name!r} is not in this recording's features "
                                f"(has {sorted(values)})") from None
-
-    def to_json(self) -> str:
-        """JSON text of :meth:`to_dict`."""
-        return json.dumps(self.to_dict())
-
-    @classmethod
-    def from_json(cls, text: str) -> Features:
-        """Parse :meth:`to_json` output."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FeatureError(f"features are not valid JSON: {exc}") from None
-        return cls.from_dict(data)
 
 
 def features_from_ias(
