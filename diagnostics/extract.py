@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -125,7 +124,7 @@ class ExtractionQuality(PlainData):
 
 
 @dataclass(frozen=True)
-class Extraction:
+class Extraction(PlainData):
     """Result of :func:`extract`.
 
     Parameters
@@ -155,6 +154,13 @@ class Extraction:
     gear_ratio : float
         f_driven / f used for the components.
     """
+
+    PLAIN_WHAT = "extraction"
+    #: The ``--json`` form: shaft and crank speed, quality, components, speed statistics (when
+    #: known); the IAS arrays and the sensor's ratios stay out. Written, never read back.
+    PLAIN_SKIP = ("ias_time_s", "ias_deg_s", "ias_sample_rate_hz", "pulse_times_s", "angle_domain", "crank_ratio",
+                  "gear_ratio")
+    PLAIN_OMIT_NONE = ("speed",)
 
     shaft_hz: float
     crank_hz: float
@@ -189,19 +195,6 @@ class Extraction:
         """IAS minus its mean, deg/s."""
         fluctuation: np.ndarray = self.ias_deg_s - float(np.mean(self.ias_deg_s))
         return fluctuation
-
-    # Written by hand: the --json form leaves out the IAS arrays and the speed when there is none.
-    def to_dict(self) -> dict[str, Any]:
-        """The ``--json`` form: shaft and crank speed, quality, components, speed statistics."""
-        out: dict[str, Any] = {
-            "shaft_hz": self.shaft_hz,
-            "crank_hz": self.crank_hz,
-            "quality": self.quality.to_dict(),
-            "components": dict(self.components),
-        }
-        if self.speed is not None:
-            out["speed"] = self.speed.to_dict()
-        return out
 
     def __repr__(self) -> str:
         return (
