@@ -74,7 +74,6 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -416,7 +415,7 @@ def speed_statistics(
 
 
 @dataclass(frozen=True)
-class OrderMap:
+class OrderMap(PlainData):
     """Order amplitudes against speed: one row per window of mean shaft angle.
 
     Parameters
@@ -438,6 +437,14 @@ class OrderMap:
         Window length, crankshaft revolutions (windows overlap by half).
     """
 
+    PLAIN_WHAT = "order map"
+    #: The JSON form: per window its time (s), crank speed (Hz) and the diagnostic components
+    #: (deg/s, one list per label); the full order spectrum stays out (:meth:`save` writes it).
+    #: Written, never read back.
+    PLAIN_SKIP = ("orders", "amplitude_deg_s", "labels", "components_deg_s")
+    PLAIN_DERIVED = ("components", "unit")
+    PLAIN_ORDER = ("window_crank_revs", "time_s", "crank_hz", "components", "unit")
+
     time_s: np.ndarray
     crank_hz: np.ndarray
     orders: np.ndarray
@@ -453,19 +460,15 @@ class OrderMap:
         except ValueError:
             raise InvalidArgumentError(f"unknown component {label!r}; known: {', '.join(self.labels)}") from None
 
-    # Written by hand: arrays become lists, one per component label, and the full spectrum stays out.
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form: per window its time (s), crank speed (Hz) and the diagnostic components (deg/s).
+    @property
+    def components(self) -> dict[str, np.ndarray]:
+        """Each diagnostic component's amplitude in every row, by label, deg/s."""
+        return {label: self.components_deg_s[:, i] for i, label in enumerate(self.labels)}
 
-        The full order spectrum (``amplitude_deg_s``) is left out; :meth:`save` writes it.
-        """
-        return {
-            "window_crank_revs": float(self.window_crank_revs),
-            "time_s": self.time_s.tolist(),
-            "crank_hz": self.crank_hz.tolist(),
-            "components": {label: self.components_deg_s[:, i].tolist() for i, label in enumerate(self.labels)},
-            "unit": DEG_PER_S,
-        }
+    @property
+    def unit(self) -> str:
+        """Unit of the amplitudes."""
+        return DEG_PER_S
 
     def save(self, path: str | Path) -> None:
         """Write ``.npz`` (every array) or ``.csv`` (one row per window: time, speed, components).
