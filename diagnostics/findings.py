@@ -9,7 +9,6 @@ exceeded or not. Every rule of :mod:`diagnostics.rules` (and the baseline fit ch
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -17,7 +16,7 @@ from diagnostics.baseline import Band
 from diagnostics.errors import RuleConfigError
 from plaindata import PlainData
 
-__all__ = ["Finding", "Margin", "check_band", "known_fields"]
+__all__ = ["Finding", "Margin", "check_band"]
 
 
 def _nonneg(what: str, value: float) -> float:
@@ -27,20 +26,6 @@ def _nonneg(what: str, value: float) -> float:
     if not math.isfinite(v) or v < 0.0:
         raise RuleConfigError(f"{what} must be finite and ≥ 0, got {value!r}")
     return v
-
-
-def known_fields(cls: type, data: Any, *, whole: str, field_word: str) -> Mapping[str, Any]:
-    """``data`` as the JSON object of dataclass ``cls``: a mapping naming only ``cls``'s fields.
-
-    Raises :class:`~diagnostics.errors.RuleConfigError` naming ``whole`` (e.g. ``"a margin"``)
-    when ``data`` is no object, and the unknown ``field_word`` field(s) otherwise.
-    """
-    if not isinstance(data, Mapping):
-        raise RuleConfigError(f"{whole} must be a JSON object, got {type(data).__name__}")
-    unknown = set(data) - {f.name for f in fields(cls)}
-    if unknown:
-        raise RuleConfigError(f"unknown {field_word} field(s) {sorted(unknown)}")
-    return data
 
 
 @dataclass(frozen=True)
@@ -68,6 +53,7 @@ class Margin(PlainData):
 
     PLAIN_WHAT = "margin"
     PLAIN_ERROR = RuleConfigError
+    PLAIN_UNKNOWN = "refuse"  # a rule file's misspelt key is refused, not silently left at its default
 
     width_fraction: float = 0.25
     edge_fraction: float = 0.0
@@ -97,12 +83,6 @@ class Margin(PlainData):
         Margin(width_fraction=0.0, edge_fraction=0.0, absolute=0.001)
         """
         return Margin(0.0, 0.0, self.absolute)
-
-    # Read through known_fields: a rule file's unknown keys are refused in the rule files' words.
-    @classmethod
-    def from_dict(cls, data: Any) -> Margin:
-        """Inverse of :meth:`to_dict`; missing keys take their defaults."""
-        return cls(**known_fields(cls, data, whole="a margin", field_word="margin"))
 
 
 @dataclass(frozen=True)

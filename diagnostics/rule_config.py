@@ -19,7 +19,7 @@ from typing import Any
 from diagnostics.cylinders import ideal_order_change
 from diagnostics.errors import RuleConfigError
 from diagnostics.features import RIPPLE_FEATURE
-from diagnostics.findings import Margin, known_fields
+from diagnostics.findings import Margin
 from plaindata import PlainData
 
 __all__ = [
@@ -136,6 +136,7 @@ class RuleConfig(PlainData):
 
     PLAIN_WHAT = "rules"
     PLAIN_ERROR = RuleConfigError
+    PLAIN_UNKNOWN = "refuse"  # a rule file's misspelt key is refused, not silently left at its default
 
     misfire_feature: str = "0.5x"
     misfire_margin: Margin = field(default_factory=lambda: Margin(0.25, 0.02))
@@ -206,15 +207,6 @@ class RuleConfig(PlainData):
         so the decision threshold is the interval's edge, at the coverage and confidence the
         baseline states."""
         return dataclasses.replace(self, **{name: getattr(self, name).beyond_interval() for name in _margin_fields()})
-
-    # Read through known_fields: a rule file's unknown keys are refused in the rule files' words.
-    @classmethod
-    def from_dict(cls, data: Any) -> RuleConfig:
-        """Inverse of :meth:`to_dict`; missing keys take their defaults."""
-        data = known_fields(cls, data, whole="rules", field_word="rule")
-        margins = _margin_fields()
-        kw: dict[str, Any] = {k: Margin.from_dict(v) if k in margins else v for k, v in data.items()}
-        return cls(**kw)
 
 
 @cache

@@ -290,7 +290,7 @@ class TestConfigJson:
         assert RuleConfig.from_dict({}) == RuleConfig()
 
     @pytest.mark.parametrize(("data", "message"), [
-        ({"crack_featurs": ["5fd"]}, "unknown rule field"),
+        ({"crack_featurs": ["5fd"]}, r"unknown rules field\(s\) \[.crack_featurs.\]"),
         ({"ripple_margin": {"width": 1}}, "unknown margin field"),
         ({"ripple_margin": 0.2}, "margin must be a JSON object"),
         ({"crack_requires_ripple": "yes"}, "true or false"),
