@@ -306,7 +306,7 @@ class PlainData:
             if key not in data and cls.PLAIN_HEADER_READ == "check":
                 continue
             got = data.get(key)
-            if got == want and type(got) is type(want):
+            if got == want and isinstance(got, bool) == isinstance(want, bool):
                 continue
             if i == 0:
                 raise cls.PLAIN_ERROR(f"not {_article(cls.PLAIN_WHAT)} ({key} {got!r}, expected {want!r})")
