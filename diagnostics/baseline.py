@@ -19,13 +19,13 @@ behind them (commissioning a machine from a few of its own healthy records).
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -34,10 +34,8 @@ from diagnostics.calibration import HoleCalibration
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES
 from diagnostics.errors import (
     BaselineError,
-    CalibrationError,
     InsufficientDataError,
     NoBaselineError,
-    SeverityModelError,
 )
 from diagnostics.features import Features
 from diagnostics.severity import SeverityModel
@@ -81,18 +79,6 @@ def _number(what: str, value: Any) -> float:
     if not math.isfinite(v):
         raise BaselineError(f"{what} must be finite, got {value!r}")
     return v
-
-
-def _mapping(data: Any, what: str) -> Mapping[str, Any]:
-    if not isinstance(data, Mapping):
-        raise BaselineError(f"{what} must be a JSON object, got {type(data).__name__}")
-    return data
-
-
-def _require(data: Mapping[str, Any], what: str, *keys: str) -> None:
-    missing = [k for k in keys if k not in data]
-    if missing:
-        raise BaselineError(f"{what} lacks {', '.join(missing)}")
 
 
 def _utc_now() -> str:
@@ -225,7 +211,7 @@ class Provenance(PlainData):
 
 
 @dataclass(frozen=True)
-class GridPoint:
+class GridPoint(PlainData):
     """The bands at one grid speed.
 
     Parameters
@@ -238,6 +224,10 @@ class GridPoint:
         Lowest and highest measured crank speed of the recordings behind the
         bands, Hz; default ``(crank_hz, crank_hz)``.
     """
+
+    PLAIN_WHAT = "grid point"
+    PLAIN_ERROR = BaselineError
+    PLAIN_ORDER = ("crank_hz", "speed_range_hz", "bands")  # the file's order, not the fields'
 
     crank_hz: float
     bands: dict[str, Band]
@@ -262,29 +252,9 @@ class GridPoint:
         object.__setattr__(self, "bands", dict(self.bands))
         object.__setattr__(self, "speed_range_hz", (lo, hi))
 
-    # Written by hand, not by plaindata: the file puts speed_range_hz ([] when unset) ahead of bands.
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"crank_hz": self.crank_hz, "speed_range_hz": list(self.speed_range_hz or ()),
-                "bands": {k: b.to_dict() for k, b in self.bands.items()}}
-
-    @classmethod
-    def from_dict(cls, data: Any) -> GridPoint:
-        """Inverse of :meth:`to_dict`."""
-        d = _mapping(data, "grid point")
-        _require(d, "grid point", "crank_hz", "bands")
-        bands = _mapping(d["bands"], f"bands of grid point {d['crank_hz']!r}")
-        try:
-            parsed = {str(k): Band.from_dict(v) for k, v in bands.items()}
-        except BaselineError as exc:
-            raise BaselineError(f"grid point {d['crank_hz']!r}: {exc}") from None
-        rng = d.get("speed_range_hz")
-        return cls(crank_hz=d["crank_hz"], bands=parsed,
-                   speed_range_hz=None if rng is None else tuple(rng))
-
 
 @dataclass(frozen=True)
-class Baseline:
+class Baseline(PlainData):
     """Normal bands of one asset's sensor over a grid of crankshaft speeds.
 
     Parameters
@@ -309,6 +279,15 @@ class Baseline:
         (self-calibration at commissioning); records judged against this
         baseline are extracted with it, as its bands were.
     """
+
+    PLAIN_WHAT = "baseline"
+    PLAIN_ERROR = BaselineError
+    PLAIN_HEADER = MappingProxyType({"format": FORMAT, "version": VERSION})
+    PLAIN_HEADER_READ = "require"
+    #: The file's order (provenance and metadata before the grid), not the fields'.
+    PLAIN_ORDER = ("asset", "sensor", "provenance", "metadata", "grid", "severity", "record_s",
+                   "encoder_calibration")
+    PLAIN_JSON = MappingProxyType({"indent": 2, "allow_nan": False})  # strict JSON: no NaN
 
     asset: str
     sensor: str
@@ -420,72 +399,6 @@ class Baseline:
             raise NoBaselineError(f"crank speed {crank_hz:.3f} Hz is outside the baseline's "
                                   f"range {lo:.3f}–{hi:.3f} Hz")
         return bands
-
-    # Written by hand, not by plaindata: the file's key order (provenance and metadata before grid) is not the fields'.
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (``format``, ``version``, asset, sensor, provenance, grid, ...)."""
-        return {
-            "format": FORMAT,
-            "version": VERSION,
-            "asset": self.asset,
-            "sensor": self.sensor,
-            "provenance": self.provenance.to_dict(),
-            "metadata": dict(self.metadata),
-            "grid": [g.to_dict() for g in self.grid],
-            "severity": None if self.severity is None else self.severity.to_dict(),
-            "record_s": self.record_s,
-            "encoder_calibration": (None if self.encoder_calibration is None
-                                    else self.encoder_calibration.to_dict()),
-        }
-
-    # Read by hand: format and version are checked, and each part's error is prefixed with the part.
-    @classmethod
-    def from_dict(cls, data: Any) -> Baseline:
-        """Inverse of :meth:`to_dict`; :class:`BaselineError` naming what is wrong."""
-        d = _mapping(data, "baseline")
-        if d.get("format") != FORMAT:
-            raise BaselineError(f"not an iasmon baseline (format {d.get('format')!r}, "
-                                f"expected {FORMAT!r})")
-        if d.get("version") != VERSION:
-            raise BaselineError(f"unsupported baseline version {d.get('version')!r} "
-                                f"(this build reads {VERSION})")
-        _require(d, "baseline", "asset", "sensor", "provenance", "grid")
-        grid = d["grid"]
-        if not isinstance(grid, list):
-            raise BaselineError("baseline grid must be a list of grid points")
-        severity = d.get("severity")
-        try:
-            model = None if severity is None else SeverityModel.from_dict(severity)
-        except SeverityModelError as exc:
-            raise BaselineError(f"severity model: {exc}") from None
-        cal = d.get("encoder_calibration")
-        try:
-            calibration = None if cal is None else HoleCalibration.from_dict(cal)
-        except CalibrationError as exc:
-            raise BaselineError(f"encoder calibration: {exc}") from None
-        return cls(
-            asset=d["asset"],
-            sensor=d["sensor"],
-            grid=tuple(GridPoint.from_dict(g) for g in grid),
-            provenance=Provenance.from_dict(d["provenance"]),
-            metadata=dict(_mapping(d.get("metadata", {}), "baseline metadata")),
-            severity=model,
-            record_s=d.get("record_s"),
-            encoder_calibration=calibration,
-        )
-
-    def to_json(self) -> str:
-        """JSON text (strict: no NaN)."""
-        return json.dumps(self.to_dict(), indent=2, allow_nan=False)
-
-    @classmethod
-    def from_json(cls, text: str) -> Baseline:
-        """Parse :meth:`to_json` output."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise BaselineError(f"baseline is not valid JSON: {exc}") from None
-        return cls.from_dict(data)
 
     def save(self, path: str | Path) -> None:
         """Write the baseline as JSON to ``path``."""

@@ -244,7 +244,7 @@ class TestJson:
     @pytest.mark.parametrize(
         ("mutate", "message"),
         [
-            (lambda d: d.update(format="nope"), "not an iasmon baseline"),
+            (lambda d: d.update(format="nope"), r"not a baseline \(format 'nope', expected 'iasmon-baseline'\)"),
             (lambda d: d.update(version=2), "unsupported baseline version 2"),
             (lambda d: d.pop("grid"), "lacks grid"),
             (lambda d: d.update(grid=[]), "no grid point"),
@@ -258,7 +258,7 @@ class TestJson:
             (lambda d: d["provenance"].update(source="oracle"), "source must be one of"),
             (lambda d: d["provenance"].update(created_at="12/12/2026"), "ISO-8601"),
             (lambda d: d["severity"]["relations"][0].update(fault="wear"),
-             "severity model: fault must be"),
+             "baseline: severity fault must be"),
         ],
     )
     def test_malformed(self, mutate: Any, message: str) -> None:
