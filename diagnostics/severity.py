@@ -76,12 +76,6 @@ def _direction(name: str, ys: tuple[float, ...]) -> int:
     raise SeverityModelError(f"{name} is not monotone: {list(ys)}")
 
 
-def _mapping(data: Any, what: str) -> Mapping[str, Any]:
-    if not isinstance(data, Mapping):
-        raise SeverityModelError(f"{what} must be a JSON object, got {type(data).__name__}")
-    return data
-
-
 @dataclass(frozen=True)
 class SeverityCurve(PlainData):
     """A monotone table measure → severity at one grid speed.
@@ -372,6 +366,7 @@ class SeverityModel(PlainData):
     PLAIN_WHAT = "severity model"
     PLAIN_ERROR = SeverityModelError
     PLAIN_HEADER = MappingProxyType({"format": _FORMAT, "version": _VERSION})
+    PLAIN_HEADER_READ = "check"  # a model nested in a baseline may omit format and version
 
     relations: tuple[SeverityRelation, ...] = ()
     crack_depth: DepthMap | None = None
@@ -466,23 +461,6 @@ class SeverityModel(PlainData):
         if breathing is None:
             return "the healthy machine's own spread hides it"
         return breathing.hidden_reason(stiffness_ratio)
-
-    # Read by hand, not by plaindata: a model nested in a baseline may omit format, version and relations.
-    @classmethod
-    def from_dict(cls, data: Any) -> SeverityModel:
-        """Inverse of :meth:`to_dict`; :class:`SeverityModelError` naming what is wrong."""
-        d = _mapping(data, "severity model")
-        if d.get("format", _FORMAT) != _FORMAT:
-            raise SeverityModelError(f"not a severity model (format {d.get('format')!r})")
-        if d.get("version", _VERSION) != _VERSION:
-            raise SeverityModelError(f"unsupported severity model version {d.get('version')!r}")
-        rels = d.get("relations", [])
-        if not isinstance(rels, list):
-            raise SeverityModelError("severity model relations must be a list")
-        depth = d.get("crack_depth")
-        return cls(relations=tuple(SeverityRelation.from_dict(r) for r in rels),
-                   crack_depth=None if depth is None else DepthMap.from_dict(depth),
-                   metadata=dict(_mapping(d.get("metadata", {}), "severity model metadata")))
 
     def save(self, path: str | Path) -> None:
         """Write the model as JSON to ``path``."""
