@@ -35,7 +35,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -92,6 +92,7 @@ class HoleCalibration(PlainData):
     PLAIN_WHAT = "hole calibration"
     PLAIN_ERROR = CalibrationError
     PLAIN_HEADER = MappingProxyType({"format": _FORMAT})
+    PLAIN_HEADER_READ = "require"
 
     pulses_per_rev: int
     spacing_rad: tuple[float, ...]
@@ -127,28 +128,15 @@ class HoleCalibration(PlainData):
         spacing: np.ndarray = np.asarray(self.spacing_rad) * (self.pulses_per_rev / (2 * math.pi))
         return spacing
 
-    # Read by hand, not by plaindata: older files lack std_error_rad, whose default depends on pulses_per_rev.
     @classmethod
-    def from_dict(cls, data: Any) -> HoleCalibration:
-        """Inverse of :meth:`to_dict`; raises :class:`CalibrationError` when malformed."""
-        if not isinstance(data, dict):
-            raise CalibrationError("a hole calibration must be a JSON object")
-        if data.get("format") != _FORMAT:
-            raise CalibrationError(f"not a hole calibration (format {data.get('format')!r})")
-        try:
-            spacing = tuple(float(v) for v in data["spacing_rad"])
-            n = int(data["pulses_per_rev"])
-            return cls(
-                pulses_per_rev=n,
-                spacing_rad=spacing,
-                std_error_rad=tuple(float(v) for v in data.get("std_error_rad", [0.0] * n)),
-                revolutions=int(data.get("revolutions", 0)),
-                sensor=data.get("sensor"),
-                note=str(data.get("note", "")),
-                blocked_holes=tuple(int(h) for h in data.get("blocked_holes", ())),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CalibrationError(f"malformed hole calibration: {exc}") from None
+    def upgrade_plain(cls, data: Mapping[str, Any]) -> Mapping[str, Any]:
+        """An older file's form brought up to date: it lacks ``std_error_rad`` (zeros, one per hole)
+        and ``revolutions`` (0)."""
+        n = data.get("pulses_per_rev")
+        if ("std_error_rad" not in data and isinstance(n, int | float) and not isinstance(n, bool)
+                and float(n).is_integer() and 0 < n <= 1_000_000):
+            data = {**data, "std_error_rad": [0.0] * int(n)}
+        return data if "revolutions" in data else {**data, "revolutions": 0}
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write as JSON."""
