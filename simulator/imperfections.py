@@ -159,6 +159,8 @@ class Imperfections(PlainData):
 
     PLAIN_WHAT = "imperfections"
     PLAIN_ERROR = ConditionError
+    PLAIN_UNKNOWN = "refuse"  # a misspelt imperfection is refused, not silently left off
+    PLAIN_NONE_IS_DEFAULT = True  # a run without imperfections stores None
 
     encoder_eccentricity_um: float = _opt(
         0.0, "um", "option; healthy range (imperfection review): <= 50 um at a 40 mm read radius")
@@ -241,32 +243,7 @@ class Imperfections(PlainData):
         """True when an imperfection changes the drivetrain's dynamics (not only the encoder)."""
         return bool(set(self.active) - {"encoder-eccentricity", "hole-errors"})
 
-    # -- JSON -------------------------------------------------------------
-
-    # Read by hand, not by plaindata: None means none, and the messages name the imperfection the command line takes.
-    @classmethod
-    def from_dict(cls, data: dict[str, Any] | None) -> Imperfections:
-        """Build from :meth:`to_dict` output (missing keys keep their defaults)."""
-        if data is None:
-            return cls()
-        if not isinstance(data, dict):
-            raise ConditionError("imperfections must be a JSON object")
-        names = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            raise ConditionError(f"unknown imperfections: {', '.join(unknown)}")
-        values: dict[str, Any] = {}
-        for key, value in data.items():
-            if isinstance(names[key].default, int) and not isinstance(names[key].default, bool):
-                if isinstance(value, bool) or not isinstance(value, int | float) or float(value) != int(value):
-                    raise ConditionError(f"imperfection {key} must be an integer, got {value!r}")
-                values[key] = int(value)
-            else:
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise ConditionError(f"imperfection {key} must be a number, got {value!r}")
-                values[key] = float(value)
-        return cls(**values)
-
+    # -- provenance -------------------------------------------------------
     @classmethod
     def sources(cls) -> dict[str, dict[str, str]]:
         """Unit and provenance of every field."""
