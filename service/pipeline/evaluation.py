@@ -58,6 +58,7 @@ from diagnostics import (
     RuleConfig,
     diagnose,
 )
+from plaindata import PlainData
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
@@ -182,17 +183,16 @@ def heldout_cases(sensor: str, *, seed: int, normals: int = 12, repeats: int = 3
 
 
 @dataclass
-class EvaluationReport:
+class EvaluationReport(PlainData):
     """Counts and rates of one sensor's evaluation, per rule set."""
+
+    PLAIN_WHAT = "evaluation report"
+    PLAIN_ORDER = ("sensor", "cases", "baseline", "rules")  # the report's order, not the fields'
 
     sensor: str
     cases: int
     rules: dict[str, dict[str, Any]] = field(default_factory=dict)
     baseline: dict[str, Any] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form."""
-        return {"sensor": self.sensor, "cases": self.cases, "baseline": self.baseline, "rules": self.rules}
 
 
 def crack_evidence(diagnoses: Sequence[tuple[Case, Diagnosis]]) -> dict[str, dict[str, dict[str, float]]]:
