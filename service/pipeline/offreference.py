@@ -31,6 +31,7 @@ import warnings
 from collections import Counter, defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,7 @@ from diagnostics import (
     diagnose,
     rule_preset,
 )
+from plaindata import PlainData
 from service.pipeline.evaluation import lower_bound_95, upper_bound_95, without_cycle_reference
 from service.pipeline.machines import (
     COMMISSION_SPEEDS_HZ,
@@ -194,18 +196,27 @@ def beyond_own_spread(value: float, healthy: Sequence[float]) -> bool:
 
 
 @dataclass
-class OffReferenceReport:
-    """Counts and rates of the off-reference evaluation of one sensor, per baseline set."""
+class OffReferenceReport(PlainData):
+    """Counts and rates of the off-reference evaluation of one sensor, per baseline set.
+
+    Its JSON form leads with ``kind`` (which tells it from the held-out evaluation's report) and
+    carries the :data:`TARGETS` it was judged against (``targets``).
+    """
+
+    PLAIN_WHAT = "off-reference report"
+    PLAIN_HEADER = MappingProxyType({"kind": "off-reference"})
+    PLAIN_DERIVED = ("targets",)
+    PLAIN_ORDER = ("sensor", "setup", "targets", "machines", "sets")
 
     sensor: str
     setup: dict[str, Any]
     machines: list[dict[str, Any]]
     sets: dict[str, dict[str, Any]] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (``kind`` tells it from the held-out evaluation's report)."""
-        return {"kind": "off-reference", "sensor": self.sensor, "setup": self.setup, "targets": dict(TARGETS),
-                "machines": self.machines, "sets": self.sets}
+    @property
+    def targets(self) -> dict[str, float]:
+        """The detection targets of the evaluation (:data:`TARGETS`)."""
+        return dict(TARGETS)
 
 
 def _alarm_rates(judged: Sequence[tuple[MachineCase, str]]) -> dict[str, Any]:
