@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from plaindata import PlainData
 from service.pipeline.simulated import (
     HEALTHY_IMPERFECTIONS,
     NOISE_MAX_V,
@@ -84,7 +85,7 @@ DAY_IMBALANCE = 0.02
 
 
 @dataclass(frozen=True)
-class Machine:
+class Machine(PlainData):
     """One off-reference machine: its parameters, the factors drawn, its imperfections.
 
     Attributes
@@ -101,6 +102,14 @@ class Machine:
         The machine's own healthy imperfections (hunting phase and speed ramp are re-drawn
         per recording).
     """
+
+    PLAIN_WHAT = "machine"
+    #: The JSON form is a summary: factors, gas-torque scale, imperfections; the parameters stay
+    #: out (they are drawn again from index and seed). Written, never read back.
+    PLAIN_SKIP = ("params",)
+    PLAIN_DERIVED = ("gas_scale", "largest_imperfection", "pressure_scale")
+    PLAIN_ORDER = ("index", "seed", "gas_scale", "largest_imperfection", "pressure_scale", "factors",
+                   "imperfections")
 
     index: int
     seed: int
@@ -124,12 +133,10 @@ class Machine:
 
         return max((n for n in HEALTHY_IMPERFECTIONS if n != "hunting_hz"), key=fraction)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON summary (factors, gas-torque scale, imperfections)."""
-        return {"index": self.index, "seed": self.seed, "gas_scale": self.gas_scale,
-                "largest_imperfection": self.largest_imperfection,
-                "pressure_scale": float(self.params.pressure.scale),
-                "factors": dict(self.factors), "imperfections": self.imperfections.to_dict()}
+    @property
+    def pressure_scale(self) -> float:
+        """The machine's gas-pressure scale (``pressure.scale`` of its parameters)."""
+        return float(self.params.pressure.scale)
 
 
 def draw_machine(reference: DrivetrainParameters, seed: int, index: int, *,
