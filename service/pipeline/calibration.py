@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from diagnostics import DEG_PER_S, ORDER_PHASOR_FEATURES, Features
+from plaindata import PlainData
 from simulator import (
     SENSOR_NODE,
     DrivetrainModel,
@@ -177,7 +178,7 @@ class _Group:
 
 
 @dataclass
-class MachineCalibration:
+class MachineCalibration(PlainData):
     """The fitted parameters, their uncertainty and the fit of every feature.
 
     Attributes
@@ -207,6 +208,14 @@ class MachineCalibration:
         Chain-correction rounds run.
     """
 
+    PLAIN_WHAT = "machine calibration"
+    #: The JSON form: the fit first, the parameter file (its own form) last, with the priors and
+    #: what is not identifiable beside the fields.
+    PLAIN_DERIVED = ("priors", "identifiability")
+    PLAIN_ORDER = ("values", "start", "sigma_log", "prior_sigma_log", "determined_by", "priors", "residuals",
+                   "rms_log_residual", "chi2_reduced", "records", "rounds", "notes", "identifiability",
+                   "parameters")
+
     parameters: DrivetrainParameters
     start: dict[str, float]
     values: dict[str, float]
@@ -220,16 +229,10 @@ class MachineCalibration:
     rounds: int
     notes: list[str] = field(default_factory=list)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (the parameter file under ``parameters``)."""
-        return {
-            "values": self.values, "start": self.start, "sigma_log": self.sigma_log,
-            "prior_sigma_log": self.prior_sigma_log, "determined_by": self.determined_by,
-            "priors": {p.key: p.prior for p in MACHINE_PARAMETERS},
-            "residuals": self.residuals, "rms_log_residual": self.rms_log_residual,
-            "chi2_reduced": self.chi2_reduced, "records": self.records, "rounds": self.rounds,
-            "notes": self.notes, "identifiability": self.identifiability(), "parameters": self.parameters.to_dict(),
-        }
+    @property
+    def priors(self) -> dict[str, str]:
+        """The prior of each fitted parameter (:data:`MACHINE_PARAMETERS`)."""
+        return {p.key: p.prior for p in MACHINE_PARAMETERS}
 
     @staticmethod
     def identifiability() -> dict[str, dict[str, Any]]:
