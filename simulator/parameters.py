@@ -306,7 +306,11 @@ class DrivetrainParameters:
         return DrivetrainParameters.from_dict(self.to_dict())
 
     # -- JSON ---------------------------------------------------------------
-    # Written by hand: each parameter is written with its unit and source, not as a bare field.
+    # Kept by hand, not on plaindata: the parameter file is a published format (hand-edited files,
+    # calibrations stored per asset) that nests every parameter of a group as {"value", "unit",
+    # "source"}, the unit from the field's metadata and the source from this set's `sources` or
+    # the field's; reading takes a bare value too and keeps a source only where it differs.
+    # The fields hold the values alone, so no field-driven form can write or read this.
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form with value, unit and source of every parameter."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
