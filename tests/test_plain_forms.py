@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -40,6 +42,7 @@ from simulator import Condition, Imperfections, ModalResult, OperatingPoint
 from simulator.calibrate import CalibrationResult
 from simulator.identify import IdentificationResult, RowCheck
 from simulator.modal import ModeRange
+from tests import plain_examples
 
 BAND = Band(min=1.0, max=3.0, mean=2.0, std=0.5, count=4)
 CURVE = SeverityCurve(crank_hz=20.0, measures=(1.0, 2.0, 4.0), severities=(0.0, 0.5, 1.0))
@@ -109,7 +112,27 @@ CASES: list[tuple[PlainData, list[str]]] = [
      ["crankshaft", "gearbox", "coupled"]),
     (OperatingPoint(mean_load="propeller", backlash_um=103.0), ["mean_load", "backlash_um"]),
     (Imperfections(hunting=0.001, coupling_order=2), list(Imperfections.__dataclass_fields__)),
+    (plain_examples.grid_point(), ["crank_hz", "speed_range_hz", "bands"]),
+    (plain_examples.baseline(), ["format", "version", "asset", "sensor", "provenance", "metadata", "grid",
+                                 "severity", "record_s", "encoder_calibration"]),
 ]
+
+#: Forms that are written, never read back: (example, the keys of its plain form in their order).
+WRITTEN: list[tuple[PlainData, list[str]]] = [
+    (plain_examples.extraction(), ["shaft_hz", "crank_hz", "quality", "components", "speed"]),
+    (plain_examples.extraction(with_speed=False), ["shaft_hz", "crank_hz", "quality", "components"]),
+    (plain_examples.order_map(), ["window_crank_revs", "time_s", "crank_hz", "components", "unit"]),
+    (plain_examples.evaluation_report(), ["sensor", "cases", "baseline", "rules"]),
+    (plain_examples.off_reference_report(), ["kind", "sensor", "setup", "targets", "machines", "sets"]),
+    (plain_examples.machine(), ["index", "seed", "gas_scale", "largest_imperfection", "pressure_scale", "factors",
+                                "imperfections"]),
+    (plain_examples.machine_calibration(), [
+        "values", "start", "sigma_log", "prior_sigma_log", "determined_by", "priors", "residuals",
+        "rms_log_residual", "chi2_reduced", "records", "rounds", "notes", "identifiability", "parameters"]),
+]
+
+#: The one class whose plain form stays hand-written (its comment says why): the parameter file.
+HAND_WRITTEN = {"simulator/parameters.py": 2}
 
 
 def _ids() -> list[str]:
@@ -148,3 +171,26 @@ def test_rule_config_writes_every_field_with_margins_as_objects() -> None:
     plain = rules.to_dict()
     assert list(plain) == list(RuleConfig.__dataclass_fields__)
     assert RuleConfig.from_dict(json.loads(json.dumps(plain))) == rules
+
+
+@pytest.mark.parametrize(("obj", "keys"), WRITTEN, ids=[type(o).__name__ for o, _ in WRITTEN])
+def test_written_form_keeps_its_keys_in_order(obj: PlainData, keys: list[str]) -> None:
+    plain = obj.to_dict()
+    assert list(plain) == keys
+    json.dumps(plain, allow_nan=False)  # plain JSON: arrays became lists
+
+
+def test_order_map_writes_each_component_as_its_column() -> None:
+    om = plain_examples.order_map()
+    assert om.to_dict()["components"] == {"0.5x": [1.0, 1.5, 1.25], "1x": [2.0, 2.5, 2.25]}
+
+
+def test_no_other_hand_written_pair() -> None:
+    root = Path(__file__).resolve().parents[1]
+    found: dict[str, int] = {}
+    for pkg in ("simulator", "diagnostics", "service"):
+        for path in (root / pkg).rglob("*.py"):
+            n = len(re.findall(r"^\s+def (?:to_dict|from_dict|as_dict|to_json|from_json)\(", path.read_text(), re.M))
+            if n:
+                found[str(path.relative_to(root))] = n
+    assert found == HAND_WRITTEN
