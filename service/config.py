@@ -92,6 +92,7 @@ IASMON_WEBHOOK_TIMEOUT_S
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -117,6 +118,26 @@ MIN_WEBHOOK_SECRET_BYTES = 32
 SESSION_COOKIE = "iasmon_session"
 #: The sign-in form's double-submit CSRF cookie (the form has no session yet).
 LOGIN_CSRF_COOKIE = "iasmon_login_csrf"
+
+
+@dataclass(frozen=True)
+class QueueBounds:
+    """How many job requests may wait at once; None: no bound (:func:`service.jobs.runner.admit`).
+
+    Attributes
+    ----------
+    total : int or None
+        Requests of every kind (``IASMON_MAX_QUEUED_JOBS``); a maintenance job is not refused by it.
+    per_kind : int or None
+        Requests of one kind (``IASMON_MAX_QUEUED_PER_KIND``), so one kind never takes the whole bound.
+    """
+
+    total: int | None = None
+    per_kind: int | None = None
+
+
+#: No bound on waiting jobs (the start-up's own jobs, tests).
+UNBOUNDED = QueueBounds()
 
 
 def default_data_dir() -> Path:
@@ -290,6 +311,12 @@ class Settings(BaseSettings):
         if self.queue_url and not self.queue_url.startswith(("redis://", "rediss://", "unix://")):
             raise ValueError("IASMON_QUEUE_URL must be empty (the embedded queue) or a redis:// URL")
         return self
+
+    @property
+    def queue_bounds(self) -> QueueBounds:
+        """The bounds on waiting jobs every submission is admitted against (``max_queued_jobs``,
+        ``max_queued_per_kind``)."""
+        return QueueBounds(total=self.max_queued_jobs, per_kind=self.max_queued_per_kind)
 
     @property
     def runs_embedded_worker(self) -> bool:

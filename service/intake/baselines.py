@@ -25,6 +25,5 @@ def submit_simulation(*, session: Session, settings: Settings, body: BaselineSim
     """
     asset = find_asset(session=session, name=body.asset)
     find_sensor(session=session, asset=asset, name=body.sensor)
-    job = submit_job(session=session, kind=SIMULATE_KIND, params=body.model_dump(),
-                     max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind)
+    job = submit_job(session=session, kind=SIMULATE_KIND, params=body.model_dump(), bounds=settings.queue_bounds)
     return job_public(job)

@@ -46,8 +46,7 @@ def submit_commission(*, session: Session, settings: Settings, asset: str, body:
               "asset": asset, "recording_ids": [r.id for r in recordings],
               "recorded_from": None if body.recorded_from is None else body.recorded_from.isoformat(),
               "recorded_until": None if body.recorded_until is None else body.recorded_until.isoformat()}
-    job = submit_job(session=session, kind=COMMISSION_KIND, params=params, max_queued=settings.max_queued_jobs,
-                     max_per_kind=settings.max_queued_per_kind)
+    job = submit_job(session=session, kind=COMMISSION_KIND, params=params, bounds=settings.queue_bounds)
     return job_public(job)
 
 

@@ -49,6 +49,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from diagnostics import DiagnosticsError
+from service.config import UNBOUNDED, QueueBounds
 from service.errors import InvalidInput, NotFound, ServiceError
 from service.jobs.context import JobContext, job_params
 from service.jobs.runner import KindPolicy, admit, register_kind, submit_job
@@ -93,8 +94,7 @@ def submit_reanalysis(
     baseline_id: int,
     filters: RecordingFilter,
     chunk_size: int,
-    max_queued: int | None = None,
-    max_per_kind: int | None = None,
+    bounds: QueueBounds = UNBOUNDED,
 ) -> tuple[JobRow, list[JobRow]]:
     """Validate a re-analysis request and write its parent and chunk jobs (caller's transaction).
 
@@ -110,7 +110,7 @@ def submit_reanalysis(
         hold for its own sensor only.
     chunk_size : int
         Recordings per chunk job.
-    max_queued, max_per_kind : int, optional
+    bounds : QueueBounds, optional
         Refuse (503) when this many jobs (of any kind, or re-analyses) wait already
         (:func:`~service.jobs.runner.admit`); the re-analysis counts as one, now and while
         its chunks wait, so it never takes the whole queue bound.
@@ -168,7 +168,7 @@ def submit_reanalysis(
     )
     chunks = [ids[i:i + chunk_size] for i in range(0, len(ids), chunk_size)]
     # The queue bounds are checked once, for the whole re-analysis (a refusal rolls all back).
-    admit(session=session, kind=CHUNK_KIND, max_queued=max_queued, max_per_kind=max_per_kind)
+    admit(session=session, kind=CHUNK_KIND, bounds=bounds)
     # Not submitted: the parent is no work for a worker, only the view of its chunks.
     parent = add_held_job(session=session, kind=PARENT_KIND, params=params.model_dump(exclude={"children"}),
                           owner=PARENT_OWNER, lease=PARENT_LEASE)

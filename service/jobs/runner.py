@@ -42,7 +42,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from sqlalchemy.pool import NullPool
 
 from diagnostics import DiagnosticsError
-from service.config import Settings
+from service.config import UNBOUNDED, QueueBounds, Settings
 from service.errors import InvalidInput, ServiceError, ServiceUnavailable
 from service.jobs.baselines import commission_job, from_recordings_job, simulate_job
 from service.jobs.calibration import calibrate_job
@@ -137,14 +137,15 @@ def priority_of(kind: str | None) -> int:
     return JOB_POLICIES.get(kind or "", KindPolicy()).priority
 
 
-def admit(*, session: Session, kind: str, max_queued: int | None, max_per_kind: int | None = None) -> None:
+def admit(*, session: Session, kind: str, bounds: QueueBounds) -> None:
     """Refuse (503, ``Retry-After``, code ``job-queue-full``) a job the queue cannot take fairly.
 
     Requests are counted by :func:`~service.store.jobs.queued_requests` (a fan-out's
-    children count once). A job is refused when ``max_per_kind`` requests of its kind wait
+    children count once). A job is refused when ``bounds.per_kind`` requests of its kind wait
     already (one kind never takes the whole queue), or — unless it is a maintenance job
-    (:attr:`KindPolicy.maintenance`) — when ``max_queued`` requests of any kind wait.
+    (:attr:`KindPolicy.maintenance`) — when ``bounds.total`` requests of any kind wait.
     """
+    max_queued, max_per_kind = bounds.total, bounds.per_kind
     if max_queued is None and max_per_kind is None:
         return
     children = {k: p.parent_key for k, p in JOB_POLICIES.items() if p.parent_key}
@@ -229,13 +230,13 @@ class ProgressWriter:
 
 
 def submit_job(
-    *, session: Session, kind: str, params: dict[str, Any], max_queued: int | None = None,
-    max_per_kind: int | None = None,
+    *, session: Session, kind: str, params: dict[str, Any], bounds: QueueBounds = UNBOUNDED,
 ) -> JobRow:
-    """Create a queued job row of a registered kind, admitted fairly (:func:`admit`)."""
+    """Create a queued job row of a registered kind, admitted fairly against ``bounds`` (:func:`admit`;
+    callers pass :attr:`Settings.queue_bounds <service.config.Settings.queue_bounds>`)."""
     if kind not in JOB_KINDS:
         raise InvalidInput(f"unknown job kind {kind!r}", field="kind")
-    admit(session=session, kind=kind, max_queued=max_queued, max_per_kind=max_per_kind)
+    admit(session=session, kind=kind, bounds=bounds)
     return add_job(session=session, kind=kind, params=params)
 
 

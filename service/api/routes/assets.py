@@ -158,6 +158,6 @@ def calibrate_asset_route(
             kind="asset-calibrate",
             params={"asset": name, "recording_ids": [r.id for r, _ in pairs], "parameters": body.parameters,
                     "rounds": body.rounds},
-            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
+            bounds=settings.queue_bounds,
         )
     return accepted(job_public(job), jobs, response)

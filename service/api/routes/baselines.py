@@ -101,7 +101,7 @@ def baseline_from_recordings_route(
             session=session,
             kind="baseline-from-recordings",
             params={"recording_ids": ids, "activate": body.activate, "force": body.force},
-            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
+            bounds=settings.queue_bounds,
         )
     return accepted(job_public(job), jobs, response)
 

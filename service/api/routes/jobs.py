@@ -78,7 +78,6 @@ def audit_store_route(
     """Start a job re-hashing every stored trace (missing, corrupt, orphan files)."""
     with session.begin():
         job = submit_job(
-            session=session, kind="store-audit", params={}, max_queued=settings.max_queued_jobs,
-            max_per_kind=settings.max_queued_per_kind,
+            session=session, kind="store-audit", params={}, bounds=settings.queue_bounds,
         )
     return accepted(job_public(job), jobs, response)

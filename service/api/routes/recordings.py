@@ -187,7 +187,7 @@ def reanalyse_recordings_route(
             baseline_id=body.baseline_id,
             filters=RecordingFilter(asset=body.asset, sensor=body.sensor, since=body.since, until=body.until),
             chunk_size=settings.reanalyse_chunk,
-            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
+            bounds=settings.queue_bounds,
         )
         view = job_public(parent)
         child_ids = [c.id for c in children]

@@ -13,7 +13,9 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from service.app import create_app
-from service.jobs.runner import SHUTDOWN, ProgressWriter, register_kind, submit_job
+from service.config import UNBOUNDED, QueueBounds
+from service.errors import ServiceUnavailable
+from service.jobs.runner import SHUTDOWN, ProgressWriter, admit, register_kind, submit_job
 from service.store.db import make_engine, make_session_factory, migrate
 from service.store.jobs import INTERRUPTED, claim_job
 from service.store.keys import create_key
@@ -39,6 +41,33 @@ def wait_job(
         if job["status"] in until or time.monotonic() > deadline:
             return job  # type: ignore[no-any-return]
         time.sleep(0.05)
+
+
+class TestQueueBounds:
+    """The two queue settings travel as one object; the admission they bound, counted by hand."""
+
+    def test_settings_give_both_numbers_as_one_object(self, tmp_path: Path) -> None:
+        settings = make_settings("sqlite://", tmp_path / "t", max_queued_jobs=7, max_queued_per_kind=3)
+        assert settings.queue_bounds == QueueBounds(total=7, per_kind=3)
+        assert UNBOUNDED == QueueBounds(None, None)
+
+    def test_per_kind_then_total_then_maintenance_exempt(self, fresh_db: FreshDatabase) -> None:
+        engine = make_engine(fresh_db.url)
+        migrate(engine)
+        sessions = make_session_factory(engine)
+        bounds = QueueBounds(total=3, per_kind=2)
+        with sessions.begin() as s:
+            for _ in range(2):
+                submit_job(session=s, kind="test-hold", params={}, bounds=bounds)
+            with pytest.raises(ServiceUnavailable, match="limit per kind is 2") as per_kind:
+                submit_job(session=s, kind="test-hold", params={}, bounds=bounds)
+            submit_job(session=s, kind="test-refuse", params={}, bounds=bounds)  # 3rd waiting, other kind
+            with pytest.raises(ServiceUnavailable, match="3 jobs are waiting already") as total:
+                admit(session=s, kind="test-crash", bounds=bounds)
+            admit(session=s, kind="store-audit", bounds=bounds)  # maintenance: not refused by the total
+            admit(session=s, kind="test-crash", bounds=UNBOUNDED)
+        assert per_kind.value.code == total.value.code == "job-queue-full"
+        engine.dispose()
 
 
 class TestProgressWriter:
