@@ -24,7 +24,7 @@ from pydantic import (
 )
 
 from diagnostics import DEFAULT_GRID_HZ, SENSOR_PRESETS, SensorName, TraceFormat, Verdict
-from simulator import MeanLoad, OperatingPoint
+from simulator import SPEED_RANGE_HZ, MeanLoad, OperatingPoint
 
 __all__ = [
     "AlarmAcknowledge",
@@ -188,11 +188,16 @@ JobStatus = Literal["queued", "running", "succeeded", "failed"]
 DiagnosisOrigin = Literal["upload", "reanalysis"]
 RoleName = Literal["reader", "writer", "admin"]
 
-#: Grid speeds a simulated baseline can be built at, Hz: the range the simulation
-#: orchestration accepts (service.pipeline.simulated.simulate_baseline; the
-#: identified model's validated range, the paper's 20-40 Hz with a margin).
-MIN_GRID_HZ = 10.0
-MAX_GRID_HZ = 60.0
+#: Grid speeds a simulated baseline can be built at, Hz: the speeds the model is meant for
+#: (:data:`simulator.SPEED_RANGE_HZ`; the identified model's validated range, the paper's
+#: 20-40 Hz with a margin), which the simulation orchestration accepts
+#: (service.pipeline.simulated.simulate_baseline).
+MIN_GRID_HZ, MAX_GRID_HZ = SPEED_RANGE_HZ
+#: Rounds of the sensor-chain correction of a model calibration: the default, and the most a
+#: request may ask for (each moves the fit closer to its fixed point; measured on a drawn
+#: machine: gas-torque scale error -1.0 % after two rounds, -0.3 % after three).
+DEFAULT_CALIBRATION_ROUNDS = 3
+MAX_CALIBRATION_ROUNDS = 5
 #: Fewest variants per speed of a simulated baseline (a band needs a spread).
 MIN_VARIANTS = 2
 #: Fewest recordings a baseline from recordings needs (a grid point needs 3:
@@ -665,7 +670,8 @@ class AssetCalibrate(_Request):
         description="Starting parameter set and centre of the priors (default: the asset's own parameters, "
         "else paper)",
     )
-    rounds: int = Field(default=3, ge=1, le=5, description="Rounds of the sensor-chain correction")
+    rounds: int = Field(default=DEFAULT_CALIBRATION_ROUNDS, ge=1, le=MAX_CALIBRATION_ROUNDS,
+                        description="Rounds of the sensor-chain correction")
 
 
 class ReanalyseRequest(_Request):

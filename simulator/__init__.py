@@ -12,6 +12,7 @@ Assembly and modal analysis
     :func:`natural_frequencies`, :class:`ModalResult`
 Time response
     :class:`Condition`, :class:`Response`, :func:`simulate`, :func:`simulate_many`,
+    :data:`SPEED_RANGE_HZ` (the crank speeds the model is meant for),
     :class:`OperatingPoint` (mean load and backlash of many runs; :data:`MeanLoad`, :data:`MEAN_LOADS`)
     (Newmark kernel in :mod:`simulator.newmark`)
 Steady order response (harmonic balance, for fitting a machine)

@@ -34,6 +34,7 @@ from .modal import ModalResult as ModalResult
 from .modal import modal_analysis as modal_analysis
 from .modal import natural_frequencies as natural_frequencies
 from .operating_point import MEAN_LOADS as MEAN_LOADS
+from .operating_point import SPEED_RANGE_HZ as SPEED_RANGE_HZ
 from .operating_point import MeanLoad as MeanLoad
 from .operating_point import OperatingPoint as OperatingPoint
 from .operating_point import check_mean_load as check_mean_load

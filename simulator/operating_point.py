@@ -24,7 +24,12 @@ from plaindata import PlainData
 from simulator.errors import ConditionError
 from simulator.imperfections import Imperfections
 
-__all__ = ["MEAN_LOADS", "MeanLoad", "OperatingPoint", "check_mean_load"]
+__all__ = ["MEAN_LOADS", "SPEED_RANGE_HZ", "MeanLoad", "OperatingPoint", "check_mean_load"]
+
+#: Crank speeds the model is meant for, Hz (the identified model's validated range, the paper's
+#: 20-40 Hz with a margin); a run's speed must lie within (:class:`simulator.response.Condition`).
+#: Here, not in the time response, so that the request schemas read it without loading that.
+SPEED_RANGE_HZ = (10.0, 60.0)
 
 #: What the driven shaft absorbs on average: nothing (the paper's model) or the propeller law.
 MeanLoad = Literal["none", "propeller"]

@@ -38,6 +38,7 @@ from simulator.governor import cylinder_difference
 from simulator.imperfections import Imperfections, beyond_modelled_ranges
 from simulator.machine import MachineInputs, MachineSettings, machine_inputs, static_deflection
 from simulator.newmark import KernelInputs, integrate_batch_states, kernel_inputs
+from simulator.operating_point import SPEED_RANGE_HZ
 from simulator.parameters import DrivetrainParameters
 
 __all__ = [
@@ -50,8 +51,6 @@ __all__ = [
     "steady_state_initial",
 ]
 
-#: Speeds the model is meant for, Hz (crankshaft).
-SPEED_RANGE_HZ = (10.0, 60.0)
 #: Engine harmonics (multiples of f/2) kept in the harmonic-balance start.
 _HB_HARMONICS = 48
 #: Relative change of component amplitudes between record halves accepted as steady.

@@ -11,6 +11,7 @@ import typer
 
 from service.cli._common import echo_json, fail, progress_disable, user_errors
 from service.pipeline.calibration import DEFAULT_ROUNDS, CalibrationRecord, MachineCalibration, calibrate_machine
+from service.schemas import MAX_CALIBRATION_ROUNDS
 from simulator import PAPER_TABLE5, DrivetrainModel, crack_stiffness, identify, load_parameter_set, modal_analysis
 
 ParametersOpt = Annotated[
@@ -164,7 +165,8 @@ def calibrate_cmd(
         "--sensor", help="Sensor preset of the recordings: once for all, or once per file in order.")]
     = ["driven-encoder"],  # noqa: B006 - typer reads the default, nothing mutates it
     parameters: ParametersOpt = None,
-    rounds: Annotated[int, typer.Option(min=1, max=5, help="Rounds of the sensor-chain correction.")] = DEFAULT_ROUNDS,
+    rounds: Annotated[int, typer.Option(min=1, max=MAX_CALIBRATION_ROUNDS,
+                                        help="Rounds of the sensor-chain correction.")] = DEFAULT_ROUNDS,
     sample_rate_hz: Annotated[float | None, typer.Option("--sample-rate-hz", help="Sample rate of raw files, Hz.")]
     = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,

@@ -49,6 +49,7 @@ from scipy.optimize import least_squares
 
 from diagnostics import DEG_PER_S, ORDER_PHASOR_FEATURES, Features
 from plaindata import PlainData
+from service.schemas import DEFAULT_CALIBRATION_ROUNDS
 from simulator import (
     SENSOR_NODE,
     DrivetrainModel,
@@ -137,9 +138,8 @@ LOAD_LINE_FLOOR_LOG = 0.3
 MODEL_FLOOR_PHASE_RAD = math.radians(3.0)
 #: Records within this distance of a speed group's first record belong to it, Hz.
 SPEED_GROUP_HZ = 1.0
-#: Rounds of the sensor-chain correction: each moves the fit closer to the fixed point (measured on a
-#: drawn machine: gas-torque scale error -1.0 % after two rounds, -0.3 % after three).
-DEFAULT_ROUNDS = 3
+#: Rounds of the sensor-chain correction (the request's default, :data:`service.schemas.DEFAULT_CALIBRATION_ROUNDS`).
+DEFAULT_ROUNDS = DEFAULT_CALIBRATION_ROUNDS
 #: Posterior over prior spread above which a parameter counts as set by its prior.
 PRIOR_DOMINATED = 0.7
 #: What the calibration does not fit because IAS order amplitudes cannot tell it, and why
