@@ -20,10 +20,11 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import httpx
 import numpy as np
@@ -87,6 +88,51 @@ def serve_in_thread(app: Any) -> tuple[str, Callable[[], None]]:
     return f"http://127.0.0.1:{server.config.port}", stop
 
 
+@dataclass
+class Served:
+    """A service on 127.0.0.1 over a fresh database: the app, its URL, an API key per role, a scratch folder."""
+
+    app: Any
+    url: str
+    keys: dict[str, str]
+    tmp: Path
+
+
+class _SignsIn(Protocol):
+    """What signing in needs: the service's URL and a key per role."""
+
+    url: str
+    keys: dict[str, str]
+
+
+@contextmanager
+def serving(backend: str, tmp: Path, roles: Mapping[str, str], **settings: object) -> Iterator[Served]:
+    """The browser tests' one set-up: a fresh database on ``backend``, the app with the test settings (one
+    worker; ``settings`` on top) served on 127.0.0.1, and a key per role of ``roles`` (role -> key name);
+    everything stopped and dropped after."""
+    db = fresh_database(backend, tmp)
+    app = create_app(make_settings(db.url, tmp / "traces", **{"workers": 1, **settings}))
+    url, stop = serve_in_thread(app)
+    try:
+        with app.state.sessions.begin() as s:
+            keys = {role: create_key(session=s, role=role, name=name).secret  # type: ignore[arg-type]
+                    for role, name in roles.items()}
+        yield Served(app, url, keys, tmp)
+    finally:
+        stop()
+        db.drop()
+
+
+@contextmanager
+def seeded(backend: str, tmp: Path, roles: Mapping[str, str]) -> Iterator[tuple[Live, Served]]:
+    """:func:`serving` with the seeded asset (:func:`_seed`): the :class:`Live` view and the service."""
+    with serving(backend, tmp, roles) as served, httpx.Client(base_url=served.url, timeout=60) as http:
+        recs, baseline_id, alarm_id = _seed(http, served.keys, served.app, tmp)
+        shots = SHOTS if backend == "sqlite" else tmp / "screenshots"
+        shots.mkdir(parents=True, exist_ok=True)
+        yield Live(served.url, backend, served.keys, shots, recs, baseline_id, alarm_id, tmp / "traces"), served
+
+
 def _seed(client: httpx.Client, keys: dict[str, str], app: Any, tmp: Path) -> tuple[dict[str, int], int, int]:
     w = {"X-API-Key": keys["writer"]}
     r = client.post("/api/v1/assets", json={"name": ASSET, "description": "Beta 14 + TMC40P, test bench",
@@ -132,24 +178,8 @@ def _seed(client: httpx.Client, keys: dict[str, str], app: Any, tmp: Path) -> tu
 @pytest.fixture(scope="module", params=["sqlite", "postgres"])
 def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
     backend = str(request.param)
-    tmp = tmp_path_factory.mktemp(f"ui-{backend}")
-    db = fresh_database(backend, tmp)
-    settings = make_settings(db.url, tmp / "traces", workers=1)
-    app = create_app(settings)
-    url, stop = serve_in_thread(app)
-    try:
-        keys = {}
-        with app.state.sessions.begin() as s:
-            for role in ("reader", "writer"):
-                keys[role] = create_key(session=s, role=role).secret
-        with httpx.Client(base_url=url, timeout=60) as http:
-            recs, baseline_id, alarm_id = _seed(http, keys, app, tmp)
-        shots = SHOTS if backend == "sqlite" else tmp / "screenshots"
-        shots.mkdir(parents=True, exist_ok=True)
-        yield Live(url, backend, keys, shots, recs, baseline_id, alarm_id, tmp / "traces")
-    finally:
-        stop()
-        db.drop()
+    with seeded(backend, tmp_path_factory.mktemp(f"ui-{backend}"), {"reader": "", "writer": ""}) as (live, _):
+        yield live
 
 
 @dataclass
@@ -182,7 +212,7 @@ def _page(chromium: Any, allowed_prefix: str) -> tuple[Any, Any, Watch]:
     return ctx, page, watch
 
 
-def _sign_in(page: Any, live: Live, role: str) -> None:
+def _sign_in(page: Any, live: _SignsIn, role: str) -> None:
     page.goto(f"{live.url}/ui/")
     assert page.url.endswith("/ui/login")
     page.fill("input[name=api_key]", live.keys[role])

@@ -19,47 +19,26 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from service.app import create_app
-from service.store.keys import create_key
 from tests.service.api.test_explained_upload import FS, _npy, _pcm_wav, _run_up, _steady
-from tests.service.conftest import fresh_database, make_settings
-from tests.service.ui.test_browser import SHOTS, _page, _sign_in, serve_in_thread
+from tests.service.ui.test_browser import SHOTS, Served, _page, _sign_in, serving
 
 ASSET = "beta14-tmc40p"
 
 
-@dataclass
-class RefLive:
-    """A running service with the reference baselines, and its keys (what ``_sign_in`` reads)."""
-
-    url: str
-    keys: dict[str, str]
-    tmp: Path
-
-
 @pytest.fixture(scope="module")
-def ref_live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RefLive]:
-    tmp = tmp_path_factory.mktemp("ui-ref")
-    db = fresh_database("sqlite", tmp)
-    app = create_app(make_settings(db.url, tmp / "traces", workers=1, bootstrap_baselines=True))
-    url, stop = serve_in_thread(app)
-    try:
-        with app.state.sessions.begin() as s:
-            keys = {"writer": create_key(session=s, role="writer").secret}
+def ref_live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
+    """The service with the shipped reference baselines installed on start, and a writer key."""
+    with serving("sqlite", tmp_path_factory.mktemp("ui-ref"), {"writer": ""}, bootstrap_baselines=True) as served:
         SHOTS.mkdir(parents=True, exist_ok=True)
-        yield RefLive(url, keys, tmp)
-    finally:
-        stop()
-        db.drop()
+        yield served
 
 
-def _upload_from_page(page: Any, live: RefLive, path: Path, **fields: str) -> None:
+def _upload_from_page(page: Any, live: Served, path: Path, **fields: str) -> None:
     page.goto(f"{live.url}/ui/assets/{ASSET}?sensor=driven-encoder")
     page.set_input_files("#upload input[type=file]", str(path))
     page.select_option("#upload select[name=sensor]", "driven-encoder")
@@ -71,10 +50,10 @@ def _upload_from_page(page: Any, live: RefLive, path: Path, **fields: str) -> No
 
 
 class TestExplainedPages:
-    def test_pcm_wav_from_the_page_explained(self, browser: Any, ref_live: RefLive) -> None:
+    def test_pcm_wav_from_the_page_explained(self, browser: Any, ref_live: Served) -> None:
         ctx, page, watch = _page(browser, ref_live.url + "/")
         try:
-            _sign_in(page, ref_live, "writer")  # type: ignore[arg-type]
+            _sign_in(page, ref_live, "writer")
             wav = ref_live.tmp / "pcm-misfire.wav"
             wav.write_bytes(_pcm_wav(_steady(26.0, 0.3), 8.0, FS))
             _upload_from_page(page, ref_live, wav, scale_v="8")
@@ -95,10 +74,10 @@ class TestExplainedPages:
         finally:
             ctx.close()
 
-    def test_run_up_from_the_page_is_caveated(self, browser: Any, ref_live: RefLive) -> None:
+    def test_run_up_from_the_page_is_caveated(self, browser: Any, ref_live: Served) -> None:
         ctx, page, watch = _page(browser, ref_live.url + "/")
         try:
-            _sign_in(page, ref_live, "writer")  # type: ignore[arg-type]
+            _sign_in(page, ref_live, "writer")
             trace = ref_live.tmp / "run-up.npy"
             trace.write_bytes(_npy(_run_up(0.3)))
             _upload_from_page(page, ref_live, trace, sample_rate_hz=f"{FS:g}")
@@ -112,10 +91,10 @@ class TestExplainedPages:
         finally:
             ctx.close()
 
-    def test_wrong_rate_from_the_page_shows_the_hint(self, browser: Any, ref_live: RefLive) -> None:
+    def test_wrong_rate_from_the_page_shows_the_hint(self, browser: Any, ref_live: Served) -> None:
         ctx, page, watch = _page(browser, ref_live.url + "/")
         try:
-            _sign_in(page, ref_live, "writer")  # type: ignore[arg-type]
+            _sign_in(page, ref_live, "writer")
             trace = ref_live.tmp / "half-rate.npy"
             trace.write_bytes(_npy(_steady(20.0, duration_s=6.0)))
             _upload_from_page(page, ref_live, trace, sample_rate_hz="51200")

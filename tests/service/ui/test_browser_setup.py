@@ -23,13 +23,10 @@ from typing import Any
 import httpx
 import pytest
 
-from service.app import create_app
 from service.store.baselines import store_baseline
-from service.store.keys import create_key
 from service.store.models import Sensor
-from tests.service.conftest import fresh_database, make_settings
 from tests.service.ui._traces import FS, npy, tone_pulses
-from tests.service.ui.test_browser import ASSET, SHOTS, T0, Live, _page, _plots, _seed, _sign_in, serve_in_thread
+from tests.service.ui.test_browser import ASSET, T0, Live, _page, _plots, _sign_in, seeded
 
 REFERENCE = Path(__file__).resolve().parents[3] / "service" / "data" / "reference-baselines" / "driven-encoder.json"
 
@@ -37,34 +34,18 @@ REFERENCE = Path(__file__).resolve().parents[3] / "service" / "data" / "referenc
 @pytest.fixture(scope="module", params=["sqlite", "postgres"])
 def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
     backend = str(request.param)
-    tmp = tmp_path_factory.mktemp(f"setup-{backend}")
-    db = fresh_database(backend, tmp)
-    settings = make_settings(db.url, tmp / "traces", workers=1)
-    app = create_app(settings)
-    url, stop = serve_in_thread(app)
-    try:
-        keys = {}
-        with app.state.sessions.begin() as s:
-            keys["reader"] = create_key(session=s, role="reader", name="rita").secret
-            keys["writer"] = create_key(session=s, role="writer", name="alice").secret
-        with httpx.Client(base_url=url, timeout=60) as http:
-            recs, baseline_id, alarm_id = _seed(http, keys, app, tmp)
+    with seeded(backend, tmp_path_factory.mktemp(f"setup-{backend}"), {"reader": "rita", "writer": "alice"}) as (
+            out, served):
         # a candidate covering 20-40 Hz (the shipped reference bands) beside the seeded one (about 20.3 Hz)
-        with app.state.sessions.begin() as s:
+        with served.app.state.sessions.begin() as s:
             sensor = s.query(Sensor).filter_by(name="enc").one()
             wide = json.loads(REFERENCE.read_text(encoding="utf-8"))["baseline"]
             wide_id = store_baseline(session=s, sensor=sensor, source="simulation", data=wide,
                                      provenance={"operating_point": {"mean_load": "none", "backlash_um": 0.0},
                                                  "asset_params": {"parameter_set": "paper"}, "variants": 20},
                                      activate=False).id
-        shots = SHOTS if backend == "sqlite" else tmp / "screenshots"
-        shots.mkdir(parents=True, exist_ok=True)
-        out = Live(url, backend, keys, shots, recs, baseline_id, alarm_id, tmp / "traces")
         out.recordings["wide_baseline"] = wide_id
         yield out
-    finally:
-        stop()
-        db.drop()
 
 
 def api(live: Live, method: str, path: str, **kw: Any) -> Any:
