@@ -87,7 +87,41 @@ MAX_ERRORS = 100
 RECORDING_ERRORS = (DiagnosticsError, ServiceError, ValueError, OSError)
 
 
-# Over 80 lines by its numpydoc docstring; the body is about 65 lines of checks and one write.
+def _selected_recordings(*, session: Session, baseline_id: int, filters: RecordingFilter, sensor: Any,
+                         asset: Any) -> list[int]:
+    """Ids of the recordings of the baseline's ``sensor`` of ``asset`` that ``filters`` select.
+
+    422 when the filters name another asset or sensor than the baseline's; 404 (code
+    ``empty-selection``) when none matches.
+    """
+    if filters.asset is not None and find_asset(session=session, name=filters.asset).id != asset.id:
+        raise InvalidInput(
+            f"baseline {baseline_id} is of asset {asset.name!r}, not {filters.asset!r}: "
+            "a baseline judges only its own sensor's recordings",
+            field="asset",
+        )
+    if filters.sensor is not None and filters.sensor != sensor.name:
+        raise InvalidInput(
+            f"baseline {baseline_id} is of sensor {sensor.name!r} of {asset.name!r}, not {filters.sensor!r}: "
+            "a baseline judges only its own sensor's recordings",
+            field="sensor",
+        )
+    ids = matching_recording_ids(
+        session=session,
+        filters=RecordingFilter(asset=asset.name, sensor=sensor.name, since=filters.since, until=filters.until),
+        sensor_id=sensor.id,
+    )
+    if not ids:  # a selection that names no recording (an empty window too): 404
+        raise NotFound(
+            f"no recording of {asset.name}/{sensor.name} matches"
+            + (f" since {filters.since.isoformat()}" if filters.since else "")
+            + (f" until {filters.until.isoformat()}" if filters.until else "")
+            + ": nothing to re-analyse",
+            code="empty-selection",
+        )
+    return ids
+
+
 def submit_reanalysis(
     *,
     session: Session,
@@ -132,31 +166,7 @@ def submit_reanalysis(
     if found is None:
         raise NotFound(f"no baseline with id {baseline_id}", field="baseline_id")
     _, sensor, asset = found
-    if filters.asset is not None and find_asset(session=session, name=filters.asset).id != asset.id:
-        raise InvalidInput(
-            f"baseline {baseline_id} is of asset {asset.name!r}, not {filters.asset!r}: "
-            "a baseline judges only its own sensor's recordings",
-            field="asset",
-        )
-    if filters.sensor is not None and filters.sensor != sensor.name:
-        raise InvalidInput(
-            f"baseline {baseline_id} is of sensor {sensor.name!r} of {asset.name!r}, not {filters.sensor!r}: "
-            "a baseline judges only its own sensor's recordings",
-            field="sensor",
-        )
-    ids = matching_recording_ids(
-        session=session,
-        filters=RecordingFilter(asset=asset.name, sensor=sensor.name, since=filters.since, until=filters.until),
-        sensor_id=sensor.id,
-    )
-    if not ids:  # a selection that names no recording (an empty window too): 404
-        raise NotFound(
-            f"no recording of {asset.name}/{sensor.name} matches"
-            + (f" since {filters.since.isoformat()}" if filters.since else "")
-            + (f" until {filters.until.isoformat()}" if filters.until else "")
-            + ": nothing to re-analyse",
-            code="empty-selection",
-        )
+    ids = _selected_recordings(session=session, baseline_id=baseline_id, filters=filters, sensor=sensor, asset=asset)
     params = ReanalysisParams(
         baseline_id=baseline_id,
         asset=asset.name,
