@@ -49,6 +49,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from diagnostics import DiagnosticsError
+from service.config import UNBOUNDED, QueueBounds
 from service.errors import InvalidInput, NotFound, ServiceError
 from service.jobs.context import JobContext, job_params
 from service.jobs.runner import KindPolicy, admit, register_kind, submit_job
@@ -86,52 +87,13 @@ MAX_ERRORS = 100
 RECORDING_ERRORS = (DiagnosticsError, ServiceError, ValueError, OSError)
 
 
-# Over 80 lines by its numpydoc docstring; the body is about 65 lines of checks and one write.
-def submit_reanalysis(
-    *,
-    session: Session,
-    baseline_id: int,
-    filters: RecordingFilter,
-    chunk_size: int,
-    max_queued: int | None = None,
-    max_per_kind: int | None = None,
-) -> tuple[JobRow, list[JobRow]]:
-    """Validate a re-analysis request and write its parent and chunk jobs (caller's transaction).
+def _selected_recordings(*, session: Session, baseline_id: int, filters: RecordingFilter, sensor: Any,
+                         asset: Any) -> list[int]:
+    """Ids of the recordings of the baseline's ``sensor`` of ``asset`` that ``filters`` select.
 
-    Parameters
-    ----------
-    session : Session
-        Inside the caller's ``begin()``: the parent and every chunk commit together.
-    baseline_id : int
-        The baseline to judge against; 404 (field ``baseline_id``) if unknown.
-    filters : RecordingFilter
-        Asset, sensor, ``since`` (inclusive) and ``until`` (exclusive) on ``recorded_at``.
-        An asset or sensor other than the baseline's is refused (422): a baseline's bands
-        hold for its own sensor only.
-    chunk_size : int
-        Recordings per chunk job.
-    max_queued, max_per_kind : int, optional
-        Refuse (503) when this many jobs (of any kind, or re-analyses) wait already
-        (:func:`~service.jobs.runner.admit`); the re-analysis counts as one, now and while
-        its chunks wait, so it never takes the whole queue bound.
-
-    Returns
-    -------
-    (Job, list of Job)
-        The parent row and its chunk jobs (flushed, not committed).
-
-    Raises
-    ------
-    service.errors.InvalidInput
-        422: bad filters; :class:`~service.errors.NotFound` (404) when no recording matches
-        (code ``empty-selection``; ``since`` not before ``until`` matches none).
+    422 when the filters name another asset or sensor than the baseline's; 404 (code
+    ``empty-selection``) when none matches.
     """
-    if chunk_size < 1:
-        raise ValueError("chunk_size must be at least 1")
-    found = baseline_place(session=session, baseline_id=baseline_id)
-    if found is None:
-        raise NotFound(f"no baseline with id {baseline_id}", field="baseline_id")
-    _, sensor, asset = found
     if filters.asset is not None and find_asset(session=session, name=filters.asset).id != asset.id:
         raise InvalidInput(
             f"baseline {baseline_id} is of asset {asset.name!r}, not {filters.asset!r}: "
@@ -157,6 +119,54 @@ def submit_reanalysis(
             + ": nothing to re-analyse",
             code="empty-selection",
         )
+    return ids
+
+
+def submit_reanalysis(
+    *,
+    session: Session,
+    baseline_id: int,
+    filters: RecordingFilter,
+    chunk_size: int,
+    bounds: QueueBounds = UNBOUNDED,
+) -> tuple[JobRow, list[JobRow]]:
+    """Validate a re-analysis request and write its parent and chunk jobs (caller's transaction).
+
+    Parameters
+    ----------
+    session : Session
+        Inside the caller's ``begin()``: the parent and every chunk commit together.
+    baseline_id : int
+        The baseline to judge against; 404 (field ``baseline_id``) if unknown.
+    filters : RecordingFilter
+        Asset, sensor, ``since`` (inclusive) and ``until`` (exclusive) on ``recorded_at``.
+        An asset or sensor other than the baseline's is refused (422): a baseline's bands
+        hold for its own sensor only.
+    chunk_size : int
+        Recordings per chunk job.
+    bounds : QueueBounds, optional
+        Refuse (503) when this many jobs (of any kind, or re-analyses) wait already
+        (:func:`~service.jobs.runner.admit`); the re-analysis counts as one, now and while
+        its chunks wait, so it never takes the whole queue bound.
+
+    Returns
+    -------
+    (Job, list of Job)
+        The parent row and its chunk jobs (flushed, not committed).
+
+    Raises
+    ------
+    service.errors.InvalidInput
+        422: bad filters; :class:`~service.errors.NotFound` (404) when no recording matches
+        (code ``empty-selection``; ``since`` not before ``until`` matches none).
+    """
+    if chunk_size < 1:
+        raise ValueError("chunk_size must be at least 1")
+    found = baseline_place(session=session, baseline_id=baseline_id)
+    if found is None:
+        raise NotFound(f"no baseline with id {baseline_id}", field="baseline_id")
+    _, sensor, asset = found
+    ids = _selected_recordings(session=session, baseline_id=baseline_id, filters=filters, sensor=sensor, asset=asset)
     params = ReanalysisParams(
         baseline_id=baseline_id,
         asset=asset.name,
@@ -168,7 +178,7 @@ def submit_reanalysis(
     )
     chunks = [ids[i:i + chunk_size] for i in range(0, len(ids), chunk_size)]
     # The queue bounds are checked once, for the whole re-analysis (a refusal rolls all back).
-    admit(session=session, kind=CHUNK_KIND, max_queued=max_queued, max_per_kind=max_per_kind)
+    admit(session=session, kind=CHUNK_KIND, bounds=bounds)
     # Not submitted: the parent is no work for a worker, only the view of its chunks.
     parent = add_held_job(session=session, kind=PARENT_KIND, params=params.model_dump(exclude={"children"}),
                           owner=PARENT_OWNER, lease=PARENT_LEASE)

@@ -47,6 +47,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from diagnostics import DEG_PER_S, ORDER_PHASOR_FEATURES, Features
+from plaindata import PlainData
+from service.schemas import DEFAULT_CALIBRATION_ROUNDS
 from simulator import (
     SENSOR_NODE,
     DrivetrainModel,
@@ -135,9 +137,8 @@ LOAD_LINE_FLOOR_LOG = 0.3
 MODEL_FLOOR_PHASE_RAD = math.radians(3.0)
 #: Records within this distance of a speed group's first record belong to it, Hz.
 SPEED_GROUP_HZ = 1.0
-#: Rounds of the sensor-chain correction: each moves the fit closer to the fixed point (measured on a
-#: drawn machine: gas-torque scale error -1.0 % after two rounds, -0.3 % after three).
-DEFAULT_ROUNDS = 3
+#: Rounds of the sensor-chain correction (the request's default, :data:`service.schemas.DEFAULT_CALIBRATION_ROUNDS`).
+DEFAULT_ROUNDS = DEFAULT_CALIBRATION_ROUNDS
 #: Posterior over prior spread above which a parameter counts as set by its prior.
 PRIOR_DOMINATED = 0.7
 #: What the calibration does not fit because IAS order amplitudes cannot tell it, and why
@@ -176,7 +177,7 @@ class _Group:
 
 
 @dataclass
-class MachineCalibration:
+class MachineCalibration(PlainData):
     """The fitted parameters, their uncertainty and the fit of every feature.
 
     Attributes
@@ -206,6 +207,14 @@ class MachineCalibration:
         Chain-correction rounds run.
     """
 
+    PLAIN_WHAT = "machine calibration"
+    #: The JSON form: the fit first, the parameter file (its own form) last, with the priors and
+    #: what is not identifiable beside the fields.
+    PLAIN_DERIVED = ("priors", "identifiability")
+    PLAIN_ORDER = ("values", "start", "sigma_log", "prior_sigma_log", "determined_by", "priors", "residuals",
+                   "rms_log_residual", "chi2_reduced", "records", "rounds", "notes", "identifiability",
+                   "parameters")
+
     parameters: DrivetrainParameters
     start: dict[str, float]
     values: dict[str, float]
@@ -219,16 +228,10 @@ class MachineCalibration:
     rounds: int
     notes: list[str] = field(default_factory=list)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form (the parameter file under ``parameters``)."""
-        return {
-            "values": self.values, "start": self.start, "sigma_log": self.sigma_log,
-            "prior_sigma_log": self.prior_sigma_log, "determined_by": self.determined_by,
-            "priors": {p.key: p.prior for p in MACHINE_PARAMETERS},
-            "residuals": self.residuals, "rms_log_residual": self.rms_log_residual,
-            "chi2_reduced": self.chi2_reduced, "records": self.records, "rounds": self.rounds,
-            "notes": self.notes, "identifiability": self.identifiability(), "parameters": self.parameters.to_dict(),
-        }
+    @property
+    def priors(self) -> dict[str, str]:
+        """The prior of each fitted parameter (:data:`MACHINE_PARAMETERS`)."""
+        return {p.key: p.prior for p in MACHINE_PARAMETERS}
 
     @staticmethod
     def identifiability() -> dict[str, dict[str, Any]]:
