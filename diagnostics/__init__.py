@@ -41,7 +41,8 @@ Verdicts and the baseline fit check
     :func:`is_fault`, :func:`faults_of`, :func:`check_fit`, :class:`FitCheck`
 Minimum detectable faults
     :class:`Detectability`, :func:`minimum_detectable`, :func:`baseline_detectability`,
-    :func:`detectability_fields`
+    :func:`detectability_fields`, :func:`crack_detection_at`, :func:`crack_detection_probability`,
+    :class:`CrackRiseSpread`, :data:`CRACK_RISE_SPREAD`, :data:`DETECTION_PROBABILITY`
 Feature names
     :data:`CYCLE_PHASOR_FEATURES`, :data:`ORDER_PHASOR_FEATURES`, :data:`SIDEBAND_FEATURE`,
     :func:`feature_unit`

@@ -27,8 +27,13 @@ from .components import component_frequencies as component_frequencies
 from .components import read_components as read_components
 from .cylinders import CYCLE_PHASOR_FEATURES as CYCLE_PHASOR_FEATURES
 from .cylinders import ORDER_PHASOR_FEATURES as ORDER_PHASOR_FEATURES
+from .detectability import CRACK_RISE_SPREAD as CRACK_RISE_SPREAD
+from .detectability import DETECTION_PROBABILITY as DETECTION_PROBABILITY
+from .detectability import CrackRiseSpread as CrackRiseSpread
 from .detectability import Detectability as Detectability
 from .detectability import baseline_detectability as baseline_detectability
+from .detectability import crack_detection_at as crack_detection_at
+from .detectability import crack_detection_probability as crack_detection_probability
 from .detectability import detectability_fields as detectability_fields
 from .detectability import minimum_detectable as minimum_detectable
 from .errors import DiagnosticsError as DiagnosticsError

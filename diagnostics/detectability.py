@@ -23,16 +23,22 @@ moved by the rule's margin (:class:`diagnostics.rules.Margin`):
 
   Linear between the simulated fractions and between the two grid speeds around the speed.
   This is the typical case: about half of such misfires are found, more for larger ones.
-- **crack**: the largest open-crack stiffness ratio K_open/Kd0 (the mildest crack) whose
-  simulated rise lifts *even the band's lower edge* above ``band.max + crack_margin`` for the
-  rule's crack features (any or all, as the rule set says): ``hypot(band.min, rise(r))``, the
-  rise being the signature's own above its healthy value (:func:`_crack_rise`). A healthy
-  recording lies above the band's lower edge in nearly every case (the edge bounds a tolerance
-  interval), which is meant to make the stated crack one found in most recordings; measured on
-  drawn machines it is found in about 40-70 % of them and half of it in about 2-11 % (the
-  crack's sidebands meet the machine's own imperfection lines in a phase no model holds;
-  docs/calibration.md); its depth through the faithful crack model's map, None where the map
-  has no depth that soft.
+- **crack**: the largest open-crack stiffness ratio K_open/Kd0 (the mildest crack) that a
+  recording shows above the rule's threshold ``T = band.max + crack_margin`` with probability at
+  least :data:`DETECTION_PROBABILITY` (0.9), for the rule's crack features (any or all, as the
+  rule set says). The recorded feature is the machine's own line and the crack's rise in
+  quadrature, ``sqrt(mean² + R²)``; the rise ``R`` a recording shows is the model's rise
+  ``rho(r)`` (:func:`_crack_rise`) times a log-normal factor of log-sd
+  ``sigma = hypot(sigma_model, sigma_record)`` (:class:`CrackRiseSpread`): the calibrated
+  model's own error in the rise (machine to machine, speed to speed) and the rise's
+  record-to-record spread (the day's load, damping and speed). So
+
+      P(r) = Phi((ln rho(r) - ln sqrt(T² - mean²)) / sigma)
+
+  and the stated crack is the mildest with ``P >= p``: ``rho(r) >= sqrt(T² - mean²) exp(z_p sigma)``
+  (docs/crack.md, "The stated minimum detectable crack", derives it and says why the target
+  "at most 10 % found at half of it" cannot then be met too). Its depth through the faithful
+  crack model's map, None where the map has no depth that soft.
 
 The simulated signature is a noise-free run of the nominal drivetrain; a recording's own
 spread sits in the band.
@@ -53,13 +59,130 @@ from diagnostics.rules import RuleConfig, crack_signature
 from diagnostics.severity import SeverityModel
 from plaindata import PlainData
 
-__all__ = ["CRACK_RATIO_STEP", "MISFIRE_FRACTION_STEP", "Detectability", "baseline_detectability",
+__all__ = ["CRACK_RATIO_STEP", "CRACK_RISE_SPREAD", "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP",
+           "CrackRiseSpread", "Detectability", "baseline_detectability", "crack_detection_at",
+           "crack_detection_probability",
            "detectability_fields", "minimum_detectable"]
 
 #: Resolution of the stiffness-ratio scan, K_open/Kd0.
 CRACK_RATIO_STEP = 0.01
 #: Resolution of the misfire-fraction scan of the order-phasor change (linear between its points).
 MISFIRE_FRACTION_STEP = 0.001
+#: Probability with which a recording of the stated minimum detectable crack crosses the threshold.
+DETECTION_PROBABILITY = 0.9
+
+
+@dataclass(frozen=True)
+class CrackRiseSpread(PlainData):
+    """How far a recorded crack's rise of a crack feature strays from the model's: log-normal spreads.
+
+    Attributes
+    ----------
+    model_log_sd : float
+        Natural-log standard deviation of the model's error in the rise (the calibrated model
+        against the machine, over machines and speeds; dimensionless).
+    record_log_sd : float
+        Natural-log standard deviation of the rise from recording to recording of one machine at
+        one speed and crack (the day's load, damping and speed; dimensionless).
+    provenance : str
+        Where the figures come from.
+    """
+
+    PLAIN_WHAT = "crack rise spread"
+
+    model_log_sd: float
+    record_log_sd: float
+    provenance: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("model_log_sd", "record_log_sd"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or v < 0.0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def log_sd(self) -> float:
+        """The two spreads together (independent): ``hypot(model_log_sd, record_log_sd)``."""
+        return math.hypot(self.model_log_sd, self.record_log_sd)
+
+
+#: The spreads of the sideband index's crack rise, measured (scripts/crack_rise_spread.py) on the
+#: development machines of the off-reference evaluation (seed 2024, machines 0-7 of the driven
+#: encoder, 0-3 of the flywheel pickup; rotation crack at its stated level, half of it and 0.5;
+#: 3-4 recordings of 10 s each per machine, speed and level), each machine's model calibrated to
+#: its commissioning records as in evaluation part (c): log(recorded rise / model rise), split
+#: into the spread of its mean per machine and speed (the model's error) and about it (the record's).
+CRACK_RISE_SPREAD = CrackRiseSpread(
+    model_log_sd=0.32, record_log_sd=0.18,
+    provenance=("measured: log(recorded / modelled crack rise of the sideband index) on calibrated "
+                "development machines of seed 2024 (scripts/crack_rise_spread.py)"))
+
+
+def crack_detection_probability(rise: float, threshold: float, mean: float, spread: CrackRiseSpread,
+                                std: float = 0.0) -> float:
+    """Probability that a recording whose model rise is ``rise`` reads ``sqrt(h² + R²)`` above ``threshold``.
+
+    ``R`` is ``rise`` times a log-normal factor of log-sd ``spread.log_sd``; ``h`` the machine's own
+    line, ``mean`` with the record-to-record spread ``std`` (feature units), which moves the rise
+    needed, ``sqrt(threshold² - h²)``, by a log-sd of ``mean std / (threshold² - mean²)`` (first
+    order) — added in quadrature. 1 when the machine's own line already lies above the threshold;
+    with no spread at all, 1 or 0 by the plain comparison.
+
+    >>> round(crack_detection_probability(2.0, 1.0, 0.0, CrackRiseSpread(0.5, 0.0)), 4)  # Phi(ln 2 / 0.5)
+    0.9172
+    """
+    mean = max(mean, 0.0)
+    need_sq = threshold * threshold - mean * mean
+    if need_sq <= 0.0:
+        return 1.0
+    if rise <= 0.0:
+        return 0.0
+    sd = math.hypot(spread.log_sd, mean * std / need_sq)
+    x = math.log(rise) - 0.5 * math.log(need_sq)
+    if sd == 0.0:
+        return 1.0 if x > 0.0 else 0.0
+    return 0.5 * (1.0 + math.erf(x / (sd * math.sqrt(2.0))))
+
+
+def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, ratio: float,
+                  signature_hz: float, spread: CrackRiseSpread) -> float | None:
+    """Probability that the rule's crack features call a crack of ``ratio``: "any" the likeliest feature's
+    (a lower bound), "all" their product (taken as independent); None off the tables."""
+    feats = [f for f in rules.crack_features if f in bands]
+    chance = []
+    for f in feats:
+        rise = _crack_rise(model, f, ratio, signature_hz)
+        if rise is None:
+            continue
+        b = bands[f]
+        chance.append(crack_detection_probability(rise, b.max + rules.crack_margin.of(b, b.max), b.mean,
+                                                  spread, b.std))
+    if not chance:
+        return None
+    if rules.crack_mode == "all":
+        return math.prod(chance) if len(chance) == len(feats) else 0.0
+    return max(chance)
+
+
+def _signature_speed(model: SeverityModel, crank_hz: float) -> float:
+    """The speed the signatures are read at: ``crank_hz``, or the nearest table speed beyond the outermost."""
+    table_hz = _table_speeds(model)
+    return min(max(crank_hz, table_hz[0]), table_hz[-1]) if table_hz else crank_hz
+
+
+def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
+                       spread: CrackRiseSpread = CRACK_RISE_SPREAD) -> float | None:
+    """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
+    a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`); None where the
+    baseline cannot say (no bands or signatures there)."""
+    bands = baseline.bands_at(crank_hz)
+    model = baseline.severity
+    if bands is None or model is None:
+        return None
+    if baseline.tolerance_intervals:
+        rules = rules.for_tolerance_bands()
+    return _crack_chance(model, bands, rules, float(ratio), _signature_speed(model, crank_hz), spread)
 
 
 @dataclass(frozen=True)
@@ -272,8 +395,13 @@ def _minimum_misfire(model: SeverityModel, bands: dict[str, Band], rules: RuleCo
     return m, f"by the {note}"
 
 
-def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> Detectability | None:
+def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *,
+                       spread: CrackRiseSpread = CRACK_RISE_SPREAD,
+                       probability: float = DETECTION_PROBABILITY) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
+
+    ``spread``: how far a recorded crack's rise strays from the model's; ``probability``: with which
+    the stated crack is found (module docstring).
 
     None when the baseline has no bands at that speed or no severity model. Bands that are tolerance
     intervals are judged at their edges, as :func:`diagnostics.rules.diagnose` judges them
@@ -287,8 +415,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -
         rules = rules.for_tolerance_bands()
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
-    table_hz = _table_speeds(model)
-    signature_hz = min(max(crank_hz, table_hz[0]), table_hz[-1]) if table_hz else crank_hz
+    signature_hz = _signature_speed(model, crank_hz)
     misfire, misfire_note = _minimum_misfire(model, bands, rules, crank_hz, signature_hz)
     crack_ratio: float | None = None
     depth: float | None = None
@@ -297,26 +424,28 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float) -
         crack_note = "the baseline has no band for the crack features"
     else:
         thresholds = {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats}
-        ratios_scan = np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6)
         seen = False
-        for r in ratios_scan:
-            sig = {f: _crack_rise(model, f, float(r), signature_hz) for f in feats}
-            known = {f: math.hypot(max(bands[f].min, 0.0), s) for f, s in sig.items() if s is not None}
-            if not known:
+        chance = 0.0
+        for r in np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
+            c = _crack_chance(model, bands, rules, float(r), signature_hz, spread)
+            if c is None:
                 continue
             seen = True
-            above = [known[f] > thresholds[f] for f in known]
-            if (all(above) and len(known) == len(feats)) if rules.crack_mode == "all" else any(above):
-                crack_ratio = float(r)
+            if c >= probability:
+                crack_ratio, chance = float(r), c
                 break
         if crack_ratio is not None:
             depth, _ = model.crack_depth.depth_mm(crack_ratio) if model.crack_depth is not None else (None, None)
-            crack_note = ", ".join(f"{f} threshold {t:.4g}" for f, t in thresholds.items())
+            crack_note = (", ".join(f"{f} threshold {t:.4g}" for f, t in thresholds.items())
+                          + f"; found in {100 * chance:.0f} % of recordings by the model's rise with a"
+                          f" log-normal spread of {spread.log_sd:.2f} (model {spread.model_log_sd:.2f},"
+                          f" record {spread.record_log_sd:.2f}) and the band's own")
         elif not seen:
             crack_note = f"the severity tables hold no simulated crack at {crank_hz:.3g} Hz"
         else:
             crack_note = ("no simulated stiffness ratio raises " + " or ".join(feats)
-                          + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values()))
+                          + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values())
+                          + f" in {100 * probability:.0f} % of recordings")
     return Detectability(crank_hz=float(crank_hz), misfire_fraction=misfire, misfire_note=misfire_note,
                          crack_stiffness_ratio=crack_ratio, crack_depth_mm=depth, crack_note=crack_note)
 

@@ -16,7 +16,9 @@ off-reference evaluation with that plug and adds what only (c) has:
   the share the fit says the recordings (not the prior) set;
 - ``minimum_detectable_crack``: per machine and speed, crack recordings at the stated minimum
   detectable K_open/Kd0 of the calibrated baseline and at half of it (half the stiffness loss:
-  K = (1 + K_min) / 2), with their detection rates against :data:`MINIMUM_DETECTABLE_TARGETS`;
+  K = (1 + K_min) / 2), with their detection rates against :data:`MINIMUM_DETECTABLE_TARGETS` and
+  the rates the baseline predicts for them (:func:`diagnostics.crack_detection_at`: 0.9 at the
+  level by construction; ``predicted_mean`` over the stated rows, ``predicted`` per row);
 - ``crack_where_assessable``: the crack of each ratio counted where the diagnosis said it could
   assess a crack, and where the stated minimum detectable crack is at least that mild;
 - the time each machine's calibration and signatures took.
@@ -45,6 +47,7 @@ from diagnostics import (
     DiagnosticsWarning,
     Features,
     RuleConfig,
+    crack_detection_at,
     diagnose,
     minimum_detectable,
     rule_preset,
@@ -205,7 +208,10 @@ def _minimum_detectable_cases(plug: CalibratedPlug, machines: Sequence[Machine],
             d = minimum_detectable(baseline, cfg, speed)
             ratio = None if d is None else d.crack_stiffness_ratio
             rows.append({"machine": m.index, "speed_hz": speed, "stiffness_ratio": ratio,
-                         "depth_mm": None if d is None else d.crack_depth_mm})
+                         "depth_mm": None if d is None else d.crack_depth_mm,
+                         "predicted": None if ratio is None else {
+                             "at level": crack_detection_at(baseline, cfg, speed, ratio),
+                             "at half": crack_detection_at(baseline, cfg, speed, half_crack(ratio))}})
             if ratio is None:
                 continue
             for level, r in (("at level", ratio), ("at half", half_crack(ratio))):
@@ -295,7 +301,9 @@ def evaluate_calibrated(
         by_speed = defaultdict(list)
         for c, v in rows_here:
             by_speed[f"{c.set_hz:g}"].append("crack" in v)
+        predicted = [r["predicted"][level] for r in rows if r.get("predicted") and r["predicted"][level] is not None]
         levels[level] = {**_rate(sum("crack" in v for _, v in rows_here), len(rows_here)),
+                         "predicted_mean": float(np.mean(predicted)) if predicted else None,
                          "verdicts": dict(Counter(v for _, v in rows_here)),
                          "by_speed": {s: _rate(sum(x), len(x)) for s, x in sorted(by_speed.items(),
                                                                                   key=lambda kv: float(kv[0]))}}

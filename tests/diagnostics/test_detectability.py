@@ -2,8 +2,9 @@
 
 The baseline here is built by hand: bands with known edges and severity tables linear in the
 severity, so the threshold crossing has a closed form (misfire: the fraction where
-``mean x (1 - a m)`` meets ``min - margin``; crack: the first scanned ratio where
-``b (1 - r)`` exceeds ``max + margin``).
+``mean x (1 - a m)`` meets ``min - margin``; crack: the first scanned ratio where the rise
+``b (1 - r)`` reaches ``sqrt(T² - mean²) exp(z_0.9 sigma)``, T = ``max + margin``, with the normal
+quantile from :mod:`statistics` and, for the probability itself, a Monte-Carlo draw written here).
 """
 
 from __future__ import annotations
@@ -11,19 +12,29 @@ from __future__ import annotations
 import cmath
 import itertools
 import math
+import statistics
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.commission import commissioned_severity
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES
-from diagnostics.detectability import CRACK_RATIO_STEP, minimum_detectable
+from diagnostics.detectability import (
+    CRACK_RATIO_STEP,
+    CRACK_RISE_SPREAD,
+    CrackRiseSpread,
+    crack_detection_probability,
+    minimum_detectable,
+)
 from diagnostics.rules import RuleConfig, rule_preset
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 from diagnostics.sidebands import SIDEBAND_FEATURE
 
 FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: The log-sd the sideband band's own std (0.002, mean 0.005) adds to the rise needed over 0.0135.
+_BAND_LOG_SD = 0.005 * 0.002 / (0.0135**2 - 0.005**2)
 RATIOS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
 
 
@@ -65,12 +76,46 @@ class TestMinimumDetectable:
         bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
         d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
         assert d is not None
-        # threshold 0.01 + max(0.35 * 0.01, 0.001) = 0.0135 < 0.1 (1 - r)  <=>  r < 0.865
-        assert d.crack_stiffness_ratio == pytest.approx(0.86, abs=1e-9)
-        assert 0.865 - d.crack_stiffness_ratio < CRACK_RATIO_STEP + 1e-12
-        # depth map linear 0.9 -> 10 mm, 0.8 -> 20 mm
-        assert d.crack_depth_mm == pytest.approx(14.0, rel=1e-9)
-        assert "K_open/Kd0 = 0.86" in d.sentence()
+        # threshold 0.01 + max(0.35 * 0.01, 0.001) = 0.0135; found in 90 % of recordings where the rise
+        # 0.1 (1 - r) reaches sqrt(0.0135² - 0.005²) exp(z_0.9 sigma), sigma the rise's spreads (0.32, 0.18)
+        # and the band's own std 0.002 moving the rise needed, 0.005 x 0.002 / (0.0135² - 0.005²), together
+        z = statistics.NormalDist().inv_cdf(0.9)
+        need = math.sqrt(0.0135**2 - 0.005**2) * math.exp(z * math.hypot(0.32, 0.18, _BAND_LOG_SD))
+        crossing = 1.0 - need / 0.1
+        assert d.crack_stiffness_ratio is not None
+        assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio <= crossing + 1e-12
+        # the depth map (linear 0.9 -> 10 mm, 0.8 -> 20 mm) ends above 0.79: no depth that soft
+        assert crossing < 0.8 and d.crack_depth_mm is None
+        assert "no depth of the faithful crack model is that soft" in d.sentence()
+        assert f"K_open/Kd0 = {d.crack_stiffness_ratio:.2f}" in d.sentence()
+        assert "found in 9" in d.crack_note
+
+    def test_crack_without_the_rise_spread_keeps_the_bands_own(self) -> None:
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0, spread=CrackRiseSpread(0.0, 0.0))
+        assert d is not None and d.crack_stiffness_ratio is not None
+        # hypot(0.005, 0.1 (1 - r)) > 0.0135 at its 90 % point: r < 1 - sqrt(0.0135² - 0.005²) e^(z sd) / 0.1
+        z = statistics.NormalDist().inv_cdf(0.9)
+        crossing = 1.0 - math.sqrt(0.0135**2 - 0.005**2) * math.exp(z * _BAND_LOG_SD) / 0.1
+        assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio < crossing
+
+    def test_without_any_spread_it_is_the_plain_crossing(self) -> None:
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        grid = tuple(GridPoint(crank_hz=g.crank_hz, bands={**g.bands, SIDEBAND_FEATURE: Band(
+            min=0.0, max=0.01, mean=0.005, std=0.0, count=20)}) for g in bl.grid)
+        bl = Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=bl.provenance, severity=bl.severity)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0, spread=CrackRiseSpread(0.0, 0.0))
+        assert d is not None and d.crack_stiffness_ratio is not None
+        # hypot(0.005, 0.1 (1 - r)) > 0.0135  <=>  r < 1 - sqrt(0.0135² - 0.005²) / 0.1 = 0.87460
+        crossing = 1.0 - math.sqrt(0.0135**2 - 0.005**2) / 0.1
+        assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio < crossing
+
+    def test_a_larger_spread_states_a_larger_crack(self) -> None:
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        ratios = [minimum_detectable(bl, rule_preset("sideband"), 20.0, spread=CrackRiseSpread(sd, 0.0))
+                  for sd in (0.0, 0.2, 0.5)]
+        found = [d.crack_stiffness_ratio for d in ratios if d is not None and d.crack_stiffness_ratio is not None]
+        assert len(found) == 3 and found[0] > found[1] > found[2]
 
     def test_nothing_detectable_is_said(self) -> None:
         bl = _baseline({20.0: 0.05, 40.0: 0.05}, 0.001)  # a full misfire reads 0.95, a crack at most 0.0009
@@ -177,26 +222,64 @@ class TestMinimumDetectableMisfireComponents:
 
 
 class TestMinimumDetectableCrackOnACommissionedMachine:
-    def test_the_rise_lifts_the_band_lower_edge(self) -> None:
-        """Signatures re-based on the machine (quadrature): the stated crack lifts even the band's lower edge
-        over the threshold. Band (0.004, 0.005, 0.01): threshold 0.01 + max(0.35 x 0.006, 0.001) = 0.0121.
-        The re-based table holds hypot(0.005, 0.1 (1 - r)) at the simulated ratios (linear between them), so
-        the rise reaches sqrt(0.0121² - 0.004²) where that table reaches sqrt(0.0121² - 0.004² + 0.005²)."""
+    def test_the_rise_is_found_in_nine_recordings_of_ten(self) -> None:
+        """Signatures re-based on the machine (quadrature). Band (0.004, 0.005, 0.01): threshold
+        0.01 + max(0.35 x 0.006, 0.001) = 0.0121. The re-based table holds hypot(0.005, 0.1 (1 - r)) at
+        the simulated ratios (linear between them); the rise read back from it, sqrt(table² - 0.005²),
+        must reach sqrt(0.0121² - 0.005²) exp(z_0.9 sigma)."""
         bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
         assert bl.severity is not None
         band = Band(min=0.004, max=0.01, mean=0.005, std=0.002, count=20)
         grid = tuple(GridPoint(crank_hz=g.crank_hz, bands={**g.bands, SIDEBAND_FEATURE: band}) for g in bl.grid)
         bands_bl = Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=Provenance(source="recordings"))
         model = commissioned_severity(bl.severity, bands_bl)
+        spread = CrackRiseSpread(0.25, 0.1)
         d = minimum_detectable(Baseline(asset="a", sensor="driven-encoder", grid=grid,
                                         provenance=Provenance(source="recordings"), severity=model),
-                               rule_preset("sideband"), 20.0)
+                               rule_preset("sideband"), 20.0, spread=spread)
         assert d is not None and d.crack_stiffness_ratio is not None
-        target = math.sqrt(0.0121**2 - 0.004**2 + 0.005**2)
+        z = statistics.NormalDist().inv_cdf(0.9)
+        band_sd = 0.005 * 0.002 / (0.0121**2 - 0.005**2)  # the band's own std moving the rise needed
+        need = math.sqrt(0.0121**2 - 0.005**2) * math.exp(z * math.hypot(0.25, 0.1, band_sd))
+        target = math.hypot(0.005, need)  # the table value whose rise is the one needed
         table = [math.hypot(0.005, 0.1 * (1.0 - r)) for r in RATIOS]  # RATIOS descend from 1.0
-        # between 1.0 and 0.9 the table runs from 0.005 to hypot(0.005, 0.01); the target lies beyond 0.9
         lo, hi = next((a, b) for a, b in itertools.pairwise(RATIOS)
                       if table[RATIOS.index(a)] <= target < table[RATIOS.index(b)])
         ta, tb = table[RATIOS.index(lo)], table[RATIOS.index(hi)]
         crossing = lo + (hi - lo) * (target - ta) / (tb - ta)
         assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio < crossing
+
+
+class TestCrackDetectionProbability:
+    @pytest.mark.parametrize(("rise", "threshold", "mean", "sd"), [(0.02, 0.0135, 0.005, 0.37),
+                                                                    (0.01, 0.0135, 0.005, 0.2),
+                                                                    (0.05, 0.03, 0.02, 0.6)])
+    def test_against_a_monte_carlo_draw(self, rise: float, threshold: float, mean: float, sd: float) -> None:
+        """Recordings drawn here: the machine's line and a log-normal rise in quadrature, counted above T."""
+        rng = np.random.default_rng(7)
+        draws = rise * np.exp(sd * rng.standard_normal(400_000))
+        share = float(np.mean(np.hypot(mean, draws) > threshold))
+        p = crack_detection_probability(rise, threshold, mean, CrackRiseSpread(sd, 0.0))
+        assert p == pytest.approx(share, abs=0.003)
+
+    def test_the_bands_own_spread_against_a_monte_carlo_draw(self) -> None:
+        """The machine's line drawn too (normal, mean 0.005, std 0.0015): its first-order term holds."""
+        rng = np.random.default_rng(11)
+        h = 0.005 + 0.0015 * rng.standard_normal(400_000)
+        draws = 0.02 * np.exp(0.3 * rng.standard_normal(400_000))
+        share = float(np.mean(np.hypot(h, draws) > 0.0135))
+        p = crack_detection_probability(0.02, 0.0135, 0.005, CrackRiseSpread(0.3, 0.0), std=0.0015)
+        assert p == pytest.approx(share, abs=0.005)
+
+    def test_spreads_add_in_quadrature(self) -> None:
+        a = crack_detection_probability(0.02, 0.0135, 0.005, CrackRiseSpread(0.3, 0.4))
+        b = crack_detection_probability(0.02, 0.0135, 0.005, CrackRiseSpread(0.5, 0.0))
+        assert a == pytest.approx(b, rel=1e-12)
+
+    def test_the_machines_own_line_above_the_threshold_is_always_found(self) -> None:
+        assert crack_detection_probability(0.0, 0.01, 0.02, CRACK_RISE_SPREAD) == 1.0
+        assert crack_detection_probability(0.0, 0.02, 0.01, CRACK_RISE_SPREAD) == 0.0
+
+    def test_negative_spread_is_refused(self) -> None:
+        with pytest.raises(ValueError, match="model_log_sd"):
+            CrackRiseSpread(-0.1, 0.0)
