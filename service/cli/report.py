@@ -10,6 +10,7 @@ inlined, so the file opens from disk with no network (for e-mail and archives).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
@@ -19,7 +20,7 @@ from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
 from service.cli._common import echo_json, fail, user_errors
 from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
 from service.pipeline import analysis
-from service.pipeline.figures import report_figures
+from service.pipeline.figures import calibration_view, report_figures
 from service.ui.render import report_context, standalone_report
 
 __all__ = ["register", "write_report"]
@@ -27,9 +28,23 @@ __all__ = ["register", "write_report"]
 
 def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_rate_hz: float | None = None,
                  channel: str | None = None, rules: str = DEFAULT_RULE_PRESET,
-                 scale_v: float | None = None) -> dict[str, object]:
-    """Diagnose ``trace`` against ``baseline`` and write the report to ``out``; the verdict summary."""
+                 scale_v: float | None = None, calibration: Path | None = None) -> dict[str, object]:
+    """Diagnose ``trace`` against ``baseline`` and write the report to ``out``; the verdict summary.
+
+    ``calibration``: the JSON of ``iasmon model calibrate --json`` (the model calibrated to the machine);
+    the report then shows it with the minimum detectable faults the baseline states per speed."""
     bl = Baseline.load(baseline)
+    view = None
+    if calibration is not None:
+        try:
+            summary = json.loads(calibration.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            fail(f"cannot read the calibration {calibration}: {exc}")
+        meta = bl.metadata if isinstance(bl.metadata, dict) else {}
+        view = calibration_view(summary, [{"sensor": bl.sensor, "baseline": baseline.name,
+                                           "rows": meta.get("minimum_detectable") or []}])
+        if view is None:
+            fail(f"{calibration} is not a calibration (the JSON of iasmon model calibrate --json)")
     if bl.sensor != sensor:
         fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
     if rules not in RULE_PRESETS:
@@ -44,6 +59,7 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
         findings=result.findings, detail=result.diagnosis, figures=figures,
         baseline={"id": baseline.name, "url": None, "source": bl.provenance.source, "asset": bl.asset,
                   "sensor": bl.sensor, "created_at": bl.provenance.created_at},
+        calibration=view,
     )
     html = standalone_report(context)
     try:
@@ -86,11 +102,15 @@ def register(app: typer.Typer) -> None:
         scale_v: ScaleOpt = None,
         rules: Annotated[str, typer.Option("--rules", help="Rule set (paper, sideband).")] = DEFAULT_RULE_PRESET,
         json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        calibration: Annotated[Path | None, typer.Option(
+            "--calibration", help="The JSON of 'iasmon model calibrate --json': show the model calibrated to the "
+                                  "machine (parameters, residuals, a figure) and the baseline's minimum "
+                                  "detectable faults per speed.")] = None,
     ) -> None:
         """Write the diagnosis report of a trace as one self-contained HTML file."""
         with user_errors():
             summary = write_report(trace, baseline, sensor, out, sample_rate_hz=sample_rate_hz, channel=channel,
-                                   rules=rules, scale_v=scale_v)
+                                   rules=rules, scale_v=scale_v, calibration=calibration)
         if json_out:
             echo_json(summary)
         else:

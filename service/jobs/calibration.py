@@ -28,8 +28,9 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
     ``parameters`` (a set name to start from; default the asset's own, else ``paper``)
     and ``rounds``. The fitted parameter file replaces ``asset.params["parameters"]`` (so
     the asset's simulated baselines and severity tables are then of the calibrated model)
-    and ``asset.params["calibration"]`` says how it was fitted; the job's result holds the
-    same summary.
+    and ``asset.params["calibration"]`` says how it was fitted (values, uncertainties, provenance,
+    the residuals per speed, sensor and feature): the asset's page and report show it
+    (:func:`service.pipeline.figures.calibration_view`); the job's result holds the same summary.
     """
     # Imported here: the simulator (and scipy) load in the worker that runs this job.
     from service.pipeline.calibration import CalibrationRecord, calibrate_machine
@@ -66,6 +67,8 @@ def calibrate_job(ctx: JobContext) -> dict[str, Any]:
         "values": result.values, "start": result.start, "sigma_log": result.sigma_log,
         "determined_by": result.determined_by, "rms_log_residual": result.rms_log_residual,
         "chi2_reduced": result.chi2_reduced, "notes": result.notes, "identifiability": result.identifiability(),
+        "prior_sigma_log": result.prior_sigma_log, "residuals": result.residuals,
+        "provenance": {k: result.parameters.source(k) for k in result.values},
         "started_from": base.name,
         "recording_ids": sorted(rid for rid, *_ in items), "job_id": ctx.job_id,
         "created_at": dt.datetime.now(dt.UTC).isoformat(),

@@ -31,12 +31,12 @@ from service.intake.problems import library_status, problem_for, problem_respons
 from service.intake.upload import parse_upload
 from service.jobs.queue import JobQueue
 from service.pipeline import analysis
-from service.pipeline.figures import report_figures
+from service.pipeline.figures import calibration_view, report_figures
 from service.pipeline.machine_signatures import stated_sentences
 from service.schemas import AssetCommission
 from service.store.alarms import acknowledge_alarm, alarm_public, caveat_alarm_sentence, open_alarms
 from service.store.assets import asset_public, find_asset, list_assets, sensors_of
-from service.store.baselines import baseline_summary, get_baseline
+from service.store.baselines import baseline_data, baseline_summary, get_baseline
 from service.store.db import DatabaseError, transient_error, unavailable
 from service.store.diagnoses import (
     latest_sensor_diagnosis,
@@ -354,12 +354,30 @@ def asset_page(
             alarms = [alarm_public(session=db, alarm=al) for al in open_alarms(session=db, asset_id=a.id)]
             recent = recent_upload_diagnoses(db, asset_id=a.id, limit=20)
             started = _commission_state(db, job, asset)
+            calibration = _calibration(db, a.id, pub.params)
     except ServiceError as exc:
         return _error(user, exc)
     return _html("asset.html", user=user, asset=pub, sensors=names, sensor=chosen, since=since or "",
                  until=until or "", features=features, trends=trends, alarms=alarms, recent=recent,
-                 commission_job=started,
+                 commission_job=started, calibration=calibration,
                  can_write=_RANK[user.role] >= 1)
+
+
+def _calibration(db: Session, asset_id: int, params: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The asset's model calibration as the page shows it, with the minimum detectable faults its sensors'
+    active baselines state per speed; None when the asset's model was never calibrated."""
+    summary = (params or {}).get("calibration")
+    if not isinstance(summary, dict):
+        return None
+    detectable = []
+    for s in sensors_of(session=db, asset_id=asset_id):
+        data = baseline_data(session=db, baseline_id=s.active_baseline_id)
+        meta = data.get("metadata") if isinstance(data, dict) else None
+        rows = meta.get("minimum_detectable") if isinstance(meta, dict) else None
+        if isinstance(rows, list) and rows:
+            detectable.append({"sensor": s.name, "baseline": s.active_baseline_id, "rows": rows,
+                               "baseline_url": f"/ui/baselines/{s.active_baseline_id}"})
+    return calibration_view(summary, detectable)
 
 
 def _commission_state(db: Session, job_id: int | None, asset: str) -> dict[str, Any] | None:

@@ -70,7 +70,8 @@ def env() -> Environment:
 def report_context(*, title: str, verdict: str, crank_hz: float | None, findings: list[dict[str, Any]],
                    detail: dict[str, Any], figures: dict[str, Any] | None, figures_error: str | None = None,
                    baseline: dict[str, Any] | None = None, recording: dict[str, Any] | None = None,
-                   download_url: str | None = None, alarm_note: str | None = None) -> dict[str, Any]:
+                   download_url: str | None = None, alarm_note: str | None = None,
+                   calibration: dict[str, Any] | None = None) -> dict[str, Any]:
     """What the report template shows.
 
     Parameters
@@ -99,6 +100,8 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
         Where the raw trace is downloaded.
     alarm_note : str, optional
         What a caveated fault verdict did to the alarms (the service's setting), shown with the caveats.
+    calibration : dict, optional
+        :func:`service.pipeline.figures.calibration_view` of the model calibrated to the machine.
     """
     rows = []
     for f in findings:
@@ -122,6 +125,7 @@ def report_context(*, title: str, verdict: str, crank_hz: float | None, findings
         "detectability": detail.get("detectability"),
         "ripple_index": detail.get("ripple_index"), "figures": figures, "figures_error": figures_error,
         "baseline": baseline, "recording": recording, "download_url": download_url, "alarm_note": alarm_note,
+        "calibration": calibration,
     }
 
 
