@@ -108,15 +108,18 @@ class CrackRiseSpread(PlainData):
 
 
 #: The spreads of the sideband index's crack rise, measured (scripts/crack_rise_spread.py) on the
-#: development machines of the off-reference evaluation (seed 2024, machines 0-7 of the driven
-#: encoder, 0-3 of the flywheel pickup; rotation crack at its stated level, half of it and 0.5;
-#: 3-4 recordings of 10 s each per machine, speed and level), each machine's model calibrated to
-#: its commissioning records as in evaluation part (c): log(recorded rise / model rise), split
-#: into the spread of its mean per machine and speed (the model's error) and about it (the record's).
+#: development machines of the off-reference evaluation (seed 2024, machines 0-7, driven encoder;
+#: rotation crack at the first version's stated level, half of it and 0.5; 3-4 recordings of 10 s per
+#: machine, speed and level), each machine's model calibrated to its commissioning records as in
+#: evaluation part (c). Of log(recorded rise / model rise) at the stated level (135 recordings): the
+#: spread read from its 10th and 90th percentiles, (p90 - p10) / (2 z_0.9) = 0.41 (its plain standard
+#: deviation, 0.72, is inflated by the few recordings whose crack sidebands cancel the machine's own,
+#: 1.5 % below -1); the record's part, the spread about each (machine, speed, level) mean, 0.19; the
+#: model's part the rest, sqrt(0.41² - 0.19²) = 0.36 (0.34 at K_open/Kd0 = 0.5).
 CRACK_RISE_SPREAD = CrackRiseSpread(
-    model_log_sd=0.32, record_log_sd=0.18,
+    model_log_sd=0.36, record_log_sd=0.19,
     provenance=("measured: log(recorded / modelled crack rise of the sideband index) on calibrated "
-                "development machines of seed 2024 (scripts/crack_rise_spread.py)"))
+                "development machines 0-7 of seed 2024, driven encoder (scripts/crack_rise_spread.py)"))
 
 
 def crack_detection_probability(rise: float, threshold: float, mean: float, spread: CrackRiseSpread,

@@ -11,9 +11,12 @@ set against the model's ``sqrt(sig² - mean²)`` (sig the re-based signature at 
 speed). The log of their ratio is split into the spread of its mean per (machine, speed, crack)
 — the model's error — and the spread about that mean — the record's (with the n/(n-1) correction).
 
-It also counts, per level, the recordings the rule set calls a crack against the calibrated baseline
-and the detection probability the baseline predicts (:func:`diagnostics.crack_detection_at`): part
-(c)'s minimum-detectable figure on fewer recordings than the whole evaluation.
+It also gives each machine's calibration against its true parameters (``coverage``: the share of
+machines whose |log(fitted/true)| lies within one and two stated sigmas, 68 % and 95 % if the stated
+uncertainties are honest) and counts, per level, the recordings the rule set calls a crack against
+the calibrated baseline and the detection probability the baseline predicts
+(:func:`diagnostics.crack_detection_at`): part (c)'s minimum-detectable figure on fewer recordings
+than the whole evaluation.
 
 Run: ``python scripts/crack_rise_spread.py --sensor driven-encoder --seed 2024 --machines 0-7 --repeats 3
 --out rows.json`` (about 1 min per machine on two idle cores). Measure the spreads on development
@@ -63,6 +66,11 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, *, with_0
         commission = [c for c in machine_cases(m, sensor) if c.role == "commission"]
         feats = [without_cycle_reference(f) for _, f in simulate_features([c.spec for c in commission], sensor)]
         bl = plug(feats, sensor, m.params.name)
+        cal = plug.calibrations[m.params.name]
+        rows.append({"machine": index, "calibration": {
+            k: {"fitted": v, "true": 1.0 if k == "load.amplitudes" else float(m.params.get(k)),
+                "sigma_log": cal.sigma_log.get(k), "determined_by": cal.determined_by.get(k)}
+            for k, v in cal.values.items()}})
         specs: list[tuple[float, float, Any, str]] = []
         for speed in COMMISSION_SPEEDS_HZ:
             d = minimum_detectable(bl, rules, speed)
@@ -124,6 +132,22 @@ def rates(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def coverage(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per fitted parameter: machines, median |log(fitted/true)|, and the share within 1 and 2 stated sigmas."""
+    out: dict[str, Any] = {}
+    cals = [r["calibration"] for r in rows if "calibration" in r]
+    for key in sorted({k for c in cals for k in c}):
+        z = [abs(math.log(c[key]["fitted"] / c[key]["true"])) / c[key]["sigma_log"] for c in cals
+             if key in c and c[key]["sigma_log"]]
+        err = [abs(c[key]["fitted"] / c[key]["true"] - 1.0) for c in cals if key in c]
+        out[key] = {"machines": len(err), "median_abs_error": float(np.median(err)) if err else None,
+                    "within_10pct": float(np.mean(np.asarray(err) <= 0.10)) if err else None,
+                    "within_1_sigma": float(np.mean(np.asarray(z) <= 1.0)) if z else None,
+                    "within_2_sigma": float(np.mean(np.asarray(z) <= 2.0)) if z else None,
+                    "median_z": float(np.median(z)) if z else None}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sensor", default="driven-encoder")
@@ -142,7 +166,7 @@ def main() -> None:
                        with_05=not args.no_05)
     if args.out is not None:
         args.out.write_text(json.dumps(rows))
-    print(json.dumps({"spreads": spreads(rows), "rates": rates(rows)}, indent=2))
+    print(json.dumps({"spreads": spreads(rows), "rates": rates(rows), "coverage": coverage(rows)}, indent=2))
 
 
 if __name__ == "__main__":

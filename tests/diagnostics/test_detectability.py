@@ -77,10 +77,11 @@ class TestMinimumDetectable:
         d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
         assert d is not None
         # threshold 0.01 + max(0.35 * 0.01, 0.001) = 0.0135; found in 90 % of recordings where the rise
-        # 0.1 (1 - r) reaches sqrt(0.0135² - 0.005²) exp(z_0.9 sigma), sigma the rise's spreads (0.32, 0.18)
+        # 0.1 (1 - r) reaches sqrt(0.0135² - 0.005²) exp(z_0.9 sigma), sigma the rise's two spreads
         # and the band's own std 0.002 moving the rise needed, 0.005 x 0.002 / (0.0135² - 0.005²), together
         z = statistics.NormalDist().inv_cdf(0.9)
-        need = math.sqrt(0.0135**2 - 0.005**2) * math.exp(z * math.hypot(0.32, 0.18, _BAND_LOG_SD))
+        sd = math.hypot(CRACK_RISE_SPREAD.model_log_sd, CRACK_RISE_SPREAD.record_log_sd, _BAND_LOG_SD)
+        need = math.sqrt(0.0135**2 - 0.005**2) * math.exp(z * sd)
         crossing = 1.0 - need / 0.1
         assert d.crack_stiffness_ratio is not None
         assert crossing - CRACK_RATIO_STEP < d.crack_stiffness_ratio <= crossing + 1e-12
