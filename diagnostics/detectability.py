@@ -56,7 +56,7 @@ import numpy as np
 from diagnostics.baseline import Band, Baseline
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES, ideal_order_ratio
 from diagnostics.rules import RuleConfig, crack_signature
-from diagnostics.severity import SeverityModel
+from diagnostics.severity import SeverityModel, signature_speed
 from plaindata import PlainData
 
 __all__ = ["CRACK_RATIO_STEP", "CRACK_RISE_SPREAD", "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP",
@@ -168,12 +168,6 @@ def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfi
     return max(chance)
 
 
-def _signature_speed(model: SeverityModel, crank_hz: float) -> float:
-    """The speed the signatures are read at: ``crank_hz``, or the nearest table speed beyond the outermost."""
-    table_hz = _table_speeds(model)
-    return min(max(crank_hz, table_hz[0]), table_hz[-1]) if table_hz else crank_hz
-
-
 def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD) -> float | None:
     """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
@@ -185,7 +179,7 @@ def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, r
         return None
     if baseline.tolerance_intervals:
         rules = rules.for_tolerance_bands()
-    return _crack_chance(model, bands, rules, float(ratio), _signature_speed(model, crank_hz), spread)
+    return _crack_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread)
 
 
 @dataclass(frozen=True)
@@ -265,17 +259,6 @@ def _first_crossing(xs: Sequence[float], ys: Sequence[float], level: float) -> f
         if ys[i] < level <= ys[i - 1]:
             return float(xs[i - 1] + (xs[i] - xs[i - 1]) * (ys[i - 1] - level) / (ys[i - 1] - ys[i]))
     return None
-
-
-def _table_speeds(model: SeverityModel) -> list[float]:
-    """Speeds (Hz, ascending) at which ``model`` holds simulated signatures."""
-    speeds = {c.crank_hz for r in model.relations for c in r.curves}
-    raw = model.metadata.get("crack_signatures", {}) if isinstance(model.metadata, dict) else {}
-    for tables in raw.values() if isinstance(raw, dict) else []:
-        for t in tables if isinstance(tables, list) else []:
-            if isinstance(t, dict) and isinstance(t.get("crank_hz"), int | float):
-                speeds.add(float(t["crank_hz"]))
-    return sorted(speeds)
 
 
 def _crack_rise(model: SeverityModel, feature: str, ratio: float, crank_hz: float) -> float | None:
@@ -418,7 +401,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
         rules = rules.for_tolerance_bands()
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
-    signature_hz = _signature_speed(model, crank_hz)
+    signature_hz = signature_speed(model, crank_hz)
     misfire, misfire_note = _minimum_misfire(model, bands, rules, crank_hz, signature_hz)
     crack_ratio: float | None = None
     depth: float | None = None
@@ -429,7 +412,12 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
         thresholds = {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats}
         seen = False
         chance = 0.0
-        for r in np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
+        gate = rules.crack_assess_ratio
+        gate_sigs = {f: crack_signature(model, f, gate, signature_hz) for f in feats} if gate is not None else {}
+        # the rule's crack gate (diagnostics.rules) withholds every crack verdict where a crack of its ratio
+        # does not cross the threshold noise-free: no crack is detectable there, whatever the scan says
+        closed = gate is not None and not any(v is not None and v > thresholds[f] for f, v in gate_sigs.items())
+        for r in [] if closed else np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
             c = _crack_chance(model, bands, rules, float(r), signature_hz, spread)
             if c is None:
                 continue
@@ -443,6 +431,10 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
                           + f"; found in {100 * chance:.0f} % of recordings by the model's rise with a"
                           f" log-normal spread of {spread.log_sd:.2f} (model {spread.model_log_sd:.2f},"
                           f" record {spread.record_log_sd:.2f}) and the band's own")
+        elif closed:
+            crack_note = (f"the rule withholds crack verdicts here: a crack of K_open/Kd0 = {gate:g} does not raise "
+                          + " or ".join(feats) + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values())
+                          + " (simulated)")
         elif not seen:
             crack_note = f"the severity tables hold no simulated crack at {crank_hz:.3g} Hz"
         else:

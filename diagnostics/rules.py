@@ -63,7 +63,7 @@ from diagnostics.rule_config import (
     RuleConfig,
     rule_preset,
 )
-from diagnostics.severity import SeverityModel, crack_signature
+from diagnostics.severity import SeverityModel, crack_signature, signature_speed
 from diagnostics.verdicts import VERDICTS, Verdict
 from plaindata import PlainData
 
@@ -210,8 +210,11 @@ def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[
     if ratio is None or model is None:
         return None, None
     reasons = []
+    # past the outermost grid speed the bands still cover, the last grid speed's signature (as the
+    # stated minimum detectable crack reads it, diagnostics.detectability)
+    table_hz = signature_speed(model, crank_hz)
     for c in comps:
-        sig = crack_signature(model, c.feature, ratio, crank_hz)
+        sig = crack_signature(model, c.feature, ratio, table_hz)
         if sig is None:
             reasons.append(f"the severity tables hold no simulated {c.feature} of a crack of K_open/Kd0 = "
                            f"{ratio:g} at {crank_hz:.3g} Hz")

@@ -35,7 +35,7 @@ from diagnostics.errors import SeverityModelError
 from plaindata import PlainData
 
 __all__ = ["CLOSED_OPEN_FRACTION", "FAULTS", "MEASURES", "CrackBreathing", "DepthMap", "SeverityCurve",
-           "SeverityModel", "SeverityRelation", "crack_signature"]
+           "SeverityModel", "SeverityRelation", "crack_signature", "signature_speed", "signature_speeds"]
 
 Fault = Literal["misfire", "crack"]
 Measure = Literal["value", "ratio_to_normal"]
@@ -501,6 +501,27 @@ class SeverityModel(PlainData):
         except json.JSONDecodeError as exc:
             raise SeverityModelError(f"severity model {path} is not valid JSON: {exc}") from None
         return cls.from_dict(data)
+
+
+def signature_speeds(model: SeverityModel) -> list[float]:
+    """Speeds (Hz, ascending) at which ``model`` holds simulated fault signatures (its relations' curves
+    and the raw crack tables of its metadata)."""
+    speeds = {c.crank_hz for r in model.relations for c in r.curves}
+    raw = model.metadata.get("crack_signatures", {}) if isinstance(model.metadata, Mapping) else {}
+    for tables in raw.values() if isinstance(raw, Mapping) else []:
+        for t in tables if isinstance(tables, Sequence) else []:
+            if isinstance(t, Mapping) and isinstance(t.get("crank_hz"), int | float):
+                speeds.add(float(t["crank_hz"]))
+    return sorted(speeds)
+
+
+def signature_speed(model: SeverityModel, crank_hz: float) -> float:
+    """The speed ``model``'s signatures are read at for a recording at ``crank_hz`` (Hz): ``crank_hz``
+    itself, or the nearest table speed beyond the outermost. A baseline whose bands cover a recording
+    a few tenths of a hertz past its last grid speed has signatures simulated only at the grid speeds;
+    its crack gate and its stated minimum detectable faults then read the last grid speed's."""
+    speeds = signature_speeds(model)
+    return min(max(crank_hz, speeds[0]), speeds[-1]) if speeds else crank_hz
 
 
 def crack_signature(model: SeverityModel, feature: str, ratio: float, crank_hz: float) -> float | None:

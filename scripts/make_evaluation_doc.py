@@ -293,12 +293,17 @@ def _calibrated_extras(r: dict, t: dict) -> list[str]:
                   f"stated at {len(stated)} of {len(md['stated'])} machine speeds"
                   + (f" (K_open/Kd0 {min(stated):.2f}–{max(stated):.2f}, median {sorted(stated)[len(stated) // 2]:.2f})"
                      if stated else "") + ".", "",
-                  "| level | detected | target | met |", "|:--|--:|--:|:--|",
-                  f"| at the stated level | {_count(lev)} | ≥ {_pct(tg['at_level_min'])} | "
+                  "| level | detected | predicted by the baseline | target | met |", "|:--|--:|--:|--:|:--|",
+                  f"| at the stated level | {_count(lev)} | {_pct(lev.get('predicted_mean'))} | "
+                  f"≥ {_pct(tg['at_level_min'])} | "
                   f"{_met(None if lev['rate'] is None else lev['rate'] >= tg['at_level_min'])} |",
                   f"| at half of it | {_count(half)} (95 % upper bound ≤ {_pct(half.get('upper_95'))}) | "
-                  f"≤ {_pct(tg['at_half_max'])} | "
+                  f"{_pct(half.get('predicted_mean'))} | ≤ {_pct(tg['at_half_max'])} | "
                   f"{_met(None if half['rate'] is None else half['rate'] <= tg['at_half_max'])} |", "",
+                  "The predicted rates are the baselines' own (`diagnostics.crack_detection_at`: the model's rise "
+                  "with the crack rise's stated spread, docs/crack.md); at half of the stated level no level can "
+                  "meet ≤ 10 % while the model's rise is uncertain by that spread (the algebra is in docs/crack.md).",
+                  "",
                   "| speed, Hz | at the stated level | at half of it |", "|--:|--:|--:|"]
         for speed in lev["by_speed"]:
             lines.append(f"| {speed} | {_count(lev['by_speed'][speed])} | "

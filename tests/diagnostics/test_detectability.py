@@ -10,6 +10,7 @@ quantile from :mod:`statistics` and, for the probability itself, a Monte-Carlo d
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import itertools
 import math
 import statistics
@@ -28,7 +29,8 @@ from diagnostics.detectability import (
     crack_detection_probability,
     minimum_detectable,
 )
-from diagnostics.rules import RuleConfig, rule_preset
+from diagnostics.features import Features
+from diagnostics.rules import RuleConfig, diagnose, rule_preset
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 from diagnostics.sidebands import SIDEBAND_FEATURE
 
@@ -284,3 +286,46 @@ class TestCrackDetectionProbability:
     def test_negative_spread_is_refused(self) -> None:
         with pytest.raises(ValueError, match="model_log_sd"):
             CrackRiseSpread(-0.1, 0.0)
+
+
+class TestBeyondTheLastGridSpeed:
+    def test_the_last_grid_speeds_signatures_are_read(self) -> None:
+        """A recording 0.3 Hz past the last grid speed that the bands still cover (a commissioned baseline
+        states the speeds it was measured over) is judged with that grid speed's signatures: the stated
+        crack is the grid speed's, not none (the tables hold no speed beyond it)."""
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        grid = (bl.grid[0], GridPoint(crank_hz=40.0, bands=bl.grid[-1].bands, speed_range_hz=(39.6, 40.4)))
+        covered = Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=bl.provenance,
+                           severity=bl.severity)
+        assert covered.bands_at(40.3) is not None
+        at_end = minimum_detectable(covered, rule_preset("sideband"), 40.0)
+        beyond = minimum_detectable(covered, rule_preset("sideband"), 40.3)
+        assert at_end is not None and beyond is not None
+        assert at_end.crack_stiffness_ratio is not None
+        assert beyond.crack_stiffness_ratio == at_end.crack_stiffness_ratio
+
+    def test_the_crack_gate_reads_them_too(self) -> None:
+        """The rule's crack gate (a crack of K_open/Kd0 = 0.3 must be able to cross the threshold) at 40.3 Hz
+        reads the 40 Hz tables, as the stated crack does: a sideband index far above the threshold
+        (0.05 against 0.0135) is a crack there, not "not assessable" for want of a table speed."""
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        grid = (bl.grid[0], GridPoint(crank_hz=40.0, bands=bl.grid[-1].bands, speed_range_hz=(39.6, 40.4)))
+        covered = Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=bl.provenance,
+                           severity=bl.severity)
+        feats = Features(crank_hz=40.3, components={"0.5x": 100.0, "5fd": 0.15}, ripple_index=0.001,
+                         indices={SIDEBAND_FEATURE: 0.05})
+        # the sideband preset's crack rule and gate; its misfire rules read bands this baseline has not
+        cfg = dataclasses.replace(rule_preset("sideband"), misfire_rise_features=(), imbalance_features=(),
+                                  misfire_order_phasor_change=None, misfire_phasor_change=None)
+        d = diagnose(feats, covered, rules=cfg)
+        assert d.crack_assessable is True, (d.verdict, d.notes)
+        assert d.verdict == "crack"
+
+    def test_no_crack_is_stated_where_the_gate_withholds_the_verdict(self) -> None:
+        """Simulated sideband index 0.018 (1 - r): the gate compares the table's value at K_open/Kd0 = 0.3,
+        0.0126, with the threshold 0.0135 and withholds every crack verdict at this speed. A stronger crack
+        would cross (K 0.1: hypot(0.005, 0.0162) = 0.0170), but the statement must say none, as the rule does."""
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.018)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0, spread=CrackRiseSpread(0.0, 0.0))
+        assert d is not None and d.crack_stiffness_ratio is None
+        assert "withholds crack verdicts" in d.crack_note
