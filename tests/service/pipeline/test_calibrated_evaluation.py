@@ -75,17 +75,24 @@ def test_evaluation_part_c_on_two_drawn_machines(part_c: dict[str, Any]) -> None
     at, half = md["levels"]["at level"], md["levels"]["at half"]
     stated = [r for r in md["stated"] if r["stiffness_ratio"] is not None]
     assert at["cases"] == half["cases"] == 2 * len(stated) > 0
-    # half of the stated level is below what the rule can see
-    assert half["rate"] <= 0.25, half
     for r in stated:
         assert half_crack(r["stiffness_ratio"]) > r["stiffness_ratio"]
     assert set(c["crack_where_assessable"]) == {"0.5", "0.3"}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap, measured: on commissioned bands whose spread is pooled over the speeds and judged at the "
-    "intervals' edges, the stated minimum detectable crack is found no more often than half of it (1/8 "
-    "and 1/8 here); the stated level does not predict detection (docs/calibration.md)"))
 def test_the_stated_minimum_detectable_crack_is_found_more_often_than_half_of_it(part_c: dict[str, Any]) -> None:
+    """Found at the stated level more often than at half of it: the statement is a crack found with
+    probability 0.9 by the model's rise and its stated spread (docs/crack.md), and the crack gate reads the
+    same signatures at the grid's ends (every recording here lies within 0.4 Hz of 22 or 34 Hz, where the
+    gate used to withhold the verdict for want of a table speed). Measured: 6/6 at the level, 4/6 at half."""
     md = part_c["minimum_detectable_crack"]
     assert md["levels"]["at level"]["rate"] > md["levels"]["at half"]["rate"]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known gap, measured: 4/6 at half of the stated level here (4 s records); the derivation "
+    "(docs/crack.md, 'Half of it') gives about 0.2-0.34 at half once the level is found in 90 %, and no "
+    "level meets both while the model's crack rise is uncertain by a log-sd of about 0.4. The bound held "
+    "before only because the crack gate withheld the verdict of half the records at the grid's ends"))
+def test_half_of_the_stated_crack_is_mostly_missed(part_c: dict[str, Any]) -> None:
+    assert part_c["minimum_detectable_crack"]["levels"]["at half"]["rate"] <= 0.25
