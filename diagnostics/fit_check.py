@@ -40,6 +40,19 @@ witness. A misfire on a baseline that fits keeps its witnesses and its verdict; 
 not look at the driven-shaft components, so a crack on a fitting baseline is judged by the
 crack rule as before.
 
+Against a baseline **not of this machine** (:func:`of_this_machine`: not commissioned from its
+recordings, no calibrated model) a misfire verdict also needs the misfire's own signature, the 1x
+residual risen (:meth:`FitCheck.unmatched_misfire`), and how far it must rise follows the fit
+check's evidence, not the baseline's source. Where the half orders show what no misfire on a
+fitting baseline does (:attr:`FitCheck.mismatch`: a half order above its band, a common drop
+deeper than a full misfire's ``1/sqrt(2)``, a half order more than :data:`COHERENCE_LIMIT` of its
+band's half-widths off their common factor, which a misfire moves them all by), 1x must exceed
+:data:`RESIDUAL_RISE` times its band's edge scaled by the common factor. Where they move as one
+misfire moves them, the baseline may well describe the machine, and 1x a quarter beyond that
+scaled edge (:data:`RESIDUAL_EDGE`, beyond the residual's healthy spread) suffices: half orders a
+little down alike are what a quarter misfire does and what a somewhat weaker engine does too,
+and only the cancellation residual tells them apart.
+
 Parameters and their provenance:
 
 - :data:`FIT_MARGIN`: the misfire rule's own default margin (a quarter of the band's width,
@@ -55,6 +68,19 @@ Parameters and their provenance:
   ideal 73.7°), while the ``physical`` machines, whose drop (0.52–0.65) no misfire makes,
   turned by themselves up to 44.7°; 0.4 and 0.5 kept every half and full misfire, 0.6 lost
   quarter misfires.
+- :data:`RESIDUAL_EDGE` = 1.25 and :data:`COHERENCE_LIMIT` = 2.5: **chosen** on development sets
+  (the reference machine, ``iasmon evaluate`` held-out seed 1207: 2 healthy records per speed and 4
+  misfires per fraction and speed, driven encoder, against the shipped reference baseline; 12
+  off-reference machines each of seeds 2024 and 31337, 4 healthy records at each of 5 speeds, 480
+  records). The reference machine's misfires departed from their common factor by at most 2.2
+  (half), 1.9 (quarter) and 3.1 (full) half-widths, the off-reference records the misfire rule
+  fired on by 0.2-5.7; limits 2.0-3.0 gave the same verdicts. Of the off-reference records without
+  that evidence one machine (seed 31337, gas-torque scale 0.84) had 1x at 1.02-1.15 of its scaled
+  edge: 1.0 let 6 of them through as silent misfires, 1.1 two, 1.2-1.3 none; the reference
+  machine's half misfires kept 36 / 40 there (38 at 1.0, 33 at 1.4; 24 / 40 with
+  :data:`RESIDUAL_RISE` asked of every record), quarter misfires 13 / 40 (1 / 40). Without any 1x
+  witness on records without the evidence, 18-34 of seed 2024's 240 records would have been
+  silent misfires.
 """
 
 from __future__ import annotations
@@ -73,8 +99,11 @@ from diagnostics.findings import Finding, Margin, check_band
 from plaindata import PlainData
 
 __all__ = [
+    "COHERENCE_LIMIT",
     "FIT_MARGIN",
     "FIT_ORDERS",
+    "FULL_MISFIRE_DROP",
+    "RESIDUAL_EDGE",
     "RESIDUAL_ORDER",
     "RESIDUAL_RISE",
     "TURN_FEATURE",
@@ -100,6 +129,19 @@ RESIDUAL_RISE = 2.0
 #: ideal turn of the misfire the common drop would mean (chosen on a development set, see the
 #: module docstring).
 TURN_FRACTION = 0.5
+#: The misfire signature asked of a record whose fit check shows no evidence of a mismatch: 1x above
+#: this many times its band's upper edge scaled by the common factor, a quarter beyond the healthy
+#: spread of the cancellation residual (chosen with :data:`COHERENCE_LIMIT` on a development set, see the module
+#: docstring).
+RESIDUAL_EDGE = 1.25
+#: Evidence of a mismatch: a half order departing from the half orders' common factor by more than this
+#: many times its band's own half-width (log domain; a misfire moves them by one factor). Chosen on a
+#: development set (module docstring): the reference machine's misfires departed up to 2.2 (half) and
+#: 3.1 (full) half-widths, the off-reference records the misfire rule fired on 0.5-5.7; 2.0-3.0 gave the
+#: same verdicts there.
+COHERENCE_LIMIT = 2.5
+#: The deepest common drop of the half orders a misfire makes (a full one): ``1/sqrt(2)``.
+FULL_MISFIRE_DROP = 1.0 / math.sqrt(2.0)
 #: The mildest misfire the witness threshold is set for (the rules' quarter misfire).
 MILDEST_MISFIRE = 0.25
 #: Feature name of the turn's finding: |arg(w / W)| of the 0.5x referenced to 1.5x, degrees.
@@ -180,6 +222,18 @@ class FitCheck(PlainData):
         scaled by the common factor, the turn.
     reason : str or None
         Why the check did not run.
+    coherence : float or None
+        The largest departure of a half order from the common factor, in its band's half-widths
+        (``|log(r_k / factor)| / log(max_k / mean_k)``, the half-width at least
+        :data:`FIT_MARGIN`'s edge share); None where not measured.
+    mismatch : tuple of str
+        The evidence that the baseline does not describe this machine, even where the check
+        passes: what no misfire on a fitting baseline does (a half order above its band, a common
+        drop deeper than a full misfire's, half orders departing from their common factor by more
+        than :data:`COHERENCE_LIMIT` half-widths). Empty: none, the record's half orders move as a
+        misfire on a fitting baseline moves them.
+    signature : str or None
+        Set by :meth:`unmatched_misfire`: why a misfire verdict lacks the misfire's signature.
     """
 
     PLAIN_WHAT = "fit check"
@@ -194,23 +248,38 @@ class FitCheck(PlainData):
     findings: tuple[Finding, ...] = ()
     reason: str | None = None
     signature: str | None = None
+    coherence: float | None = None
+    mismatch: tuple[str, ...] = ()
+
+    @property
+    def residual_needed(self) -> float:
+        """The 1x witness a misfire verdict against a baseline not of this machine needs: :data:`RESIDUAL_RISE`
+        with evidence of a mismatch (:attr:`mismatch`), :data:`RESIDUAL_EDGE` without."""
+        return RESIDUAL_RISE if self.mismatch else RESIDUAL_EDGE
 
     def unmatched_misfire(self) -> FitCheck | None:
         """For a misfire verdict against a baseline not of this machine: this check, not fitting, when
         the evidence lacks the misfire's modelled signature; None when it has it (or the check did not run).
 
-        The signature (module docstring): a misfire breaks the 1x cancellation, raising 1x above
-        :data:`RESIDUAL_RISE` times its band's edge scaled by the common factor. A drop of 0.5x or a turn of
-        its order-referenced phasor alone is what a reshaped response does too: another machine's damping
-        and inertia give each order its own resonance factor, lowering one order and turning its phase
-        without any cylinder losing combustion, while the cancellation residual stays a residual.
+        The signature (module docstring): a misfire breaks the 1x cancellation, raising 1x above its
+        band's edge scaled by the common factor — by :data:`RESIDUAL_RISE` where the half orders show
+        evidence that the baseline does not describe the machine (:attr:`mismatch`), by
+        :data:`RESIDUAL_EDGE` (a quarter beyond the residual's healthy spread) where they move as a misfire on a
+        fitting baseline moves them. A drop of 0.5x or a turn of its order-referenced phasor alone is what
+        a reshaped response does too: another machine's damping and inertia give each order its own
+        resonance factor, lowering one order and turning its phase without any cylinder losing
+        combustion, while the cancellation residual stays a residual.
         """
         if not self.checked or self.factor is None or self.residual_ratio is None:
             return None
-        if self.residual_ratio > RESIDUAL_RISE:
+        needed = self.residual_needed
+        if self.residual_ratio > needed:
             return None
+        evidence = (f" (asked for because {', '.join(self.mismatch)})" if self.mismatch else
+                    " (its band's edge: the half orders move as a misfire moves them, and as a somewhat weaker "
+                    "engine's do)")
         why = (f"1x, the cancellation residual a misfire raises, is {self.residual_ratio:.2f} times its band's edge "
-               f"scaled by the common factor, not above {RESIDUAL_RISE:g}: the drop or turn of the half orders "
+               f"scaled by the common factor, not above {needed:g}{evidence}: the drop or turn of the half orders "
                "alone is what another machine's damping and inertia make too")
         return dataclasses.replace(self, fits=False, signature=why)
 
@@ -338,6 +407,33 @@ def check_fit(features: Features, bands: Mapping[str, Band]) -> FitCheck:
     residual = next((w for w in witnesses if w.feature == RESIDUAL_ORDER), None)
     turn = next((w for w in witnesses if w.feature == TURN_FEATURE), None)
     fits = side is None or any(w.exceeded for w in witnesses)
+    coherence = _coherence(ratios, bands, factor)
     return FitCheck(checked=True, fits=fits, factor=factor, factors=ratios, side=side,
                     residual_ratio=None if residual is None else residual.value / residual.band.max,
-                    turn_deg=None if turn is None else turn.value, findings=(*orders, *witnesses))
+                    turn_deg=None if turn is None else turn.value, findings=(*orders, *witnesses),
+                    coherence=coherence, mismatch=_mismatch(values, bands, ratios, factor, coherence))
+
+
+def _half_width(band: Band) -> float:
+    """A band's upper half-width in the log domain, ``log(max / mean)``, at least :data:`FIT_MARGIN`'s edge share."""
+    return max(math.log(band.max / band.mean) if band.max > band.mean else 0.0, FIT_MARGIN.edge_fraction)
+
+
+def _coherence(ratios: Mapping[str, float], bands: Mapping[str, Band], factor: float) -> float:
+    """The largest departure of a half order's ratio from the common ``factor``, in its band's half-widths."""
+    return max(abs(math.log(r / factor)) / _half_width(bands[k]) for k, r in ratios.items())
+
+
+def _mismatch(values: Mapping[str, float], bands: Mapping[str, Band], ratios: Mapping[str, float], factor: float,
+              coherence: float) -> tuple[str, ...]:
+    """What the half orders do that no misfire on a fitting baseline does (module docstring)."""
+    out = [f"{k} above its band" for k in ratios
+           if check_band("fit", k, values[k], bands[k], FIT_MARGIN, "above").exceeded]
+    if out:
+        out[-1] += " (no misfire raises a half order)"
+    if factor < FULL_MISFIRE_DROP:
+        out.append(f"the half orders' common factor {factor:.2f} below a full misfire's {FULL_MISFIRE_DROP:.2f}")
+    if coherence > COHERENCE_LIMIT:
+        out.append(f"a half order {coherence:.1f} of its band's half-widths off their common factor "
+                   f"(a misfire moves them by one factor; above {COHERENCE_LIMIT:g})")
+    return tuple(out)

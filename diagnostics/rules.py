@@ -13,6 +13,11 @@
   raises it; only a rise far beyond the healthy range (the misfire rise
   margin) is a misfire. Reported as an ``imbalance`` finding and the
   condition ``cylinder-imbalance``; the verdict stays as the fault rules say.
+  Against a commissioned baseline's tolerance intervals, which hold the
+  machine's own imbalance, the misfire rule takes any 1x beyond its interval;
+  the condition is then reported beside the verdict, graded as a cylinder
+  difference from the 0.5x phase against 1.5x, and the note says that a
+  partial misfire and an imbalance of that size read alike there.
 - **Crack assessability**: with ``crack_assess_ratio`` set and a severity
   model at hand, the crack rule gives a verdict only where the model's
   simulated crack of that open-crack stiffness ratio would cross the
@@ -34,6 +39,7 @@ The rule set is a :class:`~diagnostics.rule_config.RuleConfig`; the phasor rules
 
 from __future__ import annotations
 
+import cmath
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -270,17 +276,59 @@ def _crack_rule(cfg: RuleConfig, features: Features,
     return comps, ripple, crack
 
 
-def _imbalance_rule(cfg: RuleConfig, features: Features, bands: Mapping[str, Band],
-                    misfired: bool) -> tuple[list[Finding], str | None]:
-    """Cylinder imbalance: the imbalance components above their bands without a misfire; its note."""
+def _imbalance_rule(cfg: RuleConfig, features: Features, bands: Mapping[str, Band], mis: _MisfireOutcome,
+                    intervals: bool) -> tuple[list[Finding], str | None]:
+    """Cylinder imbalance: the imbalance components above their bands; its note.
+
+    Against bands that hold other machines' imbalance (a simulated baseline) a 1x rise short of the
+    misfire rule's is reported as imbalance, and a larger one is the misfire's own. Against a
+    baseline's tolerance intervals (commissioned: the machine's own imbalance is inside them) every
+    1x beyond its interval is a change of this machine's combustion balance, so it is reported
+    there too, graded (:func:`_cylinder_difference`), beside whatever verdict the misfire rule gives.
+    """
     imbalance = [check_band("imbalance", name, features.value(name), bands[name], cfg.imbalance_margin, "above")
                  for name in cfg.imbalance_features]
     hit = [i for i in imbalance if i.exceeded]
-    if misfired or not hit:
+    if not hit or (mis.misfired and not intervals):
         return imbalance, None
-    return imbalance, "cylinder imbalance: " + ", ".join(
-        f"{i.feature} {i.value:.3g} above its band's {i.band.max:.3g} (threshold {i.threshold:.3g})"
-        for i in hit) + " without a misfire: the cylinders' combustion differs more than the baseline's"
+    rises = ", ".join(f"{i.feature} {i.value:.3g} above its band's {i.band.max:.3g} (threshold {i.threshold:.3g})"
+                      for i in hit)
+    if not intervals:
+        return imbalance, ("cylinder imbalance: " + rises
+                           + " without a misfire: the cylinders' combustion differs more than the baseline's")
+    turn = None if mis.order is None else abs(math.degrees(cmath.phase(mis.order.z / mis.order.healthy)))
+    if turn is None:
+        grade = ("not graded: the recording or the baseline lacks the 0.5x phasor referenced to 1.5x, whose turn "
+                 "grades it")
+    else:
+        grade = (f"graded {_cylinder_difference(turn):.0%} (0.5x turned {turn:.0f}° against 1.5x from the "
+                 "commissioning records'; compression, which stays, holds the turn back, so the real difference "
+                 "is rather larger)")
+    if mis.misfired:
+        kept = ("the half orders also fell below their intervals, as lost combustion makes them"
+                if mis.drop.exceeded else
+                "the half orders kept their level, as a governor refuelling the other cylinder keeps them")
+        tail = (f"; {kept}. Against this machine's own intervals a partial misfire and a cylinder imbalance of "
+                "that size read alike, so the verdict is the misfire rule's; a baseline with the machine's misfire "
+                "signatures (iasmon baseline from-recordings --model) grades the misfire itself")
+    else:
+        tail = " without a misfire"
+    return imbalance, (f"cylinder imbalance: {rises}, beyond the commissioning records' spread: the cylinders' "
+                       f"combustion now differs by a cylinder difference {grade}{tail}")
+
+
+def _cylinder_difference(turn_deg: float) -> float:
+    """The cylinder difference (the weaker cylinder's combustion lost against the other's, 0-1) a turn
+    ``turn_deg`` (degrees) of the 0.5x phasor referenced to 1.5x ideally means: the inverse of
+    ``4 (45° - atan(1 - d))`` (:func:`diagnostics.fit_check.ideal_order_turn_deg`, which a cylinder
+    imbalance obeys as a misfire does, with ``1 - d`` the cylinders' ratio), ``1 - tan(45° - turn / 4)``;
+    1 from 180° on.
+
+    >>> [round(_cylinder_difference(t), 3) for t in (0.0, 32.5, 73.7, 180.0)]
+    [0.0, 0.25, 0.5, 1.0]
+    """
+    t = min(abs(float(turn_deg)), 180.0)
+    return max(0.0, 1.0 - math.tan(math.radians(45.0 - t / 4.0)))
 
 
 def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None = None,
@@ -350,7 +398,8 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             f"the baseline does not describe this machine: its engine orders are all {fit.side} their bands by "
             f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
-    verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]))
+    verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]),
+                                              baseline.tolerance_intervals)
     if fit is not None and "misfire" in verdict and not of_this_machine(baseline):
         unmatched = fit.unmatched_misfire()
         if unmatched is not None:
@@ -362,7 +411,7 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
 
 
 def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band], model: SeverityModel | None,
-                 f_sev: float) -> tuple[Verdict, list[Finding], dict[str, Any]]:
+                 f_sev: float, intervals: bool = False) -> tuple[Verdict, list[Finding], dict[str, Any]]:
     """The fault rules on a baseline that covers the speed and fits: the verdict, every finding, and
     the diagnosis' conditions, notes, crack assessability and misfiring cylinder."""
     mis = _misfire_rule(cfg, features, bands, model, f_sev)
@@ -376,7 +425,7 @@ def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band],
         notes.append(str(why))
     if crack:  # grade the components only when the crack rule as a whole holds
         comps = [_graded(c, model, f_sev) for c in comps]
-    imbalance, imbalance_note = _imbalance_rule(cfg, features, bands, mis.misfired)
+    imbalance, imbalance_note = _imbalance_rule(cfg, features, bands, mis, intervals)
     if imbalance_note is not None:
         conditions.append("cylinder-imbalance")
         notes.append(imbalance_note)

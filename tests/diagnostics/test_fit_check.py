@@ -22,6 +22,9 @@ from numpy.testing import assert_allclose
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.features import Features
 from diagnostics.fit_check import (
+    COHERENCE_LIMIT,
+    FULL_MISFIRE_DROP,
+    RESIDUAL_EDGE,
     RESIDUAL_RISE,
     TURN_FRACTION,
     check_fit,
@@ -241,3 +244,119 @@ class TestReshapedResponse:
         assert of_this_machine(own) and not of_this_machine(baseline)
         d = diagnose(features_of(reshaped(engine_phasors())), own, rules=RULE_PRESETS["paper"])
         assert d.verdict == "misfire"  # its own bands: a 30 % drop of 0.5x is a change of this machine
+
+
+def fleet_draws(n: int = 40, seed: int = 11) -> list[Features]:
+    """Healthy records of the twin as a fleet-wide simulated baseline holds them: combustion within ±15 %,
+    the cylinders' imbalance within ±25 %, so the bands are wide (the 1x residual's most)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        c = float(rng.uniform(0.85, 1.15))
+        e = float(rng.uniform(-0.25, 0.25))
+        out.append(features_of(engine_phasors(combustion=c, cyl1=1.0 + e / 2, cyl2=1.0 - e / 2)))
+    return out
+
+
+class TestEvidenceDecidesTheWitness:
+    """Against a baseline not of this machine the 1x witness a misfire verdict needs follows the half
+    orders' evidence: where they move as one misfire moves them (the baseline fits), 1x beyond its band's
+    scaled edge is enough; where they show what no misfire does, it must rise to RESIDUAL_RISE times it."""
+
+    @pytest.fixture
+    def fleet(self) -> Baseline:
+        return baseline_of(fleet_draws())
+
+    @staticmethod
+    def half_misfire_against_its_own_imbalance() -> dict[float, complex]:
+        # a day of 8 % more combustion, the machine's own imbalance +20 % (cylinder 1 stronger), then
+        # cylinder 1 loses half its combustion
+        return engine_phasors(combustion=1.08, cyl1=(1.0 + 0.1) * 0.5, cyl2=1.0 - 0.1)
+
+    def test_a_half_misfire_on_a_fitting_baseline_needs_only_1x_beyond_its_band(self, fleet: Baseline) -> None:
+        z = self.half_misfire_against_its_own_imbalance()
+        f = features_of(z)
+        bands = fleet.bands_at(30.0)
+        assert bands is not None
+        # closed form: every half order at 1.08 |0.55 + 0.9 i| / |1 + i|, 1x at 1.08 |0.55 - 0.9| a_1
+        scale = 1.08 * abs(0.55 + 0.9j) / abs(1.0 + 1.0j)
+        for n in (0.5, 1.5, 2.5):
+            assert_allclose(abs(z[n]) / abs(engine_phasors()[n]), scale, rtol=1e-12)
+        assert_allclose(f.value("1x"), 1.08 * 0.35 * AMPLITUDE[1.0], rtol=1e-12)
+        fit = check_fit(f, bands)
+        assert fit.fits and fit.side is None, fit  # within the wide bands' margins: the turn fires the rule
+        assert fit.mismatch == () and fit.coherence is not None and fit.coherence < 0.5
+        # the imbalance opposing the misfire keeps 1x between the band's scaled edge and twice it
+        assert fit.residual_ratio is not None and RESIDUAL_EDGE < fit.residual_ratio < RESIDUAL_RISE
+        d = diagnose(f, fleet, rules=RULE_PRESETS["sideband"])
+        assert d.verdict == "misfire" and d.fit is not None and d.fit.signature is None
+
+    def test_the_same_misfire_with_a_half_order_above_its_band_needs_the_full_rise(self, fleet: Baseline) -> None:
+        z = self.half_misfire_against_its_own_imbalance()
+        z[2.5] *= 1.8  # another machine's resonance near 2.5x: no misfire raises a half order
+        f = features_of(z)
+        fit = check_fit(f, fleet.bands_at(30.0) or {})
+        assert any(e.startswith("2.5x above its band") for e in fit.mismatch), fit.mismatch
+        assert fit.residual_needed == RESIDUAL_RISE
+        d = diagnose(f, fleet, rules=RULE_PRESETS["sideband"])
+        assert d.verdict == "baseline-mismatch" and d.fit is not None
+        assert d.fit.signature is not None and "2.5x above its band" in d.fit.signature
+
+    def test_a_drop_deeper_than_a_full_misfire_is_evidence(self, fleet: Baseline) -> None:
+        # 0.6 times the combustion: every half order at 0.6 of the reference's (closed form), below 1/sqrt(2)
+        f = features_of(engine_phasors(combustion=0.6))
+        bands = fleet.bands_at(30.0) or {}
+        fit = check_fit(f, bands)
+        expected = math.exp(np.mean([math.log(0.6 * abs(engine_phasors()[n]) / bands[label(n)].mean)
+                                     for n in (0.5, 1.5, 2.5)]))
+        assert_allclose(fit.factor or 0.0, expected, rtol=1e-12)
+        assert fit.factor is not None and fit.factor < FULL_MISFIRE_DROP
+        assert not fit.fits and any("below a full misfire's" in e for e in fit.mismatch)
+        assert diagnose(f, fleet).verdict == "baseline-mismatch"
+
+    def test_the_reshaped_machine_shows_its_half_orders_apart(self, baseline: Baseline) -> None:
+        # RESHAPE moves 0.5x by 0.70 and 1.5x by 1.08: far apart in their bands' ±3 % half-widths
+        fit = check_fit(features_of(reshaped(engine_phasors())), baseline.bands_at(30.0) or {})
+        assert fit.coherence is not None and fit.coherence > COHERENCE_LIMIT and fit.mismatch
+
+
+class TestCylinderDifferenceOnACommissionedBaseline:
+    """Against a baseline of the machine's own records (tolerance intervals, which hold its own imbalance)
+    a 1x beyond its interval is reported as cylinder imbalance again, graded from the 0.5x turn against 1.5x."""
+
+    @pytest.fixture
+    def own(self) -> Baseline:
+        from diagnostics import ToleranceSpec, baseline_from_features
+
+        return baseline_from_features(healthy_draws(8, seed=21), asset="twin#1", sensor="driven-encoder",
+                                      grid_hz=[30.0], tolerance=ToleranceSpec(), speed_correction=False,
+                                      provenance=Provenance(source="recordings", created_at="2026-12-24T00:00:00Z"))
+
+    @staticmethod
+    def graded(note: str) -> float:
+        import re
+
+        match = re.search(r"cylinder difference graded (\d+)%", note)
+        assert match is not None, note
+        return int(match.group(1)) / 100.0
+
+    def test_a_compensated_imbalance_is_graded(self, own: Baseline) -> None:
+        # one cylinder short of fuel, the governor refuelling the other: 1.15 and 0.85 of the healthy
+        d = diagnose(features_of(engine_phasors(cyl1=1.15, cyl2=0.85)), own, rules=RULE_PRESETS["sideband"])
+        assert own.tolerance_intervals and "cylinder-imbalance" in d.conditions, d
+        note = next(n for n in d.notes if n.startswith("cylinder imbalance"))
+        # closed form: the cylinders' ratio 0.85 / 1.15 turns the referenced 0.5x by 4 (45° - atan(ratio)),
+        # which grades back to 1 - ratio (to the percent, the healthy draws' own phasor offset aside)
+        assert abs(self.graded(note) - (1.0 - 0.85 / 1.15)) <= 0.011
+        assert "kept their level" in note  # |1.15 + 0.85 i| / |1 + i| = 1.011: no drop
+
+    def test_a_half_misfire_is_graded_and_keeps_its_verdict(self, own: Baseline) -> None:
+        d = diagnose(features_of(engine_phasors(cyl1=0.5)), own, rules=RULE_PRESETS["sideband"])
+        assert d.verdict == "misfire" and "cylinder-imbalance" in d.conditions
+        note = next(n for n in d.notes if n.startswith("cylinder imbalance"))
+        assert abs(self.graded(note) - 0.5) <= 0.011 and "fell below their intervals" in note
+
+    def test_a_simulated_baseline_keeps_the_misfire_apart(self, baseline: Baseline) -> None:
+        # bands of other machines' imbalance: a half misfire is the misfire's, not reported as imbalance too
+        d = diagnose(features_of(engine_phasors(cyl1=0.5)), baseline, rules=RULE_PRESETS["sideband"])
+        assert d.verdict == "misfire" and "cylinder-imbalance" not in d.conditions
