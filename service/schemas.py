@@ -66,6 +66,7 @@ __all__ = [
     "SensorPreset",
     "SensorUpdate",
     "Spectrum",
+    "ToleranceBandRequest",
     "TraceFormat",
     "TrendBand",
     "TrendList",
@@ -581,8 +582,28 @@ class BaselineSimulate(_Activation):
         return OperatingPoint(mean_load=self.mean_load, backlash_um=self.backlash_um)
 
 
-class BaselineFromRecordings(_Activation):
-    """Build a baseline from uploaded normal recordings of one sensor."""
+class ToleranceBandRequest(_Activation):
+    """How a baseline of a machine's own recordings is banded: tolerance intervals at grid speeds,
+    each with enough records (shared by ``POST /baselines/from-recordings`` and ``POST
+    /assets/{asset}/commission``: one band builder, :func:`diagnostics.commission_baseline`)."""
+
+    grid_hz: list[Annotated[float, Field(ge=MIN_GRID_HZ, le=MAX_GRID_HZ)]] | None = Field(
+        default=None, min_length=1, max_length=50,
+        description="Grid crank speeds, Hz (default: from the recordings' speeds); each must have "
+                    "min_per_speed recordings",
+    )
+    tolerance_hz: float = Field(default=1.0, gt=0.0, le=10.0, description="Largest distance to a grid speed, Hz")
+    min_per_speed: int = Field(default=3, ge=2, le=100, description="Fewest recordings per grid speed")
+    coverage: float = Field(default=0.99, gt=0.0, lt=1.0,
+                            description="Proportion p of healthy records each tolerance band covers")
+    confidence: float = Field(default=0.95, gt=0.0, lt=1.0, description="Confidence γ that it does")
+    self_calibration: bool = Field(default=True, description="Estimate the encoder's hole spacing from the recordings")
+
+
+class BaselineFromRecordings(ToleranceBandRequest):
+    """Build a baseline from uploaded normal recordings of one sensor: tolerance-interval bands at
+    the grid speeds, as commissioning builds them (speeds with fewer than ``min_per_speed``
+    recordings are refused)."""
 
     recording_ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
         min_length=MIN_RECORDINGS, max_length=1000, json_schema_extra={"uniqueItems": True},
@@ -597,7 +618,7 @@ class BaselineFromRecordings(_Activation):
         return v
 
 
-class AssetCommission(_Activation):
+class AssetCommission(ToleranceBandRequest):
     """Commission a baseline of one sensor of an asset from its stored healthy recordings.
 
     The recordings are chosen by ``recording_ids`` or by a window on ``recorded_at``
@@ -618,17 +639,6 @@ class AssetCommission(_Activation):
     )
     recorded_from: UtcDatetime | None = Field(default=None, description="Recorded at or after (with zone)")
     recorded_until: UtcDatetime | None = Field(default=None, description="Recorded before (with zone)")
-    grid_hz: list[Annotated[float, Field(ge=MIN_GRID_HZ, le=MAX_GRID_HZ)]] | None = Field(
-        default=None, min_length=1, max_length=50,
-        description="Grid crank speeds, Hz (default: from the recordings' speeds); each must have "
-                    "min_per_speed recordings",
-    )
-    tolerance_hz: float = Field(default=1.0, gt=0.0, le=10.0, description="Largest distance to a grid speed, Hz")
-    min_per_speed: int = Field(default=3, ge=2, le=100, description="Fewest recordings per grid speed")
-    coverage: float = Field(default=0.99, gt=0.0, lt=1.0,
-                            description="Proportion p of healthy records each tolerance band covers")
-    confidence: float = Field(default=0.95, gt=0.0, lt=1.0, description="Confidence γ that it does")
-    self_calibration: bool = Field(default=True, description="Estimate the encoder's hole spacing from the recordings")
     crack_gate: Literal["none", "reference"] = Field(
         default="none",
         description="Crack signatures gating the crack rule: none (ungated), or the shipped reference "

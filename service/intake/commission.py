@@ -8,19 +8,25 @@ from diagnostics import count_by_grid_speed
 from service.config import Settings
 from service.errors import InvalidInput
 from service.jobs.runner import submit_job
-from service.schemas import AssetCommission, JobPublic
+from service.schemas import AssetCommission, JobPublic, ToleranceBandRequest
 from service.store.assets import find_asset, find_sensor
 from service.store.commissioning import commissioning_recordings, recording_crank_hz
 from service.store.jobs import job_public
 
-__all__ = ["COMMISSION_KIND", "submit_commission"]
+__all__ = ["COMMISSION_KIND", "check_speeds", "submit_commission"]
 
 #: The job kind that commissions a baseline.
 COMMISSION_KIND = "baseline-commission"
 
 
-def _check_speeds(speeds: list[float], body: AssetCommission) -> None:
-    """Refuse, before any job, the grid speeds the recordings' measured speeds leave too sparse."""
+def check_speeds(speeds: list[float], body: ToleranceBandRequest) -> None:
+    """Refuse, before any job, the grid speeds the recordings' measured ``speeds`` (Hz) leave too sparse.
+
+    Every grid speed asked for (``grid_hz``) needs ``min_per_speed`` recordings within
+    ``tolerance_hz``; without a grid, at least one speed of the recordings' own must have them
+    (the sparse ones are left out of the baseline and stated in its coverage). 422
+    ``too-few-recordings`` naming each sparse speed and its count.
+    """
     counts = count_by_grid_speed(speeds, grid_hz=body.grid_hz, tolerance_hz=body.tolerance_hz)
     sparse = {g: c for g, c in counts.items() if c < body.min_per_speed}
     if (body.grid_hz is not None and sparse) or (counts and len(sparse) == len(counts)):
@@ -41,7 +47,7 @@ def submit_commission(*, session: Session, settings: Settings, asset: str, body:
     sensor = find_sensor(session=session, asset=row, name=body.sensor)
     recordings = commissioning_recordings(session=session, sensor=sensor, recording_ids=body.recording_ids,
                                           since=body.recorded_from, until=body.recorded_until)
-    _check_speeds([s for s in map(recording_crank_hz, recordings) if s is not None], body)
+    check_speeds([s for s in map(recording_crank_hz, recordings) if s is not None], body)
     params = {**body.model_dump(mode="json", exclude={"recording_ids", "recorded_from", "recorded_until"}),
               "asset": asset, "recording_ids": [r.id for r in recordings],
               "recorded_from": None if body.recorded_from is None else body.recorded_from.isoformat(),
@@ -49,5 +55,3 @@ def submit_commission(*, session: Session, settings: Settings, asset: str, body:
     job = submit_job(session=session, kind=COMMISSION_KIND, params=params, max_queued=settings.max_queued_jobs,
                      max_per_kind=settings.max_queued_per_kind)
     return job_public(job)
-
-

@@ -70,11 +70,19 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
 
 
 def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
-    """Bands from uploaded normal recordings of one sensor, stored as a candidate.
+    """A baseline from uploaded normal recordings of one sensor, stored as a candidate.
 
-    ``ctx.params``: ``recording_ids`` (all of one sensor), optionally ``activate`` /
-    ``force`` (see :func:`store_job_baseline`).
+    The bands are built as commissioning builds them (:func:`service.pipeline.commissioning.commission_from_recordings`:
+    tolerance intervals at ``coverage`` and ``confidence``, grid speeds with ``min_per_speed`` records,
+    the encoder self-calibrated), ungated by crack signatures. ``ctx.params``: ``recording_ids`` (all
+    of one sensor), the band options of :class:`service.schemas.ToleranceBandRequest` (jobs queued
+    before they existed take their defaults) and optionally ``activate`` / ``force`` (see
+    :func:`store_job_baseline`). The result adds the coverage (``tolerance``: p, γ, per speed the
+    records and k; ``commissioning``: the self-calibration's note), as a commissioning job's does.
     """
+    from diagnostics import ToleranceSpec
+    from service.pipeline import commissioning
+
     p = ctx.parsed(BaselineFromRecordings)
     ids = list(p.recording_ids)
     with ctx.sessions() as session:
@@ -84,6 +92,7 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         sensor_ids = {r.sensor_id for r in recs}
         if len(sensor_ids) != 1:
             raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
+        recs.sort(key=lambda r: (r.recorded_at, r.id))
         sensor, asset = sensor_with_asset(session=session, sensor_id=sensor_ids.pop())
         spec, sensor_id, asset_name, sensor_name = (
             analysis.sensor_spec(sensor, asset),
@@ -92,9 +101,6 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
             sensor.name,
         )
         traces = [_trace_file(r.id, r.sha256, read_options(r), ctx) for r in recs]
-    data = analysis.baseline_from_recordings(
-        traces, spec=spec, asset=asset_name, sensor=sensor_name, progress=ctx.progress
-    )
     provenance = {
         "source": "recordings",
         "asset": asset_name,
@@ -103,7 +109,14 @@ def from_recordings_job(ctx: JobContext) -> dict[str, Any]:
         "job_id": ctx.job_id,
         "created_at": dt.datetime.now(dt.UTC).isoformat(),
     }
-    return store_job_baseline(ctx, sensor_id, "recordings", data, provenance)
+    data = commissioning.commission_from_recordings(
+        traces, spec=spec, asset=asset_name, sensor=sensor_name, progress=ctx.progress,
+        tolerance=ToleranceSpec(coverage=p.coverage, confidence=p.confidence), grid_hz=p.grid_hz,
+        tolerance_hz=p.tolerance_hz, min_count=p.min_per_speed, self_calibration=p.self_calibration,
+        provenance=provenance)
+    meta = data.get("metadata", {})
+    coverage = {"tolerance": meta.get("tolerance"), "commissioning": meta.get("commissioning")}
+    return store_job_baseline(ctx, sensor_id, "recordings", data, provenance, extra=coverage)
 
 
 def commission_job(ctx: JobContext) -> dict[str, Any]:

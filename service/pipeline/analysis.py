@@ -6,7 +6,6 @@ calls the library with its own types — :func:`diagnostics.read_trace`,
 :func:`diagnostics.extract.extract`,
 :func:`diagnostics.features.features_from_extraction`,
 :func:`diagnostics.rules.diagnose`,
-:func:`diagnostics.baseline.baseline_from_features`,
 :func:`diagnostics.spectrum.amplitude_spectrum` — and returns plain JSON-ready
 data (finite floats, lists, dicts; see :func:`service.pipeline.plain.plain`).
 The library's domain errors pass through unchanged (→ 4xx problems).
@@ -44,7 +43,6 @@ from diagnostics import (
     SensorReading,
     Trace,
     amplitude_spectrum,
-    baseline_from_features,
     detectability_fields,
     diagnose,
     extract,
@@ -70,7 +68,6 @@ __all__ = [
     "analyse_trace",
     "analysis_bytes",
     "band_thresholds",
-    "baseline_from_recordings",
     "claimed_samples",
     "decimate_minmax",
     "extraction_features",
@@ -531,39 +528,6 @@ def ias_spectrum(
         "freqs_hz": plain(f_d),
         "amps_deg_s": plain(a_d),
     }
-
-
-def baseline_from_recordings(
-    traces: Sequence[TraceFile],
-    *,
-    spec: SensorSpec,
-    asset: str,
-    sensor: str,
-    progress: ProgressFn,
-) -> dict[str, Any]:
-    """A baseline from measured normal recordings, as ``Baseline.to_dict()`` data.
-
-    Parameters
-    ----------
-    traces : sequence of TraceFile
-        The recordings' files and read options.
-    spec : SensorSpec
-        The sensor they were recorded with.
-    asset, sensor : str
-        Owner of the baseline.
-    progress : callable
-        Called with the fraction done (0-1).
-    """
-    feats = []
-    for i, t in enumerate(traces):
-        # as each was read at upload, with its cycle reference: the baseline then holds the TDC-referenced phasor
-        options: ReadOptions = {"filename": t.get("filename"), "sample_rate_hz": t.get("sample_rate_hz"),
-                                "channel": t.get("channel"), "format": t.get("format"), "scale_v": t.get("scale_v"),
-                                "cycle_reference_s": t.get("cycle_reference_s")}
-        feats.append(trace_features(Path(t["path"]), spec=spec, options=options))
-        progress((i + 1) / (len(traces) + 1))
-    baseline = baseline_from_features(feats, asset=asset, sensor=sensor)
-    return dict(plain(baseline.to_dict()))
 
 
 def trace_read_options(t: TraceFile) -> ReadOptions:

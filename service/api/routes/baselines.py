@@ -10,11 +10,8 @@ from service.api.deps import AdminKeyDep, JobsDep, ReaderKeyDep, SessionDep, Set
 from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.api.routes.jobs import accepted
-from service.errors import InvalidInput, NotFound
-from service.intake.baselines import submit_simulation
-from service.jobs.runner import submit_job
+from service.intake.baselines import submit_from_recordings, submit_simulation
 from service.schemas import (
-    MIN_RECORDINGS,
     BaselineDeleted,
     BaselineFromRecordings,
     BaselineList,
@@ -32,8 +29,6 @@ from service.store.baselines import (
     list_baselines,
 )
 from service.store.catalog import delete_baseline
-from service.store.jobs import job_public
-from service.store.recordings import recording_sensors
 
 router = APIRouter(
     prefix="/baselines", tags=["baselines"], responses=problem_responses(400, 401, 403, 422)
@@ -79,31 +74,16 @@ def baseline_from_recordings_route(
     response: Response,
     _key: WriterKeyDep,
 ) -> JobPublic:
-    """Start a job building bands from uploaded normal recordings of one sensor.
+    """Start a job building a baseline from uploaded normal recordings of one sensor.
 
-    It stores a candidate baseline, active only with ``"activate": true`` or by
-    ``POST /baselines/{id}/activate``.
+    The bands are tolerance intervals at the grid speeds (``coverage``, ``confidence``), built as
+    ``POST /assets/{asset}/commission`` builds them; a grid speed with fewer than
+    ``min_per_speed`` recordings is refused (422 ``too-few-recordings``). It stores a candidate
+    baseline, active only with ``"activate": true`` or by ``POST /baselines/{id}/activate``.
     """
-    ids = sorted(set(body.recording_ids))
-    if len(ids) < MIN_RECORDINGS:
-        raise InvalidInput(
-            f"a baseline needs at least {MIN_RECORDINGS} distinct recordings, got {len(ids)}",
-            field="recording_ids",
-        )
     with session.begin():
-        sensors = recording_sensors(session=session, recording_ids=ids)
-        if len(sensors) != len(ids):
-            unknown = [i for i in ids if i not in sensors][:10]
-            raise NotFound(f"unknown recording ids: {unknown}", field="recording_ids")
-        if len(set(sensors.values())) != 1:
-            raise InvalidInput("the recordings must all be of one sensor", field="recording_ids")
-        job = submit_job(
-            session=session,
-            kind="baseline-from-recordings",
-            params={"recording_ids": ids, "activate": body.activate, "force": body.force},
-            max_queued=settings.max_queued_jobs, max_per_kind=settings.max_queued_per_kind,
-        )
-    return accepted(job_public(job), jobs, response)
+        job = submit_from_recordings(session=session, settings=settings, body=body)
+    return accepted(job, jobs, response)
 
 
 @router.get("", operation_id="list_baselines")

@@ -78,7 +78,8 @@ def test_baseline_from_recordings_keeps_each_recordings_cycle_reference(tmp_path
     import cmath
 
     from diagnostics.cylinders import order_referenced
-    from service.pipeline.analysis import TraceFile, baseline_from_recordings
+    from service.pipeline.analysis import TraceFile
+    from service.pipeline.commissioning import commission_from_recordings
     from tests.diagnostics.signals import component_trace
 
     crank_hz = 25.0
@@ -90,7 +91,7 @@ def test_baseline_from_recordings_keeps_each_recordings_cycle_reference(tmp_path
         path = tmp_path / f"r{k}.npy"
         np.save(path, trace.voltage)
         traces.append(TraceFile(path=str(path), recording_id=k, sample_rate_hz=FS, cycle_reference_s=tdc))
-    data = baseline_from_recordings(traces, spec=spec, asset="a", sensor="driven-encoder", progress=lambda f: None)
+    data = commission_from_recordings(traces, spec=spec, asset="a", sensor="driven-encoder", progress=lambda f: None)
     (point,) = data["grid"]
     bands = point["bands"]
     z = complex(bands["0.5x_cycle_re"]["mean"], bands["0.5x_cycle_im"]["mean"])

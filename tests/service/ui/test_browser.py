@@ -33,6 +33,7 @@ import uvicorn
 from diagnostics import VERDICTS
 from service.app import create_app
 from service.pipeline import analysis
+from service.pipeline.commissioning import commission_from_recordings
 from service.store.baselines import store_baseline
 from service.store.keys import create_key
 from service.store.models import Sensor
@@ -111,7 +112,7 @@ def _seed(client: httpx.Client, keys: dict[str, str], app: Any, tmp: Path) -> tu
         from service.store.models import Asset
 
         spec = analysis.sensor_spec(sensor, s.get(Asset, sensor.asset_id))
-    bl = analysis.baseline_from_recordings(paths, spec=spec, asset=ASSET, sensor="enc", progress=lambda f: None)
+    bl = commission_from_recordings(paths, spec=spec, asset=ASSET, sensor="enc", progress=lambda f: None)
     with sessions.begin() as s:
         sensor = s.query(Sensor).filter_by(name="enc").one()
         baseline_id = store_baseline(session=s, sensor=sensor, source="recordings", data=bl,
