@@ -505,6 +505,25 @@ def render(datas: list[dict], existing: str = "", *, merge: bool = False) -> str
     return head + (render_held_out(held) if held else kept_body + "\n")
 
 
+#: The held-out set's size per inside speed of the figures the docs quote (the module docstring's command).
+FULL_HELD_OUT = {"normals": 30, "repeats": 2, "single_imperfections": 15, "misfire_repeats": 60}
+
+
+def _held_out_counts(b: dict) -> str:
+    """The held-out set's counts per inside speed, and whether this is a reduced run of the full command."""
+    counts = b.get("held_out_counts")
+    if not counts:
+        return ""
+    said = (f" Per inside speed {counts['normals']} normal recordings, {counts['misfire_repeats']} per misfire "
+            f"fraction, {counts['repeats']} per crack ratio, {counts['single_imperfections']} per imperfection "
+            "alone and magnitude")
+    if any(counts.get(k, 0) < v for k, v in FULL_HELD_OUT.items()):
+        said += (" — **a reduced run** (the full one: "
+                 + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in FULL_HELD_OUT.items())
+                 + "), so its rates rest on fewer cases than the other sections'")
+    return said + "."
+
+
 def render_held_out(datas: list[dict]) -> str:
     """The held-out evaluation of the reference machine, from ``evaluate`` reports."""
     lines = _summary(datas)
@@ -521,7 +540,7 @@ def render_held_out(datas: list[dict]) -> str:
         lines += [f"## {rep['sensor']}, parameter set `{b.get('parameters', 'paper')}` ({machine})", "",
                   f"{rep['cases']} held-out recordings (seed {b['held_out_seed']}) against a simulated baseline "
                   f"(seed {b['seed']}, {b['variants']} variants at {', '.join(f'{g:g}' for g in b['grid_hz'])} Hz), "
-                  f"{b['duration_s']:g} s records through the sensor chain.", ""]
+                  f"{b['duration_s']:g} s records through the sensor chain." + _held_out_counts(b), ""]
         for name, r in rep["rules"].items():
             fa = r["false_alarm_rate"]
             crack = r["mildest_crack_detected_90"]

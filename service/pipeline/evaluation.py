@@ -429,6 +429,10 @@ def evaluate(
         "baseline_operating_point": (baseline.provenance.parameters or {}).get("operating_point"),
         "imperfection_ranges": {k: list(v) for k, v in HEALTHY_IMPERFECTIONS.items()} if imperfections else None,
         "crack_depth_for_ratio": _depth_note(parameters),
+        # the held-out set's size per inside speed, so that a reduced run says it is one
+        "held_out_counts": {"normals": normals, "repeats": repeats, "single_imperfections": single_imperfections,
+                            "misfire_repeats": repeats if misfire_repeats is None else misfire_repeats},
+        "baseline_source": baseline.provenance.source,
     })
     plain = [(case, without_cycle_reference(f)) for case, f in features]
     runs: list[tuple[str, RuleConfig, list[tuple[Case, Features]], str | None]] = [

@@ -88,3 +88,13 @@ def test_merge_replaces_only_the_given_held_out_sections_and_rows() -> None:
     assert "| enc, A | paper | 1 |\n| enc, B | paper | 9 |\n| enc, C | paper | 3 |" in merged
     assert "old A" in merged and "new B" in merged and "old B" not in merged and "new C" in merged
     assert merged.index("parameter set `A`") < merged.index("parameter set `B`") < merged.index("parameter set `C`")
+
+
+def test_a_reduced_held_out_run_says_so() -> None:
+    gen = _generator()
+    full = {"normals": 30, "repeats": 2, "single_imperfections": 15, "misfire_repeats": 60}
+    reduced = {**full, "normals": 2, "misfire_repeats": 4}
+    said = gen._held_out_counts({"held_out_counts": reduced})
+    assert "2 normal recordings, 4 per misfire fraction" in said and "a reduced run" in said
+    assert "a reduced run" not in gen._held_out_counts({"held_out_counts": full})
+    assert gen._held_out_counts({}) == ""  # reports written before the counts were kept
