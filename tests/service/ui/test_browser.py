@@ -112,7 +112,10 @@ def _seed(client: httpx.Client, keys: dict[str, str], app: Any, tmp: Path) -> tu
         from service.store.models import Asset
 
         spec = analysis.sensor_spec(sensor, s.get(Asset, sensor.asset_id))
-    bl = commission_from_recordings(paths, spec=spec, asset=ASSET, sensor="enc", progress=lambda f: None)
+    # one grid speed among the records (20.0-20.6 Hz), judged within 0.35 Hz of it: the covered range
+    # 19.95-20.65 Hz lies inside the shipped reference baseline's, whose activation the pages test
+    bl = commission_from_recordings(paths, spec=spec, asset=ASSET, sensor="enc", progress=lambda f: None,
+                                    grid_hz=[20.3], tolerance_hz=0.35)
     with sessions.begin() as s:
         sensor = s.query(Sensor).filter_by(name="enc").one()
         baseline_id = store_baseline(session=s, sensor=sensor, source="recordings", data=bl,
