@@ -144,6 +144,11 @@ class Settings(BaseSettings):
         Upload limit in bytes, enforced while the body streams in.
     workers : int
         Jobs one worker (embedded or ``iasmon worker``) runs at once, each in its own process.
+    simulation_processes : int or None
+        Worker processes one job's simulated build (a baseline, its severity tables, a
+        calibrated model's signatures) runs on; None (default) means the usable cores. Each
+        holds its own interpreter and one run's arrays (~0.2 GB for a 10 s run), so
+        ``workers`` x this bounds a worker's simulation processes.
     queue_url : str
         Job queue: empty for the embedded SQLite queue (:attr:`queue_file`), or a
         ``redis://`` URL.
@@ -234,6 +239,7 @@ class Settings(BaseSettings):
     port: int = Field(default=8000, ge=1, le=65535)
     max_upload_bytes: int = Field(default=256 * MIB, gt=0)
     workers: int = Field(default=1, ge=1, le=64)
+    simulation_processes: int | None = Field(default=None, ge=1, le=256)
     queue_url: str = ""
     embedded_worker: bool | None = None
     migrate_on_start: bool = True

@@ -51,6 +51,7 @@ def simulate_job(ctx: JobContext) -> dict[str, Any]:
         p.seed,
         ctx.progress,
         operating=operating,
+        workers=ctx.settings.simulation_processes,
     )
     data: dict[str, Any] = plain(baseline.to_dict())
     provenance = {

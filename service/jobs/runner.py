@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
 import os
 import secrets
 import signal
@@ -303,6 +304,10 @@ def worker_main(settings: Settings, job_id: int, fn: JobFn, token: str | None = 
 
     if parent_pid is not None:
         _die_with_parent(parent_pid)
+        # Started daemonic (the worker's exit ends it), which multiprocessing takes to forbid
+        # children; it dies with its parent anyway (above), and the worker processes of its
+        # simulations die with it (service.pipeline.pool): let it start them.
+        multiprocessing.current_process().daemon = False
     logging.basicConfig(level=logging.INFO)
     engine = make_engine(settings.database_url, poolclass=NullPool)
     sessions = make_session_factory(engine)

@@ -34,16 +34,14 @@ tables feature -> severity are stored with the baseline, together with the
 faithful crack model's map from stiffness ratio to depth.
 
 Everything is seeded: the same seed gives the same baseline. The runs are
-spread over the machine's cores (:func:`simulate_features`);
-the result does not depend on how many.
+spread over the machine's cores in worker processes (:func:`simulate_features`,
+:mod:`service.pipeline.pool`); the result does not depend on how many.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing
-import os
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -73,6 +71,7 @@ from diagnostics import (
     rule_preset,
     sensor_config,
 )
+from service.pipeline.pool import ordered_results, pool_size, shared_pool
 from simulator import (
     ENCODER_PRESETS,
     MODELLED_RANGES,
@@ -140,8 +139,6 @@ MISFIRE_SIGNATURE_FEATURES = ("1x",)
 DEPTH_MAP_MM = (0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 14.0)
 #: Simulated runs handed to the integrator at once (threads).
 BATCH = 12
-#: Runs handed to one worker at once (one numba thread each).
-WORKER_BATCH = 6
 
 ProgressFn = Callable[[float], None]
 
@@ -259,20 +256,22 @@ def cylinder1_tdc_s(response: Response, *, stroke: str = "firing") -> float:
     return float(np.interp(target, theta, response.time_s))
 
 
-def _worker_count(n_specs: int) -> int:
-    """Workers for ``n_specs`` runs: the usable cores, 1 inside a daemon process."""
-    if multiprocessing.current_process().daemon:
-        return 1  # a job process runs its baseline serially (the integrator on numba threads)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cores, n_specs // WORKER_BATCH))
-
-
-def _worker_init() -> None:
-    import numba
-
-    numba.set_num_threads(1)  # the workers share the cores; one integrator thread each
-    warnings.simplefilter("ignore", UnsteadyResponseWarning)  # kept in each run's metadata
+def _worker_start() -> None:
+    """Each worker process: each run's steadiness stays in its metadata (the warning would print
+    once per variant), and so does a misfire full fuel cannot refuel."""
+    warnings.simplefilter("ignore", UnsteadyResponseWarning)
     warnings.simplefilter("ignore", BeyondModelledRangeWarning)
+
+
+def _run_features(task: tuple[VariantSpec, str, float, float]) -> tuple[Features, dict[str, float]]:
+    """One run in a worker process: its features and :func:`_run_summary` (never its time history).
+
+    One run per task takes the integrator compiled ahead of time (:mod:`simulator._aot`); the
+    same kernel and numbers as the serial path's batches.
+    """
+    spec, sensor, duration_s, warmup_s = task
+    (result,) = _chunk_features([spec], sensor, duration_s, warmup_s)
+    return result
 
 
 def _chunk_features(chunk: Sequence[VariantSpec], sensor: str, duration_s: float,
@@ -314,14 +313,11 @@ def simulate_features(
     progress : callable, optional
         Called with the fraction done.
     workers : int, optional
-        Parallel worker threads, each running :data:`WORKER_BATCH` runs at a time through
-        the integrator (one numba thread) and the sensor chain (the kernel and the large
-        numpy operations release the GIL). Default: the usable cores; 1 (or a daemon
-        caller) runs in this thread, the integrator on numba threads. The features do not
-        depend on it.
+        Worker processes (:mod:`service.pipeline.pool`: spawned, one run per task, at most
+        one per spec). Default: the usable cores; 1 (or a daemonic caller, which may not
+        start processes) runs in this thread, :data:`BATCH` runs at a time through the
+        integrator on numba threads. The features do not depend on it.
     """
-    # each run's steadiness stays in its metadata (the warning would print once per variant);
-    # the filter is process-wide, so it holds in the worker threads too
     for spec, feats, _summary in _simulate_chain(specs, sensor, duration_s, warmup_s, progress, workers):
         yield spec, feats
 
@@ -339,7 +335,7 @@ def _simulate_chain(specs: Sequence[VariantSpec], sensor: str, duration_s: float
 def _features_in_workers(specs: Sequence[VariantSpec], sensor: str, duration_s: float, warmup_s: float,
                          progress: ProgressFn | None, workers: int | None,
                          ) -> Iterator[tuple[VariantSpec, Features, dict[str, float]]]:
-    n_workers = _worker_count(len(specs)) if workers is None else max(1, int(workers))
+    n_workers = pool_size(workers, len(specs))
     if n_workers <= 1:
         for start in range(0, len(specs), BATCH):
             chunk = list(specs[start:start + BATCH])
@@ -349,18 +345,12 @@ def _features_in_workers(specs: Sequence[VariantSpec], sensor: str, duration_s: 
                 if progress is not None:
                     progress((start + i + 1) / len(specs))
         return
-    from concurrent.futures import ThreadPoolExecutor
-
-    chunks = [list(specs[i:i + WORKER_BATCH]) for i in range(0, len(specs), WORKER_BATCH)]
-    done = 0
-    with ThreadPoolExecutor(max_workers=n_workers, initializer=_worker_init) as pool:
-        futures = [pool.submit(_chunk_features, c, sensor, duration_s, warmup_s) for c in chunks]
-        for chunk, future in zip(chunks, futures, strict=True):
-            for spec, (feats, summary) in zip(chunk, future.result(), strict=True):
-                done += 1
-                yield spec, feats, summary
-                if progress is not None:
-                    progress(done / len(specs))
+    tasks = [(spec, sensor, duration_s, warmup_s) for spec in specs]
+    for done, (spec, (feats, summary)) in enumerate(zip(specs, ordered_results(
+            _run_features, tasks, n_workers, initializer=_worker_start), strict=True), start=1):
+        yield spec, feats, summary
+        if progress is not None:
+            progress(done / len(specs))
 
 
 def _resolve_parameters(asset_params: Mapping[str, Any] | None) -> DrivetrainParameters:
@@ -558,7 +548,7 @@ def simulate_baseline(
         (:data:`HEALTHY_IMPERFECTIONS`; default). False gives the idealised
         machine's bands.
     workers : int, optional
-        Worker threads of the simulations (:func:`simulate_features`; default the usable cores).
+        Worker processes of the simulations (:func:`simulate_features`; default the usable cores).
     operating : OperatingPoint
         Mean load and backlash of every run, variants and severity tables (default: the
         paper's unloaded, backlash-free machine); written in the provenance.
@@ -585,14 +575,16 @@ def simulate_baseline(
             progress(min(done / total, 1.0))
 
     grouped: dict[float, list[Features]] = {s: [] for s in speeds}
-    for n, (spec, feats) in enumerate(simulate_features(specs, sensor, duration_s=duration_s, workers=workers)):
-        grid = min(speeds, key=lambda s: abs(s - spec.condition.speed_hz))
-        grouped[grid].append(feats)
-        report(n + 1)
     severity = None
-    if with_severity:
-        severity = severity_model(base, sensor, speeds, duration_s=duration_s, workers=workers, operating=operating,
-                                  progress=lambda f: report(len(specs) + math.ceil(f * n_severity)))
+    with shared_pool(pool_size(workers, len(specs)), initializer=_worker_start):  # one start-up for both parts
+        for n, (spec, feats) in enumerate(simulate_features(specs, sensor, duration_s=duration_s, workers=workers)):
+            grid = min(speeds, key=lambda s: abs(s - spec.condition.speed_hz))
+            grouped[grid].append(feats)
+            report(n + 1)
+        if with_severity:
+            severity = severity_model(base, sensor, speeds, duration_s=duration_s, workers=workers,
+                                      operating=operating,
+                                      progress=lambda f: report(len(specs) + math.ceil(f * n_severity)))
     provenance = Provenance(source="simulation", seed=seed, parameters={
         "parameter_set": base.name, "variants": variants, "speeds_hz": speeds, "duration_s": duration_s,
         "healthy_spread": HEALTHY_SPREAD, "noise_max_v": NOISE_MAX_V[sensor], "trace_rate_hz": TRACE_RATE_HZ,

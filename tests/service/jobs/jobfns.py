@@ -43,3 +43,28 @@ def hold_then_baseline(ctx: JobContext) -> dict[str, Any]:
         time.sleep(0.05)
     data = {"grid": [{"crank_hz": 20.0, "bands": {}}]}
     return store_job_baseline(ctx, int(ctx.params["sensor_id"]), "simulation", data, {"test": True})
+
+
+def simulate_small(ctx: JobContext) -> dict[str, Any]:
+    """A small simulated baseline (1 speed, 2 variants and the severity tables, 1 s runs) on
+    ``ctx.settings.simulation_processes`` worker processes, as the baseline job builds one; returns
+    each fraction reported, the fraction the row held after it, the worker processes seen alive
+    during the build and those left after it."""
+    import multiprocessing
+
+    from service.pipeline.simulated import simulate_baseline
+
+    fractions: list[float] = []
+    written: list[float] = []
+    workers: set[int] = set()
+
+    def progress(fraction: float) -> None:
+        ctx.progress(fraction)
+        fractions.append(fraction)
+        written.append(getattr(ctx.progress, "written", float("nan")))
+        workers.update(p.pid for p in multiprocessing.active_children() if p.pid is not None)
+
+    simulate_baseline(None, "driven-encoder", (20.0,), 2, 3, progress, duration_s=1.0,
+                      workers=ctx.settings.simulation_processes)
+    left = [p.pid for p in multiprocessing.active_children()]
+    return {"fractions": fractions, "written": written, "workers": sorted(workers), "left": left}
