@@ -13,16 +13,21 @@ simulate`` build them; the build without them is printed too.
    releases the GIL - numba ``nogil`` kernels, large numpy operations - about
    1 where it holds it). "synthesis, former" is the numpy synthesis the compiled
    pass replaced (``tests/simulator/numpy_synthesis.py``, the same samples).
-2. Whole builds, ``REPEATS`` times each, medians: on every usable core with
-   and without the severity tables; with the former synthesis (the baseline
-   measured in the same run: the ratio former/now is robust to the load of a
-   shared machine); on one worker (the integrator on numba threads, the chain
-   serial). Wall and process CPU time; the load average before and after.
+2. Whole builds, ``REPEATS`` times each, medians: on every usable core (worker
+   processes, :mod:`service.pipeline.pool`) with and without the severity
+   tables; on one worker (the integrator on numba threads, the chain serial),
+   now and with the former synthesis (the baseline measured in the same run:
+   the ratio former/now is robust to the load of a shared machine; on one
+   worker, in this process, where the former synthesis is swapped in). Wall and
+   CPU time (this process and its worker processes); the load average before
+   and after. CPU / wall on every core against the former worker threads:
+   ``benchmarks/bench_baseline_cores.py``.
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import statistics
 import sys
 import time
@@ -132,10 +137,15 @@ def where_the_time_goes() -> None:
     print(f"   {'chain per run now (simulation + synthesis + extraction + features)':48s} {1e3 * total:7.1f} ms")
 
 
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def _timed(workers: int, with_severity: bool, label: str = "") -> tuple[float, float]:
-    c, t = time.process_time(), time.perf_counter()
+    c, k, t = time.process_time(), _children_cpu(), time.perf_counter()
     simulate_baseline(None, SENSOR, DEFAULT_GRID_HZ, 20, 0, with_severity=with_severity, workers=workers)
-    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    wall, cpu = time.perf_counter() - t, time.process_time() - c + _children_cpu() - k
     tables = "with" if with_severity else "without"
     print(f"   ({tables} severity tables, {workers} worker(s){label}: wall {wall:.1f} s, CPU {cpu:.1f} s, "
           f"load {os.getloadavg()[0]:.1f})", flush=True)
@@ -150,18 +160,18 @@ def main() -> int:
     load_before = os.getloadavg()[0]
     print("2. whole builds (each as it ends, then the medians):", flush=True)
     rows: dict[str, list[tuple[float, float]]] = {}
-    ratios: dict[str, list[float]] = {"former synthesis / now": [], "1 worker / all cores": []}
+    ratios: dict[str, list[float]] = {"former synthesis / now (1 worker)": [], "1 worker / all cores": []}
     now_name = f"with severity tables, {cores} worker(s)"
     for _ in range(REPEATS):
         now = _timed(cores, True)
         rows.setdefault(now_name, []).append(now)
         rows.setdefault(f"without severity tables, {cores} worker(s)", []).append(_timed(cores, False))
-        with _former_synthesis():
-            former = _timed(cores, True, ", former synthesis")
-        rows.setdefault(f"with severity tables, {cores} worker(s), former synthesis", []).append(former)
+        with _former_synthesis():  # in this process: the worker processes would not see the swap
+            former = _timed(1, True, ", former synthesis")
+        rows.setdefault("with severity tables, 1 worker, former synthesis", []).append(former)
         one = _timed(1, True)
         rows.setdefault("with severity tables, 1 worker", []).append(one)
-        ratios["former synthesis / now"].append(former[0] / now[0])
+        ratios["former synthesis / now (1 worker)"].append(former[0] / one[0])
         ratios["1 worker / all cores"].append(one[0] / now[0])
     print(f"   medians, 6 speeds x 20 variants (imperfections), driven encoder, {REPEATS} runs each; "
           f"load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after, on {cores} cores:")

@@ -11,10 +11,12 @@ Start method
     ``spawn``: a fresh interpreter per worker. ``fork`` copies a process that may hold
     threads (the job process's lease watchdog, tqdm's monitor, numba's thread pool) and
     database connections; ``forkserver`` would leave its server process behind the build.
-    A spawned worker imports the chain (~0.7 s of ~0.45 s CPU on an idle core,
-    ``benchmarks/bench_baseline_cores.py``); the integrator then comes from the
-    ahead-of-time compiled module (:mod:`simulator._aot`: one run per task), the encoder's
-    kernel from numba's on-disk cache, never a compilation per worker.
+    A spawned worker costs ~0.85 s of CPU before its first task (interpreter, imports) and
+    ~0.85 s more on its first run (numba's import, the encoder's kernel loaded from numba's
+    on-disk cache: a cache hit, no compilation), measured at a load average of 18 on 2 cores
+    (``benchmarks/bench_baseline_cores.py``); the integrator comes from the ahead-of-time
+    compiled module (:mod:`simulator._aot`: one run per task). A build of several parts
+    shares one pool (:func:`shared_pool`), so it pays this once per worker.
 Tasks
     Small and picklable (a run's specification), answered with the features only (not
     the time histories); yielded in the order given, so a build is the same as the serial
