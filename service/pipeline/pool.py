@@ -44,6 +44,7 @@ from contextlib import contextmanager
 from typing import TypeVar
 
 __all__ = [
+    "MIN_TASKS_PER_WORKER",
     "START_METHOD",
     "PoolError",
     "can_start_processes",
@@ -55,6 +56,10 @@ __all__ = [
 
 #: Start method of the worker processes (see the module's notes).
 START_METHOD = "spawn"
+#: Fewest runs per worker process by default: a worker's start-up (~1.7 s of CPU at a load of 18,
+#: about what 8 of a baseline's runs take) is then a small part of its work, and a build this size
+#: on the serial path (the integrator on numba threads) is no slower.
+MIN_TASKS_PER_WORKER = 20
 #: How often a worker checks that its parent lives, s (where the kernel cannot be asked).
 PARENT_POLL_S = 1.0
 
@@ -80,12 +85,14 @@ def can_start_processes() -> bool:
 
 
 def pool_size(requested: int | None, tasks: int) -> int:
-    """Worker processes for ``tasks`` runs: ``requested`` (default the usable cores), at most
-    one per task, 1 where this process may not start any (:func:`can_start_processes`)."""
+    """Worker processes for ``tasks`` runs: ``requested``, at most one per task; by default the
+    usable cores, as many as get :data:`MIN_TASKS_PER_WORKER` runs each (a smaller build runs in
+    this process); 1 where this process may not start any (:func:`can_start_processes`)."""
     if not can_start_processes():
         return 1
-    wanted = usable_cores() if requested is None else int(requested)
-    return max(1, min(wanted, tasks))
+    if requested is None:
+        return max(1, min(usable_cores(), tasks // MIN_TASKS_PER_WORKER))
+    return max(1, min(int(requested), tasks))
 
 
 def _die_with_parent(parent_pid: int) -> None:

@@ -314,9 +314,10 @@ def simulate_features(
         Called with the fraction done.
     workers : int, optional
         Worker processes (:mod:`service.pipeline.pool`: spawned, one run per task, at most
-        one per spec). Default: the usable cores; 1 (or a daemonic caller, which may not
-        start processes) runs in this thread, :data:`BATCH` runs at a time through the
-        integrator on numba threads. The features do not depend on it.
+        one per spec). Default: the usable cores, each with at least
+        :data:`~service.pipeline.pool.MIN_TASKS_PER_WORKER` runs; 1 (or a daemonic caller,
+        which may not start processes) runs in this thread, :data:`BATCH` runs at a time
+        through the integrator on numba threads. The features do not depend on it.
     """
     for spec, feats, _summary in _simulate_chain(specs, sensor, duration_s, warmup_s, progress, workers):
         yield spec, feats

@@ -47,7 +47,7 @@ def hold_then_baseline(ctx: JobContext) -> dict[str, Any]:
 
 def simulate_small(ctx: JobContext) -> dict[str, Any]:
     """A small simulated baseline (1 speed, 2 variants and the severity tables, 1 s runs) on
-    ``ctx.settings.simulation_processes`` worker processes, as the baseline job builds one; returns
+    ``ctx.settings.simulation_processes`` (or 2) worker processes, as the baseline job builds one; returns
     each fraction reported, the fraction the row held after it, the worker processes seen alive
     during the build and those left after it."""
     import multiprocessing
@@ -64,7 +64,8 @@ def simulate_small(ctx: JobContext) -> dict[str, Any]:
         written.append(getattr(ctx.progress, "written", float("nan")))
         workers.update(p.pid for p in multiprocessing.active_children() if p.pid is not None)
 
+    # 2 processes unless the settings say: by default a build this small runs in the job process
     simulate_baseline(None, "driven-encoder", (20.0,), 2, 3, progress, duration_s=1.0,
-                      workers=ctx.settings.simulation_processes)
+                      workers=ctx.settings.simulation_processes or 2)
     left = [p.pid for p in multiprocessing.active_children()]
     return {"fractions": fractions, "written": written, "workers": sorted(workers), "left": left}

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from service.pipeline.pool import pool_size
+from service.pipeline.pool import MIN_TASKS_PER_WORKER, pool_size
 from service.pipeline.simulated import (
     CRACK_RATIOS,
     MISFIRE_FRACTIONS,
@@ -107,6 +107,9 @@ def test_the_worker_count_is_bounded_by_the_cores_and_the_runs() -> None:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     assert pool_size(None, 1000) == cores
     assert pool_size(None, 1) == 1
+    # by default each worker gets at least MIN_TASKS_PER_WORKER runs; asked for, one run is enough
+    assert pool_size(None, 2 * MIN_TASKS_PER_WORKER - 1) == 1
+    assert pool_size(None, 2 * MIN_TASKS_PER_WORKER) == min(cores, 2)
     assert pool_size(8, 3) == 3 and pool_size(3, 100) == 3 and pool_size(1, 100) == 1
 
 
