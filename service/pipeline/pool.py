@@ -22,8 +22,9 @@ Tasks
     the time histories); yielded in the order given, so a build is the same as the serial
     one.
 No orphans
-    Each worker asks the kernel to kill it when its parent dies (Linux ``PR_SET_PDEATHSIG``)
-    and watches its parent's pid (elsewhere): a job process terminated on cancellation,
+    Each worker asks the kernel to kill it when its parent dies (Linux ``PR_SET_PDEATHSIG``,
+    which follows the thread that started it: the build's own, which outlives the pool) and a
+    thread of it watches its parent's pid (everywhere): a job process terminated on cancellation,
     or one that lost its lease, takes its workers with it. A build that stops early (an
     error, a consumer that stops iterating) cancels the queued runs and joins the workers.
     Workers ignore SIGINT: Ctrl-C stops the caller, which shuts the pool down.
