@@ -209,34 +209,37 @@ def ingest(
         if pending.size_bytes == 0:
             raise InvalidInput("the uploaded file is empty", field="file")
 
-        def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any, analysis.ReadOptions,
-                               str, Ingested | None]:
+        opts: analysis.ReadOptions = {
+            "filename": filename or None,
+            "sample_rate_hz": form.sample_rate_hz,
+            "channel": form.channel,
+            "format": form.format,
+            "scale_v": form.scale_v,
+            "cycle_reference_s": form.cycle_reference_s,
+        }
+        key = read_key(opts)
+
+        def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
             with sessions() as session:
                 asset = find_asset(session=session, name=form.asset)
                 sensor = find_sensor(session=session, asset=asset, name=form.sensor)
+                # These bytes read this way before: the stored recording answers, nothing else is read.
+                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
+                if existing is not None:
+                    return _existing(session, existing, form)
                 spec = analysis.sensor_spec(sensor, asset)
                 # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
                 others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
                           for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
                 baseline_id = sensor.active_baseline_id
                 baseline = baseline_data(session=session, baseline_id=baseline_id)
-                opts: analysis.ReadOptions = {
-                    "filename": filename or None,
-                    "sample_rate_hz": form.sample_rate_hz,
-                    "channel": form.channel,
-                    "format": form.format,
-                    "scale_v": form.scale_v,
-                    "cycle_reference_s": form.cycle_reference_s,
-                }
-                key = read_key(opts)
-                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
-                done = None if existing is None else _existing(session, existing, form)
-                return asset.id, sensor.id, spec, others, baseline_id, baseline, opts, key, done
+                return asset.id, sensor.id, spec, others, baseline_id, baseline
 
-        asset_id, sensor_id, spec, others, baseline_id, baseline, opts, key, done = retry_transient(look_up)
-        if done is not None:
+        found = retry_transient(look_up)
+        if isinstance(found, Ingested):
             pending.discard()
-            return done
+            return found
+        asset_id, sensor_id, spec, others, baseline_id, baseline = found
         analyse = analyser or analysis.analyse_trace
         with _client_facing(pending.path, filename):
             result = analyse(pending.path, spec=spec, baseline=baseline, others=others, **opts)

@@ -1,7 +1,8 @@
 """The raw trace store: files named by their SHA-256, written atomically.
 
 An upload streams into a temporary file inside the store (same filesystem) while
-its hash is computed (:class:`PendingTrace`). :meth:`TraceStore.placed` moves it
+its hash is computed (:class:`PendingTrace`); the file is flushed to disk only when it
+is placed, so an upload answered from its hash alone leaves the disk alone. :meth:`TraceStore.placed` moves it
 into place and undoes that if the enclosed database transaction fails, so a
 failure leaves neither a recording row without its file nor a new file that a
 row reports. A crash between the rename and the commit can leave an unreported
@@ -99,14 +100,25 @@ class PendingTrace:
                 self.size_bytes += len(chunk)
 
     def finish(self) -> str:
-        """Flush to disk, close, and return the SHA-256 hex digest."""
+        """Hand the bytes written to the operating system and return the SHA-256 hex digest.
+
+        From here on the file reads whole by its :attr:`path`; it is flushed to disk only when
+        it is placed (:meth:`persist`), so an upload answered without being stored (the same
+        bytes sent again) never waits for the disk.
+        """
         if self._digest is None:
             with _store_writes():
                 self._file.flush()
-                os.fsync(self._file.fileno())
-                self._file.close()
             self._digest = self._hash.hexdigest()
         return self._digest
+
+    def persist(self) -> None:
+        """Flush the file to disk (``fsync``) and close it; 507 if the store cannot take it."""
+        self.finish()
+        if not self._file.closed:
+            with _store_writes():
+                os.fsync(self._file.fileno())
+                self._file.close()
 
     @property
     def sha256(self) -> str:
@@ -238,6 +250,12 @@ class TraceStore:
         """
         digest = pending.finish()
         final = self.path_for(digest)
+        try:
+            if not final.is_file():  # on disk before the lock: the fsync holds up no other upload
+                pending.persist()
+        except BaseException:
+            pending.discard()
+            raise
         with self._lock.held():
             created = False
             try:
@@ -247,6 +265,7 @@ class TraceStore:
                     with _store_writes():
                         os.utime(final)
                 else:
+                    pending.persist()  # a no-op unless the file went since the look before the lock
                     with _store_writes():
                         final.parent.mkdir(parents=True, exist_ok=True)
                         os.replace(pending.path, final)

@@ -16,6 +16,7 @@ import asyncio
 import concurrent.futures as cf
 import hashlib
 import io
+import json
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -380,6 +381,84 @@ class TestPersistence:
         assert r2.status_code == 200 and r2.json()["id"] == body["id"]
         got = service.client.get(f"/api/v1/recordings/{body['id']}", headers=service.headers["reader"])
         assert got.status_code == 200 and got.json()["note"] == "stand-in"
+
+
+class TestAnsweredFromTheHash:
+    """An upload's SHA-256 is computed while its body streams in; identical bytes sent again are
+    answered from it: no analysis, no baseline read, nothing flushed to disk (analyses, baseline
+    reads and fsyncs counted; the truth of the digest is hashlib over the file's bytes)."""
+
+    def test_resent_upload_not_analysed_not_synced(self, service: Service, monkeypatch: pytest.MonkeyPatch) -> None:
+        from service.intake import ingest as ingest_module
+        from service.store import traces
+
+        analysed: list[Any] = []
+        fixed = _stand_in()
+
+        def counting(path: Any, **kw: Any) -> AnalysisResult:
+            analysed.append(path)
+            return fixed(path, **kw)
+
+        baseline_reads: list[Any] = []
+        real_baseline_data = ingest_module.baseline_data
+
+        def counting_baseline(**kw: Any) -> Any:
+            baseline_reads.append(kw["baseline_id"])
+            return real_baseline_data(**kw)
+
+        synced: list[int] = []
+        real_fsync = traces.os.fsync
+
+        def counting_fsync(fd: int) -> None:
+            synced.append(fd)
+            real_fsync(fd)
+
+        monkeypatch.setattr(analysis, "analyse_trace", counting)
+        monkeypatch.setattr(ingest_module, "baseline_data", counting_baseline)
+        monkeypatch.setattr(traces.os, "fsync", counting_fsync)
+        data = np.random.default_rng(21).bytes(200_000)
+        fields = {**REF, "note": "first"}
+        r1 = _post(service, fields, ("a.npy", data))
+        assert r1.status_code == 201, r1.text
+        assert (len(analysed), len(baseline_reads), len(synced)) == (1, 1, 1)
+        after_first = service.snapshot()
+
+        for name in ("b.npy", "c.npy"):
+            r2 = _post(service, fields, (name, data))
+            assert r2.status_code == 200, r2.text
+            assert r2.json() == r1.json()  # the stored recording, as the first upload's answer gave it
+            assert "location" not in r1.headers and "location" not in r2.headers
+        assert (len(analysed), len(baseline_reads), len(synced)) == (1, 1, 1)
+        assert service.snapshot() == after_first  # no file left in tmp/, no row
+
+        r3 = _post(service, {**REF, "note": "another"}, ("d.npy", data))
+        assert r3.status_code == 200 and r3.json()["id"] == r1.json()["id"]
+        assert r3.json()["notice"] and "note was not kept" in r3.json()["notice"]
+        assert len(analysed) == 1
+
+    @pytest.mark.parametrize("sizes", [(7, 65536), (4093,), (1 << 20, 3)])
+    def test_digest_while_streaming_is_hashlib_of_the_file(
+        self, service: Service, monkeypatch: pytest.MonkeyPatch, sizes: tuple[int, ...]
+    ) -> None:
+        monkeypatch.setattr(analysis, "analyse_trace", _stand_in())
+        data = np.random.default_rng(sum(sizes)).bytes(3 * (1 << 20) + 12_345)  # over the flush size, thrice
+        body = multipart_body(REF, data, "streamed.npy")
+        chunks, i, k = [], 0, 0
+        while i < len(body):  # the body cut in the given chunk sizes, cycled: boundaries fall across chunks
+            chunks.append(body[i : i + sizes[k % len(sizes)]])
+            i += sizes[k % len(sizes)]
+            k += 1
+        headers = [
+            (b"content-type", f"multipart/form-data; boundary={BOUNDARY}".encode()),
+            *[(key.lower().encode(), v.encode()) for key, v in service.headers["writer"].items()],
+        ]
+        status, consumed, resp = asgi_post(service.client.app, chunks, headers)
+        assert status == 201, resp
+        assert consumed == len(chunks)
+        digest = hashlib.sha256(data).hexdigest()
+        assert json.loads(resp)["sha256"] == digest
+        store = service.client.app.state.store  # type: ignore[attr-defined]
+        assert store.path_for(digest).read_bytes() == data
 
 
 EXTRACTION_MODULES = ("diagnostics.readers", "diagnostics.sensors", "diagnostics.extract", "diagnostics.spectrum")
