@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 from typing import Any
 
 import pytest
@@ -74,6 +75,24 @@ class TestCodec:
     def test_not_a_dataclass(self) -> None:
         with pytest.raises(TypeError):
             to_plain({"a": 1})
+
+    def test_annotations_resolved_once_per_class(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        from plaindata import codec
+
+        @dataclasses.dataclass(frozen=True)
+        class Fresh:  # a class no earlier test has read
+            gain: float
+
+        calls: list[type] = []
+
+        def counting(cls: type) -> dict[str, Any]:
+            calls.append(cls)
+            return typing.get_type_hints(cls)
+
+        monkeypatch.setattr(codec, "get_type_hints", counting)
+        got = [from_plain(Fresh, {"gain": g}, ValueError, what="fresh") for g in (1, 2, 3)]
+        assert got == [Fresh(1.0), Fresh(2.0), Fresh(3.0)]
+        assert calls == [Fresh]
 
 
 finite = st.floats(min_value=0.0, max_value=1e4, allow_nan=False)
