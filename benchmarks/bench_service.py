@@ -76,7 +76,8 @@ def free_port() -> int:
 class Server:
     """``iasmon serve`` in a subprocess on a free port."""
 
-    def __init__(self, database_url: str, trace_dir: Path, log: Path):
+    def __init__(self, database_url: str, trace_dir: Path, log: Path, extra_env: dict[str, str] | None = None,
+                 start_timeout_s: float = 60.0):
         self.port = free_port()
         env = {
             **os.environ,
@@ -85,6 +86,7 @@ class Server:
             "IASMON_BOOTSTRAP_BASELINES": "false",
             "IASMON_PRINT_BOOTSTRAP_KEY": "false",
             "PYTHONPATH": str(ROOT),
+            **(extra_env or {}),
         }
         self.log = log.open("w")
         self.proc = subprocess.Popen(
@@ -95,7 +97,7 @@ class Server:
             stderr=subprocess.STDOUT,
         )
         self.url = f"http://127.0.0.1:{self.port}"
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + start_timeout_s
         while time.monotonic() < deadline:
             try:
                 if httpx.get(f"{self.url}/health", timeout=1).status_code == 200:

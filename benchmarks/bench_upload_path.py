@@ -1,0 +1,289 @@
+"""Upload path benchmark: what an upload costs the server beyond its analysis, a re-sent upload, 2 API processes.
+
+Runs ``iasmon serve`` (two processes on two ports, one database and trace store) on a
+fresh SQLite file and/or a fresh PostgreSQL schema, builds the baseline of
+``bench_service.py`` (four tone recordings, the first process's embedded job worker) and
+uploads a 40 s, 102.4 kHz driven-encoder trace (16 MB ``.npy``, the trace of
+``bench_service.py``; each upload's bytes differ in one sample so that each is a new
+recording). Every figure is printed beside its reference measured in
+the same run, the ratio and the target (medians of ``--repeats``):
+
+1. server CPU of one new upload (user + system time of the API process over a batch of
+   sequential uploads, per upload) against the CPU of the same analysis in this process
+   (``analyse_trace`` on the same file, sensor, baseline and rules): target ratio <= 1.3;
+2. latency of an identical upload sent again (answered 200 with the stored recording,
+   from the hash computed while the body streams in), against hashlib's SHA-256 of the
+   same bytes in this process (the floor of any answer from the hash): target <= 20 ms;
+3. uploads per second of 4 concurrent clients spread over 2 API processes against the
+   same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores).
+
+The request bodies are encoded once before the clock starts, so the clients cost little
+more than their socket writes. The load average is printed with each row: the machine
+may be shared, and a loaded machine gives no second API process an idle core.
+
+Usage: ``python benchmarks/bench_upload_path.py [--backend sqlite postgresql] [--repeats 3]
+[--database-url URL] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import hashlib
+import os
+import statistics
+import struct
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+ROOT = Path(__file__).absolute().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_service import (  # noqa: E402
+    ASSET,
+    FS_HZ,
+    SENSOR,
+    Server,
+    build_baseline,
+    fresh_postgres,
+    make_key,
+    tone_pulses,
+)
+
+from service.config import Settings  # noqa: E402
+from service.pipeline import analysis  # noqa: E402
+from service.store.assets import find_asset, find_sensor, sensors_of  # noqa: E402
+from service.store.baselines import baseline_data  # noqa: E402
+from service.store.db import make_engine, make_session_factory  # noqa: E402
+
+#: Targets of the issue (2 cores).
+CPU_RATIO_TARGET = 1.3
+RESENT_TARGET_S = 0.020
+SCALE_TARGET = 1.6
+CLIENTS = 4
+FIELDS = {"asset": ASSET, "sensor": SENSOR, "sample_rate_hz": str(FS_HZ)}
+
+
+def cpu_s(pids: Sequence[int]) -> float:
+    """User + system CPU time of the processes ``pids`` so far, s (``/proc/<pid>/stat``)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])  # utime, stime (fields 14 and 15 of proc(5))
+    return total / tick
+
+
+def load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.1f} (5 min {five:.1f})"
+
+
+@dataclass
+class Traces:
+    """The 40 s trace and distinct variants of it, as ready multipart bodies."""
+
+    npy: bytes
+    counter: int = 0
+
+    def variant(self) -> bytes:
+        """The trace with its last sample changed to a value no other variant has."""
+        self.counter += 1
+        data = bytearray(self.npy)
+        data[-4:] = struct.pack("<f", 2.5 + 1e-4 * self.counter)
+        return bytes(data)
+
+    @staticmethod
+    def body(npy: bytes, name: str) -> tuple[bytes, dict[str, str]]:
+        """``npy`` as the multipart body of an upload and its headers (encoded by httpx)."""
+        req = httpx.Request("POST", "http://bench/", data=FIELDS, files={"file": (name, npy)})
+        return req.read(), {"content-type": req.headers["content-type"]}
+
+
+def post(client: httpx.Client, body: tuple[bytes, dict[str, str]], expect: int) -> dict[str, Any]:
+    r = client.post("/api/v1/recordings", content=body[0], headers=body[1])
+    if r.status_code != expect:
+        raise RuntimeError(f"upload answered {r.status_code} (expected {expect}): {r.text[:300]}")
+    out: dict[str, Any] = r.json()
+    return out
+
+
+def analysis_reference(database_url: str, npy: bytes, repeats: int) -> tuple[float, str]:
+    """CPU of the server's analysis of ``npy`` run in this process, s (median), and its verdict."""
+    engine = make_engine(database_url)
+    with make_session_factory(engine)() as session:
+        asset = find_asset(session=session, name=ASSET)
+        sensor = find_sensor(session=session, asset=asset, name=SENSOR)
+        spec = analysis.sensor_spec(sensor, asset)
+        others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
+                  for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
+        baseline = baseline_data(session=session, baseline_id=sensor.active_baseline_id)
+    engine.dispose()
+    if baseline is None:
+        raise RuntimeError("the sensor has no active baseline")
+    rules = Settings(database_url=database_url).rules
+    times, verdict = [], ""
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "ref.npy"
+        path.write_bytes(npy)
+        for _ in range(repeats + 1):  # the first warms the caches, as the server's warm-up does
+            t = time.process_time()
+            result = analysis.analyse_trace(path, spec=spec, baseline=baseline, others=others, rules=rules,
+                                            filename="ref.npy", sample_rate_hz=FS_HZ)
+            times.append(time.process_time() - t)
+            verdict = result.verdict
+    return statistics.median(times[1:]), verdict
+
+
+def hash_reference(npy: bytes, repeats: int) -> float:
+    """hashlib's SHA-256 of ``npy`` in this process, s (median)."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        hashlib.sha256(npy).hexdigest()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def new_uploads_cpu(server: Server, headers: dict[str, str], traces: Traces, n: int) -> tuple[float, float]:
+    """``n`` sequential new uploads: (server CPU per upload s, median latency s)."""
+    bodies = [Traces.body(traces.variant(), f"cpu{traces.counter}.npy") for _ in range(n)]
+    lat = []
+    with httpx.Client(base_url=server.url, headers=headers, timeout=120) as c:
+        c0 = cpu_s([server.proc.pid])
+        for body in bodies:
+            t = time.perf_counter()
+            post(c, body, 201)
+            lat.append(time.perf_counter() - t)
+        used = cpu_s([server.proc.pid]) - c0
+    return used / n, statistics.median(lat)
+
+
+def resent_uploads(server: Server, headers: dict[str, str], traces: Traces, n: int) -> tuple[float, float]:
+    """One new upload, then the same body ``n`` times: (median latency s, server CPU per re-send s)."""
+    body = Traces.body(traces.variant(), f"again{traces.counter}.npy")
+    lat = []
+    with httpx.Client(base_url=server.url, headers=headers, timeout=120) as c:
+        first = post(c, body, 201)
+        c0 = cpu_s([server.proc.pid])
+        for _ in range(n):
+            t = time.perf_counter()
+            again = post(c, body, 200)
+            lat.append(time.perf_counter() - t)
+            if again["id"] != first["id"]:
+                raise RuntimeError(f"a re-sent upload answered recording {again['id']}, not {first['id']}")
+        used = cpu_s([server.proc.pid]) - c0
+    return statistics.median(lat), used / n
+
+
+def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Traces, n: int) -> float:
+    """Uploads per second of ``n`` new uploads from :data:`CLIENTS` clients spread over ``servers``."""
+    bodies = [Traces.body(traces.variant(), f"tp{traces.counter}.npy") for _ in range(n)]
+    clients = [httpx.Client(base_url=servers[k % len(servers)].url, headers=headers, timeout=300)
+               for k in range(CLIENTS)]
+    todo = iter(range(n))
+
+    def client(k: int) -> None:
+        for i in todo:  # the clients share one iterator: each takes the next upload when it is free
+            post(clients[k], bodies[i], 201)
+
+    t = time.perf_counter()
+    with cf.ThreadPoolExecutor(CLIENTS) as pool:
+        for f in [pool.submit(client, k) for k in range(CLIENTS)]:
+            f.result()
+    wall = time.perf_counter() - t
+    for c in clients:
+        c.close()
+    return n / wall
+
+
+def row(what: str, figure: str, reference: str, ratio: float, target: str, met: bool) -> None:
+    print(f"  {what}: {figure}; reference {reference}; ratio {ratio:.2f}; target {target} -> "
+          f"{'PASS' if met else 'MISS'}")
+
+
+def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> None:
+    traces = Traces(tone_pulses(20.5, 101.0, 40.0, 7))
+    data = {"IASMON_DATA_DIR": str(tmp / "data")}  # the embedded job queue's file, of this run only
+    # the first process's embedded worker builds the baseline; a loaded machine migrates slowly
+    first = Server(database_url, tmp / "traces", tmp / "api-1.log", data, start_timeout_s=300)
+    servers = [first]
+    try:
+        servers.append(Server(database_url, tmp / "traces", tmp / "api-2.log",
+                              {**data, "IASMON_EMBEDDED_WORKER": "false", "IASMON_MIGRATE_ON_START": "false"},
+                              start_timeout_s=300))
+        headers = make_key(database_url)
+        build_baseline(first.url, headers)
+        for s in servers:  # warm each process: imports, numba caches, the baseline read once
+            with httpx.Client(base_url=s.url, headers=headers, timeout=300) as c:
+                for _ in range(2):
+                    post(c, Traces.body(traces.variant(), f"warm{traces.counter}.npy"), 201)
+        n_cpu, n_again, n_tp = (4, 6, 12) if quick else (6, 10, 16)
+        print(f"  {load()} before; {repeats} repeat(s)")
+        ref_cpu, verdict = analysis_reference(database_url, traces.npy, 5)
+        cpu, lat = zip(*(new_uploads_cpu(first, headers, traces, n_cpu) for _ in range(repeats)), strict=True)
+        ref_cpu = statistics.median([ref_cpu, analysis_reference(database_url, traces.npy, 5)[0]])
+        up_cpu = statistics.median(cpu)
+        row("1. server CPU of a new 40 s upload", f"{up_cpu * 1e3:.0f} ms (latency p50 "
+            f"{statistics.median(lat) * 1e3:.0f} ms)", f"in-process analysis CPU {ref_cpu * 1e3:.0f} ms "
+            f"(verdict {verdict})", up_cpu / ref_cpu, f"<= {CPU_RATIO_TARGET}", up_cpu / ref_cpu <= CPU_RATIO_TARGET)
+        print(f"     {load()}")
+        again, again_cpu = zip(*(resent_uploads(first, headers, traces, n_again) for _ in range(repeats)),
+                               strict=True)
+        ref_hash = hash_reference(traces.npy, 7)
+        resent = statistics.median(again)
+        row("2. identical upload sent again (200)", f"{resent * 1e3:.1f} ms (server CPU "
+            f"{statistics.median(again_cpu) * 1e3:.1f} ms)", f"in-process SHA-256 {ref_hash * 1e3:.1f} ms",
+            resent / ref_hash, f"<= {RESENT_TARGET_S * 1e3:.0f} ms", resent <= RESENT_TARGET_S)
+        print(f"     {load()}")
+        paired, rates = [], []
+        for _ in range(repeats):
+            one = throughput(servers[:1], headers, traces, n_tp)
+            two = throughput(servers, headers, traces, n_tp)
+            rates.append((one, two))
+            paired.append(two / one)
+        one_m, two_m = statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
+        ratio = statistics.median(paired)
+        row(f"3. uploads/s, {CLIENTS} clients, 2 API processes", f"{two_m:.2f}/s", f"1 API process {one_m:.2f}/s",
+            ratio, f">= {SCALE_TARGET} ({os.cpu_count()} cores)", ratio >= SCALE_TARGET)
+        print("     paired ratios per repeat: " + ", ".join(f"{r:.2f}" for r in paired) + f"; {load()} after")
+    finally:
+        for s in servers:
+            s.stop()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", nargs="+", choices=["sqlite", "postgresql"], default=["sqlite", "postgresql"])
+    ap.add_argument("--database-url", default=os.environ.get(
+        "IASMON_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="1 repeat, fewer uploads")
+    args = ap.parse_args()
+    repeats = 1 if args.quick else args.repeats
+    for backend in args.backend:
+        with tempfile.TemporaryDirectory(prefix="iasmon-upload-path-") as d:
+            tmp = Path(d)
+            drop: Callable[[], None] | None = None
+            if backend == "sqlite":
+                url = f"sqlite:///{tmp / 'bench.db'}"
+            else:
+                url, drop = fresh_postgres(args.database_url)
+            print(f"{backend}: 2 x iasmon serve on localhost")
+            try:
+                bench_backend(url, tmp, repeats, args.quick)
+            finally:
+                if drop is not None:
+                    drop()
+
+
+if __name__ == "__main__":
+    main()
