@@ -488,7 +488,8 @@ class TestRealAnalysis:
 
     def test_upload_extracts_known_speed(self, service: Service) -> None:
         _require(*EXTRACTION_MODULES)
-        x = square_pulses(10.0, 60, 102400.0, 4.0)
+        # 4.5 s: test_export_csv uploads the same shaft for 4 s to the session's database (200, not 201)
+        x = square_pulses(10.0, 60, 102400.0, 4.5)
         r = _post(service, {**REF, "sample_rate_hz": "102400"}, ("steady.npy", _npy(x)))
         assert r.status_code == 201, r.text
         ext = r.json()["extraction"]
