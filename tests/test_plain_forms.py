@@ -80,7 +80,7 @@ CASES: list[tuple[PlainData, list[str]]] = [
     (Margin(width_fraction=0.1, edge_fraction=0.05, absolute=0.2), ["width_fraction", "edge_fraction", "absolute"]),
     (FINDING, ["rule", "feature", "value", "band", "margin", "threshold", "direction", "exceeded", "severity"]),
     (FIT, ["checked", "fits", "factor", "factors", "side", "residual_ratio", "turn_deg", "findings", "reason",
-            "signature"]),
+            "signature", "coherence", "mismatch"]),
     (Diagnosis(verdict="misfire", crank_hz=20.0, findings=(FINDING,), components={"0.5x": 0.5}, ripple_index=0.1,
                reason="0.5x below its band", warnings=("w",), warning_codes=("short-record",), conditions=("c",),
                notes=("n",), crack_assessable=False, cylinder=2, cylinder_reason="phase", fit=FIT),
