@@ -64,7 +64,6 @@ ValueError: not a gain (format 'loss-v1', expected 'gain-v1')
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import types
 from collections.abc import Mapping
@@ -173,11 +172,17 @@ def from_plain(cls: type[T], data: Any, error: type[Exception], *, what: str,
         raise error(f"malformed {what}: {exc}") from None
 
 
-@functools.cache
+#: The field types of each class read so far (:func:`_hints`).
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
 def _hints(cls: type) -> dict[str, Any]:
     """The field types of ``cls``, resolved once per class: ``get_type_hints`` evaluates every annotation
     string anew on each call (the shipped reference baseline's ``from_dict``: 45 ms, 4 ms with them kept)."""
-    return get_type_hints(cls)
+    hints = _HINTS.get(cls)
+    if hints is None:
+        hints = _HINTS[cls] = get_type_hints(cls)
+    return hints
 
 
 def _convert(hint: Any, value: Any) -> Any:
