@@ -258,7 +258,7 @@ class TestJson:
             (lambda d: d["provenance"].update(source="oracle"), "source must be one of"),
             (lambda d: d["provenance"].update(created_at="12/12/2026"), "ISO-8601"),
             (lambda d: d["severity"]["relations"][0].update(fault="wear"),
-             "baseline: severity fault must be"),
+             r"baseline: severity .*fault must be one of"),
         ],
     )
     def test_malformed(self, mutate: Any, message: str) -> None:

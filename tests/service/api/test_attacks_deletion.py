@@ -50,11 +50,14 @@ def scene(service: Service) -> dict[str, Any]:
     a_ids = [_upload(service, name, a, f, 100 + i, DAY0 + dt.timedelta(hours=i))["id"]
              for i, (f, a) in enumerate(A_SOURCES)]
     baseline_a = _baseline(service, a_ids, activate=True)
+    # B's recordings come before the misfire: judged against A's tolerance intervals they are normal
+    # (a half order above its band is no fault against the machine's own baseline), and after the
+    # misfire they would be the normal streak that clears its alarm
+    b_ids = [_upload(service, name, a, f, 110 + i, DAY0 + dt.timedelta(hours=12 + i))["id"]
+             for i, (f, a) in enumerate(B_SOURCES)]
     normal = _upload(service, name, 101.0, 20.3, 120, DAY0 + dt.timedelta(days=1))
     misfire = _upload(service, name, 50.0, 20.3, 121, DAY0 + dt.timedelta(days=2))
     kept = _upload(service, name, 99.0, 20.3, 122, DAY0 + dt.timedelta(days=2, hours=12))
-    b_ids = [_upload(service, name, a, f, 110 + i, DAY0 + dt.timedelta(days=3, hours=i))["id"]
-             for i, (f, a) in enumerate(B_SOURCES)]
     baseline_b = _baseline(service, b_ids, activate=False)
     parent, _ = _reanalyse(service, {"baseline_id": baseline_b, "asset": name, "sensor": "enc",
                                      "since": (DAY0 + dt.timedelta(days=1)).isoformat(),

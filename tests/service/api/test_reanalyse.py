@@ -176,9 +176,12 @@ class TestReanalysis:
             assert item["verdict"] == truth(amp_of[item["recording_id"]], B_SOURCES), item
             full = service.client.get(f"/api/v1/diagnoses/{item['id']}", headers=service.headers["reader"]).json()
             half = next(f for f in full["findings"] if f["feature"] == "0.5x")
-            # the band is B's: the span of the amplitudes B was built from (not A's ~100 °/s)
-            np.testing.assert_allclose([half["band"]["min"], half["band"]["max"]], [min(b_amps), max(b_amps)],
-                                       rtol=0.03)
+            # the band is B's (not A's ~100 °/s): a tolerance interval about the mean of the amplitudes B
+            # was built from, holding all of them (its width, k(n) s, is checked against ISO 16269-6 in
+            # test_baselines_from_recordings)
+            lo, hi = half["band"]["min"], half["band"]["max"]
+            np.testing.assert_allclose(0.5 * (lo + hi), np.mean(b_amps), rtol=0.03)
+            assert lo < min(b_amps) and hi > max(b_amps), (lo, hi)
             np.testing.assert_allclose(half["value"], amp_of[item["recording_id"]], rtol=0.03)
         # a healthy ~100 °/s trace: normal at upload against A, misfire against B
         assert any(amp_of[i["recording_id"]] == 99.0 and i["verdict"] == "misfire" for i in r.json()["data"])

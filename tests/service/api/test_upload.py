@@ -508,7 +508,9 @@ class TestRealAnalysis:
 
     def test_spectrum_reads_the_half_order_tone(self, service: Service) -> None:
         _require(*EXTRACTION_MODULES)
-        x = tone_pulses(20.0, 80.0, 102400.0, 4.0, seed=5)
+        # its own noise (seed): test_export_csv uploads seed 5's bytes to the same session database,
+        # which would make this upload the stored recording's 200 instead of a new 201
+        x = tone_pulses(20.0, 80.0, 102400.0, 4.0, seed=6)
         r = _post(service, {**REF, "sample_rate_hz": "102400"}, ("tone.npy", _npy(x)))
         assert r.status_code == 201, r.text
         assert_allclose(r.json()["extraction"]["components"]["0.5x"], 80.0, rtol=0.02)
@@ -603,10 +605,14 @@ class TestRealBaseline:
         bl = service.client.get(f"/api/v1/baselines/{job['baseline_id']}", headers=w).json()["data"]
         x = tone_pulses(20.3, 50.0, 102400.0, 4.0, 10)
         trace = lib["readers"].read_trace(_npy(x), sample_rate_hz=102400.0, filename="mf.npy")
-        extraction = lib["extract"].extract(trace, lib["sensors"].sensor_config("driven-encoder", threshold_v=2.5))
+        baseline = lib["baseline"].Baseline.from_dict(bl)
+        # a baseline built from recordings carries the hole spacing it estimated from them; every later
+        # record of the sensor is read through it
+        extraction = lib["extract"].extract(trace, lib["sensors"].sensor_config("driven-encoder", threshold_v=2.5),
+                                            calibration=baseline.encoder_calibration)
         direct = lib["rules"].diagnose(
             lib["features"].features_from_extraction(extraction),
-            lib["baseline"].Baseline.from_dict(bl),
+            baseline,
             rules=lib["rules"].rule_preset(Settings().rules),  # the service's rule set
         )
         got = misfire.json()["diagnosis"]
