@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 import soundfile
+from bench_extract import bare_numpy  # the one floor: read, crossings, 360/N/dt, one rfft (this folder)
 
 from diagnostics import component_frequencies, extract, read_trace, sensor_config
 from simulator.encoder import synthesize_trace, write_trace
@@ -83,17 +84,8 @@ def make_trace(path: Path, sensor: str, *, drift: float = 0.0) -> None:
 
 
 def floor(path: Path, n: int) -> np.ndarray:
-    """The bare numpy floor: read, linear-interpolated crossings, 360/N/dt, one rfft."""
-    v, rate = soundfile.read(path, dtype="float32")
-    level = 0.5 * (float(v.min()) + float(v.max())) if n == 86 else 3.5
-    above = v >= level
-    i = np.flatnonzero(~above[:-1] & above[1:])
-    x0 = v[i].astype(np.float64)
-    x1 = v[i + 1].astype(np.float64)
-    t = (i + (level - x0) / (x1 - x0)) / rate
-    ias = 360.0 / n / np.diff(t)
-    spectrum: np.ndarray = np.abs(np.fft.rfft((ias - ias.mean()) * np.hanning(ias.size)))
-    return spectrum
+    """The bare numpy floor: read, linear-interpolated crossings, 360/N/dt, one rfft (``bench_extract``'s)."""
+    return bare_numpy(path, n)
 
 
 def floor_half_order(path: Path, n: int, ratio: float) -> float:

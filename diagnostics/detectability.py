@@ -168,17 +168,27 @@ def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfi
     return max(chance)
 
 
+def _judged_at(baseline: Baseline, rules: RuleConfig,
+               crank_hz: float) -> tuple[SeverityModel, dict[str, Band], RuleConfig] | None:
+    """The severity model, the bands at ``crank_hz`` and the rules as they judge them (tolerance
+    intervals at their edges, :meth:`~diagnostics.rule_config.RuleConfig.for_tolerance_bands`); None
+    without bands there or without a severity model."""
+    bands = baseline.bands_at(crank_hz)
+    model = baseline.severity
+    if bands is None or model is None:
+        return None
+    return model, bands, rules.for_tolerance_bands() if baseline.tolerance_intervals else rules
+
+
 def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD) -> float | None:
     """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
     a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`); None where the
     baseline cannot say (no bands or signatures there)."""
-    bands = baseline.bands_at(crank_hz)
-    model = baseline.severity
-    if bands is None or model is None:
+    judged = _judged_at(baseline, rules, crank_hz)
+    if judged is None:
         return None
-    if baseline.tolerance_intervals:
-        rules = rules.for_tolerance_bands()
+    model, bands, rules = judged
     return _crack_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread)
 
 
@@ -393,12 +403,10 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
     intervals are judged at their edges, as :func:`diagnostics.rules.diagnose` judges them
     (:meth:`~diagnostics.rule_config.RuleConfig.for_tolerance_bands`).
     """
-    bands = baseline.bands_at(crank_hz)
-    model = baseline.severity
-    if bands is None or model is None:
+    judged = _judged_at(baseline, rules, crank_hz)
+    if judged is None:
         return None
-    if baseline.tolerance_intervals:
-        rules = rules.for_tolerance_bands()
+    model, bands, rules = judged
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     signature_hz = signature_speed(model, crank_hz)

@@ -16,19 +16,11 @@ from diagnostics import Baseline, rule_preset
 from service.pipeline.calibrated_evaluation import CalibratedPlug, evaluate_calibrated, half_crack
 from service.pipeline.machines import draw_machine
 from service.pipeline.offreference import machine_cases
-from service.pipeline.reference import load_shipped
 from service.pipeline.simulated import simulate_features
 from simulator import load_parameter_set
 
 SPEEDS_HZ = (22.0, 34.0)
 SENSOR = "driven-encoder"
-
-
-@pytest.fixture(scope="module")
-def reference() -> Baseline:
-    shipped = load_shipped(SENSOR)
-    assert shipped is not None
-    return Baseline.from_dict(shipped.data)
 
 
 def test_the_plug_recovers_the_drawn_machines_and_states_their_minimum_detectable_faults() -> None:

@@ -18,22 +18,13 @@ import dataclasses
 import warnings
 
 import numpy as np
-import pytest
 
 from diagnostics import FAULT_VERDICTS, Baseline, Diagnosis, DiagnosticsWarning, diagnose, rule_preset
 from service.pipeline.evaluation import without_cycle_reference
-from service.pipeline.reference import load_shipped
 from service.pipeline.simulated import VariantSpec, healthy_imperfections, simulate_features
 from simulator import Condition, load_parameter_set
 
 SENSOR = "driven-encoder"
-
-
-@pytest.fixture(scope="module")
-def reference() -> Baseline:
-    shipped = load_shipped(SENSOR)
-    assert shipped is not None
-    return Baseline.from_dict(shipped.data)
 
 
 def _judge(specs: list[VariantSpec], baseline: Baseline) -> list[Diagnosis]:

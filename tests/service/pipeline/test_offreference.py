@@ -20,20 +20,12 @@ from diagnostics.cylinders import CYCLE_PHASOR_FEATURES
 from diagnostics.features import Features
 from diagnostics.rules import VERDICTS
 from service.pipeline.offreference import beyond_own_spread, evaluate_off_reference, is_fault
-from service.pipeline.reference import load_shipped
 from service.pipeline.simulated import VariantSpec, simulate_features
 from simulator.presets import load_parameter_set
 from simulator.response import Condition
 
 SPEEDS = (26.0, 34.0)
 SENSOR = "driven-encoder"
-
-
-@pytest.fixture(scope="module")
-def reference() -> Baseline:
-    shipped = load_shipped(SENSOR)
-    assert shipped is not None
-    return Baseline.from_dict(shipped.data)
 
 
 class _Plug:

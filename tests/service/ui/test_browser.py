@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 import uvicorn
 
-from diagnostics import VERDICTS
+from diagnostics import VERDICTS, Baseline
 from service.app import create_app
 from service.pipeline import analysis
 from service.pipeline.commissioning import commission_from_recordings
@@ -381,22 +381,28 @@ EXTERNAL = re.compile(r"""(?:src|href|action)\s*=\s*["']?\s*(?:https?:|//)|url\(
                       re.IGNORECASE)
 
 
+def four_normals_baseline(tmp_path: Path) -> Baseline:
+    """A driven-encoder baseline from four healthy tone traces near 20 Hz (0.5x at 98–104 deg/s), for
+    the report-file tests."""
+    from diagnostics.baseline import baseline_from_features
+
+    normals = [tmp_path / f"n{i}.npy" for i in range(4)]
+    for i, (p, (f, a)) in enumerate(zip(normals, [(20.0, 100.0), (20.2, 104.0), (20.4, 98.0), (20.6, 102.0)],
+                                        strict=True)):
+        p.write_bytes(npy(tone_pulses(f, a, 4.0, seed=i)))
+    spec = analysis.SensorSpec.of_preset("driven-encoder")
+    feats = [analysis.trace_features(p, spec=spec, options={"sample_rate_hz": FS}) for p in normals]
+    return baseline_from_features(feats, asset=ASSET, sensor="driven-encoder")
+
+
 class TestReportFile:
     def test_self_contained_and_rendered(self, browser: Any, live: Live, tmp_path: Path) -> None:
         from service.cli.report import write_report
 
         if live.backend != "sqlite":
             pytest.skip("the report file does not depend on the database (run once)")
-        normals = [tmp_path / f"n{i}.npy" for i in range(4)]
-        for i, (p, (f, a)) in enumerate(zip(normals, [(20.0, 100.0), (20.2, 104.0), (20.4, 98.0), (20.6, 102.0)],
-                                            strict=True)):
-            p.write_bytes(npy(tone_pulses(f, a, 4.0, seed=i)))
-        from diagnostics.baseline import baseline_from_features
-
-        spec = analysis.SensorSpec.of_preset("driven-encoder")
-        feats = [analysis.trace_features(p, spec=spec, options={"sample_rate_hz": FS}) for p in normals]
         bl_path = tmp_path / "bl.json"
-        baseline_from_features(feats, asset=ASSET, sensor="driven-encoder").save(bl_path)
+        four_normals_baseline(tmp_path).save(bl_path)
         trace = tmp_path / "misfire.npy"
         trace.write_bytes(npy(tone_pulses(20.3, 50.0, 4.0, seed=10)))
         out = tmp_path / "report.html"

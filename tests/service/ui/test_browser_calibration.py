@@ -21,17 +21,24 @@ from typing import Any
 import httpx
 import pytest
 
-from diagnostics.baseline import baseline_from_features
 from service.app import create_app
 from service.cli.report import write_report
-from service.pipeline import analysis
 from service.store.assets import find_asset, store_asset_calibration
 from service.store.baselines import get_baseline, store_baseline
 from service.store.keys import create_key
 from service.store.models import Sensor
 from tests.service.conftest import fresh_database, make_settings
 from tests.service.ui._traces import FS, npy, tone_pulses
-from tests.service.ui.test_browser import ASSET, SHOTS, Live, _page, _seed, _sign_in, serve_in_thread
+from tests.service.ui.test_browser import (
+    ASSET,
+    SHOTS,
+    Live,
+    _page,
+    _seed,
+    _sign_in,
+    four_normals_baseline,
+    serve_in_thread,
+)
 
 VALUES = {"pressure.scale": 2.1, "damping.absorber_damping": 14.0, "gearbox.Ig": 0.012}
 START = {"pressure.scale": 2.378543744231482, "damping.absorber_damping": 10.0, "gearbox.Ig": 0.0118}
@@ -150,13 +157,7 @@ class TestCalibrationShown:
     def test_in_the_report_file(self, browser: Any, live: Live, tmp_path: Path) -> None:
         if live.backend != "sqlite":
             pytest.skip("the report file does not depend on the database (run once)")
-        normals = [tmp_path / f"n{i}.npy" for i in range(4)]
-        for i, (p, (f, a)) in enumerate(zip(normals, [(20.0, 100.0), (20.2, 104.0), (20.4, 98.0), (20.6, 102.0)],
-                                            strict=True)):
-            p.write_bytes(npy(tone_pulses(f, a, 4.0, seed=i)))
-        spec = analysis.SensorSpec.of_preset("driven-encoder")
-        feats = [analysis.trace_features(p, spec=spec, options={"sample_rate_hz": FS}) for p in normals]
-        bl = baseline_from_features(feats, asset=ASSET, sensor="driven-encoder")
+        bl = four_normals_baseline(tmp_path)
         bl_path = tmp_path / "bl.json"
         dataclasses.replace(bl, metadata={**bl.metadata, "minimum_detectable": STATED}).save(bl_path)
         trace = tmp_path / "normal.npy"
