@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from service.cli._common import echo_json, fail, progress_disable, user_errors
-from service.pipeline.calibration import DEFAULT_ROUNDS
-from service.schemas import MAX_CALIBRATION_ROUNDS
+from service.schemas import DEFAULT_CALIBRATION_ROUNDS, MAX_CALIBRATION_ROUNDS
 
 if TYPE_CHECKING:
     from service.pipeline.calibration import MachineCalibration
@@ -179,7 +178,7 @@ def calibrate_cmd(
     = ["driven-encoder"],  # noqa: B006 - typer reads the default, nothing mutates it
     parameters: ParametersOpt = None,
     rounds: Annotated[int, typer.Option(min=1, max=MAX_CALIBRATION_ROUNDS,
-                                        help="Rounds of the sensor-chain correction.")] = DEFAULT_ROUNDS,
+                                        help="Rounds of the sensor-chain correction.")] = DEFAULT_CALIBRATION_ROUNDS,
     sample_rate_hz: Annotated[float | None, typer.Option("--sample-rate-hz", help="Sample rate of raw files, Hz.")]
     = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,

@@ -60,7 +60,6 @@ from simulator import (
 )
 
 __all__ = [
-    "DEFAULT_ROUNDS",
     "MACHINE_PARAMETERS",
     "NOT_IDENTIFIABLE",
     "CalibrationRecord",
@@ -137,8 +136,6 @@ LOAD_LINE_FLOOR_LOG = 0.3
 MODEL_FLOOR_PHASE_RAD = math.radians(3.0)
 #: Records within this distance of a speed group's first record belong to it, Hz.
 SPEED_GROUP_HZ = 1.0
-#: Rounds of the sensor-chain correction (the request's default, :data:`service.schemas.DEFAULT_CALIBRATION_ROUNDS`).
-DEFAULT_ROUNDS = DEFAULT_CALIBRATION_ROUNDS
 #: Posterior over prior spread above which a parameter counts as set by its prior.
 PRIOR_DOMINATED = 0.7
 #: What the calibration does not fit because IAS order amplitudes cannot tell it, and why
@@ -382,7 +379,7 @@ def calibrate_machine(
     records: Sequence[CalibrationRecord],
     base_parameters: DrivetrainParameters,
     *,
-    rounds: int = DEFAULT_ROUNDS,
+    rounds: int = DEFAULT_CALIBRATION_ROUNDS,
     chain_duration_s: float = 3.0,
     chain_warmup_s: float = 1.0,
     fitted: Sequence[FittedParameter] = MACHINE_PARAMETERS,
