@@ -21,9 +21,12 @@ TRACE is 4 s of the paper's machine at 20 Hz through the driven encoder (``iasmo
 --trace-out``, 102.4 kHz WAV), B a baseline of 4 variants at 20 Hz (``iasmon baseline simulate``),
 both made once at the start. Beside the targets, as information: ``iasmon extract --help``, the
 extract command with the BLAS thread pool that main() now avoids (``OPENBLAS_NUM_THREADS`` set to
-the core count, as numpy starts it by default), and, with ``--alternatives``, the measurement of the
-CLI libraries: the same ``extract`` command (its 14 options) declared with click or argparse instead
-of typer, and with no option parsing at all, each doing the same extraction and JSON.
+the core count, as numpy starts it by default), and, with ``--alternatives``, what the option parsing
+costs: the same ``extract`` (its 14 options, one BLAS thread) as the iasmon command (click, with the
+lazy loading of ``service.cli``), as a bare click script, with argparse and with no option parsing
+at all, each doing the same extraction and JSON, and ``import click`` alone. (The CLI was on typer
+until 2026-12; typer 0.29 with the pydantic type adapters it builds cost about 100 ms more than click
+at start-up, which is why it went.)
 
 The children run without ``PYTHONDONTWRITEBYTECODE`` (the first round writes the project's
 bytecode caches, as any installed copy has them): a process that compiles every module from source
@@ -52,7 +55,7 @@ RATIO_TARGETS = {"extract --json": 1.5, "diagnose --json": 1.7, "--help": 2.0}
 #: Whole wall time of ``simulate --duration-s 2 --trace-out``, s.
 SIMULATE_TARGET_S = 0.35
 
-#: The extract command's options declared with click: the alternative to typer measured here.
+#: The extract command's options declared with click in one script, without iasmon's CLI package.
 _CLICK_EXTRACT = '''
 import sys
 from pathlib import Path
@@ -143,7 +146,8 @@ def _inputs(folder: Path) -> tuple[Path, Path]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=REPEATS)
-    ap.add_argument("--alternatives", action="store_true", help="also time extract through click, argparse, no CLI")
+    ap.add_argument("--alternatives", action="store_true",
+                    help="also time extract as a bare click script, with argparse, with no CLI")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -163,13 +167,11 @@ def main() -> int:
         if args.alternatives:
             one = {"OPENBLAS_NUM_THREADS": "1"}
             runs |= {
-                "extract via typer": ([ias, "extract", str(trace), "--json"], one),
-                "extract via click": ([py, "-c", _CLICK_EXTRACT, str(trace), "--json"], one),
+                "extract via iasmon (click)": ([ias, "extract", str(trace), "--json"], one),
+                "extract via a click script": ([py, "-c", _CLICK_EXTRACT, str(trace), "--json"], one),
                 "extract via argparse": ([py, "-c", _ARGPARSE_EXTRACT, str(trace), "--json"], one),
                 "extract, no CLI": ([py, "-c", _NO_CLI_EXTRACT, str(trace)], one),
-                "import typer": ([py, "-c", "import typer"], {}),
                 "import click": ([py, "-c", "import click"], {}),
-                "import pydantic.TypeAdapter": ([py, "-c", "from pydantic import TypeAdapter"], {}),
             }
         load_before = os.getloadavg()
         for run in runs.values():

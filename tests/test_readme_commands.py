@@ -29,7 +29,6 @@ from types import ModuleType
 from typing import Any
 
 import pytest
-import typer
 
 from service.cli import build_app
 
@@ -94,13 +93,16 @@ def _invocations() -> list[list[str]]:
 INVOCATIONS = _invocations()
 
 
-def _no_op(cmd: Any) -> None:
-    """Replace the body of every command under ``cmd`` by a no-op (the parameters are still parsed)."""
+def _no_op(cmd: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Replace the body of every command under ``cmd`` by a no-op (the parameters are still parsed).
+
+    Through ``monkeypatch``: the commands are the modules' own click objects, restored after the test.
+    """
     if hasattr(cmd, "commands"):
         for sub in cmd.commands.values():
-            _no_op(sub)
+            _no_op(sub, monkeypatch)
     else:
-        cmd.callback = lambda **_: None
+        monkeypatch.setattr(cmd, "callback", lambda **_: None)
 
 
 def test_the_readme_has_iasmon_lines() -> None:
@@ -114,8 +116,8 @@ def test_every_iasmon_line_parses(args: list[str], tmp_path: Path, monkeypatch: 
     for a in args:
         if re.search(r"\.(wav|json|npy|csv|html)$", a):
             (tmp_path / a).write_text("{}")
-    cmd = typer.main.get_command(build_app(args[0]))
-    _no_op(cmd)
+    cmd = build_app(args[0])
+    _no_op(cmd, monkeypatch)
     cmd.main(args=list(args), prog_name="iasmon", standalone_mode=False)
 
 

@@ -1,7 +1,7 @@
 """The ``iasmon`` command line: one entry point for simulator, diagnostics and service.
 
-Each command group lives in its own module of this package and registers itself
-with ``register(app)``; :data:`COMMANDS` maps each command to the loader of its
+The commands are click commands. Each command group lives in its own module of this
+package and registers itself with ``register(app)``; :data:`COMMANDS` maps each command to the loader of its
 module. The console script imports only the module of the command it runs, so
 ``iasmon diagnose`` does not pay for the simulator, FastAPI or SQLAlchemy at
 start-up; ``iasmon --help`` and :data:`app` have every command. ``_common`` holds
@@ -19,12 +19,14 @@ from collections.abc import Callable
 from functools import cache
 from typing import Any
 
-import typer
+import click
+
+from service.cli._params import Group
 
 __all__ = ["COMMANDS", "Register", "build_app", "main"]
 
 #: What a command module offers: ``register(app)`` adds its commands to ``app``.
-Register = Callable[[typer.Typer], None]
+Register = Callable[[click.Group], None]
 
 
 # One loader per command module: a plain import, made only when the command runs.
@@ -140,7 +142,7 @@ SUMMARIES: dict[str, str] = {
 }
 
 
-def _index(app: typer.Typer) -> None:
+def _index(app: click.Group) -> None:
     """Add a stand-in of every command to ``app``: its name and :data:`SUMMARIES` help, nothing to run.
 
     Enough for the root help and for click's "No such command" (with its "Did you mean"); a stand-in
@@ -150,25 +152,19 @@ def _index(app: typer.Typer) -> None:
         raise RuntimeError("a listed command was run without its module")
 
     for name, summary in SUMMARIES.items():
-        app.command(name, help=summary)(stand_in)
+        app.add_command(click.Command(name, help=summary, callback=stand_in))
 
 
-def build_app(command: str | None = None, *, index: bool = False) -> typer.Typer:
+def build_app(command: str | None = None, *, index: bool = False) -> click.Group:
     """The CLI with every command, or only the module that defines ``command``.
 
     ``index``: when ``command`` names none, list every command (:func:`_index`) instead of importing
     them all: what ``iasmon``, ``iasmon --help`` and a mistyped command need.
     """
-    # Plain (click) help, not rich's boxes: rich squeezes the option column at 80 columns and cuts
-    # long names ("--crack-stiffness-ra…"); click's wraps the help text and never the names.
-    app = typer.Typer(name="iasmon", help=_HELP, no_args_is_help=True, add_completion=False,
-                      pretty_exceptions_enable=False, rich_markup_mode=None,
-                      context_settings={"max_content_width": 100})
-
-    @app.callback()
-    def _root() -> None:
-        """IAS condition monitoring of engine crankshaft-gearbox drivetrains."""
-
+    # click's plain help wraps the help text and never cuts an option's name; every option with a
+    # default shows it (the sub-commands' contexts inherit ``show_default``).
+    app = Group(name="iasmon", help=_HELP, no_args_is_help=True,
+                context_settings={"max_content_width": 100, "show_default": True})
     if index and command not in COMMANDS:
         _index(app)
         return app
@@ -179,7 +175,7 @@ def build_app(command: str | None = None, *, index: bool = False) -> typer.Typer
 
 
 @cache
-def _full_app() -> typer.Typer:
+def _full_app() -> click.Group:
     return build_app()
 
 

@@ -1,29 +1,36 @@
-"""Helpers shared by the CLI commands: JSON output and clean failures.
+"""Helpers shared by the CLI commands: JSON output, clean failures and the options of the commands that simulate.
 
 A command never shows a traceback for bad input: domain errors are turned
-into one line on stderr and exit status 2.
+into one line on stderr and exit status 2. Nothing here imports the simulator
+(``extract`` and ``diagnose`` do not load it): its error class is caught once it
+is loaded, and the simulating commands' options read its defaults when they are declared.
 """
 
 from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterator, Sequence
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Annotated, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
-import typer
+import click
 
 from diagnostics import DEG, DEG_PER_S, DiagnosticsError
 from service.errors import ServiceError
 from service.pipeline.plain import plain
-from simulator import OperatingPoint, SimulatorError
 
-#: Exceptions that are the user's input being wrong, not a bug.
+if TYPE_CHECKING:
+    from simulator import OperatingPoint
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: Exceptions that are the user's input being wrong, not a bug; with them, the simulator's
+#: ``SimulatorError`` once the simulator is loaded (:func:`user_errors`).
 USER_ERRORS: tuple[type[BaseException], ...] = (
     ServiceError,
     DiagnosticsError,
-    SimulatorError,
     ValueError,
     FileNotFoundError,
     IsADirectoryError,
@@ -31,15 +38,32 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 )
 
 
-#: The operating point of the commands that simulate, unless ``--mean-load`` / ``--backlash-um`` say
-#: otherwise: the paper's machine.
-DEFAULT_OPERATING_POINT = OperatingPoint()
-#: ``--mean-load`` of the commands that simulate (simulate, baseline simulate, evaluate).
-MeanLoadOpt = Annotated[str, typer.Option(
-    "--mean-load", help="'none' (paper) or 'propeller' (T = c n^2 from the rated point, the fuel set to it).")]
-#: ``--backlash-um`` of the commands that simulate many runs (baseline simulate, evaluate).
-BacklashOpt = Annotated[float, typer.Option(
-    "--backlash-um", min=0.0, help="Gear backlash of every run, um (0: the paper's mesh; ISO/TR 10064-2: 103).")]
+def __getattr__(name: str) -> Any:
+    """``DEFAULT_OPERATING_POINT``: the operating point of the commands that simulate, unless
+    ``--mean-load`` / ``--backlash-um`` say otherwise (the paper's machine), made on first use."""
+    if name == "DEFAULT_OPERATING_POINT":
+        return _default_operating_point()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _default_operating_point() -> OperatingPoint:
+    from simulator import OperatingPoint
+
+    return OperatingPoint()
+
+
+def mean_load_option(f: F) -> F:
+    """``--mean-load`` of the commands that simulate (simulate, baseline simulate, evaluate)."""
+    return click.option(
+        "--mean-load", default=_default_operating_point().mean_load,
+        help="'none' (paper) or 'propeller' (T = c n^2 from the rated point, the fuel set to it).")(f)
+
+
+def backlash_option(f: F) -> F:
+    """``--backlash-um`` of the commands that simulate many runs (baseline simulate, evaluate)."""
+    return click.option(
+        "--backlash-um", type=click.FloatRange(min=0.0), default=_default_operating_point().backlash_um,
+        help="Gear backlash of every run, um (0: the paper's mesh; ISO/TR 10064-2: 103).")(f)
 
 
 def aligned(headers: Sequence[str], rows: Sequence[Sequence[str]], *, right: Sequence[int] = ()) -> list[str]:
@@ -132,13 +156,19 @@ def echo_json(obj: Any, *, units: bool = True) -> None:
     data = plain(obj)
     if units and isinstance(data, dict) and "units" not in data:
         data = {**data, "units": units_of(data)}
-    typer.echo(json.dumps(data, indent=2))
+    click.echo(json.dumps(data, indent=2))
 
 
 def fail(message: str) -> NoReturn:
     """Print one line ``iasmon: error: ...`` on stderr and exit with status 2."""
-    typer.echo(f"iasmon: error: {message}", err=True)
-    raise typer.Exit(code=2)
+    click.echo(f"iasmon: error: {message}", err=True)
+    raise click.exceptions.Exit(2)
+
+
+def _user_error_types() -> tuple[type[BaseException], ...]:
+    """:data:`USER_ERRORS`, and ``SimulatorError`` if the simulator is loaded (else none can be raised)."""
+    errors = sys.modules.get("simulator.errors")
+    return USER_ERRORS if errors is None else (*USER_ERRORS, errors.SimulatorError)
 
 
 @contextmanager
@@ -146,7 +176,9 @@ def user_errors() -> Iterator[None]:
     """Turn the user's-input errors raised inside the block into :func:`fail`."""
     try:
         yield
-    except USER_ERRORS as exc:
+    except Exception as exc:
+        if not isinstance(exc, _user_error_types()):
+            raise
         fail(str(exc) or exc.__class__.__name__)
 
 

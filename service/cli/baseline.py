@@ -12,9 +12,9 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
-import typer
+import click
 from tqdm import tqdm
 
 from diagnostics import (
@@ -32,17 +32,17 @@ from diagnostics import (
     sensor_config,
 )
 from service.cli._common import (
-    DEFAULT_OPERATING_POINT,
-    BacklashOpt,
-    MeanLoadOpt,
+    backlash_option,
     echo_json,
     fail,
+    mean_load_option,
     progress_disable,
     user_errors,
 )
-from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
+from service.cli._params import PATH, Group
+from service.cli.extract import _channel, channel_option, rate_option, scale_option, sensor_option
 
-baseline_app = typer.Typer(help="Build normal-condition baselines.", no_args_is_help=True)
+baseline_app = Group("baseline", help="Build normal-condition baselines.", no_args_is_help=True)
 
 
 def _speeds(text: str | None) -> list[float] | None:
@@ -103,7 +103,7 @@ def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "re
     if json_out:
         echo_json(bl.to_dict())
     else:
-        typer.echo(_summary(bl, out).replace("recordings", unit))
+        click.echo(_summary(bl, out).replace("recordings", unit))
 
 
 def _coverage(bl: Baseline) -> list[str]:
@@ -153,56 +153,39 @@ def _severity_from(spec: str, sensor: str) -> SeverityModel | None:
     return source.severity
 
 
-# Over 80 lines on purpose: its signature is the command's option list (typer reads it); the body is about 35
-# lines.
+# Over 80 lines on purpose: its decorators are the command's option list; the body is about 35 lines.
 @baseline_app.command("from-recordings")
-def from_recordings_cmd(
-    files: Annotated[list[Path], typer.Argument(help="Healthy voltage traces of the machine.")],
-    out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
-    sensor: SensorOpt = DEFAULT_SENSOR,
-    asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
-    = "beta14-tmc40p",
-    grid_hz: Annotated[
-        str | None,
-        typer.Option("--grid-hz", help="Grid speeds, Hz, comma-separated (default: from the data); "
-                                       "each must have --min-count recordings."),
-    ] = None,
-    tolerance_hz: Annotated[
-        float, typer.Option("--tolerance-hz", help="Largest distance to a grid speed, Hz.")
-    ] = 1.0,
-    min_count: Annotated[
-        int, typer.Option("--min-count", help="Fewest recordings per grid speed (at least 2).")
-    ] = 3,
-    no_speed_correction: Annotated[
-        bool, typer.Option("--no-speed-correction", help="Plain statistics inside each group.")
-    ] = False,
-    coverage: Annotated[
-        float, typer.Option("--coverage", help="Proportion p of healthy records each band covers.")
-    ] = DEFAULT_COVERAGE,
-    confidence: Annotated[
-        float, typer.Option("--confidence", help="Confidence γ with which the bands cover p.")
-    ] = DEFAULT_CONFIDENCE,
-    no_self_calibration: Annotated[
-        bool, typer.Option("--no-self-calibration", help="Do not estimate the encoder's hole spacing.")
-    ] = False,
-    severity_from: Annotated[
-        str, typer.Option("--severity-from",
-                          help="Crack signatures gating the crack rule, re-based on this machine: 'none' "
-                               "(ungated), 'reference' (the shipped reference baseline's), or a simulated "
-                               "baseline JSON of this machine's sensor.")
-    ] = "none",
-    model: Annotated[
-        str | None,
-        typer.Option("--model", help="Parameter file of the machine's calibrated model (iasmon model calibrate): "
-                                     "its misfire and crack signatures are simulated at the grid speeds and laid "
-                                     "onto the bands, and the minimum detectable faults stated."),
-    ] = None,
-    sample_rate_hz: RateOpt = None,
-    channel: ChannelOpt = None,
-    scale_v: ScaleOpt = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
-) -> None:
+@click.argument("files", nargs=-1, required=True, type=PATH, help="Healthy voltage traces of the machine.")
+@click.option("--out", type=PATH, required=True, help="Baseline JSON to write.")
+@sensor_option
+@click.option("--asset", default="beta14-tmc40p", help="Engine + gearbox the baseline is for.")
+@click.option("--grid-hz", help="Grid speeds, Hz, comma-separated (default: from the data); "
+                                "each must have --min-count recordings.")
+@click.option("--tolerance-hz", type=float, default=1.0, help="Largest distance to a grid speed, Hz.")
+@click.option("--min-count", type=int, default=3, help="Fewest recordings per grid speed (at least 2).")
+@click.option("--no-speed-correction", is_flag=True, help="Plain statistics inside each group.")
+@click.option("--coverage", type=float, default=DEFAULT_COVERAGE,
+              help="Proportion p of healthy records each band covers.")
+@click.option("--confidence", type=float, default=DEFAULT_CONFIDENCE,
+              help="Confidence γ with which the bands cover p.")
+@click.option("--no-self-calibration", is_flag=True, help="Do not estimate the encoder's hole spacing.")
+@click.option("--severity-from", default="none",
+              help="Crack signatures gating the crack rule, re-based on this machine: 'none' "
+                   "(ungated), 'reference' (the shipped reference baseline's), or a simulated "
+                   "baseline JSON of this machine's sensor.")
+@click.option("--model", help="Parameter file of the machine's calibrated model (iasmon model calibrate): "
+                              "its misfire and crack signatures are simulated at the grid speeds and laid "
+                              "onto the bands, and the minimum detectable faults stated.")
+@rate_option
+@channel_option
+@scale_option
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--json", "json_out", is_flag=True, help="Print the baseline as JSON.")
+def from_recordings_cmd(files: tuple[Path, ...], out: Path, sensor: str, asset: str, grid_hz: str | None,
+                        tolerance_hz: float, min_count: int, no_speed_correction: bool, coverage: float,
+                        confidence: float, no_self_calibration: bool, severity_from: str, model: str | None,
+                        sample_rate_hz: float | None, channel: str | None, scale_v: float | None, quiet: bool,
+                        json_out: bool) -> None:
     """Commission a baseline of one machine from its own healthy recordings at several speeds.
 
     Bands are tolerance intervals for the number of records (--coverage, --confidence); the
@@ -243,26 +226,23 @@ def from_recordings_cmd(
 
 
 @baseline_app.command("simulate")
-def simulate_cmd(
-    out: Annotated[Path, typer.Option("--out", help="Baseline JSON to write.")],
-    speeds_hz: Annotated[
-        str, typer.Option("--speeds-hz", help="Grid crank speeds, Hz, comma-separated.")
-    ] = ",".join(f"{v:g}" for v in DEFAULT_GRID_HZ),
-    variants: Annotated[int, typer.Option("--variants", help="Healthy variants per grid speed.")] = 20,
-    sensor: SensorOpt = DEFAULT_SENSOR,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of every draw.")] = 0,
-    parameters: Annotated[
-        str | None, typer.Option("--parameters", help="paper (default), physical, identified or a file.")
-    ] = None,
-    asset: Annotated[str, typer.Option("--asset", help="Engine + gearbox the baseline is for.")]
-    = "beta14-tmc40p",
-    duration_s: Annotated[float, typer.Option("--duration-s", help="Record length of each variant, s.")] = 10.0,
-    no_severity: Annotated[bool, typer.Option("--no-severity", help="Skip the severity tables.")] = False,
-    mean_load: MeanLoadOpt = DEFAULT_OPERATING_POINT.mean_load,
-    backlash_um: BacklashOpt = DEFAULT_OPERATING_POINT.backlash_um,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the baseline as JSON.")] = False,
-) -> None:
+@click.option("--out", type=PATH, required=True, help="Baseline JSON to write.")
+@click.option("--speeds-hz", default=",".join(f"{v:g}" for v in DEFAULT_GRID_HZ),
+              help="Grid crank speeds, Hz, comma-separated.")
+@click.option("--variants", type=int, default=20, help="Healthy variants per grid speed.")
+@sensor_option
+@click.option("--seed", type=int, default=0, help="Seed of every draw.")
+@click.option("--parameters", help="paper (default), physical, identified or a file.")
+@click.option("--asset", default="beta14-tmc40p", help="Engine + gearbox the baseline is for.")
+@click.option("--duration-s", type=float, default=10.0, help="Record length of each variant, s.")
+@click.option("--no-severity", is_flag=True, help="Skip the severity tables.")
+@mean_load_option
+@backlash_option
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--json", "json_out", is_flag=True, help="Print the baseline as JSON.")
+def simulate_cmd(out: Path, speeds_hz: str, variants: int, sensor: str, seed: int, parameters: str | None,
+                 asset: str, duration_s: float, no_severity: bool, mean_load: str, backlash_um: float, quiet: bool,
+                 json_out: bool) -> None:
     """Build a baseline from simulated normal-condition variants through the sensor chain.
 
     With ``--mean-load propeller --backlash-um 103`` every variant runs loaded, with the teeth
@@ -282,6 +262,6 @@ def simulate_cmd(
     _save_and_report(bl, out, json_out, unit="variants")
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the ``baseline`` group to ``app``."""
-    app.add_typer(baseline_app, name="baseline")
+    app.add_command(baseline_app)

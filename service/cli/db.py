@@ -7,20 +7,21 @@ head is left as it is); concurrent runs on PostgreSQL wait for each other.
 
 from __future__ import annotations
 
-import typer
-from pydantic import ValidationError
+import click
 
 from service.cli._common import fail
+from service.cli._params import Group
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the ``db`` command group to ``app``."""
-    db = typer.Typer(help="The service database.", no_args_is_help=True)
+    db = Group("db", help="The service database.", no_args_is_help=True)
 
     @db.command("upgrade")
     def upgrade() -> None:
         """Migrate the database of the IASMON_* settings to the newest schema and exit."""
         from alembic.runtime.migration import MigrationContext
+        from pydantic import ValidationError
         from sqlalchemy.exc import SQLAlchemyError
 
         from service.config import Settings
@@ -42,6 +43,6 @@ def register(app: typer.Typer) -> None:
         finally:
             engine.dispose()
         state = "already at" if before == after else f"upgraded from {before or 'empty'} to"
-        typer.echo(f"iasmon: database {settings.database_display} {state} {after}", err=True)
+        click.echo(f"iasmon: database {settings.database_display} {state} {after}", err=True)
 
-    app.add_typer(db, name="db")
+    app.add_command(db)

@@ -20,9 +20,9 @@ import warnings
 from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
-import typer
+import click
 
 from diagnostics import (
     DEFAULT_RULE_PRESET,
@@ -40,7 +40,8 @@ from diagnostics import (
     rule_preset,
 )
 from service.cli._common import aligned, echo_json, fail, user_errors
-from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
+from service.cli._params import PATH
+from service.cli.extract import _channel, channel_option, rate_option, scale_option, sensor_option, trace_argument
 from service.pipeline import analysis
 
 __all__ = ["FAULT_EXIT", "FAULT_VERDICTS", "FailOn", "register", "trace_features"]
@@ -114,55 +115,52 @@ def _summary(d: Diagnosis, baseline: Baseline, hints: Sequence[tuple[str, str]] 
     return "\n".join(lines)
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``diagnose`` to ``app``."""
+@click.command("diagnose")
+@trace_argument
+@click.option("--baseline", type=PATH, required=True, help="Baseline JSON.")
+@sensor_option
+@rate_option
+@channel_option
+@scale_option
+@click.option("--rules", default=DEFAULT_RULE_PRESET,
+              help="Rule set (paper, sideband) or a rule configuration JSON file.")
+@click.option("--json", "json_out", is_flag=True, help="Print JSON.")
+@click.option("--fail-on", type=click.Choice([m.value for m in FailOn]), default=FailOn.never.value,
+              help=f"'fault': exit {FAULT_EXIT} on a misfire or crack verdict "
+                   "(after printing it); 'never': exit 0 whatever the verdict.")
+@click.option("--cycle-reference-s", type=float,
+              help="An instant (s from the trace's start) at which cylinder 1 is at TDC (a TDC or cam "
+                   "mark; either of its two TDCs): the misfiring cylinder is then named.")
+def diagnose_cmd(file: Path, baseline: Path, sensor: str, sample_rate_hz: float | None, channel: str | None,
+                 scale_v: float | None, rules: str, json_out: bool, fail_on: str,
+                 cycle_reference_s: float | None) -> None:
+    """Diagnose a recording against the normal bands of its speed: misfire, crack or normal."""
+    with user_errors():
+        bl = Baseline.load(baseline)
+        if bl.sensor != sensor:
+            fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
+        config = _load_rules(rules)
+        spec = analysis.SensorSpec.of_preset(sensor)
+        trace, extraction = analysis.read_and_extract(
+            file, spec, {"sample_rate_hz": sample_rate_hz, "channel": _channel(channel), "scale_v": scale_v},
+            calibration=bl.encoder_calibration)
+        feats = analysis.extraction_features(extraction, spec, cycle_reference_s)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
+            result = diagnose(feats, bl, rules=config)
+        detectability = detectability_fields(bl, config, result.crank_hz)
+        hints = analysis.record_hints(trace, extraction, spec, bl, rate_given=sample_rate_hz is not None)
+    if json_out:
+        out = analysis.add_hints({**result.to_dict(), **detectability}, hints)
+        out["findings"] = analysis.with_units(out["findings"])
+        echo_json(out)
+    else:
+        click.echo(_summary(result, bl, hints))
+        click.echo(f"detectable   {detectability['detectability']}")
+    if FailOn(fail_on) is FailOn.fault and result.verdict in FAULT_VERDICTS:
+        raise click.exceptions.Exit(FAULT_EXIT)
 
-    @app.command("diagnose")
-    def diagnose_cmd(
-        file: Annotated[Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")],
-        baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON.")],
-        sensor: SensorOpt = DEFAULT_SENSOR,
-        sample_rate_hz: RateOpt = None,
-        channel: ChannelOpt = None,
-        scale_v: ScaleOpt = None,
-        rules: Annotated[
-            str, typer.Option("--rules", help="Rule set (paper, sideband) or a rule configuration JSON file.")
-        ] = DEFAULT_RULE_PRESET,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-        fail_on: Annotated[
-            FailOn,
-            typer.Option("--fail-on", help=f"'fault': exit {FAULT_EXIT} on a misfire or crack verdict "
-                                           "(after printing it); 'never': exit 0 whatever the verdict."),
-        ] = FailOn.never,
-        cycle_reference_s: Annotated[
-            float | None,
-            typer.Option("--cycle-reference-s",
-                         help="An instant (s from the trace's start) at which cylinder 1 is at TDC (a TDC or cam "
-                              "mark; either of its two TDCs): the misfiring cylinder is then named."),
-        ] = None,
-    ) -> None:
-        """Diagnose a recording against the normal bands of its speed: misfire, crack or normal."""
-        with user_errors():
-            bl = Baseline.load(baseline)
-            if bl.sensor != sensor:
-                fail(f"the baseline is for sensor {bl.sensor!r}, the recording is from {sensor!r}")
-            config = _load_rules(rules)
-            spec = analysis.SensorSpec.of_preset(sensor)
-            trace, extraction = analysis.read_and_extract(
-                file, spec, {"sample_rate_hz": sample_rate_hz, "channel": _channel(channel), "scale_v": scale_v},
-                calibration=bl.encoder_calibration)
-            feats = analysis.extraction_features(extraction, spec, cycle_reference_s)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", DiagnosticsWarning)  # reported from result.warnings
-                result = diagnose(feats, bl, rules=config)
-            detectability = detectability_fields(bl, config, result.crank_hz)
-            hints = analysis.record_hints(trace, extraction, spec, bl, rate_given=sample_rate_hz is not None)
-        if json_out:
-            out = analysis.add_hints({**result.to_dict(), **detectability}, hints)
-            out["findings"] = analysis.with_units(out["findings"])
-            echo_json(out)
-        else:
-            typer.echo(_summary(result, bl, hints))
-            typer.echo(f"detectable   {detectability['detectability']}")
-        if fail_on is FailOn.fault and result.verdict in FAULT_VERDICTS:
-            raise typer.Exit(code=FAULT_EXIT)
+
+def register(app: click.Group) -> None:
+    """Add ``diagnose`` to ``app``."""
+    app.add_command(diagnose_cmd)

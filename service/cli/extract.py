@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
+import click
 import numpy as np
-import typer
 
 from diagnostics import (
     SENSOR_PRESETS,
@@ -19,42 +19,24 @@ from diagnostics import (
     sensor_config,
 )
 from service.cli._common import echo_json, fail, user_errors
+from service.cli._params import PATH
 
 #: The sensor of the commands that read one trace, unless ``--sensor`` names another.
 DEFAULT_SENSOR = "driven-encoder"
-SensorOpt = Annotated[
-    str,
-    typer.Option("--sensor", help=f"Sensor preset: {' | '.join(SENSOR_PRESETS)}."),
-]
-PulsesOpt = Annotated[
-    int | None, typer.Option("--pulses-per-rev", help="Holes/teeth per revolution (N).")
-]
-ThresholdOpt = Annotated[
-    float | None, typer.Option("--threshold-v", help="Fixed trigger level, V.")
-]
-AdaptiveOpt = Annotated[
-    bool,
-    typer.Option("--adaptive-threshold", help="Follow the signal's envelope (mid-level)."),
-]
-HysteresisOpt = Annotated[
-    float | None, typer.Option("--hysteresis-v", help="Full width of the hysteresis band, V.")
-]
-CrankRatioOpt = Annotated[
-    float | None,
-    typer.Option("--crank-ratio", help="Crankshaft over sensor-shaft frequency (47/22, 1)."),
-]
-RateOpt = Annotated[
-    float | None,
-    typer.Option("--sample-rate-hz", help="Sample rate, Hz, for files that do not store it."),
-]
-ChannelOpt = Annotated[
-    str | None, typer.Option("--channel", help="Channel name or 0-based index.")
-]
-ScaleOpt = Annotated[
-    float | None,
-    typer.Option("--scale-v", help="Volts at full scale, for files of integer samples (ADC counts, PCM WAV).",
-                 min=0.0),
-]
+# The options the commands that read a trace share (click decorators, each declaring one option).
+sensor_option = click.option("--sensor", default=DEFAULT_SENSOR, help=f"Sensor preset: {' | '.join(SENSOR_PRESETS)}.")
+pulses_option = click.option("--pulses-per-rev", type=int, help="Holes/teeth per revolution (N).")
+threshold_option = click.option("--threshold-v", type=float, help="Fixed trigger level, V.")
+adaptive_option = click.option("--adaptive-threshold", is_flag=True, help="Follow the signal's envelope (mid-level).")
+hysteresis_option = click.option("--hysteresis-v", type=float, help="Full width of the hysteresis band, V.")
+crank_ratio_option = click.option("--crank-ratio", type=float,
+                                  help="Crankshaft over sensor-shaft frequency (47/22, 1).")
+rate_option = click.option("--sample-rate-hz", type=float, help="Sample rate, Hz, for files that do not store it.")
+channel_option = click.option("--channel", help="Channel name or 0-based index.")
+scale_option = click.option("--scale-v", type=click.FloatRange(min=0.0),
+                            help="Volts at full scale, for files of integer samples (ADC counts, PCM WAV).")
+#: The argument of the commands that read one trace.
+trace_argument = click.argument("file", type=PATH, help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
 
 
 def _sensor(
@@ -128,103 +110,96 @@ def _summary(result: Extraction) -> str:
     return "\n".join(lines)
 
 
-# Over 80 lines on purpose: it registers the commands, each a nested function whose signature is its option
-# list.
-def register(app: typer.Typer) -> None:
-    """Add ``extract`` and ``calibrate-encoder`` to ``app``."""
-
-    @app.command("extract")
-    def extract_cmd(
-        file: Annotated[
-            Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
-        ],
-        sensor: SensorOpt = DEFAULT_SENSOR,
-        pulses_per_rev: PulsesOpt = None,
-        threshold_v: ThresholdOpt = None,
-        adaptive_threshold: AdaptiveOpt = False,
-        hysteresis_v: HysteresisOpt = None,
-        crank_ratio: CrankRatioOpt = None,
-        sample_rate_hz: RateOpt = None,
-        channel: ChannelOpt = None,
-        scale_v: ScaleOpt = None,
-        calibration: Annotated[
-            Path | None,
-            typer.Option("--calibration", help="Per-hole calibration JSON (calibrate-encoder)."),
-        ] = None,
-        ias_out: Annotated[
-            Path | None, typer.Option("--ias-out", help="Write the uniform IAS as CSV here.")
-        ] = None,
-        order_map_out: Annotated[
-            Path | None,
-            typer.Option("--order-map", help="Write the order map (amplitude vs speed) as .csv or .npz here."),
-        ] = None,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-    ) -> None:
-        """Instantaneous angular speed and its components from a recorded voltage trace."""
-        with user_errors():
-            config = _sensor(
-                sensor, pulses_per_rev, threshold_v, adaptive_threshold, hysteresis_v, crank_ratio
-            )
-            cal = HoleCalibration.load(calibration) if calibration is not None else None
-            trace = read_trace(file, sample_rate_hz=sample_rate_hz, channel=_channel(channel), scale_v=scale_v)
-            result = extract(trace, config, calibration=cal)
-            if order_map_out is not None:
-                try:
-                    result.order_map().save(order_map_out)
-                except OSError as exc:
-                    fail(f"cannot write {order_map_out}: {exc.strerror or exc}")
-        if ias_out is not None:
-            _write_ias(ias_out, result)
-        if json_out:
-            echo_json(result.to_dict())
-        else:
-            typer.echo(_summary(result))
-
-    @app.command("calibrate-encoder")
-    def calibrate_cmd(
-        files: Annotated[
-            list[Path], typer.Argument(help="Reference recording(s) of the same encoder.")
-        ],
-        out: Annotated[Path, typer.Option("--out", help="Calibration JSON to write.")],
-        sensor: SensorOpt = DEFAULT_SENSOR,
-        pulses_per_rev: PulsesOpt = None,
-        threshold_v: ThresholdOpt = None,
-        adaptive_threshold: AdaptiveOpt = False,
-        hysteresis_v: HysteresisOpt = None,
-        sample_rate_hz: RateOpt = None,
-        channel: ChannelOpt = None,
-        scale_v: ScaleOpt = None,
-        min_revolutions: Annotated[
-            int, typer.Option("--min-revolutions", help="Fewest revolutions accepted.")
-        ] = 20,
-        json_out: Annotated[bool, typer.Option("--json", help="Print the calibration.")] = False,
-    ) -> None:
-        """Estimate an encoder's per-hole spacing from reference recordings."""
-        with user_errors():
-            config = _sensor(
-                sensor, pulses_per_rev, threshold_v, adaptive_threshold, hysteresis_v, None
-            )
-            traces = [
-                read_trace(f, sample_rate_hz=sample_rate_hz, channel=_channel(channel), scale_v=scale_v)
-                for f in files
-            ]
-            cal = estimate_hole_calibration(
-                traces,
-                config,
-                min_revolutions=min_revolutions,
-                note="from " + ", ".join(f.name for f in files),
-            )
+@click.command("extract")
+@trace_argument
+@sensor_option
+@pulses_option
+@threshold_option
+@adaptive_option
+@hysteresis_option
+@crank_ratio_option
+@rate_option
+@channel_option
+@scale_option
+@click.option("--calibration", type=PATH, help="Per-hole calibration JSON (calibrate-encoder).")
+@click.option("--ias-out", type=PATH, help="Write the uniform IAS as CSV here.")
+@click.option("--order-map", "order_map_out", type=PATH,
+              help="Write the order map (amplitude vs speed) as .csv or .npz here.")
+@click.option("--json", "json_out", is_flag=True, help="Print JSON.")
+def extract_cmd(file: Path, sensor: str, pulses_per_rev: int | None, threshold_v: float | None,
+                adaptive_threshold: bool, hysteresis_v: float | None, crank_ratio: float | None,
+                sample_rate_hz: float | None, channel: str | None, scale_v: float | None, calibration: Path | None,
+                ias_out: Path | None, order_map_out: Path | None, json_out: bool) -> None:
+    """Instantaneous angular speed and its components from a recorded voltage trace."""
+    with user_errors():
+        config = _sensor(
+            sensor, pulses_per_rev, threshold_v, adaptive_threshold, hysteresis_v, crank_ratio
+        )
+        cal = HoleCalibration.load(calibration) if calibration is not None else None
+        trace = read_trace(file, sample_rate_hz=sample_rate_hz, channel=_channel(channel), scale_v=scale_v)
+        result = extract(trace, config, calibration=cal)
+        if order_map_out is not None:
             try:
-                cal.save(out)
+                result.order_map().save(order_map_out)
             except OSError as exc:
-                fail(f"cannot write {out}: {exc.strerror or exc}")
-        if json_out:
-            echo_json(cal.to_dict())
-        else:
-            frac = cal.spacing_fraction - 1.0
-            typer.echo(
-                f"wrote {out}: {cal.pulses_per_rev} holes, {cal.revolutions} revolutions, "
-                f"spacing error RMS {np.sqrt(np.mean(frac**2)) * 100:.3g} % "
-                f"(max {np.max(np.abs(frac)) * 100:.3g} %), standard error "
-                f"{np.mean(cal.std_error_rad) / (2 * np.pi / cal.pulses_per_rev) * 100:.2g} %"
-            )
+                fail(f"cannot write {order_map_out}: {exc.strerror or exc}")
+    if ias_out is not None:
+        _write_ias(ias_out, result)
+    if json_out:
+        echo_json(result.to_dict())
+    else:
+        click.echo(_summary(result))
+
+
+@click.command("calibrate-encoder")
+@click.argument("files", nargs=-1, required=True, type=PATH, help="Reference recording(s) of the same encoder.")
+@click.option("--out", type=PATH, required=True, help="Calibration JSON to write.")
+@sensor_option
+@pulses_option
+@threshold_option
+@adaptive_option
+@hysteresis_option
+@rate_option
+@channel_option
+@scale_option
+@click.option("--min-revolutions", type=int, default=20, help="Fewest revolutions accepted.")
+@click.option("--json", "json_out", is_flag=True, help="Print the calibration.")
+def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: str, pulses_per_rev: int | None,
+                  threshold_v: float | None, adaptive_threshold: bool, hysteresis_v: float | None,
+                  sample_rate_hz: float | None, channel: str | None, scale_v: float | None, min_revolutions: int,
+                  json_out: bool) -> None:
+    """Estimate an encoder's per-hole spacing from reference recordings."""
+    with user_errors():
+        config = _sensor(
+            sensor, pulses_per_rev, threshold_v, adaptive_threshold, hysteresis_v, None
+        )
+        traces = [
+            read_trace(f, sample_rate_hz=sample_rate_hz, channel=_channel(channel), scale_v=scale_v)
+            for f in files
+        ]
+        cal = estimate_hole_calibration(
+            traces,
+            config,
+            min_revolutions=min_revolutions,
+            note="from " + ", ".join(f.name for f in files),
+        )
+        try:
+            cal.save(out)
+        except OSError as exc:
+            fail(f"cannot write {out}: {exc.strerror or exc}")
+    if json_out:
+        echo_json(cal.to_dict())
+    else:
+        frac = cal.spacing_fraction - 1.0
+        click.echo(
+            f"wrote {out}: {cal.pulses_per_rev} holes, {cal.revolutions} revolutions, "
+            f"spacing error RMS {np.sqrt(np.mean(frac**2)) * 100:.3g} % "
+            f"(max {np.max(np.abs(frac)) * 100:.3g} %), standard error "
+            f"{np.mean(cal.std_error_rad) / (2 * np.pi / cal.pulses_per_rev) * 100:.2g} %"
+        )
+
+
+def register(app: click.Group) -> None:
+    """Add ``extract`` and ``calibrate-encoder`` to ``app``."""
+    app.add_command(extract_cmd)
+    app.add_command(calibrate_cmd)

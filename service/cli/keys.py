@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated
 
-import typer
-from pydantic import ValidationError
+import click
 
 from service.cli._common import fail
+from service.cli._params import Group
 
 
 class RoleChoice(StrEnum):
@@ -19,25 +18,24 @@ class RoleChoice(StrEnum):
     admin = "admin"
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the ``keys`` command group to ``app``."""
-    keys = typer.Typer(help="API keys of the service.", no_args_is_help=True)
+    keys = Group("keys", help="API keys of the service.", no_args_is_help=True)
 
     @keys.command("create")
-    def create(
-        role: Annotated[RoleChoice, typer.Option(help="Role of the new key")],
-        name: Annotated[str, typer.Option(help="Label shown in key listings")] = "",
-        create_db: Annotated[
-            bool,
-            typer.Option("--create", help="Create (and migrate) the database if it does not exist yet"),
-        ] = False,
-    ) -> None:
+    @click.option("--role", type=click.Choice([r.value for r in RoleChoice]), required=True,
+                  help="Role of the new key")
+    @click.option("--name", default="", show_default=False, help="Label shown in key listings")
+    @click.option("--create", "create_db", is_flag=True,
+                  help="Create (and migrate) the database if it does not exist yet")
+    def create(role: str, name: str, create_db: bool) -> None:
         """Create a key in the configured database and print it (the only time it is shown).
 
         The database is the one ``iasmon serve`` uses with the same ``IASMON_*`` settings
         (printed on stderr). A database that does not exist yet is refused unless
         ``--create`` is given: a key in a new, empty database would not open the service.
         """
+        from pydantic import ValidationError
         from sqlalchemy import inspect
         from sqlalchemy.exc import SQLAlchemyError
 
@@ -50,7 +48,7 @@ def register(app: typer.Typer) -> None:
         except ValidationError as exc:
             fail(f"bad settings: {exc.errors()[0].get('msg', exc)}")
         shown = settings.database_display
-        typer.echo(f"iasmon: database {shown}", err=True)
+        click.echo(f"iasmon: database {shown}", err=True)
         missing_hint = (
             "start `iasmon serve` once with the same IASMON_* settings, set IASMON_DATABASE_URL "
             "(or IASMON_DATA_DIR) to the service's database, or pass --create"
@@ -64,13 +62,13 @@ def register(app: typer.Typer) -> None:
                 fail(f"database {shown} holds no iasmon schema; {missing_hint}")
             migrate(engine)
             with make_session_factory(engine).begin() as session:
-                issued = create_key(session=session, role=role.value, name=name)
+                issued = create_key(session=session, role=RoleChoice(role).value, name=name)
                 secret = issued.secret
         except SQLAlchemyError as exc:
             fail(f"database {shown}: {exc.__class__.__name__}")
         finally:
             engine.dispose()
-        typer.echo(secret)
-        typer.echo(f"iasmon: created a {role.value} key; it is not shown again", err=True)
+        click.echo(secret)
+        click.echo(f"iasmon: created a {role} key; it is not shown again", err=True)
 
-    app.add_typer(keys, name="keys")
+    app.add_command(keys)

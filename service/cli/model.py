@@ -4,12 +4,14 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING
 
-import typer
+import click
 
 from service.cli._common import echo_json, fail, progress_disable, user_errors
+from service.cli._params import PATH, Group
 from service.schemas import DEFAULT_CALIBRATION_ROUNDS, MAX_CALIBRATION_ROUNDS
 
 if TYPE_CHECKING:
@@ -18,11 +20,8 @@ if TYPE_CHECKING:
 # The simulator's names are imported by the command that uses them: ``modal`` and ``identify`` load scipy,
 # which ``iasmon model --help`` (this module) does not need.
 
-ParametersOpt = Annotated[
-    str | None,
-    typer.Option("--parameters", help="Parameter set name or JSON parameter file."),
-]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON.")]
+parameters_option = click.option("--parameters", help="Parameter set name or JSON parameter file.")
+json_option = click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 
 
 def _table(rows: list[list[str]]) -> str:
@@ -32,7 +31,10 @@ def _table(rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def modal(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
+@click.command("modal")
+@parameters_option
+@json_option
+def modal(parameters: str | None, as_json: bool) -> None:
     """Natural frequencies (min/max over a period) of the crankshaft, gearbox and coupled systems."""
     from simulator import PAPER_TABLE5, DrivetrainModel, load_parameter_set, modal_analysis
 
@@ -42,16 +44,19 @@ def modal(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
         echo_json(result.to_dict())
         return
     for system in ("crankshaft", "gearbox", "coupled"):
-        typer.echo(f"\n{system} system (Hz)")
+        click.echo(f"\n{system} system (Hz)")
         rows = [["mode", "min", "max", "paper min", "paper max", "err min", "err max"]]
         paper = [(0.0, 0.0), *PAPER_TABLE5[system]]
         for m, (lo, hi) in zip(getattr(result, system), paper, strict=True):
             err = ["", ""] if lo == 0 else [f"{100 * (m.min_hz / lo - 1):+.3f}%", f"{100 * (m.max_hz / hi - 1):+.3f}%"]
             rows.append([str(m.mode), f"{m.min_hz:.4f}", f"{m.max_hz:.4f}", f"{lo:.4f}", f"{hi:.4f}", *err])
-        typer.echo(_table(rows))
+        click.echo(_table(rows))
 
 
-def mesh_stiffness(parameters: ParametersOpt = None, as_json: JsonOpt = False) -> None:
+@click.command("mesh-stiffness")
+@parameters_option
+@json_option
+def mesh_stiffness(parameters: str | None, as_json: bool) -> None:
     """Contact ratio and time-varying mesh stiffness of the gear pair (potential-energy method)."""
     from simulator import DrivetrainModel, load_parameter_set
 
@@ -62,17 +67,17 @@ def mesh_stiffness(parameters: ParametersOpt = None, as_json: JsonOpt = False) -
     if as_json:
         echo_json(out)
         return
-    typer.echo(f"contact ratio  {mesh.contact_ratio:.4f}")
-    typer.echo(f"Km min         {mesh.min:.4e} N/m")
-    typer.echo(f"Km max         {mesh.max:.4e} N/m")
-    typer.echo(f"Km mean        {mesh.mean:.4e} N/m")
+    click.echo(f"contact ratio  {mesh.contact_ratio:.4f}")
+    click.echo(f"Km min         {mesh.min:.4e} N/m")
+    click.echo(f"Km max         {mesh.max:.4e} N/m")
+    click.echo(f"Km mean        {mesh.mean:.4e} N/m")
 
 
-def crack_stiffness_cmd(
-    depth_mm: Annotated[float, typer.Option("--depth-mm", help="Crack depth at the surface, mm.")],
-    parameters: ParametersOpt = None,
-    as_json: JsonOpt = False,
-) -> None:
+@click.command("crack-stiffness")
+@click.option("--depth-mm", type=float, required=True, help="Crack depth at the surface, mm.")
+@parameters_option
+@json_option
+def crack_stiffness_cmd(depth_mm: float, parameters: str | None, as_json: bool) -> None:
     """Additional flexibility of a breathing slant crack and the open-crack stiffness ratio."""
     from simulator import crack_stiffness, load_parameter_set
 
@@ -84,20 +89,21 @@ def crack_stiffness_cmd(
     if as_json:
         echo_json(out)
         return
-    typer.echo(f"crack depth            {depth_mm:g} mm")
-    typer.echo(f"added flexibility mu   {crack.flexibility:.4e} rad/(N m)")
-    typer.echo(f"healthy Kd0            {crack.healthy:.2f} N m/rad")
-    typer.echo(f"K_open / Kd0           {crack.open_ratio:.6f}")
+    click.echo(f"crack depth            {depth_mm:g} mm")
+    click.echo(f"added flexibility mu   {crack.flexibility:.4e} rad/(N m)")
+    click.echo(f"healthy Kd0            {crack.healthy:.2f} N m/rad")
+    click.echo(f"K_open / Kd0           {crack.open_ratio:.6f}")
 
 
-def identify_cmd(
-    parameters: ParametersOpt = None,
-    starts: Annotated[int, typer.Option(min=1, help="Least-squares starts.")] = 8,
-    seed: Annotated[int, typer.Option(help="Seed of the start scatter.")] = 0,
-    out: Annotated[Path | None, typer.Option("--out", help="Write the identified parameter file.")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    as_json: JsonOpt = False,
-) -> None:
+@click.command("identify")
+@parameters_option
+@click.option("--starts", type=click.IntRange(min=1), default=8, help="Least-squares starts.")
+@click.option("--seed", type=int, default=0, help="Seed of the start scatter.")
+@click.option("--out", type=PATH, help="Write the identified parameter file.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@json_option
+def identify_cmd(parameters: str | None, starts: int, seed: int, out: Path | None, quiet: bool,
+                 as_json: bool) -> None:
     """Identify Ip, Ig, Ic, Id, Kc and the face width against the paper's Table 5."""
     from tqdm import tqdm
 
@@ -120,38 +126,36 @@ def identify_cmd(
     if as_json:
         echo_json(result.to_dict())
         return
-    typer.echo("identified values:")
+    click.echo("identified values:")
     for key, value in result.values.items():
-        typer.echo(f"  {key:20s} {value:.6g} {base.unit(key)}")
-    typer.echo("rows left out of the fit:")
+        click.echo(f"  {key:20s} {value:.6g} {base.unit(key)}")
+    click.echo("rows left out of the fit:")
     for c in result.checks:
         if not c.consistent:
-            typer.echo(f"  {c.system} mode {c.mode}: {c.reason}")
-    typer.echo("errors (model / paper - 1):")
+            click.echo(f"  {c.system} mode {c.mode}: {c.reason}")
+    click.echo("errors (model / paper - 1):")
     for system, rows in result.errors.items():
         for r in rows:
             err_min, err_max = 100 * r["min_error"], 100 * r["max_error"]
-            typer.echo(f"  {system:10s} mode {r['mode']}: min {err_min:+.3f}%  max {err_max:+.3f}%")
+            click.echo(f"  {system:10s} mode {r['mode']}: min {err_min:+.3f}%  max {err_max:+.3f}%")
     weak = ", ".join(f"{k.split('.')[1]} {v:+.2f}" for k, v in result.weakest_direction.items())
-    typer.echo(f"least determined combination (log-parameters): {weak} "
+    click.echo(f"least determined combination (log-parameters): {weak} "
                f"(singular value {result.singular_values[-1]:.3g} of {result.singular_values[0]:.3g})")
     for alt in result.alternatives:
-        typer.echo(f"near-equivalent minimum (cost {alt['cost']:.3g} vs {result.cost:.3g}): "
+        click.echo(f"near-equivalent minimum (cost {alt['cost']:.3g} vs {result.cost:.3g}): "
                    + json.dumps({k.split('.')[1]: round(v, 6) for k, v in alt["values"].items()}))
 
 
+model_app = Group("model", help="The drivetrain model of a machine.", no_args_is_help=True)
 
 
-model_app = typer.Typer(help="The drivetrain model of a machine.", no_args_is_help=True)
-
-
-def _sensors_of(files: list[Path], sensors: list[str]) -> list[str]:
+def _sensors_of(files: Sequence[Path], sensors: Sequence[str]) -> list[str]:
     """One sensor per file: a single ``--sensor`` for all, or one per file in order."""
     if len(sensors) == 1:
-        return sensors * len(files)
+        return list(sensors) * len(files)
     if len(sensors) != len(files):
         fail(f"give --sensor once (all recordings) or once per recording: {len(sensors)} for {len(files)} files")
-    return sensors
+    return list(sensors)
 
 
 def _calibration_table(result: MachineCalibration, out: Path) -> str:
@@ -170,20 +174,19 @@ def _calibration_table(result: MachineCalibration, out: Path) -> str:
     return "\n".join(lines)
 
 
-def calibrate_cmd(
-    files: Annotated[list[Path], typer.Argument(help="Healthy recordings (voltage traces) of the machine.")],
-    out: Annotated[Path, typer.Option("--out", help="Parameter file to write (usable by every --parameters).")],
-    sensor: Annotated[list[str], typer.Option(
-        "--sensor", help="Sensor preset of the recordings: once for all, or once per file in order.")]
-    = ["driven-encoder"],  # noqa: B006 - typer reads the default, nothing mutates it
-    parameters: ParametersOpt = None,
-    rounds: Annotated[int, typer.Option(min=1, max=MAX_CALIBRATION_ROUNDS,
-                                        help="Rounds of the sensor-chain correction.")] = DEFAULT_CALIBRATION_ROUNDS,
-    sample_rate_hz: Annotated[float | None, typer.Option("--sample-rate-hz", help="Sample rate of raw files, Hz.")]
-    = None,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    as_json: JsonOpt = False,
-) -> None:
+@model_app.command("calibrate")
+@click.argument("files", nargs=-1, required=True, type=PATH, help="Healthy recordings (voltage traces) of the machine.")
+@click.option("--out", type=PATH, required=True, help="Parameter file to write (usable by every --parameters).")
+@click.option("--sensor", multiple=True, default=["driven-encoder"],
+              help="Sensor preset of the recordings: once for all, or once per file in order.")
+@parameters_option
+@click.option("--rounds", type=click.IntRange(1, MAX_CALIBRATION_ROUNDS), default=DEFAULT_CALIBRATION_ROUNDS,
+              help="Rounds of the sensor-chain correction.")
+@click.option("--sample-rate-hz", type=float, help="Sample rate of raw files, Hz.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@json_option
+def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: tuple[str, ...], parameters: str | None, rounds: int,
+                  sample_rate_hz: float | None, quiet: bool, as_json: bool) -> None:
     """Fit the model's uncertain parameters (gas torque, damping, load, inertias, stiffnesses) to
     the machine's healthy recordings and write the calibrated parameter file."""
     from tqdm import tqdm
@@ -218,16 +221,10 @@ def calibrate_cmd(
     if as_json:
         echo_json(result.to_dict())
         return
-    typer.echo(_calibration_table(result, out))
+    click.echo(_calibration_table(result, out))
 
 
-model_app.command("calibrate")(calibrate_cmd)
-
-
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the model commands to ``app``."""
-    app.command("modal")(modal)
-    app.command("mesh-stiffness")(mesh_stiffness)
-    app.command("crack-stiffness")(crack_stiffness_cmd)
-    app.command("identify")(identify_cmd)
-    app.add_typer(model_app, name="model")
+    for command in (modal, mesh_stiffness, crack_stiffness_cmd, identify_cmd, model_app):
+        app.add_command(command)

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
 
-import typer
+import click
 
 from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
 from service.cli._common import echo_json, fail, user_errors
-from service.cli.extract import DEFAULT_SENSOR, ChannelOpt, RateOpt, ScaleOpt, SensorOpt, _channel
+from service.cli._params import PATH
+from service.cli.extract import _channel, channel_option, rate_option, scale_option, sensor_option
 from service.pipeline import analysis
 
 __all__ = ["register", "write_report"]
@@ -90,35 +90,38 @@ def _sentences(summary: dict[str, object]) -> list[str]:
             + [f"condition: {c}" for c in listed("conditions")] + listed("notes") + listed("explanation"))
 
 
-def register(app: typer.Typer) -> None:
-    """Add ``report`` to ``app``."""
+@click.command("report")
+@click.argument("trace", type=PATH, help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")
+@click.option("--baseline", type=PATH, required=True, help="Baseline JSON.")
+@click.option("--out", type=PATH, required=True, help="HTML file to write.")
+@sensor_option
+@rate_option
+@channel_option
+@scale_option
+@click.option("--rules", default=DEFAULT_RULE_PRESET, help="Rule set (paper, sideband).")
+@click.option("--json", "json_out", is_flag=True, help="Print JSON.")
+@click.option("--calibration", type=PATH,
+              help="The JSON of 'iasmon model calibrate --json': show the model calibrated to the "
+                   "machine (parameters, residuals, a figure) and the baseline's minimum "
+                   "detectable faults per speed.")
+def report_cmd(trace: Path, baseline: Path, out: Path, sensor: str, sample_rate_hz: float | None,
+               channel: str | None, scale_v: float | None, rules: str, json_out: bool,
+               calibration: Path | None) -> None:
+    """Write the diagnosis report of a trace as one self-contained HTML file."""
+    with user_errors():
+        summary = write_report(trace, baseline, sensor, out, sample_rate_hz=sample_rate_hz, channel=channel,
+                               rules=rules, scale_v=scale_v, calibration=calibration)
+    if json_out:
+        echo_json(summary)
+    else:
+        cylinder = f" (cylinder {summary['cylinder']})" if summary.get("cylinder") else ""
+        caveated = ", order-domain verdict with caveats" if summary.get("caveats") else ""
+        click.echo(f"verdict {summary['verdict']}{cylinder}{caveated} · report written to {out} "
+                   f"({summary['bytes']} bytes)")
+        for line in _sentences(summary):
+            click.echo(f"  {line}")
 
-    @app.command("report")
-    def report_cmd(
-        trace: Annotated[Path, typer.Argument(help="Voltage trace (CSV, NPY/NPZ, WAV, MAT, TDMS, HDF5).")],
-        baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON.")],
-        out: Annotated[Path, typer.Option("--out", help="HTML file to write.")],
-        sensor: SensorOpt = DEFAULT_SENSOR,
-        sample_rate_hz: RateOpt = None,
-        channel: ChannelOpt = None,
-        scale_v: ScaleOpt = None,
-        rules: Annotated[str, typer.Option("--rules", help="Rule set (paper, sideband).")] = DEFAULT_RULE_PRESET,
-        json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-        calibration: Annotated[Path | None, typer.Option(
-            "--calibration", help="The JSON of 'iasmon model calibrate --json': show the model calibrated to the "
-                                  "machine (parameters, residuals, a figure) and the baseline's minimum "
-                                  "detectable faults per speed.")] = None,
-    ) -> None:
-        """Write the diagnosis report of a trace as one self-contained HTML file."""
-        with user_errors():
-            summary = write_report(trace, baseline, sensor, out, sample_rate_hz=sample_rate_hz, channel=channel,
-                                   rules=rules, scale_v=scale_v, calibration=calibration)
-        if json_out:
-            echo_json(summary)
-        else:
-            cylinder = f" (cylinder {summary['cylinder']})" if summary.get("cylinder") else ""
-            caveated = ", order-domain verdict with caveats" if summary.get("caveats") else ""
-            typer.echo(f"verdict {summary['verdict']}{cylinder}{caveated} · report written to {out} "
-                       f"({summary['bytes']} bytes)")
-            for line in _sentences(summary):
-                typer.echo(f"  {line}")
+
+def register(app: click.Group) -> None:
+    """Add ``report`` to ``app``."""
+    app.add_command(report_cmd)

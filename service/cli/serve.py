@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import copy
-from typing import Annotated, Any
+from typing import Any
 
-import typer
-from pydantic import ValidationError
+import click
 
 from service.cli._common import fail
 from service.cli._port import port_taken
@@ -25,28 +24,22 @@ def log_config() -> dict[str, Any]:
     return config
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the ``serve`` command to ``app``."""
 
     @app.command("serve")
-    def serve(
-        host: Annotated[
-            str | None, typer.Option(help="Interface to listen on (default IASMON_HOST or 127.0.0.1)")
-        ] = None,
-        port: Annotated[
-            int | None, typer.Option(min=1, max=65535, help="TCP port (default IASMON_PORT or 8000)")
-        ] = None,
-        workers: Annotated[
-            int, typer.Option("--workers", min=1, max=64,
-                              help="API processes (uvicorn workers) sharing the port; jobs run in job workers")
-        ] = 1,
-    ) -> None:
+    @click.option("--host", help="Interface to listen on (default IASMON_HOST or 127.0.0.1)")
+    @click.option("--port", type=click.IntRange(1, 65535), help="TCP port (default IASMON_PORT or 8000)")
+    @click.option("--workers", type=click.IntRange(1, 64), default=1,
+                  help="API processes (uvicorn workers) sharing the port; jobs run in job workers")
+    def serve(host: str | None, port: int | None, workers: int) -> None:
         """Start the service: migrate the database, then serve /api/v1 and /docs.
 
         With ``--workers N`` the database is migrated once here, then N uvicorn worker
         processes serve the port, each started from the same IASMON_* settings.
         """
         import uvicorn
+        from pydantic import ValidationError
 
         from service.app import create_app
         from service.config import Settings
@@ -61,11 +54,11 @@ def register(app: typer.Typer) -> None:
         # its start-up (claiming queued jobs, then cancelling them as it exits).
         if (taken := port_taken(host, port)) is not None:
             fail(f"{taken}; is another iasmon serve running? Nothing was changed")
-        typer.echo(f"iasmon: database {settings.database_display}", err=True)
-        typer.echo(f"iasmon: trace store {settings.trace_dir}", err=True)
+        click.echo(f"iasmon: database {settings.database_display}", err=True)
+        click.echo(f"iasmon: trace store {settings.trace_dir}", err=True)
         runner = "the embedded worker" if settings.runs_embedded_worker else "`iasmon worker` processes"
-        typer.echo(f"iasmon: job queue {settings.queue_display}, jobs run by {runner}", err=True)
-        typer.echo(f"iasmon: serving on http://{host}:{port} (API docs at /docs)", err=True)
+        click.echo(f"iasmon: job queue {settings.queue_display}, jobs run by {runner}", err=True)
+        click.echo(f"iasmon: serving on http://{host}:{port} (API docs at /docs)", err=True)
         if workers == 1:
             uvicorn.run(create_app(settings), host=host, port=port, log_level="info", log_config=log_config())
             return
@@ -78,6 +71,6 @@ def register(app: typer.Typer) -> None:
             migrate(engine)
             engine.dispose()
             os.environ["IASMON_MIGRATE_ON_START"] = "false"
-        typer.echo(f"iasmon: {workers} API processes", err=True)
+        click.echo(f"iasmon: {workers} API processes", err=True)
         uvicorn.run("service.app:create_app", factory=True, host=host, port=port, workers=workers,
                     log_level="info", log_config=log_config())

@@ -6,12 +6,13 @@ import enum
 import json
 import warnings
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
-import typer
+import click
 
-from diagnostics import SensorName, read_components
-from service.cli._common import DEFAULT_OPERATING_POINT, MeanLoadOpt, echo_json, progress_disable, user_errors
+from diagnostics import SENSOR_NAMES, SensorName, read_components
+from service.cli._common import echo_json, mean_load_option, progress_disable, user_errors
+from service.cli._params import PATH
 from simulator import (
     SENSOR_NODE,
     Condition,
@@ -101,57 +102,61 @@ def response_components(response: Response) -> dict[str, dict[str, float]]:
     }
 
 
-# Over 80 lines on purpose: its signature is the command's option list (typer reads it); the body is about 65
-# lines.
-def simulate_cmd(
-    speed_hz: Annotated[float, typer.Option("--speed-hz", help="Crankshaft frequency f, Hz (10-60).")],
-    condition: Annotated[ConditionName, typer.Option(help="Operating condition.")] = ConditionName.normal,
-    misfire_cylinder: Annotated[int, typer.Option(help="Misfiring cylinder, 1 or 2.")] = 1,
-    misfire_fraction: Annotated[float, typer.Option(help="Fraction of its combustion lost, 0-1.")] = 1.0,
-    crack_depth_mm: Annotated[float | None, typer.Option(help="Slant-crack depth, mm (faithful model).")] = None,
-    crack_stiffness_ratio: Annotated[
-        float | None, typer.Option(help="Crack as open-crack stiffness ratio K_open/Kd0 in (0, 1].")
-    ] = None,
-    gas_model: Annotated[str, typer.Option(help="Misfire leaves the 'motored' pressure or 'no-gas' (paper).")] = (
-        "motored"
-    ),
-    crack_model: Annotated[str, typer.Option(help="Crack breathing: 'twist' (paper, twist sign), 'rotation' "
-                                                  "(the shaft's bending) or 'stress' (normal stress on the crack "
-                                                  "plane from bending, thrust and torsion).")] = "twist",
-    governor: Annotated[str, typer.Option(help="Under a mean load: 'refuel' (part-load governor, a misfire is "
-                                               "compensated) or 'trim' (fuel kept, a flywheel trim torque).")] = (
-        "refuel"),
-    crack_breathing: Annotated[str, typer.Option(help="Rotation crack: 'switching' (Gasch) or 'cosine' "
-                                                      "(Mayes & Davies).")] = "switching",
-    mean_load: MeanLoadOpt = DEFAULT_OPERATING_POINT.mean_load,
-    mean_load_nm: Annotated[float | None, typer.Option(help="Mean load torque at the driven shaft, N m "
-                                                            "(implies --mean-load propeller).")] = None,
-    imperfections: Annotated[Path | None, typer.Option(help="Imperfections JSON file (every field; the flags "
-                                                            "below override it).")] = None,
-    encoder_eccentricity_um: Annotated[float | None, typer.Option(help="Driven encoder disc eccentricity, um.")] = None,
-    encoder_read_radius_mm: Annotated[float | None, typer.Option(help="Encoder read radius, mm (40).")] = None,
-    hole_error_deg: Annotated[float | None, typer.Option(help="RMS random hole-position error, deg.")] = None,
-    pinion_te_um: Annotated[float | None, typer.Option(help="Pinion eccentricity TE amplitude (1x), um.")] = None,
-    gear_te_um: Annotated[float | None, typer.Option(help="Gear eccentricity TE amplitude (1 f_driven), um.")] = None,
-    backlash_um: Annotated[float | None, typer.Option(help="Total normal backlash, um (ISO/TR 10064-2: 103).")] = None,
-    coupling_modulation: Annotated[float | None, typer.Option(help="Coupling stiffness modulation once per "
-                                                                   "driven revolution, relative.")] = None,
-    hunting: Annotated[float | None, typer.Option(help="Governor hunting, relative speed amplitude.")] = None,
-    hunting_hz: Annotated[float | None, typer.Option(help="Governor hunting frequency, Hz (0.4).")] = None,
-    speed_ramp: Annotated[float | None, typer.Option(help="Speed wander: relative ramp over the record.")] = None,
-    cylinder_imbalance: Annotated[float | None, typer.Option(help="Cylinder 1 minus 2 combustion, relative.")] = None,
-    parameters: Annotated[str | None, typer.Option(help="paper (default), physical, identified or a file.")] = None,
-    duration_s: Annotated[float, typer.Option(help="Kept record length, s.")] = 10.0,
-    warmup_s: Annotated[float, typer.Option(help="Start-up time integrated and dropped, s.")] = 2.0,
-    dt: Annotated[float, typer.Option(help="Time step, s.")] = 1e-4,
-    seed: Annotated[int | None, typer.Option(help="Seed of the sensor noise.")] = None,
-    out: Annotated[Path | None, typer.Option(help="Write the response (NPZ).")] = None,
-    trace_out: Annotated[Path | None, typer.Option(help="Write a sensor voltage trace (.wav or .npz).")] = None,
-    sensor: Annotated[SensorName, typer.Option(help="Sensor of --trace-out.")] = "driven-encoder",
-    noise_v: Annotated[float, typer.Option(help="RMS sensor noise of --trace-out, V.")] = 0.0,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
-) -> None:
+# Over 80 lines on purpose: its decorators are the command's option list; the body is about 65 lines.
+@click.command("simulate")
+@click.option("--speed-hz", type=float, required=True, help="Crankshaft frequency f, Hz (10-60).")
+@click.option("--condition", type=click.Choice([c.value for c in ConditionName]), default=ConditionName.normal.value,
+              help="Operating condition.")
+@click.option("--misfire-cylinder", type=int, default=1, help="Misfiring cylinder, 1 or 2.")
+@click.option("--misfire-fraction", type=float, default=1.0, help="Fraction of its combustion lost, 0-1.")
+@click.option("--crack-depth-mm", type=float, help="Slant-crack depth, mm (faithful model).")
+@click.option("--crack-stiffness-ratio", type=float, help="Crack as open-crack stiffness ratio K_open/Kd0 in (0, 1].")
+@click.option("--gas-model", default="motored", help="Misfire leaves the 'motored' pressure or 'no-gas' (paper).")
+@click.option("--crack-model", default="twist",
+              help="Crack breathing: 'twist' (paper, twist sign), 'rotation' (the shaft's bending) or 'stress' "
+                   "(normal stress on the crack plane from bending, thrust and torsion).")
+@click.option("--governor", default="refuel",
+              help="Under a mean load: 'refuel' (part-load governor, a misfire is compensated) or 'trim' "
+                   "(fuel kept, a flywheel trim torque).")
+@click.option("--crack-breathing", default="switching",
+              help="Rotation crack: 'switching' (Gasch) or 'cosine' (Mayes & Davies).")
+@mean_load_option
+@click.option("--mean-load-nm", type=float,
+              help="Mean load torque at the driven shaft, N m (implies --mean-load propeller).")
+@click.option("--imperfections", type=PATH, help="Imperfections JSON file (every field; the flags below override it).")
+@click.option("--encoder-eccentricity-um", type=float, help="Driven encoder disc eccentricity, um.")
+@click.option("--encoder-read-radius-mm", type=float, help="Encoder read radius, mm (40).")
+@click.option("--hole-error-deg", type=float, help="RMS random hole-position error, deg.")
+@click.option("--pinion-te-um", type=float, help="Pinion eccentricity TE amplitude (1x), um.")
+@click.option("--gear-te-um", type=float, help="Gear eccentricity TE amplitude (1 f_driven), um.")
+@click.option("--backlash-um", type=float, help="Total normal backlash, um (ISO/TR 10064-2: 103).")
+@click.option("--coupling-modulation", type=float,
+              help="Coupling stiffness modulation once per driven revolution, relative.")
+@click.option("--hunting", type=float, help="Governor hunting, relative speed amplitude.")
+@click.option("--hunting-hz", type=float, help="Governor hunting frequency, Hz (0.4).")
+@click.option("--speed-ramp", type=float, help="Speed wander: relative ramp over the record.")
+@click.option("--cylinder-imbalance", type=float, help="Cylinder 1 minus 2 combustion, relative.")
+@click.option("--parameters", help="paper (default), physical, identified or a file.")
+@click.option("--duration-s", type=float, default=10.0, help="Kept record length, s.")
+@click.option("--warmup-s", type=float, default=2.0, help="Start-up time integrated and dropped, s.")
+@click.option("--dt", type=float, default=1e-4, help="Time step, s.")
+@click.option("--seed", type=int, help="Seed of the sensor noise.")
+@click.option("--out", type=PATH, help="Write the response (NPZ).")
+@click.option("--trace-out", type=PATH, help="Write a sensor voltage trace (.wav or .npz).")
+@click.option("--sensor", type=click.Choice(SENSOR_NAMES), default="driven-encoder", help="Sensor of --trace-out.")
+@click.option("--noise-v", type=float, default=0.0, help="RMS sensor noise of --trace-out, V.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def simulate_cmd(speed_hz: float, condition: str, misfire_cylinder: int, misfire_fraction: float,
+                 crack_depth_mm: float | None, crack_stiffness_ratio: float | None, gas_model: str, crack_model: str,
+                 governor: str, crack_breathing: str, mean_load: str, mean_load_nm: float | None,
+                 imperfections: Path | None, encoder_eccentricity_um: float | None,
+                 encoder_read_radius_mm: float | None, hole_error_deg: float | None, pinion_te_um: float | None,
+                 gear_te_um: float | None, backlash_um: float | None, coupling_modulation: float | None,
+                 hunting: float | None, hunting_hz: float | None, speed_ramp: float | None,
+                 cylinder_imbalance: float | None, parameters: str | None, duration_s: float, warmup_s: float,
+                 dt: float, seed: int | None, out: Path | None, trace_out: Path | None, sensor: SensorName,
+                 noise_v: float, quiet: bool, as_json: bool) -> None:
     """Simulate the drivetrain and report the IAS components at flywheel and driven shaft."""
     from tqdm import tqdm
 
@@ -164,7 +169,7 @@ def simulate_cmd(
             "hunting_hz": hunting_hz, "speed_ramp": speed_ramp, "cylinder_imbalance": cylinder_imbalance,
         })
         cond = build_condition(
-            speed_hz, condition.value, misfire_cylinder=misfire_cylinder, misfire_fraction=misfire_fraction,
+            speed_hz, condition, misfire_cylinder=misfire_cylinder, misfire_fraction=misfire_fraction,
             crack_depth_mm=crack_depth_mm, crack_stiffness_ratio=crack_stiffness_ratio, gas_model=gas_model,
             crack_model=crack_model, crack_breathing=crack_breathing, mean_load=mean_load,
             mean_load_nm=mean_load_nm, imperfections=imp, governor=governor,
@@ -204,20 +209,20 @@ def simulate_cmd(
     result["warning_codes"] = list(response.metadata["warning_codes"])
     for message, code in zip(result["warnings"], result["warning_codes"], strict=True):
         hint = " (--warmup-s)" if code == UnsteadyResponseWarning.code else ""
-        typer.echo(f"iasmon: warning: {message}{hint}", err=True)
+        click.echo(f"iasmon: warning: {message}{hint}", err=True)
     if trace_path is not None:
         result["trace"] = {"path": str(trace_path), "sensor": sensor, "sample_rate_hz": 102400.0}
     if as_json:
         echo_json(result)
         return
-    typer.echo(f"{cond.label} at {speed_hz:g} Hz ({params.name}), IAS fluctuation amplitudes in deg/s")
+    click.echo(f"{cond.label} at {speed_hz:g} Hz ({params.name}), IAS fluctuation amplitudes in deg/s")
     labels = list(components["flywheel"])
-    typer.echo(f"{'component':>9}  {'flywheel':>10}  {'driven':>10}")
+    click.echo(f"{'component':>9}  {'flywheel':>10}  {'driven':>10}")
     for label in labels:
-        typer.echo(f"{label:>9}  {components['flywheel'][label]:10.3f}  {components['driven'][label]:10.3f}")
+        click.echo(f"{label:>9}  {components['flywheel'][label]:10.3f}  {components['driven'][label]:10.3f}")
     if machine is not None:
         for line in machine_lines(machine, response.metadata["crack_open_fraction"]):
-            typer.echo(line)
+            click.echo(line)
 
 
 def machine_lines(machine: dict[str, Any], crack_open_fraction: float) -> list[str]:
@@ -243,6 +248,6 @@ def machine_lines(machine: dict[str, Any], crack_open_fraction: float) -> list[s
 
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add ``simulate`` to ``app``."""
-    app.command("simulate")(simulate_cmd)
+    app.add_command(simulate_cmd)

@@ -9,25 +9,21 @@ cancelled (failed with the reason).
 from __future__ import annotations
 
 import logging
-from typing import Annotated
 
-import typer
-from pydantic import ValidationError
+import click
 
 from service.cli._common import fail
 
 
-def register(app: typer.Typer) -> None:
+def register(app: click.Group) -> None:
     """Add the ``worker`` command to ``app``."""
 
     @app.command("worker")
-    def worker(
-        concurrency: Annotated[
-            int | None,
-            typer.Option(min=1, max=64, help="Jobs run at once, each in its own process (default IASMON_WORKERS or 1)"),
-        ] = None,
-    ) -> None:
+    @click.option("--concurrency", type=click.IntRange(1, 64),
+                  help="Jobs run at once, each in its own process (default IASMON_WORKERS or 1)")
+    def worker(concurrency: int | None) -> None:
         """Run job workers against the configured database and queue until stopped."""
+        from pydantic import ValidationError
         from sqlalchemy.exc import SQLAlchemyError
 
         from service.config import Settings
@@ -39,12 +35,12 @@ def register(app: typer.Typer) -> None:
             fail(f"bad settings: {exc.errors()[0].get('msg', exc)}")
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
         logging.getLogger("huey").setLevel(logging.WARNING)
-        typer.echo(f"iasmon: database {settings.database_display}", err=True)
-        typer.echo(f"iasmon: queue {settings.queue_display}", err=True)
+        click.echo(f"iasmon: database {settings.database_display}", err=True)
+        click.echo(f"iasmon: queue {settings.queue_display}", err=True)
         try:
             code = run_worker(settings, concurrency)
         except SQLAlchemyError as exc:
             fail(f"database {settings.database_display}: {exc.__class__.__name__}: {str(exc).splitlines()[0]}")
         except OSError as exc:  # the queue (Redis) cannot be reached
             fail(f"queue: {exc}")
-        raise typer.Exit(code)
+        raise click.exceptions.Exit(code)

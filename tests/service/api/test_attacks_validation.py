@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from diagnostics import read_trace
 from diagnostics.errors import TruncatedTraceError

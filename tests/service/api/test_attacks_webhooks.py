@@ -17,10 +17,10 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import pytest
+from click.testing import CliRunner
 from fastapi.testclient import TestClient
 from pydantic import ValidationError
 from sqlalchemy import select
-from typer.testing import CliRunner
 
 from service.cli import app as cli_app
 from service.config import MIN_WEBHOOK_SECRET_BYTES, Settings

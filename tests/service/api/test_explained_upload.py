@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 from fastapi.testclient import TestClient
-from typer.testing import CliRunner
 
 from diagnostics import Baseline
 from service.app import create_app

@@ -13,7 +13,7 @@ from html import unescape
 from pathlib import Path
 
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from diagnostics.baseline import Baseline
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from service.cli import app
 from simulator.encoder import synthesize_trace, write_trace
@@ -134,8 +134,12 @@ def test_too_few_recordings_exits_2(tmp_path: Path) -> None:
 
 
 #: Libraries whose import alone would cost more than the diagnose command's 0.5 s budget
-#: (scipy.signal ~0.7 s, numba with a cached kernel ~0.45 s) or that it does not need.
-HEAVY = ("scipy", "numba", "llvmlite", "simulator.response", "fastapi", "sqlalchemy", "matplotlib")
+#: (scipy.signal ~0.7 s, numba with a cached kernel ~0.45 s) or that it does not need: the simulator,
+#: the service's web and database stack, pydantic (~30 ms, with the settings) and typer (the CLI is
+#: click; typer with its pydantic adapters cost ~100 ms of start-up).
+HEAVY = ("scipy", "numba", "llvmlite", "simulator", "fastapi", "starlette", "uvicorn", "sqlalchemy", "alembic",
+         "matplotlib", "pydantic", "pydantic_core", "pydantic_settings", "typer", "rich", "service.store",
+         "service.api", "service.ui", "service.jobs", "service.config")
 
 
 def test_console_diagnose_imports_no_heavy_library(baseline_file: Path, tmp_path: Path) -> None:

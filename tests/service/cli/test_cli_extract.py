@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from service.cli import app
 from simulator.encoder import synthesize_trace, write_trace
@@ -29,6 +29,26 @@ def wav(tmp_path_factory):
 
 def run(*args):
     return RUNNER.invoke(app, [str(a) for a in args])
+
+
+def test_console_extract_imports_no_heavy_library(wav):
+    """The console script runs ``iasmon extract`` without the simulator, the service stack, pydantic or typer."""
+    import subprocess
+    import sys
+
+    from tests.service.cli.test_cli_diagnose import HEAVY
+
+    probe = ("import atexit, json, sys\n"
+             f"heavy = {HEAVY!r}\n"
+             "atexit.register(lambda: print(json.dumps(sorted({m for m in sys.modules for h in heavy "
+             "if m == h or m.startswith(h + '.')})), file=sys.stderr))\n"
+             f"sys.argv = ['iasmon', 'extract', {str(wav)!r}, '--json']\n"
+             "from service.cli import main\n"
+             "main()\n")
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "components" in json.loads(res.stdout)
+    assert json.loads(res.stderr.strip().splitlines()[-1]) == []
 
 
 def test_extract_json(wav):

@@ -31,8 +31,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-import typer
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from service.cli import app
 from tests.diagnostics.drift_signals import CRANK_RATIO, MIX, OrderTone, SpeedLaw, order_trace
@@ -44,7 +43,7 @@ GOLDEN = ROOT / "tests" / "golden"
 
 
 def _commands() -> list[tuple[list[str], Any]]:
-    """Every command of the CLI (typer's click commands) with its path of names."""
+    """Every command of the CLI (click commands) with its path of names."""
     out: list[tuple[list[str], Any]] = []
 
     def walk(cmd: Any, path: list[str]) -> None:
@@ -54,7 +53,7 @@ def _commands() -> list[tuple[list[str], Any]]:
         else:
             out.append((path, cmd))
 
-    walk(typer.main.get_command(app), [])
+    walk(app, [])
     return out
 
 

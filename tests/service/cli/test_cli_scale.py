@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 import numpy as np
+from click.testing import CliRunner
 from numpy.testing import assert_allclose
-from typer.testing import CliRunner
 
 from service.cli import app
 

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from click.testing import CliRunner
 from sqlalchemy import create_engine, func, select
-from typer.testing import CliRunner
 
 from service.cli import app
 from service.store.keys import hash_key

@@ -15,8 +15,8 @@ import time
 from pathlib import Path
 
 import pytest
+from click.testing import CliRunner
 from sqlalchemy import inspect, select
-from typer.testing import CliRunner
 
 from service.cli import app
 from service.config import Settings

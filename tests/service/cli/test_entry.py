@@ -48,7 +48,7 @@ _SIMULATE = ["simulate", "--speed-hz", "20", "--duration-s", "0.5", "--warmup-s"
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads through /proc")
 def test_a_single_trace_command_runs_without_a_blas_thread_pool(tmp_path: Path) -> None:
     """``iasmon extract`` ends with the one thread it started with (OpenBLAS starts one per core)."""
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from service.cli import app
 

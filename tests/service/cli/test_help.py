@@ -1,12 +1,14 @@
 """Every ``--help`` of the command line says what it said before its start-up was made cheaper.
 
-``golden/help.json`` holds the help page of every command and group, as main printed them (through
-typer's test runner, 80 columns) before the root help was listed from ``service.cli.SUMMARIES``:
-names, options, defaults and help texts are a contract. ``IASMON_REGENERATE_GOLDEN=1`` rewrites it
-from the code, for a change of the help that is meant.
+``golden/help.json`` holds the help page of every command and group as click prints them (its test
+runner, 80 columns): names, options, defaults and help texts are a contract; the root page is the one
+the full CLI prints, though ``iasmon --help`` lists ``service.cli.SUMMARIES`` without importing a
+command. ``IASMON_REGENERATE_GOLDEN=1`` rewrites it from the code, for a change of the help that is
+meant (the move from typer to click changed only the format: metavars, the usage line).
 
 The start-up guards: ``iasmon --help`` imports no command module and no library beyond the CLI's
-own; each command's ``--help`` imports its own module and none of the heavy libraries.
+own (click: neither typer nor pydantic); each command's ``--help`` imports its own module and none
+of the heavy libraries.
 """
 
 from __future__ import annotations
@@ -18,8 +20,7 @@ import sys
 from pathlib import Path
 
 import pytest
-import typer.main
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from service.cli import COMMANDS, SUMMARIES, app, build_app
 
@@ -38,7 +39,7 @@ def _pages() -> dict[str, str]:
         for name, sub in getattr(cmd, "commands", {}).items():
             walk(sub, [*path, name])
 
-    walk(typer.main.get_command(app), [])
+    walk(app, [])
     return pages
 
 
@@ -72,15 +73,17 @@ def test_the_index_fails_as_the_full_cli(args: list[str]) -> None:
     assert (mine.stdout, mine.stderr) == (full.stdout, full.stderr)
 
 
-#: Libraries a help page never needs: scipy, numba, the web and database stack.
+#: Libraries a help page never needs: scipy, numba, the web and database stack, typer (the CLI is click).
 HEAVY = ("scipy", "numba", "llvmlite", "fastapi", "starlette", "sqlalchemy", "matplotlib", "uvicorn",
-         "service.api", "service.ui", "service.store")
+         "service.api", "service.ui", "service.store", "typer")
+#: What the root help does not import either: it lists the commands from SUMMARIES with click alone.
+ROOT_HELP_FREE = ("numpy", "pydantic", "simulator", "diagnostics", "rich", "tqdm")
 
 
 def _loaded(args: list[str]) -> tuple[list[str], list[str]]:
     """Run the console script's ``main`` on ``args``; the heavy libraries and CLI modules it imported."""
     probe = ("import atexit, json, sys\n"
-             f"heavy = {(*HEAVY, 'numpy')!r}\n"
+             f"heavy = {(*HEAVY, *ROOT_HELP_FREE)!r}\n"
              "atexit.register(lambda: print(json.dumps([sorted({h for m in sys.modules for h in heavy "
              "if m == h or m.startswith(h + '.')}), sorted(m for m in sys.modules "
              "if m.startswith('service.cli.'))]), file=sys.stderr))\n"
@@ -95,10 +98,10 @@ def _loaded(args: list[str]) -> tuple[list[str], list[str]]:
 
 def test_root_help_imports_no_command() -> None:
     heavy, cli = _loaded(["--help"])
-    assert heavy == [] and cli == []
+    assert heavy == [] and cli == ["service.cli._params"]  # the click classes, no command module
 
 
 @pytest.mark.parametrize("path", sorted(json.loads(GOLDEN.read_text()).keys() - {""}))
 def test_command_help_imports_its_module_and_no_heavy_library(path: str) -> None:
     heavy, _ = _loaded([*path.split(), "--help"])
-    assert [h for h in heavy if h != "numpy"] == []
+    assert [h for h in heavy if h not in ROOT_HELP_FREE] == []

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import click
 import numpy as np
 import pytest
-import typer
 from numpy.testing import assert_allclose
 
 from diagnostics.components import GEAR_RATIO
@@ -58,14 +58,12 @@ class TestCommandRegistry:
     @pytest.mark.parametrize("command", sorted(COMMANDS))
     def test_each_loader_registers_its_command(self, command: str) -> None:
         app = build_app(command)
-        names = {c.name for c in app.registered_commands} | {g.name for g in app.registered_groups}
-        assert command in names
+        assert command in app.commands
 
     def test_full_app_has_every_command(self) -> None:
         app = build_app()
-        assert isinstance(app, typer.Typer)
-        names = {c.name for c in app.registered_commands} | {g.name for g in app.registered_groups}
-        assert names == set(COMMANDS)
+        assert isinstance(app, click.Group)
+        assert set(app.commands) == set(COMMANDS)
 
 
 def test_baseline_from_recordings_keeps_each_recordings_cycle_reference(tmp_path: Path) -> None:

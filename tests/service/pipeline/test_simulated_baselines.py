@@ -8,7 +8,7 @@ through the same sensor chain.
 import json
 
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from diagnostics.baseline import Baseline
 from service.cli import app
