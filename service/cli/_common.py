@@ -22,6 +22,8 @@ from service.errors import ServiceError
 from service.pipeline.plain import plain
 
 if TYPE_CHECKING:
+    from tqdm import tqdm
+
     from simulator import OperatingPoint
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -185,4 +187,20 @@ def user_errors() -> Iterator[None]:
 def progress_disable(quiet: bool) -> bool | None:
     """tqdm's ``disable``: True with ``--quiet``, else None (tqdm then draws only on a terminal)."""
     return True if quiet else None
+
+
+@contextmanager
+def progress_bar(disable: bool | None, **kwargs: Any) -> Iterator[tqdm | None]:
+    """A tqdm bar (``disable`` and ``kwargs`` as tqdm's), or None when it would draw nothing.
+
+    Without a bar, tqdm is not imported (about 35 ms of CPU): ``disable`` True, or None when
+    stderr is no terminal (tqdm's own rule for None).
+    """
+    if disable is True or (disable is None and hasattr(sys.stderr, "isatty") and not sys.stderr.isatty()):
+        yield None
+        return
+    from tqdm import tqdm
+
+    with tqdm(disable=disable, **kwargs) as bar:
+        yield None if bar.disable else bar
 

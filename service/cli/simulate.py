@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from diagnostics import SENSOR_NAMES, SensorName, read_components
-from service.cli._common import echo_json, mean_load_option, progress_disable, user_errors
+from service.cli._common import echo_json, mean_load_option, progress_bar, progress_disable, user_errors
 from service.cli._params import PATH
 from simulator import (
     SENSOR_NODE,
@@ -158,8 +158,6 @@ def simulate_cmd(speed_hz: float, condition: str, misfire_cylinder: int, misfire
                  dt: float, seed: int | None, out: Path | None, trace_out: Path | None, sensor: SensorName,
                  noise_v: float, quiet: bool, as_json: bool) -> None:
     """Simulate the drivetrain and report the IAS components at flywheel and driven shaft."""
-    from tqdm import tqdm
-
     with user_errors():
         params = load_parameter_set(parameters)
         imp = build_imperfections(imperfections, {
@@ -176,20 +174,20 @@ def simulate_cmd(speed_hz: float, condition: str, misfire_cylinder: int, misfire
         )
         # About 1.5e6 steps per second of wall time: a bar only for runs longer than a second.
         steps = (duration_s + warmup_s) / dt
-        with tqdm(total=100, desc="simulate", unit="%", disable=True if steps < 1.5e6 else progress_disable(quiet),
-                  bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
+        with progress_bar(True if steps < 1.5e6 else progress_disable(quiet), total=100, desc="simulate", unit="%",
+                          bar_format="{l_bar}{bar}| {elapsed}<{remaining}") as bar:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", SimulatorWarning)  # reported below from the response
                 # No callback without a bar: the run then stays in this thread, on the kernel
                 # compiled ahead of time (simulator._aot), without numba's start-up.
                 response = simulate(params, cond, duration_s=duration_s, dt=dt, warmup_s=warmup_s,
-                                    progress=None if bar.disable else lambda f: bar.update(round(100 * f) - bar.n))
+                                    progress=None if bar is None else lambda f: bar.update(round(100 * f) - bar.n))
         components = response_components(response)
         if out is not None:
             response.save(out)
         trace_path = None
         if trace_out is not None:
-            from service.pipeline.simulated import trace_hole_errors
+            from service.pipeline.encoder_errors import trace_hole_errors
 
             node = SENSOR_NODE[sensor]
             holes = trace_hole_errors(sensor, imp)

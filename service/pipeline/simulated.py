@@ -48,7 +48,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from diagnostics import (
     DEFAULT_GRID_HZ,
@@ -71,9 +70,9 @@ from diagnostics import (
     rule_preset,
     sensor_config,
 )
+from service.pipeline.encoder_errors import has_encoder_errors, trace_hole_errors
 from service.pipeline.pool import ordered_results, pool_size, shared_pool
 from simulator import (
-    ENCODER_PRESETS,
     MODELLED_RANGES,
     PARAMETER_SETS,
     SENSOR_NODE,
@@ -85,7 +84,6 @@ from simulator import (
     Response,
     UnsteadyResponseWarning,
     crack_stiffness,
-    encoder_geometric_errors,
     load_parameter_set,
     simulate_many,
     synthesize_trace,
@@ -206,20 +204,6 @@ def state_detectability(baseline: Baseline, *, rules: str = DEFAULT_RULE_PRESET)
     rows = baseline_detectability(baseline, rule_preset(rules))
     return dataclasses.replace(baseline, metadata={**baseline.metadata, "minimum_detectable": rows,
                                                     "minimum_detectable_rules": rules})
-
-
-def has_encoder_errors(sensor: str) -> bool:
-    """True for the sensor whose geometry the imperfections' encoder eccentricity and hole
-    errors describe: the encoder on the driven shaft (the flywheel pickup has none)."""
-    return SENSOR_NODE[sensor] == "driven"
-
-
-def trace_hole_errors(sensor: str, imperfections: Imperfections) -> NDArray[np.float64] | None:
-    """Per-hole geometric errors (rad) of a trace of ``sensor`` synthesised under ``imperfections``,
-    or None for a sensor without them (:func:`has_encoder_errors`)."""
-    if not has_encoder_errors(sensor):
-        return None
-    return encoder_geometric_errors(imperfections, ENCODER_PRESETS[sensor].pulses_per_rev)
 
 
 def features_of(response: Response, sensor: str, *, noise_v: float, seed: int,
