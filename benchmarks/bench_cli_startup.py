@@ -24,9 +24,11 @@ extract command with the BLAS thread pool that main() now avoids (``OPENBLAS_NUM
 the core count, as numpy starts it by default), and, with ``--alternatives``, what the option parsing
 costs: the same ``extract`` (its 14 options, one BLAS thread) as the iasmon command (click, with the
 lazy loading of ``service.cli``), as a bare click script, with argparse and with no option parsing
-at all, each doing the same extraction and JSON, and ``import click`` alone. (The CLI was on typer
-until 2026-12; typer 0.29 with the pydantic type adapters it builds cost about 100 ms more than click
-at start-up, which is why it went.)
+at all, each doing the same extraction and JSON and, as ``service.cli.main`` does, ``gc.freeze()``
+before exit; and ``import click`` alone. Each prints through ``service.cli._common.echo_json``, so
+each imports click with the CLI package: "no CLI" is the command without option parsing, not without
+click's import. (The CLI was on typer until 2026-12: typer 0.29, with the pydantic type adapters it
+builds for every option, cost about 100 ms more than click at start-up, which is why it went.)
 
 The children run without ``PYTHONDONTWRITEBYTECODE`` (the first round writes the project's
 bytecode caches, as any installed copy has them): a process that compiles every module from source
@@ -81,6 +83,8 @@ def extract_cmd(file, sensor, sample_rate_hz, scale_v, **_):
     from service.cli._common import echo_json
     trace = read_trace(file, sample_rate_hz=sample_rate_hz, scale_v=scale_v)
     echo_json(extract(trace, sensor_config(sensor)).to_dict())
+    import gc
+    gc.freeze()
 
 extract_cmd(sys.argv[1:])
 '''
@@ -104,6 +108,8 @@ from diagnostics import extract, read_trace, sensor_config
 from service.cli._common import echo_json
 trace = read_trace(a.file, sample_rate_hz=a.sample_rate_hz, scale_v=a.scale_v)
 echo_json(extract(trace, sensor_config(a.sensor)).to_dict())
+import gc
+gc.freeze()
 '''
 #: The same extraction and JSON with no option parsing at all: the floor of any CLI library.
 _NO_CLI_EXTRACT = '''
@@ -112,6 +118,8 @@ from pathlib import Path
 from diagnostics import extract, read_trace, sensor_config
 from service.cli._common import echo_json
 echo_json(extract(read_trace(Path(sys.argv[1])), sensor_config("driven-encoder")).to_dict())
+import gc
+gc.freeze()
 '''
 
 Run = tuple[list[str], dict[str, str]]
