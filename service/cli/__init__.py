@@ -1,11 +1,12 @@
 """The ``iasmon`` command line: one entry point for simulator, diagnostics and service.
 
-The commands are click commands. Each command group lives in its own module of this
-package and registers itself with ``register(app)``; :data:`COMMANDS` maps each command to the loader of its
-module. The console script imports only the module of the command it runs, so
-``iasmon diagnose`` does not pay for the simulator, FastAPI or SQLAlchemy at
-start-up; ``iasmon --help`` and :data:`app` have every command. ``_common`` holds
-the ``--json`` output and the clean exit 2 on bad input. It is the top layer: it
+The commands are click commands (click, not typer: typer's pydantic adapters cost about 0.1 s
+of start-up). Each command group lives in its own module of this package and registers itself
+with ``register(app)``; :data:`COMMANDS` maps each command to the loader of its module. The
+console script imports only the module of the command it runs, so ``iasmon diagnose`` does not
+pay for the simulator, FastAPI or SQLAlchemy at start-up; ``iasmon --help`` and :data:`app` have
+every command. ``_common`` holds the ``--json`` output and the clean exit 2 on bad input,
+``_params`` the group class that lists the commands in order. It is the top layer: it
 may import any other part of the service (``serve`` starts ``service.api``) and
 the libraries; nothing in the service imports it.
 """
