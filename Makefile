@@ -12,8 +12,9 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	# the simulator's kernel compiled ahead of time (simulator/_aot.py; ~5 s, else on first use)
-	$(BIN)/python -c "from simulator import _aot; _aot.kernel()"
+	# the simulator's kernels (integrator, sensor synthesis) compiled ahead of time (simulator/_aot.py;
+	# ~10 s, else on first use)
+	$(BIN)/python -c "from simulator import _aot; _aot.build_all()"
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 

@@ -112,16 +112,19 @@ def _probe(duration_s: float) -> dict[str, Any]:
     """In a worker: its CPU time so far (the first call: interpreter, imports, initializer), one
     run's CPU and wall time, numba's cache hits and misses of the encoder kernel, the integrator's
     source, the peak memory."""
-    from simulator import _aot, _encoder_kernel, load_parameter_set
+    from simulator import _aot, load_parameter_set
 
     before = time.process_time()
     spec = simulated.normal_variants(load_parameter_set("paper"), SENSOR, [20.0], 1, 0)[0]
     t = time.perf_counter()
     simulated._run_features((spec, SENSOR, duration_s, 2.0))
-    stats = _encoder_kernel.sensor_volts.stats
+    jit = sys.modules.get("simulator._encoder_kernel")  # numba's JIT of the encoder, if this worker needed it
+    stats = None if jit is None else jit.sensor_volts.stats
     return {"before_cpu_s": before, "run_cpu_s": time.process_time() - before, "run_s": time.perf_counter() - t,
-            "cache_hits": sum(stats.cache_hits.values()), "cache_misses": sum(stats.cache_misses.values()),
-            "aot": _aot.kernel() is not None, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+            "cache_hits": 0 if stats is None else sum(stats.cache_hits.values()),
+            "cache_misses": 0 if stats is None else sum(stats.cache_misses.values()),
+            "aot": {name: _aot.compiled(name) is not None for name in _aot.KERNELS},
+            "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
 def start_up() -> None:
@@ -146,8 +149,9 @@ def start_up() -> None:
         print(f"   {n} worker(s): wall to the first answer less a run {statistics.median(walls):.2f} s; CPU per "
               f"worker: {statistics.median(imports):.2f} s before its first task (interpreter, imports), "
               f"{statistics.median(loads):.2f} s more on its first run (kernels loaded); encoder kernel "
-              f"from numba's cache: {info['cache_hits']} hit(s), {info['cache_misses']} compilation(s); "
-              f"integrator ahead of time: {info['aot']}; peak memory after a 10 s run {info['maxrss_mb']:.0f} MB",
+              f"from numba's cache (its JIT, when used): {info['cache_hits']} hit(s), {info['cache_misses']} "
+              f"compilation(s); kernels ahead of time: {info['aot']}; peak memory after a 10 s run "
+              f"{info['maxrss_mb']:.0f} MB",
               flush=True)
 
 

@@ -16,7 +16,14 @@ Prints, all measured in this run on this machine:
   compiled kernel off (``IASMON_AOT=off``: numba's JIT, as before); beside
   them, as the noise reference of this run, the process time of
   ``python -c "import numpy"``, and the floor of each kernel technology (the
-  cached tables through 10 steps of the kernel, nothing else).
+  cached tables through 10 steps of the kernel, nothing else);
+- a sensor trace as well: the whole ``iasmon simulate --speed-hz 20
+  --duration-s 2 --trace-out x.wav --quiet`` in a new process (target <= 0.35 s,
+  the line of ``benchmarks/bench_cli_startup.py``), the same on numba's JIT
+  (``IASMON_AOT=off``: the encoder's kernel as well as the integrator's), and a
+  plain ``python -c`` script calling the library functions the command calls
+  (:data:`_TRACE_LIBRARY`, the same WAV bytes): the difference is what the
+  CLI's own start-up (its option parsing, its modules) adds.
 
 The kernel figures are given for both copies of the kernel: the one compiled
 ahead of time (``simulator._aot``, what a single run in the caller's thread
@@ -35,16 +42,21 @@ measured in this run. Target >= 80x.
 ``python benchmarks/bench_simulate.py --startup`` runs the start-up part alone;
 ``--startup --before TREE`` also times the same command from another source tree
 of the project (e.g. ``git archive <commit> | tar -x -C TREE``) in the same run,
-interleaved, so that a before/after ratio is measured under the same load.
+interleaved, so that a before/after ratio is measured under the same load;
+``--startup --before-venv VENV`` times the trace command and the library script
+with another checkout's virtual environment (its own ``iasmon``, its own compiled
+kernels; e.g. ``/work/main/.venv``), interleaved the same way.
 """
 
 from __future__ import annotations
 
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -71,6 +83,9 @@ REPEATS = 7
 STARTUP_REPEATS = 7
 STARTUP_TARGET_S = 0.6
 MARGINAL_TARGET_S = 0.010
+#: Whole ``iasmon simulate --speed-hz 20 --duration-s 2 --trace-out x.wav --quiet``, s (CPU time:
+#: the wall time of an idle machine for a process of one thread, as bench_cli_startup.py judges it).
+TRACE_TARGET_S = 0.35
 _IASMON = Path(sys.executable).with_name("iasmon")
 #: The paper's drivetrain (cached tables) through the cached numba kernel for 10 steps, nothing else:
 #: what the kernel's technology (numba's import and first dispatch) costs a process.
@@ -81,6 +96,30 @@ from simulator.newmark import integrate_batch, kernel_inputs
 from simulator.presets import load_parameter_set
 k = kernel_inputs(DrivetrainModel(load_parameter_set("paper")), 20.0)
 integrate_batch([k], 1e-4, 10, 0, np.zeros((1, 8)), np.zeros((1, 8)))
+"""
+
+
+#: What ``iasmon simulate --speed-hz 20 --duration-s 2 --trace-out PATH --quiet`` computes, through the
+#: same library calls (service/cli/simulate.py: parameters, condition, simulate, the components it reports,
+#: the encoder's hole errors, synthesis, WAV), without the CLI: the same bytes in PATH (argv[1]).
+_TRACE_LIBRARY = """
+import sys, warnings
+from diagnostics import read_components
+from simulator import (ENCODER_PRESETS, SENSOR_NODE, Condition, Imperfections, SimulatorWarning,
+                       encoder_geometric_errors, load_parameter_set, simulate, synthesize_trace, write_trace)
+params = load_parameter_set(None)
+imp = Imperfections.from_dict({})
+cond = Condition(speed_hz=20.0, imperfections=imp)
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", SimulatorWarning)
+    r = simulate(params, cond, duration_s=2.0, dt=1e-4, warmup_s=2.0)
+components = {n: read_components(r.ias_deg_s(n), r.sample_rate_hz, r.speed_hz, gear_ratio=r.ratio)
+              for n in ("flywheel", "driven")}
+sensor = "driven-encoder"
+holes = encoder_geometric_errors(imp, ENCODER_PRESETS[sensor].pulses_per_rev)
+v = synthesize_trace(r.time_s, r.absolute_angle(SENSOR_NODE[sensor]), sensor, noise_v=0.0, seed=None,
+                     geometric_error_rad=holes)
+write_trace(sys.argv[1], v, 102400.0)
 """
 
 
@@ -95,7 +134,7 @@ def _process_time(argv: list[str], env: dict[str, str] | None = None, cwd: Path 
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def startup(before: Path | None = None) -> bool:
+def startup(before: Path | None = None, before_venv: Path | None = None) -> bool:
     """Time the whole ``iasmon simulate`` command in new processes; print figures and targets.
 
     Each figure is the median wall time and, in brackets, the median CPU time of the
@@ -118,6 +157,19 @@ def startup(before: Path | None = None) -> bool:
     }
     if before is not None:
         runs["before"] = (before_cmd, {"PYTHONPATH": str(before)}, before)
+    work = Path(tempfile.mkdtemp(prefix="bench-simulate-"))
+    wav = {name: work / f"{name}.wav" for name in ("cli", "library", "jit", "cli before", "library before")}
+
+    def trace_cmd(iasmon: Path, out: Path) -> list[str]:
+        return [str(iasmon), "simulate", "--speed-hz", "20", "--duration-s", "2", "--trace-out", str(out), "--quiet"]
+
+    runs["trace"] = (trace_cmd(_IASMON, wav["cli"]), None, None)
+    runs["trace, library"] = ([sys.executable, "-c", _TRACE_LIBRARY, str(wav["library"])], None, None)
+    runs["trace, jit"] = (trace_cmd(_IASMON, wav["jit"]), {"IASMON_AOT": "off"}, None)
+    if before_venv is not None:
+        runs["trace before"] = (trace_cmd(before_venv / "bin" / "iasmon", wav["cli before"]), None, None)
+        runs["trace, library before"] = ([str(before_venv / "bin" / "python"), "-c", _TRACE_LIBRARY,
+                                          str(wav["library before"])], None, None)
     load_before = os.getloadavg()[0]
     for argv, env, cwd in runs.values():
         _process_time(argv, env, cwd)  # fills numba's and the tables' caches
@@ -152,7 +204,23 @@ def startup(before: Path | None = None) -> bool:
         print(f"the same 22 s command from {before}:  {fig('before')}")
         print(f"  this tree takes {wall['22 s'] / wall['before']:.2f} of its wall time, "
               f"{cpu['22 s'] / cpu['before']:.2f} of its CPU time")
-    ok = wall["22 s"] <= STARTUP_TARGET_S and marginal <= MARGINAL_TARGET_S
+    same = {name: wav[name].read_bytes() == wav["cli"].read_bytes() for name in wav if wav[name].is_file()}
+    shutil.rmtree(work, ignore_errors=True)
+    trace_ok = cpu["trace"] <= TRACE_TARGET_S
+    print(f"iasmon simulate --duration-s 2 --trace-out x.wav:  {fig('trace')}"
+          f"  (target <= {TRACE_TARGET_S * 1e3:.0f} ms CPU: {'met' if trace_ok else 'MISSED'})")
+    print(f"  the same on numba's JIT (IASMON_AOT=off):        {fig('trace, jit')}")
+    print(f"  the library calls alone (python -c, no CLI):     {fig('trace, library')}")
+    print(f"  left for the CLI's own start-up: {(wall['trace'] - wall['trace, library']) * 1e3:5.1f} ms wall, "
+          f"{(cpu['trace'] - cpu['trace, library']) * 1e3:5.1f} ms CPU; trace files equal to the command's: "
+          f"{', '.join(f'{k} {v}' for k, v in same.items() if k != 'cli')}")
+    if before_venv is not None:
+        print(f"the trace command of {before_venv}:  {fig('trace before')}")
+        print(f"  its library calls alone:                         {fig('trace, library before')}")
+        print(f"  this tree takes {wall['trace'] / wall['trace before']:.2f} of its wall time, "
+              f"{cpu['trace'] / cpu['trace before']:.2f} of its CPU time; the library calls "
+              f"{cpu['trace, library'] / cpu['trace, library before']:.2f} of theirs (CPU)")
+    ok = wall["22 s"] <= STARTUP_TARGET_S and marginal <= MARGINAL_TARGET_S and trace_ok
     print("start-up targets met" if ok else "START-UP TARGETS MISSED")
     return ok
 
@@ -181,7 +249,8 @@ def main() -> int:
     if "--startup" in sys.argv[1:]:
         args = sys.argv[1:]
         before = Path(args[args.index("--before") + 1]) if "--before" in args else None
-        startup(before)
+        venv = Path(args[args.index("--before-venv") + 1]) if "--before-venv" in args else None
+        startup(before, venv)
         return 0
     params = load_parameter_set("paper")
     cond = Condition(20.0, crack_stiffness_ratio=0.5)
@@ -192,7 +261,7 @@ def main() -> int:
     t = time.perf_counter()
     integrate_batch([inputs], DT, 10, 0, x0[None], v0[None])
     warmup = time.perf_counter() - t
-    compiled = _aot.kernel() is not None  # one run takes the ahead-of-time compiled kernel when there is one
+    compiled = _aot.compiled("newmark") is not None  # one run takes the ahead-of-time compiled kernel when there is one
 
     kernel_times = []
     for _ in range(REPEATS):

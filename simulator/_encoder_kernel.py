@@ -1,7 +1,8 @@
 """The sensor voltage at the DAQ's sample instants, in one compiled pass (numba, GIL released).
 
 :func:`simulator.encoder.synthesize_trace` builds the shaft angle's cubic spline
-(scipy) and hands its piecewise coefficients here. :func:`sensor_volts` evaluates
+(:func:`simulator.encoder.not_a_knot_spline`, whose tridiagonal system
+:func:`solve_tridiagonal` solves) and hands its piecewise coefficients here. :func:`sensor_volts` evaluates
 the spline and its derivative at every sample instant ``t0 + i / fs`` (the
 instants increase, so the spline's interval is found by walking, not searching),
 finds the last hole (tooth) edge before the sample and the pitch after it, and
@@ -12,6 +13,10 @@ second of 102.4 kHz trace, and with the GIL released so that threads
 synthesising several traces run on several cores.
 
 Noise and DC offset are added by the caller (numpy's generator releases the GIL too).
+
+Both functions are also compiled ahead of time (:mod:`simulator._aot`, kernel
+``encoder``), which the caller uses in its main thread: a process that
+synthesises a trace then never imports numba.
 """
 
 from __future__ import annotations
@@ -21,11 +26,9 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["MAGNETIC", "PHOTOELECTRIC", "sensor_volts"]
+from simulator._encoder_layout import MAGNETIC, PHOTOELECTRIC
 
-#: Sensor kinds of :func:`sensor_volts`.
-PHOTOELECTRIC = 0
-MAGNETIC = 1
+__all__ = ["MAGNETIC", "PHOTOELECTRIC", "sensor_volts", "solve_tridiagonal"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -150,3 +153,60 @@ def sensor_volts(t0, fs, count, breaks, coefs, per_rad, n, errors, has_errors, k
                 volts = 0.05 * volts
             out[i] = volts
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_tridiagonal(dl, d, du, b):
+    """Solve the tridiagonal system ``A x = b`` in place: LAPACK ``dgtsv``, as ``scipy.linalg.solve_banded`` calls it.
+
+    Gaussian elimination with partial pivoting, the reference ``dgtsv``'s arithmetic in its order
+    (one right-hand side), so that the solution is ``solve_banded((1, 1), ...)``'s to the bit
+    (``tests/simulator/test_encoder.py``); written here so that the spline of a trace needs
+    neither ``scipy.linalg`` (~0.1-0.2 s of a process's start-up) nor its BLAS.
+
+    Parameters
+    ----------
+    dl, d, du : ndarray, shapes (n - 1,), (n,), (n - 1,)
+        Sub-diagonal, diagonal and super-diagonal of A; overwritten (the factors).
+    b : ndarray, shape (n,)
+        Right-hand side; overwritten with the solution x.
+
+    Returns
+    -------
+    int
+        0, or LAPACK's ``info`` ``i`` > 0 when the pivot of row ``i`` (1-based) is exactly
+        zero (A singular; ``b`` is then not the solution).
+
+    References
+    ----------
+    E. Anderson et al., *LAPACK Users' Guide*, 3rd ed., SIAM, 1999: ``DGTSV``.
+    """
+    n = d.shape[0]
+    for i in range(n - 1):
+        if abs(d[i]) >= abs(dl[i]):  # no row interchange
+            if d[i] == 0.0:
+                return i + 1
+            fact = dl[i] / d[i]
+            d[i + 1] = d[i + 1] - fact * du[i]
+            b[i + 1] = b[i + 1] - fact * b[i]
+            dl[i] = 0.0
+        else:  # interchange rows i and i + 1; dl[i] becomes the second super-diagonal
+            fact = d[i] / dl[i]
+            d[i] = dl[i]
+            temp = d[i + 1]
+            d[i + 1] = du[i] - fact * temp
+            if i < n - 2:
+                dl[i] = du[i + 1]
+                du[i + 1] = -fact * dl[i]
+            du[i] = temp
+            temp = b[i]
+            b[i] = b[i + 1]
+            b[i + 1] = temp - fact * b[i + 1]
+    if d[n - 1] == 0.0:
+        return n
+    b[n - 1] = b[n - 1] / d[n - 1]
+    if n > 1:
+        b[n - 2] = (b[n - 2] - du[n - 2] * b[n - 1]) / d[n - 2]
+    for i in range(n - 3, -1, -1):
+        b[i] = (b[i] - du[i] * b[i + 1] - dl[i] * b[i + 2]) / d[i]
+    return 0

@@ -11,8 +11,9 @@ Its layout (scalar indices, table sizes, Newmark's constants) comes from
 :mod:`simulator._kernel_layout`, so that this module imports nothing of the
 package that imports it.
 
-This module is the only one of the package that imports numba, and only
-:mod:`simulator.newmark` imports it, when a run needs the JIT: a single run
+This module and :mod:`simulator._encoder_kernel` (the sensor synthesis) are the only
+ones of the package that import numba, and only :mod:`simulator.newmark` imports this
+one, when a run needs the JIT: a single run
 without a progress callback takes the ahead-of-time compiled copy of
 :func:`integrate_kernel` (:mod:`simulator._aot`, built from this source) and
 never loads numba, whose import and cache load cost a process ~0.5 s.

@@ -28,7 +28,11 @@ The samples are computed in one compiled pass with the GIL released
 (:mod:`simulator._encoder_kernel`): a baseline variant's 10 s trace at 102.4 kHz
 in about 40 ms of CPU instead of 200 ms for the numpy array expressions it
 replaced (``benchmarks/bench_baseline.py``), with the same samples to the bit
-(``tests/simulator/test_encoder_kernel.py`` holds those expressions).
+(``tests/simulator/test_encoder_kernel.py`` holds those expressions). In the
+main thread that pass and the spline's tridiagonal solve run on their copy
+compiled ahead of time (:mod:`simulator._aot`, kernel ``encoder``; the same
+samples to the bit), so that a process writing a trace imports neither numba
+nor scipy; other threads, or no compiled copy, take numba's JIT.
 """
 
 from __future__ import annotations
@@ -36,12 +40,16 @@ from __future__ import annotations
 import math
 import os
 import struct
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from simulator import _aot
+from simulator._encoder_layout import MAGNETIC, PHOTOELECTRIC
 from simulator.errors import ParameterError
 
 __all__ = ["ENCODER_PRESETS", "SENSOR_NODE", "EncoderSpec", "encoder_spec", "synthesize_trace", "write_trace"]
@@ -204,15 +212,14 @@ def synthesize_trace(
         err = e * (n / (2 * math.pi))
 
     count = math.floor((t[-1] - t[0]) * sample_rate_hz) + 1
-    from simulator._encoder_kernel import MAGNETIC, PHOTOELECTRIC, sensor_volts
-
     coefficients = not_a_knot_spline(t, a)
     dropped = np.asarray(sorted(set(int(p) for p in dropped_pulses)), dtype=np.float64)
-    volts = sensor_volts(float(t[0]), float(sample_rate_hz), int(count), t, coefficients,
-                         n / (2 * math.pi), n, np.zeros(n) if err is None else err, err is not None,
-                         PHOTOELECTRIC if sp.kind == "photoelectric" else MAGNETIC, float(sp.duty),
-                         float(sp.rise_time_s), float(sp.low_v), float(sp.high_v), float(sp.amplitude_v_per_hz),
-                         float(sp.max_amplitude_v), float(sp.harmonic), dropped)
+    volts = _kernel("sensor_volts", (
+        float(t[0]), float(sample_rate_hz), int(count), _owned(t), coefficients, n / (2 * math.pi), n,
+        np.zeros(n) if err is None else _owned(err), err is not None,
+        PHOTOELECTRIC if sp.kind == "photoelectric" else MAGNETIC, float(sp.duty), float(sp.rise_time_s),
+        float(sp.low_v), float(sp.high_v), float(sp.amplitude_v_per_hz), float(sp.max_amplitude_v),
+        float(sp.harmonic), dropped))
 
     offset = np.asarray(dc_offset_v, dtype=np.float64)
     if offset.ndim == 0:
@@ -230,22 +237,49 @@ def synthesize_trace(
     return out
 
 
+def _owned(a: np.ndarray) -> np.ndarray:
+    """``a`` as the compiled kernel takes an array: float64, C-contiguous and writeable (copied only if not)."""
+    return np.require(a, np.float64, ["C_CONTIGUOUS", "WRITEABLE"])
+
+
+def _kernel(function: str, args: tuple[Any, ...]) -> Any:
+    """``function`` of :mod:`simulator._encoder_kernel` on ``args``: its copy compiled ahead of time
+    (:mod:`simulator._aot`) in the main thread, else numba's JIT of the same source (same numbers).
+
+    The compiled copy holds the GIL while it runs; a thread other than the main one (threads
+    synthesising several traces at once) takes the JIT, which releases it.
+    """
+    if threading.current_thread() is threading.main_thread():
+        done, result = _aot.call("encoder", function, args)
+        if done:
+            return result
+    from simulator import _encoder_kernel
+
+    return getattr(_encoder_kernel, function)(*args)
+
+
 def not_a_knot_spline(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The coefficients of the not-a-knot cubic spline through ``(x, y)``: ``scipy.interpolate.CubicSpline``'s.
 
     The same arithmetic in the same order as scipy's ``CubicSpline(x, y)`` (1-D ``y``, at least 4
-    points; scipy 1.17, ``_cubic.py``): the slopes from the tridiagonal system solved by
-    ``scipy.linalg.solve_banded``, then the Hermite coefficients, so the coefficients are equal to
-    the bit (``tests/simulator/test_encoder.py`` compares them). ``scipy.interpolate`` is not imported:
-    its import is most of a short ``iasmon simulate --trace-out``, ``scipy.linalg`` a part of it.
+    points; scipy 1.17, ``_cubic.py``): the slopes from the tridiagonal system solved as
+    ``scipy.linalg.solve_banded`` solves it (LAPACK ``dgtsv``, here
+    :func:`simulator._encoder_kernel.solve_tridiagonal`), then the Hermite coefficients, so the
+    coefficients are equal to the bit (``tests/simulator/test_encoder.py`` compares them). Neither
+    ``scipy.interpolate`` nor ``scipy.linalg`` is imported: their import was most of a short
+    ``iasmon simulate --trace-out``.
 
     Returns
     -------
     ndarray, shape (4, n - 1), C-contiguous
         ``c[k, i]``: the coefficient of ``(t - x[i]) ** (3 - k)`` on ``[x[i], x[i + 1]]``.
-    """
-    from scipy.linalg import solve_banded
 
+    Raises
+    ------
+    ParameterError
+        The system is singular (as ``solve_banded``'s ``LinAlgError``; not for increasing,
+        finite ``x``).
+    """
     n = x.size
     dx = np.diff(x)
     slope = np.diff(y) / dx
@@ -263,8 +297,11 @@ def not_a_knot_spline(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     band[-1, -2] = x[-1] - x[-3]
     d = x[-1] - x[-3]
     rhs[-1] = (dx[-1] ** 2 * slope[-2] + (2 * d + dx[-1]) * dx[-2] * slope[-1]) / d
-    s = solve_banded((1, 1), band, rhs.reshape(n, -1), overwrite_ab=True, overwrite_b=True,
-                     check_finite=False).reshape(n)
+    # solve_banded's gtsv call: du = band[0, 1:], d = band[1], dl = band[2, :-1], all overwritten
+    s = rhs
+    info = _kernel("solve_tridiagonal", (band[2, :-1].copy(), band[1].copy(), band[0, 1:].copy(), s))
+    if info != 0:
+        raise ParameterError(f"the angle's spline system is singular (pivot {info})")
     t = (s[:-1] + s[1:] - 2 * slope) / dx
     return np.ascontiguousarray(np.stack((t / dx, (slope - s[:-1]) / dx - t, s[:-1], y[:-1])))
 

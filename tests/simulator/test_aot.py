@@ -1,15 +1,18 @@
-"""The ahead-of-time compiled kernel (simulator._aot) against numba's JIT of the same source.
+"""The ahead-of-time compiled kernels (simulator._aot) against numba's JIT of the same source.
 
-The oracle is the JIT kernel (:func:`simulator._kernel.single`), itself tested
+The oracle of the integrator is the JIT kernel (:func:`simulator._kernel.single`), itself tested
 against the plain dense loop and closed forms in ``test_newmark.py`` and
 ``test_machine.py``: the compiled copy must give the same numbers bit for bit,
 with the machine's options on (contact loss, transmission error, coupling
 modulation, rotation crack, speed set point, mean load) and with the breathing
-twist crack, and it must be what a one-run simulation uses.
+twist crack, and it must be what a one-run simulation uses. The encoder's compiled
+copy is held to its JIT in ``test_encoder_kernel.py`` and ``test_encoder.py``; the
+mechanism both share (key, build, marker, pruning, argument checks) is tested here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -22,6 +25,7 @@ import pytest
 
 from simulator import _aot, _kernel
 from simulator.assembly import DrivetrainModel
+from simulator.encoder import synthesize_trace
 from simulator.imperfections import Imperfections
 from simulator.machine import machine_inputs, static_deflection
 from simulator.newmark import KernelInputs, integrate_batch_states, kernel_inputs
@@ -29,14 +33,14 @@ from simulator.presets import load_parameter_set
 from simulator.response import Condition, steady_state_initial
 
 
-def _compiled() -> object:
-    fn = _aot.kernel()
-    if fn is None:
-        path = _aot.module_path()
+def _compiled(name: str = "newmark") -> object:
+    module = _aot.compiled(name)
+    if module is None:
+        path = _aot.module_path(name)
         failed = None if path is None else path.parent / f"{path.name.split('.')[0]}.failed"
         reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
-        pytest.skip(f"no ahead-of-time compiled kernel here: {reason}")
-    return fn
+        pytest.skip(f"no ahead-of-time compiled {name} kernel here: {reason}")
+    return module
 
 
 def _case(name: str) -> tuple[KernelInputs, np.ndarray, np.ndarray]:
@@ -128,32 +132,81 @@ def test_arguments_of_other_types_are_refused_not_reinterpreted() -> None:
         assert not np.any(args[12])  # nothing written
 
 
+def test_signatures_are_numbas() -> None:
+    assert _aot.KERNELS["newmark"].export("integrate_kernel").signature == (
+        "void(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, i8, i8, f8[::1], f8[::1],"
+        " f8[:, ::1], f8[:, ::1], i1[::1], i1[::1], i8[::1])")
+    assert _aot.KERNELS["encoder"].export("solve_tridiagonal").signature == "i8(f8[::1], f8[::1], f8[::1], f8[::1])"
+    volts = _aot.KERNELS["encoder"].export("sensor_volts").signature
+    assert volts.startswith("f8[::1](f8, f8, i8, f8[::1], f8[:, ::1], f8, i8, f8[::1], b1, i8, f8,")
+    with pytest.raises(KeyError, match="exports no"):
+        _aot.KERNELS["encoder"].export("integrate_kernel")
+
+
 def test_off_switch_and_key(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("IASMON_AOT", "off")
-    assert _aot.module_path() is None
+    assert _aot.module_path("newmark") is None and _aot.module_path("encoder") is None
     monkeypatch.delenv("IASMON_AOT")
-    path = _aot.module_path()
+    path = _aot.module_path("newmark")
+    encoder = _aot.module_path("encoder")
     assert path is not None and path.name.startswith("newmark_") and path.parent.name == "iasmon-kernel"
-    # the key follows the kernel's source: another source, another module
-    monkeypatch.setattr(_aot, "SIGNATURE", _aot.SIGNATURE.replace("void", "none"))
-    assert _aot.module_path() != path
+    assert encoder is not None and encoder.name.startswith("encoder_") and encoder.parent == path.parent
+    # the key follows the kernel's exports and sources: another signature, another module
+    kernel = _aot.KERNELS["newmark"]
+    (export,) = kernel.exports
+    other = dataclasses.replace(kernel, exports=(dataclasses.replace(export, returns=int),))
+    monkeypatch.setitem(_aot.KERNELS, "newmark", other)
+    assert _aot.module_path("newmark") != path
+    monkeypatch.setitem(_aot.KERNELS, "newmark", dataclasses.replace(kernel, sources=kernel.sources[:-1]))
+    assert _aot.module_path("newmark") != path
+    assert _aot.module_path("encoder") == encoder
+
+
+def test_call_refuses_arguments_of_other_types_and_falls_back_without_a_module(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    _compiled("encoder")
+
+    def system() -> list[object]:
+        return [np.ones(3), np.full(4, 4.0), np.ones(3), np.arange(4.0)]
+
+    done, info = _aot.call("encoder", "solve_tridiagonal", system())
+    assert done and info == 0
+    read_only = system()
+    read_only[3].flags.writeable = False  # type: ignore[union-attr]
+    as_float32 = system()
+    as_float32[1] = np.full(4, 4.0, np.float32)
+    strided = system()
+    strided[1] = np.full(8, 4.0)[::2]
+    for args in (read_only, as_float32, strided, system()[:3]):
+        assert _aot.call("encoder", "solve_tridiagonal", args) == (False, None)
+    assert np.array_equal(read_only[3], np.arange(4.0))  # nothing written
+    # scalars: a bool is no int, an int no float
+    assert _aot._converted(True, int) == (False, None) and _aot._converted(1, float) == (False, None)
+    assert _aot._converted(np.int64(3), int) == (True, 3) and _aot._converted(np.bool_(True), bool) == (True, True)
+    assert _aot._converted(np.float32(0.5), float) == (True, 0.5)
+    # no compiled module: the caller is told to run the JIT
+    monkeypatch.setattr(_aot, "compiled", lambda name: None)
+    assert _aot.call("encoder", "solve_tridiagonal", system()) == (False, None)
 
 
 def test_failed_build_leaves_a_marker_and_falls_back(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     python = sys.executable
+    t = np.arange(0.0, 0.05, 1e-4)
+    angle = 2 * np.pi * 20.0 * t + 0.01 * np.sin(2 * np.pi * 40.0 * t)
+    expected = synthesize_trace(t, angle, "driven-encoder")  # the compiled copy's where there is one
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # a cache folder without a compiled kernel
     monkeypatch.setattr(sys, "executable", shutil.which("false"))  # a builder that fails
-    _aot.kernel.cache_clear()
+    _aot.compiled.cache_clear()
     try:
-        assert _aot.kernel() is None
+        assert _aot.compiled("newmark") is None
         folder = tmp_path / "iasmon-kernel"
         (marker,) = folder.glob("newmark_*.failed")
         assert "exited with status 1" in marker.read_text()
         assert not list(folder.glob("newmark_*.so"))
         # a later process does not retry the build, though its builder would now succeed; the JIT runs the run
         monkeypatch.setattr(sys, "executable", python)
-        _aot.kernel.cache_clear()
-        assert _aot.kernel() is None
+        _aot.compiled.cache_clear()
+        assert _aot.compiled("newmark") is None
         assert not list(folder.glob("newmark_*.so"))
         inputs, x0, v0 = _case("paper-twist")
         args = _arguments(inputs, x0, v0, 300, 0)
@@ -161,25 +214,37 @@ def test_failed_build_leaves_a_marker_and_falls_back(tmp_path: Path, monkeypatch
         r = integrate_batch_states([inputs], 1e-4, 300, 0, x0[None], v0[None])
         _kernel.single(*args)
         assert np.array_equal(r.v, args[13])
+        # the encoder's kernel too: its marker, then the JIT's samples, those of the compiled copy
+        monkeypatch.setattr(sys, "executable", shutil.which("false"))
+        assert np.array_equal(synthesize_trace(t, angle, "driven-encoder"), expected)
+        (marker,) = folder.glob("encoder_*.failed")
+        assert "exited with status 1" in marker.read_text()
     finally:
-        _aot.kernel.cache_clear()
+        _aot.compiled.cache_clear()
 
 
-def test_simulate_command_loads_neither_numba_nor_scipy() -> None:
-    """``iasmon simulate`` (one run, no progress bar) runs on the compiled kernel: no numba, no scipy."""
+@pytest.mark.parametrize("trace", [False, True])
+def test_simulate_command_loads_neither_numba_nor_scipy(tmp_path: Path, trace: bool) -> None:
+    """``iasmon simulate`` (one run, no progress bar) runs on the compiled kernels: no numba, no scipy,
+    with ``--trace-out`` too (the encoder's kernel, the spline's solve and the WAV writer)."""
     _compiled()
+    if trace:
+        _compiled("encoder")
     heavy = ("numba", "llvmlite", "scipy")
+    extra = f", '--trace-out', {str(tmp_path / 'x.wav')!r}" if trace else ""
     probe = ("import atexit, json, sys\n"
              f"heavy = {heavy!r}\n"
              "atexit.register(lambda: print(json.dumps(sorted({m.split('.')[0] for m in sys.modules "
              "if m.split('.')[0] in heavy})), file=sys.stderr))\n"
-             "sys.argv = ['iasmon', 'simulate', '--speed-hz', '20', '--duration-s', '2', '--quiet', '--json']\n"
+             f"sys.argv = ['iasmon', 'simulate', '--speed-hz', '20', '--duration-s', '2', '--quiet', '--json'{extra}]\n"
              "from service.cli import main\n"
              "main()\n")
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
                          env={k: v for k, v in os.environ.items() if k != "IASMON_AOT"})
     assert res.returncode == 0, res.stderr
-    assert json.loads(res.stdout)["speed_hz"] == 20.0
+    out = json.loads(res.stdout)
+    assert out["speed_hz"] == 20.0
+    assert ("trace" in out) == trace and (tmp_path / "x.wav").is_file() == trace
     assert json.loads(res.stderr.strip().splitlines()[-1]) == []
 
 
@@ -189,9 +254,12 @@ def test_old_modules_are_pruned(tmp_path: Path) -> None:
         f.write_bytes(b"")
         os.utime(f, ns=(i * 10**9, i * 10**9))
     (tmp_path / "newmark_x-build").mkdir()  # a build in progress in another process
-    _aot._prune(tmp_path)
+    other = tmp_path / f"encoder_{0:024d}.so"  # another kernel's module, older than all: not newmark's to prune
+    other.write_bytes(b"")
+    os.utime(other, ns=(0, 0))
+    _aot._prune(tmp_path, "newmark")
     left = sorted(f.name for f in tmp_path.iterdir())
-    assert left == [f"newmark_{i:024d}.so" for i in range(3, _aot.KEEP + 3)] + ["newmark_x-build"]
+    assert left == [other.name] + [f"newmark_{i:024d}.so" for i in range(3, _aot.KEEP + 3)] + ["newmark_x-build"]
 
 
 @pytest.mark.slow
@@ -200,10 +268,11 @@ def test_builder_from_scratch_gives_a_module_with_the_jit_numbers(tmp_path: Path
     if shutil.which("cc") is None and shutil.which("gcc") is None:
         pytest.skip("no C compiler: numba.pycc cannot link a module here")
     path = tmp_path / f"newmark_{'0' * 24}{_aot.importlib.machinery.EXTENSION_SUFFIXES[0]}"
-    _aot.build(path)
+    _aot.build("newmark", path)
     assert [f.name for f in tmp_path.iterdir()] == [path.name]  # no build folder left behind
-    compiled = _aot._load(path)
-    assert compiled is not None
+    module = _aot._load(path)
+    assert module is not None
+    compiled = module.integrate_kernel
     inputs, x0, v0 = _case("twist-rattling")
     aot = _arguments(inputs, x0, v0, 2000, 0)
     jit = _arguments(inputs, x0, v0, 2000, 0)
@@ -214,8 +283,8 @@ def test_builder_from_scratch_gives_a_module_with_the_jit_numbers(tmp_path: Path
 
 
 def test_simulate_trace_out_loads_neither_scipy_interpolate_nor_scipy_io(tmp_path: Path) -> None:
-    """``iasmon simulate --trace-out x.wav`` synthesises with its own spline and WAV writer."""
-    _compiled()
+    """``iasmon simulate --trace-out x.wav`` synthesises with its own spline and WAV writer, on numba's
+    JIT as well (``IASMON_AOT=off``, or no compiled kernel: numba imports ``scipy.linalg``, no more)."""
     heavy = ("scipy.interpolate", "scipy.io")
     probe = ("import atexit, json, sys\n"
              f"heavy = {heavy!r}\n"
@@ -226,7 +295,7 @@ def test_simulate_trace_out_loads_neither_scipy_interpolate_nor_scipy_io(tmp_pat
              "from service.cli import main\n"
              "main()\n")
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
-                         env={k: v for k, v in os.environ.items() if k != "IASMON_AOT"})
+                         env={**os.environ, "IASMON_AOT": "off"})
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["trace"]["sensor"] == "driven-encoder"
     assert json.loads(res.stderr.strip().splitlines()[-1]) == []

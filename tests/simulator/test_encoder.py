@@ -170,6 +170,77 @@ def test_the_spline_is_scipys_cubic_spline_to_the_bit(n: int) -> None:
     assert_array_equal(c, CubicSpline(x, y).c)
 
 
+def _tridiagonal(n: int, seed: int, dominant: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A banded (upper, diagonal, lower) tridiagonal matrix and a right-hand side; not diagonally
+    dominant unless ``dominant``, so that elimination swaps rows."""
+    rng = np.random.default_rng(seed)
+    band = rng.normal(size=(3, n)) * rng.choice([1e-3, 1.0, 1e3], size=(3, n))
+    if dominant:
+        band[1] = np.abs(band[0]) + np.abs(band[2]) + 1.0
+    return band, rng.normal(size=n)
+
+
+class TestSolveTridiagonal:
+    """``solve_tridiagonal`` is LAPACK's ``dgtsv`` as ``scipy.linalg.solve_banded((1, 1), ...)`` calls it."""
+
+    @staticmethod
+    def _solve(band: np.ndarray, b: np.ndarray, how: str) -> tuple[int, np.ndarray]:
+        from simulator import _aot, _encoder_kernel
+
+        args = (band[2, :-1].copy(), band[1].copy(), band[0, 1:].copy(), b.copy())
+        if how == "aot":
+            done, info = _aot.call("encoder", "solve_tridiagonal", args)
+            if not done:
+                pytest.skip("no ahead-of-time compiled encoder kernel here")
+        elif how == "jit":
+            info = _encoder_kernel.solve_tridiagonal(*args)
+        else:
+            info = _encoder_kernel.solve_tridiagonal.py_func(*args)
+        return info, args[3]
+
+    @pytest.mark.parametrize("how", ["aot", "jit", "python"])
+    @pytest.mark.parametrize("n, seed, dominant", [(1, 0, False), (2, 1, False), (3, 2, False), (9, 3, False),
+                                                   (9, 4, True), (500, 5, False), (20_001, 6, True)])
+    def test_scipys_solution_to_the_bit(self, how: str, n: int, seed: int, dominant: bool) -> None:
+        from scipy.linalg import solve_banded
+
+        band, b = _tridiagonal(n, seed, dominant)
+        info, x = self._solve(band, b, how)
+        assert info == 0
+        assert_array_equal(x, solve_banded((1, 1), band, b, check_finite=False))
+
+    def test_solves_a_known_system(self) -> None:
+        """The second-difference matrix tridiag(-1, 2, -1) of order n: x_i = i (n + 1 - i) / 2 for b = 1."""
+        n = 50
+        band = np.array([np.full(n, -1.0), np.full(n, 2.0), np.full(n, -1.0)])
+        info, x = self._solve(band, np.ones(n), "python")
+        i = np.arange(1, n + 1)
+        assert info == 0
+        assert_allclose(x, i * (n + 1 - i) / 2, rtol=1e-12)
+
+    @pytest.mark.parametrize("how", ["aot", "jit", "python"])
+    @pytest.mark.parametrize("band", [
+        [[0.0, 1.0, 0.0], [1.0, 1.0, 1.0], [1.0, 1.0, 0.0]],  # rows 1 and 2 equal: a zero pivot after a swap
+        [[0.0, 0.0, 0.0], [0.0, 1.0, 1.0], [1.0, 1.0, 0.0]],  # column 1 only in row 2: zero pivot at the end
+        [[0.0, 1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, 0.0]],  # column 1 empty: the first pivot is zero
+    ])
+    def test_singular_matrix_gives_lapacks_info(self, how: str, band: list[list[float]]) -> None:
+        from scipy.linalg.lapack import dgtsv
+
+        ab = np.array(band)
+        info, _ = self._solve(ab, np.ones(3), how)
+        *_, lapack_info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], np.ones(3))
+        assert lapack_info > 0 and info == lapack_info
+
+
+def test_a_singular_spline_system_is_a_parameter_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    from simulator import encoder
+
+    monkeypatch.setattr(encoder, "_kernel", lambda function, args: 2)  # the solver's info for pivot 2
+    with pytest.raises(ParameterError, match="singular"):
+        encoder.not_a_knot_spline(np.arange(5.0), np.arange(5.0))
+
+
 @pytest.mark.parametrize("n", [1, 7, 10_240])
 def test_a_wav_trace_has_scipys_bytes(tmp_path, n: int) -> None:
     """``write_trace`` writes the bytes ``scipy.io.wavfile.write`` writes for the same float32 samples."""
