@@ -124,11 +124,17 @@ write_trace(sys.argv[1], v, 102400.0)
 
 
 def _process_time(argv: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> tuple[float, float]:
-    """Wall time of one process from start to exit, and the CPU time (user + system) it used, s."""
+    """Wall time of one process from start to exit, and the CPU time (user + system) it used, s.
+
+    The child runs without ``PYTHONDONTWRITEBYTECODE`` (the unmeasured first run writes the
+    project's bytecode caches, as an installed copy has them), as in ``bench_cli_startup.py``:
+    a process that compiles every module from source measures the compiler, not the start-up.
+    """
+    inherited = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   env={**os.environ, **(env or {})}, cwd=cwd)
+                   env={**inherited, **(env or {})}, cwd=cwd)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -163,13 +169,15 @@ def startup(before: Path | None = None, before_venv: Path | None = None) -> bool
     def trace_cmd(iasmon: Path, out: Path) -> list[str]:
         return [str(iasmon), "simulate", "--speed-hz", "20", "--duration-s", "2", "--trace-out", str(out), "--quiet"]
 
-    runs["trace"] = (trace_cmd(_IASMON, wav["cli"]), None, None)
-    runs["trace, library"] = ([sys.executable, "-c", _TRACE_LIBRARY, str(wav["library"])], None, None)
-    runs["trace, jit"] = (trace_cmd(_IASMON, wav["jit"]), {"IASMON_AOT": "off"}, None)
+    # Run from an empty folder: ``python -c`` puts the working folder first on the path, and each
+    # interpreter must import its own checkout's packages (those its venv installed).
+    runs["trace"] = (trace_cmd(_IASMON, wav["cli"]), None, work)
+    runs["trace, library"] = ([sys.executable, "-c", _TRACE_LIBRARY, str(wav["library"])], None, work)
+    runs["trace, jit"] = (trace_cmd(_IASMON, wav["jit"]), {"IASMON_AOT": "off"}, work)
     if before_venv is not None:
-        runs["trace before"] = (trace_cmd(before_venv / "bin" / "iasmon", wav["cli before"]), None, None)
+        runs["trace before"] = (trace_cmd(before_venv / "bin" / "iasmon", wav["cli before"]), None, work)
         runs["trace, library before"] = ([str(before_venv / "bin" / "python"), "-c", _TRACE_LIBRARY,
-                                          str(wav["library before"])], None, None)
+                                          str(wav["library before"])], None, work)
     load_before = os.getloadavg()[0]
     for argv, env, cwd in runs.values():
         _process_time(argv, env, cwd)  # fills numba's and the tables' caches
