@@ -22,8 +22,9 @@ Prints, all measured in this run on this machine:
   the line of ``benchmarks/bench_cli_startup.py``), the same on numba's JIT
   (``IASMON_AOT=off``: the encoder's kernel as well as the integrator's), and a
   plain ``python -c`` script calling the library functions the command calls
-  (:data:`_TRACE_LIBRARY`, the same WAV bytes): the difference is what the
-  CLI's own start-up (its option parsing, its modules) adds.
+  (:data:`_TRACE_LIBRARY`, the same WAV bytes, one BLAS thread as the command
+  sets it): the difference is what the CLI's own start-up (its option parsing,
+  its modules) adds.
 
 The kernel figures are given for both copies of the kernel: the one compiled
 ahead of time (``simulator._aot``, what a single run in the caller's thread
@@ -121,6 +122,9 @@ v = synthesize_trace(r.time_s, r.absolute_angle(SENSOR_NODE[sensor]), sensor, no
                      geometric_error_rad=holes)
 write_trace(sys.argv[1], v, 102400.0)
 """
+#: What ``iasmon simulate`` sets before numpy is imported (``service.cli.single_threaded_blas``): without
+#: it the script would pay numpy's BLAS thread pool (~40 ms of CPU on 2 cores), which the command does not.
+_ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def _process_time(argv: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> tuple[float, float]:
@@ -172,12 +176,12 @@ def startup(before: Path | None = None, before_venv: Path | None = None) -> bool
     # Run from an empty folder: ``python -c`` puts the working folder first on the path, and each
     # interpreter must import its own checkout's packages (those its venv installed).
     runs["trace"] = (trace_cmd(_IASMON, wav["cli"]), None, work)
-    runs["trace, library"] = ([sys.executable, "-c", _TRACE_LIBRARY, str(wav["library"])], None, work)
+    runs["trace, library"] = ([sys.executable, "-c", _TRACE_LIBRARY, str(wav["library"])], _ONE_BLAS_THREAD, work)
     runs["trace, jit"] = (trace_cmd(_IASMON, wav["jit"]), {"IASMON_AOT": "off"}, work)
     if before_venv is not None:
         runs["trace before"] = (trace_cmd(before_venv / "bin" / "iasmon", wav["cli before"]), None, work)
         runs["trace, library before"] = ([str(before_venv / "bin" / "python"), "-c", _TRACE_LIBRARY,
-                                          str(wav["library before"])], None, work)
+                                          str(wav["library before"])], _ONE_BLAS_THREAD, work)
     load_before = os.getloadavg()[0]
     for argv, env, cwd in runs.values():
         _process_time(argv, env, cwd)  # fills numba's and the tables' caches
