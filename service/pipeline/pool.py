@@ -11,12 +11,13 @@ Start method
     ``spawn``: a fresh interpreter per worker. ``fork`` copies a process that may hold
     threads (the job process's lease watchdog, tqdm's monitor, numba's thread pool) and
     database connections; ``forkserver`` would leave its server process behind the build.
-    A spawned worker costs ~0.85 s of CPU before its first task (interpreter, imports) and
-    ~0.85 s more on its first run (numba's import, the encoder's kernel loaded from numba's
-    on-disk cache: a cache hit, no compilation), measured at a load average of 18 on 2 cores
-    (``benchmarks/bench_baseline_cores.py``); the integrator comes from the ahead-of-time
-    compiled module (:mod:`simulator._aot`: one run per task). A build of several parts
-    shares one pool (:func:`shared_pool`), so it pays this once per worker.
+    A spawned worker costs ~0.85 s of CPU before its first task (interpreter, imports),
+    measured at a load average of 18 on 2 cores (``benchmarks/bench_baseline_cores.py``);
+    its first run adds ~0.03 s at load 8 (0.40 s when the encoder's kernel came from numba's
+    cache): the integrator and the encoder's kernel both come from the ahead-of-time compiled
+    modules (:mod:`simulator._aot`; a task runs in the worker's main thread, where they are
+    used), so a worker imports no numba. A build of several parts shares one pool
+    (:func:`shared_pool`), so it pays this once per worker.
 Tasks
     Small and picklable (a run's specification), answered with the features only (not
     the time histories); yielded in the order given, so a build is the same as the serial
