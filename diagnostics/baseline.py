@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_GRID_HZ",
+    "LOG_FLOOR_FRACTION",
     "SOURCES",
     "SPEED_FIT_MIN_RECORDS",
     "Band",
@@ -67,6 +68,13 @@ SOURCES: tuple[str, ...] = ("simulation", "recordings")
 #: faster than the speed trend it removes (k(4, ν=2) = 12.4 against k(4, ν=3) = 8.2 at p = 0.99,
 #: γ = 0.95), so smaller groups get plain statistics.
 SPEED_FIT_MIN_RECORDS = 6
+#: In a spread pooled in the log domain, a value below this fraction of its grid speed's median
+#: enters at that fraction (assumed, not fitted: half the day's typical level). An index with
+#: the noise subtracted (the sideband index, ``sqrt(max(excess, 0))``) reads near or at 0 on a
+#: day its sidebands sit at the noise floor; its log would widen the upper edge of every speed's
+#: band with that one day (a crack then hides under it), and a 0 would leave the feature unpooled,
+#: each speed's band from its own few records. The value itself stays inside its band.
+LOG_FLOOR_FRACTION = 0.5
 
 FORMAT = "iasmon-baseline"
 VERSION = 1
@@ -545,6 +553,8 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
 
     - a positive feature (an amplitude, an index) is pooled in the log domain: at grid speed i the
       band is ``exp(c_i ± k_i s)`` with c_i the mean (or speed fit) of log values there and
+      (values below :data:`LOG_FLOOR_FRACTION` of their speed's median, zeros included, entering at
+      that fraction)
       ``s² = Σ_i Σ_j r_ij² / ν``, ``ν = Σ_i (n_i − p_i)`` (p_i = 1 for a mean, 2 for a fit: 20 records
       at 5 speeds give ν = 15);
     - a phasor part (:data:`_PHASOR_PAIRS`) is pooled relative to the phasor's magnitude |c_i|:
@@ -590,8 +600,9 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
             levels = [math.hypot(a.centre, b.centre) for a, b in zip(fits, other, strict=True)]
             if min(levels) <= 0.0:
                 levels, fits = None, []
-        elif pair is None and all(float(v.min()) > 0.0 for _, _, v in cols):
-            fits = [fit_of(g, df, np.log(v)) for g, df, v in cols]
+        elif pair is None and all(float(v.min()) >= 0.0 and float(np.median(v)) > 0.0 for _, _, v in cols):
+            fits = [fit_of(g, df, np.log(np.maximum(v, LOG_FLOOR_FRACTION * float(np.median(v)))))
+                    for g, df, v in cols]
         else:
             fits = []
         dof = sum(f.dof for f in fits)

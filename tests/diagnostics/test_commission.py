@@ -263,6 +263,55 @@ class TestPooledSpread:
         assert alone.metadata["tolerance"]["pooled"] is None
         assert alone.metadata["tolerance"]["speeds"][0]["k_factor"] == pytest.approx(8.2207, abs=1e-4)
 
+    def test_a_day_at_the_noise_floor_neither_widens_the_bands_nor_unpools_the_feature(self) -> None:
+        """The sideband index has the noise subtracted (``sqrt(max(excess, 0))``): on a day its sidebands
+        sit at the noise it reads 0, or a tenth of its level. Such a record enters the pooled log spread at
+        half its speed's median, so the upper edges move little, and it stays in its band.
+
+        Truth by hand: the log-domain pooled edges of the same records with that one value floored, against
+        the clean set's and the unfloored log's (a tenth would have tripled the edges' distance from the
+        centre). The index's day-to-day spread of a machine is about 0.3 in log (docs/crack.md)."""
+        from diagnostics.baseline import LOG_FLOOR_FRACTION
+        from diagnostics.tolerance import tolerance_factor
+
+        rng = np.random.default_rng(5)
+        logs = {f: math.log(0.04) + rng.normal(0.0, 0.3, 4) for f in self.SPEEDS}
+
+        def records(first_value: float | None) -> list[Features]:
+            out = []
+            for f in self.SPEEDS:
+                for j, y in enumerate(logs[f]):
+                    v = first_value if (f == self.SPEEDS[0] and j == 0 and first_value is not None) else math.exp(y)
+                    out.append(Features(crank_hz=f, components={"0.5x": 100.0, "5fd": 1.0}, ripple_index=0.1,
+                                        duration_s=10.0, indices={"sideband_index": float(v)}))
+            return out
+
+        def bands(first_value: float | None) -> Baseline:
+            return baseline_from_features(records(first_value), asset="m", sensor="s", grid_hz=self.SPEEDS,
+                                          tolerance=ToleranceSpec())
+
+        k = tolerance_factor(4, dof=15)
+        clean = bands(None)
+        level = math.exp(logs[self.SPEEDS[0]][0])
+        for low in (0.0, 0.1 * level):
+            bl = bands(low)
+            assert "sideband_index" in bl.metadata["tolerance"]["pooled"]["features"]
+            y = dict(logs)
+            values = np.exp(logs[self.SPEEDS[0]])
+            values[0] = low
+            y[self.SPEEDS[0]] = np.log(np.maximum(values, LOG_FLOOR_FRACTION * np.median(values)))
+            s = math.sqrt(sum(float(np.sum((v - v.mean()) ** 2)) for v in y.values()) / 15.0)
+            for g, point, before in zip(self.SPEEDS, bl.grid, clean.grid, strict=True):
+                band = point.bands["sideband_index"]
+                assert band.max == pytest.approx(max(math.exp(y[g].mean() + k * s), math.exp(y[g].max())), rel=1e-12)
+                if g != self.SPEEDS[0]:
+                    assert band.max < 1.35 * before.bands["sideband_index"].max
+            assert bl.grid[0].bands["sideband_index"].min <= low
+            if low > 0.0:
+                y[self.SPEEDS[0]] = np.log(values)
+                raw = math.sqrt(sum(float(np.sum((v - v.mean()) ** 2)) for v in y.values()) / 15.0)
+                assert raw > 1.6 * s
+
     def test_phasor_parts_pooled_relative_to_the_phasor(self) -> None:
         from diagnostics.tolerance import tolerance_factor
 
