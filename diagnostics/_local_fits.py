@@ -19,11 +19,15 @@ def running_mean(values: np.ndarray, width: int) -> np.ndarray:
         return values
     width = min(width, values.size if values.size % 2 else values.size - 1)
     total = np.convolve(values, np.ones(width), mode="same")
-    # how many values each window holds: what convolving ones with the kernel gives, in
-    # closed form (exact small integers either way); output i is full-convolution index k
-    k = np.arange(values.size) + (width - 1) // 2
-    count = np.minimum(k, values.size - 1) - np.maximum(k - width + 1, 0) + 1
-    out: np.ndarray = total / count
+    # how many values each window holds: ``width`` inside, fewer within half a window of
+    # either end (output i is full-convolution index i + (width - 1) // 2); only the ends
+    # are counted, in closed form (exact small integers)
+    n, lead = values.size, (width - 1) // 2
+    out: np.ndarray = total / width
+    head, tail = width - 1 - lead, n - lead  # outputs [head, tail) hold whole windows
+    ends = np.concatenate((np.arange(min(head, n)), np.arange(max(tail, min(head, n)), n)))
+    k = ends + lead
+    out[ends] = total[ends] / (np.minimum(k, n - 1) - np.maximum(k - width + 1, 0) + 1)
     return out
 
 

@@ -148,7 +148,9 @@ class _Sides:
         if self.prefix is not None:
             # sums between the rising starts of this chunk (the first stretch continues
             # the previous chunk's last one); numpy's pairwise sum in the trace's precision
-            up = change[~side.take(change)] + 1
+            # the changes alternate (below to above, above to below): the rising starts
+            # are every other one, from the first if it leaves the below side
+            up = change[0 if change.size == 0 or not side[change[0]] else 1 :: 2] + 1
             cuts = np.concatenate(([0], up)) if not (turned and side[0]) else np.concatenate(([0], [0], up))
             seg = np.add.reduceat(xc, cuts)
             seg[:-1][cuts[1:] <= cuts[:-1]] = 0.0  # reduceat gives xc[p] for an empty stretch
@@ -217,7 +219,9 @@ def _decisive(
     if sure is None:
         decisive = reach_at((starts + ends) // 2)
     else:
-        first = -(-starts // stride)  # first checked sample of each run, in strides
+        # first checked sample of each run, in strides (a power of two: a shift)
+        first = (starts + (stride - 1)) >> (stride.bit_length() - 1) if stride & (stride - 1) == 0 \
+            else -(-starts // stride)
         holds = np.empty(starts.size, dtype=bool)
         holds[:-1] = first[1:] > first[:-1]
         holds[-1] = first[-1] < sure.size
@@ -259,6 +263,8 @@ def _edges_from_runs(
     decisive = _decisive(starts, run_code, sure, stride, x.size, reach_at)
     if decisive is None:  # mostly noise inside the band: every sample at once
         decisive = np.logical_or.reduceat(reach_all(), starts)
+    if starts.size > 1 and bool(decisive.all()) and not bool(np.any(run_code == 2)):
+        return _edges_every_run(x, starts, run_code, around, level_at)
     after_silent = np.zeros(starts.size, dtype=bool)
     after_silent[1:] = run_code[:-1] == 2
     keep = decisive & (run_code != 2)
@@ -280,6 +286,32 @@ def _edges_from_runs(
     follows = rise_at + 1 < instants.size
     falls[follows] = instants[rise_at[follows] + 1]
     return instants[rise_at], falls, at[rise_at]
+
+
+def _edges_every_run(
+    x: np.ndarray, starts: np.ndarray, run_code: np.ndarray,
+    around: tuple[np.ndarray, np.ndarray] | None,
+    level_at: Callable[[np.ndarray], np.ndarray | float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_edges_from_runs` when every run is decisive and none silent (a clean trace).
+
+    The runs then alternate sides and the first one is the initial state: every later
+    run start is a change, rises and falls alternate, and what the general path finds
+    with masks and gathers is a set of slices (the same values).
+    """
+    s = starts[1:]
+    j = s - 1  # s >= 1
+    if around is None:
+        x0, x1 = x.take(j), x.take(s)
+    else:
+        x0, x1 = around[0][1:], around[1][1:]
+    instants = _crossings(x0, x1, j, level_at(j))
+    r0 = 0 if run_code[1] == 1 else 1  # the first change that is a rise
+    rises = instants[r0::2]
+    falls = np.full(rises.size, np.nan)
+    fell = instants[r0 + 1 :: 2]
+    falls[: fell.size] = fell
+    return rises, falls, np.arange(1 + r0, starts.size, 2)
 
 
 def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarray, np.ndarray]:

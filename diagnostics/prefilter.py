@@ -473,9 +473,16 @@ def mains_interference(
     dev = (means - np.average(means, weights=weight)) * weight
     norm = 2.0 / float(weight.sum())
     best: Interference | None = None
+    # one cos and sin, at the lines' common divisor (10 Hz); each base line by the
+    # angle-addition recurrence from it (round-off of the order of the phase's own)
+    step = math.gcd(*(int(b) for b in _MAINS_HZ))
+    phase = (2 * np.pi * step) * mid_s
+    cg, sg = np.cos(phase), np.sin(phase)
+    c1, s1, at_hz = cg, sg, step
     for base in _MAINS_HZ:
-        phase = (2 * np.pi * base) * mid_s
-        c1, s1 = np.cos(phase), np.sin(phase)
+        while at_hz < base:
+            c1, s1 = c1 * cg - s1 * sg, s1 * cg + c1 * sg
+            at_hz += step
         c, sn = c1, s1
         for h in range(1, _MAINS_HARMONICS + 1):
             f = h * base

@@ -158,9 +158,10 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray) -> float:
     if steps is None:
         return float("nan")
     frac = steps[1]
-    inside = _column_sum([((c > 0.2) & (c < 0.8)).astype(np.int64) for c in frac.T])
     # the mean, not the median: the count is 0.6 tau on average but an integer per edge
-    return float(np.mean(inside)) / 0.6
+    # (the mean count: the total over the edges, exact, over their number)
+    inside = int(np.count_nonzero((frac > 0.2) & (frac < 0.8)))
+    return inside / int(frac.shape[0]) / 0.6
 
 
 def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
