@@ -62,6 +62,9 @@ __all__ = ["amplitude_spectrum", "tone_amplitudes", "tone_phasors"]
 #: faster on the product alone, but its threads then spin on the 2-core machine and slowed
 #: the rest of the process - the bare numpy reference of bench_extract.py with it - 2.5x).
 _BLAS_PRODUCT = 2**25
+#: Multiply-adds per BLAS call below which OpenBLAS keeps a matrix product on one thread
+#: (it threads from 2^18, ``SMP_THRESHOLD_MIN * GEMM_MULTITHREAD_THRESHOLD``); half of it.
+_ONE_THREAD_PRODUCT = 2**17
 #: Condition number of the (scaled) normal matrix above which tones are unresolvable.
 _MAX_CONDITION = 1e10
 
@@ -192,11 +195,14 @@ def _dft_at(rows: np.ndarray, omega: np.ndarray, n: int | None = None) -> np.nda
         both = padded @ np.concatenate((np.cos(phase), np.sin(phase)), axis=1)
         re, im = both[:, : omega.size], both[:, omega.size :]
     else:
-        # einsum's own loops, not BLAS: a threaded BLAS waking up on a loaded machine costs
-        # more than this whole product; one product against the cos and sin rows (contiguous
-        # along the block, so each entry is one dot product)
-        both = np.einsum("bm,km->bk", padded, np.concatenate((np.cos(phase.T), np.sin(phase.T))),
-                         optimize=False)
+        # BLAS a few rows at a time, each product below the size from which OpenBLAS
+        # threads a matrix product (m n k < 2^18): a threaded BLAS waking up on a loaded
+        # machine costs more than this whole product, one thread 3x less than einsum's loops
+        trig = np.concatenate((np.cos(phase), np.sin(phase)), axis=1)  # (block, 2 K)
+        both = np.empty((padded.shape[0], trig.shape[1]))
+        step = max(1, _ONE_THREAD_PRODUCT // trig.size)
+        for r in range(0, padded.shape[0], step):
+            np.matmul(padded[r : r + step], trig, out=both[r : r + step])
         re, im = both[:, : omega.size], both[:, omega.size :]
     partial = (re - 1j * im).reshape(n_rows, n_blocks, omega.size)
     outer = np.exp(-1j * np.outer(np.arange(n_blocks, dtype=np.float64) * block, omega))
@@ -209,7 +215,13 @@ def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
     n = x.size
     k = omega.size
     idx = np.arange(n, dtype=np.float64)
-    w = 0.5 - 0.5 * np.cos((2.0 * np.pi / n) * idx)
+    # the periodic Hann window is even about n / 2 (w[k] = w[n - k]): half the cosines
+    half = n // 2 + 1
+    w = np.empty(n)
+    np.cos((2.0 * np.pi / n) * idx[:half], out=w[:half])
+    w[:half] *= -0.5
+    w[:half] += 0.5
+    w[half:] = w[n - half : 0 : -1]
     u = (idx - 0.5 * (n - 1)) / n
     # w x and w u written straight into the zero-padded rows of the block DFT (no stacking copy)
     block, n_blocks = _dft_block(n)
