@@ -119,11 +119,13 @@ def _steps(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return None
-    # the windows gathered column by column (sample c of every window at once): numpy's
-    # per-row gathers and reductions over a short last axis cost ~10x more; each mean below
-    # sums its columns in order and divides, as ``mean(axis=1)`` does over a row
-    win = x.take(first[idx][None, :] + np.arange(2 * reach)[:, None])  # row c: sample c of each
-    cols = [row.astype(np.float64) for row in win]
+    # the windows gathered whole, in trace order (one fancy index of a sliding view: each
+    # window's samples contiguous, the trace read once, front to back - a gather of sample c
+    # of every window at once went over it 2 reach times), then widened column by column
+    # (sample c of every window): numpy's reductions over a short last axis cost ~10x more;
+    # each mean below sums its columns in order and divides, as ``mean(axis=1)`` does over a row
+    win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]]
+    cols = [win[:, c].astype(np.float64) for c in range(2 * reach)]
     # plateau levels averaged over neighbouring edges too: their noise would otherwise
     # dominate the area's (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
     lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
