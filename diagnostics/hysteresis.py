@@ -307,7 +307,7 @@ def _edges_every_run(
         x0, x1 = around[0][1:], around[1][1:]
     instants = _crossings(x0, x1, j, level_at(j))
     r0 = 0 if run_code[1] == 1 else 1  # the first change that is a rise
-    rises = instants[r0::2]
+    rises = instants[r0::2].copy()  # contiguous, as a gather would give: the whole chain reads it
     falls = np.full(rises.size, np.nan)
     fell = instants[r0 + 1 :: 2]
     falls[: fell.size] = fell
