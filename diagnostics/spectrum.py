@@ -57,10 +57,11 @@ from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTo
 
 __all__ = ["amplitude_spectrum", "tone_amplitudes", "tone_phasors"]
 
-#: Multiply-adds of the windowed DFT from which BLAS pays (a 40 s IAS at 51.2 kHz, 34 tones:
-#: 1.4e8, BLAS 85 ms against einsum 144 ms; the extraction's 2e6 stay on einsum: BLAS is
-#: faster on the product alone, but its threads then spin on the 2-core machine and slowed
-#: the rest of the process - the bare numpy reference of bench_extract.py with it - 2.5x).
+#: Multiply-adds of the windowed DFT from which one threaded BLAS product pays (a 40 s IAS at
+#: 51.2 kHz, 34 tones: 1.4e8, BLAS 85 ms against einsum 144 ms). Below it (the extraction's
+#: 2e6) a threaded product is faster alone, but its threads then spin on the 2-core machine
+#: and slowed the rest of the process - the bare numpy reference of bench_extract.py with it -
+#: 2.5x; there the product goes to BLAS in calls small enough to stay on one thread.
 _BLAS_PRODUCT = 2**25
 #: Multiply-adds per BLAS call below which OpenBLAS keeps a matrix product on one thread
 #: (it threads from 2^18, ``SMP_THRESHOLD_MIN * GEMM_MULTITHREAD_THRESHOLD``); half of it.
