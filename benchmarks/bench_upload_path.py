@@ -10,12 +10,15 @@ the same run, the ratio and the target (medians of ``--repeats``):
 
 1. server CPU of one new upload (user + system time of the API process over a batch of
    sequential uploads, per upload) against the CPU of the same analysis in this process
-   (``analyse_trace`` on the same file, sensor, baseline and rules): target ratio <= 1.3;
+   (``analyse_trace`` on the same file, sensor, baseline and rules, with one BLAS thread as
+   the API process runs it): target ratio <= 1.3;
 2. latency of an identical upload sent again (answered 200 with the stored recording,
    from the hash computed while the body streams in), against hashlib's SHA-256 of the
    same bytes in this process (the floor of any answer from the hash): target <= 20 ms;
 3. uploads per second of 4 concurrent clients spread over 2 API processes against the
-   same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores).
+   same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores). Beside it, the
+   cores each process kept busy (CPU seconds per wall second of each API process and of the
+   clients): what one process already uses bounds what a second can add.
 
 The request bodies are encoded once before the clock starts, so the clients cost little
 more than their socket writes. The load average is printed with each row: the machine
@@ -42,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from threadpoolctl import threadpool_limits
 
 ROOT = Path(__file__).absolute().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -131,7 +135,8 @@ def analysis_reference(database_url: str, npy: bytes, repeats: int) -> tuple[flo
         raise RuntimeError("the sensor has no active baseline")
     rules = Settings(database_url=database_url).rules
     times, verdict = [], ""
-    with tempfile.TemporaryDirectory() as d:
+    # with one BLAS thread, as the API process runs it (service.app.one_blas_thread)
+    with tempfile.TemporaryDirectory() as d, threadpool_limits(limits=1, user_api="blas"):
         path = Path(d) / "ref.npy"
         path.write_bytes(npy)
         for _ in range(repeats + 1):  # the first warms the caches, as the server's warm-up does
@@ -184,8 +189,17 @@ def resent_uploads(server: Server, headers: dict[str, str], traces: Traces, n: i
     return statistics.median(lat), used / n
 
 
-def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Traces, n: int) -> float:
-    """Uploads per second of ``n`` new uploads from :data:`CLIENTS` clients spread over ``servers``."""
+@dataclass
+class Throughput:
+    """One throughput run: uploads/s and the cores each process kept busy (CPU s per wall s)."""
+
+    rate: float
+    api_cores: list[float]  # per API process that served, in order
+    client_cores: float  # this process: the clients (and the bodies' sends)
+
+
+def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Traces, n: int) -> Throughput:
+    """``n`` new uploads from :data:`CLIENTS` clients spread over ``servers``: rate and cores used."""
     bodies = [Traces.body(traces.variant(), f"tp{traces.counter}.npy") for _ in range(n)]
     clients = [httpx.Client(base_url=servers[k % len(servers)].url, headers=headers, timeout=300)
                for k in range(CLIENTS)]
@@ -195,14 +209,18 @@ def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Trace
         for i in todo:  # the clients share one iterator: each takes the next upload when it is free
             post(clients[k], bodies[i], 201)
 
+    api0 = [cpu_s([s.proc.pid]) for s in servers]
+    own0 = time.process_time()
     t = time.perf_counter()
     with cf.ThreadPoolExecutor(CLIENTS) as pool:
         for f in [pool.submit(client, k) for k in range(CLIENTS)]:
             f.result()
     wall = time.perf_counter() - t
+    own = time.process_time() - own0
+    api = [(cpu_s([s.proc.pid]) - c0) / wall for s, c0 in zip(servers, api0, strict=True)]
     for c in clients:
         c.close()
-    return n / wall
+    return Throughput(n / wall, api, own / wall)
 
 
 def row(what: str, figure: str, reference: str, ratio: float, target: str, met: bool) -> None:
@@ -244,17 +262,22 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> No
             f"{statistics.median(again_cpu) * 1e3:.1f} ms)", f"in-process SHA-256 {ref_hash * 1e3:.1f} ms",
             resent / ref_hash, f"<= {RESENT_TARGET_S * 1e3:.0f} ms", resent <= RESENT_TARGET_S)
         print(f"     {load()}")
-        paired, rates = [], []
+        paired, rates, cores = [], [], []
         for _ in range(repeats):
             one = throughput(servers[:1], headers, traces, n_tp)
             two = throughput(servers, headers, traces, n_tp)
-            rates.append((one, two))
-            paired.append(two / one)
+            rates.append((one.rate, two.rate))
+            paired.append(two.rate / one.rate)
+            cores.append((one, two))
         one_m, two_m = statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
         ratio = statistics.median(paired)
         row(f"3. uploads/s, {CLIENTS} clients, 2 API processes", f"{two_m:.2f}/s", f"1 API process {one_m:.2f}/s",
             ratio, f">= {SCALE_TARGET} ({os.cpu_count()} cores)", ratio >= SCALE_TARGET)
         print("     paired ratios per repeat: " + ", ".join(f"{r:.2f}" for r in paired) + f"; {load()} after")
+        for one, two in cores:  # how many cores one process already keeps busy bounds what a second can add
+            print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
+                  f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
+                  f"(clients {two.client_cores:.2f})")
     finally:
         for s in servers:
             s.stop()

@@ -30,6 +30,7 @@ import warnings
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from fastapi import FastAPI
 from sqlalchemy import Engine
@@ -58,6 +59,9 @@ from service.store.keys import ensure_admin_key
 from service.store.secrets import shared_secret
 from service.store.traces import TraceStore
 from service.ui import install_ui
+
+if TYPE_CHECKING:
+    from threadpoolctl import threadpool_limits
 
 __all__ = ["Runtime", "create_app", "queue_missing_baselines", "start_runtime", "sweep_orphans"]
 
@@ -154,12 +158,31 @@ def start_runtime(settings: Settings) -> Runtime:
     return Runtime(settings=settings, engine=engine, sessions=sessions, store=store, jobs=jobs, worker=worker)
 
 
+def one_blas_thread() -> threadpool_limits:
+    """Limit numpy's and scipy's BLAS (OpenBLAS) to one thread in this process; returns the limiter to restore.
+
+    An API process analyses each upload in a thread of its own, so concurrent uploads already
+    use the cores. A BLAS call of one analysis that fans out to a second BLAS thread only
+    oversubscribes them, and OpenBLAS's idle threads spin (busy-wait) after each call: measured
+    with ``benchmarks/bench_upload_path.py``, 50–90 ms of CPU per 40 s upload on a second core that
+    did nothing for the upload. Both libraries are loaded first (an upload's analysis loads them
+    anyway), since only loaded libraries can be limited. Job workers are separate processes and
+    keep their own setting.
+    """
+    import numpy  # noqa: F401  # loads numpy's OpenBLAS
+    import scipy.linalg  # noqa: F401  # loads scipy's own OpenBLAS
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the application; the database work happens when it starts (lifespan)."""
     settings = settings or get_settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        blas = one_blas_thread()
         # A diagnosis keeps its warnings (``Diagnosis.warnings`` and their codes) in the stored
         # JSON the user reads; in the server process they are not also printed on stderr.
         warnings.filterwarnings("ignore", category=DiagnosticsWarning)
@@ -175,6 +198,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             app.state.notifier.close()
             await run_in_threadpool(runtime.close)
+            blas.restore_original_limits()
 
     app = FastAPI(
         title="iasmon",

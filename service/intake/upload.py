@@ -1,7 +1,9 @@
 """Streaming ``multipart/form-data`` parsing for trace uploads.
 
-The body is read chunk by chunk: the ``file`` part goes straight into a
-:class:`~service.store.traces.PendingTrace` (hashed on the way), small text fields are
+The body is read chunk by chunk: the ``file`` part goes, 1 MiB at a time and without a
+copy (views of the received chunks), to a worker thread that feeds it to a
+:class:`~service.store.traces.PendingTrace` (hashed there while the next chunks arrive,
+held in memory, written to a file only for a new recording), small text fields are
 collected, and the byte count is checked against the limit as the body arrives,
 so an oversized upload is refused with 413 before it has been read (a declared
 ``Content-Length`` above the limit is refused before reading anything). A body
@@ -44,7 +46,7 @@ class _Collector:
         self.store = store
         self.file_field = file_field
         self.form = UploadForm()
-        self.pending_chunks: list[bytes] = []
+        self.pending_chunks: list[bytes | memoryview] = []
         self.pending_bytes = 0
         self._header_name = b""
         self._header_value = b""
@@ -98,7 +100,8 @@ class _Collector:
 
     def on_part_data(self, data: bytes, start: int, end: int) -> None:
         if self._is_file:
-            self.pending_chunks.append(bytes(data[start:end]))
+            # a view, not a copy: ``data`` is the immutable chunk the parser was given
+            self.pending_chunks.append(memoryview(data)[start:end])
             self.pending_bytes += end - start
         else:
             if len(self._data) + (end - start) > MAX_FIELD_BYTES:
@@ -114,7 +117,7 @@ class _Collector:
     def on_end(self) -> None:
         self.complete = True
 
-    def take_chunks(self) -> list[bytes]:
+    def take_chunks(self) -> list[bytes | memoryview]:
         chunks, self.pending_chunks, self.pending_bytes = self.pending_chunks, [], 0
         return chunks
 

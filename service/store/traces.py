@@ -91,8 +91,9 @@ class PendingTrace:
         self.size_bytes = 0
         self._digest: str | None = None
 
-    def write(self, chunks: Iterable[bytes]) -> None:
-        """Append ``chunks`` to the file and the hash (507 if the store cannot take them)."""
+    def write(self, chunks: Iterable[bytes | memoryview]) -> None:
+        """Append ``chunks`` (bytes-like: views of the received body need no copy) to the file and the hash
+        (507 if the store cannot take them)."""
         with _store_writes():
             for chunk in chunks:
                 self._file.write(chunk)
