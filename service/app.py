@@ -1,6 +1,7 @@
 """The FastAPI application: ``create_app(settings)`` mounts the API and the web pages and starts the runtime.
 
-On start (lifespan): connect, migrate to the head of the alembic history (unless
+On start (lifespan): limit numpy's and scipy's BLAS to one thread (:func:`one_blas_thread`),
+connect, migrate to the head of the alembic history (unless
 ``IASMON_MIGRATE_ON_START=false``), open the trace store, create and print an admin
 key if the database has none, read the shared UI session key, open the job queue,
 sweep it once (jobs whose lease expired are marked failed, queued ones without a
