@@ -24,8 +24,13 @@ The request bodies are encoded once before the clock starts, so the clients cost
 more than their socket writes. The load average is printed with each row: the machine
 may be shared, and a loaded machine gives no second API process an idle core.
 
+With ``--py-spy PATH`` one more 1-process run is sampled by ``py-spy record --gil``: the
+share of the process's CPU time that holds the GIL, and so how many cores one process can use
+before the GIL binds it (an upper bound on the share: a holder descheduled by other work still
+holds it).
+
 Usage: ``python benchmarks/bench_upload_path.py [--backend sqlite postgresql] [--repeats 3]
-[--database-url URL] [--quick]``.
+[--database-url URL] [--quick] [--py-spy PATH]``.
 """
 
 from __future__ import annotations
@@ -34,8 +39,10 @@ import argparse
 import concurrent.futures as cf
 import hashlib
 import os
+import signal
 import statistics
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -223,12 +230,34 @@ def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Trace
     return Throughput(n / wall, api, own / wall)
 
 
+def gil_share(py_spy: str, server: Server, headers: dict[str, str], traces: Traces, n: int) -> str:
+    """One more 1-process throughput run sampled by ``py-spy record --gil``: the GIL's share of it."""
+    rate = 200
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "gil.txt"
+        spy = subprocess.Popen([py_spy, "record", "-p", str(server.proc.pid), "-r", str(rate), "--gil",
+                                "--nonblocking", "--format", "raw", "-o", str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1.5)  # py-spy attaches
+        t = time.perf_counter()
+        tp = throughput([server], headers, traces, n)
+        wall = time.perf_counter() - t
+        spy.send_signal(signal.SIGINT)
+        spy.wait(60)
+        held = sum(int(line.rpartition(" ")[2]) for line in out.read_text().splitlines() if line.strip()) / rate
+    # samples outside the uploads (attach, stop) count too: the share is an upper bound, and so is
+    # any share taken on a loaded machine (a holder descheduled by other work still holds the GIL)
+    share = held / wall / tp.api_cores[0]
+    return (f"GIL held {held / wall:.2f} of the wall while the process used {tp.api_cores[0]:.2f} cores: "
+            f"{share:.0%} of its CPU, so one process can use >= {1 / share:.2f} cores before the GIL binds")
+
+
 def row(what: str, figure: str, reference: str, ratio: float, target: str, met: bool) -> None:
     print(f"  {what}: {figure}; reference {reference}; ratio {ratio:.2f}; target {target} -> "
           f"{'PASS' if met else 'MISS'}")
 
 
-def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> None:
+def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_spy: str | None = None) -> None:
     traces = Traces(tone_pulses(20.5, 101.0, 40.0, 7))
     data = {"IASMON_DATA_DIR": str(tmp / "data")}  # the embedded job queue's file, of this run only
     # the first process's embedded worker builds the baseline; a loaded machine migrates slowly
@@ -278,6 +307,8 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> No
             print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
                   f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
                   f"(clients {two.client_cores:.2f})")
+        if py_spy:
+            print("     " + gil_share(py_spy, first, headers, traces, n_tp))
     finally:
         for s in servers:
             s.stop()
@@ -290,6 +321,8 @@ def main() -> None:
         "IASMON_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 repeat, fewer uploads")
+    ap.add_argument("--py-spy", metavar="PATH", help="a py-spy binary: sample the GIL of one process under "
+                    "the 4 clients (py-spy is not a dependency; install it where you run this)")
     args = ap.parse_args()
     repeats = 1 if args.quick else args.repeats
     for backend in args.backend:
@@ -302,7 +335,7 @@ def main() -> None:
                 url, drop = fresh_postgres(args.database_url)
             print(f"{backend}: 2 x iasmon serve on localhost")
             try:
-                bench_backend(url, tmp, repeats, args.quick)
+                bench_backend(url, tmp, repeats, args.quick, args.py_spy)
             finally:
                 if drop is not None:
                     drop()
