@@ -1,11 +1,11 @@
 """Streaming ``multipart/form-data`` parsing for trace uploads.
 
-The body is read chunk by chunk: the ``file`` part goes, as views of the received chunks
-(no copy) in batches of 1 MiB, to a worker thread that writes each batch to a
-:class:`~service.store.traces.PendingTrace` and hashes it while the next one streams in
-(:class:`_BackgroundWrites`); small text fields are collected, and the byte count is
-checked against the limit as the body arrives, so an oversized upload is refused with 413
-before it has been read (a declared
+The body is read chunk by chunk: the ``file`` part goes, 1 MiB at a time and without a
+copy (views of the received chunks), to a worker thread that feeds it to a
+:class:`~service.store.traces.PendingTrace` (hashed there while the next chunks arrive,
+held in memory, written to a file only for a new recording), small text fields are
+collected, and the byte count is checked against the limit as the body arrives,
+so an oversized upload is refused with 413 before it has been read (a declared
 ``Content-Length`` above the limit is refused before reading anything). A body
 that ends before its closing boundary (``--boundary--``: a cut connection, a
 truncated client) is refused with 400 before anything is analysed or stored.
@@ -13,7 +13,6 @@ truncated client) is refused with 400 before anything is analysed or stored.
 
 from __future__ import annotations
 
-import asyncio
 from dataclasses import dataclass, field
 
 import anyio
@@ -123,40 +122,6 @@ class _Collector:
         return chunks
 
 
-class _BackgroundWrites:
-    """The file part's batches written and hashed in a worker thread while the next batch streams in.
-
-    One batch at a time, in order: a batch is handed over once the one before has been written,
-    so at most two (2 MiB) are held, and the event loop reads the socket while the thread
-    hashes and writes (both release the GIL) instead of waiting for it.
-    """
-
-    def __init__(self) -> None:
-        self._task: asyncio.Future[None] | None = None
-
-    async def submit(self, pending: PendingTrace, chunks: list[bytes | memoryview]) -> None:
-        """Hand ``chunks`` to the thread once the batch before is written (its error is raised here)."""
-        await self.wait()
-        self._task = asyncio.ensure_future(anyio.to_thread.run_sync(pending.write, chunks))
-
-    async def wait(self) -> None:
-        """Wait for the batch in flight; a cancelled request leaves it running (:meth:`settle`)."""
-        if self._task is not None:
-            await asyncio.shield(self._task)
-            self._task = None
-
-    async def settle(self) -> None:
-        """Wait for a batch in flight whatever happens (before its file is discarded); its error is dropped."""
-        task, self._task = self._task, None
-        if task is None:
-            return
-        if not task.done():
-            with anyio.CancelScope(shield=True):
-                await asyncio.wait([task])
-        if not task.cancelled():
-            task.exception()  # retrieved: the request fails with its own error
-
-
 async def parse_upload(
     request: Request, *, store: TraceStore, max_bytes: int, file_field: str = "file"
 ) -> UploadForm:
@@ -200,7 +165,6 @@ async def parse_upload(
         "on_end": collector.on_end,
     }
     received = 0
-    writes = _BackgroundWrites()
     try:
         parser = MultipartParser(boundary, callbacks)  # type: ignore[arg-type]
         async for chunk in request.stream():
@@ -211,7 +175,7 @@ async def parse_upload(
                 )
             parser.write(chunk)
             if collector.form.file is not None and collector.pending_bytes >= _FLUSH_BYTES:
-                await writes.submit(collector.form.file, collector.take_chunks())
+                await anyio.to_thread.run_sync(collector.form.file.write, collector.take_chunks())
         parser.finalize()
         if not collector.complete:
             raise BadRequest(
@@ -220,18 +184,20 @@ async def parse_upload(
                 code="incomplete-upload",
             )
         if collector.form.file is not None and collector.pending_chunks:
-            await writes.submit(collector.form.file, collector.take_chunks())
-        await writes.wait()
-    except BaseException as exc:
-        await writes.settle()  # no batch is still being written when the file goes
+            await anyio.to_thread.run_sync(collector.form.file.write, collector.take_chunks())
+    except FormParserError as exc:
         if collector.form.file is not None:
             collector.form.file.discard()
-        if isinstance(exc, FormParserError):
-            raise BadRequest(f"malformed multipart body: {exc}") from exc
-        if isinstance(exc, ClientDisconnect):
-            raise BadRequest(
-                f"the client disconnected after {received} bytes: the upload is incomplete",
-                code="incomplete-upload",
-            ) from exc
+        raise BadRequest(f"malformed multipart body: {exc}") from exc
+    except ClientDisconnect as exc:
+        if collector.form.file is not None:
+            collector.form.file.discard()
+        raise BadRequest(
+            f"the client disconnected after {received} bytes: the upload is incomplete",
+            code="incomplete-upload",
+        ) from exc
+    except BaseException:
+        if collector.form.file is not None:
+            collector.form.file.discard()
         raise
     return collector.form
