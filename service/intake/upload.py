@@ -1,14 +1,13 @@
 """Streaming ``multipart/form-data`` parsing for trace uploads.
 
 The body is read chunk by chunk: the ``file`` part goes, 1 MiB at a time and without a
-copy (views of the received chunks), to a worker thread that feeds it to a
-:class:`~service.store.traces.PendingTrace` (hashed there while the next chunks arrive,
-held in memory, written to a file only for a new recording), small text fields are
-collected, and the byte count is checked against the limit as the body arrives,
-so an oversized upload is refused with 413 before it has been read (a declared
-``Content-Length`` above the limit is refused before reading anything). A body
-that ends before its closing boundary (``--boundary--``: a cut connection, a
-truncated client) is refused with 400 before anything is analysed or stored.
+copy (views of the received chunks), to a worker thread that writes it to a
+:class:`~service.store.traces.PendingTrace` and hashes it (meanwhile the socket's buffer
+lets the client send on); small text fields are collected, and the byte count is checked
+against the limit as the body arrives, so an oversized upload is refused with 413 before it
+has been read (a declared ``Content-Length`` above the limit is refused before reading
+anything). A body that ends before its closing boundary (``--boundary--``: a cut
+connection, a truncated client) is refused with 400 before anything is analysed or stored.
 """
 
 from __future__ import annotations
