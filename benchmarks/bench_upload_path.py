@@ -10,19 +10,27 @@ the same run, the ratio and the target (medians of ``--repeats``):
 
 1. server CPU of one new upload (user + system time of the API process over a batch of
    sequential uploads, per upload) against the CPU of the same analysis in this process
-   (``analyse_trace`` on the same file, sensor, baseline and rules): target ratio <= 1.3;
+   (``analyse_trace`` on the same file, sensor, baseline and rules, with one BLAS thread as
+   the API process runs it): target ratio <= 1.3;
 2. latency of an identical upload sent again (answered 200 with the stored recording,
    from the hash computed while the body streams in), against hashlib's SHA-256 of the
    same bytes in this process (the floor of any answer from the hash): target <= 20 ms;
 3. uploads per second of 4 concurrent clients spread over 2 API processes against the
-   same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores).
+   same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores). Beside it, the
+   cores each process kept busy (CPU seconds per wall second of each API process and of the
+   clients): what one process already uses bounds what a second can add.
 
 The request bodies are encoded once before the clock starts, so the clients cost little
 more than their socket writes. The load average is printed with each row: the machine
 may be shared, and a loaded machine gives no second API process an idle core.
 
+With ``--py-spy PATH`` one more 1-process run is sampled by ``py-spy record --gil``: the
+share of the process's CPU time that holds the GIL, and so how many cores one process can use
+before the GIL binds it (an upper bound on the share: a holder descheduled by other work still
+holds it).
+
 Usage: ``python benchmarks/bench_upload_path.py [--backend sqlite postgresql] [--repeats 3]
-[--database-url URL] [--quick]``.
+[--database-url URL] [--quick] [--py-spy PATH]``.
 """
 
 from __future__ import annotations
@@ -31,8 +39,10 @@ import argparse
 import concurrent.futures as cf
 import hashlib
 import os
+import signal
 import statistics
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,6 +52,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from threadpoolctl import threadpool_limits
 
 ROOT = Path(__file__).absolute().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -131,7 +142,8 @@ def analysis_reference(database_url: str, npy: bytes, repeats: int) -> tuple[flo
         raise RuntimeError("the sensor has no active baseline")
     rules = Settings(database_url=database_url).rules
     times, verdict = [], ""
-    with tempfile.TemporaryDirectory() as d:
+    # with one BLAS thread, as the API process runs it (service.app.one_blas_thread)
+    with tempfile.TemporaryDirectory() as d, threadpool_limits(limits=1, user_api="blas"):
         path = Path(d) / "ref.npy"
         path.write_bytes(npy)
         for _ in range(repeats + 1):  # the first warms the caches, as the server's warm-up does
@@ -184,8 +196,17 @@ def resent_uploads(server: Server, headers: dict[str, str], traces: Traces, n: i
     return statistics.median(lat), used / n
 
 
-def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Traces, n: int) -> float:
-    """Uploads per second of ``n`` new uploads from :data:`CLIENTS` clients spread over ``servers``."""
+@dataclass
+class Throughput:
+    """One throughput run: uploads/s and the cores each process kept busy (CPU s per wall s)."""
+
+    rate: float
+    api_cores: list[float]  # per API process that served, in order
+    client_cores: float  # this process: the clients (and the bodies' sends)
+
+
+def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Traces, n: int) -> Throughput:
+    """``n`` new uploads from :data:`CLIENTS` clients spread over ``servers``: rate and cores used."""
     bodies = [Traces.body(traces.variant(), f"tp{traces.counter}.npy") for _ in range(n)]
     clients = [httpx.Client(base_url=servers[k % len(servers)].url, headers=headers, timeout=300)
                for k in range(CLIENTS)]
@@ -195,14 +216,40 @@ def throughput(servers: Sequence[Server], headers: dict[str, str], traces: Trace
         for i in todo:  # the clients share one iterator: each takes the next upload when it is free
             post(clients[k], bodies[i], 201)
 
+    api0 = [cpu_s([s.proc.pid]) for s in servers]
+    own0 = time.process_time()
     t = time.perf_counter()
     with cf.ThreadPoolExecutor(CLIENTS) as pool:
         for f in [pool.submit(client, k) for k in range(CLIENTS)]:
             f.result()
     wall = time.perf_counter() - t
+    own = time.process_time() - own0
+    api = [(cpu_s([s.proc.pid]) - c0) / wall for s, c0 in zip(servers, api0, strict=True)]
     for c in clients:
         c.close()
-    return n / wall
+    return Throughput(n / wall, api, own / wall)
+
+
+def gil_share(py_spy: str, server: Server, headers: dict[str, str], traces: Traces, n: int) -> str:
+    """One more 1-process throughput run sampled by ``py-spy record --gil``: the GIL's share of it."""
+    rate = 200
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "gil.txt"
+        spy = subprocess.Popen([py_spy, "record", "-p", str(server.proc.pid), "-r", str(rate), "--gil",
+                                "--nonblocking", "--format", "raw", "-o", str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1.5)  # py-spy attaches
+        t = time.perf_counter()
+        tp = throughput([server], headers, traces, n)
+        wall = time.perf_counter() - t
+        spy.send_signal(signal.SIGINT)
+        spy.wait(60)
+        held = sum(int(line.rpartition(" ")[2]) for line in out.read_text().splitlines() if line.strip()) / rate
+    # samples outside the uploads (attach, stop) count too: the share is an upper bound, and so is
+    # any share taken on a loaded machine (a holder descheduled by other work still holds the GIL)
+    share = held / wall / tp.api_cores[0]
+    return (f"GIL held {held / wall:.2f} of the wall while the process used {tp.api_cores[0]:.2f} cores: "
+            f"{share:.0%} of its CPU, so one process can use >= {1 / share:.2f} cores before the GIL binds")
 
 
 def row(what: str, figure: str, reference: str, ratio: float, target: str, met: bool) -> None:
@@ -210,7 +257,7 @@ def row(what: str, figure: str, reference: str, ratio: float, target: str, met: 
           f"{'PASS' if met else 'MISS'}")
 
 
-def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> None:
+def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_spy: str | None = None) -> None:
     traces = Traces(tone_pulses(20.5, 101.0, 40.0, 7))
     data = {"IASMON_DATA_DIR": str(tmp / "data")}  # the embedded job queue's file, of this run only
     # the first process's embedded worker builds the baseline; a loaded machine migrates slowly
@@ -244,17 +291,24 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool) -> No
             f"{statistics.median(again_cpu) * 1e3:.1f} ms)", f"in-process SHA-256 {ref_hash * 1e3:.1f} ms",
             resent / ref_hash, f"<= {RESENT_TARGET_S * 1e3:.0f} ms", resent <= RESENT_TARGET_S)
         print(f"     {load()}")
-        paired, rates = [], []
+        paired, rates, cores = [], [], []
         for _ in range(repeats):
             one = throughput(servers[:1], headers, traces, n_tp)
             two = throughput(servers, headers, traces, n_tp)
-            rates.append((one, two))
-            paired.append(two / one)
+            rates.append((one.rate, two.rate))
+            paired.append(two.rate / one.rate)
+            cores.append((one, two))
         one_m, two_m = statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
         ratio = statistics.median(paired)
         row(f"3. uploads/s, {CLIENTS} clients, 2 API processes", f"{two_m:.2f}/s", f"1 API process {one_m:.2f}/s",
             ratio, f">= {SCALE_TARGET} ({os.cpu_count()} cores)", ratio >= SCALE_TARGET)
         print("     paired ratios per repeat: " + ", ".join(f"{r:.2f}" for r in paired) + f"; {load()} after")
+        for one, two in cores:  # how many cores one process already keeps busy bounds what a second can add
+            print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
+                  f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
+                  f"(clients {two.client_cores:.2f})")
+        if py_spy:
+            print("     " + gil_share(py_spy, first, headers, traces, n_tp))
     finally:
         for s in servers:
             s.stop()
@@ -267,6 +321,8 @@ def main() -> None:
         "IASMON_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 repeat, fewer uploads")
+    ap.add_argument("--py-spy", metavar="PATH", help="a py-spy binary: sample the GIL of one process under "
+                    "the 4 clients (py-spy is not a dependency; install it where you run this)")
     args = ap.parse_args()
     repeats = 1 if args.quick else args.repeats
     for backend in args.backend:
@@ -279,7 +335,7 @@ def main() -> None:
                 url, drop = fresh_postgres(args.database_url)
             print(f"{backend}: 2 x iasmon serve on localhost")
             try:
-                bench_backend(url, tmp, repeats, args.quick)
+                bench_backend(url, tmp, repeats, args.quick, args.py_spy)
             finally:
                 if drop is not None:
                     drop()
