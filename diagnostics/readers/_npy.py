@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -13,15 +14,22 @@ from diagnostics.errors import ChannelError, TruncatedTraceError
 from diagnostics.readers._channels import from_named, select_channel, split_columns
 from diagnostics.readers._source import Result, Source
 
+#: numpy reads an NPY header with ``ast.literal_eval``. CPython 3.11 keeps the depth counter of the
+#: AST it builds per interpreter, not per thread, so two threads reading headers at once can fail
+#: with "AST constructor recursion depth mismatch" (seen: four concurrent uploads of valid files,
+#: one answered 422 "not a readable NPY file"). Headers are read one at a time.
+_HEADER_LOCK = threading.Lock()
+
 
 def npy_claim(fh: Any, label: str, what: str, max_bytes: int, present: int | None) -> float:
     """Check an NPY header (``fh`` at its start) against ``max_bytes`` and the bytes present."""
     start = fh.tell()
-    version = np.lib.format.read_magic(fh)
-    if version == (1, 0):
-        shape, _fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-    else:
-        shape, _fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+    with _HEADER_LOCK:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _fortran, dtype = np.lib.format.read_array_header_2_0(fh)
     header = fh.tell() - start
     claimed = float(math.prod(int(d) for d in shape)) * dtype.itemsize
     checks.check_claim(claimed, None if present is None else present - header, max_bytes,
@@ -32,10 +40,11 @@ def npy_claim(fh: Any, label: str, what: str, max_bytes: int, present: int | Non
 def read_npy(src: Source, channel: str | int | None) -> Result:
     with (io.BytesIO(src.data) if src.data is not None else open(src.path or "", "rb")) as fh:
         npy_claim(fh, src.label, "the array", src.max_bytes, src.size)
-    if src.path is not None:
-        arr = np.load(src.path, mmap_mode="r", allow_pickle=False)
-    else:
-        arr = np.load(io.BytesIO(src.data or b""), allow_pickle=False)
+    with _HEADER_LOCK:  # np.load reads the header again
+        if src.path is not None:
+            arr = np.load(src.path, mmap_mode="r", allow_pickle=False)
+        else:
+            arr = np.load(io.BytesIO(src.data or b""), allow_pickle=False)
     cols = split_columns(arr, "")
     if len(cols) == 1:
         if channel not in (None, 0, "0"):
@@ -70,7 +79,7 @@ def read_npz(src: Source, channel: str | int | None) -> Result:
             total += npy_claim(head, src.label, what, src.max_bytes, info.file_size)
             checks.check_claim(total, None, src.max_bytes, src.label, f"{what} with the others")
     handle = src.handle()
-    with np.load(handle, allow_pickle=False) as z:
+    with _HEADER_LOCK, np.load(handle, allow_pickle=False) as z:
         named = {k: z[k] for k in z.files}
     scalars = {k: v for k, v in named.items() if np.asarray(v).size == 1}
     return from_named(named, scalars, channel, src.label)

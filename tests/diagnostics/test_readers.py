@@ -298,3 +298,49 @@ class TestErrors:
             Trace(np.ones(1), 10.0)
         with pytest.raises(InvalidTraceError, match="sample_rate_hz"):
             Trace(np.ones(5), -1.0)
+
+
+@pytest.mark.parametrize("as_bytes", [False, True])
+def test_concurrent_npy_reads_parse_one_header_at_a_time(tmp_path, monkeypatch, as_bytes: bool) -> None:
+    """numpy reads an NPY header with ``ast.literal_eval``, whose AST construction CPython 3.11 does not
+    make safe across threads (a valid upload among four concurrent ones was refused as unreadable).
+    Truth: a wrapper around ``ast.literal_eval`` that holds each call open for a millisecond and counts
+    the callers inside it; four threads reading the same file, ten times each."""
+    import ast
+    import threading
+    import time
+
+    path = tmp_path / "t.npy"
+    np.save(path, np.sin(np.arange(4096) / 7.0))
+    source = path.read_bytes() if as_bytes else path
+    original = ast.literal_eval
+    inside, most, lock = [0], [0], threading.Lock()
+
+    def slow_literal_eval(node_or_string):  # type: ignore[no-untyped-def]
+        with lock:
+            inside[0] += 1
+            most[0] = max(most[0], inside[0])
+        time.sleep(0.001)
+        try:
+            return original(node_or_string)
+        finally:
+            with lock:
+                inside[0] -= 1
+
+    monkeypatch.setattr(ast, "literal_eval", slow_literal_eval)
+    errors: list[BaseException] = []
+
+    def reader() -> None:
+        try:
+            for _ in range(10):
+                assert read_trace(source, format="npy", sample_rate_hz=1000.0).voltage.size == 4096
+        except BaseException as exc:  # collected for the assertion below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=reader) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert most[0] == 1
