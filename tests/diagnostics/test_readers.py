@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -301,7 +302,8 @@ class TestErrors:
 
 
 @pytest.mark.parametrize("as_bytes", [False, True])
-def test_concurrent_npy_reads_parse_one_header_at_a_time(tmp_path, monkeypatch, as_bytes: bool) -> None:
+def test_concurrent_npy_reads_parse_one_header_at_a_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                          as_bytes: bool) -> None:
     """numpy reads an NPY header with ``ast.literal_eval``, whose AST construction CPython 3.11 does not
     make safe across threads (a valid upload among four concurrent ones was refused as unreadable).
     Truth: a wrapper around ``ast.literal_eval`` that holds each call open for a millisecond and counts
