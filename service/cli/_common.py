@@ -22,6 +22,8 @@ from service.errors import ServiceError
 from service.pipeline.plain import plain
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from tqdm import tqdm
 
     from simulator import OperatingPoint
@@ -171,6 +173,15 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
     """:data:`USER_ERRORS`, and ``SimulatorError`` if the simulator is loaded (else none can be raised)."""
     errors = sys.modules.get("simulator.errors")
     return USER_ERRORS if errors is None else (*USER_ERRORS, errors.SimulatorError)
+
+
+@contextmanager
+def writing(path: Path) -> Iterator[None]:
+    """A file the block writes: an ``OSError`` inside it is :func:`fail` naming ``path``."""
+    try:
+        yield
+    except OSError as exc:
+        fail(f"cannot write {path}: {exc.strerror or exc}")
 
 
 @contextmanager

@@ -38,6 +38,7 @@ from service.cli._common import (
     mean_load_option,
     progress_disable,
     user_errors,
+    writing,
 )
 from service.cli._params import PATH, Group
 from service.cli.extract import _channel, channel_option, rate_option, scale_option, sensor_option
@@ -96,10 +97,8 @@ def _detectable_words(d: dict[str, Any]) -> str:
 
 def _save_and_report(bl: Baseline, out: Path, json_out: bool, *, unit: str = "recordings") -> None:
     """Write the baseline (a clean failure if the file cannot be written) and report it."""
-    try:
+    with writing(out):
         bl.save(out)
-    except OSError as exc:
-        fail(f"cannot write {out}: {exc.strerror or exc}")
     if json_out:
         echo_json(bl.to_dict())
     else:

@@ -18,7 +18,7 @@ from diagnostics import (
     read_trace,
     sensor_config,
 )
-from service.cli._common import echo_json, fail, user_errors
+from service.cli._common import echo_json, fail, user_errors, writing
 from service.cli._params import PATH
 
 #: The sensor of the commands that read one trace, unless ``--sensor`` names another.
@@ -73,10 +73,8 @@ def _channel(channel: str | None) -> str | int | None:
 
 def _write_ias(path: Path, result: Extraction) -> None:
     table = np.column_stack([result.ias_time_s, result.ias_deg_s])
-    try:
+    with writing(path):
         np.savetxt(path, table, delimiter=",", header="time_s,ias_deg_s", comments="", fmt="%.9g")
-    except OSError as exc:
-        fail(f"cannot write {path}: {exc.strerror or exc}")
 
 
 def _summary(result: Extraction) -> str:
@@ -139,10 +137,8 @@ def extract_cmd(file: Path, sensor: str, pulses_per_rev: int | None, threshold_v
         trace = read_trace(file, sample_rate_hz=sample_rate_hz, channel=_channel(channel), scale_v=scale_v)
         result = extract(trace, config, calibration=cal)
         if order_map_out is not None:
-            try:
+            with writing(order_map_out):
                 result.order_map().save(order_map_out)
-            except OSError as exc:
-                fail(f"cannot write {order_map_out}: {exc.strerror or exc}")
     if ias_out is not None:
         _write_ias(ias_out, result)
     if json_out:
@@ -183,10 +179,8 @@ def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: str, pulses_per_re
             min_revolutions=min_revolutions,
             note="from " + ", ".join(f.name for f in files),
         )
-        try:
+        with writing(out):
             cal.save(out)
-        except OSError as exc:
-            fail(f"cannot write {out}: {exc.strerror or exc}")
     if json_out:
         echo_json(cal.to_dict())
     else:

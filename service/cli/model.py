@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from service.cli._common import echo_json, fail, progress_disable, user_errors
+from service.cli._common import echo_json, fail, progress_disable, user_errors, writing
 from service.cli._params import PATH, Group
 from service.schemas import DEFAULT_CALIBRATION_ROUNDS, MAX_CALIBRATION_ROUNDS
 
@@ -214,10 +214,8 @@ def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: tuple[str, ...], p
 
         result = calibrate_machine(records, base, rounds=rounds, progress=progress)
         bar.close()
-        try:
+        with writing(out):
             result.parameters.save(out)
-        except OSError as exc:
-            fail(f"cannot write {out}: {exc.strerror or exc}")
     if as_json:
         echo_json(result.to_dict())
         return

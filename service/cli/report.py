@@ -16,7 +16,7 @@ from pathlib import Path
 import click
 
 from diagnostics import DEFAULT_RULE_PRESET, RULE_PRESETS, Baseline
-from service.cli._common import echo_json, fail, user_errors
+from service.cli._common import echo_json, fail, user_errors, writing
 from service.cli._params import PATH
 from service.cli.extract import _channel, channel_option, rate_option, scale_option, sensor_option
 from service.pipeline import analysis
@@ -64,10 +64,8 @@ def write_report(trace: Path, baseline: Path, sensor: str, out: Path, *, sample_
         calibration=view,
     )
     html = standalone_report(context)
-    try:
+    with writing(out):
         out.write_text(html, encoding="utf-8")
-    except OSError as exc:
-        fail(f"cannot write {out}: {exc.strerror or exc}")
     d = result.diagnosis
     return {"verdict": result.verdict, "crank_hz": result.crank_hz, "out": str(out), "bytes": len(html.encode()),
             "reason": d.get("reason"), "notes": list(d.get("notes") or []), "cylinder": d.get("cylinder"),

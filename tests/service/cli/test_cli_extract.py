@@ -33,22 +33,21 @@ def run(*args):
 
 def test_console_extract_imports_no_heavy_library(wav):
     """The console script runs ``iasmon extract`` without the simulator, the service stack, pydantic or typer."""
-    import subprocess
-    import sys
-
+    from tests.service.cli.probe import loaded_by
     from tests.service.cli.test_cli_diagnose import HEAVY
 
-    probe = ("import atexit, json, sys\n"
-             f"heavy = {HEAVY!r}\n"
-             "atexit.register(lambda: print(json.dumps(sorted({m for m in sys.modules for h in heavy "
-             "if m == h or m.startswith(h + '.')})), file=sys.stderr))\n"
-             f"sys.argv = ['iasmon', 'extract', {str(wav)!r}, '--json']\n"
-             "from service.cli import main\n"
-             "main()\n")
-    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    assert "components" in json.loads(res.stdout)
-    assert json.loads(res.stderr.strip().splitlines()[-1]) == []
+    out, heavy, _ = loaded_by(["extract", wav, "--json"], HEAVY)
+    assert "components" in json.loads(out)
+    assert heavy == []
+
+
+def test_an_output_that_cannot_be_written_is_a_clean_exit_2(wav, tmp_path):
+    """Every file a command writes goes through one handler: exit 2 and one line naming the path."""
+    missing = tmp_path / "no-such-folder" / "ias.csv"
+    res = run("extract", wav, "--ias-out", missing)
+    assert res.exit_code == 2
+    assert f"cannot write {missing}: No such file or directory" in res.stderr
+    assert "Traceback" not in res.output
 
 
 def test_extract_json(wav):
