@@ -64,15 +64,21 @@ def features_of(z: dict[float, complex], crank_hz: float = 30.0, *, sideband: fl
                     indices={"sideband_index": sideband, "0.5x_1.5x_re": w.real, "0.5x_1.5x_im": w.imag})
 
 
-def healthy_draws(n: int = 20, seed: int = 3) -> list[Features]:
-    """Healthy records of the reference twin: combustion within ±3 %, imbalance within ±4 %."""
+def twin_draws(n: int, seed: int, combustion: float, imbalance: float) -> list[Features]:
+    """Healthy records of the twin: combustion within ±``combustion``, the cylinders' imbalance
+    (cylinder 1 minus 2) within ±``imbalance``, each drawn uniformly per record."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
-        c = float(rng.uniform(0.97, 1.03))
-        e = float(rng.uniform(-0.04, 0.04))
+        c = float(rng.uniform(1.0 - combustion, 1.0 + combustion))
+        e = float(rng.uniform(-imbalance, imbalance))
         out.append(features_of(engine_phasors(combustion=c, cyl1=1.0 + e / 2, cyl2=1.0 - e / 2)))
     return out
+
+
+def healthy_draws(n: int = 20, seed: int = 3) -> list[Features]:
+    """Healthy records of the reference twin: combustion within ±3 %, imbalance within ±4 %."""
+    return twin_draws(n, seed, 0.03, 0.04)
 
 
 def baseline_of(records: list[Features]) -> Baseline:
@@ -249,13 +255,7 @@ class TestReshapedResponse:
 def fleet_draws(n: int = 40, seed: int = 11) -> list[Features]:
     """Healthy records of the twin as a fleet-wide simulated baseline holds them: combustion within ±15 %,
     the cylinders' imbalance within ±25 %, so the bands are wide (the 1x residual's most)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        c = float(rng.uniform(0.85, 1.15))
-        e = float(rng.uniform(-0.25, 0.25))
-        out.append(features_of(engine_phasors(combustion=c, cyl1=1.0 + e / 2, cyl2=1.0 - e / 2)))
-    return out
+    return twin_draws(n, seed, 0.15, 0.25)
 
 
 class TestEvidenceDecidesTheWitness:

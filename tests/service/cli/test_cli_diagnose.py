@@ -144,21 +144,12 @@ HEAVY = ("scipy", "numba", "llvmlite", "simulator", "fastapi", "starlette", "uvi
 
 def test_console_diagnose_imports_no_heavy_library(baseline_file: Path, tmp_path: Path) -> None:
     """The console script runs ``iasmon diagnose`` on numpy alone (issue 5's start-up budget)."""
-    import subprocess
-    import sys
+    from tests.service.cli.probe import loaded_by
 
     trace = _trace(tmp_path / "t.wav", 25.0)
-    probe = ("import atexit, json, sys\n"
-             f"heavy = {HEAVY!r}\n"
-             "atexit.register(lambda: print(json.dumps(sorted({m for m in sys.modules for h in heavy "
-             "if m == h or m.startswith(h + '.')})), file=sys.stderr))\n"
-             f"sys.argv = ['iasmon', 'diagnose', {str(trace)!r}, '--baseline', {str(baseline_file)!r}, '--json']\n"
-             "from service.cli import main\n"
-             "main()\n")
-    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    assert json.loads(res.stdout)["verdict"] == "normal"
-    assert json.loads(res.stderr.strip().splitlines()[-1]) == []
+    out, heavy, _ = loaded_by(["diagnose", trace, "--baseline", baseline_file, "--json"], HEAVY)
+    assert json.loads(out)["verdict"] == "normal"
+    assert heavy == []
 
 
 @pytest.mark.parametrize(("kwargs", "verdict", "code"), [

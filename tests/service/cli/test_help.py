@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 
 from service.cli import COMMANDS, SUMMARIES, app, build_app
+from tests.service.cli.probe import loaded_by
 
 GOLDEN = Path(__file__).with_name("golden") / "help.json"
 runner = CliRunner()
@@ -82,17 +81,7 @@ ROOT_HELP_FREE = ("numpy", "pydantic", "simulator", "diagnostics", "rich", "tqdm
 
 def _loaded(args: list[str]) -> tuple[list[str], list[str]]:
     """Run the console script's ``main`` on ``args``; the heavy libraries and CLI modules it imported."""
-    probe = ("import atexit, json, sys\n"
-             f"heavy = {(*HEAVY, *ROOT_HELP_FREE)!r}\n"
-             "atexit.register(lambda: print(json.dumps([sorted({h for m in sys.modules for h in heavy "
-             "if m == h or m.startswith(h + '.')}), sorted(m for m in sys.modules "
-             "if m.startswith('service.cli.'))]), file=sys.stderr))\n"
-             f"sys.argv = ['iasmon', *{args!r}]\n"
-             "from service.cli import main\n"
-             "main()\n")
-    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    heavy, cli = json.loads(res.stderr.strip().splitlines()[-1])
+    _, heavy, cli = loaded_by(args, (*HEAVY, *ROOT_HELP_FREE))
     return heavy, cli
 
 
