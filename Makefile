@@ -12,9 +12,11 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	# the simulator's kernels (integrator, sensor synthesis) compiled ahead of time (simulator/_aot.py;
-	# ~10 s, else on first use)
+	# the numba kernels compiled ahead of time (aotkernels): the simulator's (integrator, sensor
+	# synthesis; simulator/_aot.py) and the diagnostics' (the adaptive trigger; diagnostics/_aot.py);
+	# ~20 s, else on first use
 	$(BIN)/python -c "from simulator import _aot; _aot.build_all()"
+	$(BIN)/python -c "from diagnostics import _aot; _aot.build_all()"
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 
@@ -37,7 +39,7 @@ browser:
 # (measured 90.8 % on 2026-12-15 with every issue-10..14 branch merged; job functions run in
 # spawned workers, which are not traced).
 COV_MIN ?= 90
-COV    := --cov=plaindata --cov=simulator --cov=diagnostics --cov=service --cov-report=term:skip-covered --cov-fail-under=$(COV_MIN)
+COV    := --cov=plaindata --cov=aotkernels --cov=simulator --cov=diagnostics --cov=service --cov-report=term:skip-covered --cov-fail-under=$(COV_MIN)
 
 test: install
 	$(BIN)/python -m ruff check .

@@ -1,4 +1,7 @@
-"""Ahead-of-time compiled copies of the numba kernels: a run without numba's start-up.
+"""Ahead-of-time compiled copies of the simulator's numba kernels: a run without numba's start-up.
+
+The build, cache and call machinery is :mod:`aotkernels` (shared with :mod:`diagnostics._aot`);
+this module names the simulator's kernels and keys them by its own files.
 
 Why
     ``iasmon simulate --duration-s 22`` spent ~0.5 s of its ~0.9 s on numba
@@ -29,7 +32,7 @@ Where and key
     ``<name>_<key>`` extension modules in the ``iasmon-kernel`` folder beside
     the table cache (:func:`simulator._tables.cache_folder`). The key is the
     SHA-256 of the kernel's source files (:attr:`Kernel.sources`, whose
-    constants numba freezes, and this builder), of numba's and numpy's versions,
+    constants numba freezes, this module and :mod:`aotkernels`), of numba's and numpy's versions,
     of the interpreter's extension suffix (ABI and platform) and of the exported
     signatures: edited code or an upgraded numba builds a new module, never
     reuses a stale one.
@@ -47,13 +50,9 @@ Fallback
 
 from __future__ import annotations
 
-import hashlib
-import importlib.machinery
-import importlib.util
-import os
+import importlib.machinery  # noqa: F401  # the extension suffix, for the tests' module names
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import ModuleType
@@ -61,86 +60,17 @@ from typing import Any
 
 import numpy as np
 
+import aotkernels
+from aotkernels import BUILD_TIMEOUT_S, F8, F8_2D, KEEP, Export, Kernel
 from simulator._tables import cache_folder
 
-__all__ = ["KEEP", "KERNELS", "Export", "Kernel", "build", "build_all", "call", "compiled", "module_path",
-           "run_single"]
+__all__ = ["BUILD_TIMEOUT_S", "KEEP", "KERNELS", "Export", "Kernel", "build", "build_all", "call", "compiled",
+           "module_path", "run_single"]
 
-_ENV = "IASMON_AOT"
-_OFF = frozenset({"0", "off", "false", "no"})
 _PACKAGE_DIR = Path(__file__).resolve().parent
-
-#: An argument of an exported function: ``(ndim, dtype)`` of a C-contiguous, writeable array,
-#: or ``float`` / ``int`` / ``bool`` for a scalar (float64, int64, boolean).
-Argument = tuple[int, type[np.generic]] | type[float] | type[int] | type[bool]
-_SCALARS: dict[type, str] = {float: "f8", int: "i8", bool: "b1"}
-_DTYPES: dict[type[np.generic], str] = {np.float64: "f8", np.int64: "i8", np.int8: "i1"}
-F8 = (1, np.float64)
-F8_2D = (2, np.float64)
-
-
-def _numba_type(arg: Argument | None) -> str:
-    if arg is None:
-        return "void"
-    if isinstance(arg, tuple):
-        ndim, dtype = arg
-        return f"{_DTYPES[dtype]}[{', '.join([':'] * (ndim - 1) + ['::1'])}]"
-    return _SCALARS[arg]
-
-
-@dataclass(frozen=True)
-class Export:
-    """One function of a kernel's module: its name in the source and its exact argument types.
-
-    Parameters
-    ----------
-    name : str
-        The ``@numba.njit`` function of the kernel's source module, exported under the same name.
-    arguments : tuple
-        :data:`Argument` of each parameter, in order.
-    returns : Argument or None
-        The result (None: nothing, the function writes into its arguments).
-    """
-
-    name: str
-    arguments: tuple[Argument, ...]
-    returns: Argument | None = None
-
-    @property
-    def signature(self) -> str:
-        """numba's signature string, e.g. ``"void(f8[::1], f8)"``."""
-        return f"{_numba_type(self.returns)}({', '.join(_numba_type(a) for a in self.arguments)})"
-
-
-@dataclass(frozen=True)
-class Kernel:
-    """A numba kernel compiled ahead of time into one extension module.
-
-    Parameters
-    ----------
-    name : str
-        The module's prefix in the cache folder (``newmark``, ``encoder``).
-    module : str
-        The source module (imported by the builder only).
-    sources : tuple of str
-        Files of this package that key the module: the source and the modules whose
-        constants numba freezes into it (this builder is added).
-    exports : tuple of Export
-        The functions compiled.
-    """
-
-    name: str
-    module: str
-    sources: tuple[str, ...]
-    exports: tuple[Export, ...]
-
-    def export(self, name: str) -> Export:
-        """The export called ``name`` (KeyError when there is none)."""
-        for e in self.exports:
-            if e.name == name:
-                return e
-        raise KeyError(f"kernel {self.name!r} exports no {name!r}")
-
+_converted = aotkernels.converted
+_load = aotkernels.load
+_prune = aotkernels.prune
 
 #: The kernels compiled ahead of time, by name.
 KERNELS: dict[str, Kernel] = {
@@ -163,25 +93,6 @@ KERNELS: dict[str, Kernel] = {
         ),
     ),
 }
-#: Files of one kernel kept in the folder (those of older code are removed after a build).
-KEEP = 4
-#: Longest wall time of a build, s (the integrator's takes ~5 s on a quiet core).
-BUILD_TIMEOUT_S = 600.0
-
-
-def _key(kernel: Kernel) -> str:
-    h = hashlib.sha256(kernel.module.encode())
-    for e in kernel.exports:
-        h.update(f"{e.name}:{e.signature};".encode())
-    for name in (*kernel.sources, "_aot.py"):
-        h.update((_PACKAGE_DIR / name).read_bytes())
-    spec = importlib.util.find_spec("numba")  # without importing it
-    if spec is None or spec.origin is None:
-        raise ImportError("numba is not installed")
-    h.update((Path(spec.origin).parent / "_version.py").read_bytes())
-    h.update(np.__version__.encode())
-    h.update(importlib.machinery.EXTENSION_SUFFIXES[0].encode())
-    return h.hexdigest()[:24]
 
 
 def module_path(name: str) -> Path | None:
@@ -198,35 +109,7 @@ def module_path(name: str) -> Path | None:
         ``<folder>/<name>_<key><extension suffix>``; None with ``$IASMON_AOT``
         off, without a writable cache folder or without numba.
     """
-    kernel = KERNELS[name]
-    if os.environ.get(_ENV, "").strip().lower() in _OFF:
-        return None
-    folder = cache_folder("iasmon-kernel", "kernel")
-    if folder is None:
-        return None
-    try:
-        key = _key(kernel)
-    except (ImportError, OSError):
-        return None
-    return folder / f"{kernel.name}_{key}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
-
-
-def _stem(path: Path) -> str:
-    return path.name.split(".")[0]
-
-
-def _load(path: Path) -> ModuleType | None:
-    name = _stem(path)
-    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
-    if spec is None:
-        return None
-    try:
-        module = importlib.util.module_from_spec(spec)
-        loader.exec_module(module)
-    except ImportError:
-        return None
-    return module
+    return aotkernels.module_file(KERNELS[name], _PACKAGE_DIR, cache_folder("iasmon-kernel", "kernel"))
 
 
 @cache
@@ -245,60 +128,7 @@ def compiled(name: str) -> ModuleType | None:
         :attr:`Export.arguments` (see :func:`call`); None when no compiled
         kernel can be had (see the module's "Fallback").
     """
-    path = module_path(name)
-    if path is None:
-        return None
-    failed = path.parent / f"{_stem(path)}.failed"
-    if not path.is_file():
-        if failed.is_file():
-            return None
-        import subprocess  # here, not at the top: a process that loads a built module never needs it
-
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(_PACKAGE_DIR.parent),
-                                                             *filter(None, [os.environ.get("PYTHONPATH")])])}
-        command = [sys.executable, "-m", "simulator._aot", name, str(path)]
-        try:
-            done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
-            message = "" if done.returncode == 0 else (
-                f"{' '.join(command)} exited with status {done.returncode}\n{done.stderr}")
-        except (OSError, subprocess.SubprocessError) as exc:
-            message = f"{' '.join(command)}: {type(exc).__name__}: {exc}"
-        if message or not path.is_file():
-            message = message or f"{' '.join(command)} wrote no module"
-            try:
-                lines = message.splitlines()
-                failed.write_text("\n".join(lines[:1] + lines[1:][-39:]) + "\n")  # the command, the error
-            except OSError:
-                pass
-            return None
-        _prune(path.parent, name)
-    return _load(path)
-
-
-def _prune(folder: Path, name: str) -> None:
-    """Remove all but the :data:`KEEP` most recently written modules (and failure markers) of kernel ``name``."""
-    try:
-        files = sorted((f for f in folder.glob(f"{name}_*") if f.is_file()), key=lambda f: f.stat().st_mtime_ns,
-                       reverse=True)
-        for old in files[KEEP:]:
-            old.unlink()
-    except OSError:
-        pass
-
-
-def _converted(value: Any, expected: Argument) -> tuple[bool, Any]:
-    """``value`` as the compiled function takes it, or (False, None) when it is not exactly of that type."""
-    if isinstance(expected, tuple):
-        ok = (isinstance(value, np.ndarray) and value.ndim == expected[0] and value.dtype == expected[1]
-              and value.flags.c_contiguous and value.flags.writeable)
-        return ok, value
-    if expected is bool:
-        return (True, bool(value)) if isinstance(value, bool | np.bool_) else (False, None)
-    if isinstance(value, bool | np.bool_):  # never an int or a float
-        return False, None
-    if expected is int:
-        return (True, int(value)) if isinstance(value, int | np.integer) else (False, None)
-    return (True, float(value)) if isinstance(value, float | np.floating) else (False, None)
+    return aotkernels.compiled(KERNELS[name], module_path(name), "simulator._aot", _PACKAGE_DIR.parent)
 
 
 def call(name: str, function: str, args: Sequence[Any]) -> tuple[bool, Any]:
@@ -323,16 +153,9 @@ def call(name: str, function: str, args: Sequence[Any]) -> tuple[bool, Any]:
     export = KERNELS[name].export(function)
     if len(args) != len(export.arguments):
         return False, None
-    call_args = []
-    for value, expected in zip(args, export.arguments, strict=True):
-        ok, converted = _converted(value, expected)
-        if not ok:
-            return False, None
-        call_args.append(converted)
-    module = compiled(name)
-    if module is None:
+    if not all(_converted(v, e)[0] for v, e in zip(args, export.arguments, strict=True)):
         return False, None
-    return True, getattr(module, function)(*call_args)
+    return aotkernels.call(export, compiled(name), args)
 
 
 def run_single(args: Sequence[Any]) -> bool:
@@ -375,31 +198,7 @@ def build(name: str, path: Path) -> None:
         temporary name and renamed into place, so that a process racing this
         one loads either no module or a whole one.
     """
-    import importlib
-    import shutil
-    import tempfile
-    import warnings
-
-    from numba.core.errors import NumbaPendingDeprecationWarning
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NumbaPendingDeprecationWarning)
-        from numba.pycc import CC
-
-    kernel = KERNELS[name]
-    source = importlib.import_module(kernel.module)
-    stem = _stem(path)
-    work = Path(tempfile.mkdtemp(prefix=f"{stem}-", dir=path.parent))
-    try:
-        cc = CC(stem)  # type: ignore[no-untyped-call]  # numba.pycc is untyped
-        cc.output_dir = str(work)
-        for e in kernel.exports:
-            cc.export(e.name, e.signature)(getattr(source, e.name).py_func)  # type: ignore[no-untyped-call]
-        cc.compile()
-        (built,) = work.glob(f"{stem}.*")
-        os.replace(built, path)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    aotkernels.build(KERNELS[name], path)
 
 
 def build_all() -> dict[str, bool]:

@@ -38,6 +38,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+import aotkernels
+
 __all__ = ["cache_dir", "cache_folder", "cached_tables", "package_sources", "table_key"]
 
 _ENV = "IASMON_TABLE_CACHE"
@@ -76,7 +78,8 @@ def cache_dir() -> Path | None:
 
 def cache_folder(name: str, xdg_name: str) -> Path | None:
     """The first writable of ``$NUMBA_CACHE_DIR/<name>``, this package's ``__pycache__/<name>``
-    and ``$XDG_CACHE_HOME/iasmon/<xdg_name>`` (``~/.cache``); None when none is.
+    and ``$XDG_CACHE_HOME/iasmon/<xdg_name>`` (``~/.cache``); None when none is
+    (:func:`aotkernels.cache_folder`).
 
     Parameters
     ----------
@@ -90,17 +93,7 @@ def cache_folder(name: str, xdg_name: str) -> Path | None:
     pathlib.Path or None
         Created if missing.
     """
-    candidates = []
-    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
-    if numba_dir:
-        candidates.append(Path(numba_dir) / name)
-    candidates.append(_PACKAGE_DIR / "__pycache__" / name)
-    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    candidates.append(Path(xdg) / "iasmon" / xdg_name)
-    for folder in candidates:
-        if _writable(folder):
-            return folder
-    return None
+    return aotkernels.cache_folder(_PACKAGE_DIR, name, xdg_name)
 
 
 def _source_digest(path: Path) -> bytes:

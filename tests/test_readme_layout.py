@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("plaindata", "simulator", "diagnostics", "service")
+PACKAGES = ("plaindata", "aotkernels", "simulator", "diagnostics", "service")
 
 
 def layout_sections() -> dict[str, str]:

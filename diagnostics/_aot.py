@@ -1,0 +1,86 @@
+"""The diagnostics' numba kernels compiled ahead of time: a command that never imports numba.
+
+The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``trigger``) is
+one compiled loop over the samples; ``iasmon extract`` and ``diagnose`` start a new process
+each time, and numba's JIT would cost that process ~0.5 s before the first call. The build,
+cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
+``make install`` (or on first use, by a child process ``python -m diagnostics._aot NAME
+PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
+versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
+a failed build: ``<name>_<key>.failed`` in the folder) the caller runs numba's JIT of the
+same source, with the same numbers (``tests/diagnostics/test_trigger_kernel.py``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import aotkernels
+from aotkernels import F4, F8, I1, I8, Export, Kernel
+
+__all__ = ["KERNELS", "build", "build_all", "call", "compiled", "module_path"]
+
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def _changes(name: str, x: tuple[int, type]) -> Export:
+    # x; level, band, their differences, ramp (float32); silent spans (int8); c0, c_last, block;
+    # out: run starts (int64), flags (int8), x[s - 1] and x[s] (float64) -> the count
+    return Export(name, (x, F4, F4, F4, F4, F4, I1, int, int, int, I8, I1, F8, F8), int, source="adaptive_changes")
+
+
+#: The kernels compiled ahead of time, by name.
+KERNELS: dict[str, Kernel] = {
+    "trigger": Kernel(
+        "trigger", "diagnostics._trigger_kernel", ("_trigger_kernel.py",),
+        (_changes("adaptive_changes_f4", F4), _changes("adaptive_changes_f8", F8)),
+    ),
+}
+
+
+def module_path(name: str) -> Path | None:
+    """Where the compiled kernel ``name`` of this code lives (built or not); None when it is off."""
+    return aotkernels.module_file(KERNELS[name], _PACKAGE_DIR,
+                                  aotkernels.cache_folder(_PACKAGE_DIR, "iasmon-kernel", "kernel"))
+
+
+@cache
+def compiled(name: str) -> ModuleType | None:
+    """The compiled module of kernel ``name``, built on first use; None when there is none."""
+    return aotkernels.compiled(KERNELS[name], module_path(name), "diagnostics._aot", _PACKAGE_DIR.parent)
+
+
+def call(name: str, function: str, args: Sequence[Any]) -> tuple[bool, Any]:
+    """Call ``function`` of the compiled kernel ``name`` when there is one and the arguments fit it.
+
+    Returns
+    -------
+    (bool, object)
+        (True, the result) when the compiled function ran; (False, None), with nothing
+        written, when there is no compiled kernel or an argument is not exactly of its
+        compiled type: the caller then runs numba's JIT of the same source.
+    """
+    export = KERNELS[name].export(function)
+    if len(args) != len(export.arguments) or not all(
+            aotkernels.converted(v, e)[0] for v, e in zip(args, export.arguments, strict=True)):
+        return False, None
+    return aotkernels.call(export, compiled(name), args)
+
+
+def build(name: str, path: Path) -> None:
+    """Compile the kernel ``name`` ahead of time into the module ``path``."""
+    aotkernels.build(KERNELS[name], path)
+
+
+def build_all() -> dict[str, bool]:
+    """Build (or load) every kernel of :data:`KERNELS` now, as ``make install`` does."""
+    return {name: compiled(name) is not None for name in KERNELS}
+
+
+if __name__ == "__main__":
+    build(sys.argv[1], Path(sys.argv[2]))
