@@ -129,6 +129,30 @@ def _theta(t: np.ndarray, law: SpeedLaw, tones: Sequence[OrderTone], crank_ratio
     return theta, rate
 
 
+def encoder_edges(law: SpeedLaw, tones: Sequence[OrderTone], crank_ratio: float, pulses: int,
+                  *, duty: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Exact edge instants (s) of an encoder of ``pulses`` holes, in time order, and which are rises.
+
+    A rise where ``theta`` reaches ``2 pi j / N``, a fall at ``2 pi (j + duty) / N``: Newton's
+    method on the closed form, started from a coarse interpolation.
+    """
+    coarse = np.arange(0.0, law.duration_s + 1e-3, 1e-4)
+    th_c, _ = _theta(coarse, law, tones, crank_ratio, law.w0)
+    th_c = np.maximum.accumulate(th_c)
+    n = pulses
+    j = np.arange(math.ceil(th_c[0] * n / (2 * math.pi)), math.floor(th_c[-1] * n / (2 * math.pi)))
+    targets = np.concatenate([2 * math.pi * j / n, 2 * math.pi * (j + duty) / n])
+    is_rise = np.concatenate([np.ones(j.size, bool), np.zeros(j.size, bool)])
+    keep = targets < th_c[-1]
+    targets, is_rise = targets[keep], is_rise[keep]
+    te = np.interp(targets, th_c, coarse)
+    for _ in range(6):
+        th, rate = _theta(te, law, tones, crank_ratio, law.w0)
+        te = te - (th - targets) / rate
+    order = np.argsort(te)
+    return te[order], is_rise[order]
+
+
 def order_trace(
     sensor: str,
     law: SpeedLaw,
@@ -153,21 +177,7 @@ def order_trace(
         amp = 0.1 * law.speed(ts) / (2 * math.pi)
         v = amp * (np.sin(2 * math.pi * u) + 0.15 * np.sin(4 * math.pi * u))
     else:
-        # exact edge instants by Newton's method, started from a coarse interpolation
-        coarse = np.arange(0.0, law.duration_s + 1e-3, 1e-4)
-        th_c, _ = _theta(coarse, law, tones, ratio, w_ref)
-        th_c = np.maximum.accumulate(th_c)
-        j = np.arange(math.ceil(th_c[0] * n / (2 * math.pi)), math.floor(th_c[-1] * n / (2 * math.pi)))
-        targets = np.concatenate([2 * math.pi * j / n, 2 * math.pi * (j + duty) / n])
-        is_rise = np.concatenate([np.ones(j.size, bool), np.zeros(j.size, bool)])
-        keep = targets < th_c[-1]
-        targets, is_rise = targets[keep], is_rise[keep]
-        te = np.interp(targets, th_c, coarse)
-        for _ in range(6):
-            th, rate = _theta(te, law, tones, ratio, w_ref)
-            te = te - (th - targets) / rate
-        order = np.argsort(te)
-        te, is_rise = te[order], is_rise[order]
+        te, is_rise = encoder_edges(law, tones, ratio, n, duty=duty)
         idx = np.searchsorted(te, ts)
         prev_t = np.where(idx > 0, te[np.maximum(idx - 1, 0)], -np.inf)
         next_t = np.where(idx < te.size, te[np.minimum(idx, te.size - 1)], np.inf)

@@ -19,11 +19,33 @@ Truth, two tiers:
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from diagnostics import Trace, extract, sensor_config
-from tests.diagnostics.drift_signals import MIX, check_targets, truth_amplitudes
-from tests.diagnostics.floor_signals import absent_level, encoder_floor, encoder_trace
+from diagnostics.hysteresis import edges_fixed
+from diagnostics.pulses import detect_pulses
+from diagnostics.step_instants import equalise_phases
+from tests.diagnostics.drift_signals import (
+    CRANK_RATIO,
+    MIX,
+    PULSES,
+    SpeedLaw,
+    check_targets,
+    encoder_edges,
+    truth_amplitudes,
+)
+from tests.diagnostics.floor_signals import (
+    ENCODER_HALF_BAND_V,
+    ENCODER_LEVEL_V,
+    absent_level,
+    encoder_floor,
+    encoder_trace,
+    ls_components,
+    shaft_orders,
+)
 from tests.diagnostics.real_signals import MIX as PICKUP_MIX
 from tests.diagnostics.real_signals import PICKUP_V_PER_RAD_S, pickup_trace
 
@@ -50,6 +72,79 @@ class TestEncoderAt51k2AgainstTheFloor:
         level = absent_level(dict(enumerate(ours)), dict.fromkeys(range(len(ours)), 0.0))
         bare = absent_level(dict(enumerate(floor)), dict.fromkeys(range(len(floor)), 0.0))
         assert level <= 1.1 * bare, (level, bare)
+
+
+def _nearest(estimates: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``estimates`` less the nearest of the (increasing) ``truth`` instants."""
+    i = np.clip(np.searchsorted(truth, estimates), 1, truth.size - 1)
+    i = np.where(np.abs(truth[i - 1] - estimates) < np.abs(truth[i] - estimates), i - 1, i)
+    out: np.ndarray = estimates - truth[i]
+    return out
+
+
+class TestEdgeTimingAt51k2:
+    """The 51.2 kHz encoder's edge instants against the closed-form ones (not the components).
+
+    The chain reads the absent components at 1.1 x the floor at 0.2 V of noise (20 Hz). A
+    systematic error between the rising and the falling edge (once put at 0.053 samples RMS)
+    would beat into the pair's instants; measured against the exact edges of the generator,
+    there is none, and the pulse instants are well below the floor's at the absent orders:
+    the remaining gap is in the reading of the components from the instants, not in them.
+    """
+
+    CRANK_HZ = 20.0137
+
+    def _edges(self, duration_s: float, duty: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+        sensor = "driven-encoder"
+        law = SpeedLaw("steady", 2 * math.pi * self.CRANK_HZ / CRANK_RATIO[sensor], duration_s)
+        te, is_rise = encoder_edges(law, MIX, CRANK_RATIO[sensor], PULSES[sensor], duty=duty)
+        return te[is_rise] * FS_LOW, te[~is_rise] * FS_LOW
+
+    def test_equalised_rise_and_fall_have_no_relative_bias(self):
+        """0.02 V of noise: each equalised edge is off by 0.006 samples RMS (measured), the
+        rise-minus-fall difference by sqrt(2) times that (independent errors, nothing
+        systematic), and the hole's own duration, which the speed tones change by 1.2 samples
+        RMS, is read to that difference."""
+        x = encoder_trace(self.CRANK_HZ, MIX, duration_s=20.0, sample_rate_hz=FS_LOW, noise_v=0.02, seed=1)
+        true_rise, true_fall = self._edges(20.0)
+        rises, falls = edges_fixed(x, ENCODER_LEVEL_V, ENCODER_HALF_BAND_V)
+        assert np.isfinite(falls[:-1]).all()
+        rise_eq, fall_eq = equalise_phases(rises[:-1]), equalise_phases(falls[:-1])
+        assert rise_eq is not None and fall_eq is not None
+        e_rise, e_fall = _nearest(rise_eq, true_rise), _nearest(fall_eq, true_fall)
+        # the trigger's convention: the 3.5 V crossing, 0.2 samples after (rise) or before (fall) the centre
+        e_rise -= np.median(e_rise)
+        e_fall -= np.median(e_fall)
+        per_edge = math.hypot(float(np.std(e_rise)), float(np.std(e_fall)))
+        diff = e_fall - e_rise
+        assert float(np.std(e_rise)) < 0.01 and float(np.std(e_fall)) < 0.01
+        assert float(np.std(diff)) < 1.2 * per_edge  # no systematic part beside the noise
+        assert float(np.std(diff)) < 0.015
+        # by true sub-sample phase of the rise: the difference's mean in every eighth of a sample
+        phase = np.floor(8 * (true_rise[: diff.size] % 1.0)).astype(int)
+        bias = [abs(float(np.mean(diff[phase == b]))) for b in range(8)]
+        assert max(bias) < 0.003, bias
+        high = fall_eq - rise_eq
+        true_high = (true_fall - true_rise)[: high.size]
+        assert float(np.std(true_high)) > 1.0  # the hole's duration does change, by 1.2 samples RMS
+        assert float(np.std((high - np.median(high)) - (true_high - np.median(true_high)))) < 0.015
+
+    def test_pulse_instants_are_below_the_floor_at_the_absent_orders(self):
+        """0.2 V of noise, three seeds pooled: the chain's pulse instants, read by the floor's own
+        least-squares fit, give 0.70 x the floor's absent components (measured); the chain's
+        components, read from the same instants, 1.1 x."""
+        truth = truth_amplitudes(MIX)
+        orders = shaft_orders("driven-encoder")
+        ours, floor = [], []
+        for seed in SEEDS:
+            x = encoder_trace(self.CRANK_HZ, MIX, duration_s=20.0, sample_rate_hz=FS_LOW, noise_v=0.2, seed=seed)
+            times = detect_pulses(Trace(x, FS_LOW), ENCODER).times_s
+            fitted = ls_components(times, PULSES["driven-encoder"], orders)
+            ours += [fitted[k] for k, v in truth.items() if v == 0]
+            floor += [encoder_floor(x, FS_LOW)[k] for k, v in truth.items() if v == 0]
+        level = float(np.sqrt(np.mean(np.square(ours))))
+        bare = float(np.sqrt(np.mean(np.square(floor))))
+        assert level <= 0.8 * bare, (level, bare)
 
 
 class TestHumOnAnEngineOrder:
