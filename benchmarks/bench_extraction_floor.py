@@ -3,9 +3,12 @@
 Timed (ours): what ``iasmon extract`` does in process, through the library's face:
 ``diagnostics.read_trace(path)`` then ``diagnostics.extract(trace, sensor_config(name))``
 (the service's ``read_and_extract`` wraps the same two calls). That is the read, the
-trigger with hysteresis, glitch / extra / missing-pulse handling, the edge-instant
+trigger with hysteresis (at the pickup's adaptive level a loop compiled ahead of time,
+``diagnostics/_trigger_kernel.py``: ``make install`` builds it; without it the first call
+of a process pays numba's JIT), glitch / extra / missing-pulse handling, the edge-instant
 refinement, the mains check and (pickup) the comb and re-timing, the IAS, order tracking
-and the 20 components read as orders.
+and the 20 components read as orders. Figures by branch and load: docs/extraction.md,
+"Speed and memory".
 
 Timed (the floor), written here so that the ratio is honest: read the same file with
 soundfile, threshold crossings interpolated linearly between the two samples around the

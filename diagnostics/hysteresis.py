@@ -1,4 +1,5 @@
-"""Crossings of a trigger level with hysteresis (a Schmitt trigger), vectorised over the samples.
+"""Crossings of a trigger level with hysteresis (a Schmitt trigger): numpy passes at a fixed
+level, one compiled pass at an adaptive one.
 
 The trigger goes high when a sample reaches ``level + band`` after the
 signal was at or below ``level - band``, and low symmetrically. The instant
@@ -16,41 +17,29 @@ band``, a below-run with a sample ``<= level - band``); such runs are
 *decisive*. The state sequence is the sequence of decisive runs with
 repeats collapsed, starting from the side of the first sample; each change
 happens at the start ``s`` of a decisive run, and its level crossing lies
-between samples ``s - 1`` and ``s``. This is the same result as stepping a
-state machine sample by sample, with numpy doing the work in a few passes
-and no compiled kernel to load at start-up: the diagnosis command runs in a
-new process each time.
+between samples ``s - 1`` and ``s``: the result of stepping a state machine
+sample by sample.
 
-Every sample is compared with the level, but the band only at every
-:data:`_STRIDE`-th sample at first: a pulse's run crosses its band edge over
-many samples, so one of them settles it. The runs left undecided (noise
-chatter near the level, runs shorter than the stride) are checked at each of
-their samples, with the level and band formed exactly as in the block-wide
-pass (float32, same order of operations), so the result is that of checking
-every sample; when such runs hold more than a sixteenth of the samples
-(mostly noise) every sample is checked in one more pass. (The adaptive band
-is checked so only when the stride divides the block and its half, so that
-the checked samples sit at the same places in every block; otherwise at every
-sample.) At a fixed level the band is not checked in the samples' pass at all:
-each run is first checked at one sample, its middle one (a pulse's plateau,
-beyond the band in all but noise runs), then as above; :func:`edges_fixed_with_range`
-also takes the trace's extremes in that pass. (At the fixed level this removed a
-third of the trigger's time, 14.5 to 9.4 ms of CPU on the 40 s encoder trace at load
-~19; at the adaptive level the per-sample level and band make one check per run
-dearer than the strided band, so it keeps the stride.) The sides are found a
-chunk at a time (64 blocks, or 65536 samples at a fixed level) while the chunk is in cache, and what later steps need is
-taken from it there: the run starts, the two samples around each (the
-crossing lies between them) and, for the adaptive level, the sums of the
-trace between rising starts (:class:`RiseSamples`, the pitch integrals of the
-comb in :mod:`diagnostics.prefilter`); no per-sample array outlives its
-chunk. On the 40 s, 4.1 M-sample benchmark traces this cut the fixed-level
-trigger from 10 to 6 ms and the adaptive one (which now also forms the
-sums) from 24 to 21 ms of CPU, on a loaded machine.
+At a fixed level (:func:`edges_fixed`) numpy does it in a few passes: every sample is
+compared with the level a chunk (65536 samples) at a time while the chunk is in cache,
+and the run starts and the two samples around each are taken there; the band is checked
+first at one sample of each run, its middle one (a pulse's plateau, beyond the band in
+all but noise runs), then at every sample of the runs that settles none (noise chatter),
+or at every sample in one more pass when those hold more than a sixteenth of the trace;
+:func:`edges_fixed_with_range` also takes the trace's extremes in the chunks' pass.
 
 Adaptive levels (:func:`edges_adaptive`) are given per block of samples and
-interpolated linearly between block centres; samples governed by a silent
-block (``nan`` band) belong to no run: the state is frozen over them, and an
-edge taken on the first run after them is timed at that run's first sample.
+interpolated linearly between block centres (float32, each term rounded in a fixed
+order); samples governed by a silent block (``nan`` band) belong to no run: the state is
+frozen over them, and an edge taken on the first run after them is timed at that run's
+first sample. Their per-sample level and band made the numpy passes dear (21 ms of CPU
+on the 40 s, 4.1 M-sample pickup trace, half of its extraction): the state machine is
+instead one compiled loop over the samples (:mod:`diagnostics._trigger_kernel`, compiled
+ahead of time by :mod:`diagnostics._aot`, so that no command imports numba; the same
+edges bit for bit), which returns each change's run start and the samples around it;
+the crossings, and the sums of the trace between rising starts that the comb's pitch
+integrals take (:class:`RiseSamples`, :mod:`diagnostics.prefilter`), are formed from
+those here.
 
 References
 ----------
