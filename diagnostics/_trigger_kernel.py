@@ -4,19 +4,19 @@ The one implementation of :func:`diagnostics.hysteresis.edges_adaptive`'s pass: 
 copy compiled ahead of time (:mod:`diagnostics._aot`, kernel ``trigger``; no numba at run
 time) or, where there is none, by numba's JIT of this same source (the same numbers).
 
-For each sample ``i`` the level and half band are formed in float32 exactly as
-:class:`diagnostics.hysteresis._Ramps` describes them (constant before the first block
-centre ``c0`` and from the last ``c_last`` on, ``d[k] * ramp[j] + v[k]`` at ``j`` samples
-past centre ``k`` between them, each term rounded to float32 in that order), then
-``d = float32(x - level)``: the sample's side is ``d >= 0``, and it reaches its band edge
-when ``|d| >= band``. Samples of a silent span (``silent[s]``, span 0 before ``c0``,
-span ``k + 1`` between centres ``k`` and ``k + 1``, the last from ``c_last`` on) belong to
-no side. The samples form runs of one code (below, at or above, silent); the trigger
-changes state at the start of a run on the other side as soon as one of its samples
-reaches the band edge, starting from the side of sample 0 - the state machine the
-numpy passes of the module's history computed run by run, here sample by sample in one
-pass, with the trace's running sum (float64) taken on the way for the comb's pitch
-integrals (:class:`diagnostics.hysteresis.RiseSamples`).
+For each sample the level and half band are formed in float32 as the module's numpy
+passes formed them (constant before the first block centre ``c0`` and from the last one
+``c_last`` on; ``dlev[k] * ramp[j] + lev[k]`` at ``j`` samples past centre ``k`` between
+them, ``ramp[j] = float32(j / block)``, each operation rounded to float32 in that order,
+no fused multiply-add), then ``d = float32(x - level)``: the sample's side is ``d >= 0``,
+and it reaches its band edge when ``|d| >= band``. Samples of a silent span (``silent[s]``:
+span 0 before ``c0``, span ``k + 1`` between centres ``k`` and ``k + 1``, the last from
+``c_last`` on) belong to no side. The samples form runs of one code (below, at or above,
+silent); the trigger changes state at the start of a run on the other side as soon as one
+of its samples reaches the band edge, starting from the side of sample 0: the state
+machine stepped sample by sample, the edges bit for bit those of the numpy passes it
+replaced (which found runs, strided band checks and repeats in some ten passes, 21 ms of
+CPU on a 40 s pickup trace against ~2.3 ms here).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ RISE = 1
 AFTER_SILENT = 2
 
 
-@numba.njit(cache=False, nogil=True)
+@numba.njit(cache=True, nogil=True)
 def adaptive_changes(x, lev, band, dlev, dband, ramp, silent, c0, c_last, block,
                      starts, flags, before, after):
     """State changes of the adaptive trigger over ``x``; their count (-1: more than ``starts`` holds).
