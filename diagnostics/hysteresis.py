@@ -24,7 +24,7 @@ At a fixed level (:func:`edges_fixed`) numpy does it in a few passes: every samp
 compared with the level a chunk (65536 samples) at a time while the chunk is in cache,
 and the run starts and the two samples around each are taken there; the band is checked
 first at one sample of each run, its middle one (a pulse's plateau, beyond the band in
-all but noise runs), then at every sample of the runs that settles none (noise chatter),
+all but noise runs), then at every sample of the runs it does not settle (noise chatter),
 or at every sample in one more pass when those hold more than a sixteenth of the trace;
 :func:`edges_fixed_with_range` also takes the trace's extremes in the chunks' pass.
 
@@ -58,10 +58,13 @@ import numpy as np
 
 __all__ = ["RiseSamples", "edges_adaptive", "edges_fixed", "edges_fixed_with_range"]
 
-#: Samples per chunk of the fixed-level pass (a multiple of the stride).
+#: Samples per chunk of the fixed-level pass.
 _CHUNK = 1 << 16
 #: Above this share of the samples in runs left to check one by one, they are checked in one pass.
 _CHECK_ALL_FRACTION = 1.0 / 16.0
+#: Bits of the adaptive kernel's flags (:mod:`diagnostics._trigger_kernel`, not imported here:
+#: it imports numba): a change to high; a change on the first run after a silent one.
+_RISE, _AFTER_SILENT = 1, 2
 
 #: Reach test at given sample indices (True where the sample lies beyond its band edge).
 _ReachAt = Callable[[np.ndarray], np.ndarray]
@@ -366,10 +369,10 @@ def edges_adaptive(
     s, flags, x0, x1 = (a[:count] for a in out)
     j = s - 1  # s >= 1: the first run is the initial state
     instants = _crossings(x0, x1, j, np.interp(j.astype(np.float64), centres, level))
-    cut = (flags & 2) != 0
+    cut = (flags & _AFTER_SILENT) != 0
     if cut.any():  # after a silent stretch: at the run's first sample
         instants = np.where(cut, s.astype(np.float64), instants)
-    rise_at = np.flatnonzero(flags & 1)
+    rise_at = np.flatnonzero(flags & _RISE)
     falls = np.full(rise_at.size, np.nan)
     follows = rise_at + 1 < instants.size
     falls[follows] = instants[rise_at[follows] + 1]
@@ -380,10 +383,8 @@ def edges_adaptive(
         return rises, falls, None
     # sum(x[:s]) at each rising start: the stretches between them summed in the trace's
     # precision (numpy's pairwise sum), accumulated in float64
-    rise_s = s[rise_at]
-    cuts = np.concatenate(([0], rise_s))
-    seg = np.add.reduceat(x, cuts)[:-1]
-    seg[cuts[1:] <= cuts[:-1]] = 0.0  # reduceat gives x[p] for an empty stretch
+    rise_s = s[rise_at]  # increasing, in 1 .. n - 1: no stretch is empty
+    seg = np.add.reduceat(x, np.concatenate(([0], rise_s)))[:-1]
     at_start = np.cumsum(seg, dtype=np.float64)
     return rises, falls, _rise_samples(x, rises, rise_s, at_start, x0[rise_at], x1[rise_at])
 
