@@ -96,7 +96,7 @@ def test_arguments_of_another_type_decline_to_the_jit():
 
 def test_extracting_a_pickup_trace_loads_no_numba(tmp_path):
     _compiled()
-    code = textwrap.dedent(f"""
+    code = textwrap.dedent("""
         import sys
         import numpy as np
         from diagnostics import Trace, extract, sensor_config
