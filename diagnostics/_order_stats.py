@@ -2,14 +2,17 @@
 
 Both return exactly ``np.median``'s value (the middle element, or the mean of the two
 middle ones, ``nan`` when any value is ``nan``); they exist because the pulse chain
-takes tens of medians of 10^4-10^5 values per trace.
+takes tens of medians of 10^4-10^5 values per trace. :func:`all_distinct` is
+``np.unique(values).size == values.size`` by the same sort. Neither ``np.median`` nor
+a bare ``np.unique`` is used on the command line's paths: both import ``numpy.ma`` on
+their first call (about 7 ms of a command's start-up) to ask whether the input is masked.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["median", "row_medians"]
+__all__ = ["all_distinct", "median", "row_medians"]
 
 
 def median(values: np.ndarray) -> float:
@@ -42,3 +45,21 @@ def row_medians(rows: np.ndarray) -> np.ndarray:
     if nan.any():
         out = np.where(nan, np.nan, out)
     return out
+
+
+def all_distinct(values: np.ndarray) -> bool:
+    """True when no two entries of a 1-D array are equal: ``np.unique(values).size == values.size``.
+
+    As ``np.unique`` (``equal_nan``), every ``nan`` counts as one value, and ``0.0`` equals ``-0.0``.
+
+    Examples
+    --------
+    >>> all_distinct(np.array([2.0, 1.0, 3.0])), all_distinct(np.array([2.0, 1.0, 2.0]))
+    (True, False)
+    >>> all_distinct(np.array([1.0, np.nan, np.nan]))
+    False
+    """
+    s = np.sort(values)
+    if s.size > 1 and np.isnan(s[-2]):  # sort puts every nan last
+        return False
+    return not bool(np.any(s[1:] == s[:-1]))

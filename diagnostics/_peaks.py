@@ -216,7 +216,8 @@ def _range_min(minima: list[_Float], lo: _Index, hi: _Index) -> _Float:
     """``min(z[lo : hi + 1])`` for each pair (``lo <= hi``), from the sparse table of minima."""
     level = np.frexp((hi - lo + 1).astype(np.float64))[1] - 1  # floor(log2(length))
     out = np.empty(lo.size)
-    for k in np.unique(level).tolist():
+    # the levels present, ascending: np.unique's values without its first-call import of numpy.ma
+    for k in np.flatnonzero(np.bincount(level)).tolist():
         sel = level == k
         row = minima[k]
         out[sel] = np.minimum(row[lo[sel]], row[hi[sel] - (1 << k) + 1])

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from diagnostics._fftlen import next_fast_len
+from diagnostics._order_stats import median
 from diagnostics._peaks import prominent_extrema
 from diagnostics.components import GEAR_RATIO
 from diagnostics.errors import FeatureError
@@ -179,9 +180,11 @@ def _noise_floor(spectrum: NDArray[np.complex128], mask: NDArray[np.float64], n:
     weight = mask[idx] ** 2
     chunks = max(1, min(16, idx.size // 64))
     total = 0.0
+    # np.median's value by sorting (diagnostics._order_stats), which also keeps the command line
+    # from importing numpy.ma, which np.median loads on its first call (about 7 ms)
     for part_p, part_w in zip(np.array_split(per_bin, chunks), np.array_split(weight, chunks),
                               strict=True):
-        total += float(np.median(part_p)) / math.log(2.0) * float(np.sum(part_w))
+        total += median(part_p) / math.log(2.0) * float(np.sum(part_w))
     return 2.0 * total / (nfft * n) / taper_power
 
 

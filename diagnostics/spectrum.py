@@ -53,6 +53,7 @@ import math
 
 import numpy as np
 
+from diagnostics._order_stats import all_distinct
 from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTooShortError
 
 __all__ = ["amplitude_spectrum", "tone_amplitudes", "tone_phasors"]
@@ -375,7 +376,7 @@ def tone_phasors(
     x = _as_signal(signal)
     fs = _check_rate(sample_rate_hz)
     freqs = np.atleast_1d(np.asarray(frequencies_hz, dtype=np.float64))
-    if freqs.ndim != 1 or freqs.size == 0 or np.unique(freqs).size != freqs.size:
+    if freqs.ndim != 1 or freqs.size == 0 or not all_distinct(freqs):
         raise InvalidArgumentError(f"frequencies_hz must be distinct numbers, got {frequencies_hz!r}")
     bad = ~np.isfinite(freqs) | (freqs <= 0) | (freqs >= 0.5 * fs)
     if np.any(bad):

@@ -61,8 +61,9 @@ Traceback (most recent call last):
 ValueError: not a gain (format 'loss-v1', expected 'gain-v1')
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: :class:`PlainData`'s class-variable annotations
+# are then objects, not strings that ``get_type_hints`` would compile anew for every subclass it
+# reads (12 a class, about 100 for a baseline with its severity tables).
 import dataclasses
 import json
 import types

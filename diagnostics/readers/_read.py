@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import warnings
@@ -17,27 +18,30 @@ from diagnostics.errors import (
     TraceNotFoundError,
     TruncatedTraceError,
 )
-from diagnostics.readers._csv import read_csv
-from diagnostics.readers._hdf5 import read_hdf5
-from diagnostics.readers._mat import read_mat
-from diagnostics.readers._npy import read_npy, read_npz
 from diagnostics.readers._rates import resolve_rate
 from diagnostics.readers._sniff import EXTENSIONS, sniff_format
 from diagnostics.readers._source import Reader, Result, Source
-from diagnostics.readers._tdms import read_tdms
 from diagnostics.readers._trace import TRACE_FORMATS, Trace
-from diagnostics.readers._wav import read_wav
 
-#: Format -> its reader.
-READERS: dict[str, Reader] = {
-    "csv": read_csv,
-    "npy": read_npy,
-    "npz": read_npz,
-    "wav": read_wav,
-    "mat": read_mat,
-    "tdms": read_tdms,
-    "hdf5": read_hdf5,
+#: Format -> the private module of its reader and the reader's name in it. A reader's module is
+#: imported when its format is first read (:func:`reader_of`): a command reading a WAV file loads
+#: neither the CSV dialect sniffer nor the NPY, MAT, TDMS and HDF5 readers.
+READERS: dict[str, tuple[str, str]] = {
+    "csv": ("_csv", "read_csv"),
+    "npy": ("_npy", "read_npy"),
+    "npz": ("_npy", "read_npz"),
+    "wav": ("_wav", "read_wav"),
+    "mat": ("_mat", "read_mat"),
+    "tdms": ("_tdms", "read_tdms"),
+    "hdf5": ("_hdf5", "read_hdf5"),
 }
+
+
+def reader_of(fmt: str) -> Reader:
+    """The reader of format ``fmt`` (a key of :data:`READERS`), its module imported on first use."""
+    module, name = READERS[fmt]
+    reader: Reader = getattr(importlib.import_module(f"{__package__}.{module}"), name)
+    return reader
 
 
 def read_trace(
@@ -107,7 +111,7 @@ def read_trace(
     _check_options(format, sample_rate_hz)
     limit = checks.DEFAULT_MAX_BYTES if max_bytes is None else int(max_bytes)
     src, fmt = _open(source, format, filename, limit)
-    voltage, file_rate, chan = _decode(READERS[fmt], fmt, src, channel)
+    voltage, file_rate, chan = _decode(reader_of(fmt), fmt, src, channel)
     rate = resolve_rate(file_rate, sample_rate_hz, src.label)
     voltage = as_float(voltage, src.label, src.flags)
     if scale_v is not None:

@@ -214,8 +214,20 @@ def main() -> None:
     """Console-script entry point."""
     command = sys.argv[1] if len(sys.argv) > 1 else None
     single_threaded_blas(command)
+    # The cyclic collector is held off while the command's modules import (numpy, click, the
+    # libraries: objects that live as long as the process, in which an import makes few cycles to
+    # collect), and what they made is then left out of every later collection: its collections
+    # during the imports cost about 2 % of a short command (benchmarks/bench_cli_startup.py).
+    collecting = gc.isenabled()
+    gc.disable()
     try:
-        build_app(command, index=True)()
+        app = build_app(command, index=True)
+        gc.freeze()
+    finally:
+        if collecting:
+            gc.enable()
+    try:
+        app()
     finally:
         # The process ends here: exclude everything alive from the collections of interpreter
         # shutdown, which otherwise walk numba's and scipy's objects for 0.1-0.2 s.

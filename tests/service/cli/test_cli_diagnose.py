@@ -152,6 +152,27 @@ def test_console_diagnose_imports_no_heavy_library(baseline_file: Path, tmp_path
     assert heavy == []
 
 
+#: Modules the diagnosis of a WAV recording does without: ``numpy.ma`` (about 7 ms, which np.median and a
+#: bare np.unique import on their first call, to ask whether the input is masked) and the readers of the
+#: other formats (the CSV one with its dialect sniffer).
+NOT_FOR_A_WAV = ("numpy.ma", "diagnostics.readers._csv", "diagnostics.readers._npy", "diagnostics.readers._mat",
+                 "diagnostics.readers._tdms", "diagnostics.readers._hdf5")
+
+
+@pytest.mark.parametrize(("kwargs", "verdict"), [({}, "normal"), ({"half_order": 0.73}, "misfire"),
+                                                 ({"half_order": 0.73, "fd5": 7.0, "burst": 4.0}, "misfire+crack")])
+def test_console_diagnose_of_a_wav_loads_neither_numpy_ma_nor_other_readers(
+        baseline_file: Path, tmp_path: Path, kwargs: dict, verdict: str) -> None:
+    """Each rule's path (the ripple index, the phasors, the sideband and misfire rules) stays off numpy.ma."""
+    from tests.service.cli.probe import loaded_by
+
+    trace = _trace(tmp_path / "t.wav", 25.1, seed=11, **kwargs)
+    out, loaded, _ = loaded_by(["diagnose", trace, "--baseline", baseline_file, "--rules", "paper", "--json"],
+                               NOT_FOR_A_WAV)
+    assert json.loads(out)["verdict"] == verdict
+    assert loaded == []
+
+
 @pytest.mark.parametrize(("kwargs", "verdict", "code"), [
     ({}, "normal", 0),
     ({"half_order": 0.73}, "misfire", 1),

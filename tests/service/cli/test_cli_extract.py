@@ -41,6 +41,15 @@ def test_console_extract_imports_no_heavy_library(wav):
     assert heavy == []
 
 
+def test_console_extract_of_a_wav_loads_neither_numpy_ma_nor_other_readers(wav):
+    from tests.service.cli.probe import loaded_by
+    from tests.service.cli.test_cli_diagnose import NOT_FOR_A_WAV
+
+    out, loaded, _ = loaded_by(["extract", wav, "--json"], NOT_FOR_A_WAV)
+    assert "components" in json.loads(out)
+    assert loaded == []
+
+
 def test_an_output_that_cannot_be_written_is_a_clean_exit_2(wav, tmp_path):
     """Every file a command writes goes through one handler: exit 2 and one line naming the path."""
     missing = tmp_path / "no-such-folder" / "ias.csv"

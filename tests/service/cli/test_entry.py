@@ -71,3 +71,29 @@ def test_the_users_blas_setting_is_kept() -> None:
 def test_the_service_and_batch_commands_keep_the_default_blas_threads(command: str) -> None:
     _, seen = _threads_and_blas_vars([command, "--help"], {})
     assert seen == {"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None, "MKL_NUM_THREADS": None}
+
+
+def test_the_collector_runs_during_the_command_and_skips_the_imports() -> None:
+    """``main`` holds the cyclic collector off only while the command's modules import, then freezes them.
+
+    During the command the collector is on and the objects of the imports (numpy's, click's, the
+    command module's) are in the permanent generation, out of every collection.
+    """
+    probe = ("import gc, json, sys\n"
+             "import click\n"
+             "seen = []\n"
+             "orig = click.Group.main\n"
+             "def main(self, *a, **k):\n"
+             "    seen.append([gc.isenabled(), gc.get_freeze_count(), 'numpy' in sys.modules])\n"
+             "    return orig(self, *a, **k)\n"
+             "click.Group.main = main\n"
+             "import atexit\n"
+             "atexit.register(lambda: print(json.dumps(seen), file=sys.stderr))\n"
+             "sys.argv = ['iasmon', 'diagnose', '--help']\n"
+             "from service.cli import main as cli_main\n"
+             "cli_main()\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    [[enabled, frozen, numpy_loaded]] = json.loads(done.stderr.strip().splitlines()[-1])
+    assert enabled and numpy_loaded
+    assert frozen > 10_000  # numpy's and the command module's objects, at least
