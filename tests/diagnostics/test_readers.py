@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -195,6 +197,82 @@ class TestWav:
         with pytest.raises(TraceFormatError, match="WAV"):
             read_trace(p.read_bytes()[:30])
 
+
+
+def _riff(*chunks: tuple[bytes, bytes]) -> bytes:
+    """A RIFF/WAVE file of the given (id, payload) chunks, each padded to an even length."""
+    body = b"WAVE" + b"".join(cid + struct.pack("<I", len(p)) + p + b"\0" * (len(p) & 1) for cid, p in chunks)
+    return b"RIFF" + struct.pack("<I", len(body)) + body
+
+
+def _fmt(channels: int, rate: int, tag: int = 3, bits: int = 32) -> bytes:
+    width = bits // 8
+    return struct.pack("<HHIIHH", tag, channels, rate, rate * width * channels, width * channels, bits) + b"\0\0"
+
+
+#: Float WAVs as writers make them (fact chunk or none, LIST chunks, an odd chunk with its pad byte, a
+#: fact that disagrees), with nan, inf and -0.0 among the samples, and forms libsndfile alone reads.
+_FLOATS = np.concatenate([[np.nan, np.inf, -np.inf, -0.0, 1e-45], RNG.standard_normal(995)]).astype("<f4")
+_STEREO = np.column_stack([_FLOATS, SECOND[:1000]]).astype("<f4")
+WAV_FORMS = {
+    "float mono": _riff((b"fmt ", _fmt(1, 1000)), (b"fact", struct.pack("<I", 1000)), (b"data", _FLOATS.tobytes())),
+    "float stereo, no fact": _riff((b"fmt ", _fmt(2, 44100)), (b"data", _STEREO.tobytes())),
+    "float, LIST before and after data": _riff((b"fmt ", _fmt(1, 8000)), (b"LIST", b"odd"),
+                                               (b"data", _FLOATS.tobytes()), (b"LIST", b"INFOtail")),
+    "float, fact disagreeing": _riff((b"fmt ", _fmt(2, 8000)), (b"fact", struct.pack("<I", 3)),
+                                     (b"data", _STEREO.tobytes())),
+    "float, a partial frame": _riff((b"fmt ", _fmt(2, 8000)), (b"data", _STEREO.tobytes() + b"\1\2")),
+    "float64": _riff((b"fmt ", _fmt(1, 8000, bits=64)), (b"data", _FLOATS.astype("<f8").tobytes())),
+    "pcm16": _riff((b"fmt ", _fmt(1, 8000, tag=1, bits=16)), (b"data", np.arange(-500, 500, dtype="<i2").tobytes())),
+}
+
+
+class TestWavAsLibsndfile:
+    """Every WAV reads as libsndfile reads it: samples bit for bit, dtype, rate, channels and units.
+
+    Plain 32-bit float files are read with numpy (the form the simulator writes), the rest through
+    libsndfile; the truth here is ``soundfile.read`` of the same bytes.
+    """
+
+    @pytest.mark.parametrize("form", sorted(WAV_FORMS))
+    def test_samples_rate_and_units(self, tmp_path: Path, form: str) -> None:
+        import soundfile
+
+        content = WAV_FORMS[form]
+        p = tmp_path / "t.wav"
+        p.write_bytes(content)
+        info = soundfile.info(str(p))
+        want, rate = soundfile.read(p, dtype="float64" if info.subtype == "DOUBLE" else "float32",
+                                    always_2d=True)
+        for source in (p, content):
+            for channel in range(want.shape[1]):
+                tr = read_trace(source, channel=channel if want.shape[1] > 1 else None)
+                assert tr.sample_rate_hz == float(rate)
+                assert tr.voltage.dtype == want.dtype and tr.voltage.flags.writeable
+                assert tr.voltage.tobytes() == np.ascontiguousarray(want[:, channel]).tobytes()
+                assert ("full-scale-units" in tr.flags) == info.subtype.startswith("PCM")
+            if want.shape[1] > 1:
+                with pytest.raises(ChannelError, match="several channels"):
+                    read_trace(source)
+
+    def test_which_forms_numpy_reads(self) -> None:
+        from diagnostics.readers._wav import float_layout
+
+        plain = {form for form, content in WAV_FORMS.items() if float_layout(content, len(content)) is not None}
+        assert plain == {"float mono", "float stereo, no fact", "float, LIST before and after data",
+                         "float, fact disagreeing"}
+        mono = WAV_FORMS["float mono"]
+        assert float_layout(mono, len(mono)) == (mono.index(b"data") + 8, 1000, 1, 1000)
+        assert float_layout(mono[:-4], len(mono) - 4) is None  # the data chunk not all present
+
+    def test_a_float_wav_is_read_without_soundfile(self, tmp_path: Path) -> None:
+        p = tmp_path / "t.wav"
+        p.write_bytes(WAV_FORMS["float mono"])
+        probe = ("import sys\nfrom diagnostics.readers import read_trace\n"
+                 f"read_trace({str(p)!r})\nprint('soundfile' in sys.modules)")
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.strip() == "False"
 
 class TestMatTdmsHdf5:
     def test_mat_v5(self, tmp_path):

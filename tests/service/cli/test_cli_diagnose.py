@@ -152,11 +152,11 @@ def test_console_diagnose_imports_no_heavy_library(baseline_file: Path, tmp_path
     assert heavy == []
 
 
-#: Modules the diagnosis of a WAV recording does without: ``numpy.ma`` (about 7 ms, which np.median and a
-#: bare np.unique import on their first call, to ask whether the input is masked) and the readers of the
-#: other formats (the CSV one with its dialect sniffer).
-NOT_FOR_A_WAV = ("numpy.ma", "diagnostics.readers._csv", "diagnostics.readers._npy", "diagnostics.readers._mat",
-                 "diagnostics.readers._tdms", "diagnostics.readers._hdf5")
+#: Modules the diagnosis of a float WAV recording (the form the simulator writes) does without:
+#: ``numpy.ma`` (about 7 ms, which np.median and a bare np.unique import on their first call, to ask
+#: whether the input is masked), soundfile (numpy reads that form) and the readers of the other formats.
+NOT_FOR_A_WAV = ("numpy.ma", "soundfile", "ctypes.util", "diagnostics.readers._csv", "diagnostics.readers._npy",
+                 "diagnostics.readers._mat", "diagnostics.readers._tdms", "diagnostics.readers._hdf5")
 
 
 @pytest.mark.parametrize(("kwargs", "verdict"), [({}, "normal"), ({"half_order": 0.73}, "misfire"),
