@@ -70,7 +70,6 @@ order tracking", Mechanical Systems and Signal Processing 13(4), 627-641, 1999.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -495,6 +494,8 @@ class OrderMap(PlainData):
                     window_crank_revs=np.float64(self.window_crank_revs),
                 )
         elif suffix == ".csv":
+            import csv  # here, not at the top: a command that writes no order map does without it
+
             with p.open("w", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh)
                 w.writerow(["time_s", "crank_hz", *self.labels])

@@ -19,7 +19,6 @@ frequency.
 from __future__ import annotations
 
 import itertools
-import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,8 +80,6 @@ __all__ = [
     "unsteady_order_map",
     "with_units",
 ]
-
-log = logging.getLogger(__name__)
 
 ProgressFn = Callable[[float], None]
 
@@ -273,7 +270,9 @@ def read_and_extract(path: Path, spec: SensorSpec, options: ReadOptions,
     except DiagnosticsError:
         raise
     except ValueError as exc:
-        log.warning("library raised a plain ValueError on an upload: %s", exc)
+        import logging  # here, not at the top: the command line imports this module and never logs
+
+        logging.getLogger(__name__).warning("library raised a plain ValueError on an upload: %s", exc)
         raise InvalidInput(f"the trace cannot be analysed: {exc}", field="file", code="unreadable-trace") from exc
 
 
