@@ -22,7 +22,9 @@ format     content                                                sample rate fr
 
 A float32 signal stays float32 (an NPY file read from a path is memory-mapped,
 so a 40 s, 102.4 kHz trace is not copied at all; a WAV file is decoded once into
-memory by libsndfile, as float32 unless it holds doubles). Integer samples
+memory by libsndfile, as float32 unless it holds doubles, except a plain RIFF file of
+32-bit float samples, the form the simulator writes, whose data chunk numpy reads as
+libsndfile would, without importing it). Integer samples
 (PCM WAV, integer arrays of any format) carry no volts: they are read as
 fractions of full scale (``x / 2**(bits - 1)``, unsigned ``x / 2**bits``), as
 float32 (<= 16 bit) or float64, and the trace is flagged
@@ -42,7 +44,7 @@ pandas' C reader (imported only for CSV files).
 One private module per format (``_csv``, ``_npy`` for NPY and NPZ, ``_wav``,
 ``_mat``, ``_tdms``, ``_hdf5``) and one per shared step (``_sniff``,
 ``_source``, ``_names``, ``_rates``, ``_channels``); :func:`read_trace` in
-``_read`` dispatches to them.
+``_read`` dispatches to them, importing a format's module when that format is first read.
 """
 
 from diagnostics.readers._read import read_trace
