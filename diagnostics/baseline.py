@@ -39,6 +39,7 @@ from diagnostics.errors import (
 )
 from diagnostics.features import Features
 from diagnostics.severity import SeverityModel
+from diagnostics.sidebands import SIDEBAND_PHASOR_FEATURES
 from plaindata import PlainData
 
 if TYPE_CHECKING:
@@ -515,7 +516,8 @@ def _tolerance_band(values: np.ndarray, offsets_hz: np.ndarray | None, grid_hz: 
 
 #: Phasor features read as (real, imaginary) pairs: their spread is pooled relative to the phasor's
 #: magnitude at each speed (a signed part has no logarithm).
-_PHASOR_PAIRS: tuple[tuple[str, str], ...] = (ORDER_PHASOR_FEATURES, CYCLE_PHASOR_FEATURES)
+_PHASOR_PAIRS: tuple[tuple[str, str], ...] = (ORDER_PHASOR_FEATURES, CYCLE_PHASOR_FEATURES,
+                                              SIDEBAND_PHASOR_FEATURES)
 
 
 @dataclass(frozen=True)

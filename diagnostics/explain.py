@@ -28,7 +28,7 @@ from diagnostics.baseline import Band
 from diagnostics.errors import DiagnosticsError
 from diagnostics.features import RIPPLE_FEATURE, feature_unit
 from diagnostics.findings import Finding
-from diagnostics.phasor_rules import ORDER_CHANGE_FEATURE, PHASOR_CHANGE_FEATURE
+from diagnostics.phasor_rules import ORDER_CHANGE_FEATURE, PHASOR_CHANGE_FEATURE, SIDEBAND_CHANGE_FEATURE
 from diagnostics.sidebands import SIDEBAND_FEATURE
 from diagnostics.verdicts import faults_of
 
@@ -40,6 +40,7 @@ _FEATURE_WORDS: dict[str, str] = {
     SIDEBAND_FEATURE: "the sideband index",
     PHASOR_CHANGE_FEATURE: "the change of the TDC-referenced 0.5x phasor",
     ORDER_CHANGE_FEATURE: "the change of the 0.5x phasor referenced to 1.5x",
+    SIDEBAND_CHANGE_FEATURE: "the change of the 0.5x+1fd sideband's phasor",
 }
 
 

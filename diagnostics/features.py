@@ -20,7 +20,7 @@ from diagnostics.components import COMPONENT_LABELS, DEG, DEG_PER_S, GEAR_RATIO
 from diagnostics.cylinders import CYCLE_PHASOR_FEATURES, ORDER_PHASOR_FEATURES, cycle_phasor, order_phasor
 from diagnostics.errors import CycleReferenceError, FeatureError
 from diagnostics.ripple import ripple_index
-from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_index
+from diagnostics.sidebands import SIDEBAND_FEATURE, sideband_features
 from plaindata import PlainData
 
 __all__ = [
@@ -193,7 +193,9 @@ def features_from_ias(
     Returns
     -------
     Features
-        With ``duration_s`` the span of ``ias_deg_s``. The ripple index is 0
+        With ``duration_s`` the span of ``ias_deg_s``; its indices the sideband index and, where
+        it can be read, the first crack sideband's phasor and noise
+        (:func:`diagnostics.sidebands.sideband_features`). The ripple index is 0
         when the IAS has no waveform to measure it at
         (:func:`diagnostics.ripple.ripple_index` raises there).
     """
@@ -204,11 +206,11 @@ def features_from_ias(
         # No fluctuation waveform to measure at (a steadily turning shaft, or extrema
         # everywhere): nothing rises above the floor near peaks and troughs.
         ripple = 0.0
-    sidebands = sideband_index(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
-                               max_hz=sideband_max_hz)
+    sidebands = sideband_features(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                                  max_hz=sideband_max_hz)
     n = np.asarray(ias_deg_s).size
     return Features(crank_hz=crank_hz, components=dict(components), ripple_index=ripple,
-                    indices={SIDEBAND_FEATURE: sidebands}, duration_s=n / float(sample_rate_hz) if n else None)
+                    indices=sidebands, duration_s=n / float(sample_rate_hz) if n else None)
 
 
 class _ExtractionLike(Protocol):

@@ -1,4 +1,4 @@
-"""The phasor rules of a misfire: the 0.5x phasor against the baseline's healthy one.
+"""The phasor rules: a misfire's 0.5x phasor, a crack's first sideband, against the baseline's healthy ones.
 
 Two phasors of the half order are checked (:mod:`diagnostics.cylinders` holds the physics):
 
@@ -9,6 +9,11 @@ Two phasors of the half order are checked (:mod:`diagnostics.cylinders` holds th
 
 :func:`phasor_check` makes the rule's :class:`~diagnostics.findings.Finding`;
 :func:`misfiring_cylinder` names the cylinder from whichever phasor tells it best.
+
+The crack's phasor rule (:func:`crack_phasor_check`) reads the first crack sideband's phasor
+W (0.5x + 1fd referred to its carriers, :mod:`diagnostics.sidebands`): a crack adds its own
+vector to the machine's healthy one, in whatever direction, so the rule asks only how far W
+moved.
 """
 
 from __future__ import annotations
@@ -26,9 +31,10 @@ from diagnostics.cylinders import (
 )
 from diagnostics.features import Features
 from diagnostics.findings import Finding
+from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 
-__all__ = ["ORDER_CHANGE_FEATURE", "PHASOR_CHANGE_FEATURE", "Phasor", "baseline_phasor", "misfiring_cylinder",
-           "phasor_check"]
+__all__ = ["ORDER_CHANGE_FEATURE", "PHASOR_CHANGE_FEATURE", "SIDEBAND_CHANGE_FEATURE", "Phasor", "baseline_phasor",
+           "crack_phasor_check", "misfiring_cylinder", "phasor_check"]
 
 
 def _side_margin_deg(angle_deg: float | None) -> float:
@@ -41,6 +47,9 @@ def _side_margin_deg(angle_deg: float | None) -> float:
 PHASOR_CHANGE_FEATURE = "0.5x_cycle_change"
 #: Feature name of the order-phasor rule's finding: |w − W| / |W| of the 0.5x referenced to 1.5x.
 ORDER_CHANGE_FEATURE = "0.5x_1.5x_change"
+#: Feature name of the crack phasor rule's finding: |W − H| of the first crack sideband's phasor
+#: (dimensionless, relative to the 0.5x carrier).
+SIDEBAND_CHANGE_FEATURE = "0.5x+1fd_change"
 
 
 @dataclass(frozen=True)
@@ -82,6 +91,31 @@ def phasor_check(p: Phasor, change: float, feature: str) -> Finding:
     return Finding(rule="misfire", feature=feature, value=abs(ratio), band=band,
                    margin=threshold - p.spread, threshold=threshold, direction="above",
                    exceeded=bool(abs(ratio) > threshold and ratio.real < 0.0))
+
+
+def crack_phasor_check(features: Features, bands: Mapping[str, Band], noise_factor: float) -> Finding | None:
+    """The crack phasor rule: whether the first crack sideband's phasor W moved from the baseline's
+    healthy H by more than the radius of the baseline's own spread (half its box's diagonal) and
+    ``noise_factor`` times the noise of the move; None when the recording or the baseline lacks it.
+
+    The noise of the move ``W − H`` is the recording's own noise at the sideband
+    (:data:`~diagnostics.sidebands.SIDEBAND_NOISE_FEATURE`, RMS) and the noise of H's mean over the
+    baseline's n records (the baseline's typical noise over n), added in quadrature.
+    """
+    p = baseline_phasor(features, bands, SIDEBAND_PHASOR_FEATURES, resolve=False)
+    values = features.values()
+    if p is None or SIDEBAND_NOISE_FEATURE not in values:
+        return None
+    own = values[SIDEBAND_NOISE_FEATURE]
+    typical = bands[SIDEBAND_NOISE_FEATURE].mean if SIDEBAND_NOISE_FEATURE in bands else own
+    noise = math.sqrt(own**2 + typical**2 / max(p.count, 1))
+    spread = p.spread * abs(p.healthy)
+    threshold = max(spread, noise_factor * noise)
+    change = abs(p.z - p.healthy)
+    band = Band(min=0.0, max=spread, mean=0.0, std=0.0, count=p.count)
+    return Finding(rule="crack", feature=SIDEBAND_CHANGE_FEATURE, value=change, band=band,
+                   margin=threshold - spread, threshold=threshold, direction="above",
+                   exceeded=bool(change > threshold))
 
 
 def misfiring_cylinder(features: Features, phasor: Phasor | None,

@@ -128,6 +128,13 @@ class RuleConfig(PlainData):
         moves from the baseline's healthy one ``W`` by more than this fraction of ``|W|``
         (and 1.25 times the radius of the baseline's spread) while lowering it along
         ``W``; the direction of the move names the cylinder. None (default): no such rule.
+    crack_phasor_noise : float or None
+        A crack also when the first crack sideband's phasor (0.5x + 1fd referred to its carriers,
+        :data:`~diagnostics.sidebands.SIDEBAND_PHASOR_FEATURES`) moves from the baseline's
+        healthy one ``H`` by more than the radius of the baseline's own spread and by more than
+        this many times the record's noise at it (:data:`~diagnostics.sidebands.SIDEBAND_NOISE_FEATURE`,
+        with the noise of ``H``'s own records): :func:`diagnostics.phasor_rules.crack_phasor_check`.
+        None (default): no such rule.
     fit_check : bool
         Check, before any fault verdict, that the baseline describes the machine
         (:func:`diagnostics.fit_check.check_fit`); where it does not, the verdict is
@@ -152,6 +159,7 @@ class RuleConfig(PlainData):
     crack_assess_ratio: float | None = None
     misfire_phasor_change: float | None = None
     misfire_order_phasor_change: float | None = None
+    crack_phasor_noise: float | None = None
     fit_check: bool = True
 
     def __post_init__(self) -> None:
@@ -180,6 +188,11 @@ class RuleConfig(PlainData):
                            _fraction("misfire_phasor_change", self.misfire_phasor_change, 1.0))
         object.__setattr__(self, "misfire_order_phasor_change",
                            _fraction("misfire_order_phasor_change", self.misfire_order_phasor_change, 2.0))
+        k = self.crack_phasor_noise
+        if k is not None:
+            if isinstance(k, bool) or not isinstance(k, int | float) or not 0.0 < float(k) < math.inf:
+                raise RuleConfigError(f"crack_phasor_noise must be a positive number of noise RMS or null, got {k!r}")
+            object.__setattr__(self, "crack_phasor_noise", float(k))
 
     def band_checks(self) -> tuple[BandCheck, ...]:
         """Every comparison of a feature with its band these rules make, in the order they need the bands.
@@ -233,6 +246,15 @@ QUARTER_MISFIRE_CHANGE = 0.25 / math.sqrt(2.0)
 #: own 0-0.2 %; half misfires of cylinder 2 were found in 100 % from 0.25 to 0.6.
 ORDER_QUARTER_MISFIRE_CHANGE = ideal_order_change(0.25)
 
+#: How far (in RMS of the record's own noise at it) the first crack sideband's phasor must move from the
+#: healthy one for the ``sideband`` preset's crack phasor rule: noise alone adds a complex Gaussian
+#: vector whose squared size is exponentially distributed about its mean square, so it passes 3 RMS in
+#: exp(-9) = 1 in 8100 records (the rule also needs the baseline's own spread passed). From the noise's
+#: statistics, not fitted; on the development machines (seed 48213, 8 flywheel-pickup machines, 80
+#: healthy records against their commissioned baselines) the largest healthy move was 0.42 of its
+#: threshold and the smallest K_open/Kd0 = 0.5 rotation crack's 1.3 times it.
+CRACK_PHASOR_NOISE = 3.0
+
 #: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
 #: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
 #: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
@@ -248,13 +270,18 @@ ORDER_QUARTER_MISFIRE_CHANGE = ideal_order_change(0.25)
 #: (:data:`ORDER_QUARTER_MISFIRE_CHANGE`; a misfire of cylinder 2 turns 0.5x more than it lowers
 #: it) and, with a cycle reference, when the referenced 0.5x phasor does
 #: (:data:`QUARTER_MISFIRE_CHANGE`); either names the misfiring cylinder (:mod:`diagnostics.cylinders`).
+#: It also calls a crack when the first crack sideband's phasor (0.5x + 1fd referred to its carriers)
+#: moves beyond the baseline's spread and :data:`CRACK_PHASOR_NOISE` noise RMS: a crack opening with the
+#: shaft's rotation adds its own line to the machine's healthy one there, which the index, an amplitude,
+#: sees only once it outgrows the healthy line and the day's noise (:mod:`diagnostics.sidebands`).
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
                            crack_margin=Margin(0.35, 0.0, 0.001), misfire_rise_features=("1x",),
                            misfire_rise_margin=Margin(0.25, 1.0), imbalance_features=("1x",),
                            crack_assess_ratio=0.3, misfire_phasor_change=QUARTER_MISFIRE_CHANGE,
-                           misfire_order_phasor_change=ORDER_QUARTER_MISFIRE_CHANGE),
+                           misfire_order_phasor_change=ORDER_QUARTER_MISFIRE_CHANGE,
+                           crack_phasor_noise=CRACK_PHASOR_NOISE),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"

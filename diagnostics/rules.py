@@ -58,6 +58,7 @@ from diagnostics.phasor_rules import (
     PHASOR_CHANGE_FEATURE,
     Phasor,
     baseline_phasor,
+    crack_phasor_check,
     misfiring_cylinder,
     phasor_check,
 )
@@ -268,6 +269,11 @@ def _crack_rule(cfg: RuleConfig, features: Features,
              for name in cfg.crack_features]
     combine = any if cfg.crack_mode == "any" else all
     crack = combine(c.exceeded for c in comps)
+    moved = None if cfg.crack_phasor_noise is None else crack_phasor_check(features, bands, cfg.crack_phasor_noise)
+    if moved is not None:
+        # the first sideband's phasor: a crack adds its line to the machine's healthy one there
+        comps.append(moved)
+        crack = crack or moved.exceeded
     ripple: list[Finding] = []
     if cfg.crack_requires_ripple:
         ripple.append(check_band("crack", RIPPLE_FEATURE, features.ripple_index,
@@ -418,13 +424,14 @@ def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band],
     comps, ripple, crack = _crack_rule(cfg, features, bands)
     conditions: list[str] = []
     notes: list[str] = []
-    assessable, why = _assess_crack(cfg, model, comps, features.crank_hz)
+    banded = [c for c in comps if c.feature in cfg.crack_features]  # those the severity tables hold
+    assessable, why = _assess_crack(cfg, model, banded, features.crank_hz)
     if assessable is False:
         crack = False
         conditions.append("crack-not-assessable")
         notes.append(str(why))
     if crack:  # grade the components only when the crack rule as a whole holds
-        comps = [_graded(c, model, f_sev) for c in comps]
+        comps = [_graded(c, model, f_sev) if c.feature in cfg.crack_features else c for c in comps]
     imbalance, imbalance_note = _imbalance_rule(cfg, features, bands, mis, intervals)
     if imbalance_note is not None:
         conditions.append("cylinder-imbalance")

@@ -29,6 +29,26 @@ it. All amplitudes are read jointly with :func:`diagnostics.spectrum.tone_amplit
 together with the 20 diagnostic components, so that the strong lines do not
 leak into the weak sidebands. Sidebands closer than 2 % of f to a component,
 below f/4, or above ``max_hz`` are left out.
+
+**The first sideband's phasor.** A crack that opens and closes with the driven shaft's
+rotation (half of every turn) modulates its stiffness at f_driven, and the twist it carries
+is dominated by the firing order 0.5x: its strongest line is the sideband 0.5x + 1fd. The
+machine's own once-per-revolution modulations (the coupling's stiffness, up to 2 %) put a
+healthy line there too, of the same frequency: the index, an amplitude, grows only as fast as
+the crack's line outgrows the healthy one, and where that one is weak the noise decides its
+day-to-day spread. The phase tells them apart. Referred to the phases of its carriers,
+
+    W = (Z(0.5x + 1fd) / Z(0.5x)) * conj(Z(1fd)) / |Z(1fd)|,
+
+is fixed by the machine (the sideband's phase is the sum of the 0.5x twist's and the driven
+shaft's angle, the 1fd line's phase is the shaft's angle plus a fixed lag), independent of
+where the record starts, and its size is the modulation depth relative to the 0.5x carrier,
+which does not move with the combustion strength. A crack adds its own vector to the healthy
+W, whatever the two phases; noise adds a random one whose size the control frequencies give
+(:data:`SIDEBAND_NOISE_FEATURE`, their RMS relative to the carrier). The features are
+:data:`SIDEBAND_PHASOR_FEATURES` (real, imaginary) and the noise; they are left out when the
+1fd line does not stand :data:`PARENT_SNR` times above the noise (its phase would be noise)
+or the sideband lies above ``max_hz``.
 """
 
 from __future__ import annotations
@@ -40,9 +60,17 @@ from numpy.typing import ArrayLike
 
 from diagnostics.components import GEAR_RATIO, component_frequencies
 from diagnostics.errors import InvalidArgumentError
-from diagnostics.spectrum import tone_amplitudes
+from diagnostics.spectrum import tone_phasors
 
-__all__ = ["SIDEBAND_FEATURE", "sideband_frequencies", "sideband_index"]
+__all__ = [
+    "CRACK_SIDEBAND",
+    "SIDEBAND_FEATURE",
+    "SIDEBAND_NOISE_FEATURE",
+    "SIDEBAND_PHASOR_FEATURES",
+    "sideband_features",
+    "sideband_frequencies",
+    "sideband_index",
+]
 
 #: Name of the sideband index among the features.
 SIDEBAND_FEATURE = "sideband_index"
@@ -53,6 +81,14 @@ DRIVEN_ORDERS = (1,)
 CONTROL_OFFSETS = (0.5, 1.5)
 #: The parent line must stand this many times above the control RMS for the index to be read.
 PARENT_SNR = 3.0
+#: The rotation-governed crack's strongest sideband (the 0.5x twist modulated once per driven turn).
+CRACK_SIDEBAND = "0.5x+1fd"
+#: Names of the first sideband's phasor W among the features: real and imaginary part (dimensionless,
+#: relative to the 0.5x carrier, phase referred to 0.5x and 1fd).
+SIDEBAND_PHASOR_FEATURES = (f"{CRACK_SIDEBAND}_re", f"{CRACK_SIDEBAND}_im")
+#: Name of the noise beside W: the control frequencies' RMS relative to the 0.5x carrier (dimensionless),
+#: the RMS size of the random vector noise adds to W.
+SIDEBAND_NOISE_FEATURE = f"{CRACK_SIDEBAND}_noise"
 
 
 def sideband_frequencies(crank_hz: float, *, gear_ratio: float = GEAR_RATIO,
@@ -120,6 +156,37 @@ def sideband_index(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float,
         S >= 0; 0 when the parent line 1fd does not stand :data:`PARENT_SNR`
         times above the noise (nothing to be modulated).
     """
+    return sideband_features(ias_deg_s, sample_rate_hz, crank_hz, gear_ratio=gear_ratio,
+                             max_hz=max_hz)[SIDEBAND_FEATURE]
+
+
+def sideband_features(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float, *,
+                      gear_ratio: float = GEAR_RATIO, max_hz: float | None = None) -> dict[str, float]:
+    """The sideband index and the first sideband's phasor W with its noise, from one joint reading.
+
+    Parameters are those of :func:`sideband_index`.
+
+    Returns
+    -------
+    dict of str to float
+        :data:`SIDEBAND_FEATURE` always (0 when there is nothing to be modulated); the parts of W
+        (:data:`SIDEBAND_PHASOR_FEATURES`) and :data:`SIDEBAND_NOISE_FEATURE` (all dimensionless)
+        only where the 1fd line stands :data:`PARENT_SNR` times above the noise, the 0.5x carrier
+        is read and the sideband lies below the limit.
+
+    Examples
+    --------
+    A 0.5x carrier of 100 deg/s, a 1fd line of 10 deg/s and a sideband of 0.1 deg/s at
+    0.5x + 1fd lagging the sum of their phases by 90 degrees: W = 0.001 at -90 degrees.
+
+    >>> fs, f, g = 2000.0, 20.0, 22 / 47
+    >>> t = np.arange(int(10 * fs)) / fs
+    >>> x = (100 * np.cos(2 * np.pi * 0.5 * f * t + 0.3) + 10 * np.cos(2 * np.pi * g * f * t + 1.1)
+    ...      + 0.1 * np.cos(2 * np.pi * (0.5 + g) * f * t + 1.4 - np.pi / 2))
+    >>> out = sideband_features(x, fs, f, gear_ratio=g)
+    >>> [round(out[k], 6) for k in SIDEBAND_PHASOR_FEATURES]
+    [0.0, -0.001]
+    """
     x = np.asarray(ias_deg_s, dtype=float)
     fs = float(sample_rate_hz)
     limit = 0.45 * fs if max_hz is None else min(float(max_hz), 0.45 * fs)
@@ -127,14 +194,26 @@ def sideband_index(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: float,
     sides = sideband_frequencies(crank_hz, gear_ratio=gear_ratio, max_hz=limit)
     controls = sideband_frequencies(crank_hz, gear_ratio=gear_ratio, max_hz=limit, offsets=CONTROL_OFFSETS)
     if not sides or not controls or "1fd" not in comps:
-        return 0.0
-    freqs = list(comps.values()) + list(sides.values()) + list(controls.values())
-    amps = tone_amplitudes(x, fs, freqs)
-    parent = float(amps[list(comps).index("1fd")])
+        return {SIDEBAND_FEATURE: 0.0}
+    freqs = np.array(list(comps.values()) + list(sides.values()) + list(controls.values()))
+    unique, inverse = np.unique(freqs, return_inverse=True)
+    phasors = tone_phasors(x, fs, unique)[inverse]
+    amps = np.abs(phasors)
+    names = list(comps)
+    parent_z = complex(phasors[names.index("1fd")])
+    parent = abs(parent_z)
     side = amps[len(comps):len(comps) + len(sides)]
     ctrl = amps[len(comps) + len(sides):]
+    noise_ms = float(np.mean(ctrl**2))
     level = float(np.abs(x).mean()) if x.size else 0.0
-    if parent <= 1e-9 * level or parent**2 <= PARENT_SNR**2 * float(np.mean(ctrl**2)):
-        return 0.0  # no propeller line above the noise: the modulation cannot be measured
-    excess = float(np.sum(side**2) - len(side) * np.mean(ctrl**2))
-    return math.sqrt(max(excess, 0.0)) / parent
+    if parent <= 1e-9 * level or parent**2 <= PARENT_SNR**2 * noise_ms:
+        return {SIDEBAND_FEATURE: 0.0}  # no propeller line above the noise: the modulation cannot be measured
+    excess = float(np.sum(side**2) - len(side) * noise_ms)
+    out = {SIDEBAND_FEATURE: math.sqrt(max(excess, 0.0)) / parent}
+    carrier = complex(phasors[names.index("0.5x")]) if "0.5x" in comps else 0j
+    if CRACK_SIDEBAND in sides and abs(carrier) > 1e-9 * level:
+        z = complex(phasors[len(comps) + list(sides).index(CRACK_SIDEBAND)])
+        w = z / carrier * parent_z.conjugate() / parent
+        re_name, im_name = SIDEBAND_PHASOR_FEATURES
+        out.update({re_name: w.real, im_name: w.imag, SIDEBAND_NOISE_FEATURE: math.sqrt(noise_ms) / abs(carrier)})
+    return out

@@ -204,3 +204,43 @@ def test_a_machine_drawn_here_commissioned_then_diagnosed(reference: Baseline) -
         else:
             assert against_own == "normal", (role, f.crank_hz, against_own)
             assert not is_fault(against_reference), (role, against_reference)
+
+
+def test_a_rotation_crack_at_low_speed_is_seen_by_the_flywheel_pickup_against_its_own_baseline() -> None:
+    """A machine whose imperfections this test sets (a weak 0.4 % coupling modulation, whose healthy
+    0.5x+1fd line the day's noise rivals, hunting, a cylinder imbalance), commissioned from four
+    flywheel-pickup records at 22 and 26 Hz: new healthy records stay normal, and a rotation-governed
+    crack of K_open/Kd0 = 0.5 (the simulator's, not the diagnosis') is a crack at both speeds, its first
+    sideband's phasor moved beyond its threshold."""
+    from diagnostics import diagnose, rule_preset
+    from service.pipeline.evaluation import without_cycle_reference
+    from service.pipeline.machines import Machine, machine_record
+    from service.pipeline.offreference import commissioned_baseline
+    from simulator import Imperfections
+
+    sensor, speeds = "flywheel-pickup", (22.0, 26.0)
+    paper = load_parameter_set("paper")
+    factors = {"damping.coupling_damping": 1.3, "pressure.scale": 0.8}
+    params = paper.with_values({k: float(paper.get(k)) * f for k, f in factors.items()}, "drawn by the test")
+    imperfections = Imperfections(coupling_modulation=0.004, coupling_phase_deg=120.0, hunting=0.001, hunting_hz=0.5,
+                                  cylinder_imbalance=0.03)
+    machine = Machine(index=0, seed=91, params=params, factors=factors, imperfections=imperfections)
+    plan: list[tuple[str, VariantSpec]] = []
+    for speed in speeds:
+        plan += [("commission", machine_record(machine, sensor, speed, len(plan) + i)) for i in range(4)]
+        plan += [("healthy", machine_record(machine, sensor, speed, 100 + len(plan) + i)) for i in range(2)]
+        plan.append(("crack", machine_record(machine, sensor, speed, 200 + len(plan), crack_model="rotation",
+                                             crack_stiffness_ratio=0.5)))
+    feats = [without_cycle_reference(f) for _, f in simulate_features([s for _, s in plan], sensor)]
+    own = commissioned_baseline([f for (role, _), f in zip(plan, feats, strict=True) if role == "commission"],
+                                sensor, machine.params.name, speeds_hz=speeds)
+    rules = rule_preset("sideband")
+    for (role, spec), f in zip(plan, feats, strict=True):
+        if role == "commission":
+            continue
+        d = diagnose(f, own, rules=rules)
+        (moved,) = [x for x in d.findings if x.feature == "0.5x+1fd_change"]
+        if role == "healthy":
+            assert d.verdict == "normal" and not moved.exceeded, (spec.condition.speed_hz, d.verdict, moved)
+        else:
+            assert d.verdict == "crack" and moved.exceeded, (spec.condition.speed_hz, d.verdict, moved)
