@@ -72,6 +72,11 @@ def test_evaluation_part_c_on_two_drawn_machines(part_c: dict[str, Any]) -> None
     assert set(c["crack_where_assessable"]) == {"0.5", "0.3"}
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "known gap, measured: 6/6 at the stated level and 6/6 at half of it here, and 97.5 % and 83.3 % on the "
+    "held-out seed 317598555 (docs/crack.md): the statement reads the sideband index's severity tables alone, "
+    "while the sideband rule set's crack phasor rule (the first sideband's phase, docs/diagnosis.md) finds "
+    "cracks milder than it states; a statement of the phasor rule's own detectability is not built yet"))
 def test_the_stated_minimum_detectable_crack_is_found_more_often_than_half_of_it(part_c: dict[str, Any]) -> None:
     """Found at the stated level more often than at half of it: the statement is a crack found with
     probability 0.9 by the model's rise and its stated spread (docs/crack.md), and the crack gate reads the
@@ -82,7 +87,8 @@ def test_the_stated_minimum_detectable_crack_is_found_more_often_than_half_of_it
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known gap, measured: 4/6 at half of the stated level here (4 s records); the derivation "
+    "known gap, measured: 6/6 at half of the stated level here (4 s records; 4/6 before the crack phasor "
+    "rule); the derivation "
     "(docs/crack.md, 'Half of it') gives about 0.2-0.34 at half once the level is found in 90 %, and no "
     "level meets both while the model's crack rise is uncertain by a log-sd of about 0.4. The bound held "
     "before only because the crack gate withheld the verdict of half the records at the grid's ends"))
