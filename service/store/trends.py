@@ -27,8 +27,8 @@ from service.store.assets import find_asset, find_sensor
 from service.store.history import decode_cursor, encode_cursor
 from service.store.models import Diagnosis, DiagnosisFeature
 
-__all__ = ["FEATURE_PATTERN", "MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "list_trend",
-           "to_threshold"]
+__all__ = ["FEATURE_PATTERN", "MAX_TREND_LIMIT", "add_feature_rows", "feature_rows", "feature_unit", "has_trend",
+           "list_trend", "to_threshold"]
 
 MAX_TREND_LIMIT = 5000
 #: A component label (``0.5x``, ``5fd``) or a named index (``ripple_index``, ``sideband_index``).
@@ -36,6 +36,16 @@ _COMPONENT = re.compile(r"^\d+(\.\d+)?(x|fd)$")
 _INDEX = re.compile(r"^[a-z][a-z0-9_]{0,49}_index$")
 #: What a feature name looks like (a component label or an index), for the request schema.
 FEATURE_PATTERN = r"^(\d+(\.\d+)?(x|fd)|[a-z][a-z0-9_]{0,49}_index)$"
+
+
+def has_trend(feature: str) -> bool:
+    """Whether ``feature`` is kept as a trend: a component label or an index, not a rule's change against its
+    baseline (such as ``0.5x+1fd_change``, a finding only).
+
+    >>> has_trend("0.5x"), has_trend("sideband_index"), has_trend("0.5x+1fd_change")
+    (True, True, False)
+    """
+    return bool(_COMPONENT.match(feature) or _INDEX.match(feature))
 
 
 def feature_unit(feature: str) -> str:
@@ -160,7 +170,7 @@ def list_trend(
     """
     if not 1 <= limit <= MAX_TREND_LIMIT:
         raise InvalidInput(f"limit must be between 1 and {MAX_TREND_LIMIT}", field="limit")
-    if not (_COMPONENT.match(feature) or _INDEX.match(feature)):
+    if not has_trend(feature):
         raise InvalidInput(
             f"unknown feature {feature!r}: a component label (0.5x, 1x, 5fd…) or an index (ripple_index…)",
             field="feature",

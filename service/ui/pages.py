@@ -50,7 +50,7 @@ from service.store.keys import KEY_PREFIX_LENGTH, authenticate
 from service.store.recordings import get_recording, read_options, recording_place, trace_path
 from service.store.sessions import end_session, login_retry_after_s, open_session, record_login_failure
 from service.store.traces import TraceStore
-from service.store.trends import MAX_TREND_LIMIT, feature_unit, list_trend
+from service.store.trends import MAX_TREND_LIMIT, feature_unit, has_trend, list_trend
 from service.store.webhooks import list_deliveries, record_deliveries
 from service.ui.deps import CurrentUser, NotifierDep, ScriptUser, SessionsDep, SettingsDep, StoreDep, signed_in
 from service.ui.render import env, report_context
@@ -333,7 +333,8 @@ def asset_page(
                 first = list_trend(session=db, asset=asset, sensor=chosen, feature="0.5x", since=t0, until=t1,
                                    limit=MAX_TREND_LIMIT)
                 crack = sorted({str(f["feature"]) for d in recent_upload_findings(db, asset_id=a.id, sensor=chosen)
-                                for f in d if isinstance(f, dict) and f.get("rule") == "crack" and f.get("feature")})
+                                for f in d if isinstance(f, dict) and f.get("rule") == "crack"
+                                and isinstance(f.get("feature"), str) and has_trend(f["feature"])})
                 features += [f for f in crack if f not in features]
                 for feat in features:
                     page = first if feat == "0.5x" else list_trend(session=db, asset=asset, sensor=chosen,
