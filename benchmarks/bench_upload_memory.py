@@ -108,6 +108,7 @@ _CONCURRENT = textwrap.dedent(
     for t in threads: t.start()
     for t in threads: t.join()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    gate.settle()  # the heap is given back once the gate is idle (TRIM_IDLE_S); here, now
     after = rss_now()
     print(json.dumps({"budget": budget, "peak_growth": max(0, peak - max(peak_base, before)),
                       "reserved_peak": gate.peak_reserved_bytes, "before": before, "after": after,

@@ -1,7 +1,8 @@
 """The FastAPI application: ``create_app(settings)`` mounts the API and the web pages and starts the runtime.
 
 On start (lifespan): limit numpy's and scipy's BLAS to one thread (:func:`one_blas_thread`),
-connect, migrate to the head of the alembic history (unless
+let the C heap keep what an upload's analysis freed for the next one
+(:func:`service.intake.admission.keep_freed_heap`), connect, migrate to the head of the alembic history (unless
 ``IASMON_MIGRATE_ON_START=false``), open the trace store, create and print an admin
 key if the database has none, read the shared UI session key, open the job queue,
 sweep it once (jobs whose lease expired are marked failed, queued ones without a
@@ -46,6 +47,7 @@ from service.api.problems import install_problem_handlers
 from service.api.routes import health
 from service.api.summaries import apply_summaries
 from service.config import Settings, get_settings
+from service.intake.admission import analysis_gate, keep_freed_heap
 from service.jobs.maintenance import sweep_orphans
 from service.jobs.queue import JobQueue
 from service.jobs.reference import install_reference_baselines
@@ -184,6 +186,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         blas = one_blas_thread()
+        # the analyses' freed heap stays for the next upload; the gate gives it back once idle
+        keep_freed_heap(analysis_gate(settings).budget_bytes)
         # A diagnosis keeps its warnings (``Diagnosis.warnings`` and their codes) in the stored
         # JSON the user reads; in the server process they are not also printed on stderr.
         warnings.filterwarnings("ignore", category=DiagnosticsWarning)

@@ -17,7 +17,9 @@ may use N budgets (size them so, ``docs/deployment.md``).
 
 After an analysis that reserved more than :data:`TRIM_ABOVE_BYTES`, the C heap's free
 pages are returned to the system (glibc ``malloc_trim``), so the process's resident size
-falls back instead of staying at the peak.
+falls back instead of staying at the peak — once no analysis has run for
+:data:`TRIM_IDLE_S`: uploads that follow each other reuse the pages the last one freed (given
+back and touched again, a 40 s trace's pages cost about 10 ms of system time in page faults).
 """
 
 from __future__ import annotations
@@ -39,12 +41,15 @@ from service.pipeline import analysis
 
 __all__ = [
     "BUSY_RETRY_AFTER_S",
+    "MMAP_THRESHOLD_BYTES",
     "TRIM_ABOVE_BYTES",
+    "TRIM_IDLE_S",
     "AnalysisGate",
     "Reservation",
     "admitted_trace",
     "analysis_gate",
     "gated",
+    "keep_freed_heap",
     "physical_memory_bytes",
     "release_memory",
 ]
@@ -56,6 +61,9 @@ log = logging.getLogger(__name__)
 BUSY_RETRY_AFTER_S = 15
 #: Reservations above this give the C heap back to the system when they end, bytes.
 TRIM_ABOVE_BYTES = 64 * 2**20
+#: The heap is given back once no analysis has run for this long, s: longer than the gap between
+#: uploads sent one after another, short against the minutes a quiet process then spends small.
+TRIM_IDLE_S = 2.0
 #: File bytes per sample assumed for a file whose header declares no count (float64).
 BYTES_PER_SAMPLE_UNKNOWN = 8
 
@@ -101,6 +109,8 @@ class AnalysisGate:
         self.peak_reserved_bytes = 0
         self.running = 0
         self._lock = threading.Lock()
+        self._trim_due = False  # a large analysis ended since the heap was last given back
+        self._trim_timer: threading.Timer | None = None
 
     @contextmanager
     def admitted(self, need_bytes: int, label: str = "the trace") -> Iterator[Reservation]:
@@ -121,15 +131,39 @@ class AnalysisGate:
                     "stored, try again later", retry_after_s=BUSY_RETRY_AFTER_S, code="analysis-busy")
             self._take(res, need_bytes)
             self.running += 1
+            if self._trim_timer is not None:  # this analysis reuses the pages the last one freed
+                self._trim_timer.cancel()
+                self._trim_timer = None
         try:
             yield res
         finally:
             with self._lock:
                 self.running -= 1
                 self.reserved_bytes -= res.bytes
-            if res.bytes > TRIM_ABOVE_BYTES:
-                release_memory()
+                self._trim_due = self._trim_due or res.bytes > TRIM_ABOVE_BYTES
+                if self._trim_due and self.running == 0:
+                    self._trim_timer = threading.Timer(TRIM_IDLE_S, self._trim_if_idle)
+                    self._trim_timer.daemon = True
+                    self._trim_timer.start()
             res.bytes = 0
+
+    def _trim_if_idle(self) -> None:
+        """Give the heap back if no analysis ran since the timer started (:data:`TRIM_IDLE_S`)."""
+        with self._lock:
+            if self.running or not self._trim_due:
+                return
+            self._trim_due = False
+            self._trim_timer = None
+        release_memory()
+
+    def settle(self) -> None:
+        """Give the heap back now if a large analysis left it unreturned and none is running (for tests
+        and benchmarks that read the resident size right after the last analysis)."""
+        with self._lock:
+            if self._trim_timer is not None:
+                self._trim_timer.cancel()
+                self._trim_timer = None
+        self._trim_if_idle()
 
     def _take(self, res: Reservation, need_bytes: int) -> None:
         """Grow ``res`` to ``need_bytes`` (under the lock)."""
@@ -209,14 +243,45 @@ def gated(analyse: Analyse, gate: AnalysisGate) -> Analyse:
 
 
 @functools.cache
-def _malloc_trim() -> Callable[[int], int] | None:
+def _libc() -> Any:
     name = ctypes.util.find_library("c")
     try:
         libc = ctypes.CDLL(name or "libc.so.6")
-        trim: Callable[[int], int] = libc.malloc_trim
+        libc.malloc_trim  # noqa: B018  # glibc's: the functions used here exist
+        libc.mallopt  # noqa: B018
     except (OSError, AttributeError):  # not glibc (musl, macOS): nothing to call
         return None
-    return trim
+    return libc
+
+
+def _malloc_trim() -> Callable[[int], int] | None:
+    libc = _libc()
+    return None if libc is None else libc.malloc_trim
+
+
+#: glibc ``mallopt`` parameters (``malloc.h``).
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+#: Blocks at least this large are mapped and unmapped one by one, bytes: glibc's largest setting
+#: (half its 64 MiB heap), above a 40 s, 102.4 kHz trace in float64 (31.25 MiB).
+MMAP_THRESHOLD_BYTES = 32 * 2**20
+
+
+def keep_freed_heap(limit_bytes: int) -> bool:
+    """Let this process's C heap keep up to ``limit_bytes`` of freed memory (glibc ``mallopt``); False
+    if unavailable.
+
+    By default glibc maps an analysis's large arrays one by one and hands freed heap back to the
+    system at once, so every upload's analysis faults its pages in afresh (about 5000 page
+    faults, 10–15 ms of system time, for a 40 s trace; ``benchmarks/bench_upload_path.py``).
+    Kept, the next analysis reuses them; :class:`AnalysisGate` gives them back once the
+    process is idle (:data:`TRIM_IDLE_S`). Call once, at start.
+    """
+    libc = _libc()
+    if libc is None:
+        return False
+    libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+    libc.mallopt(_M_TRIM_THRESHOLD, int(min(limit_bytes, 2**31 - 1)))
+    return True
 
 
 def release_memory() -> bool:

@@ -241,8 +241,9 @@ def ingest(
             return found
         asset_id, sensor_id, spec, others, baseline_id, baseline = found
         analyse = analyser or analysis.analyse_trace
-        with _client_facing(pending.path, filename):
-            result = analyse(pending.path, spec=spec, baseline=baseline, others=others, **opts)
+        path = pending.to_file()  # new bytes: written now, for the analysis to read and the store to keep
+        with _client_facing(path, filename):
+            result = analyse(path, spec=spec, baseline=baseline, others=others, **opts)
     except BaseException:
         pending.discard()
         raise

@@ -1,12 +1,13 @@
 """Streaming ``multipart/form-data`` parsing for trace uploads.
 
 The body is read chunk by chunk: the ``file`` part goes, 1 MiB at a time and without a
-copy (views of the received chunks), to a worker thread that writes it to a
-:class:`~service.store.traces.PendingTrace` and hashes it (meanwhile the socket's buffer
-lets the client send on); small text fields are collected, and the byte count is checked
-against the limit as the body arrives, so an oversized upload is refused with 413 before it
-has been read (a declared ``Content-Length`` above the limit is refused before reading
-anything). A body that ends before its closing boundary (``--boundary--``: a cut
+copy (views of the received chunks), to a worker thread that hashes it into a
+:class:`~service.store.traces.PendingTrace` (meanwhile the event loop reads on), which holds
+the bytes until the upload is known to be new or writes them to its file if the process holds
+too much already (:data:`~service.store.traces.SPOOL_BYTES`); small text fields are collected,
+and the byte count is checked against the limit as the body arrives, so an oversized upload
+is refused with 413 before it has been read (a declared ``Content-Length`` above the limit
+is refused before reading anything). A body that ends before its closing boundary (``--boundary--``: a cut
 connection, a truncated client) is refused with 400 before anything is analysed or stored.
 """
 

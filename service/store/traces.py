@@ -1,8 +1,11 @@
 """The raw trace store: files named by their SHA-256, written atomically.
 
-An upload streams into a temporary file inside the store (same filesystem) while
-its hash is computed (:class:`PendingTrace`); the file is flushed to disk only when it
-is placed, so an upload answered from its hash alone leaves the disk alone. :meth:`TraceStore.placed` moves it
+An upload's hash is computed while it streams in (:class:`PendingTrace`); its bytes stay in
+memory — up to :data:`SPOOL_BYTES` for the in-flight uploads of the process together, beyond
+which they go to a temporary file inside the store (same filesystem) as they arrive — and are
+written to that file only once the upload is known to be new (:meth:`PendingTrace.to_file`),
+and flushed to disk only when it is placed: an upload answered from its hash alone (the same
+bytes sent again) writes nothing. :meth:`TraceStore.placed` moves it
 into place and undoes that if the enclosed database transaction fails, so a
 failure leaves neither a recording row without its file nor a new file that a
 row reports. A crash between the rename and the commit can leave an unreported
@@ -44,7 +47,11 @@ try:
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["PendingTrace", "TraceStorage", "TraceStore", "storage_error"]
+__all__ = ["SPOOL_BYTES", "PendingTrace", "SpoolBudget", "TraceStorage", "TraceStore", "storage_error"]
+
+#: Bytes the in-flight uploads of one process may hold in memory together before their files are
+#: written (a 40 s, 102.4 kHz float32 trace is 16 MB): beyond it an upload writes as it arrives.
+SPOOL_BYTES = 128 * 2**20
 
 _HEX = frozenset("0123456789abcdef")
 _FULL = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
@@ -71,18 +78,51 @@ def _store_writes() -> Iterator[None]:
         raise storage_error(exc) from exc
 
 
+class SpoolBudget:
+    """The memory the in-flight uploads of a process may hold before their files are written, bytes.
+
+    Parameters
+    ----------
+    limit_bytes : int
+        Bytes held at most, by all uploads together (0: every upload writes as it arrives).
+    """
+
+    def __init__(self, limit_bytes: int):
+        self.limit_bytes = int(limit_bytes)
+        self.held_bytes = 0
+        self._lock = threading.Lock()
+
+    def take(self, n: int) -> bool:
+        """Hold ``n`` more bytes if the budget has room; False (and nothing held) if not."""
+        with self._lock:
+            if self.held_bytes + n > self.limit_bytes:
+                return False
+            self.held_bytes += n
+            return True
+
+    def give(self, n: int) -> None:
+        """Return ``n`` bytes taken with :meth:`take`."""
+        with self._lock:
+            self.held_bytes -= n
+
+
 class PendingTrace:
-    """An upload being written to a temporary file, hashed as it goes.
+    """An upload being received: hashed as it goes, held in memory or written to a temporary file.
+
+    Its bytes are held (the chunks themselves, no copy) while ``spool`` has room, else written to
+    the file as they arrive; :meth:`to_file` writes what is held once the upload is known to be
+    new. The temporary file exists from the start (a store that cannot create one refuses the
+    upload before its body is read).
 
     Attributes
     ----------
     path : pathlib.Path
         The temporary file.
     size_bytes : int
-        Bytes written so far.
+        Bytes received so far.
     """
 
-    def __init__(self, directory: Path):
+    def __init__(self, directory: Path, spool: SpoolBudget | None = None):
         with _store_writes():
             fd, name = tempfile.mkstemp(dir=directory, prefix="upload-", suffix=".part")
         self.path = Path(name)
@@ -90,32 +130,70 @@ class PendingTrace:
         self._hash = hashlib.sha256()
         self.size_bytes = 0
         self._digest: str | None = None
+        self._spool = spool
+        self._held: list[bytes | memoryview] = []
+        self._held_bytes = 0
+        self._on_disk = False  # bytes went to the file: every later chunk follows them there
 
     def write(self, chunks: Iterable[bytes | memoryview]) -> None:
-        """Append ``chunks`` (bytes-like: views of the received body need no copy) to the file and the hash
-        (507 if the store cannot take them)."""
+        """Add ``chunks`` (bytes-like that do not change after: views of the received body need no copy)
+        to the hash, and hold them or append them to the file (507 if the store cannot take them)."""
+        chunks = list(chunks)
+        n = 0
+        for chunk in chunks:
+            self._hash.update(chunk)
+            n += len(chunk)
+        self.size_bytes += n
+        if not self._on_disk and self._spool is not None and self._spool.take(n):
+            self._held.extend(chunks)
+            self._held_bytes += n
+            return
+        self._spill()
         with _store_writes():
             for chunk in chunks:
                 self._file.write(chunk)
-                self._hash.update(chunk)
-                self.size_bytes += len(chunk)
+
+    def _spill(self) -> None:
+        """Write the bytes held in memory to the file and return their room to the spool."""
+        self._on_disk = True
+        if not self._held:
+            return
+        try:
+            with _store_writes():
+                for chunk in self._held:
+                    self._file.write(chunk)
+        finally:
+            self._release()
+
+    def _release(self) -> None:
+        if self._spool is not None and self._held_bytes:
+            self._spool.give(self._held_bytes)
+        self._held, self._held_bytes = [], 0
 
     def finish(self) -> str:
-        """Hand the bytes written to the operating system and return the SHA-256 hex digest.
+        """The SHA-256 hex digest of the bytes received (no more may be written after).
 
-        From here on the file reads whole by its :attr:`path`; it is flushed to disk only when
-        it is placed (:meth:`persist`), so an upload answered without being stored (the same
-        bytes sent again) never waits for the disk.
+        Nothing is written here: an upload answered from its hash (the same bytes sent again)
+        never writes its bytes or waits for the disk; :meth:`to_file` writes them.
         """
         if self._digest is None:
-            with _store_writes():
-                self._file.flush()
             self._digest = self._hash.hexdigest()
         return self._digest
 
-    def persist(self) -> None:
-        """Flush the file to disk (``fsync``) and close it; 507 if the store cannot take it."""
+    def to_file(self) -> Path:
+        """Write the bytes held in memory to the temporary file and hand it to the operating system:
+        from here on the file reads whole by its :attr:`path` (returned); 507 if the store cannot take it."""
         self.finish()
+        if not self._file.closed:
+            self._spill()
+            with _store_writes():
+                self._file.flush()
+        return self.path
+
+    def persist(self) -> None:
+        """Write the file (:meth:`to_file`), flush it to disk (``fsync``) and close it; 507 if the store
+        cannot take it."""
+        self.to_file()
         if not self._file.closed:
             with _store_writes():
                 os.fsync(self._file.fileno())
@@ -129,7 +207,8 @@ class PendingTrace:
         return self._digest
 
     def discard(self) -> None:
-        """Close and delete the temporary file if it is still there."""
+        """Drop the bytes held, close and delete the temporary file if it is still there."""
+        self._release()
         if not self._file.closed:
             try:
                 self._file.close()
@@ -193,10 +272,13 @@ class TraceStore:
     ----------
     root : pathlib.Path
         Directory of the store; created if missing.
+    spool_bytes : int
+        Bytes the in-flight uploads may hold in memory together (:class:`SpoolBudget`).
     """
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, spool_bytes: int = SPOOL_BYTES):
         self.root = Path(root)
+        self.spool = SpoolBudget(spool_bytes)
         self.tmp_dir = self.root / "tmp"
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
         # Serialises "rename + commit" so that one request's undo can never remove a
@@ -236,8 +318,8 @@ class TraceStore:
         return self.path_for(sha256).is_file()
 
     def new_upload(self) -> PendingTrace:
-        """Start a temporary file for an incoming upload."""
-        return PendingTrace(self.tmp_dir)
+        """Start an incoming upload (its temporary file; its bytes held within the store's spool)."""
+        return PendingTrace(self.tmp_dir, self.spool)
 
     @contextmanager
     def placed(self, pending: PendingTrace) -> Iterator[Path]:
