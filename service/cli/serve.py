@@ -3,12 +3,45 @@
 from __future__ import annotations
 
 import copy
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from service.cli._common import fail
 from service.cli._port import port_taken
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
+
+#: Body bytes uvicorn buffers for one request before it pauses reading the connection, bytes.
+#: uvicorn's own bound (``HIGH_WATER_LIMIT`` of its HTTP protocols, 64 KiB, no setting) hands a 16 MB
+#: upload to the application in about 66 pieces, each passing the middleware stack, the multipart
+#: parser and the event loop's wake-up once; at 1 MiB it is about 14 pieces, 3–4 ms less CPU per
+#: upload on the event loop (``benchmarks/bench_upload_path.py``). One connection then holds at most
+#: this much beyond what the application took.
+BODY_BUFFER_BYTES = 1 << 20
+_HTTP_PROTOCOLS = ("uvicorn.protocols.http.httptools_impl", "uvicorn.protocols.http.h11_impl")
+
+
+def buffer_bodies() -> None:
+    """Let uvicorn's HTTP protocols buffer :data:`BODY_BUFFER_BYTES` of a request body before pausing."""
+    for name in _HTTP_PROTOCOLS:
+        try:
+            module = importlib.import_module(name)
+        except ImportError:  # its parser is not installed: uvicorn will not pick it either
+            continue
+        limit = getattr(module, "HIGH_WATER_LIMIT", None)
+        if isinstance(limit, int):  # read by each protocol as it buffers: set before the first request
+            setattr(module, "HIGH_WATER_LIMIT", max(limit, BODY_BUFFER_BYTES))  # noqa: B010  # not a typed API
+
+
+def worker_app() -> FastAPI:
+    """The application of one of ``serve --workers N``'s processes (uvicorn's factory): as :func:`serve`'s."""
+    from service.app import create_app
+
+    buffer_bodies()
+    return create_app()
 
 
 def log_config() -> dict[str, Any]:
@@ -60,6 +93,7 @@ def register(app: click.Group) -> None:
         click.echo(f"iasmon: job queue {settings.queue_display}, jobs run by {runner}", err=True)
         click.echo(f"iasmon: serving on http://{host}:{port} (API docs at /docs)", err=True)
         if workers == 1:
+            buffer_bodies()
             uvicorn.run(create_app(settings), host=host, port=port, log_level="info", log_config=log_config())
             return
         import os
@@ -72,5 +106,5 @@ def register(app: click.Group) -> None:
             engine.dispose()
             os.environ["IASMON_MIGRATE_ON_START"] = "false"
         click.echo(f"iasmon: {workers} API processes", err=True)
-        uvicorn.run("service.app:create_app", factory=True, host=host, port=port, workers=workers,
+        uvicorn.run("service.cli.serve:worker_app", factory=True, host=host, port=port, workers=workers,
                     log_level="info", log_config=log_config())
