@@ -10,7 +10,8 @@
 2. Eight concurrent analyses of adversarial noise at the upload size limit (``--samples``)
    through one :class:`~service.intake.admission.AnalysisGate` whose budget holds three, in
    one process (threads, as the API runs them): the peak RSS growth against the budget, and
-   the RSS after the last one against the RSS before (memory returned: ``malloc_trim``).
+   the RSS after the last one against the RSS before (memory returned: ``malloc_trim``, which the
+   gate runs once idle for ``TRIM_IDLE_S``; here at once, ``AnalysisGate.settle``).
    Target: peak growth ≤ budget; RSS after ≤ RSS before + 10 % of the budget (printed beside
    the same run without ``malloc_trim``).
 
