@@ -131,8 +131,9 @@ def _asset_params(v: dict[str, Any]) -> dict[str, Any]:
     return v
 
 
-#: Free text: any characters but NUL (PostgreSQL cannot store it).
-Text = Annotated[str, AfterValidator(_no_nul)]
+#: Free text: any characters but NUL (PostgreSQL cannot store it). The schema states the rule as a
+#: pattern; the validator refuses with its own sentence.
+Text = Annotated[str, AfterValidator(_no_nul), Field(json_schema_extra={"pattern": "^[^\\x00]*$"})]
 
 
 _NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*")

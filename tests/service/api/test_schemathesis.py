@@ -129,6 +129,23 @@ def _nul_in_free_json(case: Any) -> bool:
     return _nul_in(body.get("params"))
 
 
+def _duplicate_sensor_names(case: Any) -> bool:
+    """Whether a new asset names two of its sensors alike: refused (422), a uniqueness of one
+    property across array items that a JSON schema cannot state (its own test is
+    ``test_assets.TestAssets.test_bad_input_422_and_nothing_stored``)."""
+    body = case.body if isinstance(case.body, dict) else {}
+    sensors = body.get("sensors")
+    if not isinstance(sensors, list):
+        return False
+    names = [s.get("name") for s in sensors if isinstance(s, dict)]
+    return len(set(names)) != len(names)
+
+
+def _schema_cannot_state(case: Any) -> bool:
+    """The schema-valid cases the service refuses by a rule the schema cannot state."""
+    return _in_the_future(case) or _nul_in_free_json(case) or _duplicate_sensor_names(case)
+
+
 def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
     """Every operation, ``MAX_EXAMPLES`` generated cases each (deterministic)."""
     schema = schemathesis.openapi.from_asgi("/openapi.json", fuzz_service["app"])
@@ -140,7 +157,7 @@ def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:
 
         strategy = operation.as_strategy(generation_mode=mode)
         if mode is GenerationMode.POSITIVE:
-            strategy = strategy.filter(lambda case: not _in_the_future(case) and not _nul_in_free_json(case))
+            strategy = strategy.filter(lambda case: not _schema_cannot_state(case))
 
         @given(case=strategy)
         @settings(
