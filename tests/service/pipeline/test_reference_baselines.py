@@ -16,7 +16,6 @@ import pytest
 from sqlalchemy import select
 
 from diagnostics.baseline import Baseline
-from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 from service.jobs.reference import install_reference_baselines
 from service.pipeline import reference
 from service.store.db import make_engine, make_session_factory, migrate
@@ -70,9 +69,7 @@ def test_fresh_build_of_first_speed_matches(sensor: str) -> None:
     want = shipped.data["grid"][0]
     assert got["crank_hz"] == want["crank_hz"] == first
     assert got["speed_range_hz"] == pytest.approx(want["speed_range_hz"], rel=1e-9)
-    # the shipped files predate the first crack sideband's phasor and its noise (three features a fresh
-    # build adds, diagnostics.sidebands): every band they hold is rebuilt, and only those three are new
-    assert set(got["bands"]) == set(want["bands"]) | {*SIDEBAND_PHASOR_FEATURES, SIDEBAND_NOISE_FEATURE}
+    assert set(got["bands"]) == set(want["bands"])
     # Bit-equal on the machine that wrote the files; another CPU's floating-point kernels move every
     # value by up to ~3e-8 in its unit (deg/s; the indices are ratios), 1e-10 of the 0.5x line. A change
     # of the recipe (another seed, variant count or range) moves them by percents.
