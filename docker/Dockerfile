@@ -24,6 +24,7 @@ COPY simulator ./simulator
 COPY diagnostics ./diagnostics
 COPY service ./service
 COPY plaindata ./plaindata
+COPY aotkernels ./aotkernels
 RUN python -m venv /opt/venv \
     && /opt/venv/bin/python -m pip install . \
     && /opt/venv/bin/iasmon --help > /dev/null
