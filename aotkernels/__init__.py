@@ -72,6 +72,7 @@ __all__ = [
     "load",
     "module_file",
     "prune",
+    "writable_folder",
 ]
 
 _ENV = "IASMON_AOT"
@@ -161,7 +162,8 @@ class Kernel:
         raise KeyError(f"kernel {self.name!r} exports no {name!r}")
 
 
-def _writable(folder: Path) -> bool:
+def writable_folder(folder: Path) -> bool:
+    """Whether ``folder`` exists (created if missing) and this process may write and enter it."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -195,7 +197,7 @@ def cache_folder(package_dir: Path, name: str, xdg_name: str) -> Path | None:
     xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     candidates.append(Path(xdg) / "iasmon" / xdg_name)
     for folder in candidates:
-        if _writable(folder):
+        if writable_folder(folder):
             return folder
     return None
 

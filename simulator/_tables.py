@@ -51,14 +51,6 @@ KEEP_PER_KIND = 32
 _SOURCE_DIGESTS: dict[Path, bytes] = {}
 
 
-def _writable(folder: Path) -> bool:
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return False
-    return os.access(folder, os.W_OK | os.X_OK)
-
-
 def cache_dir() -> Path | None:
     """The folder the tables are cached in, or None when caching is off or impossible.
 
@@ -72,27 +64,13 @@ def cache_dir() -> Path | None:
         if env.strip().lower() in _OFF:
             return None
         folder = Path(env).expanduser()
-        return folder if _writable(folder) else None
+        return folder if aotkernels.writable_folder(folder) else None
     return cache_folder("iasmon-tables", "tables")
 
 
 def cache_folder(name: str, xdg_name: str) -> Path | None:
-    """The first writable of ``$NUMBA_CACHE_DIR/<name>``, this package's ``__pycache__/<name>``
-    and ``$XDG_CACHE_HOME/iasmon/<xdg_name>`` (``~/.cache``); None when none is
-    (:func:`aotkernels.cache_folder`).
-
-    Parameters
-    ----------
-    name : str
-        Folder beside numba's cache (``"iasmon-tables"``, ``"iasmon-kernel"``).
-    xdg_name : str
-        Folder in the user's cache (``"tables"``, ``"kernel"``).
-
-    Returns
-    -------
-    pathlib.Path or None
-        Created if missing.
-    """
+    """:func:`aotkernels.cache_folder` for this package: folder ``name`` beside numba's cache or in
+    this package's ``__pycache__``, else ``xdg_name`` in the user's cache; None when none is writable."""
     return aotkernels.cache_folder(_PACKAGE_DIR, name, xdg_name)
 
 
