@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import re
 import struct
+from collections.abc import Iterator
 from typing import BinaryIO
 
 from diagnostics.errors import SampleRateRangeError, TraceTooLargeError, TruncatedTraceError
@@ -30,6 +31,7 @@ __all__ = [
     "check_text_ends",
     "tdms_segments_claim",
     "time_unit_s",
+    "wav_chunks",
     "wav_data_claim",
 ]
 
@@ -143,6 +145,18 @@ def _size(n: float) -> str:
     return f"{int(n)} bytes"
 
 
+def wav_chunks(head: bytes) -> Iterator[tuple[bytes, int, int]]:
+    """The chunk headers of a RIFF-style (RIFF, RF64, BW64) file whose 8 header bytes lie within
+    ``head``, in order: (chunk id, offset of the chunk header, its 32-bit size), from byte 12 on,
+    each chunk padded to an even size. The caller checks the file's magic and stops where a size
+    says nothing (0xFFFFFFFF)."""
+    pos = 12
+    while pos + 8 <= len(head):
+        (size,) = struct.unpack("<I", head[pos + 4 : pos + 8])
+        yield head[pos : pos + 4], pos, size
+        pos += 8 + size + (size & 1)
+
+
 def wav_data_claim(head: bytes, total_bytes: int) -> tuple[int, int, int] | None:
     """The ``data`` chunk of a RIFF/WAVE or RF64/BW64 header: (declared bytes, bytes present, frame size).
 
@@ -173,11 +187,9 @@ def wav_data_claim(head: bytes, total_bytes: int) -> tuple[int, int, int] | None
     """
     if head[:4] not in (b"RIFF", b"RF64", b"BW64") or head[8:12] != b"WAVE":
         return None
-    pos, frame = 12, 0
+    frame = 0
     ds64_data: int | None = None
-    while pos + 8 <= len(head):
-        cid = head[pos : pos + 4]
-        (size,) = struct.unpack("<I", head[pos + 4 : pos + 8])
+    for cid, pos, size in wav_chunks(head):
         if cid == b"ds64" and pos + 24 <= len(head):
             (ds64_data,) = struct.unpack("<Q", head[pos + 16 : pos + 24])
         if cid == b"fmt " and pos + 22 <= len(head):
@@ -193,7 +205,6 @@ def wav_data_claim(head: bytes, total_bytes: int) -> tuple[int, int, int] | None
             return size, present, frame
         if size == 0xFFFFFFFF:  # another chunk sized in ds64's table: leave it to the decoder
             return None
-        pos += 8 + size + (size & 1)
     return None
 
 

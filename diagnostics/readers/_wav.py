@@ -34,11 +34,8 @@ def float_layout(head: bytes, total_bytes: int) -> tuple[int, int, int, int] | N
     """
     if head[:4] != b"RIFF" or head[8:12] != b"WAVE":
         return None
-    pos = 12
     layout: tuple[int, int] | None = None  # channels, rate of the fmt chunk
-    while pos + 8 <= len(head):
-        cid = head[pos : pos + 4]
-        (size,) = struct.unpack("<I", head[pos + 4 : pos + 8])
+    for cid, pos, size in checks.wav_chunks(head):
         if cid == b"fmt ":
             if layout is not None or size < 16 or pos + 24 > len(head):
                 return None
@@ -50,7 +47,6 @@ def float_layout(head: bytes, total_bytes: int) -> tuple[int, int, int, int] | N
             if layout is None or size == 0 or size % (4 * layout[0]) or pos + 8 + size > total_bytes:
                 return None
             return pos + 8, size // (4 * layout[0]), layout[0], layout[1]
-        pos += 8 + size + (size & 1)
     return None
 
 
