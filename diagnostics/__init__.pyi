@@ -87,12 +87,14 @@ from .sensors import SENSOR_PRESETS as SENSOR_PRESETS
 from .sensors import SensorConfig as SensorConfig
 from .sensors import SensorName as SensorName
 from .sensors import sensor_config as sensor_config
+from .severity import CRACK_PHASOR_MOVES as CRACK_PHASOR_MOVES
 from .severity import CrackBreathing as CrackBreathing
 from .severity import DepthMap as DepthMap
 from .severity import SeverityCurve as SeverityCurve
 from .severity import SeverityModel as SeverityModel
 from .severity import SeverityRelation as SeverityRelation
 from .sidebands import SIDEBAND_FEATURE as SIDEBAND_FEATURE
+from .sidebands import SIDEBAND_PHASOR_FEATURES as SIDEBAND_PHASOR_FEATURES
 from .spectrum import amplitude_spectrum as amplitude_spectrum
 from .spectrum import tone_amplitudes as tone_amplitudes
 from .tolerance import DEFAULT_CONFIDENCE as DEFAULT_CONFIDENCE

@@ -55,17 +55,28 @@ import numpy as np
 
 from diagnostics.baseline import Band, Baseline
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES, ideal_order_ratio
+from diagnostics.phasor_detectability import crack_phasor_probability
+from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
 from diagnostics.rules import RuleConfig, crack_signature
-from diagnostics.severity import SeverityModel, signature_speed
+from diagnostics.severity import SeverityModel, crack_phasor_move, signature_speed
+from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 from plaindata import PlainData
 
-__all__ = ["CRACK_RATIO_STEP", "CRACK_RISE_SPREAD", "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP",
+__all__ = ["CRACK_PHASOR_SPREAD", "CRACK_RATIO_FINE_ABOVE", "CRACK_RATIO_FINE_STEP", "CRACK_RATIO_STEP",
+           "CRACK_RISE_SPREAD",
+           "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP", "CrackPhasorThreshold",
            "CrackRiseSpread", "Detectability", "baseline_detectability", "crack_detection_at",
-           "crack_detection_probability",
+           "crack_detection_probability", "crack_phasor_threshold",
            "detectability_fields", "minimum_detectable"]
 
-#: Resolution of the stiffness-ratio scan, K_open/Kd0.
+#: Resolution of the stiffness-ratio scan, K_open/Kd0: in steps of CRACK_RATIO_STEP to the first ratio found;
+#: where that is milder than CRACK_RATIO_FINE_ABOVE, in steps of CRACK_RATIO_FINE_STEP back over the last
+#: coarse step. The fine step matters near K = 1: the crack phasor rule finds cracks of a few per cent of
+#: stiffness loss, where one coarse step is a third of the loss (and of the move of W, which grows in
+#: proportion to it), and "half of it" is half a per cent.
 CRACK_RATIO_STEP = 0.01
+CRACK_RATIO_FINE_STEP = 0.001
+CRACK_RATIO_FINE_ABOVE = 0.9
 #: Resolution of the misfire-fraction scan of the order-phasor change (linear between its points).
 MISFIRE_FRACTION_STEP = 0.001
 #: Probability with which a recording of the stated minimum detectable crack crosses the threshold.
@@ -122,6 +133,67 @@ CRACK_RISE_SPREAD = CrackRiseSpread(
                 "development machines 0-7 of seed 2024, driven encoder (scripts/crack_rise_spread.py)"))
 
 
+#: The spread of the crack phasor rule's crack vector: log(recorded |W - H| / the model's move |W(r) - W(1)|),
+#: measured (scripts/crack_phasor_spread.py) on the development machines 0-5 of the off-reference
+#: evaluation (seed 2024, driven encoder; rotation crack at K_open/Kd0 = 0.98, 0.95 and 0.9, 2 recordings of
+#: 10 s per machine, speed and crack), each machine's model calibrated to its commissioning records as in
+#: evaluation part (c). Of the 102 recordings whose model move stands 4 or more times above the healthy
+#: scatter of W (per part): median +0.00, spread from the 10th and 90th percentiles 0.19, of which the
+#: healthy record's scatter (the Rice part the probability holds apart) takes sqrt(mean (s / move)²) = 0.14:
+#: the model's own error sqrt(0.19² - 0.14²) = 0.12 (0.09 at 8 times the scatter, 44 recordings; 0.07 at the
+#: table point K = 0.9 itself, so the tables' linear interpolation between K = 1 and 0.9 adds nothing
+#: measurable: median -0.00 at 0.95); the record's spread beyond its scatter, within (machine, speed, crack)
+#: at 8 times the scatter, 0.09 against the scatter's 0.08: taken as 0.05.
+CRACK_PHASOR_SPREAD = CrackRiseSpread(
+    model_log_sd=0.12, record_log_sd=0.05,
+    provenance=("measured: log(recorded |W - H| / modelled move of the first crack sideband's phasor), less the "
+                "healthy scatter, on calibrated development machines 0-5 of seed 2024, driven encoder "
+                "(scripts/crack_phasor_spread.py)"))
+
+
+@dataclass(frozen=True)
+class CrackPhasorThreshold(PlainData):
+    """The crack phasor rule's threshold at a baseline's speed and the healthy scatter about H it is set against.
+
+    Attributes (all dimensionless, W's units: relative to the 0.5x carrier)
+    ----------
+    threshold : float
+        ``max(box radius, k x noise)`` as :func:`diagnostics.phasor_rules.crack_phasor_check` sets it, the
+        recording's own noise taken as the baseline's typical (the band mean of
+        :data:`~diagnostics.sidebands.SIDEBAND_NOISE_FEATURE`).
+    box_radius : float
+        Half the diagonal of the baseline's box of W.
+    noise : float
+        The noise of the move ``W - H``: ``typical x sqrt(1 + 1/n)``.
+    scatter : float
+        The healthy records' standard deviation of each part of W about H (the RMS of the two parts' stds).
+    """
+
+    PLAIN_WHAT = "crack phasor threshold"
+
+    threshold: float
+    box_radius: float
+    noise: float
+    scatter: float
+
+
+def crack_phasor_threshold(bands: dict[str, Band], rules: RuleConfig) -> CrackPhasorThreshold | None:
+    """The crack phasor rule's threshold at these bands (:class:`CrackPhasorThreshold`); None where the rule
+    set has no crack phasor rule or the bands lack W or its noise."""
+    k = rules.crack_phasor_noise
+    re_name, im_name = SIDEBAND_PHASOR_FEATURES
+    if k is None or re_name not in bands or im_name not in bands or SIDEBAND_NOISE_FEATURE not in bands:
+        return None
+    b_re, b_im = bands[re_name], bands[im_name]
+    if abs(complex(b_re.mean, b_im.mean)) == 0.0:
+        return None  # the rule itself reads nothing against a zero healthy phasor
+    count = max(min(b_re.count, b_im.count), 1)
+    radius = 0.5 * math.hypot(b_re.width, b_im.width)
+    noise = bands[SIDEBAND_NOISE_FEATURE].mean * math.sqrt(1.0 + 1.0 / count)
+    return CrackPhasorThreshold(threshold=max(radius, k * noise), box_radius=radius, noise=noise,
+                                scatter=math.sqrt(0.5 * (b_re.std**2 + b_im.std**2)))
+
+
 def crack_detection_probability(rise: float, threshold: float, mean: float, spread: CrackRiseSpread,
                                 std: float = 0.0) -> float:
     """Probability that a recording whose model rise is ``rise`` reads ``sqrt(h² + R²)`` above ``threshold``.
@@ -168,6 +240,34 @@ def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfi
     return max(chance)
 
 
+def _phasor_chance(model: SeverityModel, phasor: CrackPhasorThreshold | None, ratio: float, signature_hz: float,
+                   spread: CrackRiseSpread) -> float | None:
+    """Probability that the crack phasor rule calls a crack of ``ratio``
+    (:func:`~diagnostics.phasor_detectability.crack_phasor_probability`); None without the rule, the
+    bands of W, or the model's move of W (a model built before it was kept)."""
+    if phasor is None:
+        return None
+    move = crack_phasor_move(model, ratio, signature_hz)
+    if move is None:
+        return None
+    return crack_phasor_probability(move, phasor.threshold, phasor.scatter, spread.log_sd)
+
+
+def _any_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, ratio: float, signature_hz: float,
+                spread: CrackRiseSpread, phasor: CrackPhasorThreshold | None,
+                phasor_spread: CrackRiseSpread) -> tuple[float | None, float | None]:
+    """(the crack features' probability, the crack phasor rule's) for a crack of ``ratio``; either None
+    where it cannot be said."""
+    return (_crack_chance(model, bands, rules, ratio, signature_hz, spread),
+            _phasor_chance(model, phasor, ratio, signature_hz, phasor_spread))
+
+
+def _either(chances: tuple[float | None, float | None]) -> float | None:
+    """The likelier of the two rules' probabilities (a lower bound of their union); None if neither says."""
+    known = [c for c in chances if c is not None]
+    return max(known) if known else None
+
+
 def _judged_at(baseline: Baseline, rules: RuleConfig,
                crank_hz: float) -> tuple[SeverityModel, dict[str, Band], RuleConfig] | None:
     """The severity model, the bands at ``crank_hz`` and the rules as they judge them (tolerance
@@ -181,15 +281,23 @@ def _judged_at(baseline: Baseline, rules: RuleConfig,
 
 
 def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
-                       spread: CrackRiseSpread = CRACK_RISE_SPREAD) -> float | None:
+                       spread: CrackRiseSpread = CRACK_RISE_SPREAD,
+                       phasor_spread: CrackRiseSpread = CRACK_PHASOR_SPREAD) -> float | None:
     """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
-    a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`); None where the
-    baseline cannot say (no bands or signatures there)."""
+    a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`: the likelier of the
+    crack features and the crack phasor rule); None where the baseline cannot say (no bands or signatures
+    there)."""
     judged = _judged_at(baseline, rules, crank_hz)
     if judged is None:
         return None
     model, bands, rules = judged
-    return _crack_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread)
+    signature_hz = signature_speed(model, crank_hz)
+    feats = [f for f in rules.crack_features if f in bands]
+    if _gate_closed(model, rules, {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats},
+                    signature_hz):
+        return 0.0
+    return _either(_any_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread,
+                               crack_phasor_threshold(bands, rules), phasor_spread))
 
 
 @dataclass(frozen=True)
@@ -213,6 +321,10 @@ class Detectability(PlainData):
         that soft (or no crack is detectable).
     crack_note : str
         How it was found, or why there is none.
+    crack_found_by : str or None
+        The rule that sets the stated crack: the crack features (e.g. ``"sideband_index"``) or the
+        crack phasor rule (``"0.5x+1fd_change"``); None where no crack is stated (or a statement made
+        before this was kept).
     """
 
     PLAIN_WHAT = "detectability"
@@ -223,6 +335,7 @@ class Detectability(PlainData):
     crack_stiffness_ratio: float | None
     crack_depth_mm: float | None
     crack_note: str
+    crack_found_by: str | None = None
 
     def sentence(self) -> str:
         """One sentence for a page, a report or a CLI line."""
@@ -235,7 +348,9 @@ class Detectability(PlainData):
         else:
             depth = ("no depth of the faithful crack model is that soft" if self.crack_depth_mm is None
                      else f"{self.crack_depth_mm:.1f} mm deep")
-            crack = f"a crack of K_open/Kd0 = {self.crack_stiffness_ratio:.2f} ({depth})"
+            r = self.crack_stiffness_ratio
+            crack = f"a crack of K_open/Kd0 = {r:.2f} ({depth})" if round(r, 2) == r else \
+                f"a crack of K_open/Kd0 = {r:.3f} ({depth})"
         return f"At {self.crank_hz:.1f} Hz the smallest detectable faults are {misfire} and {crack}."
 
 
@@ -393,11 +508,13 @@ def _minimum_misfire(model: SeverityModel, bands: dict[str, Band], rules: RuleCo
 
 def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD,
-                       probability: float = DETECTION_PROBABILITY) -> Detectability | None:
+                       probability: float = DETECTION_PROBABILITY,
+                       phasor_spread: CrackRiseSpread = CRACK_PHASOR_SPREAD) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
 
-    ``spread``: how far a recorded crack's rise strays from the model's; ``probability``: with which
-    the stated crack is found (module docstring).
+    ``spread``: how far a recorded crack's rise strays from the model's; ``phasor_spread``: how far a
+    recorded crack's vector at the first crack sideband strays from the model's move; ``probability``:
+    with which the stated crack is found (module docstring).
 
     None when the baseline has no bands at that speed or no severity model. Bands that are tolerance
     intervals are judged at their edges, as :func:`diagnostics.rules.diagnose` judges them
@@ -413,32 +530,32 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
     misfire, misfire_note = _minimum_misfire(model, bands, rules, crank_hz, signature_hz)
     crack_ratio: float | None = None
     depth: float | None = None
+    found_by: str | None = None
     feats = [f for f in rules.crack_features if f in bands]
+    phasor = crack_phasor_threshold(bands, rules)
     if not feats:
         crack_note = "the baseline has no band for the crack features"
     else:
         thresholds = {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats}
-        seen = False
-        chance = 0.0
         gate = rules.crack_assess_ratio
-        gate_sigs = {f: crack_signature(model, f, gate, signature_hz) for f in feats} if gate is not None else {}
-        # the rule's crack gate (diagnostics.rules) withholds every crack verdict where a crack of its ratio
-        # does not cross the threshold noise-free: no crack is detectable there, whatever the scan says
-        closed = gate is not None and not any(v is not None and v > thresholds[f] for f, v in gate_sigs.items())
-        for r in [] if closed else np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
-            c = _crack_chance(model, bands, rules, float(r), signature_hz, spread)
-            if c is None:
-                continue
-            seen = True
-            if c >= probability:
-                crack_ratio, chance = float(r), c
-                break
+        closed = _gate_closed(model, rules, thresholds, signature_hz)
+        seen, crack_ratio, chances = (False, None, (None, None)) if closed else _scan_crack(
+            model, bands, rules, signature_hz, spread, phasor, phasor_spread, probability)
         if crack_ratio is not None:
             depth, _ = model.crack_depth.depth_mm(crack_ratio) if model.crack_depth is not None else (None, None)
-            crack_note = (", ".join(f"{f} threshold {t:.4g}" for f, t in thresholds.items())
-                          + f"; found in {100 * chance:.0f} % of recordings by the model's rise with a"
-                          f" log-normal spread of {spread.log_sd:.2f} (model {spread.model_log_sd:.2f},"
-                          f" record {spread.record_log_sd:.2f}) and the band's own")
+            by_index, by_phasor = chances
+            phasor_leads = by_phasor is not None and (by_index is None or by_phasor > by_index)
+            found_by = SIDEBAND_CHANGE_FEATURE if phasor_leads else " or ".join(feats)
+            index_note = (", ".join(f"{f} threshold {t:.4g}" for f, t in thresholds.items())
+                          + ("" if by_index is None else
+                             f" (found in {100 * by_index:.0f} % of recordings by the model's rise with a"
+                             f" log-normal spread of {spread.log_sd:.2f} (model {spread.model_log_sd:.2f},"
+                             f" record {spread.record_log_sd:.2f}) and the band's own)"))
+            phasor_note = _phasor_note(phasor, by_phasor, phasor_spread)
+            lead = ("set by the first crack sideband's phasor (crack phasor rule)" if phasor_leads
+                    else "set by " + " or ".join(feats))
+            crack_note = f"{lead}: " + "; ".join(n for n in (index_note, phasor_note) if n)
+            crack_note += f"; found in {100 * max(c for c in chances if c is not None):.0f} % of recordings"
         elif closed:
             crack_note = (f"the rule withholds crack verdicts here: a crack of K_open/Kd0 = {gate:g} does not raise "
                           + " or ".join(feats) + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values())
@@ -448,9 +565,65 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
         else:
             crack_note = ("no simulated stiffness ratio raises " + " or ".join(feats)
                           + " above " + ", ".join(f"{t:.4g}" for t in thresholds.values())
+                          + ("" if phasor is None else
+                             f" nor moves the first crack sideband's phasor beyond {phasor.threshold:.3g}")
                           + f" in {100 * probability:.0f} % of recordings")
+        if phasor is None and rules.crack_phasor_noise is not None:
+            crack_note += "; the crack phasor rule's own detectability not stated (the baseline has no band of W)"
+        elif phasor is not None and crack_phasor_move(model, 1.0, signature_hz) is None:
+            crack_note += ("; the crack phasor rule's own detectability not stated (the severity model holds no "
+                           "simulated move of W: rebuild the signatures)")
     return Detectability(crank_hz=float(crank_hz), misfire_fraction=misfire, misfire_note=misfire_note,
-                         crack_stiffness_ratio=crack_ratio, crack_depth_mm=depth, crack_note=crack_note)
+                         crack_stiffness_ratio=crack_ratio, crack_depth_mm=depth, crack_note=crack_note,
+                         crack_found_by=found_by)
+
+
+def _gate_closed(model: SeverityModel, rules: RuleConfig, thresholds: dict[str, float], signature_hz: float) -> bool:
+    """Whether the rule's crack gate (diagnostics.rules) withholds every crack verdict here: a crack of its
+    ratio does not cross the crack features' thresholds noise-free. No crack is detectable there, by any rule."""
+    gate = rules.crack_assess_ratio
+    if gate is None:
+        return False
+    sigs = {f: crack_signature(model, f, gate, signature_hz) for f in thresholds}
+    return not any(v is not None and v > thresholds[f] for f, v in sigs.items())
+
+
+def _scan_crack(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, signature_hz: float,
+                spread: CrackRiseSpread, phasor: CrackPhasorThreshold | None, phasor_spread: CrackRiseSpread,
+                probability: float) -> tuple[bool, float | None, tuple[float | None, float | None]]:
+    """The mildest ratio either rule finds with ``probability``: (whether the tables said anything, the ratio or
+    None, the two rules' probabilities there). Coarse steps from K = 1, then fine steps back over the last."""
+
+    def chances(r: float) -> tuple[float | None, float | None]:
+        return _any_chance(model, bands, rules, r, signature_hz, spread, phasor, phasor_spread)
+
+    seen = False
+    for r in np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
+        c = chances(float(r))
+        p = _either(c)
+        if p is None:
+            continue
+        seen = True
+        if p >= probability and r < CRACK_RATIO_FINE_ABOVE:
+            return True, float(r), c
+        if p >= probability:
+            top = min(1.0, float(r) + CRACK_RATIO_STEP)
+            for fine in np.round(np.arange(top - CRACK_RATIO_FINE_STEP, float(r), -CRACK_RATIO_FINE_STEP), 6):
+                cf = chances(float(fine))
+                pf = _either(cf)
+                if pf is not None and pf >= probability:
+                    return True, float(fine), cf
+            return True, float(r), c
+    return seen, None, (None, None)
+
+
+def _phasor_note(phasor: CrackPhasorThreshold | None, chance: float | None, spread: CrackRiseSpread) -> str:
+    """What the crack phasor rule's part of the statement read, or "" without it."""
+    if phasor is None or chance is None:
+        return ""
+    return (f"first crack sideband's phasor: threshold {phasor.threshold:.3g} (box radius {phasor.box_radius:.3g},"
+            f" noise {phasor.noise:.3g}), healthy scatter {phasor.scatter:.3g} per part, found in"
+            f" {100 * chance:.0f} % of recordings by the model's move with a log-normal spread of {spread.log_sd:.2f}")
 
 
 def detectability_fields(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> dict[str, Any]:

@@ -34,8 +34,9 @@ import numpy as np
 from diagnostics.errors import SeverityModelError
 from plaindata import PlainData
 
-__all__ = ["CLOSED_OPEN_FRACTION", "FAULTS", "MEASURES", "CrackBreathing", "DepthMap", "SeverityCurve",
-           "SeverityModel", "SeverityRelation", "crack_signature", "signature_speed", "signature_speeds"]
+__all__ = ["CLOSED_OPEN_FRACTION", "CRACK_PHASOR_MOVES", "FAULTS", "MEASURES", "CrackBreathing", "DepthMap",
+           "SeverityCurve", "SeverityModel", "SeverityRelation", "crack_phasor_move", "crack_signature",
+           "signature_speed", "signature_speeds"]
 
 Fault = Literal["misfire", "crack"]
 Measure = Literal["value", "ratio_to_normal"]
@@ -523,9 +524,38 @@ def crack_signature(model: SeverityModel, feature: str, ratio: float, crank_hz: 
         if rel is None or rel.measure != "value":
             return None
         tables = [(c.crank_hz, list(c.severities), list(c.measures)) for c in rel.curves]
-    tables.sort(key=lambda t: t[0])
+    return _table_value(tables, ratio, crank_hz)
+
+
+#: Key of the severity model's metadata holding the simulated crack's move of the first crack sideband's
+#: phasor: per speed the simulated K_open/Kd0 and ``|W(r) - W(1)|`` (``stiffness_ratios``, ``moves``;
+#: dimensionless, relative to the 0.5x carrier, as the crack phasor rule's change).
+CRACK_PHASOR_MOVES = "crack_phasor_moves"
+
+
+def crack_phasor_move(model: SeverityModel, ratio: float, crank_hz: float) -> float | None:
+    """The simulated crack's move ``|W(r) - W(1)|`` of the first crack sideband's phasor W at K_open/Kd0
+    ``ratio`` and ``crank_hz`` (dimensionless, the units of :func:`diagnostics.phasor_rules.crack_phasor_check`'s
+    change), from ``metadata["crack_phasor_moves"]``, interpolated as :func:`crack_signature`; None where the
+    model holds no such table (one built before it was kept) or it does not cover the speed or the ratio."""
+    raw = model.metadata.get(CRACK_PHASOR_MOVES) if isinstance(model.metadata, Mapping) else None
+    if not isinstance(raw, Sequence) or isinstance(raw, str) or not raw:
+        return None
+    try:
+        tables = [(float(t["crank_hz"]), [float(x) for x in t["stiffness_ratios"]],
+                   [float(x) for x in t["moves"]]) for t in raw]
+    except (KeyError, TypeError, ValueError):
+        return None
+    return _table_value(tables, ratio, crank_hz)
+
+
+def _table_value(tables: list[tuple[float, list[float], list[float]]], ratio: float,
+                 crank_hz: float) -> float | None:
+    """Per-speed tables (speed, ratios, values) read at ``ratio`` and ``crank_hz``: linear in the ratio
+    within a speed's table, linear between the two table speeds around ``crank_hz``; None off them."""
+    tables = sorted(tables, key=lambda t: t[0])
     speeds = [t[0] for t in tables]
-    if not speeds[0] <= crank_hz <= speeds[-1]:
+    if not speeds or not speeds[0] <= crank_hz <= speeds[-1]:
         return None
 
     def at(sev: list[float], meas: list[float]) -> float | None:

@@ -50,9 +50,11 @@ from typing import Any
 import numpy as np
 
 from diagnostics import (
+    CRACK_PHASOR_MOVES,
     DEFAULT_GRID_HZ,
     DEFAULT_RULE_PRESET,
     SIDEBAND_FEATURE,
+    SIDEBAND_PHASOR_FEATURES,
     Baseline,
     CrackBreathing,
     DepthMap,
@@ -434,6 +436,7 @@ def severity_model(
                              "values": [r[1].value(feature) for r in table[(speed, "crack")]]}
                             for speed in speeds_hz]
                   for feature in ("5fd", SIDEBAND_FEATURE)}
+    phasor_moves = [t for t in (_phasor_moves(speed, table[(speed, "crack")]) for speed in speeds_hz) if t is not None]
     ratios = [crack_stiffness(d * 1e-3, params.shaft).open_ratio for d in DEPTH_MAP_MM]
     depth_map = DepthMap(stiffness_ratios=tuple(ratios), depths_mm=DEPTH_MAP_MM)
     crack_breathing = [CrackBreathing(crank_hz=speed, crack_model=crack_model,
@@ -447,6 +450,7 @@ def severity_model(
                                    "misfire_fractions": list(MISFIRE_FRACTIONS),
                                    "crack_stiffness_ratios": list(CRACK_RATIOS),
                                    "crack_signatures": signatures,
+                                   CRACK_PHASOR_MOVES: phasor_moves,
                                    "misfire_signatures": {
                                        feature: [{"crank_hz": speed,
                                                   "misfire_fractions": [r[0] for r in table[(speed, "misfire")]],
@@ -460,6 +464,20 @@ def severity_model(
                                        {"crank_hz": speed, "misfire_fractions": [m for m, _ in sorted(rows)],
                                         "compensated": [_refuelled(r) for _, r in sorted(rows)]}
                                        for speed, rows in sorted(refuel.items())]})
+
+
+def _phasor_moves(speed: float, rows: Sequence[tuple[float, Features]]) -> dict[str, Any] | None:
+    """The simulated crack's move ``|W(r) - W(1)|`` of the first crack sideband's phasor at one speed
+    (:data:`diagnostics.severity.CRACK_PHASOR_MOVES`), or None where the healthy run does not hold W (its
+    1fd line or 0.5x carrier not read, the sideband above the sensor's limit); ratios whose run lacks W are
+    left out."""
+    re_name, im_name = SIDEBAND_PHASOR_FEATURES
+    w = {r: complex(f.values()[re_name], f.values()[im_name]) for r, f in rows
+         if re_name in f.values() and im_name in f.values()}
+    if 1.0 not in w or len(w) < 2:
+        return None
+    ratios = sorted(w, reverse=True)
+    return {"crank_hz": speed, "stiffness_ratios": ratios, "moves": [abs(w[r] - w[1.0]) for r in ratios]}
 
 
 def _refuelled(summary: Mapping[str, float]) -> bool:

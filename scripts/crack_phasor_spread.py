@@ -1,0 +1,177 @@
+"""How far a recorded crack's move of the first crack sideband's phasor strays from the calibrated model's.
+
+The figure behind :data:`diagnostics.detectability.CRACK_PHASOR_SPREAD`, measured as
+``scripts/crack_rise_spread.py`` measures the sideband index's: each machine of the off-reference
+evaluation (:func:`service.pipeline.machines.draw_machine`, seed and sensor given) is commissioned from
+its four records per speed and its model calibrated to them as in evaluation part (c)
+(:class:`service.pipeline.calibrated_evaluation.CalibratedPlug`). At each commissioning speed,
+rotation-crack recordings (10 s, other days than the commissioning's) are simulated at fixed mild
+cracks (``--ratios``) and, with ``--levels``, at the crack the baseline states and at half its
+stiffness loss. For each: the recorded move ``|W - H|`` of the first crack sideband's phasor (H the
+baseline's healthy mean of W), the model's move ``|W(r) - W(1)|`` (the calibrated model's simulated
+crack, :func:`diagnostics.severity.crack_phasor_move`), the healthy records' scatter of W per part and the
+rule's threshold (:func:`diagnostics.detectability.crack_phasor_threshold`), the rule set's verdict against
+the machine's calibrated baseline and the probability the baseline predicts
+(:func:`diagnostics.crack_detection_at`).
+
+The spread: of ``log(recorded / model move)`` over the recordings whose model move stands at least
+``--min-snr`` times above the healthy scatter (there the record's scatter adds little to the recorded move;
+below it a Rice law, not the log-normal, describes the move), read from its 10th and 90th percentiles,
+``(p90 - p10) / (2 z_0.9)``, as the index's; split into its mean per (machine, speed, crack) — the model's
+error — and the spread about it — the record's.
+
+Run: ``python scripts/crack_phasor_spread.py --sensor driven-encoder --seed 2024 --machines 0-5 --out rows.json``
+Measure on development seeds only (2024); the held-out seeds (317598555, 618293968) only judge.
+Baselines are kept with ``--cache DIR`` (a second run with ``--levels`` then skips the calibration).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import warnings
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from diagnostics import Baseline, DiagnosticsWarning, crack_detection_at, diagnose, minimum_detectable, rule_preset
+from diagnostics.detectability import crack_phasor_threshold
+from diagnostics.severity import crack_phasor_move
+from diagnostics.sidebands import SIDEBAND_PHASOR_FEATURES
+from service.pipeline.calibrated_evaluation import CalibratedPlug, half_crack
+from service.pipeline.evaluation import without_cycle_reference
+from service.pipeline.machines import COMMISSION_SPEEDS_HZ, draw_machine, machine_record
+from service.pipeline.offreference import CRACK_MODEL, machine_cases
+from service.pipeline.simulated import simulate_features
+from simulator import load_parameter_set
+
+#: First record number of these recordings (other days than the evaluation's and crack_rise_spread.py's).
+RECORD_BASE = 300_000
+
+
+def _baseline(m: Any, sensor: str, plug: CalibratedPlug, cache: Path | None) -> Baseline:
+    path = None if cache is None else cache / f"{sensor}-{m.params.name}.json"
+    if path is not None and path.exists():
+        return Baseline.load(path)
+    commission = [c for c in machine_cases(m, sensor) if c.role == "commission"]
+    feats = [without_cycle_reference(f) for _, f in simulate_features([c.spec for c in commission], sensor)]
+    bl = plug(feats, sensor, m.params.name)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        bl.save(path)
+    return bl
+
+
+def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: list[float], *, levels: bool,
+            cache: Path | None) -> list[dict[str, Any]]:
+    """One row per crack recording (module docstring)."""
+    base = load_parameter_set(None)
+    plug = CalibratedPlug(base=base)
+    rules = rule_preset("sideband")
+    rows: list[dict[str, Any]] = []
+    warnings.simplefilter("ignore", DiagnosticsWarning)
+    re_name, im_name = SIDEBAND_PHASOR_FEATURES
+    for index in machines:
+        m = draw_machine(base, seed, index)
+        bl = _baseline(m, sensor, plug, cache)
+        specs: list[tuple[float, float, Any, str]] = []
+        for speed in COMMISSION_SPEEDS_HZ:
+            todo = [(f"{r:g}", r) for r in ratios]
+            if levels:
+                d = minimum_detectable(bl, rules, speed)
+                stated = None if d is None else d.crack_stiffness_ratio
+                if stated is not None:
+                    todo += [("at level", stated), ("at half", half_crack(stated))]
+            for level, r in todo:
+                for _ in range(repeats):
+                    spec = machine_record(m, sensor, speed, RECORD_BASE + len(specs), label="crack", severity=r,
+                                          crack_model=CRACK_MODEL, crack_stiffness_ratio=r)
+                    specs.append((speed, r, spec, level))
+        by = {id(s[2]): s for s in specs}
+        for spec, f in simulate_features([s[2] for s in specs], sensor):
+            speed, r, _, level = by[id(spec)]
+            f = without_cycle_reference(f)
+            verdict = diagnose(f, bl, rules=rules).verdict
+            row: dict[str, Any] = {"machine": index, "speed_hz": speed, "level": level, "ratio": r,
+                                   "verdict": verdict, "predicted": crack_detection_at(bl, rules, speed, r)}
+            bands = bl.bands_at(f.crank_hz)
+            values = f.values()
+            if bands is not None and bl.severity is not None and re_name in values and re_name in bands:
+                th = crack_phasor_threshold(bands, rules.for_tolerance_bands() if bl.tolerance_intervals else rules)
+                healthy = complex(bands[re_name].mean, bands[im_name].mean)
+                row.update({"recorded_move": abs(complex(values[re_name], values[im_name]) - healthy),
+                            "model_move": crack_phasor_move(bl.severity, r, speed),
+                            "threshold": None if th is None else th.threshold,
+                            "scatter": None if th is None else th.scatter})
+            rows.append(row)
+        print(f"machine {index}: {len(specs)} recordings", file=sys.stderr, flush=True)
+    return rows
+
+
+def spreads(rows: list[dict[str, Any]], min_snr: float) -> dict[str, Any]:
+    """Percentile and plain spread of log(recorded / model move), its model and record parts."""
+    groups: dict[tuple[int, float, float], list[float]] = defaultdict(list)
+    for r in rows:
+        mm, rec, sc = r.get("model_move"), r.get("recorded_move"), r.get("scatter")
+        if not mm or not rec or sc is None or mm < min_snr * sc:
+            continue
+        groups[(r["machine"], r["speed_hz"], round(r["ratio"], 4))].append(math.log(rec / mm))
+    logs = [x for v in groups.values() for x in v]
+    if len(logs) < 3:
+        return {"recordings": len(logs)}
+    p10, p90 = np.percentile(logs, [10, 90])
+    z = statistics.NormalDist().inv_cdf(0.9)
+    total = float(p90 - p10) / (2 * z)
+    about = [x - float(np.mean(v)) for v in groups.values() if len(v) > 1 for x in v]
+    n = float(np.mean([len(v) for v in groups.values()]))
+    record = float(np.std(about, ddof=1)) * math.sqrt(n / (n - 1.0)) if len(about) > 1 and n > 1 else float("nan")
+    return {"groups": len(groups), "recordings": len(logs), "median_log_ratio": float(np.median(logs)),
+            "percentile_log_sd": total, "plain_log_sd": float(np.std(logs, ddof=1)), "record_log_sd": record,
+            "model_log_sd": math.sqrt(max(total**2 - record**2, 0.0)) if math.isfinite(record) else None}
+
+
+def rates(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per level: recordings, how many the rule called a crack, and the mean predicted probability."""
+    out: dict[str, Any] = {}
+    for level in sorted({r["level"] for r in rows}):
+        here = [r for r in rows if r["level"] == level]
+        pred = [r["predicted"] for r in here if r.get("predicted") is not None]
+        hit = sum("crack" in r["verdict"] for r in here)
+        out[level] = {"recordings": len(here), "crack": hit, "rate": hit / len(here),
+                      "predicted_mean": float(np.mean(pred)) if pred else None}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sensor", default="driven-encoder")
+    ap.add_argument("--seed", type=int, default=2024)
+    ap.add_argument("--machines", default="0-3", help="first-last machine numbers")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--ratios", type=float, nargs="*", default=[0.97, 0.93, 0.85])
+    ap.add_argument("--levels", action="store_true", help="also the stated level and half of it")
+    ap.add_argument("--min-snr", type=float, default=4.0, help="model move over healthy scatter kept")
+    ap.add_argument("--cache", type=Path, help="keep the calibrated baselines here")
+    ap.add_argument("--rows", type=Path, nargs="+", help="read rows from these JSONs instead of simulating")
+    ap.add_argument("--out", type=Path, help="write the rows to this JSON")
+    args = ap.parse_args()
+    if args.rows is not None:
+        rows = [r for p in args.rows for r in json.loads(p.read_text())]
+    else:
+        first, _, last = args.machines.partition("-")
+        rows = measure(args.sensor, args.seed, list(range(int(first), int(last or first) + 1)), args.repeats,
+                       args.ratios, levels=args.levels, cache=args.cache)
+    if args.out is not None:
+        args.out.write_text(json.dumps(rows))
+    print(json.dumps({"spreads": spreads(rows, args.min_snr), "rates": rates(rows)}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

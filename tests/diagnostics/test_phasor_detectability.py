@@ -1,0 +1,181 @@
+"""The crack phasor rule's detectability against Monte-Carlo draws written here and closed forms.
+
+Truth: ``|C e^{i theta} + n| > thr`` drawn directly (C the model's move times a log-normal factor, theta
+uniform, n a complex Gaussian), the noise-only exceedance ``exp(-b²/2)``, scipy's non-central chi-square
+where scipy is installed, and for a baseline built by hand (moves linear in the stiffness loss, no healthy
+scatter) the log-normal crossing ``r* = 1 - thr exp(z_0.9 sigma) / c``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+
+import numpy as np
+import pytest
+
+from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
+from diagnostics.commission import commissioned_severity
+from diagnostics.detectability import (
+    CRACK_RATIO_FINE_STEP,
+    CrackRiseSpread,
+    crack_detection_at,
+    crack_phasor_threshold,
+    minimum_detectable,
+)
+from diagnostics.phasor_detectability import crack_phasor_probability, marcum_q1
+from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
+from diagnostics.rules import rule_preset
+from diagnostics.severity import CRACK_PHASOR_MOVES, DepthMap, SeverityModel, crack_phasor_move
+from diagnostics.sidebands import SIDEBAND_FEATURE, SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
+
+RATIOS = (1.0, 0.9, 0.7, 0.5, 0.3, 0.1)
+Z90 = statistics.NormalDist().inv_cdf(0.9)
+
+
+def _draw(move: float, threshold: float, scatter: float, log_sd: float, n: int, seed: int) -> float:
+    """Share of draws of |C e^{i theta} + n| above ``threshold`` (the rule's test), written out."""
+    rng = np.random.default_rng(seed)
+    c = move * np.exp(log_sd * rng.standard_normal(n))
+    theta = rng.uniform(0.0, 2.0 * np.pi, n)
+    noise = scatter * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    return float(np.mean(np.abs(c * np.exp(1j * theta) + noise) > threshold))
+
+
+class TestRiceExceedance:
+    @pytest.mark.parametrize(("a", "b"), [(0.0, 1.0), (0.0, 3.0), (1.0, 2.0), (3.0, 3.0), (5.0, 4.0), (2.0, 6.0)])
+    def test_marcum_q1_against_a_draw(self, a: float, b: float) -> None:
+        n = 400_000
+        share = _draw(a, b, 1.0, 0.0, n, seed=int(10 * a + b))
+        se = math.sqrt(max(share * (1 - share), 1e-6) / n)
+        assert marcum_q1(a, b) == pytest.approx(share, abs=5 * se + 1e-5)
+
+    def test_noise_alone_is_the_rayleigh_tail(self) -> None:
+        for b in (0.5, 2.0, 4.0):
+            assert marcum_q1(0.0, b) == pytest.approx(math.exp(-0.5 * b * b), rel=1e-12)
+
+    def test_against_scipy_noncentral_chi_square(self) -> None:
+        stats = pytest.importorskip("scipy.stats")
+        for a, b in ((0.3, 0.5), (4.0, 6.0), (12.0, 10.0), (25.0, 27.0), (60.0, 58.0)):
+            assert marcum_q1(a, b) == pytest.approx(float(stats.ncx2.sf(b * b, 2, a * a)), abs=2e-4)
+
+    @pytest.mark.parametrize(("move", "threshold", "scatter", "log_sd"),
+                             [(1.0, 1.2, 0.2, 0.4), (2.0, 1.0, 0.3, 0.3), (0.5, 1.0, 0.3, 0.6), (1.0, 1.0, 0.05, 0.2)])
+    def test_with_a_lognormal_model_error_against_a_draw(self, move: float, threshold: float, scatter: float,
+                                                         log_sd: float) -> None:
+        n = 400_000
+        share = _draw(move, threshold, scatter, log_sd, n, seed=7)
+        se = math.sqrt(max(share * (1 - share), 1e-6) / n)
+        assert crack_phasor_probability(move, threshold, scatter, log_sd) == pytest.approx(share, abs=5 * se + 1e-4)
+
+    def test_without_scatter_it_is_the_lognormal_crossing(self) -> None:
+        p = crack_phasor_probability(1.5, 1.0, 0.0, 0.4)
+        assert p == pytest.approx(statistics.NormalDist().cdf(math.log(1.5) / 0.4), rel=1e-12)
+
+
+#: The hand-built baseline: healthy W = 0.01 + 0i, box 0.004 x 0.004 (radius 0.00283), noise at the
+#: sideband 0.001 (the rule's threshold 3 x 0.001 x sqrt(1 + 1/20) = 0.003074), moves c (1 - r).
+_W_HEALTHY = 0.01
+_BOX = 0.004
+_NOISE = 0.001
+_COUNT = 20
+
+
+def _threshold() -> float:
+    return max(0.5 * math.hypot(_BOX, _BOX), 3.0 * _NOISE * math.sqrt(1.0 + 1.0 / _COUNT))
+
+
+def _baseline(move_slope: float, *, scatter: float, index_slope: float = 0.015, moves: bool = True) -> Baseline:
+    """Sideband index rising ``index_slope (1 - r)`` (by default just enough to open the crack gate at 0.3,
+    never found in 90 % of recordings), W's move ``move_slope (1 - r)``."""
+    signatures = {SIDEBAND_FEATURE: [{"crank_hz": s, "stiffness_ratios": list(RATIOS),
+                                      "values": [0.005 + index_slope * (1.0 - r) for r in RATIOS]}
+                                     for s in (20.0, 40.0)]}
+    meta: dict[str, object] = {"crack_signatures": signatures}
+    if moves:
+        meta[CRACK_PHASOR_MOVES] = [{"crank_hz": s, "stiffness_ratios": list(RATIOS),
+                                     "moves": [move_slope * (1.0 - r) for r in RATIOS]} for s in (20.0, 40.0)]
+    depth = DepthMap(stiffness_ratios=(0.8, 0.9, 1.0), depths_mm=(20.0, 10.0, 0.0))
+    model = SeverityModel(relations=(), crack_depth=depth, metadata=meta)
+    re_name, im_name = SIDEBAND_PHASOR_FEATURES
+    bands = {"0.5x": Band(min=95.0, max=105.0, mean=100.0, std=3.0, count=_COUNT),
+             SIDEBAND_FEATURE: Band(min=0.0, max=0.01, mean=0.005, std=0.002, count=_COUNT),
+             re_name: Band(min=_W_HEALTHY - _BOX / 2, max=_W_HEALTHY + _BOX / 2, mean=_W_HEALTHY, std=scatter,
+                           count=_COUNT),
+             im_name: Band(min=-_BOX / 2, max=_BOX / 2, mean=0.0, std=scatter, count=_COUNT),
+             SIDEBAND_NOISE_FEATURE: Band(min=0.0, max=2 * _NOISE, mean=_NOISE, std=0.0, count=_COUNT)}
+    grid = tuple(GridPoint(crank_hz=s, bands=bands) for s in (20.0, 40.0))
+    return Baseline(asset="a", sensor="driven-encoder", grid=grid, provenance=Provenance(source="simulation"),
+                    severity=model)
+
+
+class TestStatedCrack:
+    def test_threshold_is_the_rules(self) -> None:
+        bl = _baseline(0.05, scatter=0.0005)
+        bands = bl.bands_at(20.0)
+        assert bands is not None
+        th = crack_phasor_threshold(bands, rule_preset("sideband"))
+        assert th is not None
+        assert th.threshold == pytest.approx(_threshold(), rel=1e-12)
+        assert th.scatter == pytest.approx(0.0005, rel=1e-12)
+        assert crack_phasor_threshold(bands, rule_preset("paper")) is None  # no crack phasor rule there
+
+    def test_without_scatter_the_lognormal_crossing_of_the_move(self) -> None:
+        sd = 0.3
+        bl = _baseline(0.05, scatter=0.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0, phasor_spread=CrackRiseSpread(sd, 0.0))
+        assert d is not None and d.crack_stiffness_ratio is not None
+        # 0.05 (1 - r) >= thr exp(z_0.9 sd): r <= 1 - thr e^(z sd) / 0.05, read on the fine steps near K = 1
+        crossing = 1.0 - _threshold() * math.exp(Z90 * sd) / 0.05
+        assert crossing - CRACK_RATIO_FINE_STEP - 1e-12 < d.crack_stiffness_ratio <= crossing + 1e-12
+        assert d.crack_found_by == SIDEBAND_CHANGE_FEATURE
+        assert "set by the first crack sideband's phasor" in d.crack_note
+        assert f"{d.crack_stiffness_ratio:.3f}" in d.sentence()
+
+    def test_with_scatter_the_stated_level_is_found_in_90_percent_of_draws(self) -> None:
+        sd, scatter, slope = 0.35, 0.0006, 0.05
+        bl = _baseline(slope, scatter=scatter)
+        spread = CrackRiseSpread(sd, 0.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0, phasor_spread=spread)
+        assert d is not None and d.crack_stiffness_ratio is not None
+        r = d.crack_stiffness_ratio
+        at = _draw(slope * (1.0 - r), _threshold(), scatter, sd, 200_000, seed=3)
+        milder = _draw(slope * (1.0 - (r + CRACK_RATIO_FINE_STEP)), _threshold(), scatter, sd, 200_000, seed=4)
+        assert at >= 0.9 - 0.004 and milder < 0.9 + 0.004
+        # the predicted rate at half the stiffness loss, against a draw of it
+        half = 0.5 * (1.0 + r)
+        predicted = crack_detection_at(bl, rule_preset("sideband"), 20.0, half, phasor_spread=spread)
+        assert predicted == pytest.approx(_draw(slope * (1.0 - half), _threshold(), scatter, sd, 200_000, seed=5),
+                                          abs=0.006)
+
+    def test_a_strong_index_keeps_setting_the_level(self) -> None:
+        bl = _baseline(0.001, scatter=0.0005, index_slope=1.0)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None and d.crack_found_by == SIDEBAND_FEATURE
+
+    def test_a_model_without_moves_states_what_the_index_says(self) -> None:
+        old = _baseline(0.05, scatter=0.0005, index_slope=0.1, moves=False)
+        d = minimum_detectable(old, rule_preset("sideband"), 20.0)
+        index_only = minimum_detectable(old, dataclasses.replace(rule_preset("sideband"), crack_phasor_noise=None),
+                                        20.0)
+        assert d is not None and index_only is not None
+        assert d.crack_stiffness_ratio == index_only.crack_stiffness_ratio
+        assert d.crack_found_by == SIDEBAND_FEATURE
+        assert "no simulated move of W" in d.crack_note
+
+
+class TestSignatures:
+    def test_commissioning_keeps_the_simulated_moves(self) -> None:
+        bl = _baseline(0.05, scatter=0.0005)
+        assert bl.severity is not None
+        rebased = commissioned_severity(bl.severity, bl)
+        assert crack_phasor_move(rebased, 0.95, 30.0) == pytest.approx(0.05 * 0.05, rel=1e-12)
+
+    def test_moves_interpolate_in_ratio_and_speed(self) -> None:
+        model = SeverityModel(relations=(), metadata={CRACK_PHASOR_MOVES: [
+            {"crank_hz": 20.0, "stiffness_ratios": [1.0, 0.9], "moves": [0.0, 1.0]},
+            {"crank_hz": 30.0, "stiffness_ratios": [1.0, 0.9], "moves": [0.0, 3.0]}]})
+        assert crack_phasor_move(model, 0.95, 25.0) == pytest.approx(1.0, rel=1e-12)
+        assert crack_phasor_move(model, 0.5, 25.0) is None
+        assert crack_phasor_move(SeverityModel(relations=()), 0.95, 25.0) is None
