@@ -568,7 +568,9 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
                           + ("" if phasor is None else
                              f" nor moves the first crack sideband's phasor beyond {phasor.threshold:.3g}")
                           + f" in {100 * probability:.0f} % of recordings")
-        if phasor is None and rules.crack_phasor_noise is not None:
+        if closed:
+            pass  # the gate withholds the phasor rule's verdicts too
+        elif phasor is None and rules.crack_phasor_noise is not None:
             crack_note += "; the crack phasor rule's own detectability not stated (the baseline has no band of W)"
         elif phasor is not None and crack_phasor_move(model, 1.0, signature_hz) is None:
             crack_note += ("; the crack phasor rule's own detectability not stated (the severity model holds no "

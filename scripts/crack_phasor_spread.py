@@ -43,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from diagnostics import Baseline, DiagnosticsWarning, crack_detection_at, diagnose, minimum_detectable, rule_preset
 from diagnostics.detectability import crack_phasor_threshold
+from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
 from diagnostics.severity import crack_phasor_move
 from diagnostics.sidebands import SIDEBAND_PHASOR_FEATURES
 from service.pipeline.calibrated_evaluation import CalibratedPlug, half_crack
@@ -98,9 +99,12 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: l
         for spec, f in simulate_features([s[2] for s in specs], sensor):
             speed, r, _, level = by[id(spec)]
             f = without_cycle_reference(f)
-            verdict = diagnose(f, bl, rules=rules).verdict
+            dx = diagnose(f, bl, rules=rules)
+            moved = [x for x in dx.findings if x.feature == SIDEBAND_CHANGE_FEATURE]
             row: dict[str, Any] = {"machine": index, "speed_hz": speed, "level": level, "ratio": r,
-                                   "verdict": verdict, "predicted": crack_detection_at(bl, rules, speed, r)}
+                                   "verdict": dx.verdict, "predicted": crack_detection_at(bl, rules, speed, r),
+                                   "rule_threshold": moved[0].threshold if moved else None,
+                                   "phasor_called": bool(moved and moved[0].exceeded)}
             bands = bl.bands_at(f.crank_hz)
             values = f.values()
             if bands is not None and bl.severity is not None and re_name in values and re_name in bands:
