@@ -37,8 +37,15 @@ moved by the rule's margin (:class:`diagnostics.rules.Margin`):
 
   and the stated crack is the mildest with ``P >= p``: ``rho(r) >= sqrt(T² - mean²) exp(z_p sigma)``
   (docs/crack.md, "The stated minimum detectable crack", derives it and says why the target
-  "at most 10 % found at half of it" cannot then be met too). Its depth through the faithful
-  crack model's map, None where the map has no depth that soft.
+  "at most 10 % found at half of it" cannot then be met too, by the index alone). The crack
+  phasor rule (``crack_phasor_noise``) is read beside it: the simulated crack's move of the first
+  crack sideband's phasor W (``metadata["crack_phasor_moves"]``) times a log-normal model error
+  (:data:`CRACK_PHASOR_SPREADS`, by sensor), plus the healthy records' scatter of W, past the
+  rule's threshold ``max(box radius, k x noise)``: a Rice exceedance
+  (:mod:`diagnostics.phasor_detectability`). Per ratio the likelier of the two (a lower bound of
+  "either"); none where the crack gate is closed; ``crack_found_by`` names the rule that sets
+  the level. A model without the move (built before it was kept) states the index's level.
+  Its depth through the faithful crack model's map, None where the map has no depth that soft.
 
 The simulated signature is a noise-free run of the nominal drivetrain; a recording's own
 spread sits in the band.
@@ -62,11 +69,12 @@ from diagnostics.severity import SeverityModel, crack_phasor_move, signature_spe
 from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 from plaindata import PlainData
 
-__all__ = ["CRACK_PHASOR_SPREAD", "CRACK_RATIO_FINE_ABOVE", "CRACK_RATIO_FINE_STEP", "CRACK_RATIO_STEP",
+__all__ = ["CRACK_PHASOR_SPREAD", "CRACK_PHASOR_SPREADS", "CRACK_RATIO_FINE_ABOVE", "CRACK_RATIO_FINE_STEP",
+           "CRACK_RATIO_STEP",
            "CRACK_RISE_SPREAD",
            "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP", "CrackPhasorThreshold",
            "CrackRiseSpread", "Detectability", "baseline_detectability", "crack_detection_at",
-           "crack_detection_probability", "crack_phasor_threshold",
+           "crack_detection_probability", "crack_phasor_spread", "crack_phasor_threshold",
            "detectability_fields", "minimum_detectable"]
 
 #: Resolution of the stiffness-ratio scan, K_open/Kd0: in steps of CRACK_RATIO_STEP to the first ratio found;
@@ -133,22 +141,38 @@ CRACK_RISE_SPREAD = CrackRiseSpread(
                 "development machines 0-7 of seed 2024, driven encoder (scripts/crack_rise_spread.py)"))
 
 
-#: The spread of the crack phasor rule's crack vector: log(recorded |W - H| / the model's move |W(r) - W(1)|),
-#: measured (scripts/crack_phasor_spread.py) on the development machines 0-5 of the off-reference
-#: evaluation (seed 2024, driven encoder; rotation crack at K_open/Kd0 = 0.98, 0.95 and 0.9, 2 recordings of
-#: 10 s per machine, speed and crack), each machine's model calibrated to its commissioning records as in
-#: evaluation part (c). Of the 102 recordings whose model move stands 4 or more times above the healthy
-#: scatter of W (per part): median +0.00, spread from the 10th and 90th percentiles 0.19, of which the
-#: healthy record's scatter (the Rice part the probability holds apart) takes sqrt(mean (s / move)²) = 0.14:
-#: the model's own error sqrt(0.19² - 0.14²) = 0.12 (0.09 at 8 times the scatter, 44 recordings; 0.07 at the
-#: table point K = 0.9 itself, so the tables' linear interpolation between K = 1 and 0.9 adds nothing
-#: measurable: median -0.00 at 0.95); the record's spread beyond its scatter, within (machine, speed, crack)
-#: at 8 times the scatter, 0.09 against the scatter's 0.08: taken as 0.05.
-CRACK_PHASOR_SPREAD = CrackRiseSpread(
-    model_log_sd=0.12, record_log_sd=0.05,
-    provenance=("measured: log(recorded |W - H| / modelled move of the first crack sideband's phasor), less the "
-                "healthy scatter, on calibrated development machines 0-5 of seed 2024, driven encoder "
-                "(scripts/crack_phasor_spread.py)"))
+#: The spread of the crack phasor rule's crack vector by sensor preset: log(recorded |W - H| / the model's move
+#: |W(r) - W(1)|), measured (scripts/crack_phasor_spread.py) on development machines of the off-reference
+#: evaluation (seed 2024; rotation crack at K_open/Kd0 = 0.98, 0.95, 0.9 (driven encoder, machines 0-5) and
+#: 0.95, 0.9 (flywheel pickup, machines 0-3), 2 recordings of 10 s per machine, speed and crack), each
+#: machine's model calibrated to its commissioning records as in evaluation part (c). Of the recordings whose
+#: model move stands 4 or more times above the healthy scatter of W per part (102 and 60): the 10th
+#: percentile of the log ratio, -0.30 and -0.59 (medians +0.00 and -0.11: the lower tail is heavier than the
+#: upper), read as a zero-median log-normal's, -p10 / z_0.9 = 0.235 and 0.458, less the healthy scatter's
+#: part (held apart by the Rice law), sqrt(mean (s / move)²) = 0.14 and 0.16: 0.185 and 0.43, split into the
+#: record's spread beyond its scatter (within machine, speed and crack, at 8 times the scatter: 0.09 against
+#: the scatter's 0.08 on the driven encoder), 0.05, and the model's, the rest. The flywheel pickup reads the
+#: driven shaft's sideband through the whole drivetrain (its moves a tenth of the encoder's), and the
+#: calibrated model's error there is the larger.
+CRACK_PHASOR_SPREADS: dict[str, CrackRiseSpread] = {
+    "driven-encoder": CrackRiseSpread(
+        model_log_sd=0.18, record_log_sd=0.05,
+        provenance=("measured: log(recorded |W - H| / modelled move of the first crack sideband's phasor), less "
+                    "the healthy scatter, on calibrated development machines 0-5 of seed 2024, driven encoder "
+                    "(scripts/crack_phasor_spread.py)")),
+    "flywheel-pickup": CrackRiseSpread(
+        model_log_sd=0.42, record_log_sd=0.05,
+        provenance=("measured: log(recorded |W - H| / modelled move of the first crack sideband's phasor), less "
+                    "the healthy scatter, on calibrated development machines 0-3 of seed 2024, flywheel pickup "
+                    "(scripts/crack_phasor_spread.py)")),
+}
+#: The spread for a sensor not measured: the larger of the measured ones.
+CRACK_PHASOR_SPREAD = max(CRACK_PHASOR_SPREADS.values(), key=lambda s: s.log_sd)
+
+
+def crack_phasor_spread(sensor: str) -> CrackRiseSpread:
+    """The crack phasor rule's spread measured for ``sensor`` (a preset name), else :data:`CRACK_PHASOR_SPREAD`."""
+    return CRACK_PHASOR_SPREADS.get(sensor, CRACK_PHASOR_SPREAD)
 
 
 @dataclass(frozen=True)
@@ -282,7 +306,7 @@ def _judged_at(baseline: Baseline, rules: RuleConfig,
 
 def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD,
-                       phasor_spread: CrackRiseSpread = CRACK_PHASOR_SPREAD) -> float | None:
+                       phasor_spread: CrackRiseSpread | None = None) -> float | None:
     """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
     a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`: the likelier of the
     crack features and the crack phasor rule); None where the baseline cannot say (no bands or signatures
@@ -297,7 +321,8 @@ def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, r
                     signature_hz):
         return 0.0
     return _either(_any_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread,
-                               crack_phasor_threshold(bands, rules), phasor_spread))
+                               crack_phasor_threshold(bands, rules),
+                               phasor_spread or crack_phasor_spread(baseline.sensor)))
 
 
 @dataclass(frozen=True)
@@ -509,11 +534,12 @@ def _minimum_misfire(model: SeverityModel, bands: dict[str, Band], rules: RuleCo
 def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD,
                        probability: float = DETECTION_PROBABILITY,
-                       phasor_spread: CrackRiseSpread = CRACK_PHASOR_SPREAD) -> Detectability | None:
+                       phasor_spread: CrackRiseSpread | None = None) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
 
     ``spread``: how far a recorded crack's rise strays from the model's; ``phasor_spread``: how far a
-    recorded crack's vector at the first crack sideband strays from the model's move; ``probability``:
+    recorded crack's vector at the first crack sideband strays from the model's move (default the one
+    measured for the baseline's sensor, :func:`crack_phasor_spread`); ``probability``:
     with which the stated crack is found (module docstring).
 
     None when the baseline has no bands at that speed or no severity model. Bands that are tolerance
@@ -524,6 +550,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
     if judged is None:
         return None
     model, bands, rules = judged
+    phasor_spread = phasor_spread or crack_phasor_spread(baseline.sensor)
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     signature_hz = signature_speed(model, crank_hz)

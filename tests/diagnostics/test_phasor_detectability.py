@@ -18,9 +18,11 @@ import pytest
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.commission import commissioned_severity
 from diagnostics.detectability import (
+    CRACK_PHASOR_SPREADS,
     CRACK_RATIO_FINE_STEP,
     CrackRiseSpread,
     crack_detection_at,
+    crack_phasor_spread,
     crack_phasor_threshold,
     minimum_detectable,
 )
@@ -163,6 +165,11 @@ class TestStatedCrack:
         assert d.crack_stiffness_ratio == index_only.crack_stiffness_ratio
         assert d.crack_found_by == SIDEBAND_FEATURE
         assert "no simulated move of W" in d.crack_note
+
+
+def test_the_spread_is_the_sensors_and_the_largest_for_others() -> None:
+    assert crack_phasor_spread("driven-encoder") is CRACK_PHASOR_SPREADS["driven-encoder"]
+    assert crack_phasor_spread("an-unmeasured-sensor").log_sd == max(s.log_sd for s in CRACK_PHASOR_SPREADS.values())
 
 
 class TestSignatures:

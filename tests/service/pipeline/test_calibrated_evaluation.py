@@ -72,25 +72,19 @@ def test_evaluation_part_c_on_two_drawn_machines(part_c: dict[str, Any]) -> None
     assert set(c["crack_where_assessable"]) == {"0.5", "0.3"}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap, measured: 6/6 at the stated level and 6/6 at half of it here, and 97.5 % and 83.3 % on the "
-    "held-out seed 317598555 (docs/crack.md): the statement reads the sideband index's severity tables alone, "
-    "while the sideband rule set's crack phasor rule (the first sideband's phase, docs/diagnosis.md) finds "
-    "cracks milder than it states; a statement of the phasor rule's own detectability is not built yet"))
 def test_the_stated_minimum_detectable_crack_is_found_more_often_than_half_of_it(part_c: dict[str, Any]) -> None:
     """Found at the stated level more often than at half of it: the statement is a crack found with
-    probability 0.9 by the model's rise and its stated spread (docs/crack.md), and the crack gate reads the
-    same signatures at the grid's ends (every recording here lies within 0.4 Hz of 22 or 34 Hz, where the
-    gate used to withhold the verdict for want of a table speed). Measured: 6/6 at the level, 4/6 at half."""
+    probability 0.9 by either crack rule — the sideband index's rise or the first sideband's phasor's move,
+    each with its stated spread (docs/crack.md) — and the crack gate reads the same signatures at the grid's
+    ends (every recording here lies within 0.4 Hz of 22 or 34 Hz, where the gate used to withhold the verdict
+    for want of a table speed). Measured: 6/6 at the level, 0/6 at half (6/6 and 6/6 while the statement
+    read the index alone)."""
     md = part_c["minimum_detectable_crack"]
     assert md["levels"]["at level"]["rate"] > md["levels"]["at half"]["rate"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap, measured: 6/6 at half of the stated level here (4 s records; 4/6 before the crack phasor "
-    "rule); the derivation "
-    "(docs/crack.md, 'Half of it') gives about 0.2-0.34 at half once the level is found in 90 %, and no "
-    "level meets both while the model's crack rise is uncertain by a log-sd of about 0.4. The bound held "
-    "before only because the crack gate withheld the verdict of half the records at the grid's ends"))
 def test_half_of_the_stated_crack_is_mostly_missed(part_c: dict[str, Any]) -> None:
+    """Half the stated stiffness loss halves the phasor's move, which the Rice law then finds in a few per
+    cent of recordings where the rule's threshold stands 4.5 or more healthy-scatter deviations out
+    (docs/crack.md, "The crack phasor rule's own detectability"). Measured: 0/6 here."""
     assert part_c["minimum_detectable_crack"]["levels"]["at half"]["rate"] <= 0.25
