@@ -317,10 +317,12 @@ def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, r
     model, bands, rules = judged
     signature_hz = signature_speed(model, crank_hz)
     feats = [f for f in rules.crack_features if f in bands]
+    if not feats:
+        return None
     if _gate_closed(model, rules, {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats},
                     signature_hz):
-        return 0.0
-    return _either(_any_chance(model, bands, rules, float(ratio), signature_speed(model, crank_hz), spread,
+        return 0.0  # the rule withholds every crack verdict here
+    return _either(_any_chance(model, bands, rules, float(ratio), signature_hz, spread,
                                crack_phasor_threshold(bands, rules),
                                phasor_spread or crack_phasor_spread(baseline.sensor)))
 

@@ -151,6 +151,14 @@ class TestStatedCrack:
         assert predicted == pytest.approx(_draw(slope * (1.0 - half), _threshold(), scatter, sd, 200_000, seed=5),
                                           abs=0.006)
 
+    def test_a_closed_crack_gate_states_no_crack_whatever_the_phasor(self) -> None:
+        # index 0.005 + 0.01 x 0.7 = 0.012 at the gate's K = 0.3, below the threshold 0.0135: gate closed
+        bl = _baseline(0.5, scatter=0.0005, index_slope=0.01)
+        d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
+        assert d is not None and d.crack_stiffness_ratio is None and d.crack_found_by is None
+        assert "withholds crack verdicts" in d.crack_note
+        assert crack_detection_at(bl, rule_preset("sideband"), 20.0, 0.5) == 0.0
+
     def test_a_strong_index_keeps_setting_the_level(self) -> None:
         bl = _baseline(0.001, scatter=0.0005, index_slope=1.0)
         d = minimum_detectable(bl, rule_preset("sideband"), 20.0)
