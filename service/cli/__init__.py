@@ -79,6 +79,12 @@ def _serve() -> Register:
     return serve.register
 
 
+def _upload() -> Register:
+    from service.cli import upload
+
+    return upload.register
+
+
 def _keys() -> Register:
     from service.cli import keys
 
@@ -112,6 +118,7 @@ COMMANDS: dict[str, Callable[[], Register]] = {
     "evaluate": _evaluate,
     "report": _report,
     "serve": _serve,
+    "upload": _upload,
     "keys": _keys,
     "worker": _worker,
     "db": _db,
@@ -135,6 +142,7 @@ SUMMARIES: dict[str, str] = {
     "evaluate": "Diagnose a held-out simulated set and report detection and false-alarm rates.",
     "report": "Write the diagnosis report of a trace as one self-contained HTML file.",
     "serve": "Start the service: migrate the database, then serve /api/v1 and /docs.",
+    "upload": "Upload a trace to a running service; a file it holds already is not sent again.",
     "worker": "Run job workers against the configured database and queue until stopped.",
     "model": "The drivetrain model of a machine.",
     "baseline": "Build normal-condition baselines.",

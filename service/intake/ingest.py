@@ -48,7 +48,7 @@ from service.intake.admission import analysis_gate, gated
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
-from service.store.assets import find_asset, find_sensor, sensors_of
+from service.store.assets import AssetRow, SensorRow, find_asset, find_sensor, sensors_of
 from service.store.baselines import baseline_data
 from service.store.db import retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
@@ -64,7 +64,7 @@ from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
 from service.store.webhooks import record_deliveries
 
-__all__ = ["Analyser", "Ingested", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
+__all__ = ["Analyser", "Ingested", "answer_from_store", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
 
 log = logging.getLogger(__name__)
 
@@ -166,6 +166,46 @@ def parse_form(fields: dict[str, str], *, recorded_at_skew_s: float) -> Recordin
     return form
 
 
+def _read_options(form: RecordingForm, filename: str) -> analysis.ReadOptions:
+    """How the upload's bytes are to be read: its form's reader fields and the client's file name."""
+    return {
+        "filename": filename or None,
+        "sample_rate_hz": form.sample_rate_hz,
+        "channel": form.channel,
+        "format": form.format,
+        "scale_v": form.scale_v,
+        "cycle_reference_s": form.cycle_reference_s,
+    }
+
+
+def _stored(session: Session, form: RecordingForm, digest: str,
+            key: str) -> tuple[AssetRow, SensorRow, RecordingRow | None]:
+    """The upload's asset and sensor (404 when unknown) and the recording of these bytes read this way."""
+    asset = find_asset(session=session, name=form.asset)
+    sensor = find_sensor(session=session, asset=asset, name=form.sensor)
+    return asset, sensor, find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
+
+
+def answer_from_store(
+    *, sessions: sessionmaker[Session], digest: str, form: RecordingForm, filename: str
+) -> Ingested | None:
+    """The answer :func:`ingest` gives for bytes of SHA-256 ``digest`` (hex) already stored, before they
+    arrive: the stored recording (``created`` false, with its ``notice``) if these bytes read this way
+    were uploaded for this sensor before, else None (the bytes must be read and ingested).
+
+    The same lookup as :func:`ingest`'s, so a client that declares its digest gets the answer that
+    sending the bytes would give; unknown asset or sensor raise the same 404.
+    """
+    key = read_key(_read_options(form, filename))
+
+    def look_up() -> Ingested | None:
+        with sessions() as session:
+            _, _, existing = _stored(session, form, digest, key)
+            return None if existing is None else _existing(session, existing, form)
+
+    return retry_transient(look_up)
+
+
 # Over 80 lines on purpose: one upload's steps share the pending trace, discarded on any failure until the one
 # commit.
 def ingest(
@@ -209,22 +249,13 @@ def ingest(
         if pending.size_bytes == 0:
             raise InvalidInput("the uploaded file is empty", field="file")
 
-        opts: analysis.ReadOptions = {
-            "filename": filename or None,
-            "sample_rate_hz": form.sample_rate_hz,
-            "channel": form.channel,
-            "format": form.format,
-            "scale_v": form.scale_v,
-            "cycle_reference_s": form.cycle_reference_s,
-        }
+        opts = _read_options(form, filename)
         key = read_key(opts)
 
         def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
             with sessions() as session:
-                asset = find_asset(session=session, name=form.asset)
-                sensor = find_sensor(session=session, asset=asset, name=form.sensor)
+                asset, sensor, existing = _stored(session, form, digest, key)
                 # These bytes read this way before: the stored recording answers, nothing else is read.
-                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
                 if existing is not None:
                     return _existing(session, existing, form)
                 spec = analysis.sensor_spec(sensor, asset)

@@ -9,6 +9,11 @@ and the byte count is checked against the limit as the body arrives, so an overs
 is refused with 413 before it has been read (a declared ``Content-Length`` above the limit
 is refused before reading anything). A body that ends before its closing boundary (``--boundary--``: a cut
 connection, a truncated client) is refused with 400 before anything is analysed or stored.
+
+A raw upload (:data:`RAW_MEDIA_TYPE`: the request content is the trace's bytes, the text fields
+are query parameters, :func:`query_fields`) is read the same way by :func:`read_raw_upload`,
+without a multipart parser; its declared SHA-256 (:mod:`service.intake.digest`) is checked
+against the one computed while it streamed in.
 """
 
 from __future__ import annotations
@@ -23,7 +28,10 @@ from starlette.requests import ClientDisconnect, Request
 from service.errors import BadRequest, InvalidInput, PayloadTooLarge, UnsupportedMediaType
 from service.store.traces import PendingTrace, TraceStore
 
-__all__ = ["UploadForm", "parse_upload"]
+__all__ = ["RAW_MEDIA_TYPE", "UploadForm", "parse_upload", "query_fields", "read_raw_upload"]
+
+#: The media type of a raw upload: the request content is the trace file itself.
+RAW_MEDIA_TYPE = "application/octet-stream"
 
 MAX_FIELD_BYTES = 64 * 1024
 MAX_FIELDS = 32
@@ -122,6 +130,97 @@ class _Collector:
         return chunks
 
 
+def _check_declared_length(request: Request, max_bytes: int) -> None:
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > max_bytes:
+        raise PayloadTooLarge(
+            f"the upload declares {int(declared)} bytes; the limit is {max_bytes}", field="file"
+        )
+
+
+def query_fields(request: Request) -> tuple[dict[str, str], str]:
+    """The text fields of a raw upload, from its query string, and its ``filename`` (a label and a
+    format hint, at most 255 characters; ``""`` when absent).
+
+    Raises
+    ------
+    InvalidInput
+        A parameter given twice, too many of them, or a file name with a NUL character.
+    """
+    fields: dict[str, str] = {}
+    for name, value in request.query_params.multi_items():
+        if name in fields:
+            raise InvalidInput(f"query parameter {name!r} given twice", field=name)
+        if len(fields) >= MAX_FIELDS:
+            raise InvalidInput("too many query parameters")
+        if len(value) > MAX_FIELD_BYTES:
+            raise InvalidInput(f"query parameter {name!r} is too long", field=name)
+        fields[name] = value
+    filename = fields.pop("filename", "")
+    if "\x00" in filename:
+        raise InvalidInput("the file name must not contain NUL characters", field="filename")
+    return fields, filename[:255]
+
+
+async def read_raw_upload(
+    request: Request, *, store: TraceStore, max_bytes: int, declared_sha256s: tuple[str, ...] = ()
+) -> PendingTrace:
+    """Read a raw upload's content (the trace's bytes) from ``request``, at most ``max_bytes``.
+
+    Returns
+    -------
+    PendingTrace
+        The pending file, hashed (the caller owns it and must place or discard it).
+
+    Raises
+    ------
+    PayloadTooLarge
+        The body is, or declares to be, larger than ``max_bytes``.
+    UnsupportedMediaType
+        A content coding other than ``identity`` (the bytes would not be the trace's).
+    BadRequest
+        The client disconnected before the end of the content (``incomplete-upload``), or the
+        bytes' SHA-256 is not every one of ``declared_sha256s`` (``digest-mismatch``): nothing is stored.
+    """
+    coding = request.headers.get("content-encoding", "identity").strip().lower()
+    if coding not in ("", "identity"):
+        raise UnsupportedMediaType(f"a raw upload takes no content coding (got {coding!r})")
+    _check_declared_length(request, max_bytes)
+    pending = store.new_upload()
+    received = 0
+    chunks: list[bytes] = []
+    held = 0
+    try:
+        async for chunk in request.stream():
+            received += len(chunk)
+            if received > max_bytes:
+                raise PayloadTooLarge(f"the upload exceeds the limit of {max_bytes} bytes", field="file")
+            chunks.append(chunk)
+            held += len(chunk)
+            if held >= _FLUSH_BYTES:
+                await anyio.to_thread.run_sync(pending.write, chunks)
+                chunks, held = [], 0
+        if chunks:
+            await anyio.to_thread.run_sync(pending.write, chunks)
+        digest = pending.finish()
+        if wrong := [d for d in declared_sha256s if d != digest]:
+            raise BadRequest(
+                f"the upload's bytes have SHA-256 {digest}, not the {' or '.join(wrong)} its digest field "
+                "declares: they were changed or cut on the way (nothing was stored)",
+                field="content-digest", code="digest-mismatch",
+            )
+    except ClientDisconnect as exc:
+        pending.discard()
+        raise BadRequest(
+            f"the client disconnected after {received} bytes: the upload is incomplete",
+            code="incomplete-upload",
+        ) from exc
+    except BaseException:
+        pending.discard()
+        raise
+    return pending
+
+
 async def parse_upload(
     request: Request, *, store: TraceStore, max_bytes: int, file_field: str = "file"
 ) -> UploadForm:
@@ -147,11 +246,7 @@ async def parse_upload(
     boundary = params.get(b"boundary")
     if not boundary:
         raise BadRequest("the multipart Content-Type has no boundary")
-    declared = request.headers.get("content-length")
-    if declared is not None and declared.isdigit() and int(declared) > max_bytes:
-        raise PayloadTooLarge(
-            f"the upload declares {int(declared)} bytes; the limit is {max_bytes}", field="file"
-        )
+    _check_declared_length(request, max_bytes)
 
     collector = _Collector(store, file_field)
     callbacks = {

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, TypeAlias
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -13,6 +13,8 @@ from service.store.models import Asset, Sensor
 
 __all__ = [
     "REFERENCE_ASSET",
+    "AssetRow",
+    "SensorRow",
     "asset_public",
     "create_asset",
     "find_asset",
@@ -27,6 +29,11 @@ __all__ = [
 ]
 
 REFERENCE_ASSET = "beta14-tmc40p"
+
+#: An asset and a sensor as these queries return them (the callers outside ``store`` name their types by
+#: these, never by the ORM module).
+AssetRow: TypeAlias = Asset
+SensorRow: TypeAlias = Sensor
 
 
 def find_asset(*, session: Session, name: str, field: str | None = "asset") -> Asset:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, cast
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from pydantic import BaseModel
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
@@ -27,8 +27,9 @@ from service.api.problems import problem_responses
 from service.api.routes._ids import RowId
 from service.errors import InvalidInput
 from service.intake.admission import admitted_trace, analysis_gate
-from service.intake.ingest import ingest, parse_form, upload_analyser
-from service.intake.upload import parse_upload
+from service.intake.digest import declared_sha256s
+from service.intake.ingest import Ingested, answer_from_store, ingest, parse_form, upload_analyser
+from service.intake.upload import RAW_MEDIA_TYPE, UploadForm, parse_upload, query_fields, read_raw_upload
 from service.jobs.reanalyse import CHUNK_KIND, submit_reanalysis
 from service.pipeline import analysis
 from service.schemas import (
@@ -71,17 +72,65 @@ def form_schema(form: type[BaseModel], file_field: str = "file") -> dict[str, An
 
 
 _UPLOAD_SCHEMA = form_schema(RecordingForm)
+_RAW_NOTE = " (raw uploads only: a multipart upload's fields go in its body)"
+
+
+def _raw_parameters() -> list[dict[str, Any]]:
+    """The OpenAPI query and header parameters of a raw upload: the form's fields, the file name and the
+    RFC 9530 digest fields."""
+    props = _UPLOAD_SCHEMA["properties"]
+    params = [{"name": name, "in": "query", "required": False, "schema": prop,
+               "description": prop.get("description", name.replace("_", " ").capitalize()) + _RAW_NOTE}
+              for name, prop in props.items() if name != "file"]
+    params.append({"name": "filename", "in": "query", "required": False,
+                   "schema": {"type": "string", "maxLength": 255},
+                   "description": "The file's name: a label and a format hint, never a path" + _RAW_NOTE})
+    digest = {"type": "string", "pattern": "^sha-256=:[A-Za-z0-9+/]{43}=:$"}
+    params.append({
+        "name": "Content-Digest", "in": "header", "required": False, "schema": digest,
+        "description": "RFC 9530 digest of the request content, `sha-256=:<base64>:` (raw uploads: the trace's "
+        "bytes). With `Expect: 100-continue`, a file already stored for this sensor and read the same way "
+        "is answered (200) before its body is read; any other is checked against it as it streams in "
+        "(400 `digest-mismatch`: nothing stored). Unparsable: 400 `bad-digest`. Other algorithms are "
+        "ignored; on a multipart upload the field is not read (it would name the whole multipart body)."})
+    params.append({"name": "Repr-Digest", "in": "header", "required": False, "schema": digest,
+                   "description": "RFC 9530 representation digest; a raw upload takes no content coding, so it "
+                   "names the same bytes: looked up when Content-Digest is absent, and checked as it is."})
+    return params
+
+
+def raw_upload_query(
+    asset: Annotated[str | None, Query(include_in_schema=False)] = None,
+    sensor: Annotated[str | None, Query(include_in_schema=False)] = None,
+    sample_rate_hz: Annotated[str | None, Query(include_in_schema=False)] = None,
+    channel: Annotated[str | None, Query(include_in_schema=False)] = None,
+    scale_v: Annotated[str | None, Query(include_in_schema=False)] = None,
+    format: Annotated[str | None, Query(include_in_schema=False)] = None,
+    recorded_at: Annotated[str | None, Query(include_in_schema=False)] = None,
+    note: Annotated[str | None, Query(include_in_schema=False)] = None,
+    cycle_reference_s: Annotated[str | None, Query(include_in_schema=False)] = None,
+    filename: Annotated[str | None, Query(include_in_schema=False)] = None,
+) -> None:
+    """The query parameters a raw upload takes (read, validated and documented as the form's fields, by
+    :func:`~service.intake.upload.query_fields`, ``parse_form`` and :func:`_raw_parameters`)."""
 
 
 @router.post(
     "",
     status_code=201,
     operation_id="create_recording",
+    dependencies=[Depends(raw_upload_query)],
     openapi_extra={
+        "parameters": _raw_parameters(),
         "requestBody": {
             "required": True,
-            "content": {"multipart/form-data": {"schema": _UPLOAD_SCHEMA}},
-        }
+            "content": {
+                "multipart/form-data": {"schema": _UPLOAD_SCHEMA},
+                RAW_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary",
+                                            "description": "The trace file itself; the text fields are "
+                                            "query parameters"}},
+            },
+        },
     },
     responses={
         200: {"model": RecordingPublic, "description": "These bytes were uploaded before"},
@@ -109,7 +158,18 @@ async def create_recording(
     is safe: its bytes identify it); 413 ``trace-exceeds-memory-budget`` for a trace whose
     analysis alone needs more than the whole budget.
     """
-    upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
+    media_type = request.headers.get("content-type", "").partition(";")[0].strip().lower()
+    if media_type == RAW_MEDIA_TYPE:
+        raw = await _raw_upload(request, response, settings, store, sessions)
+        if isinstance(raw, Ingested):
+            return raw.recording
+        upload = raw
+    else:
+        if request.query_params:
+            name = next(iter(request.query_params))[:60]
+            raise InvalidInput(f"query parameter {name!r}: the text fields of a multipart upload go in its body "
+                               f"(query parameters are those of a raw {RAW_MEDIA_TYPE} upload)", field=name)
+        upload = await parse_upload(request, store=store, max_bytes=settings.max_upload_bytes)
     try:
         form = parse_form(upload.fields, recorded_at_skew_s=settings.recorded_at_skew_s)
         if upload.file is None:
@@ -134,6 +194,28 @@ async def create_recording(
     if not done.created:
         response.status_code = 200
     return done.recording
+
+
+async def _raw_upload(
+    request: Request, response: Response, settings: SettingsDep, store: StoreDep, sessions: SessionsDep
+) -> Ingested | UploadForm:
+    """A raw upload: the stored recording if its declared digest names one (the body unread), else its
+    streamed-in bytes (checked against the declared digest) and its query fields."""
+    fields, filename = query_fields(request)
+    form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
+    declared = declared_sha256s(request.headers)
+    if declared:
+        found = await run_in_threadpool(answer_from_store, sessions=sessions, digest=declared[0], form=form,
+                                        filename=filename)
+        if found is not None:
+            # Answered before the content was read (no ``100 Continue`` was sent): the client may or may
+            # not send it now, so the connection cannot carry another request (RFC 9110 §10.1.1).
+            response.status_code = 200
+            response.headers["Connection"] = "close"
+            return found
+    pending = await read_raw_upload(request, store=store, max_bytes=settings.max_upload_bytes,
+                                    declared_sha256s=declared)
+    return UploadForm(fields=fields, file=pending, filename=filename)
 
 
 @router.get("", operation_id="list_recordings")

@@ -100,7 +100,7 @@ def _in_the_future(case: Any) -> bool:
     that a schema cannot state (it moves with the clock; its own test is
     ``test_attacks.TestUploadIntegrity.test_far_future_recorded_at_422``)."""
     body = case.body if isinstance(case.body, dict) else {}
-    value = body.get("recorded_at")
+    value = body.get("recorded_at", (case.query or {}).get("recorded_at"))  # a raw upload's is in the query
     if not isinstance(value, str):
         return False
     try:
@@ -141,9 +141,22 @@ def _duplicate_sensor_names(case: Any) -> bool:
     return len(set(names)) != len(names)
 
 
+def _upload_fields_misplaced(case: Any) -> bool:
+    """Whether an upload sends query parameters with a multipart body, or a raw body
+    (``application/octet-stream``) without ``asset`` and ``sensor`` in the query: refused (422), since a
+    multipart upload's text fields go in its body and a raw upload's in the query, a tie between
+    parameters and one media type that OpenAPI cannot state (its own test is ``test_upload_digest``)."""
+    media_type = case.media_type or ""
+    query = case.query or {}
+    if media_type.startswith("multipart/"):
+        return bool(query)
+    return media_type == "application/octet-stream" and not {"asset", "sensor"} <= set(query)
+
+
 def _schema_cannot_state(case: Any) -> bool:
     """The schema-valid cases the service refuses by a rule the schema cannot state."""
-    return _in_the_future(case) or _nul_in_free_json(case) or _duplicate_sensor_names(case)
+    return (_in_the_future(case) or _nul_in_free_json(case) or _duplicate_sensor_names(case)
+            or _upload_fields_misplaced(case))
 
 
 def test_no_server_error_and_conforming(fuzz_service: dict[str, Any]) -> None:

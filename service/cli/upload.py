@@ -1,0 +1,131 @@
+"""``iasmon upload FILE``: send a trace to a running service, as a raw upload that declares its digest.
+
+The file goes as the request content (``Content-Type: application/octet-stream``) with the text
+fields as query parameters, its SHA-256 in ``Content-Digest`` (RFC 9530) and ``Expect:
+100-continue``: the service answers a file it already holds from the digest alone, before the
+body is sent, so sending the same file again costs its hash here and one round trip. The client
+is aiohttp's, which holds the body back until the server's ``100 Continue`` (``expect100``);
+httpx and the standard library's ``http.client`` (before Python 3.16) send it at once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import click
+
+from service.cli._common import echo_json, fail
+
+__all__ = ["Sent", "register", "send_trace"]
+
+#: The upload endpoint under the service's base URL.
+UPLOAD_PATH = "/api/v1/recordings"
+
+
+@dataclass(frozen=True)
+class Sent:
+    """The service's answer to an upload: HTTP status and its JSON body (a recording or a problem)."""
+
+    status: int
+    body: dict[str, Any]
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 (hex) of the file at ``path``, read in pieces."""
+    with path.open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+async def _post(url: str, api_key: str, path: Path, params: dict[str, str], digest: str | None,
+                timeout_s: float) -> Sent:
+    import aiohttp
+
+    from service.intake.digest import sha256_field
+
+    headers = {"X-API-Key": api_key, "Content-Type": "application/octet-stream"}
+    if digest is not None:
+        headers["Content-Digest"] = sha256_field(digest)
+    timeout = aiohttp.ClientTimeout(total=timeout_s)
+    async with aiohttp.ClientSession(timeout=timeout) as session:
+        with path.open("rb") as f:
+            async with session.post(url.rstrip("/") + UPLOAD_PATH, params=params, data=f, headers=headers,
+                                    expect100=digest is not None) as r:
+                text = await r.text()
+    try:
+        body = json.loads(text)
+    except ValueError:
+        body = {"detail": text[:500]}
+    return Sent(r.status, body if isinstance(body, dict) else {"detail": body})
+
+
+def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, declare_digest: bool = True,
+               timeout_s: float = 300.0) -> Sent:
+    """Upload the trace file ``path`` with the text ``fields`` (asset, sensor, ...) to the service at ``url``.
+
+    With ``declare_digest`` the file's SHA-256 is computed here first and sent in ``Content-Digest``
+    with ``Expect: 100-continue``: a file the service holds already is answered (200) without being
+    sent. Without it the file is sent at once and the service hashes it as it arrives.
+    """
+    import asyncio
+
+    digest = file_sha256(path) if declare_digest else None
+    params = {"filename": path.name, **fields}
+    return asyncio.run(_post(url, api_key, path, params, digest, timeout_s))
+
+
+def register(app: click.Group) -> None:
+    """Add the ``upload`` command to ``app``."""
+
+    @app.command("upload")
+    @click.argument("trace", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+    @click.option("--url", envvar="IASMON_URL", default="http://127.0.0.1:8000",
+                  help="Base URL of the service (or IASMON_URL)")
+    @click.option("--api-key", envvar="IASMON_API_KEY", required=True, show_default=False,
+                  help="A writer key (or IASMON_API_KEY)")
+    @click.option("--asset", required=True, help="Asset name")
+    @click.option("--sensor", required=True, help="Sensor name")
+    @click.option("--sample-rate-hz", type=float, help="Sample rate, Hz, when the file does not carry one")
+    @click.option("--channel", help="Channel name or index")
+    @click.option("--format", "fmt", help="Trace format, when the file name does not tell it")
+    @click.option("--scale-v", type=float, help="Volts at full scale, for files of integer samples")
+    @click.option("--recorded-at", help="When it was recorded (ISO 8601 with time zone)")
+    @click.option("--note", help="A note kept with the recording")
+    @click.option("--cycle-reference-s", type=float, help="Time of a TDC of cylinder 1 from the record's start, s")
+    @click.option("--no-digest", is_flag=True,
+                  help="Send the file at once, without its Content-Digest (the service hashes it)")
+    @click.option("--json", "as_json", is_flag=True, help="Print the service's answer as JSON")
+    def upload(trace: Path, url: str, api_key: str, asset: str, sensor: str, sample_rate_hz: float | None,
+               channel: str | None, fmt: str | None, scale_v: float | None, recorded_at: str | None,
+               note: str | None, cycle_reference_s: float | None, no_digest: bool, as_json: bool) -> None:
+        """Upload a trace to a running service; a file it holds already is not sent again.
+
+        A new recording is stored and diagnosed (201). A file the service holds already for this
+        sensor, read the same way, answers its recording (200) without being sent: its SHA-256 goes
+        first, in Content-Digest, with Expect: 100-continue.
+        """
+        given = {"asset": asset, "sensor": sensor, "sample_rate_hz": sample_rate_hz, "channel": channel,
+                 "format": fmt, "scale_v": scale_v, "recorded_at": recorded_at, "note": note,
+                 "cycle_reference_s": cycle_reference_s}
+        fields = {k: str(v) for k, v in given.items() if v is not None}
+        import aiohttp
+
+        try:
+            sent = send_trace(url, api_key, trace, fields, declare_digest=not no_digest)
+        except (aiohttp.ClientError, OSError, TimeoutError) as exc:
+            fail(f"cannot upload to {url}: {exc}")
+        if sent.status >= 400:
+            code = sent.body.get("code", "")
+            fail(f"the service refused the upload ({sent.status}{' ' + code if code else ''}): "
+                 f"{sent.body.get('detail', sent.body)}")
+        if as_json:
+            echo_json(sent.body, units=False)
+            return
+        state = "stored and diagnosed" if sent.status == 201 else "already stored"
+        verdict = (sent.body.get("diagnosis") or {}).get("verdict", "-")
+        click.echo(f"recording {sent.body.get('id')}: {state}; verdict {verdict}")
+        if sent.body.get("notice"):
+            click.echo(f"notice: {sent.body['notice']}")
