@@ -35,7 +35,7 @@ before the GIL binds it (an upper bound on the share: a holder descheduled by ot
 holds it).
 
 Usage: ``python benchmarks/bench_upload_path.py [--backend sqlite postgresql] [--repeats 3]
-[--database-url URL] [--quick] [--py-spy PATH]``.
+[--database-url URL] [--quick] [--figures 1 2 3] [--py-spy PATH]``.
 """
 
 from __future__ import annotations
@@ -290,7 +290,8 @@ def row(what: str, figure: str, reference: str, ratio: float, target: str, met: 
           f"{'PASS' if met else 'MISS'}")
 
 
-def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_spy: str | None = None) -> None:
+def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_spy: str | None = None,
+                  figures: Sequence[int] = (1, 2, 3)) -> None:
     traces = Traces(tone_pulses(20.5, 101.0, 40.0, 7))
     data = {"IASMON_DATA_DIR": str(tmp / "data")}  # the embedded job queue's file, of this run only
     # the first process's embedded worker builds the baseline; a loaded machine migrates slowly
@@ -308,47 +309,53 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_sp
                     post(c, Traces.body(traces.variant(), f"warm{traces.counter}.npy"), 201)
         n_cpu, n_again, n_tp = (4, 6, 12) if quick else (6, 10, 16)
         print(f"  {load()} before; {repeats} repeat(s)")
-        ref_cpu, verdict = analysis_reference(database_url, traces.npy, 5)
-        cpu, lat = zip(*(new_uploads_cpu(first, headers, traces, n_cpu) for _ in range(repeats)), strict=True)
-        ref_cpu = statistics.median([ref_cpu, analysis_reference(database_url, traces.npy, 5)[0]])
-        up_cpu = statistics.median(cpu)
-        row("1. server CPU of a new 40 s upload", f"{up_cpu * 1e3:.0f} ms (latency p50 "
-            f"{statistics.median(lat) * 1e3:.0f} ms)", f"in-process analysis CPU {ref_cpu * 1e3:.0f} ms "
-            f"(verdict {verdict})", up_cpu / ref_cpu, f"<= {CPU_RATIO_TARGET}", up_cpu / ref_cpu <= CPU_RATIO_TARGET)
-        print(f"     {load()}")
-        declared, client_hash, declared_cpu = zip(
-            *(declared_resent(first, headers, traces, tmp, n_again) for _ in range(repeats)), strict=True)
-        again, again_cpu = zip(*(resent_uploads(first, headers, traces, n_again) for _ in range(repeats)),
-                               strict=True)
-        ref_hash = hash_reference(traces.npy, 7)
-        resent_declared, floor = statistics.median(declared), statistics.median(client_hash)
-        row("2a. identical upload sent again, digest declared (200)", f"{resent_declared * 1e3:.1f} ms (server "
-            f"CPU {statistics.median(declared_cpu) * 1e3:.1f} ms)", f"the client's SHA-256 of the file "
-            f"{floor * 1e3:.1f} ms", resent_declared / floor, f"<= {RESENT_TARGET_S * 1e3:.0f} ms",
-            resent_declared <= RESENT_TARGET_S)
-        resent = statistics.median(again)
-        print(f"  2b. identical upload sent again, no digest (200): {resent * 1e3:.1f} ms (server CPU "
-              f"{statistics.median(again_cpu) * 1e3:.1f} ms); reference in-process SHA-256 {ref_hash * 1e3:.1f} ms; "
-              f"ratio {resent / ref_hash:.2f} (no target: the server receives and hashes the body)")
-        print(f"     {load()}")
-        paired, rates, cores = [], [], []
-        for _ in range(repeats):
-            one = throughput(servers[:1], headers, traces, n_tp)
-            two = throughput(servers, headers, traces, n_tp)
-            rates.append((one.rate, two.rate))
-            paired.append(two.rate / one.rate)
-            cores.append((one, two))
-        one_m, two_m = statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
-        ratio = statistics.median(paired)
-        row(f"3. uploads/s, {CLIENTS} clients, 2 API processes", f"{two_m:.2f}/s", f"1 API process {one_m:.2f}/s",
-            ratio, f">= {SCALE_TARGET} ({os.cpu_count()} cores)", ratio >= SCALE_TARGET)
-        print("     paired ratios per repeat: " + ", ".join(f"{r:.2f}" for r in paired) + f"; {load()} after")
-        for one, two in cores:  # how many cores one process already keeps busy bounds what a second can add
-            print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
-                  f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
-                  f"(clients {two.client_cores:.2f})")
-        if py_spy:
-            print("     " + gil_share(py_spy, first, headers, traces, n_tp))
+        if 1 in figures:
+            ref_cpu, verdict = analysis_reference(database_url, traces.npy, 5)
+            cpu, lat = zip(*(new_uploads_cpu(first, headers, traces, n_cpu) for _ in range(repeats)), strict=True)
+            ref_cpu = statistics.median([ref_cpu, analysis_reference(database_url, traces.npy, 5)[0]])
+            up_cpu = statistics.median(cpu)
+            row("1. server CPU of a new 40 s upload", f"{up_cpu * 1e3:.0f} ms (latency p50 "
+                f"{statistics.median(lat) * 1e3:.0f} ms)", f"in-process analysis CPU {ref_cpu * 1e3:.0f} ms "
+                f"(verdict {verdict})", up_cpu / ref_cpu, f"<= {CPU_RATIO_TARGET}",
+                up_cpu / ref_cpu <= CPU_RATIO_TARGET)
+            print(f"     {load()}")
+        if 2 in figures:
+            runs = []
+            for _ in range(repeats):  # 2a and 2b in turns, so that both see the same load
+                runs.append((*declared_resent(first, headers, traces, tmp, n_again),
+                             *resent_uploads(first, headers, traces, n_again)))
+            declared, client_hash, declared_cpu, again, again_cpu = zip(*runs, strict=True)
+            ref_hash = hash_reference(traces.npy, 7)
+            resent_declared, floor = statistics.median(declared), statistics.median(client_hash)
+            row("2a. identical upload sent again, digest declared (200)", f"{resent_declared * 1e3:.1f} ms (server "
+                f"CPU {statistics.median(declared_cpu) * 1e3:.1f} ms)", f"the client's SHA-256 of the file "
+                f"{floor * 1e3:.1f} ms", resent_declared / floor, f"<= {RESENT_TARGET_S * 1e3:.0f} ms",
+                resent_declared <= RESENT_TARGET_S)
+            resent = statistics.median(again)
+            print(f"  2b. identical upload sent again, no digest (200): {resent * 1e3:.1f} ms (server CPU "
+                  f"{statistics.median(again_cpu) * 1e3:.1f} ms); reference in-process SHA-256 "
+                  f"{ref_hash * 1e3:.1f} ms; "
+                  f"ratio {resent / ref_hash:.2f} (no target: the server receives and hashes the body)")
+            print(f"     {load()}")
+        if 3 in figures:
+            paired, rates, cores = [], [], []
+            for _ in range(repeats):
+                one = throughput(servers[:1], headers, traces, n_tp)
+                two = throughput(servers, headers, traces, n_tp)
+                rates.append((one.rate, two.rate))
+                paired.append(two.rate / one.rate)
+                cores.append((one, two))
+            one_m, two_m = statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
+            ratio = statistics.median(paired)
+            row(f"3. uploads/s, {CLIENTS} clients, 2 API processes", f"{two_m:.2f}/s", f"1 API process {one_m:.2f}/s",
+                ratio, f">= {SCALE_TARGET} ({os.cpu_count()} cores)", ratio >= SCALE_TARGET)
+            print("     paired ratios per repeat: " + ", ".join(f"{r:.2f}" for r in paired) + f"; {load()} after")
+            for one, two in cores:  # how many cores one process already keeps busy bounds what a second can add
+                print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
+                      f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
+                      f"(clients {two.client_cores:.2f})")
+            if py_spy:
+                print("     " + gil_share(py_spy, first, headers, traces, n_tp))
     finally:
         for s in servers:
             s.stop()
@@ -361,6 +368,8 @@ def main() -> None:
         "IASMON_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="1 repeat, fewer uploads")
+    ap.add_argument("--figures", type=int, nargs="+", choices=[1, 2, 3], default=[1, 2, 3],
+                    help="the figures to measure (default all)")
     ap.add_argument("--py-spy", metavar="PATH", help="a py-spy binary: sample the GIL of one process under "
                     "the 4 clients (py-spy is not a dependency; install it where you run this)")
     args = ap.parse_args()
@@ -375,7 +384,7 @@ def main() -> None:
                 url, drop = fresh_postgres(args.database_url)
             print(f"{backend}: 2 x iasmon serve on localhost")
             try:
-                bench_backend(url, tmp, repeats, args.quick, args.py_spy)
+                bench_backend(url, tmp, repeats, args.quick, args.py_spy, args.figures)
             finally:
                 if drop is not None:
                     drop()

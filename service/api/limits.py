@@ -8,6 +8,11 @@ request carrying an API key or a web session cookie, and the smallest,
 before anything is read, and counts the bytes of every ``receive()`` so that a
 body without (or lying about) its length is cut off at the limit. Nothing can
 make the service buffer more than the limit before the key is checked.
+
+An answer sent before the request's whole body was read (a refusal, or an upload answered from
+its declared digest before its body: ``Expect: 100-continue``) says ``Connection: close``: the
+client may or may not send the rest, so the connection cannot carry another request (RFC 9110
+§10.1.1, RFC 9112 §9.6); uvicorn then closes it after the answer.
 """
 
 from __future__ import annotations
@@ -111,20 +116,26 @@ class BodyLimit:
             return
         received = 0
         started = False
+        # a request with a body (declared, or chunked) until its last piece has been received
+        unread = bool(declared) or (declared is None and b"transfer-encoding" in dict(scope.get("headers") or []))
 
         async def limited_receive() -> Message:
-            nonlocal received
+            nonlocal received, unread
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:
                     raise BodyTooLarge(limit)
+                if not message.get("more_body", False):
+                    unread = False
             return message
 
         async def tracking_send(message: Message) -> None:
             nonlocal started
             if message["type"] == "http.response.start":
                 started = True
+                if unread:
+                    message = _closing(message)
             await send(message)
 
         try:
@@ -144,6 +155,14 @@ class BodyLimit:
         ]
         await send({"type": "http.response.start", "status": 413, "headers": headers})
         await send({"type": "http.response.body", "body": body})
+
+
+def _closing(start: Message) -> Message:
+    """The ``http.response.start`` message ``start`` with ``Connection: close`` (unless it says so already)."""
+    headers = list(start.get("headers", []))
+    if not any(name.lower() == b"connection" for name, _ in headers):
+        headers.append((b"connection", b"close"))
+    return {**start, "headers": headers}
 
 
 def document_body_limit(app: Any) -> None:

@@ -157,6 +157,13 @@ async def create_recording(
     database is away (``database-unavailable``; nothing is stored, and the same upload again
     is safe: its bytes identify it); 413 ``trace-exceeds-memory-budget`` for a trace whose
     analysis alone needs more than the whole budget.
+
+    The body is a ``multipart/form-data`` form (text fields and the ``file`` part), or the trace
+    itself (``application/octet-stream``) with the same fields, and ``filename``, as query
+    parameters. A raw upload may declare its SHA-256 in ``Content-Digest`` (RFC 9530): with
+    ``Expect: 100-continue``, bytes already stored for this sensor and read the same way are
+    answered (200, ``Connection: close``) before the body is read; any other body is checked
+    against the digest as it streams in (400 ``digest-mismatch``, nothing stored).
     """
     media_type = request.headers.get("content-type", "").partition(";")[0].strip().lower()
     if media_type == RAW_MEDIA_TYPE:
@@ -208,10 +215,9 @@ async def _raw_upload(
         found = await run_in_threadpool(answer_from_store, sessions=sessions, digest=declared[0], form=form,
                                         filename=filename)
         if found is not None:
-            # Answered before the content was read (no ``100 Continue`` was sent): the client may or may
-            # not send it now, so the connection cannot carry another request (RFC 9110 §10.1.1).
+            # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
+            # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
             response.status_code = 200
-            response.headers["Connection"] = "close"
             return found
     pending = await read_raw_upload(request, store=store, max_bytes=settings.max_upload_bytes,
                                     declared_sha256s=declared)

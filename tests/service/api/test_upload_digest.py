@@ -119,9 +119,10 @@ class TestDeclaredDigest:
         assert first.status_code == 201, first.text
         declared = raw_post(service, data, REF, {"content-digest": content_digest(data)})
         assert declared.status_code == 200 and declared.json()["id"] == first.json()["id"]
-        assert declared.headers["connection"] == "close"
+        assert declared.headers["connection"] == "close"  # the body unread: the connection cannot go on
         plain = raw_post(service, data, REF)
         assert plain.status_code == 200 and plain.json()["id"] == first.json()["id"]
+        assert "connection" not in first.headers and "connection" not in plain.headers  # bodies read whole
         other = raw_post(service, data, {**REF, "sample_rate_hz": "51200"}, {"content-digest": content_digest(data)})
         assert other.status_code == 201 and other.json()["id"] != first.json()["id"]
         assert len(stand_in) == 2
