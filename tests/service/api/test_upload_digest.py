@@ -225,6 +225,11 @@ def uvicorn_url(request: pytest.FixtureRequest, service: Service) -> Iterator[st
         thread.join(10)
 
 
+def _seed(request: pytest.FixtureRequest, base: int) -> int:
+    """A seed of its own for each HTTP implementation: the service (and its store) is the session's."""
+    return base + ["httptools", "h11"].index(request.node.callspec.params["uvicorn_url"])
+
+
 def _request_head(hostport: str, data: bytes, key: str, digest: str | None, *, close: bool) -> bytes:
     query = urlencode({**REF, "filename": "sock.npy"})
     lines = [f"POST {UPLOAD}?{query} HTTP/1.1", f"Host: {hostport}", f"X-API-Key: {key}",
@@ -261,8 +266,8 @@ class TestOverTheSocket:
         assert len(stand_in) <= 1
 
     def test_new_file_gets_100_continue_then_201(self, service: Service, stand_in: list[Any],
-                                                 uvicorn_url: str) -> None:
-        data = np.random.default_rng(int(time.time_ns() % 2**32)).bytes(300_000)
+                                                 uvicorn_url: str, request: pytest.FixtureRequest) -> None:
+        data = np.random.default_rng(_seed(request, 120)).bytes(300_000)
         host, port = uvicorn_url.split(":")
         with socket.create_connection((host, int(port)), timeout=10) as sock:
             # the client asks the server to close after its answer, so that the test reads to the end
@@ -280,13 +285,13 @@ class TestUploadCommand:
     """``iasmon upload`` against the real server: its aiohttp client holds the body until ``100 Continue``."""
 
     def test_new_then_resent(self, service: Service, stand_in: list[Any], uvicorn_url: str,
-                             tmp_path: Any) -> None:
+                             tmp_path: Any, request: pytest.FixtureRequest) -> None:
         from click.testing import CliRunner
 
         from service.cli import build_app
         from service.cli.upload import send_trace
 
-        data = np.random.default_rng(int(time.time_ns() % 2**32)).bytes(400_000)
+        data = np.random.default_rng(_seed(request, 130)).bytes(400_000)
         path = tmp_path / "cli.npy"
         path.write_bytes(data)
         key = service.headers["writer"]["X-API-Key"]
