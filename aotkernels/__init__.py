@@ -12,8 +12,10 @@ What
     (:func:`compiled`), for a call that declines when there is none or the arguments do
     not fit (:func:`call`), and builds it (:func:`build`). The same Python source is
     compiled by the same LLVM code generation without fast-math, for the generic CPU of
-    the platform: the same numbers as numba's JIT bit for bit (each library's tests hold
-    its compiled kernels to their JIT). The compiled function's wrapper holds the GIL.
+    the platform (or, for a kernel that asks, :attr:`Kernel.host_cpu`, for the building
+    machine's CPU, its vector instructions kept): the same numbers as numba's JIT bit for
+    bit (each library's tests hold its compiled kernels to their JIT). The compiled
+    function's wrapper holds the GIL.
 When
     Built on first use by a child process (``python -m <library>._aot NAME PATH``, a few
     seconds, about what the JIT's first compilation costs), then loaded by every later
@@ -22,8 +24,10 @@ Where and key
     ``<name>_<key>`` extension modules in a cache folder (:func:`cache_folder`). The key is
     the SHA-256 of the kernel's source files (whose constants numba freezes), of the
     library's ``_aot.py`` and of this module, of numba's and numpy's versions, of the
-    interpreter's extension suffix (ABI and platform) and of the exported signatures:
-    edited code or an upgraded numba builds a new module, never reuses a stale one.
+    interpreter's extension suffix (ABI and platform) and of the exported signatures, and
+    for a host-CPU kernel of the CPU's instruction-set extensions (:func:`cpu_identity`):
+    edited code, an upgraded numba or another CPU builds a new module, never reuses a stale
+    one.
 Fallback
     ``numba.pycc`` is pending deprecation (numba 0.57, still shipped in 0.68), and it needs
     setuptools and a C compiler. When the build fails (or ``$IASMON_AOT`` is
@@ -43,6 +47,7 @@ import hashlib
 import importlib.machinery
 import importlib.util
 import os
+import platform
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -58,6 +63,7 @@ __all__ = [
     "F8",
     "F8_2D",
     "I1",
+    "I4",
     "I8",
     "KEEP",
     "Argument",
@@ -68,6 +74,7 @@ __all__ = [
     "call",
     "compiled",
     "converted",
+    "cpu_identity",
     "key",
     "load",
     "module_file",
@@ -83,10 +90,12 @@ _THIS = Path(__file__).resolve()
 #: or ``float`` / ``int`` / ``bool`` for a scalar (float64, int64, boolean).
 Argument = tuple[int, type[np.generic]] | type[float] | type[int] | type[bool]
 _SCALARS: dict[type, str] = {float: "f8", int: "i8", bool: "b1"}
-_DTYPES: dict[type[np.generic], str] = {np.float64: "f8", np.float32: "f4", np.int64: "i8", np.int8: "i1"}
+_DTYPES: dict[type[np.generic], str] = {np.float64: "f8", np.float32: "f4", np.int64: "i8", np.int32: "i4",
+                                        np.int8: "i1"}
 F8 = (1, np.float64)
 F4 = (1, np.float32)
 I8 = (1, np.int64)
+I4 = (1, np.int32)
 I1 = (1, np.int8)
 F8_2D = (2, np.float64)
 #: Files of one kernel kept in the folder (those of older code are removed after a build).
@@ -147,12 +156,21 @@ class Kernel:
         whose constants numba freezes into it (the library's ``_aot.py`` is added).
     exports : tuple of Export
         The functions compiled.
+    host_cpu : bool
+        Compile for the CPU of the building machine (its vector instructions: AVX2,
+        AVX-512), as numba's JIT does, instead of the platform's generic CPU; the key then
+        holds this CPU's instruction-set extensions (:func:`cpu_identity`), so that a cache
+        folder copied to another CPU builds its own module instead of loading one that may
+        use instructions it lacks. Only for kernels whose numbers do not depend on the
+        instructions (no fast-math: LLVM neither reorders nor fuses floating-point
+        operations; each library's tests hold the compiled copy to its JIT).
     """
 
     name: str
     module: str
     sources: tuple[str, ...]
     exports: tuple[Export, ...]
+    host_cpu: bool = False
 
     def export(self, name: str) -> Export:
         """The export called ``name`` (KeyError when there is none)."""
@@ -202,6 +220,29 @@ def cache_folder(package_dir: Path, name: str, xdg_name: str) -> Path | None:
     return None
 
 
+def cpu_identity() -> str:
+    """The instruction-set extensions of this CPU, as a string for a key.
+
+    numpy's runtime detection (``numpy._core._multiarray_umath.__cpu_features__``: SSE to
+    AVX-512 and their subsets, FMA, F16C, BMI, ...; read at numpy's import, so free here),
+    and on Linux the ``flags`` line of the first processor in ``/proc/cpuinfo``, which also
+    names the extensions numpy does not test. Reading it costs ~0.1 ms; ``llvmlite``'s own
+    host CPU query would cost an import of ~0.1 s in every process.
+    """
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    parts = [platform.machine(), ",".join(sorted(name for name, on in __cpu_features__.items() if on))]
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as info:
+            for line in info:
+                if line.startswith(("flags", "Features")):  # x86, arm64
+                    parts.append(" ".join(sorted(line.split(":", 1)[1].split())))
+                    break
+    except OSError:
+        pass
+    return ";".join(parts)
+
+
 def key(kernel: Kernel, package_dir: Path) -> str:
     """The key of ``kernel``'s compiled module (see the module's "Where and key").
 
@@ -224,6 +265,8 @@ def key(kernel: Kernel, package_dir: Path) -> str:
     h.update((Path(spec.origin).parent / "_version.py").read_bytes())
     h.update(np.__version__.encode())
     h.update(importlib.machinery.EXTENSION_SUFFIXES[0].encode())
+    if kernel.host_cpu:
+        h.update(f"host-cpu:{cpu_identity()}".encode())
     return h.hexdigest()[:24]
 
 
@@ -377,6 +420,8 @@ def build(kernel: Kernel, path: Path) -> None:
     try:
         cc = CC(stem)  # type: ignore[no-untyped-call]  # numba.pycc is untyped
         cc.output_dir = str(work)
+        if kernel.host_cpu:
+            cc.target_cpu = "host"  # LLVM's name of the building CPU (e.g. znver5), its extensions
         for e in kernel.exports:
             function = getattr(source, e.source or e.name).py_func
             cc.export(e.name, e.signature)(function)  # type: ignore[no-untyped-call]

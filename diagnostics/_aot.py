@@ -1,14 +1,18 @@
 """The diagnostics' numba kernels compiled ahead of time: a command that never imports numba.
 
-The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``trigger``) is
-one compiled loop over the samples; ``iasmon extract`` and ``diagnose`` start a new process
-each time, and numba's JIT would cost that process ~0.5 s before the first call. The build,
+The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``trigger``) and
+the fixed-level one with the range and the samples around each rise
+(:mod:`diagnostics._fixed_kernel`, kernel ``fixed``) are each one compiled loop over the samples,
+built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); ``iasmon extract`` and
+``diagnose`` start a new process each time, and numba's JIT would cost that process ~0.5 s
+before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
 ``make install`` (or on first use, by a child process ``python -m diagnostics._aot NAME
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
-a failed build: ``<name>_<key>.failed`` in the folder) the caller runs numba's JIT of the
-same source, with the same numbers (``tests/diagnostics/test_trigger_kernel.py``).
+a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
+of the same source and the fixed one the numpy passes of :mod:`diagnostics.hysteresis`, with the
+same numbers (``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from types import ModuleType
 from typing import Any
 
 import aotkernels
-from aotkernels import F4, F8, I1, I8, Export, Kernel
+from aotkernels import F4, F8, F8_2D, I1, I4, I8, Export, Kernel
 
 __all__ = ["KERNELS", "build", "build_all", "call", "compiled", "module_path"]
 
@@ -34,11 +38,25 @@ def _changes(name: str, x: tuple[int, type]) -> Export:
     return Export(name, (x, F4, F4, F4, F4, F4, I1, int, int, int, I8, I1, F8, F8), int, source="adaptive_changes")
 
 
+def _fixed(name: str, x: tuple[int, type], keyed: tuple[int, type]) -> Export:
+    # x, x as integers, their key constants, levels (x's dtype); out: run starts (int64),
+    # x[s - 1] and x[s] (float64), rise windows (float64, 2-D), extremes' keys -> the count
+    return Export(name, (x, keyed, keyed, x, I8, F8, F8, F8_2D, keyed), int, source="fixed_changes")
+
+
 #: The kernels compiled ahead of time, by name.
 KERNELS: dict[str, Kernel] = {
     "trigger": Kernel(
         "trigger", "diagnostics._trigger_kernel", ("_trigger_kernel.py",),
         (_changes("adaptive_changes_f4", F4), _changes("adaptive_changes_f8", F8)),
+        host_cpu=True,
+    ),
+    # for this CPU: its vector compares and integer min/max are most of the pass (1.5 against
+    # 5.8 ms for the generic CPU's on the 40 s encoder trace; the adaptive pass 2.9 against 3.2)
+    "fixed": Kernel(
+        "fixed", "diagnostics._fixed_kernel", ("_fixed_kernel.py",),
+        (_fixed("fixed_changes_f4", F4, I4), _fixed("fixed_changes_f8", F8, I8)),
+        host_cpu=True,
     ),
 }
 

@@ -56,7 +56,7 @@ from typing import Literal, overload
 
 import numpy as np
 
-__all__ = ["RiseSamples", "edges_adaptive", "edges_fixed", "edges_fixed_with_range"]
+__all__ = ["RiseSamples", "RiseWindows", "edges_adaptive", "edges_fixed", "edges_fixed_with_range"]
 
 #: Samples per chunk of the fixed-level pass.
 _CHUNK = 1 << 16
@@ -90,6 +90,28 @@ class RiseSamples:
     prefix: np.ndarray
     below: np.ndarray
     above: np.ndarray
+
+
+@dataclass(frozen=True)
+class RiseWindows:
+    """Samples around each rising edge, kept by the fixed-level trigger's compiled pass.
+
+    Row ``r`` holds ``x[first[r] + c]`` for ``c = 0 .. 14`` (float64; ``nan`` outside the
+    trace), ``first[r] = s_r - 7`` for the run start ``s_r`` of rise ``r`` (its crossing
+    lies between samples ``s_r - 1`` and ``s_r``): what the edge-duration check and the
+    area under the step (:mod:`diagnostics.step_instants`) read, without a second gather
+    over the trace.
+
+    Parameters
+    ----------
+    first : ndarray of int64, shape (R,)
+        Sample of column 0 of each row.
+    samples : ndarray of float64, shape (R, 15)
+        V.
+    """
+
+    first: np.ndarray
+    samples: np.ndarray
 
 
 class _Sides:
@@ -239,13 +261,25 @@ def edges_fixed(x: np.ndarray, level: float, half_band: float) -> tuple[np.ndarr
         ``falls[k]`` is the falling edge ending the pulse begun at ``rises[k]``,
         samples; ``nan`` when the trace ends high.
     """
-    rises, falls, _, _ = _fixed(x, level, half_band, settle=False)
+    rises, falls, _, _, _ = _fixed(x, level, half_band, settle=False)
     return rises, falls
 
 
+@overload
 def edges_fixed_with_range(
-    x: np.ndarray, level: float, half_band: float
-) -> tuple[np.ndarray, np.ndarray, float, float]:
+    x: np.ndarray, level: float, half_band: float, *, windows: Literal[False] = ...
+) -> tuple[np.ndarray, np.ndarray, float, float]: ...
+
+
+@overload
+def edges_fixed_with_range(
+    x: np.ndarray, level: float, half_band: float, *, windows: Literal[True]
+) -> tuple[np.ndarray, np.ndarray, float, float, RiseWindows | None]: ...
+
+
+def edges_fixed_with_range(
+    x: np.ndarray, level: float, half_band: float, *, windows: bool = False
+) -> tuple[np.ndarray, np.ndarray, float, float] | tuple[np.ndarray, np.ndarray, float, float, RiseWindows | None]:
     """As :func:`edges_fixed`, and the smallest and largest sample, V, from the same pass.
 
     The extremes are taken chunk by chunk while the trigger has the chunk in cache (two
@@ -253,18 +287,29 @@ def edges_fixed_with_range(
     they are not finite, or the trace never leaves the band on both sides
     (``min >= level - half_band`` or ``max < level + half_band``), no edges are sought:
     the rises and falls are empty and the caller tells why from the range.
+
+    With ``windows`` also the :class:`RiseWindows` of the rises (``None`` when the numpy
+    passes ran, or there are no rises).
     """
-    return _fixed(x, level, half_band, settle=True)
+    rises, falls, vmin, vmax, kept = _fixed(x, level, half_band, settle=True)
+    return (rises, falls, vmin, vmax, kept) if windows else (rises, falls, vmin, vmax)
 
 
 def _fixed(
     x: np.ndarray, level: float, half_band: float, *, settle: bool
-) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """:func:`edges_fixed`; with ``settle`` also the range, and no edges outside it."""
+) -> tuple[np.ndarray, np.ndarray, float, float, RiseWindows | None]:
+    """:func:`edges_fixed`; with ``settle`` also the range, and no edges outside it.
+
+    The compiled pass (:mod:`diagnostics._fixed_kernel`) where there is a copy compiled
+    ahead of time, else the numpy passes (the same numbers; no numba is imported).
+    """
     n = x.size
     if n < 2:
         lo_v, hi_v = (float(x.min()), float(x.max())) if settle else (math.nan, math.nan)
-        return np.empty(0), np.empty(0), lo_v, hi_v
+        return np.empty(0), np.empty(0), lo_v, hi_v, None
+    done = _fixed_compiled(x, level, half_band, settle=settle)
+    if done is not None:
+        return done
     hi, lo = level + half_band, level - half_band
     sides = _Sides(x)
     side = np.empty(min(n, _CHUNK), dtype=bool)
@@ -280,7 +325,7 @@ def _fixed(
         sides.add(i0, a)
     vmin, vmax = (float(low.min()), float(high.max())) if settle else (math.nan, math.nan)
     if settle and not (math.isfinite(vmin) and math.isfinite(vmax) and vmin < lo and vmax >= hi):
-        return np.empty(0), np.empty(0), vmin, vmax
+        return np.empty(0), np.empty(0), vmin, vmax, None
 
     def reach_at(idx: np.ndarray) -> np.ndarray:
         v = x[idx]
@@ -294,7 +339,66 @@ def _fixed(
     starts, run_code, around = sides.runs()
     rises, falls = _edges_from_runs(starts, run_code, around, bool(sides.first), float(level),
                                     reach_at, reach_all, n)
-    return rises, falls, vmin, vmax
+    return rises, falls, vmin, vmax, None
+
+
+#: Samples kept around each rise by the compiled pass (``_fixed_kernel.WINDOW``, not imported
+#: here: it imports numba) and the column of its run start.
+_WINDOW, _WINDOW_START = 15, 7
+#: Integer view, sign shift and magnitude mask of the compiled pass's extremes, by sample dtype.
+_KEYS: dict[type, tuple[type[np.signedinteger], int, int]] = {
+    np.float32: (np.int32, 31, 0x7FFFFFFF), np.float64: (np.int64, 63, 0x7FFFFFFFFFFFFFFF)}
+
+
+def _fixed_compiled(
+    x: np.ndarray, level: float, half_band: float, *, settle: bool
+) -> tuple[np.ndarray, np.ndarray, float, float, RiseWindows | None] | None:
+    """:func:`_fixed` by the compiled pass; None when there is no compiled copy or it does not take ``x``."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    if x.dtype.type not in _KEYS or not (x.flags.c_contiguous and x.flags.writeable):
+        return None
+    if _aot.compiled("fixed") is None:
+        return None
+    n = x.size
+    int_type, shift, mask = _KEYS[x.dtype.type]
+    info = np.iinfo(int_type)
+    keys = np.array([shift, mask, info.max, info.min], dtype=int_type)
+    # in the trace's dtype: numpy compares an array with a Python float in the array's dtype
+    levels = np.array([level, level + half_band, level - half_band], dtype=np.float64).astype(x.dtype)
+    function = "fixed_changes_f4" if x.dtype == np.float32 else "fixed_changes_f8"
+    cap = max(64, n // 16)
+    while True:
+        out = [np.empty(cap, dtype=np.int64), np.empty(cap), np.empty(cap), np.empty((cap // 2 + 1, _WINDOW)),
+               np.empty(2, dtype=int_type)]
+        done, count = _aot.call("fixed", function, [x, x.view(int_type), keys, levels, *out])
+        if not done:
+            return None
+        if count >= 0:
+            break
+        cap = n + 1  # a change needs a run of its own: never more than the samples
+    s, x0, x1, rows, extremes = out[0][:count], out[1][:count], out[2][:count], out[3], out[4]
+    key = extremes ^ ((extremes >> shift) & np.array(mask, dtype=int_type))  # the inverse map
+    vmin, vmax = (float(v) for v in key.view(x.dtype))
+    if math.isnan(vmin) or math.isnan(vmax):  # a NaN sample: what numpy's min and max give
+        vmin = vmax = math.nan
+    if not settle:
+        vmin = vmax = math.nan
+    elif not (math.isfinite(vmin) and math.isfinite(vmax) and vmin < level - half_band
+              and vmax >= level + half_band):
+        return np.empty(0), np.empty(0), vmin, vmax, None
+    if count == 0:
+        return np.empty(0), np.empty(0), vmin, vmax, None
+    # the changes alternate (the first run is the initial state): the slices of _edges_every_run
+    instants = _crossings(x0, x1, s - 1, float(level))
+    r0 = 1 if bool(x[0] >= levels[0]) else 0  # the first change is a rise when the trace starts low
+    rises = instants[r0::2].copy()
+    falls = np.full(rises.size, np.nan)
+    fell = instants[r0 + 1 :: 2]
+    falls[: fell.size] = fell
+    kept = (RiseWindows(first=s[r0::2] - _WINDOW_START, samples=rows[: rises.size])
+            if rises.size else None)
+    return rises, falls, vmin, vmax, kept
 
 
 @overload

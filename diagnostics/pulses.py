@@ -133,13 +133,13 @@ def _edges(
             # the band does not depend on the range: the trigger's pass finds it too (no
             # edges are sought when it is not finite or does not cross the band)
             half = 0.5 * float(sensor.hysteresis_v)
-            rises, falls, vmin, vmax = hysteresis.edges_fixed_with_range(x, thr, half)
+            rises, falls, vmin, vmax, windows = hysteresis.edges_fixed_with_range(x, thr, half, windows=True)
             _check_finite(vmin, vmax, x)
         else:
             vmin, vmax = float(x.min()), float(x.max())
             _check_finite(vmin, vmax, x)
             half = 0.5 * sensor.hysteresis_fraction * (vmax - vmin)
-            rises, falls = np.empty(0), np.empty(0)
+            rises, falls, windows = np.empty(0), np.empty(0), None
         if not (vmin < thr - half and vmax >= thr + half):
             raise NoPulsesError(
                 f"no pulses: the trace ({vmin:.4g} to {vmax:.4g} V) never crosses the "
@@ -150,7 +150,7 @@ def _edges(
         if sensor.hysteresis_v is None:
             rises, falls = hysteresis.edges_fixed(x, thr, half)
         # two-level pulses: the edge instant from the area under the step (diagnostics.step_instants)
-        return refine_rises(x, rises, falls), falls, vmin, vmax, None
+        return refine_rises(x, rises, falls, windows=windows), falls, vmin, vmax, None
     block = max(8, round(sensor.adaptive_window_s * fs))
     lo, hi = _block_extrema(x, block)
     vmin, vmax = float(lo.min()), float(hi.max())

@@ -82,6 +82,7 @@ import numpy as np
 
 from diagnostics._local_fits import running_mean
 from diagnostics._order_stats import median
+from diagnostics.hysteresis import RiseWindows
 
 __all__ = ["edge_duration", "equalise_phases", "refine_rises"]
 
@@ -107,9 +108,14 @@ _DUTY_TOLERANCE = 0.1
 
 
 def _steps(
-    x: np.ndarray, rises: np.ndarray, falls: np.ndarray, half: int, plateau: int
+    x: np.ndarray, rises: np.ndarray, falls: np.ndarray, half: int, plateau: int,
+    windows: RiseWindows | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Edges with room for the window, their normalised window samples and first window sample."""
+    """Edges with room for the window, their normalised window samples and first window sample.
+
+    ``windows``: the samples around each rise the trigger's pass kept (the same values as
+    a gather from ``x``, which is then skipped when they cover every window).
+    """
     j = np.floor(rises).astype(np.int64)
     reach = half + plateau
     first = j - reach + 1
@@ -119,13 +125,15 @@ def _steps(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return None
-    # the windows gathered whole, in trace order (one fancy index of a sliding view: each
-    # window's samples contiguous, the trace read once, front to back - a gather of sample c
-    # of every window at once went over it 2 reach times), then widened column by column
-    # (sample c of every window): numpy's reductions over a short last axis cost ~10x more;
-    # each mean below sums its columns in order and divides, as ``mean(axis=1)`` does over a row
-    win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]]
-    cols = [win[:, c].astype(np.float64) for c in range(2 * reach)]
+    cols = _kept_columns(windows, first, idx, 2 * reach)
+    if cols is None:
+        # the windows gathered whole, in trace order (one fancy index of a sliding view: each
+        # window's samples contiguous, the trace read once, front to back - a gather of sample c
+        # of every window at once went over it 2 reach times), then widened column by column
+        # (sample c of every window): numpy's reductions over a short last axis cost ~10x more;
+        # each mean below sums its columns in order and divides, as ``mean(axis=1)`` does over a row
+        win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]]
+        cols = [win[:, c].astype(np.float64) for c in range(2 * reach)]
     # plateau levels averaged over neighbouring edges too: their noise would otherwise
     # dominate the area's (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
     lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
@@ -142,6 +150,24 @@ def _steps(
     return idx, frac.T, first[idx] + plateau
 
 
+def _kept_columns(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int
+                  ) -> list[np.ndarray] | None:
+    """Sample ``c`` of every window ``first[idx] .. first[idx] + width - 1``, float64, from the
+    trigger's kept windows; None when they do not hold them all at one column offset (then the
+    caller gathers from the trace)."""
+    if windows is None or windows.first.size != first.size or idx.size == 0:
+        return None
+    offset = first[idx] - windows.first[idx]
+    col0 = int(offset[0])
+    if col0 < 0 or col0 + width > windows.samples.shape[1] or bool(np.any(offset != col0)):
+        return None
+    lo, hi = int(idx[0]), int(idx[-1]) + 1
+    # idx increases: a slice when it holds every edge from its first to its last (all but
+    # an end or two, typically), else the rows gathered
+    rows = windows.samples[lo:hi] if hi - lo == idx.size else windows.samples[idx]
+    return [rows[:, col0 + c] for c in range(width)]
+
+
 def _column_sum(cols: list[np.ndarray]) -> np.ndarray:
     """``cols[0] + cols[1] + ...`` in that order (a row sum over the columns, as numpy's)."""
     total = cols[0].copy()
@@ -150,13 +176,16 @@ def _column_sum(cols: list[np.ndarray]) -> np.ndarray:
     return total
 
 
-def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray) -> float:
+def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *,
+                  windows: RiseWindows | None = None) -> float:
     """Mean duration of the rising edges, samples (``nan`` when none has room).
 
     Estimated from the samples between 20 % and 80 % of the step (60 % of a
-    linear edge), in a window of :data:`HALF_WINDOW` samples either side.
+    linear edge), in a window of :data:`HALF_WINDOW` samples either side;
+    ``windows``: the samples around the rises the trigger kept
+    (:func:`diagnostics.hysteresis.edges_fixed_with_range`), read instead of the trace.
     """
-    steps = _steps(x, rises, falls, HALF_WINDOW, PLATEAU)
+    steps = _steps(x, rises, falls, HALF_WINDOW, PLATEAU, windows)
     if steps is None:
         return float("nan")
     frac = steps[1]
@@ -256,7 +285,8 @@ def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
 
 
 def refine_rises(
-    x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *, half: int | None = None, plateau: int = PLATEAU
+    x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *, half: int | None = None, plateau: int = PLATEAU,
+    windows: RiseWindows | None = None,
 ) -> np.ndarray:
     """Rising-edge instants from the area under each step.
 
@@ -279,6 +309,10 @@ def refine_rises(
         samples, less noise summed).
     plateau : int
         Plateau samples either side of the window.
+    windows : RiseWindows, optional
+        The samples around each rise that the trigger's pass kept
+        (:func:`diagnostics.hysteresis.edges_fixed_with_range`): read instead of
+        gathering them from ``x`` again (the same values).
 
     Returns
     -------
@@ -291,14 +325,14 @@ def refine_rises(
     if rises.size == 0:
         return out
     if half is None:
-        tau = edge_duration(x, rises, falls)
+        tau = edge_duration(x, rises, falls, windows=windows)
         if not tau < AREA_BELOW_SAMPLES:  # nan too: no edge with room
             return out
         phased = _rise_and_fall(rises, falls)
         if phased is not None:
             return phased
         half = int(min(HALF_WINDOW, max(2, math.ceil(tau / 2.0 + 1.5))))
-    steps = _steps(x, rises, falls, half, plateau)
+    steps = _steps(x, rises, falls, half, plateau, windows)
     if steps is None:
         return out
     idx, frac, start = steps

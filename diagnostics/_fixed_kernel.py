@@ -1,0 +1,138 @@
+"""The fixed-level Schmitt trigger as one compiled pass over the samples (numba).
+
+What :func:`diagnostics.hysteresis.edges_fixed_with_range` does on the photoelectric
+encoder, where a copy compiled ahead of time exists (:mod:`diagnostics._aot`, kernel
+``fixed``; without one the module's numpy passes run, with the same numbers): in one read
+of the trace a chunk at a time, the extremes, the side of each sample (``x >= level``),
+the run starts, the state changes (a run on the other side of the state that reaches its
+band edge, ``x >= hi`` or ``x <= lo``; the first run is the initial state), the two
+samples around each change's run start and, for each change to high, the samples around
+it that the edge-duration check of :mod:`diagnostics.step_instants` reads (taken while
+they are in cache: gathered afterwards, 22 k windows spread over a 16 MB trace cost
+1.2 ms, here ~0.2 ms).
+
+Numbers: comparisons and copies only. The levels come in the trace's dtype (numpy
+compares a float32 array with a Python float in float32); the extremes are taken as
+integer keys of the samples' bits (``i ^ ((i >> 31) & 0x7fffffff)`` for float32, 63 and
+``0x7fff...`` for float64: the keys order as the values do, NaN beyond the infinities),
+whose min and max vectorise without fast-math where a float min/max would not.
+
+Each step over a chunk is a loop of its own indexed from 0 (vectorised); the changes are
+then visited eight at a time (a 64-bit word of change bytes), and the band is checked
+only on the samples of a run that waits for it. The same structure as the adaptive
+kernel (:mod:`diagnostics._trigger_kernel`).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["WINDOW", "fixed_changes"]
+
+#: Samples kept around each rising change's run start ``s``: ``x[s - WINDOW // 2 .. s + WINDOW // 2]``.
+WINDOW = 15
+#: Samples per chunk.
+_WIDTH = 512
+
+
+@numba.njit(cache=True, nogil=True)
+def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extremes):
+    """State changes of the fixed-level trigger over ``x``; their count (-1: more than the buffers hold).
+
+    Parameters
+    ----------
+    x : float32 or float64 array, shape (n,), n >= 2
+        Samples, V.
+    keyed : int32 or int64 array, shape (n,)
+        ``x`` viewed as integers of its width.
+    keys : integer array of ``keyed``'s dtype, shape (4,)
+        The sign shift (31 or 63), the magnitude mask, the largest and the smallest integer.
+    levels : array of ``x``'s dtype, shape (3,)
+        Level, upper band edge, lower band edge, V.
+    starts : int64 array
+        Out: the first sample of the run each change happens at (>= 1).
+    before, after : float64 arrays, the size of ``starts``
+        Out: ``x[s - 1]`` and ``x[s]`` at each change's run start ``s``.
+    windows : float64 array, shape (R, WINDOW)
+        Out: row ``r`` holds ``x[s - WINDOW // 2 + c]`` around the run start of the ``r``-th
+        change to high (``nan`` outside the trace).
+    extremes : integer array of ``keyed``'s dtype, shape (2,)
+        Out: the keys of the smallest and the largest sample.
+    """
+    n = x.size
+    cap = starts.size
+    cap_rises = windows.shape[0]
+    lev, hi, lo = levels[0], levels[1], levels[2]
+    shift, mask, kmin, kmax = keys[0], keys[1], keys[2], keys[3]
+    side = np.zeros(_WIDTH + 1, dtype=np.uint8)
+    change = np.zeros(_WIDTH, dtype=np.uint8)
+    words = change.view(np.uint64)
+    half = WINDOW // 2
+    state = x[0] >= lev  # the initial state: the side of the first sample
+    high = state  # the side of the current run
+    run_start = 0
+    pending = False  # the run is on the other side of the state and has not reached its band edge
+    m = 0
+    r = 0
+    for i0 in range(0, n, _WIDTH):
+        size = min(_WIDTH, n - i0)
+        xs = x[i0 : i0 + size]  # indices from 0 by range: no negative-index wrap, so vectorised
+        ks = keyed[i0 : i0 + size]
+        for j in range(size):
+            i = ks[j]
+            k = i ^ ((i >> shift) & mask)
+            kmin = k if k < kmin else kmin
+            kmax = k if k > kmax else kmax
+        side[0] = high
+        for j in range(size):
+            side[j + 1] = xs[j] >= lev
+        for j in range(size):
+            change[j] = side[j + 1] != side[j]
+        for j in range(size, _WIDTH):
+            change[j] = 0
+        for w in range(-1, _WIDTH // 8):
+            # w = -1: a waiting run that goes on into this chunk; then the run starts, by words
+            if w < 0:
+                if not pending or change[0] != 0:
+                    continue
+                j_first, j_last = 0, 0
+            else:
+                if words[w] == 0:
+                    continue
+                j_first, j_last = 8 * w, 8 * w + 7
+            for j in range(j_first, j_last + 1):
+                if w >= 0:
+                    if change[j] == 0:
+                        continue
+                    high = side[j + 1] == 1
+                    run_start = i0 + j
+                    pending = high != state
+                    if not pending:
+                        continue
+                # the band, over this run's samples until it is reached (or the run ends)
+                for q in range(j, size):
+                    if q > j and change[q] != 0:
+                        break
+                    v = xs[q]
+                    if v >= hi or v <= lo:
+                        pending = False
+                        state = high
+                        if m >= cap:
+                            return -1
+                        starts[m] = run_start
+                        before[m] = x[run_start - 1]
+                        after[m] = x[run_start]
+                        m += 1
+                        if state:
+                            if r >= cap_rises:
+                                return -1
+                            c0 = run_start - half
+                            for c in range(WINDOW):
+                                t = c0 + c
+                                windows[r, c] = x[t] if 0 <= t < n else np.nan
+                            r += 1
+                        break
+    extremes[0] = kmin
+    extremes[1] = kmax
+    return m
