@@ -83,6 +83,8 @@ __all__ = [
 ]
 
 _ENV = "IASMON_AOT"
+#: The asking process's :func:`cpu_identity`, passed to the builder of a host-CPU kernel.
+_CPU_ENV = "IASMON_AOT_CPU"
 _OFF = frozenset({"0", "off", "false", "no"})
 _THIS = Path(__file__).resolve()
 
@@ -161,7 +163,8 @@ class Kernel:
         AVX-512), as numba's JIT does, instead of the platform's generic CPU; the key then
         holds this CPU's instruction-set extensions (:func:`cpu_identity`), so that a cache
         folder copied to another CPU builds its own module instead of loading one that may
-        use instructions it lacks. Only for kernels whose numbers do not depend on the
+        use instructions it lacks (and a builder that sees another CPU than the process that
+        asked for it refuses, :func:`build`). Only for kernels whose numbers do not depend on the
         instructions (no fast-math: LLVM neither reorders nor fuses floating-point
         operations; each library's tests hold the compiled copy to its JIT).
     """
@@ -330,6 +333,8 @@ def compiled(kernel: Kernel, path: Path | None, builder: str, root: Path) -> Mod
 
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), str(_THIS.parent.parent),
                                                              *filter(None, [os.environ.get("PYTHONPATH")])])}
+        if kernel.host_cpu:
+            env[_CPU_ENV] = cpu_identity()
         command = [sys.executable, "-m", builder, kernel.name, str(path)]
         try:
             done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT_S)
@@ -402,7 +407,20 @@ def build(kernel: Kernel, path: Path) -> None:
 
     Written under a temporary name and renamed into place, so that a process racing this
     one loads either no module or a whole one.
+
+    Raises
+    ------
+    RuntimeError
+        A host-CPU kernel whose asking process (``$IASMON_AOT_CPU``) saw another CPU than
+        this one: under an emulator that hides extensions from the process it runs (valgrind
+        has no AVX-512) the builder, a child it does not trace, would compile for the real
+        CPU, and the module keyed for the emulated one would use instructions it lacks. The
+        failure is recorded (``.failed``) and the caller takes its fallback.
     """
+    expected = os.environ.get(_CPU_ENV)
+    if kernel.host_cpu and expected is not None and expected != cpu_identity():
+        raise RuntimeError(f"kernel {kernel.name!r} is built for the CPU it runs on, and the process that "
+                           "asked for it sees another (an emulator?): not built")
     import importlib
     import shutil
     import tempfile

@@ -248,6 +248,14 @@ def test_the_key_of_a_host_cpu_kernel_holds_the_cpu(monkeypatch):
     assert aotkernels.key(generic, package) == before[1]
 
 
+def test_a_builder_that_sees_another_cpu_than_the_caller_builds_nothing(monkeypatch, tmp_path):
+    # an emulator (valgrind) hides extensions from the caller, not from the builder it spawns
+    monkeypatch.setenv("IASMON_AOT_CPU", "the emulated CPU")
+    with pytest.raises(RuntimeError, match="another"):
+        aotkernels.build(_aot.KERNELS["fixed"], tmp_path / "fixed_x.so")
+    assert not list(tmp_path.iterdir())
+
+
 def test_cpu_identity_names_this_cpus_extensions():
     from numpy._core._multiarray_umath import __cpu_features__
 
