@@ -3,9 +3,10 @@
 Timed (ours): what ``iasmon extract`` does in process, through the library's face:
 ``diagnostics.read_trace(path)`` then ``diagnostics.extract(trace, sensor_config(name))``
 (the service's ``read_and_extract`` wraps the same two calls). That is the read, the
-trigger with hysteresis (at the pickup's adaptive level a loop compiled ahead of time,
-``diagnostics/_trigger_kernel.py``: ``make install`` builds it; without it the first call
-of a process pays numba's JIT), glitch / extra / missing-pulse handling, the edge-instant
+trigger with hysteresis (a loop compiled ahead of time for this CPU at either level,
+``diagnostics/_trigger_kernel.py`` and ``_fixed_kernel.py``: ``make install`` builds them;
+without them the pickup's first call of a process pays numba's JIT and the encoder runs
+numpy passes), glitch / extra / missing-pulse handling, the edge-instant
 refinement, the mains check and (pickup) the comb and re-timing, the IAS, order tracking
 and the 20 components read as orders. Figures by branch and load: docs/extraction.md,
 "Speed and memory".
