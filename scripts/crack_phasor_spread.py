@@ -40,6 +40,9 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from crack_rise_spread import rates  # per level: recordings, cracks called, mean predicted
 
 from diagnostics import Baseline, DiagnosticsWarning, crack_detection_at, diagnose, minimum_detectable, rule_preset
 from diagnostics.detectability import crack_phasor_threshold
@@ -139,18 +142,6 @@ def spreads(rows: list[dict[str, Any]], min_snr: float) -> dict[str, Any]:
     return {"groups": len(groups), "recordings": len(logs), "median_log_ratio": float(np.median(logs)),
             "percentile_log_sd": total, "plain_log_sd": float(np.std(logs, ddof=1)), "record_log_sd": record,
             "model_log_sd": math.sqrt(max(total**2 - record**2, 0.0)) if math.isfinite(record) else None}
-
-
-def rates(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per level: recordings, how many the rule called a crack, and the mean predicted probability."""
-    out: dict[str, Any] = {}
-    for level in sorted({r["level"] for r in rows}):
-        here = [r for r in rows if r["level"] == level]
-        pred = [r["predicted"] for r in here if r.get("predicted") is not None]
-        hit = sum("crack" in r["verdict"] for r in here)
-        out[level] = {"recordings": len(here), "crack": hit, "rate": hit / len(here),
-                      "predicted_mean": float(np.mean(pred)) if pred else None}
-    return out
 
 
 def main() -> None:
