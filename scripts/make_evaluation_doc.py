@@ -200,6 +200,13 @@ def _count(r: dict) -> str:
     return f"{r['detected']}/{r['cases']} ({_pct(r['rate'])}, ≥ {_pct(r['lower_95'])})"
 
 
+def _count_at_most(r: dict) -> str:
+    """``k/n (x %, ≤ b %)``: a count held to an upper target, its rate and one-sided 95 % upper bound."""
+    if not r["cases"]:
+        return "–"
+    return f"{r['detected']}/{r['cases']} ({_pct(r['rate'])}, ≤ {_pct(r.get('upper_95'))})"
+
+
 def _met(ok: bool | None) -> str:
     return "–" if ok is None else ("yes" if ok else "**no**")
 
@@ -301,8 +308,10 @@ def _calibrated_extras(r: dict, t: dict) -> list[str]:
                   f"{_pct(half.get('predicted_mean'))} | ≤ {_pct(tg['at_half_max'])} | "
                   f"{_met(None if half['rate'] is None else half['rate'] <= tg['at_half_max'])} |", "",
                   "The predicted rates are the baselines' own (`diagnostics.crack_detection_at`: the model's rise "
-                  "with the crack rise's stated spread, docs/crack.md); at half of the stated level no level can "
-                  "meet ≤ 10 % while the model's rise is uncertain by that spread (the algebra is in docs/crack.md).",
+                  "and the crack phasor rule's move with their stated spreads, docs/crack.md). Both targets can hold "
+                  "together only where the spread of the rule that sets the level is small enough: the crack phasor "
+                  "rule's on the driven encoder (log-sd 0.19), not the sideband index's (0.41) nor the phasor's on the "
+                  "flywheel pickup (0.43); docs/crack.md gives the algebra.",
                   "",
                   "| speed, Hz | at the stated level | at half of it |", "|--:|--:|--:|"]
         for speed in lev["by_speed"]:
@@ -367,7 +376,7 @@ def _off_reference_summary(reports: list[dict]) -> list[str]:
             scale = r.get("calibration_accuracy", {}).get("parameters", {}).get("pressure.scale", {})
             lines.append(f"| {rep['sensor']} ({_seed_role(rep['setup'])}) | {found}/{n} ({_pct(found / n if n else None)}); target ≥ 90.0 % | "
                          f"{_count(md['levels']['at level'])}; target ≥ 90.0 % | "
-                         f"{_count(md['levels']['at half'])}; target ≤ 10.0 % | "
+                         f"{_count_at_most(md['levels']['at half'])}; target ≤ 10.0 % | "
                          f"{_pct(scale.get('within_10pct'))}; target ≥ 90 % |")
     return [*lines, ""]
 
