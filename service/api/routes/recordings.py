@@ -58,7 +58,8 @@ def form_schema(form: type[BaseModel], file_field: str = "file") -> dict[str, An
     A field that may be absent is documented by its present type (a form field is absent, never null).
     """
     schema = form.model_json_schema()
-    properties: dict[str, Any] = {file_field: {"type": "string", "format": "binary", "description": "The trace file"}}
+    properties: dict[str, Any] = {file_field: {"type": "string", "format": "binary", "minLength": 1,
+                                           "description": "The trace file (not empty)"}}
     for name, prop in schema["properties"].items():
         prop = dict(prop)
         present = [b for b in prop.pop("anyOf", []) if b.get("type") != "null"]
@@ -126,9 +127,9 @@ def raw_upload_query(
             "required": True,
             "content": {
                 "multipart/form-data": {"schema": _UPLOAD_SCHEMA},
-                RAW_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary",
-                                            "description": "The trace file itself; the text fields are "
-                                            "query parameters"}},
+                RAW_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary", "minLength": 1,
+                                            "description": "The trace file itself (not empty); the text "
+                                            "fields are query parameters"}},
             },
         },
     },
