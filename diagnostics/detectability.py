@@ -175,6 +175,14 @@ def crack_phasor_spread(sensor: str) -> CrackRiseSpread:
     return CRACK_PHASOR_SPREADS.get(sensor, CRACK_PHASOR_SPREAD)
 
 
+def _signatures_sensor(baseline: Baseline, model: SeverityModel) -> str:
+    """The sensor preset the baseline's signatures were simulated for (the severity model's
+    ``metadata["sensor"]``), else the baseline's sensor: a service asset's sensor has a name of its own."""
+    meta = model.metadata if isinstance(model.metadata, dict) else {}
+    preset = meta.get("sensor")
+    return preset if isinstance(preset, str) and preset else baseline.sensor
+
+
 @dataclass(frozen=True)
 class CrackPhasorThreshold(PlainData):
     """The crack phasor rule's threshold at a baseline's speed and the healthy scatter about H it is set against.
@@ -324,7 +332,7 @@ def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, r
         return 0.0  # the rule withholds every crack verdict here
     return _either(_any_chance(model, bands, rules, float(ratio), signature_hz, spread,
                                crack_phasor_threshold(bands, rules),
-                               phasor_spread or crack_phasor_spread(baseline.sensor)))
+                               phasor_spread or crack_phasor_spread(_signatures_sensor(baseline, model))))
 
 
 @dataclass(frozen=True)
@@ -552,7 +560,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
     if judged is None:
         return None
     model, bands, rules = judged
-    phasor_spread = phasor_spread or crack_phasor_spread(baseline.sensor)
+    phasor_spread = phasor_spread or crack_phasor_spread(_signatures_sensor(baseline, model))
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     signature_hz = signature_speed(model, crank_hz)

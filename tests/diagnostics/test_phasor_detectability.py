@@ -18,6 +18,7 @@ import pytest
 from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.commission import commissioned_severity
 from diagnostics.detectability import (
+    CRACK_PHASOR_SPREAD,
     CRACK_PHASOR_SPREADS,
     CRACK_RATIO_FINE_STEP,
     CrackRiseSpread,
@@ -194,3 +195,20 @@ class TestSignatures:
         assert crack_phasor_move(model, 0.95, 25.0) == pytest.approx(1.0, rel=1e-12)
         assert crack_phasor_move(model, 0.5, 25.0) is None
         assert crack_phasor_move(SeverityModel(relations=()), 0.95, 25.0) is None
+
+
+def test_the_spread_follows_the_preset_the_signatures_were_simulated_for() -> None:
+    # a service asset's sensor has a name of its own ("Hl1"); its signatures' model names the preset
+    named = _baseline(0.05, scatter=0.0005)
+    assert named.severity is not None
+    simulated_for = dataclasses.replace(named.severity,
+                                        metadata={**named.severity.metadata, "sensor": "driven-encoder"})
+    as_preset = minimum_detectable(named, rule_preset("sideband"), 20.0)
+    with_name = minimum_detectable(dataclasses.replace(named, sensor="Hl1", severity=simulated_for),
+                                   rule_preset("sideband"), 20.0)
+    unknown = minimum_detectable(dataclasses.replace(named, sensor="Hl1"), rule_preset("sideband"), 20.0)
+    larger = minimum_detectable(named, rule_preset("sideband"), 20.0, phasor_spread=CRACK_PHASOR_SPREAD)
+    assert as_preset is not None and with_name is not None and unknown is not None and larger is not None
+    assert with_name.crack_stiffness_ratio == as_preset.crack_stiffness_ratio
+    assert unknown.crack_stiffness_ratio == larger.crack_stiffness_ratio
+    assert unknown.crack_stiffness_ratio != as_preset.crack_stiffness_ratio  # the spreads differ enough to tell
