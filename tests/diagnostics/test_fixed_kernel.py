@@ -23,18 +23,13 @@ import pytest
 
 import aotkernels
 from diagnostics import _aot, _fixed_kernel, hysteresis
+from tests.diagnostics.aot_modules import compiled_or_skip
 
 LEVEL, HALF = 3.5, 0.2
 
 
 def _compiled() -> object:
-    module = _aot.compiled("fixed")
-    if module is None:
-        path = _aot.module_path("fixed")
-        failed = None if path is None else path.parent / f"{path.name.split('.')[0]}.failed"
-        reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
-        pytest.skip(f"no ahead-of-time compiled fixed-level kernel here: {reason}")
-    return module
+    return compiled_or_skip("fixed", "fixed-level kernel")
 
 
 def known_pulses(rng, n, *, noise=0.0, dtype=np.float64, ramp=4.0, start_high=False):

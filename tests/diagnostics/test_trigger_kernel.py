@@ -17,16 +17,11 @@ import numpy as np
 import pytest
 
 from diagnostics import _aot, _trigger_kernel, hysteresis
+from tests.diagnostics.aot_modules import compiled_or_skip
 
 
 def _compiled() -> object:
-    module = _aot.compiled("trigger")
-    if module is None:
-        path = _aot.module_path("trigger")
-        failed = None if path is None else path.parent / f"{path.name.split('.')[0]}.failed"
-        reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
-        pytest.skip(f"no ahead-of-time compiled trigger kernel here: {reason}")
-    return module
+    return compiled_or_skip("trigger", "trigger kernel")
 
 
 def _pickup(seed: int, n: int = 200_000, dtype: type = np.float32) -> np.ndarray:
