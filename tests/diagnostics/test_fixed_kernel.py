@@ -23,13 +23,13 @@ import pytest
 
 import aotkernels
 from diagnostics import _aot, _fixed_kernel, hysteresis
-from tests.diagnostics.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip
 
 LEVEL, HALF = 3.5, 0.2
 
 
 def _compiled() -> object:
-    return compiled_or_skip("fixed", "fixed-level kernel")
+    return compiled_or_skip(_aot, "fixed", "fixed-level kernel")
 
 
 def known_pulses(rng, n, *, noise=0.0, dtype=np.float64, ramp=4.0, start_high=False):

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from diagnostics import _aot, _trigger_kernel, hysteresis
-from tests.diagnostics.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip
 
 
 def _compiled() -> object:
-    return compiled_or_skip("trigger", "trigger kernel")
+    return compiled_or_skip(_aot, "trigger", "trigger kernel")
 
 
 def _pickup(seed: int, n: int = 200_000, dtype: type = np.float32) -> np.ndarray:

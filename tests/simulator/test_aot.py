@@ -31,16 +31,11 @@ from simulator.machine import machine_inputs, static_deflection
 from simulator.newmark import KernelInputs, integrate_batch_states, kernel_inputs
 from simulator.presets import load_parameter_set
 from simulator.response import Condition, steady_state_initial
+from tests.aot_modules import compiled_or_skip
 
 
 def _compiled(name: str = "newmark") -> object:
-    module = _aot.compiled(name)
-    if module is None:
-        path = _aot.module_path(name)
-        failed = None if path is None else path.parent / f"{path.name.split('.')[0]}.failed"
-        reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
-        pytest.skip(f"no ahead-of-time compiled {name} kernel here: {reason}")
-    return module
+    return compiled_or_skip(_aot, name, f"{name} kernel")
 
 
 def _case(name: str) -> tuple[KernelInputs, np.ndarray, np.ndarray]:

@@ -1,0 +1,20 @@
+"""A library's ahead-of-time compiled kernels in tests: the module, or a skip saying why there is none."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import pytest
+
+
+def compiled_or_skip(library_aot: ModuleType, name: str, what: str) -> object:
+    """The compiled module of kernel ``name`` of a library's ``_aot`` module (``simulator._aot``,
+    ``diagnostics._aot``); skip the test, with the build's own reason (its ``.failed`` marker) where there
+    is one, when it is not built here. ``what``: the kernel in words, for the skip message."""
+    module = library_aot.compiled(name)
+    if module is None:
+        path = library_aot.module_path(name)
+        failed = None if path is None else path.parent / f"{path.name.split('.')[0]}.failed"
+        reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
+        pytest.skip(f"no ahead-of-time compiled {what} here: {reason}")
+    return module
