@@ -18,6 +18,7 @@ against the one computed while it streamed in.
 
 from __future__ import annotations
 
+from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 
 import anyio
@@ -130,12 +131,32 @@ class _Collector:
         return chunks
 
 
-def _check_declared_length(request: Request, max_bytes: int) -> None:
-    declared = request.headers.get("content-length")
-    if declared is not None and declared.isdigit() and int(declared) > max_bytes:
-        raise PayloadTooLarge(
-            f"the upload declares {int(declared)} bytes; the limit is {max_bytes}", field="file"
-        )
+class _Body:
+    """An upload's body as it arrives: a declared ``Content-Length`` above ``max_bytes`` refused before
+    anything is read, then every chunk counted against the limit (:meth:`chunks`)."""
+
+    def __init__(self, request: Request, max_bytes: int):
+        declared = request.headers.get("content-length")
+        if declared is not None and declared.isdigit() and int(declared) > max_bytes:
+            raise PayloadTooLarge(
+                f"the upload declares {int(declared)} bytes; the limit is {max_bytes}", field="file"
+            )
+        self.request = request
+        self.max_bytes = max_bytes
+        self.received = 0
+
+    async def chunks(self) -> AsyncIterator[bytes]:
+        """The body's chunks; :class:`PayloadTooLarge` once they pass the limit."""
+        async for chunk in self.request.stream():
+            self.received += len(chunk)
+            if self.received > self.max_bytes:
+                raise PayloadTooLarge(f"the upload exceeds the limit of {self.max_bytes} bytes", field="file")
+            yield chunk
+
+    def disconnected(self) -> BadRequest:
+        """The answer to a client that went away before the end of the body."""
+        return BadRequest(f"the client disconnected after {self.received} bytes: the upload is incomplete",
+                          code="incomplete-upload")
 
 
 def query_fields(request: Request) -> tuple[dict[str, str], str]:
@@ -185,16 +206,12 @@ async def read_raw_upload(
     coding = request.headers.get("content-encoding", "identity").strip().lower()
     if coding not in ("", "identity"):
         raise UnsupportedMediaType(f"a raw upload takes no content coding (got {coding!r})")
-    _check_declared_length(request, max_bytes)
+    body = _Body(request, max_bytes)
     pending = store.new_upload()
-    received = 0
     chunks: list[bytes] = []
     held = 0
     try:
-        async for chunk in request.stream():
-            received += len(chunk)
-            if received > max_bytes:
-                raise PayloadTooLarge(f"the upload exceeds the limit of {max_bytes} bytes", field="file")
+        async for chunk in body.chunks():
             chunks.append(chunk)
             held += len(chunk)
             if held >= _FLUSH_BYTES:
@@ -211,10 +228,7 @@ async def read_raw_upload(
             )
     except ClientDisconnect as exc:
         pending.discard()
-        raise BadRequest(
-            f"the client disconnected after {received} bytes: the upload is incomplete",
-            code="incomplete-upload",
-        ) from exc
+        raise body.disconnected() from exc
     except BaseException:
         pending.discard()
         raise
@@ -246,7 +260,7 @@ async def parse_upload(
     boundary = params.get(b"boundary")
     if not boundary:
         raise BadRequest("the multipart Content-Type has no boundary")
-    _check_declared_length(request, max_bytes)
+    body = _Body(request, max_bytes)
 
     collector = _Collector(store, file_field)
     callbacks = {
@@ -259,22 +273,16 @@ async def parse_upload(
         "on_headers_finished": collector.on_headers_finished,
         "on_end": collector.on_end,
     }
-    received = 0
     try:
         parser = MultipartParser(boundary, callbacks)  # type: ignore[arg-type]
-        async for chunk in request.stream():
-            received += len(chunk)
-            if received > max_bytes:
-                raise PayloadTooLarge(
-                    f"the upload exceeds the limit of {max_bytes} bytes", field="file"
-                )
+        async for chunk in body.chunks():
             parser.write(chunk)
             if collector.form.file is not None and collector.pending_bytes >= _FLUSH_BYTES:
                 await anyio.to_thread.run_sync(collector.form.file.write, collector.take_chunks())
         parser.finalize()
         if not collector.complete:
             raise BadRequest(
-                f"the multipart body ended after {received} bytes without its closing boundary: "
+                f"the multipart body ended after {body.received} bytes without its closing boundary: "
                 "the upload is incomplete (nothing was stored)",
                 code="incomplete-upload",
             )
@@ -287,10 +295,7 @@ async def parse_upload(
     except ClientDisconnect as exc:
         if collector.form.file is not None:
             collector.form.file.discard()
-        raise BadRequest(
-            f"the client disconnected after {received} bytes: the upload is incomplete",
-            code="incomplete-upload",
-        ) from exc
+        raise body.disconnected() from exc
     except BaseException:
         if collector.form.file is not None:
             collector.form.file.discard()
