@@ -112,8 +112,9 @@ def raw_upload_query(
     cycle_reference_s: Annotated[str | None, Query(include_in_schema=False)] = None,
     filename: Annotated[str | None, Query(include_in_schema=False)] = None,
 ) -> None:
-    """The query parameters a raw upload takes (read, validated and documented as the form's fields, by
-    :func:`~service.intake.upload.query_fields`, ``parse_form`` and :func:`_raw_parameters`)."""
+    """The query parameters a raw upload takes, declared so that the check of unknown query parameters
+    (:mod:`service.api.deps`) lets them through; they are read, validated and documented as the form's
+    fields by :func:`~service.intake.upload.query_fields`, ``parse_form`` and :func:`_raw_parameters`."""
 
 
 @router.post(
