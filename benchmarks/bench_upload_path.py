@@ -74,12 +74,13 @@ from bench_service import (  # noqa: E402
     tone_pulses,
 )
 
-from service.cli.upload import file_sha256, send_trace  # noqa: E402
+from service.cli.upload import send_trace  # noqa: E402
 from service.config import Settings  # noqa: E402
 from service.pipeline import analysis  # noqa: E402
 from service.store.assets import find_asset, find_sensor, sensors_of  # noqa: E402
 from service.store.baselines import baseline_data  # noqa: E402
 from service.store.db import make_engine, make_session_factory  # noqa: E402
+from service.store.traces import file_sha256  # noqa: E402
 
 #: Targets of the issue (2 cores).
 CPU_RATIO_TARGET = 1.3

@@ -9,7 +9,6 @@ estimated from the same records; see "Commissioning" in ``docs/diagnosis.md``). 
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,14 +55,6 @@ def _speeds(text: str | None) -> list[float] | None:
     if not speeds:
         fail("--grid-hz is empty")
     return speeds
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _summary(bl: Baseline, out: Path) -> str:
@@ -191,6 +182,8 @@ def from_recordings_cmd(files: tuple[Path, ...], out: Path, sensor: str, asset: 
     encoder's hole spacing is estimated from the same records and applied to every record
     diagnosed against the baseline.
     """
+    from service.store.traces import file_sha256
+
     with user_errors():
         grid = _speeds(grid_hz)
         spec = ToleranceSpec(coverage=coverage, confidence=confidence)
@@ -203,7 +196,7 @@ def from_recordings_cmd(files: tuple[Path, ...], out: Path, sensor: str, asset: 
 
         records = [CommissioningRecord(trace=loader(f), label=f.name) for f in files]
         provenance = Provenance(source="recordings", parameters={
-            "files": [{"name": f.name, "sha256": _sha256(f)} for f in files],
+            "files": [{"name": f.name, "sha256": file_sha256(f)} for f in files],
             "sample_rate_hz": sample_rate_hz, "channel": channel, "scale_v": scale_v})
         if model is not None and severity_from != "none":
             fail("give --model (signatures of the machine's calibrated model) or --severity-from, not both")

@@ -191,9 +191,9 @@ def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: tuple[str, ...], p
     the machine's healthy recordings and write the calibrated parameter file."""
     from tqdm import tqdm
 
-    from service.cli.baseline import _sha256
     from service.cli.diagnose import trace_features
     from service.pipeline.calibration import CalibrationRecord, calibrate_machine
+    from service.store.traces import file_sha256
     from simulator import load_parameter_set
 
     with user_errors():
@@ -203,7 +203,7 @@ def calibrate_cmd(files: tuple[Path, ...], out: Path, sensor: tuple[str, ...], p
         records = []
         for f, s in zip(files, names, strict=True):
             records.append(CalibrationRecord(sensor=s, features=trace_features(f, s, sample_rate_hz=sample_rate_hz),
-                                             name=f.name, sha256=_sha256(f)))
+                                             name=f.name, sha256=file_sha256(f)))
             bar.update(1)
         done = [0]
 

@@ -10,7 +10,6 @@ httpx and the standard library's ``http.client`` (before Python 3.16) send it at
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,12 +31,6 @@ class Sent:
 
     status: int
     body: dict[str, Any]
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 (hex) of the file at ``path``, read in pieces."""
-    with path.open("rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 async def _post(url: str, api_key: str, path: Path, params: dict[str, str], digest: str | None,
@@ -71,6 +64,8 @@ def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, de
     sent. Without it the file is sent at once and the service hashes it as it arrives.
     """
     import asyncio
+
+    from service.store.traces import file_sha256
 
     digest = file_sha256(path) if declare_digest else None
     params = {"filename": path.name, **fields}

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import hashlib
-import os
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.jobs.context import JobContext
 from service.store.recordings import referenced_digests, stored_digests
-from service.store.traces import TraceStorage
+from service.store.traces import TraceStorage, file_sha256
 
-__all__ = ["audit_store", "file_sha256", "sweep_orphans"]
+__all__ = ["audit_store", "sweep_orphans"]
 
 
 def sweep_orphans(*, store: TraceStorage, sessions: sessionmaker[Session], grace_s: float) -> list[str]:
@@ -28,17 +26,6 @@ def sweep_orphans(*, store: TraceStorage, sessions: sessionmaker[Session], grace
             return referenced_digests(session=session, digests=digests)
 
     return store.sweep_orphans(referenced, grace_s=grace_s)
-
-_CHUNK = 1 << 20
-
-
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """SHA-256 hex digest of a file, read in 1 MiB chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(_CHUNK):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def audit_store(ctx: JobContext) -> dict[str, Any]:

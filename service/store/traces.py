@@ -47,7 +47,8 @@ try:
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["SPOOL_BYTES", "PendingTrace", "SpoolBudget", "TraceStorage", "TraceStore", "storage_error"]
+__all__ = ["SPOOL_BYTES", "PendingTrace", "SpoolBudget", "TraceStorage", "TraceStore", "file_sha256",
+           "storage_error"]
 
 #: Bytes the in-flight uploads of one process may hold in memory together before their files are
 #: written (a 40 s, 102.4 kHz float32 trace is 16 MB): beyond it an upload writes as it arrives.
@@ -55,6 +56,12 @@ SPOOL_BYTES = 128 * 2**20
 
 _HEX = frozenset("0123456789abcdef")
 _FULL = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """The SHA-256 (hex) of the file at ``path``, the name the store keeps such bytes under."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def storage_error(exc: OSError) -> InsufficientStorage:
