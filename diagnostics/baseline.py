@@ -22,7 +22,7 @@ import itertools
 import math
 import numbers
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from types import MappingProxyType
@@ -47,6 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_GRID_HZ",
+    "LEVEL_POOLED",
     "LOG_FLOOR_FRACTION",
     "SOURCES",
     "SPEED_FIT_MIN_RECORDS",
@@ -76,6 +77,17 @@ SPEED_FIT_MIN_RECORDS = 6
 #: band with that one day (a crack then hides under it), and a 0 would leave the feature unpooled,
 #: each speed's band from its own few records. The value itself stays inside its band.
 LOG_FLOOR_FRACTION = 0.5
+#: Features whose spread is pooled relative to another feature's level at each grid speed, in the
+#: absolute domain, and held at a smaller exceedance: name → (the level's feature, the factor by
+#: which its two-sided exceedance 1 − p is divided). 1x is the two cylinders' cancellation
+#: residual, ``|R(f) + G(f) d|``: it moves with the day's cylinder imbalance d by the gas-torque
+#: response G, which 0.5x carries, not in proportion to its own level (its log spread varies 3–5
+#: times over the speeds where the relative-to-0.5x spread does not; docs/diagnosis.md). Its rise
+#: alone calls a misfire, and the false-alarm target is held per machine (none among its ten
+#: healthy records), so its interval covers all but a hundredth of the others' exceedance
+#: (p = 0.9999 for the others' 0.99; assumed from that target, measured on development sets
+#: before a held-out one, docs/diagnosis.md).
+LEVEL_POOLED: Mapping[str, tuple[str, float]] = MappingProxyType({"1x": ("0.5x", 100.0)})
 
 FORMAT = "iasmon-baseline"
 VERSION = 1
@@ -561,6 +573,8 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
       at 5 speeds give ν = 15);
     - a phasor part (:data:`_PHASOR_PAIRS`) is pooled relative to the phasor's magnitude |c_i|:
       ``c_i ± k_i s |c_i|``;
+    - a feature of :data:`LEVEL_POOLED` is pooled relative to its level feature's centre L_i at
+      each speed, ``c_i ± k_i s L_i``, its k at the smaller exceedance stated there;
     - any other feature keeps its band of its own speed (:func:`_tolerance_band`).
 
     ``k_i = k(n_i, ν, p, γ)`` is the exact two-sided factor (:func:`diagnostics.tolerance.tolerance_factor`):
@@ -575,6 +589,8 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
     fitted: set[float] = set()
     phasor_of = {n: pair for pair in _PHASOR_PAIRS for n in pair}
     pooled: dict[str, int] = {}
+    relative_to: dict[str, str] = {}
+    coverages: dict[str, float] = {}
 
     def columns(name: str) -> list[tuple[float, np.ndarray, np.ndarray]] | None:
         out = []
@@ -596,12 +612,23 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
         pair = phasor_of.get(name)
         partner = None if pair is None else columns(pair[1] if pair[0] == name else pair[0])
         levels: list[float] | None = None
+        level_of = LEVEL_POOLED.get(name)
+        level_cols = None if level_of is None else columns(level_of[0])
+        feature_spec = spec
         if pair is not None and partner is not None:
             fits = [fit_of(g, df, v) for g, df, v in cols]
             other = [fit_of(g, df, v) for g, df, v in partner]
             levels = [math.hypot(a.centre, b.centre) for a, b in zip(fits, other, strict=True)]
             if min(levels) <= 0.0:
                 levels, fits = None, []
+        elif level_of is not None and level_cols is not None:
+            fits = [fit_of(g, df, v) for g, df, v in cols]
+            levels = [fit_of(g, df, v).centre for g, df, v in level_cols]
+            if min(levels) <= 0.0:
+                levels, fits = None, []
+            else:
+                feature_spec = replace(spec, coverage=1.0 - (1.0 - spec.coverage) / level_of[1])
+                relative_to[name], coverages[name] = level_of[0], feature_spec.coverage
         elif pair is None and all(float(v.min()) >= 0.0 and float(np.median(v)) > 0.0 for _, _, v in cols):
             fits = [fit_of(g, df, np.log(np.maximum(v, LOG_FLOOR_FRACTION * float(np.median(v)))))
                     for g, df, v in cols]
@@ -621,7 +648,7 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
         s = math.sqrt(float(sum(np.sum(r * r) for r in rel)) / dof)
         pooled[name] = dof
         for i, ((g, _, v), f) in enumerate(zip(cols, fits, strict=True)):
-            k = spec.factor(f.n_eff, float(dof))
+            k = feature_spec.factor(f.n_eff, float(dof))
             factors[g].append(k)
             if f.fitted:
                 fitted.add(g)
@@ -635,8 +662,9 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
             bands[g][name] = Band(min=lo, max=hi, mean=min(max(centre, lo), hi), std=std, count=int(v.size))
     dofs = sorted(set(pooled.values()))
     info = {"method": "spread pooled over the grid speeds (log domain; phasor parts relative to the phasor's "
-                      "magnitude), centre per speed",
+                      "magnitude; 1x relative to 0.5x's level), centre per speed",
             "features": sorted(pooled), "dof": dofs[0] if len(dofs) == 1 else dofs,
+            "relative_to": relative_to, "coverage": coverages,
             "speed_fit": sorted(fitted)}
     return bands, factors, info
 
