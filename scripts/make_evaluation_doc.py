@@ -453,7 +453,8 @@ def render_off_reference(reports: list[dict]) -> str:
              "the half orders alone, which another machine's damping and inertia make as well, is "
              "`baseline-mismatch` with that evidence. (b) is built with tolerance intervals whose spread is pooled "
              "over the commissioned speeds (log domain, ν = records − speeds: k(4, 15) = 4.13 instead of "
-             "k(4, 3) = 8.22 at p = 0.99, γ = 0.95); the intervals' edges are the rules' thresholds, and records "
+             "k(4, 3) = 8.22 at p = 0.99, γ = 0.95; 1x, the cancellation residual, relative to 0.5x's level "
+             "at each speed and at p = 0.9999); the intervals' edges are the rules' thresholds, and records "
              "within the grouping tolerance (1 Hz) of the outermost commissioned speeds are judged on that "
              "end's bands.", ""]
     lines += _off_reference_summary(reports)

@@ -116,6 +116,10 @@ def _coverage(bl: Baseline) -> list[str]:
         if isinstance(pooled, dict):
             lines.append(f"  spread pooled over the speeds (nu = {pooled.get('dof')}), each speed's own centre; "
                          "the bands' edges are the rules' thresholds")
+            for name, level in (pooled.get("relative_to") or {}).items():
+                cover = (pooled.get("coverage") or {}).get(name)
+                lines.append(f"  {name}: spread relative to {level}'s level at each speed"
+                             + (f", its band covering {100 * cover:g} % of healthy records" if cover else ""))
         covered = tol.get("covered_hz")
         if isinstance(covered, list) and len(covered) == 2:
             lines.append(f"  judges records at {covered[0]:.3f}–{covered[1]:.3f} Hz (the outermost speeds ± the "

@@ -349,6 +349,85 @@ class TestPooledSpread:
         back = Baseline.from_json(bl.to_json())
         assert back.speed_range_hz == (21.0, 39.0)
 
+class TestCancellationResidualSpread:
+    """1x, the cylinders' cancellation residual, moves with the day's imbalance by the gas-torque response
+    that 0.5x carries: its spread is pooled relative to 0.5x's level at each speed, not to its own level.
+
+    Truth from a generator written here: at five speeds 1x is normal with a standard deviation of 2 % of
+    that speed's 0.5x level and a mean 6 to 25 of those deviations (its spread relative to its own level
+    then varies fourfold over the speeds, as the cancellation residual's does); the band against a formula
+    computed by hand, its coverage against the normal law's closed form, the factor against
+    :func:`~diagnostics.tolerance.tolerance_factor` (itself against published tables in test_tolerance).
+    """
+
+    SPEEDS = (22.0, 26.0, 30.0, 34.0, 38.0)
+    SPREAD = 0.02  # 1x's standard deviation, as a fraction of 0.5x's level
+    MEAN_IN_SPREADS = (6.0, 20.0, 10.0, 25.0, 8.0)
+
+    def _truth(self) -> list[tuple[float, float, float]]:
+        """(speed Hz, 0.5x level deg/s, 1x standard deviation deg/s) per speed; 1x's mean is below."""
+        out = []
+        for f in self.SPEEDS:
+            level = 120.0 * (22.0 / f) ** 1.5
+            out.append((f, level, self.SPREAD * level))
+        return out
+
+    def _records(self, rng: np.random.Generator) -> list[Features]:
+        feats = []
+        for (f, level, sd), m in zip(self._truth(), self.MEAN_IN_SPREADS, strict=True):
+            for _ in range(4):
+                x = float(rng.normal(m * sd, sd))
+                # the same values under a name without that pooling ("3x"): pooled in the log domain
+                feats.append(Features(crank_hz=f, components={"0.5x": level * (1.0 + 0.03 * float(rng.normal())),
+                                                              "1x": x, "3x": x, "5fd": 1.0},
+                                      ripple_index=0.1, duration_s=10.0))
+        return feats
+
+    def test_band_is_centre_plus_minus_k_s_level(self) -> None:
+        from diagnostics.tolerance import tolerance_factor
+
+        feats = self._records(np.random.default_rng(8))
+        bl = baseline_from_features(feats, asset="m", sensor="s", grid_hz=self.SPEEDS, tolerance=ToleranceSpec())
+        by_speed = {g: [f for f in feats if f.crank_hz == g] for g in self.SPEEDS}
+        levels = {g: float(np.mean([f.value("0.5x") for f in fs])) for g, fs in by_speed.items()}
+        x = {g: np.array([f.value("1x") for f in fs]) for g, fs in by_speed.items()}
+        s = math.sqrt(sum(float(np.sum(((v - v.mean()) / levels[g]) ** 2)) for g, v in x.items()) / 15.0)
+        k = tolerance_factor(4, coverage=0.9999, dof=15)
+        assert k > tolerance_factor(4, dof=15) * 1.3  # at a hundredth of the exceedance of p = 0.99
+        for point in bl.grid:
+            g = point.crank_hz
+            band = point.bands["1x"]
+            assert band.mean == pytest.approx(x[g].mean(), rel=1e-12)
+            assert band.std == pytest.approx(s * levels[g], rel=1e-12)
+            assert band.max == pytest.approx(max(x[g].mean() + k * s * levels[g], x[g].max()), rel=1e-12)
+        pooled = bl.metadata["tolerance"]["pooled"]
+        assert pooled["relative_to"] == {"1x": "0.5x"}
+        assert pooled["coverage"] == {"1x": pytest.approx(0.9999, abs=1e-12)}
+
+    def test_covers_its_stated_proportion_at_every_speed(self) -> None:
+        """Over 300 commissionings, the share whose 1x band covers p = 0.9999 of the healthy population at
+        a speed is the stated confidence γ = 0.95 at every speed; pooled in the log domain (the same values
+        under another name, covering 0.99) it falls far below γ where 1x is small against its spread."""
+        from scipy.stats import norm
+
+        rng = np.random.default_rng(9)
+        truth = self._truth()
+        trials = 300
+        covered = np.zeros((2, len(truth)))
+        for _ in range(trials):
+            bl = baseline_from_features(self._records(rng), asset="m", sensor="s", grid_hz=self.SPEEDS,
+                                        tolerance=ToleranceSpec())
+            for i, ((_, _, sd), m, point) in enumerate(zip(truth, self.MEAN_IN_SPREADS, bl.grid, strict=True)):
+                for row, (name, p) in enumerate((("1x", 0.9999), ("3x", 0.99))):
+                    band = point.bands[name]
+                    share = norm.cdf((band.max - m * sd) / sd) - norm.cdf((band.min - m * sd) / sd)
+                    covered[row, i] += share >= p
+        confidence = covered / trials
+        # binomial standard deviation of a 0.95 share over 300 trials: 1.3 %
+        assert np.all(confidence[0] >= 0.95 - 3 * 0.0126), confidence[0]
+        assert confidence[1].min() < 0.8, confidence[1]
+
+
 class TestCommissionedSeverity:
     def test_signatures_rebased_on_the_machine(self, commissioned: Baseline) -> None:
         ratios = [1.0, 0.5, 0.3]

@@ -184,6 +184,7 @@ class TestCommissionFromThePage:
             assert "stored as a candidate" in page
             page = c.get(f"/ui/baselines/{job['baseline_id']}").text
             assert "tolerance intervals covering 99 % of all healthy records with 95 % confidence" in page
+            assert "1x: spread relative to 0.5x's level at each speed, its band covering 99.99 % of healthy" in page
             assert "self-calibrated from 6 records" in page
         finally:
             c.cookies.clear()

@@ -66,6 +66,9 @@ def test_prints_the_pooled_spread_and_the_covered_range(commissioned: tuple[Path
     # 3 records at each of 2 speeds: ν = 6 − 2 = 4 for every pooled feature
     assert meta["pooled"]["dof"] == 4 and "0.5x" in meta["pooled"]["features"]
     assert "spread pooled over the speeds (nu = 4)" in text
+    # 1x, the cancellation residual, relative to 0.5x's level, at a hundredth of p = 0.99's exceedance
+    assert meta["pooled"]["relative_to"] == {"1x": "0.5x"}
+    assert "1x: spread relative to 0.5x's level at each speed, its band covering 99.99 % of healthy records" in text
     grid = [g["crank_hz"] for g in json.loads(out.read_text())["grid"]]
     assert meta["covered_hz"] == pytest.approx([grid[0] - 1.0, grid[-1] + 1.0])
     m = re.search(r"judges records at ([0-9.]+)–([0-9.]+) Hz", text)
