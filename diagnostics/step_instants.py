@@ -76,6 +76,7 @@ applies to them.)
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -84,7 +85,7 @@ from diagnostics._local_fits import running_mean
 from diagnostics._order_stats import median
 from diagnostics.hysteresis import RiseWindows
 
-__all__ = ["edge_duration", "equalise_phases", "refine_rises"]
+__all__ = ["edge_duration", "equalise_phases", "ramp_centres", "refine_rises"]
 
 #: Largest window half-length, samples (the transition must lie inside: edges up to ~5 samples).
 HALF_WINDOW = 4
@@ -102,6 +103,14 @@ EQUALISE_MIN_EDGES = 2048
 #: Bins of the phase histogram that must each hold between 1/4 and 4 times their share
 #: for the phases to count as spread over the sample period (not locked to the clock).
 _SPREAD_BINS = 16
+#: Samples around a crossing between samples ``j`` and ``j + 1`` over which a ramp's position is
+#: fitted (:func:`ramp_centres`), as offsets from ``j``: every sample an edge shorter than
+#: :data:`AREA_BELOW_SAMPLES` can cover with its centre in :data:`_FIT_RANGE`.
+_FIT_OFFSETS = (-1, 0, 1, 2)
+#: Range of the fitted centre, samples after ``j`` (wherever the trigger's level lies on the edge).
+_FIT_RANGE = (-1.0, 2.0)
+#: Differences of the normalised sum of squares below this are ties (rounding).
+_TIE = 1e-12
 #: Largest departure of a pulse's duty (high time over period) from the median duty for
 #: its fall to be averaged with its rise.
 _DUTY_TOLERANCE = 0.1
@@ -195,6 +204,117 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *,
     return inside / int(frac.shape[0]) / 0.6
 
 
+def _fit_segments(tau: float) -> list[tuple[float, float, list[int], list[int], list[int]]]:
+    """The pieces of :data:`_FIT_RANGE` over which the same window samples lie on a ramp of
+    ``tau`` samples centred there: each piece's ends and the columns of the window (indices
+    into :data:`_FIT_OFFSETS`) on the ramp, before it (low) and after it (high)."""
+    lo, hi = _FIT_RANGE
+    offsets = np.array(_FIT_OFFSETS, dtype=np.float64)
+    cuts = np.concatenate(([lo, hi], offsets - 0.5 * tau, offsets + 0.5 * tau))
+    cuts = np.unique(cuts[(cuts >= lo) & (cuts <= hi)])
+    out: list[tuple[float, float, list[int], list[int], list[int]]] = []
+    for a, b in itertools.pairwise(cuts):
+        mid = 0.5 * (a + b)
+        cols = range(len(_FIT_OFFSETS))
+        out.append((float(a), float(b), [c for c in cols if abs(_FIT_OFFSETS[c] - mid) < 0.5 * tau],
+                    [c for c in cols if _FIT_OFFSETS[c] <= mid - 0.5 * tau],
+                    [c for c in cols if _FIT_OFFSETS[c] >= mid + 0.5 * tau]))
+    return out
+
+
+def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.ndarray, tau: float, *,
+                 rising: bool, plateau: int = PLATEAU) -> np.ndarray:
+    """Centres of linear ramps of ``tau`` samples fitted by least squares to the samples of each edge.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Voltage samples, V.
+    edges : ndarray, shape (E,)
+        The trigger's crossings of one kind of edge (all rising or all falling), samples
+        (``nan`` where unknown).
+    before, after : ndarray, shape (E,)
+        The opposite edges either side of each (``-inf`` or ``nan`` where none or unknown), samples.
+    tau : float
+        Edge duration, samples (:func:`edge_duration`), below :data:`AREA_BELOW_SAMPLES`.
+    rising : bool
+        Rising edges (the level after the edge is the higher one) or falling ones.
+    plateau : int
+        Plateau samples either side of the fitted window.
+
+    Returns
+    -------
+    ndarray, shape (E,)
+        Fitted centre of each edge, samples; ``nan`` where its window and plateaus do not
+        lie between its neighbours and inside the trace.
+
+    Notes
+    -----
+    The samples ``j - 1 .. j + 2`` around a crossing between ``j`` and ``j + 1``, normalised
+    between the plateau levels either side (the means of ``plateau`` samples beyond the
+    window, averaged over :data:`EDGES_SMOOTHED` neighbouring edges, as for the area), are
+    fitted by ``clip(1/2 + (k - c) / tau, 0, 1)`` in the centre ``c`` alone, exactly: the sum
+    of squares is one quadratic in ``c`` on each piece of ``j - 1 .. j + 2`` over which the
+    same samples lie on the ramp (:func:`_fit_segments`), so the minimum is the best of the
+    pieces' clipped vertices. In white noise this is the maximum-likelihood centre: a sample on
+    the ramp weighs ``(swing / tau)^2``, one on a plateau nothing, so a 1-sample edge is timed
+    from its one ramp sample (``tau sigma / swing`` RMS), where the linear crossing also carries
+    the noise of the plateau sample beside it and the area that of its whole window.
+    """
+    n = x.size
+    out = np.full(edges.size, np.nan)
+    fin = np.isfinite(edges)
+    j = np.floor(np.where(fin, edges, -1.0)).astype(np.int64)
+    first = j + _FIT_OFFSETS[0] - plateau
+    last = j + _FIT_OFFSETS[-1] + plateau
+    with np.errstate(invalid="ignore"):
+        ok = fin & (first > before + 1) & (last < after - 1) & (first >= 0) & (last < n)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return out
+    width = len(_FIT_OFFSETS) + 2 * plateau
+    # one fancy index of a sliding view (the trace read once, front to back), then by column:
+    # numpy's reductions over a short last axis cost ~10x more (as in _steps)
+    win = np.lib.stride_tricks.sliding_window_view(x, width)[first[idx]]
+    cols = [win[:, c].astype(np.float64) for c in range(width)]
+    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
+    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
+    swing = hi - lo
+    good = swing > 0 if rising else swing < 0
+    if not good.all():
+        idx, lo, swing = idx[good], lo[good], swing[good]
+        cols = [c[good] for c in cols]
+    s = [(col - lo) / swing for col in cols[plateau:-plateau]]  # 0 before the edge, 1 after
+    low_cost = [v * v for v in s]
+    high_cost = [(v - 1.0) * (v - 1.0) for v in s]
+    best_cost = np.full(idx.size, np.inf)
+    best = np.zeros(idx.size)
+    for a, b, on, below, above in _fit_segments(tau):
+        cost = np.zeros(idx.size)
+        for c in below:
+            cost += low_cost[c]
+        for c in above:
+            cost += high_cost[c]
+        if on:
+            # the vertex: the mean of the centres each ramp sample gives, k - tau (s_k - 1/2)
+            centre = np.zeros(idx.size)
+            for c in on:
+                centre += _FIT_OFFSETS[c] - tau * (s[c] - 0.5)
+            centre = np.clip(centre / len(on), a, b)
+            for c in on:
+                r = s[c] - 0.5 - (_FIT_OFFSETS[c] - centre) / tau
+                cost += r * r
+            better = cost < best_cost - _TIE
+        else:  # no sample on the ramp: the same cost anywhere on the piece, whose middle is taken
+            # (it wins a tie with the pieces either side, whose best is at its ends)
+            centre = np.full(idx.size, 0.5 * (a + b))
+            better = cost <= best_cost + _TIE
+        best_cost = np.where(better, cost, best_cost)
+        best = np.where(better, centre, best)
+    out[idx] = j[idx] + best
+    return out
+
+
 def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
     """Instants whose sub-sample phases are mapped through their own distribution function.
 
@@ -244,7 +364,7 @@ def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
     return out
 
 
-def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
+def _rise_and_fall(rises: np.ndarray, falls: np.ndarray, trigger: np.ndarray) -> np.ndarray | None:
     """Each pulse's instant from its equalised rise and fall (:func:`equalise_phases`),
     in the trigger's convention; ``None`` when the rises' phases cannot be equalised.
 
@@ -280,8 +400,19 @@ def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
             bend = np.zeros(out.size)
             bend[1:-1] = out[2:] - 2.0 * out[1:-1] + out[:-2]
             out = out - (typical * typical / 8.0) * bend
-    result: np.ndarray = out - median(out - rises)
+    result: np.ndarray = out - median(out - trigger)
     return result
+
+
+def _fitted_or_shifted(fitted: np.ndarray, trigger: np.ndarray) -> np.ndarray | None:
+    """The fitted centres; where an edge had no room, its trigger instant shifted by the median
+    difference of the others (``nan`` stays ``nan``); ``None`` when none was fitted."""
+    ok = np.isfinite(fitted)
+    if not ok.any():
+        return None
+    shift = median(fitted[ok] - trigger[ok])
+    out: np.ndarray = np.where(ok, fitted, trigger + shift)
+    return out
 
 
 def refine_rises(
@@ -328,7 +459,16 @@ def refine_rises(
         tau = edge_duration(x, rises, falls, windows=windows)
         if not tau < AREA_BELOW_SAMPLES:  # nan too: no edge with room
             return out
-        phased = _rise_and_fall(rises, falls)
+        # each edge's centre fitted from its own samples first (the noise of its ramp sample
+        # alone), then the phases equalised (whatever bias the linear model leaves)
+        fall_after = np.concatenate((rises[1:], [np.nan]))
+        fall_before = rises
+        rise_before = np.concatenate(([-np.inf], falls[:-1]))
+        fit_r = _fitted_or_shifted(ramp_centres(x, rises, rise_before, falls, tau, rising=True), rises)
+        fit_f = _fitted_or_shifted(ramp_centres(x, falls, fall_before, fall_after, tau, rising=False), falls)
+        phased = None
+        if fit_r is not None:
+            phased = _rise_and_fall(fit_r, fit_f if fit_f is not None else np.full(falls.size, np.nan), rises)
         if phased is not None:
             return phased
         half = int(min(HALF_WINDOW, max(2, math.ceil(tau / 2.0 + 1.5))))

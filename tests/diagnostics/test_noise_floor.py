@@ -58,7 +58,7 @@ WEAK_PICKUP = 0.5 * PICKUP_V_PER_RAD_S
 
 
 class TestEncoderAt51k2AgainstTheFloor:
-    @pytest.mark.parametrize(("crank_hz", "noise_v"), [(20.0137, 0.1), (31.0, 0.1), (40.0, 0.02)])
+    @pytest.mark.parametrize(("crank_hz", "noise_v"), [(20.0137, 0.1), (20.0137, 0.2), (31.0, 0.1), (40.0, 0.02)])
     def test_absent_components_within_1p1_of_the_floor(self, crank_hz, noise_v):
         truth = truth_amplitudes(MIX)
         ours, floor = [], []
@@ -74,22 +74,29 @@ class TestEncoderAt51k2AgainstTheFloor:
         assert level <= 1.1 * bare, (level, bare)
 
 
+def _nearest_index(estimates: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Index of the nearest of the (increasing) ``truth`` instants to each estimate."""
+    i = np.clip(np.searchsorted(truth, estimates), 1, truth.size - 1)
+    out: np.ndarray = np.where(np.abs(truth[i - 1] - estimates) < np.abs(truth[i] - estimates), i - 1, i)
+    return out
+
+
 def _nearest(estimates: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """``estimates`` less the nearest of the (increasing) ``truth`` instants."""
-    i = np.clip(np.searchsorted(truth, estimates), 1, truth.size - 1)
-    i = np.where(np.abs(truth[i - 1] - estimates) < np.abs(truth[i] - estimates), i - 1, i)
-    out: np.ndarray = estimates - truth[i]
+    out: np.ndarray = estimates - truth[_nearest_index(estimates, truth)]
     return out
 
 
 class TestEdgeTimingAt51k2:
     """The 51.2 kHz encoder's edge instants against the closed-form ones (not the components).
 
-    The chain reads the absent components at 1.1 x the floor at 0.2 V of noise (20 Hz). A
-    systematic error between the rising and the falling edge (once put at 0.053 samples RMS)
+    A systematic error between the rising and the falling edge (once put at 0.053 samples RMS)
     would beat into the pair's instants; measured against the exact edges of the generator,
-    there is none, and the pulse instants are well below the floor's at the absent orders:
-    the remaining gap is in the reading of the components from the instants, not in them.
+    there is none. Nor are the pulse instants' errors correlated from pulse to pulse beyond
+    the bent-path term: the chain reads them as it reads white timing noise of their RMS.
+    What set the 0.2 V case (1.11 x the floor before) was their RMS, that of equalised linear
+    crossings (0.058 samples per edge); each edge's centre is now fitted from its own samples
+    first (0.043, the one ramp sample's noise).
     """
 
     CRANK_HZ = 20.0137
@@ -129,10 +136,38 @@ class TestEdgeTimingAt51k2:
         assert float(np.std(true_high)) > 1.0  # the hole's duration does change, by 1.2 samples RMS
         assert float(np.std((high - np.median(high)) - (true_high - np.median(true_high)))) < 0.015
 
+    def test_pulse_instants_are_white_at_the_ramp_samples_noise(self):
+        """0.2 V of noise: each pulse's instant against the instant the closed-form angle reaches
+        the middle of its hole (a quarter pitch after the rise, duty 0.5). The pair of fitted
+        edges reads 0.032 samples RMS (measured; 0.041 / sqrt(2) and the bent-path term),
+        before 0.044 (the pair of equalised linear crossings). The only correlation between
+        neighbours is the bent-path term's, ``x - c (x[k+1] - 2 x[k] + x[k-1])`` with
+        ``c = d^2 / 8`` (duty d = 1/2 pulse): lag 1 ``-2c (1 + 2c) / ((1 + 2c)^2 + 2 c^2)``
+        = -0.058, lags 2 and 3 ``c^2``-small."""
+        sensor = "driven-encoder"
+        law = SpeedLaw("steady", 2 * math.pi * self.CRANK_HZ / CRANK_RATIO[sensor], 20.0)
+        te, is_rise = encoder_edges(law, MIX, CRANK_RATIO[sensor], PULSES[sensor], duty=0.25)
+        true_rise, true_middle = te[is_rise] * FS_LOW, te[~is_rise] * FS_LOW
+        c = 0.5**2 / 8.0
+        lag1 = -2 * c * (1 + 2 * c) / ((1 + 2 * c) ** 2 + 2 * c * c)
+        for seed in SEEDS:
+            x = encoder_trace(self.CRANK_HZ, MIX, duration_s=20.0, sample_rate_hz=FS_LOW, noise_v=0.2, seed=seed)
+            times = detect_pulses(Trace(x, FS_LOW), ENCODER).times_s * FS_LOW
+            # each pulse's hole: the true rise nearest its instant once the convention's offset is out
+            k = _nearest_index(times - np.median(_nearest(times, true_rise)), true_rise)
+            assert k.max() < true_middle.size and np.all(np.diff(k) == 1)
+            err = times - true_middle[k]
+            err -= np.median(err)
+            assert float(np.std(err)) < 0.036, float(np.std(err))
+            e = err - err.mean()
+            r = [float(np.dot(e[:-m], e[m:]) / np.dot(e, e)) for m in (1, 2, 3)]
+            assert abs(r[0] - lag1) < 0.03 and abs(r[1]) < 0.03 and abs(r[2]) < 0.03, r
+
     def test_pulse_instants_are_below_the_floor_at_the_absent_orders(self):
         """0.2 V of noise, three seeds pooled: the chain's pulse instants, read by the floor's own
-        least-squares fit, give 0.70 x the floor's absent components (measured); the chain's
-        components, read from the same instants, 1.1 x."""
+        least-squares fit, give 0.49 x the floor's absent components (measured; 0.69 with the
+        equalised linear crossings); the chain's components, read from the same instants, 0.68 x
+        (the Hann-weighted tone fit's noise gain is sqrt(1.5) a rectangular fit's)."""
         truth = truth_amplitudes(MIX)
         orders = shaft_orders("driven-encoder")
         ours, floor = [], []
@@ -144,7 +179,7 @@ class TestEdgeTimingAt51k2:
             floor += [encoder_floor(x, FS_LOW)[k] for k, v in truth.items() if v == 0]
         level = float(np.sqrt(np.mean(np.square(ours))))
         bare = float(np.sqrt(np.mean(np.square(floor))))
-        assert level <= 0.8 * bare, (level, bare)
+        assert level <= 0.6 * bare, (level, bare)
 
 
 class TestHumOnAnEngineOrder:

@@ -13,7 +13,7 @@ import pytest
 
 from diagnostics import Trace, extract, sensor_config
 from diagnostics.hysteresis import edges_fixed
-from diagnostics.step_instants import EQUALISE_MIN_EDGES, edge_duration, equalise_phases, refine_rises
+from diagnostics.step_instants import EQUALISE_MIN_EDGES, edge_duration, equalise_phases, ramp_centres, refine_rises
 from tests.diagnostics.drift_signals import CRANK_RATIO, MIX, SpeedLaw, check_targets, order_trace, truth_amplitudes
 
 
@@ -66,6 +66,73 @@ class TestEqualisedPhases:
 
     def test_too_few_edges_are_left_alone(self):
         assert equalise_phases(np.arange(100) * 45.3 + 0.1) is None
+
+
+def _neighbours(rises: np.ndarray, falls: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The opposite edges either side of each rise and of each fall (``-inf`` / ``nan`` where none)."""
+    return (np.concatenate(([-np.inf], falls[:-1])), falls, rises, np.concatenate((rises[1:], [np.nan])))
+
+
+class TestRampCentres:
+    """Each edge's centre fitted by a linear ramp of known duration (the maximum-likelihood centre)."""
+
+    def test_an_edge_between_two_samples_is_placed_midway(self):
+        """0.6-sample edges: where a sample lies on the ramp the centre is exact; where none does,
+        every centre in the gap fits alike and the middle of it is taken (within 0.2 samples)."""
+        tau = 0.6
+        rng = np.random.default_rng(6)
+        centres = 30.0 + 45.0 * np.arange(300) + rng.uniform(0, 1, 300)
+        x = _many_ramps(centres, tau)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        before_r, after_r, _, _ = _neighbours(rises, falls)
+        err = ramp_centres(x, rises, before_r, after_r, tau, rising=True) - centres
+        phase = centres % 1.0
+        on_ramp = (phase < 0.5 * tau) | (phase > 1 - 0.5 * tau)
+        assert on_ramp.any() and (~on_ramp).any()
+        assert np.abs(err[on_ramp]).max() < 1e-9
+        assert np.abs(err[~on_ramp]).max() <= 0.5 * (1 - tau) + 1e-9
+        np.testing.assert_allclose(err[~on_ramp], 0.5 - phase[~on_ramp], atol=1e-9)
+
+    @pytest.mark.parametrize("tau", [1.024, 1.3])
+    def test_noise_free_linear_edges_are_exact(self, tau):
+        rng = np.random.default_rng(6)
+        centres = 30.0 + 45.0 * np.arange(300) + rng.uniform(0, 1, 300)
+        x = _many_ramps(centres, tau)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        before_r, after_r, before_f, after_f = _neighbours(rises, falls)
+        up = ramp_centres(x, rises, before_r, after_r, tau, rising=True)
+        down = ramp_centres(x, falls, before_f, after_f, tau, rising=False)
+        np.testing.assert_allclose(up, centres, atol=1e-9)
+        # _many_ramps: falls 20 samples on; the last has no next rise to bound its room
+        np.testing.assert_allclose(down[:-1], centres[:-1] + 20.0, atol=1e-9)
+        assert np.isnan(down[-1])
+
+    def test_white_noise_reads_at_the_ramp_samples_bound(self):
+        """0.2 V of noise on a 4.95 V swing, 1.024-sample edges: one sample on the ramp carries
+        the timing, ``tau sigma / swing`` = 0.041 samples RMS; the fit reads 0.043 (measured),
+        the equalised linear crossing (what the chain timed before) 0.058: it also carries the
+        noise of the plateau sample beside the ramp sample, stretched where the map stretches."""
+        tau, noise = 1.024, 0.2
+        centres = 30.0 + (45.0 + (math.sqrt(5.0) - 1.0) / 2.0) * np.arange(6000)
+        x = _many_ramps(centres, tau, noise, seed=8)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        before_r, after_r, _, _ = _neighbours(rises, falls)
+        fitted = ramp_centres(x, rises, before_r, after_r, tau, rising=True) - centres
+        assert np.isfinite(fitted).all()
+        bound = tau * noise / 4.95
+        assert abs(float(np.mean(fitted))) < 0.003
+        assert float(np.std(fitted)) < 1.1 * bound
+        equalised = equalise_phases(rises)
+        assert equalised is not None
+        linear = equalised - centres
+        assert float(np.std(linear - np.mean(linear))) > 1.25 * float(np.std(fitted))
+
+    def test_no_room_gives_nan(self):
+        x = _ramps(np.array([2.5, 30.0]), 1.0, 60)  # the first edge too close to the start
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        before_r, after_r, _, _ = _neighbours(rises, falls)
+        out = ramp_centres(x, rises, before_r, after_r, 1.0, rising=True)
+        assert rises.size == 2 and np.isnan(out[0]) and abs(out[1] - 30.0) < 1e-9
 
 
 class TestRefineRises:
