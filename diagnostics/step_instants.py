@@ -273,10 +273,8 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
     if idx.size == 0:
         return out
     width = len(_FIT_OFFSETS) + 2 * plateau
-    # one fancy index of a sliding view (the trace read once, front to back), then by column:
-    # numpy's reductions over a short last axis cost ~10x more (as in _steps)
-    win = np.lib.stride_tricks.sliding_window_view(x, width)[first[idx]]
-    cols = [win[:, c].astype(np.float64) for c in range(width)]
+    # sample c of every window, one gather each (sorted indices: the trace read front to back)
+    cols = [x[first[idx] + c].astype(np.float64) for c in range(width)]
     lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
     hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
     swing = hi - lo
@@ -287,30 +285,29 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
     s = [(col - lo) / swing for col in cols[plateau:-plateau]]  # 0 before the edge, 1 after
     low_cost = [v * v for v in s]
     high_cost = [(v - 1.0) * (v - 1.0) for v in s]
+    # the centre each sample gives if it lies on the ramp, k - tau (s_k - 1/2); its residual
+    # there is (c - that) / tau
+    implied = [_FIT_OFFSETS[c] - tau * (v - 0.5) for c, v in enumerate(s)]
     best_cost = np.full(idx.size, np.inf)
     best = np.zeros(idx.size)
     for a, b, on, below, above in _fit_segments(tau):
-        cost = np.zeros(idx.size)
-        for c in below:
-            cost += low_cost[c]
-        for c in above:
-            cost += high_cost[c]
+        cost = _column_sum([low_cost[c] for c in below] + [high_cost[c] for c in above]) \
+            if below or above else np.zeros(idx.size)
         if on:
-            # the vertex: the mean of the centres each ramp sample gives, k - tau (s_k - 1/2)
-            centre = np.zeros(idx.size)
+            centre = implied[on[0]].copy() if len(on) == 1 else _column_sum([implied[c] for c in on]) / len(on)
+            np.clip(centre, a, b, out=centre)
             for c in on:
-                centre += _FIT_OFFSETS[c] - tau * (s[c] - 0.5)
-            centre = np.clip(centre / len(on), a, b)
-            for c in on:
-                r = s[c] - 0.5 - (_FIT_OFFSETS[c] - centre) / tau
-                cost += r * r
+                r = centre - implied[c]
+                r *= r
+                r /= tau * tau
+                cost += r
             better = cost < best_cost - _TIE
         else:  # no sample on the ramp: the same cost anywhere on the piece, whose middle is taken
             # (it wins a tie with the pieces either side, whose best is at its ends)
             centre = np.full(idx.size, 0.5 * (a + b))
             better = cost <= best_cost + _TIE
-        best_cost = np.where(better, cost, best_cost)
-        best = np.where(better, centre, best)
+        np.copyto(best_cost, cost, where=better)
+        np.copyto(best, centre, where=better)
     out[idx] = j[idx] + best
     return out
 
