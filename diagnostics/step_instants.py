@@ -62,6 +62,22 @@ area under the step        0.012   0.049   0.098
 equalised linear           0.006   0.023   0.046
 =========================  ======  ======  ======
 
+Fitted centres first, where the edges are linear ramps
+------------------------------------------------------
+A linear crossing of a 1-sample edge carries the noise of the plateau sample beside
+the ramp sample, and equalisation stretches it where it stretches the phases: at 0.2 V
+of noise it left the pulse instants 0.044 samples RMS (0.058 per edge), white (the
+only correlation between neighbours is the bent-path term's, -0.06 at lag 1), and the
+absent components at 1.1 x the floor. Each edge's centre is therefore first fitted by
+a linear ramp of the measured duration to its own samples (:func:`ramp_centres`: least
+squares, the maximum-likelihood centre in white noise, which times a 1-sample edge
+from its one ramp sample, ``tau sigma / swing``: 0.043 per edge, 0.032 the pair), and
+the fitted centres' phases are equalised. Only where the record's edges are linear
+ramps to within their noise (:func:`_misfit`, at most :data:`MISFIT_MAX` of the swing):
+fitted to another shape (an RC or error-function edge) the centre's error is not a
+monotone function of the phase and equalisation cannot undo it, so such records keep
+the equalised crossings.
+
 Either refinement is used only when the edges are shorter than 1.4 samples (mean
 duration estimated from the samples between 20 and 80 % of the step): on
 longer linear edges the trigger's two-sample interpolation is already exact
@@ -109,6 +125,14 @@ _SPREAD_BINS = 16
 _FIT_OFFSETS = (-1, 0, 1, 2)
 #: Range of the fitted centre, samples after ``j`` (wherever the trigger's level lies on the edge).
 _FIT_RANGE = (-1.0, 2.0)
+#: Largest departure of the edges from a linear ramp (:func:`_misfit`, a fraction of the swing)
+#: for their fitted centres to be used: the generator's linear edges read at most 0.006 (0.2 V of
+#: noise), an error-function edge 0.035, an RC (exponential) one 0.028.
+MISFIT_MAX = 0.015
+#: Bins per sample of the fitted centres' phase over which the fit's residuals are averaged
+#: (:func:`_misfit`), and fewest edges in a bin for its mean to count.
+_MISFIT_BINS = 8
+_MISFIT_MIN_EDGES = 16
 #: Differences of the normalised sum of squares below this are ties (rounding).
 _TIE = 1e-12
 #: Largest departure of a pulse's duty (high time over period) from the median duty for
@@ -261,6 +285,13 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
     from its one ramp sample (``tau sigma / swing`` RMS), where the linear crossing also carries
     the noise of the plateau sample beside it and the area that of its whole window.
     """
+    return _fit_ramps(x, edges, before, after, tau, rising=rising, plateau=plateau)[0]
+
+
+def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.ndarray, tau: float, *,
+               rising: bool, plateau: int) -> tuple[np.ndarray, float]:
+    """:func:`ramp_centres`, and how far the edges depart from a linear ramp (:func:`_misfit`;
+    ``inf`` when too few were fitted to tell)."""
     n = x.size
     out = np.full(edges.size, np.nan)
     fin = np.isfinite(edges)
@@ -271,7 +302,7 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
         ok = fin & (first > before + 1) & (last < after - 1) & (first >= 0) & (last < n)
     idx = np.flatnonzero(ok)
     if idx.size == 0:
-        return out
+        return out, math.inf
     width = len(_FIT_OFFSETS) + 2 * plateau
     # sample c of every window, one gather each (sorted indices: the trace read front to back)
     cols = [x[first[idx] + c].astype(np.float64) for c in range(width)]
@@ -309,7 +340,34 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
         np.copyto(best_cost, cost, where=better)
         np.copyto(best, centre, where=better)
     out[idx] = j[idx] + best
-    return out
+    return out, _misfit(s, best, tau, cols, lo, swing, plateau)
+
+
+def _misfit(s: list[np.ndarray], centre: np.ndarray, tau: float, cols: list[np.ndarray], lo: np.ndarray,
+            swing: np.ndarray, plateau: int) -> float:
+    """How far the edges depart from a linear ramp, beyond their noise (units of the swing).
+
+    The residuals of each window sample after the fit, averaged over the edges whose fitted
+    centre falls in the same eighth of a sample (a shape that is not a linear ramp leaves the
+    same residual at the same phase, whatever the noise; a linear ramp leaves noise): the
+    largest such mean less four of its standard errors (the noise of one sample from the
+    plateau samples about their levels).
+    """
+    var = float(np.mean(_column_sum([((col - lo) / swing) ** 2 for col in cols[:plateau]]
+                                     + [((col - lo) / swing - 1.0) ** 2 for col in cols[-plateau:]]))) / (2 * plateau)
+    lo_range, hi_range = _FIT_RANGE
+    bins = round(_MISFIT_BINS * (hi_range - lo_range))
+    b = np.clip(((centre - lo_range) * _MISFIT_BINS).astype(np.int64), 0, bins - 1)
+    count = np.bincount(b, minlength=bins).astype(np.float64)
+    used = count >= _MISFIT_MIN_EDGES
+    if not used.any():
+        return math.inf
+    worst = -math.inf
+    for c, v in enumerate(s):
+        model = np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0)
+        mean = np.bincount(b, weights=v - model, minlength=bins)[used] / count[used]
+        worst = max(worst, float(np.max(np.abs(mean) - 4.0 * np.sqrt(var / count[used]))))
+    return worst
 
 
 def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
@@ -416,7 +474,7 @@ def refine_rises(
     x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *, half: int | None = None, plateau: int = PLATEAU,
     windows: RiseWindows | None = None,
 ) -> np.ndarray:
-    """Rising-edge instants from the area under each step.
+    """Rising-edge instants refined from the samples of each step (equalised phases, fitted centres, area).
 
     Parameters
     ----------
@@ -430,7 +488,9 @@ def refine_rises(
         Window half-length, samples (the area under the step, always). Default:
         the trigger's instants are kept unless the mean edge is shorter than
         :data:`AREA_BELOW_SAMPLES`; then the edges' phases are equalised and
-        rise and fall averaged (:func:`equalise_phases`) where they can be,
+        rise and fall averaged (:func:`equalise_phases`) where they can be (each
+        edge's centre first fitted by a linear ramp, :func:`ramp_centres`, where the
+        record's edges are linear ramps to within their noise),
         else the area is used with a window as short as the edges allow,
         ``ceil(tau / 2 + 1.5)`` for the mean edge duration ``tau``
         (:func:`edge_duration`), between 2 and :data:`HALF_WINDOW` (fewer
@@ -457,15 +517,17 @@ def refine_rises(
         if not tau < AREA_BELOW_SAMPLES:  # nan too: no edge with room
             return out
         # each edge's centre fitted from its own samples first (the noise of its ramp sample
-        # alone), then the phases equalised (whatever bias the linear model leaves)
-        fall_after = np.concatenate((rises[1:], [np.nan]))
-        fall_before = rises
-        rise_before = np.concatenate(([-np.inf], falls[:-1]))
-        fit_r = _fitted_or_shifted(ramp_centres(x, rises, rise_before, falls, tau, rising=True), rises)
-        fit_f = _fitted_or_shifted(ramp_centres(x, falls, fall_before, fall_after, tau, rising=False), falls)
-        phased = None
-        if fit_r is not None:
-            phased = _rise_and_fall(fit_r, fit_f if fit_f is not None else np.full(falls.size, np.nan), rises)
+        # alone) where the record's edges are linear ramps to within their noise, then the
+        # phases equalised (whatever bias the fit leaves); else the trigger's crossings equalised
+        fit_r, misfit_r = _fit_ramps(x, rises, np.concatenate(([-np.inf], falls[:-1])), falls, tau,
+                                     rising=True, plateau=plateau)
+        fit_f, misfit_f = _fit_ramps(x, falls, rises, np.concatenate((rises[1:], [np.nan])), tau,
+                                     rising=False, plateau=plateau)
+        fitted_r, fitted_f = _fitted_or_shifted(fit_r, rises), _fitted_or_shifted(fit_f, falls)
+        if max(misfit_r, misfit_f) <= MISFIT_MAX and fitted_r is not None and fitted_f is not None:
+            phased = _rise_and_fall(fitted_r, fitted_f, rises)
+        else:
+            phased = _rise_and_fall(rises, falls, rises)
         if phased is not None:
             return phased
         half = int(min(HALF_WINDOW, max(2, math.ceil(tau / 2.0 + 1.5))))

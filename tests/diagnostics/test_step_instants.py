@@ -127,6 +127,31 @@ class TestRampCentres:
         linear = equalised - centres
         assert float(np.std(linear - np.mean(linear))) > 1.25 * float(np.std(fitted))
 
+    def test_edges_that_are_not_linear_ramps_keep_the_equalised_crossings(self):
+        """RC edges (``1 - exp(-3 u)`` from the edge's start, 0.02 V of noise): fitted by a linear
+        ramp they read 0.13 samples RMS (measured; the fitted phases bunch, so equalisation
+        cannot undo the error); their residuals at the same phase give them away (0.043 of the
+        swing, against at most 0.006 for linear edges), and the pair of equalised crossings is
+        kept: 0.008 samples RMS."""
+        centres = 30.0 + (45.0 + (math.sqrt(5.0) - 1.0) / 2.0) * np.arange(6000)
+        n = int(centres[-1]) + 60
+        idx = np.floor(centres).astype(np.int64)[:, None] + np.arange(-6, 28)[None, :]
+        k = idx.astype(np.float64)
+
+        def rc(u: np.ndarray) -> np.ndarray:
+            return np.where(u < -0.5, 0.0, 1.0 - np.exp(-3.0 * (u + 0.5)))
+
+        v = np.zeros(n)
+        v[idx] = np.minimum(rc(k - centres[:, None]), rc(centres[:, None] + 20.0 - k))
+        x = 0.05 + 4.95 * v + 0.02 * np.random.default_rng(3).standard_normal(n)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        err = refine_rises(x, rises, falls) - centres
+        assert float(np.std(err - np.mean(err))) < 0.01
+        before_r, after_r, _, _ = _neighbours(rises, falls)
+        fitted = ramp_centres(x, rises, before_r, after_r, edge_duration(x, rises, falls), rising=True)
+        ok = np.isfinite(fitted)
+        assert float(np.std(fitted[ok] - centres[ok])) > 0.1
+
     def test_no_room_gives_nan(self):
         x = _ramps(np.array([2.5, 30.0]), 1.0, 60)  # the first edge too close to the start
         rises, falls = edges_fixed(x, 3.5, 0.2)
