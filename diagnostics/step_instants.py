@@ -305,7 +305,8 @@ def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.n
         return out, math.inf
     width = len(_FIT_OFFSETS) + 2 * plateau
     # sample c of every window, one gather each (sorted indices: the trace read front to back)
-    cols = [x[first[idx] + c].astype(np.float64) for c in range(width)]
+    start = first[idx]
+    cols = [x[start + c].astype(np.float64) for c in range(width)]
     lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
     hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
     swing = hi - lo
