@@ -6,10 +6,10 @@ Figures (medians over seeds; truth from the closed-form generators of ``tests/di
   noise and a 12-bit ADC over 0-10 V: the chain's absent components (RMS over the 13
   absent labels) against the *floor* of the same trace (bare Schmitt trigger, linearly
   interpolated crossings, a joint least-squares fit of edge angle on time at all 20
-  orders; ``tests/diagnostics/floor_signals.py``). Target: ratio <= 1.1. (Where the 0.2 V
-  case's 1.11 comes from: the chain's pulse instants, read by the floor's own fit, give
-  0.69 x the floor; the IAS path and the Hann-weighted tone fit read 1.11 x from them -
-  docs/extraction.md, "At the noise floor".)
+  orders; ``tests/diagnostics/floor_signals.py``). Target: ratio <= 1.1. (The 0.2 V case
+  read 1.11 while each edge was timed by its equalised linear crossing, whose noise includes
+  the plateau sample's beside the ramp sample; with each edge's centre fitted by a linear
+  ramp first, 0.67 - docs/extraction.md, "Fitted centres: the one ramp sample".)
 - the weak flywheel pickup at idle (12.5 Hz crank, 0.62 V peaks, 0.01 V noise) with
   0.1 V of 50 Hz hum, which is exactly 4x (3.0 deg/s): 4x within 3 % and not flagged
   ``mains-interference``.

@@ -520,14 +520,16 @@ def refine_rises(
         # each edge's centre fitted from its own samples first (the noise of its ramp sample
         # alone) where the record's edges are linear ramps to within their noise, then the
         # phases equalised (whatever bias the fit leaves); else the trigger's crossings equalised
-        fit_r, misfit_r = _fit_ramps(x, rises, np.concatenate(([-np.inf], falls[:-1])), falls, tau,
-                                     rising=True, plateau=plateau)
-        fit_f, misfit_f = _fit_ramps(x, falls, rises, np.concatenate((rises[1:], [np.nan])), tau,
-                                     rising=False, plateau=plateau)
-        fitted_r, fitted_f = _fitted_or_shifted(fit_r, rises), _fitted_or_shifted(fit_f, falls)
-        if max(misfit_r, misfit_f) <= MISFIT_MAX and fitted_r is not None and fitted_f is not None:
-            phased = _rise_and_fall(fitted_r, fitted_f, rises)
-        else:
+        fit_r, misfit = _fit_ramps(x, rises, np.concatenate(([-np.inf], falls[:-1])), falls, tau,
+                                   rising=True, plateau=plateau)
+        phased = None
+        if misfit <= MISFIT_MAX:  # the falls are fitted only when the rises are linear ramps
+            fit_f, misfit = _fit_ramps(x, falls, rises, np.concatenate((rises[1:], [np.nan])), tau,
+                                       rising=False, plateau=plateau)
+            fitted_r, fitted_f = _fitted_or_shifted(fit_r, rises), _fitted_or_shifted(fit_f, falls)
+            if misfit <= MISFIT_MAX and fitted_r is not None and fitted_f is not None:
+                phased = _rise_and_fall(fitted_r, fitted_f, rises)
+        if phased is None:
             phased = _rise_and_fall(rises, falls, rises)
         if phased is not None:
             return phased
