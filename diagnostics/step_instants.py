@@ -62,6 +62,22 @@ area under the step        0.012   0.049   0.098
 equalised linear           0.006   0.023   0.046
 =========================  ======  ======  ======
 
+Fitted centres first, where the edges are linear ramps
+------------------------------------------------------
+A linear crossing of a 1-sample edge carries the noise of the plateau sample beside
+the ramp sample, and equalisation stretches it where it stretches the phases: at 0.2 V
+of noise it left the pulse instants 0.044 samples RMS (0.058 per edge), white (the
+only correlation between neighbours is the bent-path term's, -0.06 at lag 1), and the
+absent components at 1.1 x the floor. Each edge's centre is therefore first fitted by
+a linear ramp of the measured duration to its own samples (:func:`ramp_centres`: least
+squares, the maximum-likelihood centre in white noise, which times a 1-sample edge
+from its one ramp sample, ``tau sigma / swing``: 0.043 per edge, 0.032 the pair), and
+the fitted centres' phases are equalised. Only where the record's edges are linear
+ramps to within their noise (:func:`_misfit`, at most :data:`MISFIT_MAX` of the swing):
+fitted to another shape (an RC or error-function edge) the centre's error is not a
+monotone function of the phase and equalisation cannot undo it, so such records keep
+the equalised crossings.
+
 Either refinement is used only when the edges are shorter than 1.4 samples (mean
 duration estimated from the samples between 20 and 80 % of the step): on
 longer linear edges the trigger's two-sample interpolation is already exact
@@ -76,6 +92,7 @@ applies to them.)
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -84,7 +101,7 @@ from diagnostics._local_fits import running_mean
 from diagnostics._order_stats import median
 from diagnostics.hysteresis import RiseWindows
 
-__all__ = ["edge_duration", "equalise_phases", "refine_rises"]
+__all__ = ["edge_duration", "equalise_phases", "ramp_centres", "refine_rises"]
 
 #: Largest window half-length, samples (the transition must lie inside: edges up to ~5 samples).
 HALF_WINDOW = 4
@@ -102,6 +119,22 @@ EQUALISE_MIN_EDGES = 2048
 #: Bins of the phase histogram that must each hold between 1/4 and 4 times their share
 #: for the phases to count as spread over the sample period (not locked to the clock).
 _SPREAD_BINS = 16
+#: Samples around a crossing between samples ``j`` and ``j + 1`` over which a ramp's position is
+#: fitted (:func:`ramp_centres`), as offsets from ``j``: every sample an edge shorter than
+#: :data:`AREA_BELOW_SAMPLES` can cover with its centre in :data:`_FIT_RANGE`.
+_FIT_OFFSETS = (-1, 0, 1, 2)
+#: Range of the fitted centre, samples after ``j`` (wherever the trigger's level lies on the edge).
+_FIT_RANGE = (-1.0, 2.0)
+#: Largest departure of the edges from a linear ramp (:func:`_misfit`, a fraction of the swing)
+#: for their fitted centres to be used: the generator's linear edges read at most 0.006 (0.2 V of
+#: noise), an error-function edge 0.035, an RC (exponential) one 0.028.
+MISFIT_MAX = 0.015
+#: Bins per sample of the fitted centres' phase over which the fit's residuals are averaged
+#: (:func:`_misfit`), and fewest edges in a bin for its mean to count.
+_MISFIT_BINS = 8
+_MISFIT_MIN_EDGES = 16
+#: Differences of the normalised sum of squares below this are ties (rounding).
+_TIE = 1e-12
 #: Largest departure of a pulse's duty (high time over period) from the median duty for
 #: its fall to be averaged with its rise.
 _DUTY_TOLERANCE = 0.1
@@ -195,6 +228,149 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *,
     return inside / int(frac.shape[0]) / 0.6
 
 
+def _fit_segments(tau: float) -> list[tuple[float, float, list[int], list[int], list[int]]]:
+    """The pieces of :data:`_FIT_RANGE` over which the same window samples lie on a ramp of
+    ``tau`` samples centred there: each piece's ends and the columns of the window (indices
+    into :data:`_FIT_OFFSETS`) on the ramp, before it (low) and after it (high)."""
+    lo, hi = _FIT_RANGE
+    offsets = np.array(_FIT_OFFSETS, dtype=np.float64)
+    cuts = np.concatenate(([lo, hi], offsets - 0.5 * tau, offsets + 0.5 * tau))
+    cuts = np.unique(cuts[(cuts >= lo) & (cuts <= hi)])
+    out: list[tuple[float, float, list[int], list[int], list[int]]] = []
+    for a, b in itertools.pairwise(cuts):
+        mid = 0.5 * (a + b)
+        cols = range(len(_FIT_OFFSETS))
+        out.append((float(a), float(b), [c for c in cols if abs(_FIT_OFFSETS[c] - mid) < 0.5 * tau],
+                    [c for c in cols if _FIT_OFFSETS[c] <= mid - 0.5 * tau],
+                    [c for c in cols if _FIT_OFFSETS[c] >= mid + 0.5 * tau]))
+    return out
+
+
+def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.ndarray, tau: float, *,
+                 rising: bool, plateau: int = PLATEAU) -> np.ndarray:
+    """Centres of linear ramps of ``tau`` samples fitted by least squares to the samples of each edge.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Voltage samples, V.
+    edges : ndarray, shape (E,)
+        The trigger's crossings of one kind of edge (all rising or all falling), samples
+        (``nan`` where unknown).
+    before, after : ndarray, shape (E,)
+        The opposite edges either side of each (``-inf`` or ``nan`` where none or unknown), samples.
+    tau : float
+        Edge duration, samples (:func:`edge_duration`), below :data:`AREA_BELOW_SAMPLES`.
+    rising : bool
+        Rising edges (the level after the edge is the higher one) or falling ones.
+    plateau : int
+        Plateau samples either side of the fitted window.
+
+    Returns
+    -------
+    ndarray, shape (E,)
+        Fitted centre of each edge, samples; ``nan`` where its window and plateaus do not
+        lie between its neighbours and inside the trace.
+
+    Notes
+    -----
+    The samples ``j - 1 .. j + 2`` around a crossing between ``j`` and ``j + 1``, normalised
+    between the plateau levels either side (the means of ``plateau`` samples beyond the
+    window, averaged over :data:`EDGES_SMOOTHED` neighbouring edges, as for the area), are
+    fitted by ``clip(1/2 + (k - c) / tau, 0, 1)`` in the centre ``c`` alone, exactly: the sum
+    of squares is one quadratic in ``c`` on each piece of ``j - 1 .. j + 2`` over which the
+    same samples lie on the ramp (:func:`_fit_segments`), so the minimum is the best of the
+    pieces' clipped vertices. In white noise this is the maximum-likelihood centre: a sample on
+    the ramp weighs ``(swing / tau)^2``, one on a plateau nothing, so a 1-sample edge is timed
+    from its one ramp sample (``tau sigma / swing`` RMS), where the linear crossing also carries
+    the noise of the plateau sample beside it and the area that of its whole window.
+    """
+    return _fit_ramps(x, edges, before, after, tau, rising=rising, plateau=plateau)[0]
+
+
+def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.ndarray, tau: float, *,
+               rising: bool, plateau: int) -> tuple[np.ndarray, float]:
+    """:func:`ramp_centres`, and how far the edges depart from a linear ramp (:func:`_misfit`;
+    ``inf`` when too few were fitted to tell)."""
+    n = x.size
+    out = np.full(edges.size, np.nan)
+    fin = np.isfinite(edges)
+    j = np.floor(np.where(fin, edges, -1.0)).astype(np.int64)
+    first = j + _FIT_OFFSETS[0] - plateau
+    last = j + _FIT_OFFSETS[-1] + plateau
+    with np.errstate(invalid="ignore"):
+        ok = fin & (first > before + 1) & (last < after - 1) & (first >= 0) & (last < n)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return out, math.inf
+    width = len(_FIT_OFFSETS) + 2 * plateau
+    # sample c of every window, one gather each (sorted indices: the trace read front to back)
+    start = first[idx]
+    cols = [x[start + c].astype(np.float64) for c in range(width)]
+    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
+    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
+    swing = hi - lo
+    good = swing > 0 if rising else swing < 0
+    if not good.all():
+        idx, lo, swing = idx[good], lo[good], swing[good]
+        cols = [c[good] for c in cols]
+    s = [(col - lo) / swing for col in cols[plateau:-plateau]]  # 0 before the edge, 1 after
+    low_cost = [v * v for v in s]
+    high_cost = [(v - 1.0) * (v - 1.0) for v in s]
+    # the centre each sample gives if it lies on the ramp, k - tau (s_k - 1/2); its residual
+    # there is (c - that) / tau
+    implied = [_FIT_OFFSETS[c] - tau * (v - 0.5) for c, v in enumerate(s)]
+    best_cost = np.full(idx.size, np.inf)
+    best = np.zeros(idx.size)
+    for a, b, on, below, above in _fit_segments(tau):
+        cost = _column_sum([low_cost[c] for c in below] + [high_cost[c] for c in above]) \
+            if below or above else np.zeros(idx.size)
+        if on:
+            centre = implied[on[0]].copy() if len(on) == 1 else _column_sum([implied[c] for c in on]) / len(on)
+            np.clip(centre, a, b, out=centre)
+            for c in on:
+                r = centre - implied[c]
+                r *= r
+                r /= tau * tau
+                cost += r
+            better = cost < best_cost - _TIE
+        else:  # no sample on the ramp: the same cost anywhere on the piece, whose middle is taken
+            # (it wins a tie with the pieces either side, whose best is at its ends)
+            centre = np.full(idx.size, 0.5 * (a + b))
+            better = cost <= best_cost + _TIE
+        np.copyto(best_cost, cost, where=better)
+        np.copyto(best, centre, where=better)
+    out[idx] = j[idx] + best
+    return out, _misfit(s, best, tau, cols, lo, swing, plateau)
+
+
+def _misfit(s: list[np.ndarray], centre: np.ndarray, tau: float, cols: list[np.ndarray], lo: np.ndarray,
+            swing: np.ndarray, plateau: int) -> float:
+    """How far the edges depart from a linear ramp, beyond their noise (units of the swing).
+
+    The residuals of each window sample after the fit, averaged over the edges whose fitted
+    centre falls in the same eighth of a sample (a shape that is not a linear ramp leaves the
+    same residual at the same phase, whatever the noise; a linear ramp leaves noise): the
+    largest such mean less four of its standard errors (the noise of one sample from the
+    plateau samples about their levels).
+    """
+    var = float(np.mean(_column_sum([((col - lo) / swing) ** 2 for col in cols[:plateau]]
+                                     + [((col - lo) / swing - 1.0) ** 2 for col in cols[-plateau:]]))) / (2 * plateau)
+    lo_range, hi_range = _FIT_RANGE
+    bins = round(_MISFIT_BINS * (hi_range - lo_range))
+    b = np.clip(((centre - lo_range) * _MISFIT_BINS).astype(np.int64), 0, bins - 1)
+    count = np.bincount(b, minlength=bins).astype(np.float64)
+    used = count >= _MISFIT_MIN_EDGES
+    if not used.any():
+        return math.inf
+    worst = -math.inf
+    for c, v in enumerate(s):
+        model = np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0)
+        mean = np.bincount(b, weights=v - model, minlength=bins)[used] / count[used]
+        worst = max(worst, float(np.max(np.abs(mean) - 4.0 * np.sqrt(var / count[used]))))
+    return worst
+
+
 def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
     """Instants whose sub-sample phases are mapped through their own distribution function.
 
@@ -244,7 +420,7 @@ def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
     return out
 
 
-def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
+def _rise_and_fall(rises: np.ndarray, falls: np.ndarray, trigger: np.ndarray) -> np.ndarray | None:
     """Each pulse's instant from its equalised rise and fall (:func:`equalise_phases`),
     in the trigger's convention; ``None`` when the rises' phases cannot be equalised.
 
@@ -280,15 +456,26 @@ def _rise_and_fall(rises: np.ndarray, falls: np.ndarray) -> np.ndarray | None:
             bend = np.zeros(out.size)
             bend[1:-1] = out[2:] - 2.0 * out[1:-1] + out[:-2]
             out = out - (typical * typical / 8.0) * bend
-    result: np.ndarray = out - median(out - rises)
+    result: np.ndarray = out - median(out - trigger)
     return result
+
+
+def _fitted_or_shifted(fitted: np.ndarray, trigger: np.ndarray) -> np.ndarray | None:
+    """The fitted centres; where an edge had no room, its trigger instant shifted by the median
+    difference of the others (``nan`` stays ``nan``); ``None`` when none was fitted."""
+    ok = np.isfinite(fitted)
+    if not ok.any():
+        return None
+    shift = median(fitted[ok] - trigger[ok])
+    out: np.ndarray = np.where(ok, fitted, trigger + shift)
+    return out
 
 
 def refine_rises(
     x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *, half: int | None = None, plateau: int = PLATEAU,
     windows: RiseWindows | None = None,
 ) -> np.ndarray:
-    """Rising-edge instants from the area under each step.
+    """Rising-edge instants refined from the samples of each step (equalised phases, fitted centres, area).
 
     Parameters
     ----------
@@ -302,7 +489,9 @@ def refine_rises(
         Window half-length, samples (the area under the step, always). Default:
         the trigger's instants are kept unless the mean edge is shorter than
         :data:`AREA_BELOW_SAMPLES`; then the edges' phases are equalised and
-        rise and fall averaged (:func:`equalise_phases`) where they can be,
+        rise and fall averaged (:func:`equalise_phases`) where they can be (each
+        edge's centre first fitted by a linear ramp, :func:`ramp_centres`, where the
+        record's edges are linear ramps to within their noise),
         else the area is used with a window as short as the edges allow,
         ``ceil(tau / 2 + 1.5)`` for the mean edge duration ``tau``
         (:func:`edge_duration`), between 2 and :data:`HALF_WINDOW` (fewer
@@ -328,7 +517,20 @@ def refine_rises(
         tau = edge_duration(x, rises, falls, windows=windows)
         if not tau < AREA_BELOW_SAMPLES:  # nan too: no edge with room
             return out
-        phased = _rise_and_fall(rises, falls)
+        # each edge's centre fitted from its own samples first (the noise of its ramp sample
+        # alone) where the record's edges are linear ramps to within their noise, then the
+        # phases equalised (whatever bias the fit leaves); else the trigger's crossings equalised
+        fit_r, misfit = _fit_ramps(x, rises, np.concatenate(([-np.inf], falls[:-1])), falls, tau,
+                                   rising=True, plateau=plateau)
+        phased = None
+        if misfit <= MISFIT_MAX:  # the falls are fitted only when the rises are linear ramps
+            fit_f, misfit = _fit_ramps(x, falls, rises, np.concatenate((rises[1:], [np.nan])), tau,
+                                       rising=False, plateau=plateau)
+            fitted_r, fitted_f = _fitted_or_shifted(fit_r, rises), _fitted_or_shifted(fit_f, falls)
+            if misfit <= MISFIT_MAX and fitted_r is not None and fitted_f is not None:
+                phased = _rise_and_fall(fitted_r, fitted_f, rises)
+        if phased is None:
+            phased = _rise_and_fall(rises, falls, rises)
         if phased is not None:
             return phased
         half = int(min(HALF_WINDOW, max(2, math.ceil(tau / 2.0 + 1.5))))
