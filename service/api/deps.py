@@ -4,17 +4,20 @@
 done in a thread), ``SettingsDep``, ``StoreDep``, ``JobsDep``, and the API-key
 guards ``ApiKeyDep``/``ReaderKeyDep`` (any role), ``WriterKeyDep`` and
 ``AdminKeyDep``. The key is checked with a short session of its own before the
-route runs (and before an upload body is read).
+route runs (and before an upload body is read). ``WriterKeyCheckDep`` hands the route
+the check instead (:class:`KeyCheck`), for the upload route to make first, in the
+same worker-thread trip as its lookup of a declared digest.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Coroutine, Iterator
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, sessionmaker
 
 from service.errors import InvalidInput
 from service.intake.state import SessionsDep, SettingsDep, StoreDep, get_sessions
@@ -26,11 +29,13 @@ __all__ = [
     "AdminKeyDep",
     "ApiKeyDep",
     "JobsDep",
+    "KeyCheck",
     "ReaderKeyDep",
     "SessionDep",
     "SessionsDep",
     "SettingsDep",
     "StoreDep",
+    "WriterKeyCheckDep",
     "WriterKeyDep",
     "notifier",
     "refuse_unknown_query",
@@ -60,7 +65,7 @@ def get_jobs(request: Request) -> JobQueue:
     return jobs
 
 
-def refuse_unknown_query(request: Request) -> None:
+async def refuse_unknown_query(request: Request) -> None:
     """Refuse a query parameter the operation does not take (422 naming it), as its schema says.
 
     Without this a misspelt filter (``?assett=x``) would be ignored and answer everything.
@@ -97,22 +102,52 @@ SessionDep = Annotated[Session, Depends(get_session)]
 JobsDep = Annotated[JobQueue, Depends(get_jobs)]
 
 
+@dataclass(frozen=True)
+class KeyCheck:
+    """The check of a request's API key (``secret``, from ``X-API-Key``) for ``role``, not yet made.
+
+    Calling it with a session makes it: the caller, or :class:`~service.errors.Unauthorized` (401) /
+    :class:`~service.errors.Forbidden` (403). A route that takes one instead of a ``...KeyDep`` makes
+    the check first, and may make it in the same trip to a worker thread as its own first database
+    work (the upload route's answer from a declared digest: one thread hand-off instead of two).
+    """
+
+    secret: str | None
+    role: Role
+
+    def __call__(self, session: Session) -> Caller:
+        caller = caller_of(authenticate(session=session, secret=self.secret))
+        require_role(caller, self.role)
+        return caller
+
+    def alone(self, sessions: sessionmaker[Session]) -> Caller:
+        """The check in a short session of its own (blocking: call it in a worker thread)."""
+        with sessions() as session:
+            return self(session)
+
+
 def _key_guard(role: Role) -> Callable[..., Caller]:
     def guard(
         sessions: SessionsDep,
         secret: Annotated[str | None, Security(api_key_header)] = None,
     ) -> Caller:
-        with sessions() as session:
-            key = authenticate(session=session, secret=secret)
-            caller = caller_of(key)
-        require_role(caller, role)
-        return caller
+        return KeyCheck(secret, role).alone(sessions)
 
     guard.__name__ = f"require_{role}_key"
     return guard
+
+
+def _key_check(role: Role) -> Callable[..., Coroutine[Any, Any, KeyCheck]]:
+    async def check(secret: Annotated[str | None, Security(api_key_header)] = None) -> KeyCheck:
+        return KeyCheck(secret, role)
+
+    check.__name__ = f"check_{role}_key"
+    return check
 
 
 ReaderKeyDep = Annotated[Caller, Depends(_key_guard("reader"))]
 ApiKeyDep = ReaderKeyDep
 WriterKeyDep = Annotated[Caller, Depends(_key_guard("writer"))]
 AdminKeyDep = Annotated[Caller, Depends(_key_guard("admin"))]
+#: A writer key's check, for the route to make first (:class:`KeyCheck`).
+WriterKeyCheckDep = Annotated[KeyCheck, Depends(_key_check("writer"))]

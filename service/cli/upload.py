@@ -11,9 +11,11 @@ httpx and the standard library's ``http.client`` (before Python 3.16) send it at
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import click
 
@@ -33,6 +35,31 @@ class Sent:
     body: dict[str, Any]
 
 
+#: Bytes of the file read at a time as its body is sent, bytes.
+CHUNK_BYTES = 1 << 20
+
+
+async def _chunks(f: BinaryIO, size: int) -> AsyncIterator[bytes]:
+    """The ``size`` bytes of the open file ``f`` from its start, :data:`CHUNK_BYTES` at a time.
+
+    Read on the event loop: the client has nothing else to do meanwhile, and aiohttp's file payload
+    would read each chunk, and close the file, through a thread of its executor (a thread started,
+    handed the GIL and joined by ``asyncio.run`` even for an upload answered before its body was sent).
+
+    Raises
+    ------
+    OSError
+        The file ended before ``size`` bytes (it shrank since its length was sent).
+    """
+    left = size
+    while left > 0:
+        chunk = f.read(min(CHUNK_BYTES, left))
+        if not chunk:
+            raise OSError(f"the file ended {left} bytes before its declared length of {size} bytes")
+        left -= len(chunk)
+        yield chunk
+
+
 async def _post(url: str, api_key: str, path: Path, params: dict[str, str], digest: str | None,
                 timeout_s: float) -> Sent:
     import aiohttp
@@ -43,11 +70,14 @@ async def _post(url: str, api_key: str, path: Path, params: dict[str, str], dige
     if digest is not None:
         headers["Content-Digest"] = sha256_field(digest)
     timeout = aiohttp.ClientTimeout(total=timeout_s)
-    async with aiohttp.ClientSession(timeout=timeout) as session:
-        with path.open("rb") as f:
-            async with session.post(url.rstrip("/") + UPLOAD_PATH, params=params, data=f, headers=headers,
-                                    expect100=digest is not None) as r:
-                text = await r.text()
+    with path.open("rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        headers["Content-Length"] = str(size)
+        async with aiohttp.ClientSession(timeout=timeout) as session, session.post(
+            url.rstrip("/") + UPLOAD_PATH, params=params, data=_chunks(f, size), headers=headers,
+            expect100=digest is not None,
+        ) as r:
+            text = await r.text()
     try:
         body = json.loads(text)
     except ValueError:

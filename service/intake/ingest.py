@@ -56,6 +56,7 @@ from service.store.recordings import (
     RecordingRow,
     add_recording,
     find_by_hash,
+    find_by_names,
     get_recording,
     read_key,
     recording_public,
@@ -200,7 +201,12 @@ def answer_from_store(
 
     def look_up() -> Ingested | None:
         with sessions() as session:
-            _, _, existing = _stored(session, form, digest, key)
+            # A file held already (the re-send this path is for) in one query; only a miss asks which of
+            # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
+            # view is built: the session's identity map holds them weakly, and recording_public reads them there.
+            rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
+                                 read_key=key) or _stored(session, form, digest, key)
+            existing = rows[2]
             return None if existing is None else _existing(session, existing, form)
 
     return retry_transient(look_up)

@@ -52,7 +52,28 @@ def get_notifier(request: Request) -> Notifier:
     return notifier
 
 
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-SessionsDep = Annotated[sessionmaker[Session], Depends(get_sessions)]
-StoreDep = Annotated[TraceStore, Depends(get_store)]
-NotifierDep = Annotated[Notifier, Depends(get_notifier)]
+# The dependencies read the app's state on the event loop: FastAPI runs a plain ``def`` dependency in
+# its thread pool, a round trip through another thread for an attribute read (of the ~7 a declared-digest
+# re-sent upload made, each a wake-up of a thread and a hand-back of the GIL).
+
+
+async def _settings_dep(request: Request) -> Settings:
+    return get_settings(request)
+
+
+async def _sessions_dep(request: Request) -> sessionmaker[Session]:
+    return get_sessions(request)
+
+
+async def _store_dep(request: Request) -> TraceStore:
+    return get_store(request)
+
+
+async def _notifier_dep(request: Request) -> Notifier:
+    return get_notifier(request)
+
+
+SettingsDep = Annotated[Settings, Depends(_settings_dep)]
+SessionsDep = Annotated[sessionmaker[Session], Depends(_sessions_dep)]
+StoreDep = Annotated[TraceStore, Depends(_store_dep)]
+NotifierDep = Annotated[Notifier, Depends(_notifier_dep)]

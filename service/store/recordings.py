@@ -28,6 +28,7 @@ __all__ = [
     "asset_recordings",
     "existing_recording_ids",
     "find_by_hash",
+    "find_by_names",
     "get_recording",
     "read_key",
     "read_options",
@@ -172,6 +173,29 @@ def find_by_hash(
     if read_key is not None:
         stmt = stmt.where(Recording.read_key == read_key)
     return session.scalars(stmt.order_by(Recording.id)).first()
+
+
+def find_by_names(
+    *, session: Session, asset_name: str, sensor_name: str, sha256: str, read_key: str
+) -> tuple[Asset, Sensor, Recording] | None:
+    """The asset ``asset_name``, its sensor ``sensor_name`` and the recording of these bytes (by SHA-256)
+    read this way for that sensor, in one query; None when there is none, or no such asset or
+    sensor (:func:`find_by_hash` after looking both up tells which, one query each).
+
+    The same recording as :func:`find_by_hash` for that sensor (asset names and sensor names within an
+    asset are unique): the first one uploaded.
+    """
+    row = session.execute(
+        select(Asset, Sensor, Recording)
+        .select_from(Recording)
+        .join(Sensor, Recording.sensor_id == Sensor.id)
+        .join(Asset, Sensor.asset_id == Asset.id)
+        .where(Asset.name == asset_name, Sensor.name == sensor_name, Recording.sha256 == sha256,
+               Recording.read_key == read_key)
+        .order_by(Recording.id)
+        .limit(1)
+    ).first()
+    return None if row is None else (row[0], row[1], row[2])
 
 
 def asset_recordings(*, session: Session, asset: Asset, recording_ids: list[int],

@@ -14,11 +14,13 @@ from diagnostics import DEG_PER_S
 from service.api.deps import (
     AdminKeyDep,
     JobsDep,
+    KeyCheck,
     ReaderKeyDep,
     SessionDep,
     SessionsDep,
     SettingsDep,
     StoreDep,
+    WriterKeyCheckDep,
     WriterKeyDep,
     notifier,
 )
@@ -100,7 +102,7 @@ def _raw_parameters() -> list[dict[str, Any]]:
     return params
 
 
-def raw_upload_query(
+async def raw_upload_query(
     asset: Annotated[str | None, Query(include_in_schema=False)] = None,
     sensor: Annotated[str | None, Query(include_in_schema=False)] = None,
     sample_rate_hz: Annotated[str | None, Query(include_in_schema=False)] = None,
@@ -145,7 +147,7 @@ async def create_recording(
     settings: SettingsDep,
     store: StoreDep,
     sessions: SessionsDep,
-    _key: WriterKeyDep,
+    key: WriterKeyCheckDep,
 ) -> RecordingPublic:
     """Upload a trace; answers 201 with the recording and its diagnosis.
 
@@ -169,11 +171,12 @@ async def create_recording(
     """
     media_type = request.headers.get("content-type", "").partition(";")[0].strip().lower()
     if media_type == RAW_MEDIA_TYPE:
-        raw = await _raw_upload(request, response, settings, store, sessions)
+        raw = await _raw_upload(request, response, settings, store, sessions, key)
         if isinstance(raw, Ingested):
             return raw.recording
         upload = raw
     else:
+        await run_in_threadpool(key.alone, sessions)
         if request.query_params:
             name = next(iter(request.query_params))[:60]
             raise InvalidInput(f"query parameter {name!r}: the text fields of a multipart upload go in its body "
@@ -206,21 +209,31 @@ async def create_recording(
 
 
 async def _raw_upload(
-    request: Request, response: Response, settings: SettingsDep, store: StoreDep, sessions: SessionsDep
+    request: Request, response: Response, settings: SettingsDep, store: StoreDep, sessions: SessionsDep,
+    key: KeyCheck,
 ) -> Ingested | UploadForm:
     """A raw upload: the stored recording if its declared digest names one (the body unread), else its
-    streamed-in bytes (checked against the declared digest) and its query fields."""
-    fields, filename = query_fields(request)
-    form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
-    declared = declared_sha256s(request.headers)
-    if declared:
-        found = await run_in_threadpool(answer_from_store, sessions=sessions, digest=declared[0], form=form,
-                                        filename=filename)
-        if found is not None:
-            # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
-            # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
-            response.status_code = 200
-            return found
+    streamed-in bytes (checked against the declared digest) and its query fields.
+
+    The key is checked first, then the fields and the digest fields, then the digest looked up: all in one
+    trip to a worker thread (a re-sent file's whole answer but the response itself)."""
+
+    def first_steps() -> tuple[dict[str, str], str, tuple[str, ...], Ingested | None]:
+        with sessions() as session:
+            key(session)
+        fields, filename = query_fields(request)
+        form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
+        declared = declared_sha256s(request.headers)
+        found = answer_from_store(sessions=sessions, digest=declared[0], form=form, filename=filename) \
+            if declared else None
+        return fields, filename, declared, found
+
+    fields, filename, declared, found = await run_in_threadpool(first_steps)
+    if found is not None:
+        # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
+        # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
+        response.status_code = 200
+        return found
     pending = await read_raw_upload(request, store=store, max_bytes=settings.max_upload_bytes,
                                     declared_sha256s=declared)
     return UploadForm(fields=fields, file=pending, filename=filename)

@@ -196,6 +196,89 @@ class TestBadDigest:
         assert store.path_for(hashlib.sha256(data).hexdigest()).read_bytes() == data
 
 
+class TestTheAnswerFromTheDigest:
+    """What answering a file held already from its declared digest costs the server: the key checked
+    first, then one trip to a worker thread for everything but the response, three SQL statements."""
+
+    @staticmethod
+    def _resend_head(service: Service, data: bytes, key: str | None) -> dict[str, str]:
+        return {**({"X-API-Key": key} if key else {}), "content-type": "application/octet-stream",
+                "content-digest": content_digest(data), "expect": "100-continue", "content-length": str(len(data))}
+
+    def test_one_thread_trip_three_statements(self, service: Service, stand_in: list[Any],
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+        import anyio.to_thread
+        from sqlalchemy import event
+
+        data = np.random.default_rng(140).bytes(70_000)
+        first = raw_post(service, data, REF, {"content-digest": content_digest(data)})
+        assert first.status_code == 201, first.text
+        trips: list[Any] = []
+        run_sync = anyio.to_thread.run_sync
+
+        async def counted(fn: Any, *args: Any, **kw: Any) -> Any:
+            trips.append(fn)
+            return await run_sync(fn, *args, **kw)
+
+        monkeypatch.setattr(anyio.to_thread, "run_sync", counted)  # what every thread pool hand-off calls
+        statements: list[str] = []
+
+        def record(conn: Any, cursor: Any, statement: str, *rest: Any) -> None:
+            statements.append(" ".join(statement.split()))
+
+        engine = service.sessions.kw["bind"]
+        event.listen(engine, "before_cursor_execute", record)
+        try:
+            status, events, body = asgi_raw(service.client.app, data, REF,
+                                            self._resend_head(service, data, service.headers["writer"]["X-API-Key"]))
+        finally:
+            event.remove(engine, "before_cursor_execute", record)
+        assert status == 200 and events == ["start"], body  # answered, the body never asked for
+        assert f'"id":{first.json()["id"]}'.encode() in body
+        assert len(trips) == 1, trips
+        assert len(statements) == 3, statements
+        key, found, diagnosis = statements
+        assert "FROM api_keys" in key
+        assert "FROM recordings JOIN sensors" in found and "JOIN assets" in found
+        assert "FROM diagnoses" in diagnosis
+
+    def test_the_one_query_finds_what_the_three_find(self, service: Service, stand_in: list[Any]) -> None:
+        from service.store.assets import find_asset, find_sensor
+        from service.store.recordings import find_by_hash, find_by_names
+
+        data = np.random.default_rng(142).bytes(30_000)
+        sha = hashlib.sha256(data).hexdigest()
+        first = raw_post(service, data, REF, {"content-digest": content_digest(data)})
+        assert first.status_code == 201, first.text
+        with service.sessions() as session:
+            asset = find_asset(session=session, name=REF["asset"])
+            sensor = find_sensor(session=session, asset=asset, name=REF["sensor"])
+            rec = find_by_hash(session=session, sensor_id=sensor.id, sha256=sha)
+            assert rec is not None and rec.id == first.json()["id"]
+            found = find_by_names(session=session, asset_name=REF["asset"], sensor_name=REF["sensor"], sha256=sha,
+                                  read_key=rec.read_key)
+            assert found is not None and [r.id for r in found] == [asset.id, sensor.id, rec.id]
+            for miss in ({"asset_name": "no-such-asset"}, {"sensor_name": "no-such-sensor"},
+                         {"sha256": hashlib.sha256(data + b"x").hexdigest()}, {"read_key": "0" * 64}):
+                kw = {"asset_name": REF["asset"], "sensor_name": REF["sensor"], "sha256": sha,
+                      "read_key": rec.read_key, **miss}
+                assert find_by_names(session=session, **kw) is None, miss
+
+    @pytest.mark.parametrize(("role", "status"), [(None, 401), ("reader", 403), ("bogus", 401)])
+    def test_key_checked_before_fields_and_digest(self, service: Service, stand_in: list[Any],
+                                                  role: str | None, status: int) -> None:
+        """A caller without a writer key learns nothing: not whether the file is held, not that a field is
+        bad, not that an asset is unknown; and the body is not read."""
+        data = np.random.default_rng(141).bytes(6_000)  # under the 8 KiB an anonymous request may declare
+        held = raw_post(service, data, REF, {"content-digest": content_digest(data)})
+        assert held.status_code in (200, 201), held.text  # 200: held since the test's other parameters
+        key = {None: None, "bogus": "iasmon-not-a-key", "reader": service.headers["reader"]["X-API-Key"]}[role]
+        for query in (REF, {**REF, "sample_rate_hz": "-1"}, {**REF, "asset": "no-such-asset"}):
+            got, events, body = asgi_raw(service.client.app, data, query, self._resend_head(service, data, key))
+            assert got == status and events == ["start"], body
+            assert b'"id"' not in body
+
+
 # -- a real server: what goes over the socket ------------------------------------------------------
 
 
@@ -382,3 +465,57 @@ class TestClientHoldsTheBody:
         sent = send_trace(f"http://127.0.0.1:{port}", "k", path, dict(REF))
         thread.join(10)
         assert sent.status == 201 and got[1] == data
+
+    def test_final_answer_without_a_thread(self, tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+        """A re-send answered at once hands nothing to an executor thread (aiohttp's file payload read and
+        closed the file through one, a thread that ``asyncio.run`` then started and joined)."""
+        import asyncio.base_events
+
+        from service.cli.upload import send_trace
+
+        handed: list[Any] = []
+        hand = asyncio.base_events.BaseEventLoop.run_in_executor
+
+        def recorded(self: Any, executor: Any, fn: Any, *args: Any) -> Any:
+            handed.append(fn)
+            return hand(self, executor, fn, *args)
+
+        monkeypatch.setattr(asyncio.base_events.BaseEventLoop, "run_in_executor", recorded)
+        (path := tmp_path / "quick.npy").write_bytes(np.random.default_rng(112).bytes(200_000))
+        payload = b'{"id":9}'
+        port, got, thread = self._serve_once(b"HTTP/1.1 200 OK\r\ncontent-type: application/json\r\ncontent-length: "
+                                             + str(len(payload)).encode() + b"\r\nconnection: close\r\n\r\n" + payload,
+                                             then=None)
+        sent = send_trace(f"http://127.0.0.1:{port}", "k", path, dict(REF))
+        thread.join(10)
+        assert sent.status == 200 and sent.body == {"id": 9} and got[1] == b""
+        assert handed == []
+
+
+class TestClientChunks:
+    """The client reads the file it sends as it goes: exactly its declared length, or an error."""
+
+    @staticmethod
+    def _read(path: Any, size: int) -> bytes:
+        import asyncio
+
+        from service.cli.upload import _chunks
+
+        async def read() -> bytes:
+            with open(path, "rb") as f:
+                return b"".join([chunk async for chunk in _chunks(f, size)])
+
+        return asyncio.run(read())
+
+    def test_the_whole_file_in_pieces(self, tmp_path: Any) -> None:
+        from service.cli.upload import CHUNK_BYTES
+
+        data = np.random.default_rng(113).bytes(2 * CHUNK_BYTES + 12_345)
+        (path := tmp_path / "big.npy").write_bytes(data)
+        assert self._read(path, len(data)) == data
+
+    def test_a_file_shorter_than_declared(self, tmp_path: Any) -> None:
+        data = np.random.default_rng(114).bytes(5_000)
+        (path := tmp_path / "short.npy").write_bytes(data)
+        with pytest.raises(OSError, match="ended 7 bytes before its declared length of 5007 bytes"):
+            self._read(path, len(data) + 7)
