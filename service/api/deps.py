@@ -83,7 +83,8 @@ async def refuse_unknown_query(request: Request) -> None:
 
 
 def _query_names(route: Any) -> frozenset[str]:
-    """The query parameters a route takes (its own and its dependencies'), kept on the route."""
+    """The query parameters a route takes (its own, its dependencies' and those of its ``openapi_extra``),
+    kept on the route."""
     cached: frozenset[str] | None = getattr(route, "_iasmon_query_names", None)
     if cached is not None:
         return cached
@@ -93,6 +94,9 @@ def _query_names(route: Any) -> frozenset[str]:
         dependant = stack.pop()
         names.update(p.alias for p in dependant.query_params)
         stack.extend(dependant.dependencies)
+    # and those the operation documents itself (a raw upload's fields, read from the query string by the route)
+    extra = getattr(route, "openapi_extra", None) or {}
+    names.update(p["name"] for p in extra.get("parameters", ()) if p.get("in") == "query")
     frozen = frozenset(names)
     route._iasmon_query_names = frozen
     return frozen

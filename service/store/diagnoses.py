@@ -13,7 +13,7 @@ import datetime as dt
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
-from sqlalchemy import ColumnElement, insert, select
+from sqlalchemy import ColumnElement, bindparam, insert, select
 from sqlalchemy.orm import Session
 
 from service.store.models import Diagnosis, Sensor
@@ -94,12 +94,16 @@ def judged_recordings(session: Session, *, baseline_id: int, recording_ids: Sequ
     ))
 
 
+#: :func:`latest_upload_diagnosis`'s query (every recording view's), built once.
+_UPLOAD_DIAGNOSIS = (
+    select(Diagnosis).where(Diagnosis.recording_id == bindparam("recording_id"), made_at_upload())
+    .order_by(Diagnosis.id.desc()).limit(1)
+)
+
+
 def latest_upload_diagnosis(session: Session, *, recording_id: int) -> Diagnosis | None:
     """The recording's judgement made at upload (re-analyses are in the history only)."""
-    return session.scalars(
-        select(Diagnosis).where(Diagnosis.recording_id == recording_id, made_at_upload())
-        .order_by(Diagnosis.id.desc()).limit(1)
-    ).first()
+    return session.scalars(_UPLOAD_DIAGNOSIS, {"recording_id": recording_id}).first()
 
 
 def latest_sensor_diagnosis(session: Session, *, sensor_id: int) -> Diagnosis | None:

@@ -14,7 +14,7 @@ import secrets
 from dataclasses import dataclass
 from typing import Literal, cast
 
-from sqlalchemy import func, select
+from sqlalchemy import bindparam, func, select
 from sqlalchemy.orm import Session
 
 from service.errors import Conflict, Forbidden, NotFound, Unauthorized
@@ -88,13 +88,18 @@ def create_key(*, session: Session, role: Role, name: str = "") -> IssuedKey:
     return IssuedKey(record=record, secret=secret)
 
 
+#: :func:`authenticate`'s query (every request's), built once: its construction and cache key cost more
+#: than the database's answer.
+_BY_HASH = select(ApiKey).where(ApiKey.key_hash == bindparam("key_hash"))
+
+
 def authenticate(*, session: Session, secret: str | None) -> ApiKey:
     """The active key matching ``secret``; :class:`Unauthorized` otherwise."""
     if not secret:
         raise Unauthorized("an API key is required in the X-API-Key header", field="X-API-Key")
     if len(secret) > 200:
         raise Unauthorized("unknown API key", field="X-API-Key")
-    key = session.scalars(select(ApiKey).where(ApiKey.key_hash == hash_key(secret))).one_or_none()
+    key = session.scalars(_BY_HASH, {"key_hash": hash_key(secret)}).one_or_none()
     if key is None or key.revoked_at is not None:
         raise Unauthorized("unknown or revoked API key", field="X-API-Key")
     return key

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeAlias
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, select
 from sqlalchemy.orm import Session
 
 from service.errors import InvalidInput, NotFound, TraceMissing
@@ -175,6 +175,20 @@ def find_by_hash(
     return session.scalars(stmt.order_by(Recording.id)).first()
 
 
+#: :func:`find_by_names`'s query, built once: a statement built per call costs more than SQLite's answer
+#: (its construction and cache key, ~0.4 ms; a module-level statement memoizes both).
+_BY_NAMES = (
+    select(Asset, Sensor, Recording)
+    .select_from(Recording)
+    .join(Sensor, Recording.sensor_id == Sensor.id)
+    .join(Asset, Sensor.asset_id == Asset.id)
+    .where(Asset.name == bindparam("asset_name"), Sensor.name == bindparam("sensor_name"),
+           Recording.sha256 == bindparam("sha256"), Recording.read_key == bindparam("read_key"))
+    .order_by(Recording.id)
+    .limit(1)
+)
+
+
 def find_by_names(
     *, session: Session, asset_name: str, sensor_name: str, sha256: str, read_key: str
 ) -> tuple[Asset, Sensor, Recording] | None:
@@ -185,16 +199,8 @@ def find_by_names(
     The same recording as :func:`find_by_hash` for that sensor (asset names and sensor names within an
     asset are unique): the first one uploaded.
     """
-    row = session.execute(
-        select(Asset, Sensor, Recording)
-        .select_from(Recording)
-        .join(Sensor, Recording.sensor_id == Sensor.id)
-        .join(Asset, Sensor.asset_id == Asset.id)
-        .where(Asset.name == asset_name, Sensor.name == sensor_name, Recording.sha256 == sha256,
-               Recording.read_key == read_key)
-        .order_by(Recording.id)
-        .limit(1)
-    ).first()
+    row = session.execute(_BY_NAMES, {"asset_name": asset_name, "sensor_name": sensor_name, "sha256": sha256,
+                                      "read_key": read_key}).first()
     return None if row is None else (row[0], row[1], row[2])
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, cast
 
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
@@ -80,7 +80,9 @@ _RAW_NOTE = " (raw uploads only: a multipart upload's fields go in its body)"
 
 def _raw_parameters() -> list[dict[str, Any]]:
     """The OpenAPI query and header parameters of a raw upload: the form's fields, the file name and the
-    RFC 9530 digest fields."""
+    RFC 9530 digest fields. The check of unknown query parameters (:mod:`service.api.deps`) takes these
+    query names as the operation's; they are read and validated as the form's fields by
+    :func:`~service.intake.upload.query_fields` and ``parse_form`` (not by FastAPI, per request)."""
     props = _UPLOAD_SCHEMA["properties"]
     params = [{"name": name, "in": "query", "required": False, "schema": prop,
                "description": prop.get("description", name.replace("_", " ").capitalize()) + _RAW_NOTE}
@@ -102,28 +104,10 @@ def _raw_parameters() -> list[dict[str, Any]]:
     return params
 
 
-async def raw_upload_query(
-    asset: Annotated[str | None, Query(include_in_schema=False)] = None,
-    sensor: Annotated[str | None, Query(include_in_schema=False)] = None,
-    sample_rate_hz: Annotated[str | None, Query(include_in_schema=False)] = None,
-    channel: Annotated[str | None, Query(include_in_schema=False)] = None,
-    scale_v: Annotated[str | None, Query(include_in_schema=False)] = None,
-    format: Annotated[str | None, Query(include_in_schema=False)] = None,
-    recorded_at: Annotated[str | None, Query(include_in_schema=False)] = None,
-    note: Annotated[str | None, Query(include_in_schema=False)] = None,
-    cycle_reference_s: Annotated[str | None, Query(include_in_schema=False)] = None,
-    filename: Annotated[str | None, Query(include_in_schema=False)] = None,
-) -> None:
-    """The query parameters a raw upload takes, declared so that the check of unknown query parameters
-    (:mod:`service.api.deps`) lets them through; they are read, validated and documented as the form's
-    fields by :func:`~service.intake.upload.query_fields`, ``parse_form`` and :func:`_raw_parameters`."""
-
-
 @router.post(
     "",
     status_code=201,
     operation_id="create_recording",
-    dependencies=[Depends(raw_upload_query)],
     openapi_extra={
         "parameters": _raw_parameters(),
         "requestBody": {
