@@ -52,9 +52,9 @@ def get_notifier(request: Request) -> Notifier:
     return notifier
 
 
-# The dependencies read the app's state on the event loop: FastAPI runs a plain ``def`` dependency in
-# its thread pool, a round trip through another thread for an attribute read (of the ~7 a declared-digest
-# re-sent upload made, each a wake-up of a thread and a hand-back of the GIL).
+# The dependencies read the app's state on the event loop: FastAPI runs a plain ``def`` dependency in its
+# thread pool, a round trip through a worker thread (two wake-ups, the GIL handed over twice) for an
+# attribute read. The plain functions stay for the callers that are not dependencies.
 
 
 async def _settings_dep(request: Request) -> Settings:
