@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, cast
 
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
@@ -14,11 +14,13 @@ from diagnostics import DEG_PER_S
 from service.api.deps import (
     AdminKeyDep,
     JobsDep,
+    KeyCheck,
     ReaderKeyDep,
     SessionDep,
     SessionsDep,
     SettingsDep,
     StoreDep,
+    WriterKeyCheckDep,
     WriterKeyDep,
     notifier,
 )
@@ -78,7 +80,9 @@ _RAW_NOTE = " (raw uploads only: a multipart upload's fields go in its body)"
 
 def _raw_parameters() -> list[dict[str, Any]]:
     """The OpenAPI query and header parameters of a raw upload: the form's fields, the file name and the
-    RFC 9530 digest fields."""
+    RFC 9530 digest fields. The check of unknown query parameters (:mod:`service.api.deps`) takes these
+    query names as the operation's; they are read and validated as the form's fields by
+    :func:`~service.intake.upload.query_fields` and ``parse_form`` (not by FastAPI, per request)."""
     props = _UPLOAD_SCHEMA["properties"]
     params = [{"name": name, "in": "query", "required": False, "schema": prop,
                "description": prop.get("description", name.replace("_", " ").capitalize()) + _RAW_NOTE}
@@ -100,28 +104,10 @@ def _raw_parameters() -> list[dict[str, Any]]:
     return params
 
 
-def raw_upload_query(
-    asset: Annotated[str | None, Query(include_in_schema=False)] = None,
-    sensor: Annotated[str | None, Query(include_in_schema=False)] = None,
-    sample_rate_hz: Annotated[str | None, Query(include_in_schema=False)] = None,
-    channel: Annotated[str | None, Query(include_in_schema=False)] = None,
-    scale_v: Annotated[str | None, Query(include_in_schema=False)] = None,
-    format: Annotated[str | None, Query(include_in_schema=False)] = None,
-    recorded_at: Annotated[str | None, Query(include_in_schema=False)] = None,
-    note: Annotated[str | None, Query(include_in_schema=False)] = None,
-    cycle_reference_s: Annotated[str | None, Query(include_in_schema=False)] = None,
-    filename: Annotated[str | None, Query(include_in_schema=False)] = None,
-) -> None:
-    """The query parameters a raw upload takes, declared so that the check of unknown query parameters
-    (:mod:`service.api.deps`) lets them through; they are read, validated and documented as the form's
-    fields by :func:`~service.intake.upload.query_fields`, ``parse_form`` and :func:`_raw_parameters`."""
-
-
 @router.post(
     "",
     status_code=201,
     operation_id="create_recording",
-    dependencies=[Depends(raw_upload_query)],
     openapi_extra={
         "parameters": _raw_parameters(),
         "requestBody": {
@@ -145,7 +131,7 @@ async def create_recording(
     settings: SettingsDep,
     store: StoreDep,
     sessions: SessionsDep,
-    _key: WriterKeyDep,
+    key: WriterKeyCheckDep,
 ) -> RecordingPublic:
     """Upload a trace; answers 201 with the recording and its diagnosis.
 
@@ -169,11 +155,12 @@ async def create_recording(
     """
     media_type = request.headers.get("content-type", "").partition(";")[0].strip().lower()
     if media_type == RAW_MEDIA_TYPE:
-        raw = await _raw_upload(request, response, settings, store, sessions)
+        raw = await _raw_upload(request, response, settings, store, sessions, key)
         if isinstance(raw, Ingested):
             return raw.recording
         upload = raw
     else:
+        await run_in_threadpool(key.alone, sessions)
         if request.query_params:
             name = next(iter(request.query_params))[:60]
             raise InvalidInput(f"query parameter {name!r}: the text fields of a multipart upload go in its body "
@@ -206,21 +193,31 @@ async def create_recording(
 
 
 async def _raw_upload(
-    request: Request, response: Response, settings: SettingsDep, store: StoreDep, sessions: SessionsDep
+    request: Request, response: Response, settings: SettingsDep, store: StoreDep, sessions: SessionsDep,
+    key: KeyCheck,
 ) -> Ingested | UploadForm:
     """A raw upload: the stored recording if its declared digest names one (the body unread), else its
-    streamed-in bytes (checked against the declared digest) and its query fields."""
-    fields, filename = query_fields(request)
-    form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
-    declared = declared_sha256s(request.headers)
-    if declared:
-        found = await run_in_threadpool(answer_from_store, sessions=sessions, digest=declared[0], form=form,
-                                        filename=filename)
-        if found is not None:
-            # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
-            # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
-            response.status_code = 200
-            return found
+    streamed-in bytes (checked against the declared digest) and its query fields.
+
+    The key is checked first, then the fields and the digest fields, then the digest looked up: all in one
+    trip to a worker thread (a re-sent file's whole answer but the response itself)."""
+
+    def first_steps() -> tuple[dict[str, str], str, tuple[str, ...], Ingested | None]:
+        with sessions() as session:
+            key(session)
+        fields, filename = query_fields(request)
+        form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
+        declared = declared_sha256s(request.headers)
+        found = answer_from_store(sessions=sessions, digest=declared[0], form=form, filename=filename) \
+            if declared else None
+        return fields, filename, declared, found
+
+    fields, filename, declared, found = await run_in_threadpool(first_steps)
+    if found is not None:
+        # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
+        # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
+        response.status_code = 200
+        return found
     pending = await read_raw_upload(request, store=store, max_bytes=settings.max_upload_bytes,
                                     declared_sha256s=declared)
     return UploadForm(fields=fields, file=pending, filename=filename)
