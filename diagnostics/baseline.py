@@ -555,7 +555,7 @@ def _group_fit(values: np.ndarray, offsets_hz: np.ndarray, fit: bool) -> _GroupF
     return _GroupFit(centre, values - centre, n - 1, float(n), False)
 
 
-# Over 80 lines with its docstring; the body is about 70 lines: one pass that pools each feature's spread
+# Over 80 lines with its docstring; the body is about 80 lines: one pass that pools each feature's spread
 # over the speeds and writes every speed's band from it.
 def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count: int, spec: ToleranceSpec,
                   speed_correction: bool,
@@ -579,8 +579,9 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
 
     ``k_i = k(n_i, ν, p, γ)`` is the exact two-sided factor (:func:`diagnostics.tolerance.tolerance_factor`):
     the centre rests on the n_i records of speed i, the spread on all ν degrees of freedom. Every
-    band also spans the records it is built from. Returns the bands and the factors per speed and
-    what was pooled.
+    band also spans the records it is built from. Returns the bands, the factors per speed (at the
+    stated coverage: :data:`LEVEL_POOLED`'s larger ones are stated by their coverage) and what was
+    pooled.
     """
     tables = [(g, [(feat.crank_hz - g, feat.values()) for feat in group]) for g, group in groups]
     names = sorted({n for _, table in tables for _, row in table for n in row})
@@ -649,7 +650,8 @@ def _pooled_bands(groups: Sequence[tuple[float, Sequence[Features]]], min_count:
         pooled[name] = dof
         for i, ((g, _, v), f) in enumerate(zip(cols, fits, strict=True)):
             k = feature_spec.factor(f.n_eff, float(dof))
-            factors[g].append(k)
+            if feature_spec is spec:  # the per-speed k stated is that of the baseline's own coverage
+                factors[g].append(k)
             if f.fitted:
                 fitted.add(g)
             if levels is None:  # log domain: a relative band about the geometric centre
