@@ -402,6 +402,9 @@ class TestCancellationResidualSpread:
             assert band.max == pytest.approx(max(x[g].mean() + k * s * levels[g], x[g].max()), rel=1e-12)
         pooled = bl.metadata["tolerance"]["pooled"]
         assert pooled["relative_to"] == {"1x": "0.5x"}
+        # the k stated per speed is the baseline's own coverage's; 1x's is stated by its coverage
+        assert [sp["k_factor"] for sp in bl.metadata["tolerance"]["speeds"]] == pytest.approx(
+            [tolerance_factor(4, dof=15)] * 5, rel=1e-9)
         assert pooled["coverage"] == {"1x": pytest.approx(0.9999, abs=1e-12)}
 
     def test_covers_its_stated_proportion_at_every_speed(self) -> None:
