@@ -393,6 +393,12 @@ class TestUploadCommand:
         assert bad.exit_code == 2 and "404" in bad.output
 
 
+
+def _answer(status: bytes, payload: bytes) -> bytes:
+    """An HTTP/1.1 response of ``status`` with the JSON ``payload``, closing the connection."""
+    return (b"HTTP/1.1 " + status + b"\r\ncontent-type: application/json\r\ncontent-length: "
+            + str(len(payload)).encode() + b"\r\nconnection: close\r\n\r\n" + payload)
+
 class TestClientHoldsTheBody:
     """The upload client's side, against a bare socket that answers at once: aiohttp's ``expect100``
     sends no body byte when the final answer comes instead of ``100 Continue``, and sends it after one."""
@@ -443,9 +449,7 @@ class TestClientHoldsTheBody:
         data = np.random.default_rng(110).bytes(1 << 20)
         (path := tmp_path / "held.npy").write_bytes(data)
         payload = b'{"id":7}'
-        port, got, thread = self._serve_once(b"HTTP/1.1 200 OK\r\ncontent-type: application/json\r\ncontent-length: "
-                                     + str(len(payload)).encode() + b"\r\nconnection: close\r\n\r\n" + payload,
-                                     then=None)
+        port, got, thread = self._serve_once(_answer(b"200 OK", payload), then=None)
         sent = send_trace(f"http://127.0.0.1:{port}", "k", path, dict(REF))
         thread.join(10)
         assert sent.status == 200 and sent.body == {"id": 7}
@@ -460,8 +464,7 @@ class TestClientHoldsTheBody:
         (path := tmp_path / "sent.npy").write_bytes(data)
         payload = b'{"id":8}'
         port, got, thread = self._serve_once(b"HTTP/1.1 100 Continue\r\n\r\n", then=(
-            b"HTTP/1.1 201 Created\r\ncontent-type: application/json\r\ncontent-length: "
-            + str(len(payload)).encode() + b"\r\nconnection: close\r\n\r\n" + payload))
+            _answer(b"201 Created", payload)))
         sent = send_trace(f"http://127.0.0.1:{port}", "k", path, dict(REF))
         thread.join(10)
         assert sent.status == 201 and got[1] == data
@@ -483,9 +486,7 @@ class TestClientHoldsTheBody:
         monkeypatch.setattr(asyncio.base_events.BaseEventLoop, "run_in_executor", recorded)
         (path := tmp_path / "quick.npy").write_bytes(np.random.default_rng(112).bytes(200_000))
         payload = b'{"id":9}'
-        port, got, thread = self._serve_once(b"HTTP/1.1 200 OK\r\ncontent-type: application/json\r\ncontent-length: "
-                                             + str(len(payload)).encode() + b"\r\nconnection: close\r\n\r\n" + payload,
-                                             then=None)
+        port, got, thread = self._serve_once(_answer(b"200 OK", payload), then=None)
         sent = send_trace(f"http://127.0.0.1:{port}", "k", path, dict(REF))
         thread.join(10)
         assert sent.status == 200 and sent.body == {"id": 9} and got[1] == b""
