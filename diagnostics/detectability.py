@@ -69,13 +69,12 @@ from diagnostics.severity import SeverityModel, crack_phasor_move, signature_spe
 from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 from plaindata import PlainData
 
-__all__ = ["CRACK_PHASOR_SPREAD", "CRACK_PHASOR_SPREADS", "CRACK_RATIO_FINE_ABOVE", "CRACK_RATIO_FINE_STEP",
-           "CRACK_RATIO_STEP",
-           "CRACK_RISE_SPREAD",
+__all__ = ["CRACK_PHASOR_NOISE_SPREAD", "CRACK_PHASOR_NOISE_SPREADS", "CRACK_PHASOR_SPREAD", "CRACK_PHASOR_SPREADS",
+           "CRACK_RATIO_FINE_ABOVE", "CRACK_RATIO_FINE_STEP", "CRACK_RATIO_STEP", "CRACK_RISE_SPREAD",
            "DETECTION_PROBABILITY", "MISFIRE_FRACTION_STEP", "CrackPhasorThreshold",
-           "CrackRiseSpread", "Detectability", "baseline_detectability", "crack_detection_at",
-           "crack_detection_probability", "crack_phasor_spread", "crack_phasor_threshold",
-           "detectability_fields", "minimum_detectable"]
+           "CrackRiseSpread", "Detectability", "RecordNoiseSpread", "baseline_detectability", "crack_detection_at",
+           "crack_detection_probability", "crack_phasor_noise_spread", "crack_phasor_spread",
+           "crack_phasor_threshold", "detectability_fields", "minimum_detectable"]
 
 #: Resolution of the stiffness-ratio scan, K_open/Kd0: in steps of CRACK_RATIO_STEP to the first ratio found;
 #: where that is milder than CRACK_RATIO_FINE_ABOVE, in steps of CRACK_RATIO_FINE_STEP back over the last
@@ -175,6 +174,71 @@ def crack_phasor_spread(sensor: str) -> CrackRiseSpread:
     return CRACK_PHASOR_SPREADS.get(sensor, CRACK_PHASOR_SPREAD)
 
 
+@dataclass(frozen=True)
+class RecordNoiseSpread(PlainData):
+    """How a recording's own noise at the first crack sideband strays from the baseline's typical (the band
+    mean of :data:`~diagnostics.sidebands.SIDEBAND_NOISE_FEATURE`): ``ln(own / typical) ~ N(log_median,
+    log_sd²)`` from recording to recording (the day's added noise).
+
+    Attributes
+    ----------
+    log_sd : float
+        Natural-log standard deviation of the ratio (dimensionless).
+    log_median : float
+        Natural log of its median (dimensionless; 0: the typical).
+    provenance : str
+        Where the figures come from.
+    """
+
+    PLAIN_WHAT = "record noise spread"
+
+    log_sd: float
+    log_median: float = 0.0
+    provenance: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("log_sd", "log_median"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or (name == "log_sd" and v < 0.0):
+                raise ValueError(f"{name} must be a finite number{' >= 0' if name == 'log_sd' else ''}, got {v!r}")
+            object.__setattr__(self, name, v)
+
+
+#: The recording's own noise at the first crack sideband over the baseline's typical (the band mean of the
+#: commissioning records'), u, by sensor preset: measured (scripts/crack_phasor_spread.py, its noise_spread and
+#: noise_check) on development machines of the off-reference evaluation (seed 2024, each commissioned and
+#: calibrated as in evaluation part (c); 10 s recordings on other days than the commissioning's, healthy and
+#: rotation crack at K_open/Kd0 = 0.95, 0.9): driven encoder machines 0-5, 180 recordings, u p10/p50/p90/p95/p99
+#: = 0.68/0.995/1.35/1.52/1.79; flywheel pickup machines 0-7, 360 recordings, 0.20/1.02/2.34/3.27/5.69 (the
+#: day's added noise is uniform in volts, so ln u has a long lower tail; the crack does not move it: the
+#: healthy and cracked recordings' medians 0.98/1.00 and 1.09/1.01). The rule misses the noisier recordings,
+#: so the log-normal is read from the upper tail, the median and the 95th percentile, (ln p95 - ln p50) /
+#: z_0.95: 0.257 and 0.71 (from p90 0.24 and 0.65, from p99 0.25 and 0.74; from p10/p90 0.27 and 0.97, whose
+#: flywheel lower tail would double-count quiet days). Checked against the measured u themselves (not the
+#: log-normal): at the level each statement sets at the 30 and 40 (machine, speed) points, the probability
+#: averaged over the measured u is 0.90-0.95 (mean 0.92) and 0.90-0.94 (0.91); the statement at the typical
+#: noise alone gave 0.83-0.95 (0.89) and 0.75-0.94 (0.86; 20 of the 40 points below 0.895).
+CRACK_PHASOR_NOISE_SPREADS: dict[str, RecordNoiseSpread] = {
+    "driven-encoder": RecordNoiseSpread(
+        log_sd=0.257, log_median=-0.005,
+        provenance=("measured: log(recording's noise at the first crack sideband / the baseline's typical), median "
+                    "and 95th percentile, on calibrated development machines 0-5 of seed 2024, driven encoder "
+                    "(scripts/crack_phasor_spread.py)")),
+    "flywheel-pickup": RecordNoiseSpread(
+        log_sd=0.71, log_median=0.019,
+        provenance=("measured: log(recording's noise at the first crack sideband / the baseline's typical), median "
+                    "and 95th percentile, on calibrated development machines 0-7 of seed 2024, flywheel pickup "
+                    "(scripts/crack_phasor_spread.py)")),
+}
+#: The noise spread for a sensor not measured: the larger of the measured ones.
+CRACK_PHASOR_NOISE_SPREAD = max(CRACK_PHASOR_NOISE_SPREADS.values(), key=lambda s: s.log_sd)
+
+
+def crack_phasor_noise_spread(sensor: str) -> RecordNoiseSpread:
+    """The recording noise spread measured for ``sensor`` (a preset name), else :data:`CRACK_PHASOR_NOISE_SPREAD`."""
+    return CRACK_PHASOR_NOISE_SPREADS.get(sensor, CRACK_PHASOR_NOISE_SPREAD)
+
+
 def _signatures_sensor(baseline: Baseline, model: SeverityModel) -> str:
     """The sensor preset the baseline's signatures were simulated for (the severity model's
     ``metadata["sensor"]``), else the baseline's sensor: a service asset's sensor has a name of its own."""
@@ -199,6 +263,12 @@ class CrackPhasorThreshold(PlainData):
         The noise of the move ``W - H``: ``typical x sqrt(1 + 1/n)``.
     scatter : float
         The healthy records' standard deviation of each part of W about H (the RMS of the two parts' stds).
+    noise_threshold : float
+        The threshold's noise part, ``k x noise``: it scales with the recording's own noise, the box radius
+        does not (0: taken as ``threshold``).
+    own_share : float
+        The recording's own part of the move's noise variance at the typical noise, ``n / (n + 1)`` (the
+        rest is H's; dimensionless).
     """
 
     PLAIN_WHAT = "crack phasor threshold"
@@ -207,6 +277,8 @@ class CrackPhasorThreshold(PlainData):
     box_radius: float
     noise: float
     scatter: float
+    noise_threshold: float = 0.0
+    own_share: float = 1.0
 
 
 def crack_phasor_threshold(bands: dict[str, Band], rules: RuleConfig) -> CrackPhasorThreshold | None:
@@ -223,7 +295,8 @@ def crack_phasor_threshold(bands: dict[str, Band], rules: RuleConfig) -> CrackPh
     radius = 0.5 * math.hypot(b_re.width, b_im.width)
     noise = bands[SIDEBAND_NOISE_FEATURE].mean * math.sqrt(1.0 + 1.0 / count)
     return CrackPhasorThreshold(threshold=max(radius, k * noise), box_radius=radius, noise=noise,
-                                scatter=math.sqrt(0.5 * (b_re.std**2 + b_im.std**2)))
+                                scatter=math.sqrt(0.5 * (b_re.std**2 + b_im.std**2)), noise_threshold=k * noise,
+                                own_share=count / (count + 1.0))
 
 
 def crack_detection_probability(rise: float, threshold: float, mean: float, spread: CrackRiseSpread,
@@ -273,25 +346,30 @@ def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfi
 
 
 def _phasor_chance(model: SeverityModel, phasor: CrackPhasorThreshold | None, ratio: float, signature_hz: float,
-                   spread: CrackRiseSpread) -> float | None:
+                   spread: CrackRiseSpread, noise: RecordNoiseSpread) -> float | None:
     """Probability that the crack phasor rule calls a crack of ``ratio``
-    (:func:`~diagnostics.phasor_detectability.crack_phasor_probability`); None without the rule, the
-    bands of W, or the model's move of W (a model built before it was kept)."""
+    (:func:`~diagnostics.phasor_detectability.crack_phasor_probability`, over the recording's own noise
+    ``noise``); None without the rule, the bands of W, or the model's move of W (a model built before it
+    was kept)."""
     if phasor is None:
         return None
     move = crack_phasor_move(model, ratio, signature_hz)
     if move is None:
         return None
-    return crack_phasor_probability(move, phasor.threshold, phasor.scatter, spread.log_sd)
+    if phasor.noise_threshold <= 0.0:
+        return crack_phasor_probability(move, phasor.threshold, phasor.scatter, spread.log_sd)
+    return crack_phasor_probability(move, phasor.noise_threshold, phasor.scatter, spread.log_sd,
+                                    noise_log_sd=noise.log_sd, noise_log_median=noise.log_median,
+                                    floor=phasor.box_radius, own_share=phasor.own_share)
 
 
 def _any_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, ratio: float, signature_hz: float,
                 spread: CrackRiseSpread, phasor: CrackPhasorThreshold | None,
-                phasor_spread: CrackRiseSpread) -> tuple[float | None, float | None]:
+                phasor_spread: CrackRiseSpread, noise: RecordNoiseSpread) -> tuple[float | None, float | None]:
     """(the crack features' probability, the crack phasor rule's) for a crack of ``ratio``; either None
     where it cannot be said."""
     return (_crack_chance(model, bands, rules, ratio, signature_hz, spread),
-            _phasor_chance(model, phasor, ratio, signature_hz, phasor_spread))
+            _phasor_chance(model, phasor, ratio, signature_hz, phasor_spread, noise))
 
 
 def _either(chances: tuple[float | None, float | None]) -> float | None:
@@ -314,11 +392,12 @@ def _judged_at(baseline: Baseline, rules: RuleConfig,
 
 def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, ratio: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD,
-                       phasor_spread: CrackRiseSpread | None = None) -> float | None:
+                       phasor_spread: CrackRiseSpread | None = None,
+                       noise_spread: RecordNoiseSpread | None = None) -> float | None:
     """Predicted probability that a recording at ``crank_hz`` of a crack of K_open/Kd0 ``ratio`` is called
     a crack by ``rules`` against ``baseline`` (the model of :func:`minimum_detectable`: the likelier of the
-    crack features and the crack phasor rule); None where the baseline cannot say (no bands or signatures
-    there)."""
+    crack features and the crack phasor rule, the spreads as there); None where the baseline cannot say (no
+    bands or signatures there)."""
     judged = _judged_at(baseline, rules, crank_hz)
     if judged is None:
         return None
@@ -330,9 +409,10 @@ def crack_detection_at(baseline: Baseline, rules: RuleConfig, crank_hz: float, r
     if _gate_closed(model, rules, {f: bands[f].max + rules.crack_margin.of(bands[f], bands[f].max) for f in feats},
                     signature_hz):
         return 0.0  # the rule withholds every crack verdict here
+    sensor = _signatures_sensor(baseline, model)
     return _either(_any_chance(model, bands, rules, float(ratio), signature_hz, spread,
-                               crack_phasor_threshold(bands, rules),
-                               phasor_spread or crack_phasor_spread(_signatures_sensor(baseline, model))))
+                               crack_phasor_threshold(bands, rules), phasor_spread or crack_phasor_spread(sensor),
+                               noise_spread or crack_phasor_noise_spread(sensor)))
 
 
 @dataclass(frozen=True)
@@ -544,13 +624,16 @@ def _minimum_misfire(model: SeverityModel, bands: dict[str, Band], rules: RuleCo
 def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *,
                        spread: CrackRiseSpread = CRACK_RISE_SPREAD,
                        probability: float = DETECTION_PROBABILITY,
-                       phasor_spread: CrackRiseSpread | None = None) -> Detectability | None:
+                       phasor_spread: CrackRiseSpread | None = None,
+                       noise_spread: RecordNoiseSpread | None = None) -> Detectability | None:
     """The minimum detectable misfire and crack of ``baseline`` judged by ``rules`` at ``crank_hz``.
 
     ``spread``: how far a recorded crack's rise strays from the model's; ``phasor_spread``: how far a
     recorded crack's vector at the first crack sideband strays from the model's move (default the one
-    measured for the baseline's sensor, :func:`crack_phasor_spread`); ``probability``:
-    with which the stated crack is found (module docstring).
+    measured for the baseline's sensor, :func:`crack_phasor_spread`); ``noise_spread``: how far a
+    recording's own noise at that sideband strays from the baseline's typical (default the one measured
+    for the sensor, :func:`crack_phasor_noise_spread`); ``probability``: with which the stated crack is
+    found (module docstring).
 
     None when the baseline has no bands at that speed or no severity model. Bands that are tolerance
     intervals are judged at their edges, as :func:`diagnostics.rules.diagnose` judges them
@@ -561,6 +644,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
         return None
     model, bands, rules = judged
     phasor_spread = phasor_spread or crack_phasor_spread(_signatures_sensor(baseline, model))
+    noise_spread = noise_spread or crack_phasor_noise_spread(_signatures_sensor(baseline, model))
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     signature_hz = signature_speed(model, crank_hz)
@@ -577,7 +661,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
         gate = rules.crack_assess_ratio
         closed = _gate_closed(model, rules, thresholds, signature_hz)
         seen, crack_ratio, chances = (False, None, (None, None)) if closed else _scan_crack(
-            model, bands, rules, signature_hz, spread, phasor, phasor_spread, probability)
+            model, bands, rules, signature_hz, spread, phasor, phasor_spread, noise_spread, probability)
         if crack_ratio is not None:
             depth, _ = model.crack_depth.depth_mm(crack_ratio) if model.crack_depth is not None else (None, None)
             by_index, by_phasor = chances
@@ -588,7 +672,7 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
                              f" (found in {100 * by_index:.0f} % of recordings by the model's rise with a"
                              f" log-normal spread of {spread.log_sd:.2f} (model {spread.model_log_sd:.2f},"
                              f" record {spread.record_log_sd:.2f}) and the band's own)"))
-            phasor_note = _phasor_note(phasor, by_phasor, phasor_spread)
+            phasor_note = _phasor_note(phasor, by_phasor, phasor_spread, noise_spread)
             lead = ("set by the first crack sideband's phasor (crack phasor rule)" if phasor_leads
                     else "set by " + " or ".join(feats))
             crack_note = f"{lead}: " + "; ".join(n for n in (index_note, phasor_note) if n)
@@ -629,12 +713,13 @@ def _gate_closed(model: SeverityModel, rules: RuleConfig, thresholds: dict[str, 
 
 def _scan_crack(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, signature_hz: float,
                 spread: CrackRiseSpread, phasor: CrackPhasorThreshold | None, phasor_spread: CrackRiseSpread,
+                noise: RecordNoiseSpread,
                 probability: float) -> tuple[bool, float | None, tuple[float | None, float | None]]:
     """The mildest ratio either rule finds with ``probability``: (whether the tables said anything, the ratio or
     None, the two rules' probabilities there). Coarse steps from K = 1, then fine steps back over the last."""
 
     def chances(r: float) -> tuple[float | None, float | None]:
-        return _any_chance(model, bands, rules, r, signature_hz, spread, phasor, phasor_spread)
+        return _any_chance(model, bands, rules, r, signature_hz, spread, phasor, phasor_spread, noise)
 
     seen = False
     for r in np.round(np.arange(1.0, 0.0, -CRACK_RATIO_STEP), 6):
@@ -656,13 +741,18 @@ def _scan_crack(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig,
     return seen, None, (None, None)
 
 
-def _phasor_note(phasor: CrackPhasorThreshold | None, chance: float | None, spread: CrackRiseSpread) -> str:
+def _phasor_note(phasor: CrackPhasorThreshold | None, chance: float | None, spread: CrackRiseSpread,
+                 noise: RecordNoiseSpread) -> str:
     """What the crack phasor rule's part of the statement read, or "" without it."""
     if phasor is None or chance is None:
         return ""
+    own = ("" if noise.log_sd == 0.0 and noise.log_median == 0.0 else
+           f" and the recording's own noise a log-normal {math.exp(noise.log_median):.2f} x the typical"
+           f" (log-sd {noise.log_sd:.2f})")
     return (f"first crack sideband's phasor: threshold {phasor.threshold:.3g} (box radius {phasor.box_radius:.3g},"
             f" noise {phasor.noise:.3g}), healthy scatter {phasor.scatter:.3g} per part, found in"
-            f" {100 * chance:.0f} % of recordings by the model's move with a log-normal spread of {spread.log_sd:.2f}")
+            f" {100 * chance:.0f} % of recordings by the model's move with a log-normal spread of {spread.log_sd:.2f}"
+            + own)
 
 
 def detectability_fields(baseline: Baseline, rules: RuleConfig, crank_hz: float) -> dict[str, Any]:

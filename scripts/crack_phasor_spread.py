@@ -45,10 +45,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from crack_rise_spread import rates  # per level: recordings, cracks called, mean predicted
 
 from diagnostics import Baseline, DiagnosticsWarning, crack_detection_at, diagnose, minimum_detectable, rule_preset
-from diagnostics.detectability import crack_phasor_threshold
+from diagnostics.detectability import RecordNoiseSpread, crack_phasor_noise_spread, crack_phasor_threshold
 from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
 from diagnostics.severity import crack_phasor_move
-from diagnostics.sidebands import SIDEBAND_PHASOR_FEATURES
+from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
 from service.pipeline.calibrated_evaluation import CalibratedPlug, half_crack
 from service.pipeline.evaluation import without_cycle_reference
 from service.pipeline.machines import COMMISSION_SPEEDS_HZ, draw_machine, machine_record
@@ -74,7 +74,7 @@ def _baseline(m: Any, sensor: str, plug: CalibratedPlug, cache: Path | None) -> 
 
 
 def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: list[float], *, levels: bool,
-            cache: Path | None) -> list[dict[str, Any]]:
+            cache: Path | None, record_base: int = RECORD_BASE, compare: bool = False) -> list[dict[str, Any]]:
     """One row per crack recording (module docstring)."""
     base = load_parameter_set(None)
     plug = CalibratedPlug(base=base)
@@ -82,6 +82,12 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: l
     rows: list[dict[str, Any]] = []
     warnings.simplefilter("ignore", DiagnosticsWarning)
     re_name, im_name = SIDEBAND_PHASOR_FEATURES
+    # the statement as made (its noise spread measured for the sensor) and, with ``compare``, as it was
+    # made before the recording's own noise was integrated over (no spread of it: the typical noise)
+    statements: list[tuple[str, RecordNoiseSpread | None]] = [("", None)]
+    if compare:
+        statements.append((" (typical noise)", RecordNoiseSpread(log_sd=0.0)))
+    noise_of = dict(statements)
     for index in machines:
         m = draw_machine(base, seed, index)
         bl = _baseline(m, sensor, plug, cache)
@@ -89,13 +95,14 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: l
         for speed in COMMISSION_SPEEDS_HZ:
             todo = [(f"{r:g}", r) for r in ratios]
             if levels:
-                d = minimum_detectable(bl, rules, speed)
-                stated = None if d is None else d.crack_stiffness_ratio
-                if stated is not None:
-                    todo += [("at level", stated), ("at half", half_crack(stated))]
+                for suffix, noise in statements:
+                    d = minimum_detectable(bl, rules, speed, noise_spread=noise)
+                    stated = None if d is None else d.crack_stiffness_ratio
+                    if stated is not None:
+                        todo += [("at level" + suffix, stated), ("at half" + suffix, half_crack(stated))]
             for level, r in todo:
                 for _ in range(repeats):
-                    spec = machine_record(m, sensor, speed, RECORD_BASE + len(specs), label="crack", severity=r,
+                    spec = machine_record(m, sensor, speed, record_base + len(specs), label="crack", severity=r,
                                           crack_model=CRACK_MODEL, crack_stiffness_ratio=r)
                     specs.append((speed, r, spec, level))
         by = {id(s[2]): s for s in specs}
@@ -104,8 +111,11 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: l
             f = without_cycle_reference(f)
             dx = diagnose(f, bl, rules=rules)
             moved = [x for x in dx.findings if x.feature == SIDEBAND_CHANGE_FEATURE]
+            suffix = level[level.index(" ("):] if level.endswith(")") else ""
             row: dict[str, Any] = {"machine": index, "speed_hz": speed, "level": level, "ratio": r,
-                                   "verdict": dx.verdict, "predicted": crack_detection_at(bl, rules, speed, r),
+                                   "verdict": dx.verdict,
+                                   "predicted": crack_detection_at(bl, rules, speed, r,
+                                                                   noise_spread=noise_of.get(suffix)),
                                    "rule_threshold": moved[0].threshold if moved else None,
                                    "phasor_called": bool(moved and moved[0].exceeded)}
             bands = bl.bands_at(f.crank_hz)
@@ -117,6 +127,9 @@ def measure(sensor: str, seed: int, machines: list[int], repeats: int, ratios: l
                             "model_move": crack_phasor_move(bl.severity, r, speed),
                             "threshold": None if th is None else th.threshold,
                             "scatter": None if th is None else th.scatter})
+            if bands is not None and SIDEBAND_NOISE_FEATURE in values and SIDEBAND_NOISE_FEATURE in bands:
+                typical = bands[SIDEBAND_NOISE_FEATURE].mean
+                row["noise_ratio"] = values[SIDEBAND_NOISE_FEATURE] / typical if typical > 0.0 else None
             rows.append(row)
         print(f"machine {index}: {len(specs)} recordings", file=sys.stderr, flush=True)
     return rows
@@ -144,6 +157,68 @@ def spreads(rows: list[dict[str, Any]], min_snr: float) -> dict[str, Any]:
             "model_log_sd": math.sqrt(max(total**2 - record**2, 0.0)) if math.isfinite(record) else None}
 
 
+def noise_spread(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The recording's own noise at the first crack sideband over the baseline's typical (its band mean),
+    ``u``: percentiles of ``ln u`` and log-normals read from them — median and (p90 - p10) / (2 z_0.9), and the
+    upper tail's (the noisier recordings, which the rule misses) from the median and p90, p95, p99 — for all
+    recordings and for the healthy (K = 1) and cracked apart."""
+    out: dict[str, Any] = {}
+    nd = statistics.NormalDist()
+    for name, keep in (("all", lambda r: True), ("healthy", lambda r: r["ratio"] >= 1.0),
+                       ("cracked", lambda r: r["ratio"] < 1.0)):
+        logs = [math.log(r["noise_ratio"]) for r in rows if r.get("noise_ratio") and keep(r)]
+        if len(logs) < 3:
+            continue
+        p10, p50, p90, p95, p99 = (float(v) for v in np.percentile(logs, [10, 50, 90, 95, 99]))
+        out[name] = {"recordings": len(logs), "ratio_p10": math.exp(p10), "ratio_median": math.exp(p50),
+                     "ratio_p90": math.exp(p90), "ratio_p95": math.exp(p95), "ratio_p99": math.exp(p99),
+                     "log_median": p50, "log_sd_p10_p90": (p90 - p10) / (2 * nd.inv_cdf(0.9)),
+                     "log_sd_p50_p90": (p90 - p50) / nd.inv_cdf(0.9), "log_sd_p50_p95": (p95 - p50) / nd.inv_cdf(0.95),
+                     "log_sd_p50_p99": (p99 - p50) / nd.inv_cdf(0.99), "log_sd_plain": float(np.std(logs, ddof=1))}
+    return out
+
+
+def noise_check(rows: list[dict[str, Any]], sensor: str, cache: Path) -> dict[str, Any]:
+    """Each log-normal reading of :func:`noise_spread` (and the typical noise alone) against the measured noise
+    levels themselves: at every speed of every cached baseline of ``sensor``, the level it states and the
+    probability there averaged over the recordings' own ``u`` (the rule set's crack features and the crack
+    phasor rule as the statement takes them, the phasor rule's at each measured ``u``)."""
+    from diagnostics import detectability as det
+    from diagnostics.severity import signature_speed
+
+    us = [r["noise_ratio"] for r in rows if r.get("noise_ratio")]
+    fit = noise_spread(rows)["all"]
+    readings = {"typical": RecordNoiseSpread(log_sd=0.0), "as stated": crack_phasor_noise_spread(sensor)}
+    for key in ("p10_p90", "p50_p90", "p50_p95", "p50_p99"):
+        readings[key] = RecordNoiseSpread(log_sd=fit[f"log_sd_{key}"], log_median=fit["log_median"])
+    rules = rule_preset("sideband")
+    out: dict[str, Any] = {}
+    for name, noise in readings.items():
+        found, levels = [], []
+        for path in sorted(cache.glob(f"{sensor}-*.json")):
+            bl = Baseline.load(path)
+            for g in bl.grid:
+                d = minimum_detectable(bl, rules, g.crank_hz, noise_spread=noise)
+                judged = det._judged_at(bl, rules, g.crank_hz)
+                if d is None or d.crack_stiffness_ratio is None or judged is None:
+                    continue
+                model, bands, judging = judged
+                hz, r = signature_speed(model, g.crank_hz), d.crack_stiffness_ratio
+                phasor = det.crack_phasor_threshold(bands, judging)
+                spread = det.crack_phasor_spread(det._signatures_sensor(bl, model))
+                at_u = [det._phasor_chance(model, phasor, r, hz, spread, RecordNoiseSpread(0.0, math.log(u)))
+                        for u in us]
+                by_phasor = None if at_u[0] is None else float(np.mean([p for p in at_u if p is not None]))
+                by_index = det._crack_chance(model, bands, judging, r, hz, det.CRACK_RISE_SPREAD)
+                found.append(max(p for p in (by_index, by_phasor) if p is not None))
+                levels.append(r)
+        out[name] = {"log_sd": noise.log_sd, "median": math.exp(noise.log_median), "points": len(found),
+                     "found_mean": float(np.mean(found)), "found_min": float(np.min(found)),
+                     "found_max": float(np.max(found)),
+                     "found_below_0.895": int(sum(p < 0.895 for p in found)), "level_median": float(np.median(levels))}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sensor", default="driven-encoder")
@@ -154,18 +229,27 @@ def main() -> None:
     ap.add_argument("--levels", action="store_true", help="also the stated level and half of it")
     ap.add_argument("--min-snr", type=float, default=4.0, help="model move over healthy scatter kept")
     ap.add_argument("--cache", type=Path, help="keep the calibrated baselines here")
+    ap.add_argument("--record-base", type=int, default=RECORD_BASE, help="first record number (another set of days)")
+    ap.add_argument("--compare", action="store_true",
+                    help="with --levels, also the levels stated at the typical noise (no spread of the record's own)")
     ap.add_argument("--rows", type=Path, nargs="+", help="read rows from these JSONs instead of simulating")
     ap.add_argument("--out", type=Path, help="write the rows to this JSON")
+    ap.add_argument("--noise-check", action="store_true",
+                    help="the noise spread's readings against the rows' own noise levels at the cached baselines")
     args = ap.parse_args()
     if args.rows is not None:
         rows = [r for p in args.rows for r in json.loads(p.read_text())]
     else:
         first, _, last = args.machines.partition("-")
         rows = measure(args.sensor, args.seed, list(range(int(first), int(last or first) + 1)), args.repeats,
-                       args.ratios, levels=args.levels, cache=args.cache)
+                       args.ratios, levels=args.levels, cache=args.cache, record_base=args.record_base,
+                       compare=args.compare)
     if args.out is not None:
         args.out.write_text(json.dumps(rows))
-    print(json.dumps({"spreads": spreads(rows, args.min_snr), "rates": rates(rows)}, indent=2))
+    report = {"spreads": spreads(rows, args.min_snr), "noise": noise_spread(rows), "rates": rates(rows)}
+    if args.noise_check and args.cache is not None:
+        report["noise_check"] = noise_check(rows, args.sensor, args.cache)
+    print(json.dumps(report, indent=2))
 
 
 if __name__ == "__main__":
