@@ -42,7 +42,9 @@ moved by the rule's margin (:class:`diagnostics.rules.Margin`):
   crack sideband's phasor W (``metadata["crack_phasor_moves"]``) times a log-normal model error
   (:data:`CRACK_PHASOR_SPREADS`, by sensor), plus the healthy records' scatter of W, past the
   rule's threshold ``max(box radius, k x noise)``: a Rice exceedance
-  (:mod:`diagnostics.phasor_detectability`). Per ratio the likelier of the two (a lower bound of
+  (:mod:`diagnostics.phasor_detectability`), integrated over the recording's own noise, which sets the
+  rule's threshold and the scatter (a log-normal about the baseline's typical,
+  :data:`CRACK_PHASOR_NOISE_SPREADS`, by sensor). Per ratio the likelier of the two (a lower bound of
   "either"); none where the crack gate is closed; ``crack_found_by`` names the rule that sets
   the level. A model without the move (built before it was kept) states the index's level.
   Its depth through the faithful crack model's map, None where the map has no depth that soft.
