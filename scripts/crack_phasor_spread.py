@@ -20,6 +20,14 @@ below it a Rice law, not the log-normal, describes the move), read from its 10th
 ``(p90 - p10) / (2 z_0.9)``, as the index's; split into its mean per (machine, speed, crack) — the model's
 error — and the spread about it — the record's.
 
+The recording's own noise (:data:`diagnostics.detectability.CRACK_PHASOR_NOISE_SPREADS`): each row keeps the
+recording's noise at the sideband over the baseline's typical (``noise_ratio``); the report gives its
+percentiles and the log-normals read from them (:func:`noise_spread`), and with ``--noise-check`` (rows and
+``--cache``) each reading against the measured noise levels themselves at the cached baselines
+(:func:`noise_check`). ``--compare`` (with ``--levels``) states each speed's level at the typical noise too
+(no spread of the recording's own, the statement before it was integrated over) and records at both levels
+and their halves, so before and after come from one run; ``--record-base`` chooses another set of days.
+
 Run: ``python scripts/crack_phasor_spread.py --sensor driven-encoder --seed 2024 --machines 0-5 --out rows.json``
 Measure on development seeds only (2024); the held-out seeds (317598555, 618293968) only judge.
 Baselines are kept with ``--cache DIR`` (a second run with ``--levels`` then skips the calibration).
