@@ -152,10 +152,7 @@ def _steps(
     j = np.floor(rises).astype(np.int64)
     reach = half + plateau
     first = j - reach + 1
-    last = j + reach
-    prev_fall = np.concatenate(([-np.inf], falls[:-1]))
-    ok = (first > prev_fall + 1) & (last < falls - 1) & (first >= 0) & (last < x.size)
-    idx = np.flatnonzero(ok)
+    idx = _with_room(first, j + reach, np.concatenate(([-np.inf], falls[:-1])), falls, x.size)
     if idx.size == 0:
         return None
     cols = _kept_columns(windows, first, idx, 2 * reach)
@@ -167,20 +164,39 @@ def _steps(
         # each mean below sums its columns in order and divides, as ``mean(axis=1)`` does over a row
         win = np.lib.stride_tricks.sliding_window_view(x, 2 * reach)[first[idx]]
         cols = [win[:, c].astype(np.float64) for c in range(2 * reach)]
-    # plateau levels averaged over neighbouring edges too: their noise would otherwise
-    # dominate the area's (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
-    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
-    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
-    swing = hi - lo
-    good = swing > 0
-    if not good.all():
-        idx, lo, swing = idx[good], lo[good], swing[good]
-        cols = [c[good] for c in cols]
+    idx, lo, swing, cols = _plateau_levels(idx, cols, plateau, rising=True)
     frac = np.empty((2 * half, idx.size))  # row c: sample c of each window, normalised
     for c, col in enumerate(cols[plateau:-plateau]):
         np.subtract(col, lo, out=frac[c])
         frac[c] /= swing
     return idx, frac.T, first[idx] + plateau
+
+
+def _with_room(first: np.ndarray, last: np.ndarray, before: np.ndarray, after: np.ndarray, n: int) -> np.ndarray:
+    """Indices of the edges whose samples ``first .. last`` lie inside the trace of ``n`` samples and
+    between the opposite edges ``before`` and ``after`` either side, one sample clear (``nan``: unknown,
+    no room)."""
+    with np.errstate(invalid="ignore"):
+        ok = (first > before + 1) & (last < after - 1) & (first >= 0) & (last < n)
+    return np.flatnonzero(ok)
+
+
+def _plateau_levels(idx: np.ndarray, cols: list[np.ndarray], plateau: int, *, rising: bool
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The level before each window and the swing to the level after it, from the means of the
+    window's first and last ``plateau`` samples (``cols``: sample c of every window), each averaged
+    over :data:`EDGES_SMOOTHED` neighbouring edges; only the edges whose swing has the edge's sign
+    are kept. Returns their ``idx``, levels, swings and columns."""
+    # averaged over neighbouring edges too: the plateaus' noise would otherwise dominate what is
+    # read against them (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
+    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
+    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
+    swing = hi - lo
+    good = swing > 0 if rising else swing < 0
+    if not good.all():
+        idx, lo, swing = idx[good], lo[good], swing[good]
+        cols = [c[good] for c in cols]
+    return idx, lo, swing, cols
 
 
 def _kept_columns(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int
@@ -292,28 +308,19 @@ def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.n
                rising: bool, plateau: int) -> tuple[np.ndarray, float]:
     """:func:`ramp_centres`, and how far the edges depart from a linear ramp (:func:`_misfit`;
     ``inf`` when too few were fitted to tell)."""
-    n = x.size
     out = np.full(edges.size, np.nan)
     fin = np.isfinite(edges)
     j = np.floor(np.where(fin, edges, -1.0)).astype(np.int64)
     first = j + _FIT_OFFSETS[0] - plateau
-    last = j + _FIT_OFFSETS[-1] + plateau
-    with np.errstate(invalid="ignore"):
-        ok = fin & (first > before + 1) & (last < after - 1) & (first >= 0) & (last < n)
-    idx = np.flatnonzero(ok)
+    # an unknown edge's j of -1 puts its window before the trace: no room
+    idx = _with_room(first, j + _FIT_OFFSETS[-1] + plateau, before, after, x.size)
     if idx.size == 0:
         return out, math.inf
     width = len(_FIT_OFFSETS) + 2 * plateau
     # sample c of every window, one gather each (sorted indices: the trace read front to back)
     start = first[idx]
     cols = [x[start + c].astype(np.float64) for c in range(width)]
-    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
-    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
-    swing = hi - lo
-    good = swing > 0 if rising else swing < 0
-    if not good.all():
-        idx, lo, swing = idx[good], lo[good], swing[good]
-        cols = [c[good] for c in cols]
+    idx, lo, swing, cols = _plateau_levels(idx, cols, plateau, rising=rising)
     s = [(col - lo) / swing for col in cols[plateau:-plateau]]  # 0 before the edge, 1 after
     low_cost = [v * v for v in s]
     high_cost = [(v - 1.0) * (v - 1.0) for v in s]
