@@ -35,7 +35,6 @@ Baselines are kept with ``--cache DIR`` (a second run with ``--levels`` then ski
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import statistics
@@ -50,7 +49,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from crack_rise_spread import rates  # per level: recordings, cracks called, mean predicted
+# the shared options and rows; rates: per level, recordings, cracks called, mean predicted
+from crack_rise_spread import machine_numbers, rates, read_rows, study_parser
 
 from diagnostics import Baseline, DiagnosticsWarning, crack_detection_at, diagnose, minimum_detectable, rule_preset
 from diagnostics.detectability import RecordNoiseSpread, crack_phasor_noise_spread, crack_phasor_threshold
@@ -228,11 +228,7 @@ def noise_check(rows: list[dict[str, Any]], sensor: str, cache: Path) -> dict[st
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sensor", default="driven-encoder")
-    ap.add_argument("--seed", type=int, default=2024)
-    ap.add_argument("--machines", default="0-3", help="first-last machine numbers")
-    ap.add_argument("--repeats", type=int, default=2)
+    ap = study_parser(__doc__.splitlines()[0], repeats=2)
     ap.add_argument("--ratios", type=float, nargs="*", default=[0.97, 0.93, 0.85])
     ap.add_argument("--levels", action="store_true", help="also the stated level and half of it")
     ap.add_argument("--min-snr", type=float, default=4.0, help="model move over healthy scatter kept")
@@ -240,18 +236,14 @@ def main() -> None:
     ap.add_argument("--record-base", type=int, default=RECORD_BASE, help="first record number (another set of days)")
     ap.add_argument("--compare", action="store_true",
                     help="with --levels, also the levels stated at the typical noise (no spread of the record's own)")
-    ap.add_argument("--rows", type=Path, nargs="+", help="read rows from these JSONs instead of simulating")
-    ap.add_argument("--out", type=Path, help="write the rows to this JSON")
     ap.add_argument("--noise-check", action="store_true",
                     help="the noise spread's readings against the rows' own noise levels at the cached baselines")
     args = ap.parse_args()
     if args.rows is not None:
-        rows = [r for p in args.rows for r in json.loads(p.read_text())]
+        rows = read_rows(args.rows)
     else:
-        first, _, last = args.machines.partition("-")
-        rows = measure(args.sensor, args.seed, list(range(int(first), int(last or first) + 1)), args.repeats,
-                       args.ratios, levels=args.levels, cache=args.cache, record_base=args.record_base,
-                       compare=args.compare)
+        rows = measure(args.sensor, args.seed, machine_numbers(args.machines), args.repeats, args.ratios,
+                       levels=args.levels, cache=args.cache, record_base=args.record_base, compare=args.compare)
     if args.out is not None:
         args.out.write_text(json.dumps(rows))
     report = {"spreads": spreads(rows, args.min_snr), "noise": noise_spread(rows), "rates": rates(rows)}

@@ -148,22 +148,38 @@ def coverage(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def study_parser(description: str, *, repeats: int) -> argparse.ArgumentParser:
+    """The options of a crack-spread study (this script's and ``crack_phasor_spread.py``'s): sensor, seed,
+    machines, recordings per point, and rows read instead of simulated or written."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--sensor", default="driven-encoder")
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--machines", default="0-3", help="first-last machine numbers")
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--no-05", action="store_true", help="skip the K_open/Kd0 = 0.5 recordings")
+    ap.add_argument("--repeats", type=int, default=repeats)
     ap.add_argument("--rows", type=Path, nargs="+", help="read rows from these JSONs instead of simulating")
     ap.add_argument("--out", type=Path, help="write the rows to this JSON")
+    return ap
+
+
+def machine_numbers(spec: str) -> list[int]:
+    """``"first-last"`` (or one number) as the machine numbers it spans."""
+    first, _, last = spec.partition("-")
+    return list(range(int(first), int(last or first) + 1))
+
+
+def read_rows(paths: list[Path]) -> list[dict[str, Any]]:
+    """The rows of earlier runs' ``--out`` files, in order."""
+    return [r for p in paths for r in json.loads(p.read_text())]
+
+
+def main() -> None:
+    ap = study_parser(__doc__.splitlines()[0], repeats=3)
+    ap.add_argument("--no-05", action="store_true", help="skip the K_open/Kd0 = 0.5 recordings")
     args = ap.parse_args()
     if args.rows is not None:
-        rows = [r for p in args.rows for r in json.loads(p.read_text())]
+        rows = read_rows(args.rows)
     else:
-        first, _, last = args.machines.partition("-")
-        rows = measure(args.sensor, args.seed, list(range(int(first), int(last or first) + 1)), args.repeats,
-                       with_05=not args.no_05)
+        rows = measure(args.sensor, args.seed, machine_numbers(args.machines), args.repeats, with_05=not args.no_05)
     if args.out is not None:
         args.out.write_text(json.dumps(rows))
     print(json.dumps({"spreads": spreads(rows), "rates": rates(rows), "coverage": coverage(rows)}, indent=2))
