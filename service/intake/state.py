@@ -7,7 +7,8 @@ from ``request.app.state`` where :func:`service.app.create_app` put them.
 
 from __future__ import annotations
 
-from typing import Annotated
+from collections.abc import Callable, Coroutine
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session, sessionmaker
@@ -26,6 +27,8 @@ __all__ = [
     "get_settings",
     "get_store",
 ]
+
+T = TypeVar("T")
 
 
 def get_settings(request: Request) -> Settings:
@@ -52,28 +55,19 @@ def get_notifier(request: Request) -> Notifier:
     return notifier
 
 
-# The dependencies read the app's state on the event loop: FastAPI runs a plain ``def`` dependency in its
-# thread pool, a round trip through a worker thread (two wake-ups, the GIL handed over twice) for an
-# attribute read. The plain functions stay for the callers that are not dependencies.
+def _on_the_loop(read: Callable[[Request], T]) -> Callable[[Request], Coroutine[Any, Any, T]]:
+    """``read`` as a dependency run on the event loop: FastAPI runs a plain ``def`` dependency in its
+    thread pool, a round trip through a worker thread (two wake-ups, the GIL handed over twice) for an
+    attribute read. The plain functions stay for the callers that are not dependencies."""
+
+    async def dependency(request: Request) -> T:
+        return read(request)
+
+    dependency.__name__ = read.__name__
+    return dependency
 
 
-async def _settings_dep(request: Request) -> Settings:
-    return get_settings(request)
-
-
-async def _sessions_dep(request: Request) -> sessionmaker[Session]:
-    return get_sessions(request)
-
-
-async def _store_dep(request: Request) -> TraceStore:
-    return get_store(request)
-
-
-async def _notifier_dep(request: Request) -> Notifier:
-    return get_notifier(request)
-
-
-SettingsDep = Annotated[Settings, Depends(_settings_dep)]
-SessionsDep = Annotated[sessionmaker[Session], Depends(_sessions_dep)]
-StoreDep = Annotated[TraceStore, Depends(_store_dep)]
-NotifierDep = Annotated[Notifier, Depends(_notifier_dep)]
+SettingsDep = Annotated[Settings, Depends(_on_the_loop(get_settings))]
+SessionsDep = Annotated[sessionmaker[Session], Depends(_on_the_loop(get_sessions))]
+StoreDep = Annotated[TraceStore, Depends(_on_the_loop(get_store))]
+NotifierDep = Annotated[Notifier, Depends(_on_the_loop(get_notifier))]
