@@ -30,7 +30,7 @@ from diagnostics.features import RIPPLE_FEATURE, feature_unit
 from diagnostics.findings import Finding
 from diagnostics.phasor_rules import ORDER_CHANGE_FEATURE, PHASOR_CHANGE_FEATURE, SIDEBAND_CHANGE_FEATURE
 from diagnostics.sidebands import SIDEBAND_FEATURE
-from diagnostics.verdicts import faults_of
+from diagnostics.verdicts import UNJUDGED_VERDICTS, faults_of
 
 __all__ = ["explain", "explain_plain", "finding_sentence", "severity_words", "verdict_sentence"]
 
@@ -165,7 +165,9 @@ def finding_sentence(f: Finding, *, verdict: str, crack_assessable: bool | None 
         else:
             tail = "beyond its threshold, but the verdict makes no fault judgement"
     elif f.rule == "crack":
-        tail = _crack_tail(f, faults, crack_assessable, crack_note, ripple)
+        tail = ("beyond its threshold, but the verdict makes no fault judgement"
+                if f.exceeded and verdict in UNJUDGED_VERDICTS else
+                _crack_tail(f, faults, crack_assessable, crack_note, ripple))
     elif f.rule == "imbalance":
         if not f.exceeded:
             tail = "no cylinder imbalance from it"

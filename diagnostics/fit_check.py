@@ -53,6 +53,13 @@ scaled edge (:data:`RESIDUAL_EDGE`, beyond the residual's healthy spread) suffic
 little down alike are what a quarter misfire does and what a somewhat weaker engine does too,
 and only the cancellation residual tells them apart.
 
+Against a baseline not of this machine a **crack** verdict needs a signature too
+(:meth:`FitCheck.unmatched_crack`): the half orders say nothing of the driven shaft, and a simulated
+baseline holds another machine's crack sideband, made by its own imperfections through its own damping
+and stiffness. A finding of :data:`CRACK_SIGNATURE_FEATURES` beyond :data:`CRACK_SIGNATURE_FACTOR` times
+its threshold is that signature; without it a crack alone is ``baseline-mismatch``, and beside a misfire
+the crack is reported not assessable.
+
 Parameters and their provenance:
 
 - :data:`FIT_MARGIN`: the misfire rule's own default margin (a quarter of the band's width,
@@ -88,7 +95,7 @@ from __future__ import annotations
 import cmath
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -96,10 +103,14 @@ from diagnostics.baseline import Band, Baseline
 from diagnostics.cylinders import ORDER_PHASOR_FEATURES
 from diagnostics.features import Features
 from diagnostics.findings import Finding, Margin, check_band
+from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
+from diagnostics.sidebands import SIDEBAND_FEATURE
 from plaindata import PlainData
 
 __all__ = [
     "COHERENCE_LIMIT",
+    "CRACK_SIGNATURE_FACTOR",
+    "CRACK_SIGNATURE_FEATURES",
     "FIT_MARGIN",
     "FIT_ORDERS",
     "FULL_MISFIRE_DROP",
@@ -140,6 +151,17 @@ RESIDUAL_EDGE = 1.25
 #: 3.1 (full) half-widths, the off-reference records the misfire rule fired on 0.5-5.7; 2.0-3.0 gave the
 #: same verdicts there.
 COHERENCE_LIMIT = 2.5
+#: A crack's signature against a baseline not of this machine: a crack finding beyond this many times
+#: its rule's threshold (value over threshold). **Chosen** on development seed 2024 (24 off-reference
+#: machines of each sensor, 4 healthy records and one rotation crack of K_open/Kd0 0.5 and 0.3 at each
+#: of 5 speeds, against the shipped reference baseline): the healthy records' crack findings reached
+#: 1.13 (driven encoder) and 1.69 (flywheel pickup) times their thresholds (1.10 where the crack rule
+#: is assessable, two of them beyond 1.0 there), the cracks where it is assessable 4.33 at least.
+CRACK_SIGNATURE_FACTOR = 2.0
+#: The crack findings :data:`CRACK_SIGNATURE_FACTOR` was measured on and is asked of: the ``sideband``
+#: rule's sideband index and the move of the first sideband's phasor. Others (the ``paper`` rule's 5fd)
+#: were not measured between machines and are asked no signature.
+CRACK_SIGNATURE_FEATURES: tuple[str, ...] = (SIDEBAND_FEATURE, SIDEBAND_CHANGE_FEATURE)
 #: The deepest common drop of the half orders a misfire makes (a full one): ``1/sqrt(2)``.
 FULL_MISFIRE_DROP = 1.0 / math.sqrt(2.0)
 #: The mildest misfire the witness threshold is set for (the rules' quarter misfire).
@@ -283,13 +305,35 @@ class FitCheck(PlainData):
                "alone is what another machine's damping and inertia make too")
         return dataclasses.replace(self, fits=False, signature=why)
 
+    def unmatched_crack(self, crack: Sequence[Finding]) -> FitCheck | None:
+        """For a crack verdict against a baseline not of this machine: this check, not fitting, when the
+        crack rule fired on findings of :data:`CRACK_SIGNATURE_FEATURES` (of ``crack``, its findings) and
+        none of them lies beyond :data:`CRACK_SIGNATURE_FACTOR` times its threshold; None otherwise.
+
+        A baseline simulated on another machine holds that machine's driven-shaft lines: its sideband
+        phasor and index come from its own imperfections (coupling, transmission error, encoder
+        geometry) passed through its own damping and stiffness. Another healthy machine of the type
+        reads them a little beyond the rule's thresholds now and then; a crack the rule can see there
+        moves them several times further (the factor's provenance). The half orders are not needed:
+        this holds whether or not the fit check ran.
+        """
+        fired = [f for f in crack if f.rule == "crack" and f.exceeded and f.feature in CRACK_SIGNATURE_FEATURES
+                 and f.threshold > 0.0]
+        if not fired or any(f.value > CRACK_SIGNATURE_FACTOR * f.threshold for f in fired):
+            return None
+        each = ", ".join(f"{f.feature} {f.value / f.threshold:.2f}" for f in fired)
+        why = (f"the crack rule fired, but its findings lie only {each} times their thresholds, not beyond "
+               f"{CRACK_SIGNATURE_FACTOR:g}: another healthy machine of the type reads its driven-shaft lines "
+               "that far from a baseline not of it, through its own imperfections, damping and stiffness")
+        return dataclasses.replace(self, fits=False, signature=why)
+
     def evidence(self) -> str:
         """One sentence: which orders moved, by what factor, and the witnesses' values."""
-        if not self.checked or self.factor is None:
-            return f"baseline fit not checked: {self.reason}"
         if self.signature is not None:
             each = ", ".join(f"{k} {v:.2f}" for k, v in self.factors.items())
-            return f"the engine orders read {each} of the bands' means; {self.signature}"
+            return (f"the engine orders read {each} of the bands' means; " if each else "") + self.signature
+        if not self.checked or self.factor is None:
+            return f"baseline fit not checked: {self.reason}"
         each = ", ".join(f"{k} {v:.2f}" for k, v in self.factors.items())
         where = {"below": "below", "above": "above"}.get(self.side or "", "not all on one side of")
         residual = ("not measured" if self.residual_ratio is None
@@ -303,10 +347,13 @@ class FitCheck(PlainData):
 
     def note(self, asset: str) -> str:
         """The sentence a user reads on a mismatch: the evidence and the way out."""
-        return ("baseline-mismatch: this baseline does not describe this machine: " + self.evidence()
-                + ". No fault moves every engine order together without these witnesses; another engine "
-                "of the type (its combustion, damping, inertia or load) does, so no fault verdict is given. "
-                "Commission a baseline from this machine's own healthy recordings (iasmon baseline "
+        why = (". A fault gives these findings only with its signature; another engine of the type (its "
+               "combustion, damping, inertia, load or imperfections) gives them too, so no fault verdict is given. "
+               if self.signature is not None else
+               ". No fault moves every engine order together without these witnesses; another engine "
+               "of the type (its combustion, damping, inertia or load) does, so no fault verdict is given. ")
+        return ("baseline-mismatch: this baseline does not describe this machine: " + self.evidence() + why
+                + "Commission a baseline from this machine's own healthy recordings (iasmon baseline "
                 f"from-recordings, or POST /api/v1/assets/{asset}/commission), or calibrate the model to it "
                 "(iasmon model calibrate) and simulate its baseline")
 
@@ -315,7 +362,7 @@ def of_this_machine(baseline: Baseline) -> bool:
     """Whether ``baseline`` was made of the machine it judges: commissioned from its own recordings
     (source ``recordings``, or tolerance-interval bands) or simulated on a model calibrated to it
     (``metadata["calibration"]`` set). Against any other baseline (the shipped reference) a fault verdict
-    needs the fault's modelled signature (:meth:`FitCheck.unmatched_misfire`)."""
+    needs the fault's modelled signature (:meth:`FitCheck.unmatched_misfire`, :meth:`FitCheck.unmatched_crack`)."""
     return (baseline.provenance.source == "recordings" or baseline.tolerance_intervals
             or bool(baseline.metadata.get("calibration")))
 

@@ -404,28 +404,39 @@ def diagnose(features: Features, baseline: Baseline, *, rules: RuleConfig | None
             f"the baseline does not describe this machine: its engine orders are all {fit.side} their bands by "
             f"one common factor ({fit.factor:.2f}), which no fault produces; no fault judgement is made"))
     grid = baseline.grid_hz
-    verdict, findings, details = _apply_rules(cfg, features, bands, model, min(max(f, grid[0]), grid[-1]),
-                                              baseline.tolerance_intervals)
-    if fit is not None and "misfire" in verdict and not of_this_machine(baseline):
-        unmatched = fit.unmatched_misfire()
-        if unmatched is not None:
-            return result("baseline-mismatch", [*findings, *unmatched.findings], fit=unmatched,
-                          notes=(unmatched.note(baseline.asset),), reason=(
-                              "the baseline does not describe this machine: the misfire rule fired, but without "
-                              "a misfire's signature (" + str(unmatched.signature) + "); no fault judgement is made"))
+    foreign = fit is not None and not of_this_machine(baseline)
+    verdict, findings, details, crack_unmatched = _apply_rules(
+        cfg, features, bands, model, min(max(f, grid[0]), grid[-1]), baseline.tolerance_intervals,
+        fit if foreign else None)
+    unmatched = (fit.unmatched_misfire() if fit is not None and foreign and "misfire" in verdict
+                 else crack_unmatched if verdict == "normal" else None)
+    if unmatched is not None:
+        fault = "misfire" if "misfire" in verdict else "crack"
+        return result("baseline-mismatch", [*findings, *unmatched.findings], fit=unmatched,
+                      notes=(unmatched.note(baseline.asset),), reason=(
+                          f"the baseline does not describe this machine: the {fault} rule fired, but without "
+                          f"a {fault}'s signature (" + str(unmatched.signature) + "); no fault judgement is made"))
     return result(verdict, findings, fit=fit, **details)
 
 
 def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band], model: SeverityModel | None,
-                 f_sev: float, intervals: bool = False) -> tuple[Verdict, list[Finding], dict[str, Any]]:
-    """The fault rules on a baseline that covers the speed and fits: the verdict, every finding, and
-    the diagnosis' conditions, notes, crack assessability and misfiring cylinder."""
+                 f_sev: float, intervals: bool = False, foreign: FitCheck | None = None,
+                 ) -> tuple[Verdict, list[Finding], dict[str, Any], FitCheck | None]:
+    """The fault rules on a baseline that covers the speed and fits: the verdict, every finding, the
+    diagnosis' conditions, notes, crack assessability and misfiring cylinder, and — against a baseline not
+    of this machine (``foreign``, its fit check) — the fit check made not fitting when the crack rule fired
+    without a crack's signature (:meth:`FitCheck.unmatched_crack`; the crack is then left out of the verdict,
+    and beside a misfire reported not assessable)."""
     mis = _misfire_rule(cfg, features, bands, model, f_sev)
     comps, ripple, crack = _crack_rule(cfg, features, bands)
     conditions: list[str] = []
     notes: list[str] = []
     banded = [c for c in comps if c.feature in cfg.crack_features]  # those the severity tables hold
     assessable, why = _assess_crack(cfg, model, banded, features.crank_hz)
+    unmatched = foreign.unmatched_crack(comps) if crack and assessable is not False and foreign is not None else None
+    if unmatched is not None:
+        assessable = False
+        why = f"crack: not assessable: the baseline is not of this machine, and {unmatched.signature}"
     if assessable is False:
         crack = False
         conditions.append("crack-not-assessable")
@@ -445,4 +456,4 @@ def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band],
                      else f"misfire: cylinder not identifiable: {cylinder_reason}")
     return verdict, [mis.drop, *mis.rises, *comps, *ripple, *imbalance], {
         "conditions": tuple(conditions), "notes": tuple(notes), "crack_assessable": assessable,
-        "cylinder": cylinder, "cylinder_reason": cylinder_reason}
+        "cylinder": cylinder, "cylinder_reason": cylinder_reason}, unmatched

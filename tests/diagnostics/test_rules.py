@@ -9,9 +9,11 @@ misfire below ``min - max(0.25 width, 0.02 |min|)``, a crack component above
 from __future__ import annotations
 
 import cmath
+import dataclasses
 import json
 import math
 import warnings
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -31,6 +33,8 @@ def band(lo: float, hi: float, count: int = 20) -> Band:
 
 
 def make_baseline(severity: SeverityModel | None = None) -> Baseline:
+    """Bands of this machine (source ``recordings``): the rules' thresholds hold as they are, with no
+    fault signature asked beyond them (``TestForeignBaselineCrack`` asks it of a simulated baseline)."""
     grid = (
         GridPoint(20.0, {"0.5x": band(100.0, 110.0), "5fd": band(1.8, 2.0),
                          "6fd": band(1.0, 1.2), "ripple_index": band(-0.002, 0.004)}),
@@ -38,8 +42,7 @@ def make_baseline(severity: SeverityModel | None = None) -> Baseline:
                          "6fd": band(2.0, 2.2), "ripple_index": band(-0.002, 0.004)}),
     )
     return Baseline(asset="beta14-tmc40p#1", sensor="driven-encoder", grid=grid,
-                    provenance=Provenance(source="simulation", seed=1,
-                                          created_at="2026-12-12T05:00:00Z"),
+                    provenance=Provenance(source="recordings", created_at="2026-12-12T05:00:00Z"),
                     severity=severity)
 
 
@@ -343,7 +346,7 @@ class TestPresets:
         bands = {"0.5x": band(100.0, 110.0), "1x": band(0.5, 1.5), "5fd": band(1.8, 2.0),
                  "ripple_index": band(-0.002, 0.004), "sideband_index": band(0.001, 0.005)}
         return Baseline(asset="a", sensor="driven-encoder", grid=(GridPoint(20.0, bands), GridPoint(40.0, bands)),
-                        provenance=Provenance(source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+                        provenance=Provenance(source="recordings", created_at="2026-12-12T05:00:00Z"))
 
     @staticmethod
     def features(one_x: float = 1.0, side: float = 0.003) -> Features:
@@ -459,6 +462,60 @@ class TestPresets:
 
         cfg = rule_preset("sideband")
         assert RuleConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+class TestForeignBaselineCrack:
+    """Against a baseline not of this machine (simulated, no calibration) a crack verdict needs its
+    findings beyond twice the rule's threshold: another healthy machine of the type reads its
+    driven-shaft lines a little beyond the thresholds of a baseline not of it."""
+
+    # the sideband index's threshold, by hand: 0.005 + max(0.35 * 0.004, 0.001) = 0.0064
+    THRESHOLD = 0.0064
+
+    @staticmethod
+    def simulated() -> Baseline:
+        return dataclasses.replace(TestPresets.baseline(), provenance=Provenance(
+            source="simulation", seed=1, created_at="2026-12-12T05:00:00Z"))
+
+    def judge(self, side: float, *, one_x: float = 1.0, baseline: Baseline | None = None,
+              preset: str = "sideband") -> Any:
+        from diagnostics.rules import rule_preset
+
+        return diagnose(TestPresets.features(one_x=one_x, side=side), baseline or self.simulated(),
+                        rules=rule_preset(preset))
+
+    def test_a_crack_just_past_the_threshold_is_no_judgement_with_the_evidence(self) -> None:
+        d = self.judge(1.5 * self.THRESHOLD)
+        assert d.verdict == "baseline-mismatch"
+        assert d.fit is not None and not d.fit.fits
+        assert "sideband_index 1.50 times their thresholds, not beyond 2" in str(d.fit.signature)
+        assert "crack rule fired" in str(d.reason) and "commission" in d.notes[0].lower()
+        index = next(f for f in d.findings if f.feature == "sideband_index")
+        assert index.exceeded  # the evidence is kept beside the sentence
+        assert "the verdict makes no fault judgement" in " ".join(d.explanation)
+
+    def test_a_crack_beyond_twice_the_threshold_is_a_crack(self) -> None:
+        assert self.judge(2.0 * self.THRESHOLD + EPS).verdict == "crack"
+        assert self.judge(2.0 * self.THRESHOLD - EPS).verdict == "baseline-mismatch"
+
+    def test_a_baseline_of_this_machine_asks_no_signature(self) -> None:
+        assert self.judge(1.5 * self.THRESHOLD, baseline=TestPresets.baseline()).verdict == "crack"
+
+    def test_beside_a_misfire_the_crack_is_not_assessable(self) -> None:
+        # 1x at 5 is beyond the misfire rule's 3.0 (twice its band's edge); the fit check does not run
+        # (one half order only), so the misfire stands and the crack alone lacks its signature
+        d = self.judge(1.5 * self.THRESHOLD, one_x=5.0)
+        assert d.verdict == "misfire" and d.crack_assessable is False
+        assert d.conditions == ("crack-not-assessable",)
+        assert d.notes[0].startswith("crack: not assessable: the baseline is not of this machine")
+        assert self.judge(2.5 * self.THRESHOLD, one_x=5.0).verdict == "misfire+crack"
+
+    def test_the_paper_rule_is_asked_no_signature(self) -> None:
+        # 5fd at 2.1 against its threshold 2.0 + max(0.25 * 0.2, 0.02 * 2.0) = 2.05, ripple at 0.0056 against
+        # 0.004 + 0.25 * 0.006 = 0.0055: 5fd was not measured between machines
+        feats = Features(crank_hz=30.0, components={"0.5x": 105.0, "1x": 1.0, "5fd": 2.1}, ripple_index=0.0056,
+                         indices={"sideband_index": 0.003})
+        assert diagnose(feats, self.simulated(), rules=RuleConfig()).verdict == "crack"
 
 
 def test_every_warning_has_its_own_code_apart_from_the_errors() -> None:
