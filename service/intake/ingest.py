@@ -50,7 +50,7 @@ from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
 from service.store.assets import AssetRow, SensorRow, find_asset, find_sensor, sensors_of
 from service.store.baselines import baseline_data
-from service.store.db import retry_transient, transient_error, unavailable
+from service.store.db import reading, retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
 from service.store.recordings import (
     RecordingRow,
@@ -65,7 +65,16 @@ from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
 from service.store.webhooks import record_deliveries
 
-__all__ = ["Analyser", "Ingested", "answer_from_store", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
+__all__ = [
+    "Analyser",
+    "Ingested",
+    "answer_from_store",
+    "ingest",
+    "parse_form",
+    "scrub_paths",
+    "stored_answer",
+    "upload_analyser",
+]
 
 log = logging.getLogger(__name__)
 
@@ -197,19 +206,24 @@ def answer_from_store(
     The same lookup as :func:`ingest`'s, so a client that declares its digest gets the answer that
     sending the bytes would give; unknown asset or sensor raise the same 404.
     """
-    key = read_key(_read_options(form, filename))
 
     def look_up() -> Ingested | None:
-        with sessions() as session:
-            # A file held already (the re-send this path is for) in one query; only a miss asks which of
-            # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
-            # view is built: the session's identity map holds them weakly, and recording_public reads them there.
-            rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
-                                 read_key=key) or _stored(session, form, digest, key)
-            existing = rows[2]
-            return None if existing is None else _existing(session, existing, form)
+        with reading(sessions) as session:
+            return stored_answer(session, digest=digest, form=form, filename=filename)
 
     return retry_transient(look_up)
+
+
+def stored_answer(session: Session, *, digest: str, form: RecordingForm, filename: str) -> Ingested | None:
+    """:func:`answer_from_store`'s look-up in ``session`` (a caller's that has other reads to make in it)."""
+    key = read_key(_read_options(form, filename))
+    # A file held already (the re-send this path is for) in one query; only a miss asks which of
+    # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
+    # view is built: the session's identity map holds them weakly, and recording_public reads them there.
+    rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
+                         read_key=key) or _stored(session, form, digest, key)
+    existing = rows[2]
+    return None if existing is None else _existing(session, existing, form)
 
 
 # Over 80 lines on purpose: one upload's steps share the pending trace, discarded on any failure until the one
@@ -259,7 +273,7 @@ def ingest(
         key = read_key(opts)
 
         def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
-            with sessions() as session:
+            with reading(sessions) as session:
                 asset, sensor, existing = _stored(session, form, digest, key)
                 # These bytes read this way before: the stored recording answers, nothing else is read.
                 if existing is not None:
@@ -328,7 +342,7 @@ def ingest(
             return rec_id, deliveries
 
     def stored() -> RecordingRow | None:
-        with sessions() as session:
+        with reading(sessions) as session:
             return find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
 
     try:
@@ -366,7 +380,7 @@ def ingest(
     except IntegrityError as refused:
         # The same bytes for the same sensor committed concurrently: answer with that one.
         def concurrent() -> Ingested | None:
-            with sessions() as session:
+            with reading(sessions) as session:
                 other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
                 return None if other is None else _existing(session, other, form)
 
@@ -375,7 +389,7 @@ def ingest(
         return existing
 
     def view() -> Ingested:
-        with sessions() as session:
+        with reading(sessions) as session:
             return Ingested(
                 recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
                 True,

@@ -30,7 +30,7 @@ from service.api.routes._ids import RowId
 from service.errors import InvalidInput
 from service.intake.admission import admitted_trace, analysis_gate
 from service.intake.digest import declared_sha256s
-from service.intake.ingest import Ingested, answer_from_store, ingest, parse_form, upload_analyser
+from service.intake.ingest import Ingested, ingest, parse_form, stored_answer, upload_analyser
 from service.intake.upload import RAW_MEDIA_TYPE, UploadForm, parse_upload, query_fields, read_raw_upload
 from service.jobs.reanalyse import CHUNK_KIND, submit_reanalysis
 from service.pipeline import analysis
@@ -47,6 +47,7 @@ from service.schemas import (
     UtcDatetime,
 )
 from service.store.catalog import RecordingFilter, delete_recording, list_recordings
+from service.store.db import reading, retry_transient
 from service.store.history import MAX_LIMIT
 from service.store.jobs import job_public
 from service.store.recordings import get_recording, read_options, recording_place, recording_public, trace_path
@@ -203,16 +204,16 @@ async def _raw_upload(
     trip to a worker thread (a re-sent file's whole answer but the response itself)."""
 
     def first_steps() -> tuple[dict[str, str], str, tuple[str, ...], Ingested | None]:
-        with sessions() as session:
+        # one read-only session for the key check and the look-up (reads, so retried whole on a lost connection)
+        with reading(sessions) as session:
             key(session)
-        fields, filename = query_fields(request)
-        form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
-        declared = declared_sha256s(request.headers)
-        found = answer_from_store(sessions=sessions, digest=declared[0], form=form, filename=filename) \
-            if declared else None
-        return fields, filename, declared, found
+            fields, filename = query_fields(request)
+            form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
+            declared = declared_sha256s(request.headers)
+            found = stored_answer(session, digest=declared[0], form=form, filename=filename) if declared else None
+            return fields, filename, declared, found
 
-    fields, filename, declared, found = await run_in_threadpool(first_steps)
+    fields, filename, declared, found = await run_in_threadpool(retry_transient, first_steps)
     if found is not None:
         # Answered before the content was read (no ``100 Continue`` was sent); the answer closes the
         # connection (service.api.limits.BodyLimit), since the client may or may not send it now.
