@@ -48,7 +48,7 @@ from service.intake.admission import analysis_gate, gated
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
-from service.store.assets import AssetRow, SensorRow, find_asset, find_sensor, sensors_of
+from service.store.assets import AssetRow, SensorRow, asset_sensor, find_asset, find_sensor
 from service.store.baselines import baseline_data
 from service.store.db import reading, retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
@@ -274,14 +274,16 @@ def ingest(
 
         def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
             with reading(sessions) as session:
-                asset, sensor, existing = _stored(session, form, digest, key)
+                # the asset with all its sensors in one query (404 as _stored's when unknown)
+                asset, sensor, sensors = asset_sensor(session=session, asset_name=form.asset, sensor_name=form.sensor)
+                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
                 # These bytes read this way before: the stored recording answers, nothing else is read.
                 if existing is not None:
                     return _existing(session, existing, form)
                 spec = analysis.sensor_spec(sensor, asset)
                 # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
                 others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
-                          for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
+                          for s in sensors if s.id != sensor.id]
                 baseline_id = sensor.active_baseline_id
                 baseline = baseline_data(session=session, baseline_id=baseline_id)
                 return asset.id, sensor.id, spec, others, baseline_id, baseline

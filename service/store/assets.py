@@ -16,6 +16,7 @@ __all__ = [
     "AssetRow",
     "SensorRow",
     "asset_public",
+    "asset_sensor",
     "create_asset",
     "find_asset",
     "find_sensor",
@@ -78,6 +79,21 @@ def sensor_with_asset(*, session: Session, sensor_id: int) -> tuple[Sensor, Asse
     asset = session.get(Asset, sensor.asset_id)
     assert asset is not None  # foreign key
     return sensor, asset
+
+
+def asset_sensor(*, session: Session, asset_name: str, sensor_name: str) -> tuple[Asset, Sensor, list[Sensor]]:
+    """The asset ``asset_name``, its sensor ``sensor_name`` and all its sensors in the order they were added
+    (:func:`sensors_of`), in one query; 404 as :func:`find_asset` and :func:`find_sensor` say when unknown."""
+    rows = session.execute(
+        select(Asset, Sensor).join(Sensor, Sensor.asset_id == Asset.id).where(Asset.name == asset_name)
+        .order_by(Sensor.id)
+    ).all()
+    sensors = [row[1] for row in rows]
+    named = [s for s in sensors if s.name == sensor_name]
+    if not named:  # which is unknown, in the words of the one-row look-ups
+        find_sensor(session=session, asset=find_asset(session=session, name=asset_name), name=sensor_name)
+        raise AssertionError("unreachable: find_sensor raises")  # pragma: no cover
+    return rows[0][0], named[0], sensors
 
 
 def sensors_of(*, session: Session, asset_id: int) -> list[Sensor]:
