@@ -17,8 +17,8 @@ file name.
 
 Database faults (:func:`service.store.db.transient_error`): the reads before the
 analysis are retried once; a connection lost around the commit is resolved by asking
-again whether the recording is stored — yes: 201 (with the view written inside the
-transaction if it cannot be read back), no: the transaction runs once more, then 503
+again whether the recording is stored — yes: 201 (with the view read inside the
+transaction, as every 201), no: the transaction runs once more, then 503
 with the placed file removed; cannot tell: 503 :class:`~service.errors.OutcomeUnknown`
 with the file kept for the orphan sweep. The same bytes sent again answer the stored
 recording, so a client's retry never makes a duplicate. The analysis itself is admitted
@@ -57,7 +57,6 @@ from service.store.recordings import (
     add_recording,
     find_by_hash,
     find_by_names,
-    get_recording,
     read_key,
     recording_public,
 )
@@ -306,7 +305,7 @@ def ingest(
     extraction = {**result.extraction, "read_options": opts}
 
     #: The view of the recording as the last attempt wrote it, read inside its transaction: the
-    #: answer when the commit went through but the database cannot be read back afterwards.
+    #: answer once the commit went through.
     written: dict[int, RecordingPublic] = {}
 
     def commit() -> tuple[int, list[int]]:
@@ -390,20 +389,10 @@ def ingest(
             raise refused  # not a duplicate: another constraint refused the row
         return existing
 
-    def view() -> Ingested:
-        with reading(sessions) as session:
-            return Ingested(
-                recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
-                True,
-                tuple(deliveries),
-            )
-
-    # Committed: the client gets its 201 even if the database cannot be read back now.
-    try:
-        return retry_transient(view, attempts=COMMIT_CHECKS, delay_s=0.1)
-    except ServiceUnavailable:
-        log.warning("upload of %s: committed; answered with the view written in its transaction", digest[:12])
-        return Ingested(written[rec_id], True, tuple(deliveries))
+    # Committed: the answer is the view read inside the transaction, after its last write — what reading
+    # it back now would give (the upload's diagnosis is its own, re-analyses add others), so the 201 needs
+    # no more of the database and is given even if the database cannot be read now.
+    return Ingested(written[rec_id], True, tuple(deliveries))
 
 
 def _existing(session: Session, existing: RecordingRow, form: RecordingForm) -> Ingested:
