@@ -17,8 +17,8 @@ file name.
 
 Database faults (:func:`service.store.db.transient_error`): the reads before the
 analysis are retried once; a connection lost around the commit is resolved by asking
-again whether the recording is stored — yes: 201 (with the view written inside the
-transaction if it cannot be read back), no: the transaction runs once more, then 503
+again whether the recording is stored — yes: 201 (with the view read inside the
+transaction, as every 201), no: the transaction runs once more, then 503
 with the placed file removed; cannot tell: 503 :class:`~service.errors.OutcomeUnknown`
 with the file kept for the orphan sweep. The same bytes sent again answer the stored
 recording, so a client's retry never makes a duplicate. The analysis itself is admitted
@@ -48,16 +48,15 @@ from service.intake.admission import analysis_gate, gated
 from service.pipeline import analysis
 from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
-from service.store.assets import AssetRow, SensorRow, find_asset, find_sensor, sensors_of
+from service.store.assets import AssetRow, SensorRow, asset_sensor, find_asset, find_sensor
 from service.store.baselines import baseline_data
-from service.store.db import retry_transient, transient_error, unavailable
+from service.store.db import reading, retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
 from service.store.recordings import (
     RecordingRow,
     add_recording,
     find_by_hash,
     find_by_names,
-    get_recording,
     read_key,
     recording_public,
 )
@@ -65,7 +64,16 @@ from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
 from service.store.webhooks import record_deliveries
 
-__all__ = ["Analyser", "Ingested", "answer_from_store", "ingest", "parse_form", "scrub_paths", "upload_analyser"]
+__all__ = [
+    "Analyser",
+    "Ingested",
+    "answer_from_store",
+    "ingest",
+    "parse_form",
+    "scrub_paths",
+    "stored_answer",
+    "upload_analyser",
+]
 
 log = logging.getLogger(__name__)
 
@@ -197,19 +205,24 @@ def answer_from_store(
     The same lookup as :func:`ingest`'s, so a client that declares its digest gets the answer that
     sending the bytes would give; unknown asset or sensor raise the same 404.
     """
-    key = read_key(_read_options(form, filename))
 
     def look_up() -> Ingested | None:
-        with sessions() as session:
-            # A file held already (the re-send this path is for) in one query; only a miss asks which of
-            # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
-            # view is built: the session's identity map holds them weakly, and recording_public reads them there.
-            rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
-                                 read_key=key) or _stored(session, form, digest, key)
-            existing = rows[2]
-            return None if existing is None else _existing(session, existing, form)
+        with reading(sessions) as session:
+            return stored_answer(session, digest=digest, form=form, filename=filename)
 
     return retry_transient(look_up)
+
+
+def stored_answer(session: Session, *, digest: str, form: RecordingForm, filename: str) -> Ingested | None:
+    """:func:`answer_from_store`'s look-up in ``session`` (a caller's that has other reads to make in it)."""
+    key = read_key(_read_options(form, filename))
+    # A file held already (the re-send this path is for) in one query; only a miss asks which of
+    # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
+    # view is built: the session's identity map holds them weakly, and recording_public reads them there.
+    rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
+                         read_key=key) or _stored(session, form, digest, key)
+    existing = rows[2]
+    return None if existing is None else _existing(session, existing, form)
 
 
 # Over 80 lines on purpose: one upload's steps share the pending trace, discarded on any failure until the one
@@ -259,15 +272,17 @@ def ingest(
         key = read_key(opts)
 
         def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
-            with sessions() as session:
-                asset, sensor, existing = _stored(session, form, digest, key)
+            with reading(sessions) as session:
+                # the asset with all its sensors in one query (404 as _stored's when unknown)
+                asset, sensor, sensors = asset_sensor(session=session, asset_name=form.asset, sensor_name=form.sensor)
+                existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
                 # These bytes read this way before: the stored recording answers, nothing else is read.
                 if existing is not None:
                     return _existing(session, existing, form)
                 spec = analysis.sensor_spec(sensor, asset)
                 # the asset's other sensors: a trace sent as the wrong one is told by its pulse rate
                 others = [analysis.sensor_reading(s.name, s.pulses_per_rev, s.crank_ratio, s.preset)
-                          for s in sensors_of(session=session, asset_id=asset.id) if s.id != sensor.id]
+                          for s in sensors if s.id != sensor.id]
                 baseline_id = sensor.active_baseline_id
                 baseline = baseline_data(session=session, baseline_id=baseline_id)
                 return asset.id, sensor.id, spec, others, baseline_id, baseline
@@ -290,7 +305,7 @@ def ingest(
     extraction = {**result.extraction, "read_options": opts}
 
     #: The view of the recording as the last attempt wrote it, read inside its transaction: the
-    #: answer when the commit went through but the database cannot be read back afterwards.
+    #: answer once the commit went through.
     written: dict[int, RecordingPublic] = {}
 
     def commit() -> tuple[int, list[int]]:
@@ -328,7 +343,7 @@ def ingest(
             return rec_id, deliveries
 
     def stored() -> RecordingRow | None:
-        with sessions() as session:
+        with reading(sessions) as session:
             return find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
 
     try:
@@ -366,7 +381,7 @@ def ingest(
     except IntegrityError as refused:
         # The same bytes for the same sensor committed concurrently: answer with that one.
         def concurrent() -> Ingested | None:
-            with sessions() as session:
+            with reading(sessions) as session:
                 other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
                 return None if other is None else _existing(session, other, form)
 
@@ -374,20 +389,10 @@ def ingest(
             raise refused  # not a duplicate: another constraint refused the row
         return existing
 
-    def view() -> Ingested:
-        with sessions() as session:
-            return Ingested(
-                recording_public(session=session, recording=get_recording(session=session, recording_id=rec_id)),
-                True,
-                tuple(deliveries),
-            )
-
-    # Committed: the client gets its 201 even if the database cannot be read back now.
-    try:
-        return retry_transient(view, attempts=COMMIT_CHECKS, delay_s=0.1)
-    except ServiceUnavailable:
-        log.warning("upload of %s: committed; answered with the view written in its transaction", digest[:12])
-        return Ingested(written[rec_id], True, tuple(deliveries))
+    # Committed: the answer is the view read inside the transaction, after its last write — what reading
+    # it back now would give (the upload's diagnosis is its own, re-analyses add others), so the 201 needs
+    # no more of the database and is given even if the database cannot be read now.
+    return Ingested(written[rec_id], True, tuple(deliveries))
 
 
 def _existing(session: Session, existing: RecordingRow, form: RecordingForm) -> Ingested:
