@@ -469,26 +469,20 @@ def mains_interference(
     if bound < MAINS_FLAG_DEG_S:
         return Interference(mains_hz=math.nan, hum_v=math.sqrt(2) * rms, error_deg_s=bound)
     u = (mid_s - mid_s[0]) / (mid_s[-1] - mid_s[0])
-    weight = np.sin(np.pi * u) ** 2
+    weight = _hann_weight(u)
     dev = (means - np.average(means, weights=weight)) * weight
     norm = 2.0 / float(weight.sum())
     best: Interference | None = None
-    # one cos and sin, at the lines' common divisor (10 Hz); each base line by the
-    # angle-addition recurrence from it (round-off of the order of the phase's own)
-    step = math.gcd(*(int(b) for b in _MAINS_HZ))
-    phase = (2 * np.pi * step) * mid_s
-    cg, sg = np.cos(phase), np.sin(phase)
-    c1, s1, at_hz = cg, sg, step
     for base in _MAINS_HZ:
-        while at_hz < base:
-            c1, s1 = c1 * cg - s1 * sg, s1 * cg + c1 * sg
-            at_hz += step
+        lines = [h * base for h in range(1, _MAINS_HARMONICS + 1)
+                 if h * base <= _MAINS_MAX_HZ and h * base < 0.5 * pulse_rate]
+        if not lines:
+            continue
+        # cos and sin of the base line's phase; its harmonics by the angle-addition recurrence
+        c1, s1 = _cos_sin_turns(base * mid_s)
         c, sn = c1, s1
-        for h in range(1, _MAINS_HARMONICS + 1):
-            f = h * base
-            if f > _MAINS_MAX_HZ or f >= 0.5 * pulse_rate:
-                break
-            if h > 1:  # cos/sin of h * phase by the angle-addition recurrence
+        for h, f in enumerate(lines, start=1):
+            if h > 1:
                 c, sn = c * c1 - sn * s1, sn * c1 + c * s1
             # einsum, not np.dot: BLAS threads cost milliseconds on vectors this short
             re, im = np.einsum("i,i->", dev, c), np.einsum("i,i->", dev, sn)
@@ -497,6 +491,28 @@ def mains_interference(
             if best is None or error > best.error_deg_s:
                 best = Interference(mains_hz=f, hum_v=amp, error_deg_s=error)
     return best
+
+
+def _cos_sin_turns(turns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``cos`` and ``sin`` of ``2 pi turns`` (float64 out), to a few 1e-8 absolute.
+
+    The whole turns are taken off in float64 (exact: what is left lies in [-1/2, 1/2] and
+    keeps the product's own error, 1e-16 of it, 1e-12 turns at 12 000 turns); the rest is
+    evaluated in float32, whose vectorised ``cos`` and ``sin`` are ~15x faster than libm's
+    float64 ones here (0.015 against 0.21 ms for 22 k values). The mains check compares a
+    line's predicted error with :data:`MAINS_FLAG_DEG_S`: amplitudes read to 1e-6 are ample.
+    """
+    rest = turns - np.rint(turns)
+    rest *= 2.0 * np.pi
+    angle = rest.astype(np.float32)
+    return np.cos(angle).astype(np.float64), np.sin(angle).astype(np.float64)
+
+
+def _hann_weight(u: np.ndarray) -> np.ndarray:
+    """``sin(pi u)^2`` for ``u`` in [0, 1] (float64 out; float32 ``sin``, as :func:`_cos_sin_turns`)."""
+    s: np.ndarray = np.sin((np.pi * u).astype(np.float32)).astype(np.float64)
+    s *= s
+    return s
 
 
 def _gain(x: float, filtered: bool) -> float:
