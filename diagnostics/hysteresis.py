@@ -160,12 +160,19 @@ def _crossings(
 ) -> np.ndarray:
     """Interpolated crossing of ``level`` between samples ``j`` and ``j + 1`` (values ``x0``,
     ``x1``; clipped to them), samples."""
-    x0 = x0.astype(np.float64)
-    step = x1 - x0
+    x0 = x0.astype(np.float64, copy=False)
+    step = np.subtract(x1, x0, dtype=np.float64)
+    # (level - x0) / step in place, 0.5 where the two samples are equal, clipped: the values of
+    # ``j + clip(where(step != 0, (level - x0) / step, 0.5), 0, 1)`` with two arrays instead of seven
+    frac: np.ndarray = np.subtract(level, x0, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(step != 0.0, (level - x0) / step, 0.5)
-    out: np.ndarray = j + np.clip(frac, 0.0, 1.0)
-    return out
+        np.divide(frac, step, out=frac)
+    flat = step == 0.0
+    if flat.any():
+        frac[flat] = 0.5
+    np.clip(frac, 0.0, 1.0, out=frac)
+    frac += j
+    return frac
 
 
 def _decisive(starts: np.ndarray, n: int, reach_at: _ReachAt) -> np.ndarray | None:

@@ -162,11 +162,10 @@ def _dirichlet_sum(theta: np.ndarray, n: int) -> np.ndarray:
 def _hann_dtft(theta: np.ndarray, n: int) -> np.ndarray:
     """``sum_k w[k] exp(1j theta k)`` for the periodic Hann window of length ``n``."""
     step = 2.0 * np.pi / n
-    out: np.ndarray = (
-        0.5 * _dirichlet_sum(theta, n)
-        - 0.25 * _dirichlet_sum(theta + step, n)
-        - 0.25 * _dirichlet_sum(theta - step, n)
-    )
+    # the three Dirichlet kernels in one call (elementwise: the same values as three calls;
+    # the calls' fixed cost is most of it at the few hundred angles of a tone fit)
+    d = _dirichlet_sum(np.stack((theta, theta + step, theta - step)), n)
+    out: np.ndarray = 0.5 * d[0] - 0.25 * d[1] - 0.25 * d[2]
     return out
 
 
@@ -232,7 +231,13 @@ def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
     wu = np.multiply(w, u, out=rows[1, :n])
     dft = _dft_at(rows, omega, n)  # sum y e^{-i w n}: Re -> cos, -Im -> sin
     x_hat, u_hat = dft[0], dft[1]
-    c_dc = _hann_dtft(omega, n)  # sum w e^{+i w n}: Re -> cos, Im -> sin
+    # sum w e^{+i w n} (Re -> cos, Im -> sin) at the tones, their differences and their sums, in
+    # one call
+    kernels = _hann_dtft(np.concatenate((omega, (omega[:, None] - omega[None, :]).ravel(),
+                                         (omega[:, None] + omega[None, :]).ravel())), n)
+    c_dc = kernels[:k]
+    diff = kernels[k : k + k * k].reshape(k, k)
+    summ = kernels[k + k * k :].reshape(k, k)
 
     p = 2 * k + 2
     g = np.empty((p, p))
@@ -245,8 +250,6 @@ def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
     g[0, sin_s] = g[sin_s, 0] = c_dc.imag
     g[1, cos_s] = g[cos_s, 1] = u_hat.real
     g[1, sin_s] = g[sin_s, 1] = -u_hat.imag
-    diff = _hann_dtft(omega[:, None] - omega[None, :], n)
-    summ = _hann_dtft(omega[:, None] + omega[None, :], n)
     g[cos_s, cos_s] = 0.5 * (diff.real + summ.real)
     g[sin_s, sin_s] = 0.5 * (diff.real - summ.real)
     # sum w cos(a n) sin(b n) = 1/2 sum w [sin((a+b) n) - sin((a-b) n)]
