@@ -3,16 +3,18 @@
 The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``trigger``) and
 the fixed-level one with the range and the samples around each rise
 (:mod:`diagnostics._fixed_kernel`, kernel ``fixed``) are each one compiled loop over the samples,
-built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); ``iasmon extract`` and
-``diagnose`` start a new process each time, and numba's JIT would cost that process ~0.5 s
-before the first call. The build,
+built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); the least-squares ramp fit of
+short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges.
+``iasmon extract`` and ``diagnose`` start a new process each time, and numba's JIT would cost
+that process ~0.5 s before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
 ``make install`` (or on first use, by a child process ``python -m diagnostics._aot NAME
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
 a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
-of the same source and the fixed one the numpy passes of :mod:`diagnostics.hysteresis`, with the
-same numbers (``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``).
+of the same source, and the fixed one and the ramp fit the numpy passes of
+:mod:`diagnostics.hysteresis` and :mod:`diagnostics.step_instants`, with the same numbers
+(``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``).
 """
 
 from __future__ import annotations
@@ -57,6 +59,20 @@ KERNELS: dict[str, Kernel] = {
         "fixed", "diagnostics._fixed_kernel", ("_fixed_kernel.py",),
         (_fixed("fixed_changes_f4", F4, I4), _fixed("fixed_changes_f8", F8, I8)),
         host_cpu=True,
+    ),
+    # the ramp fit of short edges (the 51.2 kHz encoder's), by the trace's dtype: the plateau sums
+    # (x, window starts, plateau, width; out: the sums), then the fit and the misfit's sums (x, window
+    # starts, levels, swings, plateau, offsets, tau, the pieces' ends, their plateau terms and ramp
+    # samples (flattened rows and counts), the tie, the bins' origin and scale; out: the centres, the
+    # plateau squares, the bins' counts and residual sums)
+    "ramp": Kernel(
+        "ramp", "diagnostics._ramp_kernel", ("_ramp_kernel.py",),
+        tuple(Export(f"plateau_sums_{n}", (x, I8, int, int, F8, F8), source="plateau_sums")
+              for n, x in (("f4", F4), ("f8", F8)))
+        + tuple(Export(f"fit_edges_{n}", (x, I8, F8, F8, int, F8, float, F8, F8, I8, I8, I8, I8, float, float,
+                                          float, F8, F8, F8, F8_2D), source="fit_edges")
+                for n, x in (("f4", F4), ("f8", F8))),
+        host_cpu=True,  # its loops over the edges vectorise with this CPU's instructions: 2.4x faster
     ),
 }
 

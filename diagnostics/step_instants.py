@@ -307,7 +307,11 @@ def ramp_centres(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np
 def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.ndarray, tau: float, *,
                rising: bool, plateau: int) -> tuple[np.ndarray, float]:
     """:func:`ramp_centres`, and how far the edges depart from a linear ramp (:func:`_misfit`;
-    ``inf`` when too few were fitted to tell)."""
+    ``inf`` when too few were fitted to tell).
+
+    By the compiled loops over the edges where there is a copy compiled ahead of time
+    (:func:`_fit_ramps_compiled`), else by the numpy passes below; the same numbers.
+    """
     out = np.full(edges.size, np.nan)
     fin = np.isfinite(edges)
     j = np.floor(np.where(fin, edges, -1.0)).astype(np.int64)
@@ -317,8 +321,13 @@ def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.n
     if idx.size == 0:
         return out, math.inf
     width = len(_FIT_OFFSETS) + 2 * plateau
-    # sample c of every window, one gather each (sorted indices: the trace read front to back)
     start = first[idx]
+    done = _fit_ramps_compiled(x, start, idx, tau, rising=rising, plateau=plateau)
+    if done is not None:
+        kept, best, misfit = done
+        out[kept] = j[kept] + best
+        return out, misfit
+    # sample c of every window, one gather each (sorted indices: the trace read front to back)
     cols = [x[start + c].astype(np.float64) for c in range(width)]
     idx, lo, swing, cols = _plateau_levels(idx, cols, plateau, rising=rising)
     s = [(col - lo) / swing for col in cols[plateau:-plateau]]  # 0 before the edge, 1 after
@@ -351,6 +360,71 @@ def _fit_ramps(x: np.ndarray, edges: np.ndarray, before: np.ndarray, after: np.n
     return out, _misfit(s, best, tau, cols, lo, swing, plateau)
 
 
+def _fit_ramps_compiled(x: np.ndarray, start: np.ndarray, idx: np.ndarray, tau: float, *, rising: bool,
+                        plateau: int) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """:func:`_fit_ramps` for the edges ``idx`` whose windows start at samples ``start``, by the compiled
+    loops (:mod:`diagnostics._ramp_kernel`, the same numbers): the edges kept (their swing has the
+    edge's sign), their fitted centres (samples after their ``j``) and the misfit; None when there is
+    no compiled copy or it does not take ``x``."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    # tau = 0 (edges within one sample: a square wave) divides by zero, which the numpy version
+    # carries through as inf and nan and the compiled copy would raise on
+    if x.dtype not in (np.float32, np.float64) or not tau > 0 or _aot.compiled("ramp") is None:
+        return None
+    suffix = "f4" if x.dtype == np.float32 else "f8"
+    width = len(_FIT_OFFSETS) + 2 * plateau
+    low, high = np.empty(idx.size), np.empty(idx.size)
+    done, _ = _aot.call("ramp", f"plateau_sums_{suffix}", [x, start, plateau, width, low, high])
+    if not done:
+        return None
+    # as _plateau_levels: each level averaged over neighbouring edges
+    lo = running_mean(low / plateau, EDGES_SMOOTHED)
+    swing = running_mean(high / plateau, EDGES_SMOOTHED) - lo
+    good = swing > 0 if rising else swing < 0
+    if not good.all():
+        idx, start, lo, swing = idx[good], start[good], lo[good], swing[good]
+    if idx.size == 0:
+        return idx, np.empty(0), math.inf
+    pieces = _fit_segments(tau)
+    n_cols = len(_FIT_OFFSETS)
+    terms = np.zeros((len(pieces), n_cols), dtype=np.int64)
+    on = np.zeros((len(pieces), n_cols), dtype=np.int64)
+    n_terms = np.zeros(len(pieces), dtype=np.int64)
+    n_on = np.zeros(len(pieces), dtype=np.int64)
+    for p, (_a, _b, on_p, below, above) in enumerate(pieces):
+        row = below + [n_cols + c for c in above]  # summed in this order, as _fit_ramps sums them
+        terms[p, : len(row)] = row
+        n_terms[p] = len(row)
+        on[p, : len(on_p)] = on_p
+        n_on[p] = len(on_p)
+    lo_range, hi_range = _FIT_RANGE
+    bins = round(_MISFIT_BINS * (hi_range - lo_range))
+    best, squares = np.zeros(idx.size), np.empty(idx.size)
+    count, resid = np.zeros(bins), np.zeros((n_cols, bins))
+    done, _ = _aot.call("ramp", f"fit_edges_{suffix}", [
+        x, start, lo, swing, plateau, np.array(_FIT_OFFSETS, dtype=np.float64), float(tau),
+        np.array([piece[0] for piece in pieces]), np.array([piece[1] for piece in pieces]),
+        terms.ravel(), n_terms, on.ravel(), n_on, _TIE, float(lo_range), float(_MISFIT_BINS),
+        best, squares, count, resid])
+    if not done:
+        return None
+    return idx, best, _misfit_of(float(np.mean(squares)) / (2 * plateau), count, resid)
+
+
+def _misfit_of(var: float, count: np.ndarray, resid: np.ndarray) -> float:
+    """:func:`_misfit` from the noise variance of one sample ``var`` (units of the swing squared), the
+    edges per bin of the fitted centre and the sum per bin of each window sample's residual."""
+    used = count >= _MISFIT_MIN_EDGES
+    if not used.any():
+        return math.inf
+    worst = -math.inf
+    for sums in resid:
+        mean = sums[used] / count[used]
+        worst = max(worst, float(np.max(np.abs(mean) - 4.0 * np.sqrt(var / count[used]))))
+    return worst
+
+
 def _misfit(s: list[np.ndarray], centre: np.ndarray, tau: float, cols: list[np.ndarray], lo: np.ndarray,
             swing: np.ndarray, plateau: int) -> float:
     """How far the edges depart from a linear ramp, beyond their noise (units of the swing).
@@ -367,15 +441,9 @@ def _misfit(s: list[np.ndarray], centre: np.ndarray, tau: float, cols: list[np.n
     bins = round(_MISFIT_BINS * (hi_range - lo_range))
     b = np.clip(((centre - lo_range) * _MISFIT_BINS).astype(np.int64), 0, bins - 1)
     count = np.bincount(b, minlength=bins).astype(np.float64)
-    used = count >= _MISFIT_MIN_EDGES
-    if not used.any():
-        return math.inf
-    worst = -math.inf
-    for c, v in enumerate(s):
-        model = np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0)
-        mean = np.bincount(b, weights=v - model, minlength=bins)[used] / count[used]
-        worst = max(worst, float(np.max(np.abs(mean) - 4.0 * np.sqrt(var / count[used]))))
-    return worst
+    resid = [np.bincount(b, weights=v - np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0), minlength=bins)
+             for c, v in enumerate(s)]
+    return _misfit_of(var, count, np.array(resid))
 
 
 def equalise_phases(instants: np.ndarray) -> np.ndarray | None:
