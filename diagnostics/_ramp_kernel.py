@@ -131,30 +131,32 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
         for q in range(n_terms[p]):
             t = terms[row + q]
             if t < n_cols:
+                vt = v[t]
                 for e in range(n_edges):
-                    cost[e] += v[t, e] * v[t, e]
+                    cost[e] += vt[e] * vt[e]
             else:
+                vt = v[t - n_cols]
                 for e in range(n_edges):
-                    w = v[t - n_cols, e] - 1.0
+                    w = vt[e] - 1.0
                     cost[e] += w * w
         m = n_on[p]
         if m > 0:
-            c = on[row]
+            ic = implied[on[row]]
             for e in range(n_edges):
-                centre[e] = implied[c, e]
+                centre[e] = ic[e]
             if m > 1:
                 for q in range(1, m):
-                    c = on[row + q]
+                    ic = implied[on[row + q]]
                     for e in range(n_edges):
-                        centre[e] += implied[c, e]
+                        centre[e] += ic[e]
                 for e in range(n_edges):
                     centre[e] /= m
             for e in range(n_edges):  # np.clip of a finite centre
                 centre[e] = min(max(centre[e], a), b)
             for q in range(m):
-                c = on[row + q]
+                ic = implied[on[row + q]]
                 for e in range(n_edges):
-                    r = centre[e] - implied[c, e]
+                    r = centre[e] - ic[e]
                     r *= r
                     r /= tau2
                     cost[e] += r
