@@ -322,7 +322,7 @@ class FitCheck(PlainData):
         if not fired or any(f.value > CRACK_SIGNATURE_FACTOR * f.threshold for f in fired):
             return None
         each = ", ".join(f"{f.feature} {f.value / f.threshold:.2f}" for f in fired)
-        why = (f"the crack rule fired, but its findings lie only {each} times their thresholds, not beyond "
+        why = (f"the crack rule's findings lie only {each} times their thresholds, not beyond "
                f"{CRACK_SIGNATURE_FACTOR:g}: another healthy machine of the type reads its driven-shaft lines "
                "that far from a baseline not of it, through its own imperfections, damping and stiffness")
         return dataclasses.replace(self, fits=False, signature=why)
