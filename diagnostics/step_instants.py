@@ -187,16 +187,22 @@ def _plateau_levels(idx: np.ndarray, cols: list[np.ndarray], plateau: int, *, ri
     window's first and last ``plateau`` samples (``cols``: sample c of every window), each averaged
     over :data:`EDGES_SMOOTHED` neighbouring edges; only the edges whose swing has the edge's sign
     are kept. Returns their ``idx``, levels, swings and columns."""
-    # averaged over neighbouring edges too: the plateaus' noise would otherwise dominate what is
-    # read against them (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
-    lo = running_mean(_column_sum(cols[:plateau]) / plateau, EDGES_SMOOTHED)
-    hi = running_mean(_column_sum(cols[-plateau:]) / plateau, EDGES_SMOOTHED)
-    swing = hi - lo
-    good = swing > 0 if rising else swing < 0
+    lo, swing, good = _levels(_column_sum(cols[:plateau]), _column_sum(cols[-plateau:]), plateau, rising=rising)
     if not good.all():
         idx, lo, swing = idx[good], lo[good], swing[good]
         cols = [c[good] for c in cols]
     return idx, lo, swing, cols
+
+
+def _levels(low_sum: np.ndarray, high_sum: np.ndarray, plateau: int, *, rising: bool
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The level before each window and the swing to the level after it, from the sums of the window's
+    first and last ``plateau`` samples, and which edges' swings have the edge's sign (V)."""
+    # averaged over neighbouring edges too: the plateaus' noise would otherwise dominate what is
+    # read against them (a drifting offset is still followed, over ~EDGES_SMOOTHED edges)
+    lo = running_mean(low_sum / plateau, EDGES_SMOOTHED)
+    swing = running_mean(high_sum / plateau, EDGES_SMOOTHED) - lo
+    return lo, swing, swing > 0 if rising else swing < 0
 
 
 def _kept_columns(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int
@@ -378,10 +384,7 @@ def _fit_ramps_compiled(x: np.ndarray, start: np.ndarray, idx: np.ndarray, tau: 
     done, _ = _aot.call("ramp", f"plateau_sums_{suffix}", [x, start, plateau, width, low, high])
     if not done:
         return None
-    # as _plateau_levels: each level averaged over neighbouring edges
-    lo = running_mean(low / plateau, EDGES_SMOOTHED)
-    swing = running_mean(high / plateau, EDGES_SMOOTHED) - lo
-    good = swing > 0 if rising else swing < 0
+    lo, swing, good = _levels(low, high, plateau, rising=rising)
     if not good.all():
         idx, start, lo, swing = idx[good], start[good], lo[good], swing[good]
     if idx.size == 0:
