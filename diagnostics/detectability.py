@@ -645,8 +645,9 @@ def minimum_detectable(baseline: Baseline, rules: RuleConfig, crank_hz: float, *
     if judged is None:
         return None
     model, bands, rules = judged
-    phasor_spread = phasor_spread or crack_phasor_spread(_signatures_sensor(baseline, model))
-    noise_spread = noise_spread or crack_phasor_noise_spread(_signatures_sensor(baseline, model))
+    sensor = _signatures_sensor(baseline, model)
+    phasor_spread = phasor_spread or crack_phasor_spread(sensor)
+    noise_spread = noise_spread or crack_phasor_noise_spread(sensor)
     # the bands cover the speed; signatures simulated only at the grid speeds are read at the nearest
     # table speed when the speed lies beyond the outermost ones (a one-speed baseline, its edges)
     signature_hz = signature_speed(model, crank_hz)
