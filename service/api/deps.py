@@ -23,7 +23,6 @@ from service.errors import InvalidInput
 from service.intake.state import SessionsDep, SettingsDep, StoreDep, get_sessions
 from service.intake.state import get_notifier as notifier
 from service.jobs.queue import JobQueue
-from service.store.db import reading
 from service.store.keys import Caller, Role, authenticate, caller_of, require_role
 
 __all__ = [
@@ -127,7 +126,7 @@ class KeyCheck:
 
     def alone(self, sessions: sessionmaker[Session]) -> Caller:
         """The check in a short session of its own (blocking: call it in a worker thread)."""
-        with reading(sessions) as session:
+        with sessions() as session:
             return self(session)
 
 

@@ -50,7 +50,7 @@ from service.schemas import RecordingForm, RecordingPublic
 from service.store.alarms import update_alarms
 from service.store.assets import AssetRow, SensorRow, asset_sensor, find_asset, find_sensor
 from service.store.baselines import baseline_data
-from service.store.db import reading, retry_transient, transient_error, unavailable
+from service.store.db import retry_transient, transient_error, unavailable
 from service.store.diagnoses import add_diagnosis
 from service.store.recordings import (
     RecordingRow,
@@ -207,7 +207,7 @@ def answer_from_store(
     """
 
     def look_up() -> Ingested | None:
-        with reading(sessions) as session:
+        with sessions() as session:
             return stored_answer(session, digest=digest, form=form, filename=filename)
 
     return retry_transient(look_up)
@@ -272,7 +272,7 @@ def ingest(
         key = read_key(opts)
 
         def look_up() -> tuple[int, int, analysis.SensorSpec, list[Any], int | None, Any] | Ingested:
-            with reading(sessions) as session:
+            with sessions() as session:
                 # the asset with all its sensors in one query (404 as _stored's when unknown)
                 asset, sensor, sensors = asset_sensor(session=session, asset_name=form.asset, sensor_name=form.sensor)
                 existing = find_by_hash(session=session, sensor_id=sensor.id, sha256=digest, read_key=key)
@@ -343,7 +343,7 @@ def ingest(
             return rec_id, deliveries
 
     def stored() -> RecordingRow | None:
-        with reading(sessions) as session:
+        with sessions() as session:
             return find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
 
     try:
@@ -381,7 +381,7 @@ def ingest(
     except IntegrityError as refused:
         # The same bytes for the same sensor committed concurrently: answer with that one.
         def concurrent() -> Ingested | None:
-            with reading(sessions) as session:
+            with sessions() as session:
                 other = find_by_hash(session=session, sensor_id=sensor_id, sha256=digest, read_key=key)
                 return None if other is None else _existing(session, other, form)
 

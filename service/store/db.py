@@ -34,7 +34,6 @@ __all__ = [
     "make_engine",
     "make_session_factory",
     "migrate",
-    "reading",
     "retry_transient",
     "sqlite_file",
     "transient_error",
@@ -226,26 +225,6 @@ def database_space(*, session: Session, database_url: str, min_free_bytes: int) 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     """Session factory bound to ``engine``; objects stay usable after commit."""
     return sessionmaker(bind=engine, expire_on_commit=False)
-
-
-def reading(sessions: sessionmaker[Session]) -> Session:
-    """A session of ``sessions`` for reads only (use as ``with reading(sessions) as session:``).
-
-    On PostgreSQL its connection runs in autocommit mode: each query is its own transaction, so
-    the session sends no ``BEGIN`` before its first query and no ``ROLLBACK`` at its close — two
-    round trips to the server fewer, for what the reads see unchanged (READ COMMITTED, the
-    default, takes a new snapshot for each statement inside a transaction too). Writing in it
-    would commit each statement on its own: write in ``sessions.begin()``. SQLite's driver
-    begins no transaction before a read anyway: there it is a plain session.
-    """
-    bind = sessions.kw.get("bind")
-    if not isinstance(bind, Engine) or bind.dialect.name != "postgresql":
-        return sessions()
-    autocommit: Engine | None = getattr(bind, "_iasmon_autocommit", None)
-    if autocommit is None:  # made once per engine: an option engine shares its pool
-        autocommit = bind.execution_options(isolation_level="AUTOCOMMIT")
-        bind._iasmon_autocommit = autocommit  # type: ignore[attr-defined]
-    return sessions(bind=autocommit)
 
 
 def alembic_config() -> Config:

@@ -47,7 +47,7 @@ from service.schemas import (
     UtcDatetime,
 )
 from service.store.catalog import RecordingFilter, delete_recording, list_recordings
-from service.store.db import reading, retry_transient
+from service.store.db import retry_transient
 from service.store.history import MAX_LIMIT
 from service.store.jobs import job_public
 from service.store.recordings import get_recording, read_options, recording_place, recording_public, trace_path
@@ -204,8 +204,8 @@ async def _raw_upload(
     trip to a worker thread (a re-sent file's whole answer but the response itself)."""
 
     def first_steps() -> tuple[dict[str, str], str, tuple[str, ...], Ingested | None]:
-        # one read-only session for the key check and the look-up (reads, so retried whole on a lost connection)
-        with reading(sessions) as session:
+        # one session for the key check and the look-up (reads only, so retried whole on a lost connection)
+        with sessions() as session:
             key(session)
             fields, filename = query_fields(request)
             form = parse_form(fields, recorded_at_skew_s=settings.recorded_at_skew_s)  # bad fields: refused unread
