@@ -135,6 +135,11 @@ class RuleConfig(PlainData):
         this many times the record's noise at it (:data:`~diagnostics.sidebands.SIDEBAND_NOISE_FEATURE`,
         with the noise of ``H``'s own records): :func:`diagnostics.phasor_rules.crack_phasor_check`.
         None (default): no such rule.
+    crack_index_noise : float or None
+        The sideband index's threshold for a record is also at least the index that this many
+        standard deviations of the record's own noise-only excess give
+        (:func:`diagnostics.index_noise.above_index_noise`): a noisy day does not read as a crack.
+        None (default): the band's threshold alone.
     fit_check : bool
         Check, before any fault verdict, that the baseline describes the machine
         (:func:`diagnostics.fit_check.check_fit`); where it does not, the verdict is
@@ -160,6 +165,7 @@ class RuleConfig(PlainData):
     misfire_phasor_change: float | None = None
     misfire_order_phasor_change: float | None = None
     crack_phasor_noise: float | None = None
+    crack_index_noise: float | None = None
     fit_check: bool = True
 
     def __post_init__(self) -> None:
@@ -188,11 +194,12 @@ class RuleConfig(PlainData):
                            _fraction("misfire_phasor_change", self.misfire_phasor_change, 1.0))
         object.__setattr__(self, "misfire_order_phasor_change",
                            _fraction("misfire_order_phasor_change", self.misfire_order_phasor_change, 2.0))
-        k = self.crack_phasor_noise
-        if k is not None:
-            if isinstance(k, bool) or not isinstance(k, int | float) or not 0.0 < float(k) < math.inf:
-                raise RuleConfigError(f"crack_phasor_noise must be a positive number of noise RMS or null, got {k!r}")
-            object.__setattr__(self, "crack_phasor_noise", float(k))
+        for name, what in (("crack_phasor_noise", "noise RMS"), ("crack_index_noise", "standard deviations")):
+            k = getattr(self, name)
+            if k is not None:
+                if isinstance(k, bool) or not isinstance(k, int | float) or not 0.0 < float(k) < math.inf:
+                    raise RuleConfigError(f"{name} must be a positive number of {what} or null, got {k!r}")
+                object.__setattr__(self, name, float(k))
 
     def band_checks(self) -> tuple[BandCheck, ...]:
         """Every comparison of a feature with its band these rules make, in the order they need the bands.
@@ -255,6 +262,18 @@ ORDER_QUARTER_MISFIRE_CHANGE = ideal_order_change(0.25)
 #: threshold and the smallest K_open/Kd0 = 0.5 rotation crack's 1.3 times it.
 CRACK_PHASOR_NOISE = 3.0
 
+#: How many standard deviations of the record's own noise-only excess the sideband index must pass for
+#: the ``sideband`` preset (:mod:`diagnostics.index_noise`). Under noise alone each squared amplitude is
+#: exponential about the noise's mean square, and the excess over its standard deviation as the record
+#: estimates it is (G_s - (N_s/N_c) G_c) / ((G_c/N_c) sqrt(N_s + N_s^2/N_c)), G ~ Gamma(N): with the
+#: N_s = 5 sidebands and N_c = 11 control frequencies of the commissioning speeds it passes 10 in about
+#: 1 in 7,000 noise-only records (Monte Carlo, 4 million draws; tests/diagnostics/test_sidebands.py
+#: checks the law against the index), near the crack phasor rule's 1 in 8,100. From the noise's
+#: statistics; on the development machines (seed 2024, 24 a sensor, 480 healthy records and 240 rotation
+#: cracks each against their commissioned baselines) 5 and 7 kept 2 and 1 of the flywheel pickup's two
+#: healthy `crack` verdicts, 10 none, and no crack was lost at any of them.
+CRACK_INDEX_NOISE = 10.0
+
 #: Named rule sets. ``paper``: the paper's rule (Section 3.4), 5 f_driven above its band and
 #: the ripple index above its band — also ``RuleConfig()``. ``sideband``: the crack sideband
 #: index (:mod:`diagnostics.sidebands`) above its band by 0.35 of the band's width (at least
@@ -274,6 +293,8 @@ CRACK_PHASOR_NOISE = 3.0
 #: moves beyond the baseline's spread and :data:`CRACK_PHASOR_NOISE` noise RMS: a crack opening with the
 #: shaft's rotation adds its own line to the machine's healthy one there, which the index, an amplitude,
 #: sees only once it outgrows the healthy line and the day's noise (:mod:`diagnostics.sidebands`).
+#: The index's threshold is raised to :data:`CRACK_INDEX_NOISE` standard deviations of the record's
+#: own noise where that lies above the band's (:mod:`diagnostics.index_noise`).
 RULE_PRESETS: dict[str, RuleConfig] = {
     "paper": RuleConfig(),
     "sideband": RuleConfig(crack_features=("sideband_index",), crack_requires_ripple=False,
@@ -281,7 +302,7 @@ RULE_PRESETS: dict[str, RuleConfig] = {
                            misfire_rise_margin=Margin(0.25, 1.0), imbalance_features=("1x",),
                            crack_assess_ratio=0.3, misfire_phasor_change=QUARTER_MISFIRE_CHANGE,
                            misfire_order_phasor_change=ORDER_QUARTER_MISFIRE_CHANGE,
-                           crack_phasor_noise=CRACK_PHASOR_NOISE),
+                           crack_phasor_noise=CRACK_PHASOR_NOISE, crack_index_noise=CRACK_INDEX_NOISE),
 }
 #: The rule set the service and ``iasmon diagnose`` use unless told otherwise.
 DEFAULT_RULE_PRESET = "sideband"

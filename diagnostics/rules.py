@@ -53,6 +53,7 @@ from diagnostics.explain import explain
 from diagnostics.features import RIPPLE_FEATURE, Features
 from diagnostics.findings import Finding, Margin, check_band
 from diagnostics.fit_check import FitCheck, check_fit, of_this_machine
+from diagnostics.index_noise import above_index_noise
 from diagnostics.phasor_rules import (
     ORDER_CHANGE_FEATURE,
     PHASOR_CHANGE_FEATURE,
@@ -208,8 +209,9 @@ def _graded(finding: Finding, model: SeverityModel | None, crank_hz: float) -> F
 
 
 def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[Finding],
-                  crank_hz: float) -> tuple[bool | None, str | None]:
-    """Whether the crack rule can see a crack of ``cfg.crack_assess_ratio`` here, and why not."""
+                  crank_hz: float, raised: Mapping[str, str]) -> tuple[bool | None, str | None]:
+    """Whether the crack rule can see a crack of ``cfg.crack_assess_ratio`` here, and why not
+    (``raised``: the features whose threshold the record's own noise set)."""
     ratio = cfg.crack_assess_ratio
     if ratio is None or model is None:
         return None, None
@@ -222,6 +224,10 @@ def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[
         if sig is None:
             reasons.append(f"the severity tables hold no simulated {c.feature} of a crack of K_open/Kd0 = "
                            f"{ratio:g} at {crank_hz:.3g} Hz")
+        elif sig <= c.threshold and c.feature in raised:
+            reasons.append(f"a crack of K_open/Kd0 = {ratio:g} raises {c.feature} to {sig:.3g} at {crank_hz:.3g} Hz "
+                           f"(simulated), not above this record's threshold {c.threshold:.3g}, which its own noise "
+                           "sets")
         elif sig <= c.threshold:
             reasons.append(f"a crack of K_open/Kd0 = {ratio:g} raises {c.feature} to {sig:.3g} at {crank_hz:.3g} Hz "
                            f"(simulated), not above this baseline's threshold {c.threshold:.3g}: "
@@ -263,10 +269,17 @@ def _misfire_rule(cfg: RuleConfig, features: Features, bands: Mapping[str, Band]
 
 
 def _crack_rule(cfg: RuleConfig, features: Features,
-                bands: Mapping[str, Band]) -> tuple[list[Finding], list[Finding], bool]:
-    """The crack rule: the crack components' rises (any or all) and, if required, the ripple index's."""
+                bands: Mapping[str, Band]) -> tuple[list[Finding], list[Finding], bool, dict[str, str]]:
+    """The crack rule: the crack components' rises (any or all) and, if required, the ripple index's;
+    and, by feature, the notes of thresholds the record's own noise raised."""
     comps = [check_band("crack", name, features.value(name), bands[name], cfg.crack_margin, "above")
              for name in cfg.crack_features]
+    raised: dict[str, str] = {}
+    if cfg.crack_index_noise is not None:
+        for i, c in enumerate(comps):
+            comps[i], note = above_index_noise(c, features, bands, cfg.crack_index_noise)
+            if note is not None:
+                raised[c.feature] = note
     combine = any if cfg.crack_mode == "any" else all
     crack = combine(c.exceeded for c in comps)
     moved = None if cfg.crack_phasor_noise is None else crack_phasor_check(features, bands, cfg.crack_phasor_noise)
@@ -279,7 +292,7 @@ def _crack_rule(cfg: RuleConfig, features: Features,
         ripple.append(check_band("crack", RIPPLE_FEATURE, features.ripple_index,
                                  bands[RIPPLE_FEATURE], cfg.ripple_margin, "above"))
         crack = crack and ripple[0].exceeded
-    return comps, ripple, crack
+    return comps, ripple, crack, raised
 
 
 def _imbalance_rule(cfg: RuleConfig, features: Features, bands: Mapping[str, Band], mis: _MisfireOutcome,
@@ -428,11 +441,11 @@ def _apply_rules(cfg: RuleConfig, features: Features, bands: Mapping[str, Band],
     without a crack's signature (:meth:`FitCheck.unmatched_crack`; the crack is then left out of the verdict,
     and beside a misfire reported not assessable)."""
     mis = _misfire_rule(cfg, features, bands, model, f_sev)
-    comps, ripple, crack = _crack_rule(cfg, features, bands)
+    comps, ripple, crack, raised = _crack_rule(cfg, features, bands)
     conditions: list[str] = []
-    notes: list[str] = []
+    notes = list(raised.values())
     banded = [c for c in comps if c.feature in cfg.crack_features]  # those the severity tables hold
-    assessable, why = _assess_crack(cfg, model, banded, features.crank_hz)
+    assessable, why = _assess_crack(cfg, model, banded, features.crank_hz, raised)
     unmatched = foreign.unmatched_crack(comps) if crack and assessable is not False and foreign is not None else None
     if unmatched is not None:
         assessable = False

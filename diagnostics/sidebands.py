@@ -30,6 +30,14 @@ together with the 20 diagnostic components, so that the strong lines do not
 leak into the weak sidebands. Sidebands closer than 2 % of f to a component,
 below f/4, or above ``max_hz`` are left out.
 
+**The index's own noise.** Under noise alone each reading's squared amplitude is
+exponentially distributed about the noise's mean square sigma^2, so the excess
+``sum_s A_s^2 - (N_s / N_c) sum_c A_c^2`` has mean 0 and standard deviation
+``sigma^2 sqrt(N_s + N_s^2 / N_c)``. :data:`SIDEBAND_INDEX_NOISE_FEATURE` is the index that one
+such standard deviation gives, ``sigma (N_s + N_s^2 / N_c)^(1/4) / A(1fd)``: the record's own
+noise floor of the index, which the baseline's records need not share (a day whose broadband
+response is many times theirs reads a large index from noise alone).
+
 **The first sideband's phasor.** A crack that opens and closes with the driven shaft's
 rotation (half of every turn) modulates its stiffness at f_driven, and the twist it carries
 is dominated by the firing order 0.5x: its strongest line is the sideband 0.5x + 1fd. The
@@ -65,6 +73,7 @@ from diagnostics.spectrum import tone_phasors
 __all__ = [
     "CRACK_SIDEBAND",
     "SIDEBAND_FEATURE",
+    "SIDEBAND_INDEX_NOISE_FEATURE",
     "SIDEBAND_NOISE_FEATURE",
     "SIDEBAND_PHASOR_FEATURES",
     "sideband_features",
@@ -74,6 +83,9 @@ __all__ = [
 
 #: Name of the sideband index among the features.
 SIDEBAND_FEATURE = "sideband_index"
+#: Name of the index's own noise floor among the features: the index one standard deviation of the
+#: noise-only excess gives (dimensionless, relative to the parent line 1fd).
+SIDEBAND_INDEX_NOISE_FEATURE = "sideband_index_noise"
 #: Odd multiples m of f/2 and harmonics n of f_driven whose sidebands are summed.
 HALF_ORDERS = (1, 3, 5)
 DRIVEN_ORDERS = (1,)
@@ -169,7 +181,8 @@ def sideband_features(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: flo
     Returns
     -------
     dict of str to float
-        :data:`SIDEBAND_FEATURE` always (0 when there is nothing to be modulated); the parts of W
+        :data:`SIDEBAND_FEATURE` always (0 when there is nothing to be modulated); beside a
+        measured index its noise floor :data:`SIDEBAND_INDEX_NOISE_FEATURE`; the parts of W
         (:data:`SIDEBAND_PHASOR_FEATURES`) and :data:`SIDEBAND_NOISE_FEATURE` (all dimensionless)
         only where the 1fd line stands :data:`PARENT_SNR` times above the noise, the 0.5x carrier
         is read and the sideband lies below the limit.
@@ -209,7 +222,9 @@ def sideband_features(ias_deg_s: ArrayLike, sample_rate_hz: float, crank_hz: flo
     if parent <= 1e-9 * level or parent**2 <= PARENT_SNR**2 * noise_ms:
         return {SIDEBAND_FEATURE: 0.0}  # no propeller line above the noise: the modulation cannot be measured
     excess = float(np.sum(side**2) - len(side) * noise_ms)
-    out = {SIDEBAND_FEATURE: math.sqrt(max(excess, 0.0)) / parent}
+    excess_sd = noise_ms * math.sqrt(len(side) + len(side) ** 2 / len(ctrl))
+    out = {SIDEBAND_FEATURE: math.sqrt(max(excess, 0.0)) / parent,
+           SIDEBAND_INDEX_NOISE_FEATURE: math.sqrt(excess_sd) / parent}
     carrier = complex(phasors[names.index("0.5x")]) if "0.5x" in comps else 0j
     if CRACK_SIDEBAND in sides and abs(carrier) > 1e-9 * level:
         z = complex(phasors[len(comps) + list(sides).index(CRACK_SIDEBAND)])

@@ -24,7 +24,7 @@ from diagnostics.baseline import Band, Baseline, GridPoint, Provenance
 from diagnostics.cylinders import order_referenced
 from diagnostics.errors import BaselineError, FeatureError, RuleConfigError, ShortRecordWarning
 from diagnostics.features import Features
-from diagnostics.rules import VERDICTS, Margin, RuleConfig, diagnose
+from diagnostics.rules import VERDICTS, Finding, Margin, RuleConfig, diagnose
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
 
 
@@ -516,6 +516,78 @@ class TestForeignBaselineCrack:
         feats = Features(crank_hz=30.0, components={"0.5x": 105.0, "1x": 1.0, "5fd": 2.1}, ripple_index=0.0056,
                          indices={"sideband_index": 0.003})
         assert diagnose(feats, self.simulated(), rules=RuleConfig()).verdict == "crack"
+
+
+class TestIndexNoise:
+    """The sideband index's threshold for a record is at least sqrt(k) times its own noise floor
+    (k = 10 standard deviations of the noise-only excess in the ``sideband`` preset), and the
+    diagnosis says where that raised it."""
+
+    THRESHOLD = TestForeignBaselineCrack.THRESHOLD  # the band's: 0.0064
+
+    @staticmethod
+    def features(side: float, floor: float) -> Features:
+        return Features(crank_hz=30.0, components={"0.5x": 105.0, "1x": 1.0, "5fd": 1.9}, ripple_index=0.001,
+                        indices={"sideband_index": side, "sideband_index_noise": floor})
+
+    def judge(self, side: float, floor: float, *, baseline: Baseline | None = None,
+              rules: RuleConfig | None = None) -> Any:
+        from diagnostics.rules import rule_preset
+
+        return diagnose(self.features(side, floor), baseline or TestPresets.baseline(),
+                        rules=rules or rule_preset("sideband"))
+
+    @staticmethod
+    def index(d: Any) -> Finding:
+        return next(f for f in d.findings if f.feature == "sideband_index")
+
+    def test_a_quiet_record_keeps_the_bands_threshold(self) -> None:
+        # sqrt(10) * 0.002 = 0.00632, below the band's 0.0064
+        d = self.judge(self.THRESHOLD + EPS, 0.002)
+        assert d.verdict == "crack" and self.index(d).threshold == pytest.approx(self.THRESHOLD)
+        assert not any("raised" in n for n in d.notes)
+
+    def test_a_noisy_record_needs_an_index_beyond_its_own_noise(self) -> None:
+        floor = math.sqrt(10.0) * 0.004  # 0.01265
+        below = self.judge(floor - EPS, 0.004)
+        assert below.verdict == "normal"
+        assert self.index(below).threshold == pytest.approx(floor) and not self.index(below).exceeded
+        assert below.notes[0].startswith("crack: the sideband index's threshold is raised from 0.0064 to 0.0126 "
+                                         "by this record's own noise (its noise floor 0.004)")
+        assert below.to_dict()["notes"] == list(below.notes)  # the sentence travels with the JSON
+        assert self.judge(floor + EPS, 0.004).verdict == "crack"
+
+    def test_the_note_compares_the_floor_with_the_baselines_records(self) -> None:
+        base = TestPresets.baseline()
+        grid = tuple(dataclasses.replace(g, bands={**g.bands, "sideband_index_noise": band(0.0005, 0.0015)})
+                     for g in base.grid)
+        d = self.judge(0.005, 0.004, baseline=dataclasses.replace(base, grid=grid))
+        assert "(its noise floor 0.004, 4 times the 0.001 typical of the baseline's records)" in d.notes[0]
+
+    def test_without_the_floor_or_the_setting_the_band_decides(self) -> None:
+        from diagnostics.rules import rule_preset
+
+        plain = TestPresets.features(side=self.THRESHOLD + EPS)  # a record read before the floor existed
+        assert diagnose(plain, TestPresets.baseline(), rules=rule_preset("sideband")).verdict == "crack"
+        off = dataclasses.replace(rule_preset("sideband"), crack_index_noise=None)
+        assert self.judge(self.THRESHOLD + EPS, 0.004, rules=off).verdict == "crack"
+
+    def test_the_assessability_gate_reads_the_records_threshold(self) -> None:
+
+        # a crack of K_open/Kd0 = 0.3 raises the index to 0.02 at every speed (simulated)
+        crk = SeverityRelation("crack", "sideband_index", "stiffness_ratio", "value",
+                               (SeverityCurve(20.0, (0.005, 0.02), (1.0, 0.3)),
+                                SeverityCurve(40.0, (0.005, 0.02), (1.0, 0.3))))
+        base = dataclasses.replace(TestPresets.baseline(), severity=SeverityModel(relations=(crk,)))
+        assert self.judge(0.005, 0.002, baseline=base).crack_assessable is True
+        loud = self.judge(0.005, 0.007, baseline=base)  # the record's threshold sqrt(10) * 0.007 = 0.0221
+        assert loud.crack_assessable is False and "crack-not-assessable" in loud.conditions
+        assert any("not above this record's threshold 0.0221, which its own noise sets" in n for n in loud.notes)
+
+    def test_the_setting_is_validated(self) -> None:
+        for bad in (0.0, -1.0, True, math.inf):
+            with pytest.raises(RuleConfigError, match="crack_index_noise"):
+                RuleConfig(crack_index_noise=bad)
 
 
 def test_every_warning_has_its_own_code_apart_from_the_errors() -> None:

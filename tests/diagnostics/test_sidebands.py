@@ -7,6 +7,12 @@ the sideband's amplitude over the carrier's, angle the sideband's phase less the
 noise of known variance added many times over gives the scatter the noise feature must predict
 (a complex Gaussian move whose mean square is the noise RMS squared). The rule's threshold is the
 closed form max(spread radius, k sqrt(own^2 + typical^2 / n)).
+
+The index's own noise floor is checked against the law of its statistic under noise alone, drawn
+here from numpy's gamma generator: each squared amplitude is exponential about the noise's mean
+square, so the noise-subtracted excess over its estimated standard deviation is
+``(G_s - (N_s/N_c) G_c) / ((G_c/N_c) sqrt(N_s + N_s^2/N_c))`` with ``G_s ~ Gamma(N_s)`` and
+``G_c ~ Gamma(N_c)`` independent (the control frequencies estimate the mean square too).
 """
 
 from __future__ import annotations
@@ -21,10 +27,13 @@ from diagnostics.baseline import Band
 from diagnostics.features import Features
 from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE, crack_phasor_check
 from diagnostics.sidebands import (
+    CONTROL_OFFSETS,
     SIDEBAND_FEATURE,
+    SIDEBAND_INDEX_NOISE_FEATURE,
     SIDEBAND_NOISE_FEATURE,
     SIDEBAND_PHASOR_FEATURES,
     sideband_features,
+    sideband_frequencies,
     sideband_index,
 )
 
@@ -77,6 +86,34 @@ def test_the_noise_feature_is_the_rms_of_the_move_noise_makes() -> None:
         noise.append(out[SIDEBAND_NOISE_FEATURE] ** 2)
     ratio = float(np.mean(moves)) / float(np.mean(noise))
     assert 0.75 < ratio < 1.33, ratio  # 150 exponential draws: the mean within ±25 % at 99.8 %
+
+
+def test_noise_alone_passes_the_index_noise_floor_as_the_excess_law_says() -> None:
+    n_s = len(sideband_frequencies(CRANK, gear_ratio=G, max_hz=0.45 * FS))
+    n_c = len(sideband_frequencies(CRANK, gear_ratio=G, max_hz=0.45 * FS, offsets=CONTROL_OFFSETS))
+    law = np.random.default_rng(0)
+    g_s, g_c = law.gamma(n_s, 1.0, 10**6), law.gamma(n_c, 1.0, 10**6)
+    t_law = (g_s - n_s / n_c * g_c) / (g_c / n_c * math.sqrt(n_s + n_s**2 / n_c))
+    rng = np.random.default_rng(11)
+    draws = 600
+    ratio = np.empty(draws)
+    for i in range(draws):  # no sideband: the index is noise alone
+        out = sideband_features(_ias(0.0, 0.0, noise_sd=3.0, rng=rng), FS, CRANK, gear_ratio=G)
+        ratio[i] = (out[SIDEBAND_FEATURE] / out[SIDEBAND_INDEX_NOISE_FEATURE]) ** 2  # the excess in its SDs
+    for k in (1.0, 3.0):
+        p = float(np.mean(t_law > k))
+        tolerance = 4.0 * math.sqrt(p * (1.0 - p) / draws)  # binomial, 4 SD
+        assert abs(float(np.mean(ratio > k)) - p) < tolerance, (k, float(np.mean(ratio > k)), p)
+
+
+def test_the_index_noise_floor_scales_with_the_noise_over_the_parent_line() -> None:
+    rng = np.random.default_rng(3)
+    quiet = [sideband_features(_ias(0.0, 0.0, noise_sd=1.0, rng=rng), FS, CRANK, gear_ratio=G)
+             [SIDEBAND_INDEX_NOISE_FEATURE] for _ in range(40)]
+    loud = [sideband_features(_ias(0.0, 0.0, noise_sd=4.0, rng=rng), FS, CRANK, gear_ratio=G)
+            [SIDEBAND_INDEX_NOISE_FEATURE] for _ in range(40)]
+    # the floor is linear in the noise RMS (over a parent line of the same size)
+    assert float(np.median(loud)) / float(np.median(quiet)) == pytest.approx(4.0, rel=0.15)
 
 
 def test_without_a_propeller_line_there_is_no_phasor() -> None:
