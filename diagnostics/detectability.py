@@ -37,7 +37,11 @@ moved by the rule's margin (:class:`diagnostics.rules.Margin`):
 
   and the stated crack is the mildest with ``P >= p``: ``rho(r) >= sqrt(T² - mean²) exp(z_p sigma)``
   (docs/crack.md, "The stated minimum detectable crack", derives it and says why the target
-  "at most 10 % found at half of it" cannot then be met too, by the index alone). The crack
+  "at most 10 % found at half of it" cannot then be met too, by the index alone). Where the rule
+  set asks the index to pass the recording's own noise floor (``crack_index_noise``) and the bands
+  hold the floor's, ``T`` is the record's, ``max(T, sqrt(k) x floor)``, and ``P`` is averaged over
+  the floor, log-normal about the band's typical with the first sideband's noise spread
+  (:data:`CRACK_PHASOR_NOISE_SPREADS`: the same day's noise over the 1fd line). The crack
   phasor rule (``crack_phasor_noise``) is read beside it: the simulated crack's move of the first
   crack sideband's phasor W (``metadata["crack_phasor_moves"]``) times a log-normal model error
   (:data:`CRACK_PHASOR_SPREADS`, by sensor), plus the healthy records' scatter of W, past the
@@ -68,7 +72,12 @@ from diagnostics.phasor_detectability import crack_phasor_probability
 from diagnostics.phasor_rules import SIDEBAND_CHANGE_FEATURE
 from diagnostics.rules import RuleConfig, crack_signature
 from diagnostics.severity import SeverityModel, crack_phasor_move, signature_speed
-from diagnostics.sidebands import SIDEBAND_NOISE_FEATURE, SIDEBAND_PHASOR_FEATURES
+from diagnostics.sidebands import (
+    SIDEBAND_FEATURE,
+    SIDEBAND_INDEX_NOISE_FEATURE,
+    SIDEBAND_NOISE_FEATURE,
+    SIDEBAND_PHASOR_FEATURES,
+)
 from plaindata import PlainData
 
 __all__ = ["CRACK_PHASOR_NOISE_SPREAD", "CRACK_PHASOR_NOISE_SPREADS", "CRACK_PHASOR_SPREAD", "CRACK_PHASOR_SPREADS",
@@ -327,19 +336,60 @@ def crack_detection_probability(rise: float, threshold: float, mean: float, spre
     return 0.5 * (1.0 + math.erf(x / (sd * math.sqrt(2.0))))
 
 
+#: Gauss-Legendre nodes of the average over the recording's own noise floor of the sideband index, and
+#: the standard normal range it covers.
+_FLOOR_NODES = np.polynomial.legendre.leggauss(48)
+_FLOOR_Z = 8.0
+
+
+def _over_index_floor(rise: float, threshold: float, band: Band, spread: CrackRiseSpread, k: float,
+                      typical: float, noise: RecordNoiseSpread) -> float:
+    """:func:`crack_detection_probability` averaged over the recording's own floor of the sideband index,
+    ``typical`` times a log-normal factor ``noise`` (the same day's noise as the first sideband's: the floor is
+    its RMS over the 1fd line instead of the 0.5x carrier), the record's threshold being
+    ``max(threshold, sqrt(k) x floor)`` (:func:`diagnostics.index_noise.above_index_noise`).
+
+    Below the floor ``z*`` that starts to raise it the threshold is the band's, so the average is
+    ``Phi(z*) p(threshold)`` plus the integral of ``phi(z) p(sqrt(k) floor(z))`` above ``z*``, whose
+    integrand is smooth (Gauss-Legendre)."""
+    def chance(t: float) -> float:
+        return crack_detection_probability(rise, t, band.mean, spread, band.std)
+
+    scale = math.sqrt(k) * typical * math.exp(noise.log_median)
+    if noise.log_sd == 0.0:
+        return chance(max(threshold, scale))
+    z_star = math.log(threshold / scale) / noise.log_sd if threshold > 0.0 else -_FLOOR_Z
+    if z_star >= _FLOOR_Z:
+        return chance(threshold)
+    lo = max(z_star, -_FLOOR_Z)
+    x, w = _FLOOR_NODES
+    z = lo + 0.5 * (_FLOOR_Z - lo) * (x + 1.0)
+    density = np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+    raised = [chance(scale * math.exp(noise.log_sd * float(zi))) for zi in z]
+    below = 0.5 * (1.0 + math.erf(lo / math.sqrt(2.0)))
+    return below * chance(threshold) + 0.5 * (_FLOOR_Z - lo) * float(np.dot(w * density, raised))
+
+
 def _crack_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig, ratio: float,
-                  signature_hz: float, spread: CrackRiseSpread) -> float | None:
+                  signature_hz: float, spread: CrackRiseSpread, noise: RecordNoiseSpread | None = None) -> float | None:
     """Probability that the rule's crack features call a crack of ``ratio``: "any" the likeliest feature's
-    (a lower bound), "all" their product (taken as independent); None off the tables."""
+    (a lower bound), "all" their product (taken as independent); None off the tables. With ``noise`` and a
+    rule set that asks the sideband index to pass the record's own noise floor (``crack_index_noise``, the
+    floor's band at hand), the index's probability is averaged over the recording's floor."""
     feats = [f for f in rules.crack_features if f in bands]
+    floor = bands.get(SIDEBAND_INDEX_NOISE_FEATURE)
     chance = []
     for f in feats:
         rise = _crack_rise(model, f, ratio, signature_hz)
         if rise is None:
             continue
         b = bands[f]
-        chance.append(crack_detection_probability(rise, b.max + rules.crack_margin.of(b, b.max), b.mean,
-                                                  spread, b.std))
+        threshold = b.max + rules.crack_margin.of(b, b.max)
+        k = rules.crack_index_noise
+        if f == SIDEBAND_FEATURE and k is not None and noise is not None and floor is not None and floor.mean > 0.0:
+            chance.append(_over_index_floor(rise, threshold, b, spread, k, floor.mean, noise))
+        else:
+            chance.append(crack_detection_probability(rise, threshold, b.mean, spread, b.std))
     if not chance:
         return None
     if rules.crack_mode == "all":
@@ -370,7 +420,7 @@ def _any_chance(model: SeverityModel, bands: dict[str, Band], rules: RuleConfig,
                 phasor_spread: CrackRiseSpread, noise: RecordNoiseSpread) -> tuple[float | None, float | None]:
     """(the crack features' probability, the crack phasor rule's) for a crack of ``ratio``; either None
     where it cannot be said."""
-    return (_crack_chance(model, bands, rules, ratio, signature_hz, spread),
+    return (_crack_chance(model, bands, rules, ratio, signature_hz, spread, noise),
             _phasor_chance(model, phasor, ratio, signature_hz, phasor_spread, noise))
 
 

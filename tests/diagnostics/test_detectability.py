@@ -26,13 +26,15 @@ from diagnostics.detectability import (
     CRACK_RATIO_STEP,
     CRACK_RISE_SPREAD,
     CrackRiseSpread,
+    RecordNoiseSpread,
+    crack_detection_at,
     crack_detection_probability,
     minimum_detectable,
 )
 from diagnostics.features import Features
 from diagnostics.rules import RuleConfig, diagnose, rule_preset
 from diagnostics.severity import DepthMap, SeverityCurve, SeverityModel, SeverityRelation
-from diagnostics.sidebands import SIDEBAND_FEATURE
+from diagnostics.sidebands import SIDEBAND_FEATURE, SIDEBAND_INDEX_NOISE_FEATURE
 
 FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: The log-sd the sideband band's own std (0.002, mean 0.005) adds to the rise needed over 0.0135.
@@ -286,6 +288,51 @@ class TestCrackDetectionProbability:
     def test_negative_spread_is_refused(self) -> None:
         with pytest.raises(ValueError, match="model_log_sd"):
             CrackRiseSpread(-0.1, 0.0)
+
+
+class TestTheIndexOverTheRecordsNoiseFloor:
+    """The sideband index's threshold for a recording is ``max(T, sqrt(10) x its own floor)`` in the
+    ``sideband`` preset; the stated probability averages over the floor, log-normal about the baseline's
+    typical. Truth: recordings drawn here (the machine's line 0.005 and a log-normal rise in quadrature, a
+    log-normal floor), counted above their own thresholds. T = 0.01 + max(0.35 x 0.01, 0.001) = 0.0135;
+    the rise at K_open/Kd0 = 0.9 is 0.1 x (1 - 0.9) = 0.01 (the tables of ``_baseline``)."""
+
+    @staticmethod
+    def baseline(typical_floor: float | None) -> Baseline:
+        bl = _baseline({20.0: 0.4, 40.0: 0.4}, 0.1)
+        extra = {} if typical_floor is None else {
+            SIDEBAND_INDEX_NOISE_FEATURE: Band(min=0.5 * typical_floor, max=2.0 * typical_floor, mean=typical_floor,
+                                               std=0.3 * typical_floor, count=20)}
+        index = Band(min=0.0, max=0.01, mean=0.005, std=0.0, count=20)
+        grid = tuple(GridPoint(crank_hz=g.crank_hz, bands={**g.bands, SIDEBAND_FEATURE: index, **extra})
+                     for g in bl.grid)
+        return dataclasses.replace(bl, grid=grid)
+
+    @pytest.mark.parametrize(("typical", "noise_sd"), [(0.002, 0.7), (0.005, 0.7), (0.005, 0.25)])
+    def test_against_a_monte_carlo_draw(self, typical: float, noise_sd: float) -> None:
+        rng = np.random.default_rng(5)
+        n = 400_000
+        rise = 0.01 * np.exp(0.3 * rng.standard_normal(n))
+        floor = typical * np.exp(noise_sd * rng.standard_normal(n))
+        share = float(np.mean(np.hypot(0.005, rise) > np.maximum(0.0135, math.sqrt(10.0) * floor)))
+        p = crack_detection_at(self.baseline(typical), rule_preset("sideband"), 20.0, 0.9,
+                               spread=CrackRiseSpread(0.3, 0.0), noise_spread=RecordNoiseSpread(noise_sd))
+        assert p == pytest.approx(share, abs=0.004)
+
+    def test_a_quiet_machine_keeps_the_bands_threshold(self) -> None:
+        quiet = crack_detection_at(self.baseline(1e-6), rule_preset("sideband"), 20.0, 0.9,
+                                   spread=CrackRiseSpread(0.3, 0.0), noise_spread=RecordNoiseSpread(0.7))
+        plain = crack_detection_at(self.baseline(None), rule_preset("sideband"), 20.0, 0.9,
+                                   spread=CrackRiseSpread(0.3, 0.0))
+        assert quiet == pytest.approx(plain, abs=1e-12)
+
+    def test_a_noisy_machine_is_stated_a_larger_crack(self) -> None:
+        spread = CrackRiseSpread(0.3, 0.0)
+        loud = minimum_detectable(self.baseline(0.005), rule_preset("sideband"), 20.0, spread=spread)
+        plain = minimum_detectable(self.baseline(None), rule_preset("sideband"), 20.0, spread=spread)
+        assert loud is not None and plain is not None
+        assert loud.crack_stiffness_ratio is not None and plain.crack_stiffness_ratio is not None
+        assert loud.crack_stiffness_ratio < plain.crack_stiffness_ratio
 
 
 class TestBeyondTheLastGridSpeed:
