@@ -71,7 +71,10 @@ KERNELS: dict[str, Kernel] = {
               for n, x in (("f4", F4), ("f8", F8)))
         + tuple(Export(f"fit_edges_{n}", (x, I8, F8, F8, int, F8, float, F8, F8, I8, I8, I8, I8, float, float,
                                           float, F8, F8, F8, F8_2D), source="fit_edges")
-                for n, x in (("f4", F4), ("f8", F8))),
+                for n, x in (("f4", F4), ("f8", F8)))
+        # the edge-duration count over the windows the fixed trigger kept (samples, rows, the first
+        # column, plateau, width, edges smoothed, the band; work: the levels; out: the count and the edges)
+        + (Export("window_count", (F8_2D, I8, int, int, int, int, float, float, F8, F8, I8)),),
         host_cpu=True,  # its loops over the edges vectorise with this CPU's instructions: 2.4x faster
     ),
 }

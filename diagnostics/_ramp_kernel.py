@@ -26,7 +26,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["fit_edges", "plateau_sums"]
+__all__ = ["fit_edges", "plateau_sums", "window_count"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -191,3 +191,87 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
         for c in range(n_cols):
             model = min(max(0.5 + (offsets[c] - best[e]) / tau, 0.0), 1.0)
             resid[c, k] += v[c, e] - model
+
+
+
+@numba.njit(cache=True, nogil=True)
+def window_count(samples, rows, col0, plateau, width, smooth, below, above, low, high, counts):
+    """The count of :func:`diagnostics.step_instants.edge_duration`, from the windows the trigger kept.
+
+    Per window (row ``rows[e]`` of ``samples``, its first sample at column ``col0``, ``width``
+    samples): the means of its first and of its last ``plateau`` samples (summed in order), each
+    averaged over ``smooth`` neighbouring windows (a centred running mean, shorter at the ends, as
+    :func:`diagnostics._local_fits.running_mean`: the sum of the values over the count); then, over
+    the windows whose swing (the later level less the earlier) is positive, the inner samples
+    normalised between the levels, ``(v - lo) / swing``, strictly between ``below`` and ``above``.
+
+    Parameters
+    ----------
+    samples : float64 array, shape (R, W)
+        The samples around each rise (:class:`diagnostics.hysteresis.RiseWindows`), V.
+    rows : int64 array, shape (E,), E >= 1
+        The row of each window.
+    col0, plateau, width, smooth : int
+    below, above : float
+        The band of normalised values counted.
+    low, high : float64 arrays, shape (E,)
+        Work space: the plateau means, then the levels before and after each window, V.
+    counts : int64 array, shape (2,)
+        Out: the samples counted, and the windows with a positive swing.
+
+    Notes
+    -----
+    The running sums are formed term by term over the window, edge by edge in a vectorised
+    loop, where numpy's ``np.convolve`` sums each window by a BLAS dot product: the levels can
+    differ from numpy's in their last bits, and a normalised sample moves across ``below`` or
+    ``above`` only when it lies within that of them (the count is an integer: the duration is
+    otherwise the same number).
+    """
+    n = rows.size
+    for e in range(n):
+        r = rows[e]
+        total = samples[r, col0]
+        for c in range(1, plateau):
+            total += samples[r, col0 + c]
+        low[e] = total / plateau
+        c1 = col0 + width - plateau
+        total = samples[r, c1]
+        for c in range(1, plateau):
+            total += samples[r, c1 + c]
+        high[e] = total / plateau
+    if n > 2 and smooth > 1:
+        span = min(smooth, n if n % 2 == 1 else n - 1)
+        lead = (span - 1) // 2
+        lo_sum = np.zeros(n)
+        hi_sum = np.zeros(n)
+        for k in range(-lead, span - lead):  # output e holds values e - lead .. e + span - 1 - lead
+            e0 = max(0, -k)
+            e1 = min(n, n - k)
+            # slices indexed from 0: the loops vectorise (no aliasing of the sums and the values to check)
+            into, term = lo_sum[e0:e1], low[e0 + k : e1 + k]
+            for e in range(e1 - e0):
+                into[e] += term[e]
+            into, term = hi_sum[e0:e1], high[e0 + k : e1 + k]
+            for e in range(e1 - e0):
+                into[e] += term[e]
+        for e in range(n):
+            count = min(e + span - 1 - lead, n - 1) - max(e - lead, 0) + 1
+            low[e] = lo_sum[e] / count
+            high[e] = hi_sum[e] / count
+    inner = width - 2 * plateau
+    counted = np.int64(0)
+    good = 0
+    for e in range(n):
+        level = low[e]
+        swing = high[e] - level
+        if not swing > 0.0:
+            continue
+        good += 1
+        row = samples[rows[e], col0 + plateau : col0 + plateau + inner]
+        here = np.int64(0)
+        for c in range(inner):  # without branches: vectorised
+            v = (row[c] - level) / swing
+            here += np.int64(v > below) * np.int64(v < above)
+        counted += here
+    counts[0] = counted
+    counts[1] = good

@@ -205,16 +205,25 @@ def _levels(low_sum: np.ndarray, high_sum: np.ndarray, plateau: int, *, rising: 
     return lo, swing, swing > 0 if rising else swing < 0
 
 
-def _kept_columns(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int
-                  ) -> list[np.ndarray] | None:
-    """Sample ``c`` of every window ``first[idx] .. first[idx] + width - 1``, float64, from the
-    trigger's kept windows; None when they do not hold them all at one column offset (then the
-    caller gathers from the trace)."""
+def _kept_column(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int) -> int | None:
+    """The column of the trigger's kept windows at which every window ``first[idx] ..
+    first[idx] + width - 1`` starts; None when they do not hold them all at one column offset."""
     if windows is None or windows.first.size != first.size or idx.size == 0:
         return None
     offset = first[idx] - windows.first[idx]
     col0 = int(offset[0])
     if col0 < 0 or col0 + width > windows.samples.shape[1] or bool(np.any(offset != col0)):
+        return None
+    return col0
+
+
+def _kept_columns(windows: RiseWindows | None, first: np.ndarray, idx: np.ndarray, width: int
+                  ) -> list[np.ndarray] | None:
+    """Sample ``c`` of every window ``first[idx] .. first[idx] + width - 1``, float64, from the
+    trigger's kept windows; None when they do not hold them all at one column offset (then the
+    caller gathers from the trace)."""
+    col0 = _kept_column(windows, first, idx, width)
+    if windows is None or col0 is None:
         return None
     lo, hi = int(idx[0]), int(idx[-1]) + 1
     # idx increases: a slice when it holds every edge from its first to its last (all but
@@ -240,6 +249,9 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *,
     ``windows``: the samples around the rises the trigger kept
     (:func:`diagnostics.hysteresis.edges_fixed_with_range`), read instead of the trace.
     """
+    counted = _duration_compiled(x, rises, falls, windows)
+    if counted is not None:
+        return counted
     steps = _steps(x, rises, falls, HALF_WINDOW, PLATEAU, windows)
     if steps is None:
         return float("nan")
@@ -248,6 +260,39 @@ def edge_duration(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, *,
     # (the mean count: the total over the edges, exact, over their number)
     inside = int(np.count_nonzero((frac > 0.2) & (frac < 0.8)))
     return inside / int(frac.shape[0]) / 0.6
+
+
+def _duration_compiled(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, windows: RiseWindows | None
+                       ) -> float | None:
+    """:func:`edge_duration` by one compiled loop over the trigger's kept windows
+    (:func:`diagnostics._ramp_kernel.window_count`: the plateau levels, their running means and the
+    count between 20 % and 80 %). The duration is a count over a count, the same number unless a
+    normalised sample lies within the levels' last bits of 20 % or 80 % (the running means are
+    summed in another order than numpy's). None when there is no compiled copy, no kept windows, or
+    they do not hold every window at one column."""
+    if windows is None:
+        return None
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    if _aot.compiled("ramp") is None:
+        return None
+    half, plateau = HALF_WINDOW, PLATEAU
+    j = np.floor(rises).astype(np.int64)
+    reach = half + plateau
+    first = j - reach + 1
+    idx = _with_room(first, j + reach, np.concatenate(([-np.inf], falls[:-1])), falls, x.size)
+    if idx.size == 0:
+        return float("nan")
+    width = 2 * reach
+    col0 = _kept_column(windows, first, idx, width)
+    if col0 is None:
+        return None
+    low, high, counts = np.empty(idx.size), np.empty(idx.size), np.zeros(2, dtype=np.int64)
+    done, _ = _aot.call("ramp", "window_count", [windows.samples, idx, col0, plateau, width, EDGES_SMOOTHED,
+                                                 0.2, 0.8, low, high, counts])
+    if not done:
+        return None
+    return int(counts[0]) / int(counts[1]) / 0.6
 
 
 def _fit_segments(tau: float) -> list[tuple[float, float, list[int], list[int], list[int]]]:

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from diagnostics import _aot, _ramp_kernel, step_instants
+from diagnostics import _aot, _ramp_kernel, hysteresis, step_instants
 from diagnostics.hysteresis import edges_fixed
 from diagnostics.step_instants import edge_duration
 from tests.aot_modules import compiled_or_skip
@@ -147,3 +147,50 @@ def test_edges_within_one_sample_run_the_numpy_version():
     rises, _ = edges_fixed(x, 3.5, 0.2)
     first = np.floor(rises[1:-1]).astype(np.int64) - 4
     assert step_instants._fit_ramps_compiled(x, first, np.arange(first.size), 0.0, rising=True, plateau=3) is None
+
+
+#: Edge durations the count is checked on: the 102.4 kHz encoder's 2.048-sample edges (the trigger's
+#: instants kept), the 51.2 kHz one's 1.024, and noisier ones.
+DURATION_CASES = [(2.048, 0.02, np.float32), (1.024, 0.02, np.float32), (1.5, 0.2, np.float64), (3.0, 0.1, np.float32)]
+
+
+@pytest.mark.parametrize(("tau", "noise", "dtype"), DURATION_CASES, ids=[f"{c[0]}-{c[1]}" for c in DURATION_CASES])
+def test_compiled_edge_count_gives_the_numpy_duration(tau, noise, dtype):
+    """The edge duration from the trigger's kept windows by the compiled count is the numpy version's
+    number (a count over a count), and that number is the edges' duration (60 % of a linear edge lies
+    between 20 and 80 % of the step; the count is a whole number of samples per edge, its mean over
+    edges at spread phases the duration to within 0.1 sample)."""
+    _compiled()
+    x = _pulses(tau, noise=noise, dtype=dtype, seed=11)
+    rises, falls, _, _, windows = hysteresis.edges_fixed_with_range(x, 3.5, 0.1, windows=True)
+    assert windows is not None
+    assert step_instants._duration_compiled(x, rises, falls, windows) is not None  # the compiled count runs
+    compiled = edge_duration(x, rises, falls, windows=windows)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(step_instants, "_duration_compiled", lambda *args, **kwargs: None)
+        plain = edge_duration(x, rises, falls, windows=windows)
+    assert compiled == plain
+    assert compiled == pytest.approx(tau, abs=0.1)
+
+
+def test_edge_count_without_kept_windows_runs_the_numpy_version():
+    _compiled()
+    x = _pulses(1.024, noise=0.02, dtype=np.float32, seed=12)
+    rises, falls = edges_fixed(x, 3.5, 0.1)
+    assert step_instants._duration_compiled(x, rises, falls, None) is None
+    assert math.isfinite(edge_duration(x, rises, falls))
+
+
+def test_compiled_edge_count_copy_gives_the_jit_numbers():
+    module = _compiled()
+    x = _pulses(1.024, noise=0.1, dtype=np.float32, seed=13)
+    rises, _, _, _, windows = hysteresis.edges_fixed_with_range(x, 3.5, 0.1, windows=True)
+    assert windows is not None
+    rows = np.arange(1, rises.size - 1, dtype=np.int64)
+    outs = []
+    for function in (_ramp_kernel.window_count, module.window_count):
+        low, high, counts = np.empty(rows.size), np.empty(rows.size), np.zeros(2, dtype=np.int64)
+        function(windows.samples, rows, 0, 3, 14, step_instants.EDGES_SMOOTHED, 0.2, 0.8, low, high, counts)
+        outs.append((low, high, counts))
+    for jit, aot in zip(*outs, strict=True):
+        np.testing.assert_array_equal(jit, aot)
