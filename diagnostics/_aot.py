@@ -4,7 +4,9 @@ The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``
 the fixed-level one with the range and the samples around each rise
 (:mod:`diagnostics._fixed_kernel`, kernel ``fixed``) are each one compiled loop over the samples,
 built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); the least-squares ramp fit of
-short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges.
+short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges, as are the
+IAS interpolant's quintic spline's prefilter, pieces and evaluation (:mod:`diagnostics._spline_kernel`,
+kernel ``spline``).
 ``iasmon extract`` and ``diagnose`` start a new process each time, and numba's JIT would cost
 that process ~0.5 s before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
@@ -12,9 +14,10 @@ cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
 a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
-of the same source, and the fixed one and the ramp fit the numpy passes of
-:mod:`diagnostics.hysteresis` and :mod:`diagnostics.step_instants`, with the same numbers
-(``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``).
+of the same source, and the fixed one, the ramp fit and the spline the numpy passes of
+:mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`, :mod:`diagnostics._bspline` and
+:mod:`diagnostics.ias`, with the same numbers (``tests/diagnostics/test_trigger_kernel.py``,
+``test_fixed_kernel.py``, ``test_ramp_kernel.py``, ``test_spline_kernel.py``).
 """
 
 from __future__ import annotations
@@ -76,6 +79,15 @@ KERNELS: dict[str, Kernel] = {
         # column, plateau, width, edges smoothed, the band; work: the levels; out: the count and the edges)
         + (Export("window_count", (F8_2D, I8, int, int, int, int, float, float, F8, F8, I8)),),
         host_cpu=True,  # its loops over the edges vectorise with this CPU's instructions: 2.4x faster
+    ),
+    # the IAS interpolant's quintic spline: one pole of the prefilter (coefficients, the pole, work
+    # space), the polynomial pieces (padded coefficients, weights; out: the pieces) and the values at
+    # instants (instants, edge instants, the filter's delay, the pieces; out: the values)
+    "spline": Kernel(
+        "spline", "diagnostics._spline_kernel", ("_spline_kernel.py",),
+        (Export("pole_pass", (F8, float, F8)), Export("pieces", (F8, F8_2D, F8_2D)),
+         Export("evaluate", (F8, F8, float, F8_2D, F8))),
+        host_cpu=True,
     ),
 }
 

@@ -47,6 +47,7 @@ Medical Imaging 19(7), 739-758, 2000 (Appendix: quintic poles and weights).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -106,8 +107,17 @@ def _mirror_start(c: np.ndarray, z: float) -> float:
     n = c.size
     period = 2 * n - 2
     terms = min(period, math.ceil(math.log(_TINY) / math.log(abs(z))))  # z^k = 0 beyond
-    k = np.arange(terms)
-    return float(np.dot(z**k, c[_mirror_index(k, n)])) / (1.0 - z**period)  # c_ext[-k] = c_ext[k]
+    # c_ext[-k] = c_ext[k]: the first samples themselves while k < n (a long sequence's every term)
+    ext = c[:terms] if terms <= n else c[_mirror_index(np.arange(terms), n)]
+    return float(np.dot(_powers(z, terms), ext)) / (1.0 - z**period)
+
+
+@functools.lru_cache(maxsize=16)
+def _powers(z: float, terms: int) -> np.ndarray:
+    """``z^k`` for ``k = 0 .. terms - 1`` (read-only; the same two poles on every call)."""
+    out = z ** np.arange(terms)
+    out.setflags(write=False)
+    return out
 
 
 def quintic_coefficients(samples: np.ndarray) -> np.ndarray:
@@ -135,6 +145,8 @@ def quintic_coefficients(samples: np.ndarray) -> np.ndarray:
     buf = np.empty(n)
     for z in POLES:
         c[0] = _mirror_start(c, z)
+        if _compiled("pole_pass", [c, z, buf]):
+            continue
         _scan_causal(c, z, buf)
         # anti-causal: y_k = z (y_{k+1} - c_k), started with the mirror value at n - 1
         last = z / (z * z - 1.0) * (c[n - 1] + z * c[n - 2])
@@ -142,6 +154,14 @@ def quintic_coefficients(samples: np.ndarray) -> np.ndarray:
         c[n - 1] = last
         _scan_anticausal(c, z, buf)
     return c
+
+
+def _compiled(function: str, args: list[object]) -> bool:
+    """Run ``function`` of the compiled spline kernel (:mod:`diagnostics._spline_kernel`, the numpy
+    version's numbers) when there is a compiled copy and it takes ``args``; whether it ran."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    return _aot.compiled("spline") is not None and _aot.call("spline", function, args)[0]
 
 
 def _mirror_index(k: np.ndarray, n: int) -> np.ndarray:
@@ -185,6 +205,8 @@ def quintic_pieces(coeffs: np.ndarray) -> np.ndarray:
         padded = c[_mirror_index(np.arange(-3, n + 3), n)]
     # six-tap correlations as sums of shifted copies (np.correlate calls a dot product per point)
     out = np.empty((6, n + 1))
+    if _compiled("pieces", [padded, _WEIGHTS, out]):
+        return out
     for row, p in zip(out, range(5, -1, -1), strict=True):
         np.multiply(padded[: n + 1], _WEIGHTS[0, p], out=row)
         for m in range(1, 6):

@@ -279,7 +279,19 @@ class IasInterpolant:
     last_s: float
 
     def __call__(self, at_s: np.ndarray) -> np.ndarray:
-        """IAS at the instants ``at_s`` (inside ``[first_s, last_s]``), deg/s."""
+        """IAS at the instants ``at_s`` (inside ``[first_s, last_s]``), deg/s.
+
+        By one compiled loop (:func:`diagnostics._spline_kernel.evaluate`: the same numbers) where
+        there is a compiled copy, else numpy's ``interp`` and :func:`quintic_evaluate`.
+        """
+        if self.coeffs.size >= 4:
+            from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+            at = np.asarray(at_s, dtype=np.float64)
+            out = np.empty(at.shape)
+            if (at.ndim == 1 and _aot.compiled("spline") is not None
+                    and _aot.call("spline", "evaluate", [at, self.times_s, float(self.delay), self._pieces, out])[0]):
+                return out
         numbers = np.arange(self.times_s.size, dtype=np.float64)
         coord = np.interp(at_s, self.times_s, numbers) - 0.5 - self.delay
         values: np.ndarray = quintic_evaluate(self.coeffs, coord, self._pieces)
