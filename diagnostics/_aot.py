@@ -6,7 +6,8 @@ the fixed-level one with the range and the samples around each rise
 built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); the least-squares ramp fit of
 short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges, as are the
 IAS interpolant's quintic spline's prefilter, pieces and evaluation (:mod:`diagnostics._spline_kernel`,
-kernel ``spline``).
+kernel ``spline``) and the mains check's samples of the encoder and its sums over the harmonics
+(:mod:`diagnostics._prefilter_kernel`, kernel ``prefilter``).
 ``iasmon extract`` and ``diagnose`` start a new process each time, and numba's JIT would cost
 that process ~0.5 s before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
@@ -14,10 +15,12 @@ cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
 a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
-of the same source, and the fixed one, the ramp fit and the spline the numpy passes of
-:mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`, :mod:`diagnostics._bspline` and
-:mod:`diagnostics.ias`, with the same numbers (``tests/diagnostics/test_trigger_kernel.py``,
-``test_fixed_kernel.py``, ``test_ramp_kernel.py``, ``test_spline_kernel.py``).
+of the same source, and the fixed one, the ramp fit, the spline and the mains check the numpy passes
+of :mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`, :mod:`diagnostics._bspline`,
+:mod:`diagnostics.ias` and :mod:`diagnostics.prefilter`, with the same numbers (the edge duration's
+levels and the mains check's sums over the harmonics to rounding: summed in another order)
+(``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``,
+``test_spline_kernel.py``, ``test_prefilter_kernel.py``).
 """
 
 from __future__ import annotations
@@ -87,6 +90,15 @@ KERNELS: dict[str, Kernel] = {
         "spline", "diagnostics._spline_kernel", ("_spline_kernel.py",),
         (Export("pole_pass", (F8, float, F8)), Export("pieces", (F8, F8_2D, F8_2D)),
          Export("evaluate", (F8, F8, float, F8_2D, F8))),
+        host_cpu=True,
+    ),
+    # the encoder's mains check: the samples mid-high and mid-low of each pulse (x, edge instants; out:
+    # both), and the sums over a line's harmonics (the deviations, the line's cos and sin; out: the sums)
+    "prefilter": Kernel(
+        "prefilter", "diagnostics._prefilter_kernel", ("_prefilter_kernel.py",),
+        (Export("square_samples_f4", (F4, F8, F8, F8), source="square_samples"),
+         Export("square_samples_f8", (F8, F8, F8, F8), source="square_samples"),
+         Export("line_sums", (F8, F8, F8, F8, F8))),
         host_cpu=True,
     ),
 }

@@ -480,17 +480,52 @@ def mains_interference(
             continue
         # cos and sin of the base line's phase; its harmonics by the angle-addition recurrence
         c1, s1 = _cos_sin_turns(base * mid_s)
+        sums = _compiled_line_sums(dev, c1, s1, len(lines))
         c, sn = c1, s1
         for h, f in enumerate(lines, start=1):
-            if h > 1:
-                c, sn = c * c1 - sn * s1, sn * c1 + c * s1
-            # einsum, not np.dot: BLAS threads cost milliseconds on vectors this short
-            re, im = np.einsum("i,i->", dev, c), np.einsum("i,i->", dev, sn)
+            if sums is not None:
+                re, im = sums[0][h - 1], sums[1][h - 1]
+            else:
+                if h > 1:
+                    c, sn = c * c1 - sn * s1, sn * c1 + c * s1
+                # einsum, not np.dot: BLAS threads cost milliseconds on vectors this short
+                re, im = np.einsum("i,i->", dev, c), np.einsum("i,i->", dev, sn)
             amp = norm * math.hypot(float(re), float(im))
             error = deg_s * 2 * math.pi * f * amp * _gain(f / pulse_rate, filtered) / slope
             if best is None or error > best.error_deg_s:
                 best = Interference(mains_hz=f, hum_v=amp, error_deg_s=error)
     return best
+
+
+def _compiled_line_sums(dev: np.ndarray, c1: np.ndarray, s1: np.ndarray, count: int
+                        ) -> tuple[np.ndarray, np.ndarray] | None:
+    """``sum(dev cos(h phi))`` and ``sum(dev sin(h phi))`` for harmonics ``h = 1 .. count`` of a line
+    of cosines ``c1`` and sines ``s1``, by one compiled loop (:func:`diagnostics._prefilter_kernel.line_sums`:
+    the recurrence's harmonics, the sums to rounding); None when there is no compiled copy."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    if _aot.compiled("prefilter") is None:
+        return None
+    re, im = np.empty(count), np.empty(count)
+    return (re, im) if _aot.call("prefilter", "line_sums", [dev, c1, s1, re, im])[0] else None
+
+
+def _square_samples(x: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples (float64, V) a quarter and three quarters of each period after each edge, nearest
+    sample: by one compiled loop (:func:`diagnostics._prefilter_kernel.square_samples`) where there is
+    a compiled copy that takes ``x``, else two numpy gathers (the same values)."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    hi64, lo64 = np.empty(edges.size - 1), np.empty(edges.size - 1)
+    if x.dtype in (np.float32, np.float64) and _aot.compiled("prefilter") is not None:
+        function = "square_samples_f4" if x.dtype == np.float32 else "square_samples_f8"
+        if _aot.call("prefilter", function, [x, edges, hi64, lo64])[0]:
+            return hi64, lo64
+    period = np.diff(edges)
+    top = x.size - 1
+    hi = x[np.clip(np.rint(edges[:-1] + 0.25 * period).astype(np.int64), 0, top)]
+    lo = x[np.clip(np.rint(edges[:-1] + 0.75 * period).astype(np.int64), 0, top)]
+    return hi.astype(np.float64), lo.astype(np.float64)
 
 
 def _cos_sin_turns(turns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -576,11 +611,7 @@ def clean_edges(
     else:
         # a square wave's flat parts carry the hum alone: sample the middle of the high
         # (a quarter period after each rise) and of the low part (three quarters)
-        period = np.diff(edges)
-        top = x.size - 1
-        hi = x[np.clip(np.rint(edges[:-1] + 0.25 * period).astype(np.int64), 0, top)]
-        lo = x[np.clip(np.rint(edges[:-1] + 0.75 * period).astype(np.int64), 0, top)]
-        hi64, lo64 = hi.astype(np.float64), lo.astype(np.float64)
+        hi64, lo64 = _square_samples(x, edges)
         means = _despike(0.5 * ((hi64 - median(hi64[::4])) + (lo64 - median(lo64[::4]))))
         i = np.clip(np.floor(edges[~repaired]).astype(np.int64), 0, x.size - 2)
         slope = median(x[i[::8] + 1].astype(np.float64) - x[i[::8]])
