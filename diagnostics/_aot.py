@@ -18,7 +18,8 @@ a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs
 of the same source, and the fixed one, the ramp fit, the spline and the mains check the numpy passes
 of :mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`, :mod:`diagnostics._bspline`,
 :mod:`diagnostics.ias` and :mod:`diagnostics.prefilter`, with the same numbers (the edge duration's
-levels and the mains check's sums over the harmonics to rounding: summed in another order)
+levels, the FIR filters over the pulse index and the mains check's sums over the harmonics to rounding:
+summed in another order)
 (``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``,
 ``test_spline_kernel.py``, ``test_prefilter_kernel.py``).
 """
@@ -85,11 +86,12 @@ KERNELS: dict[str, Kernel] = {
     ),
     # the IAS interpolant's quintic spline: one pole of the prefilter (coefficients, the pole, work
     # space), the polynomial pieces (padded coefficients, weights; out: the pieces) and the values at
-    # instants (instants, edge instants, the filter's delay, the pieces; out: the values)
+    # instants (instants, edge instants, the filter's delay, the pieces; out: the values); the FIR
+    # filters over the pulse index (the series, the taps; out: the filtered series)
     "spline": Kernel(
         "spline", "diagnostics._spline_kernel", ("_spline_kernel.py",),
         (Export("pole_pass", (F8, float, F8)), Export("pieces", (F8, F8_2D, F8_2D)),
-         Export("evaluate", (F8, F8, float, F8_2D, F8))),
+         Export("evaluate", (F8, F8, float, F8_2D, F8)), Export("fir_valid", (F8, F8, F8))),
         host_cpu=True,
     ),
     # the encoder's mains check: the samples mid-high and mid-low of each pulse (x, edge instants; out:

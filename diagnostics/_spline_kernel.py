@@ -13,13 +13,18 @@ polynomial pieces, a dozen per evaluation, on 22 k - 69 k pulses of a 40 s recor
 - :func:`evaluate`: the pulse coordinate of each instant (``np.interp`` of the pulse number
   against the edge instants, less the half pulse and the filter's delay), folded into the
   mirror-extended range, and the spline there by Horner's rule
-  (:meth:`diagnostics.ias.IasInterpolant.__call__`).
+  (:meth:`diagnostics.ias.IasInterpolant.__call__`);
+- :func:`fir_valid`: the FIR filters over the pulse index (the anti-aliasing filter before the
+  spline, the timing-noise high-pass), ``np.convolve(..., mode="valid")``, which numpy forms by a
+  BLAS dot product per output (22 k calls of 31 or 63 taps).
 
 Numbers: the same operations in the same order as the numpy version (each doubling step reads the
 values before it, as numpy's separate product and sum do; ``np.interp``'s search and formula,
 ``slope * (x - x_j) + y_j`` with its fallback where that is not a number; Horner's product, then
 sum), no fast-math (LLVM neither reorders nor fuses floating-point operations): the same
-coefficients, pieces and values bit for bit (``tests/diagnostics/test_spline_kernel.py``).
+coefficients, pieces and values bit for bit (``tests/diagnostics/test_spline_kernel.py``). The FIR
+filter's sums are added in a fixed order of its own where numpy's BLAS dot product adds them in the
+order of the BLAS build (and CPU): they agree to rounding and are no further from the exact sums.
 Compiled ahead of time by :mod:`diagnostics._aot` (kernel ``spline``); where there is no compiled
 copy the numpy version runs (no numba import).
 """
@@ -31,7 +36,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["evaluate", "pieces", "pole_pass"]
+__all__ = ["evaluate", "fir_valid", "pieces", "pole_pass"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -178,3 +183,33 @@ def evaluate(at, knots, delay, rows, out):
             value = value * t
             value = value + rows[r, k]
         out[i] = value
+
+
+@numba.njit(cache=True, nogil=True)
+def fir_valid(x, h, out):
+    """``np.convolve(x, h, mode="valid")`` by four partial sums per output (float64).
+
+    ``out[i] = sum_k x[i + k] h[L - 1 - k]`` for ``i = 0 .. n - L``: the taps ``k`` taken four at a
+    time into four partial sums (``k mod 4``), vectorised over the outputs, then added
+    ``(p0 + p1) + (p2 + p3)``; numpy sums each output by a BLAS dot product in its own order, so the
+    two agree to rounding (a few 1e-16 of the sum of the terms' magnitudes).
+
+    Parameters
+    ----------
+    x : float64 array, shape (n,)
+    h : float64 array, shape (L,), L <= n
+    out : float64 array, shape (n - L + 1,)
+        Out.
+    """
+    taps = h.size
+    m = out.size
+    acc = np.zeros((4, m))
+    for k in range(taps):
+        w = h[taps - 1 - k]
+        part = acc[k % 4]
+        src = x[k : k + m]
+        for i in range(m):
+            part[i] += src[i] * w
+    p0, p1, p2, p3 = acc[0], acc[1], acc[2], acc[3]
+    for i in range(m):
+        out[i] = (p0[i] + p1[i]) + (p2[i] + p3[i])

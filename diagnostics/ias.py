@@ -232,10 +232,32 @@ def timing_noise_s(times_s: np.ndarray, speed_deg_s: np.ndarray) -> float:
     if speed_deg_s.size < 64:
         return float("nan")
     mean = float(np.mean(speed_deg_s))
-    high = np.convolve(speed_deg_s - mean, h, mode="valid")
+    high = _fir_valid(speed_deg_s - mean, h)
     rel = float(np.sqrt(np.mean(high**2))) / mean
     period = (times_s[-1] - times_s[0]) / speed_deg_s.size
     return rel * float(period) / float(np.sqrt(gain))
+
+
+def _fir_valid(x: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """``np.convolve(x, h, mode="valid")`` of a series over the pulse index (float64), ``h`` no longer than ``x``.
+
+    By one compiled loop (:func:`diagnostics._spline_kernel.fir_valid`) where there is a compiled
+    copy: numpy forms each output by a BLAS dot product, 22 k calls on a 40 s record; the loop adds
+    the products in a fixed order of its own, so the two agree to rounding (a few 1e-16 of the sum of
+    the terms' magnitudes) and neither is nearer the exact sums (``tests/diagnostics/test_spline_kernel.py``).
+    """
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    xs = np.ascontiguousarray(x, dtype=np.float64)
+    taps = np.ascontiguousarray(h, dtype=np.float64)
+    if xs.ndim == 1 and taps.ndim == 1 and 1 <= taps.size <= xs.size and _aot.compiled("spline") is not None:
+        out = np.empty(xs.size - taps.size + 1)
+        # the kernel takes writeable arrays: the cached filters are read-only (a copy of 31-63 taps)
+        if _aot.call("spline", "fir_valid", [xs if xs.flags.writeable else xs.copy(),
+                                             taps if taps.flags.writeable else taps.copy(), out])[0]:
+            return out
+    filtered: np.ndarray = np.convolve(x, h, mode="valid")
+    return filtered
 
 
 def elapsed_time_ias(times_s: np.ndarray, spacing_rad: np.ndarray | float) -> np.ndarray:
@@ -327,7 +349,7 @@ def ias_interpolant(times_s: np.ndarray, speed_deg_s: np.ndarray) -> IasInterpol
     need = h.size + 2 * _MARGIN + 2
     if k < need:
         raise NoPulsesError(f"{k} pulse intervals are too few for the IAS filter (need {need})")
-    filtered = np.convolve(speed_deg_s, h, mode="valid")  # filtered[i] <-> interval i + delay
+    filtered = _fir_valid(speed_deg_s, h)  # filtered[i] <-> interval i + delay
     delay = h.size // 2
     numbers = np.arange(times_s.size, dtype=np.float64)
     first = delay + _MARGIN + 0.5

@@ -6,18 +6,30 @@ to polynomials and tones, and ``test_ias.py`` to known speeds. The compiled loop
 coefficients, pieces and values bit for bit (short and long sequences, instants inside and outside
 the range, at the knots, unsorted, ``nan``); the copy compiled ahead of time must give numba's JIT
 numbers; an argument the compiled copy does not take (a read-only array) runs the numpy version.
+The FIR filters over the pulse index add their products in another order than numpy's BLAS dot
+product: against the exact sums and a closed-form speed they must be as close as numpy.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 from diagnostics import _aot, _bspline, _spline_kernel
-from diagnostics.ias import IasInterpolant, elapsed_time_ias, ias_interpolant
+from diagnostics.ias import (
+    IasInterpolant,
+    _fir_valid,
+    _noise_filter,
+    elapsed_time_ias,
+    ias_filter,
+    ias_interpolant,
+    resample_ias,
+)
 from tests.aot_modules import compiled_or_skip
 
 
@@ -119,3 +131,50 @@ def test_compiled_copy_gives_the_jit_numbers():
         else:
             for a, b in zip((c, rows, out), want, strict=True):
                 np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("taps", ["ias", "noise"])
+def test_fir_filter_is_as_close_to_the_exact_sums_as_numpy(taps):
+    """The compiled FIR adds each output's products in its own order (numpy: a BLAS dot product in the
+    BLAS build's): against the exact sums of the products (``math.fsum``) its error stays within two
+    units of rounding of the terms' magnitudes and its RMS error is numpy's, to rounding."""
+    _compiled()
+    h = ias_filter() if taps == "ias" else _noise_filter()[0]
+    speed = _sequence(3000, seed=7)
+    got = _fir_valid(speed, h)
+    plain = _numpy(lambda: _fir_valid(speed, h))
+    np.testing.assert_array_equal(plain, np.convolve(speed, h, mode="valid"))  # the numpy version is numpy's
+    window = np.lib.stride_tricks.sliding_window_view(speed, h.size) * h[::-1]
+    exact = np.array([math.fsum(row) for row in window.tolist()])
+    scale = np.sum(np.abs(window), axis=1)
+    err, err_np = (got - exact) / scale, (plain - exact) / scale
+    assert np.max(np.abs(err)) <= 2.0**-51
+    assert np.sqrt(np.mean(err**2)) <= 1.25 * np.sqrt(np.mean(err_np**2)) + 1e-17
+
+
+def test_ias_is_as_close_to_a_closed_form_speed_as_numpy():
+    """A 60-hole shaft at 9.4 Hz with a 40 deg/s tone at 0.17 cycles per pulse: the IAS on the time grid,
+    from the compiled FIR and spline and from numpy, is the
+    closed form's to the same error (the method's: 0.5 % of the tone here, most of it the linear map of
+    time to pulse number at this 1.2 % modulation; the two differ by rounding)."""
+    _compiled()
+    n, f0, amp = 60, 9.36, 40.0
+    omega = 360.0 * f0
+    nu = 0.17 * f0 * n  # Hz
+    k = np.arange(8001, dtype=np.float64)
+    target = 360.0 * k / n
+    t = target / omega
+    for _ in range(30):  # Newton on theta(t) = omega t + amp (1 - cos(2 pi nu t)) / (2 pi nu), deg
+        theta = omega * t + amp * (1.0 - np.cos(2 * np.pi * nu * t)) / (2 * np.pi * nu)
+        t -= (theta - target) / (omega + amp * np.sin(2 * np.pi * nu * t))
+    speed = elapsed_time_ias(t, 2 * np.pi / n)
+
+    def run() -> np.ndarray:
+        return resample_ias(t, speed).deg_s
+
+    series = resample_ias(t, speed)
+    truth = omega + amp * np.sin(2 * np.pi * nu * series.time_s)
+    err, err_np = np.abs(run() - truth), np.abs(_numpy(run) - truth)
+    assert np.max(err) <= 0.01 * amp
+    assert np.max(err) <= np.max(err_np) + 1e-9
+    assert_allclose(run(), _numpy(run), rtol=0, atol=1e-9)
