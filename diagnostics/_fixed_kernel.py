@@ -18,8 +18,10 @@ integer keys of the samples' bits (``i ^ ((i >> 31) & 0x7fffffff)`` for float32,
 whose min and max vectorise without fast-math where a float min/max would not.
 
 Each step over a chunk is a loop of its own indexed from 0 (vectorised); the changes are
-then visited eight at a time (a 64-bit word of change bytes), and the band is checked
-only on the samples of a run that waits for it. The same structure as the adaptive
+then visited by the 64-bit words of change bytes, each nonzero word's set bytes lowest first
+by their bit's index (a de Bruijn multiply, not a test of each byte: the branch that
+mispredicted at every change), and the band is checked only on the samples of a run that
+waits for it. The same structure as the adaptive
 kernel (:mod:`diagnostics._trigger_kernel`).
 """
 
@@ -34,6 +36,12 @@ __all__ = ["WINDOW", "fixed_changes"]
 WINDOW = 15
 #: Samples per chunk.
 _WIDTH = 512
+#: 64-bit de Bruijn constant and its table: ``_CTZ[((b & -b) * _DE_BRUIJN) >> 58]`` is the index of
+#: the lowest set bit of ``b`` (Leiserson, Prokop & Randall 1998).
+_DE_BRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_CTZ = np.array([0, 1, 48, 2, 57, 49, 28, 3, 61, 58, 50, 42, 38, 29, 17, 4, 62, 55, 59, 36, 53, 51, 43, 22, 45, 39,
+                 33, 30, 24, 18, 12, 5, 63, 47, 56, 27, 60, 41, 37, 16, 54, 35, 52, 21, 44, 32, 23, 11, 46, 26, 40,
+                 15, 34, 20, 31, 10, 25, 14, 19, 9, 13, 8, 7, 6], dtype=np.int64)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -91,48 +99,57 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
             change[j] = side[j + 1] != side[j]
         for j in range(size, _WIDTH):
             change[j] = 0
-        for w in range(-1, _WIDTH // 8):
-            # w = -1: a waiting run that goes on into this chunk; then the run starts, by words
-            if w < 0:
-                if not pending or change[0] != 0:
-                    continue
-                j_first, j_last = 0, 0
+        # a waiting run that goes on into this chunk (its start is no change here); then the run
+        # starts, in order: each nonzero word's change bytes lowest first (byte b of a word is its
+        # bit 8 b, found by the de Bruijn multiply: no test of each of the eight bytes)
+        w = -1
+        word = np.uint64(0)
+        waiting = pending and change[0] == 0
+        while True:
+            if waiting:
+                waiting = False
+                first = 0
             else:
-                if words[w] == 0:
+                while word == 0 and w < _WIDTH // 8 - 1:
+                    w += 1
+                    word = words[w]
+                if word == 0:
+                    break
+                low = word & (~word + np.uint64(1))  # the lowest set bit
+                word ^= low
+                first = 8 * w + (_CTZ[np.int64((low * _DE_BRUIJN) >> np.uint64(58))] >> 3)
+                high = side[first + 1] == 1
+                run_start = i0 + first
+                pending = high != state
+                if not pending:
                     continue
-                j_first, j_last = 8 * w, 8 * w + 7
-            for j in range(j_first, j_last + 1):
-                if w >= 0:
-                    if change[j] == 0:
-                        continue
-                    high = side[j + 1] == 1
-                    run_start = i0 + j
-                    pending = high != state
-                    if not pending:
-                        continue
-                # the band, over this run's samples until it is reached (or the run ends)
-                for q in range(j, size):
-                    if q > j and change[q] != 0:
-                        break
-                    v = xs[q]
-                    if v >= hi or v <= lo:
-                        pending = False
-                        state = high
-                        if m >= cap:
+            # the band, over this run's samples until it is reached (or the run ends)
+            for q in range(first, size):
+                if q > first and change[q] != 0:
+                    break
+                v = xs[q]
+                if v >= hi or v <= lo:
+                    pending = False
+                    state = high
+                    if m >= cap:
+                        return -1
+                    starts[m] = run_start
+                    before[m] = x[run_start - 1]
+                    after[m] = x[run_start]
+                    m += 1
+                    if state:
+                        if r >= cap_rises:
                             return -1
-                        starts[m] = run_start
-                        before[m] = x[run_start - 1]
-                        after[m] = x[run_start]
-                        m += 1
-                        if state:
-                            if r >= cap_rises:
-                                return -1
-                            c0 = run_start - half
+                        c0 = run_start - half
+                        if 0 <= c0 and c0 + WINDOW <= n:
+                            for c in range(WINDOW):
+                                windows[r, c] = x[c0 + c]
+                        else:
                             for c in range(WINDOW):
                                 t = c0 + c
                                 windows[r, c] = x[t] if 0 <= t < n else np.nan
-                            r += 1
-                        break
+                        r += 1
+                    break
     extremes[0] = kmin
     extremes[1] = kmax
     return m

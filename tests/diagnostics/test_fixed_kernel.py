@@ -278,3 +278,10 @@ def test_extracting_an_encoder_trace_loads_no_numba(tmp_path):
                           cwd=str(tmp_path))
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_the_de_bruijn_table_gives_the_lowest_set_bit():
+    """The change scan finds a word's change bytes by the index of its lowest set bit: every bit."""
+    for b in range(64):
+        low = np.uint64(1) << np.uint64(b)
+        assert _fixed_kernel._CTZ[int((low * _fixed_kernel._DE_BRUIJN) >> np.uint64(58))] == b
