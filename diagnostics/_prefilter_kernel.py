@@ -68,32 +68,48 @@ def line_sums(dev, c1, s1, re, im):
     the cosines and sines of the line's phase at each; ``re``, ``im`` (float64, shape (H,)): out.
     Each harmonic's cosine and sine from the one below by the angle-addition recurrence
     (``c_h = c_{h-1} c_1 - s_{h-1} s_1``, ``s_h = s_{h-1} c_1 + c_{h-1} s_1``, the numpy version's
-    values); the products summed in blocks of :data:`_BLOCK` terms, each block's sum then added to
-    the total (numpy's ``einsum`` sums in another order: the sums agree to rounding, a few 1e-16 of
-    the sum of the terms' magnitudes).
+    values); the products summed in blocks of :data:`_BLOCK` terms, four partial sums per block
+    added pairwise, each block's sum then added to the total (numpy's ``einsum`` sums in another
+    order: the sums agree to rounding, a few 1e-16 of the sum of the terms' magnitudes).
     """
     count = re.size
     n = dev.size
+    c = np.empty(_BLOCK)
+    sn = np.empty(_BLOCK)
     for h in range(count):
         re[h] = 0.0
         im[h] = 0.0
-    part_re = np.zeros(count)
-    part_im = np.zeros(count)
     for b0 in range(0, n, _BLOCK):
+        size = min(_BLOCK, n - b0)
+        d = dev[b0 : b0 + size]
+        base_c = c1[b0 : b0 + size]
+        base_s = s1[b0 : b0 + size]
+        for i in range(size):
+            c[i] = base_c[i]
+            sn[i] = base_s[i]
         for h in range(count):
-            part_re[h] = 0.0
-            part_im[h] = 0.0
-        for i in range(b0, min(n, b0 + _BLOCK)):
-            d = dev[i]
-            base_c = c1[i]
-            base_s = s1[i]
-            c = base_c
-            sn = base_s
-            for h in range(count):
-                if h > 0:
-                    c, sn = c * base_c - sn * base_s, sn * base_c + c * base_s
-                part_re[h] += d * c
-                part_im[h] += d * sn
-        for h in range(count):
-            re[h] += part_re[h]
-            im[h] += part_im[h]
+            if h > 0:
+                for i in range(size):  # vectorised: the recurrence of every term of the block
+                    prev = c[i]
+                    c[i] = prev * base_c[i] - sn[i] * base_s[i]
+                    sn[i] = sn[i] * base_c[i] + prev * base_s[i]
+            # four partial sums each (independent additions), added pairwise, then to the total
+            r0 = r1 = r2 = r3 = 0.0
+            q0 = q1 = q2 = q3 = 0.0
+            i = 0
+            while i + 4 <= size:
+                r0 += d[i] * c[i]
+                r1 += d[i + 1] * c[i + 1]
+                r2 += d[i + 2] * c[i + 2]
+                r3 += d[i + 3] * c[i + 3]
+                q0 += d[i] * sn[i]
+                q1 += d[i + 1] * sn[i + 1]
+                q2 += d[i + 2] * sn[i + 2]
+                q3 += d[i + 3] * sn[i + 3]
+                i += 4
+            while i < size:
+                r0 += d[i] * c[i]
+                q0 += d[i] * sn[i]
+                i += 1
+            re[h] += (r0 + r1) + (r2 + r3)
+            im[h] += (q0 + q1) + (q2 + q3)

@@ -29,6 +29,7 @@ import numpy as np
 __all__ = ["fit_edges", "plateau_sums", "window_count"]
 
 
+
 @numba.njit(cache=True, nogil=True)
 def plateau_sums(x, start, plateau, width, low, high):
     """Sums of the first and the last ``plateau`` samples of each window (float64, in order).
@@ -195,6 +196,46 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
 
 
 @numba.njit(cache=True, nogil=True)
+def _window_sums(values, span, lead):
+    """``out[e] = sum(values[max(e - lead, 0) : e - lead + span])`` (float64, ``1 <= span <= n``).
+
+    Whole windows as sums of power-of-two blocks (``b_{2m}[a] = b_m[a] + b_m[a + m]``, the blocks of
+    ``span``'s binary digits added from the lowest), a few passes instead of ``span``; the windows
+    cut by the ends summed term by term.
+    """
+    n = values.size
+    out = np.zeros(n)
+    whole = n - span + 1  # windows starting at a = 0 .. whole - 1 lie inside
+    block = values.copy()  # block[a] = sum(values[a : a + size]), for a < n - size + 1
+    size = 1
+    offset = 0
+    rest = span
+    while rest > 0:
+        if rest & 1:
+            head = out[lead : lead + whole]
+            part = block[offset : offset + whole]
+            for a in range(whole):
+                head[a] += part[a]
+            offset += size
+        rest >>= 1
+        if rest > 0:
+            valid = n - 2 * size + 1
+            later = block[size : size + valid]
+            for a in range(valid):  # in place, front to back: block[a + size] is read before it is written
+                block[a] += later[a]
+            size *= 2
+    for e in range(n):  # the windows the ends cut
+        a = e - lead
+        if 0 <= a < whole:
+            continue
+        total = 0.0
+        for q in range(max(a, 0), min(a + span, n)):
+            total += values[q]
+        out[e] = total
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def window_count(samples, rows, col0, plateau, width, smooth, below, above, low, high, counts):
     """The count of :func:`diagnostics.step_instants.edge_duration`, from the windows the trigger kept.
 
@@ -221,9 +262,9 @@ def window_count(samples, rows, col0, plateau, width, smooth, below, above, low,
 
     Notes
     -----
-    The running sums are formed term by term over the window, edge by edge in a vectorised
-    loop, where numpy's ``np.convolve`` sums each window by a BLAS dot product: the levels can
-    differ from numpy's in their last bits, and a normalised sample moves across ``below`` or
+    The running sums are formed as sums of power-of-two blocks (:func:`_window_sums`), where
+    numpy's ``np.convolve`` sums each window by a BLAS dot product: the levels can differ from
+    numpy's in their last bits, and a normalised sample moves across ``below`` or
     ``above`` only when it lies within that of them (the count is an integer: the duration is
     otherwise the same number).
     """
@@ -242,18 +283,8 @@ def window_count(samples, rows, col0, plateau, width, smooth, below, above, low,
     if n > 2 and smooth > 1:
         span = min(smooth, n if n % 2 == 1 else n - 1)
         lead = (span - 1) // 2
-        lo_sum = np.zeros(n)
-        hi_sum = np.zeros(n)
-        for k in range(-lead, span - lead):  # output e holds values e - lead .. e + span - 1 - lead
-            e0 = max(0, -k)
-            e1 = min(n, n - k)
-            # slices indexed from 0: the loops vectorise (no aliasing of the sums and the values to check)
-            into, term = lo_sum[e0:e1], low[e0 + k : e1 + k]
-            for e in range(e1 - e0):
-                into[e] += term[e]
-            into, term = hi_sum[e0:e1], high[e0 + k : e1 + k]
-            for e in range(e1 - e0):
-                into[e] += term[e]
+        lo_sum = _window_sums(low, span, lead)
+        hi_sum = _window_sums(high, span, lead)
         for e in range(n):
             count = min(e + span - 1 - lead, n - 1) - max(e - lead, 0) + 1
             low[e] = lo_sum[e] / count

@@ -38,6 +38,9 @@ import numpy as np
 
 __all__ = ["evaluate", "fir_valid", "pieces", "pole_pass"]
 
+#: Outputs of :func:`fir_valid` formed together (their four partial sums: 8 KB).
+_TILE = 256
+
 
 @numba.njit(cache=True, nogil=True)
 def pole_pass(c, z, buf):
@@ -203,13 +206,20 @@ def fir_valid(x, h, out):
     """
     taps = h.size
     m = out.size
-    acc = np.zeros((4, m))
-    for k in range(taps):
-        w = h[taps - 1 - k]
-        part = acc[k % 4]
-        src = x[k : k + m]
-        for i in range(m):
-            part[i] += src[i] * w
-    p0, p1, p2, p3 = acc[0], acc[1], acc[2], acc[3]
-    for i in range(m):
-        out[i] = (p0[i] + p1[i]) + (p2[i] + p3[i])
+    acc = np.zeros((4, _TILE))
+    for i0 in range(0, m, _TILE):  # a tile of outputs at a time: its partial sums stay in cache
+        size = min(_TILE, m - i0)
+        for p in range(4):
+            part = acc[p]
+            for i in range(size):
+                part[i] = 0.0
+        for k in range(taps):
+            w = h[taps - 1 - k]
+            part = acc[k % 4]
+            src = x[i0 + k : i0 + k + size]
+            for i in range(size):
+                part[i] += src[i] * w
+        p0, p1, p2, p3 = acc[0], acc[1], acc[2], acc[3]
+        dst = out[i0 : i0 + size]
+        for i in range(size):
+            dst[i] = (p0[i] + p1[i]) + (p2[i] + p3[i])
