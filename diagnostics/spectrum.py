@@ -211,6 +211,24 @@ def _dft_at(rows: np.ndarray, omega: np.ndarray, n: int | None = None) -> np.nda
     return result
 
 
+def _condition(gs: np.ndarray) -> float:
+    """The 2-norm condition number of the scaled normal matrix, or a bound far below
+    :data:`_MAX_CONDITION` when Gershgorin's circles give one.
+
+    ``gs`` is symmetric (its diagonal 1 to rounding): each eigenvalue lies within ``r_i`` of a
+    diagonal entry ``d_i``, ``r_i`` the sum of row ``i``'s off-diagonal magnitudes, so the condition
+    number is at most ``max(d_i + r_i) / min(d_i - r_i)``; where that bound is at most 3 no singular
+    value decomposition is needed to tell that the tones are resolved (well-separated tones on a
+    record of many cycles, the extraction's case: 1.0002 for its 20 components over 40 s).
+    """
+    diag = np.diag(gs)
+    radius = np.abs(gs).sum(axis=1) - np.abs(diag)
+    low, high = float(np.min(diag - radius)), float(np.max(diag + radius))
+    if low > 0.0 and high <= 3.0 * low:
+        return high / low
+    return float(np.linalg.cond(gs))
+
+
 def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Complex amplitudes ``a - 1j b`` of the jointly fitted tones at ``omega`` (rad/sample)."""
     n = x.size
@@ -263,7 +281,7 @@ def _fit_tones(x: np.ndarray, omega: np.ndarray) -> np.ndarray:
 
     scale = 1.0 / np.sqrt(np.abs(np.diag(g)))
     gs = g * scale[:, None] * scale[None, :]
-    cond = np.linalg.cond(gs)
+    cond = _condition(gs)
     if not np.isfinite(cond) or cond > _MAX_CONDITION:
         raise RecordTooShortError(
             f"a record of {n} samples cannot separate the requested tones (normal-matrix "

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from diagnostics.errors import InvalidArgumentError, InvalidTraceError, RecordTooShortError
-from diagnostics.spectrum import amplitude_spectrum, tone_amplitudes
+from diagnostics.spectrum import _condition, amplitude_spectrum, tone_amplitudes
 
 
 def tone(t, amp, f, phase=0.0):
@@ -110,3 +110,20 @@ class TestToneAmplitudes:
     def test_bad_rate(self):
         with pytest.raises(InvalidArgumentError, match="sample_rate_hz"):
             tone_amplitudes(np.ones(10), 0.0, [1.0])
+
+
+def test_condition_bound_holds_and_hands_ill_conditioned_matrices_to_the_svd():
+    """Gershgorin's bound is never below the true condition number; past 3 the SVD's number is used
+    (so the singularity check reads it exactly where it matters)."""
+    rng = np.random.default_rng(3)
+    for coupling in (0.0, 1e-4, 0.01, 0.1, 0.3, 0.6, 0.99, 1.0 - 1e-12):
+        a = np.eye(12)
+        off = coupling * rng.uniform(-1.0, 1.0, (12, 12)) / 11.0
+        a += np.triu(off, 1) + np.triu(off, 1).T
+        exact = float(np.linalg.cond(a))
+        got = _condition(a)
+        assert got >= exact * (1.0 - 1e-12)
+        if got > 3.0:
+            assert got == exact
+    near = np.array([[1.0, 1.0 - 1e-13], [1.0 - 1e-13, 1.0]])
+    assert _condition(near) == float(np.linalg.cond(near)) > 1e10
