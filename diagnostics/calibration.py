@@ -208,9 +208,11 @@ def blocked_hole_pattern(
             f"{k} pulse intervals are fewer than two revolutions of {n}; a hole pattern needs more"
         )
     repaired = pulses.repaired
-    edge_hole = np.arange(repaired.size) % n
+    any_repaired = bool(repaired.any())  # none: the masks below select everything
+    edge_hole = np.resize(np.arange(n), repaired.size)  # arange(size) % n, without the division
     seen = np.bincount(edge_hole, minlength=n)
-    fixed = np.bincount(edge_hole, weights=repaired.astype(np.float64), minlength=n)
+    fixed = (np.bincount(edge_hole, weights=repaired.astype(np.float64), minlength=n) if any_repaired
+             else np.zeros(n))
     found = set(np.flatnonzero(fixed >= BLOCKED_FRACTION * seen).tolist())
     blocked = tuple(sorted(found | {int(h) % n for h in blocked_holes}))
     adjacent = [h for h in blocked if (h + 1) % n in blocked]
@@ -226,8 +228,9 @@ def blocked_hole_pattern(
     # any n consecutive periods make one revolution; a window ending on a repaired edge
     # would carry that edge's error, so it is moved on by one period
     lo = idx - half
-    lo = np.where(repaired[lo] | repaired[lo + n], lo - 1, lo)
-    lo = np.where(repaired[lo] | repaired[lo + n], lo + 2, lo)
+    if any_repaired:
+        lo = np.where(repaired[lo] | repaired[lo + n], lo - 1, lo)
+        lo = np.where(repaired[lo] | repaired[lo + n], lo + 2, lo)
     rev_time = csum[lo + n] - csum[lo]
     ratio = periods[idx] * n / rev_time
     is_blocked = np.zeros(n, dtype=bool)
@@ -245,9 +248,10 @@ def blocked_hole_pattern(
                       np.where(at, ~(repaired[prv] | repaired[idx + 1]),
                                ~(repaired[idx] | repaired[idx + 1])))
         ok &= (idx >= 1) & (idx + 2 < repaired.size)
-    else:
+        idx, ratio = idx[ok], ratio[ok]
+    elif any_repaired:
         ok = ~(repaired[idx] | repaired[idx + 1])
-    idx, ratio = idx[ok], ratio[ok]
+        idx, ratio = idx[ok], ratio[ok]
     hole = idx % n
     # Hann weights over the record: a speed fluctuation that is not synchronous with the
     # shaft (e.g. a crankshaft order at 1.068 orders of the driven shaft) leaks into the

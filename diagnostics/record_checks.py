@@ -118,7 +118,7 @@ def hole_spacing_note(
         return None
     t = times_s[: k + 1]
     nominal = timing_noise_s(t, elapsed_time_ias(t, 2 * math.pi / n))
-    spacing = pattern[np.arange(k) % n] * (2 * math.pi / n)
+    spacing = np.resize(pattern, k) * (2 * math.pi / n)  # pattern[arange(k) % n]
     own = timing_noise_s(t, elapsed_time_ias(t, spacing))
     noise_s = nominal
     if not (noise_s > NOISE_RATIO * own):
