@@ -270,7 +270,10 @@ def mean_angle_map(
     nu = np.fft.rfftfreq(ext.size, d=d) * pulses_per_rev  # cycles per revolution
     lo, hi = PASS_FRACTION * lowest_order, STOP_FRACTION * lowest_order
     gain = np.clip((hi - nu) / (hi - lo), 0.0, 1.0)
-    gain = 0.5 - 0.5 * np.cos(np.pi * gain)
+    # the raised cosine only over the transition band: elsewhere the clipped ramp is 0 or 1 and
+    # 0.5 - 0.5 cos(pi g) is exactly 0 or 1 (cos(0) = 1, cos(pi) = -1 in double), as computed
+    edge = np.flatnonzero((gain > 0.0) & (gain < 1.0))
+    gain[edge] = 0.5 - 0.5 * np.cos(np.pi * gain[edge])
     smooth = np.fft.irfft(np.fft.rfft(ext) * gain, n=ext.size)[: k + 1]
     slow_b = (360.0 / pulses_per_rev) * d / np.gradient(line + smooth)
     # back to every edge: the smooth part is 0 at both ends, the line extends linearly
