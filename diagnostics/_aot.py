@@ -6,8 +6,9 @@ the fixed-level one with the range and the samples around each rise
 built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); the least-squares ramp fit of
 short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges, as are the
 IAS interpolant's quintic spline's prefilter, pieces and evaluation (:mod:`diagnostics._spline_kernel`,
-kernel ``spline``) and the mains check's samples of the encoder and its sums over the harmonics
-(:mod:`diagnostics._prefilter_kernel`, kernel ``prefilter``).
+kernel ``spline``), the mains check's samples of the encoder and its sums over the harmonics
+(:mod:`diagnostics._prefilter_kernel`, kernel ``prefilter``) and the per-hole spacing pattern
+(:mod:`diagnostics._pattern_kernel`, kernel ``pattern``).
 ``iasmon extract`` and ``diagnose`` start a new process each time, and numba's JIT would cost
 that process ~0.5 s before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
@@ -15,13 +16,14 @@ cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
 a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
-of the same source, and the fixed one, the ramp fit, the spline and the mains check the numpy passes
-of :mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`, :mod:`diagnostics._bspline`,
-:mod:`diagnostics.ias` and :mod:`diagnostics.prefilter`, with the same numbers (the edge duration's
+of the same source, and the fixed one, the ramp fit, the spline, the mains check and the hole pattern
+the numpy passes of :mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`,
+:mod:`diagnostics._bspline`, :mod:`diagnostics.ias`, :mod:`diagnostics.prefilter` and
+:mod:`diagnostics.calibration`, with the same numbers (the edge duration's
 levels, the FIR filters over the pulse index and the mains check's sums over the harmonics to rounding:
 summed in another order)
 (``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``,
-``test_spline_kernel.py``, ``test_prefilter_kernel.py``).
+``test_spline_kernel.py``, ``test_prefilter_kernel.py``, ``test_pattern_kernel.py``).
 """
 
 from __future__ import annotations
@@ -101,6 +103,14 @@ KERNELS: dict[str, Kernel] = {
         (Export("square_samples_f4", (F4, F8, F8, F8), source="square_samples"),
          Export("square_samples_f8", (F8, F8, F8, F8), source="square_samples"),
          Export("line_sums", (F8, F8, F8, F8, F8))),
+        host_cpu=True,
+    ),
+    # the per-hole spacing pattern with every hole present and no edge repaired (periods, holes, the
+    # Hann weights; out: per hole the mean ratio, its standard error and the periods counted) -> 0, or
+    # -1 where the numpy version must run
+    "pattern": Kernel(
+        "pattern", "diagnostics._pattern_kernel", ("_pattern_kernel.py",),
+        (Export("hole_sums", (F8, int, F8, F8, F8, I8), int),),
         host_cpu=True,
     ),
 }

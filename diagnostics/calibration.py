@@ -222,8 +222,12 @@ def blocked_hole_pattern(
             f"adjacent holes {pairs} give no pulses; the spacing across two blocked holes "
             f"cannot be split"
         )
-    csum = np.concatenate([[0.0], np.cumsum(periods)])
     half = n // 2
+    if not blocked and not any_repaired:
+        done = _pattern_compiled(periods, n, k)
+        if done is not None:
+            return done
+    csum = np.concatenate([[0.0], np.cumsum(periods)])
     idx = np.arange(half + 1, k - (n - half))
     # any n consecutive periods make one revolution; a window ending on a repaired edge
     # would carry that edge's error, so it is moved on by one period
@@ -277,6 +281,27 @@ def blocked_hole_pattern(
         std_err[pair] = std_err[pair].max()
     scale = mean.mean()
     return mean / scale, std_err / scale, int(count.min()), blocked
+
+
+def _pattern_compiled(periods: np.ndarray, n: int, k: int
+                      ) -> tuple[np.ndarray, np.ndarray, int, tuple[int, ...]] | None:
+    """:func:`blocked_hole_pattern` with no blocked hole and no repaired edge, by one compiled loop
+    (:func:`diagnostics._pattern_kernel.hole_sums`, the same numbers; the Hann weights numpy's);
+    None when there is no compiled copy or it does not take ``periods``."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    if _aot.compiled("pattern") is None:
+        return None
+    half = n // 2
+    idx = np.arange(half + 1, k - (n - half))
+    weight = np.sin(np.pi * (idx + 0.5) / k) ** 2  # as below
+    mean, std_err, count = np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64)
+    done, status = _aot.call("pattern", "hole_sums", [np.ascontiguousarray(periods, dtype=np.float64), n, weight,
+                                                       mean, std_err, count])
+    if not done or status != 0:
+        return None  # no compiled copy; or a hole never measured, a revolution of no time: numpy says
+    scale = mean.mean()
+    return mean / scale, std_err / scale, int(count.min()), ()
 
 
 def place_repaired_edges(
