@@ -14,9 +14,8 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	# the numba kernels compiled ahead of time (aotkernels): the simulator's (integrator, sensor
 	# synthesis; simulator/_aot.py) and the diagnostics' (the adaptive and the fixed-level trigger, the
-	# ramp fit and edge count, the IAS spline and FIR filters, the mains check, built for this CPU;
-	# diagnostics/_aot.py);
-	# ~20 s, else on first use
+	# ramp fit and edge count, the IAS spline and FIR filters, the mains check, the hole pattern, built
+	# for this CPU; diagnostics/_aot.py); ~1 min, else on first use
 	$(BIN)/python -c "from simulator import _aot; _aot.build_all()"
 	$(BIN)/python -c "from diagnostics import _aot; _aot.build_all()"
 	rm -f $(VENV)/.installed-*

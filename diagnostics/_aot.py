@@ -83,7 +83,10 @@ KERNELS: dict[str, Kernel] = {
                 for n, x in (("f4", F4), ("f8", F8)))
         # the edge-duration count over the windows the fixed trigger kept (samples, rows, the first
         # column, plateau, width, edges smoothed, the band; work: the levels; out: the count and the edges)
-        + (Export("window_count", (F8_2D, I8, int, int, int, int, float, float, F8, F8, I8)),),
+        + (Export("window_count", (F8_2D, I8, int, int, int, int, float, float, F8, F8, I8)),
+           # which rises' windows have room (rises, falls, the kept windows' first samples, reach, the
+           # trace's length; out: the rows, their count and column) -> 0, or -1: not at one column
+           Export("window_rows", (F8, F8, I8, int, int, I8, I8), int)),
         host_cpu=True,  # its loops over the edges vectorise with this CPU's instructions: 2.4x faster
     ),
     # the IAS interpolant's quintic spline: one pole of the prefilter (coefficients, the pole, work

@@ -23,10 +23,12 @@ compiled copy the numpy version runs (no numba import).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-__all__ = ["fit_edges", "plateau_sums", "window_count"]
+__all__ = ["fit_edges", "plateau_sums", "window_count", "window_rows"]
 
 
 
@@ -193,6 +195,40 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
             model = min(max(0.5 + (offsets[c] - best[e]) / tau, 0.0), 1.0)
             resid[c, k] += v[c, e] - model
 
+
+
+@numba.njit(cache=True, nogil=True)
+def window_rows(rises, falls, kept_first, reach, size, rows, found):
+    """The rises whose windows have room, as :func:`diagnostics.step_instants._with_room` finds them.
+
+    Rise ``e``'s window runs from ``j - reach + 1`` to ``j + reach``, ``j = floor(rises[e])``; it has
+    room when it lies inside the trace of ``size`` samples and more than one sample clear of the fall
+    before it (``falls[e - 1]``, none for the first) and of its own fall (``falls[e]``; ``nan``: no
+    room). ``kept_first`` (int64, shape (E,)): the first sample of each rise's kept window.
+
+    ``rows`` (int64, shape (E,)): out, the rises with room, in order; ``found`` (int64, shape (2,)):
+    out, their count and the column of the kept windows at which every one of their windows starts.
+    Returns 0, or -1 where the windows start at different columns (the numpy version then gathers).
+    """
+    m = 0
+    col0 = 0
+    for e in range(rises.size):
+        j = np.int64(math.floor(rises[e]))
+        first = j - reach + 1
+        last = j + reach
+        before = falls[e - 1] if e > 0 else -math.inf
+        after = falls[e]
+        if first > before + 1.0 and last < after - 1.0 and first >= 0 and last < size:
+            offset = first - kept_first[e]
+            if m == 0:
+                col0 = offset
+            elif offset != col0:
+                return -1
+            rows[m] = e
+            m += 1
+    found[0] = m
+    found[1] = col0
+    return 0
 
 
 @numba.njit(cache=True, nogil=True)

@@ -277,15 +277,18 @@ def _duration_compiled(x: np.ndarray, rises: np.ndarray, falls: np.ndarray, wind
     if _aot.compiled("ramp") is None:
         return None
     half, plateau = HALF_WINDOW, PLATEAU
-    j = np.floor(rises).astype(np.int64)
     reach = half + plateau
-    first = j - reach + 1
-    idx = _with_room(first, j + reach, np.concatenate(([-np.inf], falls[:-1])), falls, x.size)
+    width = 2 * reach
+    if rises.size == 0 or windows.first.size != rises.size or rises.dtype != np.float64:
+        return None
+    rows, found = np.empty(rises.size, dtype=np.int64), np.zeros(2, dtype=np.int64)
+    done, status = _aot.call("ramp", "window_rows", [rises, falls, windows.first, reach, x.size, rows, found])
+    if not done or status != 0:
+        return None
+    idx, col0 = rows[: int(found[0])], int(found[1])
     if idx.size == 0:
         return float("nan")
-    width = 2 * reach
-    col0 = _kept_column(windows, first, idx, width)
-    if col0 is None:
+    if col0 < 0 or col0 + width > windows.samples.shape[1]:
         return None
     low, high, counts = np.empty(idx.size), np.empty(idx.size), np.zeros(2, dtype=np.int64)
     done, _ = _aot.call("ramp", "window_count", [windows.samples, idx, col0, plateau, width, EDGES_SMOOTHED,

@@ -194,3 +194,22 @@ def test_compiled_edge_count_copy_gives_the_jit_numbers():
         outs.append((low, high, counts))
     for jit, aot in zip(*outs, strict=True):
         np.testing.assert_array_equal(jit, aot)
+
+
+@pytest.mark.parametrize(("tau", "noise", "dtype"), DURATION_CASES, ids=[f"{c[0]}-{c[1]}" for c in DURATION_CASES])
+def test_compiled_rows_are_the_edges_with_room(tau, noise, dtype):
+    """The rises whose windows have room, and their column in the kept windows, found in the compiled
+    loop: those of ``_with_room`` and ``_kept_column`` (an unknown last fall, edges at the ends)."""
+    module = _compiled()
+    x = _pulses(tau, noise=noise, dtype=dtype, seed=14)
+    rises, falls, _, _, windows = hysteresis.edges_fixed_with_range(x, 3.5, 0.1, windows=True)
+    assert windows is not None
+    falls = falls.copy()
+    falls[-1] = np.nan  # the last pulse's fall unknown (the trace ends high)
+    j = np.floor(rises).astype(np.int64)
+    first = j - 6
+    want = step_instants._with_room(first, j + 7, np.concatenate(([-np.inf], falls[:-1])), falls, x.size)
+    rows, found = np.empty(rises.size, dtype=np.int64), np.zeros(2, dtype=np.int64)
+    assert module.window_rows(rises, falls, windows.first, 7, x.size, rows, found) == 0
+    np.testing.assert_array_equal(rows[: found[0]], want)
+    assert found[1] == step_instants._kept_column(windows, first, want, 14)
