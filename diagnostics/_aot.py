@@ -4,7 +4,11 @@ The adaptive-level trigger's pass (:mod:`diagnostics._trigger_kernel`, kernel ``
 the fixed-level one with the range and the samples around each rise
 (:mod:`diagnostics._fixed_kernel`, kernel ``fixed``) are each one compiled loop over the samples,
 built for this machine's CPU (:attr:`aotkernels.Kernel.host_cpu`); the least-squares ramp fit of
-short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges.
+short edges (:mod:`diagnostics._ramp_kernel`, kernel ``ramp``) is one loop over the edges, as are the
+IAS interpolant's quintic spline's prefilter, pieces and evaluation (:mod:`diagnostics._spline_kernel`,
+kernel ``spline``), the mains check's samples of the encoder and its sums over the harmonics
+(:mod:`diagnostics._prefilter_kernel`, kernel ``prefilter``) and the per-hole spacing pattern
+(:mod:`diagnostics._pattern_kernel`, kernel ``pattern``).
 ``iasmon extract`` and ``diagnose`` start a new process each time, and numba's JIT would cost
 that process ~0.5 s before the first call. The build,
 cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`): built by
@@ -12,9 +16,14 @@ cache and call machinery is :mod:`aotkernels` (shared with :mod:`simulator._aot`
 PATH``), keyed by the kernel's source, this module and that package, numba's and numpy's
 versions and the ABI; when there is no compiled module (no C compiler, ``$IASMON_AOT`` off,
 a failed build: ``<name>_<key>.failed`` in the folder) the adaptive trigger runs numba's JIT
-of the same source, and the fixed one and the ramp fit the numpy passes of
-:mod:`diagnostics.hysteresis` and :mod:`diagnostics.step_instants`, with the same numbers
-(``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``).
+of the same source, and the fixed one, the ramp fit, the spline, the mains check and the hole pattern
+the numpy passes of :mod:`diagnostics.hysteresis`, :mod:`diagnostics.step_instants`,
+:mod:`diagnostics._bspline`, :mod:`diagnostics.ias`, :mod:`diagnostics.prefilter` and
+:mod:`diagnostics.calibration`, with the same numbers (the edge duration's
+levels, the FIR filters over the pulse index and the mains check's sums over the harmonics to rounding:
+summed in another order)
+(``tests/diagnostics/test_trigger_kernel.py``, ``test_fixed_kernel.py``, ``test_ramp_kernel.py``,
+``test_spline_kernel.py``, ``test_prefilter_kernel.py``, ``test_pattern_kernel.py``).
 """
 
 from __future__ import annotations
@@ -71,8 +80,41 @@ KERNELS: dict[str, Kernel] = {
               for n, x in (("f4", F4), ("f8", F8)))
         + tuple(Export(f"fit_edges_{n}", (x, I8, F8, F8, int, F8, float, F8, F8, I8, I8, I8, I8, float, float,
                                           float, F8, F8, F8, F8_2D), source="fit_edges")
-                for n, x in (("f4", F4), ("f8", F8))),
+                for n, x in (("f4", F4), ("f8", F8)))
+        # the edge-duration count over the windows the fixed trigger kept (samples, rows, the first
+        # column, plateau, width, edges smoothed, the band; work: the levels; out: the count and the edges)
+        + (Export("window_count", (F8_2D, I8, int, int, int, int, float, float, F8, F8, I8)),
+           # which rises' windows have room (rises, falls, the kept windows' first samples, reach, the
+           # trace's length; out: the rows, their count and column) -> 0, or -1: not at one column
+           Export("window_rows", (F8, F8, I8, int, int, I8, I8), int)),
         host_cpu=True,  # its loops over the edges vectorise with this CPU's instructions: 2.4x faster
+    ),
+    # the IAS interpolant's quintic spline: one pole of the prefilter (coefficients, the pole, work
+    # space), the polynomial pieces (padded coefficients, weights; out: the pieces) and the values at
+    # instants (instants, edge instants, the filter's delay, the pieces; out: the values); the FIR
+    # filters over the pulse index (the series, the taps; out: the filtered series)
+    "spline": Kernel(
+        "spline", "diagnostics._spline_kernel", ("_spline_kernel.py",),
+        (Export("pole_pass", (F8, float, F8)), Export("pieces", (F8, F8_2D, F8_2D)),
+         Export("evaluate", (F8, F8, float, F8_2D, F8)), Export("fir_valid", (F8, F8, F8))),
+        host_cpu=True,
+    ),
+    # the encoder's mains check: the samples mid-high and mid-low of each pulse (x, edge instants; out:
+    # both), and the sums over a line's harmonics (the deviations, the line's cos and sin; out: the sums)
+    "prefilter": Kernel(
+        "prefilter", "diagnostics._prefilter_kernel", ("_prefilter_kernel.py",),
+        (Export("square_samples_f4", (F4, F8, F8, F8), source="square_samples"),
+         Export("square_samples_f8", (F8, F8, F8, F8), source="square_samples"),
+         Export("line_sums", (F8, F8, F8, F8, F8))),
+        host_cpu=True,
+    ),
+    # the per-hole spacing pattern with every hole present and no edge repaired (periods, holes, the
+    # Hann weights; out: per hole the mean ratio, its standard error and the periods counted) -> 0, or
+    # -1 where the numpy version must run
+    "pattern": Kernel(
+        "pattern", "diagnostics._pattern_kernel", ("_pattern_kernel.py",),
+        (Export("hole_sums", (F8, int, F8, F8, F8, I8), int),),
+        host_cpu=True,
     ),
 }
 

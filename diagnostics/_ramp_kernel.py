@@ -23,10 +23,13 @@ compiled copy the numpy version runs (no numba import).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-__all__ = ["fit_edges", "plateau_sums"]
+__all__ = ["fit_edges", "plateau_sums", "window_count", "window_rows"]
+
 
 
 @numba.njit(cache=True, nogil=True)
@@ -191,3 +194,151 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
         for c in range(n_cols):
             model = min(max(0.5 + (offsets[c] - best[e]) / tau, 0.0), 1.0)
             resid[c, k] += v[c, e] - model
+
+
+
+@numba.njit(cache=True, nogil=True)
+def window_rows(rises, falls, kept_first, reach, size, rows, found):
+    """The rises whose windows have room, as :func:`diagnostics.step_instants._with_room` finds them.
+
+    Rise ``e``'s window runs from ``j - reach + 1`` to ``j + reach``, ``j = floor(rises[e])``; it has
+    room when it lies inside the trace of ``size`` samples and more than one sample clear of the fall
+    before it (``falls[e - 1]``, none for the first) and of its own fall (``falls[e]``; ``nan``: no
+    room). ``kept_first`` (int64, shape (E,)): the first sample of each rise's kept window.
+
+    ``rows`` (int64, shape (E,)): out, the rises with room, in order; ``found`` (int64, shape (2,)):
+    out, their count and the column of the kept windows at which every one of their windows starts.
+    Returns 0, or -1 where the windows start at different columns (the numpy version then gathers).
+    """
+    m = 0
+    col0 = 0
+    for e in range(rises.size):
+        j = np.int64(math.floor(rises[e]))
+        first = j - reach + 1
+        last = j + reach
+        before = falls[e - 1] if e > 0 else -math.inf
+        after = falls[e]
+        if first > before + 1.0 and last < after - 1.0 and first >= 0 and last < size:
+            offset = first - kept_first[e]
+            if m == 0:
+                col0 = offset
+            elif offset != col0:
+                return -1
+            rows[m] = e
+            m += 1
+    found[0] = m
+    found[1] = col0
+    return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_sums(values, span, lead):
+    """``out[e] = sum(values[max(e - lead, 0) : e - lead + span])`` (float64, ``1 <= span <= n``).
+
+    Whole windows as sums of power-of-two blocks (``b_{2m}[a] = b_m[a] + b_m[a + m]``, the blocks of
+    ``span``'s binary digits added from the lowest), a few passes instead of ``span``; the windows
+    cut by the ends summed term by term.
+    """
+    n = values.size
+    out = np.zeros(n)
+    whole = n - span + 1  # windows starting at a = 0 .. whole - 1 lie inside
+    block = values.copy()  # block[a] = sum(values[a : a + size]), for a < n - size + 1
+    size = 1
+    offset = 0
+    rest = span
+    while rest > 0:
+        if rest & 1:
+            head = out[lead : lead + whole]
+            part = block[offset : offset + whole]
+            for a in range(whole):
+                head[a] += part[a]
+            offset += size
+        rest >>= 1
+        if rest > 0:
+            valid = n - 2 * size + 1
+            later = block[size : size + valid]
+            for a in range(valid):  # in place, front to back: block[a + size] is read before it is written
+                block[a] += later[a]
+            size *= 2
+    for e in range(n):  # the windows the ends cut
+        a = e - lead
+        if 0 <= a < whole:
+            continue
+        total = 0.0
+        for q in range(max(a, 0), min(a + span, n)):
+            total += values[q]
+        out[e] = total
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def window_count(samples, rows, col0, plateau, width, smooth, below, above, low, high, counts):
+    """The count of :func:`diagnostics.step_instants.edge_duration`, from the windows the trigger kept.
+
+    Per window (row ``rows[e]`` of ``samples``, its first sample at column ``col0``, ``width``
+    samples): the means of its first and of its last ``plateau`` samples (summed in order), each
+    averaged over ``smooth`` neighbouring windows (a centred running mean, shorter at the ends, as
+    :func:`diagnostics._local_fits.running_mean`: the sum of the values over the count); then, over
+    the windows whose swing (the later level less the earlier) is positive, the inner samples
+    normalised between the levels, ``(v - lo) / swing``, strictly between ``below`` and ``above``.
+
+    Parameters
+    ----------
+    samples : float64 array, shape (R, W)
+        The samples around each rise (:class:`diagnostics.hysteresis.RiseWindows`), V.
+    rows : int64 array, shape (E,), E >= 1
+        The row of each window.
+    col0, plateau, width, smooth : int
+    below, above : float
+        The band of normalised values counted.
+    low, high : float64 arrays, shape (E,)
+        Work space: the plateau means, then the levels before and after each window, V.
+    counts : int64 array, shape (2,)
+        Out: the samples counted, and the windows with a positive swing.
+
+    Notes
+    -----
+    The running sums are formed as sums of power-of-two blocks (:func:`_window_sums`), where
+    numpy's ``np.convolve`` sums each window by a BLAS dot product: the levels can differ from
+    numpy's in their last bits, and a normalised sample moves across ``below`` or
+    ``above`` only when it lies within that of them (the count is an integer: the duration is
+    otherwise the same number).
+    """
+    n = rows.size
+    for e in range(n):
+        r = rows[e]
+        total = samples[r, col0]
+        for c in range(1, plateau):
+            total += samples[r, col0 + c]
+        low[e] = total / plateau
+        c1 = col0 + width - plateau
+        total = samples[r, c1]
+        for c in range(1, plateau):
+            total += samples[r, c1 + c]
+        high[e] = total / plateau
+    if n > 2 and smooth > 1:
+        span = min(smooth, n if n % 2 == 1 else n - 1)
+        lead = (span - 1) // 2
+        lo_sum = _window_sums(low, span, lead)
+        hi_sum = _window_sums(high, span, lead)
+        for e in range(n):
+            count = min(e + span - 1 - lead, n - 1) - max(e - lead, 0) + 1
+            low[e] = lo_sum[e] / count
+            high[e] = hi_sum[e] / count
+    inner = width - 2 * plateau
+    counted = np.int64(0)
+    good = 0
+    for e in range(n):
+        level = low[e]
+        swing = high[e] - level
+        if not swing > 0.0:
+            continue
+        good += 1
+        row = samples[rows[e], col0 + plateau : col0 + plateau + inner]
+        here = np.int64(0)
+        for c in range(inner):  # without branches: vectorised
+            v = (row[c] - level) / swing
+            here += np.int64(v > below) * np.int64(v < above)
+        counted += here
+    counts[0] = counted
+    counts[1] = good

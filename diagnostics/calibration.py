@@ -208,9 +208,11 @@ def blocked_hole_pattern(
             f"{k} pulse intervals are fewer than two revolutions of {n}; a hole pattern needs more"
         )
     repaired = pulses.repaired
-    edge_hole = np.arange(repaired.size) % n
+    any_repaired = bool(repaired.any())  # none: the masks below select everything
+    edge_hole = np.resize(np.arange(n), repaired.size)  # arange(size) % n, without the division
     seen = np.bincount(edge_hole, minlength=n)
-    fixed = np.bincount(edge_hole, weights=repaired.astype(np.float64), minlength=n)
+    fixed = (np.bincount(edge_hole, weights=repaired.astype(np.float64), minlength=n) if any_repaired
+             else np.zeros(n))
     found = set(np.flatnonzero(fixed >= BLOCKED_FRACTION * seen).tolist())
     blocked = tuple(sorted(found | {int(h) % n for h in blocked_holes}))
     adjacent = [h for h in blocked if (h + 1) % n in blocked]
@@ -220,14 +222,19 @@ def blocked_hole_pattern(
             f"adjacent holes {pairs} give no pulses; the spacing across two blocked holes "
             f"cannot be split"
         )
-    csum = np.concatenate([[0.0], np.cumsum(periods)])
     half = n // 2
+    if not blocked and not any_repaired:
+        done = _pattern_compiled(periods, n, k)
+        if done is not None:
+            return done
+    csum = np.concatenate([[0.0], np.cumsum(periods)])
     idx = np.arange(half + 1, k - (n - half))
     # any n consecutive periods make one revolution; a window ending on a repaired edge
     # would carry that edge's error, so it is moved on by one period
     lo = idx - half
-    lo = np.where(repaired[lo] | repaired[lo + n], lo - 1, lo)
-    lo = np.where(repaired[lo] | repaired[lo + n], lo + 2, lo)
+    if any_repaired:
+        lo = np.where(repaired[lo] | repaired[lo + n], lo - 1, lo)
+        lo = np.where(repaired[lo] | repaired[lo + n], lo + 2, lo)
     rev_time = csum[lo + n] - csum[lo]
     ratio = periods[idx] * n / rev_time
     is_blocked = np.zeros(n, dtype=bool)
@@ -245,9 +252,10 @@ def blocked_hole_pattern(
                       np.where(at, ~(repaired[prv] | repaired[idx + 1]),
                                ~(repaired[idx] | repaired[idx + 1])))
         ok &= (idx >= 1) & (idx + 2 < repaired.size)
-    else:
+        idx, ratio = idx[ok], ratio[ok]
+    elif any_repaired:
         ok = ~(repaired[idx] | repaired[idx + 1])
-    idx, ratio = idx[ok], ratio[ok]
+        idx, ratio = idx[ok], ratio[ok]
     hole = idx % n
     # Hann weights over the record: a speed fluctuation that is not synchronous with the
     # shaft (e.g. a crankshaft order at 1.068 orders of the driven shaft) leaks into the
@@ -273,6 +281,27 @@ def blocked_hole_pattern(
         std_err[pair] = std_err[pair].max()
     scale = mean.mean()
     return mean / scale, std_err / scale, int(count.min()), blocked
+
+
+def _pattern_compiled(periods: np.ndarray, n: int, k: int
+                      ) -> tuple[np.ndarray, np.ndarray, int, tuple[int, ...]] | None:
+    """:func:`blocked_hole_pattern` with no blocked hole and no repaired edge, by one compiled loop
+    (:func:`diagnostics._pattern_kernel.hole_sums`, the same numbers; the Hann weights numpy's);
+    None when there is no compiled copy or it does not take ``periods``."""
+    from diagnostics import _aot  # loads a compiled module or declines: never numba
+
+    if _aot.compiled("pattern") is None:
+        return None
+    half = n // 2
+    idx = np.arange(half + 1, k - (n - half))
+    weight = np.sin(np.pi * (idx + 0.5) / k) ** 2  # as below
+    mean, std_err, count = np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64)
+    done, status = _aot.call("pattern", "hole_sums", [np.ascontiguousarray(periods, dtype=np.float64), n, weight,
+                                                       mean, std_err, count])
+    if not done or status != 0:
+        return None  # no compiled copy; or a hole never measured, a revolution of no time: numpy says
+    scale = mean.mean()
+    return mean / scale, std_err / scale, int(count.min()), ()
 
 
 def place_repaired_edges(
