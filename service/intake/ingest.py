@@ -59,6 +59,7 @@ from service.store.recordings import (
     find_by_names,
     read_key,
     recording_public,
+    recording_view,
 )
 from service.store.traces import PendingTrace, TraceStore
 from service.store.trends import add_feature_rows
@@ -216,11 +217,15 @@ def answer_from_store(
 def stored_answer(session: Session, *, digest: str, form: RecordingForm, filename: str) -> Ingested | None:
     """:func:`answer_from_store`'s look-up in ``session`` (a caller's that has other reads to make in it)."""
     key = read_key(_read_options(form, filename))
-    # A file held already (the re-send this path is for) in one query; only a miss asks which of
-    # asset, sensor and recording is unknown. ``rows`` keeps the asset and sensor referenced while the
-    # view is built: the session's identity map holds them weakly, and recording_public reads them there.
-    rows = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
-                         read_key=key) or _stored(session, form, digest, key)
+    # A file held already (the re-send this path is for) in one query, with its upload judgement; only
+    # a miss asks which of asset, sensor and recording is unknown. ``found`` and ``rows`` keep the asset
+    # and sensor referenced while the view is built: the session's identity map holds them weakly, and
+    # the view reads them there.
+    found = find_by_names(session=session, asset_name=form.asset, sensor_name=form.sensor, sha256=digest,
+                          read_key=key)
+    if found is not None:
+        return _held(found[2], form, recording_view(session=session, recording=found[2], diagnosis=found[3]))
+    rows = _stored(session, form, digest, key)
     existing = rows[2]
     return None if existing is None else _existing(session, existing, form)
 
@@ -396,5 +401,9 @@ def ingest(
 
 
 def _existing(session: Session, existing: RecordingRow, form: RecordingForm) -> Ingested:
-    view = recording_public(session=session, recording=existing)
+    return _held(existing, form, recording_public(session=session, recording=existing))
+
+
+def _held(existing: RecordingRow, form: RecordingForm, view: RecordingPublic) -> Ingested:
+    """The answer of an upload of bytes stored already as ``existing``, whose view is ``view``."""
     return Ingested(view.model_copy(update={"notice": _notice(existing, form)}), False)

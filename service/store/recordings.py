@@ -12,14 +12,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeAlias
 
-from sqlalchemy import bindparam, select
+from sqlalchemy import bindparam, func, select
 from sqlalchemy.orm import Session
 
 from service.errors import InvalidInput, NotFound, TraceMissing
 from service.schemas import RecordingPublic
-from service.store.diagnoses import latest_upload_diagnosis
+from service.store.diagnoses import latest_upload_diagnosis, made_at_upload
 from service.store.history import diagnosis_public
-from service.store.models import Asset, Recording, Sensor
+from service.store.models import Asset, Diagnosis, Recording, Sensor
 from service.store.traces import TraceStore
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "recording_place",
     "recording_public",
     "recording_sensors",
+    "recording_view",
     "recordings_by_id",
     "referenced_digests",
     "stored_digests",
@@ -94,8 +95,16 @@ def recording_public(*, session: Session, recording: Recording) -> RecordingPubl
     A re-analysis against another baseline (:mod:`service.jobs.reanalyse`) adds a
     judgement to the history but does not replace this one.
     """
+    return recording_view(session=session, recording=recording,
+                          diagnosis=latest_upload_diagnosis(session, recording_id=recording.id))
+
+
+def recording_view(*, session: Session, recording: Recording, diagnosis: Diagnosis | None) -> RecordingPublic:
+    """:func:`recording_public` of a recording whose judgement made at upload, ``diagnosis``, was read
+    with it (:func:`find_by_names`); the asset and sensor come from the session's identity map when
+    loaded in it already (no query)."""
     asset, sensor = recording_place(session=session, recording=recording)
-    diag = latest_upload_diagnosis(session, recording_id=recording.id)
+    diag = diagnosis
     extraction = {k: v for k, v in recording.extraction.items() if k != "read_options"}
     return RecordingPublic(
         id=recording.id,
@@ -175,13 +184,22 @@ def find_by_hash(
     return session.scalars(stmt.order_by(Recording.id)).first()
 
 
+#: The id of a recording's judgement made at upload (the latest, as :func:`latest_upload_diagnosis`'s),
+#: correlated with the recording of the enclosing query.
+_UPLOAD_DIAGNOSIS_ID = (
+    select(func.max(Diagnosis.id)).where(Diagnosis.recording_id == Recording.id, made_at_upload())
+    .correlate(Recording).scalar_subquery()
+)
 #: :func:`find_by_names`'s query, built once: a statement built per call costs more than SQLite's answer
-#: (its construction and cache key, ~0.4 ms; a module-level statement memoizes both).
+#: (its construction and cache key, ~0.4 ms; a module-level statement memoizes both). The recording's
+#: upload judgement is outer-joined: the view of a re-sent file needs no second query (on PostgreSQL a
+#: round trip fewer).
 _BY_NAMES = (
-    select(Asset, Sensor, Recording)
+    select(Asset, Sensor, Recording, Diagnosis)
     .select_from(Recording)
     .join(Sensor, Recording.sensor_id == Sensor.id)
     .join(Asset, Sensor.asset_id == Asset.id)
+    .outerjoin(Diagnosis, Diagnosis.id == _UPLOAD_DIAGNOSIS_ID)
     .where(Asset.name == bindparam("asset_name"), Sensor.name == bindparam("sensor_name"),
            Recording.sha256 == bindparam("sha256"), Recording.read_key == bindparam("read_key"))
     .order_by(Recording.id)
@@ -191,17 +209,18 @@ _BY_NAMES = (
 
 def find_by_names(
     *, session: Session, asset_name: str, sensor_name: str, sha256: str, read_key: str
-) -> tuple[Asset, Sensor, Recording] | None:
-    """The asset ``asset_name``, its sensor ``sensor_name`` and the recording of these bytes (by SHA-256)
-    read this way for that sensor, in one query; None when there is none, or no such asset or
-    sensor (:func:`find_by_hash` after looking both up tells which, one query each).
+) -> tuple[Asset, Sensor, Recording, Diagnosis | None] | None:
+    """The asset ``asset_name``, its sensor ``sensor_name``, the recording of these bytes (by SHA-256)
+    read this way for that sensor and its judgement made at upload (None if it has none), in one
+    query; None when there is no such recording, or no such asset or sensor (:func:`find_by_hash`
+    after looking both up tells which, one query each).
 
     The same recording as :func:`find_by_hash` for that sensor (asset names and sensor names within an
-    asset are unique): the first one uploaded.
+    asset are unique): the first one uploaded; the same judgement as :func:`latest_upload_diagnosis`.
     """
     row = session.execute(_BY_NAMES, {"asset_name": asset_name, "sensor_name": sensor_name, "sha256": sha256,
                                       "read_key": read_key}).first()
-    return None if row is None else (row[0], row[1], row[2])
+    return None if row is None else (row[0], row[1], row[2], row[3])
 
 
 def asset_recordings(*, session: Session, asset: Asset, recording_ids: list[int],

@@ -198,14 +198,14 @@ class TestBadDigest:
 
 class TestTheAnswerFromTheDigest:
     """What answering a file held already from its declared digest costs the server: the key checked
-    first, then one trip to a worker thread for everything but the response, three SQL statements."""
+    first, then one trip to a worker thread for everything but the response, two SQL statements."""
 
     @staticmethod
     def _resend_head(service: Service, data: bytes, key: str | None) -> dict[str, str]:
         return {**({"X-API-Key": key} if key else {}), "content-type": "application/octet-stream",
                 "content-digest": content_digest(data), "expect": "100-continue", "content-length": str(len(data))}
 
-    def test_one_thread_trip_three_statements(self, service: Service, stand_in: list[Any],
+    def test_one_thread_trip_two_statements(self, service: Service, stand_in: list[Any],
                                               monkeypatch: pytest.MonkeyPatch) -> None:
         import anyio.to_thread
         from sqlalchemy import event
@@ -236,14 +236,15 @@ class TestTheAnswerFromTheDigest:
         assert status == 200 and events == ["start"], body  # answered, the body never asked for
         assert f'"id":{first.json()["id"]}'.encode() in body
         assert len(trips) == 1, trips
-        assert len(statements) == 3, statements
-        key, found, diagnosis = statements
+        assert len(statements) == 2, statements
+        key, found = statements  # the recording with its upload judgement in one
         assert "FROM api_keys" in key
         assert "FROM recordings JOIN sensors" in found and "JOIN assets" in found
-        assert "FROM diagnoses" in diagnosis
+        assert "LEFT OUTER JOIN diagnoses" in found
 
     def test_the_one_query_finds_what_the_three_find(self, service: Service, stand_in: list[Any]) -> None:
         from service.store.assets import find_asset, find_sensor
+        from service.store.diagnoses import latest_upload_diagnosis
         from service.store.recordings import find_by_hash, find_by_names
 
         data = np.random.default_rng(142).bytes(30_000)
@@ -257,12 +258,55 @@ class TestTheAnswerFromTheDigest:
             assert rec is not None and rec.id == first.json()["id"]
             found = find_by_names(session=session, asset_name=REF["asset"], sensor_name=REF["sensor"], sha256=sha,
                                   read_key=rec.read_key)
-            assert found is not None and [r.id for r in found] == [asset.id, sensor.id, rec.id]
+            diagnosis = latest_upload_diagnosis(session, recording_id=rec.id)
+            assert diagnosis is not None
+            assert found is not None and [r.id for r in found if r is not None] == [asset.id, sensor.id, rec.id,
+                                                                                    diagnosis.id]
             for miss in ({"asset_name": "no-such-asset"}, {"sensor_name": "no-such-sensor"},
                          {"sha256": hashlib.sha256(data + b"x").hexdigest()}, {"read_key": "0" * 64}):
                 kw = {"asset_name": REF["asset"], "sensor_name": REF["sensor"], "sha256": sha,
                       "read_key": rec.read_key, **miss}
                 assert find_by_names(session=session, **kw) is None, miss
+
+    def test_the_judgement_read_with_it_is_the_uploads(self, service: Service, stand_in: list[Any]) -> None:
+        """The judgement the one query joins is the upload's, as latest_upload_diagnosis reads it: not a later
+        re-analysis's; none for a recording without one (and the recording is still found)."""
+        import datetime as dt
+
+        from service.store.diagnoses import latest_upload_diagnosis
+        from service.store.models import Diagnosis, Job, Recording
+        from service.store.recordings import find_by_names
+
+        data = np.random.default_rng(143).bytes(20_000)
+        first = raw_post(service, data, REF, {"content-digest": content_digest(data)})
+        assert first.status_code == 201, first.text
+        rec_id = first.json()["id"]
+        now = dt.datetime.now(dt.UTC)
+        with service.sessions.begin() as session:
+            rec = session.get(Recording, rec_id)
+            assert rec is not None
+            upload = latest_upload_diagnosis(session, recording_id=rec_id)
+            assert upload is not None
+            job = Job(kind="reanalyse-chunk", status="succeeded")
+            session.add(job)
+            session.flush()
+            later = Diagnosis(recording_id=rec_id, asset_id=rec.asset_id, sensor_id=rec.sensor_id, verdict="normal",
+                              findings=[], detail={}, recorded_at=rec.recorded_at, created_at=now, job_id=job.id)
+            bare = Recording(asset_id=rec.asset_id, sensor_id=rec.sensor_id, sha256="0" * 64, read_key=rec.read_key,
+                             size_bytes=1, filename="", format="npy", sample_rate_hz=rec.sample_rate_hz,
+                             recorded_at=now, uploaded_at=now, note="", extraction={})
+            session.add_all([later, bare])
+            session.flush()
+            assert later.id > upload.id
+            upload_id, key, bare_id = upload.id, rec.read_key, bare.id
+        names = {"asset_name": REF["asset"], "sensor_name": REF["sensor"], "read_key": key}
+        with service.sessions() as session:
+            found = find_by_names(session=session, sha256=rec.sha256, **names)
+            assert found is not None and found[2].id == rec_id and found[3] is not None
+            assert found[3].id == upload_id and found[3].job_id is None
+            found = find_by_names(session=session, sha256="0" * 64, **names)
+            assert found is not None and found[2].id == bare_id and found[3] is None
+            assert latest_upload_diagnosis(session, recording_id=bare_id) is None
 
     @pytest.mark.parametrize(("role", "status"), [(None, 401), ("reader", 403), ("bogus", 401)])
     def test_key_checked_before_fields_and_digest(self, service: Service, stand_in: list[Any],
