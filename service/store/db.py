@@ -18,7 +18,7 @@ from typing import Any, Literal, TypeVar
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import Engine, create_engine, event, make_url, text
+from sqlalchemy import Engine, ExceptionContext, create_engine, event, make_url, text
 from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -154,7 +154,20 @@ def make_engine(database_url: str, **kwargs: Any) -> Engine:
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
     kwargs.setdefault("pool_pre_ping", True)
-    return create_engine(url, **kwargs)
+    engine = create_engine(url, **kwargs)
+    event.listen(engine, "handle_error", _failed_ping_is_a_disconnect)
+    return engine
+
+
+def _failed_ping_is_a_disconnect(context: ExceptionContext) -> None:
+    """A pre-ping that fails in any way is a lost connection: the pool drops it and connects anew.
+
+    psycopg's pre-ping switches autocommit on for its ``SELECT 1`` and back off after it; a backend
+    killed during the ping makes the switch back raise ``ProgrammingError`` ("can't change 'autocommit'
+    now"), which the dialect does not class as a disconnect, so the request would fail with it.
+    """
+    if context.is_pre_ping:
+        context.is_disconnect = True
 
 
 def advisory_lock(session: Session, name: str) -> None:
