@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import ModuleType
+from typing import TypeVar
 
 import pytest
+
+T = TypeVar("T")
 
 
 def compiled_or_skip(library_aot: ModuleType, name: str, what: str) -> object:
@@ -18,3 +22,11 @@ def compiled_or_skip(library_aot: ModuleType, name: str, what: str) -> object:
         reason = failed.read_text() if failed is not None and failed.is_file() else "IASMON_AOT off or no cache folder"
         pytest.skip(f"no ahead-of-time compiled {what} here: {reason}")
     return module
+
+
+def without_compiled(library_aot: ModuleType, name: str, fn: Callable[[], T]) -> T:
+    """``fn()`` with kernel ``name`` of a library's ``_aot`` module declined, so that its numpy version runs."""
+    real = library_aot.compiled
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(library_aot, "compiled", lambda kernel: None if kernel == name else real(kernel))
+        return fn()

@@ -20,7 +20,7 @@ from diagnostics import _aot, _pattern_kernel
 from diagnostics.calibration import _pattern_compiled, blocked_hole_pattern
 from diagnostics.errors import CalibrationError
 from diagnostics.pulses import PulseTrain
-from tests.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip, without_compiled
 
 
 def _compiled() -> object:
@@ -29,10 +29,7 @@ def _compiled() -> object:
 
 def _numpy(fn: Callable[[], Any]) -> Any:
     """``fn()`` with the compiled pattern declined (the numpy version runs)."""
-    real = _aot.compiled
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(_aot, "compiled", lambda name: None if name == "pattern" else real(name))
-        return fn()
+    return without_compiled(_aot, "pattern", fn)
 
 
 def _train(revs: int, n: int, seed: int) -> PulseTrain:

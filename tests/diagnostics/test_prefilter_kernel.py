@@ -20,7 +20,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from diagnostics import _aot, _prefilter_kernel, prefilter
-from tests.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip, without_compiled
 
 
 def _compiled() -> object:
@@ -29,10 +29,7 @@ def _compiled() -> object:
 
 def _numpy(fn: Callable[[], Any]) -> Any:
     """``fn()`` with the compiled mains check declined (the numpy version runs)."""
-    real = _aot.compiled
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(_aot, "compiled", lambda name: None if name == "prefilter" else real(name))
-        return fn()
+    return without_compiled(_aot, "prefilter", fn)
 
 
 def _square_wave(dtype: type, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ from diagnostics.ias import (
     ias_interpolant,
     resample_ias,
 )
-from tests.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip, without_compiled
 
 
 def _compiled() -> object:
@@ -39,10 +39,7 @@ def _compiled() -> object:
 
 def _numpy(fn: Callable[[], Any]) -> Any:
     """``fn()`` with the compiled spline declined (the numpy version runs)."""
-    real = _aot.compiled
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(_aot, "compiled", lambda name: None if name == "spline" else real(name))
-        return fn()
+    return without_compiled(_aot, "spline", fn)
 
 
 def _sequence(n: int, seed: int) -> np.ndarray:
