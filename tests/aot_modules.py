@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from types import ModuleType
+from types import ModuleType, SimpleNamespace
 from typing import TypeVar
 
 import pytest
@@ -30,3 +30,11 @@ def without_compiled(library_aot: ModuleType, name: str, fn: Callable[[], T]) ->
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(library_aot, "compiled", lambda kernel: None if kernel == name else real(kernel))
         return fn()
+
+
+def python_source(kernel_module: ModuleType) -> SimpleNamespace:
+    """The kernels of a kernel module as the plain Python they are written in (each numba function's
+    ``py_func``): run beside the compiled copy on the same inputs, they check that numba compiled what
+    the source says, and they run the source's lines where the coverage can see them."""
+    return SimpleNamespace(**{name: getattr(obj, "py_func", obj) for name, obj in vars(kernel_module).items()
+                              if callable(obj) and not name.startswith("__")})

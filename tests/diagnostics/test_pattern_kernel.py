@@ -20,7 +20,7 @@ from diagnostics import _aot, _pattern_kernel
 from diagnostics.calibration import _pattern_compiled, blocked_hole_pattern
 from diagnostics.errors import CalibrationError
 from diagnostics.pulses import PulseTrain
-from tests.aot_modules import compiled_or_skip, without_compiled
+from tests.aot_modules import compiled_or_skip, python_source, without_compiled
 
 
 def _compiled() -> object:
@@ -71,9 +71,10 @@ def test_compiled_copy_gives_the_jit_numbers():
     idx = np.arange(31, k - 30)
     weight = np.sin(np.pi * (idx + 0.5) / k) ** 2
     outs = []
-    for run in (_pattern_kernel, module):
+    for run in (_pattern_kernel, module, python_source(_pattern_kernel)):
         mean, err, count = np.empty(60), np.empty(60), np.zeros(60, dtype=np.int64)
         assert run.hole_sums(periods, 60, weight, mean, err, count) == 0
         outs.append((mean, err, count))
-    for jit, aot in zip(*outs, strict=True):
-        np.testing.assert_array_equal(jit, aot)
+    for jit, *others in zip(*outs, strict=True):
+        for other in others:
+            np.testing.assert_array_equal(jit, other)

@@ -20,7 +20,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from diagnostics import _aot, _prefilter_kernel, prefilter
-from tests.aot_modules import compiled_or_skip, without_compiled
+from tests.aot_modules import compiled_or_skip, python_source, without_compiled
 
 
 def _compiled() -> object:
@@ -113,10 +113,13 @@ def test_compiled_copy_gives_the_jit_numbers():
     dev = rng.standard_normal(edges.size - 1)
     c1, s1 = prefilter._cos_sin_turns(np.cumsum(rng.uniform(0.08, 0.1, dev.size)))
     outs = []
-    for run, square in ((_prefilter_kernel, _prefilter_kernel.square_samples), (module, module.square_samples_f4)):
+    source = python_source(_prefilter_kernel)
+    for run, square in ((_prefilter_kernel, _prefilter_kernel.square_samples), (module, module.square_samples_f4),
+                        (source, source.square_samples)):
         hi, lo, re, im = (np.empty(edges.size - 1), np.empty(edges.size - 1), np.empty(5), np.empty(5))
         square(x, edges, hi, lo)
         run.line_sums(dev, c1, s1, re, im)
         outs.append((hi, lo, re, im))
-    for jit, aot in zip(*outs, strict=True):
-        np.testing.assert_array_equal(jit, aot)
+    for jit, *others in zip(*outs, strict=True):
+        for other in others:
+            np.testing.assert_array_equal(jit, other)

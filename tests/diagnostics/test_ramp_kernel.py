@@ -18,7 +18,7 @@ import pytest
 from diagnostics import _aot, _ramp_kernel, hysteresis, step_instants
 from diagnostics.hysteresis import edges_fixed
 from diagnostics.step_instants import edge_duration
-from tests.aot_modules import compiled_or_skip
+from tests.aot_modules import compiled_or_skip, python_source
 
 
 def _compiled() -> object:
@@ -188,12 +188,13 @@ def test_compiled_edge_count_copy_gives_the_jit_numbers():
     assert windows is not None
     rows = np.arange(1, rises.size - 1, dtype=np.int64)
     outs = []
-    for function in (_ramp_kernel.window_count, module.window_count):
+    for function in (_ramp_kernel.window_count, module.window_count, python_source(_ramp_kernel).window_count):
         low, high, counts = np.empty(rows.size), np.empty(rows.size), np.zeros(2, dtype=np.int64)
         function(windows.samples, rows, 0, 3, 14, step_instants.EDGES_SMOOTHED, 0.2, 0.8, low, high, counts)
         outs.append((low, high, counts))
-    for jit, aot in zip(*outs, strict=True):
-        np.testing.assert_array_equal(jit, aot)
+    for jit, *others in zip(*outs, strict=True):
+        for other in others:
+            np.testing.assert_array_equal(jit, other)
 
 
 @pytest.mark.parametrize(("tau", "noise", "dtype"), DURATION_CASES, ids=[f"{c[0]}-{c[1]}" for c in DURATION_CASES])

@@ -30,7 +30,7 @@ from diagnostics.ias import (
     ias_interpolant,
     resample_ias,
 )
-from tests.aot_modules import compiled_or_skip, without_compiled
+from tests.aot_modules import compiled_or_skip, python_source, without_compiled
 
 
 def _compiled() -> object:
@@ -114,7 +114,7 @@ def test_compiled_copy_gives_the_jit_numbers():
     ias = _interpolant(3000, seed=5)
     f = _sequence(3000, seed=6)
     at = np.concatenate((np.linspace(ias.times_s[0] - 0.01, ias.times_s[-1] + 0.01, 2000), [np.nan]))
-    for label, run in (("jit", _spline_kernel), ("aot", module)):
+    for label, run in (("jit", _spline_kernel), ("aot", module), ("python", python_source(_spline_kernel))):
         c = f * _bspline._GAIN
         c[0] = _bspline._mirror_start(c, _bspline.POLES[0])
         run.pole_pass(c, _bspline.POLES[0], np.empty(c.size))
