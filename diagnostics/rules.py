@@ -224,14 +224,11 @@ def _assess_crack(cfg: RuleConfig, model: SeverityModel | None, comps: Sequence[
         if sig is None:
             reasons.append(f"the severity tables hold no simulated {c.feature} of a crack of K_open/Kd0 = "
                            f"{ratio:g} at {crank_hz:.3g} Hz")
-        elif sig <= c.threshold and c.feature in raised:
-            reasons.append(f"a crack of K_open/Kd0 = {ratio:g} raises {c.feature} to {sig:.3g} at {crank_hz:.3g} Hz "
-                           f"(simulated), not above this record's threshold {c.threshold:.3g}, which its own noise "
-                           "sets")
         elif sig <= c.threshold:
+            whose = (f"this record's threshold {c.threshold:.3g}, which its own noise sets" if c.feature in raised
+                     else f"this baseline's threshold {c.threshold:.3g}: " + model.hidden_crack_reason(ratio, crank_hz))
             reasons.append(f"a crack of K_open/Kd0 = {ratio:g} raises {c.feature} to {sig:.3g} at {crank_hz:.3g} Hz "
-                           f"(simulated), not above this baseline's threshold {c.threshold:.3g}: "
-                           + model.hidden_crack_reason(ratio, crank_hz))
+                           f"(simulated), not above {whose}")
         else:
             return True, None
     return False, "crack: not assessable: " + "; ".join(reasons)

@@ -104,7 +104,6 @@ def recording_view(*, session: Session, recording: Recording, diagnosis: Diagnos
     with it (:func:`find_by_names`); the asset and sensor come from the session's identity map when
     loaded in it already (no query)."""
     asset, sensor = recording_place(session=session, recording=recording)
-    diag = diagnosis
     extraction = {k: v for k, v in recording.extraction.items() if k != "read_options"}
     return RecordingPublic(
         id=recording.id,
@@ -120,7 +119,7 @@ def recording_view(*, session: Session, recording: Recording, diagnosis: Diagnos
         uploaded_at=recording.uploaded_at,
         note=recording.note,
         extraction=extraction,
-        diagnosis=None if diag is None else diagnosis_public(session=session, diagnosis=diag),
+        diagnosis=None if diagnosis is None else diagnosis_public(session=session, diagnosis=diagnosis),
     )
 
 
