@@ -492,8 +492,11 @@ def _misfit(s: list[np.ndarray], centre: np.ndarray, tau: float, cols: list[np.n
     bins = round(_MISFIT_BINS * (hi_range - lo_range))
     b = np.clip(((centre - lo_range) * _MISFIT_BINS).astype(np.int64), 0, bins - 1)
     count = np.bincount(b, minlength=bins).astype(np.float64)
-    resid = [np.bincount(b, weights=v - np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0), minlength=bins)
-             for c, v in enumerate(s)]
+    # tau = 0 (a square wave's edges within one sample) is a step: (k - c) / 0 is +-inf, clipped to 0 or 1
+    # (no centre lies on a sample: with tau = 0 each is the middle of the piece between two)
+    with np.errstate(divide="ignore"):
+        resid = [np.bincount(b, weights=v - np.clip(0.5 + (_FIT_OFFSETS[c] - centre) / tau, 0.0, 1.0),
+                             minlength=bins) for c, v in enumerate(s)]
     return _misfit_of(var, count, np.array(resid))
 
 

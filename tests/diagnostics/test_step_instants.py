@@ -7,6 +7,7 @@ closed-form angle in :mod:`tests.diagnostics.drift_signals` for the full chain).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -194,6 +195,22 @@ class TestRefineRises:
         x = _ramps(centres, 4.0, int(centres[-1]) + 60)
         rises, falls = edges_fixed(x, 3.5, 0.2)
         np.testing.assert_allclose(refine_rises(x, rises, falls), rises, atol=1e-9)
+
+    def test_a_square_wave_is_timed_without_a_warning(self):
+        """Steps within one sample (a square wave, edge duration 0): each rise lies between the last
+        low and the first high sample, and the fit's zero-width ramp raises no division warning."""
+        rng = np.random.default_rng(3)
+        centres = 30.0 + 45.0 * np.arange(400) + rng.uniform(0, 1, 400)
+        k = np.arange(int(centres[-1]) + 60)
+        phase = (k[None, :] - centres[:, None])
+        x = 0.05 + 4.95 * ((phase >= 0) & (phase < 20)).any(axis=0) + 0.02 * rng.standard_normal(k.size)
+        rises, falls = edges_fixed(x, 3.5, 0.2)
+        assert edge_duration(x, rises, falls) == 0.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            refined = refine_rises(x, rises, falls)
+        assert refined.size == centres.size
+        assert np.all((refined > np.ceil(centres) - 1.0) & (refined <= np.ceil(centres)))
 
     def test_no_room_keeps_the_trigger_instants(self):
         x = _ramps(np.array([4.0, 30.0]), 1.0, 40)  # first edge too close to the start
