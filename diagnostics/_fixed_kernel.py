@@ -12,10 +12,17 @@ they are in cache: gathered afterwards, 22 k windows spread over a 16 MB trace c
 1.2 ms, here ~0.2 ms).
 
 Numbers: comparisons and copies only. The levels come in the trace's dtype (numpy
-compares a float32 array with a Python float in float32); the extremes are taken as
+compares a float32 array with a Python float in float32); the extremes are given as
 integer keys of the samples' bits (``i ^ ((i >> 31) & 0x7fffffff)`` for float32, 63 and
-``0x7fff...`` for float64: the keys order as the values do, NaN beyond the infinities),
-whose min and max vectorise without fast-math where a float min/max would not.
+``0x7fff...`` for float64: the keys order as the values do, NaN beyond the infinities).
+The pass takes three reductions of the bits themselves, which vectorise in the trace's own
+width without fast-math where a float min/max would not: their smallest and largest and the
+largest negative one (sign bit set). The key turns a negative sample's bits around (more
+negative bits, the larger magnitude, the smaller value) and keeps the others, so the smallest
+key is the largest negative's where there is a negative and the smallest bits' otherwise, the
+largest key the largest bits' where there is a non-negative sample and the smallest bits'
+otherwise. (The key of every sample in the loop, ``i >> 31`` and ``&``, is typed int64 by
+numba: a quarter of the lanes and 0.7 ms more over 4 M float32 samples.)
 
 Each step over a chunk is a loop of its own indexed from 0 (vectorised); the changes are
 then visited by the 64-bit words of change bytes, each nonzero word's set bytes lowest first
@@ -54,8 +61,8 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
         Samples, V.
     keyed : int32 or int64 array, shape (n,)
         ``x`` viewed as integers of its width.
-    keys : integer array of ``keyed``'s dtype, shape (4,)
-        The sign shift (31 or 63), the magnitude mask, the largest and the smallest integer.
+    keys : integer array of ``keyed``'s dtype, shape (3,)
+        The magnitude mask, the largest and the smallest integer.
     levels : array of ``x``'s dtype, shape (3,)
         Level, upper band edge, lower band edge, V.
     starts : int64 array
@@ -72,7 +79,8 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
     cap = starts.size
     cap_rises = windows.shape[0]
     lev, hi, lo = levels[0], levels[1], levels[2]
-    shift, mask, kmin, kmax = keys[0], keys[1], keys[2], keys[3]
+    mask, smallest = keys[0], keys[2]
+    lowest, highest, negative = keys[1], keys[2], keys[2]  # of the bits; the largest negative
     side = np.zeros(_WIDTH + 1, dtype=np.uint8)
     change = np.zeros(_WIDTH, dtype=np.uint8)
     words = change.view(np.uint64)
@@ -89,9 +97,10 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
         ks = keyed[i0 : i0 + size]
         for j in range(size):
             i = ks[j]
-            k = i ^ ((i >> shift) & mask)
-            kmin = k if k < kmin else kmin
-            kmax = k if k > kmax else kmax
+            lowest = i if i < lowest else lowest
+            highest = i if i > highest else highest
+            v = i if i < 0 else smallest
+            negative = v if v > negative else negative
         side[0] = high
         for j in range(size):
             side[j + 1] = xs[j] >= lev
@@ -150,6 +159,6 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
                                 windows[r, c] = x[t] if 0 <= t < n else np.nan
                         r += 1
                     break
-    extremes[0] = kmin
-    extremes[1] = kmax
+    extremes[0] = (negative ^ mask) if lowest < 0 else lowest
+    extremes[1] = highest if highest >= 0 else (lowest ^ mask)
     return m

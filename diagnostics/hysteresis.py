@@ -370,7 +370,7 @@ def _fixed_compiled(
     n = x.size
     int_type, shift, mask = _KEYS[x.dtype.type]
     info = np.iinfo(int_type)
-    keys = np.array([shift, mask, info.max, info.min], dtype=int_type)
+    keys = np.array([mask, info.max, info.min], dtype=int_type)
     # in the trace's dtype: numpy compares an array with a Python float in the array's dtype
     levels = np.array([level, level + half_band, level - half_band], dtype=np.float64).astype(x.dtype)
     function = "fixed_changes_f4" if x.dtype == np.float32 else "fixed_changes_f8"

@@ -80,9 +80,9 @@ def oracle(x, level, half):
 
 def _run(function, x, level=LEVEL, half=HALF, cap=None):
     """Call the kernel ``function`` (the JIT's or the compiled module's) as hysteresis does."""
-    int_type, shift, mask = hysteresis._KEYS[x.dtype.type]
+    int_type, _, mask = hysteresis._KEYS[x.dtype.type]
     info = np.iinfo(int_type)
-    keys = np.array([shift, mask, info.max, info.min], dtype=int_type)
+    keys = np.array([mask, info.max, info.min], dtype=int_type)
     levels = np.array([level, level + half, level - half]).astype(x.dtype)
     cap = x.size + 1 if cap is None else cap
     out = [np.empty(cap, dtype=np.int64), np.empty(cap), np.empty(cap),
@@ -202,6 +202,25 @@ def test_a_nan_sample_gives_no_range_and_no_edges():
     y = x.copy()
     y[10] = np.inf  # infinite: the range says so
     assert hysteresis.edges_fixed_with_range(y, LEVEL, HALF)[3] == np.inf
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_the_extremes_keys_are_the_smallest_and_largest_samples_keys(dtype):
+    """Any bits (NaNs and infinities of both signs, -0.0, all negative, none negative): the keys of
+    the smallest and the largest sample, each sample's key computed here by the formula."""
+    int_type, shift, mask = hysteresis._KEYS[dtype]
+    info = np.iinfo(int_type)
+    rng = np.random.default_rng(12)
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan, 1.5, -2.5], dtype=dtype).view(int_type)
+    cases = [special, special[special >= 0], special[special < 0], np.array([info.min, info.min], int_type)]
+    for _ in range(40):
+        bits = rng.integers(info.min, info.max, size=int(rng.integers(2, 3000)), dtype=int_type, endpoint=True)
+        cases += [bits, bits & info.max, bits | np.array(info.min, dtype=int_type)]
+    for bits in cases:
+        x = bits.view(dtype)
+        extremes = _run(_fixed_kernel.fixed_changes, x)[1][4]
+        key = bits ^ ((bits >> shift) & np.array(mask, dtype=int_type))
+        assert (extremes[0], extremes[1]) == (key.min(), key.max())
 
 
 def test_kernel_reports_full_buffers_and_the_caller_retries():
