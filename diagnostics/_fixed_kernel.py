@@ -22,7 +22,7 @@ negative bits, the larger magnitude, the smaller value) and keeps the others, so
 key is the largest negative's where there is a negative and the smallest bits' otherwise, the
 largest key the largest bits' where there is a non-negative sample and the smallest bits'
 otherwise. (The key of every sample in the loop, ``i >> 31`` and ``&``, is typed int64 by
-numba: a quarter of the lanes and 0.7 ms more over 4 M float32 samples.)
+numba: a quarter of the lanes, and the pass 2.8 instead of 2.2 ms over 4 M float32 samples.)
 
 Each step over a chunk is a loop of its own indexed from 0 (vectorised); the changes are
 then visited by the 64-bit words of change bytes, each nonzero word's set bytes lowest first
