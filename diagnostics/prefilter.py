@@ -480,34 +480,32 @@ def mains_interference(
             continue
         # cos and sin of the base line's phase; its harmonics by the angle-addition recurrence
         c1, s1 = _cos_sin_turns(base * mid_s)
-        sums = _compiled_line_sums(dev, c1, s1, len(lines))
-        c, sn = c1, s1
-        for h, f in enumerate(lines, start=1):
-            if sums is not None:
-                re, im = sums[0][h - 1], sums[1][h - 1]
-            else:
-                if h > 1:
-                    c, sn = c * c1 - sn * s1, sn * c1 + c * s1
-                # einsum, not np.dot: BLAS threads cost milliseconds on vectors this short
-                re, im = np.einsum("i,i->", dev, c), np.einsum("i,i->", dev, sn)
-            amp = norm * math.hypot(float(re), float(im))
+        re, im = _line_sums(dev, c1, s1, len(lines))
+        for h, f in enumerate(lines):
+            amp = norm * math.hypot(float(re[h]), float(im[h]))
             error = deg_s * 2 * math.pi * f * amp * _gain(f / pulse_rate, filtered) / slope
             if best is None or error > best.error_deg_s:
                 best = Interference(mains_hz=f, hum_v=amp, error_deg_s=error)
     return best
 
 
-def _compiled_line_sums(dev: np.ndarray, c1: np.ndarray, s1: np.ndarray, count: int
-                        ) -> tuple[np.ndarray, np.ndarray] | None:
+def _line_sums(dev: np.ndarray, c1: np.ndarray, s1: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """``sum(dev cos(h phi))`` and ``sum(dev sin(h phi))`` for harmonics ``h = 1 .. count`` of a line
-    of cosines ``c1`` and sines ``s1``, by one compiled loop (:func:`diagnostics._prefilter_kernel.line_sums`:
-    the recurrence's harmonics, the sums to rounding); None when there is no compiled copy."""
+    of cosines ``c1`` and sines ``s1``, each harmonic from the one below by the angle-addition
+    recurrence: by one compiled loop (:func:`diagnostics._prefilter_kernel.line_sums`: the same
+    harmonics, the sums to rounding) where there is a compiled copy, else numpy's ``einsum``."""
     from diagnostics import _aot  # loads a compiled module or declines: never numba
 
-    if _aot.compiled("prefilter") is None:
-        return None
     re, im = np.empty(count), np.empty(count)
-    return (re, im) if _aot.call("prefilter", "line_sums", [dev, c1, s1, re, im])[0] else None
+    if _aot.compiled("prefilter") is not None and _aot.call("prefilter", "line_sums", [dev, c1, s1, re, im])[0]:
+        return re, im
+    c, sn = c1, s1
+    for h in range(count):
+        if h > 0:
+            c, sn = c * c1 - sn * s1, sn * c1 + c * s1
+        # einsum, not np.dot: BLAS threads cost milliseconds on vectors this short
+        re[h], im[h] = np.einsum("i,i->", dev, c), np.einsum("i,i->", dev, sn)
+    return re, im
 
 
 def _square_samples(x: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

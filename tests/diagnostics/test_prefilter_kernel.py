@@ -56,14 +56,17 @@ def test_square_samples_are_the_numpy_gathers_bit_for_bit(dtype):
 
 
 def test_line_sums_are_the_exact_sums_as_closely_as_einsum():
-    _compiled()
+    module: Any = _compiled()
     rng = np.random.default_rng(2)
     k = 22_467
     dev = rng.standard_normal(k) * np.sin(np.linspace(0.0, np.pi, k)) ** 2
     turns = 50.0 * np.cumsum(rng.uniform(1.7e-3, 1.9e-3, k))
     c1, s1 = prefilter._cos_sin_turns(turns)
-    sums = prefilter._compiled_line_sums(dev, c1, s1, 5)
-    assert sums is not None
+    sums = np.empty(5), np.empty(5)
+    module.line_sums(dev, c1, s1, *sums)
+    # the mains check's sums are the compiled copy's where there is one
+    for got, want in zip(prefilter._line_sums(dev, c1, s1, 5), sums, strict=True):
+        np.testing.assert_array_equal(got, want)
     c, sn = c1, s1
     for h in range(5):
         if h:
