@@ -31,7 +31,6 @@ import numpy as np
 __all__ = ["fit_edges", "plateau_sums", "window_count", "window_rows"]
 
 
-
 @numba.njit(cache=True, nogil=True)
 def plateau_sums(x, start, plateau, width, low, high):
     """Sums of the first and the last ``plateau`` samples of each window (float64, in order).
@@ -194,7 +193,6 @@ def fit_edges(x, start, lo, swing, plateau, offsets, tau, piece_a, piece_b, term
         for c in range(n_cols):
             model = min(max(0.5 + (offsets[c] - best[e]) / tau, 0.0), 1.0)
             resid[c, k] += v[c, e] - model
-
 
 
 @numba.njit(cache=True, nogil=True)

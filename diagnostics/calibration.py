@@ -257,10 +257,7 @@ def blocked_hole_pattern(
         ok = ~(repaired[idx] | repaired[idx + 1])
         idx, ratio = idx[ok], ratio[ok]
     hole = idx % n
-    # Hann weights over the record: a speed fluctuation that is not synchronous with the
-    # shaft (e.g. a crankshaft order at 1.068 orders of the driven shaft) leaks into the
-    # per-hole average as the window's side lobes (~1/R^3) instead of ~1/R
-    weight = np.sin(np.pi * (idx + 0.5) / k) ** 2
+    weight = _hann_weights(idx, k)
     count = np.bincount(hole, minlength=n)
     if np.any(count < 1):
         never = ", ".join(str(h) for h in np.flatnonzero(count < 1))
@@ -283,6 +280,15 @@ def blocked_hole_pattern(
     return mean / scale, std_err / scale, int(count.min()), blocked
 
 
+def _hann_weights(idx: np.ndarray, k: int) -> np.ndarray:
+    """The weight of each period ``idx`` of the ``k`` in the per-hole averages: a Hann window over the
+    record. A speed fluctuation that is not synchronous with the shaft (e.g. a crankshaft order at
+    1.068 orders of the driven shaft) leaks into the per-hole average as the window's side lobes
+    (~1/R^3) instead of ~1/R."""
+    weight: np.ndarray = np.sin(np.pi * (idx + 0.5) / k) ** 2
+    return weight
+
+
 def _pattern_compiled(periods: np.ndarray, n: int, k: int
                       ) -> tuple[np.ndarray, np.ndarray, int, tuple[int, ...]] | None:
     """:func:`blocked_hole_pattern` with no blocked hole and no repaired edge, by one compiled loop
@@ -294,7 +300,7 @@ def _pattern_compiled(periods: np.ndarray, n: int, k: int
         return None
     half = n // 2
     idx = np.arange(half + 1, k - (n - half))
-    weight = np.sin(np.pi * (idx + 0.5) / k) ** 2  # as below
+    weight = _hann_weights(idx, k)
     mean, std_err, count = np.empty(n), np.empty(n), np.zeros(n, dtype=np.int64)
     done, status = _aot.call("pattern", "hole_sums", [np.ascontiguousarray(periods, dtype=np.float64), n, weight,
                                                        mean, std_err, count])
