@@ -35,7 +35,7 @@ before the GIL binds it (an upper bound on the share: a holder descheduled by ot
 holds it).
 
 Usage: ``python benchmarks/bench_upload_path.py [--backend sqlite postgresql] [--repeats 3]
-[--database-url URL] [--quick] [--figures 1 2 3] [--py-spy PATH]``.
+[--database-url URL] [--quick] [--figures 1 2 3] [--new-uploads N] [--py-spy PATH]``.
 """
 
 from __future__ import annotations
@@ -292,7 +292,7 @@ def row(what: str, figure: str, reference: str, ratio: float, target: str, met: 
 
 
 def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_spy: str | None = None,
-                  figures: Sequence[int] = (1, 2, 3)) -> None:
+                  figures: Sequence[int] = (1, 2, 3), new_uploads: int | None = None) -> None:
     traces = Traces(tone_pulses(20.5, 101.0, 40.0, 7))
     data = {"IASMON_DATA_DIR": str(tmp / "data")}  # the embedded job queue's file, of this run only
     # the first process's embedded worker builds the baseline; a loaded machine migrates slowly
@@ -309,6 +309,7 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_sp
                 for _ in range(2):
                     post(c, Traces.body(traces.variant(), f"warm{traces.counter}.npy"), 201)
         n_cpu, n_again, n_tp = (4, 6, 12) if quick else (6, 10, 16)
+        n_cpu = new_uploads or n_cpu
         print(f"  {load()} before; {repeats} repeat(s)")
         if 1 in figures:
             ref_cpu, verdict = analysis_reference(database_url, traces.npy, 5)
@@ -373,6 +374,9 @@ def main() -> None:
                     help="the figures to measure (default all)")
     ap.add_argument("--py-spy", metavar="PATH", help="a py-spy binary: sample the GIL of one process under "
                     "the 4 clients (py-spy is not a dependency; install it where you run this)")
+    ap.add_argument("--new-uploads", type=int, metavar="N",
+                    help="new uploads per repeat of figure 1 (default 6, 4 with --quick): each is kept, so many "
+                         "grow the page cache as a server's first hours do")
     args = ap.parse_args()
     repeats = 1 if args.quick else args.repeats
     for backend in args.backend:
@@ -385,7 +389,7 @@ def main() -> None:
                 url, drop = fresh_postgres(args.database_url)
             print(f"{backend}: 2 x iasmon serve on localhost")
             try:
-                bench_backend(url, tmp, repeats, args.quick, args.py_spy, args.figures)
+                bench_backend(url, tmp, repeats, args.quick, args.py_spy, args.figures, args.new_uploads)
             finally:
                 if drop is not None:
                     drop()

@@ -4,8 +4,8 @@ An upload's hash is computed while it streams in (:class:`PendingTrace`); its by
 memory — up to :data:`SPOOL_BYTES` for the in-flight uploads of the process together, beyond
 which they go to a temporary file inside the store (same filesystem) as they arrive — and are
 written to that file only once the upload is known to be new (:meth:`PendingTrace.to_file`),
-and flushed to disk only when it is placed: an upload answered from its hash alone (the same
-bytes sent again) writes nothing. :meth:`TraceStore.placed` moves it
+and flushed to disk only when it is placed, its pages then released from the page cache: an
+upload answered from its hash alone (the same bytes sent again) writes nothing. :meth:`TraceStore.placed` moves it
 into place and undoes that if the enclosed database transaction fails, so a
 failure leaves neither a recording row without its file nor a new file that a
 row reports. A crash between the rename and the commit can leave an unreported
@@ -198,12 +198,22 @@ class PendingTrace:
         return self.path
 
     def persist(self) -> None:
-        """Write the file (:meth:`to_file`), flush it to disk (``fsync``) and close it; 507 if the store
-        cannot take it."""
+        """Write the file (:meth:`to_file`), flush it to disk (``fsync``), release its pages from the page
+        cache and close it; 507 if the store cannot take it.
+
+        An archived trace is written once and read rarely (a re-analysis): its clean pages go back to
+        the kernel, as PostgreSQL does with a WAL segment it will not read again, rather than 16 MB per
+        upload crowding the database's pages out of the cache. The next upload's bytes then reuse
+        those pages: on a virtual machine that hands free memory back to its host, pages never
+        touched before cost ~3.5 ms per MB to fault in (docs/deployment.md).
+        """
         self.to_file()
         if not self._file.closed:
             with _store_writes():
-                os.fsync(self._file.fileno())
+                fd = self._file.fileno()
+                os.fsync(fd)
+                if hasattr(os, "posix_fadvise"):  # not on macOS; there the pages stay cached
+                    os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
                 self._file.close()
 
     @property

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
+import mmap
+import os
 from pathlib import Path
 
 import pytest
@@ -12,6 +15,30 @@ from service.store.traces import TraceStore
 
 def _files(root: Path) -> list[str]:
     return sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
+
+
+def _resident_fraction(path: Path) -> float:
+    """The share of ``path``'s pages in the page cache, as the kernel reports it (``mincore(2)``)."""
+    size = path.stat().st_size
+    pages = -(-size // mmap.PAGESIZE)
+    vec = (ctypes.c_ubyte * pages)()
+    libc = ctypes.CDLL(None, use_errno=True)
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), size, access=mmap.ACCESS_COPY) as m:
+        view = (ctypes.c_char * size).from_buffer(m)  # a private mapping: no page of it is read here
+        try:
+            if libc.mincore(ctypes.c_void_p(ctypes.addressof(view)), ctypes.c_size_t(size), vec) != 0:
+                pytest.skip(f"mincore failed: {os.strerror(ctypes.get_errno())}")
+        finally:
+            del view
+    return sum(v & 1 for v in vec) / pages
+
+
+def _written(path: Path, data: bytes) -> Path:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    return path
 
 
 class TestTraceStore:
@@ -50,6 +77,31 @@ class TestTraceStore:
             raise RuntimeError("commit failed")
         assert final.read_bytes() == b"same"
         assert _files(tmp_path) == [str(final.relative_to(tmp_path))]
+
+    @pytest.mark.skipif(not hasattr(os, "posix_fadvise"), reason="no posix_fadvise on this system")
+    def test_a_placed_trace_leaves_the_page_cache(self, tmp_path: Path) -> None:
+        # An archived trace is written once and read rarely: its pages go back to the kernel, not
+        # kept cached beside the database's. The kernel's own residency report is the truth; a file
+        # written the plain way in the same directory shows that this filesystem keeps pages cached
+        # and drops them when told (tmpfs does neither).
+        data = os.urandom(4 * 2**20)
+        kept = _written(tmp_path / "plain.bin", data)
+        if _resident_fraction(kept) < 0.9:
+            pytest.skip("this filesystem does not keep a written file's pages cached")
+        dropped = _written(tmp_path / "advised.bin", data)
+        with open(dropped, "rb") as f:
+            os.posix_fadvise(f.fileno(), 0, 0, os.POSIX_FADV_DONTNEED)
+        if _resident_fraction(dropped) > 0.1:
+            pytest.skip("this filesystem keeps its pages when advised to drop them")
+        store = TraceStore(tmp_path / "store", spool_bytes=2**30)
+        p = store.new_upload()
+        p.write([data[i:i + 2**20] for i in range(0, len(data), 2**20)])
+        assert _resident_fraction(p.to_file()) > 0.9  # the analysis reads the upload from the cache
+        with store.placed(p) as final:
+            pass
+        assert _resident_fraction(kept) > 0.9
+        assert _resident_fraction(final) < 0.1
+        assert final.read_bytes() == data
 
     def test_discard(self, tmp_path: Path) -> None:
         store = TraceStore(tmp_path)
