@@ -212,8 +212,10 @@ class PendingTrace:
             with _store_writes():
                 fd = self._file.fileno()
                 os.fsync(fd)
-                if hasattr(os, "posix_fadvise"):  # not on macOS; there the pages stay cached
-                    os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
+                # advice only: not on macOS, and a filesystem that refuses it keeps the pages cached
+                if hasattr(os, "posix_fadvise"):
+                    with contextlib.suppress(OSError):
+                        os.posix_fadvise(fd, 0, 0, os.POSIX_FADV_DONTNEED)
                 self._file.close()
 
     @property

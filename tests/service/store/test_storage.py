@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import errno
 import hashlib
 import mmap
 import os
@@ -102,6 +103,20 @@ class TestTraceStore:
         assert _resident_fraction(kept) > 0.9
         assert _resident_fraction(final) < 0.1
         assert final.read_bytes() == data
+
+    def test_a_refused_cache_advice_still_places_the_trace(self, tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+        def refuse(fd: int, offset: int, length: int, advice: int) -> None:
+            raise OSError(errno.EINVAL, "advice not supported")
+
+        monkeypatch.setattr(os, "posix_fadvise", refuse, raising=False)
+        store = TraceStore(tmp_path)
+        p = store.new_upload()
+        p.write([b"payload"])
+        with store.placed(p) as final:
+            pass
+        assert final.read_bytes() == b"payload"
+        assert _files(tmp_path) == [str(final.relative_to(tmp_path))]
 
     def test_discard(self, tmp_path: Path) -> None:
         store = TraceStore(tmp_path)
