@@ -23,8 +23,8 @@ the same run, the ratio and the target (medians of ``--repeats``):
 3. uploads per second of 4 concurrent clients spread over 2 API processes against the
    same clients on 1 (paired in each repeat): target ratio >= 1.6 (2 cores). Beside it, the
    cores each process kept busy (CPU seconds per wall second of each API process and of the
-   clients): what one process already uses bounds what a second can add, printed as the most
-   two can reach (the cores the clients leave, over the cores one process keeps busy).
+   clients): what one process already uses bounds what a second can add. Printed after: the share
+   of the cores the clients leave that 1 and 2 processes kept busy, and the CPU per upload of each.
 
 The request bodies are encoded once before the clock starts, so the clients cost little
 more than their socket writes. The load average is printed with each row: the machine
@@ -357,12 +357,17 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_sp
                 print(f"     CPU s per wall s: 1 API process {one.api_cores[0]:.2f} (clients {one.client_cores:.2f}); "
                       f"2 API processes {' + '.join(f'{c:.2f}' for c in two.api_cores)} "
                       f"(clients {two.client_cores:.2f})")
-            # the uploads/s two processes can reach at most, at the CPU per upload one process spends: the
-            # cores the clients leave, over the cores one process already keeps busy
-            bound = statistics.median(((os.cpu_count() or 1) - two.client_cores) / one.api_cores[0]
-                                      for one, two in cores)
-            print(f"     at most {bound:.2f}x on these {os.cpu_count()} cores: what the clients leave of them, "
-                  f"over the cores one API process already keeps busy")
+            # uploads/s = cores busy / CPU per upload: the ratio is the cores' ratio times the CPU per upload's;
+            # one process already keeping most of the cores busy leaves a second little to add
+            usable = statistics.median((os.cpu_count() or 1) - two.client_cores for _, two in cores)
+            busy_1 = statistics.median(one.api_cores[0] for one, _ in cores)
+            busy_2 = statistics.median(sum(two.api_cores) for _, two in cores)
+            per_1 = statistics.median(one.api_cores[0] / one.rate for one, _ in cores)
+            per_2 = statistics.median(sum(two.api_cores) / two.rate for _, two in cores)
+            print(f"     of the {usable:.2f} cores the clients leave: 1 API process kept {busy_1:.2f} busy "
+                  f"({busy_1 / usable:.0%}), 2 kept {busy_2:.2f} ({busy_2 / usable:.0%}); CPU per upload "
+                  f"{per_1 * 1e3:.0f} ms on 1, {per_2 * 1e3:.0f} ms on 2; at one process's CPU per upload 2 could "
+                  f"reach {usable / busy_1:.2f}x")
             if py_spy:
                 print("     " + gil_share(py_spy, first, headers, traces, n_tp))
     finally:
