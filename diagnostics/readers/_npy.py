@@ -42,7 +42,9 @@ def read_npy(src: Source, channel: str | int | None) -> Result:
         npy_claim(fh, src.label, "the array", src.max_bytes, src.size)
     with _HEADER_LOCK:  # np.load reads the header again
         if src.path is not None:
-            arr = np.load(src.path, mmap_mode="r", allow_pickle=False)
+            # copy-on-write: the file is never written, and the array is writeable, as the compiled
+            # loops (``diagnostics._aot``) take their arrays; read-only, the trigger ran its numpy passes
+            arr = np.load(src.path, mmap_mode="c", allow_pickle=False)
         else:
             arr = np.load(io.BytesIO(src.data or b""), allow_pickle=False)
     cols = split_columns(arr, "")

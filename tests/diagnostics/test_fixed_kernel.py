@@ -248,6 +248,21 @@ def test_arguments_of_another_type_decline():
     assert hysteresis._fixed_compiled(x[::2], LEVEL, HALF, settle=True) is None
 
 
+def test_a_trace_read_from_npy_takes_the_compiled_pass(tmp_path):
+    # an NPY file is memory-mapped: the mapping must be one the compiled pass takes
+    from diagnostics import read_trace
+
+    _compiled()
+    x, rises, _ = known_pulses(np.random.default_rng(11), 20_000, dtype=np.float32)
+    path = tmp_path / "pulses.npy"
+    np.save(path, x)
+    mapped = read_trace(path, sample_rate_hz=1e5).voltage
+    done = hysteresis._fixed_compiled(mapped, LEVEL, HALF, settle=True)
+    assert done is not None
+    np.testing.assert_array_equal(done[0], oracle(x, LEVEL, HALF)[0])
+    np.testing.assert_allclose(done[0], rises, atol=1e-3)
+
+
 def test_the_key_of_a_host_cpu_kernel_holds_the_cpu(monkeypatch):
     package = _aot._PACKAGE_DIR
     fixed = _aot.KERNELS["fixed"]
@@ -303,4 +318,6 @@ def test_the_de_bruijn_table_gives_the_lowest_set_bit():
     """The change scan finds a word's change bytes by the index of its lowest set bit: every bit."""
     for b in range(64):
         low = np.uint64(1) << np.uint64(b)
-        assert _fixed_kernel._CTZ[int((low * _fixed_kernel._DE_BRUIJN) >> np.uint64(58))] == b
+        with np.errstate(over="ignore"):  # the product wraps modulo 2**64, as the kernel's does
+            product = low * _fixed_kernel._DE_BRUIJN
+        assert _fixed_kernel._CTZ[int(product >> np.uint64(58))] == b

@@ -109,6 +109,17 @@ class TestBinaryArrays:
         assert_array_equal(tr.voltage, SIGNAL)
         assert_array_equal(read_trace(p.read_bytes(), sample_rate_hz=FS).voltage, SIGNAL)
 
+    def test_npy_mapping_is_writeable_and_leaves_the_file_alone(self, tmp_path):
+        # writeable, as the compiled loops take their arrays; copy-on-write, so the file stays as it was
+        p = tmp_path / "a.npy"
+        np.save(p, SIGNAL)
+        before = p.read_bytes()
+        tr = read_trace(p, sample_rate_hz=FS)
+        assert tr.voltage.flags.writeable and tr.voltage.flags.c_contiguous
+        tr.voltage[:10] = 99.0
+        del tr
+        assert p.read_bytes() == before
+
     def test_npy_two_channels(self, tmp_path):
         p = tmp_path / "b.npy"
         np.save(p, np.column_stack([SIGNAL, SECOND]))
