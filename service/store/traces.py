@@ -5,10 +5,10 @@ memory — up to :data:`SPOOL_BYTES` for the in-flight uploads of the process to
 which they go to a temporary file inside the store (same filesystem) as they arrive — and are
 written to that file only once the upload is known to be new (:meth:`PendingTrace.to_file`),
 and flushed to disk only when it is placed, its pages then released from the page cache: an
-upload answered from its hash alone (the same bytes sent again) writes nothing. :meth:`TraceStore.placed` moves it
-into place and undoes that if the enclosed database transaction fails, so a
-failure leaves neither a recording row without its file nor a new file that a
-row reports. A crash between the rename and the commit can leave an unreported
+upload answered from its hash alone (the same bytes sent again) writes nothing.
+:meth:`TraceStore.placed` moves it into place and undoes that if the enclosed database
+transaction fails, so a failure leaves neither a recording row without its file nor a new
+file that a row reports. A crash between the rename and the commit can leave an unreported
 file; a re-upload reuses it, the ``store-audit`` job lists it, and
 :meth:`TraceStore.sweep_orphans` (run at start) removes it once it is older than a
 grace period. Write failures of the store (a full or read-only filesystem) raise
