@@ -53,7 +53,9 @@ _CTZ = np.array([0, 1, 48, 2, 57, 49, 28, 3, 61, 58, 50, 42, 38, 29, 17, 4, 62, 
 
 @numba.njit(cache=True, nogil=True)
 def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extremes):
-    """State changes of the fixed-level trigger over ``x``; their count (-1: more than the buffers hold).
+    """State changes of the fixed-level trigger over ``x``; their count ``m``, or ``-1 - m`` when there are
+    more than the buffers hold (the changes are still counted to the end, so that the caller's
+    second call can have buffers of exactly their size; the extremes are then complete too).
 
     Parameters
     ----------
@@ -91,6 +93,7 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
     pending = False  # the run is on the other side of the state and has not reached its band edge
     m = 0
     r = 0
+    full = False
     for i0 in range(0, n, _WIDTH):
         size = min(_WIDTH, n - i0)
         xs = x[i0 : i0 + size]  # indices from 0 by range: no negative-index wrap, so vectorised
@@ -140,25 +143,25 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
                 if v >= hi or v <= lo:
                     pending = False
                     state = high
-                    if m >= cap:
-                        return -1
-                    starts[m] = run_start
-                    before[m] = x[run_start - 1]
-                    after[m] = x[run_start]
+                    if not full and m < cap and not (state and r >= cap_rises):
+                        starts[m] = run_start
+                        before[m] = x[run_start - 1]
+                        after[m] = x[run_start]
+                        if state:
+                            c0 = run_start - half
+                            if 0 <= c0 and c0 + WINDOW <= n:
+                                for c in range(WINDOW):
+                                    windows[r, c] = x[c0 + c]
+                            else:
+                                for c in range(WINDOW):
+                                    t = c0 + c
+                                    windows[r, c] = x[t] if 0 <= t < n else np.nan
+                    else:
+                        full = True  # counted, not stored
                     m += 1
                     if state:
-                        if r >= cap_rises:
-                            return -1
-                        c0 = run_start - half
-                        if 0 <= c0 and c0 + WINDOW <= n:
-                            for c in range(WINDOW):
-                                windows[r, c] = x[c0 + c]
-                        else:
-                            for c in range(WINDOW):
-                                t = c0 + c
-                                windows[r, c] = x[t] if 0 <= t < n else np.nan
                         r += 1
                     break
     extremes[0] = (negative ^ mask) if lowest < 0 else lowest
     extremes[1] = highest if highest >= 0 else (lowest ^ mask)
-    return m
+    return -1 - m if full else m

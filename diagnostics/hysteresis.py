@@ -376,6 +376,7 @@ def _fixed_compiled(
     function = "fixed_changes_f4" if x.dtype == np.float32 else "fixed_changes_f8"
     cap = max(64, n // 16)
     while True:
+        # the changes alternate, so the rises are at most half of them, rounded up
         out = [np.empty(cap, dtype=np.int64), np.empty(cap), np.empty(cap), np.empty((cap // 2 + 1, _WINDOW)),
                np.empty(2, dtype=int_type)]
         done, count = _aot.call("fixed", function, [x, x.view(int_type), keys, levels, *out])
@@ -383,7 +384,11 @@ def _fixed_compiled(
             return None
         if count >= 0:
             break
-        cap = n + 1  # a change needs a run of its own: never more than the samples
+        # more changes than the buffers held (an edge every few samples: noise): the pass counted them
+        # all, and the second has buffers of their size, the first's freed before (memory: the
+        # analysis's budget per sample holds for such traces too)
+        cap = -1 - count
+        del out
     s, x0, x1, rows, extremes = out[0][:count], out[1][:count], out[2][:count], out[3], out[4]
     key = extremes ^ ((extremes >> shift) & np.array(mask, dtype=int_type))  # the inverse map
     vmin, vmax = (float(v) for v in key.view(x.dtype))

@@ -225,7 +225,12 @@ def test_the_extremes_keys_are_the_smallest_and_largest_samples_keys(dtype):
 
 def test_kernel_reports_full_buffers_and_the_caller_retries():
     x = known_pulses(np.random.default_rng(5), 20_000, noise=0.5, dtype=np.float32)[0]
-    assert _run(_fixed_kernel.fixed_changes, x, cap=10)[0] == -1
+    rises, falls = oracle(x, LEVEL, HALF)
+    changes = rises.size + np.count_nonzero(np.isfinite(falls))
+    assert changes > 10
+    # full: the changes still counted to the end, as -1 - their number
+    assert _run(_fixed_kernel.fixed_changes, x, cap=10)[0] == -1 - changes
+    assert _run(_fixed_kernel.fixed_changes, x, cap=changes)[0] == changes  # exactly their size is enough
     # white noise across a narrow band: more changes than the first buffer (n / 16) holds
     noise = np.random.default_rng(6).standard_normal(50_000).astype(np.float32)
     rises = hysteresis.edges_fixed_with_range(noise, 0.0, 0.01)[0]
