@@ -91,7 +91,7 @@ def read_wav(src: Source, channel: str | int | None) -> Result:
     if isinstance(channel, str) and channel.isdigit():
         channel = int(channel)
     chan, voltage = select_channel(cols, channel, src.label)
-    return np.ascontiguousarray(voltage), rate, chan
+    return voltage, rate, chan
 
 
 def _read_sndfile(src: Source) -> tuple[float, np.ndarray]:

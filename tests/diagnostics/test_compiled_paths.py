@@ -25,14 +25,16 @@ from tests.diagnostics.signals import FS, MIX, component_trace
 
 
 def _written(trace_v: np.ndarray, path: Path) -> Path:
-    if path.suffix == ".npy":
+    if path.name.endswith("-two.npy"):  # the trace and a second channel: its column is strided in the file
+        np.save(path, np.column_stack([trace_v, np.zeros_like(trace_v)]))
+    elif path.suffix == ".npy":
         np.save(path, trace_v)
     else:  # WAV (float32, the rate in its header) or NPZ, as `iasmon simulate` writes them
         write_trace(path, trace_v, FS)
     return path
 
 
-@pytest.mark.parametrize("suffix", [".npy", ".wav", ".npz"])
+@pytest.mark.parametrize("suffix", [".npy", "-two.npy", ".wav", ".npz"])
 @pytest.mark.parametrize(("sensor", "kernel", "trigger"), [("driven-encoder", "fixed", "fixed_changes_f4"),
                                                        ("flywheel-pickup", "trigger", "adaptive_changes_f4")])
 def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: str, suffix: str, tmp_path: Path,
@@ -40,6 +42,7 @@ def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: 
     compiled_or_skip(_aot, kernel, f"{kernel} kernel")
     trace, _ = component_trace(sensor, 20.0, MIX, duration_s=4.0, seed=3)
     path = _written(trace.voltage, tmp_path / f"trace{suffix}")
+    channel = 0 if suffix == "-two.npy" else None
     ran: list[str] = []
     declined: list[str] = []
     real = aotkernels.call
@@ -51,7 +54,7 @@ def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: 
         return done
 
     monkeypatch.setattr(aotkernels, "call", watched)
-    read = read_trace(path, sample_rate_hz=FS if suffix == ".npy" else None)
+    read = read_trace(path, sample_rate_hz=FS if suffix.endswith(".npy") else None, channel=channel)
     extract(read, sensor_config(sensor))
     assert declined == []
     assert trigger in ran  # the trigger's compiled pass over the samples ran
