@@ -113,8 +113,8 @@ def read_trace(
     src, fmt = _open(source, format, filename, limit)
     voltage, file_rate, chan = _decode(reader_of(fmt), fmt, src, channel)
     rate = resolve_rate(file_rate, sample_rate_hz, src.label)
-    # one channel of several is a strided column: contiguous, the compiled loops take it (a copy of
-    # that channel; a contiguous trace, memory-mapped or not, is kept as it is)
+    # one channel of several may be a strided column (of a 2-D NPY array, say): contiguous, the compiled
+    # loops take it (a copy of that channel; a contiguous trace, memory-mapped or not, is kept as it is)
     voltage = np.ascontiguousarray(as_float(voltage, src.label, src.flags))
     if scale_v is not None:
         if not (math.isfinite(float(scale_v)) and float(scale_v) > 0):
