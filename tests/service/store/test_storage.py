@@ -84,7 +84,7 @@ class TestTraceStore:
         # An archived trace is written once and read rarely: its pages go back to the kernel, not
         # kept cached beside the database's. The kernel's own residency report is the truth; a file
         # written the plain way in the same directory shows that this filesystem keeps pages cached
-        # and drops them when told (tmpfs does neither).
+        # and drops them when told (tmpfs keeps them whatever it is told: skipped).
         data = os.urandom(4 * 2**20)
         kept = _written(tmp_path / "plain.bin", data)
         if _resident_fraction(kept) < 0.9:
