@@ -143,7 +143,9 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
                 if v >= hi or v <= lo:
                     pending = False
                     state = high
-                    if not full and m < cap and not (state and r >= cap_rises):
+                    # once a change finds no room, the rest are counted, not stored
+                    full = full or m >= cap or (state and r >= cap_rises)
+                    if not full:
                         starts[m] = run_start
                         before[m] = x[run_start - 1]
                         after[m] = x[run_start]
@@ -156,8 +158,6 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
                                 for c in range(WINDOW):
                                     t = c0 + c
                                     windows[r, c] = x[t] if 0 <= t < n else np.nan
-                    else:
-                        full = True  # counted, not stored
                     m += 1
                     if state:
                         r += 1
