@@ -23,6 +23,7 @@ from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from service.errors import ServiceUnavailable
+from service.store.read_sessions import ReadCommittingSession
 
 __all__ = [
     "MIGRATIONS_DIR",
@@ -236,8 +237,10 @@ def database_space(*, session: Session, database_url: str, min_free_bytes: int) 
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
-    """Session factory bound to ``engine``; objects stay usable after commit."""
-    return sessionmaker(bind=engine, expire_on_commit=False)
+    """Session factory bound to ``engine``; objects stay usable after commit, and a session that only
+    read commits on leaving ``with`` (:class:`~service.store.read_sessions.ReadCommittingSession`: its
+    prepared statements survive)."""
+    return sessionmaker(bind=engine, class_=ReadCommittingSession, expire_on_commit=False)
 
 
 def alembic_config() -> Config:
