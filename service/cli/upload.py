@@ -61,7 +61,10 @@ async def _chunks(f: BinaryIO, size: int) -> AsyncIterator[bytes]:
 
 
 async def _post(url: str, api_key: str, path: Path, params: dict[str, str], digest: str | None,
-                timeout_s: float) -> Sent:
+                timeout_s: float) -> tuple[int, str]:
+    """The service's status and body text. (Plain values, not a :class:`Sent`: ``asyncio.run``
+    formats the repr of its main task, result included, twice on Python 3.11 while it restores the
+    SIGINT handler; ``reprlib`` cuts a string short, an instance's repr it builds whole.)"""
     import aiohttp
 
     from service.intake.digest import sha256_field
@@ -77,12 +80,7 @@ async def _post(url: str, api_key: str, path: Path, params: dict[str, str], dige
             url.rstrip("/") + UPLOAD_PATH, params=params, data=_chunks(f, size), headers=headers,
             expect100=digest is not None,
         ) as r:
-            text = await r.text()
-    try:
-        body = json.loads(text)
-    except ValueError:
-        body = {"detail": text[:500]}
-    return Sent(r.status, body if isinstance(body, dict) else {"detail": body})
+            return r.status, await r.text()
 
 
 def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, declare_digest: bool = True,
@@ -99,7 +97,12 @@ def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, de
 
     digest = file_sha256(path) if declare_digest else None
     params = {"filename": path.name, **fields}
-    return asyncio.run(_post(url, api_key, path, params, digest, timeout_s))
+    status, text = asyncio.run(_post(url, api_key, path, params, digest, timeout_s))
+    try:
+        body = json.loads(text)
+    except ValueError:
+        body = {"detail": text[:500]}
+    return Sent(status, body if isinstance(body, dict) else {"detail": body})
 
 
 def register(app: click.Group) -> None:
