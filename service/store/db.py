@@ -18,7 +18,7 @@ from typing import Any, Literal, TypeVar
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import Engine, ExceptionContext, create_engine, event, make_url, text
+from sqlalchemy import Engine, ExceptionContext, create_engine, event, literal_column, make_url, select, text
 from sqlalchemy.exc import DBAPIError, OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -187,8 +187,12 @@ def advisory_lock(session: Session, name: str) -> None:
 
 
 def database_answers(*, session: Session) -> None:
-    """Ask the database the cheapest question (``SELECT 1``); its driver's error if it cannot answer."""
-    session.execute(text("SELECT 1"))
+    """Ask the database the cheapest question (``SELECT 1``); its driver's error if it cannot answer.
+
+    A SELECT the session knows as one (not a ``text()`` statement), so that the health check's session
+    ends as a read (:class:`~service.store.read_sessions.ReadCommittingSession`) and leaves the
+    connection's prepared statements in place."""
+    session.execute(select(literal_column("1")))
 
 
 #: SQLite's result code of a write the file cannot take (``SQLITE_FULL``).

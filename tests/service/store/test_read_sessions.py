@@ -15,7 +15,7 @@ from sqlalchemy import Engine, event, func, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from service.store.db import make_engine, make_session_factory, migrate
+from service.store.db import database_answers, make_engine, make_session_factory, migrate
 from service.store.keys import authenticate, create_key
 from service.store.models import ApiKey
 from tests.service.conftest import FreshDatabase
@@ -100,6 +100,8 @@ def test_statements_of_reads_stay_prepared_on_postgresql(engine: Engine, fresh_d
     for _ in range(8):  # psycopg prepares a statement at its sixth run on a connection
         with sessions() as s:
             authenticate(session=s, secret=secret)
+    with sessions() as s:  # the health check's question: a read too
+        database_answers(session=s)
     with sessions() as s:
         prepared = s.scalars(text("SELECT statement FROM pg_prepared_statements")).all()
     assert any("FROM api_keys" in statement for statement in prepared), prepared
