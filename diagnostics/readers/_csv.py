@@ -56,7 +56,7 @@ def read_csv(src: Source, channel: str | int | None) -> Result:
     if time_idx is not None:
         rate = rate_from_time(table[:, time_idx], src.label, names[time_idx] if header else "t")
     chan = name if len(cols) > 1 or header else None
-    return np.ascontiguousarray(voltage), rate, chan
+    return voltage, rate, chan
 
 
 def _tail(src: Source, n: int = 256) -> bytes:
