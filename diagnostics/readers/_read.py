@@ -113,9 +113,10 @@ def read_trace(
     src, fmt = _open(source, format, filename, limit)
     voltage, file_rate, chan = _decode(reader_of(fmt), fmt, src, channel)
     rate = resolve_rate(file_rate, sample_rate_hz, src.label)
-    # one channel of several may be a strided column (of a 2-D NPY array, say): contiguous, the compiled
-    # loops take it (a copy of that channel; a contiguous trace, memory-mapped or not, is kept as it is)
-    voltage = np.ascontiguousarray(as_float(voltage, src.label, src.flags))
+    # the compiled loops take contiguous, writeable arrays: one channel of several may be a strided column
+    # (of a 2-D NPY array, say) and a large CSV's table a read-only one (pandas), each copied here; a
+    # contiguous, writeable trace (a copy-on-write NPY mapping included) is kept as it is
+    voltage = np.require(as_float(voltage, src.label, src.flags), requirements=["C", "W"])
     if scale_v is not None:
         if not (math.isfinite(float(scale_v)) and float(scale_v) > 0):
             raise InvalidTraceError(f"scale_v must be finite and > 0, got {scale_v!r}")

@@ -29,12 +29,16 @@ def _written(trace_v: np.ndarray, path: Path) -> Path:
         np.save(path, np.column_stack([trace_v, np.zeros_like(trace_v)]))
     elif path.suffix == ".npy":
         np.save(path, trace_v)
+    elif path.suffix == ".csv":  # time and voltage columns: the reader's table is row-major, each column strided
+        t = np.arange(trace_v.size) / FS
+        np.savetxt(path, np.column_stack([t, trace_v]), fmt=("%.9f", "%.6f"), delimiter=",",
+                   header="time_s,voltage_v", comments="")
     else:  # WAV (float32, the rate in its header) or NPZ, as `iasmon simulate` writes them
         write_trace(path, trace_v, FS)
     return path
 
 
-@pytest.mark.parametrize("suffix", [".npy", "-two.npy", ".wav", ".npz"])
+@pytest.mark.parametrize("suffix", [".npy", "-two.npy", ".wav", ".npz", ".csv"])
 @pytest.mark.parametrize(("sensor", "kernel", "trigger"), [("driven-encoder", "fixed", "fixed_changes_f4"),
                                                        ("flywheel-pickup", "trigger", "adaptive_changes_f4")])
 def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: str, suffix: str, tmp_path: Path,
@@ -57,4 +61,6 @@ def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: 
     read = read_trace(path, sample_rate_hz=FS if suffix.endswith(".npy") else None, channel=channel)
     extract(read, sensor_config(sensor))
     assert declined == []
+    if suffix == ".csv":  # text parsed to float64 samples: the trigger's float64 copy
+        trigger = trigger.replace("_f4", "_f8")
     assert trigger in ran  # the trigger's compiled pass over the samples ran
