@@ -24,7 +24,9 @@ largest key the largest bits' where there is a non-negative sample and the small
 otherwise. (The key of every sample in the loop, ``i >> 31`` and ``&``, is typed int64 by
 numba: a quarter of the lanes, and the pass 2.8 instead of 2.2 ms over 4 M float32 samples.)
 
-Each step over a chunk is a loop of its own indexed from 0 (vectorised); the changes are
+Over a chunk, the extremes and the sides are one loop indexed from 0 and the changes another
+(both vectorised; the extremes in a loop of their own read the chunk twice: 10 % more time over
+4 M float32 samples on an AMD EPYC of the first Zen generation); the changes are
 then visited by the 64-bit words of change bytes, each nonzero word's set bytes lowest first
 by their bit's index (a de Bruijn multiply, not a test of each byte: the branch that
 mispredicted at every change), and the band is checked only on the samples of a run that
@@ -98,14 +100,15 @@ def fixed_changes(x, keyed, keys, levels, starts, before, after, windows, extrem
         size = min(_WIDTH, n - i0)
         xs = x[i0 : i0 + size]  # indices from 0 by range: no negative-index wrap, so vectorised
         ks = keyed[i0 : i0 + size]
+        # the changes in a loop of their own: one that read side[j] after writing side[j + 1]
+        # would not vectorise (2.7x the time)
+        side[0] = high
         for j in range(size):
             i = ks[j]
             lowest = i if i < lowest else lowest
             highest = i if i > highest else highest
             v = i if i < 0 else smallest
             negative = v if v > negative else negative
-        side[0] = high
-        for j in range(size):
             side[j + 1] = xs[j] >= lev
         for j in range(size):
             change[j] = side[j + 1] != side[j]
