@@ -49,7 +49,7 @@ import importlib.util
 import os
 import platform
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -94,6 +94,9 @@ Argument = tuple[int, type[np.generic]] | type[float] | type[int] | type[bool]
 _SCALARS: dict[type, str] = {float: "f8", int: "i8", bool: "b1"}
 _DTYPES: dict[type[np.generic], str] = {np.float64: "f8", np.float32: "f4", np.int64: "i8", np.int32: "i4",
                                         np.int8: "i1"}
+#: The dtype of each array argument's scalar type (an array's dtype compares with a dtype in
+#: half the time it takes with a scalar type, which numpy converts at every comparison).
+_DTYPE_OF: dict[type[np.generic], np.dtype[Any]] = {t: np.dtype(t) for t in _DTYPES}
 F8 = (1, np.float64)
 F4 = (1, np.float32)
 I8 = (1, np.int64)
@@ -368,9 +371,11 @@ def prune(folder: Path, name: str) -> None:
 def converted(value: Any, expected: Argument) -> tuple[bool, Any]:
     """``value`` as the compiled function takes it, or (False, None) when it is not exactly of that type."""
     if isinstance(expected, tuple):
-        ok = (isinstance(value, np.ndarray) and value.ndim == expected[0] and value.dtype == expected[1]
-              and value.flags.c_contiguous and value.flags.writeable)
-        return ok, value
+        if not (isinstance(value, np.ndarray) and value.ndim == expected[0]
+                and value.dtype == _DTYPE_OF[expected[1]]):
+            return False, None
+        flags = value.flags  # a new flags object at each attribute access: one
+        return (True, value) if flags.c_contiguous and flags.writeable else (False, None)
     if expected is bool:
         return (True, bool(value)) if isinstance(value, bool | np.bool_) else (False, None)
     if isinstance(value, bool | np.bool_):  # never an int or a float
@@ -380,8 +385,14 @@ def converted(value: Any, expected: Argument) -> tuple[bool, Any]:
     return (True, float(value)) if isinstance(value, float | np.floating) else (False, None)
 
 
-def call(export: Export, module: ModuleType | None, args: Sequence[Any]) -> tuple[bool, Any]:
+def call(
+    export: Export, module: ModuleType | Callable[[], ModuleType | None] | None, args: Sequence[Any]
+) -> tuple[bool, Any]:
     """Call ``export`` of the compiled ``module`` when there is one and the arguments fit it.
+
+    ``module`` may be given as a function that loads it (:func:`compiled`, which builds a
+    missing module): it is called only once the arguments fit, so that arguments the
+    compiled function would decline never cost a build.
 
     Returns
     -------
@@ -399,6 +410,10 @@ def call(export: Export, module: ModuleType | None, args: Sequence[Any]) -> tupl
         if not ok:
             return False, None
         call_args.append(value_as)
+    if not isinstance(module, ModuleType):
+        module = module()
+        if module is None:
+            return False, None
     return True, getattr(module, export.name)(*call_args)
 
 

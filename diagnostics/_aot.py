@@ -141,11 +141,8 @@ def call(name: str, function: str, args: Sequence[Any]) -> tuple[bool, Any]:
         written, when there is no compiled kernel or an argument is not exactly of its
         compiled type: the caller then runs numba's JIT of the same source.
     """
-    export = KERNELS[name].export(function)
-    if len(args) != len(export.arguments) or not all(
-            aotkernels.converted(v, e)[0] for v, e in zip(args, export.arguments, strict=True)):
-        return False, None
-    return aotkernels.call(export, compiled(name), args)
+    # the module is loaded (built, the first time) only once the arguments fit it
+    return aotkernels.call(KERNELS[name].export(function), lambda: compiled(name), args)
 
 
 def build(name: str, path: Path) -> None:

@@ -150,12 +150,8 @@ def call(name: str, function: str, args: Sequence[Any]) -> tuple[bool, Any]:
         rank or layout, read-only; an int for a float): the caller then runs
         the JIT, which gives the same numbers.
     """
-    export = KERNELS[name].export(function)
-    if len(args) != len(export.arguments):
-        return False, None
-    if not all(_converted(v, e)[0] for v, e in zip(args, export.arguments, strict=True)):
-        return False, None
-    return aotkernels.call(export, compiled(name), args)
+    # the module is loaded (built, the first time) only once the arguments fit it
+    return aotkernels.call(KERNELS[name].export(function), lambda: compiled(name), args)
 
 
 def run_single(args: Sequence[Any]) -> bool:

@@ -9,7 +9,7 @@ uploads that is memory-mapped or read whole.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -51,10 +51,10 @@ def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: 
     declined: list[str] = []
     real = aotkernels.call
 
-    def watched(export: aotkernels.Export, module: ModuleType | None, args: Sequence[Any]) -> tuple[bool, Any]:
+    def watched(export: aotkernels.Export, module: ModuleType | Callable[[], ModuleType | None] | None,
+                args: Sequence[Any]) -> tuple[bool, Any]:
         done = real(export, module, args)
-        if module is not None:
-            (ran if done[0] else declined).append(export.name)
+        (ran if done[0] else declined).append(export.name)  # the compiled module is there (above)
         return done
 
     monkeypatch.setattr(aotkernels, "call", watched)
