@@ -15,8 +15,11 @@ the same run, the ratio and the target (medians of ``--repeats``):
 2. latency of an identical upload sent again (answered 200 with the stored recording), two ways:
    a. by the project's client (``iasmon upload``'s :func:`~service.cli.upload.send_trace`: the
       file's SHA-256 in ``Content-Digest`` with ``Expect: 100-continue``, answered before the body
-      is sent), against the client's own SHA-256 of the file measured the same way in the same run
-      (its floor: the hash plus one round trip): target <= 20 ms;
+      is sent), as ``iasmon upload`` re-sends a file it sent before (the digest its user's cache
+      kept for the unchanged file, :mod:`service.cli.digest_cache`: no read, no hash) and, on the
+      next line, as a client that never hashed the file sends it (it hashes it first), against the
+      client's own SHA-256 of the file measured the same way in the same run (the floor of the second:
+      the hash plus one round trip): target <= 20 ms;
    b. without a digest (a multipart body as curl or a browser sends it: the server answers from the
       hash computed while the body streams in), against hashlib's SHA-256 of the same bytes in this
       process (the floor of any answer from a hash the server computes);
@@ -75,6 +78,7 @@ from bench_service import (  # noqa: E402
     tone_pulses,
 )
 
+from service.cli.digest_cache import RACY_MARGIN_S, DigestCache  # noqa: E402
 from service.cli.upload import send_trace  # noqa: E402
 from service.config import Settings  # noqa: E402
 from service.pipeline import analysis  # noqa: E402
@@ -205,30 +209,40 @@ def resent_uploads(server: Server, headers: dict[str, str], traces: Traces, n: i
 
 
 def declared_resent(server: Server, headers: dict[str, str], traces: Traces, tmp: Path,
-                    n: int) -> tuple[float, float, float]:
-    """One new upload, then the same file sent ``n`` times by the project's client with its digest declared:
-    (median latency s, median client SHA-256 of the file s, server CPU per re-send s). The latencies and
-    the hashes alternate, so that both see the same load."""
+                    n: int) -> tuple[float, float, float, float]:
+    """One new upload, then the same file sent ``n`` times by the project's client with its digest declared,
+    as ``iasmon upload`` sends it (the user's digest cache holds the unchanged file's digest) and as a client
+    without it sends it (it hashes the file first): (median latency s of each, median client SHA-256 of the
+    file s, server CPU per re-send s). The two kinds of send and the hashes alternate, so that all see the
+    same load."""
     npy = traces.variant()
     path = tmp / f"declared{traces.counter}.npy"
     path.write_bytes(npy)
+    written = time.monotonic()
     key = headers["X-API-Key"]
-    first = send_trace(server.url, key, path, FIELDS)
+    cache = DigestCache(tmp / "upload-digests")
+    first = send_trace(server.url, key, path, FIELDS, digest_cache=cache)
     if first.status != 201:
         raise RuntimeError(f"a new upload answered {first.status}: {first.body}")
-    lat, hashed = [], []
+    # a digest is kept only from a hash that began RACY_MARGIN_S after the file's last change
+    time.sleep(max(0.0, written + RACY_MARGIN_S + 0.1 - time.monotonic()))
+    cache.sha256(path)  # hashed, and now kept
+    if not cache.sha256(path)[1]:
+        raise RuntimeError("the digest cache did not keep the file's digest")
+    lat_cached, lat_hashing, hashed = [], [], []
     c0 = cpu_s([server.proc.pid])
     for _ in range(n):
-        t = time.perf_counter()
-        again = send_trace(server.url, key, path, FIELDS)
-        lat.append(time.perf_counter() - t)
-        if again.status != 200 or again.body.get("id") != first.body.get("id"):
-            raise RuntimeError(f"a re-sent upload answered {again.status}: {str(again.body)[:300]}")
+        for lat, kept in ((lat_cached, cache), (lat_hashing, None)):
+            t = time.perf_counter()
+            again = send_trace(server.url, key, path, FIELDS, digest_cache=kept)
+            lat.append(time.perf_counter() - t)
+            if again.status != 200 or again.body.get("id") != first.body.get("id"):
+                raise RuntimeError(f"a re-sent upload answered {again.status}: {str(again.body)[:300]}")
         t = time.perf_counter()
         file_sha256(path)
         hashed.append(time.perf_counter() - t)
     used = cpu_s([server.proc.pid]) - c0
-    return statistics.median(lat), statistics.median(hashed), used / n
+    return statistics.median(lat_cached), statistics.median(lat_hashing), statistics.median(hashed), used / (2 * n)
 
 
 @dataclass
@@ -327,13 +341,17 @@ def bench_backend(database_url: str, tmp: Path, repeats: int, quick: bool, py_sp
             for _ in range(repeats):  # 2a and 2b in turns, so that both see the same load
                 runs.append((*declared_resent(first, headers, traces, tmp, n_again),
                              *resent_uploads(first, headers, traces, n_again)))
-            declared, client_hash, declared_cpu, again, again_cpu = zip(*runs, strict=True)
+            declared, hashing, client_hash, declared_cpu, again, again_cpu = zip(*runs, strict=True)
             ref_hash = hash_reference(traces.npy, 7)
             resent_declared, floor = statistics.median(declared), statistics.median(client_hash)
-            row("2a. identical upload sent again, digest declared (200)", f"{resent_declared * 1e3:.1f} ms (server "
-                f"CPU {statistics.median(declared_cpu) * 1e3:.1f} ms)", f"the client's SHA-256 of the file "
-                f"{floor * 1e3:.1f} ms", resent_declared / floor, f"<= {RESENT_TARGET_S * 1e3:.0f} ms",
-                resent_declared <= RESENT_TARGET_S)
+            resent_hashing = statistics.median(hashing)
+            row("2a. identical upload sent again by `iasmon upload` (its digest cache holds the file; 200)",
+                f"{resent_declared * 1e3:.1f} ms (server CPU {statistics.median(declared_cpu) * 1e3:.1f} ms)",
+                f"the client's SHA-256 of the file {floor * 1e3:.1f} ms", resent_declared / floor,
+                f"<= {RESENT_TARGET_S * 1e3:.0f} ms", resent_declared <= RESENT_TARGET_S)
+            row("     the same from a client that hashes the file first (no digest kept: another machine)",
+                f"{resent_hashing * 1e3:.1f} ms", f"its SHA-256 of the file {floor * 1e3:.1f} ms",
+                resent_hashing / floor, f"<= {RESENT_TARGET_S * 1e3:.0f} ms", resent_hashing <= RESENT_TARGET_S)
             resent = statistics.median(again)
             print(f"  2b. identical upload sent again, no digest (200): {resent * 1e3:.1f} ms (server CPU "
                   f"{statistics.median(again_cpu) * 1e3:.1f} ms); reference in-process SHA-256 "

@@ -3,7 +3,8 @@
 The file goes as the request content (``Content-Type: application/octet-stream``) with the text
 fields as query parameters, its SHA-256 in ``Content-Digest`` (RFC 9530) and ``Expect:
 100-continue``: the service answers a file it already holds from the digest alone, before the
-body is sent, so sending the same file again costs its hash here and one round trip. The client
+body is sent, so sending the same file again costs one round trip and, unless the user's digest
+cache holds the unchanged file's digest (:mod:`service.cli.digest_cache`), its hash here. The client
 is aiohttp's, which holds the body back until the server's ``100 Continue`` (``expect100``);
 httpx and the standard library's ``http.client`` (before Python 3.16) send it at once.
 """
@@ -15,11 +16,14 @@ import os
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import click
 
 from service.cli._common import echo_json, fail
+
+if TYPE_CHECKING:
+    from service.cli.digest_cache import DigestCache
 
 __all__ = ["Sent", "register", "send_trace"]
 
@@ -84,25 +88,34 @@ async def _post(url: str, api_key: str, path: Path, params: dict[str, str], dige
 
 
 def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, declare_digest: bool = True,
-               timeout_s: float = 300.0) -> Sent:
+               digest_cache: DigestCache | None = None, timeout_s: float = 300.0) -> Sent:
     """Upload the trace file ``path`` with the text ``fields`` (asset, sensor, ...) to the service at ``url``.
 
-    With ``declare_digest`` the file's SHA-256 is computed here first and sent in ``Content-Digest``
-    with ``Expect: 100-continue``: a file the service holds already is answered (200) without being
-    sent. Without it the file is sent at once and the service hashes it as it arrives.
+    With ``declare_digest`` the file's SHA-256 is sent first, in ``Content-Digest`` with ``Expect:
+    100-continue``: a file the service holds already is answered (200) without being sent. The
+    digest is the one ``digest_cache`` kept for the unchanged file, else the file is hashed here (and
+    the digest kept). Without ``declare_digest`` the file is sent at once and the service hashes it
+    as it arrives.
     """
     import asyncio
 
     from service.store.traces import file_sha256
 
-    digest = file_sha256(path) if declare_digest else None
+    digest, cached = None, False
+    if declare_digest:
+        digest, cached = digest_cache.sha256(path) if digest_cache is not None else (file_sha256(path), False)
     params = {"filename": path.name, **fields}
     status, text = asyncio.run(_post(url, api_key, path, params, digest, timeout_s))
     try:
         body = json.loads(text)
     except ValueError:
         body = {"detail": text[:500]}
-    return Sent(status, body if isinstance(body, dict) else {"detail": body})
+    sent = Sent(status, body if isinstance(body, dict) else {"detail": body})
+    if cached and digest_cache is not None and status == 400 and sent.body.get("code") == "digest-mismatch":
+        # the kept digest is not the file's bytes (changed without its times moving): hash it and send again
+        digest_cache.forget(path)
+        return send_trace(url, api_key, path, fields, digest_cache=digest_cache, timeout_s=timeout_s)
+    return sent
 
 
 def register(app: click.Group) -> None:
@@ -125,15 +138,20 @@ def register(app: click.Group) -> None:
     @click.option("--cycle-reference-s", type=float, help="Time of a TDC of cylinder 1 from the record's start, s")
     @click.option("--no-digest", is_flag=True,
                   help="Send the file at once, without its Content-Digest (the service hashes it)")
+    @click.option("--rehash", is_flag=True,
+                  help="Hash the file even when this user's digest cache holds its digest (IASMON_DIGEST_CACHE: "
+                       "the cache's folder, or off)")
     @click.option("--json", "as_json", is_flag=True, help="Print the service's answer as JSON")
     def upload(trace: Path, url: str, api_key: str, asset: str, sensor: str, sample_rate_hz: float | None,
                channel: str | None, fmt: str | None, scale_v: float | None, recorded_at: str | None,
-               note: str | None, cycle_reference_s: float | None, no_digest: bool, as_json: bool) -> None:
+               note: str | None, cycle_reference_s: float | None, no_digest: bool, rehash: bool,
+               as_json: bool) -> None:
         """Upload a trace to a running service; a file it holds already is not sent again.
 
         A new recording is stored and diagnosed (201). A file the service holds already for this
         sensor, read the same way, answers its recording (200) without being sent: its SHA-256 goes
-        first, in Content-Digest, with Expect: 100-continue.
+        first, in Content-Digest, with Expect: 100-continue. A file sent before and unchanged since
+        (device, inode, size and times) is not hashed again: its digest is kept in the user's cache.
         """
         given = {"asset": asset, "sensor": sensor, "sample_rate_hz": sample_rate_hz, "channel": channel,
                  "format": fmt, "scale_v": scale_v, "recorded_at": recorded_at, "note": note,
@@ -141,8 +159,12 @@ def register(app: click.Group) -> None:
         fields = {k: str(v) for k, v in given.items() if v is not None}
         import aiohttp
 
+        from service.cli.digest_cache import DigestCache, default_folder
+
         try:
-            sent = send_trace(url, api_key, trace, fields, declare_digest=not no_digest)
+            folder = None if rehash else default_folder()
+            sent = send_trace(url, api_key, trace, fields, declare_digest=not no_digest,
+                              digest_cache=None if folder is None else DigestCache(folder))
         except (aiohttp.ClientError, OSError, TimeoutError) as exc:
             fail(f"cannot upload to {url}: {exc}")
         if sent.status >= 400:

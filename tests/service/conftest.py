@@ -29,6 +29,21 @@ from tests.browser import browser, offline_page  # noqa: F401  (headless Chromiu
 PG_ENV = "IASMON_TEST_POSTGRES_URL"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _own_digest_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """``iasmon upload``'s digest cache in a folder of the test session (it and the commands it
+    starts), not the user's ``~/.cache``."""
+    from service.cli.digest_cache import ENV
+
+    before = os.environ.get(ENV)
+    os.environ[ENV] = str(tmp_path_factory.mktemp("upload-digests"))
+    yield
+    if before is None:
+        os.environ.pop(ENV, None)
+    else:
+        os.environ[ENV] = before
+
+
 @dataclass
 class FreshDatabase:
     """A database URL that nothing else uses, and how to get rid of it."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import json
 import socket
 import threading
 import time
@@ -435,6 +436,57 @@ class TestUploadCommand:
         assert len(stand_in) == 1
         bad = CliRunner().invoke(build_app("upload"), [*args[:7], "no-such-asset", *args[8:]])
         assert bad.exit_code == 2 and "404" in bad.output
+
+    def test_a_kept_digest_spares_the_hash_and_a_stale_one_is_forgotten(
+            self, service: Service, stand_in: list[Any], uvicorn_url: str, tmp_path: Any,
+            request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+        import os
+
+        from click.testing import CliRunner
+
+        from service.cli import build_app, digest_cache
+        from service.cli.digest_cache import DigestCache
+
+        monkeypatch.setattr(digest_cache, "RACY_MARGIN_S", 0.0)  # files written just now are kept
+        folder = tmp_path / "digests"
+        monkeypatch.setenv(digest_cache.ENV, str(folder))
+        hashed: list[str] = []
+        real_digest = digest_cache.hashlib.file_digest
+
+        def counted(f: Any, name: str) -> Any:
+            hashed.append(os.path.basename(f.name))
+            return real_digest(f, name)
+
+        monkeypatch.setattr(digest_cache.hashlib, "file_digest", counted)
+        rng = np.random.default_rng(_seed(request, 140))
+        data, other = rng.bytes(300_000), rng.bytes(300_000)
+        (tmp_path / "kept.npy").write_bytes(data)
+        (tmp_path / "stale.npy").write_bytes(other)
+        key = service.headers["writer"]["X-API-Key"]
+        base = ["--url", f"http://{uvicorn_url}", "--api-key", key, "--asset", REF["asset"],
+                "--sensor", REF["sensor"], "--json"]
+
+        def upload(name: str, *extra: str) -> Any:
+            r = CliRunner().invoke(build_app("upload"), ["upload", str(tmp_path / name), *base, *extra])
+            assert r.exit_code == 0, r.output
+            return r.output
+
+        assert hashlib.sha256(data).hexdigest() in upload("kept.npy")
+        assert hashlib.sha256(data).hexdigest() in upload("kept.npy")  # answered from the kept digest
+        assert hashed == ["kept.npy"]
+        assert hashlib.sha256(data).hexdigest() in upload("kept.npy", "--rehash")
+        assert hashed == ["kept.npy", "kept.npy"]
+        # a kept digest that is not the file's bytes (the bytes changed, the times did not): the
+        # service refuses the body it does not match, the client forgets it, hashes and sends again
+        cache = DigestCache(folder)
+        real = os.path.realpath(tmp_path / "stale.npy")
+        entry = cache._entry(real)
+        entry.write_text(json.dumps({"path": real, "identity": digest_cache._identity(os.stat(real)),
+                                     "sha256": hashlib.sha256(b"other bytes").hexdigest()}))
+        assert hashlib.sha256(other).hexdigest() in upload("stale.npy")
+        assert hashed[-1] == "stale.npy"
+        assert cache.sha256(tmp_path / "stale.npy") == (hashlib.sha256(other).hexdigest(), True)
+        assert len(stand_in) == 2
 
 
 
