@@ -69,8 +69,9 @@ class DigestCache:
     def _entry(self, real: str) -> Path:
         return self.folder / (hashlib.sha256(os.fsencode(real)).hexdigest()[:40] + ".json")
 
-    def sha256(self, path: Path) -> tuple[str, bool]:
-        """The SHA-256 (hex) of the file ``path`` and whether it came from the cache (else it was hashed now).
+    def sha256(self, path: Path, *, rehash: bool = False) -> tuple[str, bool]:
+        """The SHA-256 (hex) of the file ``path`` and whether it came from the cache (else it was hashed now,
+        as it always is with ``rehash``; the digest is then kept where it may be).
 
         Raises
         ------
@@ -82,8 +83,8 @@ class DigestCache:
         with open(real, "rb") as f:
             seen = _identity(os.fstat(f.fileno()))
             try:
-                kept = json.loads(entry.read_bytes())
-                if kept["path"] == real and kept["identity"] == seen:
+                kept = {} if rehash else json.loads(entry.read_bytes())
+                if kept and kept["path"] == real and kept["identity"] == seen:
                     return str(kept["sha256"]), True
             except (OSError, ValueError, KeyError, TypeError):
                 pass

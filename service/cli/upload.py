@@ -88,14 +88,14 @@ async def _post(url: str, api_key: str, path: Path, params: dict[str, str], dige
 
 
 def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, declare_digest: bool = True,
-               digest_cache: DigestCache | None = None, timeout_s: float = 300.0) -> Sent:
+               digest_cache: DigestCache | None = None, rehash: bool = False, timeout_s: float = 300.0) -> Sent:
     """Upload the trace file ``path`` with the text ``fields`` (asset, sensor, ...) to the service at ``url``.
 
     With ``declare_digest`` the file's SHA-256 is sent first, in ``Content-Digest`` with ``Expect:
     100-continue``: a file the service holds already is answered (200) without being sent. The
-    digest is the one ``digest_cache`` kept for the unchanged file, else the file is hashed here (and
-    the digest kept). Without ``declare_digest`` the file is sent at once and the service hashes it
-    as it arrives.
+    digest is the one ``digest_cache`` kept for the unchanged file, else (or with ``rehash``) the file
+    is hashed here and the digest kept. Without ``declare_digest`` the file is sent at once and the
+    service hashes it as it arrives.
     """
     import asyncio
 
@@ -103,7 +103,8 @@ def send_trace(url: str, api_key: str, path: Path, fields: dict[str, str], *, de
 
     digest, cached = None, False
     if declare_digest:
-        digest, cached = digest_cache.sha256(path) if digest_cache is not None else (file_sha256(path), False)
+        digest, cached = (digest_cache.sha256(path, rehash=rehash) if digest_cache is not None
+                          else (file_sha256(path), False))
     params = {"filename": path.name, **fields}
     status, text = asyncio.run(_post(url, api_key, path, params, digest, timeout_s))
     try:
@@ -139,8 +140,8 @@ def register(app: click.Group) -> None:
     @click.option("--no-digest", is_flag=True,
                   help="Send the file at once, without its Content-Digest (the service hashes it)")
     @click.option("--rehash", is_flag=True,
-                  help="Hash the file even when this user's digest cache holds its digest (IASMON_DIGEST_CACHE: "
-                       "the cache's folder, or off)")
+                  help="Hash the file even when this user's digest cache holds its digest, and keep the new "
+                       "one (IASMON_DIGEST_CACHE: the cache's folder, or off)")
     @click.option("--json", "as_json", is_flag=True, help="Print the service's answer as JSON")
     def upload(trace: Path, url: str, api_key: str, asset: str, sensor: str, sample_rate_hz: float | None,
                channel: str | None, fmt: str | None, scale_v: float | None, recorded_at: str | None,
@@ -162,9 +163,9 @@ def register(app: click.Group) -> None:
         from service.cli.digest_cache import DigestCache, default_folder
 
         try:
-            folder = None if rehash else default_folder()
+            folder = default_folder()
             sent = send_trace(url, api_key, trace, fields, declare_digest=not no_digest,
-                              digest_cache=None if folder is None else DigestCache(folder))
+                              digest_cache=None if folder is None else DigestCache(folder), rehash=rehash)
         except (aiohttp.ClientError, OSError, TimeoutError) as exc:
             fail(f"cannot upload to {url}: {exc}")
         if sent.status >= 400:

@@ -43,6 +43,7 @@ def test_a_file_hashed_once_is_answered_from_the_cache(tmp_path: Path, no_margin
     truth = _written(tmp_path / "a.npy", b"trace bytes" * 1000)
     assert cache.sha256(tmp_path / "a.npy") == (truth, False)
     assert cache.sha256(tmp_path / "a.npy") == (truth, True)
+    assert cache.sha256(tmp_path / "a.npy", rehash=True) == (truth, False)
     # the same file by another name (a symbolic link) is the same entry
     (tmp_path / "link.npy").symlink_to(tmp_path / "a.npy")
     assert cache.sha256(tmp_path / "link.npy") == (truth, True)
