@@ -385,14 +385,11 @@ def converted(value: Any, expected: Argument) -> tuple[bool, Any]:
     return (True, float(value)) if isinstance(value, float | np.floating) else (False, None)
 
 
-def call(
-    export: Export, module: ModuleType | Callable[[], ModuleType | None] | None, args: Sequence[Any]
-) -> tuple[bool, Any]:
-    """Call ``export`` of the compiled ``module`` when there is one and the arguments fit it.
+def call(export: Export, load: Callable[[], ModuleType | None], args: Sequence[Any]) -> tuple[bool, Any]:
+    """Call ``export`` of the compiled module ``load`` gives when there is one and the arguments fit it.
 
-    ``module`` may be given as a function that loads it (:func:`compiled`, which builds a
-    missing module): it is called only once the arguments fit, so that arguments the
-    compiled function would decline never cost a build.
+    ``load`` (a library's :func:`compiled`, which builds a missing module) is called only once the
+    arguments fit, so that arguments the compiled function would decline never cost a build.
 
     Returns
     -------
@@ -402,7 +399,7 @@ def call(
         compiled for (an array of another dtype, rank or layout, read-only; an int for a
         float): the caller then runs the JIT, which gives the same numbers.
     """
-    if module is None or len(args) != len(export.arguments):
+    if len(args) != len(export.arguments):
         return False, None
     call_args = []
     for value, expected in zip(args, export.arguments, strict=True):
@@ -410,10 +407,9 @@ def call(
         if not ok:
             return False, None
         call_args.append(value_as)
-    if not isinstance(module, ModuleType):
-        module = module()
-        if module is None:
-            return False, None
+    module = load()
+    if module is None:
+        return False, None
     return True, getattr(module, export.name)(*call_args)
 
 

@@ -68,7 +68,6 @@ __all__ = ["BUILD_TIMEOUT_S", "KEEP", "KERNELS", "Export", "Kernel", "build", "b
            "module_path", "run_single"]
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
-_converted = aotkernels.converted
 _load = aotkernels.load
 _prune = aotkernels.prune
 

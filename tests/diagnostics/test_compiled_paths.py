@@ -51,9 +51,9 @@ def test_no_compiled_loop_declines_the_trace(sensor: str, kernel: str, trigger: 
     declined: list[str] = []
     real = aotkernels.call
 
-    def watched(export: aotkernels.Export, module: ModuleType | Callable[[], ModuleType | None] | None,
+    def watched(export: aotkernels.Export, load: Callable[[], ModuleType | None],
                 args: Sequence[Any]) -> tuple[bool, Any]:
-        done = real(export, module, args)
+        done = real(export, load, args)
         (ran if done[0] else declined).append(export.name)  # the compiled module is there (above)
         return done
 

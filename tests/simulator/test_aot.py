@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import aotkernels
 from simulator import _aot, _kernel
 from simulator.assembly import DrivetrainModel
 from simulator.encoder import synthesize_trace
@@ -176,9 +177,10 @@ def test_call_refuses_arguments_of_other_types_and_falls_back_without_a_module(
         assert _aot.call("encoder", "solve_tridiagonal", args) == (False, None)
     assert np.array_equal(read_only[3], np.arange(4.0))  # nothing written
     # scalars: a bool is no int, an int no float
-    assert _aot._converted(True, int) == (False, None) and _aot._converted(1, float) == (False, None)
-    assert _aot._converted(np.int64(3), int) == (True, 3) and _aot._converted(np.bool_(True), bool) == (True, True)
-    assert _aot._converted(np.float32(0.5), float) == (True, 0.5)
+    assert aotkernels.converted(True, int) == (False, None) and aotkernels.converted(1, float) == (False, None)
+    assert aotkernels.converted(np.int64(3), int) == (True, 3)
+    assert aotkernels.converted(np.bool_(True), bool) == (True, True)
+    assert aotkernels.converted(np.float32(0.5), float) == (True, 0.5)
     # no compiled module: the caller is told to run the JIT
     monkeypatch.setattr(_aot, "compiled", lambda name: None)
     assert _aot.call("encoder", "solve_tridiagonal", system()) == (False, None)
